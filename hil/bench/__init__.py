@@ -1,0 +1,1 @@
+"""`hil bench` benchmarks; each module defines register(subparsers)."""

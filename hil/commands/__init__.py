@@ -1,0 +1,1 @@
+"""Top-level `hil` subcommands; each module defines register(subparsers)."""

@@ -1,0 +1,1 @@
+"""Optical ground truth: red-dot detection, labelling, calibration, pose, and a synthetic camera."""
