@@ -1,0 +1,99 @@
+"""Streaming decoder: byte chunks split anywhere in, accepted frames out.
+
+Never raises on wire input. Memory is bounded: at most MAX_ENCODED bytes of an
+unfinished frame are kept; a longer run without a delimiter is counted once as
+oversize and discarded up to the next delimiter, which is where the decoder resyncs.
+"""
+
+from __future__ import annotations
+
+from binascii import crc_hqx
+
+from firmware_proto.codec import Counters, Frame
+from firmware_proto.framing import FLAGS_INCOMPATIBLE, HEADER, MAX_ENCODED, MIN_RAW, CobsDecodeError, cobs_decode
+from firmware_proto.messages import BY_ID
+
+
+class StreamDecoder:
+    def __init__(self) -> None:
+        self.counters = Counters()
+        self._pending = b""
+        self._discarding = False
+        # id -> (class, min payload, max payload): one dict lookup per frame
+        self._table = {i: (c, c.PAYLOAD_MIN, c.PAYLOAD_MAX) for i, c in BY_ID.items()}
+
+    @property
+    def pending_bytes(self) -> int:
+        return len(self._pending)
+
+    def feed(self, chunk: bytes) -> list[Frame]:
+        c = self.counters
+        c.bytes += len(chunk)
+        data = self._pending + chunk if self._pending else bytes(chunk)
+        parts = data.split(b"\x00")
+        tail = parts.pop()
+        if self._discarding:
+            if parts:
+                # the first part ends the oversize frame already counted
+                parts[0] = b""
+                self._discarding = False
+            else:
+                tail = b""
+        if len(tail) > MAX_ENCODED:
+            c.oversize += 1
+            self._discarding = True
+            tail = b""
+        self._pending = tail
+        if not parts:
+            return []
+        out: list[Frame] = []
+        append = out.append
+        table = self._table
+        unpack_header = HEADER.unpack_from
+        n_oversize = n_cobs = n_length = n_crc = n_incompat = n_unknown = 0
+        for seg in parts:
+            if not seg:
+                continue
+            if len(seg) > MAX_ENCODED:
+                n_oversize += 1
+                continue
+            try:
+                raw = cobs_decode(seg)
+            except CobsDecodeError:
+                n_cobs += 1
+                continue
+            n = len(raw)
+            if n < MIN_RAW:
+                n_length += 1
+                continue
+            if crc_hqx(raw, 0xFFFF):
+                n_crc += 1
+                continue
+            msg_id, flags, seq = unpack_header(raw)
+            if flags & FLAGS_INCOMPATIBLE:
+                n_incompat += 1
+                continue
+            entry = table.get(msg_id)
+            if entry is None:
+                n_unknown += 1
+                continue
+            cls, lo, hi = entry
+            if not lo <= n - 6 <= hi:
+                n_length += 1
+                continue
+            append(Frame(cls.decode_payload(raw[4:-2]), seq, flags))
+        c.frames += len(out)
+        c.oversize += n_oversize
+        c.cobs += n_cobs
+        c.length += n_length
+        c.crc += n_crc
+        c.incompatible += n_incompat
+        c.unknown_id += n_unknown
+        return out
+
+    def flush(self) -> None:
+        """End of input: an unfinished frame counts as truncated."""
+        if self._pending:
+            self.counters.truncated += 1
+        self._pending = b""
+        self._discarding = False
