@@ -1,0 +1,90 @@
+"""Inverse kinematics (eq. 20) and body/point motion against independent computations."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hil.kinematics.planar_3rpr import body_motion, inverse, point_kinematics
+from hil.rig import load_rig
+
+PAPER = Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml"
+
+
+@pytest.fixture(scope="module")
+def geom():
+    return load_rig(PAPER).mechanism
+
+
+def test_inverse_matches_eq20_written_with_3d_rotation_matrix(geom):
+    rng = np.random.default_rng(3)
+    poses = np.column_stack([rng.uniform(185, 240, 50), rng.uniform(145, 160, 50), np.radians(rng.uniform(10, 46, 50))])
+    lengths, phi, joints = inverse(geom, poses)
+    for pose, L, ph, J in zip(poses, lengths, phi, joints):
+        g = pose[2]
+        R = np.array([[np.cos(g), -np.sin(g), 0], [np.sin(g), np.cos(g), 0], [0, 0, 1]])  # eq. (1)
+        for k in range(3):
+            b = np.append(geom.platform_joints_mm[k], 0.0)
+            a = np.append(geom.base_joints_mm[k], 0.0)
+            v = np.array([pose[0], pose[1], 0.0]) + R @ b - a  # eq. (20)
+            assert L[k] == pytest.approx(np.linalg.norm(v), abs=1e-12)
+            assert ph[k] == pytest.approx(np.arctan2(v[1], v[0]), abs=1e-12)
+            np.testing.assert_allclose(J[k], (np.array([pose[0], pose[1], 0]) + R @ b)[:2], atol=1e-12)
+
+
+def test_paper_workspace_gives_the_reported_leg_angle_ranges(geom):
+    # Section 3.2: legs ~33–41°, 102–119°, −21…−33° over the trajectory's region.
+    x, y, g = np.meshgrid(np.linspace(185, 240, 12), np.linspace(145, 160, 4), np.radians(np.linspace(10, 46, 10)))
+    lengths, phi, _ = inverse(geom, np.stack([x, y, g], -1).reshape(-1, 3))
+    deg = np.degrees(phi)
+    assert 25 < deg[:, 0].min() and deg[:, 0].max() < 45
+    assert 95 < deg[:, 1].min() and deg[:, 1].max() < 125
+    assert -40 < deg[:, 2].min() and deg[:, 2].max() < -15
+    # The workspace is the trajectory's bounding box; all but a corner of it is reachable.
+    reachable = np.all((lengths >= 168) & (lengths <= 268), axis=1)
+    assert 0.95 < reachable.mean() < 1.0
+
+
+def _trajectory(t):
+    """Smooth pose path with analytic derivatives."""
+    x = 210 + 20 * np.sin(1.3 * t)
+    y = 152 + 6 * np.cos(0.7 * t)
+    g = 0.5 + 0.3 * np.sin(2.1 * t)
+    xd, yd, gd = 26 * np.cos(1.3 * t), -4.2 * np.sin(0.7 * t), 0.63 * np.cos(2.1 * t)
+    xdd, ydd, gdd = -33.8 * np.sin(1.3 * t), -2.94 * np.cos(0.7 * t), -1.323 * np.sin(2.1 * t)
+    return np.stack([x, y, g], -1), np.stack([xd, yd, gd], -1), np.stack([xdd, ydd, gdd], -1)
+
+
+def test_point_velocity_and_acceleration_match_finite_differences(geom):
+    t = np.linspace(0, 3, 7)
+    h = 1e-4
+    point = np.array([35.0, 4.0, 20.0])
+    for body in ("leg1", "leg2", "leg3", "platform"):
+        pos, vel, acc = point_kinematics(geom, *_trajectory(t), body, point)
+        p_plus = point_kinematics(geom, *_trajectory(t + h), body, point)[0]
+        p_minus = point_kinematics(geom, *_trajectory(t - h), body, point)[0]
+        np.testing.assert_allclose(vel, (p_plus - p_minus) / (2 * h), atol=1e-5)
+        np.testing.assert_allclose(acc, (p_plus - 2 * pos + p_minus) / h**2, atol=2e-2)
+        assert np.all(pos[:, 2] == 20.0) and np.all(vel[:, 2] == 0) and np.all(acc[:, 2] == 0)
+
+
+def test_leg_point_lies_on_the_leg_and_platform_origin_is_the_pose(geom):
+    pose, pd, pdd = _trajectory(np.linspace(0, 2, 5))
+    lengths, phi, joints = inverse(geom, pose)
+    for k in range(3):
+        pos = point_kinematics(geom, pose, pd, pdd, k, np.column_stack([lengths[:, k], np.zeros(5)]))[0]
+        np.testing.assert_allclose(pos[:, :2], joints[:, k], atol=1e-9)
+    pos, vel, acc = point_kinematics(geom, pose, pd, pdd, "platform", [0.0, 0.0])
+    np.testing.assert_allclose(pos[:, :2], pose[:, :2])
+    np.testing.assert_allclose(vel[:, :2], pd[:, :2])
+    np.testing.assert_allclose(acc[:, :2], pdd[:, :2])
+
+
+def test_body_rates_match_finite_differences_of_angles(geom):
+    t = np.linspace(0, 3, 9)
+    h = 1e-5
+    angle, rate, accel = body_motion(geom, *_trajectory(t))
+    a_plus = body_motion(geom, *_trajectory(t + h))[0]
+    a_minus = body_motion(geom, *_trajectory(t - h))[0]
+    np.testing.assert_allclose(rate, (a_plus - a_minus) / (2 * h), atol=1e-6)
+    np.testing.assert_allclose(accel, (a_plus - 2 * angle + a_minus) / h**2, atol=1e-3)
