@@ -1,0 +1,185 @@
+"""report.html (self-contained: figures embedded as data URIs), report.md and metrics.json."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from hil import __version__
+from hil.evaluation.evaluated import EvaluatedSession
+from hil.report import figures, tables
+
+LLS2_VS_NR = ["lls2_complementary", "lls2_kalman", "nr"]
+LLS3 = ["lls3_complementary", "lls3_kalman"]
+BOX_METHODS = ["lls2_accel", "lls2_complementary", "lls2_kalman", "lls3_complementary", "lls3_kalman", "nr"]
+COMPARISON_METHODS = ["lls2_kalman", "lls3_kalman", "nr"]
+
+# Counts decoded figures into data attributes so a headless browser can prove they
+# rendered (tests/report), and records where each one was laid out.
+ONLOAD_SCRIPT = """
+<script>
+(function () {
+  var imgs = Array.prototype.slice.call(document.querySelectorAll('img.figure'));
+  function record() {
+    var loaded = 0;
+    imgs.forEach(function (img) {
+      if (img.complete && img.naturalWidth > 0) {
+        loaded++;
+        var r = img.getBoundingClientRect();
+        img.setAttribute('data-rect', [r.left, r.top + window.scrollY, r.width, r.height].map(Math.round).join(','));
+      }
+    });
+    document.body.setAttribute('data-images-total', imgs.length);
+    document.body.setAttribute('data-images-loaded', loaded);
+  }
+  imgs.forEach(function (img) { img.addEventListener('load', record); img.addEventListener('error', record); });
+  window.addEventListener('load', record);
+  record();
+})();
+</script>
+"""
+
+STYLE = """
+<style>
+body { font-family: sans-serif; margin: 1.5em auto; max-width: 1180px; color: #222; }
+h1 { font-size: 1.5em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: .2em; }
+figure { margin: 1em 0; } figure img { max-width: 100%; display: block; }
+figcaption { font-size: .9em; color: #444; }
+table { border-collapse: collapse; font-size: .82em; margin: .6em 0 .2em; }
+caption { text-align: left; font-weight: bold; padding: .3em 0; }
+th, td { border: 1px solid #ccc; padding: .15em .45em; text-align: right; }
+th { background: #f2f2f2; } td:first-child, td:nth-child(2) { text-align: left; }
+p.config { font-size: .8em; color: #555; margin-top: 0; }
+pre { background: #f6f6f6; padding: .5em; font-size: .8em; overflow-x: auto; }
+</style>
+"""
+
+
+@dataclass
+class Figure:
+    key: str
+    caption: str
+    png: bytes
+
+
+@dataclass
+class ReportPaths:
+    html: Path
+    markdown: Path
+    metrics: Path
+    figures_dir: Path
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_-]+", "-", text).strip("-") or "session"
+
+
+def session_figures(s: EvaluatedSession) -> list[Figure]:
+    gt = s.ground_truth_kind
+    return [
+        Figure("trajectory", f"Trajectories of platform joints 1 (blue), 2 (red) and 3 (green) from {gt} ground truth (paper Fig. 4).",
+               figures.trajectory(s)),
+        Figure("orientation_errors", "Orientation errors of legs 1-3 and the platform: accelerometer (blue), complementary (red), "
+               "Kalman (green) against ground truth (Fig. 5).", figures.orientation_errors(s)),
+        Figure("orientation_boxplots", "Orientation error boxplots per filter: box p25-p75, whiskers the middle 99.3 % (Fig. 6).",
+               figures.orientation_boxplots(s)),
+        Figure("length_errors", "Potentiometer lengths minus inverse kinematics of the ground-truth pose (Fig. 7).",
+               figures.length_errors(s)),
+        Figure("lls2_vs_nr", "Pose errors of LLS with filtered leg 1 and 3 orientations, and of Newton-Raphson on lengths (Fig. 8).",
+               figures.pose_error_series(s, LLS2_VS_NR, "LLS (legs 1, 3) and NR pose errors")),
+        Figure("pose_boxplots", "Pose error boxplots per method: box p25-p75, whiskers the middle 99.3 % (Fig. 9).",
+               figures.pose_boxplots(s, BOX_METHODS)),
+        Figure("lls3", "Pose errors of LLS fusing all three leg orientations (Fig. 10).",
+               figures.pose_error_series(s, LLS3, "LLS (legs 1, 2, 3) pose errors")),
+    ]
+
+
+def _img_tag(fig: Figure, alt: str) -> str:
+    data = base64.b64encode(fig.png).decode("ascii")
+    return (f'<figure><img class="figure" data-figure="{html.escape(fig.key)}" alt="{html.escape(alt)}" '
+            f'src="data:image/png;base64,{data}"><figcaption>{html.escape(fig.caption)}</figcaption></figure>')
+
+
+def write_report(sessions: list[EvaluatedSession], out_dir: Path) -> ReportPaths:
+    """Render one report for one or several evaluated sessions into `out_dir`."""
+    if not sessions:
+        raise ValueError("a report needs at least one session")
+    out_dir = Path(out_dir)
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    labels = _unique_labels([s.label for s in sessions])
+    comparison = len(sessions) > 1
+
+    md: list[str] = ["# HIL evaluation report", ""]
+    body: list[str] = ["<h1>HIL evaluation report</h1>"]
+    intro = (f"{len(sessions)} session(s); software version {__version__}. Errors are estimate minus ground truth; "
+             "angles in degrees wrapped to ±180°, positions in mm.")
+    md += [intro, ""]
+    body.append(f"<p>{html.escape(intro)}</p>")
+
+    headline = tables.headline_table([(lab, s.metrics, s.config_summary) for lab, s in zip(labels, sessions)])
+    sampling = tables.sampling_table([(lab, s.metrics, s.work_mode) for lab, s in zip(labels, sessions)],
+                                     "as recorded; lost samples from sequence-number gaps, CRC errors from the decoder")
+    md += ["## Summary", "", headline.markdown(), sampling.markdown()]
+    body += ["<h2>Summary</h2>", headline.html(), sampling.html()]
+
+    if comparison:
+        fig = Figure("comparison", "Pose error boxplots of every session side by side.",
+                     figures.session_comparison(sessions, COMPARISON_METHODS))
+        (fig_dir / "comparison.png").write_bytes(fig.png)
+        md += ["## Comparison", "", f"![{fig.caption}](figures/comparison.png)", "", f"*{fig.caption}*", ""]
+        body += ["<h2>Comparison</h2>", _img_tag(fig, "session comparison")]
+
+    for label, s in zip(labels, sessions):
+        prefix = f"{_slug(label)}_" if comparison else ""
+        src = s.metrics.get("source", {})
+        md += [f"## Session {label}", "", f"- recording: `{src.get('session', '?')}`",
+               f"- ground truth: {src.get('ground_truth', '?')}", f"- configuration: {s.config_summary}", ""]
+        body += [f"<h2>Session {html.escape(label)}</h2>", "<ul>",
+                 f"<li>recording: <code>{html.escape(str(src.get('session', '?')))}</code></li>",
+                 f"<li>ground truth: {html.escape(str(src.get('ground_truth', '?')))}</li>",
+                 f"<li>configuration: {html.escape(s.config_summary)}</li></ul>"]
+        for note in s.notes:
+            md.append(f"> {note}")
+            body.append(f"<p><em>{html.escape(note)}</em></p>")
+        for fig in session_figures(s):
+            name = f"{prefix}{fig.key}.png"
+            (fig_dir / name).write_bytes(fig.png)
+            md += [f"![{fig.key}](figures/{name})", "", f"*{fig.caption}*", ""]
+            body.append(_img_tag(fig, f"{label} {fig.key}"))
+        for table in (tables.orientation_table(s.metrics, s.config_summary),
+                      tables.pose_table(s.metrics, s.config_summary),
+                      tables.length_table(s.metrics, s.config_summary)):
+            md.append(table.markdown())
+            body.append(table.html())
+        if s.config_toml:
+            md += ["Estimator configuration:", "", "```toml", s.config_toml.rstrip(), "```", ""]
+            body.append(f"<p>Estimator configuration:</p><pre>{html.escape(s.config_toml)}</pre>")
+
+    html_path = out_dir / "report.html"
+    html_path.write_text("<!DOCTYPE html><html><head><meta charset=\"utf-8\"><title>HIL evaluation report</title>"
+                         + STYLE + "</head><body>" + "\n".join(body) + ONLOAD_SCRIPT + "</body></html>\n",
+                         encoding="utf-8")
+    md_path = out_dir / "report.md"
+    md_path.write_text("\n".join(md) + "\n", encoding="utf-8")
+    metrics_path = out_dir / "metrics.json"
+    if comparison:
+        doc = {"format": "hil-metrics-comparison/1",
+               "sessions": [dict(s.metrics, label=lab) for lab, s in zip(labels, sessions)]}
+    else:
+        doc = sessions[0].metrics
+    metrics_path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return ReportPaths(html_path, md_path, metrics_path, fig_dir)
+
+
+def _unique_labels(labels: list[str]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for lab in labels:
+        seen[lab] = seen.get(lab, 0) + 1
+        out.append(lab if seen[lab] == 1 else f"{lab}#{seen[lab]}")
+    return out
