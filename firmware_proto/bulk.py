@@ -75,7 +75,7 @@ class CaptureArrays:
     Each table has ``index`` (the frame's position among all delimited frames of the
     capture, for wire order), ``seq``, ``flags`` and one array per field (arrays of N
     values are (n, N) columns). A ``bytes<=N`` field is an (n, N) zero-padded uint8
-    column plus ``<name>_len``.
+    column plus ``<name>_len``. Keys starting with ``_`` hold the raw payload rows.
     """
 
     counters: Counters
@@ -83,24 +83,25 @@ class CaptureArrays:
 
     def frames(self) -> list[Frame]:
         """The accepted frames as message objects, in wire order."""
-        slots: dict[int, Frame] = {}
+        total = sum(len(t["index"]) for t in self.tables.values())
+        if not total:
+            return []
+        slots: list = [None] * (1 + max(int(t["index"][-1]) for t in self.tables.values()))
+        new_frame = tuple.__new__  # Frame is a NamedTuple; this skips its Python-level __new__
         for name, table in self.tables.items():
             cls = next(c for c in MESSAGES if c.NAME == name)
-            var = _variable_field(cls)
-            columns = []
-            for fname, ftype, count in cls.FIELDS:
-                col = table[fname]
-                if var and fname == var[0]:
-                    lens = table[fname + "_len"].tolist()
-                    columns.append([bytes(row[:n]) for row, n in zip(col, lens)])
-                elif col.ndim == 2:
-                    columns.append(list(map(tuple, col.tolist())))
-                else:
-                    columns.append(col.tolist())
-            msgs = [cls(*vals) for vals in zip(*columns)] if columns else [cls() for _ in range(len(table["index"]))]
+            if "_payload" in table:
+                # struct.iter_unpack over the rows is C speed; numpy .tolist() per field is not
+                block = table["_payload"].tobytes()
+                from_flat = cls.from_flat
+                msgs = [from_flat(v) for v in cls.PAYLOAD_STRUCT.iter_unpack(block)]
+            elif cls.FIELDS:
+                msgs = [cls.decode_payload(bytes(row[: int(n)])) for row, n in zip(table["_payload_var"], table["_len"])]
+            else:
+                msgs = [cls() for _ in range(len(table["index"]))]
             for i, m, s, f in zip(table["index"].tolist(), msgs, table["seq"].tolist(), table["flags"].tolist()):
-                slots[i] = Frame(m, s, f)
-        return [slots[i] for i in sorted(slots)]
+                slots[i] = new_frame(Frame, (m, s, f))
+        return [f for f in slots if f is not None]
 
 
 def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, parts: dict[str, list]) -> None:
@@ -152,6 +153,13 @@ def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, 
         payload = np.ascontiguousarray(dec[4 : 4 + payload_len, rows].T)
         values = payload.view(_dtype(cls, payload_len)).reshape(len(rows)) if payload_len else None
         table = {"index": seg_index[rows], "seq": seq[rows], "flags": flags[rows]}
+        if cls.FIELDS and cls.PAYLOAD_MIN == cls.PAYLOAD_MAX:
+            table["_payload"] = payload
+        elif cls.FIELDS:
+            padded = np.zeros((len(rows), cls.PAYLOAD_MAX), dtype=np.uint8)
+            padded[:, :payload_len] = payload
+            table["_payload_var"] = padded
+            table["_len"] = np.full(len(rows), payload_len, dtype=np.uint8)
         var = _variable_field(cls)
         for fname, _, _ in cls.FIELDS:
             if var and fname == var[0]:

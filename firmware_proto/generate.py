@@ -71,7 +71,6 @@ def generate_python(schema: Schema) -> str:
     w(f"MAX_PAYLOAD = {schema.max_payload}")
     w("# CRC-32 of firmware_proto.schema.Schema.canonical(); INFO carries the device's.")
     w(f"SCHEMA_HASH = {schema.schema_hash:#010x}")
-    w("")
     for m in schema.messages:
         fmt = _struct_format(m)
         sname = f"_{m.name}"
@@ -79,6 +78,10 @@ def generate_python(schema: Schema) -> str:
         w("")
         if m.fields and fmt != "<":
             w(f'{sname} = struct.Struct("{fmt}")')
+        if not m.variable:
+            # header + payload + CRC in one unpack, for the streaming decoder's hot path
+            w(f'{sname}_FRAME = struct.Struct("<BBH{fmt[1:]}H")')
+        if (m.fields and fmt != "<") or not m.variable:
             w("")
             w("")
         w("@dataclass(slots=True)")
@@ -96,6 +99,8 @@ def generate_python(schema: Schema) -> str:
         w(f'    DIR: ClassVar[str] = "{m.dir}"')
         w(f"    PAYLOAD_MIN: ClassVar[int] = {m.min_payload}")
         w(f"    PAYLOAD_MAX: ClassVar[int] = {m.max_payload}")
+        if m.fields and _struct_format(m) != "<":
+            w(f"    PAYLOAD_STRUCT: ClassVar[struct.Struct] = {sname}  # the fixed-size fields")
         fields_tuple = "".join(f'("{f.name}", "{f.type}", {f.count}), ' for f in m.fields)
         w(f"    FIELDS: ClassVar[tuple] = ({fields_tuple})")
         w("")
@@ -147,6 +152,32 @@ def generate_python(schema: Schema) -> str:
                     i += 1
             if var:
                 args.append(f"bytes(data[{m.fixed_size}:])")
+            w(f"        return cls({', '.join(args)})")
+        if fixed and not var:
+            w("")
+            w("    @classmethod")
+            w(f"    def from_flat(cls, v: tuple) -> {m.class_name}:")
+            w('        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""')
+            w(f"        return cls({', '.join(args)})")
+        w("")
+        w("    @classmethod")
+        w(f"    def decode_frame(cls, raw: bytes) -> {m.class_name}:")
+        w('        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""')
+        if m.variable:
+            w("        return cls.decode_payload(raw[4:-2])")
+        elif not m.fields:
+            w("        return cls()")
+        else:
+            w(f"        v = {sname}_FRAME.unpack(raw)")
+            args = []
+            i = 3
+            for f in m.fields:
+                if f.is_array:
+                    args.append(f"v[{i}:{i + f.count}]")
+                    i += f.count
+                else:
+                    args.append(f"v[{i}]")
+                    i += 1
             w(f"        return cls({', '.join(args)})")
     w("")
     w("")

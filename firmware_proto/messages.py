@@ -20,6 +20,7 @@ SCHEMA_HASH = 0x07301a42
 
 
 _PING = struct.Struct("<I")
+_PING_FRAME = struct.Struct("<BBHIH")
 
 
 @dataclass(slots=True)
@@ -33,6 +34,7 @@ class Ping:
     DIR: ClassVar[str] = "h2d"
     PAYLOAD_MIN: ClassVar[int] = 4
     PAYLOAD_MAX: ClassVar[int] = 4
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _PING  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("host_time_us", "u32", 1), )
 
     def encode_payload(self) -> bytes:
@@ -48,7 +50,20 @@ class Ping:
         v = _PING.unpack(data)
         return cls(v[0])
 
+    @classmethod
+    def from_flat(cls, v: tuple) -> Ping:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Ping:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _PING_FRAME.unpack(raw)
+        return cls(v[3])
+
+
 _PONG = struct.Struct("<II")
+_PONG_FRAME = struct.Struct("<BBHIIH")
 
 
 @dataclass(slots=True)
@@ -63,6 +78,7 @@ class Pong:
     DIR: ClassVar[str] = "d2h"
     PAYLOAD_MIN: ClassVar[int] = 8
     PAYLOAD_MAX: ClassVar[int] = 8
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _PONG  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("host_time_us", "u32", 1), ("device_time_us", "u32", 1), )
 
     def encode_payload(self) -> bytes:
@@ -78,6 +94,19 @@ class Pong:
         v = _PONG.unpack(data)
         return cls(v[0], v[1])
 
+    @classmethod
+    def from_flat(cls, v: tuple) -> Pong:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Pong:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _PONG_FRAME.unpack(raw)
+        return cls(v[3], v[4])
+
+
+_GET_INFO_FRAME = struct.Struct("<BBHH")
 
 
 @dataclass(slots=True)
@@ -100,7 +129,14 @@ class GetInfo:
             raise ProtocolError(f"GET_INFO payload is {len(data)} bytes, expected 0")
         return cls()
 
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> GetInfo:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        return cls()
+
+
 _INFO = struct.Struct("<BBI3BI16BBBBBI")
+_INFO_FRAME = struct.Struct("<BBHBBI3BI16BBBBBIH")
 
 
 @dataclass(slots=True)
@@ -124,6 +160,7 @@ class Info:
     DIR: ClassVar[str] = "d2h"
     PAYLOAD_MIN: ClassVar[int] = 37
     PAYLOAD_MAX: ClassVar[int] = 37
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _INFO  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("proto_major", "u8", 1), ("proto_minor", "u8", 1), ("schema_hash", "u32", 1), ("fw_version", "u8[3]", 3), ("boot_id", "u32", 1), ("rig_id", "u8[16]", 16), ("imu_count", "u8", 1), ("pot_count", "u8", 1), ("sensor_mask", "u8", 1), ("device_kind", "u8", 1), ("min_period_us", "u32", 1), )
 
     def encode_payload(self) -> bytes:
@@ -139,7 +176,20 @@ class Info:
         v = _INFO.unpack(data)
         return cls(v[0], v[1], v[2], v[3:6], v[6], v[7:23], v[23], v[24], v[25], v[26], v[27])
 
+    @classmethod
+    def from_flat(cls, v: tuple) -> Info:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1], v[2], v[3:6], v[6], v[7:23], v[23], v[24], v[25], v[26], v[27])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Info:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _INFO_FRAME.unpack(raw)
+        return cls(v[3], v[4], v[5], v[6:9], v[9], v[10:26], v[26], v[27], v[28], v[29], v[30])
+
+
 _CONFIGURE = struct.Struct("<IBBH")
+_CONFIGURE_FRAME = struct.Struct("<BBHIBBHH")
 
 
 @dataclass(slots=True)
@@ -156,6 +206,7 @@ class Configure:
     DIR: ClassVar[str] = "h2d"
     PAYLOAD_MIN: ClassVar[int] = 8
     PAYLOAD_MAX: ClassVar[int] = 8
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _CONFIGURE  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("period_us", "u32", 1), ("sensor_mask", "u8", 1), ("work_mode", "u8", 1), ("watchdog_ms", "u16", 1), )
 
     def encode_payload(self) -> bytes:
@@ -171,6 +222,19 @@ class Configure:
         v = _CONFIGURE.unpack(data)
         return cls(v[0], v[1], v[2], v[3])
 
+    @classmethod
+    def from_flat(cls, v: tuple) -> Configure:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1], v[2], v[3])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Configure:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _CONFIGURE_FRAME.unpack(raw)
+        return cls(v[3], v[4], v[5], v[6])
+
+
+_START_FRAME = struct.Struct("<BBHH")
 
 
 @dataclass(slots=True)
@@ -193,6 +257,13 @@ class Start:
             raise ProtocolError(f"START payload is {len(data)} bytes, expected 0")
         return cls()
 
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Start:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        return cls()
+
+
+_STOP_FRAME = struct.Struct("<BBHH")
 
 
 @dataclass(slots=True)
@@ -215,6 +286,13 @@ class Stop:
             raise ProtocolError(f"STOP payload is {len(data)} bytes, expected 0")
         return cls()
 
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Stop:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        return cls()
+
+
+_GET_STATUS_FRAME = struct.Struct("<BBHH")
 
 
 @dataclass(slots=True)
@@ -237,7 +315,14 @@ class GetStatus:
             raise ProtocolError(f"GET_STATUS payload is {len(data)} bytes, expected 0")
         return cls()
 
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> GetStatus:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        return cls()
+
+
 _SAMPLE = struct.Struct("<I24h3H3bB")
+_SAMPLE_FRAME = struct.Struct("<BBHI24h3H3bBH")
 
 
 @dataclass(slots=True)
@@ -255,6 +340,7 @@ class Sample:
     DIR: ClassVar[str] = "d2h"
     PAYLOAD_MIN: ClassVar[int] = 62
     PAYLOAD_MAX: ClassVar[int] = 62
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _SAMPLE  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("imu", "i16[24]", 24), ("pot", "u16[3]", 3), ("drive", "i8[3]", 3), ("state", "u8", 1), )
 
     def encode_payload(self) -> bytes:
@@ -270,7 +356,20 @@ class Sample:
         v = _SAMPLE.unpack(data)
         return cls(v[0], v[1:25], v[25:28], v[28:31], v[31])
 
+    @classmethod
+    def from_flat(cls, v: tuple) -> Sample:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1:25], v[25:28], v[28:31], v[31])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Sample:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _SAMPLE_FRAME.unpack(raw)
+        return cls(v[3], v[4:28], v[28:31], v[31:34], v[34])
+
+
 _SET_TARGETS = struct.Struct("<3I")
+_SET_TARGETS_FRAME = struct.Struct("<BBH3IH")
 
 
 @dataclass(slots=True)
@@ -284,6 +383,7 @@ class SetTargets:
     DIR: ClassVar[str] = "h2d"
     PAYLOAD_MIN: ClassVar[int] = 12
     PAYLOAD_MAX: ClassVar[int] = 12
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _SET_TARGETS  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("length_um", "u32[3]", 3), )
 
     def encode_payload(self) -> bytes:
@@ -299,7 +399,20 @@ class SetTargets:
         v = _SET_TARGETS.unpack(data)
         return cls(v[0:3])
 
+    @classmethod
+    def from_flat(cls, v: tuple) -> SetTargets:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0:3])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> SetTargets:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _SET_TARGETS_FRAME.unpack(raw)
+        return cls(v[3:6])
+
+
 _STATUS = struct.Struct("<IIIIIIII")
+_STATUS_FRAME = struct.Struct("<BBHIIIIIIIIH")
 
 
 @dataclass(slots=True)
@@ -320,6 +433,7 @@ class Status:
     DIR: ClassVar[str] = "d2h"
     PAYLOAD_MIN: ClassVar[int] = 32
     PAYLOAD_MAX: ClassVar[int] = 32
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _STATUS  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("uptime_us", "u32", 1), ("rx_crc_errors", "u32", 1), ("rx_framing_errors", "u32", 1), ("tx_frames_skipped", "u32", 1), ("loop_overruns", "u32", 1), ("i2c_errors", "u32", 1), ("watchdog_trips", "u32", 1), ("samples_sent", "u32", 1), )
 
     def encode_payload(self) -> bytes:
@@ -335,7 +449,20 @@ class Status:
         v = _STATUS.unpack(data)
         return cls(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7])
 
+    @classmethod
+    def from_flat(cls, v: tuple) -> Status:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Status:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _STATUS_FRAME.unpack(raw)
+        return cls(v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10])
+
+
 _ACK = struct.Struct("<BH")
+_ACK_FRAME = struct.Struct("<BBHBHH")
 
 
 @dataclass(slots=True)
@@ -350,6 +477,7 @@ class Ack:
     DIR: ClassVar[str] = "d2h"
     PAYLOAD_MIN: ClassVar[int] = 3
     PAYLOAD_MAX: ClassVar[int] = 3
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _ACK  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("acked_id", "u8", 1), ("acked_seq", "u16", 1), )
 
     def encode_payload(self) -> bytes:
@@ -365,7 +493,20 @@ class Ack:
         v = _ACK.unpack(data)
         return cls(v[0], v[1])
 
+    @classmethod
+    def from_flat(cls, v: tuple) -> Ack:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Ack:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _ACK_FRAME.unpack(raw)
+        return cls(v[3], v[4])
+
+
 _NACK = struct.Struct("<BHB")
+_NACK_FRAME = struct.Struct("<BBHBHBH")
 
 
 @dataclass(slots=True)
@@ -381,6 +522,7 @@ class Nack:
     DIR: ClassVar[str] = "d2h"
     PAYLOAD_MIN: ClassVar[int] = 4
     PAYLOAD_MAX: ClassVar[int] = 4
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _NACK  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("acked_id", "u8", 1), ("acked_seq", "u16", 1), ("reason", "u8", 1), )
 
     def encode_payload(self) -> bytes:
@@ -395,6 +537,18 @@ class Nack:
             raise ProtocolError(f"NACK payload is {len(data)} bytes, expected 4")
         v = _NACK.unpack(data)
         return cls(v[0], v[1], v[2])
+
+    @classmethod
+    def from_flat(cls, v: tuple) -> Nack:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1], v[2])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Nack:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _NACK_FRAME.unpack(raw)
+        return cls(v[3], v[4], v[5])
+
 
 _LOG = struct.Struct("<B")
 
@@ -411,6 +565,7 @@ class Log:
     DIR: ClassVar[str] = "d2h"
     PAYLOAD_MIN: ClassVar[int] = 1
     PAYLOAD_MAX: ClassVar[int] = 65
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _LOG  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("level", "u8", 1), ("text", "bytes<=64", 64), )
 
     def encode_payload(self) -> bytes:
@@ -428,7 +583,14 @@ class Log:
         v = _LOG.unpack_from(data)
         return cls(v[0], bytes(data[1:]))
 
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Log:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        return cls.decode_payload(raw[4:-2])
+
+
 _ONBOARD = struct.Struct("<IB4f3fH")
+_ONBOARD_FRAME = struct.Struct("<BBHIB4f3fHH")
 
 
 @dataclass(slots=True)
@@ -446,6 +608,7 @@ class Onboard:
     DIR: ClassVar[str] = "d2h"
     PAYLOAD_MIN: ClassVar[int] = 35
     PAYLOAD_MAX: ClassVar[int] = 35
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _ONBOARD  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("work_mode", "u8", 1), ("angle_deg", "f32[4]", 4), ("pose", "f32[3]", 3), ("compute_us", "u16", 1), )
 
     def encode_payload(self) -> bytes:
@@ -461,7 +624,20 @@ class Onboard:
         v = _ONBOARD.unpack(data)
         return cls(v[0], v[1], v[2:6], v[6:9], v[9])
 
+    @classmethod
+    def from_flat(cls, v: tuple) -> Onboard:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1], v[2:6], v[6:9], v[9])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Onboard:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _ONBOARD_FRAME.unpack(raw)
+        return cls(v[3], v[4], v[5:9], v[9:12], v[12])
+
+
 _SIM_TRUTH = struct.Struct("<I3f3f4f")
+_SIM_TRUTH_FRAME = struct.Struct("<BBHI3f3f4fH")
 
 
 @dataclass(slots=True)
@@ -478,6 +654,7 @@ class SimTruth:
     DIR: ClassVar[str] = "d2h"
     PAYLOAD_MIN: ClassVar[int] = 44
     PAYLOAD_MAX: ClassVar[int] = 44
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _SIM_TRUTH  # the fixed-size fields
     FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("pose", "f32[3]", 3), ("length_mm", "f32[3]", 3), ("angle_deg", "f32[4]", 4), )
 
     def encode_payload(self) -> bytes:
@@ -492,6 +669,17 @@ class SimTruth:
             raise ProtocolError(f"SIM_TRUTH payload is {len(data)} bytes, expected 44")
         v = _SIM_TRUTH.unpack(data)
         return cls(v[0], v[1:4], v[4:7], v[7:11])
+
+    @classmethod
+    def from_flat(cls, v: tuple) -> SimTruth:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1:4], v[4:7], v[7:11])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> SimTruth:
+        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+        v = _SIM_TRUTH_FRAME.unpack(raw)
+        return cls(v[3], v[4:7], v[7:10], v[10:14])
 
 
 MESSAGES: tuple[type, ...] = (Ping, Pong, GetInfo, Info, Configure, Start, Stop, GetStatus, Sample, SetTargets, Status, Ack, Nack, Log, Onboard, SimTruth,)

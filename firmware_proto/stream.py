@@ -10,7 +10,7 @@ from __future__ import annotations
 from binascii import crc_hqx
 
 from firmware_proto.codec import Counters, Frame
-from firmware_proto.framing import FLAGS_INCOMPATIBLE, HEADER, MAX_ENCODED, MIN_RAW, CobsDecodeError, cobs_decode
+from firmware_proto.framing import FLAGS_INCOMPATIBLE, MAX_ENCODED, MIN_RAW, CobsDecodeError, cobs_decode
 from firmware_proto.messages import BY_ID
 
 
@@ -20,7 +20,7 @@ class StreamDecoder:
         self._pending = b""
         self._discarding = False
         # id -> (class, min payload, max payload): one dict lookup per frame
-        self._table = {i: (c, c.PAYLOAD_MIN, c.PAYLOAD_MAX) for i, c in BY_ID.items()}
+        self._table = {i: (c.decode_frame, c.PAYLOAD_MIN + 6, c.PAYLOAD_MAX + 6) for i, c in BY_ID.items()}
 
     @property
     def pending_bytes(self) -> int:
@@ -49,7 +49,7 @@ class StreamDecoder:
         out: list[Frame] = []
         append = out.append
         table = self._table
-        unpack_header = HEADER.unpack_from
+        new_frame = tuple.__new__  # Frame is a NamedTuple; this skips its Python-level __new__
         n_oversize = n_cobs = n_length = n_crc = n_incompat = n_unknown = 0
         for seg in parts:
             if not seg:
@@ -69,19 +69,19 @@ class StreamDecoder:
             if crc_hqx(raw, 0xFFFF):
                 n_crc += 1
                 continue
-            msg_id, flags, seq = unpack_header(raw)
+            flags = raw[1]
             if flags & FLAGS_INCOMPATIBLE:
                 n_incompat += 1
                 continue
-            entry = table.get(msg_id)
+            entry = table.get(raw[0])
             if entry is None:
                 n_unknown += 1
                 continue
-            cls, lo, hi = entry
-            if not lo <= n - 6 <= hi:
+            decode, lo, hi = entry
+            if not lo <= n <= hi:
                 n_length += 1
                 continue
-            append(Frame(cls.decode_payload(raw[4:-2]), seq, flags))
+            append(new_frame(Frame, (decode(raw), raw[2] | raw[3] << 8, flags)))
         c.frames += len(out)
         c.oversize += n_oversize
         c.cobs += n_cobs
