@@ -37,32 +37,65 @@ def unwrap_seq(seq, modulus: int = SEQ_MODULUS) -> np.ndarray:
     return np.concatenate([[seq[0]], seq[0] + np.cumsum(steps)])
 
 
-def sampling_stats(t_us, seq, crc_errors: int = 0, window: int = TABLE2_WINDOW) -> SamplingStats:
+def lost_samples_before(frame_seq, is_sample, truth_follows_sample: bool = False) -> np.ndarray:
+    """How many SAMPLE frames were lost just before each received sample.
+
+    `frame_seq`: sequence numbers of every accepted device frame in wire order (the device
+    numbers all its frames, wrapping at 2^16); `is_sample`: which of them are SAMPLE.
+    A run of g missing numbers after a frame is g lost frames. Without simulation truth
+    nearly all traffic is samples, so all g count as samples; an emulator that sends a
+    SIM_TRUTH right after each SAMPLE alternates the two, so a run that starts after a
+    SAMPLE holds g // 2 samples and one that starts after a SIM_TRUTH (g + 1) // 2.
+    Returns an int64 array with one entry per sample.
+    """
+    seq_u = unwrap_seq(frame_seq)
+    is_sample = np.asarray(is_sample, dtype=bool).ravel()
+    if seq_u.size != is_sample.size:
+        raise ValueError(f"{seq_u.size} sequence numbers but {is_sample.size} frame kinds")
+    sample_pos = np.flatnonzero(is_sample)
+    lost = np.zeros(sample_pos.size, dtype=np.int64)
+    if seq_u.size < 2 or sample_pos.size == 0:
+        return lost
+    gaps = np.maximum(np.diff(seq_u) - 1, 0)
+    if truth_follows_sample:
+        after_sample = is_sample[:-1]
+        in_gap = np.where(after_sample, gaps // 2, (gaps + 1) // 2)
+    else:
+        in_gap = gaps
+    # the gap after frame j precedes the first sample at position >= j + 1
+    target = np.searchsorted(sample_pos, np.arange(1, seq_u.size), side="left")
+    inside = target < sample_pos.size
+    np.add.at(lost, target[inside], in_gap[inside])
+    return lost
+
+
+def sampling_stats(t_us, lost_before=None, crc_errors: int = 0, window: int = TABLE2_WINDOW) -> SamplingStats:
     """Table 2 statistics of received samples.
 
     `t_us`: unwrapped device timestamps of the received samples (µs), in arrival order.
-    `seq`: their frame sequence numbers (wrapping at 2^16); a jump of k > 1 means k - 1
-    samples were lost. The mean period is taken over the first `window` intervals
-    (all of them when the session is shorter), exactly as the paper's 1000 measurements.
+    `lost_before[i]`: samples lost between received samples i-1 and i (see
+    `lost_samples_before`); none when omitted. The mean period is taken over the first
+    `window` sample periods (all when the session is shorter), like the paper's 1000
+    measurements; an interval spanning lost samples counts as that many periods.
     """
     t = np.asarray(t_us, dtype=np.int64).ravel()
     n = int(t.size)
-    seq_u = unwrap_seq(seq)
-    if seq_u.size != n:
-        raise ValueError(f"{n} timestamps but {seq_u.size} sequence numbers")
-    lost = int(np.sum(np.diff(seq_u) - 1)) if n > 1 else 0
+    lost_b = np.zeros(n, dtype=np.int64) if lost_before is None else np.asarray(lost_before, dtype=np.int64).ravel()
+    if lost_b.size != n:
+        raise ValueError(f"{n} timestamps but {lost_b.size} lost-sample counts")
+    lost = int(lost_b[1:].sum()) if n > 1 else 0
     if n < 2:
         return SamplingStats(None, None, n, lost, int(crc_errors), 0)
-    intervals = np.diff(t)[:window]
-    # A lost sample widens one interval; the paper's mean counts measurements taken, so
-    # each interval is divided by the number of periods it spans.
-    spans = np.diff(seq_u)[:window]
-    mean_period_us = float(intervals.sum() / spans.sum())
+    spans = 1 + lost_b[1:]
+    periods = np.cumsum(spans)
+    last = int(np.searchsorted(periods, window, side="right"))  # intervals within the window
+    last = max(last, 1)
+    mean_period_us = float((t[last] - t[0]) / periods[last - 1])
     return SamplingStats(
         rate_hz=1e6 / mean_period_us if mean_period_us > 0 else None,
         mean_period_us=mean_period_us,
         samples=n,
         lost=lost,
         crc_errors=int(crc_errors),
-        window=int(intervals.size),
+        window=int(periods[last - 1]),
     )

@@ -47,7 +47,7 @@ def test_metrics_layout_and_values_come_from_the_error_arrays():
     poses = {m: truth_pose + rng.normal(0, 2, truth_pose.shape) for m in pose_method_names()}
     truth_len = 200 + 20 * np.column_stack([np.sin(t), np.cos(t), np.sin(2 * t)])
     lengths = truth_len + 0.5
-    sampling = sampling_stats((t * 1e6).astype(np.int64), np.arange(n))
+    sampling = sampling_stats((t * 1e6).astype(np.int64))
     m = compute_metrics(
         period_s=period_s, truth_pose=truth_pose, truth_angles_deg=truth_angles, angles_deg=angles,
         poses=poses, lengths_mm=lengths, truth_lengths_mm=truth_len, sampling=sampling,

@@ -27,7 +27,7 @@ def synthetic_session(label="synthetic", seed=0, n=800, period_s=1 / 57.85) -> E
         poses[m] = truth_pose + rng.normal(0, s, truth_pose.shape)
     truth_len = 200 + 20 * np.column_stack([np.sin(t), np.cos(t), np.sin(2 * t)])
     lengths = truth_len + rng.normal(-1, 0.5, truth_len.shape)
-    sampling = sampling_stats((t * 1e6).astype(np.int64), np.arange(n))
+    sampling = sampling_stats((t * 1e6).astype(np.int64))
     metrics = compute_metrics(
         period_s=period_s, truth_pose=truth_pose, truth_angles_deg=truth_angles, angles_deg=angles, poses=poses,
         lengths_mm=lengths, truth_lengths_mm=truth_len, sampling=sampling,
