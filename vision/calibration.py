@@ -1,0 +1,249 @@
+"""Pixels → base-frame millimetres on the mechanism plane.
+
+Two kinds, one file format (JSON, ``"kind"`` selects):
+
+* ``scale``: x = (u − U0)·S, y = (V0 − v)·S. The image u axis is base +x and image up
+  is base +y; no lens model. Good for a camera square to the plane.
+* ``homography``: undistort with the lens model (K, k1 k2 p1 p2 k3), then a plane
+  homography. Fitted from point correspondences (checkerboard corners, base-joint
+  markers, surveyed points). Without a known lens, radial distortion (k1, k2) about
+  the image centre is estimated together with the homography from the same points
+  (one view of a planar target fixes the pixel → plane map, which is all we need).
+
+Residuals are reported in millimetres on the plane.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+
+from vision.camera import apply_homography, undistort_points
+from vision.errors import CalibrationError
+
+FORMAT = "hil-vision-calibration/1"
+
+
+@dataclass(frozen=True)
+class Calibration:
+    kind: str  # "scale" or "homography"
+    mm_per_px: float = math.nan
+    origin_px: tuple[float, float] = (math.nan, math.nan)
+    H_mm_from_px: np.ndarray | None = None  # undistorted pixels → plane mm
+    camera_matrix: np.ndarray | None = None
+    dist_coeffs: np.ndarray | None = None
+    image_size: tuple[int, int] | None = None
+    residual_rms_mm: float = math.nan
+    residual_max_mm: float = math.nan
+    n_points: int = 0
+    source: str = ""
+    _H_px_from_mm: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        if self.kind == "homography":
+            object.__setattr__(self, "_H_px_from_mm", np.linalg.inv(self.H_mm_from_px))
+
+    # --- construction ----------------------------------------------------------------
+
+    @classmethod
+    def scale(cls, mm_per_px: float, origin_px) -> "Calibration":
+        if not (mm_per_px > 0 and math.isfinite(mm_per_px)):
+            raise CalibrationError(f"--mm-per-px must be a positive number, got {mm_per_px}")
+        u0, v0 = map(float, origin_px)
+        return cls("scale", mm_per_px=float(mm_per_px), origin_px=(u0, v0), source="scale")
+
+    @classmethod
+    def from_points(
+        cls,
+        image_px,
+        plane_mm,
+        *,
+        camera_matrix=None,
+        dist_coeffs=None,
+        image_size=None,
+        estimate_distortion: bool | None = None,
+        source: str = "points",
+    ) -> "Calibration":
+        """Fit from correspondences: observed pixels (N, 2) ↔ plane points (N, 2) mm.
+
+        With ``camera_matrix``/``dist_coeffs`` the pixels are undistorted first; otherwise,
+        if ``estimate_distortion`` (default: when N ≥ 12), k1 and k2 are fitted jointly.
+        """
+        px = np.asarray(image_px, dtype=float).reshape(-1, 2)
+        mm = np.asarray(plane_mm, dtype=float).reshape(-1, 2)
+        if px.shape != mm.shape:
+            raise CalibrationError(f"{source}: {len(px)} image points but {len(mm)} plane points")
+        if len(px) < 4:
+            raise CalibrationError(f"{source}: a homography needs at least 4 points, got {len(px)}")
+        if not (np.all(np.isfinite(px)) and np.all(np.isfinite(mm))):
+            raise CalibrationError(f"{source}: non-finite point coordinates")
+        if image_size is None:
+            image_size = (int(math.ceil(px[:, 0].max())) + 1, int(math.ceil(px[:, 1].max())) + 1)
+        if camera_matrix is not None:
+            K = np.asarray(camera_matrix, dtype=float)
+            dist = np.zeros(5) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=float).ravel()
+            und = undistort_points(px, K, dist)
+            H = _fit_homography(und, mm, source)
+        else:
+            w, h = image_size
+            f = float(max(w, h))  # nominal focal length: distortion is in units of it
+            K = np.array([[f, 0, (w - 1) / 2], [0, f, (h - 1) / 2], [0, 0, 1.0]])
+            dist = np.zeros(5)
+            H = _fit_homography(px, mm, source)
+            if estimate_distortion is None:
+                estimate_distortion = len(px) >= 12
+            if estimate_distortion:
+                H, dist = _fit_homography_radial(px, mm, K, H)
+        cal = cls(
+            "homography",
+            H_mm_from_px=H,
+            camera_matrix=K,
+            dist_coeffs=dist,
+            image_size=tuple(int(v) for v in image_size),
+            n_points=len(px),
+            source=source,
+        )
+        err = np.hypot(*(cal.px_to_mm(px) - mm).T)
+        return cal._with_residuals(err)
+
+    def _with_residuals(self, err_mm) -> "Calibration":
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if not k.startswith("_")}
+        d["residual_rms_mm"] = float(np.sqrt(np.mean(err_mm**2)))
+        d["residual_max_mm"] = float(np.max(err_mm))
+        return Calibration(**d)
+
+    # --- mapping ---------------------------------------------------------------------
+
+    def px_to_mm(self, px) -> np.ndarray:
+        p = np.asarray(px, dtype=float)
+        if self.kind == "scale":
+            u0, v0 = self.origin_px
+            return np.stack([(p[..., 0] - u0) * self.mm_per_px, (v0 - p[..., 1]) * self.mm_per_px], axis=-1)
+        if np.any(self.dist_coeffs):
+            p = undistort_points(p, self.camera_matrix, self.dist_coeffs)
+        return apply_homography(self.H_mm_from_px, p)
+
+    def mm_to_px(self, mm) -> np.ndarray:
+        q = np.asarray(mm, dtype=float)
+        if self.kind == "scale":
+            u0, v0 = self.origin_px
+            return np.stack([q[..., 0] / self.mm_per_px + u0, v0 - q[..., 1] / self.mm_per_px], axis=-1)
+        p = apply_homography(self._H_px_from_mm, q)
+        if np.any(self.dist_coeffs):
+            p = _distort(p, self.camera_matrix, self.dist_coeffs)
+        return p
+
+    def mm_per_px_at(self, px) -> float:
+        """Local plane scale (mm per pixel) at a pixel, for sizing search windows."""
+        if self.kind == "scale":
+            return self.mm_per_px
+        p = np.asarray(px, dtype=float).reshape(2)
+        a = self.px_to_mm(np.array([p, p + (1.0, 0.0), p + (0.0, 1.0)]))
+        return float(math.sqrt(abs(np.cross(a[1] - a[0], a[2] - a[0]))))
+
+    # --- files -----------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        d = {"format": FORMAT, "kind": self.kind, "source": self.source}
+        if self.kind == "scale":
+            d.update(mm_per_px=self.mm_per_px, origin_px=list(self.origin_px))
+        else:
+            d.update(
+                H_mm_from_px=self.H_mm_from_px.tolist(),
+                camera_matrix=self.camera_matrix.tolist(),
+                dist_coeffs=self.dist_coeffs.tolist(),
+                image_size=list(self.image_size),
+                residual_rms_mm=self.residual_rms_mm,
+                residual_max_mm=self.residual_max_mm,
+                n_points=self.n_points,
+            )
+        return d
+
+    def save(self, path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def load(cls, path) -> "Calibration":
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text())
+        except OSError as exc:
+            raise CalibrationError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise CalibrationError(f"{path}: not a JSON calibration file ({exc})") from None
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+            raise CalibrationError(f"{path}: key 'format' must be {FORMAT!r}")
+        kind = doc.get("kind")
+        try:
+            if kind == "scale":
+                return cls("scale", mm_per_px=float(doc["mm_per_px"]), origin_px=tuple(map(float, doc["origin_px"])), source=str(path))
+            if kind == "homography":
+                H = np.asarray(doc["H_mm_from_px"], dtype=float).reshape(3, 3)
+                K = np.asarray(doc["camera_matrix"], dtype=float).reshape(3, 3)
+                dist = np.asarray(doc["dist_coeffs"], dtype=float).reshape(5)
+                return cls(
+                    "homography",
+                    H_mm_from_px=H,
+                    camera_matrix=K,
+                    dist_coeffs=dist,
+                    image_size=tuple(int(v) for v in doc["image_size"]),
+                    residual_rms_mm=float(doc.get("residual_rms_mm", math.nan)),
+                    residual_max_mm=float(doc.get("residual_max_mm", math.nan)),
+                    n_points=int(doc.get("n_points", 0)),
+                    source=str(path),
+                )
+        except KeyError as exc:
+            raise CalibrationError(f"{path}: missing key {exc.args[0]!r}") from None
+        except (TypeError, ValueError) as exc:
+            raise CalibrationError(f"{path}: bad value ({exc})") from None
+        raise CalibrationError(f"{path}: key 'kind' must be 'scale' or 'homography', got {kind!r}")
+
+
+def _distort(px, K, dist):
+    x = (px[..., 0] - K[0, 2]) / K[0, 0]
+    y = (px[..., 1] - K[1, 2]) / K[1, 1]
+    k1, k2, p1, p2, k3 = dist
+    r2 = x * x + y * y
+    radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2**3
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
+    yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+    return np.stack([xd * K[0, 0] + K[0, 2], yd * K[1, 1] + K[1, 2]], axis=-1)
+
+
+def _fit_homography(px, mm, source):
+    # Least squares over all points (method 0): the correspondences are trusted, and the
+    # DLT is refined by OpenCV's Levenberg-Marquardt on the reprojection error.
+    H, _ = cv2.findHomography(px.astype(np.float64), mm.astype(np.float64), 0)
+    if H is None or not np.all(np.isfinite(H)):
+        raise CalibrationError(f"{source}: points are degenerate (collinear?); no homography")
+    return H / H[2, 2]
+
+
+def _fit_homography_radial(px, mm, K, H0):
+    """Joint fit of H (mm ← undistorted px) and k1, k2, minimising plane error in mm."""
+
+    def residual(params):
+        H = np.append(params[:8], 1.0).reshape(3, 3)
+        dist = np.array([params[8], params[9], 0.0, 0.0, 0.0])
+        und = undistort_points(px, K, dist)
+        return (apply_homography(H, und) - mm).ravel()
+
+    x0 = np.concatenate([H0.ravel()[:8], [0.0, 0.0]])
+    sol = least_squares(residual, x0, method="lm", x_scale="jac")
+    H = np.append(sol.x[:8], 1.0).reshape(3, 3)
+    return H, np.array([sol.x[8], sol.x[9], 0.0, 0.0, 0.0])
+
+
+def checkerboard_points(bgr, inner_corners: tuple[int, int]):
+    """Sub-pixel inner corners of a checkerboard, (N, 2) in OpenCV's row-major order."""
+    gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY) if bgr.ndim == 3 else bgr
+    ok, corners = cv2.findChessboardCornersSB(gray, tuple(inner_corners), flags=cv2.CALIB_CB_ACCURACY)
+    if not ok:
+        return None
+    return corners.reshape(-1, 2).astype(float)

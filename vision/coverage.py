@@ -1,0 +1,99 @@
+"""Exact area coverage of pixels by an ellipse (the image of a round marker).
+
+A drawing primitive's anti-aliasing (``cv2.circle(..., LINE_AA)``) approximates the
+edge with a few grey levels and biases sub-pixel centroids by hundredths of a pixel,
+which is the size of the effect the detector tests must resolve. Here each pixel's
+value is the exact fraction of its square inside the ellipse: the ellipse is mapped
+affinely onto the unit disc, each pixel square becomes a parallelogram, and the area of
+disc ∩ convex polygon is the signed sum, over the polygon's edges, of the area of
+disc ∩ triangle(centre, edge) (a closed form of sectors and triangles).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _disc_triangle_area(ax, ay, bx, by):
+    """Signed area of unit disc ∩ triangle (origin, a, b), elementwise."""
+    dx, dy = bx - ax, by - ay
+    A = dx * dx + dy * dy
+    B = ax * dx + ay * dy
+    C = ax * ax + ay * ay - 1.0
+    disc = B * B - A * C
+    safe_A = np.where(A > 0, A, 1.0)
+    root = np.sqrt(np.maximum(disc, 0.0))
+    hit = (disc > 0) & (A > 0)
+    # Segment parameters where it enters and leaves the disc, clipped to the segment.
+    t1 = np.where(hit, np.clip((-B - root) / safe_A, 0.0, 1.0), 0.0)
+    t2 = np.where(hit, np.clip((-B + root) / safe_A, 0.0, 1.0), 0.0)
+    p1x, p1y = ax + t1 * dx, ay + t1 * dy
+    p2x, p2y = ax + t2 * dx, ay + t2 * dy
+
+    def sector(ux, uy, vx, vy):
+        return 0.5 * np.arctan2(ux * vy - uy * vx, ux * vx + uy * vy)
+
+    inside = 0.5 * (p1x * p2y - p1y * p2x)
+    return sector(ax, ay, p1x, p1y) + inside + sector(p2x, p2y, bx, by)
+
+
+def ellipse_coverage(centre_px, Q, margin_px: float = 1.0):
+    """Fraction of each pixel inside the ellipse (x − c)ᵀ Q (x − c) ≤ 1.
+
+    Returns ``(row0, col0, coverage)`` where ``coverage[i, j]`` belongs to pixel
+    (row0 + i, col0 + j); the block covers the ellipse's bounding box plus margin.
+    """
+    c = np.asarray(centre_px, dtype=float)
+    Q = np.asarray(Q, dtype=float)
+    Qinv = np.linalg.inv(Q)
+    half = np.sqrt(np.maximum(np.diag(Qinv), 0.0))  # half extents along u and v
+    col0 = int(np.floor(c[0] - half[0] - margin_px))
+    col1 = int(np.ceil(c[0] + half[0] + margin_px))
+    row0 = int(np.floor(c[1] - half[1] - margin_px))
+    row1 = int(np.ceil(c[1] + half[1] + margin_px))
+    cols = np.arange(col0, col1 + 1, dtype=float)
+    rows = np.arange(row0, row1 + 1, dtype=float)
+    # Q = L Lᵀ, y = Lᵀ (x − c) maps the ellipse onto the unit disc; areas scale by det(Lᵀ).
+    L = np.linalg.cholesky(Q)
+    M = L.T
+    det = float(np.linalg.det(M))
+    u = cols[None, :] - c[0]
+    v = rows[:, None] - c[1]
+    corners = ((-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5))  # counter-clockwise in (u, v)
+    ys = []
+    for du, dv in corners:
+        x = u + du
+        y = v + dv
+        ys.append((M[0, 0] * x + M[0, 1] * y, M[1, 0] * x + M[1, 1] * y))
+    area = np.zeros((rows.size, cols.size))
+    for k in range(4):
+        ax, ay = ys[k]
+        bx, by = ys[(k + 1) % 4]
+        area = area + _disc_triangle_area(ax, ay, bx, by)
+    # The mapped polygon has area det; orientation may flip, so take the magnitude.
+    coverage = np.clip(np.abs(area) / abs(det), 0.0, 1.0)
+    return row0, col0, coverage
+
+
+def disc_image_ellipse(H, centre_mm, radius_mm):
+    """Image (through homography H, plane → pixels) of a disc: centre and matrix Q.
+
+    The image of a circle under a homography is a conic, C_img = H⁻ᵀ C_plane H⁻¹;
+    its centre is the ellipse's area centroid (not the image of the disc centre,
+    which differs under perspective).
+    """
+    cx, cy = float(centre_mm[0]), float(centre_mm[1])
+    r = float(radius_mm)
+    Cp = np.array([[1.0, 0.0, -cx], [0.0, 1.0, -cy], [-cx, -cy, cx * cx + cy * cy - r * r]])
+    Hi = np.linalg.inv(H)
+    C = Hi.T @ Cp @ Hi
+    A = C[:2, :2]
+    b = C[:2, 2]
+    if np.linalg.det(A) <= 0:
+        raise ValueError("disc does not image to an ellipse (camera plane cuts it)")
+    if A[0, 0] < 0:
+        C = -C
+        A, b = C[:2, :2], C[:2, 2]
+    centre = -np.linalg.solve(A, b)
+    k = float(centre @ A @ centre - C[2, 2])
+    return centre, A / k

@@ -1,0 +1,568 @@
+"""Synthetic camera: renders the rig's red platform-joint markers with exact ground truth.
+
+``SyntheticCamera(rig, seed=..., effects=Effects(...)).render(pose, t_s)`` returns a BGR
+uint8 frame and a :class:`FrameTruth`. Everything random (distractor layout, sensor
+noise) derives from the seed and the frame time, so a frame is reproducible on its own.
+
+Image formation, in order:
+  scene (background, base, links, platform plate, markers, distractors, occluders)
+  × illumination (gradient, vignetting) → optical blur → sensor noise → white balance
+  → 8-bit quantisation → JPEG (optional).
+Markers are integrated over the exposure per image row (motion blur and rolling
+shutter); the frame time ``t_s`` is the middle of the exposure of row 0, row v starts
+``v · line_delay_s`` later. Links and the platform plate are drawn at ``t_s`` only:
+they are uniform grey, so their blur would not change what the detector sees.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import cv2
+import numpy as np
+
+from vision.camera import CameraModel, apply_homography
+from vision.coverage import disc_image_ellipse, ellipse_coverage
+from vision.geometry import RigGeometry
+
+# BGR colours of the scene, 0..255 reflectance at full illumination.
+BACKGROUND_BGR = (178.0, 182.0, 186.0)
+BASE_BGR = (70.0, 72.0, 75.0)
+LINK_BGR = (150.0, 140.0, 128.0)
+PLATE_BGR = (62.0, 60.0, 58.0)
+MARKER_BGR = (48.0, 42.0, 205.0)
+DISTRACTOR_BGR = ((40.0, 35.0, 200.0), (60.0, 45.0, 225.0), (35.0, 80.0, 195.0), (90.0, 40.0, 190.0))
+
+
+@dataclass(frozen=True)
+class Occlusion:
+    """A link-coloured bar over marker ``joint`` (1..3) while t_start_s ≤ t < t_end_s.
+
+    ``offset_mm`` shifts the bar sideways from the marker centre (partial occlusion)."""
+
+    joint: int
+    t_start_s: float
+    t_end_s: float
+    width_mm: float = 14.0
+    offset_mm: float = 0.0
+
+
+@dataclass(frozen=True)
+class Effects:
+    """Imaging effects; all default to an ideal camera."""
+
+    exposure_s: float = 0.0
+    line_delay_s: float = 0.0  # rolling shutter: row v is exposed v·line_delay_s after row 0
+    optical_blur_px: float = 0.0  # Gaussian σ of the lens blur
+    read_noise_dn: float = 0.0  # σ of additive noise, 8-bit units
+    shot_noise_gain: float = 0.0  # signal-dependent noise variance per DN of signal
+    gradient: tuple[float, float] = (0.0, 0.0)  # relative illumination change across u and v
+    vignetting: float = 0.0  # relative illumination loss at the image corner
+    white_balance_bgr: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    jpeg_quality: int | None = None
+    n_distractors: int = 0  # static red objects placed off the platform's swept area
+    link_label_distractor: bool = False  # a red label moving on leg 1's link
+    occlusions: tuple[Occlusion, ...] = ()
+    draw_links: bool = True
+
+    @classmethod
+    def realistic(cls, **overrides) -> "Effects":
+        """A plausible industrial camera at 60 fps: the effects the acceptance tests use."""
+        base = dict(
+            exposure_s=0.004,
+            line_delay_s=0.0,
+            optical_blur_px=0.8,
+            read_noise_dn=2.0,
+            shot_noise_gain=0.05,
+            gradient=(0.12, -0.08),
+            vignetting=0.1,
+            white_balance_bgr=(1.04, 1.0, 0.95),
+            jpeg_quality=90,
+        )
+        base.update(overrides)
+        return cls(**base)
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["occlusions"] = [asdict(o) for o in self.occlusions]
+        return d
+
+
+@dataclass(frozen=True)
+class FrameTruth:
+    """Exact ground truth of one rendered frame."""
+
+    t_s: float
+    pose: np.ndarray  # (3,) x_mm, y_mm, gamma_deg at t_s
+    markers_px: np.ndarray  # (3, 2) centroid of each marker's visible rendered area; NaN if hidden
+    visible_fraction: np.ndarray  # (3,) visible share of each marker's area
+    projected_px: np.ndarray  # (3, 2) image of each joint at t_s (no blur, no occlusion)
+
+
+PoseSource = Callable[[np.ndarray], np.ndarray]
+
+
+def _as_pose_function(pose, pose_rate) -> PoseSource:
+    if callable(pose):
+        return pose
+    p0 = np.asarray(pose, dtype=float).reshape(3)
+    rate = np.zeros(3) if pose_rate is None else np.asarray(pose_rate, dtype=float).reshape(3)
+
+    def at(t_rel):
+        t_rel = np.asarray(t_rel, dtype=float)
+        return p0 + t_rel[..., None] * rate
+
+    return at
+
+
+class SyntheticCamera:
+    """Renders frames of the rig's platform markers with exact, seed-reproducible truth."""
+
+    def __init__(self, rig, *, camera: CameraModel | None = None, effects: Effects = Effects(), seed: int = 0):
+        self.geometry = RigGeometry.from_rig(rig)
+        self.camera = camera if camera is not None else CameraModel.from_rig(rig)
+        self.effects = effects
+        self.seed = int(seed)
+        self.marker_radius_mm = self.geometry.marker_diameter_mm / 2.0
+        w, h = self.camera.image_size
+        u = np.arange(w, dtype=np.float32) / max(w - 1, 1) - 0.5
+        v = np.arange(h, dtype=np.float32) / max(h - 1, 1) - 0.5
+        gx, gy = effects.gradient
+        r2 = (u[None, :] ** 2 + v[:, None] ** 2) / 0.5
+        self._illumination = ((1.0 + gx * u[None, :] + gy * v[:, None]) * (1.0 - effects.vignetting * r2)).astype(
+            np.float32
+        )[..., None]
+        self._static = self._render_static()
+
+    # --- scene pieces --------------------------------------------------------------
+
+    def _fill_polygon(self, img, poly_px, colour, alpha_out=None):
+        """Composite a filled, anti-aliased polygon (pixel coordinates) into img in place."""
+        poly = np.asarray(poly_px, dtype=float)
+        h, w = img.shape[:2]
+        c0 = max(int(np.floor(poly[:, 0].min())) - 2, 0)
+        c1 = min(int(np.ceil(poly[:, 0].max())) + 3, w)
+        r0 = max(int(np.floor(poly[:, 1].min())) - 2, 0)
+        r1 = min(int(np.ceil(poly[:, 1].max())) + 3, h)
+        if c1 <= c0 or r1 <= r0:
+            return
+        mask = np.zeros((r1 - r0, c1 - c0), np.uint8)
+        shift = 4
+        pts = np.round((poly - (c0, r0)) * (1 << shift)).astype(np.int32)
+        cv2.fillPoly(mask, [pts], 255, lineType=cv2.LINE_AA, shift=shift)
+        a = mask.astype(np.float32)[..., None] / 255.0
+        block = img[r0:r1, c0:c1]
+        block *= 1.0 - a
+        block += a * np.asarray(colour, np.float32)
+        if alpha_out is not None:
+            region = alpha_out[r0:r1, c0:c1]
+            np.maximum(region, a[..., 0], out=region)
+
+    def _plane_polygon_px(self, poly_mm, subdivide: int = 6):
+        """Project a plane polygon, subdividing edges so lens distortion bends them."""
+        poly = np.asarray(poly_mm, dtype=float)
+        pts = []
+        for k in range(len(poly)):
+            a, b = poly[k], poly[(k + 1) % len(poly)]
+            for s in range(subdivide):
+                pts.append(a + (b - a) * s / subdivide)
+        return self.camera.project_plane(np.array(pts))
+
+    def _disc_polygon_mm(self, centre_mm, radius_mm, n=32):
+        a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+        return np.column_stack([centre_mm[0] + radius_mm * np.cos(a), centre_mm[1] + radius_mm * np.sin(a)])
+
+    def _bar_mm(self, a_mm, b_mm, width_mm):
+        a, b = np.asarray(a_mm, float), np.asarray(b_mm, float)
+        d = b - a
+        n = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-9) * width_mm / 2
+        return np.array([a + n, b + n, b - n, a - n])
+
+    def _render_static(self) -> np.ndarray:
+        w, h = self.camera.image_size
+        img = np.empty((h, w, 3), np.float32)
+        img[:] = BACKGROUND_BGR
+        g = self.geometry
+        for k in range(3):
+            self._fill_polygon(img, self._plane_polygon_px(self._disc_polygon_mm(g.base_joints_mm[k], 12.0), 1), BASE_BGR)
+        self.distractors_px = []
+        rng = np.random.default_rng([self.seed, 0xD15])
+        keep_out = self._swept_box_px()
+        r_px = self.marker_radius_mm / self._mm_per_px_nominal()
+        placed = 0
+        tries = 0
+        while placed < self.effects.n_distractors and tries < 1000:
+            tries += 1
+            centre = rng.uniform((0, 0), (w - 1, h - 1))
+            if keep_out is not None and np.all(centre >= keep_out[0]) and np.all(centre <= keep_out[1]):
+                continue
+            shape = placed % 4
+            colour = DISTRACTOR_BGR[placed % len(DISTRACTOR_BGR)]
+            if shape == 0:  # a marker-sized red dot: only geometry can reject it
+                rad = r_px * rng.uniform(0.8, 1.2)
+                poly = centre + rad * np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 40)), np.sin(np.linspace(0, 2 * np.pi, 40))])
+            elif shape == 1:  # an elongated red strip (a cable)
+                ang = rng.uniform(0, np.pi)
+                d = np.array([np.cos(ang), np.sin(ang)])
+                n = np.array([-d[1], d[0]])
+                L, W = r_px * rng.uniform(6, 12), r_px * rng.uniform(0.5, 1.0)
+                poly = np.array([centre + L * d + W * n, centre + L * d - W * n, centre - L * d - W * n, centre - L * d + W * n])
+            elif shape == 2:  # a large red area
+                rad = r_px * rng.uniform(3, 5)
+                poly = centre + rad * np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 40)), np.sin(np.linspace(0, 2 * np.pi, 40))])
+            else:  # a small red speck
+                rad = r_px * rng.uniform(0.3, 0.5)
+                poly = centre + rad * np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 20)), np.sin(np.linspace(0, 2 * np.pi, 20))])
+            self._fill_polygon(img, poly, colour)
+            self.distractors_px.append(centre)
+            placed += 1
+        return img
+
+    def _mm_per_px_nominal(self) -> float:
+        """Plane millimetres per pixel at the image centre."""
+        w, h = self.camera.image_size
+        c = np.array([[(w - 1) / 2, (h - 1) / 2], [(w - 1) / 2 + 1, (h - 1) / 2]])
+        p = self.camera.unproject_to_plane(c)
+        return float(np.hypot(*(p[1] - p[0])))
+
+    def _swept_box_px(self):
+        """Pixel bounding box of the markers over the rig's workspace (kept free of distractors)."""
+        ws = self.geometry.workspace
+        if not ws:
+            return None
+        grid = np.array(
+            [[x, y, g] for x in ws["x_mm"] for y in ws["y_mm"] for g in np.linspace(*ws["gamma_deg"], 5)], dtype=float
+        )
+        joints = self.geometry.joints_mm(grid).reshape(-1, 2)
+        px = self.camera.project_plane(joints)
+        r_px = 4 * self.marker_radius_mm / self._mm_per_px_nominal()
+        return px.min(axis=0) - r_px, px.max(axis=0) + r_px
+
+    # --- rendering -----------------------------------------------------------------
+
+    def _marker_block(self, pose_at: PoseSource, joint: int, t_s: float):
+        """Exposure-integrated coverage of one marker: (row0, col0, coverage)."""
+        e = self.effects
+        H = self.camera.plane_to_undistorted
+        r_mm = self.marker_radius_mm
+
+        def ellipse(t_rel):
+            pose = pose_at(np.array([t_rel]))[0]
+            centre_mm = self.geometry.joints_mm(pose)[joint]
+            c_u, Q_u = disc_image_ellipse(H, centre_mm, r_mm)
+            # Local affine model of the distortion over the marker (its size is ≪ the image).
+            J = self.camera.distortion_jacobian(c_u)
+            Ji = np.linalg.inv(J)
+            return self.camera.distort(c_u), Ji.T @ Q_u @ Ji
+
+        c_mid, Q_mid = ellipse(0.0)
+        _, _, cov0 = ellipse_coverage(c_mid, Q_mid)
+        rows_span = cov0.shape[0] + 4
+        v_first = c_mid[1] - rows_span / 2
+        v_last = c_mid[1] + rows_span / 2
+        t_lo = -e.exposure_s / 2 + max(v_first, 0) * e.line_delay_s
+        t_hi = e.exposure_s / 2 + max(v_last, 0) * e.line_delay_s
+        if t_hi - t_lo <= 0:
+            return ellipse_coverage(c_mid, Q_mid)
+        c_lo = ellipse(t_lo)[0]
+        c_hi = ellipse(t_hi)[0]
+        n = int(np.clip(np.ceil(np.hypot(*(c_hi - c_lo)) / 0.05) + 1, 2, 400))
+        taus = np.linspace(t_lo, t_hi, n)
+        dtau = taus[1] - taus[0]
+        samples = [ellipse(float(t)) for t in taus]
+        # One block covering every sample.
+        blocks = [ellipse_coverage(c, Q) for c, Q in samples]
+        r0 = min(b[0] for b in blocks)
+        c0 = min(b[1] for b in blocks)
+        r1 = max(b[0] + b[2].shape[0] for b in blocks)
+        c1 = max(b[1] + b[2].shape[1] for b in blocks)
+        rows = np.arange(r0, r1, dtype=float)
+        # Row v integrates [v·ld − E/2, v·ld + E/2]; a sample stands for [τ − Δ/2, τ + Δ/2].
+        half = max(e.exposure_s, dtau) / 2
+        win_lo = rows * e.line_delay_s - half
+        win_hi = rows * e.line_delay_s + half
+        weights = np.clip(
+            np.minimum(win_hi[:, None], taus[None, :] + dtau / 2) - np.maximum(win_lo[:, None], taus[None, :] - dtau / 2),
+            0.0,
+            None,
+        )
+        weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
+        out = np.zeros((r1 - r0, c1 - c0))
+        for j, (br, bc, cov) in enumerate(blocks):
+            out[br - r0 : br - r0 + cov.shape[0], bc - c0 : bc - c0 + cov.shape[1]] += cov * weights[br - r0 : br - r0 + cov.shape[0], j, None]
+        return r0, c0, out
+
+    def render(self, pose, t_s: float, pose_rate=None):
+        """Render one frame.
+
+        ``pose`` is (x_mm, y_mm, gamma_deg) at ``t_s`` (optionally moving at ``pose_rate``
+        per second over the exposure) or a function mapping times relative to ``t_s``
+        (array, s) to poses (..., 3). Returns ``(bgr_uint8, FrameTruth)``.
+        """
+        pose_at = _as_pose_function(pose, pose_rate)
+        e = self.effects
+        g = self.geometry
+        img = self._static.copy()
+        h, w = img.shape[:2]
+        pose0 = np.asarray(pose_at(np.array([0.0]))[0], dtype=float)
+        joints = g.joints_mm(pose0)
+        if e.draw_links:
+            for k in range(3):
+                self._fill_polygon(img, self._plane_polygon_px(self._bar_mm(g.base_joints_mm[k], joints[k], 16.0), 4), LINK_BGR)
+        self._fill_polygon(img, self._plane_polygon_px(g.plate_outline_mm(pose0, margin_mm=12.0), 3), PLATE_BGR)
+        if e.link_label_distractor:
+            a = g.base_joints_mm[0] + 0.55 * (joints[0] - g.base_joints_mm[0])
+            b = g.base_joints_mm[0] + 0.62 * (joints[0] - g.base_joints_mm[0])
+            self._fill_polygon(img, self._plane_polygon_px(self._bar_mm(a, b, 10.0), 2), DISTRACTOR_BGR[1])
+
+        markers = np.full((3, 2), np.nan)
+        visible = np.zeros(3)
+        colour = np.asarray(MARKER_BGR, np.float32)
+        occluders = [o for o in e.occlusions if o.t_start_s <= t_s < o.t_end_s]
+        occ_alpha = np.zeros((h, w), np.float32) if occluders else None
+        blocks = []
+        for k in range(3):
+            r0, c0, cov = self._marker_block(pose_at, k, t_s)
+            # Clip to the image.
+            rr0, cc0 = max(r0, 0), max(c0, 0)
+            rr1, cc1 = min(r0 + cov.shape[0], h), min(c0 + cov.shape[1], w)
+            blocks.append((r0, c0, cov, rr0, cc0, rr1, cc1))
+            if rr1 <= rr0 or cc1 <= cc0:
+                continue
+            a = cov[rr0 - r0 : rr1 - r0, cc0 - c0 : cc1 - c0].astype(np.float32)[..., None]
+            block = img[rr0:rr1, cc0:cc1]
+            block *= 1.0 - a
+            block += a * colour
+        for o in occluders:
+            k = o.joint - 1
+            link_dir = joints[k] - g.base_joints_mm[k]
+            link_dir /= max(np.hypot(*link_dir), 1e-9)
+            normal = np.array([-link_dir[1], link_dir[0]])
+            centre = joints[k] + o.offset_mm * normal
+            bar = self._bar_mm(centre - 25 * link_dir, centre + 25 * link_dir, o.width_mm)
+            self._fill_polygon(img, self._plane_polygon_px(bar, 4), LINK_BGR, alpha_out=occ_alpha)
+        for k, (r0, c0, cov, rr0, cc0, rr1, cc1) in enumerate(blocks):
+            total = cov.sum()
+            if rr1 <= rr0 or cc1 <= cc0 or total <= 0:
+                continue
+            seen = cov[rr0 - r0 : rr1 - r0, cc0 - c0 : cc1 - c0]
+            if occ_alpha is not None:
+                seen = seen * (1.0 - occ_alpha[rr0:rr1, cc0:cc1])
+            mass = seen.sum()
+            visible[k] = mass / total
+            if mass > 1e-9:
+                ii, jj = np.mgrid[rr0:rr1, cc0:cc1]
+                markers[k] = ((seen * jj).sum() / mass, (seen * ii).sum() / mass)
+
+        img *= self._illumination
+        if e.optical_blur_px > 0:
+            img = cv2.GaussianBlur(img, (0, 0), e.optical_blur_px)
+        if e.read_noise_dn > 0 or e.shot_noise_gain > 0:
+            img = self._add_noise(img, t_s)
+        if e.white_balance_bgr != (1.0, 1.0, 1.0):
+            img *= np.asarray(e.white_balance_bgr, np.float32)
+        out = cv2.convertScaleAbs(cv2.max(img, 0.0))  # rounds and saturates to 0..255
+        if e.jpeg_quality is not None:
+            ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(e.jpeg_quality)])
+            out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+        truth = FrameTruth(
+            t_s=float(t_s),
+            pose=pose0,
+            markers_px=markers,
+            visible_fraction=visible,
+            projected_px=self.camera.project_plane(joints),
+        )
+        return out, truth
+
+    def _add_noise(self, img, t_s: float):
+        """Gaussian read + shot noise. Drawing 3·W·H normals per frame would dominate the
+        render time, so a seeded bank of two frames' worth is drawn once and each frame
+        takes a window at a random offset (pixelwise still N(0, 1), reproducible)."""
+        e = self.effects
+        n = img.size
+        if getattr(self, "_noise_bank", None) is None or self._noise_bank.size < 2 * n:
+            bank_rng = np.random.default_rng([self.seed, 0xB0A])
+            self._noise_bank = bank_rng.standard_normal(2 * n, dtype=np.float32)
+            levels = np.arange(256, dtype=np.float32)
+            self._sigma_lut = np.sqrt(e.read_noise_dn**2 + e.shot_noise_gain * levels).astype(np.float32)
+        rng = np.random.default_rng([self.seed, int(round(t_s * 1e6)) & 0xFFFFFFFFFFFF])
+        offset = int(rng.integers(0, n // 16)) * 16  # aligned windows keep cv2 on its fast path
+        noise = self._noise_bank[offset : offset + n].reshape(img.shape)
+        sigma = cv2.LUT(cv2.convertScaleAbs(img), self._sigma_lut)
+        img += cv2.multiply(sigma, noise)
+        return img
+
+    def exact_calibration(self):
+        """The pixel → plane calibration implied by the camera model (what a perfect
+        calibration would recover)."""
+        from vision.calibration import Calibration
+
+        H = np.linalg.inv(self.camera.plane_to_undistorted)
+        return Calibration(
+            "homography",
+            H_mm_from_px=H / H[2, 2],
+            camera_matrix=self.camera.camera_matrix,
+            dist_coeffs=self.camera.dist_coeffs,
+            image_size=self.camera.image_size,
+            residual_rms_mm=0.0,
+            residual_max_mm=0.0,
+            source="synthetic camera model",
+        )
+
+    def render_jpeg(self, pose, t_s: float, quality: int = 90, pose_rate=None):
+        """Render and JPEG-encode one frame (for CompressedImage messages): (bytes, truth)."""
+        img, truth = self.render(pose, t_s, pose_rate)
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+        return buf.tobytes(), truth
+
+    def render_checkerboard(self, origin_mm, square_mm: float, inner_corners: tuple[int, int]):
+        """A frame of a checkerboard lying on the plane (for calibration).
+
+        ``inner_corners`` = (columns, rows) of inner corners; the first inner corner sits
+        at ``origin_mm`` + (square, square) and the board's rows run along base +x.
+        Returns ``(bgr_uint8, corners_mm (N, 2))`` with the corners in OpenCV's order.
+        """
+        nx, ny = inner_corners
+        w, h = self.camera.image_size
+        img = np.empty((h, w, 3), np.float32)
+        img[:] = BACKGROUND_BGR
+        ox, oy = origin_mm
+        white = (235.0, 235.0, 235.0)
+        black = (25.0, 25.0, 25.0)
+        self._fill_polygon(
+            img,
+            self._plane_polygon_px(
+                np.array([[ox, oy], [ox + (nx + 1) * square_mm, oy], [ox + (nx + 1) * square_mm, oy + (ny + 1) * square_mm], [ox, oy + (ny + 1) * square_mm]]),
+                24,
+            ),
+            white,
+        )
+        for i in range(nx + 1):
+            for j in range(ny + 1):
+                if (i + j) % 2:
+                    continue
+                x0, y0 = ox + i * square_mm, oy + j * square_mm
+                sq = np.array([[x0, y0], [x0 + square_mm, y0], [x0 + square_mm, y0 + square_mm], [x0, y0 + square_mm]])
+                self._fill_polygon(img, self._plane_polygon_px(sq, 6), black)
+        img *= self._illumination
+        if self.effects.optical_blur_px > 0:
+            img = cv2.GaussianBlur(img, (0, 0), self.effects.optical_blur_px)
+        rng = np.random.default_rng([self.seed, 0xCA1])
+        if self.effects.read_noise_dn > 0:
+            img += self.effects.read_noise_dn * rng.standard_normal(img.shape, dtype=np.float32)
+        out = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+        xs = ox + square_mm * (1 + np.arange(nx))
+        ys = oy + square_mm * (1 + np.arange(ny))
+        corners = np.array([[x, y] for y in ys for x in xs])
+        return out, corners
+
+
+# --- trajectories and video ---------------------------------------------------------
+
+
+def workspace_trajectory(rig, seed: int = 0, n_terms: int = 3):
+    """A smooth seeded pose trajectory inside the rig's workspace: pose(t_s) → (..., 3).
+
+    Each coordinate is the workspace centre plus a sum of sinusoids whose amplitudes
+    sum to at most the half range, so the path never leaves the workspace.
+    """
+    ws = RigGeometry.from_rig(rig).workspace
+    rng = np.random.default_rng([int(seed), 0x7A1])
+    names = ("x_mm", "y_mm", "gamma_deg")
+    centre = np.array([(ws[n][0] + ws[n][1]) / 2 for n in names])
+    half = np.array([(ws[n][1] - ws[n][0]) / 2 for n in names]) * 0.9
+    freq = rng.uniform(0.05, 0.35, (3, n_terms))
+    phase = rng.uniform(0, 2 * np.pi, (3, n_terms))
+    amp = rng.dirichlet(np.ones(n_terms), 3) * half[:, None]
+
+    def pose(t_s):
+        t = np.asarray(t_s, dtype=float)[..., None, None]
+        return centre + (amp * np.sin(2 * np.pi * freq * t + phase)).sum(axis=-1)
+
+    return pose
+
+
+def truth_to_dict(truths: list[FrameTruth]) -> dict:
+    return {
+        "t_s": [t.t_s for t in truths],
+        "x_mm": [float(t.pose[0]) for t in truths],
+        "y_mm": [float(t.pose[1]) for t in truths],
+        "gamma_deg": [float(t.pose[2]) for t in truths],
+        "markers_px": [np.where(np.isnan(t.markers_px), None, t.markers_px).tolist() for t in truths],
+        "visible_fraction": [t.visible_fraction.tolist() for t in truths],
+        "projected_px": [t.projected_px.tolist() for t in truths],
+    }
+
+
+def load_truth(path) -> dict:
+    """Read a truth file written by :func:`render_video` into numpy arrays."""
+    doc = json.loads(Path(path).read_text())
+    frames = doc["frames"]
+    out = dict(doc)
+    for key in ("t_s", "x_mm", "y_mm", "gamma_deg"):
+        out[key] = np.asarray(frames[key], dtype=float)
+    out["markers_px"] = np.array(
+        [[[np.nan, np.nan] if p is None or p[0] is None else p for p in frame] for frame in frames["markers_px"]], dtype=float
+    )
+    out["visible_fraction"] = np.asarray(frames["visible_fraction"], dtype=float)
+    out["projected_px"] = np.asarray(frames["projected_px"], dtype=float)
+    return out
+
+
+def render_video(
+    camera: SyntheticCamera,
+    path,
+    times_s,
+    pose_at: PoseSource,
+    *,
+    fourcc: str = "mp4v",
+    fps: float | None = None,
+    truth_path=None,
+    progress: Callable[[int], None] | None = None,
+):
+    """Render frames at ``times_s`` of trajectory ``pose_at(t_s)`` into a video file.
+
+    Writes the video (``fourcc`` mp4v or MJPG through OpenCV), a truth JSON (default
+    ``PATH.truth.json``) and per-frame timestamps (``PATH.timestamps.csv``).
+    Returns the list of :class:`FrameTruth`.
+    """
+    from vision.video import timestamps_path, write_timestamps
+
+    path = Path(path)
+    times = np.asarray(times_s, dtype=float)
+    if fps is None:
+        fps = 1.0 / float(np.median(np.diff(times))) if times.size > 1 else 60.0
+    w, h = camera.camera.image_size
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), (w, h))
+    if not writer.isOpened():
+        from vision.errors import VisionError
+
+        raise VisionError(f"{path}: OpenCV cannot open a {fourcc} video writer")
+    truths = []
+    try:
+        for i, t in enumerate(times):
+            frame, truth = camera.render(lambda tr, t=t: pose_at(t + np.asarray(tr)), float(t))
+            writer.write(frame)
+            truths.append(truth)
+            if progress is not None:
+                progress(i + 1)
+    finally:
+        writer.release()
+    truth_path = Path(truth_path) if truth_path else path.with_name(path.name + ".truth.json")
+    doc = {
+        "format": "hil-vision-truth/1",
+        "video": path.name,
+        "fps": fps,
+        "seed": camera.seed,
+        "marker_diameter_mm": camera.geometry.marker_diameter_mm,
+        "camera": camera.camera.to_dict(),
+        "effects": camera.effects.to_dict(),
+        "frames": truth_to_dict(truths),
+    }
+    truth_path.write_text(json.dumps(doc))
+    write_timestamps(timestamps_path(path), times)
+    return truths

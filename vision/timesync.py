@@ -1,0 +1,108 @@
+"""Camera–IMU clock alignment by cross-correlating angular rates.
+
+The optical platform angle γ(t) (camera clock) differentiated gives the platform's
+angular rate, which the platform gyro measures directly (device clock). Both are
+resampled on one uniform grid over their common span, normalised, and correlated
+over the allowed lags; the peak, refined by a parabola through its neighbours, is
+the offset. Convention: ``t_device = t_camera + offset_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vision.errors import VisionError
+
+
+@dataclass(frozen=True)
+class ClockOffset:
+    offset_s: float  # t_device = t_camera + offset_s
+    correlation: float  # normalised correlation at the peak (1 = identical shapes)
+    grid_dt_s: float
+    n_samples: int
+
+    def to_dict(self) -> dict:
+        return {
+            "offset_s": self.offset_s,
+            "correlation": self.correlation,
+            "grid_dt_s": self.grid_dt_s,
+            "n_samples": self.n_samples,
+        }
+
+
+def optical_rate_dps(t_s, gamma_deg) -> np.ndarray:
+    """Angular rate (deg/s) of an optical angle track, ignoring NaN frames."""
+    t = np.asarray(t_s, dtype=float)
+    g = np.asarray(gamma_deg, dtype=float)
+    ok = np.isfinite(t) & np.isfinite(g)
+    rate = np.full(t.shape, np.nan)
+    if ok.sum() >= 3:
+        rate[ok] = np.gradient(np.degrees(np.unwrap(np.radians(g[ok]))), t[ok])
+    return rate
+
+
+def estimate_clock_offset(
+    t_camera_s,
+    gamma_deg,
+    t_device_s,
+    gyro_rate_dps,
+    *,
+    max_offset_s: float = 0.5,
+    grid_dt_s: float | None = None,
+) -> ClockOffset:
+    """Offset between the camera and device clocks from γ (camera) and the platform gyro rate."""
+    tc = np.asarray(t_camera_s, dtype=float)
+    td = np.asarray(t_device_s, dtype=float)
+    rc = optical_rate_dps(tc, gamma_deg)
+    rd = np.asarray(gyro_rate_dps, dtype=float)
+    okc = np.isfinite(rc)
+    okd = np.isfinite(td) & np.isfinite(rd)
+    if okc.sum() < 10 or okd.sum() < 10:
+        raise VisionError("clock alignment needs at least 10 valid camera frames and 10 gyro samples")
+    tc, rc = tc[okc], rc[okc]
+    td, rd = td[okd], rd[okd]
+    if grid_dt_s is None:
+        grid_dt_s = 0.25 * min(float(np.median(np.diff(tc))), float(np.median(np.diff(td))))
+    # Device signal on a grid over its own span; the camera signal is shifted across it.
+    lo = max(td[0], tc[0] - max_offset_s)
+    hi = min(td[-1], tc[-1] + max_offset_s)
+    if hi - lo < 4 * max_offset_s:
+        raise VisionError(
+            f"camera ({tc[0]:.3f}..{tc[-1]:.3f} s) and device ({td[0]:.3f}..{td[-1]:.3f} s) "
+            f"streams overlap too little for a ±{max_offset_s} s search"
+        )
+    grid = np.arange(lo, hi, grid_dt_s)
+    dev = np.interp(grid, td, rd)
+    n_lag = int(math.ceil(max_offset_s / grid_dt_s))
+    lags = np.arange(-n_lag, n_lag + 1)
+    # Central part of the camera span that stays inside the grid for every lag.
+    core = (grid >= tc[0] + max_offset_s) & (grid <= tc[-1] - max_offset_s)
+    if core.sum() < 10:
+        core = (grid >= tc[0]) & (grid <= tc[-1])
+    idx = np.flatnonzero(core)
+    cam_core = np.interp(grid[idx], tc, rc)
+    cam_core = cam_core - cam_core.mean()
+    cam_norm = np.linalg.norm(cam_core)
+    scores = np.full(lags.size, -np.inf)
+    for i, lag in enumerate(lags):
+        j = idx + lag
+        valid = (j >= 0) & (j < grid.size)
+        if valid.sum() < 10:
+            continue
+        d = dev[j[valid]] - dev[j[valid]].mean()
+        c = cam_core[valid] - cam_core[valid].mean()
+        denom = np.linalg.norm(c) * np.linalg.norm(d)
+        scores[i] = float(c @ d / denom) if denom > 0 else -np.inf
+    if not np.isfinite(scores).any() or cam_norm == 0:
+        raise VisionError("clock alignment: the platform did not rotate (flat angular rate)")
+    k = int(np.argmax(scores))
+    frac = 0.0
+    if 0 < k < lags.size - 1 and np.isfinite(scores[k - 1]) and np.isfinite(scores[k + 1]):
+        y0, y1, y2 = scores[k - 1], scores[k], scores[k + 1]
+        denom = y0 - 2 * y1 + y2
+        if denom < 0:
+            frac = 0.5 * (y0 - y2) / denom
+    return ClockOffset(float((lags[k] + frac) * grid_dt_s), float(scores[k]), float(grid_dt_s), int(idx.size))
