@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hil.errors import HilError
 from hil.kinematics import register_kind
 
 BODY_NAMES = ("leg1", "leg2", "leg3", "platform")
@@ -168,3 +169,351 @@ def point_kinematics(geom: Planar3RPR, pose, pose_dot, pose_ddot, body, point_bo
         np.broadcast_arrays(oax - al * ry - w * w * rx, oay + al * rx - w * w * ry, 0.0 * rx), axis=-1
     )
     return pos, vel, acc
+
+
+# --- direct kinematics: Newton-Raphson -------------------------------------------------
+
+DEFAULT_TOL_MM = 1e-6
+_SINGULAR_LIMIT = 1e-9  # |det J| / (product of row norms): the legs' constraint lines nearly concurrent
+
+
+def _nr_terms(ax, ay, bx, by, x, y, c, s, rho):
+    """One leg's Newton-Raphson terms, written once for floats and arrays.
+
+    F_k = (|d_k|² − rho_k²)/2 with d_k = p + R b_k − a_k; its gradient over
+    (x, y, gamma) is (d_x, d_y, d · (J R b_k)), J the 90° rotation.
+    Returns (F, dF/dx, dF/dy, dF/dgamma, length error in mm).
+    """
+    rbx = c * bx - s * by
+    rby = s * bx + c * by
+    dx = x + rbx - ax
+    dy = y + rby - ay
+    d2 = dx * dx + dy * dy
+    return 0.5 * (d2 - rho * rho), dx, dy, dy * rbx - dx * rby, d2**0.5 - rho
+
+
+def _solve3(j, f):
+    """Cramer's rule for the 3×3 Newton step J·delta = f; floats or arrays.
+
+    Hand-written because batched np.linalg.solve on 3×3 systems costs several times
+    more than these closed-form products; returns (delta, normalised determinant).
+    """
+    (a, b, c), (d, e, g), (h, i, k) = j
+    f0, f1, f2 = f
+    c00 = e * k - g * i
+    c01 = g * h - d * k
+    c02 = d * i - e * h
+    det = a * c00 + b * c01 + c * c02
+    n0 = (a * a + b * b + c * c) ** 0.5
+    n1 = (d * d + e * e + g * g) ** 0.5
+    n2 = (h * h + i * i + k * k) ** 0.5
+    norm_det = det / (n0 * n1 * n2)
+    inv = 1.0 / det
+    dx = (f0 * c00 + f1 * (c * i - b * k) + f2 * (b * g - c * e)) * inv
+    dy = (f0 * c01 + f1 * (a * k - c * h) + f2 * (c * d - a * g)) * inv
+    dg = (f0 * c02 + f1 * (b * h - a * i) + f2 * (a * e - b * d)) * inv
+    return (dx, dy, dg), norm_det
+
+
+def _nr_evaluate(geom_floats, x, y, g, rho, cos, sin):
+    (a, b) = geom_floats
+    c, s = cos(g), sin(g)
+    rows, fs, errs = [], [], []
+    for k in range(3):
+        F, jx, jy, jg, err = _nr_terms(a[2 * k], a[2 * k + 1], b[2 * k], b[2 * k + 1], x, y, c, s, rho[k])
+        rows.append((jx, jy, jg))
+        fs.append(F)
+        errs.append(err)
+    return rows, fs, errs
+
+
+def forward_nr(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM):
+    """Newton-Raphson direct kinematics from leg lengths, started at ``guess``.
+
+    ``lengths`` (..., 3) mm, ``guess`` (..., 3) pose (mm, mm, rad). Iterates until every
+    leg length error is below ``tol_mm`` or ``iterations`` steps are taken.
+    Returns ``pose`` (..., 3), ``converged`` (bool, ...) and ``iterations`` (int, ...)
+    (steps taken). A singular Jacobian or NaN input stops that sample unconverged.
+    """
+    lengths = np.asarray(lengths, dtype=float)
+    guess = np.asarray(guess, dtype=float)
+    shape = np.broadcast_shapes(lengths.shape[:-1], guess.shape[:-1])
+    rho = [np.broadcast_to(lengths[..., k], shape) for k in range(3)]
+    x = np.array(np.broadcast_to(guess[..., 0], shape), dtype=float)
+    y = np.array(np.broadcast_to(guess[..., 1], shape), dtype=float)
+    g = np.array(np.broadcast_to(guess[..., 2], shape), dtype=float)
+    done = np.zeros(shape, dtype=bool)
+    failed = np.zeros(shape, dtype=bool)
+    steps = np.zeros(shape, dtype=np.int64)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for _ in range(int(iterations) + 1):
+            rows, fs, errs = _nr_evaluate(geom._floats, x, y, g, rho, np.cos, np.sin)
+            err = np.maximum(np.maximum(np.abs(errs[0]), np.abs(errs[1])), np.abs(errs[2]))
+            done |= (err < tol_mm) & ~failed
+            active = ~done & ~failed & (steps < iterations)
+            if not active.any():
+                break
+            (dx, dy, dg), norm_det = _solve3(rows, fs)
+            bad = active & ~(np.abs(norm_det) > _SINGULAR_LIMIT)
+            failed |= bad
+            active &= ~bad
+            x = np.where(active, x - dx, x)
+            y = np.where(active, y - dy, y)
+            g = np.where(active, g - dg, g)
+            steps += active
+    pose = np.stack([x, y, wrap_angle(g)], axis=-1)
+    return pose, done, steps
+
+
+def forward_nr_float(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM):
+    """``forward_nr`` for one sample in plain floats (streaming; no per-sample numpy).
+
+    Same terms (``_nr_terms``, ``_solve3``) and the same stopping rule as the array form.
+    Returns ((x, y, gamma), converged, iterations).
+    """
+    x, y, g = float(guess[0]), float(guess[1]), float(guess[2])
+    rho = (float(lengths[0]), float(lengths[1]), float(lengths[2]))
+    steps = 0
+    converged = False
+    while True:
+        rows, fs, errs = _nr_evaluate(geom._floats, x, y, g, rho, math.cos, math.sin)
+        err = max(abs(errs[0]), abs(errs[1]), abs(errs[2]))
+        if err < tol_mm:
+            converged = True
+            break
+        if steps >= iterations or err != err:
+            break
+        try:
+            (dx, dy, dg), norm_det = _solve3(rows, fs)
+        except ZeroDivisionError:
+            break
+        if not abs(norm_det) > _SINGULAR_LIMIT:
+            break
+        x, y, g = x - dx, y - dy, g - dg
+        steps += 1
+    return (x, y, (g + math.pi) % (2.0 * math.pi) - math.pi), converged, steps
+
+
+def wrap_angle(angle):
+    """Wrap radians to [-pi, pi); floats or arrays."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def length_errors(geom: Planar3RPR, pose, lengths):
+    """max_k | |d_k(pose)| − rho_k |, mm: the residual reported for direct kinematics."""
+    return np.max(np.abs(inverse(geom, pose)[0] - np.asarray(lengths, dtype=float)), axis=-1)
+
+
+# --- direct kinematics: all assembly modes ---------------------------------------------
+
+
+def _lin_to_t(alpha, beta, delta):
+    """alpha·cos + beta·sin + delta, with cos = (1−t²)/W, sin = 2t/W, W = 1+t²: numerator
+    coefficients (ascending powers of t, last axis) of the degree-2 polynomial over W."""
+    return np.stack(np.broadcast_arrays(alpha + delta, 2.0 * beta, delta - alpha), axis=-1)
+
+
+def _pmul(p, q):
+    """Product of polynomials stored ascending along the last axis (vectorised)."""
+    n, m = p.shape[-1], q.shape[-1]
+    out = np.zeros(np.broadcast_shapes(p.shape[:-1], q.shape[:-1]) + (n + m - 1,))
+    for i in range(n):
+        out[..., i : i + m] += p[..., i : i + 1] * q
+    return out
+
+
+def _divide_by_w(p):
+    """Exact division by W = 1 + t² (ascending coefficients); returns (quotient, remainder norm)."""
+    n = p.shape[-1] - 1
+    q = np.zeros(p.shape[:-1] + (n - 1,))
+    q[..., n - 2] = p[..., n]
+    q[..., n - 3] = p[..., n - 1]
+    for j in range(n - 4, -1, -1):
+        q[..., j] = p[..., j + 2] - q[..., j + 2]
+    rem = np.abs(p[..., 0] - q[..., 0]) + np.abs(p[..., 1] - q[..., 1])
+    return q, rem
+
+
+def sextic(geom: Planar3RPR, lengths, return_scale: bool = False):
+    """Coefficients (..., 7), ascending in t = tan(gamma/2), of the classic degree-6
+    polynomial of the planar 3-RPR direct kinematics, and the pieces to recover x, y.
+
+    Subtracting leg 1's loop equation from legs 2 and 3 leaves two equations linear in
+    (x, y) with coefficients linear in (cos gamma, sin gamma); Cramer's rule gives
+    x = Nx/D, y = Ny/D, and substituting into leg 1's equation gives a polynomial of
+    degree 10 in t that contains the factor (1 + t²)² exactly; dividing it out leaves
+    the sextic (at most six real assembly modes).
+    """
+    rho = np.asarray(lengths, dtype=float)
+    a, b = geom.base_joints_mm, geom.platform_joints_mm
+    # e_k = R b_k − a_k: x part = c·bx − s·by − ax, y part = s·bx + c·by − ay.
+    ex = [(b[k, 0], -b[k, 1], -a[k, 0]) for k in range(3)]
+    ey = [(b[k, 1], b[k, 0], -a[k, 1]) for k in range(3)]
+    # h_k = |b|² + |a|² − 2 a·R b − rho²; a·R b = c (a·b) + s (a_y b_x − a_x b_y)
+    h = [
+        (
+            -2.0 * (a[k] @ b[k]),
+            -2.0 * (a[k, 1] * b[k, 0] - a[k, 0] * b[k, 1]),
+            b[k] @ b[k] + a[k] @ a[k] - rho[..., k] ** 2,
+        )
+        for k in range(3)
+    ]
+
+    def lin(coeffs):
+        return _lin_to_t(*coeffs)
+
+    def diff(u, v, scale=1.0):
+        return tuple(scale * (ui - vi) for ui, vi in zip(u, v))
+
+    M = [[lin(diff(ex[k], ex[0], 2.0)), lin(diff(ey[k], ey[0], 2.0))] for k in (1, 2)]
+    r = [lin(diff(h[0], h[k])) for k in (1, 2)]
+    D = _pmul(M[0][0], M[1][1]) - _pmul(M[0][1], M[1][0])
+    Nx = _pmul(r[0], M[1][1]) - _pmul(M[0][1], r[1])
+    Ny = _pmul(M[0][0], r[1]) - _pmul(r[0], M[1][0])
+    Ex, Ey, H = lin(ex[0]), lin(ey[0]), lin(h[0])
+    W = np.array([1.0, 0.0, 1.0])
+    p10 = (
+        _pmul(_pmul(Nx, Nx) + _pmul(Ny, Ny), W)
+        + 2.0 * _pmul(_pmul(Nx, Ex) + _pmul(Ny, Ey), D)
+        + _pmul(H, _pmul(D, D))
+    )
+    p8, rem1 = _divide_by_w(p10)
+    p6, rem2 = _divide_by_w(p8)
+    scale = np.max(np.abs(p10), axis=-1)
+    if return_scale:
+        return p6, scale
+    return p6, (rem1 + rem2) / np.where(scale > 0, scale, 1.0)
+
+
+def _polish(geom, lengths, poses, iterations=3):
+    """Newton polish of candidate poses (..., 3) on the three loop equations."""
+    with np.errstate(all="ignore"):
+        return forward_nr(geom, lengths, poses, iterations=iterations, tol_mm=1e-12)[0]
+
+
+def forward_all_batch(geom: Planar3RPR, lengths, *, residual_limit_mm: float = 1e-6):
+    """All real assembly modes for each row of ``lengths`` (N, 3).
+
+    Returns ``poses`` (N, 6, 3) (NaN-padded, mm/mm/rad, sorted by gamma),
+    ``residual_mm`` (N, 6) (max leg length error, NaN where padded) and ``count`` (N,),
+    which is −1 where the lengths admit infinitely many modes (degenerate sextic).
+    Roots of the sextic are found as eigenvalues of its companion matrices, mapped to
+    poses, Newton-polished on the original equations and kept if their residual is
+    below ``residual_limit_mm``; duplicates (double roots at singularities) are merged.
+    """
+    lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
+    n = lengths.shape[0]
+    poses = np.full((n, 6, 3), np.nan)
+    residual = np.full((n, 6), np.nan)
+    count = np.zeros(n, dtype=np.int64)
+    finite = np.all(np.isfinite(lengths), axis=1) & np.all(lengths > 0, axis=1)
+    if not finite.any():
+        return poses, residual, count
+    idx = np.flatnonzero(finite)
+    L = lengths[idx]
+    p6, p10_scale = sextic(geom, L, return_scale=True)
+    scale = np.max(np.abs(p6), axis=1, keepdims=True)
+    # An identically vanishing sextic: infinitely many assembly modes (e.g. congruent
+    # base and platform with parallel legs). Reported as count −1, never as a pose.
+    ok = scale[:, 0] > 1e-12 * p10_scale
+    p6 = p6 / np.where(scale > 0, scale, 1.0)
+    lead = p6[:, 6]
+    # A vanishing leading coefficient means a root at t = ∞ (gamma = pi); keep the
+    # companion matrix finite, the huge root it then yields polishes onto gamma = pi.
+    tiny = 1e-13
+    lead = np.where(np.abs(lead) < tiny, np.where(lead < 0, -tiny, tiny), lead)
+    comp = np.zeros((len(idx), 6, 6))
+    comp[:, 1:, :-1] = np.eye(5)
+    comp[:, :, -1] = -p6[:, :6] / lead[:, None]
+    roots = np.linalg.eigvals(comp)
+    real = np.abs(roots.imag) <= 1e-4 * (1.0 + np.abs(roots.real))
+    t = roots.real
+    gam = 2.0 * np.arctan(t)
+    c, s = np.cos(gam), np.sin(gam)
+    # x, y from the two linear equations (legs 2, 3 minus leg 1) at each root.
+    a, b = geom.base_joints_mm, geom.platform_joints_mm
+    e = [(c * b[k, 0] - s * b[k, 1] - a[k, 0], s * b[k, 0] + c * b[k, 1] - a[k, 1]) for k in range(3)]
+    hk = [b[k] @ b[k] + a[k] @ a[k] - 2 * (c * (a[k] @ b[k]) + s * (a[k, 1] * b[k, 0] - a[k, 0] * b[k, 1])) - L[:, k, None] ** 2 for k in range(3)]
+    m00, m01 = 2 * (e[1][0] - e[0][0]), 2 * (e[1][1] - e[0][1])
+    m10, m11 = 2 * (e[2][0] - e[0][0]), 2 * (e[2][1] - e[0][1])
+    r0, r1 = hk[0] - hk[1], hk[0] - hk[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = m00 * m11 - m01 * m10
+        x = (r0 * m11 - m01 * r1) / det
+        y = (m00 * r1 - r0 * m10) / det
+    # Where the linear pair is (nearly) singular at a root, Cramer's x, y are unreliable:
+    # such roots are double roots split by rounding (to about sqrt(eps)) at special
+    # geometry. So each root also gets two candidates from the pair's better row (a line)
+    # intersected with leg 1's circle: 18 candidate slots, every one Newton-polished and
+    # kept only if it closes all three loops. If both rows and right-hand sides vanish,
+    # every point of leg 1's circle is a mode: degenerate, reported as count −1.
+    n0 = np.abs(m00) + np.abs(m01)
+    n1 = np.abs(m10) + np.abs(m11)
+    geom_scale = np.abs(a).max() + np.abs(b).max() + 1.0
+    rank0 = real & (np.maximum(n0, n1) <= 1e-6 * geom_scale)
+    rhs_zero = np.maximum(np.abs(r0), np.abs(r1)) <= 1e-6 * geom_scale**2
+    ok &= ~(rank0 & rhs_zero).any(axis=1)
+    use0 = n0 >= n1
+    lx, ly, lr = np.where(use0, m00, m10), np.where(use0, m01, m11), np.where(use0, r0, r1)
+    cx, cy = -e[0][0], -e[0][1]  # leg 1's circle: |p + e_1| = rho_1
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ln = np.hypot(lx, ly)
+        hdist = (lr - (lx * cx + ly * cy)) / ln
+        half = np.sqrt(np.maximum(L[:, 0, None] ** 2 - hdist**2, 0.0))
+        px, py = cx + lx / ln * hdist, cy + ly / ln * hdist
+        ux, uy = -ly / ln, lx / ln
+    cand = np.concatenate(
+        [
+            np.stack([x, y, gam], -1),
+            np.stack([px + half * ux, py + half * uy, gam], -1),
+            np.stack([px - half * ux, py - half * uy, gam], -1),
+        ],
+        axis=1,
+    )
+    real = np.concatenate([real, real, real], axis=1)
+    cand = _polish(geom, L[:, None, :], cand)
+    with np.errstate(invalid="ignore"):
+        res = length_errors(geom, cand, L[:, None, :])
+    keep = real & np.isfinite(res) & (res < residual_limit_mm) & ok[:, None]
+    gamma_key = np.where(keep, cand[..., 2], np.inf)
+    order = np.argsort(gamma_key, axis=1)
+    cand = np.take_along_axis(cand, order[..., None], axis=1)
+    res = np.take_along_axis(res, order, axis=1)
+    keep = np.take_along_axis(keep, order, axis=1)
+    # Merge duplicates: a kept root equal (to 1e-6 in mm and rad) to an earlier kept one.
+    weight = np.array([1.0, 1.0, 100.0])
+    for j in range(1, cand.shape[1]):
+        prev_same = np.zeros(len(idx), dtype=bool)
+        for i in range(j):
+            with np.errstate(invalid="ignore"):
+                close = np.max(np.abs(cand[:, j] - cand[:, i]) * weight, axis=1) < 1e-6
+            prev_same |= keep[:, i] & close
+        keep[:, j] &= ~prev_same
+    order = np.argsort(~keep, axis=1, kind="stable")[:, :6]
+    cand = np.take_along_axis(cand, order[..., None], axis=1)
+    res = np.take_along_axis(res, order, axis=1)
+    keep = np.take_along_axis(keep, order, axis=1)
+    cand[~keep] = np.nan
+    res[~keep] = np.nan
+    poses[idx] = cand
+    residual[idx] = res
+    count[idx] = np.where(ok, keep.sum(axis=1), -1)
+    return poses, residual, count
+
+
+class KinematicsError(HilError):
+    """Direct kinematics without a usable answer (degenerate / singular input)."""
+
+
+def forward_all(geom: Planar3RPR, lengths, **kwargs):
+    """All real assembly modes for one set of lengths (3,): list of (pose, residual_mm).
+
+    An empty list means no real assembly mode; a degenerate configuration with
+    infinitely many modes raises KinematicsError.
+    """
+    poses, residual, count = forward_all_batch(geom, np.asarray(lengths, dtype=float)[None, :], **kwargs)
+    if count[0] < 0:
+        raise KinematicsError(
+            f"lengths {list(map(float, lengths))} mm: infinitely many assembly modes (singular mechanism configuration)"
+        )
+    return [(poses[0, j], float(residual[0, j])) for j in range(int(count[0]))]

@@ -1,0 +1,172 @@
+"""Direct kinematics: IK→FK round trips, NR against all assembly modes, bad input."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from hil.kinematics.planar_3rpr import (
+    Planar3RPR,
+    forward_all,
+    forward_all_batch,
+    forward_nr,
+    KinematicsError,
+    forward_nr_float,
+    inverse,
+    length_errors,
+    _nr_evaluate,
+    sextic,
+)
+from hil.rig import load_rig
+
+PAPER = Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml"
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return load_rig(PAPER)
+
+
+def workspace_grid(rig, n=(8, 4, 8)):
+    ws = rig.workspace
+    x, y, g = np.meshgrid(
+        np.linspace(*ws["x_mm"], n[0]), np.linspace(*ws["y_mm"], n[1]), np.radians(np.linspace(*ws["gamma_deg"], n[2]))
+    )
+    poses = np.stack([x, y, g], -1).reshape(-1, 3)
+    # Only the reachable part of the bounding box: every length within the actuator stroke.
+    lengths = inverse(rig.mechanism, poses)[0]
+    lim = rig.length_limits_mm()
+    return poses[np.all((lengths >= lim[:, 0]) & (lengths <= lim[:, 1]), axis=1)]
+
+
+def pose_distance(a, b):
+    dg = (a[..., 2] - b[..., 2] + np.pi) % (2 * np.pi) - np.pi
+    return np.maximum(np.hypot(a[..., 0] - b[..., 0], a[..., 1] - b[..., 1]), np.abs(dg) * 100.0)
+
+
+def test_all_modes_recover_every_workspace_pose(rig):
+    geom = rig.mechanism
+    poses = workspace_grid(rig)
+    lengths = inverse(geom, poses)[0]
+    sols, res, count = forward_all_batch(geom, lengths)
+    assert np.all(count >= 1) and np.all(count <= 6)
+    dist = np.nanmin(pose_distance(sols, poses[:, None, :]), axis=1)
+    assert np.max(dist) < 1e-7
+    assert np.nanmax(res) < 1e-6
+    # Every returned mode really closes the three loops (independent IK check).
+    valid = ~np.isnan(sols[..., 0])
+    np.testing.assert_array_less(length_errors(geom, sols[valid], np.repeat(lengths, 6, 0).reshape(-1, 6, 3)[valid]), 1e-6)
+
+
+def test_nr_warm_started_round_trips_workspace_in_three_iterations(rig):
+    geom = rig.mechanism
+    poses = workspace_grid(rig)
+    lengths = inverse(geom, poses)[0]
+    guess = poses + np.array([0.7, -0.5, np.radians(0.3)])  # one sample's motion at ±40 mm/s, 57 Hz
+    est, converged, iterations = forward_nr(geom, lengths, guess, iterations=3)
+    assert np.all(iterations <= 3)
+    # Three iterations converge except next to a singularity, where a second assembly
+    # mode lies within a few mm and Newton's quadratic convergence is lost.
+    sols = forward_all_batch(geom, lengths)[0]
+    d = np.sort(pose_distance(sols, poses[:, None, :]), axis=1)
+    near_singular = d[:, 1] < 5.0
+    assert np.all(converged | near_singular) and converged.mean() > 0.95
+    assert np.max(pose_distance(est[converged], poses[converged])) < 1e-4  # length tol 1e-6 mm, conditioning
+
+
+def test_nr_and_all_modes_agree_where_nr_converges(rig):
+    geom = rig.mechanism
+    rng = np.random.default_rng(5)
+    poses = workspace_grid(rig, (5, 3, 5))
+    lengths = inverse(geom, poses)[0]
+    # Arbitrary (cold) guesses: NR may converge to any mode, or not at all.
+    guess = np.column_stack([rng.uniform(100, 300, len(poses)), rng.uniform(50, 250, len(poses)), rng.uniform(-3, 3, len(poses))])
+    est, converged, _ = forward_nr(geom, lengths, guess, iterations=30)
+    sols, _, _ = forward_all_batch(geom, lengths)
+    assert converged.mean() > 0.5
+    d = np.nanmin(pose_distance(sols[converged], est[converged][:, None, :]), axis=1)
+    assert np.max(d) < 1e-4  # NR stops at 1e-6 mm length error
+
+
+def test_float_and_array_nr_give_the_same_numbers(rig):
+    geom = rig.mechanism
+    poses = workspace_grid(rig, (3, 2, 3))
+    lengths = inverse(geom, poses)[0]
+    guess = poses + [3.0, -2.0, 0.05]
+    for iters in (1, 3, 6):
+        est, conv, steps = forward_nr(geom, lengths, guess, iterations=iters)
+        for i in range(len(poses)):
+            e, c, s = forward_nr_float(geom, lengths[i], guess[i], iterations=iters)
+            np.testing.assert_allclose(e, est[i], rtol=0, atol=1e-12)
+            assert (c, s) == (bool(conv[i]), int(steps[i]))
+
+
+def test_sextic_vanishes_at_the_true_pose_and_w_squared_divides_exactly(rig):
+    geom = rig.mechanism
+    poses = workspace_grid(rig, (4, 2, 4))
+    lengths = inverse(geom, poses)[0]
+    p6, remainder = sextic(geom, lengths)
+    assert np.max(remainder) < 1e-12
+    t = np.tan(poses[:, 2] / 2)
+    value = np.polynomial.polynomial.polyval(t, p6.T, tensor=False)
+    assert np.max(np.abs(value) / np.max(np.abs(p6), axis=1)) < 1e-9
+
+
+def test_nan_lengths_and_no_assembly_mode_give_no_pose(rig):
+    geom = rig.mechanism
+    assert forward_all(geom, [np.nan, 200.0, 200.0]) == []
+    assert forward_all(geom, [10.0, 10.0, 10.0]) == []  # legs far too short to meet
+    est, converged, _ = forward_nr(geom, [np.nan, 200.0, 200.0], [200, 150, 0.5])
+    assert not converged
+    assert forward_nr_float(geom, [np.nan, 200.0, 200.0], [200, 150, 0.5], 3)[1] is False
+
+
+def test_singular_jacobian_stops_unconverged(rig):
+    # Platform joints coincide with base joints (x=y=0 on a congruent rig at gamma=0)
+    # make every leg length zero: the Jacobian is zero.
+    geom = Planar3RPR(rig.mechanism.base_joints_mm, rig.mechanism.base_joints_mm - rig.mechanism.base_joints_mm[0])
+    pose0 = np.array([40.0, 20.0, 0.0])
+    est, converged, steps = forward_nr(geom, [5.0, 5.0, 5.0], pose0, iterations=3)
+    assert not converged and steps == 0
+
+
+triangles = st.lists(st.floats(-200, 200), min_size=6, max_size=6).map(lambda v: np.array(v).reshape(3, 2))
+
+
+def _non_degenerate(tri):
+    d1, d2 = tri[1] - tri[0], tri[2] - tri[0]
+    return abs(d1[0] * d2[1] - d1[1] * d2[0]) > 500.0
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@given(
+    base=triangles.filter(_non_degenerate),
+    plat=st.lists(st.floats(-60, 60), min_size=4, max_size=4).map(lambda v: np.array([[0, 0], v[:2], v[2:]])).filter(_non_degenerate),
+    pose=st.tuples(st.floats(-100, 100), st.floats(-100, 100), st.floats(-3.1, 3.1)),
+)
+def test_random_rigs_all_modes_contain_the_generating_pose(base, plat, pose):
+    geom = Planar3RPR(base, plat)
+    pose = np.array(pose)
+    lengths = inverse(geom, pose)[0]
+    assume(lengths.min() > 5.0)
+    # Away from singularities (where two modes merge into a double root).
+    J = np.array(_nr_evaluate(geom._floats, *pose, lengths, np.cos, np.sin)[0], dtype=float)
+    assume(abs(np.linalg.det(J)) > 1e-3 * np.prod(np.linalg.norm(J, axis=1)))
+    sols = forward_all(geom, lengths)
+    assert 1 <= len(sols) <= 6
+    assert min(pose_distance(p, pose) for p, _ in sols) < 1e-5
+    for p, r in sols:
+        assert r < 1e-6 and length_errors(geom, p, lengths) < 1e-6
+
+
+def test_congruent_platform_with_parallel_legs_is_reported_degenerate():
+    # Base and platform congruent, all legs parallel and equal: the platform can
+    # translate along a circle, so there are infinitely many assembly modes.
+    tri = np.array([[0.0, 0.0], [18.0, 0.0], [0.0, 28.0]])
+    geom = Planar3RPR(tri, tri)
+    lengths = inverse(geom, [0.0, 50.0, 0.0])[0]
+    with pytest.raises(KinematicsError, match="infinitely many"):
+        forward_all(geom, lengths)
+    assert forward_all_batch(geom, lengths[None])[2][0] == -1
