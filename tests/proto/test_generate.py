@@ -10,7 +10,7 @@ from firmware_proto.errors import SchemaError
 from firmware_proto.schema import load_schema
 
 
-@pytest.mark.parametrize("path", [generate.PY_OUT, generate.C_OUT], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [generate.PY_OUT, generate.C_OUT, generate.C_FLAT_OUT], ids=lambda p: p.name)
 def test_committed_output_matches_fresh_regeneration(path):
     fresh = generate.outputs()[path]
     assert path.read_text(encoding="utf-8") == fresh, f"{path} is stale: run python -m firmware_proto.generate"
