@@ -247,3 +247,55 @@ def checkerboard_points(bgr, inner_corners: tuple[int, int]):
     if not ok:
         return None
     return corners.reshape(-1, 2).astype(float)
+
+
+def board_corners_mm(origin_mm, square_mm: float, inner_corners: tuple[int, int]) -> np.ndarray:
+    """Inner corners of a board on the plane, row-major along base +x then +y.
+
+    ``origin_mm`` is the outer corner of the board next to the first inner corner;
+    the square between them is black (this fixes the board's orientation)."""
+    cols, rows = inner_corners
+    ox, oy = origin_mm
+    return np.array([[ox + square_mm * (1 + i), oy + square_mm * (1 + j)] for j in range(rows) for i in range(cols)])
+
+
+def calibrate_checkerboard(
+    bgr, inner_corners, square_mm: float, origin_mm, *, estimate_distortion: bool = True, source: str = "checkerboard"
+) -> Calibration:
+    """Calibration from one frame of a checkerboard lying on the plane.
+
+    The detector's corner order can start at any board corner and run along either
+    axis. Of the orderings, the right one maps image → plane with reversed
+    orientation (image v points down, base y up, camera in front of the plane) and
+    puts a black square at the board origin; every ordering fits equally well
+    otherwise, so these two checks decide it.
+    """
+    cols, rows = inner_corners
+    px = checkerboard_points(bgr, inner_corners)
+    if px is None:
+        raise CalibrationError(f"{source}: no {cols}x{rows} checkerboard found")
+    gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY) if bgr.ndim == 3 else bgr
+    mm = board_corners_mm(origin_mm, square_mm, inner_corners)
+    grid = px.reshape(rows, cols, 2)
+    orders = [grid, grid[::-1, ::-1], grid[::-1, :], grid[:, ::-1]]
+    if rows == cols:
+        orders += [o.transpose(1, 0, 2) for o in orders]
+    size = (gray.shape[1], gray.shape[0])
+    ox, oy = origin_mm
+    first_square_mm = np.array([ox + square_mm / 2, oy + square_mm / 2])
+    for order in orders:
+        pts = order.reshape(-1, 2)
+        H = _fit_homography(pts, mm, source)
+        J = H[:2, :2] - np.outer(H[:2, 2], H[2, :2])  # linear part at the pixel origin (sign only)
+        if np.linalg.det(J) >= 0:
+            continue
+        u, v = apply_homography(np.linalg.inv(H), first_square_mm)
+        iu, iv = int(round(u)), int(round(v))
+        if not (0 <= iu < size[0] and 0 <= iv < size[1]):
+            continue
+        dark = float(gray[iv, iu]) < 0.5 * (float(gray.max()) + float(gray.min()))
+        if dark:
+            return Calibration.from_points(pts, mm, image_size=size, estimate_distortion=estimate_distortion, source=source)
+    raise CalibrationError(
+        f"{source}: cannot orient the {cols}x{rows} board: its origin square must be black and the camera in front of the plane"
+    )

@@ -431,23 +431,31 @@ class SyntheticCamera:
         img = np.empty((h, w, 3), np.float32)
         img[:] = BACKGROUND_BGR
         ox, oy = origin_mm
-        white = (235.0, 235.0, 235.0)
-        black = (25.0, 25.0, 25.0)
-        self._fill_polygon(
-            img,
-            self._plane_polygon_px(
-                np.array([[ox, oy], [ox + (nx + 1) * square_mm, oy], [ox + (nx + 1) * square_mm, oy + (ny + 1) * square_mm], [ox, oy + (ny + 1) * square_mm]]),
-                24,
-            ),
-            white,
-        )
-        for i in range(nx + 1):
-            for j in range(ny + 1):
-                if (i + j) % 2:
-                    continue
-                x0, y0 = ox + i * square_mm, oy + j * square_mm
-                sq = np.array([[x0, y0], [x0 + square_mm, y0], [x0 + square_mm, y0 + square_mm], [x0, y0 + square_mm]])
-                self._fill_polygon(img, self._plane_polygon_px(sq, 6), black)
+        size_mm = np.array([(nx + 1) * square_mm, (ny + 1) * square_mm])
+        outline = np.array([[0, 0], [size_mm[0], 0], size_mm, [0, size_mm[1]]]) + (ox, oy)
+        px = self._plane_polygon_px(outline, 24)
+        c0, r0 = np.maximum(np.floor(px.min(axis=0)).astype(int) - 1, 0)
+        c1, r1 = np.minimum(np.ceil(px.max(axis=0)).astype(int) + 2, (w, h))
+        # Corner detectors resolve hundredths of a pixel, finer than a drawing primitive's
+        # edges (cv2.fillPoly's anti-aliasing grows shapes by ~0.7 px), so each pixel is
+        # the mean of n×n samples of the board pattern mapped back onto the plane.
+        n = 4
+        offsets = (np.arange(n) + 0.5) / n - 0.5
+        uu = (np.arange(c0, c1)[:, None] + offsets[None, :]).ravel()
+        vv = (np.arange(r0, r1)[:, None] + offsets[None, :]).ravel()
+        U, V = np.meshgrid(uu, vv)
+        plane = self.camera.unproject_to_plane(np.stack([U, V], axis=-1))
+        i = np.floor((plane[..., 0] - ox) / square_mm)
+        j = np.floor((plane[..., 1] - oy) / square_mm)
+        on_board = (i >= 0) & (i <= nx) & (j >= 0) & (j <= ny)
+        black = on_board & ((i + j) % 2 == 0)
+        value = np.where(black, 25.0, np.where(on_board, 235.0, np.nan))
+        value = value.reshape(r1 - r0, n, c1 - c0, n)
+        board = np.where(np.isnan(value), 0.0, value).mean(axis=(1, 3))
+        share = (~np.isnan(value)).mean(axis=(1, 3))
+        block = img[r0:r1, c0:c1]
+        block *= (1.0 - share)[..., None].astype(np.float32)
+        block += board[..., None].astype(np.float32)
         img *= self._illumination
         if self.effects.optical_blur_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.effects.optical_blur_px)

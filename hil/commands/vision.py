@@ -1,0 +1,353 @@
+"""`hil vision track|calibrate|render`: optical ground truth from red platform markers."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser("vision", help="optical ground truth: track red markers, calibrate, render synthetic video")
+    sub = parser.add_subparsers(dest="vision_command", metavar="ACTION")
+    sub.required = True
+
+    p = sub.add_parser("track", help="track the platform markers in a video and write poses as CSV")
+    p.add_argument("video", help="video file (mp4v, MJPG, anything OpenCV's FFmpeg reads)")
+    p.add_argument("--rig", required=True, help="rig file or name in rigs/")
+    p.add_argument("--calibration", help="calibration JSON from `hil vision calibrate`")
+    p.add_argument("--mm-per-px", type=float, help="simple calibration: plane scale S (x = (u - U0)·S)")
+    p.add_argument("--origin-px", type=float, nargs=2, metavar=("U0", "V0"), help="pixel of the base origin (y = (V0 - v)·S)")
+    p.add_argument("--fps", type=float, help="frame i is at i/FPS s (default: timestamps file, else container)")
+    p.add_argument("--out", required=True, help="output CSV: t_s,x_mm,y_mm,gamma_deg,quality,residual_mm")
+    p.add_argument("--truth", help="synthetic truth JSON: also report the error against it")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_track)
+
+    p = sub.add_parser("calibrate", help="fit the pixel → base-frame mm calibration and write it")
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--checkerboard", help="image (or video: first frame) of a checkerboard lying on the plane")
+    src.add_argument("--points", help="CSV with columns u_px,v_px,x_mm,y_mm")
+    src.add_argument("--mm-per-px", type=float, help="write a simple scale calibration instead")
+    p.add_argument("--origin-px", type=float, nargs=2, metavar=("U0", "V0"), help="with --mm-per-px")
+    p.add_argument("--board", default="9x6", help="checkerboard inner corners COLSxROWS (default 9x6)")
+    p.add_argument("--square-mm", type=float, default=20.0, help="checkerboard square size")
+    p.add_argument("--board-origin-mm", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
+                   help="base-frame position of the board's outer corner next to its first inner corner")
+    p.add_argument("--no-distortion", action="store_true", help="fit a pure homography (no k1, k2)")
+    p.add_argument("--out", required=True, help="calibration JSON to write")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_calibrate)
+
+    p = sub.add_parser("render", help="render a synthetic video of the rig with exact ground truth")
+    p.add_argument("out", help="video file to write (.mp4 for mp4v, .avi for MJPG)")
+    p.add_argument("--rig", required=True, help="rig file or name in rigs/")
+    p.add_argument("--duration", type=float, default=5.0, help="seconds (default 5)")
+    p.add_argument("--fps", type=float, help="frame rate (default: the rig camera's)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--fourcc", choices=("mp4v", "MJPG"), help="codec (default from the file extension)")
+    p.add_argument("--effects", choices=("clean", "realistic"), default="realistic")
+    p.add_argument("--distractors", type=int, default=0, help="static red objects off the platform")
+    p.add_argument("--link-label", action="store_true", help="a red label moving on leg 1")
+    p.add_argument("--occlude", action="append", default=[], metavar="JOINT:T0:T1",
+                   help="hide marker JOINT (1-3) behind a link between T0 and T1 s (repeatable)")
+    p.add_argument("--rolling-shutter-us", type=float, default=0.0, help="line delay of a rolling shutter")
+    p.add_argument("--k1", type=float, default=0.0, help="radial lens distortion of the camera")
+    p.add_argument("--tilt-deg", type=float, nargs=2, default=(0.0, 0.0), metavar=("TX", "TY"), help="camera tilt")
+    p.add_argument("--resolution", type=int, nargs=2, metavar=("W", "H"), help="override the rig camera's")
+    p.add_argument("--checkerboard", help="also write a calibration frame (PNG) of a board on the plane")
+    p.add_argument("--board", default="9x6", help="inner corners COLSxROWS of that board")
+    p.add_argument("--square-mm", type=float, default=20.0)
+    p.add_argument("--board-origin-mm", type=float, nargs=2, metavar=("X", "Y"),
+                   help="default: centred on the camera's view")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_render)
+
+
+# --- helpers ---------------------------------------------------------------------------
+
+
+def _progress(enabled: bool):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    return Progress(
+        TextColumn("[bold]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TextColumn("{task.fields[rate]:>7.1f} fps"),
+        TextColumn("{task.fields[counters]}"),
+        TimeRemainingColumn(),
+        disable=not enabled,
+        transient=False,
+    )
+
+
+def _board(text: str) -> tuple[int, int]:
+    from vision.errors import VisionError
+
+    try:
+        cols, rows = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise VisionError(f"--board must be COLSxROWS such as 9x6, got {text!r}") from None
+    if cols < 2 or rows < 2:
+        raise VisionError(f"--board needs at least 2x2 inner corners, got {text!r}")
+    return cols, rows
+
+
+def _calibration_from_args(args):
+    from vision.calibration import Calibration
+    from vision.errors import CalibrationError
+
+    if args.calibration and args.mm_per_px is not None:
+        raise CalibrationError("give either --calibration or --mm-per-px/--origin-px, not both")
+    if args.calibration:
+        return Calibration.load(args.calibration)
+    if args.mm_per_px is not None:
+        if args.origin_px is None:
+            raise CalibrationError("--mm-per-px needs --origin-px U0 V0")
+        return Calibration.scale(args.mm_per_px, args.origin_px)
+    raise CalibrationError("a calibration is needed: --calibration FILE or --mm-per-px S --origin-px U0 V0")
+
+
+# --- track ---------------------------------------------------------------------------
+
+
+def _track(args) -> int:
+    import cv2
+
+    from hil.rig import resolve_rig
+    from vision.pipeline import track
+    from vision.video import VideoReader
+
+    rig = resolve_rig(args.rig)
+    calibration = _calibration_from_args(args)
+    reader = VideoReader(args.video, fps=args.fps)
+    total = reader.frame_count or None
+    counts = {"ok": 0, "degraded": 0, "invalid": 0, "unreadable": 0}
+    start = time.perf_counter()
+    show = not args.no_progress and not args.json
+    errors_printed = 0
+
+    with _progress(show) as progress:
+        task = progress.add_task(Path(args.video).name, total=total, rate=0.0, counters="")
+
+        def on_frame(frame, result):
+            nonlocal errors_printed
+            if frame.image is None:
+                counts["unreadable"] += 1
+                if errors_printed < 20:
+                    progress.console.print(f"[yellow]frame {frame.index} (t={frame.t_s:.3f} s): {frame.error}")
+                    errors_printed += 1
+            else:
+                counts[result.quality] += 1
+            done = frame.index + 1
+            elapsed = time.perf_counter() - start
+            progress.update(
+                task,
+                completed=done,
+                rate=done / elapsed if elapsed > 0 else 0.0,
+                counters=f"degraded {counts['degraded']}  invalid {counts['invalid']}  unreadable {counts['unreadable']}",
+            )
+
+        poses = track(reader, rig, calibration, progress=on_frame)
+    elapsed = time.perf_counter() - start
+    poses.write_csv(args.out)
+    summary = {
+        "video": str(args.video),
+        "frames": len(poses),
+        "quality": poses.counts(),
+        "timestamps": reader.timestamp_source,
+        "calibration": calibration.source,
+        "elapsed_s": round(elapsed, 3),
+        "fps": round(len(poses) / elapsed, 1) if elapsed > 0 else None,
+        "out": str(args.out),
+    }
+    if args.truth:
+        summary["error_vs_truth"] = _truth_errors(poses, args.truth)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        q = summary["quality"]
+        print(
+            f"{summary['frames']} frames ({summary['timestamps']} timestamps): ok {q['ok']}, degraded {q['degraded']}, "
+            f"invalid {q['invalid']}, unreadable {q['unreadable']}; {summary['fps']} fps"
+        )
+        if "error_vs_truth" in summary:
+            e = summary["error_vs_truth"]
+            print(
+                f"vs truth over {e['frames']} frames: RMS x {e['rms_x_mm']:.4f} mm, y {e['rms_y_mm']:.4f} mm, "
+                f"gamma {e['rms_gamma_deg']:.4f} deg (max {e['max_position_mm']:.4f} mm, {e['max_gamma_deg']:.4f} deg)"
+            )
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _truth_errors(poses, truth_path) -> dict:
+    from vision.errors import VisionError
+    from vision.synthetic import load_truth
+
+    truth = load_truth(truth_path)
+    n = min(len(poses), truth["t_s"].size)
+    if n == 0:
+        raise VisionError(f"{truth_path}: no frames to compare")
+    est = poses.pose[:n]
+    ref = np.column_stack([truth["x_mm"], truth["y_mm"], truth["gamma_deg"]])[:n]
+    err = est - ref
+    err[:, 2] = (err[:, 2] + 180.0) % 360.0 - 180.0
+    ok = np.all(np.isfinite(err), axis=1)
+    if not ok.any():
+        raise VisionError(f"{truth_path}: no valid pose to compare")
+    e = err[ok]
+    return {
+        "frames": int(ok.sum()),
+        "rms_x_mm": float(np.sqrt(np.mean(e[:, 0] ** 2))),
+        "rms_y_mm": float(np.sqrt(np.mean(e[:, 1] ** 2))),
+        "rms_gamma_deg": float(np.sqrt(np.mean(e[:, 2] ** 2))),
+        "max_position_mm": float(np.max(np.hypot(e[:, 0], e[:, 1]))),
+        "max_gamma_deg": float(np.max(np.abs(e[:, 2]))),
+    }
+
+
+# --- calibrate -------------------------------------------------------------------------
+
+
+def _read_points_csv(path):
+    import csv
+
+    from vision.errors import CalibrationError
+
+    px, mm = [], []
+    try:
+        with open(path, newline="") as fh:
+            reader = csv.DictReader(fh)
+            need = ["u_px", "v_px", "x_mm", "y_mm"]
+            if not reader.fieldnames or any(c not in reader.fieldnames for c in need):
+                raise CalibrationError(f"{path}: expected columns u_px,v_px,x_mm,y_mm, got {reader.fieldnames}")
+            for line_no, row in enumerate(reader, start=2):
+                try:
+                    px.append((float(row["u_px"]), float(row["v_px"])))
+                    mm.append((float(row["x_mm"]), float(row["y_mm"])))
+                except (TypeError, ValueError):
+                    raise CalibrationError(f"{path}: line {line_no}: not numbers: {row}") from None
+    except OSError as exc:
+        raise CalibrationError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    return np.array(px), np.array(mm)
+
+
+def _calibrate(args) -> int:
+    import cv2
+
+    from vision.calibration import Calibration, calibrate_checkerboard
+    from vision.errors import CalibrationError
+
+    if args.mm_per_px is not None:
+        if args.origin_px is None:
+            raise CalibrationError("--mm-per-px needs --origin-px U0 V0")
+        cal = Calibration.scale(args.mm_per_px, args.origin_px)
+    elif args.points:
+        px, mm = _read_points_csv(args.points)
+        cal = Calibration.from_points(px, mm, estimate_distortion=False if args.no_distortion else None, source=args.points)
+    else:
+        path = Path(args.checkerboard)
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR) if path.is_file() else None
+        if image is None and path.is_file():
+            cap = cv2.VideoCapture(str(path))
+            ok, image = cap.read()
+            cap.release()
+            image = image if ok else None
+        if image is None:
+            raise CalibrationError(f"{path}: cannot read an image or video frame")
+        cal = calibrate_checkerboard(
+            image,
+            _board(args.board),
+            args.square_mm,
+            args.board_origin_mm,
+            estimate_distortion=not args.no_distortion,
+            source=str(path),
+        )
+    cal.save(args.out)
+    d = cal.to_dict()
+    if args.json:
+        print(json.dumps(d, indent=2))
+    elif cal.kind == "scale":
+        print(f"scale calibration: {cal.mm_per_px} mm/px, origin at pixel {cal.origin_px}; wrote {args.out}")
+    else:
+        k1, k2 = cal.dist_coeffs[:2]
+        print(
+            f"homography from {cal.n_points} points: residual RMS {cal.residual_rms_mm:.4f} mm, "
+            f"max {cal.residual_max_mm:.4f} mm; k1 {k1:.5f}, k2 {k2:.5f}; wrote {args.out}"
+        )
+    return 0
+
+
+# --- render ----------------------------------------------------------------------------
+
+
+def _render(args) -> int:
+    import cv2
+
+    from hil.rig import resolve_rig
+    from vision.camera import CameraModel
+    from vision.errors import VisionError
+    from vision.synthetic import Effects, Occlusion, SyntheticCamera, render_video, workspace_trajectory
+
+    rig = resolve_rig(args.rig)
+    out = Path(args.out)
+    fourcc = args.fourcc or ("MJPG" if out.suffix.lower() == ".avi" else "mp4v")
+    fps = args.fps or rig.camera.fps
+    if args.duration <= 0 or fps <= 0:
+        raise VisionError("--duration and --fps must be positive")
+    occlusions = []
+    for spec in args.occlude:
+        try:
+            j, t0, t1 = spec.split(":")
+            occlusions.append(Occlusion(int(j), float(t0), float(t1)))
+        except ValueError:
+            raise VisionError(f"--occlude expects JOINT:T0:T1 such as 2:1.0:1.5, got {spec!r}") from None
+        if occlusions[-1].joint not in (1, 2, 3):
+            raise VisionError(f"--occlude {spec!r}: joint must be 1, 2 or 3")
+    common = dict(
+        n_distractors=args.distractors,
+        link_label_distractor=args.link_label,
+        occlusions=tuple(occlusions),
+        line_delay_s=args.rolling_shutter_us * 1e-6,
+    )
+    effects = Effects.realistic(**common) if args.effects == "realistic" else Effects(**common)
+    overrides = dict(dist_coeffs=(args.k1, 0, 0, 0, 0), tilt_x_deg=args.tilt_deg[0], tilt_y_deg=args.tilt_deg[1])
+    if args.resolution:
+        overrides.update(width_px=args.resolution[0], height_px=args.resolution[1])
+    camera = SyntheticCamera(rig, camera=CameraModel.from_rig(rig, **overrides), effects=effects, seed=args.seed)
+    times = np.arange(int(round(args.duration * fps))) / fps
+    trajectory = workspace_trajectory(rig, seed=args.seed)
+    start = time.perf_counter()
+    with _progress(not args.no_progress) as progress:
+        task = progress.add_task(out.name, total=times.size, rate=0.0, counters="")
+
+        def on_frame(done):
+            elapsed = time.perf_counter() - start
+            progress.update(task, completed=done, rate=done / elapsed if elapsed > 0 else 0.0)
+
+        render_video(camera, out, times, trajectory, fourcc=fourcc, fps=fps, progress=on_frame)
+    print(f"wrote {out} ({times.size} frames, {camera.camera.width_px}x{camera.camera.height_px}, {fourcc}, {fps:g} fps)")
+    print(f"wrote {out.name}.truth.json and {out.name}.timestamps.csv")
+    if args.checkerboard:
+        cols, rows = _board(args.board)
+        if args.board_origin_mm is None:
+            w, h = camera.camera.image_size
+            centre = camera.camera.unproject_to_plane(np.array([(w - 1) / 2, (h - 1) / 2]))
+            origin = centre - args.square_mm * np.array([cols + 1, rows + 1]) / 2
+        else:
+            origin = np.asarray(args.board_origin_mm, dtype=float)
+        board, _ = camera.render_checkerboard(origin, args.square_mm, (cols, rows))
+        cv2.imwrite(args.checkerboard, board)
+        print(
+            f"wrote {args.checkerboard} ({cols}x{rows} inner corners, {args.square_mm:g} mm squares, "
+            f"board origin {origin[0]:.1f} {origin[1]:.1f} mm)"
+        )
+    return 0
