@@ -1,0 +1,59 @@
+# Bench firmware for the Arduino Mega 2560 (ATmega2560, 16 MHz), avr-gcc + avr-libc.
+#   make             build/firmware.elf + .hex (AD0 select lines) and
+#                    build/firmware-tca9548a.elf + .hex (TCA9548A mux), sizes checked
+#   make flash PORT=/dev/ttyACM0 [VARIANT=firmware-tca9548a]
+#   make clean
+MCU := atmega2560
+F_CPU := 16000000UL
+CC := avr-gcc
+OBJCOPY := avr-objcopy
+SIZE := avr-size
+PROTO_DIR := ../c
+BUILD := build
+# Budget: 32 KiB of the 256 KiB flash, 4 KiB of the 8 KiB SRAM (data + bss).
+FLASH_BUDGET := 32768
+RAM_BUDGET := 4096
+
+SOURCES := main.c clock.c uart0.c twi.c imu.c pots.c motors.c estimators.c link.c \
+	$(PROTO_DIR)/proto_codec.c $(PROTO_DIR)/proto_cobs.c $(PROTO_DIR)/proto_crc.c
+HEADERS := $(wildcard *.h) $(wildcard $(PROTO_DIR)/*.h)
+CFLAGS := -std=c99 -mmcu=$(MCU) -DF_CPU=$(F_CPU) -O2 -flto -g -Wall -Wextra -Werror \
+	-ffunction-sections -fdata-sections -I. -I$(PROTO_DIR)
+LDFLAGS := -mmcu=$(MCU) -O2 -flto -Wl,--gc-sections
+LDLIBS := -lm
+
+PORT ?= /dev/ttyACM0
+VARIANT ?= firmware
+
+.PHONY: all clean flash
+
+all: $(BUILD)/firmware.hex $(BUILD)/firmware-tca9548a.hex
+
+$(BUILD):
+	mkdir -p $@
+
+$(BUILD)/firmware.elf: $(SOURCES) $(HEADERS) | $(BUILD)
+	$(CC) $(CFLAGS) $(LDFLAGS) -o $@ $(SOURCES) $(LDLIBS)
+	@$(MAKE) --no-print-directory size-check ELF=$@
+
+$(BUILD)/firmware-tca9548a.elf: $(SOURCES) $(HEADERS) | $(BUILD)
+	$(CC) $(CFLAGS) -DIMU_SELECT_TCA9548A $(LDFLAGS) -o $@ $(SOURCES) $(LDLIBS)
+	@$(MAKE) --no-print-directory size-check ELF=$@
+
+%.hex: %.elf
+	$(OBJCOPY) -O ihex -R .eeprom $< $@
+
+# Prints flash and RAM use and fails the build over budget.
+.PHONY: size-check
+size-check:
+	@$(SIZE) -A $(ELF) | awk -v elf=$(ELF) -v fb=$(FLASH_BUDGET) -v rb=$(RAM_BUDGET) \
+	  '$$1==".text"{t=$$2} $$1==".data"{d=$$2} $$1==".bss"{b=$$2} \
+	   END{flash=t+d; ram=d+b; \
+	       printf "%s: flash %d B of %d B budget, RAM %d B (data %d + bss %d) of %d B budget\n", elf, flash, fb, ram, d, b, rb; \
+	       if (flash>fb || ram>rb) {print "over budget"; exit 1}}'
+
+flash: $(BUILD)/$(VARIANT).hex
+	avrdude -p m2560 -c wiring -P $(PORT) -b 115200 -D -U flash:w:$<:i
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,438 @@
+/* Bench firmware for the Arduino Mega 2560: samples the leg potentiometers and four
+ * MPU-9250s at the configured period, runs the length controller and the work of the
+ * configured Table 2 row, and streams SAMPLE (+ ONBOARD) frames over UART0. */
+#include <avr/eeprom.h>
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <math.h>
+#include <stdbool.h>
+#include <string.h>
+
+#include "clock.h"
+#include "estimators.h"
+#include "imu.h"
+#include "link.h"
+#include "motors.h"
+#include "pots.h"
+#include "proto_messages.h"
+#include "rig_config.h"
+#include "twi.h"
+#include "uart0.h"
+#include "work_modes.h"
+
+#define FW_VERSION_MAJOR 0u
+#define FW_VERSION_MINOR 1u
+#define FW_VERSION_PATCH 0u
+#define MIN_PERIOD_US 100u
+#define SENSOR_MASK_POTS 0x10u
+#define STATE_WATCHDOG_STOPPED 0x10u
+#define STATE_OVERRAN 0x20u
+#define NACK_BAD_LENGTH 2u
+#define NACK_BAD_VALUE 3u
+#define NACK_BUSY 4u
+#define DEVICE_KIND_HARDWARE 0u
+#define DEVICE_KIND_VIRTUAL_BOARD 2u
+#define DEG_PER_RAD 57.295779513082320f
+
+/* The virtual board ties A15 (PK7) to ground; on a real bench it is left open and
+ * the pull-up reads 1. INFO.device_kind reports which board runs this image. */
+#define BOARD_STRAP_PIN PINK
+#define BOARD_STRAP_PORT PORTK
+#define BOARD_STRAP_BIT PK7
+
+static uint32_t eeprom_boot_count EEMEM;
+
+static struct {
+    uint32_t period_us;
+    uint8_t sensor_mask;
+    uint8_t work_mode;
+    uint16_t watchdog_ms;
+} config = {10000u, 0x1Fu, WORK_MODE_LENGTHS_IMUS_CONTROL, 0u};
+
+static struct {
+    bool streaming;
+    uint32_t next_due_us;
+    uint32_t work_end_us;
+    uint32_t previous_t_us;
+    bool have_previous;
+    int32_t target_um[MOTOR_COUNT];
+    bool targets_set;
+    uint32_t last_rx_us;
+    bool watchdog_stopped;
+} run;
+
+static struct {
+    uint32_t loop_overruns;
+    uint32_t watchdog_trips;
+    uint32_t samples_sent;
+} counters;
+
+static uint8_t imu_present_mask;
+static uint8_t device_kind;
+static uint32_t boot_id;
+static orientation_filter_t filters[ESTIMATOR_IMU_COUNT];
+static pose_t nr_guess;
+
+static void nack(const proto_frame_t *frame, uint8_t reason)
+{
+    proto_nack_t m = {.acked_id = frame->msg_id, .acked_seq = frame->seq, .reason = reason};
+    uint8_t payload[PROTO_NACK_PAYLOAD_MAX];
+    link_send(PROTO_ID_NACK, payload, proto_nack_encode(&m, payload));
+}
+
+static void ack_if_requested(const proto_frame_t *frame)
+{
+    if (!(frame->flags & PROTO_FLAG_ACK_REQUESTED)) {
+        return;
+    }
+    proto_ack_t m = {.acked_id = frame->msg_id, .acked_seq = frame->seq};
+    uint8_t payload[PROTO_ACK_PAYLOAD_MAX];
+    link_send(PROTO_ID_ACK, payload, proto_ack_encode(&m, payload));
+}
+
+static void send_info(void)
+{
+    proto_info_t m;
+    memset(&m, 0, sizeof m);
+    m.proto_major = PROTO_MAJOR;
+    m.proto_minor = PROTO_MINOR;
+    m.schema_hash = PROTO_SCHEMA_HASH;
+    m.fw_version[0] = FW_VERSION_MAJOR;
+    m.fw_version[1] = FW_VERSION_MINOR;
+    m.fw_version[2] = FW_VERSION_PATCH;
+    m.boot_id = boot_id;
+    static const char rig_id[] = RIG_ID;
+    memcpy(m.rig_id, rig_id, sizeof rig_id - 1u < sizeof m.rig_id ? sizeof rig_id - 1u : sizeof m.rig_id);
+    m.imu_count = IMU_COUNT;
+    m.pot_count = POT_COUNT;
+    m.sensor_mask = (uint8_t)(imu_present_mask | SENSOR_MASK_POTS);
+    m.device_kind = device_kind;
+    m.min_period_us = MIN_PERIOD_US;
+    uint8_t payload[PROTO_INFO_PAYLOAD_MAX];
+    link_send(PROTO_ID_INFO, payload, proto_info_encode(&m, payload));
+}
+
+static void send_status(void)
+{
+    link_counters_t link = link_counters();
+    proto_status_t m = {
+        .uptime_us = clock_now_us(),
+        .rx_crc_errors = link.rx_crc_errors,
+        .rx_framing_errors = link.rx_framing_errors + uart0_rx_errors(),
+        .tx_frames_skipped = link.tx_frames_skipped,
+        .loop_overruns = counters.loop_overruns,
+        .i2c_errors = twi_errors(),
+        .watchdog_trips = counters.watchdog_trips,
+        .samples_sent = counters.samples_sent,
+    };
+    uint8_t payload[PROTO_STATUS_PAYLOAD_MAX];
+    link_send(PROTO_ID_STATUS, payload, proto_status_encode(&m, payload));
+}
+
+static void send_log(uint8_t level, const char *text)
+{
+    proto_log_t m = {.level = level, .text_len = (uint8_t)strlen(text)};
+    memcpy(m.text, text, m.text_len);
+    uint8_t payload[PROTO_LOG_PAYLOAD_MAX];
+    link_send(PROTO_ID_LOG, payload, proto_log_encode(&m, payload));
+}
+
+static void start_streaming(void)
+{
+    for (uint8_t i = 0; i < ESTIMATOR_IMU_COUNT; i++) {
+        orientation_filter_reset(&filters[i]);
+    }
+    static const float guess[3] = RIG_NR_GUESS;
+    nr_guess.x_mm = guess[0];
+    nr_guess.y_mm = guess[1];
+    nr_guess.gamma_rad = guess[2];
+    run.have_previous = false;
+    uint32_t now = clock_now_us();
+    run.next_due_us = now + config.period_us;
+    run.work_end_us = now;
+    run.streaming = true;
+}
+
+static void handle_frame(const proto_frame_t *frame)
+{
+    run.last_rx_us = clock_now_us();
+    run.watchdog_stopped = false;
+    switch (frame->msg_id) {
+    case PROTO_ID_PING: {
+        proto_ping_t ping;
+        if (!proto_ping_decode(&ping, frame->payload, frame->payload_len)) {
+            nack(frame, NACK_BAD_LENGTH);
+            return;
+        }
+        ack_if_requested(frame);
+        proto_pong_t pong = {.host_time_us = ping.host_time_us, .device_time_us = clock_now_us()};
+        uint8_t payload[PROTO_PONG_PAYLOAD_MAX];
+        link_send(PROTO_ID_PONG, payload, proto_pong_encode(&pong, payload));
+        return;
+    }
+    case PROTO_ID_GET_INFO:
+        ack_if_requested(frame);
+        send_info();
+        return;
+    case PROTO_ID_GET_STATUS:
+        ack_if_requested(frame);
+        send_status();
+        return;
+    case PROTO_ID_CONFIGURE: {
+        proto_configure_t m;
+        if (!proto_configure_decode(&m, frame->payload, frame->payload_len)) {
+            nack(frame, NACK_BAD_LENGTH);
+        } else if (run.streaming) {
+            nack(frame, NACK_BUSY);
+        } else if (m.period_us < MIN_PERIOD_US || !work_mode_valid(m.work_mode) || m.sensor_mask == 0 ||
+                   (m.sensor_mask & (uint8_t)~0x1Fu)) {
+            nack(frame, NACK_BAD_VALUE);
+        } else {
+            config.period_us = m.period_us;
+            config.sensor_mask = m.sensor_mask;
+            config.work_mode = m.work_mode;
+            config.watchdog_ms = m.watchdog_ms;
+            ack_if_requested(frame);
+        }
+        return;
+    }
+    case PROTO_ID_START:
+        if (!run.streaming) {
+            start_streaming();
+        }
+        ack_if_requested(frame);
+        return;
+    case PROTO_ID_STOP:
+        run.streaming = false;
+        motors_stop();
+        ack_if_requested(frame);
+        return;
+    case PROTO_ID_SET_TARGETS: {
+        proto_set_targets_t m;
+        if (!proto_set_targets_decode(&m, frame->payload, frame->payload_len)) {
+            nack(frame, NACK_BAD_LENGTH);
+            return;
+        }
+        for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
+            int32_t t = (int32_t)m.length_um[i];
+            if (m.length_um[i] > 0x7FFFFFFFul || control_clamp_target_um(i, t) != t) {
+                nack(frame, NACK_BAD_VALUE);
+                return;
+            }
+        }
+        for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
+            run.target_um[i] = (int32_t)m.length_um[i];
+        }
+        run.targets_set = true;
+        ack_if_requested(frame);
+        return;
+    }
+    default:
+        /* a valid frame of a device-to-host message is not a command */
+        nack(frame, 1u);
+        return;
+    }
+}
+
+static void check_watchdog(void)
+{
+    if (config.watchdog_ms == 0 || run.watchdog_stopped) {
+        return;
+    }
+    if (clock_now_us() - run.last_rx_us > (uint32_t)config.watchdog_ms * 1000ul) {
+        run.watchdog_stopped = true;
+        counters.watchdog_trips++;
+        motors_stop();
+    }
+}
+
+static float nan_f(void) { return NAN; }
+
+/* Avalanche mixer (the 32-bit finaliser of MurmurHash3): nearby inputs give
+ * unrelated boot ids. */
+static uint32_t mix32(uint32_t h)
+{
+    h ^= h >> 16;
+    h *= 0x85EBCA6Bul;
+    h ^= h >> 13;
+    h *= 0xC2B2AE35ul;
+    h ^= h >> 16;
+    return h;
+}
+
+static void sample(uint32_t t_us, bool overran)
+{
+    proto_sample_t s;
+    memset(&s, 0, sizeof s);
+    s.t_us = t_us;
+    uint8_t mode = config.work_mode;
+    uint8_t mask = config.sensor_mask;
+    bool read_pots = work_mode_reads_pots(mode) && (mask & SENSOR_MASK_POTS);
+    bool read_imus = work_mode_reads_imus(mode);
+
+    uint8_t valid = 0;
+    if (read_imus) {
+        for (uint8_t i = 0; i < IMU_COUNT; i++) {
+            if ((mask & (1u << i)) && imu_read(i, &s.imu[IMU_AXES * i])) {
+                valid |= (uint8_t)(1u << i);
+            }
+        }
+    }
+    if (read_pots) {
+        pots_latest(s.pot);
+    }
+
+    /* Row 1's "length measurement": raw counts scaled to lengths (architecture:
+     * length_mm = min_length_mm + raw / 1023 * stroke_mm), here in micrometres. */
+    static const float min_mm[MOTOR_COUNT] = RIG_ACTUATOR_MIN_LENGTH_MM;
+    static const float mm_per_count[MOTOR_COUNT] = RIG_ACTUATOR_MM_PER_COUNT;
+    int32_t length_um[MOTOR_COUNT];
+    float length_mm[MOTOR_COUNT];
+    for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
+        length_mm[i] = min_mm[i] + (float)s.pot[i] * mm_per_count[i];
+        length_um[i] = (int32_t)(length_mm[i] * 1000.0f + 0.5f);
+    }
+
+    if (work_mode_controls(mode) && read_pots && run.targets_set && !run.watchdog_stopped) {
+        for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
+            s.drive[i] = control_drive(i, run.target_um[i], length_um[i]);
+        }
+        motors_apply(s.drive);
+    } else {
+        motors_stop();
+    }
+
+    uint8_t state = valid;
+    if (run.watchdog_stopped) {
+        state |= STATE_WATCHDOG_STOPPED;
+    }
+    if (overran) {
+        state |= STATE_OVERRAN;
+    }
+    s.state = state;
+
+    proto_onboard_t onboard;
+    memset(&onboard, 0, sizeof onboard);
+    bool send_onboard = work_mode_sends_onboard(mode);
+    if (send_onboard) {
+        uint32_t work_start_us = clock_now_us();
+        float dt_s = run.have_previous ? (float)(t_us - run.previous_t_us) * 1e-6f : 0.0f;
+        onboard.t_us = t_us;
+        onboard.work_mode = mode;
+        float angle_rad[ESTIMATOR_IMU_COUNT];
+        bool angles_ok = work_mode_filter(mode) != WORK_FILTER_NONE && (valid & 0x0Fu) == 0x0Fu;
+        for (uint8_t i = 0; i < ESTIMATOR_IMU_COUNT; i++) {
+            onboard.angle_deg[i] = nan_f();
+        }
+        for (uint8_t i = 0; i < 3u; i++) {
+            onboard.pose[i] = nan_f();
+        }
+        if (angles_ok) {
+            for (uint8_t i = 0; i < ESTIMATOR_IMU_COUNT; i++) {
+                const int16_t *raw = &s.imu[IMU_AXES * i];
+                float accel = estimator_accel_angle_rad(i, raw);
+                float rate = estimator_body_rate_rad_s(i, raw);
+                switch (work_mode_filter(mode)) {
+                case WORK_FILTER_COMPLEMENTARY:
+                    angle_rad[i] = complementary_update(&filters[i], i, accel, rate, dt_s);
+                    break;
+                case WORK_FILTER_KALMAN:
+                    angle_rad[i] = kalman_update(&filters[i], i, accel, rate, dt_s);
+                    break;
+                default:
+                    angle_rad[i] = accel;
+                    break;
+                }
+                onboard.angle_deg[i] = angle_rad[i] * DEG_PER_RAD;
+            }
+            pose_t pose;
+            if (work_mode_lls(mode) && lls_pose(angle_rad, angle_rad[3], RIG_LLS_LEG_MASK, &pose)) {
+                onboard.pose[0] = pose.x_mm;
+                onboard.pose[1] = pose.y_mm;
+                onboard.pose[2] = pose.gamma_rad * DEG_PER_RAD;
+            }
+        }
+        if (work_mode_nr(mode) && read_pots && nr_pose(length_mm, &nr_guess, RIG_NR_ITERATIONS)) {
+            onboard.pose[0] = nr_guess.x_mm;
+            onboard.pose[1] = nr_guess.y_mm;
+            onboard.pose[2] = nr_guess.gamma_rad * DEG_PER_RAD;
+        }
+        uint32_t spent = clock_now_us() - work_start_us;
+        onboard.compute_us = spent > 0xFFFFu ? 0xFFFFu : (uint16_t)spent;
+    }
+    run.previous_t_us = t_us;
+    run.have_previous = true;
+
+    uint8_t *payload = link_payload();
+    if (link_finish(PROTO_ID_SAMPLE, proto_sample_encode(&s, payload))) {
+        counters.samples_sent++;
+    }
+    if (send_onboard) {
+        payload = link_payload();
+        link_finish(PROTO_ID_ONBOARD, proto_onboard_encode(&onboard, payload));
+    }
+}
+
+static void schedule(void)
+{
+    if (!run.streaming) {
+        return;
+    }
+    uint32_t now = clock_now_us();
+    if ((int32_t)(now - run.next_due_us) < 0) {
+        return;
+    }
+    /* A sample waits for room for its frames instead of being dropped: a loop
+     * bound by the 1 Mbaud link then slows down and reports overruns. */
+    uint16_t needed = work_mode_sends_onboard(config.work_mode)
+                          ? (uint16_t)(LINK_WIRE_SIZE(PROTO_SAMPLE_PAYLOAD_MAX) + LINK_WIRE_SIZE(PROTO_ONBOARD_PAYLOAD_MAX))
+                          : (uint16_t)LINK_WIRE_SIZE(PROTO_SAMPLE_PAYLOAD_MAX);
+    if (uart0_tx_free() < needed) {
+        return;
+    }
+    /* The previous period overran if its work ended after this sample was due. */
+    bool overran = (int32_t)(run.work_end_us - run.next_due_us) > 0 || (int32_t)(now - run.next_due_us) > (int32_t)config.period_us;
+    if (overran) {
+        counters.loop_overruns++;
+    }
+    sample(now, overran);
+    run.next_due_us = (overran ? now : run.next_due_us) + config.period_us;
+    run.work_end_us = clock_now_us();
+}
+
+static uint8_t read_board_strap(void)
+{
+    BOARD_STRAP_PORT |= (uint8_t)(1u << BOARD_STRAP_BIT); /* pull-up */
+    for (volatile uint8_t i = 0; i < 50u; i++) {
+    }
+    return (BOARD_STRAP_PIN & (1u << BOARD_STRAP_BIT)) ? DEVICE_KIND_HARDWARE : DEVICE_KIND_VIRTUAL_BOARD;
+}
+
+int main(void)
+{
+    device_kind = read_board_strap();
+    uint32_t boots = eeprom_read_dword(&eeprom_boot_count) + 1u;
+    eeprom_write_dword(&eeprom_boot_count, boots);
+    clock_init();
+    uart0_init();
+    twi_init();
+    pots_init();
+    motors_init();
+    link_init();
+    sei();
+    imu_present_mask = imu_init();
+    /* boot_id: the EEPROM boot counter mixed with the time imu_init took (I2C
+     * timing and ADC noise differ between boots on hardware). */
+    boot_id = mix32(boots ^ (clock_now_us() << 8) ^ ((uint32_t)ADCW << 20));
+    run.last_rx_us = clock_now_us();
+    send_log(1u, "boot");
+
+    for (;;) {
+        proto_frame_t frame;
+        while (link_poll(&frame)) {
+            handle_frame(&frame);
+        }
+        check_watchdog();
+        schedule();
+    }
+}

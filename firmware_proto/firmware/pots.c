@@ -1,0 +1,57 @@
+#include "pots.h"
+
+#include <avr/interrupt.h>
+#include <avr/io.h>
+#include <util/atomic.h>
+
+#include "board_pins.h"
+
+static volatile uint16_t results[POT_COUNT];
+static volatile uint8_t channel;
+static volatile uint8_t rounds_done;
+
+static void start_channel(uint8_t index)
+{
+    ADMUX = (uint8_t)((1u << REFS0) | ((POT_ADC_CHANNEL_FIRST + index) & 0x07u)); /* AVCC reference */
+    ADCSRA |= (1u << ADSC);
+}
+
+ISR(ADC_vect)
+{
+    uint8_t low = ADCL; /* ADCL first: it latches ADCH */
+    uint8_t high = ADCH;
+    uint8_t index = channel;
+    results[index] = (uint16_t)(((uint16_t)high << 8) | low);
+    index++;
+    if (index == POT_COUNT) {
+        index = 0;
+        if (rounds_done < 255u) {
+            rounds_done++;
+        }
+    }
+    channel = index;
+    start_channel(index);
+}
+
+void pots_init(void)
+{
+    DIDR0 = (uint8_t)(((1u << POT_COUNT) - 1u) << POT_ADC_CHANNEL_FIRST);
+    ADCSRB &= (uint8_t)~(1u << MUX5);
+    /* ADC clock 16 MHz / 128 = 125 kHz, within the 50-200 kHz band for 10 bits. */
+    ADCSRA = (1u << ADEN) | (1u << ADIE) | (1u << ADPS2) | (1u << ADPS1) | (1u << ADPS0);
+    channel = 0;
+    rounds_done = 0;
+    start_channel(0);
+}
+
+void pots_latest(uint16_t out[POT_COUNT])
+{
+    while (rounds_done == 0) {
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE)
+    {
+        for (uint8_t i = 0; i < POT_COUNT; i++) {
+            out[i] = results[i];
+        }
+    }
+}

@@ -1,0 +1,461 @@
+#include "vboard.h"
+
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include <sim_avr.h>
+#include <sim_elf.h>
+#include <sim_io.h>
+#include <sim_irq.h>
+#include <sim_cycle_timers.h>
+#include <avr_adc.h>
+#include <avr_twi.h>
+#include <avr_uart.h>
+#include <avr_ioport.h>
+
+/* avr_uart.h declares the receive FIFO type; its accessors come from this macro. */
+DEFINE_FIFO(uint16_t, uart_fifo);
+
+/* ATmega2560 data-space addresses (datasheet, register summary). */
+#define REG_PORTA 0x22
+#define REG_DDRA 0x21
+#define REG_PORTC 0x28
+#define REG_OCR4AL 0xA8
+#define REG_TWCR 0xBC
+#define TWCR_TWINT 0x80
+
+#define MPU9250_ADDRESS_AD0_LOW 0x68
+#define MPU9250_ADDRESS_AD0_HIGH 0x69
+#define MPU9250_REG_ACCEL_XOUT_H 0x3B
+#define MPU9250_REG_GYRO_ZOUT_L 0x48
+#define MPU9250_REG_PWR_MGMT_1 0x6B
+#define MPU9250_REG_WHO_AM_I 0x75
+#define TCA9548A_ADDRESS 0x70
+
+#define TWI_STATUS_MT_SLA_ACK 0x18
+#define TWI_STATUS_MT_SLA_NACK 0x20
+#define TWI_STATUS_MT_DATA_ACK 0x28
+#define TWI_STATUS_MT_DATA_NACK 0x30
+
+#define ADC_AVCC_MV 5000u
+
+struct vboard {
+    avr_t *avr;
+    elf_firmware_t firmware;
+    avr_twi_t *twi;
+    avr_uart_t *uart0;
+    avr_irq_t *twi_irq;
+    avr_irq_t *uart_irq;
+    avr_irq_t *adc_irq;
+    int imu_select;
+
+    uint8_t imu_registers[VBOARD_IMU_COUNT][128];
+    uint8_t imu_present[VBOARD_IMU_COUNT];
+    uint8_t imu_pointer[VBOARD_IMU_COUNT];
+    uint8_t selected_imus;     /* bit mask of IMUs addressed in this transaction */
+    uint8_t pointer_written;   /* first written byte of a transaction sets the register pointer */
+    uint8_t tca_addressed;
+    uint8_t tca_channels;
+
+    uint8_t twi_had_address;
+    uint8_t twi_waiting;
+    uint64_t twi_wait_start_cycle;
+    vboard_i2c_stats_t i2c;
+
+    uint8_t to_device[VBOARD_UART_QUEUE_SIZE];
+    size_t to_device_head, to_device_tail;
+    uint8_t from_device[VBOARD_UART_QUEUE_SIZE];
+    size_t from_device_head, from_device_tail;
+    uint64_t from_device_dropped;
+};
+
+static size_t queue_used(size_t head, size_t tail) { return (head - tail) % VBOARD_UART_QUEUE_SIZE; }
+
+/* simavr 1.6's raw sleep paces the simulation to the wall clock; the caller
+ * owns pacing here (lockstep with the plant), so sleeping only advances cycles,
+ * which avr_callback_run_raw already does. */
+static void no_wall_clock_sleep(avr_t *avr, avr_cycle_count_t how_long)
+{
+    (void)avr;
+    (void)how_long;
+}
+
+static int imu_visible_at(const vboard_t *board, int imu, uint8_t address7)
+{
+    if (!board->imu_present[imu]) {
+        return 0;
+    }
+    if (board->imu_select == VBOARD_SELECT_TCA9548A) {
+        return (board->tca_channels & (1u << imu)) && address7 == MPU9250_ADDRESS_AD0_LOW;
+    }
+    /* AD0 follows the PORTA output latch (driven when DDRA is set, pull-up otherwise). */
+    int ad0_high = (board->avr->data[REG_PORTA] >> imu) & 1;
+    return address7 == (ad0_high ? MPU9250_ADDRESS_AD0_HIGH : MPU9250_ADDRESS_AD0_LOW);
+}
+
+static int imu_register_writable(uint8_t reg)
+{
+    return reg != MPU9250_REG_WHO_AM_I && (reg < MPU9250_REG_ACCEL_XOUT_H || reg > MPU9250_REG_GYRO_ZOUT_L);
+}
+
+static void twi_reply(vboard_t *board, uint8_t message, uint8_t address, uint8_t data)
+{
+    avr_raise_irq(board->twi_irq + TWI_IRQ_INPUT, avr_twi_irq_msg(message, address, data));
+}
+
+/* The slaves: every message the master puts on the bus. */
+static void twi_bus_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    vboard_t *board = param;
+    avr_twi_msg_irq_t message;
+    message.u.v = value;
+    uint8_t kind = message.u.twi.msg;
+
+    if (kind & TWI_COND_STOP) {
+        board->i2c.stops++;
+        board->selected_imus = 0;
+        board->tca_addressed = 0;
+    }
+    if (kind & TWI_COND_START) {
+        /* simavr signals the address byte of a (repeated) START with COND_START. */
+        uint8_t address7 = message.u.twi.addr >> 1;
+        int reading = message.u.twi.addr & 1;
+        int answering = 0;
+        board->i2c.starts++;
+        board->i2c.address_bytes++;
+        board->selected_imus = 0;
+        board->tca_addressed = 0;
+        board->pointer_written = 0;
+        for (int imu = 0; imu < VBOARD_IMU_COUNT; imu++) {
+            if (imu_visible_at(board, imu, address7)) {
+                board->selected_imus |= (uint8_t)(1u << imu);
+                answering++;
+                if (reading && board->imu_pointer[imu] == MPU9250_REG_ACCEL_XOUT_H) {
+                    board->i2c.imu_reads[imu]++;
+                }
+            }
+        }
+        if (board->imu_select == VBOARD_SELECT_TCA9548A && address7 == TCA9548A_ADDRESS) {
+            board->tca_addressed = 1;
+            answering++;
+        }
+        if (answering > 1) {
+            board->i2c.collisions++;
+        }
+        if (answering) {
+            twi_reply(board, TWI_COND_ACK, message.u.twi.addr, 1);
+        } else {
+            board->i2c.address_nacks++;
+        }
+        return;
+    }
+    if (kind & TWI_COND_WRITE) {
+        board->i2c.written_bytes++;
+        uint8_t data = message.u.twi.data;
+        if (board->tca_addressed) {
+            board->tca_channels = data;
+        }
+        for (int imu = 0; imu < VBOARD_IMU_COUNT; imu++) {
+            if (!(board->selected_imus & (1u << imu))) {
+                continue;
+            }
+            if (!board->pointer_written) {
+                board->imu_pointer[imu] = data & 0x7F;
+            } else {
+                uint8_t reg = board->imu_pointer[imu];
+                if (imu_register_writable(reg)) {
+                    board->imu_registers[imu][reg] = data;
+                }
+                board->imu_pointer[imu] = (reg + 1) & 0x7F;
+            }
+        }
+        board->pointer_written = 1;
+        if (board->selected_imus || board->tca_addressed) {
+            twi_reply(board, TWI_COND_ACK, message.u.twi.addr, 1);
+        }
+    }
+    if (kind & TWI_COND_READ) {
+        board->i2c.read_bytes++;
+        uint8_t data = 0xFF; /* the bus idles high; open drain slaves pull bits low */
+        if (board->tca_addressed) {
+            data = board->tca_channels;
+        }
+        for (int imu = 0; imu < VBOARD_IMU_COUNT; imu++) {
+            if (board->selected_imus & (1u << imu)) {
+                uint8_t reg = board->imu_pointer[imu];
+                data &= board->imu_registers[imu][reg];
+                board->imu_pointer[imu] = (reg + 1) & 0x7F;
+            }
+        }
+        twi_reply(board, TWI_COND_READ, message.u.twi.addr, data);
+    }
+}
+
+/* Runs after simavr's own TWCR handler (simavr chains handlers in registration order). */
+static void twcr_write_hook(avr_t *avr, avr_io_addr_t addr, uint8_t value, void *param)
+{
+    (void)addr;
+    vboard_t *board = param;
+    avr_twi_t *twi = board->twi;
+    /* Defect 1: TWINT is sticky in simavr 1.6, so writing 1 to it did not clear
+     * it; on silicon writing 1 clears it and starts the next bus operation. */
+    if (value & TWCR_TWINT) {
+        avr->data[REG_TWCR] &= (uint8_t)~TWCR_TWINT;
+    }
+    /* Defect 2: after SLA+W simavr 1.6 reports 0x28/0x30 (data sent) instead of
+     * 0x18/0x20 (SLA+W sent), because writing the address to TWDR looks like
+     * a pending data byte. The status is still queued here, so correct it. */
+    int has_address = (twi->state & TWI_COND_ADDR) != 0;
+    if (!board->twi_had_address && has_address && !(twi->peer_addr & 1)) {
+        if (twi->next_twstate == TWI_STATUS_MT_DATA_ACK) {
+            twi->next_twstate = TWI_STATUS_MT_SLA_ACK;
+        } else if (twi->next_twstate == TWI_STATUS_MT_DATA_NACK) {
+            twi->next_twstate = TWI_STATUS_MT_SLA_NACK;
+        }
+    }
+    board->twi_had_address = (uint8_t)has_address;
+    if (twi->next_twstate && !board->twi_waiting) {
+        board->twi_waiting = 1;
+        board->twi_wait_start_cycle = avr->cycle;
+    }
+}
+
+/* Measures how long simavr made the firmware wait for each TWI operation, so the
+ * caller can replace it with the real bus time at the firmware's 400 kHz (simavr 1.6
+ * ignores TWBR and uses a fixed 1 us bit). */
+static void twi_status_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    (void)value;
+    vboard_t *board = param;
+    if (board->twi_waiting) {
+        board->i2c.simulated_wait_cycles += board->avr->cycle - board->twi_wait_start_cycle;
+        board->twi_waiting = 0;
+    }
+}
+
+static void uart_output_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    vboard_t *board = param;
+    size_t next = (board->from_device_head + 1) % VBOARD_UART_QUEUE_SIZE;
+    if (next == board->from_device_tail) {
+        board->from_device_dropped++;
+        return;
+    }
+    board->from_device[board->from_device_head] = (uint8_t)value;
+    board->from_device_head = next;
+}
+
+static avr_io_t *find_io(avr_t *avr, const char *kind, char name)
+{
+    for (avr_io_t *io = avr->io_port; io; io = io->next) {
+        if (strcmp(io->kind, kind) != 0) {
+            continue;
+        }
+        if (strcmp(kind, "uart") == 0 && ((avr_uart_t *)io)->name != name) {
+            continue;
+        }
+        return io;
+    }
+    return NULL;
+}
+
+static void reset_imu(vboard_t *board, int imu)
+{
+    memset(board->imu_registers[imu], 0, sizeof board->imu_registers[imu]);
+    board->imu_registers[imu][MPU9250_REG_WHO_AM_I] = 0x71;
+    board->imu_registers[imu][MPU9250_REG_PWR_MGMT_1] = 0x01;
+    board->imu_pointer[imu] = 0;
+    board->imu_present[imu] = 1;
+}
+
+/* simavr's loader reports every section on stdout; keep warnings and errors only,
+ * except the warning simavr 1.6 prints on every OCR4x write because it does not
+ * model phase-correct PWM (the known defect the board works around by reading
+ * OCR4A/B/C directly). */
+static void quiet_logger(avr_t *avr, const int level, const char *format, va_list args)
+{
+    (void)avr;
+    if (level <= LOG_WARNING && strstr(format, "UNSUPPORTED") == NULL) {
+        vfprintf(stderr, format, args);
+    }
+}
+
+vboard_t *vboard_open(const char *elf_path, int imu_select, char *error, size_t error_len)
+{
+    avr_global_logger_set(quiet_logger);
+    vboard_t *board = calloc(1, sizeof *board);
+    if (!board) {
+        snprintf(error, error_len, "out of memory");
+        return NULL;
+    }
+    if (elf_read_firmware(elf_path, &board->firmware) != 0) {
+        snprintf(error, error_len, "%s: cannot read AVR ELF firmware", elf_path);
+        free(board);
+        return NULL;
+    }
+    avr_t *avr = avr_make_mcu_by_name("atmega2560");
+    if (!avr) {
+        snprintf(error, error_len, "libsimavr has no atmega2560 core");
+        free(board);
+        return NULL;
+    }
+    avr_init(avr);
+    avr->log = LOG_ERROR;
+    avr_load_firmware(avr, &board->firmware);
+    avr->frequency = 16000000;
+    avr->vcc = avr->avcc = avr->aref = ADC_AVCC_MV;
+    avr->sleep = no_wall_clock_sleep;
+    board->avr = avr;
+    board->imu_select = imu_select;
+
+    board->twi = (avr_twi_t *)find_io(avr, "twi", 0);
+    board->uart0 = (avr_uart_t *)find_io(avr, "uart", '0');
+    if (!board->twi || !board->uart0) {
+        snprintf(error, error_len, "libsimavr atmega2560 core lacks TWI or UART0");
+        avr_terminate(avr);
+        free(board);
+        return NULL;
+    }
+    /* Defect: UART idle polling sleeps (and STDIO echoes bytes to stdout); clear
+     * both flags on every UART. */
+    for (char name = '0'; name <= '3'; name++) {
+        uint32_t flags = 0;
+        avr_ioctl(avr, AVR_IOCTL_UART_SET_FLAGS(name), &flags);
+    }
+    board->twi_irq = avr_io_getirq(avr, AVR_IOCTL_TWI_GETIRQ(0), 0);
+    board->uart_irq = avr_io_getirq(avr, AVR_IOCTL_UART_GETIRQ('0'), 0);
+    board->adc_irq = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, 0);
+    avr_irq_register_notify(board->twi_irq + TWI_IRQ_OUTPUT, twi_bus_hook, board);
+    avr_irq_register_notify(board->twi_irq + TWI_IRQ_STATUS, twi_status_hook, board);
+    avr_irq_register_notify(board->uart_irq + UART_IRQ_OUTPUT, uart_output_hook, board);
+    avr_register_io_write(avr, REG_TWCR, twcr_write_hook, board);
+
+    /* Board identification strap: A15 (PK7) tied to ground tells the firmware it
+     * runs on the virtual board (INFO.device_kind 2). */
+    avr_ioport_external_t strap = {.name = 'K', .mask = 1u << 7, .value = 0};
+    avr_ioctl(avr, AVR_IOCTL_IOPORT_SET_EXTERNAL('K'), &strap);
+    avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ('K'), 7), 0);
+
+    for (int imu = 0; imu < VBOARD_IMU_COUNT; imu++) {
+        reset_imu(board, imu);
+    }
+    for (int channel = 0; channel < VBOARD_POT_COUNT; channel++) {
+        vboard_set_pot_raw(board, channel, 0);
+    }
+    return board;
+}
+
+void vboard_close(vboard_t *board)
+{
+    if (!board) {
+        return;
+    }
+    avr_terminate(board->avr);
+    free(board);
+}
+
+int vboard_run_cycles(vboard_t *board, uint64_t cycles)
+{
+    avr_t *avr = board->avr;
+    avr_cycle_count_t end = avr->cycle + cycles;
+    int state = avr->state;
+    while (avr->cycle < end) {
+        /* Keep simavr's 64-byte receive FIFO topped up; it delivers at the baud rate. */
+        while (board->to_device_tail != board->to_device_head && !uart_fifo_isfull(&board->uart0->input)) {
+            avr_raise_irq(board->uart_irq + UART_IRQ_INPUT, board->to_device[board->to_device_tail]);
+            board->to_device_tail = (board->to_device_tail + 1) % VBOARD_UART_QUEUE_SIZE;
+        }
+        state = avr_run(avr);
+        if (state == cpu_Done || state == cpu_Crashed) {
+            break;
+        }
+    }
+    return state;
+}
+
+uint64_t vboard_cycle(const vboard_t *board) { return board->avr->cycle; }
+
+uint32_t vboard_frequency_hz(const vboard_t *board) { return board->avr->frequency; }
+
+size_t vboard_uart_read(vboard_t *board, uint8_t *out, size_t capacity)
+{
+    size_t n = 0;
+    while (n < capacity && board->from_device_tail != board->from_device_head) {
+        out[n++] = board->from_device[board->from_device_tail];
+        board->from_device_tail = (board->from_device_tail + 1) % VBOARD_UART_QUEUE_SIZE;
+    }
+    return n;
+}
+
+size_t vboard_uart_write(vboard_t *board, const uint8_t *data, size_t len)
+{
+    size_t room = VBOARD_UART_QUEUE_SIZE - 1 - queue_used(board->to_device_head, board->to_device_tail);
+    size_t n = len < room ? len : room;
+    for (size_t i = 0; i < n; i++) {
+        board->to_device[board->to_device_head] = data[i];
+        board->to_device_head = (board->to_device_head + 1) % VBOARD_UART_QUEUE_SIZE;
+    }
+    return n;
+}
+
+uint64_t vboard_uart_dropped(const vboard_t *board) { return board->from_device_dropped; }
+
+void vboard_set_pot_raw(vboard_t *board, int channel, uint16_t raw)
+{
+    if (channel < 0 || channel >= VBOARD_POT_COUNT) {
+        return;
+    }
+    if (raw > 1023) {
+        raw = 1023;
+    }
+    /* simavr converts mV * 1023 / AVCC and truncates; the ceiling makes it exact. */
+    uint32_t millivolts = ((uint32_t)raw * ADC_AVCC_MV + 1022u) / 1023u;
+    avr_raise_irq(board->adc_irq + ADC_IRQ_ADC0 + channel, millivolts);
+}
+
+void vboard_set_imu(vboard_t *board, int imu, const int16_t accel_gyro[6], int16_t temperature_raw)
+{
+    if (imu < 0 || imu >= VBOARD_IMU_COUNT) {
+        return;
+    }
+    uint8_t *regs = &board->imu_registers[imu][MPU9250_REG_ACCEL_XOUT_H];
+    int16_t words[7] = {accel_gyro[0], accel_gyro[1], accel_gyro[2], temperature_raw,
+                        accel_gyro[3], accel_gyro[4], accel_gyro[5]};
+    for (int i = 0; i < 7; i++) {
+        regs[2 * i] = (uint8_t)((uint16_t)words[i] >> 8); /* big-endian, like the MPU-9250 */
+        regs[2 * i + 1] = (uint8_t)((uint16_t)words[i] & 0xFF);
+    }
+}
+
+void vboard_set_imu_present(vboard_t *board, int imu, int present)
+{
+    if (imu >= 0 && imu < VBOARD_IMU_COUNT) {
+        board->imu_present[imu] = present ? 1 : 0;
+    }
+}
+
+uint8_t vboard_imu_register(const vboard_t *board, int imu, uint8_t reg)
+{
+    if (imu < 0 || imu >= VBOARD_IMU_COUNT) {
+        return 0;
+    }
+    return board->imu_registers[imu][reg & 0x7F];
+}
+
+void vboard_get_motors(const vboard_t *board, uint16_t duty[VBOARD_MOTOR_COUNT], uint8_t *direction_bits)
+{
+    const uint8_t *data = board->avr->data;
+    for (int i = 0; i < VBOARD_MOTOR_COUNT; i++) {
+        duty[i] = (uint16_t)(data[REG_OCR4AL + 2 * i] | (data[REG_OCR4AL + 2 * i + 1] << 8));
+    }
+    *direction_bits = data[REG_PORTC];
+}
+
+void vboard_get_i2c_stats(const vboard_t *board, vboard_i2c_stats_t *out) { *out = board->i2c; }
+
+uint32_t vboard_pc(const vboard_t *board) { return board->avr->pc; }
