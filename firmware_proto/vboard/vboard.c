@@ -59,6 +59,9 @@ struct vboard {
     uint8_t tca_addressed;
     uint8_t tca_channels;
 
+    vboard_imu_read_callback_t imu_read_callback;
+    void *imu_read_context;
+
     uint8_t twi_had_address;
     uint8_t twi_waiting;
     uint64_t twi_wait_start_cycle;
@@ -135,6 +138,9 @@ static void twi_bus_hook(struct avr_irq_t *irq, uint32_t value, void *param)
                 answering++;
                 if (reading && board->imu_pointer[imu] == MPU9250_REG_ACCEL_XOUT_H) {
                     board->i2c.imu_reads[imu]++;
+                    if (board->imu_read_callback) {
+                        board->imu_read_callback(board->imu_read_context, imu);
+                    }
                 }
             }
         }
@@ -430,6 +436,12 @@ void vboard_set_imu(vboard_t *board, int imu, const int16_t accel_gyro[6], int16
         regs[2 * i] = (uint8_t)((uint16_t)words[i] >> 8); /* big-endian, like the MPU-9250 */
         regs[2 * i + 1] = (uint8_t)((uint16_t)words[i] & 0xFF);
     }
+}
+
+void vboard_set_imu_read_callback(vboard_t *board, vboard_imu_read_callback_t callback, void *context)
+{
+    board->imu_read_callback = callback;
+    board->imu_read_context = context;
 }
 
 void vboard_set_imu_present(vboard_t *board, int imu, int present)

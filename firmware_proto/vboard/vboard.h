@@ -48,6 +48,11 @@ typedef struct {
 
 typedef struct vboard vboard_t;
 
+/* Called when the firmware starts a burst read at ACCEL_XOUT_H of IMU `imu`, before
+ * the first byte is served: the caller can load fresh measurement registers then
+ * (the sensor model runs once per read instead of once per slice). */
+typedef void (*vboard_imu_read_callback_t)(void *context, int imu);
+
 /* Returns NULL and fills error on failure (missing file, not an AVR ELF, ...). */
 vboard_t *vboard_open(const char *elf_path, int imu_select, char *error, size_t error_len);
 void vboard_close(vboard_t *board);
@@ -71,6 +76,7 @@ void vboard_set_pot_raw(vboard_t *board, int channel, uint16_t raw);
 /* MPU-9250 measurement registers 0x3B-0x48 from accel xyz, temperature, gyro xyz. */
 void vboard_set_imu(vboard_t *board, int imu, const int16_t accel_gyro[6], int16_t temperature_raw);
 /* Marks an IMU absent (it never acknowledges) or present. */
+void vboard_set_imu_read_callback(vboard_t *board, vboard_imu_read_callback_t callback, void *context);
 void vboard_set_imu_present(vboard_t *board, int imu, int present);
 uint8_t vboard_imu_register(const vboard_t *board, int imu, uint8_t reg);
 

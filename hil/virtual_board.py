@@ -1,0 +1,335 @@
+"""The simavr virtual board: the unmodified firmware .elf on a simulated ATmega2560, in lockstep
+with the emulator's plant and sensor models.
+
+`VirtualBoard(rig, firmware)` is a *device endpoint* with the interface of
+`hil.emulator.device.EmulatedDevice` (`receive`, `advance`, `next_event_us`, `note_tx_skipped`,
+`disconnected`, `now_us`), so `hil.emulator.pty.PtyLink` puts it behind a pseudo-terminal and the
+harness reaches it exactly as it reaches an Arduino:
+
+    board = VirtualBoard(rig, "firmware_proto/firmware/build/firmware.elf")
+    with PtyLink(board) as link:          # link.path is the serial port
+        ...
+
+Lockstep (one plant model, the Python one): the CPU runs in slices of `slice_us`; before each
+slice the board reads the motor outputs the firmware set (OCR4A/B/C duty and the PORTC direction
+bits: simavr 1.6 makes no pin edges for phase-correct PWM), and after it steps `Plant` over the
+slice with that drive and writes the new potentiometer counts (`PotModel`) into the ADC inputs.
+The accelerometer/gyro registers (`ImuModel`) are filled when the firmware starts a burst read
+of an MPU-9250 (a callback from the C side), from the plant state of the last slice boundary;
+so the sensor model runs once per read, not once per slice.
+
+The C side (firmware_proto/vboard/vboard.c, loaded with ctypes) emulates the TWI slaves and
+works around the simavr 1.6 defects listed there. One it cannot fix: simavr ignores TWBR and
+clocks every I2C bit in 1 µs, faster than the firmware's 400 kHz. The board counts every START,
+STOP and byte on the bus and the CPU time simavr spent waiting, so `i2c_timing()` gives both the
+simulated and the real (400 kHz) bus time; `hil bench firmware` reports rates corrected by it.
+
+The board forwards exactly the bytes the firmware sends; it adds no SIM_TRUTH frames (that would
+break the firmware's sequence numbers). The truth of every slice is kept in `truth` when
+`keep_truth` is set.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hil.errors import HilError
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+LIBRARY_PATH = REPO_ROOT / "firmware_proto" / "vboard" / "libvboard.so"
+DEFAULT_FIRMWARE = REPO_ROOT / "firmware_proto" / "firmware" / "build" / "firmware.elf"
+TCA9548A_FIRMWARE = REPO_ROOT / "firmware_proto" / "firmware" / "build" / "firmware-tca9548a.elf"
+
+CPU_HZ = 16_000_000
+CYCLES_PER_US = CPU_HZ // 1_000_000
+IMU_COUNT = 4
+POT_COUNT = 3
+SELECT_AD0 = 0
+SELECT_TCA9548A = 1
+CPU_DONE, CPU_CRASHED = 6, 7
+# A temperature register value for 25 °C (MPU-9250: T = raw / 333.87 + 21).
+TEMPERATURE_25C_RAW = 1335
+
+# Real I2C fast-mode timing (400 kHz, the firmware's TWBR = 12): one bit is 2.5 µs; a byte
+# with its acknowledge is 9 bits; a START (or repeated START) and a STOP take about one bit.
+I2C_BIT_US = 2.5
+I2C_BITS_PER_BYTE = 9
+I2C_BITS_PER_CONDITION = 1
+
+
+class VirtualBoardError(HilError):
+    """The virtual board could not be built, loaded or run."""
+
+
+class _I2cStats(ctypes.Structure):
+    _fields_ = [
+        ("starts", ctypes.c_uint64),
+        ("stops", ctypes.c_uint64),
+        ("address_bytes", ctypes.c_uint64),
+        ("address_nacks", ctypes.c_uint64),
+        ("written_bytes", ctypes.c_uint64),
+        ("read_bytes", ctypes.c_uint64),
+        ("collisions", ctypes.c_uint64),
+        ("simulated_wait_cycles", ctypes.c_uint64),
+        ("imu_reads", ctypes.c_uint64 * IMU_COUNT),
+    ]
+
+
+_IMU_READ_CALLBACK = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int)
+_lib = None
+
+
+def load_library(path: Path = LIBRARY_PATH):
+    """The ctypes handle of libvboard.so (built by `make -C firmware_proto/vboard`)."""
+    global _lib
+    if _lib is not None:
+        return _lib
+    if not path.exists():
+        raise VirtualBoardError(f"{path}: virtual board library not built; run `make build` (or make -C {path.parent})")
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError as exc:
+        raise VirtualBoardError(f"{path}: cannot load: {exc}") from exc
+    vp, u8p = ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint8)
+    lib.vboard_open.restype = vp
+    lib.vboard_open.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_size_t]
+    lib.vboard_close.argtypes = [vp]
+    lib.vboard_run_cycles.restype = ctypes.c_int
+    lib.vboard_run_cycles.argtypes = [vp, ctypes.c_uint64]
+    lib.vboard_cycle.restype = ctypes.c_uint64
+    lib.vboard_cycle.argtypes = [vp]
+    lib.vboard_uart_read.restype = ctypes.c_size_t
+    lib.vboard_uart_read.argtypes = [vp, ctypes.c_char_p, ctypes.c_size_t]
+    lib.vboard_uart_write.restype = ctypes.c_size_t
+    lib.vboard_uart_write.argtypes = [vp, ctypes.c_char_p, ctypes.c_size_t]
+    lib.vboard_uart_dropped.restype = ctypes.c_uint64
+    lib.vboard_uart_dropped.argtypes = [vp]
+    lib.vboard_set_pot_raw.argtypes = [vp, ctypes.c_int, ctypes.c_uint16]
+    lib.vboard_set_imu.argtypes = [vp, ctypes.c_int, ctypes.POINTER(ctypes.c_int16), ctypes.c_int16]
+    lib.vboard_set_imu_present.argtypes = [vp, ctypes.c_int, ctypes.c_int]
+    lib.vboard_set_imu_read_callback.argtypes = [vp, _IMU_READ_CALLBACK, vp]
+    lib.vboard_imu_register.restype = ctypes.c_uint8
+    lib.vboard_imu_register.argtypes = [vp, ctypes.c_int, ctypes.c_uint8]
+    lib.vboard_get_motors.argtypes = [vp, ctypes.POINTER(ctypes.c_uint16), u8p]
+    lib.vboard_get_i2c_stats.argtypes = [vp, ctypes.POINTER(_I2cStats)]
+    lib.vboard_pc.restype = ctypes.c_uint32
+    lib.vboard_pc.argtypes = [vp]
+    _lib = lib
+    return lib
+
+
+@dataclass(frozen=True)
+class I2cTiming:
+    """Bus activity since boot, and what it costs in simavr and on a real 400 kHz bus."""
+
+    starts: int
+    stops: int
+    bytes: int  # address and data bytes
+    address_nacks: int
+    collisions: int
+    imu_reads: tuple[int, ...]
+    simulated_wait_us: float  # CPU time simavr made the firmware wait for TWI operations
+    real_bus_us: float  # the same traffic on a 400 kHz bus
+
+    @property
+    def extra_us(self) -> float:
+        """How much longer the firmware would wait on real hardware."""
+        return self.real_bus_us - self.simulated_wait_us
+
+
+def duty_to_drive(duty: int, retract: bool) -> int:
+    """Inverse of the firmware's |drive| → OCR duty map (duty = round(|drive| · 255 / 127))."""
+    magnitude = min(127, int(round(min(int(duty), 255) * 127 / 255)))
+    return -magnitude if retract else magnitude
+
+
+class VirtualBoard:
+    """The firmware on simavr with the emulator's plant and sensors; a device endpoint."""
+
+    def __init__(self, rig, firmware: str | Path | None = None, *, seed: int = 1, joint_error_mm: float = 0.5,
+                 imu_noise=None, pot_noise=None, actuator=None, imu_select: str | None = None,
+                 slice_us: float = 2000.0, keep_truth: bool = False):
+        from hil.emulator.imu_model import ImuModel
+        from hil.emulator.plant import Plant, truth_geometry
+        from hil.emulator.pot_model import PotModel
+
+        self.rig = rig
+        self.firmware = Path(firmware) if firmware is not None else DEFAULT_FIRMWARE
+        if imu_select is None:
+            imu_select = "tca9548a" if "tca9548a" in self.firmware.name else "ad0"
+        if imu_select not in ("ad0", "tca9548a"):
+            raise VirtualBoardError(f"imu_select must be 'ad0' or 'tca9548a', not {imu_select!r}")
+        if not self.firmware.exists():
+            raise VirtualBoardError(f"{self.firmware}: firmware not found; run `make build`")
+        if slice_us <= 0:
+            raise VirtualBoardError(f"slice_us must be positive, got {slice_us}")
+        self.imu_select = imu_select
+        self.slice_us = float(slice_us)
+        self._lib = load_library()
+        error = ctypes.create_string_buffer(512)
+        handle = self._lib.vboard_open(str(self.firmware).encode(), SELECT_TCA9548A if imu_select == "tca9548a"
+                                       else SELECT_AD0, error, len(error))
+        if not handle:
+            raise VirtualBoardError(error.value.decode(errors="replace") or f"{self.firmware}: cannot load")
+        self._board = ctypes.c_void_p(handle)
+
+        seeds = np.random.SeedSequence(seed).spawn(5)
+        self.truth_geometry = truth_geometry(rig, np.random.default_rng(seeds[0]), joint_error_mm)
+        self.plant = Plant(rig, self.truth_geometry, np.random.default_rng(seeds[1]), actuator)
+        imu_rngs = [np.random.default_rng(s) for s in seeds[2].spawn(len(rig.imus))]
+        self.imus = [ImuModel(rig, i, imu_rngs[i], imu_noise) for i in range(len(rig.imus))]
+        self.pots = PotModel(rig, np.random.default_rng(seeds[3]), pot_noise)
+
+        self.disconnected = False
+        self.keep_truth = keep_truth
+        self.truth: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t_us, pose, lengths_mm)
+        self.tx_skipped_by_link = 0
+        self._rx_buffer = ctypes.create_string_buffer(65536)
+        self._partial = b""
+        self._imu_buffer = (ctypes.c_int16 * 6)()
+        self._duty = (ctypes.c_uint16 * 3)()
+        self._direction = ctypes.c_uint8()
+        self._imu_read_us = [0.0] * IMU_COUNT
+        self._imu_error: BaseException | None = None
+        self._callback = _IMU_READ_CALLBACK(self._on_imu_read)  # referenced for the library's lifetime
+        self._lib.vboard_set_imu_read_callback(self._board, self._callback, None)
+        self._write_pots()
+        for i in range(IMU_COUNT):
+            self._write_imu(i, 0.0)
+
+    # --- endpoint interface ----------------------------------------------------------
+
+    @property
+    def now_us(self) -> float:
+        """Device time since power-on, µs (the CPU cycle counter / 16)."""
+        return self._lib.vboard_cycle(self._board) / CYCLES_PER_US
+
+    def receive(self, data: bytes) -> None:
+        data = bytes(data)
+        while data:
+            n = self._lib.vboard_uart_write(self._board, data, len(data))
+            if n == 0:
+                # the 64 KiB queue toward the firmware is full: let the CPU drain it
+                self._run_slice(self.slice_us)
+                continue
+            data = data[n:]
+
+    def next_event_us(self) -> float:
+        return self.now_us + self.slice_us
+
+    def note_tx_skipped(self, n: int = 1) -> None:
+        self.tx_skipped_by_link += n
+
+    def advance(self, until_us: float) -> list[bytes]:
+        """Run the CPU (in lockstep slices) up to device time `until_us`; return whole frames sent."""
+        while True:
+            remaining = until_us - self.now_us
+            if remaining < 1.0 / CYCLES_PER_US:
+                break
+            self._run_slice(min(self.slice_us, remaining))
+        return self._take_frames()
+
+    # --- lockstep --------------------------------------------------------------------
+
+    def motor_drive(self) -> list[int]:
+        """The drive (-127..127) the firmware's PWM outputs currently command."""
+        self._lib.vboard_get_motors(self._board, self._duty, ctypes.byref(self._direction))
+        bits = self._direction.value
+        return [duty_to_drive(self._duty[k], bool(bits >> k & 1)) for k in range(POT_COUNT)]
+
+    def _run_slice(self, dt_us: float) -> None:
+        drive = self.motor_drive()
+        state = self._lib.vboard_run_cycles(self._board, max(1, int(round(dt_us * CYCLES_PER_US))))
+        if state in (CPU_DONE, CPU_CRASHED):
+            self.disconnected = True
+            raise VirtualBoardError(f"{self.firmware}: the simulated CPU "
+                                    f"{'crashed' if state == CPU_CRASHED else 'stopped'} at "
+                                    f"t={self.now_us:.0f} µs (pc 0x{self._lib.vboard_pc(self._board):05x})")
+        if self._imu_error is not None:
+            error, self._imu_error = self._imu_error, None
+            raise VirtualBoardError(f"IMU model failed during an I2C read: {error}") from error
+        self.plant.step(dt_us * 1e-6, drive=drive)
+        self._write_pots()
+
+    def _write_pots(self) -> None:
+        state = self.plant.state
+        if self.keep_truth:
+            self.truth.append((self.now_us, state.pose.copy(), state.lengths_mm.copy()))
+        for k, raw in enumerate(self.pots.read(state.lengths_mm)):
+            self._lib.vboard_set_pot_raw(self._board, k, int(raw))
+
+    def _write_imu(self, imu: int, now_us: float) -> None:
+        dt_s = max(0.0, now_us - self._imu_read_us[imu]) * 1e-6
+        self._imu_read_us[imu] = now_us
+        values = self.imus[imu].read(self.plant.state, dt_s)
+        for a in range(6):
+            self._imu_buffer[a] = int(values[a])
+        self._lib.vboard_set_imu(self._board, imu, self._imu_buffer, TEMPERATURE_25C_RAW)
+
+    def _on_imu_read(self, _context, imu: int) -> None:
+        # runs inside vboard_run_cycles; an exception cannot cross the C frames, so keep it
+        try:
+            self._write_imu(imu, self.now_us)
+        except BaseException as exc:  # noqa: BLE001 - re-raised after the slice
+            self._imu_error = exc
+
+    def _take_frames(self) -> list[bytes]:
+        chunks = []
+        while True:
+            n = self._lib.vboard_uart_read(self._board, self._rx_buffer, len(self._rx_buffer))
+            if n == 0:
+                break
+            chunks.append(self._rx_buffer.raw[:n])
+        if not chunks:
+            return []
+        data = self._partial + b"".join(chunks)
+        cut = data.rfind(b"\x00") + 1
+        self._partial = data[cut:]
+        # one bytes object per frame, so a full link buffer skips whole frames
+        return [part + b"\x00" for part in data[:cut].split(b"\x00")[:-1]]
+
+    # --- inspection ------------------------------------------------------------------
+
+    def set_imu_present(self, imu: int, present: bool) -> None:
+        """Disconnect (or reconnect) one MPU-9250 from the bus."""
+        self._lib.vboard_set_imu_present(self._board, imu, 1 if present else 0)
+
+    def imu_register(self, imu: int, reg: int) -> int:
+        return int(self._lib.vboard_imu_register(self._board, imu, reg))
+
+    def uart_bytes_dropped(self) -> int:
+        return int(self._lib.vboard_uart_dropped(self._board))
+
+    def i2c_timing(self) -> I2cTiming:
+        s = _I2cStats()
+        self._lib.vboard_get_i2c_stats(self._board, ctypes.byref(s))
+        n_bytes = s.address_bytes + s.written_bytes + s.read_bytes
+        real_bits = I2C_BITS_PER_BYTE * n_bytes + I2C_BITS_PER_CONDITION * (s.starts + s.stops)
+        return I2cTiming(
+            starts=s.starts, stops=s.stops, bytes=n_bytes, address_nacks=s.address_nacks,
+            collisions=s.collisions, imu_reads=tuple(s.imu_reads),
+            simulated_wait_us=s.simulated_wait_cycles / CYCLES_PER_US,
+            real_bus_us=real_bits * I2C_BIT_US,
+        )
+
+    def close(self) -> None:
+        if getattr(self, "_board", None) is not None and self._board.value:
+            self._lib.vboard_close(self._board)
+            self._board = ctypes.c_void_p(None)
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:  # noqa: BLE001 - interpreter shutdown
+            pass
+
+    def __enter__(self) -> VirtualBoard:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
