@@ -50,9 +50,10 @@ class TableReader:
     (``stroke_m`` for ``stroke_mm``) fail loudly instead of silently taking defaults.
     """
 
-    def __init__(self, table: dict, file: str, prefix: str):
+    def __init__(self, table: dict, file: str, prefix: str, error: type = None):
+        self.error = error or RigFileError
         if not isinstance(table, dict):
-            raise RigFileError(file, prefix, f"expected a table, got {type(table).__name__}")
+            raise self.error(file, prefix, f"expected a table, got {type(table).__name__}")
         self.table, self.file, self.prefix = table, file, prefix
         self._seen: set[str] = set()
 
@@ -60,7 +61,7 @@ class TableReader:
         return f"{self.prefix}.{name}" if self.prefix else name
 
     def fail(self, name: str, problem: str):
-        raise RigFileError(self.file, self.key(name), problem)
+        raise self.error(self.file, self.key(name), problem)
 
     def has(self, name: str) -> bool:
         return name in self.table
@@ -135,13 +136,13 @@ class TableReader:
 
     def subtable(self, name, *, required=True) -> "TableReader":
         value = self._get(name, {} if not required else None, required)
-        return TableReader(value, self.file, self.key(name))
+        return TableReader(value, self.file, self.key(name), self.error)
 
     def table_list(self, name) -> list["TableReader"]:
         value = self._get(name, None, True)
         if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
             self.fail(name, "expected an array of tables ([[" + self.key(name) + "]])")
-        return [TableReader(v, self.file, f"{self.key(name)}[{i}]") for i, v in enumerate(value)]
+        return [TableReader(v, self.file, f"{self.key(name)}[{i}]", self.error) for i, v in enumerate(value)]
 
     def finish(self, *, allow: tuple[str, ...] = ()):
         unknown = sorted(set(self.table) - self._seen - set(allow))

@@ -1,0 +1,205 @@
+"""Estimator configuration: the one source of filter, LLS and Newton-Raphson settings.
+
+Used by the batch and streaming pipelines, replay and filter tuning. Defaults are the
+paper's: tau = 0.93 for every body (Section 3.2), Kalman Q = diag(0.001, 0.005) and
+R = 3.75, 0.5, 3.75, 1.5 for leg 1, 2, 3 and the platform (eq. 23), Newton-Raphson with
+3 iterations per sample from the initial guess of eq. (24).
+
+Per-body lists are in the order leg1, leg2, leg3, platform (``BODIES``), whatever
+order the rig lists its IMUs in. TOML layout (``save`` writes it, ``load`` reads it):
+
+    [orientation]
+    filter = "kalman"              # "accel" (eq. 3), "complementary" (eq. 4), "kalman" (eqs. 5-6)
+    accel_min_g = 0.2              # in-plane specific force below this: angle flagged invalid
+    max_dt_s = 0.5                 # larger sample gaps are flagged
+    [complementary]
+    tau = [0.93, 0.93, 0.93, 0.93]
+    [kalman]
+    q = [[0.001, 0.005], [0.001, 0.005], [0.001, 0.005], [0.001, 0.005]]   # diag(Q) per body
+    r = [3.75, 0.5, 3.75, 1.5]
+    p0 = [0.0, 0.0]                # diag of the initial covariance
+    [lls]
+    leg_sets = [[1, 3], [1, 2, 3]] # 1-based legs; [1, 3] is the paper's base case, [1, 2, 3] the fusion
+    cond_limit = 1e4
+    [nr]
+    iterations = 3
+    initial_iterations = 20        # until the first converged sample (cold start from initial_guess)
+    initial_guess = [230.0, 150.0, 45.0]   # x_mm, y_mm, gamma_deg (eq. 24)
+    tol_mm = 1e-6
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from hil.errors import HilError
+from hil.rig import TableReader
+
+BODIES = ("leg1", "leg2", "leg3", "platform")
+FILTERS = ("accel", "complementary", "kalman")
+
+
+class EstimatorConfigError(HilError):
+    """An unusable estimator configuration; names the file, the key and the problem."""
+
+    def __init__(self, file: str, key: str, problem: str):
+        self.file, self.key, self.problem = str(file), key, problem
+        super().__init__(f"{self.file}: {key}: {problem}")
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    filter: str = "kalman"
+    accel_min_g: float = 0.2
+    max_dt_s: float = 0.5
+    tau: tuple[float, ...] = (0.93, 0.93, 0.93, 0.93)
+    kalman_q: tuple[tuple[float, float], ...] = ((0.001, 0.005),) * 4
+    kalman_r: tuple[float, ...] = (3.75, 0.5, 3.75, 1.5)
+    kalman_p0: tuple[float, float] = (0.0, 0.0)
+    lls_leg_sets: tuple[tuple[int, ...], ...] = ((1, 3), (1, 2, 3))
+    lls_cond_limit: float = 1e4
+    nr_iterations: int = 3
+    nr_initial_iterations: int = 20  # until the first converged sample, started from eq. (24)
+    nr_initial_guess: tuple[float, float, float] = (230.0, 150.0, 45.0)
+    nr_tol_mm: float = 1e-6
+
+    def __post_init__(self):
+        self.validate("<EstimatorConfig>")
+
+    def with_(self, **changes) -> "EstimatorConfig":
+        return replace(self, **changes)
+
+    def validate(self, source: str):
+        def fail(key, problem):
+            raise EstimatorConfigError(source, key, problem)
+
+        if self.filter not in FILTERS:
+            fail("orientation.filter", f"{self.filter!r} is not one of {', '.join(FILTERS)}")
+        if not (len(self.tau) == 4 and all(0.0 <= t < 1.0 for t in self.tau)):
+            fail("complementary.tau", f"need 4 values in [0, 1), got {list(self.tau)}")
+        if not (len(self.kalman_q) == 4 and all(len(q) == 2 and q[0] >= 0 and q[1] >= 0 for q in self.kalman_q)):
+            fail("kalman.q", "need 4 pairs [q_angle, q_bias] of values ≥ 0")
+        if not (len(self.kalman_r) == 4 and all(r > 0 for r in self.kalman_r)):
+            fail("kalman.r", f"need 4 values > 0, got {list(self.kalman_r)}")
+        if not (len(self.kalman_p0) == 2 and all(p >= 0 for p in self.kalman_p0)):
+            fail("kalman.p0", "need [p_angle, p_bias] ≥ 0")
+        if not self.lls_leg_sets:
+            fail("lls.leg_sets", "need at least one leg set")
+        for legs in self.lls_leg_sets:
+            if len(legs) < 2 or len(set(legs)) != len(legs) or not all(k in (1, 2, 3) for k in legs):
+                fail("lls.leg_sets", f"{list(legs)}: need ≥ 2 distinct legs out of 1, 2, 3")
+        if not self.lls_cond_limit > 1.0:
+            fail("lls.cond_limit", "must be > 1")
+        if not 0 <= self.nr_iterations <= 1000:
+            fail("nr.iterations", f"{self.nr_iterations} not in 0..1000")
+        if not 0 <= self.nr_initial_iterations <= 1000:
+            fail("nr.initial_iterations", f"{self.nr_initial_iterations} not in 0..1000")
+        if not self.nr_tol_mm > 0:
+            fail("nr.tol_mm", "must be > 0")
+        if not (len(self.nr_initial_guess) == 3 and all(math.isfinite(v) for v in self.nr_initial_guess)):
+            fail("nr.initial_guess", "need [x_mm, y_mm, gamma_deg]")
+        if not 0 <= self.accel_min_g < 2:
+            fail("orientation.accel_min_g", "must be in [0, 2)")
+        if not self.max_dt_s > 0:
+            fail("orientation.max_dt_s", "must be > 0")
+
+    # --- TOML ---------------------------------------------------------------------
+
+    def to_toml(self) -> str:
+        def arr(values):
+            return "[" + ", ".join(repr(float(v)) if not isinstance(v, (list, tuple)) else arr(v) for v in values) + "]"
+
+        def ints(values):
+            return "[" + ", ".join(str(int(v)) for v in values) + "]"
+
+        return "\n".join(
+            [
+                "# Estimator configuration (hil.estimation.config); per-body lists: leg1, leg2, leg3, platform.",
+                "[orientation]",
+                f'filter = "{self.filter}"',
+                f"accel_min_g = {self.accel_min_g!r}",
+                f"max_dt_s = {self.max_dt_s!r}",
+                "",
+                "[complementary]",
+                f"tau = {arr(self.tau)}",
+                "",
+                "[kalman]",
+                f"q = {arr(self.kalman_q)}",
+                f"r = {arr(self.kalman_r)}",
+                f"p0 = {arr(self.kalman_p0)}",
+                "",
+                "[lls]",
+                "leg_sets = [" + ", ".join(ints(s) for s in self.lls_leg_sets) + "]",
+                f"cond_limit = {self.lls_cond_limit!r}",
+                "",
+                "[nr]",
+                f"iterations = {self.nr_iterations}",
+                f"initial_iterations = {self.nr_initial_iterations}",
+                f"initial_guess = {arr(self.nr_initial_guess)}",
+                f"tol_mm = {self.nr_tol_mm!r}",
+                "",
+            ]
+        )
+
+    @classmethod
+    def from_toml(cls, text: str, source: str = "<string>") -> "EstimatorConfig":
+        try:
+            doc = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise EstimatorConfigError(source, "(syntax)", f"not valid TOML: {exc}") from None
+        d = cls()
+        top = TableReader(doc, source, "", EstimatorConfigError)
+        o = top.subtable("orientation", required=False)
+        c = top.subtable("complementary", required=False)
+        k = top.subtable("kalman", required=False)
+        lls = top.subtable("lls", required=False)
+        nr = top.subtable("nr", required=False)
+
+        def vec(r, name, n, default):
+            if not r.has(name):
+                r._seen.add(name)
+                return default
+            return tuple(map(float, r.matrix(name, (n,))))
+
+        kw = dict(
+            filter=o.string("filter", default=d.filter, choices=FILTERS),
+            accel_min_g=o.number("accel_min_g", lo=0.0, hi=2.0, default=d.accel_min_g),
+            max_dt_s=o.number("max_dt_s", lo=0.0, lo_open=True, default=d.max_dt_s),
+            tau=vec(c, "tau", 4, d.tau),
+            kalman_q=tuple(map(tuple, k.matrix("q", (4, 2)).tolist())) if k.has("q") else d.kalman_q,
+            kalman_r=vec(k, "r", 4, d.kalman_r),
+            kalman_p0=vec(k, "p0", 2, d.kalman_p0),
+            lls_cond_limit=lls.number("cond_limit", lo=1.0, lo_open=True, default=d.lls_cond_limit),
+            nr_iterations=nr.integer("iterations", lo=0, hi=1000, default=d.nr_iterations),
+            nr_initial_iterations=nr.integer("initial_iterations", lo=0, hi=1000, default=d.nr_initial_iterations),
+            nr_initial_guess=vec(nr, "initial_guess", 3, d.nr_initial_guess),
+            nr_tol_mm=nr.number("tol_mm", lo=0.0, lo_open=True, default=d.nr_tol_mm),
+        )
+        k._seen.add("q")
+        if lls.has("leg_sets"):
+            sets = lls._get("leg_sets", None, True)
+            if not isinstance(sets, list) or not all(isinstance(s, list) and all(isinstance(v, int) for v in s) for s in sets):
+                lls.fail("leg_sets", "expected a list of lists of leg numbers, e.g. [[1, 3], [1, 2, 3]]")
+            kw["lls_leg_sets"] = tuple(tuple(s) for s in sets)
+        for r in (o, c, k, lls, nr, top):
+            r.finish()
+        cfg = cls.__new__(cls)
+        for name, value in {**d.__dict__, **kw}.items():
+            object.__setattr__(cfg, name, value)
+        cfg.validate(source)
+        return cfg
+
+    @classmethod
+    def load(cls, path) -> "EstimatorConfig":
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise EstimatorConfigError(str(path), "(file)", f"cannot read: {exc.strerror or exc}") from None
+        return cls.from_toml(text, str(path))
+
+    def save(self, path) -> None:
+        Path(path).write_text(self.to_toml(), encoding="utf-8")

@@ -1,0 +1,100 @@
+"""Linear least-squares pose from the platform angle and ≥ 2 leg angles, eqs. (7)–(22).
+
+Planar reduction of the paper's 3-D form. With r_k = (cos phi_k, sin phi_k, 0) and
+x = (x, y, z), r̃_k x = (r_ky z, −r_kx z, n_k · (x, y)) with n_k = (−sin phi_k, cos phi_k).
+So eq. (13), A_k x − c_k = b_k with c_k = r̃_k (1p_1J_k,1 − 1R_2 2p_2J_k,2) (eqs. 11–12),
+splits into one in-plane row per leg,
+
+    n_k · p = n_k · q_k,   q_k = a_k − R(gamma) b_k,
+
+and two rows that only involve z with zero right-hand side. Stacking legs (eqs. 15–16,
+or all three for the fusion of eqs. 21–22), the normal equations (18) are block
+diagonal: Aᵀ A = [[Σ n nᵀ, 0], [0, m]] with m legs, Aᵀ c = [Σ n (n·q), 0], so z = 0 and
+eq. (19) reduces to the 2×2 system solved here in closed form — the same solution as
+the Moore-Penrose inverse of the stacked 3·m × 3 matrix, without forming it.
+
+Rank and conditioning: det(Σ n nᵀ) = Σ_{k<l} sin²(phi_k − phi_l) (Cauchy–Binet); the
+system is rank-deficient when the used legs are parallel. Samples whose condition
+number exceeds the limit get NaN and the status flag, never a pose.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+STATUS_LLS_RANK = 1  # rank-deficient or ill-conditioned leg set: no LLS pose
+
+
+def lls_terms(geom_floats, legs, gamma, phis, cos, sin):
+    """Normal-equation sums for one leg set, written once for floats and arrays.
+
+    ``legs``: 0-based leg indices; ``gamma``, ``phis[k]``: radians.
+    Returns (s_xx, s_xy, s_yy, c_x, c_y) of Σ n nᵀ and Σ n (n·q).
+    """
+    a, b = geom_floats
+    cg, sg = cos(gamma), sin(gamma)
+    sxx = sxy = syy = cx = cy = 0.0
+    for k in legs:
+        nx, ny = -sin(phis[k]), cos(phis[k])
+        # q_k = a_k − R(gamma) b_k
+        qx = a[2 * k] - (cg * b[2 * k] - sg * b[2 * k + 1])
+        qy = a[2 * k + 1] - (sg * b[2 * k] + cg * b[2 * k + 1])
+        nq = nx * qx + ny * qy
+        sxx = sxx + nx * nx
+        sxy = sxy + nx * ny
+        syy = syy + ny * ny
+        cx = cx + nx * nq
+        cy = cy + ny * nq
+    return sxx, sxy, syy, cx, cy
+
+
+def lls_solve_terms(sxx, sxy, syy, cx, cy):
+    """Eq. (19) for the 2×2 block and its condition number (floats or arrays)."""
+    det = sxx * syy - sxy * sxy
+    tr = sxx + syy
+    # Eigenvalues of the symmetric 2×2: (tr ± sqrt(tr² − 4 det)) / 2; cond = λmax/λmin.
+    disc = tr * tr - 4.0 * det
+    disc = disc * (disc > 0.0)  # rounding can make it slightly negative
+    root = disc**0.5
+    lmin = 0.5 * (tr - root)
+    lmax = 0.5 * (tr + root)
+    x = (syy * cx - sxy * cy) / det
+    y = (sxx * cy - sxy * cx) / det
+    return x, y, lmax, lmin
+
+
+def lls_batch(geom, gamma_rad, phi_rad, legs, cond_limit: float):
+    """Batch LLS pose. ``gamma_rad`` (N,), ``phi_rad`` (N, 3), ``legs`` 0-based, ≥ 2.
+
+    Returns x_mm (N,), y_mm (N,), cond (N,), status (N,) (STATUS_LLS_RANK where the
+    condition number exceeds ``cond_limit`` or inputs are not finite; x, y NaN there).
+    """
+    legs = tuple(int(k) for k in legs)
+    if len(legs) < 2 or len(set(legs)) != len(legs):
+        raise ValueError(f"LLS needs at least two distinct legs, got {legs}")
+    gamma = np.asarray(gamma_rad, dtype=float)
+    phi = np.asarray(phi_rad, dtype=float)
+    phis = [phi[..., k] for k in range(phi.shape[-1])]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x, y, lmax, lmin = lls_solve_terms(*lls_terms(geom._floats, legs, gamma, phis, np.cos, np.sin))
+        cond = lmax / lmin
+    bad = ~((cond > 0.0) & (cond <= cond_limit)) | ~np.isfinite(x) | ~np.isfinite(y)
+    x = np.where(bad, np.nan, x)
+    y = np.where(bad, np.nan, y)
+    status = np.where(bad, STATUS_LLS_RANK, 0).astype(np.uint32)
+    return x, y, np.where(np.isfinite(cond), cond, np.inf), status
+
+
+def lls_float(geom_floats, legs, gamma_rad: float, phis_rad, cond_limit: float):
+    """Streaming LLS pose for one sample in plain floats: (x_mm, y_mm, cond, status)."""
+    sxx, sxy, syy, cx, cy = lls_terms(geom_floats, legs, gamma_rad, phis_rad, math.cos, math.sin)
+    try:
+        x, y, lmax, lmin = lls_solve_terms(sxx, sxy, syy, cx, cy)
+        cond = lmax / lmin
+    except ZeroDivisionError:
+        return math.nan, math.nan, math.inf, STATUS_LLS_RANK
+    if not 0.0 < cond <= cond_limit or not (abs(x) < math.inf and abs(y) < math.inf):
+        return math.nan, math.nan, (cond if cond == cond else math.inf), STATUS_LLS_RANK
+    return x, y, cond, 0

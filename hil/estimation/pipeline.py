@@ -1,0 +1,296 @@
+"""The whole estimation chain, raw samples → body angles → LLS poses and NR poses.
+
+    raw accel ─eq.3─▶ phi_acc ─┐
+    raw gyro ──────▶ rate ─────┴─ filter (accel | eq.4 | eqs.5–6) ─▶ angles ─eqs.7–22─▶ LLS pose ─eq.20─▶ lengths
+    raw pots ──────▶ lengths ──── Newton-Raphson (warm-started, eq. 24 first guess) ─▶ NR pose
+
+Two forms with the same numbers (tested): ``estimate_batch`` over a whole recording
+(numpy, vectorised wherever the maths allows) and ``StreamingEstimator.update`` for
+one sample at a time (plain floats: per-sample numpy calls would cost more than the
+maths). Both call the same equation functions (``accel.eq3_angle_deg``,
+``complementary.eq4_input``, ``lls.lls_terms``/``lls_solve_terms``,
+``planar_3rpr._nr_terms``), with numpy or math as the arithmetic.
+
+Inputs: ``t_us`` (N,) int64 host-unwrapped device time; ``imu_raw`` (N, n_imu, 6)
+counts [ax, ay, az, gx, gy, gz] in the rig's IMU order; ``pot_raw`` (N, 3) counts.
+
+Per-sample ``status`` bits (a flagged sample never carries a silently wrong pose:
+LLS/NR poses that could not be computed are NaN):
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil.estimation.accel import (
+    DEG_TO_RAD,
+    RAD_TO_DEG,
+    accel_angle_deg,
+    body_rate_dps,
+    eq3_angle_deg,
+    imu_coefficients,
+)
+from hil.estimation.complementary import ComplementaryFilter, complementary_batch
+from hil.estimation.config import BODIES, EstimatorConfig
+from hil.estimation.kalman import KalmanAngleFilter, kalman_batch
+from hil.estimation.lls import STATUS_LLS_RANK, lls_batch, lls_float
+from hil.kinematics.planar_3rpr import forward_nr_float
+from hil.rig import Rig, pot_to_length_mm
+
+STATUS_LLS_RANK = STATUS_LLS_RANK  # 1: leg set rank-deficient / ill-conditioned (per LLS track)
+STATUS_NR_NOT_CONVERGED = 2  # NR did not reach tol within the iterations (pose kept, flagged)
+STATUS_ACCEL_INVALID = 4  # an IMU's in-plane specific force below accel_min_g: its angle is meaningless
+STATUS_NAN_INPUT = 8  # non-finite input value
+STATUS_DT_GAP = 16  # time step ≤ 0 or > max_dt_s (integration step clipped)
+STATUS_LENGTH_RANGE = 32  # lengths outside the actuator range (LLS eq. 20 lengths, or pot counts)
+STATUS_NAMES = {
+    STATUS_LLS_RANK: "lls_rank_deficient",
+    STATUS_NR_NOT_CONVERGED: "nr_not_converged",
+    STATUS_ACCEL_INVALID: "accel_invalid",
+    STATUS_NAN_INPUT: "nan_input",
+    STATUS_DT_GAP: "dt_gap",
+    STATUS_LENGTH_RANGE: "length_out_of_range",
+}
+__doc__ += "\n".join(f"    {bit:3d}  {name}" for bit, name in STATUS_NAMES.items()) + "\n"
+
+
+def status_names(status: int) -> list[str]:
+    return [name for bit, name in STATUS_NAMES.items() if int(status) & bit]
+
+
+def leg_set_name(legs) -> str:
+    return "lls_" + "".join(str(k) for k in legs)
+
+
+def _lengths(geom_floats, x, y, gamma, cos, sin, sqrt):
+    """Eq. (20) for the three legs, written once for floats and arrays."""
+    a, b = geom_floats
+    c, s = cos(gamma), sin(gamma)
+    out = []
+    for k in range(3):
+        dx = x + (c * b[2 * k] - s * b[2 * k + 1]) - a[2 * k]
+        dy = y + (s * b[2 * k] + c * b[2 * k + 1]) - a[2 * k + 1]
+        out.append(sqrt(dx * dx + dy * dy))
+    return out
+
+
+@dataclass
+class LlsTrack:
+    legs: tuple[int, ...]  # 1-based
+    x_mm: np.ndarray
+    y_mm: np.ndarray
+    gamma_deg: np.ndarray
+    lengths_mm: np.ndarray  # (N, 3), eq. (20) from the LLS pose
+    cond: np.ndarray
+    status: np.ndarray
+
+
+@dataclass
+class Estimates:
+    t_us: np.ndarray
+    dt_s: np.ndarray
+    angle_acc_deg: np.ndarray  # (N, 4) eq. (3), bodies leg1..3, platform
+    rate_dps: np.ndarray  # (N, 4)
+    angle_deg: np.ndarray  # (N, 4) filtered with config.filter
+    lls: dict[str, LlsTrack]
+    nr_x_mm: np.ndarray | None
+    nr_y_mm: np.ndarray | None
+    nr_gamma_deg: np.ndarray | None
+    nr_converged: np.ndarray | None
+    nr_iterations: np.ndarray | None
+    pot_lengths_mm: np.ndarray | None
+    status: np.ndarray  # (N,) OR of all flags (LLS flags of every track)
+
+
+def _dt_s(t_us, max_dt_s):
+    t = np.asarray(t_us, dtype=np.int64)
+    dt = np.zeros(t.shape, dtype=float)
+    if len(t) > 1:
+        dt[1:] = (t[1:] - t[:-1]) / 1e6
+    gap = np.zeros(t.shape, dtype=bool)
+    gap[1:] = (dt[1:] <= 0.0) | (dt[1:] > max_dt_s)
+    return np.minimum(np.maximum(dt, 0.0), max_dt_s), gap
+
+
+def _body_imus(rig: Rig):
+    try:
+        return [rig.imu_index(b) for b in BODIES]
+    except KeyError as exc:
+        raise ValueError(f"the estimation chain needs an IMU on each of {BODIES}: {exc}") from None
+
+
+def _nr_track_step(geom, config, guess, lengths, first, lengths_valid=True):
+    """One warm-started NR sample shared by both forms; returns (pose, converged, steps, next guess).
+
+    Only a converged pose becomes the next guess, so one corrupt sample (an impossible
+    pot count, a non-converging step) cannot drag the track into another assembly mode.
+    """
+    if not lengths_valid:
+        return (math.nan, math.nan, math.nan), False, 0, guess
+    iterations = config.nr_initial_iterations if first else config.nr_iterations
+    pose, converged, steps = forward_nr_float(geom, lengths, guess, iterations, config.nr_tol_mm)
+    return pose, converged, steps, (pose if converged else guess)
+
+
+def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=None) -> Estimates:
+    """Run the chain over a whole recording (see module docstring for the arrays)."""
+    geom = rig.mechanism
+    imu_raw = np.asarray(imu_raw)
+    n = imu_raw.shape[0]
+    dt, gap = _dt_s(t_us, config.max_dt_s)
+    status = np.where(gap, STATUS_DT_GAP, 0).astype(np.uint32)
+    acc = np.empty((n, 4))
+    rate = np.empty((n, 4))
+    filt = np.empty((n, 4))
+    for j, i in enumerate(_body_imus(rig)):
+        acc[:, j], mag_g = accel_angle_deg(rig, i, imu_raw[:, i, 0:3])
+        rate[:, j] = body_rate_dps(rig, i, imu_raw[:, i, 3:6])
+        status |= np.where(~(mag_g >= config.accel_min_g), STATUS_ACCEL_INVALID, 0).astype(np.uint32)
+        if config.filter == "accel":
+            filt[:, j] = acc[:, j]
+        elif config.filter == "complementary":
+            filt[:, j] = complementary_batch(acc[:, j], rate[:, j], dt, config.tau[j])
+        else:
+            filt[:, j] = kalman_batch(acc[:, j], rate[:, j], dt, config.kalman_q[j], config.kalman_r[j], config.kalman_p0)
+    finite_in = np.all(np.isfinite(acc), axis=1) & np.all(np.isfinite(rate), axis=1)
+    status |= np.where(~finite_in, STATUS_NAN_INPUT, 0).astype(np.uint32)
+
+    lim = rig.length_limits_mm()
+    gamma = filt[:, 3] * DEG_TO_RAD
+    phi = filt[:, :3] * DEG_TO_RAD
+    tracks = {}
+    for legs in config.lls_leg_sets:
+        x, y, cond, st = lls_batch(geom, gamma, phi, [k - 1 for k in legs], config.lls_cond_limit)
+        L = np.stack(_lengths(geom._floats, x, y, gamma, np.cos, np.sin, np.sqrt), axis=-1)
+        with np.errstate(invalid="ignore"):
+            out_of_range = np.any((L < lim[:, 0]) | (L > lim[:, 1]), axis=1)
+        st = st | np.where(out_of_range, STATUS_LENGTH_RANGE, 0).astype(np.uint32)
+        tracks[leg_set_name(legs)] = LlsTrack(tuple(legs), x, y, filt[:, 3].copy(), L, cond, st)
+        status |= st
+
+    nr = [None] * 6
+    if pot_raw is not None:
+        pot = np.asarray(pot_raw)
+        full = np.array([2**a.adc_bits - 1 for a in rig.actuators])
+        bad_pot = np.any((pot < 0) | (pot > full), axis=1)
+        lengths = pot_to_length_mm(rig, pot)
+        status |= np.where(bad_pot, STATUS_LENGTH_RANGE, 0).astype(np.uint32)
+        out = np.empty((n, 3))
+        conv = np.zeros(n, dtype=bool)
+        steps = np.zeros(n, dtype=np.int64)
+        gx, gy, gg = config.nr_initial_guess
+        guess = (gx, gy, gg * DEG_TO_RAD)
+        cold = True  # until the first converged sample: initial_iterations from the eq. (24) guess
+        for i in range(n):
+            pose, conv[i], steps[i], guess = _nr_track_step(geom, config, guess, lengths[i], cold, not bad_pot[i])
+            cold = cold and not conv[i]
+            out[i] = pose
+        status |= np.where(~conv, STATUS_NR_NOT_CONVERGED, 0).astype(np.uint32)
+        nr = [out[:, 0], out[:, 1], out[:, 2] * RAD_TO_DEG, conv, steps, lengths]
+    return Estimates(np.asarray(t_us, dtype=np.int64), dt, acc, rate, filt, tracks, *nr, status)
+
+
+@dataclass(slots=True)
+class Estimate:
+    """One sample's output of ``StreamingEstimator.update``.
+
+    ``lls`` maps a leg-set name (``lls_13``) to (x_mm, y_mm, gamma_deg, lengths_mm, cond, status);
+    ``nr`` is (x_mm, y_mm, gamma_deg, converged, iterations) or None without pots.
+    """
+
+    t_us: int
+    angle_acc_deg: tuple
+    rate_dps: tuple
+    angle_deg: tuple
+    lls: dict
+    nr: tuple | None
+    status: int
+
+
+class StreamingEstimator:
+    """The chain one sample at a time, in plain floats; same numbers as ``estimate_batch``."""
+
+    def __init__(self, rig: Rig, config: EstimatorConfig):
+        self.rig, self.config = rig, config
+        self._geom_floats = rig.mechanism._floats
+        self._imu_idx = _body_imus(rig)
+        self._coef = [imu_coefficients(rig, i) for i in self._imu_idx]
+        self._min_g = config.accel_min_g
+        if config.filter == "complementary":
+            self._filters = [ComplementaryFilter(config.tau[j]) for j in range(4)]
+        elif config.filter == "kalman":
+            self._filters = [KalmanAngleFilter(config.kalman_q[j], config.kalman_r[j], config.kalman_p0) for j in range(4)]
+        else:
+            self._filters = None
+        self._sets = [(leg_set_name(s), tuple(k - 1 for k in s)) for s in config.lls_leg_sets]
+        self._lim = [tuple(map(float, row)) for row in rig.length_limits_mm()]
+        self._full = [2**a.adc_bits - 1 for a in rig.actuators]
+        self._last_t = None
+        gx, gy, gg = config.nr_initial_guess
+        self._guess = (gx, gy, gg * DEG_TO_RAD)
+        self._nr_first = True
+
+    def update(self, t_us: int, imu_raw, pot_raw=None) -> Estimate:
+        cfg = self.config
+        status = 0
+        if self._last_t is None:
+            dt = 0.0
+        else:
+            dt = (int(t_us) - self._last_t) / 1e6
+            if dt <= 0.0 or dt > cfg.max_dt_s:
+                status |= STATUS_DT_GAP
+            dt = min(max(dt, 0.0), cfg.max_dt_s)
+        self._last_t = int(t_us)
+        acc, rate, filt = [], [], []
+        finite = True
+        for j in range(4):
+            up, r0, r1, r2, alsb, glsb = self._coef[j]
+            s = imu_raw[self._imu_idx[j]]
+            a0, a1, a2 = float(s[0]), float(s[1]), float(s[2])
+            fbx = a0 * r0[0] + a1 * r0[1] + a2 * r0[2]
+            fby = a0 * r1[0] + a1 * r1[1] + a2 * r1[2]
+            if not math.sqrt(fbx * fbx + fby * fby) * (alsb / 9.80665) >= self._min_g:
+                status |= STATUS_ACCEL_INVALID
+            phi_acc = eq3_angle_deg(up, fbx, fby, math.atan2)
+            w = (float(s[3]) * r2[0] + float(s[4]) * r2[1] + float(s[5]) * r2[2]) * glsb
+            finite = finite and abs(phi_acc) < math.inf and abs(w) < math.inf
+            acc.append(phi_acc)
+            rate.append(w)
+            filt.append(phi_acc if self._filters is None else self._filters[j].update(phi_acc, w, dt))
+        if not finite:
+            status |= STATUS_NAN_INPUT
+        gamma_deg = filt[3]
+        gamma = gamma_deg * DEG_TO_RAD
+        phis = (filt[0] * DEG_TO_RAD, filt[1] * DEG_TO_RAD, filt[2] * DEG_TO_RAD)
+        lls = {}
+        for name, legs in self._sets:
+            x, y, cond, st = lls_float(self._geom_floats, legs, gamma, phis, cfg.lls_cond_limit)
+            L = _lengths(self._geom_floats, x, y, gamma, math.cos, math.sin, math.sqrt)
+            for k in range(3):
+                if not self._lim[k][0] <= L[k] <= self._lim[k][1]:
+                    st |= STATUS_LENGTH_RANGE
+                    break
+            lls[name] = (x, y, gamma_deg, tuple(L), cond, st)
+            status |= st
+        nr = None
+        if pot_raw is not None:
+            lengths = []
+            valid = True
+            for k in range(3):
+                p = pot_raw[k]
+                if not 0 <= p <= self._full[k]:
+                    status |= STATUS_LENGTH_RANGE
+                    valid = False
+                lo, hi = self._lim[k]
+                lengths.append(lo + float(p) / self._full[k] * (hi - lo))
+            pose, conv, steps, self._guess = _nr_track_step(
+                self.rig.mechanism, cfg, self._guess, lengths, self._nr_first, valid
+            )
+            self._nr_first = self._nr_first and not conv
+            if not conv:
+                status |= STATUS_NR_NOT_CONVERGED
+            nr = (pose[0], pose[1], pose[2] * RAD_TO_DEG, conv, steps)
+        return Estimate(int(t_us), tuple(acc), tuple(rate), tuple(filt), lls, nr, status)
