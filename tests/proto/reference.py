@@ -2,10 +2,13 @@
 field packing read straight from messages.toml. It shares no code with the codec, so
 agreement with it checks the codec rather than restating it."""
 
+import functools
 import math
 import struct
 
-from firmware_proto.schema import load_schema
+from firmware_proto.schema import load_schema as _load_schema
+
+load_schema = functools.cache(_load_schema)
 
 _FORMAT = {"u8": "B", "i8": "b", "u16": "H", "i16": "h", "u32": "I", "i32": "i", "f32": "f"}
 
