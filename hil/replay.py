@@ -272,11 +272,362 @@ def simulation_truth(samples: DecodedSamples, recorded: RecordedMessages) -> Gro
         angles = np.array([[_nan(v) for v in m["angle_deg"]] for m in recorded.sim_truth])
     else:
         return None
-    # Truth shares the samples' device clock: unwrap it against the first sample.
-    t_unwrapped = samples.t_us[0] + ((t - samples.t_device_us[0] + (1 << 31)) % (1 << 32)) - (1 << 31)
-    t_unwrapped = unwrap_u32(t) - unwrap_u32(t)[0] + t_unwrapped[0]
+    # Truth shares the samples' device clock: unwrap it with the samples' wrap offset.
+    t_unwrapped = unwrap_u32(t) + (samples.t_us[0] - samples.t_device_us[0])
     return GroundTruth("simulation", t_unwrapped, pose, angles, {"method": "same device clock"})
 
 
 def _nan(value) -> float:
     return float("nan") if value is None else float(value)
+
+
+# --- evaluation against ground truth ---------------------------------------------------
+
+def truth_on_samples(rig, truth: GroundTruth, t_us: np.ndarray, max_gap_s: float = 0.1):
+    """Ground truth at the sample instants: pose (N, 3), angles (N, 4) in degrees, lengths by
+    inverse kinematics of the nominal rig geometry (N, 3) and platform joints (N, 3, 2)."""
+    from hil.evaluation.errors import interpolate_truth
+    from hil.kinematics.planar_3rpr import inverse
+
+    t_truth_s = (truth.t_us - t_us[0]) * 1e-6
+    t_s = (t_us - t_us[0]) * 1e-6
+    pose = interpolate_truth(t_truth_s, truth.pose, t_s, angle_columns=[2], max_gap_s=max_gap_s)
+    pose_rad = pose.copy()
+    pose_rad[:, 2] = np.radians(pose[:, 2])
+    lengths, phi, joints = inverse(rig.mechanism, pose_rad)
+    if truth.angles_deg is not None:
+        angles = interpolate_truth(t_truth_s, truth.angles_deg, t_s, angle_columns=[0, 1, 2, 3], max_gap_s=max_gap_s)
+    else:
+        # The paper's optical reference: leg directions from the optically found platform joints.
+        angles = np.column_stack([np.degrees(phi), pose[:, 2]])
+    return pose, angles, lengths, joints
+
+
+# --- optical ground truth --------------------------------------------------------------
+
+def nominal_calibration(rig):
+    """Pixels → plane mm of the rig's nominal camera (exact for the synthetic camera)."""
+    from vision.calibration import Calibration
+    from vision.camera import CameraModel
+
+    cam = CameraModel.from_rig(rig)
+    return Calibration("homography", H_mm_from_px=np.linalg.inv(cam.plane_to_undistorted),
+                       camera_matrix=np.asarray(cam.camera_matrix, dtype=float), dist_coeffs=np.asarray(cam.dist_coeffs, dtype=float),
+                       image_size=cam.image_size, source=f"rig {rig.rig_id} nominal camera")
+
+
+def _recorded_frame_iter(frames):
+    import cv2
+
+    for _log_ns, msg in frames:
+        ts = msg.get("timestamp", {})
+        t_s = float(ts.get("sec", 0)) + float(ts.get("nsec", 0)) * 1e-9
+        buf = np.frombuffer(base64.b64decode(msg["data"]), dtype=np.uint8)
+        yield t_s, cv2.imdecode(buf, cv2.IMREAD_COLOR)
+
+
+def _frame_count(video) -> int | None:
+    import cv2
+
+    cap = cv2.VideoCapture(str(video))
+    try:
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+    finally:
+        cap.release()
+    return n if n > 0 else None
+
+
+def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, video=None, calibration=None,
+                  platform_rate_dps=None, console=None) -> GroundTruth:
+    """Optical ground truth from a video file or the recorded frames, on the device clock.
+
+    The camera clock is mapped onto the device clock by cross-correlating the optical
+    platform rate with the platform gyro (`vision.timesync`), after a coarse offset that
+    lines up the starts of the two streams.
+    """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from vision.pipeline import track
+    from vision.timesync import estimate_clock_offset
+
+    if calibration is None:
+        calibration = nominal_calibration(rig)
+    if video is not None:
+        video = Path(video)
+        if not video.is_file():
+            raise ReplayError(f"{video}: no such video file")
+        frames, kind, total = str(video), "optical-video", _frame_count(video)
+    else:
+        if not recorded.frames:
+            raise ReplayError(f"{recorded.path}: no /camera/image frames recorded; give --video or use simulation truth")
+        frames, kind, total = _recorded_frame_iter(recorded.frames), "optical-frames", len(recorded.frames)
+    counts = {"ok": 0, "degraded": 0, "invalid": 0}
+    with Progress(TextColumn("optical pipeline"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("{task.fields[rate]:.0f} frames/s, lost {task.fields[lost]}"), TimeElapsedColumn(),
+                  console=console, transient=True, disable=console is None) as progress:
+        task = progress.add_task("frames", total=total, rate=0.0, lost=0)
+        import time as _time
+
+        start = _time.perf_counter()
+
+        def on_frame(_frame, result):
+            counts[result.quality] = counts.get(result.quality, 0) + 1
+            done = sum(counts.values())
+            progress.update(task, advance=1, rate=done / max(_time.perf_counter() - start, 1e-9),
+                            lost=counts.get("invalid", 0))
+
+        pt = track(frames, rig, calibration, progress=on_frame)
+    if len(pt) == 0:
+        raise ReplayError(f"{video or recorded.path}: no camera frames could be read")
+    t_dev_s = samples.t_us * 1e-6
+    coarse_s = float(t_dev_s[0] - pt.t_s[0])
+    alignment = {"coarse_offset_s": coarse_s, "frames": counts, "calibration": calibration.source}
+    if platform_rate_dps is not None:
+        span = float(min(t_dev_s[-1] - t_dev_s[0], pt.t_s[-1] - pt.t_s[0]))
+        off = estimate_clock_offset(pt.t_s + coarse_s, pt.gamma_deg, t_dev_s, platform_rate_dps,
+                                    max_offset_s=min(0.5, span / 8))
+        offset_s = coarse_s + off.offset_s
+        alignment.update(method="platform gyro vs optical rate cross-correlation", offset_s=offset_s,
+                         correlation=off.correlation)
+    else:
+        offset_s = coarse_s
+        alignment.update(method="stream starts", offset_s=offset_s)
+    valid = pt.quality != "invalid"
+    pose = pt.pose.copy()
+    pose[~valid] = np.nan
+    t_us = np.rint((pt.t_s + offset_s) * 1e6).astype(np.int64)
+    return GroundTruth(kind, t_us, pose, None, alignment)
+
+
+# --- estimators ------------------------------------------------------------------------
+
+def pose_method_name(legs, filt: str) -> str:
+    """metrics.json name of an LLS track: legs {1,3} -> lls2_<filter>, {1,2,3} -> lls3_<filter>."""
+    legs = tuple(legs)
+    if legs == (1, 3):
+        return f"lls2_{filt}"
+    if tuple(sorted(legs)) == (1, 2, 3):
+        return f"lls3_{filt}"
+    return "lls_" + "".join(map(str, legs)) + f"_{filt}"
+
+
+@dataclass
+class EstimatorRun:
+    angles_deg: dict  # filter -> (N, 4)
+    poses: dict  # method -> (N, 3)
+    lengths_mm: np.ndarray  # (N, 3) potentiometer lengths
+    rate_dps: np.ndarray  # (N, 4) body rates
+    by_filter: dict  # filter -> hil.estimation.pipeline.Estimates
+
+
+def run_estimators(rig, config, samples: DecodedSamples) -> EstimatorRun:
+    """Every orientation filter, LLS on every configured leg set, and NR, in batch form."""
+    from hil.estimation.config import FILTERS
+    from hil.estimation.pipeline import estimate_batch
+
+    imu_raw = samples.imu_raw.reshape(-1, len(rig.imus), 6)
+    angles, poses, by_filter = {}, {}, {}
+    nr_est = None
+    for filt in FILTERS:
+        # NR depends on the lengths only: computed once, with the configured filter's run.
+        with_pots = filt == config.filter
+        est = estimate_batch(rig, config.with_(filter=filt), samples.t_us, imu_raw,
+                             samples.pot_raw if with_pots else None)
+        by_filter[filt] = est
+        angles[filt] = est.angle_deg
+        for track in est.lls.values():
+            poses[pose_method_name(track.legs, filt)] = np.column_stack([track.x_mm, track.y_mm, track.gamma_deg])
+        if with_pots:
+            nr_est = est
+    poses["nr"] = np.column_stack([nr_est.nr_x_mm, nr_est.nr_y_mm, nr_est.nr_gamma_deg])
+    return EstimatorRun(angles, poses, nr_est.pot_lengths_mm, by_filter[config.filter].rate_dps, by_filter)
+
+
+def config_summary(config, origin: str) -> str:
+    def nums(values):
+        return "/".join(f"{v:g}" for v in values)
+
+    q = "; ".join(f"({a:g}, {b:g})" for a, b in config.kalman_q)
+    sets = ", ".join("{" + ",".join(map(str, s)) + "}" for s in config.lls_leg_sets)
+    x, y, g = config.nr_initial_guess
+    return (f"{origin}: complementary τ = {nums(config.tau)}; Kalman diag Q = {q}, R = {nums(config.kalman_r)}; "
+            f"LLS legs {sets}; NR {config.nr_iterations} iterations from ({x:g} mm, {y:g} mm, {g:g}°)")
+
+
+# --- the replay ------------------------------------------------------------------------
+
+@dataclass
+class ReplayResult:
+    session: object  # hil.evaluation.evaluated.EvaluatedSession
+    samples: DecodedSamples
+    truth: GroundTruth
+    estimates: EstimatorRun
+    config: object  # EstimatorConfig
+    log_time_ns: np.ndarray  # (N,) recording log time of each sample (for the overlay MCAP)
+    live_check: dict | None
+    notes: list[str]
+
+
+def _json_meta(recorded: RecordedMessages, record: str, key: str):
+    value = recorded.metadata.get(record, {}).get(key)
+    if value is None:
+        return None
+    try:
+        return json.loads(value)
+    except (TypeError, ValueError):
+        return value
+
+
+def recorded_estimator_config(recorded: RecordedMessages):
+    """The estimator configuration the live session ran with, if the recording holds it."""
+    from hil.estimation.config import EstimatorConfig
+
+    for record, key in (("estimator", "toml"), ("session", "estimator_toml")):
+        text = recorded.metadata.get(record, {}).get(key)
+        if text:
+            return EstimatorConfig.from_toml(text, f"{recorded.path} metadata {record}.{key}")
+    return None
+
+
+def _log_times(recorded: RecordedMessages, samples: DecodedSamples) -> np.ndarray:
+    """Recording log time of each replayed sample: from /device/sample, else device time
+    shifted to the recording's first log time."""
+    if recorded.sample_log_time_ns:
+        known = dict(recorded.sample_log_time_ns)
+        out = np.array([known.get(int(t), -1) for t in samples.t_us], dtype=np.int64)
+        if np.all(out >= 0):
+            return out
+    base = recorded.sample_log_time_ns[0][1] if recorded.sample_log_time_ns else 0
+    return base + (samples.t_us - samples.t_us[0]) * 1000
+
+
+def compare_live(recorded: RecordedMessages, run: EstimatorRun, config, samples: DecodedSamples) -> dict | None:
+    """Replayed values against /estimate/live, sample for sample (same filter as live)."""
+    if not recorded.live_estimates:
+        return None
+    est = run.by_filter[config.filter]
+    nr_est = next(e for e in run.by_filter.values() if e.nr_x_mm is not None)
+    row_of = {int(t): i for i, t in enumerate(samples.t_us)}
+    tracks = {name: np.column_stack([tr.x_mm, tr.y_mm, tr.gamma_deg]) for name, tr in est.lls.items()}
+    tracks["nr"] = np.column_stack([nr_est.nr_x_mm, nr_est.nr_y_mm, nr_est.nr_gamma_deg])
+    compared, missing, max_diff = 0, 0, 0.0
+    per_method: dict[str, int] = {}
+    for msg in recorded.live_estimates:
+        i = row_of.get(int(msg["t_us"]))
+        track = tracks.get(msg["method"])
+        if i is None or track is None:
+            missing += 1
+            continue
+        live = np.array([_nan(msg["x_mm"]), _nan(msg["y_mm"]), _nan(msg["gamma_deg"])])
+        replayed = track[i]
+        both_nan = np.isnan(live) & np.isnan(replayed)
+        diff = np.where(both_nan, 0.0, np.abs(live - replayed))
+        if not np.all(np.isfinite(diff)):
+            diff = np.full(3, np.inf)
+        max_diff = max(max_diff, float(diff.max()))
+        compared += 1
+        per_method[msg["method"]] = per_method.get(msg["method"], 0) + 1
+    return {"filter": config.filter, "compared": compared, "unmatched": missing, "max_abs_diff": max_diff,
+            "methods": per_method}
+
+
+def replay_session(path, *, video=None, config_path=None, truth: str = "auto", label: str | None = None,
+                   console=None) -> ReplayResult:
+    """Decode, estimate, find ground truth and evaluate one recording."""
+    from hil import __version__
+    from hil.estimation.config import EstimatorConfig
+    from hil.evaluation.evaluated import EvaluatedSession
+    from hil.evaluation.metrics import compute_metrics
+    from hil.evaluation.sampling import lost_samples_before, sampling_stats
+    from hil.rig import loads_rig
+
+    path = Path(path)
+    want_frames = video is None and truth in ("auto", "frames")
+    recorded = read_recording(path, with_frames=want_frames)
+    rig = loads_rig(recorded.metadata["rig"]["toml"], f"{path} metadata rig")
+    notes: list[str] = []
+    if config_path is not None:
+        config = EstimatorConfig.load(config_path)
+        origin = str(config_path)
+    else:
+        live_config = recorded_estimator_config(recorded)
+        config, origin = (live_config, "the recorded live configuration") if live_config else (EstimatorConfig(), "defaults (paper eqs. (23)-(24))")
+    samples = decode_samples(recorded.rx_bytes, str(path))
+    run = run_estimators(rig, config, samples)
+
+    sim = simulation_truth(samples, recorded)
+    if truth == "auto":
+        truth = "video" if video is not None else ("frames" if recorded.frames else "simulation")
+    if truth in ("video", "frames"):
+        if truth == "video" and video is None:
+            raise ReplayError(f"{path}: --truth video needs --video")
+        gt = optical_truth(recorded, rig, samples, video=video if truth == "video" else None,
+                           platform_rate_dps=run.rate_dps[:, 3], console=console)
+    else:
+        if sim is None:
+            raise ReplayError(f"{path}: no simulation truth recorded (a hardware session); give --video or record camera frames")
+        gt = sim
+    pose, angles, truth_lengths, joints = truth_on_samples(rig, gt, samples.t_us)
+    missing = int(np.sum(~np.all(np.isfinite(pose), axis=1)))
+    if missing:
+        notes.append(f"{missing} of {samples.t_us.size} samples have no ground truth nearby (excluded from statistics)")
+
+    kinds = np.zeros(0, dtype=bool)
+    all_seq, is_sample = _frame_sequence(samples)
+    lost_before = lost_samples_before(all_seq, is_sample, truth_follows_sample="SIM_TRUTH" in samples.tables)
+    sampling = sampling_stats(samples.t_us, lost_before, crc_errors=samples.counters.crc)
+    period_s = (sampling.mean_period_us or 1e4) * 1e-6
+    live = compare_live(recorded, run, config, samples)
+    if live is not None:
+        notes.append(f"live estimates ({live['filter']} filter): {live['compared']} compared, "
+                     f"max |replayed − live| = {live['max_abs_diff']:.3g}")
+    session_conf = _json_meta(recorded, "session", "configuration") or {}
+    work_mode = session_conf.get("work_mode") if isinstance(session_conf, dict) else None
+    source = {
+        "session": str(path),
+        "ground_truth": gt.kind,
+        "ground_truth_alignment": gt.alignment,
+        "video": str(video) if video is not None else None,
+        "configuration": {"origin": origin, "toml": config.to_toml()},
+        "software_version": __version__,
+        "recorded_software": recorded.metadata.get("session", {}).get("software"),
+        "rig": rig.rig_id,
+        "work_mode": work_mode,
+        "live_check": live,
+    }
+    metrics = compute_metrics(period_s=period_s, truth_pose=pose, truth_angles_deg=angles, angles_deg=run.angles_deg,
+                              poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
+                              sampling=sampling, source=source)
+    summary = config_summary(config, origin)
+    session = EvaluatedSession(label=label or path.stem, t_s=(samples.t_us - samples.t_us[0]) * 1e-6, truth_pose=pose,
+                               truth_angles_deg=angles, truth_joints_mm=joints, angles_deg=run.angles_deg,
+                               poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
+                               metrics=metrics, config_summary=summary, config_toml=config.to_toml(),
+                               work_mode=work_mode, notes=list(notes))
+    return ReplayResult(session, samples, gt, run, config, _log_times(recorded, samples), live, notes)
+
+
+def _frame_sequence(samples: DecodedSamples):
+    """Sequence numbers of all accepted device frames in wire order, and which are SAMPLE."""
+    idx, seq, kind = [], [], []
+    for name, table in samples.tables.items():
+        idx.append(np.asarray(table["index"], dtype=np.int64))
+        seq.append(np.asarray(table["seq"], dtype=np.int64))
+        kind.append(np.full(len(table["index"]), name == "SAMPLE"))
+    idx, seq, kind = np.concatenate(idx), np.concatenate(seq), np.concatenate(kind)
+    order = np.argsort(idx, kind="stable")
+    return seq[order], kind[order]
+
+
+def write_replay_outputs(result: ReplayResult, out_dir) -> dict[str, Path]:
+    """estimates.csv, estimates.mcap (Foxglove overlay) and metrics.json into `out_dir`."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "estimates_csv": write_csv(result.session, out / "estimates.csv"),
+        "overlay_mcap": write_overlay_mcap(result.session, result.samples.t_us, result.log_time_ns, out / "estimates.mcap"),
+    }
+    metrics_path = out / "metrics.json"
+    metrics_path.write_text(json.dumps(result.session.metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    paths["metrics"] = metrics_path
+    return paths

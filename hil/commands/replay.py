@@ -1,0 +1,40 @@
+"""`hil replay SESSION.mcap`: re-run every estimator on a recording and evaluate it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def add_replay_arguments(p) -> None:
+    p.add_argument("--config", type=Path, metavar="EST.toml",
+                   help="estimator configuration (default: the paper's values; `hil tune` writes one)")
+    p.add_argument("--truth", choices=("auto", "video", "frames", "simulation"), default="auto",
+                   help="ground-truth source; auto = video if given, else recorded frames, else simulation truth")
+
+
+def run(args) -> int:
+    from rich.console import Console
+
+    from hil.replay import replay_session, write_replay_outputs
+
+    console = Console(stderr=True)
+    result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
+                            console=console)
+    paths = write_replay_outputs(result, args.out)
+    s = result.session
+    console.print(f"replayed {s.t_s.size} samples of {args.session} "
+                  f"(ground truth: {s.ground_truth_kind}; configuration: {s.config_summary})")
+    for line in result.notes:
+        console.print(f"  {line}")
+    for name, path in paths.items():
+        print(f"{name}: {path}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("replay", help="re-run the estimators on a recorded session and evaluate them")
+    p.add_argument("session", type=Path, metavar="SESSION.mcap")
+    p.add_argument("--video", type=Path, metavar="VIDEO", help="camera video of the session (optical ground truth)")
+    add_replay_arguments(p)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
+    p.set_defaults(func=run)

@@ -1,0 +1,76 @@
+"""`hil report SESSION.mcap [more ...]`: report.html, report.md and metrics.json."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hil.commands.replay import add_replay_arguments
+from hil.errors import HilError
+
+
+def run(args) -> int:
+    from rich.console import Console
+
+    from hil.replay import replay_session
+    from hil.report import write_report
+
+    console = Console(stderr=True)
+    videos = list(args.video or [])
+    if len(videos) > len(args.sessions):
+        raise HilError(f"{len(videos)} --video given for {len(args.sessions)} session(s); give at most one per session, in order")
+    videos += [None] * (len(args.sessions) - len(videos))
+    evaluated = []
+    for path, video in zip(args.sessions, videos):
+        result = replay_session(path, video=video, config_path=args.config, truth=args.truth, console=console)
+        evaluated.append(result.session)
+    paths = write_report(evaluated, args.out)
+    print_headline(console, evaluated)
+    print(f"report: {paths.html}")
+    print(f"markdown: {paths.markdown}")
+    print(f"metrics: {paths.metrics}")
+    return 0
+
+
+def print_headline(console, sessions) -> None:
+    """Headline errors per session: RMSE and the 99.3 % range of x, y and γ per method."""
+    from rich import box
+    from rich.table import Table
+
+    from rich.console import Console
+
+    from hil.report.tables import HEADLINE_METHODS, fmt
+
+    # The table needs about 100 columns; narrower terminals wrap it rather than lose digits.
+    console = Console(file=console.file, width=max(console.width, 104))
+    for s in sessions:
+        table = Table(title=f"{s.label}: pose errors against {s.ground_truth_kind} ground truth",
+                      title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
+        table.add_column("method")
+        for head in ("x RMSE/mm", "y RMSE/mm", "γ RMSE/°", "x 99.3 %", "y 99.3 %", "γ 99.3 %"):
+            table.add_column(head, justify="right")
+        for method in HEADLINE_METHODS:
+            per_axis = s.metrics["pose"].get(method)
+            if per_axis is None:
+                continue
+            stats = list(per_axis.values())
+            table.add_row(method, *(fmt(st["rmse"]) for st in stats),
+                          *(f"{fmt(st['p0_35'], 1)}…{fmt(st['p99_65'], 1)}" for st in stats))
+        orient = Table(title="orientation error variance / °²", title_justify="left", box=box.SIMPLE_HEAD,
+                       pad_edge=False)
+        orient.add_column("filter")
+        for imu in ("leg1", "leg2", "leg3", "platform"):
+            orient.add_column(imu, justify="right")
+        for filt, per_imu in s.metrics["orientation"].items():
+            orient.add_row(filt, *(fmt(v["variance"]) for v in per_imu.values()))
+        console.print(table)
+        console.print(orient)
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("report", help="accuracy report (HTML, Markdown, metrics.json) of one or more sessions")
+    p.add_argument("sessions", type=Path, nargs="+", metavar="SESSION.mcap")
+    p.add_argument("--video", type=Path, action="append", metavar="VIDEO",
+                   help="camera video of a session (repeat, in the order of the sessions)")
+    add_replay_arguments(p)
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
+    p.set_defaults(func=run)

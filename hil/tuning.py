@@ -1,0 +1,103 @@
+"""Fit the orientation filters' parameters to ground truth (the paper's Section 3.2).
+
+The paper determined τ of the complementary filter, eq. (4), and Q, R of the Kalman filter,
+eqs. (5)-(6), "by minimizing the error between the measured orientations and the ground
+truth using a Levenberg-Marquardt algorithm". Here scipy's `least_squares(method="lm")`
+(MINPACK) minimises the same residual: filtered angle minus true angle, per IMU, running the
+very filter implementation replay uses, so the fitted values mean what the estimators do.
+
+Identifiability: the Kalman filter's output depends on Q and R only through their ratio
+(scaling both scales P, and the gain K = P⁻Hᵀ/S does not change), so an error-to-truth fit
+cannot give both. R is the accelerometer angle's measurement-noise variance, which the ground
+truth measures directly: R = var(φ_acc − φ_true). With R fixed, the two diagonal entries of Q
+(angle and gyro-bias random walks) set the two steady-state gains and are fitted by LM.
+τ is fitted on the logit scale and Q on the log scale, so the unconstrained LM iterates stay
+inside τ ∈ (0, 1) and Q > 0.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from hil.evaluation.stats import wrap_deg
+
+# run(accel_deg, rate_dps, dt_s, tau) -> filtered angle (deg)
+ComplementaryRun = Callable[[np.ndarray, np.ndarray, np.ndarray, float], np.ndarray]
+# run(accel_deg, rate_dps, dt_s, q_angle, q_bias, r) -> filtered angle (deg)
+KalmanRun = Callable[[np.ndarray, np.ndarray, np.ndarray, float, float, float], np.ndarray]
+
+
+@dataclass(frozen=True)
+class ComplementaryFit:
+    tau: float
+    rmse_deg: float
+    rmse_before_deg: float
+    n: int
+    evaluations: int
+
+
+@dataclass(frozen=True)
+class KalmanFit:
+    q_angle: float
+    q_bias: float
+    r: float
+    rmse_deg: float
+    rmse_before_deg: float
+    n: int
+    evaluations: int
+
+
+def _rmse(residual: np.ndarray) -> float:
+    return float(math.sqrt(np.mean(residual * residual))) if residual.size else float("nan")
+
+
+def _residual(filtered, truth_deg, keep) -> np.ndarray:
+    return wrap_deg(np.asarray(filtered, dtype=float)[keep] - truth_deg[keep])
+
+
+def _keep(truth_deg, skip: int) -> np.ndarray:
+    keep = np.isfinite(truth_deg)
+    keep[:skip] = False  # the filters start from the accelerometer angle; skip the transient
+    if keep.sum() < 10:
+        raise ValueError(f"only {int(keep.sum())} samples with ground truth; cannot fit")
+    return keep
+
+
+def fit_complementary(accel_deg, rate_dps, dt_s, truth_deg, run: ComplementaryRun,
+                      tau0: float = 0.93, skip: int = 20) -> ComplementaryFit:
+    """τ of eq. (4) minimising the filtered-angle error against ground truth (LM)."""
+    truth = np.asarray(truth_deg, dtype=float)
+    keep = _keep(truth, skip)
+
+    def residual(u):
+        tau = 1.0 / (1.0 + math.exp(-float(u[0])))
+        return _residual(run(accel_deg, rate_dps, dt_s, tau), truth, keep)
+
+    u0 = math.log(tau0 / (1.0 - tau0))
+    before = _rmse(residual([u0]))
+    sol = least_squares(residual, [u0], method="lm", x_scale=[1.0])
+    tau = 1.0 / (1.0 + math.exp(-float(sol.x[0])))
+    return ComplementaryFit(tau, _rmse(sol.fun), before, int(keep.sum()), int(sol.nfev))
+
+
+def fit_kalman(accel_deg, rate_dps, dt_s, truth_deg, run: KalmanRun, q0=(0.001, 0.005),
+               r: float | None = None, skip: int = 20) -> KalmanFit:
+    """Q (angle, bias) of eq. (5) by LM with R = var(accelerometer angle − truth) unless given."""
+    truth = np.asarray(truth_deg, dtype=float)
+    keep = _keep(truth, skip)
+    if r is None:
+        r = float(np.var(wrap_deg(np.asarray(accel_deg, dtype=float)[keep] - truth[keep])))
+
+    def residual(logq):
+        return _residual(run(accel_deg, rate_dps, dt_s, math.exp(logq[0]), math.exp(logq[1]), r), truth, keep)
+
+    x0 = [math.log(q0[0]), math.log(q0[1])]
+    before = _rmse(residual(x0))
+    sol = least_squares(residual, x0, method="lm")
+    return KalmanFit(math.exp(sol.x[0]), math.exp(sol.x[1]), float(r), _rmse(sol.fun), before,
+                     int(keep.sum()), int(sol.nfev))
