@@ -1,0 +1,69 @@
+"""`hil emulate`: an emulated bench controller on a pseudo-terminal, reached like hardware."""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+
+from hil.emulator.options import add_emulator_arguments, emulator_config_from_args
+from hil.rig import resolve_rig
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "emulate", help="run an emulated bench controller on a pty (prints its path)",
+        description="Open a pseudo-terminal with an emulated controller behind it. Any serial client "
+                    "(hil run --port PATH, pyserial, a terminal program) talks to it like to the Arduino.",
+    )
+    parser.add_argument("--rig", required=True, help="rig file or name in rigs/ (e.g. planar_3rpr_paper)")
+    parser.add_argument("--link", metavar="PATH", help="also make a stable symlink to the pty at PATH")
+    parser.add_argument("--duration", type=float, default=None, metavar="S",
+                        help="stop after S seconds of wall-clock time (default: run until Ctrl-C)")
+    add_emulator_arguments(parser)
+    parser.set_defaults(func=main)
+
+
+def device_endpoint(args, rig):
+    """The device behind the pty. Other device kinds (e.g. the simavr virtual board) plug in here:
+    they return an object with the endpoint interface of hil.emulator.device."""
+    from hil.emulator.device import EmulatedDevice
+
+    return EmulatedDevice(rig, emulator_config_from_args(args))
+
+
+def main(args) -> int:
+    from hil.emulator.pty import PtyLink
+
+    rig = resolve_rig(args.rig)
+    endpoint = device_endpoint(args, rig)
+    link = PtyLink(endpoint, speed=args.speed, link_path=args.link)
+    stop = threading.Event()
+
+    def _on_signal(signum, frame):
+        stop.set()
+
+    previous = signal.signal(signal.SIGTERM, _on_signal)
+    link.start()
+    where = f"{link.path} (link {args.link})" if args.link else link.path
+    print(f"hil emulate: rig {rig.rig_id} on {where}; Ctrl-C to stop", flush=True)
+    started = time.monotonic()
+    try:
+        while not stop.is_set():
+            if link.wait(0.2):
+                break  # the device loop ended by itself (a disconnect fault)
+            if args.duration is not None and time.monotonic() - started >= args.duration:
+                break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        link.stop()
+        signal.signal(signal.SIGTERM, previous)
+    if link.error is not None:
+        print(f"hil emulate: device loop failed: {type(link.error).__name__}: {link.error}", file=sys.stderr)
+        return 1
+    reason = "disconnect fault" if getattr(endpoint, "disconnected", False) else "stopped"
+    print(f"hil emulate: {reason}; {link.bytes_in} bytes in, {link.bytes_out} bytes out, "
+          f"{link.frames_skipped} frames skipped", flush=True)
+    return 0

@@ -1,0 +1,394 @@
+"""The emulated controller: speaks firmware_proto byte for byte, on a simulated clock.
+
+`EmulatedDevice` is a *device endpoint*, the interface `hil.emulator.pty.PtyLink` (and any other
+transport) drives; the simavr virtual board offers the same methods:
+
+    receive(data: bytes) -> None         bytes from the host, as they arrive on its RX line
+    advance(until_us: float) -> list[bytes]
+                                         run the device up to device time `until_us` (µs since
+                                         the link started) and return the frames it sends
+    next_event_us() -> float             when it next has something to do (for pacing)
+    note_tx_skipped(n) -> None           the link dropped n frames for a full TX buffer
+    disconnected: bool                   the link must go away (a disconnect fault)
+
+Inside: the firmware's command handling (PING, GET_INFO, CONFIGURE, START/STOP, GET_STATUS,
+SET_TARGETS with ACK/NACK), the sample scheduler (`timing.SampleScheduler`), the watchdog, the
+plant and sensor models (`Plant`, `ImuModel`, `PotModel`), SIM_TRUTH for evaluation, and the
+faults of `FaultConfig`. Sequence numbers count every frame sent, per direction, from 0 at boot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from firmware_proto import (
+    FLAG_ACK_REQUESTED,
+    PROTO_MAJOR,
+    PROTO_MINOR,
+    SCHEMA_HASH,
+    StreamDecoder,
+    encode_frame,
+)
+from firmware_proto import messages as m
+from hil import __version__
+from hil.emulator.faults import ByteFaults, FaultConfig
+from hil.emulator.imu_model import ImuBank, ImuModel, ImuNoise
+from hil.emulator.plant import ActuatorParams, Plant, kinematics_module, truth_geometry
+from hil.emulator.pot_model import PotModel, PotNoise
+from hil.emulator.timing import DEFAULT_SPEEDUP, DEFAULT_WORK_MODE, WORK_MODES, SampleScheduler, work_cost_us
+
+DEVICE_KIND_EMULATOR = 1
+NACK_UNKNOWN_ID, NACK_BAD_LENGTH, NACK_BAD_VALUE, NACK_BUSY, NACK_INCOMPATIBLE = 1, 2, 3, 4, 5
+STATE_WATCHDOG_STOPPED = 1 << 4
+STATE_OVERRAN = 1 << 5
+ALL_SENSORS = 0x1F
+IDLE_STEP_US = 5000.0  # plant step while not streaming (actuators still move)
+MAX_BLOCK_SAMPLES = 64  # samples computed together (vectorised kinematics and sensors)
+
+
+def _u32(t_us: float) -> int:
+    return int(t_us) & 0xFFFFFFFF
+
+
+@dataclass
+class EmulatorConfig:
+    """Everything that makes one emulated bench; the rig gives the geometry and sensors."""
+
+    seed: int = 1
+    joint_error_mm: float = 0.5  # true joint positions differ from the rig file by this (rms)
+    # Seed of the true geometry alone. The paper's workspace lies close to a singularity, so
+    # some joint error draws make lengths along a trajectory unassemblable (the plant jams);
+    # the default draw drives the paper's workspace without binding.
+    geometry_seed: int = 7
+    imu_noise: ImuNoise = field(default_factory=ImuNoise)
+    pot_noise: PotNoise = field(default_factory=PotNoise)
+    actuator: ActuatorParams = field(default_factory=ActuatorParams)
+    jitter_us: float = 20.0
+    speedup: float = DEFAULT_SPEEDUP  # work-mode cost = paper's Table 2 period / speedup
+    min_period_us: int = 100
+    sim_truth: bool = True
+    faults: FaultConfig = field(default_factory=FaultConfig)
+
+
+@dataclass
+class DeviceCounters:
+    """Monotonic since boot; reported in STATUS."""
+
+    rx_crc_errors: int = 0
+    rx_framing_errors: int = 0
+    tx_frames_skipped: int = 0
+    loop_overruns: int = 0
+    i2c_errors: int = 0
+    watchdog_trips: int = 0
+    samples_sent: int = 0
+
+
+class EmulatedDevice:
+    """A simulated controller for `rig`; see the module docstring for the endpoint interface."""
+
+    def __init__(self, rig, config: EmulatorConfig | None = None):
+        self.rig = rig
+        self.config = config or EmulatorConfig()
+        cfg = self.config
+        seeds = np.random.SeedSequence(cfg.seed).spawn(8)
+        self._rng_boot = np.random.default_rng(seeds[0])
+        self.truth = truth_geometry(rig, np.random.default_rng(cfg.geometry_seed), cfg.joint_error_mm)
+        self.plant = Plant(rig, self.truth, np.random.default_rng(seeds[2]), cfg.actuator)
+        imu_rngs = [np.random.default_rng(s) for s in seeds[3].spawn(len(rig.imus))]
+        self.imus = [ImuModel(rig, i, imu_rngs[i], cfg.imu_noise) for i in range(len(rig.imus))]
+        self.imu_bank = ImuBank(self.imus)
+        self.pots = PotModel(rig, np.random.default_rng(seeds[4]), cfg.pot_noise)
+        self._rng_sched = np.random.default_rng(seeds[5])
+        self.rx_faults = ByteFaults(np.random.default_rng(seeds[6]), cfg.faults.rx_drop_rate, cfg.faults.rx_corrupt_rate)
+        self.tx_faults = ByteFaults(np.random.default_rng(seeds[7]), cfg.faults.tx_drop_rate, cfg.faults.tx_corrupt_rate)
+        self._rig_id = tuple(rig.rig_id.encode("ascii")[:16].ljust(16, b"\0"))
+        self._fw_version = tuple(int(p) for p in __version__.split(".")[:3])
+        self.now_us = 0.0  # simulation time since the link started
+        self._plant_us = 0.0  # time the plant has been stepped to
+        self.disconnected = False
+        self.boots = 0
+        self.sent_samples: list[m.Sample] = []  # what left the device, before TX faults
+        self.keep_sent = False
+        self._reboot_done = False
+        self._stall_done = False
+        self._boot(0.0)
+
+    # --- boot and state --------------------------------------------------------------
+
+    def _boot(self, at_us: float) -> None:
+        self.boots += 1
+        self.boot_id = int(self._rng_boot.integers(1, 2**32))
+        self._boot_us = at_us
+        self.counters = DeviceCounters()
+        self._tx_seq = 0
+        self._decoder = StreamDecoder()
+        self.streaming = False
+        self.period_us = 10000
+        self.sensor_mask = ALL_SENSORS
+        self.work_mode = DEFAULT_WORK_MODE
+        self.watchdog_ms = 0
+        self._last_host_us = at_us
+        self._watchdog_tripped = False
+        self._scheduler: SampleScheduler | None = None
+        self._rx_held: list[bytes] = []
+        self._out: list[bytes] = []
+        self.plant.set_targets(self.plant.state.lengths_mm)
+        self.plant.set_stopped(False)
+
+    def device_time_us(self, t_us: float | None = None) -> int:
+        """The device's own microsecond clock (since its last boot, wrapping at 2^32)."""
+        return _u32((self.now_us if t_us is None else t_us) - self._boot_us)
+
+    def info(self) -> m.Info:
+        return m.Info(
+            proto_major=PROTO_MAJOR,
+            proto_minor=PROTO_MINOR,
+            schema_hash=SCHEMA_HASH,
+            fw_version=self._fw_version,
+            boot_id=self.boot_id,
+            rig_id=self._rig_id,
+            imu_count=len(self.rig.imus),
+            pot_count=len(self.rig.actuators),
+            sensor_mask=ALL_SENSORS,
+            device_kind=DEVICE_KIND_EMULATOR,
+            min_period_us=self.config.min_period_us,
+        )
+
+    def status(self) -> m.Status:
+        c = self.counters
+        return m.Status(
+            uptime_us=self.device_time_us(),
+            rx_crc_errors=c.rx_crc_errors,
+            rx_framing_errors=c.rx_framing_errors,
+            tx_frames_skipped=c.tx_frames_skipped,
+            loop_overruns=c.loop_overruns,
+            i2c_errors=c.i2c_errors,
+            watchdog_trips=c.watchdog_trips,
+            samples_sent=c.samples_sent,
+        )
+
+    # --- endpoint interface ----------------------------------------------------------
+
+    def receive(self, data: bytes) -> None:
+        if not data or self.disconnected:
+            return
+        data = self.rx_faults.apply(data)
+        if self._stalled(self.now_us):
+            self._rx_held.append(data)
+            return
+        self._handle_rx(data)
+
+    def note_tx_skipped(self, n: int = 1) -> None:
+        self.counters.tx_frames_skipped += n
+
+    def next_event_us(self) -> float:
+        if self._scheduler is not None and self.streaming:
+            return self._scheduler.peek_us()
+        return self.now_us + IDLE_STEP_US
+
+    def advance(self, until_us: float) -> list[bytes]:
+        """Run to `until_us`; return the frames sent meanwhile (after TX faults)."""
+        faults = self.config.faults
+        while not self.disconnected:
+            if faults.disconnect_at_s is not None and until_us >= faults.disconnect_at_s * 1e6:
+                self._run_to(faults.disconnect_at_s * 1e6)
+                self.disconnected = True
+                break
+            if faults.reboot_at_s is not None and not self._reboot_done and until_us >= faults.reboot_at_s * 1e6:
+                self._run_to(faults.reboot_at_s * 1e6)
+                self._reboot_done = True
+                self._boot(self.now_us)
+                self._send(m.Log(level=1, text=b"boot"))
+                continue
+            self._run_to(until_us)
+            break
+        out, self._out = self._out, []
+        return out
+
+    # --- internals -------------------------------------------------------------------
+
+    def _stalled(self, t_us: float) -> bool:
+        f = self.config.faults
+        return f.stall_at_s is not None and f.stall_at_s * 1e6 <= t_us < (f.stall_at_s + f.stall_s) * 1e6
+
+    def _run_to(self, until_us: float) -> None:
+        f = self.config.faults
+        if f.stall_at_s is not None and not self._stall_done and until_us >= f.stall_at_s * 1e6:
+            stall_end = (f.stall_at_s + f.stall_s) * 1e6
+            self._run_samples(min(until_us, f.stall_at_s * 1e6))
+            if until_us < stall_end:
+                self._idle_plant(until_us)
+                return
+            self._stall_done = True
+            self._idle_plant(stall_end)
+            if self._scheduler is not None:
+                self._scheduler.block_until(stall_end)
+            held, self._rx_held = self._rx_held, []
+            for chunk in held:
+                self._handle_rx(chunk)
+        self._run_samples(until_us)
+
+    def _idle_plant(self, until_us: float) -> None:
+        # Without streaming the mechanism still moves; the plant is stepped in whole idle steps
+        # (the firmware loop applies commands at its next iteration, not between them).
+        while until_us - self._plant_us >= IDLE_STEP_US:
+            self.plant.step(IDLE_STEP_US * 1e-6)
+            self._plant_us += IDLE_STEP_US
+        self.now_us = max(self.now_us, until_us)
+
+    def _watchdog_deadline_us(self) -> float:
+        if self.watchdog_ms and not self._watchdog_tripped:
+            return self._last_host_us + self.watchdog_ms * 1000.0
+        return math.inf
+
+    def _run_samples(self, until_us: float) -> None:
+        while True:
+            sched = self._scheduler
+            if not (self.streaming and sched is not None):
+                self._idle_plant(until_us)
+                return
+            deadline = self._watchdog_deadline_us()
+            times, overran = [], []
+            while len(times) < MAX_BLOCK_SAMPLES and sched.peek_us() <= until_us:
+                if sched.peek_us() > deadline:
+                    break
+                t, o = sched.next_sample()
+                times.append(t)
+                overran.append(o)
+            if times:
+                self._sample_block(times, overran)
+                continue
+            if sched.peek_us() <= until_us and sched.peek_us() > deadline:
+                # host silent for longer than the watchdog allows: stop the actuators
+                self._watchdog_tripped = True
+                self.counters.watchdog_trips += 1
+                self.plant.set_stopped(True)
+                continue
+            self.now_us = max(self.now_us, until_us)
+            return
+
+    def _sample_block(self, times: list[float], overran: list[bool]) -> None:
+        t = np.asarray(times)
+        dts = np.diff(np.concatenate([[self._plant_us], t]))
+        state = self.plant.step_many(dts * 1e-6)
+        self._plant_us = times[-1]
+        self.now_us = max(self.now_us, times[-1])
+        n = len(times)
+        mask = self.sensor_mask
+        f = self.config.faults
+        imu_raw = np.zeros((n, 24), dtype=np.int64)
+        valid = np.zeros(n, dtype=np.int64)
+        readings = self.imu_bank.read(state, dts * 1e-6)
+        for i, raw in enumerate(readings):
+            if not mask & (1 << i):
+                continue
+            alive = np.ones(n, dtype=bool)
+            if f.imu_dead == i:
+                alive = t < f.imu_dead_at_s * 1e6
+                self.counters.i2c_errors += int(np.count_nonzero(~alive))
+            imu_raw[alive, 6 * i: 6 * i + 6] = raw[alive]
+            valid[alive] |= 1 << i
+        pots = self.pots.read(state.lengths_mm) if mask & 0x10 else np.zeros((n, 3), dtype=np.int64)
+        flags = valid | np.where(state.stopped, STATE_WATCHDOG_STOPPED, 0) | np.where(overran, STATE_OVERRAN, 0)
+        self.counters.loop_overruns += int(sum(overran))
+        if self.config.sim_truth:
+            _, phi, _ = kinematics_module(state.geometry).inverse(state.geometry, state.pose)
+            truth_angles = np.degrees(np.concatenate([phi, state.pose[:, 2:3]], axis=1)).tolist()
+            poses = state.pose.tolist()
+            truth_lengths = state.lengths_mm.tolist()
+        imu_rows = imu_raw.tolist()
+        pot_rows = pots.tolist()
+        drive_rows = state.drive.tolist()
+        flag_list = flags.tolist()
+        for j in range(n):
+            sample = m.Sample(t_us=self.device_time_us(times[j]), imu=tuple(imu_rows[j]), pot=tuple(pot_rows[j]),
+                              drive=tuple(drive_rows[j]), state=flag_list[j])
+            self.counters.samples_sent += 1
+            if self.keep_sent:
+                self.sent_samples.append(sample)
+            self._send(sample)
+            if self.config.sim_truth:
+                x, y, g = poses[j]
+                self._send(m.SimTruth(t_us=sample.t_us, pose=(x, y, math.degrees(g)),
+                                      length_mm=tuple(truth_lengths[j]), angle_deg=tuple(truth_angles[j])))
+
+    def _send(self, msg, flags: int = 0) -> None:
+        frame = encode_frame(msg, self._tx_seq, flags)
+        self._tx_seq = (self._tx_seq + 1) & 0xFFFF
+        self._out.append(self.tx_faults.apply(frame))
+
+    def _handle_rx(self, data: bytes) -> None:
+        before = self._decoder.counters
+        crc0 = before.crc
+        framing0 = before.cobs + before.length + before.oversize + before.unknown_id + before.incompatible
+        frames = self._decoder.feed(data)
+        c = self._decoder.counters
+        self.counters.rx_crc_errors += c.crc - crc0
+        self.counters.rx_framing_errors += (c.cobs + c.length + c.oversize + c.unknown_id + c.incompatible) - framing0
+        for frame in frames:
+            self._last_host_us = self.now_us
+            if self._watchdog_tripped:
+                self._watchdog_tripped = False
+                self.plant.set_stopped(False)
+            self._command(frame)
+
+    def _ack(self, frame) -> None:
+        if frame.flags & FLAG_ACK_REQUESTED:
+            self._send(m.Ack(acked_id=frame.msg.MSG_ID, acked_seq=frame.seq))
+
+    def _nack(self, frame, reason: int) -> None:
+        self._send(m.Nack(acked_id=frame.msg.MSG_ID, acked_seq=frame.seq, reason=reason))
+
+    def _command(self, frame) -> None:
+        msg = frame.msg
+        if isinstance(msg, m.Ping):
+            self._ack(frame)
+            self._send(m.Pong(host_time_us=msg.host_time_us, device_time_us=self.device_time_us()))
+        elif isinstance(msg, m.GetInfo):
+            self._ack(frame)
+            self._send(self.info())
+        elif isinstance(msg, m.GetStatus):
+            self._ack(frame)
+            self._send(self.status())
+        elif isinstance(msg, m.Configure):
+            if self.streaming:
+                self._nack(frame, NACK_BUSY)
+            elif (msg.period_us < self.config.min_period_us or msg.work_mode not in WORK_MODES
+                  or msg.sensor_mask & ~ALL_SENSORS or msg.sensor_mask == 0):
+                self._nack(frame, NACK_BAD_VALUE)
+            else:
+                self.period_us = msg.period_us
+                self.sensor_mask = msg.sensor_mask
+                self.work_mode = msg.work_mode
+                self.watchdog_ms = msg.watchdog_ms
+                self._ack(frame)
+        elif isinstance(msg, m.Start):
+            if not self.streaming:
+                self.streaming = True
+                self._scheduler = SampleScheduler(
+                    period_us=self.period_us,
+                    cost_us=work_cost_us(self.work_mode, self.config.speedup),
+                    jitter_us=self.config.jitter_us,
+                    rng=self._rng_sched,
+                    start_us=self.now_us + self.period_us,
+                )
+            self._ack(frame)
+        elif isinstance(msg, m.Stop):
+            self.streaming = False
+            self._scheduler = None
+            self._ack(frame)
+        elif isinstance(msg, m.SetTargets):
+            lo = [a.min_length_mm for a in self.rig.actuators]
+            hi = [a.max_length_mm for a in self.rig.actuators]
+            targets = [v / 1000.0 for v in msg.length_um]
+            if any(t < a - 1e-9 or t > b + 1e-9 for t, a, b in zip(targets, lo, hi)):
+                self._nack(frame, NACK_BAD_VALUE)
+            else:
+                self.plant.set_targets(targets)
+                self._ack(frame)
+        else:
+            # a valid frame of a device-to-host message: not a command
+            self._nack(frame, NACK_UNKNOWN_ID)

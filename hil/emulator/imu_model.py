@@ -1,0 +1,197 @@
+"""MPU-9250 model: what one IMU's registers read for a given plant state.
+
+Pure and stepped by the caller (randomness only from the given generator):
+
+    imu = ImuModel(rig, imu_index, rng, ImuNoise())
+    raw = imu.read(plant.state, dt_s)     # int16[6]: accel x, y, z, gyro x, y, z
+
+Ideal values follow docs/architecture.md ("Frames and IMUs") through hil.rig's conversions:
+the specific force is the kinematic acceleration of the mount point (hil.kinematics
+`point_kinematics` on the plant's true geometry) minus gravity, rotated into the sensor frame;
+the gyro reads the body angular rate about the plane normal, rotated into the sensor frame.
+
+On top come, per axis: a scale error, a constant bias, a bias random walk (drift), white noise,
+and vibration of the running motors (zero-mean noise whose standard deviation grows with the
+square root of the actuator speed, on the leg that carries the IMU; the platform feels all
+three legs). Values are then quantised to the LSB and saturate at the full-scale range, as
+int16 registers. `dt_s` is the time since the previous read (for the drift).
+
+The default vibration levels make accelerometer-only angle errors (eq. (3)) on the paper's
+randomised 14 s trajectory come out of the order the paper reports (variances of 9–32 deg²);
+tests/emulator check this with the project's estimators.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hil.emulator.plant import PlantState, kinematics_module
+from hil.rig import STANDARD_GRAVITY_MPS2, gyro_sensor, specific_force_sensor
+
+INT16_MIN, INT16_MAX = -32768, 32767
+
+
+@dataclass
+class ImuNoise:
+    """Error model of one MPU-9250 (SI units; gyro in °/s)."""
+
+    accel_white_mps2: float = 0.03  # 300 µg/√Hz over a ~100 Hz bandwidth (datasheet)
+    gyro_white_dps: float = 0.1  # 0.01 °/s/√Hz over ~100 Hz
+    accel_bias_mps2: float = 0.02  # calibrated accelerometer (the paper: no offset errors)
+    gyro_bias_dps: float = 0.5  # uncalibrated gyro offset, per axis standard deviation
+    accel_drift_mps2_per_sqrt_s: float = 0.0005
+    gyro_drift_dps_per_sqrt_s: float = 0.005
+    accel_scale_error: float = 0.003
+    gyro_scale_error: float = 0.01
+    # motor vibration at full actuator speed, m/s² per axis (leg1, leg2, leg3, platform)
+    vibration_mps2: tuple[float, float, float, float] = (1.5, 1.1, 1.9, 2.4)
+    gyro_vibration_dps: float = 0.3
+
+    def scaled(self, factor: float) -> ImuNoise:
+        """Every noise and error term multiplied by `factor` (0 gives an ideal sensor)."""
+        return ImuNoise(
+            accel_white_mps2=self.accel_white_mps2 * factor,
+            gyro_white_dps=self.gyro_white_dps * factor,
+            accel_bias_mps2=self.accel_bias_mps2 * factor,
+            gyro_bias_dps=self.gyro_bias_dps * factor,
+            accel_drift_mps2_per_sqrt_s=self.accel_drift_mps2_per_sqrt_s * factor,
+            gyro_drift_dps_per_sqrt_s=self.gyro_drift_dps_per_sqrt_s * factor,
+            accel_scale_error=self.accel_scale_error * factor,
+            gyro_scale_error=self.gyro_scale_error * factor,
+            vibration_mps2=tuple(v * factor for v in self.vibration_mps2),
+            gyro_vibration_dps=self.gyro_vibration_dps * factor,
+        )
+
+
+@dataclass
+class ImuErrors:
+    """The realised (drawn) errors of one sensor instance."""
+
+    accel_scale: np.ndarray = field(default_factory=lambda: np.ones(3))
+    gyro_scale: np.ndarray = field(default_factory=lambda: np.ones(3))
+    accel_bias_mps2: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    gyro_bias_dps: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+class ImuModel:
+    def __init__(self, rig, imu_index: int, rng: np.random.Generator, noise: ImuNoise | None = None):
+        self.rig = rig
+        self.index = imu_index
+        self.imu = rig.imus[imu_index]
+        self.noise = noise if noise is not None else ImuNoise()
+        self._rng = rng
+        n = self.noise
+        self.errors = ImuErrors(
+            accel_scale=1.0 + rng.normal(0.0, n.accel_scale_error, 3),
+            gyro_scale=1.0 + rng.normal(0.0, n.gyro_scale_error, 3),
+            accel_bias_mps2=rng.normal(0.0, n.accel_bias_mps2, 3),
+            gyro_bias_dps=rng.normal(0.0, n.gyro_bias_dps, 3),
+        )
+        self._accel_lsb = self.imu.accel_lsb_mps2
+        self._gyro_lsb = self.imu.gyro_lsb_dps
+        # saturation: the declared full-scale range, and never beyond the int16 register
+        self._accel_max = min(INT16_MAX, self.imu.accel_range_g * STANDARD_GRAVITY_MPS2 / self._accel_lsb)
+        self._gyro_max = min(INT16_MAX, self.imu.gyro_range_dps / self._gyro_lsb)
+        self._body = self.imu.body_index
+        self._mount = np.asarray(self.imu.mount_point_body_mm, dtype=float)
+        self._vibration = self.noise.vibration_mps2[min(self._body, 3)]
+        self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
+
+    def ideal(self, state: PlantState) -> tuple[np.ndarray, np.ndarray]:
+        """Noise-free specific force (m/s², sensor frame) and angular rate (°/s, sensor frame),
+        shape (3,) or (N, 3) for a state of N instants."""
+        kin = kinematics_module(state.geometry)
+        angle, rate, _ = kin.body_motion(state.geometry, state.pose, state.pose_dot, state.pose_ddot)
+        _, _, acc_mm = kin.point_kinematics(
+            state.geometry, state.pose, state.pose_dot, state.pose_ddot, self._body, self._mount
+        )
+        f_s = specific_force_sensor(self.rig, self.index, acc_mm * 1e-3, angle[..., self._body])
+        w_s = gyro_sensor(self.rig, self.index, np.degrees(rate[..., self._body]))
+        return f_s, w_s
+
+    def _speed_fraction(self, state: PlantState) -> np.ndarray:
+        v = np.abs(state.length_rate_mm_s) / self._vmax
+        if self._body < v.shape[-1]:
+            return v[..., self._body]
+        return np.sqrt(np.mean(v * v, axis=-1))
+
+    def read(self, state: PlantState, dt_s) -> np.ndarray:
+        """Raw registers int16[6] (accel xyz, gyro xyz) for the plant state; (N, 6) for a state
+        of N instants, with `dt_s` then the N times since each previous read."""
+        f_s, w_s = self.ideal(state)
+        return self.measure(f_s, w_s, state, dt_s)
+
+    def measure(self, f_s, w_s, state: PlantState, dt_s) -> np.ndarray:
+        """Apply the sensor's errors to ideal readings (see `ideal`) and quantise them."""
+        n = self.noise
+        e = self.errors
+        rng = self._rng
+        batch = np.ndim(state.pose) == 2
+        count = state.pose.shape[0] if batch else 1
+        dts = np.broadcast_to(np.asarray(dt_s, dtype=float), (count,))
+        # bias random walk: the bias seen by each read, cumulated over the reads
+        steps = rng.standard_normal((count, 6)) * np.sqrt(np.maximum(dts, 0.0))[:, None]
+        steps[:, :3] *= n.accel_drift_mps2_per_sqrt_s
+        steps[:, 3:] *= n.gyro_drift_dps_per_sqrt_s
+        walk = np.cumsum(steps, axis=0)
+        accel_bias = e.accel_bias_mps2 + walk[:, :3]
+        gyro_bias = e.gyro_bias_dps + walk[:, 3:]
+        e.accel_bias_mps2 = accel_bias[-1].copy()
+        e.gyro_bias_dps = gyro_bias[-1].copy()
+        vib = np.sqrt(np.atleast_1d(self._speed_fraction(state)))[:, None]
+        white = rng.standard_normal((count, 6))
+        accel_sigma = np.hypot(n.accel_white_mps2, self._vibration * vib)
+        gyro_sigma = np.hypot(n.gyro_white_dps, n.gyro_vibration_dps * vib)
+        accel = np.atleast_2d(f_s) * e.accel_scale + accel_bias + accel_sigma * white[:, :3]
+        gyro = np.atleast_2d(w_s) * e.gyro_scale + gyro_bias + gyro_sigma * white[:, 3:]
+        out = np.empty((count, 6))
+        out[:, :3] = np.clip(np.rint(accel / self._accel_lsb), -self._accel_max - 1, self._accel_max)
+        out[:, 3:] = np.clip(np.rint(gyro / self._gyro_lsb), -self._gyro_max - 1, self._gyro_max)
+        out = out.astype(np.int16)
+        return out if batch else out[0]
+
+
+class ImuBank:
+    """Every IMU of a rig read together for a block of N instants.
+
+    Same numbers as each model's `read`, but the bodies' motion is evaluated once per block
+    (hil.kinematics `body_motion`) and each mount point's acceleration follows from it by the
+    rigid-body relation a_P = a_O + alpha x r - omega^2 r that `point_kinematics` evaluates
+    (tests/emulator check the two agree); a block of samples then costs a few array operations
+    instead of four kinematics calls per IMU."""
+
+    def __init__(self, models: list[ImuModel]):
+        self.models = models
+
+    def ideal(self, state: PlantState) -> list[tuple[np.ndarray, np.ndarray]]:
+        if not self.models:
+            return []
+        geom = state.geometry
+        kin = kinematics_module(geom)
+        pose = np.atleast_2d(state.pose)
+        pd = np.atleast_2d(state.pose_dot)
+        pdd = np.atleast_2d(state.pose_ddot)
+        angle, rate, accel = kin.body_motion(geom, pose, pd, pdd)
+        out = []
+        for model in self.models:
+            k = model._body
+            th, w, al = angle[:, k], rate[:, k], accel[:, k]
+            c, s = np.cos(th), np.sin(th)
+            px, py = model._mount[0], model._mount[1]
+            rx = c * px - s * py
+            ry = s * px + c * py
+            if k == 3:  # the platform frame's origin moves with the pose
+                ox, oy = pdd[:, 0], pdd[:, 1]
+            else:  # a leg's frame origin is its base joint: fixed
+                ox = oy = 0.0
+            acc = np.stack([ox - al * ry - w * w * rx, oy + al * rx - w * w * ry, np.zeros_like(rx)], axis=-1)
+            f_s = specific_force_sensor(model.rig, model.index, acc * 1e-3, th)
+            w_s = gyro_sensor(model.rig, model.index, np.degrees(w))
+            out.append((f_s, w_s))
+        return out
+
+    def read(self, state: PlantState, dt_s) -> list[np.ndarray]:
+        """Raw int16 (N, 6) per IMU, in the rig's IMU order."""
+        return [model.measure(f_s, w_s, state, dt_s) for model, (f_s, w_s) in zip(self.models, self.ideal(state))]

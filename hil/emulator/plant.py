@@ -1,0 +1,312 @@
+"""The emulated mechanism: actuators with an on-device length controller, and the true pose.
+
+Pure and stepped by the caller (no I/O, no clocks, randomness only from the given generator),
+so the Python emulator and the simavr virtual board share one plant:
+
+    plant = Plant(rig, truth_geometry(rig, rng), rng)
+    plant.set_targets([200.0, 250.0, 230.0])         # SET_TARGETS, mm
+    plant.step(0.005)                                # on-device controller drives the motors
+    plant.step(0.005, drive=[40, -10, 0])            # or: external drive (the firmware's PWM)
+    s = plant.state                                  # PlantState: pose, pose_dot, pose_ddot, ...
+
+Actuator model (per leg, from the rig's `[[actuators]]`): the drive command d ∈ [−127, 127]
+asks for velocity d/127 · max_speed_mm_s; the motor follows with a first-order lag
+(`motor_tau_s`); the length stops at the stroke ends. The on-device length controller is a
+proportional law d = clip(kp · (target − length)), i.e. full speed beyond `full_speed_error_mm`.
+
+The true pose follows from the true lengths by Newton–Raphson on the *true* geometry, which
+may differ from the rig's nominal geometry by joint position errors (`truth_geometry`), so
+length-based estimators that use the nominal geometry see realistic errors (the paper measured
+−4…+2 mm). Pose rate and acceleration are exact for the actuator model: with J = ∂L/∂pose,
+L̇ = J·ṗ and L̈ = J·p̈ + ṗᵀ(∂²L/∂pose²)ṗ, both evaluated from the mechanism's inverse
+kinematics by central differences, then solved for ṗ and p̈.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil.errors import HilError
+
+
+class PlantError(HilError):
+    """The plant reached a state it cannot represent (e.g. forward kinematics diverged)."""
+
+
+def kinematics_module(geometry: object):
+    """The module of a mechanism kind (inverse, forward_nr, body_motion, point_kinematics)."""
+    return importlib.import_module(type(geometry).__module__)
+
+
+def truth_geometry(rig, rng: np.random.Generator, joint_error_mm: float = 0.5):
+    """The rig's nominal geometry with every joint coordinate displaced by N(0, joint_error_mm²).
+
+    Every array field of the geometry whose name ends in `_mm` is a set of joint coordinates."""
+    nominal = rig.mechanism
+    if joint_error_mm <= 0:
+        return nominal
+    changes = {}
+    for f in dataclasses.fields(nominal):
+        if f.init and f.name.endswith("_mm"):
+            value = np.asarray(getattr(nominal, f.name), dtype=float)
+            changes[f.name] = value + rng.normal(0.0, joint_error_mm, value.shape)
+    return dataclasses.replace(nominal, **changes)
+
+
+@dataclass
+class ActuatorParams:
+    motor_tau_s: float = 0.03
+    full_speed_error_mm: float = 2.0
+    deadband_mm: float = 0.05
+
+
+@dataclass(frozen=True)
+class PlantState:
+    """The plant at one instant, or at N instants (every array then has a leading axis N)."""
+
+    t_s: np.ndarray | float
+    pose: np.ndarray  # (x_mm, y_mm, gamma_rad)
+    pose_dot: np.ndarray  # mm/s, rad/s
+    pose_ddot: np.ndarray  # mm/s², rad/s²
+    lengths_mm: np.ndarray  # true lengths (what the potentiometers measure)
+    length_rate_mm_s: np.ndarray
+    drive: np.ndarray  # applied drive, -127..127 (int)
+    targets_mm: np.ndarray
+    stopped: np.ndarray | bool  # drive forced to zero (watchdog)
+    geometry: object  # the true geometry the state refers to (sensor models need it)
+
+
+class Plant:
+    """Actuated mechanism with true geometry `truth`. `step` advances it by `dt_s`;
+    `step_many` advances through several sample instants at once (vectorised kinematics)."""
+
+    max_substep_s = 0.001
+    block_guess_limit = 64  # samples per step_many call solved from one starting guess
+    scalar_solve_limit = 16
+
+    def __init__(self, rig, truth=None, rng: np.random.Generator | None = None,
+                 params: ActuatorParams | None = None, start_pose=None):
+        self.rig = rig
+        self.truth = rig.mechanism if truth is None else truth
+        self.params = params or ActuatorParams()
+        self._kin = kinematics_module(self.truth)
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self._lo = [a.min_length_mm for a in rig.actuators]
+        self._hi = [a.max_length_mm for a in rig.actuators]
+        self._vmax = [a.max_speed_mm_s for a in rig.actuators]
+        if start_pose is None:
+            start_pose = [0.5 * (lo + hi) for lo, hi in rig.workspace.values()]
+            start_pose[2] = math.radians(start_pose[2])
+        pose = np.asarray(start_pose, dtype=float)
+        lengths = self._kin.inverse(self.truth, pose)[0]
+        self._length = [float(min(max(v, lo), hi)) for v, lo, hi in zip(lengths, self._lo, self._hi)]
+        self._vel = [0.0] * len(self._length)
+        self._acc = [0.0] * len(self._length)
+        self._targets = list(self._length)
+        self._drive = [0] * len(self._length)
+        self._stopped = False
+        self._t_s = 0.0
+        self.jams = 0
+        self._pose = self._solve_pose(np.array(self._length), pose)
+        self._pose_dot = np.zeros(3)
+        self._pose_ddot = np.zeros(3)
+
+    # --- inputs --------------------------------------------------------------------
+
+    def set_targets(self, targets_mm) -> None:
+        """Length setpoints for the on-device controller, clipped to the stroke."""
+        self._targets = [float(min(max(t, lo), hi)) for t, lo, hi in zip(targets_mm, self._lo, self._hi)]
+
+    def set_stopped(self, stopped: bool) -> None:
+        """Force the drive to zero (the watchdog's action), or release it."""
+        self._stopped = bool(stopped)
+
+    # --- dynamics ------------------------------------------------------------------
+
+    def _controller_drive(self) -> list[int]:
+        kp = 127.0 / self.params.full_speed_error_mm
+        out = []
+        for target, length in zip(self._targets, self._length):
+            err = target - length
+            if abs(err) < self.params.deadband_mm:
+                out.append(0)
+            else:
+                out.append(int(max(-127, min(127, round(kp * err)))))
+        return out
+
+    def _integrate(self, dt_s: float, drive) -> None:
+        """Actuator ODE over dt_s in substeps (plain floats: three scalars per substep)."""
+        if dt_s < 0:
+            raise ValueError(f"plant step dt_s={dt_s} is negative")
+        n = max(1, math.ceil(dt_s / self.max_substep_s - 1e-9))
+        h = dt_s / n
+        tau = self.params.motor_tau_s
+        decay = math.exp(-h / tau)
+        for _ in range(n):
+            if self._stopped:
+                d = [0] * len(self._length)
+            elif drive is not None:
+                d = [int(max(-127, min(127, v))) for v in drive]
+            else:
+                d = self._controller_drive()
+            self._drive = d
+            for k in range(len(self._length)):
+                v_cmd = d[k] / 127.0 * self._vmax[k]
+                v0 = self._vel[k]
+                # exact solution of v' = (v_cmd - v)/tau over h
+                v1 = v_cmd + (v0 - v_cmd) * decay
+                x = self._length[k] + v_cmd * h + (v0 - v_cmd) * tau * (1.0 - decay)
+                if x <= self._lo[k] or x >= self._hi[k]:
+                    x = min(max(x, self._lo[k]), self._hi[k])
+                    if (x == self._lo[k] and v1 < 0) or (x == self._hi[k] and v1 > 0):
+                        v1 = 0.0
+                self._length[k] = x
+                self._vel[k] = v1
+                at_stop = (x == self._lo[k] and v_cmd <= 0) or (x == self._hi[k] and v_cmd >= 0)
+                self._acc[k] = 0.0 if at_stop and v1 == 0.0 else (v_cmd - v1) / tau
+        self._t_s += dt_s
+
+    def _snapshot(self):
+        return (list(self._length), list(self._vel), list(self._acc), list(self._drive), self._t_s,
+                self._pose, self._pose_dot, self._pose_ddot)
+
+    def _restore(self, snap) -> None:
+        (self._length, self._vel, self._acc, self._drive, self._t_s,
+         self._pose, self._pose_dot, self._pose_ddot) = snap
+
+    def step(self, dt_s: float, drive=None) -> PlantState:
+        """Advance by dt_s. `drive` (−127..127 per actuator) overrides the on-device controller,
+        as when real firmware computes the PWM.
+
+        Lengths the true mechanism cannot assemble (commanded through a singularity) jam it:
+        the actuators stall where they were, as a real linkage binds (counted in `jams`)."""
+        before = (list(self._length), self._pose)
+        self._integrate(dt_s, drive)
+        try:
+            pose = self._solve_pose(np.array(self._length), self._pose)
+        except PlantError:
+            self.jams += 1
+            self._length = before[0]
+            self._vel = [0.0] * len(self._length)
+            self._acc = [0.0] * len(self._length)
+            self._pose_dot = np.zeros(3)
+            self._pose_ddot = np.zeros(3)
+            return self.state
+        pd, pdd = self._pose_derivatives(pose[None], np.array([self._vel]), np.array([self._acc]))
+        self._pose, self._pose_dot, self._pose_ddot = pose, pd[0], pdd[0]
+        return self.state
+
+    def step_many(self, dts_s) -> PlantState:
+        """Advance through len(dts_s) consecutive steps under the on-device controller; the
+        returned state holds every intermediate instant (leading axis N)."""
+        dts = [float(v) for v in dts_s]
+        snap = self._snapshot()
+        try:
+            return self._step_many(dts)
+        except PlantError:
+            # a jam inside the block: redo it sample by sample, where jams are handled
+            self._restore(snap)
+            states = [self.step(dt) for dt in dts]
+            return PlantState(
+                t_s=np.array([st.t_s for st in states]), pose=np.array([st.pose for st in states]),
+                pose_dot=np.array([st.pose_dot for st in states]), pose_ddot=np.array([st.pose_ddot for st in states]),
+                lengths_mm=np.array([st.lengths_mm for st in states]),
+                length_rate_mm_s=np.array([st.length_rate_mm_s for st in states]),
+                drive=np.array([st.drive for st in states]), targets_mm=np.array([st.targets_mm for st in states]),
+                stopped=np.array([st.stopped for st in states]), geometry=self.truth)
+
+    def _step_many(self, dts: list[float]) -> PlantState:
+        n = len(dts)
+        t = np.empty(n)
+        lengths = np.empty((n, 3))
+        vel = np.empty((n, 3))
+        acc = np.empty((n, 3))
+        drive = np.empty((n, 3), dtype=np.int64)
+        targets = np.empty((n, 3))
+        stopped = np.empty(n, dtype=bool)
+        for i, dt in enumerate(dts):
+            self._integrate(dt, None)
+            t[i] = self._t_s
+            lengths[i] = self._length
+            vel[i] = self._vel
+            acc[i] = self._acc
+            drive[i] = self._drive
+            targets[i] = self._targets
+            stopped[i] = self._stopped
+        poses = np.empty((n, 3))
+        guess = self._pose
+        if n <= self.scalar_solve_limit:
+            # few samples: the plain-float solver, warm-started sample to sample, is cheaper
+            for i in range(n):
+                guess = poses[i] = self._solve_pose(lengths[i], guess)
+        else:
+            for start in range(0, n, self.block_guess_limit):
+                stop = min(n, start + self.block_guess_limit)
+                poses[start:stop] = self._solve_poses(lengths[start:stop], guess)
+                guess = poses[stop - 1]
+        pd, pdd = self._pose_derivatives(poses, vel, acc)
+        self._pose, self._pose_dot, self._pose_ddot = poses[-1].copy(), pd[-1].copy(), pdd[-1].copy()
+        return PlantState(t_s=t, pose=poses, pose_dot=pd, pose_ddot=pdd, lengths_mm=lengths,
+                          length_rate_mm_s=vel, drive=drive, targets_mm=targets, stopped=stopped,
+                          geometry=self.truth)
+
+    def _fk_failed(self, lengths) -> PlantError:
+        return PlantError(
+            f"plant: forward kinematics of the true geometry did not converge at t={self._t_s:.4f} s "
+            f"for lengths {np.round(lengths, 3).tolist()} mm"
+        )
+
+    def _solve_pose(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
+        solve = getattr(self._kin, "forward_nr_float", None)  # one sample: the plain-float form
+        if solve is not None:
+            pose, converged, _ = solve(self.truth, lengths, guess, 12)
+        else:
+            pose, converged, _ = self._kin.forward_nr(self.truth, lengths, guess, 12)
+        pose = np.asarray(pose, dtype=float)
+        if not bool(np.all(converged)) or not np.all(np.isfinite(pose)):
+            raise self._fk_failed(lengths)
+        return pose
+
+    def _solve_poses(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
+        pose, converged, _ = self._kin.forward_nr(self.truth, lengths, np.broadcast_to(guess, lengths.shape), 20)
+        if not bool(np.all(converged)) or not np.all(np.isfinite(pose)):
+            bad = int(np.flatnonzero(~np.asarray(converged))[0]) if not np.all(converged) else 0
+            raise self._fk_failed(lengths[bad])
+        return np.asarray(pose, dtype=float)
+
+    def _pose_derivatives(self, pose: np.ndarray, ldot: np.ndarray, lddot: np.ndarray):
+        """(N,3) pose rate and acceleration from (N,3) length rates and accelerations."""
+        # Central differences of the inverse kinematics: columns of J = dL/dpose (steps in mm,
+        # mm, rad), then the second directional derivative of L along the pose rate.
+        hs = np.array([1e-4, 1e-4, 1e-6])
+        step = np.diag(hs)
+        probe = np.concatenate([pose[:, None, :] + step, pose[:, None, :] - step], axis=1)  # (N,6,3)
+        L = self._kin.inverse(self.truth, probe)[0]  # (N,6,3): probe j, leg i
+        J = np.swapaxes((L[:, :3, :] - L[:, 3:, :]) / (2.0 * hs)[None, :, None], 1, 2)
+        pose_dot = np.linalg.solve(J, ldot[..., None])[..., 0]
+        s = 1e-3
+        probe2 = np.stack([pose + s * pose_dot, pose, pose - s * pose_dot], axis=1)  # (N,3,3)
+        L2 = self._kin.inverse(self.truth, probe2)[0]
+        curvature = (L2[:, 0] - 2.0 * L2[:, 1] + L2[:, 2]) / (s * s)
+        pose_ddot = np.linalg.solve(J, (lddot - curvature)[..., None])[..., 0]
+        return pose_dot, pose_ddot
+
+    @property
+    def state(self) -> PlantState:
+        return PlantState(
+            t_s=self._t_s,
+            pose=self._pose.copy(),
+            pose_dot=self._pose_dot.copy(),
+            pose_ddot=self._pose_ddot.copy(),
+            lengths_mm=np.array(self._length),
+            length_rate_mm_s=np.array(self._vel),
+            drive=np.array(self._drive, dtype=np.int64),
+            targets_mm=np.array(self._targets),
+            stopped=self._stopped,
+            geometry=self.truth,
+        )

@@ -1,0 +1,91 @@
+"""Device timing: when each sample starts, how long the selected work mode takes, overruns.
+
+Pure and stepped by the caller (no clocks): `SampleScheduler.next_sample()` returns the device
+time of the next sample and whether the previous loop overran, as the firmware's timer-driven
+loop would. The loop body costs `work_cost_us(mode)`; when that exceeds the period the next
+sample starts as soon as the work is done (the grid slip a timer-polling loop shows), and the
+overrun is counted and flagged in SAMPLE.state bit 5.
+
+Work modes are the rows of the paper's Table 2. The emulated device is, by default,
+`DEFAULT_SPEEDUP` times faster than the paper's Arduino Mega in every row, i.e. each mode costs
+the paper's mean period divided by that factor (its measured rates: 399.71 Hz for row 1 ...).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+# Table 2 of the paper: work mode code (CONFIGURE.work_mode) -> sampling rate in Hz.
+PAPER_RATE_HZ: dict[int, float] = {
+    1: 399.71,
+    2: 71.27,
+    3: 293.88,
+    4: 57.85,
+    0x5A: 70.95,
+    0x5B: 60.41,
+    0x5C: 53.02,
+    0x6A: 46.20,
+    0x6B: 44.82,
+    0x6C: 40.82,
+    7: 3.82,
+}
+WORK_MODES = tuple(PAPER_RATE_HZ)
+DEFAULT_WORK_MODE = 4  # lengths + IMUs + length control: what a streaming session needs
+DEFAULT_SPEEDUP = 20.0
+
+
+def work_cost_us(mode: int, speedup: float = DEFAULT_SPEEDUP) -> float:
+    """Loop cost of a work mode on the emulated device, in µs."""
+    if mode not in PAPER_RATE_HZ:
+        raise ValueError(f"work mode {mode:#x} is not a row of Table 2")
+    if speedup <= 0:
+        raise ValueError(f"device speedup must be positive, got {speedup}")
+    return 1e6 / PAPER_RATE_HZ[mode] / speedup
+
+
+@dataclass
+class SampleScheduler:
+    """Sample start times on a `period_us` grid with Gaussian jitter, slipping on overrun."""
+
+    period_us: int
+    cost_us: float
+    jitter_us: float
+    rng: np.random.Generator
+    start_us: float = 0.0
+    overruns: int = 0
+
+    def __post_init__(self) -> None:
+        self._grid_us = float(self.start_us)
+        self._busy_until_us = float(self.start_us)
+        self._first = True
+
+    def next_sample(self) -> tuple[float, bool]:
+        """(device time of the next sample start in µs, previous period overran)."""
+        if self._first:
+            self._first = False
+            t = self._grid_us
+        else:
+            self._grid_us += self.period_us
+            t = self._grid_us
+        overran = self._busy_until_us > t
+        if overran:
+            self.overruns += 1
+            t = self._busy_until_us
+            self._grid_us = t  # the timer is re-armed from now, as a polling loop does
+        if self.jitter_us > 0:
+            t += abs(float(self.rng.normal(0.0, self.jitter_us)))
+        cost = self.cost_us
+        if self.jitter_us > 0:
+            cost += abs(float(self.rng.normal(0.0, self.jitter_us)))
+        self._busy_until_us = t + cost
+        return t, overran
+
+    def block_until(self, t_us: float) -> None:
+        """The loop cannot run before t_us (a stall); the next sample reports an overrun."""
+        self._busy_until_us = max(self._busy_until_us, float(t_us))
+
+    def peek_us(self) -> float:
+        """Earliest time the next sample can start (for the caller's pacing)."""
+        return max(self._grid_us + (0 if self._first else self.period_us), self._busy_until_us)

@@ -1,0 +1,557 @@
+"""Bench session runner: drive a trajectory, stream the sensors, record everything.
+
+`run_session(SessionConfig(...))` opens the device (a port or URL, or an in-process emulator
+behind a real pty), shakes hands, configures sampling, sends inverse-kinematics setpoints along
+the trajectory and records into a crash-safe MCAP (`hil.recording`): raw wire bytes both ways,
+decoded samples per IMU and actuator, commands, status, simulation truth, camera frames and
+metadata. Setpoints and the session clock follow the *device* clock (the samples' t_us), so a
+session against an emulator running faster than real time keeps every timing relation.
+
+The shell here is thin: conversions come from hil.rig, setpoints from hil.trajectory and
+hil.kinematics, decoding from firmware_proto.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import queue
+import signal
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from firmware_proto import messages as m
+from firmware_proto.codec import message_fields
+from hil import __version__
+from hil.device import DeviceClient, DeviceDisconnected, DeviceError, ReceivedFrame, info_fields, info_rig_id
+from hil.errors import HilError
+from hil.recording import Recorder, finite_or_none
+from hil.rig import Rig, accel_raw_to_mps2, gyro_raw_to_dps, pot_to_length_mm
+from hil.trajectory import Trajectory
+
+SETPOINT_PERIOD_US = 20_000  # 50 Hz setpoints, as a host-side pose controller would send
+STATUS_PERIOD_US = 1_000_000
+SETPOINT_LEAD_S = 0.0
+
+
+class SessionError(HilError):
+    """A session that could not complete; the recording holds everything up to the fault."""
+
+
+class SessionInterrupted(HilError):
+    """Ctrl-C or SIGTERM: the session stopped early, its recording is finished and renamed."""
+
+
+@dataclass
+class SessionConfig:
+    rig: Rig
+    trajectory: Trajectory
+    out: Path
+    rate_hz: float = 200.0
+    port: str | None = None  # None: an in-process emulator behind a pty
+    emulator: Any = None  # hil.emulator.device.EmulatorConfig when emulating
+    emulator_speed: float = 1.0
+    work_mode: int = 4
+    watchdog_ms: int = 500
+    camera: str | None = None
+    live_estimates: bool = True
+    trajectory_spec: str = ""
+    device_factory: Callable[..., Any] | None = None  # builds the emulated endpoint (rig, config)
+
+    @property
+    def period_us(self) -> int:
+        return int(round(1e6 / self.rate_hz))
+
+    def describe(self) -> dict[str, Any]:
+        return {
+            "rate_hz": self.rate_hz, "period_us": self.period_us, "port": self.port or "(in-process emulator)",
+            "work_mode": self.work_mode, "watchdog_ms": self.watchdog_ms, "camera": self.camera,
+            "emulator_speed": self.emulator_speed if self.port is None else None,
+            "trajectory": self.trajectory_spec or self.trajectory.kind,
+            "emulator": _jsonable(dataclasses.asdict(self.emulator)) if self.emulator is not None else None,
+        }
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    return value
+
+
+@dataclass
+class SessionStats:
+    samples: int = 0
+    first_t_us: int | None = None
+    last_t_us: int | None = None
+    overruns_flagged: int = 0
+    invalid_imu_samples: int = 0
+    watchdog_samples: int = 0
+    sim_truth: int = 0
+    setpoints: int = 0
+    camera_frames: int = 0
+    estimates: int = 0
+    wall_start: float = field(default_factory=time.monotonic)
+    wall_end: float | None = None
+    device_status: dict[str, int] = field(default_factory=dict)
+    link: dict[str, Any] = field(default_factory=dict)
+    reboots: int = 0
+    error: str | None = None
+    out: Path | None = None
+
+    @property
+    def device_elapsed_s(self) -> float:
+        if self.first_t_us is None or self.last_t_us is None:
+            return 0.0
+        return (self.last_t_us - self.first_t_us) * 1e-6
+
+    @property
+    def achieved_rate_hz(self) -> float:
+        return (self.samples - 1) / self.device_elapsed_s if self.samples > 1 and self.device_elapsed_s > 0 else 0.0
+
+    @property
+    def wall_s(self) -> float:
+        return (self.wall_end or time.monotonic()) - self.wall_start
+
+    def rows(self) -> list[tuple[str, str]]:
+        dec = self.link.get("decoder", {})
+        errors = {k: v for k, v in dec.items() if k not in ("frames", "bytes") and v}
+        return [
+            ("device time", f"{self.device_elapsed_s:.2f} s"),
+            ("wall time", f"{self.wall_s:.2f} s"),
+            ("samples", f"{self.samples}"),
+            ("achieved rate", f"{self.achieved_rate_hz:.2f} Hz"),
+            ("frames lost (seq gaps)", f"{self.link.get('frames_lost', 0)}"),
+            ("CRC errors", f"{dec.get('crc', 0)}"),
+            ("other decode errors", ", ".join(f"{k}={v}" for k, v in errors.items() if k != "crc") or "0"),
+            ("loop overruns", f"{self.overruns_flagged}"),
+            ("reboots", f"{self.reboots}"),
+            ("setpoints sent", f"{self.setpoints}"),
+            ("camera frames", f"{self.camera_frames}"),
+            ("live estimates", f"{self.estimates}"),
+            ("device counters", ", ".join(f"{k}={v}" for k, v in self.device_status.items()) or "-"),
+        ]
+
+
+class _SampleUnwrap:
+    """u32 device time → int64, as hil.replay's unwrap_u32 does on the recorded stream."""
+
+    def __init__(self) -> None:
+        self._last: int | None = None
+        self._base = 0
+
+    def __call__(self, raw: int) -> int:
+        if self._last is not None and raw < self._last - (1 << 31):
+            self._base += 1 << 32
+        elif self._last is not None and raw > self._last + (1 << 31):
+            self._base -= 1 << 32
+        self._last = raw
+        return self._base + raw
+
+
+def _default_device_factory(rig, config):
+    from hil.emulator.device import EmulatedDevice
+
+    return EmulatedDevice(rig, config)
+
+
+class _Terminate(Exception):
+    pass
+
+
+class SessionRunner:
+    def __init__(self, config: SessionConfig, *, progress: bool = True,
+                 on_sample: Callable[[SessionStats], None] | None = None):
+        self.config = config
+        self.progress = progress
+        self.stats = SessionStats()
+        self.recorder: Recorder | None = None
+        self.client: DeviceClient | None = None
+        self.link = None
+        self.endpoint = None
+        self._unwrap = _SampleUnwrap()
+        self._next_setpoint_us: int | None = None
+        self._next_status_us: int | None = None
+        self._t0_us: int | None = None
+        self._estimators = None
+        self._camera = None
+        self.on_sample = on_sample
+        rig = config.rig
+        self._imu_topics = [f"/imu/{imu.name}" for imu in rig.imus]
+        self._act_topics = [f"/actuator/{a.name}" for a in rig.actuators]
+        self._accel_lsb = [imu.accel_lsb_mps2 for imu in rig.imus]
+        self._gyro_lsb = [imu.gyro_lsb_dps for imu in rig.imus]
+
+    # --- recording helpers -----------------------------------------------------------
+
+    def _on_wire(self, direction: str, data: bytes, t_ns: int) -> None:
+        self.recorder.write_wire("/wire/rx" if direction == "rx" else "/wire/tx", data, t_ns)
+
+    def _record_command(self, seq: int | None, msg, result: str) -> None:
+        self.recorder.write("/device/command", {
+            "seq": -1 if seq is None else seq, "name": msg.NAME, "fields": message_fields(msg), "result": result,
+        }, time.time_ns())
+
+    def _command(self, fn: Callable[[], Any], msg) -> None:
+        try:
+            fn()
+        except DeviceError as exc:
+            self._record_command(None, msg, f"failed: {exc}")
+            raise
+        self._record_command(None, msg, "acked")
+
+    # --- setup -----------------------------------------------------------------------
+
+    def _open_device(self) -> str:
+        cfg = self.config
+        if cfg.port is not None:
+            return cfg.port
+        from hil.emulator.device import EmulatorConfig
+        from hil.emulator.pty import PtyLink
+
+        factory = cfg.device_factory or _default_device_factory
+        self.endpoint = factory(cfg.rig, cfg.emulator or EmulatorConfig())
+        self.link = PtyLink(self.endpoint, speed=cfg.emulator_speed).start()
+        return self.link.path
+
+    def _setup_estimators(self) -> None:
+        pass
+
+    def _setup_camera(self) -> None:
+        if self.config.camera is None:
+            return
+        raise SessionError(f"--camera {self.config.camera!r}: no camera source is available")
+
+    def run(self) -> SessionStats:
+        cfg = self.config
+        cfg.out.parent.mkdir(parents=True, exist_ok=True)
+        self.recorder = Recorder(cfg.out)
+        self.stats.out = cfg.out
+        old_term = None
+        if threading.current_thread() is threading.main_thread():
+            def _on_term(signum, frame):
+                raise _Terminate()
+            old_term = signal.signal(signal.SIGTERM, _on_term)
+        try:
+            self._run_recorded()
+        except (KeyboardInterrupt, _Terminate) as exc:
+            self.stats.error = "interrupted (SIGTERM)" if isinstance(exc, _Terminate) else "interrupted (Ctrl-C)"
+            raise SessionInterrupted(f"session {self.stats.error}; recording kept: {cfg.out}") from None
+        finally:
+            self._shutdown()
+            if old_term is not None:
+                signal.signal(signal.SIGTERM, old_term)
+        return self.stats
+
+    def _shutdown(self) -> None:
+        if self.client is not None:
+            self.stats.link = self.client.counters.as_dict()
+            self.client.close()
+        if self.link is not None:
+            self.link.stop()
+        self.stats.wall_end = time.monotonic()
+        if self.recorder is not None:
+            try:
+                self.recorder.metadata("summary", {
+                    "samples": self.stats.samples, "achieved_rate_hz": self.stats.achieved_rate_hz,
+                    "link": self.stats.link, "device_status": self.stats.device_status,
+                    "error": self.stats.error or "",
+                })
+            finally:
+                self.recorder.close()
+
+    def _run_recorded(self) -> None:
+        cfg = self.config
+        rec = self.recorder
+        rec.metadata("rig", {"toml": cfg.rig.source_text, "path": str(cfg.rig.source_path)})
+        rec.metadata("session", {
+            "software": f"parallel-hil {__version__}", "configuration": cfg.describe(),
+            "trajectory": cfg.trajectory.describe(), "started_unix_s": time.time(),
+        })
+        port = self._open_device()
+        self.client = DeviceClient(port, on_wire=self._on_wire)
+        try:
+            info = self.client.open()
+        except DeviceError as exc:
+            self.stats.error = str(exc)
+            raise
+        self._record_info(info)
+        if info_rig_id(info) != cfg.rig.rig_id:
+            rec.write("/device/log", {"level": 2, "text": (
+                f"host: device reports rig id {info_rig_id(info)!r}, the session's rig is {cfg.rig.rig_id!r}")},
+                time.time_ns())
+        self._setup_estimators()
+        self._setup_camera()
+        self._start_streaming()
+        self.client.start_heartbeat()
+        try:
+            self._stream()
+        except DeviceDisconnected as exc:
+            if self.link is not None and self.link.error is not None:
+                exc = f"{exc} (emulator failed: {type(self.link.error).__name__}: {self.link.error})"
+            self.stats.error = str(exc)
+            raise SessionError(
+                f"device link lost after {self.stats.samples} samples ({self.stats.device_elapsed_s:.2f} s): {exc}; "
+                f"the recording {cfg.out} holds everything received up to the fault"
+            ) from None
+        self._finish_streaming()
+
+    def _record_info(self, info: m.Info) -> None:
+        fields_ = info_fields(info)
+        self.recorder.write("/device/info", {"fields": fields_}, time.time_ns())
+        self.recorder.metadata("device", fields_)
+
+    def _start_streaming(self) -> None:
+        cfg = self.config
+        c = self.client
+        start_lengths = cfg.trajectory.lengths_at(0.0)
+        configure = m.Configure(period_us=cfg.period_us, sensor_mask=0x1F, work_mode=cfg.work_mode,
+                                watchdog_ms=cfg.watchdog_ms)
+        self._command(lambda: c.command(configure), configure)
+        targets = m.SetTargets(length_um=tuple(int(round(v * 1000)) for v in start_lengths))
+        self._command(lambda: c.command(targets), targets)
+        self._command(c.start, m.Start())
+
+    def _finish_streaming(self) -> None:
+        c = self.client
+        try:
+            self._command(c.stop, m.Stop())
+            status = c.status()
+            self._record_status(status, time.time_ns())
+        except DeviceError as exc:
+            self.stats.error = f"while stopping: {exc}"
+            raise SessionError(f"device did not stop cleanly: {exc}; recording kept: {self.config.out}") from None
+        # frames still queued after STOP belong to the recording too
+        while self._drain(block=False):
+            pass
+
+    # --- streaming loop --------------------------------------------------------------
+
+    def _stream(self) -> None:
+        cfg = self.config
+        duration_us = int(cfg.trajectory.duration_s * 1e6)
+        live = _LiveDisplay(self) if self.progress else None
+        try:
+            if live:
+                live.start()
+            silent_since = time.monotonic()
+            while True:
+                got = self._drain(block=True)
+                if got:
+                    silent_since = time.monotonic()
+                elif time.monotonic() - silent_since > 2.0 + 2.0 * cfg.period_us * 1e-6:
+                    raise SessionError(
+                        f"no data from the device for {time.monotonic() - silent_since:.1f} s after "
+                        f"{self.stats.samples} samples; the recording {cfg.out} holds everything up to now"
+                    )
+                if self.client.reboot_suspected:
+                    self._handle_reboot()
+                if live:
+                    live.update()
+                if self._t0_us is not None and self.stats.last_t_us is not None:
+                    if self.stats.last_t_us - self._t0_us >= duration_us:
+                        break
+        finally:
+            if live:
+                live.stop()
+
+    def _handle_reboot(self) -> None:
+        if self.client.check_reboot():
+            self.stats.reboots += 1
+            self.recorder.write("/device/log", {"level": 2, "text": (
+                f"host: device rebooted (new boot id 0x{self.client.info.boot_id:08x}); reconfiguring")},
+                time.time_ns())
+            self._record_info(self.client.info)
+            self._start_streaming()
+
+    def _drain(self, block: bool, limit: int = 256) -> int:
+        """Handle queued frames (at most `limit`, so the loop's checks run between batches)."""
+        n = 0
+        try:
+            item = self.client.frames.get(timeout=0.05) if block else self.client.frames.get_nowait()
+        except queue.Empty:
+            return 0
+        while True:
+            if isinstance(item, BaseException):
+                raise item
+            self._handle(item)
+            n += 1
+            if n >= limit:
+                return n
+            try:
+                item = self.client.frames.get_nowait()
+            except queue.Empty:
+                return n
+
+    def _handle(self, frame: ReceivedFrame) -> None:
+        msg = frame.msg
+        if isinstance(msg, m.Sample):
+            self._handle_sample(frame)
+        elif isinstance(msg, m.SimTruth):
+            t = self._unwrap_peek(msg.t_us)
+            self.recorder.write("/sim/truth", {
+                "t_us": t, "x_mm": finite_or_none(msg.pose[0]), "y_mm": finite_or_none(msg.pose[1]),
+                "gamma_deg": finite_or_none(msg.pose[2]),
+                "length_mm": [finite_or_none(v) for v in msg.length_mm],
+                "angle_deg": [finite_or_none(v) for v in msg.angle_deg],
+            }, frame.t_host_ns, t * 1000)
+            self.stats.sim_truth += 1
+        elif isinstance(msg, m.Status):
+            self._record_status(msg, frame.t_host_ns)
+        elif isinstance(msg, m.Log):
+            self.recorder.write("/device/log", {"level": msg.level, "text": bytes(msg.text).decode("utf-8", "replace")},
+                                frame.t_host_ns)
+        elif isinstance(msg, m.Info):
+            self.recorder.write("/device/info", {"fields": info_fields(msg)}, frame.t_host_ns)
+        elif isinstance(msg, m.Onboard):
+            t = self._unwrap_peek(msg.t_us)
+            self.recorder.write("/device/onboard", {
+                "t_us": t, "work_mode": msg.work_mode, "angle_deg": [finite_or_none(v) for v in msg.angle_deg],
+                "pose": [finite_or_none(v) for v in msg.pose], "compute_us": msg.compute_us,
+            }, frame.t_host_ns, t * 1000)
+        elif isinstance(msg, m.Nack):
+            self.recorder.write("/device/log", {"level": 2, "text": (
+                f"host: NACK for message 0x{msg.acked_id:02x} seq {msg.acked_seq}, reason {msg.reason}")},
+                frame.t_host_ns)
+
+    def _record_status(self, status: m.Status, t_ns: int) -> None:
+        fields_ = message_fields(status)
+        self.stats.device_status = {k: v for k, v in fields_.items() if k != "uptime_us"}
+        self.recorder.write("/device/status", {"device": fields_, "host": self.client.counters.as_dict()}, t_ns)
+
+    def _unwrap_peek(self, raw: int) -> int:
+        last = self.stats.last_t_us
+        if last is None:
+            return raw
+        base = last - (last & 0xFFFFFFFF)
+        t = base + raw
+        if t < last - (1 << 31):
+            t += 1 << 32
+        return t
+
+    def _handle_sample(self, frame: ReceivedFrame) -> None:
+        msg = frame.msg
+        rec = self.recorder
+        st = self.stats
+        t_us = self._unwrap(msg.t_us)
+        t_ns = frame.t_host_ns
+        pub = t_us * 1000
+        if st.first_t_us is None:
+            st.first_t_us = t_us
+            self._t0_us = t_us
+            self._next_setpoint_us = t_us
+            self._next_status_us = t_us + STATUS_PERIOD_US
+        st.last_t_us = t_us
+        st.samples += 1
+        state = msg.state
+        if state & 0x20:
+            st.overruns_flagged += 1
+        if state & 0x10:
+            st.watchdog_samples += 1
+        if state & 0x0F != 0x0F:
+            st.invalid_imu_samples += 1
+        rec.write("/device/sample", {
+            "t_us": t_us, "t_device_us": msg.t_us, "seq": frame.seq, "imu": list(msg.imu), "pot": list(msg.pot),
+            "drive": list(msg.drive), "state": state,
+        }, t_ns, pub)
+        imu = msg.imu
+        for i, topic in enumerate(self._imu_topics):
+            a_lsb = self._accel_lsb[i]
+            g_lsb = self._gyro_lsb[i]
+            b = 6 * i
+            rec.write(topic, {
+                "t_us": t_us,
+                "accel_mps2": [imu[b] * a_lsb, imu[b + 1] * a_lsb, imu[b + 2] * a_lsb],
+                "gyro_dps": [imu[b + 3] * g_lsb, imu[b + 4] * g_lsb, imu[b + 5] * g_lsb],
+                "valid": bool(state & (1 << i)),
+            }, t_ns, pub)
+        lengths = pot_to_length_mm(self.config.rig, msg.pot)
+        for k, topic in enumerate(self._act_topics):
+            rec.write(topic, {"t_us": t_us, "pot_raw": msg.pot[k], "length_mm": float(lengths[k]),
+                              "drive": msg.drive[k]}, t_ns, pub)
+        if self._estimators is not None:
+            for est in self._estimators.update(t_us, msg):
+                rec.write("/estimate/live", est, t_ns, pub)
+                st.estimates += 1
+        if self._camera is not None:
+            st.camera_frames += self._camera.on_sample(t_us, t_ns)
+        # setpoints and status requests follow the device clock
+        if t_us >= self._next_setpoint_us:
+            t_traj = (t_us - self._t0_us) * 1e-6 + SETPOINT_LEAD_S
+            self.client.set_targets(self.config.trajectory.lengths_at(t_traj))
+            st.setpoints += 1
+            self._next_setpoint_us += SETPOINT_PERIOD_US
+            if self._next_setpoint_us <= t_us:
+                self._next_setpoint_us = t_us + SETPOINT_PERIOD_US
+        if t_us >= self._next_status_us:
+            self.client.send(m.GetStatus())
+            self._next_status_us += STATUS_PERIOD_US
+        if self.on_sample is not None:
+            self.on_sample(st)
+
+
+class _LiveDisplay:
+    """rich live panel: elapsed device time, samples, achieved rate, loss and CRC counters."""
+
+    def __init__(self, runner: SessionRunner):
+        from rich.console import Console
+        from rich.live import Live
+
+        self.runner = runner
+        self._console = Console(stderr=True)
+        self._live = Live(self._render(), console=self._console, refresh_per_second=8, transient=False)
+        self._last = 0.0
+
+    def _render(self):
+        from rich.progress_bar import ProgressBar
+        from rich.table import Table
+
+        r = self.runner
+        st = r.stats
+        dec = r.client.counters.decoder if r.client else {}
+        link = r.client.counters if r.client else None
+        total = r.config.trajectory.duration_s
+        done = 0.0 if r._t0_us is None or st.last_t_us is None else (st.last_t_us - r._t0_us) * 1e-6
+        table = Table.grid(padding=(0, 2))
+        table.add_row(ProgressBar(total=total, completed=min(done, total), width=40),
+                      f"{done:6.2f} / {total:.2f} s device time")
+        table.add_row("samples", f"{st.samples}   rate {st.achieved_rate_hz:8.2f} Hz   wall {st.wall_s:6.2f} s")
+        table.add_row("loss", f"frames lost {link.frames_lost if link else 0}   CRC {dec.get('crc', 0)}   "
+                              f"COBS {dec.get('cobs', 0)}   length {dec.get('length', 0)}   "
+                              f"overruns {st.overruns_flagged}   reboots {st.reboots}")
+        return table
+
+    def start(self) -> None:
+        self._live.start()
+
+    def update(self) -> None:
+        now = time.monotonic()
+        if now - self._last >= 0.1:
+            self._last = now
+            self._live.update(self._render())
+
+    def stop(self) -> None:
+        self._live.update(self._render())
+        self._live.stop()
+
+
+def summary_table(stats: SessionStats):
+    from rich.table import Table
+
+    table = Table(title=f"session {stats.out}" if stats.out else "session", show_header=True)
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    for name, value in stats.rows():
+        table.add_row(name, value)
+    return table
+
+
+def run_session(config: SessionConfig, *, progress: bool = True) -> SessionStats:
+    return SessionRunner(config, progress=progress).run()
