@@ -32,6 +32,22 @@ ComplementaryRun = Callable[[np.ndarray, np.ndarray, np.ndarray, float], np.ndar
 KalmanRun = Callable[[np.ndarray, np.ndarray, np.ndarray, float, float, float], np.ndarray]
 
 
+def kalman_run(p0_diag=(0.0, 0.0)) -> KalmanRun:
+    """The estimators' Kalman filter as a function of (Q, R). It runs the streaming form
+    (`KalmanAngleFilter`, plain floats), which gives the batch form's numbers (tested in
+    tests/estimation) forty times faster: a fit evaluates the filter dozens of times."""
+    from hil.estimation.kalman import KalmanAngleFilter
+
+    def run(accel_deg, rate_dps, dt_s, q_angle, q_bias, r):
+        f = KalmanAngleFilter((q_angle, q_bias), r, p0_diag)
+        update = f.update
+        return np.fromiter((update(a, w, d) for a, w, d in zip(np.asarray(accel_deg, float).tolist(),
+                            np.asarray(rate_dps, float).tolist(), np.asarray(dt_s, float).tolist())),
+                           dtype=float, count=len(accel_deg))
+
+    return run
+
+
 @dataclass(frozen=True)
 class ComplementaryFit:
     tau: float
@@ -101,3 +117,35 @@ def fit_kalman(accel_deg, rate_dps, dt_s, truth_deg, run: KalmanRun, q0=(0.001, 
     sol = least_squares(residual, x0, method="lm")
     return KalmanFit(math.exp(sol.x[0]), math.exp(sol.x[1]), float(r), _rmse(sol.fun), before,
                      int(keep.sum()), int(sol.nfev))
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    config: object  # the tuned EstimatorConfig
+    complementary: tuple  # ComplementaryFit per body (leg1, leg2, leg3, platform)
+    kalman: tuple  # KalmanFit per body
+
+
+def tune_config(base_config, angle_acc_deg, rate_dps, dt_s, truth_angles_deg) -> TuneResult:
+    """Fit τ and (Q, R) of every body; everything else is kept from `base_config`.
+
+    Arrays are (N, 4) in body order leg1, leg2, leg3, platform, aligned on the samples;
+    `truth_angles_deg` holds NaN where there is no ground truth.
+    """
+    run_c = _complementary_run()
+    run_k = kalman_run(base_config.kalman_p0)
+    comp, kal = [], []
+    for j in range(4):
+        acc, rate, truth = angle_acc_deg[:, j], rate_dps[:, j], truth_angles_deg[:, j]
+        comp.append(fit_complementary(acc, rate, dt_s, truth, run_c, tau0=base_config.tau[j]))
+        kal.append(fit_kalman(acc, rate, dt_s, truth, run_k, q0=base_config.kalman_q[j]))
+    tau = tuple(min(f.tau, 0.999999) for f in comp)
+    config = base_config.with_(tau=tau, kalman_q=tuple((f.q_angle, f.q_bias) for f in kal),
+                               kalman_r=tuple(f.r for f in kal))
+    return TuneResult(config, tuple(comp), tuple(kal))
+
+
+def _complementary_run() -> ComplementaryRun:
+    from hil.estimation.complementary import complementary_batch
+
+    return complementary_batch

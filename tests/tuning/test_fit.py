@@ -54,3 +54,43 @@ def test_fit_refuses_data_without_ground_truth():
     acc = np.zeros(50)
     with pytest.raises(ValueError, match="ground truth"):
         fit_complementary(acc, acc, acc + PERIOD_S, np.full(50, np.nan), complementary_batch)
+
+
+def test_kalman_q_recovered_from_filter_generated_truth():
+    from hil.tuning import fit_kalman, kalman_run
+
+    rng, dt, rate = _inputs(3000, 4)
+    acc = 30 + np.cumsum(rate * dt) + rng.normal(0, 2.0, rate.size)
+    run = kalman_run()
+    q_true, r_true = (0.004, 0.02), 2.0
+    truth = run(acc, rate, dt, *q_true, r_true)
+    # R is given: the output depends on Q and R only through Q/R (see hil.tuning)
+    fit = fit_kalman(acc, rate, dt, truth, run, q0=(0.05, 0.0005), r=r_true)
+    assert fit.q_angle == pytest.approx(q_true[0], rel=0.01)
+    assert fit.q_bias == pytest.approx(q_true[1], rel=0.01)
+    assert fit.rmse_deg < 1e-3 < fit.rmse_before_deg
+
+
+def test_kalman_fit_on_the_filter_model_finds_r_and_an_optimal_q():
+    # Data from the filter's own state-space model: angle random walk driven by the
+    # bias-corrected gyro rate (q_angle), gyro bias random walk (q_bias), white
+    # accelerometer-angle noise (r). R is recovered directly (stated tolerance ±5 %);
+    # the fitted Q must filter at least as well as the true Q (it minimises the same
+    # error), which an LM that stopped early or a wrong filter would not.
+    from hil.tuning import fit_kalman, kalman_run
+
+    rng, dt, rate = _inputs(6000, 5)
+    q_angle, q_bias, r = 0.01, 0.005, 3.75
+    bias = np.cumsum(rng.normal(0, math.sqrt(q_bias), rate.size))
+    truth = np.empty(rate.size)
+    truth[0] = 30.0
+    for i in range(1, rate.size):
+        truth[i] = truth[i - 1] + dt[i] * (rate[i] - bias[i - 1]) + rng.normal(0, math.sqrt(q_angle))
+    acc = truth + rng.normal(0, math.sqrt(r), rate.size)
+    run = kalman_run()
+    fit = fit_kalman(acc, rate, dt, truth, run, q0=(0.1, 0.05))
+    assert fit.r == pytest.approx(r, rel=0.05)
+    rmse_true = math.sqrt(np.mean((run(acc, rate, dt, q_angle, q_bias, r) - truth)[20:] ** 2))
+    assert fit.rmse_deg <= rmse_true * 1.001
+    assert fit.rmse_deg < fit.rmse_before_deg
+    assert 0.2 * q_angle < fit.q_angle < 5 * q_angle

@@ -1,0 +1,47 @@
+"""`hil tune SESSION.mcap --out EST.toml`: fit the orientation filters to ground truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from hil.commands.replay import add_replay_arguments
+
+
+def run(args) -> int:
+    from rich import box
+    from rich.console import Console
+    from rich.table import Table
+
+    from hil.replay import replay_session
+    from hil.tuning import tune_config
+
+    console = Console(stderr=True)
+    result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth, console=console)
+    est = result.estimates.by_filter["accel"]
+    console.print(f"fitting τ and Kalman Q, R per IMU to {result.session.ground_truth_kind} ground truth "
+                  f"({result.session.t_s.size} samples, Levenberg-Marquardt)")
+    tuned = tune_config(result.config, est.angle_acc_deg, est.rate_dps, est.dt_s, result.session.truth_angles_deg)
+    table = Table(box=box.SIMPLE_HEAD, pad_edge=False,
+                  title="fitted parameters (RMSE of the filtered angle against ground truth, before → after)",
+                  title_justify="left")
+    for head in ("IMU", "τ", "complementary RMSE/°", "Q angle", "Q bias", "R", "Kalman RMSE/°"):
+        table.add_column(head, justify="left" if head == "IMU" else "right")
+    for name, c, k in zip(("leg1", "leg2", "leg3", "platform"), tuned.complementary, tuned.kalman):
+        table.add_row(name, f"{c.tau:.4f}", f"{c.rmse_before_deg:.3f} → {c.rmse_deg:.3f}", f"{k.q_angle:.3g}",
+                      f"{k.q_bias:.3g}", f"{k.r:.3g}", f"{k.rmse_before_deg:.3f} → {k.rmse_deg:.3f}")
+    Console(file=console.file, width=max(console.width, 100)).print(table)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    header = (f"# Fitted by `hil tune {args.session}` to {result.session.ground_truth_kind} ground truth\n"
+              "# (Levenberg-Marquardt; R = variance of the accelerometer angle error).\n")
+    args.out.write_text(header + tuned.config.to_toml(), encoding="utf-8")
+    print(f"estimator configuration: {args.out}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("tune", help="fit complementary τ and Kalman Q/R per IMU to ground truth (LM)")
+    p.add_argument("session", type=Path, metavar="SESSION.mcap")
+    p.add_argument("--video", type=Path, metavar="VIDEO", help="camera video of the session (optical ground truth)")
+    add_replay_arguments(p)
+    p.add_argument("--out", type=Path, required=True, metavar="EST.toml", help="estimator configuration to write")
+    p.set_defaults(func=run)
