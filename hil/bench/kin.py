@@ -1,0 +1,169 @@
+"""`hil bench kin`: throughput of the kinematics and estimation core on one core.
+
+Batch: poses per second for LLS with 2 legs (the paper's legs 1 and 3), LLS with
+3 legs (fusion, eqs. 21-22), Newton-Raphson with 3 iterations from a warm start, and
+all assembly modes (sextic + companion eigenvalues + polishing). Streaming: µs per
+sample for the full live chain (eq. 3 on four IMUs, three leg filters and the
+platform filter, LLS with fusion, eq. 20 lengths) with the complementary and the
+Kalman filter. Every figure is the median of ``--repeat`` runs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import time
+
+import numpy as np
+
+
+def _workspace_poses(rig, n, rng):
+    ws = rig.workspace
+    from hil.kinematics.planar_3rpr import inverse
+
+    out = []
+    while sum(len(o) for o in out) < n:
+        p = np.column_stack(
+            [rng.uniform(*ws["x_mm"], n), rng.uniform(*ws["y_mm"], n), np.radians(rng.uniform(*ws["gamma_deg"], n))]
+        )
+        L = inverse(rig.mechanism, p)[0]
+        lim = rig.length_limits_mm()
+        out.append(p[np.all((L >= lim[:, 0]) & (L <= lim[:, 1]), axis=1)])
+    return np.concatenate(out)[:n]
+
+
+def _raw_recording(rig, n, rng):
+    """Raw int16 IMU counts along a smooth path (static sensor model plus noise)."""
+    from hil.kinematics.planar_3rpr import body_motion
+    from hil.rig import gyro_sensor, specific_force_sensor
+
+    t = np.arange(n) / 57.85
+    pose = np.column_stack([212 + 22 * np.sin(0.9 * t), 152 + 6 * np.sin(1.7 * t), np.radians(28 + 16 * np.sin(1.3 * t))])
+    pd = np.column_stack([19.8 * np.cos(0.9 * t), 10.2 * np.cos(1.7 * t), np.radians(20.8) * np.cos(1.3 * t)])
+    angle, rate, _ = body_motion(rig.mechanism, pose, pd, np.zeros_like(pd))
+    raw = np.zeros((n, len(rig.imus), 6))
+    for i, imu in enumerate(rig.imus):
+        f = specific_force_sensor(rig, i, np.zeros(3), angle[:, imu.body_index]) + rng.normal(0, 0.3, (n, 3))
+        w = gyro_sensor(rig, i, np.degrees(rate[:, imu.body_index])) + rng.normal(0, 0.5, (n, 3))
+        raw[:, i, :3] = f / imu.accel_lsb_mps2
+        raw[:, i, 3:] = w / imu.gyro_lsb_dps
+    t_us = np.rint(t * 1e6).astype(np.int64)
+    return t_us, np.clip(np.rint(raw), -32768, 32767).astype(np.int16)
+
+
+def _median_rate(fn, count, repeat, progress, task):
+    fn()  # warm-up
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+        progress.advance(task)
+    med = statistics.median(times)
+    return count / med, med
+
+
+def run(args) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from hil.estimation.config import EstimatorConfig
+    from hil.estimation.kalman import kalman_batch
+    from hil.estimation.lls import lls_batch
+    from hil.estimation.pipeline import StreamingEstimator
+    from hil.kinematics.planar_3rpr import forward_all_batch, forward_nr, inverse
+    from hil.rig import resolve_rig
+
+    pinned = None
+    if hasattr(os, "sched_setaffinity"):
+        cpus = sorted(os.sched_getaffinity(0))
+        os.sched_setaffinity(0, {cpus[-1]})
+        pinned = cpus[-1]
+    rng = np.random.default_rng(0)
+    rig = resolve_rig(args.rig)
+    geom = rig.mechanism
+    poses = _workspace_poses(rig, args.n, rng)
+    lengths, phi, _ = inverse(geom, poses)
+    guess = poses + np.array([0.7, -0.5, np.radians(0.3)])  # one sample at ±40 mm/s and 57 Hz
+    n_all = max(args.n // 10, 1000)
+    t_us, raw = _raw_recording(rig, args.stream_samples, rng)
+    imu_rows = [r.tolist() for r in raw]
+    results = {}
+    console = Console(stderr=True)
+
+    def stream_fn(filt):
+        cfg = EstimatorConfig(filter=filt, lls_leg_sets=((1, 2, 3),))
+
+        def go():
+            est = StreamingEstimator(rig, cfg)
+            for t, row in zip(t_us.tolist(), imu_rows):
+                est.update(t, row)
+
+        return go
+
+    def filterpy_fn():
+        dt = np.full(args.stream_samples, 1 / 57.85)
+        acc = rng.normal(30, 2, args.stream_samples)
+        kalman_batch(acc, np.zeros_like(acc), dt, (0.001, 0.005), 3.75, (0.0, 0.0))
+
+    cases = [
+        ("lls_2_legs_poses_per_s", lambda: lls_batch(geom, poses[:, 2], phi, (0, 2), 1e4), len(poses)),
+        ("lls_3_legs_poses_per_s", lambda: lls_batch(geom, poses[:, 2], phi, (0, 1, 2), 1e4), len(poses)),
+        ("nr_3_iterations_poses_per_s", lambda: forward_nr(geom, lengths, guess, 3), len(poses)),
+        ("all_modes_poses_per_s", lambda: forward_all_batch(geom, lengths[:n_all]), n_all),
+        ("stream_chain_complementary_us", stream_fn("complementary"), args.stream_samples),
+        ("stream_chain_kalman_us", stream_fn("kalman"), args.stream_samples),
+        ("filterpy_kalman_step_us", filterpy_fn, args.stream_samples),
+    ]
+    with Progress(
+        TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+        transient=args.json,
+    ) as progress:
+        for name, fn, count in cases:
+            task = progress.add_task(name, total=args.repeat)
+            rate, med = _median_rate(fn, count, args.repeat, progress, task)
+            if name.endswith("_us"):
+                results[name] = 1e6 / rate  # µs per sample (or per filter step)
+                progress.update(task, description=f"{name}: {1e6 / rate:.1f} µs")
+            else:
+                results[name] = rate
+                progress.update(task, description=f"{name}: {rate:,.0f}/s")
+    report = {
+        "benchmark": "kin",
+        "rig": rig.rig_id,
+        "pinned_cpu": pinned,
+        "repeat": args.repeat,
+        "batch_n": len(poses),
+        "all_modes_n": n_all,
+        "stream_samples": args.stream_samples,
+        "results": results,
+        "targets": {
+            "lls_batch_poses_per_s": 2_000_000,
+            "nr_3_batch_poses_per_s": 500_000,
+            "stream_chain_us_per_sample": 50,
+        },
+    }
+    if args.json:
+        print(json.dumps(report, indent=2))
+    else:
+        r = results
+        print(f"hil bench kin ({rig.rig_id}, one core{'' if pinned is None else f' (cpu {pinned})'}, median of {args.repeat})")
+        print(f"  LLS, 2 legs (1, 3)        {r['lls_2_legs_poses_per_s']:>14,.0f} poses/s   (target ≥ 2,000,000)")
+        print(f"  LLS, 3 legs (fusion)      {r['lls_3_legs_poses_per_s']:>14,.0f} poses/s   (target ≥ 2,000,000)")
+        print(f"  NR, 3 iterations          {r['nr_3_iterations_poses_per_s']:>14,.0f} poses/s   (target ≥ 500,000)")
+        print(f"  all assembly modes        {r['all_modes_poses_per_s']:>14,.0f} poses/s")
+        print(f"  streaming chain, complementary {r['stream_chain_complementary_us']:>9.1f} µs/sample (target ≤ 50)")
+        print(f"  streaming chain, Kalman        {r['stream_chain_kalman_us']:>9.1f} µs/sample (target ≤ 50)")
+        print(f"  filterpy Kalman, one filter    {r['filterpy_kalman_step_us']:>9.1f} µs/step (reference form)")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("kin", help="kinematics and estimation throughput (LLS, NR, all modes, streaming chain)")
+    p.add_argument("--rig", default="planar_3rpr_paper")
+    p.add_argument("--n", type=int, default=200_000, help="poses per batch run")
+    p.add_argument("--stream-samples", type=int, default=2000, help="samples per streaming run")
+    p.add_argument("--repeat", type=int, default=7)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run)
