@@ -145,7 +145,8 @@ class Calibration:
             return self.mm_per_px
         p = np.asarray(px, dtype=float).reshape(2)
         a = self.px_to_mm(np.array([p, p + (1.0, 0.0), p + (0.0, 1.0)]))
-        return float(math.sqrt(abs(np.cross(a[1] - a[0], a[2] - a[0]))))
+        du, dv = a[1] - a[0], a[2] - a[0]
+        return float(math.sqrt(abs(du[0] * dv[1] - du[1] * dv[0])))
 
     # --- files -----------------------------------------------------------------------
 

@@ -37,42 +37,56 @@ def _disc_triangle_area(ax, ay, bx, by):
     return sector(ax, ay, p1x, p1y) + inside + sector(p2x, p2y, bx, by)
 
 
+def ellipse_bounds(centre_px, Q, margin_px: float = 1.0):
+    """Pixel block (row0, col0, rows, cols) holding the ellipse plus a margin."""
+    c = np.asarray(centre_px, dtype=float)
+    Qinv = np.linalg.inv(np.asarray(Q, dtype=float))
+    half = np.sqrt(np.maximum(np.diag(Qinv), 0.0))  # half extents along u and v
+    col0 = int(np.floor(c[0] - half[0] - margin_px))
+    col1 = int(np.ceil(c[0] + half[0] + margin_px))
+    row0 = int(np.floor(c[1] - half[1] - margin_px))
+    row1 = int(np.ceil(c[1] + half[1] + margin_px))
+    return row0, col0, row1 - row0 + 1, col1 - col0 + 1
+
+
+def coverage_block(centres_px, Qs, row0: int, col0: int, shape) -> np.ndarray:
+    """Coverage of a pixel block by each of n ellipses: (n, rows, cols).
+
+    ``centres_px`` (n, 2) and ``Qs`` (n, 2, 2) describe (x − c)ᵀ Q (x − c) ≤ 1.
+    """
+    c = np.asarray(centres_px, dtype=float).reshape(-1, 2)
+    Q = np.asarray(Qs, dtype=float).reshape(-1, 2, 2)
+    rows, cols = shape
+    # Q = L Lᵀ, y = Lᵀ (x − c) maps each ellipse onto the unit disc; areas scale by det(Lᵀ).
+    M = np.swapaxes(np.linalg.cholesky(Q), 1, 2)
+    det = np.abs(np.linalg.det(M))
+    u = (np.arange(col0, col0 + cols, dtype=float)[None, :] - c[:, 0, None])[:, None, :]
+    v = (np.arange(row0, row0 + rows, dtype=float)[None, :] - c[:, 1, None])[:, :, None]
+    m00, m01 = M[:, 0, 0, None, None], M[:, 0, 1, None, None]
+    m10, m11 = M[:, 1, 0, None, None], M[:, 1, 1, None, None]
+    corners = ((-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5))  # counter-clockwise in (u, v)
+    ys = []
+    for du, dv in corners:
+        x = u + du
+        y = v + dv
+        ys.append((m00 * x + m01 * y, m10 * x + m11 * y))
+    area = np.zeros((c.shape[0], rows, cols))
+    for k in range(4):
+        ax, ay = ys[k]
+        bx, by = ys[(k + 1) % 4]
+        area += _disc_triangle_area(ax, ay, bx, by)
+    # The mapped polygon's orientation may flip, so take the magnitude.
+    return np.clip(np.abs(area) / det[:, None, None], 0.0, 1.0)
+
+
 def ellipse_coverage(centre_px, Q, margin_px: float = 1.0):
     """Fraction of each pixel inside the ellipse (x − c)ᵀ Q (x − c) ≤ 1.
 
     Returns ``(row0, col0, coverage)`` where ``coverage[i, j]`` belongs to pixel
     (row0 + i, col0 + j); the block covers the ellipse's bounding box plus margin.
     """
-    c = np.asarray(centre_px, dtype=float)
-    Q = np.asarray(Q, dtype=float)
-    Qinv = np.linalg.inv(Q)
-    half = np.sqrt(np.maximum(np.diag(Qinv), 0.0))  # half extents along u and v
-    col0 = int(np.floor(c[0] - half[0] - margin_px))
-    col1 = int(np.ceil(c[0] + half[0] + margin_px))
-    row0 = int(np.floor(c[1] - half[1] - margin_px))
-    row1 = int(np.ceil(c[1] + half[1] + margin_px))
-    cols = np.arange(col0, col1 + 1, dtype=float)
-    rows = np.arange(row0, row1 + 1, dtype=float)
-    # Q = L Lᵀ, y = Lᵀ (x − c) maps the ellipse onto the unit disc; areas scale by det(Lᵀ).
-    L = np.linalg.cholesky(Q)
-    M = L.T
-    det = float(np.linalg.det(M))
-    u = cols[None, :] - c[0]
-    v = rows[:, None] - c[1]
-    corners = ((-0.5, -0.5), (0.5, -0.5), (0.5, 0.5), (-0.5, 0.5))  # counter-clockwise in (u, v)
-    ys = []
-    for du, dv in corners:
-        x = u + du
-        y = v + dv
-        ys.append((M[0, 0] * x + M[0, 1] * y, M[1, 0] * x + M[1, 1] * y))
-    area = np.zeros((rows.size, cols.size))
-    for k in range(4):
-        ax, ay = ys[k]
-        bx, by = ys[(k + 1) % 4]
-        area = area + _disc_triangle_area(ax, ay, bx, by)
-    # The mapped polygon has area det; orientation may flip, so take the magnitude.
-    coverage = np.clip(np.abs(area) / abs(det), 0.0, 1.0)
-    return row0, col0, coverage
+    row0, col0, rows, cols = ellipse_bounds(centre_px, Q, margin_px)
+    return row0, col0, coverage_block(centre_px, Q, row0, col0, (rows, cols))[0]
 
 
 def disc_image_ellipse(H, centre_mm, radius_mm):

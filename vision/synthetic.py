@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from vision.camera import CameraModel, apply_homography
-from vision.coverage import disc_image_ellipse, ellipse_coverage
+from vision.coverage import coverage_block, disc_image_ellipse, ellipse_bounds
 from vision.geometry import RigGeometry
 
 # BGR colours of the scene, 0..255 reflectance at full illumination.
@@ -35,6 +35,7 @@ BASE_BGR = (70.0, 72.0, 75.0)
 LINK_BGR = (150.0, 140.0, 128.0)
 PLATE_BGR = (62.0, 60.0, 58.0)
 MARKER_BGR = (48.0, 42.0, 205.0)
+DISTRACTOR_KINDS = ("dot", "strip", "area", "speck")
 DISTRACTOR_BGR = ((40.0, 35.0, 200.0), (60.0, 45.0, 225.0), (35.0, 80.0, 195.0), (90.0, 40.0, 190.0))
 
 
@@ -141,23 +142,27 @@ class SyntheticCamera:
     # --- scene pieces --------------------------------------------------------------
 
     def _fill_polygon(self, img, poly_px, colour, alpha_out=None):
-        """Composite a filled, anti-aliased polygon (pixel coordinates) into img in place."""
-        poly = np.asarray(poly_px, dtype=float)
+        """Composite filled, anti-aliased polygons (pixel coordinates) into img in place.
+
+        ``poly_px`` is one polygon (n, 2) or a list of them, filled as their union."""
+        polys = [np.asarray(p, dtype=float) for p in (poly_px if isinstance(poly_px, list) else [poly_px])]
+        allpts = np.vstack(polys)
         h, w = img.shape[:2]
-        c0 = max(int(np.floor(poly[:, 0].min())) - 2, 0)
-        c1 = min(int(np.ceil(poly[:, 0].max())) + 3, w)
-        r0 = max(int(np.floor(poly[:, 1].min())) - 2, 0)
-        r1 = min(int(np.ceil(poly[:, 1].max())) + 3, h)
+        c0 = max(int(np.floor(allpts[:, 0].min())) - 2, 0)
+        c1 = min(int(np.ceil(allpts[:, 0].max())) + 3, w)
+        r0 = max(int(np.floor(allpts[:, 1].min())) - 2, 0)
+        r1 = min(int(np.ceil(allpts[:, 1].max())) + 3, h)
         if c1 <= c0 or r1 <= r0:
             return
         mask = np.zeros((r1 - r0, c1 - c0), np.uint8)
         shift = 4
-        pts = np.round((poly - (c0, r0)) * (1 << shift)).astype(np.int32)
-        cv2.fillPoly(mask, [pts], 255, lineType=cv2.LINE_AA, shift=shift)
-        a = mask.astype(np.float32)[..., None] / 255.0
+        pts = [np.round((p - (c0, r0)) * (1 << shift)).astype(np.int32) for p in polys]
+        cv2.fillPoly(mask, pts, 255, lineType=cv2.LINE_AA, shift=shift)
+        a = cv2.cvtColor(mask, cv2.COLOR_GRAY2BGR).astype(np.float32)
+        a *= 1.0 / 255.0
         block = img[r0:r1, c0:c1]
-        block *= 1.0 - a
-        block += a * np.asarray(colour, np.float32)
+        # block ← block − a·(block − colour)
+        block -= cv2.multiply(cv2.subtract(block, tuple(float(c) for c in colour) + (0.0,)), a)
         if alpha_out is not None:
             region = alpha_out[r0:r1, c0:c1]
             np.maximum(region, a[..., 0], out=region)
@@ -189,7 +194,7 @@ class SyntheticCamera:
         g = self.geometry
         for k in range(3):
             self._fill_polygon(img, self._plane_polygon_px(self._disc_polygon_mm(g.base_joints_mm[k], 12.0), 1), BASE_BGR)
-        self.distractors_px = []
+        self.distractors = []  # (kind, centre_px) of each static red object
         rng = np.random.default_rng([self.seed, 0xD15])
         keep_out = self._swept_box_px()
         r_px = self.marker_radius_mm / self._mm_per_px_nominal()
@@ -199,6 +204,11 @@ class SyntheticCamera:
             tries += 1
             centre = rng.uniform((0, 0), (w - 1, h - 1))
             if keep_out is not None and np.all(centre >= keep_out[0]) and np.all(centre <= keep_out[1]):
+                continue
+            # Apart from each other and from the border, so each stays one whole object.
+            if np.any(centre < 3 * r_px) or np.any(centre > (w - 1 - 3 * r_px, h - 1 - 3 * r_px)):
+                continue
+            if any(np.hypot(*(centre - c)) < 14 * r_px for _, c in self.distractors):
                 continue
             shape = placed % 4
             colour = DISTRACTOR_BGR[placed % len(DISTRACTOR_BGR)]
@@ -218,7 +228,7 @@ class SyntheticCamera:
                 rad = r_px * rng.uniform(0.3, 0.5)
                 poly = centre + rad * np.column_stack([np.cos(np.linspace(0, 2 * np.pi, 20)), np.sin(np.linspace(0, 2 * np.pi, 20))])
             self._fill_polygon(img, poly, colour)
-            self.distractors_px.append(centre)
+            self.distractors.append((DISTRACTOR_KINDS[shape], centre))
             placed += 1
         return img
 
@@ -244,57 +254,52 @@ class SyntheticCamera:
 
     # --- rendering -----------------------------------------------------------------
 
+    def _marker_ellipses(self, pose_at: PoseSource, joint: int, t_rel):
+        """Image ellipses (centres (n, 2), matrices (n, 2, 2)) of a marker at times t_rel (n,)."""
+        H = self.camera.plane_to_undistorted
+        poses = np.asarray(pose_at(np.asarray(t_rel, dtype=float)), dtype=float).reshape(-1, 3)
+        centres_mm = self.geometry.joints_mm(poses)[:, joint]
+        conics = [disc_image_ellipse(H, c, self.marker_radius_mm) for c in centres_mm]
+        c_u = np.array([c for c, _ in conics])
+        Q_u = np.array([q for _, q in conics])
+        # Local affine model of the distortion over the marker (its size is ≪ the image).
+        Ji = np.linalg.inv(self.camera.distortion_jacobian(c_u))
+        return self.camera.distort(c_u), np.swapaxes(Ji, 1, 2) @ Q_u @ Ji
+
     def _marker_block(self, pose_at: PoseSource, joint: int, t_s: float):
         """Exposure-integrated coverage of one marker: (row0, col0, coverage)."""
         e = self.effects
-        H = self.camera.plane_to_undistorted
-        r_mm = self.marker_radius_mm
-
-        def ellipse(t_rel):
-            pose = pose_at(np.array([t_rel]))[0]
-            centre_mm = self.geometry.joints_mm(pose)[joint]
-            c_u, Q_u = disc_image_ellipse(H, centre_mm, r_mm)
-            # Local affine model of the distortion over the marker (its size is ≪ the image).
-            J = self.camera.distortion_jacobian(c_u)
-            Ji = np.linalg.inv(J)
-            return self.camera.distort(c_u), Ji.T @ Q_u @ Ji
-
-        c_mid, Q_mid = ellipse(0.0)
-        _, _, cov0 = ellipse_coverage(c_mid, Q_mid)
-        rows_span = cov0.shape[0] + 4
-        v_first = c_mid[1] - rows_span / 2
-        v_last = c_mid[1] + rows_span / 2
+        c_mid, Q_mid = self._marker_ellipses(pose_at, joint, [0.0])
+        r0, c0, rows, cols = ellipse_bounds(c_mid[0], Q_mid[0])
+        v_first, v_last = r0 - 2, r0 + rows + 2
         t_lo = -e.exposure_s / 2 + max(v_first, 0) * e.line_delay_s
         t_hi = e.exposure_s / 2 + max(v_last, 0) * e.line_delay_s
         if t_hi - t_lo <= 0:
-            return ellipse_coverage(c_mid, Q_mid)
-        c_lo = ellipse(t_lo)[0]
-        c_hi = ellipse(t_hi)[0]
-        n = int(np.clip(np.ceil(np.hypot(*(c_hi - c_lo)) / 0.05) + 1, 2, 400))
+            return r0, c0, coverage_block(c_mid, Q_mid, r0, c0, (rows, cols))[0]
+        ends, _ = self._marker_ellipses(pose_at, joint, [t_lo, t_hi])
+        n = int(np.clip(np.ceil(np.hypot(*(ends[1] - ends[0])) / 0.05) + 1, 2, 400))
         taus = np.linspace(t_lo, t_hi, n)
         dtau = taus[1] - taus[0]
-        samples = [ellipse(float(t)) for t in taus]
+        centres, Qs = self._marker_ellipses(pose_at, joint, taus)
         # One block covering every sample.
-        blocks = [ellipse_coverage(c, Q) for c, Q in samples]
-        r0 = min(b[0] for b in blocks)
-        c0 = min(b[1] for b in blocks)
-        r1 = max(b[0] + b[2].shape[0] for b in blocks)
-        c1 = max(b[1] + b[2].shape[1] for b in blocks)
-        rows = np.arange(r0, r1, dtype=float)
+        bounds = np.array([ellipse_bounds(c, Q) for c, Q in ((centres[0], Qs[0]), (centres[-1], Qs[-1]))])
+        r0 = int(bounds[:, 0].min())
+        c0 = int(bounds[:, 1].min())
+        r1 = int((bounds[:, 0] + bounds[:, 2]).max())
+        c1 = int((bounds[:, 1] + bounds[:, 3]).max())
+        cov = coverage_block(centres, Qs, r0, c0, (r1 - r0, c1 - c0))
+        rows_v = np.arange(r0, r1, dtype=float)
         # Row v integrates [v·ld − E/2, v·ld + E/2]; a sample stands for [τ − Δ/2, τ + Δ/2].
         half = max(e.exposure_s, dtau) / 2
-        win_lo = rows * e.line_delay_s - half
-        win_hi = rows * e.line_delay_s + half
+        win_lo = rows_v * e.line_delay_s - half
+        win_hi = rows_v * e.line_delay_s + half
         weights = np.clip(
             np.minimum(win_hi[:, None], taus[None, :] + dtau / 2) - np.maximum(win_lo[:, None], taus[None, :] - dtau / 2),
             0.0,
             None,
         )
         weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
-        out = np.zeros((r1 - r0, c1 - c0))
-        for j, (br, bc, cov) in enumerate(blocks):
-            out[br - r0 : br - r0 + cov.shape[0], bc - c0 : bc - c0 + cov.shape[1]] += cov * weights[br - r0 : br - r0 + cov.shape[0], j, None]
-        return r0, c0, out
+        return r0, c0, np.einsum("nrc,rn->rc", cov, weights)
 
     def render(self, pose, t_s: float, pose_rate=None):
         """Render one frame.
@@ -311,8 +316,8 @@ class SyntheticCamera:
         pose0 = np.asarray(pose_at(np.array([0.0]))[0], dtype=float)
         joints = g.joints_mm(pose0)
         if e.draw_links:
-            for k in range(3):
-                self._fill_polygon(img, self._plane_polygon_px(self._bar_mm(g.base_joints_mm[k], joints[k], 16.0), 4), LINK_BGR)
+            links = [self._plane_polygon_px(self._bar_mm(g.base_joints_mm[k], joints[k], 16.0), 4) for k in range(3)]
+            self._fill_polygon(img, links, LINK_BGR)
         self._fill_polygon(img, self._plane_polygon_px(g.plate_outline_mm(pose0, margin_mm=12.0), 3), PLATE_BGR)
         if e.link_label_distractor:
             a = g.base_joints_mm[0] + 0.55 * (joints[0] - g.base_joints_mm[0])

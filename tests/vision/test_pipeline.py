@@ -1,0 +1,106 @@
+"""Acceptance figures of the optical pipeline on synthetic trajectories."""
+
+import numpy as np
+import pytest
+
+from vision.pipeline import track
+from vision.synthetic import Effects, Occlusion, SyntheticCamera, workspace_trajectory
+
+
+def render(cam, trajectory, times):
+    frames, truths = [], []
+    for t in times:
+        img, truth = cam.render(lambda r, t=t: trajectory(t + np.asarray(r)), float(t))
+        frames.append((float(t), img))
+        truths.append(truth)
+    return frames, truths
+
+
+def test_pose_error_over_a_full_trajectory_with_noise_blur_and_jpeg(rig, workspace_camera, pose_error):
+    # Exposure 4 ms (motion blur), lens blur, read and shot noise, lighting gradient,
+    # vignetting, white-balance shift, JPEG q90; 6 s of the workspace at 60 fps.
+    cam = SyntheticCamera(rig, camera=workspace_camera(), effects=Effects.realistic(), seed=11)
+    trajectory = workspace_trajectory(rig, seed=11)
+    times = np.arange(360) / 60.0
+    frames, truths = render(cam, trajectory, times)
+    poses = track(frames, rig, cam.exact_calibration())
+    assert poses.counts()["ok"] == len(times)
+    err = pose_error(poses.pose, np.array([t.pose for t in truths]))
+    rms = np.sqrt((err**2).mean(axis=0))
+    assert rms[0] <= 0.1 and rms[1] <= 0.1, rms
+    assert rms[2] <= 0.05, rms
+    # The trajectory really moves: the test is not of a still platform.
+    span = np.ptp(np.array([t.pose for t in truths]), axis=0)
+    assert span[0] > 20 and span[2] > 10
+    assert np.all(poses.residual_mm < 0.3)
+
+
+def test_no_identity_swaps_over_a_trajectory_with_distractors(rig, workspace_camera):
+    cam = SyntheticCamera(
+        rig,
+        camera=workspace_camera(800, 520),
+        effects=Effects.realistic(n_distractors=10, link_label_distractor=True),
+        seed=12,
+    )
+    assert sum(kind == "dot" for kind, _ in cam.distractors) >= 2
+    trajectory = workspace_trajectory(rig, seed=12)
+    times = np.arange(200) / 60.0
+    frames, truths = render(cam, trajectory, times)
+    poses = track(frames, rig, cam.exact_calibration())
+    assert poses.counts()["ok"] == len(times)
+    truth_px = np.array([t.markers_px for t in truths])
+    # Each labelled marker lies on its own joint's truth (markers are 30+ px apart).
+    d = np.hypot(*(poses.markers_px - truth_px).transpose(2, 0, 1))
+    assert np.all(d < 0.5), d.max()
+
+
+def test_occlusion_flags_degraded_with_two_markers_and_invalid_with_fewer(rig, workspace_camera, pose_error):
+    occlusions = (
+        Occlusion(2, 0.5, 1.0),
+        Occlusion(1, 1.5, 1.8),
+        Occlusion(3, 1.5, 1.8),
+        Occlusion(3, 2.2, 2.6),
+    )
+    cam = SyntheticCamera(rig, camera=workspace_camera(), effects=Effects.realistic(occlusions=occlusions), seed=13)
+    trajectory = workspace_trajectory(rig, seed=13)
+    times = np.arange(180) / 60.0
+    frames, truths = render(cam, trajectory, times)
+    poses = track(frames, rig, cam.exact_calibration())
+    hidden = np.array([(t.visible_fraction < 0.01).sum() for t in truths])
+    assert set(hidden) == {0, 1, 2}
+    expected = np.where(hidden == 0, "ok", np.where(hidden == 1, "degraded", "invalid"))
+    np.testing.assert_array_equal(poses.quality, expected)
+    assert np.all(np.isnan(poses.pose[hidden == 2]))
+    # Two markers still fix the pose.
+    err = pose_error(poses.pose[hidden == 1], np.array([t.pose for t in truths])[hidden == 1])
+    assert np.sqrt((err[:, :2] ** 2).mean()) < 0.2
+    assert np.sqrt((err[:, 2] ** 2).mean()) < 0.15
+    # After the double occlusion the track is re-acquired at once.
+    after = (times >= 1.8) & (times < 2.2)
+    assert np.all(poses.quality[after] == "ok")
+
+
+def test_track_starting_with_a_hidden_marker_acquires_from_the_workspace(rig, workspace_camera, pose_error):
+    cam = SyntheticCamera(
+        rig, camera=workspace_camera(), effects=Effects.realistic(occlusions=(Occlusion(1, 0.0, 0.2),)), seed=14
+    )
+    trajectory = workspace_trajectory(rig, seed=14)
+    frames, truths = render(cam, trajectory, np.arange(20) / 60.0)
+    poses = track(frames, rig, cam.exact_calibration())
+    assert list(poses.quality[:12]) == ["degraded"] * 12
+    assert list(poses.quality[12:]) == ["ok"] * 8
+    err = pose_error(poses.pose, np.array([t.pose for t in truths]))
+    assert np.abs(err[:, :2]).max() < 0.5
+
+
+def test_rolling_shutter_skews_markers_by_their_row_time(rig, workspace_camera):
+    line_delay_s = 30e-6
+    cam = SyntheticCamera(rig, camera=workspace_camera(), effects=Effects(line_delay_s=line_delay_s), seed=1)
+    pose = np.array([210.0, 150.0, 25.0])
+    rate = np.array([60.0, 0.0, 0.0])  # mm/s along x
+    _, truth = cam.render(pose, 0.0, pose_rate=rate)
+    # Row v is exposed v·line_delay later, when the platform has moved rate·t further.
+    rows = truth.projected_px[:, 1]
+    expected_shift_px = rate[0] * rows * line_delay_s / rig.camera.mm_per_px
+    np.testing.assert_allclose(truth.markers_px[:, 0] - truth.projected_px[:, 0], expected_shift_px, atol=0.02)
+    assert expected_shift_px.max() > 1.0
