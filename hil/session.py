@@ -60,6 +60,7 @@ class SessionConfig:
     camera: str | None = None
     live_estimates: bool = True
     trajectory_spec: str = ""
+    estimator: Any = None  # hil.estimation.config.EstimatorConfig for the live estimates (default: paper's)
     device_factory: Callable[..., Any] | None = None  # builds the emulated endpoint (rig, config)
 
     @property
@@ -166,6 +167,25 @@ class _Terminate(Exception):
     pass
 
 
+class _LiveEstimates:
+    """Streaming estimator → /estimate/live messages, one per LLS leg set and one for NR."""
+
+    def __init__(self, estimator, n_imus: int):
+        self.estimator = estimator
+        self._n = n_imus
+
+    def update(self, t_us: int, sample: m.Sample) -> list[dict[str, Any]]:
+        raw = sample.imu
+        imu = [raw[6 * i: 6 * i + 6] for i in range(self._n)]
+        est = self.estimator.update(t_us, imu, sample.pot)
+        out = [{"t_us": t_us, "method": name, "x_mm": finite_or_none(v[0]), "y_mm": finite_or_none(v[1]),
+                "gamma_deg": finite_or_none(v[2])} for name, v in est.lls.items()]
+        if est.nr is not None:
+            out.append({"t_us": t_us, "method": "nr", "x_mm": finite_or_none(est.nr[0]),
+                        "y_mm": finite_or_none(est.nr[1]), "gamma_deg": finite_or_none(est.nr[2])})
+        return out
+
+
 class SessionRunner:
     def __init__(self, config: SessionConfig, *, progress: bool = True,
                  on_sample: Callable[[SessionStats], None] | None = None):
@@ -222,7 +242,16 @@ class SessionRunner:
         return self.link.path
 
     def _setup_estimators(self) -> None:
-        pass
+        """The streaming estimators, on every sample: replay must reproduce them exactly, so the
+        configuration is recorded beside them."""
+        if not self.config.live_estimates:
+            return
+        from hil.estimation.config import EstimatorConfig
+        from hil.estimation.pipeline import StreamingEstimator
+
+        est_config = self.config.estimator or EstimatorConfig()
+        self.recorder.metadata("estimator", {"toml": est_config.to_toml()})
+        self._estimators = _LiveEstimates(StreamingEstimator(self.config.rig, est_config), len(self.config.rig.imus))
 
     def _setup_camera(self) -> None:
         if self.config.camera is None:

@@ -46,7 +46,7 @@ class ImuNoise:
     accel_scale_error: float = 0.003
     gyro_scale_error: float = 0.01
     # motor vibration at full actuator speed, m/s² per axis (leg1, leg2, leg3, platform)
-    vibration_mps2: tuple[float, float, float, float] = (1.5, 1.1, 1.9, 2.4)
+    vibration_mps2: tuple[float, float, float, float] = (1.5, 1.1, 1.9, 1.9)
     gyro_vibration_dps: float = 0.3
 
     def scaled(self, factor: float) -> ImuNoise:

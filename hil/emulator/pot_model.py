@@ -22,7 +22,7 @@ from hil.rig import length_to_pot
 @dataclass
 class PotNoise:
     noise_lsb: float = 0.4  # ADC noise, counts rms
-    offset_mm: float = 1.0  # calibration offset, standard deviation per actuator
+    offset_mm: float = 2.0  # calibration offset, standard deviation per actuator
 
 
 class PotModel:
