@@ -1,21 +1,26 @@
-/* On-board estimators in single-precision float, mirroring hil.estimation:
- * accelerometer angle (eq. 3, general form of docs/architecture.md),
- * complementary filter (eq. 4), 2-state Kalman filter (eqs. 5-6),
- * linear least-squares pose (eqs. 7-19, any subset of legs as eqs. 21-22)
- * and Newton-Raphson pose from leg lengths. Angles are radians here. */
+/* On-board estimators in single-precision float, the same equations and conventions
+ * as hil.estimation (angles in degrees, rates in deg/s, as there):
+ *   accelerometer angle, eq. (3) in the general form of docs/architecture.md;
+ *   complementary filter, eq. (4); 2-state Kalman filter, eqs. (5)-(6), both on the
+ *   continuously unwrapped accelerometer angle, output wrapped to [-180, 180);
+ *   linear least-squares pose over a leg set, eqs. (7)-(22) (planar 2x2 normal
+ *   equations, rejected above a condition number);
+ *   Newton-Raphson pose from leg lengths, warm-started, as hil.kinematics.forward_nr. */
 #ifndef ESTIMATORS_H
 #define ESTIMATORS_H
 
 #include <stdbool.h>
 #include <stdint.h>
 
-#define ESTIMATOR_IMU_COUNT 4u /* legs 1-3, platform */
+#define ESTIMATOR_BODY_COUNT 4u /* leg1, leg2, leg3, platform */
 #define ESTIMATOR_LEG_COUNT 3u
 
 typedef struct {
-    float angle_rad;
-    float rate_bias_rad_s; /* Kalman only */
-    float p[2][2];         /* Kalman covariance */
+    float unwrap_last_deg;
+    float unwrap_turns;
+    float angle_deg; /* filter state on the unwrapped angle */
+    float bias_dps;  /* Kalman only */
+    float p00, p01, p11;
     bool initialised;
 } orientation_filter_t;
 
@@ -25,26 +30,30 @@ typedef struct {
     float gamma_rad;
 } pose_t;
 
-/* Wraps to [-pi, pi). */
-float estimator_wrap_rad(float angle_rad);
-/* Eq. (3), general form: body angle of IMU `imu` from its raw accelerometer. */
-float estimator_accel_angle_rad(uint8_t imu, const int16_t raw[6]);
-/* Body angular rate about z from the raw gyroscope, rad/s. */
-float estimator_body_rate_rad_s(uint8_t imu, const int16_t raw[6]);
+typedef struct {
+    pose_t guess;
+    bool cold; /* no converged sample yet: use the initial iteration count */
+} nr_track_t;
+
+float estimator_wrap_deg(float angle_deg);
+/* Eq. (3) for body `body` from its IMU's raw accelerometer counts (accel x, y, z). */
+float estimator_accel_angle_deg(uint8_t body, const int16_t accel_raw[3]);
+/* Body rate about the plane normal, deg/s, from raw gyro counts (gyro x, y, z). */
+float estimator_body_rate_dps(uint8_t body, const int16_t gyro_raw[3]);
 
 void orientation_filter_reset(orientation_filter_t *filter);
-/* Eq. (4); the first update initialises from the accelerometer angle. */
-float complementary_update(orientation_filter_t *filter, uint8_t imu, float accel_angle_rad,
-                           float rate_rad_s, float dt_s);
-/* Eqs. (5)-(6); the first update initialises from the accelerometer angle. */
-float kalman_update(orientation_filter_t *filter, uint8_t imu, float accel_angle_rad, float rate_rad_s,
-                    float dt_s);
+/* Eq. (4); returns the wrapped filtered angle (deg). The first update starts at phi_acc. */
+float complementary_update(orientation_filter_t *filter, uint8_t body, float accel_deg, float rate_dps, float dt_s);
+/* Eqs. (5)-(6); returns the wrapped filtered angle (deg). The first update starts at phi_acc. */
+float kalman_update(orientation_filter_t *filter, uint8_t body, float accel_deg, float rate_dps, float dt_s);
 
-/* Eqs. (7)-(19) with the legs in leg_mask (bit k-1 = leg k, at least two). */
-bool lls_pose(const float leg_angle_rad[ESTIMATOR_LEG_COUNT], float gamma_rad, uint8_t leg_mask,
-              pose_t *out);
-/* Newton-Raphson on the leg lengths from *guess, `iterations` steps; *guess is
- * updated in place. Returns false if the Jacobian became singular. */
-bool nr_pose(const float length_mm[ESTIMATOR_LEG_COUNT], pose_t *guess, uint8_t iterations);
+/* LLS over the legs in leg_mask (bit k-1 = leg k); angles in radians. False when
+ * the normal equations are rank-deficient or worse conditioned than the limit. */
+bool lls_pose(const float leg_angle_rad[ESTIMATOR_LEG_COUNT], float gamma_rad, uint8_t leg_mask, pose_t *out);
+
+void nr_track_reset(nr_track_t *track);
+/* One warm-started sample: iterates from the track's guess; a converged pose
+ * becomes the next guess. Returns true if converged (*out is the pose either way). */
+bool nr_track_update(nr_track_t *track, const float length_mm[ESTIMATOR_LEG_COUNT], pose_t *out);
 
 #endif

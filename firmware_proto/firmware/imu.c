@@ -14,6 +14,12 @@
 #define MPU9250_WHO_AM_I_VALUE 0x71u
 /* ACCEL_XOUT_H (0x3B) .. GYRO_ZOUT_L (0x48): accel, temperature, gyro. */
 #define MPU9250_BURST_LENGTH 14u
+/* CONFIG.DLPF_CFG = 2: 92 Hz gyro bandwidth, 1 kHz register updates; above the
+ * fastest sampling the bench uses, so samples are not aliased by the sensor. */
+#define MPU9250_DLPF_CFG 2u
+
+static const uint8_t accel_fs_sel[IMU_COUNT] = RIG_IMU_ACCEL_FS_SEL;
+static const uint8_t gyro_fs_sel[IMU_COUNT] = RIG_IMU_GYRO_FS_SEL;
 
 #ifdef IMU_SELECT_TCA9548A
 #define TCA9548A_ADDRESS 0x70u
@@ -46,9 +52,9 @@ uint8_t imu_init(void)
             continue;
         }
         bool configured =
-            twi_write_register(MPU9250_ADDRESS, MPU9250_REG_CONFIG, RIG_IMU_DLPF_CFG) &&
-            twi_write_register(MPU9250_ADDRESS, MPU9250_REG_GYRO_CONFIG, (uint8_t)(RIG_IMU_GYRO_FS_SEL << 3)) &&
-            twi_write_register(MPU9250_ADDRESS, MPU9250_REG_ACCEL_CONFIG, (uint8_t)(RIG_IMU_ACCEL_FS_SEL << 3));
+            twi_write_register(MPU9250_ADDRESS, MPU9250_REG_CONFIG, MPU9250_DLPF_CFG) &&
+            twi_write_register(MPU9250_ADDRESS, MPU9250_REG_GYRO_CONFIG, (uint8_t)(gyro_fs_sel[i] << 3)) &&
+            twi_write_register(MPU9250_ADDRESS, MPU9250_REG_ACCEL_CONFIG, (uint8_t)(accel_fs_sel[i] << 3));
         if (configured) {
             present |= (uint8_t)(1u << i);
         }

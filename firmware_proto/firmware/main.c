@@ -33,6 +33,7 @@
 #define DEVICE_KIND_HARDWARE 0u
 #define DEVICE_KIND_VIRTUAL_BOARD 2u
 #define DEG_PER_RAD 57.295779513082320f
+#define DEG_TO_RAD 0.017453292519943295f
 
 /* The virtual board ties A15 (PK7) to ground; on a real bench it is left open and
  * the pull-up reads 1. INFO.device_kind reports which board runs this image. */
@@ -70,8 +71,8 @@ static struct {
 static uint8_t imu_present_mask;
 static uint8_t device_kind;
 static uint32_t boot_id;
-static orientation_filter_t filters[ESTIMATOR_IMU_COUNT];
-static pose_t nr_guess;
+static orientation_filter_t filters[ESTIMATOR_BODY_COUNT];
+static nr_track_t nr_track;
 
 static void nack(const proto_frame_t *frame, uint8_t reason)
 {
@@ -139,13 +140,10 @@ static void send_log(uint8_t level, const char *text)
 
 static void start_streaming(void)
 {
-    for (uint8_t i = 0; i < ESTIMATOR_IMU_COUNT; i++) {
+    for (uint8_t i = 0; i < ESTIMATOR_BODY_COUNT; i++) {
         orientation_filter_reset(&filters[i]);
     }
-    static const float guess[3] = RIG_NR_GUESS;
-    nr_guess.x_mm = guess[0];
-    nr_guess.y_mm = guess[1];
-    nr_guess.gamma_rad = guess[2];
+    nr_track_reset(&nr_track);
     run.have_previous = false;
     uint32_t now = clock_now_us();
     run.next_due_us = now + config.period_us;
@@ -316,46 +314,50 @@ static void sample(uint32_t t_us, bool overran)
     bool send_onboard = work_mode_sends_onboard(mode);
     if (send_onboard) {
         uint32_t work_start_us = clock_now_us();
-        float dt_s = run.have_previous ? (float)(t_us - run.previous_t_us) * 1e-6f : 0.0f;
         onboard.t_us = t_us;
         onboard.work_mode = mode;
-        float angle_rad[ESTIMATOR_IMU_COUNT];
-        bool angles_ok = work_mode_filter(mode) != WORK_FILTER_NONE && (valid & 0x0Fu) == 0x0Fu;
-        for (uint8_t i = 0; i < ESTIMATOR_IMU_COUNT; i++) {
-            onboard.angle_deg[i] = nan_f();
+        for (uint8_t j = 0; j < ESTIMATOR_BODY_COUNT; j++) {
+            onboard.angle_deg[j] = nan_f();
         }
-        for (uint8_t i = 0; i < 3u; i++) {
-            onboard.pose[i] = nan_f();
+        for (uint8_t j = 0; j < 3u; j++) {
+            onboard.pose[j] = nan_f();
         }
-        if (angles_ok) {
-            for (uint8_t i = 0; i < ESTIMATOR_IMU_COUNT; i++) {
-                const int16_t *raw = &s.imu[IMU_AXES * i];
-                float accel = estimator_accel_angle_rad(i, raw);
-                float rate = estimator_body_rate_rad_s(i, raw);
-                switch (work_mode_filter(mode)) {
-                case WORK_FILTER_COMPLEMENTARY:
-                    angle_rad[i] = complementary_update(&filters[i], i, accel, rate, dt_s);
-                    break;
-                case WORK_FILTER_KALMAN:
-                    angle_rad[i] = kalman_update(&filters[i], i, accel, rate, dt_s);
-                    break;
-                default:
-                    angle_rad[i] = accel;
-                    break;
+        work_filter_t filter = work_mode_filter(mode);
+        if (filter != WORK_FILTER_NONE && (valid & 0x0Fu) == 0x0Fu) {
+            /* dt as the host computes it: sample spacing, clamped to [0, max_dt] */
+            float dt_s = 0.0f;
+            if (run.have_previous) {
+                dt_s = (float)(t_us - run.previous_t_us) * 1e-6f;
+                if (dt_s > RIG_MAX_DT_S) {
+                    dt_s = RIG_MAX_DT_S;
                 }
-                onboard.angle_deg[i] = angle_rad[i] * DEG_PER_RAD;
+            }
+            static const uint8_t body_imu[ESTIMATOR_BODY_COUNT] = RIG_BODY_IMU;
+            float angle_rad[ESTIMATOR_BODY_COUNT];
+            for (uint8_t j = 0; j < ESTIMATOR_BODY_COUNT; j++) {
+                const int16_t *raw = &s.imu[IMU_AXES * body_imu[j]];
+                float angle_deg = estimator_accel_angle_deg(j, raw);
+                if (filter == WORK_FILTER_COMPLEMENTARY) {
+                    angle_deg = complementary_update(&filters[j], j, angle_deg, estimator_body_rate_dps(j, raw + 3), dt_s);
+                } else if (filter == WORK_FILTER_KALMAN) {
+                    angle_deg = kalman_update(&filters[j], j, angle_deg, estimator_body_rate_dps(j, raw + 3), dt_s);
+                }
+                onboard.angle_deg[j] = angle_deg;
+                angle_rad[j] = angle_deg * DEG_TO_RAD;
             }
             pose_t pose;
             if (work_mode_lls(mode) && lls_pose(angle_rad, angle_rad[3], RIG_LLS_LEG_MASK, &pose)) {
                 onboard.pose[0] = pose.x_mm;
                 onboard.pose[1] = pose.y_mm;
-                onboard.pose[2] = pose.gamma_rad * DEG_PER_RAD;
+                onboard.pose[2] = onboard.angle_deg[3];
             }
         }
-        if (work_mode_nr(mode) && read_pots && nr_pose(length_mm, &nr_guess, RIG_NR_ITERATIONS)) {
-            onboard.pose[0] = nr_guess.x_mm;
-            onboard.pose[1] = nr_guess.y_mm;
-            onboard.pose[2] = nr_guess.gamma_rad * DEG_PER_RAD;
+        if (work_mode_nr(mode) && read_pots) {
+            pose_t pose;
+            nr_track_update(&nr_track, length_mm, &pose);
+            onboard.pose[0] = pose.x_mm;
+            onboard.pose[1] = pose.y_mm;
+            onboard.pose[2] = pose.gamma_rad * DEG_PER_RAD;
         }
         uint32_t spent = clock_now_us() - work_start_us;
         onboard.compute_us = spent > 0xFFFFu ? 0xFFFFu : (uint16_t)spent;
