@@ -15,7 +15,7 @@ from hil.report import figures, tables
 
 LLS2_VS_NR = ["lls2_complementary", "lls2_kalman", "nr"]
 LLS3 = ["lls3_complementary", "lls3_kalman"]
-BOX_METHODS = ["lls2_accel", "lls2_complementary", "lls2_kalman", "lls3_complementary", "lls3_kalman", "nr"]
+BOX_METHODS = ["lls2_complementary", "lls2_kalman", "lls3_complementary", "lls3_kalman", "nr"]
 COMPARISON_METHODS = ["lls2_kalman", "lls3_kalman", "nr"]
 
 # Counts decoded figures into data attributes so a headless browser can prove they

@@ -1,0 +1,75 @@
+"""`hil demo`: the paper's experiment on the emulated bench, end to end (what `make demo` runs).
+
+Emulates the reference bench (the paper's rig file, a randomised 14 s trajectory at the
+paper's 57.85 Hz, the synthetic camera at 60 fps), records the session, runs the optical
+pipeline on the recorded frames, evaluates every estimator against that optical ground
+truth and writes the report.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+PAPER_RATE_HZ = 57.85  # Table 2, row 4: what the paper streamed during its experiment
+PAPER_DURATION_S = 14.0
+
+
+def run(args) -> int:
+    from rich.console import Console
+
+    from hil.commands.report import print_headline
+    from hil.emulator.device import EmulatorConfig
+    from hil.replay import replay_session, write_replay_outputs
+    from hil.report import write_report
+    from hil.rig import resolve_rig
+    from hil.session import SessionConfig, SessionRunner
+    from hil.trajectory import trajectory_from_spec
+
+    console = Console(stderr=True)
+    start = time.perf_counter()
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    rig = resolve_rig(args.rig)
+    session_path = out / "session.mcap"
+    camera = None if args.no_camera else "synthetic"
+    console.print(f"[bold]1/3[/] emulating {rig.name}: {args.duration:g} s random trajectory at {args.rate:g} Hz"
+                  + (", synthetic camera" if camera else ""))
+    config = SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", args.duration, args.seed),
+                           out=session_path, rate_hz=args.rate, emulator=EmulatorConfig(seed=args.seed),
+                           emulator_speed=args.speed, camera=camera, trajectory_spec="random")
+    runner = SessionRunner(config, progress=not args.no_progress)
+    runner.run()
+    recorded_s = time.perf_counter() - start
+    truth = "frames" if camera else "simulation"
+    console.print(f"[bold]2/3[/] replaying {session_path.name}: estimators and "
+                  + ("optical pipeline on the recorded frames" if camera else "simulation truth"))
+    result = replay_session(session_path, truth=truth, label="demo", console=console)
+    write_replay_outputs(result, out / "replay")
+    console.print("[bold]3/3[/] writing the report")
+    paths = write_report([result.session], out / "report")
+    print_headline(Console(), [result.session])
+    elapsed = time.perf_counter() - start
+    console.print(f"session recorded in {recorded_s:.1f} s; total {elapsed:.1f} s")
+    print(f"report: {paths.html}")
+    print(f"markdown: {paths.markdown}")
+    print(f"metrics: {paths.metrics}")
+    print(f"session: {session_path}")
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("demo", help="the paper's experiment on the emulated bench, with report (make demo)")
+    p.add_argument("--out", type=Path, default=Path("demo-output"), help="output directory (default demo-output/)")
+    p.add_argument("--rig", default="planar_3rpr_paper", help="rig file or name in rigs/")
+    p.add_argument("--duration", type=float, default=PAPER_DURATION_S, metavar="S",
+                   help=f"trajectory length (default {PAPER_DURATION_S:g} s, as in the paper)")
+    p.add_argument("--rate", type=float, default=PAPER_RATE_HZ, metavar="HZ",
+                   help=f"sample rate (default {PAPER_RATE_HZ} Hz, as in the paper)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the trajectory and the emulator (default 1)")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="emulated device clock relative to wall-clock time (default 1: real time)")
+    p.add_argument("--no-camera", action="store_true",
+                   help="no synthetic camera: evaluate against simulation truth instead of the optical pipeline")
+    p.add_argument("--no-progress", action="store_true", help="no live display while recording")
+    p.set_defaults(func=run)
