@@ -1,0 +1,187 @@
+"""The emulated controller's protocol, timing, watchdog and faults, driven through raw bytes."""
+
+import math
+
+import numpy as np
+import pytest
+
+from firmware_proto import FLAG_ACK_REQUESTED, PROTO_MAJOR, SCHEMA_HASH, StreamDecoder, encode_frame
+from firmware_proto import messages as m
+from hil.emulator.device import EmulatedDevice, EmulatorConfig
+from hil.emulator.faults import FaultConfig
+from hil.rig import resolve_rig
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return resolve_rig("planar_3rpr_paper")
+
+
+class Host:
+    """Sends frames to an in-process device and decodes what comes back."""
+
+    def __init__(self, device):
+        self.device = device
+        self.decoder = StreamDecoder()
+        self.seq = 0
+        self.frames = []
+
+    def send(self, msg, ack=True):
+        self.device.receive(encode_frame(msg, self.seq, FLAG_ACK_REQUESTED if ack else 0))
+        self.seq += 1
+
+    def run(self, until_us):
+        out = self.device.advance(until_us)
+        got = self.decoder.feed(b"".join(out))
+        self.frames += got
+        return got
+
+    def of(self, cls, frames=None):
+        return [f.msg for f in (self.frames if frames is None else frames) if isinstance(f.msg, cls)]
+
+
+def test_ping_info_and_ack_semantics(rig):
+    dev = EmulatedDevice(rig)
+    host = Host(dev)
+    host.send(m.Ping(host_time_us=123456), ack=False)
+    host.send(m.GetInfo(), ack=False)
+    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Configure(period_us=10, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))  # below min period
+    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=9, watchdog_ms=0))  # not a Table 2 row
+    frames = host.run(1000)
+    assert host.of(m.Pong)[0].host_time_us == 123456
+    info = host.of(m.Info)[0]
+    assert (info.proto_major, info.schema_hash, info.device_kind) == (PROTO_MAJOR, SCHEMA_HASH, 1)
+    assert bytes(info.rig_id).rstrip(b"\0").decode() == rig.rig_id
+    assert [(a.acked_id, a.acked_seq) for a in host.of(m.Ack)] == [(m.Configure.MSG_ID, 2)]
+    assert [(n.acked_seq, n.reason) for n in host.of(m.Nack)] == [(3, 3), (4, 3)]
+    assert [f.seq for f in frames] == list(range(len(frames)))  # device seq counts every frame
+
+
+def test_streaming_at_the_configured_period_with_sim_truth(rig):
+    dev = EmulatedDevice(rig, EmulatorConfig(jitter_us=0.0))
+    host = Host(dev)
+    host.send(m.Configure(period_us=2500, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Start())
+    host.run(1_000_000)
+    samples = host.of(m.Sample)
+    truth = host.of(m.SimTruth)
+    assert len(samples) == 400 and len(truth) == 400
+    assert np.allclose(np.diff([s.t_us for s in samples]), 2500)
+    assert [t.t_us for t in truth] == [s.t_us for s in samples]
+    assert all(s.state & 0x0F == 0x0F for s in samples)
+    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Stop())
+    got = host.run(1_100_000)
+    assert host.of(m.Nack, got)[0].reason == 4  # busy: CONFIGURE while streaming
+    assert not any(isinstance(f.msg, m.Sample) for f in host.run(1_500_000))
+
+
+def test_overruns_are_counted_and_flagged_like_firmware(rig):
+    dev = EmulatedDevice(rig, EmulatorConfig(jitter_us=0.0, speedup=1.0))  # the paper's Mega speed
+    host = Host(dev)
+    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Start())
+    host.run(2_000_000)
+    samples = host.of(m.Sample)
+    rate = 1e6 / np.mean(np.diff([s.t_us for s in samples]))
+    assert abs(rate - 57.85) < 0.05  # Table 2, row 4
+    assert all(s.state & 0x20 for s in samples[1:])
+    host.send(m.GetStatus(), ack=False)
+    status = host.of(m.Status, host.run(2_001_000))[0]
+    assert status.loop_overruns == len(samples) - 1
+    assert status.samples_sent == len(samples)
+
+
+def test_watchdog_stops_the_actuators_after_host_silence(rig):
+    dev = EmulatedDevice(rig)
+    host = Host(dev)
+    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=200))
+    lengths = dev.plant.state.lengths_mm
+    host.send(m.SetTargets(length_um=tuple(int((v + 8.0) * 1000) for v in lengths)))
+    host.send(m.Start())
+    host.run(150_000)
+    assert not any(s.state & 0x10 for s in host.of(m.Sample))
+    host.run(600_000)  # silent for 600 ms > 200 ms
+    late = [s for s in host.of(m.Sample) if s.t_us > 300_000]
+    assert late and all(s.state & 0x10 for s in late) and all(s.drive == (0, 0, 0) for s in late)
+    assert dev.counters.watchdog_trips == 1
+    host.send(m.Ping(host_time_us=1), ack=False)  # any valid frame feeds it again
+    fresh = host.of(m.Sample, host.run(700_000))
+    assert fresh and not fresh[-1].state & 0x10
+
+
+def test_dead_imu_stall_and_reboot_faults(rig):
+    faults = FaultConfig(imu_dead=2, imu_dead_at_s=0.5, stall_at_s=1.0, stall_s=0.3, reboot_at_s=2.0)
+    dev = EmulatedDevice(rig, EmulatorConfig(faults=faults, jitter_us=0.0))
+    boot_id = dev.boot_id
+    host = Host(dev)
+    host.send(m.Configure(period_us=10_000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Start())
+    host.run(1_900_000)
+    samples = host.of(m.Sample)
+    dead = [s for s in samples if s.t_us >= 500_000]
+    assert all(not s.state & 0x04 and s.imu[12:18] == (0,) * 6 for s in dead)
+    assert all(s.state & 0x0B == 0x0B for s in samples)
+    gaps = np.diff([s.t_us for s in samples])
+    assert gaps.max() >= 300_000  # nothing during the stall ...
+    after = [s for s in samples if s.t_us > 1_000_000][0]
+    assert after.state & 0x20  # ... and the loop reports the overrun
+    assert dev.counters.i2c_errors == len(dead)
+    host.run(2_500_000)
+    assert dev.boot_id != boot_id and dev.boots == 2
+    assert not dev.streaming
+    logs = host.of(m.Log)
+    assert bytes(logs[-1].text) == b"boot"
+    host.send(m.GetInfo(), ack=False)
+    assert host.of(m.Info, host.run(2_600_000))[0].boot_id == dev.boot_id
+
+
+def test_disconnect_fault_ends_the_link(rig):
+    dev = EmulatedDevice(rig, EmulatorConfig(faults=FaultConfig(disconnect_at_s=0.25), jitter_us=0.0))
+    host = Host(dev)
+    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Start())
+    host.run(1_000_000)
+    assert dev.disconnected
+    assert max(s.t_us for s in host.of(m.Sample)) <= 250_000
+
+
+def test_accelerometer_angle_variances_are_of_the_papers_order(rig):
+    """Accelerometer-only angles (eq. (3)) on the paper-like randomised 14 s trajectory have error
+    variances of the paper's order (9.15-32.43 deg²), with the project's estimators."""
+    from hil.estimation.config import EstimatorConfig
+    from hil.estimation.pipeline import estimate_batch
+    from hil.trajectory import random_trajectory
+
+    traj = random_trajectory(rig, 14.0, seed=0)
+    dev = EmulatedDevice(rig)
+    host = Host(dev)
+    period = int(1e6 / 57.85)  # the paper's rate
+    host.send(m.Configure(period_us=period, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.SetTargets(length_um=tuple(int(v * 1000) for v in traj.lengths_at(0.0))))
+    host.send(m.Start())
+    t = 0
+    while t < 14_000_000:
+        host.send(m.SetTargets(length_um=tuple(int(v * 1000) for v in traj.lengths_at(t * 1e-6))), ack=False)
+        t += 20_000
+        host.run(t)
+    samples = host.of(m.Sample)
+    truth = host.of(m.SimTruth)
+    t_us = np.array([s.t_us for s in samples], dtype=np.int64)
+    imu = np.array([s.imu for s in samples]).reshape(-1, 4, 6)
+    est = estimate_batch(rig, EstimatorConfig(filter="accel"), t_us, imu)
+    err = (est.angle_acc_deg - np.array([tr.angle_deg for tr in truth]) + 180.0) % 360.0 - 180.0
+    variances = err.var(axis=0)
+    assert np.all(variances > 9.15 / 3) and np.all(variances < 32.43 * 2), variances
+    assert variances.max() > 9.15 and variances.min() < 32.43
+    # and the true geometry makes potentiometer lengths differ from the nominal IK of the true pose
+    from hil.kinematics import planar_3rpr
+    from hil.rig import pot_to_length_mm
+
+    pose = np.array([tr.pose for tr in truth])
+    pose[:, 2] = np.radians(pose[:, 2])
+    length_err = pot_to_length_mm(rig, np.array([s.pot for s in samples])) - planar_3rpr.inverse(rig.mechanism, pose)[0]
+    assert -6.0 < length_err.min() < -0.5 and 0.5 < length_err.max() < 4.0
+    assert dev.plant.jams == 0
+    assert math.isfinite(variances.sum())
