@@ -19,10 +19,10 @@ import numpy as np
 
 from firmware_proto.codec import Counters, Frame
 from firmware_proto.framing import FLAGS_INCOMPATIBLE, MAX_ENCODED, MIN_RAW
-from firmware_proto.messages import BY_ID, MESSAGES
+from firmware_proto.messages import BY_ID, BY_NAME, MESSAGES
 from firmware_proto.schema import SCALAR_TYPES
 
-CHUNK_FRAMES = 32768  # frames per vectorised step: columns stay in cache
+CHUNK_FRAMES = 8192  # frames per vectorised step: a chunk's columns stay in cache
 
 
 def _crc_tables() -> tuple[np.ndarray, np.ndarray]:
@@ -48,19 +48,23 @@ for _cls in MESSAGES:
     _PAYLOAD_OK[_cls.MSG_ID, _cls.PAYLOAD_MIN : _cls.PAYLOAD_MAX + 1] = True
 
 
-def _dtype(cls, payload_len: int) -> np.dtype:
-    """Structured dtype of one payload of the given length."""
-    spec = []
-    used = 0
+def _row_dtype(cls, width: int) -> np.dtype:
+    """Structured dtype over one unstuffed frame row (header, payload, CRC, padding to
+    ``width`` bytes): flags, seq and every field, at their offsets, so the columns are
+    views into the rows rather than copies."""
+    names, formats, offsets = ["flags", "seq"], ["u1", "<u2"], [1, 2]
+    offset = 4
     for name, ftype, count in cls.FIELDS:
+        names.append(name)
+        offsets.append(offset)
         if ftype.startswith("bytes"):
-            spec.append((name, "u1", (payload_len - used,)))
+            formats.append(("u1", (count,)))
+            offset += count
             continue
         base = ftype.split("[")[0]
-        dt = SCALAR_TYPES[base][3]
-        spec.append((name, dt, (count,)) if "[" in ftype else (name, dt))
-        used += SCALAR_TYPES[base][1] * count
-    return np.dtype(spec)
+        formats.append((SCALAR_TYPES[base][3], (count,)) if "[" in ftype else SCALAR_TYPES[base][3])
+        offset += SCALAR_TYPES[base][1] * count
+    return np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": width})
 
 
 def _variable_field(cls):
@@ -75,7 +79,8 @@ class CaptureArrays:
     Each table has ``index`` (the frame's position among all delimited frames of the
     capture, for wire order), ``seq``, ``flags`` and one array per field (arrays of N
     values are (n, N) columns). A ``bytes<=N`` field is an (n, N) zero-padded uint8
-    column plus ``<name>_len``. Keys starting with ``_`` hold the raw payload rows.
+    column plus ``<name>_len``. The columns are views into ``_rows``, the unstuffed
+    frames (header, payload, CRC, zero padding), whose payload lengths are ``_len``.
     """
 
     counters: Counters
@@ -83,20 +88,21 @@ class CaptureArrays:
 
     def frames(self) -> list[Frame]:
         """The accepted frames as message objects, in wire order."""
-        total = sum(len(t["index"]) for t in self.tables.values())
-        if not total:
+        if not any(len(t["index"]) for t in self.tables.values()):
             return []
-        slots: list = [None] * (1 + max(int(t["index"][-1]) for t in self.tables.values()))
+        slots: list = [None] * (1 + max(int(t["index"][-1]) for t in self.tables.values() if len(t["index"])))
         new_frame = tuple.__new__  # Frame is a NamedTuple; this skips its Python-level __new__
         for name, table in self.tables.items():
-            cls = next(c for c in MESSAGES if c.NAME == name)
-            if "_payload" in table:
+            cls = BY_NAME[name]
+            rows = table["_rows"]
+            if cls.PAYLOAD_MIN == cls.PAYLOAD_MAX and cls.FIELDS:
                 # struct.iter_unpack over the rows is C speed; numpy .tolist() per field is not
-                block = table["_payload"].tobytes()
+                block = np.ascontiguousarray(rows[:, 4 : 4 + cls.PAYLOAD_MIN]).tobytes()
                 from_flat = cls.from_flat
                 msgs = [from_flat(v) for v in cls.PAYLOAD_STRUCT.iter_unpack(block)]
             elif cls.FIELDS:
-                msgs = [cls.decode_payload(bytes(row[: int(n)])) for row, n in zip(table["_payload_var"], table["_len"])]
+                decode = cls.decode_payload
+                msgs = [decode(bytes(row[4 : 4 + n])) for row, n in zip(rows, table["_len"].tolist())]
             else:
                 msgs = [cls() for _ in range(len(table["index"]))]
             for i, m, s, f in zip(table["index"].tolist(), msgs, table["seq"].tolist(), table["flags"].tolist()):
@@ -104,73 +110,90 @@ class CaptureArrays:
         return [f for f in slots if f is not None]
 
 
-def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, parts: dict[str, list]) -> None:
+def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, parts: dict[int, list]) -> None:
     """Decode n frames that all have encoded length L: block is (n, L) uint8."""
     n, length = block.shape
-    cols = np.ascontiguousarray(block.T)  # (L, n): each column contiguous
     raw_len = length - 1
-    nxt = cols[0].astype(np.int16)
-    dec = np.empty((raw_len, n), dtype=np.uint8)
-    is_code = np.empty(n, dtype=bool)
+    # Follow every frame's chain of COBS code bytes one column at a time: column j is a
+    # code byte where the chain arrives (nxt == j), and the chain then jumps by its value.
+    # A code byte stands for a 0x00 of the data (the block is < 254 bytes, so no 0xFF
+    # code can be valid: it would reach past the end and fail the final check).
+    jump = block.astype(np.int16)
+    jump += np.arange(length, dtype=np.int16)
+    is_code = np.zeros((n, length), dtype=bool)
+    nxt = jump[:, 0].copy()
     for j in range(1, length):
-        col = cols[j]
-        np.equal(nxt, j, out=is_code)
-        np.copyto(dec[j - 1], col)
-        dec[j - 1][is_code] = 0
-        np.copyto(nxt, col.astype(np.int16) + j, where=is_code)
+        column = is_code[:, j]
+        np.equal(nxt, j, out=column)
+        np.copyto(nxt, jump[:, j], where=column)
     cobs_ok = nxt == length
-    n_cobs_bad = n - int(np.count_nonzero(cobs_ok))
-    counters.cobs += n_cobs_bad
+    n_cobs_ok = int(np.count_nonzero(cobs_ok))
+    counters.cobs += n - n_cobs_ok
     if raw_len < MIN_RAW:
-        counters.length += n - n_cobs_bad
+        counters.length += n_cobs_ok
         return
+    width = raw_len + (raw_len & 1)  # whole 16-bit CRC words
+    dec = np.zeros((n, width), dtype=np.uint8)
+    keep = is_code[:, 1:].view(np.uint8) - np.uint8(1)  # 0xFF for data bytes, 0 for code bytes
+    np.bitwise_and(block[:, 1:], keep, out=dec[:, :raw_len])
     crc = np.full(n, 0xFFFF, dtype=np.uint16)
-    k = 0
-    while k + 1 < raw_len:
-        word = (dec[k].astype(np.uint16) << 8) | dec[k + 1]
-        crc = _T16[crc ^ word]
-        k += 2
-    if k < raw_len:
-        crc = (crc << 8) ^ _T8[(crc >> 8) ^ dec[k]]
+    words = dec[:, : 2 * (raw_len // 2)].view(">u2")
+    for k in range(words.shape[1]):
+        np.bitwise_xor(crc, words[:, k], out=crc)
+        np.take(_T16, crc, out=crc)
+    if raw_len & 1:
+        crc = (crc << 8) ^ _T8[(crc >> 8) ^ dec[:, raw_len - 1]]
     crc_ok = cobs_ok & (crc == 0)
-    counters.crc += int(np.count_nonzero(cobs_ok)) - int(np.count_nonzero(crc_ok))
-    msg_id = dec[0]
-    flags = dec[1]
-    compat = crc_ok & ((flags & FLAGS_INCOMPATIBLE) == 0)
-    counters.incompatible += int(np.count_nonzero(crc_ok)) - int(np.count_nonzero(compat))
+    n_crc_ok = int(np.count_nonzero(crc_ok))
+    counters.crc += n_cobs_ok - n_crc_ok
+    msg_id = dec[:, 0]
+    compat = crc_ok & ((dec[:, 1] & FLAGS_INCOMPATIBLE) == 0)
+    n_compat = int(np.count_nonzero(compat))
+    counters.incompatible += n_crc_ok - n_compat
     known = compat & _KNOWN[msg_id]
-    counters.unknown_id += int(np.count_nonzero(compat)) - int(np.count_nonzero(known))
+    n_known = int(np.count_nonzero(known))
+    counters.unknown_id += n_compat - n_known
     payload_len = raw_len - MIN_RAW
     good = known & _PAYLOAD_OK[msg_id, payload_len]
-    counters.length += int(np.count_nonzero(known)) - int(np.count_nonzero(good))
-    counters.frames += int(np.count_nonzero(good))
-    if not good.any():
+    n_good = int(np.count_nonzero(good))
+    counters.length += n_known - n_good
+    counters.frames += n_good
+    if not n_good:
         return
-    seq = dec[2].astype(np.uint16) | (dec[3].astype(np.uint16) << 8)
-    for mid in np.unique(msg_id[good]).tolist():
-        rows = np.flatnonzero(good & (msg_id == mid))
-        cls = BY_ID[mid]
-        payload = np.ascontiguousarray(dec[4 : 4 + payload_len, rows].T)
-        values = payload.view(_dtype(cls, payload_len)).reshape(len(rows)) if payload_len else None
-        table = {"index": seg_index[rows], "seq": seq[rows], "flags": flags[rows]}
-        if cls.FIELDS and cls.PAYLOAD_MIN == cls.PAYLOAD_MAX:
-            table["_payload"] = payload
-        elif cls.FIELDS:
-            padded = np.zeros((len(rows), cls.PAYLOAD_MAX), dtype=np.uint8)
-            padded[:, :payload_len] = payload
-            table["_payload_var"] = padded
-            table["_len"] = np.full(len(rows), payload_len, dtype=np.uint8)
-        var = _variable_field(cls)
-        for fname, _, _ in cls.FIELDS:
-            if var and fname == var[0]:
-                padded = np.zeros((len(rows), var[1]), dtype=np.uint8)
-                got = values[fname]
-                padded[:, : got.shape[1]] = got
-                table[fname] = padded
-                table[fname + "_len"] = np.full(len(rows), got.shape[1], dtype=np.uint8)
-            else:
-                table[fname] = np.array(values[fname])
-        parts.setdefault(cls.NAME, []).append(table)
+    ids = np.unique(msg_id[good]).tolist()
+    for mid in ids:
+        if n_good == n and len(ids) == 1:
+            rows, index = dec, seg_index
+        else:
+            sel = good if len(ids) == 1 else good & (msg_id == mid)
+            rows, index = dec[sel], seg_index[sel]
+        parts.setdefault(mid, []).append((index, rows, payload_len))
+
+
+def _table(cls, chunks: list) -> dict[str, np.ndarray]:
+    width = max(c[1].shape[1] for c in chunks)
+    if cls.PAYLOAD_MIN != cls.PAYLOAD_MAX:
+        width = MIN_RAW + cls.PAYLOAD_MAX + 1  # room for the longest, zero-padded
+        chunks = [(i, np.pad(r, ((0, 0), (0, width - r.shape[1]))), n) for i, r, n in chunks]
+    index = np.concatenate([c[0] for c in chunks]) if len(chunks) > 1 else chunks[0][0]
+    rows = np.concatenate([c[1] for c in chunks]) if len(chunks) > 1 else chunks[0][1]
+    plen = np.concatenate([np.full(len(c[0]), c[2], dtype=np.uint8) for c in chunks])
+    if len(chunks) > 1 and np.any(np.diff(index) < 0):
+        order = np.argsort(index, kind="stable")
+        index, rows, plen = index[order], rows[order], plen[order]
+    if cls.PAYLOAD_MIN != cls.PAYLOAD_MAX:
+        # the CRC of a shorter frame sits where the variable field continues: clear it
+        cols = np.arange(width)
+        rows = np.where(cols[None, :] < (4 + plen.astype(np.int64))[:, None], rows, 0).astype(np.uint8)
+    rows = np.ascontiguousarray(rows)
+    values = rows.view(_row_dtype(cls, width)).reshape(len(index))
+    table = {"index": index, "seq": values["seq"], "flags": values["flags"], "_rows": rows, "_len": plen}
+    for fname, _, _ in cls.FIELDS:
+        table[fname] = values[fname]
+    var = _variable_field(cls)
+    if var:
+        table[var[0] + "_len"] = plen - np.uint8(cls.PAYLOAD_MIN)
+    return table
 
 
 def decode_capture_arrays(data: bytes) -> CaptureArrays:
@@ -191,7 +214,7 @@ def decode_capture_arrays(data: bytes) -> CaptureArrays:
         counters.truncated += 1
     counters.oversize += int(np.count_nonzero(lengths > MAX_ENCODED))
     in_range = np.flatnonzero((lengths > 0) & (lengths <= MAX_ENCODED))
-    parts: dict[str, list] = {}
+    parts: dict[int, list] = {}
     if len(in_range):
         by_length = np.argsort(lengths[in_range], kind="stable")
         ordered = in_range[by_length]
@@ -203,11 +226,7 @@ def decode_capture_arrays(data: bytes) -> CaptureArrays:
             for c0 in range(0, len(group), CHUNK_FRAMES):
                 sel = group[c0 : c0 + CHUNK_FRAMES]
                 _decode_group(windows[starts[sel]], sel, counters, parts)
-    tables = {}
-    for name, chunks in parts.items():
-        merged = {key: np.concatenate([c[key] for c in chunks]) for key in chunks[0]}
-        order = np.argsort(merged["index"], kind="stable")
-        tables[name] = {key: col[order] for key, col in merged.items()}
+    tables = {BY_ID[mid].NAME: _table(BY_ID[mid], chunks) for mid, chunks in sorted(parts.items())}
     return CaptureArrays(counters, tables)
 
 
