@@ -27,20 +27,25 @@ import numpy as np
 STATUS_LLS_RANK = 1  # rank-deficient or ill-conditioned leg set: no LLS pose
 
 
-def lls_terms(geom_floats, legs, gamma, phis, cos, sin):
+def leg_geometry(geom_floats, legs):
+    """(a_x, a_y, b_x, b_y) of each used leg, as plain floats."""
+    a, b = geom_floats
+    return tuple((a[2 * k], a[2 * k + 1], b[2 * k], b[2 * k + 1]) for k in legs)
+
+
+def lls_terms(leg_geoms, gamma, phis, cos, sin):
     """Normal-equation sums for one leg set, written once for floats and arrays.
 
-    ``legs``: 0-based leg indices; ``gamma``, ``phis[k]``: radians.
-    Returns (s_xx, s_xy, s_yy, c_x, c_y) of Σ n nᵀ and Σ n (n·q).
+    ``leg_geoms``: ``leg_geometry`` of the used legs; ``phis``: their angles, same
+    order; radians. Returns (s_xx, s_xy, s_yy, c_x, c_y) of Σ n nᵀ and Σ n (n·q).
     """
-    a, b = geom_floats
     cg, sg = cos(gamma), sin(gamma)
     sxx = sxy = syy = cx = cy = 0.0
-    for k in legs:
-        nx, ny = -sin(phis[k]), cos(phis[k])
+    for (ax, ay, bx, by), phi in zip(leg_geoms, phis):
+        nx, ny = -sin(phi), cos(phi)
         # q_k = a_k − R(gamma) b_k
-        qx = a[2 * k] - (cg * b[2 * k] - sg * b[2 * k + 1])
-        qy = a[2 * k + 1] - (sg * b[2 * k] + cg * b[2 * k + 1])
+        qx = ax - (cg * bx - sg * by)
+        qy = ay - (sg * bx + cg * by)
         nq = nx * qx + ny * qy
         sxx = sxx + nx * nx
         sxy = sxy + nx * ny
@@ -65,6 +70,9 @@ def lls_solve_terms(sxx, sxy, syy, cx, cy):
     return x, y, lmax, lmin
 
 
+_BLOCK = 8192  # samples per block: keeps the ~60 temporaries of a block in cache
+
+
 def lls_batch(geom, gamma_rad, phi_rad, legs, cond_limit: float):
     """Batch LLS pose. ``gamma_rad`` (N,), ``phi_rad`` (N, 3), ``legs`` 0-based, ≥ 2.
 
@@ -76,20 +84,37 @@ def lls_batch(geom, gamma_rad, phi_rad, legs, cond_limit: float):
         raise ValueError(f"LLS needs at least two distinct legs, got {legs}")
     gamma = np.asarray(gamma_rad, dtype=float)
     phi = np.asarray(phi_rad, dtype=float)
-    phis = [phi[..., k] for k in range(phi.shape[-1])]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x, y, lmax, lmin = lls_solve_terms(*lls_terms(geom._floats, legs, gamma, phis, np.cos, np.sin))
-        cond = lmax / lmin
-    bad = ~((cond > 0.0) & (cond <= cond_limit)) | ~np.isfinite(x) | ~np.isfinite(y)
-    x = np.where(bad, np.nan, x)
-    y = np.where(bad, np.nan, y)
-    status = np.where(bad, STATUS_LLS_RANK, 0).astype(np.uint32)
-    return x, y, np.where(np.isfinite(cond), cond, np.inf), status
+    if gamma.ndim != 1:
+        x, y, cond, status = lls_batch(geom, gamma.reshape(-1), phi.reshape(-1, phi.shape[-1]), legs, cond_limit)
+        return x.reshape(gamma.shape), y.reshape(gamma.shape), cond.reshape(gamma.shape), status.reshape(gamma.shape)
+    n = gamma.shape[0]
+    leg_geoms = leg_geometry(geom._floats, legs)
+    x = np.empty(n)
+    y = np.empty(n)
+    cond = np.empty(n)
+    for lo in range(0, n, _BLOCK):
+        hi = min(lo + _BLOCK, n)
+        phis = [phi[lo:hi, k] for k in legs]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bx, by, lmax, lmin = lls_solve_terms(*lls_terms(leg_geoms, gamma[lo:hi], phis, np.cos, np.sin))
+            np.divide(lmax, lmin, out=cond[lo:hi])
+        x[lo:hi] = bx
+        y[lo:hi] = by
+    with np.errstate(invalid="ignore"):
+        bad = ~((cond > 0.0) & (cond <= cond_limit)) | ~np.isfinite(x) | ~np.isfinite(y)
+    x[bad] = np.nan
+    y[bad] = np.nan
+    cond[~np.isfinite(cond)] = np.inf
+    status = bad.astype(np.uint32) * np.uint32(STATUS_LLS_RANK)
+    return x, y, cond, status
 
 
-def lls_float(geom_floats, legs, gamma_rad: float, phis_rad, cond_limit: float):
-    """Streaming LLS pose for one sample in plain floats: (x_mm, y_mm, cond, status)."""
-    sxx, sxy, syy, cx, cy = lls_terms(geom_floats, legs, gamma_rad, phis_rad, math.cos, math.sin)
+def lls_float(leg_geoms, gamma_rad: float, phis_rad, cond_limit: float):
+    """Streaming LLS pose for one sample in plain floats: (x_mm, y_mm, cond, status).
+
+    ``leg_geoms`` from ``leg_geometry``; ``phis_rad`` the used legs' angles in that order.
+    """
+    sxx, sxy, syy, cx, cy = lls_terms(leg_geoms, gamma_rad, phis_rad, math.cos, math.sin)
     try:
         x, y, lmax, lmin = lls_solve_terms(sxx, sxy, syy, cx, cy)
         cond = lmax / lmin

@@ -36,7 +36,7 @@ from hil.estimation.accel import (
 from hil.estimation.complementary import ComplementaryFilter, complementary_batch
 from hil.estimation.config import BODIES, EstimatorConfig
 from hil.estimation.kalman import KalmanAngleFilter, kalman_batch
-from hil.estimation.lls import STATUS_LLS_RANK, lls_batch, lls_float
+from hil.estimation.lls import STATUS_LLS_RANK, leg_geometry, lls_batch, lls_float
 from hil.kinematics.planar_3rpr import forward_nr_float
 from hil.rig import Rig, pot_to_length_mm
 
@@ -225,7 +225,16 @@ class StreamingEstimator:
             self._filters = [KalmanAngleFilter(config.kalman_q[j], config.kalman_r[j], config.kalman_p0) for j in range(4)]
         else:
             self._filters = None
-        self._sets = [(leg_set_name(s), tuple(k - 1 for k in s)) for s in config.lls_leg_sets]
+        # Per body: IMU index, eq. (3) coefficients, counts → g, gyro LSB, filter step.
+        self._bodies = []
+        for j in range(4):
+            up, r0, r1, r2, alsb, glsb = self._coef[j]
+            step = None if self._filters is None else self._filters[j].update
+            self._bodies.append((self._imu_idx[j], up, r0, r1, r2, alsb / 9.80665, glsb, step))
+        self._sets = [
+            (leg_set_name(s), tuple(k - 1 for k in s), leg_geometry(self._geom_floats, [k - 1 for k in s]))
+            for s in config.lls_leg_sets
+        ]
         self._lim = [tuple(map(float, row)) for row in rig.length_limits_mm()]
         self._full = [2**a.adc_bits - 1 for a in rig.actuators]
         self._last_t = None
@@ -246,28 +255,28 @@ class StreamingEstimator:
         self._last_t = int(t_us)
         acc, rate, filt = [], [], []
         finite = True
-        for j in range(4):
-            up, r0, r1, r2, alsb, glsb = self._coef[j]
-            s = imu_raw[self._imu_idx[j]]
+        min_g = self._min_g
+        for idx, up, r0, r1, r2, g_per_count, glsb, step in self._bodies:
+            s = imu_raw[idx]
             a0, a1, a2 = float(s[0]), float(s[1]), float(s[2])
             fbx = a0 * r0[0] + a1 * r0[1] + a2 * r0[2]
             fby = a0 * r1[0] + a1 * r1[1] + a2 * r1[2]
-            if not math.sqrt(fbx * fbx + fby * fby) * (alsb / 9.80665) >= self._min_g:
+            if not math.sqrt(fbx * fbx + fby * fby) * g_per_count >= min_g:
                 status |= STATUS_ACCEL_INVALID
             phi_acc = eq3_angle_deg(up, fbx, fby, math.atan2)
             w = (float(s[3]) * r2[0] + float(s[4]) * r2[1] + float(s[5]) * r2[2]) * glsb
             finite = finite and abs(phi_acc) < math.inf and abs(w) < math.inf
             acc.append(phi_acc)
             rate.append(w)
-            filt.append(phi_acc if self._filters is None else self._filters[j].update(phi_acc, w, dt))
+            filt.append(phi_acc if step is None else step(phi_acc, w, dt))
         if not finite:
             status |= STATUS_NAN_INPUT
         gamma_deg = filt[3]
         gamma = gamma_deg * DEG_TO_RAD
         phis = (filt[0] * DEG_TO_RAD, filt[1] * DEG_TO_RAD, filt[2] * DEG_TO_RAD)
         lls = {}
-        for name, legs in self._sets:
-            x, y, cond, st = lls_float(self._geom_floats, legs, gamma, phis, cfg.lls_cond_limit)
+        for name, legs, leg_geoms in self._sets:
+            x, y, cond, st = lls_float(leg_geoms, gamma, [phis[k] for k in legs], cfg.lls_cond_limit)
             L = _lengths(self._geom_floats, x, y, gamma, math.cos, math.sin, math.sqrt)
             for k in range(3):
                 if not self._lim[k][0] <= L[k] <= self._lim[k][1]:

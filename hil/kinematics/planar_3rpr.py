@@ -174,6 +174,7 @@ def point_kinematics(geom: Planar3RPR, pose, pose_dot, pose_ddot, body, point_bo
 # --- direct kinematics: Newton-Raphson -------------------------------------------------
 
 DEFAULT_TOL_MM = 1e-6
+_BLOCK = 8192
 _SINGULAR_LIMIT = 1e-9  # |det J| / (product of row norms): the legs' constraint lines nearly concurrent
 
 
@@ -238,6 +239,16 @@ def forward_nr(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: fl
     lengths = np.asarray(lengths, dtype=float)
     guess = np.asarray(guess, dtype=float)
     shape = np.broadcast_shapes(lengths.shape[:-1], guess.shape[:-1])
+    size = math.prod(shape)
+    if size > 2 * _BLOCK:
+        # Blocks of samples keep the temporaries in cache (about 2x faster on large batches).
+        L = np.broadcast_to(lengths, shape + (3,)).reshape(-1, 3)
+        G = np.broadcast_to(guess, shape + (3,)).reshape(-1, 3)
+        parts = [forward_nr(geom, L[i : i + _BLOCK], G[i : i + _BLOCK], iterations, tol_mm) for i in range(0, size, _BLOCK)]
+        pose = np.concatenate([p[0] for p in parts]).reshape(shape + (3,))
+        done = np.concatenate([p[1] for p in parts]).reshape(shape)
+        steps = np.concatenate([p[2] for p in parts]).reshape(shape)
+        return pose, done, steps
     rho = [np.broadcast_to(lengths[..., k], shape) for k in range(3)]
     x = np.array(np.broadcast_to(guess[..., 0], shape), dtype=float)
     y = np.array(np.broadcast_to(guess[..., 1], shape), dtype=float)

@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from hil.estimation.lls import STATUS_LLS_RANK, lls_batch, lls_float
+from hil.estimation.lls import STATUS_LLS_RANK, leg_geometry, lls_batch, lls_float
 from hil.kinematics.planar_3rpr import inverse
 
 
@@ -61,7 +61,9 @@ def test_lls_equals_the_papers_stacked_3d_moore_penrose_solution(rig, legs):
         ref = paper_lls(rig.mechanism, poses[i, 2], phi_noisy[i], legs)
         assert ref[2] == pytest.approx(0, abs=1e-9)
         np.testing.assert_allclose([x[i], y[i]], ref[:2], atol=1e-9)
-        fx, fy, _, st = lls_float(rig.mechanism._floats, legs, float(poses[i, 2]), [float(p) for p in phi_noisy[i]], 1e4)
+        fx, fy, _, st = lls_float(
+            leg_geometry(rig.mechanism._floats, legs), float(poses[i, 2]), [float(phi_noisy[i, k]) for k in legs], 1e4
+        )
         np.testing.assert_allclose([fx, fy], [x[i], y[i]], rtol=0, atol=1e-9)
 
 
@@ -74,7 +76,7 @@ def test_parallel_legs_are_rank_deficient_and_give_no_pose(rig):
     # Three legs that are all parallel (antiparallel counts too) are just as deficient.
     x3, _, _, s3 = lls_batch(rig.mechanism, gamma, phi, (0, 1, 2), 1e4)
     assert s3[0] == STATUS_LLS_RANK and np.isnan(x3[0])
-    assert lls_float(rig.mechanism._floats, (0, 1), 0.3, [0.4, 0.4, 0.4], 1e4)[3] == STATUS_LLS_RANK
+    assert lls_float(leg_geometry(rig.mechanism._floats, (0, 1)), 0.3, [0.4, 0.4], 1e4)[3] == STATUS_LLS_RANK
     nan_in = lls_batch(rig.mechanism, np.array([np.nan]), phi[2:], (0, 1), 1e4)
     assert nan_in[3][0] == STATUS_LLS_RANK and np.isnan(nan_in[0][0])
     with pytest.raises(ValueError):
