@@ -112,6 +112,7 @@ def render(rig, config: EstimatorConfig, control: ActuatorParams, rig_name: str)
         f"#define RIG_ACTUATOR_STROKE_UM {array([round(a.stroke_mm * 1000) for a in acts], lambda v: f'{v}L')}",
         f"#define RIG_ACTUATOR_MIN_LENGTH_MM {array([a.min_length_mm for a in acts])}",
         f"#define RIG_ACTUATOR_MM_PER_COUNT {array([a.stroke_mm / (2**a.adc_bits - 1) for a in acts])}",
+        f"#define RIG_ACTUATOR_UM_PER_COUNT_Q8 {array([round(a.stroke_mm * 1000 / (2**a.adc_bits - 1) * 256) for a in acts], lambda v: f'{v}L')}",
         "/* Speed limit: drive d commands d / 127 * max_speed_mm_s (the plant's actuator model), so",
         " * the cap 127 * limit / max_speed keeps every leg within max_speed_mm_s; the rig file's",
         " * max_speed_mm_s is the limit. */",

@@ -149,6 +149,8 @@ static void start_streaming(void)
     run.next_due_us = now + config.period_us;
     run.work_end_us = now;
     run.streaming = true;
+    /* rows without IMU reads have no bus time to hide the conversions behind */
+    pots_set_continuous(!work_mode_reads_imus(config.work_mode));
 }
 
 static void handle_frame(const proto_frame_t *frame)
@@ -268,6 +270,9 @@ static void sample(uint32_t t_us, bool overran)
     bool read_pots = work_mode_reads_pots(mode) && (mask & SENSOR_MASK_POTS);
     bool read_imus = work_mode_reads_imus(mode);
 
+    if (read_pots) {
+        pots_start(); /* converts while the IMUs are read (no effect when continuous) */
+    }
     uint8_t valid = 0;
     if (read_imus) {
         for (uint8_t i = 0; i < IMU_COUNT; i++) {
@@ -277,18 +282,17 @@ static void sample(uint32_t t_us, bool overran)
         }
     }
     if (read_pots) {
-        pots_latest(s.pot);
+        pots_read(s.pot);
     }
 
     /* Row 1's "length measurement": raw counts scaled to lengths (architecture:
      * length_mm = min_length_mm + raw / 1023 * stroke_mm), here in micrometres. */
-    static const float min_mm[MOTOR_COUNT] = RIG_ACTUATOR_MIN_LENGTH_MM;
-    static const float mm_per_count[MOTOR_COUNT] = RIG_ACTUATOR_MM_PER_COUNT;
+    static const int32_t min_um[MOTOR_COUNT] = RIG_ACTUATOR_MIN_LENGTH_UM;
+    static const int32_t um_per_count_q8[MOTOR_COUNT] = RIG_ACTUATOR_UM_PER_COUNT_Q8;
     int32_t length_um[MOTOR_COUNT];
-    float length_mm[MOTOR_COUNT];
     for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
-        length_mm[i] = min_mm[i] + (float)s.pot[i] * mm_per_count[i];
-        length_um[i] = (int32_t)(length_mm[i] * 1000.0f + 0.5f);
+        /* integer micrometres for the controller (Q8 scale: < 2 um error over the stroke) */
+        length_um[i] = min_um[i] + (int32_t)(((uint32_t)s.pot[i] * (uint32_t)um_per_count_q8[i] + 128u) >> 8);
     }
 
     if (work_mode_controls(mode) && read_pots && run.targets_set && !run.watchdog_stopped) {
@@ -353,6 +357,12 @@ static void sample(uint32_t t_us, bool overran)
             }
         }
         if (work_mode_nr(mode) && read_pots) {
+            static const float min_mm[MOTOR_COUNT] = RIG_ACTUATOR_MIN_LENGTH_MM;
+            static const float mm_per_count[MOTOR_COUNT] = RIG_ACTUATOR_MM_PER_COUNT;
+            float length_mm[MOTOR_COUNT];
+            for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
+                length_mm[i] = min_mm[i] + (float)s.pot[i] * mm_per_count[i]; /* as hil.rig.pot_to_length_mm */
+            }
             pose_t pose;
             nr_track_update(&nr_track, length_mm, &pose);
             onboard.pose[0] = pose.x_mm;

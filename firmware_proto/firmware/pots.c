@@ -8,7 +8,9 @@
 
 static volatile uint16_t results[POT_COUNT];
 static volatile uint8_t channel;
-static volatile uint8_t rounds_done;
+static volatile uint8_t rounds_done; /* saturating count of complete rounds */
+static volatile bool converting;
+static volatile bool continuous;
 
 static void start_channel(uint8_t index)
 {
@@ -28,9 +30,21 @@ ISR(ADC_vect)
         if (rounds_done < 255u) {
             rounds_done++;
         }
+        if (!continuous) {
+            channel = 0;
+            converting = false;
+            return;
+        }
     }
     channel = index;
     start_channel(index);
+}
+
+static void start_round(void)
+{
+    converting = true;
+    channel = 0;
+    start_channel(0);
 }
 
 void pots_init(void)
@@ -39,12 +53,40 @@ void pots_init(void)
     ADCSRB &= (uint8_t)~(1u << MUX5);
     /* ADC clock 16 MHz / 128 = 125 kHz, within the 50-200 kHz band for 10 bits. */
     ADCSRA = (1u << ADEN) | (1u << ADIE) | (1u << ADPS2) | (1u << ADPS1) | (1u << ADPS0);
-    channel = 0;
     rounds_done = 0;
-    start_channel(0);
+    continuous = true;
+    start_round();
 }
 
-void pots_latest(uint16_t out[POT_COUNT])
+void pots_set_continuous(bool on)
+{
+    if (on == continuous) {
+        return;
+    }
+    if (!on) {
+        continuous = false; /* the running round is the last; the ISR then stops */
+        while (converting) {
+        }
+        return;
+    }
+    while (converting) {
+    }
+    continuous = true;
+    start_round();
+}
+
+void pots_start(void)
+{
+    if (continuous) {
+        return;
+    }
+    while (converting) {
+    }
+    ATOMIC_BLOCK(ATOMIC_RESTORESTATE) { rounds_done = 0; }
+    start_round();
+}
+
+void pots_read(uint16_t out[POT_COUNT])
 {
     while (rounds_done == 0) {
     }

@@ -1,18 +1,25 @@
-/* The three leg potentiometers on ADC0-ADC2, converted continuously by an interrupt
- * chain (0, 1, 2, 0, ...; 104 us per conversion at the 125 kHz ADC clock), so a
- * sample never waits for the ADC: it takes each channel's latest conversion, at
- * most 3 x 104 us old. */
+/* The three leg potentiometers on ADC0-ADC2 (104 us per conversion at the 125 kHz
+ * ADC clock), converted by an interrupt chain in one of two ways:
+ *   per sample: a round of the three channels starts with the sample and runs while
+ *     the IMUs are read on the bus (work modes that read IMUs), fresh and free;
+ *   continuous: rounds follow each other (modes without IMUs, which have no bus time
+ *     to hide the conversions behind); a sample takes the latest round, at most
+ *     3 x 104 us old. */
 #ifndef POTS_H
 #define POTS_H
 
+#include <stdbool.h>
 #include <stdint.h>
 
 #define POT_COUNT 3u
 
-/* Starts the conversion chain (interrupts must be enabled for it to run). */
 void pots_init(void);
-/* Copies the latest raw 10-bit value of each channel; waits only before the first
- * full round after boot. */
-void pots_latest(uint16_t out[POT_COUNT]);
+/* Selects continuous conversion (true) or one round per pots_start (false). */
+void pots_set_continuous(bool continuous);
+/* Per-sample mode: starts a round (no effect in continuous mode). */
+void pots_start(void);
+/* Copies the raw 10-bit values of the round started by pots_start (waiting for it),
+ * or of the latest complete round in continuous mode. */
+void pots_read(uint16_t out[POT_COUNT]);
 
 #endif

@@ -45,6 +45,7 @@
 #define RIG_ACTUATOR_STROKE_UM { 100000L, 100000L, 100000L }
 #define RIG_ACTUATOR_MIN_LENGTH_MM { 168.0f, 168.0f, 168.0f }
 #define RIG_ACTUATOR_MM_PER_COUNT { 0.0977517107f, 0.0977517107f, 0.0977517107f }
+#define RIG_ACTUATOR_UM_PER_COUNT_Q8 { 25024L, 25024L, 25024L }
 /* Speed limit: drive d commands d / 127 * max_speed_mm_s (the plant's actuator model), so
  * the cap 127 * limit / max_speed keeps every leg within max_speed_mm_s; the rig file's
  * max_speed_mm_s is the limit. */
