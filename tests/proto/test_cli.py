@@ -1,0 +1,73 @@
+"""`hil proto decode` on clean and corrupted captures, and `hil bench proto` wiring."""
+
+import json
+import subprocess
+import sys
+
+from firmware_proto import StreamDecoder, encode_frame, messages
+from hil.cli import main
+
+
+def _capture(tmp_path, data: bytes):
+    path = tmp_path / "capture.bin"
+    path.write_bytes(data)
+    return path
+
+
+def test_decode_prints_one_json_line_per_message_and_a_summary(tmp_path, capsys):
+    data = b"".join(encode_frame(messages.Sample(t_us=2000 * i, pot=(1, 2, 3)), i) for i in range(5))
+    data += encode_frame(messages.Log(level=1, text="héllo".encode()), 5)
+    assert main(["proto", "decode", str(_capture(tmp_path, data))]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [line["msg"] for line in lines[:-1]] == ["SAMPLE"] * 5 + ["LOG"]
+    assert lines[2]["fields"]["t_us"] == 4000 and lines[2]["seq"] == 2 and lines[2]["fields"]["pot"] == [1, 2, 3]
+    assert lines[5]["fields"]["text"] == "héllo"
+    summary = lines[-1]["summary"]
+    assert summary["frames"] == 6 and summary["errors"] == 0 and summary["bytes"] == len(data)
+    assert summary["messages"] == {"SAMPLE": 5, "LOG": 1}
+
+
+def test_decode_counts_corruption_and_keeps_every_intact_frame(tmp_path, capsys):
+    frames = [encode_frame(messages.Ping(i), i) for i in range(50)]
+    data = bytearray(b"".join(frames))
+    data[len(frames[0]) + 3] ^= 0x20  # frame 1: CRC error
+    data[10 * len(frames[0]) : 10 * len(frames[0])] = bytes(range(1, 256)) * 3  # oversize garbage run
+    data += b"\x07\x01\x02"  # truncated tail
+    path = _capture(tmp_path, bytes(data))
+    assert main(["proto", "decode", str(path)]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    seqs = [line["seq"] for line in lines[:-1]]
+    # frame 1 fails its CRC; the garbage run swallows frame 10 (no delimiter between them)
+    assert seqs == [0] + list(range(2, 10)) + list(range(11, 50))
+    s = lines[-1]["summary"]
+    assert (s["crc"], s["oversize"], s["truncated"], s["frames"]) == (1, 1, 1, 48)
+    decoder = StreamDecoder()
+    decoder.feed(bytes(data))
+    decoder.flush()
+    assert {k: s[k] for k in decoder.counters.as_dict()} == decoder.counters.as_dict()
+
+
+def test_decode_filters_messages_and_reports_a_missing_file(tmp_path, capsys):
+    data = encode_frame(messages.Ping(1), 0) + encode_frame(messages.Log(0, b"x"), 1)
+    assert main(["proto", "decode", str(_capture(tmp_path, data)), "--only", "log"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2 and json.loads(lines[0])["msg"] == "LOG"
+    assert main(["proto", "decode", str(tmp_path / "missing.bin")]) == 2
+    assert "missing.bin: cannot read capture" in capsys.readouterr().err
+
+
+def test_decode_reads_stdin(tmp_path):
+    data = encode_frame(messages.Pong(1, 2), 9)
+    result = subprocess.run([sys.executable, "-m", "hil", "proto", "decode", "-", "--summary-only"], input=data,
+                            capture_output=True, check=True)
+    assert json.loads(result.stdout)["summary"]["messages"] == {"PONG": 1}
+
+
+def test_bench_proto_reports_every_path(monkeypatch):
+    from hil.bench import proto
+
+    result = proto.run(frames=2000, bulk_frames=4000, repeats=1)
+    for key in ("python_stream_decode_fps", "python_bulk_decode_fps", "c_decode_fps", "c_encode_fps",
+                "python_encode_fps"):
+        assert result[key] > 0
+    assert result["sample_wire_bytes"] == 70
