@@ -380,7 +380,7 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
     g_norm = float(np.linalg.norm(gravity))
     if not 9.0 <= g_norm <= 10.5:
         mech_t.fail("gravity_base", f"|g| = {g_norm:.3f} m/s², expected about 9.81 (unit is m/s²)")
-    if math.hypot(gravity[0], gravity[1]) < 1.0:
+    if getattr(kind, "planar", False) and math.hypot(gravity[0], gravity[1]) < 1.0:
         mech_t.fail(
             "gravity_base",
             "gravity is (almost) normal to the mechanism plane: the accelerometer angle "

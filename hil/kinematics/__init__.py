@@ -7,7 +7,7 @@ Adding the spatial 3-RPS, 3-RRS, the tripod or a 6-UPS platform means adding a
 module with one registered class; the rig loader and the pipeline stay as they are.
 
 A kind class provides:
-- ``kind`` (str), ``pose_names`` (edge units, e.g. ``("x_mm", "y_mm", "gamma_deg")``),
+- ``kind`` (str), ``planar`` (bool: the rig loader then requires in-plane gravity), ``pose_names`` (edge units, e.g. ``("x_mm", "y_mm", "gamma_deg")``),
   ``body_names`` (bodies IMUs may sit on), ``n_actuators``;
 - ``from_table(reader)``: build the geometry from the ``[mechanism]`` table through a
   validating reader (see ``hil.rig.TableReader``), raising ``RigFileError`` on bad keys.

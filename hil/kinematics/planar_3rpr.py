@@ -31,6 +31,7 @@ class Planar3RPR:
     platform_joints_mm: np.ndarray  # (3, 2): 2p_2J_k,2
 
     kind = "planar_3rpr"
+    planar = True  # bodies turn about the plane normal; eq. (3) needs in-plane gravity
     pose_names = ("x_mm", "y_mm", "gamma_deg")
     body_names = BODY_NAMES
     n_actuators = 3

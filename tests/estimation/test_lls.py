@@ -96,3 +96,29 @@ def test_monte_carlo_fusion_of_the_third_leg_lowers_position_error(rig):
         assert np.all(st == 0)
         err[legs] = np.sqrt(np.mean((x - poses[:, 0]) ** 2 + (y - poses[:, 1]) ** 2))
     assert err[(0, 1, 2)] < 0.8 * err[(0, 2)], err
+
+
+from hypothesis import assume, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from hil.kinematics.planar_3rpr import Planar3RPR  # noqa: E402
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    base=st.lists(st.floats(-300, 300), min_size=6, max_size=6),
+    plat=st.lists(st.floats(-80, 80), min_size=4, max_size=4),
+    pose=st.tuples(st.floats(-200, 200), st.floats(-200, 200), st.floats(-3.1, 3.1)),
+    legs=st.sampled_from(LEG_SETS),
+)
+def test_random_rigs_noise_free_lls_is_exact_or_flagged(base, plat, pose, legs):
+    geom = Planar3RPR(np.reshape(base, (3, 2)), np.array([[0.0, 0.0], plat[:2], plat[2:]]))
+    pose = np.array([pose])
+    lengths, phi, _ = inverse(geom, pose)
+    assume(lengths.min() > 1.0)
+    x, y, cond, status = lls_batch(geom, pose[:, 2], phi, legs, 1e4)
+    if status[0]:
+        assert status[0] == STATUS_LLS_RANK and np.isnan(x[0]) and cond[0] > 1e4
+    else:
+        # Error bound from conditioning: 1e4 × rounding of mm-sized coordinates.
+        assert np.hypot(x[0] - pose[0, 0], y[0] - pose[0, 1]) < 1e-9 * max(1.0, cond[0]) * (1 + np.abs(base).max())

@@ -139,3 +139,43 @@ def test_unreadable_and_invalid_toml_are_rig_file_errors(tmp_path):
     bad.write_text("[rig\nname=")
     with pytest.raises(RigFileError, match="not valid TOML"):
         load_rig(bad)
+
+
+def test_a_new_mechanism_kind_loads_through_the_same_rig_loader():
+    # A spatial kind (here a toy tripod) only registers a class; rig.py is untouched.
+    from dataclasses import dataclass
+
+    from hil.kinematics import MECHANISM_KINDS, register_kind
+
+    @dataclass(frozen=True)
+    class ToyTripod:
+        base_radius_mm: float
+        kind = "toy_tripod_for_test"
+        planar = False
+        pose_names = ("z_mm", "roll_deg", "pitch_deg")
+        body_names = ("leg1", "leg2", "leg3", "platform")
+        n_actuators = 3
+
+        @classmethod
+        def from_table(cls, reader):
+            return cls(reader.number("base_radius_mm", lo=0.0, lo_open=True))
+
+    register_kind(ToyTripod)
+    try:
+        text = PAPER.read_text()
+        mech_start = text.index("[mechanism]")
+        mech_end = text.index("[[actuators]]")
+        ws_start = text.index("[workspace]")
+        text = (
+            text[:mech_start]
+            + '[mechanism]\nkind = "toy_tripod_for_test"\ngravity_base = [0.0, 0.0, -9.80665]\nbase_radius_mm = 120.0\n\n'
+            + text[mech_end:ws_start]
+            + "[workspace]\nz_mm = [200.0, 300.0]\nroll_deg = [-20.0, 20.0]\npitch_deg = [-20.0, 20.0]\n"
+        )
+        rig = loads_rig(text, "tripod.toml")
+        assert rig.mechanism == ToyTripod(120.0)
+        assert rig.workspace["roll_deg"] == (-20.0, 20.0)
+        with pytest.raises(RigFileError, match="workspace.pitch_deg: missing"):
+            loads_rig(text.replace("pitch_deg = [-20.0, 20.0]\n", ""), "tripod.toml")
+    finally:
+        MECHANISM_KINDS.pop("toy_tripod_for_test")
