@@ -223,7 +223,17 @@ def _fit_homography(px, mm, source):
     H, _ = cv2.findHomography(px.astype(np.float64), mm.astype(np.float64), 0)
     if H is None or not np.all(np.isfinite(H)):
         raise CalibrationError(f"{source}: points are degenerate (collinear?); no homography")
-    return H / H[2, 2]
+    H = H / H[2, 2]
+    # OpenCV's DLT stops at ~1e-6 relative accuracy; polish on the plane error in mm.
+    sol = least_squares(
+        lambda h: (apply_homography(np.append(h, 1.0).reshape(3, 3), px) - mm).ravel(),
+        H.ravel()[:8],
+        method="lm",
+        x_scale="jac",
+        xtol=1e-15,
+        ftol=1e-15,
+    )
+    return np.append(sol.x, 1.0).reshape(3, 3)
 
 
 def _fit_homography_radial(px, mm, K, H0):
@@ -236,7 +246,7 @@ def _fit_homography_radial(px, mm, K, H0):
         return (apply_homography(H, und) - mm).ravel()
 
     x0 = np.concatenate([H0.ravel()[:8], [0.0, 0.0]])
-    sol = least_squares(residual, x0, method="lm", x_scale="jac")
+    sol = least_squares(residual, x0, method="lm", x_scale="jac", xtol=1e-15, ftol=1e-15)
     H = np.append(sol.x[:8], 1.0).reshape(3, 3)
     return H, np.array([sol.x[8], sol.x[9], 0.0, 0.0, 0.0])
 

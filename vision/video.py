@@ -4,7 +4,8 @@ Timestamps, in order of preference: ``--fps`` (frame i at i / fps), a
 ``VIDEO.timestamps.csv`` sidecar (``frame,t_s``, written by the synthetic camera and
 by recorders), else the container's presentation time (``CAP_PROP_POS_MSEC``).
 
-A frame the decoder cannot produce makes ``VideoCapture.read`` fail while the
+Motion-JPEG AVI files are read frame-exactly through their index (vision.avi_mjpeg);
+other containers go through OpenCV's FFmpeg backend. There, a frame the decoder cannot produce makes ``VideoCapture.read`` fail while the
 stream carries on; such frames are yielded as unreadable (``image is None``) with the
 error, and the next good frame's container time tells how many were lost, so frame
 numbering and timestamps stay aligned with the file.
@@ -21,6 +22,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
+from vision.avi_mjpeg import decode_frame, open_mjpeg_avi
 from vision.errors import VisionError
 
 
@@ -71,13 +73,21 @@ class VideoReader:
         self.path = Path(path)
         if not self.path.is_file():
             raise VisionError(f"{self.path}: no such video file")
-        self.capture = cv2.VideoCapture(str(self.path))
-        if not self.capture.isOpened():
-            raise VisionError(f"{self.path}: OpenCV cannot open this video (unknown container or codec)")
-        self.container_fps = float(self.capture.get(cv2.CAP_PROP_FPS) or 0.0)
-        self.frame_count = int(self.capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-        self.width = int(self.capture.get(cv2.CAP_PROP_FRAME_WIDTH))
-        self.height = int(self.capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
+        self._avi = open_mjpeg_avi(self.path)
+        if self._avi is not None:
+            self.capture = None
+            _, index = self._avi
+            self.container_fps = index.fps
+            self.frame_count = len(index.frames)
+            self.width, self.height = index.width, index.height
+        else:
+            self.capture = cv2.VideoCapture(str(self.path))
+            if not self.capture.isOpened():
+                raise VisionError(f"{self.path}: OpenCV cannot open this video (unknown container or codec)")
+            self.container_fps = float(self.capture.get(cv2.CAP_PROP_FPS) or 0.0)
+            self.frame_count = int(self.capture.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+            self.width = int(self.capture.get(cv2.CAP_PROP_FRAME_WIDTH))
+            self.height = int(self.capture.get(cv2.CAP_PROP_FRAME_HEIGHT))
         self.fps = fps
         self.sidecar = None
         if fps is None and timestamps_path(self.path).is_file():
@@ -112,6 +122,9 @@ class VideoReader:
         return int(round(pos_msec / 1000.0 * rate))
 
     def __iter__(self) -> Iterator[VideoFrame]:
+        if self._avi is not None:
+            yield from self._iter_avi()
+            return
         index = 0
         failures_in_row = 0
         pending_failures = 0
@@ -150,6 +163,19 @@ class VideoReader:
             self.unreadable += 1
             yield VideoFrame(index, self._time_of(index, None), None, "frame missing or undecodable at end of stream")
             index += 1
+
+
+    def _iter_avi(self) -> Iterator[VideoFrame]:
+        buf, index = self._avi
+        try:
+            for i, (offset, size) in enumerate(index.frames):
+                image, error = decode_frame(buf, offset, size)
+                if image is None:
+                    self.unreadable += 1
+                yield VideoFrame(i, self._time_of(i, None), image, error)
+        finally:
+            self._avi = None
+            buf.close()
 
 
 def iter_frames(frames, fps: float | None = None) -> Iterator[VideoFrame]:

@@ -1,0 +1,144 @@
+"""Video files through OpenCV, corrupted files, and the `hil vision` commands."""
+
+import csv
+import json
+import shutil
+
+import cv2
+
+import numpy as np
+import pytest
+
+from hil.cli import main
+from vision.pipeline import read_pose_csv, track
+from vision.synthetic import Effects, SyntheticCamera, load_truth, render_video, workspace_trajectory
+from vision.video import VideoReader
+
+
+@pytest.fixture(scope="module")
+def videos(rig, workspace_camera, tmp_path_factory):
+    """The same 90-frame synthetic trajectory as mp4v and as MJPG."""
+    out = tmp_path_factory.mktemp("videos")
+    cam = SyntheticCamera(rig, camera=workspace_camera(), effects=Effects.realistic(), seed=21)
+    trajectory = workspace_trajectory(rig, seed=21)
+    times = np.arange(90) / 60.0
+    paths = {"MJPG": out / "clip.avi", "mp4v": out / "clip.mp4"}
+    render_video(cam, paths["MJPG"], times, trajectory, fourcc="MJPG")
+    # The mp4v copy is a transcode of the same frames, with the same truth and timestamps.
+    writer = cv2.VideoWriter(str(paths["mp4v"]), cv2.VideoWriter_fourcc(*"mp4v"), 60.0, cam.camera.image_size)
+    for frame in VideoReader(paths["MJPG"]):
+        writer.write(frame.image)
+    writer.release()
+    for suffix in (".truth.json", ".timestamps.csv"):
+        shutil.copy(str(paths["MJPG"]) + suffix, str(paths["mp4v"]) + suffix)
+    return cam, paths
+
+
+def corrupt(src, dst, start_fraction=0.5, length_fraction=0.03, seed=0):
+    """Overwrite a stretch of the file with random bytes (a really damaged file)."""
+    data = bytearray(src.read_bytes())
+    a = int(len(data) * start_fraction)
+    n = int(len(data) * length_fraction)
+    data[a : a + n] = np.random.default_rng(seed).integers(0, 256, n, dtype=np.uint8).tobytes()
+    dst.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("fourcc", ["mp4v", "MJPG"])
+def test_video_round_trip_keeps_the_pose_accuracy(rig, videos, fourcc, pose_error):
+    cam, paths = videos
+    poses = track(paths[fourcc], rig, cam.exact_calibration())
+    truth = load_truth(paths[fourcc].with_name(paths[fourcc].name + ".truth.json"))
+    assert len(poses) == 90 and poses.counts()["ok"] == 90
+    np.testing.assert_allclose(poses.t_s, truth["t_s"], atol=1e-9)  # from the timestamps file
+    err = pose_error(poses.pose, np.column_stack([truth["x_mm"], truth["y_mm"], truth["gamma_deg"]]))
+    # mp4v at OpenCV's default bitrate smears more than JPEG q90, hence a looser bound.
+    assert np.sqrt((err[:, :2] ** 2).mean()) < 0.15
+    assert np.sqrt((err[:, 2] ** 2).mean()) < 0.1
+
+
+@pytest.mark.parametrize("fourcc", ["mp4v", "MJPG"])
+def test_corrupt_frames_are_counted_and_the_rest_still_tracked(rig, videos, tmp_path, fourcc, pose_error):
+    cam, paths = videos
+    damaged = tmp_path / paths[fourcc].name
+    corrupt(paths[fourcc], damaged)
+    out = tmp_path / "poses.csv"
+    # No timestamps file next to the damaged copy: times come from the container.
+    code = main(["vision", "track", str(damaged), "--rig", "planar_3rpr_paper", "--calibration",
+                 str(_save_cal(cam, tmp_path)), "--out", str(out), "--json"])
+    assert code == 0
+    poses = read_pose_csv(out)
+    assert poses["t_s"].size == 90  # one row per frame, the lost ones included
+    bad = poses["quality"] != "ok"
+    # An mp4v stream is damaged until its next key frame (OpenCV writes one every 12).
+    assert 1 <= bad.sum() <= 15
+    assert not bad[:40].any() and not bad[-30:].any()
+    # Frames after the damage keep their own timestamps and poses.
+    truth = load_truth(paths[fourcc].with_name(paths[fourcc].name + ".truth.json"))
+    np.testing.assert_allclose(poses["t_s"], truth["t_s"], atol=1e-3)
+    est = np.column_stack([poses["x_mm"], poses["y_mm"], poses["gamma_deg"]])
+    err = pose_error(est, np.column_stack([truth["x_mm"], truth["y_mm"], truth["gamma_deg"]]))
+    assert np.abs(err[~bad, :2]).max() < 0.5
+
+
+def _save_cal(cam, tmp_path):
+    path = tmp_path / "exact.json"
+    cam.exact_calibration().save(path)
+    return path
+
+
+def test_truncated_video_reports_the_missing_frames(rig, videos, tmp_path):
+    cam, paths = videos
+    src = paths["MJPG"]
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(src.read_bytes()[: int(src.stat().st_size * 0.6)])
+    reader = VideoReader(cut, fps=60.0)
+    frames = list(reader)
+    # The AVI index is lost with the file's end, so the frames are found by scanning.
+    good = [f for f in frames if f.image is not None]
+    assert 40 <= len(good) <= 56
+    assert all(f.image.shape == (400, 640, 3) for f in good)
+    assert [f.index for f in frames] == list(range(len(frames)))
+
+
+def test_unreadable_video_is_a_clear_error(tmp_path, capsys):
+    junk = tmp_path / "junk.mp4"
+    junk.write_bytes(b"\x00" * 1000)
+    code = main(["vision", "track", str(junk), "--rig", "planar_3rpr_paper", "--mm-per-px", "0.36",
+                 "--origin-px", "0", "0", "--out", str(tmp_path / "p.csv")])
+    assert code == 2
+    assert "junk.mp4" in capsys.readouterr().err
+
+
+def test_render_calibrate_track_from_the_command_line(tmp_path, capsys):
+    video = tmp_path / "demo.avi"
+    board = tmp_path / "board.png"
+    cal = tmp_path / "cal.json"
+    poses = tmp_path / "poses.csv"
+    assert main(["vision", "render", str(video), "--rig", "planar_3rpr_paper", "--duration", "0.5", "--seed", "4",
+                 "--distractors", "4", "--k1", "-0.05", "--tilt-deg", "2", "-1", "--checkerboard", str(board),
+                 "--board-origin-mm", "80", "70", "--no-progress"]) == 0
+    assert main(["vision", "calibrate", "--checkerboard", str(board), "--board", "9x6", "--square-mm", "20",
+                 "--board-origin-mm", "80", "70", "--out", str(cal)]) == 0
+    capsys.readouterr()
+    assert main(["vision", "track", str(video), "--rig", "planar_3rpr_paper", "--calibration", str(cal),
+                 "--out", str(poses), "--truth", str(video) + ".truth.json", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["frames"] == 30 and summary["quality"]["ok"] == 30
+    assert summary["error_vs_truth"]["rms_x_mm"] < 0.1 and summary["error_vs_truth"]["rms_gamma_deg"] < 0.1
+    with open(poses) as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t_s", "x_mm", "y_mm", "gamma_deg", "quality", "residual_mm"]
+    assert len(rows) == 31
+
+
+def test_simple_scale_calibration_from_the_command_line(rig, videos, tmp_path, capsys):
+    cam, paths = videos
+    # The test camera is square to the plane and distortion-free: a pure scale and origin.
+    origin = cam.camera.project_plane(np.array([0.0, 0.0]))
+    out = tmp_path / "p.csv"
+    assert main(["vision", "track", str(paths["MJPG"]), "--rig", "planar_3rpr_paper", "--mm-per-px",
+                 str(rig.camera.mm_per_px), "--origin-px", str(origin[0]), str(origin[1]), "--fps", "60",
+                 "--out", str(out), "--truth", str(paths["MJPG"]) + ".truth.json", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["timestamps"] == "--fps 60"
+    assert summary["error_vs_truth"]["rms_x_mm"] < 0.05
