@@ -1,6 +1,7 @@
-"""Generator: messages.toml -> messages.py (Python) and c/proto_messages.h (C).
+"""Generator: messages.toml -> messages.py (Python), c/proto_messages.h (C), the C test
+programs' c/host/proto_messages_flat.h, and the message catalogue in PROTOCOL.md.
 
-Both outputs are committed, so reading the codec needs no build step, and
+All outputs are committed, so reading the codec needs no build step, and
 tests/proto/test_generate.py regenerates them and fails on any difference.
 
     python -m firmware_proto.generate          # rewrite both files
@@ -22,6 +23,9 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 PY_OUT = PACKAGE_DIR / "messages.py"
 C_OUT = PACKAGE_DIR / "c" / "proto_messages.h"
 C_FLAT_OUT = PACKAGE_DIR / "c" / "host" / "proto_messages_flat.h"
+PROTOCOL_MD = PACKAGE_DIR / "PROTOCOL.md"
+CATALOGUE_BEGIN = "<!-- BEGIN GENERATED CATALOGUE: python -m firmware_proto.generate -->"
+CATALOGUE_END = "<!-- END GENERATED CATALOGUE -->"
 
 HEADER_SIZE = 4
 CRC_SIZE = 2
@@ -455,9 +459,61 @@ def generate_c_flat(schema: Schema) -> str:
     return "\n".join(out)
 
 
+def generate_catalogue(schema: Schema) -> str:
+    """The message catalogue section of PROTOCOL.md: one table per message with each
+    field's payload offset, type and size."""
+    out: list[str] = []
+    w = out.append
+    w(CATALOGUE_BEGIN)
+    w("")
+    w(f"Protocol {schema.major}.{schema.minor}, schema hash `{schema.schema_hash:#010x}`, "
+      f"maximum payload {schema.max_payload} bytes.")
+    w("")
+    w("| id | message | direction | payload bytes | wire bytes (max) | purpose |")
+    w("|---|---|---|---|---|---|")
+    for m in sorted(schema.messages, key=lambda m: m.id):
+        size = str(m.min_payload) if m.min_payload == m.max_payload else f"{m.min_payload}..{m.max_payload}"
+        direction = "host → device" if m.dir == "h2d" else "device → host"
+        wire = HEADER_SIZE + m.max_payload + CRC_SIZE + 2
+        w(f"| `{m.id:#04x}` | [{m.name}](#{m.name.lower()}) | {direction} | {size} | {wire} | {m.doc} |")
+    for m in sorted(schema.messages, key=lambda m: m.id):
+        w("")
+        w(f"### {m.name}")
+        w("")
+        size = f"{m.min_payload}" if m.min_payload == m.max_payload else f"{m.min_payload} to {m.max_payload}"
+        w(f"`{m.id:#04x}`, {'host → device' if m.dir == 'h2d' else 'device → host'}, payload {size} bytes. {m.doc}")
+        w("")
+        if not m.fields:
+            w("Empty payload.")
+            continue
+        w("| offset | field | type | bytes | meaning |")
+        w("|---|---|---|---|---|")
+        offset = 0
+        for f in m.fields:
+            size = f"0..{f.count}" if f.is_bytes else str(f.size)
+            w(f"| {offset} | `{f.name}` | `{f.type}` | {size} | {f.doc} |")
+            offset += f.size
+    w("")
+    w(CATALOGUE_END)
+    return "\n".join(out)
+
+
+def _protocol_md(schema: Schema) -> str:
+    text = PROTOCOL_MD.read_text(encoding="utf-8")
+    begin, end = text.find(CATALOGUE_BEGIN), text.find(CATALOGUE_END)
+    if begin < 0 or end < begin:
+        raise SystemExit(f"{PROTOCOL_MD}: catalogue markers missing")
+    return text[:begin] + generate_catalogue(schema) + text[end + len(CATALOGUE_END) :]
+
+
 def outputs(schema_path: Path | str = MESSAGES_TOML) -> dict[Path, str]:
     schema = load_schema(schema_path)
-    return {PY_OUT: generate_python(schema), C_OUT: generate_c(schema), C_FLAT_OUT: generate_c_flat(schema)}
+    return {
+        PY_OUT: generate_python(schema),
+        C_OUT: generate_c(schema),
+        C_FLAT_OUT: generate_c_flat(schema),
+        PROTOCOL_MD: _protocol_md(schema),
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,7 +10,7 @@ from firmware_proto.errors import SchemaError
 from firmware_proto.schema import load_schema
 
 
-@pytest.mark.parametrize("path", [generate.PY_OUT, generate.C_OUT, generate.C_FLAT_OUT], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", [generate.PY_OUT, generate.C_OUT, generate.C_FLAT_OUT, generate.PROTOCOL_MD], ids=lambda p: p.name)
 def test_committed_output_matches_fresh_regeneration(path):
     fresh = generate.outputs()[path]
     assert path.read_text(encoding="utf-8") == fresh, f"{path} is stale: run python -m firmware_proto.generate"
@@ -66,3 +66,19 @@ def test_malformed_definitions_are_reported_with_message_and_key(tmp_path, edit,
     with pytest.raises(SchemaError, match=needle) as info:
         load_schema(bad)
     assert str(bad) in str(info.value)
+
+
+def test_protocol_md_example_frame_is_what_the_codec_sends():
+    import re
+
+    from firmware_proto import encode_frame
+    from firmware_proto.framing import MAX_ENCODED, MAX_PAYLOAD, MAX_WIRE
+
+    text = generate.PROTOCOL_MD.read_text()
+    m = re.search(r"Example: raw `([0-9a-f ]+)` \(PING, seq 1, host_time_us 7, CRC 0x([0-9a-f]{4})\)\nis sent as `([0-9a-f ]+)`", text)
+    assert m, "example missing from PROTOCOL.md"
+    wire = encode_frame(messages.Ping(7), 1)
+    assert bytes.fromhex(m.group(3)) == wire
+    assert bytes.fromhex(m.group(1))[-2:] == bytes.fromhex(m.group(2))
+    assert f"at most **{MAX_WIRE} bytes**" in text and f"at most {MAX_ENCODED} bytes (`MAX_ENCODED`)" in text
+    assert f"0 to {MAX_PAYLOAD} bytes (`MAX_PAYLOAD`)" in text
