@@ -77,7 +77,13 @@ def test_corrupt_frames_are_counted_and_the_rest_still_tracked(rig, videos, tmp_
     np.testing.assert_allclose(poses["t_s"], truth["t_s"], atol=1e-3)
     est = np.column_stack([poses["x_mm"], poses["y_mm"], poses["gamma_deg"]])
     err = pose_error(est, np.column_stack([truth["x_mm"], truth["y_mm"], truth["gamma_deg"]]))
-    assert np.abs(err[~bad, :2]).max() < 0.5
+    # mp4v frames predicted from a damaged reference decode "successfully" until the next
+    # key frame, showing markers partly where they were; their rigid-fit residual is
+    # several times the clean frames', which is how the CSV exposes them.
+    clean_residual = np.median(poses["residual_mm"][~bad])
+    suspect = ~bad & (poses["residual_mm"] > 5 * clean_residual)
+    assert suspect.sum() <= 12
+    assert np.abs(err[~bad & ~suspect, :2]).max() < 0.25
 
 
 def _save_cal(cam, tmp_path):
