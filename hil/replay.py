@@ -380,17 +380,30 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     if len(pt) == 0:
         raise ReplayError(f"{video or recorded.path}: no camera frames could be read")
     t_dev_s = samples.t_us * 1e-6
-    coarse_s = float(t_dev_s[0] - pt.t_s[0])
-    alignment = {"coarse_offset_s": coarse_s, "frames": counts, "calibration": calibration.source}
+    # Two coarse hypotheses: the camera already runs on the device clock (recorded frames
+    # stamped by the session), or the two streams started together (a separate video).
+    starts_s = float(t_dev_s[0] - pt.t_s[0])
+    candidates = [0.0] if abs(starts_s) < 0.25 else [0.0, starts_s]
+    alignment = {"frames": counts, "calibration": calibration.source}
     if platform_rate_dps is not None:
         span = float(min(t_dev_s[-1] - t_dev_s[0], pt.t_s[-1] - pt.t_s[0]))
-        off = estimate_clock_offset(pt.t_s + coarse_s, pt.gamma_deg, t_dev_s, platform_rate_dps,
-                                    max_offset_s=min(0.5, span / 8))
-        offset_s = coarse_s + off.offset_s
-        alignment.update(method="platform gyro vs optical rate cross-correlation", offset_s=offset_s,
-                         correlation=off.correlation)
+        best = None
+        for coarse_s in candidates:
+            try:
+                off = estimate_clock_offset(pt.t_s + coarse_s, pt.gamma_deg, t_dev_s, platform_rate_dps,
+                                            max_offset_s=min(0.5, span / 8))
+            except HilError:
+                continue
+            if best is None or off.correlation > best[1].correlation:
+                best = (coarse_s, off)
+        if best is None:
+            raise ReplayError(f"{video or recorded.path}: camera and device streams could not be aligned in time "
+                              "(too short an overlap, or the platform did not rotate)")
+        offset_s = best[0] + best[1].offset_s
+        alignment.update(method="platform gyro vs optical rate cross-correlation", coarse_offset_s=best[0],
+                         offset_s=offset_s, correlation=best[1].correlation)
     else:
-        offset_s = coarse_s
+        offset_s = starts_s
         alignment.update(method="stream starts", offset_s=offset_s)
     valid = pt.quality != "invalid"
     pose = pt.pose.copy()
