@@ -116,6 +116,8 @@ def load_library(path: Path = LIBRARY_PATH):
     lib.vboard_imu_register.argtypes = [vp, ctypes.c_int, ctypes.c_uint8]
     lib.vboard_get_motors.argtypes = [vp, ctypes.POINTER(ctypes.c_uint16), u8p]
     lib.vboard_get_i2c_stats.argtypes = [vp, ctypes.POINTER(_I2cStats)]
+    lib.vboard_read_data.restype = ctypes.c_uint8
+    lib.vboard_read_data.argtypes = [vp, ctypes.c_uint16]
     lib.vboard_pc.restype = ctypes.c_uint32
     lib.vboard_pc.argtypes = [vp]
     _lib = lib
@@ -300,6 +302,10 @@ class VirtualBoard:
 
     def imu_register(self, imu: int, reg: int) -> int:
         return int(self._lib.vboard_imu_register(self._board, imu, reg))
+
+    def read_data(self, address: int) -> int:
+        """One byte of the CPU's data space (I/O registers at their data addresses)."""
+        return int(self._lib.vboard_read_data(self._board, address))
 
     def uart_bytes_dropped(self) -> int:
         return int(self._lib.vboard_uart_dropped(self._board))

@@ -471,3 +471,8 @@ void vboard_get_motors(const vboard_t *board, uint16_t duty[VBOARD_MOTOR_COUNT],
 void vboard_get_i2c_stats(const vboard_t *board, vboard_i2c_stats_t *out) { *out = board->i2c; }
 
 uint32_t vboard_pc(const vboard_t *board) { return board->avr->pc; }
+
+uint8_t vboard_read_data(const vboard_t *board, uint16_t address)
+{
+    return address <= board->avr->ramend ? board->avr->data[address] : 0;
+}

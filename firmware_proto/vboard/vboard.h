@@ -84,6 +84,8 @@ uint8_t vboard_imu_register(const vboard_t *board, int imu, uint8_t reg);
  * simavr 1.6, so the compare registers are read) and PORTC direction bits. */
 void vboard_get_motors(const vboard_t *board, uint16_t duty[VBOARD_MOTOR_COUNT], uint8_t *direction_bits);
 void vboard_get_i2c_stats(const vboard_t *board, vboard_i2c_stats_t *out);
+/* One byte of the CPU's data space (registers, I/O, SRAM), for tests. */
+uint8_t vboard_read_data(const vboard_t *board, uint16_t address);
 /* Program counter (byte address), for statistical profiling of the firmware. */
 uint32_t vboard_pc(const vboard_t *board);
 

@@ -1,0 +1,99 @@
+"""Shared set-up for the firmware and virtual-board tests: the built images, the rig, and a
+helper that drives a `VirtualBoard` directly (no pty) with command frames."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+
+import pytest
+
+from firmware_proto import StreamDecoder, encode_frame
+from firmware_proto import messages as m
+from hil.rig import resolve_rig
+from hil.virtual_board import DEFAULT_FIRMWARE, LIBRARY_PATH, REPO_ROOT, TCA9548A_FIRMWARE, VirtualBoard
+
+FIRMWARE_DIR = REPO_ROOT / "firmware_proto" / "firmware"
+VBOARD_DIR = REPO_ROOT / "firmware_proto" / "vboard"
+BOOT_US = 40_000.0
+
+
+def _make(directory) -> str:
+    result = subprocess.run(["make", "-C", str(directory)], capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return result.stdout
+
+
+@pytest.fixture(scope="session")
+def built() -> dict[str, str]:
+    """Builds (incrementally) the firmware images and the board library; returns make's output."""
+    if shutil.which("avr-gcc") is None:
+        pytest.fail("avr-gcc is missing: `make test` installs gcc-avr, avr-libc and simavr when run as root")
+    out = {"firmware": _make(FIRMWARE_DIR), "vboard": _make(VBOARD_DIR)}
+    assert DEFAULT_FIRMWARE.exists() and TCA9548A_FIRMWARE.exists() and LIBRARY_PATH.exists()
+    return out
+
+
+@pytest.fixture(scope="session")
+def rig():
+    return resolve_rig("planar_3rpr_paper")
+
+
+class BoardSession:
+    """A virtual board plus a decoder: send commands, run device time, collect frames."""
+
+    def __init__(self, board: VirtualBoard):
+        self.board = board
+        self.decoder = StreamDecoder()
+        self.frames = []
+        self._seq = 0
+
+    def send(self, msg, flags: int = 0) -> int:
+        seq = self._seq
+        self.board.receive(encode_frame(msg, seq, flags))
+        self._seq = (self._seq + 1) & 0xFFFF
+        return seq
+
+    def send_raw(self, data: bytes) -> None:
+        self.board.receive(data)
+
+    def run_us(self, duration_us: float) -> list:
+        new = self.decoder.feed(b"".join(self.board.advance(self.board.now_us + duration_us)))
+        self.frames.extend(new)
+        return new
+
+    def of(self, kind, frames=None) -> list:
+        return [f.msg for f in (self.frames if frames is None else frames) if isinstance(f.msg, kind)]
+
+    def query(self, msg, reply_type, budget_us: float = 20_000.0):
+        new = []
+        self.send(msg)
+        new = self.run_us(budget_us)
+        replies = self.of(reply_type, new)
+        assert replies, f"no {reply_type.__name__} within {budget_us} µs; got {[type(f.msg).__name__ for f in new]}"
+        return replies[-1]
+
+    def stream(self, mode: int, period_us: int, duration_us: float, sensor_mask: int = 0x1F, watchdog_ms: int = 0):
+        self.send(m.Configure(period_us=period_us, sensor_mask=sensor_mask, work_mode=mode, watchdog_ms=watchdog_ms))
+        self.send(m.Start())
+        new = self.run_us(duration_us)
+        self.send(m.Stop())
+        new += self.run_us(5_000.0)
+        return new
+
+
+@pytest.fixture
+def make_board(built, rig):
+    boards = []
+
+    def factory(firmware=None, boot: bool = True, **kwargs) -> BoardSession:
+        board = VirtualBoard(rig, firmware, **kwargs)
+        boards.append(board)
+        session = BoardSession(board)
+        if boot:
+            session.run_us(BOOT_US)
+        return session
+
+    yield factory
+    for board in boards:
+        board.close()
