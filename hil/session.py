@@ -202,6 +202,7 @@ class SessionRunner:
         self._t0_us: int | None = None
         self._estimators = None
         self._camera = None
+        self._sending = True
         self.on_sample = on_sample
         rig = config.rig
         self._imu_topics = [f"/imu/{imu.name}" for imu in rig.imus]
@@ -323,6 +324,7 @@ class SessionRunner:
         try:
             self._stream()
         except DeviceDisconnected as exc:
+            self._record_remaining()
             if self.link is not None and self.link.error is not None:
                 exc = f"{exc} (emulator failed: {type(self.link.error).__name__}: {self.link.error})"
             self.stats.error = str(exc)
@@ -331,6 +333,17 @@ class SessionRunner:
                 f"the recording {cfg.out} holds everything received up to the fault"
             ) from None
         self._finish_streaming()
+
+    def _record_remaining(self) -> None:
+        """After the link is lost: record every frame already received, sending nothing more."""
+        self._sending = False
+        while True:
+            try:
+                item = self.client.frames.get_nowait()
+            except queue.Empty:
+                return
+            if not isinstance(item, BaseException):
+                self._handle(item)
 
     def _record_info(self, info: m.Info) -> None:
         fields_ = info_fields(info)
@@ -512,6 +525,10 @@ class SessionRunner:
         if self._camera is not None:
             st.camera_frames += self._camera.on_sample(t_us, t_ns)
         # setpoints and status requests follow the device clock
+        if self.on_sample is not None:
+            self.on_sample(st)
+        if not self._sending:
+            return
         if t_us >= self._next_setpoint_us:
             t_traj = (t_us - self._t0_us) * 1e-6 + SETPOINT_LEAD_S
             self.client.set_targets(self.config.trajectory.lengths_at(t_traj))
@@ -522,8 +539,6 @@ class SessionRunner:
         if t_us >= self._next_status_us:
             self.client.send(m.GetStatus())
             self._next_status_us += STATUS_PERIOD_US
-        if self.on_sample is not None:
-            self.on_sample(st)
 
 
 class _LiveDisplay:

@@ -1,0 +1,203 @@
+"""Bench sessions against the emulator over a real pty: zero loss, corruption, disconnect, kill."""
+
+import json
+import math
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from firmware_proto import decode_capture
+from firmware_proto import messages as m
+from hil.device import DeviceClient, IncompatibleDevice
+from hil.emulator.device import EmulatedDevice, EmulatorConfig
+from hil.emulator.faults import FaultConfig
+from hil.emulator.pty import PtyLink
+from hil.rig import resolve_rig
+from hil.session import SessionConfig, SessionError, SessionRunner
+from hil.trajectory import random_trajectory, sine_trajectory
+
+SPEED = 3.0  # device clock 3x wall clock: every timing relation kept, a 14 s run takes ~5 s
+
+
+@pytest.fixture(scope="module")
+def rig():
+    return resolve_rig("planar_3rpr_paper")
+
+
+def _runner(rig, out, trajectory, faults=FaultConfig(), **kw):
+    devices = []
+
+    def factory(rig_, config):
+        dev = EmulatedDevice(rig_, config)
+        dev.keep_sent = True
+        devices.append(dev)
+        return dev
+
+    cfg = SessionConfig(rig=rig, trajectory=trajectory, out=out, rate_hz=200.0, emulator=EmulatorConfig(faults=faults),
+                        emulator_speed=SPEED, device_factory=factory, **kw)
+    return SessionRunner(cfg, progress=False), devices
+
+
+def _topics(path):
+    out = {}
+    with open(path, "rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        for _, ch, msg in reader.iter_messages(log_time_order=False):
+            out.setdefault(ch.topic, []).append(json.loads(msg.data))
+    return out
+
+
+def _recorded_rx(topics):
+    import base64
+
+    return b"".join(base64.b64decode(d["data_b64"]) for d in topics["/wire/rx"])
+
+
+def test_paper_like_14_s_session_at_200_hz_has_zero_loss(rig, tmp_path):
+    out = tmp_path / "paper.mcap"
+    runner, devices = _runner(rig, out, random_trajectory(rig, 14.0, seed=0))
+    stats = runner.run()
+    dev = devices[0]
+    assert stats.samples >= 14 * 200
+    assert stats.link["frames_lost"] == 0 and stats.link["decoder"]["crc"] == 0
+    assert stats.achieved_rate_hz == pytest.approx(200.0, rel=1e-3)
+    topics = _topics(out)
+    recorded = topics["/device/sample"]
+    sent = {s.t_us: s for s in dev.sent_samples}
+    assert len(recorded) == stats.samples
+    assert all(sent[r["t_us"]].imu == tuple(r["imu"]) and sent[r["t_us"]].pot == tuple(r["pot"]) for r in recorded)
+    assert np.all(np.diff([r["seq"] for r in recorded]) >= 2)  # each SAMPLE is followed by its SIM_TRUTH
+    assert len(topics["/imu/platform"]) == len(topics["/actuator/leg3"]) == len(topics["/sim/truth"]) == len(recorded)
+    assert len(topics["/estimate/live"]) == 3 * len(recorded)  # LLS {1,3}, LLS {1,2,3}, NR
+    # the raw bytes alone reproduce every sample (what replay decodes)
+    frames, counters = decode_capture(_recorded_rx(topics))
+    assert counters.errors == 0
+    assert [f.msg.t_us for f in frames if isinstance(f.msg, m.Sample)] == [r["t_us"] for r in recorded]
+    # the platform followed the trajectory within the paper's workspace
+    truth = topics["/sim/truth"]
+    xs = [t["x_mm"] for t in truth]
+    assert 180 < min(xs) and max(xs) < 245
+    assert dev.plant.jams == 0
+
+
+def test_byte_corruption_is_counted_and_never_reaches_the_recording(rig, tmp_path):
+    out = tmp_path / "noisy.mcap"
+    faults = FaultConfig(tx_corrupt_rate=1e-3, rx_corrupt_rate=1e-3)
+    runner, devices = _runner(rig, out, sine_trajectory(rig, 8.0), faults=faults)
+    stats = runner.run()
+    dev = devices[0]
+    tx = dev.tx_faults.counters
+    # the injection itself is what was asked for (5 sigma)
+    expected = tx.bytes_in * 1e-3
+    assert abs(tx.corrupted - expected) < 5 * math.sqrt(expected)
+    # every hit frame is lost to the host; a hit delimiter can take its neighbour with it
+    lost = stats.link["frames_lost"]
+    assert tx.frames_hit <= lost <= tx.frames_hit + tx.corrupted
+    dec = stats.link["decoder"]
+    assert dec["crc"] + dec["cobs"] + dec["length"] + dec["unknown_id"] + dec["oversize"] >= tx.frames_hit * 0.9
+    # host -> device corruption is counted by the device the same way
+    rx = dev.rx_faults.counters
+    assert dev.counters.rx_crc_errors + dev.counters.rx_framing_errors >= rx.frames_hit * 0.9
+    # nothing corrupted reached the recording: each recorded sample is one the device sent
+    recorded = _topics(out)["/device/sample"]
+    sent = {s.t_us: s for s in dev.sent_samples}
+    for r in recorded:
+        s = sent[r["t_device_us"]]
+        assert (tuple(r["imu"]), tuple(r["pot"]), tuple(r["drive"]), r["state"]) == (s.imu, s.pot, s.drive, s.state)
+    assert len(recorded) < len(dev.sent_samples)
+    assert len(recorded) > 0.85 * len(dev.sent_samples)
+
+
+def test_disconnect_mid_session_leaves_a_readable_recording_and_a_clear_error(rig, tmp_path):
+    out = tmp_path / "cut.mcap"
+    runner, devices = _runner(rig, out, sine_trajectory(rig, 10.0), faults=FaultConfig(disconnect_at_s=4.0))
+    with pytest.raises(SessionError, match="link lost after .* samples.*holds everything received up to the fault"):
+        runner.run()
+    assert out.exists() and not Path(str(out) + ".part").exists()
+    topics = _topics(out)
+    recorded = topics["/device/sample"]
+    dev = devices[0]
+    # bytes in flight when the link vanished are gone; everything the host received is recorded,
+    # and it is exactly the device's stream up to that point
+    assert len(recorded) > 300 and dev.sent_samples[-1].t_us <= 4_000_000 + 5_000
+    assert [r["t_us"] for r in recorded] == [s.t_us for s in dev.sent_samples[: len(recorded)]]
+    frames, _ = decode_capture(_recorded_rx(topics))
+    assert sum(isinstance(f.msg, m.Sample) for f in frames) == len(recorded)
+
+
+def test_incompatible_device_is_refused_at_handshake(rig):
+    class OtherSchema(EmulatedDevice):
+        def info(self):
+            info = super().info()
+            info.schema_hash ^= 0x5A5A
+            return info
+
+    with PtyLink(OtherSchema(rig)) as link:
+        client = DeviceClient(link.path)
+        with pytest.raises(IncompatibleDevice, match="schema hash"):
+            client.open()
+
+
+def test_commands_are_retried_when_the_host_to_device_line_drops_bytes(rig):
+    dev = EmulatedDevice(rig, EmulatorConfig(faults=FaultConfig(rx_drop_rate=0.03)))
+    with PtyLink(dev) as link:
+        client = DeviceClient(link.path, command_timeout_s=0.1, retries=6)
+        client.open()
+        for _ in range(30):
+            client.ping()
+        client.configure(period_us=5000)
+        assert client.counters.command_retries > 0
+        client.close()
+
+
+def _hil(*args, **kw):
+    return subprocess.Popen([sys.executable, "-m", "hil", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, **kw)
+
+
+def _wait_for(path, min_bytes=0, timeout=60.0):
+    t0 = time.monotonic()
+    while not path.exists() or path.stat().st_size <= min_bytes:
+        assert time.monotonic() - t0 < timeout, f"{path} never appeared with more than {min_bytes} bytes"
+        time.sleep(0.05)
+
+
+def _run_args(out):
+    return ["run", "--emulate", "--rig", "planar_3rpr_paper", "--trajectory", "sine", "--duration", "60",
+            "--rate", "200", "--speed", "2", "--out", str(out), "--no-progress"]
+
+
+def test_hil_recover_restores_a_killed_sessions_file(tmp_path):
+    out = tmp_path / "killed.mcap"
+    part = tmp_path / "killed.mcap.part"
+    proc = _hil(*_run_args(out))
+    _wait_for(part, min_bytes=200_000)  # a few flushed chunks of streaming
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    assert part.exists() and not out.exists()
+    done = subprocess.run([sys.executable, "-m", "hil", "recover", str(part)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "/device/sample" in done.stdout
+    topics = _topics(out)
+    samples = topics["/device/sample"]
+    assert len(samples) > 200
+    assert np.all(np.diff([s["t_us"] for s in samples]) > 0)
+    frames, counters = decode_capture(_recorded_rx(topics))
+    assert sum(isinstance(f.msg, m.Sample) for f in frames) >= len(samples)
+
+
+def test_sigterm_finishes_and_renames_the_recording(tmp_path):
+    out = tmp_path / "term.mcap"
+    proc = _hil(*_run_args(out))
+    _wait_for(Path(str(out) + ".part"), min_bytes=100_000)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2 and "interrupted (SIGTERM)" in err
+    assert out.exists() and not Path(str(out) + ".part").exists()
+    assert len(_topics(out)["/device/sample"]) > 100
