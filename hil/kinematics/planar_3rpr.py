@@ -397,13 +397,13 @@ def sextic(geom: Planar3RPR, lengths, return_scale: bool = False):
     return p6, (rem1 + rem2) / np.where(scale > 0, scale, 1.0)
 
 
-def _polish(geom, lengths, poses, iterations=3):
+def _polish(geom, lengths, poses, iterations=8):
     """Newton polish of candidate poses (..., 3) on the three loop equations."""
     with np.errstate(all="ignore"):
         return forward_nr(geom, lengths, poses, iterations=iterations, tol_mm=1e-12)[0]
 
 
-def forward_all_batch(geom: Planar3RPR, lengths, *, residual_limit_mm: float = 1e-6):
+def forward_all_batch(geom: Planar3RPR, lengths, *, residual_limit_mm: float = 1e-7):
     """All real assembly modes for each row of ``lengths`` (N, 3).
 
     Returns ``poses`` (N, 6, 3) (NaN-padded, mm/mm/rad, sorted by gamma),
@@ -492,13 +492,13 @@ def forward_all_batch(geom: Planar3RPR, lengths, *, residual_limit_mm: float = 1
     cand = np.take_along_axis(cand, order[..., None], axis=1)
     res = np.take_along_axis(res, order, axis=1)
     keep = np.take_along_axis(keep, order, axis=1)
-    # Merge duplicates: a kept root equal (to 1e-6 in mm and rad) to an earlier kept one.
+    # Merge duplicates: a kept root equal (to 1e-5 mm and 1e-7 rad) to an earlier kept one.
     weight = np.array([1.0, 1.0, 100.0])
     for j in range(1, cand.shape[1]):
         prev_same = np.zeros(len(idx), dtype=bool)
         for i in range(j):
             with np.errstate(invalid="ignore"):
-                close = np.max(np.abs(cand[:, j] - cand[:, i]) * weight, axis=1) < 1e-6
+                close = np.max(np.abs(cand[:, j] - cand[:, i]) * weight, axis=1) < 1e-5
             prev_same |= keep[:, i] & close
         keep[:, j] &= ~prev_same
     order = np.argsort(~keep, axis=1, kind="stable")[:, :6]

@@ -170,3 +170,51 @@ def test_congruent_platform_with_parallel_legs_is_reported_degenerate():
     with pytest.raises(KinematicsError, match="infinitely many"):
         forward_all(geom, lengths)
     assert forward_all_batch(geom, lengths[None])[2][0] == -1
+
+
+def _brute_force_mode_gammas(geom, lengths, n_grid=200_000):
+    """Independent search for assembly modes: sweep gamma, place the platform from legs 1
+    and 2 (circle intersection, both branches) and find sign changes of leg 3's error.
+    It can miss modes next to the branch ends, never invent one."""
+    a, b = geom.base_joints_mm, geom.platform_joints_mm
+    g = np.linspace(-np.pi, np.pi, n_grid, endpoint=False)
+    c, s = np.cos(g), np.sin(g)
+    # p = c1 + u with |u| = rho1, c1 = a1 − R b1; p + R b2 − a2 = u + (c1 − c2): |.| = rho2
+    c1 = np.stack([a[0, 0] - (c * b[0, 0] - s * b[0, 1]), a[0, 1] - (s * b[0, 0] + c * b[0, 1])], -1)
+    c2 = np.stack([a[1, 0] - (c * b[1, 0] - s * b[1, 1]), a[1, 1] - (s * b[1, 0] + c * b[1, 1])], -1)
+    d = c2 - c1
+    dist = np.linalg.norm(d, axis=1)
+    along = (lengths[0] ** 2 - lengths[1] ** 2 + dist**2) / (2 * dist)
+    h2 = lengths[0] ** 2 - along**2
+    found = []
+    for sign in (1.0, -1.0):
+        h = np.sqrt(np.where(h2 >= 0, h2, np.nan))
+        e = d / dist[:, None]
+        p = c1 + e * along[:, None] + sign * np.stack([-e[:, 1], e[:, 0]], -1) * h[:, None]
+        v = p + np.stack([c * b[2, 0] - s * b[2, 1], s * b[2, 0] + c * b[2, 1]], -1) - a[2]
+        f = np.linalg.norm(v, axis=1) - lengths[2]
+        f_next = np.roll(f, -1)
+        change = np.isfinite(f) & np.isfinite(f_next) & (np.sign(f) != np.sign(f_next)) & (f != 0)
+        found.extend(g[change].tolist())
+    return found, 2 * np.pi / n_grid
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_all_modes_contain_every_mode_of_a_brute_force_sweep(rig, seed):
+    rng = np.random.default_rng(seed)
+    geoms = [rig.mechanism, Planar3RPR(rng.uniform(-200, 200, (3, 2)), np.vstack([[0, 0], rng.uniform(-80, 80, (2, 2))]))]
+    for geom in geoms:
+        for _ in range(4):
+            if geom is rig.mechanism:
+                lengths = rng.uniform(168, 268, 3)
+            else:
+                pose = np.array([rng.uniform(-100, 100), rng.uniform(-100, 100), rng.uniform(-np.pi, np.pi)])
+                lengths = inverse(geom, pose)[0]
+            sols = forward_all(geom, lengths)
+            gammas, step = _brute_force_mode_gammas(geom, lengths)
+            assert len(sols) >= len(gammas)
+            for gam in gammas:  # every mode the sweep finds is among the solver's
+                dg = [abs((p[2] - gam + np.pi) % (2 * np.pi) - np.pi) for p, _ in sols]
+                assert min(dg) < 2 * step, (lengths, gam)
+            for p, _ in sols:  # and every solver mode closes the loops
+                assert length_errors(geom, p, lengths) < 1e-7
