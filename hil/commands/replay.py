@@ -22,8 +22,9 @@ def run(args) -> int:
                             console=console)
     paths = write_replay_outputs(result, args.out)
     s = result.session
-    console.print(f"replayed {s.t_s.size} samples of {args.session} "
-                  f"(ground truth: {s.ground_truth_kind}; configuration: {s.config_summary})")
+    origin = s.metrics["source"]["configuration"]["origin"]
+    console.print(f"replayed {s.t_s.size} samples of {args.session} (ground truth: {s.ground_truth_kind}; "
+                  f"estimator configuration: {origin})")
     for line in result.notes:
         console.print(f"  {line}")
     for name, path in paths.items():
