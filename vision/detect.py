@@ -72,9 +72,12 @@ def refine_window(bgr: np.ndarray, centre_px, cfg: DetectorConfig, half_px: int 
     r1 = min(int(round(cv_)) + half + 1, h)
     if c1 - c0 < 5 or r1 - r0 < 5:
         return None
-    weight = red_weight(bgr[r0:r1, c0:c1]).astype(np.float32)
+    win = bgr[r0:r1, c0:c1]
+    # Unsaturated here (numpy is cheaper than cv2 calls on a window this small).
+    weight = win[..., 2].astype(np.float32) - np.maximum(win[..., 0], win[..., 1])
     border = np.concatenate([weight[0], weight[-1], weight[1:-1, 0], weight[1:-1, -1]])
-    background = float(np.median(border))
+    mid = border.size // 2
+    background = float(np.partition(border, mid)[mid])  # median: robust to a blob at the edge
     signal = weight - background
     peak = float(signal.max())
     if peak < cfg.min_contrast:
@@ -100,18 +103,18 @@ def refine_window(bgr: np.ndarray, centre_px, cfg: DetectorConfig, half_px: int 
     if best is None:
         return None
     component = (labels == best).astype(np.uint8)
-    m = cv2.moments(component, binaryImage=True)
-    mu20, mu02, mu11 = m["mu20"] / m["m00"], m["mu02"] / m["m00"], m["mu11"] / m["m00"]
+    grown = cv2.dilate(component, _DILATE)
+    weights = cv2.max(signal, 0.0) * grown
+    wm = cv2.moments(weights)
+    if wm["m00"] <= 0:
+        return None
+    # Shape from the weighted second moments: a blurred disc stays round, a strip does not.
+    mu20, mu02, mu11 = wm["mu20"] / wm["m00"], wm["mu02"] / wm["m00"], wm["mu11"] / wm["m00"]
     spread = math.sqrt(((mu20 - mu02) / 2) ** 2 + mu11**2)
     lam1 = (mu20 + mu02) / 2 + spread
     lam2 = max((mu20 + mu02) / 2 - spread, 1e-9)
     elongation = math.sqrt(lam1 / lam2)
     if elongation > cfg.max_elongation:
-        return None
-    grown = cv2.dilate(component, _DILATE)
-    weights = cv2.max(signal, 0.0) * grown
-    wm = cv2.moments(weights)
-    if wm["m00"] <= 0:
         return None
     return Blob(
         u_px=wm["m10"] / wm["m00"] + c0,

@@ -536,6 +536,7 @@ def render_video(
     fps: float | None = None,
     truth_path=None,
     progress: Callable[[int], None] | None = None,
+    mjpeg_quality: int = 90,
 ):
     """Render frames at ``times_s`` of trajectory ``pose_at(t_s)`` into a video file.
 
@@ -551,6 +552,8 @@ def render_video(
         fps = 1.0 / float(np.median(np.diff(times))) if times.size > 1 else 60.0
     w, h = camera.camera.image_size
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), (w, h))
+    if fourcc == "MJPG":
+        writer.set(cv2.VIDEOWRITER_PROP_QUALITY, float(mjpeg_quality))
     if not writer.isOpened():
         from vision.errors import VisionError
 
