@@ -60,7 +60,7 @@ def run(args) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("demo", help="the paper's experiment on the emulated bench, with report (make demo)")
-    p.add_argument("--out", type=Path, default=Path("demo-output"), help="output directory (default demo-output/)")
+    p.add_argument("--out", type=Path, default=Path("demo-out"), help="output directory (default demo-out/)")
     p.add_argument("--rig", default="planar_3rpr_paper", help="rig file or name in rigs/")
     p.add_argument("--duration", type=float, default=PAPER_DURATION_S, metavar="S",
                    help=f"trajectory length (default {PAPER_DURATION_S:g} s, as in the paper)")
