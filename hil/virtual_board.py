@@ -339,3 +339,15 @@ class VirtualBoard:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
+
+
+def virtual_board_factory(firmware: str | Path | None = None, **board_options):
+    """A `SessionConfig.device_factory`: builds the virtual board from an `EmulatorConfig`, using
+    its seed, joint error and sensor/actuator models (timing and faults are the firmware's own)."""
+
+    def factory(rig, config) -> VirtualBoard:
+        return VirtualBoard(rig, firmware, seed=config.seed, joint_error_mm=config.joint_error_mm,
+                            imu_noise=config.imu_noise, pot_noise=config.pot_noise, actuator=config.actuator,
+                            **board_options)
+
+    return factory

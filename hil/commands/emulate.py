@@ -21,6 +21,9 @@ def register(subparsers) -> None:
     parser.add_argument("--link", metavar="PATH", help="also make a stable symlink to the pty at PATH")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="stop after S seconds of wall-clock time (default: run until Ctrl-C)")
+    parser.add_argument("--firmware", metavar="FW.elf",
+                        help="run this firmware image on the simavr virtual board instead of the Python device "
+                             "(e.g. firmware_proto/firmware/build/firmware.elf; see docs/firmware.md)")
     add_emulator_arguments(parser)
     parser.set_defaults(func=main)
 
@@ -30,6 +33,10 @@ def device_endpoint(args, rig):
     they return an object with the endpoint interface of hil.emulator.device."""
     from hil.emulator.device import EmulatedDevice
 
+    if getattr(args, "firmware", None):
+        from hil.virtual_board import virtual_board_factory
+
+        return virtual_board_factory(args.firmware)(rig, emulator_config_from_args(args))
     return EmulatedDevice(rig, emulator_config_from_args(args))
 
 

@@ -78,7 +78,7 @@ class BoardSession:
         self.send(m.Start())
         new = self.run_us(duration_us)
         self.send(m.Stop())
-        new += self.run_us(5_000.0)
+        new += self.run_us(20_000.0)  # let the last frames of the TX ring out
         return new
 
 
