@@ -21,6 +21,7 @@ from firmware_proto.codec import Counters, Frame
 from firmware_proto.framing import FLAGS_INCOMPATIBLE, MAX_ENCODED, MIN_RAW
 from firmware_proto.messages import BY_ID, BY_NAME, MESSAGES
 from firmware_proto.schema import SCALAR_TYPES
+from firmware_proto.stream import StreamDecoder
 
 CHUNK_FRAMES = 8192  # frames per vectorised step: a chunk's columns stay in cache
 
@@ -231,6 +232,13 @@ def decode_capture_arrays(data: bytes) -> CaptureArrays:
 
 
 def decode_capture(data: bytes) -> tuple[list[Frame], Counters]:
-    """All accepted frames of a capture, in wire order, and the decoder counters."""
-    arrays = decode_capture_arrays(data)
-    return arrays.frames(), arrays.counters
+    """All accepted frames of a capture as message objects, in wire order, and the
+    decoder counters (the capture's end counts as the end of input).
+
+    Building one Python object per frame dominates here, and the streaming decoder does
+    that with the fewest steps, so this is the streaming decoder run over the whole
+    capture; decode_capture_arrays is the fast path when columns will do."""
+    decoder = StreamDecoder()
+    frames = decoder.feed(data)
+    decoder.flush()
+    return frames, decoder.counters

@@ -10,10 +10,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any, NamedTuple
+from typing import Any
 
 from firmware_proto.crc import crc16
 from firmware_proto.errors import ProtocolError
+from firmware_proto.frame import Frame
 from firmware_proto.framing import (
     FLAGS_INCOMPATIBLE,
     HEADER,
@@ -24,14 +25,6 @@ from firmware_proto.framing import (
     cobs_encode,
 )
 from firmware_proto.messages import BY_ID, BY_NAME
-
-
-class Frame(NamedTuple):
-    """One accepted frame: the decoded message and its header."""
-
-    msg: Any
-    seq: int
-    flags: int
 
 
 @dataclass

@@ -70,7 +70,9 @@ def generate_python(schema: Schema) -> str:
     w("from typing import ClassVar")
     w("")
     w("from firmware_proto.errors import ProtocolError, encode_error")
+    w("from firmware_proto.frame import Frame")
     w("")
+    w("_new_frame = tuple.__new__  # builds a Frame (a NamedTuple) without its Python-level __new__")
     w(f"PROTO_MAJOR = {schema.major}")
     w(f"PROTO_MINOR = {schema.minor}")
     w(f"MAX_PAYLOAD = {schema.max_payload}")
@@ -166,12 +168,13 @@ def generate_python(schema: Schema) -> str:
             w(f"        return cls({', '.join(args)})")
         w("")
         w("    @classmethod")
-        w(f"    def decode_frame(cls, raw: bytes) -> {m.class_name}:")
-        w('        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""')
+        w(f"    def decode_frame(cls, raw: bytes) -> Frame:")
+        w('        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and')
+        w('        length are checked: the streaming decoder\'s hot path, one unpack per frame."""')
         if m.variable:
-            w("        return cls.decode_payload(raw[4:-2])")
+            w("        return _new_frame(Frame, (cls.decode_payload(raw[4:-2]), raw[2] | raw[3] << 8, raw[1]))")
         elif not m.fields:
-            w("        return cls()")
+            w("        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))")
         else:
             w(f"        v = {sname}_FRAME.unpack(raw)")
             args = []
@@ -183,7 +186,7 @@ def generate_python(schema: Schema) -> str:
                 else:
                     args.append(f"v[{i}]")
                     i += 1
-            w(f"        return cls({', '.join(args)})")
+            w(f"        return _new_frame(Frame, (cls({', '.join(args)}), v[2], v[1]))")
     w("")
     w("")
     names = ", ".join(m.class_name for m in schema.messages)

@@ -11,7 +11,9 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from firmware_proto.errors import ProtocolError, encode_error
+from firmware_proto.frame import Frame
 
+_new_frame = tuple.__new__  # builds a Frame (a NamedTuple) without its Python-level __new__
 PROTO_MAJOR = 1
 PROTO_MINOR = 0
 MAX_PAYLOAD = 128
@@ -56,10 +58,11 @@ class Ping:
         return cls(v[0])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Ping:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _PING_FRAME.unpack(raw)
-        return cls(v[3])
+        return _new_frame(Frame, (cls(v[3]), v[2], v[1]))
 
 
 _PONG = struct.Struct("<II")
@@ -100,10 +103,11 @@ class Pong:
         return cls(v[0], v[1])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Pong:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _PONG_FRAME.unpack(raw)
-        return cls(v[3], v[4])
+        return _new_frame(Frame, (cls(v[3], v[4]), v[2], v[1]))
 
 
 _GET_INFO_FRAME = struct.Struct("<BBHH")
@@ -130,9 +134,10 @@ class GetInfo:
         return cls()
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> GetInfo:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
-        return cls()
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))
 
 
 _INFO = struct.Struct("<BBI3BI16BBBBBI")
@@ -182,10 +187,11 @@ class Info:
         return cls(v[0], v[1], v[2], v[3:6], v[6], v[7:23], v[23], v[24], v[25], v[26], v[27])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Info:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _INFO_FRAME.unpack(raw)
-        return cls(v[3], v[4], v[5], v[6:9], v[9], v[10:26], v[26], v[27], v[28], v[29], v[30])
+        return _new_frame(Frame, (cls(v[3], v[4], v[5], v[6:9], v[9], v[10:26], v[26], v[27], v[28], v[29], v[30]), v[2], v[1]))
 
 
 _CONFIGURE = struct.Struct("<IBBH")
@@ -228,10 +234,11 @@ class Configure:
         return cls(v[0], v[1], v[2], v[3])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Configure:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _CONFIGURE_FRAME.unpack(raw)
-        return cls(v[3], v[4], v[5], v[6])
+        return _new_frame(Frame, (cls(v[3], v[4], v[5], v[6]), v[2], v[1]))
 
 
 _START_FRAME = struct.Struct("<BBHH")
@@ -258,9 +265,10 @@ class Start:
         return cls()
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Start:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
-        return cls()
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))
 
 
 _STOP_FRAME = struct.Struct("<BBHH")
@@ -287,9 +295,10 @@ class Stop:
         return cls()
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Stop:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
-        return cls()
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))
 
 
 _GET_STATUS_FRAME = struct.Struct("<BBHH")
@@ -316,9 +325,10 @@ class GetStatus:
         return cls()
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> GetStatus:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
-        return cls()
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))
 
 
 _SAMPLE = struct.Struct("<I24h3H3bB")
@@ -362,10 +372,11 @@ class Sample:
         return cls(v[0], v[1:25], v[25:28], v[28:31], v[31])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Sample:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _SAMPLE_FRAME.unpack(raw)
-        return cls(v[3], v[4:28], v[28:31], v[31:34], v[34])
+        return _new_frame(Frame, (cls(v[3], v[4:28], v[28:31], v[31:34], v[34]), v[2], v[1]))
 
 
 _SET_TARGETS = struct.Struct("<3I")
@@ -405,10 +416,11 @@ class SetTargets:
         return cls(v[0:3])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> SetTargets:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _SET_TARGETS_FRAME.unpack(raw)
-        return cls(v[3:6])
+        return _new_frame(Frame, (cls(v[3:6]), v[2], v[1]))
 
 
 _STATUS = struct.Struct("<IIIIIIII")
@@ -455,10 +467,11 @@ class Status:
         return cls(v[0], v[1], v[2], v[3], v[4], v[5], v[6], v[7])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Status:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _STATUS_FRAME.unpack(raw)
-        return cls(v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10])
+        return _new_frame(Frame, (cls(v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10]), v[2], v[1]))
 
 
 _ACK = struct.Struct("<BH")
@@ -499,10 +512,11 @@ class Ack:
         return cls(v[0], v[1])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Ack:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _ACK_FRAME.unpack(raw)
-        return cls(v[3], v[4])
+        return _new_frame(Frame, (cls(v[3], v[4]), v[2], v[1]))
 
 
 _NACK = struct.Struct("<BHB")
@@ -544,10 +558,11 @@ class Nack:
         return cls(v[0], v[1], v[2])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Nack:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _NACK_FRAME.unpack(raw)
-        return cls(v[3], v[4], v[5])
+        return _new_frame(Frame, (cls(v[3], v[4], v[5]), v[2], v[1]))
 
 
 _LOG = struct.Struct("<B")
@@ -584,9 +599,10 @@ class Log:
         return cls(v[0], bytes(data[1:]))
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Log:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
-        return cls.decode_payload(raw[4:-2])
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        return _new_frame(Frame, (cls.decode_payload(raw[4:-2]), raw[2] | raw[3] << 8, raw[1]))
 
 
 _ONBOARD = struct.Struct("<IB4f3fH")
@@ -630,10 +646,11 @@ class Onboard:
         return cls(v[0], v[1], v[2:6], v[6:9], v[9])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> Onboard:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _ONBOARD_FRAME.unpack(raw)
-        return cls(v[3], v[4], v[5:9], v[9:12], v[12])
+        return _new_frame(Frame, (cls(v[3], v[4], v[5:9], v[9:12], v[12]), v[2], v[1]))
 
 
 _SIM_TRUTH = struct.Struct("<I3f3f4f")
@@ -676,10 +693,11 @@ class SimTruth:
         return cls(v[0], v[1:4], v[4:7], v[7:11])
 
     @classmethod
-    def decode_frame(cls, raw: bytes) -> SimTruth:
-        """From a whole unstuffed frame (header, payload, CRC) whose length is checked."""
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
+        length are checked: the streaming decoder's hot path, one unpack per frame."""
         v = _SIM_TRUTH_FRAME.unpack(raw)
-        return cls(v[3], v[4:7], v[7:10], v[10:14])
+        return _new_frame(Frame, (cls(v[3], v[4:7], v[7:10], v[10:14]), v[2], v[1]))
 
 
 MESSAGES: tuple[type, ...] = (Ping, Pong, GetInfo, Info, Configure, Start, Stop, GetStatus, Sample, SetTargets, Status, Ack, Nack, Log, Onboard, SimTruth,)

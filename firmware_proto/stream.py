@@ -49,7 +49,6 @@ class StreamDecoder:
         out: list[Frame] = []
         append = out.append
         table = self._table
-        new_frame = tuple.__new__  # Frame is a NamedTuple; this skips its Python-level __new__
         n_oversize = n_cobs = n_length = n_crc = n_incompat = n_unknown = 0
         for seg in parts:
             if not seg:
@@ -81,7 +80,7 @@ class StreamDecoder:
             if not lo <= n <= hi:
                 n_length += 1
                 continue
-            append(new_frame(Frame, (decode(raw), raw[2] | raw[3] << 8, flags)))
+            append(decode(raw))
         c.frames += len(out)
         c.oversize += n_oversize
         c.cobs += n_cobs

@@ -1,11 +1,13 @@
 """`hil bench proto`: encode and decode throughput of SAMPLE frames (frames/s) for the
 Python streaming path, the Python bulk path and the host C codec, and wire bytes per
-SAMPLE. Medians over repeated runs; the C figures come from firmware_proto/c's
-proto_bench program, built here with gcc."""
+SAMPLE. Medians over repeated runs, by process CPU time (the rate one core achieves
+while other processes share the machine) and by wall time; the C figures come from
+firmware_proto/c's proto_bench program, built here with gcc."""
 
 from __future__ import annotations
 
 import json
+import os
 import statistics
 import subprocess
 import time
@@ -13,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from firmware_proto import StreamDecoder, decode_capture, decode_capture_arrays, encode_frame, messages
+from firmware_proto import StreamDecoder, decode_capture_arrays, encode_frame, messages
 
 C_DIR = Path(__file__).resolve().parents[2] / "firmware_proto" / "c"
 
@@ -53,13 +55,16 @@ def realistic_samples(n: int, seed: int = 1) -> list:
     ]
 
 
-def _median_rate(count: int, fn, repeats: int) -> float:
-    rates = []
+def _median_rate(count: int, fn, repeats: int) -> tuple[float, float]:
+    """Median frames/s over the runs, by process CPU time (what one core achieves, even
+    while other processes share it) and by wall time."""
+    cpu_rates, wall_rates = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         fn()
-        rates.append(count / (time.perf_counter() - start))
-    return statistics.median(rates)
+        cpu_rates.append(count / (time.process_time() - cpu0))
+        wall_rates.append(count / (time.perf_counter() - wall0))
+    return statistics.median(cpu_rates), statistics.median(wall_rates)
 
 
 def _c_bench(frames: int, repeats: int) -> dict:
@@ -100,25 +105,35 @@ def run(frames: int, bulk_frames: int, repeats: int, progress=None) -> dict:
     check = decode_capture_arrays(bulk_capture)
     assert check.counters.frames == bulk_count and check.counters.errors == 0
     step("Python bulk decode (objects)")
-    objects_fps = _median_rate(frames, lambda: decode_capture(capture), repeats)
+    objects_fps = _median_rate(frames, lambda: decode_capture_arrays(capture).frames(), repeats)
     step("C codec")
     c = _c_bench(bulk_frames, repeats)
     step("done")
     sizes = [len(w) for w in wire]
     worst = encode_frame(messages.Sample(0xFFFFFFFF, (-1,) * 24, (1023,) * 3, (-127,) * 3, 0xFF), 0xFFFF)
     return {
-        "python_encode_fps": round(encode_fps),
-        "python_stream_decode_fps": round(stream_fps),
-        "python_bulk_decode_fps": round(bulk_fps),
-        "python_bulk_objects_decode_fps": round(objects_fps),
+        "python_encode_fps": round(encode_fps[0]),
+        "python_stream_decode_fps": round(stream_fps[0]),
+        "python_bulk_decode_fps": round(bulk_fps[0]),
+        "python_bulk_objects_decode_fps": round(objects_fps[0]),
         "c_encode_fps": c["encode_fps"],
         "c_decode_fps": c["decode_block_fps"],
         "c_decode_byte_by_byte_fps": c["decode_byte_fps"],
+        "wall": {
+            "python_encode_fps": round(encode_fps[1]),
+            "python_stream_decode_fps": round(stream_fps[1]),
+            "python_bulk_decode_fps": round(bulk_fps[1]),
+            "python_bulk_objects_decode_fps": round(objects_fps[1]),
+            "c_encode_fps": c["encode_wall_fps"],
+            "c_decode_fps": c["decode_block_wall_fps"],
+            "c_decode_byte_by_byte_fps": c["decode_byte_wall_fps"],
+        },
         "sample_wire_bytes": max(sizes + [len(worst)]),
         "sample_wire_bytes_min": min(sizes),
         "frames": frames,
         "bulk_frames": bulk_count,
         "repeats": repeats,
+        "load_average_1min": round(os.getloadavg()[0], 2),
     }
 
 
@@ -137,7 +152,7 @@ def main(args) -> int:
         with Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=console,
                       transient=True) as progress:
             result = run(args.frames, args.bulk_frames, args.repeats, progress)
-        table = Table(title=f"SAMPLE frames, median of {args.repeats} runs")
+        table = Table(title=f"SAMPLE frames/s per core (process CPU time), median of {args.repeats} runs")
         table.add_column("path")
         table.add_column("encode frames/s", justify="right")
         table.add_column("decode frames/s", justify="right")
@@ -153,6 +168,10 @@ def main(args) -> int:
         console.print(table)
         console.print(f"wire bytes per SAMPLE: {result['sample_wire_bytes']} "
                       f"(budget {SAMPLE_WIRE_BUDGET}, framing and CRC included)")
+        wall = result["wall"]
+        console.print(f"by wall time (load average {result['load_average_1min']}): "
+                      f"Python streaming {wall['python_stream_decode_fps']:,}, bulk {wall['python_bulk_decode_fps']:,}, "
+                      f"C {wall['c_decode_fps']:,} decoded frames/s")
     missed = [k for k, v in TARGETS.items() if result[k] < v]
     if result["sample_wire_bytes"] > SAMPLE_WIRE_BUDGET:
         missed.append("sample_wire_bytes")

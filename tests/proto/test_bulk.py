@@ -1,4 +1,5 @@
-"""The bulk decoder gives exactly the frames and counters of the streaming decoder."""
+"""The bulk decoder (decode_capture_arrays) gives exactly the frames and counters of the
+streaming decoder."""
 
 import random
 
@@ -6,7 +7,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from firmware_proto import StreamDecoder, decode_capture, decode_capture_arrays, encode_frame, encode_raw, messages
+from firmware_proto import StreamDecoder, decode_capture_arrays, encode_frame, encode_raw, messages
 
 from .strategies import any_message, frame_header
 
@@ -18,6 +19,12 @@ def _stream(data: bytes, chunk: int = 4096):
         frames += decoder.feed(data[i : i + chunk])
     decoder.flush()
     return frames, decoder.counters
+
+
+def decode_capture(data: bytes):
+    """The bulk path's frames and counters."""
+    arrays = decode_capture_arrays(data)
+    return arrays.frames(), arrays.counters
 
 
 def _key(frames):

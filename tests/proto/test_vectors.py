@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from firmware_proto import StreamDecoder, decode_capture, encode_frame, message_fields, message_from_fields, messages
+from firmware_proto import StreamDecoder, decode_capture, decode_capture_arrays, encode_frame, message_fields, message_from_fields, messages
 from firmware_proto.vectors import VECTORS_JSON, render
 
 from .c_tools import run_tool
@@ -73,9 +73,9 @@ def test_python_decoders_give_the_stream_counters(stream):
         decoder.flush()
         assert decoder.counters.as_dict() == stream["counters"], f"chunk size {chunk}"
         assert [(f.msg.NAME, f.seq, f.flags, message_fields(f.msg)) for f in got] == expected_frames
-    frames, counters = decode_capture(data)
-    assert counters.as_dict() == stream["counters"]
-    assert [(f.msg.NAME, f.seq, f.flags, message_fields(f.msg)) for f in frames] == expected_frames
+    for frames, counters in (decode_capture(data), (decode_capture_arrays(data).frames(), decode_capture_arrays(data).counters)):
+        assert counters.as_dict() == stream["counters"]
+        assert [(f.msg.NAME, f.seq, f.flags, message_fields(f.msg)) for f in frames] == expected_frames
 
 
 def _flat(message: str, fields: dict) -> list:

@@ -2,8 +2,8 @@
  *
  *   proto_bench FRAMES REPEATS
  *
- * Prints one JSON object: median frames/s over REPEATS runs for encoding (struct ->
- * wire), decoding byte by byte (proto_parser_feed, as the firmware does) and decoding
+ * Prints one JSON object: median frames/s (by process CPU time, and by wall time in the
+ * *_wall_* keys) over REPEATS runs for encoding (struct -> wire), decoding byte by byte (proto_parser_feed, as the firmware does) and decoding
  * by block (proto_parser_feed_block, as a host does), each decode including the
  * payload -> struct step; plus wire bytes per SAMPLE. */
 #include <stdio.h>
@@ -13,11 +13,39 @@
 
 #include "../proto_codec.h"
 
-static double now_s(void)
+/* CPU time of this process: on a shared machine it measures what one core achieves,
+ * where wall time also counts the time other processes held the core. */
+static double cpu_s(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+static double wall_s(void)
 {
     struct timespec ts;
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+
+typedef struct {
+    double cpu;
+    double wall;
+} stamp_t;
+
+static stamp_t now(void)
+{
+    stamp_t s = {cpu_s(), wall_s()};
+    return s;
+}
+
+/* frames/s by CPU time into rate[r], by wall time into wall_rate[r] */
+static void record(stamp_t t0, long frames, double *rate, double *wall_rate, int r)
+{
+    stamp_t t1 = now();
+    rate[r] = (double)frames / (t1.cpu - t0.cpu);
+    wall_rate[r] = (double)frames / (t1.wall - t0.wall);
 }
 
 static int cmp_double(const void *a, const void *b)
@@ -67,22 +95,22 @@ int main(int argc, char **argv)
         }
         s->state = 0x0F;
     }
-    double enc[99], dec_byte[99], dec_block[99];
+    double enc[99], dec_byte[99], dec_block[99], enc_w[99], dec_byte_w[99], dec_block_w[99];
     size_t total = 0;
     for (int r = 0; r < repeats; r++) {
-        double t0 = now_s();
+        stamp_t t0 = now();
         total = 0;
         for (long i = 0; i < frames; i++) {
             uint8_t *buf = wire + total;
             uint8_t n = proto_sample_encode(&samples[i], PROTO_FRAME_PAYLOAD(buf));
             total += proto_frame_finish(buf, PROTO_ID_SAMPLE, 0, (uint16_t)i, n);
         }
-        enc[r] = (double)frames / (now_s() - t0);
+        record(t0, frames, enc, enc_w, r);
 
         static proto_parser_t parser;
         proto_parser_init(&parser);
         uint32_t checksum = 0;
-        t0 = now_s();
+        t0 = now();
         for (size_t i = 0; i < total; i++) {
             proto_frame_t f;
             if (proto_parser_feed(&parser, wire[i], &f)) {
@@ -90,7 +118,7 @@ int main(int argc, char **argv)
                 if (proto_sample_decode(&s, f.payload, f.payload_len)) checksum += s.t_us + (uint16_t)s.imu[23];
             }
         }
-        dec_byte[r] = (double)frames / (now_s() - t0);
+        record(t0, frames, dec_byte, dec_byte_w, r);
         if (parser.counters.frames != (uint32_t)frames) {
             fprintf(stderr, "byte decode accepted %lu of %ld frames\n", (unsigned long)parser.counters.frames, frames);
             return 1;
@@ -99,18 +127,20 @@ int main(int argc, char **argv)
 
         proto_parser_init(&parser);
         block_checksum = 0;
-        t0 = now_s();
+        t0 = now();
         proto_parser_feed_block(&parser, wire, total, on_sample, NULL);
-        dec_block[r] = (double)frames / (now_s() - t0);
+        record(t0, frames, dec_block, dec_block_w, r);
         if (parser.counters.frames != (uint32_t)frames || block_checksum != checksum) {
             fprintf(stderr, "block decode disagrees with byte decode\n");
             return 1;
         }
     }
     printf("{\"frames\": %ld, \"repeats\": %d, \"wire_bytes_per_sample\": %.2f, \"encode_fps\": %.0f, "
-           "\"decode_byte_fps\": %.0f, \"decode_block_fps\": %.0f}\n",
+           "\"decode_byte_fps\": %.0f, \"decode_block_fps\": %.0f, \"encode_wall_fps\": %.0f, "
+           "\"decode_byte_wall_fps\": %.0f, \"decode_block_wall_fps\": %.0f}\n",
            frames, repeats, (double)total / (double)frames, median(enc, repeats), median(dec_byte, repeats),
-           median(dec_block, repeats));
+           median(dec_block, repeats), median(enc_w, repeats), median(dec_byte_w, repeats),
+           median(dec_block_w, repeats));
     free(samples);
     free(wire);
     return 0;
