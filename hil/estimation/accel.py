@@ -60,27 +60,10 @@ def body_rate_dps(rig: Rig, imu_index: int, gyro_raw):
 def unwrap_turns(angle_deg):
     """Batch: whole turns to add so that consecutive angles differ by less than 180°.
 
-    Returns K (N,) with ``angle + 360·K`` continuous; K is integer-valued, so the
-    streaming form (``UnwrapState``) reproduces it exactly.
+    Returns K (N,) with ``angle + 360·K`` continuous (K integer-valued).
     """
     a = np.asarray(angle_deg, dtype=float)
     k = np.zeros_like(a)
     if a.shape[0] > 1:
         k[1:] = -np.cumsum(np.round(np.diff(a) / 360.0))
     return k
-
-
-class UnwrapState:
-    """Streaming form of ``unwrap_turns`` (Python's round and numpy's both round half to even)."""
-
-    __slots__ = ("last", "turns")
-
-    def __init__(self):
-        self.last = None
-        self.turns = 0.0
-
-    def update(self, angle_deg: float) -> float:
-        if self.last is not None:
-            self.turns -= round((angle_deg - self.last) / 360.0)
-        self.last = angle_deg
-        return angle_deg + 360.0 * self.turns

@@ -2,14 +2,17 @@
 
     phi(i) = tau · (phi(i−1) + omega(i) · dt) + (1 − tau) · phi_acc(i),   phi(0) = phi_acc(0)
 
-Wrap-around: the filter runs on the continuous (unwrapped) accelerometer angle,
-``phi_acc + 360·K`` (see ``accel.unwrap_turns``), so a body turning through ±180°
-is tracked without a jump; the output is wrapped to [−180, 180).
+Wrap-around: written with the prediction p = phi(i−1) + omega·dt, eq. (4) is
+phi(i) = p + (1 − tau) · (phi_acc(i) − p); the innovation phi_acc − p is wrapped to
+[−180, 180) and so is the state, so a body turning through ±180° is tracked without
+a jump (``ComplementaryFilter``, the streaming form).
 
-Batch form: eq. (4) is a first-order linear recursion, y(i) = tau·y(i−1) + u(i) with
-u(i) = tau·omega(i)·dt(i) + (1 − tau)·phi_acc(i), run by ``scipy.signal.lfilter``
-(one vectorised pass over the recording). Streaming form: the same u and the same
-recursion in floats, one sample at a time.
+Batch form: while no innovation reaches ±180°, eq. (4) on the continuous
+(unwrapped) accelerometer angle is a first-order linear recursion
+y(i) = tau·y(i−1) + u(i), u(i) = tau·omega(i)·dt(i) + (1 − tau)·phi_acc(i), which
+``scipy.signal.lfilter`` runs in one vectorised pass. The batch checks that premise
+on its own output and runs the streaming form over the recording where it fails
+(innovations of 179° or more), so both forms always agree.
 """
 
 from __future__ import annotations
@@ -17,7 +20,9 @@ from __future__ import annotations
 import numpy as np
 from scipy.signal import lfilter
 
-from hil.estimation.accel import UnwrapState, unwrap_turns, wrap_deg
+from hil.estimation.accel import unwrap_turns, wrap_deg
+
+_LINEAR_LIMIT_DEG = 179.0
 
 
 def eq4_input(tau, omega_dps, dt_s, phi_acc_deg):
@@ -31,31 +36,37 @@ def complementary_batch(phi_acc_deg, omega_dps, dt_s, tau: float):
     ``dt_s[0]`` is unused (the filter starts at phi_acc(0)).
     """
     acc = np.asarray(phi_acc_deg, dtype=float)
+    omega = np.asarray(omega_dps, dtype=float)
+    dt = np.asarray(dt_s, dtype=float)
     if acc.shape[0] == 0:
         return acc.copy()
     cont = acc + 360.0 * unwrap_turns(acc)
-    u = eq4_input(tau, np.asarray(omega_dps, dtype=float)[1:], np.asarray(dt_s, dtype=float)[1:], cont[1:])
     out = np.empty_like(cont)
     out[0] = cont[0]
-    if len(u):
+    if len(cont) > 1:
+        u = eq4_input(tau, omega[1:], dt[1:], cont[1:])
         out[1:], _ = lfilter([1.0], [1.0, -tau], u, zi=[tau * cont[0]])
+        innovation = cont[1:] - (out[:-1] + omega[1:] * dt[1:])
+        if not np.all(np.abs(innovation) < _LINEAR_LIMIT_DEG):
+            f = ComplementaryFilter(tau)
+            return np.array([f.update(a, w, d) for a, w, d in zip(acc.tolist(), omega.tolist(), dt.tolist())])
     return wrap_deg(out)
 
 
 class ComplementaryFilter:
-    """Streaming eq. (4) for one body; ``update`` returns the filtered angle (deg)."""
+    """Streaming eq. (4) for one body with wrapped innovation and state (degrees)."""
 
-    __slots__ = ("tau", "state", "_unwrap")
+    __slots__ = ("tau", "state")
 
     def __init__(self, tau: float):
         self.tau = float(tau)
         self.state = None
-        self._unwrap = UnwrapState()
 
     def update(self, phi_acc_deg: float, omega_dps: float, dt_s: float) -> float:
-        cont = self._unwrap.update(phi_acc_deg)
         if self.state is None:
-            self.state = cont
-        else:
-            self.state = self.tau * self.state + eq4_input(self.tau, omega_dps, dt_s, cont)
-        return (self.state + 180.0) % 360.0 - 180.0
+            self.state = (phi_acc_deg + 180.0) % 360.0 - 180.0
+            return self.state
+        p = self.state + omega_dps * dt_s
+        innovation = (phi_acc_deg - p + 180.0) % 360.0 - 180.0
+        self.state = (p + (1.0 - self.tau) * innovation + 180.0) % 360.0 - 180.0
+        return self.state

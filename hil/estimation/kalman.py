@@ -15,8 +15,9 @@ Interpretation of eqs. (5)–(6) (the printed text lost its signs and matrix lay
 Q and R are per step and per IMU (eq. (23) defaults in ``hil.estimation.config``).
 The filter starts at x = [phi_acc(0), 0] with covariance P0.
 
-Wrap-around: as for the complementary filter, the filter runs on the continuous
-accelerometer angle (``accel.unwrap_turns``) and its output angle is wrapped.
+Wrap-around: the innovation phi_acc − phi⁻ is wrapped to [−180, 180) (the measurement
+is handed to filterpy as phi⁻ + wrap(phi_acc − phi⁻)), and the angle state is wrapped
+after each update.
 
 Two forms. ``kalman_batch`` runs filterpy's ``KalmanFilter`` (the reference). The
 streaming ``KalmanAngleFilter`` writes the same 2×2 algebra out in plain floats,
@@ -30,7 +31,7 @@ from __future__ import annotations
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from hil.estimation.accel import UnwrapState, unwrap_turns, wrap_deg
+from hil.estimation.accel import wrap_deg
 
 
 def make_filterpy(phi0_deg: float, q_diag, r: float, p0_diag) -> KalmanFilter:
@@ -45,44 +46,43 @@ def make_filterpy(phi0_deg: float, q_diag, r: float, p0_diag) -> KalmanFilter:
 
 def kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
     """Filtered angle (N,) in degrees through filterpy; ``dt_s[0]`` is unused."""
-    acc = np.asarray(phi_acc_deg, dtype=float)
+    acc = wrap_deg(np.asarray(phi_acc_deg, dtype=float))
     if acc.shape[0] == 0:
         return acc.copy()
-    z = acc + 360.0 * unwrap_turns(acc)
     omega = np.asarray(omega_dps, dtype=float)
     dt = np.asarray(dt_s, dtype=float)
-    kf = make_filterpy(z[0], q_diag, r, p0_diag)
-    out = np.empty_like(z)
-    out[0] = z[0]
+    kf = make_filterpy(acc[0], q_diag, r, p0_diag)
+    out = np.empty_like(acc)
+    out[0] = acc[0]
     F = np.eye(2)
     B = np.zeros((2, 1))
-    for i in range(1, len(z)):
+    for i in range(1, len(acc)):
         F[0, 1] = -dt[i]
         B[0, 0] = dt[i]
         kf.predict(u=omega[i], B=B, F=F)
-        kf.update(z[i])
+        prior = kf.x[0, 0]
+        kf.update(prior + wrap_deg(acc[i] - prior))
+        kf.x[0, 0] = wrap_deg(kf.x[0, 0])
         out[i] = kf.x[0, 0]
-    return wrap_deg(out)
+    return out
 
 
 class KalmanAngleFilter:
     """Streaming eqs. (5)–(6) for one body in plain floats (same algebra as filterpy)."""
 
-    __slots__ = ("q0", "q1", "r", "p0", "x0", "x1", "p00", "p01", "p11", "_unwrap")
+    __slots__ = ("q0", "q1", "r", "p0", "x0", "x1", "p00", "p01", "p11")
 
     def __init__(self, q_diag, r: float, p0_diag):
         self.q0, self.q1 = float(q_diag[0]), float(q_diag[1])
         self.r = float(r)
         self.p0 = (float(p0_diag[0]), float(p0_diag[1]))
         self.x0 = None
-        self._unwrap = UnwrapState()
 
     def update(self, phi_acc_deg: float, omega_dps: float, dt_s: float) -> float:
-        z = self._unwrap.update(phi_acc_deg)
         if self.x0 is None:
-            self.x0, self.x1 = z, 0.0
+            self.x0, self.x1 = (phi_acc_deg + 180.0) % 360.0 - 180.0, 0.0
             self.p00, self.p01, self.p11 = self.p0[0], 0.0, self.p0[1]
-            return (z + 180.0) % 360.0 - 180.0
+            return self.x0
         # a priori: x⁻ = F x + B omega; P⁻ = F P Fᵀ + Q with F = [[1, −dt], [0, 1]]
         x0 = self.x0 - dt_s * self.x1 + dt_s * omega_dps
         x1 = self.x1
@@ -92,10 +92,10 @@ class KalmanAngleFilter:
         # update with H = [1, 0]: S = P⁻00 + R, K = P⁻[:, 0] / S
         s = p00 + self.r
         k0, k1 = p00 / s, p01 / s
-        y = z - x0
-        self.x0, self.x1 = x0 + k0 * y, x1 + k1 * y
+        y = (phi_acc_deg - x0 + 180.0) % 360.0 - 180.0  # wrapped innovation
+        self.x0, self.x1 = (x0 + k0 * y + 180.0) % 360.0 - 180.0, x1 + k1 * y
         # P⁺ = P⁻ − K S Kᵀ
         self.p00 = p00 - k0 * s * k0
         self.p01 = p01 - k0 * s * k1
         self.p11 = p11 - k1 * s * k1
-        return (self.x0 + 180.0) % 360.0 - 180.0
+        return self.x0

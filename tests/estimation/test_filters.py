@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.estimation.accel import accel_angle_deg, body_rate_dps, eq3_angle_deg, unwrap_turns, UnwrapState
+from hil.estimation.accel import accel_angle_deg, body_rate_dps, eq3_angle_deg, unwrap_turns
 from hil.estimation.complementary import ComplementaryFilter, complementary_batch
 from hil.estimation.kalman import KalmanAngleFilter, kalman_batch
 from hil.rig import accel_angle, body_rate
@@ -138,13 +138,13 @@ def test_filters_track_a_body_turning_through_180_degrees(kind):
     assert np.max(np.abs(err[50:])) < 3.0  # no 360° excursion at the crossing
 
 
-def test_unwrap_batch_and_streaming_agree_and_remove_jumps():
+def test_unwrap_removes_jumps_by_whole_turns():
     a = np.array([170.0, 179.0, -175.0, -170.0, 175.0, -179.9, 179.9])
     k = unwrap_turns(a)
     cont = a + 360 * k
     assert np.all(np.abs(np.diff(cont)) < 180)
-    u = UnwrapState()
-    np.testing.assert_array_equal([u.update(v) for v in a], cont)
+    np.testing.assert_array_equal(k, np.round(k))
+    np.testing.assert_allclose(cont, np.degrees(np.unwrap(np.radians(a))), atol=1e-9)
 
 
 def test_eq3_float_and_array_forms_agree():
@@ -153,3 +153,28 @@ def test_eq3_float_and_array_forms_agree():
     arr = eq3_angle_deg(math.pi / 2, fx, fy, np.arctan2)
     flt = [eq3_angle_deg(math.pi / 2, float(a), float(b), math.atan2) for a, b in zip(fx, fy)]
     np.testing.assert_allclose(arr, flt, rtol=0, atol=1e-12)
+
+
+def test_complementary_batch_falls_back_where_innovations_reach_180_degrees():
+    rng = np.random.default_rng(10)
+    n = 300
+    acc = wrap(20 + rng.normal(0, 1, n))
+    omega = rng.normal(0, 5, n)
+    omega[100] = 12000.0  # a corrupt gyro sample: the prediction jumps by ~200°
+    dt = np.full(n, 0.017)
+    batch = complementary_batch(acc, omega, dt, 0.93)
+    f = ComplementaryFilter(0.93)
+    stream = np.array([f.update(a, w, d) for a, w, d in zip(acc, omega, dt)])
+    np.testing.assert_allclose(batch, stream, rtol=0, atol=1e-9)
+    # The wrapped innovation pulls the state back the short way round, towards 20°.
+    assert abs(wrap(batch[-1] - 20)) < 3
+
+
+def test_kalman_innovation_is_wrapped_across_the_branch_cut():
+    # Prior just below +180°, measurement just above −180°: the innovation is +0.4°, not −359.6°.
+    acc, omega, dt = [179.8, -179.8], [0.0, 0.0], [0.0, 0.02]
+    got = kalman_batch(acc, omega, dt, (0.001, 0.005), 3.75, (1.0, 0.0))
+    k0 = 1.001 / (1.001 + 3.75)
+    assert wrap(got[1] - (179.8 + k0 * 0.4)) == pytest.approx(0, abs=1e-9)
+    f = KalmanAngleFilter((0.001, 0.005), 3.75, (1.0, 0.0))
+    assert [f.update(a, w, d) for a, w, d in zip(acc, omega, dt)][1] == pytest.approx(got[1], abs=1e-9)
