@@ -585,9 +585,8 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     if missing:
         notes.append(f"{missing} of {samples.t_us.size} samples have no ground truth nearby (excluded from statistics)")
 
-    kinds = np.zeros(0, dtype=bool)
-    all_seq, is_sample = _frame_sequence(samples)
-    lost_before = lost_samples_before(all_seq, is_sample, truth_follows_sample="SIM_TRUTH" in samples.tables)
+    all_seq, is_sample, is_truth = _frame_sequence(samples)
+    lost_before = lost_samples_before(all_seq, is_sample, is_truth)
     sampling = sampling_stats(samples.t_us, lost_before, crc_errors=samples.counters.crc)
     period_s = (sampling.mean_period_us or 1e4) * 1e-6
     live = compare_live(recorded, run, config, samples)
@@ -621,15 +620,16 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
 
 
 def _frame_sequence(samples: DecodedSamples):
-    """Sequence numbers of all accepted device frames in wire order, and which are SAMPLE."""
-    idx, seq, kind = [], [], []
+    """Sequence numbers of all accepted device frames in wire order, and which are SAMPLE
+    and which SIM_TRUTH."""
+    idx, seq, names = [], [], []
     for name, table in samples.tables.items():
         idx.append(np.asarray(table["index"], dtype=np.int64))
         seq.append(np.asarray(table["seq"], dtype=np.int64))
-        kind.append(np.full(len(table["index"]), name == "SAMPLE"))
-    idx, seq, kind = np.concatenate(idx), np.concatenate(seq), np.concatenate(kind)
+        names.append(np.full(len(table["index"]), name))
+    idx, seq, names = np.concatenate(idx), np.concatenate(seq), np.concatenate(names)
     order = np.argsort(idx, kind="stable")
-    return seq[order], kind[order]
+    return seq[order], names[order] == "SAMPLE", names[order] == "SIM_TRUTH"
 
 
 def write_replay_outputs(result: ReplayResult, out_dir) -> dict[str, Path]:

@@ -37,29 +37,33 @@ def unwrap_seq(seq, modulus: int = SEQ_MODULUS) -> np.ndarray:
     return np.concatenate([[seq[0]], seq[0] + np.cumsum(steps)])
 
 
-def lost_samples_before(frame_seq, is_sample, truth_follows_sample: bool = False) -> np.ndarray:
+def lost_samples_before(frame_seq, is_sample, is_truth=None) -> np.ndarray:
     """How many SAMPLE frames were lost just before each received sample.
 
     `frame_seq`: sequence numbers of every accepted device frame in wire order (the device
-    numbers all its frames, wrapping at 2^16); `is_sample`: which of them are SAMPLE.
-    A run of g missing numbers after a frame is g lost frames. Without simulation truth
-    nearly all traffic is samples, so all g count as samples; an emulator that sends a
-    SIM_TRUTH right after each SAMPLE alternates the two, so a run that starts after a
-    SAMPLE holds g // 2 samples and one that starts after a SIM_TRUTH (g + 1) // 2.
-    Returns an int64 array with one entry per sample.
+    numbers all its frames, wrapping at 2^16); `is_sample` / `is_truth`: which of them are
+    SAMPLE / SIM_TRUTH. A run of g missing numbers between accepted frames A and B is g
+    lost frames. Without simulation truth nearly all traffic is samples, so all g count.
+    An emulator sends each SIM_TRUTH right after its SAMPLE and other frames (ACK, PONG,
+    STATUS) only between such pairs, so: if A is a SAMPLE the run starts with A's truth;
+    if B is a SIM_TRUTH the run ends with B's sample; the rest of the run is whole pairs
+    (an odd frame left over is another kind). Returns an int64 array, one per sample.
     """
     seq_u = unwrap_seq(frame_seq)
     is_sample = np.asarray(is_sample, dtype=bool).ravel()
     if seq_u.size != is_sample.size:
         raise ValueError(f"{seq_u.size} sequence numbers but {is_sample.size} frame kinds")
+    is_truth = np.zeros_like(is_sample) if is_truth is None else np.asarray(is_truth, dtype=bool).ravel()
     sample_pos = np.flatnonzero(is_sample)
     lost = np.zeros(sample_pos.size, dtype=np.int64)
     if seq_u.size < 2 or sample_pos.size == 0:
         return lost
     gaps = np.maximum(np.diff(seq_u) - 1, 0)
-    if truth_follows_sample:
-        after_sample = is_sample[:-1]
-        in_gap = np.where(after_sample, gaps // 2, (gaps + 1) // 2)
+    if is_truth.any():
+        opens_with_truth = is_sample[:-1] & (gaps > 0)
+        closes_with_sample = is_truth[1:] & (gaps > 0)
+        middle = np.maximum(gaps - opens_with_truth - closes_with_sample, 0)
+        in_gap = middle // 2 + closes_with_sample
     else:
         in_gap = gaps
     # the gap after frame j precedes the first sample at position >= j + 1

@@ -43,16 +43,23 @@ def test_lost_samples_from_sequence_gaps_without_truth_frames():
 
 
 def test_lost_samples_when_each_sample_is_followed_by_its_truth_frame():
-    # frames: S0 T0 S1 T1 ... with seq 0..; lose S2 alone, then T4 alone, then S6+T6 together
-    kinds = np.array([k % 2 == 0 for k in range(20)])
-    seq = np.arange(20)
-    lost_frames = {4, 9, 12, 13}
+    # frames S T S T ... with an ACK (A) between two pairs; seq numbers count every frame
+    kinds = []
+    for k in range(12):
+        kinds += ["S", "T"] + (["A"] if k == 4 else [])
+    kinds = np.array(kinds)
+    seq = np.arange(kinds.size)
+    # lose: S of pair 1 (seq 2) alone; T of pair 2 (5) alone; the ACK (10) alone;
+    # the whole pair 6 (13, 14); T of pair 8 (18) with S of pair 9 (19)
+    lost_frames = {2, 5, 10, 13, 14, 18, 19}
     keep = np.array([s not in lost_frames for s in seq])
-    lost = lost_samples_before(seq[keep], kinds[keep], truth_follows_sample=True)
-    assert lost.sum() == 2  # S2 and S6; the lone truth frame T4 is no sample
-    received_sample_seq = seq[keep][kinds[keep]]
-    assert dict(zip(received_sample_seq.tolist(), lost.tolist()))[6] == 1
-    assert dict(zip(received_sample_seq.tolist(), lost.tolist()))[14] == 1
+    lost = lost_samples_before(seq[keep], kinds[keep] == "S", kinds[keep] == "T")
+    assert lost.sum() == 3  # samples of pairs 1, 6 and 9; truth frames and the ACK are no samples
+    per_sample = dict(zip(seq[keep][kinds[keep] == "S"].tolist(), lost.tolist()))
+    assert per_sample[4] == 1  # after the lost S of pair 1 (its T arrived)
+    assert per_sample[15] == 1  # pair 7, after the lost pair 6
+    assert per_sample[11] == 0  # after the lost ACK
+    assert per_sample[21] == 1  # pair 10, after the lost S of pair 9
 
 
 def test_unwrap_seq_is_monotonic_across_wrap():
