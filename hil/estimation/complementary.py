@@ -12,10 +12,13 @@ Batch form: while no innovation reaches ±180°, eq. (4) on the continuous
 y(i) = tau·y(i−1) + u(i), u(i) = tau·omega(i)·dt(i) + (1 − tau)·phi_acc(i), which
 ``scipy.signal.lfilter`` runs in one vectorised pass. The batch checks that premise
 on its own output and runs the streaming form over the recording where it fails
-(innovations of 179° or more), so both forms always agree.
+(innovations of 179° or more, or non-finite input, which the streaming form skips),
+so both forms always agree.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from scipy.signal import lfilter
@@ -63,6 +66,10 @@ class ComplementaryFilter:
         self.state = None
 
     def update(self, phi_acc_deg: float, omega_dps: float, dt_s: float) -> float:
+        # A non-finite sample (flagged by the pipeline) is skipped: the state holds, so
+        # one corrupt value cannot poison the rest of the recording.
+        if not (abs(phi_acc_deg) < math.inf and abs(omega_dps) < math.inf and abs(dt_s) < math.inf):
+            return math.nan if self.state is None else self.state
         if self.state is None:
             self.state = (phi_acc_deg + 180.0) % 360.0 - 180.0
             return self.state

@@ -13,7 +13,8 @@ Interpretation of eqs. (5)–(6) (the printed text lost its signs and matrix lay
     S = H P⁻ Hᵀ + R,  K = P⁻ Hᵀ S⁻¹,  x⁺ = x⁻ + K (phi_acc − phi⁻),  P⁺ = P⁻ − K S Kᵀ
 
 Q and R are per step and per IMU (eq. (23) defaults in ``hil.estimation.config``).
-The filter starts at x = [phi_acc(0), 0] with covariance P0.
+The filter starts at x = [phi_acc(0), 0] with covariance P0. A non-finite sample is
+skipped (the state holds) so that one corrupt value cannot poison a whole recording.
 
 Wrap-around: the innovation phi_acc − phi⁻ is wrapped to [−180, 180) (the measurement
 is handed to filterpy as phi⁻ + wrap(phi_acc − phi⁻)), and the angle state is wrapped
@@ -27,6 +28,8 @@ same numbers.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
@@ -51,12 +54,19 @@ def kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
         return acc.copy()
     omega = np.asarray(omega_dps, dtype=float)
     dt = np.asarray(dt_s, dtype=float)
-    kf = make_filterpy(acc[0], q_diag, r, p0_diag)
-    out = np.empty_like(acc)
-    out[0] = acc[0]
+    out = np.full_like(acc, np.nan)
+    finite = np.isfinite(acc) & np.isfinite(omega) & np.isfinite(dt)
+    if not finite.any():
+        return out
+    first = int(np.argmax(finite))
+    kf = make_filterpy(acc[first], q_diag, r, p0_diag)
+    out[first] = acc[first]
     F = np.eye(2)
     B = np.zeros((2, 1))
-    for i in range(1, len(acc)):
+    for i in range(first + 1, len(acc)):
+        if not finite[i]:  # skipped, the state holds (as in the streaming form)
+            out[i] = kf.x[0, 0]
+            continue
         F[0, 1] = -dt[i]
         B[0, 0] = dt[i]
         kf.predict(u=omega[i], B=B, F=F)
@@ -79,6 +89,8 @@ class KalmanAngleFilter:
         self.x0 = None
 
     def update(self, phi_acc_deg: float, omega_dps: float, dt_s: float) -> float:
+        if not (abs(phi_acc_deg) < math.inf and abs(omega_dps) < math.inf and abs(dt_s) < math.inf):
+            return math.nan if self.x0 is None else self.x0  # skipped: the state holds
         if self.x0 is None:
             self.x0, self.x1 = (phi_acc_deg + 180.0) % 360.0 - 180.0, 0.0
             self.p00, self.p01, self.p11 = self.p0[0], 0.0, self.p0[1]

@@ -178,3 +178,26 @@ def test_kalman_innovation_is_wrapped_across_the_branch_cut():
     assert wrap(got[1] - (179.8 + k0 * 0.4)) == pytest.approx(0, abs=1e-9)
     f = KalmanAngleFilter((0.001, 0.005), 3.75, (1.0, 0.0))
     assert [f.update(a, w, d) for a, w, d in zip(acc, omega, dt)][1] == pytest.approx(got[1], abs=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["complementary", "kalman"])
+def test_a_nan_sample_is_skipped_not_propagated(kind):
+    rng = np.random.default_rng(11)
+    n = 200
+    acc = 30 + rng.normal(0, 1, n)
+    omega = rng.normal(0, 2, n)
+    dt = np.full(n, 0.017)
+    acc[[0, 50]] = np.nan
+    omega[120] = np.inf
+    if kind == "complementary":
+        batch = complementary_batch(acc, omega, dt, 0.93)
+        f = ComplementaryFilter(0.93)
+    else:
+        batch = kalman_batch(acc, omega, dt, (0.001, 0.005), 3.75, (0.0, 0.0))
+        f = KalmanAngleFilter((0.001, 0.005), 3.75, (0.0, 0.0))
+    stream = np.array([f.update(a, w, d) for a, w, d in zip(acc, omega, dt)])
+    assert np.isnan(batch[0]) and batch[1] == pytest.approx(acc[1])  # starts at the first finite phi_acc
+    assert np.all(np.isfinite(batch[1:]))
+    assert batch[50] == batch[49] and batch[120] == batch[119]  # held over the bad samples
+    np.testing.assert_allclose(stream, batch, rtol=0, atol=1e-9)
+    assert abs(batch[-1] - 30) < 3
