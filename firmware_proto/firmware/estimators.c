@@ -6,8 +6,9 @@
 
 #define RAD_TO_DEG 57.29577951308232f
 
-/* Per body (leg1, leg2, leg3, platform): rows of R_body_sensor of the IMU on it. */
-static const float r_body_sensor[ESTIMATOR_BODY_COUNT][3][3] = RIG_BODY_R_BODY_SENSOR;
+/* Per body (leg1, leg2, leg3, platform): R_body_sensor of its IMU as, for body x, y, z,
+ * the sensor axis and its sign (a signed permutation; see gen_rig_config.py). */
+static const int8_t body_axes[ESTIMATOR_BODY_COUNT][3][2] = RIG_BODY_AXES;
 static const float gyro_lsb_dps[ESTIMATOR_BODY_COUNT] = RIG_BODY_GYRO_LSB_DPS;
 static const float complementary_tau[ESTIMATOR_BODY_COUNT] = RIG_COMPLEMENTARY_TAU;
 static const float kalman_q_angle[ESTIMATOR_BODY_COUNT] = RIG_KALMAN_Q_ANGLE;
@@ -31,19 +32,24 @@ float estimator_wrap_deg(float angle_deg)
 
 float estimator_accel_angle_deg(uint8_t body, const int16_t accel_raw[3])
 {
-    /* f_b = R_body_sensor . f_s (rows 0 and 1); the LSB scale cancels in atan2. */
-    const float (*r)[3] = r_body_sensor[body];
-    float fx = (float)accel_raw[0], fy = (float)accel_raw[1], fz = (float)accel_raw[2];
-    float fbx = r[0][0] * fx + r[0][1] * fy + r[0][2] * fz;
-    float fby = r[1][0] * fx + r[1][1] * fy + r[1][2] * fz;
+    /* f_b = R_body_sensor . f_s (body x and y); the LSB scale cancels in atan2. */
+    const int8_t (*axis)[2] = body_axes[body];
+    float fbx = (float)accel_raw[axis[0][0]];
+    float fby = (float)accel_raw[axis[1][0]];
+    if (axis[0][1] < 0) {
+        fbx = -fbx;
+    }
+    if (axis[1][1] < 0) {
+        fby = -fby;
+    }
     return estimator_wrap_deg((RIG_UP_ANGLE_RAD - atan2f(fby, fbx)) * RAD_TO_DEG);
 }
 
 float estimator_body_rate_dps(uint8_t body, const int16_t gyro_raw[3])
 {
-    const float (*r)[3] = r_body_sensor[body];
-    return (r[2][0] * (float)gyro_raw[0] + r[2][1] * (float)gyro_raw[1] + r[2][2] * (float)gyro_raw[2]) *
-           gyro_lsb_dps[body];
+    const int8_t *axis = body_axes[body][2];
+    float rate = (float)gyro_raw[axis[0]] * gyro_lsb_dps[body];
+    return axis[1] < 0 ? -rate : rate;
 }
 
 void orientation_filter_reset(orientation_filter_t *filter)

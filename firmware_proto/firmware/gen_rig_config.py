@@ -46,6 +46,20 @@ def array(values, fmt=f32) -> str:
     return "{ " + ", ".join(array(v, fmt) if isinstance(v, (list, tuple)) else fmt(v) for v in values) + " }"
 
 
+def signed_axes(R) -> list[tuple[int, int]]:
+    """Per body axis (row of R_body_sensor): (sensor axis index, sign). The rig's axis
+    mappings make R a signed permutation, so f_b = R f_s picks and negates components;
+    that is exactly what the host's products with 0 and ±1 compute, without the float
+    multiplications (about 140 cycles each on the AVR)."""
+    out = []
+    for row in R:
+        nonzero = [(i, v) for i, v in enumerate(row) if v != 0]
+        if len(nonzero) != 1 or abs(nonzero[0][1]) != 1:
+            raise SystemExit(f"R_body_sensor row {list(row)} is not a signed axis: the firmware needs axis mappings")
+        out.append((nonzero[0][0], int(nonzero[0][1])))
+    return out
+
+
 def render(rig, config: EstimatorConfig, control: ActuatorParams, rig_name: str) -> str:
     geom = rig.mechanism
     if geom.kind != "planar_3rpr":
@@ -78,9 +92,10 @@ def render(rig, config: EstimatorConfig, control: ActuatorParams, rig_name: str)
         f"#define RIG_PLATFORM_JOINTS_MM {array(geom.platform_joints_mm.tolist())}",
         "",
         "/* IMUs: index (AD0 line / mux channel) of the IMU on leg1, leg2, leg3, platform, and",
-        " * per body the rows of its R_body_sensor and its gyro LSB; up = -g_base in {1}. */",
+        " * per body its R_body_sensor as (sensor axis, sign) for body x, y, z, its gyro LSB;",
+        " * up = -g_base in {1}. */",
         f"#define RIG_BODY_IMU {array(body_imu, lambda v: f'{int(v)}u')}",
-        f"#define RIG_BODY_R_BODY_SENSOR {array([imu.R_body_sensor.tolist() for imu in imus])}",
+        f"#define RIG_BODY_AXES {array([signed_axes(imu.R_body_sensor.tolist()) for imu in imus], lambda v: str(int(v)))}",
         f"#define RIG_BODY_GYRO_LSB_DPS {array([imu.gyro_lsb_dps for imu in imus])}",
         f"#define RIG_UP_ANGLE_RAD {f32(rig.up_angle_rad)}",
         f"#define RIG_IMU_ACCEL_FS_SEL {array([ACCEL_FS_SEL[int(i.accel_range_g)] for i in rig.imus], lambda v: f'{v}u')}",

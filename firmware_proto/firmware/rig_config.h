@@ -11,9 +11,10 @@
 #define RIG_PLATFORM_JOINTS_MM { { 0.0f, 0.0f }, { 60.0f, 0.0f }, { 0.0f, 60.0f } }
 
 /* IMUs: index (AD0 line / mux channel) of the IMU on leg1, leg2, leg3, platform, and
- * per body the rows of its R_body_sensor and its gyro LSB; up = -g_base in {1}. */
+ * per body its R_body_sensor as (sensor axis, sign) for body x, y, z, its gyro LSB;
+ * up = -g_base in {1}. */
 #define RIG_BODY_IMU { 0u, 1u, 2u, 3u }
-#define RIG_BODY_R_BODY_SENSOR { { { 0.0f, 1.0f, 0.0f }, { 0.0f, 0.0f, 1.0f }, { 1.0f, 0.0f, 0.0f } }, { { 0.0f, 1.0f, 0.0f }, { 0.0f, 0.0f, 1.0f }, { 1.0f, 0.0f, 0.0f } }, { { 0.0f, 1.0f, 0.0f }, { 0.0f, 0.0f, 1.0f }, { 1.0f, 0.0f, 0.0f } }, { { 0.0f, 1.0f, 0.0f }, { 0.0f, 0.0f, 1.0f }, { 1.0f, 0.0f, 0.0f } } }
+#define RIG_BODY_AXES { { { 1, 1 }, { 2, 1 }, { 0, 1 } }, { { 1, 1 }, { 2, 1 }, { 0, 1 } }, { { 1, 1 }, { 2, 1 }, { 0, 1 } }, { { 1, 1 }, { 2, 1 }, { 0, 1 } } }
 #define RIG_BODY_GYRO_LSB_DPS { 0.00763358779f, 0.00763358779f, 0.00763358779f, 0.00763358779f }
 #define RIG_UP_ANGLE_RAD 1.57079633f
 #define RIG_IMU_ACCEL_FS_SEL { 0u, 0u, 0u, 0u }

@@ -38,13 +38,14 @@ def test_image_fits_flash_and_ram_budget(built, image):
     assert 0 < ram <= RAM_BUDGET
 
 
-def test_build_prints_flash_and_ram_use(built):
-    clean = subprocess.run(["make", "-C", str(FIRMWARE_DIR), "-B", "build/firmware.elf"],
+def test_build_prints_flash_and_ram_use(built, tmp_path):
+    # a fresh build into a scratch directory, so images in use elsewhere stay untouched
+    clean = subprocess.run(["make", "-C", str(FIRMWARE_DIR), f"BUILD={tmp_path}", f"{tmp_path}/firmware.elf"],
                            capture_output=True, text=True, timeout=240)
     assert clean.returncode == 0, clean.stderr
     line = next(l for l in clean.stdout.splitlines() if "flash" in l and "RAM" in l)
     flash, ram = (int(v) for v in re.findall(r"(?:flash|RAM) (\d+) B", line))
-    sizes = _sections(FIRMWARE_DIR / "build" / "firmware.elf")
+    sizes = _sections(tmp_path / "firmware.elf")
     assert flash == sizes[".text"] + sizes[".data"]
     assert ram == sizes[".data"] + sizes[".bss"]
 
