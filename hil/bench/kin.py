@@ -69,7 +69,7 @@ def run(args) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from hil.estimation.config import EstimatorConfig
-    from hil.estimation.kalman import kalman_batch
+    from hil.estimation.kalman import kalman_batch, kalman_batch_vectorised
     from hil.estimation.lls import lls_batch
     from hil.estimation.pipeline import StreamingEstimator
     from hil.kinematics.planar_3rpr import forward_all_batch, forward_nr, inverse
@@ -102,10 +102,14 @@ def run(args) -> int:
 
         return go
 
+    kal_dt = np.full(args.stream_samples, 1 / 57.85)
+    kal_acc = rng.normal(30, 2, args.stream_samples)
+
     def filterpy_fn():
-        dt = np.full(args.stream_samples, 1 / 57.85)
-        acc = rng.normal(30, 2, args.stream_samples)
-        kalman_batch(acc, np.zeros_like(acc), dt, (0.001, 0.005), 3.75, (0.0, 0.0))
+        kalman_batch(kal_acc, np.zeros_like(kal_acc), kal_dt, (0.001, 0.005), 3.75, (0.0, 0.0))
+
+    def kalman_vec_fn():
+        kalman_batch_vectorised(kal_acc, np.zeros_like(kal_acc), kal_dt, (0.001, 0.005), 3.75, (0.0, 0.0))
 
     cases = [
         ("lls_2_legs_poses_per_s", lambda: lls_batch(geom, poses[:, 2], phi, (0, 2), 1e4), len(poses)),
@@ -115,6 +119,7 @@ def run(args) -> int:
         ("stream_chain_complementary_us", stream_fn("complementary"), args.stream_samples),
         ("stream_chain_kalman_us", stream_fn("kalman"), args.stream_samples),
         ("filterpy_kalman_step_us", filterpy_fn, args.stream_samples),
+        ("kalman_batch_vectorised_step_us", kalman_vec_fn, args.stream_samples),
     ]
     with Progress(
         TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console,
@@ -156,6 +161,7 @@ def run(args) -> int:
         print(f"  streaming chain, complementary {r['stream_chain_complementary_us']:>9.1f} µs/sample (target ≤ 50)")
         print(f"  streaming chain, Kalman        {r['stream_chain_kalman_us']:>9.1f} µs/sample (target ≤ 50)")
         print(f"  filterpy Kalman, one filter    {r['filterpy_kalman_step_us']:>9.1f} µs/step (reference form)")
+        print(f"  vectorised batch Kalman        {r['kalman_batch_vectorised_step_us']:>9.1f} µs/step (batch pipeline)")
     return 0
 
 

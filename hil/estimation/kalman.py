@@ -20,11 +20,12 @@ Wrap-around: the innovation phi_acc − phi⁻ is wrapped to [−180, 180) (the 
 is handed to filterpy as phi⁻ + wrap(phi_acc − phi⁻)), and the angle state is wrapped
 after each update.
 
-Two forms. ``kalman_batch`` runs filterpy's ``KalmanFilter`` (the reference). The
-streaming ``KalmanAngleFilter`` writes the same 2×2 algebra out in plain floats,
-because one filterpy predict+update costs tens of µs and the live chain (four
-filters and the LLS) must stay under 50 µs per sample; a test proves both give the
-same numbers.
+Three forms, tested equal. ``kalman_batch`` runs filterpy's ``KalmanFilter`` (the
+reference). One filterpy predict+update costs about 70 µs, too slow for the live chain
+(four filters and the LLS within 50 µs per sample) and for replaying and tuning long
+recordings, so the streaming ``KalmanAngleFilter`` writes the same 2×2 algebra out in
+plain floats, and ``kalman_batch_vectorised`` (what the batch pipeline uses) evaluates
+the state recursion for a whole recording at once.
 """
 
 from __future__ import annotations
@@ -111,3 +112,68 @@ class KalmanAngleFilter:
         self.p01 = p01 - k0 * s * k1
         self.p11 = p11 - k1 * s * k1
         return self.x0
+
+
+def _affine_prefix(A, g):
+    """All prefix compositions of x ↦ A_i x + g_i (Hillis–Steele doubling, log2 N passes).
+
+    Returns (A', g') with x_i = A'_i x_0 + g'_i for the recursion x_i = A_i x_{i−1} + g_i.
+    """
+    A = A.copy()
+    g = g.copy()
+    shift = 1
+    n = len(g)
+    while shift < n:
+        A_prev, g_prev = A[:-shift], g[:-shift]
+        g[shift:] = np.einsum("nij,nj->ni", A[shift:], g_prev) + g[shift:]
+        A[shift:] = A[shift:] @ A_prev
+        shift *= 2
+    return A, g
+
+
+def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
+    """``kalman_batch`` without filterpy's per-step cost; tested equal to it.
+
+    The gains depend only on dt, Q, R and P0, so they come from the 2×2 covariance
+    recursion in plain floats; given the gains, the state recursion is affine,
+    x_i = (I − K_i H)(F_i x_{i−1} + B_i omega_i) + K_i z_i, and is evaluated for the whole
+    recording at once by prefix composition. This holds on the continuous
+    accelerometer angle while every innovation stays within ±179°; otherwise (and for
+    non-finite input) the filterpy form runs.
+    """
+    acc = wrap_deg(np.asarray(phi_acc_deg, dtype=float))
+    omega = np.asarray(omega_dps, dtype=float)
+    dt = np.asarray(dt_s, dtype=float)
+    n = acc.shape[0]
+    if n < 2 or not (np.all(np.isfinite(acc)) and np.all(np.isfinite(omega)) and np.all(np.isfinite(dt[1:]))):
+        return kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag)
+    from hil.estimation.accel import unwrap_turns
+
+    z = acc + 360.0 * unwrap_turns(acc)
+    q0, q1, r = float(q_diag[0]), float(q_diag[1]), float(r)
+    p00, p01, p11 = float(p0_diag[0]), 0.0, float(p0_diag[1])
+    k = np.empty((n, 2))
+    for i, d in enumerate(dt.tolist()):
+        if i == 0:
+            continue
+        m01 = p01 - d * p11
+        m00 = p00 - d * p01 - d * m01 + q0
+        m11 = p11 + q1
+        s = m00 + r
+        k0, k1 = m00 / s, m01 / s
+        p00, p01, p11 = m00 - k0 * s * k0, m01 - k0 * s * k1, m11 - k1 * s * k1
+        k[i] = k0, k1
+    k0, k1, d, w, zz = k[1:, 0], k[1:, 1], dt[1:], omega[1:], z[1:]
+    A = np.empty((n - 1, 2, 2))
+    A[:, 0, 0] = 1.0 - k0
+    A[:, 0, 1] = -(1.0 - k0) * d
+    A[:, 1, 0] = -k1
+    A[:, 1, 1] = 1.0 + k1 * d
+    g = np.stack([(1.0 - k0) * d * w + k0 * zz, -k1 * d * w + k1 * zz], axis=-1)
+    Ap, gp = _affine_prefix(A, g)
+    x0 = np.array([z[0], 0.0])
+    states = np.einsum("nij,j->ni", Ap, x0) + gp
+    prior = np.concatenate([[z[0]], states[:-1, 0]]) + d * (w - np.concatenate([[0.0], states[:-1, 1]]))
+    if not np.all(np.abs(zz - prior) < 179.0):
+        return kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag)
+    return wrap_deg(np.concatenate([[z[0]], states[:, 0]]))

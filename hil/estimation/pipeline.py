@@ -35,7 +35,7 @@ from hil.estimation.accel import (
 )
 from hil.estimation.complementary import ComplementaryFilter, complementary_batch
 from hil.estimation.config import BODIES, EstimatorConfig
-from hil.estimation.kalman import KalmanAngleFilter, kalman_batch
+from hil.estimation.kalman import KalmanAngleFilter, kalman_batch_vectorised
 from hil.estimation.lls import STATUS_LLS_RANK, leg_geometry, lls_batch, lls_float
 from hil.kinematics.planar_3rpr import forward_nr_float
 from hil.rig import Rig, pot_to_length_mm
@@ -154,7 +154,9 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
         elif config.filter == "complementary":
             filt[:, j] = complementary_batch(acc[:, j], rate[:, j], dt, config.tau[j])
         else:
-            filt[:, j] = kalman_batch(acc[:, j], rate[:, j], dt, config.kalman_q[j], config.kalman_r[j], config.kalman_p0)
+            filt[:, j] = kalman_batch_vectorised(
+                acc[:, j], rate[:, j], dt, config.kalman_q[j], config.kalman_r[j], config.kalman_p0
+            )
     finite_in = np.all(np.isfinite(acc), axis=1) & np.all(np.isfinite(rate), axis=1)
     status |= np.where(~finite_in, STATUS_NAN_INPUT, 0).astype(np.uint32)
 

@@ -201,3 +201,26 @@ def test_a_nan_sample_is_skipped_not_propagated(kind):
     assert batch[50] == batch[49] and batch[120] == batch[119]  # held over the bad samples
     np.testing.assert_allclose(stream, batch, rtol=0, atol=1e-9)
     assert abs(batch[-1] - 30) < 3
+
+
+@pytest.mark.parametrize("case", ["smooth", "wrap", "spike", "nan", "short"])
+def test_vectorised_kalman_equals_filterpy(case):
+    from hil.estimation.kalman import kalman_batch_vectorised
+
+    rng = np.random.default_rng(12)
+    n = 2 if case == "short" else 1500
+    dt = np.r_[0.0, rng.uniform(0.012, 0.022, n - 1)]
+    t = np.cumsum(dt)
+    truth = (170.0 + 40 * np.sin(0.8 * t)) if case == "wrap" else 30 + 10 * np.sin(t)
+    acc = wrap(truth + rng.normal(0, 2.0, n))
+    omega = np.gradient(truth, t) if n > 2 else np.zeros(n)
+    omega = omega + 0.4 + rng.normal(0, 0.3, n)
+    if case == "spike":
+        omega[700] = 15000.0  # innovation beyond ±179°: the vectorised form must defer to filterpy
+    if case == "nan":
+        acc[300] = np.nan
+    for q, r, p0 in [((0.001, 0.005), 3.75, (0.0, 0.0)), ((0.01, 0.0003), 0.5, (4.0, 1.0))]:
+        ref = kalman_batch(acc, omega, dt, q, r, p0)
+        got = kalman_batch_vectorised(acc, omega, dt, q, r, p0)
+        np.testing.assert_allclose(wrap(got - ref), 0, atol=1e-9)
+        assert np.all(got >= -180) and np.all(got < 180)
