@@ -132,3 +132,21 @@ def test_c_crc_matches_python_on_random_data(c_programs):
     data = b"".join(encode_raw(0x30, 0, n, bytes([1]) + bytes(rng.getrandbits(8) for _ in range(n))) for n in range(65))
     out = run_tool(c_programs, ["decode"], data).splitlines()
     assert out[-1].split()[1] == "65"
+
+
+def test_c_and_python_classify_arbitrary_bytes_identically(c_programs):
+    rng = random.Random(3)
+    # short runs between zeros make every error class likely, long ones oversize
+    pieces = []
+    for _ in range(3000):
+        n = rng.choice([0, 1, 2, 5, 6, 7, 12, 40, 70, 134, 135, 136, 300])
+        pieces.append(bytes(rng.randint(1, 255) if rng.random() < 0.97 else 0 for _ in range(n)))
+    data = b"\x00".join(pieces)
+    decoder = StreamDecoder()
+    decoder.feed(data)
+    decoder.flush()
+    for mode in ([], ["--block"]):
+        out = run_tool(c_programs, ["decode", *mode], data).splitlines()
+        assert dict(zip(COUNTER_ORDER, map(int, out[-1].split()[1:]))) == decoder.counters.as_dict()
+    c = decoder.counters
+    assert min(c.cobs, c.length, c.oversize, c.truncated + 1) > 0
