@@ -42,7 +42,7 @@ from hil.rig import Rig, pot_to_length_mm
 
 STATUS_LLS_RANK = STATUS_LLS_RANK  # 1: leg set rank-deficient / ill-conditioned (per LLS track)
 STATUS_NR_NOT_CONVERGED = 2  # NR did not reach tol within the iterations (pose kept, flagged)
-STATUS_ACCEL_INVALID = 4  # an IMU's in-plane specific force below accel_min_g: its angle is meaningless
+STATUS_ACCEL_INVALID = 4  # an IMU's in-plane specific force below accel_min_g: no eq. (3) angle (NaN), filters hold
 STATUS_NAN_INPUT = 8  # non-finite input value
 STATUS_DT_GAP = 16  # time step ≤ 0 or > max_dt_s (integration step clipped)
 STATUS_LENGTH_RANGE = 32  # lengths outside the actuator range (LLS eq. 20 lengths, or pot counts)
@@ -145,10 +145,15 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
     acc = np.empty((n, 4))
     rate = np.empty((n, 4))
     filt = np.empty((n, 4))
+    finite_in = np.ones(n, dtype=bool)
     for j, i in enumerate(_body_imus(rig)):
         acc[:, j], mag_g = accel_angle_deg(rig, i, imu_raw[:, i, 0:3])
         rate[:, j] = body_rate_dps(rig, i, imu_raw[:, i, 3:6])
-        status |= np.where(~(mag_g >= config.accel_min_g), STATUS_ACCEL_INVALID, 0).astype(np.uint32)
+        finite_in &= np.isfinite(acc[:, j]) & np.isfinite(rate[:, j])
+        invalid = ~(mag_g >= config.accel_min_g)
+        status |= np.where(invalid, STATUS_ACCEL_INVALID, 0).astype(np.uint32)
+        # No usable direction: no eq. (3) angle; the filters skip the sample (state holds).
+        acc[invalid, j] = np.nan
         if config.filter == "accel":
             filt[:, j] = acc[:, j]
         elif config.filter == "complementary":
@@ -157,7 +162,6 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
             filt[:, j] = kalman_batch_vectorised(
                 acc[:, j], rate[:, j], dt, config.kalman_q[j], config.kalman_r[j], config.kalman_p0
             )
-    finite_in = np.all(np.isfinite(acc), axis=1) & np.all(np.isfinite(rate), axis=1)
     status |= np.where(~finite_in, STATUS_NAN_INPUT, 0).astype(np.uint32)
 
     lim = rig.length_limits_mm()
@@ -263,11 +267,12 @@ class StreamingEstimator:
             a0, a1, a2 = float(s[0]), float(s[1]), float(s[2])
             fbx = a0 * r0[0] + a1 * r0[1] + a2 * r0[2]
             fby = a0 * r1[0] + a1 * r1[1] + a2 * r1[2]
-            if not math.sqrt(fbx * fbx + fby * fby) * g_per_count >= min_g:
-                status |= STATUS_ACCEL_INVALID
             phi_acc = eq3_angle_deg(up, fbx, fby, math.atan2)
             w = (float(s[3]) * r2[0] + float(s[4]) * r2[1] + float(s[5]) * r2[2]) * glsb
             finite = finite and abs(phi_acc) < math.inf and abs(w) < math.inf
+            if not math.sqrt(fbx * fbx + fby * fby) * g_per_count >= min_g:
+                status |= STATUS_ACCEL_INVALID
+                phi_acc = math.nan
             acc.append(phi_acc)
             rate.append(w)
             filt.append(phi_acc if step is None else step(phi_acc, w, dt))

@@ -10,7 +10,8 @@ A kind class provides:
 - ``kind`` (str), ``planar`` (bool: the rig loader then requires in-plane gravity), ``pose_names`` (edge units, e.g. ``("x_mm", "y_mm", "gamma_deg")``),
   ``body_names`` (bodies IMUs may sit on), ``n_actuators``;
 - ``from_table(reader)``: build the geometry from the ``[mechanism]`` table through a
-  validating reader (see ``hil.rig.TableReader``), raising ``RigFileError`` on bad keys.
+  validating reader (see ``hil.rig.TableReader``), raising ``RigFileError`` on bad keys;
+- optionally ``check_rig(rig, reader)``: cross-checks once the whole rig is loaded.
 """
 
 from __future__ import annotations

@@ -104,3 +104,17 @@ def test_parallel_leg_angles_flag_the_lls_track(rig):
     assert np.all(est.lls["lls_13"].status & STATUS_LLS_RANK)
     assert np.isnan(est.lls["lls_13"].x_mm).all()
     assert not np.any(est.lls["lls_123"].status & STATUS_LLS_RANK)
+
+
+@pytest.mark.parametrize("filt", ["complementary", "kalman"])
+def test_a_dead_accelerometer_sample_is_skipped_by_the_filters(rig, filt):
+    rec = make_recording(rig, n=80, static=True)
+    imu = rec["imu_raw"].copy()
+    imu[40, 1, :3] = 0  # leg 2 reads nothing: atan2(0, 0) would claim 90°
+    cfg = EstimatorConfig(filter=filt)
+    est = estimate_batch(rig, cfg, rec["t_us"], imu)
+    assert np.isnan(est.angle_acc_deg[40, 1]) and est.status[40] & STATUS_ACCEL_INVALID
+    assert est.angle_deg[40, 1] == est.angle_deg[39, 1]  # held, not pulled towards 90°
+    stream = run_streaming(rig, cfg, dict(rec, imu_raw=imu), with_pots=False)
+    np.testing.assert_allclose([s.angle_deg for s in stream], est.angle_deg, rtol=0, atol=1e-9)
+    assert [s.status for s in stream] == est.status.tolist()
