@@ -34,6 +34,8 @@ METHOD_COLOURS = {
 IMU_TITLES = ("leg 1", "leg 2", "leg 3", "platform")
 AXIS_TITLES = {"x_mm": "x error / mm", "y_mm": "y error / mm", "gamma_deg": "γ error / °"}
 DPI = 90
+# Fixed margins instead of tight_layout: the layouts are known and tight_layout would
+# roughly double the rendering time of each figure.
 # Whiskers span the middle 99.3 % (the paper's Figs. 6 and 9); outliers are drawn small.
 BOX_STYLE = dict(
     whis=(WHISKER_LOW_PCT, WHISKER_HIGH_PCT),
@@ -85,7 +87,7 @@ def trajectory(session: EvaluatedSession) -> bytes:
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(f"Platform joint trajectories ({session.ground_truth_kind} ground truth)", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.92, bottom=0.11)
     return _png(fig)
 
 
@@ -102,7 +104,7 @@ def orientation_errors(session: EvaluatedSession) -> bytes:
     axes[0].legend(loc="upper right", fontsize=8, ncol=3)
     axes[-1].set_xlabel("t / s")
     fig.suptitle("Orientation errors", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.10, right=0.98, top=0.95, bottom=0.07, hspace=0.12)
     return _png(fig)
 
 
@@ -116,7 +118,7 @@ def orientation_boxplots(session: EvaluatedSession) -> bytes:
         _boxes(ax, data, [SHORT_FILTER_LABELS.get(n, n) for n in names], [FILTER_COLOURS.get(n, "0.5") for n in names])
         ax.set_title(IMU_TITLES[k], fontsize=9)
     axes[0].set_ylabel("orientation error / °")
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.92, bottom=0.10, wspace=0.30)
     return _png(fig)
 
 
@@ -131,7 +133,7 @@ def length_errors(session: EvaluatedSession) -> bytes:
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t / s")
     fig.suptitle("Length errors (potentiometer − IK of ground truth)", fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.10, right=0.98, top=0.93, bottom=0.09, hspace=0.12)
     return _png(fig)
 
 
@@ -156,7 +158,7 @@ def pose_error_series(session: EvaluatedSession, methods: list[str], title: str)
     axes[0].legend(loc="upper right", fontsize=7, ncol=3)
     axes[-1].set_xlabel("t / s")
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.10, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
     return _png(fig)
 
 
@@ -177,7 +179,7 @@ def pose_boxplots(session: EvaluatedSession, methods: list[str]) -> bytes:
                [METHOD_COLOURS.get(m, "0.5") for m in methods])
         ax.set_ylabel(label)
         ax.tick_params(axis="x", labelrotation=30, labelsize=7)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.96, bottom=0.22, wspace=0.28)
     return _png(fig)
 
 
@@ -199,5 +201,5 @@ def session_comparison(sessions: list[EvaluatedSession], methods: list[str]) -> 
         _boxes(ax, data, names, colours)
         ax.set_ylabel(label)
         ax.tick_params(axis="x", labelrotation=60, labelsize=6)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.96, bottom=0.36, wspace=0.28)
     return _png(fig)
