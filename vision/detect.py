@@ -41,7 +41,7 @@ class DetectorConfig:
 
     @property
     def window_half_px(self) -> int:
-        return int(math.ceil(2.0 * self.marker_radius_px + 4))
+        return int(math.ceil(1.6 * self.marker_radius_px + 4))
 
 
 @dataclass(frozen=True)

@@ -106,7 +106,7 @@ class FrameTracker:
         calibration: Calibration,
         detector: DetectorConfig | None = None,
         tracker: TrackerConfig | None = None,
-        roi_margin_mm: float = 4.0,
+        roi_margin_mm: float = 3.0,
     ):
         self.geometry = RigGeometry.from_rig(rig)
         self.calibration = calibration

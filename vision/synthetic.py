@@ -103,6 +103,18 @@ class FrameTruth:
     visible_fraction: np.ndarray  # (3,) visible share of each marker's area
     projected_px: np.ndarray  # (3, 2) image of each joint at t_s (no blur, no occlusion)
 
+    def to_dict(self) -> dict:
+        """JSON-ready form (e.g. for a /camera/truth message); hidden markers are null."""
+        return {
+            "t_s": self.t_s,
+            "x_mm": float(self.pose[0]),
+            "y_mm": float(self.pose[1]),
+            "gamma_deg": float(self.pose[2]),
+            "markers_px": [None if np.isnan(p[0]) else [float(p[0]), float(p[1])] for p in self.markers_px],
+            "visible_fraction": [float(v) for v in self.visible_fraction],
+            "projected_px": self.projected_px.tolist(),
+        }
+
 
 PoseSource = Callable[[np.ndarray], np.ndarray]
 
@@ -474,6 +486,11 @@ class SyntheticCamera:
         return out, corners
 
 
+def render(rig, pose, t_s: float, *, seed: int = 0, effects: Effects = Effects(), pose_rate=None):
+    """One frame from a fresh camera (convenience; keep a SyntheticCamera for many frames)."""
+    return SyntheticCamera(rig, effects=effects, seed=seed).render(pose, t_s, pose_rate)
+
+
 # --- trajectories and video ---------------------------------------------------------
 
 
@@ -505,7 +522,7 @@ def truth_to_dict(truths: list[FrameTruth]) -> dict:
         "x_mm": [float(t.pose[0]) for t in truths],
         "y_mm": [float(t.pose[1]) for t in truths],
         "gamma_deg": [float(t.pose[2]) for t in truths],
-        "markers_px": [np.where(np.isnan(t.markers_px), None, t.markers_px).tolist() for t in truths],
+        "markers_px": [t.to_dict()["markers_px"] for t in truths],
         "visible_fraction": [t.visible_fraction.tolist() for t in truths],
         "projected_px": [t.projected_px.tolist() for t in truths],
     }
@@ -513,16 +530,27 @@ def truth_to_dict(truths: list[FrameTruth]) -> dict:
 
 def load_truth(path) -> dict:
     """Read a truth file written by :func:`render_video` into numpy arrays."""
-    doc = json.loads(Path(path).read_text())
-    frames = doc["frames"]
-    out = dict(doc)
-    for key in ("t_s", "x_mm", "y_mm", "gamma_deg"):
-        out[key] = np.asarray(frames[key], dtype=float)
-    out["markers_px"] = np.array(
-        [[[np.nan, np.nan] if p is None or p[0] is None else p for p in frame] for frame in frames["markers_px"]], dtype=float
-    )
-    out["visible_fraction"] = np.asarray(frames["visible_fraction"], dtype=float)
-    out["projected_px"] = np.asarray(frames["projected_px"], dtype=float)
+    from vision.errors import VisionError
+
+    try:
+        doc = json.loads(Path(path).read_text())
+        if doc.get("format") != "hil-vision-truth/1":
+            raise VisionError(f"{path}: key 'format' must be 'hil-vision-truth/1'")
+        frames = doc["frames"]
+        out = dict(doc)
+        for key in ("t_s", "x_mm", "y_mm", "gamma_deg"):
+            out[key] = np.asarray(frames[key], dtype=float)
+        out["markers_px"] = np.array(
+            [[[np.nan, np.nan] if p is None else p for p in frame] for frame in frames["markers_px"]], dtype=float
+        )
+        out["visible_fraction"] = np.asarray(frames["visible_fraction"], dtype=float)
+        out["projected_px"] = np.asarray(frames["projected_px"], dtype=float)
+    except OSError as exc:
+        raise VisionError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as exc:
+        raise VisionError(f"{path}: not a truth JSON file ({exc})") from None
+    except KeyError as exc:
+        raise VisionError(f"{path}: missing key {exc.args[0]!r}") from None
     return out
 
 
