@@ -100,6 +100,8 @@ class SessionStats:
     camera_frames: int = 0
     estimates: int = 0
     wall_start: float = field(default_factory=time.monotonic)
+    first_sample_wall: float | None = None  # host clock when the first sample was handled
+    last_sample_wall: float | None = None
     wall_end: float | None = None
     device_status: dict[str, int] = field(default_factory=dict)
     link: dict[str, Any] = field(default_factory=dict)
@@ -116,6 +118,13 @@ class SessionStats:
     @property
     def achieved_rate_hz(self) -> float:
         return (self.samples - 1) / self.device_elapsed_s if self.samples > 1 and self.device_elapsed_s > 0 else 0.0
+
+    @property
+    def streaming_wall_s(self) -> float:
+        """Host time from handling the first sample to handling the last."""
+        if self.first_sample_wall is None or self.last_sample_wall is None:
+            return 0.0
+        return self.last_sample_wall - self.first_sample_wall
 
     @property
     def wall_s(self) -> float:
@@ -139,6 +148,11 @@ class SessionStats:
             ("live estimates", f"{self.estimates}"),
             ("device counters", ", ".join(f"{k}={v}" for k, v in self.device_status.items()) or "-"),
         ]
+
+
+def _json_number(value) -> str:
+    """A float as json.dumps writes it; None (a missing value) as null."""
+    return "null" if value is None else repr(float(value))
 
 
 class _SampleUnwrap:
@@ -305,6 +319,7 @@ class SessionRunner:
             "software": f"parallel-hil {__version__}", "configuration": cfg.describe(),
             "trajectory": cfg.trajectory.describe(), "started_unix_s": time.time(),
         })
+        self._setup_estimators()  # before the handshake: loading the estimators takes a while
         port = self._open_device()
         self.client = DeviceClient(port, on_wire=self._on_wire)
         try:
@@ -317,7 +332,6 @@ class SessionRunner:
             rec.write("/device/log", {"level": 2, "text": (
                 f"host: device reports rig id {info_rig_id(info)!r}, the session's rig is {cfg.rig.rig_id!r}")},
                 time.time_ns())
-        self._setup_estimators()
         self._setup_camera()
         self._start_streaming()
         self.client.start_heartbeat()
@@ -438,12 +452,13 @@ class SessionRunner:
             self._handle_sample(frame)
         elif isinstance(msg, m.SimTruth):
             t = self._unwrap_peek(msg.t_us)
-            self.recorder.write("/sim/truth", {
-                "t_us": t, "x_mm": finite_or_none(msg.pose[0]), "y_mm": finite_or_none(msg.pose[1]),
-                "gamma_deg": finite_or_none(msg.pose[2]),
-                "length_mm": [finite_or_none(v) for v in msg.length_mm],
-                "angle_deg": [finite_or_none(v) for v in msg.angle_deg],
-            }, frame.t_host_ns, t * 1000)
+            n = _json_number
+            p, lm, a = msg.pose, msg.length_mm, msg.angle_deg
+            self.recorder.write_json("/sim/truth", (
+                f'{{"t_us":{t},"x_mm":{n(finite_or_none(p[0]))},"y_mm":{n(finite_or_none(p[1]))},'
+                f'"gamma_deg":{n(finite_or_none(p[2]))},'
+                f'"length_mm":[{",".join(n(finite_or_none(v)) for v in lm)}],'
+                f'"angle_deg":[{",".join(n(finite_or_none(v)) for v in a)}]}}').encode(), frame.t_host_ns, t * 1000)
             self.stats.sim_truth += 1
         elif isinstance(msg, m.Status):
             self._record_status(msg, frame.t_host_ns)
@@ -485,7 +500,10 @@ class SessionRunner:
         t_us = self._unwrap(msg.t_us)
         t_ns = frame.t_host_ns
         pub = t_us * 1000
+        now = time.monotonic()
+        st.last_sample_wall = now
         if st.first_t_us is None:
+            st.first_sample_wall = now
             st.first_t_us = t_us
             self._t0_us = t_us
             self._next_setpoint_us = t_us
@@ -499,28 +517,32 @@ class SessionRunner:
             st.watchdog_samples += 1
         if state & 0x0F != 0x0F:
             st.invalid_imu_samples += 1
-        rec.write("/device/sample", {
-            "t_us": t_us, "t_device_us": msg.t_us, "seq": frame.seq, "imu": list(msg.imu), "pot": list(msg.pot),
-            "drive": list(msg.drive), "state": state,
-        }, t_ns, pub)
+        # The per-sample topics are formatted directly (same JSON as json.dumps, checked by a
+        # test): at 1 kHz they are ten messages a millisecond, and json.dumps costs 3x as much.
+        write = rec.write_json
         imu = msg.imu
+        write("/device/sample", (
+            f'{{"t_us":{t_us},"t_device_us":{msg.t_us},"seq":{frame.seq},"imu":[{",".join(map(str, imu))}],'
+            f'"pot":[{msg.pot[0]},{msg.pot[1]},{msg.pot[2]}],"drive":[{msg.drive[0]},{msg.drive[1]},{msg.drive[2]}],'
+            f'"state":{state}}}').encode(), t_ns, pub)
         for i, topic in enumerate(self._imu_topics):
             a_lsb = self._accel_lsb[i]
             g_lsb = self._gyro_lsb[i]
             b = 6 * i
-            rec.write(topic, {
-                "t_us": t_us,
-                "accel_mps2": [imu[b] * a_lsb, imu[b + 1] * a_lsb, imu[b + 2] * a_lsb],
-                "gyro_dps": [imu[b + 3] * g_lsb, imu[b + 4] * g_lsb, imu[b + 5] * g_lsb],
-                "valid": bool(state & (1 << i)),
-            }, t_ns, pub)
-        lengths = pot_to_length_mm(self.config.rig, msg.pot)
+            write(topic, (
+                f'{{"t_us":{t_us},"accel_mps2":[{imu[b] * a_lsb!r},{imu[b + 1] * a_lsb!r},{imu[b + 2] * a_lsb!r}],'
+                f'"gyro_dps":[{imu[b + 3] * g_lsb!r},{imu[b + 4] * g_lsb!r},{imu[b + 5] * g_lsb!r}],'
+                f'"valid":{"true" if state & (1 << i) else "false"}}}').encode(), t_ns, pub)
+        lengths = pot_to_length_mm(self.config.rig, msg.pot).tolist()
         for k, topic in enumerate(self._act_topics):
-            rec.write(topic, {"t_us": t_us, "pot_raw": msg.pot[k], "length_mm": float(lengths[k]),
-                              "drive": msg.drive[k]}, t_ns, pub)
+            write(topic, (f'{{"t_us":{t_us},"pot_raw":{msg.pot[k]},"length_mm":{lengths[k]!r},'
+                          f'"drive":{msg.drive[k]}}}').encode(), t_ns, pub)
         if self._estimators is not None:
             for est in self._estimators.update(t_us, msg):
-                rec.write("/estimate/live", est, t_ns, pub)
+                write("/estimate/live", (
+                    f'{{"t_us":{t_us},"method":"{est["method"]}","x_mm":{_json_number(est["x_mm"])},'
+                    f'"y_mm":{_json_number(est["y_mm"])},"gamma_deg":{_json_number(est["gamma_deg"])}}}').encode(),
+                    t_ns, pub)
                 st.estimates += 1
         if self._camera is not None:
             st.camera_frames += self._camera.on_sample(t_us, t_ns)

@@ -193,5 +193,38 @@ class ImuBank:
         return out
 
     def read(self, state: PlantState, dt_s) -> list[np.ndarray]:
-        """Raw int16 (N, 6) per IMU, in the rig's IMU order."""
-        return [model.measure(f_s, w_s, state, dt_s) for model, (f_s, w_s) in zip(self.models, self.ideal(state))]
+        """Raw int16 (N, 6) per IMU, in the rig's IMU order; the same draws as each model's
+        `measure` (each model keeps its own generator), computed as one (IMU, N, 6) array."""
+        ideal = self.ideal(state)
+        models = self.models
+        count = np.atleast_2d(state.pose).shape[0]
+        dts = np.broadcast_to(np.asarray(dt_s, dtype=float), (count,))
+        sqrt_dt = np.sqrt(np.maximum(dts, 0.0))[:, None]
+        k = len(models)
+        steps = np.empty((k, count, 6))
+        white = np.empty((k, count, 6))
+        for j, model in enumerate(models):  # per-model generators, drawn in `measure`'s order
+            steps[j] = model._rng.standard_normal((count, 6))
+            white[j] = model._rng.standard_normal((count, 6))
+        drift = np.array([[m.noise.accel_drift_mps2_per_sqrt_s] * 3 + [m.noise.gyro_drift_dps_per_sqrt_s] * 3
+                          for m in models])[:, None, :]
+        walk = np.cumsum(steps * sqrt_dt[None] * drift, axis=1)
+        bias0 = np.array([np.concatenate([m.errors.accel_bias_mps2, m.errors.gyro_bias_dps]) for m in models])
+        bias = bias0[:, None, :] + walk
+        for j, model in enumerate(models):
+            model.errors.accel_bias_mps2 = bias[j, -1, :3].copy()
+            model.errors.gyro_bias_dps = bias[j, -1, 3:].copy()
+        scale = np.array([np.concatenate([m.errors.accel_scale, m.errors.gyro_scale]) for m in models])[:, None, :]
+        ideal_arr = np.stack([np.concatenate([np.atleast_2d(f), np.atleast_2d(w)], axis=-1) for f, w in ideal])
+        vib = np.sqrt(np.stack([np.atleast_1d(m._speed_fraction(state)) for m in models]))[:, :, None]
+        accel_white = np.array([m.noise.accel_white_mps2 for m in models])[:, None, None]
+        gyro_white = np.array([m.noise.gyro_white_dps for m in models])[:, None, None]
+        accel_vib = np.array([m._vibration for m in models])[:, None, None]
+        gyro_vib = np.array([m.noise.gyro_vibration_dps for m in models])[:, None, None]
+        sigma = np.concatenate([np.broadcast_to(np.hypot(accel_white, accel_vib * vib), (k, count, 3)),
+                                np.broadcast_to(np.hypot(gyro_white, gyro_vib * vib), (k, count, 3))], axis=-1)
+        value = ideal_arr * scale + bias + sigma * white
+        lsb = np.array([[m._accel_lsb] * 3 + [m._gyro_lsb] * 3 for m in models])[:, None, :]
+        top = np.array([[m._accel_max] * 3 + [m._gyro_max] * 3 for m in models])[:, None, :]
+        raw = np.clip(np.rint(value / lsb), -top - 1, top).astype(np.int16)
+        return list(raw)

@@ -85,7 +85,9 @@ class Plant:
     """Actuated mechanism with true geometry `truth`. `step` advances it by `dt_s`;
     `step_many` advances through several sample instants at once (vectorised kinematics)."""
 
-    max_substep_s = 0.001
+    # The on-device controller updates the drive once per loop iteration; between updates the
+    # motor model is solved exactly, so a substep only needs to bound slow or idle loops.
+    max_substep_s = 0.005
     block_guess_limit = 64  # samples per step_many call solved from one starting guess
     scalar_solve_limit = 16
 

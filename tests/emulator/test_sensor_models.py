@@ -133,3 +133,13 @@ def test_scheduler_keeps_the_period_and_reports_overruns():
     rate = 1e6 / np.mean(np.diff([t for t, _ in times]))
     assert abs(rate - PAPER_RATE_HZ[4]) < 0.01
     assert slow.overruns == 99 and all(o for _, o in times[1:])
+
+
+def test_bank_read_draws_exactly_what_each_model_would(rig):
+    state = _moving_state(rig)
+    dts = np.full(state.pose.shape[0], 0.005)
+    single = [ImuModel(rig, i, np.random.default_rng(10 + i)).read(state, dts) for i in range(4)]
+    bank = ImuBank([ImuModel(rig, i, np.random.default_rng(10 + i)) for i in range(4)]).read(state, dts)
+    for a, b in zip(single, bank):
+        assert np.max(np.abs(a.astype(int) - b.astype(int))) <= 1  # identical up to float rounding at .5
+        assert np.mean(a != b) < 0.01

@@ -97,3 +97,28 @@ def make_board(built, rig):
     yield factory
     for board in boards:
         board.close()
+
+
+# Slow enough that simavr plus the lockstep models keep up on a shared two-core machine.
+VBOARD_PTY_SPEED = 0.4
+
+
+@pytest.fixture
+def bench(built, rig, tmp_path):
+    """The harness plugin's `bench` fixture, served by the firmware on the virtual board: the
+    harness's own bench tests (tests/harness/test_bench_fixture.py) run against it unchanged."""
+    from hil.device import DeviceClient
+    from hil.emulator.pty import PtyLink
+    from hil.pytest_plugin import Bench
+
+    board = VirtualBoard(rig)
+    link = PtyLink(board, speed=VBOARD_PTY_SPEED).start()
+    client = DeviceClient(link.path)
+    client.open()
+    b = Bench(rig=rig, port=link.path, client=client, device=board, link=link, tmp_path=tmp_path)
+    try:
+        yield b
+    finally:
+        client.close()
+        link.stop()
+        board.close()

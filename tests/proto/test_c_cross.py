@@ -150,3 +150,20 @@ def test_c_and_python_classify_arbitrary_bytes_identically(c_programs):
         assert dict(zip(COUNTER_ORDER, map(int, out[-1].split()[1:]))) == decoder.counters.as_dict()
     c = decoder.counters
     assert min(c.cobs, c.length, c.oversize, c.truncated + 1) > 0
+
+
+def test_every_message_with_a_wrong_payload_length_counts_as_length_everywhere(c_programs):
+    from firmware_proto import decode_capture_arrays
+
+    bad = []
+    for cls in messages.MESSAGES:
+        bad.append(encode_raw(cls.MSG_ID, 0, 1, bytes(range(1, cls.PAYLOAD_MAX + 2))))
+        if cls.PAYLOAD_MIN:
+            bad.append(encode_raw(cls.MSG_ID, 0, 2, bytes(range(1, cls.PAYLOAD_MIN))))
+    data = b"".join(bad)
+    decoder = StreamDecoder()
+    assert decoder.feed(data) == []
+    assert decoder.counters.length == len(bad) and decoder.counters.errors == len(bad)
+    assert decode_capture_arrays(data).counters == decoder.counters
+    out = run_tool(c_programs, ["decode", "--block"], data).splitlines()
+    assert dict(zip(COUNTER_ORDER, map(int, out[-1].split()[1:]))) == decoder.counters.as_dict()

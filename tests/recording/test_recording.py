@@ -50,9 +50,12 @@ def test_messages_follow_their_json_schemas_and_crcs_are_valid(tmp_path):
     assert path.exists() and not rec.part_path.exists()
     messages, metadata = _read_all(path)
     assert len(messages) == 602
+    validators = {}
     for topic, _, data, schema in messages:
         assert schema.encoding == "jsonschema" and schema.name == schema_of_topic(topic)
-        jsonschema.validate(json.loads(data), json.loads(schema.data))
+        if schema.name not in validators:
+            validators[schema.name] = jsonschema.Draft202012Validator(json.loads(schema.data))
+        validators[schema.name].validate(json.loads(data))
     assert [t for t, *_ in messages if t == "/camera/image"] and metadata["rig"]["toml"].startswith("[rig]")
     assert json.loads(metadata["session"]["configuration"]) == {"rate_hz": 200.0}
 

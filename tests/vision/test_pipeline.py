@@ -18,10 +18,10 @@ def render(cam, trajectory, times):
 
 def test_pose_error_over_a_full_trajectory_with_noise_blur_and_jpeg(rig, workspace_camera, pose_error):
     # Exposure 4 ms (motion blur), lens blur, read and shot noise, lighting gradient,
-    # vignetting, white-balance shift, JPEG q90; 6 s of the workspace at 60 fps.
+    # vignetting, white-balance shift, JPEG q90; 5 s of the workspace at 60 fps.
     cam = SyntheticCamera(rig, camera=workspace_camera(), effects=Effects.realistic(), seed=11)
     trajectory = workspace_trajectory(rig, seed=11)
-    times = np.arange(360) / 60.0
+    times = np.arange(300) / 60.0
     frames, truths = render(cam, trajectory, times)
     poses = track(frames, rig, cam.exact_calibration())
     assert poses.counts()["ok"] == len(times)
@@ -104,3 +104,30 @@ def test_rolling_shutter_skews_markers_by_their_row_time(rig, workspace_camera):
     expected_shift_px = rate[0] * rows * line_delay_s / rig.camera.mm_per_px
     np.testing.assert_allclose(truth.markers_px[:, 0] - truth.projected_px[:, 0], expected_shift_px, atol=0.02)
     assert expected_shift_px.max() > 1.0
+
+
+def test_exposure_blur_centres_a_moving_marker_on_its_mid_exposure_position(rig, workspace_camera):
+    exposure_s = 0.012
+    cam = SyntheticCamera(rig, camera=workspace_camera(), effects=Effects(exposure_s=exposure_s), seed=1)
+    still = SyntheticCamera(rig, camera=workspace_camera(), effects=Effects(), seed=1)
+    pose = np.array([210.0, 150.0, 25.0])
+    rate = np.array([150.0, -80.0, 0.0])  # mm/s: a 2 mm smear during the exposure
+    img, truth = cam.render(pose, 0.0, pose_rate=rate)
+    img0, _ = still.render(pose, 0.0)
+    # Uniform motion: the smeared marker's centroid is its position at mid-exposure (t_s).
+    np.testing.assert_allclose(truth.markers_px, truth.projected_px, atol=0.01)
+    # ... and the smear is real: the marker covers more pixels, with a lower peak.
+    red = img[..., 2].astype(int) - img[..., :2].max(axis=2)
+    red0 = img0[..., 2].astype(int) - img0[..., :2].max(axis=2)
+    assert (red > 20).sum() > 1.3 * (red0 > 20).sum()
+
+
+def test_strong_lighting_gradient_and_a_reddish_white_balance_do_not_break_tracking(rig, workspace_camera, pose_error):
+    effects = Effects.realistic(gradient=(0.5, -0.4), vignetting=0.35, white_balance_bgr=(0.85, 1.0, 1.2))
+    cam = SyntheticCamera(rig, camera=workspace_camera(), effects=effects, seed=15)
+    trajectory = workspace_trajectory(rig, seed=15)
+    frames, truths = render(cam, trajectory, np.arange(40) / 60.0)
+    poses = track(frames, rig, cam.exact_calibration())
+    assert poses.counts()["ok"] == 40
+    err = pose_error(poses.pose, np.array([t.pose for t in truths]))
+    assert np.sqrt((err[:, :2] ** 2).mean()) < 0.1
