@@ -169,12 +169,14 @@ def generate_python(schema: Schema) -> str:
         w("")
         w("    @classmethod")
         w(f"    def decode_frame(cls, raw: bytes) -> Frame:")
-        w('        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and')
-        w('        length are checked: the streaming decoder\'s hot path, one unpack per frame."""')
+        w('        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is')
+        w('        checked: the streaming decoder\'s hot path, one unpack per frame. A wrong')
+        w('        payload length raises struct.error or ProtocolError."""')
         if m.variable:
             w("        return _new_frame(Frame, (cls.decode_payload(raw[4:-2]), raw[2] | raw[3] << 8, raw[1]))")
         elif not m.fields:
-            w("        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))")
+            w(f"        v = {sname}_FRAME.unpack(raw)  # raises struct.error unless the payload is empty")
+            w("        return _new_frame(Frame, (cls(), v[2], v[1]))")
         else:
             w(f"        v = {sname}_FRAME.unpack(raw)")
             args = []

@@ -59,8 +59,9 @@ class Ping:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _PING_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3]), v[2], v[1]))
 
@@ -104,8 +105,9 @@ class Pong:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _PONG_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4]), v[2], v[1]))
 
@@ -135,9 +137,11 @@ class GetInfo:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
-        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
+        v = _GET_INFO_FRAME.unpack(raw)  # raises struct.error unless the payload is empty
+        return _new_frame(Frame, (cls(), v[2], v[1]))
 
 
 _INFO = struct.Struct("<BBI3BI16BBBBBI")
@@ -188,8 +192,9 @@ class Info:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _INFO_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4], v[5], v[6:9], v[9], v[10:26], v[26], v[27], v[28], v[29], v[30]), v[2], v[1]))
 
@@ -235,8 +240,9 @@ class Configure:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _CONFIGURE_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4], v[5], v[6]), v[2], v[1]))
 
@@ -266,9 +272,11 @@ class Start:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
-        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
+        v = _START_FRAME.unpack(raw)  # raises struct.error unless the payload is empty
+        return _new_frame(Frame, (cls(), v[2], v[1]))
 
 
 _STOP_FRAME = struct.Struct("<BBHH")
@@ -296,9 +304,11 @@ class Stop:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
-        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
+        v = _STOP_FRAME.unpack(raw)  # raises struct.error unless the payload is empty
+        return _new_frame(Frame, (cls(), v[2], v[1]))
 
 
 _GET_STATUS_FRAME = struct.Struct("<BBHH")
@@ -326,9 +336,11 @@ class GetStatus:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
-        return _new_frame(Frame, (cls(), raw[2] | raw[3] << 8, raw[1]))
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
+        v = _GET_STATUS_FRAME.unpack(raw)  # raises struct.error unless the payload is empty
+        return _new_frame(Frame, (cls(), v[2], v[1]))
 
 
 _SAMPLE = struct.Struct("<I24h3H3bB")
@@ -373,8 +385,9 @@ class Sample:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _SAMPLE_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4:28], v[28:31], v[31:34], v[34]), v[2], v[1]))
 
@@ -417,8 +430,9 @@ class SetTargets:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _SET_TARGETS_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3:6]), v[2], v[1]))
 
@@ -468,8 +482,9 @@ class Status:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _STATUS_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4], v[5], v[6], v[7], v[8], v[9], v[10]), v[2], v[1]))
 
@@ -513,8 +528,9 @@ class Ack:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _ACK_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4]), v[2], v[1]))
 
@@ -559,8 +575,9 @@ class Nack:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _NACK_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4], v[5]), v[2], v[1]))
 
@@ -600,8 +617,9 @@ class Log:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         return _new_frame(Frame, (cls.decode_payload(raw[4:-2]), raw[2] | raw[3] << 8, raw[1]))
 
 
@@ -647,8 +665,9 @@ class Onboard:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _ONBOARD_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4], v[5:9], v[9:12], v[12]), v[2], v[1]))
 
@@ -694,8 +713,9 @@ class SimTruth:
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC and
-        length are checked: the streaming decoder's hot path, one unpack per frame."""
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
         v = _SIM_TRUTH_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4:7], v[7:10], v[10:14]), v[2], v[1]))
 

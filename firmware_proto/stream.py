@@ -7,9 +7,11 @@ oversize and discarded up to the next delimiter, which is where the decoder resy
 
 from __future__ import annotations
 
+import struct
 from binascii import crc_hqx
 
 from firmware_proto.codec import Counters, Frame
+from firmware_proto.errors import ProtocolError
 from firmware_proto.framing import FLAGS_INCOMPATIBLE, MAX_ENCODED, MIN_RAW, CobsDecodeError, cobs_decode
 from firmware_proto.messages import BY_ID
 
@@ -19,8 +21,10 @@ class StreamDecoder:
         self.counters = Counters()
         self._pending = b""
         self._discarding = False
-        # id -> (class, min payload, max payload): one dict lookup per frame
-        self._table = {i: (c.decode_frame, c.PAYLOAD_MIN + 6, c.PAYLOAD_MAX + 6) for i, c in BY_ID.items()}
+        # msg_id -> the class's decode_frame, or None: one list index per frame
+        self._decoders = [None] * 256
+        for msg_id, cls in BY_ID.items():
+            self._decoders[msg_id] = cls.decode_frame
 
     @property
     def pending_bytes(self) -> int:
@@ -48,7 +52,7 @@ class StreamDecoder:
             return []
         out: list[Frame] = []
         append = out.append
-        table = self._table
+        decoders = self._decoders
         n_oversize = n_cobs = n_length = n_crc = n_incompat = n_unknown = 0
         for seg in parts:
             if not seg:
@@ -72,15 +76,16 @@ class StreamDecoder:
             if flags & FLAGS_INCOMPATIBLE:
                 n_incompat += 1
                 continue
-            entry = table.get(raw[0])
-            if entry is None:
+            decode = decoders[raw[0]]
+            if decode is None:
                 n_unknown += 1
                 continue
-            decode, lo, hi = entry
-            if not lo <= n <= hi:
+            try:
+                # a wrong payload length fails the message's one struct unpack (or, for a
+                # bytes<=N message, its explicit check): cheaper than checking every frame
+                append(decode(raw))
+            except (struct.error, ProtocolError):
                 n_length += 1
-                continue
-            append(decode(raw))
         c.frames += len(out)
         c.oversize += n_oversize
         c.cobs += n_cobs
