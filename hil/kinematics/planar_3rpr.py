@@ -483,23 +483,32 @@ def forward_all_batch(geom: Planar3RPR, lengths, *, residual_limit_mm: float = 1
         axis=1,
     )
     real = np.concatenate([real, real, real], axis=1)
-    cand = _polish(geom, L[:, None, :], cand)
-    with np.errstate(invalid="ignore"):
-        res = length_errors(geom, cand, L[:, None, :])
+    # Polish only the candidates of real roots (typically a third of the slots).
+    L_slots = np.broadcast_to(L[:, None, :], cand.shape)
+    res = np.full(real.shape, np.inf)
+    if real.any():
+        polished = _polish(geom, L_slots[real], cand[real])
+        cand[real] = polished
+        with np.errstate(invalid="ignore"):
+            res[real] = length_errors(geom, polished, L_slots[real])
     keep = real & np.isfinite(res) & (res < residual_limit_mm) & ok[:, None]
     gamma_key = np.where(keep, cand[..., 2], np.inf)
     order = np.argsort(gamma_key, axis=1)
     cand = np.take_along_axis(cand, order[..., None], axis=1)
     res = np.take_along_axis(res, order, axis=1)
     keep = np.take_along_axis(keep, order, axis=1)
-    # Merge duplicates: a kept root equal (to 1e-5 mm and 1e-7 rad) to an earlier kept one.
+    # Merge duplicates: a kept root equal (to 1e-5 mm and 1e-7 rad) to one of the
+    # previous three in gamma order (the three candidates of one root sort together).
+    # A valid neighbour is either kept or itself a duplicate of a kept one, so chains of
+    # any length collapse onto their first member.
     weight = np.array([1.0, 1.0, 100.0])
+    valid = keep.copy()
     for j in range(1, cand.shape[1]):
         prev_same = np.zeros(len(idx), dtype=bool)
-        for i in range(j):
+        for i in range(max(0, j - 3), j):
             with np.errstate(invalid="ignore"):
                 close = np.max(np.abs(cand[:, j] - cand[:, i]) * weight, axis=1) < 1e-5
-            prev_same |= keep[:, i] & close
+            prev_same |= valid[:, i] & close
         keep[:, j] &= ~prev_same
     order = np.argsort(~keep, axis=1, kind="stable")[:, :6]
     cand = np.take_along_axis(cand, order[..., None], axis=1)

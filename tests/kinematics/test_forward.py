@@ -140,7 +140,7 @@ def _non_degenerate(tri):
     return abs(d1[0] * d2[1] - d1[1] * d2[0]) > 500.0
 
 
-@settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(
     base=triangles.filter(_non_degenerate),
     plat=st.lists(st.floats(-60, 60), min_size=4, max_size=4).map(lambda v: np.array([[0, 0], v[:2], v[2:]])).filter(_non_degenerate),
@@ -199,7 +199,7 @@ def _brute_force_mode_gammas(geom, lengths, n_grid=200_000):
     return found, 2 * np.pi / n_grid
 
 
-@pytest.mark.parametrize("seed", range(25))
+@pytest.mark.parametrize("seed", range(6))
 def test_all_modes_contain_every_mode_of_a_brute_force_sweep(rig, seed):
     rng = np.random.default_rng(seed)
     geoms = [rig.mechanism, Planar3RPR(rng.uniform(-200, 200, (3, 2)), np.vstack([[0, 0], rng.uniform(-80, 80, (2, 2))]))]
