@@ -21,8 +21,14 @@ RAM_BUDGET := 512
 
 HOST_PROGRAMS := $(BUILD)/host/proto_tool $(BUILD)/host/proto_fuzz $(BUILD)/host/proto_bench $(BUILD)/host/proto_fuzz_asan
 
-.PHONY: all host avr clean
-all: host avr
+.PHONY: all host avr avr-if-available clean
+all: host avr-if-available
+
+# Without avr-gcc (a machine set up without root) the host programs still build; the
+# size check then says why it did not run, and the firmware-marked test fails on it.
+avr-if-available:
+	@if command -v $(AVR_CC) >/dev/null 2>&1; then $(MAKE) --no-print-directory avr; \
+	 else echo "codec on $(MCU): size check skipped, $(AVR_CC) not installed"; fi
 
 host: $(HOST_PROGRAMS)
 
