@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from firmware_proto import SCHEMA_HASH, StreamDecoder, message_fields
+from firmware_proto import BY_NAME, SCHEMA_HASH, StreamDecoder, message_fields
 from hil.errors import HilError
 
 CHUNK_BYTES = 1 << 16
@@ -57,6 +57,9 @@ def _progress(total: int | None):
 
 def decode_main(args) -> int:
     only = {name.upper() for name in args.only} if args.only else None
+    if only and not only <= set(BY_NAME):
+        unknown = ", ".join(sorted(only - set(BY_NAME)))
+        raise HilError(f"--only: unknown message {unknown}; messages are {', '.join(BY_NAME)}")
     stream, total = _open(args.file)
     decoder = StreamDecoder()
     per_message: dict[str, int] = {}

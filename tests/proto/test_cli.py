@@ -54,6 +54,8 @@ def test_decode_filters_messages_and_reports_a_missing_file(tmp_path, capsys):
     assert len(lines) == 2 and json.loads(lines[0])["msg"] == "LOG"
     assert main(["proto", "decode", str(tmp_path / "missing.bin")]) == 2
     assert "missing.bin: cannot read capture" in capsys.readouterr().err
+    assert main(["proto", "decode", str(tmp_path / "capture.bin"), "--only", "SAMPEL"]) == 2
+    assert "unknown message SAMPEL" in capsys.readouterr().err
 
 
 def test_decode_reads_stdin(tmp_path):
