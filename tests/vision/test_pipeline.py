@@ -29,9 +29,9 @@ def test_pose_error_over_a_full_trajectory_with_noise_blur_and_jpeg(rig, workspa
     rms = np.sqrt((err**2).mean(axis=0))
     assert rms[0] <= 0.1 and rms[1] <= 0.1, rms
     assert rms[2] <= 0.05, rms
-    # The trajectory really moves: the test is not of a still platform.
+    # The trajectory really moves: over a quarter of the workspace in x and in γ.
     span = np.ptp(np.array([t.pose for t in truths]), axis=0)
-    assert span[0] > 20 and span[2] > 10
+    assert span[0] > 0.25 * np.ptp(rig.workspace["x_mm"]) and span[2] > 0.25 * np.ptp(rig.workspace["gamma_deg"])
     assert np.all(poses.residual_mm < 0.3)
 
 
@@ -116,10 +116,23 @@ def test_exposure_blur_centres_a_moving_marker_on_its_mid_exposure_position(rig,
     img0, _ = still.render(pose, 0.0)
     # Uniform motion: the smeared marker's centroid is its position at mid-exposure (t_s).
     np.testing.assert_allclose(truth.markers_px, truth.projected_px, atol=0.01)
-    # ... and the smear is real: the marker covers more pixels, with a lower peak.
-    red = img[..., 2].astype(int) - img[..., :2].max(axis=2)
-    red0 = img0[..., 2].astype(int) - img0[..., :2].max(axis=2)
-    assert (red > 20).sum() > 1.3 * (red0 > 20).sum()
+    # ... and the smear is real: a box smear of length L adds L²/12 to the marker's
+    # intensity variance along the motion (image v runs along −y).
+    direction = np.array([rate[0], -rate[1]]) / np.hypot(rate[0], rate[1])
+    smear_px = np.hypot(rate[0], rate[1]) * exposure_s / rig.camera.mm_per_px
+    c = np.round(truth.projected_px[0]).astype(int)
+
+    def variance_along_motion(image):
+        win = image[c[1] - 20 : c[1] + 21, c[0] - 20 : c[0] + 21].astype(float)
+        w = win[..., 2] - win[..., :2].max(axis=2)
+        w -= np.median(w[0])  # the plate's own (negative) red weight: keep faint tails
+        vv, uu = np.mgrid[-20:21, -20:21]
+        s = uu * direction[0] + vv * direction[1]
+        mean = (w * s).sum() / w.sum()
+        return (w * (s - mean) ** 2).sum() / w.sum()
+
+    added = variance_along_motion(img) - variance_along_motion(img0)
+    assert added == pytest.approx(smear_px**2 / 12, rel=0.1)
 
 
 def test_strong_lighting_gradient_and_a_reddish_white_balance_do_not_break_tracking(rig, workspace_camera, pose_error):
