@@ -19,7 +19,8 @@ AVR_LDFLAGS := -Wl,--gc-sections
 FLASH_BUDGET := 4096
 RAM_BUDGET := 512
 
-HOST_PROGRAMS := $(BUILD)/host/proto_tool $(BUILD)/host/proto_fuzz $(BUILD)/host/proto_bench $(BUILD)/host/proto_fuzz_asan
+HOST_PROGRAMS := $(BUILD)/host/proto_tool $(BUILD)/host/proto_tool_avrcrc $(BUILD)/host/proto_fuzz \
+                 $(BUILD)/host/proto_bench $(BUILD)/host/proto_fuzz_asan
 
 .PHONY: all host avr avr-if-available clean
 all: host avr-if-available
@@ -35,6 +36,11 @@ host: $(HOST_PROGRAMS)
 $(BUILD)/host/%: host/%.c $(CODEC_SRC) $(CODEC_HDR) host/proto_messages_flat.h
 	@mkdir -p $(dir $@)
 	$(CC) $(HOST_CFLAGS) -o $@ $< $(CODEC_SRC) -lm
+
+# The tool again with the AVR's table-free CRC, so the tests check that form on the host.
+$(BUILD)/host/proto_tool_avrcrc: host/proto_tool.c $(CODEC_SRC) $(CODEC_HDR) host/proto_messages_flat.h
+	@mkdir -p $(dir $@)
+	$(CC) $(HOST_CFLAGS) -DPROTO_CRC_TABLES=0 -o $@ $< $(CODEC_SRC) -lm
 
 # The fuzz harness again under AddressSanitizer and UBSan: out-of-bounds access or
 # undefined behaviour on any mutated input aborts the run.

@@ -9,6 +9,8 @@ import pytest
 
 from firmware_proto import StreamDecoder, encode_frame, encode_raw, message_fields, messages
 
+from firmware_proto.framing import cobs_decode, cobs_encode
+
 from .c_tools import run_tool
 from .test_vectors import check_line
 
@@ -125,13 +127,22 @@ def test_c_fuzz_harness_finds_no_crash_no_miscount_and_no_false_accept(c_program
     assert int(summary[b"corrupted_runs"]) > iterations // 4
 
 
-def test_c_crc_matches_python_on_random_data(c_programs):
+@pytest.mark.parametrize("tool", ["proto_tool", "proto_tool_avrcrc"], ids=["table_crc", "avr_crc"])
+def test_c_crc_matches_python_on_random_data(c_programs, tool):
     # the C CRC is exercised through frames: a frame whose CRC bytes were computed by
-    # Python's crc_hqx must be accepted by C for every payload length (tables + tail loop)
+    # Python's crc_hqx must be accepted by C for every payload length (tables + tail loop),
+    # and the same frames with one flipped bit each must all be rejected
     rng = random.Random(5)
-    data = b"".join(encode_raw(0x30, 0, n, bytes([1]) + bytes(rng.getrandbits(8) for _ in range(n))) for n in range(65))
-    out = run_tool(c_programs, ["decode"], data).splitlines()
+    frames = [encode_raw(0x30, 0, n, bytes([1]) + bytes(rng.getrandbits(8) for _ in range(n))) for n in range(65)]
+    out = run_tool(c_programs, ["decode"], b"".join(frames), tool=tool).splitlines()
     assert out[-1].split()[1] == "65"
+    flipped = []
+    for f in frames:
+        raw = bytearray(cobs_decode(f[:-1]))
+        raw[rng.randrange(len(raw))] ^= 1 << rng.randrange(8)
+        flipped.append(cobs_encode(bytes(raw)) + b"\x00")
+    out = run_tool(c_programs, ["decode"], b"".join(flipped), tool=tool).splitlines()
+    assert out[-1].split()[1:3] == ["0", "65"]  # frames, crc
 
 
 def test_c_and_python_classify_arbitrary_bytes_identically(c_programs):

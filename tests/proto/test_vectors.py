@@ -98,13 +98,14 @@ def check_line(message: str, seq: int, flags: int, fields: dict, wire_hex: str) 
     return f"E {wire_hex} {message} {flags} {seq} {len(values)} " + " ".join(repr(float(v)) if isinstance(v, float) else str(v) for v in values)
 
 
-def test_c_codec_encodes_decodes_and_counts_every_vector(c_programs):
+@pytest.mark.parametrize("tool", ["proto_tool", "proto_tool_avrcrc"], ids=["table_crc", "avr_crc"])
+def test_c_codec_encodes_decodes_and_counts_every_vector(c_programs, tool):
     lines = [check_line(v["message"], v["seq"], v["flags"], v["fields"], v["wire"]) for v in FRAMES]
     for s in STREAMS:
         c = s["counters"]
         counts = [c[k] for k in ("frames", "crc", "cobs", "length", "unknown_id", "oversize", "incompatible", "truncated")]
         lines.append(f"S {s['wire']} " + " ".join(map(str, counts)))
-    out = run_tool(c_programs, ["check"], ("\n".join(lines) + "\n").encode())
+    out = run_tool(c_programs, ["check"], ("\n".join(lines) + "\n").encode(), tool=tool)
     assert out.strip().splitlines()[-1] == f"ok {len(lines)} failed 0"
 
 
