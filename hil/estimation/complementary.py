@@ -26,6 +26,7 @@ from scipy.signal import lfilter
 from hil.estimation.accel import unwrap_turns, wrap_deg
 
 _LINEAR_LIMIT_DEG = 179.0
+_INF = math.inf
 
 
 def eq4_input(tau, omega_dps, dt_s, phi_acc_deg):
@@ -68,7 +69,7 @@ class ComplementaryFilter:
     def update(self, phi_acc_deg: float, omega_dps: float, dt_s: float) -> float:
         # A non-finite sample (flagged by the pipeline) is skipped: the state holds, so
         # one corrupt value cannot poison the rest of the recording.
-        if not (abs(phi_acc_deg) < math.inf and abs(omega_dps) < math.inf and abs(dt_s) < math.inf):
+        if not (abs(phi_acc_deg) < _INF and abs(omega_dps) < _INF and abs(dt_s) < _INF):
             return math.nan if self.state is None else self.state
         if self.state is None:
             self.state = (phi_acc_deg + 180.0) % 360.0 - 180.0

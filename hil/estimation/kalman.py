@@ -37,6 +37,8 @@ from filterpy.kalman import KalmanFilter
 
 from hil.estimation.accel import wrap_deg
 
+_INF = math.inf
+
 
 def make_filterpy(phi0_deg: float, q_diag, r: float, p0_diag) -> KalmanFilter:
     kf = KalmanFilter(dim_x=2, dim_z=1, dim_u=1)
@@ -90,28 +92,29 @@ class KalmanAngleFilter:
         self.x0 = None
 
     def update(self, phi_acc_deg: float, omega_dps: float, dt_s: float) -> float:
-        if not (abs(phi_acc_deg) < math.inf and abs(omega_dps) < math.inf and abs(dt_s) < math.inf):
+        if not (abs(phi_acc_deg) < _INF and abs(omega_dps) < _INF and abs(dt_s) < _INF):
             return math.nan if self.x0 is None else self.x0  # skipped: the state holds
         if self.x0 is None:
             self.x0, self.x1 = (phi_acc_deg + 180.0) % 360.0 - 180.0, 0.0
             self.p00, self.p01, self.p11 = self.p0[0], 0.0, self.p0[1]
             return self.x0
+        bias, p01_old, p11_old = self.x1, self.p01, self.p11
         # a priori: x⁻ = F x + B omega; P⁻ = F P Fᵀ + Q with F = [[1, −dt], [0, 1]]
-        x0 = self.x0 - dt_s * self.x1 + dt_s * omega_dps
-        x1 = self.x1
-        p01 = self.p01 - dt_s * self.p11
-        p00 = self.p00 - dt_s * self.p01 - dt_s * p01 + self.q0
-        p11 = self.p11 + self.q1
+        x0 = self.x0 - dt_s * bias + dt_s * omega_dps
+        p01 = p01_old - dt_s * p11_old
+        p00 = self.p00 - dt_s * p01_old - dt_s * p01 + self.q0
+        p11 = p11_old + self.q1
         # update with H = [1, 0]: S = P⁻00 + R, K = P⁻[:, 0] / S
         s = p00 + self.r
         k0, k1 = p00 / s, p01 / s
         y = (phi_acc_deg - x0 + 180.0) % 360.0 - 180.0  # wrapped innovation
-        self.x0, self.x1 = (x0 + k0 * y + 180.0) % 360.0 - 180.0, x1 + k1 * y
+        x0 = (x0 + k0 * y + 180.0) % 360.0 - 180.0
+        self.x0, self.x1 = x0, bias + k1 * y
         # P⁺ = P⁻ − K S Kᵀ
         self.p00 = p00 - k0 * s * k0
         self.p01 = p01 - k0 * s * k1
         self.p11 = p11 - k1 * s * k1
-        return self.x0
+        return x0
 
 
 def _affine_prefix(A, g):

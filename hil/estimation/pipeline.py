@@ -216,6 +216,11 @@ class Estimate:
     status: int
 
 
+# Bound once: the streaming form's per-sample cost is mostly name lookups.
+_atan2, _sqrt, _cos, _sin = math.atan2, math.sqrt, math.cos, math.sin
+_INF, _NAN = math.inf, math.nan
+
+
 class StreamingEstimator:
     """The chain one sample at a time, in plain floats; same numbers as ``estimate_batch``."""
 
@@ -267,12 +272,12 @@ class StreamingEstimator:
             a0, a1, a2 = float(s[0]), float(s[1]), float(s[2])
             fbx = a0 * r0[0] + a1 * r0[1] + a2 * r0[2]
             fby = a0 * r1[0] + a1 * r1[1] + a2 * r1[2]
-            phi_acc = eq3_angle_deg(up, fbx, fby, math.atan2)
+            phi_acc = eq3_angle_deg(up, fbx, fby, _atan2)
             w = (float(s[3]) * r2[0] + float(s[4]) * r2[1] + float(s[5]) * r2[2]) * glsb
-            finite = finite and abs(phi_acc) < math.inf and abs(w) < math.inf
-            if not math.sqrt(fbx * fbx + fby * fby) * g_per_count >= min_g:
+            finite = finite and abs(phi_acc) < _INF and abs(w) < _INF
+            if not _sqrt(fbx * fbx + fby * fby) * g_per_count >= min_g:
                 status |= STATUS_ACCEL_INVALID
-                phi_acc = math.nan
+                phi_acc = _NAN
             acc.append(phi_acc)
             rate.append(w)
             filt.append(phi_acc if step is None else step(phi_acc, w, dt))
@@ -284,11 +289,10 @@ class StreamingEstimator:
         lls = {}
         for name, legs, leg_geoms in self._sets:
             x, y, cond, st = lls_float(leg_geoms, gamma, [phis[k] for k in legs], cfg.lls_cond_limit)
-            L = _lengths(self._geom_floats, x, y, gamma, math.cos, math.sin, math.sqrt)
-            for k in range(3):
-                if not self._lim[k][0] <= L[k] <= self._lim[k][1]:
-                    st |= STATUS_LENGTH_RANGE
-                    break
+            L = _lengths(self._geom_floats, x, y, gamma, _cos, _sin, _sqrt)
+            (lo0, hi0), (lo1, hi1), (lo2, hi2) = self._lim
+            if not (lo0 <= L[0] <= hi0 and lo1 <= L[1] <= hi1 and lo2 <= L[2] <= hi2):
+                st |= STATUS_LENGTH_RANGE
             lls[name] = (x, y, gamma_deg, tuple(L), cond, st)
             status |= st
         nr = None
