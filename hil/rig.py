@@ -281,7 +281,7 @@ def axes_to_matrix(axes) -> np.ndarray:
 # --- loading -----------------------------------------------------------------------
 
 
-def _load_imu(r: TableReader, body_names, file) -> Imu:
+def _load_imu(r: TableReader, body_names) -> Imu:
     name = r.string("name", max_len=32)
     body = r.string("body", choices=tuple(body_names))
     model = r.string("model", default="MPU-9250")
@@ -392,7 +392,7 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
     actuators = tuple(_load_actuator(r) for r in top.table_list("actuators"))
     if len(actuators) != kind.n_actuators:
         top.fail("actuators", f"{kind_name} needs {kind.n_actuators} actuators, got {len(actuators)}")
-    imus = tuple(_load_imu(r, kind.body_names, source) for r in top.table_list("imus"))
+    imus = tuple(_load_imu(r, kind.body_names) for r in top.table_list("imus"))
     for key, values in (("name", [i.name for i in imus]), ("body", [i.body for i in imus])):
         dup = {v for v in values if values.count(v) > 1}
         if dup:

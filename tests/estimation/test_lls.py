@@ -1,6 +1,5 @@
 """LLS pose, eqs. (7)–(22): exactness, the paper's 3-D Moore-Penrose form, rank check, fusion."""
 
-import itertools
 
 import numpy as np
 import pytest
