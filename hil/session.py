@@ -271,7 +271,11 @@ class SessionRunner:
     def _setup_camera(self) -> None:
         if self.config.camera is None:
             return
-        raise SessionError(f"--camera {self.config.camera!r}: no camera source is available")
+        if self.config.camera != "synthetic":
+            raise SessionError(f"--camera {self.config.camera!r}: the available camera source is 'synthetic'")
+        if self.config.port is not None:
+            raise SessionError("--camera synthetic films the emulator's simulated motion: use it with --emulate")
+        self._camera = _SyntheticCameraFeed(self.config.rig, self.recorder)
 
     def run(self) -> SessionStats:
         cfg = self.config
@@ -295,6 +299,12 @@ class SessionRunner:
         return self.stats
 
     def _shutdown(self) -> None:
+        if self._camera is not None:
+            try:
+                self.stats.camera_frames = self._camera.close(progress=self.progress)
+            except SessionError as exc:
+                self.stats.error = str(exc)
+                self.recorder.write("/device/log", {"level": 3, "text": f"host: {exc}"}, time.time_ns())
         if self.client is not None:
             self.stats.link = self.client.counters.as_dict()
             self.client.close()
@@ -320,6 +330,7 @@ class SessionRunner:
             "trajectory": cfg.trajectory.describe(), "started_unix_s": time.time(),
         })
         self._setup_estimators()  # before the handshake: loading the estimators takes a while
+        self._setup_camera()
         port = self._open_device()
         self.client = DeviceClient(port, on_wire=self._on_wire)
         try:
@@ -332,7 +343,6 @@ class SessionRunner:
             rec.write("/device/log", {"level": 2, "text": (
                 f"host: device reports rig id {info_rig_id(info)!r}, the session's rig is {cfg.rig.rig_id!r}")},
                 time.time_ns())
-        self._setup_camera()
         self._start_streaming()
         self.client.start_heartbeat()
         try:
@@ -460,6 +470,8 @@ class SessionRunner:
                 f'"length_mm":[{",".join(n(finite_or_none(v)) for v in lm)}],'
                 f'"angle_deg":[{",".join(n(finite_or_none(v)) for v in a)}]}}').encode(), frame.t_host_ns, t * 1000)
             self.stats.sim_truth += 1
+            if self._camera is not None:
+                self._camera.on_truth(t, msg.pose)
         elif isinstance(msg, m.Status):
             self._record_status(msg, frame.t_host_ns)
         elif isinstance(msg, m.Log):
@@ -544,8 +556,6 @@ class SessionRunner:
                     f'"y_mm":{_json_number(est["y_mm"])},"gamma_deg":{_json_number(est["gamma_deg"])}}}').encode(),
                     t_ns, pub)
                 st.estimates += 1
-        if self._camera is not None:
-            st.camera_frames += self._camera.on_sample(t_us, t_ns)
         # setpoints and status requests follow the device clock
         if self.on_sample is not None:
             self.on_sample(st)
@@ -561,6 +571,83 @@ class SessionRunner:
         if t_us >= self._next_status_us:
             self.client.send(m.GetStatus())
             self._next_status_us += STATUS_PERIOD_US
+
+
+class _SyntheticCameraFeed:
+    """vision.synthetic filming the simulated platform at the rig camera's frame rate.
+
+    Frame instants are on the device clock (every 1/fps from the first truth); the pose of
+    each frame is interpolated between the SIM_TRUTH messages around it, its rate (for motion
+    blur) is their difference. Rendering runs in a worker thread so the streaming loop never
+    waits for it; frames go to /camera/image (foxglove.CompressedImage, JPEG, stamped with
+    device time) and their exact truth to /camera/truth."""
+
+    def __init__(self, rig, recorder: Recorder):
+        from vision.synthetic import Effects, SyntheticCamera
+
+        self.camera = SyntheticCamera(rig, effects=Effects.realistic())
+        self.recorder = recorder
+        self.period_us = 1e6 / rig.camera.fps
+        self._next_us: float | None = None
+        self._prev: tuple[int, np.ndarray] | None = None
+        self._jobs: queue.Queue = queue.Queue()
+        self.frames = 0
+        self._queued = 0
+        self.error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, name="synthetic-camera", daemon=True)
+        self._thread.start()
+
+    def on_truth(self, t_us: int, pose_deg) -> None:
+        pose = np.array(pose_deg, dtype=float)
+        if self._prev is None:
+            self._prev = (t_us, pose)
+            self._next_us = float(t_us)
+        t0, p0 = self._prev
+        if t_us <= t0 and t_us != self._next_us:
+            return
+        while self._next_us is not None and self._next_us <= t_us:
+            w = 0.0 if t_us == t0 else (self._next_us - t0) / (t_us - t0)
+            rate = (pose - p0) / ((t_us - t0) * 1e-6) if t_us > t0 else np.zeros(3)
+            self._jobs.put((int(round(self._next_us)), p0 + w * (pose - p0), rate, self._queued))
+            self._queued += 1
+            self._next_us += self.period_us
+        self._prev = (t_us, pose)
+
+    def _work(self) -> None:
+        import base64
+
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            t_us, pose, rate, index = job
+            try:
+                jpeg, truth = self.camera.render_jpeg(pose, t_us * 1e-6, pose_rate=rate)
+            except Exception as exc:  # noqa: BLE001 - reported at the end, the session goes on
+                self.error = exc
+                continue
+            t_ns = time.time_ns()
+            self.recorder.write("/camera/image", {
+                "timestamp": {"sec": t_us // 1_000_000, "nsec": (t_us % 1_000_000) * 1000},
+                "frame_id": "camera", "data": base64.b64encode(jpeg).decode(), "format": "jpeg",
+            }, t_ns, t_us * 1000)
+            truth_msg = truth.to_dict()
+            truth_msg.update({"t_us": t_us, "frame": index})
+            self.recorder.write("/camera/truth", truth_msg, t_ns, t_us * 1000)
+            self.frames += 1
+
+    def close(self, progress: bool = True) -> int:
+        """Render what is still queued, then stop; returns the number of frames recorded."""
+        pending = self._jobs.qsize()
+        if pending and progress:
+            from rich.console import Console
+
+            Console(stderr=True).print(f"rendering the last {pending} synthetic camera frames ...")
+        self._jobs.put(None)
+        self._thread.join()
+        if self.error is not None:
+            raise SessionError(f"synthetic camera failed: {type(self.error).__name__}: {self.error}")
+        return self.frames
 
 
 class _LiveDisplay:

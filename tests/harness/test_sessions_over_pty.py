@@ -201,3 +201,31 @@ def test_sigterm_finishes_and_renames_the_recording(tmp_path):
     assert proc.returncode == 2 and "interrupted (SIGTERM)" in err
     assert out.exists() and not Path(str(out) + ".part").exists()
     assert len(_topics(out)["/device/sample"]) > 100
+
+
+def test_synthetic_camera_frames_are_recorded_on_the_device_clock(rig, tmp_path):
+    import base64
+
+    import cv2
+
+    out = tmp_path / "camera.mcap"
+    runner, _ = _runner(rig, out, sine_trajectory(rig, 0.5), camera="synthetic")
+    stats = runner.run()
+    topics = _topics(out)
+    images, truths = topics["/camera/image"], topics["/camera/truth"]
+    fps = rig.camera.fps
+    assert len(images) == len(truths) == stats.camera_frames
+    assert abs(len(images) - fps * stats.device_elapsed_s) <= 2
+    t = np.array([i["timestamp"]["sec"] + i["timestamp"]["nsec"] * 1e-9 for i in images])
+    np.testing.assert_allclose(np.diff(t), 1 / fps, atol=2e-6)
+    assert t[0] * 1e6 >= topics["/device/sample"][0]["t_us"] - 1e6 / 200
+    frame = cv2.imdecode(np.frombuffer(base64.b64decode(images[0]["data"]), np.uint8), cv2.IMREAD_COLOR)
+    assert frame.shape == (rig.camera.resolution_px[1], rig.camera.resolution_px[0], 3)
+    assert images[0]["format"] == "jpeg"
+
+
+def test_camera_needs_the_emulator(rig, tmp_path):
+    cfg = SessionConfig(rig=rig, trajectory=sine_trajectory(rig, 1.0), out=tmp_path / "x.mcap", port="loop://",
+                        camera="synthetic")
+    with pytest.raises(SessionError, match="--emulate"):
+        SessionRunner(cfg, progress=False).run()
