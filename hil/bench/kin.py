@@ -65,6 +65,15 @@ def _median_rate(fn, count, repeat, progress, task):
 
 
 def run(args) -> int:
+    original = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    try:
+        return _run(args)
+    finally:
+        if original is not None:
+            os.sched_setaffinity(0, original)  # callers (e.g. `hil bench all`) keep their cores
+
+
+def _run(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 

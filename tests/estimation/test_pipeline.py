@@ -118,3 +118,32 @@ def test_a_dead_accelerometer_sample_is_skipped_by_the_filters(rig, filt):
     stream = run_streaming(rig, cfg, dict(rec, imu_raw=imu), with_pots=False)
     np.testing.assert_allclose([s.angle_deg for s in stream], est.angle_deg, rtol=0, atol=1e-9)
     assert [s.status for s in stream] == est.status.tolist()
+
+
+def test_imu_order_in_the_rig_file_does_not_matter(rig):
+    from hil.rig import loads_rig
+
+    text = rig.source_text
+    first = text.index("[[imus]]")
+    blocks = text[first : text.index("# 60 fps")].split("[[imus]]")[1:]
+    reordered = text[:first] + "".join("[[imus]]" + b for b in [blocks[3], blocks[1], blocks[0], blocks[2]]) + text[text.index("# 60 fps") :]
+    rig2 = loads_rig(reordered, "reordered.toml")
+    assert [i.name for i in rig2.imus] == ["platform", "leg2", "leg1", "leg3"]
+    rec = make_recording(rig, n=120, accel_noise_g=0.02, seed=7)
+    perm = [3, 1, 0, 2]
+    a = estimate_batch(rig, EstimatorConfig(), rec["t_us"], rec["imu_raw"], rec["pot_raw"])
+    b = estimate_batch(rig2, EstimatorConfig(), rec["t_us"], rec["imu_raw"][:, perm], rec["pot_raw"])
+    np.testing.assert_array_equal(a.angle_deg, b.angle_deg)
+    np.testing.assert_array_equal(a.lls["lls_123"].x_mm, b.lls["lls_123"].x_mm)
+
+
+def test_bench_kin_smoke(capsys):
+    import json
+
+    from hil.cli import main
+
+    assert main(["bench", "kin", "--n", "3000", "--repeat", "1", "--stream-samples", "50", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    for key in ("lls_2_legs_poses_per_s", "lls_3_legs_poses_per_s", "nr_3_iterations_poses_per_s",
+                "all_modes_poses_per_s", "stream_chain_complementary_us", "stream_chain_kalman_us"):
+        assert report["results"][key] > 0
