@@ -144,7 +144,7 @@ class I2cTiming:
 
 
 def duty_to_drive(duty: int, retract: bool) -> int:
-    """Inverse of the firmware's |drive| → OCR duty map (duty = round(|drive| · 255 / 127))."""
+    """Inverse of the firmware's |drive| → OCR duty map (duty = 2 |d| + |d| div 64, 255 at 127): round(duty · 127 / 255)."""
     magnitude = min(127, int(round(min(int(duty), 255) * 127 / 255)))
     return -magnitude if retract else magnitude
 

@@ -66,8 +66,12 @@ void orientation_filter_reset(orientation_filter_t *filter)
 static float unwrap(orientation_filter_t *filter, float angle_deg)
 {
     if (filter->initialised) {
-        /* times 1/360 instead of a division; only exact half turns could round differently */
-        filter->unwrap_turns -= (float)lrintf((angle_deg - filter->unwrap_last_deg) * (1.0f / 360.0f));
+        float step_deg = angle_deg - filter->unwrap_last_deg;
+        /* round(step / 360) is 0 for |step| <= 180 (ties to even), the usual case */
+        if (fabsf(step_deg) > 180.0f) {
+            /* times 1/360 instead of a division; only exact half turns could round differently */
+            filter->unwrap_turns -= (float)lrintf(step_deg * (1.0f / 360.0f));
+        }
     }
     filter->unwrap_last_deg = angle_deg;
     return angle_deg + 360.0f * filter->unwrap_turns;
@@ -101,20 +105,21 @@ float kalman_update(orientation_filter_t *filter, uint8_t body, float accel_deg,
     }
     /* eq. (5) a priori: x- = F x+ + B omega with F = [[1, -dt], [0, 1]], B = [dt, 0];
      * P- = F P+ F^T + Q (P symmetric: p01 = p10). */
-    float x0 = filter->angle_deg - dt_s * filter->bias_dps + dt_s * rate_dps;
+    float x0 = filter->angle_deg + dt_s * (rate_dps - filter->bias_dps);
     float p01 = filter->p01 - dt_s * filter->p11;
-    float p00 = filter->p00 - dt_s * filter->p01 - dt_s * p01 + kalman_q_angle[body];
+    float p00 = filter->p00 - dt_s * (filter->p01 + p01) + kalman_q_angle[body];
     float p11 = filter->p11 + kalman_q_bias[body];
     /* eq. (6) with H = [1, 0]: S = P-00 + R, K = P-[:, 0] / S; one division. */
-    float inv_s = 1.0f / (p00 + kalman_r[body]);
+    float r = kalman_r[body];
+    float inv_s = 1.0f / (p00 + r);
     float k0 = p00 * inv_s;
     float k1 = p01 * inv_s;
     float innovation = z - x0;
     filter->angle_deg = x0 + k0 * innovation;
     filter->bias_dps += k1 * innovation;
-    /* P+ = P- - K S K^T, where K S = P-[:, 0] */
-    filter->p00 = p00 - k0 * p00;
-    filter->p01 = p01 - k0 * p01;
+    /* P+ = P- - K S K^T with K S = P-[:, 0]: p00 (1 - k0) = k0 R, p01 (1 - k0) = k1 R */
+    filter->p00 = k0 * r;
+    filter->p01 = k1 * r;
     filter->p11 = p11 - k1 * p01;
     return estimator_wrap_deg(filter->angle_deg);
 }

@@ -30,7 +30,9 @@ static uint8_t duty_of(int8_t drive)
     if (magnitude > 127) {
         magnitude = 127;
     }
-    return (uint8_t)((magnitude * 255 + 63) / 127);
+    /* 255 / 127 = 2 + 1/127: 2 |d| + |d| / 64 reaches 255 at 127 without a division, and
+     * round(duty * 127 / 255) gives |d| back for every drive. */
+    return (uint8_t)(2 * magnitude + (magnitude >> 6));
 }
 
 void motors_apply(const int8_t drive[MOTOR_COUNT])
