@@ -19,7 +19,7 @@ import numpy as np
 from vision.calibration import Calibration
 from vision.detect import DetectorConfig, blobs_to_array, refine_window, search_frame
 from vision.geometry import RigGeometry
-from vision.identify import DEGRADED, INVALID, OK, JointTracker, Labelling, TrackerConfig
+from vision.identify import DEGRADED, INVALID, OK, JointTracker, TrackerConfig
 from vision.video import VideoFrame, iter_frames
 
 CSV_COLUMNS = ("t_s", "x_mm", "y_mm", "gamma_deg", "quality", "residual_mm")

@@ -17,15 +17,14 @@ they are uniform grey, so their blur would not change what the detector sees.
 from __future__ import annotations
 
 import json
-import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
 
 import cv2
 import numpy as np
 
-from vision.camera import CameraModel, apply_homography
+from vision.camera import CameraModel
 from vision.coverage import coverage_block, disc_image_ellipse, ellipse_bounds
 from vision.geometry import RigGeometry
 

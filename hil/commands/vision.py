@@ -2,10 +2,8 @@
 
 from __future__ import annotations
 
-import argparse
 import json
-import math
-import sys
+import os
 import time
 from pathlib import Path
 
@@ -119,14 +117,15 @@ def _calibration_from_args(args):
 
 
 def _track(args) -> int:
-    import cv2
-
     from hil.rig import resolve_rig
     from vision.pipeline import track
     from vision.video import VideoReader
 
     rig = resolve_rig(args.rig)
     calibration = _calibration_from_args(args)
+    # FFmpeg's own decoder log would interleave with the progress bar; damaged frames
+    # are reported below, frame by frame.
+    os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
     reader = VideoReader(args.video, fps=args.fps)
     total = reader.frame_count or None
     counts = {"ok": 0, "degraded": 0, "invalid": 0, "unreadable": 0}
@@ -141,6 +140,7 @@ def _track(args) -> int:
             nonlocal errors_printed
             if frame.image is None:
                 counts["unreadable"] += 1
+                counts["invalid"] += 1
                 if errors_printed < 20:
                     progress.console.print(f"[yellow]frame {frame.index} (t={frame.t_s:.3f} s): {frame.error}")
                     errors_printed += 1
@@ -176,7 +176,7 @@ def _track(args) -> int:
         q = summary["quality"]
         print(
             f"{summary['frames']} frames ({summary['timestamps']} timestamps): ok {q['ok']}, degraded {q['degraded']}, "
-            f"invalid {q['invalid']}, unreadable {q['unreadable']}; {summary['fps']} fps"
+            f"invalid {q['invalid']} (unreadable {q['unreadable']}); {summary['fps']} fps"
         )
         if "error_vs_truth" in summary:
             e = summary["error_vs_truth"]
