@@ -358,7 +358,10 @@ def recover(source: str | os.PathLike[str], output: str | os.PathLike[str] | Non
                 report.stopped_by = "end of file"
         except (McapError, ValueError, EOFError, OSError, KeyError) as exc:
             # a truncated last record surfaces as one of these; everything before it is good
-            report.stopped_by = f"incomplete record after byte {last_good}: {type(exc).__name__}"
+            if last_good == report.bytes_total:
+                report.stopped_by = "end of the data at a record boundary (the writer never wrote its summary)"
+            else:
+                report.stopped_by = f"incomplete record after byte {last_good}: {type(exc).__name__}"
         except Exception as exc:  # noqa: BLE001 - any decode failure of a torn record ends salvage
             report.stopped_by = f"unreadable record after byte {last_good}: {type(exc).__name__}: {exc}"
     report.bytes_salvaged = last_good
