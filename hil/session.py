@@ -214,6 +214,7 @@ class SessionRunner:
         self._next_setpoint_us: int | None = None
         self._next_status_us: int | None = None
         self._t0_us: int | None = None
+        self._elapsed_before_us = 0  # session time already run before the last reboot
         self._estimators = None
         self._camera = None
         self._sending = True
@@ -430,6 +431,11 @@ class SessionRunner:
 
     def _handle_reboot(self) -> None:
         if self.client.check_reboot():
+            # the device clock restarted: session time continues from where it was
+            if self._t0_us is not None and self.stats.last_t_us is not None:
+                self._elapsed_before_us = self.stats.last_t_us - self._t0_us
+            self._unwrap = _SampleUnwrap()
+            self._t0_us = None
             self.stats.reboots += 1
             self.recorder.write("/device/log", {"level": 2, "text": (
                 f"host: device rebooted (new boot id 0x{self.client.info.boot_id:08x}); reconfiguring")},
@@ -514,10 +520,10 @@ class SessionRunner:
         pub = t_us * 1000
         now = time.monotonic()
         st.last_sample_wall = now
-        if st.first_t_us is None:
+        if st.first_sample_wall is None:
             st.first_sample_wall = now
-            st.first_t_us = t_us
-            self._t0_us = t_us
+        if self._t0_us is None:  # first sample, or first after a reboot
+            self._t0_us = st.first_t_us = t_us - self._elapsed_before_us
             self._next_setpoint_us = t_us
             self._next_status_us = t_us + STATUS_PERIOD_US
         st.last_t_us = t_us

@@ -229,3 +229,30 @@ def test_camera_needs_the_emulator(rig, tmp_path):
                         camera="synthetic")
     with pytest.raises(SessionError, match="--emulate"):
         SessionRunner(cfg, progress=False).run()
+
+
+def test_a_device_reboot_is_counted_and_the_session_carries_on(rig, tmp_path):
+    out = tmp_path / "reboot.mcap"
+    runner, devices = _runner(rig, out, sine_trajectory(rig, 6.0), faults=FaultConfig(reboot_at_s=3.0))
+    stats = runner.run()
+    assert stats.reboots == 1 and devices[0].boots == 2
+    topics = _topics(out)
+    boot_ids = {i["fields"]["boot_id"] for i in topics["/device/info"]}
+    assert len(boot_ids) == 2
+    assert any("rebooted" in log["text"] for log in topics["/device/log"])
+    # the session ran its full length of device time across the two boots
+    assert stats.device_elapsed_s >= 6.0 and stats.samples >= 0.9 * 6.0 * 200
+
+
+def test_a_stall_and_a_dead_imu_are_reported_while_the_session_completes(rig, tmp_path):
+    out = tmp_path / "stall.mcap"
+    faults = FaultConfig(stall_at_s=2.0, stall_s=0.4, imu_dead=1, imu_dead_at_s=1.0)
+    runner, devices = _runner(rig, out, sine_trajectory(rig, 4.0), faults=faults)
+    stats = runner.run()
+    assert stats.overruns_flagged >= 1 and stats.link["frames_lost"] == 0
+    samples = _topics(out)["/device/sample"]
+    gaps = np.diff([s["t_us"] for s in samples])
+    assert gaps.max() >= 400_000  # the stall, seen as a gap in device time
+    dead = [s for s in samples if s["t_us"] >= 1_000_000]
+    assert dead and all(not s["state"] & 0x02 for s in dead) and stats.invalid_imu_samples == len(dead)
+    assert stats.device_status["i2c_errors"] == devices[0].counters.i2c_errors > 0
