@@ -1,8 +1,11 @@
-"""`hil proto decode FILE`: a raw byte capture as JSON lines, one per message, then a
-summary line with the decoder's error counters. Corruption is counted, never fatal."""
+"""`hil proto decode FILE`: a raw byte capture (or the recorded wire bytes of an MCAP
+session) as JSON lines, one per message, then a summary line with the decoder's error
+counters. Corruption is counted, never fatal."""
 
 from __future__ import annotations
 
+import base64
+import io
 import json
 import sys
 from pathlib import Path
@@ -22,15 +25,38 @@ def register(subparsers) -> None:
         "decode",
         help="decode a raw byte capture into JSON lines (one per message) and a summary of error counters",
     )
-    decode.add_argument("file", help="raw bytes as received from the device ('-' for stdin)")
+    decode.add_argument(
+        "file", help="raw bytes as received from the device ('-' for stdin), or a recording (.mcap)"
+    )
+    decode.add_argument("--topic", default="/wire/rx",
+                        help="for a recording: the wire topic to decode (default /wire/rx; /wire/tx for the host's)")
     decode.add_argument("--only", nargs="+", metavar="MSG", help="print only these messages (e.g. SAMPLE LOG)")
     decode.add_argument("--summary-only", action="store_true", help="print only the summary line")
     decode.set_defaults(func=decode_main)
 
 
-def _open(path: str):
+def _recorded_wire(path: Path, topic: str) -> io.BytesIO:
+    """The bytes of a recording's wire topic (JSON {"data_b64"} messages), in file order."""
+    from mcap.reader import make_reader
+
+    data = bytearray()
+    try:
+        with path.open("rb") as f:
+            for _, channel, message in make_reader(f).iter_messages(topics=[topic], log_time_order=False):
+                data += base64.b64decode(json.loads(message.data)["data_b64"])
+    except OSError as exc:
+        raise HilError(f"{path}: cannot read recording: {exc.strerror}") from None
+    except Exception as exc:  # noqa: BLE001 - mcap raises several types for a damaged file
+        raise HilError(f"{path}: not a readable MCAP recording ({exc}); try `hil recover` first") from None
+    return io.BytesIO(bytes(data))
+
+
+def _open(path: str, topic: str):
     if path == "-":
         return sys.stdin.buffer, None
+    if path.endswith(".mcap"):
+        wire = _recorded_wire(Path(path), topic)
+        return wire, len(wire.getbuffer())
     p = Path(path)
     try:
         return p.open("rb"), p.stat().st_size
@@ -60,7 +86,7 @@ def decode_main(args) -> int:
     if only and not only <= set(BY_NAME):
         unknown = ", ".join(sorted(only - set(BY_NAME)))
         raise HilError(f"--only: unknown message {unknown}; messages are {', '.join(BY_NAME)}")
-    stream, total = _open(args.file)
+    stream, total = _open(args.file, args.topic)
     decoder = StreamDecoder()
     per_message: dict[str, int] = {}
     out = sys.stdout

@@ -73,3 +73,34 @@ def test_bench_proto_reports_every_path(monkeypatch):
                 "python_encode_fps"):
         assert result[key] > 0
     assert result["sample_wire_bytes"] == 70
+
+
+def test_decode_reads_the_wire_bytes_of_a_recording(tmp_path, capsys):
+    import base64
+
+    from mcap.writer import Writer
+
+    frames = [encode_frame(messages.Sample(t_us=i, pot=(i, 0, 0)), i) for i in range(20)]
+    wire = b"".join(frames)
+    path = tmp_path / "session.mcap"
+    with path.open("wb") as f:
+        writer = Writer(f)
+        writer.start()
+        schema = writer.register_schema("hil.WireBytes", "jsonschema", b"{}")
+        rx = writer.register_channel("/wire/rx", "json", schema)
+        tx = writer.register_channel("/wire/tx", "json", schema)
+        # chunks split mid-frame, as a serial read returns them
+        for k, i in enumerate(range(0, len(wire), 33)):
+            data = json.dumps({"data_b64": base64.b64encode(wire[i : i + 33]).decode()}).encode()
+            writer.add_message(rx, log_time=k, data=data, publish_time=k)
+        ping = json.dumps({"data_b64": base64.b64encode(encode_frame(messages.Ping(5), 0)).decode()}).encode()
+        writer.add_message(tx, log_time=0, data=ping, publish_time=0)
+        writer.finish()
+    assert main(["proto", "decode", str(path), "--summary-only"]) == 0
+    assert json.loads(capsys.readouterr().out)["summary"]["messages"] == {"SAMPLE": 20}
+    assert main(["proto", "decode", str(path), "--topic", "/wire/tx"]) == 0
+    assert json.loads(capsys.readouterr().out.splitlines()[0])["msg"] == "PING"
+    bad = tmp_path / "broken.mcap"
+    bad.write_bytes(b"not an mcap file")
+    assert main(["proto", "decode", str(bad)]) == 2
+    assert "not a readable MCAP recording" in capsys.readouterr().err
