@@ -22,7 +22,9 @@ def register(subparsers) -> None:
     p.add_argument("--rig", default="planar_3rpr_paper")
     p.add_argument("--rates", default="200,1000", help="sample rates to measure, Hz (comma-separated)")
     p.add_argument("--seconds", type=float, default=20.0, help="device seconds per run")
-    p.add_argument("--setpoint-ms", type=float, default=20.0, help="device time between setpoints (default 20 ms)")
+    p.add_argument("--setpoint-ms", default="20,320",
+                   help="device time between setpoints, ms (comma-separated; default 20 as a session sends, "
+                        "and 320: long undisturbed blocks)")
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
     p.set_defaults(func=main)
@@ -66,31 +68,33 @@ def main(args) -> int:
 
     rig = resolve_rig(args.rig)
     rates = [float(r) for r in args.rates.split(",")]
+    intervals = [float(v) for v in args.setpoint_ms.split(",")]
     results = []
     with Progress(transient=True, console=Console(stderr=True)) as progress:
-        task = progress.add_task("free-running emulator", total=len(rates) * args.repeats)
-        for rate in rates:
+        task = progress.add_task("free-running emulator", total=len(rates) * len(intervals) * args.repeats)
+        for setpoint_ms, rate in [(i, r) for i in intervals for r in rates]:
             runs = []
             for _ in range(args.repeats):
-                runs.append(free_run(rig, rate, args.seconds, args.setpoint_ms))
+                runs.append(free_run(rig, rate, args.seconds, setpoint_ms))
                 progress.advance(task)
             results.append({
-                "rate_hz": rate,
+                "rate_hz": rate, "setpoint_ms": setpoint_ms,
                 "speedup_median": statistics.median(r["speedup"] for r in runs),
                 "speedup_runs": [round(r["speedup"], 2) for r in runs],
                 "us_per_sample_median": statistics.median(r["us_per_sample"] for r in runs),
                 "samples_per_run": runs[0]["samples"],
             })
-    doc = {"benchmark": "emulator", "device_seconds_per_run": args.seconds, "setpoint_ms": args.setpoint_ms,
+    doc = {"benchmark": "emulator", "device_seconds_per_run": args.seconds,
            "repeats": args.repeats, "target_speedup": TARGET_SPEEDUP, "results": results}
     if args.json:
         print(json.dumps(doc))
         return 0
     table = Table(title=f"emulator free-running, {args.seconds:g} device s per run, median of {args.repeats}")
-    for col in ("rate", "speed vs real time", "µs per sample", "runs"):
+    for col in ("rate", "setpoints every", "speed vs real time", "µs per sample", "runs"):
         table.add_column(col, justify="right")
     for r in results:
-        table.add_row(f"{r['rate_hz']:g} Hz", f"{r['speedup_median']:.1f}×", f"{r['us_per_sample_median']:.1f}",
+        table.add_row(f"{r['rate_hz']:g} Hz", f"{r['setpoint_ms']:g} ms", f"{r['speedup_median']:.1f}×",
+                      f"{r['us_per_sample_median']:.1f}",
                       " ".join(f"{v:g}" for v in r["speedup_runs"]))
     Console().print(table)
     return 0

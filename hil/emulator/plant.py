@@ -8,11 +8,13 @@ so the Python emulator and the simavr virtual board share one plant:
     plant.step(0.005)                                # on-device controller drives the motors
     plant.step(0.005, drive=[40, -10, 0])            # or: external drive (the firmware's PWM)
     s = plant.state                                  # PlantState: pose, pose_dot, pose_ddot, ...
+    block = plant.step_many([0.005] * 20)            # 20 loop iterations, kinematics vectorised
 
 Actuator model (per leg, from the rig's `[[actuators]]`): the drive command d ∈ [−127, 127]
 asks for velocity d/127 · max_speed_mm_s; the motor follows with a first-order lag
-(`motor_tau_s`); the length stops at the stroke ends. The on-device length controller is a
-proportional law d = clip(kp · (target − length)), i.e. full speed beyond `full_speed_error_mm`.
+(`motor_tau_s`), solved exactly between drive updates; the length stops at the stroke ends.
+The on-device length controller is a proportional law d = clip(kp · (target − length)), i.e.
+full speed beyond `full_speed_error_mm`, updated once per loop iteration (`step`).
 
 The true pose follows from the true lengths by Newton–Raphson on the *true* geometry, which
 may differ from the rig's nominal geometry by joint position errors (`truth_geometry`), so
@@ -20,6 +22,10 @@ length-based estimators that use the nominal geometry see realistic errors (the 
 −4…+2 mm). Pose rate and acceleration are exact for the actuator model: with J = ∂L/∂pose,
 L̇ = J·ṗ and L̈ = J·p̈ + ṗᵀ(∂²L/∂pose²)ṗ, both evaluated from the mechanism's inverse
 kinematics by central differences, then solved for ṗ and p̈.
+
+The paper's workspace lies near a singularity, where a few tenths of a millimetre of joint
+error can make commanded lengths unassemblable. There the plant jams, as a real linkage
+binds: the actuators stall at their last assemblable lengths (`Plant.jams` counts it).
 """
 
 from __future__ import annotations
