@@ -53,15 +53,17 @@ def _raw_recording(rig, n, rng):
 
 
 def _median_rate(fn, count, repeat, progress, task):
+    """Median wall-clock rate, and the median rate in this process's own CPU time (which
+    leaves out the time other processes hold the core: a shared machine's noise)."""
     fn()  # warm-up
-    times = []
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
         progress.advance(task)
-    med = statistics.median(times)
-    return count / med, med
+    return count / statistics.median(wall), count / statistics.median(cpu)
 
 
 def run(args) -> int:
@@ -98,7 +100,7 @@ def _run(args) -> int:
     n_all = max(args.n // 10, 1000)
     t_us, raw = _raw_recording(rig, args.stream_samples, rng)
     imu_rows = [r.tolist() for r in raw]
-    results = {}
+    results, cpu_results = {}, {}
     console = Console(stderr=True)
 
     def stream_fn(filt):
@@ -136,12 +138,14 @@ def _run(args) -> int:
     ) as progress:
         for name, fn, count in cases:
             task = progress.add_task(name, total=args.repeat)
-            rate, med = _median_rate(fn, count, args.repeat, progress, task)
+            rate, cpu_rate = _median_rate(fn, count, args.repeat, progress, task)
             if name.endswith("_us"):
                 results[name] = 1e6 / rate  # µs per sample (or per filter step)
+                cpu_results[name] = 1e6 / cpu_rate
                 progress.update(task, description=f"{name}: {1e6 / rate:.1f} µs")
             else:
                 results[name] = rate
+                cpu_results[name] = cpu_rate
                 progress.update(task, description=f"{name}: {rate:,.0f}/s")
     report = {
         "benchmark": "kin",
@@ -151,7 +155,9 @@ def _run(args) -> int:
         "batch_n": len(poses),
         "all_modes_n": n_all,
         "stream_samples": args.stream_samples,
+        "load_average_1min": os.getloadavg()[0],
         "results": results,
+        "results_process_cpu_time": cpu_results,
         "targets": {
             "lls_batch_poses_per_s": 2_000_000,
             "nr_3_batch_poses_per_s": 500_000,
@@ -161,16 +167,25 @@ def _run(args) -> int:
     if args.json:
         print(json.dumps(report, indent=2))
     else:
-        r = results
-        print(f"hil bench kin ({rig.rig_id}, one core{'' if pinned is None else f' (cpu {pinned})'}, median of {args.repeat})")
-        print(f"  LLS, 2 legs (1, 3)        {r['lls_2_legs_poses_per_s']:>14,.0f} poses/s   (target ≥ 2,000,000)")
-        print(f"  LLS, 3 legs (fusion)      {r['lls_3_legs_poses_per_s']:>14,.0f} poses/s   (target ≥ 2,000,000)")
-        print(f"  NR, 3 iterations          {r['nr_3_iterations_poses_per_s']:>14,.0f} poses/s   (target ≥ 500,000)")
-        print(f"  all assembly modes        {r['all_modes_poses_per_s']:>14,.0f} poses/s")
-        print(f"  streaming chain, complementary {r['stream_chain_complementary_us']:>9.1f} µs/sample (target ≤ 50)")
-        print(f"  streaming chain, Kalman        {r['stream_chain_kalman_us']:>9.1f} µs/sample (target ≤ 50)")
-        print(f"  filterpy Kalman, one filter    {r['filterpy_kalman_step_us']:>9.1f} µs/step (reference form)")
-        print(f"  vectorised batch Kalman        {r['kalman_batch_vectorised_step_us']:>9.1f} µs/step (batch pipeline)")
+        r, c = results, cpu_results
+        print(
+            f"hil bench kin ({rig.rig_id}, one core{'' if pinned is None else f' (cpu {pinned})'}, "
+            f"median of {args.repeat}, load average {os.getloadavg()[0]:.1f}); wall clock [process CPU time]"
+        )
+        rows = [
+            ("LLS, 2 legs (1, 3)", "lls_2_legs_poses_per_s", "poses/s", "≥ 2,000,000"),
+            ("LLS, 3 legs (fusion)", "lls_3_legs_poses_per_s", "poses/s", "≥ 2,000,000"),
+            ("NR, 3 iterations", "nr_3_iterations_poses_per_s", "poses/s", "≥ 500,000"),
+            ("all assembly modes", "all_modes_poses_per_s", "poses/s", ""),
+            ("streaming chain, complementary", "stream_chain_complementary_us", "µs/sample", "≤ 50"),
+            ("streaming chain, Kalman", "stream_chain_kalman_us", "µs/sample", "≤ 50"),
+            ("filterpy Kalman, one filter", "filterpy_kalman_step_us", "µs/step", "reference form"),
+            ("vectorised batch Kalman", "kalman_batch_vectorised_step_us", "µs/step", "batch pipeline"),
+        ]
+        for label, key, unit, target in rows:
+            fmt = "{:>12,.0f}" if unit == "poses/s" else "{:>12.1f}"
+            note = f"(target {target})" if target.startswith(("≥", "≤")) else (f"({target})" if target else "")
+            print(f"  {label:<32}{fmt.format(r[key])} [{fmt.format(c[key]).strip()}] {unit} {note}")
     return 0
 
 
