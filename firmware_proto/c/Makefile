@@ -2,6 +2,7 @@
 #   make        host test programs (gcc, -Werror) and the ATmega2560 size check (avr-gcc)
 #   make host   host programs only
 #   make avr    ATmega2560 build; prints the codec's flash and static RAM use
+#   make avr-bench  the ATmega2560 cycle-count program (run under simavr)
 #   make clean
 CC ?= gcc
 AVR_CC ?= avr-gcc
@@ -22,7 +23,7 @@ RAM_BUDGET := 512
 HOST_PROGRAMS := $(BUILD)/host/proto_tool $(BUILD)/host/proto_tool_avrcrc $(BUILD)/host/proto_fuzz \
                  $(BUILD)/host/proto_bench $(BUILD)/host/proto_fuzz_asan
 
-.PHONY: all host avr avr-if-available clean
+.PHONY: all host avr avr-if-available avr-bench clean
 all: host avr-if-available
 
 # Without avr-gcc (a machine set up without root) the host programs still build; the
@@ -55,6 +56,12 @@ $(BUILD)/avr/probe.elf: avr/size_probe.c $(CODEC_SRC) $(CODEC_HDR)
 $(BUILD)/avr/baseline.elf: avr/size_probe.c
 	@mkdir -p $(dir $@)
 	$(AVR_CC) $(AVR_CFLAGS) -DPROBE_BASELINE $(AVR_LDFLAGS) -o $@ avr/size_probe.c
+
+# Cycle counts of the codec on the AVR, run under simavr by `hil bench proto`.
+avr-bench: $(BUILD)/avr/cycle_bench.elf
+$(BUILD)/avr/cycle_bench.elf: avr/cycle_bench.c $(CODEC_SRC) $(CODEC_HDR)
+	@mkdir -p $(dir $@)
+	$(AVR_CC) $(AVR_CFLAGS) $(AVR_LDFLAGS) -o $@ avr/cycle_bench.c $(CODEC_SRC)
 
 # avr-size -A: flash = .text + .data (initialised data is stored in flash), RAM = .data + .bss.
 avr: $(BUILD)/avr/probe.elf $(BUILD)/avr/baseline.elf

@@ -36,9 +36,16 @@ int proto_cobs_decode(const uint8_t *src, size_t len, uint8_t *dst)
         if (run > len - r) {
             return -1;
         }
+#if defined(__AVR__)
+        /* runs are short in sensor data (many zero bytes): a plain loop beats the call */
+        while (run--) {
+            dst[w++] = src[r++];
+        }
+#else
         memmove(dst + w, src + r, run);
         w += run;
         r += run;
+#endif
         if (code != 0xFFu && r < len) {
             dst[w++] = 0;
         }

@@ -1,23 +1,45 @@
 #include "proto_crc.h"
 
-uint16_t proto_crc16_update(uint16_t crc, uint8_t byte)
+#if defined(__AVR__)
+#include <util/crc16.h>
+#endif
+
+static inline uint16_t crc_step(uint16_t crc, uint8_t byte)
 {
-    /* The eight shift-and-xor steps of poly 0x1021 folded into four expressions
-     * (the table-free form used by avr-libc's _crc_xmodem_update). */
+#if defined(__AVR__)
+    /* avr-libc's hand-scheduled assembly of the same CRC (poly 0x1021, not reflected):
+     * about a third of the cycles the C form below compiles to. */
+    return _crc_xmodem_update(crc, byte);
+#else
+    /* The eight shift-and-xor steps of poly 0x1021 folded into four expressions. */
     crc = (uint16_t)((crc >> 8) | (crc << 8));
     crc ^= byte;
     crc ^= (uint16_t)((crc & 0xFFu) >> 4);
     crc ^= (uint16_t)(crc << 12);
     crc ^= (uint16_t)((crc & 0xFFu) << 5);
     return crc;
+#endif
+}
+
+uint16_t proto_crc16_update(uint16_t crc, uint8_t byte)
+{
+    return crc_step(crc, byte);
 }
 
 #if PROTO_CRC_TABLES
+#if defined(__AVR__)
+#include <avr/pgmspace.h>
+#define CRC_ROWS 1 /* one byte-wise table, 512 bytes of flash, no RAM */
+#define CRC_MEM PROGMEM
+#else
+#define CRC_ROWS 8
+#define CRC_MEM
+#endif
 /* proto_crc_table[k][x]: CRC (from 0) of byte x followed by k zero bytes. By linearity,
  * eight bytes b0..b7 from state c give
  * T7[b0 ^ c>>8] ^ T6[b1 ^ c&0xFF] ^ T5[b2] ^ ... ^ T0[b7], so the loop's dependency
- * chain is one step per eight bytes instead of one per byte. */
-static const uint16_t proto_crc_table[8][256] = {
+ * chain is one step per eight bytes instead of one per byte (slicing-by-8). */
+static const uint16_t proto_crc_table[CRC_ROWS][256] CRC_MEM = {
     {
         0x0000, 0x1021, 0x2042, 0x3063, 0x4084, 0x50A5, 0x60C6, 0x70E7,
         0x8108, 0x9129, 0xA14A, 0xB16B, 0xC18C, 0xD1AD, 0xE1CE, 0xF1EF,
@@ -52,6 +74,7 @@ static const uint16_t proto_crc_table[8][256] = {
         0xEF1F, 0xFF3E, 0xCF5D, 0xDF7C, 0xAF9B, 0xBFBA, 0x8FD9, 0x9FF8,
         0x6E17, 0x7E36, 0x4E55, 0x5E74, 0x2E93, 0x3EB2, 0x0ED1, 0x1EF0,
     },
+#if CRC_ROWS == 8
     {
         0x0000, 0x3331, 0x6662, 0x5553, 0xCCC4, 0xFFF5, 0xAAA6, 0x9997,
         0x89A9, 0xBA98, 0xEFCB, 0xDCFA, 0x456D, 0x765C, 0x230F, 0x103E,
@@ -290,8 +313,18 @@ static const uint16_t proto_crc_table[8][256] = {
         0x4D8D, 0x0A5E, 0xC22B, 0x85F8, 0x42E0, 0x0533, 0xCD46, 0x8A95,
         0x5357, 0x1484, 0xDCF1, 0x9B22, 0x5C3A, 0x1BE9, 0xD39C, 0x944F,
     },
+#endif
 };
 
+#if defined(__AVR__)
+uint16_t proto_crc16(uint16_t crc, const uint8_t *data, size_t len)
+{
+    while (len--) {
+        crc = (uint16_t)((crc << 8) ^ pgm_read_word(&proto_crc_table[0][(uint8_t)(crc >> 8) ^ *data++]));
+    }
+    return crc;
+}
+#else
 uint16_t proto_crc16(uint16_t crc, const uint8_t *data, size_t len)
 {
     while (len >= 8) {
@@ -306,11 +339,12 @@ uint16_t proto_crc16(uint16_t crc, const uint8_t *data, size_t len)
     }
     return crc;
 }
+#endif /* __AVR__ */
 #else
 uint16_t proto_crc16(uint16_t crc, const uint8_t *data, size_t len)
 {
     while (len--) {
-        crc = proto_crc16_update(crc, *data++);
+        crc = crc_step(crc, *data++);
     }
     return crc;
 }

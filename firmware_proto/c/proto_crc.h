@@ -9,14 +9,11 @@
 
 #define PROTO_CRC_INIT 0xFFFFu
 
-/* PROTO_CRC_TABLES 1: slicing-by-8 with 4 KiB of tables (fast on a PC);
- * 0: a table-free shift form (small, for the AVR). Defaults by target. */
+/* PROTO_CRC_TABLES 1 (default): table-driven; on the AVR one 512-byte byte-wise table in
+ * flash, elsewhere slicing-by-8 with 4 KiB of tables. 0: no table (smallest; avr-libc's
+ * assembly form on the AVR, a four-expression shift form elsewhere). */
 #ifndef PROTO_CRC_TABLES
-#if defined(__AVR__)
-#define PROTO_CRC_TABLES 0
-#else
 #define PROTO_CRC_TABLES 1
-#endif
 #endif
 
 uint16_t proto_crc16_update(uint16_t crc, uint8_t byte);

@@ -1,6 +1,7 @@
 """`hil bench proto`: encode and decode throughput of SAMPLE frames (frames/s) for the
 Python streaming path, the Python bulk path and the host C codec, and wire bytes per
-SAMPLE. Medians over repeated runs, by process CPU time (the rate one core achieves
+SAMPLE, and the cycles the ATmega2560 build takes per SAMPLE (under simavr). Medians over
+repeated runs, by process CPU time (the rate one core achieves
 while other processes share the machine) and by wall time; the C figures come from
 firmware_proto/c's proto_bench program, built here with gcc."""
 
@@ -8,6 +9,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shutil
 import statistics
 import subprocess
 import time
@@ -76,13 +79,40 @@ def _c_bench(frames: int, repeats: int) -> dict:
     return json.loads(out)
 
 
+AVR_CLOCK_HZ = 16_000_000  # the Mega 2560's crystal
+
+
+def _avr_cycles() -> dict | None:
+    """Cycles per SAMPLE encode and decode of the ATmega2560 build, counted by its timer 1
+    under simavr (cycle-accurate); None where avr-gcc or simavr is missing."""
+    if not (shutil.which("avr-gcc") and shutil.which("simavr")):
+        return None
+    subprocess.run(["make", "--no-print-directory", "-s", "-C", str(C_DIR), "avr-bench"], check=True,
+                   capture_output=True)
+    result = subprocess.run(
+        ["simavr", "-m", "atmega2560", "-f", str(AVR_CLOCK_HZ), str(C_DIR / "build" / "avr" / "cycle_bench.elf")],
+        capture_output=True, text=True, timeout=120,
+    )
+    text = re.sub(r"\x1b\[[0-9;]*m", "", result.stdout + result.stderr)
+    m = re.search(r"encode_cycles (\d+) decode_cycles (\d+) wire_bytes (\d+) frames (\d+)", text)
+    if not m:
+        raise RuntimeError(f"cycle bench printed no result: {text.strip()[:200]}")
+    encode, decode = int(m.group(1)), int(m.group(2))
+    return {
+        "avr_encode_cycles": encode,
+        "avr_decode_cycles": decode,
+        "avr_encode_us": round(encode / AVR_CLOCK_HZ * 1e6, 1),
+        "avr_decode_us": round(decode / AVR_CLOCK_HZ * 1e6, 1),
+    }
+
+
 def run(frames: int, bulk_frames: int, repeats: int, progress=None) -> dict:
     def step(text):
         if progress:
             progress.update(task, description=text)
             progress.advance(task)
 
-    task = progress.add_task("preparing", total=7) if progress else None
+    task = progress.add_task("preparing", total=8) if progress else None
     samples = realistic_samples(frames)
     wire = [encode_frame(s, i & 0xFFFF) for i, s in enumerate(samples)]
     capture = b"".join(wire)
@@ -108,6 +138,8 @@ def run(frames: int, bulk_frames: int, repeats: int, progress=None) -> dict:
     objects_fps = _median_rate(frames, lambda: decode_capture_arrays(capture).frames(), repeats)
     step("C codec")
     c = _c_bench(bulk_frames, repeats)
+    step("ATmega2560 under simavr")
+    avr = _avr_cycles()
     step("done")
     sizes = [len(w) for w in wire]
     worst = encode_frame(messages.Sample(0xFFFFFFFF, (-1,) * 24, (1023,) * 3, (-127,) * 3, 0xFF), 0xFFFF)
@@ -134,6 +166,7 @@ def run(frames: int, bulk_frames: int, repeats: int, progress=None) -> dict:
         "bulk_frames": bulk_count,
         "repeats": repeats,
         "load_average_1min": round(os.getloadavg()[0], 2),
+        "avr": avr,
     }
 
 
@@ -168,6 +201,11 @@ def main(args) -> int:
         console.print(table)
         console.print(f"wire bytes per SAMPLE: {result['sample_wire_bytes']} "
                       f"(budget {SAMPLE_WIRE_BUDGET}, framing and CRC included)")
+        if result["avr"]:
+            a = result["avr"]
+            console.print(f"ATmega2560 at 16 MHz (simavr): encode {a['avr_encode_cycles']} cycles "
+                          f"({a['avr_encode_us']} µs), decode byte by byte {a['avr_decode_cycles']} cycles "
+                          f"({a['avr_decode_us']} µs) per SAMPLE")
         wall = result["wall"]
         console.print(f"by wall time (load average {result['load_average_1min']}): "
                       f"Python streaming {wall['python_stream_decode_fps']:,}, bulk {wall['python_bulk_decode_fps']:,}, "

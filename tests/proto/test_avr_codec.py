@@ -96,7 +96,8 @@ def _program(vectors: dict) -> str:
 
 
 @pytest.mark.firmware
-def test_golden_vectors_pass_on_the_avr_under_simavr(tmp_path):
+@pytest.mark.parametrize("crc_tables", ["1", "0"], ids=["flash_table_crc", "avr_libc_crc"])
+def test_golden_vectors_pass_on_the_avr_under_simavr(tmp_path, crc_tables):
     assert shutil.which("avr-gcc") and shutil.which("simavr"), "avr-gcc and simavr needed (make test installs them as root)"
     vectors = json.loads(VECTORS_JSON.read_text())
     source = tmp_path / "vectors_avr.c"
@@ -104,6 +105,7 @@ def test_golden_vectors_pass_on_the_avr_under_simavr(tmp_path):
     elf = tmp_path / "vectors_avr.elf"
     sources = [str(C_DIR / n) for n in ("proto_crc.c", "proto_cobs.c", "proto_codec.c")]
     subprocess.run(["avr-gcc", "-std=c99", "-Wall", "-Wextra", "-Werror", "-Os", "-mmcu=atmega2560", f"-I{C_DIR}",
+                    f"-DPROTO_CRC_TABLES={crc_tables}",
                     "-o", str(elf), str(source), *sources], check=True, capture_output=True)
     result = subprocess.run(["simavr", "-m", "atmega2560", "-f", "16000000", str(elf)], capture_output=True,
                             text=True, timeout=120)
