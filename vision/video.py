@@ -22,7 +22,7 @@ from typing import Iterator
 import cv2
 import numpy as np
 
-from vision.avi_mjpeg import decode_frame, open_mjpeg_avi
+from vision.avi_mjpeg import decode_frame, decode_jpeg, open_mjpeg_avi
 from vision.errors import VisionError
 
 
@@ -198,9 +198,10 @@ def iter_frames(frames, fps: float | None = None) -> Iterator[VideoFrame]:
         if fps is not None:
             t_s = index / fps
         if isinstance(image, (bytes, bytearray, memoryview)):
-            decoded = cv2.imdecode(np.frombuffer(image, np.uint8), cv2.IMREAD_COLOR)
+            decoded, error = decode_jpeg(image) if bytes(image[:2]) == b"\xff\xd8" else (
+                cv2.imdecode(np.frombuffer(image, np.uint8), cv2.IMREAD_COLOR), "")
             if decoded is None:
-                yield VideoFrame(index, float(t_s), None, "image bytes could not be decoded")
+                yield VideoFrame(index, float(t_s), None, error or "image bytes could not be decoded")
                 continue
             image = decoded
         if image is None:

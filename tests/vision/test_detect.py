@@ -65,3 +65,30 @@ def test_red_weight_needs_no_hue_so_crimson_and_orange_reds_both_count(bgr):
     w = red_weight(img)
     assert w[1, 1] == bgr[2] - max(bgr[0], bgr[1])
     assert w[0, 0] == 0
+
+
+def test_fast_jpeg_decoding_keeps_marker_centroids_unbiased(rig, workspace_camera):
+    import cv2
+
+    from vision.avi_mjpeg import decode_jpeg
+
+    cam = SyntheticCamera(rig, camera=workspace_camera(), effects=Effects.realistic(jpeg_quality=None), seed=8)
+    cfg = DetectorConfig(marker_radius_px=rig.camera.marker_diameter_mm / 2 / rig.camera.mm_per_px)
+    fast, accurate = [], []
+    for pose in random_poses(rig, 25, seed=3):
+        img, truth = cam.render(pose, 0.0)
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 90])
+        for decoded, errors in ((decode_jpeg(buf.tobytes())[0], fast), (cv2.imdecode(buf, cv2.IMREAD_COLOR), accurate)):
+            for k in range(3):
+                blob = refine_window(decoded, truth.markers_px[k], cfg)
+                errors.append((blob.u_px, blob.v_px) - truth.markers_px[k])
+    fast, accurate = np.array(fast), np.array(accurate)
+    assert np.all(np.abs(fast.mean(axis=0) - accurate.mean(axis=0)) < 0.01)
+    assert np.all(np.sqrt((fast**2).mean(axis=0)) < 0.05)
+
+
+def test_corrupt_jpeg_bytes_are_reported_not_raised():
+    from vision.avi_mjpeg import decode_jpeg
+
+    image, reason = decode_jpeg(b"\xff\xd8" + bytes(500))
+    assert image is None and "could not be decoded" in reason
