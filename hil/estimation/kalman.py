@@ -140,25 +140,33 @@ def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_d
     The gains depend only on dt, Q, R and P0, so they come from the 2×2 covariance
     recursion in plain floats; given the gains, the state recursion is affine,
     x_i = (I − K_i H)(F_i x_{i−1} + B_i omega_i) + K_i z_i, and is evaluated for the whole
-    recording at once by prefix composition. This holds on the continuous
-    accelerometer angle while every innovation stays within ±179°; otherwise (and for
-    non-finite input) the filterpy form runs.
+    recording at once by prefix composition. A skipped (non-finite) sample is the
+    identity map. This holds on the continuous accelerometer angle while every
+    innovation stays within ±179°; otherwise the filterpy form runs.
     """
-    acc = wrap_deg(np.asarray(phi_acc_deg, dtype=float))
-    omega = np.asarray(omega_dps, dtype=float)
-    dt = np.asarray(dt_s, dtype=float)
-    n = acc.shape[0]
-    if n < 2 or not (np.all(np.isfinite(acc)) and np.all(np.isfinite(omega)) and np.all(np.isfinite(dt[1:]))):
-        return kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag)
     from hil.estimation.accel import unwrap_turns
 
-    z = acc + 360.0 * unwrap_turns(acc)
+    acc_all = wrap_deg(np.asarray(phi_acc_deg, dtype=float))
+    omega_all = np.asarray(omega_dps, dtype=float)
+    dt_all = np.asarray(dt_s, dtype=float)
+    out = np.full(acc_all.shape, np.nan)
+    finite_all = np.isfinite(acc_all) & np.isfinite(omega_all) & np.isfinite(dt_all)
+    if not finite_all.any():
+        return out
+    first = int(np.argmax(finite_all))
+    acc, omega, dt, finite = acc_all[first:], omega_all[first:], dt_all[first:], finite_all[first:]
+    n = acc.shape[0]
+    z = acc.copy()
+    z[finite] = acc[finite] + 360.0 * unwrap_turns(acc[finite])
+    if n == 1:
+        out[first] = acc[0]
+        return out
     q0, q1, r = float(q_diag[0]), float(q_diag[1]), float(r)
     p00, p01, p11 = float(p0_diag[0]), 0.0, float(p0_diag[1])
-    k = np.empty((n, 2))
-    for i, d in enumerate(dt.tolist()):
-        if i == 0:
-            continue
+    k = np.zeros((n, 2))
+    for i, (d, ok) in enumerate(zip(dt.tolist(), finite.tolist())):
+        if i == 0 or not ok:
+            continue  # a skipped sample leaves the covariance as it is
         m01 = p01 - d * p11
         m00 = p00 - d * p01 - d * m01 + q0
         m11 = p11 + q1
@@ -166,17 +174,25 @@ def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_d
         k0, k1 = m00 / s, m01 / s
         p00, p01, p11 = m00 - k0 * s * k0, m01 - k0 * s * k1, m11 - k1 * s * k1
         k[i] = k0, k1
-    k0, k1, d, w, zz = k[1:, 0], k[1:, 1], dt[1:], omega[1:], z[1:]
+    fin = finite[1:]
+    k0, k1 = k[1:, 0], k[1:, 1]
+    d = np.where(fin, dt[1:], 0.0)
+    w = np.where(fin, omega[1:], 0.0)
+    zz = np.where(fin, z[1:], 0.0)
     A = np.empty((n - 1, 2, 2))
     A[:, 0, 0] = 1.0 - k0
     A[:, 0, 1] = -(1.0 - k0) * d
     A[:, 1, 0] = -k1
     A[:, 1, 1] = 1.0 + k1 * d
     g = np.stack([(1.0 - k0) * d * w + k0 * zz, -k1 * d * w + k1 * zz], axis=-1)
+    A[~fin] = np.eye(2)
+    g[~fin] = 0.0
     Ap, gp = _affine_prefix(A, g)
-    x0 = np.array([z[0], 0.0])
-    states = np.einsum("nij,j->ni", Ap, x0) + gp
-    prior = np.concatenate([[z[0]], states[:-1, 0]]) + d * (w - np.concatenate([[0.0], states[:-1, 1]]))
-    if not np.all(np.abs(zz - prior) < 179.0):
+    states = np.einsum("nij,j->ni", Ap, np.array([z[0], 0.0])) + gp
+    prev = np.concatenate([[[z[0], 0.0]], states[:-1]])
+    prior = prev[:, 0] + d * (w - prev[:, 1])
+    if not np.all(np.abs(zz - prior)[fin] < 179.0):
         return kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag)
-    return wrap_deg(np.concatenate([[z[0]], states[:, 0]]))
+    out[first] = z[0]
+    out[first + 1 :] = states[:, 0]
+    return wrap_deg(out)

@@ -218,9 +218,12 @@ def test_vectorised_kalman_equals_filterpy(case):
     if case == "spike":
         omega[700] = 15000.0  # innovation beyond ±179°: the vectorised form must defer to filterpy
     if case == "nan":
-        acc[300] = np.nan
+        acc[[0, 300, 301]] = np.nan  # skipped samples, including the first
+        omega[900] = np.inf
     for q, r, p0 in [((0.001, 0.005), 3.75, (0.0, 0.0)), ((0.01, 0.0003), 0.5, (4.0, 1.0))]:
         ref = kalman_batch(acc, omega, dt, q, r, p0)
         got = kalman_batch_vectorised(acc, omega, dt, q, r, p0)
-        np.testing.assert_allclose(wrap(got - ref), 0, atol=1e-9)
-        assert np.all(got >= -180) and np.all(got < 180)
+        both = np.isfinite(ref)
+        np.testing.assert_array_equal(np.isfinite(got), both)
+        np.testing.assert_allclose(wrap(got[both] - ref[both]), 0, atol=1e-9)
+        assert np.all(got[both] >= -180) and np.all(got[both] < 180)

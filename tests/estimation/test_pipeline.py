@@ -114,7 +114,7 @@ def test_a_dead_accelerometer_sample_is_skipped_by_the_filters(rig, filt):
     cfg = EstimatorConfig(filter=filt)
     est = estimate_batch(rig, cfg, rec["t_us"], imu)
     assert np.isnan(est.angle_acc_deg[40, 1]) and est.status[40] & STATUS_ACCEL_INVALID
-    assert est.angle_deg[40, 1] == est.angle_deg[39, 1]  # held, not pulled towards 90°
+    assert est.angle_deg[40, 1] == pytest.approx(est.angle_deg[39, 1], abs=1e-9)  # held, not pulled to 90°
     stream = run_streaming(rig, cfg, dict(rec, imu_raw=imu), with_pots=False)
     np.testing.assert_allclose([s.angle_deg for s in stream], est.angle_deg, rtol=0, atol=1e-9)
     assert [s.status for s in stream] == est.status.tolist()
