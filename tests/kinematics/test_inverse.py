@@ -88,3 +88,35 @@ def test_body_rates_match_finite_differences_of_angles(geom):
     a_minus = body_motion(geom, *_trajectory(t - h))[0]
     np.testing.assert_allclose(rate, (a_plus - a_minus) / (2 * h), atol=1e-6)
     np.testing.assert_allclose(accel, (a_plus - 2 * angle + a_minus) / h**2, atol=1e-3)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from hil.kinematics.planar_3rpr import Planar3RPR  # noqa: E402
+
+coords = st.floats(-200, 200, allow_nan=False)
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    base=st.lists(coords, min_size=6, max_size=6),
+    plat=st.lists(st.floats(-80, 80), min_size=4, max_size=4),
+    body=st.integers(0, 3),
+    point=st.lists(st.floats(-100, 100), min_size=3, max_size=3),
+    phase=st.floats(0, 6.0),
+)
+def test_random_rigs_point_motion_is_the_derivative_of_point_position(base, plat, body, point, phase):
+    geom = Planar3RPR(np.reshape(base, (3, 2)), np.array([[0.0, 0.0], plat[:2], plat[2:]]))
+    t = np.array([phase])
+    pose = _trajectory(t)[0]
+    lengths = inverse(geom, pose)[0]
+    if lengths.min() < 5.0:  # a leg through its base joint has no direction
+        return
+    h = 1e-5
+    pos, vel, acc = point_kinematics(geom, *_trajectory(t), body, point)
+    p_plus = point_kinematics(geom, *_trajectory(t + h), body, point)[0]
+    p_minus = point_kinematics(geom, *_trajectory(t - h), body, point)[0]
+    scale = 1.0 + np.abs(vel).max() + np.abs(acc).max()
+    np.testing.assert_allclose(vel, (p_plus - p_minus) / (2 * h), atol=1e-4 * scale)
+    np.testing.assert_allclose(acc, (p_plus - 2 * pos + p_minus) / h**2, atol=2e-2 * scale)
