@@ -109,9 +109,20 @@ def cmd_fk(args) -> int:
     return code
 
 
+def cmd_config(args) -> int:
+    from hil.estimation.config import EstimatorConfig
+
+    if args.check:
+        config = EstimatorConfig.load(args.check)  # raises EstimatorConfigError naming file and key
+        print(f"{args.check}: valid estimator configuration (filter {config.filter})")
+        return 0
+    print(EstimatorConfig().to_toml(), end="")
+    return 0
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("kin", help="inverse / direct kinematics of a rig (JSON, mm and degrees)")
-    sub = p.add_subparsers(dest="kin_command", metavar="ik|fk")
+    sub = p.add_subparsers(dest="kin_command", metavar="ik|fk|config")
     sub.required = True
 
     ik = sub.add_parser("ik", help="leg lengths and angles for a platform pose (eq. 20)")
@@ -130,3 +141,7 @@ def register(subparsers) -> None:
     fk.add_argument("--ignore-limits", action="store_true", help="solve lengths outside the actuator range too")
     fk.add_argument("--compact", action="store_true", help="one-line JSON")
     fk.set_defaults(func=cmd_fk)
+
+    cfg = sub.add_parser("config", help="print the default estimator configuration (TOML), or check a file")
+    cfg.add_argument("--check", metavar="FILE", help="validate an estimator configuration file")
+    cfg.set_defaults(func=cmd_config)

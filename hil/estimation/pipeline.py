@@ -38,7 +38,7 @@ from hil.estimation.config import BODIES, EstimatorConfig
 from hil.estimation.kalman import KalmanAngleFilter, kalman_batch_vectorised
 from hil.estimation.lls import STATUS_LLS_RANK, leg_geometry, lls_batch, lls_float
 from hil.kinematics.planar_3rpr import forward_nr_float
-from hil.rig import Rig, pot_to_length_mm
+from hil.rig import Rig, RigFileError, pot_to_length_mm
 
 STATUS_LLS_RANK = STATUS_LLS_RANK  # 1: leg set rank-deficient / ill-conditioned (per LLS track)
 STATUS_NR_NOT_CONVERGED = 2  # NR did not reach tol within the iterations (pose kept, flagged)
@@ -116,10 +116,10 @@ def _dt_s(t_us, max_dt_s):
 
 
 def _body_imus(rig: Rig):
-    try:
-        return [rig.imu_index(b) for b in BODIES]
-    except KeyError as exc:
-        raise ValueError(f"the estimation chain needs an IMU on each of {BODIES}: {exc}") from None
+    missing = [b for b in BODIES if not any(imu.body == b for imu in rig.imus)]
+    if missing:
+        raise RigFileError(rig.source_path, "imus", f"the estimation chain needs an IMU on {', '.join(missing)}")
+    return [rig.imu_index(b) for b in BODIES]
 
 
 def _nr_track_step(geom, config, guess, lengths, first, lengths_valid=True):

@@ -56,3 +56,33 @@ def test_bad_rig_file_is_reported_with_key(capsys, tmp_path):
     bad.write_text("[rig]\nname = 'x'\n")
     code, _, err = run(capsys, "kin", "ik", "--rig", str(bad), "--pose", "200", "150", "30")
     assert code == 2 and "bad.toml: rig.id: missing" in err
+
+
+def test_kin_config_prints_a_loadable_default_and_checks_files(capsys, tmp_path):
+    from hil.estimation.config import EstimatorConfig
+
+    assert main(["kin", "config"]) == 0
+    text = capsys.readouterr().out
+    assert EstimatorConfig.from_toml(text) == EstimatorConfig()
+    good = tmp_path / "est.toml"
+    good.write_text(text.replace('filter = "kalman"', 'filter = "complementary"'))
+    assert main(["kin", "config", "--check", str(good)]) == 0
+    assert "filter complementary" in capsys.readouterr().out
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[kalman]\nr = [1.0]\n")
+    assert main(["kin", "config", "--check", str(bad)]) == 2
+    assert "bad.toml: kalman.r" in capsys.readouterr().err
+
+
+def test_pipeline_refuses_a_rig_without_an_imu_on_every_body():
+    from pathlib import Path
+
+    from hil.estimation.config import EstimatorConfig
+    from hil.estimation.pipeline import StreamingEstimator
+    from hil.rig import RigFileError, loads_rig
+
+    text = (Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml").read_text()
+    cut = text.rindex("[[imus]]")  # the platform IMU is the last one
+    rig = loads_rig(text[:cut] + text[text.index("# 60 fps"):], "three_imus.toml")
+    with pytest.raises(RigFileError, match="three_imus.toml: imus: .*platform"):
+        StreamingEstimator(rig, EstimatorConfig())
