@@ -92,6 +92,8 @@ def cmd_fk(args) -> int:
         _finite(args.guess, "--guess")
         gx, gy, gg = args.guess
         pose, converged, steps = forward_nr(geom, lengths, np.array([gx, gy, math.radians(gg)]), args.iterations)
+        if not converged and not forward_all(geom, lengths):
+            raise KinInputError(f"lengths {list(args.lengths)} mm: no real assembly mode (the legs cannot close)")
         if not np.all(np.isfinite(pose)):
             raise KinInputError("Newton-Raphson diverged (singular configuration or a guess far from any mode)")
         residual = float(length_errors(geom, pose, lengths))

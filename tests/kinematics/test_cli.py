@@ -42,6 +42,8 @@ def test_fk_nr_not_converged_is_reported_with_exit_code_1(capsys):
         (["fk", "--lengths", "nan", "200", "200"], "not a finite number"),
         (["fk", "--lengths", "10", "10", "10", "--ignore-limits"], "no real assembly mode"),
         (["fk", "--lengths", "200", "200", "200", "--method", "nr"], "needs --guess"),
+        (["fk", "--lengths", "10", "10", "10", "--ignore-limits", "--method", "nr", "--guess", "200", "150", "30"],
+         "no real assembly mode"),
         (["ik", "--pose", "0", "0", "0"], "outside the actuator range"),
         (["ik", "--pose", "200", "inf", "0"], "not a finite number"),
     ],
