@@ -218,3 +218,19 @@ def test_all_modes_contain_every_mode_of_a_brute_force_sweep(rig, seed):
                 assert min(dg) < 2 * step, (lengths, gam)
             for p, _ in sols:  # and every solver mode closes the loops
                 assert length_errors(geom, p, lengths) < 1e-7
+
+
+def test_a_rig_with_six_real_assembly_modes_gets_all_six():
+    # Found by random search; the brute-force sweep confirms six distinct modes, two of
+    # them near gamma = 180° where the half-angle parameter t = tan(gamma/2) is large.
+    geom = Planar3RPR(
+        np.array([[2.364, 90.093], [-71.168, 89.73], [-37.634, -15.335]]),
+        np.array([[0.0, 0.0], [65.541, -18.16], [9.919, -94.488]]),
+    )
+    lengths = np.array([123.8459, 104.0766, 119.1291])
+    sols = forward_all(geom, lengths)
+    gammas, step = _brute_force_mode_gammas(geom, lengths)
+    assert len(sols) == 6 == len(gammas)
+    for (p, r), gam in zip(sols, sorted(gammas)):
+        assert abs(p[2] - gam) < 2 * step and r < 1e-9
+        assert length_errors(geom, p, lengths) < 1e-9
