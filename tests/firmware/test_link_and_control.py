@@ -32,9 +32,13 @@ def test_samples_never_outrun_the_1_mbaud_wire(make_board):
     wire_us = 10 * len(encode_frame(samples[0], 0))
     t = np.array([s.t_us for s in samples], dtype=np.int64)
     assert len(t) > 20
-    # the first frames fill the 256-byte TX ring; from then on each waits for its room
-    buffered = 256 // len(encode_frame(samples[0], 0))
-    assert np.diff(t[buffered:]).min() >= wire_us
+    # The 256-byte TX ring absorbs a burst; beyond it frames cannot leave faster than the
+    # wire: over any run of frames j..k, (k - j) wire times minus the elapsed time stays
+    # within the ring's capacity (plus the frame being written). A producer faster than
+    # the wire fills the ring over many frames, so no fixed count of "buffered" frames works.
+    ring_us = 10 * 256
+    backlog_us = np.arange(len(t)) * wire_us - t
+    assert (backlog_us - np.minimum.accumulate(backlog_us)).max() <= ring_us + wire_us
     status = session.query(m.GetStatus(), m.Status)
     assert status.tx_frames_skipped == 0
 
@@ -143,8 +147,10 @@ def test_watchdog_stops_the_actuators_when_the_host_goes_silent(make_board):
     tripped = [s for s in samples if s.state & 0x10]
     running = [s for s in samples if not s.state & 0x10]
     assert running and tripped and all(s.drive == (0, 0, 0) for s in tripped)
-    # the last host frame (START) arrived one period before the first sample
-    assert 100_000 - 5000 <= tripped[0].t_us - running[0].t_us <= 100_000 + 2 * 5000
+    # the last host frame (START) arrived one period before the first sample; sample
+    # timestamps sit on the period grid only to within the loop's jitter (a few µs)
+    jitter_us = 50
+    assert 100_000 - 5000 - jitter_us <= tripped[0].t_us - running[0].t_us <= 100_000 + 2 * 5000
     moved_at_trip = session.board.plant.state.lengths_mm.copy()
     session.run_us(200_000)
     # stopped: the motors coast down within a few motor time constants, then stay put
