@@ -61,6 +61,11 @@ I2C_BITS_PER_BYTE = 9
 I2C_BITS_PER_CONDITION = 1
 
 
+# A leg slower than this (mm/s) with zero drive counts as resting: over a 2 ms slice it moves
+# less than 1e-9 mm.
+RESTING_RATE_MM_S = 5e-7
+
+
 class VirtualBoardError(HilError):
     """The virtual board could not be built, loaded or run."""
 
@@ -254,7 +259,11 @@ class VirtualBoard:
         if self._imu_error is not None:
             error, self._imu_error = self._imu_error, None
             raise VirtualBoardError(f"IMU model failed during an I2C read: {error}") from error
-        self.plant.step(dt_us * 1e-6, drive=drive)
+        state = self.plant.state
+        if any(drive) or state.stopped or float(np.max(np.abs(state.length_rate_mm_s))) > RESTING_RATE_MM_S:
+            self.plant.step(dt_us * 1e-6, drive=drive)
+        # else the mechanism rests (no drive, motors run down): stepping would change nothing
+        # measurable, and skipping it keeps an idle board well ahead of real time
         self._write_pots()
 
     def _write_pots(self) -> None:

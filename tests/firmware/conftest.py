@@ -100,7 +100,7 @@ def make_board(built, rig):
 
 
 # Slow enough that simavr plus the lockstep models keep up on a shared two-core machine.
-VBOARD_PTY_SPEED = 0.4
+VBOARD_PTY_SPEED = 0.25
 
 
 @pytest.fixture

@@ -23,7 +23,7 @@ pytestmark = pytest.mark.firmware
 
 # simavr plus the lockstep plant and sensor models run at about real time on one core; a
 # slower device clock keeps the host's command timeouts meaningful on a shared machine.
-DEVICE_SPEED = 0.4
+DEVICE_SPEED = 0.25
 
 
 def test_session_against_the_firmware_records_a_valid_mcap(built, rig, tmp_path):
