@@ -2,7 +2,7 @@
 recorder's throughput.
 
 Zero-loss rate: for each rate, `hil emulate` runs as its own process (its own core, as a
-device would be) behind a real pty, and a full `hil run`-equivalent session (4 IMUs, 3 pots,
+device would be; its controller fast enough for the rate, `--device-speedup`) behind a real pty, and a full `hil run`-equivalent session (4 IMUs, 3 pots,
 SIM_TRUTH, live estimates, every topic recorded) streams a sine trajectory from it. A rate
 passes when no frame is lost (sequence gaps), no byte is corrupt, the device skipped no frame
 for a full TX buffer, and the host kept up (it handled the last sample within 10 % of the device time after the first).
@@ -30,12 +30,16 @@ def register(subparsers) -> None:
     p.add_argument("--seconds", type=float, default=5.0, help="session length per try (device = wall time)")
     p.add_argument("--repeats", type=int, default=3, help="tries per rate; a rate passes when the median try passes")
     p.add_argument("--messages", type=int, default=100_000, help="messages per recording-throughput run")
+    p.add_argument("--device-speedup", type=float, default=100.0,
+                   help="emulated controller speed vs the paper's Mega (default 100: work mode 4 then costs "
+                        "173 µs, so the device is not what limits the rate)")
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
     p.set_defaults(func=main)
 
 
-def _start_emulator(rig: str, link: Path) -> subprocess.Popen:
-    proc = subprocess.Popen([sys.executable, "-m", "hil", "emulate", "--rig", rig, "--link", str(link)],
+def _start_emulator(rig: str, link: Path, device_speedup: float) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-m", "hil", "emulate", "--rig", rig, "--link", str(link),
+                             "--device-speedup", str(device_speedup)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     line = proc.stdout.readline()
     if "hil emulate" not in line:
@@ -44,12 +48,12 @@ def _start_emulator(rig: str, link: Path) -> subprocess.Popen:
     return proc
 
 
-def session_try(rig, rig_name: str, rate_hz: float, seconds: float, workdir: Path) -> dict:
+def session_try(rig, rig_name: str, rate_hz: float, seconds: float, workdir: Path, device_speedup: float) -> dict:
     from hil.session import SessionConfig, SessionRunner
     from hil.trajectory import sine_trajectory
 
     link = workdir / f"emu-{os.getpid()}-{int(rate_hz)}"
-    emu = _start_emulator(rig_name, link)
+    emu = _start_emulator(rig_name, link, device_speedup)
     try:
         out = workdir / f"bench-{int(rate_hz)}.mcap"
         cfg = SessionConfig(rig=rig, trajectory=sine_trajectory(rig, seconds), out=out, rate_hz=rate_hz,
@@ -127,7 +131,7 @@ def main(args) -> int:
         for rate in rates:
             tries = []
             for _ in range(args.repeats):
-                tries.append(session_try(rig, args.rig, rate, args.seconds, workdir))
+                tries.append(session_try(rig, args.rig, rate, args.seconds, workdir, args.device_speedup))
                 progress.advance(task)
             passes = sum(t["passed"] for t in tries)
             results.append({
@@ -144,6 +148,7 @@ def main(args) -> int:
             progress.advance(task)
     best = max((r["rate_hz"] for r in results if r["passed"]), default=0.0)
     doc = {"benchmark": "harness", "seconds_per_try": args.seconds, "repeats": args.repeats,
+           "device_speedup": args.device_speedup,
            "highest_zero_loss_rate_hz": best, "target_rate_hz": TARGET_RATE_HZ, "rates": results,
            "recorder_messages_per_s_median": statistics.median(throughput),
            "recorder_messages_per_s_runs": [round(v) for v in throughput]}
