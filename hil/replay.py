@@ -316,14 +316,21 @@ def nominal_calibration(rig):
                        image_size=cam.image_size, source=f"rig {rig.rig_id} nominal camera")
 
 
-def _recorded_frame_iter(frames):
+def _decode_frame(item):
     import cv2
 
-    for _log_ns, msg in frames:
-        ts = msg.get("timestamp", {})
-        t_s = float(ts.get("sec", 0)) + float(ts.get("nsec", 0)) * 1e-9
-        buf = np.frombuffer(base64.b64decode(msg["data"]), dtype=np.uint8)
-        yield t_s, cv2.imdecode(buf, cv2.IMREAD_COLOR)
+    _log_ns, msg = item
+    ts = msg.get("timestamp", {})
+    t_s = float(ts.get("sec", 0)) + float(ts.get("nsec", 0)) * 1e-9
+    buf = np.frombuffer(base64.b64decode(msg["data"]), dtype=np.uint8)
+    return t_s, cv2.imdecode(buf, cv2.IMREAD_COLOR)
+
+
+def _recorded_frame_iter(frames):
+    """(t_s, image) of the recorded JPEG frames, in order, decoded one at a time (a
+    thread pool was measured slower: OpenCV's decoder already uses the cores it can)."""
+    for item in frames:
+        yield _decode_frame(item)
 
 
 def _frame_count(video) -> int | None:
