@@ -145,9 +145,10 @@ class SyntheticCamera:
         v = np.arange(h, dtype=np.float32) / max(h - 1, 1) - 0.5
         gx, gy = effects.gradient
         r2 = (u[None, :] ** 2 + v[:, None] ** 2) / 0.5
-        self._illumination = ((1.0 + gx * u[None, :] + gy * v[:, None]) * (1.0 - effects.vignetting * r2)).astype(
-            np.float32
-        )[..., None]
+        lit = ((1.0 + gx * u[None, :] + gy * v[:, None]) * (1.0 - effects.vignetting * r2)).astype(np.float32)
+        self._illumination = cv2.merge([lit, lit, lit])
+        self._white_balance = np.empty((h, w, 3), np.float32)
+        self._white_balance[:] = np.asarray(effects.white_balance_bgr, np.float32)
         self._static = self._render_static()
 
     # --- scene pieces --------------------------------------------------------------
@@ -312,7 +313,7 @@ class SyntheticCamera:
         weights /= np.maximum(weights.sum(axis=1, keepdims=True), 1e-300)
         return r0, c0, np.einsum("nrc,rn->rc", cov, weights)
 
-    def render(self, pose, t_s: float, pose_rate=None):
+    def render(self, pose, t_s: float, pose_rate=None, _encoded: bool = False):
         """Render one frame.
 
         ``pose`` is (x_mm, y_mm, gamma_deg) at ``t_s`` (optionally moving at ``pose_rate``
@@ -374,15 +375,15 @@ class SyntheticCamera:
                 ii, jj = np.mgrid[rr0:rr1, cc0:cc1]
                 markers[k] = ((seen * jj).sum() / mass, (seen * ii).sum() / mass)
 
-        img *= self._illumination
+        img = cv2.multiply(img, self._illumination)
         if e.optical_blur_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), e.optical_blur_px)
         if e.read_noise_dn > 0 or e.shot_noise_gain > 0:
             img = self._add_noise(img, t_s)
         if e.white_balance_bgr != (1.0, 1.0, 1.0):
-            img *= np.asarray(e.white_balance_bgr, np.float32)
+            img = cv2.multiply(img, self._white_balance)
         out = cv2.convertScaleAbs(cv2.max(img, 0.0))  # rounds and saturates to 0..255
-        if e.jpeg_quality is not None:
+        if e.jpeg_quality is not None and not _encoded:
             ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(e.jpeg_quality)])
             out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
         truth = FrameTruth(
@@ -429,10 +430,13 @@ class SyntheticCamera:
             source="synthetic camera model",
         )
 
-    def render_jpeg(self, pose, t_s: float, quality: int = 90, pose_rate=None):
-        """Render and JPEG-encode one frame (for CompressedImage messages): (bytes, truth)."""
-        img, truth = self.render(pose, t_s, pose_rate)
-        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    def render_jpeg(self, pose, t_s: float, quality: int | None = None, pose_rate=None):
+        """Render and JPEG-encode one frame (for CompressedImage messages): (bytes, truth).
+
+        The frame is encoded once, at ``quality`` (default: the effects' JPEG quality, else 90)."""
+        img, truth = self.render(pose, t_s, pose_rate, _encoded=True)
+        q = quality if quality is not None else (self.effects.jpeg_quality or 90)
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(q)])
         return buf.tobytes(), truth
 
     def render_checkerboard(self, origin_mm, square_mm: float, inner_corners: tuple[int, int]):
@@ -472,7 +476,7 @@ class SyntheticCamera:
         block = img[r0:r1, c0:c1]
         block *= (1.0 - share)[..., None].astype(np.float32)
         block += board[..., None].astype(np.float32)
-        img *= self._illumination
+        img = cv2.multiply(img, self._illumination)
         if self.effects.optical_blur_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), self.effects.optical_blur_px)
         rng = np.random.default_rng([self.seed, 0xCA1])
