@@ -171,7 +171,7 @@ class Actuator:
         return self.stroke_mm / (2**self.adc_bits - 1)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)  # holds arrays: compared by identity
 class Imu:
     name: str
     body: str
@@ -197,7 +197,7 @@ class Camera:
     marker_diameter_mm: float
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Rig:
     name: str
     rig_id: str
@@ -228,6 +228,15 @@ class Rig:
                 )
             )
         object.__setattr__(self, "_imu_floats", (up_angle, tuple(rows)))
+
+    def __eq__(self, other):
+        # The file text is the rig: equal texts load to equal rigs.
+        if not isinstance(other, Rig):
+            return NotImplemented
+        return self.source_text == other.source_text
+
+    def __hash__(self):
+        return hash(self.source_text)
 
     @property
     def up_angle_rad(self) -> float:

@@ -23,7 +23,7 @@ BODY_NAMES = ("leg1", "leg2", "leg3", "platform")
 
 
 @register_kind
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Planar3RPR:
     """Geometry of a planar 3-RPR: base joints in {1}, platform joints in {2}, mm."""
 
@@ -46,6 +46,14 @@ class Planar3RPR:
         object.__setattr__(self, "base_joints_mm", a)
         object.__setattr__(self, "platform_joints_mm", b)
         object.__setattr__(self, "_floats", (tuple(map(float, a.ravel())), tuple(map(float, b.ravel()))))
+
+    def __eq__(self, other):
+        if not isinstance(other, Planar3RPR):
+            return NotImplemented
+        return self._floats == other._floats
+
+    def __hash__(self):
+        return hash(self._floats)
 
     @classmethod
     def from_table(cls, reader) -> "Planar3RPR":
