@@ -122,19 +122,16 @@ def message_from_fields(name: str, values: dict[str, Any]):
     if cls is None:
         raise ProtocolError(f"unknown message name {name!r}")
     kwargs = {}
-    for fname, ftype, count in cls.FIELDS:
+    for fname, ftype, _ in cls.FIELDS:
         if fname not in values:
             raise ProtocolError(f"{name}: field {fname!r} missing")
         v = values[fname]
         if ftype.startswith("bytes"):
-            v = bytes.fromhex(v)
-        elif ftype.startswith("f32"):
-            v = tuple(math.nan if x is None else float(x) for x in v) if count > 1 or "[" in ftype else (
-                math.nan if v is None else float(v)
-            )
-        elif "[" in ftype:
-            v = tuple(v)
-        kwargs[fname] = v
+            kwargs[fname] = bytes.fromhex(v)
+            continue
+        is_float = ftype.startswith("f32")
+        convert = (lambda x: math.nan if x is None else float(x)) if is_float else (lambda x: x)  # noqa: E731
+        kwargs[fname] = tuple(convert(x) for x in v) if "[" in ftype else convert(v)
     extra = set(values) - set(kwargs)
     if extra:
         raise ProtocolError(f"{name}: unknown fields {sorted(extra)}")
