@@ -33,6 +33,28 @@ def leg_geometry(geom_floats, legs):
     return tuple((a[2 * k], a[2 * k + 1], b[2 * k], b[2 * k + 1]) for k in legs)
 
 
+def lls_leg_row(leg_geom, cg, sg, phi, cos, sin):
+    """One leg's in-plane row of eqs. (11)–(13): (n_x, n_y, n · q) with n = (−sin phi, cos phi)
+    and q = a − R(gamma) b; ``cg``, ``sg`` = cos, sin of gamma. Floats or arrays."""
+    ax, ay, bx, by = leg_geom
+    nx, ny = -sin(phi), cos(phi)
+    qx = ax - (cg * bx - sg * by)
+    qy = ay - (sg * bx + cg * by)
+    return nx, ny, nx * qx + ny * qy
+
+
+def lls_sums(rows):
+    """Normal-equation sums of eq. (18) over the stacked rows: Σ n nᵀ and Σ n (n·q)."""
+    sxx = sxy = syy = cx = cy = 0.0
+    for nx, ny, nq in rows:
+        sxx = sxx + nx * nx
+        sxy = sxy + nx * ny
+        syy = syy + ny * ny
+        cx = cx + nx * nq
+        cy = cy + ny * nq
+    return sxx, sxy, syy, cx, cy
+
+
 def lls_terms(leg_geoms, gamma, phis, cos, sin):
     """Normal-equation sums for one leg set, written once for floats and arrays.
 
@@ -40,19 +62,7 @@ def lls_terms(leg_geoms, gamma, phis, cos, sin):
     order; radians. Returns (s_xx, s_xy, s_yy, c_x, c_y) of Σ n nᵀ and Σ n (n·q).
     """
     cg, sg = cos(gamma), sin(gamma)
-    sxx = sxy = syy = cx = cy = 0.0
-    for (ax, ay, bx, by), phi in zip(leg_geoms, phis):
-        nx, ny = -sin(phi), cos(phi)
-        # q_k = a_k − R(gamma) b_k
-        qx = ax - (cg * bx - sg * by)
-        qy = ay - (sg * bx + cg * by)
-        nq = nx * qx + ny * qy
-        sxx = sxx + nx * nx
-        sxy = sxy + nx * ny
-        syy = syy + ny * ny
-        cx = cx + nx * nq
-        cy = cy + ny * nq
-    return sxx, sxy, syy, cx, cy
+    return lls_sums([lls_leg_row(lg, cg, sg, phi, cos, sin) for lg, phi in zip(leg_geoms, phis)])
 
 
 def lls_solve_terms(sxx, sxy, syy, cx, cy):
@@ -114,9 +124,13 @@ def lls_float(leg_geoms, gamma_rad: float, phis_rad, cond_limit: float):
 
     ``leg_geoms`` from ``leg_geometry``; ``phis_rad`` the used legs' angles in that order.
     """
-    sxx, sxy, syy, cx, cy = lls_terms(leg_geoms, gamma_rad, phis_rad, math.cos, math.sin)
+    return lls_float_from_sums(lls_terms(leg_geoms, gamma_rad, phis_rad, math.cos, math.sin), cond_limit)
+
+
+def lls_float_from_sums(sums, cond_limit: float):
+    """Eq. (19) and the rank check for one sample's sums (``lls_sums``), plain floats."""
     try:
-        x, y, lmax, lmin = lls_solve_terms(sxx, sxy, syy, cx, cy)
+        x, y, lmax, lmin = lls_solve_terms(*sums)
         cond = lmax / lmin
     except ZeroDivisionError:
         return math.nan, math.nan, math.inf, STATUS_LLS_RANK

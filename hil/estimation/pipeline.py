@@ -8,7 +8,7 @@ Two forms with the same numbers (tested): ``estimate_batch`` over a whole record
 (numpy, vectorised wherever the maths allows) and ``StreamingEstimator.update`` for
 one sample at a time (plain floats: per-sample numpy calls would cost more than the
 maths). Both call the same equation functions (``accel.eq3_angle_deg``,
-``complementary.eq4_input``, ``lls.lls_terms``/``lls_solve_terms``,
+``complementary.eq4_input``, ``lls.lls_leg_row``/``lls_sums``/``lls_solve_terms``,
 ``planar_3rpr._nr_terms``), with numpy or math as the arithmetic.
 
 Inputs: ``t_us`` (N,) int64 host-unwrapped device time; ``imu_raw`` (N, n_imu, 6)
@@ -36,7 +36,7 @@ from hil.estimation.accel import (
 from hil.estimation.complementary import ComplementaryFilter, complementary_batch
 from hil.estimation.config import BODIES, EstimatorConfig
 from hil.estimation.kalman import KalmanAngleFilter, kalman_batch_vectorised
-from hil.estimation.lls import STATUS_LLS_RANK, leg_geometry, lls_batch, lls_float
+from hil.estimation.lls import STATUS_LLS_RANK, leg_geometry, lls_batch, lls_float_from_sums, lls_leg_row, lls_sums
 from hil.kinematics.planar_3rpr import forward_nr_float
 from hil.rig import Rig, RigFileError, pot_to_length_mm
 
@@ -242,10 +242,8 @@ class StreamingEstimator:
             up, r0, r1, r2, alsb, glsb = self._coef[j]
             step = None if self._filters is None else self._filters[j].update
             self._bodies.append((self._imu_idx[j], up, r0, r1, r2, alsb / 9.80665, glsb, step))
-        self._sets = [
-            (leg_set_name(s), tuple(k - 1 for k in s), leg_geometry(self._geom_floats, [k - 1 for k in s]))
-            for s in config.lls_leg_sets
-        ]
+        self._sets = [(leg_set_name(s), tuple(k - 1 for k in s)) for s in config.lls_leg_sets]
+        self._leg_geoms = leg_geometry(self._geom_floats, (0, 1, 2))
         self._lim = [tuple(map(float, row)) for row in rig.length_limits_mm()]
         self._full = [2**a.adc_bits - 1 for a in rig.actuators]
         self._last_t = None
@@ -285,10 +283,17 @@ class StreamingEstimator:
             status |= STATUS_NAN_INPUT
         gamma_deg = filt[3]
         gamma = gamma_deg * DEG_TO_RAD
-        phis = (filt[0] * DEG_TO_RAD, filt[1] * DEG_TO_RAD, filt[2] * DEG_TO_RAD)
+        cg, sg = _cos(gamma), _sin(gamma)
+        lg = self._leg_geoms
+        # Each leg's row once, shared by every leg set.
+        rows = (
+            lls_leg_row(lg[0], cg, sg, filt[0] * DEG_TO_RAD, _cos, _sin),
+            lls_leg_row(lg[1], cg, sg, filt[1] * DEG_TO_RAD, _cos, _sin),
+            lls_leg_row(lg[2], cg, sg, filt[2] * DEG_TO_RAD, _cos, _sin),
+        )
         lls = {}
-        for name, legs, leg_geoms in self._sets:
-            x, y, cond, st = lls_float(leg_geoms, gamma, [phis[k] for k in legs], cfg.lls_cond_limit)
+        for name, legs in self._sets:
+            x, y, cond, st = lls_float_from_sums(lls_sums([rows[k] for k in legs]), cfg.lls_cond_limit)
             L = _lengths(self._geom_floats, x, y, gamma, _cos, _sin, _sqrt)
             (lo0, hi0), (lo1, hi1), (lo2, hi2) = self._lim
             if not (lo0 <= L[0] <= hi0 and lo1 <= L[1] <= hi1 and lo2 <= L[2] <= hi2):
