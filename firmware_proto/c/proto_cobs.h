@@ -1,8 +1,9 @@
-/* COBS (Consistent Overhead Byte Stuffing), in place, for blocks shorter than 254 bytes.
+/* COBS (Consistent Overhead Byte Stuffing) for blocks shorter than 254 bytes.
  *
  * Every frame of the protocol is shorter than 254 bytes before stuffing, so COBS adds
- * exactly one byte and data bytes keep their positions: encoding and decoding need no
- * second buffer. */
+ * exactly one byte and data bytes keep their positions: encoding works in place and
+ * decoding may, so neither needs a second buffer. Hand-written because the C library
+ * has none and these two loops are smaller than any dependency. */
 #ifndef PROTO_COBS_H
 #define PROTO_COBS_H
 
