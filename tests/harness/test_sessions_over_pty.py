@@ -209,7 +209,7 @@ def test_synthetic_camera_frames_are_recorded_on_the_device_clock(rig, tmp_path)
     import cv2
 
     out = tmp_path / "camera.mcap"
-    runner, _ = _runner(rig, out, sine_trajectory(rig, 0.5), camera="synthetic")
+    runner, _ = _runner(rig, out, sine_trajectory(rig, 0.25), camera="synthetic")
     stats = runner.run()
     topics = _topics(out)
     images, truths = topics["/camera/image"], topics["/camera/truth"]
