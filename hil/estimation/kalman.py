@@ -35,7 +35,7 @@ import math
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from hil.estimation.accel import wrap_deg
+from hil.estimation.accel import unwrap_turns, wrap_deg
 
 _INF = math.inf
 
@@ -144,8 +144,6 @@ def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_d
     identity map. This holds on the continuous accelerometer angle while every
     innovation stays within ±179°; otherwise the filterpy form runs.
     """
-    from hil.estimation.accel import unwrap_turns
-
     acc_all = wrap_deg(np.asarray(phi_acc_deg, dtype=float))
     omega_all = np.asarray(omega_dps, dtype=float)
     dt_all = np.asarray(dt_s, dtype=float)
