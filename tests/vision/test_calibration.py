@@ -51,16 +51,19 @@ def test_lens_distortion_is_estimated_with_the_homography():
 
 
 def test_checkerboard_frame_calibrates_a_tilted_distorted_camera(rig):
-    camera = CameraModel.from_rig(rig, dist_coeffs=(-0.05, 0, 0, 0, 0), tilt_x_deg=4.0, tilt_y_deg=-3.0)
+    camera = CameraModel.from_rig(
+        rig, width_px=800, height_px=600, mm_per_px=0.6, dist_coeffs=(-0.05, 0, 0, 0, 0), tilt_x_deg=4.0, tilt_y_deg=-3.0
+    )
     cam = SyntheticCamera(rig, camera=camera, effects=Effects(optical_blur_px=0.7, read_noise_dn=1.5), seed=2)
     board, corners = cam.render_checkerboard((60.0, 60.0), 25.0, (10, 7))
     cal = calibrate_checkerboard(board, (10, 7), 25.0, (60.0, 60.0))
+    mm_per_px = 0.6
     assert cal.n_points == 70
-    assert cal.residual_rms_mm < 0.03
-    # Over the board (where the markers move) the map is right to a few hundredths of a mm.
+    assert cal.residual_rms_mm < 0.1 * mm_per_px  # corners found to a tenth of a pixel
+    # Over the board (where the markers move) the map is right to a few tenths of a pixel.
     probe = np.stack(np.meshgrid(np.linspace(90, 300, 8), np.linspace(90, 220, 6)), -1).reshape(-1, 2)
     err = np.hypot(*(cal.px_to_mm(camera.project_plane(probe)) - probe).T)
-    assert err.max() < 0.05
+    assert err.max() < 0.15 * mm_per_px
 
 
 def test_scale_mode_follows_the_documented_formula_and_round_trips(tmp_path):

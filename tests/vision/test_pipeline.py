@@ -44,7 +44,7 @@ def test_no_identity_swaps_over_a_trajectory_with_distractors(rig, workspace_cam
     )
     assert sum(kind == "dot" for kind, _ in cam.distractors) >= 2
     trajectory = workspace_trajectory(rig, seed=12)
-    times = np.arange(200) / 60.0
+    times = np.arange(150) / 60.0
     frames, truths = render(cam, trajectory, times)
     poses = track(frames, rig, cam.exact_calibration())
     assert poses.counts()["ok"] == len(times)

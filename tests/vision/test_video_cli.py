@@ -121,7 +121,8 @@ def test_render_calibrate_track_from_the_command_line(tmp_path, capsys):
     cal = tmp_path / "cal.json"
     poses = tmp_path / "poses.csv"
     assert main(["vision", "render", str(video), "--rig", "planar_3rpr_paper", "--duration", "0.5", "--seed", "4",
-                 "--distractors", "4", "--k1", "-0.05", "--tilt-deg", "2", "-1", "--checkerboard", str(board),
+                 "--distractors", "4", "--k1", "-0.05", "--tilt-deg", "2", "-1", "--resolution", "800", "600",
+                 "--checkerboard", str(board),
                  "--board-origin-mm", "80", "70", "--no-progress"]) == 0
     assert main(["vision", "calibrate", "--checkerboard", str(board), "--board", "9x6", "--square-mm", "20",
                  "--board-origin-mm", "80", "70", "--out", str(cal)]) == 0
