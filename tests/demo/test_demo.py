@@ -8,7 +8,7 @@ from hil.cli import main as hil_main
 
 def _run_demo(tmp_path, capsys, *extra):
     out = tmp_path / "demo"
-    assert hil_main(["demo", "--out", str(out), "--duration", "4", "--speed", "2", "--no-progress", *extra]) == 0
+    assert hil_main(["demo", "--out", str(out), "--duration", "2.5", "--speed", "2", "--no-progress", *extra]) == 0
     text = capsys.readouterr().out
     return out, text
 
@@ -21,5 +21,5 @@ def test_demo_prints_report_location_and_headline_errors(tmp_path, capsys):
         assert re.search(rf"^\s*{method}\s+[\d.]+\s+[\d.]+\s+[\d.]+", text, re.M), method
     metrics = json.loads((out / "report" / "metrics.json").read_text())
     assert metrics["source"]["ground_truth"] == "optical-frames"
-    assert metrics["source"]["ground_truth_alignment"]["frames"]["ok"] > 0.9 * 4 * 60
+    assert metrics["source"]["ground_truth_alignment"]["frames"]["ok"] > 0.9 * 2.5 * 60
     assert (out / "session.mcap").is_file() and (out / "replay" / "estimates.csv").is_file()

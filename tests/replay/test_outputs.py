@@ -1,8 +1,6 @@
 """Replay outputs: the per-sample CSV and the overlay MCAP carry the same numbers."""
 
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,9 +8,7 @@ from mcap.reader import make_reader
 
 from hil.evaluation.errors import angle_error_deg
 from hil.replay import unwrap_u32, write_csv, write_overlay_mcap
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "report"))
-from synthetic_session import synthetic_session  # noqa: E402  (shared with the report tests)
+from tests.report.synthetic_session import synthetic_session
 
 
 @pytest.fixture(scope="module")

@@ -1,10 +1,6 @@
-import sys
-from pathlib import Path
-
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from synthetic_session import synthetic_session  # noqa: E402
+from tests.report.synthetic_session import synthetic_session
 
 
 @pytest.fixture(scope="session")
