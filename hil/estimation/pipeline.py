@@ -139,7 +139,14 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
     """Run the chain over a whole recording (see module docstring for the arrays)."""
     geom = rig.mechanism
     imu_raw = np.asarray(imu_raw)
+    if imu_raw.ndim != 3 or imu_raw.shape[1:] != (len(rig.imus), 6):
+        raise ValueError(f"imu_raw must be (N, {len(rig.imus)}, 6) counts in rig IMU order, got {imu_raw.shape}")
     n = imu_raw.shape[0]
+    if np.shape(t_us) != (n,) or (pot_raw is not None and np.shape(pot_raw) != (n, len(rig.actuators))):
+        raise ValueError(
+            f"t_us {np.shape(t_us)} and pot_raw {None if pot_raw is None else np.shape(pot_raw)} "
+            f"do not match {n} IMU samples"
+        )
     dt, gap = _dt_s(t_us, config.max_dt_s)
     status = np.where(gap, STATUS_DT_GAP, 0).astype(np.uint32)
     acc = np.empty((n, 4))
