@@ -164,67 +164,84 @@ class ImuBank:
 
     def __init__(self, models: list[ImuModel]):
         self.models = models
+        if not models:
+            return
+        rig = models[0].rig
+        # Per-IMU constants as arrays over the bank (IMU axis first where noted).
+        self._bodies = np.array([m._body for m in models])
+        self._px = np.array([m._mount[0] for m in models])
+        self._py = np.array([m._mount[1] for m in models])
+        self._on_platform = self._bodies == 3
+        self._R = np.stack([rig.imus[m.index].R_body_sensor for m in models])  # (K, 3, 3)
+        self._g = np.asarray(rig.gravity_base, dtype=float)
+        self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
+        self._drift = np.array([[m.noise.accel_drift_mps2_per_sqrt_s] * 3 + [m.noise.gyro_drift_dps_per_sqrt_s] * 3
+                                for m in models])[:, None, :]
+        self._white_sigma = np.array([[m.noise.accel_white_mps2, m.noise.gyro_white_dps] for m in models])
+        self._vib_sigma = np.array([[m._vibration, m.noise.gyro_vibration_dps] for m in models])
+        self._lsb = np.array([[m._accel_lsb] * 3 + [m._gyro_lsb] * 3 for m in models])[:, None, :]
+        self._top = np.array([[m._accel_max] * 3 + [m._gyro_max] * 3 for m in models])[:, None, :]
+        self._scale = np.array([np.concatenate([m.errors.accel_scale, m.errors.gyro_scale]) for m in models])[:, None, :]
 
-    def ideal(self, state: PlantState) -> list[tuple[np.ndarray, np.ndarray]]:
-        if not self.models:
-            return []
+    def ideal_arrays(self, state: PlantState) -> np.ndarray:
+        """(K, N, 6): specific force (m/s²) and rate (°/s) in each sensor frame, all IMUs at once."""
         geom = state.geometry
         kin = kinematics_module(geom)
         pose = np.atleast_2d(state.pose)
-        pd = np.atleast_2d(state.pose_dot)
         pdd = np.atleast_2d(state.pose_ddot)
-        angle, rate, accel = kin.body_motion(geom, pose, pd, pdd)
-        out = []
-        for model in self.models:
-            k = model._body
-            th, w, al = angle[:, k], rate[:, k], accel[:, k]
-            c, s = np.cos(th), np.sin(th)
-            px, py = model._mount[0], model._mount[1]
-            rx = c * px - s * py
-            ry = s * px + c * py
-            if k == 3:  # the platform frame's origin moves with the pose
-                ox, oy = pdd[:, 0], pdd[:, 1]
-            else:  # a leg's frame origin is its base joint: fixed
-                ox = oy = 0.0
-            acc = np.stack([ox - al * ry - w * w * rx, oy + al * rx - w * w * ry, np.zeros_like(rx)], axis=-1)
-            f_s = specific_force_sensor(model.rig, model.index, acc * 1e-3, th)
-            w_s = gyro_sensor(model.rig, model.index, np.degrees(w))
-            out.append((f_s, w_s))
-        return out
+        angle, rate, accel = kin.body_motion(geom, pose, np.atleast_2d(state.pose_dot), pdd)
+        b = self._bodies
+        th, w, al = angle[:, b], rate[:, b], accel[:, b]  # (N, K)
+        c, s = np.cos(th), np.sin(th)
+        rx = c * self._px - s * self._py
+        ry = s * self._px + c * self._py
+        # a frame origin moves only for the platform (a leg's origin is its fixed base joint)
+        ox = np.where(self._on_platform, pdd[:, 0:1], 0.0)
+        oy = np.where(self._on_platform, pdd[:, 1:2], 0.0)
+        w2 = w * w
+        ax = (ox - al * ry - w2 * rx) * 1e-3 - self._g[0]
+        ay = (oy + al * rx - w2 * ry) * 1e-3 - self._g[1]
+        fb = np.stack([c * ax + s * ay, c * ay - s * ax, np.broadcast_to(-self._g[2], ax.shape)], axis=-1)
+        # f_s = R_body_sensorᵀ · Rz(theta)ᵀ · (a − g); w_s = R_body_sensorᵀ · [0, 0, theta_dot]
+        f_s = np.einsum("nki,kij->knj", fb, self._R)
+        w_s = np.degrees(w).T[:, :, None] * self._R[:, 2, None, :]
+        return np.concatenate([f_s, w_s], axis=-1)
+
+    def ideal(self, state: PlantState) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per IMU (f_s, w_s), each (N, 3); see `ideal_arrays`."""
+        if not self.models:
+            return []
+        arr = self.ideal_arrays(state)
+        return [(arr[j, :, :3], arr[j, :, 3:]) for j in range(len(self.models))]
 
     def read(self, state: PlantState, dt_s) -> list[np.ndarray]:
         """Raw int16 (N, 6) per IMU, in the rig's IMU order; the same draws as each model's
         `measure` (each model keeps its own generator), computed as one (IMU, N, 6) array."""
-        ideal = self.ideal(state)
         models = self.models
-        count = np.atleast_2d(state.pose).shape[0]
-        dts = np.broadcast_to(np.asarray(dt_s, dtype=float), (count,))
-        sqrt_dt = np.sqrt(np.maximum(dts, 0.0))[:, None]
+        if not models:
+            return []
+        ideal = self.ideal_arrays(state)
+        count = ideal.shape[1]
         k = len(models)
+        dts = np.broadcast_to(np.asarray(dt_s, dtype=float), (count,))
+        sqrt_dt = np.sqrt(np.maximum(dts, 0.0))[None, :, None]
         steps = np.empty((k, count, 6))
         white = np.empty((k, count, 6))
         for j, model in enumerate(models):  # per-model generators, drawn in `measure`'s order
             steps[j] = model._rng.standard_normal((count, 6))
             white[j] = model._rng.standard_normal((count, 6))
-        drift = np.array([[m.noise.accel_drift_mps2_per_sqrt_s] * 3 + [m.noise.gyro_drift_dps_per_sqrt_s] * 3
-                          for m in models])[:, None, :]
-        walk = np.cumsum(steps * sqrt_dt[None] * drift, axis=1)
         bias0 = np.array([np.concatenate([m.errors.accel_bias_mps2, m.errors.gyro_bias_dps]) for m in models])
-        bias = bias0[:, None, :] + walk
+        bias = bias0[:, None, :] + np.cumsum(steps * sqrt_dt * self._drift, axis=1)
         for j, model in enumerate(models):
             model.errors.accel_bias_mps2 = bias[j, -1, :3].copy()
             model.errors.gyro_bias_dps = bias[j, -1, 3:].copy()
-        scale = np.array([np.concatenate([m.errors.accel_scale, m.errors.gyro_scale]) for m in models])[:, None, :]
-        ideal_arr = np.stack([np.concatenate([np.atleast_2d(f), np.atleast_2d(w)], axis=-1) for f, w in ideal])
-        vib = np.sqrt(np.stack([np.atleast_1d(m._speed_fraction(state)) for m in models]))[:, :, None]
-        accel_white = np.array([m.noise.accel_white_mps2 for m in models])[:, None, None]
-        gyro_white = np.array([m.noise.gyro_white_dps for m in models])[:, None, None]
-        accel_vib = np.array([m._vibration for m in models])[:, None, None]
-        gyro_vib = np.array([m.noise.gyro_vibration_dps for m in models])[:, None, None]
-        sigma = np.concatenate([np.broadcast_to(np.hypot(accel_white, accel_vib * vib), (k, count, 3)),
-                                np.broadcast_to(np.hypot(gyro_white, gyro_vib * vib), (k, count, 3))], axis=-1)
-        value = ideal_arr * scale + bias + sigma * white
-        lsb = np.array([[m._accel_lsb] * 3 + [m._gyro_lsb] * 3 for m in models])[:, None, :]
-        top = np.array([[m._accel_max] * 3 + [m._gyro_max] * 3 for m in models])[:, None, :]
-        raw = np.clip(np.rint(value / lsb), -top - 1, top).astype(np.int16)
+        v = np.abs(np.atleast_2d(state.length_rate_mm_s)) / self._vmax  # (N, 3)
+        frac = np.concatenate([v, np.sqrt(np.mean(v * v, axis=1, keepdims=True))], axis=1)[:, self._bodies]
+        vib = np.sqrt(frac).T[:, :, None]  # (K, N, 1)
+        sigma_a = np.hypot(self._white_sigma[:, 0, None, None], self._vib_sigma[:, 0, None, None] * vib)
+        sigma_g = np.hypot(self._white_sigma[:, 1, None, None], self._vib_sigma[:, 1, None, None] * vib)
+        sigma = np.concatenate([np.broadcast_to(sigma_a, (k, count, 3)), np.broadcast_to(sigma_g, (k, count, 3))],
+                               axis=-1)
+        value = ideal * self._scale + bias + sigma * white
+        raw = np.clip(np.rint(value / self._lsb), -self._top - 1, self._top).astype(np.int16)
         return list(raw)
