@@ -149,3 +149,46 @@ def test_simple_scale_calibration_from_the_command_line(rig, videos, tmp_path, c
     summary = json.loads(capsys.readouterr().out)
     assert summary["timestamps"] == "--fps 60"
     assert summary["error_vs_truth"]["rms_x_mm"] < 0.05
+
+
+def test_recorded_jpeg_frames_track_like_decoded_arrays(rig, workspace_camera):
+    cam = SyntheticCamera(rig, camera=workspace_camera(), effects=Effects.realistic(), seed=22)
+    trajectory = workspace_trajectory(rig, seed=22)
+    frames = []
+    for t in np.arange(20) / 60.0:
+        jpeg, _ = cam.render_jpeg(lambda r, t=t: trajectory(t + np.asarray(r)), float(t))
+        frames.append((float(t), jpeg))
+    frames.insert(10, (10.5 / 60.0, b"\xff\xd8 not really a jpeg"))
+    from_bytes = track(frames, rig, cam.exact_calibration())
+    assert len(from_bytes) == 21 and from_bytes.unreadable[0][0] == 10
+    from vision.avi_mjpeg import decode_jpeg
+
+    arrays = [(t, decode_jpeg(b)[0]) for t, b in frames]
+    from_arrays = track(arrays, rig, cam.exact_calibration())
+    np.testing.assert_array_equal(from_bytes.pose, from_arrays.pose)
+    assert list(from_bytes.quality).count("ok") == 20
+
+
+def test_calibrate_from_a_points_file_and_in_scale_mode(tmp_path, capsys):
+    from vision.calibration import Calibration
+    from vision.camera import CameraModel
+
+    cam = CameraModel.looking_at_plane(1280, 960, 0.36, (170.0, 150.0), 1000.0, tilt_x_deg=5.0, tilt_y_deg=2.0)
+    mm = np.stack(np.meshgrid(np.linspace(40, 300, 6), np.linspace(20, 280, 5)), -1).reshape(-1, 2)
+    px = cam.project_plane(mm)
+    points = tmp_path / "points.csv"
+    with open(points, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["u_px", "v_px", "x_mm", "y_mm"])
+        w.writerows(np.column_stack([px, mm]).tolist())
+    out = tmp_path / "cal.json"
+    assert main(["vision", "calibrate", "--points", str(points), "--no-distortion", "--out", str(out)]) == 0
+    assert "homography from 30 points" in capsys.readouterr().out
+    cal = Calibration.load(out)
+    np.testing.assert_allclose(cal.px_to_mm(cam.project_plane(np.array([[123.0, 234.0]]))), [[123.0, 234.0]], atol=1e-6)
+    assert main(["vision", "calibrate", "--mm-per-px", "0.36", "--origin-px", "10", "900", "--out", str(out)]) == 0
+    np.testing.assert_allclose(Calibration.load(out).px_to_mm([[110.0, 800.0]]), [[36.0, 36.0]])
+    bad = tmp_path / "bad.csv"
+    bad.write_text("u,v\n1,2\n")
+    assert main(["vision", "calibrate", "--points", str(bad), "--out", str(out)]) == 2
+    assert "bad.csv" in capsys.readouterr().err
