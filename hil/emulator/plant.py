@@ -273,6 +273,9 @@ class Plant:
         solve = getattr(self._kin, "forward_nr_float", None)  # one sample: the plain-float form
         if solve is not None:
             pose, converged, _ = solve(self.truth, lengths, guess, 12)
+            if converged and all(map(math.isfinite, pose)):
+                return np.array(pose)
+            raise self._fk_failed(np.asarray(lengths))
         else:
             pose, converged, _ = self._kin.forward_nr(self.truth, lengths, guess, 12)
         pose = np.asarray(pose, dtype=float)
