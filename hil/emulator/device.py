@@ -303,17 +303,21 @@ class EmulatedDevice:
         pot_rows = pots.tolist()
         drive_rows = state.drive.tolist()
         flag_list = flags.tolist()
+        boot = self._boot_us
+        send = self._send
+        sim_truth = self.config.sim_truth
+        Sample, SimTruth = m.Sample, m.SimTruth
         for j in range(n):
-            sample = m.Sample(t_us=self.device_time_us(times[j]), imu=tuple(imu_rows[j]), pot=tuple(pot_rows[j]),
-                              drive=tuple(drive_rows[j]), state=flag_list[j])
-            self.counters.samples_sent += 1
+            sample = Sample(t_us=int(times[j] - boot) & 0xFFFFFFFF, imu=tuple(imu_rows[j]), pot=tuple(pot_rows[j]),
+                            drive=tuple(drive_rows[j]), state=flag_list[j])
             if self.keep_sent:
                 self.sent_samples.append(sample)
-            self._send(sample)
-            if self.config.sim_truth:
+            send(sample)
+            if sim_truth:
                 x, y, g = poses[j]
-                self._send(m.SimTruth(t_us=sample.t_us, pose=(x, y, math.degrees(g)),
-                                      length_mm=tuple(truth_lengths[j]), angle_deg=tuple(truth_angles[j])))
+                send(SimTruth(t_us=sample.t_us, pose=(x, y, math.degrees(g)),
+                              length_mm=tuple(truth_lengths[j]), angle_deg=tuple(truth_angles[j])))
+        self.counters.samples_sent += n
 
     def _send(self, msg, flags: int = 0) -> None:
         frame = encode_frame(msg, self._tx_seq, flags)

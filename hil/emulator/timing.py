@@ -60,6 +60,13 @@ class SampleScheduler:
         self._grid_us = float(self.start_us)
         self._busy_until_us = float(self.start_us)
         self._first = True
+        self._jitter: list[float] = []
+
+    def _draw_jitter(self) -> float:
+        # drawn in batches: one generator call per 256 draws instead of one per draw
+        if not self._jitter:
+            self._jitter = np.abs(self.rng.normal(0.0, self.jitter_us, 256)).tolist()
+        return self._jitter.pop()
 
     def next_sample(self) -> tuple[float, bool]:
         """(device time of the next sample start in µs, previous period overran)."""
@@ -74,11 +81,10 @@ class SampleScheduler:
             self.overruns += 1
             t = self._busy_until_us
             self._grid_us = t  # the timer is re-armed from now, as a polling loop does
-        if self.jitter_us > 0:
-            t += abs(float(self.rng.normal(0.0, self.jitter_us)))
         cost = self.cost_us
         if self.jitter_us > 0:
-            cost += abs(float(self.rng.normal(0.0, self.jitter_us)))
+            t += self._draw_jitter()
+            cost += self._draw_jitter()
         self._busy_until_us = t + cost
         return t, overran
 
