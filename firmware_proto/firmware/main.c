@@ -347,9 +347,13 @@ static void sample(uint32_t t_us, bool overran)
                     angle_deg = kalman_update(&filters[j], j, angle_deg, estimator_body_rate_dps(j, raw + 3), dt_s);
                 }
                 onboard.angle_deg[j] = angle_deg;
-                angle_rad[j] = angle_deg * DEG_TO_RAD;
             }
             pose_t pose;
+            if (work_mode_lls(mode)) {
+                for (uint8_t j = 0; j < ESTIMATOR_BODY_COUNT; j++) {
+                    angle_rad[j] = onboard.angle_deg[j] * DEG_TO_RAD;
+                }
+            }
             if (work_mode_lls(mode) && lls_pose(angle_rad, angle_rad[3], RIG_LLS_LEG_MASK, &pose)) {
                 onboard.pose[0] = pose.x_mm;
                 onboard.pose[1] = pose.y_mm;

@@ -33,15 +33,47 @@ ISR(USART0_RX_vect)
     rx_head = next;
 }
 
-ISR(USART0_UDRE_vect)
+/* One interrupt per transmitted byte, every 160 cycles at 1 Mbaud, so it is written by
+ * hand: the compiler's version also saves r0, r1 and RAMPZ, which this code does not touch
+ * (LD through Z ignores RAMPZ on the ATmega2560), about 9 cycles more per byte.
+ * Same logic as C: if the ring is empty disable UDRIE0, else send tx_buffer[tx_tail++]. */
+ISR(USART0_UDRE_vect, ISR_NAKED)
 {
-    uint8_t tail = tx_tail;
-    if (tail == tx_head) {
-        UCSR0B &= (uint8_t)~(1u << UDRIE0);
-        return;
-    }
-    UDR0 = tx_buffer[tail];
-    tx_tail = (uint8_t)(tail + 1u);
+    __asm__ __volatile__(
+        "push r24\n\t"
+        "in r24, __SREG__\n\t"
+        "push r24\n\t"
+        "push r25\n\t"
+        "push r30\n\t"
+        "push r31\n\t"
+        "lds r30, %[tail]\n\t"
+        "lds r25, %[head]\n\t"
+        "cp r30, r25\n\t"
+        "breq 1f\n\t"
+        "mov r25, r30\n\t"
+        "ldi r31, 0\n\t"
+        "subi r30, lo8(-(%[buf]))\n\t"
+        "sbci r31, hi8(-(%[buf]))\n\t"
+        "ld r24, Z\n\t"
+        "sts %[udr], r24\n\t"
+        "inc r25\n\t"
+        "sts %[tail], r25\n\t"
+        "rjmp 2f\n"
+        "1:\n\t"
+        "lds r24, %[ucsrb]\n\t"
+        "andi r24, %[not_udrie]\n\t"
+        "sts %[ucsrb], r24\n"
+        "2:\n\t"
+        "pop r31\n\t"
+        "pop r30\n\t"
+        "pop r25\n\t"
+        "pop r24\n\t"
+        "out __SREG__, r24\n\t"
+        "pop r24\n\t"
+        "reti\n\t"
+        :
+        : [tail] "i"(&tx_tail), [head] "i"(&tx_head), [buf] "i"(tx_buffer), [udr] "n"(_SFR_MEM_ADDR(UDR0)),
+          [ucsrb] "n"(_SFR_MEM_ADDR(UCSR0B)), [not_udrie] "n"(0xFF & ~(1 << UDRIE0)));
 }
 
 void uart0_init(void)

@@ -14,10 +14,16 @@ from hil.virtual_board import REPO_ROOT
 
 HARNESS_TESTS = REPO_ROOT / "tests" / "harness" / "test_bench_fixture.py"
 
-_spec = importlib.util.spec_from_file_location("harness_bench_fixture_tests", HARNESS_TESTS)
-_module = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(_module)
 
-for _name in dir(_module):
-    if _name.startswith("test_"):
-        globals()[_name] = pytest.mark.firmware(getattr(_module, _name))
+@pytest.mark.firmware
+def test_the_harness_bench_tests_are_there():
+    assert HARNESS_TESTS.is_file(), f"{HARNESS_TESTS} moved: point this module at the harness's bench tests"
+
+
+if HARNESS_TESTS.is_file():
+    _spec = importlib.util.spec_from_file_location("harness_bench_fixture_tests", HARNESS_TESTS)
+    _module = importlib.util.module_from_spec(_spec)
+    _spec.loader.exec_module(_module)
+    for _name in dir(_module):
+        if _name.startswith("test_"):
+            globals()[_name] = pytest.mark.firmware(getattr(_module, _name))
