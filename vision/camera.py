@@ -169,10 +169,8 @@ class CameraModel:
 def apply_homography(H, points) -> np.ndarray:
     """Map points (..., 2) through a 3×3 homography."""
     p = np.asarray(points, dtype=float)
-    w = H[2, 0] * p[..., 0] + H[2, 1] * p[..., 1] + H[2, 2]
-    u = (H[0, 0] * p[..., 0] + H[0, 1] * p[..., 1] + H[0, 2]) / w
-    v = (H[1, 0] * p[..., 0] + H[1, 1] * p[..., 1] + H[1, 2]) / w
-    return np.stack([u, v], axis=-1)
+    q = p @ H[:, :2].T + H[:, 2]
+    return q[..., :2] / q[..., 2:3]
 
 
 def undistort_points(distorted_px, camera_matrix, dist_coeffs) -> np.ndarray:

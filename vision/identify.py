@@ -136,10 +136,15 @@ class JointTracker:
         since = t_s - self._fixes[-1][0]
         gate = self.config.gate_mm + self.config.max_speed_mm_s * max(since, 0.0)
         dist = np.hypot(cand[:, None, 0] - joints[None, :, 0], cand[:, None, 1] - joints[None, :, 1])
-        cost = np.where(dist <= gate, dist, 1e6)
-        rows, cols = linear_sum_assignment(cost)
         assignment = np.full(3, -1)
-        for r, c in zip(rows, cols):
+        nearest = dist.argmin(axis=0)
+        if len(set(nearest.tolist())) == 3 and np.all(dist.argmin(axis=1)[nearest] == np.arange(3)):
+            # Each joint's nearest candidate has that joint as its nearest: the minimum-cost
+            # assignment, without the general solver.
+            pairs = zip(nearest.tolist(), range(3))
+        else:
+            pairs = zip(*linear_sum_assignment(np.where(dist <= gate, dist, 1e6)))
+        for r, c in pairs:
             if dist[r, c] <= gate:
                 assignment[c] = r
         if (assignment >= 0).sum() < 2:

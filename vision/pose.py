@@ -11,6 +11,8 @@ which is what resolves the two-fold ambiguity of a symmetric (isosceles) triangl
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -23,6 +25,9 @@ def fit_rigid_2d(model_mm, measured_mm, weights=None):
     """
     a = np.asarray(model_mm, dtype=float)
     b = np.asarray(measured_mm, dtype=float)
+    if a.ndim == 2 and b.ndim == 2 and len(a) <= 8:
+        # One fit of a few points (the per-frame case): plain floats beat numpy's overheads.
+        return _fit_one(a, b, None if weights is None else np.asarray(weights, dtype=float))
     a, b = np.broadcast_arrays(a, b)
     if weights is None:
         w = np.ones(a.shape[:-1])
@@ -45,3 +50,28 @@ def fit_rigid_2d(model_mm, measured_mm, weights=None):
     r2 = w * ((fx - b[..., 0]) ** 2 + (fy - b[..., 1]) ** 2)
     residual = np.sqrt(r2.sum(axis=-1) / ws[..., 0])
     return np.stack([tx, ty, gamma], axis=-1), residual
+
+
+def _fit_one(a, b, w):
+    """fit_rigid_2d for one hypothesis, same formulas, Python floats."""
+    n = len(a)
+    ws = [1.0] * n if w is None else [float(v) for v in w]
+    pts = [(float(a[k, 0]), float(a[k, 1]), float(b[k, 0]), float(b[k, 1]), ws[k]) for k in range(n) if ws[k] > 0]
+    total = sum(p[4] for p in pts)
+    ax = sum(p[4] * p[0] for p in pts) / total
+    ay = sum(p[4] * p[1] for p in pts) / total
+    bx = sum(p[4] * p[2] for p in pts) / total
+    by = sum(p[4] * p[3] for p in pts) / total
+    cross = dot = 0.0
+    for px, py, qx, qy, wk in pts:
+        px, py, qx, qy = px - ax, py - ay, qx - bx, qy - by
+        cross += wk * (px * qy - py * qx)
+        dot += wk * (px * qx + py * qy)
+    gamma = math.atan2(cross, dot)
+    c, s = math.cos(gamma), math.sin(gamma)
+    tx = bx - (c * ax - s * ay)
+    ty = by - (s * ax + c * ay)
+    r2 = 0.0
+    for px, py, qx, qy, wk in pts:
+        r2 += wk * ((c * px - s * py + tx - qx) ** 2 + (s * px + c * py + ty - qy) ** 2)
+    return np.array([tx, ty, gamma]), np.float64(math.sqrt(r2 / total))
