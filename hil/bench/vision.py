@@ -110,10 +110,11 @@ def run(args) -> int:
     print("fps per wall-clock second and per CPU second of the one pinned core (the machine is shared)")
     print(f"{'resolution':>11} {'codec':>5} {'pipeline wall':>14} {'pipeline CPU':>13} {'decode wall':>12} {'decode CPU':>11} {'target':>7} {'ok frames':>10}")
     for r in results:
-        mark = "meets" if r["pipeline_fps"] >= r["target_fps"] else "BELOW"
+        mark = "meets" if r["pipeline_cpu_fps"] >= r["target_fps"] else "BELOW"
+        mark += " (CPU), " + ("meets" if r["pipeline_fps"] >= r["target_fps"] else "below") + " (wall)"
         print(
             f"{r['resolution']:>11} {r['codec']:>5} {r['pipeline_fps']:>14.1f} {r['pipeline_cpu_fps']:>13.1f} "
             f"{r['decode_only_fps']:>12.1f} {r['decode_only_cpu_fps']:>11.1f} {r['target_fps']:>7.0f} "
-            f"{r['ok_frames']:>6}/{r['frames']}  {mark} (wall)"
+            f"{r['ok_frames']:>6}/{r['frames']}  {mark}"
         )
     return 0
