@@ -54,7 +54,7 @@ class ReceivedFrame(NamedTuple):
     seq: int
     flags: int
     t_host_ns: int
-
+    frames_lost: int = 0  # the link's cumulative frames_lost when this frame arrived
 
 @dataclass
 class LinkCounters:
@@ -308,7 +308,7 @@ class DeviceClient:
             for frame in decoder.feed(data):
                 self._account_seq(frame.seq, frame.msg)
                 self._dispatch(frame.msg, frame.seq)
-                self.frames.put(ReceivedFrame(frame.msg, frame.seq, frame.flags, t_ns))
+                self.frames.put(ReceivedFrame(frame.msg, frame.seq, frame.flags, t_ns, self.counters.frames_lost))
             self.counters.decoder = decoder.counters.as_dict()
 
     def _account_seq(self, seq: int, msg) -> None:

@@ -100,6 +100,8 @@ class SessionStats:
     camera_frames: int = 0
     estimates: int = 0
     wall_start: float = field(default_factory=time.monotonic)
+    dt_sum_us: int = 0
+    dt_count: int = 0
     first_sample_wall: float | None = None  # host clock when the first sample was handled
     last_sample_wall: float | None = None
     wall_end: float | None = None
@@ -117,7 +119,11 @@ class SessionStats:
 
     @property
     def achieved_rate_hz(self) -> float:
-        return (self.samples - 1) / self.device_elapsed_s if self.samples > 1 and self.device_elapsed_s > 0 else 0.0
+        """The device's sampling rate: inverse mean time between consecutive received samples
+        (pairs around a lost sample are left out, so loss does not bias it)."""
+        if self.dt_count:
+            return 1e6 * self.dt_count / self.dt_sum_us
+        return 0.0
 
     @property
     def streaming_wall_s(self) -> float:
@@ -136,7 +142,8 @@ class SessionStats:
         return [
             ("device time", f"{self.device_elapsed_s:.2f} s"),
             ("wall time", f"{self.wall_s:.2f} s"),
-            ("samples", f"{self.samples}"),
+            ("samples", f"{self.samples} received" + (
+                f" of {self.device_status['samples_sent']} sent" if "samples_sent" in self.device_status else "")),
             ("achieved rate", f"{self.achieved_rate_hz:.2f} Hz"),
             ("frames lost (seq gaps)", f"{self.link.get('frames_lost', 0)}"),
             ("CRC errors", f"{dec.get('crc', 0)}"),
@@ -215,6 +222,7 @@ class SessionRunner:
         self._next_status_us: int | None = None
         self._t0_us: int | None = None
         self._elapsed_before_us = 0  # session time already run before the last reboot
+        self._lost_at_last = 0
         self._estimators = None
         self._camera = None
         self._sending = True
@@ -522,6 +530,12 @@ class SessionRunner:
         st.last_sample_wall = now
         if st.first_sample_wall is None:
             st.first_sample_wall = now
+        if st.last_t_us is not None and self._t0_us is not None and frame.frames_lost == self._lost_at_last:
+            dt = t_us - st.last_t_us
+            if dt > 0:  # consecutive samples, nothing lost between them
+                st.dt_sum_us += dt
+                st.dt_count += 1
+        self._lost_at_last = frame.frames_lost
         if self._t0_us is None:  # first sample, or first after a reboot
             self._t0_us = st.first_t_us = t_us - self._elapsed_before_us
             self._next_setpoint_us = t_us

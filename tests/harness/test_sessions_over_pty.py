@@ -98,7 +98,8 @@ def test_byte_corruption_is_counted_and_never_reaches_the_recording(rig, tmp_pat
     assert abs(tx.corrupted - expected) < 5 * math.sqrt(expected)
     # every hit frame is lost to the host; a hit delimiter can take its neighbour with it
     lost = stats.link["frames_lost"]
-    assert tx.frames_hit <= lost <= tx.frames_hit + tx.corrupted
+    skipped = dev.counters.tx_frames_skipped  # a full TX buffer on a very busy host (normally 0)
+    assert tx.frames_hit <= lost <= tx.frames_hit + tx.corrupted + skipped
     dec = stats.link["decoder"]
     assert dec["crc"] + dec["cobs"] + dec["length"] + dec["unknown_id"] + dec["oversize"] >= tx.frames_hit * 0.9
     # host -> device corruption is counted by the device the same way
