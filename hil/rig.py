@@ -340,7 +340,7 @@ def _load_actuator(r: TableReader) -> Actuator:
     act = Actuator(
         name=r.string("name", max_len=32),
         model=r.string("model", default="unspecified"),
-        min_length_mm=r.number("min_length_mm", lo=0.0, hi=10000.0, lo_open=True),
+        min_length_mm=r.number("min_length_mm", lo=1.0, hi=10000.0),
         stroke_mm=r.number("stroke_mm", lo=0.0, hi=10000.0, lo_open=True),
         max_speed_mm_s=r.number("max_speed_mm_s", lo=0.0, hi=10000.0, lo_open=True),
         adc_bits=r.integer("adc_bits", lo=1, hi=16),

@@ -69,6 +69,23 @@ class Planar3RPR:
                 reader.fail(key, "the three joints are collinear (degenerate triangle)")
         return geom
 
+    @staticmethod
+    def check_rig(rig, reader) -> None:
+        """The workspace centre must be reachable with the actuators: catches geometry and
+        actuator lengths given in different units (m vs mm) or a misplaced workspace."""
+        ws = rig.workspace
+        centre = np.array([sum(ws["x_mm"]) / 2, sum(ws["y_mm"]) / 2, math.radians(sum(ws["gamma_deg"]) / 2)])
+        lengths = inverse(rig.mechanism, centre)[0]
+        lim = rig.length_limits_mm()
+        bad = [k for k in range(3) if not lim[k, 0] <= lengths[k] <= lim[k, 1]]
+        if bad:
+            k = bad[0]
+            reader.fail(
+                "workspace",
+                f"its centre needs {rig.actuators[k].name} at {lengths[k]:.1f} mm, outside the actuator "
+                f"range [{lim[k, 0]:g}, {lim[k, 1]:g}] mm (geometry, workspace and actuators in mm?)",
+            )
+
     def body_index(self, body: str | int) -> int:
         if isinstance(body, (int, np.integer)):
             if not 0 <= int(body) < 4:

@@ -118,6 +118,8 @@ def test_pot_conversion_round_trips_and_matches_formula(rig):
         ('name = "platform"', 'name = "leg3"', "imus", "more than one"),
         ("accel_range_g = 2", "accel_range_g = 3", "imus[0].accel_lsb_mps2", "datasheet"),
         ("fps = 60.0", "fps = 60.0\nshutter = 1", "camera.shutter", "unknown"),
+        ("x_mm = [185.0, 240.0]", "x_mm = [0.185, 0.240]", "workspace", "outside the actuator range"),
+        ("min_length_mm = 168.0", "min_length_mm = 0.168", "actuators[0].min_length_mm", "outside"),
     ],
 )
 def test_bad_rig_file_names_file_key_and_problem(old, new, key, problem):
