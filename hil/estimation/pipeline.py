@@ -303,8 +303,8 @@ class StreamingEstimator:
             x, y, cond, st = lls_float_from_sums(lls_sums([rows[k] for k in legs]), cfg.lls_cond_limit)
             L = _lengths(self._geom_floats, x, y, gamma, _cos, _sin, _sqrt)
             (lo0, hi0), (lo1, hi1), (lo2, hi2) = self._lim
-            if not (lo0 <= L[0] <= hi0 and lo1 <= L[1] <= hi1 and lo2 <= L[2] <= hi2):
-                st |= STATUS_LENGTH_RANGE
+            if st == 0 and not (lo0 <= L[0] <= hi0 and lo1 <= L[1] <= hi1 and lo2 <= L[2] <= hi2):
+                st |= STATUS_LENGTH_RANGE  # (a NaN pose is already flagged as rank-deficient)
             lls[name] = (x, y, gamma_deg, tuple(L), cond, st)
             status |= st
         nr = None

@@ -100,8 +100,12 @@ def test_parallel_leg_angles_flag_the_lls_track(rig):
     imu = rec["imu_raw"].copy()
     imu[:, 2, :3] = imu[:, 0, :3]  # leg 3 reads leg 1's orientation: parallel lines
     imu[:, 2, 2] *= 1  # same direction
-    est = estimate_batch(rig, EstimatorConfig(filter="accel", lls_leg_sets=((1, 3), (1, 2, 3))), rec["t_us"], imu)
-    assert np.all(est.lls["lls_13"].status & STATUS_LLS_RANK)
+    cfg = EstimatorConfig(filter="accel", lls_leg_sets=((1, 3), (1, 2, 3)))
+    est = estimate_batch(rig, cfg, rec["t_us"], imu)
+    stream = run_streaming(rig, cfg, dict(rec, imu_raw=imu), with_pots=False)
+    assert [s.status for s in stream] == est.status.tolist()
+    assert [s.lls["lls_13"][5] for s in stream] == est.lls["lls_13"].status.tolist()
+    assert np.all(est.lls["lls_13"].status == STATUS_LLS_RANK)
     assert np.isnan(est.lls["lls_13"].x_mm).all()
     assert not np.any(est.lls["lls_123"].status & STATUS_LLS_RANK)
 
