@@ -20,6 +20,7 @@ faults of `FaultConfig`. Sequence numbers count every frame sent, per direction,
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -45,6 +46,12 @@ NACK_UNKNOWN_ID, NACK_BAD_LENGTH, NACK_BAD_VALUE, NACK_BUSY, NACK_INCOMPATIBLE =
 STATE_WATCHDOG_STOPPED = 1 << 4
 STATE_OVERRAN = 1 << 5
 ALL_SENSORS = 0x1F
+# What each row of Table 2 reads (CONFIGURE.sensor_mask can only narrow it) and whether the
+# on-device length controller runs (rows 1 and 2 only measure).
+MODE_SENSORS = {1: 0x10, 2: 0x0F, 3: 0x10, 7: 0x10}
+MODES_WITHOUT_CONTROL = (1, 2)
+ONBOARD_FILTER = {0x5A: "accel", 0x5B: "complementary", 0x5C: "kalman",
+                  0x6A: "accel", 0x6B: "complementary", 0x6C: "kalman"}
 IDLE_STEP_US = 5000.0  # plant step while not streaming (actuators still move)
 MAX_BLOCK_SAMPLES = 64  # samples computed together (vectorised kinematics and sensors)
 
@@ -133,10 +140,13 @@ class EmulatedDevice:
         self._last_host_us = at_us
         self._watchdog_tripped = False
         self._scheduler: SampleScheduler | None = None
+        self._read_mask = ALL_SENSORS
+        self._onboard: _OnboardWork | None = None
         self._rx_held: list[bytes] = []
         self._out: list[bytes] = []
         self.plant.set_targets(self.plant.state.lengths_mm)
         self.plant.set_stopped(False)
+        self.plant.set_controlled(True)
 
     def device_time_us(self, t_us: float | None = None) -> int:
         """The device's own microsecond clock (since its last boot, wrapping at 2^32)."""
@@ -277,7 +287,7 @@ class EmulatedDevice:
         self._plant_us = times[-1]
         self.now_us = max(self.now_us, times[-1])
         n = len(times)
-        mask = self.sensor_mask
+        mask = self._read_mask
         f = self.config.faults
         imu_raw = np.zeros((n, 24), dtype=np.int64)
         valid = np.zeros(n, dtype=np.int64)
@@ -307,12 +317,15 @@ class EmulatedDevice:
         send = self._send
         sim_truth = self.config.sim_truth
         Sample, SimTruth = m.Sample, m.SimTruth
+        onboard = self._onboard if self._onboard is not None and self._onboard.active else None
         for j in range(n):
             sample = Sample(t_us=int(times[j] - boot) & 0xFFFFFFFF, imu=tuple(imu_rows[j]), pot=tuple(pot_rows[j]),
                             drive=tuple(drive_rows[j]), state=flag_list[j])
             if self.keep_sent:
                 self.sent_samples.append(sample)
             send(sample)
+            if onboard is not None:
+                send(onboard.update(sample))
             if sim_truth:
                 x, y, g = poses[j]
                 send(SimTruth(t_us=sample.t_us, pose=(x, y, math.degrees(g)),
@@ -372,6 +385,9 @@ class EmulatedDevice:
         elif isinstance(msg, m.Start):
             if not self.streaming:
                 self.streaming = True
+                self._read_mask = self.sensor_mask & MODE_SENSORS.get(self.work_mode, ALL_SENSORS)
+                self.plant.set_controlled(self.work_mode not in MODES_WITHOUT_CONTROL)
+                self._onboard = _OnboardWork(self.rig, self.work_mode)
                 self._scheduler = SampleScheduler(
                     period_us=self.period_us,
                     cost_us=work_cost_us(self.work_mode, self.config.speedup),
@@ -383,6 +399,8 @@ class EmulatedDevice:
         elif isinstance(msg, m.Stop):
             self.streaming = False
             self._scheduler = None
+            self.plant.set_targets(self.plant.state.lengths_mm)  # STOP stops the actuators
+            self.plant.set_controlled(True)
             self._ack(frame)
         elif isinstance(msg, m.SetTargets):
             lo = [a.min_length_mm for a in self.rig.actuators]
@@ -396,3 +414,39 @@ class EmulatedDevice:
         else:
             # a valid frame of a device-to-host message: not a command
             self._nack(frame, NACK_UNKNOWN_ID)
+
+
+class _OnboardWork:
+    """Work modes 5-7: the on-board estimators (hil.estimation's streaming chain, on the rig's
+    nominal geometry, results sent in single precision as ONBOARD). `compute_us` is the time the
+    estimators took on the emulator's processor (the loop cost itself is modelled by
+    `timing.work_cost_us`, from Table 2)."""
+
+    def __init__(self, rig, mode: int):
+        self.mode = mode
+        self.active = mode in ONBOARD_FILTER or mode == 7
+        if not self.active:
+            return
+        from hil.estimation.config import EstimatorConfig
+        from hil.estimation.pipeline import StreamingEstimator
+
+        config = EstimatorConfig(filter=ONBOARD_FILTER.get(mode, "accel"), lls_leg_sets=((1, 3),))
+        self._estimator = StreamingEstimator(rig, config)
+        self._n = len(rig.imus)
+        self._with_pose = mode >= 0x6A or mode == 7
+
+    def update(self, sample: m.Sample) -> m.Onboard:
+        start = time.perf_counter()
+        imu = [sample.imu[6 * i: 6 * i + 6] for i in range(self._n)]
+        est = self._estimator.update(sample.t_us, imu, sample.pot if self.mode == 7 else None)
+        compute_us = max(1, min(0xFFFF, int((time.perf_counter() - start) * 1e6)))
+        nan = math.nan
+        if self.mode == 7:
+            angles = (nan, nan, nan, nan)
+            pose = est.nr[:3] if est.nr is not None and est.nr[3] else (nan, nan, nan)
+        else:
+            angles = tuple(est.angle_deg)
+            lls = est.lls.get("lls_13")
+            pose = lls[:3] if self._with_pose and lls is not None and lls[5] == 0 else (nan, nan, nan)
+        return m.Onboard(t_us=sample.t_us, work_mode=self.mode, angle_deg=angles, pose=tuple(pose),
+                         compute_us=compute_us)

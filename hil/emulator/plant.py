@@ -118,6 +118,7 @@ class Plant:
         self._targets = list(self._length)
         self._drive = [0] * len(self._length)
         self._stopped = False
+        self._controlled = True
         self._t_s = 0.0
         self.jams = 0
         self._pose = self._solve_pose(np.array(self._length), pose)
@@ -129,6 +130,11 @@ class Plant:
     def set_targets(self, targets_mm) -> None:
         """Length setpoints for the on-device controller, clipped to the stroke."""
         self._targets = [float(min(max(t, lo), hi)) for t, lo, hi in zip(targets_mm, self._lo, self._hi)]
+
+    def set_controlled(self, controlled: bool) -> None:
+        """Run the on-device length controller (work modes with length control) or not (the
+        motors then get no drive, as in the measuring-only modes)."""
+        self._controlled = bool(controlled)
 
     def set_stopped(self, stopped: bool) -> None:
         """Force the drive to zero (the watchdog's action), or release it."""
@@ -156,7 +162,7 @@ class Plant:
         tau = self.params.motor_tau_s
         decay = math.exp(-h / tau)
         for _ in range(n):
-            if self._stopped:
+            if self._stopped or (drive is None and not self._controlled):
                 d = [0] * len(self._length)
             elif drive is not None:
                 d = [int(max(-127, min(127, v))) for v in drive]

@@ -185,3 +185,59 @@ def test_accelerometer_angle_variances_are_of_the_papers_order(rig):
     assert -6.0 < length_err.min() < -0.5 and 0.5 < length_err.max() < 4.0
     assert dev.plant.jams == 0
     assert math.isfinite(variances.sum())
+
+
+def test_work_modes_read_what_their_table_2_row_reads(rig):
+    for mode, imus_read, pots_read, moves in ((1, False, True, False), (2, True, False, False),
+                                               (3, False, True, True), (4, True, True, True)):
+        dev = EmulatedDevice(rig)
+        host = Host(dev)
+        host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=mode, watchdog_ms=0))
+        start = dev.plant.state.lengths_mm
+        host.send(m.SetTargets(length_um=tuple(int((v + 3.0) * 1000) for v in start)))
+        host.send(m.Start())
+        host.run(500_000)
+        samples = host.of(m.Sample)
+        assert all(any(s.imu) == imus_read and (s.state & 0x0F == 0x0F) == imus_read for s in samples), mode
+        assert all(any(s.pot) == pots_read for s in samples), mode
+        moved = np.abs(dev.plant.state.lengths_mm - start).max() > 1.0
+        assert moved == moves, mode
+        assert not host.of(m.Onboard)
+
+
+def test_onboard_results_of_modes_5_to_7_match_the_host_estimators(rig):
+    from hil.estimation.config import EstimatorConfig
+    from hil.estimation.pipeline import estimate_batch
+    from hil.trajectory import sine_trajectory
+
+    traj = sine_trajectory(rig, 2.0)
+    for mode, filt in ((0x5B, "complementary"), (0x6C, "kalman"), (7, None)):
+        dev = EmulatedDevice(rig)
+        host = Host(dev)
+        host.send(m.Configure(period_us=10_000, sensor_mask=0x1F, work_mode=mode, watchdog_ms=0))
+        host.send(m.Start())
+        t = 0
+        while t < 2_000_000:
+            host.send(m.SetTargets(length_um=tuple(int(v * 1000) for v in traj.lengths_at(t * 1e-6))), ack=False)
+            t += 20_000
+            host.run(t)
+        samples, onboard = host.of(m.Sample), host.of(m.Onboard)
+        assert [o.t_us for o in onboard] == [s.t_us for s in samples]
+        assert all(o.work_mode == mode and o.compute_us > 0 for o in onboard)
+        t_us = np.array([s.t_us for s in samples], dtype=np.int64)
+        imu = np.array([s.imu for s in samples]).reshape(-1, 4, 6)
+        pot = np.array([s.pot for s in samples])
+        if filt is None:  # row 7: Newton-Raphson on the potentiometer lengths
+            est = estimate_batch(rig, EstimatorConfig(), t_us, imu, pot)
+            host_pose = np.column_stack([est.nr_x_mm, est.nr_y_mm, est.nr_gamma_deg])
+            assert all(np.isnan(o.angle_deg).all() for o in onboard)
+        else:
+            est = estimate_batch(rig, EstimatorConfig(filter=filt, lls_leg_sets=((1, 3),)), t_us, imu)
+            np.testing.assert_allclose([o.angle_deg for o in onboard], est.angle_deg, atol=1e-3)
+            track = est.lls["lls_13"]
+            host_pose = np.column_stack([track.x_mm, track.y_mm, track.gamma_deg])
+        got = np.array([o.pose for o in onboard])
+        if mode == 0x5B:
+            assert np.isnan(got).all()  # row 5: angles only
+        else:
+            np.testing.assert_allclose(got, host_pose, atol=2e-2, rtol=1e-5)
