@@ -101,3 +101,23 @@ def test_adc_is_configured_for_avcc_and_125khz(make_board):
     admux, adcsra = session.board.read_data(0x7C), session.board.read_data(0x7A)
     assert admux & 0xC0 == 0x40  # REFS = AVCC
     assert adcsra & 0x87 == 0x87  # ADEN, prescaler 128
+
+
+def test_bus_traffic_and_its_400_khz_time_are_accounted_per_burst(make_board):
+    """Each IMU read is START, SLA+W, register, repeated START, SLA+R, 14 data bytes, STOP; the
+    400 kHz time the benchmark's correction uses is 9 bits per byte and 1 per condition."""
+    session = make_board()
+    before = session.board.i2c_timing()
+    frames = session.stream(mode=2, period_us=2000, duration_us=40_000, sensor_mask=0x0F)
+    after = session.board.i2c_timing()
+    bursts = sum(after.imu_reads) - sum(before.imu_reads)
+    assert bursts == 4 * len(session.of(m.Sample, frames)) > 0
+    assert after.starts - before.starts == 2 * bursts
+    assert after.stops - before.stops == bursts
+    assert after.bytes - before.bytes == 17 * bursts
+    real_us = after.real_bus_us - before.real_bus_us
+    assert real_us == pytest.approx(bursts * (17 * 9 + 3) * 2.5)
+    # simavr 1.6 clocks one bit per µs and makes SLA+W and the conditions instantaneous:
+    # register byte, SLA+R and 14 data bytes at 9 µs each, well under the real bus time
+    simulated_us = after.simulated_wait_us - before.simulated_wait_us
+    assert simulated_us == pytest.approx(bursts * 16 * 9, rel=0.02)
