@@ -26,6 +26,7 @@ order the rig lists its IMUs in. TOML layout (``save`` writes it, ``load`` reads
     initial_iterations = 20        # until the first converged sample (cold start from initial_guess)
     initial_guess = [230.0, 150.0, 45.0]   # x_mm, y_mm, gamma_deg (eq. 24)
     tol_mm = 1e-6
+    reuse_limit_mm = 1.0           # a pose warm-starts the next sample only if its length error is below
 """
 
 from __future__ import annotations
@@ -65,6 +66,7 @@ class EstimatorConfig:
     nr_initial_iterations: int = 20  # until the first converged sample, started from eq. (24)
     nr_initial_guess: tuple[float, float, float] = (230.0, 150.0, 45.0)
     nr_tol_mm: float = 1e-6
+    nr_reuse_limit_mm: float = 1.0  # a result with a larger length error is not the next guess
 
     def __post_init__(self):
         self.validate("<EstimatorConfig>")
@@ -99,6 +101,8 @@ class EstimatorConfig:
             fail("nr.initial_iterations", f"{self.nr_initial_iterations} not in 0..1000")
         if not self.nr_tol_mm > 0:
             fail("nr.tol_mm", "must be > 0")
+        if not self.nr_reuse_limit_mm > 0:
+            fail("nr.reuse_limit_mm", "must be > 0")
         if not (len(self.nr_initial_guess) == 3 and all(math.isfinite(v) for v in self.nr_initial_guess)):
             fail("nr.initial_guess", "need [x_mm, y_mm, gamma_deg]")
         if not 0 <= self.accel_min_g < 2:
@@ -140,6 +144,7 @@ class EstimatorConfig:
                 f"initial_iterations = {self.nr_initial_iterations}",
                 f"initial_guess = {arr(self.nr_initial_guess)}",
                 f"tol_mm = {self.nr_tol_mm!r}",
+                f"reuse_limit_mm = {self.nr_reuse_limit_mm!r}",
                 "",
             ]
         )
@@ -177,6 +182,7 @@ class EstimatorConfig:
             nr_initial_iterations=nr.integer("initial_iterations", lo=0, hi=1000, default=d.nr_initial_iterations),
             nr_initial_guess=vec(nr, "initial_guess", 3, d.nr_initial_guess),
             nr_tol_mm=nr.number("tol_mm", lo=0.0, lo_open=True, default=d.nr_tol_mm),
+            nr_reuse_limit_mm=nr.number("reuse_limit_mm", lo=0.0, lo_open=True, default=d.nr_reuse_limit_mm),
         )
         k._seen.add("q")
         if lls.has("leg_sets"):

@@ -125,14 +125,18 @@ def _body_imus(rig: Rig):
 def _nr_track_step(geom, config, guess, lengths, first, lengths_valid=True):
     """One warm-started NR sample shared by both forms; returns (pose, converged, steps, next guess).
 
-    Only a converged pose becomes the next guess, so one corrupt sample (an impossible
-    pot count, a non-converging step) cannot drag the track into another assembly mode.
+    The result becomes the next guess when it nearly closes the loops (length error
+    below ``nr_reuse_limit_mm``), so one corrupt sample (an impossible pot count, a
+    diverging step) cannot drag the track into another assembly mode, while a slowly
+    converging stretch near a singularity still keeps up with the motion.
     """
     if not lengths_valid:
         return (math.nan, math.nan, math.nan), False, 0, guess
     iterations = config.nr_initial_iterations if first else config.nr_iterations
-    pose, converged, steps = forward_nr_float(geom, lengths, guess, iterations, config.nr_tol_mm)
-    return pose, converged, steps, (pose if converged else guess)
+    pose, converged, steps, residual = forward_nr_float(
+        geom, lengths, guess, iterations, config.nr_tol_mm, with_residual=True
+    )
+    return pose, converged, steps, (pose if residual < config.nr_reuse_limit_mm else guess)
 
 
 def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=None) -> Estimates:

@@ -302,11 +302,14 @@ def forward_nr(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: fl
     return pose, done, steps
 
 
-def forward_nr_float(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM):
+def forward_nr_float(
+    geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM, with_residual: bool = False
+):
     """``forward_nr`` for one sample in plain floats (streaming; no per-sample numpy).
 
     Same terms (``_nr_terms``, ``_solve3``) and the same stopping rule as the array form.
-    Returns ((x, y, gamma), converged, iterations).
+    Returns ((x, y, gamma), converged, iterations), plus the max leg length error (mm) at
+    the returned pose if ``with_residual``.
     """
     x, y, g = float(guess[0]), float(guess[1]), float(guess[2])
     rho = (float(lengths[0]), float(lengths[1]), float(lengths[2]))
@@ -328,7 +331,10 @@ def forward_nr_float(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_
             break
         x, y, g = x - dx, y - dy, g - dg
         steps += 1
-    return (x, y, (g + math.pi) % (2.0 * math.pi) - math.pi), converged, steps
+    pose = (x, y, (g + math.pi) % (2.0 * math.pi) - math.pi)
+    if with_residual:
+        return pose, converged, steps, err
+    return pose, converged, steps
 
 
 def wrap_angle(angle):

@@ -151,3 +151,36 @@ def test_bench_kin_smoke(capsys):
     for key in ("lls_2_legs_poses_per_s", "lls_3_legs_poses_per_s", "nr_3_iterations_poses_per_s",
                 "all_modes_poses_per_s", "stream_chain_complementary_us", "stream_chain_kalman_us"):
         assert report["results"][key] > 0
+
+
+@pytest.mark.parametrize("filt", ["accel", "complementary", "kalman"])
+def test_batch_and_streaming_agree_on_a_recording_full_of_faults(rig, filt):
+    rng = np.random.default_rng(13)
+    rec = make_recording(rig, n=400, accel_noise_g=0.03, gyro_noise_dps=0.5, seed=14)
+    imu = rec["imu_raw"].astype(float)
+    t = rec["t_us"].copy()
+    pot = rec["pot_raw"].copy()
+    rows = rng.choice(np.arange(1, 400), 40, replace=False)
+    imu[rows[:8], rng.integers(0, 4, 8), :3] = 0  # dead accelerometers
+    imu[rows[8:14], rng.integers(0, 4, 6), rng.integers(0, 6, 6)] = np.nan  # NaN counts
+    imu[rows[14:20], 2, :3] = imu[rows[14:20], 0, :3]  # leg 3 parallel to leg 1
+    t[rows[20]:] += 1_500_000  # a gap
+    t[rows[21]] = t[rows[21] - 1]  # a repeated timestamp
+    pot[rows[22:26], 1] = 5000  # impossible pot counts
+    cfg = EstimatorConfig(filter=filt)
+    batch = estimate_batch(rig, cfg, t, imu, pot)
+    stream = run_streaming(rig, cfg, dict(rec, t_us=t, imu_raw=imu, pot_raw=pot))
+    assert [s.status for s in stream] == batch.status.tolist()
+    np.testing.assert_allclose([s.angle_deg for s in stream], batch.angle_deg, rtol=0, atol=1e-9)
+    for name, track in batch.lls.items():
+        np.testing.assert_allclose([s.lls[name][0] for s in stream], track.x_mm, rtol=0, atol=1e-9)
+        np.testing.assert_allclose([s.lls[name][1] for s in stream], track.y_mm, rtol=0, atol=1e-9)
+    np.testing.assert_allclose([s.nr[0] for s in stream], batch.nr_x_mm, rtol=0, atol=1e-9)
+    # Every fault is flagged on its sample, and the clean rest still gives poses.
+    flagged = batch.status != 0
+    assert flagged[rows[:14]].all() and flagged[rows[20:26]].all()
+    if filt == "accel":  # the filters smooth a few parallel readings away; raw angles do not
+        assert flagged[rows[14:20]].all()
+    clean = ~flagged
+    assert clean.sum() > (100 if filt == "accel" else 250), clean.sum()
+    assert np.all(np.isfinite(batch.lls["lls_123"].x_mm[clean]))
