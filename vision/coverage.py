@@ -94,20 +94,29 @@ def disc_image_ellipse(H, centre_mm, radius_mm):
 
     The image of a circle under a homography is a conic, C_img = H⁻ᵀ C_plane H⁻¹;
     its centre is the ellipse's area centroid (not the image of the disc centre,
-    which differs under perspective).
+    which differs under perspective). ``centre_mm`` (2,) or (n, 2) gives (2,), (2, 2)
+    or (n, 2), (n, 2, 2).
     """
-    cx, cy = float(centre_mm[0]), float(centre_mm[1])
+    c = np.asarray(centre_mm, dtype=float)
+    single = c.ndim == 1
+    c = c.reshape(-1, 2)
     r = float(radius_mm)
-    Cp = np.array([[1.0, 0.0, -cx], [0.0, 1.0, -cy], [-cx, -cy, cx * cx + cy * cy - r * r]])
+    n = len(c)
+    Cp = np.zeros((n, 3, 3))
+    Cp[:, 0, 0] = Cp[:, 1, 1] = 1.0
+    Cp[:, 0, 2] = Cp[:, 2, 0] = -c[:, 0]
+    Cp[:, 1, 2] = Cp[:, 2, 1] = -c[:, 1]
+    Cp[:, 2, 2] = c[:, 0] ** 2 + c[:, 1] ** 2 - r * r
     Hi = np.linalg.inv(H)
     C = Hi.T @ Cp @ Hi
-    A = C[:2, :2]
-    b = C[:2, 2]
-    if np.linalg.det(A) <= 0:
+    A = C[:, :2, :2]
+    b = C[:, :2, 2]
+    if np.any(np.linalg.det(A) <= 0):
         raise ValueError("disc does not image to an ellipse (camera plane cuts it)")
-    if A[0, 0] < 0:
-        C = -C
-        A, b = C[:2, :2], C[:2, 2]
-    centre = -np.linalg.solve(A, b)
-    k = float(centre @ A @ centre - C[2, 2])
-    return centre, A / k
+    sign = np.where(A[:, 0, 0] < 0, -1.0, 1.0)
+    C = C * sign[:, None, None]
+    A, b = C[:, :2, :2], C[:, :2, 2]
+    centre = -np.linalg.solve(A, b[..., None])[..., 0]
+    k = np.einsum("ni,nij,nj->n", centre, A, centre) - C[:, 2, 2]
+    Q = A / k[:, None, None]
+    return (centre[0], Q[0]) if single else (centre, Q)

@@ -170,14 +170,26 @@ class SyntheticCamera:
         shift = 4
         pts = [np.round((p - (c0, r0)) * (1 << shift)).astype(np.int32) for p in polys]
         cv2.fillPoly(mask, pts, 255, lineType=cv2.LINE_AA, shift=shift)
-        a = cv2.cvtColor(mask, cv2.COLOR_GRAY2BGR).astype(np.float32)
-        a *= 1.0 / 255.0
-        block = img[r0:r1, c0:c1]
-        # block ← block − a·(block − colour)
-        block -= cv2.multiply(cv2.subtract(block, tuple(float(c) for c in colour) + (0.0,)), a)
+        if cv2.countNonZero(mask) > 0.3 * mask.size:  # compact shape: blend the whole box
+            a = cv2.cvtColor(mask, cv2.COLOR_GRAY2BGR).astype(np.float32)
+            a *= 1.0 / 255.0
+            block = img[r0:r1, c0:c1]
+            block -= cv2.multiply(cv2.subtract(block, tuple(float(c) for c in colour) + (0.0,)), a)
+            if alpha_out is not None:
+                region = alpha_out[r0:r1, c0:c1]
+                np.maximum(region, a[..., 0], out=region)
+            return
+        # Only the covered pixels are blended: long diagonal links cover a few per cent of
+        # their bounding box.
+        rows, cols = np.nonzero(mask)
+        a = mask[rows, cols].astype(np.float32)[:, None] * (1.0 / 255.0)
+        rows += r0
+        cols += c0
+        px = img[rows, cols]
+        px -= a * (px - np.asarray(colour, np.float32))
+        img[rows, cols] = px
         if alpha_out is not None:
-            region = alpha_out[r0:r1, c0:c1]
-            np.maximum(region, a[..., 0], out=region)
+            alpha_out[rows, cols] = np.maximum(alpha_out[rows, cols], a[:, 0])
 
     def _plane_polygon_px(self, poly_mm, subdivide: int = 6):
         """Project a plane polygon, subdividing edges so lens distortion bends them."""
@@ -271,9 +283,7 @@ class SyntheticCamera:
         H = self.camera.plane_to_undistorted
         poses = np.asarray(pose_at(np.asarray(t_rel, dtype=float)), dtype=float).reshape(-1, 3)
         centres_mm = self.geometry.joints_mm(poses)[:, joint]
-        conics = [disc_image_ellipse(H, c, self.marker_radius_mm) for c in centres_mm]
-        c_u = np.array([c for c, _ in conics])
-        Q_u = np.array([q for _, q in conics])
+        c_u, Q_u = disc_image_ellipse(H, centres_mm, self.marker_radius_mm)
         # Local affine model of the distortion over the marker (its size is ≪ the image).
         Ji = np.linalg.inv(self.camera.distortion_jacobian(c_u))
         return self.camera.distort(c_u), np.swapaxes(Ji, 1, 2) @ Q_u @ Ji
@@ -410,7 +420,7 @@ class SyntheticCamera:
         offset = int(rng.integers(0, n // 16)) * 16  # aligned windows keep cv2 on its fast path
         noise = self._noise_bank[offset : offset + n].reshape(img.shape)
         sigma = cv2.LUT(cv2.convertScaleAbs(img), self._sigma_lut)
-        img += cv2.multiply(sigma, noise)
+        cv2.accumulateProduct(sigma, noise, img)  # img += sigma · noise in one pass
         return img
 
     def exact_calibration(self):
