@@ -94,7 +94,6 @@ class Plant:
     # The on-device controller updates the drive once per loop iteration; between updates the
     # motor model is solved exactly, so a substep only needs to bound slow or idle loops.
     max_substep_s = 0.005
-    block_guess_limit = 64  # samples per step_many call solved from one starting guess
     scalar_solve_limit = 16
 
     def __init__(self, rig, truth=None, rng: np.random.Generator | None = None,
@@ -157,7 +156,7 @@ class Plant:
         """Actuator ODE over dt_s in substeps (plain floats: three scalars per substep)."""
         if dt_s < 0:
             raise ValueError(f"plant step dt_s={dt_s} is negative")
-        n = max(1, math.ceil(dt_s / self.max_substep_s - 1e-9))
+        n = max(1, math.ceil(dt_s / self.max_substep_s - 0.25))  # a loop's jitter adds no substep
         h = dt_s / n
         tau = self.params.motor_tau_s
         decay = math.exp(-h / tau)
@@ -259,10 +258,11 @@ class Plant:
             for i in range(n):
                 guess = poses[i] = self._solve_pose(lengths[i], guess)
         else:
-            for start in range(0, n, self.block_guess_limit):
-                stop = min(n, start + self.block_guess_limit)
-                poses[start:stop] = self._solve_poses(lengths[start:stop], guess)
-                guess = poses[stop - 1]
+            # start every sample from the last pose extrapolated with its rate: NR then needs
+            # one or two steps instead of iterating the whole block from one stale guess
+            t_rel = (t - t[0] + dts[0])[:, None]
+            guesses = self._pose + self._pose_dot * t_rel
+            poses[:] = self._solve_poses(lengths, guesses)
         pd, pdd = self._pose_derivatives(poses, vel, acc)
         self._pose, self._pose_dot, self._pose_ddot = poses[-1].copy(), pd[-1].copy(), pdd[-1].copy()
         return PlantState(t_s=t, pose=poses, pose_dot=pd, pose_ddot=pdd, lengths_mm=lengths,
@@ -291,6 +291,13 @@ class Plant:
 
     def _solve_poses(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
         pose, converged, _ = self._kin.forward_nr(self.truth, lengths, np.broadcast_to(guess, lengths.shape), 20)
+        if not bool(np.all(converged)):
+            # far from every guess (a fast transient): retry those samples from their neighbours
+            pose = np.array(pose)
+            for i in np.flatnonzero(~np.asarray(converged)):
+                start = pose[i - 1] if i > 0 else np.asarray(guess).reshape(-1, 3)[0]
+                pose[i] = self._solve_pose(lengths[i], start)
+            converged = np.ones(len(lengths), dtype=bool)
         if not bool(np.all(converged)) or not np.all(np.isfinite(pose)):
             bad = int(np.flatnonzero(~np.asarray(converged))[0]) if not np.all(converged) else 0
             raise self._fk_failed(lengths[bad])
