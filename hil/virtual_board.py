@@ -172,6 +172,10 @@ class VirtualBoard:
             raise VirtualBoardError(f"imu_select must be 'ad0' or 'tca9548a', not {imu_select!r}")
         if not self.firmware.exists():
             raise VirtualBoardError(f"{self.firmware}: firmware not found; run `make build`")
+        header = self.firmware.read_bytes()[:20]
+        # ELF magic, and e_machine 83 (EM_AVR) at offset 18, little-endian
+        if header[:4] != b"\x7fELF" or len(header) < 20 or int.from_bytes(header[18:20], "little") != 83:
+            raise VirtualBoardError(f"{self.firmware}: not an AVR ELF image (build one with `make build`)")
         if slice_us <= 0:
             raise VirtualBoardError(f"slice_us must be positive, got {slice_us}")
         self.imu_select = imu_select

@@ -71,3 +71,15 @@ def test_firmware_uses_the_hosts_schema_hash(make_board):
     assert (info.proto_major, info.proto_minor, info.schema_hash) == (PROTO_MAJOR, PROTO_MINOR, SCHEMA_HASH)
     assert info.device_kind == 2  # the board's identification strap
     assert bytes(info.rig_id).rstrip(b"\0").decode() == "3rpr-paper"
+
+
+def test_virtual_board_refuses_a_file_that_is_not_an_avr_image(built, rig, tmp_path):
+    from hil.errors import HilError
+    from hil.virtual_board import VirtualBoard
+
+    bogus = tmp_path / "firmware.elf"
+    bogus.write_bytes(b"\x7fELF" + bytes(60))  # an ELF header for no machine
+    with pytest.raises(HilError, match="firmware.elf: not an AVR ELF image"):
+        VirtualBoard(rig, bogus)
+    with pytest.raises(HilError, match="missing.elf: firmware not found"):
+        VirtualBoard(rig, tmp_path / "missing.elf")
