@@ -178,13 +178,49 @@ class VideoReader:
             buf.close()
 
 
+def iter_mcap_frames(path, topic: str = "/camera/image") -> Iterator[tuple[float, bytes | None]]:
+    """(t_s, JPEG bytes) of the foxglove.CompressedImage messages of an MCAP recording.
+
+    The time is the message's own ``timestamp`` (the device clock for session
+    recordings); a message whose JSON or base64 is damaged yields None."""
+    import base64
+    import json
+
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    path = Path(path)
+    try:
+        fh = open(path, "rb")
+    except OSError as exc:
+        raise VisionError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    with fh:
+        try:
+            for _schema, _channel, message in make_reader(fh).iter_messages(topics=[topic]):
+                try:
+                    doc = json.loads(message.data)
+                    stamp = doc["timestamp"]
+                    t_s = int(stamp["sec"]) + int(stamp["nsec"]) * 1e-9
+                    data = base64.b64decode(doc["data"], validate=True)
+                except (ValueError, KeyError, TypeError):
+                    yield message.publish_time * 1e-9, None
+                    continue
+                yield t_s, data
+        except (McapError, ValueError, EOFError) as exc:
+            raise VisionError(f"{path}: not a readable MCAP file ({exc}); try `hil recover`") from None
+
+
 def iter_frames(frames, fps: float | None = None) -> Iterator[VideoFrame]:
     """Normalise the pipeline's frame inputs to :class:`VideoFrame`.
 
-    Accepts a video path, a :class:`VideoReader`, or an iterable of ``(t_s, image)``
+    Accepts a video path, an MCAP recording (its /camera/image frames), a
+    :class:`VideoReader`, or an iterable of ``(t_s, image)``
     where image is a BGR array, encoded JPEG/PNG bytes, or None (unreadable).
     """
     if isinstance(frames, (str, Path)):
+        if str(frames).lower().endswith(".mcap"):
+            yield from iter_frames(iter_mcap_frames(frames), fps=fps)
+            return
         yield from VideoReader(frames, fps=fps)
         return
     if isinstance(frames, VideoReader):

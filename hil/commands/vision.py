@@ -44,7 +44,7 @@ def register(subparsers) -> None:
     p.set_defaults(func=_calibrate)
 
     p = sub.add_parser("render", help="render a synthetic video of the rig with exact ground truth")
-    p.add_argument("out", help="video file to write (.mp4 for mp4v, .avi for MJPG)")
+    p.add_argument("out", help="file to write: .mp4 (mp4v), .avi (MJPG), or .mcap (CompressedImage + truth)")
     p.add_argument("--rig", required=True, help="rig file or name in rigs/")
     p.add_argument("--duration", type=float, default=5.0, help="seconds (default 5)")
     p.add_argument("--fps", type=float, help="frame rate (default: the rig camera's)")
@@ -126,8 +126,11 @@ def _track(args) -> int:
     # FFmpeg's own decoder log would interleave with the progress bar; damaged frames
     # are reported below, frame by frame.
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
-    reader = VideoReader(args.video, fps=args.fps)
-    total = reader.frame_count or None
+    if str(args.video).lower().endswith(".mcap"):
+        reader, total, source = args.video, None, "MCAP /camera/image"
+    else:
+        reader = VideoReader(args.video, fps=args.fps)
+        total, source = reader.frame_count or None, None
     counts = {"ok": 0, "degraded": 0, "invalid": 0, "unreadable": 0}
     start = time.perf_counter()
     show = not args.no_progress and not args.json
@@ -155,14 +158,14 @@ def _track(args) -> int:
                 counters=f"degraded {counts['degraded']}  invalid {counts['invalid']}  unreadable {counts['unreadable']}",
             )
 
-        poses = track(reader, rig, calibration, progress=on_frame)
+        poses = track(reader, rig, calibration, fps=args.fps, progress=on_frame)
     elapsed = time.perf_counter() - start
     poses.write_csv(args.out)
     summary = {
         "video": str(args.video),
         "frames": len(poses),
         "quality": poses.counts(),
-        "timestamps": reader.timestamp_source,
+        "timestamps": f"--fps {args.fps:g}" if args.fps else (source or reader.timestamp_source),
         "calibration": calibration.source,
         "elapsed_s": round(elapsed, 3),
         "fps": round(len(poses) / elapsed, 1) if elapsed > 0 else None,
@@ -333,9 +336,16 @@ def _render(args) -> int:
             elapsed = time.perf_counter() - start
             progress.update(task, completed=done, rate=done / elapsed if elapsed > 0 else 0.0)
 
-        render_video(camera, out, times, trajectory, fourcc=fourcc, fps=fps, progress=on_frame)
-    print(f"wrote {out} ({times.size} frames, {camera.camera.width_px}x{camera.camera.height_px}, {fourcc}, {fps:g} fps)")
-    print(f"wrote {out.name}.truth.json and {out.name}.timestamps.csv")
+        if out.suffix.lower() == ".mcap":
+            _render_mcap(camera, rig, out, times, trajectory, on_frame)
+        else:
+            render_video(camera, out, times, trajectory, fourcc=fourcc, fps=fps, progress=on_frame)
+    size = f"{camera.camera.width_px}x{camera.camera.height_px}"
+    if out.suffix.lower() == ".mcap":
+        print(f"wrote {out} ({times.size} frames, {size}, JPEG /camera/image + /camera/truth, {fps:g} fps)")
+    else:
+        print(f"wrote {out} ({times.size} frames, {size}, {fourcc}, {fps:g} fps)")
+        print(f"wrote {out.name}.truth.json and {out.name}.timestamps.csv")
     if args.checkerboard:
         cols, rows = _board(args.board)
         if args.board_origin_mm is None:
@@ -351,3 +361,25 @@ def _render(args) -> int:
             f"board origin {origin[0]:.1f} {origin[1]:.1f} mm)"
         )
     return 0
+
+
+def _render_mcap(camera, rig, out, times, trajectory, on_frame) -> None:
+    """Frames as foxglove.CompressedImage on /camera/image and their truth on /camera/truth,
+    as a session recording stores them (hil.recording schemas)."""
+    import base64
+
+    from hil.recording import Recorder
+
+    with Recorder(out) as rec:
+        rec.metadata("rig", {"toml": rig.source_text})
+        for i, t in enumerate(times):
+            jpeg, truth = camera.render_jpeg(lambda r, t=t: trajectory(t + np.asarray(r)), float(t))
+            t_us = int(round(t * 1e6))
+            stamp = {"sec": t_us // 1_000_000, "nsec": (t_us % 1_000_000) * 1000}
+            rec.write("/camera/image", {"timestamp": stamp, "frame_id": "camera",
+                                        "data": base64.b64encode(jpeg).decode(), "format": "jpeg"},
+                      t_us * 1000, t_us * 1000)
+            msg = truth.to_dict()
+            msg.update({"t_us": t_us, "frame": i})
+            rec.write("/camera/truth", msg, t_us * 1000, t_us * 1000)
+            on_frame(i + 1)

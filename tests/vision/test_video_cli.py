@@ -192,3 +192,30 @@ def test_calibrate_from_a_points_file_and_in_scale_mode(tmp_path, capsys):
     bad.write_text("u,v\n1,2\n")
     assert main(["vision", "calibrate", "--points", str(bad), "--out", str(out)]) == 2
     assert "bad.csv" in capsys.readouterr().err
+
+
+def test_render_to_mcap_and_track_the_recorded_frames(rig, tmp_path, capsys, pose_error):
+    from mcap.reader import make_reader
+
+    from vision.camera import CameraModel
+
+    out = tmp_path / "frames.mcap"
+    assert main(["vision", "render", str(out), "--rig", "planar_3rpr_paper", "--duration", "0.4", "--seed", "6",
+                 "--resolution", "800", "600", "--no-progress"]) == 0
+    with open(out, "rb") as fh:
+        truth = [json.loads(m.data) for _, _, m in make_reader(fh).iter_messages(topics=["/camera/truth"])]
+    assert len(truth) == 24
+    cal = tmp_path / "cal.json"
+    camera = CameraModel.from_rig(rig, width_px=800, height_px=600)
+    SyntheticCamera(rig, camera=camera).exact_calibration().save(cal)
+    capsys.readouterr()
+    poses_csv = tmp_path / "p.csv"
+    assert main(["vision", "track", str(out), "--rig", "planar_3rpr_paper", "--calibration", str(cal),
+                 "--out", str(poses_csv), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["timestamps"] == "MCAP /camera/image"
+    poses = read_pose_csv(poses_csv)
+    np.testing.assert_allclose(poses["t_s"], [t["t_us"] * 1e-6 for t in truth], atol=1e-9)
+    est = np.column_stack([poses["x_mm"], poses["y_mm"], poses["gamma_deg"]])
+    err = pose_error(est, np.array([[t["x_mm"], t["y_mm"], t["gamma_deg"]] for t in truth]))
+    assert np.all(poses["quality"] == "ok")
+    assert np.sqrt((err[:, :2] ** 2).mean()) < 0.1
