@@ -4,6 +4,7 @@
 #include <avr/eeprom.h>
 #include <avr/interrupt.h>
 #include <avr/io.h>
+#include <avr/wdt.h>
 #include <math.h>
 #include <stdbool.h>
 #include <string.h>
@@ -426,6 +427,10 @@ static uint8_t read_board_strap(void)
 
 int main(void)
 {
+    /* A watchdog reset leaves WDRF set and the watchdog running at its shortest timeout;
+     * clear both before the (slow) initialisation. */
+    MCUSR = 0;
+    wdt_disable();
     device_kind = read_board_strap();
     uint32_t boots = eeprom_read_dword(&eeprom_boot_count) + 1u;
     eeprom_write_dword(&eeprom_boot_count, boots);
@@ -442,8 +447,13 @@ int main(void)
     boot_id = mix32(boots ^ (clock_now_us() << 8) ^ ((uint32_t)ADCW << 20));
     run.last_rx_us = clock_now_us();
     send_log(1u, "boot");
+    /* Hardware watchdog: if the main loop ever stops (a firmware fault), the MCU resets and
+     * its pins float, which stops the motors; the link watchdog cannot act then. The longest
+     * loop iteration (row 7's first, 20-iteration Newton-Raphson) is ~40 ms. */
+    wdt_enable(WDTO_250MS);
 
     for (;;) {
+        wdt_reset();
         proto_frame_t frame;
         while (link_poll(&frame)) {
             handle_frame(&frame);

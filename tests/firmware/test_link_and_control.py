@@ -160,3 +160,14 @@ def test_watchdog_stops_the_actuators_when_the_host_goes_silent(make_board):
     # any valid frame feeds the watchdog again and the controller resumes
     frames = session.run_us(20_000)
     assert any(s.drive != (0, 0, 0) for s in session.of(m.Sample, frames))
+
+
+def test_hardware_watchdog_is_armed_and_the_loop_keeps_feeding_it(make_board):
+    session = make_board()
+    wdtcsr = session.board.read_data(0x60)
+    assert wdtcsr & 0x08  # WDE: a stalled main loop resets the MCU, which stops the motors
+    assert wdtcsr & 0x27 == 0x04  # WDP = 0100: 250 ms
+    for mode, mask in ((7, 0x10), (0x6C, 0x1F)):  # the longest loop iterations
+        session.stream(mode=mode, period_us=100, duration_us=300_000, sensor_mask=mask)
+    session.run_us(400_000)  # idle, longer than the timeout
+    assert [log.text for log in session.of(m.Log)] == [b"boot"]
