@@ -156,6 +156,10 @@ def search_frame(bgr: np.ndarray, cfg: DetectorConfig) -> list[Blob]:
         if any((b.u_px - blob.u_px) ** 2 + (b.v_px - blob.v_px) ** 2 < cfg.marker_radius_px**2 for b in blobs):
             continue
         blobs.append(blob)
+    # Most marker-like first (area nearest the nominal one): the labeller may look at
+    # only the first few when the frame is crowded.
+    nominal = math.pi * cfg.marker_radius_px**2
+    blobs.sort(key=lambda b: abs(math.log(b.area_px / nominal)))
     return blobs
 
 

@@ -38,7 +38,7 @@ class TrackerConfig:
     max_coast_s: float = 0.5  # after this long without a fix, re-acquire from scratch
     workspace_margin_mm: float = 10.0
     workspace_margin_deg: float = 10.0
-    max_acquire_candidates: int = 14
+    max_acquire_candidates: int = 20
 
 
 @dataclass(frozen=True)

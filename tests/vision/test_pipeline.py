@@ -144,3 +144,13 @@ def test_strong_lighting_gradient_and_a_reddish_white_balance_do_not_break_track
     assert poses.counts()["ok"] == 40
     err = pose_error(poses.pose, np.array([t.pose for t in truths]))
     assert np.sqrt((err[:, :2] ** 2).mean()) < 0.1
+
+
+def test_first_frame_acquisition_in_a_crowded_scene(rig):
+    cam = SyntheticCamera(rig, effects=Effects.realistic(n_distractors=40, link_label_distractor=True), seed=16)
+    dots = sum(kind == "dot" for kind, _ in cam.distractors)
+    assert dots >= 5
+    img, truth = cam.render((230.0, 158.0, 40.0), 0.0)
+    poses = track([(0.0, img)], rig, cam.exact_calibration())
+    assert poses.quality[0] == "ok"
+    np.testing.assert_allclose(poses.markers_px[0], truth.markers_px, atol=0.2)
