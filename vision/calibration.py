@@ -79,12 +79,24 @@ class Calibration:
         mm = np.asarray(plane_mm, dtype=float).reshape(-1, 2)
         if px.shape != mm.shape:
             raise CalibrationError(f"{source}: {len(px)} image points but {len(mm)} plane points")
-        if len(px) < 4:
-            raise CalibrationError(f"{source}: a homography needs at least 4 points, got {len(px)}")
+        if len(px) < 3:
+            raise CalibrationError(f"{source}: a calibration needs at least 3 points (4 for a homography), got {len(px)}")
         if not (np.all(np.isfinite(px)) and np.all(np.isfinite(mm))):
             raise CalibrationError(f"{source}: non-finite point coordinates")
         if image_size is None:
             image_size = (int(math.ceil(px[:, 0].max())) + 1, int(math.ceil(px[:, 1].max())) + 1)
+        if len(px) == 3:
+            # Three points (e.g. the base-joint markers) fix an affine map exactly: no
+            # perspective, no lens model, and no redundancy to report a residual from.
+            A = cv2.getAffineTransform(px.astype(np.float32), mm.astype(np.float32)).astype(float)
+            H = np.vstack([A, [0.0, 0.0, 1.0]])
+            if not np.all(np.isfinite(H)) or abs(np.linalg.det(A[:, :2])) < 1e-12:
+                raise CalibrationError(f"{source}: the 3 points are collinear; no calibration")
+            w = int(math.ceil(px[:, 0].max())) + 1 if image_size is None else image_size[0]
+            h = int(math.ceil(px[:, 1].max())) + 1 if image_size is None else image_size[1]
+            cal = cls("homography", H_mm_from_px=H, camera_matrix=np.eye(3), dist_coeffs=np.zeros(5),
+                      image_size=(int(w), int(h)), n_points=3, source=f"{source} (affine from 3 points)")
+            return cal._with_residuals(np.hypot(*(cal.px_to_mm(px) - mm).T))
         if camera_matrix is not None:
             K = np.asarray(camera_matrix, dtype=float)
             dist = np.zeros(5) if dist_coeffs is None else np.asarray(dist_coeffs, dtype=float).ravel()

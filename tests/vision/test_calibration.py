@@ -102,6 +102,18 @@ def test_bad_calibration_files_name_the_problem(tmp_path, content, message):
     assert str(path) in str(info.value)
 
 
-def test_too_few_points_are_refused():
-    with pytest.raises(CalibrationError, match="at least 4"):
-        Calibration.from_points([[0, 0], [1, 0], [0, 1]], [[0, 0], [1, 0], [0, 1]])
+def test_too_few_or_collinear_points_are_refused():
+    with pytest.raises(CalibrationError, match="at least 3"):
+        Calibration.from_points([[0, 0], [1, 0]], [[0, 0], [1, 0]])
+    with pytest.raises(CalibrationError, match="collinear"):
+        Calibration.from_points([[0, 0], [1, 1], [2, 2]], [[0, 0], [1, 0], [0, 1]])
+
+
+def test_three_base_joint_markers_give_the_affine_map_of_a_square_camera(rig):
+    # Table 1's base joints seen by a camera square to the plane: the map is affine.
+    cam = CameraModel.from_rig(rig, roll_deg=3.0)
+    base = rig.mechanism.base_joints_mm
+    cal = Calibration.from_points(cam.project_plane(base), base)
+    probe = np.array([[210.0, 150.0], [250.0, 200.0], [30.0, 280.0]])
+    np.testing.assert_allclose(cal.px_to_mm(cam.project_plane(probe)), probe, atol=1e-4)
+    assert "affine" in cal.source
