@@ -558,7 +558,6 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     from hil.estimation.config import EstimatorConfig
     from hil.evaluation.evaluated import EvaluatedSession
     from hil.evaluation.metrics import compute_metrics
-    from hil.evaluation.sampling import lost_samples_before, sampling_stats
     from hil.rig import loads_rig
 
     path = Path(path)
@@ -592,9 +591,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     if missing:
         notes.append(f"{missing} of {samples.t_us.size} samples have no ground truth nearby (excluded from statistics)")
 
-    all_seq, is_sample, is_truth = _frame_sequence(samples)
-    lost_before = lost_samples_before(all_seq, is_sample, is_truth)
-    sampling = sampling_stats(samples.t_us, lost_before, crc_errors=samples.counters.crc)
+    sampling = session_sampling(samples)
     period_s = (sampling.mean_period_us or 1e4) * 1e-6
     live = compare_live(recorded, run, config, samples)
     if live is not None:
@@ -624,6 +621,15 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
                                metrics=metrics, config_summary=summary, config_toml=config.to_toml(),
                                work_mode=work_mode, notes=list(notes))
     return ReplayResult(session, samples, gt, run, config, _log_times(recorded, samples), live, notes)
+
+
+def session_sampling(samples: DecodedSamples):
+    """Table 2 statistics of the decoded samples: rate, lost samples, CRC errors."""
+    from hil.evaluation.sampling import lost_samples_before, sampling_stats
+
+    all_seq, is_sample, is_truth = _frame_sequence(samples)
+    lost_before = lost_samples_before(all_seq, is_sample, is_truth, samples.t_us)
+    return sampling_stats(samples.t_us, lost_before, crc_errors=samples.counters.crc)
 
 
 def _frame_sequence(samples: DecodedSamples):

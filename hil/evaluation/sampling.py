@@ -37,7 +37,7 @@ def unwrap_seq(seq, modulus: int = SEQ_MODULUS) -> np.ndarray:
     return np.concatenate([[seq[0]], seq[0] + np.cumsum(steps)])
 
 
-def lost_samples_before(frame_seq, is_sample, is_truth=None) -> np.ndarray:
+def lost_samples_before(frame_seq, is_sample, is_truth=None, sample_t_us=None) -> np.ndarray:
     """How many SAMPLE frames were lost just before each received sample.
 
     `frame_seq`: sequence numbers of every accepted device frame in wire order (the device
@@ -47,7 +47,10 @@ def lost_samples_before(frame_seq, is_sample, is_truth=None) -> np.ndarray:
     An emulator sends each SIM_TRUTH right after its SAMPLE and other frames (ACK, PONG,
     STATUS) only between such pairs, so: if A is a SAMPLE the run starts with A's truth;
     if B is a SIM_TRUTH the run ends with B's sample; the rest of the run is whole pairs
-    (an odd frame left over is another kind). Returns an int64 array, one per sample.
+    (an odd frame left over is another kind). With `sample_t_us` (the received samples'
+    device times) the count between two samples is also capped by their time gap in
+    median sample periods, which tells a lost ACK or STATUS from a lost sample when
+    there is no truth frame to pair with. Returns an int64 array, one per sample.
     """
     seq_u = unwrap_seq(frame_seq)
     is_sample = np.asarray(is_sample, dtype=bool).ravel()
@@ -70,6 +73,13 @@ def lost_samples_before(frame_seq, is_sample, is_truth=None) -> np.ndarray:
     target = np.searchsorted(sample_pos, np.arange(1, seq_u.size), side="left")
     inside = target < sample_pos.size
     np.add.at(lost, target[inside], in_gap[inside])
+    if sample_t_us is not None and sample_pos.size > 2:
+        t = np.asarray(sample_t_us, dtype=np.int64).ravel()
+        dt = np.diff(t).astype(float)
+        period = float(np.median(dt))
+        if period > 0:
+            by_time = np.maximum(np.rint(dt / period) - 1, 0).astype(np.int64)
+            lost[1:] = np.minimum(lost[1:], by_time)
     return lost
 
 

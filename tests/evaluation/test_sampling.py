@@ -69,3 +69,14 @@ def test_unwrap_seq_is_monotonic_across_wrap():
 def test_short_session_has_no_rate():
     s = sampling_stats([5])
     assert s.rate_hz is None and s.samples == 1
+
+
+def test_sample_times_tell_a_lost_ack_from_a_lost_sample():
+    # S S A S S S with the ACK (seq 2) and the sample seq 4 lost; no truth frames
+    seq = np.array([0, 1, 3, 5])
+    is_sample = np.array([True, True, True, True])
+    period = 17286
+    t = np.array([0, 1, 2, 4]) * period  # the sample after seq 3 came two periods later
+    by_seq = lost_samples_before(seq, is_sample)
+    assert by_seq.tolist() == [0, 0, 1, 1]  # sequence numbers alone cannot tell the ACK
+    assert lost_samples_before(seq, is_sample, sample_t_us=t).tolist() == [0, 0, 0, 1]

@@ -7,32 +7,47 @@ import pytest
 
 from hil.emulator.device import EmulatorConfig
 from hil.emulator.faults import FaultConfig
-from hil.replay import read_recording, replay_session
+from hil.replay import ReplayError, decode_samples, read_recording, replay_session, session_sampling
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import trajectory_from_spec
 
 
-@pytest.fixture(scope="module")
-def corrupted_session(tmp_path_factory):
+def _record(out, sim_truth: bool):
     rig = resolve_rig("planar_3rpr_paper")
-    out = tmp_path_factory.mktemp("corrupt") / "corrupt.mcap"
+    emulator = EmulatorConfig(seed=2, sim_truth=sim_truth, faults=FaultConfig(tx_corrupt_rate=3e-4))
     SessionRunner(SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", 4.0, 2), out=Path(out),
-                                rate_hz=57.85, emulator=EmulatorConfig(seed=2, faults=FaultConfig(tx_corrupt_rate=3e-4)),
-                                emulator_speed=4.0, trajectory_spec="random"), progress=False).run()
+                                rate_hz=57.85, emulator=emulator, emulator_speed=4.0, trajectory_spec="random"),
+                  progress=False).run()
     return out
 
 
+@pytest.fixture(scope="module", params=[True, False], ids=["with-sim-truth", "hardware-like"])
+def corrupted_session(request, tmp_path_factory):
+    return _record(tmp_path_factory.mktemp("corrupt") / "corrupt.mcap", request.param), request.param
+
+
 def test_corruption_is_counted_and_lost_samples_do_not_bias_the_rate(corrupted_session):
-    result = replay_session(corrupted_session)
-    sampling = result.session.metrics["sampling"]
-    summary = read_recording(corrupted_session, with_frames=False).metadata["summary"]
-    live_decoder = json.loads(summary["link"])["decoder"]
-    device = json.loads(summary["device_status"])
+    path, _sim_truth = corrupted_session
+    rec = read_recording(path, with_frames=False)
+    sampling = session_sampling(decode_samples(rec.rx_bytes)).to_dict()
+    live_decoder = json.loads(rec.metadata["summary"]["link"])["decoder"]
+    device = json.loads(rec.metadata["summary"]["device_status"])
     # the bulk decoder over the recorded bytes sees exactly what the live decoder saw
     assert sampling["crc_errors"] == live_decoder["crc"] > 0
     # received + lost = what the device says it sent
     assert sampling["samples"] + sampling["lost"] == device["samples_sent"]
     assert sampling["lost"] > 0
     assert sampling["rate_hz"] == pytest.approx(57.85, rel=2e-3)
-    assert result.live_check["unmatched"] == 0
+
+
+def test_replay_of_a_corrupted_session(corrupted_session):
+    path, sim_truth = corrupted_session
+    if not sim_truth:
+        # a hardware-like recording has no truth of its own: replay says so and what to give
+        with pytest.raises(ReplayError, match="no simulation truth recorded"):
+            replay_session(path)
+        return
+    result = replay_session(path)
+    assert result.live_check["unmatched"] == 0 and result.live_check["max_abs_diff"] < 1e-9
+    assert result.session.metrics["sampling"]["crc_errors"] > 0
