@@ -121,8 +121,14 @@ def _track(args) -> int:
     from vision.pipeline import track
     from vision.video import VideoReader
 
+    from vision.errors import VisionError
+
     rig = resolve_rig(args.rig)
     calibration = _calibration_from_args(args)
+    try:  # fail before the work, not after it
+        Path(args.out).open("w").close()
+    except OSError as exc:
+        raise VisionError(f"{args.out}: cannot write the poses file: {exc.strerror or exc}") from None
     # FFmpeg's own decoder log would interleave with the progress bar; damaged frames
     # are reported below, frame by frame.
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
