@@ -226,6 +226,7 @@ class SessionRunner:
         self._estimators = None
         self._camera = None
         self._sending = True
+        self._stop_signal: int | None = None
         self.on_sample = on_sample
         rig = config.rig
         self._imu_topics = [f"/imu/{imu.name}" for imu in rig.imus]
@@ -291,21 +292,41 @@ class SessionRunner:
         cfg.out.parent.mkdir(parents=True, exist_ok=True)
         self.recorder = Recorder(cfg.out)
         self.stats.out = cfg.out
-        old_term = None
+        # Ctrl-C and SIGTERM only set a flag; the streaming loop stops at its next check, so no
+        # exception ever lands in the middle of writing a record.
+        previous = {}
         if threading.current_thread() is threading.main_thread():
-            def _on_term(signum, frame):
-                raise _Terminate()
-            old_term = signal.signal(signal.SIGTERM, _on_term)
+            def _on_signal(signum, frame):
+                self._stop_signal = signum
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous[sig] = signal.signal(sig, _on_signal)
         try:
             self._run_recorded()
+            self._check_signal()
         except (KeyboardInterrupt, _Terminate) as exc:
-            self.stats.error = "interrupted (SIGTERM)" if isinstance(exc, _Terminate) else "interrupted (Ctrl-C)"
+            sigterm = isinstance(exc, _Terminate) and exc.args and exc.args[0] == signal.SIGTERM
+            self.stats.error = "interrupted (SIGTERM)" if sigterm else "interrupted (Ctrl-C)"
+            self._stop_device_quietly()
             raise SessionInterrupted(f"session {self.stats.error}; recording kept: {cfg.out}") from None
         finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
             self._shutdown()
-            if old_term is not None:
-                signal.signal(signal.SIGTERM, old_term)
         return self.stats
+
+    def _stop_device_quietly(self) -> None:
+        """On an interruption: ask the device to stop streaming (and so its actuators)."""
+        if self.client is None or self.client.error is not None:
+            return
+        try:
+            self.client.stop()
+            self._record_command(None, m.Stop(), "acked")
+        except DeviceError:
+            pass
+
+    def _check_signal(self) -> None:
+        if self._stop_signal is not None:
+            raise _Terminate(self._stop_signal)
 
     def _shutdown(self) -> None:
         if self._camera is not None:
@@ -352,6 +373,7 @@ class SessionRunner:
             rec.write("/device/log", {"level": 2, "text": (
                 f"host: device reports rig id {info_rig_id(info)!r}, the session's rig is {cfg.rig.rig_id!r}")},
                 time.time_ns())
+        self._check_signal()
         self._start_streaming()
         self.client.start_heartbeat()
         try:
@@ -426,6 +448,7 @@ class SessionRunner:
                         f"no data from the device for {time.monotonic() - silent_since:.1f} s after "
                         f"{self.stats.samples} samples; the recording {cfg.out} holds everything up to now"
                     )
+                self._check_signal()
                 if self.client.reboot_suspected:
                     self._handle_reboot()
                 if live:

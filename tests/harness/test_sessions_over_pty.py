@@ -193,15 +193,18 @@ def test_hil_recover_restores_a_killed_sessions_file(tmp_path):
     assert sum(isinstance(f.msg, m.Sample) for f in frames) >= len(samples)
 
 
-def test_sigterm_finishes_and_renames_the_recording(tmp_path):
+@pytest.mark.parametrize("sig, name", [(signal.SIGTERM, "SIGTERM"), (signal.SIGINT, "Ctrl-C")])
+def test_sigterm_and_ctrl_c_finish_and_rename_the_recording(tmp_path, sig, name):
     out = tmp_path / "term.mcap"
     proc = _hil(*_run_args(out))
     _wait_for(Path(str(out) + ".part"), min_bytes=100_000)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(sig)
     _, err = proc.communicate(timeout=30)
-    assert proc.returncode == 2 and "interrupted (SIGTERM)" in err
+    assert proc.returncode == 2 and f"interrupted ({name})" in err
     assert out.exists() and not Path(str(out) + ".part").exists()
-    assert len(_topics(out)["/device/sample"]) > 100
+    topics = _topics(out)
+    assert len(topics["/device/sample"]) > 100
+    assert topics["/device/command"][-1]["name"] == "STOP"  # the device was told to stop
 
 
 def test_synthetic_camera_frames_are_recorded_on_the_device_clock(rig, tmp_path):
