@@ -308,11 +308,13 @@ class _CountingReader:
         return data
 
 
-def recover(source: str | os.PathLike[str], output: str | os.PathLike[str] | None = None) -> RecoverReport:
+def recover(source: str | os.PathLike[str], output: str | os.PathLike[str] | None = None,
+            progress=None) -> RecoverReport:
     """Salvage an interrupted recording: every schema, channel, metadata record and every message
     of each chunk that was written completely (its CRC checked), into a finished MCAP.
 
-    The output defaults to the source name without `.part`."""
+    The output defaults to the source name without `.part`. `progress(bytes_read, messages)`
+    is called as the file is read."""
     source = Path(source)
     if output is None:
         if not source.name.endswith(PART_SUFFIX):
@@ -354,6 +356,8 @@ def recover(source: str | os.PathLike[str], output: str | os.PathLike[str] | Non
                 elif isinstance(record, Footer):
                     report.stopped_by = "complete file (footer found)"
                 last_good = counting.position
+                if progress is not None:
+                    progress(last_good, len(items))
             if not report.stopped_by:
                 report.stopped_by = "end of file"
         except (McapError, ValueError, EOFError, OSError, KeyError) as exc:

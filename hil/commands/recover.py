@@ -15,7 +15,18 @@ def register(subparsers) -> None:
 
 
 def main(args) -> int:
-    report = recover(args.part, args.out)
+    from pathlib import Path
+
+    from rich.console import Console
+    from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TransferSpeedColumn
+
+    total = Path(args.part).stat().st_size if Path(args.part).is_file() else 0
+    with Progress(TextColumn("salvaging"), BarColumn(), DownloadColumn(), TransferSpeedColumn(),
+                  TextColumn("{task.fields[messages]} messages"), console=Console(stderr=True),
+                  transient=True) as bar:
+        task = bar.add_task("recover", total=total, messages=0)
+        report = recover(args.part, args.out,
+                         progress=lambda done, n: bar.update(task, completed=done, messages=n))
     print(f"recovered {report.output}: {report.messages} messages in {len(report.topics)} topics "
           f"from {report.chunks} complete chunks, {report.metadata} metadata records")
     print(f"  salvaged {report.bytes_salvaged} of {report.bytes_total} bytes; stopped at: {report.stopped_by}")
