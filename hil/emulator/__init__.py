@@ -14,8 +14,11 @@ they are given), shared by this Python emulator and the simavr virtual board:
 - `ByteFaults`, `FaultConfig` (faults.py): fault injection.
 
 The imperative parts: `EmulatedDevice` (device.py), the firmware's command handling around
-those models, behind the *device endpoint* interface; `PtyLink` (pty.py) puts any endpoint
-behind a real pseudo-terminal.
+those models (PING, GET_INFO, CONFIGURE, START/STOP, GET_STATUS, SET_TARGETS with ACK/NACK;
+the work modes of Table 2 with what each row reads and ONBOARD results for rows 5-7; the
+watchdog; SIM_TRUTH; the faults), behind the *device endpoint* interface; `PtyLink` (pty.py)
+puts any endpoint behind a real pseudo-terminal; `options.py` builds an `EmulatorConfig`
+from command-line flags.
 """
 
 from hil.emulator.device import EmulatedDevice, EmulatorConfig
