@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import base64
 import json
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -349,8 +350,9 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     """Optical ground truth from a video file or the recorded frames, on the device clock.
 
     The camera clock is mapped onto the device clock by cross-correlating the optical
-    platform rate with the platform gyro (`vision.timesync`), after a coarse offset that
-    lines up the starts of the two streams.
+    platform rate with the platform gyro (`vision.timesync`). `calibration` (pixels to
+    plane mm, `vision.calibration`) defaults to the rig's nominal camera, which is exact
+    for the synthetic camera; a real camera needs its own (`hil vision calibrate`).
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -373,14 +375,12 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
                   TextColumn("{task.fields[rate]:.0f} frames/s, lost {task.fields[lost]}"), TimeElapsedColumn(),
                   console=console, transient=True, disable=console is None) as progress:
         task = progress.add_task("frames", total=total, rate=0.0, lost=0)
-        import time as _time
-
-        start = _time.perf_counter()
+        start = time.perf_counter()
 
         def on_frame(_frame, result):
             counts[result.quality] = counts.get(result.quality, 0) + 1
             done = sum(counts.values())
-            progress.update(task, advance=1, rate=done / max(_time.perf_counter() - start, 1e-9),
+            progress.update(task, advance=1, rate=done / max(time.perf_counter() - start, 1e-9),
                             lost=counts.get("invalid", 0))
 
         pt = track(frames, rig, calibration, progress=on_frame)
@@ -552,7 +552,7 @@ def compare_live(recorded: RecordedMessages, run: EstimatorRun, config, samples:
 
 
 def replay_session(path, *, video=None, config_path=None, truth: str = "auto", label: str | None = None,
-                   console=None) -> ReplayResult:
+                   calibration_path=None, console=None) -> ReplayResult:
     """Decode, estimate, find ground truth and evaluate one recording."""
     from hil import __version__
     from hil.estimation.config import EstimatorConfig
@@ -580,8 +580,13 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     if truth in ("video", "frames"):
         if truth == "video" and video is None:
             raise ReplayError(f"{path}: --truth video needs --video")
+        calibration = None
+        if calibration_path is not None:
+            from vision.calibration import Calibration
+
+            calibration = Calibration.load(calibration_path)
         gt = optical_truth(recorded, rig, samples, video=video if truth == "video" else None,
-                           platform_rate_dps=run.rate_dps[:, 3], console=console)
+                           calibration=calibration, platform_rate_dps=run.rate_dps[:, 3], console=console)
     else:
         if sim is None:
             raise ReplayError(f"{path}: no simulation truth recorded (a hardware session); give --video or record camera frames")

@@ -7,7 +7,10 @@ from pathlib import Path
 
 def add_replay_arguments(p) -> None:
     p.add_argument("--config", type=Path, metavar="EST.toml",
-                   help="estimator configuration (default: the paper's values; `hil tune` writes one)")
+                   help="estimator configuration (`hil tune` writes one); default: the one the session "
+                        "ran with live, else the paper's values")
+    p.add_argument("--calibration", type=Path, metavar="CAL.json",
+                   help="camera calibration (hil vision calibrate); default: the rig's nominal camera")
     p.add_argument("--truth", choices=("auto", "video", "frames", "simulation"), default="auto",
                    help="ground-truth source; auto = video if given, else recorded frames, else simulation truth")
 
@@ -19,7 +22,7 @@ def run(args) -> int:
 
     console = Console(stderr=True)
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
-                            console=console)
+                            calibration_path=args.calibration, console=console)
     paths = write_replay_outputs(result, args.out)
     s = result.session
     origin = s.metrics["source"]["configuration"]["origin"]

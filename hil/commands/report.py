@@ -21,7 +21,8 @@ def run(args) -> int:
     videos += [None] * (len(args.sessions) - len(videos))
     evaluated = []
     for path, video in zip(args.sessions, videos):
-        result = replay_session(path, video=video, config_path=args.config, truth=args.truth, console=console)
+        result = replay_session(path, video=video, config_path=args.config, truth=args.truth,
+                                calibration_path=args.calibration, console=console)
         evaluated.append(result.session)
     paths = write_report(evaluated, args.out)
     print_headline(console, evaluated)

@@ -16,7 +16,8 @@ def run(args) -> int:
     from hil.tuning import tune_config
 
     console = Console(stderr=True)
-    result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth, console=console)
+    result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
+                            calibration_path=args.calibration, console=console)
     est = result.estimates.by_filter["accel"]
     console.print(f"fitting τ and Kalman Q, R per IMU to {result.session.ground_truth_kind} ground truth "
                   f"({result.session.t_s.size} samples, Levenberg-Marquardt)")

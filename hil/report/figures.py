@@ -12,7 +12,7 @@ import io
 import numpy as np
 from matplotlib.figure import Figure
 
-from hil.evaluation.errors import IMU_NAMES, angle_error_deg
+from hil.evaluation.errors import angle_error_deg
 from hil.evaluation.evaluated import EvaluatedSession
 from hil.evaluation.stats import WHISKER_HIGH_PCT, WHISKER_LOW_PCT
 
