@@ -201,5 +201,5 @@ def session_comparison(sessions: list[EvaluatedSession], methods: list[str]) -> 
         _boxes(ax, data, names, colours)
         ax.set_ylabel(label)
         ax.tick_params(axis="x", labelrotation=60, labelsize=6)
-    fig.subplots_adjust(left=0.06, right=0.99, top=0.96, bottom=0.36, wspace=0.28)
+    fig.subplots_adjust(left=0.06, right=0.99, top=0.96, bottom=0.27, wspace=0.28)
     return _png(fig)
