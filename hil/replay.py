@@ -521,12 +521,21 @@ def _log_times(recorded: RecordedMessages, samples: DecodedSamples) -> np.ndarra
     return base + (samples.t_us - samples.t_us[0]) * 1000
 
 
-def compare_live(recorded: RecordedMessages, run: EstimatorRun, config, samples: DecodedSamples) -> dict | None:
-    """Replayed values against /estimate/live, sample for sample (same filter as live)."""
-    if not recorded.live_estimates:
+def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, config, rig,
+                 samples: DecodedSamples) -> dict | None:
+    """Replayed values against /estimate/live, sample for sample, with the configuration
+    the live session used (re-estimated with it when replay was given another one)."""
+    if not recorded.live_estimates or live_config is None:
         return None
-    est = run.by_filter[config.filter]
-    nr_est = next(e for e in run.by_filter.values() if e.nr_x_mm is not None)
+    if live_config == config:
+        est = run.by_filter[config.filter]
+        nr_est = next(e for e in run.by_filter.values() if e.nr_x_mm is not None)
+    else:
+        from hil.estimation.pipeline import estimate_batch
+
+        est = nr_est = estimate_batch(rig, live_config, samples.t_us, samples.imu_raw.reshape(-1, len(rig.imus), 6),
+                                      samples.pot_raw)
+    config = live_config
     row_of = {int(t): i for i, t in enumerate(samples.t_us)}
     tracks = {name: np.column_stack([tr.x_mm, tr.y_mm, tr.gamma_deg]) for name, tr in est.lls.items()}
     tracks["nr"] = np.column_stack([nr_est.nr_x_mm, nr_est.nr_y_mm, nr_est.nr_gamma_deg])
@@ -565,11 +574,11 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     recorded = read_recording(path, with_frames=want_frames)
     rig = loads_rig(recorded.metadata["rig"]["toml"], f"{path} metadata rig")
     notes: list[str] = []
+    live_config = recorded_estimator_config(recorded)
     if config_path is not None:
         config = EstimatorConfig.load(config_path)
         origin = str(config_path)
     else:
-        live_config = recorded_estimator_config(recorded)
         config, origin = (live_config, "the recorded live configuration") if live_config else (EstimatorConfig(), "defaults (paper eqs. (23)-(24))")
     samples = decode_samples(recorded.rx_bytes, str(path))
     run = run_estimators(rig, config, samples)
@@ -598,7 +607,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
 
     sampling = session_sampling(samples)
     period_s = (sampling.mean_period_us or 1e4) * 1e-6
-    live = compare_live(recorded, run, config, samples)
+    live = compare_live(recorded, live_config, run, config, rig, samples)
     if live is not None:
         notes.append(f"live estimates ({live['filter']} filter): {live['compared']} compared, "
                      f"max |replayed − live| = {live['max_abs_diff']:.3g}")

@@ -82,3 +82,14 @@ def test_hil_report_and_tune_on_the_recording(emulated_session, tmp_path, capsys
 def test_missing_recording_is_a_clear_error(tmp_path, capsys):
     assert hil_main(["replay", str(tmp_path / "nope.mcap"), "--out", str(tmp_path)]) == 2
     assert "nope.mcap: no such recording" in capsys.readouterr().err
+
+
+def test_live_estimates_are_checked_with_the_live_configuration_whatever_replay_uses(emulated_session, tmp_path):
+    from hil.estimation.config import EstimatorConfig
+
+    other = tmp_path / "other.toml"
+    EstimatorConfig(filter="complementary", tau=(0.8, 0.8, 0.8, 0.8)).save(other)
+    result = replay_session(emulated_session, config_path=other)
+    assert result.session.metrics["source"]["configuration"]["origin"] == str(other)
+    assert result.live_check["filter"] == "kalman"  # the session's live filter
+    assert result.live_check["unmatched"] == 0 and result.live_check["max_abs_diff"] < 1e-9
