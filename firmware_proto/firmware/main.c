@@ -28,6 +28,7 @@
 #define SENSOR_MASK_POTS 0x10u
 #define STATE_WATCHDOG_STOPPED 0x10u
 #define STATE_OVERRAN 0x20u
+#define NACK_UNKNOWN_ID 1u /* NACK.reason values of messages.toml */
 #define NACK_BAD_LENGTH 2u
 #define NACK_BAD_VALUE 3u
 #define NACK_BUSY 4u
@@ -230,7 +231,7 @@ static void handle_frame(const proto_frame_t *frame)
     }
     default:
         /* a valid frame of a device-to-host message is not a command */
-        nack(frame, 1u);
+        nack(frame, NACK_UNKNOWN_ID);
         return;
     }
 }
