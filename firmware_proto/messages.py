@@ -18,7 +18,7 @@ PROTO_MAJOR = 1
 PROTO_MINOR = 0
 MAX_PAYLOAD = 128
 # CRC-32 of firmware_proto.schema.Schema.canonical(); INFO carries the device's.
-SCHEMA_HASH = 0x07301a42
+SCHEMA_HASH = 0x5b0be2a6
 
 
 _PING = struct.Struct("<I")
@@ -252,7 +252,7 @@ _START_FRAME = struct.Struct("<BBHH")
 
 @dataclass(slots=True)
 class Start:
-    """Start streaming SAMPLE at the configured period. (h2d, id 0x06, 0-byte payload)"""
+    """Start streaming SAMPLE (or SAMPLE_POTS) at the configured period. (h2d, id 0x06, 0-byte payload)"""
 
     MSG_ID: ClassVar[int] = 0x06
     NAME: ClassVar[str] = "START"
@@ -390,6 +390,54 @@ class Sample:
         payload length raises struct.error or ProtocolError."""
         v = _SAMPLE_FRAME.unpack(raw)
         return _new_frame(Frame, (cls(v[3], v[4:28], v[28:31], v[31:34], v[34]), v[2], v[1]))
+
+
+_SAMPLE_POTS = struct.Struct("<I3H3bB")
+_SAMPLE_POTS_FRAME = struct.Struct("<BBHI3H3bBH")
+
+
+@dataclass(slots=True)
+class SamplePots:
+    """Sent instead of SAMPLE when the configured sensor mask and work mode read no IMU (Table 2 rows 1, 3 and 7): the same sample without the 48 bytes of IMU registers. (d2h, id 0x13, 14-byte payload)"""
+
+    t_us: int = 0  # u32: as SAMPLE.t_us
+    pot: tuple[int, ...] = (0,) * 3  # u16[3]: as SAMPLE.pot
+    drive: tuple[int, ...] = (0,) * 3  # i8[3]: as SAMPLE.drive
+    state: int = 0  # u8: as SAMPLE.state; bits 0-3 (IMU valid) are always clear
+
+    MSG_ID: ClassVar[int] = 0x13
+    NAME: ClassVar[str] = "SAMPLE_POTS"
+    DIR: ClassVar[str] = "d2h"
+    PAYLOAD_MIN: ClassVar[int] = 14
+    PAYLOAD_MAX: ClassVar[int] = 14
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _SAMPLE_POTS  # the fixed-size fields
+    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("pot", "u16[3]", 3), ("drive", "i8[3]", 3), ("state", "u8", 1), )
+
+    def encode_payload(self) -> bytes:
+        try:
+            return _SAMPLE_POTS.pack(self.t_us, *self.pot, *self.drive, self.state)
+        except (struct.error, TypeError, ValueError) as exc:
+            raise encode_error(self, exc) from None
+
+    @classmethod
+    def decode_payload(cls, data: bytes) -> SamplePots:
+        if len(data) != 14:
+            raise ProtocolError(f"SAMPLE_POTS payload is {len(data)} bytes, expected 14")
+        v = _SAMPLE_POTS.unpack(data)
+        return cls(v[0], v[1:4], v[4:7], v[7])
+
+    @classmethod
+    def from_flat(cls, v: tuple) -> SamplePots:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1:4], v[4:7], v[7])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
+        v = _SAMPLE_POTS_FRAME.unpack(raw)
+        return _new_frame(Frame, (cls(v[3], v[4:7], v[7:10], v[10]), v[2], v[1]))
 
 
 _SET_TARGETS = struct.Struct("<3I")
@@ -720,6 +768,6 @@ class SimTruth:
         return _new_frame(Frame, (cls(v[3], v[4:7], v[7:10], v[10:14]), v[2], v[1]))
 
 
-MESSAGES: tuple[type, ...] = (Ping, Pong, GetInfo, Info, Configure, Start, Stop, GetStatus, Sample, SetTargets, Status, Ack, Nack, Log, Onboard, SimTruth,)
+MESSAGES: tuple[type, ...] = (Ping, Pong, GetInfo, Info, Configure, Start, Stop, GetStatus, Sample, SamplePots, SetTargets, Status, Ack, Nack, Log, Onboard, SimTruth,)
 BY_ID: dict[int, type] = {cls.MSG_ID: cls for cls in MESSAGES}
 BY_NAME: dict[str, type] = {cls.NAME: cls for cls in MESSAGES}

@@ -70,6 +70,8 @@ def frame_cases():
     yield "sample", sample, 7, 0
     yield "sample_all_zero", m.Sample(), 0, 0
     yield "sample_seq_wraps", sample, 0xFFFF, 0
+    yield "sample_pots", m.SamplePots(t_us=123456789, pot=(0, 512, 1023), drive=(0, 127, -127), state=0x30), 19, 0
+    yield "sample_pots_all_zero", m.SamplePots(), 0, 0
     yield "set_targets", m.SetTargets(length_um=(450000, 500000, 550000)), 8, FLAG_ACK_REQUESTED
     yield "status", m.Status(
         uptime_us=3_000_000_000, rx_crc_errors=1, rx_framing_errors=2, tx_frames_skipped=3, loop_overruns=4,
@@ -92,7 +94,7 @@ def frame_cases():
     yield "sim_truth", m.SimTruth(
         t_us=2000, pose=(100.0, 50.0, -10.0), length_mm=(400.0, 425.5, 450.25), angle_deg=(60.0, 120.0, -90.0, -10.0)
     ), 18, 0
-    for cls in (m.Ping, m.Pong, m.Info, m.Configure, m.Sample, m.SetTargets, m.Status, m.Ack, m.Nack, m.Log):
+    for cls in (m.Ping, m.Pong, m.Info, m.Configure, m.Sample, m.SamplePots, m.SetTargets, m.Status, m.Ack, m.Nack, m.Log):
         yield f"{cls.NAME.lower()}_all_ff", _ff(cls), 0xFFFF, FLAG_ACK_REQUESTED
 
 

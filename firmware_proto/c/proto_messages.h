@@ -14,7 +14,7 @@
 
 #define PROTO_MAJOR 1u
 #define PROTO_MINOR 0u
-#define PROTO_SCHEMA_HASH 0x07301a42UL
+#define PROTO_SCHEMA_HASH 0x5b0be2a6UL
 #define PROTO_MAX_PAYLOAD 128u
 
 #define PROTO_ID_PING 0x01u
@@ -26,6 +26,7 @@
 #define PROTO_ID_STOP 0x07u
 #define PROTO_ID_GET_STATUS 0x08u
 #define PROTO_ID_SAMPLE 0x10u
+#define PROTO_ID_SAMPLE_POTS 0x13u
 #define PROTO_ID_SET_TARGETS 0x11u
 #define PROTO_ID_STATUS 0x12u
 #define PROTO_ID_ACK 0x20u
@@ -210,7 +211,7 @@ static inline int proto_configure_decode(proto_configure_t *m, const uint8_t *p,
     return 1;
 }
 
-/* START (h2d, id 0x06): Start streaming SAMPLE at the configured period. */
+/* START (h2d, id 0x06): Start streaming SAMPLE (or SAMPLE_POTS) at the configured period. */
 #define PROTO_START_PAYLOAD_MIN 0u
 #define PROTO_START_PAYLOAD_MAX 0u
 typedef struct {
@@ -322,6 +323,45 @@ static inline int proto_sample_decode(proto_sample_t *m, const uint8_t *p, uint8
         m->drive[i] = (int8_t)p[58 + 1 * i];
     }
     m->state = p[61];
+    return 1;
+}
+
+/* SAMPLE_POTS (d2h, id 0x13): Sent instead of SAMPLE when the configured sensor mask and work mode read no IMU (Table 2 rows 1, 3 and 7): the same sample without the 48 bytes of IMU registers. */
+#define PROTO_SAMPLE_POTS_PAYLOAD_MIN 14u
+#define PROTO_SAMPLE_POTS_PAYLOAD_MAX 14u
+typedef struct {
+    uint32_t t_us; /* as SAMPLE.t_us */
+    uint16_t pot[3]; /* as SAMPLE.pot */
+    int8_t drive[3]; /* as SAMPLE.drive */
+    uint8_t state; /* as SAMPLE.state; bits 0-3 (IMU valid) are always clear */
+} proto_sample_pots_t;
+
+/* Writes the payload into p (room for PROTO_SAMPLE_POTS_PAYLOAD_MAX bytes); returns its length. */
+static inline uint8_t proto_sample_pots_encode(const proto_sample_pots_t *m, uint8_t *p)
+{
+    proto_put_u32(p + 0, m->t_us);
+    for (uint8_t i = 0; i < 3u; i++) {
+        proto_put_u16(p + 4 + 2 * i, m->pot[i]);
+    }
+    for (uint8_t i = 0; i < 3u; i++) {
+        p[10 + 1 * i] = (uint8_t)m->drive[i];
+    }
+    p[13] = m->state;
+    return 14u;
+}
+
+/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if len is wrong. */
+static inline int proto_sample_pots_decode(proto_sample_pots_t *m, const uint8_t *p, uint8_t len)
+{
+    if (len != 14u) return 0;
+    m->t_us = proto_get_u32(p + 0);
+    for (uint8_t i = 0; i < 3u; i++) {
+        m->pot[i] = proto_get_u16(p + 4 + 2 * i);
+    }
+    for (uint8_t i = 0; i < 3u; i++) {
+        m->drive[i] = (int8_t)p[10 + 1 * i];
+    }
+    m->state = p[13];
     return 1;
 }
 
@@ -573,6 +613,7 @@ static inline int proto_payload_check(uint8_t id, uint8_t len)
     case PROTO_ID_STOP: return len == 0u;
     case PROTO_ID_GET_STATUS: return len == 0u;
     case PROTO_ID_SAMPLE: return len == 62u;
+    case PROTO_ID_SAMPLE_POTS: return len == 14u;
     case PROTO_ID_SET_TARGETS: return len == 12u;
     case PROTO_ID_STATUS: return len == 32u;
     case PROTO_ID_ACK: return len == 3u;

@@ -24,6 +24,7 @@ static inline const char *proto_msg_name(uint8_t id)
     case PROTO_ID_STOP: return "STOP";
     case PROTO_ID_GET_STATUS: return "GET_STATUS";
     case PROTO_ID_SAMPLE: return "SAMPLE";
+    case PROTO_ID_SAMPLE_POTS: return "SAMPLE_POTS";
     case PROTO_ID_SET_TARGETS: return "SET_TARGETS";
     case PROTO_ID_STATUS: return "STATUS";
     case PROTO_ID_ACK: return "ACK";
@@ -47,6 +48,7 @@ static inline int proto_msg_id(const char *name)
     if (strcmp(name, "STOP") == 0) return PROTO_ID_STOP;
     if (strcmp(name, "GET_STATUS") == 0) return PROTO_ID_GET_STATUS;
     if (strcmp(name, "SAMPLE") == 0) return PROTO_ID_SAMPLE;
+    if (strcmp(name, "SAMPLE_POTS") == 0) return PROTO_ID_SAMPLE_POTS;
     if (strcmp(name, "SET_TARGETS") == 0) return PROTO_ID_SET_TARGETS;
     if (strcmp(name, "STATUS") == 0) return PROTO_ID_STATUS;
     if (strcmp(name, "ACK") == 0) return PROTO_ID_ACK;
@@ -71,6 +73,7 @@ static inline const char *proto_flat_layout(uint8_t id)
     case PROTO_ID_STOP: return "";
     case PROTO_ID_GET_STATUS: return "";
     case PROTO_ID_SAMPLE: return "IhhhhhhhhhhhhhhhhhhhhhhhhHHHbbbB";
+    case PROTO_ID_SAMPLE_POTS: return "IHHHbbbB";
     case PROTO_ID_SET_TARGETS: return "III";
     case PROTO_ID_STATUS: return "IIIIIIII";
     case PROTO_ID_ACK: return "BH";
@@ -150,6 +153,15 @@ static inline int proto_flat_decode(uint8_t id, const uint8_t *payload, uint8_t 
         if (!proto_sample_decode(&m, payload, len)) return -1;
         v[n++] = (double)m.t_us;
         for (int i = 0; i < 24; i++) v[n++] = (double)m.imu[i];
+        for (int i = 0; i < 3; i++) v[n++] = (double)m.pot[i];
+        for (int i = 0; i < 3; i++) v[n++] = (double)m.drive[i];
+        v[n++] = (double)m.state;
+        return n;
+    }
+    case PROTO_ID_SAMPLE_POTS: {
+        proto_sample_pots_t m;
+        if (!proto_sample_pots_decode(&m, payload, len)) return -1;
+        v[n++] = (double)m.t_us;
         for (int i = 0; i < 3; i++) v[n++] = (double)m.pot[i];
         for (int i = 0; i < 3; i++) v[n++] = (double)m.drive[i];
         v[n++] = (double)m.state;
@@ -325,6 +337,20 @@ static inline int proto_flat_encode(uint8_t id, const double *v, int n, uint8_t 
         m.state = (uint8_t)v[k++];
         if (k != n) return -1;
         return proto_sample_encode(&m, p);
+    }
+    case PROTO_ID_SAMPLE_POTS: {
+        proto_sample_pots_t m;
+        memset(&m, 0, sizeof m);
+        if (k + 1 > n) return -1;
+        m.t_us = (uint32_t)v[k++];
+        if (k + 3 > n) return -1;
+        for (int i = 0; i < 3; i++) m.pot[i] = (uint16_t)v[k++];
+        if (k + 3 > n) return -1;
+        for (int i = 0; i < 3; i++) m.drive[i] = (int8_t)v[k++];
+        if (k + 1 > n) return -1;
+        m.state = (uint8_t)v[k++];
+        if (k != n) return -1;
+        return proto_sample_pots_encode(&m, p);
     }
     case PROTO_ID_SET_TARGETS: {
         proto_set_targets_t m;
