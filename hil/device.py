@@ -120,6 +120,7 @@ class DeviceClient:
         self._reader: threading.Thread | None = None
         self._heartbeat: threading.Thread | None = None
         self._reboot_suspected = threading.Event()
+        self._closed = False
 
     # --- lifecycle -------------------------------------------------------------------
 
@@ -156,12 +157,19 @@ class DeviceClient:
             self._heartbeat.start()
 
     def close(self) -> None:
+        # The heartbeat may be inside send(), even waiting for room in a full port buffer: it is
+        # stopped and joined first, and the port is closed under the send lock, so no write ever
+        # meets a port closing under it (pyserial then fails with TypeError on the dropped fd).
         self._stop.set()
-        if self.transport is not None:
-            self.transport.close()
-        for t in (self._reader, self._heartbeat):
-            if t is not None and t is not threading.current_thread():
-                t.join(timeout=2.0)
+        me = threading.current_thread()
+        if self._heartbeat is not None and self._heartbeat is not me:
+            self._heartbeat.join(timeout=5.0)
+        with self._send_lock:
+            self._closed = True
+            if self.transport is not None:
+                self.transport.close()
+        if self._reader is not None and self._reader is not me:
+            self._reader.join(timeout=2.0)
 
     def __enter__(self) -> DeviceClient:
         return self
@@ -176,6 +184,9 @@ class DeviceClient:
         if self.error is not None:
             raise DeviceDisconnected(str(self.error))
         with self._send_lock:
+            if self._closed or self.transport is None:
+                state = "closed" if self._closed else "not open"
+                raise DeviceError(f"{self.port}: cannot send {msg.NAME}: the client is {state}")
             seq = self._tx_seq
             self._tx_seq = (seq + 1) & 0xFFFF
             frame = encode_frame(msg, seq, flags)
