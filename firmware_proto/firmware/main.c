@@ -1,6 +1,6 @@
 /* Bench firmware for the Arduino Mega 2560: samples the leg potentiometers and four
  * MPU-9250s at the configured period, runs the length controller and the work of the
- * configured Table 2 row, and streams SAMPLE (+ ONBOARD) frames over UART0. */
+ * configured Table 2 row, and streams SAMPLE or SAMPLE_POTS (+ ONBOARD) frames over UART0. */
 #include <avr/eeprom.h>
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -25,6 +25,7 @@
 #define FW_VERSION_MINOR 1u
 #define FW_VERSION_PATCH 0u
 #define MIN_PERIOD_US 100u
+#define SENSOR_MASK_IMUS 0x0Fu
 #define SENSOR_MASK_POTS 0x10u
 #define STATE_WATCHDOG_STOPPED 0x10u
 #define STATE_OVERRAN 0x20u
@@ -262,6 +263,13 @@ static uint32_t mix32(uint32_t h)
     return h;
 }
 
+/* A stream whose samples read no IMU sends SAMPLE_POTS: 48 bytes shorter, so rows 1, 3
+ * and 7 are not bound by the 1 Mbaud link (PROTOCOL.md section 7). Fixed per CONFIGURE. */
+static bool sends_sample_pots(void)
+{
+    return !work_mode_reads_imus(config.work_mode) || (config.sensor_mask & SENSOR_MASK_IMUS) == 0u;
+}
+
 static void sample(uint32_t t_us, bool overran)
 {
     proto_sample_t s;
@@ -382,7 +390,18 @@ static void sample(uint32_t t_us, bool overran)
     run.have_previous = true;
 
     uint8_t *payload = link_payload();
-    if (link_finish(PROTO_ID_SAMPLE, proto_sample_encode(&s, payload))) {
+    bool sent;
+    if (sends_sample_pots()) {
+        proto_sample_pots_t p;
+        p.t_us = s.t_us;
+        memcpy(p.pot, s.pot, sizeof p.pot);
+        memcpy(p.drive, s.drive, sizeof p.drive);
+        p.state = s.state;
+        sent = link_finish(PROTO_ID_SAMPLE_POTS, proto_sample_pots_encode(&p, payload));
+    } else {
+        sent = link_finish(PROTO_ID_SAMPLE, proto_sample_encode(&s, payload));
+    }
+    if (sent) {
         counters.samples_sent++;
     }
     if (send_onboard) {
@@ -402,9 +421,11 @@ static void schedule(void)
     }
     /* A sample waits for room for its frames instead of being dropped: a loop
      * bound by the 1 Mbaud link then slows down and reports overruns. */
-    uint16_t needed = work_mode_sends_onboard(config.work_mode)
-                          ? (uint16_t)(LINK_WIRE_SIZE(PROTO_SAMPLE_PAYLOAD_MAX) + LINK_WIRE_SIZE(PROTO_ONBOARD_PAYLOAD_MAX))
-                          : (uint16_t)LINK_WIRE_SIZE(PROTO_SAMPLE_PAYLOAD_MAX);
+    uint16_t needed = sends_sample_pots() ? (uint16_t)LINK_WIRE_SIZE(PROTO_SAMPLE_POTS_PAYLOAD_MAX)
+                                          : (uint16_t)LINK_WIRE_SIZE(PROTO_SAMPLE_PAYLOAD_MAX);
+    if (work_mode_sends_onboard(config.work_mode)) {
+        needed = (uint16_t)(needed + LINK_WIRE_SIZE(PROTO_ONBOARD_PAYLOAD_MAX));
+    }
     if (uart0_tx_free() < needed) {
         return;
     }

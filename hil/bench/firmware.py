@@ -3,8 +3,8 @@
 For each work mode (row of Table 2) the firmware is configured to sample as fast as it can
 (period = INFO.min_period_us, so every sample starts as soon as the previous one is done),
 runs for at least `--samples` samples, and the rate is 1 / mean time between consecutive
-samples from the device's own timestamps (SAMPLE.t_us), as the paper measured it over 1000
-measurements. The CPU is simulated cycle by cycle, so the rate is the firmware's, not the
+samples from the device's own timestamps (SAMPLE.t_us, or SAMPLE_POTS.t_us in the rows that
+read no IMU), as the paper measured it over 1000 measurements. The CPU is simulated cycle by cycle, so the rate is the firmware's, not the
 host's; wall-clock speed only changes how long the benchmark takes.
 
 Bus correction: simavr 1.6 ignores TWBR and clocks every I2C bit in 1 µs, while the firmware
@@ -64,12 +64,15 @@ class ModeRate:
     bus_corrected_rate_hz: float
     i2c_extra_us_per_sample: float
     overruns_flagged: int
+    sample_message: str  # SAMPLE, or SAMPLE_POTS in rows that read no IMU
 
 
 def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
-    """Run one work mode on a fresh virtual board until `samples` + 1 SAMPLE frames arrived."""
+    """Run one work mode on a fresh virtual board until `samples` + 1 samples (SAMPLE or
+    SAMPLE_POTS frames) arrived."""
     from firmware_proto import StreamDecoder, encode_frame
     from firmware_proto import messages as m
+    from firmware_proto.samples import is_sample
     from hil.virtual_board import VirtualBoard
 
     board = VirtualBoard(rig, firmware, seed=seed)
@@ -89,6 +92,7 @@ def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
             seq += 1
         t_us: list[int] = []
         overruns = 0
+        kinds: set[str] = set()
         window_start = None
         step_us = 20_000.0
         while len(t_us) < samples + 1:
@@ -96,13 +100,16 @@ def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
                 msg = frame.msg
                 if isinstance(msg, m.Info) and msg.min_period_us != min_period:
                     raise RuntimeError(f"firmware min_period_us {msg.min_period_us}, expected {min_period}")
-                if isinstance(msg, m.Sample) and len(t_us) <= samples:
+                if is_sample(msg) and len(t_us) <= samples:
                     if window_start is None:
                         window_start = board.i2c_timing()
                     t_us.append(msg.t_us)
+                    kinds.add(msg.NAME)
                     overruns += bool(msg.state & 0x20)
             if not t_us and board.now_us > BOOT_US + 1e6:
-                raise RuntimeError(f"work mode {mode:#x}: no SAMPLE within 1 s of START")
+                raise RuntimeError(f"work mode {mode:#x}: no sample within 1 s of START")
+        if len(kinds) != 1:
+            raise RuntimeError(f"work mode {mode:#x}: mixed sample messages {sorted(kinds)}")
         window_end = board.i2c_timing()
         intervals = np.diff(np.asarray(t_us, dtype=np.int64)) & 0xFFFFFFFF
         mean_us = float(np.mean(intervals))
@@ -115,7 +122,7 @@ def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
             mode=MODE_NAMES[mode], work=MODE_WORK[mode], samples=len(intervals),
             rate_hz=1e6 / mean_us, paper_rate_hz=PAPER_RATE_HZ[mode],
             bus_corrected_rate_hz=1e6 / (mean_us + extra_us), i2c_extra_us_per_sample=extra_us,
-            overruns_flagged=overruns,
+            overruns_flagged=overruns, sample_message=kinds.pop(),
         )
     finally:
         board.close()
@@ -129,6 +136,7 @@ def median_rates(runs: list[ModeRate]) -> ModeRate:
         bus_corrected_rate_hz=statistics.median(r.bus_corrected_rate_hz for r in runs),
         i2c_extra_us_per_sample=statistics.median(r.i2c_extra_us_per_sample for r in runs),
         overruns_flagged=int(statistics.median(r.overruns_flagged for r in runs)),
+        sample_message=first.sample_message,
     )
 
 
@@ -179,11 +187,11 @@ def run(args) -> int:
         }, indent=2))
         return 0
     table = Table(title=f"Table 2 on the virtual board ({args.samples} samples, median of {args.repeats} seeds)")
-    for col in ("row", "included work", "rate Hz", "paper Hz", "×paper", "bus-corr. Hz", "×paper", "≥4×"):
+    for col in ("row", "included work", "frame", "rate Hz", "paper Hz", "×paper", "bus-corr. Hz", "×paper", "≥4×"):
         table.add_column(col, justify="left" if col == "included work" else "right")
     for r in results:
         ok = min(r.rate_hz, r.bus_corrected_rate_hz) >= TARGET_FACTOR * r.paper_rate_hz
-        table.add_row(r.mode, r.work, f"{r.rate_hz:.2f}", f"{r.paper_rate_hz:.2f}", f"{r.rate_hz / r.paper_rate_hz:.2f}",
+        table.add_row(r.mode, r.work, r.sample_message, f"{r.rate_hz:.2f}", f"{r.paper_rate_hz:.2f}", f"{r.rate_hz / r.paper_rate_hz:.2f}",
                       f"{r.bus_corrected_rate_hz:.2f}", f"{r.bus_corrected_rate_hz / r.paper_rate_hz:.2f}",
                       "yes" if ok else "no")
     out = Console()

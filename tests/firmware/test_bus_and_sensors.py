@@ -91,7 +91,7 @@ def test_pot_counts_reach_sample_unchanged(make_board, mode):
     board._write_pots = write_pots
     write_pots()
     frames = session.stream(mode=mode, period_us=2000, duration_us=20_000)
-    samples = session.of(m.Sample, frames)
+    samples = session.of(m.SamplePots if mode == 1 else m.Sample, frames)
     assert len(samples) >= 5
     assert all(list(s.pot) == counts for s in samples[1:])
 

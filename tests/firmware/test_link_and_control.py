@@ -24,11 +24,12 @@ def test_uart0_runs_at_1_mbaud_interrupt_driven(make_board):
 
 
 def test_samples_never_outrun_the_1_mbaud_wire(make_board):
-    """Free-running row 1 is bound by the link: consecutive SAMPLE frames cannot be closer than
-    their wire time at 1 Mbaud (10 bits per byte), and the firmware waits rather than drops."""
+    """Free-running row 1 sends frames back to back: consecutive SAMPLE_POTS frames cannot be
+    closer than their wire time at 1 Mbaud (10 bits per byte), and the firmware waits rather
+    than drops."""
     session = make_board()
     frames = session.stream(mode=1, period_us=100, duration_us=50_000, sensor_mask=0x10)
-    samples = session.of(m.Sample, frames)
+    samples = session.of(m.SamplePots, frames)
     wire_us = 10 * len(encode_frame(samples[0], 0))
     t = np.array([s.t_us for s in samples], dtype=np.int64)
     assert len(t) > 20
@@ -116,7 +117,7 @@ def test_length_controller_drives_legs_to_their_targets(make_board, rig):
     assert np.all(np.abs(targets - measured_start) > 2.0)
     session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
     frames = session.stream(mode=3, period_us=2000, duration_us=1_000_000)
-    samples = session.of(m.Sample, frames)
+    samples = session.of(m.SamplePots, frames)
     first = np.array(samples[0].drive)
     assert np.array_equal(first, 127 * np.sign(targets - measured_start))  # full drive beyond 2 mm of error
     measured_end = session.board.plant.state.lengths_mm + session.board.pots.offset_mm
@@ -125,6 +126,25 @@ def test_length_controller_drives_legs_to_their_targets(make_board, rig):
     assert session.board.plant.jams == 0
     speeds = np.abs(session.board.plant.state.length_rate_mm_s)
     assert np.all(speeds <= np.array([a.max_speed_mm_s for a in rig.actuators]) + 1e-9)
+
+
+@pytest.mark.parametrize("mode, mask, kind", [
+    (1, 0x10, m.SamplePots), (3, 0x1F, m.SamplePots), (7, 0x10, m.SamplePots), (2, 0x10, m.SamplePots),
+    (4, 0x1F, m.Sample), (2, 0x0F, m.Sample),
+], ids=["row1", "row3-mask-with-imus", "row7", "row2-mask-without-imus", "row4", "row2"])
+def test_streams_that_read_no_imu_send_sample_pots(make_board, mode, mask, kind):
+    """Rows that read no IMU (the mode reads none, or the mask enables none) send the 22-byte
+    SAMPLE_POTS instead of the 70-byte SAMPLE, for every sample, counted as samples sent."""
+    session = make_board()
+    frames = session.stream(mode=mode, period_us=5000, duration_us=80_000, sensor_mask=mask)
+    other = m.Sample if kind is m.SamplePots else m.SamplePots
+    samples = session.of(kind, frames)
+    assert len(samples) >= 10 and not session.of(other, frames)
+    assert len(encode_frame(samples[0], 0)) == (22 if kind is m.SamplePots else 70)
+    if kind is m.SamplePots:
+        assert all(s.state & 0x0F == 0 for s in samples)
+    status = session.query(m.GetStatus(), m.Status)
+    assert status.samples_sent == len(samples)
 
 
 def test_rows_without_control_leave_the_actuators_stopped(make_board):

@@ -1,5 +1,6 @@
 """Work modes 5-7: the firmware's on-board single-precision orientations and poses (ONBOARD)
-match hil.estimation run in double precision on the same raw samples (SAMPLE)."""
+match hil.estimation run in double precision on the same raw samples (SAMPLE, or SAMPLE_POTS
+in row 7, which reads no IMU)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import numpy as np
 import pytest
 
 from firmware_proto import messages as m
+from firmware_proto.samples import as_sample, is_sample
 from hil.estimation.config import EstimatorConfig
 from hil.estimation.pipeline import estimate_batch
 from hil.kinematics import planar_3rpr
@@ -30,7 +32,8 @@ def _moving_session(make_board, mode: int, duration_us: float):
     targets = planar_3rpr.inverse(board.truth_geometry, pose)[0]
     session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
     frames = session.stream(mode=mode, period_us=8000, duration_us=duration_us)
-    samples = session.of(m.Sample, frames)
+    samples = [as_sample(f.msg) for f in frames if is_sample(f.msg)]
+    assert all(isinstance(f.msg, m.SamplePots if mode == 7 else m.Sample) for f in frames if is_sample(f.msg))
     onboard = {o.t_us: o for o in session.of(m.Onboard, frames)}
     assert len(samples) > 30 and all(s.t_us in onboard for s in samples)
     assert all(onboard[s.t_us].work_mode == mode for s in samples)
