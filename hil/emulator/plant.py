@@ -143,23 +143,28 @@ class Plant:
 
     def _controller_drive(self) -> list[int]:
         kp = 127.0 / self.params.full_speed_error_mm
+        deadband = self.params.deadband_mm
         out = []
         for target, length in zip(self._targets, self._length):
             err = target - length
-            if abs(err) < self.params.deadband_mm:
+            if abs(err) < deadband:
                 out.append(0)
             else:
-                out.append(int(max(-127, min(127, round(kp * err)))))
+                d = round(kp * err)
+                out.append(127 if d > 127 else -127 if d < -127 else d)
         return out
 
     def _integrate(self, dt_s: float, drive) -> None:
-        """Actuator ODE over dt_s in substeps (plain floats: three scalars per substep)."""
+        """Actuator ODE over dt_s in substeps (plain floats: three scalars per substep; this
+        runs once per sample, so the legs' constants are bound to locals)."""
         if dt_s < 0:
             raise ValueError(f"plant step dt_s={dt_s} is negative")
         n = max(1, math.ceil(dt_s / self.max_substep_s - 0.25))  # a loop's jitter adds no substep
         h = dt_s / n
         tau = self.params.motor_tau_s
         decay = math.exp(-h / tau)
+        lag = 1.0 - decay
+        legs = tuple(zip(self._lo, self._hi, self._vmax))
         for _ in range(n):
             if self._stopped or (drive is None and not self._controlled):
                 d = [0] * len(self._length)
@@ -168,20 +173,21 @@ class Plant:
             else:
                 d = self._controller_drive()
             self._drive = d
-            for k in range(len(self._length)):
-                v_cmd = d[k] / 127.0 * self._vmax[k]
-                v0 = self._vel[k]
+            lengths, vels, accs = [], [], []
+            for dk, x0, v0, (lo, hi, vmax) in zip(d, self._length, self._vel, legs):
+                v_cmd = dk / 127.0 * vmax
                 # exact solution of v' = (v_cmd - v)/tau over h
                 v1 = v_cmd + (v0 - v_cmd) * decay
-                x = self._length[k] + v_cmd * h + (v0 - v_cmd) * tau * (1.0 - decay)
-                if x <= self._lo[k] or x >= self._hi[k]:
-                    x = min(max(x, self._lo[k]), self._hi[k])
-                    if (x == self._lo[k] and v1 < 0) or (x == self._hi[k] and v1 > 0):
+                x = x0 + v_cmd * h + (v0 - v_cmd) * tau * lag
+                if x <= lo or x >= hi:
+                    x = min(max(x, lo), hi)
+                    if (x == lo and v1 < 0) or (x == hi and v1 > 0):
                         v1 = 0.0
-                self._length[k] = x
-                self._vel[k] = v1
-                at_stop = (x == self._lo[k] and v_cmd <= 0) or (x == self._hi[k] and v_cmd >= 0)
-                self._acc[k] = 0.0 if at_stop and v1 == 0.0 else (v_cmd - v1) / tau
+                lengths.append(x)
+                vels.append(v1)
+                at_stop = (x == lo and v_cmd <= 0) or (x == hi and v_cmd >= 0)
+                accs.append(0.0 if at_stop and v1 == 0.0 else (v_cmd - v1) / tau)
+            self._length, self._vel, self._acc = lengths, vels, accs
         self._t_s += dt_s
 
     def _snapshot(self):
@@ -235,34 +241,39 @@ class Plant:
 
     def _step_many(self, dts: list[float]) -> PlantState:
         n = len(dts)
-        t = np.empty(n)
-        lengths = np.empty((n, 3))
-        vel = np.empty((n, 3))
-        acc = np.empty((n, 3))
-        drive = np.empty((n, 3), dtype=np.int64)
-        targets = np.empty((n, 3))
-        stopped = np.empty(n, dtype=bool)
-        for i, dt in enumerate(dts):
-            self._integrate(dt, None)
-            t[i] = self._t_s
-            lengths[i] = self._length
-            vel[i] = self._vel
-            acc[i] = self._acc
-            drive[i] = self._drive
-            targets[i] = self._targets
-            stopped[i] = self._stopped
-        poses = np.empty((n, 3))
-        guess = self._pose
+        # plain lists per sample, one array conversion per quantity for the block
+        t, lengths, vel, acc, drive, stopped = [], [], [], [], [], []
+        integrate = self._integrate
+        for dt in dts:
+            integrate(dt, None)
+            t.append(self._t_s)
+            lengths.append(self._length)  # _integrate makes new lists: no copy needed
+            vel.append(self._vel)
+            acc.append(self._acc)
+            drive.append(self._drive)
+            stopped.append(self._stopped)
+        targets = np.array([self._targets] * n)  # SET_TARGETS cannot arrive inside a block
+        t = np.array(t)
+        vel = np.array(vel)
+        acc = np.array(acc)
+        drive = np.array(drive, dtype=np.int64)
+        stopped = np.array(stopped, dtype=bool)
         if n <= self.scalar_solve_limit:
             # few samples: the plain-float solver, warm-started sample to sample, is cheaper
-            for i in range(n):
-                guess = poses[i] = self._solve_pose(lengths[i], guess)
+            guess = self._pose
+            rows = []
+            for row in lengths:
+                guess = self._solve_pose(row, guess)
+                rows.append(guess)
+            poses = np.array(rows)
+            lengths = np.array(lengths)
         else:
             # start every sample from the last pose extrapolated with its rate: NR then needs
             # one or two steps instead of iterating the whole block from one stale guess
+            lengths = np.array(lengths)
             t_rel = (t - t[0] + dts[0])[:, None]
             guesses = self._pose + self._pose_dot * t_rel
-            poses[:] = self._solve_poses(lengths, guesses)
+            poses = self._solve_poses(lengths, guesses)
         pd, pdd = self._pose_derivatives(poses, vel, acc)
         self._pose, self._pose_dot, self._pose_ddot = poses[-1].copy(), pd[-1].copy(), pdd[-1].copy()
         return PlantState(t_s=t, pose=poses, pose_dot=pd, pose_ddot=pdd, lengths_mm=lengths,
