@@ -34,6 +34,7 @@ from firmware_proto import (
     encode_frame,
 )
 from firmware_proto import messages as m
+from firmware_proto.samples import as_sample
 from hil import __version__
 from hil.emulator.faults import ByteFaults, FaultConfig
 from hil.emulator.imu_model import ImuBank, ImuModel, ImuNoise
@@ -117,7 +118,7 @@ class EmulatedDevice:
         self._plant_us = 0.0  # time the plant has been stepped to
         self.disconnected = False
         self.boots = 0
-        self.sent_samples: list[m.Sample] = []  # what left the device, before TX faults
+        self.sent_samples: list[m.Sample | m.SamplePots] = []  # what left the device, before TX faults
         self.keep_sent = False
         self._reboot_done = False
         self._stall_done = False
@@ -316,11 +317,16 @@ class EmulatedDevice:
         boot = self._boot_us
         send = self._send
         sim_truth = self.config.sim_truth
-        Sample, SimTruth = m.Sample, m.SimTruth
+        Sample, SamplePots, SimTruth = m.Sample, m.SamplePots, m.SimTruth
+        pots_only = not mask & 0x0F  # as the firmware: SAMPLE_POTS when no IMU is read (PROTOCOL.md §7)
         onboard = self._onboard if self._onboard is not None and self._onboard.active else None
         for j in range(n):
-            sample = Sample(t_us=int(times[j] - boot) & 0xFFFFFFFF, imu=tuple(imu_rows[j]), pot=tuple(pot_rows[j]),
-                            drive=tuple(drive_rows[j]), state=flag_list[j])
+            if pots_only:
+                sample = SamplePots(t_us=int(times[j] - boot) & 0xFFFFFFFF, pot=tuple(pot_rows[j]),
+                                    drive=tuple(drive_rows[j]), state=flag_list[j])
+            else:
+                sample = Sample(t_us=int(times[j] - boot) & 0xFFFFFFFF, imu=tuple(imu_rows[j]), pot=tuple(pot_rows[j]),
+                                drive=tuple(drive_rows[j]), state=flag_list[j])
             if self.keep_sent:
                 self.sent_samples.append(sample)
             send(sample)
@@ -435,8 +441,9 @@ class _OnboardWork:
         self._n = len(rig.imus)
         self._with_pose = mode >= 0x6A or mode == 7
 
-    def update(self, sample: m.Sample) -> m.Onboard:
+    def update(self, sample: m.Sample | m.SamplePots) -> m.Onboard:
         start = time.perf_counter()
+        sample = as_sample(sample)
         imu = [sample.imu[6 * i: 6 * i + 6] for i in range(self._n)]
         est = self._estimator.update(sample.t_us, imu, sample.pot if self.mode == 7 else None)
         compute_us = max(1, min(0xFFFF, int((time.perf_counter() - start) * 1e6)))

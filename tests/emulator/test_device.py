@@ -7,6 +7,7 @@ import pytest
 
 from firmware_proto import FLAG_ACK_REQUESTED, PROTO_MAJOR, SCHEMA_HASH, StreamDecoder, encode_frame
 from firmware_proto import messages as m
+from firmware_proto.samples import as_sample, is_sample
 from hil.emulator.device import EmulatedDevice, EmulatorConfig
 from hil.emulator.faults import FaultConfig
 from hil.rig import resolve_rig
@@ -197,12 +198,38 @@ def test_work_modes_read_what_their_table_2_row_reads(rig):
         host.send(m.SetTargets(length_um=tuple(int((v + 3.0) * 1000) for v in start)))
         host.send(m.Start())
         host.run(500_000)
-        samples = host.of(m.Sample)
+        sent = [f.msg for f in host.frames if is_sample(f.msg)]
+        assert sent and all(isinstance(s, m.Sample if imus_read else m.SamplePots) for s in sent), mode
+        samples = [as_sample(s) for s in sent]
         assert all(any(s.imu) == imus_read and (s.state & 0x0F == 0x0F) == imus_read for s in samples), mode
         assert all(any(s.pot) == pots_read for s in samples), mode
         moved = np.abs(dev.plant.state.lengths_mm - start).max() > 1.0
         assert moved == moves, mode
         assert not host.of(m.Onboard)
+
+
+@pytest.mark.parametrize("mode, mask, kind", [
+    (1, 0x10, m.SamplePots), (3, 0x1F, m.SamplePots), (7, 0x10, m.SamplePots), (2, 0x10, m.SamplePots),
+    (0x6C, 0x10, m.SamplePots), (4, 0x1F, m.Sample), (2, 0x0F, m.Sample), (0x5A, 0x11, m.Sample),
+], ids=["row1", "row3-mask-with-imus", "row7", "row2-mask-without-imus", "row6c-mask-without-imus", "row4", "row2",
+        "row5a-one-imu"])
+def test_streams_that_read_no_imu_send_sample_pots_as_the_firmware(rig, mode, mask, kind):
+    """The firmware's rule (tests/firmware/test_link_and_control.py has the same cases): a
+    stream whose mode and mask read no IMU sends SAMPLE_POTS, 22 bytes on the wire."""
+    dev = EmulatedDevice(rig, EmulatorConfig(sim_truth=False))
+    host = Host(dev)
+    host.send(m.Configure(period_us=5000, sensor_mask=mask, work_mode=mode, watchdog_ms=0))
+    host.send(m.Start())
+    host.run(200_000)
+    host.send(m.Stop())
+    host.send(m.GetStatus())
+    host.run(210_000)
+    samples = [f.msg for f in host.frames if is_sample(f.msg)]
+    assert len(samples) >= 10 and all(isinstance(s, kind) for s in samples)
+    assert len(encode_frame(samples[0], 0)) == (22 if kind is m.SamplePots else 70)
+    assert host.of(m.Status)[-1].samples_sent == len(samples)
+    if kind is m.SamplePots:
+        assert all(s.state & 0x0F == 0 for s in samples)
 
 
 def test_onboard_results_of_modes_5_to_7_match_the_host_estimators(rig):
@@ -221,7 +248,8 @@ def test_onboard_results_of_modes_5_to_7_match_the_host_estimators(rig):
             host.send(m.SetTargets(length_um=tuple(int(v * 1000) for v in traj.lengths_at(t * 1e-6))), ack=False)
             t += 20_000
             host.run(t)
-        samples, onboard = host.of(m.Sample), host.of(m.Onboard)
+        samples = [as_sample(f.msg) for f in host.frames if is_sample(f.msg)]
+        onboard = host.of(m.Onboard)
         assert [o.t_us for o in onboard] == [s.t_us for s in samples]
         assert all(o.work_mode == mode and o.compute_us > 0 for o in onboard)
         t_us = np.array([s.t_us for s in samples], dtype=np.int64)
