@@ -32,6 +32,7 @@ from firmware_proto import (
     SCHEMA_HASH,
     StreamDecoder,
     encode_frame,
+    encode_raw,
 )
 from firmware_proto import messages as m
 from firmware_proto.samples import as_sample
@@ -305,37 +306,44 @@ class EmulatedDevice:
         pots = self.pots.read(state.lengths_mm) if mask & 0x10 else np.zeros((n, 3), dtype=np.int64)
         flags = valid | np.where(state.stopped, STATE_WATCHDOG_STOPPED, 0) | np.where(overran, STATE_OVERRAN, 0)
         self.counters.loop_overruns += int(sum(overran))
-        if self.config.sim_truth:
-            _, phi, _ = kinematics_module(state.geometry).inverse(state.geometry, state.pose)
-            truth_angles = np.degrees(np.concatenate([phi, state.pose[:, 2:3]], axis=1)).tolist()
-            poses = state.pose.tolist()
-            truth_lengths = state.lengths_mm.tolist()
-        imu_rows = imu_raw.tolist()
-        pot_rows = pots.tolist()
-        drive_rows = state.drive.tolist()
-        flag_list = flags.tolist()
-        boot = self._boot_us
-        send = self._send
-        sim_truth = self.config.sim_truth
-        Sample, SamplePots, SimTruth = m.Sample, m.SamplePots, m.SimTruth
         pots_only = not mask & 0x0F  # as the firmware: SAMPLE_POTS when no IMU is read (PROTOCOL.md §7)
+        kind = m.SamplePots if pots_only else m.Sample
+        # Every sample of the block as the flat row its payload struct packs (int() of the
+        # device time truncates, as astype does), converted to Python ints in one call.
+        t_us = (t - self._boot_us).astype(np.int64) & 0xFFFFFFFF
+        columns = [t_us[:, None], pots, state.drive, flags[:, None]]
+        if not pots_only:
+            columns.insert(1, imu_raw)
+        rows = np.concatenate(columns, axis=1).tolist()
+        sim_truth = self.config.sim_truth
+        if sim_truth:
+            _, phi, _ = kinematics_module(state.geometry).inverse(state.geometry, state.pose)
+            pose = state.pose
+            truth_rows = np.concatenate([pose[:, :2], np.degrees(pose[:, 2:3]), state.lengths_mm, np.degrees(phi),
+                                         np.degrees(pose[:, 2:3])], axis=1).tolist()
         onboard = self._onboard if self._onboard is not None and self._onboard.active else None
+        keep = self.keep_sent
+        pack_sample, sample_id = kind.PAYLOAD_STRUCT.pack, kind.MSG_ID
+        pack_truth, truth_id = m.SimTruth.PAYLOAD_STRUCT.pack, m.SimTruth.MSG_ID
+        apply_faults = self.tx_faults.apply
+        out = self._out
+        seq = self._tx_seq
         for j in range(n):
-            if pots_only:
-                sample = SamplePots(t_us=int(times[j] - boot) & 0xFFFFFFFF, pot=tuple(pot_rows[j]),
-                                    drive=tuple(drive_rows[j]), state=flag_list[j])
-            else:
-                sample = Sample(t_us=int(times[j] - boot) & 0xFFFFFFFF, imu=tuple(imu_rows[j]), pot=tuple(pot_rows[j]),
-                                drive=tuple(drive_rows[j]), state=flag_list[j])
-            if self.keep_sent:
-                self.sent_samples.append(sample)
-            send(sample)
-            if onboard is not None:
-                send(onboard.update(sample))
+            row = rows[j]
+            out.append(apply_faults(encode_raw(sample_id, 0, seq, pack_sample(*row))))
+            seq = (seq + 1) & 0xFFFF
+            if keep or onboard is not None:
+                sample = kind.from_flat(tuple(row))
+                if keep:
+                    self.sent_samples.append(sample)
+                if onboard is not None:
+                    self._tx_seq = seq
+                    self._send(onboard.update(sample))
+                    seq = self._tx_seq
             if sim_truth:
-                x, y, g = poses[j]
-                send(SimTruth(t_us=sample.t_us, pose=(x, y, math.degrees(g)),
-                              length_mm=tuple(truth_lengths[j]), angle_deg=tuple(truth_angles[j])))
+                out.append(apply_faults(encode_raw(truth_id, 0, seq, pack_truth(row[0], *truth_rows[j]))))
+                seq = (seq + 1) & 0xFFFF
+        self._tx_seq = seq
         self.counters.samples_sent += n
 
     def _send(self, msg, flags: int = 0) -> None:
