@@ -141,22 +141,10 @@ class Plant:
 
     # --- dynamics ------------------------------------------------------------------
 
-    def _controller_drive(self) -> list[int]:
-        kp = 127.0 / self.params.full_speed_error_mm
-        deadband = self.params.deadband_mm
-        out = []
-        for target, length in zip(self._targets, self._length):
-            err = target - length
-            if abs(err) < deadband:
-                out.append(0)
-            else:
-                d = round(kp * err)
-                out.append(127 if d > 127 else -127 if d < -127 else d)
-        return out
-
     def _integrate(self, dt_s: float, drive) -> None:
-        """Actuator ODE over dt_s in substeps (plain floats: three scalars per substep; this
-        runs once per sample, so the legs' constants are bound to locals)."""
+        """Actuator ODE over dt_s in substeps (plain floats: three scalars per substep). Under
+        the on-device controller, d = clip(round(kp · (target − length))) each substep, or 0
+        inside the deadband."""
         if dt_s < 0:
             raise ValueError(f"plant step dt_s={dt_s} is negative")
         n = max(1, math.ceil(dt_s / self.max_substep_s - 0.25))  # a loop's jitter adds no substep
@@ -164,17 +152,28 @@ class Plant:
         tau = self.params.motor_tau_s
         decay = math.exp(-h / tau)
         lag = 1.0 - decay
-        legs = tuple(zip(self._lo, self._hi, self._vmax))
+        if self._stopped or (drive is None and not self._controlled):
+            fixed = [0] * len(self._length)
+        elif drive is not None:
+            fixed = [int(max(-127, min(127, v))) for v in drive]
+        else:
+            fixed = None
+        kp = 127.0 / self.params.full_speed_error_mm
+        deadband = self.params.deadband_mm
         for _ in range(n):
-            if self._stopped or (drive is None and not self._controlled):
-                d = [0] * len(self._length)
-            elif drive is not None:
-                d = [int(max(-127, min(127, v))) for v in drive]
-            else:
-                d = self._controller_drive()
-            self._drive = d
             lengths, vels, accs = [], [], []
-            for dk, x0, v0, (lo, hi, vmax) in zip(d, self._length, self._vel, legs):
+            d = [] if fixed is None else fixed
+            for k, (x0, v0, lo, hi, vmax) in enumerate(zip(self._length, self._vel, self._lo, self._hi, self._vmax)):
+                if fixed is None:
+                    err = self._targets[k] - x0
+                    if abs(err) < deadband:
+                        dk = 0
+                    else:
+                        dk = round(kp * err)
+                        dk = 127 if dk > 127 else -127 if dk < -127 else dk
+                    d.append(dk)
+                else:
+                    dk = fixed[k]
                 v_cmd = dk / 127.0 * vmax
                 # exact solution of v' = (v_cmd - v)/tau over h
                 v1 = v_cmd + (v0 - v_cmd) * decay
@@ -187,6 +186,7 @@ class Plant:
                 vels.append(v1)
                 at_stop = (x == lo and v_cmd <= 0) or (x == hi and v_cmd >= 0)
                 accs.append(0.0 if at_stop and v1 == 0.0 else (v_cmd - v1) / tau)
+            self._drive = d
             self._length, self._vel, self._acc = lengths, vels, accs
         self._t_s += dt_s
 
