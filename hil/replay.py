@@ -211,12 +211,13 @@ def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path:
 
 @dataclass
 class DecodedSamples:
-    """SAMPLE frames decoded from the recorded received bytes."""
+    """Sample frames (SAMPLE, and SAMPLE_POTS as SAMPLEs without valid IMUs) decoded from the
+    recorded received bytes."""
 
     t_us: np.ndarray  # (N,) int64, unwrapped device time
     t_device_us: np.ndarray  # (N,) as on the wire (u32)
     seq: np.ndarray  # (N,) frame sequence numbers
-    imu_raw: np.ndarray  # (N, 24) int16 registers, per IMU accel xyz then gyro xyz
+    imu_raw: np.ndarray  # (N, 24) int16 registers, per IMU accel xyz then gyro xyz (0 for SAMPLE_POTS)
     pot_raw: np.ndarray  # (N, 3)
     drive: np.ndarray  # (N, 3)
     state: np.ndarray  # (N,)
@@ -230,20 +231,21 @@ def decode_samples(rx_bytes: bytes, source: str = "<recording>") -> DecodedSampl
     Corrupted frames are counted in `counters` (the sampling table reports them), never raised.
     """
     from firmware_proto import decode_capture_arrays
+    from firmware_proto.samples import sample_columns
 
     arrays = decode_capture_arrays(rx_bytes)
-    table = arrays.tables.get("SAMPLE")
-    if table is None or len(table["t_us"]) == 0:
-        raise ReplayError(f"{source}: no SAMPLE frames in the {len(rx_bytes)} recorded bytes of /wire/rx")
-    t_dev = np.asarray(table["t_us"], dtype=np.int64)
+    table = sample_columns(arrays.tables)
+    if table is None:
+        raise ReplayError(f"{source}: no SAMPLE or SAMPLE_POTS frames in the {len(rx_bytes)} recorded bytes of /wire/rx")
+    t_dev = table["t_us"]
     return DecodedSamples(
         t_us=unwrap_u32(t_dev),
         t_device_us=t_dev,
-        seq=np.asarray(table["seq"], dtype=np.int64),
-        imu_raw=np.asarray(table["imu"], dtype=np.int64).reshape(-1, 24),
-        pot_raw=np.asarray(table["pot"], dtype=np.int64).reshape(-1, 3),
-        drive=np.asarray(table["drive"], dtype=np.int64).reshape(-1, 3),
-        state=np.asarray(table["state"], dtype=np.int64),
+        seq=table["seq"],
+        imu_raw=table["imu"],
+        pot_raw=table["pot"],
+        drive=table["drive"],
+        state=table["state"],
         counters=arrays.counters,
         tables=arrays.tables,
     )
@@ -647,8 +649,10 @@ def session_sampling(samples: DecodedSamples):
 
 
 def _frame_sequence(samples: DecodedSamples):
-    """Sequence numbers of all accepted device frames in wire order, and which are SAMPLE
-    and which SIM_TRUTH."""
+    """Sequence numbers of all accepted device frames in wire order, and which are samples
+    (SAMPLE or SAMPLE_POTS) and which SIM_TRUTH."""
+    from firmware_proto.samples import SAMPLE_NAMES
+
     idx, seq, names = [], [], []
     for name, table in samples.tables.items():
         idx.append(np.asarray(table["index"], dtype=np.int64))
@@ -656,7 +660,7 @@ def _frame_sequence(samples: DecodedSamples):
         names.append(np.full(len(table["index"]), name))
     idx, seq, names = np.concatenate(idx), np.concatenate(seq), np.concatenate(names)
     order = np.argsort(idx, kind="stable")
-    return seq[order], names[order] == "SAMPLE", names[order] == "SIM_TRUTH"
+    return seq[order], np.isin(names[order], SAMPLE_NAMES), names[order] == "SIM_TRUTH"
 
 
 def write_replay_outputs(result: ReplayResult, out_dir) -> dict[str, Path]:

@@ -26,6 +26,7 @@ import numpy as np
 
 from firmware_proto import messages as m
 from firmware_proto.codec import message_fields
+from firmware_proto.samples import IMU_VALID_BITS, NO_IMU, SAMPLE_TYPES, as_sample
 from hil import __version__
 from hil.device import DeviceClient, DeviceDisconnected, DeviceError, ReceivedFrame, info_fields, info_rig_id
 from hil.errors import HilError
@@ -195,7 +196,8 @@ class _LiveEstimates:
         self.estimator = estimator
         self._n = n_imus
 
-    def update(self, t_us: int, sample: m.Sample) -> list[dict[str, Any]]:
+    def update(self, t_us: int, sample: m.Sample | m.SamplePots) -> list[dict[str, Any]]:
+        sample = as_sample(sample)
         raw = sample.imu
         imu = [raw[6 * i: 6 * i + 6] for i in range(self._n)]
         est = self.estimator.update(t_us, imu, sample.pot)
@@ -495,7 +497,7 @@ class SessionRunner:
 
     def _handle(self, frame: ReceivedFrame) -> None:
         msg = frame.msg
-        if isinstance(msg, m.Sample):
+        if isinstance(msg, SAMPLE_TYPES):
             self._handle_sample(frame)
         elif isinstance(msg, m.SimTruth):
             t = self._unwrap_peek(msg.t_us)
@@ -565,7 +567,10 @@ class SessionRunner:
             self._next_status_us = t_us + STATUS_PERIOD_US
         st.last_t_us = t_us
         st.samples += 1
-        state = msg.state
+        # SAMPLE_POTS (a stream that reads no IMU) is recorded as a SAMPLE with zero IMU registers
+        # and its IMU valid bits clear, as PROTOCOL.md says receivers treat it; no /imu/* messages.
+        has_imu = type(msg) is m.Sample
+        state = msg.state if has_imu else msg.state & ~IMU_VALID_BITS
         if state & 0x20:
             st.overruns_flagged += 1
         if state & 0x10:
@@ -575,12 +580,12 @@ class SessionRunner:
         # The per-sample topics are formatted directly (same JSON as json.dumps, checked by a
         # test): at 1 kHz they are ten messages a millisecond, and json.dumps costs 3x as much.
         write = rec.write_json
-        imu = msg.imu
+        imu = msg.imu if has_imu else NO_IMU
         write("/device/sample", (
             f'{{"t_us":{t_us},"t_device_us":{msg.t_us},"seq":{frame.seq},"imu":[{",".join(map(str, imu))}],'
             f'"pot":[{msg.pot[0]},{msg.pot[1]},{msg.pot[2]}],"drive":[{msg.drive[0]},{msg.drive[1]},{msg.drive[2]}],'
             f'"state":{state}}}').encode(), t_ns, pub)
-        for i, topic in enumerate(self._imu_topics):
+        for i, topic in enumerate(self._imu_topics if has_imu else ()):
             a_lsb = self._accel_lsb[i]
             g_lsb = self._gyro_lsb[i]
             b = 6 * i

@@ -38,12 +38,12 @@ def unwrap_seq(seq, modulus: int = SEQ_MODULUS) -> np.ndarray:
 
 
 def lost_samples_before(frame_seq, is_sample, is_truth=None, sample_t_us=None) -> np.ndarray:
-    """How many SAMPLE frames were lost just before each received sample.
+    """How many sample frames (SAMPLE or SAMPLE_POTS) were lost just before each received sample.
 
     `frame_seq`: sequence numbers of every accepted device frame in wire order (the device
     numbers all its frames, wrapping at 2^16); `is_sample` / `is_truth`: which of them are
-    SAMPLE / SIM_TRUTH. A run of g missing numbers between accepted frames A and B is g
-    lost frames. Without simulation truth nearly all traffic is samples, so all g count.
+    samples (SAMPLE or SAMPLE_POTS) / SIM_TRUTH. A run of g missing numbers between accepted
+    frames A and B is g lost frames. Without simulation truth nearly all traffic is samples, so all g count.
     An emulator sends each SIM_TRUTH right after its SAMPLE and other frames (ACK, PONG,
     STATUS) only between such pairs, so: if A is a SAMPLE the run starts with A's truth;
     if B is a SIM_TRUTH the run ends with B's sample; the rest of the run is whole pairs

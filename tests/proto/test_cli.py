@@ -27,6 +27,16 @@ def test_decode_prints_one_json_line_per_message_and_a_summary(tmp_path, capsys)
     assert summary["messages"] == {"SAMPLE": 5, "LOG": 1}
 
 
+def test_decode_shows_sample_pots_beside_sample(tmp_path, capsys):
+    data = encode_frame(messages.Sample(t_us=1, pot=(4, 5, 6), state=0x0F), 0)
+    data += encode_frame(messages.SamplePots(t_us=2, pot=(7, 8, 9), drive=(-1, 0, 1), state=0x20), 1)
+    assert main(["proto", "decode", str(_capture(tmp_path, data)), "--only", "SAMPLE_POTS"]) == 0
+    lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert lines[0] == {**lines[0], "msg": "SAMPLE_POTS", "seq": 1}
+    assert lines[0]["fields"] == {"t_us": 2, "pot": [7, 8, 9], "drive": [-1, 0, 1], "state": 0x20}
+    assert lines[-1]["summary"]["messages"] == {"SAMPLE": 1, "SAMPLE_POTS": 1} and len(lines) == 2
+
+
 def test_decode_counts_corruption_and_keeps_every_intact_frame(tmp_path, capsys):
     frames = [encode_frame(messages.Ping(i), i) for i in range(50)]
     data = bytearray(b"".join(frames))
