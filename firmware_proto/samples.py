@@ -16,7 +16,7 @@ SAMPLE_TYPES = (m.Sample, m.SamplePots)
 SAMPLE_NAMES = tuple(cls.NAME for cls in SAMPLE_TYPES)
 IMU_REGISTERS = len(m.Sample().imu)
 IMU_VALID_BITS = 0x0F
-_NO_IMU = (0,) * IMU_REGISTERS
+NO_IMU = (0,) * IMU_REGISTERS  # the IMU registers a SAMPLE_POTS stands for
 
 
 def is_sample(msg) -> bool:
@@ -27,7 +27,7 @@ def as_sample(msg: m.Sample | m.SamplePots) -> m.Sample:
     """`msg` as a SAMPLE; a SAMPLE_POTS gets zero IMU registers and its IMU valid bits cleared."""
     if isinstance(msg, m.Sample):
         return msg
-    return m.Sample(t_us=msg.t_us, imu=_NO_IMU, pot=msg.pot, drive=msg.drive, state=msg.state & ~IMU_VALID_BITS & 0xFF)
+    return m.Sample(t_us=msg.t_us, imu=NO_IMU, pot=msg.pot, drive=msg.drive, state=msg.state & ~IMU_VALID_BITS & 0xFF)
 
 
 def sample_columns(tables: dict[str, dict[str, np.ndarray]]) -> dict[str, np.ndarray] | None:
