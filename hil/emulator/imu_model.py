@@ -181,6 +181,13 @@ class ImuBank:
         self._vib_sigma = np.array([[m._vibration, m.noise.gyro_vibration_dps] for m in models])
         self._lsb = np.array([[m._accel_lsb] * 3 + [m._gyro_lsb] * 3 for m in models])[:, None, :]
         self._top = np.array([[m._accel_max] * 3 + [m._gyro_max] * 3 for m in models])[:, None, :]
+        self._bottom = -self._top - 1
+        self._gz = -self._g[2]
+        self._R_z = self._R[:, 2, None, :]  # (K, 1, 3): the sensor axes' components along the rotation axis z
+        self._white_a = self._white_sigma[:, 0, None, None]
+        self._white_g = self._white_sigma[:, 1, None, None]
+        self._vib_a = self._vib_sigma[:, 0, None, None]
+        self._vib_g = self._vib_sigma[:, 1, None, None]
         self._scale = np.array([np.concatenate([m.errors.accel_scale, m.errors.gyro_scale]) for m in models])[:, None, :]
 
     def ideal_arrays(self, state: PlantState) -> np.ndarray:
@@ -201,11 +208,15 @@ class ImuBank:
         w2 = w * w
         ax = (ox - al * ry - w2 * rx) * 1e-3 - self._g[0]
         ay = (oy + al * rx - w2 * ry) * 1e-3 - self._g[1]
-        fb = np.stack([c * ax + s * ay, c * ay - s * ax, np.broadcast_to(-self._g[2], ax.shape)], axis=-1)
+        fb = np.empty(ax.shape + (3,))
+        fb[..., 0] = c * ax + s * ay
+        fb[..., 1] = c * ay - s * ax
+        fb[..., 2] = self._gz
         # f_s = R_body_sensorᵀ · Rz(theta)ᵀ · (a − g); w_s = R_body_sensorᵀ · [0, 0, theta_dot]
-        f_s = np.einsum("nki,kij->knj", fb, self._R)
-        w_s = np.degrees(w).T[:, :, None] * self._R[:, 2, None, :]
-        return np.concatenate([f_s, w_s], axis=-1)
+        out = np.empty((len(b), ax.shape[0], 6))
+        out[..., :3] = np.einsum("nki,kij->knj", fb, self._R)
+        np.multiply(np.degrees(w).T[:, :, None], self._R_z, out=out[..., 3:])
+        return out
 
     def ideal(self, state: PlantState) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per IMU (f_s, w_s), each (N, 3); see `ideal_arrays`."""
@@ -225,23 +236,29 @@ class ImuBank:
         k = len(models)
         dts = np.broadcast_to(np.asarray(dt_s, dtype=float), (count,))
         sqrt_dt = np.sqrt(np.maximum(dts, 0.0))[None, :, None]
-        steps = np.empty((k, count, 6))
-        white = np.empty((k, count, 6))
-        for j, model in enumerate(models):  # per-model generators, drawn in `measure`'s order
-            steps[j] = model._rng.standard_normal((count, 6))
-            white[j] = model._rng.standard_normal((count, 6))
+        # per-model generators, drawn in `measure`'s order: the bias steps, then the white noise
+        draws = np.empty((k, 2, count, 6))
+        for j, model in enumerate(models):
+            model._rng.standard_normal(out=draws[j])
+        steps, white = draws[:, 0], draws[:, 1]
         bias0 = np.array([np.concatenate([m.errors.accel_bias_mps2, m.errors.gyro_bias_dps]) for m in models])
         bias = bias0[:, None, :] + np.cumsum(steps * sqrt_dt * self._drift, axis=1)
+        last = bias[:, -1].copy()
         for j, model in enumerate(models):
-            model.errors.accel_bias_mps2 = bias[j, -1, :3].copy()
-            model.errors.gyro_bias_dps = bias[j, -1, 3:].copy()
+            model.errors.accel_bias_mps2 = last[j, :3]
+            model.errors.gyro_bias_dps = last[j, 3:]
         v = np.abs(np.atleast_2d(state.length_rate_mm_s)) / self._vmax  # (N, 3)
-        frac = np.concatenate([v, np.sqrt(np.mean(v * v, axis=1, keepdims=True))], axis=1)[:, self._bodies]
-        vib = np.sqrt(frac).T[:, :, None]  # (K, N, 1)
-        sigma_a = np.hypot(self._white_sigma[:, 0, None, None], self._vib_sigma[:, 0, None, None] * vib)
-        sigma_g = np.hypot(self._white_sigma[:, 1, None, None], self._vib_sigma[:, 1, None, None] * vib)
-        sigma = np.concatenate([np.broadcast_to(sigma_a, (k, count, 3)), np.broadcast_to(sigma_g, (k, count, 3))],
-                               axis=-1)
+        frac = np.empty((count, 4))
+        frac[:, :3] = v
+        # np.mean's own steps (sum, then divide by the count), without its Python overhead
+        frac[:, 3] = np.sqrt(np.add.reduce(v * v, axis=1) / 3)
+        vib = np.sqrt(frac[:, self._bodies]).T[:, :, None]  # (K, N, 1)
+        sigma = np.empty((k, count, 6))
+        sigma[..., :3] = np.hypot(self._white_a, self._vib_a * vib)
+        sigma[..., 3:] = np.hypot(self._white_g, self._vib_g * vib)
         value = ideal * self._scale + bias + sigma * white
-        raw = np.clip(np.rint(value / self._lsb), -self._top - 1, self._top).astype(np.int16)
+        raw = np.rint(value / self._lsb)
+        np.maximum(raw, self._bottom, out=raw)
+        np.minimum(raw, self._top, out=raw)
+        raw = raw.astype(np.int16)
         return list(raw)
