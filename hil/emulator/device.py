@@ -284,8 +284,12 @@ class EmulatedDevice:
 
     def _sample_block(self, times: list[float], overran: list[bool]) -> None:
         t = np.asarray(times)
-        dts = np.diff(np.concatenate([[self._plant_us], t]))
-        state = self.plant.step_many(dts * 1e-6)
+        dts_us, prev = [], self._plant_us
+        for now in times:
+            dts_us.append(now - prev)
+            prev = now
+        dts_s = np.array(dts_us) * 1e-6
+        state = self.plant.step_many(dts_s)
         self._plant_us = times[-1]
         self.now_us = max(self.now_us, times[-1])
         n = len(times)
@@ -293,16 +297,20 @@ class EmulatedDevice:
         f = self.config.faults
         imu_raw = np.zeros((n, 24), dtype=np.int64)
         valid = np.zeros(n, dtype=np.int64)
-        readings = self.imu_bank.read(state, dts * 1e-6)
+        readings = self.imu_bank.read(state, dts_s)  # every model draws, read or not, as the device ticks
+        always_valid = 0
         for i, raw in enumerate(readings):
             if not mask & (1 << i):
                 continue
-            alive = np.ones(n, dtype=bool)
             if f.imu_dead == i:
                 alive = t < f.imu_dead_at_s * 1e6
                 self.counters.i2c_errors += int(np.count_nonzero(~alive))
-            imu_raw[alive, 6 * i: 6 * i + 6] = raw[alive]
-            valid[alive] |= 1 << i
+                imu_raw[alive, 6 * i: 6 * i + 6] = raw[alive]
+                valid[alive] |= 1 << i
+            else:
+                imu_raw[:, 6 * i: 6 * i + 6] = raw
+                always_valid |= 1 << i
+        valid |= always_valid
         pots = self.pots.read(state.lengths_mm) if mask & 0x10 else np.zeros((n, 3), dtype=np.int64)
         flags = valid | np.where(state.stopped, STATE_WATCHDOG_STOPPED, 0) | np.where(overran, STATE_OVERRAN, 0)
         self.counters.loop_overruns += int(sum(overran))

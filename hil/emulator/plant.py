@@ -40,6 +40,12 @@ import numpy as np
 from hil.errors import HilError
 
 
+# Central-difference steps of the pose (mm, mm, rad) for the Jacobian in `_pose_derivatives`.
+_DIFF_H = np.array([1e-4, 1e-4, 1e-6])
+_DIFF_STEP = np.diag(_DIFF_H)
+_DIFF_SPAN = (2.0 * _DIFF_H)[None, :, None]
+
+
 class PlantError(HilError):
     """The plant reached a state it cannot represent (e.g. forward kinematics diverged)."""
 
@@ -318,11 +324,10 @@ class Plant:
         """(N,3) pose rate and acceleration from (N,3) length rates and accelerations."""
         # Central differences of the inverse kinematics: columns of J = dL/dpose (steps in mm,
         # mm, rad), then the second directional derivative of L along the pose rate.
-        hs = np.array([1e-4, 1e-4, 1e-6])
-        step = np.diag(hs)
+        step = _DIFF_STEP
         probe = np.concatenate([pose[:, None, :] + step, pose[:, None, :] - step], axis=1)  # (N,6,3)
         L = self._kin.inverse(self.truth, probe)[0]  # (N,6,3): probe j, leg i
-        J = np.swapaxes((L[:, :3, :] - L[:, 3:, :]) / (2.0 * hs)[None, :, None], 1, 2)
+        J = np.swapaxes((L[:, :3, :] - L[:, 3:, :]) / _DIFF_SPAN, 1, 2)
         pose_dot = np.linalg.solve(J, ldot[..., None])[..., 0]
         s = 1e-3
         probe2 = np.stack([pose + s * pose_dot, pose, pose - s * pose_dot], axis=1)  # (N,3,3)
