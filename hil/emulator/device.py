@@ -325,7 +325,9 @@ class EmulatedDevice:
         rows = np.concatenate(columns, axis=1).tolist()
         sim_truth = self.config.sim_truth
         if sim_truth:
-            _, phi, _ = kinematics_module(state.geometry).inverse(state.geometry, state.pose)
+            phi = state.inverse_angles_rad
+            if phi is None:
+                _, phi, _ = kinematics_module(state.geometry).inverse(state.geometry, state.pose)
             pose = state.pose
             truth_rows = np.concatenate([pose[:, :2], np.degrees(pose[:, 2:3]), state.lengths_mm, np.degrees(phi),
                                          np.degrees(pose[:, 2:3])], axis=1).tolist()

@@ -91,6 +91,9 @@ class PlantState:
     targets_mm: np.ndarray
     stopped: np.ndarray | bool  # drive forced to zero (watchdog)
     geometry: object  # the true geometry the state refers to (sensor models need it)
+    # the inverse kinematics' angles at `pose` (planar 3-RPR: each leg's phi), when the plant
+    # evaluated them anyway (a block's derivatives); None otherwise
+    inverse_angles_rad: np.ndarray | None = None
 
 
 class Plant:
@@ -222,7 +225,7 @@ class Plant:
             self._pose_dot = np.zeros(3)
             self._pose_ddot = np.zeros(3)
             return self.state
-        pd, pdd = self._pose_derivatives(pose[None], np.array([self._vel]), np.array([self._acc]))
+        pd, pdd, _ = self._pose_derivatives(pose[None], np.array([self._vel]), np.array([self._acc]))
         self._pose, self._pose_dot, self._pose_ddot = pose, pd[0], pdd[0]
         return self.state
 
@@ -280,11 +283,11 @@ class Plant:
             t_rel = (t - t[0] + dts[0])[:, None]
             guesses = self._pose + self._pose_dot * t_rel
             poses = self._solve_poses(lengths, guesses)
-        pd, pdd = self._pose_derivatives(poses, vel, acc)
+        pd, pdd, angles = self._pose_derivatives(poses, vel, acc)
         self._pose, self._pose_dot, self._pose_ddot = poses[-1].copy(), pd[-1].copy(), pdd[-1].copy()
         return PlantState(t_s=t, pose=poses, pose_dot=pd, pose_ddot=pdd, lengths_mm=lengths,
                           length_rate_mm_s=vel, drive=drive, targets_mm=targets, stopped=stopped,
-                          geometry=self.truth)
+                          geometry=self.truth, inverse_angles_rad=angles)
 
     def _fk_failed(self, lengths) -> PlantError:
         return PlantError(
@@ -321,7 +324,8 @@ class Plant:
         return np.asarray(pose, dtype=float)
 
     def _pose_derivatives(self, pose: np.ndarray, ldot: np.ndarray, lddot: np.ndarray):
-        """(N,3) pose rate and acceleration from (N,3) length rates and accelerations."""
+        """(N,3) pose rate and acceleration from (N,3) length rates and accelerations, and the
+        inverse kinematics' angles at `pose` (a by-product of the second differences)."""
         # Central differences of the inverse kinematics: columns of J = dL/dpose (steps in mm,
         # mm, rad), then the second directional derivative of L along the pose rate.
         step = _DIFF_STEP
@@ -331,10 +335,10 @@ class Plant:
         pose_dot = np.linalg.solve(J, ldot[..., None])[..., 0]
         s = 1e-3
         probe2 = np.stack([pose + s * pose_dot, pose, pose - s * pose_dot], axis=1)  # (N,3,3)
-        L2 = self._kin.inverse(self.truth, probe2)[0]
+        L2, angles2 = self._kin.inverse(self.truth, probe2)[:2]
         curvature = (L2[:, 0] - 2.0 * L2[:, 1] + L2[:, 2]) / (s * s)
         pose_ddot = np.linalg.solve(J, (lddot - curvature)[..., None])[..., 0]
-        return pose_dot, pose_ddot
+        return pose_dot, pose_ddot, angles2[:, 1]
 
     @property
     def state(self) -> PlantState:
