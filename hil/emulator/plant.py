@@ -213,21 +213,28 @@ class Plant:
 
         Lengths the true mechanism cannot assemble (commanded through a singularity) jam it:
         the actuators stall where they were, as a real linkage binds (counted in `jams`)."""
-        before = (list(self._length), self._pose)
+        if self._advance_pose(dt_s, drive):
+            pd, pdd, _ = self._pose_derivatives(self._pose[None], np.array([self._vel]), np.array([self._acc]))
+            self._pose_dot, self._pose_ddot = pd[0], pdd[0]
+        return self.state
+
+    def _advance_pose(self, dt_s: float, drive) -> bool:
+        """`step` without the pose derivatives: integrate the actuators and solve the true pose.
+        False if the mechanism jammed (lengths restored, rates and pose derivatives zero)."""
+        before = list(self._length)
         self._integrate(dt_s, drive)
         try:
             pose = self._solve_pose(np.array(self._length), self._pose)
         except PlantError:
             self.jams += 1
-            self._length = before[0]
+            self._length = before
             self._vel = [0.0] * len(self._length)
             self._acc = [0.0] * len(self._length)
             self._pose_dot = np.zeros(3)
             self._pose_ddot = np.zeros(3)
-            return self.state
-        pd, pdd, _ = self._pose_derivatives(pose[None], np.array([self._vel]), np.array([self._acc]))
-        self._pose, self._pose_dot, self._pose_ddot = pose, pd[0], pdd[0]
-        return self.state
+            return False
+        self._pose = pose
+        return True
 
     def step_many(self, dts_s) -> PlantState:
         """Advance through len(dts_s) consecutive steps under the on-device controller; the
@@ -237,16 +244,29 @@ class Plant:
         try:
             return self._step_many(dts)
         except PlantError:
-            # a jam inside the block: redo it sample by sample, where jams are handled
+            # a jam inside the block: redo it sample by sample as `step` does, where jams are
+            # handled; the derivatives of the samples that moved are evaluated together (they
+            # are per-sample numbers, the same as `step`'s)
             self._restore(snap)
-            states = [self.step(dt) for dt in dts]
+            moved, t, poses, lengths, vel, acc, drive = [], [], [], [], [], [], []
+            for dt in dts:
+                moved.append(self._advance_pose(dt, None))
+                t.append(self._t_s)
+                poses.append(self._pose)
+                lengths.append(self._length)
+                vel.append(self._vel)
+                acc.append(self._acc)
+                drive.append(self._drive)
+            n = len(dts)
+            poses, vel, acc, moved = np.array(poses), np.array(vel), np.array(acc), np.array(moved)
+            pd, pdd = np.zeros((n, 3)), np.zeros((n, 3))
+            if moved.any():
+                pd[moved], pdd[moved], _ = self._pose_derivatives(poses[moved], vel[moved], acc[moved])
+            self._pose_dot, self._pose_ddot = pd[-1].copy(), pdd[-1].copy()
             return PlantState(
-                t_s=np.array([st.t_s for st in states]), pose=np.array([st.pose for st in states]),
-                pose_dot=np.array([st.pose_dot for st in states]), pose_ddot=np.array([st.pose_ddot for st in states]),
-                lengths_mm=np.array([st.lengths_mm for st in states]),
-                length_rate_mm_s=np.array([st.length_rate_mm_s for st in states]),
-                drive=np.array([st.drive for st in states]), targets_mm=np.array([st.targets_mm for st in states]),
-                stopped=np.array([st.stopped for st in states]), geometry=self.truth)
+                t_s=np.array(t), pose=poses, pose_dot=pd, pose_ddot=pdd, lengths_mm=np.array(lengths),
+                length_rate_mm_s=vel, drive=np.array(drive, dtype=np.int64),
+                targets_mm=np.array([self._targets] * n), stopped=np.full(n, self._stopped), geometry=self.truth)
 
     def _step_many(self, dts: list[float]) -> PlantState:
         n = len(dts)
