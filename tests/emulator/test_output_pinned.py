@@ -7,6 +7,7 @@ a model changes them: re-record them then, and say why in the commit. They depen
 float64 cos/sin/arctan2/hypot giving the same bits, as they do on x86-64 without AVX-512."""
 
 import hashlib
+from pathlib import Path
 
 import pytest
 
@@ -33,6 +34,18 @@ SCENARIOS = {
                                                                  stall_at_s=1.5, stall_s=0.2, reboot_at_s=2.2))),
         (48469, "d4ce448ceaf705b5cbbb475f4f9d8582946bb7872dc81661fae49c7752bc4c3c")),
 }
+
+
+def _cpu_has_avx512() -> bool:
+    try:
+        return " avx512f" in Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return False
+
+
+# numpy dispatches its float64 transcendental functions to SVML kernels on AVX-512 CPUs,
+# whose last bits differ, so the golden digests only hold where they were recorded.
+pytestmark = pytest.mark.skipif(_cpu_has_avx512(), reason="digests recorded on x86-64 without AVX-512")
 
 
 @pytest.fixture(scope="module")
