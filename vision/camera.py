@@ -151,10 +151,10 @@ class CameraModel:
     def distortion_jacobian(self, undistorted_px, step_px: float = 1e-3) -> np.ndarray:
         """d(distorted)/d(undistorted) at points (..., 2) → (..., 2, 2), central differences."""
         p = np.asarray(undistorted_px, dtype=float)
-        ex = np.array([step_px, 0.0])
-        ey = np.array([0.0, step_px])
-        du = (self.distort(p + ex) - self.distort(p - ex)) / (2 * step_px)
-        dv = (self.distort(p + ey) - self.distort(p - ey)) / (2 * step_px)
+        steps = np.array([[step_px, 0.0], [-step_px, 0.0], [0.0, step_px], [0.0, -step_px]])
+        d = self.distort(p[None] + steps.reshape((4,) + (1,) * (p.ndim - 1) + (2,)))  # one pass for all four
+        du = (d[0] - d[1]) / (2 * step_px)
+        dv = (d[2] - d[3]) / (2 * step_px)
         return np.stack([du, dv], axis=-1)
 
     def project_plane(self, xy_mm) -> np.ndarray:

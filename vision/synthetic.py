@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
+import threading
 from typing import Callable
 
 import cv2
@@ -36,6 +37,7 @@ PLATE_BGR = (62.0, 60.0, 58.0)
 MARKER_BGR = (48.0, 42.0, 205.0)
 DISTRACTOR_KINDS = ("dot", "strip", "area", "speck")
 DISTRACTOR_BGR = ((40.0, 35.0, 200.0), (60.0, 45.0, 225.0), (35.0, 80.0, 195.0), (90.0, 40.0, 190.0))
+DIRTY_TILE_PX = 32  # granularity at which a frame tracks the pixels it drew on
 
 
 @dataclass(frozen=True)
@@ -149,7 +151,18 @@ class SyntheticCamera:
         self._illumination = cv2.merge([lit, lit, lit])
         self._white_balance = np.empty((h, w, 3), np.float32)
         self._white_balance[:] = np.asarray(effects.white_balance_bgr, np.float32)
+        self._dirty = None  # tile mask of the pixels the frame being rendered changed
         self._static = self._render_static()
+        # Most of a frame is the static scene: its illuminated, blurred image (and the noise
+        # σ of each of its pixels) is computed once, and each frame redoes these steps only
+        # around the tiles it drew on (blur and the per-pixel steps are local, so the result
+        # is the same as redoing the whole frame).
+        self._canvas = self._static.copy()
+        self._canvas_lock = threading.Lock()
+        lit = cv2.multiply(self._static, self._illumination)
+        self._blurred_static = cv2.GaussianBlur(lit, (0, 0), effects.optical_blur_px) if effects.optical_blur_px > 0 else lit
+        # OpenCV's kernel size for a float image: round(8σ + 1) | 1; one pixel spare.
+        self._blur_margin_px = (int(round(effects.optical_blur_px * 8 + 1)) | 1) // 2 + 1 if effects.optical_blur_px > 0 else 0
 
     # --- scene pieces --------------------------------------------------------------
 
@@ -171,16 +184,24 @@ class SyntheticCamera:
         pts = [np.round((p - (c0, r0)) * (1 << shift)).astype(np.int32) for p in polys]
         cv2.fillPoly(mask, pts, 255, lineType=cv2.LINE_AA, shift=shift)
         if cv2.countNonZero(mask) > 0.3 * mask.size:  # compact shape: blend the whole box
-            a = cv2.cvtColor(mask, cv2.COLOR_GRAY2BGR).astype(np.float32)
-            a *= 1.0 / 255.0
-            block = img[r0:r1, c0:c1]
-            block -= cv2.multiply(cv2.subtract(block, tuple(float(c) for c in colour) + (0.0,)), a)
-            if alpha_out is not None:
-                region = alpha_out[r0:r1, c0:c1]
-                np.maximum(region, a[..., 0], out=region)
+            self._blend_box(img, mask, r0, c0, colour, alpha_out)
+            self._mark_dirty(r0, r1, c0, c1)
             return
-        # Only the covered pixels are blended: long diagonal links cover a few per cent of
-        # their bounding box.
+        if self._dirty is not None and alpha_out is None:
+            # Long diagonal links cover a few per cent of their bounding box: blend only the
+            # runs of tiles they touch (pixels outside the mask are left exactly as they were).
+            T = DIRTY_TILE_PX
+            tr0, tc0 = r0 // T, c0 // T
+            nr, nc = (r1 - 1) // T - tr0 + 1, (c1 - 1) // T - tc0 + 1
+            padded = np.zeros((nr * T, nc * T), np.uint8)
+            padded[r0 - tr0 * T : r1 - tr0 * T, c0 - tc0 * T : c1 - tc0 * T] = mask
+            touched = padded.reshape(nr, T, nc * T).max(axis=1).reshape(nr, nc, T).max(axis=2) > 0
+            for i, j0, j1 in _tile_runs(touched):
+                br0, bc0 = max((tr0 + i) * T, r0), max((tc0 + j0) * T, c0)
+                br1, bc1 = min((tr0 + i + 1) * T, r1), min((tc0 + j1) * T, c1)
+                self._blend_box(img, mask[br0 - r0 : br1 - r0, bc0 - c0 : bc1 - c0], br0, bc0, colour, None)
+                self._mark_dirty(br0, br1, bc0, bc1)
+            return
         rows, cols = np.nonzero(mask)
         a = mask[rows, cols].astype(np.float32)[:, None] * (1.0 / 255.0)
         rows += r0
@@ -190,6 +211,23 @@ class SyntheticCamera:
         img[rows, cols] = px
         if alpha_out is not None:
             alpha_out[rows, cols] = np.maximum(alpha_out[rows, cols], a[:, 0])
+        self._mark_dirty(r0, r1, c0, c1)
+
+    @staticmethod
+    def _blend_box(img, mask, r0, c0, colour, alpha_out):
+        """img[box] ← img − α·(img − colour) with α = mask / 255, the box at (r0, c0)."""
+        a = cv2.cvtColor(mask, cv2.COLOR_GRAY2BGR).astype(np.float32)
+        a *= 1.0 / 255.0
+        block = img[r0 : r0 + mask.shape[0], c0 : c0 + mask.shape[1]]
+        block -= cv2.multiply(cv2.subtract(block, tuple(float(c) for c in colour) + (0.0,)), a)
+        if alpha_out is not None:
+            region = alpha_out[r0 : r0 + mask.shape[0], c0 : c0 + mask.shape[1]]
+            np.maximum(region, a[..., 0], out=region)
+
+    def _mark_dirty(self, r0, r1, c0, c1):
+        if self._dirty is not None and r1 > r0 and c1 > c0:
+            T = DIRTY_TILE_PX
+            self._dirty[r0 // T : (r1 - 1) // T + 1, c0 // T : (c1 - 1) // T + 1] = True
 
     def _plane_polygon_px(self, poly_mm, subdivide: int = 6):
         """Project a plane polygon, subdividing edges so lens distortion bends them."""
@@ -330,11 +368,16 @@ class SyntheticCamera:
         per second over the exposure) or a function mapping times relative to ``t_s``
         (array, s) to poses (..., 3). Returns ``(bgr_uint8, FrameTruth)``.
         """
-        pose_at = _as_pose_function(pose, pose_rate)
+        with self._canvas_lock:
+            return self._render_on_canvas(_as_pose_function(pose, pose_rate), t_s, _encoded)
+
+    def _render_on_canvas(self, pose_at: PoseSource, t_s: float, _encoded: bool):
         e = self.effects
         g = self.geometry
-        img = self._static.copy()
+        img = self._canvas  # the static scene; the tiles drawn on are restored at the end
         h, w = img.shape[:2]
+        T = DIRTY_TILE_PX
+        self._dirty = np.zeros(((h + T - 1) // T, (w + T - 1) // T), bool)
         pose0 = np.asarray(pose_at(np.array([0.0]))[0], dtype=float)
         joints = g.joints_mm(pose0)
         if e.draw_links:
@@ -364,6 +407,7 @@ class SyntheticCamera:
             block = img[rr0:rr1, cc0:cc1]
             block *= 1.0 - a
             block += a * colour
+            self._mark_dirty(rr0, rr1, cc0, cc1)
         for o in occluders:
             k = o.joint - 1
             link_dir = joints[k] - g.base_joints_mm[k]
@@ -385,14 +429,15 @@ class SyntheticCamera:
                 ii, jj = np.mgrid[rr0:rr1, cc0:cc1]
                 markers[k] = ((seen * jj).sum() / mass, (seen * ii).sum() / mass)
 
-        img = cv2.multiply(img, self._illumination)
-        if e.optical_blur_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), e.optical_blur_px)
-        if e.read_noise_dn > 0 or e.shot_noise_gain > 0:
-            img = self._add_noise(img, t_s)
+        runs = [(i * T, min((i + 1) * T, h), j0 * T, min(j1 * T, w)) for i, j0, j1 in _tile_runs(self._dirty)]
+        self._dirty = None
+        img = self._image_formation(runs, t_s)
+        for r0, r1, c0, c1 in runs:
+            self._canvas[r0:r1, c0:c1] = self._static[r0:r1, c0:c1]
         if e.white_balance_bgr != (1.0, 1.0, 1.0):
-            img = cv2.multiply(img, self._white_balance)
-        out = cv2.convertScaleAbs(cv2.max(img, 0.0))  # rounds and saturates to 0..255
+            out = cv2.multiply(img, self._white_balance, dtype=cv2.CV_8U)  # rounds and saturates
+        else:
+            out = cv2.convertScaleAbs(cv2.max(img, 0.0))  # rounds and saturates to 0..255
         if e.jpeg_quality is not None and not _encoded:
             ok, buf = cv2.imencode(".jpg", out, [cv2.IMWRITE_JPEG_QUALITY, int(e.jpeg_quality)])
             out = cv2.imdecode(buf, cv2.IMREAD_COLOR)
@@ -405,7 +450,35 @@ class SyntheticCamera:
         )
         return out, truth
 
-    def _add_noise(self, img, t_s: float):
+    def _image_formation(self, runs, t_s: float):
+        """Illumination, optical blur and sensor noise of the canvas, before white balance.
+
+        The static scene's share comes precomputed; each drawn box (r0, r1, c0, c1) in
+        ``runs`` is redone from the canvas, widened by the blur's reach and blurred with
+        as much context again (or the image border, which the full-frame blur reflects
+        the same way)."""
+        e = self.effects
+        h, w = self._canvas.shape[:2]
+        m = self._blur_margin_px
+        noisy = e.read_noise_dn > 0 or e.shot_noise_gain > 0
+        img = self._blurred_static.copy()
+        if noisy:
+            noise = self._noise_window(img, t_s)
+            cv2.accumulateProduct(self._sigma_static, noise, img)  # img += σ · noise in one pass
+        for r0, r1, c0, c1 in runs:
+            o0, o1, p0, p1 = max(r0 - m, 0), min(r1 + m, h), max(c0 - m, 0), min(c1 + m, w)
+            i0, i1, q0, q1 = max(o0 - m, 0), min(o1 + m, h), max(p0 - m, 0), min(p1 + m, w)
+            lit = cv2.multiply(self._canvas[i0:i1, q0:q1], self._illumination[i0:i1, q0:q1])
+            if m:
+                lit = cv2.GaussianBlur(lit, (0, 0), e.optical_blur_px)
+            part = np.ascontiguousarray(lit[o0 - i0 : o1 - i0, p0 - q0 : p1 - q0])
+            if noisy:
+                sigma = cv2.LUT(cv2.convertScaleAbs(part), self._sigma_lut)
+                cv2.accumulateProduct(sigma, np.ascontiguousarray(noise[o0:o1, p0:p1]), part)
+            img[o0:o1, p0:p1] = part
+        return img
+
+    def _noise_window(self, img, t_s: float):
         """Gaussian read + shot noise. Drawing 3·W·H normals per frame would dominate the
         render time, so a seeded bank of two frames' worth is drawn once and each frame
         takes a window at a random offset (pixelwise still N(0, 1), reproducible)."""
@@ -416,12 +489,10 @@ class SyntheticCamera:
             self._noise_bank = bank_rng.standard_normal(2 * n, dtype=np.float32)
             levels = np.arange(256, dtype=np.float32)
             self._sigma_lut = np.sqrt(e.read_noise_dn**2 + e.shot_noise_gain * levels).astype(np.float32)
+            self._sigma_static = cv2.LUT(cv2.convertScaleAbs(self._blurred_static), self._sigma_lut)
         rng = np.random.default_rng([self.seed, int(round(t_s * 1e6)) & 0xFFFFFFFFFFFF])
         offset = int(rng.integers(0, n // 16)) * 16  # aligned windows keep cv2 on its fast path
-        noise = self._noise_bank[offset : offset + n].reshape(img.shape)
-        sigma = cv2.LUT(cv2.convertScaleAbs(img), self._sigma_lut)
-        cv2.accumulateProduct(sigma, noise, img)  # img += sigma · noise in one pass
-        return img
+        return self._noise_bank[offset : offset + n].reshape(img.shape)
 
     def exact_calibration(self):
         """The pixel → plane calibration implied by the camera model (what a perfect
@@ -497,6 +568,16 @@ class SyntheticCamera:
         ys = oy + square_mm * (1 + np.arange(ny))
         corners = np.array([[x, y] for y in ys for x in xs])
         return out, corners
+
+
+def _tile_runs(tiles: np.ndarray):
+    """(row, first column, end column) of each horizontal run of True tiles."""
+    padded = np.zeros((tiles.shape[0], tiles.shape[1] + 2), np.int8)
+    padded[:, 1:-1] = tiles
+    edges = np.diff(padded, axis=1)  # +1 where a run starts, −1 one past its end
+    rows, starts = np.nonzero(edges > 0)
+    _, ends = np.nonzero(edges < 0)
+    return list(zip(rows.tolist(), starts.tolist(), ends.tolist()))
 
 
 def render(rig, pose, t_s: float, *, seed: int = 0, effects: Effects = Effects(), pose_rate=None):
