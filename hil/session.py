@@ -14,6 +14,7 @@ hil.kinematics, decoding from firmware_proto.
 from __future__ import annotations
 
 import dataclasses
+import os
 import queue
 import signal
 import threading
@@ -621,19 +622,53 @@ class SessionRunner:
             self._next_status_us += STATUS_PERIOD_US
 
 
+# A 1280×960 frame with every effect takes longer than a 60 fps frame period on one core,
+# so frames are rendered by a pool of processes (one per core, at most two: the streaming
+# loop and the emulator need the rest). A frame depends only on the camera's seed and its
+# own pose, rate and time, so the recording is the same whatever the number of workers.
+CAMERA_WORKERS = max(1, min(2, os.cpu_count() or 1))
+
+_worker_camera = None
+
+
+def _start_camera_worker(rig) -> None:
+    global _worker_camera
+    from vision.synthetic import Effects, SyntheticCamera
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the session handles Ctrl-C and then closes the pool
+    _worker_camera = SyntheticCamera(rig, effects=Effects.realistic())
+
+
+def _render_in_worker(pose, t_us: int, rate):
+    return _worker_camera.render_jpeg(pose, t_us * 1e-6, pose_rate=rate)
+
+
 class _SyntheticCameraFeed:
     """vision.synthetic filming the simulated platform at the rig camera's frame rate.
 
     Frame instants are on the device clock (every 1/fps from the first truth); the pose of
     each frame is interpolated between the SIM_TRUTH messages around it, its rate (for motion
-    blur) is their difference. Rendering runs in a worker thread so the streaming loop never
-    waits for it; frames go to /camera/image (foxglove.CompressedImage, JPEG, stamped with
-    device time) and their exact truth to /camera/truth."""
+    blur) is their difference. Rendering runs in worker processes (or, with one worker, a
+    thread) so the streaming loop never waits for it; a writer thread records the frames in
+    order to /camera/image (foxglove.CompressedImage, JPEG, stamped with device time) and
+    their exact truth to /camera/truth."""
 
-    def __init__(self, rig, recorder: Recorder):
+    def __init__(self, rig, recorder: Recorder, workers: int = CAMERA_WORKERS):
         from vision.synthetic import Effects, SyntheticCamera
 
-        self.camera = SyntheticCamera(rig, effects=Effects.realistic())
+        self.workers = int(workers)
+        self._pool = None
+        if self.workers > 1:
+            import multiprocessing
+            from concurrent.futures import ProcessPoolExecutor
+
+            # spawn, not fork: the session process has threads (pty reader, recorder) whose
+            # locks a forked child could inherit held.
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
+                                             initializer=_start_camera_worker, initargs=(rig,))
+            self.camera = None
+        else:
+            self.camera = SyntheticCamera(rig, effects=Effects.realistic())
         self.recorder = recorder
         self.period_us = 1e6 / rig.camera.fps
         self._next_us: float | None = None
@@ -656,7 +691,10 @@ class _SyntheticCameraFeed:
         while self._next_us is not None and self._next_us <= t_us:
             w = 0.0 if t_us == t0 else (self._next_us - t0) / (t_us - t0)
             rate = (pose - p0) / ((t_us - t0) * 1e-6) if t_us > t0 else np.zeros(3)
-            self._jobs.put((int(round(self._next_us)), p0 + w * (pose - p0), rate, self._queued))
+            t_frame_us = int(round(self._next_us))
+            pose_frame = p0 + w * (pose - p0)
+            future = None if self._pool is None else self._submit(pose_frame, t_frame_us, rate)
+            self._jobs.put((t_frame_us, pose_frame, rate, self._queued, future))
             self._queued += 1
             self._next_us += self.period_us
         self._prev = (t_us, pose)
@@ -668,9 +706,14 @@ class _SyntheticCameraFeed:
             job = self._jobs.get()
             if job is None:
                 return
-            t_us, pose, rate, index = job
+            t_us, pose, rate, index, future = job
+            if future is None and self.camera is None:
+                continue  # the pool refused the frame; its error is reported at close
             try:
-                jpeg, truth = self.camera.render_jpeg(pose, t_us * 1e-6, pose_rate=rate)
+                if future is None:
+                    jpeg, truth = self.camera.render_jpeg(pose, t_us * 1e-6, pose_rate=rate)
+                else:
+                    jpeg, truth = future.result()
             except Exception as exc:  # noqa: BLE001 - reported at the end, the session goes on
                 self.error = exc
                 continue
@@ -684,6 +727,13 @@ class _SyntheticCameraFeed:
             self.recorder.write("/camera/truth", truth_msg, t_ns, t_us * 1000)
             self.frames += 1
 
+    def _submit(self, pose, t_us: int, rate):
+        try:
+            return self._pool.submit(_render_in_worker, pose, t_us, rate)
+        except Exception as exc:  # noqa: BLE001 - a broken pool is reported at the end like a failed frame
+            self.error = exc
+            return None
+
     def close(self, progress: bool = True) -> int:
         """Render what is still queued, then stop; returns the number of frames recorded."""
         pending = self._jobs.qsize()
@@ -693,6 +743,8 @@ class _SyntheticCameraFeed:
             Console(stderr=True).print(f"rendering the last {pending} synthetic camera frames ...")
         self._jobs.put(None)
         self._thread.join()
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
         if self.error is not None:
             raise SessionError(f"synthetic camera failed: {type(self.error).__name__}: {self.error}")
         return self.frames
