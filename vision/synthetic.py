@@ -17,9 +17,9 @@ they are uniform grey, so their blur would not change what the detector sees.
 from __future__ import annotations
 
 import json
+import threading
 from dataclasses import asdict, dataclass
 from pathlib import Path
-import threading
 from typing import Callable
 
 import cv2
@@ -369,7 +369,12 @@ class SyntheticCamera:
         (array, s) to poses (..., 3). Returns ``(bgr_uint8, FrameTruth)``.
         """
         with self._canvas_lock:
-            return self._render_on_canvas(_as_pose_function(pose, pose_rate), t_s, _encoded)
+            try:
+                return self._render_on_canvas(_as_pose_function(pose, pose_rate), t_s, _encoded)
+            except BaseException:
+                self._canvas[:] = self._static  # a failed frame must not leave its drawing behind
+                self._dirty = None
+                raise
 
     def _render_on_canvas(self, pose_at: PoseSource, t_s: float, _encoded: bool):
         e = self.effects
