@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.evaluation.delay import peak_offset
 from vision.errors import VisionError
 
 
@@ -99,10 +100,5 @@ def estimate_clock_offset(
     if not np.isfinite(scores).any() or cam_norm == 0:
         raise VisionError("clock alignment: the platform did not rotate (flat angular rate)")
     k = int(np.argmax(scores))
-    frac = 0.0
-    if 0 < k < lags.size - 1 and np.isfinite(scores[k - 1]) and np.isfinite(scores[k + 1]):
-        y0, y1, y2 = scores[k - 1], scores[k], scores[k + 1]
-        denom = y0 - 2 * y1 + y2
-        if denom < 0:
-            frac = 0.5 * (y0 - y2) / denom
+    frac = peak_offset(scores, k)
     return ClockOffset(float((lags[k] + frac) * grid_dt_s), float(scores[k]), float(grid_dt_s), int(idx.size))

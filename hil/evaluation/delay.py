@@ -39,6 +39,19 @@ def _lag_correlation(estimate: np.ndarray, reference: np.ndarray, lag: int) -> f
     return float(np.dot(a, b) / denom) if denom > 0 else float("nan")
 
 
+def peak_offset(scores, index: int) -> float:
+    """Sub-sample position of a correlation peak relative to `index`, in (-0.5, 0.5): the
+    vertex of the parabola through the peak and its two neighbours; 0 where either
+    neighbour is missing or the three points do not curve downwards."""
+    if not 0 < index < len(scores) - 1:
+        return 0.0
+    left, centre, right = scores[index - 1], scores[index], scores[index + 1]
+    if not (np.isfinite(left) and np.isfinite(right)):
+        return 0.0
+    curvature = left - 2.0 * centre + right
+    return float(0.5 * (left - right) / curvature) if curvature < 0 else 0.0
+
+
 def estimate_delay(estimate, reference, period_s: float, max_lag_samples: int = 20) -> Delay:
     """Delay of `estimate` behind `reference`, both sampled at the same instants.
 
@@ -56,12 +69,5 @@ def estimate_delay(estimate, reference, period_s: float, max_lag_samples: int = 
     if not np.isfinite(corr).any():
         return Delay(None, None)
     best = int(np.nanargmax(corr))
-    offset = 0.0
-    if 0 < best < lags.size - 1 and np.isfinite(corr[best - 1]) and np.isfinite(corr[best + 1]):
-        left, centre, right = corr[best - 1], corr[best], corr[best + 1]
-        curvature = left - 2.0 * centre + right
-        if curvature < 0:
-            # Vertex of the parabola through the three points around the peak.
-            offset = 0.5 * (left - right) / curvature
-    samples = float(lags[best] + offset)
+    samples = float(lags[best] + peak_offset(corr, best))
     return Delay(samples=samples, ms=samples * period_s * 1000.0)
