@@ -27,6 +27,13 @@ simulated and the real (400 kHz) bus time; `hil bench firmware` reports rates co
 The board forwards exactly the bytes the firmware sends; it adds no SIM_TRUTH frames (that would
 break the firmware's sequence numbers). The truth of every slice is kept in `truth` when
 `keep_truth` is set.
+
+Link faults act at the board's UART, with the emulator's own `ByteFaults` and the same
+`FaultConfig` fields: TX drop/corruption on the frames the firmware's UART emits, RX
+drop/corruption on the bytes the host sends before the firmware's UART sees them, and a
+disconnect at a device time. With `keep_sent` the frames are also kept as the firmware sent them,
+before TX faults, in `sent_frames`. The device-internal faults (a dead IMU, a stall, a reboot)
+belong to the emulator's firmware model and are refused here.
 """
 
 from __future__ import annotations
@@ -37,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.emulator.faults import ByteFaults, FaultConfig
 from hil.errors import HilError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -159,7 +167,8 @@ class VirtualBoard:
 
     def __init__(self, rig, firmware: str | Path | None = None, *, seed: int = 1, joint_error_mm: float = 0.5,
                  imu_noise=None, pot_noise=None, actuator=None, imu_select: str | None = None,
-                 slice_us: float = 2000.0, keep_truth: bool = False):
+                 slice_us: float = 2000.0, keep_truth: bool = False, faults: FaultConfig | None = None,
+                 keep_sent: bool = False):
         from hil.emulator.imu_model import ImuModel
         from hil.emulator.plant import Plant, truth_geometry
         from hil.emulator.pot_model import PotModel
@@ -178,6 +187,12 @@ class VirtualBoard:
             raise VirtualBoardError(f"{self.firmware}: not an AVR ELF image (build one with `make build`)")
         if slice_us <= 0:
             raise VirtualBoardError(f"slice_us must be positive, got {slice_us}")
+        self.faults = faults if faults is not None else FaultConfig()
+        unsupported = [name for name, value in (("imu_dead", self.faults.imu_dead), ("stall_at_s", self.faults.stall_at_s),
+                                                ("reboot_at_s", self.faults.reboot_at_s)) if value is not None]
+        if unsupported:
+            raise VirtualBoardError(f"fault {', '.join(unsupported)}: the virtual board injects only link faults "
+                                    "(rx/tx drop and corruption, disconnect_at_s); use the emulator for the others")
         self.imu_select = imu_select
         self.slice_us = float(slice_us)
         self._lib = load_library()
@@ -188,14 +203,21 @@ class VirtualBoard:
             raise VirtualBoardError(error.value.decode(errors="replace") or f"{self.firmware}: cannot load")
         self._board = ctypes.c_void_p(handle)
 
-        seeds = np.random.SeedSequence(seed).spawn(5)
+        # spawn(7) keeps the first five children of spawn(5): adding the fault streams changes no model
+        seeds = np.random.SeedSequence(seed).spawn(7)
         self.truth_geometry = truth_geometry(rig, np.random.default_rng(seeds[0]), joint_error_mm)
         self.plant = Plant(rig, self.truth_geometry, np.random.default_rng(seeds[1]), actuator)
         imu_rngs = [np.random.default_rng(s) for s in seeds[2].spawn(len(rig.imus))]
         self.imus = [ImuModel(rig, i, imu_rngs[i], imu_noise) for i in range(len(rig.imus))]
         self.pots = PotModel(rig, np.random.default_rng(seeds[3]), pot_noise)
 
+        self.rx_faults = ByteFaults(np.random.default_rng(seeds[5]), self.faults.rx_drop_rate,
+                                    self.faults.rx_corrupt_rate)
+        self.tx_faults = ByteFaults(np.random.default_rng(seeds[6]), self.faults.tx_drop_rate,
+                                    self.faults.tx_corrupt_rate)
         self.disconnected = False
+        self.keep_sent = keep_sent
+        self.sent_frames: list[bytes] = []  # what the firmware's UART emitted, before TX faults
         self.keep_truth = keep_truth
         self.truth: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t_us, pose, lengths_mm)
         self.tx_skipped_by_link = 0
@@ -220,7 +242,9 @@ class VirtualBoard:
         return self._lib.vboard_cycle(self._board) / CYCLES_PER_US
 
     def receive(self, data: bytes) -> None:
-        data = bytes(data)
+        if self.disconnected:
+            return
+        data = self.rx_faults.apply(bytes(data))
         while data:
             n = self._lib.vboard_uart_write(self._board, data, len(data))
             if n == 0:
@@ -236,7 +260,14 @@ class VirtualBoard:
         self.tx_skipped_by_link += n
 
     def advance(self, until_us: float) -> list[bytes]:
-        """Run the CPU (in lockstep slices) up to device time `until_us`; return whole frames sent."""
+        """Run the CPU (in lockstep slices) up to device time `until_us`; return whole frames sent
+        (after TX faults). At the disconnect time the board returns what was sent so far and goes away."""
+        if self.disconnected:
+            return []
+        disconnect_us = None if self.faults.disconnect_at_s is None else self.faults.disconnect_at_s * 1e6
+        if disconnect_us is not None and until_us >= disconnect_us:
+            until_us = disconnect_us
+            self.disconnected = True
         while True:
             remaining = until_us - self.now_us
             if remaining < 1.0 / CYCLES_PER_US:
@@ -305,7 +336,12 @@ class VirtualBoard:
         cut = data.rfind(b"\x00") + 1
         self._partial = data[cut:]
         # one bytes object per frame, so a full link buffer skips whole frames
-        return [part + b"\x00" for part in data[:cut].split(b"\x00")[:-1]]
+        frames = [part + b"\x00" for part in data[:cut].split(b"\x00")[:-1]]
+        if self.keep_sent:
+            self.sent_frames.extend(frames)
+        if not self.tx_faults.active:
+            return frames
+        return [hit for hit in map(self.tx_faults.apply, frames) if hit]
 
     # --- inspection ------------------------------------------------------------------
 
@@ -356,11 +392,11 @@ class VirtualBoard:
 
 def virtual_board_factory(firmware: str | Path | None = None, **board_options):
     """A `SessionConfig.device_factory`: builds the virtual board from an `EmulatorConfig`, using
-    its seed, joint error and sensor/actuator models (timing and faults are the firmware's own)."""
+    its seed, joint error, sensor/actuator models and link faults (timing is the firmware's own)."""
 
     def factory(rig, config) -> VirtualBoard:
         return VirtualBoard(rig, firmware, seed=config.seed, joint_error_mm=config.joint_error_mm,
                             imu_noise=config.imu_noise, pot_noise=config.pot_noise, actuator=config.actuator,
-                            **board_options)
+                            faults=config.faults, **board_options)
 
     return factory

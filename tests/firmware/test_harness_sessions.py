@@ -76,3 +76,66 @@ def test_paper_like_14_s_session_at_200_hz_has_zero_loss_on_the_board(built, rig
     assert [s.t_us for s in decoded] == [r["t_us"] for r in recorded]
     assert all(s.imu == tuple(r["imu"]) and s.pot == tuple(r["pot"]) for s, r in zip(decoded, recorded))
     assert np.median(np.diff([r["t_us"] for r in recorded])) == pytest.approx(5_000, abs=10)
+
+
+def _sent_samples(board) -> list:
+    """The samples the firmware's UART emitted, decoded from the bytes before any link fault."""
+    frames, counters = decode_capture(b"".join(board.sent_frames))
+    assert counters.errors == 0
+    return [f.msg for f in frames if isinstance(f.msg, m.Sample)]
+
+
+def test_uart_corruption_is_counted_and_never_reaches_the_recording(built, rig, tmp_path):
+    out = tmp_path / "noisy.mcap"
+    runner, boards = _runner(rig, out, sine_trajectory(rig, 6.0), faults=FaultConfig(tx_corrupt_rate=1e-3),
+                             keep_sent=True)
+    try:
+        stats = runner.run()
+        uart_dropped = boards[0].uart_bytes_dropped()
+    finally:
+        for board in boards:
+            board.close()
+    board = boards[0]
+    tx = board.tx_faults.counters
+    # the injection itself is what was asked for (5 sigma)
+    expected = tx.bytes_in * 1e-3
+    assert expected > 50
+    assert abs(tx.corrupted - expected) < 5 * math.sqrt(expected)
+    # every hit frame is lost to the host; a hit delimiter can take its neighbour with it
+    lost = stats.link["frames_lost"]
+    assert uart_dropped == 0  # the firmware's own TX queue never overflowed
+    assert tx.frames_hit <= lost <= tx.frames_hit + tx.corrupted + board.tx_skipped_by_link
+    dec = stats.link["decoder"]
+    errors = dec["crc"] + dec["cobs"] + dec["length"] + dec["unknown_id"] + dec["oversize"]
+    # each hit frame is one decoder error, give or take a delimiter merging or splitting frames
+    assert tx.frames_hit * 0.9 <= errors <= tx.frames_hit + tx.corrupted
+    # nothing corrupted reached the recording: each recorded sample is one the firmware sent
+    sent = {s.t_us: s for s in _sent_samples(board)}
+    recorded = _topics(out)["/device/sample"]
+    for r in recorded:
+        s = sent[r["t_us"]]
+        assert (tuple(r["imu"]), tuple(r["pot"]), tuple(r["drive"]), r["state"]) == (s.imu, s.pot, s.drive, s.state)
+    assert 0.85 * len(sent) < len(recorded) < len(sent)
+
+
+def test_disconnect_at_the_uart_leaves_a_readable_recording_and_a_clear_error(built, rig, tmp_path):
+    out = tmp_path / "cut.mcap"
+    runner, boards = _runner(rig, out, sine_trajectory(rig, 8.0), faults=FaultConfig(disconnect_at_s=3.0),
+                             keep_sent=True)
+    try:
+        with pytest.raises(SessionError, match="link lost after .* samples.*holds everything received up to the fault"):
+            runner.run()
+    finally:
+        for board in boards:
+            board.close()
+    assert out.exists() and not Path(str(out) + ".part").exists()
+    topics = _topics(out)
+    recorded = topics["/device/sample"]
+    sent = _sent_samples(boards[0])
+    # the board stopped at the fault; everything the host received is recorded, and it is exactly
+    # the firmware's stream up to that point
+    assert sent[-1].t_us <= 3_000_000
+    assert len(recorded) > 200
+    assert [r["t_us"] for r in recorded] == [s.t_us for s in sent[: len(recorded)]]
+    frames, _ = decode_capture(_recorded_rx(topics))
+    assert sum(isinstance(f.msg, m.Sample) for f in frames) == len(recorded)
