@@ -139,3 +139,59 @@ def test_disconnect_at_the_uart_leaves_a_readable_recording_and_a_clear_error(bu
     assert [r["t_us"] for r in recorded] == [s.t_us for s in sent[: len(recorded)]]
     frames, _ = decode_capture(_recorded_rx(topics))
     assert sum(isinstance(f.msg, m.Sample) for f in frames) == len(recorded)
+
+
+def test_hil_recover_restores_a_session_killed_while_recording_the_board(built, tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from hil.virtual_board import REPO_ROOT
+
+    def wait_for(path, min_bytes, timeout_s, proc):
+        deadline = time.monotonic() + timeout_s
+        while not path.exists() or path.stat().st_size <= min_bytes:
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.monotonic() < deadline, f"{path} never appeared with more than {min_bytes} bytes"
+            time.sleep(0.05)
+
+    link = tmp_path / "ttyVBOARD"
+    out = tmp_path / "killed.mcap"
+    part = tmp_path / "killed.mcap.part"
+    board = subprocess.Popen(
+        [sys.executable, "-m", "hil", "emulate", "--rig", "planar_3rpr_paper", "--firmware", str(DEFAULT_FIRMWARE),
+         "--link", str(link), "--duration", "120", "--speed", str(DEVICE_SPEED)],
+        cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    run = None
+    try:
+        deadline = time.monotonic() + 15
+        while not link.exists():
+            assert board.poll() is None and time.monotonic() < deadline, "no pty link from hil emulate --firmware"
+            time.sleep(0.05)
+        run = subprocess.Popen(
+            [sys.executable, "-m", "hil", "run", "--port", str(link), "--rig", "planar_3rpr_paper", "--trajectory",
+             "sine", "--duration", "60", "--rate", "200", "--out", str(out), "--no-progress"],
+            cwd=REPO_ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_for(part, 100_000, 90, run)  # a few flushed chunks of streaming
+        run.send_signal(signal.SIGKILL)
+        run.wait(timeout=10)
+    finally:
+        if run is not None and run.poll() is None:
+            run.kill()
+            run.wait(timeout=10)
+        board.terminate()
+        board.wait(timeout=10)
+    assert part.exists() and not out.exists()
+    done = subprocess.run([sys.executable, "-m", "hil", "recover", str(part)], cwd=REPO_ROOT, capture_output=True,
+                          text=True)
+    assert done.returncode == 0, done.stderr
+    assert "/device/sample" in done.stdout
+    topics = _topics(out)
+    samples = topics["/device/sample"]
+    assert len(samples) > 100
+    # the board's 200 Hz (its sample times jitter by tens of µs), no sample missing
+    assert np.all(np.abs(np.diff([s["t_us"] for s in samples]) - 5_000) < 100)
+    frames, counters = decode_capture(_recorded_rx(topics))
+    assert counters.errors == 0
+    assert sum(isinstance(f.msg, m.Sample) for f in frames) >= len(samples)
