@@ -193,5 +193,27 @@ def test_hil_recover_restores_a_session_killed_while_recording_the_board(built, 
     # the board's 200 Hz (its sample times jitter by tens of µs), no sample missing
     assert np.all(np.abs(np.diff([s["t_us"] for s in samples]) - 5_000) < 100)
     frames, counters = decode_capture(_recorded_rx(topics))
-    assert counters.errors == 0
+    # the kill can cut the last recorded frame short; nothing else is damaged
+    assert counters.truncated <= 1 and counters.errors == counters.truncated
     assert sum(isinstance(f.msg, m.Sample) for f in frames) >= len(samples)
+
+
+def test_host_to_board_corruption_is_injected_before_the_firmware_uart(make_board):
+    session = make_board(faults=FaultConfig(rx_corrupt_rate=0.02))
+    faults = session.board.rx_faults
+    hit = set()
+    for i in range(200):
+        before = faults.counters.frames_hit
+        session.send(m.Ping(host_time_us=i))
+        if faults.counters.frames_hit > before:
+            hit.add(i)
+        session.run_us(1_000)
+    session.run_us(10_000)
+    answered = [p.host_time_us for p in session.of(m.Pong)]
+    assert 10 < len(hit) < 70  # ~18 % of 10-byte frames at 2 % per byte
+    # a hit frame is never answered; a hit delimiter can take the next frame with it
+    assert not set(answered) & hit
+    assert 200 - len(hit) - faults.counters.corrupted <= len(answered) <= 200 - len(hit)
+    faults.corrupt_rate = 0.0  # a clean line for the status query
+    status = session.query(m.GetStatus(), m.Status)
+    assert len(hit) * 0.9 <= status.rx_crc_errors + status.rx_framing_errors <= len(hit) + faults.counters.corrupted
