@@ -11,8 +11,6 @@ import json
 import statistics
 import time
 
-from firmware_proto import FLAG_ACK_REQUESTED, encode_frame
-from firmware_proto import messages as m
 
 TARGET_SPEEDUP = 50.0
 
@@ -31,29 +29,15 @@ def register(subparsers) -> None:
 
 
 def free_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict:
-    from hil.emulator.device import EmulatedDevice
+    from hil.emulator import device as emulator
     from hil.trajectory import sine_trajectory
 
     traj = sine_trajectory(rig, seconds)
-    dev = EmulatedDevice(rig)
-    seq = 0
-
-    def send(msg, flags=0):
-        nonlocal seq
-        dev.receive(encode_frame(msg, seq, flags))
-        seq += 1
-
-    send(m.Configure(period_us=int(round(1e6 / rate_hz)), sensor_mask=0x1F, work_mode=4, watchdog_ms=0),
-         FLAG_ACK_REQUESTED)
-    send(m.Start(), FLAG_ACK_REQUESTED)
-    step_us = setpoint_ms * 1000.0
-    t_us = 0.0
+    dev = emulator.EmulatedDevice(rig)
     out_bytes = 0
     start = time.perf_counter()
-    while t_us < seconds * 1e6:
-        send(m.SetTargets(length_um=tuple(int(v * 1000) for v in traj.lengths_at(t_us * 1e-6))))
-        t_us += step_us
-        out_bytes += sum(len(f) for f in dev.advance(t_us))
+    for frames in emulator.free_run(dev, traj, rate_hz, seconds, setpoint_ms):
+        out_bytes += sum(len(f) for f in frames)
     wall = time.perf_counter() - start
     return {"speedup": seconds / wall, "samples": dev.counters.samples_sent, "wire_bytes": out_bytes,
             "us_per_sample": wall / max(1, dev.counters.samples_sent) * 1e6}

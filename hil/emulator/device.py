@@ -440,6 +440,27 @@ class EmulatedDevice:
             self._nack(frame, NACK_UNKNOWN_ID)
 
 
+def free_run(device: EmulatedDevice, trajectory, rate_hz: float, seconds: float, setpoint_ms: float):
+    """Drive `device` without a transport or a clock: configure and start it, then send a
+    trajectory setpoint every `setpoint_ms` of device time and yield the frames each step
+    emits. Used where the emulator's raw speed or its exact output for a seed is measured."""
+    seq = 0
+
+    def send(msg, flags=0):
+        nonlocal seq
+        device.receive(encode_frame(msg, seq, flags))
+        seq += 1
+
+    send(m.Configure(period_us=int(round(1e6 / rate_hz)), sensor_mask=0x1F, work_mode=4, watchdog_ms=0),
+         FLAG_ACK_REQUESTED)
+    send(m.Start(), FLAG_ACK_REQUESTED)
+    t_us = 0.0
+    while t_us < seconds * 1e6:
+        send(m.SetTargets(length_um=tuple(int(v * 1000) for v in trajectory.lengths_at(t_us * 1e-6))))
+        t_us += setpoint_ms * 1000.0
+        yield device.advance(t_us)
+
+
 class _OnboardWork:
     """Work modes 5-7: the on-board estimators (hil.estimation's streaming chain, on the rig's
     nominal geometry, results sent in single precision as ONBOARD). `compute_us` is the time the

@@ -11,9 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from firmware_proto import FLAG_ACK_REQUESTED, encode_frame
-from firmware_proto import messages as m
-from hil.emulator.device import EmulatedDevice, EmulatorConfig
+from hil.emulator.device import EmulatedDevice, EmulatorConfig, free_run
 from hil.emulator.faults import FaultConfig
 from hil.rig import resolve_rig
 from hil.trajectory import sine_trajectory
@@ -54,25 +52,9 @@ def rig():
 
 
 def _session_bytes(rig, rate_hz, seconds, setpoint_ms, config) -> bytes:
-    traj = sine_trajectory(rig, seconds)
     dev = EmulatedDevice(rig, config)
-    seq = 0
-
-    def send(msg, flags=0):
-        nonlocal seq
-        dev.receive(encode_frame(msg, seq, flags))
-        seq += 1
-
-    send(m.Configure(period_us=int(round(1e6 / rate_hz)), sensor_mask=0x1F, work_mode=4, watchdog_ms=0),
-         FLAG_ACK_REQUESTED)
-    send(m.Start(), FLAG_ACK_REQUESTED)
-    out = []
-    t_us = 0.0
-    while t_us < seconds * 1e6:
-        send(m.SetTargets(length_um=tuple(int(v * 1000) for v in traj.lengths_at(t_us * 1e-6))))
-        t_us += setpoint_ms * 1000.0
-        out.extend(dev.advance(t_us))
-    return b"".join(out)
+    frames = free_run(dev, sine_trajectory(rig, seconds), rate_hz, seconds, setpoint_ms)
+    return b"".join(f for step in frames for f in step)
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))

@@ -4,14 +4,11 @@ counted and never reaches the recording, and a disconnect that leaves a readable
 
 from __future__ import annotations
 
-import base64
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
 
 from firmware_proto import decode_capture
 from firmware_proto import messages as m
@@ -20,6 +17,7 @@ from hil.emulator.faults import FaultConfig
 from hil.session import SessionConfig, SessionError, SessionRunner
 from hil.trajectory import random_trajectory, sine_trajectory
 from hil.virtual_board import DEFAULT_FIRMWARE, virtual_board_factory
+from tests.mcap_topics import read_topics, recorded_rx
 
 pytestmark = pytest.mark.firmware
 
@@ -42,17 +40,8 @@ def _runner(rig, out, trajectory, faults=FaultConfig(), **board_options):
     return SessionRunner(config, progress=False), boards
 
 
-def _topics(path):
-    out = {}
-    with open(path, "rb") as fh:
-        reader = make_reader(fh, validate_crcs=True)
-        for _, ch, msg in reader.iter_messages(log_time_order=False):
-            out.setdefault(ch.topic, []).append(json.loads(msg.data))
-    return out
 
 
-def _recorded_rx(topics) -> bytes:
-    return b"".join(base64.b64decode(d["data_b64"]) for d in topics["/wire/rx"])
 
 
 def test_paper_like_14_s_session_at_200_hz_has_zero_loss_on_the_board(built, rig, tmp_path):
@@ -66,11 +55,11 @@ def test_paper_like_14_s_session_at_200_hz_has_zero_loss_on_the_board(built, rig
     assert stats.samples >= 14 * 200
     assert stats.link["frames_lost"] == 0 and stats.link["decoder"]["crc"] == 0
     assert stats.achieved_rate_hz == pytest.approx(200.0, rel=1e-3)  # on the device clock
-    topics = _topics(out)
+    topics = read_topics(out)
     recorded = topics["/device/sample"]
     assert len(recorded) == stats.samples
     # the raw bytes alone reproduce every recorded sample (what replay decodes)
-    frames, counters = decode_capture(_recorded_rx(topics))
+    frames, counters = decode_capture(recorded_rx(topics))
     assert counters.errors == 0
     decoded = [f.msg for f in frames if isinstance(f.msg, m.Sample)]
     assert [s.t_us for s in decoded] == [r["t_us"] for r in recorded]
@@ -111,7 +100,7 @@ def test_uart_corruption_is_counted_and_never_reaches_the_recording(built, rig, 
     assert tx.frames_hit * 0.9 <= errors <= tx.frames_hit + tx.corrupted
     # nothing corrupted reached the recording: each recorded sample is one the firmware sent
     sent = {s.t_us: s for s in _sent_samples(board)}
-    recorded = _topics(out)["/device/sample"]
+    recorded = read_topics(out)["/device/sample"]
     for r in recorded:
         s = sent[r["t_us"]]
         assert (tuple(r["imu"]), tuple(r["pot"]), tuple(r["drive"]), r["state"]) == (s.imu, s.pot, s.drive, s.state)
@@ -129,7 +118,7 @@ def test_disconnect_at_the_uart_leaves_a_readable_recording_and_a_clear_error(bu
         for board in boards:
             board.close()
     assert out.exists() and not Path(str(out) + ".part").exists()
-    topics = _topics(out)
+    topics = read_topics(out)
     recorded = topics["/device/sample"]
     sent = _sent_samples(boards[0])
     # the board stopped at the fault; everything the host received is recorded, and it is exactly
@@ -137,7 +126,7 @@ def test_disconnect_at_the_uart_leaves_a_readable_recording_and_a_clear_error(bu
     assert sent[-1].t_us <= 3_000_000
     assert len(recorded) > 200
     assert [r["t_us"] for r in recorded] == [s.t_us for s in sent[: len(recorded)]]
-    frames, _ = decode_capture(_recorded_rx(topics))
+    frames, _ = decode_capture(recorded_rx(topics))
     assert sum(isinstance(f.msg, m.Sample) for f in frames) == len(recorded)
 
 
@@ -187,12 +176,12 @@ def test_hil_recover_restores_a_session_killed_while_recording_the_board(built, 
                           text=True)
     assert done.returncode == 0, done.stderr
     assert "/device/sample" in done.stdout
-    topics = _topics(out)
+    topics = read_topics(out)
     samples = topics["/device/sample"]
     assert len(samples) > 100
     # the board's 200 Hz (its sample times jitter by tens of µs), no sample missing
     assert np.all(np.abs(np.diff([s["t_us"] for s in samples]) - 5_000) < 100)
-    frames, counters = decode_capture(_recorded_rx(topics))
+    frames, counters = decode_capture(recorded_rx(topics))
     # the kill can cut the last recorded frame short; nothing else is damaged
     assert counters.truncated <= 1 and counters.errors == counters.truncated
     assert sum(isinstance(f.msg, m.Sample) for f in frames) >= len(samples)

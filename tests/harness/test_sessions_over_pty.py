@@ -1,6 +1,5 @@
 """Bench sessions against the emulator over a real pty: zero loss, corruption, disconnect, kill."""
 
-import json
 import math
 import signal
 import subprocess
@@ -10,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
 
 from firmware_proto import decode_capture
 from firmware_proto import messages as m
@@ -21,6 +19,7 @@ from hil.emulator.pty import PtyLink
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionError, SessionRunner
 from hil.trajectory import random_trajectory, sine_trajectory
+from tests.mcap_topics import read_topics, recorded_rx
 
 SPEED = 3.0  # device clock 3x wall clock: every timing relation kept, a 14 s run takes ~5 s
 
@@ -44,19 +43,8 @@ def _runner(rig, out, trajectory, faults=FaultConfig(), **kw):
     return SessionRunner(cfg, progress=False), devices
 
 
-def _topics(path):
-    out = {}
-    with open(path, "rb") as fh:
-        reader = make_reader(fh, validate_crcs=True)
-        for _, ch, msg in reader.iter_messages(log_time_order=False):
-            out.setdefault(ch.topic, []).append(json.loads(msg.data))
-    return out
 
 
-def _recorded_rx(topics):
-    import base64
-
-    return b"".join(base64.b64decode(d["data_b64"]) for d in topics["/wire/rx"])
 
 
 def test_paper_like_14_s_session_at_200_hz_has_zero_loss(rig, tmp_path):
@@ -67,7 +55,7 @@ def test_paper_like_14_s_session_at_200_hz_has_zero_loss(rig, tmp_path):
     assert stats.samples >= 14 * 200
     assert stats.link["frames_lost"] == 0 and stats.link["decoder"]["crc"] == 0
     assert stats.achieved_rate_hz == pytest.approx(200.0, rel=1e-3)
-    topics = _topics(out)
+    topics = read_topics(out)
     recorded = topics["/device/sample"]
     sent = {s.t_us: s for s in dev.sent_samples}
     assert len(recorded) == stats.samples
@@ -76,7 +64,7 @@ def test_paper_like_14_s_session_at_200_hz_has_zero_loss(rig, tmp_path):
     assert len(topics["/imu/platform"]) == len(topics["/actuator/leg3"]) == len(topics["/sim/truth"]) == len(recorded)
     assert len(topics["/estimate/live"]) == 3 * len(recorded)  # LLS {1,3}, LLS {1,2,3}, NR
     # the raw bytes alone reproduce every sample (what replay decodes)
-    frames, counters = decode_capture(_recorded_rx(topics))
+    frames, counters = decode_capture(recorded_rx(topics))
     assert counters.errors == 0
     assert [f.msg.t_us for f in frames if isinstance(f.msg, m.Sample)] == [r["t_us"] for r in recorded]
     # the platform followed the trajectory within the paper's workspace
@@ -106,7 +94,7 @@ def test_byte_corruption_is_counted_and_never_reaches_the_recording(rig, tmp_pat
     rx = dev.rx_faults.counters
     assert dev.counters.rx_crc_errors + dev.counters.rx_framing_errors >= rx.frames_hit * 0.9
     # nothing corrupted reached the recording: each recorded sample is one the device sent
-    recorded = _topics(out)["/device/sample"]
+    recorded = read_topics(out)["/device/sample"]
     sent = {s.t_us: s for s in dev.sent_samples}
     for r in recorded:
         s = sent[r["t_device_us"]]
@@ -121,14 +109,14 @@ def test_disconnect_mid_session_leaves_a_readable_recording_and_a_clear_error(ri
     with pytest.raises(SessionError, match="link lost after .* samples.*holds everything received up to the fault"):
         runner.run()
     assert out.exists() and not Path(str(out) + ".part").exists()
-    topics = _topics(out)
+    topics = read_topics(out)
     recorded = topics["/device/sample"]
     dev = devices[0]
     # bytes in flight when the link vanished are gone; everything the host received is recorded,
     # and it is exactly the device's stream up to that point
     assert len(recorded) > 300 and dev.sent_samples[-1].t_us <= 4_000_000 + 5_000
     assert [r["t_us"] for r in recorded] == [s.t_us for s in dev.sent_samples[: len(recorded)]]
-    frames, _ = decode_capture(_recorded_rx(topics))
+    frames, _ = decode_capture(recorded_rx(topics))
     assert sum(isinstance(f.msg, m.Sample) for f in frames) == len(recorded)
 
 
@@ -185,11 +173,11 @@ def test_hil_recover_restores_a_killed_sessions_file(tmp_path):
     done = subprocess.run([sys.executable, "-m", "hil", "recover", str(part)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert "/device/sample" in done.stdout
-    topics = _topics(out)
+    topics = read_topics(out)
     samples = topics["/device/sample"]
     assert len(samples) > 200
     assert np.all(np.diff([s["t_us"] for s in samples]) > 0)
-    frames, counters = decode_capture(_recorded_rx(topics))
+    frames, counters = decode_capture(recorded_rx(topics))
     assert sum(isinstance(f.msg, m.Sample) for f in frames) >= len(samples)
 
 
@@ -202,7 +190,7 @@ def test_sigterm_and_ctrl_c_finish_and_rename_the_recording(tmp_path, sig, name)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 2 and f"interrupted ({name})" in err
     assert out.exists() and not Path(str(out) + ".part").exists()
-    topics = _topics(out)
+    topics = read_topics(out)
     assert len(topics["/device/sample"]) > 100
     assert topics["/device/command"][-1]["name"] == "STOP"  # the device was told to stop
 
@@ -215,7 +203,7 @@ def test_synthetic_camera_frames_are_recorded_on_the_device_clock(rig, tmp_path)
     out = tmp_path / "camera.mcap"
     runner, _ = _runner(rig, out, sine_trajectory(rig, 0.25), camera="synthetic")
     stats = runner.run()
-    topics = _topics(out)
+    topics = read_topics(out)
     images, truths = topics["/camera/image"], topics["/camera/truth"]
     fps = rig.camera.fps
     assert len(images) == len(truths) == stats.camera_frames
@@ -240,7 +228,7 @@ def test_a_device_reboot_is_counted_and_the_session_carries_on(rig, tmp_path):
     runner, devices = _runner(rig, out, sine_trajectory(rig, 6.0), faults=FaultConfig(reboot_at_s=3.0))
     stats = runner.run()
     assert stats.reboots == 1 and devices[0].boots == 2
-    topics = _topics(out)
+    topics = read_topics(out)
     boot_ids = {i["fields"]["boot_id"] for i in topics["/device/info"]}
     assert len(boot_ids) == 2
     assert any("rebooted" in log["text"] for log in topics["/device/log"])
@@ -254,7 +242,7 @@ def test_a_stall_and_a_dead_imu_are_reported_while_the_session_completes(rig, tm
     runner, devices = _runner(rig, out, sine_trajectory(rig, 4.0), faults=faults)
     stats = runner.run()
     assert stats.overruns_flagged >= 1 and stats.link["frames_lost"] == 0
-    samples = _topics(out)["/device/sample"]
+    samples = read_topics(out)["/device/sample"]
     gaps = np.diff([s["t_us"] for s in samples])
     assert gaps.max() >= 400_000  # the stall, seen as a gap in device time
     dead = [s for s in samples if s["t_us"] >= 1_000_000]

@@ -2,13 +2,11 @@
 streams SAMPLE_POTS; the session records it as samples without valid IMUs, and replay measures
 rate and loss from it and estimates the pose from the lengths (NR) alone."""
 
-import base64
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
 
 from firmware_proto import decode_capture
 from firmware_proto import messages as m
@@ -18,6 +16,7 @@ from hil.replay import decode_samples, read_recording, replay_session, session_s
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import trajectory_from_spec
+from tests.mcap_topics import read_topics, recorded_rx
 
 RATE_HZ = 500.0
 
@@ -36,18 +35,12 @@ def pots_session(tmp_path_factory):
     return _record(tmp_path_factory.mktemp("pots") / "pots.mcap")
 
 
-def _topics(path):
-    out = {}
-    with open(path, "rb") as fh:
-        for _, ch, msg in make_reader(fh).iter_messages(log_time_order=False):
-            out.setdefault(ch.topic, []).append(json.loads(msg.data))
-    return out
 
 
 def test_pots_only_stream_is_recorded_as_samples_without_imus(pots_session):
     path, stats = pots_session
-    topics = _topics(path)
-    rx = b"".join(base64.b64decode(d["data_b64"]) for d in topics["/wire/rx"])
+    topics = read_topics(path)
+    rx = recorded_rx(topics)
     frames, counters = decode_capture(rx)
     sent = [f.msg for f in frames if isinstance(f.msg, m.SamplePots)]
     # a clean link; the recording may end inside the frame that was arriving when it closed
