@@ -12,6 +12,8 @@ order the rig lists its IMUs in. TOML layout (``save`` writes it, ``load`` reads
     filter = "kalman"              # "accel" (eq. 3), "complementary" (eq. 4), "kalman" (eqs. 5-6)
     accel_min_g = 0.2              # in-plane specific force below this: angle flagged invalid
     max_dt_s = 0.5                 # larger sample gaps are flagged
+    dead_imu_hold_s = 0.3          # an IMU whose six registers stay bit-identical this long is dead
+                                   # (angles NaN, flagged); a real MPU-9250 always has noise. 0: off
     [complementary]
     tau = [0.93, 0.93, 0.93, 0.93]
     [kalman]
@@ -56,6 +58,7 @@ class EstimatorConfig:
     filter: str = "kalman"
     accel_min_g: float = 0.2
     max_dt_s: float = 0.5
+    dead_imu_hold_s: float = 0.3  # frozen registers for this long: the IMU is dead (0 disables)
     tau: tuple[float, ...] = (0.93, 0.93, 0.93, 0.93)
     kalman_q: tuple[tuple[float, float], ...] = ((0.001, 0.005),) * 4
     kalman_r: tuple[float, ...] = (3.75, 0.5, 3.75, 1.5)
@@ -109,6 +112,8 @@ class EstimatorConfig:
             fail("orientation.accel_min_g", "must be in [0, 2)")
         if not self.max_dt_s > 0:
             fail("orientation.max_dt_s", "must be > 0")
+        if not 0 <= self.dead_imu_hold_s <= 3600:
+            fail("orientation.dead_imu_hold_s", f"{self.dead_imu_hold_s} s not in [0, 3600] s")
 
     # --- TOML ---------------------------------------------------------------------
 
@@ -126,6 +131,7 @@ class EstimatorConfig:
                 f'filter = "{self.filter}"',
                 f"accel_min_g = {self.accel_min_g!r}",
                 f"max_dt_s = {self.max_dt_s!r}",
+                f"dead_imu_hold_s = {self.dead_imu_hold_s!r}",
                 "",
                 "[complementary]",
                 f"tau = {arr(self.tau)}",
@@ -173,6 +179,7 @@ class EstimatorConfig:
             filter=o.string("filter", default=d.filter, choices=FILTERS),
             accel_min_g=o.number("accel_min_g", lo=0.0, hi=2.0, default=d.accel_min_g),
             max_dt_s=o.number("max_dt_s", lo=0.0, lo_open=True, default=d.max_dt_s),
+            dead_imu_hold_s=o.number("dead_imu_hold_s", lo=0.0, hi=3600.0, default=d.dead_imu_hold_s),
             tau=vec(c, "tau", 4, d.tau),
             kalman_q=tuple(map(tuple, k.matrix("q", (4, 2)).tolist())) if k.has("q") else d.kalman_q,
             kalman_r=vec(k, "r", 4, d.kalman_r),
