@@ -11,6 +11,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from hil.commands import _args
+from hil.emulator.options import SPEED
+
 PAPER_RATE_HZ = 57.85  # Table 2, row 4: what the paper streamed during its experiment
 PAPER_DURATION_S = 14.0
 
@@ -62,12 +65,12 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("demo", help="the paper's experiment on the emulated bench, with report (make demo)")
     p.add_argument("--out", type=Path, default=Path("demo-out"), help="output directory (default demo-out/)")
     p.add_argument("--rig", default="planar_3rpr_paper", help="rig file or name in rigs/")
-    p.add_argument("--duration", type=float, default=PAPER_DURATION_S, metavar="S",
+    p.add_argument("--duration", type=_args.trajectory_s, default=PAPER_DURATION_S, metavar="S",
                    help=f"trajectory length (default {PAPER_DURATION_S:g} s, as in the paper)")
-    p.add_argument("--rate", type=float, default=PAPER_RATE_HZ, metavar="HZ",
+    p.add_argument("--rate", type=_args.rate_hz, default=PAPER_RATE_HZ, metavar="HZ",
                    help=f"sample rate (default {PAPER_RATE_HZ} Hz, as in the paper)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the trajectory and the emulator (default 1)")
-    p.add_argument("--speed", type=float, default=1.0,
+    p.add_argument("--seed", type=_args.seed, default=1, help="seed of the trajectory and the emulator (default 1)")
+    p.add_argument("--speed", type=SPEED, default=1.0,
                    help="emulated device clock relative to wall-clock time (default 1: real time)")
     p.add_argument("--no-camera", action="store_true",
                    help="no synthetic camera: evaluate against simulation truth instead of the optical pipeline")

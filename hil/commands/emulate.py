@@ -7,6 +7,7 @@ import sys
 import threading
 import time
 
+from hil.commands import _args
 from hil.emulator.options import add_emulator_arguments, emulator_config_from_args
 from hil.rig import resolve_rig
 
@@ -19,7 +20,7 @@ def register(subparsers) -> None:
     )
     parser.add_argument("--rig", required=True, help="rig file or name in rigs/ (e.g. planar_3rpr_paper)")
     parser.add_argument("--link", metavar="PATH", help="also make a stable symlink to the pty at PATH")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
+    parser.add_argument("--duration", type=_args.wall_s, default=None, metavar="S",
                         help="stop after S seconds of wall-clock time (default: run until Ctrl-C)")
     parser.add_argument("--firmware", metavar="FW.elf",
                         help="run this firmware image on the simavr virtual board instead of the Python device "

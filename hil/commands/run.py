@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hil.commands import _args
 from hil.emulator.options import add_emulator_arguments, emulator_config_from_args
+from hil.emulator.timing import WORK_MODES
 from hil.rig import resolve_rig
 from hil.trajectory import trajectory_from_spec
 
@@ -21,14 +23,15 @@ def register(subparsers) -> None:
     where.add_argument("--emulate", action="store_true", help="start an in-process emulated bench behind a pty")
     parser.add_argument("--rig", required=True, help="rig file or name in rigs/")
     parser.add_argument("--trajectory", default="random", help="random, sine or file:PATH (CSV t_s,x_mm,y_mm,gamma_deg)")
-    parser.add_argument("--duration", type=float, default=14.0, metavar="S", help="trajectory length (default 14 s)")
-    parser.add_argument("--rate", type=float, default=200.0, metavar="HZ", help="sample rate (default 200 Hz)")
+    parser.add_argument("--duration", type=_args.trajectory_s, default=14.0, metavar="S", help="trajectory length (default 14 s)")
+    parser.add_argument("--rate", type=_args.rate_hz, default=200.0, metavar="HZ", help="sample rate (default 200 Hz)")
     parser.add_argument("--out", required=True, type=Path, help="recording, e.g. session.mcap")
     parser.add_argument("--camera", choices=["synthetic"], help="record a camera source")
-    parser.add_argument("--trajectory-seed", type=int, default=0, help="seed of the random trajectory")
-    parser.add_argument("--work-mode", type=lambda v: int(v, 0), default=4,
+    parser.add_argument("--trajectory-seed", type=_args.seed, default=0, help="seed of the random trajectory")
+    parser.add_argument("--work-mode", type=_args.choice_int(WORK_MODES, what="a work mode of the paper's Table 2:"), default=4,
                         help="on-board work mode, a row of the paper's Table 2 (default 4)")
-    parser.add_argument("--watchdog-ms", type=int, default=500, help="device watchdog timeout (default 500 ms)")
+    parser.add_argument("--watchdog-ms", type=_args.integer("ms", 0, 65535), default=500,
+                        help="device watchdog timeout, 0 disables (default 500 ms)")
     parser.add_argument("--no-progress", action="store_true", help="no live display")
     add_emulator_arguments(parser)
     parser.set_defaults(func=main)

@@ -10,9 +10,23 @@ answering, a stall, a disconnect, a reboot) are times on the device clock that
 from __future__ import annotations
 
 import argparse
+import math
 from dataclasses import dataclass, fields
 
 import numpy as np
+
+from hil.commands import _args
+from hil.errors import HilError
+
+RATE = _args.number("", 0.0, 1.0, hi_open=True)  # per byte
+IMU_INDEX = _args.integer("", 0, 3)
+# Device seconds since boot; a fault later than a day of device time never happens in a session.
+FAULT_TIME_S = _args.number("seconds", 0.0, 86400.0)
+STALL_S = _args.number("seconds", 0.0, 3600.0, lo_open=True)
+
+
+class FaultConfigError(HilError):
+    """A fault flag out of its range; names the flag."""
 
 
 @dataclass
@@ -29,14 +43,26 @@ class FaultConfig:
     stall_s: float = 0.5  # ... for this long
     disconnect_at_s: float | None = None  # the link goes away for good
     reboot_at_s: float | None = None  # the device resets and comes back with a new boot id
+    mute_samples_at_s: float | None = None  # no more SAMPLE/SIM_TRUTH, commands still answered
 
     def __post_init__(self) -> None:
         for name in ("rx_drop_rate", "rx_corrupt_rate", "tx_drop_rate", "tx_corrupt_rate"):
             value = getattr(self, name)
-            if not 0.0 <= value < 1.0:
-                raise ValueError(f"fault {name}={value}: a rate must be in [0, 1)")
-        if self.imu_dead is not None and not 0 <= self.imu_dead <= 3:
-            raise ValueError(f"fault imu_dead={self.imu_dead}: IMU index must be 0-3")
+            if not 0.0 <= value < 1.0:  # also false for NaN
+                raise FaultConfigError(f"fault {name}={value}: a rate must be a finite number in [0, 1)")
+        for way in ("rx", "tx"):
+            total = getattr(self, f"{way}_drop_rate") + getattr(self, f"{way}_corrupt_rate")
+            if total >= 1.0:  # ByteFaults draws one per-byte probability for both
+                raise FaultConfigError(f"fault {way}_drop_rate + {way}_corrupt_rate = {total:g}: "
+                                       "must stay below 1 per byte")
+        if self.imu_dead is not None and (isinstance(self.imu_dead, bool) or self.imu_dead not in (0, 1, 2, 3)):
+            raise FaultConfigError(f"fault imu_dead={self.imu_dead}: IMU index must be 0-3")
+        for name in ("imu_dead_at_s", "stall_at_s", "disconnect_at_s", "reboot_at_s", "mute_samples_at_s"):
+            value = getattr(self, name)
+            if value is not None and not (math.isfinite(value) and value >= 0.0):
+                raise FaultConfigError(f"fault {name}={value}: must be a finite number of seconds ≥ 0")
+        if not (math.isfinite(self.stall_s) and self.stall_s > 0.0):
+            raise FaultConfigError(f"fault stall_s={self.stall_s}: must be a finite number of seconds > 0")
 
     @property
     def any(self) -> bool:
@@ -45,39 +71,48 @@ class FaultConfig:
     @staticmethod
     def add_arguments(parser: argparse.ArgumentParser) -> None:
         group = parser.add_argument_group("fault injection (emulator)")
-        group.add_argument("--fault-rx-drop", type=float, default=0.0, metavar="RATE",
+        group.add_argument("--fault-rx-drop", type=RATE, default=0.0, metavar="RATE",
                            help="host->device byte drop rate")
-        group.add_argument("--fault-rx-corrupt", type=float, default=0.0, metavar="RATE",
+        group.add_argument("--fault-rx-corrupt", type=RATE, default=0.0, metavar="RATE",
                            help="host->device byte corruption rate")
-        group.add_argument("--fault-tx-drop", type=float, default=0.0, metavar="RATE",
+        group.add_argument("--fault-tx-drop", type=RATE, default=0.0, metavar="RATE",
                            help="device->host byte drop rate")
-        group.add_argument("--fault-tx-corrupt", type=float, default=0.0, metavar="RATE",
+        group.add_argument("--fault-tx-corrupt", type=RATE, default=0.0, metavar="RATE",
                            help="device->host byte corruption rate")
-        group.add_argument("--fault-imu-dead", type=int, default=None, metavar="INDEX",
+        group.add_argument("--fault-imu-dead", type=IMU_INDEX, default=None, metavar="INDEX",
                            help="IMU 0-3 stops answering (at --fault-imu-dead-at)")
-        group.add_argument("--fault-imu-dead-at", type=float, default=0.0, metavar="S")
-        group.add_argument("--fault-stall-at", type=float, default=None, metavar="S",
+        group.add_argument("--fault-imu-dead-at", type=FAULT_TIME_S, default=None, metavar="S",
+                           help="device time the IMU of --fault-imu-dead stops (default 0)")
+        group.add_argument("--fault-stall-at", type=FAULT_TIME_S, default=None, metavar="S",
                            help="device loop freezes at this device time")
-        group.add_argument("--fault-stall", type=float, default=0.5, metavar="S",
-                           help="stall duration")
-        group.add_argument("--fault-disconnect-at", type=float, default=None, metavar="S",
+        group.add_argument("--fault-stall", type=STALL_S, default=None, metavar="S",
+                           help="stall duration (default 0.5 s)")
+        group.add_argument("--fault-disconnect-at", type=FAULT_TIME_S, default=None, metavar="S",
                            help="link disappears at this device time")
-        group.add_argument("--fault-reboot-at", type=float, default=None, metavar="S",
+        group.add_argument("--fault-reboot-at", type=FAULT_TIME_S, default=None, metavar="S",
                            help="device reboots with a new boot id at this device time")
+        group.add_argument("--fault-mute-samples-at", type=FAULT_TIME_S, default=None, metavar="S",
+                           help="device stops sending samples at this device time, still answering commands")
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> FaultConfig:
+        # a time or duration for a fault that is not asked for would be ignored without a word
+        if args.fault_imu_dead_at is not None and args.fault_imu_dead is None:
+            raise FaultConfigError("--fault-imu-dead-at needs --fault-imu-dead INDEX (the IMU that stops)")
+        if args.fault_stall is not None and args.fault_stall_at is None:
+            raise FaultConfigError("--fault-stall needs --fault-stall-at S (when the stall starts)")
         return cls(
             rx_drop_rate=args.fault_rx_drop,
             rx_corrupt_rate=args.fault_rx_corrupt,
             tx_drop_rate=args.fault_tx_drop,
             tx_corrupt_rate=args.fault_tx_corrupt,
             imu_dead=args.fault_imu_dead,
-            imu_dead_at_s=args.fault_imu_dead_at,
+            imu_dead_at_s=args.fault_imu_dead_at or 0.0,
             stall_at_s=args.fault_stall_at,
-            stall_s=args.fault_stall,
+            stall_s=0.5 if args.fault_stall is None else args.fault_stall,
             disconnect_at_s=args.fault_disconnect_at,
             reboot_at_s=args.fault_reboot_at,
+            mute_samples_at_s=getattr(args, "fault_mute_samples_at", None),
         )
 
     def as_dict(self) -> dict[str, object]:

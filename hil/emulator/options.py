@@ -4,33 +4,43 @@ from __future__ import annotations
 
 import argparse
 
+from hil.commands import _args
 from hil.emulator.device import EmulatorConfig
 from hil.emulator.faults import FaultConfig
 from hil.emulator.imu_model import ImuNoise
 from hil.emulator.timing import DEFAULT_SPEEDUP
 
 
+# The pty paces device time at `speed` x wall time: far below 0.01 a session would look hung.
+SPEED = _args.number("", 0.01, 1000.0)
+# Larger joint errors than a few cm make a different mechanism, not a mis-built one.
+JOINT_ERROR_MM = _args.number("mm", 0.0, 50.0)
+# Beyond ~100x the datasheet noise the int16 registers saturate on every sample.
+NOISE_SCALE = _args.number("", 0.0, 100.0)
+# A start jitter of 10 ms is a whole period at 100 Hz: beyond that it is not jitter.
+JITTER_US = _args.number("µs", 0.0, 10_000.0)
+DEVICE_SPEEDUP = _args.number("", 0.01, 1e5)
+
+
 def add_emulator_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("emulated bench")
-    group.add_argument("--seed", type=int, default=1, help="seed of every random draw of the emulator (default 1)")
-    group.add_argument("--speed", type=float, default=1.0,
+    group.add_argument("--seed", type=_args.seed, default=1,
+                       help="seed of every random draw of the emulator (default 1)")
+    group.add_argument("--speed", type=SPEED, default=1.0,
                        help="device clock speed relative to wall-clock time (default 1: real time)")
-    group.add_argument("--joint-error-mm", type=float, default=0.5,
+    group.add_argument("--joint-error-mm", type=JOINT_ERROR_MM, default=0.5,
                        help="rms difference between true and nominal joint coordinates (default 0.5 mm)")
-    group.add_argument("--noise-scale", type=float, default=1.0,
+    group.add_argument("--noise-scale", type=NOISE_SCALE, default=1.0,
                        help="multiplies every IMU noise and error term (0: ideal sensors)")
-    group.add_argument("--jitter-us", type=float, default=20.0, help="sample start jitter (default 20 µs)")
-    group.add_argument("--device-speedup", type=float, default=DEFAULT_SPEEDUP,
+    group.add_argument("--jitter-us", type=JITTER_US, default=20.0, help="sample start jitter (default 20 µs)")
+    group.add_argument("--device-speedup", type=DEVICE_SPEEDUP, default=DEFAULT_SPEEDUP,
                        help=f"emulated controller speed relative to the paper's Arduino Mega (default {DEFAULT_SPEEDUP:g})")
     group.add_argument("--no-sim-truth", action="store_true", help="do not send SIM_TRUTH frames")
     FaultConfig.add_arguments(parser)
 
 
 def emulator_config_from_args(args: argparse.Namespace) -> EmulatorConfig:
-    try:
-        faults = FaultConfig.from_args(args)
-    except ValueError as exc:
-        raise SystemExit(f"hil: error: {exc}") from None
+    faults = FaultConfig.from_args(args)
     return EmulatorConfig(
         seed=args.seed,
         joint_error_mm=args.joint_error_mm,
