@@ -66,6 +66,10 @@ class ComplementaryFilter:
         self.tau = float(tau)
         self.state = None
 
+    def reset(self) -> None:
+        """Forget the state: the next finite sample restarts the filter at its phi_acc (eq. 4, i = 0)."""
+        self.state = None
+
     def update(self, phi_acc_deg: float, omega_dps: float, dt_s: float) -> float:
         # A non-finite sample (flagged by the pipeline) is skipped: the state holds, so
         # one corrupt value cannot poison the rest of the recording.

@@ -91,6 +91,10 @@ class KalmanAngleFilter:
         self.p0 = (float(p0_diag[0]), float(p0_diag[1]))
         self.x0 = None
 
+    def reset(self) -> None:
+        """Forget the state: the next finite sample restarts at [phi_acc, 0] with covariance P0."""
+        self.x0 = None
+
     def update(self, phi_acc_deg: float, omega_dps: float, dt_s: float) -> float:
         if not (abs(phi_acc_deg) < _INF and abs(omega_dps) < _INF and abs(dt_s) < _INF):
             return math.nan if self.x0 is None else self.x0  # skipped: the state holds

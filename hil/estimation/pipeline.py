@@ -46,6 +46,7 @@ STATUS_ACCEL_INVALID = 4  # an IMU's in-plane specific force below accel_min_g: 
 STATUS_NAN_INPUT = 8  # non-finite input value
 STATUS_DT_GAP = 16  # time step ≤ 0 or > max_dt_s (integration step clipped)
 STATUS_LENGTH_RANGE = 32  # lengths outside the actuator range (LLS eq. 20 lengths, or pot counts)
+STATUS_IMU_DEAD = 64  # an IMU's registers frozen for dead_imu_hold_s: its angles NaN, LLS without it
 STATUS_NAMES = {
     STATUS_LLS_RANK: "lls_rank_deficient",
     STATUS_NR_NOT_CONVERGED: "nr_not_converged",
@@ -53,8 +54,18 @@ STATUS_NAMES = {
     STATUS_NAN_INPUT: "nan_input",
     STATUS_DT_GAP: "dt_gap",
     STATUS_LENGTH_RANGE: "length_out_of_range",
+    STATUS_IMU_DEAD: "imu_dead",
 }
 __doc__ += "\n".join(f"    {bit:3d}  {name}" for bit, name in STATUS_NAMES.items()) + "\n"
+__doc__ += """
+Dead IMU: a real MPU-9250 always has noise, so six registers bit-identical to the previous
+sample's mean nothing new was read (a frozen sensor, or a dead one whose registers the device
+zeroes). Once a body's IMU has read nothing new for ``dead_imu_hold_s`` (device time since its
+last changed sample), its accelerometer angle, rate and filtered angle are NaN and flagged
+``imu_dead``; its filter restarts from the accelerometer angle when the IMU comes back. A
+leg set that uses a dead leg is solved with its remaining live legs (still flagged) when at
+least two remain, else its pose is NaN; a dead platform IMU leaves no LLS pose at all.
+"""
 
 
 def status_names(status: int) -> list[str]:
@@ -103,6 +114,7 @@ class Estimates:
     nr_iterations: np.ndarray | None
     pot_lengths_mm: np.ndarray | None
     status: np.ndarray  # (N,) OR of all flags (LLS flags of every track)
+    imu_dead: np.ndarray | None = None  # (N, 4) bool per body: IMU dead (angles NaN)
 
 
 def _dt_s(t_us, max_dt_s):
@@ -120,6 +132,33 @@ def _body_imus(rig: Rig):
     if missing:
         raise RigFileError(rig.source_path, "imus", f"the estimation chain needs an IMU on {', '.join(missing)}")
     return [rig.imu_index(b) for b in BODIES]
+
+
+def _hold_us(config) -> int:
+    return int(round(config.dead_imu_hold_s * 1e6))
+
+
+def imu_dead_batch(t_us, raw, hold_us: int) -> np.ndarray:
+    """(N,) bool: this IMU's six registers (N, 6) have not changed for ``hold_us`` of device time."""
+    n = raw.shape[0]
+    if hold_us <= 0 or n == 0:
+        return np.zeros(n, dtype=bool)
+    fresh = np.ones(n, dtype=bool)
+    fresh[1:] = np.any(raw[1:] != raw[:-1], axis=1)
+    last_fresh = np.maximum.accumulate(np.where(fresh, np.arange(n), 0))
+    t = np.asarray(t_us, dtype=np.int64)
+    return (t - t[last_fresh]) >= hold_us
+
+
+def _segments(mask):
+    """(start, stop) of each run of True in a bool array."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], mask.astype(np.int8), [0]])))
+    return list(zip(edges[0::2].tolist(), edges[1::2].tolist()))
+
+
+def _usable_legs(legs, dead_legs, platform_dead):
+    """The legs (0-based) of a leg set whose IMU is alive; none when the platform's is dead."""
+    return () if platform_dead else tuple(k for k, d in zip(legs, dead_legs) if not d)
 
 
 def _nr_track_step(geom, config, guess, lengths, first, lengths_valid=True):
@@ -157,6 +196,8 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
     rate = np.empty((n, 4))
     filt = np.empty((n, 4))
     finite_in = np.ones(n, dtype=bool)
+    dead = np.zeros((n, 4), dtype=bool)
+    hold_us = _hold_us(config)
     for j, i in enumerate(_body_imus(rig)):
         acc[:, j], mag_g = accel_angle_deg(rig, i, imu_raw[:, i, 0:3])
         rate[:, j] = body_rate_dps(rig, i, imu_raw[:, i, 3:6])
@@ -165,22 +206,42 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
         status |= np.where(invalid, STATUS_ACCEL_INVALID, 0).astype(np.uint32)
         # No usable direction: no eq. (3) angle; the filters skip the sample (state holds).
         acc[invalid, j] = np.nan
-        if config.filter == "accel":
-            filt[:, j] = acc[:, j]
-        elif config.filter == "complementary":
-            filt[:, j] = complementary_batch(acc[:, j], rate[:, j], dt, config.tau[j])
-        else:
-            filt[:, j] = kalman_batch_vectorised(
-                acc[:, j], rate[:, j], dt, config.kalman_q[j], config.kalman_r[j], config.kalman_p0
-            )
+        dead[:, j] = imu_dead_batch(t_us, imu_raw[:, i, :], hold_us)
+        acc[dead[:, j], j] = np.nan
+        rate[dead[:, j], j] = np.nan
+        filt[:, j] = np.nan
+        # Each stretch between dead spans is filtered from a fresh start, as the streaming
+        # form restarts its filter when the IMU comes back.
+        for lo, hi in _segments(~dead[:, j]):
+            a, w, d = acc[lo:hi, j], rate[lo:hi, j], dt[lo:hi]
+            if config.filter == "accel":
+                filt[lo:hi, j] = a
+            elif config.filter == "complementary":
+                filt[lo:hi, j] = complementary_batch(a, w, d, config.tau[j])
+            else:
+                filt[lo:hi, j] = kalman_batch_vectorised(
+                    a, w, d, config.kalman_q[j], config.kalman_r[j], config.kalman_p0
+                )
     status |= np.where(~finite_in, STATUS_NAN_INPUT, 0).astype(np.uint32)
+    status |= np.where(dead.any(axis=1), STATUS_IMU_DEAD, 0).astype(np.uint32)
 
     lim = rig.length_limits_mm()
     gamma = filt[:, 3] * DEG_TO_RAD
     phi = filt[:, :3] * DEG_TO_RAD
     tracks = {}
     for legs in config.lls_leg_sets:
-        x, y, cond, st = lls_batch(geom, gamma, phi, [k - 1 for k in legs], config.lls_cond_limit)
+        legs0 = tuple(k - 1 for k in legs)
+        x, y, cond, st = lls_batch(geom, gamma, phi, legs0, config.lls_cond_limit)
+        hit = dead[:, list(legs0)].any(axis=1) | dead[:, 3]
+        for pattern in np.unique(np.column_stack([dead[hit][:, list(legs0)], dead[hit, 3]]), axis=0):
+            rows = hit & np.all(dead[:, list(legs0) + [3]] == pattern, axis=1)
+            alive = _usable_legs(legs0, pattern[:-1], pattern[-1])
+            if len(alive) >= 2:
+                x[rows], y[rows], cond[rows], st[rows] = lls_batch(geom, gamma[rows], phi[rows], alive,
+                                                                   config.lls_cond_limit)
+            else:
+                x[rows], y[rows], cond[rows], st[rows] = np.nan, np.nan, np.inf, 0
+        st = st | np.where(hit, STATUS_IMU_DEAD, 0).astype(np.uint32)
         L = np.stack(_lengths(geom._floats, x, y, gamma, np.cos, np.sin, np.sqrt), axis=-1)
         with np.errstate(invalid="ignore"):
             out_of_range = np.any((L < lim[:, 0]) | (L > lim[:, 1]), axis=1)
@@ -207,7 +268,7 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
             out[i] = pose
         status |= np.where(~conv, STATUS_NR_NOT_CONVERGED, 0).astype(np.uint32)
         nr = [out[:, 0], out[:, 1], out[:, 2] * RAD_TO_DEG, conv, steps, lengths]
-    return Estimates(np.asarray(t_us, dtype=np.int64), dt, acc, rate, filt, tracks, *nr, status)
+    return Estimates(np.asarray(t_us, dtype=np.int64), dt, acc, rate, filt, tracks, *nr, status, dead)
 
 
 @dataclass(slots=True)
@@ -254,6 +315,9 @@ class StreamingEstimator:
             step = None if self._filters is None else self._filters[j].update
             self._bodies.append((self._imu_idx[j], up, r0, r1, r2, alsb / 9.80665, glsb, step))
         self._sets = [(leg_set_name(s), tuple(k - 1 for k in s)) for s in config.lls_leg_sets]
+        self._hold_us = _hold_us(config)
+        self._last_raw = [None] * 4  # per body: the six registers of the previous sample
+        self._t_fresh = [0] * 4  # per body: device time of its last sample with changed registers
         self._leg_geoms = leg_geometry(self._geom_floats, (0, 1, 2))
         self._lim = [tuple(map(float, row)) for row in rig.length_limits_mm()]
         self._full = [2**a.adc_bits - 1 for a in rig.actuators]
@@ -276,22 +340,42 @@ class StreamingEstimator:
         acc, rate, filt = [], [], []
         finite = True
         min_g = self._min_g
-        for idx, up, r0, r1, r2, g_per_count, glsb, step in self._bodies:
+        t_now = int(t_us)
+        dead = [False, False, False, False]
+        for j, (idx, up, r0, r1, r2, g_per_count, glsb, step) in enumerate(self._bodies):
             s = imu_raw[idx]
             a0, a1, a2 = float(s[0]), float(s[1]), float(s[2])
+            g0, g1, g2 = float(s[3]), float(s[4]), float(s[5])
             fbx = a0 * r0[0] + a1 * r0[1] + a2 * r0[2]
             fby = a0 * r1[0] + a1 * r1[1] + a2 * r1[2]
             phi_acc = eq3_angle_deg(up, fbx, fby, _atan2)
-            w = (float(s[3]) * r2[0] + float(s[4]) * r2[1] + float(s[5]) * r2[2]) * glsb
+            w = (g0 * r2[0] + g1 * r2[1] + g2 * r2[2]) * glsb
             finite = finite and abs(phi_acc) < _INF and abs(w) < _INF
             if not _sqrt(fbx * fbx + fby * fby) * g_per_count >= min_g:
                 status |= STATUS_ACCEL_INVALID
                 phi_acc = _NAN
+            last = self._last_raw[j]
+            # != on floats: a NaN register counts as changed, as in the batch form.
+            if last is None or (a0 != last[0] or a1 != last[1] or a2 != last[2]
+                                or g0 != last[3] or g1 != last[4] or g2 != last[5]):
+                self._t_fresh[j] = t_now
+            self._last_raw[j] = (a0, a1, a2, g0, g1, g2)
+            if self._hold_us > 0 and t_now - self._t_fresh[j] >= self._hold_us:
+                dead[j] = True
+                if self._filters is not None:
+                    self._filters[j].reset()
+                acc.append(_NAN)
+                rate.append(_NAN)
+                filt.append(_NAN)
+                continue
             acc.append(phi_acc)
             rate.append(w)
             filt.append(phi_acc if step is None else step(phi_acc, w, dt))
         if not finite:
             status |= STATUS_NAN_INPUT
+        any_dead = dead[0] or dead[1] or dead[2] or dead[3]
+        if any_dead:
+            status |= STATUS_IMU_DEAD
         gamma_deg = filt[3]
         gamma = gamma_deg * DEG_TO_RAD
         cg, sg = _cos(gamma), _sin(gamma)
@@ -304,11 +388,18 @@ class StreamingEstimator:
         )
         lls = {}
         for name, legs in self._sets:
-            x, y, cond, st = lls_float_from_sums(lls_sums([rows[k] for k in legs]), cfg.lls_cond_limit)
+            hit = any_dead and (dead[3] or any(dead[k] for k in legs))
+            alive = _usable_legs(legs, [dead[k] for k in legs], dead[3]) if hit else legs
+            if len(alive) >= 2:
+                x, y, cond, st = lls_float_from_sums(lls_sums([rows[k] for k in alive]), cfg.lls_cond_limit)
+            else:
+                x, y, cond, st = _NAN, _NAN, _INF, 0
             L = _lengths(self._geom_floats, x, y, gamma, _cos, _sin, _sqrt)
             (lo0, hi0), (lo1, hi1), (lo2, hi2) = self._lim
-            if st == 0 and not (lo0 <= L[0] <= hi0 and lo1 <= L[1] <= hi1 and lo2 <= L[2] <= hi2):
+            if st == 0 and x == x and not (lo0 <= L[0] <= hi0 and lo1 <= L[1] <= hi1 and lo2 <= L[2] <= hi2):
                 st |= STATUS_LENGTH_RANGE  # (a NaN pose is already flagged as rank-deficient)
+            if hit:
+                st |= STATUS_IMU_DEAD
             lls[name] = (x, y, gamma_deg, tuple(L), cond, st)
             status |= st
         nr = None
