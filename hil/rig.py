@@ -13,7 +13,6 @@ and the quantities the estimators use (docs/architecture.md, "Frames and IMUs").
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +20,7 @@ import numpy as np
 
 from hil.errors import HilError
 from hil.kinematics import MECHANISM_KINDS
+from hil.textfile import TOML_MAX_BYTES, TextFileError, parse_toml, read_text
 
 STANDARD_GRAVITY_MPS2 = 9.80665
 DEFAULT_GRAVITY_BASE = (0.0, -STANDARD_GRAVITY_MPS2, 0.0)
@@ -79,8 +79,11 @@ class TableReader:
         if value is None:
             return None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.fail(name, f"expected a number, got {value!r}")
-        value = float(value)
+            self.fail(name, f"expected a number, got {_short(value)}")
+        try:
+            value = float(value)
+        except OverflowError:
+            self.fail(name, f"integer {_short(value)} is too large for a number (beyond ±1.8e308)")
         if not math.isfinite(value):
             self.fail(name, f"must be finite, got {value!r}")
         if value < lo or value > hi or (lo_open and value == lo):
@@ -91,9 +94,9 @@ class TableReader:
     def integer(self, name, *, lo, hi, default=None, required=True):
         value = self._get(name, default, required and default is None)
         if isinstance(value, bool) or not isinstance(value, int):
-            self.fail(name, f"expected an integer, got {value!r}")
+            self.fail(name, f"expected an integer, got {_short(value)}")
         if not lo <= value <= hi:
-            self.fail(name, f"{value} outside the allowed range [{lo}, {hi}]")
+            self.fail(name, f"{_short(value)} outside the allowed range [{lo}, {hi}]")
         return value
 
     def string(self, name, *, default=None, required=True, choices=None, max_len=200):
@@ -112,10 +115,16 @@ class TableReader:
         value = self._get(name, default, required and default is None)
         if value is None:
             return None
+        # numpy would take True as 1.0 and "1.5" as 1.5: only TOML numbers are numbers here
+        bad = _first_non_number(value)
+        if bad is not None:
+            self.fail(name, f"expected numbers of shape {list(shape)}, got {_short(bad)}")
         try:
             arr = np.array(value, dtype=float)
+        except OverflowError:
+            self.fail(name, "an integer too large for a number (beyond ±1.8e308)")
         except (TypeError, ValueError):
-            self.fail(name, f"expected numbers of shape {list(shape)}, got {value!r}")
+            self.fail(name, f"expected numbers of shape {list(shape)}, got {_short(value)}")
         if arr.shape != tuple(shape):
             self.fail(name, f"expected shape {list(shape)}, got {list(arr.shape)}")
         if not np.all(np.isfinite(arr)):
@@ -148,6 +157,29 @@ class TableReader:
         unknown = sorted(set(self.table) - self._seen - set(allow))
         if unknown:
             self.fail(unknown[0], "unknown key (misspelt?)")
+
+
+def _short(value, limit: int = 60) -> str:
+    """A value for a message, spelt as in TOML where Python differs, and cut so that a huge
+    value stays one readable line."""
+    if isinstance(value, bool):
+        return f"{str(value).lower()} (a boolean)"
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**30:
+        return f"{str(value)[:12]}… ({len(str(abs(value)))} digits)"
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def _first_non_number(value):
+    """The first leaf of nested lists that is not an int or float (bool excluded), else None."""
+    stack = [value]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, list):
+            stack.extend(reversed(item))
+        elif isinstance(item, bool) or not isinstance(item, (int, float)):
+            return item
+    return None
 
 
 # --- model -------------------------------------------------------------------------
@@ -369,9 +401,9 @@ def _load_camera(r: TableReader) -> Camera:
 def loads_rig(text: str, source: str = "<string>") -> Rig:
     """Parse and validate a rig from TOML text; ``source`` names it in errors."""
     try:
-        doc = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise RigFileError(source, "(syntax)", f"not valid TOML: {exc}") from None
+        doc = parse_toml(text, source)
+    except TextFileError as exc:
+        raise RigFileError(exc.file, exc.key, exc.problem) from None
     top = TableReader(doc, source, "")
 
     rig_t = top.subtable("rig")
@@ -401,6 +433,10 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
     actuators = tuple(_load_actuator(r) for r in top.table_list("actuators"))
     if len(actuators) != kind.n_actuators:
         top.fail("actuators", f"{kind_name} needs {kind.n_actuators} actuators, got {len(actuators)}")
+    names = [a.name for a in actuators]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        top.fail("actuators", f"name {dup[0]!r} used by more than one actuator")
     imus = tuple(_load_imu(r, kind.body_names) for r in top.table_list("imus"))
     for key, values in (("name", [i.name for i in imus]), ("body", [i.body for i in imus])):
         dup = {v for v in values if values.count(v) > 1}
@@ -438,11 +474,9 @@ def load_rig(path) -> Rig:
     """Load and validate a rig file; a bad file raises RigFileError(file, key, problem)."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise RigFileError(str(path), "(file)", f"cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise RigFileError(str(path), "(file)", "not UTF-8 text") from None
+        text = read_text(path, max_bytes=TOML_MAX_BYTES)
+    except TextFileError as exc:
+        raise RigFileError(exc.file, exc.key, exc.problem) from None
     return loads_rig(text, str(path))
 
 

@@ -47,26 +47,31 @@ def _kind(mode: int) -> str:
     return "not a regular file"
 
 
-def read_bytes(path, *, max_bytes: int = DEFAULT_MAX_BYTES, what: str = "file") -> bytes:
+def _sp(what: str) -> str:
+    return f" {what}" if what else ""
+
+
+def read_bytes(path, *, max_bytes: int = DEFAULT_MAX_BYTES, what: str = "") -> bytes:
     """The whole content of a regular file of at most `max_bytes` bytes."""
     path = Path(path)
     try:
         st = os.stat(path)
     except OSError as exc:
-        raise TextFileError(path, f"cannot read {what}: {exc.strerror or exc}") from None
+        raise TextFileError(path, f"cannot read{_sp(what)}: {exc.strerror or exc}") from None
     if not stat.S_ISREG(st.st_mode):
-        raise TextFileError(path, f"cannot read {what}: {_kind(st.st_mode)}, expected a regular file")
+        raise TextFileError(path, f"cannot read{_sp(what)}: {_kind(st.st_mode)}, expected a regular file")
     try:
         # O_NONBLOCK: should the path become a FIFO after the stat, the open does not wait for a writer
         fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
     except OSError as exc:
-        raise TextFileError(path, f"cannot read {what}: {exc.strerror or exc}") from None
+        raise TextFileError(path, f"cannot read{_sp(what)}: {exc.strerror or exc}") from None
     try:
         st = os.fstat(fd)
         if not stat.S_ISREG(st.st_mode):
-            raise TextFileError(path, f"cannot read {what}: {_kind(st.st_mode)}, expected a regular file")
+            raise TextFileError(path, f"cannot read{_sp(what)}: {_kind(st.st_mode)}, expected a regular file")
         if st.st_size > max_bytes:
-            raise TextFileError(path, f"{what} is {st.st_size} bytes, larger than the limit of {max_bytes} bytes")
+            raise TextFileError(path, f"cannot read{_sp(what)}: {st.st_size} bytes, "
+                                      f"larger than the limit of {max_bytes} bytes")
         chunks, total = [], 0
         while True:
             chunk = os.read(fd, min(1 << 20, max_bytes + 1 - total))
@@ -75,15 +80,15 @@ def read_bytes(path, *, max_bytes: int = DEFAULT_MAX_BYTES, what: str = "file") 
             chunks.append(chunk)
             total += len(chunk)
             if total > max_bytes:  # the file grew while being read
-                raise TextFileError(path, f"{what} is larger than the limit of {max_bytes} bytes")
+                raise TextFileError(path, f"cannot read{_sp(what)}: larger than the limit of {max_bytes} bytes")
     except OSError as exc:
-        raise TextFileError(path, f"cannot read {what}: {exc.strerror or exc}") from None
+        raise TextFileError(path, f"cannot read{_sp(what)}: {exc.strerror or exc}") from None
     finally:
         os.close(fd)
     return b"".join(chunks)
 
 
-def decode_utf8(data: bytes, source, *, what: str = "file") -> str:
+def decode_utf8(data: bytes, source) -> str:
     """UTF-8 text without its byte-order mark; a bad byte is named by offset and line."""
     try:
         return data.decode("utf-8-sig")
@@ -92,13 +97,13 @@ def decode_utf8(data: bytes, source, *, what: str = "file") -> str:
         offset = exc.start + (len(codecs.BOM_UTF8) if data.startswith(codecs.BOM_UTF8) else 0)
         line = data.count(b"\n", 0, offset) + 1
         raise TextFileError(
-            source, f"{what} is not UTF-8 text: byte 0x{data[offset]:02x} at byte offset {offset} (line {line})"
+            source, f"not UTF-8 text: byte 0x{data[offset]:02x} at byte offset {offset} (line {line})"
         ) from None
 
 
-def read_text(path, *, max_bytes: int = DEFAULT_MAX_BYTES, what: str = "file") -> str:
+def read_text(path, *, max_bytes: int = DEFAULT_MAX_BYTES, what: str = "") -> str:
     """A user text file as str: regular file, size-capped, UTF-8 with an optional BOM."""
-    return decode_utf8(read_bytes(path, max_bytes=max_bytes, what=what), path, what=what)
+    return decode_utf8(read_bytes(path, max_bytes=max_bytes, what=what), path)
 
 
 _LONG_INT = re.compile(r"\d[\d_]{4299,}")
@@ -122,7 +127,7 @@ def parse_toml(text: str, source) -> dict:
                             "(syntax)") from None
 
 
-def load_toml(path, *, what: str = "file") -> tuple[str, dict]:
+def load_toml(path, *, what: str = "") -> tuple[str, dict]:
     """A TOML file's text and its parsed document."""
     text = read_text(path, max_bytes=TOML_MAX_BYTES, what=what)
     return text, parse_toml(text, path)
