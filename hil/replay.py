@@ -629,7 +629,12 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     }
     metrics = compute_metrics(period_s=period_s, truth_pose=pose, truth_angles_deg=angles, angles_deg=run.angles_deg,
                               poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
-                              sampling=sampling, source=source)
+                              sampling=sampling, source=source, imu_dead=run.by_filter[config.filter].imu_dead)
+    dead = metrics["invalid_samples"]["imu_dead"]
+    if any(dead.values()):
+        notes.append("dead IMU (registers frozen for " + f"{config.dead_imu_hold_s:g} s): "
+                     + ", ".join(f"{body} {n} samples" for body, n in dead.items() if n)
+                     + " with NaN angles, excluded from statistics")
     summary = config_summary(config, origin)
     session = EvaluatedSession(label=label or path.stem, t_s=(samples.t_us - samples.t_us[0]) * 1e-6, truth_pose=pose,
                                truth_angles_deg=angles, truth_joints_mm=joints, angles_deg=run.angles_deg,

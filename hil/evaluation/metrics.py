@@ -52,6 +52,7 @@ def compute_metrics(
     sampling: SamplingStats,
     source: Mapping,
     max_delay_samples: int = 20,
+    imu_dead=None,
 ) -> dict:
     """Assemble metrics.json from per-sample arrays aligned on the device samples.
 
@@ -59,6 +60,8 @@ def compute_metrics(
     `poses[method]` and `truth_pose` are (N, 3) `[x_mm, y_mm, gamma_deg]`;
     `lengths_mm` are the potentiometer lengths, `truth_lengths_mm` the inverse kinematics
     of the ground-truth pose. Rows without ground truth hold NaN and are not counted.
+    `imu_dead` (N, 4) bool marks the samples whose body angles a dead IMU left NaN; the
+    statistics exclude them, and `invalid_samples` says how many there were per body.
     """
     truth_angles = np.asarray(truth_angles_deg, dtype=float)
     orient = orientation_errors(angles_deg, truth_angles)
@@ -87,8 +90,15 @@ def compute_metrics(
         "delay": delay,
         "lengths": {leg: compute_stats(length_err[:, k]).to_dict() for k, leg in enumerate(LENGTH_NAMES)},
         "sampling": sampling.to_dict(),
+        "invalid_samples": invalid_sample_counts(imu_dead, len(truth_angles)),
         "source": dict(source),
     }
+
+
+def invalid_sample_counts(imu_dead, n: int) -> dict:
+    """{"imu_dead": {body: samples}}: what the statistics excluded because a sensor was dead."""
+    dead = np.zeros((n, len(IMU_NAMES)), dtype=bool) if imu_dead is None else np.asarray(imu_dead, dtype=bool)
+    return {"imu_dead": {imu: int(dead[:, k].sum()) for k, imu in enumerate(IMU_NAMES)}}
 
 
 def _unwrap_columns(angles_deg: np.ndarray) -> np.ndarray:
