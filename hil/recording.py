@@ -4,12 +4,17 @@ Every message is JSON with a jsonschema schema (`TOPIC_SCHEMAS`, the one descrip
 recording layout that `hil.replay` reads), so Foxglove can plot a file and any MCAP reader can
 verify it. Camera frames use Foxglove's well-known `foxglove.CompressedImage` schema.
 
-Crash safety: a `Recorder` writes to `FILE.mcap.part`. Chunks are closed and flushed to the
-operating system at least every `flush_interval_s`, so a killed process loses at most that much.
-`close()` (called on a normal end, on Ctrl-C and on SIGTERM through the context manager) writes
-the summary and renames the file to `FILE.mcap`. `recover(FILE.mcap.part)` reads an interrupted
-file record by record, keeps everything up to the last complete chunk, and writes a finished
-MCAP.
+Crash safety: a `Recorder` writes to `FILE.mcap.part`, created exclusively and held with an
+flock while recording, so a second recorder to the same name fails at once and a leftover
+`.part` is never truncated. Chunks are closed and flushed to the operating system at least every
+`flush_interval_s`, so a killed process loses at most that much. `close()` (called on a normal
+end, on Ctrl-C and on SIGTERM through the context manager) writes the summary and renames the
+file to `FILE.mcap`; an existing `FILE.mcap` is refused unless `force`, and then kept as
+`FILE.mcap.bak` until the new recording is complete. A write error (a full disk) stops the
+recording and keeps the `.part` for `hil recover` (`hil.recovery`).
+
+Integrity: every metadata record carries `sha256`, a digest of its other keys and values
+(`metadata_digest`), which replay verifies before it trusts the rig text or the configuration.
 
 Log time is host time in ns; publish time is the device time in ns where there is one.
 """
@@ -17,6 +22,9 @@ Log time is host time in ns; publish time is the device time in ns where there i
 from __future__ import annotations
 
 import base64
+import errno
+import fcntl
+import hashlib
 import json
 import os
 import threading
@@ -25,15 +33,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import McapError
-from mcap.records import Channel, Chunk, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from hil import __version__
 from hil.errors import HilError
+from hil.outputs import check_output_file
 
 PART_SUFFIX = ".part"
+BACKUP_SUFFIX = ".bak"
+SAMPLE_TOPIC = "/device/sample"  # a recording with none of these holds no session data
+DIGEST_KEY = "sha256"
 IMU_TOPICS = ("/imu/leg1", "/imu/leg2", "/imu/leg3", "/imu/platform")
 ACTUATOR_TOPICS = ("/actuator/leg1", "/actuator/leg2", "/actuator/leg3")
 
@@ -142,13 +151,94 @@ def finite_or_none(value: float) -> float | None:
     return value if value == value and abs(value) != float("inf") else None
 
 
+def metadata_digest(name: str, values: dict[str, str]) -> str:
+    """sha256 of a metadata record's canonical form: its name and its string map (without the
+    digest itself), as sorted, compact UTF-8 JSON."""
+    body = {k: v for k, v in values.items() if k != DIGEST_KEY}
+    canonical = json.dumps({"name": name, "metadata": body}, sort_keys=True, separators=(",", ":"),
+                           ensure_ascii=False)
+    return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
+
+
+def check_metadata(name: str, values: dict[str, str]) -> str:
+    """'ok', 'missing' (a recording made before the digests) or 'altered'."""
+    recorded = values.get(DIGEST_KEY)
+    if recorded is None:
+        return "missing"
+    return "ok" if recorded == metadata_digest(name, values) else "altered"
+
+
+def part_path_of(path: Path) -> Path:
+    return path.with_name(path.name + PART_SUFFIX)
+
+
+def part_in_use(part: Path) -> bool:
+    """True while another process holds the recorder's flock on `part`."""
+    try:
+        fd = os.open(part, os.O_RDONLY)
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)  # closing releases a lock we may have taken
+    return False
+
+
+def _part_conflict(part: Path) -> RecordingError:
+    if part_in_use(part):
+        return RecordingError(f"{part}: another hil process is recording to it; give another --out")
+    return RecordingError(f"{part}: left by an interrupted recording; salvage it first with "
+                          f"`hil recover {part}` (or move it away)")
+
+
+def check_recording_path(path: str | os.PathLike[str], *, force: bool = False) -> Path:
+    """Everything a session's `--out` must pass before any device is opened: a usable folder,
+    no existing recording unless `force`, no `.part` of another or an interrupted run."""
+    path = Path(path)
+    check_output_file(path, replace=force, hint=(
+        f"give --force to replace it (the old file is kept as {path.name}{BACKUP_SUFFIX} "
+        "until the new recording is complete)"))
+    part = part_path_of(path)
+    if os.path.lexists(part):
+        raise _part_conflict(part)
+    backup = path.with_name(path.name + BACKUP_SUFFIX)
+    if force and path.exists() and os.path.lexists(backup):
+        raise RecordingError(f"{backup}: the backup of an earlier --force run is still there; move it away first")
+    return path
+
+
+def _link_no_replace(src: Path, dst: Path) -> None:
+    """Rename src to dst, failing (FileExistsError) rather than replacing a dst that appeared."""
+    try:
+        os.link(src, dst)
+    except FileExistsError:
+        raise
+    except OSError as exc:
+        if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EXDEV, errno.EMLINK):
+            raise
+        if os.path.lexists(dst):  # a file system without hard links: check, then rename
+            raise FileExistsError(errno.EEXIST, "exists", str(dst)) from None
+        os.rename(src, dst)
+        return
+    os.unlink(src)
+
+
 class _FlushingFile:
     """File wrapper that hands every write to the operating system at once (no user-space
-    buffer survives SIGKILL), while still supporting the tell() the MCAP writer needs."""
+    buffer survives SIGKILL), while still supporting the tell() the MCAP writer needs.
+    The file is created exclusively: an existing one is never truncated."""
 
     def __init__(self, path: Path):
-        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         self._pos = 0
+
+    def lock(self) -> None:
+        fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
 
     def write(self, data: bytes) -> int:
         view = memoryview(data)
@@ -168,7 +258,9 @@ class _FlushingFile:
         os.fsync(self._fd)
 
     def close(self) -> None:
-        os.close(self._fd)
+        if self._fd >= 0:
+            fd, self._fd = self._fd, -1
+            os.close(fd)
 
 
 class Recorder:
@@ -179,32 +271,90 @@ class Recorder:
         with Recorder("s.mcap") as rec:
             rec.write("/imu/leg1", {...}, log_time_ns=time.time_ns(), publish_time_ns=t_ns)
         # s.mcap exists now; until then only s.mcap.part did
+
+    `force`: an existing `s.mcap` is renamed to `s.mcap.bak` and removed when the new recording
+    is complete; if the new one holds no device sample (the session failed before streaming),
+    the old file is put back and the empty new one discarded.
     """
 
     def __init__(
         self,
         path: str | os.PathLike[str],
         *,
+        force: bool = False,
         chunk_size: int = 256 * 1024,
         flush_interval_s: float = 0.5,
         compression: str = "zstd",
     ):
-        self.path = Path(path)
-        self.part_path = self.path.with_name(self.path.name + PART_SUFFIX)
+        self.path = check_recording_path(path, force=force)
+        self.part_path = part_path_of(self.path)
+        self.backup_path: Path | None = None
         try:
             self._file = _FlushingFile(self.part_path)
+        except FileExistsError:
+            raise _part_conflict(self.part_path) from None
         except OSError as exc:
-            raise RecordingError(f"{self.part_path}: cannot create recording: {exc}") from exc
+            raise RecordingError(f"{self.part_path}: cannot create recording: {exc.strerror}") from None
+        try:
+            self._file.lock()
+        except OSError:
+            self._file.close()
+            raise RecordingError(f"{self.part_path}: another hil process is recording to it; give another --out") from None
+        self._lock = threading.Lock()
+        self._failure: str | None = None
+        self._closed = False
         kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=kind[compression])
-        self._writer.start(profile="", library=f"parallel-hil {__version__}")
-        self._lock = threading.Lock()
+        with self._lock, self._guard():
+            self._writer.start(profile="", library=f"parallel-hil {__version__}")
+        if force and self.path.exists():
+            self.backup_path = self.path.with_name(self.path.name + BACKUP_SUFFIX)
+            os.rename(self.path, self.backup_path)
         self._channels: dict[str, int] = {}
         self._schema_ids: dict[str, int] = {}
         self._flush_interval_s = flush_interval_s
         self._last_flush = time.monotonic()
-        self._closed = False
         self.message_count = 0
+        self.sample_count = 0
+
+    # --- write errors ----------------------------------------------------------------
+
+    def _guard(self):
+        return _WriteGuard(self)
+
+    def _fail(self, exc: OSError) -> RecordingError:
+        """First write error: the file is kept as it is, every later write fails the same way."""
+        if self._failure is None:
+            reason = exc.strerror or str(exc)
+            name = errno.errorcode.get(exc.errno, "") if exc.errno else ""
+            self._failure = (
+                f"{self.part_path}: cannot write the recording: {reason}{f' ({name})' if name else ''}; "
+                f"the recording up to the last flushed chunk is kept and can be salvaged with "
+                f"`hil recover {self.part_path}`")
+            self._abandon()
+        return RecordingError(self._failure)
+
+    def _check_usable(self, topic: str) -> None:
+        if self._failure is not None:
+            raise RecordingError(self._failure)
+        if self._closed:
+            raise RecordingError(f"{self.path}: write to {topic} after close")
+
+    def _abandon(self) -> None:
+        """After a write error: release the file (and its lock), keep it, put a backup back."""
+        self._closed = True
+        try:
+            self._file.close()
+        except OSError:
+            pass
+        self._restore_backup()
+
+    def _restore_backup(self) -> None:
+        if self.backup_path is not None and not os.path.lexists(self.path):
+            os.rename(self.backup_path, self.path)
+            self.backup_path = None
+
+    # --- writing ---------------------------------------------------------------------
 
     def _channel(self, topic: str) -> int:
         channel_id = self._channels.get(topic)
@@ -233,46 +383,74 @@ class Recorder:
         self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None
     ) -> None:
         with self._lock:
-            if self._closed:
-                raise RecordingError(f"{self.path}: write to {topic} after close")
-            channel_id = self._channel(topic)
-            self._writer.add_message(
-                channel_id,
-                log_time=log_time_ns,
-                data=data,
-                publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
-                sequence=self.message_count & 0xFFFFFFFF,
-            )
-            self.message_count += 1
-            now = time.monotonic()
-            if now - self._last_flush >= self._flush_interval_s:
-                self._writer.flush()
-                self._last_flush = now
+            self._check_usable(topic)
+            with self._guard():
+                channel_id = self._channel(topic)
+                self._writer.add_message(
+                    channel_id,
+                    log_time=log_time_ns,
+                    data=data,
+                    publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+                    sequence=self.message_count & 0xFFFFFFFF,
+                )
+                self.message_count += 1
+                if topic == SAMPLE_TOPIC:
+                    self.sample_count += 1
+                now = time.monotonic()
+                if now - self._last_flush >= self._flush_interval_s:
+                    self._writer.flush()
+                    self._last_flush = now
 
     def write_wire(self, topic: str, data: bytes, log_time_ns: int) -> None:
         self.write(topic, {"data_b64": base64.b64encode(data).decode()}, log_time_ns)
 
     def metadata(self, name: str, values: dict[str, Any]) -> None:
-        """MCAP metadata maps strings to strings; non-string values are stored as JSON."""
+        """MCAP metadata maps strings to strings; non-string values are stored as JSON. The record
+        gets its digest (`sha256`) so that replay can tell an altered one."""
         data = {k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}
+        if DIGEST_KEY in data:
+            raise RecordingError(f"{self.part_path}: metadata {name!r}: the key {DIGEST_KEY!r} is reserved")
+        data[DIGEST_KEY] = metadata_digest(name, data)
         with self._lock:
-            self._writer.add_metadata(name, data)
+            self._check_usable(f"metadata {name}")
+            with self._guard():
+                self._writer.add_metadata(name, data)
 
     def flush(self) -> None:
         with self._lock:
-            self._writer.flush()
-            self._last_flush = time.monotonic()
+            self._check_usable("flush")
+            with self._guard():
+                self._writer.flush()
+                self._last_flush = time.monotonic()
 
     def close(self) -> Path:
-        """Finish the file and give it its final name. Idempotent."""
+        """Finish the file and give it its final name. Idempotent. After a write error the
+        `.part` stays as it is (the error was raised to the writer) and its path is returned."""
         with self._lock:
+            if self._failure is not None:
+                return self.part_path
             if self._closed:
                 return self.path
+            with self._guard():
+                self._writer.finish()
+                self._file.fsync()
             self._closed = True
-            self._writer.finish()
-            self._file.fsync()
-            self._file.close()
-            os.replace(self.part_path, self.path)
+            try:
+                if self.backup_path is not None and self.sample_count == 0:
+                    # the session never streamed: the old recording is worth more than this one
+                    os.unlink(self.part_path)
+                    self._restore_backup()
+                    return self.path
+                try:
+                    _link_no_replace(self.part_path, self.path)
+                except FileExistsError:
+                    raise RecordingError(f"{self.path}: appeared during the recording and is not replaced; "
+                                         f"the new recording is kept as {self.part_path}") from None
+            finally:
+                self._file.close()  # releases the lock only once the final name exists
+            if self.backup_path is not None:
+                os.unlink(self.backup_path)
+                self.backup_path = None
         return self.path
 
     def __enter__(self) -> Recorder:
@@ -282,126 +460,16 @@ class Recorder:
         self.close()
 
 
-@dataclass
-class RecoverReport:
-    source: Path
-    output: Path
-    messages: int = 0
-    chunks: int = 0
-    metadata: int = 0
-    bytes_salvaged: int = 0
-    bytes_total: int = 0
-    stopped_by: str = ""
-    topics: dict[str, int] = field(default_factory=dict)
+class _WriteGuard:
+    """Turns an OSError of the file (ENOSPC, EIO, ...) into the recorder's one RecordingError."""
 
+    def __init__(self, recorder: Recorder):
+        self._recorder = recorder
 
-class _CountingReader:
-    """Read-only file view that knows how far the MCAP reader has consumed."""
+    def __enter__(self) -> None:
+        return None
 
-    def __init__(self, raw: Any):
-        self._raw = raw
-        self.position = 0
-
-    def read(self, n: int = -1) -> bytes:
-        data = self._raw.read(n)
-        self.position += len(data)
-        return data
-
-
-def recover(source: str | os.PathLike[str], output: str | os.PathLike[str] | None = None,
-            progress=None) -> RecoverReport:
-    """Salvage an interrupted recording: every schema, channel, metadata record and every message
-    of each chunk that was written completely (its CRC checked), into a finished MCAP.
-
-    The output defaults to the source name without `.part`. `progress(bytes_read, messages)`
-    is called as the file is read."""
-    source = Path(source)
-    if output is None:
-        if not source.name.endswith(PART_SUFFIX):
-            raise RecordingError(f"{source}: expected a {PART_SUFFIX} file (or give an output path)")
-        output = source.with_name(source.name[: -len(PART_SUFFIX)])
-    output = Path(output)
-    if not source.is_file():
-        raise RecordingError(f"{source}: no such file")
-    report = RecoverReport(source=source, output=output, bytes_total=source.stat().st_size)
-
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    items: list[Message | Metadata] = []
-    last_good = 0
-    with open(source, "rb") as raw:
-        counting = _CountingReader(raw)
-        reader = StreamReader(counting, emit_chunks=True, validate_crcs=True)
-        try:
-            for record in reader.records:
-                if isinstance(record, Chunk):
-                    inner = breakup_chunk(record, validate_crc=True)
-                    report.chunks += 1
-                    for rec in inner:
-                        if isinstance(rec, Schema):
-                            schemas[rec.id] = rec
-                        elif isinstance(rec, Channel):
-                            channels[rec.id] = rec
-                        elif isinstance(rec, Message):
-                            items.append(rec)
-                elif isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    items.append(record)
-                elif isinstance(record, Metadata):
-                    items.append(record)
-                    report.metadata += 1
-                elif isinstance(record, Footer):
-                    report.stopped_by = "complete file (footer found)"
-                last_good = counting.position
-                if progress is not None:
-                    progress(last_good, len(items))
-            if not report.stopped_by:
-                report.stopped_by = "end of file"
-        except (McapError, ValueError, EOFError, OSError, KeyError) as exc:
-            # a truncated last record surfaces as one of these; everything before it is good
-            if last_good == report.bytes_total:
-                report.stopped_by = "end of the data at a record boundary (the writer never wrote its summary)"
-            else:
-                report.stopped_by = f"incomplete record after byte {last_good}: {type(exc).__name__}"
-        except Exception as exc:  # noqa: BLE001 - any decode failure of a torn record ends salvage
-            report.stopped_by = f"unreadable record after byte {last_good}: {type(exc).__name__}: {exc}"
-    report.bytes_salvaged = last_good
-
-    tmp = output.with_name(output.name + ".recovering")
-    stream = _FlushingFile(tmp)
-    writer = Writer(stream, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
-    writer.start(profile="", library=f"parallel-hil {__version__} (recovered)")
-    schema_map: dict[int, int] = {}
-    channel_map: dict[int, int] = {}
-    for sid, schema in sorted(schemas.items()):
-        schema_map[sid] = writer.register_schema(schema.name, schema.encoding, schema.data)
-    for cid, channel in sorted(channels.items()):
-        channel_map[cid] = writer.register_channel(
-            channel.topic, channel.message_encoding, schema_map.get(channel.schema_id, 0), channel.metadata
-        )
-    for item in items:
-        if isinstance(item, Metadata):
-            writer.add_metadata(item.name, item.metadata)
-            continue
-        if item.channel_id not in channel_map:
-            continue
-        topic = channels[item.channel_id].topic
-        report.topics[topic] = report.topics.get(topic, 0) + 1
-        writer.add_message(
-            channel_map[item.channel_id], item.log_time, item.data, item.publish_time, item.sequence
-        )
-        report.messages += 1
-    writer.add_metadata("recovery", {
-        "source": source.name,
-        "bytes_salvaged": str(report.bytes_salvaged),
-        "bytes_total": str(report.bytes_total),
-        "stopped_by": report.stopped_by,
-    })
-    writer.finish()
-    stream.fsync()
-    stream.close()
-    os.replace(tmp, output)
-    return report
+    def __exit__(self, exc_type, exc, tb) -> bool:
+        if exc is not None and isinstance(exc, OSError):
+            raise self._recorder._fail(exc) from None
+        return False

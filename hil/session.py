@@ -64,6 +64,7 @@ class SessionConfig:
     trajectory_spec: str = ""
     estimator: Any = None  # hil.estimation.config.EstimatorConfig for the live estimates (default: paper's)
     device_factory: Callable[..., Any] | None = None  # builds the emulated endpoint (rig, config)
+    force: bool = False  # replace an existing recording at `out` (kept as OUT.bak until complete)
 
     @property
     def period_us(self) -> int:
@@ -293,7 +294,7 @@ class SessionRunner:
     def run(self) -> SessionStats:
         cfg = self.config
         cfg.out.parent.mkdir(parents=True, exist_ok=True)
-        self.recorder = Recorder(cfg.out)
+        self.recorder = Recorder(cfg.out, force=cfg.force)
         self.stats.out = cfg.out
         # Ctrl-C and SIGTERM only set a flag; the streaming loop stops at its next check, so no
         # exception ever lands in the middle of writing a record.

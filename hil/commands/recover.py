@@ -1,35 +1,56 @@
-"""`hil recover FILE.mcap.part`: salvage an interrupted recording."""
+"""`hil recover FILE.mcap.part`: salvage an interrupted or damaged recording."""
 
 from __future__ import annotations
 
-from hil.recording import recover
+from pathlib import Path
+
+from hil.recovery import recover
 
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "recover", help="salvage an interrupted recording (FILE.mcap.part) up to its last complete chunk",
+        "recover", help="salvage an interrupted or damaged recording, keeping every intact chunk",
+        description="Read FILE record by record, skip damaged chunks and keep everything else, into a new "
+                    "file (never over an existing one). Exit code 0: nothing was lost; 1: some time ranges "
+                    "were lost (listed).",
     )
-    parser.add_argument("part", help="the interrupted recording, e.g. session.mcap.part")
-    parser.add_argument("--out", help="output file (default: the name without .part)")
+    parser.add_argument("part", type=Path, help="the recording, e.g. session.mcap.part")
+    parser.add_argument("--out", type=Path,
+                        help="output file, which must not exist (default: the name without .part, "
+                             "or NAME.recovered.mcap when that exists)")
     parser.set_defaults(func=main)
 
 
-def main(args) -> int:
-    from pathlib import Path
+def _span(report, t_ns: int | None, edge: str) -> str:
+    if t_ns is None:
+        return edge
+    if report.first_log_time_ns is None:
+        return f"{t_ns * 1e-9:.6f} s"
+    return f"{(t_ns - report.first_log_time_ns) * 1e-9:+.3f} s"
 
+
+def main(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TransferSpeedColumn
 
-    total = Path(args.part).stat().st_size if Path(args.part).is_file() else 0
+    total = args.part.stat().st_size if args.part.is_file() else 0
     with Progress(TextColumn("salvaging"), BarColumn(), DownloadColumn(), TransferSpeedColumn(),
-                  TextColumn("{task.fields[messages]} messages"), console=Console(stderr=True),
+                  TextColumn("{task.fields[records]} records"), console=Console(stderr=True),
                   transient=True) as bar:
-        task = bar.add_task("recover", total=total, messages=0)
+        task = bar.add_task("recover", total=total, records=0)
         report = recover(args.part, args.out,
-                         progress=lambda done, n: bar.update(task, completed=done, messages=n))
+                         progress=lambda done, n: bar.update(task, completed=done, records=n))
     print(f"recovered {report.output}: {report.messages} messages in {len(report.topics)} topics "
-          f"from {report.chunks} complete chunks, {report.metadata} metadata records")
-    print(f"  salvaged {report.bytes_salvaged} of {report.bytes_total} bytes; stopped at: {report.stopped_by}")
+          f"from {report.chunks} intact chunks, {report.metadata} metadata records, "
+          f"{report.attachments} attachments")
+    print(f"  read {report.bytes_salvaged} of {report.bytes_total} bytes; stopped at: {report.stopped_by}")
     for topic, count in sorted(report.topics.items()):
         print(f"  {topic:<20} {count}")
-    return 0
+    for lost in report.lost:
+        how = "the chunk's own time range" if lost.from_header else "between the intact neighbours"
+        print(f"  LOST bytes {lost.offset}..{lost.resumed_at}: {lost.reason}; log time "
+              f"{_span(report, lost.start_ns, 'start')} .. {_span(report, lost.end_ns, 'end')} "
+              f"from the first message ({how})")
+    if report.orphaned_messages:
+        print(f"  LOST {report.orphaned_messages} messages whose channel record was in a damaged chunk")
+    return 1 if report.lost_anything else 0

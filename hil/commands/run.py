@@ -7,6 +7,7 @@ from pathlib import Path
 from hil.commands import _args
 from hil.emulator.options import add_emulator_arguments, emulator_config_from_args
 from hil.emulator.timing import WORK_MODES
+from hil.recording import check_recording_path
 from hil.rig import resolve_rig
 from hil.trajectory import trajectory_from_spec
 
@@ -26,6 +27,9 @@ def register(subparsers) -> None:
     parser.add_argument("--duration", type=_args.trajectory_s, default=14.0, metavar="S", help="trajectory length (default 14 s)")
     parser.add_argument("--rate", type=_args.rate_hz, default=200.0, metavar="HZ", help="sample rate (default 200 Hz)")
     parser.add_argument("--out", required=True, type=Path, help="recording, e.g. session.mcap")
+    parser.add_argument("--force", action="store_true",
+                        help="replace an existing --out file (it is kept as OUT.bak until the new recording "
+                             "is complete, and put back if the session records no sample)")
     parser.add_argument("--camera", choices=["synthetic"], help="record a camera source")
     parser.add_argument("--trajectory-seed", type=_args.seed, default=0, help="seed of the random trajectory")
     parser.add_argument("--work-mode", type=_args.choice_int(WORK_MODES, what="a work mode of the paper's Table 2:"), default=4,
@@ -42,6 +46,7 @@ def main(args) -> int:
 
     from hil.session import SessionConfig, SessionRunner, summary_table
 
+    check_recording_path(args.out, force=args.force)  # before anything is opened or generated
     rig = resolve_rig(args.rig)
     trajectory = trajectory_from_spec(rig, args.trajectory, args.duration, args.trajectory_seed)
     config = SessionConfig(
@@ -49,7 +54,7 @@ def main(args) -> int:
         port=None if args.emulate else args.port,
         emulator=emulator_config_from_args(args) if args.emulate else None,
         emulator_speed=args.speed, work_mode=args.work_mode, watchdog_ms=args.watchdog_ms,
-        camera=args.camera, trajectory_spec=args.trajectory,
+        camera=args.camera, trajectory_spec=args.trajectory, force=args.force,
     )
     runner = SessionRunner(config, progress=not args.no_progress)
     try:

@@ -11,7 +11,8 @@ import jsonschema
 import pytest
 from mcap.reader import make_reader
 
-from hil.recording import PART_SUFFIX, Recorder, RecordingError, recover, schema_of_topic
+from hil.recording import PART_SUFFIX, Recorder, RecordingError, schema_of_topic
+from hil.recovery import recover
 
 SAMPLE = {"t_us": 0, "t_device_us": 0, "seq": 0, "imu": list(range(24)), "pot": [1, 2, 3], "drive": [0, -5, 7],
           "state": 15}
