@@ -4,17 +4,28 @@ IMU bank, encoding) must leave every byte as it was.
 The digests are golden data recorded from the emulator before its block path was optimised
 (per-sample message objects and encode_frame, per-sample array writes). A deliberate change of
 a model changes them: re-record them then, and say why in the commit. They depend on numpy's
-float64 cos/sin/arctan2/hypot giving the same bits, as they do on x86-64 without AVX-512."""
+float64 cos/sin/arctan2/hypot giving the same bits as numpy's AVX2 kernels."""
 
 import hashlib
+import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
+
+try:
+    from numpy._core._multiarray_umath import __cpu_features__
+except ImportError:  # numpy 1.x
+    from numpy.core._multiarray_umath import __cpu_features__
 
 from hil.emulator.device import EmulatedDevice, EmulatorConfig, free_run
 from hil.emulator.faults import FaultConfig
 from hil.rig import resolve_rig
 from hil.trajectory import sine_trajectory
+
+ROOT = Path(__file__).resolve().parents[2]
 
 SCENARIOS = {
     # (rate Hz, device seconds, setpoint interval ms, config) -> (bytes, sha256)
@@ -34,16 +45,35 @@ SCENARIOS = {
 }
 
 
-def _cpu_has_avx512() -> bool:
-    try:
-        return " avx512f" in Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return False
+def _avx512_features() -> list[str]:
+    """numpy's names of the AVX-512 features this CPU has (and numpy would dispatch to)."""
+    return [name for name, on in __cpu_features__.items() if on and (name.startswith("AVX512") or name == "X86_V4")]
 
 
-# numpy dispatches its float64 transcendental functions to SVML kernels on AVX-512 CPUs,
-# whose last bits differ, so the golden digests only hold where they were recorded.
-pytestmark = pytest.mark.skipif(_cpu_has_avx512(), reason="digests recorded on x86-64 without AVX-512")
+# numpy dispatches its float64 transcendental functions to SVML kernels on AVX-512 CPUs, whose
+# last bits differ from the AVX2 kernels the digests were recorded with. numpy's documented
+# NPY_DISABLE_CPU_FEATURES switch turns that dispatch off in a child interpreter, so the digests
+# are checked on every CPU (on one without AVX-512 the list is empty and nothing changes).
+_CHILD = """
+import hashlib, json, sys
+from tests.emulator.test_output_pinned import SCENARIOS, _session_bytes
+from hil.rig import resolve_rig
+rig = resolve_rig("planar_3rpr_paper")
+out = {}
+for name, (setup, _) in SCENARIOS.items():
+    data = _session_bytes(rig, *setup)
+    out[name] = [len(data), hashlib.sha256(data).hexdigest()]
+json.dump(out, sys.stdout)
+"""
+
+
+@pytest.fixture(scope="module")
+def digests():
+    env = {**os.environ, "NPY_DISABLE_CPU_FEATURES": " ".join(_avx512_features())}
+    proc = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, env=env,
+                          cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads(proc.stdout)
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +88,7 @@ def _session_bytes(rig, rate_hz, seconds, setpoint_ms, config) -> bytes:
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))
-def test_emulator_bytes_for_a_seed_are_unchanged(rig, name):
-    (rate_hz, seconds, setpoint_ms, config), (size, digest) = SCENARIOS[name]
-    data = _session_bytes(rig, rate_hz, seconds, setpoint_ms, config)
-    assert (len(data), hashlib.sha256(data).hexdigest()) == (size, digest)
+def test_emulator_bytes_for_a_seed_are_unchanged(digests, name):
+    _, (size, digest) = SCENARIOS[name]
+    assert tuple(digests[name]) == (size, digest)
+
