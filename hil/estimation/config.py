@@ -34,12 +34,12 @@ order the rig lists its IMUs in. TOML layout (``save`` writes it, ``load`` reads
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 from hil.errors import HilError
 from hil.rig import TableReader
+from hil.textfile import TOML_MAX_BYTES, TextFileError, parse_toml, read_text
 
 BODIES = ("leg1", "leg2", "leg3", "platform")
 FILTERS = ("accel", "complementary", "kalman")
@@ -51,6 +51,46 @@ class EstimatorConfigError(HilError):
     def __init__(self, file: str, key: str, problem: str):
         self.file, self.key, self.problem = str(file), key, problem
         super().__init__(f"{self.file}: {key}: {problem}")
+
+
+# Sane ranges, the one source for the TOML loader and for configurations built in code (the
+# tuner's): (low, high, low open, high open, unit, what goes wrong outside). Legal-looking values
+# outside them give NaN (overflow) or flag nearly every sample, i.e. "metrics over 2 samples".
+LIMITS: dict[str, tuple[float, float, bool, bool, str, str]] = {
+    "orientation.accel_min_g": (0.0, 0.9, False, False, "g",
+                                "in-plane gravity is at most 1 g, so above 0.9 g nearly every angle is flagged"),
+    "orientation.max_dt_s": (1e-3, 60.0, False, False, "s", "a limit below the sample period flags every sample"),
+    "complementary.tau": (0.0, 1.0, True, True, "", "eq. (4) needs 0 < tau < 1"),
+    "kalman.q": (0.0, 1e6, False, False, "deg² per sample", "larger variances overflow the covariance"),
+    "kalman.r": (1e-9, 1e6, False, False, "deg²", "the measurement variance must be positive and finite"),
+    "kalman.p0": (0.0, 1e6, False, False, "deg²", "larger variances overflow the covariance"),
+    "lls.cond_limit": (10.0, 1e16, False, False, "", "below 10 (two legs 35° apart) most poses are flagged "
+                                                      "ill-conditioned, above 1e16 a singular solve is not"),
+    "nr.tol_mm": (1e-9, 10.0, False, False, "mm", "below 1e-9 mm no sample converges in double precision"),
+    "nr.reuse_limit_mm": (1e-9, 1000.0, False, True, "mm", ""),
+    "nr.initial_guess": (-1e5, 1e5, False, False, "mm", ""),
+    "nr.gamma": (-360.0, 360.0, False, False, "degrees", ""),
+}
+
+
+def _show(value) -> str:
+    text = repr(list(value) if isinstance(value, tuple) else value)
+    return text if len(text) <= 80 else text[:79] + "…"
+
+
+def _check_range(fail, key: str, values, count: int | None = None, *, what: str = "", limits: str = "") -> None:
+    lo, hi, lo_open, hi_open, unit, why = LIMITS[limits or key]
+    values = tuple(values)
+    bounds = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{' ' + unit if unit else ''}"
+    if count is not None and len(values) != count:
+        order = " (leg1, leg2, leg3, platform)" if count == 4 else ""
+        fail(key, f"need {count} values in {bounds}{order}, got {_show(values)}")
+    for v in values:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            fail(key, f"{_show(v)} is not a number")
+        if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo) or (hi_open and v == hi):
+            target = f"{what} " if what else ""
+            fail(key, f"{target}{v:g} is outside {bounds}{': ' + why if why else ''}")
 
 
 @dataclass(frozen=True)
@@ -83,35 +123,30 @@ class EstimatorConfig:
 
         if self.filter not in FILTERS:
             fail("orientation.filter", f"{self.filter!r} is not one of {', '.join(FILTERS)}")
-        if not (len(self.tau) == 4 and all(0.0 <= t < 1.0 for t in self.tau)):
-            fail("complementary.tau", f"need 4 values in [0, 1), got {list(self.tau)}")
-        if not (len(self.kalman_q) == 4 and all(len(q) == 2 and q[0] >= 0 and q[1] >= 0 for q in self.kalman_q)):
-            fail("kalman.q", "need 4 pairs [q_angle, q_bias] of values ≥ 0")
-        if not (len(self.kalman_r) == 4 and all(r > 0 for r in self.kalman_r)):
-            fail("kalman.r", f"need 4 values > 0, got {list(self.kalman_r)}")
-        if not (len(self.kalman_p0) == 2 and all(p >= 0 for p in self.kalman_p0)):
-            fail("kalman.p0", "need [p_angle, p_bias] ≥ 0")
+        _check_range(fail, "orientation.accel_min_g", [self.accel_min_g])
+        _check_range(fail, "orientation.max_dt_s", [self.max_dt_s])
+        _check_range(fail, "complementary.tau", self.tau, 4)
+        if len(self.kalman_q) != 4 or any(not isinstance(q, (tuple, list)) or len(q) != 2 for q in self.kalman_q):
+            fail("kalman.q", f"need 4 pairs [q_angle, q_bias] (leg1, leg2, leg3, platform), got {_show(self.kalman_q)}")
+        _check_range(fail, "kalman.q", [v for q in self.kalman_q for v in q])
+        _check_range(fail, "kalman.r", self.kalman_r, 4)
+        _check_range(fail, "kalman.p0", self.kalman_p0, 2)
         if not self.lls_leg_sets:
             fail("lls.leg_sets", "need at least one leg set")
         for legs in self.lls_leg_sets:
-            if len(legs) < 2 or len(set(legs)) != len(legs) or not all(k in (1, 2, 3) for k in legs):
+            if (len(legs) < 2 or len(set(legs)) != len(legs)
+                    or not all(not isinstance(k, bool) and k in (1, 2, 3) for k in legs)):
                 fail("lls.leg_sets", f"{list(legs)}: need ≥ 2 distinct legs out of 1, 2, 3")
-        if not self.lls_cond_limit > 1.0:
-            fail("lls.cond_limit", "must be > 1")
-        if not 0 <= self.nr_iterations <= 1000:
-            fail("nr.iterations", f"{self.nr_iterations} not in 0..1000")
-        if not 0 <= self.nr_initial_iterations <= 1000:
-            fail("nr.initial_iterations", f"{self.nr_initial_iterations} not in 0..1000")
-        if not self.nr_tol_mm > 0:
-            fail("nr.tol_mm", "must be > 0")
-        if not self.nr_reuse_limit_mm > 0:
-            fail("nr.reuse_limit_mm", "must be > 0")
-        if not (len(self.nr_initial_guess) == 3 and all(math.isfinite(v) for v in self.nr_initial_guess)):
-            fail("nr.initial_guess", "need [x_mm, y_mm, gamma_deg]")
-        if not 0 <= self.accel_min_g < 2:
-            fail("orientation.accel_min_g", "must be in [0, 2)")
-        if not self.max_dt_s > 0:
-            fail("orientation.max_dt_s", "must be > 0")
+        _check_range(fail, "lls.cond_limit", [self.lls_cond_limit])
+        for key, value in (("nr.iterations", self.nr_iterations), ("nr.initial_iterations", self.nr_initial_iterations)):
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1000:
+                fail(key, f"{_show(value)} not in 1..1000 (0 iterations would report the guess as the pose)")
+        _check_range(fail, "nr.tol_mm", [self.nr_tol_mm])
+        _check_range(fail, "nr.reuse_limit_mm", [self.nr_reuse_limit_mm])
+        if len(self.nr_initial_guess) != 3:
+            fail("nr.initial_guess", f"need [x_mm, y_mm, gamma_deg], got {_show(self.nr_initial_guess)}")
+        _check_range(fail, "nr.initial_guess", self.nr_initial_guess[:2], what="x_mm, y_mm")
+        _check_range(fail, "nr.initial_guess", self.nr_initial_guess[2:], what="gamma_deg", limits="nr.gamma")
         if not 0 <= self.dead_imu_hold_s <= 3600:
             fail("orientation.dead_imu_hold_s", f"{self.dead_imu_hold_s} s not in [0, 3600] s")
 
@@ -158,9 +193,9 @@ class EstimatorConfig:
     @classmethod
     def from_toml(cls, text: str, source: str = "<string>") -> "EstimatorConfig":
         try:
-            doc = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise EstimatorConfigError(source, "(syntax)", f"not valid TOML: {exc}") from None
+            doc = parse_toml(text, source)
+        except TextFileError as exc:
+            raise EstimatorConfigError(exc.file, exc.key, exc.problem) from None
         d = cls()
         top = TableReader(doc, source, "", EstimatorConfigError)
         o = top.subtable("orientation", required=False)
@@ -177,24 +212,24 @@ class EstimatorConfig:
 
         kw = dict(
             filter=o.string("filter", default=d.filter, choices=FILTERS),
-            accel_min_g=o.number("accel_min_g", lo=0.0, hi=2.0, default=d.accel_min_g),
-            max_dt_s=o.number("max_dt_s", lo=0.0, lo_open=True, default=d.max_dt_s),
+            accel_min_g=o.number("accel_min_g", default=d.accel_min_g),
+            max_dt_s=o.number("max_dt_s", default=d.max_dt_s),
             dead_imu_hold_s=o.number("dead_imu_hold_s", lo=0.0, hi=3600.0, default=d.dead_imu_hold_s),
             tau=vec(c, "tau", 4, d.tau),
             kalman_q=tuple(map(tuple, k.matrix("q", (4, 2)).tolist())) if k.has("q") else d.kalman_q,
             kalman_r=vec(k, "r", 4, d.kalman_r),
             kalman_p0=vec(k, "p0", 2, d.kalman_p0),
-            lls_cond_limit=lls.number("cond_limit", lo=1.0, lo_open=True, default=d.lls_cond_limit),
-            nr_iterations=nr.integer("iterations", lo=0, hi=1000, default=d.nr_iterations),
-            nr_initial_iterations=nr.integer("initial_iterations", lo=0, hi=1000, default=d.nr_initial_iterations),
+            lls_cond_limit=lls.number("cond_limit", default=d.lls_cond_limit),
+            nr_iterations=nr.integer("iterations", lo=1, hi=1000, default=d.nr_iterations),
+            nr_initial_iterations=nr.integer("initial_iterations", lo=1, hi=1000, default=d.nr_initial_iterations),
             nr_initial_guess=vec(nr, "initial_guess", 3, d.nr_initial_guess),
-            nr_tol_mm=nr.number("tol_mm", lo=0.0, lo_open=True, default=d.nr_tol_mm),
-            nr_reuse_limit_mm=nr.number("reuse_limit_mm", lo=0.0, lo_open=True, default=d.nr_reuse_limit_mm),
+            nr_tol_mm=nr.number("tol_mm", default=d.nr_tol_mm),
+            nr_reuse_limit_mm=nr.number("reuse_limit_mm", default=d.nr_reuse_limit_mm),
         )
         k._seen.add("q")
         if lls.has("leg_sets"):
             sets = lls._get("leg_sets", None, True)
-            if not isinstance(sets, list) or not all(isinstance(s, list) and all(isinstance(v, int) for v in s) for s in sets):
+            if not isinstance(sets, list) or not all(isinstance(s, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in s) for s in sets):
                 lls.fail("leg_sets", "expected a list of lists of leg numbers, e.g. [[1, 3], [1, 2, 3]]")
             kw["lls_leg_sets"] = tuple(tuple(s) for s in sets)
         for r in (o, c, k, lls, nr, top):
@@ -209,9 +244,9 @@ class EstimatorConfig:
     def load(cls, path) -> "EstimatorConfig":
         path = Path(path)
         try:
-            text = path.read_text(encoding="utf-8")
-        except OSError as exc:
-            raise EstimatorConfigError(str(path), "(file)", f"cannot read: {exc.strerror or exc}") from None
+            text = read_text(path, max_bytes=TOML_MAX_BYTES)
+        except TextFileError as exc:
+            raise EstimatorConfigError(exc.file, exc.key, exc.problem) from None
         return cls.from_toml(text, str(path))
 
     def save(self, path) -> None:
