@@ -70,11 +70,13 @@ def _marker_command(folder: Path) -> str | None:
         return None
 
 
-def prepare_output_dir(folder: str | os.PathLike[str], command: str) -> Path:
+def prepare_output_dir(folder: str | os.PathLike[str], command: str, *,
+                       legacy_names: frozenset[str] = frozenset()) -> Path:
     """Make sure `command` may write into `folder`, create it if absent, and mark it as `command`'s.
 
     A folder marked by the same command is reused (its outputs are rewritten); an empty folder is
-    taken over; anything else non-empty is refused."""
+    taken over; anything else non-empty is refused. `legacy_names`: an unmarked folder holding
+    only these names is an output of `command` from before the markers existed."""
     folder = Path(folder)
     if os.path.lexists(folder) and not folder.is_dir():
         raise OutputError(f"{folder}: is a file, not a folder; give a folder for --out")
@@ -83,6 +85,8 @@ def prepare_output_dir(folder: str | os.PathLike[str], command: str) -> Path:
             raise OutputError(f"{folder}: the folder is not writable")
         if any(folder.iterdir()):
             owner = _marker_command(folder)
+            if owner is None and legacy_names and {p.name for p in folder.iterdir()} <= legacy_names:
+                owner = command
             if owner is None:
                 raise OutputError(f"{folder}: the folder is not empty and was not written by hil {command}; "
                                   "give an empty or new folder for --out")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import base64
 import json
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
+from hil.recording import check_metadata
 
 
 class ReplayError(HilError):
@@ -40,8 +42,27 @@ class RecordedMessages:
     sample_log_time_ns: list[tuple[int, int]] = field(default_factory=list)  # (t_us, log_time_ns)
 
 
-def read_recording(path, *, with_frames: bool = True) -> RecordedMessages:
-    """Read the topics replay uses from an MCAP recording."""
+# What replay takes from the metadata: a record without its digest is accepted with a warning.
+TRUSTED_METADATA = ("rig", "estimator", "session", "device")
+
+
+def verify_metadata(path: Path, metadata: dict[str, dict[str, str]], *, trust: bool = False) -> None:
+    """Refuse a recording whose metadata does not match the digests recorded with it."""
+    if trust:
+        return
+    for name, values in metadata.items():
+        if check_metadata(name, values) == "altered":
+            raise ReplayError(f"{path}: metadata record {name!r} does not match its sha256: the recording's "
+                              "metadata was altered after it was recorded (give --trust-metadata to use it anyway)")
+    unchecked = [name for name in TRUSTED_METADATA if name in metadata and check_metadata(name, metadata[name]) == "missing"]
+    if unchecked:
+        print(f"hil: warning: {path}: metadata {', '.join(unchecked)} carry no checksum (an older recording); "
+              "not verified", file=sys.stderr)
+
+
+def read_recording(path, *, with_frames: bool = True, trust_metadata: bool = False) -> RecordedMessages:
+    """Read the topics replay uses from an MCAP recording; its metadata is verified against the
+    recorded digests unless `trust_metadata`."""
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
@@ -80,6 +101,7 @@ def read_recording(path, *, with_frames: bool = True) -> RecordedMessages:
         raise ReplayError(f"{path}: unreadable recording: {type(exc).__name__}: {exc}") from exc
     if "rig" not in metadata:
         raise ReplayError(f"{path}: no 'rig' metadata record (the rig file the session ran with)")
+    verify_metadata(path, metadata, trust=trust_metadata)
     return RecordedMessages(path, metadata, b"".join(rx), len(rx), live, truth, frames, cam_truth, sample_times)
 
 
@@ -563,8 +585,9 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
 
 
 def replay_session(path, *, video=None, config_path=None, truth: str = "auto", label: str | None = None,
-                   calibration_path=None, console=None) -> ReplayResult:
-    """Decode, estimate, find ground truth and evaluate one recording."""
+                   calibration_path=None, console=None, trust_metadata: bool = False) -> ReplayResult:
+    """Decode, estimate, find ground truth and evaluate one recording. `trust_metadata`: use the
+    recorded metadata even if it does not match its digests."""
     from hil import __version__
     from hil.estimation.config import EstimatorConfig
     from hil.evaluation.evaluated import EvaluatedSession
@@ -573,7 +596,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
 
     path = Path(path)
     want_frames = video is None and truth in ("auto", "frames")
-    recorded = read_recording(path, with_frames=want_frames)
+    recorded = read_recording(path, with_frames=want_frames, trust_metadata=trust_metadata)
     rig = loads_rig(recorded.metadata["rig"]["toml"], f"{path} metadata rig")
     notes: list[str] = []
     live_config = recorded_estimator_config(recorded)

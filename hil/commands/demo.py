@@ -14,6 +14,12 @@ from pathlib import Path
 from hil.commands import _args
 from hil.emulator.options import SPEED
 
+from hil.outputs import prepare_output_dir
+
+# What `hil demo` wrote before output folders were marked: such a folder is still its own.
+_DEMO_NAMES = frozenset({"session.mcap", "replay", "report"})
+_REPLAY_NAMES = frozenset({"estimates.csv", "estimates.mcap", "metrics.json"})
+_REPORT_NAMES = frozenset({"report.html", "report.md", "metrics.json", "figures"})
 PAPER_RATE_HZ = 57.85  # Table 2, row 4: what the paper streamed during its experiment
 PAPER_DURATION_S = 14.0
 
@@ -32,7 +38,11 @@ def run(args) -> int:
     console = Console(stderr=True)
     start = time.perf_counter()
     out = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    # demo-out/ is the demo's own and is replaced on every run; each subfolder is marked with the
+    # command whose output it holds, so `hil replay|report --out demo-out/...` may reuse it too
+    prepare_output_dir(out, "demo", legacy_names=_DEMO_NAMES)
+    prepare_output_dir(out / "replay", "replay", legacy_names=_REPLAY_NAMES)
+    prepare_output_dir(out / "report", "report", legacy_names=_REPORT_NAMES)
     rig = resolve_rig(args.rig)
     session_path = out / "session.mcap"
     camera = None if args.no_camera else "synthetic"
@@ -40,7 +50,7 @@ def run(args) -> int:
                   + (", synthetic camera" if camera else ""))
     config = SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", args.duration, args.seed),
                            out=session_path, rate_hz=args.rate, emulator=EmulatorConfig(seed=args.seed),
-                           emulator_speed=args.speed, camera=camera, trajectory_spec="random")
+                           emulator_speed=args.speed, camera=camera, trajectory_spec="random", force=True)
     runner = SessionRunner(config, progress=not args.no_progress)
     runner.run()
     recorded_s = time.perf_counter() - start

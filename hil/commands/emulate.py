@@ -42,8 +42,10 @@ def device_endpoint(args, rig):
 
 
 def main(args) -> int:
-    from hil.emulator.pty import PtyLink
+    from hil.emulator.pty import PtyLink, check_link_path
 
+    if args.link:
+        check_link_path(args.link)  # before the device (the virtual board loads firmware) starts
     rig = resolve_rig(args.rig)
     endpoint = device_endpoint(args, rig)
     link = PtyLink(endpoint, speed=args.speed, link_path=args.link)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hil.outputs import prepare_output_dir
+
 
 def add_replay_arguments(p) -> None:
     p.add_argument("--config", type=Path, metavar="EST.toml",
@@ -13,6 +15,9 @@ def add_replay_arguments(p) -> None:
                    help="camera calibration (hil vision calibrate); default: the rig's nominal camera")
     p.add_argument("--truth", choices=("auto", "video", "frames", "simulation"), default="auto",
                    help="ground-truth source; auto = video if given, else recorded frames, else simulation truth")
+    p.add_argument("--trust-metadata", action="store_true",
+                   help="use the recorded rig, estimator and session metadata even if they do not match the "
+                        "checksums recorded with them")
 
 
 def run(args) -> int:
@@ -21,8 +26,9 @@ def run(args) -> int:
     from hil.replay import replay_session, write_replay_outputs
 
     console = Console(stderr=True)
+    prepare_output_dir(args.out, "replay")
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
-                            calibration_path=args.calibration, console=console)
+                            calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata)
     paths = write_replay_outputs(result, args.out)
     s = result.session
     origin = s.metrics["source"]["configuration"]["origin"]
@@ -40,5 +46,6 @@ def register(subparsers) -> None:
     p.add_argument("session", type=Path, metavar="SESSION.mcap")
     p.add_argument("--video", type=Path, metavar="VIDEO", help="camera video of the session (optical ground truth)")
     add_replay_arguments(p)
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output directory: new, empty, or an earlier hil replay output (marked by its .hil-output file)")
     p.set_defaults(func=run)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from hil.commands.replay import add_replay_arguments
 from hil.errors import HilError
+from hil.outputs import prepare_output_dir
 
 
 def run(args) -> int:
@@ -19,10 +20,12 @@ def run(args) -> int:
     if len(videos) > len(args.sessions):
         raise HilError(f"{len(videos)} --video given for {len(args.sessions)} session(s); give at most one per session, in order")
     videos += [None] * (len(args.sessions) - len(videos))
+    prepare_output_dir(args.out, "report")
     evaluated = []
     for path, video in zip(args.sessions, videos):
         result = replay_session(path, video=video, config_path=args.config, truth=args.truth,
-                                calibration_path=args.calibration, console=console)
+                                calibration_path=args.calibration, console=console,
+                                trust_metadata=args.trust_metadata)
         evaluated.append(result.session)
     paths = write_report(evaluated, args.out)
     print_headline(console, evaluated)
@@ -73,5 +76,6 @@ def register(subparsers) -> None:
     p.add_argument("--video", type=Path, action="append", metavar="VIDEO",
                    help="camera video of a session (repeat, in the order of the sessions)")
     add_replay_arguments(p)
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output directory: new, empty, or an earlier hil report output (marked by its .hil-output file)")
     p.set_defaults(func=run)

@@ -5,6 +5,17 @@ from __future__ import annotations
 from pathlib import Path
 
 from hil.commands.replay import add_replay_arguments
+from hil.outputs import check_output_file
+
+TUNE_HEADER = "# Fitted by `hil tune"
+
+
+def _written_by_tune(path: Path) -> bool:
+    try:
+        with open(path, encoding="utf-8") as fh:
+            return fh.read(len(TUNE_HEADER)) == TUNE_HEADER
+    except (OSError, UnicodeDecodeError):
+        return False
 
 
 def run(args) -> int:
@@ -16,8 +27,11 @@ def run(args) -> int:
     from hil.tuning import tune_config
 
     console = Console(stderr=True)
+    # an earlier `hil tune` output may be refitted; any other file is the user's
+    check_output_file(args.out, replace=_written_by_tune(args.out),
+                      hint="hil tune replaces only a configuration it wrote itself; give a new name for --out")
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
-                            calibration_path=args.calibration, console=console)
+                            calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata)
     est = result.estimates.by_filter["accel"]
     console.print(f"fitting τ and Kalman Q, R per IMU to {result.session.ground_truth_kind} ground truth "
                   f"({result.session.t_s.size} samples, Levenberg-Marquardt)")
@@ -31,8 +45,7 @@ def run(args) -> int:
         table.add_row(name, f"{c.tau:.4f}", f"{c.rmse_before_deg:.3f} → {c.rmse_deg:.3f}", f"{k.q_angle:.3g}",
                       f"{k.q_bias:.3g}", f"{k.r:.3g}", f"{k.rmse_before_deg:.3f} → {k.rmse_deg:.3f}")
     Console(file=console.file, width=max(console.width, 100)).print(table)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    header = (f"# Fitted by `hil tune {args.session}` to {result.session.ground_truth_kind} ground truth\n"
+    header = (f"{TUNE_HEADER} {args.session}` to {result.session.ground_truth_kind} ground truth\n"
               "# (Levenberg-Marquardt; R = variance of the accelerometer angle error).\n")
     args.out.write_text(header + tuned.config.to_toml(), encoding="utf-8")
     print(f"estimator configuration: {args.out}")

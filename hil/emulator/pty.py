@@ -17,7 +17,9 @@ from __future__ import annotations
 
 import errno
 import os
+import re
 import select
+import stat
 import threading
 import time
 import tty
@@ -29,6 +31,42 @@ from hil.errors import HilError
 
 class PtyError(HilError):
     """The pseudo-terminal could not be set up."""
+
+
+_PTY_PATH = re.compile(r"/dev/(pts/\d+|ttys\d+)")
+
+
+def _is_own_old_link(path: Path) -> bool:
+    """A symlink to a pty slave that is gone or still a pty: what an earlier `--link` left."""
+    if not path.is_symlink():
+        return False
+    target = os.readlink(path)
+    if not _PTY_PATH.fullmatch(target):
+        return False
+    try:
+        return stat.S_ISCHR(os.stat(target).st_mode)
+    except FileNotFoundError:
+        return True
+    except OSError:
+        return False
+
+
+def check_link_path(path: str | os.PathLike[str]) -> Path:
+    """Refuse a `--link` path that holds anything but an old pty symlink (which is replaced)."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise PtyError(f"--link {path}: the folder {path.parent} does not exist")
+    if not os.path.lexists(path) or _is_own_old_link(path):
+        return path
+    if path.is_symlink():
+        what = f"a symlink to {os.readlink(path)}, not to a pty"
+    elif path.is_dir():
+        what = "a folder"
+    elif path.is_file():
+        what = "a regular file"
+    else:
+        what = "a device, pipe or socket"
+    raise PtyError(f"--link {path}: exists and is {what}; hil emulate replaces only its own old symlink to a pty")
 
 
 def open_pty() -> tuple[int, int, str]:
@@ -50,15 +88,16 @@ class PtyLink:
         self.tx_buffer_bytes = tx_buffer_bytes
         self.batch_s = batch_s
         self._master, self._slave, self.path = open_pty()
-        self.link_path = Path(link_path) if link_path else None
-        if self.link_path is not None:
+        self.link_path = None
+        if link_path:
             try:
-                if self.link_path.is_symlink() or self.link_path.exists():
-                    self.link_path.unlink()
-                self.link_path.symlink_to(self.path)
-            except OSError as exc:
+                self._make_link(check_link_path(link_path))
+            except (OSError, PtyError) as exc:
                 self.close()
-                raise PtyError(f"{self.link_path}: cannot create symlink to {self.path}: {exc}") from exc
+                if isinstance(exc, PtyError):
+                    raise
+                raise PtyError(f"--link {link_path}: cannot create the symlink to {self.path}: "
+                               f"{exc.strerror or exc}") from None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._pending: deque[bytes] = deque()
@@ -68,6 +107,20 @@ class PtyLink:
         self.frames_skipped = 0
         self.error: BaseException | None = None
         self.closed = False
+
+    def _make_link(self, path: Path) -> None:
+        # a new symlink under a temporary name renamed over the old one: the path never
+        # points at anything but a pty, and nothing but an old pty link is replaced
+        tmp = path.with_name(f".{path.name}.hil-link-{os.getpid()}")
+        os.symlink(self.path, tmp)
+        try:
+            if os.path.lexists(path) and not _is_own_old_link(path):
+                raise PtyError(f"--link {path}: appeared while the emulator started; it is not replaced")
+            os.replace(tmp, path)
+        except BaseException:
+            os.unlink(tmp)
+            raise
+        self.link_path = path
 
     @property
     def name(self) -> str:
@@ -100,9 +153,10 @@ class PtyLink:
                 os.close(fd)
             except OSError:
                 pass
-        if self.link_path is not None and self.link_path.is_symlink():
+        if self.link_path is not None:
             try:
-                self.link_path.unlink()
+                if os.readlink(self.link_path) == self.path:  # still ours, not a newer emulator's
+                    self.link_path.unlink()
             except OSError:
                 pass
 
