@@ -16,6 +16,7 @@ and every leg speed within `speed_margin` of the actuator's limit.
 from __future__ import annotations
 
 import csv
+import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,8 +25,11 @@ import numpy as np
 
 from hil.emulator.plant import kinematics_module
 from hil.errors import HilError
+from hil.textfile import TextFileError, read_text
 
 GRID_S = 0.005
+# Trajectories are kept in memory on the GRID_S grid: 4 h is ~3M poses (hil run --duration's limit).
+MAX_DURATION_S = 4 * 3600.0
 
 
 class TrajectoryError(HilError):
@@ -116,11 +120,42 @@ def _blend_from_centre(t: np.ndarray, centre: np.ndarray, pose: np.ndarray, blen
 
 def _max_leg_speed(rig, t: np.ndarray, pose: np.ndarray) -> float:
     lengths = kinematics_module(rig.mechanism).inverse(rig.mechanism, pose)[0]
+    if len(t) < 2:
+        return 0.0
     return float((np.abs(np.diff(lengths, axis=0)) / np.diff(t)[:, None]).max())
+
+
+def _time_grid(duration_s: float) -> np.ndarray:
+    """The GRID_S grid over [0, duration]; at least its two ends, so a speed can be checked."""
+    t = np.arange(0.0, duration_s + GRID_S / 2, GRID_S)
+    return t if len(t) >= 2 else np.array([0.0, duration_s])
+
+
+def _check_duration(duration_s: float) -> None:
+    if not (math.isfinite(duration_s) and 0.0 < duration_s <= MAX_DURATION_S):
+        raise TrajectoryError(f"trajectory duration {duration_s!r} s: must be a finite number of seconds "
+                              f"in (0, {MAX_DURATION_S:g}]")
+
+
+def _within_speed(rig, t, centre, pose, vmax) -> np.ndarray:
+    """`pose` moved towards `centre` until its peak leg speed is below `vmax`.
+
+    Slowing the time base cannot help a short trajectory: its blend from the centre must cover
+    the amplitude within the blend time. Shrinking the excursion can: leg speeds scale with it
+    (to first order, exactly in the limit), and the centre itself, at rest, is always feasible."""
+    scale = 1.0
+    for _ in range(40):
+        moved = centre + (pose - centre) * scale
+        top = _max_leg_speed(rig, t, moved)
+        if top <= vmax:
+            return moved
+        scale *= 0.95 * vmax / top
+    return np.broadcast_to(centre, pose.shape).copy()
 
 
 def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: float = 0.7,
                       fill: float = 0.9, components: int = 3) -> Trajectory:
+    _check_duration(duration_s)
     rng = np.random.default_rng(seed)
     lo, hi = _workspace(rig)
     centre = 0.5 * (lo + hi)
@@ -131,7 +166,7 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
     weights /= weights.sum(axis=1, keepdims=True)
     vmax = min(a.max_speed_mm_s for a in rig.actuators) * speed_margin
     slow = 1.0
-    t = np.arange(0.0, duration_s + GRID_S / 2, GRID_S)
+    t = _time_grid(duration_s)
     for _ in range(20):
         wave = np.einsum("kc,kct->tk", weights, np.sin(2 * math.pi * freqs[:, :, None] * slow * t + phases[:, :, None]))
         pose = _blend_from_centre(t, centre, centre + half * wave, min(1.0, duration_s / 4))
@@ -139,15 +174,18 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
         if top <= vmax:
             break
         slow *= 0.95 * vmax / top
+    else:
+        pose = _within_speed(rig, t, centre, pose, vmax)
     return make_trajectory(rig, "random", t, pose, speed_margin=speed_margin + 1e-6)
 
 
 def sine_trajectory(rig, duration_s: float, *, speed_margin: float = 0.7, fill: float = 0.8) -> Trajectory:
+    _check_duration(duration_s)
     lo, hi = _workspace(rig)
     centre = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo) * fill
     freqs = np.array([0.2, 0.3, 0.25])
-    t = np.arange(0.0, duration_s + GRID_S / 2, GRID_S)
+    t = _time_grid(duration_s)
     slow = 1.0
     vmax = min(a.max_speed_mm_s for a in rig.actuators) * speed_margin
     for _ in range(20):
@@ -157,30 +195,65 @@ def sine_trajectory(rig, duration_s: float, *, speed_margin: float = 0.7, fill: 
         if top <= vmax:
             break
         slow *= 0.95 * vmax / top
+    else:
+        pose = _within_speed(rig, t, centre, pose, vmax)
     return make_trajectory(rig, "sine", t, pose, speed_margin=speed_margin + 1e-6)
+
+
+def _read_csv(path: Path) -> np.ndarray:
+    """Rows of t_s, x_mm, y_mm, gamma_deg; every failure names the file, and the row and column."""
+    need = ("t_s", "x_mm", "y_mm", "gamma_deg")
+    try:
+        text = read_text(path, what="trajectory")
+    except TextFileError as exc:
+        raise TrajectoryError(str(exc)) from None
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise TrajectoryError(f"{path}: not a CSV file ({exc})") from None
+    rows = [(i + 1, r) for i, r in enumerate(rows) if any(cell.strip() for cell in r)]
+    if not rows:
+        raise TrajectoryError(f"{path}: empty; expected a CSV with the header {','.join(need)} and rows")
+    header = [cell.strip() for cell in rows[0][1]]
+    if any(k not in header for k in need):
+        raise TrajectoryError(f"{path}: row {rows[0][0]}: header {_cut(','.join(header))!r}, "
+                              f"expected the columns {','.join(need)}")
+    cols = [header.index(k) for k in need]
+    if len(rows) < 3:
+        raise TrajectoryError(f"{path}: {'no data rows' if len(rows) == 1 else 'only 1 data row'}; "
+                              "a trajectory needs at least 2")
+    data = np.empty((len(rows) - 1, 4))
+    for i, (line, row) in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise TrajectoryError(f"{path}: row {line}: {len(row)} fields, the header has {len(header)}")
+        for j, (name, c) in enumerate(zip(need, cols)):
+            try:
+                value = float(row[c])
+            except ValueError:
+                raise TrajectoryError(f"{path}: row {line}, column {name}: {_cut(row[c])!r} is not a number") from None
+            if not math.isfinite(value):
+                raise TrajectoryError(f"{path}: row {line}, column {name}: {row[c].strip()} is not a finite number")
+            data[i, j] = value
+    steps = np.diff(data[:, 0])
+    if np.any(steps <= 0):
+        i = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise TrajectoryError(f"{path}: row {rows[i + 1][0]}, column t_s: t_s must increase "
+                              f"({data[i, 0]:g} s after {data[i - 1, 0]:g} s)")
+    span = data[-1, 0] - data[0, 0]
+    if span > MAX_DURATION_S:
+        raise TrajectoryError(f"{path}: spans {span:g} s, longer than the limit of {MAX_DURATION_S:g} s")
+    return data
+
+
+def _cut(text: str, limit: int = 40) -> str:
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def file_trajectory(rig, path: str | Path) -> Trajectory:
     path = Path(path)
-    try:
-        with path.open(newline="") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError as exc:
-        raise TrajectoryError(f"{path}: cannot read trajectory: {exc.strerror or exc}") from None
-    need = ("t_s", "x_mm", "y_mm", "gamma_deg")
-    if not rows or any(k not in rows[0] for k in need):
-        raise TrajectoryError(f"{path}: expected a CSV with columns {','.join(need)}")
-    data = np.empty((len(rows), 4))
-    for i, row in enumerate(rows):
-        try:
-            data[i] = [float(row[k]) for k in need]
-        except (TypeError, ValueError):
-            raise TrajectoryError(f"{path}: row {i + 2}: not a number in {dict((k, row[k]) for k in need)}") from None
-    if np.any(np.diff(data[:, 0]) <= 0):
-        i = int(np.flatnonzero(np.diff(data[:, 0]) <= 0)[0])
-        raise TrajectoryError(f"{path}: row {i + 3}: t_s must increase")
+    data = _read_csv(path)
     data[:, 0] -= data[0, 0]
-    t = np.arange(0.0, data[-1, 0] + GRID_S / 2, GRID_S)
+    t = _time_grid(data[-1, 0])
     pose = np.stack([np.interp(t, data[:, 0], data[:, k]) for k in (1, 2, 3)], axis=1)
     pose[:, 2] = np.radians(pose[:, 2])
     return make_trajectory(rig, "file", t, pose, source=str(path))
@@ -192,6 +265,6 @@ def trajectory_from_spec(rig, spec: str, duration_s: float, seed: int = 0) -> Tr
         return random_trajectory(rig, duration_s, seed)
     if spec == "sine":
         return sine_trajectory(rig, duration_s)
-    if spec.startswith("file:"):
+    if spec.startswith("file:") and spec[5:]:
         return file_trajectory(rig, spec[5:])
     raise TrajectoryError(f"trajectory {spec!r}: expected random, sine or file:PATH")
