@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
+from hil.mcap_json import read_topics
 from hil.recording import check_metadata
 
 
@@ -63,9 +64,6 @@ def verify_metadata(path: Path, metadata: dict[str, dict[str, str]], *, trust: b
 def read_recording(path, *, with_frames: bool = True, trust_metadata: bool = False) -> RecordedMessages:
     """Read the topics replay uses from an MCAP recording; its metadata is verified against the
     recorded digests unless `trust_metadata`."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
-
     path = Path(path)
     if not path.is_file():
         hint = " (an interrupted recording? run `hil recover` on the .part file)" if Path(str(path) + ".part").exists() else ""
@@ -75,30 +73,22 @@ def read_recording(path, *, with_frames: bool = True, trust_metadata: bool = Fal
         topics.append("/camera/image")
     rx: list[bytes] = []
     live, truth, frames, cam_truth, sample_times = [], [], [], [], []
-    metadata: dict[str, dict[str, str]] = {}
-    try:
-        with open(path, "rb") as stream:
-            reader = make_reader(stream)
-            for record in reader.iter_metadata():
-                metadata[record.name] = dict(record.metadata)
-            for _schema, channel, message in reader.iter_messages(topics=topics, log_time_order=False):
-                topic = channel.topic
-                if topic == "/wire/rx":
-                    rx.append(base64.b64decode(json.loads(message.data)["data_b64"]))
-                    continue
-                data = json.loads(message.data)
-                if topic == "/device/sample":
-                    sample_times.append((int(data["t_us"]), int(message.log_time)))
-                elif topic == "/estimate/live":
-                    live.append(data)
-                elif topic == "/sim/truth":
-                    truth.append(data)
-                elif topic == "/camera/image":
-                    frames.append((int(message.log_time), data))
-                elif topic == "/camera/truth":
-                    cam_truth.append(data)
-    except (McapError, OSError, ValueError, KeyError) as exc:
-        raise ReplayError(f"{path}: unreadable recording: {type(exc).__name__}: {exc}") from exc
+    # Truncated, damaged or foreign files are refused there, in one line (hil.mcap_json).
+    metadata, messages = read_topics(path, topics, need="/wire/rx")
+    for message in messages:
+        topic, data = message.topic, message.data
+        if topic == "/wire/rx":
+            rx.append(base64.b64decode(data["data_b64"]))
+        elif topic == "/device/sample":
+            sample_times.append((data["t_us"], message.log_time_ns))
+        elif topic == "/estimate/live":
+            live.append(data)
+        elif topic == "/sim/truth":
+            truth.append(data)
+        elif topic == "/camera/image":
+            frames.append((message.log_time_ns, data))
+        elif topic == "/camera/truth":
+            cam_truth.append(data)
     if "rig" not in metadata:
         raise ReplayError(f"{path}: no 'rig' metadata record (the rig file the session ran with)")
     verify_metadata(path, metadata, trust=trust_metadata)

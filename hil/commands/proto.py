@@ -1,10 +1,10 @@
 """`hil proto decode FILE`: a raw byte capture (or the recorded wire bytes of an MCAP
-session) as JSON lines, one per message, then a summary line with the decoder's error
-counters. Corruption is counted, never fatal."""
+session, recognised by its magic) as JSON lines, one per message, then a summary line with
+the decoder's error counters. Corruption of the wire bytes is counted, never fatal; a
+truncated, damaged or foreign recording is refused in one line (hil.mcap_json)."""
 
 from __future__ import annotations
 
-import base64
 import io
 import json
 import sys
@@ -12,6 +12,7 @@ from pathlib import Path
 
 from firmware_proto import BY_NAME, SCHEMA_HASH, StreamDecoder, message_fields
 from hil.errors import HilError
+from hil.mcap_json import MCAP_MAGIC, check_magic, wire_bytes
 
 CHUNK_BYTES = 1 << 16
 PROGRESS_MIN_BYTES = 8 << 20  # smaller files decode in well under a second
@@ -35,33 +36,55 @@ def register(subparsers) -> None:
     decode.set_defaults(func=decode_main)
 
 
-def _recorded_wire(path: Path, topic: str) -> io.BytesIO:
-    """The bytes of a recording's wire topic (JSON {"data_b64"} messages), in file order."""
-    from mcap.reader import make_reader
-
-    data = bytearray()
-    try:
-        with path.open("rb") as f:
-            for _, channel, message in make_reader(f).iter_messages(topics=[topic], log_time_order=False):
-                data += base64.b64decode(json.loads(message.data)["data_b64"])
-    except OSError as exc:
-        raise HilError(f"{path}: cannot read recording: {exc.strerror}") from None
-    except Exception as exc:  # noqa: BLE001 - mcap raises several types for a damaged file
-        raise HilError(f"{path}: not a readable MCAP recording ({exc}); try `hil recover` first") from None
-    return io.BytesIO(bytes(data))
-
-
 def _open(path: str, topic: str):
+    """(stream, total bytes) of what to decode: a recording (recognised by its MCAP magic,
+    whatever its name) gives the bytes of its wire topic, anything else is a raw capture."""
     if path == "-":
-        return sys.stdin.buffer, None
-    if path.endswith(".mcap"):
-        wire = _recorded_wire(Path(path), topic)
-        return wire, len(wire.getbuffer())
+        stdin = sys.stdin.buffer
+        head = stdin.read(len(MCAP_MAGIC))
+        if head == MCAP_MAGIC:
+            wire = wire_bytes("<stdin>", topic, stream=io.BytesIO(head + stdin.read()))
+            return io.BytesIO(wire), len(wire)
+        return io.BufferedReader(_Prefixed(head, stdin)), None
     p = Path(path)
     try:
-        return p.open("rb"), p.stat().st_size
+        stream = p.open("rb")
+        head = stream.read(len(MCAP_MAGIC))
+        stream.seek(0)
+        size = p.stat().st_size
     except OSError as exc:
         raise HilError(f"{path}: cannot read capture: {exc.strerror}") from None
+    if head == MCAP_MAGIC:
+        try:
+            wire = wire_bytes(p, topic, stream=stream)
+        finally:
+            stream.close()
+        return io.BytesIO(wire), len(wire)
+    if p.suffix.lower() == ".mcap":
+        stream.close()
+        # A .mcap without the magic is a damaged recording: decoding it as raw bytes would
+        # print "0 frames" and succeed.
+        check_magic(p, head)
+    return stream, size
+
+
+class _Prefixed(io.RawIOBase):
+    """A stream that first returns the bytes already read from it (stdin cannot seek back)."""
+
+    def __init__(self, head: bytes, rest):
+        self._head, self._rest = head, rest
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer) -> int:
+        if self._head:
+            n = min(len(buffer), len(self._head))
+            buffer[:n], self._head = self._head[:n], self._head[n:]
+            return n
+        data = self._rest.read1(len(buffer)) if hasattr(self._rest, "read1") else self._rest.read(len(buffer))
+        buffer[: len(data)] = data
+        return len(data)
 
 
 def _progress(total: int | None):
@@ -132,6 +155,5 @@ def decode_main(args) -> int:
     finally:
         if progress:
             progress.stop()
-        if stream is not sys.stdin.buffer:
-            stream.close()
+        stream.close()
     return 0

@@ -113,4 +113,46 @@ def test_decode_reads_the_wire_bytes_of_a_recording(tmp_path, capsys):
     bad = tmp_path / "broken.mcap"
     bad.write_bytes(b"not an mcap file")
     assert main(["proto", "decode", str(bad)]) == 2
-    assert "not a readable MCAP recording" in capsys.readouterr().err
+    assert "not an MCAP recording" in capsys.readouterr().err
+
+
+def _wire_recording(path, wire: bytes):
+    import base64
+
+    from mcap.writer import Writer
+
+    with path.open("wb") as f:
+        writer = Writer(f)
+        writer.start()
+        rx = writer.register_channel("/wire/rx", "json", writer.register_schema("hil.WireBytes", "jsonschema", b"{}"))
+        for k, i in enumerate(range(0, len(wire), 50)):
+            data = json.dumps({"data_b64": base64.b64encode(wire[i : i + 50]).decode()}).encode()
+            writer.add_message(rx, log_time=k, data=data, publish_time=k)
+        writer.finish()
+    return path
+
+
+def test_a_recording_is_recognised_by_its_magic_whatever_its_name(tmp_path, capsys):
+    wire = b"".join(encode_frame(messages.Sample(t_us=i, pot=(i, 0, 0)), i) for i in range(30))
+    path = _wire_recording(tmp_path / "capture.bin", wire)
+    assert main(["proto", "decode", str(path), "--summary-only"]) == 0
+    summary = json.loads(capsys.readouterr().out)["summary"]
+    # the decoded bytes are the recorded wire bytes, not the MCAP container's
+    assert summary["messages"] == {"SAMPLE": 30} and summary["bytes"] == len(wire) and summary["errors"] == 0
+    result = subprocess.run([sys.executable, "-m", "hil", "proto", "decode", "-", "--summary-only"],
+                            input=path.read_bytes(), capture_output=True, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert json.loads(result.stdout)["summary"]["bytes"] == len(wire)
+
+
+def test_a_truncated_recording_is_refused_with_the_recover_hint(tmp_path, capsys):
+    wire = b"".join(encode_frame(messages.Sample(t_us=i, pot=(i, 0, 0)), i) for i in range(30))
+    full = _wire_recording(tmp_path / "full.mcap", wire).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(full[: len(full) // 2])
+    assert main(["proto", "decode", str(cut)]) == 2
+    out = capsys.readouterr()
+    assert out.out == ""
+    assert out.err.strip().splitlines() == [
+        f"hil: error: {cut}: truncated MCAP recording (no summary or end magic: the session did not finish "
+        f"writing it); run `hil recover {cut}` to keep its intact chunks"]

@@ -1,0 +1,206 @@
+"""Reading the JSON topics of a recording, refusing what cannot be trusted in one line.
+
+Replay and `hil proto decode` read recordings that may be cut short (a killed session),
+damaged (a flipped byte in a zstd chunk) or foreign (another tool's MCAP, or ours with
+messages another program wrote). Each case is a ``RecordingReadError`` naming the file and
+what is wrong: a truncated file or a damaged chunk with the `hil recover` command to run
+(it keeps every intact chunk) and, for a chunk, the span of recording time it held; a
+message whose JSON does not match what we write with its topic and index in that topic.
+
+Chunks are read one at a time, in file order (the order they were written), with their
+CRCs checked, so a damaged chunk is caught where it is instead of decoding as garbage.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from hil.errors import HilError
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+class RecordingReadError(HilError):
+    """A recording that cannot be read or trusted; names the file and the problem."""
+
+
+def _number_or_null(value) -> bool:
+    return value is None or (isinstance(value, (int, float)) and not isinstance(value, bool))
+
+
+def _integer(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _base64_text(value) -> bool:
+    if not isinstance(value, str):
+        return False
+    try:
+        base64.b64decode(value, validate=True)
+    except (binascii.Error, ValueError):
+        return False
+    return True
+
+
+# The keys replay and `proto decode` read from each topic, and what their values must be.
+TOPIC_KEYS = {
+    "/wire/rx": {"data_b64": (_base64_text, "base64 text")},
+    "/wire/tx": {"data_b64": (_base64_text, "base64 text")},
+    "/device/sample": {"t_us": (_integer, "an integer")},
+    "/estimate/live": {"t_us": (_integer, "an integer"), "method": (lambda v: isinstance(v, str), "a string"),
+                       "x_mm": (_number_or_null, "a number or null"), "y_mm": (_number_or_null, "a number or null"),
+                       "gamma_deg": (_number_or_null, "a number or null")},
+    "/sim/truth": {"t_us": (_integer, "an integer"), "x_mm": (_number_or_null, "a number or null"),
+                   "y_mm": (_number_or_null, "a number or null"), "gamma_deg": (_number_or_null, "a number or null"),
+                   "angle_deg": (lambda v: isinstance(v, list) and len(v) == 4 and all(map(_number_or_null, v)),
+                                 "a list of 4 numbers")},
+    "/camera/image": {"data": (_base64_text, "base64 text"),
+                      "timestamp": (lambda v: isinstance(v, dict) and all(_number_or_null(v.get(k, 0)) for k in ("sec", "nsec")),
+                                    "an object {sec, nsec}")},
+    "/camera/truth": {},
+}
+
+
+def recover_hint(path) -> str:
+    return f"run `hil recover {path}` to keep its intact chunks"
+
+
+def check_magic(path: Path, head: bytes) -> None:
+    if not head.startswith(MCAP_MAGIC):
+        raise RecordingReadError(f"{path}: not an MCAP recording (it does not start with the MCAP magic)")
+
+
+@dataclass
+class TopicMessage:
+    topic: str
+    index: int  # position among this topic's messages, 0-based
+    log_time_ns: int
+    data: dict  # the parsed JSON object, checked against TOPIC_KEYS
+
+
+def _parse(path, topic: str, index: int, raw: bytes) -> dict:
+    def bad(problem):
+        return RecordingReadError(f"{path}: topic {topic} message {index}: {problem} (not what hil records: "
+                                  "a foreign or damaged recording)")
+
+    try:
+        data = json.loads(raw)
+    except (ValueError, UnicodeDecodeError):
+        raise bad("not JSON") from None
+    if not isinstance(data, dict):
+        raise bad(f"expected a JSON object, got {type(data).__name__}")
+    for key, (ok, what) in TOPIC_KEYS.get(topic, {}).items():
+        if key not in data:
+            raise bad(f"missing key {key!r}")
+        if not ok(data[key]):
+            raise bad(f"key {key!r} must be {what}, got {json.dumps(data[key])[:40]}")
+    return data
+
+
+def _chunk_damage(exc: Exception) -> str:
+    name = type(exc).__name__
+    if "CRC" in name.upper():
+        return "CRC mismatch"
+    if "zstd" in name.lower() or "zstd" in type(exc).__module__.lower():
+        return "zstd decompression failed"
+    return f"unreadable records: {name}"
+
+
+def _open_reader(path: Path, stream):
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    stream.seek(0)
+    check_magic(path, stream.read(len(MCAP_MAGIC)))
+    stream.seek(-len(MCAP_MAGIC), io.SEEK_END)
+    if stream.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+        raise RecordingReadError(f"{path}: truncated MCAP recording (no summary or end magic: the session did not "
+                                 f"finish writing it); {recover_hint(path)}")
+    stream.seek(0)
+    try:
+        reader = make_reader(stream, validate_crcs=True)
+        summary = reader.get_summary()
+    except (McapError, ValueError, KeyError, EOFError, OSError) as exc:
+        raise RecordingReadError(f"{path}: damaged MCAP summary ({type(exc).__name__}: {exc}); "
+                                 f"{recover_hint(path)}") from None
+    if summary is None:
+        raise RecordingReadError(f"{path}: MCAP recording without a summary section (not written by hil); "
+                                 f"{recover_hint(path)}")
+    return reader, summary
+
+
+def read_topics(path, topics, *, stream=None, need: str | None = None):
+    """(metadata {name: {key: value}}, [TopicMessage] in file order) of the given topics.
+
+    ``need``: a topic the file must have (e.g. /wire/rx); its absence is a foreign recording.
+    """
+    from mcap.records import Chunk
+    from mcap.stream_reader import breakup_chunk
+    from mcap.data_stream import ReadDataStream
+
+    path = Path(path)
+    own = stream is None
+    if own:
+        try:
+            stream = open(path, "rb")
+        except OSError as exc:
+            raise RecordingReadError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        try:
+            size = stream.seek(0, io.SEEK_END)
+            if size < 2 * len(MCAP_MAGIC):
+                stream.seek(0)
+                check_magic(path, stream.read(len(MCAP_MAGIC)))
+                raise RecordingReadError(f"{path}: truncated MCAP recording ({size} bytes); {recover_hint(path)}")
+            reader, summary = _open_reader(path, stream)
+            try:
+                metadata = {record.name: dict(record.metadata) for record in reader.iter_metadata()}
+            except Exception as exc:  # noqa: BLE001 - mcap raises several types for a damaged record
+                raise RecordingReadError(f"{path}: damaged metadata record ({type(exc).__name__}); "
+                                         f"{recover_hint(path)}") from None
+        except OSError as exc:
+            raise RecordingReadError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        wanted = set(topics)
+        present = {ch.topic for ch in summary.channels.values()}
+        if need is not None and need not in present:
+            listed = ", ".join(sorted(present)[:6]) + (", ..." if len(present) > 6 else "")
+            raise RecordingReadError(f"{path}: no {need} topic (a foreign recording? its topics: {listed or 'none'})")
+        channel_topic = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in wanted}
+        chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        start_ns = min((c.message_start_time for c in chunks), default=0)
+        counts = {t: 0 for t in wanted}
+        out = []
+        for number, ci in enumerate(chunks, start=1):
+            if not any(cid in channel_topic for cid in ci.message_index_offsets) and ci.message_index_offsets:
+                continue
+            try:
+                stream.seek(ci.chunk_start_offset + 1 + 8)
+                records = breakup_chunk(Chunk.read(ReadDataStream(stream)), validate_crc=True)
+            except Exception as exc:  # noqa: BLE001 - zstd, CRC and record errors all mean one lost chunk
+                lo, hi = (ci.message_start_time - start_ns) * 1e-9, (ci.message_end_time - start_ns) * 1e-9
+                reason = _chunk_damage(exc)
+                raise RecordingReadError(
+                    f"{path}: damaged chunk {number} of {len(chunks)} ({reason}): the messages recorded from "
+                    f"{lo:.3f} s to {hi:.3f} s are unreadable; {recover_hint(path)}") from None
+            for record in records:
+                topic = channel_topic.get(getattr(record, "channel_id", None))
+                if topic is None or not hasattr(record, "log_time"):
+                    continue
+                out.append(TopicMessage(topic, counts[topic], int(record.log_time),
+                                        _parse(path, topic, counts[topic], record.data)))
+                counts[topic] += 1
+        return metadata, out
+    finally:
+        if own:
+            stream.close()
+
+
+def wire_bytes(path, topic: str, *, stream=None) -> bytes:
+    """The concatenated bytes of a recording's wire topic (/wire/rx or /wire/tx)."""
+    _meta, messages = read_topics(path, [topic], stream=stream, need=topic)
+    return b"".join(base64.b64decode(m.data["data_b64"]) for m in messages)
