@@ -276,7 +276,8 @@ def _scan(buf, size: int, report: RecoverReport, salvage: _Salvage, progress) ->
     pos = len(MAGIC)
     while pos < size:
         if pos + len(MAGIC) == size and bytes(buf[pos:size]) == MAGIC:
-            break  # the closing magic after the footer
+            report.bytes_salvaged = size  # the closing magic after the footer
+            break
         try:
             opcode, record, inner, end = _parse(buf, pos, size)
         except _Torn as exc:
