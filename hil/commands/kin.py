@@ -7,7 +7,14 @@ import math
 
 import numpy as np
 
+from hil.commands import _args
 from hil.errors import HilError
+
+# A kilometre is far beyond any bench; larger values only test the float range.
+LENGTH_MM = _args.number("mm", 0.0, 1e6, lo_open=True)
+# one type for the three values of a pose (argparse gives all of a nargs=3 option one type)
+POSE_VALUE = _args.number("mm or degrees", -1e6, 1e6)
+ITERATIONS = _args.integer("", 1, 1000)
 
 
 class KinInputError(HilError):
@@ -129,17 +136,17 @@ def register(subparsers) -> None:
 
     ik = sub.add_parser("ik", help="leg lengths and angles for a platform pose (eq. 20)")
     ik.add_argument("--rig", required=True, help="rig file or name in rigs/ (e.g. planar_3rpr_paper)")
-    ik.add_argument("--pose", required=True, nargs=3, type=float, metavar=("X_MM", "Y_MM", "GAMMA_DEG"))
+    ik.add_argument("--pose", required=True, nargs=3, type=POSE_VALUE, metavar=("X_MM", "Y_MM", "GAMMA_DEG"))
     ik.add_argument("--ignore-limits", action="store_true", help="print poses outside the actuator range too")
     ik.add_argument("--compact", action="store_true", help="one-line JSON")
     ik.set_defaults(func=cmd_ik)
 
     fk = sub.add_parser("fk", help="platform pose(s) from leg lengths: all assembly modes or Newton-Raphson")
     fk.add_argument("--rig", required=True, help="rig file or name in rigs/")
-    fk.add_argument("--lengths", required=True, nargs=3, type=float, metavar=("L1", "L2", "L3"))
+    fk.add_argument("--lengths", required=True, nargs=3, type=LENGTH_MM, metavar=("L1", "L2", "L3"))
     fk.add_argument("--method", choices=("all", "nr"), default="all")
-    fk.add_argument("--guess", nargs=3, type=float, metavar=("X_MM", "Y_MM", "GAMMA_DEG"), help="NR start pose")
-    fk.add_argument("--iterations", type=int, default=3, help="NR iterations (default 3, as in the paper)")
+    fk.add_argument("--guess", nargs=3, type=POSE_VALUE, metavar=("X_MM", "Y_MM", "GAMMA_DEG"), help="NR start pose")
+    fk.add_argument("--iterations", type=ITERATIONS, default=3, help="NR iterations (default 3, as in the paper)")
     fk.add_argument("--ignore-limits", action="store_true", help="solve lengths outside the actuator range too")
     fk.add_argument("--compact", action="store_true", help="one-line JSON")
     fk.set_defaults(func=cmd_fk)
