@@ -1,6 +1,7 @@
 """Device client: talks to the bench controller (hardware, the emulator or the virtual board).
 
     client = DeviceClient("/dev/ttyACM0", on_wire=recorder_callback)
+    client.connect()                  # optional: open the port only (fails early, reads nothing)
     info = client.open()              # PING, then GET_INFO; refuses an incompatible device
     client.configure(period_us=5000, watchdog_ms=500)
     client.start()
@@ -14,6 +15,10 @@ StreamDecoder, whose per-class error counters it exposes. Sequence numbers of re
 give the frames lost in gaps; a new boot id (checked when the sequence jumps backwards)
 counts a reboot. Commands request an ACK and are retried a bounded number of times. A
 heartbeat thread sends PING regularly, which feeds the device watchdog.
+
+Neither thread ever ends in a traceback: a lost port, or an `on_wire` callback that raises a
+HilError (a recording that cannot be written), becomes `client.error` and is put on `frames`,
+so the one thread that consumes frames sees it as one error.
 """
 
 from __future__ import annotations
@@ -124,12 +129,17 @@ class DeviceClient:
 
     # --- lifecycle -------------------------------------------------------------------
 
+    def connect(self) -> None:
+        """Open the port (TransportError if it cannot be), without reading from it yet."""
+        if self.transport is None:
+            kwargs = {} if self._baudrate is None else {"baudrate": self._baudrate}
+            self.transport = Transport(self.port, **kwargs)
+
     def open(self) -> m.Info:
-        kwargs = {} if self._baudrate is None else {"baudrate": self._baudrate}
-        self.transport = Transport(self.port, **kwargs)
-        self._reader = threading.Thread(target=self._read_loop, name="device-reader", daemon=True)
-        self._reader.start()
         try:
+            self.connect()
+            self._reader = threading.Thread(target=self._read_loop, name="device-reader", daemon=True)
+            self._reader.start()
             return self.handshake()
         except BaseException:
             self.close()
@@ -315,7 +325,11 @@ class DeviceClient:
                 continue
             t_ns = time.time_ns()
             if self.on_wire is not None:
-                self.on_wire("rx", data, t_ns)
+                try:
+                    self.on_wire("rx", data, t_ns)
+                except HilError as exc:
+                    self._fail(exc)
+                    return
             for frame in decoder.feed(data):
                 self._account_seq(frame.seq, frame.msg)
                 self._dispatch(frame.msg, frame.seq)
@@ -362,6 +376,9 @@ class DeviceClient:
                 self.send(m.Ping(host_time_us=int(time.monotonic() * 1e6) & 0xFFFFFFFF))
                 self.counters.heartbeats += 1
             except DeviceError:
+                return
+            except HilError as exc:  # from on_wire: the session loop reports it
+                self._fail(exc)
                 return
 
 

@@ -14,7 +14,6 @@ hil.kinematics, decoding from firmware_proto.
 from __future__ import annotations
 
 import dataclasses
-import os
 import queue
 import signal
 import threading
@@ -29,15 +28,23 @@ from firmware_proto import messages as m
 from firmware_proto.codec import message_fields
 from firmware_proto.samples import IMU_VALID_BITS, NO_IMU, SAMPLE_TYPES, as_sample
 from hil import __version__
+from hil.camera_feed import CameraFeedError, SyntheticCameraFeed
 from hil.device import DeviceClient, DeviceDisconnected, DeviceError, ReceivedFrame, info_fields, info_rig_id
 from hil.errors import HilError
-from hil.recording import Recorder, finite_or_none
+from hil.recording import Recorder, RecordingError, finite_or_none
 from hil.rig import Rig, accel_raw_to_mps2, gyro_raw_to_dps, pot_to_length_mm
 from hil.trajectory import Trajectory
 
 SETPOINT_PERIOD_US = 20_000  # 50 Hz setpoints, as a host-side pose controller would send
 STATUS_PERIOD_US = 1_000_000
 SETPOINT_LEAD_S = 0.0
+# The host's watchdog on the stream: a device that sends no SAMPLE for this many sample periods
+# (and at least MIN_SAMPLE_TIMEOUT_S, which covers the host's own scheduling hiccups and the
+# latency of a USB-serial adapter) has stopped sampling, whether or not it still answers PING.
+SAMPLE_TIMEOUT_PERIODS = 20
+MIN_SAMPLE_TIMEOUT_S = 1.0
+# Ctrl-C, SIGTERM and SIGHUP (the terminal went away) all finish the recording.
+STOP_SIGNALS = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM", signal.SIGHUP: "SIGHUP"}
 
 
 class SessionError(HilError):
@@ -59,6 +66,8 @@ class SessionConfig:
     emulator_speed: float = 1.0
     work_mode: int = 4
     watchdog_ms: int = 500
+    # wall seconds without a SAMPLE that end the session (None: max(1 s, 20 sample periods))
+    sample_timeout_s: float | None = None
     camera: str | None = None
     live_estimates: bool = True
     trajectory_spec: str = ""
@@ -69,6 +78,12 @@ class SessionConfig:
     @property
     def period_us(self) -> int:
         return int(round(1e6 / self.rate_hz))
+
+    @property
+    def sample_timeout(self) -> float:
+        if self.sample_timeout_s is not None:
+            return float(self.sample_timeout_s)
+        return max(MIN_SAMPLE_TIMEOUT_S, SAMPLE_TIMEOUT_PERIODS * self.period_us * 1e-6)
 
     def describe(self) -> dict[str, Any]:
         return {
@@ -111,6 +126,10 @@ class SessionStats:
     device_status: dict[str, int] = field(default_factory=dict)
     link: dict[str, Any] = field(default_factory=dict)
     reboots: int = 0
+    # SAMPLEs the device sent in this session, summed over its boots (its own counter restarts
+    # at a reboot): each boot's last STATUS count plus the samples received after that STATUS
+    device_samples_sent: int | None = None
+    device_count_note: str = ""  # why the count is only a lower bound, if it is
     error: str | None = None
     out: Path | None = None
 
@@ -146,7 +165,10 @@ class SessionStats:
             ("device time", f"{self.device_elapsed_s:.2f} s"),
             ("wall time", f"{self.wall_s:.2f} s"),
             ("samples", f"{self.samples} received" + (
-                f" of {self.device_status['samples_sent']} sent" if "samples_sent" in self.device_status else "")),
+                f" of {self.device_samples_sent} sent" if self.device_samples_sent is not None else "")
+             + (f" ({self.device_count_note})" if self.device_count_note else "")),
+            ("samples lost", "-" if self.device_samples_sent is None
+             else f"{max(0, self.device_samples_sent - self.samples)}"),
             ("achieved rate", f"{self.achieved_rate_hz:.2f} Hz"),
             ("frames lost (seq gaps)", f"{self.link.get('frames_lost', 0)}"),
             ("CRC errors", f"{dec.get('crc', 0)}"),
@@ -231,6 +253,13 @@ class SessionRunner:
         self._camera = None
         self._sending = True
         self._stop_signal: int | None = None
+        self._recording_error: RecordingError | None = None
+        self._streaming_since: float | None = None  # host clock of the last START
+        # device sample counter across reboots (see SessionStats.device_samples_sent)
+        self._sent_earlier_boots = 0
+        self._status_sent = 0
+        self._received_since_status = 0
+        self._boot_rolled = False
         self.on_sample = on_sample
         rig = config.rig
         self._imu_topics = [f"/imu/{imu.name}" for imu in rig.imus]
@@ -241,7 +270,18 @@ class SessionRunner:
     # --- recording helpers -----------------------------------------------------------
 
     def _on_wire(self, direction: str, data: bytes, t_ns: int) -> None:
-        self.recorder.write_wire("/wire/rx" if direction == "rx" else "/wire/tx", data, t_ns)
+        # Called from the device client's reader and heartbeat threads: a recording error is
+        # kept for the session loop (which stops on it), never raised in those threads.
+        if self._recording_error is not None:
+            return
+        try:
+            self.recorder.write_wire("/wire/rx" if direction == "rx" else "/wire/tx", data, t_ns)
+        except RecordingError as exc:
+            self._recording_failed(exc)
+
+    def _recording_failed(self, exc: RecordingError) -> None:
+        if self._recording_error is None:
+            self._recording_error = exc
 
     def _record_command(self, seq: int | None, msg, result: str) -> None:
         self.recorder.write("/device/command", {
@@ -257,6 +297,13 @@ class SessionRunner:
         self._record_command(None, msg, "acked")
 
     # --- setup -----------------------------------------------------------------------
+
+    def _connect(self) -> None:
+        """Open the port (or start the emulator) before any file is created: a port that cannot
+        be opened refuses the session and leaves nothing behind. Nothing is read yet."""
+        port = self._open_device()
+        self.client = DeviceClient(port, on_wire=self._on_wire)
+        self.client.connect()
 
     def _open_device(self) -> str:
         cfg = self.config
@@ -289,46 +336,66 @@ class SessionRunner:
             raise SessionError(f"--camera {self.config.camera!r}: the available camera source is 'synthetic'")
         if self.config.port is not None:
             raise SessionError("--camera synthetic films the emulator's simulated motion: use it with --emulate")
-        self._camera = _SyntheticCameraFeed(self.config.rig, self.recorder)
+        self._camera = SyntheticCameraFeed(self.config.rig, self.recorder, on_record_error=self._recording_failed)
 
     def run(self) -> SessionStats:
         cfg = self.config
-        cfg.out.parent.mkdir(parents=True, exist_ok=True)
-        self.recorder = Recorder(cfg.out, force=cfg.force)
-        self.stats.out = cfg.out
-        # Ctrl-C and SIGTERM only set a flag; the streaming loop stops at its next check, so no
-        # exception ever lands in the middle of writing a record.
+        # Ctrl-C, SIGTERM and SIGHUP only set a flag, from the very start to the end of the
+        # shutdown; the session stops at its next check (between start-up steps, or in the
+        # streaming loop), so no exception ever lands in the middle of writing a record.
         previous = {}
         if threading.current_thread() is threading.main_thread():
             def _on_signal(signum, frame):
                 self._stop_signal = signum
-            for sig in (signal.SIGINT, signal.SIGTERM):
+            for sig in STOP_SIGNALS:
                 previous[sig] = signal.signal(sig, _on_signal)
         try:
-            self._run_recorded()
-            self._check_signal()
-        except (KeyboardInterrupt, _Terminate) as exc:
-            sigterm = isinstance(exc, _Terminate) and exc.args and exc.args[0] == signal.SIGTERM
-            self.stats.error = "interrupted (SIGTERM)" if sigterm else "interrupted (Ctrl-C)"
-            self._stop_device_quietly()
-            raise SessionInterrupted(f"session {self.stats.error}; recording kept: {cfg.out}") from None
+            try:
+                self._check_signal()
+                self._connect()
+                self._check_signal()
+                cfg.out.parent.mkdir(parents=True, exist_ok=True)
+                self.recorder = Recorder(cfg.out, force=cfg.force)
+                self.stats.out = cfg.out
+                self._run_recorded()
+                self._check_signal()
+            except (KeyboardInterrupt, _Terminate) as exc:
+                signum = exc.args[0] if isinstance(exc, _Terminate) else signal.SIGINT
+                when = "" if self._streaming_since is not None else " during start-up"
+                self.stats.error = f"interrupted ({STOP_SIGNALS.get(signum, signum)}){when}"
+                self._stop_device_quietly()
+                kept = f"recording kept: {cfg.out}" if self.recorder is not None else "nothing was recorded"
+                raise SessionInterrupted(f"session {self.stats.error}; {kept}") from None
+            except RecordingError as exc:
+                if self.recorder is None:
+                    raise  # the recording could not even be created
+                self._recording_failed(exc)
+                self.stats.error = str(self._recording_error)
+                self._stop_device_quietly()
+                raise SessionError(f"session stopped after {self.stats.samples} samples: "
+                                   f"{self._recording_error}") from None
+            finally:
+                self._shutdown()
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)
-            self._shutdown()
         return self.stats
 
     def _stop_device_quietly(self) -> None:
-        """On an interruption: ask the device to stop streaming (and so its actuators)."""
-        if self.client is None or self.client.error is not None:
+        """On an interruption or a failure: ask the device to stop streaming (and so its actuators)."""
+        if self.client is None or self.client.error is not None or self.client.info is None:
             return
         try:
             self.client.stop()
-            self._record_command(None, m.Stop(), "acked")
-        except DeviceError:
+            if self._recording_error is None:
+                self._record_command(None, m.Stop(), "acked")
+        except (DeviceError, RecordingError):
             pass
 
     def _check_signal(self) -> None:
+        """Between steps: a recording error from another thread, or a stop signal, ends the session."""
+        if self._recording_error is not None:
+            raise self._recording_error
         if self._stop_signal is not None:
             raise _Terminate(self._stop_signal)
 
@@ -336,9 +403,10 @@ class SessionRunner:
         if self._camera is not None:
             try:
                 self.stats.camera_frames = self._camera.close(progress=self.progress)
-            except SessionError as exc:
+            except CameraFeedError as exc:
                 self.stats.error = str(exc)
-                self.recorder.write("/device/log", {"level": 3, "text": f"host: {exc}"}, time.time_ns())
+                if self._recording_error is None:
+                    self.recorder.write("/device/log", {"level": 3, "text": f"host: {exc}"}, time.time_ns())
         if self.client is not None:
             self.stats.link = self.client.counters.as_dict()
             self.client.close()
@@ -347,9 +415,12 @@ class SessionRunner:
         self.stats.wall_end = time.monotonic()
         if self.recorder is not None:
             try:
+                if self._recording_error is not None:
+                    return  # the .part stays as written, for `hil recover`
                 self.recorder.metadata("summary", {
                     "samples": self.stats.samples, "achieved_rate_hz": self.stats.achieved_rate_hz,
                     "link": self.stats.link, "device_status": self.stats.device_status,
+                    "device_samples_sent": self.stats.device_samples_sent, "reboots": self.stats.reboots,
                     "error": self.stats.error or "",
                 })
             finally:
@@ -364,9 +435,9 @@ class SessionRunner:
             "trajectory": cfg.trajectory.describe(), "started_unix_s": time.time(),
         })
         self._setup_estimators()  # before the handshake: loading the estimators takes a while
+        self._check_signal()
         self._setup_camera()
-        port = self._open_device()
-        self.client = DeviceClient(port, on_wire=self._on_wire)
+        self._check_signal()
         try:
             info = self.client.open()
         except DeviceError as exc:
@@ -387,6 +458,9 @@ class SessionRunner:
             if self.link is not None and self.link.error is not None:
                 exc = f"{exc} (emulator failed: {type(self.link.error).__name__}: {self.link.error})"
             self.stats.error = str(exc)
+            self.stats.device_samples_sent = (self._sent_earlier_boots + self._status_sent
+                                              + self._received_since_status)
+            self.stats.device_count_note = "the device's count as last known: the link was lost"
             raise SessionError(
                 f"device link lost after {self.stats.samples} samples ({self.stats.device_elapsed_s:.2f} s): {exc}; "
                 f"the recording {cfg.out} holds everything received up to the fault"
@@ -419,6 +493,7 @@ class SessionRunner:
         targets = m.SetTargets(length_um=tuple(int(round(v * 1000)) for v in start_lengths))
         self._command(lambda: c.command(targets), targets)
         self._command(c.start, m.Start())
+        self._streaming_since = time.monotonic()
 
     def _finish_streaming(self) -> None:
         c = self.client
@@ -442,16 +517,19 @@ class SessionRunner:
         try:
             if live:
                 live.start()
-            silent_since = time.monotonic()
+            timeout_s = cfg.sample_timeout
+            last_frame = time.monotonic()
             while True:
                 got = self._drain(block=True)
+                now = time.monotonic()
                 if got:
-                    silent_since = time.monotonic()
-                elif time.monotonic() - silent_since > 2.0 + 2.0 * cfg.period_us * 1e-6:
-                    raise SessionError(
-                        f"no data from the device for {time.monotonic() - silent_since:.1f} s after "
-                        f"{self.stats.samples} samples; the recording {cfg.out} holds everything up to now"
-                    )
+                    last_frame = now
+                # The watchdog counts samples, not frames: PONG, STATUS and LOG keep coming from
+                # a device whose sampling has hung.
+                last_sample = max(self.stats.last_sample_wall or 0.0, self._streaming_since)
+                if now - last_sample > timeout_s:
+                    self._stop_device_quietly()
+                    raise SessionError(self._no_samples_message(timeout_s, answering=now - last_frame < timeout_s))
                 self._check_signal()
                 if self.client.reboot_suspected:
                     self._handle_reboot()
@@ -464,8 +542,19 @@ class SessionRunner:
             if live:
                 live.stop()
 
+    def _no_samples_message(self, timeout_s: float, answering: bool) -> str:
+        n = self.stats.samples
+        when = "after START" if n == 0 else f"after {n} samples"
+        why = "although it still answers" if answering else "and no data at all"
+        limit = (f"{timeout_s:.1f} s" if self.config.sample_timeout_s is not None else
+                 f"{timeout_s:.1f} s, {SAMPLE_TIMEOUT_PERIODS} sample periods and at least {MIN_SAMPLE_TIMEOUT_S:g} s")
+        self.stats.error = f"device sent no sample for {timeout_s:.1f} s {when}"
+        return (f"device stopped streaming: no sample for {limit} {when}, {why}; "
+                f"the recording {self.config.out} holds everything up to now")
+
     def _handle_reboot(self) -> None:
         if self.client.check_reboot():
+            self._device_rebooted()
             # the device clock restarted: session time continues from where it was
             if self._t0_us is not None and self.stats.last_t_us is not None:
                 self._elapsed_before_us = self.stats.last_t_us - self._t0_us
@@ -533,8 +622,25 @@ class SessionRunner:
 
     def _record_status(self, status: m.Status, t_ns: int) -> None:
         fields_ = message_fields(status)
+        if status.samples_sent < self._status_sent:  # a STATUS of a new boot, before the host saw the reboot
+            self._device_rebooted()
+            self._boot_rolled = True
+        self._status_sent = status.samples_sent
+        self._received_since_status = 0
+        self.stats.device_samples_sent = self._sent_earlier_boots + status.samples_sent
         self.stats.device_status = {k: v for k, v in fields_.items() if k != "uptime_us"}
         self.recorder.write("/device/status", {"device": fields_, "host": self.client.counters.as_dict()}, t_ns)
+
+    def _device_rebooted(self) -> None:
+        """The device's counters restart: what it sent in the boot that ended is at least its last
+        STATUS count plus the samples received after that STATUS (frames are in order)."""
+        if self._boot_rolled:  # already done when a STATUS of the new boot arrived first
+            self._boot_rolled = False
+            return
+        self._sent_earlier_boots += self._status_sent + self._received_since_status
+        self._status_sent = 0
+        self._received_since_status = 0
+        self.stats.device_samples_sent = self._sent_earlier_boots
 
     def _unwrap_peek(self, raw: int) -> int:
         last = self.stats.last_t_us
@@ -569,6 +675,7 @@ class SessionRunner:
             self._next_status_us = t_us + STATUS_PERIOD_US
         st.last_t_us = t_us
         st.samples += 1
+        self._received_since_status += 1
         # SAMPLE_POTS (a stream that reads no IMU) is recorded as a SAMPLE with zero IMU registers
         # and its IMU valid bits clear, as PROTOCOL.md says receivers treat it; no /imu/* messages.
         has_imu = type(msg) is m.Sample
@@ -623,132 +730,8 @@ class SessionRunner:
             self._next_status_us += STATUS_PERIOD_US
 
 
-# A 1280×960 frame with every effect takes longer than a 60 fps frame period on one core,
-# so frames are rendered by a pool of processes (one per core, at most two: the streaming
-# loop and the emulator need the rest). A frame depends only on the camera's seed and its
-# own pose, rate and time, so the recording is the same whatever the number of workers.
-CAMERA_WORKERS = max(1, min(2, os.cpu_count() or 1))
-
-_worker_camera = None
-
-
-def _start_camera_worker(rig) -> None:
-    global _worker_camera
-    from vision.synthetic import Effects, SyntheticCamera
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the session handles Ctrl-C and then closes the pool
-    _worker_camera = SyntheticCamera(rig, effects=Effects.realistic())
-
-
-def _render_in_worker(pose, t_us: int, rate):
-    return _worker_camera.render_jpeg(pose, t_us * 1e-6, pose_rate=rate)
-
-
-class _SyntheticCameraFeed:
-    """vision.synthetic filming the simulated platform at the rig camera's frame rate.
-
-    Frame instants are on the device clock (every 1/fps from the first truth); the pose of
-    each frame is interpolated between the SIM_TRUTH messages around it, its rate (for motion
-    blur) is their difference. Rendering runs in worker processes (or, with one worker, a
-    thread) so the streaming loop never waits for it; a writer thread records the frames in
-    order to /camera/image (foxglove.CompressedImage, JPEG, stamped with device time) and
-    their exact truth to /camera/truth."""
-
-    def __init__(self, rig, recorder: Recorder, workers: int = CAMERA_WORKERS):
-        from vision.synthetic import Effects, SyntheticCamera
-
-        self.workers = int(workers)
-        self._pool = None
-        if self.workers > 1:
-            import multiprocessing
-            from concurrent.futures import ProcessPoolExecutor
-
-            # spawn, not fork: the session process has threads (pty reader, recorder) whose
-            # locks a forked child could inherit held.
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("spawn"),
-                                             initializer=_start_camera_worker, initargs=(rig,))
-            self.camera = None
-        else:
-            self.camera = SyntheticCamera(rig, effects=Effects.realistic())
-        self.recorder = recorder
-        self.period_us = 1e6 / rig.camera.fps
-        self._next_us: float | None = None
-        self._prev: tuple[int, np.ndarray] | None = None
-        self._jobs: queue.Queue = queue.Queue()
-        self.frames = 0
-        self._queued = 0
-        self.error: BaseException | None = None
-        self._thread = threading.Thread(target=self._work, name="synthetic-camera", daemon=True)
-        self._thread.start()
-
-    def on_truth(self, t_us: int, pose_deg) -> None:
-        pose = np.array(pose_deg, dtype=float)
-        if self._prev is None:
-            self._prev = (t_us, pose)
-            self._next_us = float(t_us)
-        t0, p0 = self._prev
-        if t_us <= t0 and t_us != self._next_us:
-            return
-        while self._next_us is not None and self._next_us <= t_us:
-            w = 0.0 if t_us == t0 else (self._next_us - t0) / (t_us - t0)
-            rate = (pose - p0) / ((t_us - t0) * 1e-6) if t_us > t0 else np.zeros(3)
-            t_frame_us = int(round(self._next_us))
-            pose_frame = p0 + w * (pose - p0)
-            future = None if self._pool is None else self._submit(pose_frame, t_frame_us, rate)
-            self._jobs.put((t_frame_us, pose_frame, rate, self._queued, future))
-            self._queued += 1
-            self._next_us += self.period_us
-        self._prev = (t_us, pose)
-
-    def _work(self) -> None:
-        import base64
-
-        while True:
-            job = self._jobs.get()
-            if job is None:
-                return
-            t_us, pose, rate, index, future = job
-            if future is None and self.camera is None:
-                continue  # the pool refused the frame; its error is reported at close
-            try:
-                if future is None:
-                    jpeg, truth = self.camera.render_jpeg(pose, t_us * 1e-6, pose_rate=rate)
-                else:
-                    jpeg, truth = future.result()
-            except Exception as exc:  # noqa: BLE001 - reported at the end, the session goes on
-                self.error = exc
-                continue
-            t_ns = time.time_ns()
-            self.recorder.write("/camera/image", {
-                "timestamp": {"sec": t_us // 1_000_000, "nsec": (t_us % 1_000_000) * 1000},
-                "frame_id": "camera", "data": base64.b64encode(jpeg).decode(), "format": "jpeg",
-            }, t_ns, t_us * 1000)
-            truth_msg = truth.to_dict()
-            truth_msg.update({"t_us": t_us, "frame": index})
-            self.recorder.write("/camera/truth", truth_msg, t_ns, t_us * 1000)
-            self.frames += 1
-
-    def _submit(self, pose, t_us: int, rate):
-        try:
-            return self._pool.submit(_render_in_worker, pose, t_us, rate)
-        except Exception as exc:  # noqa: BLE001 - a broken pool is reported at the end like a failed frame
-            self.error = exc
-            return None
-
-    def close(self, progress: bool = True) -> int:
-        """Render what is still queued, then stop; returns the number of frames recorded."""
-        pending = self._jobs.qsize()
-        if pending and progress:
-            from rich.console import Console
-
-            Console(stderr=True).print(f"rendering the last {pending} synthetic camera frames ...")
-        self._jobs.put(None)
-        self._thread.join()
-        if self._pool is not None:
-            self._pool.shutdown(wait=True)
-        if self.error is not None:
-            raise SessionError(f"synthetic camera failed: {type(self.error).__name__}: {self.error}")
-        return self.frames
+# the camera feed's old name, which tests of the render workers use
+_SyntheticCameraFeed = SyntheticCameraFeed
 
 
 class _LiveDisplay:

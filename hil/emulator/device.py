@@ -338,6 +338,10 @@ class EmulatedDevice:
         apply_faults = self.tx_faults.apply
         out = self._out
         seq = self._tx_seq
+        if f.mute_samples_at_s is not None:
+            # a hung sampling task: the loop still runs (the plant moves, commands are answered),
+            # only nothing is sampled or sent from then on
+            n = int(np.count_nonzero(t < f.mute_samples_at_s * 1e6))
         for j in range(n):
             row = rows[j]
             out.append(apply_faults(encode_raw(sample_id, 0, seq, pack_sample(*row))))
