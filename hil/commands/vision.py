@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+import io
 import json
+import math
 import os
 import time
 from pathlib import Path
 
 import numpy as np
+
+from hil.commands import _args
+from hil.textfile import TextFileError, read_text
+
+MM_PER_PX = _args.number("mm", 0.0, 1e3, lo_open=True)
+PIXEL = _args.number("pixels", -1e5, 1e5)
+FPS = _args.number("Hz", 0.0, 1e5, lo_open=True)
+SQUARE_MM = _args.number("mm", 0.0, 1e4, lo_open=True)
+PLANE_MM = _args.number("mm", -1e6, 1e6)
 
 
 def register(subparsers) -> None:
@@ -19,9 +30,9 @@ def register(subparsers) -> None:
     p.add_argument("video", help="video file (mp4v, MJPG, anything OpenCV's FFmpeg reads)")
     p.add_argument("--rig", required=True, help="rig file or name in rigs/")
     p.add_argument("--calibration", help="calibration JSON from `hil vision calibrate`")
-    p.add_argument("--mm-per-px", type=float, help="simple calibration: plane scale S (x = (u - U0)·S)")
-    p.add_argument("--origin-px", type=float, nargs=2, metavar=("U0", "V0"), help="pixel of the base origin (y = (V0 - v)·S)")
-    p.add_argument("--fps", type=float, help="frame i is at i/FPS s (default: timestamps file, else container)")
+    p.add_argument("--mm-per-px", type=MM_PER_PX, help="simple calibration: plane scale S (x = (u - U0)·S)")
+    p.add_argument("--origin-px", type=PIXEL, nargs=2, metavar=("U0", "V0"), help="pixel of the base origin (y = (V0 - v)·S)")
+    p.add_argument("--fps", type=FPS, help="frame i is at i/FPS s (default: timestamps file, else container)")
     p.add_argument("--out", required=True, help="output CSV: t_s,x_mm,y_mm,gamma_deg,quality,residual_mm")
     p.add_argument("--truth", help="synthetic truth JSON: also report the error against it")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -32,11 +43,11 @@ def register(subparsers) -> None:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--checkerboard", help="image (or video: first frame) of a checkerboard lying on the plane")
     src.add_argument("--points", help="CSV with columns u_px,v_px,x_mm,y_mm")
-    src.add_argument("--mm-per-px", type=float, help="write a simple scale calibration instead")
-    p.add_argument("--origin-px", type=float, nargs=2, metavar=("U0", "V0"), help="with --mm-per-px")
+    src.add_argument("--mm-per-px", type=MM_PER_PX, help="write a simple scale calibration instead")
+    p.add_argument("--origin-px", type=PIXEL, nargs=2, metavar=("U0", "V0"), help="with --mm-per-px")
     p.add_argument("--board", default="9x6", help="checkerboard inner corners COLSxROWS (default 9x6)")
-    p.add_argument("--square-mm", type=float, default=20.0, help="checkerboard square size")
-    p.add_argument("--board-origin-mm", type=float, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
+    p.add_argument("--square-mm", type=SQUARE_MM, default=20.0, help="checkerboard square size")
+    p.add_argument("--board-origin-mm", type=PLANE_MM, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
                    help="base-frame position of the board's outer corner next to its first inner corner")
     p.add_argument("--no-distortion", action="store_true", help="fit a pure homography (no k1, k2)")
     p.add_argument("--out", required=True, help="calibration JSON to write")
@@ -46,23 +57,24 @@ def register(subparsers) -> None:
     p = sub.add_parser("render", help="render a synthetic video of the rig with exact ground truth")
     p.add_argument("out", help="file to write: .mp4 (mp4v), .avi (MJPG), or .mcap (CompressedImage + truth)")
     p.add_argument("--rig", required=True, help="rig file or name in rigs/")
-    p.add_argument("--duration", type=float, default=5.0, help="seconds (default 5)")
-    p.add_argument("--fps", type=float, help="frame rate (default: the rig camera's)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--duration", type=_args.number("seconds", 0.0, 3600.0, lo_open=True), default=5.0,
+                   help="seconds (default 5)")
+    p.add_argument("--fps", type=FPS, help="frame rate (default: the rig camera's)")
+    p.add_argument("--seed", type=_args.seed, default=0)
     p.add_argument("--fourcc", choices=("mp4v", "MJPG"), help="codec (default from the file extension)")
     p.add_argument("--effects", choices=("clean", "realistic"), default="realistic")
-    p.add_argument("--distractors", type=int, default=0, help="static red objects off the platform")
+    p.add_argument("--distractors", type=_args.integer("", 0, 100), default=0, help="static red objects off the platform")
     p.add_argument("--link-label", action="store_true", help="a red label moving on leg 1")
     p.add_argument("--occlude", action="append", default=[], metavar="JOINT:T0:T1",
                    help="hide marker JOINT (1-3) behind a link between T0 and T1 s (repeatable)")
-    p.add_argument("--rolling-shutter-us", type=float, default=0.0, help="line delay of a rolling shutter")
-    p.add_argument("--k1", type=float, default=0.0, help="radial lens distortion of the camera")
-    p.add_argument("--tilt-deg", type=float, nargs=2, default=(0.0, 0.0), metavar=("TX", "TY"), help="camera tilt")
-    p.add_argument("--resolution", type=int, nargs=2, metavar=("W", "H"), help="override the rig camera's")
+    p.add_argument("--rolling-shutter-us", type=_args.number("µs", 0.0, 1e5), default=0.0, help="line delay of a rolling shutter")
+    p.add_argument("--k1", type=_args.number("", -1.0, 1.0), default=0.0, help="radial lens distortion of the camera")
+    p.add_argument("--tilt-deg", type=_args.number("degrees", -60.0, 60.0), nargs=2, default=(0.0, 0.0), metavar=("TX", "TY"), help="camera tilt")
+    p.add_argument("--resolution", type=_args.integer("pixels", 16, 20000), nargs=2, metavar=("W", "H"), help="override the rig camera's")
     p.add_argument("--checkerboard", help="also write a calibration frame (PNG) of a board on the plane")
     p.add_argument("--board", default="9x6", help="inner corners COLSxROWS of that board")
-    p.add_argument("--square-mm", type=float, default=20.0)
-    p.add_argument("--board-origin-mm", type=float, nargs=2, metavar=("X", "Y"),
+    p.add_argument("--square-mm", type=SQUARE_MM, default=20.0)
+    p.add_argument("--board-origin-mm", type=PLANE_MM, nargs=2, metavar=("X", "Y"),
                    help="default: centred on the camera's view")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_render)
@@ -233,19 +245,26 @@ def _read_points_csv(path):
 
     px, mm = [], []
     try:
-        with open(path, newline="") as fh:
-            reader = csv.DictReader(fh)
-            need = ["u_px", "v_px", "x_mm", "y_mm"]
-            if not reader.fieldnames or any(c not in reader.fieldnames for c in need):
-                raise CalibrationError(f"{path}: expected columns u_px,v_px,x_mm,y_mm, got {reader.fieldnames}")
-            for line_no, row in enumerate(reader, start=2):
-                try:
-                    px.append((float(row["u_px"]), float(row["v_px"])))
-                    mm.append((float(row["x_mm"]), float(row["y_mm"])))
-                except (TypeError, ValueError):
-                    raise CalibrationError(f"{path}: line {line_no}: not numbers: {row}") from None
-    except OSError as exc:
-        raise CalibrationError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        text = read_text(path, what="points file")
+    except TextFileError as exc:
+        raise CalibrationError(str(exc)) from None
+    try:
+        reader = csv.DictReader(io.StringIO(text, newline=""))
+        need = ["u_px", "v_px", "x_mm", "y_mm"]
+        if not reader.fieldnames or any(c not in reader.fieldnames for c in need):
+            raise CalibrationError(f"{path}: expected columns u_px,v_px,x_mm,y_mm, got {reader.fieldnames}")
+        for row in reader:
+            line_no = reader.line_num
+            try:
+                u, v, x, y = (float(row[k]) for k in need)
+            except (TypeError, ValueError):
+                raise CalibrationError(f"{path}: line {line_no}: not numbers: {row}") from None
+            if not all(map(math.isfinite, (u, v, x, y))):
+                raise CalibrationError(f"{path}: line {line_no}: not finite numbers: {row}")
+            px.append((u, v))
+            mm.append((x, y))
+    except csv.Error as exc:
+        raise CalibrationError(f"{path}: not a CSV file ({exc})") from None
     return np.array(px), np.array(mm)
 
 
