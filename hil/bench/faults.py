@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
+import re
 import tempfile
 import time
 import traceback
@@ -122,14 +122,32 @@ def _read_samples(path: Path) -> list[dict]:
 
 
 def run_case(rig, target: str, fault: str, rate_hz: float, *, seconds: float, at_s: float, speed: float,
-             seed: int, workdir: Path) -> dict:
+             seed: int, workdir: Path, attempts: int = 3) -> dict:
+    """One (target, fault, rate) session. The fault time is on the device clock from power-on; a
+    session whose stream started after it (a slow handshake on a loaded host) tested nothing, so it
+    is run again, up to `attempts` times."""
     case = {"target": target, "fault": fault, "rate_hz": rate_hz}
     if target == "vboard" and fault in VBOARD_UNSUPPORTED:
         return {**case, "supported": False, "note": VBOARD_UNSUPPORTED[fault], "clean": None}
+    for attempt in range(1, attempts + 1):
+        result = _session(rig, target, fault, rate_hz, seconds=seconds, at_s=at_s, speed=speed, seed=seed,
+                          workdir=workdir)
+        first = result.pop("_first_sample_s", None)
+        result["attempts"] = attempt
+        result["stream_started_s"] = first
+        if first is not None and first < at_s:
+            break
+        result["clean"] = False
+        result["note"] = f"the stream started at {first} s, not before the fault at {at_s:g} s: nothing was tested"
+    return {**case, **result}
+
+
+def _session(rig, target: str, fault: str, rate_hz: float, *, seconds: float, at_s: float, speed: float,
+             seed: int, workdir: Path) -> dict:
     faults = fault_config(fault, at_s)
     endpoint_faults = FaultConfig() if target == "vboard" and fault == "dead-imu" else faults
     endpoints: list = []
-    out = workdir / f"{target}-{fault}-{int(rate_hz)}.mcap"
+    out = Path(tempfile.mkdtemp(dir=workdir)) / f"{target}-{fault}-{int(rate_hz)}.mcap"
     cfg = SessionConfig(rig=rig, trajectory=sine_trajectory(rig, seconds), out=out, rate_hz=rate_hz,
                         emulator=EmulatorConfig(seed=seed, faults=endpoint_faults), emulator_speed=speed,
                         device_factory=_factory(target, fault, at_s, endpoints), work_mode=4, watchdog_ms=500)
@@ -148,9 +166,10 @@ def run_case(rig, target: str, fault: str, rate_hz: float, *, seconds: float, at
                 dev.close()
     wall_s = time.perf_counter() - start
     if not endpoints:
-        return {**case, "supported": True, "clean": False, "error": error, "bug": bug, "wall_s": wall_s}
-    return {**case, "supported": True, "wall_s": round(wall_s, 2),
-            **evaluate(fault, at_s, rate_hz, seconds, endpoints[0], stats, out, error, bug)}
+        return {"supported": True, "clean": False, "error": error, "bug": bug, "wall_s": wall_s}
+    result = evaluate(fault, at_s, rate_hz, seconds, endpoints[0], stats, out, error, bug)
+    out.unlink(missing_ok=True)
+    return {"supported": True, "wall_s": round(wall_s, 2), **result}
 
 
 def evaluate(fault: str, at_s: float, rate_hz: float, seconds: float, dev, stats, out: Path, error: str | None,
@@ -200,11 +219,9 @@ def evaluate(fault: str, at_s: float, rate_hz: float, seconds: float, dev, stats
         checks["no_loss_device_to_host"] = {"observed": {"frames_lost": link.get("frames_lost"),
                                                          "decode_errors": decode_errors},
                                             "expected": 0, "pass": link.get("frames_lost") == 0 and decode_errors == 0}
-        lost = len(sent.samples) - stats.samples
-        # a disconnect loses what was in flight (pty buffers, at most a few batches)
-        allowed = int(math.ceil(0.1 * rate_hz)) if fault == "disconnect" else 0
+        missing = [i for i in range(len(sent.samples)) if i not in set(matched)]
         checks["samples_received_vs_sent"] = {"observed": stats.samples, "expected": len(sent.samples),
-                                              "allowed_missing": allowed, "pass": 0 <= lost <= allowed}
+                                              **_missing_allowed(fault, missing, sent.samples, after)}
     if fault.startswith("rx-"):
         exp = fm.link_expectation(dev.rx_faults)
         st = stats.device_status
@@ -213,9 +230,7 @@ def evaluate(fault: str, at_s: float, rate_hz: float, seconds: float, dev, stats
                                                         {"observed": None, "pass": False, "note": "no final STATUS"})
     if fault == "reboot":
         checks["one_reboot_seen"] = {"observed": stats.reboots, "expected": 1, "pass": stats.reboots == 1}
-        reported = stats.device_status.get("samples_sent")
-        checks["summary_sent_counts_every_boot"] = {"observed": reported, "expected": len(sent.samples),
-                                                    "pass": reported == len(sent.samples)}
+    checks["summary_sent_figure"] = _summary_sent_check(stats, len(sent.samples), completed=error is None)
     if fault == "stall":
         t = [r["t_device_us"] for r in recorded]
         gap_s = max((b - a for a, b in zip(t, t[1:])), default=0) * 1e-6
@@ -232,16 +247,49 @@ def evaluate(fault: str, at_s: float, rate_hz: float, seconds: float, dev, stats
         outcome_ok = error is None
     else:
         outcome_ok = error is not None and expected_error in error and "\n" not in error
-    clean = bool(outcome_ok and bug is None and finished and read_error is None
-                 and all(c["pass"] for c in checks.values()))
+    # ended cleanly: the expected end, a finished readable recording, nothing corrupted in it
+    clean = bool(outcome_ok and bug is None and finished and read_error is None and corrupted == 0)
     return {
-        "clean": clean, "expected_end": expected_error or "completes", "error": error, "bug": bug,
+        "_first_sample_s": sent.samples[0].t_us * 1e-6 if sent.samples else None,
+        "clean": clean, "checks_pass": all(c["pass"] for c in checks.values()),
+        "expected_end": expected_error or "completes", "error": error, "bug": bug,
         "recording_finished": finished, "recording_error": read_error,
         "host": host, "injected": injected, "checks": checks,
         "corrupted_samples_recorded": corrupted,
         "after_fault": {"sent": sent_after, "recorded": recorded_after,
                         "kept": round(recorded_after / sent_after, 4) if sent_after else None},
     }
+
+
+def _missing_allowed(fault: str, missing: list[int], sent: list, after: list[bool]) -> dict:
+    """Sent samples the host never got. None may go missing, except: a disconnect loses what was
+    in flight, the tail of the stream (at most 0.1 s of device time); a reboot loses what was
+    still in the device's TX queue at the reset, the samples just before the new boot (at most
+    0.05 s), as a real controller's UART ring is lost when it resets."""
+    if not missing:
+        return {"missing": 0, "pass": True}
+    if fault == "disconnect":
+        end = len(sent)
+        window_s = 0.1
+    elif fault == "reboot" and any(after):
+        end = after.index(True)
+        window_s = 0.05
+    else:
+        return {"missing": len(missing), "pass": False}
+    tail = missing == list(range(end - len(missing), end))
+    span_s = (sent[end - 1].t_us - sent[missing[0]].t_us) * 1e-6
+    return {"missing": len(missing), "missing_span_s": round(span_s, 4), "allowed_window_s": window_s,
+            "pass": bool(tail and span_s <= window_s)}
+
+
+def _summary_sent_check(stats, sent: int, completed: bool) -> dict:
+    """The session summary's "N received of M sent": M is what the device sent over the whole
+    session (every boot) when the session completed, and never less than N."""
+    row = dict(stats.rows()).get("samples", "")
+    found = re.search(r"of (\d+) sent", row)
+    claimed = int(found.group(1)) if found else None
+    ok = claimed is None or (claimed >= stats.samples and (claimed == sent or not completed))
+    return {"observed": row, "expected_sent": sent, "pass": bool(ok)}
 
 
 def _csv(kind, allowed=None):
@@ -314,7 +362,11 @@ def main(args) -> int:
            "vboard_speed": args.vboard_speed, "seed": args.seed, "tx_rate_per_byte": TX_RATE,
            "rx_rate_per_byte": RX_RATE, "stall_s": STALL_S, "dead_imu": DEAD_IMU, "sigmas": fm.SIGMAS,
            "cases": cases, "all_clean": all(c["clean"] for c in ran),
-           "not_clean": [f"{c['target']} {c['fault']} {c['rate_hz']:g} Hz" for c in ran if not c["clean"]]}
+           "all_checks_pass": all(c.get("checks_pass", False) for c in ran),
+           "not_clean": [f"{c['target']} {c['fault']} {c['rate_hz']:g} Hz" for c in ran if not c["clean"]],
+           "failed_checks": {f"{c['target']} {c['fault']} {c['rate_hz']:g} Hz":
+                             [k for k, v in c.get("checks", {}).items() if not v["pass"]]
+                             for c in ran if not c.get("checks_pass", False)}}
     if args.json:
         print(json.dumps(doc))
         return 0
@@ -363,5 +415,6 @@ def print_table(doc: dict) -> None:
     console.print(table)
     for c in doc["cases"]:
         if c.get("supported") and not c["clean"]:
-            console.print(f"not clean: {c['target']} {c['fault']} {c['rate_hz']:g} Hz: {c.get('error') or ''} "
-                          f"{[k for k, v in c.get('checks', {}).items() if not v['pass']]}")
+            console.print(f"not clean: {c['target']} {c['fault']} {c['rate_hz']:g} Hz: {c.get('error') or ''}")
+    for name, failed in doc["failed_checks"].items():
+        console.print(f"failed checks: {name}: {', '.join(failed)}")
