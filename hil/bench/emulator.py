@@ -11,6 +11,8 @@ import json
 import statistics
 import time
 
+from hil.commands import _args
+
 
 TARGET_SPEEDUP = 50.0
 
@@ -19,11 +21,11 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("emulator", help="emulator speed relative to real time when free-running")
     p.add_argument("--rig", default="planar_3rpr_paper")
     p.add_argument("--rates", default="200,1000", help="sample rates to measure, Hz (comma-separated)")
-    p.add_argument("--seconds", type=float, default=20.0, help="device seconds per run")
+    p.add_argument("--seconds", type=_args.wall_s, default=20.0, help="device seconds per run")
     p.add_argument("--setpoint-ms", default="20,320",
                    help="device time between setpoints, ms (comma-separated; default 20 as a session sends, "
                         "and 320: long undisturbed blocks)")
-    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--repeats", type=_args.count, default=5)
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
     p.set_defaults(func=main)
 

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from hil.commands import _args
 from hil.emulator.timing import PAPER_RATE_HZ
 
 MODE_NAMES = {1: "1", 2: "2", 3: "3", 4: "4", 0x5A: "5a", 0x5B: "5b", 0x5C: "5c",
@@ -211,9 +212,9 @@ def register(subparsers) -> None:
         description=__doc__.splitlines()[0],
     )
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    parser.add_argument("--samples", type=int, default=1000, help="samples per work mode (default 1000)")
-    parser.add_argument("--repeats", type=int, default=3, help="seeds per work mode; medians are reported (default 3)")
-    parser.add_argument("--seed", type=int, default=1, help="first seed (default 1)")
+    parser.add_argument("--samples", type=_args.count, default=1000, help="samples per work mode (default 1000)")
+    parser.add_argument("--repeats", type=_args.count, default=3, help="seeds per work mode; medians are reported (default 3)")
+    parser.add_argument("--seed", type=_args.seed, default=1, help="first seed (default 1)")
     parser.add_argument("--modes", help="comma-separated rows to run, e.g. 1,4,6c (default: all)")
     parser.add_argument("--rig", default="planar_3rpr_paper", help="rig file or name (default planar_3rpr_paper)")
     parser.add_argument("--firmware", help="firmware .elf (default firmware_proto/firmware/build/firmware.elf)")

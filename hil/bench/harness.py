@@ -20,6 +20,9 @@ import tempfile
 import time
 from pathlib import Path
 
+from hil.commands import _args
+from hil.emulator.options import DEVICE_SPEEDUP
+
 TARGET_RATE_HZ = 1000.0
 
 
@@ -27,10 +30,10 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("harness", help="highest zero-loss sample rate over the pty, recording throughput")
     p.add_argument("--rig", default="planar_3rpr_paper")
     p.add_argument("--rates", default="200,500,1000,1500,2000", help="sample rates to try, Hz (comma-separated)")
-    p.add_argument("--seconds", type=float, default=5.0, help="session length per try (device = wall time)")
-    p.add_argument("--repeats", type=int, default=3, help="tries per rate; a rate passes when the median try passes")
-    p.add_argument("--messages", type=int, default=100_000, help="messages per recording-throughput run")
-    p.add_argument("--device-speedup", type=float, default=100.0,
+    p.add_argument("--seconds", type=_args.wall_s, default=5.0, help="session length per try (device = wall time)")
+    p.add_argument("--repeats", type=_args.count, default=3, help="tries per rate; a rate passes when the median try passes")
+    p.add_argument("--messages", type=_args.count, default=100_000, help="messages per recording-throughput run")
+    p.add_argument("--device-speedup", type=DEVICE_SPEEDUP, default=100.0,
                    help="emulated controller speed vs the paper's Mega (default 100: work mode 4 then costs "
                         "173 µs, so the device is not what limits the rate)")
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")

@@ -17,6 +17,8 @@ import time
 
 import numpy as np
 
+from hil.commands import _args
+
 
 def _workspace_poses(rig, n, rng):
     ws = rig.workspace
@@ -192,8 +194,8 @@ def _run(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("kin", help="kinematics and estimation throughput (LLS, NR, all modes, streaming chain)")
     p.add_argument("--rig", default="planar_3rpr_paper")
-    p.add_argument("--n", type=int, default=200_000, help="poses per batch run")
-    p.add_argument("--stream-samples", type=int, default=2000, help="samples per streaming run")
-    p.add_argument("--repeat", type=int, default=7)
+    p.add_argument("--n", type=_args.count, default=200_000, help="poses per batch run")
+    p.add_argument("--stream-samples", type=_args.count, default=2000, help="samples per streaming run")
+    p.add_argument("--repeat", type=_args.count, default=7)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)

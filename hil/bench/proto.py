@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from firmware_proto import StreamDecoder, decode_capture_arrays, encode_frame, messages
+from hil.commands import _args
 
 C_DIR = Path(__file__).resolve().parents[2] / "firmware_proto" / "c"
 
@@ -33,9 +34,9 @@ SAMPLE_WIRE_BUDGET = 72
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("proto", help="protocol codec throughput (Python streaming, Python bulk, C) and SAMPLE size")
-    p.add_argument("--frames", type=int, default=200_000, help="SAMPLE frames per Python streaming run")
-    p.add_argument("--bulk-frames", type=int, default=1_000_000, help="SAMPLE frames per bulk and C run")
-    p.add_argument("--repeats", type=int, default=5, help="runs per figure; the median is reported")
+    p.add_argument("--frames", type=_args.count, default=200_000, help="SAMPLE frames per Python streaming run")
+    p.add_argument("--bulk-frames", type=_args.count, default=1_000_000, help="SAMPLE frames per bulk and C run")
+    p.add_argument("--repeats", type=_args.count, default=5, help="runs per figure; the median is reported")
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
     p.set_defaults(func=main)
 

@@ -17,6 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from hil.commands import _args
+
 SESSION_S = 14.0
 RATE_HZ = 57.85
 VIDEO_FPS = 60.0
@@ -111,7 +113,7 @@ def run(args) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("replay", help="replay+report time of a 14 s session with video; hil demo wall time")
-    p.add_argument("--runs", type=int, default=3, help="replay+report repeats (default 3)")
-    p.add_argument("--demo-runs", type=int, default=1, help="hil demo repeats (default 1; 0 skips)")
+    p.add_argument("--runs", type=_args.count, default=3, help="replay+report repeats (default 3)")
+    p.add_argument("--demo-runs", type=_args.integer("", 0, 1000), default=1, help="hil demo repeats (default 1; 0 skips)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
     p.set_defaults(func=run)

@@ -19,14 +19,16 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.commands import _args
+
 RESOLUTIONS = ((1280, 720), (1920, 1080))
 TARGET_FPS = {(1280, 720): 300.0, (1920, 1080): 120.0}
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("vision", help="optical pipeline frames/s at 720p and 1080p on one core")
-    p.add_argument("--frames", type=int, default=120, help="frames per synthetic video (default 120)")
-    p.add_argument("--repeats", type=int, default=5, help="timed passes per video (median reported)")
+    p.add_argument("--frames", type=_args.count, default=120, help="frames per synthetic video (default 120)")
+    p.add_argument("--repeats", type=_args.count, default=5, help="timed passes per video (median reported)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
 
