@@ -64,26 +64,32 @@ class Bench:
 
 @pytest.fixture
 def bench(request, tmp_path):
+    # Lazy imports: this plugin is loaded into every pytest run of the environment, bench or not.
     from hil.device import DeviceClient
     from hil.rig import resolve_rig
 
     opts = request.config.option
     rig = resolve_rig(opts.bench_rig)
-    device = link = None
+    device = link = client = None
     port = opts.bench_port
-    if port is None:
-        from hil.emulator.device import EmulatedDevice
-        from hil.emulator.pty import PtyLink
-
-        device = EmulatedDevice(rig)
-        link = PtyLink(device, speed=opts.bench_speed).start()
-        port = link.path
-    client = DeviceClient(port)
-    client.open()
-    b = Bench(rig=rig, port=port, client=client, device=device, link=link, tmp_path=tmp_path)
+    # Every failure path tears down what was started: a handshake that fails (a wrong port, an
+    # endpoint that never answers, an incompatible device) must not leave the emulator's pty and
+    # its thread, nor the client's threads, running into the next test.
     try:
-        yield b
+        if port is None:
+            from hil.emulator.device import EmulatedDevice
+            from hil.emulator.pty import PtyLink
+
+            device = EmulatedDevice(rig)
+            link = PtyLink(device, speed=opts.bench_speed).start()
+            port = link.path
+        client = DeviceClient(port)
+        client.open()
+        yield Bench(rig=rig, port=port, client=client, device=device, link=link, tmp_path=tmp_path)
     finally:
-        client.close()
-        if link is not None:
-            link.stop()
+        try:
+            if client is not None:
+                client.close()
+        finally:
+            if link is not None:
+                link.stop()
