@@ -79,7 +79,7 @@ def prepare_output_dir(folder: str | os.PathLike[str], command: str, *,
     only these names is an output of `command` from before the markers existed."""
     folder = Path(folder)
     if os.path.lexists(folder) and not folder.is_dir():
-        raise OutputError(f"{folder}: is a file, not a folder; give a folder for --out")
+        raise OutputError(f"{folder}: not a folder; give a folder for --out")
     if folder.is_dir():
         if not os.access(folder, os.W_OK | os.X_OK):
             raise OutputError(f"{folder}: the folder is not writable")

@@ -316,6 +316,25 @@ def _scan(buf, size: int, report: RecoverReport, salvage: _Salvage, progress) ->
         report.stopped_by = "end of the data at a record boundary (the writer never wrote its summary)"
 
 
+def plan_output(source: str | os.PathLike[str], output: str | os.PathLike[str] | None = None) -> Path:
+    """Check the source and choose the output of `recover`, before anything is read or written."""
+    source = Path(source)
+    if output is None and not source.name.endswith(PART_SUFFIX):
+        raise RecordingError(f"{source}: expected a {PART_SUFFIX} file (or give an output path with --out)")
+    if source.is_dir():
+        raise RecordingError(f"{source}: is a folder, not a recording")
+    if not source.is_file():
+        raise RecordingError(f"{source}: no such file")
+    if part_in_use(source):
+        raise RecordingError(f"{source}: another hil process is still recording to it; recover it once that ends")
+    if output is None:
+        return default_output(source)
+    try:
+        return check_output_file(output, hint="hil recover never replaces a file: give a new name for --out")
+    except OutputError as exc:
+        raise RecordingError(str(exc)) from None
+
+
 def recover(source: str | os.PathLike[str], output: str | os.PathLike[str] | None = None,
             progress=None) -> RecoverReport:
     """Salvage a recording: every schema, channel, metadata record, attachment and every message
@@ -324,20 +343,7 @@ def recover(source: str | os.PathLike[str], output: str | os.PathLike[str] | Non
     `progress(bytes_read, items)` is called as the file is read. `report.lost` lists what was
     skipped; `report.lost_anything` says whether any written data was lost."""
     source = Path(source)
-    if output is None and not source.name.endswith(PART_SUFFIX):
-        raise RecordingError(f"{source}: expected a {PART_SUFFIX} file (or give an output path with --out)")
-    if not source.is_file():
-        raise RecordingError(f"{source}: no such file")
-    if part_in_use(source):
-        raise RecordingError(f"{source}: another hil process is still recording to it; recover it once that ends")
-    if output is None:
-        output = default_output(source)
-    else:
-        try:
-            output = check_output_file(output, hint="hil recover never replaces a file: give a new name for --out")
-        except OutputError as exc:
-            raise RecordingError(str(exc)) from None
-    output = Path(output)
+    output = plan_output(source, output)
     size = source.stat().st_size
     report = RecoverReport(source=source, output=output, bytes_total=size)
     salvage = _Salvage(report)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hil.recovery import recover
+from hil.recovery import plan_output, recover
 
 
 def register(subparsers) -> None:
@@ -33,12 +33,13 @@ def main(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, DownloadColumn, Progress, TextColumn, TransferSpeedColumn
 
-    total = args.part.stat().st_size if args.part.is_file() else 0
+    out = plan_output(args.part, args.out)  # refusals come before the progress display
+    total = args.part.stat().st_size
     with Progress(TextColumn("salvaging"), BarColumn(), DownloadColumn(), TransferSpeedColumn(),
                   TextColumn("{task.fields[records]} records"), console=Console(stderr=True),
                   transient=True) as bar:
         task = bar.add_task("recover", total=total, records=0)
-        report = recover(args.part, args.out,
+        report = recover(args.part, out,
                          progress=lambda done, n: bar.update(task, completed=done, records=n))
     print(f"recovered {report.output}: {report.messages} messages in {len(report.topics)} topics "
           f"from {report.chunks} intact chunks, {report.metadata} metadata records, "

@@ -64,6 +64,9 @@ CASES = [
     Case("recover-out-onto-existing", ["recover", "x.mcap.part", "--out", "s.mcap"],
          "hil: error: s.mcap: the file exists; hil recover never replaces a file: give a new name for --out",
          setup=_files("s.mcap", "x.mcap.part")),
+    Case("recover-a-folder", ["recover", "d.mcap.part"], "hil: error: d.mcap.part: is a folder, not a recording",
+         setup=_files("d.mcap.part/")),
+    Case("recover-missing", ["recover", "nope.mcap.part"], "hil: error: nope.mcap.part: no such file"),
     Case("recover-not-mcap", ["recover", "x.mcap.part"],
          "hil: error: x.mcap.part: not an MCAP recording (no MCAP magic at the start)", setup=_files("x.mcap.part")),
     Case("emulate-link-onto-file", ["emulate", "--rig", "planar_3rpr_paper", "--link", "file.txt", "--duration", "0.1"],
@@ -80,7 +83,7 @@ CASES = [
          "hil: error: d: the folder is not empty and was not written by hil replay; give an empty or new "
          "folder for --out", setup=_files("s.mcap", "d/", "d/notes.txt")),
     Case("report-out-a-file", ["report", "s.mcap", "--out", "file.txt"],
-         "hil: error: file.txt: is a file, not a folder; give a folder for --out", setup=_files("s.mcap", "file.txt")),
+         "hil: error: file.txt: not a folder; give a folder for --out", setup=_files("s.mcap", "file.txt")),
     Case("tune-out-a-users-file", ["tune", "s.mcap", "--out", "file.txt"],
          "hil: error: file.txt: the file exists; hil tune replaces only a configuration it wrote itself; give "
          "a new name for --out", setup=_files("s.mcap", "file.txt")),
