@@ -56,6 +56,8 @@ class Calibration:
         if not (mm_per_px > 0 and math.isfinite(mm_per_px)):
             raise CalibrationError(f"--mm-per-px must be a positive number, got {mm_per_px}")
         u0, v0 = map(float, origin_px)
+        if not (math.isfinite(u0) and math.isfinite(v0)):
+            raise CalibrationError(f"--origin-px {u0:g} {v0:g}: the origin pixel must be finite")
         return cls("scale", mm_per_px=float(mm_per_px), origin_px=(u0, v0), source="scale")
 
     @classmethod
@@ -178,8 +180,18 @@ class Calibration:
             )
         return d
 
+    def check_finite(self) -> None:
+        """Refuse a calibration with a non-finite number anywhere: it would map every pixel to NaN."""
+        for key, value in self.to_dict().items():
+            if key in ("residual_rms_mm", "residual_max_mm") and self.n_points <= 3:
+                continue  # no redundancy, no residual to report
+            values = np.asarray(value, dtype=float).ravel() if isinstance(value, (list, float, int)) else None
+            if values is not None and not np.all(np.isfinite(values)):
+                raise CalibrationError(f"{self.source}: calibration key {key!r} is not finite ({value}); nothing written")
+
     def save(self, path) -> None:
-        Path(path).write_text(json.dumps(self.to_dict(), indent=2) + "\n")
+        self.check_finite()
+        Path(path).write_text(json.dumps(self.to_dict(), indent=2, allow_nan=False) + "\n")
 
     @classmethod
     def load(cls, path) -> "Calibration":
@@ -289,17 +301,32 @@ def calibrate_checkerboard(
 
     The detector's corner order can start at any board corner and run along either
     axis. Of the orderings, the right one maps image → plane with reversed
-    orientation (image v points down, base y up, camera in front of the plane) and
-    puts a black square at the board origin; every ordering fits equally well
-    otherwise, so these two checks decide it.
+    orientation (image v points down, base y up, camera in front of the plane), has
+    base +x along image +u (a camera roll within ±45°, as the rig's cameras) and puts
+    a black square at the board origin; every ordering fits equally well otherwise,
+    so these checks decide it. A board given as ROWSxCOLS is refused, not fitted 90° off.
     """
     cols, rows = inner_corners
+    if not (math.isfinite(square_mm) and square_mm > 0):
+        raise CalibrationError(f"--square-mm {square_mm:g}: the square size must be a positive number of mm")
+    if not all(math.isfinite(float(v)) for v in origin_mm):
+        raise CalibrationError(f"--board-origin-mm {' '.join(f'{float(v):g}' for v in origin_mm)}: must be finite mm")
     px = checkerboard_points(bgr, inner_corners)
     if px is None:
         raise CalibrationError(f"{source}: no {cols}x{rows} checkerboard found")
     gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY) if bgr.ndim == 3 else bgr
     mm = board_corners_mm(origin_mm, square_mm, inner_corners)
     grid = px.reshape(rows, cols, 2)
+    # The detector finds a COLSxROWS pattern in a ROWSxCOLS board too (it is the same grid
+    # turned 90°), and every ordering then fits equally well: the calibration would be 90°
+    # off. The board lies with its COLS corners along base x, which the camera sees along
+    # image u (roll within ±45°), so rows of COLS corners running along image v are swapped.
+    along_row = np.mean(grid[:, -1] - grid[:, 0], axis=0)
+    if rows != cols and abs(along_row[0]) < abs(along_row[1]):
+        raise CalibrationError(
+            f"--board {cols}x{rows}: the detected rows of {cols} corners run along image v, not along image u "
+            f"(base x); is the board {rows}x{cols}? (COLS counts the inner corners along base x)"
+        )
     orders = [grid, grid[::-1, ::-1], grid[::-1, :], grid[:, ::-1]]
     if rows == cols:
         orders += [o.transpose(1, 0, 2) for o in orders]
@@ -307,6 +334,11 @@ def calibrate_checkerboard(
     ox, oy = origin_mm
     first_square_mm = np.array([ox + square_mm / 2, oy + square_mm / 2])
     for order in orders:
+        # Base +x along image +u: this also settles the 180° (and, on a square board, the 90°)
+        # turns that the black origin square cannot tell apart when opposite corners match.
+        d = np.mean(order[:, -1] - order[:, 0], axis=0)
+        if not d[0] > abs(d[1]):
+            continue
         pts = order.reshape(-1, 2)
         H = _fit_homography(pts, mm, source)
         J = H[:2, :2] - np.outer(H[:2, 2], H[2, :2])  # linear part at the pixel origin (sign only)

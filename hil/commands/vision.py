@@ -280,6 +280,10 @@ def _calibrate(args) -> int:
         cal = Calibration.scale(args.mm_per_px, args.origin_px)
     elif args.points:
         px, mm = _read_points_csv(args.points)
+        if len(px) < 4:
+            # Calibration.from_points fits an affine map to 3 points, but a camera's map is a
+            # homography (8 unknowns): 3 points cannot fix it, nor show its residual.
+            raise CalibrationError(f"{args.points}: a homography needs at least 4 points, got {len(px)}")
         cal = Calibration.from_points(px, mm, estimate_distortion=False if args.no_distortion else None, source=args.points)
     else:
         path = Path(args.checkerboard)
