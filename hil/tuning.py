@@ -24,7 +24,20 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
+from hil.errors import HilError
 from hil.evaluation.stats import wrap_deg
+
+# What a fit needs. The filters' time constants are a few tenths of a second (tau = 0.93 at
+# 57.85 Hz: 0.24 s), so a fit needs seconds of motion to see them, and every step: a lost
+# sample is a longer integration step, and a session that lost many fits the gaps.
+MIN_SPAN_S = 2.0
+MIN_SAMPLES = 100  # with ground truth, per body, after the start-up transient
+MAX_LOST_FRACTION = 0.2
+SKIP_SAMPLES = 20  # the start-up transient (the filters start from the accelerometer angle)
+
+
+class TuneError(HilError):
+    """A session that cannot give a trustworthy fit; says what is missing and the minimum."""
 
 # run(accel_deg, rate_dps, dt_s, tau) -> filtered angle (deg)
 ComplementaryRun = Callable[[np.ndarray, np.ndarray, np.ndarray, float], np.ndarray]
@@ -80,12 +93,28 @@ def _keep(truth_deg, skip: int) -> np.ndarray:
     keep = np.isfinite(truth_deg)
     keep[:skip] = False  # the filters start from the accelerometer angle; skip the transient
     if keep.sum() < 10:
-        raise ValueError(f"only {int(keep.sum())} samples with ground truth; cannot fit")
+        raise TuneError(f"only {int(keep.sum())} samples with ground truth after the first {skip}; cannot fit")
     return keep
 
 
+def check_tunable(source, t_s, truth_angles_deg, samples: int, lost: int) -> None:
+    """Refuse a session too short or too lossy for a fit, naming the figure and the minimum."""
+    t = np.asarray(t_s, dtype=float)
+    span = float(t[-1] - t[0]) if t.size > 1 else 0.0
+    truth = np.asarray(truth_angles_deg, dtype=float)[SKIP_SAMPLES:]
+    per_body = np.isfinite(truth).sum(axis=0) if truth.size else np.zeros(4, dtype=int)
+    fewest = int(per_body.min()) if per_body.size else 0
+    sent = samples + lost
+    if sent and lost / sent > MAX_LOST_FRACTION:
+        raise TuneError(f"{source}: too lossy to tune: {lost} of {sent} samples lost ({100 * lost / sent:.0f} %); "
+                        f"hil tune needs at most {100 * MAX_LOST_FRACTION:.0f} % lost")
+    if span < MIN_SPAN_S or fewest < MIN_SAMPLES:
+        raise TuneError(f"{source}: too short to tune: {span:.2f} s, {fewest} samples with ground truth after "
+                        f"the first {SKIP_SAMPLES}; hil tune needs at least {MIN_SPAN_S:g} s and {MIN_SAMPLES} samples")
+
+
 def fit_complementary(accel_deg, rate_dps, dt_s, truth_deg, run: ComplementaryRun,
-                      tau0: float = 0.93, skip: int = 20) -> ComplementaryFit:
+                      tau0: float = 0.93, skip: int = SKIP_SAMPLES) -> ComplementaryFit:
     """τ of eq. (4) minimising the filtered-angle error against ground truth (LM)."""
     truth = np.asarray(truth_deg, dtype=float)
     keep = _keep(truth, skip)
@@ -102,7 +131,7 @@ def fit_complementary(accel_deg, rate_dps, dt_s, truth_deg, run: ComplementaryRu
 
 
 def fit_kalman(accel_deg, rate_dps, dt_s, truth_deg, run: KalmanRun, q0=(0.001, 0.005),
-               r: float | None = None, skip: int = 20) -> KalmanFit:
+               r: float | None = None, skip: int = SKIP_SAMPLES) -> KalmanFit:
     """Q (angle, bias) of eq. (5) by LM with R = var(accelerometer angle − truth) unless given."""
     truth = np.asarray(truth_deg, dtype=float)
     keep = _keep(truth, skip)

@@ -24,7 +24,7 @@ def run(args) -> int:
     from rich.table import Table
 
     from hil.replay import replay_session
-    from hil.tuning import tune_config
+    from hil.tuning import check_tunable, tune_config
 
     console = Console(stderr=True)
     # an earlier `hil tune` output may be refitted; any other file is the user's
@@ -33,6 +33,9 @@ def run(args) -> int:
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
                             calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata)
     est = result.estimates.by_filter["accel"]
+    sampling = result.session.metrics["sampling"]
+    check_tunable(args.session, result.session.t_s, result.session.truth_angles_deg, sampling["samples"],
+                  sampling["lost"])
     console.print(f"fitting τ and Kalman Q, R per IMU to {result.session.ground_truth_kind} ground truth "
                   f"({result.session.t_s.size} samples, Levenberg-Marquardt)")
     tuned = tune_config(result.config, est.angle_acc_deg, est.rate_dps, est.dt_s, result.session.truth_angles_deg)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from hil.estimation.complementary import complementary_batch
-from hil.tuning import fit_complementary
+from hil.tuning import TuneError, fit_complementary
 
 PERIOD_S = 1 / 57.85
 
@@ -52,7 +52,7 @@ def test_complementary_tau_matches_the_optimal_gain_of_a_random_walk(seed):
 
 def test_fit_refuses_data_without_ground_truth():
     acc = np.zeros(50)
-    with pytest.raises(ValueError, match="ground truth"):
+    with pytest.raises(TuneError, match="ground truth"):
         fit_complementary(acc, acc, acc + PERIOD_S, np.full(50, np.nan), complementary_batch)
 
 
