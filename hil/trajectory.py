@@ -137,19 +137,26 @@ def _check_duration(duration_s: float) -> None:
                               f"in (0, {MAX_DURATION_S:g}]")
 
 
-def _within_speed(rig, t, centre, pose, vmax) -> np.ndarray:
-    """`pose` moved towards `centre` until its peak leg speed is below `vmax`.
+def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:
+    """`pose`, or `pose` moved towards `centre` until its peak leg speed is below `vmax` and every
+    leg length inside its stroke.
 
     Slowing the time base cannot help a short trajectory: its blend from the centre must cover
-    the amplitude within the blend time. Shrinking the excursion can: leg speeds scale with it
-    (to first order, exactly in the limit), and the centre itself, at rest, is always feasible."""
-    scale = 1.0
-    for _ in range(40):
-        moved = centre + (pose - centre) * scale
-        top = _max_leg_speed(rig, t, moved)
-        if top <= vmax:
+    the excursion within the blend time. Nor can it keep a leg inside its stroke where a pose
+    inside the workspace's box is not reachable. Shrinking the excursion does both: leg speeds
+    scale with it (to first order), and the centre itself, at rest, is feasible (the rig loader
+    checks that its lengths are inside the strokes)."""
+    kin = kinematics_module(rig.mechanism)
+    limits = rig.length_limits_mm()
+    moved, scale = pose, 1.0
+    for _ in range(60):
+        lengths = kin.inverse(rig.mechanism, moved)[0]
+        top = float((np.abs(np.diff(lengths, axis=0)) / np.diff(t)[:, None]).max()) if len(t) > 1 else 0.0
+        inside = bool(np.all((lengths >= limits[:, 0]) & (lengths <= limits[:, 1])))
+        if top <= vmax and inside:
             return moved
-        scale *= 0.95 * vmax / top
+        scale *= min(0.95 * vmax / top if top > vmax else 1.0, 1.0 if inside else 0.97)
+        moved = centre + (pose - centre) * scale
     return np.broadcast_to(centre, pose.shape).copy()
 
 
@@ -174,8 +181,7 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
         if top <= vmax:
             break
         slow *= 0.95 * vmax / top
-    else:
-        pose = _within_speed(rig, t, centre, pose, vmax)
+    pose = _within_limits(rig, t, centre, pose, vmax)
     return make_trajectory(rig, "random", t, pose, speed_margin=speed_margin + 1e-6)
 
 
@@ -195,8 +201,7 @@ def sine_trajectory(rig, duration_s: float, *, speed_margin: float = 0.7, fill: 
         if top <= vmax:
             break
         slow *= 0.95 * vmax / top
-    else:
-        pose = _within_speed(rig, t, centre, pose, vmax)
+    pose = _within_limits(rig, t, centre, pose, vmax)
     return make_trajectory(rig, "sine", t, pose, speed_margin=speed_margin + 1e-6)
 
 

@@ -1,6 +1,8 @@
 """Trajectories stay inside the rig's workspace and the actuators' limits; bad input is named."""
 
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -66,3 +68,119 @@ def test_device_time_is_unwrapped_across_the_u32_wrap():
     raw = [2**32 - 10_000, 2**32 - 5_000, 5_000, 5_000, 10_000]
     out = [unwrap(r) for r in raw]
     assert out == [2**32 - 10_000, 2**32 - 5_000, 2**32 + 5_000, 2**32 + 5_000, 2**32 + 10_000]
+
+
+# --- every duration: the generators pass their own check ---------------------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+from hil.trajectory import GRID_S, MAX_DURATION_S  # noqa: E402
+
+
+def _assert_feasible(rig, traj, duration_s):
+    """Independent of make_trajectory: inverse kinematics of the poses, finite differences."""
+    lo = np.array([rig.workspace["x_mm"][0], rig.workspace["y_mm"][0], math.radians(rig.workspace["gamma_deg"][0])])
+    hi = np.array([rig.workspace["x_mm"][1], rig.workspace["y_mm"][1], math.radians(rig.workspace["gamma_deg"][1])])
+    assert np.all(np.isfinite(traj.pose))
+    assert np.all(traj.pose >= lo - 1e-6) and np.all(traj.pose <= hi + 1e-6)
+    lengths = planar_3rpr.inverse(rig.mechanism, traj.pose)[0]
+    limits = rig.length_limits_mm()
+    assert np.all(lengths >= limits[:, 0]) and np.all(lengths <= limits[:, 1])
+    speed = np.abs(np.diff(lengths, axis=0)) / np.diff(traj.t_s)[:, None]
+    vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
+    assert np.all(speed <= 0.7 * vmax * (1 + 1e-6)), f"peak {speed.max():.2f} mm/s, limit {0.7 * vmax.min():.2f}"
+    assert len(traj.t_s) >= 2 and traj.t_s[0] == 0.0
+    assert traj.duration_s == pytest.approx(duration_s, abs=GRID_S)
+
+
+@settings(max_examples=60, deadline=None)
+@given(duration_s=st.floats(0.1, 600.0), seed=st.integers(0, 2**32))
+def test_random_trajectory_passes_its_own_check_for_every_duration(rig, duration_s, seed):
+    _assert_feasible(rig, random_trajectory(rig, duration_s, seed), duration_s)
+
+
+@pytest.mark.parametrize("duration_s", [0.001, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 600.0])
+@pytest.mark.parametrize("seed", range(8))
+def test_random_trajectory_sweep_over_short_durations_and_seeds(rig, duration_s, seed):
+    # 1 s of the paper rig was refused before ("a leg must move at 31.0 mm/s"): the blend from
+    # the centre over 0.25 s must cover the excursion, which slowing the time base cannot shrink
+    _assert_feasible(rig, random_trajectory(rig, duration_s, seed), duration_s)
+
+
+@pytest.mark.parametrize("duration_s", [0.001, 0.1, 0.5, 1.0, 5.0, 600.0])
+def test_sine_trajectory_passes_its_own_check_for_every_duration(rig, duration_s):
+    _assert_feasible(rig, sine_trajectory(rig, duration_s), duration_s)
+
+
+def test_long_random_trajectory_is_unchanged_by_the_short_duration_fix(rig):
+    # where slowing the time base suffices the excursion is not shrunk: the whole workspace is used
+    traj = random_trajectory(rig, 14.0, seed=0)
+    half = 0.5 * (rig.workspace["x_mm"][1] - rig.workspace["x_mm"][0])
+    assert np.ptp(traj.pose[:, 0]) > 0.4 * 2 * half
+
+
+@pytest.mark.parametrize("duration_s", [0.0, -1.0, math.nan, math.inf, MAX_DURATION_S * 2])
+def test_generators_refuse_durations_that_are_not_finite_positive(rig, duration_s):
+    for make in (lambda: random_trajectory(rig, duration_s), lambda: sine_trajectory(rig, duration_s)):
+        with pytest.raises(TrajectoryError, match="must be a finite number of seconds"):
+            make()
+
+
+# --- trajectory CSVs --------------------------------------------------------------------------
+
+CSV_HEAD = "t_s,x_mm,y_mm,gamma_deg\n"
+
+
+@pytest.mark.parametrize("body,message", [
+    ("0,212,152,28\n0.1,nan,152,28\n", r"row 3, column x_mm: nan is not a finite number"),
+    ("0,212,152,28\n0.1,212,152,28\n0.2,212,inf,28\n", r"row 4, column y_mm: inf is not a finite number"),
+    ("0,212,152,28\n", r"only 1 data row"),
+    ("", r"no data rows"),
+    ("0,212,152,28\n1,212,152\n", r"row 3: 3 fields, the header has 4"),
+    ("0,212,152,28\n0,212,152,28\n", r"row 3, column t_s: t_s must increase"),
+])
+def test_csv_rows_are_checked_up_front(rig, tmp_path, body, message):
+    path = tmp_path / "t.csv"
+    path.write_text(CSV_HEAD + body)
+    with pytest.raises(TrajectoryError, match=f"t.csv: {message}"):
+        file_trajectory(rig, path)
+
+
+def test_csv_with_a_nan_far_into_the_file_is_refused_before_any_sample(rig, tmp_path):
+    # the crash used to come after 31 samples of a session: the whole file is read first now
+    rows = [f"{0.1 * i:.1f},212.5,152.5,28" for i in range(100)]
+    rows[60] = "6.0,212.5,nan,28"
+    path = tmp_path / "t.csv"
+    path.write_text(CSV_HEAD + "\n".join(rows) + "\n")
+    with pytest.raises(TrajectoryError, match=r"row 62, column y_mm"):
+        file_trajectory(rig, path)
+
+
+def test_csv_with_a_bom_and_crlf_is_read_like_a_plain_one(rig, tmp_path):
+    plain, bom = tmp_path / "plain.csv", tmp_path / "bom.csv"
+    text = CSV_HEAD + "0,212.5,152.5,28\n1,214,151,29\n2,212.5,152.5,28\n"
+    plain.write_text(text)
+    bom.write_bytes(b"\xef\xbb\xbf" + text.replace("\n", "\r\n").encode())
+    a, b = file_trajectory(rig, plain), file_trajectory(rig, bom)
+    np.testing.assert_array_equal(a.pose, b.pose)
+
+
+@pytest.mark.parametrize("content,message", [
+    (b"", "empty; expected a CSV with the header"),
+    (b"time,x,y,g\n0,1,2,3\n1,1,2,3\n", "row 1: header 'time,x,y,g', expected the columns"),
+    (b"t_s,x_mm,y_mm,gamma_deg\n0,1\xe9,2,3\n", r"not UTF-8 text: byte 0xe9 at byte offset 27 \(line 2\)"),
+])
+def test_csv_file_problems_name_the_file(rig, tmp_path, content, message):
+    path = tmp_path / "t.csv"
+    path.write_bytes(content)
+    with pytest.raises(TrajectoryError, match=f"t.csv: {message}"):
+        file_trajectory(rig, path)
+
+
+def test_csv_path_that_is_not_a_regular_file_is_refused_at_once(rig, tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for path, kind in ((fifo, "a FIFO"), (tmp_path, "a directory"), (Path("/dev/zero"), "a device")):
+        with pytest.raises(TrajectoryError, match=f"cannot read trajectory: {kind}, expected a regular file"):
+            file_trajectory(rig, path)
