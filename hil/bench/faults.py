@@ -237,9 +237,12 @@ def evaluate(fault: str, at_s: float, rate_hz: float, seconds: float, dev, stats
         checks["stall_gap_in_recording"] = {"observed_s": round(gap_s, 4), "expected_s": STALL_S,
                                             "pass": abs(gap_s - STALL_S) <= 2.0 / rate_hz}
     if fault == "dead-imu":
-        bit = 1 << DEAD_IMU
+        # a sample is stamped when it starts and reads its IMUs after that: one that started
+        # within a period before the fault may have read the IMU either side of it
+        bit, period_us, at_us = 1 << DEAD_IMU, 1e6 / rate_hz, at_s * 1e6
         wrong = sum(1 for r, i in zip(recorded, matched)
-                    if i is not None and bool(r["state"] & bit) == after[i])
+                    if i is not None and bool(r["state"] & bit) == after[i]
+                    and not at_us - period_us <= r["t_device_us"] < at_us)
         checks["dead_imu_valid_bit"] = {"observed_wrong": wrong, "expected": 0, "pass": wrong == 0}
 
     expected_error = LINK_LOST if fault == "disconnect" else None
