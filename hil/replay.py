@@ -360,7 +360,7 @@ def _frame_count(video) -> int | None:
 
 
 def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, video=None, calibration=None,
-                  platform_rate_dps=None, console=None) -> GroundTruth:
+                  platform_rate_dps=None, console=None, min_correlation: float | None = None) -> GroundTruth:
     """Optical ground truth from a video file or the recorded frames, on the device clock.
 
     The camera clock is mapped onto the device clock by cross-correlating the optical
@@ -371,7 +371,7 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from vision.pipeline import track
-    from vision.timesync import estimate_clock_offset
+    from vision.timesync import DEFAULT_MIN_CORRELATION, check_alignment, estimate_clock_offset
 
     if calibration is None:
         calibration = nominal_calibration(rig)
@@ -420,6 +420,9 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
         if best is None:
             raise ReplayError(f"{video or recorded.path}: camera and device streams could not be aligned in time "
                               "(too short an overlap, or the platform did not rotate)")
+        if video is not None:
+            # A separate video may be of another session; recorded frames are this one's by construction.
+            check_alignment(best[1], DEFAULT_MIN_CORRELATION if min_correlation is None else min_correlation, video)
         offset_s = best[0] + best[1].offset_s
         alignment.update(method="platform gyro vs optical rate cross-correlation", coarse_offset_s=best[0],
                          offset_s=offset_s, correlation=best[1].correlation)
@@ -575,9 +578,11 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
 
 
 def replay_session(path, *, video=None, config_path=None, truth: str = "auto", label: str | None = None,
-                   calibration_path=None, console=None, trust_metadata: bool = False) -> ReplayResult:
+                   calibration_path=None, console=None, trust_metadata: bool = False,
+                   min_alignment_correlation: float | None = None) -> ReplayResult:
     """Decode, estimate, find ground truth and evaluate one recording. `trust_metadata`: use the
-    recorded metadata even if it does not match its digests."""
+    recorded metadata even if it does not match its digests. `min_alignment_correlation`: a
+    --video whose clock alignment peaks lower is refused (default vision.timesync's)."""
     from hil import __version__
     from hil.estimation.config import EstimatorConfig
     from hil.evaluation.evaluated import EvaluatedSession
@@ -610,7 +615,8 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
 
             calibration = Calibration.load(calibration_path)
         gt = optical_truth(recorded, rig, samples, video=video if truth == "video" else None,
-                           calibration=calibration, platform_rate_dps=run.rate_dps[:, 3], console=console)
+                           calibration=calibration, platform_rate_dps=run.rate_dps[:, 3], console=console,
+                           min_correlation=min_alignment_correlation)
     else:
         if sim is None:
             raise ReplayError(f"{path}: no simulation truth recorded (a hardware session); give --video or record camera frames")

@@ -5,6 +5,13 @@ angular rate, which the platform gyro measures directly (device clock). Both are
 resampled on one uniform grid over their common span, normalised, and correlated
 over the allowed lags; the peak, refined by a parabola through its neighbours, is
 the offset. Convention: ``t_device = t_camera + offset_s``.
+
+The peak correlation is also the evidence that the video belongs to the session:
+``check_alignment`` refuses one below ``DEFAULT_MIN_CORRELATION``. Measured on the emulator's
+synthetic camera (15 fps videos of random-trajectory sessions, realistic effects), the right
+video peaks at 0.989-0.990 on 8 s sessions and at 0.88-0.975 on 4 s ones; a video of another
+session (another seed) peaked at -0.19 to 0.61 on 8 s sessions and up to 0.84 on 4 s ones.
+Short sessions have few independent stretches of motion, so chance peaks run higher there.
 """
 
 from __future__ import annotations
@@ -16,6 +23,9 @@ import numpy as np
 
 from hil.evaluation.delay import peak_offset
 from vision.errors import VisionError
+
+
+DEFAULT_MIN_CORRELATION = 0.9
 
 
 @dataclass(frozen=True)
@@ -102,3 +112,14 @@ def estimate_clock_offset(
     k = int(np.argmax(scores))
     frac = peak_offset(scores, k)
     return ClockOffset(float((lags[k] + frac) * grid_dt_s), float(scores[k]), float(grid_dt_s), int(idx.size))
+
+
+def check_alignment(offset: ClockOffset, min_correlation: float, source) -> None:
+    """Refuse an alignment whose peak correlation is below ``min_correlation``: the camera
+    most likely filmed another session (or the platform barely rotated)."""
+    if not offset.correlation >= min_correlation:
+        raise VisionError(
+            f"{source}: camera-IMU clock alignment correlation {offset.correlation:.3f} is below the threshold "
+            f"{min_correlation:g} (a video of another session?); give --min-alignment-correlation "
+            f"{max(-1.0, math.floor(offset.correlation * 100) / 100):g} to accept it"
+        )

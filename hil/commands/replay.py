@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from hil.commands import _args
 from hil.outputs import prepare_output_dir
 
 
@@ -15,6 +16,9 @@ def add_replay_arguments(p) -> None:
                    help="camera calibration (hil vision calibrate); default: the rig's nominal camera")
     p.add_argument("--truth", choices=("auto", "video", "frames", "simulation"), default="auto",
                    help="ground-truth source; auto = video if given, else recorded frames, else simulation truth")
+    p.add_argument("--min-alignment-correlation", type=_args.number("", -1.0, 1.0), default=None, metavar="R",
+                   help="refuse a --video whose camera-IMU clock alignment peaks below this correlation "
+                        "(default 0.9: a video of another session scores lower)")
     p.add_argument("--trust-metadata", action="store_true",
                    help="use the recorded rig, estimator and session metadata even if they do not match the "
                         "checksums recorded with them")
@@ -28,7 +32,8 @@ def run(args) -> int:
     console = Console(stderr=True)
     prepare_output_dir(args.out, "replay")
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
-                            calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata)
+                            calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata,
+                            min_alignment_correlation=args.min_alignment_correlation)
     paths = write_replay_outputs(result, args.out)
     s = result.session
     origin = s.metrics["source"]["configuration"]["origin"]

@@ -25,7 +25,8 @@ def run(args) -> int:
     for path, video in zip(args.sessions, videos):
         result = replay_session(path, video=video, config_path=args.config, truth=args.truth,
                                 calibration_path=args.calibration, console=console,
-                                trust_metadata=args.trust_metadata)
+                                trust_metadata=args.trust_metadata,
+                                min_alignment_correlation=args.min_alignment_correlation)
         evaluated.append(result.session)
     paths = write_report(evaluated, args.out)
     print_headline(console, evaluated)

@@ -1,14 +1,20 @@
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hil.emulator.device import EmulatorConfig
+from hil.replay import decode_samples, read_recording, simulation_truth
+from hil.rig import loads_rig
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import trajectory_from_spec
+from vision.synthetic import SyntheticCamera, render_video
 
 SESSION_S = 8.0
 RATE_HZ = 57.85  # the paper's experiment (Table 2, row 4)
+CAMERA_LAG_S = 0.25  # the camera clock of a session video runs this far behind the device clock
+VIDEO_START_S = 0.5  # and the video starts this long after the first sample
 
 
 def record_emulated_session(out, duration_s=SESSION_S, seed=1, camera=None, speed=4.0):
@@ -24,3 +30,32 @@ def record_emulated_session(out, duration_s=SESSION_S, seed=1, camera=None, spee
 @pytest.fixture(scope="session")
 def emulated_session(tmp_path_factory):
     return record_emulated_session(tmp_path_factory.mktemp("session") / "session.mcap")
+
+
+def render_session_video(session, path, fps=15.0):
+    """A synthetic-camera video of a recorded session on its own clock (CAMERA_LAG_S behind)."""
+    rec = read_recording(session, with_frames=False)
+    rig = loads_rig(rec.metadata["rig"]["toml"])
+    truth = simulation_truth(decode_samples(rec.rx_bytes), rec)
+    t_dev = truth.t_us * 1e-6
+
+    def pose_at_device_time(t):
+        t = np.asarray(t, dtype=float)
+        return np.stack([np.interp(t, t_dev, truth.pose[:, k]) for k in range(3)], axis=-1)
+
+    times_dev = np.arange(t_dev[0] + VIDEO_START_S, t_dev[-1], 1 / fps)  # 15 fps keeps the tests short
+    # frame times in the sidecar are camera-clock times
+    render_video(SyntheticCamera(rig, seed=3), path, times_dev - CAMERA_LAG_S,
+                 lambda t_cam: pose_at_device_time(np.asarray(t_cam) + CAMERA_LAG_S))
+    return path
+
+
+@pytest.fixture(scope="session")
+def video(emulated_session, tmp_path_factory):
+    return render_session_video(emulated_session, tmp_path_factory.mktemp("video") / "session.mp4")
+
+
+@pytest.fixture(scope="session")
+def other_session(tmp_path_factory):
+    """Another emulated session (another seed, so another random trajectory)."""
+    return record_emulated_session(tmp_path_factory.mktemp("other") / "other.mcap", seed=2, speed=8.0)

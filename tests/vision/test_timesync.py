@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from vision.errors import VisionError
-from vision.timesync import estimate_clock_offset, optical_rate_dps
+from vision.timesync import DEFAULT_MIN_CORRELATION, check_alignment, estimate_clock_offset, optical_rate_dps
 
 
 def platform_angle_deg(t):
@@ -43,3 +43,21 @@ def test_streams_that_do_not_overlap_are_refused():
     t = np.arange(0, 2, 1 / 60.0)
     with pytest.raises(VisionError, match="overlap"):
         estimate_clock_offset(t, platform_angle_deg(t), t + 10, platform_rate_dps(t), max_offset_s=0.5)
+
+
+def test_a_gyro_of_another_motion_is_refused_by_the_correlation_threshold():
+    rng = np.random.default_rng(6)
+    t_cam = np.arange(0, 14, 1 / 60.0)
+    gamma = platform_angle_deg(t_cam) + rng.normal(0, 0.02, t_cam.size)
+    t_dev = np.arange(0.3, 14.5, 1 / 57.85)
+    own = estimate_clock_offset(t_cam, gamma, t_dev, platform_rate_dps(t_dev) + rng.normal(0, 0.3, t_dev.size))
+    check_alignment(own, DEFAULT_MIN_CORRELATION, "own.mp4")
+    # another session: the same kind of motion at other frequencies and phases
+    other_rate = 9 * 2 * np.pi * 0.47 * np.cos(2 * np.pi * 0.47 * t_dev + 2.1) + 4 * 2 * np.pi * 0.71 * np.cos(
+        2 * np.pi * 0.71 * t_dev)
+    other = estimate_clock_offset(t_cam, gamma, t_dev, other_rate + rng.normal(0, 0.3, t_dev.size))
+    assert other.correlation < DEFAULT_MIN_CORRELATION
+    with pytest.raises(VisionError, match=rf"^other\.mp4: camera-IMU clock alignment correlation {other.correlation:.3f} "
+                                          r"is below the threshold 0\.9 .*--min-alignment-correlation"):
+        check_alignment(other, DEFAULT_MIN_CORRELATION, "other.mp4")
+    check_alignment(other, other.correlation, "other.mp4")  # the override at the figure accepts it
