@@ -39,7 +39,7 @@ import traceback
 from pathlib import Path
 
 from hil.bench import fault_model as fm
-from hil.commands._args import number
+from hil.commands._args import number, seed as seed_number
 from hil.emulator.device import EmulatedDevice, EmulatorConfig
 from hil.emulator.faults import FaultConfig
 from hil.errors import HilError
@@ -331,7 +331,7 @@ def register(subparsers) -> None:
                    help="emulator device clock vs wall clock (default 3)")
     p.add_argument("--vboard-speed", type=number("", 0.01, 10.0), default=0.25,
                    help="virtual board device clock vs wall clock (default 0.25: simavr keeps up on a shared core)")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=seed_number, default=1)
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
     p.set_defaults(func=main)
 

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.commands._args import number
+from hil.commands._args import number, seed as seed_number
 from hil.emulator.device import EmulatedDevice, EmulatorConfig
 from hil.errors import HilError
 from hil.session import SessionConfig, SessionRunner
@@ -207,7 +207,7 @@ def register(subparsers) -> None:
     p.add_argument("--every", type=number("seconds", 0.5, 600.0), default=5.0,
                    help="wall seconds between samples of RSS, file size and counters (default 5)")
     p.add_argument("--keep", metavar="DIR", help="record into DIR and keep the recording (default: a temporary folder)")
-    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--seed", type=seed_number, default=1)
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
     p.set_defaults(func=main)
 
