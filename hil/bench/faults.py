@@ -342,6 +342,9 @@ def main(args) -> int:
 
     from hil.rig import resolve_rig
 
+    if args.fault_at >= args.seconds:
+        raise HilError(f"--fault-at {args.fault_at:g} s: must come before the end of the --seconds "
+                       f"{args.seconds:g} s session (the stream starts near device time 0)")
     rig = resolve_rig(args.rig)
     if "vboard" in args.targets:
         from hil.virtual_board import DEFAULT_FIRMWARE, VirtualBoardError, load_library
