@@ -29,7 +29,8 @@ from hil.textfile import TextFileError, read_text
 
 GRID_S = 0.005
 # Trajectories are kept in memory on the GRID_S grid: 4 h is ~3M poses (hil run --duration's limit).
-MAX_DURATION_S = 4 * 3600.0
+# Below two grid steps a trajectory has no time to leave the centre.
+MIN_DURATION_S, MAX_DURATION_S = 2 * GRID_S, 4 * 3600.0
 
 
 class TrajectoryError(HilError):
@@ -83,7 +84,8 @@ def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_
     lo, hi = _workspace(rig)
     where = source or kind
     tol = np.array([1e-6, 1e-6, 1e-9])
-    outside = np.flatnonzero(np.any((pose < lo - tol) | (pose > hi + tol), axis=1))
+    # NaN compares false with every limit: test it on its own
+    outside = np.flatnonzero(np.any(~np.isfinite(pose) | (pose < lo - tol) | (pose > hi + tol), axis=1))
     if outside.size:
         i = int(outside[0])
         raise TrajectoryError(
@@ -132,9 +134,9 @@ def _time_grid(duration_s: float) -> np.ndarray:
 
 
 def _check_duration(duration_s: float) -> None:
-    if not (math.isfinite(duration_s) and 0.0 < duration_s <= MAX_DURATION_S):
+    if not (math.isfinite(duration_s) and MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
         raise TrajectoryError(f"trajectory duration {duration_s!r} s: must be a finite number of seconds "
-                              f"in (0, {MAX_DURATION_S:g}]")
+                              f"in [{MIN_DURATION_S:g}, {MAX_DURATION_S:g}]")
 
 
 def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:

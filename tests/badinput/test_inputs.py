@@ -74,7 +74,7 @@ def _arg(prog: str, option: str, rule: str, value: str) -> str:
     return f"hil {prog}: error: argument {option}: must be {rule}, got {value!r}"
 
 
-SECONDS_TRAJ = "a finite number of seconds in (0, 14400]"
+SECONDS_TRAJ = "a finite number of seconds in [0.01, 14400]"
 FAULT_TIME = "a finite number of seconds in [0, 86400]"
 
 CASES: list[Case] = [

@@ -100,7 +100,7 @@ def test_random_trajectory_passes_its_own_check_for_every_duration(rig, duration
     _assert_feasible(rig, random_trajectory(rig, duration_s, seed), duration_s)
 
 
-@pytest.mark.parametrize("duration_s", [0.001, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 600.0])
+@pytest.mark.parametrize("duration_s", [0.01, 0.1, 0.25, 0.5, 1.0, 1.5, 2.0, 3.0, 600.0])
 @pytest.mark.parametrize("seed", range(8))
 def test_random_trajectory_sweep_over_short_durations_and_seeds(rig, duration_s, seed):
     # 1 s of the paper rig was refused before ("a leg must move at 31.0 mm/s"): the blend from
@@ -108,7 +108,7 @@ def test_random_trajectory_sweep_over_short_durations_and_seeds(rig, duration_s,
     _assert_feasible(rig, random_trajectory(rig, duration_s, seed), duration_s)
 
 
-@pytest.mark.parametrize("duration_s", [0.001, 0.1, 0.5, 1.0, 5.0, 600.0])
+@pytest.mark.parametrize("duration_s", [0.01, 0.1, 0.5, 1.0, 5.0, 600.0])
 def test_sine_trajectory_passes_its_own_check_for_every_duration(rig, duration_s):
     _assert_feasible(rig, sine_trajectory(rig, duration_s), duration_s)
 
@@ -120,7 +120,7 @@ def test_long_random_trajectory_is_unchanged_by_the_short_duration_fix(rig):
     assert np.ptp(traj.pose[:, 0]) > 0.4 * 2 * half
 
 
-@pytest.mark.parametrize("duration_s", [0.0, -1.0, math.nan, math.inf, MAX_DURATION_S * 2])
+@pytest.mark.parametrize("duration_s", [0.0, -1.0, 1e-300, math.nan, math.inf, MAX_DURATION_S * 2])
 def test_generators_refuse_durations_that_are_not_finite_positive(rig, duration_s):
     for make in (lambda: random_trajectory(rig, duration_s), lambda: sine_trajectory(rig, duration_s)):
         with pytest.raises(TrajectoryError, match="must be a finite number of seconds"):
