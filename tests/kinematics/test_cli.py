@@ -39,18 +39,26 @@ def test_fk_nr_not_converged_is_reported_with_exit_code_1(capsys):
     "argv,message",
     [
         (["fk", "--lengths", "100", "200", "200"], "outside its actuator range"),
-        (["fk", "--lengths", "nan", "200", "200"], "not a finite number"),
         (["fk", "--lengths", "10", "10", "10", "--ignore-limits"], "no real assembly mode"),
         (["fk", "--lengths", "200", "200", "200", "--method", "nr"], "needs --guess"),
         (["fk", "--lengths", "10", "10", "10", "--ignore-limits", "--method", "nr", "--guess", "200", "150", "30"],
          "no real assembly mode"),
         (["ik", "--pose", "0", "0", "0"], "outside the actuator range"),
-        (["ik", "--pose", "200", "inf", "0"], "not a finite number"),
     ],
 )
 def test_bad_input_is_a_one_line_error(capsys, argv, message):
     code, out, err = run(capsys, "kin", argv[0], "--rig", "planar_3rpr_paper", *argv[1:])
     assert code == 2 and out is None and message in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("argv", [["fk", "--lengths", "nan", "200", "200"], ["ik", "--pose", "200", "inf", "0"]])
+def test_non_finite_numbers_are_refused_by_the_argument_parser(capsys, argv):
+    # argparse's own error: the usage, then one line naming the option, exit 2
+    with pytest.raises(SystemExit) as info:
+        main(["kin", argv[0], "--rig", "planar_3rpr_paper", *argv[1:]])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and "Traceback" not in err
+    assert err.splitlines()[-1].startswith(f"hil kin {argv[0]}: error: argument {argv[1]}: must be a finite number")
 
 
 def test_bad_rig_file_is_reported_with_key(capsys, tmp_path):
