@@ -626,13 +626,14 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     if missing:
         notes.append(f"{missing} of {samples.t_us.size} samples have no ground truth nearby (excluded from statistics)")
 
-    sampling = session_sampling(samples)
+    session_conf = _json_meta(recorded, "session", "configuration") or {}
+    period = session_conf.get("period_us") if isinstance(session_conf, dict) else None
+    sampling = session_sampling(samples, period if isinstance(period, (int, float)) and period > 0 else None)
     period_s = (sampling.mean_period_us or 1e4) * 1e-6
     live = compare_live(recorded, live_config, run, config, rig, samples)
     if live is not None:
         notes.append(f"live estimates ({live['filter']} filter): {live['compared']} compared, "
                      f"max |replayed − live| = {live['max_abs_diff']:.3g}")
-    session_conf = _json_meta(recorded, "session", "configuration") or {}
     work_mode = session_conf.get("work_mode") if isinstance(session_conf, dict) else None
     source = {
         "session": str(path),
@@ -663,12 +664,13 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     return ReplayResult(session, samples, gt, run, config, _log_times(recorded, samples), live, notes)
 
 
-def session_sampling(samples: DecodedSamples):
-    """Table 2 statistics of the decoded samples: rate, lost samples, CRC errors."""
+def session_sampling(samples: DecodedSamples, period_us=None):
+    """Table 2 statistics of the decoded samples: rate, lost samples, CRC errors.
+    `period_us`: the session's configured sample period, when the recording says."""
     from hil.evaluation.sampling import lost_samples_before, sampling_stats
 
     all_seq, is_sample, is_truth = _frame_sequence(samples)
-    lost_before = lost_samples_before(all_seq, is_sample, is_truth, samples.t_us)
+    lost_before = lost_samples_before(all_seq, is_sample, is_truth, samples.t_us, period_us)
     return sampling_stats(samples.t_us, lost_before, crc_errors=samples.counters.crc)
 
 

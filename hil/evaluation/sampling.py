@@ -37,7 +37,7 @@ def unwrap_seq(seq, modulus: int = SEQ_MODULUS) -> np.ndarray:
     return np.concatenate([[seq[0]], seq[0] + np.cumsum(steps)])
 
 
-def lost_samples_before(frame_seq, is_sample, is_truth=None, sample_t_us=None) -> np.ndarray:
+def lost_samples_before(frame_seq, is_sample, is_truth=None, sample_t_us=None, period_us=None) -> np.ndarray:
     """How many sample frames (SAMPLE or SAMPLE_POTS) were lost just before each received sample.
 
     `frame_seq`: sequence numbers of every accepted device frame in wire order (the device
@@ -50,7 +50,9 @@ def lost_samples_before(frame_seq, is_sample, is_truth=None, sample_t_us=None) -
     (an odd frame left over is another kind). With `sample_t_us` (the received samples'
     device times) the count between two samples is also capped by their time gap in
     median sample periods, which tells a lost ACK or STATUS from a lost sample when
-    there is no truth frame to pair with. Returns an int64 array, one per sample.
+    there is no truth frame to pair with. `period_us`: the configured sample period, used
+    instead of the median when known (a session that lost every other sample has a median
+    of two periods, and would cap every gap to nothing). Returns an int64 array, one per sample.
     """
     seq_u = unwrap_seq(frame_seq)
     is_sample = np.asarray(is_sample, dtype=bool).ravel()
@@ -76,7 +78,7 @@ def lost_samples_before(frame_seq, is_sample, is_truth=None, sample_t_us=None) -
     if sample_t_us is not None and sample_pos.size > 2:
         t = np.asarray(sample_t_us, dtype=np.int64).ravel()
         dt = np.diff(t).astype(float)
-        period = float(np.median(dt))
+        period = float(np.median(dt)) if period_us is None else float(period_us)
         if period > 0:
             by_time = np.maximum(np.rint(dt / period) - 1, 0).astype(np.int64)
             lost[1:] = np.minimum(lost[1:], by_time)

@@ -80,3 +80,20 @@ def test_sample_times_tell_a_lost_ack_from_a_lost_sample():
     by_seq = lost_samples_before(seq, is_sample)
     assert by_seq.tolist() == [0, 0, 1, 1]  # sequence numbers alone cannot tell the ACK
     assert lost_samples_before(seq, is_sample, sample_t_us=t).tolist() == [0, 0, 0, 1]
+
+
+def test_every_other_sample_lost_is_counted_with_the_configured_period():
+    # An emulator stream, SAMPLE then SIM_TRUTH, 10 ms apart; every other pair's SAMPLE lost.
+    n = 200
+    seq = np.arange(2 * n)
+    is_sample = seq % 2 == 0
+    t_all = (seq // 2) * 10_000
+    keep = ~(is_sample & ((seq // 2) % 2 == 1))
+    frame_seq, kinds, truth = seq[keep], is_sample[keep], ~is_sample[keep]
+    t_samples = t_all[keep][kinds[: keep.sum()]]
+    lost = lost_samples_before(frame_seq, kinds, truth, t_samples, period_us=10_000)
+    assert int(lost.sum()) == n // 2 - 1  # every lost one between two received ones
+    stats = sampling_stats(t_samples, lost)
+    assert stats.lost == n // 2 - 1 and stats.mean_period_us == pytest.approx(10_000)
+    # the median gap alone (two periods) cannot tell this stream from one at half the rate
+    assert int(lost_samples_before(frame_seq, kinds, truth, t_samples).sum()) == 0
