@@ -26,6 +26,7 @@ from scipy.optimize import least_squares
 
 from vision.camera import apply_homography, undistort_points
 from vision.errors import CalibrationError
+from vision.textfile import read_text
 
 FORMAT = "hil-vision-calibration/1"
 
@@ -197,10 +198,10 @@ class Calibration:
     def load(cls, path) -> "Calibration":
         path = Path(path)
         try:
-            doc = json.loads(path.read_text())
-        except OSError as exc:
-            raise CalibrationError(f"{path}: cannot read: {exc.strerror or exc}") from None
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            doc = json.loads(read_text(path, CalibrationError))
+        except RecursionError:
+            raise CalibrationError(f"{path}: not a JSON calibration file (nested too deeply)") from None
+        except json.JSONDecodeError as exc:
             raise CalibrationError(f"{path}: not a JSON calibration file ({exc})") from None
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
             raise CalibrationError(f"{path}: key 'format' must be {FORMAT!r}")

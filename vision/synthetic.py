@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from vision.camera import CameraModel
+from vision.textfile import read_text
 from vision.coverage import coverage_block, disc_image_ellipse, ellipse_bounds
 from vision.geometry import RigGeometry
 
@@ -632,7 +633,7 @@ def load_truth(path) -> dict:
     from vision.errors import VisionError
 
     try:
-        doc = json.loads(Path(path).read_text())
+        doc = json.loads(read_text(path, VisionError))
         if doc.get("format") != "hil-vision-truth/1":
             raise VisionError(f"{path}: key 'format' must be 'hil-vision-truth/1'")
         frames = doc["frames"]
@@ -646,8 +647,10 @@ def load_truth(path) -> dict:
         out["projected_px"] = np.asarray(frames["projected_px"], dtype=float)
     except OSError as exc:
         raise VisionError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError, AttributeError) as exc:
+    except (json.JSONDecodeError, AttributeError) as exc:
         raise VisionError(f"{path}: not a truth JSON file ({exc})") from None
+    except RecursionError:
+        raise VisionError(f"{path}: not a truth JSON file (nested too deeply)") from None
     except KeyError as exc:
         raise VisionError(f"{path}: missing key {exc.args[0]!r}") from None
     return out

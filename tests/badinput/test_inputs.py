@@ -57,6 +57,7 @@ RIG_LATIN1 = b"# rig\n[rig]\nname = \"r\xe9f\"\n"
 TRAJ_LATIN1 = b"t_s,x_mm,y_mm,gamma_deg\n0,212,152,28\n1,21\xff2,152,28\n"
 CONFIG_LATIN1 = b"[orientation]\n# 0.2 g at 0\xb0\naccel_min_g = 0.2\n"
 POINTS_LATIN1 = b"u_px,v_px,x_mm,y_mm\n1,2,3,\xff\n"
+CALIBRATION_LATIN1 = b'{"format": "hil-calibration/1",\n "note": "\xb5m"}\n'
 
 
 def _replace_last(text: str, old: str, new: str) -> str:
@@ -281,6 +282,16 @@ CASES: list[Case] = [
          setup=_write("p.csv", "u_px,v_px,x_mm,y_mm\n1,2,3,nan\n")),
     Case("points-fifo", ["vision", "calibrate", "--points", "{tmp}/fifo", "--out", "{tmp}/cal.json"],
          "hil: error: {tmp}/fifo: cannot read points file: a FIFO, expected a regular file", setup=_fifo),
+    *[Case(f"calibration-{name}", ["vision", "track", "{tmp}/v.mp4", "--rig", "planar_3rpr_paper",
+                                   "--calibration", path, "--out", "{tmp}/poses.csv"], f"hil: error: {message}", setup=setup)
+      for name, path, message, setup in [
+          ("dev-zero", "/dev/zero", "/dev/zero: cannot read: a device, expected a regular file", None),
+          ("fifo", "{tmp}/fifo", "{tmp}/fifo: cannot read: a FIFO, expected a regular file", _fifo),
+          ("not-utf8", "{tmp}/cal.json", "{tmp}/cal.json: not UTF-8 text: " + _bad_byte(CALIBRATION_LATIN1),
+           _write("cal.json", CALIBRATION_LATIN1)),
+          ("deep", "{tmp}/cal.json", "{tmp}/cal.json: not a JSON calibration file (nested too deeply)",
+           _write("cal.json", "[" * 100_000 + "]" * 100_000)),
+      ]],
     Case("vision-mm-per-px-nan", ["vision", "calibrate", "--mm-per-px", "nan", "--origin-px", "0", "0",
                                   "--out", "{tmp}/cal.json"],
          _arg("vision calibrate", "--mm-per-px", "a finite number of mm in (0, 1000]", "nan")),
