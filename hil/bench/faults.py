@@ -43,8 +43,10 @@ from hil.commands._args import number, seed as seed_number
 from hil.emulator.device import EmulatedDevice, EmulatorConfig
 from hil.emulator.faults import FaultConfig
 from hil.errors import HilError
+from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import sine_trajectory
+from hil.virtual_board import DEFAULT_FIRMWARE, VirtualBoardError, load_library, virtual_board_factory
 
 FAULTS = ("tx-drop", "tx-corrupt", "rx-drop", "rx-corrupt", "stall", "reboot", "disconnect", "dead-imu")
 TARGETS = ("emulator", "vboard")
@@ -92,10 +94,7 @@ class _DeadImuAt:
 
 def _factory(target: str, fault: str, at_s: float, endpoints: list):
     """A SessionConfig.device_factory that taps both fault channels of the endpoint it builds."""
-    if target == "vboard":
-        from hil.virtual_board import virtual_board_factory
-
-        make_board = virtual_board_factory()
+    make_board = virtual_board_factory() if target == "vboard" else None
 
     def factory(rig, config):
         if target == "emulator":
@@ -167,12 +166,12 @@ def _session(rig, target: str, fault: str, rate_hz: float, *, seconds: float, at
     wall_s = time.perf_counter() - start
     if not endpoints:
         return {"supported": True, "clean": False, "error": error, "bug": bug, "wall_s": wall_s}
-    result = evaluate(fault, at_s, rate_hz, seconds, endpoints[0], stats, out, error, bug)
+    result = evaluate(fault, at_s, rate_hz, endpoints[0], stats, out, error, bug)
     out.unlink(missing_ok=True)
     return {"supported": True, "wall_s": round(wall_s, 2), **result}
 
 
-def evaluate(fault: str, at_s: float, rate_hz: float, seconds: float, dev, stats, out: Path, error: str | None,
+def evaluate(fault: str, at_s: float, rate_hz: float, dev, stats, out: Path, error: str | None,
              bug: str | None) -> dict:
     """Everything the case reports, from the session's counters, the recording and the tap."""
     part = out.with_name(out.name + ".part")
@@ -340,15 +339,11 @@ def main(args) -> int:
     from rich.console import Console
     from rich.progress import Progress
 
-    from hil.rig import resolve_rig
-
     if args.fault_at >= args.seconds:
         raise HilError(f"--fault-at {args.fault_at:g} s: must come before the end of the --seconds "
                        f"{args.seconds:g} s session (the stream starts near device time 0)")
     rig = resolve_rig(args.rig)
     if "vboard" in args.targets:
-        from hil.virtual_board import DEFAULT_FIRMWARE, VirtualBoardError, load_library
-
         if not DEFAULT_FIRMWARE.exists():
             raise VirtualBoardError(f"{DEFAULT_FIRMWARE}: firmware not built; run `make build` or pass --targets emulator")
         load_library()

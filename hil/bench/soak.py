@@ -31,6 +31,7 @@ import numpy as np
 from hil.commands._args import number, seed as seed_number
 from hil.emulator.device import EmulatedDevice, EmulatorConfig
 from hil.errors import HilError
+from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import sine_trajectory
 
@@ -90,6 +91,12 @@ class _Sampler:
                 continue
         return 0
 
+    def _backlog(self) -> int:
+        """Frames the device client has decoded that the session loop has not handled yet: a host
+        that falls behind the device shows here (and in RSS) before anything is lost."""
+        client = self.runner.client
+        return client.frames.qsize() if client is not None else 0
+
     def _device_s(self) -> float:
         st = self.runner.stats
         return st.device_elapsed_s if st.first_t_us is not None else 0.0
@@ -97,7 +104,8 @@ class _Sampler:
     def sample(self, final: bool = False) -> dict:
         st = self.runner.stats
         row = {"final": final, "wall_s": round(time.monotonic() - self.wall0, 3), "device_s": round(self._device_s(), 3),
-               "samples": st.samples, "rss_bytes": rss_bytes(), "file_bytes": self._file_size(), **_loss(self.runner)}
+               "samples": st.samples, "rss_bytes": rss_bytes(), "file_bytes": self._file_size(),
+               "backlog_frames": self._backlog(), **_loss(self.runner)}
         self.rows.append(row)
         return row
 
@@ -114,7 +122,7 @@ class _Sampler:
             self.progress.update(self.task, completed=self._device_s() / 60.0,
                                  rate=f"{st.achieved_rate_hz:7.1f} Hz", host=f"{st.samples / wall:7.0f} samples/s",
                                  loss=f"lost {loss['frames_lost']} dec {loss['decode_errors']} "
-                                      f"skip {loss['tx_frames_skipped']}")
+                                      f"skip {loss['tx_frames_skipped']} backlog {self._backlog()}")
 
 
 def analyse(rows: list[dict], total_device_s: float) -> dict:
@@ -141,6 +149,7 @@ def analyse(rows: list[dict], total_device_s: float) -> dict:
     return {"warmup_device_s": warmup_s, "rss_first_after_warmup_bytes": first["rss_bytes"],
             "rss_last_bytes": last["rss_bytes"], "rss_growth_pct": growth_pct,
             "rss_max_bytes": max(r["rss_bytes"] for r in rows), "rss_flat": abs(growth_pct) <= RSS_TARGET_PCT,
+            "backlog_max_frames": max(r.get("backlog_frames", 0) for r in rows),
             "file_bytes_per_device_s": float(slope), "file_growth_r2": r2, "file_max_deviation_bytes": max_dev,
             "rows_after_warmup": len(after)}
 
@@ -215,8 +224,6 @@ def register(subparsers) -> None:
 def main(args) -> int:
     from rich.console import Console
     from rich.table import Table
-
-    from hil.rig import resolve_rig
 
     rig = resolve_rig(args.rig)
     rss_bytes()  # refuse at once where there is no procfs
