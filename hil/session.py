@@ -441,6 +441,7 @@ class SessionRunner:
         try:
             info = self.client.open()
         except DeviceError as exc:
+            self._check_signal()  # a signal during the handshake is what the user asked about
             self.stats.error = str(exc)
             raise
         self._record_info(info)

@@ -181,8 +181,9 @@ def test_hil_recover_restores_a_killed_sessions_file(tmp_path):
     assert sum(isinstance(f.msg, m.Sample) for f in frames) >= len(samples)
 
 
-@pytest.mark.parametrize("sig, name", [(signal.SIGTERM, "SIGTERM"), (signal.SIGINT, "Ctrl-C")])
-def test_sigterm_and_ctrl_c_finish_and_rename_the_recording(tmp_path, sig, name):
+@pytest.mark.parametrize("sig, name", [(signal.SIGTERM, "SIGTERM"), (signal.SIGINT, "Ctrl-C"),
+                                       (signal.SIGHUP, "SIGHUP")])
+def test_sigterm_sighup_and_ctrl_c_finish_and_rename_the_recording(tmp_path, sig, name):
     out = tmp_path / "term.mcap"
     proc = _hil(*_run_args(out))
     _wait_for(Path(str(out) + ".part"), min_bytes=100_000)
