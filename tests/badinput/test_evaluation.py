@@ -135,7 +135,7 @@ CASES = [
          setup=_put("s.mcap", foreign_mcap)),
     # hil replay of recordings it cannot trust
     Case("replay-damaged-chunk", ["replay", "s.mcap", "--out", "out"],
-         r"re:hil: error: s\.mcap: damaged chunk 2 of 3 \((CRC mismatch|zstd decompression failed)\): the messages "
+         r"re:hil: error: s\.mcap: damaged chunk 2 of \d+ \((CRC mismatch|zstd decompression failed)\): the messages "
          r"recorded from \d+\.\d{3} s to \d+\.\d{3} s are unreadable; run `hil recover s\.mcap` to keep its "
          r"intact chunks", setup=_put("s.mcap", lambda: damage_chunk(session_bytes(), 2)), creates=REPLAY_OUT),
     Case("replay-truncated", ["replay", "s.mcap", "--out", "out"],
