@@ -178,7 +178,8 @@ class SessionStats:
             ("setpoints sent", f"{self.setpoints}"),
             ("camera frames", f"{self.camera_frames}"),
             ("live estimates", f"{self.estimates}"),
-            ("device counters", ", ".join(f"{k}={v}" for k, v in self.device_status.items()) or "-"),
+            ("device counters" + (" (since its last boot)" if self.reboots else ""),
+             ", ".join(f"{k}={v}" for k, v in self.device_status.items()) or "-"),
         ]
 
 
@@ -314,7 +315,9 @@ class SessionRunner:
 
         factory = cfg.device_factory or _default_device_factory
         self.endpoint = factory(cfg.rig, cfg.emulator or EmulatorConfig())
-        self.link = PtyLink(self.endpoint, speed=cfg.emulator_speed).start()
+        # started just before the handshake: the emulator's clock (and its fault times) starts
+        # there, not while the estimators load
+        self.link = PtyLink(self.endpoint, speed=cfg.emulator_speed)
         return self.link.path
 
     def _setup_estimators(self) -> None:
@@ -438,6 +441,8 @@ class SessionRunner:
         self._check_signal()
         self._setup_camera()
         self._check_signal()
+        if self.link is not None and not self.link.started:
+            self.link.start()
         try:
             info = self.client.open()
         except DeviceError as exc:

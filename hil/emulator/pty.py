@@ -123,6 +123,10 @@ class PtyLink:
         self.link_path = path
 
     @property
+    def started(self) -> bool:
+        return self._thread is not None
+
+    @property
     def name(self) -> str:
         return str(self.link_path) if self.link_path else self.path
 

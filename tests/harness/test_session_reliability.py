@@ -292,3 +292,28 @@ def test_a_signal_during_start_up_is_one_line_and_the_recording_is_kept(tmp_path
     with open(out, "rb") as fh:  # a finished recording: its summary section is there
         assert make_reader(fh).get_summary() is not None
     read_topics(out)
+
+
+def test_a_disk_that_fills_up_keeps_the_part_file_and_says_how_to_recover_it(rig, tmp_path, monkeypatch,
+                                                                             thread_exceptions):
+    import hil.recording
+
+    real_write = hil.recording._FlushingFile.write
+    capacity = 400_000  # bytes the disk takes: a few flushed chunks of streaming
+
+    def write(self, data):
+        if self.tell() + len(data) > capacity:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(self, data)
+
+    monkeypatch.setattr(hil.recording._FlushingFile, "write", write)
+    out = tmp_path / "full.mcap"
+    runner, devices = _runner(rig, out, 60.0)
+    with pytest.raises(SessionError) as info:
+        runner.run()
+    message = str(info.value)
+    part = Path(f"{out}.part")
+    assert "\n" not in message and "No space left on device" in message and f"hil recover {part}" in message
+    assert part.exists() and not out.exists() and 0 < part.stat().st_size <= capacity
+    assert not devices[0].streaming and runner.stats.samples < 60 * 200
+    assert thread_exceptions == []
