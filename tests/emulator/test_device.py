@@ -138,6 +138,24 @@ def test_dead_imu_stall_and_reboot_faults(rig):
     assert host.of(m.Info, host.run(2_600_000))[0].boot_id == dev.boot_id
 
 
+def test_muted_samples_fault_keeps_answering_commands(rig):
+    dev = EmulatedDevice(rig, EmulatorConfig(faults=FaultConfig(mute_samples_at_s=0.5), jitter_us=0.0))
+    host = Host(dev)
+    host.send(m.Configure(period_us=10_000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Start())
+    host.run(1_000_000)
+    samples = host.of(m.Sample)
+    # 0.01, 0.02, ... 0.49 s: the samples before the fault, then none, SIM_TRUTH included
+    assert [s.t_us for s in samples] == list(range(10_000, 500_000, 10_000))
+    assert [t.t_us for t in host.of(m.SimTruth)] == [s.t_us for s in samples]
+    host.send(m.Ping(host_time_us=7), ack=False)
+    host.send(m.GetStatus(), ack=False)
+    later = host.run(1_500_000)
+    assert host.of(m.Pong, later)[0].host_time_us == 7
+    assert host.of(m.Status, later)[0].samples_sent == len(samples)  # it counts what it sent
+    assert not any(is_sample(f.msg) for f in later) and dev.streaming
+
+
 def test_disconnect_fault_ends_the_link(rig):
     dev = EmulatedDevice(rig, EmulatorConfig(faults=FaultConfig(disconnect_at_s=0.25), jitter_us=0.0))
     host = Host(dev)
