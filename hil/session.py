@@ -33,6 +33,7 @@ from hil.device import DeviceClient, DeviceDisconnected, DeviceError, ReceivedFr
 from hil.errors import HilError
 from hil.recording import Recorder, RecordingError, finite_or_none
 from hil.rig import Rig, accel_raw_to_mps2, gyro_raw_to_dps, pot_to_length_mm
+from hil.session_display import LiveDisplay, summary_table  # noqa: F401 - summary_table is hil run's
 from hil.trajectory import Trajectory
 
 SETPOINT_PERIOD_US = 20_000  # 50 Hz setpoints, as a host-side pose controller would send
@@ -519,7 +520,7 @@ class SessionRunner:
     def _stream(self) -> None:
         cfg = self.config
         duration_us = int(cfg.trajectory.duration_s * 1e6)
-        live = _LiveDisplay(self) if self.progress else None
+        live = LiveDisplay(self) if self.progress else None
         try:
             if live:
                 live.start()
@@ -738,62 +739,6 @@ class SessionRunner:
 
 # the camera feed's old name, which tests of the render workers use
 _SyntheticCameraFeed = SyntheticCameraFeed
-
-
-class _LiveDisplay:
-    """rich live panel: elapsed device time, samples, achieved rate, loss and CRC counters."""
-
-    def __init__(self, runner: SessionRunner):
-        from rich.console import Console
-        from rich.live import Live
-
-        self.runner = runner
-        self._console = Console(stderr=True)
-        self._live = Live(self._render(), console=self._console, refresh_per_second=8, transient=False)
-        self._last = 0.0
-
-    def _render(self):
-        from rich.progress_bar import ProgressBar
-        from rich.table import Table
-
-        r = self.runner
-        st = r.stats
-        dec = r.client.counters.decoder if r.client else {}
-        link = r.client.counters if r.client else None
-        total = r.config.trajectory.duration_s
-        done = 0.0 if r._t0_us is None or st.last_t_us is None else (st.last_t_us - r._t0_us) * 1e-6
-        table = Table.grid(padding=(0, 2))
-        table.add_row(ProgressBar(total=total, completed=min(done, total), width=40),
-                      f"{done:6.2f} / {total:.2f} s device time")
-        table.add_row("samples", f"{st.samples}   rate {st.achieved_rate_hz:8.2f} Hz   wall {st.wall_s:6.2f} s")
-        table.add_row("loss", f"frames lost {link.frames_lost if link else 0}   CRC {dec.get('crc', 0)}   "
-                              f"COBS {dec.get('cobs', 0)}   length {dec.get('length', 0)}   "
-                              f"overruns {st.overruns_flagged}   reboots {st.reboots}")
-        return table
-
-    def start(self) -> None:
-        self._live.start()
-
-    def update(self) -> None:
-        now = time.monotonic()
-        if now - self._last >= 0.1:
-            self._last = now
-            self._live.update(self._render())
-
-    def stop(self) -> None:
-        self._live.update(self._render())
-        self._live.stop()
-
-
-def summary_table(stats: SessionStats):
-    from rich.table import Table
-
-    table = Table(title=f"session {stats.out}" if stats.out else "session", show_header=True)
-    table.add_column("quantity")
-    table.add_column("value", justify="right")
-    for name, value in stats.rows():
-        table.add_row(name, value)
-    return table
 
 
 def run_session(config: SessionConfig, *, progress: bool = True) -> SessionStats:
