@@ -60,6 +60,7 @@ def main(args) -> int:
     try:
         stats = runner.run()
     finally:
-        Console(stderr=True).print(summary_table(runner.stats))
+        if runner.recorder is not None:  # a session refused before it recorded anything has no summary
+            Console(stderr=True).print(summary_table(runner.stats))
     print(f"recorded {stats.out}")
     return 0
