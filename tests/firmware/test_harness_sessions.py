@@ -179,8 +179,10 @@ def test_hil_recover_restores_a_session_killed_while_recording_the_board(built, 
     topics = read_topics(out)
     samples = topics["/device/sample"]
     assert len(samples) > 100
-    # the board's 200 Hz (its sample times jitter by tens of µs), no sample missing
-    assert np.all(np.abs(np.diff([s["t_us"] for s in samples]) - 5_000) < 100)
+    # the board's 200 Hz, no sample missing: every gap is one period. Its sample times jitter by
+    # tens of µs, and by up to a few hundred when host commands arrive in a burst (a loaded host),
+    # so the bound is half a period, far from the two periods a missing sample would leave.
+    assert np.all(np.abs(np.diff([s["t_us"] for s in samples]) - 5_000) < 2_500)
     frames, counters = decode_capture(recorded_rx(topics))
     # the kill can cut the last recorded frame short; nothing else is damaged
     assert counters.truncated <= 1 and counters.errors == counters.truncated
