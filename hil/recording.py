@@ -31,7 +31,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from mcap.writer import CompressionType, Writer
 
@@ -143,6 +143,11 @@ def schema_of_topic(topic: str) -> str | None:
             if topic.startswith(prefix) and len(topic) > len(prefix):
                 return schema
     return name
+
+
+def schema_data(schema_name: str) -> bytes:
+    """The jsonschema text of a TOPIC_SCHEMAS entry as recorded (and served live by hil.live)."""
+    return json.dumps({"title": schema_name, **TOPIC_SCHEMAS[schema_name][0]}).encode()
 
 
 def finite_or_none(value: float) -> float | None:
@@ -316,6 +321,12 @@ class Recorder:
         self._last_flush = time.monotonic()
         self.message_count = 0
         self.sample_count = 0
+        self._listeners: list[Callable[[str, bytes, int, int], None]] = []
+
+    def add_listener(self, listener: Callable[[str, bytes, int, int], None]) -> None:
+        """`listener(topic, data, log_time_ns, publish_time_ns)` is called after every message
+        is written (the live view's tee). It runs in the writing thread, so it must not block."""
+        self._listeners.append(listener)
 
     # --- write errors ----------------------------------------------------------------
 
@@ -365,10 +376,7 @@ class Recorder:
             raise RecordingError(f"{self.part_path}: no schema for topic {topic!r}")
         schema_id = self._schema_ids.get(schema_name)
         if schema_id is None:
-            schema = TOPIC_SCHEMAS[schema_name][0]
-            schema_id = self._writer.register_schema(
-                schema_name, "jsonschema", json.dumps({"title": schema_name, **schema}).encode()
-            )
+            schema_id = self._writer.register_schema(schema_name, "jsonschema", schema_data(schema_name))
             self._schema_ids[schema_name] = schema_id
         channel_id = self._writer.register_channel(topic, "json", schema_id)
         self._channels[topic] = channel_id
@@ -382,6 +390,8 @@ class Recorder:
     def write_json(
         self, topic: str, data: bytes, log_time_ns: int, publish_time_ns: int | None = None
     ) -> None:
+        if publish_time_ns is None:
+            publish_time_ns = log_time_ns
         with self._lock:
             self._check_usable(topic)
             with self._guard():
@@ -390,7 +400,7 @@ class Recorder:
                     channel_id,
                     log_time=log_time_ns,
                     data=data,
-                    publish_time=log_time_ns if publish_time_ns is None else publish_time_ns,
+                    publish_time=publish_time_ns,
                     sequence=self.message_count & 0xFFFFFFFF,
                 )
                 self.message_count += 1
@@ -400,6 +410,8 @@ class Recorder:
                 if now - self._last_flush >= self._flush_interval_s:
                     self._writer.flush()
                     self._last_flush = now
+        for listener in self._listeners:  # only what was recorded is offered, outside the lock
+            listener(topic, data, log_time_ns, publish_time_ns)
 
     def write_wire(self, topic: str, data: bytes, log_time_ns: int) -> None:
         self.write(topic, {"data_b64": base64.b64encode(data).decode()}, log_time_ns)
