@@ -205,6 +205,21 @@ def angular_mask(mechanism) -> np.ndarray:
     return np.array([c.angular for c in mechanism.pose_coordinates], dtype=bool)
 
 
+def inverse_condition(mechanism, jacobian, length_mm: float) -> np.ndarray:
+    """The `singularity` measure every kind shares: σ_min/σ_max of the Jacobian (..., n_act,
+    n_pose) made dimensionless with a characteristic length (mm, e.g. the platform radius):
+    angular pose columns divided by it, rotary actuator rows multiplied by it. 0 at a singular
+    pose, NaN where the Jacobian is not finite."""
+    jac = np.array(jacobian, dtype=float)
+    jac[..., angular_mask(mechanism)] /= length_mm
+    jac[..., [a.kind == "rotary" for a in mechanism.actuators], :] *= length_mm
+    finite = np.all(np.isfinite(jac), axis=(-2, -1))
+    sv = np.linalg.svd(np.where(finite[..., None, None], jac, 0.0), compute_uv=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        measure = np.where(sv[..., 0] > 0, sv[..., -1] / sv[..., 0], 0.0)
+    return np.where(finite, measure, np.nan)
+
+
 def pose_to_edge(mechanism, pose) -> np.ndarray:
     """Internal (mm, rad) → edge (mm, deg)."""
     pose = np.array(pose, dtype=float)

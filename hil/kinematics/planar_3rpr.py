@@ -17,9 +17,27 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hil.errors import HilError
+from hil.estimation.lls import leg_geometry, lls_batch, lls_leg_row
 from hil.kinematics import register_kind
+from hil.kinematics.interface import (
+    DK_INVALID_INPUT,
+    DK_NOT_CONVERGED,
+    DK_OK,
+    DK_SINGULAR,
+    PLANAR_POSE,
+    Actuator,
+    Body,
+    BodyMotion,
+    ForwardResult,
+    InverseResult,
+    inverse_condition,
+    pose_from_edge,
+    pose_names,
+)
 
 BODY_NAMES = ("leg1", "leg2", "leg3", "platform")
+DEFAULT_TOL_MM = 1e-6
+_SINGULAR_LIMIT = 1e-9  # |det J| / (product of row norms): the legs' constraint lines nearly concurrent
 
 
 @register_kind
@@ -96,10 +114,152 @@ class Planar3RPR:
         except ValueError:
             raise ValueError(f"unknown body {body!r}; expected one of {BODY_NAMES}") from None
 
+    # --- the mechanism interface (hil/kinematics/interface.py) ------------------------------
+    # Every method delegates to the module's reference functions below: no second copy.
+
+    pose_coordinates = PLANAR_POSE
+    bodies = (
+        Body("leg1", "leg", ("phi",), 0), Body("leg2", "leg", ("phi",), 1), Body("leg3", "leg", ("phi",), 2),
+        Body("platform", "platform", ("gamma",)),
+    )
+    actuators = (Actuator("leg1", "prismatic"), Actuator("leg2", "prismatic"), Actuator("leg3", "prismatic"))
+    capabilities = frozenset({"forward_all", "forward_orientation"})
+    # |det J| / (product of row norms) below which NR stops: the firmware's generated config
+    # carries the same limit.
+    nr_singular_limit = _SINGULAR_LIMIT
+
+    @property
+    def dof(self) -> int:
+        return 3
+
+    def inverse(self, pose) -> InverseResult:
+        lengths, phi, joints = inverse(self, pose)
+        angles = np.concatenate([phi, np.asarray(pose, dtype=float)[..., 2:3] + 0.0 * phi[..., :1]], axis=-1)
+        joints3 = np.concatenate([joints, np.zeros(joints.shape[:-1] + (1,))], axis=-1)
+        return InverseResult(lengths, _rz(angles), joints3, np.all(np.isfinite(lengths), axis=-1))
+
+    def body_motion(self, pose, pose_dot, pose_ddot) -> BodyMotion:
+        angle, rate, accel = body_motion(self, pose, pose_dot, pose_ddot)
+        return BodyMotion(_rz(angle), _along_z(rate), _along_z(accel))
+
+    def planar_body_motion(self, pose, pose_dot, pose_ddot):
+        """The plain planar form of `body_motion`: angle, rate and angular acceleration about z
+        (..., 4) for leg1..3 and the platform (the module function `body_motion`)."""
+        return body_motion(self, pose, pose_dot, pose_ddot)
+
+    def point_motion(self, pose, pose_dot, pose_ddot, body, point_body_mm):
+        return point_kinematics(self, pose, pose_dot, pose_ddot, body, point_body_mm)
+
+    def body_angles(self, pose) -> np.ndarray:
+        _, phi, _ = inverse(self, pose)
+        gamma = np.asarray(pose, dtype=float)[..., 2:3] + 0.0 * phi[..., :1]
+        return np.concatenate([phi, gamma], axis=-1)
+
+    def forward_nr(self, actuators, guess, iterations: int = 3, tol_mm: float = 1e-6) -> ForwardResult:
+        """A sample that did not converge keeps its last iterate (finite), flagged
+        DK_NOT_CONVERGED, plus DK_SINGULAR where a singular Jacobian stopped it early and
+        DK_INVALID_INPUT where an input is not finite."""
+        actuators = np.asarray(actuators, dtype=float)
+        guess = np.asarray(guess, dtype=float)
+        pose, done, steps = forward_nr(self, actuators, guess, iterations, tol_mm)
+        with np.errstate(invalid="ignore"):
+            residual = length_errors(self, pose, actuators)
+        invalid = ~(np.all(np.isfinite(actuators), axis=-1) & np.all(np.isfinite(guess), axis=-1))
+        invalid = np.broadcast_to(invalid, done.shape)
+        stopped_early = ~done & (steps < int(iterations)) & ~invalid
+        status = np.where(done, DK_OK, DK_NOT_CONVERGED)
+        status = status | np.where(stopped_early, DK_SINGULAR, 0) | np.where(invalid, DK_INVALID_INPUT, 0)
+        return ForwardResult(pose, residual, status.astype(np.int64), steps)
+
+    def forward_nr_float(self, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM,
+                         with_residual: bool = False):
+        """The plain-float streaming form of `forward_nr` (the module function `forward_nr_float`)."""
+        return forward_nr_float(self, lengths, guess, iterations, tol_mm, with_residual)
+
+    def forward_all(self, actuators) -> ForwardResult:
+        """Every real assembly mode (sextic), sorted by gamma; zero modes when the legs cannot
+        close. Lengths with infinitely many modes raise KinematicsError."""
+        actuators = np.asarray(actuators, dtype=float)
+        if actuators.shape != (3,):
+            raise ValueError(f"forward_all takes one set of 3 lengths, got shape {actuators.shape}")
+        modes = forward_all(self, actuators)
+        pose = np.array([p for p, _ in modes], dtype=float).reshape(-1, 3)
+        residual = np.array([r for _, r in modes], dtype=float)
+        n = len(modes)
+        return ForwardResult(pose, residual, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+
+    def forward_all_batch(self, lengths, **kwargs):
+        """The batch form of `forward_all` (the module function `forward_all_batch`)."""
+        return forward_all_batch(self, lengths, **kwargs)
+
+    def forward_orientation(self, angles, legs=None, cond_limit: float = 1e4) -> ForwardResult:
+        """The paper's LLS (eqs. 7-22, hil.estimation.lls): (x, y) from the platform angle and
+        the leg angles of `legs` (0-based, at least two; all three = the fusion of eqs. 21-22);
+        gamma is the measured platform angle. `residual` is the largest distance (mm) of a used
+        leg's platform joint from the line its measured angle gives. DK_SINGULAR where the
+        condition number exceeds `cond_limit` (parallel legs), DK_INVALID_INPUT on NaN."""
+        angles = np.asarray(angles, dtype=float)
+        legs = (0, 1, 2) if legs is None else tuple(int(k) for k in legs)
+        gamma, phi = angles[..., 3], angles[..., :3]
+        x, y, _, lls_status = lls_batch(self, gamma, phi, legs, cond_limit)
+        pose = np.stack([x, y, np.where(np.isfinite(x), gamma, np.nan)], axis=-1)
+        cg, sg = np.cos(gamma), np.sin(gamma)
+        residual = np.zeros(gamma.shape)
+        for lg, k in zip(leg_geometry(self._floats, legs), legs):
+            nx, ny, nq = lls_leg_row(lg, cg, sg, phi[..., k], np.cos, np.sin)
+            residual = np.maximum(residual, np.abs(nx * x + ny * y - nq))
+        invalid = ~np.all(np.isfinite(angles[..., list(legs) + [3]]), axis=-1)
+        status = np.where(invalid, DK_INVALID_INPUT, np.where(lls_status != 0, DK_SINGULAR, DK_OK))
+        return ForwardResult(pose, residual, status.astype(np.int64), np.zeros(gamma.shape, dtype=np.int64))
+
+    def jacobian(self, pose) -> np.ndarray:
+        """dL/d(x, y, gamma): the gradient rows of the NR terms (`_nr_terms`) over |d_k|."""
+        pose = np.asarray(pose, dtype=float)
+        zero = np.zeros(pose.shape[:-1])
+        rows, _, errs = _nr_evaluate(self._floats, pose[..., 0], pose[..., 1], pose[..., 2], (zero,) * 3,
+                                     np.cos, np.sin)
+        return np.stack([np.stack(r, axis=-1) / L[..., None] for r, L in zip(rows, errs)], axis=-2)
+
+    def singularity(self, pose) -> np.ndarray:
+        # The angular column in mm per rad of platform size: the platform's joint radius.
+        return inverse_condition(self, self.jacobian(pose), self._platform_radius_mm)
+
+    @property
+    def _platform_radius_mm(self) -> float:
+        b = self.platform_joints_mm
+        return float(np.sqrt(np.mean(np.sum((b - b.mean(axis=0)) ** 2, axis=1))))
+
+    def sample_workspace(self, rng, n: int, workspace: dict) -> np.ndarray:
+        """Uniform in the box; a planar 3-RPR assembles at every pose (actuator limits are the
+        rig's, not the kind's)."""
+        lo = np.array([workspace[c][0] for c in pose_names(self)], dtype=float)
+        hi = np.array([workspace[c][1] for c in pose_names(self)], dtype=float)
+        return pose_from_edge(self, rng.uniform(lo, hi, (int(n), 3)))
+
 
 def _rot(gamma):
     c, s = np.cos(gamma), np.sin(gamma)
     return c, s
+
+
+def _rz(angle):
+    """Rz(angle) (..., 3, 3): a planar body's rotation in the base frame."""
+    c, s = _rot(np.asarray(angle, dtype=float))
+    out = np.zeros(c.shape + (3, 3))
+    out[..., 0, 0] = c
+    out[..., 0, 1] = -s
+    out[..., 1, 0] = s
+    out[..., 1, 1] = c
+    out[..., 2, 2] = 1.0
+    return out
+
+
+def _along_z(rate):
+    """Rates about the plane normal (...) as vectors (..., 3) in the base frame."""
+    rate = np.asarray(rate, dtype=float)
+    out = np.zeros(rate.shape + (3,))
+    out[..., 2] = rate
+    return out
 
 
 def platform_joints(geom: Planar3RPR, pose) -> np.ndarray:
@@ -199,9 +359,7 @@ def point_kinematics(geom: Planar3RPR, pose, pose_dot, pose_ddot, body, point_bo
 
 # --- direct kinematics: Newton-Raphson -------------------------------------------------
 
-DEFAULT_TOL_MM = 1e-6
 _BLOCK = 8192
-_SINGULAR_LIMIT = 1e-9  # |det J| / (product of row norms): the legs' constraint lines nearly concurrent
 
 
 def _nr_terms(ax, ay, bx, by, x, y, c, s, rho):
