@@ -48,7 +48,7 @@ demo: venv
 	$(HIL) demo
 
 bench: venv build
-	$(HIL) bench all
+	$(HIL) perf all
 
 clean:
 	@for d in $(C_DIRS); do $(MAKE) --no-print-directory -C $$d clean; done

@@ -2,7 +2,7 @@
 
 Each module in hil/commands/ contributes one top-level subcommand through
 ``register(subparsers)``; each module in hil/bench/ contributes one
-``hil bench NAME`` through the same hook. Discovery keeps this file free of
+``hil perf NAME`` (the benchmarks; ``hil bench`` is its alias) through the same hook. Discovery keeps this file free of
 per-feature edits, so features are added without touching a shared list.
 """
 
@@ -47,8 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    bench = sub.add_parser("bench", help="performance benchmarks (medians over repeated runs)")
-    bench_sub = bench.add_subparsers(dest="bench", metavar="BENCH")
+    # "perf", not "bench": the pytest fixture `bench` is the bench hardware; the old name stays an alias
+    perf = sub.add_parser("perf", aliases=["bench"], help="performance benchmarks (medians over repeated runs)")
+    bench_sub = perf.add_subparsers(dest="bench", metavar="BENCH")
     bench_sub.required = True
     for module in _discover("hil.bench"):
         module.register(bench_sub)

@@ -1,4 +1,4 @@
-"""`hil bench all`: run every registered benchmark in turn (what `make bench` calls)."""
+"""`hil perf all` (alias `hil bench all`): run every registered benchmark in turn (what `make bench` calls)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ def _bench_names(parser) -> list[str]:
     import argparse
 
     bench = next(a for a in parser._subparsers._group_actions if isinstance(a, argparse._SubParsersAction))
-    bench_parser = bench.choices["bench"]
+    bench_parser = bench.choices["perf"]
     sub = next(a for a in bench_parser._subparsers._group_actions if isinstance(a, argparse._SubParsersAction))
     return [name for name in sub.choices if name != "all"]
 
@@ -28,7 +28,7 @@ def run_all(args) -> int:
         names = [n for n in names if n in args.only]
     failed = []
     for name in names:
-        argv = ["bench", name] + (["--json"] if args.json else [])
+        argv = ["perf", name] + (["--json"] if args.json else [])
         print(f"== hil bench {name}", file=sys.stderr, flush=True)
         start = time.perf_counter()
         try:
