@@ -75,6 +75,7 @@ class SessionConfig:
     estimator: Any = None  # hil.estimation.config.EstimatorConfig for the live estimates (default: paper's)
     device_factory: Callable[..., Any] | None = None  # builds the emulated endpoint (rig, config)
     force: bool = False  # replace an existing recording at `out` (kept as OUT.bak until complete)
+    live: Any = None  # hil.live.LiveServer: every recorded message is also offered to it (never blocks)
 
     @property
     def period_us(self) -> int:
@@ -360,6 +361,8 @@ class SessionRunner:
                 self._check_signal()
                 cfg.out.parent.mkdir(parents=True, exist_ok=True)
                 self.recorder = Recorder(cfg.out, force=cfg.force)
+                if cfg.live is not None:
+                    self.recorder.add_listener(cfg.live.offer)
                 self.stats.out = cfg.out
                 self._run_recorded()
                 self._check_signal()
