@@ -70,13 +70,15 @@ def _marker_command(folder: Path) -> str | None:
         return None
 
 
-def prepare_output_dir(folder: str | os.PathLike[str], command: str, *,
-                       legacy_names: frozenset[str] = frozenset()) -> Path:
-    """Make sure `command` may write into `folder`, create it if absent, and mark it as `command`'s.
+def check_output_dir(folder: str | os.PathLike[str], command: str, *,
+                     legacy_names: frozenset[str] = frozenset()) -> Path:
+    """Refuse a folder `command` must not write into; changes nothing on disk, so a command
+    can check its --out before it reads its inputs and still leave nothing behind when they fail.
 
-    A folder marked by the same command is reused (its outputs are rewritten); an empty folder is
-    taken over; anything else non-empty is refused. `legacy_names`: an unmarked folder holding
-    only these names is an output of `command` from before the markers existed."""
+    A folder marked by the same command may be reused (its outputs are rewritten); an empty or
+    absent one (in a writable parent) is fine; anything else non-empty is refused. `legacy_names`:
+    an unmarked folder holding only these names is an output of `command` from before the markers
+    existed."""
     folder = Path(folder)
     if os.path.lexists(folder) and not folder.is_dir():
         raise OutputError(f"{folder}: not a folder; give a folder for --out")
@@ -95,6 +97,14 @@ def prepare_output_dir(folder: str | os.PathLike[str], command: str, *,
                                   "give another folder for --out")
     else:
         check_output_folder(folder.parent, folder)
+    return folder
+
+
+def prepare_output_dir(folder: str | os.PathLike[str], command: str, *,
+                       legacy_names: frozenset[str] = frozenset()) -> Path:
+    """`check_output_dir`, then create the folder if absent and mark it as `command`'s."""
+    folder = check_output_dir(folder, command, legacy_names=legacy_names)
+    if not folder.is_dir():
         try:
             folder.mkdir()
         except OSError as exc:

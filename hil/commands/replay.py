@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hil.commands import _args
-from hil.outputs import prepare_output_dir
+from hil.outputs import check_output_dir, prepare_output_dir
 
 
 def add_replay_arguments(p) -> None:
@@ -30,10 +30,11 @@ def run(args) -> int:
     from hil.replay import replay_session, write_replay_outputs
 
     console = Console(stderr=True)
-    prepare_output_dir(args.out, "replay")
+    check_output_dir(args.out, "replay")  # before the inputs are read; created once they are good
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
                             calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata,
                             min_alignment_correlation=args.min_alignment_correlation)
+    prepare_output_dir(args.out, "replay")
     paths = write_replay_outputs(result, args.out)
     s = result.session
     origin = s.metrics["source"]["configuration"]["origin"]

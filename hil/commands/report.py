@@ -6,7 +6,7 @@ from pathlib import Path
 
 from hil.commands.replay import add_replay_arguments
 from hil.errors import HilError
-from hil.outputs import prepare_output_dir
+from hil.outputs import check_output_dir, prepare_output_dir
 
 
 def run(args) -> int:
@@ -20,7 +20,7 @@ def run(args) -> int:
     if len(videos) > len(args.sessions):
         raise HilError(f"{len(videos)} --video given for {len(args.sessions)} session(s); give at most one per session, in order")
     videos += [None] * (len(args.sessions) - len(videos))
-    prepare_output_dir(args.out, "report")
+    check_output_dir(args.out, "report")  # before the inputs are read; created once they are good
     evaluated = []
     for path, video in zip(args.sessions, videos):
         result = replay_session(path, video=video, config_path=args.config, truth=args.truth,
@@ -28,6 +28,7 @@ def run(args) -> int:
                                 trust_metadata=args.trust_metadata,
                                 min_alignment_correlation=args.min_alignment_correlation)
         evaluated.append(result.session)
+    prepare_output_dir(args.out, "report")
     paths = write_report(evaluated, args.out)
     print_headline(console, evaluated)
     print(f"report: {paths.html}")

@@ -20,7 +20,7 @@ from tests.badinput.conftest import Case, check_case, parametrize
 from tests.replay.conftest import RATE_HZ, record_emulated_session, render_session_video
 from tests.replay.recordings import damage_chunk, foreign_mcap, rewrite, session_bytes
 
-REPLAY_OUT = ("out", "out/.hil-output")
+REPLAY_OUT = ()  # a refused replay creates no output folder
 RECOVER = "run `hil recover {name}` to keep its intact chunks"
 
 

@@ -338,8 +338,6 @@ def test_replay_refuses_a_bad_configuration(session_file, tmp_path, capfd, name,
         shutil.copy(session_file, tmp / "s.mcap")
         (tmp / "est.toml").write_bytes(content)
 
-    # the output folder is prepared (created and marked) before the recording is read
-    out_files = ("rep", "rep/.hil-output")
     case = Case(f"replay-config-{name}", ["replay", "{tmp}/s.mcap", "--config", "{tmp}/est.toml", "--out", "{tmp}/rep"],
-                f"hil: error: {{tmp}}/est.toml: {problem}", setup=setup, creates=out_files)
+                f"hil: error: {{tmp}}/est.toml: {problem}", setup=setup)
     check_case(case, tmp_path, capfd)

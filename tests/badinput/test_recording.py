@@ -144,8 +144,8 @@ def test_replay_refuses_a_recording_whose_rig_text_was_altered(short_session, tm
     _rewrite(short_session, tmp_path / "s.mcap", _rig_340_to_350)
     check_case(Case("replay-tampered-rig", ["replay", "s.mcap", "--out", "r"],
                     "hil: error: s.mcap: metadata record 'rig' does not match its sha256: the recording's metadata "
-                    "was altered after it was recorded (give --trust-metadata to use it anyway)",
-                    creates=("r", "r/.hil-output")), tmp_path, capfd)
+                    "was altered after it was recorded (give --trust-metadata to use it anyway)"),
+                    tmp_path, capfd)
     code, out, err = run_hil(["replay", "s.mcap", "--out", "r", "--trust-metadata"], capfd=capfd, cwd=tmp_path)
     assert code == 0, err
     assert json.loads((tmp_path / "r" / "metrics.json").read_text())
