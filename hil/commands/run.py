@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import argparse
+import sys
 from pathlib import Path
 
+from hil import live as live_view
 from hil.commands import _args
-from hil.emulator.options import add_emulator_arguments, emulator_config_from_args
+from hil.emulator.options import add_emulator_arguments
 from hil.emulator.timing import WORK_MODES
 from hil.recording import check_recording_path
 from hil.rig import resolve_rig
 from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import url_from_args
 
 
 def register(subparsers) -> None:
@@ -20,8 +24,11 @@ def register(subparsers) -> None:
                     "(normally, on Ctrl-C or on SIGTERM); `hil recover OUT.part` salvages a killed one.",
     )
     where = parser.add_mutually_exclusive_group(required=True)
-    where.add_argument("--port", help="serial port or pyserial URL of the bench controller")
-    where.add_argument("--emulate", action="store_true", help="start an in-process emulated bench behind a pty")
+    where.add_argument("--port", help="serial port or pyserial URL of the bench controller: /dev/ttyACM0, a pty, "
+                                      "socket://HOST:PORT, emu://RIG?seed=1&speed=2 (the emulator), "
+                                      "vboard://RIG?elf=FW.elf (the firmware on simavr)")
+    where.add_argument("--emulate", action="store_true",
+                       help="short for --port emu://RIG?... built from --rig and the emulated bench options below")
     parser.add_argument("--rig", required=True, help="rig file or name in rigs/")
     parser.add_argument("--trajectory", default="random", help="random, sine or file:PATH (CSV t_s,x_mm,y_mm,gamma_deg)")
     parser.add_argument("--duration", type=_args.trajectory_s, default=14.0, metavar="S", help="trajectory length (default 14 s)")
@@ -37,24 +44,61 @@ def register(subparsers) -> None:
     parser.add_argument("--watchdog-ms", type=_args.integer("ms", 0, 65535), default=500,
                         help="device watchdog timeout, 0 disables (default 500 ms)")
     parser.add_argument("--no-progress", action="store_true", help="no live display")
+    add_live_arguments(parser, "serve the session live to Foxglove")
     add_emulator_arguments(parser)
     parser.set_defaults(func=main)
 
 
+def live_address(text: str) -> tuple[str, int]:
+    try:
+        return live_view.parse_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def add_live_arguments(parser, what: str) -> None:
+    parser.add_argument("--live", nargs="?", const=live_view.parse_address(live_view.DEFAULT_ADDRESS),
+                        type=live_address, metavar="HOST:PORT",
+                        help=f"{what} over the Foxglove WebSocket protocol (default {live_view.DEFAULT_ADDRESS}; "
+                             "an address other than localhost is reachable by other machines)")
+    parser.add_argument("--live-image-rate", type=_args.number("Hz", 0.0, 1000.0), default=live_view.DEFAULT_IMAGE_RATE_HZ,
+                        metavar="HZ", help=f"camera frames sent live per second, 0 = all "
+                                           f"(default {live_view.DEFAULT_IMAGE_RATE_HZ:g} Hz)")
+
+
+def start_live(args) -> live_view.LiveServer | None:
+    """The live server, started before the session so that a port in use refuses it."""
+    if args.live is None:
+        return None
+    host, port = args.live
+    server = live_view.LiveServer(host, port, image_rate_hz=args.live_image_rate).start()
+    live_view.print_warning(server)
+    print(f"live view: {server.url} (open it in Foxglove: Open connection > Foxglove WebSocket)", file=sys.stderr)
+    return server
+
+
 def main(args) -> int:
+    check_recording_path(args.out, force=args.force)  # before anything is opened or generated
+    rig = resolve_rig(args.rig)
+    trajectory = trajectory_from_spec(rig, args.trajectory, args.duration, args.trajectory_seed)
+    live = start_live(args)
+    try:
+        return _run(args, rig, trajectory, live)
+    finally:
+        if live is not None:
+            live.close()
+
+
+def _run(args, rig, trajectory, live) -> int:
     from rich.console import Console
 
     from hil.session import SessionConfig, SessionRunner, summary_table
 
-    check_recording_path(args.out, force=args.force)  # before anything is opened or generated
-    rig = resolve_rig(args.rig)
-    trajectory = trajectory_from_spec(rig, args.trajectory, args.duration, args.trajectory_seed)
     config = SessionConfig(
         rig=rig, trajectory=trajectory, out=args.out, rate_hz=args.rate,
-        port=None if args.emulate else args.port,
-        emulator=emulator_config_from_args(args) if args.emulate else None,
-        emulator_speed=args.speed, work_mode=args.work_mode, watchdog_ms=args.watchdog_ms,
-        camera=args.camera, trajectory_spec=args.trajectory, force=args.force,
+        port=url_from_args("emu", args.rig, args) if args.emulate else args.port,
+        work_mode=args.work_mode, watchdog_ms=args.watchdog_ms,
+        camera=args.camera, trajectory_spec=args.trajectory, force=args.force, live=live,
     )
     runner = SessionRunner(config, progress=not args.no_progress)
     try:
@@ -62,5 +106,9 @@ def main(args) -> int:
     finally:
         if runner.recorder is not None:  # a session refused before it recorded anything has no summary
             Console(stderr=True).print(summary_table(runner.stats))
+            if live is not None:
+                live.drain()
+                for name, value in live.stats.rows():
+                    print(f"{name}: {value}", file=sys.stderr)
     print(f"recorded {stats.out}")
     return 0
