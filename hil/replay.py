@@ -302,19 +302,19 @@ def truth_on_samples(rig, truth: GroundTruth, t_us: np.ndarray, max_gap_s: float
     """Ground truth at the sample instants: pose (N, 3), angles (N, 4) in degrees, lengths by
     inverse kinematics of the nominal rig geometry (N, 3) and platform joints (N, 3, 2)."""
     from hil.evaluation.errors import interpolate_truth
-    from hil.kinematics.planar_3rpr import inverse
 
     t_truth_s = (truth.t_us - t_us[0]) * 1e-6
     t_s = (t_us - t_us[0]) * 1e-6
     pose = interpolate_truth(t_truth_s, truth.pose, t_s, angle_columns=[2], max_gap_s=max_gap_s)
     pose_rad = pose.copy()
     pose_rad[:, 2] = np.radians(pose[:, 2])
-    lengths, phi, joints = inverse(rig.mechanism, pose_rad)
+    ik = rig.mechanism.inverse(pose_rad)
+    lengths, joints = ik.actuators, ik.platform_joints_mm[..., :2]
     if truth.angles_deg is not None:
         angles = interpolate_truth(t_truth_s, truth.angles_deg, t_s, angle_columns=[0, 1, 2, 3], max_gap_s=max_gap_s)
     else:
         # The paper's optical reference: leg directions from the optically found platform joints.
-        angles = np.column_stack([np.degrees(phi), pose[:, 2]])
+        angles = np.column_stack([np.degrees(rig.mechanism.body_angles(pose_rad)[:, :3]), pose[:, 2]])
     return pose, angles, lengths, joints
 
 

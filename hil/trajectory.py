@@ -23,7 +23,6 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.emulator.plant import kinematics_module
 from hil.errors import HilError
 from hil.textfile import TextFileError, read_text
 
@@ -80,7 +79,6 @@ def _workspace(rig) -> tuple[np.ndarray, np.ndarray]:
 def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_margin: float = 1.0,
                     source: str = "") -> Trajectory:
     """Validate a pose track against the rig and compute its nominal leg lengths."""
-    kin = kinematics_module(rig.mechanism)
     lo, hi = _workspace(rig)
     where = source or kind
     tol = np.array([1e-6, 1e-6, 1e-9])
@@ -92,7 +90,7 @@ def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_
             f"{where}: sample {i} (t={t_s[i]:.3f} s) pose x={pose[i, 0]:.2f} mm y={pose[i, 1]:.2f} mm "
             f"gamma={math.degrees(pose[i, 2]):.2f} deg is outside the workspace of rig {rig.rig_id!r}"
         )
-    lengths = kin.inverse(rig.mechanism, pose)[0]
+    lengths = rig.mechanism.inverse(pose).actuators
     limits = rig.length_limits_mm()
     bad = np.flatnonzero(np.any((lengths < limits[:, 0]) | (lengths > limits[:, 1]), axis=1))
     if bad.size:
@@ -121,7 +119,7 @@ def _blend_from_centre(t: np.ndarray, centre: np.ndarray, pose: np.ndarray, blen
 
 
 def _max_leg_speed(rig, t: np.ndarray, pose: np.ndarray) -> float:
-    lengths = kinematics_module(rig.mechanism).inverse(rig.mechanism, pose)[0]
+    lengths = rig.mechanism.inverse(pose).actuators
     if len(t) < 2:
         return 0.0
     return float((np.abs(np.diff(lengths, axis=0)) / np.diff(t)[:, None]).max())
@@ -148,11 +146,10 @@ def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:
     inside the workspace's box is not reachable. Shrinking the excursion does both: leg speeds
     scale with it (to first order), and the centre itself, at rest, is feasible (the rig loader
     checks that its lengths are inside the strokes)."""
-    kin = kinematics_module(rig.mechanism)
     limits = rig.length_limits_mm()
     moved, scale = pose, 1.0
     for _ in range(60):
-        lengths = kin.inverse(rig.mechanism, moved)[0]
+        lengths = rig.mechanism.inverse(moved).actuators
         top = float((np.abs(np.diff(lengths, axis=0)) / np.diff(t)[:, None]).max()) if len(t) > 1 else 0.0
         inside = bool(np.all((lengths >= limits[:, 0]) & (lengths <= limits[:, 1])))
         if top <= vmax and inside:

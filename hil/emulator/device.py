@@ -39,7 +39,7 @@ from firmware_proto.samples import as_sample
 from hil import __version__
 from hil.emulator.faults import ByteFaults, FaultConfig
 from hil.emulator.imu_model import ImuBank, ImuModel, ImuNoise
-from hil.emulator.plant import ActuatorParams, Plant, kinematics_module, truth_geometry
+from hil.emulator.plant import ActuatorParams, Plant, leg_angles, truth_geometry
 from hil.emulator.pot_model import PotModel, PotNoise
 from hil.emulator.timing import DEFAULT_SPEEDUP, DEFAULT_WORK_MODE, WORK_MODES, SampleScheduler, work_cost_us
 
@@ -327,7 +327,7 @@ class EmulatedDevice:
         if sim_truth:
             phi = state.inverse_angles_rad
             if phi is None:
-                _, phi, _ = kinematics_module(state.geometry).inverse(state.geometry, state.pose)
+                phi = leg_angles(state.geometry, state.pose)
             pose = state.pose
             truth_rows = np.concatenate([pose[:, :2], np.degrees(pose[:, 2:3]), state.lengths_mm, np.degrees(phi),
                                          np.degrees(pose[:, 2:3])], axis=1).tolist()

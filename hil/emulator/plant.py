@@ -31,7 +31,6 @@ binds: the actuators stall at their last assemblable lengths (`Plant.jams` count
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 from dataclasses import dataclass
 
@@ -50,9 +49,12 @@ class PlantError(HilError):
     """The plant reached a state it cannot represent (e.g. forward kinematics diverged)."""
 
 
-def kinematics_module(geometry: object):
-    """The module of a mechanism kind (inverse, forward_nr, body_motion, point_kinematics)."""
-    return importlib.import_module(type(geometry).__module__)
+def leg_angles(geometry, pose) -> np.ndarray:
+    """The true observable angles of the leg bodies (..., n), rad, in body order (planar 3-RPR:
+    each leg's phi): the kind's `body_angles` without the platform's."""
+    columns = [i for i, (body, _) in enumerate((b, a) for b in geometry.bodies for a in b.angles)
+               if body.role == "leg"]
+    return geometry.body_angles(pose)[..., columns]
 
 
 def truth_geometry(rig, rng: np.random.Generator, joint_error_mm: float = 0.5):
@@ -110,7 +112,6 @@ class Plant:
         self.rig = rig
         self.truth = rig.mechanism if truth is None else truth
         self.params = params or ActuatorParams()
-        self._kin = kinematics_module(self.truth)
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._lo = [a.min_length_mm for a in rig.actuators]
         self._hi = [a.max_length_mm for a in rig.actuators]
@@ -119,7 +120,7 @@ class Plant:
             start_pose = [0.5 * (lo + hi) for lo, hi in rig.workspace.values()]
             start_pose[2] = math.radians(start_pose[2])
         pose = np.asarray(start_pose, dtype=float)
-        lengths = self._kin.inverse(self.truth, pose)[0]
+        lengths = self.truth.inverse(pose).actuators
         self._length = [float(min(max(v, lo), hi)) for v, lo, hi in zip(lengths, self._lo, self._hi)]
         self._vel = [0.0] * len(self._length)
         self._acc = [0.0] * len(self._length)
@@ -316,21 +317,23 @@ class Plant:
         )
 
     def _solve_pose(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        solve = getattr(self._kin, "forward_nr_float", None)  # one sample: the plain-float form
+        solve = getattr(self.truth, "forward_nr_float", None)  # one sample: the plain-float form
         if solve is not None:
-            pose, converged, _ = solve(self.truth, lengths, guess, 12)
+            pose, converged, _ = solve(lengths, guess, 12)
             if converged and all(map(math.isfinite, pose)):
                 return np.array(pose)
             raise self._fk_failed(np.asarray(lengths))
         else:
-            pose, converged, _ = self._kin.forward_nr(self.truth, lengths, guess, 12)
+            result = self.truth.forward_nr(lengths, guess, 12)
+            pose, converged = result.pose, result.ok
         pose = np.asarray(pose, dtype=float)
         if not bool(np.all(converged)) or not np.all(np.isfinite(pose)):
             raise self._fk_failed(lengths)
         return pose
 
     def _solve_poses(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        pose, converged, _ = self._kin.forward_nr(self.truth, lengths, np.broadcast_to(guess, lengths.shape), 20)
+        result = self.truth.forward_nr(lengths, np.broadcast_to(guess, lengths.shape), 20)
+        pose, converged = result.pose, result.ok
         if not bool(np.all(converged)):
             # far from every guess (a fast transient): retry those samples from their neighbours
             pose = np.array(pose)
@@ -350,12 +353,12 @@ class Plant:
         # mm, rad), then the second directional derivative of L along the pose rate.
         step = _DIFF_STEP
         probe = np.concatenate([pose[:, None, :] + step, pose[:, None, :] - step], axis=1)  # (N,6,3)
-        L = self._kin.inverse(self.truth, probe)[0]  # (N,6,3): probe j, leg i
+        L = self.truth.inverse(probe).actuators  # (N,6,3): probe j, leg i
         J = np.swapaxes((L[:, :3, :] - L[:, 3:, :]) / _DIFF_SPAN, 1, 2)
         pose_dot = np.linalg.solve(J, ldot[..., None])[..., 0]
         s = 1e-3
         probe2 = np.stack([pose + s * pose_dot, pose, pose - s * pose_dot], axis=1)  # (N,3,3)
-        L2, angles2 = self._kin.inverse(self.truth, probe2)[:2]
+        L2, angles2 = self.truth.inverse(probe2).actuators, leg_angles(self.truth, probe2)
         curvature = (L2[:, 0] - 2.0 * L2[:, 1] + L2[:, 2]) / (s * s)
         pose_ddot = np.linalg.solve(J, (lddot - curvature)[..., None])[..., 0]
         return pose_dot, pose_ddot, angles2[:, 1]

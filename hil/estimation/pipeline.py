@@ -9,7 +9,7 @@ Two forms with the same numbers (tested): ``estimate_batch`` over a whole record
 one sample at a time (plain floats: per-sample numpy calls would cost more than the
 maths). Both call the same equation functions (``accel.eq3_angle_deg``,
 ``complementary.eq4_input``, ``lls.lls_leg_row``/``lls_sums``/``lls_solve_terms``,
-``planar_3rpr._nr_terms``), with numpy or math as the arithmetic.
+the kind's NR terms through ``rig.mechanism.forward_nr_float``), with numpy or math as the arithmetic.
 
 Inputs: ``t_us`` (N,) int64 host-unwrapped device time; ``imu_raw`` (N, n_imu, 6)
 counts [ax, ay, az, gx, gy, gz] in the rig's IMU order; ``pot_raw`` (N, 3) counts.
@@ -37,7 +37,6 @@ from hil.estimation.complementary import ComplementaryFilter, complementary_batc
 from hil.estimation.config import BODIES, EstimatorConfig
 from hil.estimation.kalman import KalmanAngleFilter, kalman_batch_vectorised
 from hil.estimation.lls import STATUS_LLS_RANK, leg_geometry, lls_batch, lls_float_from_sums, lls_leg_row, lls_sums
-from hil.kinematics.planar_3rpr import forward_nr_float
 from hil.rig import Rig, RigFileError, pot_to_length_mm
 
 STATUS_LLS_RANK = STATUS_LLS_RANK  # 1: leg set rank-deficient / ill-conditioned (per LLS track)
@@ -172,8 +171,8 @@ def _nr_track_step(geom, config, guess, lengths, first, lengths_valid=True):
     if not lengths_valid:
         return (math.nan, math.nan, math.nan), False, 0, guess
     iterations = config.nr_initial_iterations if first else config.nr_iterations
-    pose, converged, steps, residual = forward_nr_float(
-        geom, lengths, guess, iterations, config.nr_tol_mm, with_residual=True
+    pose, converged, steps, residual = geom.forward_nr_float(
+        lengths, guess, iterations, config.nr_tol_mm, with_residual=True
     )
     return pose, converged, steps, (pose if residual < config.nr_reuse_limit_mm else guess)
 
