@@ -23,7 +23,6 @@ sys.path.insert(0, str(HERE.parent.parent))
 
 from hil.emulator.plant import ActuatorParams  # noqa: E402
 from hil.estimation.config import BODIES, EstimatorConfig  # noqa: E402
-from hil.kinematics import planar_3rpr  # noqa: E402
 from hil.rig import resolve_rig  # noqa: E402
 
 DEFAULT_RIG = "planar_3rpr_paper"
@@ -120,7 +119,7 @@ def render(rig, config: EstimatorConfig, control: ActuatorParams, rig_name: str)
         f"#define RIG_NR_ITERATIONS {int(config.nr_iterations)}u",
         f"#define RIG_NR_INITIAL_ITERATIONS {int(config.nr_initial_iterations)}u",
         f"#define RIG_NR_TOL_MM {f32(max(config.nr_tol_mm, FLOAT_NR_TOL_MM))}",
-        f"#define RIG_NR_SINGULAR_LIMIT {f32(planar_3rpr._SINGULAR_LIMIT)}",
+        f"#define RIG_NR_SINGULAR_LIMIT {f32(geom.nr_singular_limit)}",
         "",
         "/* Actuators: stroke, potentiometer scale (length = min + raw * mm_per_count) */",
         f"#define RIG_ACTUATOR_MIN_LENGTH_UM {array([round(a.min_length_mm * 1000) for a in acts], lambda v: f'{v}L')}",

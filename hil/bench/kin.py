@@ -22,14 +22,12 @@ from hil.commands import _args
 
 def _workspace_poses(rig, n, rng):
     ws = rig.workspace
-    from hil.kinematics.planar_3rpr import inverse
-
     out = []
     while sum(len(o) for o in out) < n:
         p = np.column_stack(
             [rng.uniform(*ws["x_mm"], n), rng.uniform(*ws["y_mm"], n), np.radians(rng.uniform(*ws["gamma_deg"], n))]
         )
-        L = inverse(rig.mechanism, p)[0]
+        L = rig.mechanism.inverse(p).actuators
         lim = rig.length_limits_mm()
         out.append(p[np.all((L >= lim[:, 0]) & (L <= lim[:, 1]), axis=1)])
     return np.concatenate(out)[:n]
@@ -37,13 +35,12 @@ def _workspace_poses(rig, n, rng):
 
 def _raw_recording(rig, n, rng):
     """Raw int16 IMU counts along a smooth path (static sensor model plus noise)."""
-    from hil.kinematics.planar_3rpr import body_motion
     from hil.rig import gyro_sensor, specific_force_sensor
 
     t = np.arange(n) / 57.85
     pose = np.column_stack([212 + 22 * np.sin(0.9 * t), 152 + 6 * np.sin(1.7 * t), np.radians(28 + 16 * np.sin(1.3 * t))])
     pd = np.column_stack([19.8 * np.cos(0.9 * t), 10.2 * np.cos(1.7 * t), np.radians(20.8) * np.cos(1.3 * t)])
-    angle, rate, _ = body_motion(rig.mechanism, pose, pd, np.zeros_like(pd))
+    angle, rate, _ = rig.mechanism.planar_body_motion(pose, pd, np.zeros_like(pd))
     raw = np.zeros((n, len(rig.imus), 6))
     for i, imu in enumerate(rig.imus):
         f = specific_force_sensor(rig, i, np.zeros(3), angle[:, imu.body_index]) + rng.normal(0, 0.3, (n, 3))
@@ -85,7 +82,6 @@ def _run(args) -> int:
     from hil.estimation.kalman import kalman_batch, kalman_batch_vectorised
     from hil.estimation.lls import lls_batch
     from hil.estimation.pipeline import StreamingEstimator
-    from hil.kinematics.planar_3rpr import forward_all_batch, forward_nr, inverse
     from hil.rig import resolve_rig
 
     pinned = None
@@ -97,7 +93,8 @@ def _run(args) -> int:
     rig = resolve_rig(args.rig)
     geom = rig.mechanism
     poses = _workspace_poses(rig, args.n, rng)
-    lengths, phi, _ = inverse(geom, poses)
+    lengths = geom.inverse(poses).actuators
+    phi = geom.body_angles(poses)[:, :3]  # the legs' angles
     guess = poses + np.array([0.7, -0.5, np.radians(0.3)])  # one sample at ±40 mm/s and 57 Hz
     n_all = max(args.n // 10, 1000)
     t_us, raw = _raw_recording(rig, args.stream_samples, rng)
@@ -127,8 +124,8 @@ def _run(args) -> int:
     cases = [
         ("lls_2_legs_poses_per_s", lambda: lls_batch(geom, poses[:, 2], phi, (0, 2), 1e4), len(poses)),
         ("lls_3_legs_poses_per_s", lambda: lls_batch(geom, poses[:, 2], phi, (0, 1, 2), 1e4), len(poses)),
-        ("nr_3_iterations_poses_per_s", lambda: forward_nr(geom, lengths, guess, 3), len(poses)),
-        ("all_modes_poses_per_s", lambda: forward_all_batch(geom, lengths[:n_all]), n_all),
+        ("nr_3_iterations_poses_per_s", lambda: geom.forward_nr(lengths, guess, 3), len(poses)),
+        ("all_modes_poses_per_s", lambda: geom.forward_all_batch(lengths[:n_all]), n_all),
         ("stream_chain_complementary_us", stream_fn("complementary"), args.stream_samples),
         ("stream_chain_kalman_us", stream_fn("kalman"), args.stream_samples),
         ("filterpy_kalman_step_us", filterpy_fn, args.stream_samples),

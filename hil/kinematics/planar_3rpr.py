@@ -161,9 +161,7 @@ class Planar3RPR:
         DK_INVALID_INPUT where an input is not finite."""
         actuators = np.asarray(actuators, dtype=float)
         guess = np.asarray(guess, dtype=float)
-        pose, done, steps = forward_nr(self, actuators, guess, iterations, tol_mm)
-        with np.errstate(invalid="ignore"):
-            residual = length_errors(self, pose, actuators)
+        pose, done, steps, residual = _forward_nr(self, actuators, guess, iterations, tol_mm)
         invalid = ~(np.all(np.isfinite(actuators), axis=-1) & np.all(np.isfinite(guess), axis=-1))
         invalid = np.broadcast_to(invalid, done.shape)
         stopped_early = ~done & (steps < int(iterations)) & ~invalid
@@ -420,6 +418,12 @@ def forward_nr(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: fl
     Returns ``pose`` (..., 3), ``converged`` (bool, ...) and ``iterations`` (int, ...)
     (steps taken). A singular Jacobian or NaN input stops that sample unconverged.
     """
+    return _forward_nr(geom, lengths, guess, iterations, tol_mm)[:3]
+
+
+def _forward_nr(geom, lengths, guess, iterations, tol_mm):
+    """`forward_nr`, plus the largest leg length error (mm) at the returned pose: the loop's
+    last evaluation is always at that pose, so the residual costs nothing extra."""
     lengths = np.asarray(lengths, dtype=float)
     guess = np.asarray(guess, dtype=float)
     shape = np.broadcast_shapes(lengths.shape[:-1], guess.shape[:-1])
@@ -428,11 +432,12 @@ def forward_nr(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: fl
         # Blocks of samples keep the temporaries in cache (about 2x faster on large batches).
         L = np.broadcast_to(lengths, shape + (3,)).reshape(-1, 3)
         G = np.broadcast_to(guess, shape + (3,)).reshape(-1, 3)
-        parts = [forward_nr(geom, L[i : i + _BLOCK], G[i : i + _BLOCK], iterations, tol_mm) for i in range(0, size, _BLOCK)]
+        parts = [_forward_nr(geom, L[i : i + _BLOCK], G[i : i + _BLOCK], iterations, tol_mm) for i in range(0, size, _BLOCK)]
         pose = np.concatenate([p[0] for p in parts]).reshape(shape + (3,))
         done = np.concatenate([p[1] for p in parts]).reshape(shape)
         steps = np.concatenate([p[2] for p in parts]).reshape(shape)
-        return pose, done, steps
+        err = np.concatenate([p[3] for p in parts]).reshape(shape)
+        return pose, done, steps, err
     rho = [np.broadcast_to(lengths[..., k], shape) for k in range(3)]
     x = np.array(np.broadcast_to(guess[..., 0], shape), dtype=float)
     y = np.array(np.broadcast_to(guess[..., 1], shape), dtype=float)
@@ -457,7 +462,7 @@ def forward_nr(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: fl
             g = np.where(active, g - dg, g)
             steps += active
     pose = np.stack([x, y, wrap_angle(g)], axis=-1)
-    return pose, done, steps
+    return pose, done, steps, err
 
 
 def forward_nr_float(
