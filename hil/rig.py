@@ -235,11 +235,11 @@ class Rig:
     rig_id: str
     source_text: str
     source_path: str
-    mechanism: object  # a registered mechanism kind, e.g. Planar3RPR
+    mechanism: object  # a registered kind implementing hil.kinematics.interface.Mechanism
     actuators: tuple[Actuator, ...]
-    imus: tuple[Imu, ...]
-    camera: Camera
-    workspace: dict[str, tuple[float, float]]
+    imus: tuple[Imu, ...]  # empty when the file has no [[imus]] (valid for `hil kin`)
+    camera: Camera | None  # None without [camera]
+    workspace: dict[str, tuple[float, float]] | None  # edge pose names; None without [workspace]
     gravity_base: np.ndarray  # (3,) m/s² in {1}
     # Precomputed per-IMU plain floats for the streaming estimators.
     _imu_floats: tuple = field(init=False, repr=False, compare=False)
@@ -274,6 +274,15 @@ class Rig:
     def up_angle_rad(self) -> float:
         """Direction of the in-plane 'up' (−g) in {1}: the reference of eq. (3)."""
         return self._imu_floats[0]
+
+    def require(self, section: str, *, for_command: str):
+        """The optional section `section` ("imus", "camera" or "workspace"), or a RigFileError
+        naming it and the command that needs it."""
+        value = {"imus": self.imus, "camera": self.camera, "workspace": self.workspace}[section]
+        if not value:
+            spelt = "[[imus]] tables" if section == "imus" else f"a [{section}] table"
+            raise RigFileError(self.source_path, section, f"missing: {for_command} needs {spelt} in the rig file")
+        return value
 
     def imu_index(self, name_or_body: str) -> int:
         for i, imu in enumerate(self.imus):
@@ -430,26 +439,30 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
     mechanism = kind.from_table(mech_t)
     mech_t.finish()
 
+    # Counts, body names and pose names come from the kind (hil.kinematics.interface).
     actuators = tuple(_load_actuator(r) for r in top.table_list("actuators"))
-    if len(actuators) != kind.n_actuators:
-        top.fail("actuators", f"{kind_name} needs {kind.n_actuators} actuators, got {len(actuators)}")
+    if len(actuators) != len(mechanism.actuators):
+        top.fail("actuators", f"{kind_name} needs {len(mechanism.actuators)} actuators, got {len(actuators)}")
     names = [a.name for a in actuators]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         top.fail("actuators", f"name {dup[0]!r} used by more than one actuator")
-    imus = tuple(_load_imu(r, kind.body_names) for r in top.table_list("imus"))
+    body_names = tuple(b.name for b in mechanism.bodies)
+    imus = tuple(_load_imu(r, body_names) for r in top.table_list("imus")) if top.has("imus") else ()
     for key, values in (("name", [i.name for i in imus]), ("body", [i.body for i in imus])):
         dup = {v for v in values if values.count(v) > 1}
         if dup:
             top.fail("imus", f"{key} {sorted(dup)[0]!r} used by more than one IMU")
-    camera = _load_camera(top.subtable("camera"))
+    camera = _load_camera(top.subtable("camera")) if top.has("camera") else None
 
-    ws_t = top.subtable("workspace")
-    workspace = {}
-    for pose_name in kind.pose_names:
-        limit = 180.0 if pose_name.endswith("_deg") else 1e5
-        workspace[pose_name] = ws_t.range(pose_name, lo=-limit, hi=limit)
-    ws_t.finish()
+    workspace = None
+    if top.has("workspace"):
+        ws_t = top.subtable("workspace")
+        workspace = {}
+        for coord in mechanism.pose_coordinates:
+            limit = 180.0 if coord.angular else 1e5
+            workspace[coord.edge_name] = ws_t.range(coord.edge_name, lo=-limit, hi=limit)
+        ws_t.finish()
     top.finish()
 
     rig = Rig(
