@@ -92,6 +92,8 @@ class Planar3RPR:
         """The workspace centre must be reachable with the actuators: catches geometry and
         actuator lengths given in different units (m vs mm) or a misplaced workspace."""
         ws = rig.workspace
+        if ws is None:  # a rig for `hil kin` only
+            return
         centre = np.array([sum(ws["x_mm"]) / 2, sum(ws["y_mm"]) / 2, math.radians(sum(ws["gamma_deg"]) / 2)])
         lengths = inverse(rig.mechanism, centre)[0]
         lim = rig.length_limits_mm()

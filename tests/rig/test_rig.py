@@ -148,15 +148,17 @@ def test_a_new_mechanism_kind_loads_through_the_same_rig_loader():
     from dataclasses import dataclass
 
     from hil.kinematics import MECHANISM_KINDS, register_kind
+    from hil.kinematics.interface import Actuator, Body, PoseCoordinate
 
     @dataclass(frozen=True)
     class ToyTripod:
         base_radius_mm: float
         kind = "toy_tripod_for_test"
         planar = False
-        pose_names = ("z_mm", "roll_deg", "pitch_deg")
-        body_names = ("leg1", "leg2", "leg3", "platform")
-        n_actuators = 3
+        # the loader reads counts and names from these interface attributes only
+        pose_coordinates = (PoseCoordinate("z", False), PoseCoordinate("roll", True), PoseCoordinate("pitch", True))
+        bodies = (*(Body(f"leg{k + 1}", "leg", ("theta",), k) for k in range(3)), Body("platform", "platform", ("roll", "pitch")))
+        actuators = tuple(Actuator(f"leg{k + 1}", "prismatic") for k in range(3))
 
         @classmethod
         def from_table(cls, reader):
