@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.device_time import unwrap_u32
 from hil.errors import HilError
 from hil.mcap_json import read_topics
 from hil.recording import check_metadata
@@ -93,17 +94,6 @@ def read_recording(path, *, with_frames: bool = True, trust_metadata: bool = Fal
         raise ReplayError(f"{path}: no 'rig' metadata record (the rig file the session ran with)")
     verify_metadata(path, metadata, trust=trust_metadata)
     return RecordedMessages(path, metadata, b"".join(rx), len(rx), live, truth, frames, cam_truth, sample_times)
-
-
-def unwrap_u32(t_us) -> np.ndarray:
-    """Unwrap device timestamps (u32 µs, wrapping every 71.6 minutes) to int64."""
-    t = np.asarray(t_us, dtype=np.int64).ravel()
-    if t.size == 0:
-        return t
-    steps = np.diff(t) % (1 << 32)
-    # A negative step larger than half the range is a wrap; small backward steps stay negative.
-    steps = np.where(steps >= (1 << 31), steps - (1 << 32), steps)
-    return np.concatenate([[t[0]], t[0] + np.cumsum(steps)])
 
 
 # --- outputs: per-sample CSV and an MCAP that Foxglove overlays on the recording ---------

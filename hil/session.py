@@ -1,8 +1,8 @@
 """Bench session runner: drive a trajectory, stream the sensors, record everything.
 
-`run_session(SessionConfig(...))` opens the device (a port or URL, or an in-process emulator
-behind a real pty), shakes hands, configures sampling, sends inverse-kinematics setpoints along
-the trajectory and records into a crash-safe MCAP (`hil.recording`): raw wire bytes both ways,
+`run_session(SessionConfig(...))` opens the device (a serial port or any pyserial URL: a pty,
+`socket://`, or an emulated device, `emu://` or `vboard://`, registered by hil.urls), shakes
+hands, configures sampling, sends inverse-kinematics setpoints along the trajectory and records into a crash-safe MCAP (`hil.recording`): raw wire bytes both ways,
 decoded samples per IMU and actuator, commands, status, simulation truth, camera frames and
 metadata. Setpoints and the session clock follow the *device* clock (the samples' t_us), so a
 session against an emulator running faster than real time keeps every timing relation.
@@ -13,7 +13,6 @@ hil.kinematics, decoding from firmware_proto.
 
 from __future__ import annotations
 
-import dataclasses
 import queue
 import signal
 import threading
@@ -30,11 +29,13 @@ from firmware_proto.samples import IMU_VALID_BITS, NO_IMU, SAMPLE_TYPES, as_samp
 from hil import __version__
 from hil.camera_feed import CameraFeedError, SyntheticCameraFeed
 from hil.device import DeviceClient, DeviceDisconnected, DeviceError, ReceivedFrame, info_fields, info_rig_id
+from hil.device_time import U32Unwrap
 from hil.errors import HilError
 from hil.recording import Recorder, RecordingError, finite_or_none
 from hil.rig import Rig, accel_raw_to_mps2, gyro_raw_to_dps, pot_to_length_mm
 from hil.session_display import LiveDisplay, summary_table  # noqa: F401 - summary_table is hil run's
 from hil.trajectory import Trajectory
+from hil.urls import is_simulated
 
 SETPOINT_PERIOD_US = 20_000  # 50 Hz setpoints, as a host-side pose controller would send
 STATUS_PERIOD_US = 1_000_000
@@ -61,10 +62,8 @@ class SessionConfig:
     rig: Rig
     trajectory: Trajectory
     out: Path
+    port: str  # a serial port or pyserial URL; emulated devices are emu:// and vboard:// URLs (hil.urls)
     rate_hz: float = 200.0
-    port: str | None = None  # None: an in-process emulator behind a pty
-    emulator: Any = None  # hil.emulator.device.EmulatorConfig when emulating
-    emulator_speed: float = 1.0
     work_mode: int = 4
     watchdog_ms: int = 500
     # wall seconds without a SAMPLE that end the session (None: max(1 s, 20 sample periods))
@@ -73,7 +72,6 @@ class SessionConfig:
     live_estimates: bool = True
     trajectory_spec: str = ""
     estimator: Any = None  # hil.estimation.config.EstimatorConfig for the live estimates (default: paper's)
-    device_factory: Callable[..., Any] | None = None  # builds the emulated endpoint (rig, config)
     force: bool = False  # replace an existing recording at `out` (kept as OUT.bak until complete)
     live: Any = None  # hil.live.LiveServer: every recorded message is also offered to it (never blocks)
 
@@ -89,22 +87,10 @@ class SessionConfig:
 
     def describe(self) -> dict[str, Any]:
         return {
-            "rate_hz": self.rate_hz, "period_us": self.period_us, "port": self.port or "(in-process emulator)",
+            "rate_hz": self.rate_hz, "period_us": self.period_us, "port": self.port,
             "work_mode": self.work_mode, "watchdog_ms": self.watchdog_ms, "camera": self.camera,
-            "emulator_speed": self.emulator_speed if self.port is None else None,
             "trajectory": self.trajectory_spec or self.trajectory.kind,
-            "emulator": _jsonable(dataclasses.asdict(self.emulator)) if self.emulator is not None else None,
         }
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {k: _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    return value
 
 
 @dataclass
@@ -190,28 +176,6 @@ def _json_number(value) -> str:
     return "null" if value is None else repr(float(value))
 
 
-class _SampleUnwrap:
-    """u32 device time → int64, as hil.replay's unwrap_u32 does on the recorded stream."""
-
-    def __init__(self) -> None:
-        self._last: int | None = None
-        self._base = 0
-
-    def __call__(self, raw: int) -> int:
-        if self._last is not None and raw < self._last - (1 << 31):
-            self._base += 1 << 32
-        elif self._last is not None and raw > self._last + (1 << 31):
-            self._base -= 1 << 32
-        self._last = raw
-        return self._base + raw
-
-
-def _default_device_factory(rig, config):
-    from hil.emulator.device import EmulatedDevice
-
-    return EmulatedDevice(rig, config)
-
-
 class _Terminate(Exception):
     pass
 
@@ -245,8 +209,7 @@ class SessionRunner:
         self.recorder: Recorder | None = None
         self.client: DeviceClient | None = None
         self.link = None
-        self.endpoint = None
-        self._unwrap = _SampleUnwrap()
+        self._unwrap = U32Unwrap()
         self._next_setpoint_us: int | None = None
         self._next_status_us: int | None = None
         self._t0_us: int | None = None
@@ -302,25 +265,12 @@ class SessionRunner:
     # --- setup -----------------------------------------------------------------------
 
     def _connect(self) -> None:
-        """Open the port (or start the emulator) before any file is created: a port that cannot
-        be opened refuses the session and leaves nothing behind. Nothing is read yet."""
-        port = self._open_device()
-        self.client = DeviceClient(port, on_wire=self._on_wire)
+        """Open the port (an emulated device's URL builds it) before any file is created: a port
+        that cannot be opened refuses the session and leaves nothing behind. Nothing is read yet."""
+        self.client = DeviceClient(self.config.port, on_wire=self._on_wire)
         self.client.connect()
-
-    def _open_device(self) -> str:
-        cfg = self.config
-        if cfg.port is not None:
-            return cfg.port
-        from hil.emulator.device import EmulatorConfig
-        from hil.emulator.pty import PtyLink
-
-        factory = cfg.device_factory or _default_device_factory
-        self.endpoint = factory(cfg.rig, cfg.emulator or EmulatorConfig())
-        # started just before the handshake: the emulator's clock (and its fault times) starts
-        # there, not while the estimators load
-        self.link = PtyLink(self.endpoint, speed=cfg.emulator_speed)
-        return self.link.path
+        # an emu:// or vboard:// device runs in this process: its loop's failure explains a lost link
+        self.link = self.client.transport.link
 
     def _setup_estimators(self) -> None:
         """The streaming estimators, on every sample: replay must reproduce them exactly, so the
@@ -339,8 +289,9 @@ class SessionRunner:
             return
         if self.config.camera != "synthetic":
             raise SessionError(f"--camera {self.config.camera!r}: the available camera source is 'synthetic'")
-        if self.config.port is not None:
-            raise SessionError("--camera synthetic films the emulator's simulated motion: use it with --emulate")
+        if not is_simulated(self.config.port):
+            raise SessionError("--camera synthetic films an emulated device's simulated motion: use it with "
+                               "--emulate or an emu:// or vboard:// --port")
         self._camera = SyntheticCameraFeed(self.config.rig, self.recorder, on_record_error=self._recording_failed)
 
     def run(self) -> SessionStats:
@@ -446,6 +397,7 @@ class SessionRunner:
         self._setup_camera()
         self._check_signal()
         if self.link is not None and not self.link.started:
+            # the device's clock (and its fault times) starts here, not while the estimators load
             self.link.start()
         try:
             info = self.client.open()
@@ -568,7 +520,7 @@ class SessionRunner:
             # the device clock restarted: session time continues from where it was
             if self._t0_us is not None and self.stats.last_t_us is not None:
                 self._elapsed_before_us = self.stats.last_t_us - self._t0_us
-            self._unwrap = _SampleUnwrap()
+            self._unwrap = U32Unwrap()
             self._t0_us = None
             self.stats.reboots += 1
             self.recorder.write("/device/log", {"level": 2, "text": (
@@ -653,14 +605,7 @@ class SessionRunner:
         self.stats.device_samples_sent = self._sent_earlier_boots
 
     def _unwrap_peek(self, raw: int) -> int:
-        last = self.stats.last_t_us
-        if last is None:
-            return raw
-        base = last - (last & 0xFFFFFFFF)
-        t = base + raw
-        if t < last - (1 << 31):
-            t += 1 << 32
-        return t
+        return self._unwrap.peek(raw)
 
     def _handle_sample(self, frame: ReceivedFrame) -> None:
         msg = frame.msg

@@ -20,6 +20,7 @@ import threading
 
 import serial
 
+from hil import urls  # noqa: F401 - registers the emu:// and vboard:// schemes with pyserial
 from hil.errors import HilError
 
 DEFAULT_BAUD = 1_000_000  # the firmware's UART rate; ignored by ptys and sockets
@@ -46,6 +47,8 @@ class Transport:
         if not isinstance(self._serial, serial.Serial) and port.startswith("socket://"):
             self._poll_fd = self._serial.fileno()
             self._serial.timeout = 0
+        # the in-process device behind an emu:// or vboard:// port (hil.urls), None for any other port
+        self.link = getattr(self._serial, "link", None)
         self._write_lock = threading.Lock()
         self.bytes_read = 0
         self.bytes_written = 0

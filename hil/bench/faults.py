@@ -46,6 +46,7 @@ from hil.errors import HilError
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import sine_trajectory
+from hil.urls.devices import local_device_url
 from hil.virtual_board import DEFAULT_FIRMWARE, VirtualBoardError, load_library, virtual_board_factory
 
 FAULTS = ("tx-drop", "tx-corrupt", "rx-drop", "rx-corrupt", "stall", "reboot", "disconnect", "dead-imu")
@@ -148,8 +149,9 @@ def _session(rig, target: str, fault: str, rate_hz: float, *, seconds: float, at
     endpoints: list = []
     out = Path(tempfile.mkdtemp(dir=workdir)) / f"{target}-{fault}-{int(rate_hz)}.mcap"
     cfg = SessionConfig(rig=rig, trajectory=sine_trajectory(rig, seconds), out=out, rate_hz=rate_hz,
-                        emulator=EmulatorConfig(seed=seed, faults=endpoint_faults), emulator_speed=speed,
-                        device_factory=_factory(target, fault, at_s, endpoints), work_mode=4, watchdog_ms=500)
+                        port=local_device_url(rig, EmulatorConfig(seed=seed, faults=endpoint_faults), speed=speed,
+                                              factory=_factory(target, fault, at_s, endpoints)),
+                        work_mode=4, watchdog_ms=500)
     runner = SessionRunner(cfg, progress=False)
     start = time.perf_counter()
     error, bug = None, None

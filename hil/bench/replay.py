@@ -32,13 +32,15 @@ def _prepare(work: Path, console) -> tuple[Path, Path]:
     from hil.rig import resolve_rig
     from hil.session import SessionConfig, SessionRunner
     from hil.trajectory import trajectory_from_spec
+    from hil.urls.devices import local_device_url
     from vision.synthetic import SyntheticCamera, render_video
 
     rig = resolve_rig("planar_3rpr_paper")
     session = work / "bench_session.mcap"
     console.print(f"setup: recording a {SESSION_S:g} s emulated session at {RATE_HZ} Hz")
     SessionRunner(SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", SESSION_S, 7), out=session,
-                                rate_hz=RATE_HZ, emulator=EmulatorConfig(seed=7), emulator_speed=4.0,
+                                rate_hz=RATE_HZ,
+                                port=local_device_url(rig, EmulatorConfig(seed=7), speed=4.0),
                                 trajectory_spec="random"), progress=False).run()
     rec = read_recording(session, with_frames=False)
     samples = decode_samples(rec.rx_bytes)

@@ -34,6 +34,7 @@ from hil.errors import HilError
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import sine_trajectory
+from hil.urls.devices import local_device_url
 
 RSS_TARGET_PCT = 10.0
 WARMUP_SHARE = 0.10
@@ -167,7 +168,7 @@ def run_soak(rig, *, minutes: float, rate_hz: float, speed: float, every_s: floa
         return devices[-1]
 
     cfg = SessionConfig(rig=rig, trajectory=sine_trajectory(rig, minutes * 60.0), out=out, rate_hz=rate_hz,
-                        emulator=EmulatorConfig(seed=seed), emulator_speed=speed, device_factory=factory)
+                        port=local_device_url(rig, EmulatorConfig(seed=seed), speed=speed, factory=factory))
     runner = SessionRunner(cfg, progress=False)
     columns = [TextColumn("soak"), BarColumn(), TextColumn("{task.completed:6.2f}/{task.total:g} device min"),
                TextColumn("{task.fields[rate]}"), TextColumn("{task.fields[host]}"), TextColumn("{task.fields[loss]}"),

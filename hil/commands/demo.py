@@ -28,12 +28,12 @@ def run(args) -> int:
     from rich.console import Console
 
     from hil.commands.report import print_headline
-    from hil.emulator.device import EmulatorConfig
     from hil.replay import replay_session, write_replay_outputs
     from hil.report import write_report
     from hil.rig import resolve_rig
     from hil.session import SessionConfig, SessionRunner
     from hil.trajectory import trajectory_from_spec
+    from hil.urls import device_url
 
     console = Console(stderr=True)
     start = time.perf_counter()
@@ -49,8 +49,8 @@ def run(args) -> int:
     console.print(f"[bold]1/3[/] emulating {rig.name}: {args.duration:g} s random trajectory at {args.rate:g} Hz"
                   + (", synthetic camera" if camera else ""))
     config = SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", args.duration, args.seed),
-                           out=session_path, rate_hz=args.rate, emulator=EmulatorConfig(seed=args.seed),
-                           emulator_speed=args.speed, camera=camera, trajectory_spec="random", force=True)
+                           out=session_path, port=device_url("emu", args.rig, seed=args.seed, speed=args.speed),
+                           rate_hz=args.rate, camera=camera, trajectory_spec="random", force=True)
     runner = SessionRunner(config, progress=not args.no_progress)
     runner.run()
     recorded_s = time.perf_counter() - start

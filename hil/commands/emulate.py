@@ -8,8 +8,10 @@ import threading
 import time
 
 from hil.commands import _args
-from hil.emulator.options import add_emulator_arguments, emulator_config_from_args
+from hil.emulator.options import add_emulator_arguments
+from hil.emulator.pty import PtyLink, check_link_path
 from hil.rig import resolve_rig
+from hil.urls.devices import endpoint_from_args
 
 
 def register(subparsers) -> None:
@@ -30,20 +32,11 @@ def register(subparsers) -> None:
 
 
 def device_endpoint(args, rig):
-    """The device behind the pty. Other device kinds (e.g. the simavr virtual board) plug in here:
-    they return an object with the endpoint interface of hil.emulator.device."""
-    from hil.emulator.device import EmulatedDevice
-
-    if getattr(args, "firmware", None):
-        from hil.virtual_board import virtual_board_factory
-
-        return virtual_board_factory(args.firmware)(rig, emulator_config_from_args(args))
-    return EmulatedDevice(rig, emulator_config_from_args(args))
+    """The device behind the pty, built as an emu:// (or, with --firmware, a vboard://) URL builds it."""
+    return endpoint_from_args("vboard" if args.firmware else "emu", rig, args)
 
 
 def main(args) -> int:
-    from hil.emulator.pty import PtyLink, check_link_path
-
     if args.link:
         check_link_path(args.link)  # before the device (the virtual board loads firmware) starts
     rig = resolve_rig(args.rig)

@@ -82,6 +82,8 @@ def main(args) -> int:
     rig = resolve_rig(args.rig)
     trajectory = trajectory_from_spec(rig, args.trajectory, args.duration, args.trajectory_seed)
     live = start_live(args)
+    if live is not None:
+        live.advertise([f"/imu/{imu.name}" for imu in rig.imus] + [f"/actuator/{a.name}" for a in rig.actuators])
     try:
         return _run(args, rig, trajectory, live)
     finally:

@@ -16,6 +16,7 @@ from hil.emulator.faults import FaultConfig
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import local_device_url
 from tests.badinput.conftest import Case, check_case, parametrize
 from tests.replay.conftest import RATE_HZ, record_emulated_session, render_session_video
 from tests.replay.recordings import damage_chunk, foreign_mcap, rewrite, session_bytes
@@ -89,8 +90,9 @@ def _emulated(duration_s: float, rate_hz: float, tx_drop: float = 0.0) -> bytes:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "s.mcap"
         SessionRunner(SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", duration_s, 1), out=out,
-                                    rate_hz=rate_hz, emulator=EmulatorConfig(seed=1, faults=FaultConfig(
-                                        tx_drop_rate=tx_drop)), emulator_speed=8.0, trajectory_spec="random"),
+                                    rate_hz=rate_hz,
+                                    port=local_device_url(rig, EmulatorConfig(seed=1, faults=FaultConfig(
+                                        tx_drop_rate=tx_drop)), speed=8.0), trajectory_spec="random"),
                       progress=False).run()
         return out.read_bytes()
 

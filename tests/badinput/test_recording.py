@@ -16,6 +16,7 @@ from hil.recording import Recorder
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import local_device_url
 from tests.badinput.conftest import Case, check_case, parametrize, run_hil
 
 RUN = ["run", "--emulate", "--rig", "planar_3rpr_paper", "--trajectory", "sine", "--duration", "2", "--no-progress"]
@@ -108,7 +109,7 @@ def short_session(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("session") / "session.mcap"
     rig = resolve_rig("planar_3rpr_paper")
     config = SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "sine", 2.0, 0), out=out, rate_hz=100.0,
-                           emulator=EmulatorConfig(seed=1), emulator_speed=4.0, trajectory_spec="sine")
+                           port=local_device_url(rig, EmulatorConfig(seed=1), speed=4.0), trajectory_spec="sine")
     SessionRunner(config, progress=False).run()
     return out
 

@@ -16,6 +16,7 @@ from hil.emulator.device import EmulatorConfig
 from hil.emulator.faults import FaultConfig
 from hil.session import SessionConfig, SessionError, SessionRunner
 from hil.trajectory import random_trajectory, sine_trajectory
+from hil.urls.devices import local_device_url
 from hil.virtual_board import DEFAULT_FIRMWARE, virtual_board_factory
 from tests.mcap_topics import read_topics, recorded_rx
 
@@ -35,8 +36,8 @@ def _runner(rig, out, trajectory, faults=FaultConfig(), **board_options):
         return boards[-1]
 
     config = SessionConfig(rig=rig, trajectory=trajectory, out=out, rate_hz=200.0, work_mode=4, watchdog_ms=500,
-                           emulator=EmulatorConfig(faults=faults), emulator_speed=DEVICE_SPEED,
-                           device_factory=factory)
+                           port=local_device_url(rig, EmulatorConfig(faults=faults), speed=DEVICE_SPEED,
+                                                 factory=factory))
     return SessionRunner(config, progress=False), boards
 
 

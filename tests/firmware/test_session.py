@@ -17,6 +17,7 @@ from firmware_proto import messages as m
 from hil.replay import decode_samples, read_recording
 from hil.session import SessionConfig, run_session
 from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import local_device_url
 from hil.virtual_board import DEFAULT_FIRMWARE, REPO_ROOT, virtual_board_factory
 
 pytestmark = pytest.mark.firmware
@@ -38,7 +39,8 @@ def test_session_against_the_firmware_records_a_valid_mcap(built, rig, tmp_path)
         return boards[-1]
 
     config = SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "sine", 1.5), out=out, rate_hz=100.0,
-                           emulator_speed=DEVICE_SPEED, device_factory=factory, work_mode=4, watchdog_ms=500)
+                           port=local_device_url(rig, speed=DEVICE_SPEED, factory=factory),
+                           work_mode=4, watchdog_ms=500)
     stats = run_session(config, progress=False)
     assert out.is_file()
     with open(out, "rb") as stream:

@@ -23,6 +23,7 @@ from hil.recording import Recorder, RecordingError
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionError, SessionRunner
 from hil.trajectory import sine_trajectory
+from hil.urls.devices import local_device_url
 from tests.mcap_topics import read_topics
 
 SPEED = 3.0
@@ -62,7 +63,7 @@ def _runner(rig, out, duration_s, faults=FaultConfig(), **kw):
         return dev
 
     cfg = SessionConfig(rig=rig, trajectory=sine_trajectory(rig, duration_s), out=out, rate_hz=200.0,
-                        emulator=EmulatorConfig(faults=faults), emulator_speed=SPEED, device_factory=factory,
+                        port=local_device_url(rig, EmulatorConfig(faults=faults), speed=SPEED, factory=factory),
                         live_estimates=False, **kw)
     return SessionRunner(cfg, progress=False), devices
 

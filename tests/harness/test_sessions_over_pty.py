@@ -19,6 +19,7 @@ from hil.emulator.pty import PtyLink
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionError, SessionRunner
 from hil.trajectory import random_trajectory, sine_trajectory
+from hil.urls.devices import local_device_url
 from tests.mcap_topics import read_topics, recorded_rx
 
 SPEED = 3.0  # device clock 3x wall clock: every timing relation kept, a 14 s run takes ~5 s
@@ -38,8 +39,8 @@ def _runner(rig, out, trajectory, faults=FaultConfig(), **kw):
         devices.append(dev)
         return dev
 
-    cfg = SessionConfig(rig=rig, trajectory=trajectory, out=out, rate_hz=200.0, emulator=EmulatorConfig(faults=faults),
-                        emulator_speed=SPEED, device_factory=factory, **kw)
+    cfg = SessionConfig(rig=rig, trajectory=trajectory, out=out, rate_hz=200.0,
+                        port=local_device_url(rig, EmulatorConfig(faults=faults), speed=SPEED, factory=factory), **kw)
     return SessionRunner(cfg, progress=False), devices
 
 

@@ -9,7 +9,7 @@ import pytest
 
 from hil.kinematics import planar_3rpr
 from hil.rig import resolve_rig
-from hil.session import _SampleUnwrap
+from hil.device_time import U32Unwrap
 from hil.trajectory import TrajectoryError, file_trajectory, random_trajectory, sine_trajectory, trajectory_from_spec
 
 
@@ -64,7 +64,7 @@ def test_bad_trajectories_are_refused_with_the_sample_named(rig, tmp_path):
 
 
 def test_device_time_is_unwrapped_across_the_u32_wrap():
-    unwrap = _SampleUnwrap()
+    unwrap = U32Unwrap()
     raw = [2**32 - 10_000, 2**32 - 5_000, 5_000, 5_000, 10_000]
     out = [unwrap(r) for r in raw]
     assert out == [2**32 - 10_000, 2**32 - 5_000, 2**32 + 5_000, 2**32 + 5_000, 2**32 + 10_000]

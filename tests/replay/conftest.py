@@ -9,6 +9,7 @@ from hil.rig import loads_rig
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import local_device_url
 from vision.synthetic import SyntheticCamera, render_video
 
 SESSION_S = 8.0
@@ -21,8 +22,9 @@ def record_emulated_session(out, duration_s=SESSION_S, seed=1, camera=None, spee
     """A real emulated session: emulator behind a pty, session runner, MCAP recorder."""
     rig = resolve_rig("planar_3rpr_paper")
     config = SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", duration_s, seed), out=Path(out),
-                           rate_hz=RATE_HZ, emulator=EmulatorConfig(seed=seed, joint_error_mm=0.5),
-                           emulator_speed=speed, camera=camera, trajectory_spec="random")
+                           rate_hz=RATE_HZ,
+                           port=local_device_url(rig, EmulatorConfig(seed=seed, joint_error_mm=0.5), speed=speed),
+                           camera=camera, trajectory_spec="random")
     SessionRunner(config, progress=False).run()
     return out
 

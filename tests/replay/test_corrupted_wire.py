@@ -11,13 +11,15 @@ from hil.replay import ReplayError, decode_samples, read_recording, replay_sessi
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import local_device_url
 
 
 def _record(out, sim_truth: bool):
     rig = resolve_rig("planar_3rpr_paper")
     emulator = EmulatorConfig(seed=2, sim_truth=sim_truth, faults=FaultConfig(tx_corrupt_rate=3e-4))
     SessionRunner(SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", 4.0, 2), out=Path(out),
-                                rate_hz=57.85, emulator=emulator, emulator_speed=4.0, trajectory_spec="random"),
+                                rate_hz=57.85,
+                                port=local_device_url(rig, emulator, speed=4.0), trajectory_spec="random"),
                   progress=False).run()
     return out
 

@@ -13,6 +13,7 @@ from hil.replay import replay_session, write_replay_outputs
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import local_device_url
 
 from .conftest import RATE_HZ
 
@@ -22,9 +23,10 @@ def test_a_dead_imu_is_counted_and_excluded_in_replay_metrics(tmp_path):
     index = rig.imu_index("leg2")
     out = tmp_path / "dead.mcap"
     SessionRunner(SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", 3.0, 2), out=Path(out),
-                                rate_hz=RATE_HZ, emulator=EmulatorConfig(seed=2, faults=FaultConfig(imu_dead=index,
-                                                                                                    imu_dead_at_s=1.0)),
-                                emulator_speed=8.0, trajectory_spec="random"), progress=False).run()
+                                rate_hz=RATE_HZ,
+                                port=local_device_url(rig, EmulatorConfig(seed=2, faults=FaultConfig(
+                                    imu_dead=index, imu_dead_at_s=1.0)), speed=8.0),
+                                trajectory_spec="random"), progress=False).run()
     result = replay_session(out)
     t = result.samples.t_us
     est = result.estimates.by_filter["kalman"]

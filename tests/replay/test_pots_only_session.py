@@ -16,6 +16,7 @@ from hil.replay import decode_samples, read_recording, replay_session, session_s
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
 from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import local_device_url
 from tests.mcap_topics import read_topics, recorded_rx
 
 RATE_HZ = 500.0
@@ -24,7 +25,8 @@ RATE_HZ = 500.0
 def _record(out, faults=FaultConfig()):
     rig = resolve_rig("planar_3rpr_paper")
     config = SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", 3.0, 3), out=Path(out),
-                           rate_hz=RATE_HZ, emulator=EmulatorConfig(seed=3, faults=faults), emulator_speed=4.0,
+                           rate_hz=RATE_HZ,
+                           port=local_device_url(rig, EmulatorConfig(seed=3, faults=faults), speed=4.0),
                            work_mode=3, trajectory_spec="random")
     stats = SessionRunner(config, progress=False).run()
     return out, stats
