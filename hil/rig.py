@@ -19,7 +19,9 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
+from hil.imu import angular_rate, specific_force
 from hil.kinematics import MECHANISM_KINDS
+from hil.kinematics.interface import rotation_rpy
 from hil.textfile import TOML_MAX_BYTES, TextFileError, parse_toml, read_text
 
 STANDARD_GRAVITY_MPS2 = 9.80665
@@ -562,22 +564,19 @@ def length_to_pot(rig: Rig, length_mm):
 
 
 def specific_force_sensor(rig: Rig, imu_index: int, accel_base_mps2, body_angle_rad):
-    """Ideal accelerometer reading: f_s = R_body_sensorᵀ · Rz(theta)ᵀ · (a_base − g_base).
+    """Ideal accelerometer reading on a planar body: f_s = R_body_sensorᵀ · Rz(theta)ᵀ · (a_base − g_base),
+    hil.imu's one model with R_body = Rz(theta).
 
     The inverse of ``accel_angle`` for a static body; the emulator's sensor model
     adds noise, bias and quantisation on top.
     """
-    a = np.asarray(accel_base_mps2, dtype=float) - rig.gravity_base
-    th = np.asarray(body_angle_rad, dtype=float)
-    c, s = np.cos(th), np.sin(th)
-    fb = np.stack(
-        np.broadcast_arrays(c * a[..., 0] + s * a[..., 1], -s * a[..., 0] + c * a[..., 1], a[..., 2] + 0.0 * c),
-        axis=-1,
-    )
-    return fb @ rig.imus[imu_index].R_body_sensor
+    rot = rotation_rpy(0.0, 0.0, body_angle_rad)
+    return specific_force(rot, accel_base_mps2, rig.gravity_base, rig.imus[imu_index].R_body_sensor)
 
 
 def gyro_sensor(rig: Rig, imu_index: int, body_rate_value):
-    """Ideal gyro reading w_s = R_body_sensorᵀ · [0, 0, theta_dot] (unit of the input)."""
+    """Ideal gyro reading on a planar body, w_s = R_body_sensorᵀ · [0, 0, theta_dot] (unit of the
+    input): hil.imu's model with ω along the plane normal (which Rz(theta) leaves as it is)."""
     w = np.asarray(body_rate_value, dtype=float)
-    return w[..., None] * rig.imus[imu_index].R_body_sensor[2]
+    omega = np.stack(np.broadcast_arrays(0.0 * w, 0.0 * w, w), axis=-1)
+    return angular_rate(np.eye(3), omega, rig.imus[imu_index].R_body_sensor)

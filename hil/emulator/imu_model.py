@@ -5,10 +5,11 @@ Pure and stepped by the caller (randomness only from the given generator):
     imu = ImuModel(rig, imu_index, rng, ImuNoise())
     raw = imu.read(plant.state, dt_s)     # int16[6]: accel x, y, z, gyro x, y, z
 
-Ideal values follow docs/architecture.md ("Frames and IMUs") through hil.rig's conversions:
-the specific force is the kinematic acceleration of the mount point (hil.kinematics
-`point_kinematics` on the plant's true geometry) minus gravity, rotated into the sensor frame;
-the gyro reads the body angular rate about the plane normal, rotated into the sensor frame.
+Ideal values are hil.imu's one model (docs/architecture.md, "Frames and IMUs"): the specific
+force is the kinematic acceleration of the mount point (the kind's point motion on the plant's
+true geometry) minus gravity, rotated into the sensor frame by the body's rotation and the
+mounting; the gyro reads the body's angular velocity rotated the same way. `ImuBank` reads a
+planar rig's IMUs through that model's planar fast form (`hil.imu.planar_readings`).
 
 On top come, per axis: a scale error, a constant bias, a bias random walk (drift), white noise,
 and vibration of the running motors (zero-mean noise whose standard deviation grows with the
@@ -27,10 +28,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hil.emulator.plant import PlantState, kinematics_module
-from hil.rig import STANDARD_GRAVITY_MPS2, gyro_sensor, specific_force_sensor
+from hil.emulator.plant import PlantState
+from hil.imu import angular_rate, planar_readings, specific_force
+from hil.kinematics.interface import BodyMotion
+from hil.rig import STANDARD_GRAVITY_MPS2
 
 INT16_MIN, INT16_MAX = -32768, 32767
+
+
+def body_and_point_motion(state: PlantState, body: int, mount_body_mm) -> tuple[BodyMotion, np.ndarray]:
+    """Every body's motion and the base-frame acceleration (mm/s²) of a point fixed on `body`,
+    from the kind's interface (`body_motion`, `point_motion`)."""
+    geom = state.geometry
+    motion = geom.body_motion(state.pose, state.pose_dot, state.pose_ddot)
+    acc = geom.point_motion(state.pose, state.pose_dot, state.pose_ddot, body, mount_body_mm)[2]
+    return motion, acc
 
 
 @dataclass
@@ -96,19 +108,22 @@ class ImuModel:
         self._gyro_max = min(INT16_MAX, self.imu.gyro_range_dps / self._gyro_lsb)
         self._body = self.imu.body_index
         self._mount = np.asarray(self.imu.mount_point_body_mm, dtype=float)
-        self._vibration = self.noise.vibration_mps2[min(self._body, 3)]
         self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
+        # a leg feels its own actuator (the three leg levels repeat over more legs); the
+        # platform, every leg's
+        levels = self.noise.vibration_mps2
+        self._vibration = levels[self._body % 3] if self._body < len(self._vmax) else levels[3]
 
     def ideal(self, state: PlantState) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free specific force (m/s², sensor frame) and angular rate (°/s, sensor frame),
-        shape (3,) or (N, 3) for a state of N instants."""
-        kin = kinematics_module(state.geometry)
-        angle, rate, _ = kin.body_motion(state.geometry, state.pose, state.pose_dot, state.pose_ddot)
-        _, _, acc_mm = kin.point_kinematics(
-            state.geometry, state.pose, state.pose_dot, state.pose_ddot, self._body, self._mount
-        )
-        f_s = specific_force_sensor(self.rig, self.index, acc_mm * 1e-3, angle[..., self._body])
-        w_s = gyro_sensor(self.rig, self.index, np.degrees(rate[..., self._body]))
+        shape (3,) or (N, 3) for a state of N instants: hil.imu's reference model on the
+        body's motion and the mount point's acceleration."""
+        motion, acc_mm = body_and_point_motion(state, self._body, self._mount)
+        R = self.imu.R_body_sensor
+        f_s = specific_force(motion.rotations[..., self._body, :, :], acc_mm * 1e-3, self.rig.gravity_base, R)
+        # the gyro is linear: rotating the rate in °/s is rotating it in rad/s, then scaling
+        omega_dps = np.degrees(motion.angular_velocity[..., self._body, :])
+        w_s = angular_rate(motion.rotations[..., self._body, :, :], omega_dps, R)
         return f_s, w_s
 
     def _speed_fraction(self, state: PlantState) -> np.ndarray:
@@ -156,11 +171,12 @@ class ImuModel:
 class ImuBank:
     """Every IMU of a rig read together for a block of N instants.
 
-    Same numbers as each model's `read`, but the bodies' motion is evaluated once per block
-    (hil.kinematics `body_motion`) and each mount point's acceleration follows from it by the
-    rigid-body relation a_P = a_O + alpha x r - omega^2 r that `point_kinematics` evaluates
-    (tests/emulator check the two agree); a block of samples then costs a few array operations
-    instead of four kinematics calls per IMU."""
+    Same numbers as each model's `read`. For a planar rig the bodies' motion is evaluated once
+    per block (hil.kinematics `body_motion`) and each mount point's acceleration follows from it
+    by the rigid-body relation a_P = a_O + alpha x r - omega^2 r that `point_kinematics`
+    evaluates, in hil.imu's planar fast form (tests/emulator check it equal to the reference);
+    a block of samples then costs a few array operations instead of four kinematics calls per
+    IMU. Other kinds go through each model's reference `ideal`."""
 
     def __init__(self, models: list[ImuModel]):
         self.models = models
@@ -171,7 +187,7 @@ class ImuBank:
         self._bodies = np.array([m._body for m in models])
         self._px = np.array([m._mount[0] for m in models])
         self._py = np.array([m._mount[1] for m in models])
-        self._on_platform = self._bodies == 3
+        self._on_platform = self._bodies >= len(rig.actuators)  # a planar rig's platform follows its legs
         self._R = np.stack([rig.imus[m.index].R_body_sensor for m in models])  # (K, 3, 3)
         self._g = np.asarray(rig.gravity_base, dtype=float)
         self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
@@ -182,8 +198,6 @@ class ImuBank:
         self._lsb = np.array([[m._accel_lsb] * 3 + [m._gyro_lsb] * 3 for m in models])[:, None, :]
         self._top = np.array([[m._accel_max] * 3 + [m._gyro_max] * 3 for m in models])[:, None, :]
         self._bottom = -self._top - 1
-        self._gz = -self._g[2]
-        self._R_z = self._R[:, 2, None, :]  # (K, 1, 3): the sensor axes' components along the rotation axis z
         self._white_a = self._white_sigma[:, 0, None, None]
         self._white_g = self._white_sigma[:, 1, None, None]
         self._vib_a = self._vib_sigma[:, 0, None, None]
@@ -193,30 +207,25 @@ class ImuBank:
     def ideal_arrays(self, state: PlantState) -> np.ndarray:
         """(K, N, 6): specific force (m/s²) and rate (°/s) in each sensor frame, all IMUs at once."""
         geom = state.geometry
-        kin = kinematics_module(geom)
+        if not getattr(geom, "planar", False):
+            return self._ideal_arrays_spatial(state)
         pose = np.atleast_2d(state.pose)
         pdd = np.atleast_2d(state.pose_ddot)
-        angle, rate, accel = kin.body_motion(geom, pose, np.atleast_2d(state.pose_dot), pdd)
+        angle, rate, accel = geom.planar_body_motion(pose, np.atleast_2d(state.pose_dot), pdd)
         b = self._bodies
         th, w, al = angle[:, b], rate[:, b], accel[:, b]  # (N, K)
-        c, s = np.cos(th), np.sin(th)
-        rx = c * self._px - s * self._py
-        ry = s * self._px + c * self._py
         # a frame origin moves only for the platform (a leg's origin is its fixed base joint)
         ox = np.where(self._on_platform, pdd[:, 0:1], 0.0)
         oy = np.where(self._on_platform, pdd[:, 1:2], 0.0)
-        w2 = w * w
-        ax = (ox - al * ry - w2 * rx) * 1e-3 - self._g[0]
-        ay = (oy + al * rx - w2 * ry) * 1e-3 - self._g[1]
-        fb = np.empty(ax.shape + (3,))
-        fb[..., 0] = c * ax + s * ay
-        fb[..., 1] = c * ay - s * ax
-        fb[..., 2] = self._gz
-        # f_s = R_body_sensorᵀ · Rz(theta)ᵀ · (a − g); w_s = R_body_sensorᵀ · [0, 0, theta_dot]
-        out = np.empty((len(b), ax.shape[0], 6))
-        out[..., :3] = np.einsum("nki,kij->knj", fb, self._R)
-        np.multiply(np.degrees(w).T[:, :, None], self._R_z, out=out[..., 3:])
-        return out
+        return planar_readings(th, w, al, (ox, oy), (self._px, self._py), self._g, self._R, gyro_rate=np.degrees(w))
+
+    def _ideal_arrays_spatial(self, state: PlantState) -> np.ndarray:
+        """The reference model per IMU, from the kind's `body_motion` and `point_motion`."""
+        out = []
+        for m in self.models:
+            f_s, w_s = m.ideal(state)
+            out.append(np.concatenate([np.atleast_2d(f_s), np.atleast_2d(w_s)], axis=-1))
+        return np.stack(out)
 
     def ideal(self, state: PlantState) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per IMU (f_s, w_s), each (N, 3); see `ideal_arrays`."""
@@ -248,11 +257,12 @@ class ImuBank:
             model.errors.accel_bias_mps2 = last[j, :3]
             model.errors.gyro_bias_dps = last[j, 3:]
         v = np.abs(np.atleast_2d(state.length_rate_mm_s)) / self._vmax  # (N, 3)
-        frac = np.empty((count, 4))
-        frac[:, :3] = v
+        n_act = v.shape[1]
+        frac = np.empty((count, n_act + 1))
+        frac[:, :n_act] = v
         # np.mean's own steps (sum, then divide by the count), without its Python overhead
-        frac[:, 3] = np.sqrt(np.add.reduce(v * v, axis=1) / 3)
-        vib = np.sqrt(frac[:, self._bodies]).T[:, :, None]  # (K, N, 1)
+        frac[:, n_act] = np.sqrt(np.add.reduce(v * v, axis=1) / n_act)
+        vib = np.sqrt(frac[:, np.minimum(self._bodies, n_act)]).T[:, :, None]  # (K, N, 1)
         sigma = np.empty((k, count, 6))
         sigma[..., :3] = np.hypot(self._white_a, self._vib_a * vib)
         sigma[..., 3:] = np.hypot(self._white_g, self._vib_g * vib)
