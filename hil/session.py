@@ -461,6 +461,10 @@ class SessionRunner:
         c = self.client
         try:
             self._command(c.stop, m.Stop())
+            # a STATUS still queued is older than the one asked for now: handled after it, its
+            # smaller count would look like a reboot and double the device's count
+            while self._drain(block=False):
+                pass
             status = c.status()
             self._record_status(status, time.time_ns())
         except DeviceError as exc:
