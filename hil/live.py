@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hil.errors import HilError
-from hil.recording import schema_data, schema_of_topic
+from hil.recording import SCHEMA_OF_TOPIC, schema_data, schema_of_topic
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8765
@@ -172,6 +172,7 @@ class LiveServer:
         self._server = None
         self._context = None
         self._channels: dict[str, Any] = {}
+        self._channel_lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._log_handler: _SdkLog | None = None
 
@@ -200,9 +201,16 @@ class LiveServer:
             self._detach_log()
             raise LiveError(f"--live {self.host}:{self.port}: the live server did not start: {exc}") from None
         self.port = self._server.port
+        # advertised before the first sample, so a viewer subscribed at start-up misses none
+        self.advertise(t for t in SCHEMA_OF_TOPIC if t not in NOT_SERVED)
         self._thread = threading.Thread(target=self._publish_loop, name="hil-live", daemon=True)
         self._thread.start()
         return self
+
+    def advertise(self, topics) -> None:
+        """Create the channels of these topics now (a rig's /imu/NAME and /actuator/NAME)."""
+        for topic in topics:
+            self._channel(topic)
 
     def warning(self) -> str | None:
         """The warning for an address other machines can reach (there is no authentication)."""
@@ -236,7 +244,12 @@ class LiveServer:
 
     def _channel(self, topic: str):
         channel = self._channels.get(topic)
-        if channel is None:
+        if channel is not None:
+            return channel
+        with self._channel_lock:  # advertise() (the caller's thread) and the publisher
+            channel = self._channels.get(topic)
+            if channel is not None:
+                return channel
             import foxglove
 
             name = schema_of_topic(topic)
