@@ -62,7 +62,7 @@ def _check_lengths(rig, lengths, ignore_limits):
     if len(lengths) != len(acts):
         raise KinInputError(
             f"--lengths: {_describe(rig)} has {len(acts)} actuators "
-            f"({' '.join(a.name for a in acts)}), got {len(lengths)} values"
+            f"({' '.join(a.name for a in rig.actuators)}), got {len(lengths)} values"
         )
     rotary = [a.name for a in acts if a.kind != "prismatic"]
     if rotary:
