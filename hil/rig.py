@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
+from hil.estimation.observe import planar_angle, planar_rate
 from hil.imu import angular_rate, specific_force
 from hil.kinematics import MECHANISM_KINDS
 from hil.kinematics.interface import rotation_rpy
@@ -533,17 +534,12 @@ def accel_angle(rig: Rig, imu_index: int, accel_si):
     theta = atan2(up_y, up_x) − atan2(f_b_y, f_b_x) with up = −g_base (in-plane part).
     Any unit of specific force works (only its direction is used).
     """
-    f = np.asarray(accel_si, dtype=float)
-    R = rig.imus[imu_index].R_body_sensor
-    fbx = f @ R[0]
-    fby = f @ R[1]
-    return wrap_rad(rig.up_angle_rad - np.arctan2(fby, fbx))
+    return planar_angle(accel_si, rig.imus[imu_index].R_body_sensor, rig.gravity_base)
 
 
 def body_rate(rig: Rig, imu_index: int, gyro_si):
     """Body angular rate about the plane normal, (R_body_sensor · w_s)_z, in the unit of the input."""
-    w = np.asarray(gyro_si, dtype=float)
-    return w @ rig.imus[imu_index].R_body_sensor[2]
+    return planar_rate(gyro_si, rig.imus[imu_index].R_body_sensor)
 
 
 def pot_to_length_mm(rig: Rig, raw):
