@@ -443,7 +443,7 @@ class Stewart6UPS:
                                   "use --method nr or the orientation-based direct kinematics")
 
     def forward_orientation(self, angles, legs=None, *, yaw_guess=0.0, inconsistent_mm: float = 20.0,
-                            ambiguity_mm: float = 1.0) -> ForwardResult:
+                            ambiguity_mm: float = 1e-3) -> ForwardResult:
         """The pose from the legs' U-joint angles and the platform's roll and pitch (..., 14),
         in `body_angles` order, fusing the legs in `legs` (≥ 2, default all six).
 
@@ -452,9 +452,10 @@ class Stewart6UPS:
         Σ_k |P_k (t + R p_k − b_k)|², P_k = I − r_k r_kᵀ: the squared distances of the platform
         joints from their measured leg lines. Eliminating t leaves a quadratic form in
         w = (cos yaw, sin yaw), minimised on the unit circle exactly (its secular equation,
-        solved by monotone Newton steps); t follows. With two legs (and whenever the mirrored
-        stationary point fits within `ambiguity_mm` RMS) two yaws fit: the one nearest
-        `yaw_guess` (rad, scalar or (...)) is returned. Status: DK_INVALID_INPUT (NaN; pose
+        solved by monotone Newton steps); t follows. With two legs (and wherever the point
+        mirrored about the quadratic form's axis fits as well: its sum of squared distances
+        within `ambiguity_mm`² of the best) two yaws fit: the one nearest `yaw_guess` (rad,
+        scalar or (...)) is returned. Status: DK_INVALID_INPUT (NaN; pose
         NaN), DK_SINGULAR (all leg lines parallel, or the yaw does not enter; pose NaN),
         DK_INCONSISTENT (a joint farther than `inconsistent_mm` from its leg line, or behind
         its base joint). Residual: the largest joint-to-line distance, mm."""
@@ -478,7 +479,7 @@ class Stewart6UPS:
                              np.zeros(shape, dtype=np.int64))
 
     def forward_orientation_float(self, angles, legs=None, *, yaw_guess=0.0, inconsistent_mm: float = 20.0,
-                                  ambiguity_mm: float = 1.0):
+                                  ambiguity_mm: float = 1e-3):
         """`forward_orientation` for one sample in plain floats (streaming):
         (pose tuple, residual_mm, status)."""
         cols = [float(v) for v in angles]
@@ -709,10 +710,10 @@ def _orientation_terms(geom_floats, cols, legs, yaw_guess, inconsistent_mm, ambi
         fval = h00 * c * c + 2 * h01 * c * s + h11 * s * s - 2 * (g0 * c + g1 * s) + const
         cands.append((c, s, fval))
     (c, s, f1), (cm, sm, f2) = cands
-    nlegs = len(legs)
     cg, sg = ops.cos(yaw_guess), ops.sin(yaw_guess)
-    # The mirrored stationary point fits as well (two legs): take the yaw nearest the guess.
-    take = (f2 < nlegs * ambiguity_mm * ambiguity_mm) & (cm * cg + sm * sg > c * cg + s * sg)
+    # The mirrored point fits as well (the hard case: always with two legs, whose four
+    # equations leave a line of exact fits): take the yaw nearest the guess.
+    take = (f2 - f1 <= ambiguity_mm * ambiguity_mm) & (cm * cg + sm * sg > c * cg + s * sg)
     c, s = ops.where(take, cm, c), ops.where(take, sm, s)
     t = [(z[i] - X[0][i] * c - X[1][i] * s) / det for i in range(3)]
     resid, behind = 0.0, False
