@@ -143,3 +143,98 @@ def test_bank_read_draws_exactly_what_each_model_would(rig):
     for a, b in zip(single, bank):
         assert np.max(np.abs(a.astype(int) - b.astype(int))) <= 1  # identical up to float rounding at .5
         assert np.mean(a != b) < 0.01
+
+
+# --- hil.imu: the one IMU model, against independent computations ---------------------------
+
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+from hil.imu import angular_rate, planar_readings, rotate_transposed, specific_force  # noqa: E402
+
+
+def test_reference_model_is_the_inverse_rotations_of_scipy():
+    rng = np.random.default_rng(20)
+    body, mount = Rotation.random(300, random_state=rng), Rotation.random(300, random_state=rng)
+    a, omega = rng.normal(0, 5, (300, 3)), rng.normal(0, 2, (300, 3))
+    g = np.array([0.3, -9.7, 1.1])
+    f_s = specific_force(body.as_matrix(), a, g, mount.as_matrix())
+    w_s = angular_rate(body.as_matrix(), omega, mount.as_matrix())
+    np.testing.assert_allclose(f_s, mount.apply(body.apply(a - g, inverse=True), inverse=True), atol=1e-12)
+    np.testing.assert_allclose(w_s, (body * mount).apply(omega, inverse=True), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(f_s, axis=-1), np.linalg.norm(a - g, axis=-1), rtol=1e-13)
+
+
+def test_spatial_body_reading_matches_finite_differences_of_its_motion():
+    # a body moving on a smooth spatial path: the point's acceleration and the body's angular
+    # velocity by central differences of positions and rotations feed the reference
+    mount = Rotation.from_euler("zyx", [0.3, -0.5, 1.2]).as_matrix()
+    p_body = np.array([30.0, -12.0, 8.0])  # mm
+    g = np.array([0.0, 0.0, -9.80665])
+
+    def pose(t):
+        rot = Rotation.from_euler("xyz", [0.4 * np.sin(2 * t), 0.3 * np.cos(1.3 * t), 0.8 * t]).as_matrix()
+        origin = np.array([100 * np.sin(t), 50 * np.cos(2 * t), 20 * t * t])
+        return rot, origin + rot @ p_body
+
+    t, h = 0.7, 1e-4
+    (r_m, p_m), (r_0, p_0), (r_p, p_p) = pose(t - h), pose(t), pose(t + h)
+    acc_mm = (p_p - 2 * p_0 + p_m) / (h * h)
+    omega = Rotation.from_matrix(r_p @ r_m.T).as_rotvec() / (2 * h)
+    f_s = specific_force(r_0, acc_mm * 1e-3, g, mount)
+    np.testing.assert_allclose(f_s, mount.T @ r_0.T @ (acc_mm * 1e-3 - g), atol=1e-12)
+    # against an independent spin: gravity read at rest, rotated by scipy
+    np.testing.assert_allclose(specific_force(r_0, np.zeros(3), g, mount),
+                               Rotation.from_matrix(r_0 @ mount).apply(-g, inverse=True), atol=1e-12)
+    # the gyro reads the body rate whatever the frames; its magnitude is |omega|
+    w_s = angular_rate(r_0, omega, mount)
+    assert abs(np.linalg.norm(w_s) - np.linalg.norm(omega)) < 1e-12
+    # the analytic rate of the path in the body frame: R^T dR/dt by differences, unskewed
+    skew = r_0.T @ (r_p - r_m) / (2 * h)
+    np.testing.assert_allclose(mount @ w_s, [skew[2, 1], skew[0, 2], skew[1, 0]], atol=1e-6)
+
+
+def test_planar_point_acceleration_matches_finite_differences_of_positions(rig):
+    mech = rig.mechanism
+    pose = np.array([212.0, 152.0, 0.5])
+    vel, acc = np.array([15.0, -8.0, 0.7]), np.array([-30.0, 12.0, 2.0])
+    h = 1e-4
+    ps = [pose + vel * t + 0.5 * acc * t * t for t in (-h, 0.0, h)]
+    for imu in rig.imus:
+        k, m = imu.body_index, imu.mount_point_body_mm
+        pos = [mech.point_motion(p, vel + acc * t, acc, k, m)[0] for p, t in zip(ps, (-h, 0, h))]
+        fd = (pos[2] - 2 * pos[1] + pos[0]) / (h * h)
+        np.testing.assert_allclose(mech.point_motion(pose, vel, acc, k, m)[2], fd, atol=1e-3)
+
+
+def test_planar_fast_form_is_the_reference_bit_for_bit_on_the_paper_rig(rig):
+    state = _moving_state(rig)
+    models = [ImuModel(rig, i, np.random.default_rng(i)) for i in range(4)]
+    fast = ImuBank(models).ideal_arrays(state)
+    for j, model in enumerate(models):
+        f_ref, w_ref = model.ideal(state)  # the reference through the kind's body_motion/point_motion
+        np.testing.assert_array_equal(fast[j, :, :3], f_ref)
+        np.testing.assert_array_equal(fast[j, :, 3:], w_ref)
+
+
+def test_planar_fast_form_equals_the_reference_for_any_mounting_and_gravity():
+    rng = np.random.default_rng(22)
+    n, k = 200, 5
+    theta, rate, alpha = rng.uniform(-3, 3, (n, k)), rng.normal(0, 2, (n, k)), rng.normal(0, 5, (n, k))
+    origin = rng.normal(0, 100, (2, n, k))
+    mount = rng.normal(0, 40, (2, k))
+    R = Rotation.random(k, random_state=rng).as_matrix()
+    g = np.array([0.5, -9.7, 1.3])
+    fast = planar_readings(theta, rate, alpha, origin, mount, g, R)
+    c, s = np.cos(theta), np.sin(theta)
+    rot = np.zeros((n, k, 3, 3))
+    rot[..., 0, 0], rot[..., 0, 1], rot[..., 1, 0], rot[..., 1, 1], rot[..., 2, 2] = c, -s, s, c, 1.0
+    r = np.stack([c * mount[0] - s * mount[1], s * mount[0] + c * mount[1], 0 * c], -1)
+    omega = np.stack([0 * rate, 0 * rate, rate], -1)
+    a0 = np.stack([origin[0], origin[1], 0 * c], -1)
+    # rigid body: a_P = a_O + alpha x r + omega x (omega x r), by numpy's cross products
+    a_p = a0 + np.cross(np.stack([0 * alpha, 0 * alpha, alpha], -1), r) + np.cross(omega, np.cross(omega, r))
+    f_ref = specific_force(rot, a_p * 1e-3, g, R[None])
+    w_ref = angular_rate(rot, omega, R[None])
+    np.testing.assert_allclose(fast[..., :3], f_ref.transpose(1, 0, 2), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(fast[..., 3:], w_ref.transpose(1, 0, 2), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(rotate_transposed(R, np.ones(3)), np.einsum("kji,j->ki", R, np.ones(3)), atol=1e-15)
