@@ -13,6 +13,7 @@ fields are read by viewing the payload rows as a numpy structured array. That is
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -49,6 +50,29 @@ for _cls in MESSAGES:
     _PAYLOAD_OK[_cls.MSG_ID, _cls.PAYLOAD_MIN : _cls.PAYLOAD_MAX + 1] = True
 
 
+def _expected_lengths(layout) -> np.ndarray:
+    """Payload length per value of a counted message's count bytes (its key); -1 where a
+    count is over its maximum."""
+    out = np.full(256 ** layout.count_bytes, -1, dtype=np.int16)
+    for key in range(len(out)):
+        shape = layout.shape(key)
+        if shape is not None:
+            out[key] = shape.payload.size
+    return out
+
+
+# msg_id -> (layout, expected payload length by key) for messages sized by counts
+_COUNTED = {cls.MSG_ID: (cls.LAYOUT, _expected_lengths(cls.LAYOUT)) for cls in MESSAGES if hasattr(cls, "LAYOUT")}
+
+
+def _keys(rows: np.ndarray, layout) -> np.ndarray:
+    o = 4 + layout.count_offset
+    key = rows[:, o].astype(np.int64)
+    for b in range(1, layout.count_bytes):
+        key |= rows[:, o + b].astype(np.int64) << (8 * b)
+    return key
+
+
 def _row_dtype(cls, width: int) -> np.dtype:
     """Structured dtype over one unstuffed frame row (header, payload, CRC, padding to
     ``width`` bytes): flags, seq and every field, at their offsets, so the columns are
@@ -79,7 +103,9 @@ class CaptureArrays:
 
     Each table has ``index`` (the frame's position among all delimited frames of the
     capture, for wire order), ``seq``, ``flags`` and one array per field (arrays of N
-    values are (n, N) columns). A ``bytes<=N`` field is an (n, N) zero-padded uint8
+    values are (n, N) columns). A message sized by counts has one column per count
+    (``n_imu``, ``n_act``...) and each counted array is (n, K·largest count in the
+    capture), zero past a row's own count. A ``bytes<=N`` field is an (n, N) zero-padded uint8
     column plus ``<name>_len``. The columns are views into ``_rows``, the unstuffed
     frames (header, payload, CRC, zero padding), whose payload lengths are ``_len``.
     """
@@ -96,7 +122,17 @@ class CaptureArrays:
         for name, table in self.tables.items():
             cls = BY_NAME[name]
             rows = table["_rows"]
-            if cls.PAYLOAD_MIN == cls.PAYLOAD_MAX and cls.FIELDS:
+            if hasattr(cls, "LAYOUT"):
+                msgs = [None] * len(table["index"])
+                keys = table["_key"]
+                for key in np.unique(keys).tolist():
+                    sel = np.flatnonzero(keys == key)
+                    shape = cls.LAYOUT.shape(key)
+                    block = np.ascontiguousarray(rows[sel, 4 : 4 + shape.payload.size]).tobytes()
+                    args = shape.args
+                    for i, v in zip(sel.tolist(), shape.payload.iter_unpack(block)):
+                        msgs[i] = cls(*args(v))
+            elif cls.PAYLOAD_MIN == cls.PAYLOAD_MAX and cls.FIELDS:
                 # struct.iter_unpack over the rows is C speed; numpy .tolist() per field is not
                 block = np.ascontiguousarray(rows[:, 4 : 4 + cls.PAYLOAD_MIN]).tobytes()
                 from_flat = cls.from_flat
@@ -156,6 +192,11 @@ def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, 
     counters.unknown_id += n_compat - n_known
     payload_len = raw_len - MIN_RAW
     good = known & _PAYLOAD_OK[msg_id, payload_len]
+    for mid, (layout, expected) in _COUNTED.items():
+        if payload_len >= layout.count_offset + layout.count_bytes:
+            is_mid = good & (msg_id == mid)
+            if is_mid.any():
+                good[is_mid] = expected[_keys(dec[is_mid], layout)] == payload_len
     n_good = int(np.count_nonzero(good))
     counters.length += n_known - n_good
     counters.frames += n_good
@@ -171,7 +212,65 @@ def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, 
         parts.setdefault(mid, []).append((index, rows, payload_len))
 
 
+def _counted_table(cls, chunks: list) -> dict[str, np.ndarray]:
+    """Columns of a message sized by counts: each array is (n, maximum) zero-padded, and
+    each count is a column of its own (``n_imu``, ``n_act``...). Rows of one key share a
+    layout and are read through a structured view, as the fixed-size messages are."""
+    layout = cls.LAYOUT
+    index = np.concatenate([c[0] for c in chunks])
+    width = MIN_RAW + cls.PAYLOAD_MAX + 1
+    rows = np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]))) for _, r, _ in chunks])
+    plen = np.concatenate([np.full(len(c[0]), c[2], dtype=np.uint8) for c in chunks])
+    order = np.argsort(index, kind="stable")
+    index, rows, plen = index[order], np.ascontiguousarray(rows[order]), plen[order]
+    n = len(index)
+    keys = _keys(rows, layout)
+    table = {"index": index, "seq": rows[:, 2].astype(np.uint16) | rows[:, 3].astype(np.uint16) << 8,
+             "flags": rows[:, 1].copy(), "_rows": rows, "_len": plen, "_key": keys}
+    for cname in layout.counts:
+        table[cname] = np.zeros(n, dtype=np.uint8)
+    for fname, ftype, count in cls.FIELDS:
+        base = ftype.split("[")[0]
+        dtype = SCALAR_TYPES[base][3]
+        table[fname] = np.zeros((n, count) if "[" in ftype else n, dtype=dtype)
+    for key in np.unique(keys).tolist():
+        sel = np.flatnonzero(keys == key)
+        shape = layout.shape(key)
+        names, formats, offsets, offset = [], [], [], 4
+        for fname, kind, char, arg in layout.fields:
+            size = struct.calcsize("<" + char)
+            if kind == "carrier":
+                offset += 1
+                continue
+            base = next(ft for nm, ft, _ in cls.FIELDS if nm == fname).split("[")[0]
+            items = 1 if kind == "scalar" else arg if kind == "fixed" else arg[0] * shape.counts[arg[1]]
+            names.append(fname)
+            offsets.append(offset)
+            formats.append(SCALAR_TYPES[base][3] if kind == "scalar" else (SCALAR_TYPES[base][3], (items,)))
+            offset += size * items
+        view = rows[sel].view(np.dtype({"names": names, "formats": formats, "offsets": offsets,
+                                        "itemsize": width})).reshape(len(sel))
+        for fname, kind, _, arg in layout.fields:
+            if kind == "carrier":
+                continue
+            col = view[fname]
+            if col.ndim == 2:
+                table[fname][sel, : col.shape[1]] = col
+            else:
+                table[fname][sel] = col
+        for cname, value in shape.counts.items():
+            table[cname][sel] = value
+    # arrays as wide as the capture's largest count, not the declared maximum: a capture
+    # from one rig gets (n, 6 * n_imu) registers, as its samples hold
+    for fname, kind, _, arg in layout.fields:
+        if kind == "counted":
+            table[fname] = table[fname][:, : arg[0] * int(table[arg[1]].max(initial=0))]
+    return table
+
+
 def _table(cls, chunks: list) -> dict[str, np.ndarray]:
+    if hasattr(cls, "LAYOUT"):
+        return _counted_table(cls, chunks)
     width = max(c[1].shape[1] for c in chunks)
     if cls.PAYLOAD_MIN != cls.PAYLOAD_MAX:
         width = MIN_RAW + cls.PAYLOAD_MAX + 1  # room for the longest, zero-padded

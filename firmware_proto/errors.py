@@ -29,8 +29,9 @@ def encode_error(msg, exc: Exception) -> ProtocolError:
             if len(value) > count:
                 return ProtocolError(f"{msg.NAME}.{name}: {len(value)} bytes, at most {count} allowed")
             continue
-        values = [value] if count == 1 else value
-        if count > 1:
+        fixed_length = ftype.split("[")[-1].rstrip("]").isdigit() if "[" in ftype else True
+        values = [value] if "[" not in ftype else value
+        if "[" in ftype and fixed_length:
             try:
                 n = len(value)
             except TypeError:

@@ -12,7 +12,7 @@ from cobs.cobs import DecodeError as CobsDecodeError
 from cobs.cobs import decode as cobs_decode
 from cobs.cobs import encode as cobs_encode
 
-from firmware_proto.messages import MAX_PAYLOAD
+from firmware_proto.messages import MAX_PAYLOAD, FrameFlags
 
 __all__ = [
     "HEADER",
@@ -41,9 +41,10 @@ MAX_ENCODED = MAX_RAW + 1
 MAX_WIRE = MAX_ENCODED + 1  # with the delimiter
 DELIMITER = b"\x00"
 
-# Flag bits. Bits 0-3 are compatible: a receiver that does not know one ignores it.
-# Bits 4-7 are incompatible: a receiver that does not know one must drop the frame,
-# because it changes how the frame is to be read. Version 1.0 defines none of them.
-FLAG_ACK_REQUESTED = 0x01
-FLAGS_INCOMPATIBLE = 0xF0
+# Flag bits (messages.toml, FrameFlags). Bits 0-3 are compatible: a receiver that does
+# not know one ignores it. Bits 4-7 are incompatible: a receiver that does not know one
+# must drop the frame, because it changes how the frame is to be read. Plain ints: the
+# decoders test them on every frame.
+FLAG_ACK_REQUESTED = int(FrameFlags.ACK_REQUESTED)
+FLAGS_INCOMPATIBLE = int(FrameFlags.INCOMPATIBLE)
 FLAGS_KNOWN = FLAG_ACK_REQUESTED

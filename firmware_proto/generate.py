@@ -26,11 +26,47 @@ C_FLAT_OUT = PACKAGE_DIR / "c" / "host" / "proto_messages_flat.h"
 PROTOCOL_MD = PACKAGE_DIR / "PROTOCOL.md"
 CATALOGUE_BEGIN = "<!-- BEGIN GENERATED CATALOGUE: python -m firmware_proto.generate -->"
 CATALOGUE_END = "<!-- END GENERATED CATALOGUE -->"
+SIZES_BEGIN = "<!-- BEGIN GENERATED SIZES: python -m firmware_proto.generate -->"
+SIZES_END = "<!-- END GENERATED SIZES -->"
 
 HEADER_SIZE = 4
 CRC_SIZE = 2
 
 PY_TYPES = {"f32": "float", "bytes": "bytes"}
+
+
+def _layout_spec(m: Message) -> str:
+    """The CountedLayout field list of a message with counted arrays."""
+    items = []
+    for f in m.fields:
+        char = SCALAR_TYPES[f.base][0]
+        if f.is_carrier:
+            counts = "".join(f'("{c.name}", {c.lsb}, {c.bits}, {c.max}), ' for c in f.counts)
+            items.append(f'("{f.name}", CARRIER, "{char}", ({counts}))')
+        elif f.is_counted:
+            items.append(f'("{f.name}", COUNTED, "{char}", ({f.per}, "{f.count_name}"))')
+        elif f.is_array:
+            items.append(f'("{f.name}", FIXED, "{char}", {f.count})')
+        else:
+            items.append(f'("{f.name}", SCALAR, "{char}", None)')
+    return "(\n    " + ",\n    ".join(items) + ",\n)"
+
+
+def _py_enum_value(e, v) -> str:
+    return f"{v.value:#06x}" if e.kind == "flags" else str(v.value)
+
+
+def generate_python_enums(schema: Schema) -> list[str]:
+    out: list[str] = []
+    for e in schema.enums:
+        out += ["", ""]
+        out.append(f"class {e.name}({'IntFlag' if e.kind == 'flags' else 'IntEnum'}):")
+        out.append(f'    """{e.doc}"""')
+        out.append("")
+        for v in e.values:
+            comment = f"  # {v.doc}" if v.doc else ""
+            out.append(f"    {v.name} = {_py_enum_value(e, v)}{comment}")
+    return out
 
 
 def _struct_format(m: Message) -> str:
@@ -67,8 +103,10 @@ def generate_python(schema: Schema) -> str:
     w("")
     w("import struct")
     w("from dataclasses import dataclass")
+    w("from enum import IntEnum, IntFlag")
     w("from typing import ClassVar")
     w("")
+    w("from firmware_proto.counted import CARRIER, COUNTED, FIXED, SCALAR, CountedLayout")
     w("from firmware_proto.errors import ProtocolError, encode_error")
     w("from firmware_proto.frame import Frame")
     w("")
@@ -78,7 +116,11 @@ def generate_python(schema: Schema) -> str:
     w(f"MAX_PAYLOAD = {schema.max_payload}")
     w("# CRC-32 of firmware_proto.schema.Schema.canonical(); INFO carries the device's.")
     w(f"SCHEMA_HASH = {schema.schema_hash:#010x}")
+    out.extend(generate_python_enums(schema))
     for m in schema.messages:
+        if m.is_counted:
+            _python_counted(w, m)
+            continue
         fmt = _struct_format(m)
         sname = f"_{m.name}"
         w("")
@@ -193,10 +235,62 @@ def generate_python(schema: Schema) -> str:
     w("")
     names = ", ".join(m.class_name for m in schema.messages)
     w(f"MESSAGES: tuple[type, ...] = ({names},)")
+    w(f"ENUMS: tuple[type, ...] = ({', '.join(e.name for e in schema.enums)},)")
     w("BY_ID: dict[int, type] = {cls.MSG_ID: cls for cls in MESSAGES}")
     w("BY_NAME: dict[str, type] = {cls.NAME: cls for cls in MESSAGES}")
     w("")
     return "\n".join(out)
+
+
+def _python_counted(w, m: Message) -> None:
+    """A message whose arrays are sized by count fields: its layouts come from a
+    CountedLayout (firmware_proto/counted.py), one struct per shape."""
+    lay = f"_{m.name}_LAYOUT"
+    attrs = [f for f in m.fields if not f.is_carrier]
+    w("")
+    w("")
+    w(f'{lay} = CountedLayout("{m.name}", {_layout_spec(m)}, {m.count_offset})')
+    w("")
+    w("")
+    w("@dataclass(slots=True)")
+    w(f"class {m.class_name}:")
+    w(f'    """{m.doc} ({m.dir}, id {m.id:#04x}, {m.min_payload}..{m.max_payload}-byte payload, sized by')
+    w(f'    {", ".join(c.name for c in m.counts)})"""')
+    w("")
+    for f in attrs:
+        comment = f"  # {f.type}" + (f": {f.doc}" if f.doc else "")
+        default = ("()" if f.is_counted else _py_default(f))
+        w(f"    {f.name}: {_py_annotation(f)} = {default}{comment}")
+    w("")
+    w(f"    MSG_ID: ClassVar[int] = {m.id:#04x}")
+    w(f'    NAME: ClassVar[str] = "{m.name}"')
+    w(f'    DIR: ClassVar[str] = "{m.dir}"')
+    w(f"    PAYLOAD_MIN: ClassVar[int] = {m.min_payload}")
+    w(f"    PAYLOAD_MAX: ClassVar[int] = {m.max_payload}")
+    w("    # count name -> declared maximum; the counts are not attributes, they are the arrays' lengths")
+    w(f"    COUNTS: ClassVar[dict] = {{{', '.join(f'{c.name!r}: {c.max}' for c in m.counts)}}}")
+    w(f"    LAYOUT: ClassVar[CountedLayout] = {lay}")
+    fields_tuple = "".join(f'("{f.name}", "{f.type}", {f.count}), ' for f in attrs)
+    w(f"    FIELDS: ClassVar[tuple] = ({fields_tuple})  # counted arrays: their maximum length")
+    w("")
+    w("    def counts(self) -> dict[str, int]:")
+    w("        return " + lay + ".counts_of(self)")
+    w("")
+    w("    def encode_payload(self) -> bytes:")
+    w(f"        return {lay}.encode(self)")
+    w("")
+    w("    @classmethod")
+    w(f"    def decode_payload(cls, data: bytes) -> {m.class_name}:")
+    w(f"        s = {lay}.shape_of_payload(data)")
+    w("        return cls(*s.args(s.payload.unpack(data)))")
+    w("")
+    w("    @classmethod")
+    w("    def decode_frame(cls, raw: bytes) -> Frame:")
+    w('        """As the fixed-size messages\' decode_frame: one look-up of the frame\'s shape,')
+    w('        one unpack; a wrong length raises struct.error, a bad count ProtocolError."""')
+    w(f"        s = {lay}.shape_of_frame(raw)")
+    w("        v = s.frame.unpack(raw)")
+    w("        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))")
 
 
 def _c_ident(m: Message) -> str:
@@ -225,6 +319,12 @@ def generate_c(schema: Schema) -> str:
     w(f"#define PROTO_SCHEMA_HASH {schema.schema_hash:#010x}UL")
     w(f"#define PROTO_MAX_PAYLOAD {schema.max_payload}u")
     w("")
+    for e in schema.enums:
+        w(f"/* {e.name} ({e.kind}): {e.doc} */")
+        for v in e.values:
+            doc = f" /* {v.doc} */" if v.doc else ""
+            w(f"#define {e.c_prefix}_{v.name} {_py_enum_value(e, v)}u{doc}")
+        w("")
     for m in schema.messages:
         n = m.name
         w(f"#define PROTO_ID_{n} {m.id:#04x}u")
@@ -263,6 +363,9 @@ def generate_c(schema: Schema) -> str:
         "f32": "m->{x} = proto_get_f32(p + {o});",
     }
     for m in schema.messages:
+        if m.is_counted:
+            _c_counted(w, m, put, get)
+            continue
         c = _c_ident(m)
         N = m.name
         w(f"/* {N} ({m.dir}, id {m.id:#04x}): {m.doc} */")
@@ -335,12 +438,17 @@ def generate_c(schema: Schema) -> str:
         w("    return 1;")
         w("}")
         w("")
-    w("/* Payload length check for any id: 1 valid, 0 wrong length, -1 unknown id. */")
-    w("static inline int proto_payload_check(uint8_t id, uint8_t len)")
+    w("/* Payload length check for any id: 1 valid, 0 wrong length (or, for a message sized")
+    w(" * by counts, counts over their maximum or not matching the length), -1 unknown id. */")
+    w("static inline int proto_payload_check(uint8_t id, const uint8_t *p, uint8_t len)")
     w("{")
+    if not any(m.is_counted for m in schema.messages):
+        w("    (void)p;")
     w("    switch (id) {")
     for m in schema.messages:
-        if m.min_payload == m.max_payload:
+        if m.is_counted:
+            w(f"    case PROTO_ID_{m.name}: return proto_{_c_ident(m)}_payload_len(p, len) == (int)len;")
+        elif m.min_payload == m.max_payload:
             w(f"    case PROTO_ID_{m.name}: return len == {m.min_payload}u;")
         else:
             w(f"    case PROTO_ID_{m.name}: return len >= {m.min_payload}u && len <= {m.max_payload}u;")
@@ -351,6 +459,94 @@ def generate_c(schema: Schema) -> str:
     w("#endif /* PROTO_MESSAGES_H */")
     w("")
     return "\n".join(out)
+
+
+def _c_counted(w, m: Message, put: dict, get: dict) -> None:
+    """C struct and codec of a message sized by counts: the arrays have room for their
+    maximum, the counts are struct members, the payload offsets run."""
+    c, N = _c_ident(m), m.name
+    w(f"/* {N} ({m.dir}, id {m.id:#04x}): {m.doc} */")
+    w(f"#define PROTO_{N}_PAYLOAD_MIN {m.min_payload}u")
+    w(f"#define PROTO_{N}_PAYLOAD_MAX {m.max_payload}u")
+    for cnt in m.counts:
+        w(f"#define PROTO_{N}_MAX_{cnt.name.upper()} {cnt.max}u")
+    w("typedef struct {")
+    for f in m.fields:
+        doc = f" /* {f.doc} */" if f.doc else ""
+        if f.is_carrier:
+            for cnt in f.counts:
+                w(f"    uint8_t {cnt.name}; /* count, at most {cnt.max}: {cnt.doc} */")
+        elif f.is_array:
+            w(f"    {SCALAR_TYPES[f.base][2]} {f.name}[{f.count}];{doc}")
+        else:
+            w(f"    {SCALAR_TYPES[f.base][2]} {f.name};{doc}")
+    w(f"}} proto_{c}_t;")
+    w("")
+    w(f"/* The payload length that the counts at the start of p announce, or -1 if the payload")
+    w(f" * is too short to hold them or a count is over its maximum. */")
+    w(f"static inline int proto_{c}_payload_len(const uint8_t *p, uint8_t len)")
+    w("{")
+    first = m.count_offset
+    w(f"    if (len < {first + m.count_bytes}u) return -1;")
+    k = first
+    terms = [str(m.fixed_size)]
+    for f in m.fields:
+        if f.is_carrier:
+            used = 0
+            for cnt in f.counts:
+                w(f"    const uint8_t {cnt.name} = (uint8_t)((p[{k}] >> {cnt.lsb}) & {cnt.mask:#x}u);")
+                w(f"    if ({cnt.name} > {cnt.max}u) return -1;")
+                used |= cnt.mask << cnt.lsb
+            if used != 0xFF:
+                w(f"    if (p[{k}] & {(~used) & 0xFF:#04x}u) return -1; /* unused count bits */")
+            k += 1
+        elif f.is_counted:
+            terms.append(f"{SCALAR_TYPES[f.base][1] * f.per} * {f.count_name}")
+    w(f"    return {' + '.join(terms)};")
+    w("}")
+    w("")
+    w(f"/* Writes the payload into p (room for PROTO_{N}_PAYLOAD_MAX bytes); returns its length,")
+    w(" * or 0 if a count is over its maximum. */")
+    w(f"static inline uint8_t proto_{c}_encode(const proto_{c}_t *m, uint8_t *p)")
+    w("{")
+    w("    uint8_t o = 0;")
+    w("    if (" + " || ".join(f"m->{cnt.name} > {cnt.max}u" for cnt in m.counts) + ") return 0;")
+    for f in m.fields:
+        size = SCALAR_TYPES[f.base][1]
+        if f.is_carrier:
+            w("    p[o++] = (uint8_t)(" + " | ".join(f"(m->{cnt.name} << {cnt.lsb})" for cnt in f.counts) + ");")
+        elif f.is_array:
+            n = f"{f.per}u * m->{f.count_name}" if f.is_counted else f"{f.count}u"
+            w(f"    for (uint8_t i = 0; i < {n}; i++, o += {size}u) {{")
+            w("        " + put[f.base].format(o="o", x=f"{f.name}[i]"))
+            w("    }")
+        else:
+            w("    " + put[f.base].format(o="o", x=f.name) + f" o += {size}u;")
+    w("    return o;")
+    w("}")
+    w("")
+    w("/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if its counts or")
+    w(" * its length are wrong. */")
+    w(f"static inline int proto_{c}_decode(proto_{c}_t *m, const uint8_t *p, uint8_t len)")
+    w("{")
+    w("    uint8_t o = 0;")
+    w(f"    if (proto_{c}_payload_len(p, len) != (int)len) return 0;")
+    for f in m.fields:
+        size = SCALAR_TYPES[f.base][1]
+        if f.is_carrier:
+            for cnt in f.counts:
+                w(f"    m->{cnt.name} = (uint8_t)((p[o] >> {cnt.lsb}) & {cnt.mask:#x}u);")
+            w("    o++;")
+        elif f.is_array:
+            n = f"{f.per}u * m->{f.count_name}" if f.is_counted else f"{f.count}u"
+            w(f"    for (uint8_t i = 0; i < {n}; i++, o += {size}u) {{")
+            w("        " + get[f.base].format(o="o", x=f"{f.name}[i]"))
+            w("    }")
+        else:
+            w("    " + get[f.base].format(o="o", x=f.name) + f" o += {size}u;")
+    w("    return 1;")
+    w("}")
+    w("")
 
 
 def generate_c_flat(schema: Schema) -> str:
@@ -370,7 +566,8 @@ def generate_c_flat(schema: Schema) -> str:
     w("")
     w('#include "../proto_messages.h"')
     w("")
-    w("#define PROTO_FLAT_MAX " + str(max(sum(f.count + (1 if f.is_bytes else 0) for f in m.fields) for m in schema.messages)))
+    w("#define PROTO_FLAT_MAX " + str(max(sum(len(f.counts) if f.is_carrier else f.count + (1 if f.is_bytes else 0)
+                                               for f in m.fields) for m in schema.messages)))
     w("")
     w("/* Name of a message id, or NULL. */")
     w("static inline const char *proto_msg_name(uint8_t id)")
@@ -391,13 +588,16 @@ def generate_c_flat(schema: Schema) -> str:
     w("}")
     w("")
     w("/* Type of each flat value, one struct-module format character each (B b H h I i f);")
-    w(" * a bytes<=N field is 'L' (its length, 0..N) then N 'B's of which the first L are used. */")
+    w(" * a bytes<=N field is 'L' (its length, 0..N) then N 'B's of which the first L are used.")
+    w(" * A message sized by counts: each count is 'N' and its arrays are absent (the layout at")
+    w(" * zero counts); its flat values are the counts then each array at its length. */")
     w("static inline const char *proto_flat_layout(uint8_t id)")
     w("{")
     w("    switch (id) {")
     for m in schema.messages:
         layout = "".join(
-            ("L" + "B" * f.count) if f.is_bytes else SCALAR_TYPES[f.base][0] * f.count for f in m.fields
+            ("L" + "B" * f.count) if f.is_bytes else "N" * len(f.counts) if f.is_carrier else ""
+            if f.is_counted else SCALAR_TYPES[f.base][0] * f.count for f in m.fields
         )
         w(f'    case PROTO_ID_{m.name}: return "{layout}";')
     w("    default: return NULL;")
@@ -415,7 +615,12 @@ def generate_c_flat(schema: Schema) -> str:
         w(f"        proto_{c}_t m;")
         w(f"        if (!proto_{c}_decode(&m, payload, len)) return -1;")
         for f in m.fields:
-            if f.is_bytes:
+            if f.is_carrier:
+                for cnt in f.counts:
+                    w(f"        v[n++] = m.{cnt.name};")
+            elif f.is_counted:
+                w(f"        for (int i = 0; i < {f.per} * m.{f.count_name}; i++) v[n++] = (double)m.{f.name}[i];")
+            elif f.is_bytes:
                 w(f"        v[n++] = m.{f.name}_len;")
                 w(f"        for (int i = 0; i < m.{f.name}_len; i++) v[n++] = m.{f.name}[i];")
             elif f.is_array:
@@ -441,7 +646,14 @@ def generate_c_flat(schema: Schema) -> str:
         w("        memset(&m, 0, sizeof m);")
         for f in m.fields:
             ctype = SCALAR_TYPES[f.base][2] if not f.is_bytes else "uint8_t"
-            if f.is_bytes:
+            if f.is_carrier:
+                for cnt in f.counts:
+                    w(f"        if (k >= n || v[k] < 0 || v[k] > {cnt.max}) return -1;")
+                    w(f"        m.{cnt.name} = (uint8_t)v[k++];")
+            elif f.is_counted:
+                w(f"        if (k + {f.per} * m.{f.count_name} > n) return -1;")
+                w(f"        for (int i = 0; i < {f.per} * m.{f.count_name}; i++) m.{f.name}[i] = ({ctype})v[k++];")
+            elif f.is_bytes:
                 w(f"        if (k >= n || v[k] < 0 || v[k] > {f.count}) return -1;")
                 w(f"        m.{f.name}_len = (uint8_t)v[k++];")
                 w(f"        if (k + m.{f.name}_len > n) return -1;")
@@ -493,22 +705,92 @@ def generate_catalogue(schema: Schema) -> str:
             continue
         w("| offset | field | type | bytes | meaning |")
         w("|---|---|---|---|---|")
-        offset = 0
+        offset, terms = 0, []
         for f in m.fields:
-            size = f"0..{f.count}" if f.is_bytes else str(f.size)
-            w(f"| {offset} | `{f.name}` | `{f.type}` | {size} | {f.doc} |")
-            offset += f.size
+            unit = SCALAR_TYPES[f.base][1] * f.per if f.is_counted else 0
+            size = f"0..{f.count}" if f.is_bytes else (f"{_term(unit, f.count_name)} (≤ {f.size})" if f.is_counted else str(f.size))
+            doc = f.doc
+            if f.is_carrier:
+                doc = "; ".join(f"bits {c.lsb}-{c.lsb + c.bits - 1}: `{c.name}` ≤ {c.max}, {c.doc}" for c in f.counts)
+            if f.enum:
+                doc = (doc + "; " if doc else "") + f"values: [{f.enum}](#{f.enum.lower()})"
+            where = " + ".join([str(offset)] + terms) if terms and offset else " + ".join(terms) if terms else str(offset)
+            w(f"| {where} | `{f.name}` | `{f.type}` | {size} | {doc} |")
+            if f.is_counted:
+                terms.append(_term(unit, f.count_name))
+            else:
+                offset += f.size
+        if m.is_counted:
+            w("")
+            w(f"Payload {' + '.join([str(m.fixed_size)] + [_term(SCALAR_TYPES[f.base][1] * f.per, f.count_name) for f in m.fields if f.is_counted])} bytes; "
+              f"a frame whose counts exceed their maximum or disagree with its length counts as `length`.")
+    w("")
+    w("### Enums and bit-fields")
+    for e in schema.enums:
+        w("")
+        w(f"#### {e.name}")
+        w("")
+        w(f"{'Bit masks' if e.kind == 'flags' else 'Values'}. {e.doc} "
+          f"Python `firmware_proto.messages.{e.name}`, C `{e.c_prefix}_*`.")
+        w("")
+        w("| name | value | meaning |")
+        w("|---|---|---|")
+        for v in e.values:
+            w(f"| `{v.name}` | `{_py_enum_value(e, v)}` | {v.doc} |")
     w("")
     w(CATALOGUE_END)
     return "\n".join(out)
 
 
+# The rigs whose SAMPLE sizes PROTOCOL.md and BENCHMARKS.md state: (name, n_imu, n_act).
+SIZED_RIGS = (("planar 3-RPR (4 IMUs, 3 actuators)", 4, 3), ("6-UPS Stewart-Gough (7 IMUs, 6 actuators)", 7, 6))
+BAUD_RATES = (1_000_000, 115_200)
+FRAME_OVERHEAD = HEADER_SIZE + CRC_SIZE + 2  # COBS code byte and delimiter
+
+
+def wire_size(schema: Schema, name: str, **counts: int) -> int:
+    """Bytes on the wire of one frame of a message with the given counts."""
+    m = schema.by_name(name)
+    return m.payload_size(counts) + FRAME_OVERHEAD
+
+
+def rate_per_s(wire_bytes: int, baud: int) -> int:
+    """Frames per second a UART at `baud` (8N1: 10 bits a byte) carries."""
+    return baud // 10 // wire_bytes
+
+
+def generate_sizes(schema: Schema) -> str:
+    out = [SIZES_BEGIN, ""]
+    w = out.append
+    w("| rig | message | payload bytes | wire bytes | frames/s at " + " | frames/s at ".join(f"{b} baud" for b in BAUD_RATES) + " |")
+    w("|---|---|---|---|" + "---|" * len(BAUD_RATES))
+    for rig, n_imu, n_act in SIZED_RIGS:
+        for name, counts in (("SAMPLE", {"n_imu": n_imu, "n_act": n_act}), ("SAMPLE_POTS", {"n_act": n_act})):
+            payload = schema.by_name(name).payload_size(counts)
+            wire = payload + FRAME_OVERHEAD
+            rates = " | ".join(str(rate_per_s(wire, b)) for b in BAUD_RATES)
+            w(f"| {rig} | {name} | {payload} | {wire} | {rates} |")
+    w("")
+    w(SIZES_END)
+    return "\n".join(out)
+
+
+def _term(unit: int, count: str) -> str:
+    return f"{unit}·{count}" if unit != 1 else count
+
+
+def _replace_block(text: str, begin_marker: str, end_marker: str, block: str) -> str:
+    begin, end = text.find(begin_marker), text.find(end_marker)
+    if begin < 0 or end < begin:
+        raise SystemExit(f"{PROTOCOL_MD}: markers {begin_marker!r} missing")
+    return text[:begin] + block + text[end + len(end_marker) :]
+
+
 def _protocol_md(schema: Schema) -> str:
     text = PROTOCOL_MD.read_text(encoding="utf-8")
-    begin, end = text.find(CATALOGUE_BEGIN), text.find(CATALOGUE_END)
-    if begin < 0 or end < begin:
-        raise SystemExit(f"{PROTOCOL_MD}: catalogue markers missing")
-    return text[:begin] + generate_catalogue(schema) + text[end + len(CATALOGUE_END) :]
+    if SIZES_BEGIN in text:
+        text = _replace_block(text, SIZES_BEGIN, SIZES_END, generate_sizes(schema))
+    return _replace_block(text, CATALOGUE_BEGIN, CATALOGUE_END, generate_catalogue(schema))
 
 
 def outputs(schema_path: Path | str = MESSAGES_TOML) -> dict[Path, str]:

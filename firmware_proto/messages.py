@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from enum import IntEnum, IntFlag
 from typing import ClassVar
 
+from firmware_proto.counted import CARRIER, COUNTED, FIXED, SCALAR, CountedLayout
 from firmware_proto.errors import ProtocolError, encode_error
 from firmware_proto.frame import Frame
 
@@ -19,6 +21,80 @@ PROTO_MINOR = 0
 MAX_PAYLOAD = 128
 # CRC-32 of firmware_proto.schema.Schema.canonical(); INFO carries the device's.
 SCHEMA_HASH = 0x5b0be2a6
+
+
+class FrameFlags(IntFlag):
+    """Header flags: bits 0-3 compatible (an unknown one is ignored), bits 4-7 incompatible (a frame with an unknown one is dropped)."""
+
+    ACK_REQUESTED = 0x0001  # answer the command with ACK (or NACK)
+    INCOMPATIBLE = 0x00f0  # mask of the incompatible bits; version 1.0 defines none
+
+
+class NackReason(IntEnum):
+    """Why a command was refused (NACK.reason)."""
+
+    UNKNOWN_ID = 1  # the id is not a command this device accepts
+    BAD_LENGTH = 2  # the payload length (or a count in it) does not match the command or this device
+    BAD_VALUE = 3  # a field is out of range
+    BUSY = 4  # not allowed now (CONFIGURE while streaming)
+    INCOMPATIBLE_FLAGS = 5  # reserved for a device that reports dropped incompatible frames
+
+
+class SampleState(IntFlag):
+    """SAMPLE.state and SAMPLE_POTS.state: bit k set when IMU k+1 gave a valid reading this sample, then the device's conditions."""
+
+    IMU1 = 0x0001
+    IMU2 = 0x0002
+    IMU3 = 0x0004
+    IMU4 = 0x0008
+    IMU_VALID = 0x000f  # mask of the IMU valid bits
+    WATCHDOG = 0x0010  # the device watchdog has stopped the actuators
+    OVERRUN = 0x0020  # the previous sample period overran
+
+
+class SensorMask(IntFlag):
+    """INFO.sensor_mask (present sensors) and CONFIGURE.sensor_mask (sensors to read)."""
+
+    IMU1 = 0x0001
+    IMU2 = 0x0002
+    IMU3 = 0x0004
+    IMU4 = 0x0008
+    IMUS = 0x000f  # mask of the IMU bits
+    POTS = 0x0010  # the actuators' potentiometers
+    ALL = 0x001f  # every sensor of the planar rig
+
+
+class WorkMode(IntEnum):
+    """CONFIGURE.work_mode and ONBOARD.work_mode: the rows of the reference paper's Table 2."""
+
+    LENGTHS = 1  # row 1: lengths only
+    IMUS = 2  # row 2: IMUs only
+    LENGTHS_CONTROL = 3  # row 3: row 1 + length control
+    LENGTHS_IMUS_CONTROL = 4  # row 4: rows 1 + 2 + control
+    RAW_ANGLES = 90  # row 5a: row 4 + raw accelerometer angles
+    COMPLEMENTARY = 91  # row 5b: row 4 + complementary filter
+    KALMAN = 92  # row 5c: row 4 + Kalman filter
+    LLS_RAW = 106  # row 6a: row 5a + LLS pose
+    LLS_COMPLEMENTARY = 107  # row 6b: row 5b + LLS pose
+    LLS_KALMAN = 108  # row 6c: row 5c + LLS pose
+    NR = 7  # row 7: row 3 + Newton-Raphson pose
+
+
+class LogLevel(IntEnum):
+    """LOG.level."""
+
+    DEBUG = 0
+    INFO = 1
+    WARNING = 2
+    ERROR = 3
+
+
+class DeviceKind(IntEnum):
+    """INFO.device_kind."""
+
+    HARDWARE = 0
+    EMULATOR = 1  # the Python emulator
+    VBOARD = 2  # the simavr virtual board
 
 
 _PING = struct.Struct("<I")
@@ -160,8 +236,8 @@ class Info:
     rig_id: tuple[int, ...] = (0,) * 16  # u8[16]: ASCII, NUL-padded
     imu_count: int = 0  # u8
     pot_count: int = 0  # u8
-    sensor_mask: int = 0  # u8: bits 0-3 IMU 1-4 present, bit 4 potentiometers
-    device_kind: int = 0  # u8: 0 hardware, 1 Python emulator, 2 simavr virtual board
+    sensor_mask: int = 0  # u8: sensors present
+    device_kind: int = 0  # u8
     min_period_us: int = 0  # u32: shortest sample period the device accepts
 
     MSG_ID: ClassVar[int] = 0x04
@@ -208,8 +284,8 @@ class Configure:
     """Sampling configuration; only accepted while not streaming. (h2d, id 0x05, 8-byte payload)"""
 
     period_us: int = 0  # u32
-    sensor_mask: int = 0  # u8: as INFO.sensor_mask
-    work_mode: int = 0  # u8: on-board work, rows of the paper's Table 2: 1,2,3,4,0x5A,0x5B,0x5C,0x6A,0x6B,0x6C,7
+    sensor_mask: int = 0  # u8: sensors to read, a subset of INFO.sensor_mask
+    work_mode: int = 0  # u8: on-board work, a row of the paper's Table 2
     watchdog_ms: int = 0  # u16: actuators stop after this much host silence; 0 disables
 
     MSG_ID: ClassVar[int] = 0x05
@@ -355,7 +431,7 @@ class Sample:
     imu: tuple[int, ...] = (0,) * 24  # i16[24]: per IMU 1-4: accel x,y,z then gyro x,y,z, raw MPU-9250 registers
     pot: tuple[int, ...] = (0,) * 3  # u16[3]: raw 10-bit ADC of the leg potentiometers
     drive: tuple[int, ...] = (0,) * 3  # i8[3]: actuator drive command, -127..127 (sign is direction)
-    state: int = 0  # u8: bits 0-3 IMU 1-4 valid this sample, bit 4 watchdog stopped, bit 5 previous period overran
+    state: int = 0  # u8: IMU valid bits, watchdog, overrun
 
     MSG_ID: ClassVar[int] = 0x10
     NAME: ClassVar[str] = "SAMPLE"
@@ -403,7 +479,7 @@ class SamplePots:
     t_us: int = 0  # u32: as SAMPLE.t_us
     pot: tuple[int, ...] = (0,) * 3  # u16[3]: as SAMPLE.pot
     drive: tuple[int, ...] = (0,) * 3  # i8[3]: as SAMPLE.drive
-    state: int = 0  # u8: as SAMPLE.state; bits 0-3 (IMU valid) are always clear
+    state: int = 0  # u8: as SAMPLE.state; the IMU valid bits are always clear
 
     MSG_ID: ClassVar[int] = 0x13
     NAME: ClassVar[str] = "SAMPLE_POTS"
@@ -593,7 +669,7 @@ class Nack:
 
     acked_id: int = 0  # u8
     acked_seq: int = 0  # u16
-    reason: int = 0  # u8: 1 unknown id, 2 bad length, 3 bad value, 4 busy (streaming), 5 incompatible flags
+    reason: int = 0  # u8
 
     MSG_ID: ClassVar[int] = 0x21
     NAME: ClassVar[str] = "NACK"
@@ -637,7 +713,7 @@ _LOG = struct.Struct("<B")
 class Log:
     """Short diagnostic text. (d2h, id 0x30, 1..65-byte payload)"""
 
-    level: int = 0  # u8: 0 debug, 1 info, 2 warning, 3 error
+    level: int = 0  # u8
     text: bytes = b""  # bytes<=64: UTF-8, not NUL-terminated
 
     MSG_ID: ClassVar[int] = 0x30
@@ -769,5 +845,6 @@ class SimTruth:
 
 
 MESSAGES: tuple[type, ...] = (Ping, Pong, GetInfo, Info, Configure, Start, Stop, GetStatus, Sample, SamplePots, SetTargets, Status, Ack, Nack, Log, Onboard, SimTruth,)
+ENUMS: tuple[type, ...] = (FrameFlags, NackReason, SampleState, SensorMask, WorkMode, LogLevel, DeviceKind,)
 BY_ID: dict[int, type] = {cls.MSG_ID: cls for cls in MESSAGES}
 BY_NAME: dict[str, type] = {cls.NAME: cls for cls in MESSAGES}

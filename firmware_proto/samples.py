@@ -15,7 +15,7 @@ from firmware_proto import messages as m
 SAMPLE_TYPES = (m.Sample, m.SamplePots)
 SAMPLE_NAMES = tuple(cls.NAME for cls in SAMPLE_TYPES)
 IMU_REGISTERS = len(m.Sample().imu)
-IMU_VALID_BITS = 0x0F
+IMU_VALID_BITS = int(m.SampleState.IMU_VALID)
 NO_IMU = (0,) * IMU_REGISTERS  # the IMU registers a SAMPLE_POTS stands for
 
 

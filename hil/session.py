@@ -449,7 +449,7 @@ class SessionRunner:
         cfg = self.config
         c = self.client
         start_lengths = cfg.trajectory.lengths_at(0.0)
-        configure = m.Configure(period_us=cfg.period_us, sensor_mask=0x1F, work_mode=cfg.work_mode,
+        configure = m.Configure(period_us=cfg.period_us, sensor_mask=m.SensorMask.ALL, work_mode=cfg.work_mode,
                                 watchdog_ms=cfg.watchdog_ms)
         self._command(lambda: c.command(configure), configure)
         targets = m.SetTargets(length_um=tuple(int(round(v * 1000)) for v in start_lengths))
@@ -639,11 +639,11 @@ class SessionRunner:
         # and its IMU valid bits clear, as PROTOCOL.md says receivers treat it; no /imu/* messages.
         has_imu = type(msg) is m.Sample
         state = msg.state if has_imu else msg.state & ~IMU_VALID_BITS
-        if state & 0x20:
+        if state & m.SampleState.OVERRUN:
             st.overruns_flagged += 1
-        if state & 0x10:
+        if state & m.SampleState.WATCHDOG:
             st.watchdog_samples += 1
-        if state & 0x0F != 0x0F:
+        if state & IMU_VALID_BITS != IMU_VALID_BITS:
             st.invalid_imu_samples += 1
         # The per-sample topics are formatted directly (same JSON as json.dumps, checked by a
         # test): at 1 kHz they are ten messages a millisecond, and json.dumps costs 3x as much.

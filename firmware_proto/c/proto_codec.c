@@ -56,7 +56,7 @@ proto_result_t proto_decode_frame(const uint8_t *src, size_t len, uint8_t *seg, 
     if (seg[1] & PROTO_FLAGS_INCOMPATIBLE) {
         return PROTO_ERR_INCOMPATIBLE;
     }
-    check = proto_payload_check(seg[0], (uint8_t)(raw_len - (int)PROTO_MIN_RAW));
+    check = proto_payload_check(seg[0], seg + PROTO_HEADER_SIZE, (uint8_t)(raw_len - (int)PROTO_MIN_RAW));
     if (check < 0) {
         return PROTO_ERR_UNKNOWN_ID;
     }

@@ -26,8 +26,8 @@
 
 /* Flags: bits 0-3 compatible (unknown ones are ignored), bits 4-7 incompatible (a
  * frame with an unknown one is dropped). Version 1.0 defines only ACK_REQUESTED. */
-#define PROTO_FLAG_ACK_REQUESTED 0x01u
-#define PROTO_FLAGS_INCOMPATIBLE 0xF0u
+#define PROTO_FLAG_ACK_REQUESTED PROTO_FRAME_FLAGS_ACK_REQUESTED /* messages.toml, FrameFlags */
+#define PROTO_FLAGS_INCOMPATIBLE PROTO_FRAME_FLAGS_INCOMPATIBLE
 
 #if PROTO_MAX_RAW >= 254
 #error "frames must stay below one COBS block"

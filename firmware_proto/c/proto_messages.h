@@ -17,6 +17,59 @@
 #define PROTO_SCHEMA_HASH 0x5b0be2a6UL
 #define PROTO_MAX_PAYLOAD 128u
 
+/* FrameFlags (flags): Header flags: bits 0-3 compatible (an unknown one is ignored), bits 4-7 incompatible (a frame with an unknown one is dropped). */
+#define PROTO_FRAME_FLAGS_ACK_REQUESTED 0x0001u /* answer the command with ACK (or NACK) */
+#define PROTO_FRAME_FLAGS_INCOMPATIBLE 0x00f0u /* mask of the incompatible bits; version 1.0 defines none */
+
+/* NackReason (enum): Why a command was refused (NACK.reason). */
+#define PROTO_NACK_REASON_UNKNOWN_ID 1u /* the id is not a command this device accepts */
+#define PROTO_NACK_REASON_BAD_LENGTH 2u /* the payload length (or a count in it) does not match the command or this device */
+#define PROTO_NACK_REASON_BAD_VALUE 3u /* a field is out of range */
+#define PROTO_NACK_REASON_BUSY 4u /* not allowed now (CONFIGURE while streaming) */
+#define PROTO_NACK_REASON_INCOMPATIBLE_FLAGS 5u /* reserved for a device that reports dropped incompatible frames */
+
+/* SampleState (flags): SAMPLE.state and SAMPLE_POTS.state: bit k set when IMU k+1 gave a valid reading this sample, then the device's conditions. */
+#define PROTO_SAMPLE_STATE_IMU1 0x0001u
+#define PROTO_SAMPLE_STATE_IMU2 0x0002u
+#define PROTO_SAMPLE_STATE_IMU3 0x0004u
+#define PROTO_SAMPLE_STATE_IMU4 0x0008u
+#define PROTO_SAMPLE_STATE_IMU_VALID 0x000fu /* mask of the IMU valid bits */
+#define PROTO_SAMPLE_STATE_WATCHDOG 0x0010u /* the device watchdog has stopped the actuators */
+#define PROTO_SAMPLE_STATE_OVERRUN 0x0020u /* the previous sample period overran */
+
+/* SensorMask (flags): INFO.sensor_mask (present sensors) and CONFIGURE.sensor_mask (sensors to read). */
+#define PROTO_SENSOR_MASK_IMU1 0x0001u
+#define PROTO_SENSOR_MASK_IMU2 0x0002u
+#define PROTO_SENSOR_MASK_IMU3 0x0004u
+#define PROTO_SENSOR_MASK_IMU4 0x0008u
+#define PROTO_SENSOR_MASK_IMUS 0x000fu /* mask of the IMU bits */
+#define PROTO_SENSOR_MASK_POTS 0x0010u /* the actuators' potentiometers */
+#define PROTO_SENSOR_MASK_ALL 0x001fu /* every sensor of the planar rig */
+
+/* WorkMode (enum): CONFIGURE.work_mode and ONBOARD.work_mode: the rows of the reference paper's Table 2. */
+#define PROTO_WORK_MODE_LENGTHS 1u /* row 1: lengths only */
+#define PROTO_WORK_MODE_IMUS 2u /* row 2: IMUs only */
+#define PROTO_WORK_MODE_LENGTHS_CONTROL 3u /* row 3: row 1 + length control */
+#define PROTO_WORK_MODE_LENGTHS_IMUS_CONTROL 4u /* row 4: rows 1 + 2 + control */
+#define PROTO_WORK_MODE_RAW_ANGLES 90u /* row 5a: row 4 + raw accelerometer angles */
+#define PROTO_WORK_MODE_COMPLEMENTARY 91u /* row 5b: row 4 + complementary filter */
+#define PROTO_WORK_MODE_KALMAN 92u /* row 5c: row 4 + Kalman filter */
+#define PROTO_WORK_MODE_LLS_RAW 106u /* row 6a: row 5a + LLS pose */
+#define PROTO_WORK_MODE_LLS_COMPLEMENTARY 107u /* row 6b: row 5b + LLS pose */
+#define PROTO_WORK_MODE_LLS_KALMAN 108u /* row 6c: row 5c + LLS pose */
+#define PROTO_WORK_MODE_NR 7u /* row 7: row 3 + Newton-Raphson pose */
+
+/* LogLevel (enum): LOG.level. */
+#define PROTO_LOG_LEVEL_DEBUG 0u
+#define PROTO_LOG_LEVEL_INFO 1u
+#define PROTO_LOG_LEVEL_WARNING 2u
+#define PROTO_LOG_LEVEL_ERROR 3u
+
+/* DeviceKind (enum): INFO.device_kind. */
+#define PROTO_DEVICE_KIND_HARDWARE 0u
+#define PROTO_DEVICE_KIND_EMULATOR 1u /* the Python emulator */
+#define PROTO_DEVICE_KIND_VBOARD 2u /* the simavr virtual board */
+
 #define PROTO_ID_PING 0x01u
 #define PROTO_ID_PONG 0x02u
 #define PROTO_ID_GET_INFO 0x03u
@@ -132,8 +185,8 @@ typedef struct {
     uint8_t rig_id[16]; /* ASCII, NUL-padded */
     uint8_t imu_count;
     uint8_t pot_count;
-    uint8_t sensor_mask; /* bits 0-3 IMU 1-4 present, bit 4 potentiometers */
-    uint8_t device_kind; /* 0 hardware, 1 Python emulator, 2 simavr virtual board */
+    uint8_t sensor_mask; /* sensors present */
+    uint8_t device_kind;
     uint32_t min_period_us; /* shortest sample period the device accepts */
 } proto_info_t;
 
@@ -185,8 +238,8 @@ static inline int proto_info_decode(proto_info_t *m, const uint8_t *p, uint8_t l
 #define PROTO_CONFIGURE_PAYLOAD_MAX 8u
 typedef struct {
     uint32_t period_us;
-    uint8_t sensor_mask; /* as INFO.sensor_mask */
-    uint8_t work_mode; /* on-board work, rows of the paper's Table 2: 1,2,3,4,0x5A,0x5B,0x5C,0x6A,0x6B,0x6C,7 */
+    uint8_t sensor_mask; /* sensors to read, a subset of INFO.sensor_mask */
+    uint8_t work_mode; /* on-board work, a row of the paper's Table 2 */
     uint16_t watchdog_ms; /* actuators stop after this much host silence; 0 disables */
 } proto_configure_t;
 
@@ -288,7 +341,7 @@ typedef struct {
     int16_t imu[24]; /* per IMU 1-4: accel x,y,z then gyro x,y,z, raw MPU-9250 registers */
     uint16_t pot[3]; /* raw 10-bit ADC of the leg potentiometers */
     int8_t drive[3]; /* actuator drive command, -127..127 (sign is direction) */
-    uint8_t state; /* bits 0-3 IMU 1-4 valid this sample, bit 4 watchdog stopped, bit 5 previous period overran */
+    uint8_t state; /* IMU valid bits, watchdog, overrun */
 } proto_sample_t;
 
 /* Writes the payload into p (room for PROTO_SAMPLE_PAYLOAD_MAX bytes); returns its length. */
@@ -333,7 +386,7 @@ typedef struct {
     uint32_t t_us; /* as SAMPLE.t_us */
     uint16_t pot[3]; /* as SAMPLE.pot */
     int8_t drive[3]; /* as SAMPLE.drive */
-    uint8_t state; /* as SAMPLE.state; bits 0-3 (IMU valid) are always clear */
+    uint8_t state; /* as SAMPLE.state; the IMU valid bits are always clear */
 } proto_sample_pots_t;
 
 /* Writes the payload into p (room for PROTO_SAMPLE_POTS_PAYLOAD_MAX bytes); returns its length. */
@@ -465,7 +518,7 @@ static inline int proto_ack_decode(proto_ack_t *m, const uint8_t *p, uint8_t len
 typedef struct {
     uint8_t acked_id;
     uint16_t acked_seq;
-    uint8_t reason; /* 1 unknown id, 2 bad length, 3 bad value, 4 busy (streaming), 5 incompatible flags */
+    uint8_t reason;
 } proto_nack_t;
 
 /* Writes the payload into p (room for PROTO_NACK_PAYLOAD_MAX bytes); returns its length. */
@@ -491,7 +544,7 @@ static inline int proto_nack_decode(proto_nack_t *m, const uint8_t *p, uint8_t l
 #define PROTO_LOG_PAYLOAD_MIN 1u
 #define PROTO_LOG_PAYLOAD_MAX 65u
 typedef struct {
-    uint8_t level; /* 0 debug, 1 info, 2 warning, 3 error */
+    uint8_t level;
     uint8_t text_len;
     uint8_t text[64]; /* UTF-8, not NUL-terminated */
 } proto_log_t;
@@ -600,9 +653,11 @@ static inline int proto_sim_truth_decode(proto_sim_truth_t *m, const uint8_t *p,
     return 1;
 }
 
-/* Payload length check for any id: 1 valid, 0 wrong length, -1 unknown id. */
-static inline int proto_payload_check(uint8_t id, uint8_t len)
+/* Payload length check for any id: 1 valid, 0 wrong length (or, for a message sized
+ * by counts, counts over their maximum or not matching the length), -1 unknown id. */
+static inline int proto_payload_check(uint8_t id, const uint8_t *p, uint8_t len)
 {
+    (void)p;
     switch (id) {
     case PROTO_ID_PING: return len == 4u;
     case PROTO_ID_PONG: return len == 8u;

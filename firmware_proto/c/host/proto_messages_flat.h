@@ -60,7 +60,9 @@ static inline int proto_msg_id(const char *name)
 }
 
 /* Type of each flat value, one struct-module format character each (B b H h I i f);
- * a bytes<=N field is 'L' (its length, 0..N) then N 'B's of which the first L are used. */
+ * a bytes<=N field is 'L' (its length, 0..N) then N 'B's of which the first L are used.
+ * A message sized by counts: each count is 'N' and its arrays are absent (the layout at
+ * zero counts); its flat values are the counts then each array at its length. */
 static inline const char *proto_flat_layout(uint8_t id)
 {
     switch (id) {
