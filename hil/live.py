@@ -212,6 +212,18 @@ class LiveServer:
         for topic in topics:
             self._channel(topic)
 
+    def advertise_schema(self, topic: str, schema_name: str, data: bytes) -> None:
+        """A channel with a schema of its own (the replay overlay's, read from its file)."""
+        if topic in self._channels:
+            return
+        import foxglove
+
+        with self._channel_lock:
+            if topic not in self._channels:
+                self._channels[topic] = foxglove.Channel(
+                    topic, schema=foxglove.Schema(name=schema_name, encoding="jsonschema", data=data),
+                    message_encoding="json", context=self._context)
+
     def warning(self) -> str | None:
         """The warning for an address other machines can reach (there is no authentication)."""
         if is_loopback(self.host):

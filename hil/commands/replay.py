@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hil.commands import _args
+from hil.commands.run import add_live_arguments, start_live
 from hil.outputs import check_output_dir, prepare_output_dir
 
 
@@ -44,7 +45,26 @@ def run(args) -> int:
         console.print(f"  {line}")
     for name, path in paths.items():
         print(f"{name}: {path}")
+    if args.live is not None:
+        _stream_live(args, [args.session, paths["overlay_mcap"]], console)
     return 0
+
+
+def _stream_live(args, files, console) -> None:
+    from hil.live_replay import stream_recordings
+
+    live = start_live(args)  # a port in use is refused before anything is streamed
+    try:
+        console.print(f"streaming {args.session} and its replayed estimates at {args.speed:g}x (Ctrl-C stops)")
+        try:
+            stream_recordings(live, files, speed=args.speed)
+        except KeyboardInterrupt:
+            pass
+        live.drain()
+    finally:
+        live.close()
+    for name, value in live.stats.rows():
+        console.print(f"{name}: {value}")
 
 
 def register(subparsers) -> None:
@@ -52,6 +72,9 @@ def register(subparsers) -> None:
     p.add_argument("session", type=Path, metavar="SESSION.mcap")
     p.add_argument("--video", type=Path, metavar="VIDEO", help="camera video of the session (optical ground truth)")
     add_replay_arguments(p)
+    add_live_arguments(p, "after the replay, stream the recording and the replayed estimates")
+    p.add_argument("--speed", type=_args.number("", 0.01, 1000.0), default=1.0, metavar="X",
+                   help="--live pace, a multiple of the recorded rate (default 1)")
     p.add_argument("--out", type=Path, required=True, metavar="DIR",
                    help="output directory: new, empty, or an earlier hil replay output (marked by its .hil-output file)")
     p.set_defaults(func=run)
