@@ -19,7 +19,7 @@ from pathlib import Path
 
 from firmware_proto.errors import ProtocolError
 from hil import __version__
-from hil.errors import HilError
+from hil.errors import INPUT_ERRORS
 
 EXIT_USER_ERROR = 2
 EXIT_BUG = 70  # EX_SOFTWARE of sysexits.h
@@ -28,7 +28,7 @@ EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a writer kille
 
 
 # Errors the user can act on; their message is the whole report.
-USER_ERRORS: tuple[type[BaseException], ...] = (HilError, ProtocolError)
+USER_ERRORS: tuple[type[BaseException], ...] = (*INPUT_ERRORS, ProtocolError)
 
 
 def _discover(package_name: str):

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.device_time import unwrap_u32
-from hil.errors import HilError
+from hil.errors import INPUT_ERRORS, HilError
 from hil.mcap_json import read_topics
 from hil.recording import check_metadata
 
@@ -403,7 +403,7 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
             try:
                 off = estimate_clock_offset(pt.t_s + coarse_s, pt.gamma_deg, t_dev_s, platform_rate_dps,
                                             max_offset_s=min(0.5, span / 8))
-            except HilError:
+            except INPUT_ERRORS:  # vision's VisionError: no alignment at this coarse offset
                 continue
             if best is None or off.correlation > best[1].correlation:
                 best = (coarse_s, off)

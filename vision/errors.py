@@ -1,9 +1,11 @@
-"""Errors of the vision pipeline; all are user-facing HilErrors naming the file or frame at fault."""
+"""Errors of the vision pipeline, naming the file or frame at fault.
 
-from hil.errors import HilError
+vision is a package of its own (it imports nothing from hil), so its base is a plain exception;
+the `hil` CLI counts it among the user errors it prints as one line (hil.errors.INPUT_ERRORS).
+"""
 
 
-class VisionError(HilError):
+class VisionError(Exception):
     """A vision input (video, calibration file, rig) that cannot be used."""
 
 

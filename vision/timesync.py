@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.evaluation.delay import peak_offset
 from vision.errors import VisionError
+from vision.peaks import peak_offset
 
 
 DEFAULT_MIN_CORRELATION = 0.9

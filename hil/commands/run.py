@@ -8,7 +8,7 @@ from pathlib import Path
 
 from hil import live as live_view
 from hil.commands import _args
-from hil.emulator.options import add_emulator_arguments
+from hil.emulator.options import add_emulator_arguments, emulator_config_from_args
 from hil.emulator.timing import WORK_MODES
 from hil.recording import check_recording_path
 from hil.rig import resolve_rig
@@ -81,6 +81,8 @@ def main(args) -> int:
     check_recording_path(args.out, force=args.force)  # before anything is opened or generated
     rig = resolve_rig(args.rig)
     trajectory = trajectory_from_spec(rig, args.trajectory, args.duration, args.trajectory_seed)
+    if args.emulate:
+        emulator_config_from_args(args)  # the flags' own words for a combination they refuse
     live = start_live(args)
     if live is not None:
         live.advertise([f"/imu/{imu.name}" for imu in rig.imus] + [f"/actuator/{a.name}" for a in rig.actuators])

@@ -12,6 +12,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from vision.peaks import peak_offset  # one parabola refinement, for delays and for clock offsets
+
 
 @dataclass(frozen=True)
 class Delay:
@@ -37,19 +39,6 @@ def _lag_correlation(estimate: np.ndarray, reference: np.ndarray, lag: int) -> f
     b = b[keep] - b[keep].mean()
     denom = np.sqrt(np.dot(a, a) * np.dot(b, b))
     return float(np.dot(a, b) / denom) if denom > 0 else float("nan")
-
-
-def peak_offset(scores, index: int) -> float:
-    """Sub-sample position of a correlation peak relative to `index`, in (-0.5, 0.5): the
-    vertex of the parabola through the peak and its two neighbours; 0 where either
-    neighbour is missing or the three points do not curve downwards."""
-    if not 0 < index < len(scores) - 1:
-        return 0.0
-    left, centre, right = scores[index - 1], scores[index], scores[index + 1]
-    if not (np.isfinite(left) and np.isfinite(right)):
-        return 0.0
-    curvature = left - 2.0 * centre + right
-    return float(0.5 * (left - right) / curvature) if curvature < 0 else 0.0
 
 
 def estimate_delay(estimate, reference, period_s: float, max_lag_samples: int = 20) -> Delay:

@@ -3,8 +3,9 @@ nothing written."""
 
 from tests.badinput.conftest import Case, check_case, parametrize
 
-FAULTS_USAGE = "hil bench faults: error: "
-SOAK_USAGE = "hil bench soak: error: "
+# the cases run `hil bench ...`, the alias; argparse names the command `hil perf`
+FAULTS_USAGE = "hil perf faults: error: "
+SOAK_USAGE = "hil perf soak: error: "
 
 CASES = [
     Case("faults-rate-nan", ["bench", "faults", "--rates", "100,nan"],

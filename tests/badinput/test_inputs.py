@@ -306,8 +306,11 @@ CASES: list[Case] = [
          _arg("demo", "--rate", "a finite number of Hz in [1, 10000]", "0")),
     Case("demo-duration-nan", ["demo", "--out", "{tmp}/d", "--duration", "nan"],
          _arg("demo", "--duration", SECONDS_TRAJ, "nan")),
+    # `hil bench` is an alias of `hil perf`: argparse names the command by its own name
     Case("bench-kin-n-0", ["bench", "kin", "--n", "0"],
-         _arg("bench kin", "--n", "an integer in [1, 1000000000]", "0")),
+         _arg("perf kin", "--n", "an integer in [1, 1000000000]", "0")),
+    Case("perf-kin-n-0", ["perf", "kin", "--n", "0"],
+         _arg("perf kin", "--n", "an integer in [1, 1000000000]", "0")),
 ]
 
 
