@@ -69,7 +69,8 @@ class Trajectory:
 
 def _workspace(rig) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = [], []
-    for name, (a, b) in rig.workspace.items():
+    workspace = rig.require("workspace", for_command="a trajectory (hil run, hil emulate, hil demo)")
+    for name, (a, b) in workspace.items():
         scale = math.pi / 180.0 if name.endswith("_deg") else 1.0
         lo.append(a * scale)
         hi.append(b * scale)
