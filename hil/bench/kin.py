@@ -97,6 +97,14 @@ def _run(args) -> int:
     phi = geom.body_angles(poses)[:, :3]  # the legs' angles
     guess = poses + np.array([0.7, -0.5, np.radians(0.3)])  # one sample at ±40 mm/s and 57 Hz
     n_all = max(args.n // 10, 1000)
+    # 6-UPS rows: reachable workspace poses of its rig, reached only through the interface.
+    rig6 = resolve_rig(args.rig_6ups)
+    ups = rig6.mechanism
+    poses6 = ups.sample_workspace(rng, args.n, rig6.workspace, length_limits_mm=rig6.length_limits_mm())
+    lengths6 = ups.lengths(poses6)
+    # One 200 Hz sample at 20 mm/s and 10 deg/s: the warm start a replay gives NR.
+    guess6 = poses6 + np.array([0.1, -0.1, 0.1, np.radians(0.05), -np.radians(0.05), np.radians(0.05)])
+    angles6 = ups.body_angles(poses6)
     t_us, raw = _raw_recording(rig, args.stream_samples, rng)
     imu_rows = [r.tolist() for r in raw]
     results, cpu_results = {}, {}
@@ -126,6 +134,11 @@ def _run(args) -> int:
         ("lls_3_legs_poses_per_s", lambda: lls_batch(geom, poses[:, 2], phi, (0, 1, 2), 1e4), len(poses)),
         ("nr_3_iterations_poses_per_s", lambda: geom.forward_nr(lengths, guess, 3), len(poses)),
         ("all_modes_poses_per_s", lambda: geom.forward_all_batch(lengths[:n_all]), n_all),
+        ("planar_ik_poses_per_s", lambda: geom.inverse(poses), len(poses)),  # the 6-UPS rows' ratio reference
+        ("ups6_ik_lengths_poses_per_s", lambda: ups.lengths(poses6), len(poses6)),
+        ("ups6_ik_full_poses_per_s", lambda: ups.inverse(poses6), len(poses6)),
+        ("ups6_nr_3_iterations_poses_per_s", lambda: ups.forward_nr(lengths6, guess6, 3), len(poses6)),
+        ("ups6_orientation_dk_poses_per_s", lambda: ups.forward_orientation(angles6), len(poses6)),
         ("stream_chain_complementary_us", stream_fn("complementary"), args.stream_samples),
         ("stream_chain_kalman_us", stream_fn("kalman"), args.stream_samples),
         ("filterpy_kalman_step_us", filterpy_fn, args.stream_samples),
@@ -153,6 +166,7 @@ def _run(args) -> int:
         "repeat": args.repeat,
         "batch_n": len(poses),
         "all_modes_n": n_all,
+        "rig_6ups": rig6.rig_id,
         "stream_samples": args.stream_samples,
         "load_average_1min": os.getloadavg()[0],
         "results": results,
@@ -161,6 +175,9 @@ def _run(args) -> int:
             "lls_batch_poses_per_s": 2_000_000,
             "nr_3_batch_poses_per_s": 500_000,
             "stream_chain_us_per_sample": 50,
+            "ups6_ik_batch_poses_per_s": 1_000_000,
+            "ups6_nr_3_batch_poses_per_s": 200_000,
+            "ups6_orientation_dk_batch_poses_per_s": 500_000,
         },
     }
     if args.json:
@@ -176,6 +193,11 @@ def _run(args) -> int:
             ("LLS, 3 legs (fusion)", "lls_3_legs_poses_per_s", "poses/s", "≥ 2,000,000"),
             ("NR, 3 iterations", "nr_3_iterations_poses_per_s", "poses/s", "≥ 500,000"),
             ("all assembly modes", "all_modes_poses_per_s", "poses/s", ""),
+            ("planar IK (ratio reference)", "planar_ik_poses_per_s", "poses/s", ""),
+            ("6-UPS IK, lengths", "ups6_ik_lengths_poses_per_s", "poses/s", "≥ 1,000,000"),
+            ("6-UPS IK, full (rotations)", "ups6_ik_full_poses_per_s", "poses/s", "≥ 1,000,000"),
+            ("6-UPS NR, 3 iterations", "ups6_nr_3_iterations_poses_per_s", "poses/s", "≥ 200,000"),
+            ("6-UPS orientation DK, 6 legs", "ups6_orientation_dk_poses_per_s", "poses/s", "≥ 500,000 (issue 11)"),
             ("streaming chain, complementary", "stream_chain_complementary_us", "µs/sample", "≤ 50"),
             ("streaming chain, Kalman", "stream_chain_kalman_us", "µs/sample", "≤ 50"),
             ("filterpy Kalman, one filter", "filterpy_kalman_step_us", "µs/step", "reference form"),
@@ -191,6 +213,7 @@ def _run(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("kin", help="kinematics and estimation throughput (LLS, NR, all modes, streaming chain)")
     p.add_argument("--rig", default="planar_3rpr_paper")
+    p.add_argument("--rig-6ups", default="stewart_6ups_bench", help="the 6-UPS rig of the 6-UPS rows")
     p.add_argument("--n", type=_args.count, default=200_000, help="poses per batch run")
     p.add_argument("--stream-samples", type=_args.count, default=2000, help="samples per streaming run")
     p.add_argument("--repeat", type=_args.count, default=7)

@@ -261,12 +261,12 @@ class Stewart6UPS:
                 ny = np.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
                 y = [c / ny for c in y]
                 z = [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]]
-                r = rot[blk]
-                for j in range(3):
-                    r[:, :N_LEGS, j, 0], r[:, :N_LEGS, j, 1], r[:, :N_LEGS, j, 2] = x[j], y[j], z[j]
-                    joints[blk, :, j] = d[j] + self.base_joints_mm[:, j]
-                    for m in range(3):
-                        r[:, N_LEGS, j, m] = R[3 * j + m][:, 0]
+                # One contiguous write per block (strided per-component writes cost twice as much).
+                r = rot[blk].reshape(-1, N_LEGS + 1, 9)
+                np.stack([x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]], axis=-1, out=r[:, :N_LEGS])
+                np.stack([c[:, 0] for c in R], axis=-1, out=r[:, N_LEGS])
+                np.stack(d, axis=-1, out=joints[blk])
+                joints[blk] += self.base_joints_mm
                 reach[blk] = np.all((L > 0) & (ny > 1e-9), axis=1)
         shape = pose.shape[:-1]
         return InverseResult(lengths.reshape(shape + (N_LEGS,)), rot.reshape(shape + (N_LEGS + 1, 3, 3)),
