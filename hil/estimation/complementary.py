@@ -34,14 +34,22 @@ def eq4_input(tau, omega_dps, dt_s, phi_acc_deg):
     return tau * omega_dps * dt_s + (1.0 - tau) * phi_acc_deg
 
 
-def complementary_batch(phi_acc_deg, omega_dps, dt_s, tau: float):
+def complementary_batch(phi_acc_deg, omega_dps, dt_s, tau):
     """Filtered angle (N,) in degrees from accelerometer angles, body rates and dt (N,).
 
-    ``dt_s[0]`` is unused (the filter starts at phi_acc(0)).
+    ``dt_s[0]`` is unused (the filter starts at phi_acc(0)). Any number of angles at once:
+    angles and rates (N, M) (a joint angle per column: a planar leg's phi, a U joint's u1 and
+    u2, ...) with ``tau`` a float or (M,), each column filtered on its own.
     """
     acc = np.asarray(phi_acc_deg, dtype=float)
     omega = np.asarray(omega_dps, dtype=float)
     dt = np.asarray(dt_s, dtype=float)
+    if acc.ndim == 2:
+        taus = np.broadcast_to(np.asarray(tau, dtype=float), acc.shape[1:])
+        out = np.empty_like(acc)
+        for j in range(acc.shape[1]):
+            out[:, j] = complementary_batch(acc[:, j], omega[:, j], dt, float(taus[j]))
+        return out
     if acc.shape[0] == 0:
         return acc.copy()
     cont = acc + 360.0 * unwrap_turns(acc)

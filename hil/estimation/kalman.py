@@ -51,7 +51,12 @@ def make_filterpy(phi0_deg: float, q_diag, r: float, p0_diag) -> KalmanFilter:
 
 
 def kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
-    """Filtered angle (N,) in degrees through filterpy; ``dt_s[0]`` is unused."""
+    """Filtered angle (N,) in degrees through filterpy; ``dt_s[0]`` is unused.
+
+    Any number of angles at once: angles and rates (N, M), with ``q_diag`` (2,) or (M, 2) and
+    ``r`` a float or (M,), each column filtered on its own (so does `kalman_batch_vectorised`)."""
+    if np.ndim(phi_acc_deg) == 2:
+        return _per_column(kalman_batch, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag)
     acc = wrap_deg(np.asarray(phi_acc_deg, dtype=float))
     if acc.shape[0] == 0:
         return acc.copy()
@@ -77,6 +82,19 @@ def kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
         kf.update(prior + wrap_deg(acc[i] - prior))
         kf.x[0, 0] = wrap_deg(kf.x[0, 0])
         out[i] = kf.x[0, 0]
+    return out
+
+
+def _per_column(batch, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag):
+    """A batch filter run on each column of (N, M) angles with that column's Q and R."""
+    acc = np.asarray(phi_acc_deg, dtype=float)
+    omega = np.asarray(omega_dps, dtype=float)
+    m = acc.shape[1]
+    qs = np.broadcast_to(np.asarray(q_diag, dtype=float), (m, 2))
+    rs = np.broadcast_to(np.asarray(r, dtype=float), (m,))
+    out = np.empty_like(acc)
+    for j in range(m):
+        out[:, j] = batch(acc[:, j], omega[:, j], dt_s, qs[j], float(rs[j]), p0_diag)
     return out
 
 
@@ -148,6 +166,8 @@ def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_d
     identity map. This holds on the continuous accelerometer angle while every
     innovation stays within ±179°; otherwise the filterpy form runs.
     """
+    if np.ndim(phi_acc_deg) == 2:
+        return _per_column(kalman_batch_vectorised, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag)
     acc_all = wrap_deg(np.asarray(phi_acc_deg, dtype=float))
     omega_all = np.asarray(omega_dps, dtype=float)
     dt_all = np.asarray(dt_s, dtype=float)

@@ -157,7 +157,8 @@ def ujoint_rates(w_s, R_body_sensor, u2, leg_offset=None):
 # --- platforms -------------------------------------------------------------------------------
 
 
-def _up_sign(gravity_base) -> float:
+def up_sign(gravity_base) -> float:
+    """+1 when the base z axis points up (gravity along −z), −1 when down; ObservationError otherwise."""
     g = np.asarray(gravity_base, dtype=float)
     norm = float(np.linalg.norm(g))
     if not norm > 0 or math.hypot(g[0], g[1]) > 1e-9 * norm:
@@ -172,7 +173,7 @@ def platform_tilt(f_s, R_body_sensor, gravity_base):
 
     Static, f_b = Rᵀ·up = Rx(−roll)·Ry(−pitch)·(0, 0, 1)·|g|: roll = atan2(f_y, f_z),
     pitch = atan2(−f_x, |(f_y, f_z)|). At pitch = ±90° roll is unobservable (gimbal lock)."""
-    m, norm = _unit(body_frame(R_body_sensor, f_s) * _up_sign(gravity_base))
+    m, norm = _unit(body_frame(R_body_sensor, f_s) * up_sign(gravity_base))
     dead = ~(norm > 0) | ~np.isfinite(norm)
     yz = np.hypot(m[..., 1], m[..., 2])
     locked = yz < MIN_SINE
