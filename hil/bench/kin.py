@@ -18,6 +18,7 @@ import time
 import numpy as np
 
 from hil.commands import _args
+from hil.errors import HilError
 
 
 def _workspace_poses(rig, n, rng):
@@ -100,6 +101,8 @@ def _run(args) -> int:
     # 6-UPS rows: reachable workspace poses of its rig, reached only through the interface.
     rig6 = resolve_rig(args.rig_6ups)
     ups = rig6.mechanism
+    if ups.kind != "6ups":
+        raise HilError(f"--rig-6ups {args.rig_6ups}: a {ups.kind!r} rig; the 6-UPS rows need [mechanism] kind = \"6ups\"")
     poses6 = ups.sample_workspace(rng, args.n, rig6.workspace, length_limits_mm=rig6.length_limits_mm())
     lengths6 = ups.lengths(poses6)
     # One 200 Hz sample at 20 mm/s and 10 deg/s: the warm start a replay gives NR.
