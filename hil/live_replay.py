@@ -15,6 +15,9 @@ from pathlib import Path
 
 from hil.live import NOT_SERVED, LiveServer
 
+# every channel is advertised first; a viewer already connected subscribes within this time
+SETTLE_S = 0.5
+
 
 def _messages(path: Path):
     from mcap.reader import make_reader
@@ -24,10 +27,26 @@ def _messages(path: Path):
             yield message.log_time, channel.topic, schema, message.data
 
 
+def _advertise(live: LiveServer, paths: list[Path]) -> None:
+    from mcap.reader import make_reader
+
+    for path in paths:
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+        if summary is None:
+            continue
+        for channel in summary.channels.values():
+            schema = summary.schemas.get(channel.schema_id)
+            if channel.topic not in NOT_SERVED and schema is not None:
+                live.advertise_schema(channel.topic, schema.name, schema.data)
+
+
 def stream_recordings(live: LiveServer, paths: list[Path], *, speed: float = 1.0,
-                      stop=None) -> int:
+                      stop=None, settle_s: float = SETTLE_S) -> int:
     """Send every message of `paths` in log-time order, paced at `speed` x the recorded rate;
     returns the number offered. `stop()` returning true ends the stream early."""
+    _advertise(live, paths)
+    time.sleep(settle_s)
     merged = heapq.merge(*(_messages(p) for p in paths), key=lambda item: item[0])
     first_ns: int | None = None
     start = time.monotonic()

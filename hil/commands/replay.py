@@ -28,10 +28,19 @@ def add_replay_arguments(p) -> None:
 def run(args) -> int:
     from rich.console import Console
 
-    from hil.replay import replay_session, write_replay_outputs
-
     console = Console(stderr=True)
     check_output_dir(args.out, "replay")  # before the inputs are read; created once they are good
+    live = start_live(args)  # a port in use is refused first; a viewer can connect during the replay
+    try:
+        return _replay(args, console, live)
+    finally:
+        if live is not None:
+            live.close()
+
+
+def _replay(args, console, live) -> int:
+    from hil.replay import replay_session, write_replay_outputs
+
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
                             calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata,
                             min_alignment_correlation=args.min_alignment_correlation)
@@ -45,24 +54,20 @@ def run(args) -> int:
         console.print(f"  {line}")
     for name, path in paths.items():
         print(f"{name}: {path}")
-    if args.live is not None:
-        _stream_live(args, [args.session, paths["overlay_mcap"]], console)
+    if live is not None:
+        _stream_live(args, live, [args.session, paths["overlay_mcap"]], console)
     return 0
 
 
-def _stream_live(args, files, console) -> None:
+def _stream_live(args, live, files, console) -> None:
     from hil.live_replay import stream_recordings
 
-    live = start_live(args)  # a port in use is refused before anything is streamed
+    console.print(f"streaming {args.session} and its replayed estimates at {args.speed:g}x (Ctrl-C stops)")
     try:
-        console.print(f"streaming {args.session} and its replayed estimates at {args.speed:g}x (Ctrl-C stops)")
-        try:
-            stream_recordings(live, files, speed=args.speed)
-        except KeyboardInterrupt:
-            pass
-        live.drain()
-    finally:
-        live.close()
+        stream_recordings(live, files, speed=args.speed)
+    except KeyboardInterrupt:
+        pass
+    live.drain()
     for name, value in live.stats.rows():
         console.print(f"{name}: {value}")
 
