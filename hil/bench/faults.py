@@ -231,7 +231,8 @@ def evaluate(fault: str, at_s: float, rate_hz: float, dev, stats, out: Path, err
                                                         {"observed": None, "pass": False, "note": "no final STATUS"})
     if fault == "reboot":
         checks["one_reboot_seen"] = {"observed": stats.reboots, "expected": 1, "pass": stats.reboots == 1}
-    checks["summary_sent_figure"] = _summary_sent_check(stats, len(sent.samples), completed=error is None)
+    checks["summary_sent_figure"] = _summary_sent_check(stats, len(sent.samples),
+                                                        exact=error is None and fault != "reboot")
     if fault == "stall":
         t = [r["t_device_us"] for r in recorded]
         gap_s = max((b - a for a, b in zip(t, t[1:])), default=0) * 1e-6
@@ -286,14 +287,15 @@ def _missing_allowed(fault: str, missing: list[int], sent: list, after: list[boo
             "pass": bool(tail and span_s <= window_s)}
 
 
-def _summary_sent_check(stats, sent: int, completed: bool) -> dict:
-    """The session summary's "N received of M sent": M is what the device sent over the whole
-    session (every boot) when the session completed, and never less than N."""
+def _summary_sent_check(stats, sent: int, exact: bool) -> dict:
+    """The session summary's "N received of M sent": never fewer than the N the host received nor
+    more than the device sent; exactly what it sent when the host saw its final count (`exact`:
+    the session completed without a reboot, whose lost TX queue the host cannot count)."""
     row = dict(stats.rows()).get("samples", "")
     found = re.search(r"of (\d+) sent", row)
     claimed = int(found.group(1)) if found else None
-    ok = claimed is None or (claimed >= stats.samples and (claimed == sent or not completed))
-    return {"observed": row, "expected_sent": sent, "pass": bool(ok)}
+    ok = claimed is None or (stats.samples <= claimed <= sent and (claimed == sent or not exact))
+    return {"observed": row, "expected_sent": sent, "exact": exact, "pass": bool(ok)}
 
 
 def _csv(kind, allowed=None):
