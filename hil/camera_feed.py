@@ -23,6 +23,7 @@ import time
 import numpy as np
 
 from hil.errors import HilError
+from vision.synthetic import Effects, SyntheticCamera
 
 # A 1280×960 frame with every effect takes longer than a 60 fps frame period on one core,
 # so frames are rendered by a pool of processes (one per core, at most two: the streaming
@@ -55,7 +56,6 @@ _worker_camera = None
 
 def _start_camera_worker(rig, parent_pid: int) -> None:
     global _worker_camera
-    from vision.synthetic import Effects, SyntheticCamera
 
     die_with_parent(parent_pid)
     # the session handles Ctrl-C, SIGTERM and SIGHUP, and then closes the pool
@@ -79,8 +79,6 @@ class SyntheticCameraFeed:
     (the session stops on it) and no further frame is written; nothing is raised in the thread."""
 
     def __init__(self, rig, recorder, workers: int = CAMERA_WORKERS, on_record_error=None):
-        from vision.synthetic import Effects, SyntheticCamera
-
         self.workers = int(workers)
         self._pool = None
         if self.workers > 1:

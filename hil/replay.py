@@ -19,10 +19,24 @@ from pathlib import Path
 
 import numpy as np
 
+from firmware_proto import decode_capture_arrays
+from firmware_proto.samples import SAMPLE_NAMES, sample_columns
+from hil import __version__
 from hil.device_time import unwrap_u32
 from hil.errors import INPUT_ERRORS, HilError
+from hil.estimation.config import FILTERS, EstimatorConfig
+from hil.estimation.pipeline import estimate_batch
+from hil.evaluation.errors import IMU_NAMES, angle_error_deg, interpolate_truth, pose_error
+from hil.evaluation.evaluated import EvaluatedSession
+from hil.evaluation.metrics import compute_metrics
+from hil.evaluation.sampling import lost_samples_before, sampling_stats
 from hil.mcap_json import read_topics
 from hil.recording import check_metadata
+from hil.rig import loads_rig
+from vision.calibration import Calibration
+from vision.camera import CameraModel
+from vision.pipeline import track
+from vision.timesync import DEFAULT_MIN_CORRELATION, check_alignment, estimate_clock_offset
 
 
 class ReplayError(HilError):
@@ -105,8 +119,6 @@ def _number(value: float) -> float | None:
 
 def csv_columns(session) -> tuple[list[str], np.ndarray]:
     """Per-sample table of estimates and errors of an EvaluatedSession: (header, (N, K) values)."""
-    from hil.evaluation.errors import IMU_NAMES, angle_error_deg, pose_error
-
     names: list[str] = ["t_s", "truth_x_mm", "truth_y_mm", "truth_gamma_deg"]
     cols: list[np.ndarray] = [session.t_s, *session.truth_pose.T]
     names += [f"truth_{imu}_deg" for imu in IMU_NAMES]
@@ -160,9 +172,6 @@ def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path:
     """Estimates and errors at the recorded samples' log times, so Foxglove shows them on the
     recording's timeline when both files are opened together."""
     from mcap.writer import CompressionType, Writer
-
-    from hil import __version__
-    from hil.evaluation.errors import angle_error_deg, pose_error
 
     with open(path, "wb") as stream:
         writer = Writer(stream, compression=CompressionType.ZSTD)
@@ -232,9 +241,6 @@ def decode_samples(rx_bytes: bytes, source: str = "<recording>") -> DecodedSampl
 
     Corrupted frames are counted in `counters` (the sampling table reports them), never raised.
     """
-    from firmware_proto import decode_capture_arrays
-    from firmware_proto.samples import sample_columns
-
     arrays = decode_capture_arrays(rx_bytes)
     table = sample_columns(arrays.tables)
     if table is None:
@@ -291,8 +297,6 @@ def _nan(value) -> float:
 def truth_on_samples(rig, truth: GroundTruth, t_us: np.ndarray, max_gap_s: float = 0.1):
     """Ground truth at the sample instants: pose (N, 3), angles (N, 4) in degrees, lengths by
     inverse kinematics of the nominal rig geometry (N, 3) and platform joints (N, 3, 2)."""
-    from hil.evaluation.errors import interpolate_truth
-
     t_truth_s = (truth.t_us - t_us[0]) * 1e-6
     t_s = (t_us - t_us[0]) * 1e-6
     pose = interpolate_truth(t_truth_s, truth.pose, t_s, angle_columns=[2], max_gap_s=max_gap_s)
@@ -312,9 +316,6 @@ def truth_on_samples(rig, truth: GroundTruth, t_us: np.ndarray, max_gap_s: float
 
 def nominal_calibration(rig):
     """Pixels → plane mm of the rig's nominal camera (exact for the synthetic camera)."""
-    from vision.calibration import Calibration
-    from vision.camera import CameraModel
-
     cam = CameraModel.from_rig(rig)
     return Calibration("homography", H_mm_from_px=np.linalg.inv(cam.plane_to_undistorted),
                        camera_matrix=np.asarray(cam.camera_matrix, dtype=float), dist_coeffs=np.asarray(cam.dist_coeffs, dtype=float),
@@ -359,9 +360,6 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     for the synthetic camera; a real camera needs its own (`hil vision calibrate`).
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from vision.pipeline import track
-    from vision.timesync import DEFAULT_MIN_CORRELATION, check_alignment, estimate_clock_offset
 
     if calibration is None:
         calibration = nominal_calibration(rig)
@@ -449,9 +447,6 @@ class EstimatorRun:
 
 def run_estimators(rig, config, samples: DecodedSamples) -> EstimatorRun:
     """Every orientation filter, LLS on every configured leg set, and NR, in batch form."""
-    from hil.estimation.config import FILTERS
-    from hil.estimation.pipeline import estimate_batch
-
     imu_raw = samples.imu_raw.reshape(-1, len(rig.imus), 6)
     angles, poses, by_filter = {}, {}, {}
     nr_est = None
@@ -507,8 +502,6 @@ def _json_meta(recorded: RecordedMessages, record: str, key: str):
 
 def recorded_estimator_config(recorded: RecordedMessages):
     """The estimator configuration the live session ran with, if the recording holds it."""
-    from hil.estimation.config import EstimatorConfig
-
     for record, key in (("estimator", "toml"), ("session", "estimator_toml")):
         text = recorded.metadata.get(record, {}).get(key)
         if text:
@@ -538,8 +531,6 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
         est = run.by_filter[config.filter]
         nr_est = next(e for e in run.by_filter.values() if e.nr_x_mm is not None)
     else:
-        from hil.estimation.pipeline import estimate_batch
-
         est = nr_est = estimate_batch(rig, live_config, samples.t_us, samples.imu_raw.reshape(-1, len(rig.imus), 6),
                                       samples.pot_raw)
     config = live_config
@@ -573,12 +564,6 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     """Decode, estimate, find ground truth and evaluate one recording. `trust_metadata`: use the
     recorded metadata even if it does not match its digests. `min_alignment_correlation`: a
     --video whose clock alignment peaks lower is refused (default vision.timesync's)."""
-    from hil import __version__
-    from hil.estimation.config import EstimatorConfig
-    from hil.evaluation.evaluated import EvaluatedSession
-    from hil.evaluation.metrics import compute_metrics
-    from hil.rig import loads_rig
-
     path = Path(path)
     want_frames = video is None and truth in ("auto", "frames")
     recorded = read_recording(path, with_frames=want_frames, trust_metadata=trust_metadata)
@@ -601,8 +586,6 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
             raise ReplayError(f"{path}: --truth video needs --video")
         calibration = None
         if calibration_path is not None:
-            from vision.calibration import Calibration
-
             calibration = Calibration.load(calibration_path)
         gt = optical_truth(recorded, rig, samples, video=video if truth == "video" else None,
                            calibration=calibration, platform_rate_dps=run.rate_dps[:, 3], console=console,
@@ -657,8 +640,6 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
 def session_sampling(samples: DecodedSamples, period_us=None):
     """Table 2 statistics of the decoded samples: rate, lost samples, CRC errors.
     `period_us`: the session's configured sample period, when the recording says."""
-    from hil.evaluation.sampling import lost_samples_before, sampling_stats
-
     all_seq, is_sample, is_truth = _frame_sequence(samples)
     lost_before = lost_samples_before(all_seq, is_sample, is_truth, samples.t_us, period_us)
     return sampling_stats(samples.t_us, lost_before, crc_errors=samples.counters.crc)
@@ -667,8 +648,6 @@ def session_sampling(samples: DecodedSamples, period_us=None):
 def _frame_sequence(samples: DecodedSamples):
     """Sequence numbers of all accepted device frames in wire order, and which are samples
     (SAMPLE or SAMPLE_POTS) and which SIM_TRUTH."""
-    from firmware_proto.samples import SAMPLE_NAMES
-
     idx, seq, names = [], [], []
     for name, table in samples.tables.items():
         idx.append(np.asarray(table["index"], dtype=np.int64))

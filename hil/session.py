@@ -31,6 +31,8 @@ from hil.camera_feed import CameraFeedError, SyntheticCameraFeed
 from hil.device import DeviceClient, DeviceDisconnected, DeviceError, ReceivedFrame, info_fields, info_rig_id
 from hil.device_time import U32Unwrap
 from hil.errors import HilError
+from hil.estimation.config import EstimatorConfig
+from hil.estimation.pipeline import StreamingEstimator
 from hil.recording import Recorder, RecordingError, finite_or_none
 from hil.rig import Rig, accel_raw_to_mps2, gyro_raw_to_dps, pot_to_length_mm
 from hil.session_display import LiveDisplay, summary_table  # noqa: F401 - summary_table is hil run's
@@ -277,8 +279,6 @@ class SessionRunner:
         configuration is recorded beside them."""
         if not self.config.live_estimates:
             return
-        from hil.estimation.config import EstimatorConfig
-        from hil.estimation.pipeline import StreamingEstimator
 
         est_config = self.config.estimator or EstimatorConfig()
         self.recorder.metadata("estimator", {"toml": est_config.to_toml()})

@@ -22,9 +22,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from hil.errors import HilError
+from hil.estimation.complementary import complementary_batch
+from hil.estimation.kalman import KalmanAngleFilter
 from hil.evaluation.stats import wrap_deg
 
 # What a fit needs. The filters' time constants are a few tenths of a second (tau = 0.93 at
@@ -49,8 +50,6 @@ def kalman_run(p0_diag=(0.0, 0.0)) -> KalmanRun:
     """The estimators' Kalman filter as a function of (Q, R). It runs the streaming form
     (`KalmanAngleFilter`, plain floats), which gives the batch form's numbers (tested in
     tests/estimation) forty times faster: a fit evaluates the filter dozens of times."""
-    from hil.estimation.kalman import KalmanAngleFilter
-
     def run(accel_deg, rate_dps, dt_s, q_angle, q_bias, r):
         f = KalmanAngleFilter((q_angle, q_bias), r, p0_diag)
         update = f.update
@@ -125,6 +124,8 @@ def fit_complementary(accel_deg, rate_dps, dt_s, truth_deg, run: ComplementaryRu
 
     u0 = math.log(tau0 / (1.0 - tau0))
     before = _rmse(residual([u0]))
+    from scipy.optimize import least_squares  # scipy takes ~1 s to import: only its callers pay, not `hil --help`
+
     sol = least_squares(residual, [u0], method="lm", x_scale=[1.0])
     tau = 1.0 / (1.0 + math.exp(-float(sol.x[0])))
     return ComplementaryFit(tau, _rmse(sol.fun), before, int(keep.sum()), int(sol.nfev))
@@ -143,6 +144,8 @@ def fit_kalman(accel_deg, rate_dps, dt_s, truth_deg, run: KalmanRun, q0=(0.001, 
 
     x0 = [math.log(q0[0]), math.log(q0[1])]
     before = _rmse(residual(x0))
+    from scipy.optimize import least_squares  # scipy takes ~1 s to import: only its callers pay, not `hil --help`
+
     sol = least_squares(residual, x0, method="lm")
     return KalmanFit(math.exp(sol.x[0]), math.exp(sol.x[1]), float(r), _rmse(sol.fun), before,
                      int(keep.sum()), int(sol.nfev))
@@ -175,6 +178,4 @@ def tune_config(base_config, angle_acc_deg, rate_dps, dt_s, truth_angles_deg) ->
 
 
 def _complementary_run() -> ComplementaryRun:
-    from hil.estimation.complementary import complementary_batch
-
     return complementary_batch

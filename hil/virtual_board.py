@@ -45,6 +45,9 @@ from pathlib import Path
 import numpy as np
 
 from hil.emulator.faults import ByteFaults, FaultConfig
+from hil.emulator.imu_model import ImuModel
+from hil.emulator.plant import Plant, truth_geometry
+from hil.emulator.pot_model import PotModel
 from hil.errors import HilError
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -169,10 +172,6 @@ class VirtualBoard:
                  imu_noise=None, pot_noise=None, actuator=None, imu_select: str | None = None,
                  slice_us: float = 2000.0, keep_truth: bool = False, faults: FaultConfig | None = None,
                  keep_sent: bool = False):
-        from hil.emulator.imu_model import ImuModel
-        from hil.emulator.plant import Plant, truth_geometry
-        from hil.emulator.pot_model import PotModel
-
         self.rig = rig
         self.firmware = Path(firmware) if firmware is not None else DEFAULT_FIRMWARE
         if imu_select is None:

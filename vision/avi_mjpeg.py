@@ -14,9 +14,12 @@ import struct
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import simplejpeg
+
+from vision.lazy import lazy_module
+
+cv2 = lazy_module("cv2")  # OpenCV takes ~0.3 s to import: loaded at its first use
 
 
 @dataclass(frozen=True)

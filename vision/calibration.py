@@ -20,13 +20,14 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import cv2
 import numpy as np
-from scipy.optimize import least_squares
 
 from vision.camera import apply_homography, undistort_points
 from vision.errors import CalibrationError
+from vision.lazy import lazy_module
 from vision.textfile import read_text
+
+cv2 = lazy_module("cv2")  # OpenCV takes ~0.3 s to import: loaded at its first use
 
 FORMAT = "hil-vision-calibration/1"
 
@@ -250,6 +251,8 @@ def _fit_homography(px, mm, source):
         raise CalibrationError(f"{source}: points are degenerate (collinear?); no homography")
     H = H / H[2, 2]
     # OpenCV's DLT stops at ~1e-6 relative accuracy; polish on the plane error in mm.
+    from scipy.optimize import least_squares  # scipy takes ~1 s to import: only its callers pay, not `hil --help`
+
     sol = least_squares(
         lambda h: (apply_homography(np.append(h, 1.0).reshape(3, 3), px) - mm).ravel(),
         H.ravel()[:8],
@@ -271,6 +274,8 @@ def _fit_homography_radial(px, mm, K, H0):
         return (apply_homography(H, und) - mm).ravel()
 
     x0 = np.concatenate([H0.ravel()[:8], [0.0, 0.0]])
+    from scipy.optimize import least_squares  # scipy takes ~1 s to import: only its callers pay, not `hil --help`
+
     sol = least_squares(residual, x0, method="lm", x_scale="jac", xtol=1e-15, ftol=1e-15)
     H = np.append(sol.x[:8], 1.0).reshape(3, 3)
     return H, np.array([sol.x[8], sol.x[9], 0.0, 0.0, 0.0])

@@ -20,13 +20,21 @@ and take the intensity-weighted centroid of the background-subtracted weight.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
-_DILATE = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
+from vision.lazy import lazy_module
+
+cv2 = lazy_module("cv2")  # OpenCV takes ~0.3 s to import: loaded at its first use
+
+
+@functools.cache
+def _dilate_kernel():
+    # built on first use, not at import: it would load OpenCV (see vision.lazy)
+    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (7, 7))
 
 
 @dataclass(frozen=True)
@@ -103,7 +111,7 @@ def refine_window(bgr: np.ndarray, centre_px, cfg: DetectorConfig, half_px: int 
     if best is None:
         return None
     component = (labels == best).astype(np.uint8)
-    grown = cv2.dilate(component, _DILATE)
+    grown = cv2.dilate(component, _dilate_kernel())
     weights = cv2.max(signal, 0.0) * grown
     wm = cv2.moments(weights)
     if wm["m00"] <= 0:

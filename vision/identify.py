@@ -22,7 +22,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from vision.pose import fit_rigid_2d
 
@@ -143,6 +142,8 @@ class JointTracker:
             # assignment, without the general solver.
             pairs = zip(nearest.tolist(), range(3))
         else:
+            from scipy.optimize import linear_sum_assignment  # scipy takes ~1 s to import: only its callers pay, not `hil --help`
+
             pairs = zip(*linear_sum_assignment(np.where(dist <= gate, dist, 1e6)))
         for r, c in pairs:
             if dist[r, c] <= gate:

@@ -18,6 +18,7 @@ import numpy as np
 
 from vision.calibration import Calibration
 from vision.detect import DetectorConfig, blobs_to_array, refine_window, search_frame
+from vision.errors import VisionError
 from vision.geometry import RigGeometry
 from vision.identify import DEGRADED, INVALID, OK, JointTracker, TrackerConfig
 from vision.video import VideoFrame, iter_frames
@@ -82,8 +83,6 @@ def _num(v, digits):
 
 def read_pose_csv(path) -> dict:
     """Read a POSES.csv written by :meth:`PoseTrack.write_csv` into arrays."""
-    from vision.errors import VisionError
-
     cols = {c: [] for c in CSV_COLUMNS}
     with open(path, newline="") as fh:
         reader = csv.DictReader(fh)

@@ -22,13 +22,18 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Callable
 
-import cv2
 import numpy as np
 
+from vision.calibration import Calibration
 from vision.camera import CameraModel
-from vision.textfile import read_text
 from vision.coverage import coverage_block, disc_image_ellipse, ellipse_bounds
+from vision.errors import VisionError
 from vision.geometry import RigGeometry
+from vision.lazy import lazy_module
+from vision.textfile import read_text
+from vision.video import timestamps_path, write_timestamps
+
+cv2 = lazy_module("cv2")  # OpenCV takes ~0.3 s to import: loaded at its first use
 
 # BGR colours of the scene, 0..255 reflectance at full illumination.
 BACKGROUND_BGR = (178.0, 182.0, 186.0)
@@ -503,8 +508,6 @@ class SyntheticCamera:
     def exact_calibration(self):
         """The pixel → plane calibration implied by the camera model (what a perfect
         calibration would recover)."""
-        from vision.calibration import Calibration
-
         H = np.linalg.inv(self.camera.plane_to_undistorted)
         return Calibration(
             "homography",
@@ -630,8 +633,6 @@ def truth_to_dict(truths: list[FrameTruth]) -> dict:
 
 def load_truth(path) -> dict:
     """Read a truth file written by :func:`render_video` into numpy arrays."""
-    from vision.errors import VisionError
-
     try:
         doc = json.loads(read_text(path, VisionError))
         if doc.get("format") != "hil-vision-truth/1":
@@ -674,8 +675,6 @@ def render_video(
     ``PATH.truth.json``) and per-frame timestamps (``PATH.timestamps.csv``).
     Returns the list of :class:`FrameTruth`.
     """
-    from vision.video import timestamps_path, write_timestamps
-
     path = Path(path)
     times = np.asarray(times_s, dtype=float)
     if fps is None:
@@ -685,8 +684,6 @@ def render_video(
     if fourcc == "MJPG":
         writer.set(cv2.VIDEOWRITER_PROP_QUALITY, float(mjpeg_quality))
     if not writer.isOpened():
-        from vision.errors import VisionError
-
         raise VisionError(f"{path}: OpenCV cannot open a {fourcc} video writer")
     truths = []
     try:

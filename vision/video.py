@@ -19,11 +19,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
-import cv2
 import numpy as np
 
 from vision.avi_mjpeg import decode_frame, decode_jpeg, open_mjpeg_avi
 from vision.errors import VisionError
+from vision.lazy import lazy_module
+
+cv2 = lazy_module("cv2")  # OpenCV takes ~0.3 s to import: loaded at its first use
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 import time
 
+from hil.cli import build_parser
+
 
 def _bench_names(parser) -> list[str]:
     import argparse
@@ -16,8 +18,6 @@ def _bench_names(parser) -> list[str]:
 
 
 def run_all(args) -> int:
-    from hil.cli import build_parser
-
     parser = build_parser()
     names = _bench_names(parser)
     if args.only:

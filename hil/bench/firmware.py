@@ -29,8 +29,12 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from firmware_proto import StreamDecoder, encode_frame, messages as m
+from firmware_proto.samples import is_sample
 from hil.commands import _args
 from hil.emulator.timing import PAPER_RATE_HZ
+from hil.rig import resolve_rig
+from hil.virtual_board import DEFAULT_FIRMWARE, VirtualBoard, VirtualBoardError
 
 MODE_NAMES = {1: "1", 2: "2", 3: "3", 4: "4", 0x5A: "5a", 0x5B: "5b", 0x5C: "5c",
               0x6A: "6a", 0x6B: "6b", 0x6C: "6c", 7: "7"}
@@ -71,11 +75,6 @@ class ModeRate:
 def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
     """Run one work mode on a fresh virtual board until `samples` + 1 samples (SAMPLE or
     SAMPLE_POTS frames) arrived."""
-    from firmware_proto import StreamDecoder, encode_frame
-    from firmware_proto import messages as m
-    from firmware_proto.samples import is_sample
-    from hil.virtual_board import VirtualBoard
-
     board = VirtualBoard(rig, firmware, seed=seed)
     try:
         decoder = StreamDecoder()
@@ -150,9 +149,6 @@ def run(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
-
-    from hil.rig import resolve_rig
-    from hil.virtual_board import DEFAULT_FIRMWARE, VirtualBoardError
 
     rig = resolve_rig(args.rig)
     firmware = args.firmware or DEFAULT_FIRMWARE

@@ -22,6 +22,10 @@ from pathlib import Path
 
 from hil.commands import _args
 from hil.emulator.options import DEVICE_SPEEDUP
+from hil.recording import Recorder
+from hil.rig import resolve_rig
+from hil.session import SessionConfig, SessionRunner
+from hil.trajectory import sine_trajectory
 
 TARGET_RATE_HZ = 1000.0
 
@@ -52,9 +56,6 @@ def _start_emulator(rig: str, link: Path, device_speedup: float) -> subprocess.P
 
 
 def session_try(rig, rig_name: str, rate_hz: float, seconds: float, workdir: Path, device_speedup: float) -> dict:
-    from hil.session import SessionConfig, SessionRunner
-    from hil.trajectory import sine_trajectory
-
     link = workdir / f"emu-{os.getpid()}-{int(rate_hz)}"
     emu = _start_emulator(rig_name, link, device_speedup)
     try:
@@ -90,8 +91,6 @@ def session_try(rig, rig_name: str, rate_hz: float, seconds: float, workdir: Pat
 def recorder_throughput(n: int, workdir: Path) -> float:
     """messages/s of the recorder for the per-sample mix of a session (sample, 4 IMUs, 3 actuators,
     truth, 3 estimates, wire chunk)."""
-    from hil.recording import Recorder
-
     imu = {"t_us": 0, "accel_mps2": [0.0123, 9.7981, 0.3342], "gyro_dps": [0.11, -0.23, 12.5], "valid": True}
     act = {"t_us": 0, "pot_raw": 512, "length_mm": 218.0547, "drive": -12}
     sample = {"t_us": 0, "t_device_us": 0, "seq": 0, "imu": [16384] * 24, "pot": [512, 500, 490],
@@ -121,8 +120,6 @@ def main(args) -> int:
     from rich.console import Console
     from rich.progress import Progress
     from rich.table import Table
-
-    from hil.rig import resolve_rig
 
     rig = resolve_rig(args.rig)
     rates = [float(r) for r in args.rates.split(",")]

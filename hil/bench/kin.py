@@ -19,6 +19,11 @@ import numpy as np
 
 from hil.commands import _args
 from hil.errors import HilError
+from hil.estimation.config import EstimatorConfig
+from hil.estimation.kalman import kalman_batch, kalman_batch_vectorised
+from hil.estimation.lls import lls_batch
+from hil.estimation.pipeline import StreamingEstimator
+from hil.rig import gyro_sensor, resolve_rig, specific_force_sensor
 
 
 def _workspace_poses(rig, n, rng):
@@ -36,8 +41,6 @@ def _workspace_poses(rig, n, rng):
 
 def _raw_recording(rig, n, rng):
     """Raw int16 IMU counts along a smooth path (static sensor model plus noise)."""
-    from hil.rig import gyro_sensor, specific_force_sensor
-
     t = np.arange(n) / 57.85
     pose = np.column_stack([212 + 22 * np.sin(0.9 * t), 152 + 6 * np.sin(1.7 * t), np.radians(28 + 16 * np.sin(1.3 * t))])
     pd = np.column_stack([19.8 * np.cos(0.9 * t), 10.2 * np.cos(1.7 * t), np.radians(20.8) * np.cos(1.3 * t)])
@@ -78,12 +81,6 @@ def run(args) -> int:
 def _run(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
-    from hil.estimation.config import EstimatorConfig
-    from hil.estimation.kalman import kalman_batch, kalman_batch_vectorised
-    from hil.estimation.lls import lls_batch
-    from hil.estimation.pipeline import StreamingEstimator
-    from hil.rig import resolve_rig
 
     pinned = None
     if hasattr(os, "sched_setaffinity"):

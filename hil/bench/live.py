@@ -26,6 +26,12 @@ import time
 from pathlib import Path
 
 from hil.commands import _args
+from hil.emulator.device import EmulatorConfig
+from hil.live import LiveServer
+from hil.rig import resolve_rig
+from hil.session import SessionConfig, SessionRunner
+from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import local_device_url
 
 RATE_HZ = 500.0
 RIG = "planar_3rpr_paper"
@@ -46,12 +52,6 @@ def _rss_mb() -> float:
 
 
 def _session(work: Path, name: str, duration_s: float, live=None, seed: int = 1):
-    from hil.emulator.device import EmulatorConfig
-    from hil.rig import resolve_rig
-    from hil.session import SessionConfig, SessionRunner
-    from hil.trajectory import trajectory_from_spec
-    from hil.urls.devices import local_device_url
-
     rig = resolve_rig(RIG)
     if live is not None:
         live.advertise([f"/imu/{imu.name}" for imu in rig.imus] + [f"/actuator/{a.name}" for a in rig.actuators])
@@ -77,8 +77,6 @@ def _session(work: Path, name: str, duration_s: float, live=None, seed: int = 1)
 
 
 def _with_viewer(work: Path, name: str, duration_s: float, stall_s: float = 0.0) -> dict:
-    from hil.live import LiveServer
-
     port = _free_port()
     live = LiveServer("127.0.0.1", port).start()
     out = work / f"{name}.viewer.json"

@@ -18,6 +18,14 @@ import time
 from pathlib import Path
 
 from hil.commands import _args
+from hil.emulator.device import EmulatorConfig
+from hil.replay import decode_samples, read_recording, replay_session, simulation_truth
+from hil.report import write_report
+from hil.rig import resolve_rig
+from hil.session import SessionConfig, SessionRunner
+from hil.trajectory import trajectory_from_spec
+from hil.urls.devices import local_device_url
+from vision.synthetic import SyntheticCamera, render_video
 
 SESSION_S = 14.0
 RATE_HZ = 57.85
@@ -26,14 +34,6 @@ VIDEO_FPS = 60.0
 
 def _prepare(work: Path, console) -> tuple[Path, Path]:
     import numpy as np
-
-    from hil.emulator.device import EmulatorConfig
-    from hil.replay import decode_samples, read_recording, simulation_truth
-    from hil.rig import resolve_rig
-    from hil.session import SessionConfig, SessionRunner
-    from hil.trajectory import trajectory_from_spec
-    from hil.urls.devices import local_device_url
-    from vision.synthetic import SyntheticCamera, render_video
 
     rig = resolve_rig("planar_3rpr_paper")
     session = work / "bench_session.mcap"
@@ -60,9 +60,6 @@ def _prepare(work: Path, console) -> tuple[Path, Path]:
 
 def run(args) -> int:
     from rich.console import Console
-
-    from hil.replay import replay_session
-    from hil.report import write_report
 
     console = Console(stderr=True)
     results: dict = {"machine_note": "2 shared cores; other work may run concurrently", "session_s": SESSION_S,

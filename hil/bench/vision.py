@@ -20,6 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from hil.commands import _args
+from hil.rig import resolve_rig
+from vision.camera import CameraModel
+from vision.pipeline import track
+from vision.synthetic import Effects, SyntheticCamera, render_video, workspace_trajectory
+from vision.video import VideoReader
 
 RESOLUTIONS = ((1280, 720), (1920, 1080))
 TARGET_FPS = {(1280, 720): 300.0, (1920, 1080): 120.0}
@@ -43,9 +48,6 @@ def _pin_one_core():
 
 
 def _make_videos(rig, size, n_frames, folder: Path):
-    from vision.camera import CameraModel
-    from vision.synthetic import Effects, SyntheticCamera, render_video, workspace_trajectory
-
     w, h = size
     camera = CameraModel.from_rig(rig, width_px=w, height_px=h, look_at_base_mm=(221.0, 182.0))
     effects = Effects.realistic(n_distractors=8, link_label_distractor=True, jpeg_quality=None)
@@ -60,16 +62,12 @@ def _make_videos(rig, size, n_frames, folder: Path):
 
 
 def _decode_fps(path):
-    from vision.video import VideoReader
-
     start, cpu = time.perf_counter(), time.process_time()
     n = sum(1 for _ in VideoReader(path))
     return n / (time.perf_counter() - start), n / (time.process_time() - cpu)
 
 
 def _track_fps(path, rig, calibration):
-    from vision.pipeline import track
-
     start, cpu = time.perf_counter(), time.process_time()
     poses = track(path, rig, calibration)
     wall, used = time.perf_counter() - start, time.process_time() - cpu
@@ -77,8 +75,6 @@ def _track_fps(path, rig, calibration):
 
 
 def run(args) -> int:
-    from hil.rig import resolve_rig
-
     _pin_one_core()
     rig = resolve_rig("planar_3rpr_paper")
     results = []

@@ -12,9 +12,15 @@ import time
 from pathlib import Path
 
 from hil.commands import _args
+from hil.commands.report import print_headline
 from hil.emulator.options import SPEED
-
 from hil.outputs import prepare_output_dir
+from hil.replay import replay_session, write_replay_outputs
+from hil.report import write_report
+from hil.rig import resolve_rig
+from hil.session import SessionConfig, SessionRunner
+from hil.trajectory import trajectory_from_spec
+from hil.urls import device_url
 
 # What `hil demo` wrote before output folders were marked: such a folder is still its own.
 _DEMO_NAMES = frozenset({"session.mcap", "replay", "report"})
@@ -26,14 +32,6 @@ PAPER_DURATION_S = 14.0
 
 def run(args) -> int:
     from rich.console import Console
-
-    from hil.commands.report import print_headline
-    from hil.replay import replay_session, write_replay_outputs
-    from hil.report import write_report
-    from hil.rig import resolve_rig
-    from hil.session import SessionConfig, SessionRunner
-    from hil.trajectory import trajectory_from_spec
-    from hil.urls import device_url
 
     console = Console(stderr=True)
     start = time.perf_counter()

@@ -6,7 +6,9 @@ from pathlib import Path
 
 from hil.commands import _args
 from hil.commands.run import add_live_arguments, start_live
+from hil.live_replay import stream_recordings
 from hil.outputs import check_output_dir, prepare_output_dir
+from hil.replay import replay_session, write_replay_outputs
 
 
 def add_replay_arguments(p) -> None:
@@ -39,8 +41,6 @@ def run(args) -> int:
 
 
 def _replay(args, console, live) -> int:
-    from hil.replay import replay_session, write_replay_outputs
-
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
                             calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata,
                             min_alignment_correlation=args.min_alignment_correlation)
@@ -60,8 +60,6 @@ def _replay(args, console, live) -> int:
 
 
 def _stream_live(args, live, files, console) -> None:
-    from hil.live_replay import stream_recordings
-
     console.print(f"streaming {args.session} and its replayed estimates at {args.speed:g}x (Ctrl-C stops)")
     try:
         stream_recordings(live, files, speed=args.speed)

@@ -7,13 +7,13 @@ from pathlib import Path
 from hil.commands.replay import add_replay_arguments
 from hil.errors import HilError
 from hil.outputs import check_output_dir, prepare_output_dir
+from hil.replay import replay_session
+from hil.report import write_report
+from hil.report.tables import HEADLINE_METHODS, fmt
 
 
 def run(args) -> int:
     from rich.console import Console
-
-    from hil.replay import replay_session
-    from hil.report import write_report
 
     console = Console(stderr=True)
     videos = list(args.video or [])
@@ -43,8 +43,6 @@ def print_headline(console, sessions) -> None:
     from rich.table import Table
 
     from rich.console import Console
-
-    from hil.report.tables import HEADLINE_METHODS, fmt
 
     # The table needs about 100 columns; narrower terminals wrap it rather than lose digits.
     console = Console(file=console.file, width=max(console.width, 104))

@@ -12,6 +12,7 @@ from hil.emulator.options import add_emulator_arguments, emulator_config_from_ar
 from hil.emulator.timing import WORK_MODES
 from hil.recording import check_recording_path
 from hil.rig import resolve_rig
+from hil.session import SessionConfig, SessionRunner, summary_table
 from hil.trajectory import trajectory_from_spec
 from hil.urls.devices import url_from_args
 
@@ -95,8 +96,6 @@ def main(args) -> int:
 
 def _run(args, rig, trajectory, live) -> int:
     from rich.console import Console
-
-    from hil.session import SessionConfig, SessionRunner, summary_table
 
     config = SessionConfig(
         rig=rig, trajectory=trajectory, out=args.out, rate_hz=args.rate,

@@ -6,6 +6,8 @@ from pathlib import Path
 
 from hil.commands.replay import add_replay_arguments
 from hil.outputs import check_output_file
+from hil.replay import replay_session
+from hil.tuning import check_tunable, tune_config
 
 TUNE_HEADER = "# Fitted by `hil tune"
 
@@ -22,9 +24,6 @@ def run(args) -> int:
     from rich import box
     from rich.console import Console
     from rich.table import Table
-
-    from hil.replay import replay_session
-    from hil.tuning import check_tunable, tune_config
 
     console = Console(stderr=True)
     # an earlier `hil tune` output may be refitted; any other file is the user's

@@ -12,7 +12,15 @@ from pathlib import Path
 import numpy as np
 
 from hil.commands import _args
+from hil.recording import Recorder
+from hil.rig import resolve_rig
 from hil.textfile import TextFileError, read_text
+from vision.calibration import Calibration, calibrate_checkerboard
+from vision.camera import CameraModel
+from vision.errors import CalibrationError, VisionError
+from vision.pipeline import track
+from vision.synthetic import Effects, Occlusion, SyntheticCamera, load_truth, render_video, workspace_trajectory
+from vision.video import VideoReader
 
 MM_PER_PX = _args.number("mm", 0.0, 1e3, lo_open=True)
 PIXEL = _args.number("pixels", -1e5, 1e5)
@@ -99,8 +107,6 @@ def _progress(enabled: bool):
 
 
 def _board(text: str) -> tuple[int, int]:
-    from vision.errors import VisionError
-
     try:
         cols, rows = (int(v) for v in text.lower().split("x"))
     except ValueError:
@@ -111,9 +117,6 @@ def _board(text: str) -> tuple[int, int]:
 
 
 def _calibration_from_args(args):
-    from vision.calibration import Calibration
-    from vision.errors import CalibrationError
-
     if args.calibration and args.mm_per_px is not None:
         raise CalibrationError("give either --calibration or --mm-per-px/--origin-px, not both")
     if args.calibration:
@@ -129,12 +132,6 @@ def _calibration_from_args(args):
 
 
 def _track(args) -> int:
-    from hil.rig import resolve_rig
-    from vision.pipeline import track
-    from vision.video import VideoReader
-
-    from vision.errors import VisionError
-
     rig = resolve_rig(args.rig)
     calibration = _calibration_from_args(args)
     try:  # fail before the work, not after it
@@ -210,9 +207,6 @@ def _track(args) -> int:
 
 
 def _truth_errors(poses, truth_path) -> dict:
-    from vision.errors import VisionError
-    from vision.synthetic import load_truth
-
     truth = load_truth(truth_path)
     n = min(len(poses), truth["t_s"].size)
     if n == 0:
@@ -241,8 +235,6 @@ def _truth_errors(poses, truth_path) -> dict:
 def _read_points_csv(path):
     import csv
 
-    from vision.errors import CalibrationError
-
     px, mm = [], []
     try:
         text = read_text(path, what="points file")
@@ -270,9 +262,6 @@ def _read_points_csv(path):
 
 def _calibrate(args) -> int:
     import cv2
-
-    from vision.calibration import Calibration, calibrate_checkerboard
-    from vision.errors import CalibrationError
 
     if args.mm_per_px is not None:
         if args.origin_px is None:
@@ -323,11 +312,6 @@ def _calibrate(args) -> int:
 
 def _render(args) -> int:
     import cv2
-
-    from hil.rig import resolve_rig
-    from vision.camera import CameraModel
-    from vision.errors import VisionError
-    from vision.synthetic import Effects, Occlusion, SyntheticCamera, render_video, workspace_trajectory
 
     rig = resolve_rig(args.rig)
     out = Path(args.out)
@@ -396,8 +380,6 @@ def _render_mcap(camera, rig, out, times, trajectory, on_frame) -> None:
     """Frames as foxglove.CompressedImage on /camera/image and their truth on /camera/truth,
     as a session recording stores them (hil.recording schemas)."""
     import base64
-
-    from hil.recording import Recorder
 
     with Recorder(out) as rec:
         rec.metadata("rig", {"toml": rig.source_text})

@@ -42,6 +42,8 @@ from hil.emulator.imu_model import ImuBank, ImuModel, ImuNoise
 from hil.emulator.plant import ActuatorParams, Plant, leg_angles, truth_geometry
 from hil.emulator.pot_model import PotModel, PotNoise
 from hil.emulator.timing import DEFAULT_SPEEDUP, DEFAULT_WORK_MODE, WORK_MODES, SampleScheduler, work_cost_us
+from hil.estimation.config import EstimatorConfig
+from hil.estimation.pipeline import StreamingEstimator
 
 DEVICE_KIND_EMULATOR = 1
 NACK_UNKNOWN_ID, NACK_BAD_LENGTH, NACK_BAD_VALUE, NACK_BUSY, NACK_INCOMPATIBLE = 1, 2, 3, 4, 5
@@ -476,8 +478,6 @@ class _OnboardWork:
         self.active = mode in ONBOARD_FILTER or mode == 7
         if not self.active:
             return
-        from hil.estimation.config import EstimatorConfig
-        from hil.estimation.pipeline import StreamingEstimator
 
         config = EstimatorConfig(filter=ONBOARD_FILTER.get(mode, "accel"), lls_leg_sets=((1, 3),))
         self._estimator = StreamingEstimator(rig, config)

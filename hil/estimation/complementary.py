@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import lfilter
 
 from hil.estimation.accel import unwrap_turns, wrap_deg
 
@@ -57,6 +56,8 @@ def complementary_batch(phi_acc_deg, omega_dps, dt_s, tau):
     out[0] = cont[0]
     if len(cont) > 1:
         u = eq4_input(tau, omega[1:], dt[1:], cont[1:])
+        from scipy.signal import lfilter  # scipy takes ~1 s to import: only its callers pay, not `hil --help`
+
         out[1:], _ = lfilter([1.0], [1.0, -tau], u, zi=[tau * cont[0]])
         innovation = cont[1:] - (out[:-1] + omega[1:] * dt[1:])
         if not np.all(np.abs(innovation) < _LINEAR_LIMIT_DEG):

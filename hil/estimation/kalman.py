@@ -33,14 +33,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 
 from hil.estimation.accel import unwrap_turns, wrap_deg
 
 _INF = math.inf
 
 
-def make_filterpy(phi0_deg: float, q_diag, r: float, p0_diag) -> KalmanFilter:
+def make_filterpy(phi0_deg: float, q_diag, r: float, p0_diag):
+    """filterpy's KalmanFilter set up as eqs. (5)-(6) (the reference form)."""
+    from filterpy.kalman import KalmanFilter  # filterpy imports scipy (~1 s): only the reference pays
+
     kf = KalmanFilter(dim_x=2, dim_z=1, dim_u=1)
     kf.x = np.array([[float(phi0_deg)], [0.0]])
     kf.P = np.diag(np.asarray(p0_diag, dtype=float))

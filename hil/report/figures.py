@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import io
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from matplotlib.figure import Figure
 
 from hil.evaluation.errors import angle_error_deg
 from hil.evaluation.evaluated import EvaluatedSession
 from hil.evaluation.stats import WHISKER_HIGH_PCT, WHISKER_LOW_PCT
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 # The paper's colours: accelerometer blue, complementary red, Kalman green (Fig. 5);
 # platform joints 1, 2, 3 blue, red, green (Fig. 4).
@@ -54,6 +58,12 @@ def method_label(method: str) -> str:
     return f"LLS {legs}, {FILTER_LABELS.get(filt, filt)}"
 
 
+def _figure(**kwargs) -> Figure:
+    from matplotlib.figure import Figure  # matplotlib takes ~0.8 s to import: only a report pays it
+
+    return Figure(**kwargs)
+
+
 def _png(fig: Figure) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
@@ -76,7 +86,7 @@ def _boxes(ax, data: list[np.ndarray], labels: list[str], colours: list[str]) ->
 
 def trajectory(session: EvaluatedSession) -> bytes:
     """Fig. 4: paths of the three platform joints in the base frame."""
-    fig = Figure(figsize=(6.0, 4.6))
+    fig = _figure(figsize=(6.0, 4.6))
     ax = fig.add_subplot()
     joints = session.truth_joints_mm
     for k in range(3):
@@ -93,7 +103,7 @@ def trajectory(session: EvaluatedSession) -> bytes:
 
 def orientation_errors(session: EvaluatedSession) -> bytes:
     """Fig. 5: orientation error of each IMU over time, per filter."""
-    fig = Figure(figsize=(8.0, 7.5))
+    fig = _figure(figsize=(8.0, 7.5))
     axes = fig.subplots(4, 1, sharex=True)
     for k, ax in enumerate(axes):
         for name, est in session.angles_deg.items():
@@ -110,7 +120,7 @@ def orientation_errors(session: EvaluatedSession) -> bytes:
 
 def orientation_boxplots(session: EvaluatedSession) -> bytes:
     """Fig. 6: orientation errors per IMU and filter; box p25-p75, whiskers 99.3 %."""
-    fig = Figure(figsize=(10.0, 3.6))
+    fig = _figure(figsize=(10.0, 3.6))
     axes = fig.subplots(1, 4)
     names = list(session.angles_deg)
     for k, ax in enumerate(axes):
@@ -124,7 +134,7 @@ def orientation_boxplots(session: EvaluatedSession) -> bytes:
 
 def length_errors(session: EvaluatedSession) -> bytes:
     """Fig. 7: potentiometer length minus inverse kinematics of the ground-truth pose."""
-    fig = Figure(figsize=(8.0, 5.5))
+    fig = _figure(figsize=(8.0, 5.5))
     axes = fig.subplots(3, 1, sharex=True)
     err = session.lengths_mm - session.truth_lengths_mm
     for k, ax in enumerate(axes):
@@ -139,7 +149,7 @@ def length_errors(session: EvaluatedSession) -> bytes:
 
 def pose_error_series(session: EvaluatedSession, methods: list[str], title: str) -> bytes:
     """Figs. 8 and 10: x, y and γ errors over time for the given pose methods."""
-    fig = Figure(figsize=(8.0, 6.5))
+    fig = _figure(figsize=(8.0, 6.5))
     axes = fig.subplots(3, 1, sharex=True)
     for method in methods:
         if method not in session.poses:
@@ -165,7 +175,7 @@ def pose_error_series(session: EvaluatedSession, methods: list[str], title: str)
 def pose_boxplots(session: EvaluatedSession, methods: list[str]) -> bytes:
     """Fig. 9: boxplots of x, y and γ errors per pose method."""
     methods = [m for m in methods if m in session.poses]
-    fig = Figure(figsize=(10.0, 4.0))
+    fig = _figure(figsize=(10.0, 4.0))
     axes = fig.subplots(1, 3)
     for j, (ax, label) in enumerate(zip(axes, AXIS_TITLES.values())):
         data = []
@@ -185,7 +195,7 @@ def pose_boxplots(session: EvaluatedSession, methods: list[str]) -> bytes:
 
 def session_comparison(sessions: list[EvaluatedSession], methods: list[str]) -> bytes:
     """Several sessions side by side: x, y and γ error boxplots per session and method."""
-    fig = Figure(figsize=(10.0, 4.2))
+    fig = _figure(figsize=(10.0, 4.2))
     axes = fig.subplots(1, 3)
     for j, (ax, label) in enumerate(zip(axes, AXIS_TITLES.values())):
         data, names, colours = [], [], []
