@@ -1,0 +1,197 @@
+"""The layout's import rules (issue 10, "A layout that shows the architecture"), checked on the
+source: every module of hil, vision and firmware_proto is parsed (ast) and its imports, at
+module level and inside functions, are held against the rules below. A rule broken names the
+module, the line and the import."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("hil", "vision", "firmware_proto")
+
+# The host shell: it talks to a device through a port and never to the emulator's internals
+# (an emulated device is an emu:// or vboard:// URL, opened by pyserial through hil.urls).
+HOST_MODULES = ("hil.session", "hil.session_display", "hil.device", "hil.device_time", "hil.transport",
+                "hil.replay", "hil.recording", "hil.recovery", "hil.camera_feed", "hil.urls")
+DEVICE_PACKAGES = ("hil.emulator", "hil.virtual_board", "hil.urls.devices", "hil.urls.protocol_emu",
+                   "hil.urls.protocol_vboard")
+
+# Modules of hil/kinematics that are not a kind: the interface and the registry.
+KINEMATICS_SHARED = {"hil.kinematics", "hil.kinematics.interface"}
+# Imports of a kind module by name outside hil/kinematics that remain while the kinds move behind
+# the interface; each entry is (importing module, kind module). Empty: nothing left to move.
+KIND_IMPORT_ALLOWED: set[tuple[str, str]] = set()
+
+# In-function imports of the project's own modules, each with its reason. Everything else is
+# imported at module level; only heavy third-party dependencies are imported lazily.
+LAZY_PROJECT_IMPORTS = {
+    # a pytest plugin (entry point pytest11): loaded into every pytest run of the environment,
+    # bench or not, so it imports the harness only when the `bench` fixture is used
+    "hil.pytest_plugin": "loaded into every pytest run",
+}
+
+
+@dataclass(frozen=True)
+class Import:
+    module: str  # the importing module
+    line: int
+    target: str  # the imported module (for `from X import y`, X.y when that is a module, else X)
+    in_function: bool
+
+
+def _module_name(path: Path) -> str:
+    parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _is_module(name: str) -> bool:
+    path = ROOT.joinpath(*name.split("."))
+    return path.with_suffix(".py").is_file() or (path / "__init__.py").is_file()
+
+
+def _resolve(module: str, is_package: bool, node: ast.ImportFrom) -> str:
+    if not node.level:
+        return node.module or ""
+    base = module.split(".")
+    base = base if is_package else base[:-1]
+    base = base[: len(base) - (node.level - 1)]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _imports_of(path: Path) -> list[Import]:
+    module = _module_name(path)
+    is_package = path.name == "__init__.py"
+    found: list[Import] = []
+
+    class Visitor(ast.NodeVisitor):
+        depth = 0
+
+        def visit_FunctionDef(self, node):
+            self.depth += 1
+            self.generic_visit(node)
+            self.depth -= 1
+
+        visit_AsyncFunctionDef = visit_FunctionDef
+
+        def visit_Import(self, node):
+            for alias in node.names:
+                found.append(Import(module, node.lineno, alias.name, self.depth > 0))
+
+        def visit_ImportFrom(self, node):
+            base = _resolve(module, is_package, node)
+            for alias in node.names:
+                sub = f"{base}.{alias.name}"
+                found.append(Import(module, node.lineno, sub if _is_module(sub) else base, self.depth > 0))
+
+    Visitor().visit(ast.parse(path.read_text(encoding="utf-8"), filename=str(path)))
+    return found
+
+
+def _in_package(path: Path) -> bool:
+    return all((folder / "__init__.py").is_file() for folder in path.relative_to(ROOT).parents
+               if folder != Path("."))
+
+
+def _all_imports() -> list[Import]:
+    # Build scripts in folders that are not packages (firmware_proto/firmware/gen_rig_config.py
+    # reads the rig to generate the firmware's configuration) are tools run by make, imported by
+    # no module: they are not part of the packages' import graph.
+    out = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            if _in_package(path):
+                out.extend(_imports_of(path))
+    return out
+
+
+IMPORTS = _all_imports()
+
+
+def _top(name: str) -> str:
+    return name.split(".")[0]
+
+
+def _within(name: str, package: str) -> bool:
+    return name == package or name.startswith(package + ".")
+
+
+def _fmt(imports) -> str:
+    return "; ".join(f"{i.module}:{i.line} imports {i.target}" for i in imports)
+
+
+def test_the_scan_sees_the_project():
+    # the checks below are only as good as the scan: it must find the known edges
+    edges = {(i.module, i.target) for i in IMPORTS}
+    assert ("hil.transport", "hil.urls") in edges
+    assert ("hil.evaluation.delay", "vision.peaks") in edges
+    assert any(i.in_function for i in IMPORTS if i.module == "hil.pytest_plugin")
+
+
+def test_vision_imports_nothing_from_hil():
+    bad = [i for i in IMPORTS if _top(i.module) == "vision" and _top(i.target) == "hil"]
+    assert not bad, f"vision must not import hil: {_fmt(bad)}"
+
+
+def test_no_cycle_between_top_level_packages():
+    graph: dict[str, set[str]] = {p: set() for p in PACKAGES}
+    for i in IMPORTS:
+        a, b = _top(i.module), _top(i.target)
+        if b in graph and a != b:
+            graph[a].add(b)
+
+    def reaches(start: str, goal: str, seen: set[str]) -> bool:
+        for nxt in graph[start]:
+            if nxt == goal or (nxt not in seen and reaches(nxt, goal, seen | {nxt})):
+                return True
+        return False
+
+    cycles = sorted(p for p in PACKAGES if reaches(p, p, {p}))
+    assert not cycles, f"import cycle through {cycles}: {graph}"
+
+
+def test_host_modules_do_not_import_the_devices():
+    host = [m for m in HOST_MODULES if _is_module(m)]
+    assert "hil.session" in host and "hil.transport" in host
+    bad = [i for i in IMPORTS if any(_within(i.module, h) for h in host)
+           and not any(_within(i.module, d) for d in DEVICE_PACKAGES)
+           and any(_within(i.target, d) for d in DEVICE_PACKAGES)]
+    assert not bad, f"the host opens devices by URL, never imports them: {_fmt(bad)}"
+
+
+@pytest.mark.parametrize("module", [m for m in HOST_MODULES if _is_module(m)])
+def test_importing_a_host_module_loads_no_device_code(module):
+    # also through every module it imports in turn (run in a fresh interpreter)
+    code = (f"import sys, {module}; "
+            f"print(' '.join(sorted(m for m in sys.modules if m.startswith({DEVICE_PACKAGES!r}))))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "", f"import {module} loads {result.stdout.strip()}"
+
+
+def test_no_module_outside_kinematics_imports_a_kind_by_name():
+    kinds = {_module_name(p) for p in (ROOT / "hil" / "kinematics").glob("*.py")} - KINEMATICS_SHARED
+    assert "hil.kinematics.planar_3rpr" in kinds
+    bad = [i for i in IMPORTS if not _within(i.module, "hil.kinematics") and i.target in kinds
+           and (i.module, i.target) not in KIND_IMPORT_ALLOWED]
+    assert not bad, f"reach a kind through hil.kinematics' registry and interface: {_fmt(bad)}"
+
+
+def test_project_modules_are_imported_at_module_level():
+    bad = [i for i in IMPORTS if i.in_function and _top(i.target) in PACKAGES
+           and i.module not in LAZY_PROJECT_IMPORTS]
+    assert not bad, (f"import the project's modules at module level (only heavy third-party "
+                     f"dependencies may be imported lazily): {_fmt(bad)}")
+
+
+def test_the_lazy_allow_list_has_no_stale_entry():
+    lazy = {i.module for i in IMPORTS if i.in_function and _top(i.target) in PACKAGES}
+    assert set(LAZY_PROJECT_IMPORTS) <= lazy, f"no longer lazy: {set(LAZY_PROJECT_IMPORTS) - lazy}"
