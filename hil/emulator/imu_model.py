@@ -188,6 +188,8 @@ class ImuBank:
         self._px = np.array([m._mount[0] for m in models])
         self._py = np.array([m._mount[1] for m in models])
         self._on_platform = self._bodies >= len(rig.actuators)  # a planar rig's platform follows its legs
+        self._mount = np.array([m._mount for m in models])  # (K, 3), body frames
+        self._origin_check = None  # (geometry, its platform origin's pose columns or None)
         self._R = np.stack([rig.imus[m.index].R_body_sensor for m in models])  # (K, 3, 3)
         self._g = np.asarray(rig.gravity_base, dtype=float)
         self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
@@ -220,6 +222,58 @@ class ImuBank:
         return planar_readings(th, w, al, (ox, oy), (self._px, self._py), self._g, self._R, gyro_rate=np.degrees(w))
 
     def _ideal_arrays_spatial(self, state: PlantState) -> np.ndarray:
+        """hil.imu's reference model for every IMU of a block from one `body_motion` call: each
+        mount point accelerates at a_P = a_O + α × r + ω × (ω × r), r = R_body · p (the relation
+        the kind's `point_motion` evaluates), where the body frame's origin O is fixed for a leg
+        and is the pose's translation (x, y, z) for the platform. That frame convention is the
+        kind's: it is checked against its `point_motion` once per geometry, and a kind whose
+        frames sit elsewhere goes through each model's `ideal` (tests/emulator check the two
+        equal)."""
+        geom = state.geometry
+        pose = np.atleast_2d(state.pose)
+        xyz = self._origin_columns(geom, pose[0])
+        if xyz is None:
+            return self._ideal_arrays_reference(state)
+        pdd = np.atleast_2d(state.pose_ddot)
+        motion = geom.body_motion(pose, np.atleast_2d(state.pose_dot), pdd)
+        b = self._bodies
+        R = motion.rotations[:, b]  # (N, K, 3, 3)
+        w = motion.angular_velocity[:, b]
+        al = motion.angular_acceleration[:, b]
+        r = np.einsum("nkij,kj->nki", R, self._mount)
+        acc = _cross(al, r) + _cross(w, _cross(w, r))
+        acc[:, self._on_platform] += pdd[:, None, xyz]
+        out = np.empty((len(self.models), len(pose), 6))
+        out[..., :3] = specific_force(R, acc * 1e-3, self._g, self._R).transpose(1, 0, 2)
+        out[..., 3:] = angular_rate(R, np.degrees(w), self._R).transpose(1, 0, 2)
+        return out
+
+    def _origin_columns(self, geom, pose):
+        """The pose columns of the platform origin's translation if `geom`'s body frames follow
+        the convention `_ideal_arrays_spatial` relies on, else None (checked once per geometry,
+        at `pose` with fixed generic rates and accelerations that move every body)."""
+        if self._origin_check is not None and self._origin_check[0] is geom:
+            return self._origin_check[1]
+        names = [c.name for c in geom.pose_coordinates]
+        columns = [names.index(n) for n in ("x", "y", "z")] if {"x", "y", "z"} <= set(names) else None
+        roles = [body.role for body in geom.bodies]
+        if columns is not None and all(roles[k] in ("leg", "platform") and (roles[k] == "platform") == on_platform
+                                       for k, on_platform in zip(self._bodies, self._on_platform)):
+            n = len(names)
+            pd = np.linspace(0.3, -0.2, n)
+            pdd = np.linspace(-0.7, 0.5, n)
+            for k in set(self._bodies.tolist()):
+                a_origin = np.asarray(geom.point_motion(pose, pd, pdd, k, np.zeros(3))[2], dtype=float)
+                expected = pdd[columns] if roles[k] == "platform" else np.zeros(3)
+                if not np.allclose(a_origin, expected, rtol=1e-9, atol=1e-9):
+                    columns = None
+                    break
+        else:
+            columns = None
+        self._origin_check = (geom, columns)
+        return columns
+
+    def _ideal_arrays_reference(self, state: PlantState) -> np.ndarray:
         """The reference model per IMU, from the kind's `body_motion` and `point_motion`."""
         out = []
         for m in self.models:
@@ -272,3 +326,14 @@ class ImuBank:
         np.minimum(raw, self._top, out=raw)
         raw = raw.astype(np.int16)
         return list(raw)
+
+
+def _cross(a, b) -> np.ndarray:
+    """a × b over the last axis (np.cross's numbers, without its per-call axis handling)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out

@@ -4,24 +4,30 @@ Pure and stepped by the caller (no I/O, no clocks, randomness only from the give
 so the Python emulator and the simavr virtual board share one plant:
 
     plant = Plant(rig, truth_geometry(rig, rng), rng)
-    plant.set_targets([200.0, 250.0, 230.0])         # SET_TARGETS, mm
+    plant.set_targets([200.0, 250.0, 230.0])         # SET_TARGETS, mm (one per actuator)
     plant.step(0.005)                                # on-device controller drives the motors
     plant.step(0.005, drive=[40, -10, 0])            # or: external drive (the firmware's PWM)
     s = plant.state                                  # PlantState: pose, pose_dot, pose_ddot, ...
     block = plant.step_many([0.005] * 20)            # 20 loop iterations, kinematics vectorised
 
-Actuator model (per leg, from the rig's `[[actuators]]`): the drive command d ∈ [−127, 127]
+The mechanism is the rig's kind, reached only through its interface (hil.kinematics.interface):
+as many actuators as the kind has, poses in its `pose_coordinates` (mm, rad).
+
+Actuator model (per actuator, from the rig's `[[actuators]]`): the drive command d ∈ [−127, 127]
 asks for velocity d/127 · max_speed_mm_s; the motor follows with a first-order lag
 (`motor_tau_s`), solved exactly between drive updates; the length stops at the stroke ends.
 The on-device length controller is a proportional law d = clip(kp · (target − length)), i.e.
 full speed beyond `full_speed_error_mm`, updated once per loop iteration (`step`).
 
-The true pose follows from the true lengths by Newton–Raphson on the *true* geometry, which
-may differ from the rig's nominal geometry by joint position errors (`truth_geometry`), so
-length-based estimators that use the nominal geometry see realistic errors (the paper measured
-−4…+2 mm). Pose rate and acceleration are exact for the actuator model: with J = ∂L/∂pose,
-L̇ = J·ṗ and L̈ = J·p̈ + ṗᵀ(∂²L/∂pose²)ṗ, both evaluated from the mechanism's inverse
-kinematics by central differences, then solved for ṗ and p̈.
+The true pose follows from the true lengths by the kind's Newton–Raphson (`forward_nr`, or its
+plain-float form `forward_nr_float` for one sample) on the *true* geometry, which may differ
+from the rig's nominal geometry by joint position errors (`truth_geometry`), so length-based
+estimators that use the nominal geometry see realistic errors (the paper measured −4…+2 mm).
+Pose rate and acceleration are exact for the actuator model: with J = ∂L/∂pose,
+L̇ = J·ṗ and L̈ = J·p̈ + ṗᵀ(∂²L/∂pose²)ṗ, solved for ṗ and p̈. A planar kind evaluates both
+terms by central differences of its inverse kinematics (the numbers the emulator's pinned
+output was recorded with); other kinds take J from their analytic `jacobian` and the curvature
+ṗᵀ(∂²L/∂pose²)ṗ from the second central difference of `inverse` along ṗ.
 
 The paper's workspace lies near a singularity, where a few tenths of a millimetre of joint
 error can make commanded lengths unassemblable. There the plant jams, as a real linkage
@@ -37,12 +43,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil.errors import HilError
+from hil.kinematics.interface import DK_OK, pose_from_edge, pose_names
 
 
-# Central-difference steps of the pose (mm, mm, rad) for the Jacobian in `_pose_derivatives`.
+# Central-difference steps of the planar pose (mm, mm, rad) for the Jacobian in `_pose_derivatives`.
 _DIFF_H = np.array([1e-4, 1e-4, 1e-6])
 _DIFF_STEP = np.diag(_DIFF_H)
 _DIFF_SPAN = (2.0 * _DIFF_H)[None, :, None]
+# Step (in units of the pose rate, i.e. seconds) of the directional second difference of the
+# inverse kinematics along the pose rate, for the curvature term of the pose acceleration.
+_CURVATURE_STEP_S = 1e-3
 
 
 class PlantError(HilError):
@@ -60,7 +70,9 @@ def leg_angles(geometry, pose) -> np.ndarray:
 def truth_geometry(rig, rng: np.random.Generator, joint_error_mm: float = 0.5):
     """The rig's nominal geometry with every joint coordinate displaced by N(0, joint_error_mm²).
 
-    Every array field of the geometry whose name ends in `_mm` is a set of joint coordinates."""
+    Every array field of the geometry whose name ends in `_mm` is a set of joint coordinates,
+    of whatever dimension the kind has (planar (3, 2); spatial (6, 3): every joint moves in
+    x, y and z); the kind's own constructor re-derives everything that depends on them."""
     nominal = rig.mechanism
     if joint_error_mm <= 0:
         return nominal
@@ -84,7 +96,7 @@ class PlantState:
     """The plant at one instant, or at N instants (every array then has a leading axis N)."""
 
     t_s: np.ndarray | float
-    pose: np.ndarray  # (x_mm, y_mm, gamma_rad)
+    pose: np.ndarray  # the kind's pose coordinates, mm and rad
     pose_dot: np.ndarray  # mm/s, rad/s
     pose_ddot: np.ndarray  # mm/s², rad/s²
     lengths_mm: np.ndarray  # true lengths (what the potentiometers measure)
@@ -93,8 +105,8 @@ class PlantState:
     targets_mm: np.ndarray
     stopped: np.ndarray | bool  # drive forced to zero (watchdog)
     geometry: object  # the true geometry the state refers to (sensor models need it)
-    # the inverse kinematics' angles at `pose` (planar 3-RPR: each leg's phi), when the plant
-    # evaluated them anyway (a block's derivatives); None otherwise
+    # the inverse kinematics' leg angles at `pose` (`leg_angles`; planar 3-RPR: each leg's phi),
+    # when the plant evaluated them anyway (a planar block's derivatives); None otherwise
     inverse_angles_rad: np.ndarray | None = None
 
 
@@ -116,9 +128,18 @@ class Plant:
         self._lo = [a.min_length_mm for a in rig.actuators]
         self._hi = [a.max_length_mm for a in rig.actuators]
         self._vmax = [a.max_speed_mm_s for a in rig.actuators]
+        mech = self.truth
+        self._planar = bool(mech.planar)
+        self._n_pose = len(mech.pose_coordinates)
+        if len(rig.actuators) != len(mech.actuators):
+            raise PlantError(f"plant: rig {rig.rig_id!r} has {len(rig.actuators)} [[actuators]], its "
+                             f"{mech.kind} mechanism {len(mech.actuators)}")
+        # a spatial kind's batch Newton step costs about as much as a few plain-float solves
+        self._scalar_limit = self.scalar_solve_limit if self._planar else 8
+        self._float_nr = getattr(mech, "forward_nr_float", None)
         if start_pose is None:
-            start_pose = [0.5 * (lo + hi) for lo, hi in rig.workspace.values()]
-            start_pose[2] = math.radians(start_pose[2])
+            ws = rig.require("workspace", for_command="the emulated bench (it starts at the workspace centre)")
+            start_pose = pose_from_edge(mech, [0.5 * (ws[k][0] + ws[k][1]) for k in pose_names(mech)])
         pose = np.asarray(start_pose, dtype=float)
         lengths = self.truth.inverse(pose).actuators
         self._length = [float(min(max(v, lo), hi)) for v, lo, hi in zip(lengths, self._lo, self._hi)]
@@ -131,8 +152,8 @@ class Plant:
         self._t_s = 0.0
         self.jams = 0
         self._pose = self._solve_pose(np.array(self._length), pose)
-        self._pose_dot = np.zeros(3)
-        self._pose_ddot = np.zeros(3)
+        self._pose_dot = np.zeros(self._n_pose)
+        self._pose_ddot = np.zeros(self._n_pose)
 
     # --- inputs --------------------------------------------------------------------
 
@@ -152,7 +173,7 @@ class Plant:
     # --- dynamics ------------------------------------------------------------------
 
     def _integrate(self, dt_s: float, drive) -> None:
-        """Actuator ODE over dt_s in substeps (plain floats: three scalars per substep). Under
+        """Actuator ODE over dt_s in substeps (plain floats: one scalar per actuator). Under
         the on-device controller, d = clip(round(kp · (target − length))) each substep, or 0
         inside the deadband."""
         if dt_s < 0:
@@ -231,8 +252,8 @@ class Plant:
             self._length = before
             self._vel = [0.0] * len(self._length)
             self._acc = [0.0] * len(self._length)
-            self._pose_dot = np.zeros(3)
-            self._pose_ddot = np.zeros(3)
+            self._pose_dot = np.zeros(self._n_pose)
+            self._pose_ddot = np.zeros(self._n_pose)
             return False
         self._pose = pose
         return True
@@ -260,7 +281,7 @@ class Plant:
                 drive.append(self._drive)
             n = len(dts)
             poses, vel, acc, moved = np.array(poses), np.array(vel), np.array(acc), np.array(moved)
-            pd, pdd = np.zeros((n, 3)), np.zeros((n, 3))
+            pd, pdd = np.zeros((n, self._n_pose)), np.zeros((n, self._n_pose))
             if moved.any():
                 pd[moved], pdd[moved], _ = self._pose_derivatives(poses[moved], vel[moved], acc[moved])
             self._pose_dot, self._pose_ddot = pd[-1].copy(), pdd[-1].copy()
@@ -288,7 +309,7 @@ class Plant:
         acc = np.array(acc)
         drive = np.array(drive, dtype=np.int64)
         stopped = np.array(stopped, dtype=bool)
-        if n <= self.scalar_solve_limit:
+        if n <= self._scalar_limit:
             # few samples: the plain-float solver, warm-started sample to sample, is cheaper
             guess = self._pose
             rows = []
@@ -317,9 +338,13 @@ class Plant:
         )
 
     def _solve_pose(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        solve = getattr(self.truth, "forward_nr_float", None)  # one sample: the plain-float form
+        solve = self._float_nr  # one sample: the kind's plain-float form, where it has one
         if solve is not None:
-            pose, converged, _ = solve(lengths, guess, 12)
+            result = solve(lengths, guess, 12)
+            # the kinds' plain-float forms return (pose, converged, iterations) (planar) or
+            # (pose, residual_mm, status, iterations) (status DK_OK: solved)
+            pose = result[0]
+            converged = result[1] if len(result) == 3 else result[2] == DK_OK
             if converged and all(map(math.isfinite, pose)):
                 return np.array(pose)
             raise self._fk_failed(np.asarray(lengths))
@@ -338,7 +363,7 @@ class Plant:
             # far from every guess (a fast transient): retry those samples from their neighbours
             pose = np.array(pose)
             for i in np.flatnonzero(~np.asarray(converged)):
-                start = pose[i - 1] if i > 0 else np.asarray(guess).reshape(-1, 3)[0]
+                start = pose[i - 1] if i > 0 else np.asarray(guess).reshape(-1, self._n_pose)[0]
                 pose[i] = self._solve_pose(lengths[i], start)
             converged = np.ones(len(lengths), dtype=bool)
         if not bool(np.all(converged)) or not np.all(np.isfinite(pose)):
@@ -347,8 +372,11 @@ class Plant:
         return np.asarray(pose, dtype=float)
 
     def _pose_derivatives(self, pose: np.ndarray, ldot: np.ndarray, lddot: np.ndarray):
-        """(N,3) pose rate and acceleration from (N,3) length rates and accelerations, and the
-        inverse kinematics' angles at `pose` (a by-product of the second differences)."""
+        """(N, n_pose) pose rate and acceleration from (N, n_act) length rates and
+        accelerations, and the leg angles at `pose` where they come as a by-product (planar),
+        else None."""
+        if not self._planar:
+            return self._pose_derivatives_analytic(pose, ldot, lddot)
         # Central differences of the inverse kinematics: columns of J = dL/dpose (steps in mm,
         # mm, rad), then the second directional derivative of L along the pose rate.
         step = _DIFF_STEP
@@ -362,6 +390,19 @@ class Plant:
         curvature = (L2[:, 0] - 2.0 * L2[:, 1] + L2[:, 2]) / (s * s)
         pose_ddot = np.linalg.solve(J, (lddot - curvature)[..., None])[..., 0]
         return pose_dot, pose_ddot, angles2[:, 1]
+
+    def _pose_derivatives_analytic(self, pose: np.ndarray, ldot: np.ndarray, lddot: np.ndarray):
+        """`_pose_derivatives` with the kind's analytic J; the curvature ṗᵀ(∂²L/∂pose²)ṗ is the
+        second central difference of the inverse kinematics along ṗ (truncation O(s²|ṗ|⁴/L³),
+        rounding about 1e-7 mm/s²: both far below the actuator model's accelerations)."""
+        J = self.truth.jacobian(pose)  # (N, n_act, n_pose)
+        pose_dot = np.linalg.solve(J, ldot[..., None])[..., 0]
+        s = _CURVATURE_STEP_S
+        probe = np.stack([pose + s * pose_dot, pose, pose - s * pose_dot], axis=1)
+        L = self.truth.inverse(probe).actuators  # (N, 3, n_act)
+        curvature = (L[:, 0] - 2.0 * L[:, 1] + L[:, 2]) / (s * s)
+        pose_ddot = np.linalg.solve(J, (lddot - curvature)[..., None])[..., 0]
+        return pose_dot, pose_ddot, None
 
     @property
     def state(self) -> PlantState:
