@@ -1,16 +1,20 @@
-"""Platform trajectories for bench sessions, inside the rig's workspace.
+"""Platform trajectories for bench sessions, inside the rig's workspace, for any mechanism kind.
 
-A `Trajectory` is a pose track sampled on a fine time grid (`t_s`, `pose` with gamma in rad),
-checked on construction: every pose inside the rig's workspace, every leg length (inverse
-kinematics on the rig's nominal geometry: the host knows nothing better) inside the stroke,
-and every leg speed within `speed_margin` of the actuator's limit.
+A `Trajectory` is a pose track sampled on a fine time grid (`t_s`, `pose` in the kind's pose
+coordinates, mm and rad: planar x y gamma, spatial x y z roll pitch yaw), checked on
+construction: every pose inside the rig's workspace box (`[workspace]`, edge units), reachable
+and with every actuator value (the kind's inverse kinematics on the rig's nominal geometry:
+the host knows nothing better) inside the stroke, and every actuator speed within
+`speed_margin` of the actuator's limit.
 
 - `random`: smooth and randomised like the paper's 14 s run: each pose coordinate is a sum of
   a few sinusoids with random frequencies (0.05–0.5 Hz) and phases, scaled to fill the workspace,
   blended in from the workspace centre (where the emulated bench starts) over the first second,
   and slowed down as a whole if it would ask for more than the actuators' speed.
 - `sine`: one sinusoid per coordinate at distinct frequencies, for repeatable tests.
-- `file:PATH`: a CSV with columns `t_s,x_mm,y_mm,gamma_deg`, interpolated linearly.
+- `file:PATH`: a CSV with the columns `t_s` and the kind's pose edge names (planar
+  `t_s,x_mm,y_mm,gamma_deg`; spatial `t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg`),
+  interpolated linearly.
 """
 
 from __future__ import annotations
@@ -24,12 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
+from hil.kinematics.interface import angular_mask, pose_from_edge, pose_names
 from hil.textfile import TextFileError, read_text
 
 GRID_S = 0.005
 # Trajectories are kept in memory on the GRID_S grid: 4 h is ~3M poses (hil run --duration's limit).
 # Below two grid steps a trajectory has no time to leave the centre.
 MIN_DURATION_S, MAX_DURATION_S = 2 * GRID_S, 4 * 3600.0
+# `sine`: one frequency per pose coordinate, all distinct (the planar rig takes the first three)
+SINE_FREQS_HZ = (0.2, 0.3, 0.25, 0.35, 0.15, 0.4)
 
 
 class TrajectoryError(HilError):
@@ -40,8 +47,9 @@ class TrajectoryError(HilError):
 class Trajectory:
     kind: str
     t_s: np.ndarray  # (N,)
-    pose: np.ndarray  # (N, 3): x_mm, y_mm, gamma_rad
+    pose: np.ndarray  # (N, n_pose): the kind's pose coordinates, mm and rad
     lengths_mm: np.ndarray  # (N, n_actuators), nominal inverse kinematics
+    coordinates: tuple = ()  # the kind's PoseCoordinate list (for `describe`)
 
     @property
     def duration_s(self) -> float:
@@ -49,7 +57,7 @@ class Trajectory:
 
     def pose_at(self, t_s: float) -> np.ndarray:
         t = min(max(t_s, 0.0), self.duration_s)
-        return np.array([np.interp(t, self.t_s, self.pose[:, k]) for k in range(3)])
+        return np.array([np.interp(t, self.t_s, self.pose[:, k]) for k in range(self.pose.shape[1])])
 
     def lengths_at(self, t_s: float) -> np.ndarray:
         t = min(max(t_s, 0.0), self.duration_s)
@@ -57,20 +65,19 @@ class Trajectory:
 
     def describe(self) -> dict[str, object]:
         speeds = np.abs(np.diff(self.lengths_mm, axis=0)) / np.diff(self.t_s)[:, None]
-        return {
-            "kind": self.kind,
-            "duration_s": self.duration_s,
-            "x_mm": [float(self.pose[:, 0].min()), float(self.pose[:, 0].max())],
-            "y_mm": [float(self.pose[:, 1].min()), float(self.pose[:, 1].max())],
-            "gamma_deg": [math.degrees(self.pose[:, 2].min()), math.degrees(self.pose[:, 2].max())],
-            "max_leg_speed_mm_s": float(speeds.max()) if speeds.size else 0.0,
-        }
+        out: dict[str, object] = {"kind": self.kind, "duration_s": self.duration_s}
+        for k, c in enumerate(self.coordinates):
+            lo, hi = float(self.pose[:, k].min()), float(self.pose[:, k].max())
+            out[c.edge_name] = [math.degrees(lo), math.degrees(hi)] if c.angular else [lo, hi]
+        out["max_leg_speed_mm_s"] = float(speeds.max()) if speeds.size else 0.0
+        return out
 
 
 def _workspace(rig) -> tuple[np.ndarray, np.ndarray]:
     lo, hi = [], []
     workspace = rig.require("workspace", for_command="a trajectory (hil run, hil emulate, hil demo)")
-    for name, (a, b) in workspace.items():
+    for name in pose_names(rig.mechanism):
+        a, b = workspace[name]
         scale = math.pi / 180.0 if name.endswith("_deg") else 1.0
         lo.append(a * scale)
         hi.append(b * scale)
@@ -82,16 +89,21 @@ def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_
     """Validate a pose track against the rig and compute its nominal leg lengths."""
     lo, hi = _workspace(rig)
     where = source or kind
-    tol = np.array([1e-6, 1e-6, 1e-9])
+    mech = rig.mechanism
+    tol = np.where(angular_mask(mech), 1e-9, 1e-6)
     # NaN compares false with every limit: test it on its own
     outside = np.flatnonzero(np.any(~np.isfinite(pose) | (pose < lo - tol) | (pose > hi + tol), axis=1))
     if outside.size:
         i = int(outside[0])
-        raise TrajectoryError(
-            f"{where}: sample {i} (t={t_s[i]:.3f} s) pose x={pose[i, 0]:.2f} mm y={pose[i, 1]:.2f} mm "
-            f"gamma={math.degrees(pose[i, 2]):.2f} deg is outside the workspace of rig {rig.rig_id!r}"
-        )
-    lengths = rig.mechanism.inverse(pose).actuators
+        raise TrajectoryError(f"{where}: sample {i} (t={t_s[i]:.3f} s) pose {_pose_text(mech, pose[i])} "
+                              f"is outside the workspace of rig {rig.rig_id!r}")
+    inv = mech.inverse(pose)
+    lengths = inv.actuators
+    unreachable = np.flatnonzero(~inv.reachable | ~np.all(np.isfinite(lengths), axis=1))
+    if unreachable.size:
+        i = int(unreachable[0])
+        raise TrajectoryError(f"{where}: sample {i} (t={t_s[i]:.3f} s) pose {_pose_text(mech, pose[i])} "
+                              f"cannot be assembled by the mechanism of rig {rig.rig_id!r}")
     limits = rig.length_limits_mm()
     bad = np.flatnonzero(np.any((lengths < limits[:, 0]) | (lengths > limits[:, 1]), axis=1))
     if bad.size:
@@ -110,7 +122,14 @@ def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_
                 f"{where}: between samples {i} and {i + 1} (t={t_s[i]:.3f} s) a leg must move at "
                 f"{speed[i].max():.1f} mm/s, above the actuator limit {vmax.max():.1f} mm/s"
             )
-    return Trajectory(kind=kind, t_s=np.asarray(t_s, float), pose=np.asarray(pose, float), lengths_mm=lengths)
+    return Trajectory(kind=kind, t_s=np.asarray(t_s, float), pose=np.asarray(pose, float), lengths_mm=lengths,
+                      coordinates=tuple(mech.pose_coordinates))
+
+
+def _pose_text(mech, pose) -> str:
+    """`x=212.00 mm y=152.00 mm gamma=28.00 deg`: a pose in edge units, for messages."""
+    return " ".join(f"{c.name}={math.degrees(v) if c.angular else v:.2f} {'deg' if c.angular else 'mm'}"
+                    for c, v in zip(mech.pose_coordinates, pose))
 
 
 def _blend_from_centre(t: np.ndarray, centre: np.ndarray, pose: np.ndarray, blend_s: float) -> np.ndarray:
@@ -167,9 +186,10 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
     lo, hi = _workspace(rig)
     centre = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo) * fill
-    freqs = rng.uniform(0.05, 0.5, (3, components))
-    phases = rng.uniform(0.0, 2 * math.pi, (3, components))
-    weights = rng.uniform(0.5, 1.0, (3, components))
+    n = len(lo)
+    freqs = rng.uniform(0.05, 0.5, (n, components))
+    phases = rng.uniform(0.0, 2 * math.pi, (n, components))
+    weights = rng.uniform(0.5, 1.0, (n, components))
     weights /= weights.sum(axis=1, keepdims=True)
     vmax = min(a.max_speed_mm_s for a in rig.actuators) * speed_margin
     slow = 1.0
@@ -190,7 +210,7 @@ def sine_trajectory(rig, duration_s: float, *, speed_margin: float = 0.7, fill: 
     lo, hi = _workspace(rig)
     centre = 0.5 * (lo + hi)
     half = 0.5 * (hi - lo) * fill
-    freqs = np.array([0.2, 0.3, 0.25])
+    freqs = np.array(SINE_FREQS_HZ[:len(lo)])
     t = _time_grid(duration_s)
     slow = 1.0
     vmax = min(a.max_speed_mm_s for a in rig.actuators) * speed_margin
@@ -205,9 +225,9 @@ def sine_trajectory(rig, duration_s: float, *, speed_margin: float = 0.7, fill: 
     return make_trajectory(rig, "sine", t, pose, speed_margin=speed_margin + 1e-6)
 
 
-def _read_csv(path: Path) -> np.ndarray:
-    """Rows of t_s, x_mm, y_mm, gamma_deg; every failure names the file, and the row and column."""
-    need = ("t_s", "x_mm", "y_mm", "gamma_deg")
+def _read_csv(path: Path, need: tuple[str, ...]) -> np.ndarray:
+    """Rows of the columns `need` (t_s, then the kind's pose edge names, e.g. x_mm, y_mm,
+    gamma_deg); every failure names the file, and the row and column."""
     try:
         text = read_text(path, what="trajectory")
     except TextFileError as exc:
@@ -227,7 +247,7 @@ def _read_csv(path: Path) -> np.ndarray:
     if len(rows) < 3:
         raise TrajectoryError(f"{path}: {'no data rows' if len(rows) == 1 else 'only 1 data row'}; "
                               "a trajectory needs at least 2")
-    data = np.empty((len(rows) - 1, 4))
+    data = np.empty((len(rows) - 1, len(need)))
     for i, (line, row) in enumerate(rows[1:]):
         if len(row) != len(header):
             raise TrajectoryError(f"{path}: row {line}: {len(row)} fields, the header has {len(header)}")
@@ -256,12 +276,12 @@ def _cut(text: str, limit: int = 40) -> str:
 
 def file_trajectory(rig, path: str | Path) -> Trajectory:
     path = Path(path)
-    data = _read_csv(path)
+    names = pose_names(rig.mechanism)
+    data = _read_csv(path, ("t_s",) + names)
     data[:, 0] -= data[0, 0]
     t = _time_grid(data[-1, 0])
-    pose = np.stack([np.interp(t, data[:, 0], data[:, k]) for k in (1, 2, 3)], axis=1)
-    pose[:, 2] = np.radians(pose[:, 2])
-    return make_trajectory(rig, "file", t, pose, source=str(path))
+    edge = np.stack([np.interp(t, data[:, 0], data[:, k]) for k in range(1, len(names) + 1)], axis=1)
+    return make_trajectory(rig, "file", t, pose_from_edge(rig.mechanism, edge), source=str(path))
 
 
 def trajectory_from_spec(rig, spec: str, duration_s: float, seed: int = 0) -> Trajectory:
