@@ -155,12 +155,16 @@ def analyse(rows: list[dict], total_device_s: float) -> dict:
             "rows_after_warmup": len(after)}
 
 
+def recording_name(rate_hz: float, minutes: float) -> str:
+    return f"soak-{rate_hz:g}hz-{minutes:g}min.mcap"
+
+
 def run_soak(rig, *, minutes: float, rate_hz: float, speed: float, every_s: float, folder: Path,
              seed: int = 1) -> dict:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    out = folder / f"soak-{rate_hz:g}hz-{minutes:g}min.mcap"
+    out = folder / recording_name(rate_hz, minutes)
     devices: list[EmulatedDevice] = []
 
     def factory(rig_, config):
@@ -233,6 +237,11 @@ def main(args) -> int:
         folder = Path(args.keep)
         if not folder.is_dir():
             raise SoakError(f"--keep {args.keep}: not a directory (create it first)")
+        out = folder / recording_name(args.rate, args.minutes)
+        for path in (out, out.with_name(out.name + ".part")):
+            if path.exists():
+                raise SoakError(f"--keep {args.keep}: {path.name} is already there (from an earlier soak); "
+                                "move it away or keep into another folder")
         doc = run_soak(rig, folder=folder, **kwargs)
     else:
         with tempfile.TemporaryDirectory(prefix="hil-bench-soak-") as tmp:

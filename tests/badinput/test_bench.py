@@ -37,6 +37,10 @@ CASES = [
     Case("soak-keep-a-file", ["bench", "soak", "--minutes", "0.05", "--keep", "{tmp}/a.mcap"],
          "hil: error: --keep {tmp}/a.mcap: not a directory (create it first)",
          setup=lambda tmp: (tmp / "a.mcap").write_bytes(b"not a folder")),
+    Case("soak-keep-would-replace-a-recording", ["bench", "soak", "--minutes", "0.05", "--keep", "{tmp}"],
+         "hil: error: --keep {tmp}: soak-500hz-0.05min.mcap is already there (from an earlier soak); "
+         "move it away or keep into another folder",
+         setup=lambda tmp: (tmp / "soak-500hz-0.05min.mcap").write_bytes(b"an earlier recording")),
 ]
 
 
