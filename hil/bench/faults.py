@@ -400,7 +400,7 @@ def print_table(doc: dict) -> None:
     table = Table(title=f"fault matrix: {doc['seconds']:g} s sessions, fault at {doc['fault_at_s']:g} s "
                         f"(emulator ×{doc['speed']:g}, vboard ×{doc['vboard_speed']:g})")
     for col in ("target", "fault", "rate", "clean", "received/sent", "host counters", "injected",
-                "5σ checks", "corrupted", "kept after fault"):
+                "checks", "corrupted", "kept after fault"):
         table.add_column(col, justify="left" if col in ("target", "fault", "host counters") else "right")
     for c in doc["cases"]:
         if not c.get("supported"):
