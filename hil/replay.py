@@ -25,7 +25,7 @@ from hil import __version__
 from hil.device_time import unwrap_u32
 from hil.errors import INPUT_ERRORS, HilError
 from hil.estimation.config import FILTERS, EstimatorConfig
-from hil.estimation.pipeline import estimate_batch
+from hil.estimation.pipeline import estimate_batch, pose_method_name
 from hil.evaluation.errors import IMU_NAMES, angle_error_deg, interpolate_truth, pose_error
 from hil.evaluation.evaluated import EvaluatedSession
 from hil.evaluation.metrics import compute_metrics
@@ -426,14 +426,8 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
 
 # --- estimators ------------------------------------------------------------------------
 
-def pose_method_name(legs, filt: str) -> str:
-    """metrics.json name of an LLS track: legs {1,3} -> lls2_<filter>, {1,2,3} -> lls3_<filter>."""
-    legs = tuple(legs)
-    if legs == (1, 3):
-        return f"lls2_{filt}"
-    if tuple(sorted(legs)) == (1, 2, 3):
-        return f"lls3_{filt}"
-    return "lls_" + "".join(map(str, legs)) + f"_{filt}"
+# /estimate/live method names of recordings made before the LLS estimators had one name each
+OLD_LIVE_METHODS = {"lls_13": "lls2", "lls_123": "lls3"}
 
 
 @dataclass
@@ -541,7 +535,8 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
     per_method: dict[str, int] = {}
     for msg in recorded.live_estimates:
         i = row_of.get(int(msg["t_us"]))
-        track = tracks.get(msg["method"])
+        method = OLD_LIVE_METHODS.get(msg["method"], msg["method"])
+        track = tracks.get(method)
         if i is None or track is None:
             missing += 1
             continue
@@ -553,7 +548,7 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
             diff = np.full(3, np.inf)
         max_diff = max(max_diff, float(diff.max()))
         compared += 1
-        per_method[msg["method"]] = per_method.get(msg["method"], 0) + 1
+        per_method[method] = per_method.get(method, 0) + 1
     return {"filter": config.filter, "compared": compared, "unmatched": missing, "max_abs_diff": max_diff,
             "methods": per_method}
 

@@ -71,8 +71,22 @@ def status_names(status: int) -> list[str]:
     return [name for bit, name in STATUS_NAMES.items() if int(status) & bit]
 
 
+# One name per LLS estimator, in Estimates.lls, /estimate/live, metrics.json and the report: the
+# paper's LLS-2 (legs 1 and 3, Fig. 8) and LLS-3 (all three legs, Fig. 10); any other leg set is
+# named by its legs. Recordings made before this naming call them lls_13 and lls_123
+# (hil.replay reads both).
+PAPER_LEG_SETS = {(1, 3): "lls2", (1, 2, 3): "lls3"}
+
+
 def leg_set_name(legs) -> str:
-    return "lls_" + "".join(str(k) for k in legs)
+    """`lls2`, `lls3`, or `lls_<legs>` (e.g. `lls_23`, `lls_135`) for a leg set, legs counted from 1."""
+    legs = tuple(int(k) for k in legs)
+    return PAPER_LEG_SETS.get(tuple(sorted(legs))) or "lls_" + "".join(str(k) for k in legs)
+
+
+def pose_method_name(legs, filt: str) -> str:
+    """metrics.json name of an LLS pose with the leg orientations of one filter: `lls2_kalman`."""
+    return f"{leg_set_name(legs)}_{filt}"
 
 
 def _lengths(geom_floats, x, y, gamma, cos, sin, sqrt):
@@ -274,7 +288,7 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
 class Estimate:
     """One sample's output of ``StreamingEstimator.update``.
 
-    ``lls`` maps a leg-set name (``lls_13``) to (x_mm, y_mm, gamma_deg, lengths_mm, cond, status);
+    ``lls`` maps a leg-set name (``lls2``, see `leg_set_name`) to (x_mm, y_mm, gamma_deg, lengths_mm, cond, status);
     ``nr`` is (x_mm, y_mm, gamma_deg, converged, iterations) or None without pots.
     """
 

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from hil.estimation.pipeline import pose_method_name
 from hil.evaluation.delay import estimate_delay
 from hil.evaluation.errors import IMU_NAMES, POSE_AXES, angle_error_deg, pose_error
 from hil.evaluation.sampling import SamplingStats
@@ -26,7 +27,8 @@ UNITS = {
 
 def pose_method_names(filters=FILTERS) -> list[str]:
     """The pose methods of metrics.json: LLS with legs {1,3}, LLS with all legs, NR."""
-    return [f"lls2_{f}" for f in filters] + [f"lls3_{f}" for f in filters] + ["nr"]
+    return ([pose_method_name((1, 3), f) for f in filters] + [pose_method_name((1, 2, 3), f) for f in filters]
+            + ["nr"])
 
 
 def orientation_errors(angles_deg: Mapping[str, np.ndarray], truth_angles_deg) -> dict:

@@ -75,7 +75,7 @@ def test_a_dead_leg_imu_gives_nan_angles_and_lls_without_it(rig, filt, zeros):
     assert np.all(np.isnan(batch.angle_acc_deg[dead, 1]))
     assert np.all(batch.status[dead] & STATUS_IMU_DEAD) and not np.any(batch.status[~dead] & STATUS_IMU_DEAD)
     # {1, 3} does not use leg 2: untouched. {1, 2, 3} falls back to legs 1 and 3. {2, 3} has one live leg left.
-    l13, l123, l23 = batch.lls["lls_13"], batch.lls["lls_123"], batch.lls["lls_23"]
+    l13, l123, l23 = batch.lls["lls2"], batch.lls["lls3"], batch.lls["lls_23"]
     assert not np.any(l13.status & STATUS_IMU_DEAD)
     np.testing.assert_allclose(l123.x_mm[dead], l13.x_mm[dead], rtol=0, atol=1e-9)
     np.testing.assert_allclose(l123.y_mm[dead], l13.y_mm[dead], rtol=0, atol=1e-9)

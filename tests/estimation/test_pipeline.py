@@ -68,7 +68,7 @@ def test_filters_beat_raw_accelerometer_angles_under_motion_and_noise(rig):
     for filt in ("accel", "complementary", "kalman"):
         est = estimate_batch(rig, EstimatorConfig(filter=filt), rec["t_us"], rec["imu_raw"])
         e = wrap(est.angle_deg - truth)[50:]
-        track = est.lls["lls_123"]
+        track = est.lls["lls3"]
         rms[filt] = (np.sqrt(np.mean(e**2)), np.sqrt(np.nanmean((track.x_mm - rec["pose"][:, 0]) ** 2)))
     assert rms["complementary"][0] < 0.5 * rms["accel"][0], rms
     assert rms["kalman"][0] < 0.5 * rms["accel"][0], rms
@@ -104,10 +104,10 @@ def test_parallel_leg_angles_flag_the_lls_track(rig):
     est = estimate_batch(rig, cfg, rec["t_us"], imu)
     stream = run_streaming(rig, cfg, dict(rec, imu_raw=imu), with_pots=False)
     assert [s.status for s in stream] == est.status.tolist()
-    assert [s.lls["lls_13"][5] for s in stream] == est.lls["lls_13"].status.tolist()
-    assert np.all(est.lls["lls_13"].status == STATUS_LLS_RANK)
-    assert np.isnan(est.lls["lls_13"].x_mm).all()
-    assert not np.any(est.lls["lls_123"].status & STATUS_LLS_RANK)
+    assert [s.lls["lls2"][5] for s in stream] == est.lls["lls2"].status.tolist()
+    assert np.all(est.lls["lls2"].status == STATUS_LLS_RANK)
+    assert np.isnan(est.lls["lls2"].x_mm).all()
+    assert not np.any(est.lls["lls3"].status & STATUS_LLS_RANK)
 
 
 @pytest.mark.parametrize("filt", ["complementary", "kalman"])
@@ -138,7 +138,7 @@ def test_imu_order_in_the_rig_file_does_not_matter(rig):
     a = estimate_batch(rig, EstimatorConfig(), rec["t_us"], rec["imu_raw"], rec["pot_raw"])
     b = estimate_batch(rig2, EstimatorConfig(), rec["t_us"], rec["imu_raw"][:, perm], rec["pot_raw"])
     np.testing.assert_array_equal(a.angle_deg, b.angle_deg)
-    np.testing.assert_array_equal(a.lls["lls_123"].x_mm, b.lls["lls_123"].x_mm)
+    np.testing.assert_array_equal(a.lls["lls3"].x_mm, b.lls["lls3"].x_mm)
 
 
 def test_bench_kin_smoke(capsys):
@@ -183,4 +183,4 @@ def test_batch_and_streaming_agree_on_a_recording_full_of_faults(rig, filt):
         assert flagged[rows[14:20]].all()
     clean = ~flagged
     assert clean.sum() > (100 if filt == "accel" else 250), clean.sum()
-    assert np.all(np.isfinite(batch.lls["lls_123"].x_mm[clean]))
+    assert np.all(np.isfinite(batch.lls["lls3"].x_mm[clean]))

@@ -59,7 +59,7 @@ def test_onboard_angles_and_lls_pose_match_the_host(make_board, rig, mode):
     if mode < 0x6A:
         assert np.all(np.isnan(pose))  # rows 5a-5c compute no pose
         return
-    lls = est.lls["lls_13"]  # the paper's legs 1 and 3 (Fig. 8), the estimator config's first set
+    lls = est.lls["lls2"]  # the paper's legs 1 and 3 (Fig. 8), the estimator config's first set
     ok = np.isfinite(lls.x_mm)
     assert ok.mean() > 0.9
     assert np.array_equal(np.isfinite(pose[:, 0]), ok)

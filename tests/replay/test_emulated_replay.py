@@ -19,7 +19,7 @@ def test_replay_reproduces_the_live_estimates_sample_for_sample(replayed):
     n = replayed.samples.t_us.size
     assert live is not None and live["unmatched"] == 0
     # every sample carried LLS {1,3}, LLS {1,2,3} and NR estimates live
-    assert live["methods"] == {"lls_13": n, "lls_123": n, "nr": n}
+    assert live["methods"] == {"lls2": n, "lls3": n, "nr": n}
     assert live["max_abs_diff"] < 1e-9
 
 
