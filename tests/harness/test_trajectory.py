@@ -184,3 +184,113 @@ def test_csv_path_that_is_not_a_regular_file_is_refused_at_once(rig, tmp_path):
     for path, kind in ((fifo, "a FIFO"), (tmp_path, "a directory"), (Path("/dev/zero"), "a device")):
         with pytest.raises(TrajectoryError, match=f"cannot read trajectory: {kind}, expected a regular file"):
             file_trajectory(rig, path)
+
+
+# --- the 6-UPS: the same guarantee over six pose coordinates ----------------------------------
+
+from scipy.spatial.transform import Rotation  # noqa: E402
+
+SPATIAL_COLUMNS = ("x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg")
+
+
+@pytest.fixture(scope="module")
+def rig6():
+    return resolve_rig("stewart_6ups_bench")
+
+
+def _box(rig, names):
+    lo = np.array([rig.workspace[n][0] for n in names], dtype=float)
+    hi = np.array([rig.workspace[n][1] for n in names], dtype=float)
+    ang = np.array([n.endswith("_deg") for n in names])
+    lo[ang], hi[ang] = np.radians(lo[ang]), np.radians(hi[ang])
+    return lo, hi
+
+
+def _spatial_lengths(geom, pose):
+    """|t + R p_k − b_k|, R = Rz(yaw)·Ry(pitch)·Rx(roll) from scipy: not the kind's inverse."""
+    R = Rotation.from_euler("ZYX", pose[:, [5, 4, 3]]).as_matrix()
+    d = pose[:, None, :3] + np.einsum("nij,kj->nki", R, geom.platform_joints_mm) - geom.base_joints_mm
+    return np.linalg.norm(d, axis=-1)
+
+
+def _assert_feasible_spatial(rig, traj, duration_s):
+    lo, hi = _box(rig, SPATIAL_COLUMNS)
+    assert traj.pose.shape[1] == 6 and np.all(np.isfinite(traj.pose))
+    assert np.all(traj.pose >= lo - 1e-6) and np.all(traj.pose <= hi + 1e-6)
+    lengths = _spatial_lengths(rig.mechanism, traj.pose)
+    np.testing.assert_allclose(traj.lengths_mm, lengths, atol=1e-9)
+    limits = rig.length_limits_mm()
+    assert np.all(lengths >= limits[:, 0]) and np.all(lengths <= limits[:, 1])
+    speed = np.abs(np.diff(lengths, axis=0)) / np.diff(traj.t_s)[:, None]
+    vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
+    assert np.all(speed <= 0.7 * vmax * (1 + 1e-6)), f"peak {speed.max():.2f} mm/s, limit {0.7 * vmax.min():.2f}"
+    assert len(traj.t_s) >= 2 and traj.t_s[0] == 0.0
+    assert traj.duration_s == pytest.approx(duration_s, abs=GRID_S)
+    np.testing.assert_allclose(traj.pose[0], 0.5 * (lo + hi))  # the emulated bench starts there
+
+
+@settings(max_examples=25, deadline=None)
+@given(duration_s=st.floats(0.1, 120.0), seed=st.integers(0, 2**32))
+def test_spatial_random_trajectory_passes_its_own_check_for_every_duration(rig6, duration_s, seed):
+    _assert_feasible_spatial(rig6, random_trajectory(rig6, duration_s, seed), duration_s)
+
+
+@pytest.mark.parametrize("duration_s", [0.01, 0.25, 1.0, 3.0])
+@pytest.mark.parametrize("seed", range(3))
+def test_spatial_random_trajectory_sweep_over_short_durations_and_seeds(rig6, duration_s, seed):
+    _assert_feasible_spatial(rig6, random_trajectory(rig6, duration_s, seed), duration_s)
+
+
+@pytest.mark.parametrize("duration_s", [0.01, 0.5, 5.0, 60.0])
+def test_spatial_sine_trajectory_passes_its_own_check_and_moves_every_coordinate(rig6, duration_s):
+    traj = sine_trajectory(rig6, duration_s)
+    _assert_feasible_spatial(rig6, traj, duration_s)
+    if duration_s >= 5.0:
+        lo, hi = _box(rig6, SPATIAL_COLUMNS)
+        assert np.all(np.ptp(traj.pose, axis=0) > 0.2 * (hi - lo))
+
+
+def test_spatial_describe_names_the_kinds_coordinates_in_edge_units(rig6):
+    traj = sine_trajectory(rig6, 10.0)
+    d = traj.describe()
+    for k, name in enumerate(SPATIAL_COLUMNS):
+        values = np.degrees(traj.pose[:, k]) if name.endswith("_deg") else traj.pose[:, k]
+        assert d[name] == pytest.approx([values.min(), values.max()])
+    assert "gamma_deg" not in d
+
+
+def test_spatial_file_trajectory_reads_the_kinds_pose_columns(rig6, tmp_path):
+    sine = sine_trajectory(rig6, 5.0)
+    path = tmp_path / "t6.csv"
+    edge = sine.pose.copy()
+    edge[:, 3:] = np.degrees(edge[:, 3:])
+    # columns in another order than the kind's: they are found by name
+    order = [5, 0, 3, 1, 4, 2]
+    rows = ["t_s," + ",".join(SPATIAL_COLUMNS[k] for k in order)]
+    rows += [f"{t}," + ",".join(repr(float(p[k])) for k in order) for t, p in zip(sine.t_s[::4], edge[::4])]
+    path.write_text("\n".join(rows) + "\n")
+    again = trajectory_from_spec(rig6, f"file:{path}", duration_s=99.0)
+    assert again.duration_s == pytest.approx(sine.t_s[::4][-1])
+    np.testing.assert_allclose(again.pose[::4], sine.pose[::4][: len(again.pose[::4])], atol=1e-12)
+    _assert_feasible_spatial(rig6, again, again.duration_s)
+
+
+def test_a_planar_csv_on_the_6ups_names_the_expected_columns(rig6, tmp_path):
+    path = tmp_path / "planar.csv"
+    path.write_text("t_s,x_mm,y_mm,gamma_deg\n0,0,0,0\n1,0,0,0\n")
+    with pytest.raises(TrajectoryError, match="header 't_s,x_mm,y_mm,gamma_deg', expected the columns "
+                                              "t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg"):
+        file_trajectory(rig6, path)
+
+
+def test_spatial_csv_poses_outside_the_box_or_too_fast_are_named(rig6, tmp_path):
+    head = "t_s," + ",".join(SPATIAL_COLUMNS) + "\n"
+    far = tmp_path / "far.csv"
+    far.write_text(head + "0,0,0,202.5,0,0,0\n1,0,0,202.5,0,0,30\n")
+    with pytest.raises(TrajectoryError, match=r"far.csv: sample \d+ \(t=[\d.]+ s\) pose x=0.00 mm y=0.00 mm "
+                                              r"z=202.50 mm roll=0.00 deg pitch=0.00 deg yaw=[\d.]+ deg is outside"):
+        file_trajectory(rig6, far)
+    fast = tmp_path / "fast.csv"
+    fast.write_text(head + "0,0,0,202.5,0,0,0\n0.1,0,0,214,0,0,0\n")
+    with pytest.raises(TrajectoryError, match=r"fast.csv: between samples 0 and 1 .* above the actuator limit 20.0 mm/s"):
+        file_trajectory(rig6, fast)
