@@ -22,6 +22,9 @@ import numpy as np
 
 from hil.commands import _args
 from hil.emulator import device as emulator
+from hil.emulator.imu_model import ImuBank, ImuModel
+from hil.emulator.plant import Plant, truth_geometry
+from hil.emulator.pot_model import PotModel
 from hil.emulator.timing import SampleScheduler, work_cost_us
 from hil.rig import resolve_rig
 from hil.trajectory import sine_trajectory
@@ -34,12 +37,16 @@ STAGES = ("device", "sensors")
 
 
 def _number_list(item):
-    """Comma-separated numbers, each checked by the argparse type `item`."""
+    """Comma-separated numbers, each checked by the argparse type `item` (worded as
+    `hil bench faults --rates`)."""
     def parse(text: str) -> list[float]:
-        parts = [p.strip() for p in text.split(",")]
-        if not all(parts):
-            raise argparse.ArgumentTypeError(f"must be comma-separated numbers, got {text!r}")
-        return [item(p) for p in parts]
+        parts = [p.strip() for p in text.split(",") if p.strip()]
+        if not parts:
+            raise argparse.ArgumentTypeError(f"must be a comma-separated list, got {text!r}")
+        try:
+            return [item(p) for p in parts]
+        except argparse.ArgumentTypeError as exc:
+            raise argparse.ArgumentTypeError(f"{exc} (in {text!r})") from None
 
     parse.__name__ = "list of numbers"
     return parse
@@ -82,9 +89,14 @@ def sensors_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict
     potentiometers stepped in the device's blocks (the samples of its scheduler, with its
     jitter and loop cost, up to each setpoint arrival and at most MAX_BLOCK_SAMPLES)."""
     traj = sine_trajectory(rig, seconds)
-    dev = emulator.EmulatedDevice(rig)
-    cfg = dev.config
-    plant, bank, pots = dev.plant, dev.imu_bank, dev.pots
+    # the device's models, built as EmulatedDevice builds them (without its protocol state)
+    cfg = emulator.EmulatorConfig()
+    seeds = np.random.SeedSequence(cfg.seed).spawn(8)
+    truth = truth_geometry(rig, np.random.default_rng(cfg.geometry_seed), cfg.joint_error_mm)
+    plant = Plant(rig, truth, np.random.default_rng(seeds[2]), cfg.actuator)
+    imu_rngs = [np.random.default_rng(s) for s in seeds[3].spawn(len(rig.imus))]
+    bank = ImuBank([ImuModel(rig, i, imu_rngs[i], cfg.imu_noise) for i in range(len(rig.imus))])
+    pots = PotModel(rig, np.random.default_rng(seeds[4]), cfg.pot_noise)
     sched = SampleScheduler(period_us=int(round(1e6 / rate_hz)), cost_us=work_cost_us(emulator.DEFAULT_WORK_MODE,
                             cfg.speedup), jitter_us=cfg.jitter_us, rng=np.random.default_rng(cfg.seed))
     samples, plant_us, t_us = 0, 0.0, 0.0
@@ -148,12 +160,12 @@ def main(args) -> int:
         return 0
     table = Table(title=f"emulator free-running, {args.seconds:g} device s per run, median of {args.repeats}")
     for col in ("stage", "rig", "rate", "setpoints every", "speed vs real time", "vs first rig", "µs per sample",
-                "runs"):
+                "runs (range)"):
         table.add_column(col, justify="right")
     for r in results:
         table.add_row(r["stage"], r["rig"], f"{r['rate_hz']:g} Hz", f"{r['setpoint_ms']:g} ms",
                       f"{r['speedup_median']:.1f}×", f"{r['ratio_to_first_rig']:.2f}",
                       f"{r['us_per_sample_median']:.1f}",
-                      " ".join(f"{v:g}" for v in r["speedup_runs"]))
+                      f"{min(r['speedup_runs']):g}–{max(r['speedup_runs']):g}")
     Console().print(table)
     return 0
