@@ -313,9 +313,18 @@ class Plant:
             # few samples: the plain-float solver, warm-started sample to sample, is cheaper
             guess = self._pose
             rows = []
-            for row in lengths:
-                guess = self._solve_pose(row, guess)
-                rows.append(guess)
+            if self._planar:
+                for row in lengths:
+                    guess = self._solve_pose(row, guess)
+                    rows.append(guess)
+            else:
+                # a spatial Newton step costs more: start each sample from the last pose moved on
+                # by its rate, which saves one step per sample
+                rate = self._pose_dot
+                for row, dt in zip(lengths, dts):
+                    pose = self._solve_pose(row, guess + rate * dt)
+                    rate, guess = (pose - guess) / dt if dt > 0 else rate, pose
+                    rows.append(pose)
             poses = np.array(rows)
             lengths = np.array(lengths)
         else:
