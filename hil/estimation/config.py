@@ -5,8 +5,25 @@ paper's: tau = 0.93 for every body (Section 3.2), Kalman Q = diag(0.001, 0.005) 
 R = 3.75, 0.5, 3.75, 1.5 for leg 1, 2, 3 and the platform (eq. 23), Newton-Raphson with
 3 iterations per sample from the initial guess of eq. (24).
 
-Per-body lists are in the order leg1, leg2, leg3, platform (``BODIES``), whatever
-order the rig lists its IMUs in. TOML layout (``save`` writes it, ``load`` reads it):
+A configuration is for one mechanism kind (``kind``, default the planar 3-RPR): its per-body
+lists have one entry per body of the kind (``rig.mechanism.bodies``: leg1, leg2, leg3, platform
+for the 3-RPR; leg1..leg6, platform for the 6-UPS), whatever order the rig lists its IMUs in; a
+scalar sets every body (in code and in the file; for ``q`` one pair). Every angle a body's IMU
+observes (``Body.angles``: a U joint's u1 and u2) is filtered with that body's values. ``leg_sets``
+name legs of the kind (1-based) and ``nr.initial_guess`` has the kind's pose coordinates in edge
+units (mm, degrees). ``for_rig(rig)`` gives the kind's defaults, ``from_toml(text, source, rig)``
+and ``load(path, rig)`` read a file for that rig's kind, and ``bound(rig)`` (what the pipelines
+call) checks a configuration against the rig: a list of the wrong length is a one-line error
+naming the key, the expected and the found counts.
+
+Defaults by kind: ``planar_3rpr`` the paper's (above). ``6ups`` (documented choices, not from a
+paper; tune them with ``hil tune``): tau = 0.93 and Q = diag(0.001, 0.005) for every body,
+R = 1.5 deg² for every body (the paper's platform value), leg sets [1, 3, 5] and all six legs,
+NR from the centre of the rig's [workspace] (else x = y = 0, z = 200 mm, level). Spatial platforms
+may use Mahony's attitude filter instead of the per-angle filter (``[orientation] attitude``).
+
+TOML layout of the 3-RPR (``save`` writes it, ``load`` reads it); other kinds add a top-level
+``kind = "6ups"`` (first line) and, for a spatial platform, ``attitude`` and ``[mahony]``:
 
     [orientation]
     filter = "kalman"              # "accel" (eq. 3), "complementary" (eq. 4), "kalman" (eqs. 5-6)
@@ -29,6 +46,13 @@ order the rig lists its IMUs in. TOML layout (``save`` writes it, ``load`` reads
     initial_guess = [230.0, 150.0, 45.0]   # x_mm, y_mm, gamma_deg (eq. 24)
     tol_mm = 1e-6
     reuse_limit_mm = 1.0           # a pose warm-starts the next sample only if its length error is below
+
+    (spatial platforms only)
+    [orientation]
+    attitude = "angles"            # "angles": roll and pitch through `filter`; "mahony": attitude.py
+    [mahony]
+    k_p = 1.0                      # proportional gain, 1/s
+    k_i = 0.3                      # integral gain (gyro bias), 1/s²
 """
 
 from __future__ import annotations
@@ -38,11 +62,16 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from hil.errors import HilError
+from hil.kinematics import mechanism_kind
+from hil.kinematics.interface import pose_from_edge
 from hil.rig import TableReader
 from hil.textfile import TOML_MAX_BYTES, TextFileError, parse_toml, read_text
 
-BODIES = ("leg1", "leg2", "leg3", "platform")
+BODIES = ("leg1", "leg2", "leg3", "platform")  # the planar 3-RPR's; other kinds: `body_names(kind)`
 FILTERS = ("accel", "complementary", "kalman")
+ATTITUDES = ("angles", "mahony")
+DEFAULT_KIND = "planar_3rpr"
+PER_BODY = ("tau", "kalman_q", "kalman_r")  # fields with one entry per body
 
 
 class EstimatorConfigError(HilError):
@@ -70,7 +99,42 @@ LIMITS: dict[str, tuple[float, float, bool, bool, str, str]] = {
     "nr.reuse_limit_mm": (1e-9, 1000.0, False, True, "mm", ""),
     "nr.initial_guess": (-1e5, 1e5, False, False, "mm", ""),
     "nr.gamma": (-360.0, 360.0, False, False, "degrees", ""),
+    "mahony.k_p": (0.0, 1e3, False, False, "1/s", ""),
+    "mahony.k_i": (0.0, 1e3, False, False, "1/s²", ""),
 }
+
+
+def _kind_class(kind: str):
+    cls = mechanism_kind(kind)
+    if cls is None:
+        raise EstimatorConfigError("<EstimatorConfig>", "kind", f"{kind!r} is not a registered mechanism kind")
+    return cls
+
+
+def body_names(kind: str = DEFAULT_KIND) -> tuple[str, ...]:
+    """The bodies of a kind, in the order of its per-body lists."""
+    return tuple(b.name for b in _kind_class(kind).bodies)
+
+
+def _n_legs(kind: str) -> int:
+    return sum(1 for b in _kind_class(kind).bodies if b.role == "leg")
+
+
+def kind_defaults(kind: str, workspace: dict | None = None) -> dict:
+    """The per-kind default values (module docstring); `workspace` (edge units) gives a spatial
+    kind's NR start."""
+    if kind == DEFAULT_KIND:
+        return {}
+    cls = _kind_class(kind)
+    n, legs = len(cls.bodies), _n_legs(kind)
+    names = [c.edge_name for c in cls.pose_coordinates]
+    if workspace and all(k in workspace for k in names):
+        guess = tuple(float(sum(workspace[k]) / 2) for k in names)
+    else:
+        guess = tuple(200.0 if k == "z_mm" else 0.0 for k in names)
+    sets = ((tuple(range(1, legs + 1, 2)),) if legs >= 6 else ()) + (tuple(range(1, legs + 1)),)
+    return dict(kind=kind, tau=(0.93,) * n, kalman_q=((0.001, 0.005),) * n, kalman_r=(1.5,) * n,
+                lls_leg_sets=sets, nr_initial_guess=guess)
 
 
 def _show(value) -> str:
@@ -78,19 +142,32 @@ def _show(value) -> str:
     return text if len(text) <= 80 else text[:79] + "…"
 
 
-def _check_range(fail, key: str, values, count: int | None = None, *, what: str = "", limits: str = "") -> None:
+def _check_range(fail, key: str, values, count: int | None = None, *, what: str = "", limits: str = "",
+                 order: tuple[str, ...] = BODIES) -> None:
     lo, hi, lo_open, hi_open, unit, why = LIMITS[limits or key]
     values = tuple(values)
     bounds = f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{' ' + unit if unit else ''}"
     if count is not None and len(values) != count:
-        order = " (leg1, leg2, leg3, platform)" if count == 4 else ""
-        fail(key, f"need {count} values in {bounds}{order}, got {_show(values)}")
+        fail(key, f"need {count} values in {bounds}, one per body ({', '.join(order)}); "
+                  f"got {len(values)}: {_show(values)}")
     for v in values:
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             fail(key, f"{_show(v)} is not a number")
         if not math.isfinite(v) or v < lo or v > hi or (lo_open and v == lo) or (hi_open and v == hi):
             target = f"{what} " if what else ""
             fail(key, f"{target}{v:g} is outside {bounds}{': ' + why if why else ''}")
+
+
+def _per_body(value, n: int, pair: bool = False):
+    """A scalar (a pair for Q) set for every body, else the tuple as given."""
+    if pair:
+        if isinstance(value, (tuple, list)) and len(value) == 2 and all(
+                isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return (tuple(value),) * n
+        return tuple(tuple(q) if isinstance(q, (tuple, list)) else q for q in value)
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return (value,) * n
+    return tuple(value)
 
 
 @dataclass(frozen=True)
@@ -107,48 +184,94 @@ class EstimatorConfig:
     lls_cond_limit: float = 1e4
     nr_iterations: int = 3
     nr_initial_iterations: int = 20  # until the first converged sample, started from eq. (24)
-    nr_initial_guess: tuple[float, float, float] = (230.0, 150.0, 45.0)
+    nr_initial_guess: tuple[float, ...] = (230.0, 150.0, 45.0)  # edge units: mm, degrees
     nr_tol_mm: float = 1e-6
     nr_reuse_limit_mm: float = 1.0  # a result with a larger length error is not the next guess
+    attitude: str = "angles"  # spatial platform: "angles" (per-angle filter) or "mahony"
+    mahony_k_p: float = 1.0
+    mahony_k_i: float = 0.3
+    kind: str = DEFAULT_KIND  # the mechanism kind whose bodies, legs and pose the lists follow
 
     def __post_init__(self):
+        n = len(body_names(self.kind))
+        object.__setattr__(self, "tau", _per_body(self.tau, n))
+        object.__setattr__(self, "kalman_r", _per_body(self.kalman_r, n))
+        object.__setattr__(self, "kalman_q", _per_body(self.kalman_q, n, pair=True))
         self.validate("<EstimatorConfig>")
+
+    @classmethod
+    def for_rig(cls, rig, **changes) -> "EstimatorConfig":
+        """The defaults of the rig's kind (module docstring), with `changes`."""
+        kind = rig.mechanism.kind
+        return cls(**{**kind_defaults(kind, getattr(rig, "workspace", None)), **changes})
 
     def with_(self, **changes) -> "EstimatorConfig":
         return replace(self, **changes)
+
+    def bound(self, rig, source: str = "<EstimatorConfig>") -> "EstimatorConfig":
+        """This configuration checked against `rig`: the same kind, a list entry per body of the
+        rig's kind, leg sets of its legs. Returns self; raises EstimatorConfigError."""
+        kind = rig.mechanism.kind
+        if self.kind != kind:
+            counts = [f"{k} has {len(getattr(self, f))}" for k, f in
+                      (("complementary.tau", "tau"), ("kalman.r", "kalman_r"))]
+            raise EstimatorConfigError(
+                source, "kind", f"the configuration is for {self.kind} ({', '.join(counts)} values, one per body), "
+                f"rig {rig.rig_id!r} is {kind} with {len(rig.mechanism.bodies)} bodies "
+                f"({', '.join(b.name for b in rig.mechanism.bodies)}): write kind = \"{kind}\" and per-body lists "
+                f"of {len(rig.mechanism.bodies)}, or start from `EstimatorConfig.for_rig`")
+        return self
 
     def validate(self, source: str):
         def fail(key, problem):
             raise EstimatorConfigError(source, key, problem)
 
+        bodies = body_names(self.kind)
+        n, legs = len(bodies), _n_legs(self.kind)
+        coords = _kind_class(self.kind).pose_coordinates
         if self.filter not in FILTERS:
             fail("orientation.filter", f"{self.filter!r} is not one of {', '.join(FILTERS)}")
+        if self.attitude not in ATTITUDES:
+            fail("orientation.attitude", f"{self.attitude!r} is not one of {', '.join(ATTITUDES)}")
+        if self.attitude == "mahony" and self.kind == DEFAULT_KIND:
+            fail("orientation.attitude", "the Mahony attitude filter is for a spatial platform; the planar "
+                 "3-RPR's platform angle goes through `filter`")
         _check_range(fail, "orientation.accel_min_g", [self.accel_min_g])
         _check_range(fail, "orientation.max_dt_s", [self.max_dt_s])
-        _check_range(fail, "complementary.tau", self.tau, 4)
-        if len(self.kalman_q) != 4 or any(not isinstance(q, (tuple, list)) or len(q) != 2 for q in self.kalman_q):
-            fail("kalman.q", f"need 4 pairs [q_angle, q_bias] (leg1, leg2, leg3, platform), got {_show(self.kalman_q)}")
+        _check_range(fail, "complementary.tau", self.tau, n, order=bodies)
+        if len(self.kalman_q) != n or any(not isinstance(q, (tuple, list)) or len(q) != 2 for q in self.kalman_q):
+            fail("kalman.q", f"need {n} pairs [q_angle, q_bias] ({', '.join(bodies)}), or one pair for every body; "
+                 f"got {len(self.kalman_q)}: {_show(self.kalman_q)}")
         _check_range(fail, "kalman.q", [v for q in self.kalman_q for v in q])
-        _check_range(fail, "kalman.r", self.kalman_r, 4)
+        _check_range(fail, "kalman.r", self.kalman_r, n, order=bodies)
         _check_range(fail, "kalman.p0", self.kalman_p0, 2)
+        _check_range(fail, "mahony.k_p", [self.mahony_k_p])
+        _check_range(fail, "mahony.k_i", [self.mahony_k_i])
         if not self.lls_leg_sets:
             fail("lls.leg_sets", "need at least one leg set")
-        for legs in self.lls_leg_sets:
-            if (len(legs) < 2 or len(set(legs)) != len(legs)
-                    or not all(not isinstance(k, bool) and k in (1, 2, 3) for k in legs)):
-                fail("lls.leg_sets", f"{list(legs)}: need ≥ 2 distinct legs out of 1, 2, 3")
+        for ls in self.lls_leg_sets:
+            if (len(ls) < 2 or len(set(ls)) != len(ls)
+                    or not all(not isinstance(k, bool) and k in range(1, legs + 1) for k in ls)):
+                fail("lls.leg_sets", f"{list(ls)}: need ≥ 2 distinct legs out of "
+                     f"{', '.join(map(str, range(1, legs + 1)))}")
         _check_range(fail, "lls.cond_limit", [self.lls_cond_limit])
         for key, value in (("nr.iterations", self.nr_iterations), ("nr.initial_iterations", self.nr_initial_iterations)):
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= 1000:
                 fail(key, f"{_show(value)} not in 1..1000 (0 iterations would report the guess as the pose)")
         _check_range(fail, "nr.tol_mm", [self.nr_tol_mm])
         _check_range(fail, "nr.reuse_limit_mm", [self.nr_reuse_limit_mm])
-        if len(self.nr_initial_guess) != 3:
-            fail("nr.initial_guess", f"need [x_mm, y_mm, gamma_deg], got {_show(self.nr_initial_guess)}")
-        _check_range(fail, "nr.initial_guess", self.nr_initial_guess[:2], what="x_mm, y_mm")
-        _check_range(fail, "nr.initial_guess", self.nr_initial_guess[2:], what="gamma_deg", limits="nr.gamma")
+        if len(self.nr_initial_guess) != len(coords):
+            fail("nr.initial_guess", f"need [{', '.join(c.edge_name for c in coords)}], got {_show(self.nr_initial_guess)}")
+        for angular, limits in ((False, ""), (True, "nr.gamma")):
+            names = [c.edge_name for c in coords if c.angular == angular]
+            values = [v for v, c in zip(self.nr_initial_guess, coords) if c.angular == angular]
+            _check_range(fail, "nr.initial_guess", values, what=", ".join(names), limits=limits)
         if not 0 <= self.dead_imu_hold_s <= 3600:
             fail("orientation.dead_imu_hold_s", f"{self.dead_imu_hold_s} s not in [0, 3600] s")
+
+    def initial_guess_pose(self, mechanism):
+        """`nr_initial_guess` in the core's units (mm, rad) for the kind's `forward_nr`."""
+        return pose_from_edge(mechanism, self.nr_initial_guess)
 
     # --- TOML ---------------------------------------------------------------------
 
@@ -159,11 +282,18 @@ class EstimatorConfig:
         def ints(values):
             return "[" + ", ".join(str(int(v)) for v in values) + "]"
 
+        planar = self.kind == DEFAULT_KIND
+        head = [] if planar else [f'kind = "{self.kind}"']
+        spatial = [] if planar else [f'attitude = "{self.attitude}"']
+        mahony = [] if planar else ["[mahony]", f"k_p = {self.mahony_k_p!r}", f"k_i = {self.mahony_k_i!r}", ""]
         return "\n".join(
             [
-                "# Estimator configuration (hil.estimation.config); per-body lists: leg1, leg2, leg3, platform.",
+                "# Estimator configuration (hil.estimation.config); per-body lists: "
+                f"{', '.join(body_names(self.kind))}.",
+                *head,
                 "[orientation]",
                 f'filter = "{self.filter}"',
+                *spatial,
                 f"accel_min_g = {self.accel_min_g!r}",
                 f"max_dt_s = {self.max_dt_s!r}",
                 f"dead_imu_hold_s = {self.dead_imu_hold_s!r}",
@@ -176,6 +306,7 @@ class EstimatorConfig:
                 f"r = {arr(self.kalman_r)}",
                 f"p0 = {arr(self.kalman_p0)}",
                 "",
+                *mahony,
                 "[lls]",
                 "leg_sets = [" + ", ".join(ints(s) for s in self.lls_leg_sets) + "]",
                 f"cond_limit = {self.lls_cond_limit!r}",
@@ -191,48 +322,71 @@ class EstimatorConfig:
         )
 
     @classmethod
-    def from_toml(cls, text: str, source: str = "<string>") -> "EstimatorConfig":
+    def from_toml(cls, text: str, source: str = "<string>", rig=None) -> "EstimatorConfig":
+        """Read a configuration; with `rig`, for the rig's kind (its defaults fill missing keys,
+        and a file naming another kind is refused)."""
         try:
             doc = parse_toml(text, source)
         except TextFileError as exc:
             raise EstimatorConfigError(exc.file, exc.key, exc.problem) from None
-        d = cls()
         top = TableReader(doc, source, "", EstimatorConfigError)
+        rig_kind = None if rig is None else rig.mechanism.kind
+        kind = top.string("kind", default=rig_kind or DEFAULT_KIND)
+        if mechanism_kind(kind) is None:
+            top.fail("kind", f"{kind!r} is not a registered mechanism kind")
+        if rig_kind is not None and kind != rig_kind:
+            top.fail("kind", f"the file is for {kind}, rig {rig.rig_id!r} is {rig_kind}")
+        d = cls(**kind_defaults(kind, None if rig is None else getattr(rig, "workspace", None)))
+        n = len(body_names(kind))
         o = top.subtable("orientation", required=False)
         c = top.subtable("complementary", required=False)
         k = top.subtable("kalman", required=False)
+        mh = top.subtable("mahony", required=False)
         lls = top.subtable("lls", required=False)
         nr = top.subtable("nr", required=False)
 
-        def vec(r, name, n, default):
+        def vec(r, name, count, default, per_body=False):
             if not r.has(name):
                 r._seen.add(name)
                 return default
-            return tuple(map(float, r.matrix(name, (n,))))
+            if per_body and not isinstance(r.table[name], list):
+                return (r.number(name),) * count  # a scalar sets every body
+            return tuple(map(float, r.matrix(name, (count,))))
+
+        def pairs(r, name, default):
+            if not r.has(name):
+                r._seen.add(name)
+                return default
+            value = r.table[name]
+            if isinstance(value, list) and len(value) == 2 and not any(isinstance(v, list) for v in value):
+                return (tuple(map(float, r.matrix(name, (2,)))),) * n  # one pair sets every body
+            return tuple(map(tuple, r.matrix(name, (n, 2)).tolist()))
 
         kw = dict(
             filter=o.string("filter", default=d.filter, choices=FILTERS),
+            attitude=o.string("attitude", default=d.attitude, choices=ATTITUDES),
             accel_min_g=o.number("accel_min_g", default=d.accel_min_g),
             max_dt_s=o.number("max_dt_s", default=d.max_dt_s),
             dead_imu_hold_s=o.number("dead_imu_hold_s", lo=0.0, hi=3600.0, default=d.dead_imu_hold_s),
-            tau=vec(c, "tau", 4, d.tau),
-            kalman_q=tuple(map(tuple, k.matrix("q", (4, 2)).tolist())) if k.has("q") else d.kalman_q,
-            kalman_r=vec(k, "r", 4, d.kalman_r),
+            tau=vec(c, "tau", n, d.tau, per_body=True),
+            kalman_q=pairs(k, "q", d.kalman_q),
+            kalman_r=vec(k, "r", n, d.kalman_r, per_body=True),
             kalman_p0=vec(k, "p0", 2, d.kalman_p0),
+            mahony_k_p=mh.number("k_p", default=d.mahony_k_p),
+            mahony_k_i=mh.number("k_i", default=d.mahony_k_i),
             lls_cond_limit=lls.number("cond_limit", default=d.lls_cond_limit),
             nr_iterations=nr.integer("iterations", lo=1, hi=1000, default=d.nr_iterations),
             nr_initial_iterations=nr.integer("initial_iterations", lo=1, hi=1000, default=d.nr_initial_iterations),
-            nr_initial_guess=vec(nr, "initial_guess", 3, d.nr_initial_guess),
+            nr_initial_guess=vec(nr, "initial_guess", len(d.nr_initial_guess), d.nr_initial_guess),
             nr_tol_mm=nr.number("tol_mm", default=d.nr_tol_mm),
             nr_reuse_limit_mm=nr.number("reuse_limit_mm", default=d.nr_reuse_limit_mm),
         )
-        k._seen.add("q")
         if lls.has("leg_sets"):
             sets = lls._get("leg_sets", None, True)
             if not isinstance(sets, list) or not all(isinstance(s, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in s) for s in sets):
                 lls.fail("leg_sets", "expected a list of lists of leg numbers, e.g. [[1, 3], [1, 2, 3]]")
             kw["lls_leg_sets"] = tuple(tuple(s) for s in sets)
-        for r in (o, c, k, lls, nr, top):
+        for r in (o, c, k, mh, lls, nr, top):
             r.finish()
         cfg = cls.__new__(cls)
         for name, value in {**d.__dict__, **kw}.items():
@@ -241,13 +395,13 @@ class EstimatorConfig:
         return cfg
 
     @classmethod
-    def load(cls, path) -> "EstimatorConfig":
+    def load(cls, path, rig=None) -> "EstimatorConfig":
         path = Path(path)
         try:
             text = read_text(path, max_bytes=TOML_MAX_BYTES)
         except TextFileError as exc:
             raise EstimatorConfigError(exc.file, exc.key, exc.problem) from None
-        return cls.from_toml(text, str(path))
+        return cls.from_toml(text, str(path), rig)
 
     def save(self, path) -> None:
         Path(path).write_text(self.to_toml(), encoding="utf-8")

@@ -27,9 +27,14 @@ import numpy as np
 STATUS_LLS_RANK = 1  # rank-deficient or ill-conditioned leg set: no LLS pose
 
 
-def leg_geometry(geom_floats, legs):
-    """(a_x, a_y, b_x, b_y) of each used leg, as plain floats."""
-    a, b = geom_floats
+def leg_geometry(geom, legs):
+    """(a_x, a_y, b_x, b_y) of each used leg, as plain floats, from a planar kind's public
+    `base_joints_mm` / `platform_joints_mm` (or the flat (a, b) float tuples)."""
+    if hasattr(geom, "base_joints_mm"):
+        a = tuple(map(float, np.ravel(geom.base_joints_mm)))
+        b = tuple(map(float, np.ravel(geom.platform_joints_mm)))
+    else:
+        a, b = geom
     return tuple((a[2 * k], a[2 * k + 1], b[2 * k], b[2 * k + 1]) for k in legs)
 
 
@@ -98,7 +103,7 @@ def lls_batch(geom, gamma_rad, phi_rad, legs, cond_limit: float):
         x, y, cond, status = lls_batch(geom, gamma.reshape(-1), phi.reshape(-1, phi.shape[-1]), legs, cond_limit)
         return x.reshape(gamma.shape), y.reshape(gamma.shape), cond.reshape(gamma.shape), status.reshape(gamma.shape)
     n = gamma.shape[0]
-    leg_geoms = leg_geometry(geom._floats, legs)
+    leg_geoms = leg_geometry(geom, legs)
     x = np.empty(n)
     y = np.empty(n)
     cond = np.empty(n)

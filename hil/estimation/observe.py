@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from hil.errors import HilError
+from hil.kinematics.interface import wrap_angle
 
 OBS_OK = 0
 OBS_UNOBSERVABLE = 1  # the angle does not change the reading (an axis along gravity, gimbal lock)
@@ -46,9 +47,7 @@ class ObservationError(HilError):
     """A body whose angles gravity cannot give in the rig's configuration."""
 
 
-def _wrap(angle):
-    """[−π, π), as hil.rig's wrap_rad."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+_wrap = wrap_angle  # the bench's one wrap, [−π, π)
 
 
 def body_frame(R_body_sensor, reading) -> np.ndarray:
@@ -108,6 +107,24 @@ def ujoint_rotation(u_frame, u1, u2, leg_offset=None) -> np.ndarray:
 def _cross_frame(reading, R_body_sensor, leg_offset):
     m = body_frame(R_body_sensor, reading)
     return m if leg_offset is None else body_frame(leg_offset, m)
+
+
+# Ry(−π/2) maps x to z and keeps y: Rz(u1)·Ry(u2) = P·Rx(u1)·Ry(u2)·Pᵀ with P = Ry(−π/2).
+_X_TO_Z = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]])
+
+
+def ujoint_frame(mechanism, leg: int):
+    """(U, L) of leg `leg` (0-based) of a kind with U-joint legs, in this module's convention.
+
+    A kind whose leg frames are R_k = R0_k·Rz(u1)·Ry(u2), R0_k = (x0, y0, a_k) with a_k the U
+    joint's first axis (the 6-UPS, hil/kinematics/stewart_6ups.py), is R_k = U·Rx(u1)·Ry(u2)·L
+    with U = R0_k·P and L = Pᵀ, P = Ry(−π/2): the same u1, u2. R0_k comes from the kind's public
+    `u_axes` and `leg_directions` (x0 is the direction at u1 = u2 = 0; y0 = a_k × x0)."""
+    n_legs = sum(1 for b in mechanism.bodies if b.role == "leg")
+    x0 = np.asarray(mechanism.leg_directions(np.zeros(2 * n_legs)), dtype=float)[leg]
+    a = np.asarray(mechanism.u_axes, dtype=float)[leg]
+    r0 = np.column_stack([x0, np.cross(a, x0), a])
+    return r0 @ _X_TO_Z, _X_TO_Z.T.copy()
 
 
 def ujoint_angles(f_s, R_body_sensor, u_frame, gravity_base, leg_offset=None):

@@ -140,6 +140,19 @@ class Planar3RPR:
         joints3 = np.concatenate([joints, np.zeros(joints.shape[:-1] + (1,))], axis=-1)
         return InverseResult(lengths, _rz(angles), joints3, np.all(np.isfinite(lengths), axis=-1))
 
+    def lengths(self, pose) -> np.ndarray:
+        """Leg lengths (..., 3) mm, eq. (20), from the NR terms (`_nr_terms`): the estimators'
+        check of a pose against the actuator range (`lengths_float` is its streaming form)."""
+        pose = np.asarray(pose, dtype=float)
+        zero = np.zeros(pose.shape[:-1])
+        _, _, errs = _nr_evaluate(self._floats, pose[..., 0], pose[..., 1], pose[..., 2], (zero,) * 3, np.cos, np.sin)
+        return np.stack(errs, axis=-1)
+
+    def lengths_float(self, pose) -> tuple:
+        """`lengths` for one pose in plain floats (streaming), the same terms."""
+        _, _, errs = _nr_evaluate(self._floats, pose[0], pose[1], pose[2], (0.0, 0.0, 0.0), math.cos, math.sin)
+        return tuple(errs)
+
     def body_motion(self, pose, pose_dot, pose_ddot) -> BodyMotion:
         angle, rate, accel = body_motion(self, pose, pose_dot, pose_ddot)
         return BodyMotion(_rz(angle), _along_z(rate), _along_z(accel))

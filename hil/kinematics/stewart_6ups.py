@@ -237,6 +237,18 @@ class Stewart6UPS:
             np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2], out=out[i:i + _BLOCK])
         return out.reshape(pose.shape[:-1] + (N_LEGS,))
 
+    def lengths_float(self, pose) -> tuple:
+        """`lengths` for one pose in plain floats (streaming), the same arithmetic."""
+        x, y, z, roll, pitch, yaw = (float(v) for v in pose)
+        R = _rpy_terms(roll, pitch, yaw, _FloatOps)
+        out = []
+        for (bx, by, bz), (px, py, pz) in zip(*self._floats[:2]):
+            d0 = x + (R[0] * px + R[1] * py + R[2] * pz) - bx
+            d1 = y + (R[3] * px + R[4] * py + R[5] * pz) - by
+            d2 = z + (R[6] * px + R[7] * py + R[8] * pz) - bz
+            out.append(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
+        return tuple(out)
+
     def inverse(self, pose) -> InverseResult:
         """Lengths (..., 6) mm, rotations (..., 7, 3, 3) of leg1..leg6 and the platform, the
         platform joints in the base frame (..., 6, 3) and `reachable` (finite, positive
