@@ -22,7 +22,7 @@ from hil.errors import HilError
 from hil.estimation.observe import planar_angle, planar_rate
 from hil.imu import angular_rate, specific_force
 from hil.kinematics import MECHANISM_KINDS
-from hil.kinematics.interface import rotation_rpy
+from hil.kinematics.interface import rotation_rpy, wrap_angle, wrap_deg  # noqa: F401 - wrap_deg re-exported
 from hil.textfile import TOML_MAX_BYTES, TextFileError, parse_toml, read_text
 
 STANDARD_GRAVITY_MPS2 = 9.80665
@@ -509,14 +509,7 @@ def resolve_rig(name_or_path) -> Rig:
 # --- conversions (pure, vectorised; docs/architecture.md "Frames and IMUs") ----------
 
 
-def wrap_rad(angle):
-    """Wrap to [-pi, pi). Works on floats and arrays alike (floor modulo in both)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def wrap_deg(angle):
-    """Wrap to [-180, 180). Works on floats and arrays alike."""
-    return (angle + 180.0) % 360.0 - 180.0
+wrap_rad = wrap_angle  # the bench's one wrap (hil.kinematics.interface), under its old name here
 
 
 def accel_raw_to_mps2(rig: Rig, imu_index: int, raw):

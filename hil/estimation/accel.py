@@ -11,15 +11,11 @@ import math
 
 import numpy as np
 
+from hil.kinematics.interface import wrap_deg
 from hil.rig import Rig
 
 RAD_TO_DEG = 180.0 / math.pi
 DEG_TO_RAD = math.pi / 180.0
-
-
-def wrap_deg(angle):
-    """Wrap to [-180, 180); floats or arrays (floor modulo in both)."""
-    return (angle + 180.0) % 360.0 - 180.0
 
 
 def eq3_angle_deg(up_angle_rad, fbx, fby, atan2):

@@ -22,7 +22,8 @@ import math
 
 import numpy as np
 
-from hil.estimation.accel import unwrap_turns, wrap_deg
+from hil.estimation.accel import unwrap_turns
+from hil.kinematics.interface import wrap_deg
 
 _LINEAR_LIMIT_DEG = 179.0
 _INF = math.inf

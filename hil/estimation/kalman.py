@@ -34,7 +34,8 @@ import math
 
 import numpy as np
 
-from hil.estimation.accel import unwrap_turns, wrap_deg
+from hil.estimation.accel import unwrap_turns
+from hil.kinematics.interface import wrap_deg
 
 _INF = math.inf
 

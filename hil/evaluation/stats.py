@@ -11,6 +11,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from hil.kinematics.interface import wrap_deg  # noqa: F401 - hil.evaluation.wrap_deg is the bench's one wrap
+
 # Whisker percentiles: the middle 99.3 % of the paper's boxplots.
 WHISKER_LOW_PCT = 0.35
 WHISKER_HIGH_PCT = 99.65
@@ -36,11 +38,6 @@ class Stats:
     @classmethod
     def from_dict(cls, data: dict) -> "Stats":
         return cls(**{name: data[name] for name in cls.__dataclass_fields__})
-
-
-def wrap_deg(angle_deg):
-    """Wrap angles (or angle differences) to [-180, 180) degrees."""
-    return (np.asarray(angle_deg, dtype=float) + 180.0) % 360.0 - 180.0
 
 
 def compute_stats(errors) -> Stats:

@@ -19,6 +19,7 @@ How to add a kind: docs/architecture.md, "How to add a mechanism kind".
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar, Protocol, runtime_checkable
 
@@ -278,12 +279,16 @@ def quaternion_wxyz(rot) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
+# The bench's one wrap: [-pi, pi) and [-180, 180), the convention the filters, the rig's
+# conversions, the kinematics and the statistics have always used (+180° wraps to -180°;
+# tests/kinematics/test_wrap.py pins the boundary). Floor modulo, so a plain float stays a float
+# (the streaming filters call it per sample) and an array stays an array, with equal values.
 def wrap_angle(angle):
-    """Angles in radians wrapped to (-pi, pi]; the bench's one wrap (degrees: `wrap_deg`)."""
-    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2 * np.pi)
+    """Radians (a float or a numpy array) wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def wrap_deg(angle_deg):
-    """Angles in degrees wrapped to (-180, 180]."""
-    return 180.0 - np.mod(180.0 - np.asarray(angle_deg, dtype=float), 360.0)
+    """Degrees (a float or a numpy array) wrapped to [-180, 180)."""
+    return (angle_deg + 180.0) % 360.0 - 180.0
 

@@ -33,6 +33,7 @@ from hil.kinematics.interface import (
     inverse_condition,
     pose_from_edge,
     pose_names,
+    wrap_angle,
 )
 
 BODY_NAMES = ("leg1", "leg2", "leg3", "platform")
@@ -513,11 +514,6 @@ def forward_nr_float(
     if with_residual:
         return pose, converged, steps, err
     return pose, converged, steps
-
-
-def wrap_angle(angle):
-    """Wrap radians to [-pi, pi); floats or arrays."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def length_errors(geom: Planar3RPR, pose, lengths):
