@@ -494,12 +494,13 @@ def _json_meta(recorded: RecordedMessages, record: str, key: str):
         return value
 
 
-def recorded_estimator_config(recorded: RecordedMessages):
-    """The estimator configuration the live session ran with, if the recording holds it."""
+def recorded_estimator_config(recorded: RecordedMessages, rig=None):
+    """The estimator configuration the live session ran with, if the recording holds it (read for
+    the recorded rig's kind when `rig` is given)."""
     for record, key in (("estimator", "toml"), ("session", "estimator_toml")):
         text = recorded.metadata.get(record, {}).get(key)
         if text:
-            return EstimatorConfig.from_toml(text, f"{recorded.path} metadata {record}.{key}")
+            return EstimatorConfig.from_toml(text, f"{recorded.path} metadata {record}.{key}", rig)
     return None
 
 
@@ -564,12 +565,14 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     recorded = read_recording(path, with_frames=want_frames, trust_metadata=trust_metadata)
     rig = loads_rig(recorded.metadata["rig"]["toml"], f"{path} metadata rig")
     notes: list[str] = []
-    live_config = recorded_estimator_config(recorded)
+    live_config = recorded_estimator_config(recorded, rig)
     if config_path is not None:
-        config = EstimatorConfig.load(config_path)
+        config = EstimatorConfig.load(config_path, rig)
         origin = str(config_path)
     else:
-        config, origin = (live_config, "the recorded live configuration") if live_config else (EstimatorConfig(), "defaults (paper eqs. (23)-(24))")
+        defaults = ("defaults (paper eqs. (23)-(24))" if rig.mechanism.kind == "planar_3rpr"
+                    else f"defaults of the {rig.mechanism.kind} kind (hil.estimation.config)")
+        config, origin = (live_config, "the recorded live configuration") if live_config else (EstimatorConfig.for_rig(rig), defaults)
     samples = decode_samples(recorded.rx_bytes, str(path))
     run = run_estimators(rig, config, samples)
 

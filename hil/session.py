@@ -280,7 +280,7 @@ class SessionRunner:
         if not self.config.live_estimates:
             return
 
-        est_config = self.config.estimator or EstimatorConfig()
+        est_config = self.config.estimator or EstimatorConfig.for_rig(self.config.rig)
         self.recorder.metadata("estimator", {"toml": est_config.to_toml()})
         self._estimators = _LiveEstimates(StreamingEstimator(self.config.rig, est_config), len(self.config.rig.imus))
 
