@@ -22,6 +22,7 @@ from pathlib import Path
 
 from hil.commands import _args
 from hil.emulator.options import DEVICE_SPEEDUP
+from hil.estimation.config import BODIES
 from hil.recording import Recorder
 from hil.rig import resolve_rig
 from hil.session import SessionConfig, SessionRunner
@@ -98,7 +99,7 @@ def recorder_throughput(n: int, workdir: Path) -> float:
     truth = {"t_us": 0, "x_mm": 212.5, "y_mm": 152.5, "gamma_deg": 28.0, "length_mm": [215.7, 197.9, 205.6],
              "angle_deg": [35.1, 110.2, -25.3, 28.0]}
     est = {"t_us": 0, "method": "lls2", "x_mm": 212.4, "y_mm": 152.6, "gamma_deg": 28.1}
-    mix = ([("/device/sample", sample)] + [(f"/imu/{n_}", imu) for n_ in ("leg1", "leg2", "leg3", "platform")]
+    mix = ([("/device/sample", sample)] + [(f"/imu/{n_}", imu) for n_ in BODIES]
            + [(f"/actuator/leg{k}", act) for k in (1, 2, 3)] + [("/sim/truth", truth)] + [("/estimate/live", est)] * 3)
     path = workdir / "throughput.mcap"
     rec = Recorder(path)

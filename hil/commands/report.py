@@ -62,7 +62,7 @@ def print_headline(console, sessions) -> None:
         orient = Table(title="orientation error variance / °²", title_justify="left", box=box.SIMPLE_HEAD,
                        pad_edge=False)
         orient.add_column("filter")
-        for imu in ("leg1", "leg2", "leg3", "platform"):
+        for imu in next(iter(s.metrics["orientation"].values()), {}):  # the session's bodies, as metrics.json
             orient.add_column(imu, justify="right")
         for filt, per_imu in s.metrics["orientation"].items():
             orient.add_row(filt, *(fmt(v["variance"]) for v in per_imu.values()))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hil.commands.replay import add_replay_arguments
+from hil.estimation.config import body_names
 from hil.outputs import check_output_file
 from hil.replay import replay_session
 from hil.tuning import check_tunable, tune_config
@@ -44,7 +45,7 @@ def run(args) -> int:
                   title_justify="left")
     for head in ("IMU", "τ", "complementary RMSE/°", "Q angle", "Q bias", "R", "Kalman RMSE/°"):
         table.add_column(head, justify="left" if head == "IMU" else "right")
-    for name, c, k in zip(("leg1", "leg2", "leg3", "platform"), tuned.complementary, tuned.kalman):
+    for name, c, k in zip(body_names(tuned.config.kind), tuned.complementary, tuned.kalman):
         table.add_row(name, f"{c.tau:.4f}", f"{c.rmse_before_deg:.3f} → {c.rmse_deg:.3f}", f"{k.q_angle:.3g}",
                       f"{k.q_bias:.3g}", f"{k.r:.3g}", f"{k.rmse_before_deg:.3f} → {k.rmse_deg:.3f}")
     Console(file=console.file, width=max(console.width, 100)).print(table)

@@ -67,7 +67,6 @@ from hil.kinematics.interface import pose_from_edge
 from hil.rig import TableReader
 from hil.textfile import TOML_MAX_BYTES, TextFileError, parse_toml, read_text
 
-BODIES = ("leg1", "leg2", "leg3", "platform")  # the planar 3-RPR's; other kinds: `body_names(kind)`
 FILTERS = ("accel", "complementary", "kalman")
 ATTITUDES = ("angles", "mahony")
 DEFAULT_KIND = "planar_3rpr"
@@ -114,6 +113,16 @@ def _kind_class(kind: str):
 def body_names(kind: str = DEFAULT_KIND) -> tuple[str, ...]:
     """The bodies of a kind, in the order of its per-body lists."""
     return tuple(b.name for b in _kind_class(kind).bodies)
+
+
+def actuator_names(kind: str = DEFAULT_KIND) -> tuple[str, ...]:
+    """The actuators of a kind, in the order of its actuator values."""
+    return tuple(a.name for a in _kind_class(kind).actuators)
+
+
+# The default kind's (the planar 3-RPR's leg1..leg3, platform), from its declaration: the one list
+# of body names; a rig's own are `body_names(rig.mechanism.kind)`.
+BODIES = body_names(DEFAULT_KIND)
 
 
 def _n_legs(kind: str) -> int:

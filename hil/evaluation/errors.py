@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from hil.estimation.config import BODIES
 from hil.evaluation.stats import wrap_deg
 
-IMU_NAMES = ("leg1", "leg2", "leg3", "platform")
+IMU_NAMES = BODIES  # the default kind's bodies (hil.estimation.config, from the kind's declaration)
 POSE_AXES = ("x_mm", "y_mm", "gamma_deg")
 
 

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from hil.estimation.config import actuator_names
 from hil.estimation.pipeline import pose_method_name
 from hil.evaluation.delay import estimate_delay
 from hil.evaluation.errors import IMU_NAMES, POSE_AXES, angle_error_deg, pose_error
@@ -14,7 +15,7 @@ from hil.evaluation.stats import compute_stats
 
 METRICS_FORMAT = "hil-metrics/1"
 FILTERS = ("accel", "complementary", "kalman")
-LENGTH_NAMES = ("leg1", "leg2", "leg3")
+LENGTH_NAMES = actuator_names()  # the default kind's actuators, from its declaration
 UNITS = {
     "x_mm": "mm",
     "y_mm": "mm",
