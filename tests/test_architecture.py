@@ -195,3 +195,25 @@ def test_project_modules_are_imported_at_module_level():
 def test_the_lazy_allow_list_has_no_stale_entry():
     lazy = {i.module for i in IMPORTS if i.in_function and _top(i.target) in PACKAGES}
     assert set(LAZY_PROJECT_IMPORTS) <= lazy, f"no longer lazy: {set(LAZY_PROJECT_IMPORTS) - lazy}"
+
+
+_BODY_TUPLES = {("leg1", "leg2", "leg3", "platform"), ("leg1", "leg2", "leg3")}
+# Modules still spelling the planar bodies out while their generalisation to any kind is under way
+# (the evaluation's metrics.json defaults); whoever finishes that empties this list.
+BODY_TUPLE_ALLOWED = {"hil.evaluation.errors"}
+
+
+def test_no_hard_coded_list_of_the_planar_bodies_outside_its_kind():
+    # the body names come from the kind's declaration (hil.estimation.config.body_names, BODIES)
+    bad = []
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            if (not _in_package(path) or _module_name(path) == "hil.kinematics.planar_3rpr"
+                    or _module_name(path) in BODY_TUPLE_ALLOWED):
+                continue
+            for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+                if isinstance(node, (ast.Tuple, ast.List)) and all(
+                        isinstance(e, ast.Constant) and isinstance(e.value, str) for e in node.elts):
+                    if tuple(e.value for e in node.elts) in _BODY_TUPLES:
+                        bad.append(f"{_module_name(path)}:{node.lineno}")
+    assert not bad, f"derive body names from the kind: {bad}"
