@@ -43,7 +43,7 @@ from hil.emulator.plant import ActuatorParams, Plant, leg_angles, truth_geometry
 from hil.emulator.pot_model import PotModel, PotNoise
 from hil.emulator.timing import DEFAULT_SPEEDUP, DEFAULT_WORK_MODE, WORK_MODES, SampleScheduler, work_cost_us
 from hil.estimation.config import EstimatorConfig
-from hil.estimation.pipeline import StreamingEstimator
+from hil.estimation.pipeline import StreamingEstimator, leg_set_name
 
 DEVICE_KIND_EMULATOR = 1
 NACK_UNKNOWN_ID, NACK_BAD_LENGTH, NACK_BAD_VALUE, NACK_BUSY, NACK_INCOMPATIBLE = 1, 2, 3, 4, 5
@@ -496,7 +496,7 @@ class _OnboardWork:
             pose = est.nr[:3] if est.nr is not None and est.nr[3] else (nan, nan, nan)
         else:
             angles = tuple(est.angle_deg)
-            lls = est.lls.get("lls_13")
+            lls = est.lls.get(leg_set_name((1, 3)))
             pose = lls[:3] if self._with_pose and lls is not None and lls[5] == 0 else (nan, nan, nan)
         return m.Onboard(t_us=sample.t_us, work_mode=self.mode, angle_deg=angles, pose=tuple(pose),
                          compute_us=compute_us)

@@ -10,6 +10,7 @@ from firmware_proto import messages as m
 from firmware_proto.samples import as_sample, is_sample
 from hil.emulator.device import EmulatedDevice, EmulatorConfig
 from hil.emulator.faults import FaultConfig
+from hil.estimation.pipeline import leg_set_name
 from hil.rig import resolve_rig
 
 
@@ -280,7 +281,7 @@ def test_onboard_results_of_modes_5_to_7_match_the_host_estimators(rig):
         else:
             est = estimate_batch(rig, EstimatorConfig(filter=filt, lls_leg_sets=((1, 3),)), t_us, imu)
             np.testing.assert_allclose([o.angle_deg for o in onboard], est.angle_deg, atol=1e-3)
-            track = est.lls["lls_13"]
+            track = est.lls[leg_set_name((1, 3))]
             host_pose = np.column_stack([track.x_mm, track.y_mm, track.gamma_deg])
         got = np.array([o.pose for o in onboard])
         if mode == 0x5B:
