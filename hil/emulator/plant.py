@@ -137,6 +137,9 @@ class Plant:
         # a spatial kind's batch Newton step costs about as much as a few plain-float solves
         self._scalar_limit = self.scalar_solve_limit if self._planar else 8
         self._float_nr = getattr(mech, "forward_nr_float", None)
+        # the lengths alone, where the kind has that fast part of `inverse` (the same numbers)
+        lengths = getattr(mech, "lengths", None)
+        self._lengths = lengths if lengths is not None else (lambda pose: mech.inverse(pose).actuators)
         if start_pose is None:
             ws = rig.require("workspace", for_command="the emulated bench (it starts at the workspace centre)")
             start_pose = pose_from_edge(mech, [0.5 * (ws[k][0] + ws[k][1]) for k in pose_names(mech)])
@@ -408,7 +411,7 @@ class Plant:
         pose_dot = np.linalg.solve(J, ldot[..., None])[..., 0]
         s = _CURVATURE_STEP_S
         probe = np.stack([pose + s * pose_dot, pose, pose - s * pose_dot], axis=1)
-        L = self.truth.inverse(probe).actuators  # (N, 3, n_act)
+        L = self._lengths(probe)  # (N, 3, n_act)
         curvature = (L[:, 0] - 2.0 * L[:, 1] + L[:, 2]) / (s * s)
         pose_ddot = np.linalg.solve(J, (lddot - curvature)[..., None])[..., 0]
         return pose_dot, pose_ddot, None

@@ -305,7 +305,70 @@ class Stewart6UPS:
 
     def body_motion(self, pose, pose_dot, pose_ddot) -> BodyMotion:
         """Rotations, angular velocities and accelerations (base frame) of the six legs and
-        the platform from the pose and its first two time derivatives.
+        the platform from the pose and its first two time derivatives: the equations of
+        `body_motion_reference` in component arithmetic over (samples, legs) arrays (a block
+        of a few samples costs a few hundred small array operations instead of fourteen
+        `np.cross` calls with their axis handling; tested equal to the reference)."""
+        pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
+        shape = pose.shape[:-1]
+        pose, pd, pdd = (v.reshape(-1, 6) for v in (pose, pd, pdd))
+        inv = self.inverse(pose)
+        rot = inv.rotations
+        R = rot[:, N_LEGS]
+        ux0, ux1, ux2 = R[:, 0, 0], R[:, 1, 0], R[:, 2, 0]
+        uy0, uy1 = -np.sin(pose[:, 5]), np.cos(pose[:, 5])
+        r0, r1, r2 = pd[:, 3], pd[:, 4], pd[:, 5]
+        c0, c1, c2 = pdd[:, 3], pdd[:, 4], pdd[:, 5]
+        w0, w1, w2 = r0 * ux0 + r1 * uy0, r0 * ux1 + r1 * uy1, r0 * ux2 + r2
+        v0, v1 = r1 * uy0, r1 * uy1  # (v0, v1, r2): the rate about u_y and e_z, which turns u_x
+        uxd = (v1 * ux2 - r2 * ux1, r2 * ux0 - v0 * ux2, v0 * ux1 - v1 * ux0)
+        uyd0, uyd1 = -(r2 * uy1), r2 * uy0  # (e_z yaw') × u_y
+        a0 = c0 * ux0 + c1 * uy0 + r0 * uxd[0] + r1 * uyd0
+        a1 = c0 * ux1 + c1 * uy1 + r0 * uxd[1] + r1 * uyd1
+        a2 = c0 * ux2 + c2 + r0 * uxd[2]
+        wp = (w0[:, None], w1[:, None], w2[:, None])
+        ap = (a0[:, None], a1[:, None], a2[:, None])
+        J = inv.platform_joints_mm
+        b, ax = self.base_joints_mm, self.u_axes
+        rp = [J[:, :, i] - pose[:, i, None] for i in range(3)]
+        d = [J[:, :, i] - b[:, i] for i in range(3)]
+        wr = _cross3(wp, rp)
+        dd = [pd[:, i, None] + wr[i] for i in range(3)]
+        ar, wwr = _cross3(ap, rp), _cross3(wp, wr)
+        ddd = [pdd[:, i, None] + ar[i] + wwr[i] for i in range(3)]
+        rho2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        rho = np.sqrt(rho2)
+        dh = [c / rho for c in d]
+        ddx = _cross3(d, dd)
+        w_perp = [c / rho2 for c in ddx]
+        d_dd = d[0] * dd[0] + d[1] * dd[1] + d[2] * dd[2]
+        rho4 = rho2 * rho2
+        w_perp_dot = [c / rho2 - 2 * e * d_dd / rho4 for c, e in zip(_cross3(d, ddd), ddx)]
+        y = [rot[:, :N_LEGS, i, 1] for i in range(3)]
+        a = [ax[:, i] for i in range(3)]
+        nv = _cross3(a, y)
+        dn = dh[0] * nv[0] + dh[1] * nv[1] + dh[2] * nv[2]
+        sigma = -(w_perp[0] * nv[0] + w_perp[1] * nv[1] + w_perp[2] * nv[2]) / dn
+        w_leg = [w_perp[i] + sigma * dh[i] for i in range(3)]
+        dh_dot = _cross3(w_leg, dh)
+        n_dot = _cross3(a, _cross3(w_leg, y))
+        sigma_dot = (-(w_leg[0] * n_dot[0] + w_leg[1] * n_dot[1] + w_leg[2] * n_dot[2])
+                     - (w_perp_dot[0] * nv[0] + w_perp_dot[1] * nv[1] + w_perp_dot[2] * nv[2])
+                     - sigma * (dh_dot[0] * nv[0] + dh_dot[1] * nv[1] + dh_dot[2] * nv[2])) / dn
+        n = len(pose)
+        omega, alpha = np.empty((n, N_LEGS + 1, 3)), np.empty((n, N_LEGS + 1, 3))
+        for i in range(3):
+            omega[:, :N_LEGS, i] = w_leg[i]
+            alpha[:, :N_LEGS, i] = w_perp_dot[i] + sigma * dh_dot[i] + sigma_dot * dh[i]
+        omega[:, N_LEGS] = np.column_stack([w0, w1, w2])
+        alpha[:, N_LEGS] = np.column_stack([a0, a1, a2])
+        return BodyMotion(rot.reshape(shape + (N_LEGS + 1, 3, 3)), omega.reshape(shape + (N_LEGS + 1, 3)),
+                          alpha.reshape(shape + (N_LEGS + 1, 3)))
+
+    def body_motion_reference(self, pose, pose_dot, pose_ddot) -> BodyMotion:
+        """Rotations, angular velocities and accelerations (base frame) of the six legs and
+        the platform from the pose and its first two time derivatives (the readable form;
+        `body_motion` is its component form).
 
         Platform: ω = roll' u_x + pitch' u_y + yaw' e_z with u_x = R e_x, u_y = Rz(yaw) e_y.
         Leg: its direction turns at ω⊥ = (d × d')/|d|²; the U joint adds the spin σ d̂ that
@@ -374,6 +437,25 @@ class Stewart6UPS:
         return np.concatenate([n, np.cross(rp, n)], axis=-1), inv
 
     def jacobian(self, pose) -> np.ndarray:
+        """d lengths / d(x, y, z, roll, pitch, yaw) (..., 6, 6): `jacobian_reference` in
+        component arithmetic from the legs' vectors (no rotations built; tested equal)."""
+        pose = _poses(pose)
+        flat = pose.reshape(-1, 6)
+        out = np.empty((len(flat), N_LEGS, 6))
+        for i in range(0, len(flat), _BLOCK):
+            blk = flat[i:i + _BLOCK]
+            d, rp, R = self._legs_block(blk)
+            L = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+            n = [c / L for c in d]
+            m = _cross3(rp, n)
+            o = out[i:i + _BLOCK]
+            o[..., 0], o[..., 1], o[..., 2] = n
+            o[..., 3] = m[0] * R[0] + m[1] * R[3] + m[2] * R[6]
+            o[..., 4] = m[0] * -np.sin(blk[:, 5, None]) + m[1] * np.cos(blk[:, 5, None])
+            o[..., 5] = m[2]
+        return out.reshape(pose.shape[:-1] + (N_LEGS, 6))
+
+    def jacobian_reference(self, pose) -> np.ndarray:
         """d lengths / d(x, y, z, roll, pitch, yaw) (..., 6, 6): the twist rows times
         E = [u_x, u_y, e_z] (ω = E · (roll', pitch', yaw'))."""
         pose = _poses(pose)
@@ -439,7 +521,7 @@ class Stewart6UPS:
                 status = DK_NOT_CONVERGED
                 break
             try:
-                delta, rc = _solve6(rows, fs, _FloatOps)
+                delta, rc = _solve6_float(rows, fs)
             except ZeroDivisionError:
                 delta, rc = None, 0.0
             if not rc > _PIVOT_LIMIT:
@@ -600,6 +682,40 @@ def _solve6(rows, f, ops):
             s = s - a[k][j] * x[j]
         x[k] = s / a[k][k]
     return x, pmin / pmax
+
+
+def _solve6_float(rows, f):
+    """`_solve6` for plain floats, bit-equal: the same pivots and arithmetic, with a row
+    swap where `_solve6` swaps the columns ≥ k per element (no later step reads the others)."""
+    a = [list(r) + [fi] for r, fi in zip(rows, f)]
+    pmin = pmax = None
+    for k in range(N_LEGS):
+        for i in range(k + 1, N_LEGS):
+            if abs(a[i][k]) > abs(a[k][k]):
+                a[k], a[i] = a[i], a[k]
+        ak = a[k]
+        piv = abs(ak[k])
+        pmin = piv if pmin is None else (pmin if pmin < piv else piv)
+        pmax = piv if pmax is None else (pmax if pmax > piv else piv)
+        inv = 1.0 / ak[k]
+        for i in range(k + 1, N_LEGS):
+            ai = a[i]
+            m = ai[k] * inv
+            for j in range(k + 1, N_LEGS + 1):
+                ai[j] = ai[j] - m * ak[j]
+    x = [0.0] * N_LEGS
+    for k in range(N_LEGS - 1, -1, -1):
+        ak = a[k]
+        s = ak[N_LEGS]
+        for j in range(k + 1, N_LEGS):
+            s = s - ak[j] * x[j]
+        x[k] = s / ak[k]
+    return x, pmin / pmax
+
+
+def _cross3(a, b):
+    """a × b on 3-tuples of components (floats or broadcastable arrays)."""
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 def _nr_block(geom, L, g, iterations, tol_mm):

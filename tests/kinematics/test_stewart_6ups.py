@@ -18,7 +18,7 @@ from hil.kinematics.interface import (
     Mechanism,
     rotation_rpy,
 )
-from hil.kinematics.stewart_6ups import Stewart6UPS, _ArrayOps, _rpy_terms
+from hil.kinematics.stewart_6ups import Stewart6UPS, _ArrayOps, _FloatOps, _rpy_terms, _solve6, _solve6_float
 
 GEOM = Stewart6UPS.semi_regular(150.0, 100.0, 30.0, 20.0)
 
@@ -291,3 +291,36 @@ def test_from_table_builds_the_geometry_and_refuses_degenerate_joints():
     vertical[2] = [0, 0, 2.0]
     with pytest.raises(LookupError, match=r"mechanism\.u_axis: leg 3: a vertical first axis"):
         Stewart6UPS.from_table(_Reader(dict(t, u_axis=vertical.tolist())))
+
+
+# --- fast forms against their references --------------------------------------------------
+
+
+def _moving(rng, n):
+    return (random_poses(rng, n), rng.normal(0, 1, (n, 6)) * [20, 20, 20, 0.3, 0.3, 0.3],
+            rng.normal(0, 1, (n, 6)) * [200, 200, 200, 3, 3, 3])
+
+
+@pytest.mark.parametrize("n", [1, 4, 5000])
+def test_component_body_motion_equals_the_reference(n):
+    pose, pd, pdd = _moving(np.random.default_rng(20 + n), n)
+    fast, ref = GEOM.body_motion(pose, pd, pdd), GEOM.body_motion_reference(pose, pd, pdd)
+    for f in ("rotations", "angular_velocity", "angular_acceleration"):
+        np.testing.assert_allclose(getattr(fast, f), getattr(ref, f), rtol=0, atol=1e-12)
+    one = GEOM.body_motion(pose[0], pd[0], pdd[0])  # one sample, no leading axis
+    assert one.angular_acceleration.shape == (7, 3)
+    np.testing.assert_allclose(one.angular_acceleration, ref.angular_acceleration[0], rtol=0, atol=1e-12)
+
+
+def test_component_jacobian_equals_the_reference():
+    pose = random_poses(np.random.default_rng(21), 5000).reshape(2, 2500, 6)
+    np.testing.assert_allclose(GEOM.jacobian(pose), GEOM.jacobian_reference(pose), rtol=0, atol=1e-12)
+    assert GEOM.jacobian(pose[0, 0]).shape == (6, 6)
+
+
+def test_float_elimination_is_bit_equal_to_the_generic_one():
+    rng = np.random.default_rng(22)
+    for _ in range(300):
+        a = rng.normal(size=(6, 6)) * rng.choice([1e-3, 1.0, 1e3], size=(6, 1))
+        rows, f = [tuple(r) for r in a.tolist()], rng.normal(size=6).tolist()
+        assert _solve6_float(rows, f) == _solve6(rows, f, _FloatOps)
