@@ -604,6 +604,61 @@ def generate_c_flat(schema: Schema) -> str:
     w("    }")
     w("}")
     w("")
+    w("/* Number of counts of a message sized by counts (0 for the others), and the declared")
+    w(" * maximum of its k-th count (in the order of its 'N's), or -1. */")
+    w("static inline int proto_flat_n_counts(uint8_t id)")
+    w("{")
+    w("    switch (id) {")
+    for m in schema.messages:
+        if m.counts:
+            w(f"    case PROTO_ID_{m.name}: return {len(m.counts)};")
+    w("    default: return 0;")
+    w("    }")
+    w("}")
+    w("")
+    w("static inline int proto_flat_count_max(uint8_t id, int k)")
+    w("{")
+    w("    switch (id) {")
+    for m in schema.messages:
+        if m.counts:
+            w(f"    case PROTO_ID_{m.name}:")
+            for k, cnt in enumerate(m.counts):
+                w(f"        if (k == {k}) return {cnt.max};")
+            w("        return -1;")
+    w("    default: return -1;")
+    w("    }")
+    w("}")
+    w("")
+    w("/* The concrete layout of a message at the given counts (one per 'N', in order): as")
+    w(" * proto_flat_layout, with each counted array present at its length. out has room for")
+    w(" * PROTO_FLAT_MAX + 1 characters. */")
+    w("static inline void proto_flat_layout_at(uint8_t id, const int *counts, char *out)")
+    w("{")
+    w("    size_t n = 0;")
+    w("    switch (id) {")
+    for m in schema.messages:
+        if not m.counts:
+            continue
+        index = {cnt.name: k for k, cnt in enumerate(m.counts)}
+        w(f"    case PROTO_ID_{m.name}:")
+        for f in m.fields:
+            if f.is_carrier:
+                w(f'        for (int i = 0; i < {len(f.counts)}; i++) out[n++] = \'N\';')
+            elif f.is_counted:
+                char = SCALAR_TYPES[f.base][0]
+                w(f"        for (int i = 0; i < {f.per} * counts[{index[f.count_name]}]; i++) out[n++] = '{char}';")
+            else:
+                chars = SCALAR_TYPES[f.base][0] * f.count
+                w(f'        memcpy(out + n, "{chars}", {len(chars)}); n += {len(chars)};')
+        w("        break;")
+    w("    default: {")
+    w("        const char *fixed = proto_flat_layout(id);")
+    w("        if (fixed) { n = strlen(fixed); memcpy(out, fixed, n); }")
+    w("    }")
+    w("    }")
+    w("    out[n] = 0;")
+    w("}")
+    w("")
     w("/* Decodes a payload and writes its flat values; returns their count, or -1. */")
     w("static inline int proto_flat_decode(uint8_t id, const uint8_t *payload, uint8_t len, double *v)")
     w("{")

@@ -16,18 +16,18 @@ from firmware_proto.errors import ProtocolError, encode_error
 from firmware_proto.frame import Frame
 
 _new_frame = tuple.__new__  # builds a Frame (a NamedTuple) without its Python-level __new__
-PROTO_MAJOR = 1
+PROTO_MAJOR = 2
 PROTO_MINOR = 0
 MAX_PAYLOAD = 128
 # CRC-32 of firmware_proto.schema.Schema.canonical(); INFO carries the device's.
-SCHEMA_HASH = 0x5b0be2a6
+SCHEMA_HASH = 0x9729b428
 
 
 class FrameFlags(IntFlag):
     """Header flags: bits 0-3 compatible (an unknown one is ignored), bits 4-7 incompatible (a frame with an unknown one is dropped)."""
 
     ACK_REQUESTED = 0x0001  # answer the command with ACK (or NACK)
-    INCOMPATIBLE = 0x00f0  # mask of the incompatible bits; version 1.0 defines none
+    INCOMPATIBLE = 0x00f0  # mask of the incompatible bits; version 2.0 defines none
 
 
 class NackReason(IntEnum):
@@ -47,9 +47,13 @@ class SampleState(IntFlag):
     IMU2 = 0x0002
     IMU3 = 0x0004
     IMU4 = 0x0008
-    IMU_VALID = 0x000f  # mask of the IMU valid bits
-    WATCHDOG = 0x0010  # the device watchdog has stopped the actuators
-    OVERRUN = 0x0020  # the previous sample period overran
+    IMU5 = 0x0010
+    IMU6 = 0x0020
+    IMU7 = 0x0040
+    IMU8 = 0x0080
+    IMU_VALID = 0x00ff  # mask of the IMU valid bits
+    WATCHDOG = 0x0100  # the device watchdog has stopped the actuators
+    OVERRUN = 0x0200  # the previous sample period overran
 
 
 class SensorMask(IntFlag):
@@ -59,9 +63,12 @@ class SensorMask(IntFlag):
     IMU2 = 0x0002
     IMU3 = 0x0004
     IMU4 = 0x0008
-    IMUS = 0x000f  # mask of the IMU bits
-    POTS = 0x0010  # the actuators' potentiometers
-    ALL = 0x001f  # every sensor of the planar rig
+    IMU5 = 0x0010
+    IMU6 = 0x0020
+    IMU7 = 0x0040
+    IMU8 = 0x0080
+    IMUS = 0x00ff  # mask of the IMU bits
+    POTS = 0x0100  # the actuators' potentiometers
 
 
 class WorkMode(IntEnum):
@@ -220,13 +227,13 @@ class GetInfo:
         return _new_frame(Frame, (cls(), v[2], v[1]))
 
 
-_INFO = struct.Struct("<BBI3BI16BBBBBI")
-_INFO_FRAME = struct.Struct("<BBHBBI3BI16BBBBBIH")
+_INFO = struct.Struct("<BBI3BI16BBBHBI")
+_INFO_FRAME = struct.Struct("<BBHBBI3BI16BBBHBIH")
 
 
 @dataclass(slots=True)
 class Info:
-    """Device identity, protocol version and capabilities. (d2h, id 0x04, 37-byte payload)"""
+    """Device identity, protocol version and capabilities. (d2h, id 0x04, 38-byte payload)"""
 
     proto_major: int = 0  # u8
     proto_minor: int = 0  # u8
@@ -234,30 +241,30 @@ class Info:
     fw_version: tuple[int, ...] = (0,) * 3  # u8[3]: major, minor, patch
     boot_id: int = 0  # u32: random per boot; a change means the device rebooted
     rig_id: tuple[int, ...] = (0,) * 16  # u8[16]: ASCII, NUL-padded
-    imu_count: int = 0  # u8
-    pot_count: int = 0  # u8
-    sensor_mask: int = 0  # u8: sensors present
+    imu_count: int = 0  # u8: IMUs the device reads (the n_imu of its SAMPLEs); the host refuses a device whose count differs from the rig's
+    act_count: int = 0  # u8: actuators (potentiometers and motor channels; the n_act of its SAMPLEs and SET_TARGETS)
+    sensor_mask: int = 0  # u16: sensors present
     device_kind: int = 0  # u8
     min_period_us: int = 0  # u32: shortest sample period the device accepts
 
     MSG_ID: ClassVar[int] = 0x04
     NAME: ClassVar[str] = "INFO"
     DIR: ClassVar[str] = "d2h"
-    PAYLOAD_MIN: ClassVar[int] = 37
-    PAYLOAD_MAX: ClassVar[int] = 37
+    PAYLOAD_MIN: ClassVar[int] = 38
+    PAYLOAD_MAX: ClassVar[int] = 38
     PAYLOAD_STRUCT: ClassVar[struct.Struct] = _INFO  # the fixed-size fields
-    FIELDS: ClassVar[tuple] = (("proto_major", "u8", 1), ("proto_minor", "u8", 1), ("schema_hash", "u32", 1), ("fw_version", "u8[3]", 3), ("boot_id", "u32", 1), ("rig_id", "u8[16]", 16), ("imu_count", "u8", 1), ("pot_count", "u8", 1), ("sensor_mask", "u8", 1), ("device_kind", "u8", 1), ("min_period_us", "u32", 1), )
+    FIELDS: ClassVar[tuple] = (("proto_major", "u8", 1), ("proto_minor", "u8", 1), ("schema_hash", "u32", 1), ("fw_version", "u8[3]", 3), ("boot_id", "u32", 1), ("rig_id", "u8[16]", 16), ("imu_count", "u8", 1), ("act_count", "u8", 1), ("sensor_mask", "u16", 1), ("device_kind", "u8", 1), ("min_period_us", "u32", 1), )
 
     def encode_payload(self) -> bytes:
         try:
-            return _INFO.pack(self.proto_major, self.proto_minor, self.schema_hash, *self.fw_version, self.boot_id, *self.rig_id, self.imu_count, self.pot_count, self.sensor_mask, self.device_kind, self.min_period_us)
+            return _INFO.pack(self.proto_major, self.proto_minor, self.schema_hash, *self.fw_version, self.boot_id, *self.rig_id, self.imu_count, self.act_count, self.sensor_mask, self.device_kind, self.min_period_us)
         except (struct.error, TypeError, ValueError) as exc:
             raise encode_error(self, exc) from None
 
     @classmethod
     def decode_payload(cls, data: bytes) -> Info:
-        if len(data) != 37:
-            raise ProtocolError(f"INFO payload is {len(data)} bytes, expected 37")
+        if len(data) != 38:
+            raise ProtocolError(f"INFO payload is {len(data)} bytes, expected 38")
         v = _INFO.unpack(data)
         return cls(v[0], v[1], v[2], v[3:6], v[6], v[7:23], v[23], v[24], v[25], v[26], v[27])
 
@@ -275,26 +282,26 @@ class Info:
         return _new_frame(Frame, (cls(v[3], v[4], v[5], v[6:9], v[9], v[10:26], v[26], v[27], v[28], v[29], v[30]), v[2], v[1]))
 
 
-_CONFIGURE = struct.Struct("<IBBH")
-_CONFIGURE_FRAME = struct.Struct("<BBHIBBHH")
+_CONFIGURE = struct.Struct("<IHBH")
+_CONFIGURE_FRAME = struct.Struct("<BBHIHBHH")
 
 
 @dataclass(slots=True)
 class Configure:
-    """Sampling configuration; only accepted while not streaming. (h2d, id 0x05, 8-byte payload)"""
+    """Sampling configuration; only accepted while not streaming. (h2d, id 0x05, 9-byte payload)"""
 
     period_us: int = 0  # u32
-    sensor_mask: int = 0  # u8: sensors to read, a subset of INFO.sensor_mask
+    sensor_mask: int = 0  # u16: sensors to read, a subset of INFO.sensor_mask
     work_mode: int = 0  # u8: on-board work, a row of the paper's Table 2
     watchdog_ms: int = 0  # u16: actuators stop after this much host silence; 0 disables
 
     MSG_ID: ClassVar[int] = 0x05
     NAME: ClassVar[str] = "CONFIGURE"
     DIR: ClassVar[str] = "h2d"
-    PAYLOAD_MIN: ClassVar[int] = 8
-    PAYLOAD_MAX: ClassVar[int] = 8
+    PAYLOAD_MIN: ClassVar[int] = 9
+    PAYLOAD_MAX: ClassVar[int] = 9
     PAYLOAD_STRUCT: ClassVar[struct.Struct] = _CONFIGURE  # the fixed-size fields
-    FIELDS: ClassVar[tuple] = (("period_us", "u32", 1), ("sensor_mask", "u8", 1), ("work_mode", "u8", 1), ("watchdog_ms", "u16", 1), )
+    FIELDS: ClassVar[tuple] = (("period_us", "u32", 1), ("sensor_mask", "u16", 1), ("work_mode", "u8", 1), ("watchdog_ms", "u16", 1), )
 
     def encode_payload(self) -> bytes:
         try:
@@ -304,8 +311,8 @@ class Configure:
 
     @classmethod
     def decode_payload(cls, data: bytes) -> Configure:
-        if len(data) != 8:
-            raise ProtocolError(f"CONFIGURE payload is {len(data)} bytes, expected 8")
+        if len(data) != 9:
+            raise ProtocolError(f"CONFIGURE payload is {len(data)} bytes, expected 9")
         v = _CONFIGURE.unpack(data)
         return cls(v[0], v[1], v[2], v[3])
 
@@ -419,146 +426,147 @@ class GetStatus:
         return _new_frame(Frame, (cls(), v[2], v[1]))
 
 
-_SAMPLE = struct.Struct("<I24h3H3bB")
-_SAMPLE_FRAME = struct.Struct("<BBHI24h3H3bBH")
+_SAMPLE_LAYOUT = CountedLayout("SAMPLE", (
+    ("t_us", SCALAR, "I", None),
+    ("shape", CARRIER, "B", (("n_imu", 0, 4, 8), ("n_act", 4, 4, 8), )),
+    ("imu", COUNTED, "h", (6, "n_imu")),
+    ("pot", COUNTED, "H", (1, "n_act")),
+    ("drive", COUNTED, "b", (1, "n_act")),
+    ("state", SCALAR, "H", None),
+), 4)
 
 
 @dataclass(slots=True)
 class Sample:
-    """One synchronous sample of every sensor. (d2h, id 0x10, 62-byte payload)"""
+    """One synchronous sample of every sensor. (d2h, id 0x10, 7..127-byte payload, sized by
+    n_imu, n_act)"""
 
     t_us: int = 0  # u32: device time at the start of the sample
-    imu: tuple[int, ...] = (0,) * 24  # i16[24]: per IMU 1-4: accel x,y,z then gyro x,y,z, raw MPU-9250 registers
-    pot: tuple[int, ...] = (0,) * 3  # u16[3]: raw 10-bit ADC of the leg potentiometers
-    drive: tuple[int, ...] = (0,) * 3  # i8[3]: actuator drive command, -127..127 (sign is direction)
-    state: int = 0  # u8: IMU valid bits, watchdog, overrun
+    imu: tuple[int, ...] = ()  # i16[6*n_imu]: per IMU: accel x,y,z then gyro x,y,z, raw MPU-9250 registers
+    pot: tuple[int, ...] = ()  # u16[n_act]: raw ADC of the actuator potentiometers
+    drive: tuple[int, ...] = ()  # i8[n_act]: actuator drive command, -127..127 (sign is direction)
+    state: int = 0  # u16: IMU valid bits, watchdog, overrun
 
     MSG_ID: ClassVar[int] = 0x10
     NAME: ClassVar[str] = "SAMPLE"
     DIR: ClassVar[str] = "d2h"
-    PAYLOAD_MIN: ClassVar[int] = 62
-    PAYLOAD_MAX: ClassVar[int] = 62
-    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _SAMPLE  # the fixed-size fields
-    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("imu", "i16[24]", 24), ("pot", "u16[3]", 3), ("drive", "i8[3]", 3), ("state", "u8", 1), )
+    PAYLOAD_MIN: ClassVar[int] = 7
+    PAYLOAD_MAX: ClassVar[int] = 127
+    # count name -> declared maximum; the counts are not attributes, they are the arrays' lengths
+    COUNTS: ClassVar[dict] = {'n_imu': 8, 'n_act': 8}
+    LAYOUT: ClassVar[CountedLayout] = _SAMPLE_LAYOUT
+    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("imu", "i16[6*n_imu]", 48), ("pot", "u16[n_act]", 8), ("drive", "i8[n_act]", 8), ("state", "u16", 1), )  # counted arrays: their maximum length
+
+    def counts(self) -> dict[str, int]:
+        return _SAMPLE_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        try:
-            return _SAMPLE.pack(self.t_us, *self.imu, *self.pot, *self.drive, self.state)
-        except (struct.error, TypeError, ValueError) as exc:
-            raise encode_error(self, exc) from None
+        return _SAMPLE_LAYOUT.encode(self)
 
     @classmethod
     def decode_payload(cls, data: bytes) -> Sample:
-        if len(data) != 62:
-            raise ProtocolError(f"SAMPLE payload is {len(data)} bytes, expected 62")
-        v = _SAMPLE.unpack(data)
-        return cls(v[0], v[1:25], v[25:28], v[28:31], v[31])
-
-    @classmethod
-    def from_flat(cls, v: tuple) -> Sample:
-        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
-        return cls(v[0], v[1:25], v[25:28], v[28:31], v[31])
+        s = _SAMPLE_LAYOUT.shape_of_payload(data)
+        return cls(*s.args(s.payload.unpack(data)))
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
-        checked: the streaming decoder's hot path, one unpack per frame. A wrong
-        payload length raises struct.error or ProtocolError."""
-        v = _SAMPLE_FRAME.unpack(raw)
-        return _new_frame(Frame, (cls(v[3], v[4:28], v[28:31], v[31:34], v[34]), v[2], v[1]))
+        """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
+        one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
+        s = _SAMPLE_LAYOUT.shape_of_frame(raw)
+        v = s.frame.unpack(raw)
+        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
 
 
-_SAMPLE_POTS = struct.Struct("<I3H3bB")
-_SAMPLE_POTS_FRAME = struct.Struct("<BBHI3H3bBH")
+_SAMPLE_POTS_LAYOUT = CountedLayout("SAMPLE_POTS", (
+    ("t_us", SCALAR, "I", None),
+    ("shape", CARRIER, "B", (("n_act", 0, 4, 8), )),
+    ("pot", COUNTED, "H", (1, "n_act")),
+    ("drive", COUNTED, "b", (1, "n_act")),
+    ("state", SCALAR, "H", None),
+), 4)
 
 
 @dataclass(slots=True)
 class SamplePots:
-    """Sent instead of SAMPLE when the configured sensor mask and work mode read no IMU (Table 2 rows 1, 3 and 7): the same sample without the 48 bytes of IMU registers. (d2h, id 0x13, 14-byte payload)"""
+    """Sent instead of SAMPLE when the configured sensor mask and work mode read no IMU (Table 2 rows 1, 3 and 7): the same sample without the IMU registers. (d2h, id 0x13, 7..31-byte payload, sized by
+    n_act)"""
 
     t_us: int = 0  # u32: as SAMPLE.t_us
-    pot: tuple[int, ...] = (0,) * 3  # u16[3]: as SAMPLE.pot
-    drive: tuple[int, ...] = (0,) * 3  # i8[3]: as SAMPLE.drive
-    state: int = 0  # u8: as SAMPLE.state; the IMU valid bits are always clear
+    pot: tuple[int, ...] = ()  # u16[n_act]: as SAMPLE.pot
+    drive: tuple[int, ...] = ()  # i8[n_act]: as SAMPLE.drive
+    state: int = 0  # u16: as SAMPLE.state; the IMU valid bits are always clear
 
     MSG_ID: ClassVar[int] = 0x13
     NAME: ClassVar[str] = "SAMPLE_POTS"
     DIR: ClassVar[str] = "d2h"
-    PAYLOAD_MIN: ClassVar[int] = 14
-    PAYLOAD_MAX: ClassVar[int] = 14
-    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _SAMPLE_POTS  # the fixed-size fields
-    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("pot", "u16[3]", 3), ("drive", "i8[3]", 3), ("state", "u8", 1), )
+    PAYLOAD_MIN: ClassVar[int] = 7
+    PAYLOAD_MAX: ClassVar[int] = 31
+    # count name -> declared maximum; the counts are not attributes, they are the arrays' lengths
+    COUNTS: ClassVar[dict] = {'n_act': 8}
+    LAYOUT: ClassVar[CountedLayout] = _SAMPLE_POTS_LAYOUT
+    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("pot", "u16[n_act]", 8), ("drive", "i8[n_act]", 8), ("state", "u16", 1), )  # counted arrays: their maximum length
+
+    def counts(self) -> dict[str, int]:
+        return _SAMPLE_POTS_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        try:
-            return _SAMPLE_POTS.pack(self.t_us, *self.pot, *self.drive, self.state)
-        except (struct.error, TypeError, ValueError) as exc:
-            raise encode_error(self, exc) from None
+        return _SAMPLE_POTS_LAYOUT.encode(self)
 
     @classmethod
     def decode_payload(cls, data: bytes) -> SamplePots:
-        if len(data) != 14:
-            raise ProtocolError(f"SAMPLE_POTS payload is {len(data)} bytes, expected 14")
-        v = _SAMPLE_POTS.unpack(data)
-        return cls(v[0], v[1:4], v[4:7], v[7])
-
-    @classmethod
-    def from_flat(cls, v: tuple) -> SamplePots:
-        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
-        return cls(v[0], v[1:4], v[4:7], v[7])
+        s = _SAMPLE_POTS_LAYOUT.shape_of_payload(data)
+        return cls(*s.args(s.payload.unpack(data)))
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
-        checked: the streaming decoder's hot path, one unpack per frame. A wrong
-        payload length raises struct.error or ProtocolError."""
-        v = _SAMPLE_POTS_FRAME.unpack(raw)
-        return _new_frame(Frame, (cls(v[3], v[4:7], v[7:10], v[10]), v[2], v[1]))
+        """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
+        one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
+        s = _SAMPLE_POTS_LAYOUT.shape_of_frame(raw)
+        v = s.frame.unpack(raw)
+        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
 
 
-_SET_TARGETS = struct.Struct("<3I")
-_SET_TARGETS_FRAME = struct.Struct("<BBH3IH")
+_SET_TARGETS_LAYOUT = CountedLayout("SET_TARGETS", (
+    ("shape", CARRIER, "B", (("n_act", 0, 4, 8), )),
+    ("length_um", COUNTED, "I", (1, "n_act")),
+), 0)
 
 
 @dataclass(slots=True)
 class SetTargets:
-    """Actuator length setpoints for the on-device length controller. (h2d, id 0x11, 12-byte payload)"""
+    """Actuator length setpoints for the on-device length controller. (h2d, id 0x11, 1..33-byte payload, sized by
+    n_act)"""
 
-    length_um: tuple[int, ...] = (0,) * 3  # u32[3]: leg lengths, micrometres
+    length_um: tuple[int, ...] = ()  # u32[n_act]: actuator lengths, micrometres
 
     MSG_ID: ClassVar[int] = 0x11
     NAME: ClassVar[str] = "SET_TARGETS"
     DIR: ClassVar[str] = "h2d"
-    PAYLOAD_MIN: ClassVar[int] = 12
-    PAYLOAD_MAX: ClassVar[int] = 12
-    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _SET_TARGETS  # the fixed-size fields
-    FIELDS: ClassVar[tuple] = (("length_um", "u32[3]", 3), )
+    PAYLOAD_MIN: ClassVar[int] = 1
+    PAYLOAD_MAX: ClassVar[int] = 33
+    # count name -> declared maximum; the counts are not attributes, they are the arrays' lengths
+    COUNTS: ClassVar[dict] = {'n_act': 8}
+    LAYOUT: ClassVar[CountedLayout] = _SET_TARGETS_LAYOUT
+    FIELDS: ClassVar[tuple] = (("length_um", "u32[n_act]", 8), )  # counted arrays: their maximum length
+
+    def counts(self) -> dict[str, int]:
+        return _SET_TARGETS_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        try:
-            return _SET_TARGETS.pack(*self.length_um)
-        except (struct.error, TypeError, ValueError) as exc:
-            raise encode_error(self, exc) from None
+        return _SET_TARGETS_LAYOUT.encode(self)
 
     @classmethod
     def decode_payload(cls, data: bytes) -> SetTargets:
-        if len(data) != 12:
-            raise ProtocolError(f"SET_TARGETS payload is {len(data)} bytes, expected 12")
-        v = _SET_TARGETS.unpack(data)
-        return cls(v[0:3])
-
-    @classmethod
-    def from_flat(cls, v: tuple) -> SetTargets:
-        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
-        return cls(v[0:3])
+        s = _SET_TARGETS_LAYOUT.shape_of_payload(data)
+        return cls(*s.args(s.payload.unpack(data)))
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
-        checked: the streaming decoder's hot path, one unpack per frame. A wrong
-        payload length raises struct.error or ProtocolError."""
-        v = _SET_TARGETS_FRAME.unpack(raw)
-        return _new_frame(Frame, (cls(v[3:6]), v[2], v[1]))
+        """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
+        one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
+        s = _SET_TARGETS_LAYOUT.shape_of_frame(raw)
+        v = s.frame.unpack(raw)
+        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
 
 
 _STATUS = struct.Struct("<IIIIIIII")
@@ -747,101 +755,105 @@ class Log:
         return _new_frame(Frame, (cls.decode_payload(raw[4:-2]), raw[2] | raw[3] << 8, raw[1]))
 
 
-_ONBOARD = struct.Struct("<IB4f3fH")
-_ONBOARD_FRAME = struct.Struct("<BBHIB4f3fHH")
+_ONBOARD_LAYOUT = CountedLayout("ONBOARD", (
+    ("t_us", SCALAR, "I", None),
+    ("work_mode", SCALAR, "B", None),
+    ("shape", CARRIER, "B", (("n_angle", 0, 4, 15), ("n_pose", 4, 4, 6), )),
+    ("angle_deg", COUNTED, "f", (1, "n_angle")),
+    ("pose", COUNTED, "f", (1, "n_pose")),
+    ("compute_us", SCALAR, "H", None),
+), 5)
 
 
 @dataclass(slots=True)
 class Onboard:
-    """Results computed on the device for the sample with the same t_us (work modes 5-7). (d2h, id 0x40, 35-byte payload)"""
+    """Results computed on the device for the sample with the same t_us (work modes 5-7). (d2h, id 0x40, 8..92-byte payload, sized by
+    n_angle, n_pose)"""
 
     t_us: int = 0  # u32
     work_mode: int = 0  # u8
-    angle_deg: tuple[float, ...] = (0.0,) * 4  # f32[4]: leg 1-3 and platform orientation; NaN where not computed
-    pose: tuple[float, ...] = (0.0,) * 3  # f32[3]: x_mm, y_mm, gamma_deg; NaN where not computed
+    angle_deg: tuple[float, ...] = ()  # f32[n_angle]: body orientations; NaN where not computed
+    pose: tuple[float, ...] = ()  # f32[n_pose]: pose in the kind's coordinates, mm and deg (planar: x_mm, y_mm, gamma_deg); NaN where not computed
     compute_us: int = 0  # u16: time the on-board work took
 
     MSG_ID: ClassVar[int] = 0x40
     NAME: ClassVar[str] = "ONBOARD"
     DIR: ClassVar[str] = "d2h"
-    PAYLOAD_MIN: ClassVar[int] = 35
-    PAYLOAD_MAX: ClassVar[int] = 35
-    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _ONBOARD  # the fixed-size fields
-    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("work_mode", "u8", 1), ("angle_deg", "f32[4]", 4), ("pose", "f32[3]", 3), ("compute_us", "u16", 1), )
+    PAYLOAD_MIN: ClassVar[int] = 8
+    PAYLOAD_MAX: ClassVar[int] = 92
+    # count name -> declared maximum; the counts are not attributes, they are the arrays' lengths
+    COUNTS: ClassVar[dict] = {'n_angle': 15, 'n_pose': 6}
+    LAYOUT: ClassVar[CountedLayout] = _ONBOARD_LAYOUT
+    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("work_mode", "u8", 1), ("angle_deg", "f32[n_angle]", 15), ("pose", "f32[n_pose]", 6), ("compute_us", "u16", 1), )  # counted arrays: their maximum length
+
+    def counts(self) -> dict[str, int]:
+        return _ONBOARD_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        try:
-            return _ONBOARD.pack(self.t_us, self.work_mode, *self.angle_deg, *self.pose, self.compute_us)
-        except (struct.error, TypeError, ValueError) as exc:
-            raise encode_error(self, exc) from None
+        return _ONBOARD_LAYOUT.encode(self)
 
     @classmethod
     def decode_payload(cls, data: bytes) -> Onboard:
-        if len(data) != 35:
-            raise ProtocolError(f"ONBOARD payload is {len(data)} bytes, expected 35")
-        v = _ONBOARD.unpack(data)
-        return cls(v[0], v[1], v[2:6], v[6:9], v[9])
-
-    @classmethod
-    def from_flat(cls, v: tuple) -> Onboard:
-        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
-        return cls(v[0], v[1], v[2:6], v[6:9], v[9])
+        s = _ONBOARD_LAYOUT.shape_of_payload(data)
+        return cls(*s.args(s.payload.unpack(data)))
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
-        checked: the streaming decoder's hot path, one unpack per frame. A wrong
-        payload length raises struct.error or ProtocolError."""
-        v = _ONBOARD_FRAME.unpack(raw)
-        return _new_frame(Frame, (cls(v[3], v[4], v[5:9], v[9:12], v[12]), v[2], v[1]))
+        """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
+        one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
+        s = _ONBOARD_LAYOUT.shape_of_frame(raw)
+        v = s.frame.unpack(raw)
+        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
 
 
-_SIM_TRUTH = struct.Struct("<I3f3f4f")
-_SIM_TRUTH_FRAME = struct.Struct("<BBHI3f3f4fH")
+_SIM_TRUTH_LAYOUT = CountedLayout("SIM_TRUTH", (
+    ("t_us", SCALAR, "I", None),
+    ("shape", CARRIER, "B", (("n_pose", 0, 4, 6), ("n_act", 4, 4, 8), )),
+    ("angles", CARRIER, "B", (("n_angle", 0, 8, 15), )),
+    ("pose", COUNTED, "f", (1, "n_pose")),
+    ("length_mm", COUNTED, "f", (1, "n_act")),
+    ("angle_deg", COUNTED, "f", (1, "n_angle")),
+), 4)
 
 
 @dataclass(slots=True)
 class SimTruth:
-    """Simulation truth for the sample with the same t_us. Sent only by emulators, never by hardware. (d2h, id 0x70, 44-byte payload)"""
+    """Simulation truth for the sample with the same t_us. Sent only by emulators, never by hardware. (d2h, id 0x70, 6..122-byte payload, sized by
+    n_pose, n_act, n_angle)"""
 
     t_us: int = 0  # u32
-    pose: tuple[float, ...] = (0.0,) * 3  # f32[3]: true x_mm, y_mm, gamma_deg
-    length_mm: tuple[float, ...] = (0.0,) * 3  # f32[3]: true leg lengths
-    angle_deg: tuple[float, ...] = (0.0,) * 4  # f32[4]: true leg 1-3 and platform angles
+    pose: tuple[float, ...] = ()  # f32[n_pose]: true pose in the kind's coordinates, mm and deg (planar: x_mm, y_mm, gamma_deg)
+    length_mm: tuple[float, ...] = ()  # f32[n_act]: true actuator lengths
+    angle_deg: tuple[float, ...] = ()  # f32[n_angle]: true body angles (planar: legs 1-3 and the platform)
 
     MSG_ID: ClassVar[int] = 0x70
     NAME: ClassVar[str] = "SIM_TRUTH"
     DIR: ClassVar[str] = "d2h"
-    PAYLOAD_MIN: ClassVar[int] = 44
-    PAYLOAD_MAX: ClassVar[int] = 44
-    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _SIM_TRUTH  # the fixed-size fields
-    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("pose", "f32[3]", 3), ("length_mm", "f32[3]", 3), ("angle_deg", "f32[4]", 4), )
+    PAYLOAD_MIN: ClassVar[int] = 6
+    PAYLOAD_MAX: ClassVar[int] = 122
+    # count name -> declared maximum; the counts are not attributes, they are the arrays' lengths
+    COUNTS: ClassVar[dict] = {'n_pose': 6, 'n_act': 8, 'n_angle': 15}
+    LAYOUT: ClassVar[CountedLayout] = _SIM_TRUTH_LAYOUT
+    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("pose", "f32[n_pose]", 6), ("length_mm", "f32[n_act]", 8), ("angle_deg", "f32[n_angle]", 15), )  # counted arrays: their maximum length
+
+    def counts(self) -> dict[str, int]:
+        return _SIM_TRUTH_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        try:
-            return _SIM_TRUTH.pack(self.t_us, *self.pose, *self.length_mm, *self.angle_deg)
-        except (struct.error, TypeError, ValueError) as exc:
-            raise encode_error(self, exc) from None
+        return _SIM_TRUTH_LAYOUT.encode(self)
 
     @classmethod
     def decode_payload(cls, data: bytes) -> SimTruth:
-        if len(data) != 44:
-            raise ProtocolError(f"SIM_TRUTH payload is {len(data)} bytes, expected 44")
-        v = _SIM_TRUTH.unpack(data)
-        return cls(v[0], v[1:4], v[4:7], v[7:11])
-
-    @classmethod
-    def from_flat(cls, v: tuple) -> SimTruth:
-        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
-        return cls(v[0], v[1:4], v[4:7], v[7:11])
+        s = _SIM_TRUTH_LAYOUT.shape_of_payload(data)
+        return cls(*s.args(s.payload.unpack(data)))
 
     @classmethod
     def decode_frame(cls, raw: bytes) -> Frame:
-        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
-        checked: the streaming decoder's hot path, one unpack per frame. A wrong
-        payload length raises struct.error or ProtocolError."""
-        v = _SIM_TRUTH_FRAME.unpack(raw)
-        return _new_frame(Frame, (cls(v[3], v[4:7], v[7:10], v[10:14]), v[2], v[1]))
+        """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
+        one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
+        s = _SIM_TRUTH_LAYOUT.shape_of_frame(raw)
+        v = s.frame.unpack(raw)
+        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
 
 
 MESSAGES: tuple[type, ...] = (Ping, Pong, GetInfo, Info, Configure, Start, Stop, GetStatus, Sample, SamplePots, SetTargets, Status, Ack, Nack, Log, Onboard, SimTruth,)

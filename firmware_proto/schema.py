@@ -181,14 +181,17 @@ class Schema:
     enums: tuple[Enum, ...] = ()
 
     def canonical(self) -> str:
-        """The text hashed into SCHEMA_HASH: everything that shapes the wire (layouts,
-        counts and their maxima), nothing else. The enum values are not in it yet: adding
-        them changes the hash INFO carries, which is left to the next layout change
-        (protocol 2.0, tests/proto/data/messages_v2.toml) so that 1.0 devices still pass."""
+        """The text hashed into SCHEMA_HASH: everything that shapes the wire or the meaning
+        of a value on it (layouts, counts and their maxima, enum and bit values), nothing
+        else (no documentation), so a device whose state bits or NACK reasons were
+        renumbered is refused at handshake like one whose layouts differ."""
         lines = [f"max_payload={self.max_payload}"]
         for m in sorted(self.messages, key=lambda m: m.id):
-            fields = ",".join(f.canonical() for f in m.fields)
+            fields = ",".join(f.canonical() + (f"={f.enum}" if f.enum else "") for f in m.fields)
             lines.append(f"{m.id:#04x} {m.name} {m.dir} {fields}")
+        for e in self.enums:
+            values = ",".join(f"{v.name}:{v.value:#x}" for v in e.values)
+            lines.append(f"{e.kind} {e.name} {values}")
         return "\n".join(lines) + "\n"
 
     def enum(self, name: str) -> Enum:

@@ -27,7 +27,8 @@ VECTORS_JSON = Path(__file__).with_name("vectors.json")
 
 
 def _ff(cls):
-    """Every field at the all-ones bit pattern (u: max, i: -1)."""
+    """Every field at the all-ones bit pattern (u: max, i: -1); counted arrays at their
+    declared maximum length (the largest frame of the message)."""
     kwargs = {}
     for name, ftype, count in cls.FIELDS:
         base = ftype.split("[")[0].split("<")[0]
@@ -54,25 +55,37 @@ def frame_cases():
         drive=(0, 127, -127),
         state=0x0F,
     )
+    # 6-UPS shape: 7 IMUs, 6 actuators (the 117-byte SAMPLE of PROTOCOL.md section 1)
+    sample_6ups = m.Sample(
+        t_us=4000000000,
+        imu=tuple((i * 2731) % 65536 - 32768 for i in range(42)),
+        pot=(0, 1, 255, 256, 1023, 65535),
+        drive=(-128, -1, 0, 1, 127, 64),
+        state=0x27F,
+    )
     yield "ping", m.Ping(host_time_us=0x12345678), 1, 0
     yield "ping_zero_payload_bytes", m.Ping(host_time_us=0), 0, 0
     yield "pong", m.Pong(host_time_us=0x12345678, device_time_us=4294967295), 1, 0
     yield "get_info_empty_payload", m.GetInfo(), 2, FLAG_ACK_REQUESTED
     yield "info", m.Info(
         proto_major=m.PROTO_MAJOR, proto_minor=m.PROTO_MINOR, schema_hash=0xDEADBEEF, fw_version=(1, 2, 3),
-        boot_id=0x0BADF00D, rig_id=_rig("planar-3rpr"), imu_count=4, pot_count=3, sensor_mask=0x1F,
+        boot_id=0x0BADF00D, rig_id=_rig("planar-3rpr"), imu_count=4, act_count=3, sensor_mask=0x10F,
         device_kind=1, min_period_us=1000,
     ), 2, 0
-    yield "configure", m.Configure(period_us=2000, sensor_mask=0x1F, work_mode=0x5A, watchdog_ms=500), 3, FLAG_ACK_REQUESTED
+    yield "configure", m.Configure(period_us=2000, sensor_mask=0x10F, work_mode=0x5A, watchdog_ms=500), 3, FLAG_ACK_REQUESTED
     yield "start", m.Start(), 4, FLAG_ACK_REQUESTED
     yield "stop", m.Stop(), 5, FLAG_ACK_REQUESTED
     yield "get_status", m.GetStatus(), 6, 0
     yield "sample", sample, 7, 0
-    yield "sample_all_zero", m.Sample(), 0, 0
+    yield "sample_6ups", sample_6ups, 20, 0
+    yield "sample_no_arrays", m.Sample(), 0, 0
+    yield "sample_all_zero", m.Sample(imu=(0,) * 24, pot=(0,) * 3, drive=(0,) * 3), 0, 0
     yield "sample_seq_wraps", sample, 0xFFFF, 0
-    yield "sample_pots", m.SamplePots(t_us=123456789, pot=(0, 512, 1023), drive=(0, 127, -127), state=0x30), 19, 0
-    yield "sample_pots_all_zero", m.SamplePots(), 0, 0
+    yield "sample_pots", m.SamplePots(t_us=123456789, pot=(0, 512, 1023), drive=(0, 127, -127), state=0x300), 19, 0
+    yield "sample_pots_6ups", m.SamplePots(t_us=1, pot=(1, 2, 3, 4, 5, 6), drive=(6, 5, 4, 3, 2, 1), state=0x100), 21, 0
+    yield "sample_pots_all_zero", m.SamplePots(pot=(0,) * 3, drive=(0,) * 3), 0, 0
     yield "set_targets", m.SetTargets(length_um=(450000, 500000, 550000)), 8, FLAG_ACK_REQUESTED
+    yield "set_targets_6ups", m.SetTargets(length_um=(240000, 245500, 250000, 255000, 260250, 0)), 22, FLAG_ACK_REQUESTED
     yield "status", m.Status(
         uptime_us=3_000_000_000, rx_crc_errors=1, rx_framing_errors=2, tx_frames_skipped=3, loop_overruns=4,
         i2c_errors=5, watchdog_trips=6, samples_sent=1_500_000,
@@ -94,7 +107,15 @@ def frame_cases():
     yield "sim_truth", m.SimTruth(
         t_us=2000, pose=(100.0, 50.0, -10.0), length_mm=(400.0, 425.5, 450.25), angle_deg=(60.0, 120.0, -90.0, -10.0)
     ), 18, 0
-    for cls in (m.Ping, m.Pong, m.Info, m.Configure, m.Sample, m.SamplePots, m.SetTargets, m.Status, m.Ack, m.Nack, m.Log):
+    yield "onboard_6ups_pose_only", m.Onboard(
+        t_us=77, work_mode=7, angle_deg=(), pose=(1.5, -2.5, 250.0, 0.5, -0.25, 3.0), compute_us=999,
+    ), 23, 0
+    yield "sim_truth_6ups", m.SimTruth(
+        t_us=3000, pose=(1.0, 2.0, 250.0, 1.5, -2.0, 10.0), length_mm=(250.0, 251.0, 252.0, 253.0, 254.0, 255.0),
+        angle_deg=tuple(float(10 * k) for k in range(15)),
+    ), 24, 0
+    for cls in (m.Ping, m.Pong, m.Info, m.Configure, m.Sample, m.SamplePots, m.SetTargets, m.Status, m.Ack, m.Nack, m.Log,
+                m.Onboard, m.SimTruth):
         yield f"{cls.NAME.lower()}_all_ff", _ff(cls), 0xFFFF, FLAG_ACK_REQUESTED
 
 

@@ -27,6 +27,7 @@ import queue
 import threading
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, NamedTuple
 
 from firmware_proto import FLAG_ACK_REQUESTED, PROTO_MAJOR, SCHEMA_HASH, StreamDecoder, encode_frame
@@ -94,16 +95,34 @@ def info_fields(info: m.Info) -> dict[str, Any]:
         "schema_hash": f"0x{info.schema_hash:08x}",
         "fw_version": ".".join(str(v) for v in info.fw_version),
         "boot_id": f"0x{info.boot_id:08x}", "rig_id": info_rig_id(info),
-        "imu_count": info.imu_count, "pot_count": info.pot_count,
+        "imu_count": info.imu_count, "act_count": info.act_count,
         "sensor_mask": info.sensor_mask, "device_kind": info.device_kind,
         "min_period_us": info.min_period_us,
     }
 
 
+def rig_label(rig) -> str:
+    """The rig as a user names it: its file's stem (`stewart_6ups_bench`), else its rig id."""
+    path = getattr(rig, "source_path", None)
+    return Path(path).stem if path else rig.rig_id
+
+
+def check_counts(port: str, info: m.Info, rig) -> None:
+    """Protocol 2.0 sizes SAMPLE, SAMPLE_POTS and SET_TARGETS by the device's IMU and
+    actuator counts (INFO); a device built or started for another rig is refused."""
+    want = (len(rig.imus), len(rig.actuators))
+    if (info.imu_count, info.act_count) != want:
+        raise IncompatibleDevice(
+            f"{port}: device reports {info.imu_count} IMUs and {info.act_count} actuators; "
+            f"the rig {rig_label(rig)} has {want[0]} and {want[1]}"
+        )
+
+
 class DeviceClient:
     def __init__(self, port: str, *, on_wire: WireCallback | None = None, command_timeout_s: float = 0.3,
-                 retries: int = 3, heartbeat_s: float = 0.1, baudrate: int | None = None):
+                 retries: int = 3, heartbeat_s: float = 0.1, baudrate: int | None = None, rig=None):
         self.port = port
+        self.rig = rig  # when given, the handshake refuses a device whose IMU or actuator count differs
         self.on_wire = on_wire
         self.command_timeout_s = command_timeout_s
         self.retries = retries
@@ -158,6 +177,8 @@ class DeviceClient:
                 f"{self.port}: device message schema hash 0x{info.schema_hash:08x} differs from the host's "
                 f"0x{SCHEMA_HASH:08x} (firmware built from other message definitions); rebuild and reflash"
             )
+        if self.rig is not None:
+            check_counts(self.port, info, self.rig)
         self.info = info
         return info
 
@@ -262,7 +283,11 @@ class DeviceClient:
     def ping(self) -> m.Pong:
         return self.query(m.Ping(host_time_us=int(time.monotonic() * 1e6) & 0xFFFFFFFF), m.Pong)
 
-    def configure(self, period_us: int, *, sensor_mask: int = 0x1F, work_mode: int = 4, watchdog_ms: int = 500) -> None:
+    def configure(self, period_us: int, *, sensor_mask: int | None = None, work_mode: int = 4,
+                  watchdog_ms: int = 500) -> None:
+        """sensor_mask None: every sensor the device reported present (INFO.sensor_mask)."""
+        if sensor_mask is None:
+            sensor_mask = self.info.sensor_mask if self.info is not None else int(m.SensorMask.IMUS | m.SensorMask.POTS)
         self.command(m.Configure(period_us=period_us, sensor_mask=sensor_mask, work_mode=work_mode,
                                  watchdog_ms=watchdog_ms))
 

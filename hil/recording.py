@@ -69,6 +69,16 @@ def _arr(item: dict[str, Any], n: int) -> dict[str, Any]:
     return {"type": "array", "items": item, "minItems": n, "maxItems": n}
 
 
+def _sized(item: dict[str, Any], count: str) -> dict[str, Any]:
+    """An array whose length is the rig's (protocol 2.0: the wire's counts follow the rig);
+    `count` says which: the session's rig_source metadata gives its value."""
+    return {"type": "array", "items": item, "description": f"{count} values (from the rig)"}
+
+
+# the pose keys of every kind (each kind's pose coordinates with their edge units)
+_POSE_KEYS = {k: _NUM for k in ("x_mm", "y_mm", "z_mm", "gamma_deg", "roll_deg", "pitch_deg", "yaw_deg")}
+
+
 _WIRE = _obj({"data_b64": {"type": "string", "contentEncoding": "base64"}})
 _IMU = _obj({"t_us": _INT, "accel_mps2": _arr(_NUM, 3), "gyro_dps": _arr(_NUM, 3), "valid": _BOOL})
 _ACTUATOR = _obj({"t_us": _INT, "pot_raw": _INT, "length_mm": _NUM, "drive": _INT})
@@ -78,8 +88,8 @@ TOPIC_SCHEMAS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
     "hil.WireBytes": (_WIRE, ("/wire/rx", "/wire/tx")),
     "hil.DeviceSample": (
         _obj({
-            "t_us": _INT, "t_device_us": _INT, "seq": _INT, "imu": _arr(_INT, 24),
-            "pot": _arr(_INT, 3), "drive": _arr(_INT, 3), "state": _INT,
+            "t_us": _INT, "t_device_us": _INT, "seq": _INT, "imu": _sized(_INT, "6 per IMU"),
+            "pot": _sized(_INT, "one per actuator"), "drive": _sized(_INT, "one per actuator"), "state": _INT,
         }),
         ("/device/sample",),
     ),
@@ -96,16 +106,16 @@ TOPIC_SCHEMAS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
     "hil.DeviceLog": (_obj({"level": _INT, "text": _STR}), ("/device/log",)),
     "hil.Onboard": (
         _obj({
-            "t_us": _INT, "work_mode": _INT, "angle_deg": _arr(_NUM, 4),
-            "pose": _arr(_NUM, 3), "compute_us": _INT,
+            "t_us": _INT, "work_mode": _INT, "angle_deg": _sized(_NUM, "one per body angle"),
+            "pose": _sized(_NUM, "one per pose coordinate"), "compute_us": _INT,
         }),
         ("/device/onboard",),
     ),
     "hil.SimTruth": (
         _obj({
-            "t_us": _INT, "x_mm": _NUM, "y_mm": _NUM, "gamma_deg": _NUM,
-            "length_mm": _arr(_NUM, 3), "angle_deg": _arr(_NUM, 4),
-        }),
+            "t_us": _INT, **_POSE_KEYS,
+            "length_mm": _sized(_NUM, "one per actuator"), "angle_deg": _sized(_NUM, "one per body angle"),
+        }, ["t_us", "length_mm", "angle_deg"]),  # and the pose keys of the rig's kind
         ("/sim/truth",),
     ),
     "hil.PoseEstimate": (

@@ -228,23 +228,34 @@ class DecodedSamples:
     t_us: np.ndarray  # (N,) int64, unwrapped device time
     t_device_us: np.ndarray  # (N,) as on the wire (u32)
     seq: np.ndarray  # (N,) frame sequence numbers
-    imu_raw: np.ndarray  # (N, 24) int16 registers, per IMU accel xyz then gyro xyz (0 for SAMPLE_POTS)
-    pot_raw: np.ndarray  # (N, 3)
-    drive: np.ndarray  # (N, 3)
+    imu_raw: np.ndarray  # (N, 6·n_imu) int16 registers, per IMU accel xyz then gyro xyz (0 for SAMPLE_POTS)
+    pot_raw: np.ndarray  # (N, n_act)
+    drive: np.ndarray  # (N, n_act)
     state: np.ndarray  # (N,)
     counters: object  # firmware_proto.Counters of the whole capture
     tables: dict  # every decoded message table (SIM_TRUTH, ONBOARD, ...)
 
 
-def decode_samples(rx_bytes: bytes, source: str = "<recording>") -> DecodedSamples:
+def decode_samples(rx_bytes: bytes, source: str = "<recording>", rig=None) -> DecodedSamples:
     """Decode every frame of the recorded received byte stream with the bulk decoder.
 
+    The arrays are sized by the recorded counts (protocol 2.0), or by `rig`'s IMUs and
+    actuators when given, which the recorded counts must then match (ReplayError naming both).
     Corrupted frames are counted in `counters` (the sampling table reports them), never raised.
     """
     arrays = decode_capture_arrays(rx_bytes)
-    table = sample_columns(arrays.tables)
+    table = sample_columns(arrays.tables, None if rig is None else len(rig.imus))
     if table is None:
         raise ReplayError(f"{source}: no SAMPLE or SAMPLE_POTS frames in the {len(rx_bytes)} recorded bytes of /wire/rx")
+    if rig is not None:
+        sent_imus = table["n_imu"][table["has_imu"]]
+        bad_imu = sent_imus[sent_imus != len(rig.imus)]
+        bad_act = table["n_act"][table["n_act"] != len(rig.actuators)]
+        if len(bad_imu) or len(bad_act):
+            raise ReplayError(
+                f"{source}: recorded samples carry {int(bad_imu[0]) if len(bad_imu) else len(rig.imus)} IMUs and "
+                f"{int(bad_act[0]) if len(bad_act) else len(rig.actuators)} actuators; the recorded rig has "
+                f"{len(rig.imus)} and {len(rig.actuators)}")
     t_dev = table["t_us"]
     return DecodedSamples(
         t_us=unwrap_u32(t_dev),
@@ -275,11 +286,15 @@ def simulation_truth(samples: DecodedSamples, recorded: RecordedMessages) -> Gro
     table = samples.tables.get("SIM_TRUTH")
     if table is not None and len(table["t_us"]):
         t = np.asarray(table["t_us"], dtype=np.int64)
-        pose = np.asarray(table["pose"], dtype=float).reshape(-1, 3)
-        angles = np.asarray(table["angle_deg"], dtype=float).reshape(-1, 4)
+        # counted arrays: the bulk table is zero-padded to the declared maxima
+        pose = np.asarray(table["pose"], dtype=float)[:, : int(table["n_pose"].max())]
+        angles = np.asarray(table["angle_deg"], dtype=float)[:, : int(table["n_angle"].max())]
     elif recorded.sim_truth:
         t = np.array([m["t_us"] for m in recorded.sim_truth], dtype=np.int64)
-        pose = np.array([[_nan(m["x_mm"]), _nan(m["y_mm"]), _nan(m["gamma_deg"])] for m in recorded.sim_truth])
+        # the pose keys of the recorded rig's kind, in pose order (planar: x_mm, y_mm, gamma_deg)
+        keys = [k for k in ("x_mm", "y_mm", "z_mm", "gamma_deg", "roll_deg", "pitch_deg", "yaw_deg")
+                if k in recorded.sim_truth[0]]
+        pose = np.array([[_nan(m[k]) for k in keys] for m in recorded.sim_truth])
         angles = np.array([[_nan(v) for v in m["angle_deg"]] for m in recorded.sim_truth])
     else:
         return None
@@ -573,7 +588,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
         defaults = ("defaults (paper eqs. (23)-(24))" if rig.mechanism.kind == "planar_3rpr"
                     else f"defaults of the {rig.mechanism.kind} kind (hil.estimation.config)")
         config, origin = (live_config, "the recorded live configuration") if live_config else (EstimatorConfig.for_rig(rig), defaults)
-    samples = decode_samples(recorded.rx_bytes, str(path))
+    samples = decode_samples(recorded.rx_bytes, str(path), rig)
     run = run_estimators(rig, config, samples)
 
     sim = simulation_truth(samples, recorded)

@@ -25,7 +25,7 @@ import numpy as np
 
 from firmware_proto import messages as m
 from firmware_proto.codec import message_fields
-from firmware_proto.samples import IMU_VALID_BITS, NO_IMU, SAMPLE_TYPES, as_sample
+from firmware_proto.samples import IMU_VALID_BITS, SAMPLE_TYPES, as_sample, imu_valid_mask
 from hil import __version__
 from hil.camera_feed import CameraFeedError, SyntheticCameraFeed
 from hil.device import DeviceClient, DeviceDisconnected, DeviceError, ReceivedFrame, info_fields, info_rig_id
@@ -190,7 +190,7 @@ class _LiveEstimates:
         self._n = n_imus
 
     def update(self, t_us: int, sample: m.Sample | m.SamplePots) -> list[dict[str, Any]]:
-        sample = as_sample(sample)
+        sample = as_sample(sample, self._n)
         raw = sample.imu
         imu = [raw[6 * i: 6 * i + 6] for i in range(self._n)]
         est = self.estimator.update(t_us, imu, sample.pot)
@@ -234,6 +234,11 @@ class SessionRunner:
         self._act_topics = [f"/actuator/{a.name}" for a in rig.actuators]
         self._accel_lsb = [imu.accel_lsb_mps2 for imu in rig.imus]
         self._gyro_lsb = [imu.gyro_lsb_dps for imu in rig.imus]
+        # protocol 2.0: the sample arrays are sized by the rig (the handshake checked the
+        # device's counts against it)
+        self._no_imu = (0,) * (6 * len(rig.imus))
+        self._all_imus_valid = imu_valid_mask(len(rig.imus))
+        self._truth_pose_keys = [c.edge_name for c in rig.mechanism.pose_coordinates]
 
     # --- recording helpers -----------------------------------------------------------
 
@@ -269,7 +274,7 @@ class SessionRunner:
     def _connect(self) -> None:
         """Open the port (an emulated device's URL builds it) before any file is created: a port
         that cannot be opened refuses the session and leaves nothing behind. Nothing is read yet."""
-        self.client = DeviceClient(self.config.port, on_wire=self._on_wire)
+        self.client = DeviceClient(self.config.port, on_wire=self._on_wire, rig=self.config.rig)
         self.client.connect()
         # an emu:// or vboard:// device runs in this process: its loop's failure explains a lost link
         self.link = self.client.transport.link
@@ -449,7 +454,8 @@ class SessionRunner:
         cfg = self.config
         c = self.client
         start_lengths = cfg.trajectory.lengths_at(0.0)
-        configure = m.Configure(period_us=cfg.period_us, sensor_mask=m.SensorMask.ALL, work_mode=cfg.work_mode,
+        sensors = imu_valid_mask(len(cfg.rig.imus)) | m.SensorMask.POTS  # every sensor of the rig
+        configure = m.Configure(period_us=cfg.period_us, sensor_mask=sensors, work_mode=cfg.work_mode,
                                 watchdog_ms=cfg.watchdog_ms)
         self._command(lambda: c.command(configure), configure)
         targets = m.SetTargets(length_um=tuple(int(round(v * 1000)) for v in start_lengths))
@@ -560,9 +566,9 @@ class SessionRunner:
             t = self._unwrap_peek(msg.t_us)
             n = _json_number
             p, lm, a = msg.pose, msg.length_mm, msg.angle_deg
+            pose = ",".join(f'"{k}":{n(finite_or_none(v))}' for k, v in zip(self._truth_pose_keys, p))
             self.recorder.write_json("/sim/truth", (
-                f'{{"t_us":{t},"x_mm":{n(finite_or_none(p[0]))},"y_mm":{n(finite_or_none(p[1]))},'
-                f'"gamma_deg":{n(finite_or_none(p[2]))},'
+                f'{{"t_us":{t},{pose},'
                 f'"length_mm":[{",".join(n(finite_or_none(v)) for v in lm)}],'
                 f'"angle_deg":[{",".join(n(finite_or_none(v)) for v in a)}]}}').encode(), frame.t_host_ns, t * 1000)
             self.stats.sim_truth += 1
@@ -643,15 +649,15 @@ class SessionRunner:
             st.overruns_flagged += 1
         if state & m.SampleState.WATCHDOG:
             st.watchdog_samples += 1
-        if state & IMU_VALID_BITS != IMU_VALID_BITS:
+        if state & self._all_imus_valid != self._all_imus_valid:
             st.invalid_imu_samples += 1
         # The per-sample topics are formatted directly (same JSON as json.dumps, checked by a
         # test): at 1 kHz they are ten messages a millisecond, and json.dumps costs 3x as much.
         write = rec.write_json
-        imu = msg.imu if has_imu else NO_IMU
+        imu = msg.imu if has_imu else self._no_imu
         write("/device/sample", (
             f'{{"t_us":{t_us},"t_device_us":{msg.t_us},"seq":{frame.seq},"imu":[{",".join(map(str, imu))}],'
-            f'"pot":[{msg.pot[0]},{msg.pot[1]},{msg.pot[2]}],"drive":[{msg.drive[0]},{msg.drive[1]},{msg.drive[2]}],'
+            f'"pot":[{",".join(map(str, msg.pot))}],"drive":[{",".join(map(str, msg.drive))}],'
             f'"state":{state}}}').encode(), t_ns, pub)
         for i, topic in enumerate(self._imu_topics if has_imu else ()):
             a_lsb = self._accel_lsb[i]

@@ -54,11 +54,14 @@ REPO_ROOT = Path(__file__).resolve().parent.parent
 LIBRARY_PATH = REPO_ROOT / "firmware_proto" / "vboard" / "libvboard.so"
 DEFAULT_FIRMWARE = REPO_ROOT / "firmware_proto" / "firmware" / "build" / "firmware.elf"
 TCA9548A_FIRMWARE = REPO_ROOT / "firmware_proto" / "firmware" / "build" / "firmware-tca9548a.elf"
+DEFAULT_KIND = "planar_3rpr"  # the kind of the committed rig_config.h, which build/ is built from
 
 CPU_HZ = 16_000_000
 CYCLES_PER_US = CPU_HZ // 1_000_000
-IMU_COUNT = 4
-POT_COUNT = 3
+# What libvboard wires (vboard.h): a rig uses the first len(rig.imus) IMUs and
+# len(rig.actuators) potentiometers and motor channels of these.
+BOARD_IMU_SLOTS = 8
+BOARD_MOTOR_SLOTS = 6
 SELECT_AD0 = 0
 SELECT_TCA9548A = 1
 CPU_DONE, CPU_CRASHED = 6, 7
@@ -91,7 +94,7 @@ class _I2cStats(ctypes.Structure):
         ("read_bytes", ctypes.c_uint64),
         ("collisions", ctypes.c_uint64),
         ("simulated_wait_cycles", ctypes.c_uint64),
-        ("imu_reads", ctypes.c_uint64 * IMU_COUNT),
+        ("imu_reads", ctypes.c_uint64 * BOARD_IMU_SLOTS),
     ]
 
 
@@ -165,6 +168,16 @@ def duty_to_drive(duty: int, retract: bool) -> int:
     return -magnitude if retract else magnitude
 
 
+def firmware_for_rig(rig) -> Path:
+    """The firmware image built for `rig`: the committed configuration's (the planar 3-RPR)
+    in build/ for a planar rig, another kind's in build/RIG/ (`make -C firmware_proto/firmware
+    RIG=name`)."""
+    if rig.mechanism.kind == DEFAULT_KIND:
+        return DEFAULT_FIRMWARE
+    stem = Path(rig.source_path).stem if getattr(rig, "source_path", None) else rig.rig_id
+    return DEFAULT_FIRMWARE.parent / stem / DEFAULT_FIRMWARE.name
+
+
 class VirtualBoard:
     """The firmware on simavr with the emulator's plant and sensors; a device endpoint."""
 
@@ -173,13 +186,19 @@ class VirtualBoard:
                  slice_us: float = 2000.0, keep_truth: bool = False, faults: FaultConfig | None = None,
                  keep_sent: bool = False):
         self.rig = rig
-        self.firmware = Path(firmware) if firmware is not None else DEFAULT_FIRMWARE
+        self.n_imu, self.n_act = len(rig.imus), len(rig.actuators)
+        if self.n_imu > BOARD_IMU_SLOTS or self.n_act > BOARD_MOTOR_SLOTS:
+            raise VirtualBoardError(f"rig {rig.rig_id}: {self.n_imu} IMUs and {self.n_act} actuators; the board wires "
+                                    f"at most {BOARD_IMU_SLOTS} and {BOARD_MOTOR_SLOTS}")
+        self.firmware = Path(firmware) if firmware is not None else firmware_for_rig(rig)
         if imu_select is None:
             imu_select = "tca9548a" if "tca9548a" in self.firmware.name else "ad0"
         if imu_select not in ("ad0", "tca9548a"):
             raise VirtualBoardError(f"imu_select must be 'ad0' or 'tca9548a', not {imu_select!r}")
         if not self.firmware.exists():
-            raise VirtualBoardError(f"{self.firmware}: firmware not found; run `make build`")
+            hint = ("run `make build`" if self.firmware.parent == DEFAULT_FIRMWARE.parent
+                    else f"run `make -C firmware_proto/firmware RIG={self.firmware.parent.name}`")
+            raise VirtualBoardError(f"{self.firmware}: firmware not found; {hint}")
         header = self.firmware.read_bytes()[:20]
         # ELF magic, and e_machine 83 (EM_AVR) at offset 18, little-endian
         if header[:4] != b"\x7fELF" or len(header) < 20 or int.from_bytes(header[18:20], "little") != 83:
@@ -223,15 +242,17 @@ class VirtualBoard:
         self._rx_buffer = ctypes.create_string_buffer(65536)
         self._partial = b""
         self._imu_buffer = (ctypes.c_int16 * 6)()
-        self._duty = (ctypes.c_uint16 * 3)()
+        self._duty = (ctypes.c_uint16 * BOARD_MOTOR_SLOTS)()
         self._direction = ctypes.c_uint8()
-        self._imu_read_us = [0.0] * IMU_COUNT
+        self._imu_read_us = [0.0] * self.n_imu
         self._imu_error: BaseException | None = None
         self._callback = _IMU_READ_CALLBACK(self._on_imu_read)  # referenced for the library's lifetime
         self._lib.vboard_set_imu_read_callback(self._board, self._callback, None)
         self._write_pots()
-        for i in range(IMU_COUNT):
+        for i in range(self.n_imu):
             self._write_imu(i, 0.0)
+        for i in range(self.n_imu, BOARD_IMU_SLOTS):  # sockets this rig leaves empty
+            self._lib.vboard_set_imu_present(self._board, i, 0)
 
     # --- endpoint interface ----------------------------------------------------------
 
@@ -280,7 +301,7 @@ class VirtualBoard:
         """The drive (-127..127) the firmware's PWM outputs currently command."""
         self._lib.vboard_get_motors(self._board, self._duty, ctypes.byref(self._direction))
         bits = self._direction.value
-        return [duty_to_drive(self._duty[k], bool(bits >> k & 1)) for k in range(POT_COUNT)]
+        return [duty_to_drive(self._duty[k], bool(bits >> k & 1)) for k in range(self.n_act)]
 
     def _run_slice(self, dt_us: float) -> None:
         drive = self.motor_drive()
@@ -365,7 +386,7 @@ class VirtualBoard:
         real_bits = I2C_BITS_PER_BYTE * n_bytes + I2C_BITS_PER_CONDITION * (s.starts + s.stops)
         return I2cTiming(
             starts=s.starts, stops=s.stops, bytes=n_bytes, address_nacks=s.address_nacks,
-            collisions=s.collisions, imu_reads=tuple(s.imu_reads),
+            collisions=s.collisions, imu_reads=tuple(s.imu_reads)[: self.n_imu],
             simulated_wait_us=s.simulated_wait_cycles / CYCLES_PER_US,
             real_bus_us=real_bits * I2C_BIT_US,
         )

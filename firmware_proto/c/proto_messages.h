@@ -12,14 +12,14 @@
 #include <stdint.h>
 #include <string.h>
 
-#define PROTO_MAJOR 1u
+#define PROTO_MAJOR 2u
 #define PROTO_MINOR 0u
-#define PROTO_SCHEMA_HASH 0x5b0be2a6UL
+#define PROTO_SCHEMA_HASH 0x9729b428UL
 #define PROTO_MAX_PAYLOAD 128u
 
 /* FrameFlags (flags): Header flags: bits 0-3 compatible (an unknown one is ignored), bits 4-7 incompatible (a frame with an unknown one is dropped). */
 #define PROTO_FRAME_FLAGS_ACK_REQUESTED 0x0001u /* answer the command with ACK (or NACK) */
-#define PROTO_FRAME_FLAGS_INCOMPATIBLE 0x00f0u /* mask of the incompatible bits; version 1.0 defines none */
+#define PROTO_FRAME_FLAGS_INCOMPATIBLE 0x00f0u /* mask of the incompatible bits; version 2.0 defines none */
 
 /* NackReason (enum): Why a command was refused (NACK.reason). */
 #define PROTO_NACK_REASON_UNKNOWN_ID 1u /* the id is not a command this device accepts */
@@ -33,18 +33,25 @@
 #define PROTO_SAMPLE_STATE_IMU2 0x0002u
 #define PROTO_SAMPLE_STATE_IMU3 0x0004u
 #define PROTO_SAMPLE_STATE_IMU4 0x0008u
-#define PROTO_SAMPLE_STATE_IMU_VALID 0x000fu /* mask of the IMU valid bits */
-#define PROTO_SAMPLE_STATE_WATCHDOG 0x0010u /* the device watchdog has stopped the actuators */
-#define PROTO_SAMPLE_STATE_OVERRUN 0x0020u /* the previous sample period overran */
+#define PROTO_SAMPLE_STATE_IMU5 0x0010u
+#define PROTO_SAMPLE_STATE_IMU6 0x0020u
+#define PROTO_SAMPLE_STATE_IMU7 0x0040u
+#define PROTO_SAMPLE_STATE_IMU8 0x0080u
+#define PROTO_SAMPLE_STATE_IMU_VALID 0x00ffu /* mask of the IMU valid bits */
+#define PROTO_SAMPLE_STATE_WATCHDOG 0x0100u /* the device watchdog has stopped the actuators */
+#define PROTO_SAMPLE_STATE_OVERRUN 0x0200u /* the previous sample period overran */
 
 /* SensorMask (flags): INFO.sensor_mask (present sensors) and CONFIGURE.sensor_mask (sensors to read). */
 #define PROTO_SENSOR_MASK_IMU1 0x0001u
 #define PROTO_SENSOR_MASK_IMU2 0x0002u
 #define PROTO_SENSOR_MASK_IMU3 0x0004u
 #define PROTO_SENSOR_MASK_IMU4 0x0008u
-#define PROTO_SENSOR_MASK_IMUS 0x000fu /* mask of the IMU bits */
-#define PROTO_SENSOR_MASK_POTS 0x0010u /* the actuators' potentiometers */
-#define PROTO_SENSOR_MASK_ALL 0x001fu /* every sensor of the planar rig */
+#define PROTO_SENSOR_MASK_IMU5 0x0010u
+#define PROTO_SENSOR_MASK_IMU6 0x0020u
+#define PROTO_SENSOR_MASK_IMU7 0x0040u
+#define PROTO_SENSOR_MASK_IMU8 0x0080u
+#define PROTO_SENSOR_MASK_IMUS 0x00ffu /* mask of the IMU bits */
+#define PROTO_SENSOR_MASK_POTS 0x0100u /* the actuators' potentiometers */
 
 /* WorkMode (enum): CONFIGURE.work_mode and ONBOARD.work_mode: the rows of the reference paper's Table 2. */
 #define PROTO_WORK_MODE_LENGTHS 1u /* row 1: lengths only */
@@ -174,8 +181,8 @@ static inline int proto_get_info_decode(proto_get_info_t *m, const uint8_t *p, u
 }
 
 /* INFO (d2h, id 0x04): Device identity, protocol version and capabilities. */
-#define PROTO_INFO_PAYLOAD_MIN 37u
-#define PROTO_INFO_PAYLOAD_MAX 37u
+#define PROTO_INFO_PAYLOAD_MIN 38u
+#define PROTO_INFO_PAYLOAD_MAX 38u
 typedef struct {
     uint8_t proto_major;
     uint8_t proto_minor;
@@ -183,9 +190,9 @@ typedef struct {
     uint8_t fw_version[3]; /* major, minor, patch */
     uint32_t boot_id; /* random per boot; a change means the device rebooted */
     uint8_t rig_id[16]; /* ASCII, NUL-padded */
-    uint8_t imu_count;
-    uint8_t pot_count;
-    uint8_t sensor_mask; /* sensors present */
+    uint8_t imu_count; /* IMUs the device reads (the n_imu of its SAMPLEs); the host refuses a device whose count differs from the rig's */
+    uint8_t act_count; /* actuators (potentiometers and motor channels; the n_act of its SAMPLEs and SET_TARGETS) */
+    uint16_t sensor_mask; /* sensors present */
     uint8_t device_kind;
     uint32_t min_period_us; /* shortest sample period the device accepts */
 } proto_info_t;
@@ -204,17 +211,17 @@ static inline uint8_t proto_info_encode(const proto_info_t *m, uint8_t *p)
         p[13 + 1 * i] = m->rig_id[i];
     }
     p[29] = m->imu_count;
-    p[30] = m->pot_count;
-    p[31] = m->sensor_mask;
-    p[32] = m->device_kind;
-    proto_put_u32(p + 33, m->min_period_us);
-    return 37u;
+    p[30] = m->act_count;
+    proto_put_u16(p + 31, m->sensor_mask);
+    p[33] = m->device_kind;
+    proto_put_u32(p + 34, m->min_period_us);
+    return 38u;
 }
 
 /* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if len is wrong. */
 static inline int proto_info_decode(proto_info_t *m, const uint8_t *p, uint8_t len)
 {
-    if (len != 37u) return 0;
+    if (len != 38u) return 0;
     m->proto_major = p[0];
     m->proto_minor = p[1];
     m->schema_hash = proto_get_u32(p + 2);
@@ -226,19 +233,19 @@ static inline int proto_info_decode(proto_info_t *m, const uint8_t *p, uint8_t l
         m->rig_id[i] = p[13 + 1 * i];
     }
     m->imu_count = p[29];
-    m->pot_count = p[30];
-    m->sensor_mask = p[31];
-    m->device_kind = p[32];
-    m->min_period_us = proto_get_u32(p + 33);
+    m->act_count = p[30];
+    m->sensor_mask = proto_get_u16(p + 31);
+    m->device_kind = p[33];
+    m->min_period_us = proto_get_u32(p + 34);
     return 1;
 }
 
 /* CONFIGURE (h2d, id 0x05): Sampling configuration; only accepted while not streaming. */
-#define PROTO_CONFIGURE_PAYLOAD_MIN 8u
-#define PROTO_CONFIGURE_PAYLOAD_MAX 8u
+#define PROTO_CONFIGURE_PAYLOAD_MIN 9u
+#define PROTO_CONFIGURE_PAYLOAD_MAX 9u
 typedef struct {
     uint32_t period_us;
-    uint8_t sensor_mask; /* sensors to read, a subset of INFO.sensor_mask */
+    uint16_t sensor_mask; /* sensors to read, a subset of INFO.sensor_mask */
     uint8_t work_mode; /* on-board work, a row of the paper's Table 2 */
     uint16_t watchdog_ms; /* actuators stop after this much host silence; 0 disables */
 } proto_configure_t;
@@ -247,20 +254,20 @@ typedef struct {
 static inline uint8_t proto_configure_encode(const proto_configure_t *m, uint8_t *p)
 {
     proto_put_u32(p + 0, m->period_us);
-    p[4] = m->sensor_mask;
-    p[5] = m->work_mode;
-    proto_put_u16(p + 6, m->watchdog_ms);
-    return 8u;
+    proto_put_u16(p + 4, m->sensor_mask);
+    p[6] = m->work_mode;
+    proto_put_u16(p + 7, m->watchdog_ms);
+    return 9u;
 }
 
 /* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if len is wrong. */
 static inline int proto_configure_decode(proto_configure_t *m, const uint8_t *p, uint8_t len)
 {
-    if (len != 8u) return 0;
+    if (len != 9u) return 0;
     m->period_us = proto_get_u32(p + 0);
-    m->sensor_mask = p[4];
-    m->work_mode = p[5];
-    m->watchdog_ms = proto_get_u16(p + 6);
+    m->sensor_mask = proto_get_u16(p + 4);
+    m->work_mode = p[6];
+    m->watchdog_ms = proto_get_u16(p + 7);
     return 1;
 }
 
@@ -334,112 +341,179 @@ static inline int proto_get_status_decode(proto_get_status_t *m, const uint8_t *
 }
 
 /* SAMPLE (d2h, id 0x10): One synchronous sample of every sensor. */
-#define PROTO_SAMPLE_PAYLOAD_MIN 62u
-#define PROTO_SAMPLE_PAYLOAD_MAX 62u
+#define PROTO_SAMPLE_PAYLOAD_MIN 7u
+#define PROTO_SAMPLE_PAYLOAD_MAX 127u
+#define PROTO_SAMPLE_MAX_N_IMU 8u
+#define PROTO_SAMPLE_MAX_N_ACT 8u
 typedef struct {
     uint32_t t_us; /* device time at the start of the sample */
-    int16_t imu[24]; /* per IMU 1-4: accel x,y,z then gyro x,y,z, raw MPU-9250 registers */
-    uint16_t pot[3]; /* raw 10-bit ADC of the leg potentiometers */
-    int8_t drive[3]; /* actuator drive command, -127..127 (sign is direction) */
-    uint8_t state; /* IMU valid bits, watchdog, overrun */
+    uint8_t n_imu; /* count, at most 8: IMUs, in the rig's order */
+    uint8_t n_act; /* count, at most 8: actuators, in the rig's order */
+    int16_t imu[48]; /* per IMU: accel x,y,z then gyro x,y,z, raw MPU-9250 registers */
+    uint16_t pot[8]; /* raw ADC of the actuator potentiometers */
+    int8_t drive[8]; /* actuator drive command, -127..127 (sign is direction) */
+    uint16_t state; /* IMU valid bits, watchdog, overrun */
 } proto_sample_t;
 
-/* Writes the payload into p (room for PROTO_SAMPLE_PAYLOAD_MAX bytes); returns its length. */
-static inline uint8_t proto_sample_encode(const proto_sample_t *m, uint8_t *p)
+/* The payload length that the counts at the start of p announce, or -1 if the payload
+ * is too short to hold them or a count is over its maximum. */
+static inline int proto_sample_payload_len(const uint8_t *p, uint8_t len)
 {
-    proto_put_u32(p + 0, m->t_us);
-    for (uint8_t i = 0; i < 24u; i++) {
-        proto_put_u16(p + 4 + 2 * i, (uint16_t)m->imu[i]);
-    }
-    for (uint8_t i = 0; i < 3u; i++) {
-        proto_put_u16(p + 52 + 2 * i, m->pot[i]);
-    }
-    for (uint8_t i = 0; i < 3u; i++) {
-        p[58 + 1 * i] = (uint8_t)m->drive[i];
-    }
-    p[61] = m->state;
-    return 62u;
+    if (len < 5u) return -1;
+    const uint8_t n_imu = (uint8_t)((p[4] >> 0) & 0xfu);
+    if (n_imu > 8u) return -1;
+    const uint8_t n_act = (uint8_t)((p[4] >> 4) & 0xfu);
+    if (n_act > 8u) return -1;
+    return 7 + 12 * n_imu + 2 * n_act + 1 * n_act;
 }
 
-/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if len is wrong. */
+/* Writes the payload into p (room for PROTO_SAMPLE_PAYLOAD_MAX bytes); returns its length,
+ * or 0 if a count is over its maximum. */
+static inline uint8_t proto_sample_encode(const proto_sample_t *m, uint8_t *p)
+{
+    uint8_t o = 0;
+    if (m->n_imu > 8u || m->n_act > 8u) return 0;
+    proto_put_u32(p + o, m->t_us); o += 4u;
+    p[o++] = (uint8_t)((m->n_imu << 0) | (m->n_act << 4));
+    for (uint8_t i = 0; i < 6u * m->n_imu; i++, o += 2u) {
+        proto_put_u16(p + o, (uint16_t)m->imu[i]);
+    }
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 2u) {
+        proto_put_u16(p + o, m->pot[i]);
+    }
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 1u) {
+        p[o] = (uint8_t)m->drive[i];
+    }
+    proto_put_u16(p + o, m->state); o += 2u;
+    return o;
+}
+
+/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if its counts or
+ * its length are wrong. */
 static inline int proto_sample_decode(proto_sample_t *m, const uint8_t *p, uint8_t len)
 {
-    if (len != 62u) return 0;
-    m->t_us = proto_get_u32(p + 0);
-    for (uint8_t i = 0; i < 24u; i++) {
-        m->imu[i] = (int16_t)proto_get_u16(p + 4 + 2 * i);
+    uint8_t o = 0;
+    if (proto_sample_payload_len(p, len) != (int)len) return 0;
+    m->t_us = proto_get_u32(p + o); o += 4u;
+    m->n_imu = (uint8_t)((p[o] >> 0) & 0xfu);
+    m->n_act = (uint8_t)((p[o] >> 4) & 0xfu);
+    o++;
+    for (uint8_t i = 0; i < 6u * m->n_imu; i++, o += 2u) {
+        m->imu[i] = (int16_t)proto_get_u16(p + o);
     }
-    for (uint8_t i = 0; i < 3u; i++) {
-        m->pot[i] = proto_get_u16(p + 52 + 2 * i);
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 2u) {
+        m->pot[i] = proto_get_u16(p + o);
     }
-    for (uint8_t i = 0; i < 3u; i++) {
-        m->drive[i] = (int8_t)p[58 + 1 * i];
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 1u) {
+        m->drive[i] = (int8_t)p[o];
     }
-    m->state = p[61];
+    m->state = proto_get_u16(p + o); o += 2u;
     return 1;
 }
 
-/* SAMPLE_POTS (d2h, id 0x13): Sent instead of SAMPLE when the configured sensor mask and work mode read no IMU (Table 2 rows 1, 3 and 7): the same sample without the 48 bytes of IMU registers. */
-#define PROTO_SAMPLE_POTS_PAYLOAD_MIN 14u
-#define PROTO_SAMPLE_POTS_PAYLOAD_MAX 14u
+/* SAMPLE_POTS (d2h, id 0x13): Sent instead of SAMPLE when the configured sensor mask and work mode read no IMU (Table 2 rows 1, 3 and 7): the same sample without the IMU registers. */
+#define PROTO_SAMPLE_POTS_PAYLOAD_MIN 7u
+#define PROTO_SAMPLE_POTS_PAYLOAD_MAX 31u
+#define PROTO_SAMPLE_POTS_MAX_N_ACT 8u
 typedef struct {
     uint32_t t_us; /* as SAMPLE.t_us */
-    uint16_t pot[3]; /* as SAMPLE.pot */
-    int8_t drive[3]; /* as SAMPLE.drive */
-    uint8_t state; /* as SAMPLE.state; the IMU valid bits are always clear */
+    uint8_t n_act; /* count, at most 8: actuators */
+    uint16_t pot[8]; /* as SAMPLE.pot */
+    int8_t drive[8]; /* as SAMPLE.drive */
+    uint16_t state; /* as SAMPLE.state; the IMU valid bits are always clear */
 } proto_sample_pots_t;
 
-/* Writes the payload into p (room for PROTO_SAMPLE_POTS_PAYLOAD_MAX bytes); returns its length. */
-static inline uint8_t proto_sample_pots_encode(const proto_sample_pots_t *m, uint8_t *p)
+/* The payload length that the counts at the start of p announce, or -1 if the payload
+ * is too short to hold them or a count is over its maximum. */
+static inline int proto_sample_pots_payload_len(const uint8_t *p, uint8_t len)
 {
-    proto_put_u32(p + 0, m->t_us);
-    for (uint8_t i = 0; i < 3u; i++) {
-        proto_put_u16(p + 4 + 2 * i, m->pot[i]);
-    }
-    for (uint8_t i = 0; i < 3u; i++) {
-        p[10 + 1 * i] = (uint8_t)m->drive[i];
-    }
-    p[13] = m->state;
-    return 14u;
+    if (len < 5u) return -1;
+    const uint8_t n_act = (uint8_t)((p[4] >> 0) & 0xfu);
+    if (n_act > 8u) return -1;
+    if (p[4] & 0xf0u) return -1; /* unused count bits */
+    return 7 + 2 * n_act + 1 * n_act;
 }
 
-/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if len is wrong. */
+/* Writes the payload into p (room for PROTO_SAMPLE_POTS_PAYLOAD_MAX bytes); returns its length,
+ * or 0 if a count is over its maximum. */
+static inline uint8_t proto_sample_pots_encode(const proto_sample_pots_t *m, uint8_t *p)
+{
+    uint8_t o = 0;
+    if (m->n_act > 8u) return 0;
+    proto_put_u32(p + o, m->t_us); o += 4u;
+    p[o++] = (uint8_t)((m->n_act << 0));
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 2u) {
+        proto_put_u16(p + o, m->pot[i]);
+    }
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 1u) {
+        p[o] = (uint8_t)m->drive[i];
+    }
+    proto_put_u16(p + o, m->state); o += 2u;
+    return o;
+}
+
+/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if its counts or
+ * its length are wrong. */
 static inline int proto_sample_pots_decode(proto_sample_pots_t *m, const uint8_t *p, uint8_t len)
 {
-    if (len != 14u) return 0;
-    m->t_us = proto_get_u32(p + 0);
-    for (uint8_t i = 0; i < 3u; i++) {
-        m->pot[i] = proto_get_u16(p + 4 + 2 * i);
+    uint8_t o = 0;
+    if (proto_sample_pots_payload_len(p, len) != (int)len) return 0;
+    m->t_us = proto_get_u32(p + o); o += 4u;
+    m->n_act = (uint8_t)((p[o] >> 0) & 0xfu);
+    o++;
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 2u) {
+        m->pot[i] = proto_get_u16(p + o);
     }
-    for (uint8_t i = 0; i < 3u; i++) {
-        m->drive[i] = (int8_t)p[10 + 1 * i];
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 1u) {
+        m->drive[i] = (int8_t)p[o];
     }
-    m->state = p[13];
+    m->state = proto_get_u16(p + o); o += 2u;
     return 1;
 }
 
 /* SET_TARGETS (h2d, id 0x11): Actuator length setpoints for the on-device length controller. */
-#define PROTO_SET_TARGETS_PAYLOAD_MIN 12u
-#define PROTO_SET_TARGETS_PAYLOAD_MAX 12u
+#define PROTO_SET_TARGETS_PAYLOAD_MIN 1u
+#define PROTO_SET_TARGETS_PAYLOAD_MAX 33u
+#define PROTO_SET_TARGETS_MAX_N_ACT 8u
 typedef struct {
-    uint32_t length_um[3]; /* leg lengths, micrometres */
+    uint8_t n_act; /* count, at most 8: actuators; must equal INFO.act_count */
+    uint32_t length_um[8]; /* actuator lengths, micrometres */
 } proto_set_targets_t;
 
-/* Writes the payload into p (room for PROTO_SET_TARGETS_PAYLOAD_MAX bytes); returns its length. */
-static inline uint8_t proto_set_targets_encode(const proto_set_targets_t *m, uint8_t *p)
+/* The payload length that the counts at the start of p announce, or -1 if the payload
+ * is too short to hold them or a count is over its maximum. */
+static inline int proto_set_targets_payload_len(const uint8_t *p, uint8_t len)
 {
-    for (uint8_t i = 0; i < 3u; i++) {
-        proto_put_u32(p + 0 + 4 * i, m->length_um[i]);
-    }
-    return 12u;
+    if (len < 1u) return -1;
+    const uint8_t n_act = (uint8_t)((p[0] >> 0) & 0xfu);
+    if (n_act > 8u) return -1;
+    if (p[0] & 0xf0u) return -1; /* unused count bits */
+    return 1 + 4 * n_act;
 }
 
-/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if len is wrong. */
+/* Writes the payload into p (room for PROTO_SET_TARGETS_PAYLOAD_MAX bytes); returns its length,
+ * or 0 if a count is over its maximum. */
+static inline uint8_t proto_set_targets_encode(const proto_set_targets_t *m, uint8_t *p)
+{
+    uint8_t o = 0;
+    if (m->n_act > 8u) return 0;
+    p[o++] = (uint8_t)((m->n_act << 0));
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 4u) {
+        proto_put_u32(p + o, m->length_um[i]);
+    }
+    return o;
+}
+
+/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if its counts or
+ * its length are wrong. */
 static inline int proto_set_targets_decode(proto_set_targets_t *m, const uint8_t *p, uint8_t len)
 {
-    if (len != 12u) return 0;
-    for (uint8_t i = 0; i < 3u; i++) {
-        m->length_um[i] = proto_get_u32(p + 0 + 4 * i);
+    uint8_t o = 0;
+    if (proto_set_targets_payload_len(p, len) != (int)len) return 0;
+    m->n_act = (uint8_t)((p[o] >> 0) & 0xfu);
+    o++;
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 4u) {
+        m->length_um[i] = proto_get_u32(p + o);
     }
     return 1;
 }
@@ -569,86 +643,143 @@ static inline int proto_log_decode(proto_log_t *m, const uint8_t *p, uint8_t len
 }
 
 /* ONBOARD (d2h, id 0x40): Results computed on the device for the sample with the same t_us (work modes 5-7). */
-#define PROTO_ONBOARD_PAYLOAD_MIN 35u
-#define PROTO_ONBOARD_PAYLOAD_MAX 35u
+#define PROTO_ONBOARD_PAYLOAD_MIN 8u
+#define PROTO_ONBOARD_PAYLOAD_MAX 92u
+#define PROTO_ONBOARD_MAX_N_ANGLE 15u
+#define PROTO_ONBOARD_MAX_N_POSE 6u
 typedef struct {
     uint32_t t_us;
     uint8_t work_mode;
-    float angle_deg[4]; /* leg 1-3 and platform orientation; NaN where not computed */
-    float pose[3]; /* x_mm, y_mm, gamma_deg; NaN where not computed */
+    uint8_t n_angle; /* count, at most 15: body angles (the planar rig: legs 1-3 and the platform) */
+    uint8_t n_pose; /* count, at most 6: pose coordinates of the rig's kind */
+    float angle_deg[15]; /* body orientations; NaN where not computed */
+    float pose[6]; /* pose in the kind's coordinates, mm and deg (planar: x_mm, y_mm, gamma_deg); NaN where not computed */
     uint16_t compute_us; /* time the on-board work took */
 } proto_onboard_t;
 
-/* Writes the payload into p (room for PROTO_ONBOARD_PAYLOAD_MAX bytes); returns its length. */
-static inline uint8_t proto_onboard_encode(const proto_onboard_t *m, uint8_t *p)
+/* The payload length that the counts at the start of p announce, or -1 if the payload
+ * is too short to hold them or a count is over its maximum. */
+static inline int proto_onboard_payload_len(const uint8_t *p, uint8_t len)
 {
-    proto_put_u32(p + 0, m->t_us);
-    p[4] = m->work_mode;
-    for (uint8_t i = 0; i < 4u; i++) {
-        proto_put_f32(p + 5 + 4 * i, m->angle_deg[i]);
-    }
-    for (uint8_t i = 0; i < 3u; i++) {
-        proto_put_f32(p + 21 + 4 * i, m->pose[i]);
-    }
-    proto_put_u16(p + 33, m->compute_us);
-    return 35u;
+    if (len < 6u) return -1;
+    const uint8_t n_angle = (uint8_t)((p[5] >> 0) & 0xfu);
+    if (n_angle > 15u) return -1;
+    const uint8_t n_pose = (uint8_t)((p[5] >> 4) & 0xfu);
+    if (n_pose > 6u) return -1;
+    return 8 + 4 * n_angle + 4 * n_pose;
 }
 
-/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if len is wrong. */
+/* Writes the payload into p (room for PROTO_ONBOARD_PAYLOAD_MAX bytes); returns its length,
+ * or 0 if a count is over its maximum. */
+static inline uint8_t proto_onboard_encode(const proto_onboard_t *m, uint8_t *p)
+{
+    uint8_t o = 0;
+    if (m->n_angle > 15u || m->n_pose > 6u) return 0;
+    proto_put_u32(p + o, m->t_us); o += 4u;
+    p[o] = m->work_mode; o += 1u;
+    p[o++] = (uint8_t)((m->n_angle << 0) | (m->n_pose << 4));
+    for (uint8_t i = 0; i < 1u * m->n_angle; i++, o += 4u) {
+        proto_put_f32(p + o, m->angle_deg[i]);
+    }
+    for (uint8_t i = 0; i < 1u * m->n_pose; i++, o += 4u) {
+        proto_put_f32(p + o, m->pose[i]);
+    }
+    proto_put_u16(p + o, m->compute_us); o += 2u;
+    return o;
+}
+
+/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if its counts or
+ * its length are wrong. */
 static inline int proto_onboard_decode(proto_onboard_t *m, const uint8_t *p, uint8_t len)
 {
-    if (len != 35u) return 0;
-    m->t_us = proto_get_u32(p + 0);
-    m->work_mode = p[4];
-    for (uint8_t i = 0; i < 4u; i++) {
-        m->angle_deg[i] = proto_get_f32(p + 5 + 4 * i);
+    uint8_t o = 0;
+    if (proto_onboard_payload_len(p, len) != (int)len) return 0;
+    m->t_us = proto_get_u32(p + o); o += 4u;
+    m->work_mode = p[o]; o += 1u;
+    m->n_angle = (uint8_t)((p[o] >> 0) & 0xfu);
+    m->n_pose = (uint8_t)((p[o] >> 4) & 0xfu);
+    o++;
+    for (uint8_t i = 0; i < 1u * m->n_angle; i++, o += 4u) {
+        m->angle_deg[i] = proto_get_f32(p + o);
     }
-    for (uint8_t i = 0; i < 3u; i++) {
-        m->pose[i] = proto_get_f32(p + 21 + 4 * i);
+    for (uint8_t i = 0; i < 1u * m->n_pose; i++, o += 4u) {
+        m->pose[i] = proto_get_f32(p + o);
     }
-    m->compute_us = proto_get_u16(p + 33);
+    m->compute_us = proto_get_u16(p + o); o += 2u;
     return 1;
 }
 
 /* SIM_TRUTH (d2h, id 0x70): Simulation truth for the sample with the same t_us. Sent only by emulators, never by hardware. */
-#define PROTO_SIM_TRUTH_PAYLOAD_MIN 44u
-#define PROTO_SIM_TRUTH_PAYLOAD_MAX 44u
+#define PROTO_SIM_TRUTH_PAYLOAD_MIN 6u
+#define PROTO_SIM_TRUTH_PAYLOAD_MAX 122u
+#define PROTO_SIM_TRUTH_MAX_N_POSE 6u
+#define PROTO_SIM_TRUTH_MAX_N_ACT 8u
+#define PROTO_SIM_TRUTH_MAX_N_ANGLE 15u
 typedef struct {
     uint32_t t_us;
-    float pose[3]; /* true x_mm, y_mm, gamma_deg */
-    float length_mm[3]; /* true leg lengths */
-    float angle_deg[4]; /* true leg 1-3 and platform angles */
+    uint8_t n_pose; /* count, at most 6: pose coordinates of the rig's kind */
+    uint8_t n_act; /* count, at most 8: actuators */
+    uint8_t n_angle; /* count, at most 15: body angles */
+    float pose[6]; /* true pose in the kind's coordinates, mm and deg (planar: x_mm, y_mm, gamma_deg) */
+    float length_mm[8]; /* true actuator lengths */
+    float angle_deg[15]; /* true body angles (planar: legs 1-3 and the platform) */
 } proto_sim_truth_t;
 
-/* Writes the payload into p (room for PROTO_SIM_TRUTH_PAYLOAD_MAX bytes); returns its length. */
-static inline uint8_t proto_sim_truth_encode(const proto_sim_truth_t *m, uint8_t *p)
+/* The payload length that the counts at the start of p announce, or -1 if the payload
+ * is too short to hold them or a count is over its maximum. */
+static inline int proto_sim_truth_payload_len(const uint8_t *p, uint8_t len)
 {
-    proto_put_u32(p + 0, m->t_us);
-    for (uint8_t i = 0; i < 3u; i++) {
-        proto_put_f32(p + 4 + 4 * i, m->pose[i]);
-    }
-    for (uint8_t i = 0; i < 3u; i++) {
-        proto_put_f32(p + 16 + 4 * i, m->length_mm[i]);
-    }
-    for (uint8_t i = 0; i < 4u; i++) {
-        proto_put_f32(p + 28 + 4 * i, m->angle_deg[i]);
-    }
-    return 44u;
+    if (len < 6u) return -1;
+    const uint8_t n_pose = (uint8_t)((p[4] >> 0) & 0xfu);
+    if (n_pose > 6u) return -1;
+    const uint8_t n_act = (uint8_t)((p[4] >> 4) & 0xfu);
+    if (n_act > 8u) return -1;
+    const uint8_t n_angle = (uint8_t)((p[5] >> 0) & 0xffu);
+    if (n_angle > 15u) return -1;
+    return 6 + 4 * n_pose + 4 * n_act + 4 * n_angle;
 }
 
-/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if len is wrong. */
+/* Writes the payload into p (room for PROTO_SIM_TRUTH_PAYLOAD_MAX bytes); returns its length,
+ * or 0 if a count is over its maximum. */
+static inline uint8_t proto_sim_truth_encode(const proto_sim_truth_t *m, uint8_t *p)
+{
+    uint8_t o = 0;
+    if (m->n_pose > 6u || m->n_act > 8u || m->n_angle > 15u) return 0;
+    proto_put_u32(p + o, m->t_us); o += 4u;
+    p[o++] = (uint8_t)((m->n_pose << 0) | (m->n_act << 4));
+    p[o++] = (uint8_t)((m->n_angle << 0));
+    for (uint8_t i = 0; i < 1u * m->n_pose; i++, o += 4u) {
+        proto_put_f32(p + o, m->pose[i]);
+    }
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 4u) {
+        proto_put_f32(p + o, m->length_mm[i]);
+    }
+    for (uint8_t i = 0; i < 1u * m->n_angle; i++, o += 4u) {
+        proto_put_f32(p + o, m->angle_deg[i]);
+    }
+    return o;
+}
+
+/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if its counts or
+ * its length are wrong. */
 static inline int proto_sim_truth_decode(proto_sim_truth_t *m, const uint8_t *p, uint8_t len)
 {
-    if (len != 44u) return 0;
-    m->t_us = proto_get_u32(p + 0);
-    for (uint8_t i = 0; i < 3u; i++) {
-        m->pose[i] = proto_get_f32(p + 4 + 4 * i);
+    uint8_t o = 0;
+    if (proto_sim_truth_payload_len(p, len) != (int)len) return 0;
+    m->t_us = proto_get_u32(p + o); o += 4u;
+    m->n_pose = (uint8_t)((p[o] >> 0) & 0xfu);
+    m->n_act = (uint8_t)((p[o] >> 4) & 0xfu);
+    o++;
+    m->n_angle = (uint8_t)((p[o] >> 0) & 0xffu);
+    o++;
+    for (uint8_t i = 0; i < 1u * m->n_pose; i++, o += 4u) {
+        m->pose[i] = proto_get_f32(p + o);
     }
-    for (uint8_t i = 0; i < 3u; i++) {
-        m->length_mm[i] = proto_get_f32(p + 16 + 4 * i);
+    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 4u) {
+        m->length_mm[i] = proto_get_f32(p + o);
     }
-    for (uint8_t i = 0; i < 4u; i++) {
-        m->angle_deg[i] = proto_get_f32(p + 28 + 4 * i);
+    for (uint8_t i = 0; i < 1u * m->n_angle; i++, o += 4u) {
+        m->angle_deg[i] = proto_get_f32(p + o);
     }
     return 1;
 }
@@ -657,25 +788,24 @@ static inline int proto_sim_truth_decode(proto_sim_truth_t *m, const uint8_t *p,
  * by counts, counts over their maximum or not matching the length), -1 unknown id. */
 static inline int proto_payload_check(uint8_t id, const uint8_t *p, uint8_t len)
 {
-    (void)p;
     switch (id) {
     case PROTO_ID_PING: return len == 4u;
     case PROTO_ID_PONG: return len == 8u;
     case PROTO_ID_GET_INFO: return len == 0u;
-    case PROTO_ID_INFO: return len == 37u;
-    case PROTO_ID_CONFIGURE: return len == 8u;
+    case PROTO_ID_INFO: return len == 38u;
+    case PROTO_ID_CONFIGURE: return len == 9u;
     case PROTO_ID_START: return len == 0u;
     case PROTO_ID_STOP: return len == 0u;
     case PROTO_ID_GET_STATUS: return len == 0u;
-    case PROTO_ID_SAMPLE: return len == 62u;
-    case PROTO_ID_SAMPLE_POTS: return len == 14u;
-    case PROTO_ID_SET_TARGETS: return len == 12u;
+    case PROTO_ID_SAMPLE: return proto_sample_payload_len(p, len) == (int)len;
+    case PROTO_ID_SAMPLE_POTS: return proto_sample_pots_payload_len(p, len) == (int)len;
+    case PROTO_ID_SET_TARGETS: return proto_set_targets_payload_len(p, len) == (int)len;
     case PROTO_ID_STATUS: return len == 32u;
     case PROTO_ID_ACK: return len == 3u;
     case PROTO_ID_NACK: return len == 4u;
     case PROTO_ID_LOG: return len >= 1u && len <= 65u;
-    case PROTO_ID_ONBOARD: return len == 35u;
-    case PROTO_ID_SIM_TRUTH: return len == 44u;
+    case PROTO_ID_ONBOARD: return proto_onboard_payload_len(p, len) == (int)len;
+    case PROTO_ID_SIM_TRUTH: return proto_sim_truth_payload_len(p, len) == (int)len;
     default: return -1;
     }
 }

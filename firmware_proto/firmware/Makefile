@@ -1,7 +1,9 @@
 # Bench firmware for the Arduino Mega 2560 (ATmega2560, 16 MHz), avr-gcc + avr-libc.
 #   make             build/firmware.elf + .hex (AD0 select lines) and
 #                    build/firmware-tca9548a.elf + .hex (TCA9548A mux), sizes checked
-#   make flash PORT=/dev/ttyACM0 [VARIANT=firmware-tca9548a]
+#   make RIG=stewart_6ups_bench   the same images for another rig of rigs/, in build/RIG/, from
+#                    its generated rig_config.h (gen_rig_config.py, run with PYTHON)
+#   make flash PORT=/dev/ttyACM0 [VARIANT=firmware-tca9548a] [RIG=...]
 #   make clean
 MCU := atmega2560
 F_CPU := 16000000UL
@@ -21,6 +23,21 @@ CFLAGS := -std=c99 -mmcu=$(MCU) -DF_CPU=$(F_CPU) -O2 -flto -g -Wall -Wextra -Wer
 	-ffunction-sections -fdata-sections -I. -I$(PROTO_DIR)
 LDFLAGS := -mmcu=$(MCU) -O2 -flto -Wl,--gc-sections
 LDLIBS := -lm
+
+# Another rig: its header is generated into build/RIG/ and replaces the committed (planar)
+# one through -DRIG_CONFIG (rig_config.h includes it).
+.DEFAULT_GOAL := all
+RIG ?=
+PYTHON ?= python3
+ifneq ($(RIG),)
+BUILD := build/$(RIG)
+RIG_HEADER := $(BUILD)/rig_config.h
+CFLAGS += -DRIG_CONFIG='"$(abspath $(RIG_HEADER))"'
+HEADERS += $(RIG_HEADER)
+$(RIG_HEADER): gen_rig_config.py ../../rigs/$(RIG).toml
+	@mkdir -p $(dir $@)
+	$(PYTHON) gen_rig_config.py --rig $(RIG) --out $@
+endif
 
 PORT ?= /dev/ttyACM0
 VARIANT ?= firmware

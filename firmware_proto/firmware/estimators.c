@@ -4,6 +4,9 @@
 
 #include "rig_config.h"
 
+/* The planar 3-RPR's estimators; a rig of another kind has none (rows 5-7 refused). */
+#if RIG_ONBOARD_ESTIMATORS
+
 #define RAD_TO_DEG 57.29577951308232f
 
 /* Per body (leg1, leg2, leg3, platform): R_body_sensor of its IMU as, for body x, y, z,
@@ -253,3 +256,5 @@ bool nr_track_update(nr_track_t *track, const float length_mm[ESTIMATOR_LEG_COUN
     }
     return converged;
 }
+
+#endif /* RIG_ONBOARD_ESTIMATORS */

@@ -1,6 +1,9 @@
-/* Bench firmware for the Arduino Mega 2560: samples the leg potentiometers and four
- * MPU-9250s at the configured period, runs the length controller and the work of the
- * configured Table 2 row, and streams SAMPLE or SAMPLE_POTS (+ ONBOARD) frames over UART0. */
+/* Bench firmware for the Arduino Mega 2560: samples the actuator potentiometers and the
+ * rig's MPU-9250s (RIG_IMU_COUNT, RIG_ACTUATOR_COUNT from the generated rig_config.h) at
+ * the configured period, runs the length controller and the work of the configured
+ * Table 2 row, and streams SAMPLE or SAMPLE_POTS (+ ONBOARD) frames over UART0, their
+ * arrays sized by the rig (protocol 2.0). The on-board estimators (rows 5-7) exist for
+ * the planar 3-RPR only (RIG_ONBOARD_ESTIMATORS); other rigs refuse those rows. */
 #include <avr/eeprom.h>
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -25,16 +28,30 @@
 #define FW_VERSION_MINOR 1u
 #define FW_VERSION_PATCH 0u
 #define MIN_PERIOD_US 100u
-#define SENSOR_MASK_IMUS 0x0Fu
-#define SENSOR_MASK_POTS 0x10u
-#define STATE_WATCHDOG_STOPPED 0x10u
-#define STATE_OVERRAN 0x20u
-#define NACK_UNKNOWN_ID 1u /* NACK.reason values of messages.toml */
-#define NACK_BAD_LENGTH 2u
-#define NACK_BAD_VALUE 3u
-#define NACK_BUSY 4u
-#define DEVICE_KIND_HARDWARE 0u
-#define DEVICE_KIND_VIRTUAL_BOARD 2u
+/* the enums and bit-fields of messages.toml, as proto_messages.h generates them */
+#define SENSOR_MASK_IMUS ((uint16_t)((1u << IMU_COUNT) - 1u))
+#define SENSOR_MASK_POTS PROTO_SENSOR_MASK_POTS
+#define SENSOR_MASK_ALL ((uint16_t)(SENSOR_MASK_IMUS | SENSOR_MASK_POTS))
+#define STATE_WATCHDOG_STOPPED PROTO_SAMPLE_STATE_WATCHDOG
+#define STATE_OVERRAN PROTO_SAMPLE_STATE_OVERRUN
+#define NACK_UNKNOWN_ID PROTO_NACK_REASON_UNKNOWN_ID
+#define NACK_BAD_LENGTH PROTO_NACK_REASON_BAD_LENGTH
+#define NACK_BAD_VALUE PROTO_NACK_REASON_BAD_VALUE
+#define NACK_BUSY PROTO_NACK_REASON_BUSY
+#define DEVICE_KIND_HARDWARE PROTO_DEVICE_KIND_HARDWARE
+#define DEVICE_KIND_VIRTUAL_BOARD PROTO_DEVICE_KIND_VBOARD
+/* payload bytes of this rig's frames (PROTOCOL.md section 1): what a sample waits TX room for */
+#define SAMPLE_PAYLOAD_LEN (7u + 12u * IMU_COUNT + 3u * POT_COUNT)
+#define SAMPLE_POTS_PAYLOAD_LEN (7u + 3u * POT_COUNT)
+#if RIG_ONBOARD_ESTIMATORS
+#define ONBOARD_PAYLOAD_LEN (8u + 4u * (ESTIMATOR_BODY_COUNT + 3u))
+#else
+#define ONBOARD_PAYLOAD_LEN 0u
+#endif
+
+#if IMU_COUNT > PROTO_SAMPLE_MAX_N_IMU || POT_COUNT > PROTO_SAMPLE_MAX_N_ACT || MOTOR_COUNT != POT_COUNT
+#error "the rig's IMU and actuator counts do not fit SAMPLE (messages.toml)"
+#endif
 #define DEG_PER_RAD 57.295779513082320f
 #define DEG_TO_RAD 0.017453292519943295f
 
@@ -48,10 +65,10 @@ static uint32_t eeprom_boot_count EEMEM;
 
 static struct {
     uint32_t period_us;
-    uint8_t sensor_mask;
+    uint16_t sensor_mask;
     uint8_t work_mode;
     uint16_t watchdog_ms;
-} config = {10000u, 0x1Fu, WORK_MODE_LENGTHS_IMUS_CONTROL, 0u};
+} config = {10000u, SENSOR_MASK_ALL, WORK_MODE_LENGTHS_IMUS_CONTROL, 0u};
 
 static struct {
     bool streaming;
@@ -71,11 +88,13 @@ static struct {
     uint32_t samples_sent;
 } counters;
 
-static uint8_t imu_present_mask;
+static uint16_t imu_present_mask;
 static uint8_t device_kind;
 static uint32_t boot_id;
+#if RIG_ONBOARD_ESTIMATORS
 static orientation_filter_t filters[ESTIMATOR_BODY_COUNT];
 static nr_track_t nr_track;
+#endif
 
 static void nack(const proto_frame_t *frame, uint8_t reason)
 {
@@ -108,8 +127,8 @@ static void send_info(void)
     static const char rig_id[] = RIG_ID;
     memcpy(m.rig_id, rig_id, sizeof rig_id - 1u < sizeof m.rig_id ? sizeof rig_id - 1u : sizeof m.rig_id);
     m.imu_count = IMU_COUNT;
-    m.pot_count = POT_COUNT;
-    m.sensor_mask = (uint8_t)(imu_present_mask | SENSOR_MASK_POTS);
+    m.act_count = POT_COUNT;
+    m.sensor_mask = (uint16_t)(imu_present_mask | SENSOR_MASK_POTS);
     m.device_kind = device_kind;
     m.min_period_us = MIN_PERIOD_US;
     uint8_t payload[PROTO_INFO_PAYLOAD_MAX];
@@ -143,10 +162,12 @@ static void send_log(uint8_t level, const char *text)
 
 static void start_streaming(void)
 {
+#if RIG_ONBOARD_ESTIMATORS
     for (uint8_t i = 0; i < ESTIMATOR_BODY_COUNT; i++) {
         orientation_filter_reset(&filters[i]);
     }
     nr_track_reset(&nr_track);
+#endif
     run.have_previous = false;
     uint32_t now = clock_now_us();
     run.next_due_us = now + config.period_us;
@@ -188,7 +209,7 @@ static void handle_frame(const proto_frame_t *frame)
         } else if (run.streaming) {
             nack(frame, NACK_BUSY);
         } else if (m.period_us < MIN_PERIOD_US || !work_mode_valid(m.work_mode) || m.sensor_mask == 0 ||
-                   (m.sensor_mask & (uint8_t)~0x1Fu)) {
+                   (m.sensor_mask & (uint16_t)~SENSOR_MASK_ALL)) {
             nack(frame, NACK_BAD_VALUE);
         } else {
             config.period_us = m.period_us;
@@ -212,8 +233,8 @@ static void handle_frame(const proto_frame_t *frame)
         return;
     case PROTO_ID_SET_TARGETS: {
         proto_set_targets_t m;
-        if (!proto_set_targets_decode(&m, frame->payload, frame->payload_len)) {
-            nack(frame, NACK_BAD_LENGTH);
+        if (!proto_set_targets_decode(&m, frame->payload, frame->payload_len) || m.n_act != MOTOR_COUNT) {
+            nack(frame, NACK_BAD_LENGTH); /* a SET_TARGETS for another rig (PROTOCOL.md section 6) */
             return;
         }
         for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
@@ -249,7 +270,9 @@ static void check_watchdog(void)
     }
 }
 
+#if RIG_ONBOARD_ESTIMATORS
 static float nan_f(void) { return NAN; }
+#endif
 
 /* Avalanche mixer (the 32-bit finaliser of MurmurHash3): nearby inputs give
  * unrelated boot ids. */
@@ -263,7 +286,7 @@ static uint32_t mix32(uint32_t h)
     return h;
 }
 
-/* A stream whose samples read no IMU sends SAMPLE_POTS: 48 bytes shorter, so rows 1, 3
+/* A stream whose samples read no IMU sends SAMPLE_POTS: 12 bytes per IMU shorter, so rows 1, 3
  * and 7 are not bound by the 1 Mbaud link (PROTOCOL.md section 7). Fixed per CONFIGURE. */
 static bool sends_sample_pots(void)
 {
@@ -275,19 +298,21 @@ static void sample(uint32_t t_us, bool overran)
     proto_sample_t s;
     memset(&s, 0, sizeof s);
     s.t_us = t_us;
+    s.n_imu = IMU_COUNT;
+    s.n_act = POT_COUNT;
     uint8_t mode = config.work_mode;
-    uint8_t mask = config.sensor_mask;
+    uint16_t mask = config.sensor_mask;
     bool read_pots = work_mode_reads_pots(mode) && (mask & SENSOR_MASK_POTS);
     bool read_imus = work_mode_reads_imus(mode);
 
     if (read_pots) {
         pots_start(); /* converts while the IMUs are read (no effect when continuous) */
     }
-    uint8_t valid = 0;
+    uint16_t valid = 0;
     if (read_imus) {
         for (uint8_t i = 0; i < IMU_COUNT; i++) {
             if ((mask & (1u << i)) && imu_read(i, &s.imu[IMU_AXES * i])) {
-                valid |= (uint8_t)(1u << i);
+                valid |= (uint16_t)(1u << i);
             }
         }
     }
@@ -314,7 +339,7 @@ static void sample(uint32_t t_us, bool overran)
         motors_stop();
     }
 
-    uint8_t state = valid;
+    uint16_t state = valid;
     if (run.watchdog_stopped) {
         state |= STATE_WATCHDOG_STOPPED;
     }
@@ -323,6 +348,7 @@ static void sample(uint32_t t_us, bool overran)
     }
     s.state = state;
 
+#if RIG_ONBOARD_ESTIMATORS
     proto_onboard_t onboard;
     memset(&onboard, 0, sizeof onboard);
     bool send_onboard = work_mode_sends_onboard(mode);
@@ -330,6 +356,8 @@ static void sample(uint32_t t_us, bool overran)
         uint32_t work_start_us = clock_now_us();
         onboard.t_us = t_us;
         onboard.work_mode = mode;
+        onboard.n_angle = ESTIMATOR_BODY_COUNT;
+        onboard.n_pose = 3u;
         for (uint8_t j = 0; j < ESTIMATOR_BODY_COUNT; j++) {
             onboard.angle_deg[j] = nan_f();
         }
@@ -337,7 +365,7 @@ static void sample(uint32_t t_us, bool overran)
             onboard.pose[j] = nan_f();
         }
         work_filter_t filter = work_mode_filter(mode);
-        if (filter != WORK_FILTER_NONE && (valid & 0x0Fu) == 0x0Fu) {
+        if (filter != WORK_FILTER_NONE && (valid & SENSOR_MASK_IMUS) == SENSOR_MASK_IMUS) {
             /* dt as the host computes it: sample spacing, clamped to [0, max_dt] */
             float dt_s = 0.0f;
             if (run.have_previous) {
@@ -386,6 +414,9 @@ static void sample(uint32_t t_us, bool overran)
         uint32_t spent = clock_now_us() - work_start_us;
         onboard.compute_us = spent > 0xFFFFu ? 0xFFFFu : (uint16_t)spent;
     }
+#else
+    const bool send_onboard = false; /* rows 5-7 are refused by CONFIGURE */
+#endif
     run.previous_t_us = t_us;
     run.have_previous = true;
 
@@ -394,6 +425,7 @@ static void sample(uint32_t t_us, bool overran)
     if (sends_sample_pots()) {
         proto_sample_pots_t p;
         p.t_us = s.t_us;
+        p.n_act = s.n_act;
         memcpy(p.pot, s.pot, sizeof p.pot);
         memcpy(p.drive, s.drive, sizeof p.drive);
         p.state = s.state;
@@ -404,10 +436,14 @@ static void sample(uint32_t t_us, bool overran)
     if (sent) {
         counters.samples_sent++;
     }
+#if RIG_ONBOARD_ESTIMATORS
     if (send_onboard) {
         payload = link_payload();
         link_finish(PROTO_ID_ONBOARD, proto_onboard_encode(&onboard, payload));
     }
+#else
+    (void)send_onboard;
+#endif
 }
 
 static void schedule(void)
@@ -421,10 +457,10 @@ static void schedule(void)
     }
     /* A sample waits for room for its frames instead of being dropped: a loop
      * bound by the 1 Mbaud link then slows down and reports overruns. */
-    uint16_t needed = sends_sample_pots() ? (uint16_t)LINK_WIRE_SIZE(PROTO_SAMPLE_POTS_PAYLOAD_MAX)
-                                          : (uint16_t)LINK_WIRE_SIZE(PROTO_SAMPLE_PAYLOAD_MAX);
+    uint16_t needed = sends_sample_pots() ? (uint16_t)LINK_WIRE_SIZE(SAMPLE_POTS_PAYLOAD_LEN)
+                                          : (uint16_t)LINK_WIRE_SIZE(SAMPLE_PAYLOAD_LEN);
     if (work_mode_sends_onboard(config.work_mode)) {
-        needed = (uint16_t)(needed + LINK_WIRE_SIZE(PROTO_ONBOARD_PAYLOAD_MAX));
+        needed = (uint16_t)(needed + LINK_WIRE_SIZE(ONBOARD_PAYLOAD_LEN));
     }
     if (uart0_tx_free() < needed) {
         return;

@@ -22,6 +22,14 @@ void motors_init(void)
     TCCR4A = (1u << COM4A1) | (1u << COM4B1) | (1u << COM4C1) | (1u << WGM40);
     TCCR4B = (1u << CS40);
     MOTOR_PWM_DDR |= MOTOR_PWM_MASK;
+#if MOTOR_COUNT > 3
+    OCR3A = 0;
+    OCR3B = 0;
+    OCR3C = 0;
+    TCCR3A = (1u << COM3A1) | (1u << COM3B1) | (1u << COM3C1) | (1u << WGM30);
+    TCCR3B = (1u << CS30);
+    MOTOR_PWM2_DDR |= MOTOR_PWM2_MASK;
+#endif
 }
 
 static uint8_t duty_of(int8_t drive)
@@ -44,14 +52,28 @@ void motors_apply(const int8_t drive[MOTOR_COUNT])
         }
     }
     MOTOR_DIR_PORT = (uint8_t)((MOTOR_DIR_PORT & (uint8_t)~MOTOR_DIR_MASK) | direction);
+    /* one compare register per channel; channels the rig does not have stay at 0 */
     OCR4A = duty_of(drive[0]);
+#if MOTOR_COUNT > 1
     OCR4B = duty_of(drive[1]);
+#endif
+#if MOTOR_COUNT > 2
     OCR4C = duty_of(drive[2]);
+#endif
+#if MOTOR_COUNT > 3
+    OCR3A = duty_of(drive[3]);
+#endif
+#if MOTOR_COUNT > 4
+    OCR3B = duty_of(drive[4]);
+#endif
+#if MOTOR_COUNT > 5
+    OCR3C = duty_of(drive[5]);
+#endif
 }
 
 void motors_stop(void)
 {
-    static const int8_t zero[MOTOR_COUNT] = {0, 0, 0};
+    static const int8_t zero[MOTOR_COUNT] = {0};
     motors_apply(zero);
 }
 

@@ -5,7 +5,9 @@
 
 #include <stdint.h>
 
-#define MOTOR_COUNT 3u
+#include "rig_config.h"
+
+#define MOTOR_COUNT RIG_ACTUATOR_COUNT /* up to 6 channels (board_pins.h) */
 
 void motors_init(void);
 /* Drives each leg: -127..127, sign is direction (positive extends). */

@@ -11,7 +11,9 @@
 #include <stdbool.h>
 #include <stdint.h>
 
-#define POT_COUNT 3u
+#include "rig_config.h"
+
+#define POT_COUNT RIG_ACTUATOR_COUNT /* one per actuator, ADC0 upwards */
 
 void pots_init(void);
 /* Selects continuous conversion (true) or one round per pots_start (false). */

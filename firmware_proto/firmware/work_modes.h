@@ -8,6 +8,8 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "rig_config.h"
+
 #define WORK_MODE_LENGTHS 1u
 #define WORK_MODE_IMUS 2u
 #define WORK_MODE_LENGTHS_CONTROL 3u
@@ -16,10 +18,11 @@
 
 typedef enum { WORK_FILTER_NONE, WORK_FILTER_RAW, WORK_FILTER_COMPLEMENTARY, WORK_FILTER_KALMAN } work_filter_t;
 
+/* Rows 5-7 need the on-board estimators, which only the planar 3-RPR's firmware has. */
 static inline bool work_mode_valid(uint8_t mode)
 {
-    return (mode >= 1u && mode <= 4u) || mode == 7u || (mode >= 0x5Au && mode <= 0x5Cu) ||
-           (mode >= 0x6Au && mode <= 0x6Cu);
+    return (mode >= 1u && mode <= 4u) ||
+           (RIG_ONBOARD_ESTIMATORS && (mode == 7u || (mode >= 0x5Au && mode <= 0x5Cu) || (mode >= 0x6Au && mode <= 0x6Cu)));
 }
 
 static inline bool work_mode_is_row56(uint8_t mode) { return (mode >= 0x5Au && mode <= 0x5Cu) || (mode >= 0x6Au && mode <= 0x6Cu); }

@@ -23,6 +23,7 @@ DEFINE_FIFO(uint16_t, uart_fifo);
 #define REG_DDRA 0x21
 #define REG_PORTC 0x28
 #define REG_OCR4AL 0xA8
+#define REG_OCR3AL 0x98
 #define REG_TWCR 0xBC
 #define TWCR_TWINT 0x80
 
@@ -280,9 +281,9 @@ static void reset_imu(vboard_t *board, int imu)
 }
 
 /* simavr's loader reports every section on stdout; keep warnings and errors only,
- * except the warning simavr 1.6 prints on every OCR4x write because it does not
+ * except the warning simavr 1.6 prints on every OCR4x / OCR3x write because it does not
  * model phase-correct PWM (the known defect the board works around by reading
- * OCR4A/B/C directly). */
+ * OCR4A/B/C and OCR3A/B/C directly). */
 static void quiet_logger(avr_t *avr, const int level, const char *format, va_list args)
 {
     (void)avr;
@@ -462,8 +463,10 @@ uint8_t vboard_imu_register(const vboard_t *board, int imu, uint8_t reg)
 void vboard_get_motors(const vboard_t *board, uint16_t duty[VBOARD_MOTOR_COUNT], uint8_t *direction_bits)
 {
     const uint8_t *data = board->avr->data;
+    /* motors 1-3 on Timer4, 4-6 on Timer3 (board_pins.h) */
     for (int i = 0; i < VBOARD_MOTOR_COUNT; i++) {
-        duty[i] = (uint16_t)(data[REG_OCR4AL + 2 * i] | (data[REG_OCR4AL + 2 * i + 1] << 8));
+        int reg = i < 3 ? REG_OCR4AL + 2 * i : REG_OCR3AL + 2 * (i - 3);
+        duty[i] = (uint16_t)(data[reg] | (data[reg + 1] << 8));
     }
     *direction_bits = data[REG_PORTC];
 }

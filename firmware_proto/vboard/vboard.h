@@ -1,6 +1,6 @@
-/* Virtual Arduino Mega 2560 for the 3-RPR bench on libsimavr (Debian simavr 1.6).
+/* Virtual Arduino Mega 2560 for the bench on libsimavr (Debian simavr 1.6).
  *
- * Loads the unmodified firmware .elf, emulates four MPU-9250s on the TWI bus
+ * Loads the unmodified firmware .elf, emulates up to eight MPU-9250s on the TWI bus
  * (selected by their AD0 lines, or behind a TCA9548A), feeds the potentiometer
  * ADC inputs, exposes UART0 as byte queues and reports the motor outputs.
  * The caller steps it in slices of CPU cycles and runs the plant and sensor
@@ -12,9 +12,12 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#define VBOARD_IMU_COUNT 4
-#define VBOARD_POT_COUNT 3
-#define VBOARD_MOTOR_COUNT 3
+/* What the board can wire (board_pins.h): IMUs on PA0-PA7 (or TCA9548A channels 0-7),
+ * potentiometers on ADC0-ADC7, motors on OC4A-C then OC3A-C. A rig uses the first
+ * n_imu / n_act of them; the caller marks the IMUs it does not have absent. */
+#define VBOARD_IMU_COUNT 8
+#define VBOARD_POT_COUNT 8
+#define VBOARD_MOTOR_COUNT 6
 #define VBOARD_UART_QUEUE_SIZE 65536
 
 enum vboard_imu_select {
@@ -80,7 +83,7 @@ void vboard_set_imu_read_callback(vboard_t *board, vboard_imu_read_callback_t ca
 void vboard_set_imu_present(vboard_t *board, int imu, int present);
 uint8_t vboard_imu_register(const vboard_t *board, int imu, uint8_t reg);
 
-/* Motor outputs: OCR4A/B/C duty (phase-correct PWM makes no pin edges in
+/* Motor outputs: OCR4A/B/C then OCR3A/B/C duty (phase-correct PWM makes no pin edges in
  * simavr 1.6, so the compare registers are read) and PORTC direction bits. */
 void vboard_get_motors(const vboard_t *board, uint16_t duty[VBOARD_MOTOR_COUNT], uint8_t *direction_bits);
 void vboard_get_i2c_stats(const vboard_t *board, vboard_i2c_stats_t *out);

@@ -140,8 +140,9 @@ class SentStream:
     other_frames: int
 
 
-def sent_stream(tap: FaultTap) -> SentStream:
-    """Decodes the tap's clean frames (one frame per chunk, as both endpoints emit them)."""
+def sent_stream(tap: FaultTap, n_imu: int) -> SentStream:
+    """Decodes the tap's clean frames (one frame per chunk, as both endpoints emit them);
+    SAMPLE_POTS are widened to SAMPLEs of `n_imu` IMUs (the rig's)."""
     samples, damaged, lengths, other = [], [], [], 0
     for chunk, hit in zip(tap.clean, tap.hit):
         frames, counters = decode_capture(chunk)
@@ -149,7 +150,7 @@ def sent_stream(tap: FaultTap) -> SentStream:
             raise ValueError(f"the device emitted a frame that does not decode on its own: {chunk[:16].hex()}...")
         msg = frames[0].msg
         if isinstance(msg, SAMPLE_TYPES):
-            samples.append(as_sample(msg))
+            samples.append(as_sample(msg, n_imu))
             damaged.append(hit)
             lengths.append(len(chunk))
         else:

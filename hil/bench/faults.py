@@ -183,7 +183,7 @@ def evaluate(fault: str, at_s: float, rate_hz: float, dev, stats, out: Path, err
         recorded = _read_samples(out) if finished else []
     except Exception as exc:  # noqa: BLE001 - an unreadable recording is a result
         read_error = f"{type(exc).__name__}: {exc}"
-    sent = fm.sent_stream(dev.tx_faults)
+    sent = fm.sent_stream(dev.tx_faults, dev.n_imu)
     matched, corrupted = fm.match_recording(recorded, sent.samples)
     after = fm.after_fault_mask(sent.samples, fault, at_s * 1e6)
     recorded_after = sum(1 for i in matched if i is not None and after[i])

@@ -51,8 +51,10 @@ MODE_WORK = {
     0x6C: "#5c + LLS pose",
     7: "#3 + Newton-Raphson pose",
 }
-# Table 2's rows read only what their work needs (CONFIGURE.sensor_mask bits 0-3 IMUs, 4 pots).
-MODE_SENSORS = {1: 0x10, 2: 0x0F, 3: 0x10, 4: 0x1F, 7: 0x10}
+# Table 2's rows read only what their work needs (CONFIGURE.sensor_mask bits 0-7 IMUs, 8 pots;
+# the planar board's 4 IMUs).
+_IMUS, _POTS = 0x0F, int(m.SensorMask.POTS)
+MODE_SENSORS = {1: _POTS, 2: _IMUS, 3: _POTS, 4: _IMUS | _POTS, 7: _POTS}
 TARGET_FACTOR = 4.0
 TARGET_FULL_FRAME_HZ = 400.0  # 4 IMUs + 3 pots + a binary frame (row 4), bus-corrected
 SETPOINT_OFFSET_MM = 20.0
@@ -84,7 +86,7 @@ def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
                    for k, (a, length) in enumerate(zip(rig.actuators, board.plant.state.lengths_mm))]
         seq = 0
         for msg in (m.GetInfo(),
-                    m.Configure(period_us=min_period, sensor_mask=MODE_SENSORS.get(mode, 0x1F), work_mode=mode,
+                    m.Configure(period_us=min_period, sensor_mask=MODE_SENSORS.get(mode, _IMUS | _POTS), work_mode=mode,
                                 watchdog_ms=0),
                     m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)),
                     m.Start()):
@@ -105,7 +107,7 @@ def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
                         window_start = board.i2c_timing()
                     t_us.append(msg.t_us)
                     kinds.add(msg.NAME)
-                    overruns += bool(msg.state & 0x20)
+                    overruns += bool(msg.state & m.SampleState.OVERRUN)
             if not t_us and board.now_us > BOOT_US + 1e6:
                 raise RuntimeError(f"work mode {mode:#x}: no sample within 1 s of START")
         if len(kinds) != 1:

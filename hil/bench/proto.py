@@ -143,7 +143,7 @@ def run(frames: int, bulk_frames: int, repeats: int, progress=None) -> dict:
     avr = _avr_cycles()
     step("done")
     sizes = [len(w) for w in wire]
-    worst = encode_frame(messages.Sample(0xFFFFFFFF, (-1,) * 24, (1023,) * 3, (-127,) * 3, 0xFF), 0xFFFF)
+    worst = encode_frame(messages.Sample(0xFFFFFFFF, (-1,) * 24, (1023,) * 3, (-127,) * 3, 0xFFFF), 0xFFFF)
     return {
         "python_encode_fps": round(encode_fps[0]),
         "python_stream_decode_fps": round(stream_fps[0]),

@@ -44,15 +44,18 @@ from hil.emulator.pot_model import PotModel, PotNoise
 from hil.emulator.timing import DEFAULT_SPEEDUP, DEFAULT_WORK_MODE, WORK_MODES, SampleScheduler, work_cost_us
 from hil.estimation.config import EstimatorConfig
 from hil.estimation.pipeline import StreamingEstimator, leg_set_name
+from hil.kinematics.interface import pose_to_edge
 
-DEVICE_KIND_EMULATOR = 1
-NACK_UNKNOWN_ID, NACK_BAD_LENGTH, NACK_BAD_VALUE, NACK_BUSY, NACK_INCOMPATIBLE = 1, 2, 3, 4, 5
-STATE_WATCHDOG_STOPPED = 1 << 4
-STATE_OVERRAN = 1 << 5
-ALL_SENSORS = 0x1F
+DEVICE_KIND_EMULATOR = int(m.DeviceKind.EMULATOR)
+NACK_UNKNOWN_ID, NACK_BAD_LENGTH, NACK_BAD_VALUE, NACK_BUSY, NACK_INCOMPATIBLE = (int(r) for r in m.NackReason)
+STATE_WATCHDOG_STOPPED = int(m.SampleState.WATCHDOG)
+STATE_OVERRAN = int(m.SampleState.OVERRUN)
+SENSOR_IMUS = int(m.SensorMask.IMUS)
+SENSOR_POTS = int(m.SensorMask.POTS)
+ALL_SENSORS = SENSOR_IMUS | SENSOR_POTS  # what a CONFIGURE may name; a rig's own is `sensors_of(rig)`
 # What each row of Table 2 reads (CONFIGURE.sensor_mask can only narrow it) and whether the
 # on-device length controller runs (rows 1 and 2 only measure).
-MODE_SENSORS = {1: 0x10, 2: 0x0F, 3: 0x10, 7: 0x10}
+MODE_SENSORS = {1: SENSOR_POTS, 2: SENSOR_IMUS, 3: SENSOR_POTS, 7: SENSOR_POTS}
 MODES_WITHOUT_CONTROL = (1, 2)
 ONBOARD_FILTER = {0x5A: "accel", 0x5B: "complementary", 0x5C: "kalman",
                   0x6A: "accel", 0x6B: "complementary", 0x6C: "kalman"}
@@ -62,6 +65,20 @@ MAX_BLOCK_SAMPLES = 64  # samples computed together (vectorised kinematics and s
 
 def _u32(t_us: float) -> int:
     return int(t_us) & 0xFFFFFFFF
+
+
+def _truth_angle_columns(mechanism) -> list[int] | None:
+    """The pose columns that are the non-leg bodies' angles (planar: gamma; 6-UPS: roll,
+    pitch), so SIM_TRUTH takes them from the pose instead of a second inverse; None when a
+    body's angles are not pose coordinates."""
+    names = [c.name for c in mechanism.pose_coordinates]
+    wanted = [a for b in mechanism.bodies if b.role != "leg" for a in b.angles]
+    return [names.index(a) for a in wanted] if all(a in names for a in wanted) else None
+
+
+def sensors_of(rig) -> int:
+    """The SensorMask of a rig's sensors: one bit per IMU, and the potentiometers."""
+    return (1 << len(rig.imus)) - 1 | SENSOR_POTS
 
 
 @dataclass
@@ -116,6 +133,12 @@ class EmulatedDevice:
         self.rx_faults = ByteFaults(np.random.default_rng(seeds[6]), cfg.faults.rx_drop_rate, cfg.faults.rx_corrupt_rate)
         self.tx_faults = ByteFaults(np.random.default_rng(seeds[7]), cfg.faults.tx_drop_rate, cfg.faults.tx_corrupt_rate)
         self._rig_id = tuple(rig.rig_id.encode("ascii")[:16].ljust(16, b"\0"))
+        # the SAMPLE shape of this rig (protocol 2.0: arrays sized by the rig)
+        self.n_imu, self.n_act = len(rig.imus), len(rig.actuators)
+        self.sensors = sensors_of(rig)
+        self._sample_key = m.Sample.LAYOUT.key_of_counts({"n_imu": self.n_imu, "n_act": self.n_act})
+        self._pots_key = m.SamplePots.LAYOUT.key_of_counts({"n_act": self.n_act})
+        self._truth_angles = _truth_angle_columns(rig.mechanism)
         self._fw_version = tuple(int(p) for p in __version__.split(".")[:3])
         self.now_us = 0.0  # simulation time since the link started
         self._plant_us = 0.0  # time the plant has been stepped to
@@ -138,13 +161,13 @@ class EmulatedDevice:
         self._decoder = StreamDecoder()
         self.streaming = False
         self.period_us = 10000
-        self.sensor_mask = ALL_SENSORS
+        self.sensor_mask = self.sensors
         self.work_mode = DEFAULT_WORK_MODE
         self.watchdog_ms = 0
         self._last_host_us = at_us
         self._watchdog_tripped = False
         self._scheduler: SampleScheduler | None = None
-        self._read_mask = ALL_SENSORS
+        self._read_mask = self.sensors
         self._onboard: _OnboardWork | None = None
         self._rx_held: list[bytes] = []
         self._out: list[bytes] = []
@@ -164,9 +187,9 @@ class EmulatedDevice:
             fw_version=self._fw_version,
             boot_id=self.boot_id,
             rig_id=self._rig_id,
-            imu_count=len(self.rig.imus),
-            pot_count=len(self.rig.actuators),
-            sensor_mask=ALL_SENSORS,
+            imu_count=self.n_imu,
+            act_count=self.n_act,
+            sensor_mask=self.sensors,
             device_kind=DEVICE_KIND_EMULATOR,
             min_period_us=self.config.min_period_us,
         )
@@ -297,7 +320,7 @@ class EmulatedDevice:
         n = len(times)
         mask = self._read_mask
         f = self.config.faults
-        imu_raw = np.zeros((n, 24), dtype=np.int64)
+        imu_raw = np.zeros((n, 6 * self.n_imu), dtype=np.int64)
         valid = np.zeros(n, dtype=np.int64)
         readings = self.imu_bank.read(state, dts_s)  # every model draws, read or not, as the device ticks
         always_valid = 0
@@ -313,17 +336,19 @@ class EmulatedDevice:
                 imu_raw[:, 6 * i: 6 * i + 6] = raw
                 always_valid |= 1 << i
         valid |= always_valid
-        pots = self.pots.read(state.lengths_mm) if mask & 0x10 else np.zeros((n, 3), dtype=np.int64)
+        pots = self.pots.read(state.lengths_mm) if mask & SENSOR_POTS else np.zeros((n, self.n_act), dtype=np.int64)
         flags = valid | np.where(state.stopped, STATE_WATCHDOG_STOPPED, 0) | np.where(overran, STATE_OVERRAN, 0)
         self.counters.loop_overruns += int(sum(overran))
-        pots_only = not mask & 0x0F  # as the firmware: SAMPLE_POTS when no IMU is read (PROTOCOL.md §7)
+        pots_only = not mask & SENSOR_IMUS  # as the firmware: SAMPLE_POTS when no IMU is read (PROTOCOL.md §7)
         kind = m.SamplePots if pots_only else m.Sample
+        key = self._pots_key if pots_only else self._sample_key
+        shape = kind.LAYOUT.shape(key)
         # Every sample of the block as the flat row its payload struct packs (int() of the
         # device time truncates, as astype does), converted to Python ints in one call.
         t_us = (t - self._boot_us).astype(np.int64) & 0xFFFFFFFF
-        columns = [t_us[:, None], pots, state.drive, flags[:, None]]
+        columns = [t_us[:, None], np.full((n, 1), key), pots, state.drive, flags[:, None]]
         if not pots_only:
-            columns.insert(1, imu_raw)
+            columns.insert(2, imu_raw)
         rows = np.concatenate(columns, axis=1).tolist()
         sim_truth = self.config.sim_truth
         if sim_truth:
@@ -331,12 +356,19 @@ class EmulatedDevice:
             if phi is None:
                 phi = leg_angles(state.geometry, state.pose)
             pose = state.pose
-            truth_rows = np.concatenate([pose[:, :2], np.degrees(pose[:, 2:3]), state.lengths_mm, np.degrees(phi),
-                                         np.degrees(pose[:, 2:3])], axis=1).tolist()
+            platform = (pose[:, self._truth_angles] if self._truth_angles is not None
+                        else state.geometry.body_angles(pose)[:, phi.shape[1]:])
+            n_pose, n_angle = pose.shape[1], phi.shape[1] + platform.shape[1]
+            truth_shape = m.SimTruth.LAYOUT.shape(m.SimTruth.LAYOUT.key_of_counts(
+                {"n_pose": n_pose, "n_act": self.n_act, "n_angle": n_angle}))
+            truth_counts = (n_pose | self.n_act << 4, n_angle)
+            truth_rows = np.concatenate([pose_to_edge(state.geometry, pose), state.lengths_mm, np.degrees(phi),
+                                         np.degrees(platform)], axis=1).tolist()
         onboard = self._onboard if self._onboard is not None and self._onboard.active else None
         keep = self.keep_sent
-        pack_sample, sample_id = kind.PAYLOAD_STRUCT.pack, kind.MSG_ID
-        pack_truth, truth_id = m.SimTruth.PAYLOAD_STRUCT.pack, m.SimTruth.MSG_ID
+        pack_sample, sample_id = shape.payload.pack, kind.MSG_ID
+        if sim_truth:
+            pack_truth, truth_id = truth_shape.payload.pack, m.SimTruth.MSG_ID
         apply_faults = self.tx_faults.apply
         out = self._out
         seq = self._tx_seq
@@ -349,7 +381,7 @@ class EmulatedDevice:
             out.append(apply_faults(encode_raw(sample_id, 0, seq, pack_sample(*row))))
             seq = (seq + 1) & 0xFFFF
             if keep or onboard is not None:
-                sample = kind.from_flat(tuple(row))
+                sample = kind(*shape.args(tuple(row)))
                 if keep:
                     self.sent_samples.append(sample)
                 if onboard is not None:
@@ -357,7 +389,7 @@ class EmulatedDevice:
                     self._send(onboard.update(sample))
                     seq = self._tx_seq
             if sim_truth:
-                out.append(apply_faults(encode_raw(truth_id, 0, seq, pack_truth(row[0], *truth_rows[j]))))
+                out.append(apply_faults(encode_raw(truth_id, 0, seq, pack_truth(row[0], *truth_counts, *truth_rows[j]))))
                 seq = (seq + 1) & 0xFFFF
         self._tx_seq = seq
         self.counters.samples_sent += n
@@ -404,7 +436,7 @@ class EmulatedDevice:
             if self.streaming:
                 self._nack(frame, NACK_BUSY)
             elif (msg.period_us < self.config.min_period_us or msg.work_mode not in WORK_MODES
-                  or msg.sensor_mask & ~ALL_SENSORS or msg.sensor_mask == 0):
+                  or msg.sensor_mask & ~self.sensors or msg.sensor_mask == 0):
                 self._nack(frame, NACK_BAD_VALUE)
             else:
                 self.period_us = msg.period_us
@@ -415,7 +447,7 @@ class EmulatedDevice:
         elif isinstance(msg, m.Start):
             if not self.streaming:
                 self.streaming = True
-                self._read_mask = self.sensor_mask & MODE_SENSORS.get(self.work_mode, ALL_SENSORS)
+                self._read_mask = self.sensor_mask & MODE_SENSORS.get(self.work_mode, self.sensors)
                 self.plant.set_controlled(self.work_mode not in MODES_WITHOUT_CONTROL)
                 self._onboard = _OnboardWork(self.rig, self.work_mode)
                 self._scheduler = SampleScheduler(
@@ -436,7 +468,9 @@ class EmulatedDevice:
             lo = [a.min_length_mm for a in self.rig.actuators]
             hi = [a.max_length_mm for a in self.rig.actuators]
             targets = [v / 1000.0 for v in msg.length_um]
-            if any(t < a - 1e-9 or t > b + 1e-9 for t, a, b in zip(targets, lo, hi)):
+            if len(targets) != self.n_act:
+                self._nack(frame, NACK_BAD_LENGTH)  # a SET_TARGETS for another rig (PROTOCOL.md §6)
+            elif any(t < a - 1e-9 or t > b + 1e-9 for t, a, b in zip(targets, lo, hi)):
                 self._nack(frame, NACK_BAD_VALUE)
             else:
                 self.plant.set_targets(targets)
@@ -457,7 +491,7 @@ def free_run(device: EmulatedDevice, trajectory, rate_hz: float, seconds: float,
         device.receive(encode_frame(msg, seq, flags))
         seq += 1
 
-    send(m.Configure(period_us=int(round(1e6 / rate_hz)), sensor_mask=0x1F, work_mode=4, watchdog_ms=0),
+    send(m.Configure(period_us=int(round(1e6 / rate_hz)), sensor_mask=device.sensors, work_mode=4, watchdog_ms=0),
          FLAG_ACK_REQUESTED)
     send(m.Start(), FLAG_ACK_REQUESTED)
     t_us = 0.0
@@ -482,17 +516,18 @@ class _OnboardWork:
         config = EstimatorConfig(filter=ONBOARD_FILTER.get(mode, "accel"), lls_leg_sets=((1, 3),))
         self._estimator = StreamingEstimator(rig, config)
         self._n = len(rig.imus)
+        self._n_angles = sum(len(b.angles) for b in rig.mechanism.bodies)
         self._with_pose = mode >= 0x6A or mode == 7
 
     def update(self, sample: m.Sample | m.SamplePots) -> m.Onboard:
         start = time.perf_counter()
-        sample = as_sample(sample)
+        sample = as_sample(sample, self._n)
         imu = [sample.imu[6 * i: 6 * i + 6] for i in range(self._n)]
         est = self._estimator.update(sample.t_us, imu, sample.pot if self.mode == 7 else None)
         compute_us = max(1, min(0xFFFF, int((time.perf_counter() - start) * 1e6)))
         nan = math.nan
         if self.mode == 7:
-            angles = (nan, nan, nan, nan)
+            angles = (nan,) * self._n_angles
             pose = est.nr[:3] if est.nr is not None and est.nr[3] else (nan, nan, nan)
         else:
             angles = tuple(est.angle_deg)

@@ -47,9 +47,9 @@ def test_ping_info_and_ack_semantics(rig):
     host = Host(dev)
     host.send(m.Ping(host_time_us=123456), ack=False)
     host.send(m.GetInfo(), ack=False)
-    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
-    host.send(m.Configure(period_us=10, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))  # below min period
-    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=9, watchdog_ms=0))  # not a Table 2 row
+    host.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))
+    host.send(m.Configure(period_us=10, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))  # below min period
+    host.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=9, watchdog_ms=0))  # not a Table 2 row
     frames = host.run(1000)
     assert host.of(m.Pong)[0].host_time_us == 123456
     info = host.of(m.Info)[0]
@@ -63,7 +63,7 @@ def test_ping_info_and_ack_semantics(rig):
 def test_streaming_at_the_configured_period_with_sim_truth(rig):
     dev = EmulatedDevice(rig, EmulatorConfig(jitter_us=0.0))
     host = Host(dev)
-    host.send(m.Configure(period_us=2500, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Configure(period_us=2500, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))
     host.send(m.Start())
     host.run(1_000_000)
     samples = host.of(m.Sample)
@@ -72,7 +72,7 @@ def test_streaming_at_the_configured_period_with_sim_truth(rig):
     assert np.allclose(np.diff([s.t_us for s in samples]), 2500)
     assert [t.t_us for t in truth] == [s.t_us for s in samples]
     assert all(s.state & 0x0F == 0x0F for s in samples)
-    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))
     host.send(m.Stop())
     got = host.run(1_100_000)
     assert host.of(m.Nack, got)[0].reason == 4  # busy: CONFIGURE while streaming
@@ -82,13 +82,13 @@ def test_streaming_at_the_configured_period_with_sim_truth(rig):
 def test_overruns_are_counted_and_flagged_like_firmware(rig):
     dev = EmulatedDevice(rig, EmulatorConfig(jitter_us=0.0, speedup=1.0))  # the paper's Mega speed
     host = Host(dev)
-    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))
     host.send(m.Start())
     host.run(2_000_000)
     samples = host.of(m.Sample)
     rate = 1e6 / np.mean(np.diff([s.t_us for s in samples]))
     assert abs(rate - 57.85) < 0.05  # Table 2, row 4
-    assert all(s.state & 0x20 for s in samples[1:])
+    assert all(s.state & 0x200 for s in samples[1:])
     host.send(m.GetStatus(), ack=False)
     status = host.of(m.Status, host.run(2_001_000))[0]
     assert status.loop_overruns == len(samples) - 1
@@ -98,19 +98,19 @@ def test_overruns_are_counted_and_flagged_like_firmware(rig):
 def test_watchdog_stops_the_actuators_after_host_silence(rig):
     dev = EmulatedDevice(rig)
     host = Host(dev)
-    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=200))
+    host.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=4, watchdog_ms=200))
     lengths = dev.plant.state.lengths_mm
     host.send(m.SetTargets(length_um=tuple(int((v + 8.0) * 1000) for v in lengths)))
     host.send(m.Start())
     host.run(150_000)
-    assert not any(s.state & 0x10 for s in host.of(m.Sample))
+    assert not any(s.state & 0x100 for s in host.of(m.Sample))
     host.run(600_000)  # silent for 600 ms > 200 ms
     late = [s for s in host.of(m.Sample) if s.t_us > 300_000]
-    assert late and all(s.state & 0x10 for s in late) and all(s.drive == (0, 0, 0) for s in late)
+    assert late and all(s.state & 0x100 for s in late) and all(s.drive == (0, 0, 0) for s in late)
     assert dev.counters.watchdog_trips == 1
     host.send(m.Ping(host_time_us=1), ack=False)  # any valid frame feeds it again
     fresh = host.of(m.Sample, host.run(700_000))
-    assert fresh and not fresh[-1].state & 0x10
+    assert fresh and not fresh[-1].state & 0x100
 
 
 def test_dead_imu_stall_and_reboot_faults(rig):
@@ -118,7 +118,7 @@ def test_dead_imu_stall_and_reboot_faults(rig):
     dev = EmulatedDevice(rig, EmulatorConfig(faults=faults, jitter_us=0.0))
     boot_id = dev.boot_id
     host = Host(dev)
-    host.send(m.Configure(period_us=10_000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Configure(period_us=10_000, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))
     host.send(m.Start())
     host.run(1_900_000)
     samples = host.of(m.Sample)
@@ -128,7 +128,7 @@ def test_dead_imu_stall_and_reboot_faults(rig):
     gaps = np.diff([s.t_us for s in samples])
     assert gaps.max() >= 300_000  # nothing during the stall ...
     after = [s for s in samples if s.t_us > 1_000_000][0]
-    assert after.state & 0x20  # ... and the loop reports the overrun
+    assert after.state & 0x200  # ... and the loop reports the overrun
     assert dev.counters.i2c_errors == len(dead)
     host.run(2_500_000)
     assert dev.boot_id != boot_id and dev.boots == 2
@@ -142,7 +142,7 @@ def test_dead_imu_stall_and_reboot_faults(rig):
 def test_muted_samples_fault_keeps_answering_commands(rig):
     dev = EmulatedDevice(rig, EmulatorConfig(faults=FaultConfig(mute_samples_at_s=0.5), jitter_us=0.0))
     host = Host(dev)
-    host.send(m.Configure(period_us=10_000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Configure(period_us=10_000, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))
     host.send(m.Start())
     host.run(1_000_000)
     samples = host.of(m.Sample)
@@ -160,7 +160,7 @@ def test_muted_samples_fault_keeps_answering_commands(rig):
 def test_disconnect_fault_ends_the_link(rig):
     dev = EmulatedDevice(rig, EmulatorConfig(faults=FaultConfig(disconnect_at_s=0.25), jitter_us=0.0))
     host = Host(dev)
-    host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))
     host.send(m.Start())
     host.run(1_000_000)
     assert dev.disconnected
@@ -178,7 +178,7 @@ def test_accelerometer_angle_variances_are_of_the_papers_order(rig):
     dev = EmulatedDevice(rig)
     host = Host(dev)
     period = int(1e6 / 57.85)  # the paper's rate
-    host.send(m.Configure(period_us=period, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    host.send(m.Configure(period_us=period, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))
     host.send(m.SetTargets(length_um=tuple(int(v * 1000) for v in traj.lengths_at(0.0))))
     host.send(m.Start())
     t = 0
@@ -212,14 +212,14 @@ def test_work_modes_read_what_their_table_2_row_reads(rig):
                                                (3, False, True, True), (4, True, True, True)):
         dev = EmulatedDevice(rig)
         host = Host(dev)
-        host.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=mode, watchdog_ms=0))
+        host.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=mode, watchdog_ms=0))
         start = dev.plant.state.lengths_mm
         host.send(m.SetTargets(length_um=tuple(int((v + 3.0) * 1000) for v in start)))
         host.send(m.Start())
         host.run(500_000)
         sent = [f.msg for f in host.frames if is_sample(f.msg)]
         assert sent and all(isinstance(s, m.Sample if imus_read else m.SamplePots) for s in sent), mode
-        samples = [as_sample(s) for s in sent]
+        samples = [as_sample(s, len(rig.imus)) for s in sent]
         assert all(any(s.imu) == imus_read and (s.state & 0x0F == 0x0F) == imus_read for s in samples), mode
         assert all(any(s.pot) == pots_read for s in samples), mode
         moved = np.abs(dev.plant.state.lengths_mm - start).max() > 1.0
@@ -228,13 +228,13 @@ def test_work_modes_read_what_their_table_2_row_reads(rig):
 
 
 @pytest.mark.parametrize("mode, mask, kind", [
-    (1, 0x10, m.SamplePots), (3, 0x1F, m.SamplePots), (7, 0x10, m.SamplePots), (2, 0x10, m.SamplePots),
-    (0x6C, 0x10, m.SamplePots), (4, 0x1F, m.Sample), (2, 0x0F, m.Sample), (0x5A, 0x11, m.Sample),
+    (1, 0x100, m.SamplePots), (3, 0x10F, m.SamplePots), (7, 0x100, m.SamplePots), (2, 0x100, m.SamplePots),
+    (0x6C, 0x100, m.SamplePots), (4, 0x10F, m.Sample), (2, 0x0F, m.Sample), (0x5A, 0x101, m.Sample),
 ], ids=["row1", "row3-mask-with-imus", "row7", "row2-mask-without-imus", "row6c-mask-without-imus", "row4", "row2",
         "row5a-one-imu"])
 def test_streams_that_read_no_imu_send_sample_pots_as_the_firmware(rig, mode, mask, kind):
     """The firmware's rule (tests/firmware/test_link_and_control.py has the same cases): a
-    stream whose mode and mask read no IMU sends SAMPLE_POTS, 22 bytes on the wire."""
+    stream whose mode and mask read no IMU sends SAMPLE_POTS, 24 bytes on the wire."""
     dev = EmulatedDevice(rig, EmulatorConfig(sim_truth=False))
     host = Host(dev)
     host.send(m.Configure(period_us=5000, sensor_mask=mask, work_mode=mode, watchdog_ms=0))
@@ -245,7 +245,7 @@ def test_streams_that_read_no_imu_send_sample_pots_as_the_firmware(rig, mode, ma
     host.run(210_000)
     samples = [f.msg for f in host.frames if is_sample(f.msg)]
     assert len(samples) >= 10 and all(isinstance(s, kind) for s in samples)
-    assert len(encode_frame(samples[0], 0)) == (22 if kind is m.SamplePots else 70)
+    assert len(encode_frame(samples[0], 0)) == (24 if kind is m.SamplePots else 72)
     assert host.of(m.Status)[-1].samples_sent == len(samples)
     if kind is m.SamplePots:
         assert all(s.state & 0x0F == 0 for s in samples)
@@ -260,14 +260,14 @@ def test_onboard_results_of_modes_5_to_7_match_the_host_estimators(rig):
     for mode, filt in ((0x5B, "complementary"), (0x6C, "kalman"), (7, None)):
         dev = EmulatedDevice(rig)
         host = Host(dev)
-        host.send(m.Configure(period_us=10_000, sensor_mask=0x1F, work_mode=mode, watchdog_ms=0))
+        host.send(m.Configure(period_us=10_000, sensor_mask=0x10F, work_mode=mode, watchdog_ms=0))
         host.send(m.Start())
         t = 0
         while t < 2_000_000:
             host.send(m.SetTargets(length_um=tuple(int(v * 1000) for v in traj.lengths_at(t * 1e-6))), ack=False)
             t += 20_000
             host.run(t)
-        samples = [as_sample(f.msg) for f in host.frames if is_sample(f.msg)]
+        samples = [as_sample(f.msg, len(rig.imus)) for f in host.frames if is_sample(f.msg)]
         onboard = host.of(m.Onboard)
         assert [o.t_us for o in onboard] == [s.t_us for s in samples]
         assert all(o.work_mode == mode and o.compute_us > 0 for o in onboard)

@@ -3,7 +3,9 @@ IMU bank, encoding) must leave every byte as it was.
 
 The digests are golden data recorded from the emulator before its block path was optimised
 (per-sample message objects and encode_frame, per-sample array writes). A deliberate change of
-a model changes them: re-record them then, and say why in the commit. They depend on numpy's
+a model changes them: re-record them then, and say why in the commit. Re-recorded for protocol
+2.0 (arrays sized by the rig: a count byte per SAMPLE, SIM_TRUTH and SET_TARGETS, a u16 state
+word): the decoded samples and truth of every scenario are the 1.0 ones field for field. They depend on numpy's
 float64 cos/sin/arctan2/hypot giving the same bits as numpy's AVX2 kernels."""
 
 import hashlib
@@ -31,17 +33,17 @@ SCENARIOS = {
     # (rate Hz, device seconds, setpoint interval ms, config) -> (bytes, sha256)
     "200 Hz, setpoints every 20 ms": (
         (200, 4.0, 20, None),
-        (97622, "f02f0d9a6a8a5ebeeba3b0e44e57dc036d4b72e622f9319cf66212bf58c8ed15")),
+        (100822, "684608aaca0728f89b2ad171bad5a19eb8af8fa93c2b236f7a8d7977880e4a99")),
     "1000 Hz, setpoints every 320 ms (a jam inside a block)": (
         (1000, 4.0, 320, None),
-        (507420, "6a24ebd6e34e377aa89570e6e3e9e9ce6b1c34e7d7336d690a497fde39684a21")),
+        (524056, "c33e2f4a0a4253f9516fc7d3776358b4b6aff6fffff2d4d46569d9ec847cfd24")),
     "500 Hz, setpoints every 7 ms": (
         (500, 4.0, 7, None),
-        (244266, "fb9e5ebe060cfb9649f17be839aced5761b619916970193d9a5cd0251ffcafe0")),
+        (252274, "dd9a4802c06b532bdafc2231888d3129c3d65cfb79cf6242198de8b3e9451f7c")),
     "dead IMU, TX corruption, stall and reboot": (
         (200, 3.0, 20, EmulatorConfig(seed=3, faults=FaultConfig(imu_dead=1, imu_dead_at_s=1.0, tx_corrupt_rate=1e-3,
                                                                  stall_at_s=1.5, stall_s=0.2, reboot_at_s=2.2))),
-        (48469, "d4ce448ceaf705b5cbbb475f4f9d8582946bb7872dc81661fae49c7752bc4c3c")),
+        (50057, "337f7d121b535f96236ab839f396c00ab2b85cd23415fb0edd376d0ad0b4c5d2")),
 }
 
 

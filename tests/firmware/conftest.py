@@ -73,7 +73,7 @@ class BoardSession:
         assert replies, f"no {reply_type.__name__} within {budget_us} µs; got {[type(f.msg).__name__ for f in new]}"
         return replies[-1]
 
-    def stream(self, mode: int, period_us: int, duration_us: float, sensor_mask: int = 0x1F, watchdog_ms: int = 0):
+    def stream(self, mode: int, period_us: int, duration_us: float, sensor_mask: int = 0x10F, watchdog_ms: int = 0):
         self.send(m.Configure(period_us=period_us, sensor_mask=sensor_mask, work_mode=mode, watchdog_ms=watchdog_ms))
         self.send(m.Start())
         new = self.run_us(duration_us)

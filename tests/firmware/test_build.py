@@ -7,9 +7,15 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
-from hil.virtual_board import REPO_ROOT
+from firmware_proto import encode_frame
+from firmware_proto import messages as m
+from hil.rig import resolve_rig
+from hil.virtual_board import REPO_ROOT, VirtualBoard
+
+from .conftest import BOOT_US, BoardSession
 
 FIRMWARE_DIR = REPO_ROOT / "firmware_proto" / "firmware"
 
@@ -83,3 +89,59 @@ def test_virtual_board_refuses_a_file_that_is_not_an_avr_image(built, rig, tmp_p
         VirtualBoard(rig, bogus)
     with pytest.raises(HilError, match="missing.elf: firmware not found"):
         VirtualBoard(rig, tmp_path / "missing.elf")
+
+
+SIX_UPS = "stewart_6ups_bench"
+
+
+@pytest.fixture(scope="module")
+def six_ups_build(built, tmp_path_factory):
+    """The firmware built for the 6-UPS rig from its generated rig_config.h (make RIG=...), into a
+    scratch directory so the images in use elsewhere stay untouched."""
+    out = tmp_path_factory.mktemp("six_ups")
+    result = subprocess.run(["make", "-C", str(FIRMWARE_DIR), f"RIG={SIX_UPS}", f"PYTHON={sys.executable}",
+                             f"BUILD={out}", f"RIG_HEADER={out}/rig_config.h", f"{out}/firmware.elf"],
+                            capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return out
+
+
+def test_the_6ups_rig_builds_with_its_counts_within_budget(six_ups_build):
+    header = (six_ups_build / "rig_config.h").read_text()
+    # the counts come from the rig file: seven MPU-9250s (six legs and the platform), six actuators
+    rig = resolve_rig(SIX_UPS)
+    assert f"#define RIG_IMU_COUNT {len(rig.imus)}u" in header and len(rig.imus) == 7
+    assert f"#define RIG_ACTUATOR_COUNT {len(rig.actuators)}u" in header and len(rig.actuators) == 6
+    assert "#define RIG_ONBOARD_ESTIMATORS 0" in header
+    sizes = _sections(six_ups_build / "firmware.elf")
+    assert 4096 < sizes[".text"] + sizes.get(".data", 0) <= FLASH_BUDGET
+    assert 0 < sizes.get(".data", 0) + sizes.get(".bss", 0) <= RAM_BUDGET
+
+
+def test_the_6ups_firmware_streams_samples_of_its_shape_and_drives_six_motors(six_ups_build):
+    """On the virtual board: INFO reports 7 IMUs and 6 actuators, a row-4 stream sends 117-byte
+    SAMPLEs with 7 valid IMUs whose pots match the board's inputs, all six motor channels
+    drive toward the targets, a 3-actuator SET_TARGETS is refused (bad length) and an
+    on-board row (no estimators for this kind) is refused (bad value)."""
+    rig = resolve_rig(SIX_UPS)
+    with VirtualBoard(rig, six_ups_build / "firmware.elf") as board:
+        session = BoardSession(board)
+        session.run_us(BOOT_US)
+        info = session.query(m.GetInfo(), m.Info)
+        assert (info.imu_count, info.act_count, info.sensor_mask) == (7, 6, 0x17F)
+        session.send(m.Configure(period_us=5000, sensor_mask=0x17F, work_mode=0x6C, watchdog_ms=0))
+        session.send(m.SetTargets(length_um=(200_000,) * 3))
+        session.run_us(20_000)
+        assert [n.reason for n in session.of(m.Nack)] == [m.NackReason.BAD_VALUE, m.NackReason.BAD_LENGTH]
+        start = board.plant.state.lengths_mm.copy()
+        targets = [a.min_length_mm + (0.3 if k % 2 else 0.7) * a.stroke_mm for k, a in enumerate(rig.actuators)]
+        session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
+        frames = session.stream(mode=4, period_us=5000, duration_us=300_000, sensor_mask=0x17F)
+        samples = session.of(m.Sample, frames)
+        assert len(samples) > 40
+        assert all(len(s.imu) == 42 and len(s.pot) == len(s.drive) == 6 and s.state & 0xFF == 0x7F for s in samples)
+        assert len(encode_frame(samples[0], 0)) == 117
+        # every motor channel moved its leg toward its target
+        moved = board.plant.state.lengths_mm - start
+        assert np.all(np.sign(moved) == np.sign(np.array(targets) - start)) and np.all(np.abs(moved) > 1.0)
+        assert all(any(s.drive[k] for s in samples) for k in range(6))

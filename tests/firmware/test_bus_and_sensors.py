@@ -36,7 +36,7 @@ def test_each_imu_is_woken_configured_and_read_at_its_own_select(make_board, rig
     session = make_board(firmware)
     board = session.board
     info = session.query(m.GetInfo(), m.Info)
-    assert info.sensor_mask == 0x1F
+    assert info.sensor_mask == 0x10F  # IMUs 1-4 and the pots (SensorMask.POTS is bit 8)
     for i, imu in enumerate(rig.imus):
         assert board.imu_register(i, WHO_AM_I) == 0x71
         assert board.imu_register(i, PWR_MGMT_1) == 0x01
@@ -69,7 +69,7 @@ def test_a_missing_imu_is_reported_and_counted_not_fatal(make_board):
     session.board.set_imu_present(2, False)
     session.run_us(40_000)
     info = session.query(m.GetInfo(), m.Info)
-    assert info.sensor_mask == 0x1F & ~(1 << 2)
+    assert info.sensor_mask == 0x10F & ~(1 << 2)
     frames = session.stream(mode=4, period_us=5000, duration_us=30_000)
     samples = session.of(m.Sample, frames)
     assert samples and all(s.state & 0x0F == 0x0B for s in samples)

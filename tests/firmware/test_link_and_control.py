@@ -28,7 +28,7 @@ def test_samples_never_outrun_the_1_mbaud_wire(make_board):
     closer than their wire time at 1 Mbaud (10 bits per byte), and the firmware waits rather
     than drops."""
     session = make_board()
-    frames = session.stream(mode=1, period_us=100, duration_us=50_000, sensor_mask=0x10)
+    frames = session.stream(mode=1, period_us=100, duration_us=50_000, sensor_mask=0x100)
     samples = session.of(m.SamplePots, frames)
     wire_us = 10 * len(encode_frame(samples[0], 0))
     t = np.array([s.t_us for s in samples], dtype=np.int64)
@@ -58,12 +58,12 @@ def test_ping_echoes_and_ack_only_when_requested(make_board):
 
 def test_bad_commands_are_refused_with_the_reason(make_board):
     session = make_board()
-    session.send(m.Configure(period_us=50, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))  # below min period
-    session.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=0x5D, watchdog_ms=0))  # no such row
+    session.send(m.Configure(period_us=50, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))  # below min period
+    session.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=0x5D, watchdog_ms=0))  # no such row
     session.send(m.SetTargets(length_um=(150_000, 200_000, 200_000)))  # shorter than the stroke
-    session.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))
+    session.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))
     session.send(m.Start())
-    session.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0))  # while streaming
+    session.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=4, watchdog_ms=0))  # while streaming
     frames = session.run_us(20_000)
     reasons = [(n.acked_id, n.reason) for n in session.of(m.Nack, frames)]
     assert reasons == [(m.Configure.MSG_ID, 3), (m.Configure.MSG_ID, 3), (m.SetTargets.MSG_ID, 3),
@@ -93,11 +93,11 @@ def test_scheduler_keeps_the_period_and_flags_overruns(make_board):
     t = np.array([s.t_us for s in session.of(m.Sample, frames)], dtype=np.int64)
     assert len(t) >= 18
     assert np.all(np.abs(np.diff(t) - 5000) <= 20)  # polling granularity of the main loop
-    assert not any(s.state & 0x20 for s in session.of(m.Sample, frames))
+    assert not any(s.state & 0x200 for s in session.of(m.Sample, frames))
     # a period shorter than the work: every sample overruns, and STATUS counts them
     frames = session.stream(mode=0x6C, period_us=200, duration_us=50_000)
     samples = session.of(m.Sample, frames)
-    assert len(samples) >= 5 and all(s.state & 0x20 for s in samples[1:])
+    assert len(samples) >= 5 and all(s.state & 0x200 for s in samples[1:])
     status = session.query(m.GetStatus(), m.Status)
     assert status.loop_overruns >= len(samples) - 1
     assert status.samples_sent == len(session.of(m.Sample))
@@ -129,18 +129,18 @@ def test_length_controller_drives_legs_to_their_targets(make_board, rig):
 
 
 @pytest.mark.parametrize("mode, mask, kind", [
-    (1, 0x10, m.SamplePots), (3, 0x1F, m.SamplePots), (7, 0x10, m.SamplePots), (2, 0x10, m.SamplePots),
-    (4, 0x1F, m.Sample), (2, 0x0F, m.Sample),
+    (1, 0x100, m.SamplePots), (3, 0x10F, m.SamplePots), (7, 0x100, m.SamplePots), (2, 0x100, m.SamplePots),
+    (4, 0x10F, m.Sample), (2, 0x0F, m.Sample),
 ], ids=["row1", "row3-mask-with-imus", "row7", "row2-mask-without-imus", "row4", "row2"])
 def test_streams_that_read_no_imu_send_sample_pots(make_board, mode, mask, kind):
-    """Rows that read no IMU (the mode reads none, or the mask enables none) send the 22-byte
-    SAMPLE_POTS instead of the 70-byte SAMPLE, for every sample, counted as samples sent."""
+    """Rows that read no IMU (the mode reads none, or the mask enables none) send the 24-byte
+    SAMPLE_POTS instead of the 72-byte SAMPLE, for every sample, counted as samples sent."""
     session = make_board()
     frames = session.stream(mode=mode, period_us=5000, duration_us=80_000, sensor_mask=mask)
     other = m.Sample if kind is m.SamplePots else m.SamplePots
     samples = session.of(kind, frames)
     assert len(samples) >= 10 and not session.of(other, frames)
-    assert len(encode_frame(samples[0], 0)) == (22 if kind is m.SamplePots else 70)
+    assert len(encode_frame(samples[0], 0)) == (24 if kind is m.SamplePots else 72)
     if kind is m.SamplePots:
         assert all(s.state & 0x0F == 0 for s in samples)
     status = session.query(m.GetStatus(), m.Status)
@@ -160,12 +160,12 @@ def test_watchdog_stops_the_actuators_when_the_host_goes_silent(make_board):
     session = make_board()
     targets = reachable_targets(session.board, (-5.0, 3.0, 2.0))
     session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
-    session.send(m.Configure(period_us=5000, sensor_mask=0x1F, work_mode=4, watchdog_ms=100))
+    session.send(m.Configure(period_us=5000, sensor_mask=0x10F, work_mode=4, watchdog_ms=100))
     session.send(m.Start())
     frames = session.run_us(300_000)  # silent host from here on
     samples = session.of(m.Sample, frames)
-    tripped = [s for s in samples if s.state & 0x10]
-    running = [s for s in samples if not s.state & 0x10]
+    tripped = [s for s in samples if s.state & 0x100]
+    running = [s for s in samples if not s.state & 0x100]
     assert running and tripped and all(s.drive == (0, 0, 0) for s in tripped)
     # the last host frame (START) arrived one period before the first sample; sample
     # timestamps sit on the period grid only to within the loop's jitter (a few µs)
@@ -187,7 +187,7 @@ def test_hardware_watchdog_is_armed_and_the_loop_keeps_feeding_it(make_board):
     wdtcsr = session.board.read_data(0x60)
     assert wdtcsr & 0x08  # WDE: a stalled main loop resets the MCU, which stops the motors
     assert wdtcsr & 0x27 == 0x04  # WDP = 0100: 250 ms
-    for mode, mask in ((7, 0x10), (0x6C, 0x1F)):  # the longest loop iterations
+    for mode, mask in ((7, 0x100), (0x6C, 0x10F)):  # the longest loop iterations
         session.stream(mode=mode, period_us=100, duration_us=300_000, sensor_mask=mask)
     session.run_us(400_000)  # idle, longer than the timeout
     assert [log.text for log in session.of(m.Log)] == [b"boot"]

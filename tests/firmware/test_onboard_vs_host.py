@@ -32,7 +32,7 @@ def _moving_session(make_board, mode: int, duration_us: float):
     targets = planar_3rpr.inverse(board.truth_geometry, pose)[0]
     session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
     frames = session.stream(mode=mode, period_us=8000, duration_us=duration_us)
-    samples = [as_sample(f.msg) for f in frames if is_sample(f.msg)]
+    samples = [as_sample(f.msg, len(board.rig.imus)) for f in frames if is_sample(f.msg)]
     assert all(isinstance(f.msg, m.SamplePots if mode == 7 else m.Sample) for f in frames if is_sample(f.msg))
     onboard = {o.t_us: o for o in session.of(m.Onboard, frames)}
     assert len(samples) > 30 and all(s.t_us in onboard for s in samples)

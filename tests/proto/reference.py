@@ -44,14 +44,28 @@ def cobs_encode(data: bytes) -> bytes:
 def pack_payload(message: str, fields: dict) -> bytes:
     schema = load_schema()
     msg = schema.by_name(message)
+    # a count is the length of the first array it sizes, divided by its values per item
+    lengths = {}
+    for f in msg.fields:
+        if f.is_counted and f.count_name not in lengths:
+            assert len(fields[f.name]) % f.per == 0, f.name
+            lengths[f.count_name] = len(fields[f.name]) // f.per
     out = b""
     for f in msg.fields:
+        if f.is_carrier:
+            byte = 0
+            for c in f.counts:
+                assert lengths[c.name] <= c.max, c.name
+                byte |= lengths[c.name] << c.lsb
+            out += bytes([byte])
+            continue
         value = fields[f.name]
         if f.is_bytes:
             out += bytes.fromhex(value)
             continue
         values = value if isinstance(value, list) else [value]
-        assert len(values) == f.count, f.name
+        expected = f.per * lengths[f.count_name] if f.is_counted else f.count
+        assert len(values) == expected, f.name
         for v in values:
             if f.base == "f32" and v is None:
                 v = math.nan

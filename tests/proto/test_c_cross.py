@@ -12,22 +12,14 @@ from firmware_proto import StreamDecoder, encode_frame, encode_raw, message_fiel
 from firmware_proto.framing import cobs_decode, cobs_encode
 
 from .c_tools import run_tool
-from .test_vectors import check_line
+from .test_vectors import _flat, check_line
 
 COUNTER_ORDER = ("frames", "crc", "cobs", "length", "unknown_id", "oversize", "incompatible", "truncated", "bytes")
 
 
 def _flat_values(msg) -> list[float]:
-    out = []
-    for name, ftype, _ in msg.FIELDS:
-        v = getattr(msg, name)
-        if ftype.startswith("bytes"):
-            out += [len(v), *v]
-        elif isinstance(v, tuple):
-            out += list(v)
-        else:
-            out.append(v)
-    return [float(x) for x in out]
+    """The C programs' flat form of a message (counts in place of count bytes)."""
+    return [float(x) for x in _flat(msg.NAME, message_fields(msg))]
 
 
 def _same_values(a: list[float], b: list[float]) -> bool:
@@ -55,7 +47,13 @@ def test_random_messages_encoded_in_c_decode_in_python(c_programs):
 def _random_message(rng: random.Random):
     cls = rng.choice(messages.MESSAGES)
     kwargs = {}
+    # a message sized by counts: random counts, zero and the maxima included
+    counts = {c: rng.choice([0, cmax, rng.randint(0, cmax)]) for c, cmax in getattr(cls, "COUNTS", {}).items()}
     for name, ftype, count in cls.FIELDS:
+        if "[" in ftype and not ftype.split("[")[1].rstrip("]").isdigit():
+            size = ftype.split("[")[1].rstrip("]")
+            per, cname = (int(size.split("*")[0]), size.split("*")[1]) if "*" in size else (1, size)
+            count = per * counts[cname]
         base = ftype.split("[")[0].split("<")[0]
         if base == "bytes":
             kwargs[name] = bytes(rng.getrandbits(8) for _ in range(rng.randint(0, count)))

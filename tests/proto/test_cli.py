@@ -8,6 +8,11 @@ from firmware_proto import StreamDecoder, encode_frame, messages
 from hil.cli import main
 
 
+def _sample(**fields):
+    """A SAMPLE of the planar rig's shape (4 IMUs, 3 actuators), zero where not given."""
+    return messages.Sample(**{"imu": (0,) * 24, "pot": (0,) * 3, "drive": (0,) * 3, **fields})
+
+
 def _capture(tmp_path, data: bytes):
     path = tmp_path / "capture.bin"
     path.write_bytes(data)
@@ -15,7 +20,7 @@ def _capture(tmp_path, data: bytes):
 
 
 def test_decode_prints_one_json_line_per_message_and_a_summary(tmp_path, capsys):
-    data = b"".join(encode_frame(messages.Sample(t_us=2000 * i, pot=(1, 2, 3)), i) for i in range(5))
+    data = b"".join(encode_frame(_sample(t_us=2000 * i, pot=(1, 2, 3)), i) for i in range(5))
     data += encode_frame(messages.Log(level=1, text="héllo".encode()), 5)
     assert main(["proto", "decode", str(_capture(tmp_path, data))]) == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
@@ -28,12 +33,12 @@ def test_decode_prints_one_json_line_per_message_and_a_summary(tmp_path, capsys)
 
 
 def test_decode_shows_sample_pots_beside_sample(tmp_path, capsys):
-    data = encode_frame(messages.Sample(t_us=1, pot=(4, 5, 6), state=0x0F), 0)
-    data += encode_frame(messages.SamplePots(t_us=2, pot=(7, 8, 9), drive=(-1, 0, 1), state=0x20), 1)
+    data = encode_frame(_sample(t_us=1, pot=(4, 5, 6), state=0x0F), 0)
+    data += encode_frame(messages.SamplePots(t_us=2, pot=(7, 8, 9), drive=(-1, 0, 1), state=0x200), 1)
     assert main(["proto", "decode", str(_capture(tmp_path, data)), "--only", "SAMPLE_POTS"]) == 0
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert lines[0] == {**lines[0], "msg": "SAMPLE_POTS", "seq": 1}
-    assert lines[0]["fields"] == {"t_us": 2, "pot": [7, 8, 9], "drive": [-1, 0, 1], "state": 0x20}
+    assert lines[0]["fields"] == {"t_us": 2, "pot": [7, 8, 9], "drive": [-1, 0, 1], "state": 0x200}
     assert lines[-1]["summary"]["messages"] == {"SAMPLE": 1, "SAMPLE_POTS": 1} and len(lines) == 2
 
 
@@ -82,7 +87,7 @@ def test_bench_proto_reports_every_path(monkeypatch):
     for key in ("python_stream_decode_fps", "python_bulk_decode_fps", "c_decode_fps", "c_encode_fps",
                 "python_encode_fps"):
         assert result[key] > 0
-    assert result["sample_wire_bytes"] == 70
+    assert result["sample_wire_bytes"] == 72  # planar 3-RPR shape, protocol 2.0
 
 
 def test_decode_reads_the_wire_bytes_of_a_recording(tmp_path, capsys):
@@ -90,7 +95,7 @@ def test_decode_reads_the_wire_bytes_of_a_recording(tmp_path, capsys):
 
     from mcap.writer import Writer
 
-    frames = [encode_frame(messages.Sample(t_us=i, pot=(i, 0, 0)), i) for i in range(20)]
+    frames = [encode_frame(_sample(t_us=i, pot=(i, 0, 0)), i) for i in range(20)]
     wire = b"".join(frames)
     path = tmp_path / "session.mcap"
     with path.open("wb") as f:
@@ -133,7 +138,7 @@ def _wire_recording(path, wire: bytes):
 
 
 def test_a_recording_is_recognised_by_its_magic_whatever_its_name(tmp_path, capsys):
-    wire = b"".join(encode_frame(messages.Sample(t_us=i, pot=(i, 0, 0)), i) for i in range(30))
+    wire = b"".join(encode_frame(_sample(t_us=i, pot=(i, 0, 0)), i) for i in range(30))
     path = _wire_recording(tmp_path / "capture.bin", wire)
     assert main(["proto", "decode", str(path), "--summary-only"]) == 0
     summary = json.loads(capsys.readouterr().out)["summary"]
@@ -146,7 +151,7 @@ def test_a_recording_is_recognised_by_its_magic_whatever_its_name(tmp_path, caps
 
 
 def test_a_truncated_recording_is_refused_with_the_recover_hint(tmp_path, capsys):
-    wire = b"".join(encode_frame(messages.Sample(t_us=i, pot=(i, 0, 0)), i) for i in range(30))
+    wire = b"".join(encode_frame(_sample(t_us=i, pot=(i, 0, 0)), i) for i in range(30))
     full = _wire_recording(tmp_path / "full.mcap", wire).read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(full[: len(full) // 2])

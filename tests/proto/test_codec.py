@@ -59,9 +59,10 @@ def test_frames_match_the_reference_encoder(msg, header):
 
 def test_sample_with_four_imus_and_three_pots_is_at_most_72_wire_bytes():
     worst = messages.Sample(
-        t_us=0xFFFFFFFF, imu=(-1,) * 24, pot=(1023,) * 3, drive=(-127,) * 3, state=0xFF
+        t_us=0xFFFFFFFF, imu=(-1,) * 24, pot=(1023,) * 3, drive=(-127,) * 3, state=0xFFFF
     )
-    assert len(encode_frame(worst, 0xFFFF)) == 70 <= 72
+    # 1.0's 70 bytes plus the count byte and the u16 state word
+    assert len(encode_frame(worst, 0xFFFF)) == 72
 
 
 def test_nan_floats_survive_the_round_trip():
@@ -73,8 +74,10 @@ def test_nan_floats_survive_the_round_trip():
 @pytest.mark.parametrize(
     "msg, needle",
     [
-        (messages.Sample(imu=(0,) * 23), "SAMPLE.imu: expected 24 values"),
-        (messages.Sample(pot=(0, 0, 70000)), "SAMPLE.pot: 70000 out of range 0..65535"),
+        (messages.Sample(imu=(0,) * 23), "SAMPLE.imu: 23 values is not a multiple of 6"),
+        (messages.Sample(pot=(0, 0, 70000), drive=(0, 0, 0)), "SAMPLE.pot: 70000 out of range 0..65535"),
+        (messages.Sample(pot=(0, 0, 0), drive=(0, 0)), "SAMPLE.drive: 2 items but pot has 3"),
+        (messages.SetTargets(length_um=(0,) * 9), "SET_TARGETS.length_um: 9 items, at most 8"),
         (messages.Ping(host_time_us=-1), "PING.host_time_us: -1 out of range"),
         (messages.Log(text=b"x" * 65), "LOG.text: 65 bytes, at most 64"),
         (messages.Log(text="text"), "LOG.text: expected bytes"),
@@ -94,8 +97,12 @@ def test_bad_header_values_raise_protocol_errors():
 
 
 def test_decode_payload_with_the_wrong_size_names_the_message():
-    with pytest.raises(ProtocolError, match="SAMPLE payload is 61 bytes, expected 62"):
-        messages.Sample.decode_payload(bytes(61))
+    three_rpr = bytes(4) + bytes([4 | 3 << 4]) + bytes(57)
+    assert messages.Sample.decode_payload(three_rpr + bytes(2)).pot == (0, 0, 0)
+    with pytest.raises(ProtocolError, match="SAMPLE payload is 63 bytes, expected 64"):
+        messages.Sample.decode_payload(three_rpr + bytes(1))
+    with pytest.raises(ProtocolError, match="SAMPLE payload is 3 bytes, too short for its counts"):
+        messages.Sample.decode_payload(bytes(3))
 
 
 def test_incompatible_flag_bits_make_the_receiver_drop_the_frame():
@@ -235,6 +242,9 @@ def test_one_corrupted_byte_costs_at_most_two_frames():
 
 def test_struct_layout_of_sample_is_little_endian_in_field_order():
     s = messages.Sample(t_us=0x01020304, imu=tuple(range(24)), pot=(5, 6, 7), drive=(-1, 2, -3), state=9)
-    assert s.encode_payload() == struct.pack("<I24h3H3bB", 0x01020304, *range(24), 5, 6, 7, -1, 2, -3, 9)
+    # the count byte after t_us: n_imu 4 in bits 0-3, n_act 3 in bits 4-7
+    assert s.encode_payload() == struct.pack("<IB24h3H3bH", 0x01020304, 0x34, *range(24), 5, 6, 7, -1, 2, -3, 9)
+    six = messages.Sample(t_us=1, imu=tuple(range(42)), pot=tuple(range(6)), drive=(0,) * 6, state=0x17F)
+    assert six.encode_payload() == struct.pack("<IB42h6H6bH", 1, 0x67, *range(42), *range(6), *(0,) * 6, 0x17F)
     raw = cobs_decode(encode_frame(s, 0x0A0B, 1)[:-1])
     assert raw[:4] == bytes([0x10, 0x01, 0x0B, 0x0A])

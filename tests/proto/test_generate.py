@@ -20,9 +20,22 @@ def test_schema_hash_is_crc32_of_canonical_definitions():
     schema = load_schema()
     canonical = schema.canonical()
     assert messages.SCHEMA_HASH == zlib.crc32(canonical.encode()) & 0xFFFFFFFF
-    # the canonical form carries every wire-relevant item: one line per message
-    assert len(canonical.splitlines()) == 1 + len(schema.messages)
-    assert "0x10 SAMPLE d2h t_us:u32,imu:i16[24],pot:u16[3],drive:i8[3],state:u8" in canonical
+    # the canonical form carries every wire-relevant item: one line per message, one per enum
+    assert len(canonical.splitlines()) == 1 + len(schema.messages) + len(schema.enums)
+    assert ("0x10 SAMPLE d2h t_us:u32,shape:u8{n_imu:4<=8,n_act:4<=8},imu:i16[6*n_imu],pot:u16[n_act],"
+            "drive:i8[n_act],state:u16=SampleState") in canonical
+    assert "flags SampleState IMU1:0x1," in canonical and ",WATCHDOG:0x100,OVERRUN:0x200\n" in canonical
+
+
+def test_schema_hash_changes_with_an_enum_value_or_a_count_maximum(tmp_path):
+    text = generate.MESSAGES_TOML.read_text()
+    base = load_schema().schema_hash
+    for old, new in (('name = "WATCHDOG", value = 0x0100', 'name = "WATCHDOG", value = 0x0400'),
+                     ('{ name = "n_act", bits = 4, max = 8, doc = "actuators; must', '{ name = "n_act", bits = 4, max = 7, doc = "actuators; must')):
+        assert old in text
+        edited = tmp_path / "edited.toml"
+        edited.write_text(text.replace(old, new))
+        assert load_schema(edited).schema_hash != base, new
 
 
 def test_schema_hash_changes_with_a_layout_change_but_not_with_docs(tmp_path):
@@ -41,14 +54,15 @@ def test_payload_sizes_follow_from_field_types():
     for m in load_schema().messages:
         expected = 0
         for f in m.fields:
-            if f.is_bytes:
+            if f.is_bytes or f.is_counted:  # a counted array is empty at zero counts
                 continue
             expected += sizes[f.base] * f.count
         cls = messages.BY_NAME[m.name]
         assert cls.PAYLOAD_MIN == expected
         if "PAYLOAD_STRUCT" in dir(cls):
             assert cls.PAYLOAD_STRUCT.size == expected
-    assert struct.calcsize("<I24h3H3bB") == messages.Sample.PAYLOAD_MIN == 62
+    assert struct.calcsize("<IBH") == messages.Sample.PAYLOAD_MIN == 7
+    assert struct.calcsize("<IB48h8H8bH") == messages.Sample.PAYLOAD_MAX == 127
 
 
 @pytest.mark.parametrize(

@@ -1,32 +1,24 @@
-"""The rig-sized layout (protocol 2.0, tests/proto/data/messages_v2.toml): arrays carry
-their counts, SAMPLE's size follows 7 + 12·n_imu + 3·n_act, and the generated codec
-decodes what it encodes, in the streaming and the bulk decoder alike, for a 3-RPR and a
-6-UPS shape. The generated module is built from the fixture, not from messages.toml."""
+"""The rig-sized layout (protocol 2.0, messages.toml): arrays carry their counts, SAMPLE's
+size follows 7 + 12·n_imu + 3·n_act, and the generated codec decodes what it encodes, for
+a 3-RPR and a 6-UPS shape. The sizes PROTOCOL.md states are those of frames encoded here
+by an independent COBS/CRC reference."""
 
-import sys
-import types
-from pathlib import Path
+import re
 
 import numpy as np
 import pytest
 
 from firmware_proto import generate
+from firmware_proto import messages as live
 from firmware_proto.schema import load_schema
 from tests.proto.reference import cobs_encode, crc16_ccitt_false
-
-V2 = Path(__file__).with_name("data") / "messages_v2.toml"
 
 
 @pytest.fixture(scope="module")
 def v2():
-    schema = load_schema(V2)
-    module = types.ModuleType("messages_v2")
-    sys.modules["messages_v2"] = module  # dataclasses resolves annotations through it
-    try:
-        exec(compile(generate.generate_python(schema), "messages_v2.py", "exec"), module.__dict__)
-        yield schema, module
-    finally:
-        del sys.modules["messages_v2"]
+    schema = load_schema()
+    assert schema.major == 2
+    return schema, live
 
 
 def _wire(msg_id: int, payload: bytes, seq: int = 0) -> bytes:
@@ -86,3 +78,23 @@ def test_enums_are_generated_with_the_declared_values(v2):
     for e in schema.enums:
         cls = getattr(m, e.name)
         assert {v.name: v.value for v in e.values} == {k: int(cls[k]) for k in cls.__members__}
+
+
+def test_protocol_md_states_the_sizes_of_encoded_frames(v2):
+    """PROTOCOL.md section 1's table: each row's wire bytes are those of a frame this test
+    encodes with the rig's counts, and its rates follow from 10 bits a byte."""
+    schema, m = v2
+    text = generate.PROTOCOL_MD.read_text(encoding="utf-8")
+    rows = re.findall(r"^\| ([^|]+) \| (SAMPLE(?:_POTS)?) \| (\d+) \| (\d+) \| (\d+) \| (\d+) \|$", text, re.M)
+    counts = {r: (n_imu, n_act) for r, n_imu, n_act in generate.SIZED_RIGS}
+    assert len(rows) == 2 * len(counts)
+    for rig, name, payload, wire, fast, slow in rows:
+        n_imu, n_act = counts[rig.strip()]
+        if name == "SAMPLE":
+            msg = m.Sample(imu=(0,) * 6 * n_imu, pot=(0,) * n_act, drive=(0,) * n_act)
+        else:
+            msg = m.SamplePots(pot=(0,) * n_act, drive=(0,) * n_act)
+        frame = _wire(msg.MSG_ID, msg.encode_payload())
+        assert (int(payload), int(wire)) == (len(msg.encode_payload()), len(frame))
+        assert (int(fast), int(slow)) == (100_000 // len(frame), 11_520 // len(frame))
+    assert "**72 bytes on the wire**" in text and "**117 bytes**" in text

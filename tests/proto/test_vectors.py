@@ -9,7 +9,7 @@ from firmware_proto import StreamDecoder, decode_capture, decode_capture_arrays,
 from firmware_proto.vectors import VECTORS_JSON, render
 
 from .c_tools import run_tool
-from .reference import crc16_ccitt_false, wire
+from .reference import crc16_ccitt_false, load_schema, wire
 
 VECTORS = json.loads(VECTORS_JSON.read_text())
 FRAMES = VECTORS["frames"]
@@ -79,10 +79,18 @@ def test_python_decoders_give_the_stream_counters(stream):
 
 
 def _flat(message: str, fields: dict) -> list:
-    """Field values in layout order, as proto_tool takes them (bytes: length, then bytes)."""
+    """Field values in layout order, as proto_tool takes them (bytes: length, then bytes;
+    a count field: its counts, from the lengths of the arrays they size)."""
     out = []
-    for name, ftype, _ in messages.BY_NAME[message].FIELDS:
-        v = fields[name]
+    msg = load_schema().by_name(message)
+    for f in msg.fields:
+        if f.is_carrier:
+            for c in f.counts:
+                sized = next(g for g in msg.fields if g.count_name == c.name)
+                out.append(len(fields[sized.name]) // sized.per)
+            continue
+        v = fields[f.name]
+        ftype = f.type
         if ftype.startswith("bytes"):
             b = bytes.fromhex(v)
             out += [len(b), *b]

@@ -51,6 +51,8 @@ int main(void)
     proto_parser_init(&parser);
     for (uint8_t r = 0; r < ROUNDS; r++) {
         s.t_us = 2000ul * r;
+        s.n_imu = 4; /* the planar 3-RPR's shape */
+        s.n_act = 3;
         for (uint8_t k = 0; k < 24; k++) s.imu[k] = (int16_t)((k & 1) ? 16384 + 37 * r : -3 * k - r);
         for (uint8_t k = 0; k < 3; k++) {
             s.pot[k] = (uint16_t)(500 + 7 * k + r);

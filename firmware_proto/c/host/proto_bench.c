@@ -85,6 +85,8 @@ int main(int argc, char **argv)
     for (long i = 0; i < frames; i++) {
         proto_sample_t *s = &samples[i];
         s->t_us = (uint32_t)(i * 2000);
+        s->n_imu = 4; /* the planar 3-RPR's shape */
+        s->n_act = 3;
         for (int k = 0; k < 24; k++) {
             x ^= x << 13; x ^= x >> 7; x ^= x << 17;
             s->imu[k] = (int16_t)(x >> 16);

@@ -60,17 +60,42 @@ static size_t random_frame(uint8_t *out)
         id = (int)(rng_next() & 0xFFu);
         layout = proto_flat_layout((uint8_t)id);
     } while (!layout);
-    /* random payload bytes of a valid length: every byte pattern is a valid value */
+    /* random payload bytes of a valid length: every byte pattern is a valid value, except
+     * a counted message's count bytes, which are kept at random counts of their maxima
+     * (the concrete layout those counts give fixes the length) */
     const char *var = strchr(layout, 'L');
     int plen;
+    uint8_t probe[PROTO_MAX_PAYLOAD], count_byte[PROTO_MAX_PAYLOAD];
+    memset(count_byte, 0, sizeof count_byte);
     {
         double v[PROTO_FLAT_MAX];
-        uint8_t probe[PROTO_MAX_PAYLOAD];
         memset(v, 0, sizeof v);
-        /* the fixed part's length: encode zeros with an empty variable part */
-        int count = var ? (int)(var - layout) + 1 : (int)strlen(layout);
-        plen = proto_flat_encode((uint8_t)id, v, count, probe);
+        int n_counts = proto_flat_n_counts((uint8_t)id);
+        if (n_counts) {
+            char concrete[PROTO_FLAT_MAX + 1];
+            int counts[8];
+            uint8_t at_max[PROTO_MAX_PAYLOAD];
+            /* the count bytes are the ones that are non-zero when every count is at its maximum
+             * and every value is zero */
+            for (int c = 0; c < n_counts; c++) {
+                counts[c] = proto_flat_count_max((uint8_t)id, c);
+                v[c] = 0;
+            }
+            proto_flat_layout_at((uint8_t)id, counts, concrete);
+            for (int k = 0, c = 0; concrete[k]; k++) v[k] = concrete[k] == 'N' ? (double)counts[c++] : 0.0;
+            int max_len = proto_flat_encode((uint8_t)id, v, (int)strlen(concrete), at_max);
+            for (int i = 0; i < max_len; i++) count_byte[i] = at_max[i] != 0;
+            for (int c = 0; c < n_counts; c++) counts[c] = (int)rng_below((uint32_t)proto_flat_count_max((uint8_t)id, c) + 1);
+            proto_flat_layout_at((uint8_t)id, counts, concrete);
+            for (int k = 0, c = 0; concrete[k]; k++) v[k] = concrete[k] == 'N' ? (double)counts[c++] : 0.0;
+            plen = proto_flat_encode((uint8_t)id, v, (int)strlen(concrete), probe);
+        } else {
+            /* the fixed part's length: encode zeros with an empty variable part */
+            int count = var ? (int)(var - layout) + 1 : (int)strlen(layout);
+            plen = proto_flat_encode((uint8_t)id, v, count, probe);
+        }
     }
+    if (plen < 0) plen = 0; /* cannot happen: every layout above encodes */
     if (var) plen += (int)rng_below((uint32_t)strspn(var + 1, "B") + 1);
     for (int i = 0; i < plen; i++) payload[i] = (uint8_t)rng_next();
     /* a zero-heavy payload now and then, the common case in real samples */
@@ -79,6 +104,8 @@ static size_t random_frame(uint8_t *out)
             if (rng_below(2)) payload[i] = 0;
     }
     if (rng_below(8) == 0) memset(payload, 0xFF, (size_t)plen);
+    for (int i = 0; i < plen; i++)
+        if (count_byte[i]) payload[i] = probe[i];
     uint8_t flags = (uint8_t)rng_below(16);
     if (rng_below(16) == 0) {
         /* intact CRC around a wrong id, flags or length: must be counted, never accepted */

@@ -9,7 +9,7 @@
 
 #include "../proto_messages.h"
 
-#define PROTO_FLAT_MAX 66
+#define PROTO_FLAT_MAX 68
 
 /* Name of a message id, or NULL. */
 static inline const char *proto_msg_name(uint8_t id)
@@ -69,22 +69,112 @@ static inline const char *proto_flat_layout(uint8_t id)
     case PROTO_ID_PING: return "I";
     case PROTO_ID_PONG: return "II";
     case PROTO_ID_GET_INFO: return "";
-    case PROTO_ID_INFO: return "BBIBBBIBBBBBBBBBBBBBBBBBBBBI";
-    case PROTO_ID_CONFIGURE: return "IBBH";
+    case PROTO_ID_INFO: return "BBIBBBIBBBBBBBBBBBBBBBBBBHBI";
+    case PROTO_ID_CONFIGURE: return "IHBH";
     case PROTO_ID_START: return "";
     case PROTO_ID_STOP: return "";
     case PROTO_ID_GET_STATUS: return "";
-    case PROTO_ID_SAMPLE: return "IhhhhhhhhhhhhhhhhhhhhhhhhHHHbbbB";
-    case PROTO_ID_SAMPLE_POTS: return "IHHHbbbB";
-    case PROTO_ID_SET_TARGETS: return "III";
+    case PROTO_ID_SAMPLE: return "INNH";
+    case PROTO_ID_SAMPLE_POTS: return "INH";
+    case PROTO_ID_SET_TARGETS: return "N";
     case PROTO_ID_STATUS: return "IIIIIIII";
     case PROTO_ID_ACK: return "BH";
     case PROTO_ID_NACK: return "BHB";
     case PROTO_ID_LOG: return "BLBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBB";
-    case PROTO_ID_ONBOARD: return "IBfffffffH";
-    case PROTO_ID_SIM_TRUTH: return "Iffffffffff";
+    case PROTO_ID_ONBOARD: return "IBNNH";
+    case PROTO_ID_SIM_TRUTH: return "INNN";
     default: return NULL;
     }
+}
+
+/* Number of counts of a message sized by counts (0 for the others), and the declared
+ * maximum of its k-th count (in the order of its 'N's), or -1. */
+static inline int proto_flat_n_counts(uint8_t id)
+{
+    switch (id) {
+    case PROTO_ID_SAMPLE: return 2;
+    case PROTO_ID_SAMPLE_POTS: return 1;
+    case PROTO_ID_SET_TARGETS: return 1;
+    case PROTO_ID_ONBOARD: return 2;
+    case PROTO_ID_SIM_TRUTH: return 3;
+    default: return 0;
+    }
+}
+
+static inline int proto_flat_count_max(uint8_t id, int k)
+{
+    switch (id) {
+    case PROTO_ID_SAMPLE:
+        if (k == 0) return 8;
+        if (k == 1) return 8;
+        return -1;
+    case PROTO_ID_SAMPLE_POTS:
+        if (k == 0) return 8;
+        return -1;
+    case PROTO_ID_SET_TARGETS:
+        if (k == 0) return 8;
+        return -1;
+    case PROTO_ID_ONBOARD:
+        if (k == 0) return 15;
+        if (k == 1) return 6;
+        return -1;
+    case PROTO_ID_SIM_TRUTH:
+        if (k == 0) return 6;
+        if (k == 1) return 8;
+        if (k == 2) return 15;
+        return -1;
+    default: return -1;
+    }
+}
+
+/* The concrete layout of a message at the given counts (one per 'N', in order): as
+ * proto_flat_layout, with each counted array present at its length. out has room for
+ * PROTO_FLAT_MAX + 1 characters. */
+static inline void proto_flat_layout_at(uint8_t id, const int *counts, char *out)
+{
+    size_t n = 0;
+    switch (id) {
+    case PROTO_ID_SAMPLE:
+        memcpy(out + n, "I", 1); n += 1;
+        for (int i = 0; i < 2; i++) out[n++] = 'N';
+        for (int i = 0; i < 6 * counts[0]; i++) out[n++] = 'h';
+        for (int i = 0; i < 1 * counts[1]; i++) out[n++] = 'H';
+        for (int i = 0; i < 1 * counts[1]; i++) out[n++] = 'b';
+        memcpy(out + n, "H", 1); n += 1;
+        break;
+    case PROTO_ID_SAMPLE_POTS:
+        memcpy(out + n, "I", 1); n += 1;
+        for (int i = 0; i < 1; i++) out[n++] = 'N';
+        for (int i = 0; i < 1 * counts[0]; i++) out[n++] = 'H';
+        for (int i = 0; i < 1 * counts[0]; i++) out[n++] = 'b';
+        memcpy(out + n, "H", 1); n += 1;
+        break;
+    case PROTO_ID_SET_TARGETS:
+        for (int i = 0; i < 1; i++) out[n++] = 'N';
+        for (int i = 0; i < 1 * counts[0]; i++) out[n++] = 'I';
+        break;
+    case PROTO_ID_ONBOARD:
+        memcpy(out + n, "I", 1); n += 1;
+        memcpy(out + n, "B", 1); n += 1;
+        for (int i = 0; i < 2; i++) out[n++] = 'N';
+        for (int i = 0; i < 1 * counts[0]; i++) out[n++] = 'f';
+        for (int i = 0; i < 1 * counts[1]; i++) out[n++] = 'f';
+        memcpy(out + n, "H", 1); n += 1;
+        break;
+    case PROTO_ID_SIM_TRUTH:
+        memcpy(out + n, "I", 1); n += 1;
+        for (int i = 0; i < 2; i++) out[n++] = 'N';
+        for (int i = 0; i < 1; i++) out[n++] = 'N';
+        for (int i = 0; i < 1 * counts[0]; i++) out[n++] = 'f';
+        for (int i = 0; i < 1 * counts[1]; i++) out[n++] = 'f';
+        for (int i = 0; i < 1 * counts[2]; i++) out[n++] = 'f';
+        break;
+    default: {
+        const char *fixed = proto_flat_layout(id);
+        if (fixed) { n = strlen(fixed); memcpy(out, fixed, n); }
+    }
+    }
+    out[n] = 0;
 }
 
 /* Decodes a payload and writes its flat values; returns their count, or -1. */
@@ -120,7 +210,7 @@ static inline int proto_flat_decode(uint8_t id, const uint8_t *payload, uint8_t 
         v[n++] = (double)m.boot_id;
         for (int i = 0; i < 16; i++) v[n++] = (double)m.rig_id[i];
         v[n++] = (double)m.imu_count;
-        v[n++] = (double)m.pot_count;
+        v[n++] = (double)m.act_count;
         v[n++] = (double)m.sensor_mask;
         v[n++] = (double)m.device_kind;
         v[n++] = (double)m.min_period_us;
@@ -154,9 +244,11 @@ static inline int proto_flat_decode(uint8_t id, const uint8_t *payload, uint8_t 
         proto_sample_t m;
         if (!proto_sample_decode(&m, payload, len)) return -1;
         v[n++] = (double)m.t_us;
-        for (int i = 0; i < 24; i++) v[n++] = (double)m.imu[i];
-        for (int i = 0; i < 3; i++) v[n++] = (double)m.pot[i];
-        for (int i = 0; i < 3; i++) v[n++] = (double)m.drive[i];
+        v[n++] = m.n_imu;
+        v[n++] = m.n_act;
+        for (int i = 0; i < 6 * m.n_imu; i++) v[n++] = (double)m.imu[i];
+        for (int i = 0; i < 1 * m.n_act; i++) v[n++] = (double)m.pot[i];
+        for (int i = 0; i < 1 * m.n_act; i++) v[n++] = (double)m.drive[i];
         v[n++] = (double)m.state;
         return n;
     }
@@ -164,15 +256,17 @@ static inline int proto_flat_decode(uint8_t id, const uint8_t *payload, uint8_t 
         proto_sample_pots_t m;
         if (!proto_sample_pots_decode(&m, payload, len)) return -1;
         v[n++] = (double)m.t_us;
-        for (int i = 0; i < 3; i++) v[n++] = (double)m.pot[i];
-        for (int i = 0; i < 3; i++) v[n++] = (double)m.drive[i];
+        v[n++] = m.n_act;
+        for (int i = 0; i < 1 * m.n_act; i++) v[n++] = (double)m.pot[i];
+        for (int i = 0; i < 1 * m.n_act; i++) v[n++] = (double)m.drive[i];
         v[n++] = (double)m.state;
         return n;
     }
     case PROTO_ID_SET_TARGETS: {
         proto_set_targets_t m;
         if (!proto_set_targets_decode(&m, payload, len)) return -1;
-        for (int i = 0; i < 3; i++) v[n++] = (double)m.length_um[i];
+        v[n++] = m.n_act;
+        for (int i = 0; i < 1 * m.n_act; i++) v[n++] = (double)m.length_um[i];
         return n;
     }
     case PROTO_ID_STATUS: {
@@ -216,8 +310,10 @@ static inline int proto_flat_decode(uint8_t id, const uint8_t *payload, uint8_t 
         if (!proto_onboard_decode(&m, payload, len)) return -1;
         v[n++] = (double)m.t_us;
         v[n++] = (double)m.work_mode;
-        for (int i = 0; i < 4; i++) v[n++] = (double)m.angle_deg[i];
-        for (int i = 0; i < 3; i++) v[n++] = (double)m.pose[i];
+        v[n++] = m.n_angle;
+        v[n++] = m.n_pose;
+        for (int i = 0; i < 1 * m.n_angle; i++) v[n++] = (double)m.angle_deg[i];
+        for (int i = 0; i < 1 * m.n_pose; i++) v[n++] = (double)m.pose[i];
         v[n++] = (double)m.compute_us;
         return n;
     }
@@ -225,9 +321,12 @@ static inline int proto_flat_decode(uint8_t id, const uint8_t *payload, uint8_t 
         proto_sim_truth_t m;
         if (!proto_sim_truth_decode(&m, payload, len)) return -1;
         v[n++] = (double)m.t_us;
-        for (int i = 0; i < 3; i++) v[n++] = (double)m.pose[i];
-        for (int i = 0; i < 3; i++) v[n++] = (double)m.length_mm[i];
-        for (int i = 0; i < 4; i++) v[n++] = (double)m.angle_deg[i];
+        v[n++] = m.n_pose;
+        v[n++] = m.n_act;
+        v[n++] = m.n_angle;
+        for (int i = 0; i < 1 * m.n_pose; i++) v[n++] = (double)m.pose[i];
+        for (int i = 0; i < 1 * m.n_act; i++) v[n++] = (double)m.length_mm[i];
+        for (int i = 0; i < 1 * m.n_angle; i++) v[n++] = (double)m.angle_deg[i];
         return n;
     }
     default: return -1;
@@ -282,9 +381,9 @@ static inline int proto_flat_encode(uint8_t id, const double *v, int n, uint8_t 
         if (k + 1 > n) return -1;
         m.imu_count = (uint8_t)v[k++];
         if (k + 1 > n) return -1;
-        m.pot_count = (uint8_t)v[k++];
+        m.act_count = (uint8_t)v[k++];
         if (k + 1 > n) return -1;
-        m.sensor_mask = (uint8_t)v[k++];
+        m.sensor_mask = (uint16_t)v[k++];
         if (k + 1 > n) return -1;
         m.device_kind = (uint8_t)v[k++];
         if (k + 1 > n) return -1;
@@ -298,7 +397,7 @@ static inline int proto_flat_encode(uint8_t id, const double *v, int n, uint8_t 
         if (k + 1 > n) return -1;
         m.period_us = (uint32_t)v[k++];
         if (k + 1 > n) return -1;
-        m.sensor_mask = (uint8_t)v[k++];
+        m.sensor_mask = (uint16_t)v[k++];
         if (k + 1 > n) return -1;
         m.work_mode = (uint8_t)v[k++];
         if (k + 1 > n) return -1;
@@ -329,14 +428,18 @@ static inline int proto_flat_encode(uint8_t id, const double *v, int n, uint8_t 
         memset(&m, 0, sizeof m);
         if (k + 1 > n) return -1;
         m.t_us = (uint32_t)v[k++];
-        if (k + 24 > n) return -1;
-        for (int i = 0; i < 24; i++) m.imu[i] = (int16_t)v[k++];
-        if (k + 3 > n) return -1;
-        for (int i = 0; i < 3; i++) m.pot[i] = (uint16_t)v[k++];
-        if (k + 3 > n) return -1;
-        for (int i = 0; i < 3; i++) m.drive[i] = (int8_t)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 8) return -1;
+        m.n_imu = (uint8_t)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 8) return -1;
+        m.n_act = (uint8_t)v[k++];
+        if (k + 6 * m.n_imu > n) return -1;
+        for (int i = 0; i < 6 * m.n_imu; i++) m.imu[i] = (int16_t)v[k++];
+        if (k + 1 * m.n_act > n) return -1;
+        for (int i = 0; i < 1 * m.n_act; i++) m.pot[i] = (uint16_t)v[k++];
+        if (k + 1 * m.n_act > n) return -1;
+        for (int i = 0; i < 1 * m.n_act; i++) m.drive[i] = (int8_t)v[k++];
         if (k + 1 > n) return -1;
-        m.state = (uint8_t)v[k++];
+        m.state = (uint16_t)v[k++];
         if (k != n) return -1;
         return proto_sample_encode(&m, p);
     }
@@ -345,20 +448,24 @@ static inline int proto_flat_encode(uint8_t id, const double *v, int n, uint8_t 
         memset(&m, 0, sizeof m);
         if (k + 1 > n) return -1;
         m.t_us = (uint32_t)v[k++];
-        if (k + 3 > n) return -1;
-        for (int i = 0; i < 3; i++) m.pot[i] = (uint16_t)v[k++];
-        if (k + 3 > n) return -1;
-        for (int i = 0; i < 3; i++) m.drive[i] = (int8_t)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 8) return -1;
+        m.n_act = (uint8_t)v[k++];
+        if (k + 1 * m.n_act > n) return -1;
+        for (int i = 0; i < 1 * m.n_act; i++) m.pot[i] = (uint16_t)v[k++];
+        if (k + 1 * m.n_act > n) return -1;
+        for (int i = 0; i < 1 * m.n_act; i++) m.drive[i] = (int8_t)v[k++];
         if (k + 1 > n) return -1;
-        m.state = (uint8_t)v[k++];
+        m.state = (uint16_t)v[k++];
         if (k != n) return -1;
         return proto_sample_pots_encode(&m, p);
     }
     case PROTO_ID_SET_TARGETS: {
         proto_set_targets_t m;
         memset(&m, 0, sizeof m);
-        if (k + 3 > n) return -1;
-        for (int i = 0; i < 3; i++) m.length_um[i] = (uint32_t)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 8) return -1;
+        m.n_act = (uint8_t)v[k++];
+        if (k + 1 * m.n_act > n) return -1;
+        for (int i = 0; i < 1 * m.n_act; i++) m.length_um[i] = (uint32_t)v[k++];
         if (k != n) return -1;
         return proto_set_targets_encode(&m, p);
     }
@@ -425,10 +532,14 @@ static inline int proto_flat_encode(uint8_t id, const double *v, int n, uint8_t 
         m.t_us = (uint32_t)v[k++];
         if (k + 1 > n) return -1;
         m.work_mode = (uint8_t)v[k++];
-        if (k + 4 > n) return -1;
-        for (int i = 0; i < 4; i++) m.angle_deg[i] = (float)v[k++];
-        if (k + 3 > n) return -1;
-        for (int i = 0; i < 3; i++) m.pose[i] = (float)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 15) return -1;
+        m.n_angle = (uint8_t)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 6) return -1;
+        m.n_pose = (uint8_t)v[k++];
+        if (k + 1 * m.n_angle > n) return -1;
+        for (int i = 0; i < 1 * m.n_angle; i++) m.angle_deg[i] = (float)v[k++];
+        if (k + 1 * m.n_pose > n) return -1;
+        for (int i = 0; i < 1 * m.n_pose; i++) m.pose[i] = (float)v[k++];
         if (k + 1 > n) return -1;
         m.compute_us = (uint16_t)v[k++];
         if (k != n) return -1;
@@ -439,12 +550,18 @@ static inline int proto_flat_encode(uint8_t id, const double *v, int n, uint8_t 
         memset(&m, 0, sizeof m);
         if (k + 1 > n) return -1;
         m.t_us = (uint32_t)v[k++];
-        if (k + 3 > n) return -1;
-        for (int i = 0; i < 3; i++) m.pose[i] = (float)v[k++];
-        if (k + 3 > n) return -1;
-        for (int i = 0; i < 3; i++) m.length_mm[i] = (float)v[k++];
-        if (k + 4 > n) return -1;
-        for (int i = 0; i < 4; i++) m.angle_deg[i] = (float)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 6) return -1;
+        m.n_pose = (uint8_t)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 8) return -1;
+        m.n_act = (uint8_t)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 15) return -1;
+        m.n_angle = (uint8_t)v[k++];
+        if (k + 1 * m.n_pose > n) return -1;
+        for (int i = 0; i < 1 * m.n_pose; i++) m.pose[i] = (float)v[k++];
+        if (k + 1 * m.n_act > n) return -1;
+        for (int i = 0; i < 1 * m.n_act; i++) m.length_mm[i] = (float)v[k++];
+        if (k + 1 * m.n_angle > n) return -1;
+        for (int i = 0; i < 1 * m.n_angle; i++) m.angle_deg[i] = (float)v[k++];
         if (k != n) return -1;
         return proto_sim_truth_encode(&m, p);
     }

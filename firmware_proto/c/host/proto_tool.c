@@ -282,10 +282,26 @@ static int cmd_random(long count, unsigned long seed)
             id = (int)(rng_next() & 0xFFu);
             layout = proto_flat_layout((uint8_t)id);
         } while (!layout);
+        /* a message sized by counts gets random counts up to their maxima (zero and the
+         * maximum included) and the concrete layout they give */
+        char concrete[PROTO_FLAT_MAX + 1];
+        int counts[8];
+        int n_counts = proto_flat_n_counts((uint8_t)id);
+        for (int c = 0; c < n_counts; c++) {
+            int max = proto_flat_count_max((uint8_t)id, c);
+            uint32_t r = rng_next() % 4u;
+            counts[c] = r == 0 ? 0 : r == 1 ? max : (int)(rng_next() % (uint32_t)(max + 1));
+        }
+        if (n_counts) {
+            proto_flat_layout_at((uint8_t)id, counts, concrete);
+            layout = concrete;
+        }
         double v[PROTO_FLAT_MAX];
-        int n = 0;
+        int n = 0, next_count = 0;
         for (const char *t = layout; *t; t++) {
-            if (*t == 'L') {
+            if (*t == 'N') {
+                v[n++] = (double)counts[next_count++];
+            } else if (*t == 'L') {
                 size_t cap = strspn(t + 1, "B");
                 size_t len = rng_next() % (cap + 1);
                 v[n++] = (double)len;
