@@ -50,6 +50,7 @@ from hil.kinematics.interface import (
 N_LEGS = 6
 DEFAULT_TOL_MM = 1e-6
 _BLOCK = 4096  # samples per block: the component temporaries stay in cache
+_SMALL_BLOCK = 64  # up to this many samples (the emulator's blocks) numpy's per-call set-up dominates
 _PIVOT_LIMIT = 1e-10  # smallest / largest pivot of the length-scaled Newton system
 _RANK_LIMIT = 1e-10  # normalised determinant of the leg-line system (orientation DK)
 _SECULAR_STEPS = 12
@@ -136,6 +137,9 @@ class Stewart6UPS:
     _floats: tuple = field(init=False, repr=False, compare=False)
     _frames: np.ndarray = field(init=False, repr=False, compare=False)
     _char_mm: float = field(init=False, repr=False, compare=False)
+    # per-geometry constants of the component forms: each (6,) over the legs, contiguous
+    _axis_columns: tuple = field(init=False, repr=False, compare=False)
+    _frame_columns: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         b = np.array(self.base_joints_mm, dtype=float)
@@ -159,6 +163,10 @@ class Stewart6UPS:
         object.__setattr__(self, "platform_joints_mm", p)
         object.__setattr__(self, "u_axes", a)
         object.__setattr__(self, "_frames", frames)
+        object.__setattr__(self, "_axis_columns", tuple(np.ascontiguousarray(a[:, i]) for i in range(3)))
+        # R0_k[i, j] at index 3 j + i: column j of every leg's zero frame, component by component
+        object.__setattr__(self, "_frame_columns", tuple(np.ascontiguousarray(frames[:, i, j])
+                                                         for j in range(3) for i in range(3)))
         # The length that makes the Jacobian's angular columns comparable with its
         # translational ones: the platform's RMS joint radius.
         object.__setattr__(self, "_char_mm", float(np.sqrt(np.mean(np.sum(p * p, axis=1)))))
@@ -260,31 +268,61 @@ class Stewart6UPS:
         rot = np.empty((n, N_LEGS + 1, 3, 3))
         joints = np.empty((n, N_LEGS, 3))
         reach = np.empty(n, dtype=bool)
-        a = self.u_axes
+        a0, a1, a2 = self._axis_columns
+        b = self.base_joints_mm
         with np.errstate(invalid="ignore", divide="ignore"):
             for i in range(0, n, _BLOCK):
                 blk = slice(i, i + _BLOCK)
                 d, rp, R = self._legs_block(flat[blk])
-                L = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-                lengths[blk] = L
+                L = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2], out=lengths[blk])
                 x = [c / L for c in d]
                 # The leg's y axis is the U joint's second axis: a_k × x normalised.
-                y = [a[:, 1] * x[2] - a[:, 2] * x[1], a[:, 2] * x[0] - a[:, 0] * x[2], a[:, 0] * x[1] - a[:, 1] * x[0]]
+                y = [a1 * x[2] - a2 * x[1], a2 * x[0] - a0 * x[2], a0 * x[1] - a1 * x[0]]
                 ny = np.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
                 y = [c / ny for c in y]
                 z = [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]]
-                # One contiguous write per block (strided per-component writes cost twice as much).
-                r = rot[blk].reshape(-1, N_LEGS + 1, 9)
-                np.stack([x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]], axis=-1, out=r[:, :N_LEGS])
-                np.stack([c[:, 0] for c in R], axis=-1, out=r[:, N_LEGS])
-                np.stack(d, axis=-1, out=joints[blk])
-                joints[blk] += self.base_joints_mm
+                r = rot[blk]
+                if len(L) > _SMALL_BLOCK:
+                    # One contiguous write per block (strided per-component writes cost twice as much).
+                    r = r.reshape(-1, N_LEGS + 1, 9)
+                    np.stack([x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]], axis=-1, out=r[:, :N_LEGS])
+                    np.stack([c[:, 0] for c in R], axis=-1, out=r[:, N_LEGS])
+                    np.stack(d, axis=-1, out=joints[blk])
+                    joints[blk] += b
+                else:
+                    # a few samples: per-component writes cost less than np.stack's set-up
+                    legs, j = r[:, :N_LEGS], joints[blk]
+                    for c in range(3):
+                        legs[:, :, c, 0], legs[:, :, c, 1], legs[:, :, c, 2] = x[c], y[c], z[c]
+                        j[:, :, c] = d[c] + b[:, c]
+                    for c in range(9):
+                        r[:, N_LEGS, c // 3, c % 3] = R[c][:, 0]
                 reach[blk] = np.all((L > 0) & (ny > 1e-9), axis=1)
         shape = pose.shape[:-1]
         return InverseResult(lengths.reshape(shape + (N_LEGS,)), rot.reshape(shape + (N_LEGS + 1, 3, 3)),
                              joints.reshape(shape + (N_LEGS, 3)), reach.reshape(shape))
 
     def body_angles(self, pose) -> np.ndarray:
+        """(u1, u2) of each leg, then the platform's (roll, pitch): (..., 14) rad;
+        `body_angles_reference` from the leg vectors alone (no rotations built; tested equal)."""
+        pose = _poses(pose)
+        flat = pose.reshape(-1, 6)
+        out = np.empty((len(flat), 2 * N_LEGS + 2))
+        f = self._frame_columns
+        with np.errstate(invalid="ignore", divide="ignore"):
+            for i in range(0, len(flat), _BLOCK):
+                d, _, _ = self._legs_block(flat[i:i + _BLOCK])
+                L = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+                x = [c / L for c in d]
+                # the leg direction in R0_k: R0_kᵀ x, f[3 j + i] = R0_k[i, j] over the legs
+                xr = [f[3 * j] * x[0] + f[3 * j + 1] * x[1] + f[3 * j + 2] * x[2] for j in range(3)]
+                o = out[i:i + _BLOCK]
+                o[:, 0:2 * N_LEGS:2] = np.arctan2(xr[1], xr[0])
+                o[:, 1:2 * N_LEGS:2] = np.arctan2(-xr[2], np.hypot(xr[0], xr[1]))
+        out[:, 2 * N_LEGS:] = wrap_angle(flat[:, 3:5])
+        return out.reshape(pose.shape[:-1] + (2 * N_LEGS + 2,))
+
+    def body_angles_reference(self, pose) -> np.ndarray:
         """(u1, u2) of each leg, then the platform's (roll, pitch): (..., 14) rad."""
         pose = _poses(pose)
         rot = self.inverse(pose).rotations

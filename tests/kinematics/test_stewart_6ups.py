@@ -324,3 +324,22 @@ def test_float_elimination_is_bit_equal_to_the_generic_one():
         a = rng.normal(size=(6, 6)) * rng.choice([1e-3, 1.0, 1e3], size=(6, 1))
         rows, f = [tuple(r) for r in a.tolist()], rng.normal(size=6).tolist()
         assert _solve6_float(rows, f) == _solve6(rows, f, _FloatOps)
+
+
+@pytest.mark.parametrize("n", [1, 4, 64, 65, 5000])
+def test_body_angles_and_small_block_inverse_equal_the_references(n):
+    """Blocks of up to 64 samples write the rotations per component, longer ones by np.stack:
+    the same numbers either way (against the per-leg loop's rotations)."""
+    pose = random_poses(np.random.default_rng(30 + n), n)
+    np.testing.assert_array_equal(GEOM.body_angles(pose), GEOM.body_angles_reference(pose))
+    inv = GEOM.inverse(pose)
+    for i in range(0, n, max(1, n // 7)):
+        R = rotation_rpy(*pose[i, 3:])
+        d = pose[i, :3] + GEOM.platform_joints_mm @ R.T - GEOM.base_joints_mm
+        x = d / np.linalg.norm(d, axis=1, keepdims=True)
+        y = np.cross(GEOM.u_axes, x)
+        y /= np.linalg.norm(y, axis=1, keepdims=True)
+        ref = np.stack([x, y, np.cross(x, y)], axis=-1)
+        np.testing.assert_allclose(inv.rotations[i, :6], ref, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(inv.rotations[i, 6], R, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(inv.platform_joints_mm[i], d + GEOM.base_joints_mm, rtol=0, atol=1e-10)
