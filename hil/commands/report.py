@@ -9,7 +9,8 @@ from hil.errors import HilError
 from hil.outputs import check_output_dir, prepare_output_dir
 from hil.replay import replay_session
 from hil.report import write_report
-from hil.report.tables import HEADLINE_METHODS, fmt
+from hil.report.figures import coordinate_label
+from hil.report.tables import fmt, headline_methods, pose_axes
 
 
 def run(args) -> int:
@@ -50,13 +51,13 @@ def print_headline(console, sessions) -> None:
         table = Table(title=f"{s.label}: pose errors against {s.ground_truth_kind} ground truth",
                       title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
         table.add_column("method")
-        for head in ("x RMSE/mm", "y RMSE/mm", "γ RMSE/°", "x 99.3 %", "y 99.3 %", "γ 99.3 %"):
+        axes = pose_axes(s.metrics)  # the session's pose coordinates, as metrics.json
+        units = ["°" if a.endswith("_deg") else "mm" for a in axes]
+        for head in ([f"{coordinate_label(a)} RMSE/{u}" for a, u in zip(axes, units)]
+                     + [f"{coordinate_label(a)} 99.3 %" for a in axes]):
             table.add_column(head, justify="right")
-        for method in HEADLINE_METHODS:
-            per_axis = s.metrics["pose"].get(method)
-            if per_axis is None:
-                continue
-            stats = list(per_axis.values())
+        for method in headline_methods(s.metrics):
+            stats = list(s.metrics["pose"][method].values())
             table.add_row(method, *(fmt(st["rmse"]) for st in stats),
                           *(f"{fmt(st['p0_35'], 1)}…{fmt(st['p99_65'], 1)}" for st in stats))
         orient = Table(title="orientation error variance / °²", title_justify="left", box=box.SIMPLE_HEAD,

@@ -1,4 +1,9 @@
-"""report.html (self-contained: figures embedded as data URIs), report.md and metrics.json."""
+"""report.html (self-contained: figures embedded as data URIs), report.md and metrics.json.
+
+The figures and tables follow each session's kind (its pose coordinates, body angles and legs);
+the pose methods of Figs. 8-10 are the session's own leg sets (the paper's LLS-2 and LLS-3 on
+the planar 3-RPR's default configuration).
+"""
 
 from __future__ import annotations
 
@@ -13,9 +18,6 @@ from hil import __version__
 from hil.evaluation.evaluated import EvaluatedSession
 from hil.report import figures, tables
 
-LLS2_VS_NR = ["lls2_complementary", "lls2_kalman", "nr"]
-LLS3 = ["lls3_complementary", "lls3_kalman"]
-BOX_METHODS = ["lls2_complementary", "lls2_kalman", "lls3_complementary", "lls3_kalman", "nr"]
 COMPARISON_METHODS = ["lls2_kalman", "lls3_kalman", "nr"]
 
 # Counts decoded figures into data attributes so a headless browser can prove they
@@ -78,24 +80,75 @@ def _slug(text: str) -> str:
     return re.sub(r"[^A-Za-z0-9_-]+", "-", text).strip("-") or "session"
 
 
+# The filtered leg orientations the pose figures show (the accelerometer-only poses are in the tables).
+FIGURE_FILTERS = ("complementary", "kalman")
+
+
+def leg_sets(s: EvaluatedSession) -> list[str]:
+    """The session's LLS leg-set names (`lls2`, `lls3`, `lls_123456`), in configuration order."""
+    return list(dict.fromkeys(m.rpartition("_")[0] for m in s.poses if m != "nr"))
+
+
+def _filtered(leg_set: str) -> list[str]:
+    return [f"{leg_set}_{f}" for f in FIGURE_FILTERS]
+
+
+def _and_join(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def pose_figures(s: EvaluatedSession) -> list[Figure]:
+    """Figs. 8-10: the first leg set's LLS against NR, the boxplots of every method, then one
+    figure per further leg set (planar defaults: LLS-2 vs NR, and LLS-3)."""
+    sets = leg_sets(s)
+    out = []
+    if sets:
+        first = sets[0]
+        legs = figures.leg_set_legs(first)
+        out.append(Figure("lls2_vs_nr" if first == "lls2" else f"{first}_vs_nr",
+                          f"Pose errors of LLS with filtered leg {_and_join(legs)} orientations, and of "
+                          "Newton-Raphson on lengths (Fig. 8).",
+                          figures.pose_error_series(s, _filtered(first) + ["nr"],
+                                                    f"LLS (legs {', '.join(legs)}) and NR pose errors")))
+    else:
+        out.append(Figure("nr", "Pose errors of Newton-Raphson on lengths (Fig. 8).",
+                          figures.pose_error_series(s, ["nr"], "NR pose errors")))
+    out.append(Figure("pose_boxplots", "Pose error boxplots per method: box p25-p75, whiskers the middle 99.3 % (Fig. 9).",
+                      figures.pose_boxplots(s, [m for ls in sets for m in _filtered(ls)] + ["nr"])))
+    for ls in sets[1:]:
+        legs = figures.leg_set_legs(ls)
+        what = "all three leg" if ls == "lls3" else f"the leg {_and_join(legs)}"
+        out.append(Figure(ls, f"Pose errors of LLS fusing {what} orientations (Fig. 10).",
+                          figures.pose_error_series(s, _filtered(ls), f"LLS (legs {', '.join(legs)}) pose errors")))
+    return out
+
+
 def session_figures(s: EvaluatedSession) -> list[Figure]:
     gt = s.ground_truth_kind
+    n_joints = s.truth_joints_mm.shape[1]
+    joints = ("platform joints 1 (blue), 2 (red) and 3 (green)" if n_joints == 3
+              else f"the {n_joints} platform joints (seen from above)")
+    bodies = ("legs 1-3 and the platform" if tuple(s.angle_names) == ("leg1", "leg2", "leg3", "platform")
+              else f"every body angle ({', '.join(s.angle_names)})")
     return [
-        Figure("trajectory", f"Trajectories of platform joints 1 (blue), 2 (red) and 3 (green) from {gt} ground truth (paper Fig. 4).",
+        Figure("trajectory", f"Trajectories of {joints} from {gt} ground truth (paper Fig. 4).",
                figures.trajectory(s)),
-        Figure("orientation_errors", "Orientation errors of legs 1-3 and the platform: accelerometer (blue), complementary (red), "
+        Figure("orientation_errors", f"Orientation errors of {bodies}: accelerometer (blue), complementary (red), "
                "Kalman (green) against ground truth (Fig. 5).", figures.orientation_errors(s)),
         Figure("orientation_boxplots", "Orientation error boxplots per filter: box p25-p75, whiskers the middle 99.3 % (Fig. 6).",
                figures.orientation_boxplots(s)),
         Figure("length_errors", "Potentiometer lengths minus inverse kinematics of the ground-truth pose (Fig. 7).",
                figures.length_errors(s)),
-        Figure("lls2_vs_nr", "Pose errors of LLS with filtered leg 1 and 3 orientations, and of Newton-Raphson on lengths (Fig. 8).",
-               figures.pose_error_series(s, LLS2_VS_NR, "LLS (legs 1, 3) and NR pose errors")),
-        Figure("pose_boxplots", "Pose error boxplots per method: box p25-p75, whiskers the middle 99.3 % (Fig. 9).",
-               figures.pose_boxplots(s, BOX_METHODS)),
-        Figure("lls3", "Pose errors of LLS fusing all three leg orientations (Fig. 10).",
-               figures.pose_error_series(s, LLS3, "LLS (legs 1, 2, 3) pose errors")),
+        *pose_figures(s),
     ]
+
+
+def comparison_methods(sessions: list[EvaluatedSession]) -> list[str]:
+    """The paper's comparison methods where a session has them, else every leg set's Kalman LLS."""
+    present = [m for m in COMPARISON_METHODS if any(m in s.poses for s in sessions)]
+    if present and present != ["nr"]:
+        return present
+    return list(dict.fromkeys(f"{ls}_kalman" for s in sessions for ls in leg_sets(s))) + ["nr"]
 
 
 def _img_tag(fig: Figure, alt: str) -> str:
@@ -122,14 +175,15 @@ def write_report(sessions: list[EvaluatedSession], out_dir: Path) -> ReportPaths
     body.append(f"<p>{html.escape(intro)}</p>")
 
     headline = tables.headline_table([(lab, s.metrics, s.config_summary) for lab, s in zip(labels, sessions)])
-    sampling = tables.sampling_table([(lab, s.metrics, s.work_mode) for lab, s in zip(labels, sessions)],
+    sampling = tables.sampling_table([(lab, s.metrics, s.work_mode, s.kind, len(s.length_names), len(s.body_names))
+                                      for lab, s in zip(labels, sessions)],
                                      "as recorded; lost samples from sequence-number gaps, CRC errors from the decoder")
     md += ["## Summary", "", headline.markdown(), sampling.markdown()]
     body += ["<h2>Summary</h2>", headline.html(), sampling.html()]
 
     if comparison:
         fig = Figure("comparison", "Pose error boxplots of every session side by side.",
-                     figures.session_comparison(sessions, COMPARISON_METHODS))
+                     figures.session_comparison(sessions, comparison_methods(sessions)))
         (fig_dir / "comparison.png").write_bytes(fig.png)
         md += ["## Comparison", "", f"![{fig.caption}](figures/comparison.png)", "", f"*{fig.caption}*", ""]
         body += ["<h2>Comparison</h2>", _img_tag(fig, "session comparison")]

@@ -2,18 +2,20 @@
 
 Each function takes evaluated sessions and returns PNG bytes. Figures are built on
 `matplotlib.figure.Figure` directly (no pyplot), so rendering holds no global state and
-needs no display.
+needs no display. Every figure loops over the session's own names: its kind's pose
+coordinates (`pose_names`), body angles (`angle_names`) and actuators, so the planar 3-RPR's
+x/y/γ and four bodies are one case among others (and draw as they always have).
 """
 
 from __future__ import annotations
 
 import io
-
+import re
 from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hil.evaluation.errors import angle_error_deg
+from hil.evaluation.errors import angle_error_deg, is_angle_name, pose_error
 from hil.evaluation.evaluated import EvaluatedSession
 from hil.evaluation.stats import WHISKER_HIGH_PCT, WHISKER_LOW_PCT
 
@@ -35,8 +37,10 @@ METHOD_COLOURS = {
     "lls2_accel": "tab:blue",
     "lls3_accel": "tab:cyan",
 }
-IMU_TITLES = ("leg 1", "leg 2", "leg 3", "platform")
-AXIS_TITLES = {"x_mm": "x error / mm", "y_mm": "y error / mm", "gamma_deg": "γ error / °"}
+# Greek coordinate names are drawn as letters (the planar "gamma" is the paper's γ).
+GREEK = {"gamma": "γ", "phi": "φ", "theta": "θ", "psi": "ψ"}
+# More panels than this per row wrap onto further rows.
+MAX_PANELS_PER_ROW = 4
 DPI = 90
 # Fixed margins instead of tight_layout: the layouts are known and tight_layout would
 # roughly double the rendering time of each figure.
@@ -51,11 +55,46 @@ BOX_STYLE = dict(
 
 
 def method_label(method: str) -> str:
+    """`lls2_kalman` -> "LLS legs 1,3, Kalman"; `lls_246_kalman` -> "LLS legs 2,4,6, Kalman"."""
     if method == "nr":
         return "NR (lengths)"
-    kind, _, filt = method.partition("_")
-    legs = "legs 1,3" if kind == "lls2" else "legs 1,2,3"
-    return f"LLS {legs}, {FILTER_LABELS.get(filt, filt)}"
+    leg_set, _, filt = method.rpartition("_")
+    return f"LLS legs {','.join(leg_set_legs(leg_set))}, {FILTER_LABELS.get(filt, filt)}"
+
+
+def leg_set_legs(leg_set: str) -> list[str]:
+    """The legs of an LLS leg-set name (hil.estimation.pipeline.leg_set_name): `lls2` -> 1, 3;
+    `lls3` -> 1, 2, 3; `lls_246` -> 2, 4, 6."""
+    return {"lls2": ["1", "3"], "lls3": ["1", "2", "3"]}.get(leg_set) or list(leg_set.removeprefix("lls_"))
+
+
+def coordinate_label(edge_name: str) -> str:
+    """`x_mm` -> "x", `gamma_deg` -> "γ", `roll_deg` -> "roll"."""
+    stem = edge_name.rsplit("_", 1)[0]
+    return GREEK.get(stem, stem)
+
+
+def axis_title(edge_name: str) -> str:
+    """The error axis of a pose coordinate: "x error / mm", "γ error / °"."""
+    return f"{coordinate_label(edge_name)} error / {'°' if is_angle_name(edge_name) else 'mm'}"
+
+
+def angle_title(angle_name: str) -> str:
+    """A body angle's panel title: `leg1` -> "leg 1", `leg2.u1` -> "leg 2 u1", `platform.roll` ->
+    "platform roll"."""
+    return re.sub(r"^leg(\d+)", r"leg \1", angle_name).replace(".", " ")
+
+
+def _grid(fig, n: int, width: float, height: float, per_row: int = MAX_PANELS_PER_ROW):
+    """n panels in rows of at most `per_row`; returns the used axes (row-major) and the figure
+    size set to `width` by `height` per row."""
+    cols = min(n, per_row)
+    rows = -(-n // cols)
+    fig.set_size_inches(width, height * rows)
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    return list(axes[:n])
 
 
 def _figure(**kwargs) -> Figure:
@@ -84,13 +123,25 @@ def _boxes(ax, data: list[np.ndarray], labels: list[str], colours: list[str]) ->
     ax.grid(True, axis="y", alpha=0.3)
 
 
+def _margins(top: float, bottom: float, scale: float) -> dict:
+    """The planar layout's top and bottom margins (figure fractions) kept the same in inches on
+    a figure `1 / scale` times as tall; exactly the planar values at scale 1."""
+    if scale == 1:
+        return {"top": top, "bottom": bottom}
+    return {"top": 1 - (1 - top) * scale, "bottom": bottom * scale}
+
+
+def _colour(k: int, palette=JOINT_COLOURS) -> str:
+    return palette[k] if k < len(palette) else f"C{k}"
+
+
 def trajectory(session: EvaluatedSession) -> bytes:
-    """Fig. 4: paths of the three platform joints in the base frame."""
+    """Fig. 4: paths of the platform joints in the base frame (a spatial kind's seen from above)."""
     fig = _figure(figsize=(6.0, 4.6))
     ax = fig.add_subplot()
     joints = session.truth_joints_mm
-    for k in range(3):
-        ax.plot(joints[:, k, 0], joints[:, k, 1], color=JOINT_COLOURS[k], linewidth=1.0, label=f"joint {k + 1}")
+    for k in range(joints.shape[1]):
+        ax.plot(joints[:, k, 0], joints[:, k, 1], color=_colour(k), linewidth=1.0, label=f"joint {k + 1}")
     ax.set_xlabel("x / mm")
     ax.set_ylabel("y / mm")
     ax.set_aspect("equal", adjustable="datalim")
@@ -102,114 +153,119 @@ def trajectory(session: EvaluatedSession) -> bytes:
 
 
 def orientation_errors(session: EvaluatedSession) -> bytes:
-    """Fig. 5: orientation error of each IMU over time, per filter."""
-    fig = _figure(figsize=(8.0, 7.5))
-    axes = fig.subplots(4, 1, sharex=True)
+    """Fig. 5: the error of each body angle over time, per filter (one panel per angle)."""
+    n = len(session.angle_names)
+    # the planar four panels in 7.5 in; each further angle adds its panel's height
+    fig = _figure(figsize=(8.0, 1.2 + 1.575 * n))
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     for k, ax in enumerate(axes):
         for name, est in session.angles_deg.items():
             err = angle_error_deg(est[:, k], session.truth_angles_deg[:, k])
             ax.plot(session.t_s, err, color=FILTER_COLOURS.get(name), linewidth=0.7, label=FILTER_LABELS.get(name, name))
-        ax.set_ylabel(f"{IMU_TITLES[k]} / °")
+        ax.set_ylabel(f"{angle_title(session.angle_names[k])} / °")
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8, ncol=3)
     axes[-1].set_xlabel("t / s")
     fig.suptitle("Orientation errors", fontsize=10)
-    fig.subplots_adjust(left=0.10, right=0.98, top=0.95, bottom=0.07, hspace=0.12)
+    fig.subplots_adjust(left=0.10, right=0.98, hspace=0.12, **_margins(0.95, 0.07, 7.5 / fig.get_figheight()))
     return _png(fig)
 
 
 def orientation_boxplots(session: EvaluatedSession) -> bytes:
-    """Fig. 6: orientation errors per IMU and filter; box p25-p75, whiskers 99.3 %."""
-    fig = _figure(figsize=(10.0, 3.6))
-    axes = fig.subplots(1, 4)
+    """Fig. 6: orientation errors per body angle and filter; box p25-p75, whiskers 99.3 %."""
+    fig = _figure()
+    axes = _grid(fig, len(session.angle_names), 10.0, 3.6)
     names = list(session.angles_deg)
     for k, ax in enumerate(axes):
         data = [angle_error_deg(session.angles_deg[n][:, k], session.truth_angles_deg[:, k]) for n in names]
         _boxes(ax, data, [SHORT_FILTER_LABELS.get(n, n) for n in names], [FILTER_COLOURS.get(n, "0.5") for n in names])
-        ax.set_title(IMU_TITLES[k], fontsize=9)
+        ax.set_title(angle_title(session.angle_names[k]), fontsize=9)
     axes[0].set_ylabel("orientation error / °")
-    fig.subplots_adjust(left=0.06, right=0.99, top=0.92, bottom=0.10, wspace=0.30)
+    fig.subplots_adjust(left=0.06, right=0.99, wspace=0.30, hspace=0.35,
+                        **_margins(0.92, 0.10, 3.6 / fig.get_figheight()))
     return _png(fig)
 
 
 def length_errors(session: EvaluatedSession) -> bytes:
-    """Fig. 7: potentiometer length minus inverse kinematics of the ground-truth pose."""
-    fig = _figure(figsize=(8.0, 5.5))
-    axes = fig.subplots(3, 1, sharex=True)
+    """Fig. 7: potentiometer length minus inverse kinematics of the ground-truth pose, per leg."""
+    n = session.lengths_mm.shape[1]
+    fig = _figure(figsize=(8.0, 5.5 * n / 3))
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     err = session.lengths_mm - session.truth_lengths_mm
     for k, ax in enumerate(axes):
-        ax.plot(session.t_s, err[:, k], color=JOINT_COLOURS[k], linewidth=0.8)
+        ax.plot(session.t_s, err[:, k], color=_colour(k), linewidth=0.8)
         ax.set_ylabel(f"leg {k + 1} / mm")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("t / s")
     fig.suptitle("Length errors (potentiometer − IK of ground truth)", fontsize=10)
-    fig.subplots_adjust(left=0.10, right=0.98, top=0.93, bottom=0.09, hspace=0.12)
+    fig.subplots_adjust(left=0.10, right=0.98, hspace=0.12, **_margins(0.93, 0.09, 3 / n))
     return _png(fig)
 
 
+def _pose_errors(session: EvaluatedSession, method: str) -> dict:
+    return pose_error(session.poses[method], session.truth_pose, session.pose_names)
+
+
 def pose_error_series(session: EvaluatedSession, methods: list[str], title: str) -> bytes:
-    """Figs. 8 and 10: x, y and γ errors over time for the given pose methods."""
-    fig = _figure(figsize=(8.0, 6.5))
-    axes = fig.subplots(3, 1, sharex=True)
+    """Figs. 8 and 10: every pose coordinate's error over time for the given pose methods."""
+    axes_names = session.pose_names
+    n = len(axes_names)
+    fig = _figure(figsize=(8.0, 6.5 * n / 3))
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)[:, 0]
     for method in methods:
         if method not in session.poses:
             continue
-        est = session.poses[method]
-        errs = (
-            est[:, 0] - session.truth_pose[:, 0],
-            est[:, 1] - session.truth_pose[:, 1],
-            angle_error_deg(est[:, 2], session.truth_pose[:, 2]),
-        )
-        for ax, e in zip(axes, errs):
-            ax.plot(session.t_s, e, color=METHOD_COLOURS.get(method), linewidth=0.7, label=method_label(method))
-    for ax, label in zip(axes, AXIS_TITLES.values()):
-        ax.set_ylabel(label)
+        errs = _pose_errors(session, method)
+        for ax, name in zip(axes, axes_names):
+            ax.plot(session.t_s, errs[name], color=METHOD_COLOURS.get(method), linewidth=0.7,
+                    label=method_label(method))
+    for ax, name in zip(axes, axes_names):
+        ax.set_ylabel(axis_title(name))
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=7, ncol=3)
     axes[-1].set_xlabel("t / s")
     fig.suptitle(title, fontsize=10)
-    fig.subplots_adjust(left=0.10, right=0.98, top=0.94, bottom=0.08, hspace=0.12)
+    fig.subplots_adjust(left=0.10, right=0.98, hspace=0.12, **_margins(0.94, 0.08, 3 / n))
     return _png(fig)
 
 
 def pose_boxplots(session: EvaluatedSession, methods: list[str]) -> bytes:
-    """Fig. 9: boxplots of x, y and γ errors per pose method."""
+    """Fig. 9: boxplots of every pose coordinate's errors per pose method (rows of three)."""
     methods = [m for m in methods if m in session.poses]
-    fig = _figure(figsize=(10.0, 4.0))
-    axes = fig.subplots(1, 3)
-    for j, (ax, label) in enumerate(zip(axes, AXIS_TITLES.values())):
-        data = []
-        for m in methods:
-            est = session.poses[m]
-            if j < 2:
-                data.append(est[:, j] - session.truth_pose[:, j])
-            else:
-                data.append(angle_error_deg(est[:, 2], session.truth_pose[:, 2]))
-        _boxes(ax, data, [m.replace("_complementary", "_com").replace("_kalman", "_kal") for m in methods],
+    errs = {m: _pose_errors(session, m) for m in methods}
+    fig = _figure()
+    axes = _grid(fig, len(session.pose_names), 10.0, 4.0, per_row=3)
+    for ax, name in zip(axes, session.pose_names):
+        _boxes(ax, [errs[m][name] for m in methods],
+               [m.replace("_complementary", "_com").replace("_kalman", "_kal") for m in methods],
                [METHOD_COLOURS.get(m, "0.5") for m in methods])
-        ax.set_ylabel(label)
+        ax.set_ylabel(axis_title(name))
         ax.tick_params(axis="x", labelrotation=30, labelsize=7)
-    fig.subplots_adjust(left=0.06, right=0.99, top=0.96, bottom=0.22, wspace=0.28)
+    fig.subplots_adjust(left=0.06, right=0.99, wspace=0.28, hspace=0.45,
+                        **_margins(0.96, 0.22, 4.0 / fig.get_figheight()))
     return _png(fig)
 
 
 def session_comparison(sessions: list[EvaluatedSession], methods: list[str]) -> bytes:
-    """Several sessions side by side: x, y and γ error boxplots per session and method."""
-    fig = _figure(figsize=(10.0, 4.2))
-    axes = fig.subplots(1, 3)
-    for j, (ax, label) in enumerate(zip(axes, AXIS_TITLES.values())):
+    """Several sessions side by side: per pose coordinate, error boxplots per session and method.
+    The coordinates are every session's, in first-seen order (a session without one is left
+    out of its panel)."""
+    coords = list(dict.fromkeys(name for s in sessions for name in s.pose_names))
+    errs = [{m: _pose_errors(s, m) for m in methods if m in s.poses} for s in sessions]
+    fig = _figure()
+    axes = _grid(fig, len(coords), 10.0, 4.2, per_row=3)
+    for ax, coord in zip(axes, coords):
         data, names, colours = [], [], []
-        for s in sessions:
-            for m in methods:
-                if m not in s.poses:
+        for s, per_method in zip(sessions, errs):
+            for m, err in per_method.items():
+                if coord not in err:
                     continue
-                est = s.poses[m]
-                err = est[:, j] - s.truth_pose[:, j] if j < 2 else angle_error_deg(est[:, 2], s.truth_pose[:, 2])
-                data.append(err)
+                data.append(err[coord])
                 names.append(f"{s.label}\n{m}")
                 colours.append(METHOD_COLOURS.get(m, "0.5"))
         _boxes(ax, data, names, colours)
-        ax.set_ylabel(label)
+        ax.set_ylabel(axis_title(coord))
         ax.tick_params(axis="x", labelrotation=60, labelsize=6)
-    fig.subplots_adjust(left=0.06, right=0.99, top=0.96, bottom=0.27, wspace=0.28)
+    fig.subplots_adjust(left=0.06, right=0.99, wspace=0.28, hspace=0.6,
+                        **_margins(0.96, 0.27, 4.2 / fig.get_figheight()))
     return _png(fig)

@@ -1,7 +1,9 @@
 """The report's tables, built once as rows and rendered to Markdown and to HTML.
 
 Every table carries the configuration that produced its numbers (OpenHTF-style: the
-record keeps the declaration beside the value).
+record keeps the declaration beside the value). Rows and columns follow the names in
+metrics.json (the kind's pose coordinates, body angles and legs), so a spatial session's
+tables have its six coordinates and every body angle, and the planar 3-RPR's read as before.
 """
 
 from __future__ import annotations
@@ -9,11 +11,10 @@ from __future__ import annotations
 import html
 from dataclasses import dataclass
 
-from hil.evaluation.errors import IMU_NAMES, POSE_AXES
-from hil.evaluation.metrics import LENGTH_NAMES
-from hil.report.figures import FILTER_LABELS, method_label
+from hil.estimation.config import DEFAULT_KIND
+from hil.report.figures import FILTER_LABELS, coordinate_label, method_label
 
-# The paper's Table 2, by on-board work mode (CONFIGURE.work_mode).
+# The paper's Table 2, by on-board work mode (CONFIGURE.work_mode): the planar 3-RPR's rates.
 TABLE2_ROWS = {
     1: ("1", "length measurement (3 lengths)", 399.71),
     2: ("2", "orientation measurement (4 IMUs)", 71.27),
@@ -28,6 +29,8 @@ TABLE2_ROWS = {
     7: ("7", "#3 + Newton Raphson algorithm", 3.82),
 }
 HEADLINE_METHODS = ("lls2_accel", "lls2_kalman", "lls3_kalman", "nr")
+# The paper's rates are the kind its Table 2 measured.
+TABLE2_KIND = DEFAULT_KIND
 
 
 @dataclass
@@ -73,12 +76,21 @@ def _source_config(metrics: dict, config_summary: str) -> str:
     return f"{config_summary}; ground truth: {src.get('ground_truth', 'unknown')}"
 
 
-def sampling_table(entries: list[tuple[str, dict, int | None]], config: str) -> Table:
-    """Table 2 layout; `entries` are (session label, metrics, work mode)."""
+def table2_row(work_mode, kind: str = TABLE2_KIND, n_lengths: int = 3, n_imus: int = 4) -> tuple:
+    """(No., included calculation, paper rate / Hz) of a work mode. The paper's rate is given
+    for the kind it measured only; the calculation names the session's own counts."""
+    no, calc, paper_hz = TABLE2_ROWS.get(work_mode, ("—", f"work mode {work_mode}", None))
+    calc = calc.replace("(3 lengths)", f"({n_lengths} lengths)").replace("(4 IMUs)", f"({n_imus} IMUs)")
+    return no, calc, paper_hz if kind == TABLE2_KIND else None
+
+
+def sampling_table(entries: list[tuple], config: str) -> Table:
+    """Table 2 layout; `entries` are (session label, metrics, work mode), optionally followed by
+    the session's kind, number of lengths and number of IMUs (the 3-RPR's when left out)."""
     rows = []
-    for label, metrics, work_mode in entries:
+    for label, metrics, work_mode, *kind_counts in entries:
         s = metrics["sampling"]
-        no, calc, paper_hz = TABLE2_ROWS.get(work_mode, ("—", f"work mode {work_mode}", None))
+        no, calc, paper_hz = table2_row(work_mode, *kind_counts)
         rows.append([label, no, calc, fmt(s["rate_hz"]), fmt(paper_hz), fmt(s["mean_period_us"], 1),
                      fmt(s["samples"]), fmt(s["lost"]), fmt(s["crc_errors"])])
     header = ["session", "No.", "included calculation", "sampling rate / Hz", "paper / Hz",
@@ -88,9 +100,10 @@ def sampling_table(entries: list[tuple[str, dict, int | None]], config: str) -> 
 
 
 def orientation_table(metrics: dict, config_summary: str) -> Table:
+    """One row per filter and body angle (`leg1`, or `leg1.u1` on a two-angle body)."""
     rows = []
     for filt, per_imu in metrics["orientation"].items():
-        for imu in IMU_NAMES:
+        for imu in per_imu:
             d = metrics["delay"].get(filt, {}).get(imu, {})
             rows.append([FILTER_LABELS.get(filt, filt), imu] + _stats_cells(per_imu[imu])
                         + [fmt(d.get("samples")), fmt(d.get("ms"), 1)])
@@ -104,48 +117,74 @@ def orientation_table(metrics: dict, config_summary: str) -> Table:
 def pose_table(metrics: dict, config_summary: str) -> Table:
     rows = []
     for method, per_axis in metrics["pose"].items():
-        for axis in POSE_AXES:
-            rows.append([method, axis] + _stats_cells(per_axis[axis]))
+        for axis, stats in per_axis.items():
+            rows.append([method, axis] + _stats_cells(stats))
     return Table("Pose errors (estimate − ground truth; mm and °)", ["method", "axis"] + STATS_HEADER,
                  rows, _source_config(metrics, config_summary))
 
 
 def length_table(metrics: dict, config_summary: str) -> Table:
-    rows = [[leg] + _stats_cells(metrics["lengths"][leg]) for leg in LENGTH_NAMES]
+    rows = [[leg] + _stats_cells(stats) for leg, stats in metrics["lengths"].items()]
     return Table("Length errors (potentiometer − IK of ground truth; mm)", ["leg"] + STATS_HEADER, rows,
                  _source_config(metrics, config_summary))
 
 
-def headline_rows(metrics: dict) -> list[list[str]]:
-    """Short summary: per method the RMSE and 99.3 % range of x, y and γ errors."""
+def headline_methods(metrics: dict) -> list[str]:
+    """The headline's methods: the paper's (LLS legs 1,3 and all legs, NR) where the session has
+    them, else every leg set's Kalman-filtered LLS, then NR."""
+    methods = [m for m in HEADLINE_METHODS if m in metrics["pose"]]
+    if methods and methods != ["nr"]:
+        return methods
+    return [m for m in metrics["pose"] if m.endswith("_kalman")] + methods
+
+
+def pose_axes(metrics: dict) -> list[str]:
+    """The pose coordinates' edge names of a metrics.json, in its order."""
+    return list(next(iter(metrics["pose"].values()), {}))
+
+
+def headline_rows(metrics: dict, axes=None) -> list[list[str]]:
+    """Short summary: per method the RMSE and 99.3 % range of every pose coordinate's errors
+    (`axes`: the edge names to show, by default the session's own)."""
     rows = []
-    for method in HEADLINE_METHODS:
-        per_axis = metrics["pose"].get(method)
-        if per_axis is None:
-            continue
+    for method in headline_methods(metrics):
+        per_axis = metrics["pose"][method]
         cells = [method_label(method)]
-        for axis in POSE_AXES:
-            s = per_axis[axis]
+        for axis in pose_axes(metrics) if axes is None else axes:
+            s = per_axis.get(axis)
+            if s is None:  # a session of another kind in a comparison
+                cells += ["—", "—"]
+                continue
             cells.append(fmt(s["rmse"]))
             cells.append(f"{fmt(s['p0_35'], 1)} … {fmt(s['p99_65'], 1)}")
         rows.append(cells)
     return rows
 
 
-HEADLINE_HEADER = ["method", "x RMSE / mm", "x 99.3 % / mm", "y RMSE / mm", "y 99.3 % / mm",
-                   "γ RMSE / °", "γ 99.3 % / °"]
+def headline_header(axes) -> list[str]:
+    """["method", "x RMSE / mm", "x 99.3 % / mm", ..., "γ 99.3 % / °"] for pose edge names."""
+    header = ["method"]
+    for axis in axes:
+        label, unit = coordinate_label(axis), "°" if axis.endswith("_deg") else "mm"
+        header += [f"{label} RMSE / {unit}", f"{label} 99.3 % / {unit}"]
+    return header
+
+
+HEADLINE_HEADER = headline_header(("x_mm", "y_mm", "gamma_deg"))
 
 
 def headline_table(entries: list[tuple[str, dict, str]]) -> Table:
-    """Headline pose errors; `entries` are (session label, metrics, config summary)."""
+    """Headline pose errors; `entries` are (session label, metrics, config summary). The columns
+    are every session's pose coordinates, in first-seen order."""
+    axes = list(dict.fromkeys(a for _, metrics, _ in entries for a in pose_axes(metrics)))
     rows, configs = [], []
     for label, metrics, config in entries:
-        rows += [[label] + r for r in headline_rows(metrics)]
+        rows += [[label] + r for r in headline_rows(metrics, axes)]
         configs.append(f"{label}: {_source_config(metrics, config)}")
-    return Table("Headline pose errors", ["session"] + HEADLINE_HEADER, rows, " | ".join(configs))
+    return Table("Headline pose errors", ["session"] + headline_header(axes), rows, " | ".join(configs))
 
 
 def orientation_headline(metrics: dict) -> list[list[str]]:
-    """Per filter, the orientation error variance of each IMU (°²), as the paper quotes."""
-    return [[FILTER_LABELS.get(f, f)] + [fmt(per_imu[imu]["variance"], 2) for imu in IMU_NAMES]
+    """Per filter, the orientation error variance of each body angle (°²), as the paper quotes."""
+    return [[FILTER_LABELS.get(f, f)] + [fmt(stats["variance"], 2) for stats in per_imu.values()]
             for f, per_imu in metrics["orientation"].items()]
