@@ -551,7 +551,7 @@ class Stewart6UPS:
             return (math.nan,) * 6, math.nan, DK_INVALID_INPUT, 0
         steps = 0
         while True:
-            rows, fs, err = _nr_system(self._floats, q, rho, self._char_mm, _FloatOps)
+            rows, fs, err = _nr_system_float(self._floats, q, rho, self._char_mm)
             if err < tol_mm:
                 status = 0
                 break
@@ -722,6 +722,30 @@ def _solve6(rows, f, ops):
     return x, pmin / pmax
 
 
+def _nr_system_float(geom_floats, q, rho, char_mm):
+    """`_nr_system` for plain floats, bit-equal: the same expressions without the ops
+    indirection (the plant's per-sample solve)."""
+    base, plat, _ = geom_floats
+    R0, R1, R2, R3, R4, R5, R6, R7, R8 = _rpy_terms(q[3], q[4], q[5], _FloatOps)
+    uy0, uy1 = -math.sin(q[5]), math.cos(q[5])
+    q0, q1, q2 = q[0], q[1], q[2]
+    s = 1.0 / char_mm
+    sqrt = math.sqrt
+    rows, fs, err = [], [], None
+    for (px, py, pz), (bx, by, bz), r in zip(plat, base, rho):
+        r0 = R0 * px + R1 * py + R2 * pz
+        r1 = R3 * px + R4 * py + R5 * pz
+        r2 = R6 * px + R7 * py + R8 * pz
+        d0, d1, d2 = q0 + r0 - bx, q1 + r1 - by, q2 + r2 - bz
+        m0, m1, m2 = r1 * d2 - r2 * d1, r2 * d0 - r0 * d2, r0 * d1 - r1 * d0
+        rows.append((d0, d1, d2, (m0 * R0 + m1 * R3 + m2 * R6) * s, (m0 * uy0 + m1 * uy1) * s, m2 * s))
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        fs.append(0.5 * (dd - r * r))
+        e = abs(sqrt(dd) - r)
+        err = e if err is None else (err if err > e else e)
+    return rows, fs, err
+
+
 def _solve6_float(rows, f):
     """`_solve6` for plain floats, bit-equal: the same pivots and arithmetic, with a row
     swap where `_solve6` swaps the columns ≥ k per element (no later step reads the others)."""
@@ -736,11 +760,11 @@ def _solve6_float(rows, f):
         pmin = piv if pmin is None else (pmin if pmin < piv else piv)
         pmax = piv if pmax is None else (pmax if pmax > piv else piv)
         inv = 1.0 / ak[k]
+        tail = ak[k + 1:]
         for i in range(k + 1, N_LEGS):
             ai = a[i]
             m = ai[k] * inv
-            for j in range(k + 1, N_LEGS + 1):
-                ai[j] = ai[j] - m * ak[j]
+            ai[k + 1:] = [v - m * w for v, w in zip(ai[k + 1:], tail)]
     x = [0.0] * N_LEGS
     for k in range(N_LEGS - 1, -1, -1):
         ak = a[k]

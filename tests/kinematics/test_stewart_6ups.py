@@ -18,7 +18,16 @@ from hil.kinematics.interface import (
     Mechanism,
     rotation_rpy,
 )
-from hil.kinematics.stewart_6ups import Stewart6UPS, _ArrayOps, _FloatOps, _rpy_terms, _solve6, _solve6_float
+from hil.kinematics.stewart_6ups import (
+    Stewart6UPS,
+    _ArrayOps,
+    _FloatOps,
+    _nr_system,
+    _nr_system_float,
+    _rpy_terms,
+    _solve6,
+    _solve6_float,
+)
 
 GEOM = Stewart6UPS.semi_regular(150.0, 100.0, 30.0, 20.0)
 
@@ -343,3 +352,13 @@ def test_body_angles_and_small_block_inverse_equal_the_references(n):
         np.testing.assert_allclose(inv.rotations[i, :6], ref, rtol=0, atol=1e-13)
         np.testing.assert_allclose(inv.rotations[i, 6], R, rtol=0, atol=1e-15)
         np.testing.assert_allclose(inv.platform_joints_mm[i], d + GEOM.base_joints_mm, rtol=0, atol=1e-10)
+
+
+def test_float_newton_system_is_bit_equal_to_the_generic_one():
+    from_geom = GEOM._floats
+    rng = np.random.default_rng(23)
+    for pose in random_poses(rng, 50):
+        q = (pose + rng.normal(0, 0.5, 6) * [1, 1, 1, 0.01, 0.01, 0.01]).tolist()
+        rho = GEOM.lengths(pose).tolist()
+        assert _nr_system_float(from_geom, q, rho, GEOM._char_mm) == _nr_system(from_geom, q, rho, GEOM._char_mm,
+                                                                                _FloatOps)
