@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil import __version__
+from hil.estimation.config import BODIES
 from hil.evaluation.evaluated import EvaluatedSession
 from hil.report import figures, tables
 
@@ -128,7 +129,7 @@ def session_figures(s: EvaluatedSession) -> list[Figure]:
     n_joints = s.truth_joints_mm.shape[1]
     joints = ("platform joints 1 (blue), 2 (red) and 3 (green)" if n_joints == 3
               else f"the {n_joints} platform joints (seen from above)")
-    bodies = ("legs 1-3 and the platform" if tuple(s.angle_names) == ("leg1", "leg2", "leg3", "platform")
+    bodies = ("legs 1-3 and the platform" if tuple(s.angle_names) == BODIES  # the planar kind's caption
               else f"every body angle ({', '.join(s.angle_names)})")
     return [
         Figure("trajectory", f"Trajectories of {joints} from {gt} ground truth (paper Fig. 4).",
