@@ -6,6 +6,12 @@ estimators (`hil.estimation`) with the given configuration. Ground truth comes f
 of preference unless told otherwise: a video file given on the command line, the camera frames
 recorded in the session (both through `vision.pipeline`), or the simulation truth of an
 emulated session. The outputs say which one was used.
+
+Units: ground truth is a pose in the kind's pose coordinates in the core's mm + rad (and body
+angles in rad) from the moment it is read: `simulation_truth` converts SIM_TRUTH's and
+/sim/truth's degrees, `optical_truth` vision's degrees, each with `pose_from_edge`. Replay
+converts back once, with `pose_to_edge`, where it builds the EvaluatedSession (the edge form of
+the CSV, the overlay MCAP, metrics.json and the report), whose columns are the kind's edge names.
 """
 
 from __future__ import annotations
@@ -26,10 +32,11 @@ from hil.device_time import unwrap_u32
 from hil.errors import INPUT_ERRORS, HilError
 from hil.estimation.config import FILTERS, EstimatorConfig
 from hil.estimation.pipeline import estimate_batch, pose_method_name
-from hil.evaluation.errors import IMU_NAMES, angle_error_deg, interpolate_truth, pose_error
+from hil.evaluation.errors import POSE_AXES, angle_error_deg, interpolate_truth, pose_error
 from hil.evaluation.evaluated import EvaluatedSession
 from hil.evaluation.metrics import compute_metrics
 from hil.evaluation.sampling import lost_samples_before, sampling_stats
+from hil.kinematics.interface import angular_mask, pose_from_edge, pose_names, pose_to_edge
 from hil.mcap_json import read_topics
 from hil.recording import check_metadata
 from hil.rig import loads_rig
@@ -118,22 +125,25 @@ def _number(value: float) -> float | None:
 
 
 def csv_columns(session) -> tuple[list[str], np.ndarray]:
-    """Per-sample table of estimates and errors of an EvaluatedSession: (header, (N, K) values)."""
-    names: list[str] = ["t_s", "truth_x_mm", "truth_y_mm", "truth_gamma_deg"]
+    """Per-sample table of estimates and errors of an EvaluatedSession: (header, (N, K) values).
+    Columns follow the kind: `truth_<pose edge name>`, `truth_<body angle>_deg` (e.g.
+    `truth_leg1.u1_deg` on a U-joint leg), per filter and method the estimates and their
+    `err_` columns, then per actuator the lengths."""
+    axes, angles = session.pose_names, session.angle_names
+    names: list[str] = ["t_s", *(f"truth_{a}" for a in axes)]
     cols: list[np.ndarray] = [session.t_s, *session.truth_pose.T]
-    names += [f"truth_{imu}_deg" for imu in IMU_NAMES]
+    names += [f"truth_{imu}_deg" for imu in angles]
     cols += list(session.truth_angles_deg.T)
     for filt, est in session.angles_deg.items():
         err = angle_error_deg(est, session.truth_angles_deg)
-        names += [f"{filt}_{imu}_deg" for imu in IMU_NAMES] + [f"err_{filt}_{imu}_deg" for imu in IMU_NAMES]
+        names += [f"{filt}_{imu}_deg" for imu in angles] + [f"err_{filt}_{imu}_deg" for imu in angles]
         cols += list(est.T) + list(err.T)
     for method, est in session.poses.items():
-        err = pose_error(est, session.truth_pose)
-        names += [f"{method}_x_mm", f"{method}_y_mm", f"{method}_gamma_deg",
-                  f"err_{method}_x_mm", f"err_{method}_y_mm", f"err_{method}_gamma_deg"]
-        cols += list(est.T) + [err["x_mm"], err["y_mm"], err["gamma_deg"]]
-    for k in range(3):
-        names += [f"length_leg{k + 1}_mm", f"truth_length_leg{k + 1}_mm", f"err_length_leg{k + 1}_mm"]
+        err = pose_error(est, session.truth_pose, axes)
+        names += [f"{method}_{a}" for a in axes] + [f"err_{method}_{a}" for a in axes]
+        cols += list(est.T) + [err[a] for a in axes]
+    for k, leg in enumerate(session.length_names):
+        names += [f"length_{leg}_mm", f"truth_length_{leg}_mm", f"err_length_{leg}_mm"]
         cols += [session.lengths_mm[:, k], session.truth_lengths_mm[:, k],
                  session.lengths_mm[:, k] - session.truth_lengths_mm[:, k]]
     return names, np.column_stack(cols)
@@ -146,26 +156,30 @@ def write_csv(session, path: Path) -> Path:
     return path
 
 
-OVERLAY_SCHEMAS = {
-    "hil.ReplayPose": {
-        "type": "object",
-        "properties": {k: {"type": ["number", "null"]} for k in
-                       ("x_mm", "y_mm", "gamma_deg", "err_x_mm", "err_y_mm", "err_gamma_deg")}
-        | {"t_us": {"type": "integer"}, "method": {"type": "string"}},
-    },
-    "hil.ReplayOrientation": {
-        "type": "object",
-        "properties": {"t_us": {"type": "integer"}, "filter": {"type": "string"},
-                       "angle_deg": {"type": "array"}, "error_deg": {"type": "array"}},
-    },
-    "hil.ReplayTruth": {
-        "type": "object",
-        "properties": {"t_us": {"type": "integer"}, "kind": {"type": "string"},
-                       "x_mm": {"type": ["number", "null"]}, "y_mm": {"type": ["number", "null"]},
-                       "gamma_deg": {"type": ["number", "null"]}, "angle_deg": {"type": "array"},
-                       "length_error_mm": {"type": "array"}},
-    },
-}
+def overlay_schemas(axes=POSE_AXES) -> dict:
+    """The overlay topics' JSON schemas for a kind's pose edge names (the planar x/y/γ by
+    default); `angle_deg` / `error_deg` / `length_error_mm` are in body-angle / actuator order."""
+    num = {"type": ["number", "null"]}
+    return {
+        "hil.ReplayPose": {
+            "type": "object",
+            "properties": {k: num for k in (*axes, *(f"err_{a}" for a in axes))}
+            | {"t_us": {"type": "integer"}, "method": {"type": "string"}},
+        },
+        "hil.ReplayOrientation": {
+            "type": "object",
+            "properties": {"t_us": {"type": "integer"}, "filter": {"type": "string"},
+                           "angle_deg": {"type": "array"}, "error_deg": {"type": "array"}},
+        },
+        "hil.ReplayTruth": {
+            "type": "object",
+            "properties": {"t_us": {"type": "integer"}, "kind": {"type": "string"}}
+            | {a: num for a in axes} | {"angle_deg": {"type": "array"}, "length_error_mm": {"type": "array"}},
+        },
+    }
+
+
+OVERLAY_SCHEMAS = overlay_schemas()
 
 
 def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path: Path) -> Path:
@@ -176,8 +190,9 @@ def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path:
     with open(path, "wb") as stream:
         writer = Writer(stream, compression=CompressionType.ZSTD)
         writer.start(profile="", library=f"parallel-hil {__version__} replay")
+        axes = session.pose_names
         schema_ids = {name: writer.register_schema(name, "jsonschema", json.dumps({"title": name, **s}).encode())
-                      for name, s in OVERLAY_SCHEMAS.items()}
+                      for name, s in overlay_schemas(axes).items()}
         channels: dict[str, int] = {}
 
         def channel(topic: str, schema: str) -> int:
@@ -185,7 +200,7 @@ def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path:
                 channels[topic] = writer.register_channel(topic, "json", schema_ids[schema])
             return channels[topic]
 
-        pose_err = {m: pose_error(est, session.truth_pose) for m, est in session.poses.items()}
+        pose_err = {m: pose_error(est, session.truth_pose, axes) for m, est in session.poses.items()}
         angle_err = {f: angle_error_deg(est, session.truth_angles_deg) for f, est in session.angles_deg.items()}
         length_err = session.lengths_mm - session.truth_lengths_mm
         kind = session.ground_truth_kind
@@ -200,16 +215,14 @@ def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path:
                 seq += 1
 
             add("/replay/truth", "hil.ReplayTruth", {
-                "t_us": t, "kind": kind, "x_mm": _number(session.truth_pose[i, 0]),
-                "y_mm": _number(session.truth_pose[i, 1]), "gamma_deg": _number(session.truth_pose[i, 2]),
+                "t_us": t, "kind": kind, **{a: _number(session.truth_pose[i, k]) for k, a in enumerate(axes)},
                 "angle_deg": [_number(v) for v in session.truth_angles_deg[i]],
                 "length_error_mm": [_number(v) for v in length_err[i]]})
             for method, est in session.poses.items():
                 e = pose_err[method]
                 add(f"/replay/pose/{method}", "hil.ReplayPose", {
-                    "t_us": t, "method": method, "x_mm": _number(est[i, 0]), "y_mm": _number(est[i, 1]),
-                    "gamma_deg": _number(est[i, 2]), "err_x_mm": _number(e["x_mm"][i]),
-                    "err_y_mm": _number(e["y_mm"][i]), "err_gamma_deg": _number(e["gamma_deg"][i])})
+                    "t_us": t, "method": method, **{a: _number(est[i, k]) for k, a in enumerate(axes)},
+                    **{f"err_{a}": _number(e[a][i]) for a in axes}})
             for filt, est in session.angles_deg.items():
                 add(f"/replay/orientation/{filt}", "hil.ReplayOrientation", {
                     "t_us": t, "filter": filt, "angle_deg": [_number(v) for v in est[i]],
@@ -272,17 +285,26 @@ def decode_samples(rx_bytes: bytes, source: str = "<recording>", rig=None) -> De
 
 @dataclass
 class GroundTruth:
-    """Ground truth on its own instants, in device time (µs, unwrapped like the samples)."""
+    """Ground truth on its own instants, in device time (µs, unwrapped like the samples), in the
+    core's units: `pose` in the kind's pose coordinates, mm + rad; `angles` every body angle
+    (the kind's `body_angles` order), rad. Each source converts its edge units where it reads them."""
 
     kind: str  # "simulation", "optical-frames" or "optical-video"
     t_us: np.ndarray  # (M,)
-    pose: np.ndarray  # (M, 3) x_mm, y_mm, gamma_deg
-    angles_deg: np.ndarray | None  # (M, 4) when the source knows them (simulation)
+    pose: np.ndarray  # (M, n_pose) mm + rad
+    angles: np.ndarray | None  # (M, n_angles) rad, when the source knows them (simulation)
     alignment: dict  # how camera time was mapped onto device time
 
 
-def simulation_truth(samples: DecodedSamples, recorded: RecordedMessages) -> GroundTruth | None:
-    """SIM_TRUTH from the wire (the emulator sends it with each sample), else /sim/truth."""
+def simulation_truth(samples: DecodedSamples, recorded: RecordedMessages, rig=None) -> GroundTruth | None:
+    """SIM_TRUTH from the wire (the emulator sends it with each sample), else /sim/truth, for the
+    recorded rig's kind (`rig`, by default the recording's own). Both carry edge units (the pose
+    in mm and degrees, /sim/truth under the kind's pose edge names; body angles in degrees): they
+    are converted to mm + rad here."""
+    if rig is None:
+        rig = loads_rig(recorded.metadata["rig"]["toml"], f"{recorded.path} metadata rig")
+    mech = rig.mechanism
+    names = pose_names(mech)
     table = samples.tables.get("SIM_TRUTH")
     if table is not None and len(table["t_us"]):
         t = np.asarray(table["t_us"], dtype=np.int64)
@@ -291,16 +313,23 @@ def simulation_truth(samples: DecodedSamples, recorded: RecordedMessages) -> Gro
         angles = np.asarray(table["angle_deg"], dtype=float)[:, : int(table["n_angle"].max())]
     elif recorded.sim_truth:
         t = np.array([m["t_us"] for m in recorded.sim_truth], dtype=np.int64)
-        # the pose keys of the recorded rig's kind, in pose order (planar: x_mm, y_mm, gamma_deg)
-        keys = [k for k in ("x_mm", "y_mm", "z_mm", "gamma_deg", "roll_deg", "pitch_deg", "yaw_deg")
-                if k in recorded.sim_truth[0]]
-        pose = np.array([[_nan(m[k]) for k in keys] for m in recorded.sim_truth])
+        missing = [k for k in names if k not in recorded.sim_truth[0]]
+        if missing:
+            raise ReplayError(f"{recorded.path}: /sim/truth has no {', '.join(missing)} "
+                              f"(rig kind {mech.kind} has pose coordinates {', '.join(names)})")
+        pose = np.array([[_nan(m[k]) for k in names] for m in recorded.sim_truth])
         angles = np.array([[_nan(v) for v in m["angle_deg"]] for m in recorded.sim_truth])
     else:
         return None
+    n_angles = sum(len(b.angles) for b in mech.bodies)
+    if pose.shape[1] != len(names) or angles.shape[1] != n_angles:
+        raise ReplayError(f"{recorded.path}: simulation truth carries {pose.shape[1]} pose coordinates and "
+                          f"{angles.shape[1]} body angles; rig kind {mech.kind} has {len(names)} "
+                          f"({', '.join(names)}) and {n_angles}")
     # Truth shares the samples' device clock: unwrap it with the samples' wrap offset.
     t_unwrapped = unwrap_u32(t) + (samples.t_us[0] - samples.t_device_us[0])
-    return GroundTruth("simulation", t_unwrapped, pose, angles, {"method": "same device clock"})
+    return GroundTruth("simulation", t_unwrapped, pose_from_edge(mech, pose), np.radians(angles),
+                       {"method": "same device clock"})
 
 
 def _nan(value) -> float:
@@ -310,20 +339,23 @@ def _nan(value) -> float:
 # --- evaluation against ground truth ---------------------------------------------------
 
 def truth_on_samples(rig, truth: GroundTruth, t_us: np.ndarray, max_gap_s: float = 0.1):
-    """Ground truth at the sample instants: pose (N, 3), angles (N, 4) in degrees, lengths by
-    inverse kinematics of the nominal rig geometry (N, 3) and platform joints (N, 3, 2)."""
+    """Ground truth at the sample instants, in the core's units: pose (N, n_pose) mm + rad,
+    body angles (N, n_angles) rad, actuator values by inverse kinematics of the nominal rig
+    geometry (N, n_act) and platform joints in the base frame (N, n_legs, 3) mm. Angles are
+    unwrapped before interpolating, so a step across ±π interpolates through π."""
+    mech = rig.mechanism
     t_truth_s = (truth.t_us - t_us[0]) * 1e-6
     t_s = (t_us - t_us[0]) * 1e-6
-    pose = interpolate_truth(t_truth_s, truth.pose, t_s, angle_columns=[2], max_gap_s=max_gap_s)
-    pose_rad = pose.copy()
-    pose_rad[:, 2] = np.radians(pose[:, 2])
-    ik = rig.mechanism.inverse(pose_rad)
-    lengths, joints = ik.actuators, ik.platform_joints_mm[..., :2]
-    if truth.angles_deg is not None:
-        angles = interpolate_truth(t_truth_s, truth.angles_deg, t_s, angle_columns=[0, 1, 2, 3], max_gap_s=max_gap_s)
+    pose = interpolate_truth(t_truth_s, truth.pose, t_s, angle_columns=np.flatnonzero(angular_mask(mech)),
+                             max_gap_s=max_gap_s, period=2 * np.pi)
+    ik = mech.inverse(pose)
+    lengths, joints = ik.actuators, ik.platform_joints_mm
+    if truth.angles is not None:
+        angles = interpolate_truth(t_truth_s, truth.angles, t_s, angle_columns=range(truth.angles.shape[1]),
+                                   max_gap_s=max_gap_s, period=2 * np.pi)
     else:
         # The paper's optical reference: leg directions from the optically found platform joints.
-        angles = np.column_stack([np.degrees(rig.mechanism.body_angles(pose_rad)[:, :3]), pose[:, 2]])
+        angles = mech.body_angles(pose)
     return pose, angles, lengths, joints
 
 
@@ -365,6 +397,15 @@ def _frame_count(video) -> int | None:
     return n if n > 0 else None
 
 
+# vision.pipeline's pose columns: the planar markers' fit (x, y and the in-plane angle)
+VISION_POSE = ("x_mm", "y_mm", "gamma_deg")
+
+
+def optical_truth_measures(rig) -> bool:
+    """Whether the camera pipeline measures this rig's whole pose."""
+    return pose_names(rig.mechanism) == VISION_POSE
+
+
 def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, video=None, calibration=None,
                   platform_rate_dps=None, console=None, min_correlation: float | None = None) -> GroundTruth:
     """Optical ground truth from a video file or the recorded frames, on the device clock.
@@ -376,6 +417,10 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    if not optical_truth_measures(rig):
+        raise ReplayError(f"{video or recorded.path}: optical ground truth measures planar poses "
+                          f"({', '.join(VISION_POSE)}); rig kind {rig.mechanism.kind} has "
+                          f"{', '.join(pose_names(rig.mechanism))}: use --truth simulation")
     if calibration is None:
         calibration = nominal_calibration(rig)
     if video is not None:
@@ -436,7 +481,8 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     pose = pt.pose.copy()
     pose[~valid] = np.nan
     t_us = np.rint((pt.t_s + offset_s) * 1e6).astype(np.int64)
-    return GroundTruth(kind, t_us, pose, None, alignment)
+    # vision hands over edge units (mm, degrees): converted once, here
+    return GroundTruth(kind, t_us, pose_from_edge(rig.mechanism, pose), None, alignment)
 
 
 # --- estimators ------------------------------------------------------------------------
@@ -445,12 +491,21 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
 OLD_LIVE_METHODS = {"lls_13": "lls2", "lls_123": "lls3"}
 
 
+def edge_pose(mech, pose, x_mm, y_mm, gamma_deg) -> np.ndarray:
+    """(N, n_pose) edge-unit pose of one estimate, columns `pose_names(mech)`: the estimator's own
+    x/y/γ views where they are the whole pose (the planar kind, whose LLS γ is the filtered
+    platform angle itself, so its numbers stay bit for bit), else `pose_to_edge` of its mm + rad pose."""
+    if pose_names(mech) == POSE_AXES:
+        return np.column_stack([x_mm, y_mm, gamma_deg])
+    return pose_to_edge(mech, pose)
+
+
 @dataclass
 class EstimatorRun:
-    angles_deg: dict  # filter -> (N, 4)
-    poses: dict  # method -> (N, 3)
-    lengths_mm: np.ndarray  # (N, 3) potentiometer lengths
-    rate_dps: np.ndarray  # (N, 4) body rates
+    angles_deg: dict  # filter -> (N, n_angles), columns Estimates.angle_names
+    poses: dict  # method -> (N, n_pose) edge units, columns pose_names(kind)
+    lengths_mm: np.ndarray  # (N, n_act) potentiometer lengths
+    rate_dps: np.ndarray  # (N, n_angles) body angle rates
     by_filter: dict  # filter -> hil.estimation.pipeline.Estimates
 
 
@@ -467,22 +522,35 @@ def run_estimators(rig, config, samples: DecodedSamples) -> EstimatorRun:
         by_filter[filt] = est
         angles[filt] = est.angle_deg
         for track in est.lls.values():
-            poses[pose_method_name(track.legs, filt)] = np.column_stack([track.x_mm, track.y_mm, track.gamma_deg])
+            poses[pose_method_name(track.legs, filt)] = edge_pose(rig.mechanism, track.pose, track.x_mm, track.y_mm,
+                                                                  track.gamma_deg)
         if with_pots:
             nr_est = est
-    poses["nr"] = np.column_stack([nr_est.nr_x_mm, nr_est.nr_y_mm, nr_est.nr_gamma_deg])
+    poses["nr"] = edge_pose(rig.mechanism, nr_est.pose["nr"], nr_est.nr_x_mm, nr_est.nr_y_mm, nr_est.nr_gamma_deg)
     return EstimatorRun(angles, poses, nr_est.pot_lengths_mm, by_filter[config.filter].rate_dps, by_filter)
 
 
-def config_summary(config, origin: str) -> str:
+def _platform_angle_column(mech) -> int:
+    """The column of the platform's first body angle (the planar γ) among the body angles."""
+    col = 0
+    for body in mech.bodies:
+        if body.role == "platform":
+            return col
+        col += len(body.angles)
+    raise ReplayError(f"rig kind {mech.kind} declares no platform body")
+
+
+def config_summary(config, origin: str, axes=POSE_AXES) -> str:
+    """One line of the configuration; `axes`: the kind's pose edge names (the NR guess's units)."""
     def nums(values):
         return "/".join(f"{v:g}" for v in values)
 
     q = "; ".join(f"({a:g}, {b:g})" for a, b in config.kalman_q)
     sets = ", ".join("{" + ",".join(map(str, s)) + "}" for s in config.lls_leg_sets)
-    x, y, g = config.nr_initial_guess
+    guess = ", ".join(f"{v:g}°" if name.endswith("_deg") else f"{v:g} mm"
+                      for v, name in zip(config.nr_initial_guess, axes))
     return (f"{origin}: complementary τ = {nums(config.tau)}; Kalman diag Q = {q}, R = {nums(config.kalman_r)}; "
-            f"LLS legs {sets}; NR {config.nr_iterations} iterations from ({x:g} mm, {y:g} mm, {g:g}°)")
+            f"LLS legs {sets}; NR {config.nr_iterations} iterations from ({guess})")
 
 
 # --- the replay ------------------------------------------------------------------------
@@ -591,9 +659,12 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     samples = decode_samples(recorded.rx_bytes, str(path), rig)
     run = run_estimators(rig, config, samples)
 
-    sim = simulation_truth(samples, recorded)
+    sim = simulation_truth(samples, recorded, rig)
+    mech = rig.mechanism
     if truth == "auto":
-        truth = "video" if video is not None else ("frames" if recorded.frames else "simulation")
+        # a kind the camera cannot measure falls back to simulation truth
+        truth = "video" if video is not None else (
+            "frames" if recorded.frames and optical_truth_measures(rig) else "simulation")
     if truth in ("video", "frames"):
         if truth == "video" and video is None:
             raise ReplayError(f"{path}: --truth video needs --video")
@@ -601,13 +672,20 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
         if calibration_path is not None:
             calibration = Calibration.load(calibration_path)
         gt = optical_truth(recorded, rig, samples, video=video if truth == "video" else None,
-                           calibration=calibration, platform_rate_dps=run.rate_dps[:, 3], console=console,
+                           calibration=calibration, platform_rate_dps=run.rate_dps[:, _platform_angle_column(mech)],
+                           console=console,
                            min_correlation=min_alignment_correlation)
     else:
         if sim is None:
             raise ReplayError(f"{path}: no simulation truth recorded (a hardware session); give --video or record camera frames")
         gt = sim
     pose, angles, truth_lengths, joints = truth_on_samples(rig, gt, samples.t_us)
+    # the one conversion to the edge form of every output (CSV, overlay, metrics.json, report)
+    pose, angles = pose_to_edge(mech, pose), np.degrees(angles)
+    axes = pose_names(mech)
+    est = run.by_filter[config.filter]
+    names = {"pose_names": axes, "angle_names": tuple(est.angle_names), "body_names": tuple(b.name for b in mech.bodies),
+             "length_names": tuple(a.name for a in mech.actuators)}
     missing = int(np.sum(~np.all(np.isfinite(pose), axis=1)))
     if missing:
         notes.append(f"{missing} of {samples.t_us.size} samples have no ground truth nearby (excluded from statistics)")
@@ -635,17 +713,18 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     }
     metrics = compute_metrics(period_s=period_s, truth_pose=pose, truth_angles_deg=angles, angles_deg=run.angles_deg,
                               poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
-                              sampling=sampling, source=source, imu_dead=run.by_filter[config.filter].imu_dead)
+                              sampling=sampling, source=source, imu_dead=est.imu_dead, **names)
     dead = metrics["invalid_samples"]["imu_dead"]
     if any(dead.values()):
         notes.append("dead IMU (registers frozen for " + f"{config.dead_imu_hold_s:g} s): "
                      + ", ".join(f"{body} {n} samples" for body, n in dead.items() if n)
                      + " with NaN angles, excluded from statistics")
-    summary = config_summary(config, origin)
+    summary = config_summary(config, origin, axes)
     session = EvaluatedSession(label=label or path.stem, t_s=(samples.t_us - samples.t_us[0]) * 1e-6, truth_pose=pose,
                                truth_angles_deg=angles, truth_joints_mm=joints, angles_deg=run.angles_deg,
                                poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
-                               metrics=metrics, config_summary=summary, config_toml=config.to_toml(),
+                               metrics=metrics, config_summary=summary, config_toml=config.to_toml(), kind=mech.kind,
+                               **names,
                                work_mode=work_mode, notes=list(notes))
     return ReplayResult(session, samples, gt, run, config, _log_times(recorded, samples), live, notes)
 

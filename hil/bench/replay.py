@@ -19,6 +19,7 @@ from pathlib import Path
 
 from hil.commands import _args
 from hil.emulator.device import EmulatorConfig
+from hil.kinematics.interface import pose_to_edge
 from hil.replay import decode_samples, read_recording, replay_session, simulation_truth
 from hil.report import write_report
 from hil.rig import resolve_rig
@@ -44,12 +45,13 @@ def _prepare(work: Path, console) -> tuple[Path, Path]:
                                 trajectory_spec="random"), progress=False).run()
     rec = read_recording(session, with_frames=False)
     samples = decode_samples(rec.rx_bytes)
-    truth = simulation_truth(samples, rec)
+    truth = simulation_truth(samples, rec, rig)
     t_truth = truth.t_us * 1e-6
+    pose_edge = pose_to_edge(rig.mechanism, truth.pose)  # the camera takes mm and degrees
 
     def pose_at(t):
         t = np.asarray(t, dtype=float)
-        return np.stack([np.interp(t, t_truth, truth.pose[:, k]) for k in range(3)], axis=-1)
+        return np.stack([np.interp(t, t_truth, pose_edge[:, k]) for k in range(3)], axis=-1)
 
     video = work / "bench_session.mp4"
     times = np.arange(t_truth[0], t_truth[-1], 1.0 / VIDEO_FPS)

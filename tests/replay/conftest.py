@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from hil.emulator.device import EmulatorConfig
+from hil.kinematics.interface import pose_to_edge
 from hil.replay import decode_samples, read_recording, simulation_truth
 from hil.rig import loads_rig
 from hil.rig import resolve_rig
@@ -38,12 +39,13 @@ def render_session_video(session, path, fps=15.0):
     """A synthetic-camera video of a recorded session on its own clock (CAMERA_LAG_S behind)."""
     rec = read_recording(session, with_frames=False)
     rig = loads_rig(rec.metadata["rig"]["toml"])
-    truth = simulation_truth(decode_samples(rec.rx_bytes), rec)
+    truth = simulation_truth(decode_samples(rec.rx_bytes), rec, rig)
     t_dev = truth.t_us * 1e-6
+    pose_edge = pose_to_edge(rig.mechanism, truth.pose)  # the camera takes mm and degrees
 
     def pose_at_device_time(t):
         t = np.asarray(t, dtype=float)
-        return np.stack([np.interp(t, t_dev, truth.pose[:, k]) for k in range(3)], axis=-1)
+        return np.stack([np.interp(t, t_dev, pose_edge[:, k]) for k in range(3)], axis=-1)
 
     times_dev = np.arange(t_dev[0] + VIDEO_START_S, t_dev[-1], 1 / fps)  # 15 fps keeps the tests short
     # frame times in the sidecar are camera-clock times
