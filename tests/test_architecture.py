@@ -198,9 +198,8 @@ def test_the_lazy_allow_list_has_no_stale_entry():
 
 
 _BODY_TUPLES = {("leg1", "leg2", "leg3", "platform"), ("leg1", "leg2", "leg3")}
-# Modules still spelling the planar bodies out while their generalisation to any kind is under way
-# (the evaluation's metrics.json defaults); whoever finishes that empties this list.
-BODY_TUPLE_ALLOWED = {"hil.evaluation.errors"}
+# Modules allowed to spell the planar bodies out (none left: the evaluation now derives them).
+BODY_TUPLE_ALLOWED: set[str] = set()
 
 
 def test_no_hard_coded_list_of_the_planar_bodies_outside_its_kind():
