@@ -51,6 +51,9 @@ def kalman_run(p0_diag=(0.0, 0.0)) -> KalmanRun:
     (`KalmanAngleFilter`, plain floats), which gives the batch form's numbers (tested in
     tests/estimation) forty times faster: a fit evaluates the filter dozens of times."""
     def run(accel_deg, rate_dps, dt_s, q_angle, q_bias, r):
+        if np.ndim(accel_deg) == 2:  # a body's angles (N, k), each filtered on its own
+            return np.column_stack([run(a, w, dt_s, q_angle, q_bias, r)
+                                    for a, w in zip(np.asarray(accel_deg).T, np.asarray(rate_dps).T)])
         f = KalmanAngleFilter((q_angle, q_bias), r, p0_diag)
         update = f.update
         return np.fromiter((update(a, w, d) for a, w, d in zip(np.asarray(accel_deg, float).tolist(),
@@ -101,7 +104,7 @@ def check_tunable(source, t_s, truth_angles_deg, samples: int, lost: int) -> Non
     t = np.asarray(t_s, dtype=float)
     span = float(t[-1] - t[0]) if t.size > 1 else 0.0
     truth = np.asarray(truth_angles_deg, dtype=float)[SKIP_SAMPLES:]
-    per_body = np.isfinite(truth).sum(axis=0) if truth.size else np.zeros(4, dtype=int)
+    per_body = np.isfinite(truth).sum(axis=0) if truth.size else np.zeros(0, dtype=int)
     fewest = int(per_body.min()) if per_body.size else 0
     sent = samples + lost
     if sent and lost / sent > MAX_LOST_FRACTION:
@@ -158,17 +161,31 @@ class TuneResult:
     kalman: tuple  # KalmanFit per body
 
 
-def tune_config(base_config, angle_acc_deg, rate_dps, dt_s, truth_angles_deg) -> TuneResult:
+def body_columns(angle_names) -> list[list[int]]:
+    """The body-angle columns of each body, in body order: a body's angles are named `body` (its
+    one angle) or `body.angle` (hil.estimation.pipeline.Estimates.angle_names)."""
+    bodies: dict[str, list[int]] = {}
+    for k, name in enumerate(angle_names):
+        bodies.setdefault(name.split(".", 1)[0], []).append(k)
+    return list(bodies.values())
+
+
+def tune_config(base_config, angle_acc_deg, rate_dps, dt_s, truth_angles_deg, angle_names=None) -> TuneResult:
     """Fit τ and (Q, R) of every body; everything else is kept from `base_config`.
 
-    Arrays are (N, 4) in body order leg1, leg2, leg3, platform, aligned on the samples;
-    `truth_angles_deg` holds NaN where there is no ground truth.
+    Arrays are (N, n_angles), columns `angle_names` (by default one angle per body: the planar
+    leg1, leg2, leg3, platform), aligned on the samples; `truth_angles_deg` holds NaN where
+    there is no ground truth. A body with several angles (a U joint's u1 and u2) has one τ and
+    one (Q, R), fitted to all of its angles at once.
     """
     run_c = _complementary_run()
     run_k = kalman_run(base_config.kalman_p0)
     comp, kal = [], []
-    for j in range(4):
-        acc, rate, truth = angle_acc_deg[:, j], rate_dps[:, j], truth_angles_deg[:, j]
+    n_angles = np.shape(angle_acc_deg)[1]
+    columns = [[k] for k in range(n_angles)] if angle_names is None else body_columns(angle_names)
+    for j, cols in enumerate(columns):
+        pick = cols[0] if len(cols) == 1 else cols  # one angle: the 1-D form, as ever
+        acc, rate, truth = angle_acc_deg[:, pick], rate_dps[:, pick], truth_angles_deg[:, pick]
         comp.append(fit_complementary(acc, rate, dt_s, truth, run_c, tau0=base_config.tau[j]))
         kal.append(fit_kalman(acc, rate, dt_s, truth, run_k, q0=base_config.kalman_q[j]))
     tau = tuple(min(f.tau, 0.999999) for f in comp)

@@ -45,9 +45,11 @@ def print_headline(console, sessions) -> None:
 
     from rich.console import Console
 
-    # The table needs about 100 columns; narrower terminals wrap it rather than lose digits.
-    console = Console(file=console.file, width=max(console.width, 104))
     for s in sessions:
+        # The planar table needs about 100 columns, a spatial one more; narrower terminals wrap
+        # it rather than lose digits.
+        columns = max(2 * len(pose_axes(s.metrics)), len(next(iter(s.metrics["orientation"].values()), {})))
+        console = Console(file=console.file, width=max(console.width, 104, 28 + 13 * columns))
         table = Table(title=f"{s.label}: pose errors against {s.ground_truth_kind} ground truth",
                       title_justify="left", box=box.SIMPLE_HEAD, pad_edge=False)
         table.add_column("method")

@@ -39,7 +39,8 @@ def run(args) -> int:
                   sampling["lost"])
     console.print(f"fitting τ and Kalman Q, R per IMU to {result.session.ground_truth_kind} ground truth "
                   f"({result.session.t_s.size} samples, Levenberg-Marquardt)")
-    tuned = tune_config(result.config, est.angle_acc_deg, est.rate_dps, est.dt_s, result.session.truth_angles_deg)
+    tuned = tune_config(result.config, est.angle_acc_deg, est.rate_dps, est.dt_s, result.session.truth_angles_deg,
+                        result.session.angle_names)
     table = Table(box=box.SIMPLE_HEAD, pad_edge=False,
                   title="fitted parameters (RMSE of the filtered angle against ground truth, before → after)",
                   title_justify="left")

@@ -54,6 +54,11 @@ BOX_STYLE = dict(
 )
 
 
+def method_colour(method: str) -> str:
+    """The paper's colour of a method, else its filter's (a spatial kind's leg sets), else grey."""
+    return METHOD_COLOURS.get(method) or FILTER_COLOURS.get(method.rpartition("_")[2], "0.5")
+
+
 def method_label(method: str) -> str:
     """`lls2_kalman` -> "LLS legs 1,3, Kalman"; `lls_246_kalman` -> "LLS legs 2,4,6, Kalman"."""
     if method == "nr":
@@ -217,7 +222,7 @@ def pose_error_series(session: EvaluatedSession, methods: list[str], title: str)
             continue
         errs = _pose_errors(session, method)
         for ax, name in zip(axes, axes_names):
-            ax.plot(session.t_s, errs[name], color=METHOD_COLOURS.get(method), linewidth=0.7,
+            ax.plot(session.t_s, errs[name], color=method_colour(method), linewidth=0.7,
                     label=method_label(method))
     for ax, name in zip(axes, axes_names):
         ax.set_ylabel(axis_title(name))
@@ -238,7 +243,7 @@ def pose_boxplots(session: EvaluatedSession, methods: list[str]) -> bytes:
     for ax, name in zip(axes, session.pose_names):
         _boxes(ax, [errs[m][name] for m in methods],
                [m.replace("_complementary", "_com").replace("_kalman", "_kal") for m in methods],
-               [METHOD_COLOURS.get(m, "0.5") for m in methods])
+               [method_colour(m) for m in methods])
         ax.set_ylabel(axis_title(name))
         ax.tick_params(axis="x", labelrotation=30, labelsize=7)
     fig.subplots_adjust(left=0.06, right=0.99, wspace=0.28, hspace=0.45,
@@ -262,7 +267,7 @@ def session_comparison(sessions: list[EvaluatedSession], methods: list[str]) -> 
                     continue
                 data.append(err[coord])
                 names.append(f"{s.label}\n{m}")
-                colours.append(METHOD_COLOURS.get(m, "0.5"))
+                colours.append(method_colour(m))
         _boxes(ax, data, names, colours)
         ax.set_ylabel(axis_title(coord))
         ax.tick_params(axis="x", labelrotation=60, labelsize=6)
