@@ -145,11 +145,15 @@ def session_figures(s: EvaluatedSession) -> list[Figure]:
 
 
 def comparison_methods(sessions: list[EvaluatedSession]) -> list[str]:
-    """The paper's comparison methods where a session has them, else every leg set's Kalman LLS."""
-    present = [m for m in COMPARISON_METHODS if any(m in s.poses for s in sessions)]
-    if present and present != ["nr"]:
-        return present
-    return list(dict.fromkeys(f"{ls}_kalman" for s in sessions for ls in leg_sets(s))) + ["nr"]
+    """Per session the paper's comparison methods where it has them, else its leg sets' Kalman
+    LLS and NR; their union in first-seen order (each session's panel skips what it lacks)."""
+    methods = []
+    for s in sessions:
+        own = [m for m in COMPARISON_METHODS if m in s.poses]
+        if not own or own == ["nr"]:
+            own = [f"{ls}_kalman" for ls in leg_sets(s)] + (["nr"] if "nr" in s.poses else [])
+        methods += own
+    return list(dict.fromkeys(methods))
 
 
 def _img_tag(fig: Figure, alt: str) -> str:

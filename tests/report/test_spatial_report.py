@@ -108,3 +108,19 @@ def test_spatial_report_renders_every_figure_in_chromium(report, tmp_path):
     total = int(re.search(r'data-images-total="(\d+)"', body).group(1))
     loaded = int(re.search(r'data-images-loaded="(\d+)"', body).group(1))
     assert total == len(FIGURES) and loaded == total
+
+
+def test_a_planar_and_a_spatial_session_compare_in_one_report(session, tmp_path):
+    from tests.report.synthetic_session import synthetic_session
+
+    write_report([synthetic_session(n=300), session], tmp_path)
+    assert (tmp_path / "figures" / "comparison.png").stat().st_size > 0
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    header = md.split("**Headline pose errors**", 1)[1].splitlines()[2]
+    assert header.count("RMSE") == 7  # x, y, γ of the 3-RPR, then z, roll, pitch, yaw of the 6-UPS
+    rows = _table(md, "Headline pose errors")
+    planar = next(r for r in rows if r[0] == "synthetic")
+    spatial = next(r for r in rows if r[0] == "stewart")
+    assert planar[-8:] == ["—"] * 8 and spatial[6:8] == ["—", "—"]
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert [list(s["pose"]["nr"]) for s in doc["sessions"]] == [["x_mm", "y_mm", "gamma_deg"], list(AXES)]
