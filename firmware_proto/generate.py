@@ -510,13 +510,17 @@ def _c_counted(w, m: Message, put: dict, get: dict) -> None:
     w(f"static inline uint8_t proto_{c}_encode(const proto_{c}_t *m, uint8_t *p)")
     w("{")
     w("    uint8_t o = 0;")
-    w("    if (" + " || ".join(f"m->{cnt.name} > {cnt.max}u" for cnt in m.counts) + ") return 0;")
+    # the counts in locals: p may alias *m (uint8_t), so a bound written m->count would be
+    # reloaded and multiplied on every iteration
+    for cnt in m.counts:
+        w(f"    const uint8_t {cnt.name} = m->{cnt.name};")
+    w("    if (" + " || ".join(f"{cnt.name} > {cnt.max}u" for cnt in m.counts) + ") return 0;")
     for f in m.fields:
         size = SCALAR_TYPES[f.base][1]
         if f.is_carrier:
-            w("    p[o++] = (uint8_t)(" + " | ".join(f"(m->{cnt.name} << {cnt.lsb})" for cnt in f.counts) + ");")
+            w("    p[o++] = (uint8_t)(" + " | ".join(f"({cnt.name} << {cnt.lsb})" for cnt in f.counts) + ");")
         elif f.is_array:
-            n = f"{f.per}u * m->{f.count_name}" if f.is_counted else f"{f.count}u"
+            n = f"(uint8_t)({f.per}u * {f.count_name})" if f.is_counted else f"{f.count}u"
             w(f"    for (uint8_t i = 0; i < {n}; i++, o += {size}u) {{")
             w("        " + put[f.base].format(o="o", x=f"{f.name}[i]"))
             w("    }")
@@ -535,10 +539,11 @@ def _c_counted(w, m: Message, put: dict, get: dict) -> None:
         size = SCALAR_TYPES[f.base][1]
         if f.is_carrier:
             for cnt in f.counts:
-                w(f"    m->{cnt.name} = (uint8_t)((p[o] >> {cnt.lsb}) & {cnt.mask:#x}u);")
+                w(f"    const uint8_t {cnt.name} = (uint8_t)((p[o] >> {cnt.lsb}) & {cnt.mask:#x}u);")
+                w(f"    m->{cnt.name} = {cnt.name};")
             w("    o++;")
         elif f.is_array:
-            n = f"{f.per}u * m->{f.count_name}" if f.is_counted else f"{f.count}u"
+            n = f"(uint8_t)({f.per}u * {f.count_name})" if f.is_counted else f"{f.count}u"
             w(f"    for (uint8_t i = 0; i < {n}; i++, o += {size}u) {{")
             w("        " + get[f.base].format(o="o", x=f"{f.name}[i]"))
             w("    }")

@@ -55,10 +55,12 @@ TOPIC_KEYS = {
     "/estimate/live": {"t_us": (_integer, "an integer"), "method": (lambda v: isinstance(v, str), "a string"),
                        "x_mm": (_number_or_null, "a number or null"), "y_mm": (_number_or_null, "a number or null"),
                        "gamma_deg": (_number_or_null, "a number or null")},
+    # the pose keys follow the rig's kind (planar: x_mm, y_mm, gamma_deg; 6-UPS: x_mm ... yaw_deg) and
+    # angle_deg has one value per body angle (protocol 2.0 sizes SIM_TRUTH by the rig)
     "/sim/truth": {"t_us": (_integer, "an integer"), "x_mm": (_number_or_null, "a number or null"),
-                   "y_mm": (_number_or_null, "a number or null"), "gamma_deg": (_number_or_null, "a number or null"),
-                   "angle_deg": (lambda v: isinstance(v, list) and len(v) == 4 and all(map(_number_or_null, v)),
-                                 "a list of 4 numbers")},
+                   "y_mm": (_number_or_null, "a number or null"),
+                   "angle_deg": (lambda v: isinstance(v, list) and 0 < len(v) <= 15 and all(map(_number_or_null, v)),
+                                 "a list of 1 to 15 numbers")},
     "/camera/image": {"data": (_base64_text, "base64 text"),
                       "timestamp": (lambda v: isinstance(v, dict) and all(_number_or_null(v.get(k, 0)) for k in ("sec", "nsec")),
                                     "an object {sec, nsec}")},

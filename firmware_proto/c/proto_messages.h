@@ -372,16 +372,18 @@ static inline int proto_sample_payload_len(const uint8_t *p, uint8_t len)
 static inline uint8_t proto_sample_encode(const proto_sample_t *m, uint8_t *p)
 {
     uint8_t o = 0;
-    if (m->n_imu > 8u || m->n_act > 8u) return 0;
+    const uint8_t n_imu = m->n_imu;
+    const uint8_t n_act = m->n_act;
+    if (n_imu > 8u || n_act > 8u) return 0;
     proto_put_u32(p + o, m->t_us); o += 4u;
-    p[o++] = (uint8_t)((m->n_imu << 0) | (m->n_act << 4));
-    for (uint8_t i = 0; i < 6u * m->n_imu; i++, o += 2u) {
+    p[o++] = (uint8_t)((n_imu << 0) | (n_act << 4));
+    for (uint8_t i = 0; i < (uint8_t)(6u * n_imu); i++, o += 2u) {
         proto_put_u16(p + o, (uint16_t)m->imu[i]);
     }
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 2u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 2u) {
         proto_put_u16(p + o, m->pot[i]);
     }
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 1u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 1u) {
         p[o] = (uint8_t)m->drive[i];
     }
     proto_put_u16(p + o, m->state); o += 2u;
@@ -395,16 +397,18 @@ static inline int proto_sample_decode(proto_sample_t *m, const uint8_t *p, uint8
     uint8_t o = 0;
     if (proto_sample_payload_len(p, len) != (int)len) return 0;
     m->t_us = proto_get_u32(p + o); o += 4u;
-    m->n_imu = (uint8_t)((p[o] >> 0) & 0xfu);
-    m->n_act = (uint8_t)((p[o] >> 4) & 0xfu);
+    const uint8_t n_imu = (uint8_t)((p[o] >> 0) & 0xfu);
+    m->n_imu = n_imu;
+    const uint8_t n_act = (uint8_t)((p[o] >> 4) & 0xfu);
+    m->n_act = n_act;
     o++;
-    for (uint8_t i = 0; i < 6u * m->n_imu; i++, o += 2u) {
+    for (uint8_t i = 0; i < (uint8_t)(6u * n_imu); i++, o += 2u) {
         m->imu[i] = (int16_t)proto_get_u16(p + o);
     }
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 2u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 2u) {
         m->pot[i] = proto_get_u16(p + o);
     }
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 1u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 1u) {
         m->drive[i] = (int8_t)p[o];
     }
     m->state = proto_get_u16(p + o); o += 2u;
@@ -439,13 +443,14 @@ static inline int proto_sample_pots_payload_len(const uint8_t *p, uint8_t len)
 static inline uint8_t proto_sample_pots_encode(const proto_sample_pots_t *m, uint8_t *p)
 {
     uint8_t o = 0;
-    if (m->n_act > 8u) return 0;
+    const uint8_t n_act = m->n_act;
+    if (n_act > 8u) return 0;
     proto_put_u32(p + o, m->t_us); o += 4u;
-    p[o++] = (uint8_t)((m->n_act << 0));
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 2u) {
+    p[o++] = (uint8_t)((n_act << 0));
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 2u) {
         proto_put_u16(p + o, m->pot[i]);
     }
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 1u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 1u) {
         p[o] = (uint8_t)m->drive[i];
     }
     proto_put_u16(p + o, m->state); o += 2u;
@@ -459,12 +464,13 @@ static inline int proto_sample_pots_decode(proto_sample_pots_t *m, const uint8_t
     uint8_t o = 0;
     if (proto_sample_pots_payload_len(p, len) != (int)len) return 0;
     m->t_us = proto_get_u32(p + o); o += 4u;
-    m->n_act = (uint8_t)((p[o] >> 0) & 0xfu);
+    const uint8_t n_act = (uint8_t)((p[o] >> 0) & 0xfu);
+    m->n_act = n_act;
     o++;
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 2u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 2u) {
         m->pot[i] = proto_get_u16(p + o);
     }
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 1u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 1u) {
         m->drive[i] = (int8_t)p[o];
     }
     m->state = proto_get_u16(p + o); o += 2u;
@@ -496,9 +502,10 @@ static inline int proto_set_targets_payload_len(const uint8_t *p, uint8_t len)
 static inline uint8_t proto_set_targets_encode(const proto_set_targets_t *m, uint8_t *p)
 {
     uint8_t o = 0;
-    if (m->n_act > 8u) return 0;
-    p[o++] = (uint8_t)((m->n_act << 0));
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 4u) {
+    const uint8_t n_act = m->n_act;
+    if (n_act > 8u) return 0;
+    p[o++] = (uint8_t)((n_act << 0));
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 4u) {
         proto_put_u32(p + o, m->length_um[i]);
     }
     return o;
@@ -510,9 +517,10 @@ static inline int proto_set_targets_decode(proto_set_targets_t *m, const uint8_t
 {
     uint8_t o = 0;
     if (proto_set_targets_payload_len(p, len) != (int)len) return 0;
-    m->n_act = (uint8_t)((p[o] >> 0) & 0xfu);
+    const uint8_t n_act = (uint8_t)((p[o] >> 0) & 0xfu);
+    m->n_act = n_act;
     o++;
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 4u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 4u) {
         m->length_um[i] = proto_get_u32(p + o);
     }
     return 1;
@@ -674,14 +682,16 @@ static inline int proto_onboard_payload_len(const uint8_t *p, uint8_t len)
 static inline uint8_t proto_onboard_encode(const proto_onboard_t *m, uint8_t *p)
 {
     uint8_t o = 0;
-    if (m->n_angle > 15u || m->n_pose > 6u) return 0;
+    const uint8_t n_angle = m->n_angle;
+    const uint8_t n_pose = m->n_pose;
+    if (n_angle > 15u || n_pose > 6u) return 0;
     proto_put_u32(p + o, m->t_us); o += 4u;
     p[o] = m->work_mode; o += 1u;
-    p[o++] = (uint8_t)((m->n_angle << 0) | (m->n_pose << 4));
-    for (uint8_t i = 0; i < 1u * m->n_angle; i++, o += 4u) {
+    p[o++] = (uint8_t)((n_angle << 0) | (n_pose << 4));
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_angle); i++, o += 4u) {
         proto_put_f32(p + o, m->angle_deg[i]);
     }
-    for (uint8_t i = 0; i < 1u * m->n_pose; i++, o += 4u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_pose); i++, o += 4u) {
         proto_put_f32(p + o, m->pose[i]);
     }
     proto_put_u16(p + o, m->compute_us); o += 2u;
@@ -696,13 +706,15 @@ static inline int proto_onboard_decode(proto_onboard_t *m, const uint8_t *p, uin
     if (proto_onboard_payload_len(p, len) != (int)len) return 0;
     m->t_us = proto_get_u32(p + o); o += 4u;
     m->work_mode = p[o]; o += 1u;
-    m->n_angle = (uint8_t)((p[o] >> 0) & 0xfu);
-    m->n_pose = (uint8_t)((p[o] >> 4) & 0xfu);
+    const uint8_t n_angle = (uint8_t)((p[o] >> 0) & 0xfu);
+    m->n_angle = n_angle;
+    const uint8_t n_pose = (uint8_t)((p[o] >> 4) & 0xfu);
+    m->n_pose = n_pose;
     o++;
-    for (uint8_t i = 0; i < 1u * m->n_angle; i++, o += 4u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_angle); i++, o += 4u) {
         m->angle_deg[i] = proto_get_f32(p + o);
     }
-    for (uint8_t i = 0; i < 1u * m->n_pose; i++, o += 4u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_pose); i++, o += 4u) {
         m->pose[i] = proto_get_f32(p + o);
     }
     m->compute_us = proto_get_u16(p + o); o += 2u;
@@ -744,17 +756,20 @@ static inline int proto_sim_truth_payload_len(const uint8_t *p, uint8_t len)
 static inline uint8_t proto_sim_truth_encode(const proto_sim_truth_t *m, uint8_t *p)
 {
     uint8_t o = 0;
-    if (m->n_pose > 6u || m->n_act > 8u || m->n_angle > 15u) return 0;
+    const uint8_t n_pose = m->n_pose;
+    const uint8_t n_act = m->n_act;
+    const uint8_t n_angle = m->n_angle;
+    if (n_pose > 6u || n_act > 8u || n_angle > 15u) return 0;
     proto_put_u32(p + o, m->t_us); o += 4u;
-    p[o++] = (uint8_t)((m->n_pose << 0) | (m->n_act << 4));
-    p[o++] = (uint8_t)((m->n_angle << 0));
-    for (uint8_t i = 0; i < 1u * m->n_pose; i++, o += 4u) {
+    p[o++] = (uint8_t)((n_pose << 0) | (n_act << 4));
+    p[o++] = (uint8_t)((n_angle << 0));
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_pose); i++, o += 4u) {
         proto_put_f32(p + o, m->pose[i]);
     }
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 4u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 4u) {
         proto_put_f32(p + o, m->length_mm[i]);
     }
-    for (uint8_t i = 0; i < 1u * m->n_angle; i++, o += 4u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_angle); i++, o += 4u) {
         proto_put_f32(p + o, m->angle_deg[i]);
     }
     return o;
@@ -767,18 +782,21 @@ static inline int proto_sim_truth_decode(proto_sim_truth_t *m, const uint8_t *p,
     uint8_t o = 0;
     if (proto_sim_truth_payload_len(p, len) != (int)len) return 0;
     m->t_us = proto_get_u32(p + o); o += 4u;
-    m->n_pose = (uint8_t)((p[o] >> 0) & 0xfu);
-    m->n_act = (uint8_t)((p[o] >> 4) & 0xfu);
+    const uint8_t n_pose = (uint8_t)((p[o] >> 0) & 0xfu);
+    m->n_pose = n_pose;
+    const uint8_t n_act = (uint8_t)((p[o] >> 4) & 0xfu);
+    m->n_act = n_act;
     o++;
-    m->n_angle = (uint8_t)((p[o] >> 0) & 0xffu);
+    const uint8_t n_angle = (uint8_t)((p[o] >> 0) & 0xffu);
+    m->n_angle = n_angle;
     o++;
-    for (uint8_t i = 0; i < 1u * m->n_pose; i++, o += 4u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_pose); i++, o += 4u) {
         m->pose[i] = proto_get_f32(p + o);
     }
-    for (uint8_t i = 0; i < 1u * m->n_act; i++, o += 4u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 4u) {
         m->length_mm[i] = proto_get_f32(p + o);
     }
-    for (uint8_t i = 0; i < 1u * m->n_angle; i++, o += 4u) {
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_angle); i++, o += 4u) {
         m->angle_deg[i] = proto_get_f32(p + o);
     }
     return 1;

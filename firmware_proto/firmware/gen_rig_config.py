@@ -32,6 +32,7 @@ sys.path.insert(0, str(HERE.parent.parent))
 
 from hil.emulator.plant import ActuatorParams  # noqa: E402
 from hil.estimation.config import BODIES, EstimatorConfig  # noqa: E402
+from hil.errors import HilError  # noqa: E402
 from hil.rig import resolve_rig  # noqa: E402
 
 DEFAULT_RIG = "planar_3rpr_paper"
@@ -210,7 +211,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     # the committed header (the default rig's) redirects to another rig's when RIG_CONFIG is set
     redirect = args.out.resolve() == HEADER
-    text = render(resolve_rig(args.rig), EstimatorConfig(), ActuatorParams(), args.rig, redirect)
+    try:
+        rig = resolve_rig(args.rig)
+    except HilError as exc:  # a missing or malformed rig file: one line, as the hil CLI prints it
+        raise SystemExit(f"gen_rig_config: error: {exc}") from None
+    text = render(rig, EstimatorConfig(), ActuatorParams(), args.rig, redirect)
     if args.check:
         current = args.out.read_text() if args.out.exists() else ""
         if current != text:

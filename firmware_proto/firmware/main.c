@@ -296,7 +296,9 @@ static bool sends_sample_pots(void)
 static void sample(uint32_t t_us, bool overran)
 {
     proto_sample_t s;
-    memset(&s, 0, sizeof s);
+    /* Only the rig's part of the arrays is sent, and only what is not measured is cleared:
+     * clearing the struct (sized for the protocol's maxima) costs cycles the loop needs. */
+    memset(s.drive, 0, sizeof s.drive[0] * MOTOR_COUNT);
     s.t_us = t_us;
     s.n_imu = IMU_COUNT;
     s.n_act = POT_COUNT;
@@ -311,13 +313,20 @@ static void sample(uint32_t t_us, bool overran)
     uint16_t valid = 0;
     if (read_imus) {
         for (uint8_t i = 0; i < IMU_COUNT; i++) {
+            /* imu_read writes its registers only when the read succeeds */
             if ((mask & (1u << i)) && imu_read(i, &s.imu[IMU_AXES * i])) {
                 valid |= (uint16_t)(1u << i);
+            } else {
+                memset(&s.imu[IMU_AXES * i], 0, sizeof s.imu[0] * IMU_AXES);
             }
         }
-    }
+    } else if (!sends_sample_pots()) {
+        memset(s.imu, 0, sizeof s.imu[0] * IMU_AXES * IMU_COUNT);
+    } /* else a SAMPLE_POTS is sent: the IMU registers are not */
     if (read_pots) {
         pots_read(s.pot);
+    } else {
+        memset(s.pot, 0, sizeof s.pot[0] * POT_COUNT);
     }
 
     /* Row 1's "length measurement": raw counts scaled to lengths (architecture:
@@ -350,7 +359,6 @@ static void sample(uint32_t t_us, bool overran)
 
 #if RIG_ONBOARD_ESTIMATORS
     proto_onboard_t onboard;
-    memset(&onboard, 0, sizeof onboard);
     bool send_onboard = work_mode_sends_onboard(mode);
     if (send_onboard) {
         uint32_t work_start_us = clock_now_us();
