@@ -38,7 +38,8 @@ from hil.evaluation.metrics import compute_metrics
 from hil.evaluation.sampling import lost_samples_before, sampling_stats
 from hil.kinematics.interface import angular_mask, pose_from_edge, pose_names, pose_to_edge
 from hil.mcap_json import read_topics
-from hil.replay_outputs import OVERLAY_SCHEMAS, csv_columns, overlay_schemas, write_csv, write_overlay_mcap  # noqa: F401 - hil.replay's outputs
+# hil.replay's outputs, written by hil.replay_outputs
+from hil.replay_outputs import OVERLAY_SCHEMAS, csv_columns, overlay_schemas, write_csv, write_overlay_mcap  # noqa: F401
 from hil.recording import check_metadata
 from hil.rig import loads_rig
 from vision.calibration import Calibration

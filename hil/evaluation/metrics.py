@@ -75,8 +75,8 @@ def compute_metrics(
     (the planar leg 1-3 and platform by default); `poses[method]` and `truth_pose` are
     (N, n_pose), columns the edge `pose_names` (mm and degrees; `[x_mm, y_mm, gamma_deg]` by
     default); `lengths_mm` are the potentiometer lengths (N, n_act), columns the actuators
-    `length_names`, `truth_lengths_mm` the inverse kinematics of the ground-truth pose. Rows without ground truth hold NaN and are not
-    counted. `imu_dead` (N, n_bodies) bool, columns `body_names`, marks the samples whose body
+    `length_names`, `truth_lengths_mm` the inverse kinematics of the ground-truth pose. Rows
+    without ground truth hold NaN and are not counted. `imu_dead` (N, n_bodies) bool, columns `body_names`, marks the samples whose body
     angles a dead IMU left NaN; the statistics exclude them, and `invalid_samples` says how
     many there were per body.
     """
