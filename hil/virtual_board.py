@@ -196,7 +196,8 @@ class VirtualBoard:
         if imu_select not in ("ad0", "tca9548a"):
             raise VirtualBoardError(f"imu_select must be 'ad0' or 'tca9548a', not {imu_select!r}")
         if not self.firmware.exists():
-            hint = ("run `make build`" if self.firmware.parent == DEFAULT_FIRMWARE.parent
+            # the image of another kind's rig is built by name; anything else by `make build`
+            hint = ("run `make build`" if firmware is not None or self.firmware == DEFAULT_FIRMWARE
                     else f"run `make -C firmware_proto/firmware RIG={self.firmware.parent.name}`")
             raise VirtualBoardError(f"{self.firmware}: firmware not found; {hint}")
         header = self.firmware.read_bytes()[:20]
