@@ -525,6 +525,11 @@ class SessionRunner:
                 f"the recording {self.config.out} holds everything up to now")
 
     def _handle_reboot(self) -> None:
+        # The reader flags a reboot at the first frame of the new boot; every frame of the old boot
+        # is queued before it. Handle those first, or the samples still queued from the old boot
+        # would be counted against the new one (a lagging host at 500 Hz had 161 of them).
+        while self._drain(block=False):
+            pass
         if self.client.check_reboot():
             self._device_rebooted()
             # the device clock restarted: session time continues from where it was

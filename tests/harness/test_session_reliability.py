@@ -128,6 +128,24 @@ def test_samples_sent_is_summed_over_the_boots_of_a_rebooting_device(rig, tmp_pa
     assert rows["samples lost"] == str(sent - received)
 
 
+
+def test_a_lagging_host_counts_the_queued_samples_of_the_old_boot(rig, tmp_path, monkeypatch):
+    """The reader flags a reboot at the new boot's first frame while the session loop may still
+    have old-boot samples queued (a host behind the device); those belong to the old boot."""
+    handle = SessionRunner._handle_sample
+
+    def slow(self, frame):
+        time.sleep(0.002)  # 500 samples/s at most, against the device's 600 (200 Hz at 3x)
+        handle(self, frame)
+    monkeypatch.setattr(SessionRunner, "_handle_sample", slow)
+    out = tmp_path / "lag.mcap"
+    runner, devices = _runner(rig, out, 5.0, FaultConfig(reboot_at_s=2.5))
+    stats = runner.run()
+    dev = devices[0]
+    assert stats.reboots == 1
+    received = len(read_topics(out)["/device/sample"])
+    assert _summary(out)["device_samples_sent"] == len(dev.sent_samples) - dev.lost_at_reset == received
+
 def test_after_a_disconnect_the_sent_count_is_the_last_known_one(rig, tmp_path):
     out = tmp_path / "cut.mcap"
     runner, devices = _runner(rig, out, 6.0, FaultConfig(disconnect_at_s=2.5))
