@@ -178,8 +178,9 @@ CASES = [
          "hil: error: points.csv: a homography needs at least 4 points, got 3",
          setup=_points(["0,0,0,0", "100,0,50,0", "0,100,0,-50"])),
     # hil tune: no fit on too little or too lossy data
+    # an emulator at 8x streams on until STOP reaches it: a loaded host records up to ~1 s more
     Case("tune-short-session", ["tune", "s.mcap", "--out", "t.toml"],
-         r"re:hil: error: s\.mcap: too short to tune: 0\.\d\d s, \d+ samples with ground truth after the first 20; "
+         r"re:hil: error: s\.mcap: too short to tune: [01]\.\d\d s, \d+ samples with ground truth after the first 20; "
          r"hil tune needs at least 2 s and 100 samples", setup=_put("s.mcap", lambda: _emulated(0.2, 200.0))),
     Case("tune-five-samples", ["tune", "s.mcap", "--out", "t.toml"],
          r"re:hil: error: s\.mcap: too short to tune: 0\.\d\d s, 0 samples with ground truth after the first 20; "
