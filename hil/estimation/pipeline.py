@@ -12,8 +12,10 @@ convention); a spatial platform's roll and pitch and their Euler rates, or Mahon
 filter (``[orientation] attitude = "mahony"``, hil.estimation.attitude). The angle columns are
 in the kind's ``body_angles`` order. Every angle is filtered on its own with its body's tau /
 Q / R. Poses come from the kind: ``forward_orientation`` over each configured leg set (for a
-kind whose two-leg or mirrored fits leave a yaw ambiguity, ``yaw_guess`` = this track's previous
-finite yaw: the streaming warm start), and ``forward_nr`` on the potentiometer lengths.
+kind whose leg sets can have two branches, ``length_limits_mm`` = the rig's actuator range, which
+rules out a branch the actuators cannot reach, and ``yaw_guess`` = this track's previous yaw whose
+pose they can reach: the streaming warm start keeps the branch; two reachable fits are flagged
+``orientation_ambiguous``), and ``forward_nr`` on the potentiometer lengths.
 
 Units: inside, a pose is mm + rad in the kind's ``pose_coordinates`` order (``Estimates.pose``,
 ``Estimate.pose``); the filters work in degrees (the paper's Q and R are deg²). The public
@@ -67,7 +69,7 @@ from hil.estimation.observe import (
     ujoint_rates,
     up_sign,
 )
-from hil.kinematics.interface import DK_INCONSISTENT, DK_INVALID_INPUT, DK_SINGULAR, pose_from_edge
+from hil.kinematics.interface import DK_AMBIGUOUS, DK_INCONSISTENT, DK_INVALID_INPUT, DK_SINGULAR, pose_from_edge
 from hil.rig import Rig, RigFileError, pot_to_length_mm
 
 STATUS_LLS_RANK = STATUS_LLS_RANK  # 1: leg set rank-deficient / ill-conditioned / NaN angles (per track)
@@ -79,6 +81,7 @@ STATUS_LENGTH_RANGE = 32  # lengths outside the actuator range (from an orientat
 STATUS_IMU_DEAD = 64  # an IMU's registers frozen for dead_imu_hold_s: its angles NaN, poses without it
 STATUS_UNOBSERVABLE = 128  # gravity cannot give an angle here (an axis along gravity): NaN, filters hold
 STATUS_INCONSISTENT = 256  # the orientation pose misses a leg line by more than the kind's limit (pose kept)
+STATUS_AMBIGUOUS = 512  # two orientation poses fit the angles: the one nearest the track's last yaw is kept
 STATUS_NAMES = {
     STATUS_LLS_RANK: "lls_rank_deficient",
     STATUS_NR_NOT_CONVERGED: "nr_not_converged",
@@ -89,6 +92,7 @@ STATUS_NAMES = {
     STATUS_IMU_DEAD: "imu_dead",
     STATUS_UNOBSERVABLE: "angle_unobservable",
     STATUS_INCONSISTENT: "orientation_inconsistent",
+    STATUS_AMBIGUOUS: "orientation_ambiguous",
 }
 __doc__ += "\n".join(f"    {bit:3d}  {name}" for bit, name in STATUS_NAMES.items()) + "\n"
 __doc__ += """
@@ -109,7 +113,7 @@ def status_names(status: int) -> list[str]:
 # One name per LLS estimator, in Estimates.lls, /estimate/live, metrics.json and the report: the
 # paper's LLS-2 (legs 1 and 3, Fig. 8) and LLS-3 (all three legs, Fig. 10); any other leg set is
 # named by its legs. Recordings made before this naming call them lls_13 and lls_123
-# (hil.replay reads both).
+# (hil.host.replay reads both).
 PAPER_LEG_SETS = {(1, 3): "lls2", (1, 2, 3): "lls3"}
 
 
@@ -254,11 +258,14 @@ def _leg_body_index(mech) -> dict[int, int]:
     return {b.leg: j for j, b in enumerate(mech.bodies) if b.role == "leg"}
 
 
-def _orientation_options(mech, config) -> tuple[dict, bool]:
-    """The options the kind's forward_orientation declares that the configuration sets, and
-    whether it takes a yaw warm start."""
-    params = inspect.signature(mech.forward_orientation).parameters
+def _orientation_options(rig, config) -> tuple[dict, bool]:
+    """The options the kind's forward_orientation declares that the configuration or the rig
+    sets (the actuators' range tells a kind's two branches apart where only one is reachable),
+    and whether it takes a yaw warm start."""
+    params = inspect.signature(rig.mechanism.forward_orientation).parameters
     opts = {"cond_limit": config.lls_cond_limit} if "cond_limit" in params else {}
+    if "length_limits_mm" in params:
+        opts["length_limits_mm"] = rig.length_limits_mm()
     return opts, "yaw_guess" in params
 
 
@@ -269,9 +276,11 @@ def _yaw_index(mech) -> int | None:
 
 def _lls_status(dk_status):
     """The kind's DK_* bits as pipeline bits: no pose (singular, NaN angles) → STATUS_LLS_RANK;
-    a pose that misses its leg lines → STATUS_INCONSISTENT."""
+    a pose that misses its leg lines → STATUS_INCONSISTENT; two poses that fit →
+    STATUS_AMBIGUOUS."""
     dk = np.asarray(dk_status)
     st = np.where(dk & (DK_SINGULAR | DK_INVALID_INPUT), STATUS_LLS_RANK, 0)
+    st = st | np.where(dk & DK_AMBIGUOUS, STATUS_AMBIGUOUS, 0)
     return (st | np.where(dk & DK_INCONSISTENT, STATUS_INCONSISTENT, 0)).astype(np.uint32)
 
 
@@ -389,20 +398,24 @@ def _orientation_track_batch(mech, ang_rad, legs0, dead, platform_j, leg_body, o
     return pose, residual, st, n
 
 
-def _orientation_batch(mech, config, ang_rad, legs0, dead, takes_yaw, opts):
+def _orientation_batch(mech, config, ang_rad, legs0, dead, takes_yaw, opts, lim):
     platform_j, leg_body = _platform_index(mech), _leg_body_index(mech)
     if not takes_yaw:
         return _orientation_track_batch(mech, ang_rad, legs0, dead, platform_j, leg_body, opts, None)[:3]
-    # The streaming form starts each sample from the previous finite yaw of this track; that
-    # chain is the unique fixed point of "guess = previous result", reached here by repeating
-    # the vectorised solve until the guesses stop changing (the yaw moves only where two fits
-    # tie, so a few passes in practice, at most one per sample).
+    # The streaming form starts each sample from the previous finite yaw of this track whose
+    # pose the actuators can reach; that chain is the unique fixed point of
+    # "guess = previous result", reached here by repeating the vectorised solve until the
+    # guesses stop changing (the yaw moves only where two fits tie, so a few passes in
+    # practice, at most one per sample).
     yi = _yaw_index(mech)
     start = float(config.initial_guess_pose(mech)[yi])
     guess = np.full(ang_rad.shape[0], start)
     for _ in range(ang_rad.shape[0] + 1):
         pose, residual, st, _ = _orientation_track_batch(mech, ang_rad, legs0, dead, platform_j, leg_body, opts, guess)
-        new = _ffill_previous(pose[:, yi], start)
+        with np.errstate(invalid="ignore"):
+            L = mech.lengths(pose)
+            reach = np.all((L >= lim[:, 0]) & (L <= lim[:, 1]), axis=1)
+        new = _ffill_previous(np.where(reach, pose[:, yi], np.nan), start)
         if np.array_equal(new, guess):
             break
         guess = new
@@ -468,12 +481,12 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
 
     lim = rig.length_limits_mm()
     ang_rad = filt * DEG_TO_RAD
-    opts, takes_yaw = _orientation_options(mech, config)
+    opts, takes_yaw = _orientation_options(rig, config)
     platform_col = layout[_platform_index(mech)].cols
     tracks, poses = {}, {}
     for legs in config.lls_leg_sets:
         legs0 = tuple(k - 1 for k in legs)
-        pose, residual, st = _orientation_batch(mech, config, ang_rad, legs0, dead, takes_yaw, opts)
+        pose, residual, st = _orientation_batch(mech, config, ang_rad, legs0, dead, takes_yaw, opts, lim)
         if mech.planar:
             # eq. (20) at the LLS position with the measured platform angle, as the paper does
             pose_l = np.column_stack([pose[:, 0], pose[:, 1], ang_rad[:, platform_col[0]]])
@@ -588,7 +601,7 @@ class StreamingEstimator:
         self._t_fresh = [0] * n_b  # per body: device time of its last sample with changed registers
         self._platform = _platform_index(mech)
         self._leg_body = _leg_body_index(mech)
-        self._opts, self._takes_yaw = _orientation_options(mech, config)
+        self._opts, self._takes_yaw = _orientation_options(rig, config)
         self._yaw_index = _yaw_index(mech)
         start = config.initial_guess_pose(mech)
         self._yaw = {name: float(start[self._yaw_index]) for name, _ in self._sets} if self._takes_yaw else {}
@@ -740,11 +753,14 @@ class StreamingEstimator:
                 st = int(_lls_status(dk))
             else:
                 pose, residual, st = (_NAN,) * len(mech.pose_coordinates), _NAN, 0
-            if self._takes_yaw and pose[self._yaw_index] == pose[self._yaw_index]:
-                self._yaw[name] = pose[self._yaw_index]
             L = mech.lengths_float(pose)
-            if pose[0] == pose[0] and not self._in_range(L):
+            reach = self._in_range(L)  # False for a NaN pose
+            if pose[0] == pose[0] and not reach:
                 st |= STATUS_LENGTH_RANGE
+            if self._takes_yaw and reach:
+                # warm start: the last pose the actuators can reach, so a branch they cannot
+                # reach never becomes the guess that picks the next sample's branch
+                self._yaw[name] = pose[self._yaw_index]
             if hit:
                 st |= STATUS_IMU_DEAD
             x, y, g = pose[0], pose[1], (pose[self._yaw_index] if self._yaw_index is not None else pose[2]) * RAD_TO_DEG

@@ -110,6 +110,10 @@ DK_SINGULAR = 2  # a singular Jacobian / rank-deficient least squares
 DK_INVALID_INPUT = 4  # NaN or an input outside its physical range
 DK_UNREACHABLE = 8  # no real pose has these inputs
 DK_INCONSISTENT = 16  # inputs disagree with the geometry beyond the tolerance
+# Two poses fit the inputs equally well (within the kind's tolerance): the one nearest the
+# caller's guess is returned, the other is as likely (e.g. a 6-UPS three-leg set near its
+# symmetric pose, or any two legs, in the orientation-based direct kinematics).
+DK_AMBIGUOUS = 32
 
 
 @dataclass

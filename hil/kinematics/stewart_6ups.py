@@ -32,6 +32,7 @@ import numpy as np
 
 from hil.kinematics import register_kind
 from hil.kinematics.interface import (
+    DK_AMBIGUOUS,
     DK_INCONSISTENT,
     DK_INVALID_INPUT,
     DK_NOT_CONVERGED,
@@ -575,7 +576,7 @@ class Stewart6UPS:
                                   "use --method nr or the orientation-based direct kinematics")
 
     def forward_orientation(self, angles, legs=None, *, yaw_guess=0.0, inconsistent_mm: float = 20.0,
-                            ambiguity_mm: float = 1e-3) -> ForwardResult:
+                            ambiguity_mm: float = 5.0, length_limits_mm=None) -> ForwardResult:
         """The pose from the legs' U-joint angles and the platform's roll and pitch (..., 14),
         in `body_angles` order, fusing the legs in `legs` (≥ 2, default all six).
 
@@ -584,14 +585,23 @@ class Stewart6UPS:
         Σ_k |P_k (t + R p_k − b_k)|², P_k = I − r_k r_kᵀ: the squared distances of the platform
         joints from their measured leg lines. Eliminating t leaves a quadratic form in
         w = (cos yaw, sin yaw), minimised on the unit circle exactly (its secular equation,
-        solved by monotone Newton steps); t follows. With two legs (and wherever the point
-        mirrored about the quadratic form's axis fits as well: its sum of squared distances
-        within `ambiguity_mm`² of the best) two yaws fit: the one nearest `yaw_guess` (rad,
-        scalar or (...)) is returned. Status: DK_INVALID_INPUT (NaN; pose
-        NaN), DK_SINGULAR (all leg lines parallel, or the yaw does not enter; pose NaN),
-        DK_INCONSISTENT (a joint farther than `inconsistent_mm` from its leg line, or behind
-        its base joint). Residual: the largest joint-to-line distance, mm."""
+        solved by monotone Newton steps); t follows.
+
+        Two branches: where the form has a second local minimum on the circle (always with two
+        legs; over the whole workspace for alternate legs 1, 3, 5 or 2, 4, 6 of a semi-regular
+        hexapod, whose second pose sits some 60-380 mm higher, turned 20-60°), and its sum of
+        squared distances is within `ambiguity_mm`² per leg of the best, the data do not tell
+        the two apart: the pose whose yaw is nearest `yaw_guess` (rad, scalar or (...); the
+        streaming warm start) is returned, flagged DK_AMBIGUOUS. With `length_limits_mm`
+        ((6, 2) or (2,) mm, the actuators' range) a branch with a leg outside the range does
+        not fit: if only the other is reachable, that one is the pose (not flagged).
+
+        Status: DK_INVALID_INPUT (NaN; pose NaN), DK_SINGULAR (all leg lines parallel, or the
+        yaw does not enter; pose NaN), DK_INCONSISTENT (a joint farther than `inconsistent_mm`
+        from its leg line, or behind its base joint), DK_AMBIGUOUS (above). Residual: the
+        largest joint-to-line distance, mm."""
         legs = _leg_subset(legs)
+        limits = _limits(length_limits_mm)
         a = np.asarray(angles, dtype=float)
         if a.shape[-1] != 2 * N_LEGS + 2:
             raise ValueError(f"6ups forward_orientation: angles must have 14 entries, got {a.shape[-1]}")
@@ -604,21 +614,22 @@ class Stewart6UPS:
             for i in range(0, n, _BLOCK):
                 b = slice(i, i + _BLOCK)
                 cols = [a[b, j] for j in range(14)]
-                p, r, s = _orientation_terms(self._floats, cols, legs, yg[b], inconsistent_mm, ambiguity_mm, _ArrayOps)
+                p, r, s = _orientation_terms(self._floats, cols, legs, yg[b], inconsistent_mm, ambiguity_mm, limits,
+                                             _ArrayOps)
                 pose[b] = np.column_stack(p)
                 res[b], status[b] = r, s
         return ForwardResult(pose.reshape(shape + (6,)), res.reshape(shape), status.reshape(shape),
                              np.zeros(shape, dtype=np.int64))
 
     def forward_orientation_float(self, angles, legs=None, *, yaw_guess=0.0, inconsistent_mm: float = 20.0,
-                                  ambiguity_mm: float = 1e-3):
+                                  ambiguity_mm: float = 5.0, length_limits_mm=None):
         """`forward_orientation` for one sample in plain floats (streaming):
         (pose tuple, residual_mm, status)."""
         cols = [float(v) for v in angles]
         if len(cols) != 14:
             raise ValueError(f"6ups forward_orientation_float: 14 angles, got {len(cols)}")
         p, r, s = _orientation_terms(self._floats, cols, _leg_subset(legs), float(yaw_guess), inconsistent_mm,
-                                     ambiguity_mm, _FloatOps)
+                                     ambiguity_mm, _limits(length_limits_mm), _FloatOps)
         return tuple(p), r, s
 
     # --- workspace -------------------------------------------------------------------------
@@ -663,6 +674,14 @@ def _leg_subset(legs) -> tuple:
     if len(legs) < 2 or len(set(legs)) != len(legs) or not all(0 <= k < N_LEGS for k in legs):
         raise ValueError(f"6ups orientation DK: legs must be ≥ 2 distinct indices in 0..5, got {legs}")
     return legs
+
+
+def _limits(length_limits_mm):
+    """Per-leg (low, high) length limits as plain floats, or None."""
+    if length_limits_mm is None:
+        return None
+    lim = np.broadcast_to(np.asarray(length_limits_mm, dtype=float), (N_LEGS, 2))
+    return tuple((float(lo), float(hi)) for lo, hi in lim)
 
 
 # --- Newton-Raphson terms, written once for floats and arrays ---------------------------------
@@ -817,7 +836,7 @@ def _nr_block(geom, L, g, iterations, tol_mm):
 # --- orientation-based direct kinematics, written once for floats and arrays -----------------
 
 
-def _orientation_terms(geom_floats, cols, legs, yaw_guess, inconsistent_mm, ambiguity_mm, ops):
+def _orientation_terms(geom_floats, cols, legs, yaw_guess, inconsistent_mm, ambiguity_mm, limits, ops):
     """Pose components, residual (mm) and status from the 14 angle columns (see
     `Stewart6UPS.forward_orientation`)."""
     base, plat, frames = geom_floats
@@ -894,16 +913,29 @@ def _orientation_terms(geom_floats, cols, legs, yaw_guess, inconsistent_mm, ambi
         mu = ops.maximum(mu + 2 * qn * (ops.sqrt(qn) - 1) / ops.maximum(dq, 1e-300), mu_lo)
     w2 = ops.maximum(ops.minimum(gb / (mu + delta), 1.0), -1.0)
     w1 = ops.copysign(ops.sqrt(ops.maximum(1 - w2 * w2, 0.0)), ga)
-    cands = []
-    for s1 in (w1, -w1):
-        c, s = -sb * s1 + cb * w2, cb * s1 + sb * w2
-        fval = h00 * c * c + 2 * h01 * c * s + h11 * s * s - 2 * (g0 * c + g1 * s) + const
-        cands.append((c, s, fval))
-    (c, s, f1), (cm, sm, f2) = cands
+    c, s = -sb * w1 + cb * w2, cb * w1 + sb * w2
+    f1 = h00 * c * c + 2 * h01 * c * s + h11 * s * s - 2 * (g0 * c + g1 * s) + const
+    second, v1, v2 = _second_minimum(ga, gb, delta, ops)
+    cm, sm = -sb * v1 + cb * v2, cb * v1 + sb * v2
+    f2 = h00 * cm * cm + 2 * h01 * cm * sm + h11 * sm * sm - 2 * (g0 * cm + g1 * sm) + const
+    if limits is None:
+        only2, considered = False, second
+    else:
+        # A branch the actuators cannot reach is no fit: if only the second is reachable it
+        # is the pose (noise made the unreachable one fit best); if both or neither are,
+        # the fits decide.
+        ok1 = _reachable(geom_floats, Q, [(z[i] - X[0][i] * c - X[1][i] * s) / det for i in range(3)], c, s,
+                         limits, ops)
+        ok2 = _reachable(geom_floats, Q, [(z[i] - X[0][i] * cm - X[1][i] * sm) / det for i in range(3)], cm, sm,
+                         limits, ops)
+        ok2 = second & ok2
+        only2 = ok2 & ~ok1 if ops is _ArrayOps else ok2 and not ok1
+        considered = second & (ok1 == ok2)
     cg, sg = ops.cos(yaw_guess), ops.sin(yaw_guess)
-    # The mirrored point fits as well (the hard case: always with two legs, whose four
-    # equations leave a line of exact fits): take the yaw nearest the guess.
-    take = (f2 - f1 <= ambiguity_mm * ambiguity_mm) & (cm * cg + sm * sg > c * cg + s * sg)
+    # Both branches fit (sums of squared distances within ambiguity_mm² per leg): the data
+    # cannot tell them apart, so the yaw nearest the guess is taken and the sample flagged.
+    ambiguous = considered & (f2 - f1 <= len(legs) * ambiguity_mm * ambiguity_mm)
+    take = only2 | (ambiguous & (cm * cg + sm * sg > c * cg + s * sg))
     c, s = ops.where(take, cm, c), ops.where(take, sm, s)
     t = [(z[i] - X[0][i] * c - X[1][i] * s) / det for i in range(3)]
     resid, behind = 0.0, False
@@ -917,9 +949,9 @@ def _orientation_terms(geom_floats, cols, legs, yaw_guess, inconsistent_mm, ambi
     yaw = ops.atan2(s, c)
     if ops is _ArrayOps:
         singular = singular | no_yaw
-        status = np.where(bad, DK_INVALID_INPUT, np.where(singular, DK_SINGULAR, np.where(
-            behind | ~(resid <= inconsistent_mm), DK_INCONSISTENT, 0)))
         lost = bad | singular
+        status = np.where(bad, DK_INVALID_INPUT, np.where(singular, DK_SINGULAR, np.where(
+            behind | ~(resid <= inconsistent_mm), DK_INCONSISTENT, 0) | np.where(ambiguous, DK_AMBIGUOUS, 0)))
         pose = [np.where(lost, np.nan, v) for v in (t[0], t[1], t[2], roll, pitch, yaw)]
         pose[3], pose[4] = np.where(lost, np.nan, wrap_angle(roll)), np.where(lost, np.nan, wrap_angle(pitch))
         return pose, np.where(bad, np.nan, resid), status
@@ -927,8 +959,55 @@ def _orientation_terms(geom_floats, cols, legs, yaw_guess, inconsistent_mm, ambi
         return [math.nan] * 6, math.nan, DK_INVALID_INPUT
     if singular or no_yaw:
         return [math.nan] * 6, resid, DK_SINGULAR
-    status = DK_INCONSISTENT if behind or not resid <= inconsistent_mm else 0
+    status = (DK_INCONSISTENT if behind or not resid <= inconsistent_mm else 0) | (DK_AMBIGUOUS if ambiguous else 0)
     return [t[0], t[1], t[2], float(wrap_angle(roll)), float(wrap_angle(pitch)), yaw], resid, status
+
+
+def _second_minimum(ga, gb, delta, ops):
+    """(exists, w1, w2): the other local minimum of f on the unit circle, in the eigenbasis of
+    `_orientation_terms` (g = (ga, gb), eigenvalue gap delta), where there is one.
+
+    It is the secular root λ = h1 + ν with ν in (0, ν_m), w = (−g1/ν, g2/(δ − ν)), and exists
+    iff |g1|^⅔ + |g2|^⅔ < δ^⅔ (inside the astroid); ν_m, the minimum of
+    φ(ν) = g1²/ν² + g2²/(δ − ν)², is δ·|g1|^⅔ / (|g1|^⅔ + |g2|^⅔), and the root below it is the
+    minimum (the one above, a maximum). It is a second branch of the direct kinematics: a
+    three-leg set of alternate legs of a semi-regular hexapod has one over its whole workspace
+    (the platform higher up its leg lines and turned 20-60°), two legs always have one.
+    1/√φ is concave increasing on (0, ν_m), so Newton from ν = |g1| (where φ ≥ 1) climbs
+    monotonically to the root. In the "hard case" g1 = 0 it is the mirrored point."""
+    pa, pb = abs(ga) ** (2.0 / 3.0), abs(gb) ** (2.0 / 3.0)
+    exists = pa + pb < ops.maximum(delta, 0.0) ** (2.0 / 3.0)
+    if not (exists.any() if ops is _ArrayOps else exists):
+        return exists, 0.0 * ga, 0.0 * gb
+    nu_m = delta * pa / ops.maximum(pa + pb, 1e-300)
+    nu0 = nu = ops.minimum(abs(ga), nu_m)
+    for _ in range(_SECULAR_STEPS):
+        a, b = ops.maximum(nu, 1e-300), ops.maximum(delta - nu, 1e-300)
+        t1, t2 = ga / a, gb / b
+        qn = t1 * t1 + t2 * t2
+        dq = 2 * (t1 * t1 / a - t2 * t2 / b)
+        # the bracket [nu0, nu_m] holds the steps where g1 = 0 leaves φ no pole to climb from
+        nu = ops.maximum(ops.minimum(nu + 2 * qn * (ops.sqrt(qn) - 1) / ops.maximum(dq, 1e-300), nu_m), nu0)
+    w2 = ops.maximum(ops.minimum(gb / ops.maximum(delta - nu, 1e-300), 1.0), -1.0)
+    return exists, -ops.copysign(ops.sqrt(ops.maximum(1 - w2 * w2, 0.0)), ga), w2
+
+
+def _reachable(geom_floats, Q, t, c, s, limits, ops):
+    """Whether every leg length of the pose (t, R = Rz(yaw)·Q, cos yaw = c, sin yaw = s) is
+    within `limits` ((6, 2) mm, low and high per leg)."""
+    base, plat, _ = geom_floats
+    ok = True
+    for k in range(N_LEGS):
+        px, py, pz = plat[k]
+        q0, q1, q2 = (Q[3 * i] * px + Q[3 * i + 1] * py + Q[3 * i + 2] * pz for i in range(3))
+        d0 = t[0] + c * q0 - s * q1 - base[k][0]
+        d1 = t[1] + s * q0 + c * q1 - base[k][1]
+        d2 = t[2] + q2 - base[k][2]
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        lo, hi = limits[k]
+        inside = (dd >= lo * lo) & (dd <= hi * hi) if ops is _ArrayOps else lo * lo <= dd <= hi * hi
+        ok = ok & inside
+    return ok
 
 
 def _sym_mul(m, v):

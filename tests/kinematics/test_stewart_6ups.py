@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hil.kinematics.interface import (
+    DK_AMBIGUOUS,
     DK_INCONSISTENT,
     DK_INVALID_INPUT,
     DK_NOT_CONVERGED,
@@ -193,9 +194,9 @@ def test_architecturally_singular_geometry_is_flagged():
 def test_orientation_dk_recovers_poses_from_exact_body_angles(legs):
     rng = np.random.default_rng(9)
     poses = random_poses(rng, 5000)
-    # Two legs fit two yaws: the guess (here one sample's yaw change away) picks the pose.
+    # Two legs fit two yaws: the guess (here one sample's yaw change away) picks the pose, flagged.
     r = GEOM.forward_orientation(GEOM.body_angles(poses), legs, yaw_guess=poses[:, 5] + rng.normal(0, 0.02, 5000))
-    assert (r.status == 0).all()
+    assert (r.status == (DK_AMBIGUOUS if legs is not None and len(legs) == 2 else 0)).all()
     assert np.abs(r.pose - poses).max() < 1e-8 and r.residual.max() < 1e-8
 
 
@@ -239,7 +240,7 @@ def test_orientation_dk_flags_parallel_legs_nan_and_inconsistent_directions():
     bad = ang.copy()
     bad[3] = np.nan
     assert GEOM.forward_orientation(bad).status == DK_INVALID_INPUT
-    assert GEOM.forward_orientation(bad, legs=(2, 4)).status == 0  # leg 2 not used
+    assert GEOM.forward_orientation(bad, legs=(2, 4)).status == DK_AMBIGUOUS  # leg 2 not used; two legs fit two yaws
     assert np.isnan(GEOM.forward_orientation(bad).pose).all()
     assert GEOM.forward_orientation_float(bad)[2] == DK_INVALID_INPUT
     wrong = ang.copy()
