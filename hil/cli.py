@@ -1,7 +1,7 @@
 """The `hil` command line.
 
 Each module in hil/commands/ contributes one top-level subcommand through
-``register(subparsers)``; each module in hil/bench/ contributes one
+``register(subparsers)``; each module in hil/perf/ contributes one
 ``hil perf NAME`` (the benchmarks; ``hil bench`` is its alias) through the same hook. Discovery keeps this file free of
 per-feature edits, so features are added without touching a shared list.
 """
@@ -51,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
     perf = sub.add_parser("perf", aliases=["bench"], help="performance benchmarks (medians over repeated runs)")
     bench_sub = perf.add_subparsers(dest="bench", metavar="BENCH")
     bench_sub.required = True
-    for module in _discover("hil.bench"):
+    for module in _discover("hil.perf"):
         module.register(bench_sub)
 
     for module in _discover("hil.commands"):

@@ -17,15 +17,18 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("hil", "vision", "firmware_proto")
 
 # The host shell: it talks to a device through a port and never to the emulator's internals
-# (an emulated device is an emu:// or vboard:// URL, opened by pyserial through hil.urls).
-HOST_MODULES = ("hil.session", "hil.session_display", "hil.device", "hil.device_time", "hil.transport",
-                "hil.replay", "hil.recording", "hil.recovery", "hil.camera_feed", "hil.urls")
-DEVICE_PACKAGES = ("hil.emulator", "hil.virtual_board", "hil.urls.devices", "hil.urls.protocol_emu",
-                   "hil.urls.protocol_vboard")
+# (an emulated device is an emu:// or vboard:// URL, opened by pyserial through hil.devices.urls).
+# Every module of the hil.host package but the pytest plugin, whose `bench` fixture starts an
+# emulator for the user's own tests; and the URL registry, which names devices without loading them.
+HOST_MODULES = tuple(sorted(
+    f"hil.host.{p.stem}" for p in (ROOT / "hil" / "host").glob("*.py")
+    if p.stem not in ("__init__", "pytest_plugin"))) + ("hil.devices.urls",)
+DEVICE_PACKAGES = ("hil.devices.emulator", "hil.devices.virtual_board", "hil.devices.urls.devices", "hil.devices.urls.protocol_emu",
+                   "hil.devices.urls.protocol_vboard")
 
-# Modules of hil/kinematics that are not a kind: the interface and the registry.
-KINEMATICS_SHARED = {"hil.kinematics", "hil.kinematics.interface"}
-# Imports of a kind module by name outside hil/kinematics that remain while the kinds move behind
+# Modules of hil/core/kinematics that are not a kind: the interface and the registry.
+KINEMATICS_SHARED = {"hil.core.kinematics", "hil.core.kinematics.interface"}
+# Imports of a kind module by name outside hil/core/kinematics that remain while the kinds move behind
 # the interface; each entry is (importing module, kind module). Empty: nothing left to move.
 KIND_IMPORT_ALLOWED: set[tuple[str, str]] = set()
 
@@ -34,7 +37,7 @@ KIND_IMPORT_ALLOWED: set[tuple[str, str]] = set()
 LAZY_PROJECT_IMPORTS = {
     # a pytest plugin (entry point pytest11): loaded into every pytest run of the environment,
     # bench or not, so it imports the harness only when the `bench` fixture is used
-    "hil.pytest_plugin": "loaded into every pytest run",
+    "hil.host.pytest_plugin": "loaded into every pytest run",
 }
 
 
@@ -131,9 +134,9 @@ def _fmt(imports) -> str:
 def test_the_scan_sees_the_project():
     # the checks below are only as good as the scan: it must find the known edges
     edges = {(i.module, i.target) for i in IMPORTS}
-    assert ("hil.transport", "hil.urls") in edges
-    assert ("hil.evaluation.delay", "vision.peaks") in edges
-    assert any(i.in_function for i in IMPORTS if i.module == "hil.pytest_plugin")
+    assert ("hil.host.transport", "hil.devices.urls") in edges
+    assert ("hil.core.evaluation.delay", "vision.peaks") in edges
+    assert any(i.in_function for i in IMPORTS if i.module == "hil.host.pytest_plugin")
 
 
 def test_vision_imports_nothing_from_hil():
@@ -160,7 +163,7 @@ def test_no_cycle_between_top_level_packages():
 
 def test_host_modules_do_not_import_the_devices():
     host = [m for m in HOST_MODULES if _is_module(m)]
-    assert "hil.session" in host and "hil.transport" in host
+    assert "hil.host.session" in host and "hil.host.transport" in host
     bad = [i for i in IMPORTS if any(_within(i.module, h) for h in host)
            and not any(_within(i.module, d) for d in DEVICE_PACKAGES)
            and any(_within(i.target, d) for d in DEVICE_PACKAGES)]
@@ -178,11 +181,11 @@ def test_importing_a_host_module_loads_no_device_code(module):
 
 
 def test_no_module_outside_kinematics_imports_a_kind_by_name():
-    kinds = {_module_name(p) for p in (ROOT / "hil" / "kinematics").glob("*.py")} - KINEMATICS_SHARED
-    assert "hil.kinematics.planar_3rpr" in kinds
-    bad = [i for i in IMPORTS if not _within(i.module, "hil.kinematics") and i.target in kinds
+    kinds = {_module_name(p) for p in (ROOT / "hil" / "core" / "kinematics").glob("*.py")} - KINEMATICS_SHARED
+    assert "hil.core.kinematics.planar_3rpr" in kinds
+    bad = [i for i in IMPORTS if not _within(i.module, "hil.core.kinematics") and i.target in kinds
            and (i.module, i.target) not in KIND_IMPORT_ALLOWED]
-    assert not bad, f"reach a kind through hil.kinematics' registry and interface: {_fmt(bad)}"
+    assert not bad, f"reach a kind through hil.core.kinematics' registry and interface: {_fmt(bad)}"
 
 
 def test_project_modules_are_imported_at_module_level():
@@ -203,11 +206,11 @@ BODY_TUPLE_ALLOWED: set[str] = set()
 
 
 def test_no_hard_coded_list_of_the_planar_bodies_outside_its_kind():
-    # the body names come from the kind's declaration (hil.estimation.config.body_names, BODIES)
+    # the body names come from the kind's declaration (hil.core.estimation.config.body_names, BODIES)
     bad = []
     for package in PACKAGES:
         for path in sorted((ROOT / package).rglob("*.py")):
-            if (not _in_package(path) or _module_name(path) == "hil.kinematics.planar_3rpr"
+            if (not _in_package(path) or _module_name(path) == "hil.core.kinematics.planar_3rpr"
                     or _module_name(path) in BODY_TUPLE_ALLOWED):
                 continue
             for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):

@@ -22,7 +22,7 @@ static const float platform_joint_mm[ESTIMATOR_LEG_COUNT][2] = RIG_PLATFORM_JOIN
 
 float estimator_wrap_deg(float angle_deg)
 {
-    /* [-180, 180), as hil.estimation.accel.wrap_deg. Angles wrapped here lie within
+    /* [-180, 180), as hil.core.estimation.accel.wrap_deg. Angles wrapped here lie within
      * a few turns, so conditional steps replace floor modulo (a float division). */
     while (angle_deg >= 180.0f) {
         angle_deg -= 360.0f;
@@ -65,7 +65,7 @@ void orientation_filter_reset(orientation_filter_t *filter)
     filter->initialised = false;
 }
 
-/* hil.estimation.accel.UnwrapState: whole turns keep consecutive angles within 180 deg. */
+/* hil.core.estimation.accel.UnwrapState: whole turns keep consecutive angles within 180 deg. */
 static float unwrap(orientation_filter_t *filter, float angle_deg)
 {
     if (filter->initialised) {
@@ -130,7 +130,7 @@ float kalman_update(orientation_filter_t *filter, uint8_t body, float accel_deg,
 bool lls_pose(const float leg_angle_rad[ESTIMATOR_LEG_COUNT], float gamma_rad, uint8_t leg_mask, pose_t *out)
 {
     /* With n_k = (-sin phi_k, cos phi_k) and q_k = a_k - R(gamma) b_k, each leg gives
-     * n_k . p = n_k . q_k; the normal equations (18) reduce to 2x2 (hil.estimation.lls). */
+     * n_k . p = n_k . q_k; the normal equations (18) reduce to 2x2 (hil.core.estimation.lls). */
     float cg = cosf(gamma_rad), sg = sinf(gamma_rad);
     float sxx = 0.0f, sxy = 0.0f, syy = 0.0f, cx = 0.0f, cy = 0.0f;
     for (uint8_t k = 0; k < ESTIMATOR_LEG_COUNT; k++) {
@@ -176,7 +176,7 @@ void nr_track_reset(nr_track_t *track)
     track->cold = true;
 }
 
-/* [-pi, pi), as hil.kinematics.planar_3rpr.wrap_angle */
+/* [-pi, pi), as hil.core.kinematics.planar_3rpr.wrap_angle */
 static float wrap_rad(float angle_rad)
 {
     const float pi = 3.14159265358979f, two_pi = 6.28318530717959f;
@@ -191,7 +191,7 @@ static float wrap_rad(float angle_rad)
 
 static bool nr_solve(const float length_mm[ESTIMATOR_LEG_COUNT], const pose_t *guess, uint8_t iterations, pose_t *out)
 {
-    /* hil.kinematics.planar_3rpr.forward_nr: F_k = (|d_k|^2 - rho_k^2) / 2 with
+    /* hil.core.kinematics.planar_3rpr.forward_nr: F_k = (|d_k|^2 - rho_k^2) / 2 with
      * d_k = p + R b_k - a_k, gradient (d_x, d_y, d_y Rb_x - d_x Rb_y); stop when every
      * length error is below the tolerance or after `iterations` steps. */
     float x = guess->x_mm, y = guess->y_mm, g = guess->gamma_rad;
@@ -250,7 +250,7 @@ bool nr_track_update(nr_track_t *track, const float length_mm[ESTIMATOR_LEG_COUN
     uint8_t iterations = track->cold ? RIG_NR_INITIAL_ITERATIONS : RIG_NR_ITERATIONS;
     bool converged = nr_solve(length_mm, &track->guess, iterations, out);
     if (converged) {
-        /* only a converged pose becomes the next guess, as hil.estimation.pipeline */
+        /* only a converged pose becomes the next guess, as hil.core.estimation.pipeline */
         track->guess = *out;
         track->cold = false;
     }

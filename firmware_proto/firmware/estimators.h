@@ -1,11 +1,11 @@
 /* On-board estimators in single-precision float, the same equations and conventions
- * as hil.estimation (angles in degrees, rates in deg/s, as there):
+ * as hil.core.estimation (angles in degrees, rates in deg/s, as there):
  *   accelerometer angle, eq. (3) in the general form of docs/architecture.md;
  *   complementary filter, eq. (4); 2-state Kalman filter, eqs. (5)-(6), both on the
  *   continuously unwrapped accelerometer angle, output wrapped to [-180, 180);
  *   linear least-squares pose over a leg set, eqs. (7)-(22) (planar 2x2 normal
  *   equations, rejected above a condition number);
- *   Newton-Raphson pose from leg lengths, warm-started, as hil.kinematics.forward_nr. */
+ *   Newton-Raphson pose from leg lengths, warm-started, as hil.core.kinematics.forward_nr. */
 #ifndef ESTIMATORS_H
 #define ESTIMATORS_H
 

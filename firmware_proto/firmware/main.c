@@ -411,7 +411,7 @@ static void sample(uint32_t t_us, bool overran)
             static const float mm_per_count[MOTOR_COUNT] = RIG_ACTUATOR_MM_PER_COUNT;
             float length_mm[MOTOR_COUNT];
             for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
-                length_mm[i] = min_mm[i] + (float)s.pot[i] * mm_per_count[i]; /* as hil.rig.pot_to_length_mm */
+                length_mm[i] = min_mm[i] + (float)s.pot[i] * mm_per_count[i]; /* as hil.core.rig.pot_to_length_mm */
             }
             pose_t pose;
             nr_track_update(&nr_track, length_mm, &pose);

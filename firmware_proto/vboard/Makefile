@@ -1,5 +1,5 @@
 # Virtual board: a shared library on Debian's libsimavr 1.6, driven from Python
-# through ctypes (hil/virtual_board.py).
+# through ctypes (hil/devices/virtual_board.py).
 CC ?= cc
 CFLAGS ?= -O2
 CFLAGS += -std=c99 -fPIC -Wall -Wextra -D_DEFAULT_SOURCE -I/usr/include/simavr

@@ -96,7 +96,7 @@ def choice_int(values, *, base: int = 0, what: str = "one of"):
 # A session waits one period per sample: below 1 Hz it would look hung; the devices (emulator,
 # firmware) refuse periods under INFO.min_period_us = 100 µs, i.e. above 10 kHz.
 MIN_RATE_HZ, MAX_RATE_HZ = 1.0, 10_000.0
-# A trajectory is kept in memory on a 5 ms grid (hil.trajectory.GRID_S): 4 h is ~3M poses; below
+# A trajectory is kept in memory on a 5 ms grid (hil.core.trajectory.GRID_S): 4 h is ~3M poses; below
 # two grid steps it cannot leave the centre.
 MIN_TRAJECTORY_S, MAX_TRAJECTORY_S = 0.01, 4 * 3600.0
 SEED_MAX = 2**64 - 1  # numpy's SeedSequence takes any non-negative integer; keep it to 64 bits

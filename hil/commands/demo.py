@@ -13,14 +13,14 @@ from pathlib import Path
 
 from hil.commands import _args
 from hil.commands.report import print_headline
-from hil.emulator.options import SPEED
-from hil.outputs import prepare_output_dir
-from hil.replay import replay_session, write_replay_outputs
+from hil.devices.emulator.options import SPEED
+from hil.host.outputs import prepare_output_dir
+from hil.host.replay import replay_session, write_replay_outputs
 from hil.report import write_report
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner
-from hil.trajectory import trajectory_from_spec
-from hil.urls import device_url
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls import device_url
 
 # What `hil demo` wrote before output folders were marked: such a folder is still its own.
 _DEMO_NAMES = frozenset({"session.mcap", "replay", "report"})

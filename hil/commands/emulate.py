@@ -8,10 +8,10 @@ import threading
 import time
 
 from hil.commands import _args
-from hil.emulator.options import add_emulator_arguments
-from hil.emulator.pty import PtyLink, check_link_path
-from hil.rig import resolve_rig
-from hil.urls.devices import endpoint_from_args
+from hil.devices.emulator.options import add_emulator_arguments
+from hil.devices.emulator.pty import PtyLink, check_link_path
+from hil.core.rig import resolve_rig
+from hil.devices.urls.devices import endpoint_from_args
 
 
 def register(subparsers) -> None:

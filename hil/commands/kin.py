@@ -1,6 +1,6 @@
 """`hil kin`: inverse and direct kinematics of a rig, printed as JSON (mm, degrees).
 
-Every kind is reached through the mechanism interface (hil/kinematics/interface.py): the
+Every kind is reached through the mechanism interface (hil/core/kinematics/interface.py): the
 pose takes the kind's coordinates in edge units (planar `x_mm y_mm gamma_deg`, spatial
 `x_mm y_mm z_mm roll_deg pitch_deg yaw_deg`), and the output names them the same way.
 """
@@ -14,8 +14,8 @@ import numpy as np
 
 from hil.commands import _args
 from hil.errors import HilError
-from hil.estimation.config import EstimatorConfig
-from hil.kinematics.interface import (
+from hil.core.estimation.config import EstimatorConfig
+from hil.core.kinematics.interface import (
     DK_SINGULAR,
     DK_UNREACHABLE,
     pose_from_edge,
@@ -23,7 +23,7 @@ from hil.kinematics.interface import (
     pose_to_edge,
     quaternion_wxyz,
 )
-from hil.rig import length_to_pot, resolve_rig
+from hil.core.rig import length_to_pot, resolve_rig
 
 # A kilometre is far beyond any bench; larger values only test the float range.
 LENGTH_MM = _args.number("mm", 0.0, 1e6, lo_open=True)

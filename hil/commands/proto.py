@@ -1,7 +1,7 @@
 """`hil proto decode FILE`: a raw byte capture (or the recorded wire bytes of an MCAP
 session, recognised by its magic) as JSON lines, one per message, then a summary line with
 the decoder's error counters. Corruption of the wire bytes is counted, never fatal; a
-truncated, damaged or foreign recording is refused in one line (hil.mcap_json)."""
+truncated, damaged or foreign recording is refused in one line (hil.host.mcap_json)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 
 from firmware_proto import BY_NAME, SCHEMA_HASH, StreamDecoder, message_fields
 from hil.errors import HilError
-from hil.mcap_json import MCAP_MAGIC, check_magic, wire_bytes
+from hil.host.mcap_json import MCAP_MAGIC, check_magic, wire_bytes
 
 CHUNK_BYTES = 1 << 16
 PROGRESS_MIN_BYTES = 8 << 20  # smaller files decode in well under a second

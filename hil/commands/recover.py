@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hil.recovery import plan_output, recover
+from hil.host.recovery import plan_output, recover
 
 
 def register(subparsers) -> None:

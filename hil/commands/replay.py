@@ -6,9 +6,9 @@ from pathlib import Path
 
 from hil.commands import _args
 from hil.commands.run import add_live_arguments, start_live
-from hil.live_replay import stream_recordings
-from hil.outputs import check_output_dir, prepare_output_dir
-from hil.replay import replay_session, write_replay_outputs
+from hil.host.live_replay import stream_recordings
+from hil.host.outputs import check_output_dir, prepare_output_dir
+from hil.host.replay import replay_session, write_replay_outputs
 
 
 def add_replay_arguments(p) -> None:

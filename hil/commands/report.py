@@ -6,8 +6,8 @@ from pathlib import Path
 
 from hil.commands.replay import add_replay_arguments
 from hil.errors import HilError
-from hil.outputs import check_output_dir, prepare_output_dir
-from hil.replay import replay_session
+from hil.host.outputs import check_output_dir, prepare_output_dir
+from hil.host.replay import replay_session
 from hil.report import write_report
 from hil.report.figures import coordinate_label
 from hil.report.tables import fmt, headline_methods, pose_axes

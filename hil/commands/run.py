@@ -6,15 +6,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from hil import live as live_view
+from hil.host import live as live_view
 from hil.commands import _args
-from hil.emulator.options import add_emulator_arguments, emulator_config_from_args
-from hil.emulator.timing import WORK_MODES
-from hil.recording import check_recording_path
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner, summary_table
-from hil.trajectory import trajectory_from_spec
-from hil.urls.devices import url_from_args
+from hil.devices.emulator.options import add_emulator_arguments, emulator_config_from_args
+from hil.devices.emulator.timing import WORK_MODES
+from hil.host.recording import check_recording_path
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner, summary_table
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls.devices import url_from_args
 
 
 def register(subparsers) -> None:

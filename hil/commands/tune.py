@@ -5,10 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from hil.commands.replay import add_replay_arguments
-from hil.estimation.config import body_names
-from hil.outputs import check_output_file
-from hil.replay import replay_session
-from hil.tuning import check_tunable, tune_config
+from hil.core.estimation.config import body_names
+from hil.host.outputs import check_output_file
+from hil.host.replay import replay_session
+from hil.host.tuning import check_tunable, tune_config
 
 TUNE_HEADER = "# Fitted by `hil tune"
 

@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 
 from hil.commands import _args
-from hil.recording import Recorder
-from hil.rig import resolve_rig
-from hil.textfile import TextFileError, read_text
+from hil.host.recording import Recorder
+from hil.core.rig import resolve_rig
+from hil.host.textfile import TextFileError, read_text
 from vision.calibration import Calibration, calibrate_checkerboard
 from vision.camera import CameraModel
 from vision.errors import CalibrationError, VisionError
@@ -378,7 +378,7 @@ def _render(args) -> int:
 
 def _render_mcap(camera, rig, out, times, trajectory, on_frame) -> None:
     """Frames as foxglove.CompressedImage on /camera/image and their truth on /camera/truth,
-    as a session recording stores them (hil.recording schemas)."""
+    as a session recording stores them (hil.host.recording schemas)."""
     import base64
 
     with Recorder(out) as rec:

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hil import __version__
-from hil.estimation.config import BODIES
-from hil.evaluation.evaluated import EvaluatedSession
+from hil.core.estimation.config import BODIES
+from hil.core.evaluation.evaluated import EvaluatedSession
 from hil.report import figures, tables
 
 COMPARISON_METHODS = ["lls2_kalman", "lls3_kalman", "nr"]

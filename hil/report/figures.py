@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hil.evaluation.errors import angle_error_deg, is_angle_name, pose_error
-from hil.evaluation.evaluated import EvaluatedSession
-from hil.evaluation.stats import WHISKER_HIGH_PCT, WHISKER_LOW_PCT
+from hil.core.evaluation.errors import angle_error_deg, is_angle_name, pose_error
+from hil.core.evaluation.evaluated import EvaluatedSession
+from hil.core.evaluation.stats import WHISKER_HIGH_PCT, WHISKER_LOW_PCT
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -68,7 +68,7 @@ def method_label(method: str) -> str:
 
 
 def leg_set_legs(leg_set: str) -> list[str]:
-    """The legs of an LLS leg-set name (hil.estimation.pipeline.leg_set_name): `lls2` -> 1, 3;
+    """The legs of an LLS leg-set name (hil.core.estimation.pipeline.leg_set_name): `lls2` -> 1, 3;
     `lls3` -> 1, 2, 3; `lls_246` -> 2, 4, 6."""
     return {"lls2": ["1", "3"], "lls3": ["1", "2", "3"]}.get(leg_set) or list(leg_set.removeprefix("lls_"))
 

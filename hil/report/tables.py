@@ -11,7 +11,7 @@ from __future__ import annotations
 import html
 from dataclasses import dataclass
 
-from hil.estimation.config import DEFAULT_KIND
+from hil.core.estimation.config import DEFAULT_KIND
 from hil.report.figures import FILTER_LABELS, coordinate_label, method_label
 
 # The paper's Table 2, by on-board work mode (CONFIGURE.work_mode): the planar 3-RPR's rates.

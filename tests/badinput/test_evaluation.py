@@ -11,12 +11,12 @@ import json
 import tempfile
 from pathlib import Path
 
-from hil.emulator.device import EmulatorConfig
-from hil.emulator.faults import FaultConfig
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner
-from hil.trajectory import trajectory_from_spec
-from hil.urls.devices import local_device_url
+from hil.devices.emulator.device import EmulatorConfig
+from hil.devices.emulator.faults import FaultConfig
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls.devices import local_device_url
 from tests.badinput.conftest import Case, check_case, parametrize
 from tests.replay.conftest import RATE_HZ, record_emulated_session, render_session_video
 from tests.replay.recordings import damage_chunk, foreign_mcap, rewrite, session_bytes

@@ -11,12 +11,12 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from hil.emulator.device import EmulatorConfig
-from hil.recording import Recorder
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner
-from hil.trajectory import trajectory_from_spec
-from hil.urls.devices import local_device_url
+from hil.devices.emulator.device import EmulatorConfig
+from hil.host.recording import Recorder
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls.devices import local_device_url
 from tests.badinput.conftest import Case, check_case, parametrize, run_hil
 
 RUN = ["run", "--emulate", "--rig", "planar_3rpr_paper", "--trajectory", "sine", "--duration", "2", "--no-progress"]

@@ -7,11 +7,11 @@ import functools
 import tempfile
 from pathlib import Path
 
-from hil.emulator.device import EmulatorConfig
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner
-from hil.trajectory import trajectory_from_spec
-from hil.urls.devices import local_device_url
+from hil.devices.emulator.device import EmulatorConfig
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls.devices import local_device_url
 from tests.badinput.conftest import Case, check_case, parametrize
 
 SPATIAL = "x_mm, y_mm, z_mm, roll_deg, pitch_deg, yaw_deg"

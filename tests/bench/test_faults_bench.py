@@ -8,7 +8,7 @@ import json
 import pytest
 
 from firmware_proto import messages as m
-from hil.bench import fault_model as fm
+from hil.perf import fault_model as fm
 from hil.cli import main as hil_main
 
 

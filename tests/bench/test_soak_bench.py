@@ -10,7 +10,7 @@ import json
 import numpy as np
 import pytest
 
-from hil.bench import soak
+from hil.perf import soak
 from hil.cli import main as hil_main
 
 

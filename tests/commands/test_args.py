@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from hil.commands import _args
-from hil.emulator.faults import FAULT_TIME_S, RATE
-from hil.trajectory import GRID_S, MAX_DURATION_S, MIN_DURATION_S, random_trajectory
+from hil.devices.emulator.faults import FAULT_TIME_S, RATE
+from hil.core.trajectory import GRID_S, MAX_DURATION_S, MIN_DURATION_S, random_trajectory
 
 
 @pytest.mark.parametrize("text", ["nan", "NaN", "inf", "-inf", "1e309", "x", "", "0", "-1", "1e-300", "14400.001"])
@@ -53,7 +53,7 @@ def test_choice_int_takes_hex_and_names_the_choices():
 
 def test_rate_limits_match_the_devices_shortest_period():
     assert _args.MAX_RATE_HZ == 1e6 / 100  # INFO.min_period_us of the emulator and the firmware
-    from hil.emulator.device import EmulatorConfig
+    from hil.devices.emulator.device import EmulatorConfig
 
     assert EmulatorConfig().min_period_us == 100
 
@@ -93,7 +93,7 @@ def test_every_numeric_option_of_every_command_has_a_validating_type():
 
 
 def test_a_short_random_trajectory_from_the_smallest_duration_is_valid():
-    from hil.rig import resolve_rig
+    from hil.core.rig import resolve_rig
 
     rig = resolve_rig("planar_3rpr_paper")
     traj = random_trajectory(rig, _args.trajectory_s(repr(_args.MIN_TRAJECTORY_S)), 0)

@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 from mcap.reader import make_reader
 
-from hil.recording import Recorder
-from hil.rig import resolve_rig
-from hil.session import _SyntheticCameraFeed
+from hil.host.recording import Recorder
+from hil.core.rig import resolve_rig
+from hil.host.session import _SyntheticCameraFeed
 from vision.synthetic import Effects, Occlusion, SyntheticCamera, workspace_trajectory
 
 RIG = "rigs/planar_3rpr_paper.toml"

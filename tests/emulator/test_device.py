@@ -8,10 +8,10 @@ import pytest
 from firmware_proto import FLAG_ACK_REQUESTED, PROTO_MAJOR, SCHEMA_HASH, StreamDecoder, encode_frame
 from firmware_proto import messages as m
 from firmware_proto.samples import as_sample, is_sample
-from hil.emulator.device import EmulatedDevice, EmulatorConfig
-from hil.emulator.faults import FaultConfig
-from hil.estimation.pipeline import leg_set_name
-from hil.rig import resolve_rig
+from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig
+from hil.devices.emulator.faults import FaultConfig
+from hil.core.estimation.pipeline import leg_set_name
+from hil.core.rig import resolve_rig
 
 
 @pytest.fixture(scope="module")
@@ -170,9 +170,9 @@ def test_disconnect_fault_ends_the_link(rig):
 def test_accelerometer_angle_variances_are_of_the_papers_order(rig):
     """Accelerometer-only angles (eq. (3)) on the paper-like randomised 14 s trajectory have error
     variances of the paper's order (9.15-32.43 deg²), with the project's estimators."""
-    from hil.estimation.config import EstimatorConfig
-    from hil.estimation.pipeline import estimate_batch
-    from hil.trajectory import random_trajectory
+    from hil.core.estimation.config import EstimatorConfig
+    from hil.core.estimation.pipeline import estimate_batch
+    from hil.core.trajectory import random_trajectory
 
     traj = random_trajectory(rig, 14.0, seed=0)
     dev = EmulatedDevice(rig)
@@ -196,8 +196,8 @@ def test_accelerometer_angle_variances_are_of_the_papers_order(rig):
     assert np.all(variances > 9.15 / 3) and np.all(variances < 32.43 * 2), variances
     assert variances.max() > 9.15 and variances.min() < 32.43
     # and the true geometry makes potentiometer lengths differ from the nominal IK of the true pose
-    from hil.kinematics import planar_3rpr
-    from hil.rig import pot_to_length_mm
+    from hil.core.kinematics import planar_3rpr
+    from hil.core.rig import pot_to_length_mm
 
     pose = np.array([tr.pose for tr in truth])
     pose[:, 2] = np.radians(pose[:, 2])
@@ -252,9 +252,9 @@ def test_streams_that_read_no_imu_send_sample_pots_as_the_firmware(rig, mode, ma
 
 
 def test_onboard_results_of_modes_5_to_7_match_the_host_estimators(rig):
-    from hil.estimation.config import EstimatorConfig
-    from hil.estimation.pipeline import estimate_batch
-    from hil.trajectory import sine_trajectory
+    from hil.core.estimation.config import EstimatorConfig
+    from hil.core.estimation.pipeline import estimate_batch
+    from hil.core.trajectory import sine_trajectory
 
     traj = sine_trajectory(rig, 2.0)
     for mode, filt in ((0x5B, "complementary"), (0x6C, "kalman"), (7, None)):

@@ -22,10 +22,10 @@ try:
 except ImportError:  # numpy 1.x
     from numpy.core._multiarray_umath import __cpu_features__
 
-from hil.emulator.device import EmulatedDevice, EmulatorConfig, free_run
-from hil.emulator.faults import FaultConfig
-from hil.rig import resolve_rig
-from hil.trajectory import sine_trajectory
+from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig, free_run
+from hil.devices.emulator.faults import FaultConfig
+from hil.core.rig import resolve_rig
+from hil.core.trajectory import sine_trajectory
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -59,7 +59,7 @@ def _avx512_features() -> list[str]:
 _CHILD = """
 import hashlib, json, sys
 from tests.emulator.test_output_pinned import SCENARIOS, _session_bytes
-from hil.rig import resolve_rig
+from hil.core.rig import resolve_rig
 rig = resolve_rig("planar_3rpr_paper")
 out = {}
 for name, (setup, _) in SCENARIOS.items():

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from hil.emulator.plant import Plant, truth_geometry
-from hil.kinematics import planar_3rpr
-from hil.rig import resolve_rig
+from hil.devices.emulator.plant import Plant, truth_geometry
+from hil.core.kinematics import planar_3rpr
+from hil.core.rig import resolve_rig
 
 
 @pytest.fixture(scope="module")

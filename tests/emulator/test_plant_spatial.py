@@ -1,5 +1,5 @@
 """The 6-UPS plant: actuator limits, a true pose that closes the true legs, exact pose
-derivatives, the IMU bank against hil.imu's reference, and jams at unreachable lengths.
+derivatives, the IMU bank against hil.core.imu's reference, and jams at unreachable lengths.
 
 Independent checks: leg lengths from scipy's rotations (not the kind's inverse), finite
 differences of the pose track, and a multi-start Newton search for unreachable lengths."""
@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hil.emulator.imu_model import ImuBank, ImuModel, ImuNoise
-from hil.emulator.plant import Plant, truth_geometry
-from hil.imu import ideal_readings
-from hil.kinematics.interface import pose_from_edge
-from hil.rig import resolve_rig
+from hil.devices.emulator.imu_model import ImuBank, ImuModel, ImuNoise
+from hil.devices.emulator.plant import Plant, truth_geometry
+from hil.core.imu import ideal_readings
+from hil.core.kinematics.interface import pose_from_edge
+from hil.core.rig import resolve_rig
 
 
 @pytest.fixture(scope="module")

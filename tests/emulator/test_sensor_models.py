@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from hil.emulator.faults import ByteFaults
-from hil.emulator.imu_model import INT16_MAX, INT16_MIN, ImuBank, ImuModel, ImuNoise
-from hil.emulator.plant import Plant, PlantState
-from hil.emulator.pot_model import PotModel, PotNoise
-from hil.emulator.timing import PAPER_RATE_HZ, SampleScheduler, work_cost_us
-from hil.kinematics import planar_3rpr
-from hil.rig import STANDARD_GRAVITY_MPS2, accel_angle, body_rate, length_to_pot, resolve_rig
+from hil.devices.emulator.faults import ByteFaults
+from hil.devices.emulator.imu_model import INT16_MAX, INT16_MIN, ImuBank, ImuModel, ImuNoise
+from hil.devices.emulator.plant import Plant, PlantState
+from hil.devices.emulator.pot_model import PotModel, PotNoise
+from hil.devices.emulator.timing import PAPER_RATE_HZ, SampleScheduler, work_cost_us
+from hil.core.kinematics import planar_3rpr
+from hil.core.rig import STANDARD_GRAVITY_MPS2, accel_angle, body_rate, length_to_pot, resolve_rig
 
 
 @pytest.fixture(scope="module")
@@ -145,11 +145,11 @@ def test_bank_read_draws_exactly_what_each_model_would(rig):
         assert np.mean(a != b) < 0.01
 
 
-# --- hil.imu: the one IMU model, against independent computations ---------------------------
+# --- hil.core.imu: the one IMU model, against independent computations ---------------------------
 
 from scipy.spatial.transform import Rotation  # noqa: E402
 
-from hil.imu import angular_rate, planar_readings, rotate_transposed, specific_force  # noqa: E402
+from hil.core.imu import angular_rate, planar_readings, rotate_transposed, specific_force  # noqa: E402
 
 
 def test_reference_model_is_the_inverse_rotations_of_scipy():

@@ -5,7 +5,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from hil.rig import load_rig  # noqa: E402
+from hil.core.rig import load_rig  # noqa: E402
 
 PAPER = Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml"
 

@@ -4,8 +4,8 @@ optional white noise and int16 / 10-bit quantisation."""
 
 import numpy as np
 
-from hil.kinematics.planar_3rpr import body_motion, inverse, point_kinematics
-from hil.rig import gyro_sensor, length_to_pot, specific_force_sensor
+from hil.core.kinematics.planar_3rpr import body_motion, inverse, point_kinematics
+from hil.core.rig import gyro_sensor, length_to_pot, specific_force_sensor
 
 
 def trajectory(t):

@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from hil.estimation.attitude import MahonyAttitude, attitude_batch, platform_readings, quaternion_rotation
-from hil.estimation.complementary import ComplementaryFilter, complementary_batch
-from hil.estimation.kalman import KalmanAngleFilter, kalman_batch, kalman_batch_vectorised
-from hil.imu import angular_rate, specific_force
-from hil.kinematics.interface import quaternion_wxyz, rotation_rpy
+from hil.core.estimation.attitude import MahonyAttitude, attitude_batch, platform_readings, quaternion_rotation
+from hil.core.estimation.complementary import ComplementaryFilter, complementary_batch
+from hil.core.estimation.kalman import KalmanAngleFilter, kalman_batch, kalman_batch_vectorised
+from hil.core.imu import angular_rate, specific_force
+from hil.core.kinematics.interface import quaternion_wxyz, rotation_rpy
 
 ahrs = pytest.importorskip("ahrs")
 
@@ -19,7 +19,7 @@ RATE_HZ = 200.0
 
 
 def _synthetic(n=2000, seed=0, bias=(0.02, -0.015, 0.01)):
-    """A platform rocking in roll, pitch and yaw; ideal readings from hil.imu plus noise and a
+    """A platform rocking in roll, pitch and yaw; ideal readings from hil.core.imu plus noise and a
     gyro bias. Returns truth rpy (N, 3), sensor-frame gyro and accel (N, 3), the mounting."""
     rng = np.random.default_rng(seed)
     t = np.arange(n) / RATE_HZ

@@ -2,7 +2,7 @@
 
 import pytest
 
-from hil.estimation.config import EstimatorConfig, EstimatorConfigError
+from hil.core.estimation.config import EstimatorConfig, EstimatorConfigError
 
 
 def test_defaults_are_the_papers_eq23_and_section_3():

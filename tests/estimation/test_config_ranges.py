@@ -8,8 +8,8 @@ import warnings
 import numpy as np
 import pytest
 
-from hil.estimation.config import LIMITS, EstimatorConfig, EstimatorConfigError
-from hil.estimation.kalman import kalman_batch_vectorised
+from hil.core.estimation.config import LIMITS, EstimatorConfig, EstimatorConfigError
+from hil.core.estimation.kalman import kalman_batch_vectorised
 
 Q4 = "[0.001, 0.005], [0.001, 0.005], [0.001, 0.005]"
 

@@ -5,11 +5,11 @@ back, and the batch and streaming forms still give the same numbers."""
 import numpy as np
 import pytest
 
-from hil.emulator.device import EmulatedDevice
-from hil.emulator.faults import FaultConfig
-from hil.estimation.config import EstimatorConfig
-from hil.estimation.lls import lls_batch
-from hil.estimation.pipeline import (
+from hil.devices.emulator.device import EmulatedDevice
+from hil.devices.emulator.faults import FaultConfig
+from hil.core.estimation.config import EstimatorConfig
+from hil.core.estimation.lls import lls_batch
+from hil.core.estimation.pipeline import (
     STATUS_IMU_DEAD,
     STATUS_LLS_RANK,
     StreamingEstimator,
@@ -128,7 +128,7 @@ def test_the_emulators_dead_imu_is_detected_in_both_forms(rig):
     """--fault-imu-dead 2 --fault-imu-dead-at 1.0: the emulator clears the valid bit and sends zeros."""
     from firmware_proto import StreamDecoder, encode_frame
     from firmware_proto import messages as m
-    from hil.emulator.device import EmulatorConfig
+    from hil.devices.emulator.device import EmulatorConfig
 
     dev = EmulatedDevice(rig, EmulatorConfig(seed=3, faults=FaultConfig(imu_dead=2, imu_dead_at_s=1.0)))
     for seq, msg in enumerate((m.Configure(period_us=10_000, sensor_mask=0x1F, work_mode=4, watchdog_ms=0),

@@ -20,12 +20,12 @@ from firmware_proto import messages as m
 from hil.devices.emulator import EmulatedDevice, EmulatorConfig, ImuBank, ImuModel, ImuNoise, Plant, PlantState
 from hil.devices.emulator import PotModel, PotNoise
 from hil.devices.emulator.device import free_run
-from hil.estimation.config import EstimatorConfig
-from hil.estimation.observe import platform_tilt, ujoint_angles, ujoint_frame
-from hil.estimation.pipeline import STATUS_AMBIGUOUS, StreamingEstimator, estimate_batch, leg_set_name
-from hil.kinematics.interface import pose_from_edge
-from hil.rig import load_rig
-from hil.trajectory import random_trajectory
+from hil.core.estimation.config import EstimatorConfig
+from hil.core.estimation.observe import platform_tilt, ujoint_angles, ujoint_frame
+from hil.core.estimation.pipeline import STATUS_AMBIGUOUS, StreamingEstimator, estimate_batch, leg_set_name
+from hil.core.kinematics.interface import pose_from_edge
+from hil.core.rig import load_rig
+from hil.core.trajectory import random_trajectory
 
 RIG = Path(__file__).resolve().parents[2] / "rigs" / "stewart_6ups_bench.toml"
 LEG_SETS = ((1, 3, 5), (2, 4, 6), (1, 2, 3), (1, 2), (1, 2, 3, 4, 5, 6))

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from hil.estimation.accel import accel_angle_deg, body_rate_dps, eq3_angle_deg, unwrap_turns
-from hil.estimation.complementary import ComplementaryFilter, complementary_batch
-from hil.estimation.kalman import KalmanAngleFilter, kalman_batch
-from hil.rig import accel_angle, body_rate
+from hil.core.estimation.accel import accel_angle_deg, body_rate_dps, eq3_angle_deg, unwrap_turns
+from hil.core.estimation.complementary import ComplementaryFilter, complementary_batch
+from hil.core.estimation.kalman import KalmanAngleFilter, kalman_batch
+from hil.core.rig import accel_angle, body_rate
 
 from synthetic_recording import make_recording
 
@@ -49,7 +49,7 @@ def test_complementary_matches_hand_computed_eq4_steps():
 
 
 def _kalman_by_hand(acc, omega, dt, q, r, p0):
-    """Eqs. (5)–(6) as interpreted in hil.estimation.kalman, with explicit matrices."""
+    """Eqs. (5)–(6) as interpreted in hil.core.estimation.kalman, with explicit matrices."""
     x = np.array([acc[0], 0.0])
     P = np.diag(p0)
     Q = np.diag(q)
@@ -205,7 +205,7 @@ def test_a_nan_sample_is_skipped_not_propagated(kind):
 
 @pytest.mark.parametrize("case", ["smooth", "wrap", "spike", "nan", "short"])
 def test_vectorised_kalman_equals_filterpy(case):
-    from hil.estimation.kalman import kalman_batch_vectorised
+    from hil.core.estimation.kalman import kalman_batch_vectorised
 
     rng = np.random.default_rng(12)
     n = 2 if case == "short" else 1500

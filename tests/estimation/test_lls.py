@@ -4,8 +4,8 @@
 import numpy as np
 import pytest
 
-from hil.estimation.lls import STATUS_LLS_RANK, leg_geometry, lls_batch, lls_float
-from hil.kinematics.planar_3rpr import inverse
+from hil.core.estimation.lls import STATUS_LLS_RANK, leg_geometry, lls_batch, lls_float
+from hil.core.kinematics.planar_3rpr import inverse
 
 
 def workspace_poses(rig, n=400, seed=0):
@@ -100,7 +100,7 @@ def test_monte_carlo_fusion_of_the_third_leg_lowers_position_error(rig):
 from hypothesis import assume, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from hil.kinematics.planar_3rpr import Planar3RPR  # noqa: E402
+from hil.core.kinematics.planar_3rpr import Planar3RPR  # noqa: E402
 
 
 @settings(max_examples=150, deadline=None)

@@ -1,4 +1,4 @@
-"""Observed angles (hil.estimation.observe) against hil.imu's forward model (round trips over
+"""Observed angles (hil.core.estimation.observe) against hil.core.imu's forward model (round trips over
 random poses), scipy's rotations and finite differences of the rotations."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from hil.estimation.observe import (
+from hil.core.estimation.observe import (
     OBS_NO_GRAVITY,
     OBS_OK,
     OBS_UNOBSERVABLE,
@@ -20,9 +20,9 @@ from hil.estimation.observe import (
     ujoint_rates,
     ujoint_rotation,
 )
-from hil.imu import angular_rate, specific_force
-from hil.kinematics.interface import rotation_rpy
-from hil.rig import accel_angle, body_rate, resolve_rig
+from hil.core.imu import angular_rate, specific_force
+from hil.core.kinematics.interface import rotation_rpy
+from hil.core.rig import accel_angle, body_rate, resolve_rig
 
 G_DOWN_Z = np.array([0.0, 0.0, -9.80665])
 N = 400

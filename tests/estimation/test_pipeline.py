@@ -4,8 +4,8 @@ recordings from the rig model; per-sample status flags on bad input."""
 import numpy as np
 import pytest
 
-from hil.estimation.config import EstimatorConfig
-from hil.estimation.pipeline import (
+from hil.core.estimation.config import EstimatorConfig
+from hil.core.estimation.pipeline import (
     STATUS_ACCEL_INVALID,
     STATUS_DT_GAP,
     STATUS_LENGTH_RANGE,
@@ -125,7 +125,7 @@ def test_a_dead_accelerometer_sample_is_skipped_by_the_filters(rig, filt):
 
 
 def test_imu_order_in_the_rig_file_does_not_matter(rig):
-    from hil.rig import loads_rig
+    from hil.core.rig import loads_rig
 
     text = rig.source_text
     first = text.index("[[imus]]")

@@ -1,5 +1,5 @@
 """The chain on the 6-UPS bench: IMU registers synthesised from a known trajectory with the kind's
-body_motion / point_motion and hil.imu, quantised with the rig's LSBs; batch = streaming, and the
+body_motion / point_motion and hil.core.imu, quantised with the rig's LSBs; batch = streaming, and the
 estimators recover the pose."""
 
 from pathlib import Path
@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.estimation.config import EstimatorConfig, EstimatorConfigError
-from hil.estimation.observe import ujoint_angles, ujoint_frame
-from hil.estimation.pipeline import STATUS_IMU_DEAD, StreamingEstimator, estimate_batch
-from hil.imu import ideal_readings
-from hil.rig import length_to_pot, load_rig
+from hil.core.estimation.config import EstimatorConfig, EstimatorConfigError
+from hil.core.estimation.observe import ujoint_angles, ujoint_frame
+from hil.core.estimation.pipeline import STATUS_IMU_DEAD, StreamingEstimator, estimate_batch
+from hil.core.imu import ideal_readings
+from hil.core.rig import length_to_pot, load_rig
 
 RIG = Path(__file__).resolve().parents[2] / "rigs" / "stewart_6ups_bench.toml"
 

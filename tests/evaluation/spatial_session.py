@@ -4,12 +4,12 @@ noise. Shared by tests/evaluation and tests/report."""
 
 import numpy as np
 
-from hil.evaluation import sampling_stats
-from hil.evaluation.evaluated import EvaluatedSession
-from hil.evaluation.metrics import compute_metrics
-from hil.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
-from hil.replay import GroundTruth, edge_pose, truth_on_samples
-from hil.rig import resolve_rig
+from hil.core.evaluation import sampling_stats
+from hil.core.evaluation.evaluated import EvaluatedSession
+from hil.core.evaluation.metrics import compute_metrics
+from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
+from hil.host.replay import GroundTruth, edge_pose, truth_on_samples
+from hil.core.rig import resolve_rig
 
 RIG = "stewart_6ups_bench"
 FILTER_NOISE_DEG = {"accel": 3.0, "complementary": 0.7, "kalman": 0.5}

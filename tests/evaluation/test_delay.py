@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from hil.evaluation import estimate_delay
+from hil.core.evaluation import estimate_delay
 
 PERIOD_S = 1 / 57.85
 

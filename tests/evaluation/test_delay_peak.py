@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from hil.evaluation.delay import peak_offset
+from hil.core.evaluation.delay import peak_offset
 
 
 def test_peak_offset_finds_the_vertex_of_a_sampled_parabola():

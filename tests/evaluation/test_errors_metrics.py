@@ -3,9 +3,9 @@ import json
 import numpy as np
 import pytest
 
-from hil.evaluation import compute_stats, sampling_stats
-from hil.evaluation.errors import interpolate_truth, pose_error
-from hil.evaluation.metrics import compute_metrics, pose_method_names
+from hil.core.evaluation import compute_stats, sampling_stats
+from hil.core.evaluation.errors import interpolate_truth, pose_error
+from hil.core.evaluation.metrics import compute_metrics, pose_method_names
 
 
 def test_interpolation_is_exact_for_linear_truth_and_nan_outside_and_in_gaps():

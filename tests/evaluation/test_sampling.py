@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from hil.evaluation import sampling_stats
-from hil.evaluation.sampling import lost_samples_before, unwrap_seq
+from hil.core.evaluation import sampling_stats
+from hil.core.evaluation.sampling import lost_samples_before, unwrap_seq
 
 
 def test_rate_is_inverse_mean_period_over_1000_samples():

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
-from hil.evaluation import compute_stats, wrap_deg
-from hil.evaluation.errors import angle_error_deg
+from hil.core.evaluation import compute_stats, wrap_deg
+from hil.core.evaluation.errors import angle_error_deg
 
 
 def test_stats_of_small_array_match_hand_computation():

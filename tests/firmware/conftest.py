@@ -10,8 +10,8 @@ import pytest
 
 from firmware_proto import StreamDecoder, encode_frame
 from firmware_proto import messages as m
-from hil.rig import resolve_rig
-from hil.virtual_board import DEFAULT_FIRMWARE, LIBRARY_PATH, REPO_ROOT, TCA9548A_FIRMWARE, VirtualBoard
+from hil.core.rig import resolve_rig
+from hil.devices.virtual_board import DEFAULT_FIRMWARE, LIBRARY_PATH, REPO_ROOT, TCA9548A_FIRMWARE, VirtualBoard
 
 FIRMWARE_DIR = REPO_ROOT / "firmware_proto" / "firmware"
 VBOARD_DIR = REPO_ROOT / "firmware_proto" / "vboard"
@@ -107,9 +107,9 @@ VBOARD_PTY_SPEED = 0.25
 def bench(built, rig, tmp_path):
     """The harness plugin's `bench` fixture, served by the firmware on the virtual board: the
     harness's own bench tests (tests/harness/test_bench_fixture.py) run against it unchanged."""
-    from hil.device import DeviceClient
-    from hil.emulator.pty import PtyLink
-    from hil.pytest_plugin import Bench
+    from hil.host.device import DeviceClient
+    from hil.devices.emulator.pty import PtyLink
+    from hil.host.pytest_plugin import Bench
 
     board = VirtualBoard(rig)
     link = PtyLink(board, speed=VBOARD_PTY_SPEED).start()

@@ -12,8 +12,8 @@ import pytest
 
 from firmware_proto import encode_frame
 from firmware_proto import messages as m
-from hil.rig import resolve_rig
-from hil.virtual_board import REPO_ROOT, VirtualBoard
+from hil.core.rig import resolve_rig
+from hil.devices.virtual_board import REPO_ROOT, VirtualBoard
 
 from .conftest import BOOT_US, BoardSession
 
@@ -81,7 +81,7 @@ def test_firmware_uses_the_hosts_schema_hash(make_board):
 
 def test_virtual_board_refuses_a_file_that_is_not_an_avr_image(built, rig, tmp_path):
     from hil.errors import HilError
-    from hil.virtual_board import VirtualBoard
+    from hil.devices.virtual_board import VirtualBoard
 
     bogus = tmp_path / "firmware.elf"
     bogus.write_bytes(b"\x7fELF" + bytes(60))  # an ELF header for no machine

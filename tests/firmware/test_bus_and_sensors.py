@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from firmware_proto import messages as m
-from hil.virtual_board import TCA9548A_FIRMWARE
+from hil.devices.virtual_board import TCA9548A_FIRMWARE
 
 pytestmark = pytest.mark.firmware
 

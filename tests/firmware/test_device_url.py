@@ -5,10 +5,10 @@ import json
 import pytest
 from mcap.reader import make_reader
 
-from hil.session import SessionConfig, run_session
-from hil.trajectory import sine_trajectory
-from hil.urls import device_url
-from hil.virtual_board import DEFAULT_FIRMWARE
+from hil.host.session import SessionConfig, run_session
+from hil.core.trajectory import sine_trajectory
+from hil.devices.urls import device_url
+from hil.devices.virtual_board import DEFAULT_FIRMWARE
 from tests.mcap_topics import read_topics
 
 pytestmark = pytest.mark.firmware

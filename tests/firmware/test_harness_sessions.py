@@ -12,12 +12,12 @@ import pytest
 
 from firmware_proto import decode_capture
 from firmware_proto import messages as m
-from hil.emulator.device import EmulatorConfig
-from hil.emulator.faults import FaultConfig
-from hil.session import SessionConfig, SessionError, SessionRunner
-from hil.trajectory import random_trajectory, sine_trajectory
-from hil.urls.devices import local_device_url
-from hil.virtual_board import DEFAULT_FIRMWARE, virtual_board_factory
+from hil.devices.emulator.device import EmulatorConfig
+from hil.devices.emulator.faults import FaultConfig
+from hil.host.session import SessionConfig, SessionError, SessionRunner
+from hil.core.trajectory import random_trajectory, sine_trajectory
+from hil.devices.urls.devices import local_device_url
+from hil.devices.virtual_board import DEFAULT_FIRMWARE, virtual_board_factory
 from tests.mcap_topics import read_topics, recorded_rx
 
 pytestmark = pytest.mark.firmware
@@ -137,7 +137,7 @@ def test_hil_recover_restores_a_session_killed_while_recording_the_board(built, 
     import sys
     import time
 
-    from hil.virtual_board import REPO_ROOT
+    from hil.devices.virtual_board import REPO_ROOT
 
     def wait_for(path, min_bytes, timeout_s, proc):
         deadline = time.monotonic() + timeout_s

@@ -10,7 +10,7 @@ import importlib.util
 
 import pytest
 
-from hil.virtual_board import REPO_ROOT
+from hil.devices.virtual_board import REPO_ROOT
 
 HARNESS_TESTS = REPO_ROOT / "tests" / "harness" / "test_bench_fixture.py"
 

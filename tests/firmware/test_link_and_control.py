@@ -8,7 +8,7 @@ import pytest
 
 from firmware_proto import FLAG_ACK_REQUESTED, decode_capture, encode_frame
 from firmware_proto import messages as m
-from hil.kinematics import planar_3rpr
+from hil.core.kinematics import planar_3rpr
 
 pytestmark = pytest.mark.firmware
 

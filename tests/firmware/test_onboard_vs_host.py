@@ -1,5 +1,5 @@
 """Work modes 5-7: the firmware's on-board single-precision orientations and poses (ONBOARD)
-match hil.estimation run in double precision on the same raw samples (SAMPLE, or SAMPLE_POTS
+match hil.core.estimation run in double precision on the same raw samples (SAMPLE, or SAMPLE_POTS
 in row 7, which reads no IMU)."""
 
 from __future__ import annotations
@@ -9,9 +9,9 @@ import pytest
 
 from firmware_proto import messages as m
 from firmware_proto.samples import as_sample, is_sample
-from hil.estimation.config import EstimatorConfig
-from hil.estimation.pipeline import estimate_batch
-from hil.kinematics import planar_3rpr
+from hil.core.estimation.config import EstimatorConfig
+from hil.core.estimation.pipeline import estimate_batch
+from hil.core.kinematics import planar_3rpr
 
 pytestmark = pytest.mark.firmware
 

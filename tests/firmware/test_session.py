@@ -14,11 +14,11 @@ import serial
 
 from firmware_proto import StreamDecoder, encode_frame
 from firmware_proto import messages as m
-from hil.replay import decode_samples, read_recording
-from hil.session import SessionConfig, run_session
-from hil.trajectory import trajectory_from_spec
-from hil.urls.devices import local_device_url
-from hil.virtual_board import DEFAULT_FIRMWARE, REPO_ROOT, virtual_board_factory
+from hil.host.replay import decode_samples, read_recording
+from hil.host.session import SessionConfig, run_session
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls.devices import local_device_url
+from hil.devices.virtual_board import DEFAULT_FIRMWARE, REPO_ROOT, virtual_board_factory
 
 pytestmark = pytest.mark.firmware
 

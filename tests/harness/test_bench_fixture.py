@@ -7,8 +7,8 @@ import threading
 import pytest
 
 from firmware_proto import messages as m
-from hil.device import info_rig_id
-from hil.emulator.device import EmulatedDevice
+from hil.host.device import info_rig_id
+from hil.devices.emulator.device import EmulatedDevice
 
 pytest_plugins = ["pytester"]
 

@@ -6,10 +6,10 @@ import time
 import pytest
 
 from firmware_proto import messages as m
-from hil.device import DeviceClient, DeviceError
-from hil.emulator.device import EmulatedDevice
-from hil.emulator.pty import PtyLink
-from hil.rig import resolve_rig
+from hil.host.device import DeviceClient, DeviceError
+from hil.devices.emulator.device import EmulatedDevice
+from hil.devices.emulator.pty import PtyLink
+from hil.core.rig import resolve_rig
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.device_time import U32Unwrap, unwrap_u32
+from hil.host.device_time import U32Unwrap, unwrap_u32
 
 HALF = 1 << 31
 

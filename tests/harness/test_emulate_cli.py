@@ -7,7 +7,7 @@ import time
 
 import pytest
 
-from hil.device import DeviceClient, DeviceError, info_rig_id
+from hil.host.device import DeviceClient, DeviceError, info_rig_id
 
 
 def test_hil_emulate_link_is_a_serial_port_for_the_client(tmp_path):

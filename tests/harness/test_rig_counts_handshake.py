@@ -7,13 +7,13 @@ import pytest
 
 from firmware_proto import messages as m
 from firmware_proto.samples import is_sample
-from hil.device import DeviceClient, IncompatibleDevice
-from hil.emulator.device import EmulatedDevice
-from hil.emulator.pty import PtyLink
-from hil.kinematics.interface import pose_to_edge
+from hil.host.device import DeviceClient, IncompatibleDevice
+from hil.devices.emulator.device import EmulatedDevice
+from hil.devices.emulator.pty import PtyLink
+from hil.core.kinematics.interface import pose_to_edge
 from hil.cli import main as hil_main
-from hil.replay import ReplayError, decode_samples, read_recording, simulation_truth
-from hil.rig import resolve_rig
+from hil.host.replay import ReplayError, decode_samples, read_recording, simulation_truth
+from hil.core.rig import resolve_rig
 
 
 @pytest.fixture(scope="module")

@@ -5,8 +5,8 @@ import json
 import jsonschema
 from mcap.reader import make_reader
 
-from hil.recording import TOPIC_SCHEMAS, schema_of_topic
-from hil.session import _json_number
+from hil.host.recording import TOPIC_SCHEMAS, schema_of_topic
+from hil.host.session import _json_number
 
 
 def test_json_number_matches_json_dumps():

@@ -17,13 +17,13 @@ from mcap.reader import make_reader
 
 from firmware_proto import decode_capture
 from firmware_proto.samples import is_sample
-from hil.emulator.device import EmulatedDevice, EmulatorConfig
-from hil.emulator.faults import FaultConfig
-from hil.recording import Recorder, RecordingError
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionError, SessionRunner
-from hil.trajectory import sine_trajectory
-from hil.urls.devices import local_device_url
+from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig
+from hil.devices.emulator.faults import FaultConfig
+from hil.host.recording import Recorder, RecordingError
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionError, SessionRunner
+from hil.core.trajectory import sine_trajectory
+from hil.devices.urls.devices import local_device_url
 from tests.mcap_topics import read_topics
 
 SPEED = 3.0
@@ -315,9 +315,9 @@ def test_a_signal_during_start_up_is_one_line_and_the_recording_is_kept(tmp_path
 
 def test_a_disk_that_fills_up_keeps_the_part_file_and_says_how_to_recover_it(rig, tmp_path, monkeypatch,
                                                                              thread_exceptions):
-    import hil.recording
+    import hil.host.recording
 
-    real_write = hil.recording._FlushingFile.write
+    real_write = hil.host.recording._FlushingFile.write
     capacity = 400_000  # bytes the disk takes: a few flushed chunks of streaming
 
     def write(self, data):
@@ -325,7 +325,7 @@ def test_a_disk_that_fills_up_keeps_the_part_file_and_says_how_to_recover_it(rig
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
         return real_write(self, data)
 
-    monkeypatch.setattr(hil.recording._FlushingFile, "write", write)
+    monkeypatch.setattr(hil.host.recording._FlushingFile, "write", write)
     out = tmp_path / "full.mcap"
     runner, devices = _runner(rig, out, 60.0)
     with pytest.raises(SessionError) as info:

@@ -12,14 +12,14 @@ import pytest
 
 from firmware_proto import decode_capture
 from firmware_proto import messages as m
-from hil.device import DeviceClient, IncompatibleDevice
-from hil.emulator.device import EmulatedDevice, EmulatorConfig
-from hil.emulator.faults import FaultConfig
-from hil.emulator.pty import PtyLink
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionError, SessionRunner
-from hil.trajectory import random_trajectory, sine_trajectory
-from hil.urls.devices import local_device_url
+from hil.host.device import DeviceClient, IncompatibleDevice
+from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig
+from hil.devices.emulator.faults import FaultConfig
+from hil.devices.emulator.pty import PtyLink
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionError, SessionRunner
+from hil.core.trajectory import random_trajectory, sine_trajectory
+from hil.devices.urls.devices import local_device_url
 from tests.mcap_topics import read_topics, recorded_rx
 
 SPEED = 3.0  # device clock 3x wall clock: every timing relation kept, a 14 s run takes ~5 s

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.kinematics import planar_3rpr
-from hil.rig import resolve_rig
-from hil.device_time import U32Unwrap
-from hil.trajectory import TrajectoryError, file_trajectory, random_trajectory, sine_trajectory, trajectory_from_spec
+from hil.core.kinematics import planar_3rpr
+from hil.core.rig import resolve_rig
+from hil.host.device_time import U32Unwrap
+from hil.core.trajectory import TrajectoryError, file_trajectory, random_trajectory, sine_trajectory, trajectory_from_spec
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,7 @@ def test_device_time_is_unwrapped_across_the_u32_wrap():
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from hil.trajectory import GRID_S, MAX_DURATION_S  # noqa: E402
+from hil.core.trajectory import GRID_S, MAX_DURATION_S  # noqa: E402
 
 
 def _assert_feasible(rig, traj, duration_s):

@@ -8,8 +8,8 @@ import threading
 import numpy as np
 import pytest
 
-from hil.recording import Recorder
-from hil.transport import READ_BLOCK, Transport, TransportError
+from hil.host.recording import Recorder
+from hil.host.transport import READ_BLOCK, Transport, TransportError
 from tests.mcap_topics import read_topics
 
 N_BYTES = 256 * 1024

@@ -8,12 +8,12 @@ import pytest
 import serial
 from mcap.reader import make_reader
 
-from hil.emulator.options import add_emulator_arguments, emulator_config_from_args
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner
-from hil.trajectory import sine_trajectory
-from hil.urls import device_url, is_simulated
-from hil.urls.devices import local_device_url, parse_options, url_from_args
+from hil.devices.emulator.options import add_emulator_arguments, emulator_config_from_args
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner
+from hil.core.trajectory import sine_trajectory
+from hil.devices.urls import device_url, is_simulated
+from hil.devices.urls.devices import local_device_url, parse_options, url_from_args
 from tests.mcap_topics import read_topics
 
 FLAGS = ["--seed", "5", "--speed", "4", "--noise-scale", "0.25", "--joint-error-mm", "1.5",

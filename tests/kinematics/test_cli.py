@@ -69,7 +69,7 @@ def test_bad_rig_file_is_reported_with_key(capsys, tmp_path):
 
 
 def test_kin_config_prints_a_loadable_default_and_checks_files(capsys, tmp_path):
-    from hil.estimation.config import EstimatorConfig
+    from hil.core.estimation.config import EstimatorConfig
 
     assert main(["kin", "config"]) == 0
     text = capsys.readouterr().out
@@ -87,9 +87,9 @@ def test_kin_config_prints_a_loadable_default_and_checks_files(capsys, tmp_path)
 def test_pipeline_refuses_a_rig_without_an_imu_on_every_body():
     from pathlib import Path
 
-    from hil.estimation.config import EstimatorConfig
-    from hil.estimation.pipeline import StreamingEstimator
-    from hil.rig import RigFileError, loads_rig
+    from hil.core.estimation.config import EstimatorConfig
+    from hil.core.estimation.pipeline import StreamingEstimator
+    from hil.core.rig import RigFileError, loads_rig
 
     text = (Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml").read_text()
     cut = text.rindex("[[imus]]")  # the platform IMU is the last one

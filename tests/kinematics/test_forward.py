@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from hil.kinematics.planar_3rpr import (
+from hil.core.kinematics.planar_3rpr import (
     Planar3RPR,
     forward_all,
     forward_all_batch,
@@ -19,7 +19,7 @@ from hil.kinematics.planar_3rpr import (
     _nr_evaluate,
     sextic,
 )
-from hil.rig import load_rig
+from hil.core.rig import load_rig
 
 PAPER = Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml"
 

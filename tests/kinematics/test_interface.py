@@ -1,4 +1,4 @@
-"""Every registered mechanism kind against the interface (hil/kinematics/interface.py), checked
+"""Every registered mechanism kind against the interface (hil/core/kinematics/interface.py), checked
 by independent computations: finite differences, round trips and rotation invariants. The
 tests are parametrised over MECHANISM_KINDS with each kind's shipped rig, so a new kind is
 covered as soon as it registers and ships a rig."""
@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.kinematics import MECHANISM_KINDS, kind_modules
-from hil.kinematics.interface import DK_OK, ForwardResult, InverseResult, Mechanism, pose_names
-from hil.rig import load_rig
+from hil.core.kinematics import MECHANISM_KINDS, kind_modules
+from hil.core.kinematics.interface import DK_OK, ForwardResult, InverseResult, Mechanism, pose_names
+from hil.core.rig import load_rig
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -199,7 +199,7 @@ def test_no_module_outside_its_kind_names_a_kind_module():
     for top in ("hil", "vision", "firmware_proto"):
         for path in (ROOT / top).rglob("*.py"):
             rel = path.relative_to(ROOT).as_posix()
-            if rel in {f"hil/kinematics/{k}.py" for k in kinds}:
+            if rel in {f"hil/core/kinematics/{k}.py" for k in kinds}:
                 continue
             for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
                 if pattern.search(line):

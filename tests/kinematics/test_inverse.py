@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.kinematics.planar_3rpr import body_motion, inverse, point_kinematics
-from hil.rig import load_rig
+from hil.core.kinematics.planar_3rpr import body_motion, inverse, point_kinematics
+from hil.core.rig import load_rig
 
 PAPER = Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml"
 
@@ -93,7 +93,7 @@ def test_body_rates_match_finite_differences_of_angles(geom):
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from hil.kinematics.planar_3rpr import Planar3RPR  # noqa: E402
+from hil.core.kinematics.planar_3rpr import Planar3RPR  # noqa: E402
 
 coords = st.floats(-200, 200, allow_nan=False)
 

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.kinematics.interface import (
+from hil.core.kinematics.interface import (
     DK_AMBIGUOUS,
     DK_INCONSISTENT,
     DK_INVALID_INPUT,
@@ -19,7 +19,7 @@ from hil.kinematics.interface import (
     Mechanism,
     rotation_rpy,
 )
-from hil.kinematics.stewart_6ups import (
+from hil.core.kinematics.stewart_6ups import (
     Stewart6UPS,
     _ArrayOps,
     _FloatOps,

@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-import hil.estimation.accel as accel
-import hil.estimation.complementary as complementary
-import hil.estimation.kalman as kalman
-import hil.evaluation as evaluation
-import hil.kinematics.planar_3rpr as planar_3rpr
-import hil.rig as rig
-from hil.kinematics.interface import wrap_angle, wrap_deg
+import hil.core.estimation.accel as accel
+import hil.core.estimation.complementary as complementary
+import hil.core.estimation.kalman as kalman
+import hil.core.evaluation as evaluation
+import hil.core.kinematics.planar_3rpr as planar_3rpr
+import hil.core.rig as rig
+from hil.core.kinematics.interface import wrap_angle, wrap_deg
 
 
 def test_plus_180_wraps_to_minus_180_and_minus_180_stays():

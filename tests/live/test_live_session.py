@@ -18,7 +18,7 @@ pytest.importorskip("websockets")
 from mcap.reader import make_reader  # noqa: E402
 
 from hil.cli import main as hil_main  # noqa: E402
-from hil.recording import TOPIC_SCHEMAS, schema_of_topic  # noqa: E402
+from hil.host.recording import TOPIC_SCHEMAS, schema_of_topic  # noqa: E402
 from tests.live.wsclient import Viewer  # noqa: E402
 
 RIG = "planar_3rpr_paper"
@@ -123,8 +123,8 @@ def test_a_viewer_that_stops_reading_costs_live_messages_never_recorded_ones(tmp
 
 
 def test_a_stalled_viewer_overflows_its_outbox_and_the_recorder_writes_everything(tmp_path):
-    from hil.live import LiveServer
-    from hil.recording import Recorder
+    from hil.host.live import LiveServer
+    from hil.host.recording import Recorder
 
     live = LiveServer("127.0.0.1", 0, viewer_backlog=64).start()
     viewer = Viewer(live.url, rcvbuf=4096).connect()

@@ -81,7 +81,7 @@ def test_decode_reads_stdin(tmp_path):
 
 
 def test_bench_proto_reports_every_path(monkeypatch):
-    from hil.bench import proto
+    from hil.perf import proto
 
     result = proto.run(frames=2000, bulk_frames=4000, repeats=1)
     for key in ("python_stream_decode_fps", "python_bulk_decode_fps", "c_decode_fps", "c_encode_fps",

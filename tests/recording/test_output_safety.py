@@ -11,12 +11,12 @@ import threading
 import pytest
 from mcap.reader import make_reader
 
-import hil.outputs
-import hil.recording
+import hil.host.outputs
+import hil.host.recording
 from hil.cli import main as hil_main
-from hil.outputs import OutputError, check_output_file
-from hil.recording import PART_SUFFIX, Recorder, RecordingError
-from hil.recovery import recover
+from hil.host.outputs import OutputError, check_output_file
+from hil.host.recording import PART_SUFFIX, Recorder, RecordingError
+from hil.host.recovery import recover
 from tests.recording.test_recording import SAMPLE, _read_all, _write_session
 
 
@@ -97,7 +97,7 @@ def test_a_leftover_part_is_refused_with_the_recover_command(tmp_path):
 
 def test_an_unwritable_folder_is_refused_before_anything_is_created(tmp_path, monkeypatch):
     real_access = os.access
-    monkeypatch.setattr(hil.outputs.os, "access",
+    monkeypatch.setattr(hil.host.outputs.os, "access",
                         lambda p, mode: False if os.fspath(p) == os.fspath(tmp_path) else real_access(p, mode))
     with pytest.raises(OutputError, match=f"the folder {tmp_path} is not writable"):
         check_output_file(tmp_path / "s.mcap")
@@ -124,7 +124,7 @@ def test_out_of_disk_keeps_the_part_and_every_later_write_fails_the_same_way(tmp
     path = tmp_path / "s.mcap"
     rec = Recorder(path, chunk_size=8 * 1024, flush_interval_s=0.0)
     rec.metadata("rig", {"toml": "x"})
-    monkeypatch.setattr(hil.recording.os, "write", _DiskFull(60_000))
+    monkeypatch.setattr(hil.host.recording.os, "write", _DiskFull(60_000))
     written = 0
     with pytest.raises(RecordingError) as info:
         for i in range(100_000):

@@ -11,8 +11,8 @@ import jsonschema
 import pytest
 from mcap.reader import make_reader
 
-from hil.recording import PART_SUFFIX, Recorder, RecordingError, schema_of_topic
-from hil.recovery import recover
+from hil.host.recording import PART_SUFFIX, Recorder, RecordingError, schema_of_topic
+from hil.host.recovery import recover
 
 SAMPLE = {"t_us": 0, "t_device_us": 0, "seq": 0, "imu": list(range(24)), "pot": [1, 2, 3], "drive": [0, -5, 7],
           "state": 15}
@@ -110,7 +110,7 @@ def test_recover_restores_a_recording_killed_with_sigkill(tmp_path, mcap_js):
     code = f"""
 import sys, time
 sys.path.insert(0, {str(os.getcwd())!r})
-from hil.recording import Recorder
+from hil.host.recording import Recorder
 rec = Recorder({str(path)!r}, flush_interval_s=0.1, chunk_size=1 << 20)
 rec.metadata("rig", {{"toml": "x"}})
 i = 0

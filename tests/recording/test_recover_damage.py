@@ -10,8 +10,8 @@ from mcap.reader import make_reader
 from mcap.records import Message
 from mcap.stream_reader import breakup_chunk, StreamReader
 
-from hil.recording import PART_SUFFIX, Recorder
-from hil.recovery import recover
+from hil.host.recording import PART_SUFFIX, Recorder
+from hil.host.recovery import recover
 from tests.recording.test_recording import SAMPLE, _read_all
 
 DAMAGED = 3  # index of chunk 4
@@ -40,7 +40,7 @@ def original(tmp_path_factory):
 
 
 def _chunk_messages(path, index):
-    """The messages inside one chunk, read with mcap's stream reader (not hil.recovery)."""
+    """The messages inside one chunk, read with mcap's stream reader (not hil.host.recovery)."""
     with open(path, "rb") as fh:
         chunks = [r for r in StreamReader(fh, emit_chunks=True).records if type(r).__name__ == "Chunk"]
     return [(m.channel_id, m.log_time, m.data) for m in breakup_chunk(chunks[index]) if isinstance(m, Message)]

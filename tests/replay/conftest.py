@@ -3,14 +3,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.emulator.device import EmulatorConfig
-from hil.kinematics.interface import pose_to_edge
-from hil.replay import decode_samples, read_recording, simulation_truth
-from hil.rig import loads_rig
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner
-from hil.trajectory import trajectory_from_spec
-from hil.urls.devices import local_device_url
+from hil.devices.emulator.device import EmulatorConfig
+from hil.core.kinematics.interface import pose_to_edge
+from hil.host.replay import decode_samples, read_recording, simulation_truth
+from hil.core.rig import loads_rig
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls.devices import local_device_url
 from vision.synthetic import SyntheticCamera, render_video
 
 SESSION_S = 8.0

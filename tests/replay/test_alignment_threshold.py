@@ -5,7 +5,7 @@ import re
 
 import pytest
 
-from hil.replay import replay_session
+from hil.host.replay import replay_session
 from vision.errors import VisionError
 from vision.timesync import DEFAULT_MIN_CORRELATION
 

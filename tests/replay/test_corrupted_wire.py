@@ -5,13 +5,13 @@ from pathlib import Path
 
 import pytest
 
-from hil.emulator.device import EmulatorConfig
-from hil.emulator.faults import FaultConfig
-from hil.replay import ReplayError, decode_samples, read_recording, replay_session, session_sampling
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner
-from hil.trajectory import trajectory_from_spec
-from hil.urls.devices import local_device_url
+from hil.devices.emulator.device import EmulatorConfig
+from hil.devices.emulator.faults import FaultConfig
+from hil.host.replay import ReplayError, decode_samples, read_recording, replay_session, session_sampling
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls.devices import local_device_url
 
 
 def _record(out, sim_truth: bool):

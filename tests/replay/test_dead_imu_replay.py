@@ -6,14 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.emulator.device import EmulatorConfig
-from hil.emulator.faults import FaultConfig
-from hil.estimation.pipeline import STATUS_IMU_DEAD
-from hil.replay import replay_session, write_replay_outputs
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner
-from hil.trajectory import trajectory_from_spec
-from hil.urls.devices import local_device_url
+from hil.devices.emulator.device import EmulatorConfig
+from hil.devices.emulator.faults import FaultConfig
+from hil.core.estimation.pipeline import STATUS_IMU_DEAD
+from hil.host.replay import replay_session, write_replay_outputs
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls.devices import local_device_url
 
 from .conftest import RATE_HZ
 

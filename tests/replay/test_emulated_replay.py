@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hil.cli import main as hil_main
-from hil.replay import replay_session, write_replay_outputs
+from hil.host.replay import replay_session, write_replay_outputs
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +85,7 @@ def test_missing_recording_is_a_clear_error(tmp_path, capsys):
 
 
 def test_live_estimates_are_checked_with_the_live_configuration_whatever_replay_uses(emulated_session, tmp_path):
-    from hil.estimation.config import EstimatorConfig
+    from hil.core.estimation.config import EstimatorConfig
 
     other = tmp_path / "other.toml"
     EstimatorConfig(filter="complementary", tau=(0.8, 0.8, 0.8, 0.8)).save(other)

@@ -5,10 +5,10 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from hil.estimation.config import EstimatorConfig
-from hil.estimation.pipeline import leg_set_name, pose_method_name
-from hil.evaluation.metrics import pose_method_names
-from hil.replay import compare_live
+from hil.core.estimation.config import EstimatorConfig
+from hil.core.estimation.pipeline import leg_set_name, pose_method_name
+from hil.core.evaluation.metrics import pose_method_names
+from hil.host.replay import compare_live
 from hil.report.tables import HEADLINE_METHODS
 
 

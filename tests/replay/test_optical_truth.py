@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from hil.replay import replay_session
+from hil.host.replay import replay_session
 
 from .conftest import CAMERA_LAG_S
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from hil.evaluation.errors import angle_error_deg
-from hil.replay import unwrap_u32, write_csv, write_overlay_mcap
+from hil.core.evaluation.errors import angle_error_deg
+from hil.host.replay import unwrap_u32, write_csv, write_overlay_mcap
 from tests.report.synthetic_session import synthetic_session
 
 

@@ -10,13 +10,13 @@ import pytest
 
 from firmware_proto import decode_capture
 from firmware_proto import messages as m
-from hil.emulator.device import EmulatorConfig
-from hil.emulator.faults import FaultConfig
-from hil.replay import decode_samples, read_recording, replay_session, session_sampling
-from hil.rig import resolve_rig
-from hil.session import SessionConfig, SessionRunner
-from hil.trajectory import trajectory_from_spec
-from hil.urls.devices import local_device_url
+from hil.devices.emulator.device import EmulatorConfig
+from hil.devices.emulator.faults import FaultConfig
+from hil.host.replay import decode_samples, read_recording, replay_session, session_sampling
+from hil.core.rig import resolve_rig
+from hil.host.session import SessionConfig, SessionRunner
+from hil.core.trajectory import trajectory_from_spec
+from hil.devices.urls.devices import local_device_url
 from tests.mcap_topics import read_topics, recorded_rx
 
 RATE_HZ = 500.0

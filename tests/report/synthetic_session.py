@@ -2,9 +2,9 @@
 
 import numpy as np
 
-from hil.evaluation import sampling_stats
-from hil.evaluation.evaluated import EvaluatedSession
-from hil.evaluation.metrics import compute_metrics, pose_method_names
+from hil.core.evaluation import sampling_stats
+from hil.core.evaluation.evaluated import EvaluatedSession
+from hil.core.evaluation.metrics import compute_metrics, pose_method_names
 
 # Table 1: platform joints in frame {2}, mm.
 PLATFORM_JOINTS = np.array([[0.0, 0.0], [60.0, 0.0], [0.0, 60.0]])

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.rig import (
+from hil.core.rig import (
     RigFileError,
     accel_angle,
     axes_to_matrix,
@@ -147,8 +147,8 @@ def test_a_new_mechanism_kind_loads_through_the_same_rig_loader():
     # A spatial kind (here a toy tripod) only registers a class; rig.py is untouched.
     from dataclasses import dataclass
 
-    from hil.kinematics import MECHANISM_KINDS, register_kind
-    from hil.kinematics.interface import Actuator, Body, PoseCoordinate
+    from hil.core.kinematics import MECHANISM_KINDS, register_kind
+    from hil.core.kinematics.interface import Actuator, Body, PoseCoordinate
 
     @dataclass(frozen=True)
     class ToyTripod:

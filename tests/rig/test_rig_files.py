@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from hil.rig import RigFileError, load_rig, loads_rig
-from hil.textfile import TOML_MAX_BYTES
+from hil.core.rig import RigFileError, load_rig, loads_rig
+from hil.host.textfile import TOML_MAX_BYTES
 
 PAPER = Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml"
 TEXT = PAPER.read_text(encoding="utf-8")

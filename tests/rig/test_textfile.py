@@ -1,4 +1,4 @@
-"""hil.textfile, the reader of every user text file (rig and estimator TOML, trajectory and
+"""hil.host.textfile, the reader of every user text file (rig and estimator TOML, trajectory and
 points CSV): regular files only, a size cap, UTF-8 with or without BOM, TOML failures typed."""
 
 import os
@@ -6,7 +6,7 @@ import tomllib
 
 import pytest
 
-from hil.textfile import TextFileError, decode_utf8, parse_toml, read_bytes, read_text
+from hil.host.textfile import TextFileError, decode_utf8, parse_toml, read_bytes, read_text
 
 
 def test_bom_is_dropped_and_text_kept(tmp_path):

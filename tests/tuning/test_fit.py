@@ -1,4 +1,4 @@
-"""`hil.tuning` recovers known filter parameters.
+"""`hil.host.tuning` recovers known filter parameters.
 
 Identifiability is designed in: (a) ground truth produced by the filter itself at known
 parameters, so the residual vanishes only there; (b) a stochastic model whose optimal
@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from hil.estimation.complementary import complementary_batch
-from hil.tuning import TuneError, fit_complementary
+from hil.core.estimation.complementary import complementary_batch
+from hil.host.tuning import TuneError, fit_complementary
 
 PERIOD_S = 1 / 57.85
 
@@ -57,14 +57,14 @@ def test_fit_refuses_data_without_ground_truth():
 
 
 def test_kalman_q_recovered_from_filter_generated_truth():
-    from hil.tuning import fit_kalman, kalman_run
+    from hil.host.tuning import fit_kalman, kalman_run
 
     rng, dt, rate = _inputs(3000, 4)
     acc = 30 + np.cumsum(rate * dt) + rng.normal(0, 2.0, rate.size)
     run = kalman_run()
     q_true, r_true = (0.004, 0.02), 2.0
     truth = run(acc, rate, dt, *q_true, r_true)
-    # R is given: the output depends on Q and R only through Q/R (see hil.tuning)
+    # R is given: the output depends on Q and R only through Q/R (see hil.host.tuning)
     fit = fit_kalman(acc, rate, dt, truth, run, q0=(0.05, 0.0005), r=r_true)
     assert fit.q_angle == pytest.approx(q_true[0], rel=0.01)
     assert fit.q_bias == pytest.approx(q_true[1], rel=0.01)
@@ -77,7 +77,7 @@ def test_kalman_fit_on_the_filter_model_finds_r_and_an_optimal_q():
     # accelerometer-angle noise (r). R is recovered directly (stated tolerance ±5 %);
     # the fitted Q must filter at least as well as the true Q (it minimises the same
     # error), which an LM that stopped early or a wrong filter would not.
-    from hil.tuning import fit_kalman, kalman_run
+    from hil.host.tuning import fit_kalman, kalman_run
 
     rng, dt, rate = _inputs(6000, 5)
     q_angle, q_bias, r = 0.01, 0.005, 3.75

@@ -4,7 +4,7 @@ with the figure and the minimum; a session that meets the minimums passes."""
 import numpy as np
 import pytest
 
-from hil.tuning import MAX_LOST_FRACTION, MIN_SAMPLES, MIN_SPAN_S, SKIP_SAMPLES, TuneError, check_tunable
+from hil.host.tuning import MAX_LOST_FRACTION, MIN_SAMPLES, MIN_SPAN_S, SKIP_SAMPLES, TuneError, check_tunable
 
 
 def _session(n, rate_hz):

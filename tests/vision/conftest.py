@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from hil.rig import resolve_rig
+from hil.core.rig import resolve_rig
 from vision.camera import CameraModel
 
 

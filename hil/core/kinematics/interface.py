@@ -1,0 +1,298 @@
+"""The mechanism interface: what every kind (planar 3-RPR, 6-UPS, 3-RPS, 3-RRS, loop files)
+gives the rest of the bench, and the only way the rest of the bench reaches a kind.
+
+Units, stated once for the whole core: inside the bench a pose is a float64 array whose
+entries are millimetres (positions) and radians (angles), in the order of the kind's
+`pose_coordinates`; actuator values are millimetres (prismatic) or radians (rotary).
+Conversions to the edge units (degrees, the names `x_mm`, `gamma_deg`, ...) happen only at the
+CLI, files, recording and report, through `pose_to_edge` / `pose_from_edge` below.
+
+Spatial kinds use the pose coordinates `x y z roll pitch yaw`: the platform frame origin in the
+base frame and R = Rz(yaw)·Ry(pitch)·Rx(roll). The planar 3-RPR keeps `x y gamma` (R = Rz(gamma)).
+
+Every array method is vectorised over leading axes ("...") and is a pure function: no clocks,
+no I/O. Direct kinematics never returns a bare array: it returns poses with residuals and a
+status, so a singular or unreachable input is flagged, never a silent wrong pose.
+
+How to add a kind: docs/architecture.md, "How to add a mechanism kind".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+# --- declared coordinates, bodies and actuators --------------------------------------------
+
+
+@dataclass(frozen=True)
+class PoseCoordinate:
+    """One pose coordinate: `name` ("x", "gamma", "roll", ...), `angular` (radians inside,
+    degrees at the edges) and `independent` (False for coordinates that a constrained kind
+    such as the 3-RPS computes from the others: its in-plane translation and yaw)."""
+
+    name: str
+    angular: bool
+    independent: bool = True
+
+    @property
+    def edge_name(self) -> str:
+        return f"{self.name}_{'deg' if self.angular else 'mm'}"
+
+
+PLANAR_POSE = (PoseCoordinate("x", False), PoseCoordinate("y", False), PoseCoordinate("gamma", True))
+SPATIAL_POSE = (
+    PoseCoordinate("x", False), PoseCoordinate("y", False), PoseCoordinate("z", False),
+    PoseCoordinate("roll", True), PoseCoordinate("pitch", True), PoseCoordinate("yaw", True),
+)
+
+
+@dataclass(frozen=True)
+class Body:
+    """A rigid body an IMU may sit on. `role` is "leg" or "platform" (the base is the fixed
+    frame). `angles` are the joint or attitude angles an IMU on this body observes through
+    gravity and its gyro, e.g. ("phi",) for a planar leg, ("u1", "u2") for a U-joint leg,
+    ("gamma",) for the planar platform, ("roll", "pitch") for a spatial platform; the kind's
+    `body_angles` returns their true values. `leg` is the leg index of a leg body."""
+
+    name: str
+    role: str
+    angles: tuple[str, ...]
+    leg: int | None = None
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """One actuated joint: `kind` "prismatic" (value in mm) or "rotary" (value in rad)."""
+
+    name: str
+    kind: str
+
+    @property
+    def edge_unit(self) -> str:
+        return "mm" if self.kind == "prismatic" else "deg"
+
+
+# --- results --------------------------------------------------------------------------------
+
+
+@dataclass
+class InverseResult:
+    """Inverse kinematics of poses (...): `actuators` (..., n_act) in mm or rad;
+    `rotations` (..., n_bodies, 3, 3) of every body frame in the base frame (columns: the
+    body axes in base coordinates); `platform_joints_mm` (..., n_legs, 3), the platform joints
+    in the base frame; `reachable` (...) bool, False where the pose has no real solution
+    (e.g. a crank that cannot reach)."""
+
+    actuators: np.ndarray
+    rotations: np.ndarray
+    platform_joints_mm: np.ndarray
+    reachable: np.ndarray
+
+
+@dataclass
+class BodyMotion:
+    """Rotations (..., n_bodies, 3, 3), angular velocity (..., n_bodies, 3) rad/s and angular
+    acceleration (..., n_bodies, 3) rad/s², all expressed in the base frame."""
+
+    rotations: np.ndarray
+    angular_velocity: np.ndarray
+    angular_acceleration: np.ndarray
+
+
+# Status codes of direct kinematics; one sample may carry several (a bit field).
+DK_OK = 0
+DK_NOT_CONVERGED = 1  # the iteration limit was reached above the tolerance
+DK_SINGULAR = 2  # a singular Jacobian / rank-deficient least squares
+DK_INVALID_INPUT = 4  # NaN or an input outside its physical range
+DK_UNREACHABLE = 8  # no real pose has these inputs
+DK_INCONSISTENT = 16  # inputs disagree with the geometry beyond the tolerance
+# Two poses fit the inputs equally well (within the kind's tolerance): the one nearest the
+# caller's guess is returned, the other is as likely (e.g. a 6-UPS three-leg set near its
+# symmetric pose, or any two legs, in the orientation-based direct kinematics).
+DK_AMBIGUOUS = 32
+
+
+@dataclass
+class ForwardResult:
+    """Direct kinematics of a batch (...): `pose` (..., n_pose), NaN where not solved;
+    `residual` (...) in mm (the largest actuator or constraint error at `pose`); `status`
+    (...) DK_* bits, 0 = solved; `iterations` (...) steps taken (0 for closed forms)."""
+
+    pose: np.ndarray
+    residual: np.ndarray
+    status: np.ndarray
+    iterations: np.ndarray
+
+    @property
+    def ok(self) -> np.ndarray:
+        return self.status == DK_OK
+
+
+# --- the interface --------------------------------------------------------------------------
+
+
+@runtime_checkable
+class Mechanism(Protocol):
+    """What a mechanism kind provides. A kind is a frozen geometry object built by
+    `from_table(reader)` from the rig file's [mechanism] table and registered with
+    `hil.core.kinematics.register_kind`; nothing outside its module imports the module by name."""
+
+    kind: ClassVar[str]
+    planar: ClassVar[bool]  # bodies turn about the plane normal only
+    pose_coordinates: tuple[PoseCoordinate, ...]
+    bodies: tuple[Body, ...]
+    actuators: tuple[Actuator, ...]
+
+    @property
+    def dof(self) -> int:
+        """Degrees of freedom (the number of independent pose coordinates)."""
+
+    def inverse(self, pose: np.ndarray) -> InverseResult:
+        """Actuator values, body rotations and platform joints of poses (..., n_pose)."""
+
+    def body_motion(self, pose: np.ndarray, pose_dot: np.ndarray, pose_ddot: np.ndarray) -> BodyMotion:
+        """Every body's rotation, angular velocity and acceleration from the pose and its
+        first two time derivatives (mm, rad; per s; per s²)."""
+
+    def point_motion(self, pose, pose_dot, pose_ddot, body: int, point_body_mm) -> tuple[np.ndarray, ...]:
+        """Position (mm), velocity (mm/s) and acceleration (mm/s²) in the base frame of a point
+        fixed on body `body` (an index into `bodies`), given in that body's frame (..., 3)."""
+
+    def body_angles(self, pose: np.ndarray) -> np.ndarray:
+        """The true values of every body's observable `angles`, concatenated in body order
+        (..., sum of len(body.angles)), rad."""
+
+    def forward_nr(self, actuators: np.ndarray, guess: np.ndarray, iterations: int = 3,
+                   tol_mm: float = 1e-6) -> ForwardResult:
+        """Newton-Raphson direct kinematics from actuator values (..., n_act), warm-started at
+        `guess` (..., n_pose)."""
+
+    def forward_all(self, actuators: np.ndarray) -> ForwardResult:
+        """Every real assembly mode of one set of actuator values (n_act,): a ForwardResult
+        over the modes (n_modes, ...). Kinds that cannot enumerate them raise
+        `NotImplementedError` and say so in `capabilities`."""
+
+    def forward_orientation(self, angles: np.ndarray, legs: tuple[int, ...] | None = None,
+                            **options) -> ForwardResult:
+        """Orientation-based direct kinematics (the generalisation of the paper's LLS, eqs.
+        7-22): the pose from measured body angles (..., sum of len(body.angles)), in the order
+        of `body_angles`, fusing the legs in `legs` (all legs when None)."""
+
+    def jacobian(self, pose: np.ndarray) -> np.ndarray:
+        """d(actuators)/d(pose) (..., n_act, n_pose) at poses (..., n_pose)."""
+
+    def singularity(self, pose: np.ndarray) -> np.ndarray:
+        """A singularity measure in [0, 1] (...): the inverse condition number of the
+        dimensionless Jacobian; 0 at a singular pose."""
+
+    def sample_workspace(self, rng: np.random.Generator, n: int, workspace: dict) -> np.ndarray:
+        """n poses (n, n_pose) drawn inside the rig's workspace box (edge units, as in the rig
+        file's [workspace]) that the mechanism can assemble."""
+
+    @property
+    def capabilities(self) -> frozenset[str]:
+        """Which optional methods work: a subset of {"forward_all", "forward_orientation"}."""
+
+
+# --- edge conversions -----------------------------------------------------------------------
+
+
+def pose_names(mechanism) -> tuple[str, ...]:
+    """The edge names of a kind's pose coordinates, e.g. ("x_mm", "y_mm", "gamma_deg")."""
+    return tuple(c.edge_name for c in mechanism.pose_coordinates)
+
+
+def angular_mask(mechanism) -> np.ndarray:
+    return np.array([c.angular for c in mechanism.pose_coordinates], dtype=bool)
+
+
+def inverse_condition(mechanism, jacobian, length_mm: float) -> np.ndarray:
+    """The `singularity` measure every kind shares: σ_min/σ_max of the Jacobian (..., n_act,
+    n_pose) made dimensionless with a characteristic length (mm, e.g. the platform radius):
+    angular pose columns divided by it, rotary actuator rows multiplied by it. 0 at a singular
+    pose, NaN where the Jacobian is not finite."""
+    jac = np.array(jacobian, dtype=float)
+    jac[..., angular_mask(mechanism)] /= length_mm
+    jac[..., [a.kind == "rotary" for a in mechanism.actuators], :] *= length_mm
+    finite = np.all(np.isfinite(jac), axis=(-2, -1))
+    sv = np.linalg.svd(np.where(finite[..., None, None], jac, 0.0), compute_uv=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        measure = np.where(sv[..., 0] > 0, sv[..., -1] / sv[..., 0], 0.0)
+    return np.where(finite, measure, np.nan)
+
+
+def pose_to_edge(mechanism, pose) -> np.ndarray:
+    """Internal (mm, rad) → edge (mm, deg)."""
+    pose = np.array(pose, dtype=float)
+    mask = angular_mask(mechanism)
+    pose[..., mask] = np.degrees(pose[..., mask])
+    return pose
+
+
+def pose_from_edge(mechanism, pose) -> np.ndarray:
+    """Edge (mm, deg) → internal (mm, rad)."""
+    pose = np.array(pose, dtype=float)
+    mask = angular_mask(mechanism)
+    pose[..., mask] = np.radians(pose[..., mask])
+    return pose
+
+
+def rotation_rpy(roll, pitch, yaw) -> np.ndarray:
+    """R = Rz(yaw)·Ry(pitch)·Rx(roll), (..., 3, 3), the spatial kinds' one convention."""
+    roll, pitch, yaw = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (roll, pitch, yaw)))
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    out = np.empty(roll.shape + (3, 3))
+    out[..., 0, 0] = cy * cp
+    out[..., 0, 1] = cy * sp * sr - sy * cr
+    out[..., 0, 2] = cy * sp * cr + sy * sr
+    out[..., 1, 0] = sy * cp
+    out[..., 1, 1] = sy * sp * sr + cy * cr
+    out[..., 1, 2] = sy * sp * cr - cy * sr
+    out[..., 2, 0] = -sp
+    out[..., 2, 1] = cp * sr
+    out[..., 2, 2] = cp * cr
+    return out
+
+
+def rpy_of_rotation(rot) -> np.ndarray:
+    """Inverse of `rotation_rpy`: (..., 3) roll, pitch, yaw with pitch in [-pi/2, pi/2]."""
+    rot = np.asarray(rot, dtype=float)
+    pitch = np.arcsin(np.clip(-rot[..., 2, 0], -1.0, 1.0))
+    roll = np.arctan2(rot[..., 2, 1], rot[..., 2, 2])
+    yaw = np.arctan2(rot[..., 1, 0], rot[..., 0, 0])
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def quaternion_wxyz(rot) -> np.ndarray:
+    """Unit quaternion (w, x, y, z), w ≥ 0, of rotation matrices (..., 3, 3)."""
+    rot = np.asarray(rot, dtype=float)
+    m = rot
+    t = np.trace(m, axis1=-2, axis2=-1)
+    w = np.sqrt(np.maximum(0.0, 1.0 + t)) / 2
+    x = np.sqrt(np.maximum(0.0, 1.0 + m[..., 0, 0] - m[..., 1, 1] - m[..., 2, 2])) / 2
+    y = np.sqrt(np.maximum(0.0, 1.0 - m[..., 0, 0] + m[..., 1, 1] - m[..., 2, 2])) / 2
+    z = np.sqrt(np.maximum(0.0, 1.0 - m[..., 0, 0] - m[..., 1, 1] + m[..., 2, 2])) / 2
+    x = np.copysign(x, m[..., 2, 1] - m[..., 1, 2])
+    y = np.copysign(y, m[..., 0, 2] - m[..., 2, 0])
+    z = np.copysign(z, m[..., 1, 0] - m[..., 0, 1])
+    q = np.stack([w, x, y, z], axis=-1)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+# The bench's one wrap: [-pi, pi) and [-180, 180), the convention the filters, the rig's
+# conversions, the kinematics and the statistics have always used (+180° wraps to -180°;
+# tests/kinematics/test_wrap.py pins the boundary). Floor modulo, so a plain float stays a float
+# (the streaming filters call it per sample) and an array stays an array, with equal values.
+def wrap_angle(angle):
+    """Radians (a float or a numpy array) wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def wrap_deg(angle_deg):
+    """Degrees (a float or a numpy array) wrapped to [-180, 180)."""
+    return (angle_deg + 180.0) % 360.0 - 180.0
+

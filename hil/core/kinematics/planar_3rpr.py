@@ -1,0 +1,745 @@
+"""Planar 3-RPR parallel mechanism: inverse kinematics, body motion, Newton-Raphson
+and all assembly modes of the direct kinematics.
+
+Pose ``(x_mm, y_mm, gamma_rad)``: position of the platform frame origin {2} in the
+base frame {1} and the platform rotation (radians inside the maths, degrees only at
+the edges). Every function is vectorised over leading axes of its array arguments.
+
+Bodies: ``leg1..leg3`` (frame origin at base joint J_k,1, x axis towards J_k,2, i.e.
+{1} rotated by phi_k) and ``platform`` (origin {2}, {1} rotated by gamma).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hil.errors import HilError
+from hil.core.estimation.lls import leg_geometry, lls_batch, lls_leg_row
+from hil.core.kinematics import register_kind
+from hil.core.kinematics.interface import (
+    DK_INVALID_INPUT,
+    DK_NOT_CONVERGED,
+    DK_OK,
+    DK_SINGULAR,
+    PLANAR_POSE,
+    Actuator,
+    Body,
+    BodyMotion,
+    ForwardResult,
+    InverseResult,
+    inverse_condition,
+    pose_from_edge,
+    pose_names,
+    wrap_angle,
+)
+
+BODY_NAMES = ("leg1", "leg2", "leg3", "platform")
+DEFAULT_TOL_MM = 1e-6
+_SINGULAR_LIMIT = 1e-9  # |det J| / (product of row norms): the legs' constraint lines nearly concurrent
+
+
+@register_kind
+@dataclass(frozen=True, eq=False)
+class Planar3RPR:
+    """Geometry of a planar 3-RPR: base joints in {1}, platform joints in {2}, mm."""
+
+    base_joints_mm: np.ndarray  # (3, 2): 1p_1J_k,1
+    platform_joints_mm: np.ndarray  # (3, 2): 2p_2J_k,2
+
+    kind = "planar_3rpr"
+    planar = True  # bodies turn about the plane normal; eq. (3) needs in-plane gravity
+    pose_names = ("x_mm", "y_mm", "gamma_deg")
+    body_names = BODY_NAMES
+    n_actuators = 3
+    # Values the streaming estimators read as plain floats (no per-sample numpy).
+    _floats: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        a = np.array(self.base_joints_mm, dtype=float).reshape(3, 2)
+        b = np.array(self.platform_joints_mm, dtype=float).reshape(3, 2)
+        a.setflags(write=False)
+        b.setflags(write=False)
+        object.__setattr__(self, "base_joints_mm", a)
+        object.__setattr__(self, "platform_joints_mm", b)
+        object.__setattr__(self, "_floats", (tuple(map(float, a.ravel())), tuple(map(float, b.ravel()))))
+
+    def __eq__(self, other):
+        if not isinstance(other, Planar3RPR):
+            return NotImplemented
+        return self._floats == other._floats
+
+    def __hash__(self):
+        return hash(self._floats)
+
+    @classmethod
+    def from_table(cls, reader) -> "Planar3RPR":
+        a = reader.matrix("base_joints_mm", (3, 2), limit_abs=1e5)
+        b = reader.matrix("platform_joints_mm", (3, 2), limit_abs=1e5)
+        geom = cls(a, b)
+        # A degenerate (collinear) platform or base makes every pose singular.
+        for key, pts in (("base_joints_mm", a), ("platform_joints_mm", b)):
+            d1, d2 = pts[1] - pts[0], pts[2] - pts[0]
+            area2 = abs(d1[0] * d2[1] - d1[1] * d2[0])
+            scale = max(np.dot(d1, d1), np.dot(d2, d2), 1e-300)
+            if area2 < 1e-6 * scale:
+                reader.fail(key, "the three joints are collinear (degenerate triangle)")
+        return geom
+
+    @staticmethod
+    def check_rig(rig, reader) -> None:
+        """The workspace centre must be reachable with the actuators: catches geometry and
+        actuator lengths given in different units (m vs mm) or a misplaced workspace."""
+        ws = rig.workspace
+        if ws is None:  # a rig for `hil kin` only
+            return
+        centre = np.array([sum(ws["x_mm"]) / 2, sum(ws["y_mm"]) / 2, math.radians(sum(ws["gamma_deg"]) / 2)])
+        lengths = inverse(rig.mechanism, centre)[0]
+        lim = rig.length_limits_mm()
+        bad = [k for k in range(3) if not lim[k, 0] <= lengths[k] <= lim[k, 1]]
+        if bad:
+            k = bad[0]
+            reader.fail(
+                "workspace",
+                f"its centre needs {rig.actuators[k].name} at {lengths[k]:.1f} mm, outside the actuator "
+                f"range [{lim[k, 0]:g}, {lim[k, 1]:g}] mm (geometry, workspace and actuators in mm?)",
+            )
+
+    def body_index(self, body: str | int) -> int:
+        if isinstance(body, (int, np.integer)):
+            if not 0 <= int(body) < 4:
+                raise ValueError(f"body index {body} not in 0..3")
+            return int(body)
+        try:
+            return BODY_NAMES.index(body)
+        except ValueError:
+            raise ValueError(f"unknown body {body!r}; expected one of {BODY_NAMES}") from None
+
+    # --- the mechanism interface (hil/core/kinematics/interface.py) ------------------------------
+    # Every method delegates to the module's reference functions below: no second copy.
+
+    pose_coordinates = PLANAR_POSE
+    bodies = (
+        Body("leg1", "leg", ("phi",), 0), Body("leg2", "leg", ("phi",), 1), Body("leg3", "leg", ("phi",), 2),
+        Body("platform", "platform", ("gamma",)),
+    )
+    actuators = (Actuator("leg1", "prismatic"), Actuator("leg2", "prismatic"), Actuator("leg3", "prismatic"))
+    capabilities = frozenset({"forward_all", "forward_orientation"})
+    # |det J| / (product of row norms) below which NR stops: the firmware's generated config
+    # carries the same limit.
+    nr_singular_limit = _SINGULAR_LIMIT
+
+    @property
+    def dof(self) -> int:
+        return 3
+
+    def inverse(self, pose) -> InverseResult:
+        lengths, phi, joints = inverse(self, pose)
+        angles = np.concatenate([phi, np.asarray(pose, dtype=float)[..., 2:3] + 0.0 * phi[..., :1]], axis=-1)
+        joints3 = np.concatenate([joints, np.zeros(joints.shape[:-1] + (1,))], axis=-1)
+        return InverseResult(lengths, _rz(angles), joints3, np.all(np.isfinite(lengths), axis=-1))
+
+    def lengths(self, pose) -> np.ndarray:
+        """Leg lengths (..., 3) mm, eq. (20), from the NR terms (`_nr_terms`): the estimators'
+        check of a pose against the actuator range (`lengths_float` is its streaming form)."""
+        pose = np.asarray(pose, dtype=float)
+        zero = np.zeros(pose.shape[:-1])
+        _, _, errs = _nr_evaluate(self._floats, pose[..., 0], pose[..., 1], pose[..., 2], (zero,) * 3, np.cos, np.sin)
+        return np.stack(errs, axis=-1)
+
+    def lengths_float(self, pose) -> tuple:
+        """`lengths` for one pose in plain floats (streaming), the same terms."""
+        _, _, errs = _nr_evaluate(self._floats, pose[0], pose[1], pose[2], (0.0, 0.0, 0.0), math.cos, math.sin)
+        return tuple(errs)
+
+    def body_motion(self, pose, pose_dot, pose_ddot) -> BodyMotion:
+        angle, rate, accel = body_motion(self, pose, pose_dot, pose_ddot)
+        return BodyMotion(_rz(angle), _along_z(rate), _along_z(accel))
+
+    def planar_body_motion(self, pose, pose_dot, pose_ddot):
+        """The plain planar form of `body_motion`: angle, rate and angular acceleration about z
+        (..., 4) for leg1..3 and the platform (the module function `body_motion`)."""
+        return body_motion(self, pose, pose_dot, pose_ddot)
+
+    def point_motion(self, pose, pose_dot, pose_ddot, body, point_body_mm):
+        return point_kinematics(self, pose, pose_dot, pose_ddot, body, point_body_mm)
+
+    def body_angles(self, pose) -> np.ndarray:
+        _, phi, _ = inverse(self, pose)
+        gamma = np.asarray(pose, dtype=float)[..., 2:3] + 0.0 * phi[..., :1]
+        return np.concatenate([phi, gamma], axis=-1)
+
+    def forward_nr(self, actuators, guess, iterations: int = 3, tol_mm: float = 1e-6) -> ForwardResult:
+        """A sample that did not converge keeps its last iterate (finite), flagged
+        DK_NOT_CONVERGED, plus DK_SINGULAR where a singular Jacobian stopped it early and
+        DK_INVALID_INPUT where an input is not finite."""
+        actuators = np.asarray(actuators, dtype=float)
+        guess = np.asarray(guess, dtype=float)
+        pose, done, steps, residual = _forward_nr(self, actuators, guess, iterations, tol_mm)
+        invalid = ~(np.all(np.isfinite(actuators), axis=-1) & np.all(np.isfinite(guess), axis=-1))
+        invalid = np.broadcast_to(invalid, done.shape)
+        stopped_early = ~done & (steps < int(iterations)) & ~invalid
+        status = np.where(done, DK_OK, DK_NOT_CONVERGED)
+        status = status | np.where(stopped_early, DK_SINGULAR, 0) | np.where(invalid, DK_INVALID_INPUT, 0)
+        return ForwardResult(pose, residual, status.astype(np.int64), steps)
+
+    def forward_nr_float(self, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM,
+                         with_residual: bool = False):
+        """The plain-float streaming form of `forward_nr` (the module function `forward_nr_float`)."""
+        return forward_nr_float(self, lengths, guess, iterations, tol_mm, with_residual)
+
+    def forward_all(self, actuators) -> ForwardResult:
+        """Every real assembly mode (sextic), sorted by gamma; zero modes when the legs cannot
+        close. Lengths with infinitely many modes raise KinematicsError."""
+        actuators = np.asarray(actuators, dtype=float)
+        if actuators.shape != (3,):
+            raise ValueError(f"forward_all takes one set of 3 lengths, got shape {actuators.shape}")
+        modes = forward_all(self, actuators)
+        pose = np.array([p for p, _ in modes], dtype=float).reshape(-1, 3)
+        residual = np.array([r for _, r in modes], dtype=float)
+        n = len(modes)
+        return ForwardResult(pose, residual, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+
+    def forward_all_batch(self, lengths, **kwargs):
+        """The batch form of `forward_all` (the module function `forward_all_batch`)."""
+        return forward_all_batch(self, lengths, **kwargs)
+
+    def forward_orientation(self, angles, legs=None, cond_limit: float = 1e4) -> ForwardResult:
+        """The paper's LLS (eqs. 7-22, hil.core.estimation.lls): (x, y) from the platform angle and
+        the leg angles of `legs` (0-based, at least two; all three = the fusion of eqs. 21-22);
+        gamma is the measured platform angle. `residual` is the largest distance (mm) of a used
+        leg's platform joint from the line its measured angle gives. DK_SINGULAR where the
+        condition number exceeds `cond_limit` (parallel legs), DK_INVALID_INPUT on NaN."""
+        angles = np.asarray(angles, dtype=float)
+        legs = (0, 1, 2) if legs is None else tuple(int(k) for k in legs)
+        gamma, phi = angles[..., 3], angles[..., :3]
+        x, y, _, lls_status = lls_batch(self, gamma, phi, legs, cond_limit)
+        pose = np.stack([x, y, np.where(np.isfinite(x), gamma, np.nan)], axis=-1)
+        cg, sg = np.cos(gamma), np.sin(gamma)
+        residual = np.zeros(gamma.shape)
+        for lg, k in zip(leg_geometry(self._floats, legs), legs):
+            nx, ny, nq = lls_leg_row(lg, cg, sg, phi[..., k], np.cos, np.sin)
+            residual = np.maximum(residual, np.abs(nx * x + ny * y - nq))
+        invalid = ~np.all(np.isfinite(angles[..., list(legs) + [3]]), axis=-1)
+        status = np.where(invalid, DK_INVALID_INPUT, np.where(lls_status != 0, DK_SINGULAR, DK_OK))
+        return ForwardResult(pose, residual, status.astype(np.int64), np.zeros(gamma.shape, dtype=np.int64))
+
+    def jacobian(self, pose) -> np.ndarray:
+        """dL/d(x, y, gamma): the gradient rows of the NR terms (`_nr_terms`) over |d_k|."""
+        pose = np.asarray(pose, dtype=float)
+        zero = np.zeros(pose.shape[:-1])
+        rows, _, errs = _nr_evaluate(self._floats, pose[..., 0], pose[..., 1], pose[..., 2], (zero,) * 3,
+                                     np.cos, np.sin)
+        return np.stack([np.stack(r, axis=-1) / L[..., None] for r, L in zip(rows, errs)], axis=-2)
+
+    def singularity(self, pose) -> np.ndarray:
+        # The angular column in mm per rad of platform size: the platform's joint radius.
+        return inverse_condition(self, self.jacobian(pose), self._platform_radius_mm)
+
+    @property
+    def _platform_radius_mm(self) -> float:
+        b = self.platform_joints_mm
+        return float(np.sqrt(np.mean(np.sum((b - b.mean(axis=0)) ** 2, axis=1))))
+
+    def sample_workspace(self, rng, n: int, workspace: dict) -> np.ndarray:
+        """Uniform in the box; a planar 3-RPR assembles at every pose (actuator limits are the
+        rig's, not the kind's)."""
+        lo = np.array([workspace[c][0] for c in pose_names(self)], dtype=float)
+        hi = np.array([workspace[c][1] for c in pose_names(self)], dtype=float)
+        return pose_from_edge(self, rng.uniform(lo, hi, (int(n), 3)))
+
+
+def _rot(gamma):
+    c, s = np.cos(gamma), np.sin(gamma)
+    return c, s
+
+
+def _rz(angle):
+    """Rz(angle) (..., 3, 3): a planar body's rotation in the base frame."""
+    c, s = _rot(np.asarray(angle, dtype=float))
+    out = np.zeros(c.shape + (3, 3))
+    out[..., 0, 0] = c
+    out[..., 0, 1] = -s
+    out[..., 1, 0] = s
+    out[..., 1, 1] = c
+    out[..., 2, 2] = 1.0
+    return out
+
+
+def _along_z(rate):
+    """Rates about the plane normal (...) as vectors (..., 3) in the base frame."""
+    rate = np.asarray(rate, dtype=float)
+    out = np.zeros(rate.shape + (3,))
+    out[..., 2] = rate
+    return out
+
+
+def platform_joints(geom: Planar3RPR, pose) -> np.ndarray:
+    """1p_J_k,2 = 1p_12 + 1R_2 · 2p_2J_k,2 for k = 1..3, shape (..., 3, 2), mm."""
+    pose = np.asarray(pose, dtype=float)
+    c, s = _rot(pose[..., 2])
+    b = geom.platform_joints_mm
+    jx = pose[..., 0, None] + c[..., None] * b[:, 0] - s[..., None] * b[:, 1]
+    jy = pose[..., 1, None] + s[..., None] * b[:, 0] + c[..., None] * b[:, 1]
+    return np.stack([jx, jy], axis=-1)
+
+
+def inverse(geom: Planar3RPR, pose):
+    """Inverse kinematics.
+
+    Returns ``lengths_mm`` (..., 3) by eq. (20), the leg orientation angles
+    ``phi_rad`` (..., 3) (direction J_k,1 -> J_k,2 from the base x axis) and the
+    platform joint positions ``platform_joints_mm`` (..., 3, 2) in {1}.
+    """
+    joints = platform_joints(geom, pose)
+    d = joints - geom.base_joints_mm
+    lengths = np.hypot(d[..., 0], d[..., 1])
+    phi = np.arctan2(d[..., 1], d[..., 0])
+    return lengths, phi, joints
+
+
+def body_motion(geom: Planar3RPR, pose, pose_dot, pose_ddot):
+    """Angle, angular rate and angular acceleration of the four bodies.
+
+    Returns three arrays (..., 4) in the order leg1, leg2, leg3, platform (rad,
+    rad/s, rad/s²) from the pose and its first two time derivatives
+    (mm, mm/s, mm/s²; rad, rad/s, rad/s²).
+    """
+    pose = np.asarray(pose, dtype=float)
+    pd = np.asarray(pose_dot, dtype=float)
+    pdd = np.asarray(pose_ddot, dtype=float)
+    c, s = _rot(pose[..., 2])
+    b = geom.platform_joints_mm
+    # R·b_k and its derivative direction J·R·b_k (J = 90° rotation).
+    rbx = c[..., None] * b[:, 0] - s[..., None] * b[:, 1]
+    rby = s[..., None] * b[:, 0] + c[..., None] * b[:, 1]
+    dx = pose[..., 0, None] + rbx - geom.base_joints_mm[:, 0]
+    dy = pose[..., 1, None] + rby - geom.base_joints_mm[:, 1]
+    w = pd[..., 2, None]
+    al = pdd[..., 2, None]
+    # d' = v + w J R b ; d'' = a + al J R b - w² R b
+    ddx = pd[..., 0, None] - w * rby
+    ddy = pd[..., 1, None] + w * rbx
+    dddx = pdd[..., 0, None] - al * rby - w * w * rbx
+    dddy = pdd[..., 1, None] + al * rbx - w * w * rby
+    rho2 = dx * dx + dy * dy
+    cross1 = dx * ddy - dy * ddx
+    cross2 = dx * dddy - dy * dddx
+    dot1 = dx * ddx + dy * ddy
+    phi = np.arctan2(dy, dx)
+    phi_dot = cross1 / rho2
+    # d/dt (d x d' / |d|²) = (d x d'')/|d|² - 2 (d x d')(d·d')/|d|⁴
+    phi_ddot = cross2 / rho2 - 2.0 * cross1 * dot1 / (rho2 * rho2)
+    angle = np.concatenate([phi, pose[..., 2, None]], axis=-1)
+    rate = np.concatenate([phi_dot, w], axis=-1)
+    accel = np.concatenate([phi_ddot, al], axis=-1)
+    return angle, rate, accel
+
+
+def point_kinematics(geom: Planar3RPR, pose, pose_dot, pose_ddot, body, point_body_mm):
+    """Position, velocity and acceleration in {1} of a point fixed on a body.
+
+    ``body`` is ``"leg1".."leg3"``, ``"platform"`` or its index 0..3;
+    ``point_body_mm`` is (..., 2) or (..., 3) in the body frame (a z offset is
+    carried through: the motion is planar). Returns three arrays (..., 3) in mm,
+    mm/s and mm/s²; the z components of velocity and acceleration are zero.
+    """
+    k = geom.body_index(body)
+    pose = np.asarray(pose, dtype=float)
+    point = np.asarray(point_body_mm, dtype=float)
+    pz = point[..., 2] if point.shape[-1] == 3 else np.zeros(point.shape[:-1])
+    angle, rate, accel = body_motion(geom, pose, pose_dot, pose_ddot)
+    th, w, al = angle[..., k], rate[..., k], accel[..., k]
+    if k == 3:
+        ox, oy = pose[..., 0], pose[..., 1]
+        pd = np.asarray(pose_dot, dtype=float)
+        pdd = np.asarray(pose_ddot, dtype=float)
+        ovx, ovy, oax, oay = pd[..., 0], pd[..., 1], pdd[..., 0], pdd[..., 1]
+    else:
+        ox, oy = geom.base_joints_mm[k]
+        ovx = ovy = oax = oay = 0.0
+    c, s = np.cos(th), np.sin(th)
+    rx = c * point[..., 0] - s * point[..., 1]
+    ry = s * point[..., 0] + c * point[..., 1]
+    pos = np.stack(np.broadcast_arrays(ox + rx, oy + ry, pz), axis=-1)
+    vel = np.stack(np.broadcast_arrays(ovx - w * ry, ovy + w * rx, 0.0 * rx), axis=-1)
+    acc = np.stack(
+        np.broadcast_arrays(oax - al * ry - w * w * rx, oay + al * rx - w * w * ry, 0.0 * rx), axis=-1
+    )
+    return pos, vel, acc
+
+
+# --- direct kinematics: Newton-Raphson -------------------------------------------------
+
+_BLOCK = 8192
+
+
+def _nr_terms(ax, ay, bx, by, x, y, c, s, rho):
+    """One leg's Newton-Raphson terms, written once for floats and arrays.
+
+    F_k = (|d_k|² − rho_k²)/2 with d_k = p + R b_k − a_k; its gradient over
+    (x, y, gamma) is (d_x, d_y, d · (J R b_k)), J the 90° rotation.
+    Returns (F, dF/dx, dF/dy, dF/dgamma, length error in mm).
+    """
+    rbx = c * bx - s * by
+    rby = s * bx + c * by
+    dx = x + rbx - ax
+    dy = y + rby - ay
+    d2 = dx * dx + dy * dy
+    return 0.5 * (d2 - rho * rho), dx, dy, dy * rbx - dx * rby, d2**0.5 - rho
+
+
+def _solve3(j, f):
+    """Cramer's rule for the 3×3 Newton step J·delta = f; floats or arrays.
+
+    Hand-written because batched np.linalg.solve on 3×3 systems costs several times
+    more than these closed-form products; returns (delta, normalised determinant).
+    """
+    (a, b, c), (d, e, g), (h, i, k) = j
+    f0, f1, f2 = f
+    c00 = e * k - g * i
+    c01 = g * h - d * k
+    c02 = d * i - e * h
+    det = a * c00 + b * c01 + c * c02
+    n0 = (a * a + b * b + c * c) ** 0.5
+    n1 = (d * d + e * e + g * g) ** 0.5
+    n2 = (h * h + i * i + k * k) ** 0.5
+    norm_det = det / (n0 * n1 * n2)
+    inv = 1.0 / det
+    dx = (f0 * c00 + f1 * (c * i - b * k) + f2 * (b * g - c * e)) * inv
+    dy = (f0 * c01 + f1 * (a * k - c * h) + f2 * (c * d - a * g)) * inv
+    dg = (f0 * c02 + f1 * (b * h - a * i) + f2 * (a * e - b * d)) * inv
+    return (dx, dy, dg), norm_det
+
+
+def _nr_evaluate(geom_floats, x, y, g, rho, cos, sin):
+    (a, b) = geom_floats
+    c, s = cos(g), sin(g)
+    rows, fs, errs = [], [], []
+    for k in range(3):
+        F, jx, jy, jg, err = _nr_terms(a[2 * k], a[2 * k + 1], b[2 * k], b[2 * k + 1], x, y, c, s, rho[k])
+        rows.append((jx, jy, jg))
+        fs.append(F)
+        errs.append(err)
+    return rows, fs, errs
+
+
+def forward_nr(geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM):
+    """Newton-Raphson direct kinematics from leg lengths, started at ``guess``.
+
+    ``lengths`` (..., 3) mm, ``guess`` (..., 3) pose (mm, mm, rad). Iterates until every
+    leg length error is below ``tol_mm`` or ``iterations`` steps are taken.
+    Returns ``pose`` (..., 3), ``converged`` (bool, ...) and ``iterations`` (int, ...)
+    (steps taken). A singular Jacobian or NaN input stops that sample unconverged.
+    """
+    return _forward_nr(geom, lengths, guess, iterations, tol_mm)[:3]
+
+
+def _forward_nr(geom, lengths, guess, iterations, tol_mm):
+    """`forward_nr`, plus the largest leg length error (mm) at the returned pose: the loop's
+    last evaluation is always at that pose, so the residual costs nothing extra."""
+    lengths = np.asarray(lengths, dtype=float)
+    guess = np.asarray(guess, dtype=float)
+    shape = np.broadcast_shapes(lengths.shape[:-1], guess.shape[:-1])
+    size = math.prod(shape)
+    if size > 2 * _BLOCK:
+        # Blocks of samples keep the temporaries in cache (about 2x faster on large batches).
+        L = np.broadcast_to(lengths, shape + (3,)).reshape(-1, 3)
+        G = np.broadcast_to(guess, shape + (3,)).reshape(-1, 3)
+        parts = [_forward_nr(geom, L[i : i + _BLOCK], G[i : i + _BLOCK], iterations, tol_mm) for i in range(0, size, _BLOCK)]
+        pose = np.concatenate([p[0] for p in parts]).reshape(shape + (3,))
+        done = np.concatenate([p[1] for p in parts]).reshape(shape)
+        steps = np.concatenate([p[2] for p in parts]).reshape(shape)
+        err = np.concatenate([p[3] for p in parts]).reshape(shape)
+        return pose, done, steps, err
+    rho = [np.broadcast_to(lengths[..., k], shape) for k in range(3)]
+    x = np.array(np.broadcast_to(guess[..., 0], shape), dtype=float)
+    y = np.array(np.broadcast_to(guess[..., 1], shape), dtype=float)
+    g = np.array(np.broadcast_to(guess[..., 2], shape), dtype=float)
+    done = np.zeros(shape, dtype=bool)
+    failed = np.zeros(shape, dtype=bool)
+    steps = np.zeros(shape, dtype=np.int64)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        for _ in range(int(iterations) + 1):
+            rows, fs, errs = _nr_evaluate(geom._floats, x, y, g, rho, np.cos, np.sin)
+            err = np.maximum(np.maximum(np.abs(errs[0]), np.abs(errs[1])), np.abs(errs[2]))
+            done |= (err < tol_mm) & ~failed
+            active = ~done & ~failed & (steps < iterations)
+            if not active.any():
+                break
+            (dx, dy, dg), norm_det = _solve3(rows, fs)
+            bad = active & ~(np.abs(norm_det) > _SINGULAR_LIMIT)
+            failed |= bad
+            active &= ~bad
+            x = np.where(active, x - dx, x)
+            y = np.where(active, y - dy, y)
+            g = np.where(active, g - dg, g)
+            steps += active
+    pose = np.stack([x, y, wrap_angle(g)], axis=-1)
+    return pose, done, steps, err
+
+
+def forward_nr_float(
+    geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM, with_residual: bool = False
+):
+    """``forward_nr`` for one sample in plain floats (streaming; no per-sample numpy).
+
+    Same terms (``_nr_terms``, ``_solve3``) and the same stopping rule as the array form.
+    Returns ((x, y, gamma), converged, iterations), plus the max leg length error (mm) at
+    the returned pose if ``with_residual``.
+    """
+    x, y, g = float(guess[0]), float(guess[1]), float(guess[2])
+    rho = (float(lengths[0]), float(lengths[1]), float(lengths[2]))
+    steps = 0
+    converged = False
+    while True:
+        rows, fs, errs = _nr_evaluate(geom._floats, x, y, g, rho, math.cos, math.sin)
+        err = max(abs(errs[0]), abs(errs[1]), abs(errs[2]))
+        if err < tol_mm:
+            converged = True
+            break
+        if steps >= iterations or err != err:
+            break
+        try:
+            (dx, dy, dg), norm_det = _solve3(rows, fs)
+        except ZeroDivisionError:
+            break
+        if not abs(norm_det) > _SINGULAR_LIMIT:
+            break
+        x, y, g = x - dx, y - dy, g - dg
+        steps += 1
+    pose = (x, y, (g + math.pi) % (2.0 * math.pi) - math.pi)
+    if with_residual:
+        return pose, converged, steps, err
+    return pose, converged, steps
+
+
+def length_errors(geom: Planar3RPR, pose, lengths):
+    """max_k | |d_k(pose)| − rho_k |, mm: the residual reported for direct kinematics."""
+    return np.max(np.abs(inverse(geom, pose)[0] - np.asarray(lengths, dtype=float)), axis=-1)
+
+
+# --- direct kinematics: all assembly modes ---------------------------------------------
+
+
+def _lin_to_t(alpha, beta, delta):
+    """alpha·cos + beta·sin + delta, with cos = (1−t²)/W, sin = 2t/W, W = 1+t²: numerator
+    coefficients (ascending powers of t, last axis) of the degree-2 polynomial over W."""
+    return np.stack(np.broadcast_arrays(alpha + delta, 2.0 * beta, delta - alpha), axis=-1)
+
+
+def _pmul(p, q):
+    """Product of polynomials stored ascending along the last axis (vectorised)."""
+    n, m = p.shape[-1], q.shape[-1]
+    out = np.zeros(np.broadcast_shapes(p.shape[:-1], q.shape[:-1]) + (n + m - 1,))
+    for i in range(n):
+        out[..., i : i + m] += p[..., i : i + 1] * q
+    return out
+
+
+def _divide_by_w(p):
+    """Exact division by W = 1 + t² (ascending coefficients); returns (quotient, remainder norm)."""
+    n = p.shape[-1] - 1
+    q = np.zeros(p.shape[:-1] + (n - 1,))
+    q[..., n - 2] = p[..., n]
+    q[..., n - 3] = p[..., n - 1]
+    for j in range(n - 4, -1, -1):
+        q[..., j] = p[..., j + 2] - q[..., j + 2]
+    rem = np.abs(p[..., 0] - q[..., 0]) + np.abs(p[..., 1] - q[..., 1])
+    return q, rem
+
+
+def sextic(geom: Planar3RPR, lengths, return_scale: bool = False):
+    """Coefficients (..., 7), ascending in t = tan(gamma/2), of the classic degree-6
+    polynomial of the planar 3-RPR direct kinematics, and the pieces to recover x, y.
+
+    Subtracting leg 1's loop equation from legs 2 and 3 leaves two equations linear in
+    (x, y) with coefficients linear in (cos gamma, sin gamma); Cramer's rule gives
+    x = Nx/D, y = Ny/D, and substituting into leg 1's equation gives a polynomial of
+    degree 10 in t that contains the factor (1 + t²)² exactly; dividing it out leaves
+    the sextic (at most six real assembly modes).
+    """
+    rho = np.asarray(lengths, dtype=float)
+    a, b = geom.base_joints_mm, geom.platform_joints_mm
+    # e_k = R b_k − a_k: x part = c·bx − s·by − ax, y part = s·bx + c·by − ay.
+    ex = [(b[k, 0], -b[k, 1], -a[k, 0]) for k in range(3)]
+    ey = [(b[k, 1], b[k, 0], -a[k, 1]) for k in range(3)]
+    # h_k = |b|² + |a|² − 2 a·R b − rho²; a·R b = c (a·b) + s (a_y b_x − a_x b_y)
+    h = [
+        (
+            -2.0 * (a[k] @ b[k]),
+            -2.0 * (a[k, 1] * b[k, 0] - a[k, 0] * b[k, 1]),
+            b[k] @ b[k] + a[k] @ a[k] - rho[..., k] ** 2,
+        )
+        for k in range(3)
+    ]
+
+    def lin(coeffs):
+        return _lin_to_t(*coeffs)
+
+    def diff(u, v, scale=1.0):
+        return tuple(scale * (ui - vi) for ui, vi in zip(u, v))
+
+    M = [[lin(diff(ex[k], ex[0], 2.0)), lin(diff(ey[k], ey[0], 2.0))] for k in (1, 2)]
+    r = [lin(diff(h[0], h[k])) for k in (1, 2)]
+    D = _pmul(M[0][0], M[1][1]) - _pmul(M[0][1], M[1][0])
+    Nx = _pmul(r[0], M[1][1]) - _pmul(M[0][1], r[1])
+    Ny = _pmul(M[0][0], r[1]) - _pmul(r[0], M[1][0])
+    Ex, Ey, H = lin(ex[0]), lin(ey[0]), lin(h[0])
+    W = np.array([1.0, 0.0, 1.0])
+    p10 = (
+        _pmul(_pmul(Nx, Nx) + _pmul(Ny, Ny), W)
+        + 2.0 * _pmul(_pmul(Nx, Ex) + _pmul(Ny, Ey), D)
+        + _pmul(H, _pmul(D, D))
+    )
+    p8, rem1 = _divide_by_w(p10)
+    p6, rem2 = _divide_by_w(p8)
+    scale = np.max(np.abs(p10), axis=-1)
+    if return_scale:
+        return p6, scale
+    return p6, (rem1 + rem2) / np.where(scale > 0, scale, 1.0)
+
+
+def _polish(geom, lengths, poses, iterations=8):
+    """Newton polish of candidate poses (..., 3) on the three loop equations."""
+    with np.errstate(all="ignore"):
+        return forward_nr(geom, lengths, poses, iterations=iterations, tol_mm=1e-12)[0]
+
+
+def forward_all_batch(geom: Planar3RPR, lengths, *, residual_limit_mm: float = 1e-7):
+    """All real assembly modes for each row of ``lengths`` (N, 3).
+
+    Returns ``poses`` (N, 6, 3) (NaN-padded, mm/mm/rad, sorted by gamma),
+    ``residual_mm`` (N, 6) (max leg length error, NaN where padded) and ``count`` (N,),
+    which is −1 where the lengths admit infinitely many modes (degenerate sextic).
+    Roots of the sextic are found as eigenvalues of its companion matrices, mapped to
+    poses, Newton-polished on the original equations and kept if their residual is
+    below ``residual_limit_mm``; duplicates (double roots at singularities) are merged.
+    """
+    lengths = np.atleast_2d(np.asarray(lengths, dtype=float))
+    n = lengths.shape[0]
+    poses = np.full((n, 6, 3), np.nan)
+    residual = np.full((n, 6), np.nan)
+    count = np.zeros(n, dtype=np.int64)
+    finite = np.all(np.isfinite(lengths), axis=1) & np.all(lengths > 0, axis=1)
+    if not finite.any():
+        return poses, residual, count
+    idx = np.flatnonzero(finite)
+    L = lengths[idx]
+    p6, p10_scale = sextic(geom, L, return_scale=True)
+    scale = np.max(np.abs(p6), axis=1, keepdims=True)
+    # An identically vanishing sextic: infinitely many assembly modes (e.g. congruent
+    # base and platform with parallel legs). Reported as count −1, never as a pose.
+    ok = scale[:, 0] > 1e-12 * p10_scale
+    p6 = p6 / np.where(scale > 0, scale, 1.0)
+    lead = p6[:, 6]
+    # A vanishing leading coefficient means a root at t = ∞ (gamma = pi); keep the
+    # companion matrix finite, the huge root it then yields polishes onto gamma = pi.
+    tiny = 1e-13
+    lead = np.where(np.abs(lead) < tiny, np.where(lead < 0, -tiny, tiny), lead)
+    comp = np.zeros((len(idx), 6, 6))
+    comp[:, 1:, :-1] = np.eye(5)
+    comp[:, :, -1] = -p6[:, :6] / lead[:, None]
+    roots = np.linalg.eigvals(comp)
+    real = np.abs(roots.imag) <= 1e-4 * (1.0 + np.abs(roots.real))
+    t = roots.real
+    gam = 2.0 * np.arctan(t)
+    c, s = np.cos(gam), np.sin(gam)
+    # x, y from the two linear equations (legs 2, 3 minus leg 1) at each root.
+    a, b = geom.base_joints_mm, geom.platform_joints_mm
+    e = [(c * b[k, 0] - s * b[k, 1] - a[k, 0], s * b[k, 0] + c * b[k, 1] - a[k, 1]) for k in range(3)]
+    hk = [b[k] @ b[k] + a[k] @ a[k] - 2 * (c * (a[k] @ b[k]) + s * (a[k, 1] * b[k, 0] - a[k, 0] * b[k, 1])) - L[:, k, None] ** 2 for k in range(3)]
+    m00, m01 = 2 * (e[1][0] - e[0][0]), 2 * (e[1][1] - e[0][1])
+    m10, m11 = 2 * (e[2][0] - e[0][0]), 2 * (e[2][1] - e[0][1])
+    r0, r1 = hk[0] - hk[1], hk[0] - hk[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        det = m00 * m11 - m01 * m10
+        x = (r0 * m11 - m01 * r1) / det
+        y = (m00 * r1 - r0 * m10) / det
+    # Where the linear pair is (nearly) singular at a root, Cramer's x, y are unreliable:
+    # such roots are double roots split by rounding (to about sqrt(eps)) at special
+    # geometry. So each root also gets two candidates from the pair's better row (a line)
+    # intersected with leg 1's circle: 18 candidate slots, every one Newton-polished and
+    # kept only if it closes all three loops. If both rows and right-hand sides vanish,
+    # every point of leg 1's circle is a mode: degenerate, reported as count −1.
+    n0 = np.abs(m00) + np.abs(m01)
+    n1 = np.abs(m10) + np.abs(m11)
+    geom_scale = np.abs(a).max() + np.abs(b).max() + 1.0
+    rank0 = real & (np.maximum(n0, n1) <= 1e-6 * geom_scale)
+    rhs_zero = np.maximum(np.abs(r0), np.abs(r1)) <= 1e-6 * geom_scale**2
+    ok &= ~(rank0 & rhs_zero).any(axis=1)
+    use0 = n0 >= n1
+    lx, ly, lr = np.where(use0, m00, m10), np.where(use0, m01, m11), np.where(use0, r0, r1)
+    cx, cy = -e[0][0], -e[0][1]  # leg 1's circle: |p + e_1| = rho_1
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ln = np.hypot(lx, ly)
+        hdist = (lr - (lx * cx + ly * cy)) / ln
+        half = np.sqrt(np.maximum(L[:, 0, None] ** 2 - hdist**2, 0.0))
+        px, py = cx + lx / ln * hdist, cy + ly / ln * hdist
+        ux, uy = -ly / ln, lx / ln
+    cand = np.concatenate(
+        [
+            np.stack([x, y, gam], -1),
+            np.stack([px + half * ux, py + half * uy, gam], -1),
+            np.stack([px - half * ux, py - half * uy, gam], -1),
+        ],
+        axis=1,
+    )
+    real = np.concatenate([real, real, real], axis=1)
+    # Polish only the candidates of real roots (typically a third of the slots).
+    L_slots = np.broadcast_to(L[:, None, :], cand.shape)
+    res = np.full(real.shape, np.inf)
+    if real.any():
+        polished = _polish(geom, L_slots[real], cand[real])
+        cand[real] = polished
+        with np.errstate(invalid="ignore"):
+            res[real] = length_errors(geom, polished, L_slots[real])
+    keep = real & np.isfinite(res) & (res < residual_limit_mm) & ok[:, None]
+    gamma_key = np.where(keep, cand[..., 2], np.inf)
+    order = np.argsort(gamma_key, axis=1)
+    cand = np.take_along_axis(cand, order[..., None], axis=1)
+    res = np.take_along_axis(res, order, axis=1)
+    keep = np.take_along_axis(keep, order, axis=1)
+    # Merge duplicates: a kept root equal (to 1e-5 mm and 1e-7 rad) to one of the
+    # previous three in gamma order (the three candidates of one root sort together).
+    # A valid neighbour is either kept or itself a duplicate of a kept one, so chains of
+    # any length collapse onto their first member.
+    weight = np.array([1.0, 1.0, 100.0])
+    valid = keep.copy()
+    for j in range(1, cand.shape[1]):
+        prev_same = np.zeros(len(idx), dtype=bool)
+        for i in range(max(0, j - 3), j):
+            with np.errstate(invalid="ignore"):
+                close = np.max(np.abs(cand[:, j] - cand[:, i]) * weight, axis=1) < 1e-5
+            prev_same |= valid[:, i] & close
+        keep[:, j] &= ~prev_same
+    order = np.argsort(~keep, axis=1, kind="stable")[:, :6]
+    cand = np.take_along_axis(cand, order[..., None], axis=1)
+    res = np.take_along_axis(res, order, axis=1)
+    keep = np.take_along_axis(keep, order, axis=1)
+    cand[~keep] = np.nan
+    res[~keep] = np.nan
+    poses[idx] = cand
+    residual[idx] = res
+    count[idx] = np.where(ok, keep.sum(axis=1), -1)
+    return poses, residual, count
+
+
+class KinematicsError(HilError):
+    """Direct kinematics without a usable answer (degenerate / singular input)."""
+
+
+def forward_all(geom: Planar3RPR, lengths, **kwargs):
+    """All real assembly modes for one set of lengths (3,): list of (pose, residual_mm).
+
+    An empty list means no real assembly mode; a degenerate configuration with
+    infinitely many modes raises KinematicsError.
+    """
+    poses, residual, count = forward_all_batch(geom, np.asarray(lengths, dtype=float)[None, :], **kwargs)
+    if count[0] < 0:
+        raise KinematicsError(
+            f"lengths {list(map(float, lengths))} mm: infinitely many assembly modes (singular mechanism configuration)"
+        )
+    return [(poses[0, j], float(residual[0, j])) for j in range(int(count[0]))]

@@ -1,0 +1,295 @@
+"""Platform trajectories for bench sessions, inside the rig's workspace, for any mechanism kind.
+
+A `Trajectory` is a pose track sampled on a fine time grid (`t_s`, `pose` in the kind's pose
+coordinates, mm and rad: planar x y gamma, spatial x y z roll pitch yaw), checked on
+construction: every pose inside the rig's workspace box (`[workspace]`, edge units), reachable
+and with every actuator value (the kind's inverse kinematics on the rig's nominal geometry:
+the host knows nothing better) inside the stroke, and every actuator speed within
+`speed_margin` of the actuator's limit.
+
+- `random`: smooth and randomised like the paper's 14 s run: each pose coordinate is a sum of
+  a few sinusoids with random frequencies (0.05–0.5 Hz) and phases, scaled to fill the workspace,
+  blended in from the workspace centre (where the emulated bench starts) over the first second,
+  and slowed down as a whole if it would ask for more than the actuators' speed.
+- `sine`: one sinusoid per coordinate at distinct frequencies, for repeatable tests.
+- `file:PATH`: a CSV with the columns `t_s` and the kind's pose edge names (planar
+  `t_s,x_mm,y_mm,gamma_deg`; spatial `t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg`),
+  interpolated linearly.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hil.errors import HilError
+from hil.core.kinematics.interface import angular_mask, pose_from_edge, pose_names
+from hil.host.textfile import TextFileError, read_text
+
+GRID_S = 0.005
+# Trajectories are kept in memory on the GRID_S grid: 4 h is ~3M poses (hil run --duration's limit).
+# Below two grid steps a trajectory has no time to leave the centre.
+MIN_DURATION_S, MAX_DURATION_S = 2 * GRID_S, 4 * 3600.0
+# `sine`: one frequency per pose coordinate, all distinct (the planar rig takes the first three)
+SINE_FREQS_HZ = (0.2, 0.3, 0.25, 0.35, 0.15, 0.4)
+
+
+class TrajectoryError(HilError):
+    """A trajectory that leaves the workspace or the actuators' limits; names the sample."""
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    kind: str
+    t_s: np.ndarray  # (N,)
+    pose: np.ndarray  # (N, n_pose): the kind's pose coordinates, mm and rad
+    lengths_mm: np.ndarray  # (N, n_actuators), nominal inverse kinematics
+    coordinates: tuple = ()  # the kind's PoseCoordinate list (for `describe`)
+
+    @property
+    def duration_s(self) -> float:
+        return float(self.t_s[-1])
+
+    def pose_at(self, t_s: float) -> np.ndarray:
+        t = min(max(t_s, 0.0), self.duration_s)
+        return np.array([np.interp(t, self.t_s, self.pose[:, k]) for k in range(self.pose.shape[1])])
+
+    def lengths_at(self, t_s: float) -> np.ndarray:
+        t = min(max(t_s, 0.0), self.duration_s)
+        return np.array([np.interp(t, self.t_s, self.lengths_mm[:, k]) for k in range(self.lengths_mm.shape[1])])
+
+    def describe(self) -> dict[str, object]:
+        speeds = np.abs(np.diff(self.lengths_mm, axis=0)) / np.diff(self.t_s)[:, None]
+        out: dict[str, object] = {"kind": self.kind, "duration_s": self.duration_s}
+        for k, c in enumerate(self.coordinates):
+            lo, hi = float(self.pose[:, k].min()), float(self.pose[:, k].max())
+            out[c.edge_name] = [math.degrees(lo), math.degrees(hi)] if c.angular else [lo, hi]
+        out["max_leg_speed_mm_s"] = float(speeds.max()) if speeds.size else 0.0
+        return out
+
+
+def _workspace(rig) -> tuple[np.ndarray, np.ndarray]:
+    lo, hi = [], []
+    workspace = rig.require("workspace", for_command="a trajectory (hil run, hil emulate, hil demo)")
+    for name in pose_names(rig.mechanism):
+        a, b = workspace[name]
+        scale = math.pi / 180.0 if name.endswith("_deg") else 1.0
+        lo.append(a * scale)
+        hi.append(b * scale)
+    return np.array(lo), np.array(hi)
+
+
+def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_margin: float = 1.0,
+                    source: str = "") -> Trajectory:
+    """Validate a pose track against the rig and compute its nominal leg lengths."""
+    lo, hi = _workspace(rig)
+    where = source or kind
+    mech = rig.mechanism
+    tol = np.where(angular_mask(mech), 1e-9, 1e-6)
+    # NaN compares false with every limit: test it on its own
+    outside = np.flatnonzero(np.any(~np.isfinite(pose) | (pose < lo - tol) | (pose > hi + tol), axis=1))
+    if outside.size:
+        i = int(outside[0])
+        raise TrajectoryError(f"{where}: sample {i} (t={t_s[i]:.3f} s) pose {_pose_text(mech, pose[i])} "
+                              f"is outside the workspace of rig {rig.rig_id!r}")
+    inv = mech.inverse(pose)
+    lengths = inv.actuators
+    unreachable = np.flatnonzero(~inv.reachable | ~np.all(np.isfinite(lengths), axis=1))
+    if unreachable.size:
+        i = int(unreachable[0])
+        raise TrajectoryError(f"{where}: sample {i} (t={t_s[i]:.3f} s) pose {_pose_text(mech, pose[i])} "
+                              f"cannot be assembled by the mechanism of rig {rig.rig_id!r}")
+    limits = rig.length_limits_mm()
+    bad = np.flatnonzero(np.any((lengths < limits[:, 0]) | (lengths > limits[:, 1]), axis=1))
+    if bad.size:
+        i = int(bad[0])
+        raise TrajectoryError(
+            f"{where}: sample {i} (t={t_s[i]:.3f} s) needs leg lengths {np.round(lengths[i], 2).tolist()} mm, "
+            f"outside the strokes {limits.tolist()}"
+        )
+    if len(t_s) > 1:
+        vmax = np.array([a.max_speed_mm_s for a in rig.actuators]) * speed_margin
+        speed = np.abs(np.diff(lengths, axis=0)) / np.diff(t_s)[:, None]
+        fast = np.flatnonzero(np.any(speed > vmax * (1 + 1e-9), axis=1))
+        if fast.size:
+            i = int(fast[0])
+            raise TrajectoryError(
+                f"{where}: between samples {i} and {i + 1} (t={t_s[i]:.3f} s) a leg must move at "
+                f"{speed[i].max():.1f} mm/s, above the actuator limit {vmax.max():.1f} mm/s"
+            )
+    return Trajectory(kind=kind, t_s=np.asarray(t_s, float), pose=np.asarray(pose, float), lengths_mm=lengths,
+                      coordinates=tuple(mech.pose_coordinates))
+
+
+def _pose_text(mech, pose) -> str:
+    """`x=212.00 mm y=152.00 mm gamma=28.00 deg`: a pose in edge units, for messages."""
+    return " ".join(f"{c.name}={math.degrees(v) if c.angular else v:.2f} {'deg' if c.angular else 'mm'}"
+                    for c, v in zip(mech.pose_coordinates, pose))
+
+
+def _blend_from_centre(t: np.ndarray, centre: np.ndarray, pose: np.ndarray, blend_s: float) -> np.ndarray:
+    w = np.clip(t / blend_s, 0.0, 1.0)
+    w = w * w * (3.0 - 2.0 * w)  # smoothstep: zero velocity at both ends of the blend
+    return centre + (pose - centre) * w[:, None]
+
+
+def _max_leg_speed(rig, t: np.ndarray, pose: np.ndarray) -> float:
+    lengths = rig.mechanism.inverse(pose).actuators
+    if len(t) < 2:
+        return 0.0
+    return float((np.abs(np.diff(lengths, axis=0)) / np.diff(t)[:, None]).max())
+
+
+def _time_grid(duration_s: float) -> np.ndarray:
+    """The GRID_S grid over [0, duration]; at least its two ends, so a speed can be checked."""
+    t = np.arange(0.0, duration_s + GRID_S / 2, GRID_S)
+    return t if len(t) >= 2 else np.array([0.0, duration_s])
+
+
+def _check_duration(duration_s: float) -> None:
+    if not (math.isfinite(duration_s) and MIN_DURATION_S <= duration_s <= MAX_DURATION_S):
+        raise TrajectoryError(f"trajectory duration {duration_s!r} s: must be a finite number of seconds "
+                              f"in [{MIN_DURATION_S:g}, {MAX_DURATION_S:g}]")
+
+
+def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:
+    """`pose`, or `pose` moved towards `centre` until its peak leg speed is below `vmax` and every
+    leg length inside its stroke.
+
+    Slowing the time base cannot help a short trajectory: its blend from the centre must cover
+    the excursion within the blend time. Nor can it keep a leg inside its stroke where a pose
+    inside the workspace's box is not reachable. Shrinking the excursion does both: leg speeds
+    scale with it (to first order), and the centre itself, at rest, is feasible (the rig loader
+    checks that its lengths are inside the strokes)."""
+    limits = rig.length_limits_mm()
+    moved, scale = pose, 1.0
+    for _ in range(60):
+        lengths = rig.mechanism.inverse(moved).actuators
+        top = float((np.abs(np.diff(lengths, axis=0)) / np.diff(t)[:, None]).max()) if len(t) > 1 else 0.0
+        inside = bool(np.all((lengths >= limits[:, 0]) & (lengths <= limits[:, 1])))
+        if top <= vmax and inside:
+            return moved
+        scale *= min(0.95 * vmax / top if top > vmax else 1.0, 1.0 if inside else 0.97)
+        moved = centre + (pose - centre) * scale
+    return np.broadcast_to(centre, pose.shape).copy()
+
+
+def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: float = 0.7,
+                      fill: float = 0.9, components: int = 3) -> Trajectory:
+    _check_duration(duration_s)
+    rng = np.random.default_rng(seed)
+    lo, hi = _workspace(rig)
+    centre = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo) * fill
+    n = len(lo)
+    freqs = rng.uniform(0.05, 0.5, (n, components))
+    phases = rng.uniform(0.0, 2 * math.pi, (n, components))
+    weights = rng.uniform(0.5, 1.0, (n, components))
+    weights /= weights.sum(axis=1, keepdims=True)
+    vmax = min(a.max_speed_mm_s for a in rig.actuators) * speed_margin
+    slow = 1.0
+    t = _time_grid(duration_s)
+    for _ in range(20):
+        wave = np.einsum("kc,kct->tk", weights, np.sin(2 * math.pi * freqs[:, :, None] * slow * t + phases[:, :, None]))
+        pose = _blend_from_centre(t, centre, centre + half * wave, min(1.0, duration_s / 4))
+        top = _max_leg_speed(rig, t, pose)
+        if top <= vmax:
+            break
+        slow *= 0.95 * vmax / top
+    pose = _within_limits(rig, t, centre, pose, vmax)
+    return make_trajectory(rig, "random", t, pose, speed_margin=speed_margin + 1e-6)
+
+
+def sine_trajectory(rig, duration_s: float, *, speed_margin: float = 0.7, fill: float = 0.8) -> Trajectory:
+    _check_duration(duration_s)
+    lo, hi = _workspace(rig)
+    centre = 0.5 * (lo + hi)
+    half = 0.5 * (hi - lo) * fill
+    freqs = np.array(SINE_FREQS_HZ[:len(lo)])
+    t = _time_grid(duration_s)
+    slow = 1.0
+    vmax = min(a.max_speed_mm_s for a in rig.actuators) * speed_margin
+    for _ in range(20):
+        pose = _blend_from_centre(t, centre, centre + half * np.sin(2 * math.pi * freqs * slow * t[:, None]),
+                                  min(1.0, duration_s / 4))
+        top = _max_leg_speed(rig, t, pose)
+        if top <= vmax:
+            break
+        slow *= 0.95 * vmax / top
+    pose = _within_limits(rig, t, centre, pose, vmax)
+    return make_trajectory(rig, "sine", t, pose, speed_margin=speed_margin + 1e-6)
+
+
+def _read_csv(path: Path, need: tuple[str, ...]) -> np.ndarray:
+    """Rows of the columns `need` (t_s, then the kind's pose edge names, e.g. x_mm, y_mm,
+    gamma_deg); every failure names the file, and the row and column."""
+    try:
+        text = read_text(path, what="trajectory")
+    except TextFileError as exc:
+        raise TrajectoryError(str(exc)) from None
+    try:
+        rows = list(csv.reader(io.StringIO(text, newline="")))
+    except csv.Error as exc:
+        raise TrajectoryError(f"{path}: not a CSV file ({exc})") from None
+    rows = [(i + 1, r) for i, r in enumerate(rows) if any(cell.strip() for cell in r)]
+    if not rows:
+        raise TrajectoryError(f"{path}: empty; expected a CSV with the header {','.join(need)} and rows")
+    header = [cell.strip() for cell in rows[0][1]]
+    if any(k not in header for k in need):
+        raise TrajectoryError(f"{path}: row {rows[0][0]}: header {_cut(','.join(header))!r}, "
+                              f"expected the columns {','.join(need)}")
+    cols = [header.index(k) for k in need]
+    if len(rows) < 3:
+        raise TrajectoryError(f"{path}: {'no data rows' if len(rows) == 1 else 'only 1 data row'}; "
+                              "a trajectory needs at least 2")
+    data = np.empty((len(rows) - 1, len(need)))
+    for i, (line, row) in enumerate(rows[1:]):
+        if len(row) != len(header):
+            raise TrajectoryError(f"{path}: row {line}: {len(row)} fields, the header has {len(header)}")
+        for j, (name, c) in enumerate(zip(need, cols)):
+            try:
+                value = float(row[c])
+            except ValueError:
+                raise TrajectoryError(f"{path}: row {line}, column {name}: {_cut(row[c])!r} is not a number") from None
+            if not math.isfinite(value):
+                raise TrajectoryError(f"{path}: row {line}, column {name}: {row[c].strip()} is not a finite number")
+            data[i, j] = value
+    steps = np.diff(data[:, 0])
+    if np.any(steps <= 0):
+        i = int(np.flatnonzero(steps <= 0)[0]) + 1
+        raise TrajectoryError(f"{path}: row {rows[i + 1][0]}, column t_s: t_s must increase "
+                              f"({data[i, 0]:g} s after {data[i - 1, 0]:g} s)")
+    span = data[-1, 0] - data[0, 0]
+    if span > MAX_DURATION_S:
+        raise TrajectoryError(f"{path}: spans {span:g} s, longer than the limit of {MAX_DURATION_S:g} s")
+    return data
+
+
+def _cut(text: str, limit: int = 40) -> str:
+    return text if len(text) <= limit else text[: limit - 1] + "…"
+
+
+def file_trajectory(rig, path: str | Path) -> Trajectory:
+    path = Path(path)
+    names = pose_names(rig.mechanism)
+    data = _read_csv(path, ("t_s",) + names)
+    data[:, 0] -= data[0, 0]
+    t = _time_grid(data[-1, 0])
+    edge = np.stack([np.interp(t, data[:, 0], data[:, k]) for k in range(1, len(names) + 1)], axis=1)
+    return make_trajectory(rig, "file", t, pose_from_edge(rig.mechanism, edge), source=str(path))
+
+
+def trajectory_from_spec(rig, spec: str, duration_s: float, seed: int = 0) -> Trajectory:
+    """`random`, `sine` or `file:PATH` (the file's own duration applies)."""
+    if spec == "random":
+        return random_trajectory(rig, duration_s, seed)
+    if spec == "sine":
+        return sine_trajectory(rig, duration_s)
+    if spec.startswith("file:") and spec[5:]:
+        return file_trajectory(rig, spec[5:])
+    raise TrajectoryError(f"trajectory {spec!r}: expected random, sine or file:PATH")

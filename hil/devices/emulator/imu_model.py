@@ -1,0 +1,339 @@
+"""MPU-9250 model: what one IMU's registers read for a given plant state.
+
+Pure and stepped by the caller (randomness only from the given generator):
+
+    imu = ImuModel(rig, imu_index, rng, ImuNoise())
+    raw = imu.read(plant.state, dt_s)     # int16[6]: accel x, y, z, gyro x, y, z
+
+Ideal values are hil.core.imu's one model (docs/architecture.md, "Frames and IMUs"): the specific
+force is the kinematic acceleration of the mount point (the kind's point motion on the plant's
+true geometry) minus gravity, rotated into the sensor frame by the body's rotation and the
+mounting; the gyro reads the body's angular velocity rotated the same way. `ImuBank` reads a
+planar rig's IMUs through that model's planar fast form (`hil.core.imu.planar_readings`).
+
+On top come, per axis: a scale error, a constant bias, a bias random walk (drift), white noise,
+and vibration of the running motors (zero-mean noise whose standard deviation grows with the
+square root of the actuator speed, on the leg that carries the IMU; the platform feels all
+three legs). Values are then quantised to the LSB and saturate at the full-scale range, as
+int16 registers. `dt_s` is the time since the previous read (for the drift).
+
+The default vibration levels make accelerometer-only angle errors (eq. (3)) on the paper's
+randomised 14 s trajectory come out of the order the paper reports (variances of 9–32 deg²);
+tests/emulator check this with the project's estimators.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hil.devices.emulator.plant import PlantState
+from hil.core.imu import angular_rate, planar_readings, specific_force
+from hil.core.kinematics.interface import BodyMotion
+from hil.core.rig import STANDARD_GRAVITY_MPS2
+
+INT16_MIN, INT16_MAX = -32768, 32767
+
+
+def body_and_point_motion(state: PlantState, body: int, mount_body_mm) -> tuple[BodyMotion, np.ndarray]:
+    """Every body's motion and the base-frame acceleration (mm/s²) of a point fixed on `body`,
+    from the kind's interface (`body_motion`, `point_motion`)."""
+    geom = state.geometry
+    motion = geom.body_motion(state.pose, state.pose_dot, state.pose_ddot)
+    acc = geom.point_motion(state.pose, state.pose_dot, state.pose_ddot, body, mount_body_mm)[2]
+    return motion, acc
+
+
+@dataclass
+class ImuNoise:
+    """Error model of one MPU-9250 (SI units; gyro in °/s)."""
+
+    accel_white_mps2: float = 0.03  # 300 µg/√Hz over a ~100 Hz bandwidth (datasheet)
+    gyro_white_dps: float = 0.1  # 0.01 °/s/√Hz over ~100 Hz
+    accel_bias_mps2: float = 0.02  # calibrated accelerometer (the paper: no offset errors)
+    gyro_bias_dps: float = 0.5  # uncalibrated gyro offset, per axis standard deviation
+    accel_drift_mps2_per_sqrt_s: float = 0.0005
+    gyro_drift_dps_per_sqrt_s: float = 0.005
+    accel_scale_error: float = 0.003
+    gyro_scale_error: float = 0.01
+    # motor vibration at full actuator speed, m/s² per axis (leg1, leg2, leg3, platform)
+    vibration_mps2: tuple[float, float, float, float] = (1.5, 1.1, 1.9, 1.9)
+    gyro_vibration_dps: float = 0.3
+
+    def scaled(self, factor: float) -> ImuNoise:
+        """Every noise and error term multiplied by `factor` (0 gives an ideal sensor)."""
+        return ImuNoise(
+            accel_white_mps2=self.accel_white_mps2 * factor,
+            gyro_white_dps=self.gyro_white_dps * factor,
+            accel_bias_mps2=self.accel_bias_mps2 * factor,
+            gyro_bias_dps=self.gyro_bias_dps * factor,
+            accel_drift_mps2_per_sqrt_s=self.accel_drift_mps2_per_sqrt_s * factor,
+            gyro_drift_dps_per_sqrt_s=self.gyro_drift_dps_per_sqrt_s * factor,
+            accel_scale_error=self.accel_scale_error * factor,
+            gyro_scale_error=self.gyro_scale_error * factor,
+            vibration_mps2=tuple(v * factor for v in self.vibration_mps2),
+            gyro_vibration_dps=self.gyro_vibration_dps * factor,
+        )
+
+
+@dataclass
+class ImuErrors:
+    """The realised (drawn) errors of one sensor instance."""
+
+    accel_scale: np.ndarray = field(default_factory=lambda: np.ones(3))
+    gyro_scale: np.ndarray = field(default_factory=lambda: np.ones(3))
+    accel_bias_mps2: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    gyro_bias_dps: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+
+class ImuModel:
+    def __init__(self, rig, imu_index: int, rng: np.random.Generator, noise: ImuNoise | None = None):
+        self.rig = rig
+        self.index = imu_index
+        self.imu = rig.imus[imu_index]
+        self.noise = noise if noise is not None else ImuNoise()
+        self._rng = rng
+        n = self.noise
+        self.errors = ImuErrors(
+            accel_scale=1.0 + rng.normal(0.0, n.accel_scale_error, 3),
+            gyro_scale=1.0 + rng.normal(0.0, n.gyro_scale_error, 3),
+            accel_bias_mps2=rng.normal(0.0, n.accel_bias_mps2, 3),
+            gyro_bias_dps=rng.normal(0.0, n.gyro_bias_dps, 3),
+        )
+        self._accel_lsb = self.imu.accel_lsb_mps2
+        self._gyro_lsb = self.imu.gyro_lsb_dps
+        # saturation: the declared full-scale range, and never beyond the int16 register
+        self._accel_max = min(INT16_MAX, self.imu.accel_range_g * STANDARD_GRAVITY_MPS2 / self._accel_lsb)
+        self._gyro_max = min(INT16_MAX, self.imu.gyro_range_dps / self._gyro_lsb)
+        self._body = self.imu.body_index
+        self._mount = np.asarray(self.imu.mount_point_body_mm, dtype=float)
+        self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
+        # a leg feels its own actuator (the three leg levels repeat over more legs); the
+        # platform, every leg's
+        levels = self.noise.vibration_mps2
+        self._vibration = levels[self._body % 3] if self._body < len(self._vmax) else levels[3]
+
+    def ideal(self, state: PlantState) -> tuple[np.ndarray, np.ndarray]:
+        """Noise-free specific force (m/s², sensor frame) and angular rate (°/s, sensor frame),
+        shape (3,) or (N, 3) for a state of N instants: hil.core.imu's reference model on the
+        body's motion and the mount point's acceleration."""
+        motion, acc_mm = body_and_point_motion(state, self._body, self._mount)
+        R = self.imu.R_body_sensor
+        f_s = specific_force(motion.rotations[..., self._body, :, :], acc_mm * 1e-3, self.rig.gravity_base, R)
+        # the gyro is linear: rotating the rate in °/s is rotating it in rad/s, then scaling
+        omega_dps = np.degrees(motion.angular_velocity[..., self._body, :])
+        w_s = angular_rate(motion.rotations[..., self._body, :, :], omega_dps, R)
+        return f_s, w_s
+
+    def _speed_fraction(self, state: PlantState) -> np.ndarray:
+        v = np.abs(state.length_rate_mm_s) / self._vmax
+        if self._body < v.shape[-1]:
+            return v[..., self._body]
+        return np.sqrt(np.mean(v * v, axis=-1))
+
+    def read(self, state: PlantState, dt_s) -> np.ndarray:
+        """Raw registers int16[6] (accel xyz, gyro xyz) for the plant state; (N, 6) for a state
+        of N instants, with `dt_s` then the N times since each previous read."""
+        f_s, w_s = self.ideal(state)
+        return self.measure(f_s, w_s, state, dt_s)
+
+    def measure(self, f_s, w_s, state: PlantState, dt_s) -> np.ndarray:
+        """Apply the sensor's errors to ideal readings (see `ideal`) and quantise them."""
+        n = self.noise
+        e = self.errors
+        rng = self._rng
+        batch = np.ndim(state.pose) == 2
+        count = state.pose.shape[0] if batch else 1
+        dts = np.broadcast_to(np.asarray(dt_s, dtype=float), (count,))
+        # bias random walk: the bias seen by each read, cumulated over the reads
+        steps = rng.standard_normal((count, 6)) * np.sqrt(np.maximum(dts, 0.0))[:, None]
+        steps[:, :3] *= n.accel_drift_mps2_per_sqrt_s
+        steps[:, 3:] *= n.gyro_drift_dps_per_sqrt_s
+        walk = np.cumsum(steps, axis=0)
+        accel_bias = e.accel_bias_mps2 + walk[:, :3]
+        gyro_bias = e.gyro_bias_dps + walk[:, 3:]
+        e.accel_bias_mps2 = accel_bias[-1].copy()
+        e.gyro_bias_dps = gyro_bias[-1].copy()
+        vib = np.sqrt(np.atleast_1d(self._speed_fraction(state)))[:, None]
+        white = rng.standard_normal((count, 6))
+        accel_sigma = np.hypot(n.accel_white_mps2, self._vibration * vib)
+        gyro_sigma = np.hypot(n.gyro_white_dps, n.gyro_vibration_dps * vib)
+        accel = np.atleast_2d(f_s) * e.accel_scale + accel_bias + accel_sigma * white[:, :3]
+        gyro = np.atleast_2d(w_s) * e.gyro_scale + gyro_bias + gyro_sigma * white[:, 3:]
+        out = np.empty((count, 6))
+        out[:, :3] = np.clip(np.rint(accel / self._accel_lsb), -self._accel_max - 1, self._accel_max)
+        out[:, 3:] = np.clip(np.rint(gyro / self._gyro_lsb), -self._gyro_max - 1, self._gyro_max)
+        out = out.astype(np.int16)
+        return out if batch else out[0]
+
+
+class ImuBank:
+    """Every IMU of a rig read together for a block of N instants.
+
+    Same numbers as each model's `read`. For a planar rig the bodies' motion is evaluated once
+    per block (hil.core.kinematics `body_motion`) and each mount point's acceleration follows from it
+    by the rigid-body relation a_P = a_O + alpha x r - omega^2 r that `point_kinematics`
+    evaluates, in hil.core.imu's planar fast form (tests/emulator check it equal to the reference);
+    a block of samples then costs a few array operations instead of four kinematics calls per
+    IMU. Other kinds go through each model's reference `ideal`."""
+
+    def __init__(self, models: list[ImuModel]):
+        self.models = models
+        if not models:
+            return
+        rig = models[0].rig
+        # Per-IMU constants as arrays over the bank (IMU axis first where noted).
+        self._bodies = np.array([m._body for m in models])
+        self._px = np.array([m._mount[0] for m in models])
+        self._py = np.array([m._mount[1] for m in models])
+        self._on_platform = self._bodies >= len(rig.actuators)  # a planar rig's platform follows its legs
+        self._mount = np.array([m._mount for m in models])  # (K, 3), body frames
+        self._origin_check = None  # (geometry, its platform origin's pose columns or None)
+        self._R = np.stack([rig.imus[m.index].R_body_sensor for m in models])  # (K, 3, 3)
+        self._g = np.asarray(rig.gravity_base, dtype=float)
+        self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
+        self._drift = np.array([[m.noise.accel_drift_mps2_per_sqrt_s] * 3 + [m.noise.gyro_drift_dps_per_sqrt_s] * 3
+                                for m in models])[:, None, :]
+        self._white_sigma = np.array([[m.noise.accel_white_mps2, m.noise.gyro_white_dps] for m in models])
+        self._vib_sigma = np.array([[m._vibration, m.noise.gyro_vibration_dps] for m in models])
+        self._lsb = np.array([[m._accel_lsb] * 3 + [m._gyro_lsb] * 3 for m in models])[:, None, :]
+        self._top = np.array([[m._accel_max] * 3 + [m._gyro_max] * 3 for m in models])[:, None, :]
+        self._bottom = -self._top - 1
+        self._white_a = self._white_sigma[:, 0, None, None]
+        self._white_g = self._white_sigma[:, 1, None, None]
+        self._vib_a = self._vib_sigma[:, 0, None, None]
+        self._vib_g = self._vib_sigma[:, 1, None, None]
+        self._scale = np.array([np.concatenate([m.errors.accel_scale, m.errors.gyro_scale]) for m in models])[:, None, :]
+
+    def ideal_arrays(self, state: PlantState) -> np.ndarray:
+        """(K, N, 6): specific force (m/s²) and rate (°/s) in each sensor frame, all IMUs at once."""
+        geom = state.geometry
+        if not getattr(geom, "planar", False):
+            return self._ideal_arrays_spatial(state)
+        pose = np.atleast_2d(state.pose)
+        pdd = np.atleast_2d(state.pose_ddot)
+        angle, rate, accel = geom.planar_body_motion(pose, np.atleast_2d(state.pose_dot), pdd)
+        b = self._bodies
+        th, w, al = angle[:, b], rate[:, b], accel[:, b]  # (N, K)
+        # a frame origin moves only for the platform (a leg's origin is its fixed base joint)
+        ox = np.where(self._on_platform, pdd[:, 0:1], 0.0)
+        oy = np.where(self._on_platform, pdd[:, 1:2], 0.0)
+        return planar_readings(th, w, al, (ox, oy), (self._px, self._py), self._g, self._R, gyro_rate=np.degrees(w))
+
+    def _ideal_arrays_spatial(self, state: PlantState) -> np.ndarray:
+        """hil.core.imu's reference model for every IMU of a block from one `body_motion` call: each
+        mount point accelerates at a_P = a_O + α × r + ω × (ω × r), r = R_body · p (the relation
+        the kind's `point_motion` evaluates), where the body frame's origin O is fixed for a leg
+        and is the pose's translation (x, y, z) for the platform. That frame convention is the
+        kind's: it is checked against its `point_motion` once per geometry, and a kind whose
+        frames sit elsewhere goes through each model's `ideal` (tests/emulator check the two
+        equal)."""
+        geom = state.geometry
+        pose = np.atleast_2d(state.pose)
+        xyz = self._origin_columns(geom, pose[0])
+        if xyz is None:
+            return self._ideal_arrays_reference(state)
+        pdd = np.atleast_2d(state.pose_ddot)
+        motion = geom.body_motion(pose, np.atleast_2d(state.pose_dot), pdd)
+        b = self._bodies
+        R = motion.rotations[:, b]  # (N, K, 3, 3)
+        w = motion.angular_velocity[:, b]
+        al = motion.angular_acceleration[:, b]
+        r = np.einsum("nkij,kj->nki", R, self._mount)
+        acc = _cross(al, r) + _cross(w, _cross(w, r))
+        acc[:, self._on_platform] += pdd[:, None, xyz]
+        out = np.empty((len(self.models), len(pose), 6))
+        out[..., :3] = specific_force(R, acc * 1e-3, self._g, self._R).transpose(1, 0, 2)
+        out[..., 3:] = angular_rate(R, np.degrees(w), self._R).transpose(1, 0, 2)
+        return out
+
+    def _origin_columns(self, geom, pose):
+        """The pose columns of the platform origin's translation if `geom`'s body frames follow
+        the convention `_ideal_arrays_spatial` relies on, else None (checked once per geometry,
+        at `pose` with fixed generic rates and accelerations that move every body)."""
+        if self._origin_check is not None and self._origin_check[0] is geom:
+            return self._origin_check[1]
+        names = [c.name for c in geom.pose_coordinates]
+        columns = [names.index(n) for n in ("x", "y", "z")] if {"x", "y", "z"} <= set(names) else None
+        roles = [body.role for body in geom.bodies]
+        if columns is not None and all(roles[k] in ("leg", "platform") and (roles[k] == "platform") == on_platform
+                                       for k, on_platform in zip(self._bodies, self._on_platform)):
+            n = len(names)
+            pd = np.linspace(0.3, -0.2, n)
+            pdd = np.linspace(-0.7, 0.5, n)
+            for k in set(self._bodies.tolist()):
+                a_origin = np.asarray(geom.point_motion(pose, pd, pdd, k, np.zeros(3))[2], dtype=float)
+                expected = pdd[columns] if roles[k] == "platform" else np.zeros(3)
+                if not np.allclose(a_origin, expected, rtol=1e-9, atol=1e-9):
+                    columns = None
+                    break
+        else:
+            columns = None
+        self._origin_check = (geom, columns)
+        return columns
+
+    def _ideal_arrays_reference(self, state: PlantState) -> np.ndarray:
+        """The reference model per IMU, from the kind's `body_motion` and `point_motion`."""
+        out = []
+        for m in self.models:
+            f_s, w_s = m.ideal(state)
+            out.append(np.concatenate([np.atleast_2d(f_s), np.atleast_2d(w_s)], axis=-1))
+        return np.stack(out)
+
+    def ideal(self, state: PlantState) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per IMU (f_s, w_s), each (N, 3); see `ideal_arrays`."""
+        if not self.models:
+            return []
+        arr = self.ideal_arrays(state)
+        return [(arr[j, :, :3], arr[j, :, 3:]) for j in range(len(self.models))]
+
+    def read(self, state: PlantState, dt_s) -> list[np.ndarray]:
+        """Raw int16 (N, 6) per IMU, in the rig's IMU order; the same draws as each model's
+        `measure` (each model keeps its own generator), computed as one (IMU, N, 6) array."""
+        models = self.models
+        if not models:
+            return []
+        ideal = self.ideal_arrays(state)
+        count = ideal.shape[1]
+        k = len(models)
+        dts = np.broadcast_to(np.asarray(dt_s, dtype=float), (count,))
+        sqrt_dt = np.sqrt(np.maximum(dts, 0.0))[None, :, None]
+        # per-model generators, drawn in `measure`'s order: the bias steps, then the white noise
+        draws = np.empty((k, 2, count, 6))
+        for j, model in enumerate(models):
+            model._rng.standard_normal(out=draws[j])
+        steps, white = draws[:, 0], draws[:, 1]
+        bias0 = np.array([np.concatenate([m.errors.accel_bias_mps2, m.errors.gyro_bias_dps]) for m in models])
+        bias = bias0[:, None, :] + np.cumsum(steps * sqrt_dt * self._drift, axis=1)
+        last = bias[:, -1].copy()
+        for j, model in enumerate(models):
+            model.errors.accel_bias_mps2 = last[j, :3]
+            model.errors.gyro_bias_dps = last[j, 3:]
+        v = np.abs(np.atleast_2d(state.length_rate_mm_s)) / self._vmax  # (N, 3)
+        n_act = v.shape[1]
+        frac = np.empty((count, n_act + 1))
+        frac[:, :n_act] = v
+        # np.mean's own steps (sum, then divide by the count), without its Python overhead
+        frac[:, n_act] = np.sqrt(np.add.reduce(v * v, axis=1) / n_act)
+        vib = np.sqrt(frac[:, np.minimum(self._bodies, n_act)]).T[:, :, None]  # (K, N, 1)
+        sigma = np.empty((k, count, 6))
+        sigma[..., :3] = np.hypot(self._white_a, self._vib_a * vib)
+        sigma[..., 3:] = np.hypot(self._white_g, self._vib_g * vib)
+        value = ideal * self._scale + bias + sigma * white
+        raw = np.rint(value / self._lsb)
+        np.maximum(raw, self._bottom, out=raw)
+        np.minimum(raw, self._top, out=raw)
+        raw = raw.astype(np.int16)
+        return list(raw)
+
+
+def _cross(a, b) -> np.ndarray:
+    """a × b over the last axis (np.cross's numbers, without its per-call axis handling)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out

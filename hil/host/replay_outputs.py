@@ -1,0 +1,126 @@
+"""Replay's per-sample outputs of an EvaluatedSession: estimates.csv and the estimates.mcap that
+Foxglove overlays on the recording (layout: docs/metrics.md). Columns, topics and schemas follow
+the session's kind: its pose coordinates' edge names and its body angles; the planar 3-RPR's are
+x_mm, y_mm, gamma_deg and leg1..leg3, platform, as they have always been."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from hil import __version__
+from hil.core.evaluation.errors import POSE_AXES, angle_error_deg, pose_error
+
+
+def _number(value: float) -> float | None:
+    value = float(value)
+    return value if np.isfinite(value) else None
+
+
+def csv_columns(session) -> tuple[list[str], np.ndarray]:
+    """Per-sample table of estimates and errors of an EvaluatedSession: (header, (N, K) values).
+    Columns follow the kind: `truth_<pose edge name>`, `truth_<body angle>_deg` (e.g.
+    `truth_leg1.u1_deg` on a U-joint leg), per filter and method the estimates and their
+    `err_` columns, then per actuator the lengths."""
+    axes, angles = session.pose_names, session.angle_names
+    names: list[str] = ["t_s", *(f"truth_{a}" for a in axes)]
+    cols: list[np.ndarray] = [session.t_s, *session.truth_pose.T]
+    names += [f"truth_{imu}_deg" for imu in angles]
+    cols += list(session.truth_angles_deg.T)
+    for filt, est in session.angles_deg.items():
+        err = angle_error_deg(est, session.truth_angles_deg)
+        names += [f"{filt}_{imu}_deg" for imu in angles] + [f"err_{filt}_{imu}_deg" for imu in angles]
+        cols += list(est.T) + list(err.T)
+    for method, est in session.poses.items():
+        err = pose_error(est, session.truth_pose, axes)
+        names += [f"{method}_{a}" for a in axes] + [f"err_{method}_{a}" for a in axes]
+        cols += list(est.T) + [err[a] for a in axes]
+    for k, leg in enumerate(session.length_names):
+        names += [f"length_{leg}_mm", f"truth_length_{leg}_mm", f"err_length_{leg}_mm"]
+        cols += [session.lengths_mm[:, k], session.truth_lengths_mm[:, k],
+                 session.lengths_mm[:, k] - session.truth_lengths_mm[:, k]]
+    return names, np.column_stack(cols)
+
+
+def write_csv(session, path: Path) -> Path:
+    names, values = csv_columns(session)
+    # 10 significant digits: enough to compare replayed and live numbers sample for sample.
+    np.savetxt(path, values, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    return path
+
+
+def overlay_schemas(axes=POSE_AXES) -> dict:
+    """The overlay topics' JSON schemas for a kind's pose edge names (the planar x/y/γ by
+    default); `angle_deg` / `error_deg` / `length_error_mm` are in body-angle / actuator order."""
+    num = {"type": ["number", "null"]}
+    return {
+        "hil.ReplayPose": {
+            "type": "object",
+            "properties": {k: num for k in (*axes, *(f"err_{a}" for a in axes))}
+            | {"t_us": {"type": "integer"}, "method": {"type": "string"}},
+        },
+        "hil.ReplayOrientation": {
+            "type": "object",
+            "properties": {"t_us": {"type": "integer"}, "filter": {"type": "string"},
+                           "angle_deg": {"type": "array"}, "error_deg": {"type": "array"}},
+        },
+        "hil.ReplayTruth": {
+            "type": "object",
+            "properties": {"t_us": {"type": "integer"}, "kind": {"type": "string"}}
+            | {a: num for a in axes} | {"angle_deg": {"type": "array"}, "length_error_mm": {"type": "array"}},
+        },
+    }
+
+
+OVERLAY_SCHEMAS = overlay_schemas()
+
+
+def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path: Path) -> Path:
+    """Estimates and errors at the recorded samples' log times, so Foxglove shows them on the
+    recording's timeline when both files are opened together."""
+    from mcap.writer import CompressionType, Writer
+
+    with open(path, "wb") as stream:
+        writer = Writer(stream, compression=CompressionType.ZSTD)
+        writer.start(profile="", library=f"parallel-hil {__version__} replay")
+        axes = session.pose_names
+        schema_ids = {name: writer.register_schema(name, "jsonschema", json.dumps({"title": name, **s}).encode())
+                      for name, s in overlay_schemas(axes).items()}
+        channels: dict[str, int] = {}
+
+        def channel(topic: str, schema: str) -> int:
+            if topic not in channels:
+                channels[topic] = writer.register_channel(topic, "json", schema_ids[schema])
+            return channels[topic]
+
+        pose_err = {m: pose_error(est, session.truth_pose, axes) for m, est in session.poses.items()}
+        angle_err = {f: angle_error_deg(est, session.truth_angles_deg) for f, est in session.angles_deg.items()}
+        length_err = session.lengths_mm - session.truth_lengths_mm
+        kind = session.ground_truth_kind
+        seq = 0
+        for i in range(t_us.size):
+            log_ns, pub_ns, t = int(log_time_ns[i]), int(t_us[i]) * 1000, int(t_us[i])
+
+            def add(topic, schema, msg):
+                nonlocal seq
+                writer.add_message(channel(topic, schema), log_time=log_ns, publish_time=pub_ns,
+                                   data=json.dumps(msg, separators=(",", ":")).encode(), sequence=seq)
+                seq += 1
+
+            add("/replay/truth", "hil.ReplayTruth", {
+                "t_us": t, "kind": kind, **{a: _number(session.truth_pose[i, k]) for k, a in enumerate(axes)},
+                "angle_deg": [_number(v) for v in session.truth_angles_deg[i]],
+                "length_error_mm": [_number(v) for v in length_err[i]]})
+            for method, est in session.poses.items():
+                e = pose_err[method]
+                add(f"/replay/pose/{method}", "hil.ReplayPose", {
+                    "t_us": t, "method": method, **{a: _number(est[i, k]) for k, a in enumerate(axes)},
+                    **{f"err_{a}": _number(e[a][i]) for a in axes}})
+            for filt, est in session.angles_deg.items():
+                add(f"/replay/orientation/{filt}", "hil.ReplayOrientation", {
+                    "t_us": t, "filter": filt, "angle_deg": [_number(v) for v in est[i]],
+                    "error_deg": [_number(v) for v in angle_err[filt][i]]})
+        writer.finish()
+    return path
