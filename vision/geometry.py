@@ -1,5 +1,5 @@
 """What the vision pipeline needs from the rig: the platform triangle, the base joints,
-the marker size and the workspace, read from ``hil.rig`` (the one source of geometry)."""
+the marker size and the workspace, read from ``hil.core.rig`` (the one source of geometry)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Sub-sample refinement of a correlation peak (pure signal maths, shared by vision's clock
-alignment and hil.evaluation's delay estimate)."""
+alignment and hil.core.evaluation's delay estimate)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """Reading the files a user hands to the bench so that a wrong path gives one line naming it,
-never a hang or a traceback. This is the one implementation: hil.textfile (rigs, estimator
+never a hang or a traceback. This is the one implementation: hil.host.textfile (rigs, estimator
 configurations, CSVs) uses it with its own error type; vision reads calibrations and synthetic
 truth through `read_text(path, error)`.
 
