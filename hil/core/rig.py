@@ -12,6 +12,8 @@ and the quantities the estimators use (docs/architecture.md, "Frames and IMUs").
 
 from __future__ import annotations
 
+import difflib
+
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -496,13 +498,24 @@ def load_rig(path) -> Rig:
     return loads_rig(text, str(path))
 
 
+RIGS_DIR = Path(__file__).resolve().parents[2] / "rigs"  # the rigs shipped with the bench
+
+
 def resolve_rig(name_or_path) -> Rig:
     """A rig by path, or by name in the repository's rigs/ directory (``planar_3rpr_paper``)."""
     p = Path(name_or_path)
     if p.suffix != ".toml" and not p.exists():
-        candidate = Path(__file__).resolve().parents[2] / "rigs" / f"{name_or_path}.toml"
+        candidate = RIGS_DIR / f"{name_or_path}.toml"
         if candidate.exists():
             p = candidate
+        elif p.parent == Path("."):
+            # a bare name that is neither a file nor a shipped rig: say which names exist
+            names = sorted(f.stem for f in RIGS_DIR.glob("*.toml"))
+            close = difflib.get_close_matches(str(name_or_path), names, n=1)
+            hint = f"did you mean {close[0]}? " if close else ""
+            raise RigFileError(str(name_or_path), "(file)",
+                               f"no such rig file, nor a rig of that name in rigs/; {hint}"
+                               f"the shipped rigs are {', '.join(names)}")
     return load_rig(p)
 
 

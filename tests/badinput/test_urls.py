@@ -43,7 +43,8 @@ CASES = [
     Case("no-rig", _run("emu://?seed=1"),
          "hil: error: emu://?seed=1: no rig: write emu://RIG (a name in rigs/ or a rig file)"),
     Case("unknown-rig", _run("emu://nosuch_rig"),
-         "hil: error: emu://nosuch_rig: nosuch_rig: (file): cannot read: No such file or directory"),
+         "hil: error: emu://nosuch_rig: nosuch_rig: (file): no such rig file, nor a rig of that name in rigs/; "
+         "the shipped rigs are planar_3rpr_paper, stewart_6ups_bench"),
     Case("local-device-not-registered", _run(f"{EMU}?local=999"),
          f"hil: error: {EMU}?local=999: no in-process device 999 (made by local_device_url, opened once)"),
     Case("unknown-scheme", _run("emux://planar_3rpr_paper"),
