@@ -6,12 +6,15 @@ module, the line and the import."""
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
+
+from hil.core.kinematics import MECHANISM_KINDS
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("hil", "vision", "firmware_proto")
@@ -219,3 +222,43 @@ def test_no_hard_coded_list_of_the_planar_bodies_outside_its_kind():
                     if tuple(e.value for e in node.elts) in _BODY_TUPLES:
                         bad.append(f"{_module_name(path)}:{node.lineno}")
     assert not bad, f"derive body names from the kind: {bad}"
+
+
+# Code outside a kind's module that names the kind (a string literal, not a docstring), each
+# with its reason. Everything else reaches a kind through rig.mechanism, its interface
+# attributes (planar, pose_coordinates, estimator_defaults, ...) or the registry.
+KIND_LITERAL_ALLOWED = {
+    ("hil.core.kinematics", "planar_3rpr"): "the registry's documented DEFAULT_KIND: what code given "
+                                            "no rig (EstimatorConfig(), the committed firmware config) means",
+}
+
+
+def _kind_literals(path: Path, kinds) -> list[tuple[str, int]]:
+    """(kind, line) of every string literal (docstrings aside) naming a kind as a word: not
+    the rig names (planar_3rpr_paper) or an option (--rig-6ups) that contain it."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    docs = {id(n.body[0].value) for n in ast.walk(tree)
+            if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+            and n.body and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)}
+    words = {k: re.compile(r"(?<![\w-])" + re.escape(k) + r"(?![\w-])") for k in kinds}
+    return [(k, node.lineno) for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docs
+            for k, word in words.items() if word.search(node.value)]
+
+
+def test_no_code_outside_a_kind_names_the_kind():
+    homes = {kind: cls.__module__ for kind, cls in MECHANISM_KINDS.items()}
+    assert {"planar_3rpr", "6ups"} <= set(homes)
+    found = {}
+    for package in PACKAGES:
+        for path in sorted((ROOT / package).rglob("*.py")):
+            module = _module_name(path)
+            for kind, line in _kind_literals(path, homes):
+                found.setdefault((module, kind), []).append(line)
+    # the scan sees each kind's own declaration (kind = "...")
+    assert all((home, kind) in found for kind, home in homes.items())
+    bad = [f"{m}:{lines} names {kind!r}" for (m, kind), lines in found.items()
+           if m != homes[kind] and (m, kind) not in KIND_LITERAL_ALLOWED]
+    assert not bad, f"reach the kind through the rig's mechanism, its interface or the registry: {bad}"
+    stale = set(KIND_LITERAL_ALLOWED) - set(found)
+    assert not stale, f"no longer names the kind: {stale}"

@@ -32,6 +32,7 @@ sys.path.insert(0, str(HERE.parent.parent))
 
 from hil.devices.emulator.plant import ActuatorParams  # noqa: E402
 from hil.core.estimation.config import BODIES, EstimatorConfig  # noqa: E402
+from hil.core.kinematics import DEFAULT_KIND  # noqa: E402
 from hil.errors import HilError  # noqa: E402
 from hil.core.rig import resolve_rig  # noqa: E402
 
@@ -193,7 +194,7 @@ def render(rig, config: EstimatorConfig, control: ActuatorParams, rig_name: str,
     are then refused). `redirect`: the committed header, which a build for another rig
     (-DRIG_CONFIG) replaces by that rig's."""
     _check_counts(rig)
-    if rig.mechanism.kind == "planar_3rpr":
+    if rig.mechanism.kind == DEFAULT_KIND:  # the C estimators are the default kind's, the paper's bench
         estimators = _planar_estimators(rig, config)
     else:
         estimators = [f"/* {rig.mechanism.kind}: no on-board estimators (Table 2 rows 5-7 are refused) */",

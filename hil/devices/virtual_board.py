@@ -48,13 +48,15 @@ from hil.devices.emulator.faults import ByteFaults, FaultConfig
 from hil.devices.emulator.imu_model import ImuModel
 from hil.devices.emulator.plant import Plant, truth_geometry
 from hil.devices.emulator.pot_model import PotModel
+from hil.core.kinematics import DEFAULT_KIND
 from hil.errors import HilError
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 LIBRARY_PATH = REPO_ROOT / "firmware_proto" / "vboard" / "libvboard.so"
 DEFAULT_FIRMWARE = REPO_ROOT / "firmware_proto" / "firmware" / "build" / "firmware.elf"
 TCA9548A_FIRMWARE = REPO_ROOT / "firmware_proto" / "firmware" / "build" / "firmware-tca9548a.elf"
-DEFAULT_KIND = "planar_3rpr"  # the kind of the committed rig_config.h, which build/ is built from
+# The committed rig_config.h, which build/ is built from, is the registry's DEFAULT_KIND's (the
+# paper's bench, gen_rig_config's default rig).
 
 CPU_HZ = 16_000_000
 CYCLES_PER_US = CPU_HZ // 1_000_000

@@ -30,7 +30,7 @@ from firmware_proto.samples import SAMPLE_NAMES, sample_columns
 from hil import __version__
 from hil.host.device_time import unwrap_u32
 from hil.errors import INPUT_ERRORS, HilError
-from hil.core.estimation.config import FILTERS, EstimatorConfig
+from hil.core.estimation.config import FILTERS, EstimatorConfig, defaults_origin
 from hil.core.estimation.pipeline import estimate_batch, pose_method_name
 from hil.core.evaluation.errors import POSE_AXES, interpolate_truth
 from hil.core.evaluation.evaluated import EvaluatedSession
@@ -544,8 +544,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
         config = EstimatorConfig.load(config_path, rig)
         origin = str(config_path)
     else:
-        defaults = ("defaults (paper eqs. (23)-(24))" if rig.mechanism.kind == "planar_3rpr"
-                    else f"defaults of the {rig.mechanism.kind} kind (hil.core.estimation.config)")
+        defaults = f"defaults ({defaults_origin(rig.mechanism.kind)})"
         config, origin = (live_config, "the recorded live configuration") if live_config else (EstimatorConfig.for_rig(rig), defaults)
     samples = decode_samples(recorded.rx_bytes, str(path), rig)
     run = run_estimators(rig, config, samples)

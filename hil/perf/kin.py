@@ -23,6 +23,7 @@ from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.kalman import kalman_batch, kalman_batch_vectorised
 from hil.core.estimation.lls import lls_batch
 from hil.core.estimation.pipeline import StreamingEstimator
+from hil.core.kinematics.interface import SPATIAL_POSE, pose_names
 from hil.core.rig import gyro_sensor, resolve_rig, specific_force_sensor
 
 
@@ -98,8 +99,9 @@ def _run(args) -> int:
     # 6-UPS rows: reachable workspace poses of its rig, reached only through the interface.
     rig6 = resolve_rig(args.rig_6ups)
     ups = rig6.mechanism
-    if ups.kind != "6ups":
-        raise HilError(f"--rig-6ups {args.rig_6ups}: a {ups.kind!r} rig; the 6-UPS rows need [mechanism] kind = \"6ups\"")
+    if tuple(ups.pose_coordinates) != SPATIAL_POSE:
+        raise HilError(f"--rig-6ups {args.rig_6ups}: a {ups.kind!r} rig with pose {' '.join(pose_names(ups))}; the "
+                       "6-UPS rows need a spatial kind (pose x_mm y_mm z_mm roll_deg pitch_deg yaw_deg)")
     poses6 = ups.sample_workspace(rng, args.n, rig6.workspace, length_limits_mm=rig6.length_limits_mm())
     lengths6 = ups.lengths(poses6)
     # One 200 Hz sample at 20 mm/s and 10 deg/s: the warm start a replay gives NR.

@@ -1,8 +1,11 @@
 """EstimatorConfig: paper defaults, TOML round trip, errors naming file and key."""
 
+from pathlib import Path
+
 import pytest
 
 from hil.core.estimation.config import EstimatorConfig, EstimatorConfigError
+from hil.core.rig import load_rig
 
 
 def test_defaults_are_the_papers_eq23_and_section_3():
@@ -39,3 +42,28 @@ def test_bad_config_names_file_and_key(text, key):
     with pytest.raises(EstimatorConfigError) as info:
         EstimatorConfig.from_toml(text, "est.toml")
     assert info.value.file == "est.toml" and info.value.key == key
+
+
+def test_a_rigs_configuration_takes_its_kinds_declared_defaults():
+    rigs = Path(__file__).resolve().parents[2] / "rigs"
+    for name in ("planar_3rpr_paper", "stewart_6ups_bench"):
+        rig = load_rig(rigs / f"{name}.toml")
+        mech = rig.mechanism
+        declared = type(mech).estimator_defaults(rig.workspace)
+        c = EstimatorConfig.for_rig(rig)
+        assert c.kind == mech.kind and c.bound(rig) is c
+        assert {k: getattr(c, k) for k in declared} == declared
+        assert len(c.tau) == len(c.kalman_r) == len(c.kalman_q) == len(mech.bodies)
+        assert len(c.nr_initial_guess) == len(mech.pose_coordinates)
+        # the TOML a rig's configuration saves reads back as the same configuration
+        assert EstimatorConfig.from_toml(c.to_toml(), "<saved>", rig) == c
+    # without a rig: the registry's default kind, the paper's bench (first test's numbers)
+    assert EstimatorConfig() == EstimatorConfig.for_rig(load_rig(rigs / "planar_3rpr_paper.toml"))
+
+
+def test_a_spatial_kind_starts_nr_at_its_workspaces_centre():
+    rig = load_rig(Path(__file__).resolve().parents[2] / "rigs" / "stewart_6ups_bench.toml")
+    centre = tuple((lo + hi) / 2 for lo, hi in (rig.workspace[k] for k in
+                                                  ("x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg")))
+    assert EstimatorConfig.for_rig(rig).nr_initial_guess == centre
+    assert type(rig.mechanism).estimator_defaults(None)["nr_initial_guess"] == (0.0, 0.0, 200.0, 0.0, 0.0, 0.0)

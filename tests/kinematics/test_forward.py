@@ -19,6 +19,7 @@ from hil.core.kinematics.planar_3rpr import (
     _nr_evaluate,
     sextic,
 )
+from hil.core.kinematics.interface import DK_INVALID_INPUT, DK_NOT_CONVERGED, DK_OK, DK_SINGULAR
 from hil.core.rig import load_rig
 
 PAPER = Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml"
@@ -97,10 +98,14 @@ def test_float_and_array_nr_give_the_same_numbers(rig):
     guess = poses + [3.0, -2.0, 0.05]
     for iters in (1, 3, 6):
         est, conv, steps = forward_nr(geom, lengths, guess, iterations=iters)
+        batch = geom.forward_nr(lengths, guess, iters)
         for i in range(len(poses)):
-            e, c, s = forward_nr_float(geom, lengths[i], guess[i], iterations=iters)
+            e, residual, status, s = forward_nr_float(geom, lengths[i], guess[i], iterations=iters)
             np.testing.assert_allclose(e, est[i], rtol=0, atol=1e-12)
-            assert (c, s) == (bool(conv[i]), int(steps[i]))
+            assert (status == DK_OK, s) == (bool(conv[i]), int(steps[i]))
+            # the interface's one plain-float form carries the batch ForwardResult's fields
+            assert (status, s) == (int(batch.status[i]), int(batch.iterations[i]))
+            assert abs(residual - batch.residual[i]) < 1e-12
 
 
 def test_sextic_vanishes_at_the_true_pose_and_w_squared_divides_exactly(rig):
@@ -120,7 +125,9 @@ def test_nan_lengths_and_no_assembly_mode_give_no_pose(rig):
     assert forward_all(geom, [10.0, 10.0, 10.0]) == []  # legs far too short to meet
     est, converged, _ = forward_nr(geom, [np.nan, 200.0, 200.0], [200, 150, 0.5])
     assert not converged
-    assert forward_nr_float(geom, [np.nan, 200.0, 200.0], [200, 150, 0.5], 3)[1] is False
+    nan_sample = forward_nr_float(geom, [np.nan, 200.0, 200.0], [200, 150, 0.5], 3)
+    nan_batch = geom.forward_nr([np.nan, 200.0, 200.0], [200, 150, 0.5], 3)
+    assert not nan_sample.converged and nan_sample.status == int(nan_batch.status) == DK_NOT_CONVERGED | DK_INVALID_INPUT
 
 
 def test_singular_jacobian_stops_unconverged(rig):
@@ -130,6 +137,8 @@ def test_singular_jacobian_stops_unconverged(rig):
     pose0 = np.array([40.0, 20.0, 0.0])
     est, converged, steps = forward_nr(geom, [5.0, 5.0, 5.0], pose0, iterations=3)
     assert not converged and steps == 0
+    sample, batch = geom.forward_nr_float([5.0, 5.0, 5.0], pose0, 3), geom.forward_nr([5.0, 5.0, 5.0], pose0, 3)
+    assert sample.status == int(batch.status) == DK_NOT_CONVERGED | DK_SINGULAR and sample.iterations == 0
 
 
 triangles = st.lists(st.floats(-200, 200), min_size=6, max_size=6).map(lambda v: np.array(v).reshape(3, 2))

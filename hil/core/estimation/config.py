@@ -1,11 +1,14 @@
 """Estimator configuration: the one source of filter, LLS and Newton-Raphson settings.
 
-Used by the batch and streaming pipelines, replay and filter tuning. Defaults are the
-paper's: tau = 0.93 for every body (Section 3.2), Kalman Q = diag(0.001, 0.005) and
-R = 3.75, 0.5, 3.75, 1.5 for leg 1, 2, 3 and the platform (eq. 23), Newton-Raphson with
-3 iterations per sample from the initial guess of eq. (24).
+Used by the batch and streaming pipelines, replay and filter tuning. The settings that depend
+on the mechanism (tau, Kalman Q and R per body, the leg sets, the NR start) are the kind's
+own, declared and documented by its ``estimator_defaults(workspace)`` (the interface,
+hil.core.kinematics.interface); this module only reads them. A configuration built without a
+rig (``EstimatorConfig()``) is for the registry's default kind (``hil.core.kinematics.DEFAULT_KIND``,
+the paper's planar bench: tau = 0.93, Q and R of eq. 23, NR from eq. 24). Newton-Raphson takes
+3 iterations per sample.
 
-A configuration is for one mechanism kind (``kind``, default the planar 3-RPR): its per-body
+A configuration is for one mechanism kind (``kind``, default the registry's): its per-body
 lists have one entry per body of the kind (``rig.mechanism.bodies``: leg1, leg2, leg3, platform
 for the 3-RPR; leg1..leg6, platform for the 6-UPS), whatever order the rig lists its IMUs in; a
 scalar sets every body (in code and in the file; for ``q`` one pair). Every angle a body's IMU
@@ -14,16 +17,12 @@ name legs of the kind (1-based) and ``nr.initial_guess`` has the kind's pose coo
 units (mm, degrees). ``for_rig(rig)`` gives the kind's defaults, ``from_toml(text, source, rig)``
 and ``load(path, rig)`` read a file for that rig's kind, and ``bound(rig)`` (what the pipelines
 call) checks a configuration against the rig: a list of the wrong length is a one-line error
-naming the key, the expected and the found counts.
+naming the key, the expected and the found counts. Spatial platforms may use Mahony's attitude
+filter instead of the per-angle filter (``[orientation] attitude``).
 
-Defaults by kind: ``planar_3rpr`` the paper's (above). ``6ups`` (documented choices, not from a
-paper; tune them with ``hil tune``): tau = 0.93 and Q = diag(0.001, 0.005) for every body,
-R = 1.5 deg² for every body (the paper's platform value), leg sets [1, 3, 5] and all six legs,
-NR from the centre of the rig's [workspace] (else x = y = 0, z = 200 mm, level). Spatial platforms
-may use Mahony's attitude filter instead of the per-angle filter (``[orientation] attitude``).
-
-TOML layout of the 3-RPR (``save`` writes it, ``load`` reads it); other kinds add a top-level
-``kind = "6ups"`` (first line) and, for a spatial platform, ``attitude`` and ``[mahony]``:
+TOML layout of the default kind, the 3-RPR (``save`` writes it, ``load`` reads it); other kinds
+add a top-level ``kind = "<kind>"`` (first line) and, for a spatial platform, ``attitude`` and
+``[mahony]``:
 
     [orientation]
     filter = "kalman"              # "accel" (eq. 3), "complementary" (eq. 4), "kalman" (eqs. 5-6)
@@ -62,14 +61,13 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from hil.errors import HilError
-from hil.core.kinematics import mechanism_kind
+from hil.core.kinematics import DEFAULT_KIND, mechanism_kind
 from hil.core.kinematics.interface import pose_from_edge
 from hil.core.rig import TableReader
 from hil.host.textfile import TOML_MAX_BYTES, TextFileError, parse_toml, read_text
 
 FILTERS = ("accel", "complementary", "kalman")
 ATTITUDES = ("angles", "mahony")
-DEFAULT_KIND = "planar_3rpr"
 PER_BODY = ("tau", "kalman_q", "kalman_r")  # fields with one entry per body
 
 
@@ -130,20 +128,18 @@ def _n_legs(kind: str) -> int:
 
 
 def kind_defaults(kind: str, workspace: dict | None = None) -> dict:
-    """The per-kind default values (module docstring); `workspace` (edge units) gives a spatial
-    kind's NR start."""
-    if kind == DEFAULT_KIND:
-        return {}
-    cls = _kind_class(kind)
-    n, legs = len(cls.bodies), _n_legs(kind)
-    names = [c.edge_name for c in cls.pose_coordinates]
-    if workspace and all(k in workspace for k in names):
-        guess = tuple(float(sum(workspace[k]) / 2) for k in names)
-    else:
-        guess = tuple(200.0 if k == "z_mm" else 0.0 for k in names)
-    sets = ((tuple(range(1, legs + 1, 2)),) if legs >= 6 else ()) + (tuple(range(1, legs + 1)),)
-    return dict(kind=kind, tau=(0.93,) * n, kalman_q=((0.001, 0.005),) * n, kalman_r=(1.5,) * n,
-                lls_leg_sets=sets, nr_initial_guess=guess)
+    """The EstimatorConfig fields of a kind's defaults: its `estimator_defaults(workspace)`
+    (`workspace` in edge units, e.g. a spatial kind's NR start at its centre)."""
+    return dict(kind=kind, **_kind_class(kind).estimator_defaults(workspace))
+
+
+def defaults_origin(kind: str) -> str:
+    """Where a kind's default settings come from, in a few words (its declaration's)."""
+    return _kind_class(kind).estimator_defaults_origin
+
+
+# A configuration built without a rig: the default kind's values, read from its declaration.
+_DEFAULTS = kind_defaults(DEFAULT_KIND)
 
 
 def _show(value) -> str:
@@ -185,15 +181,15 @@ class EstimatorConfig:
     accel_min_g: float = 0.2
     max_dt_s: float = 0.5
     dead_imu_hold_s: float = 0.3  # frozen registers for this long: the IMU is dead (0 disables)
-    tau: tuple[float, ...] = (0.93, 0.93, 0.93, 0.93)
-    kalman_q: tuple[tuple[float, float], ...] = ((0.001, 0.005),) * 4
-    kalman_r: tuple[float, ...] = (3.75, 0.5, 3.75, 1.5)
+    tau: tuple[float, ...] = _DEFAULTS["tau"]
+    kalman_q: tuple[tuple[float, float], ...] = _DEFAULTS["kalman_q"]
+    kalman_r: tuple[float, ...] = _DEFAULTS["kalman_r"]
     kalman_p0: tuple[float, float] = (0.0, 0.0)
-    lls_leg_sets: tuple[tuple[int, ...], ...] = ((1, 3), (1, 2, 3))
+    lls_leg_sets: tuple[tuple[int, ...], ...] = _DEFAULTS["lls_leg_sets"]
     lls_cond_limit: float = 1e4
     nr_iterations: int = 3
     nr_initial_iterations: int = 20  # until the first converged sample, started from eq. (24)
-    nr_initial_guess: tuple[float, ...] = (230.0, 150.0, 45.0)  # edge units: mm, degrees
+    nr_initial_guess: tuple[float, ...] = _DEFAULTS["nr_initial_guess"]  # edge units: mm, degrees
     nr_tol_mm: float = 1e-6
     nr_reuse_limit_mm: float = 1.0  # a result with a larger length error is not the next guess
     attitude: str = "angles"  # spatial platform: "angles" (per-angle filter) or "mahony"
@@ -242,9 +238,9 @@ class EstimatorConfig:
             fail("orientation.filter", f"{self.filter!r} is not one of {', '.join(FILTERS)}")
         if self.attitude not in ATTITUDES:
             fail("orientation.attitude", f"{self.attitude!r} is not one of {', '.join(ATTITUDES)}")
-        if self.attitude == "mahony" and self.kind == DEFAULT_KIND:
-            fail("orientation.attitude", "the Mahony attitude filter is for a spatial platform; the planar "
-                 "3-RPR's platform angle goes through `filter`")
+        if self.attitude == "mahony" and _kind_class(self.kind).planar:
+            fail("orientation.attitude", "the Mahony attitude filter is for a spatial platform; a planar "
+                 f"kind's ({self.kind}) platform angle goes through `filter`")
         _check_range(fail, "orientation.accel_min_g", [self.accel_min_g])
         _check_range(fail, "orientation.max_dt_s", [self.max_dt_s])
         _check_range(fail, "complementary.tau", self.tau, n, order=bodies)
@@ -291,8 +287,8 @@ class EstimatorConfig:
         def ints(values):
             return "[" + ", ".join(str(int(v)) for v in values) + "]"
 
-        planar = self.kind == DEFAULT_KIND
-        head = [] if planar else [f'kind = "{self.kind}"']
+        planar = _kind_class(self.kind).planar
+        head = [] if self.kind == DEFAULT_KIND else [f'kind = "{self.kind}"']
         spatial = [] if planar else [f'attitude = "{self.attitude}"']
         mahony = [] if planar else ["[mahony]", f"k_p = {self.mahony_k_p!r}", f"k_i = {self.mahony_k_i!r}", ""]
         return "\n".join(

@@ -69,7 +69,14 @@ from hil.core.estimation.observe import (
     ujoint_rates,
     up_sign,
 )
-from hil.core.kinematics.interface import DK_AMBIGUOUS, DK_INCONSISTENT, DK_INVALID_INPUT, DK_SINGULAR, pose_from_edge
+from hil.core.kinematics.interface import (
+    DK_AMBIGUOUS,
+    DK_INCONSISTENT,
+    DK_INVALID_INPUT,
+    DK_OK,
+    DK_SINGULAR,
+    pose_from_edge,
+)
 from hil.core.rig import Rig, RigFileError, pot_to_length_mm
 
 STATUS_LLS_RANK = STATUS_LLS_RANK  # 1: leg set rank-deficient / ill-conditioned / NaN angles (per track)
@@ -284,16 +291,6 @@ def _lls_status(dk_status):
     return (st | np.where(dk & DK_INCONSISTENT, STATUS_INCONSISTENT, 0)).astype(np.uint32)
 
 
-def _nr_float(mech, lengths, guess, iterations, tol_mm):
-    """(pose, converged, steps, residual_mm) of the kind's plain-float NR. The planar kind's float
-    form predates ForwardResult and returns a converged flag (with_residual adds the residual);
-    the others return (pose, residual, status, iterations) as ForwardResult has them."""
-    if mech.planar:
-        return mech.forward_nr_float(lengths, guess, iterations, tol_mm, with_residual=True)
-    pose, residual, status, steps = mech.forward_nr_float(lengths, guess, iterations, tol_mm)
-    return pose, status == 0, steps, residual
-
-
 def _nr_track_step(mech, config, guess, lengths, first, lengths_valid=True):
     """One warm-started NR sample shared by both forms; returns (pose, converged, steps, next guess).
 
@@ -306,8 +303,8 @@ def _nr_track_step(mech, config, guess, lengths, first, lengths_valid=True):
     if not lengths_valid:
         return (math.nan,) * len(guess), False, 0, guess
     iterations = config.nr_initial_iterations if first else config.nr_iterations
-    pose, converged, steps, residual = _nr_float(mech, lengths, guess, iterations, config.nr_tol_mm)
-    return pose, converged, steps, (pose if residual < config.nr_reuse_limit_mm else guess)
+    pose, residual, status, steps = mech.forward_nr_float(lengths, guess, iterations, config.nr_tol_mm)
+    return pose, status == DK_OK, steps, (pose if residual < config.nr_reuse_limit_mm else guess)
 
 
 # --- batch ------------------------------------------------------------------------------------

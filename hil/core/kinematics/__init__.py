@@ -23,6 +23,11 @@ import pkgutil
 
 MECHANISM_KINDS: dict[str, type] = {}
 
+# The registry's default kind: what code given no rig means (``EstimatorConfig()``, a result
+# without a recorded kind, the committed firmware configuration): the paper's planar bench.
+# The only place outside a kind's module that names a kind (tests/test_architecture.py).
+DEFAULT_KIND = "planar_3rpr"
+
 # Modules of this package that are not kinds.
 _NOT_KINDS = frozenset({"interface"})
 
@@ -48,3 +53,5 @@ def kind_modules() -> tuple[str, ...]:
 # Discovered rather than listed, so adding a kind is adding its module (as hil.commands does).
 for _name in kind_modules():
     importlib.import_module(f"{__name__}.{_name}")
+if DEFAULT_KIND not in MECHANISM_KINDS:
+    raise ImportError(f"hil.core.kinematics: the default kind {DEFAULT_KIND!r} is not registered")

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar, Protocol, runtime_checkable
+from typing import ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -132,6 +132,22 @@ class ForwardResult:
         return self.status == DK_OK
 
 
+class ForwardSample(NamedTuple):
+    """Direct kinematics of one sample in plain floats, the streaming form of `ForwardResult`
+    with its fields in its order: `pose` a tuple (n_pose,) mm + rad, `residual` mm, `status`
+    DK_* bits (0 = solved), `iterations` steps taken. What every kind's `forward_nr_float`
+    returns, so callers never need to know which kind they hold."""
+
+    pose: tuple
+    residual: float
+    status: int
+    iterations: int
+
+    @property
+    def converged(self) -> bool:
+        return self.status == DK_OK
+
+
 # --- the interface --------------------------------------------------------------------------
 
 
@@ -146,6 +162,7 @@ class Mechanism(Protocol):
     pose_coordinates: tuple[PoseCoordinate, ...]
     bodies: tuple[Body, ...]
     actuators: tuple[Actuator, ...]
+    estimator_defaults_origin: ClassVar[str]  # e.g. "paper eqs. (23)-(24)"; see estimator_defaults
 
     @property
     def dof(self) -> int:
@@ -171,6 +188,11 @@ class Mechanism(Protocol):
         """Newton-Raphson direct kinematics from actuator values (..., n_act), warm-started at
         `guess` (..., n_pose)."""
 
+    def forward_nr_float(self, actuators, guess, iterations: int = 3, tol_mm: float = 1e-6) -> ForwardSample:
+        """`forward_nr` for one sample in plain floats (the streaming form: per-sample numpy
+        would cost more than the maths), the same terms and stopping rule, tested equal to it:
+        `actuators` (n_act,) and `guess` (n_pose,) sequences of floats."""
+
     def forward_all(self, actuators: np.ndarray) -> ForwardResult:
         """Every real assembly mode of one set of actuator values (n_act,): a ForwardResult
         over the modes (n_modes, ...). Kinds that cannot enumerate them raise
@@ -192,6 +214,17 @@ class Mechanism(Protocol):
     def sample_workspace(self, rng: np.random.Generator, n: int, workspace: dict) -> np.ndarray:
         """n poses (n, n_pose) drawn inside the rig's workspace box (edge units, as in the rig
         file's [workspace]) that the mechanism can assemble."""
+
+    @classmethod
+    def estimator_defaults(cls, workspace: dict | None = None) -> dict:
+        """The kind's default estimator settings, the `EstimatorConfig` fields that depend on
+        the kind: `tau` (one per body, eq. 4), `kalman_q` (one (q_angle, q_bias) pair per
+        body, deg² per sample) and `kalman_r` (one per body, deg²) of eqs. (5)-(6),
+        `lls_leg_sets` (1-based legs) and `nr_initial_guess` (the NR cold start in edge units,
+        mm and degrees, in `pose_coordinates` order). `workspace` is the rig's [workspace]
+        (edge units) when it has one; a kind may start NR from its centre. The values are the
+        kind's to document (in this method's docstring); `estimator_defaults_origin` names
+        where they come from in a few words, for replay's notes."""
 
     @property
     def capabilities(self) -> frozenset[str]:

@@ -29,6 +29,7 @@ from hil.core.kinematics.interface import (
     Body,
     BodyMotion,
     ForwardResult,
+    ForwardSample,
     InverseResult,
     inverse_condition,
     pose_from_edge,
@@ -130,6 +131,16 @@ class Planar3RPR:
     # |det J| / (product of row norms) below which NR stops: the firmware's generated config
     # carries the same limit.
     nr_singular_limit = _SINGULAR_LIMIT
+    estimator_defaults_origin = "paper eqs. (23)-(24)"
+
+    @classmethod
+    def estimator_defaults(cls, workspace: dict | None = None) -> dict:
+        """The paper's settings, whatever the workspace: tau = 0.93 for every body (Section
+        3.2); Kalman Q = diag(0.001, 0.005) for every body and R = 3.75, 0.5, 3.75, 1.5 deg²
+        for leg 1, 2, 3 and the platform (eq. 23); leg sets [1, 3] (the base case, Fig. 8) and
+        [1, 2, 3] (the fusion, Fig. 10); NR from (230 mm, 150 mm, 45°) (eq. 24)."""
+        return dict(tau=(0.93, 0.93, 0.93, 0.93), kalman_q=((0.001, 0.005),) * 4, kalman_r=(3.75, 0.5, 3.75, 1.5),
+                    lls_leg_sets=((1, 3), (1, 2, 3)), nr_initial_guess=(230.0, 150.0, 45.0))
 
     @property
     def dof(self) -> int:
@@ -185,10 +196,9 @@ class Planar3RPR:
         status = status | np.where(stopped_early, DK_SINGULAR, 0) | np.where(invalid, DK_INVALID_INPUT, 0)
         return ForwardResult(pose, residual, status.astype(np.int64), steps)
 
-    def forward_nr_float(self, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM,
-                         with_residual: bool = False):
+    def forward_nr_float(self, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM) -> ForwardSample:
         """The plain-float streaming form of `forward_nr` (the module function `forward_nr_float`)."""
-        return forward_nr_float(self, lengths, guess, iterations, tol_mm, with_residual)
+        return forward_nr_float(self, lengths, guess, iterations, tol_mm)
 
     def forward_all(self, actuators) -> ForwardResult:
         """Every real assembly mode (sextic), sorted by gamma; zero modes when the legs cannot
@@ -481,14 +491,13 @@ def _forward_nr(geom, lengths, guess, iterations, tol_mm):
     return pose, done, steps, err
 
 
-def forward_nr_float(
-    geom: Planar3RPR, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM, with_residual: bool = False
-):
+def forward_nr_float(geom: Planar3RPR, lengths, guess, iterations: int = 3,
+                     tol_mm: float = DEFAULT_TOL_MM) -> ForwardSample:
     """``forward_nr`` for one sample in plain floats (streaming; no per-sample numpy).
 
     Same terms (``_nr_terms``, ``_solve3``) and the same stopping rule as the array form.
-    Returns ((x, y, gamma), converged, iterations), plus the max leg length error (mm) at
-    the returned pose if ``with_residual``.
+    Returns the interface's `ForwardSample`: ((x, y, gamma), the max leg length error (mm)
+    at that pose, the DK_* status `Planar3RPR.forward_nr` gives, the steps taken).
     """
     x, y, g = float(guess[0]), float(guess[1]), float(guess[2])
     rho = (float(lengths[0]), float(lengths[1]), float(lengths[2]))
@@ -511,9 +520,12 @@ def forward_nr_float(
         x, y, g = x - dx, y - dy, g - dg
         steps += 1
     pose = (x, y, (g + math.pi) % (2.0 * math.pi) - math.pi)
-    if with_residual:
-        return pose, converged, steps, err
-    return pose, converged, steps
+    if converged:
+        return ForwardSample(pose, err, DK_OK, steps)
+    # the array form's status rule (Planar3RPR.forward_nr): stopped before the limit = singular
+    if not all(v == v and abs(v) < math.inf for v in (*rho, float(guess[0]), float(guess[1]), float(guess[2]))):
+        return ForwardSample(pose, err, DK_NOT_CONVERGED | DK_INVALID_INPUT, steps)
+    return ForwardSample(pose, err, DK_NOT_CONVERGED | (DK_SINGULAR if steps < iterations else 0), steps)
 
 
 def length_errors(geom: Planar3RPR, pose, lengths):

@@ -42,6 +42,7 @@ from hil.core.kinematics.interface import (
     Body,
     BodyMotion,
     ForwardResult,
+    ForwardSample,
     InverseResult,
     pose_from_edge,
     rotation_rpy,
@@ -133,6 +134,22 @@ class Stewart6UPS:
     body_names: ClassVar[tuple] = tuple(b.name for b in bodies)
     n_actuators: ClassVar[int] = N_LEGS
     capabilities: ClassVar[frozenset] = frozenset({"forward_orientation"})
+    estimator_defaults_origin: ClassVar[str] = "the 6ups kind's documented choices, Stewart6UPS.estimator_defaults"
+
+    @classmethod
+    def estimator_defaults(cls, workspace: dict | None = None) -> dict:
+        """Documented choices, not from a paper (tune them with ``hil tune``): tau = 0.93 and
+        Q = diag(0.001, 0.005) for every body, R = 1.5 deg² for every body (the planar paper's
+        platform value); leg sets [1, 3, 5] and all six legs; NR from the centre of the rig's
+        [workspace], else x = y = 0, z = 200 mm, level."""
+        n, names = len(cls.bodies), [c.edge_name for c in cls.pose_coordinates]
+        if workspace and all(k in workspace for k in names):
+            guess = tuple(float(sum(workspace[k]) / 2) for k in names)
+        else:
+            guess = tuple(200.0 if k == "z_mm" else 0.0 for k in names)
+        return dict(tau=(0.93,) * n, kalman_q=((0.001, 0.005),) * n, kalman_r=(1.5,) * n,
+                    lls_leg_sets=(tuple(range(1, N_LEGS + 1, 2)), tuple(range(1, N_LEGS + 1))),
+                    nr_initial_guess=guess)
     dof: ClassVar[int] = 6
 
     _floats: tuple = field(init=False, repr=False, compare=False)
@@ -541,15 +558,15 @@ class Stewart6UPS:
                 pose[b], res[b], status[b], steps[b] = _nr_block(self, L[b], g[b], int(iterations), tol_mm)
         return ForwardResult(pose.reshape(shape + (6,)), res.reshape(shape), status.reshape(shape), steps.reshape(shape))
 
-    def forward_nr_float(self, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM):
-        """`forward_nr` for one sample in plain floats (streaming): (pose tuple, residual_mm,
-        status, iterations), the same terms and stopping rule as the batch form."""
+    def forward_nr_float(self, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM) -> ForwardSample:
+        """`forward_nr` for one sample in plain floats (streaming): the interface's
+        `ForwardSample`, the same terms and stopping rule as the batch form."""
         rho = tuple(float(v) for v in lengths)
         q = [float(v) for v in guess]
         if len(rho) != N_LEGS or len(q) != 6:
             raise ValueError("6ups forward_nr_float: 6 lengths and a 6-coordinate guess")
         if not (all(r > 0 for r in rho) and all(math.isfinite(r) for r in rho + tuple(q))):
-            return (math.nan,) * 6, math.nan, DK_INVALID_INPUT, 0
+            return ForwardSample((math.nan,) * 6, math.nan, DK_INVALID_INPUT, 0)
         steps = 0
         while True:
             rows, fs, err = _nr_system_float(self._floats, q, rho, self._char_mm)
@@ -564,12 +581,12 @@ class Stewart6UPS:
             except ZeroDivisionError:
                 delta, rc = None, 0.0
             if not rc > _PIVOT_LIMIT:
-                return (math.nan,) * 6, err, DK_SINGULAR, steps
+                return ForwardSample((math.nan,) * 6, err, DK_SINGULAR, steps)
             q = [q[j] - delta[j] / (self._char_mm if j >= 3 else 1.0) for j in range(6)]
             steps += 1
         if not all(math.isfinite(v) for v in q):
-            return (math.nan,) * 6, math.nan, DK_NOT_CONVERGED, steps
-        return tuple(q[:3]) + tuple(float(wrap_angle(v)) for v in q[3:]), err, status, steps
+            return ForwardSample((math.nan,) * 6, math.nan, DK_NOT_CONVERGED, steps)
+        return ForwardSample(tuple(q[:3]) + tuple(float(wrap_angle(v)) for v in q[3:]), err, status, steps)
 
     def forward_all(self, actuators) -> ForwardResult:
         raise NotImplementedError("6ups: every assembly mode (`hil kin fk --method all`) is issue 11; "

@@ -352,12 +352,8 @@ class Plant:
     def _solve_pose(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
         solve = self._float_nr  # one sample: the kind's plain-float form, where it has one
         if solve is not None:
-            result = solve(lengths, guess, 12)
-            # the kinds' plain-float forms return (pose, converged, iterations) (planar) or
-            # (pose, residual_mm, status, iterations) (status DK_OK: solved)
-            pose = result[0]
-            converged = result[1] if len(result) == 3 else result[2] == DK_OK
-            if converged and all(map(math.isfinite, pose)):
+            pose, _, status, _ = solve(lengths, guess, 12)  # the interface's ForwardSample
+            if status == DK_OK and all(map(math.isfinite, pose)):
                 return np.array(pose)
             raise self._fk_failed(np.asarray(lengths))
         else:
