@@ -7,6 +7,7 @@ import pytest
 
 from hil.core.kinematics.planar_3rpr import body_motion, inverse, point_kinematics
 from hil.core.rig import load_rig
+from vision.geometry import RigGeometry
 
 PAPER = Path(__file__).resolve().parents[2] / "rigs" / "planar_3rpr_paper.toml"
 
@@ -120,3 +121,20 @@ def test_random_rigs_point_motion_is_the_derivative_of_point_position(base, plat
     scale = 1.0 + np.abs(vel).max() + np.abs(acc).max()
     np.testing.assert_allclose(vel, (p_plus - p_minus) / (2 * h), atol=1e-4 * scale)
     np.testing.assert_allclose(acc, (p_plus - 2 * pos + p_minus) / h**2, atol=2e-2 * scale)
+
+
+def test_every_form_of_the_planar_inverse_gives_the_references_lengths(geom):
+    # the reference `inverse` (eq. 20, hypot of d_k) against its fast forms in the same module
+    # (`lengths` and `lengths_float` through the NR terms, the interface's `inverse`) and the
+    # copy vision keeps because it may not import hil (RigGeometry.joints_mm, degrees)
+    rng = np.random.default_rng(20)
+    poses = np.column_stack([rng.uniform(150, 350, 200), rng.uniform(80, 260, 200), rng.uniform(-3.1, 3.1, 200)])
+    lengths, _, joints = inverse(geom, poses)
+    np.testing.assert_allclose(geom.lengths(poses), lengths, rtol=0, atol=1e-9)
+    np.testing.assert_allclose([geom.lengths_float(tuple(p)) for p in poses], lengths, rtol=0, atol=1e-9)
+    ik = geom.inverse(poses)
+    np.testing.assert_array_equal(ik.actuators, lengths)
+    np.testing.assert_array_equal(ik.platform_joints_mm[..., :2], joints)
+    vision = RigGeometry(geom.platform_joints_mm, geom.base_joints_mm, 6.0, {})
+    edge = np.column_stack([poses[:, :2], np.degrees(poses[:, 2])])
+    np.testing.assert_allclose(vision.joints_mm(edge), joints, rtol=0, atol=1e-9)
