@@ -12,7 +12,8 @@ from hil.devices.emulator.options import add_emulator_arguments, emulator_config
 from hil.devices.emulator.timing import WORK_MODES
 from hil.host.recording import check_recording_path
 from hil.core.rig import resolve_rig
-from hil.host.session import SessionConfig, SessionRunner, summary_table
+from hil.host.session import SessionConfig, SessionRunner
+from hil.host.session_display import summary_table
 from hil.core.trajectory import trajectory_from_spec
 from hil.devices.urls.devices import url_from_args
 

@@ -1,54 +1,55 @@
 """Bench session runner: drive a trajectory, stream the sensors, record everything.
 
 `run_session(SessionConfig(...))` opens the device (a serial port or any pyserial URL: a pty,
-`socket://`, or an emulated device, `emu://` or `vboard://`, registered by hil.devices.urls), shakes
-hands, configures sampling, sends inverse-kinematics setpoints along the trajectory and records into a crash-safe MCAP (`hil.host.recording`): raw wire bytes both ways,
-decoded samples per IMU and actuator, commands, status, simulation truth, camera frames and
-metadata. Setpoints and the session clock follow the *device* clock (the samples' t_us), so a
-session against an emulator running faster than real time keeps every timing relation.
+`socket://`, or an emulated device, `emu://` or `vboard://`, registered by hil.devices.urls),
+shakes hands, configures sampling, sends inverse-kinematics setpoints along the trajectory and
+records into a crash-safe MCAP (`hil.host.recording`): raw wire bytes both ways, decoded samples
+per IMU and actuator, commands, status, simulation truth, camera frames and metadata. Setpoints
+and the session clock follow the *device* clock (the samples' t_us), so a session against an
+emulator running faster than real time keeps every timing relation.
 
-The shell here is thin: conversions come from hil.core.rig, setpoints from hil.core.trajectory and
-hil.core.kinematics, decoding from firmware_proto.
+This module is the runner: the session's life from opening the port to the shutdown, and what
+it does with each received frame. The rest is each in a module of its own: the per-sample JSON
+topics (hil.host.session_topics, formatted from the recording layout), the setpoint schedule
+(hil.host.setpoints), stop signals (hil.host.signals), the counters and summary rows
+(hil.host.session_stats), the live estimates (hil.host.live_estimates), the camera feed
+(hil.host.camera_feed) and the live panel (hil.host.session_display).
 """
 
 from __future__ import annotations
 
 import queue
 import signal
-import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
-
 from firmware_proto import messages as m
 from firmware_proto.codec import message_fields
-from firmware_proto.samples import IMU_VALID_BITS, SAMPLE_TYPES, as_sample, imu_valid_mask
+from firmware_proto.samples import IMU_VALID_BITS, SAMPLE_TYPES, imu_valid_mask
 from hil import __version__
+from hil.core.estimation.config import EstimatorConfig
+from hil.core.rig import Rig, pot_to_length_mm
+from hil.core.trajectory import Trajectory
+from hil.devices.urls import is_simulated
+from hil.errors import HilError
 from hil.host.camera_feed import CameraFeedError, SyntheticCameraFeed
 from hil.host.device import DeviceClient, DeviceDisconnected, DeviceError, ReceivedFrame, info_fields, info_rig_id
 from hil.host.device_time import U32Unwrap
-from hil.errors import HilError
-from hil.core.estimation.config import EstimatorConfig
-from hil.core.estimation.pipeline import StreamingEstimator
+from hil.host.live_estimates import LiveEstimates
 from hil.host.recording import Recorder, RecordingError, finite_or_none
-from hil.core.rig import Rig, accel_raw_to_mps2, gyro_raw_to_dps, pot_to_length_mm
-from hil.host.session_display import LiveDisplay, summary_table  # noqa: F401 - summary_table is hil run's
-from hil.core.trajectory import Trajectory
-from hil.devices.urls import is_simulated
+from hil.host.session_display import LiveDisplay
+from hil.host.session_stats import DeviceSampleCount, SessionStats
+from hil.host.session_topics import SessionTopics
+from hil.host.setpoints import SetpointSchedule
+from hil.host.signals import StopRequested, StopSignals, signal_name
 
-SETPOINT_PERIOD_US = 20_000  # 50 Hz setpoints, as a host-side pose controller would send
-STATUS_PERIOD_US = 1_000_000
-SETPOINT_LEAD_S = 0.0
 # The host's watchdog on the stream: a device that sends no SAMPLE for this many sample periods
 # (and at least MIN_SAMPLE_TIMEOUT_S, which covers the host's own scheduling hiccups and the
 # latency of a USB-serial adapter) has stopped sampling, whether or not it still answers PING.
 SAMPLE_TIMEOUT_PERIODS = 20
 MIN_SAMPLE_TIMEOUT_S = 1.0
-# Ctrl-C, SIGTERM and SIGHUP (the terminal went away) all finish the recording.
-STOP_SIGNALS = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM", signal.SIGHUP: "SIGHUP"}
 
 
 class SessionError(HilError):
@@ -95,113 +96,6 @@ class SessionConfig:
         }
 
 
-@dataclass
-class SessionStats:
-    samples: int = 0
-    first_t_us: int | None = None
-    last_t_us: int | None = None
-    overruns_flagged: int = 0
-    invalid_imu_samples: int = 0
-    watchdog_samples: int = 0
-    sim_truth: int = 0
-    setpoints: int = 0
-    camera_frames: int = 0
-    estimates: int = 0
-    wall_start: float = field(default_factory=time.monotonic)
-    dt_sum_us: int = 0
-    dt_count: int = 0
-    first_sample_wall: float | None = None  # host clock when the first sample was handled
-    last_sample_wall: float | None = None
-    wall_end: float | None = None
-    device_status: dict[str, int] = field(default_factory=dict)
-    link: dict[str, Any] = field(default_factory=dict)
-    reboots: int = 0
-    # SAMPLEs the device sent in this session, summed over its boots (its own counter restarts
-    # at a reboot): each boot's last STATUS count plus the samples received after that STATUS
-    device_samples_sent: int | None = None
-    device_count_note: str = ""  # why the count is only a lower bound, if it is
-    error: str | None = None
-    out: Path | None = None
-
-    @property
-    def device_elapsed_s(self) -> float:
-        if self.first_t_us is None or self.last_t_us is None:
-            return 0.0
-        return (self.last_t_us - self.first_t_us) * 1e-6
-
-    @property
-    def achieved_rate_hz(self) -> float:
-        """The device's sampling rate: inverse mean time between consecutive received samples
-        (pairs around a lost sample are left out, so loss does not bias it)."""
-        if self.dt_count:
-            return 1e6 * self.dt_count / self.dt_sum_us
-        return 0.0
-
-    @property
-    def streaming_wall_s(self) -> float:
-        """Host time from handling the first sample to handling the last."""
-        if self.first_sample_wall is None or self.last_sample_wall is None:
-            return 0.0
-        return self.last_sample_wall - self.first_sample_wall
-
-    @property
-    def wall_s(self) -> float:
-        return (self.wall_end or time.monotonic()) - self.wall_start
-
-    def rows(self) -> list[tuple[str, str]]:
-        dec = self.link.get("decoder", {})
-        errors = {k: v for k, v in dec.items() if k not in ("frames", "bytes") and v}
-        return [
-            ("device time", f"{self.device_elapsed_s:.2f} s"),
-            ("wall time", f"{self.wall_s:.2f} s"),
-            ("samples", f"{self.samples} received" + (
-                f" of {self.device_samples_sent} sent" if self.device_samples_sent is not None else "")
-             + (f" ({self.device_count_note})" if self.device_count_note else "")),
-            ("samples lost", "-" if self.device_samples_sent is None
-             else f"{max(0, self.device_samples_sent - self.samples)}"),
-            ("achieved rate", f"{self.achieved_rate_hz:.2f} Hz"),
-            ("frames lost (seq gaps)", f"{self.link.get('frames_lost', 0)}"),
-            ("CRC errors", f"{dec.get('crc', 0)}"),
-            ("other decode errors", ", ".join(f"{k}={v}" for k, v in errors.items() if k != "crc") or "0"),
-            ("loop overruns", f"{self.overruns_flagged}"),
-            ("reboots", f"{self.reboots}"),
-            ("setpoints sent", f"{self.setpoints}"),
-            ("camera frames", f"{self.camera_frames}"),
-            ("live estimates", f"{self.estimates}"),
-            ("device counters" + (" (since its last boot)" if self.reboots else ""),
-             ", ".join(f"{k}={v}" for k, v in self.device_status.items()) or "-"),
-        ]
-
-
-def _json_number(value) -> str:
-    """A float as json.dumps writes it; None (a missing value) as null."""
-    return "null" if value is None else repr(float(value))
-
-
-class _Terminate(Exception):
-    pass
-
-
-class _LiveEstimates:
-    """Streaming estimator → /estimate/live messages, one per LLS leg set and one for NR."""
-
-    def __init__(self, estimator, n_imus: int):
-        self.estimator = estimator
-        self._n = n_imus
-
-    def update(self, t_us: int, sample: m.Sample | m.SamplePots) -> list[dict[str, Any]]:
-        sample = as_sample(sample, self._n)
-        raw = sample.imu
-        imu = [raw[6 * i: 6 * i + 6] for i in range(self._n)]
-        est = self.estimator.update(t_us, imu, sample.pot)
-        out = [{"t_us": t_us, "method": name, "x_mm": finite_or_none(v[0]), "y_mm": finite_or_none(v[1]),
-                "gamma_deg": finite_or_none(v[2])} for name, v in est.lls.items()]
-        if est.nr is not None:
-            out.append({"t_us": t_us, "method": "nr", "x_mm": finite_or_none(est.nr[0]),
-                        "y_mm": finite_or_none(est.nr[1]), "gamma_deg": finite_or_none(est.nr[2])})
-        return out
-
-
 class SessionRunner:
     def __init__(self, config: SessionConfig, *, progress: bool = True,
                  on_sample: Callable[[SessionStats], None] | None = None):
@@ -212,33 +106,24 @@ class SessionRunner:
         self.client: DeviceClient | None = None
         self.link = None
         self._unwrap = U32Unwrap()
-        self._next_setpoint_us: int | None = None
-        self._next_status_us: int | None = None
+        self._schedule = SetpointSchedule(config.trajectory)
         self._t0_us: int | None = None
         self._elapsed_before_us = 0  # session time already run before the last reboot
         self._lost_at_last = 0
         self._estimators = None
         self._camera = None
         self._sending = True
-        self._stop_signal: int | None = None
+        self._signals = StopSignals()
         self._recording_error: RecordingError | None = None
         self._streaming_since: float | None = None  # host clock of the last START
-        # device sample counter across reboots (see SessionStats.device_samples_sent)
-        self._sent_earlier_boots = 0
-        self._status_sent = 0
-        self._received_since_status = 0
-        self._boot_rolled = False
+        self._device_count = DeviceSampleCount()  # SessionStats.device_samples_sent, across reboots
         self.on_sample = on_sample
         rig = config.rig
-        self._imu_topics = [f"/imu/{imu.name}" for imu in rig.imus]
-        self._act_topics = [f"/actuator/{a.name}" for a in rig.actuators]
-        self._accel_lsb = [imu.accel_lsb_mps2 for imu in rig.imus]
-        self._gyro_lsb = [imu.gyro_lsb_dps for imu in rig.imus]
+        self._topics = SessionTopics(rig)
         # protocol 2.0: the sample arrays are sized by the rig (the handshake checked the
         # device's counts against it)
         self._no_imu = (0,) * (6 * len(rig.imus))
         self._all_imus_valid = imu_valid_mask(len(rig.imus))
-        self._truth_pose_keys = [c.edge_name for c in rig.mechanism.pose_coordinates]
 
     # --- recording helpers -----------------------------------------------------------
 
@@ -287,7 +172,7 @@ class SessionRunner:
 
         est_config = self.config.estimator or EstimatorConfig.for_rig(self.config.rig)
         self.recorder.metadata("estimator", {"toml": est_config.to_toml()})
-        self._estimators = _LiveEstimates(StreamingEstimator(self.config.rig, est_config), len(self.config.rig.imus))
+        self._estimators = LiveEstimates(self.config.rig, est_config)
 
     def _setup_camera(self) -> None:
         if self.config.camera is None:
@@ -301,16 +186,8 @@ class SessionRunner:
 
     def run(self) -> SessionStats:
         cfg = self.config
-        # Ctrl-C, SIGTERM and SIGHUP only set a flag, from the very start to the end of the
-        # shutdown; the session stops at its next check (between start-up steps, or in the
-        # streaming loop), so no exception ever lands in the middle of writing a record.
-        previous = {}
-        if threading.current_thread() is threading.main_thread():
-            def _on_signal(signum, frame):
-                self._stop_signal = signum
-            for sig in STOP_SIGNALS:
-                previous[sig] = signal.signal(sig, _on_signal)
-        try:
+        # a stop signal only sets a flag, from the very start to the end of the shutdown
+        with self._signals:
             try:
                 self._check_signal()
                 self._connect()
@@ -322,10 +199,10 @@ class SessionRunner:
                 self.stats.out = cfg.out
                 self._run_recorded()
                 self._check_signal()
-            except (KeyboardInterrupt, _Terminate) as exc:
-                signum = exc.args[0] if isinstance(exc, _Terminate) else signal.SIGINT
+            except (KeyboardInterrupt, StopRequested) as exc:
+                signum = exc.args[0] if isinstance(exc, StopRequested) else signal.SIGINT
                 when = "" if self._streaming_since is not None else " during start-up"
-                self.stats.error = f"interrupted ({STOP_SIGNALS.get(signum, signum)}){when}"
+                self.stats.error = f"interrupted ({signal_name(signum)}){when}"
                 self._stop_device_quietly()
                 kept = f"recording kept: {cfg.out}" if self.recorder is not None else "nothing was recorded"
                 raise SessionInterrupted(f"session {self.stats.error}; {kept}") from None
@@ -339,9 +216,6 @@ class SessionRunner:
                                    f"{self._recording_error}") from None
             finally:
                 self._shutdown()
-        finally:
-            for sig, handler in previous.items():
-                signal.signal(sig, handler)
         return self.stats
 
     def _stop_device_quietly(self) -> None:
@@ -359,8 +233,7 @@ class SessionRunner:
         """Between steps: a recording error from another thread, or a stop signal, ends the session."""
         if self._recording_error is not None:
             raise self._recording_error
-        if self._stop_signal is not None:
-            raise _Terminate(self._stop_signal)
+        self._signals.check()
 
     def _shutdown(self) -> None:
         if self._camera is not None:
@@ -425,8 +298,7 @@ class SessionRunner:
             if self.link is not None and self.link.error is not None:
                 exc = f"{exc} (emulator failed: {type(self.link.error).__name__}: {self.link.error})"
             self.stats.error = str(exc)
-            self.stats.device_samples_sent = (self._sent_earlier_boots + self._status_sent
-                                              + self._received_since_status)
+            self.stats.device_samples_sent = self._device_count.last_known
             self.stats.device_count_note = "the device's count as last known: the link was lost"
             raise SessionError(
                 f"device link lost after {self.stats.samples} samples ({self.stats.device_elapsed_s:.2f} s): {exc}; "
@@ -531,7 +403,8 @@ class SessionRunner:
         while self._drain(block=False):
             pass
         if self.client.check_reboot():
-            self._device_rebooted()
+            self._device_count.rebooted()
+            self.stats.device_samples_sent = self._device_count.at_last_status
             # the device clock restarted: session time continues from where it was
             if self._t0_us is not None and self.stats.last_t_us is not None:
                 self._elapsed_before_us = self.stats.last_t_us - self._t0_us
@@ -568,14 +441,10 @@ class SessionRunner:
         if isinstance(msg, SAMPLE_TYPES):
             self._handle_sample(frame)
         elif isinstance(msg, m.SimTruth):
-            t = self._unwrap_peek(msg.t_us)
-            n = _json_number
-            p, lm, a = msg.pose, msg.length_mm, msg.angle_deg
-            pose = ",".join(f'"{k}":{n(finite_or_none(v))}' for k, v in zip(self._truth_pose_keys, p))
-            self.recorder.write_json("/sim/truth", (
-                f'{{"t_us":{t},{pose},'
-                f'"length_mm":[{",".join(n(finite_or_none(v)) for v in lm)}],'
-                f'"angle_deg":[{",".join(n(finite_or_none(v)) for v in a)}]}}').encode(), frame.t_host_ns, t * 1000)
+            t = self._unwrap.peek(msg.t_us)
+            self.recorder.write_json(self._topics.TRUTH_TOPIC,
+                                     self._topics.sim_truth(t, msg.pose, msg.length_mm, msg.angle_deg),
+                                     frame.t_host_ns, t * 1000)
             self.stats.sim_truth += 1
             if self._camera is not None:
                 self._camera.on_truth(t, msg.pose)
@@ -587,7 +456,7 @@ class SessionRunner:
         elif isinstance(msg, m.Info):
             self.recorder.write("/device/info", {"fields": info_fields(msg)}, frame.t_host_ns)
         elif isinstance(msg, m.Onboard):
-            t = self._unwrap_peek(msg.t_us)
+            t = self._unwrap.peek(msg.t_us)
             self.recorder.write("/device/onboard", {
                 "t_us": t, "work_mode": msg.work_mode, "angle_deg": [finite_or_none(v) for v in msg.angle_deg],
                 "pose": [finite_or_none(v) for v in msg.pose], "compute_us": msg.compute_us,
@@ -599,28 +468,10 @@ class SessionRunner:
 
     def _record_status(self, status: m.Status, t_ns: int) -> None:
         fields_ = message_fields(status)
-        if status.samples_sent < self._status_sent:  # a STATUS of a new boot, before the host saw the reboot
-            self._device_rebooted()
-            self._boot_rolled = True
-        self._status_sent = status.samples_sent
-        self._received_since_status = 0
-        self.stats.device_samples_sent = self._sent_earlier_boots + status.samples_sent
+        self._device_count.status(status.samples_sent)
+        self.stats.device_samples_sent = self._device_count.at_last_status
         self.stats.device_status = {k: v for k, v in fields_.items() if k != "uptime_us"}
         self.recorder.write("/device/status", {"device": fields_, "host": self.client.counters.as_dict()}, t_ns)
-
-    def _device_rebooted(self) -> None:
-        """The device's counters restart: what it sent in the boot that ended is at least its last
-        STATUS count plus the samples received after that STATUS (frames are in order)."""
-        if self._boot_rolled:  # already done when a STATUS of the new boot arrived first
-            self._boot_rolled = False
-            return
-        self._sent_earlier_boots += self._status_sent + self._received_since_status
-        self._status_sent = 0
-        self._received_since_status = 0
-        self.stats.device_samples_sent = self._sent_earlier_boots
-
-    def _unwrap_peek(self, raw: int) -> int:
-        return self._unwrap.peek(raw)
 
     def _handle_sample(self, frame: ReceivedFrame) -> None:
         msg = frame.msg
@@ -641,11 +492,10 @@ class SessionRunner:
         self._lost_at_last = frame.frames_lost
         if self._t0_us is None:  # first sample, or first after a reboot
             self._t0_us = st.first_t_us = t_us - self._elapsed_before_us
-            self._next_setpoint_us = t_us
-            self._next_status_us = t_us + STATUS_PERIOD_US
+            self._schedule.restart(t_us, self._t0_us)
         st.last_t_us = t_us
         st.samples += 1
-        self._received_since_status += 1
+        self._device_count.sample_received()
         # SAMPLE_POTS (a stream that reads no IMU) is recorded as a SAMPLE with zero IMU registers
         # and its IMU valid bits clear, as PROTOCOL.md says receivers treat it; no /imu/* messages.
         has_imu = type(msg) is m.Sample
@@ -656,52 +506,33 @@ class SessionRunner:
             st.watchdog_samples += 1
         if state & self._all_imus_valid != self._all_imus_valid:
             st.invalid_imu_samples += 1
-        # The per-sample topics are formatted directly (same JSON as json.dumps, checked by a
-        # test): at 1 kHz they are ten messages a millisecond, and json.dumps costs 3x as much.
+        # the per-sample topics, formatted from their schemas (hil.host.session_topics)
         write = rec.write_json
+        topics = self._topics
         imu = msg.imu if has_imu else self._no_imu
-        write("/device/sample", (
-            f'{{"t_us":{t_us},"t_device_us":{msg.t_us},"seq":{frame.seq},"imu":[{",".join(map(str, imu))}],'
-            f'"pot":[{",".join(map(str, msg.pot))}],"drive":[{",".join(map(str, msg.drive))}],'
-            f'"state":{state}}}').encode(), t_ns, pub)
-        for i, topic in enumerate(self._imu_topics if has_imu else ()):
-            a_lsb = self._accel_lsb[i]
-            g_lsb = self._gyro_lsb[i]
-            b = 6 * i
-            write(topic, (
-                f'{{"t_us":{t_us},"accel_mps2":[{imu[b] * a_lsb!r},{imu[b + 1] * a_lsb!r},{imu[b + 2] * a_lsb!r}],'
-                f'"gyro_dps":[{imu[b + 3] * g_lsb!r},{imu[b + 4] * g_lsb!r},{imu[b + 5] * g_lsb!r}],'
-                f'"valid":{"true" if state & (1 << i) else "false"}}}').encode(), t_ns, pub)
+        write(topics.SAMPLE_TOPIC, topics.sample(t_us, msg.t_us, frame.seq, imu, msg.pot, msg.drive, state), t_ns, pub)
+        if has_imu:
+            for topic, data in topics.imus(t_us, imu, state):
+                write(topic, data, t_ns, pub)
         lengths = pot_to_length_mm(self.config.rig, msg.pot).tolist()
-        for k, topic in enumerate(self._act_topics):
-            write(topic, (f'{{"t_us":{t_us},"pot_raw":{msg.pot[k]},"length_mm":{lengths[k]!r},'
-                          f'"drive":{msg.drive[k]}}}').encode(), t_ns, pub)
+        for topic, data in topics.actuators(t_us, msg.pot, lengths, msg.drive):
+            write(topic, data, t_ns, pub)
         if self._estimators is not None:
             for est in self._estimators.update(t_us, msg):
-                write("/estimate/live", (
-                    f'{{"t_us":{t_us},"method":"{est["method"]}","x_mm":{_json_number(est["x_mm"])},'
-                    f'"y_mm":{_json_number(est["y_mm"])},"gamma_deg":{_json_number(est["gamma_deg"])}}}').encode(),
-                    t_ns, pub)
+                write(topics.ESTIMATE_TOPIC, topics.estimate(t_us, est["method"], est["x_mm"], est["y_mm"],
+                                                             est["gamma_deg"]), t_ns, pub)
                 st.estimates += 1
-        # setpoints and status requests follow the device clock
         if self.on_sample is not None:
             self.on_sample(st)
         if not self._sending:
             return
-        if t_us >= self._next_setpoint_us:
-            t_traj = (t_us - self._t0_us) * 1e-6 + SETPOINT_LEAD_S
-            self.client.set_targets(self.config.trajectory.lengths_at(t_traj))
+        # setpoints and status requests follow the device clock
+        targets = self._schedule.setpoint_due(t_us)
+        if targets is not None:
+            self.client.set_targets(targets)
             st.setpoints += 1
-            self._next_setpoint_us += SETPOINT_PERIOD_US
-            if self._next_setpoint_us <= t_us:
-                self._next_setpoint_us = t_us + SETPOINT_PERIOD_US
-        if t_us >= self._next_status_us:
+        if self._schedule.status_due(t_us):
             self.client.send(m.GetStatus())
-            self._next_status_us += STATUS_PERIOD_US
-
-
-# the camera feed's old name, which tests of the render workers use
-_SyntheticCameraFeed = SyntheticCameraFeed
 
 
 def run_session(config: SessionConfig, *, progress: bool = True) -> SessionStats:

@@ -10,7 +10,7 @@ from mcap.reader import make_reader
 
 from hil.host.recording import Recorder
 from hil.core.rig import resolve_rig
-from hil.host.session import _SyntheticCameraFeed
+from hil.host.camera_feed import SyntheticCameraFeed as _SyntheticCameraFeed
 from vision.synthetic import Effects, Occlusion, SyntheticCamera, workspace_trajectory
 
 RIG = "rigs/planar_3rpr_paper.toml"

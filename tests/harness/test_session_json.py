@@ -6,7 +6,7 @@ import jsonschema
 from mcap.reader import make_reader
 
 from hil.host.recording import TOPIC_SCHEMAS, schema_of_topic
-from hil.host.session import _json_number
+from hil.host.session_topics import json_number as _json_number
 
 
 def test_json_number_matches_json_dumps():
