@@ -15,7 +15,8 @@ from hil.commands import _args
 from hil.commands.report import print_headline
 from hil.devices.emulator.options import SPEED
 from hil.host.outputs import prepare_output_dir
-from hil.host.replay import replay_session, write_replay_outputs
+from hil.host.replay import replay_session
+from hil.host.replay_outputs import write_replay_outputs
 from hil.report import write_report
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner

@@ -8,7 +8,8 @@ from hil.commands import _args
 from hil.commands.run import add_live_arguments, start_live
 from hil.host.live_replay import stream_recordings
 from hil.host.outputs import check_output_dir, prepare_output_dir
-from hil.host.replay import replay_session, write_replay_outputs
+from hil.host.replay import replay_session
+from hil.host.replay_outputs import write_replay_outputs
 
 
 def add_replay_arguments(p) -> None:

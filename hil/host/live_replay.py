@@ -3,8 +3,8 @@
 The recording and the replay's overlay (estimates.mcap: /replay/pose/*, /replay/orientation/*,
 /replay/truth) are merged on their log time and sent at the recorded pace divided by `speed`,
 on the same topics and schemas as the files (each file's own schema records, which hil wrote
-from hil.host.recording.TOPIC_SCHEMAS and hil.host.replay.OVERLAY_SCHEMAS), so the session's Foxglove
-layout serves the review too.
+from hil.host.recording.TOPIC_SCHEMAS and hil.host.replay_outputs.OVERLAY_SCHEMAS), so the
+session's Foxglove layout serves the review too.
 """
 
 from __future__ import annotations

@@ -124,3 +124,18 @@ def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path:
                     "error_deg": [_number(v) for v in angle_err[filt][i]]})
         writer.finish()
     return path
+
+
+def write_replay_outputs(result, out_dir) -> dict[str, Path]:
+    """estimates.csv, estimates.mcap (Foxglove overlay) and metrics.json of a
+    hil.host.replay.ReplayResult into `out_dir`."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "estimates_csv": write_csv(result.session, out / "estimates.csv"),
+        "overlay_mcap": write_overlay_mcap(result.session, result.samples.t_us, result.log_time_ns, out / "estimates.mcap"),
+    }
+    metrics_path = out / "metrics.json"
+    metrics_path.write_text(json.dumps(result.session.metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    paths["metrics"] = metrics_path
+    return paths

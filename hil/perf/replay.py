@@ -20,7 +20,10 @@ from pathlib import Path
 from hil.commands import _args
 from hil.devices.emulator.device import EmulatorConfig
 from hil.core.kinematics.interface import pose_to_edge
-from hil.host.replay import decode_samples, read_recording, replay_session, simulation_truth
+from hil.host.recorded import read_recording
+from hil.host.recorded_samples import decode_samples
+from hil.host.replay import replay_session
+from hil.host.truth import simulation_truth
 from hil.report import write_report
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner

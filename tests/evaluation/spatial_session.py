@@ -8,7 +8,8 @@ from hil.core.evaluation import sampling_stats
 from hil.core.evaluation.evaluated import EvaluatedSession
 from hil.core.evaluation.metrics import compute_metrics
 from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
-from hil.host.replay import GroundTruth, edge_pose, truth_on_samples
+from hil.host.replay_estimators import edge_pose
+from hil.host.truth import GroundTruth, truth_on_samples
 from hil.core.rig import resolve_rig
 
 RIG = "stewart_6ups_bench"

@@ -8,7 +8,7 @@ from hil.core.evaluation import sampling_stats
 from hil.core.evaluation.errors import pose_error
 from hil.core.evaluation.metrics import compute_metrics
 from hil.core.kinematics.interface import pose_names
-from hil.host.replay import truth_on_samples
+from hil.host.truth import truth_on_samples
 from tests.evaluation.spatial_session import spatial_inputs, spatial_session
 
 SPATIAL_AXES = ("x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg")

@@ -14,7 +14,8 @@ import serial
 
 from firmware_proto import StreamDecoder, encode_frame
 from firmware_proto import messages as m
-from hil.host.replay import decode_samples, read_recording
+from hil.host.recorded import read_recording
+from hil.host.recorded_samples import decode_samples
 from hil.host.session import SessionConfig, run_session
 from hil.core.trajectory import trajectory_from_spec
 from hil.devices.urls.devices import local_device_url

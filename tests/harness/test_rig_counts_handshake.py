@@ -12,7 +12,9 @@ from hil.devices.emulator.device import EmulatedDevice
 from hil.devices.emulator.pty import PtyLink
 from hil.core.kinematics.interface import pose_to_edge
 from hil.cli import main as hil_main
-from hil.host.replay import ReplayError, decode_samples, read_recording, simulation_truth
+from hil.host.recorded import ReplayError, read_recording
+from hil.host.recorded_samples import decode_samples
+from hil.host.truth import simulation_truth
 from hil.core.rig import resolve_rig
 
 

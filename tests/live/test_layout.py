@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 from hil.host.recording import TOPIC_SCHEMAS, schema_of_topic
-from hil.host.replay import OVERLAY_SCHEMAS
+from hil.host.replay_outputs import OVERLAY_SCHEMAS
 
 LAYOUT = Path(__file__).resolve().parents[2] / "docs" / "foxglove-layout.json"
 OVERLAY_PREFIXES = {"/replay/pose/": "hil.ReplayPose", "/replay/orientation/": "hil.ReplayOrientation",

@@ -5,7 +5,9 @@ import pytest
 
 from hil.devices.emulator.device import EmulatorConfig
 from hil.core.kinematics.interface import pose_to_edge
-from hil.host.replay import decode_samples, read_recording, simulation_truth
+from hil.host.recorded import read_recording
+from hil.host.recorded_samples import decode_samples
+from hil.host.truth import simulation_truth
 from hil.core.rig import loads_rig
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner

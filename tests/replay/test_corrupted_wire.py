@@ -7,7 +7,9 @@ import pytest
 
 from hil.devices.emulator.device import EmulatorConfig
 from hil.devices.emulator.faults import FaultConfig
-from hil.host.replay import ReplayError, decode_samples, read_recording, replay_session, session_sampling
+from hil.host.recorded import ReplayError, read_recording
+from hil.host.recorded_samples import decode_samples, session_sampling
+from hil.host.replay import replay_session
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.core.trajectory import trajectory_from_spec

@@ -8,7 +8,7 @@ import re
 import pytest
 
 from hil.host.mcap_json import RecordingReadError
-from hil.host.replay import read_recording
+from hil.host.recorded import read_recording
 
 from .recordings import chunk_spans, damage_chunk, foreign_mcap, rewrite, session_bytes
 

@@ -9,7 +9,8 @@ import numpy as np
 from hil.devices.emulator.device import EmulatorConfig
 from hil.devices.emulator.faults import FaultConfig
 from hil.core.estimation.pipeline import STATUS_IMU_DEAD
-from hil.host.replay import replay_session, write_replay_outputs
+from hil.host.replay import replay_session
+from hil.host.replay_outputs import write_replay_outputs
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.core.trajectory import trajectory_from_spec

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from hil.cli import main as hil_main
-from hil.host.replay import replay_session, write_replay_outputs
+from hil.host.replay import replay_session
+from hil.host.replay_outputs import write_replay_outputs
 
 
 @pytest.fixture(scope="module")

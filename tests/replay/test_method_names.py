@@ -8,7 +8,7 @@ import numpy as np
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.pipeline import leg_set_name, pose_method_name
 from hil.core.evaluation.metrics import pose_method_names
-from hil.host.replay import compare_live
+from hil.host.live_check import compare_live
 from hil.report.tables import HEADLINE_METHODS
 
 

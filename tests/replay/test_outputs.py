@@ -7,7 +7,8 @@ import pytest
 from mcap.reader import make_reader
 
 from hil.core.evaluation.errors import angle_error_deg
-from hil.host.replay import unwrap_u32, write_csv, write_overlay_mcap
+from hil.host.device_time import unwrap_u32
+from hil.host.replay_outputs import write_csv, write_overlay_mcap
 from tests.report.synthetic_session import synthetic_session
 
 

@@ -12,7 +12,9 @@ from firmware_proto import decode_capture
 from firmware_proto import messages as m
 from hil.devices.emulator.device import EmulatorConfig
 from hil.devices.emulator.faults import FaultConfig
-from hil.host.replay import decode_samples, read_recording, replay_session, session_sampling
+from hil.host.recorded import read_recording
+from hil.host.recorded_samples import decode_samples, session_sampling
+from hil.host.replay import replay_session
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.core.trajectory import trajectory_from_spec

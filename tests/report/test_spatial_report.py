@@ -8,7 +8,7 @@ import shutil
 
 import pytest
 
-from hil.host.replay import csv_columns, write_csv, write_overlay_mcap
+from hil.host.replay_outputs import csv_columns, write_csv, write_overlay_mcap
 from hil.report import write_report
 from tests.evaluation.spatial_session import spatial_session
 from tests.report.test_browser import CHROMIUM, _chromium
