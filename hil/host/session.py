@@ -8,12 +8,13 @@ per IMU and actuator, commands, status, simulation truth, camera frames and meta
 and the session clock follow the *device* clock (the samples' t_us), so a session against an
 emulator running faster than real time keeps every timing relation.
 
-This module is the runner: the session's life from opening the port to the shutdown, and what
-it does with each received frame. The rest is each in a module of its own: the per-sample JSON
-topics (hil.host.session_topics, formatted from the recording layout), the setpoint schedule
-(hil.host.setpoints), stop signals (hil.host.signals), the counters and summary rows
-(hil.host.session_stats), the live estimates (hil.host.live_estimates), the camera feed
-(hil.host.camera_feed) and the live panel (hil.host.session_display).
+This module is the runner: the session's life from opening the port to the shutdown (handshake,
+configuration, the streaming loop and its watchdog, a device reboot, stop signals). The rest is
+each in a module of its own: what is done with each received frame (hil.host.session_frames),
+the per-sample JSON topics (hil.host.session_topics, formatted from the recording layout), the
+setpoint schedule (hil.host.setpoints), stop signals (hil.host.signals), the counters and
+summary rows (hil.host.session_stats), the live estimates (hil.host.live_estimates), the camera
+feed (hil.host.camera_feed) and the live panel (hil.host.session_display).
 """
 
 from __future__ import annotations
@@ -27,22 +28,20 @@ from typing import Any, Callable
 
 from firmware_proto import messages as m
 from firmware_proto.codec import message_fields
-from firmware_proto.samples import IMU_VALID_BITS, SAMPLE_TYPES, imu_valid_mask
+from firmware_proto.samples import imu_valid_mask
 from hil import __version__
 from hil.core.estimation.config import EstimatorConfig
-from hil.core.rig import Rig, pot_to_length_mm
+from hil.core.rig import Rig
 from hil.core.trajectory import Trajectory
 from hil.devices.urls import is_simulated
 from hil.errors import HilError
 from hil.host.camera_feed import CameraFeedError, SyntheticCameraFeed
-from hil.host.device import DeviceClient, DeviceDisconnected, DeviceError, ReceivedFrame, info_fields, info_rig_id
-from hil.host.device_time import U32Unwrap
+from hil.host.device import DeviceClient, DeviceDisconnected, DeviceError, info_fields, info_rig_id
 from hil.host.live_estimates import LiveEstimates
-from hil.host.recording import Recorder, RecordingError, finite_or_none
+from hil.host.recording import Recorder, RecordingError
 from hil.host.session_display import LiveDisplay
-from hil.host.session_stats import DeviceSampleCount, SessionStats
-from hil.host.session_topics import SessionTopics
-from hil.host.setpoints import SetpointSchedule
+from hil.host.session_frames import FrameHandler
+from hil.host.session_stats import SessionStats
 from hil.host.signals import StopRequested, StopSignals, signal_name
 
 # The host's watchdog on the stream: a device that sends no SAMPLE for this many sample periods
@@ -105,25 +104,13 @@ class SessionRunner:
         self.recorder: Recorder | None = None
         self.client: DeviceClient | None = None
         self.link = None
-        self._unwrap = U32Unwrap()
-        self._schedule = SetpointSchedule(config.trajectory)
-        self._t0_us: int | None = None
-        self._elapsed_before_us = 0  # session time already run before the last reboot
-        self._lost_at_last = 0
+        self.frames: FrameHandler | None = None  # from the handshake on
         self._estimators = None
         self._camera = None
-        self._sending = True
         self._signals = StopSignals()
         self._recording_error: RecordingError | None = None
         self._streaming_since: float | None = None  # host clock of the last START
-        self._device_count = DeviceSampleCount()  # SessionStats.device_samples_sent, across reboots
         self.on_sample = on_sample
-        rig = config.rig
-        self._topics = SessionTopics(rig)
-        # protocol 2.0: the sample arrays are sized by the rig (the handshake checked the
-        # device's counts against it)
-        self._no_imu = (0,) * (6 * len(rig.imus))
-        self._all_imus_valid = imu_valid_mask(len(rig.imus))
 
     # --- recording helpers -----------------------------------------------------------
 
@@ -277,6 +264,8 @@ class SessionRunner:
         if self.link is not None and not self.link.started:
             # the device's clock (and its fault times) starts here, not while the estimators load
             self.link.start()
+        self.frames = FrameHandler(cfg, rec, self.client, self.stats, estimators=self._estimators,
+                                   camera=self._camera, on_sample=self.on_sample)
         try:
             info = self.client.open()
         except DeviceError as exc:
@@ -298,7 +287,7 @@ class SessionRunner:
             if self.link is not None and self.link.error is not None:
                 exc = f"{exc} (emulator failed: {type(self.link.error).__name__}: {self.link.error})"
             self.stats.error = str(exc)
-            self.stats.device_samples_sent = self._device_count.last_known
+            self.stats.device_samples_sent = self.frames.device_count.last_known
             self.stats.device_count_note = "the device's count as last known: the link was lost"
             raise SessionError(
                 f"device link lost after {self.stats.samples} samples ({self.stats.device_elapsed_s:.2f} s): {exc}; "
@@ -308,14 +297,14 @@ class SessionRunner:
 
     def _record_remaining(self) -> None:
         """After the link is lost: record every frame already received, sending nothing more."""
-        self._sending = False
+        self.frames.sending = False
         while True:
             try:
                 item = self.client.frames.get_nowait()
             except queue.Empty:
                 return
             if not isinstance(item, BaseException):
-                self._handle(item)
+                self.frames.handle(item)
 
     def _record_info(self, info: m.Info) -> None:
         fields_ = info_fields(info)
@@ -344,7 +333,7 @@ class SessionRunner:
             while self._drain(block=False):
                 pass
             status = c.status()
-            self._record_status(status, time.time_ns())
+            self.frames.record_status(status, time.time_ns())
         except DeviceError as exc:
             self.stats.error = f"while stopping: {exc}"
             raise SessionError(f"device did not stop cleanly: {exc}; recording kept: {self.config.out}") from None
@@ -379,9 +368,9 @@ class SessionRunner:
                     self._handle_reboot()
                 if live:
                     live.update()
-                if self._t0_us is not None and self.stats.last_t_us is not None:
-                    if self.stats.last_t_us - self._t0_us >= duration_us:
-                        break
+                elapsed_us = self.frames.elapsed_us
+                if elapsed_us is not None and elapsed_us >= duration_us:
+                    break
         finally:
             if live:
                 live.stop()
@@ -403,13 +392,7 @@ class SessionRunner:
         while self._drain(block=False):
             pass
         if self.client.check_reboot():
-            self._device_count.rebooted()
-            self.stats.device_samples_sent = self._device_count.at_last_status
-            # the device clock restarted: session time continues from where it was
-            if self._t0_us is not None and self.stats.last_t_us is not None:
-                self._elapsed_before_us = self.stats.last_t_us - self._t0_us
-            self._unwrap = U32Unwrap()
-            self._t0_us = None
+            self.frames.new_boot()
             self.stats.reboots += 1
             self.recorder.write("/device/log", {"level": 2, "text": (
                 f"host: device rebooted (new boot id 0x{self.client.info.boot_id:08x}); reconfiguring")},
@@ -427,7 +410,7 @@ class SessionRunner:
         while True:
             if isinstance(item, BaseException):
                 raise item
-            self._handle(item)
+            self.frames.handle(item)
             n += 1
             if n >= limit:
                 return n
@@ -435,104 +418,6 @@ class SessionRunner:
                 item = self.client.frames.get_nowait()
             except queue.Empty:
                 return n
-
-    def _handle(self, frame: ReceivedFrame) -> None:
-        msg = frame.msg
-        if isinstance(msg, SAMPLE_TYPES):
-            self._handle_sample(frame)
-        elif isinstance(msg, m.SimTruth):
-            t = self._unwrap.peek(msg.t_us)
-            self.recorder.write_json(self._topics.TRUTH_TOPIC,
-                                     self._topics.sim_truth(t, msg.pose, msg.length_mm, msg.angle_deg),
-                                     frame.t_host_ns, t * 1000)
-            self.stats.sim_truth += 1
-            if self._camera is not None:
-                self._camera.on_truth(t, msg.pose)
-        elif isinstance(msg, m.Status):
-            self._record_status(msg, frame.t_host_ns)
-        elif isinstance(msg, m.Log):
-            self.recorder.write("/device/log", {"level": msg.level, "text": bytes(msg.text).decode("utf-8", "replace")},
-                                frame.t_host_ns)
-        elif isinstance(msg, m.Info):
-            self.recorder.write("/device/info", {"fields": info_fields(msg)}, frame.t_host_ns)
-        elif isinstance(msg, m.Onboard):
-            t = self._unwrap.peek(msg.t_us)
-            self.recorder.write("/device/onboard", {
-                "t_us": t, "work_mode": msg.work_mode, "angle_deg": [finite_or_none(v) for v in msg.angle_deg],
-                "pose": [finite_or_none(v) for v in msg.pose], "compute_us": msg.compute_us,
-            }, frame.t_host_ns, t * 1000)
-        elif isinstance(msg, m.Nack):
-            self.recorder.write("/device/log", {"level": 2, "text": (
-                f"host: NACK for message 0x{msg.acked_id:02x} seq {msg.acked_seq}, reason {msg.reason}")},
-                frame.t_host_ns)
-
-    def _record_status(self, status: m.Status, t_ns: int) -> None:
-        fields_ = message_fields(status)
-        self._device_count.status(status.samples_sent)
-        self.stats.device_samples_sent = self._device_count.at_last_status
-        self.stats.device_status = {k: v for k, v in fields_.items() if k != "uptime_us"}
-        self.recorder.write("/device/status", {"device": fields_, "host": self.client.counters.as_dict()}, t_ns)
-
-    def _handle_sample(self, frame: ReceivedFrame) -> None:
-        msg = frame.msg
-        rec = self.recorder
-        st = self.stats
-        t_us = self._unwrap(msg.t_us)
-        t_ns = frame.t_host_ns
-        pub = t_us * 1000
-        now = time.monotonic()
-        st.last_sample_wall = now
-        if st.first_sample_wall is None:
-            st.first_sample_wall = now
-        if st.last_t_us is not None and self._t0_us is not None and frame.frames_lost == self._lost_at_last:
-            dt = t_us - st.last_t_us
-            if dt > 0:  # consecutive samples, nothing lost between them
-                st.dt_sum_us += dt
-                st.dt_count += 1
-        self._lost_at_last = frame.frames_lost
-        if self._t0_us is None:  # first sample, or first after a reboot
-            self._t0_us = st.first_t_us = t_us - self._elapsed_before_us
-            self._schedule.restart(t_us, self._t0_us)
-        st.last_t_us = t_us
-        st.samples += 1
-        self._device_count.sample_received()
-        # SAMPLE_POTS (a stream that reads no IMU) is recorded as a SAMPLE with zero IMU registers
-        # and its IMU valid bits clear, as PROTOCOL.md says receivers treat it; no /imu/* messages.
-        has_imu = type(msg) is m.Sample
-        state = msg.state if has_imu else msg.state & ~IMU_VALID_BITS
-        if state & m.SampleState.OVERRUN:
-            st.overruns_flagged += 1
-        if state & m.SampleState.WATCHDOG:
-            st.watchdog_samples += 1
-        if state & self._all_imus_valid != self._all_imus_valid:
-            st.invalid_imu_samples += 1
-        # the per-sample topics, formatted from their schemas (hil.host.session_topics)
-        write = rec.write_json
-        topics = self._topics
-        imu = msg.imu if has_imu else self._no_imu
-        write(topics.SAMPLE_TOPIC, topics.sample(t_us, msg.t_us, frame.seq, imu, msg.pot, msg.drive, state), t_ns, pub)
-        if has_imu:
-            for topic, data in topics.imus(t_us, imu, state):
-                write(topic, data, t_ns, pub)
-        lengths = pot_to_length_mm(self.config.rig, msg.pot).tolist()
-        for topic, data in topics.actuators(t_us, msg.pot, lengths, msg.drive):
-            write(topic, data, t_ns, pub)
-        if self._estimators is not None:
-            for est in self._estimators.update(t_us, msg):
-                write(topics.ESTIMATE_TOPIC, topics.estimate(t_us, est["method"], est["x_mm"], est["y_mm"],
-                                                             est["gamma_deg"]), t_ns, pub)
-                st.estimates += 1
-        if self.on_sample is not None:
-            self.on_sample(st)
-        if not self._sending:
-            return
-        # setpoints and status requests follow the device clock
-        targets = self._schedule.setpoint_due(t_us)
-        if targets is not None:
-            self.client.set_targets(targets)
-            st.setpoints += 1
-        if self._schedule.status_due(t_us):
-            self.client.send(m.GetStatus())
 
 
 def run_session(config: SessionConfig, *, progress: bool = True) -> SessionStats:

@@ -29,7 +29,8 @@ class LiveDisplay:
         dec = r.client.counters.decoder if r.client else {}
         link = r.client.counters if r.client else None
         total = r.config.trajectory.duration_s
-        done = 0.0 if r._t0_us is None or st.last_t_us is None else (st.last_t_us - r._t0_us) * 1e-6
+        elapsed_us = r.frames.elapsed_us if r.frames is not None else None
+        done = 0.0 if elapsed_us is None else elapsed_us * 1e-6
         table = Table.grid(padding=(0, 2))
         table.add_row(ProgressBar(total=total, completed=min(done, total), width=40),
                       f"{done:6.2f} / {total:.2f} s device time")

@@ -22,6 +22,7 @@ from hil.devices.emulator.faults import FaultConfig
 from hil.host.recording import Recorder, RecordingError
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionError, SessionRunner
+from hil.host.session_frames import FrameHandler
 from hil.core.trajectory import sine_trajectory
 from hil.devices.urls.devices import local_device_url
 from tests.mcap_topics import read_topics
@@ -132,12 +133,12 @@ def test_samples_sent_is_summed_over_the_boots_of_a_rebooting_device(rig, tmp_pa
 def test_a_lagging_host_counts_the_queued_samples_of_the_old_boot(rig, tmp_path, monkeypatch):
     """The reader flags a reboot at the new boot's first frame while the session loop may still
     have old-boot samples queued (a host behind the device); those belong to the old boot."""
-    handle = SessionRunner._handle_sample
+    handle = FrameHandler.handle_sample
 
     def slow(self, frame):
         time.sleep(0.002)  # 500 samples/s at most, against the device's 600 (200 Hz at 3x)
         handle(self, frame)
-    monkeypatch.setattr(SessionRunner, "_handle_sample", slow)
+    monkeypatch.setattr(FrameHandler, "handle_sample", slow)
     out = tmp_path / "lag.mcap"
     runner, devices = _runner(rig, out, 5.0, FaultConfig(reboot_at_s=2.5))
     stats = runner.run()
