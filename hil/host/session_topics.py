@@ -79,7 +79,8 @@ class SessionTopics:
         self._accel_lsb = [imu.accel_lsb_mps2 for imu in rig.imus]
         self._gyro_lsb = [imu.gyro_lsb_dps for imu in rig.imus]
         # /sim/truth carries the pose under the kind's edge names, in the kind's order
-        # (a device that sends fewer or more pose values gets the keys they fill)
+        # one template per count of pose values: a device that sends fewer or more than the kind
+        # has gets the kind's first keys, filled in order (the extra values are dropped)
         pose_keys = [c.edge_name for c in rig.mechanism.pose_coordinates]
         self._truth = [topic_template("hil.SimTruth", ["t_us", *pose_keys[:n], "length_mm", "angle_deg"])
                        for n in range(len(pose_keys) + 1)]
