@@ -122,6 +122,12 @@ TOPIC_SCHEMAS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
         _obj({"t_us": _INT, "method": _STR, "x_mm": _NUM, "y_mm": _NUM, "gamma_deg": _NUM}),
         ("/estimate/live",),
     ),
+    # the actuator targets the host sent (SET_TARGETS), at the device time of the sample that
+    # triggered them; /wire/tx holds the same bytes, this is them decoded for plots and the live view
+    "hil.Setpoint": (
+        _obj({"t_us": _INT, "target_mm": _sized(_NUM, "one per actuator")}),
+        ("/setpoint",),
+    ),
     "foxglove.CompressedImage": (
         _obj(
             {

@@ -159,6 +159,7 @@ class FrameHandler:
         targets = self._schedule.setpoint_due(t_us)
         if targets is not None:
             self.client.set_targets(targets)
+            self.recorder.write("/setpoint", {"t_us": t_us, "target_mm": [float(v) for v in targets]}, t_ns, pub)
             st.setpoints += 1
         if self._schedule.status_due(t_us):
             self.client.send(m.GetStatus())

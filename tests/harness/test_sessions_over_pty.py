@@ -1,5 +1,6 @@
 """Bench sessions against the emulator over a real pty: zero loss, corruption, disconnect, kill."""
 
+import base64
 import math
 import signal
 import subprocess
@@ -250,3 +251,26 @@ def test_a_stall_and_a_dead_imu_are_reported_while_the_session_completes(rig, tm
     dead = [s for s in samples if s["t_us"] >= 1_000_000]
     assert dead and all(not s["state"] & 0x02 for s in dead) and stats.invalid_imu_samples == len(dead)
     assert stats.device_status["i2c_errors"] == devices[0].counters.i2c_errors > 0
+
+
+def test_setpoints_are_recorded_as_the_host_sent_them(rig, tmp_path):
+    """/setpoint holds every streaming SET_TARGETS the host wrote, decoded from /wire/tx
+    independently, and each equals the trajectory's lengths at its device time."""
+    out = tmp_path / "setpoints.mcap"
+    trajectory = sine_trajectory(rig, 2.0)
+    runner, _ = _runner(rig, out, trajectory)
+    stats = runner.run()
+    topics = read_topics(out)
+    recorded = topics["/setpoint"]
+    assert len(recorded) == stats.setpoints > 50
+    tx = b"".join(base64.b64decode(w["data_b64"]) for w in topics["/wire/tx"])
+    frames, counters = decode_capture(tx)
+    sent = [f.msg for f in frames if isinstance(f.msg, m.SetTargets)]
+    # the first SET_TARGETS is the start position, sent as a command before streaming
+    assert len(sent) == len(recorded) + 1
+    for msg, rec in zip(sent[1:], recorded):
+        assert [v / 1000.0 for v in msg.length_um] == pytest.approx(rec["target_mm"], abs=1e-3)
+    t0 = topics["/device/sample"][0]["t_us"]
+    for rec in recorded[::10]:
+        expected = trajectory.lengths_at((rec["t_us"] - t0) * 1e-6)
+        assert rec["target_mm"] == pytest.approx(list(expected), abs=1e-9)
