@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from hil.commands import _args
+from hil.core.table2 import DEFAULT_WORK_MODE, PAPER_RATE_HZ as PAPER_RATE_HZ_BY_MODE
 from hil.commands.report import print_headline
 from hil.devices.emulator.options import SPEED
 from hil.host.outputs import prepare_output_dir
@@ -27,7 +28,7 @@ from hil.devices.urls import device_url
 _DEMO_NAMES = frozenset({"session.mcap", "replay", "report"})
 _REPLAY_NAMES = frozenset({"estimates.csv", "estimates.mcap", "metrics.json"})
 _REPORT_NAMES = frozenset({"report.html", "report.md", "metrics.json", "figures"})
-PAPER_RATE_HZ = 57.85  # Table 2, row 4: what the paper streamed during its experiment
+PAPER_RATE_HZ = PAPER_RATE_HZ_BY_MODE[DEFAULT_WORK_MODE]  # Table 2, row 4: what the paper streamed during its experiment
 PAPER_DURATION_S = 14.0
 
 

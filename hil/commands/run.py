@@ -9,7 +9,7 @@ from pathlib import Path
 from hil.host import live as live_view
 from hil.commands import _args
 from hil.devices.emulator.options import add_emulator_arguments, emulator_config_from_args
-from hil.devices.emulator.timing import WORK_MODES
+from hil.core.table2 import DEFAULT_WORK_MODE, WORK_MODES
 from hil.host.recording import check_recording_path
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
@@ -41,7 +41,7 @@ def register(subparsers) -> None:
                              "is complete, and put back if the session records no sample)")
     parser.add_argument("--camera", choices=["synthetic"], help="record a camera source")
     parser.add_argument("--trajectory-seed", type=_args.seed, default=0, help="seed of the random trajectory")
-    parser.add_argument("--work-mode", type=_args.choice_int(WORK_MODES, what="a work mode of the paper's Table 2:"), default=4,
+    parser.add_argument("--work-mode", type=_args.choice_int(WORK_MODES, what="a work mode of the paper's Table 2:"), default=DEFAULT_WORK_MODE,
                         help="on-board work mode, a row of the paper's Table 2 (default 4)")
     parser.add_argument("--watchdog-ms", type=_args.integer("ms", 0, 65535), default=500,
                         help="device watchdog timeout, 0 disables (default 500 ms)")

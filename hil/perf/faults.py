@@ -38,6 +38,7 @@ import time
 import traceback
 from pathlib import Path
 
+from firmware_proto import messages as m
 from hil.perf import fault_model as fm
 from hil.commands._args import number, seed as seed_number
 from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig
@@ -151,7 +152,7 @@ def _session(rig, target: str, fault: str, rate_hz: float, *, seconds: float, at
     cfg = SessionConfig(rig=rig, trajectory=sine_trajectory(rig, seconds), out=out, rate_hz=rate_hz,
                         port=local_device_url(rig, EmulatorConfig(seed=seed, faults=endpoint_faults), speed=speed,
                                               factory=_factory(target, fault, at_s, endpoints)),
-                        work_mode=4, watchdog_ms=500)
+                        work_mode=m.WorkMode.LENGTHS_IMUS_CONTROL, watchdog_ms=500)
     runner = SessionRunner(cfg, progress=False)
     start = time.perf_counter()
     error, bug = None, None

@@ -32,29 +32,19 @@ import numpy as np
 from firmware_proto import StreamDecoder, encode_frame, messages as m
 from firmware_proto.samples import is_sample
 from hil.commands import _args
-from hil.devices.emulator.timing import PAPER_RATE_HZ
+from hil.core.table2 import PAPER_RATE_HZ, TABLE2
 from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import DEFAULT_FIRMWARE, VirtualBoard, VirtualBoardError
 
-MODE_NAMES = {1: "1", 2: "2", 3: "3", 4: "4", 0x5A: "5a", 0x5B: "5b", 0x5C: "5c",
-              0x6A: "6a", 0x6B: "6b", 0x6C: "6c", 7: "7"}
-MODE_WORK = {
-    1: "length measurement (3 pots)",
-    2: "orientation measurement (4 IMUs)",
-    3: "#1 + length control",
-    4: "#1 + #2 + length control",
-    0x5A: "#4 + raw angles",
-    0x5B: "#4 + complementary filter",
-    0x5C: "#4 + Kalman filter",
-    0x6A: "#5a + LLS pose",
-    0x6B: "#5b + LLS pose",
-    0x6C: "#5c + LLS pose",
-    7: "#3 + Newton-Raphson pose",
-}
+MODE_NAMES = {mode: row.label for mode, row in TABLE2.items()}
+MODE_WORK = {mode: row.work for mode, row in TABLE2.items()}
 # Table 2's rows read only what their work needs (CONFIGURE.sensor_mask bits 0-7 IMUs, 8 pots;
 # the planar board's 4 IMUs).
-_IMUS, _POTS = 0x0F, int(m.SensorMask.POTS)
-MODE_SENSORS = {1: _POTS, 2: _IMUS, 3: _POTS, 4: _IMUS | _POTS, 7: _POTS}
+_IMUS = int(m.SensorMask.IMU1 | m.SensorMask.IMU2 | m.SensorMask.IMU3 | m.SensorMask.IMU4)
+_POTS = int(m.SensorMask.POTS)
+_W = m.WorkMode
+MODE_SENSORS = {_W.LENGTHS: _POTS, _W.IMUS: _IMUS, _W.LENGTHS_CONTROL: _POTS, _W.LENGTHS_IMUS_CONTROL: _IMUS | _POTS,
+                _W.NR: _POTS}
 TARGET_FACTOR = 4.0
 TARGET_FULL_FRAME_HZ = 400.0  # 4 IMUs + 3 pots + a binary frame (row 4), bus-corrected
 SETPOINT_OFFSET_MM = 20.0

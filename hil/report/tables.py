@@ -12,22 +12,9 @@ import html
 from dataclasses import dataclass
 
 from hil.core.estimation.config import DEFAULT_KIND
+from hil.core.table2 import TABLE2
 from hil.report.figures import FILTER_LABELS, coordinate_label, method_label
 
-# The paper's Table 2, by on-board work mode (CONFIGURE.work_mode): the planar 3-RPR's rates.
-TABLE2_ROWS = {
-    1: ("1", "length measurement (3 lengths)", 399.71),
-    2: ("2", "orientation measurement (4 IMUs)", 71.27),
-    3: ("3", "#1 + length control", 293.88),
-    4: ("4", "#1 + #2 + length control", 57.85),
-    0x5A: ("5a", "#4 + raw angles", 70.95),
-    0x5B: ("5b", "#4 + orientation filtering (complementary filter)", 60.41),
-    0x5C: ("5c", "#4 + orientation filtering (Kalman filter)", 53.02),
-    0x6A: ("6a", "#5a + linear least-squares formulation", 46.20),
-    0x6B: ("6b", "#5b + linear least-squares formulation", 44.82),
-    0x6C: ("6c", "#5c + linear least-squares formulation", 40.82),
-    7: ("7", "#3 + Newton Raphson algorithm", 3.82),
-}
 HEADLINE_METHODS = ("lls2_accel", "lls2_kalman", "lls3_kalman", "nr")
 # The paper's rates are the kind its Table 2 measured.
 TABLE2_KIND = DEFAULT_KIND
@@ -79,7 +66,7 @@ def _source_config(metrics: dict, config_summary: str) -> str:
 def table2_row(work_mode, kind: str = TABLE2_KIND, n_lengths: int = 3, n_imus: int = 4) -> tuple:
     """(No., included calculation, paper rate / Hz) of a work mode. The paper's rate is given
     for the kind it measured only; the calculation names the session's own counts."""
-    no, calc, paper_hz = TABLE2_ROWS.get(work_mode, ("—", f"work mode {work_mode}", None))
+    no, calc, paper_hz = TABLE2.get(work_mode, ("—", f"work mode {work_mode}", None))
     calc = calc.replace("(3 lengths)", f"({n_lengths} lengths)").replace("(4 IMUs)", f"({n_imus} IMUs)")
     return no, calc, paper_hz if kind == TABLE2_KIND else None
 

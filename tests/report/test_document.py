@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hil.report import write_report
-from hil.report.tables import TABLE2_ROWS
+from hil.core.table2 import TABLE2
 
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -42,7 +42,7 @@ def test_metrics_json_matches_session_metrics(report_dir, make_session):
 
 def test_sampling_table_uses_table2_row_of_the_work_mode(report_dir):
     md = (report_dir / "report.md").read_text()
-    no, calc, paper_hz = TABLE2_ROWS[4]
+    no, calc, paper_hz = TABLE2[4]
     row = next(line for line in md.splitlines() if calc in line)
     assert f"{paper_hz:.2f}" in row and "57.85" in row
 

@@ -55,10 +55,11 @@ SENSOR_POTS = int(m.SensorMask.POTS)
 ALL_SENSORS = SENSOR_IMUS | SENSOR_POTS  # what a CONFIGURE may name; a rig's own is `sensors_of(rig)`
 # What each row of Table 2 reads (CONFIGURE.sensor_mask can only narrow it) and whether the
 # on-device length controller runs (rows 1 and 2 only measure).
-MODE_SENSORS = {1: SENSOR_POTS, 2: SENSOR_IMUS, 3: SENSOR_POTS, 7: SENSOR_POTS}
-MODES_WITHOUT_CONTROL = (1, 2)
-ONBOARD_FILTER = {0x5A: "accel", 0x5B: "complementary", 0x5C: "kalman",
-                  0x6A: "accel", 0x6B: "complementary", 0x6C: "kalman"}
+_W = m.WorkMode
+MODE_SENSORS = {_W.LENGTHS: SENSOR_POTS, _W.IMUS: SENSOR_IMUS, _W.LENGTHS_CONTROL: SENSOR_POTS, _W.NR: SENSOR_POTS}
+MODES_WITHOUT_CONTROL = (_W.LENGTHS, _W.IMUS)
+ONBOARD_FILTER = {_W.RAW_ANGLES: "accel", _W.COMPLEMENTARY: "complementary", _W.KALMAN: "kalman",
+                  _W.LLS_RAW: "accel", _W.LLS_COMPLEMENTARY: "complementary", _W.LLS_KALMAN: "kalman"}
 IDLE_STEP_US = 5000.0  # plant step while not streaming (actuators still move)
 MAX_BLOCK_SAMPLES = 64  # samples computed together (vectorised kinematics and sensors)
 
@@ -491,7 +492,7 @@ def free_run(device: EmulatedDevice, trajectory, rate_hz: float, seconds: float,
         device.receive(encode_frame(msg, seq, flags))
         seq += 1
 
-    send(m.Configure(period_us=int(round(1e6 / rate_hz)), sensor_mask=device.sensors, work_mode=4, watchdog_ms=0),
+    send(m.Configure(period_us=int(round(1e6 / rate_hz)), sensor_mask=device.sensors, work_mode=_W.LENGTHS_IMUS_CONTROL, watchdog_ms=0),
          FLAG_ACK_REQUESTED)
     send(m.Start(), FLAG_ACK_REQUESTED)
     t_us = 0.0
@@ -509,7 +510,7 @@ class _OnboardWork:
 
     def __init__(self, rig, mode: int):
         self.mode = mode
-        self.active = mode in ONBOARD_FILTER or mode == 7
+        self.active = mode in ONBOARD_FILTER or mode == _W.NR
         if not self.active:
             return
 
@@ -517,16 +518,16 @@ class _OnboardWork:
         self._estimator = StreamingEstimator(rig, config)
         self._n = len(rig.imus)
         self._n_angles = sum(len(b.angles) for b in rig.mechanism.bodies)
-        self._with_pose = mode >= 0x6A or mode == 7
+        self._with_pose = mode in (_W.LLS_RAW, _W.LLS_COMPLEMENTARY, _W.LLS_KALMAN, _W.NR)
 
     def update(self, sample: m.Sample | m.SamplePots) -> m.Onboard:
         start = time.perf_counter()
         sample = as_sample(sample, self._n)
         imu = [sample.imu[6 * i: 6 * i + 6] for i in range(self._n)]
-        est = self._estimator.update(sample.t_us, imu, sample.pot if self.mode == 7 else None)
+        est = self._estimator.update(sample.t_us, imu, sample.pot if self.mode == _W.NR else None)
         compute_us = max(1, min(0xFFFF, int((time.perf_counter() - start) * 1e6)))
         nan = math.nan
-        if self.mode == 7:
+        if self.mode == _W.NR:
             angles = (nan,) * self._n_angles
             pose = est.nr[:3] if est.nr is not None and est.nr[3] else (nan, nan, nan)
         else:

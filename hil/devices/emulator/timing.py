@@ -4,7 +4,7 @@ Pure and stepped by the caller (no clocks): `SampleScheduler.next_sample()` retu
 time of the next sample and whether the previous loop overran, as the firmware's timer-driven
 loop would. The loop body costs `work_cost_us(mode)`; when that exceeds the period the next
 sample starts as soon as the work is done (the grid slip a timer-polling loop shows), and the
-overrun is counted and flagged in SAMPLE.state bit 5.
+overrun is counted and flagged in SAMPLE.state's OVERRUN bit.
 
 Work modes are the rows of the paper's Table 2. The emulated device is, by default,
 `DEFAULT_SPEEDUP` times faster than the paper's Arduino Mega in every row, i.e. each mode costs
@@ -17,22 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Table 2 of the paper: work mode code (CONFIGURE.work_mode) -> sampling rate in Hz.
-PAPER_RATE_HZ: dict[int, float] = {
-    1: 399.71,
-    2: 71.27,
-    3: 293.88,
-    4: 57.85,
-    0x5A: 70.95,
-    0x5B: 60.41,
-    0x5C: 53.02,
-    0x6A: 46.20,
-    0x6B: 44.82,
-    0x6C: 40.82,
-    7: 3.82,
-}
-WORK_MODES = tuple(PAPER_RATE_HZ)
-DEFAULT_WORK_MODE = 4  # lengths + IMUs + length control: what a streaming session needs
+from hil.core.table2 import DEFAULT_WORK_MODE, PAPER_RATE_HZ, WORK_MODES  # noqa: F401 - the emulator's names for them
+
 DEFAULT_SPEEDUP = 20.0
 
 
