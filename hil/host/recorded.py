@@ -11,6 +11,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from firmware_proto import PROTO_MAJOR
 from hil.core.estimation.config import EstimatorConfig
 from hil.errors import HilError
 from hil.host.mcap_json import read_topics
@@ -38,6 +39,16 @@ class RecordedMessages:
 
 # What replay takes from the metadata: a record without its digest is accepted with a warning.
 TRUSTED_METADATA = ("rig", "estimator", "session", "device")
+
+
+def check_protocol(path: Path, metadata: dict[str, dict[str, str]]) -> None:
+    """Refuse a recording whose device spoke another major version of the protocol: its
+    /wire/rx bytes do not decode with this codec (protocol 2.0 sized the arrays by the rig)."""
+    major = metadata.get("device", {}).get("proto_major")
+    if major is not None and str(major) != str(PROTO_MAJOR):
+        minor = metadata["device"].get("proto_minor", "?")
+        raise ReplayError(f"{path}: recorded with protocol {major}.{minor} (its device's INFO); this hil decodes "
+                          f"protocol {PROTO_MAJOR}.x: replay it with the parallel-hil version that recorded it")
 
 
 def verify_metadata(path: Path, metadata: dict[str, dict[str, str]], *, trust: bool = False) -> None:
@@ -85,6 +96,7 @@ def read_recording(path, *, with_frames: bool = True, trust_metadata: bool = Fal
     if "rig" not in metadata:
         raise ReplayError(f"{path}: no 'rig' metadata record (the rig file the session ran with)")
     verify_metadata(path, metadata, trust=trust_metadata)
+    check_protocol(path, metadata)
     return RecordedMessages(path, metadata, b"".join(rx), len(rx), live, truth, frames, cam_truth, sample_times)
 
 

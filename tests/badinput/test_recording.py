@@ -12,7 +12,7 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 from hil.devices.emulator.device import EmulatorConfig
-from hil.host.recording import Recorder
+from hil.host.recording import DIGEST_KEY, Recorder, metadata_digest
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.core.trajectory import trajectory_from_spec
@@ -171,3 +171,20 @@ def test_output_folders_are_reused_only_by_the_same_command(short_session, tmp_p
     check_case(Case("report-into-replay-folder", ["report", "s.mcap", "--out", "r"],
                     "hil: error: r: the folder holds the output of hil replay, not of hil report; give another "
                     "folder for --out"), tmp_path, capfd)
+
+
+def _as_protocol_1(name, values):
+    """The device record of a recording made before protocol 2.0, its digest made anew so that
+    only the protocol check can refuse it."""
+    if name == "device":
+        values = {k: v for k, v in values.items() if k != DIGEST_KEY}
+        values = {**values, "proto_major": "1", "proto_minor": "0"}
+        values[DIGEST_KEY] = metadata_digest(name, values)
+    return values
+
+
+def test_replay_refuses_a_recording_of_another_protocol_major(short_session, tmp_path, capfd):
+    _rewrite(short_session, tmp_path / "s.mcap", _as_protocol_1)
+    check_case(Case("replay-protocol-1", ["replay", "s.mcap", "--out", "r"],
+                    "hil: error: s.mcap: recorded with protocol 1.0 (its device's INFO); this hil decodes protocol "
+                    "2.x: replay it with the parallel-hil version that recorded it"), tmp_path, capfd)
