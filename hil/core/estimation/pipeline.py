@@ -610,15 +610,15 @@ class StreamingEstimator:
         self._guess = tuple(float(v) for v in start)
         self._nr_first = True
 
-    def _fresh(self, j, s, t_now) -> bool:
-        """Track register changes of body j; True while its IMU is alive."""
-        a0, a1, a2, g0, g1, g2 = (float(v) for v in s[:6])
+    def _fresh(self, j, regs, t_now) -> bool:
+        """Track register changes of body j (`regs`: its six registers as floats); True while its
+        IMU is alive."""
         last = self._last_raw[j]
-        # != on floats: a NaN register counts as changed, as in the batch form.
-        if last is None or (a0 != last[0] or a1 != last[1] or a2 != last[2]
-                            or g0 != last[3] or g1 != last[4] or g2 != last[5]):
+        # Tuple != compares the floats one by one, and a NaN (a new float object each sample) never
+        # equals the last one: a NaN register counts as changed, as in the batch form.
+        if last is None or regs != last:
             self._t_fresh[j] = t_now
-        self._last_raw[j] = (a0, a1, a2, g0, g1, g2)
+        self._last_raw[j] = regs
         return not (self._hold_us > 0 and t_now - self._t_fresh[j] >= self._hold_us)
 
     def _spatial_angles(self, imu_raw, dt, t_now, acc, rate, filt, dead):
@@ -660,7 +660,7 @@ class StreamingEstimator:
         elif obs & OBS_UNOBSERVABLE:
             status |= STATUS_UNOBSERVABLE
         filters = self._filters[b.index]
-        if not self._fresh(b.index, imu_raw[b.imu], t_now):
+        if not self._fresh(b.index, tuple(float(v) for v in imu_raw[b.imu][:6]), t_now):
             dead[b.index] = True
             for f in filters:
                 if f is not None:
@@ -774,8 +774,8 @@ class StreamingEstimator:
         dead = [False] * len(self._bodies)
         for j, (idx, up, r0, r1, r2, g_per_count, glsb, step) in enumerate(self._bodies):
             s = imu_raw[idx]
-            a0, a1, a2 = float(s[0]), float(s[1]), float(s[2])
-            g0, g1, g2 = float(s[3]), float(s[4]), float(s[5])
+            regs = (float(s[0]), float(s[1]), float(s[2]), float(s[3]), float(s[4]), float(s[5]))
+            a0, a1, a2, g0, g1, g2 = regs
             fbx = a0 * r0[0] + a1 * r0[1] + a2 * r0[2]
             fby = a0 * r1[0] + a1 * r1[1] + a2 * r1[2]
             phi_acc = eq3_angle_deg(up, fbx, fby, _atan2)
@@ -784,7 +784,7 @@ class StreamingEstimator:
             if not _sqrt(fbx * fbx + fby * fby) * g_per_count >= min_g:
                 status |= STATUS_ACCEL_INVALID
                 phi_acc = _NAN
-            if not self._fresh(j, s, t_now):
+            if not self._fresh(j, regs, t_now):
                 dead[j] = True
                 f = self._filters[j][0]
                 if f is not None:
