@@ -144,6 +144,11 @@ def test_singular_jacobian_stops_unconverged(rig):
 triangles = st.lists(st.floats(-200, 200), min_size=6, max_size=6).map(lambda v: np.array(v).reshape(3, 2))
 
 
+def _sides(tri):
+    """Side lengths joint 1-2, 2-3, 3-1 (corresponding sides of base and platform)."""
+    return np.linalg.norm(tri - np.roll(tri, -1, axis=0), axis=1)
+
+
 def _non_degenerate(tri):
     d1, d2 = tri[1] - tri[0], tri[2] - tri[0]
     return abs(d1[0] * d2[1] - d1[1] * d2[0]) > 500.0
@@ -156,6 +161,10 @@ def _non_degenerate(tri):
     pose=st.tuples(st.floats(-100, 100), st.floats(-100, 100), st.floats(-3.1, 3.1)),
 )
 def test_random_rigs_all_modes_contain_the_generating_pose(base, plat, pose):
+    # A platform congruent to the base is architecturally singular (with parallel legs it has a
+    # continuum of modes, which forward_all reports as degenerate): a nearly congruent one makes
+    # the sextic vanish to rounding, so the test keeps the two triangles apart by a millimetre.
+    assume(np.max(np.abs(_sides(base) - _sides(plat))) > 1.0)
     geom = Planar3RPR(base, plat)
     pose = np.array(pose)
     lengths = inverse(geom, pose)[0]
