@@ -231,6 +231,20 @@ class Mechanism(Protocol):
         """Which optional methods work: a subset of {"forward_all", "forward_orientation"}."""
 
 
+class GeometryByValue:
+    """Equality and hashing of a kind's frozen geometry by the plain floats it caches in
+    `_floats` (numpy arrays compare element-wise and do not hash), so two rigs with the same
+    joints share cached per-geometry work."""
+
+    def __eq__(self, other):
+        if type(other) is not type(self):
+            return NotImplemented
+        return self._floats == other._floats
+
+    def __hash__(self):
+        return hash(self._floats)
+
+
 # --- edge conversions -----------------------------------------------------------------------
 
 

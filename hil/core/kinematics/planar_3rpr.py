@@ -20,6 +20,7 @@ from hil.errors import HilError
 from hil.core.estimation.lls import leg_geometry, lls_batch, lls_leg_row
 from hil.core.kinematics import register_kind
 from hil.core.kinematics.interface import (
+    GeometryByValue,
     DK_INVALID_INPUT,
     DK_NOT_CONVERGED,
     DK_OK,
@@ -44,7 +45,7 @@ _SINGULAR_LIMIT = 1e-9  # |det J| / (product of row norms): the legs' constraint
 
 @register_kind
 @dataclass(frozen=True, eq=False)
-class Planar3RPR:
+class Planar3RPR(GeometryByValue):
     """Geometry of a planar 3-RPR: base joints in {1}, platform joints in {2}, mm."""
 
     base_joints_mm: np.ndarray  # (3, 2): 1p_1J_k,1
@@ -66,14 +67,6 @@ class Planar3RPR:
         object.__setattr__(self, "base_joints_mm", a)
         object.__setattr__(self, "platform_joints_mm", b)
         object.__setattr__(self, "_floats", (tuple(map(float, a.ravel())), tuple(map(float, b.ravel()))))
-
-    def __eq__(self, other):
-        if not isinstance(other, Planar3RPR):
-            return NotImplemented
-        return self._floats == other._floats
-
-    def __hash__(self):
-        return hash(self._floats)
 
     @classmethod
     def from_table(cls, reader) -> "Planar3RPR":

@@ -32,6 +32,7 @@ import numpy as np
 
 from hil.core.kinematics import register_kind
 from hil.core.kinematics.interface import (
+    GeometryByValue,
     DK_AMBIGUOUS,
     DK_INCONSISTENT,
     DK_INVALID_INPUT,
@@ -114,7 +115,7 @@ def _geometry_problem(base, platform, axes):
 
 @register_kind
 @dataclass(frozen=True, eq=False)
-class Stewart6UPS:
+class Stewart6UPS(GeometryByValue):
     """Geometry of a 6-UPS: `base_joints_mm` (6, 3) in the base frame, `platform_joints_mm`
     (6, 3) in the platform frame, `u_axes` (6, 3) the U joints' first axes (None: tangential)."""
 
@@ -192,14 +193,6 @@ class Stewart6UPS:
             tuple(tuple(map(float, r)) for r in b), tuple(tuple(map(float, r)) for r in p),
             tuple(tuple(map(float, f.ravel())) for f in frames),
         ))
-
-    def __eq__(self, other):
-        if not isinstance(other, Stewart6UPS):
-            return NotImplemented
-        return self._floats == other._floats
-
-    def __hash__(self):
-        return hash(self._floats)
 
     @classmethod
     def from_table(cls, reader) -> "Stewart6UPS":
