@@ -33,10 +33,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 
 from hil import __version__
 from hil.errors import HilError
+from hil.host.mcap_writer import compact_writer
 from hil.host.outputs import check_output_file
 
 PART_SUFFIX = ".part"
@@ -325,7 +326,7 @@ class Recorder:
         self._failure: str | None = None
         self._closed = False
         kind = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=kind[compression])
+        self._writer = compact_writer(self._file, chunk_size=chunk_size, compression=kind[compression])
         with self._lock, self._guard():
             self._writer.start(profile="", library=f"parallel-hil {__version__}")
         if force and self.path.exists():

@@ -34,9 +34,10 @@ from mcap.records import (
     Metadata, MetadataIndex, Schema, Statistics, SummaryOffset,
 )
 from mcap.stream_reader import get_chunk_data_stream
-from mcap.writer import CompressionType, Writer
+from mcap.writer import CompressionType
 
 from hil import __version__
+from hil.host.mcap_writer import compact_writer
 from hil.host.outputs import OutputError, check_output_file
 from hil.host.recording import (
     DIGEST_KEY, PART_SUFFIX, RecordingError, _FlushingFile, _link_no_replace, metadata_digest, part_in_use,
@@ -366,7 +367,7 @@ def _write(salvage: _Salvage, report: RecoverReport) -> None:
         stream = _FlushingFile(tmp)
     except OSError as exc:
         raise RecordingError(f"{tmp}: cannot create the recovered file: {exc.strerror}") from None
-    writer = Writer(stream, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+    writer = compact_writer(stream, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
     writer.start(profile="", library=f"parallel-hil {__version__} (recovered)")
     schema_map = {sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in sorted(salvage.schemas.items())}
     channel_map = {

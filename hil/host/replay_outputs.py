@@ -12,6 +12,7 @@ import numpy as np
 
 from hil import __version__
 from hil.core.evaluation.errors import POSE_AXES, angle_error_deg, pose_error
+from hil.host.mcap_writer import compact_writer
 
 
 def _number(value: float) -> float | None:
@@ -80,10 +81,10 @@ OVERLAY_SCHEMAS = overlay_schemas()
 def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path: Path) -> Path:
     """Estimates and errors at the recorded samples' log times, so Foxglove shows them on the
     recording's timeline when both files are opened together."""
-    from mcap.writer import CompressionType, Writer
+    from mcap.writer import CompressionType
 
     with open(path, "wb") as stream:
-        writer = Writer(stream, compression=CompressionType.ZSTD)
+        writer = compact_writer(stream, compression=CompressionType.ZSTD)
         writer.start(profile="", library=f"parallel-hil {__version__} replay")
         axes = session.pose_names
         schema_ids = {name: writer.register_schema(name, "jsonschema", json.dumps({"title": name, **s}).encode())
