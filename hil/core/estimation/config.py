@@ -101,6 +101,18 @@ LIMITS: dict[str, tuple[float, float, bool, bool, str, str]] = {
 }
 
 
+# The TOML key path of each field (what `with_keys` sets), in the file's order.
+KEY_PATHS: dict[str, str] = {
+    "orientation.filter": "filter", "orientation.attitude": "attitude", "orientation.accel_min_g": "accel_min_g",
+    "orientation.max_dt_s": "max_dt_s", "orientation.dead_imu_hold_s": "dead_imu_hold_s",
+    "complementary.tau": "tau", "kalman.q": "kalman_q", "kalman.r": "kalman_r", "kalman.p0": "kalman_p0",
+    "mahony.k_p": "mahony_k_p", "mahony.k_i": "mahony_k_i", "lls.leg_sets": "lls_leg_sets",
+    "lls.cond_limit": "lls_cond_limit", "nr.iterations": "nr_iterations",
+    "nr.initial_iterations": "nr_initial_iterations", "nr.initial_guess": "nr_initial_guess",
+    "nr.tol_mm": "nr_tol_mm", "nr.reuse_limit_mm": "nr_reuse_limit_mm",
+}
+
+
 def _kind_class(kind: str):
     cls = mechanism_kind(kind)
     if cls is None:
@@ -212,6 +224,23 @@ class EstimatorConfig:
 
     def with_(self, **changes) -> "EstimatorConfig":
         return replace(self, **changes)
+
+    def with_keys(self, values: dict, source: str = "<EstimatorConfig>") -> "EstimatorConfig":
+        """This configuration with TOML key paths set (`{"complementary.tau": 0.9}`: a scalar sets
+        every body, as in the file); an unknown key or a bad value is an EstimatorConfigError
+        naming `source` and the key."""
+        changes = {}
+        for key, value in values.items():
+            name = KEY_PATHS.get(key)
+            if name is None:
+                raise EstimatorConfigError(source, key, f"not an estimator configuration key (known: {', '.join(KEY_PATHS)})")
+            if isinstance(value, list):
+                value = tuple(tuple(v) if isinstance(v, list) else v for v in value)
+            changes[name] = value
+        try:
+            return replace(self, **changes)
+        except EstimatorConfigError as exc:
+            raise EstimatorConfigError(source, exc.key, exc.problem) from None
 
     def bound(self, rig, source: str = "<EstimatorConfig>") -> "EstimatorConfig":
         """This configuration checked against `rig`: the same kind, a list entry per body of the
