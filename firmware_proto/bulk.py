@@ -155,14 +155,15 @@ def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, 
     # code byte where the chain arrives (nxt == j), and the chain then jumps by its value.
     # A code byte stands for a 0x00 of the data (the block is < 254 bytes, so no 0xFF
     # code can be valid: it would reach past the end and fail the final check).
-    jump = block.astype(np.int16)
-    jump += np.arange(length, dtype=np.int16)
-    is_code = np.zeros((n, length), dtype=bool)
-    nxt = jump[:, 0].copy()
+    # Column-major copies: each step reads and writes one contiguous column.
+    jump = block.T.astype(np.int16, order="C")
+    jump += np.arange(length, dtype=np.int16)[:, None]
+    is_code = np.zeros((length, n), dtype=bool)
+    nxt = jump[0].copy()
     for j in range(1, length):
-        column = is_code[:, j]
+        column = is_code[j]
         np.equal(nxt, j, out=column)
-        np.copyto(nxt, jump[:, j], where=column)
+        np.copyto(nxt, jump[j], where=column)
     cobs_ok = nxt == length
     n_cobs_ok = int(np.count_nonzero(cobs_ok))
     counters.cobs += n - n_cobs_ok
@@ -171,7 +172,7 @@ def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, 
         return
     width = raw_len + (raw_len & 1)  # whole 16-bit CRC words
     dec = np.zeros((n, width), dtype=np.uint8)
-    keep = is_code[:, 1:].view(np.uint8) - np.uint8(1)  # 0xFF for data bytes, 0 for code bytes
+    keep = is_code[1:].T.view(np.uint8) - np.uint8(1)  # 0xFF for data bytes, 0 for code bytes
     np.bitwise_and(block[:, 1:], keep, out=dec[:, :raw_len])
     crc = np.full(n, 0xFFFF, dtype=np.uint16)
     words = dec[:, : 2 * (raw_len // 2)].view(">u2")
@@ -194,9 +195,8 @@ def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, 
     good = known & _PAYLOAD_OK[msg_id, payload_len]
     for mid, (layout, expected) in _COUNTED.items():
         if payload_len >= layout.count_offset + layout.count_bytes:
-            is_mid = good & (msg_id == mid)
-            if is_mid.any():
-                good[is_mid] = expected[_keys(dec[is_mid], layout)] == payload_len
+            # the count bytes of every row, read as columns (no copy of the selected rows)
+            good &= (msg_id != mid) | (expected[_keys(dec, layout)] == payload_len)
     n_good = int(np.count_nonzero(good))
     counters.length += n_known - n_good
     counters.frames += n_good
@@ -212,10 +212,71 @@ def _decode_group(block: np.ndarray, seg_index: np.ndarray, counters: Counters, 
         parts.setdefault(mid, []).append((index, rows, payload_len))
 
 
+_KEY_DTYPES: dict = {}  # (message id, key, row width) -> the structured dtype of one shape's rows
+
+
+def _key_dtype(cls, key: int, width: int) -> np.dtype:
+    """Structured dtype over the unstuffed rows of one key (one shape): flags, seq and every
+    field but the count bytes, at their offsets; built once per shape and row width."""
+    try:
+        return _KEY_DTYPES[cls.MSG_ID, key, width]
+    except KeyError:
+        pass
+    shape = cls.LAYOUT.shape(key)
+    names, formats, offsets, offset = ["flags", "seq"], ["u1", "<u2"], [1, 2], 4
+    for fname, kind, char, arg in cls.LAYOUT.fields:
+        size = struct.calcsize("<" + char)
+        if kind == "carrier":
+            offset += 1
+            continue
+        base = next(ft for nm, ft, _ in cls.FIELDS if nm == fname).split("[")[0]
+        items = 1 if kind == "scalar" else arg if kind == "fixed" else arg[0] * shape.counts[arg[1]]
+        names.append(fname)
+        offsets.append(offset)
+        formats.append(SCALAR_TYPES[base][3] if kind == "scalar" else (SCALAR_TYPES[base][3], (items,)))
+        offset += size * items
+    dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": width})
+    _KEY_DTYPES[cls.MSG_ID, key, width] = dtype
+    return dtype
+
+
 def _counted_table(cls, chunks: list) -> dict[str, np.ndarray]:
     """Columns of a message sized by counts: each array is (n, maximum) zero-padded, and
     each count is a column of its own (``n_imu``, ``n_act``...). Rows of one key share a
     layout and are read through a structured view, as the fixed-size messages are."""
+    if len({c[2] for c in chunks}) == 1:
+        first = chunks[0][1]
+        key = int(_keys(first[:1], cls.LAYOUT)[0])
+        if all(np.all(_keys(r, cls.LAYOUT) == key) for _, r, _ in chunks):
+            return _one_shape_table(cls, chunks, key)
+    return _mixed_shape_table(cls, chunks)
+
+
+def _one_shape_table(cls, chunks: list, key: int) -> dict[str, np.ndarray]:
+    """`_mixed_shape_table` for a capture whose frames all have one shape (a rig's recording):
+    the columns are views into the rows through one structured dtype, as for a fixed-size
+    message, with nothing to pad or copy; tested equal to the mixed form."""
+    index = np.concatenate([c[0] for c in chunks]) if len(chunks) > 1 else chunks[0][0]
+    rows = np.concatenate([c[1] for c in chunks]) if len(chunks) > 1 else chunks[0][1]
+    if len(chunks) > 1 and np.any(np.diff(index) < 0):
+        order = np.argsort(index, kind="stable")
+        index, rows = index[order], rows[order]
+    rows = np.ascontiguousarray(rows)
+    n, plen = len(index), chunks[0][2]
+    values = rows.view(_key_dtype(cls, key, rows.shape[1])).reshape(n)
+    table = {"index": index, "seq": values["seq"], "flags": values["flags"], "_rows": rows,
+             "_len": np.full(n, plen, dtype=np.uint8), "_key": np.full(n, key, dtype=np.int64)}
+    for cname, value in cls.LAYOUT.shape(key).counts.items():
+        table[cname] = np.full(n, value, dtype=np.uint8)
+    for fname, kind, _, _ in cls.LAYOUT.fields:
+        if kind != "carrier":
+            table[fname] = values[fname]
+    return table
+
+
+def _mixed_shape_table(cls, chunks: list) -> dict[str, np.ndarray]:
+    """The general form of `_counted_table`: frames of several shapes, each array padded
+    with zeros to the widest of the capture."""
     layout = cls.LAYOUT
     index = np.concatenate([c[0] for c in chunks])
     width = MIN_RAW + cls.PAYLOAD_MAX + 1
@@ -236,20 +297,7 @@ def _counted_table(cls, chunks: list) -> dict[str, np.ndarray]:
     for key in np.unique(keys).tolist():
         sel = np.flatnonzero(keys == key)
         shape = layout.shape(key)
-        names, formats, offsets, offset = [], [], [], 4
-        for fname, kind, char, arg in layout.fields:
-            size = struct.calcsize("<" + char)
-            if kind == "carrier":
-                offset += 1
-                continue
-            base = next(ft for nm, ft, _ in cls.FIELDS if nm == fname).split("[")[0]
-            items = 1 if kind == "scalar" else arg if kind == "fixed" else arg[0] * shape.counts[arg[1]]
-            names.append(fname)
-            offsets.append(offset)
-            formats.append(SCALAR_TYPES[base][3] if kind == "scalar" else (SCALAR_TYPES[base][3], (items,)))
-            offset += size * items
-        view = rows[sel].view(np.dtype({"names": names, "formats": formats, "offsets": offsets,
-                                        "itemsize": width})).reshape(len(sel))
+        view = rows[sel].view(_key_dtype(cls, key, width)).reshape(len(sel))
         for fname, kind, _, arg in layout.fields:
             if kind == "carrier":
                 continue

@@ -276,8 +276,28 @@ def _python_counted(w, m: Message) -> None:
     w("    def counts(self) -> dict[str, int]:")
     w("        return " + lay + ".counts_of(self)")
     w("")
+    # One dict look-up by the arrays' lengths, one pack: the counts are checked once per
+    # combination of lengths (CountedLayout.packer), not once per frame.
+    lens = ", ".join(f"len(self.{f.name})" for f in m.fields if f.is_counted)
+    carriers = [f"c{i}" for i, f in enumerate(m.fields) if f.is_carrier]
+    entry = ", ".join(["payload", *carriers])
+    args = []
+    for f in m.fields:
+        if f.is_carrier:
+            args.append(carriers.pop(0))
+        elif f.is_array:
+            args.append(f"*self.{f.name}")
+        else:
+            args.append(f"self.{f.name}")
     w("    def encode_payload(self) -> bytes:")
-    w(f"        return {lay}.encode(self)")
+    w("        try:")
+    w(f"            {entry} = {lay}.packers[{lens}{',' if lens.count('len(') == 1 else ''}]")
+    w("        except (KeyError, TypeError):")
+    w(f"            {entry} = {lay}.packer(self)")
+    w("        try:")
+    w(f"            return payload.pack({', '.join(args)})")
+    w("        except (struct.error, TypeError, ValueError) as exc:")
+    w("            raise encode_error(self, exc) from None")
     w("")
     w("    @classmethod")
     w(f"    def decode_payload(cls, data: bytes) -> {m.class_name}:")

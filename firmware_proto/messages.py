@@ -461,7 +461,14 @@ class Sample:
         return _SAMPLE_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        return _SAMPLE_LAYOUT.encode(self)
+        try:
+            payload, c1 = _SAMPLE_LAYOUT.packers[len(self.imu), len(self.pot), len(self.drive)]
+        except (KeyError, TypeError):
+            payload, c1 = _SAMPLE_LAYOUT.packer(self)
+        try:
+            return payload.pack(self.t_us, c1, *self.imu, *self.pot, *self.drive, self.state)
+        except (struct.error, TypeError, ValueError) as exc:
+            raise encode_error(self, exc) from None
 
     @classmethod
     def decode_payload(cls, data: bytes) -> Sample:
@@ -510,7 +517,14 @@ class SamplePots:
         return _SAMPLE_POTS_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        return _SAMPLE_POTS_LAYOUT.encode(self)
+        try:
+            payload, c1 = _SAMPLE_POTS_LAYOUT.packers[len(self.pot), len(self.drive)]
+        except (KeyError, TypeError):
+            payload, c1 = _SAMPLE_POTS_LAYOUT.packer(self)
+        try:
+            return payload.pack(self.t_us, c1, *self.pot, *self.drive, self.state)
+        except (struct.error, TypeError, ValueError) as exc:
+            raise encode_error(self, exc) from None
 
     @classmethod
     def decode_payload(cls, data: bytes) -> SamplePots:
@@ -553,7 +567,14 @@ class SetTargets:
         return _SET_TARGETS_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        return _SET_TARGETS_LAYOUT.encode(self)
+        try:
+            payload, c0 = _SET_TARGETS_LAYOUT.packers[len(self.length_um),]
+        except (KeyError, TypeError):
+            payload, c0 = _SET_TARGETS_LAYOUT.packer(self)
+        try:
+            return payload.pack(c0, *self.length_um)
+        except (struct.error, TypeError, ValueError) as exc:
+            raise encode_error(self, exc) from None
 
     @classmethod
     def decode_payload(cls, data: bytes) -> SetTargets:
@@ -790,7 +811,14 @@ class Onboard:
         return _ONBOARD_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        return _ONBOARD_LAYOUT.encode(self)
+        try:
+            payload, c2 = _ONBOARD_LAYOUT.packers[len(self.angle_deg), len(self.pose)]
+        except (KeyError, TypeError):
+            payload, c2 = _ONBOARD_LAYOUT.packer(self)
+        try:
+            return payload.pack(self.t_us, self.work_mode, c2, *self.angle_deg, *self.pose, self.compute_us)
+        except (struct.error, TypeError, ValueError) as exc:
+            raise encode_error(self, exc) from None
 
     @classmethod
     def decode_payload(cls, data: bytes) -> Onboard:
@@ -840,7 +868,14 @@ class SimTruth:
         return _SIM_TRUTH_LAYOUT.counts_of(self)
 
     def encode_payload(self) -> bytes:
-        return _SIM_TRUTH_LAYOUT.encode(self)
+        try:
+            payload, c1, c2 = _SIM_TRUTH_LAYOUT.packers[len(self.pose), len(self.length_mm), len(self.angle_deg)]
+        except (KeyError, TypeError):
+            payload, c1, c2 = _SIM_TRUTH_LAYOUT.packer(self)
+        try:
+            return payload.pack(self.t_us, c1, c2, *self.pose, *self.length_mm, *self.angle_deg)
+        except (struct.error, TypeError, ValueError) as exc:
+            raise encode_error(self, exc) from None
 
     @classmethod
     def decode_payload(cls, data: bytes) -> SimTruth:
