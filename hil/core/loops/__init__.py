@@ -1,0 +1,1 @@
+"""Loop-closure kinematics of multi-loop mechanisms (tripod-manipulator-kinematics.txt)."""
