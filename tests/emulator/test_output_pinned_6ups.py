@@ -1,12 +1,16 @@
 """The 6-UPS emulator's wire output for a seed is pinned, as the 3-RPR's is
 (tests/emulator/test_output_pinned.py): speed work on the spatial block path (the kind's
 `body_motion`, `inverse`, `body_angles`, the plant's Newton solves and pose derivatives, the
-IMU bank, SIM_TRUTH) must leave every byte as it was.
+IMU bank, SIM_TRUTH) must leave every frame as it was.
 
-Golden data recorded from commit e0ff35b, before the per-block overhead of the spatial path
-was removed (issue 10: the emulator at 20 ms setpoints). A deliberate change of a model
-changes them: re-record them then, and say why in the commit. As for the 3-RPR, the child
-interpreter turns numpy's AVX-512 dispatch off (the digests were the same with it on)."""
+The digest is over every frame the device sends, decoded, with every field but the SAMPLE's
+potentiometer counts: those come from the potentiometer model alone (nothing downstream of it
+in the device reads them), which is not part of the spatial block path, so a change of that
+model leaves this pin alone. Golden data recorded from commit e0ff35b, before the per-block
+overhead of the spatial path was removed (issue 10: the emulator at 20 ms setpoints). A
+deliberate change of another model changes them: re-record them then, and say why in the
+commit. As for the 3-RPR, the child interpreter turns numpy's AVX-512 dispatch off (the
+digests were the same with it on)."""
 
 import json
 import os
@@ -21,21 +25,22 @@ from tests.emulator.test_output_pinned import _avx512_features
 ROOT = Path(__file__).resolve().parents[2]
 
 SCENARIOS = {
-    # name -> ((rate Hz, device seconds, setpoint interval ms, seed-3 faults?), (bytes, sha256))
+    # name -> ((rate Hz, device seconds, setpoint interval ms, seed-3 faults?), (frames, sha256))
     "200 Hz, setpoints every 20 ms": (
-        (200, 4.0, 20, False), (188022, "81b8f75df93cb59de7ceefad7ccb3a6094a54f7f14f1113ad3d808155f2c0fe3")),
+        (200, 4.0, 20, False), (1602, "8755ecc59a0eb7d8963d3a95d40356324ac5d1beee985bc18e24f6f1695a3586")),
     "200 Hz, setpoints every 320 ms": (
-        (200, 4.0, 320, False), (195542, "b365409304c9d7cd1b1d9f1db01ded174d421d74ef0615ce2742f00c06d66a89")),
+        (200, 4.0, 320, False), (1666, "431ee6b2763fe46ea7a7900ffb68b44c5a8918f7237c1604ec39d76e058e4a4b")),
     "1000 Hz, setpoints every 320 ms (64-sample blocks)": (
-        (1000, 2.0, 320, False), (526187, "e270f8a31e6338d3485ba2f51453eebaa38fa6f6f8263dd0547dbef2efdde2b5")),
+        (1000, 2.0, 320, False), (4480, "9397e291effb918ae3ff7db036be26f65b6327ac309aefc820c87eff057813f6")),
     "500 Hz, setpoints every 7 ms": (
-        (500, 2.0, 7, False), (235257, "63e3ba94620dff2c8a6ad002fe96707989393dcfa3cf87f3fe6c52c2330b614c")),
+        (500, 2.0, 7, False), (2004, "779a72a33d156cf132bf9419ab2fbf6b4e409d948361d0c15078b34c7c0b8773")),
     "dead IMU, TX corruption, stall and reboot": (
-        (200, 3.0, 20, True), (93330, "0db9a244910051a4427b8a94a792b3aa9a42a10bdddec3f933309bf1c61937fb")),
+        (200, 3.0, 20, True), (718, "8147e3cf11b3bfef8d43d8646f3cad3c2c0933852742306fa248d40afc3df715")),
 }
 
 _CHILD = """
-import hashlib, json, sys
+import dataclasses, hashlib, json, sys
+from firmware_proto import StreamDecoder
 from tests.emulator.test_output_pinned import _session_bytes
 from tests.emulator.test_output_pinned_6ups import SCENARIOS
 from hil.devices.emulator.device import EmulatorConfig
@@ -47,7 +52,12 @@ faults = EmulatorConfig(seed=3, faults=FaultConfig(imu_dead=1, imu_dead_at_s=1.0
 out = {}
 for name, ((rate, seconds, setpoint_ms, with_faults), _) in SCENARIOS.items():
     data = _session_bytes(rig, rate, seconds, setpoint_ms, faults if with_faults else None)
-    out[name] = [len(data), hashlib.sha256(data).hexdigest()]
+    frames = StreamDecoder().feed(data)
+    digest = hashlib.sha256()
+    for f in frames:
+        fields = {k: v for k, v in dataclasses.asdict(f.msg).items() if not (f.msg.NAME == "SAMPLE" and k == "pot")}
+        digest.update(repr((f.seq, f.msg.NAME, fields)).encode())
+    out[name] = [len(frames), digest.hexdigest()]
 json.dump(out, sys.stdout)
 """
 

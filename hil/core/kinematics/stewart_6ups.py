@@ -53,6 +53,7 @@ from hil.core.kinematics.interface import (
 N_LEGS = 6
 DEFAULT_TOL_MM = 1e-6
 _BLOCK = 4096  # samples per block: the component temporaries stay in cache
+_IK_BLOCK = 1024  # samples per block of `inverse`: its (legs, samples) temporaries stay in L2
 _SMALL_BLOCK = 64  # up to this many samples (the emulator's blocks) numpy's per-call set-up dominates
 _PIVOT_LIMIT = 1e-10  # smallest / largest pivot of the length-scaled Newton system
 _RANK_LIMIT = 1e-10  # normalised determinant of the leg-line system (orientation DK)
@@ -157,8 +158,9 @@ class Stewart6UPS(GeometryByValue):
     _frames: np.ndarray = field(init=False, repr=False, compare=False)
     _char_mm: float = field(init=False, repr=False, compare=False)
     # per-geometry constants of the component forms: each (6,) over the legs, contiguous
-    _axis_columns: tuple = field(init=False, repr=False, compare=False)
     _frame_columns: tuple = field(init=False, repr=False, compare=False)
+    # `inverse`'s constants over (legs, 1): the platform joints' and base joints' components, the axes'
+    _ik_columns: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self):
         b = np.array(self.base_joints_mm, dtype=float)
@@ -182,7 +184,8 @@ class Stewart6UPS(GeometryByValue):
         object.__setattr__(self, "platform_joints_mm", p)
         object.__setattr__(self, "u_axes", a)
         object.__setattr__(self, "_frames", frames)
-        object.__setattr__(self, "_axis_columns", tuple(np.ascontiguousarray(a[:, i]) for i in range(3)))
+        object.__setattr__(self, "_ik_columns", tuple(tuple(np.ascontiguousarray(v[:, i, None]) for i in range(3))
+                                                      for v in (p, b, a)))
         # R0_k[i, j] at index 3 j + i: column j of every leg's zero frame, component by component
         object.__setattr__(self, "_frame_columns", tuple(np.ascontiguousarray(frames[:, i, j])
                                                          for j in range(3) for i in range(3)))
@@ -271,7 +274,12 @@ class Stewart6UPS(GeometryByValue):
     def inverse(self, pose) -> InverseResult:
         """Lengths (..., 6) mm, rotations (..., 7, 3, 3) of leg1..leg6 and the platform, the
         platform joints in the base frame (..., 6, 3) and `reachable` (finite, positive
-        lengths, no leg along its U joint's first axis)."""
+        lengths, no leg along its U joint's first axis).
+
+        Component arithmetic over (legs, samples) arrays, so every numpy call runs along the
+        samples: each component is computed once into a (63, m) block laid out as a sample's
+        63 rotation entries, which one transposed copy writes out (tests/kinematics check it
+        bit-equal to the same expressions evaluated pose by pose)."""
         pose = _poses(pose)
         flat = pose.reshape(-1, 6)
         n = len(flat)
@@ -279,36 +287,64 @@ class Stewart6UPS(GeometryByValue):
         rot = np.empty((n, N_LEGS + 1, 3, 3))
         joints = np.empty((n, N_LEGS, 3))
         reach = np.empty(n, dtype=bool)
-        a0, a1, a2 = self._axis_columns
-        b = self.base_joints_mm
+        block = min(n, _IK_BLOCK)
+        work = np.empty((9 * (N_LEGS + 1), block))  # a sample's rotation entries, in rot's order
+        work_j = np.empty((3 * N_LEGS, block))  # a sample's joint coordinates, in joints' order
+        columns = self._ik_columns
+        if block > _SMALL_BLOCK:
+            # numpy's inner loop along the samples is about twice as fast when neither operand
+            # repeats along it: the per-leg constants, laid out over the block once per call
+            columns = [[np.repeat(c, block, axis=1) for c in v] for v in columns]
         with np.errstate(invalid="ignore", divide="ignore"):
-            for i in range(0, n, _BLOCK):
-                blk = slice(i, i + _BLOCK)
-                d, rp, R = self._legs_block(flat[blk])
-                L = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2], out=lengths[blk])
-                x = [c / L for c in d]
+            for i in range(0, n, _IK_BLOCK):
+                blk = slice(i, i + _IK_BLOCK)
+                q = flat[blk].T
+                m = q.shape[1]
+                if m < block:  # the last block of a long batch
+                    columns = [[c[:, :m] for c in v] for v in columns]
+                (p0, p1, p2), bc, (a0, a1, a2) = columns
+                w = work[:, :m]
+                R = w[9 * N_LEGS:]
+                R[...] = _rpy_terms(q[3], q[4], q[5], _ArrayOps)
+                # d_k = t + R p_k − b_k, component i over (legs, samples)
+                d = []
+                for c in range(3):
+                    rp = R[3 * c, None] * p0
+                    rp += R[3 * c + 1, None] * p1
+                    rp += R[3 * c + 2, None] * p2
+                    dc = q[c, None] + rp
+                    dc -= bc[c]
+                    d.append(dc)
+                L = d[0] * d[0]
+                L += d[1] * d[1]
+                L += d[2] * d[2]
+                np.sqrt(L, out=L)
+                axes = w[:9 * N_LEGS].reshape(N_LEGS, 3, 3, m)  # (leg, row, column, sample)
+                x = [np.divide(d[c], L, out=axes[:, c, 0]) for c in range(3)]
                 # The leg's y axis is the U joint's second axis: a_k × x normalised.
-                y = [a1 * x[2] - a2 * x[1], a2 * x[0] - a0 * x[2], a0 * x[1] - a1 * x[0]]
-                ny = np.sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2])
-                y = [c / ny for c in y]
-                z = [x[1] * y[2] - x[2] * y[1], x[2] * y[0] - x[0] * y[2], x[0] * y[1] - x[1] * y[0]]
-                r = rot[blk]
-                if len(L) > _SMALL_BLOCK:
-                    # One contiguous write per block (strided per-component writes cost twice as much).
-                    r = r.reshape(-1, N_LEGS + 1, 9)
-                    np.stack([x[0], y[0], z[0], x[1], y[1], z[1], x[2], y[2], z[2]], axis=-1, out=r[:, :N_LEGS])
-                    np.stack([c[:, 0] for c in R], axis=-1, out=r[:, N_LEGS])
-                    np.stack(d, axis=-1, out=joints[blk])
-                    joints[blk] += b
-                else:
-                    # a few samples: per-component writes cost less than np.stack's set-up
-                    legs, j = r[:, :N_LEGS], joints[blk]
-                    for c in range(3):
-                        legs[:, :, c, 0], legs[:, :, c, 1], legs[:, :, c, 2] = x[c], y[c], z[c]
-                        j[:, :, c] = d[c] + b[:, c]
-                    for c in range(9):
-                        r[:, N_LEGS, c // 3, c % 3] = R[c][:, 0]
-                reach[blk] = np.all((L > 0) & (ny > 1e-9), axis=1)
+                y = [axes[:, c, 1] for c in range(3)]
+                for c, (u, xv, v, xu) in enumerate(((a1, x[2], a2, x[1]), (a2, x[0], a0, x[2]),
+                                                    (a0, x[1], a1, x[0]))):
+                    np.multiply(u, xv, out=y[c])
+                    y[c] -= v * xu
+                ny = y[0] * y[0]
+                ny += y[1] * y[1]
+                ny += y[2] * y[2]
+                np.sqrt(ny, out=ny)
+                for c in range(3):
+                    y[c] /= ny
+                for c, (xu, yv, xv, yu) in enumerate(((x[1], y[2], x[2], y[1]), (x[2], y[0], x[0], y[2]),
+                                                      (x[0], y[1], x[1], y[0]))):
+                    z = np.multiply(xu, yv, out=axes[:, c, 2])
+                    z -= xv * yu
+                rot[blk].reshape(m, 9 * (N_LEGS + 1))[...] = w.T
+                lengths[blk] = L.T
+                wj = work_j[:, :m].reshape(N_LEGS, 3, m)
+                for c in range(3):
+                    np.add(d[c], bc[c], out=wj[:, c])
+                joints[blk].reshape(m, 3 * N_LEGS)[...] = work_j[:, :m].T
+                ok = (L > 0) & (ny > 1e-9)
+                reach[blk] = ok[0] & ok[1] & ok[2] & ok[3] & ok[4] & ok[5]
         shape = pose.shape[:-1]
         return InverseResult(lengths.reshape(shape + (N_LEGS,)), rot.reshape(shape + (N_LEGS + 1, 3, 3)),
                              joints.reshape(shape + (N_LEGS, 3)), reach.reshape(shape))
