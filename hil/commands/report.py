@@ -11,12 +11,17 @@ from hil.host.replay import replay_session
 from hil.report import write_report
 from hil.report.figures import coordinate_label
 from hil.report.tables import fmt, headline_methods, pose_axes
+from hil.sweep.report import load_sweep, write_sweep_report
 
 
 def run(args) -> int:
     from rich.console import Console
 
     console = Console(stderr=True)
+    if args.sweep is not None:
+        return run_sweep(args)
+    if not args.sessions:
+        raise HilError("give one or more SESSION.mcap, or --sweep DIR")
     videos = list(args.video or [])
     if len(videos) > len(args.sessions):
         raise HilError(f"{len(videos)} --video given for {len(args.sessions)} session(s); give at most one per session, in order")
@@ -35,6 +40,18 @@ def run(args) -> int:
     print(f"report: {paths.html}")
     print(f"markdown: {paths.markdown}")
     print(f"metrics: {paths.metrics}")
+    return 0
+
+
+def run_sweep(args) -> int:
+    if args.sessions:
+        raise HilError(f"--sweep reports a sweep's results folder; give it without SESSION.mcap ({args.sessions[0]})")
+    check_output_dir(args.out, "report")
+    loaded = load_sweep(args.sweep, args.metric or ())
+    prepare_output_dir(args.out, "report")
+    report = write_sweep_report(loaded, args.out)
+    print(f"report: {report.html}")
+    print(f"markdown: {report.markdown}")
     return 0
 
 
@@ -75,7 +92,10 @@ def print_headline(console, sessions) -> None:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("report", help="accuracy report (HTML, Markdown, metrics.json) of one or more sessions")
-    p.add_argument("sessions", type=Path, nargs="+", metavar="SESSION.mcap")
+    p.add_argument("sessions", type=Path, nargs="*", metavar="SESSION.mcap")
+    p.add_argument("--sweep", type=Path, metavar="DIR", help="report a `hil sweep` results folder instead of sessions")
+    p.add_argument("--metric", action="append", metavar="PATTERN",
+                   help="with --sweep: metric column(s) to plot, e.g. 'pose.lls3_kalman.*.rmse' (repeatable)")
     p.add_argument("--video", type=Path, action="append", metavar="VIDEO",
                    help="camera video of a session (repeat, in the order of the sessions)")
     add_replay_arguments(p)

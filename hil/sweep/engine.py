@@ -16,7 +16,7 @@ from typing import Callable
 
 from hil.sweep.results import SweepError
 
-CONNECT_TIMEOUT_S = 10.0
+CONNECT_TIMEOUT_S = 5.0
 
 
 def need_dask():

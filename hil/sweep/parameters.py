@@ -110,9 +110,24 @@ def check_value(source, key: str, name: str, value):
             return SCALE(str(value))
         except argparse.ArgumentTypeError as exc:
             raise SweepSpecError(source, key, str(exc)) from None
+    if name == "lls.leg_sets":
+        return _leg_sets(source, key, value)
     if name in KEY_PATHS:
         return value  # checked against the rig's kind by `estimator_config`
     raise SweepSpecError(source, key, f"unknown parameter {name!r} (known: {known_names()})")
+
+
+def _leg_sets(source, key: str, value) -> list:
+    """Legs fused: one leg set ([1, 2, 3]) or several ([[1, 3], [1, 2, 3]]), as a list of sets."""
+    def is_set(v):
+        return isinstance(v, list) and v and all(isinstance(k, int) and not isinstance(k, bool) for k in v)
+
+    if is_set(value):
+        return [value]
+    if isinstance(value, list) and value and all(is_set(v) for v in value):
+        return value
+    raise SweepSpecError(source, key, f"{value!r}: a leg set is a list of leg numbers, e.g. [1, 2, 3], "
+                                      "or several, e.g. [[1, 3], [1, 2, 3]]")
 
 
 def session_settings(settings: dict) -> dict:

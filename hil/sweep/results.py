@@ -43,8 +43,9 @@ def need_pyarrow():
     return pyarrow
 
 
-def prepare_folder(out: Path, describe: dict, spec_text: str | None) -> None:
-    """Create `out`, or check that it holds this same sweep (see the module docstring)."""
+def check_folder(out: Path, describe: dict) -> bool:
+    """Whether `out` already holds this same sweep (False: it is new or empty); refuses any
+    other existing path (see the module docstring). Writes nothing."""
     if out.exists() and not out.is_dir():
         raise SweepError(f"--out {out}: exists and is not a folder")
     meta_path = out / META
@@ -59,17 +60,22 @@ def prepare_folder(out: Path, describe: dict, spec_text: str | None) -> None:
             what = "spec" if old.get("mode") == "spec" else "recordings and configuration"
             raise SweepError(f"--out {out}: holds the results of another sweep (its {what} differ: "
                              f"{', '.join(changed)}); give another --out, its results are not replaced")
-        return
+        return True
     if out.is_dir() and any(out.iterdir()):
         raise SweepError(f"--out {out}: exists and is not a sweep's results folder (no {META}); "
                          "give a new or empty folder, nothing in it is replaced")
+    return False
+
+
+def create_folder(out: Path, describe: dict, spec_text: str | None) -> None:
+    """A new results folder with the sweep's identity (after `check_folder`)."""
     try:
         out.mkdir(parents=True, exist_ok=True)
         if spec_text is not None:
             (out / SPEC_COPY).write_text(spec_text, encoding="utf-8")
         tmp = out / (META + ".tmp")
         tmp.write_text(json.dumps(describe, indent=1) + "\n", encoding="utf-8")
-        os.replace(tmp, meta_path)
+        os.replace(tmp, out / META)
     except OSError as exc:
         raise SweepError(f"--out {out}: cannot create the results folder: {exc.strerror}") from None
 

@@ -14,7 +14,7 @@ from hil.core.estimation.config import EstimatorConfig, EstimatorConfigError
 from hil.sweep import parameters as P
 from hil.sweep.engine import dask_client, run_tasks, worker_count
 from hil.sweep.point import run_point, run_recording
-from hil.sweep.results import Journal, SweepError, prepare_folder, read_journal, write_table
+from hil.sweep.results import Journal, SweepError, check_folder, create_folder, read_journal, write_table
 from hil.sweep.spec import DEFAULT_METRICS, SweepSpec
 
 TABLE_EVERY_S = 5.0
@@ -107,8 +107,8 @@ def _progress_bar(total: int):
 
 def run_plan(plan: Plan, out: Path, *, scheduler: str | None = None, workers: int | None = None,
              progress: bool = True) -> Outcome:
-    prepare_folder(out, plan.describe, plan.spec_text)
-    previous = read_journal(out)
+    existing = check_folder(out, plan.describe)
+    previous = read_journal(out) if existing else {}
     finished = {h for h, r in previous.items() if r.get("status") == "ok" and h in plan.rows}
     todo = [t for t in plan.tasks if t["hash"] not in finished]
     # the table holds this plan's runs: the finished ones and, as they arrive, the new ones
@@ -122,12 +122,19 @@ def run_plan(plan: Plan, out: Path, *, scheduler: str | None = None, workers: in
         ordered = [rows[t["hash"]] for t in plan.tasks if t["hash"] in rows]
         return write_table(out, ordered, plan.parameters) if ordered else None
 
-    journal = Journal(out)
-    bar = _progress_bar(len(plan.tasks)) if progress and todo else None
+    if not todo:
+        return Outcome(total=len(plan.tasks), skipped=len(finished), done=0, failed=0, wall_s=0.0, workers=0,
+                       table=table())
+    bar = _progress_bar(len(plan.tasks)) if progress else None
     task_id = None
+    journal = None
     try:
         if todo:
+            # connected (or refused) before the folder is made: a refusal leaves nothing behind
             with dask_client(scheduler, workers) as client:
+                if not existing:
+                    create_folder(out, plan.describe, plan.spec_text)
+                journal = Journal(out)
                 n_workers = worker_count(client)
                 if bar is not None:
                     bar.start()
@@ -151,9 +158,10 @@ def run_plan(plan: Plan, out: Path, *, scheduler: str | None = None, workers: in
 
                 run_tasks(client, plan.fn, todo, on_result, advance)
     finally:
-        if bar is not None:
+        if task_id is not None:
             bar.stop()
-        journal.close()
-        path = table()  # also after Ctrl-C: every finished run is in it
+        if journal is not None:
+            journal.close()
+        path = table() if journal is not None else None  # also after Ctrl-C: every finished run is in it
     return Outcome(total=len(plan.tasks), skipped=len(finished), done=counts["done"], failed=counts["failed"],
                    wall_s=time.perf_counter() - start, workers=n_workers, table=path)
