@@ -79,7 +79,9 @@ def test_prismatic_values_are_joint_distances(rig, poses):
     base = np.asarray(mech.base_joints_mm, dtype=float)
     base = np.concatenate([base, np.zeros(base.shape[:-1] + (3 - base.shape[-1],))], axis=-1)
     dist = np.linalg.norm(ik.platform_joints_mm - base, axis=-1)
-    np.testing.assert_allclose(ik.actuators, dist, rtol=1e-12)
+    # rotary actuators (a 3-RRS's knee angles) are checked against eq. (1) in their kind's tests
+    prismatic = [a.kind == "prismatic" for a in mech.actuators]
+    np.testing.assert_allclose(ik.actuators[:, prismatic], dist[:, prismatic], rtol=1e-12)
 
 
 def test_forward_nr_recovers_the_pose_from_a_warm_start(rig, poses):

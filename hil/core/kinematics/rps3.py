@@ -1,636 +1,59 @@
-"""3-RPS parallel manipulator (dynamics-3rps-3rrs, Fig. 1 and the generalised scheme of Fig. 3):
-three legs, each a revolute joint on the base (axis tangential to the base circle), a prismatic
-actuator and a spherical joint on the platform.
-
-Geometry (eq. 2): base joints a_i = (R2 cos ψ_i, R2 sin ψ_i, 0), ψ_i = (2i − 1)π/3, platform
-joints p_i = (R1 cos ψ_i, R1 sin ψ_i, 0) in the platform frame; or explicit joint coordinates.
-The revolute axis of leg i is t_i = e_z × a_i / |e_z × a_i| (tangential); the leg moves in the
-plane through a_i spanned by the radial e_i = t_i × e_z ... (e_i = a_i's horizontal direction)
-and e_z, so the platform joint B_i = r0 + R p_i must satisfy t_i · (B_i − a_i) = 0: three
-constraints, leaving three degrees of freedom (z, roll, pitch); x, y and yaw are the parasitic,
-coupled coordinates.
-
-Pose (mm, rad): x y z roll pitch yaw, R = Rz(yaw)·Ry(pitch)·Rx(roll) (interface.SPATIAL_POSE's
-convention), with x, y, yaw flagged dependent. Leg i's body frame has its x axis along the leg,
-d_i = sin θ_i e_i + cos θ_i e_z, and its z axis along t_i: R_i = Rot(t_i, θ_i) · [e_z, e_i, t_i];
-θ_i, the one angle a leg IMU observes, is 0 for a vertical leg and positive tilting outwards.
-
-Direct kinematics: with B_i = a_i + L_i d_i(θ_i), the three distances |B_i − B_j| = |p_i − p_j|
-are eq. (4) (six quadratics in (u_i, v_i) = (U_i, V_i)/R1 with (U_i − R2)² + V_i² = L_i²,
-written here in the leg angles). `forward_all` finds every real solution, mirrored ones
-(θ → π − θ, the platform below the base) included; `forward_nr` is Newton-Raphson on the same
-three equations in (θ1, θ2, θ3), warm-started from a pose.
-"""
+"""3-RPS parallel manipulator (dynamics-3rps-3rrs, Fig. 1): per leg a base revolute joint with a
+tangential axis, a prismatic actuator (link 1, the cylinder pivoting at A_i, and link 2, the
+rod ending in the spherical joint at B_i) and a spherical joint. The kinematics are the
+generalised scheme's (`_rs3`): the actuator value is the leg length L_i itself (eq. 7)."""
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 
 from hil.core.kinematics import register_kind
-from hil.core.kinematics.interface import (
-    DK_INCONSISTENT,
-    DK_INVALID_INPUT,
-    DK_NOT_CONVERGED,
-    DK_SINGULAR,
-    DK_UNREACHABLE,
-    Actuator,
-    Body,
-    BodyMotion,
-    ForwardResult,
-    ForwardSample,
-    GeometryByValue,
-    InverseResult,
-    PoseCoordinate,
-    pose_from_edge,
-    rotation_rpy,
-    rpy_of_rotation,
-    wrap_angle,
-)
-
-N_LEGS = 3
-DEFAULT_TOL_MM = 1e-6
-# x, y and yaw follow from z, roll and pitch (the three constraints t_i · (B_i − a_i) = 0).
-RS3_POSE = (
-    PoseCoordinate("x", False, False), PoseCoordinate("y", False, False), PoseCoordinate("z", False),
-    PoseCoordinate("roll", True), PoseCoordinate("pitch", True), PoseCoordinate("yaw", True, False),
-)
-INDEPENDENT = (2, 3, 4)  # z, roll, pitch in RS3_POSE
-DEPENDENT = (0, 1, 5)  # x, y, yaw
-_GRID = 1440  # θ1 samples of the all-solutions scan (0.25°)
-_PLANE_TOL_MM = 1e-6  # a platform joint this far off its leg plane makes a pose unreachable
-_EZ = np.array([0.0, 0.0, 1.0])
-
-
-def regular_joints(radius_mm: float, z_mm: float = 0.0) -> np.ndarray:
-    """Eq. (2): (R cos ψ_i, R sin ψ_i, z), ψ_i = (2i − 1)π/3, i = 1, 2, 3."""
-    psi = (2 * np.arange(1, N_LEGS + 1) - 1) * np.pi / 3
-    return np.column_stack([radius_mm * np.cos(psi), radius_mm * np.sin(psi), np.full(N_LEGS, z_mm)])
-
-
-def _cross(a, b):
-    return np.cross(a, b)
-
-
-def _platform_rates(pose, pose_dot, pose_ddot):
-    """Platform ω and α (base frame) from rpy and its derivatives: ω = roll' u_x + pitch' u_y +
-    yaw' e_z with u_x = R e_x, u_y = Rz(yaw) e_y."""
-    R = rotation_rpy(pose[..., 3], pose[..., 4], pose[..., 5])
-    ux = R[..., :, 0]
-    cy, sy = np.cos(pose[..., 5]), np.sin(pose[..., 5])
-    uy = np.stack([-sy, cy, np.zeros_like(cy)], axis=-1)
-    ez = np.broadcast_to(_EZ, ux.shape)
-    r = pose_dot[..., 3:, None]
-    w = r[..., 0, :] * ux + r[..., 1, :] * uy + r[..., 2, :] * ez
-    ux_dot = np.cross(r[..., 1, :] * uy + r[..., 2, :] * ez, ux)
-    uy_dot = np.cross(r[..., 2, :] * ez, uy)
-    a = pose_ddot[..., 3:, None]
-    alpha = a[..., 0, :] * ux + a[..., 1, :] * uy + a[..., 2, :] * ez + r[..., 0, :] * ux_dot + r[..., 1, :] * uy_dot
-    return R, np.stack([ux, uy, ez], axis=-1), w, alpha
+from hil.core.kinematics._rs3 import N_LEGS, ThreeLegRS, joints_from_table, masses_from_table
+from hil.core.kinematics.interface import Actuator, Body
 
 
 @register_kind
 @dataclass(frozen=True, eq=False)
-class RPS3(GeometryByValue):
-    """Geometry of a 3-RPS: `base_joints_mm` (3, 3) base frame, `platform_joints_mm` (3, 3)
-    platform frame; `link1_length_mm` / `link2_length_mm` the cylinder (pivoting at the base
-    joint) and the piston (ending at the sphere), the links l1, l2 of the paper's dynamics;
-    `masses_kg` (M, m1, m2) the platform's and one leg's links' masses, and `force_limit_n`
-    the actuator's rated force (None where the rig gives none)."""
-
-    base_joints_mm: np.ndarray
-    platform_joints_mm: np.ndarray
-    link1_length_mm: float = 150.0
-    link2_length_mm: float = 150.0
-    masses_kg: tuple | None = None
-    force_limit_n: float | None = None
+class RPS3(ThreeLegRS):
+    """`link1_length_mm` l1 (the cylinder), `link2_length_mm` l2 (the rod), `masses_kg` (M, m1,
+    m2), `actuator_limit` the actuator's rated force (N)."""
 
     kind: ClassVar[str] = "3rps"
-    planar: ClassVar[bool] = False
-    pose_coordinates: ClassVar[tuple] = RS3_POSE
     bodies: ClassVar[tuple] = tuple(Body(f"leg{k + 1}", "leg", ("theta",), k) for k in range(N_LEGS)) + (
         Body("platform", "platform", ("roll", "pitch")),
     )
     actuators: ClassVar[tuple] = tuple(Actuator(f"L{k + 1}", "prismatic") for k in range(N_LEGS))
-    capabilities: ClassVar[frozenset] = frozenset({"forward_all", "forward_orientation", "dynamics"})
-    independent: ClassVar[tuple] = INDEPENDENT
-    dof: ClassVar[int] = 3
-    estimator_defaults_origin: ClassVar[str] = "the 3rps kind's documented choices, RPS3.estimator_defaults"
-
-    _floats: tuple = field(init=False, repr=False, compare=False)
-    _axes: np.ndarray = field(init=False, repr=False, compare=False)  # t_i (3, 3)
-    _radial: np.ndarray = field(init=False, repr=False, compare=False)  # e_i (3, 3)
-    _d2: np.ndarray = field(init=False, repr=False, compare=False)  # |p_i − p_j|² for (0,1), (0,2), (1,2)
-    _char_mm: float = field(init=False, repr=False, compare=False)
+    estimator_defaults_origin: ClassVar[str] = "the 3rps kind's documented choices, ThreeLegRS.estimator_defaults"
+    generalised_force: ClassVar[tuple] = ("force", "N")
 
     @classmethod
-    def estimator_defaults(cls, workspace: dict | None = None) -> dict:
-        """Documented choices, not from the paper: tau = 0.93, Q = diag(0.001, 0.005), R = 1.5
-        deg² for every body (the planar paper's platform values); leg sets [1, 2, 3]; NR from
-        the centre of the rig's [workspace], else z = 200 mm, level."""
-        n, names = len(cls.bodies), [c.edge_name for c in cls.pose_coordinates]
-        if workspace and all(k in workspace for k in names):
-            guess = tuple(float(sum(workspace[k]) / 2) for k in names)
-        else:
-            guess = tuple(200.0 if k == "z_mm" else 0.0 for k in names)
-        return dict(tau=(0.93,) * n, kalman_q=((0.001, 0.005),) * n, kalman_r=(1.5,) * n,
-                    lls_leg_sets=((1, 2, 3),), nr_initial_guess=guess)
-
-    def __post_init__(self):
-        a = np.array(self.base_joints_mm, dtype=float)
-        p = np.array(self.platform_joints_mm, dtype=float)
-        for name, arr in (("base_joints_mm", a), ("platform_joints_mm", p)):
-            if arr.shape != (N_LEGS, 3) or not np.all(np.isfinite(arr)):
-                raise ValueError(f"{self.kind}: {name} must be 3×3 finite numbers, got shape {arr.shape}")
-        problem = _geometry_problem(a, p)
-        if problem:
-            raise ValueError(f"{self.kind}: {problem[0]}: {problem[1]}")
-        t = np.column_stack([-a[:, 1], a[:, 0], np.zeros(N_LEGS)])
-        t /= np.linalg.norm(t, axis=1, keepdims=True)
-        e = np.cross(t, _EZ)
-        d2 = np.array([np.sum((p[i] - p[j]) ** 2) for i, j in ((0, 1), (0, 2), (1, 2))])
-        for arr in (a, p, t, e, d2):
-            arr.setflags(write=False)
-        object.__setattr__(self, "base_joints_mm", a)
-        object.__setattr__(self, "platform_joints_mm", p)
-        object.__setattr__(self, "_axes", t)
-        object.__setattr__(self, "_radial", e)
-        object.__setattr__(self, "_d2", d2)
-        object.__setattr__(self, "_char_mm", float(np.sqrt(np.mean(np.sum(p * p, axis=1)))))
-        object.__setattr__(self, "_floats", (tuple(map(float, a.ravel())), tuple(map(float, p.ravel())),
-                                             float(self.link1_length_mm), float(self.link2_length_mm),
-                                             self.masses_kg, self.force_limit_n))
-
-    # --- rig file -------------------------------------------------------------------------
-
-    @classmethod
-    def from_table(cls, reader):
-        a, p = _joints_from_table(reader)
+    def from_table(cls, reader) -> "RPS3":
+        a, p = joints_from_table(reader)
         l1 = reader.number("link1_length_mm", lo=0.0, hi=1e4, lo_open=True, default=150.0)
         l2 = reader.number("link2_length_mm", lo=0.0, hi=1e4, lo_open=True, default=150.0)
-        masses = _masses_from_table(reader, ("platform_mass_kg", "link1_mass_kg", "link2_mass_kg"))
+        masses = masses_from_table(reader, ("platform_mass_kg", "link1_mass_kg", "link2_mass_kg"))
         limit = reader.number("force_limit_n", lo=0.0, hi=1e6, lo_open=True, required=False)
         return cls(a, p, l1, l2, masses, limit)
 
-    @staticmethod
-    def check_rig(rig, reader) -> None:
-        """The workspace centre must be reachable within the actuator range (catches m vs mm)."""
-        _check_workspace_centre(rig, reader)
-
-    # --- coupled coordinates --------------------------------------------------------------
-
-    def complete_pose(self, z, roll, pitch, yaw_near=0.0) -> np.ndarray:
-        """The full pose (..., 6) from the independent (z, roll, pitch): x, y and yaw from the
-        three constraints t_i · (r0 + R p_i) = t_i · a_i. For fixed roll and pitch they are
-        linear in (x, y, cos yaw, sin yaw); the 3×4 system's null vector scaled to
-        cos² + sin² = 1 gives two solutions, yaw and yaw + π: the one nearest `yaw_near`."""
-        z, roll, pitch, yaw_near = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (z, roll, pitch, yaw_near)))
-        Q = rotation_rpy(roll, pitch, np.zeros_like(roll))
-        q = np.einsum("...ij,kj->...ki", Q, self.platform_joints_mm)  # (..., 3, 3) Ry Rx p_i
-        t = self._axes
-        ta = np.einsum("ki,ki->k", t, self.base_joints_mm)
-        # t·Rz(yaw) q = c (t_x q_x + t_y q_y) + s (t_y q_x − t_x q_y); rhs t·a − t_z q_z
-        A = t[:, 0] * q[..., 0] + t[:, 1] * q[..., 1]
-        B = t[:, 1] * q[..., 0] - t[:, 0] * q[..., 1]
-        rhs = ta - t[:, 2] * q[..., 2]
-        # unknowns (x, y, c, s, 1): the null vector of the 3×5 ... written as homogeneous 3×4 with
-        # the rhs folded in is not linear in scale; rhs is 0 for tangential axes (t_i ⟂ a_i)
-        N = np.stack([np.broadcast_to(t[:, 0], A.shape), np.broadcast_to(t[:, 1], A.shape), A, B], axis=-1)
-        null = np.stack([(-1) ** j * np.linalg.det(np.delete(N, j, axis=-1)) for j in range(4)], axis=-1)
-        scale = np.hypot(null[..., 2], null[..., 3])
-        with np.errstate(invalid="ignore", divide="ignore"):
-            v = null / scale[..., None]
-            ok = (scale > 1e-12 * np.max(np.abs(null), axis=-1)) & np.all(np.abs(rhs) < 1e-9 * (1 + self._char_mm), axis=-1)
-        yaw = np.arctan2(v[..., 3], v[..., 2])
-        flip = np.cos(yaw - yaw_near) < 0
-        v = np.where(flip[..., None], -v, v)
-        yaw = wrap_angle(np.where(flip, yaw + np.pi, yaw))
-        pose = np.stack([v[..., 0], v[..., 1], z, roll, pitch, yaw], axis=-1)
-        return np.where(ok[..., None], pose, np.nan)
-
-    def pose_from_normal(self, z, normal, iterations: int = 40) -> np.ndarray:
-        """The full pose (..., 6) at height z whose platform normal R e_z is `normal` (..., 3)
-        (eq. 6: k = (x, y, z)ᵀ, normalised here): roll and pitch of R = Rz(yaw) Ry Rx follow
-        from k for a given yaw, and the yaw from them (`complete_pose`); the fixed point is
-        found by iteration (the yaw's dependence on the tilt is weak: a contraction)."""
-        k = np.asarray(normal, dtype=float)
-        k = k / np.linalg.norm(k, axis=-1, keepdims=True)
-        z = np.broadcast_to(np.asarray(z, dtype=float), k.shape[:-1])
-        yaw = np.zeros(k.shape[:-1])
-        for _ in range(iterations):
-            c, s = np.cos(yaw), np.sin(yaw)
-            kx = c * k[..., 0] + s * k[..., 1]  # Rz(−yaw) k = (sp cr, −sr, cp cr)
-            ky = -s * k[..., 0] + c * k[..., 1]
-            roll = np.arcsin(np.clip(-ky, -1, 1))
-            pitch = np.arctan2(kx, k[..., 2])
-            pose = self.complete_pose(z, roll, pitch, yaw)
-            new = pose[..., 5]
-            if np.all(np.abs(wrap_angle(new - yaw)) < 1e-15) or not np.all(np.isfinite(new)):
-                break
-            yaw = new
-        return pose
-
-    def complete_motion(self, pose, rates, accels):
-        """Rates and accelerations of the dependent coordinates: given the independent ones
-        (z, roll, pitch in `rates`/`accels`, the other entries ignored) at an assembled pose,
-        the once and twice differentiated constraints t_i · (ṙ0 + ω × R p_i) = 0 and
-        t_i · (r̈0 + α × R p_i + ω × (ω × R p_i)) = 0 are linear in (x, y, yaw)'s."""
-        pose = np.asarray(pose, dtype=float)
-        rates = np.array(np.broadcast_to(rates, pose.shape), dtype=float)
-        accels = np.array(np.broadcast_to(accels, pose.shape), dtype=float)
-        t = self._axes
-        R = rotation_rpy(pose[..., 3], pose[..., 4], pose[..., 5])
-        rp = np.einsum("...ij,kj->...ki", R, self.platform_joints_mm)
-        # coefficient of yaw' (ω gets e_z yaw'): t · (e_z × R p)
-        cyaw = np.einsum("ki,...ki->...k", t, np.cross(_EZ, rp))
-        M = np.stack([np.broadcast_to(t[:, 0], cyaw.shape), np.broadcast_to(t[:, 1], cyaw.shape), cyaw], axis=-1)
-        part = rates.copy()
-        part[..., list(DEPENDENT)] = 0.0
-        _, _, w0, _ = _platform_rates(pose, part, np.zeros_like(part))
-        b = -(np.einsum("ki,...ki->...k", t, np.cross(w0[..., None, :], rp)) + t[:, 2] * part[..., 2, None])
-        sol = np.linalg.solve(M, b[..., None])[..., 0]
-        rates[..., 0], rates[..., 1], rates[..., 5] = sol[..., 0], sol[..., 1], sol[..., 2]
-        part = accels.copy()
-        part[..., list(DEPENDENT)] = 0.0
-        _, _, w, a0 = _platform_rates(pose, rates, part)
-        rhs = (np.einsum("ki,...ki->...k", t, np.cross(a0[..., None, :], rp)
-                         + np.cross(w[..., None, :], np.cross(w[..., None, :], rp))) + t[:, 2] * part[..., 2, None])
-        sol = np.linalg.solve(M, -rhs[..., None])[..., 0]
-        accels[..., 0], accels[..., 1], accels[..., 5] = sol[..., 0], sol[..., 1], sol[..., 2]
-        return rates, accels
-
-    # --- inverse kinematics -----------------------------------------------------------------
-
-    def _legs(self, pose):
-        pose = np.asarray(pose, dtype=float)
-        R = rotation_rpy(pose[..., 3], pose[..., 4], pose[..., 5])
-        rp = np.einsum("...ij,kj->...ki", R, self.platform_joints_mm)
-        joints = pose[..., None, :3] + rp
-        return joints - self.base_joints_mm, joints, rp, R
-
-    def leg_lengths(self, pose) -> np.ndarray:
-        """|B_i − a_i| (..., 3) mm (eq. 7)."""
-        d, _, _, _ = self._legs(pose)
-        return np.sqrt(np.sum(d * d, axis=-1))
-
-    def actuator_values(self, lengths_mm):
-        """Actuator values from the equivalent leg lengths: the lengths themselves."""
-        return np.asarray(lengths_mm, dtype=float)
-
-    def leg_angles(self, pose) -> np.ndarray:
-        """θ_i (..., 3): the leg's angle about t_i from the vertical, of the leg vector
-        projected onto its plane (off-plane poses are unreachable, but keep a smooth angle)."""
-        d, _, _, _ = self._legs(pose)
-        return np.arctan2(np.einsum("...ki,ki->...k", d, self._radial), d[..., 2])
-
-    def _leg_rotations(self, theta):
-        c, s = np.cos(theta)[..., None], np.sin(theta)[..., None]
-        x = s * self._radial + c * _EZ
-        y = np.cross(self._axes, x)
-        return np.stack([x, y, np.broadcast_to(self._axes, x.shape)], axis=-1)
-
-    def inverse(self, pose) -> InverseResult:
-        """Leg lengths (eq. 7), the rotations of leg1..leg3 and the platform, the platform
-        joints, and `reachable`: every joint on its leg plane (the constraints) and finite."""
-        pose = np.asarray(pose, dtype=float)
-        d, joints, _, R = self._legs(pose)
-        lengths = np.sqrt(np.sum(d * d, axis=-1))
-        theta = np.arctan2(np.einsum("...ki,ki->...k", d, self._radial), d[..., 2])
-        rot = np.concatenate([self._leg_rotations(theta), R[..., None, :, :]], axis=-3)
-        off = np.abs(np.einsum("...ki,ki->...k", d, self._axes))
-        with np.errstate(invalid="ignore"):
-            reach = np.all((off < _PLANE_TOL_MM * (1 + lengths)) & (lengths > 0), axis=-1)
-        return InverseResult(self.actuator_values(lengths), rot, joints, reach)
-
-    def body_angles(self, pose) -> np.ndarray:
-        """θ of each leg, then the platform's roll and pitch: (..., 5) rad."""
-        pose = np.asarray(pose, dtype=float)
-        return np.concatenate([self.leg_angles(pose), wrap_angle(pose[..., 3:5])], axis=-1)
-
-    # --- velocities and accelerations ---------------------------------------------------------
-
-    def leg_motion(self, pose, pose_dot, pose_ddot):
-        """θ, θ', θ'' (..., 3) and L, L', L'' (..., 3) of the legs from the pose's derivatives:
-        d = r0 + R p − a, d' = r0' + ω × Rp, d'' = r0'' + α × Rp + ω × (ω × Rp);
-        θ = atan2(h, v) with h = e·d, v = e_z·d; L = |d|."""
-        pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
-        d, _, rp, _ = self._legs(pose)
-        _, _, w, alpha = _platform_rates(pose, pd, pdd)
-        w, alpha = w[..., None, :], alpha[..., None, :]
-        wr = np.cross(w, rp)
-        dd = pd[..., None, :3] + wr
-        ddd = pdd[..., None, :3] + np.cross(alpha, rp) + np.cross(w, wr)
-        e = self._radial
-        h, hd, hdd = (np.einsum("...ki,ki->...k", v, e) for v in (d, dd, ddd))
-        v, vd, vdd = d[..., 2], dd[..., 2], ddd[..., 2]
-        D = h * h + v * v
-        N = v * hd - h * vd
-        theta, theta_d = np.arctan2(h, v), N / D
-        theta_dd = ((v * hdd - h * vdd) * D - N * 2 * (h * hd + v * vd)) / (D * D)
-        L = np.sqrt(np.sum(d * d, axis=-1))
-        Ld = np.sum(d * dd, axis=-1) / L
-        Ldd = (np.sum(dd * dd, axis=-1) + np.sum(d * ddd, axis=-1) - Ld * Ld) / L
-        return (theta, theta_d, theta_dd), (L, Ld, Ldd)
-
-    def body_motion(self, pose, pose_dot, pose_ddot) -> BodyMotion:
-        """Legs turn about their fixed axes: ω_i = θ_i' t_i, α_i = θ_i'' t_i; the platform from
-        its rpy rates."""
-        pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
-        (theta, td, tdd), _ = self.leg_motion(pose, pd, pdd)
-        R, _, w, alpha = _platform_rates(pose, pd, pdd)
-        rot = np.concatenate([self._leg_rotations(theta), R[..., None, :, :]], axis=-3)
-        omega = np.concatenate([td[..., None] * self._axes, w[..., None, :]], axis=-2)
-        acc = np.concatenate([tdd[..., None] * self._axes, alpha[..., None, :]], axis=-2)
-        return BodyMotion(rot, omega, acc)
-
-    def point_motion(self, pose, pose_dot, pose_ddot, body: int, point_body_mm):
-        """Position, velocity, acceleration (mm, /s, /s², base frame) of a point on body
-        `body` (0..2 legs, their frames at the base joints; 3 the platform)."""
-        k = int(body)
-        if not 0 <= k <= N_LEGS:
-            raise ValueError(f"body index {body} not in 0..{N_LEGS}")
-        pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
-        m = self.body_motion(pose, pd, pdd)
-        R, w, a = m.rotations[..., k, :, :], m.angular_velocity[..., k, :], m.angular_acceleration[..., k, :]
-        r = np.einsum("...ij,...j->...i", R, np.asarray(point_body_mm, dtype=float))
-        if k == N_LEGS:
-            o, ov, oa = pose[..., :3], pd[..., :3], pdd[..., :3]
-        else:
-            o, ov, oa = self.base_joints_mm[k], 0.0, 0.0
-        wr = np.cross(w, r)
-        return o + r, ov + wr, oa + np.cross(a, r) + np.cross(w, wr)
-
-    # --- Jacobian and singularity -------------------------------------------------------------
-
-    def _rows(self, pose):
-        """Rows of d(length)/d(pose) and d(constraint)/d(pose): [n, (Rp × n)ᵀ E]."""
-        pose = np.asarray(pose, dtype=float)
-        d, _, rp, _ = self._legs(pose)
-        _, E, _, _ = _platform_rates(pose, np.zeros_like(pose), np.zeros_like(pose))
-        n = d / np.sqrt(np.sum(d * d, axis=-1, keepdims=True))
-        jl = np.concatenate([n, np.einsum("...ki,...ij->...kj", np.cross(rp, n), E)], axis=-1)
-        t = np.broadcast_to(self._axes, n.shape)
-        jc = np.concatenate([t, np.einsum("...ki,...ij->...kj", np.cross(rp, t), E)], axis=-1)
-        return jl, jc
-
-    def jacobian(self, pose) -> np.ndarray:
-        """d lengths / d(x, y, z, roll, pitch, yaw) (..., 3, 6)."""
-        return self._rows(pose)[0]
-
-    def singularity(self, pose) -> np.ndarray:
-        """σ_min/σ_max of the 6×6 system of the three lengths and the three constraints (angular
-        columns divided by the platform radius); 0 where the actuators no longer hold the
-        platform; NaN for a non-finite pose."""
-        pose = np.asarray(pose, dtype=float)
-        out = np.full(pose.shape[:-1], np.nan)
-        ok = np.all(np.isfinite(pose), axis=-1)
-        if np.any(ok):
-            jl, jc = self._rows(pose[ok])
-            j = np.concatenate([jl, jc], axis=-2)
-            j[..., 3:] /= self._char_mm
-            sv = np.linalg.svd(j, compute_uv=False)
-            out[ok] = sv[..., -1] / sv[..., 0]
-        return out
-
-    # --- direct kinematics -----------------------------------------------------------------
-
-    def _joints_of_angles(self, lengths, theta):
-        """B_i = a_i + L_i (sin θ_i e_i + cos θ_i e_z) (..., 3, 3)."""
-        s, c = np.sin(theta)[..., None], np.cos(theta)[..., None]
-        return self.base_joints_mm + np.asarray(lengths)[..., None] * (s * self._radial + c * _EZ)
-
-    def _pose_of_joints(self, B):
-        """Pose (..., 6) of the platform whose joints are at B (..., 3, 3): the rotation taking
-        the platform triangle's frame onto B's (exact for congruent triangles)."""
-        p = self.platform_joints_mm
-        pc = p.mean(axis=0)
-        P = np.stack([p[1] - p[0], p[2] - p[0], np.cross(p[1] - p[0], p[2] - p[0])], axis=-1)
-        Bc = B.mean(axis=-2)
-        u, v = B[..., 1, :] - B[..., 0, :], B[..., 2, :] - B[..., 0, :]
-        Qm = np.stack([u, v, np.cross(u, v)], axis=-1)
-        R = Qm @ np.linalg.inv(P)
-        # re-orthonormalise (rounding; exact data is already a rotation)
-        U, _, Vt = np.linalg.svd(R)
-        R = U @ Vt
-        t = Bc - np.einsum("...ij,j->...i", R, pc)
-        return np.concatenate([t, rpy_of_rotation(R)], axis=-1)
-
-    def _distance_residuals(self, lengths, theta):
-        B = self._joints_of_angles(lengths, theta)
-        out = []
-        for n, (i, j) in enumerate(((0, 1), (0, 2), (1, 2))):
-            diff = B[..., i, :] - B[..., j, :]
-            out.append(np.sum(diff * diff, axis=-1) - self._d2[n])
-        return np.stack(out, axis=-1), B
-
-    def _nr_angles(self, lengths, theta, iterations, tol_mm):
-        """Newton on F_ij = |B_i − B_j|² − |p_i − p_j|² in θ; the residual is the largest
-        distance error in mm. Returns θ, residual, status bits, steps."""
-        lengths = np.asarray(lengths, dtype=float)
-        theta = np.array(theta, dtype=float)
-        shape = theta.shape[:-1]
-        steps = np.zeros(shape, dtype=np.int64)
-        singular = np.zeros(shape, dtype=bool)
-        dist = np.sqrt(self._d2)
-        e, ez = self._radial, _EZ
-        for it in range(iterations + 1):
-            F, B = self._distance_residuals(lengths, theta)
-            with np.errstate(invalid="ignore"):
-                err = np.max(np.abs(np.sqrt(np.maximum(F + self._d2, 0)) - dist), axis=-1)
-            done = err < tol_mm
-            active = ~done & np.isfinite(err) & ~singular
-            if it == iterations or not np.any(active):
-                break
-            dB = lengths[..., None] * (np.cos(theta)[..., None] * e - np.sin(theta)[..., None] * ez)
-            J = np.zeros(shape + (3, 3))
-            for n, (i, j) in enumerate(((0, 1), (0, 2), (1, 2))):
-                diff = B[..., i, :] - B[..., j, :]
-                J[..., n, i] = 2 * np.sum(diff * dB[..., i, :], axis=-1)
-                J[..., n, j] = -2 * np.sum(diff * dB[..., j, :], axis=-1)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                det = np.linalg.det(J)
-                scale = np.prod(np.linalg.norm(J, axis=-1), axis=-1)
-                bad = active & ~(np.abs(det) > 1e-12 * scale)
-            singular |= bad
-            active &= ~bad
-            Jsafe = np.where(active[..., None, None], J, np.eye(3))
-            delta = np.linalg.solve(Jsafe, np.where(active[..., None], F, 0.0)[..., None])[..., 0]
-            theta = np.where(active[..., None], theta - delta, theta)
-            steps += active
-        status = np.where(done, 0, DK_NOT_CONVERGED) | np.where(singular & ~done, DK_SINGULAR, 0)
-        return theta, err, status, steps
-
-    def forward_nr(self, actuators, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM) -> ForwardResult:
-        """Newton-Raphson on eq. (4) in the leg angles, warm-started at the leg angles of
-        `guess` (..., 6); stopped when every platform-side distance is within `tol_mm`.
-        Status: DK_INVALID_INPUT (NaN or non-positive lengths, NaN guess; pose NaN),
-        DK_SINGULAR (pose NaN), DK_NOT_CONVERGED (last iterate kept with its residual)."""
-        L = self._lengths_of(np.asarray(actuators, dtype=float))
-        g = np.asarray(guess, dtype=float)
-        shape = np.broadcast_shapes(L.shape[:-1], g.shape[:-1])
-        L = np.broadcast_to(L, shape + (N_LEGS,))
-        g = np.broadcast_to(g, shape + (6,))
-        with np.errstate(invalid="ignore"):
-            invalid = ~(np.all(np.isfinite(L) & (L > 0), axis=-1) & np.all(np.isfinite(g), axis=-1))
-        theta0 = np.where(invalid[..., None], 0.0, self.leg_angles(np.where(invalid[..., None], 0.0, g)))
-        Lsafe = np.where(invalid[..., None], 1.0, L)
-        theta, err, status, steps = self._nr_angles(Lsafe, theta0, int(iterations), tol_mm)
-        pose = self._pose_of_joints(self._joints_of_angles(Lsafe, theta))
-        lost = invalid | (status & DK_SINGULAR).astype(bool)
-        pose = np.where(lost[..., None], np.nan, pose)
-        status = np.where(invalid, DK_INVALID_INPUT, status)
-        return ForwardResult(pose, np.where(invalid, np.nan, err), status, np.where(invalid, 0, steps))
-
-    def forward_nr_float(self, actuators, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM) -> ForwardSample:
-        """`forward_nr` for one sample (the batch form on a batch of one: the 3×3 solve in
-        numpy costs little beside the rest)."""
-        r = self.forward_nr(np.asarray(actuators, dtype=float)[None], np.asarray(guess, dtype=float)[None],
-                            iterations, tol_mm)
-        return ForwardSample(tuple(float(v) for v in r.pose[0]), float(r.residual[0]), int(r.status[0]),
-                             int(r.iterations[0]))
-
-    def _lengths_of(self, actuators):
-        return actuators
-
-    def forward_all(self, actuators) -> ForwardResult:
-        """Every real solution of eq. (4) for one set of actuator values (3,): a scan over θ1
-        (for each θ1, θ2 and θ3 are the 0–2 intersections of leg 2's and 3's circles with the
-        sphere of radius |p_1 − p_j| about B_1), sign changes of the third distance on each of
-        the four branches and at the branches' turning points, each polished by Newton and
-        kept when it closes within 1e-6 mm. Mirrored solutions (θ → π − θ) are found as any
-        other. An empty result: the legs cannot close (DK_UNREACHABLE)."""
-        L = self._lengths_of(np.asarray(actuators, dtype=float))
-        if L.shape != (N_LEGS,) or not np.all(np.isfinite(L)) or not np.all(L > 0):
-            return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64),
-                                 np.zeros(0, dtype=np.int64))
-        th1 = np.linspace(-np.pi, np.pi, _GRID, endpoint=False)
-        a, e = self.base_joints_mm, self._radial
-        B1 = a[0] + L[0] * (np.sin(th1)[:, None] * e[0] + np.cos(th1)[:, None] * _EZ)
-        branches = []
-        for j, d2 in ((1, self._d2[0]), (2, self._d2[1])):
-            w = a[j] - B1
-            P, Qz = 2 * L[j] * (w @ e[j]), 2 * L[j] * w[:, 2]
-            C = d2 - np.sum(w * w, axis=1) - L[j] ** 2
-            rho = np.hypot(P, Qz)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ratio = C / rho
-            valid = np.abs(ratio) <= 1
-            phi, acos = np.arctan2(P, Qz), np.arccos(np.clip(ratio, -1, 1))
-            branches.append((valid, phi + acos, phi - acos))
-        cands = []
-        for s2 in (1, 2):
-            for s3 in (1, 2):
-                valid = branches[0][0] & branches[1][0]
-                th = np.stack([th1, branches[0][s2], branches[1][s3]], axis=-1)
-                g = self._distance_residuals(L, th)[0][:, 2]
-                nxt = np.roll(np.arange(_GRID), -1)
-                change = valid & valid[nxt] & (np.sign(g) != np.sign(g[nxt]))
-                cands += [th[i] for i in np.flatnonzero(change)]
-                cands += [th[nxt[i]] for i in np.flatnonzero(change)]
-        # turning points: where a branch ends, its two signs meet; a root may sit between them
-        for b, (valid, plus, minus) in enumerate(branches):
-            other = branches[1 - b]
-            nxt = np.roll(np.arange(_GRID), -1)
-            ends = np.flatnonzero(valid & ~valid[nxt]) .tolist() + np.flatnonzero(valid & ~np.roll(valid, 1)).tolist()
-            for i in ends:
-                for so in (1, 2):
-                    for th_b in (plus[i], minus[i]):
-                        th = [th1[i], 0.0, 0.0]
-                        th[1 + b], th[2 - b] = th_b, other[so][i]
-                        cands.append(np.array(th))
-        if not cands:
-            return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64),
-                                 np.zeros(0, dtype=np.int64))
-        theta, err, status, steps = self._nr_angles(L, np.array(cands), 30, 1e-10)
-        keep = (err < DEFAULT_TOL_MM) & np.all(np.isfinite(theta), axis=-1)
-        theta, err = wrap_angle(theta[keep]), err[keep]
-        unique, res = [], []
-        for th, r in sorted(zip(theta, err), key=lambda v: tuple(v[0])):
-            if all(np.max(np.abs(wrap_angle(th - u))) > 1e-7 for u in unique):
-                unique.append(th)
-                res.append(r)
-        if not unique:
-            return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64),
-                                 np.zeros(0, dtype=np.int64))
-        pose = self._pose_of_joints(self._joints_of_angles(L, np.array(unique)))
-        n = len(unique)
-        return ForwardResult(pose, np.array(res), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
-
-    def forward_orientation(self, angles, legs=None, **options) -> ForwardResult:
-        """The pose from the legs' θ and the platform's roll and pitch (..., 5): x, y and the
-        yaw from the constraints (`complete_pose`, the paper's possibility (1): the yaw is not
-        free), then z by least squares over the legs in `legs` (0-based; all when None): the
-        platform joint B_i(z) = (x, y, z) + R p_i must lie on leg i's line, whose distance
-        from it, (B_i − a_i)·e_i cos θ_i − (B_i − a_i)_z sin θ_i, is linear in z. The residual
-        is the largest distance (mm) of a joint from its leg line; DK_SINGULAR where every used
-        leg is vertical (z unobservable from angles), DK_INCONSISTENT above
-        `inconsistent_mm` (default 1 mm)."""
-        ang = np.asarray(angles, dtype=float)
-        legs = tuple(range(N_LEGS)) if legs is None else tuple(legs)
-        inconsistent_mm = float(options.get("inconsistent_mm", 1.0))
-        theta, roll, pitch = ang[..., :N_LEGS], ang[..., N_LEGS], ang[..., N_LEGS + 1]
-        invalid = ~np.all(np.isfinite(ang), axis=-1)
-        base = self.complete_pose(np.zeros_like(roll), np.where(invalid, 0, roll), np.where(invalid, 0, pitch))
-        d, _, _, _ = self._legs(base)
-        h = np.einsum("...ki,ki->...k", d, self._radial)
-        s, c = np.sin(theta), np.cos(theta)
-        # distance_i(z) = h_i c_i − (d_z,i + z) s_i
-        k0 = h * c - d[..., 2] * s
-        sel = list(legs)
-        ss = np.sum(s[..., sel] ** 2, axis=-1)
-        singular = ~(ss > 1e-8)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            z = np.sum(k0[..., sel] * s[..., sel], axis=-1) / ss
-        dist = np.abs(k0 - z[..., None] * s)[..., sel]
-        resid = np.max(dist, axis=-1)
-        pose = base.copy()
-        pose[..., 2] = z
-        status = np.where(invalid, DK_INVALID_INPUT, np.where(singular, DK_SINGULAR, np.where(
-            ~(resid <= inconsistent_mm) | ~np.all(np.isfinite(base), axis=-1), DK_INCONSISTENT, 0)))
-        lost = invalid | singular | ~np.all(np.isfinite(pose), axis=-1)
-        pose = np.where(lost[..., None], np.nan, pose)
-        return ForwardResult(pose, np.where(invalid, np.nan, resid), status, np.zeros(status.shape, dtype=np.int64))
-
-    # --- workspace --------------------------------------------------------------------------
-
-    def sample_workspace(self, rng, n: int, workspace: dict) -> np.ndarray:
-        """n assembled poses: z, roll, pitch drawn uniformly in the box, x, y, yaw completed;
-        kept when the completed coordinates lie in the box too."""
-        names = [c.edge_name for c in self.pose_coordinates]
-        lo = pose_from_edge(self, [workspace[k][0] for k in names])
-        hi = pose_from_edge(self, [workspace[k][1] for k in names])
-        out = []
-        for _ in range(200):
-            m = max(4 * n, 64)
-            z = rng.uniform(lo[2], hi[2], m)
-            roll = rng.uniform(lo[3], hi[3], m)
-            pitch = rng.uniform(lo[4], hi[4], m)
-            pose = self.complete_pose(z, roll, pitch)
-            ok = np.all(np.isfinite(pose), axis=1) & np.all((pose >= lo) & (pose <= hi), axis=1)
-            ok &= self.inverse(pose).reachable
-            out += list(pose[ok])
-            if len(out) >= n:
-                return np.array(out[:n])
-        raise ValueError(f"{self.kind}: the [workspace] box holds almost no assembled pose")
-
     # --- dynamics: the paper's energies (eqs. 10-23) -------------------------------------------
 
-    def energies(self, pose, pose_dot, masses_kg, gravity_mps2=9.80665):
-        """Kinetic and potential energy (J) of the mechanism at assembled poses with their rates
-        (mm, rad, per s), the paper's terms with lengths in metres:
-        platform eq. (11)-(12), a circular plate, I_x = I_y = M R1²/4, I_z = M R1²/2, its mass
-        at O2 (the platform frame origin); link 1 eq. (14), T1 = J_A1 ω²/2, J_A1 = m1 l1²/3,
-        ω = θ' (eq. 15); link 2 eq. (16)-(18), T2 = m2 (L'² + (L − l2/2)² ω²)/2 + J_C2 ω²/2,
-        J_C2 = m2 l2²/12; potentials eqs. (20)-(22): M g z, m1 g (l1/2) cos θ,
-        m2 g (L − l2/2) cos θ (gravity along −z)."""
+    def energies(self, pose, pose_dot, masses_kg, gravity_mps2):
+        """Kinetic and potential energy (J) at assembled poses with their rates (mm, rad, per s),
+        the paper's terms with lengths in metres: the platform, eqs. (11)-(12), a circular
+        plate with I_x = I_y = M R1²/4, I_z = M R1²/2 and its mass at O2 (the platform origin);
+        link 1, eq. (14), T1 = J_A1 ω²/2 with J_A1 = m1 l1²/3 and ω = θ' (eq. 15); link 2,
+        eqs. (16)-(18), T2 = m2 (L'² + (L − l2/2)² ω²)/2 + J_C2 ω²/2 with J_C2 = m2 l2²/12;
+        the potentials of eqs. (20)-(22), M g z, m1 g (l1/2) cos θ and m2 g (L − l2/2) cos θ
+        for g along −z, written as −m g·c for the rig's gravity vector `gravity_mps2` (3,)."""
         M, m1, m2 = masses_kg
         pose = np.asarray(pose, dtype=float)
         pose_dot = np.asarray(pose_dot, dtype=float)
+        g = np.asarray(gravity_mps2, dtype=float)
         (theta, td, _), (L, Ld, _) = self.leg_motion(pose, pose_dot, np.zeros_like(pose_dot))
-        R, _, w, _ = _platform_rates(pose, pose_dot, np.zeros_like(pose_dot))
+        R, w = self.platform_rotation_and_rate(pose, pose_dot)
         r1 = self._char_mm / 1000
         l1, l2 = self.link1_length_mm / 1000, self.link2_length_mm / 1000
         L, Ld, v = L / 1000, Ld / 1000, pose_dot[..., :3] / 1000
@@ -640,103 +63,31 @@ class RPS3(GeometryByValue):
         JA1, JC2 = m1 * l1 * l1 / 3, m2 * l2 * l2 / 12
         T1 = np.sum(0.5 * JA1 * td * td, axis=-1)
         T2 = np.sum(0.5 * m2 * (Ld * Ld + (L - l2 / 2) ** 2 * td * td) + 0.5 * JC2 * td * td, axis=-1)
-        g = gravity_mps2
-        P = M * g * pose[..., 2] / 1000 + np.sum(m1 * g * (l1 / 2) * np.cos(theta) + m2 * g * (L - l2 / 2) * np.cos(theta), axis=-1)
+        # the leg's direction and the base joints' height, for −m g·c
+        s, c = np.sin(theta), np.cos(theta)
+        dirs = s[..., None] * self._radial + c[..., None] * np.array([0.0, 0.0, 1.0])
+        gd = dirs @ g  # g · d_i
+        ga = self.base_joints_mm @ g / 1000
+        P = -M * (pose[..., :3] / 1000) @ g - np.sum(m1 * (ga + (l1 / 2) * gd) + m2 * (ga + (L - l2 / 2) * gd), axis=-1)
         return Tp + T1 + T2, P
 
     def dynamic_bodies(self, pose, pose_dot, pose_ddot, masses_kg):
         """Every moving body as a rigid body for Newton-Euler, SI units: a list of (mass kg,
         inertia about the centre of mass in the base frame (..., 3, 3) kg m², centre of mass
-        acceleration (..., 3) m/s², velocity (..., 3) m/s, ω (..., 3), α (..., 3)). The links are
-        slender rods along the leg (inertia m l²/12 about their centre, perpendicular to the
-        leg), the platform a circular plate of radius R1 (eq. 12)."""
+        position (..., 3) m, velocity m/s, acceleration m/s², ω, α). The links are slender rods
+        along the leg (m l²/12 about their centre, perpendicular to the leg; link 1's centre
+        at l1/2 from A_i, link 2's at L − l2/2), the platform a circular plate of radius R1."""
         M, m1, m2 = masses_kg
         pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
         m = self.body_motion(pose, pd, pdd)
-        (_, _, _), (L, Ld, Ldd) = self.leg_motion(pose, pd, pdd)
-        r1 = self._char_mm / 1000
-        out = []
-        Rp = m.rotations[..., N_LEGS, :, :]
-        Ip = np.einsum("...ij,j,...kj->...ik", Rp, np.array([M * r1 * r1 / 4, M * r1 * r1 / 4, M * r1 * r1 / 2]), Rp)
-        out.append((M, Ip, pdd[..., :3] / 1000, pd[..., :3] / 1000, m.angular_velocity[..., N_LEGS, :],
-                    m.angular_acceleration[..., N_LEGS, :]))
+        _, (L, Ld, Ldd) = self.leg_motion(pose, pd, pdd)
+        out = [self.plate_body(M, pose, pd, pdd, m)]
         for k in range(N_LEGS):
-            Rk = m.rotations[..., k, :, :]
-            w, al = m.angular_velocity[..., k, :], m.angular_acceleration[..., k, :]
-            x = Rk[..., :, 0]
-            for mass, length, along, along_d, along_dd in (
-                (m1, self.link1_length_mm, self.link1_length_mm / 2, 0.0, 0.0),
+            Rk, w, al = m.rotations[..., k, :, :], m.angular_velocity[..., k, :], m.angular_acceleration[..., k, :]
+            a = self.base_joints_mm[k] / 1000
+            for mass, length, s, sd, sdd in (
+                (m1, self.link1_length_mm, self.link1_length_mm / 2 + 0 * L[..., k], 0 * L[..., k], 0 * L[..., k]),
                 (m2, self.link2_length_mm, L[..., k] - self.link2_length_mm / 2, Ld[..., k], Ldd[..., k]),
             ):
-                s = np.asarray(along)[..., None] / 1000
-                sd = np.asarray(along_d)[..., None] / 1000
-                sdd = np.asarray(along_dd)[..., None] / 1000
-                xd = np.cross(w, x)
-                xdd = np.cross(al, x) + np.cross(w, xd)
-                vel = sd * x + s * xd
-                acc = sdd * x + 2 * sd * xd + s * xdd
-                rod = mass * (length / 1000) ** 2 / 12
-                I = np.einsum("...ij,j,...kj->...ik", Rk, np.array([0.0, rod, rod]), Rk)
-                out.append((mass, I, acc, vel, w, al))
+                out.append(self.rod_body(mass, length / 1000, a, Rk, w, al, s / 1000, sd / 1000, sdd / 1000))
         return out
-
-
-def _geometry_problem(a, p):
-    for key, pts in (("base_joints_mm", a), ("platform_joints_mm", p)):
-        scale = max(float(np.abs(pts).max()), 1e-300)
-        for i in range(N_LEGS):
-            for j in range(i + 1, N_LEGS):
-                if np.linalg.norm(pts[i] - pts[j]) < 1e-6 * scale:
-                    return key, f"joints {i + 1} and {j + 1} coincide"
-        if np.linalg.norm(np.cross(pts[1] - pts[0], pts[2] - pts[0])) < 1e-6 * scale * scale:
-            return key, "the three joints are collinear"
-    for k in range(N_LEGS):
-        if math.hypot(a[k, 0], a[k, 1]) < 1e-9 * max(float(np.abs(a).max()), 1e-300):
-            return "base_joints_mm", f"leg {k + 1}: the base joint is on the z axis, so its revolute axis has no tangent"
-    return None
-
-
-def _joints_from_table(reader):
-    """(base, platform) joints from `base_radius_mm` / `platform_radius_mm` (eq. 2), or from
-    explicit `base_joints_mm` / `platform_joints_mm` (3×3), one form per side."""
-    sides = []
-    for radius_key, joints_key in (("base_radius_mm", "base_joints_mm"), ("platform_radius_mm", "platform_joints_mm")):
-        if reader.has(radius_key) and reader.has(joints_key):
-            reader.fail(joints_key, f"give either {radius_key} or {joints_key}, not both")
-        if reader.has(joints_key):
-            sides.append(reader.matrix(joints_key, (N_LEGS, 3), limit_abs=1e5))
-        else:
-            sides.append(regular_joints(reader.number(radius_key, lo=0.0, hi=1e5, lo_open=True)))
-    problem = _geometry_problem(*sides)
-    if problem:
-        reader.fail(*problem)
-    return sides
-
-
-def _masses_from_table(reader, keys):
-    """The three masses (kg) of the dynamics, all or none (a missing one names its key)."""
-    present = [reader.has(k) for k in keys]
-    if not any(present):
-        return None
-    if not all(present):
-        reader.fail(keys[present.index(False)], f"missing: the dynamics need all of {', '.join(keys)}")
-    return tuple(reader.number(k, lo=0.0, hi=1e4, lo_open=True) for k in keys)
-
-
-def _check_workspace_centre(rig, reader):
-    ws = getattr(rig, "workspace", None)
-    mech = rig.mechanism
-    names = [c.edge_name for c in mech.pose_coordinates]
-    if not ws or not all(n in ws for n in names):
-        return
-    centre = pose_from_edge(mech, [sum(ws[n]) / 2 for n in names])
-    pose = mech.complete_pose(centre[2], centre[3], centre[4])
-    ik = mech.inverse(pose)
-    if not bool(ik.reachable):
-        reader.fail("workspace", "its centre cannot be assembled")
-    lim = rig.length_limits_mm()
-    values = mech.leg_lengths(pose)
-    for k in range(N_LEGS):
-        if not lim[k, 0] <= values[k] <= lim[k, 1]:
-            reader.fail("workspace", f"its centre needs {rig.actuators[k].name} at {values[k]:.1f} mm, outside the "
-                        f"actuator range [{lim[k, 0]:g}, {lim[k, 1]:g}] mm (geometry, workspace and actuators in mm?)")

@@ -1,0 +1,149 @@
+"""Inverse dynamics: the generalised forces at the actuators (N for prismatic, N·m for rotary)
+that make a mechanism follow a trajectory of its independent coordinates.
+
+A kind with the "dynamics" capability provides (through its object, never by name):
+`independent` (the indices of its independent pose coordinates), `complete_independent`
+(the full pose from them), `complete_motion` (the dependent coordinates' rates and
+accelerations), `independent_jacobian` (d actuators / d independent coordinates),
+`energies(pose, pose_dot, masses, g)` (kinetic and potential energy, J) and
+`dynamic_bodies(pose, pose_dot, pose_ddot, masses)` (each moving body's mass, inertia and
+motion, SI).
+
+Two formulations, one reference and one fast form, tested equal (tests/dynamics):
+- `actuator_forces_lagrange`, the reference: Lagrange's equations (eq. 9) in the independent
+  coordinates s, Q = d/dt ∂T/∂ṡ − ∂T/∂s + ∂P/∂s, from the kind's energies alone. T is a
+  quadratic form in ṡ, T = ½ ṡᵀ M(s) ṡ, so M comes exactly from T at unit rates (polarisation);
+  its derivatives in s, and ∂P/∂s, by central differences.
+- `actuator_forces`, the fast batch form: the principle of virtual work with Newton-Euler
+  wrenches, Q_j = Σ_b m_b (a_b − g)·∂v_b/∂ṡ_j + (I_b α_b + ω_b × I_b ω_b)·∂ω_b/∂ṡ_j, from the
+  bodies' exact accelerations (no differences).
+
+Either way the actuator forces follow from the power balance F·L̇ = Q·ṡ: Jᵀ F = Q with
+J = d actuators / d s (actuator values in SI: prismatic rows scaled from mm to m).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hil.errors import HilError
+
+
+class DynamicsError(HilError):
+    """Dynamics input that has no answer (names the value at fault)."""
+
+
+def _unit_scale(mech) -> np.ndarray:
+    """Per actuator: SI units per internal unit of its value (m per mm for prismatic)."""
+    return np.array([1e-3 if a.kind == "prismatic" else 1.0 for a in mech.actuators])
+
+
+def check_masses(masses_kg, what: str = "masses") -> tuple:
+    """The three masses (M, m1, m2) as floats; DynamicsError naming the first bad one."""
+    names = ("M", "m1", "m2")
+    if masses_kg is None:
+        raise DynamicsError(f"{what}: missing (give the platform's and the links' masses M m1 m2, kg)")
+    values = tuple(float(m) for m in masses_kg)
+    if len(values) != 3:
+        raise DynamicsError(f"{what}: expected 3 masses M m1 m2 (kg), got {len(values)}")
+    for n, m in zip(names, values):
+        if not np.isfinite(m) or m <= 0:
+            raise DynamicsError(f"{what}: {n} = {m:g} kg must be a positive finite mass")
+    return values
+
+
+def full_motion(mech, s, s_dot, s_ddot):
+    """Pose, pose rates and accelerations (..., n_pose) from the independent coordinates and
+    their derivatives (..., n_indep), internal units."""
+    s, s_dot, s_ddot = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s, s_dot, s_ddot)))
+    pose = mech.complete_independent(s)
+    rates, accs = np.zeros(pose.shape), np.zeros(pose.shape)
+    idx = list(mech.independent)
+    rates[..., idx], accs[..., idx] = s_dot, s_ddot
+    rates, accs = mech.complete_motion(pose, rates, accs)
+    return pose, rates, accs
+
+
+def _to_actuators(mech, pose, q):
+    # d(actuator, SI) / d s per internal unit of s; Jᵀ F = Q
+    J = mech.independent_jacobian(pose) * _unit_scale(mech)[:, None]
+    return np.linalg.solve(np.swapaxes(J, -1, -2), q[..., None])[..., 0]
+
+
+def actuator_forces(mech, masses_kg, s, s_dot, s_ddot, gravity_mps2) -> np.ndarray:
+    """Forces / torques (..., n_act) along the trajectory (s, ṡ, s̈) (..., n_indep) by virtual
+    work over the kind's rigid bodies (the fast form; see the module docstring)."""
+    masses = check_masses(masses_kg)
+    g = np.asarray(gravity_mps2, dtype=float)
+    pose, rates, accs = full_motion(mech, s, s_dot, s_ddot)
+    bodies = mech.dynamic_bodies(pose, rates, accs, masses)
+    idx = list(mech.independent)
+    q = np.zeros(pose.shape[:-1] + (len(idx),))
+    zero = np.zeros(pose.shape)
+    # the bodies' wrenches, then their velocities per unit independent rate (linear in the rate)
+    wrenches = []
+    for mass, inertia, _, _, acc, w, alpha in bodies:
+        force = mass * (acc - g)
+        iw = (inertia @ w[..., None])[..., 0]
+        moment = (inertia @ alpha[..., None])[..., 0] + np.cross(w, iw)
+        wrenches.append((force, moment))
+    for j, i in enumerate(idx):
+        unit = np.zeros(pose.shape)
+        unit[..., i] = 1.0
+        r, _ = mech.complete_motion(pose, unit, zero)
+        for (force, moment), (_, _, _, v, _, w, _) in zip(wrenches, mech.dynamic_bodies(pose, r, zero, masses)):
+            q[..., j] += np.sum(force * v, axis=-1) + np.sum(moment * w, axis=-1)
+    return _to_actuators(mech, pose, q)
+
+
+# Central-difference steps of the Lagrangian reference, per internal unit (mm or rad): small
+# enough that the O(h²) error stays below 1e-9 relative on the shipped rigs, large enough
+# that rounding (eps·T/h) does too.
+_STEP = {False: 1e-3, True: 1e-5}
+
+
+def _energy(mech, masses, g, s, s_dot):
+    pose = mech.complete_independent(s)
+    rates = np.zeros(pose.shape)
+    rates[..., list(mech.independent)] = s_dot
+    rates, _ = mech.complete_motion(pose, rates, np.zeros(pose.shape))
+    return mech.energies(pose, rates, masses, g)
+
+
+def _mass_matrix(mech, masses, g, s):
+    """M(s) (..., n, n) of T = ½ ṡᵀ M ṡ, exactly from T at unit rates (polarisation)."""
+    n = len(mech.independent)
+    eye = np.eye(n)
+    diag = [2 * _energy(mech, masses, g, s, np.broadcast_to(eye[j], s.shape))[0] for j in range(n)]
+    M = np.empty(s.shape[:-1] + (n, n))
+    for j in range(n):
+        M[..., j, j] = diag[j]
+        for k in range(j + 1, n):
+            tjk = _energy(mech, masses, g, s, np.broadcast_to(eye[j] + eye[k], s.shape))[0]
+            M[..., j, k] = M[..., k, j] = tjk - diag[j] / 2 - diag[k] / 2
+    return M
+
+
+def actuator_forces_lagrange(mech, masses_kg, s, s_dot, s_ddot, gravity_mps2) -> np.ndarray:
+    """Forces / torques (..., n_act) along (s, ṡ, s̈) from Lagrange's equations (eq. 9) on the
+    kind's energies (the reference; see the module docstring)."""
+    masses = check_masses(masses_kg)
+    g = np.asarray(gravity_mps2, dtype=float)
+    s, s_dot, s_ddot = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s, s_dot, s_ddot)))
+    idx = list(mech.independent)
+    angular = [mech.pose_coordinates[i].angular for i in idx]
+    h = np.array([_STEP[a] for a in angular])
+    M = _mass_matrix(mech, masses, g, s)
+    # d/dt M along the path: central difference of M(s + τ ṡ) in τ, τ scaled so the step in
+    # each coordinate stays near its own
+    speed = np.max(np.abs(s_dot) / h, axis=-1, keepdims=True)
+    tau = 1.0 / np.where(speed > 0, speed, 1.0)
+    Mdot = (_mass_matrix(mech, masses, g, s + tau * s_dot) - _mass_matrix(mech, masses, g, s - tau * s_dot)) / (2 * tau[..., None])
+    q = np.einsum("...ij,...j->...i", M, s_ddot) + np.einsum("...ij,...j->...i", Mdot, s_dot)
+    for j in range(len(idx)):
+        step = np.zeros(len(idx))
+        step[j] = h[j]
+        Tp, Pp = _energy(mech, masses, g, s + step, s_dot)
+        Tm, Pm = _energy(mech, masses, g, s - step, s_dot)
+        q[..., j] += -(Tp - Tm) / (2 * h[j]) + (Pp - Pm) / (2 * h[j])
+    return _to_actuators(mech, mech.complete_independent(s), q)
