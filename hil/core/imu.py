@@ -33,9 +33,14 @@ def rotate_transposed(rot, vec) -> np.ndarray:
     rot = np.asarray(rot, dtype=float)
     vec = np.asarray(vec, dtype=float)
     v0, v1, v2 = vec[..., 0], vec[..., 1], vec[..., 2]
-    return np.stack(
-        [rot[..., 0, i] * v0 + rot[..., 1, i] * v1 + rot[..., 2, i] * v2 for i in range(3)], axis=-1
-    )
+    # each component summed into its place in the result (the emulator's small blocks: no np.stack)
+    out = np.empty(np.broadcast_shapes(rot.shape[:-2], vec.shape[:-1]) + (3,))
+    for i in range(3):
+        o = out[..., i]
+        np.multiply(rot[..., 0, i], v0, out=o)
+        o += rot[..., 1, i] * v1
+        o += rot[..., 2, i] * v2
+    return out
 
 
 def specific_force(rotation, accel_point, gravity_base, R_body_sensor) -> np.ndarray:

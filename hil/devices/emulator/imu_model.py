@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hil.devices.emulator.plant import PlantState
-from hil.core.imu import angular_rate, planar_readings, specific_force
+from hil.core.imu import angular_rate, planar_readings, rotate_transposed, specific_force
 from hil.core.kinematics.interface import BodyMotion
 from hil.core.rig import STANDARD_GRAVITY_MPS2
 
@@ -243,9 +243,14 @@ class ImuBank:
         r = np.einsum("nkij,kj->nki", R, self._mount)
         acc = _cross(al, r) + _cross(w, _cross(w, r))
         acc[:, self._on_platform] += pdd[:, None, xyz]
+        # specific force and rate rotated together: hil.core.imu's `specific_force` and
+        # `angular_rate` (the same products), over a (N, K, 2, 3) stack of both vectors
+        v = np.empty(acc.shape[:2] + (2, 3))
+        np.subtract(acc * 1e-3, self._g, out=v[:, :, 0])
+        np.degrees(w, out=v[:, :, 1])
+        s_frame = rotate_transposed(self._R[None, :, None], rotate_transposed(R[:, :, None], v))
         out = np.empty((len(self.models), len(pose), 6))
-        out[..., :3] = specific_force(R, acc * 1e-3, self._g, self._R).transpose(1, 0, 2)
-        out[..., 3:] = angular_rate(R, np.degrees(w), self._R).transpose(1, 0, 2)
+        out.reshape(len(self.models), len(pose), 2, 3)[...] = s_frame.transpose(1, 0, 2, 3)
         return out
 
     def _origin_columns(self, geom, pose):
