@@ -8,7 +8,7 @@ import pytest
 from hil.core.loops.closure import (STATUS_SINGULAR, elementary, generator, sheth_uicker)
 from hil.core.loops.model import LoopError, compile_loops
 from hil.core.rig import resolve_rig
-from tests.loops.planar_loops import leg_guess, rpr3_description, rpr3_model
+from hil.core.loops.examples import leg_guess, rpr3_description, rpr3_model
 
 
 @pytest.fixture(scope="module")
@@ -42,7 +42,7 @@ def test_direct_kinematics_agrees_with_the_dedicated_kind(rpr):
     lengths = rpr.inverse(poses).actuators
     for pose, rho in zip(poses, lengths):
         start = pose + np.array([3.0, -2.0, np.radians(2.0)])  # a warm start off the solution
-        model = rpr3_model(rpr, start)
+        model = rpr3_model(rpr.base_joints_mm, rpr.platform_joints_mm, start)
         result = model.direct(rho, model.initial)
         assert result.converged, result
         t = model.platform_transform(result.q)
@@ -56,7 +56,7 @@ def test_inverse_kinematics_agrees_with_the_dedicated_kind(rpr):
     poses = _poses(20, seed=5)
     lengths = rpr.inverse(poses).actuators
     for pose, rho in zip(poses, lengths):
-        model = rpr3_model(rpr, pose + np.array([-4.0, 3.0, np.radians(-3.0)]))
+        model = rpr3_model(rpr.base_joints_mm, rpr.platform_joints_mm, pose + np.array([-4.0, 3.0, np.radians(-3.0)]))
         c, s = np.cos(pose[2]), np.sin(pose[2])
         target = np.array([[c, -s, 0, pose[0]], [s, c, 0, pose[1]], [0, 0, 1, 0], [0, 0, 0, 1.0]])
         result = model.inverse(target, model.initial)
@@ -68,7 +68,7 @@ def test_warm_start_along_a_trajectory_converges_in_few_iterations(rpr):
     t = np.linspace(0, 2, 200)
     poses = np.column_stack([212 + 20 * np.sin(t), 152 + 5 * np.cos(t), np.radians(28 + 15 * np.sin(2 * t))])
     lengths = rpr.inverse(poses).actuators
-    model = rpr3_model(rpr, poses[0])
+    model = rpr3_model(rpr.base_joints_mm, rpr.platform_joints_mm, poses[0])
     q = model.initial
     iterations = []
     for pose, rho in zip(poses, lengths):
@@ -96,7 +96,7 @@ def test_a_singular_configuration_is_flagged(rpr):
 
 
 def test_nan_actuator_gives_a_flagged_result_not_a_solution(rpr):
-    model = rpr3_model(rpr, _poses(1)[0])
+    model = rpr3_model(rpr.base_joints_mm, rpr.platform_joints_mm, _poses(1)[0])
     result = model.direct(np.array([np.nan, 200.0, 200.0]), model.initial)
     assert not result.converged and not np.isfinite(result.residual)
 
@@ -114,7 +114,7 @@ def test_nan_actuator_gives_a_flagged_result_not_a_solution(rpr):
      "pairs[0] 'A1': type 'helical' is not one of revolute, prismatic, cylindrical, spherical, universal, planar, rigid"),
 ])
 def test_bad_descriptions_name_the_item(rpr, edit, message):
-    d = rpr3_description(rpr.base_joints_mm, rpr.platform_joints_mm, leg_guess(rpr, _poses(1)[0]))
+    d = rpr3_description(rpr.base_joints_mm, rpr.platform_joints_mm, leg_guess(rpr.base_joints_mm, rpr.platform_joints_mm, _poses(1)[0]))
     edit(d)
     with pytest.raises(LoopError) as info:
         compile_loops(**d)

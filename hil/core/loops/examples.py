@@ -1,4 +1,5 @@
-"""The planar 3-RPR written as a loop description, for checks against its dedicated kind."""
+"""Mechanisms with closed-form kinematics written as loop descriptions: the checks of the loop
+solver against the dedicated kinds, and the loop benchmark's workload."""
 
 from __future__ import annotations
 
@@ -34,11 +35,12 @@ def rpr3_description(base_mm, platform_mm, guess=None) -> dict:
             "base": "base", "platform": "platform"}
 
 
-def leg_guess(mech, pose) -> list[tuple[float, float, float]]:
-    """The exact pair variables of a 3-RPR pose (independent of the loop solver)."""
+def leg_guess(base_mm, platform_mm, pose) -> list[tuple[float, float, float]]:
+    """The exact pair variables (theta_i, rho_i, phi_i) of a planar 3-RPR pose (x, y mm, gamma rad),
+    by plane geometry, independent of the loop solver."""
     x, y, g = pose
-    base = np.asarray(mech.base_joints_mm, dtype=float)
-    plat = np.asarray(mech.platform_joints_mm, dtype=float)
+    base = np.asarray(base_mm, dtype=float)
+    plat = np.asarray(platform_mm, dtype=float)
     out = []
     for i in range(3):
         c, s = np.cos(g), np.sin(g)
@@ -49,5 +51,6 @@ def leg_guess(mech, pose) -> list[tuple[float, float, float]]:
     return out
 
 
-def rpr3_model(mech, pose):
-    return compile_loops(**rpr3_description(mech.base_joints_mm, mech.platform_joints_mm, leg_guess(mech, pose)))
+def rpr3_model(base_mm, platform_mm, pose):
+    """The compiled planar 3-RPR loops, assembled at `pose`."""
+    return compile_loops(**rpr3_description(base_mm, platform_mm, leg_guess(base_mm, platform_mm, pose)))

@@ -1,0 +1,130 @@
+"""The loop-closure solver's fast form: firmware_proto/loops/loop_solver.c through ctypes.
+
+The reference is `hil.core.loops.closure.solve`; this runs the same iteration in C99 (the code
+the firmware builds), tested equal to it. The one difference is the linear algebra of eq. (12):
+the normal equations by Cholesky here, an SVD there, which give the same step at full rank; at
+a rank-deficient step this one stops and flags SINGULAR where the reference takes the
+minimum-norm step and flags it at the end.
+
+`FastLoops(model)` packs a `LoopModel`'s chains once; `direct` and `inverse` then cost one C
+call each. The library is built by `make build` (make -C firmware_proto/loops).
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+from hil.core.loops.closure import SLOTS, Constraint, SolveResult
+from hil.core.loops.model import LoopModel
+
+LIBRARY_PATH = Path(__file__).resolve().parents[3] / "firmware_proto" / "loops" / "libloops.so"
+
+# the C header's sizes (loop_solver.h), which fix the layout of ls_system
+MAX_FACTORS, MAX_CONSTRAINTS, MAX_VARS, MAX_UNKNOWNS = 192, 8, 32, 24
+STATUS_BAD_SYSTEM = 16
+
+
+class LoopLibraryError(RuntimeError):
+    """libloops.so is missing or does not load (a build problem, not a user's input)."""
+
+
+class _Factor(ctypes.Structure):
+    _fields_ = [("variable", ctypes.c_uint8), ("slot", ctypes.c_uint8), ("var", ctypes.c_int16),
+                ("sign", ctypes.c_double), ("m", ctypes.c_double * 12)]
+
+
+class _System(ctypes.Structure):
+    _fields_ = [("n_factors", ctypes.c_uint16), ("n_constraints", ctypes.c_uint8), ("n_vars", ctypes.c_uint8),
+                ("first", ctypes.c_uint16 * (MAX_CONSTRAINTS + 1)),
+                ("target", (ctypes.c_double * 12) * MAX_CONSTRAINTS),
+                ("factors", _Factor * MAX_FACTORS)]
+
+
+class _Result(ctypes.Structure):
+    _fields_ = [("residual", ctypes.c_double), ("iterations", ctypes.c_int32), ("status", ctypes.c_uint32),
+                ("rank", ctypes.c_int32)]
+
+
+_lib = None
+
+
+def load_library(path: Path = LIBRARY_PATH):
+    global _lib
+    if _lib is None:
+        if not path.exists():
+            raise LoopLibraryError(f"{path}: loop solver library not built; run `make build` (or make -C {path.parent})")
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError as exc:
+            raise LoopLibraryError(f"{path}: cannot load: {exc}") from exc
+        dp = ctypes.POINTER(ctypes.c_double)
+        lib.ls_solve.restype = None
+        lib.ls_solve.argtypes = [ctypes.POINTER(_System), dp, ctypes.POINTER(ctypes.c_uint8), ctypes.c_double,
+                                 ctypes.c_double, ctypes.c_int32, ctypes.c_double, ctypes.POINTER(_Result)]
+        _lib = lib
+    return _lib
+
+
+def _pack(constraints: tuple[Constraint, ...], n_vars: int) -> _System:
+    factors = [f for c in constraints for f in c.factors]
+    if len(constraints) > MAX_CONSTRAINTS or len(factors) > MAX_FACTORS or n_vars > MAX_VARS:
+        raise ValueError(f"loop system too large for the C solver: {len(constraints)} constraints (max "
+                         f"{MAX_CONSTRAINTS}), {len(factors)} factors (max {MAX_FACTORS}), {n_vars} variables "
+                         f"(max {MAX_VARS})")
+    system = _System()
+    system.n_constraints, system.n_vars, system.n_factors = len(constraints), n_vars, len(factors)
+    at = 0
+    for k, con in enumerate(constraints):
+        system.first[k] = at
+        system.target[k][:] = np.asarray(con.target, dtype=float)[:3].ravel().tolist()
+        for f in con.factors:
+            cf = system.factors[at]
+            if f.constant is None:
+                cf.variable, cf.slot, cf.var, cf.sign = 1, SLOTS.index(f.slot), f.variable, f.sign
+            else:
+                cf.variable = 0
+                cf.m[:] = np.asarray(f.constant, dtype=float)[:3].ravel().tolist()
+            at += 1
+    system.first[len(constraints)] = at
+    return system
+
+
+class FastLoops:
+    """A `LoopModel`'s direct and inverse kinematics through the C solver."""
+
+    def __init__(self, model: LoopModel):
+        self.model = model
+        self._lib = load_library()
+        n = len(model.variable_names)
+        self._direct = _pack(model.circuits, n)
+        passive = model.passive
+        self._passive = (ctypes.c_uint8 * n)(*passive.astype(np.uint8).tolist())
+        self._all = (ctypes.c_uint8 * n)(*([1] * n))
+        if int(passive.sum()) > MAX_UNKNOWNS or n > MAX_UNKNOWNS:
+            raise ValueError(f"loop system has {n} variables: the C solver takes at most {MAX_UNKNOWNS} unknowns")
+        self._inverse = _pack(model.circuits + (Constraint(model.platform_path, np.eye(4)),), n)
+        self._target_index = len(model.circuits)
+
+    def _run(self, system, q: np.ndarray, unknown, tol: float, max_iterations: int, rank_tol: float) -> SolveResult:
+        q = np.ascontiguousarray(q, dtype=float).copy()
+        result = _Result()
+        self._lib.ls_solve(ctypes.byref(system), q.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), unknown,
+                           self.model.length_scale, tol, max_iterations, rank_tol, ctypes.byref(result))
+        if result.status & STATUS_BAD_SYSTEM:
+            raise ValueError("the C loop solver refused the system (sizes beyond loop_solver.h)")
+        return SolveResult(q, float(result.residual), int(result.iterations), int(result.status), int(result.rank),
+                           float("nan"))
+
+    def direct(self, actuated: np.ndarray, guess_q: np.ndarray, *, tol: float = 1e-10, max_iterations: int = 50,
+               rank_tol: float = 1e-9) -> SolveResult:
+        q = np.array(guess_q, dtype=float)
+        q[self.model.actuated] = actuated
+        return self._run(self._direct, q, self._passive, tol, max_iterations, rank_tol)
+
+    def inverse(self, platform: np.ndarray, guess_q: np.ndarray, *, tol: float = 1e-10, max_iterations: int = 50,
+                rank_tol: float = 1e-9) -> SolveResult:
+        self._inverse.target[self._target_index][:] = np.asarray(platform, dtype=float)[:3].ravel().tolist()
+        return self._run(self._inverse, guess_q, self._all, tol, max_iterations, rank_tol)
