@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 
 import numpy as np
 
@@ -30,6 +31,7 @@ LENGTH_MM = _args.number("mm", 0.0, 1e6, lo_open=True)
 # one type for every value of a pose (argparse gives all of a nargs option one type)
 POSE_VALUE = _args.number("mm or degrees", -1e6, 1e6)
 ITERATIONS = _args.integer("", 1, 1000)
+ANGLE_DEG = _args.number("degrees", -360.0, 360.0)
 # Below this singularity measure (σ_min/σ_max of the dimensionless Jacobian) a pose is reported
 # as singular: the actuators no longer fix it to first order.
 SINGULAR_BELOW = 1e-6
@@ -57,24 +59,41 @@ def _check_pose_count(rig, values, option):
         )
 
 
-def _check_lengths(rig, lengths, ignore_limits):
+def _actuator_limits(rig):
+    """(n_act, 2) actuator ranges in internal units (mm, rad): the kind's where it declares
+    them (a servo's travel), else the rig's actuator lengths."""
+    limits = getattr(rig.mechanism, "actuator_limits", None)
+    return limits(rig) if limits is not None else rig.length_limits_mm()
+
+
+def _edge_values(mech, values):
+    """Actuator values (mm, rad) → edge units (mm, degrees)."""
+    return [math.degrees(v) if a.kind == "rotary" else v for v, a in zip(values, mech.actuators)]
+
+
+def _check_lengths(rig, lengths, ignore_limits, option="--lengths"):
+    """`lengths` are the edge values of `option`: mm for --lengths, degrees for --angles."""
     acts = rig.mechanism.actuators
     if len(lengths) != len(acts):
         raise KinInputError(
-            f"--lengths: {_describe(rig)} has {len(acts)} actuators "
+            f"{option}: {_describe(rig)} has {len(acts)} actuators "
             f"({' '.join(a.name for a in rig.actuators)}), got {len(lengths)} values"
         )
-    rotary = [a.name for a in acts if a.kind != "prismatic"]
-    if rotary:
-        raise KinInputError(f"--lengths: {_describe(rig)} drives {rotary[0]} by angle, not length")
-    lim = rig.length_limits_mm()
+    want = "prismatic" if option == "--lengths" else "rotary"
+    other = [r.name for a, r in zip(acts, rig.actuators) if a.kind != want]
+    if other:
+        if option == "--lengths":
+            raise KinInputError(f"--lengths: {_describe(rig)} drives {other[0]} by angle, not length (give --angles, degrees)")
+        raise KinInputError(f"--angles: {_describe(rig)} drives {other[0]} by length, not angle (give --lengths, mm)")
+    lim = np.array([_edge_values(rig.mechanism, row) for row in _actuator_limits(rig).T]).T
+    unit, what = (" mm", "length") if option == "--lengths" else ("°", "angle")
     for k, L in enumerate(lengths):
         if not ignore_limits and not lim[k, 0] <= L <= lim[k, 1]:
             raise KinInputError(
-                f"length of {rig.actuators[k].name} = {L:g} mm is outside its actuator range "
-                f"[{lim[k, 0]:g}, {lim[k, 1]:g}] mm (--ignore-limits to solve the geometry anyway)"
+                f"{what} of {rig.actuators[k].name} = {L:g}{unit} is outside its actuator range "
+                f"[{lim[k, 0]:g}, {lim[k, 1]:g}]{unit} (--ignore-limits to solve the geometry anyway)"
             )
-        if L <= 0:
+        if option == "--lengths" and L <= 0:
             raise KinInputError(f"length of {rig.actuators[k].name} = {L:g} mm must be positive")
 
 
@@ -101,34 +120,74 @@ def _pose_text(mech, values) -> str:
     return ", ".join(f"{v:g}{'°' if c.angular else ' mm'}" for v, c in zip(values, mech.pose_coordinates))
 
 
+def _independent(mech):
+    return [c for c in mech.pose_coordinates if c.independent]
+
+
+def _constrained_pose(rig, values):
+    """The full pose (internal units) from the independent coordinates' edge values, for
+    kinds whose other coordinates follow from them (`complete_independent`)."""
+    mech = rig.mechanism
+    free = _independent(mech)
+    if len(free) == len(mech.pose_coordinates):
+        raise KinInputError(f"--constrained: {_describe(rig)} has no coupled pose coordinates; give the full --pose")
+    if len(values) != len(free):
+        raise KinInputError(f"--pose --constrained: {_describe(rig)} takes its {len(free)} independent coordinates "
+                            f"{' '.join(c.edge_name for c in free)}, got {len(values)}")
+    internal = [math.radians(v) if c.angular else v for v, c in zip(values, free)]
+    pose = mech.complete_independent(np.array(internal))
+    if not np.all(np.isfinite(pose)):
+        raise KinInputError(f"pose ({', '.join(f'{c.edge_name} {v:g}' for c, v in zip(free, values))}) is unreachable: "
+                            f"the {mech.kind} cannot assemble it")
+    return pose
+
+
+def _coupled_hint(mech) -> str:
+    coupled = [c.edge_name for c in mech.pose_coordinates if not c.independent]
+    if not coupled:
+        return ""
+    free = " ".join(c.edge_name for c in _independent(mech))
+    return f" ({', '.join(coupled)} follow from the others: give {free} with --constrained)"
+
+
 def cmd_ik(args) -> int:
     rig = resolve_rig(args.rig)
     mech = rig.mechanism
     _finite(args.pose, "--pose")
-    _check_pose_count(rig, args.pose, "--pose")
-    pose = pose_from_edge(mech, args.pose)
+    if args.constrained:
+        pose = _constrained_pose(rig, args.pose)
+        edge_pose = [float(v) for v in pose_to_edge(mech, pose)]
+    else:
+        _check_pose_count(rig, args.pose, "--pose")
+        pose, edge_pose = pose_from_edge(mech, args.pose), list(args.pose)
     ik = mech.inverse(pose)
     if not bool(ik.reachable):
-        raise KinInputError(f"pose ({_pose_text(mech, args.pose)}) is unreachable: the {mech.kind} cannot assemble it")
+        raise KinInputError(f"pose ({_pose_text(mech, edge_pose)}) is unreachable: the {mech.kind} cannot assemble it"
+                            + _coupled_hint(mech))
     values = ik.actuators
-    lim = rig.length_limits_mm()
+    lim = _actuator_limits(rig)
     within = [bool(lim[k, 0] <= values[k] <= lim[k, 1]) for k in range(len(values))]
     if not all(within) and not args.ignore_limits:
         bad = [k for k in range(len(values)) if not within[k]]
         k0 = bad[0]
+        unit = "°" if mech.actuators[k0].kind == "rotary" else " mm"
+        edge, elim = _edge_values(mech, values), _edge_values(mech, lim[k0])
         raise KinInputError(
-            f"pose ({_pose_text(mech, args.pose)}) needs "
-            f"{', '.join(f'{rig.actuators[k].name} {values[k]:.3f} mm' for k in bad)}, outside the actuator range "
-            f"[{lim[k0, 0]:g}, {lim[k0, 1]:g}] mm (--ignore-limits to print it anyway)"
+            f"pose ({_pose_text(mech, edge_pose)}) needs "
+            f"{', '.join(f'{rig.actuators[k].name} {edge[k]:.3f}{unit}' for k in bad)}, outside the actuator range "
+            f"[{elim[0]:g}, {elim[1]:g}]{unit} (--ignore-limits to print it anyway)"
         )
     joints = ik.platform_joints_mm[..., :2] if mech.planar else ik.platform_joints_mm
-    given = dict(zip(pose_names(mech), args.pose))
+    given = {name: round(v, 9) for name, v in zip(pose_names(mech), edge_pose)}
     if not mech.planar:
         given["quaternion_wxyz"] = [round(float(q), 12) for q in quaternion_wxyz(ik.rotations[_platform_index(mech)])]
     out = {"rig": rig.rig_id, "pose": given}
     rotary = any(a.kind == "rotary" for a in mech.actuators)
     if rotary:
         out["angles_deg"] = [round(math.degrees(float(v)), 9) for v in values]
+        lengths = getattr(mech, "leg_lengths", None)
+        if lengths is not None:
+            out["equivalent_lengths_mm"] = [round(float(v), 9) for v in lengths(pose)]
     else:
         out["lengths_mm"] = [round(float(v), 9) for v in values]
     if mech.planar:
@@ -147,17 +206,24 @@ def cmd_ik(args) -> int:
 
 
 def _no_mode(args) -> KinInputError:
+    if args.lengths is None:
+        return KinInputError(f"angles {list(args.angles)}°: no real assembly mode (the legs cannot close)")
     return KinInputError(f"lengths {list(args.lengths)} mm: no real assembly mode (the legs cannot close)")
 
 
 def cmd_fk(args) -> int:
     rig = resolve_rig(args.rig)
     mech = rig.mechanism
-    _finite(args.lengths, "--lengths")
-    _check_lengths(rig, args.lengths, args.ignore_limits)
-    lengths = np.array(args.lengths, dtype=float)
+    if (args.lengths is None) == (args.angles is None):
+        raise KinInputError("give --lengths (mm, prismatic actuators) or --angles (degrees, rotary actuators), not both")
+    option = "--lengths" if args.lengths is not None else "--angles"
+    given = args.lengths if args.lengths is not None else args.angles
+    _finite(given, option)
+    _check_lengths(rig, given, args.ignore_limits, option)
+    lengths = np.array(given, dtype=float) if option == "--lengths" else np.radians(np.array(given, dtype=float))
     can_enumerate = "forward_all" in mech.capabilities
-    out = {"rig": rig.rig_id, "lengths_mm": list(args.lengths), "method": args.method}
+    key = "lengths_mm" if option == "--lengths" else "angles_deg"
+    out = {"rig": rig.rig_id, key: list(given), "method": args.method}
     if args.method == "all":
         if not can_enumerate:
             raise KinInputError(
@@ -165,10 +231,29 @@ def cmd_fk(args) -> int:
                 f"use --method nr --guess {' '.join(n.upper() for n in pose_names(mech))}"
             )
         modes = mech.forward_all(lengths)
-        if len(modes.pose) == 0:
+        # A solver that accounts for where its paths end (`paths`: the 6-UPS homotopy) prints
+        # them and its warnings; with no real mode it prints the empty list and exits 1.
+        paths = getattr(modes, "paths", None)
+        warnings = list(getattr(modes, "warnings", ()))
+        if len(modes.pose) == 0 and paths is None:
             raise _no_mode(args)
-        out["solutions"] = [_solution_json(mech, p, r) for p, r in zip(modes.pose, modes.residual)]
+        out["solutions"] = [_solution_json(mech, p, r) | ({"singular": True} if int(s) & DK_SINGULAR else {})
+                            for p, r, s in zip(modes.pose, modes.residual, modes.status)]
+        if paths is not None:
+            out["paths"] = paths
+        if warnings:
+            out["warnings"] = warnings
         code = 0
+        if len(modes.pose) == 0:
+            out["note"] = "no real assembly mode: the legs cannot close"
+            print(json.dumps(out, indent=None if args.compact else 2))
+            for w in warnings:
+                print(f"hil: warning: {w}", file=sys.stderr)
+            print(f"hil: {_no_mode(args)}: of {paths['tracked']} homotopy paths, {paths['complex']} end on complex "
+                  f"solutions, {paths['at_infinity']} at infinity", file=sys.stderr)
+            return 1
+        for w in warnings:
+            print(f"hil: warning: {w}", file=sys.stderr)
     else:
         if args.guess is None:
             raise KinInputError(f"--method nr needs --guess {' '.join(n.upper() for n in pose_names(mech))}")
@@ -211,14 +296,19 @@ def register(subparsers) -> None:
     ik.add_argument("--rig", required=True, help="rig file or name in rigs/ (e.g. planar_3rpr_paper)")
     ik.add_argument("--pose", required=True, nargs="+", type=POSE_VALUE, metavar="V",
                     help="the kind's pose: X_MM Y_MM GAMMA_DEG (planar) or X_MM Y_MM Z_MM ROLL_DEG PITCH_DEG YAW_DEG")
+    ik.add_argument("--constrained", action="store_true",
+                    help="--pose gives only the independent coordinates (3-RPS, 3-RRS: Z_MM ROLL_DEG PITCH_DEG); "
+                         "the coupled ones are computed")
     ik.add_argument("--ignore-limits", action="store_true", help="print poses outside the actuator range too")
     ik.add_argument("--compact", action="store_true", help="one-line JSON")
     ik.set_defaults(func=cmd_ik)
 
     fk = sub.add_parser("fk", help="platform pose(s) from leg lengths: all assembly modes or Newton-Raphson")
     fk.add_argument("--rig", required=True, help="rig file or name in rigs/")
-    fk.add_argument("--lengths", required=True, nargs="+", type=LENGTH_MM, metavar="L",
-                    help="one length per actuator, mm")
+    fk.add_argument("--lengths", nargs="+", type=LENGTH_MM, metavar="L",
+                    help="one length per actuator, mm (prismatic actuators)")
+    fk.add_argument("--angles", nargs="+", type=ANGLE_DEG, metavar="A",
+                    help="one angle per actuator, degrees (rotary actuators: a 3-RRS's knee servos)")
     fk.add_argument("--method", choices=("all", "nr"), default="all",
                     help="all assembly modes (kinds that can enumerate them) or Newton-Raphson")
     fk.add_argument("--guess", nargs="+", type=POSE_VALUE, metavar="V", help="NR start pose (the kind's coordinates)")

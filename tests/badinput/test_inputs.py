@@ -137,7 +137,7 @@ CASES: list[Case] = [
          "hil: error: {tmp}/nope.toml: (file): cannot read: No such file or directory"),
     Case("rig-name-typo", ["kin", "ik", "--rig", "planar_3rpr_papr", "--pose", "200", "150", "30"],
          "hil: error: planar_3rpr_papr: (file): no such rig file, nor a rig of that name in rigs/; did you mean "
-         "planar_3rpr_paper? the shipped rigs are planar_3rpr_paper, stewart_6ups_bench"),
+         "planar_3rpr_paper? the shipped rigs are " + ", ".join(sorted(p.stem for p in RIGS.glob("*.toml")))),
     Case("rig-boolean-number", RUN[:3] + ["{tmp}/rig.toml"] + RUN[4:],
          "hil: error: {tmp}/rig.toml: actuators[0].min_length_mm: expected a number, got true (a boolean)",
          setup=_rig("min_length_mm = 168.0", "min_length_mm = true")),

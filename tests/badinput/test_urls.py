@@ -1,7 +1,7 @@
 """Bad device URLs (`--port emu://…`, `vboard://…`): each is refused in one line naming the URL and
 the parameter, before any file is created, with the words the matching `hil emulate` flag uses."""
 
-from tests.badinput.conftest import Case, check_case, parametrize
+from tests.badinput.conftest import RIGS, Case, check_case, parametrize
 
 RUN = ["run", "--rig", "planar_3rpr_paper", "--trajectory", "sine", "--duration", "1", "--no-progress",
        "--out", "{tmp}/s.mcap"]
@@ -44,7 +44,7 @@ CASES = [
          "hil: error: emu://?seed=1: no rig: write emu://RIG (a name in rigs/ or a rig file)"),
     Case("unknown-rig", _run("emu://nosuch_rig"),
          "hil: error: emu://nosuch_rig: nosuch_rig: (file): no such rig file, nor a rig of that name in rigs/; "
-         "the shipped rigs are planar_3rpr_paper, stewart_6ups_bench"),
+         "the shipped rigs are " + ", ".join(sorted(p.stem for p in RIGS.glob("*.toml")))),
     Case("local-device-not-registered", _run(f"{EMU}?local=999"),
          f"hil: error: {EMU}?local=999: no in-process device 999 (made by local_device_url, opened once)"),
     Case("unknown-scheme", _run("emux://planar_3rpr_paper"),
