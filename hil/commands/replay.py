@@ -44,8 +44,10 @@ def run(args) -> int:
 def _replay(args, console, live) -> int:
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
                             calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata,
-                            min_alignment_correlation=args.min_alignment_correlation)
-    prepare_output_dir(args.out, "replay")
+                            min_alignment_correlation=args.min_alignment_correlation, out_dir=args.out,
+                            prepare_out=lambda: prepare_output_dir(args.out, "replay"))
+    if not result.written:
+        prepare_output_dir(args.out, "replay")
     paths = write_replay_outputs(result, args.out)
     s = result.session
     origin = s.metrics["source"]["configuration"]["origin"]

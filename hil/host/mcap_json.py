@@ -140,19 +140,55 @@ def read_topics(path, topics, *, stream=None, need: str | None = None):
     """(metadata {name: {key: value}}, [TopicMessage] in file order) of the given topics.
 
     ``need``: a topic the file must have (e.g. /wire/rx); its absence is a foreign recording.
+    Holds every message: for a long recording iterate ``open_topics`` instead.
     """
-    from mcap.records import Chunk
-    from mcap.stream_reader import breakup_chunk
-    from mcap.data_stream import ReadDataStream
+    with open_topics(path, topics, stream=stream, need=need) as topic_reader:
+        return topic_reader.metadata, list(topic_reader.messages())
 
-    path = Path(path)
-    own = stream is None
-    if own:
+
+class open_topics:
+    """A recording's metadata and its messages of the given topics, one chunk at a time.
+
+    ``with open_topics(path, topics, need=...) as r:`` reads the summary and the metadata
+    (refusing what cannot be trusted, as ``read_topics``), then ``r.messages()`` yields
+    TopicMessages in file order, decompressing one chunk at a time, so memory does not grow
+    with the recording. ``damaged_tail="warn"``: a damaged last chunk (a session killed while
+    writing it, a flipped byte at the end) ends the messages instead of raising, and
+    ``r.lost`` holds the one-line description of what it held; any other damaged chunk raises.
+    ``r.span_ns``: (first, last) log time of the recording; ``r.counts``: messages per topic
+    in the summary's statistics (None when the file has none).
+    """
+
+    def __init__(self, path, topics, *, stream=None, need: str | None = None, damaged_tail: str = "raise"):
+        self.path = Path(path)
+        self.topics = list(topics)
+        self.need = need
+        self.damaged_tail = damaged_tail
+        self._stream = stream
+        self._own = stream is None
+        self.lost: str | None = None
+
+    def __enter__(self):
+        path = self.path
+        if self._own:
+            try:
+                self._stream = open(path, "rb")
+            except OSError as exc:
+                raise RecordingReadError(f"{path}: cannot read: {exc.strerror or exc}") from None
         try:
-            stream = open(path, "rb")
-        except OSError as exc:
-            raise RecordingReadError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    try:
+            self._open()
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self._own and self._stream is not None:
+            self._stream.close()
+            self._stream = None
+
+    def _open(self) -> None:
+        path, stream = self.path, self._stream
         try:
             size = stream.seek(0, io.SEEK_END)
             if size < 2 * len(MCAP_MAGIC):
@@ -161,22 +197,40 @@ def read_topics(path, topics, *, stream=None, need: str | None = None):
                 raise RecordingReadError(f"{path}: truncated MCAP recording ({size} bytes); {recover_hint(path)}")
             reader, summary = _open_reader(path, stream)
             try:
-                metadata = {record.name: dict(record.metadata) for record in reader.iter_metadata()}
+                self.metadata = _metadata(path, reader.iter_metadata())
+            except RecordingReadError:
+                raise
             except Exception as exc:  # noqa: BLE001 - mcap raises several types for a damaged record
                 raise RecordingReadError(f"{path}: damaged metadata record ({type(exc).__name__}); "
                                          f"{recover_hint(path)}") from None
         except OSError as exc:
             raise RecordingReadError(f"{path}: cannot read: {exc.strerror or exc}") from None
-        wanted = set(topics)
+        wanted = set(self.topics)
         present = {ch.topic for ch in summary.channels.values()}
-        if need is not None and need not in present:
+        if self.need is not None and self.need not in present:
             listed = ", ".join(sorted(present)[:6]) + (", ..." if len(present) > 6 else "")
-            raise RecordingReadError(f"{path}: no {need} topic (a foreign recording? its topics: {listed or 'none'})")
-        channel_topic = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in wanted}
-        chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
-        start_ns = min((c.message_start_time for c in chunks), default=0)
-        counts = {t: 0 for t in wanted}
-        out = []
+            raise RecordingReadError(f"{path}: no {self.need} topic (a foreign recording? its topics: {listed or 'none'})")
+        self._channel_topic = {cid: ch.topic for cid, ch in summary.channels.items() if ch.topic in wanted}
+        self._chunks = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+        starts = [c.message_start_time for c in self._chunks]
+        self.span_ns = (min(starts, default=0), max((c.message_end_time for c in self._chunks), default=0))
+        stats = summary.statistics
+        self.counts = None
+        if stats is not None:
+            self.counts = {topic: 0 for topic in wanted}
+            for cid, n in stats.channel_message_counts.items():
+                if cid in self._channel_topic:
+                    self.counts[self._channel_topic[cid]] += int(n)
+
+    def messages(self):
+        from mcap.data_stream import ReadDataStream
+        from mcap.records import Chunk
+        from mcap.stream_reader import breakup_chunk
+
+        path, stream, chunks = self.path, self._stream, self._chunks
+        channel_topic = self._channel_topic
+        start_ns = self.span_ns[0]
+        counts = {t: 0 for t in self.topics}
         for number, ci in enumerate(chunks, start=1):
             if not any(cid in channel_topic for cid in ci.message_index_offsets) and ci.message_index_offsets:
                 continue
@@ -186,6 +240,10 @@ def read_topics(path, topics, *, stream=None, need: str | None = None):
             except Exception as exc:  # noqa: BLE001 - zstd, CRC and record errors all mean one lost chunk
                 lo, hi = (ci.message_start_time - start_ns) * 1e-9, (ci.message_end_time - start_ns) * 1e-9
                 reason = _chunk_damage(exc)
+                if self.damaged_tail == "warn" and number == len(chunks):
+                    self.lost = (f"{path}: damaged last chunk {number} of {len(chunks)} ({reason}): the messages "
+                                 f"recorded from {lo:.3f} s to {hi:.3f} s are lost; replayed up to {lo:.3f} s")
+                    return
                 raise RecordingReadError(
                     f"{path}: damaged chunk {number} of {len(chunks)} ({reason}): the messages recorded from "
                     f"{lo:.3f} s to {hi:.3f} s are unreadable; {recover_hint(path)}") from None
@@ -193,13 +251,25 @@ def read_topics(path, topics, *, stream=None, need: str | None = None):
                 topic = channel_topic.get(getattr(record, "channel_id", None))
                 if topic is None or not hasattr(record, "log_time"):
                     continue
-                out.append(TopicMessage(topic, counts[topic], int(record.log_time),
-                                        _parse(path, topic, counts[topic], record.data)))
+                yield TopicMessage(topic, counts[topic], int(record.log_time),
+                                   _parse(path, topic, counts[topic], record.data))
                 counts[topic] += 1
-        return metadata, out
-    finally:
-        if own:
-            stream.close()
+
+
+def _metadata(path: Path, records) -> dict[str, dict[str, str]]:
+    """{name: {key: value}} of the metadata records; two different records of one name are two
+    sessions in one file (recordings joined by concatenation), which no replay can trust."""
+    out: dict[str, dict[str, str]] = {}
+    for record in records:
+        values = dict(record.metadata)
+        if record.name in out and out[record.name] != values:
+            differ = sorted(k for k in set(values) | set(out[record.name]) if values.get(k) != out[record.name].get(k))
+            raise RecordingReadError(
+                f"{path}: two different {record.name!r} metadata records (they differ in "
+                f"{', '.join(differ[:3])}): a file of mixed rigs or sessions, e.g. recordings joined by "
+                "concatenation; replay each session's own recording")
+        out[record.name] = values
+    return out
 
 
 def wire_bytes(path, topic: str, *, stream=None) -> bytes:

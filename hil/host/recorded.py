@@ -14,7 +14,7 @@ from pathlib import Path
 from firmware_proto import PROTO_MAJOR
 from hil.core.estimation.config import EstimatorConfig
 from hil.errors import HilError
-from hil.host.mcap_json import read_topics
+from hil.host.mcap_json import open_topics
 from hil.host.recording import check_metadata
 
 
@@ -35,6 +35,9 @@ class RecordedMessages:
     frames: list[tuple[int, dict]]  # (log_time_ns, foxglove.CompressedImage message)
     camera_truth: list[dict]
     sample_log_time_ns: list[tuple[int, int]] = field(default_factory=list)  # (t_us, log_time_ns)
+    topic_counts: dict | None = None  # messages per topic, from the summary (read_header)
+    span_ns: tuple[int, int] = (0, 0)  # first and last log time (read_header)
+    lost: str | None = None  # a damaged last chunk: what it held (replayed up to it)
 
 
 # What replay takes from the metadata: a record without its digest is accepted with a warning.
@@ -65,39 +68,66 @@ def verify_metadata(path: Path, metadata: dict[str, dict[str, str]], *, trust: b
               "not verified", file=sys.stderr)
 
 
+def _check_exists(path: Path) -> None:
+    if not path.is_file():
+        hint = " (an interrupted recording? run `hil recover` on the .part file)" if Path(str(path) + ".part").exists() else ""
+        raise ReplayError(f"{path}: no such recording{hint}")
+
+
+def check_recording_metadata(path: Path, metadata, *, trust_metadata: bool = False) -> None:
+    if "rig" not in metadata:
+        raise ReplayError(f"{path}: no 'rig' metadata record (the rig file the session ran with)")
+    verify_metadata(path, metadata, trust=trust_metadata)
+    check_protocol(path, metadata)
+
+
+def read_header(path, *, trust_metadata: bool = False) -> RecordedMessages:
+    """A recording's metadata (verified as `read_recording` does) and its summary's message
+    counts and time span, without reading one message: what a streaming replay plans with."""
+    path = Path(path)
+    _check_exists(path)
+    topics = ["/wire/rx", "/estimate/live", "/sim/truth", "/camera/truth", "/device/sample", "/camera/image"]
+    with open_topics(path, topics, need="/wire/rx") as reader:
+        metadata, counts, span = reader.metadata, reader.counts, reader.span_ns
+    check_recording_metadata(path, metadata, trust_metadata=trust_metadata)
+    return RecordedMessages(path, metadata, b"", 0, [], [], [], [], topic_counts=counts, span_ns=span)
+
+
 def read_recording(path, *, with_frames: bool = True, trust_metadata: bool = False) -> RecordedMessages:
     """Read the topics replay uses from an MCAP recording; its metadata is verified against the
     recorded digests unless `trust_metadata`."""
     path = Path(path)
-    if not path.is_file():
-        hint = " (an interrupted recording? run `hil recover` on the .part file)" if Path(str(path) + ".part").exists() else ""
-        raise ReplayError(f"{path}: no such recording{hint}")
+    _check_exists(path)
     topics = ["/wire/rx", "/estimate/live", "/sim/truth", "/camera/truth", "/device/sample"]
     if with_frames:
         topics.append("/camera/image")
     rx: list[bytes] = []
     live, truth, frames, cam_truth, sample_times = [], [], [], [], []
     # Truncated, damaged or foreign files are refused there, in one line (hil.host.mcap_json).
-    metadata, messages = read_topics(path, topics, need="/wire/rx")
-    for message in messages:
-        topic, data = message.topic, message.data
-        if topic == "/wire/rx":
-            rx.append(base64.b64decode(data["data_b64"]))
-        elif topic == "/device/sample":
-            sample_times.append((data["t_us"], message.log_time_ns))
-        elif topic == "/estimate/live":
-            live.append(data)
-        elif topic == "/sim/truth":
-            truth.append(data)
-        elif topic == "/camera/image":
-            frames.append((message.log_time_ns, data))
-        elif topic == "/camera/truth":
-            cam_truth.append(data)
-    if "rig" not in metadata:
-        raise ReplayError(f"{path}: no 'rig' metadata record (the rig file the session ran with)")
-    verify_metadata(path, metadata, trust=trust_metadata)
-    check_protocol(path, metadata)
-    return RecordedMessages(path, metadata, b"".join(rx), len(rx), live, truth, frames, cam_truth, sample_times)
+    with open_topics(path, topics, need="/wire/rx", damaged_tail="warn") as reader:
+        metadata = reader.metadata
+        for message in reader.messages():
+            _keep(message, rx, live, truth, frames, cam_truth, sample_times)
+        lost = reader.lost
+    check_recording_metadata(path, metadata, trust_metadata=trust_metadata)
+    return RecordedMessages(path, metadata, b"".join(rx), len(rx), live, truth, frames, cam_truth, sample_times,
+                            lost=lost)
+
+
+def _keep(message, rx, live, truth, frames, cam_truth, sample_times) -> None:
+    topic, data = message.topic, message.data
+    if topic == "/wire/rx":
+        rx.append(base64.b64decode(data["data_b64"]))
+    elif topic == "/device/sample":
+        sample_times.append((data["t_us"], message.log_time_ns))
+    elif topic == "/estimate/live":
+        live.append(data)
+    elif topic == "/sim/truth":
+        truth.append(data)
+    elif topic == "/camera/image":
+        frames.append((message.log_time_ns, data))
+    elif topic == "/camera/truth":
+        cam_truth.append(data)
 
 
 def recorded_estimator_config(recorded: RecordedMessages, rig=None):

@@ -38,10 +38,19 @@ def decode_samples(rx_bytes: bytes, source: str = "<recording>", rig=None) -> De
     actuators when given, which the recorded counts must then match (ReplayError naming both).
     Corrupted frames are counted in `counters` (the sampling table reports them), never raised.
     """
-    arrays = decode_capture_arrays(rx_bytes)
+    samples = decoded_samples(decode_capture_arrays(rx_bytes), source, rig, len(rx_bytes))
+    if samples is None:
+        raise ReplayError(f"{source}: no SAMPLE or SAMPLE_POTS frames in the {len(rx_bytes)} recorded bytes of /wire/rx")
+    return samples
+
+
+def decoded_samples(arrays, source: str, rig, n_bytes: int, t_offset=None) -> DecodedSamples | None:
+    """The DecodedSamples of bulk-decoded `arrays` (None without any sample frame). `t_offset`:
+    (device u32, unwrapped) time of the last sample before these, so a recording decoded in
+    blocks unwraps its device time exactly as one pass does."""
     table = sample_columns(arrays.tables, None if rig is None else len(rig.imus))
     if table is None:
-        raise ReplayError(f"{source}: no SAMPLE or SAMPLE_POTS frames in the {len(rx_bytes)} recorded bytes of /wire/rx")
+        return None
     if rig is not None:
         sent_imus = table["n_imu"][table["has_imu"]]
         bad_imu = sent_imus[sent_imus != len(rig.imus)]
@@ -52,8 +61,13 @@ def decode_samples(rx_bytes: bytes, source: str = "<recording>", rig=None) -> De
                 f"{int(bad_act[0]) if len(bad_act) else len(rig.actuators)} actuators; the recorded rig has "
                 f"{len(rig.imus)} and {len(rig.actuators)}")
     t_dev = table["t_us"]
+    if t_offset is None:
+        t_us = unwrap_u32(t_dev)
+    else:
+        last_dev, last_us = t_offset
+        t_us = unwrap_u32(np.concatenate([[last_dev], t_dev]))[1:] + (last_us - last_dev)
     return DecodedSamples(
-        t_us=unwrap_u32(t_dev),
+        t_us=t_us,
         t_device_us=t_dev,
         seq=table["seq"],
         imu_raw=table["imu"],
@@ -68,12 +82,12 @@ def decode_samples(rx_bytes: bytes, source: str = "<recording>", rig=None) -> De
 def session_sampling(samples: DecodedSamples, period_us=None):
     """Table 2 statistics of the decoded samples: rate, lost samples, CRC errors.
     `period_us`: the session's configured sample period, when the recording says."""
-    all_seq, is_sample, is_truth = _frame_sequence(samples)
+    all_seq, is_sample, is_truth = frame_sequence(samples)
     lost_before = lost_samples_before(all_seq, is_sample, is_truth, samples.t_us, period_us)
     return sampling_stats(samples.t_us, lost_before, crc_errors=samples.counters.crc)
 
 
-def _frame_sequence(samples: DecodedSamples):
+def frame_sequence(samples: DecodedSamples):
     """Sequence numbers of all accepted device frames in wire order, and which are samples
     (SAMPLE or SAMPLE_POTS) and which SIM_TRUTH."""
     idx, seq, names = [], [], []

@@ -22,6 +22,8 @@ outputs (hil.host.replay_outputs).
 
 from __future__ import annotations
 
+import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,9 +36,10 @@ from hil.core.evaluation.metrics import compute_metrics
 from hil.core.kinematics.interface import pose_names, pose_to_edge
 from hil.core.rig import loads_rig
 from hil.host.live_check import compare_live
-from hil.host.recorded import ReplayError, json_metadata, read_recording, recorded_estimator_config
+from hil.host.recorded import ReplayError, json_metadata, read_header, read_recording, recorded_estimator_config
 from hil.host.recorded_samples import DecodedSamples, decode_samples, sample_log_times, session_sampling
 from hil.host.replay_estimators import EstimatorRun, config_summary, platform_angle_column, run_estimators
+from hil.host.replay_stream import StreamingReplay, StreamSettings
 from hil.host.truth import GroundTruth, optical_truth, optical_truth_measures, simulation_truth, truth_on_samples
 from vision.calibration import Calibration
 
@@ -51,26 +54,51 @@ class ReplayResult:
     log_time_ns: np.ndarray  # (N,) recording log time of each sample (for the overlay MCAP)
     live_check: dict | None
     notes: list[str]
+    written: dict | None = None  # outputs a streaming replay wrote as it went (estimates CSV, overlay)
+
+
+# A recording of more samples than this is replayed in blocks (hil.host.replay_stream): its
+# memory stays that of one block. Shorter ones run in one pass, as they always have.
+STREAM_MIN_SAMPLES = 16_000
 
 
 def replay_session(path, *, video=None, config_path=None, truth: str = "auto", label: str | None = None,
                    calibration_path=None, console=None, trust_metadata: bool = False,
-                   min_alignment_correlation: float | None = None) -> ReplayResult:
+                   min_alignment_correlation: float | None = None, out_dir=None, prepare_out=None,
+                   stream: bool | None = None, stream_settings: StreamSettings | None = None) -> ReplayResult:
     """Decode, estimate, find ground truth and evaluate one recording. `trust_metadata`: use the
     recorded metadata even if it does not match its digests. `min_alignment_correlation`: a
-    --video whose clock alignment peaks lower is refused (default vision.timesync's)."""
+    --video whose clock alignment peaks lower is refused (default vision.timesync's).
+
+    A recording of more than STREAM_MIN_SAMPLES samples with simulation truth is replayed in
+    blocks (`stream` forces it on or off), writing estimates.csv and estimates.mcap into
+    `out_dir` as it goes (after calling `prepare_out`); its result's arrays are the decimated
+    display rows and its metrics come from the accumulated statistics."""
     path = Path(path)
-    want_frames = video is None and truth in ("auto", "frames")
-    recorded = read_recording(path, with_frames=want_frames, trust_metadata=trust_metadata)
-    rig = loads_rig(recorded.metadata["rig"]["toml"], f"{path} metadata rig")
+    header = read_header(path, trust_metadata=trust_metadata)
+    rig = loads_rig(header.metadata["rig"]["toml"], f"{path} metadata rig")
     notes: list[str] = []
-    live_config = recorded_estimator_config(recorded, rig)
+    live_config = recorded_estimator_config(header, rig)
     if config_path is not None:
         config = EstimatorConfig.load(config_path, rig)
         origin = str(config_path)
     else:
         defaults = f"defaults ({defaults_origin(rig.mechanism.kind)})"
         config, origin = (live_config, "the recorded live configuration") if live_config else (EstimatorConfig.for_rig(rig), defaults)
+    counts = header.topic_counts or {}
+    frames_recorded = counts.get("/camera/image", 0) > 0
+    simulated = video is None and (truth == "simulation" or (
+        truth == "auto" and not (frames_recorded and optical_truth_measures(rig))))
+    n_samples = counts.get("/device/sample", 0)
+    if simulated and (stream or (stream is None and n_samples > STREAM_MIN_SAMPLES)):
+        return _replay_streaming(header, rig, config, origin, live_config, label=label, console=console,
+                                 out_dir=out_dir, prepare_out=prepare_out, settings=stream_settings or StreamSettings())
+    want_frames = video is None and truth in ("auto", "frames")
+    # the metadata was verified above: not twice (nor its warnings)
+    recorded = read_recording(path, with_frames=want_frames, trust_metadata=True)
+    if recorded.lost:
+        _warn_lost(recorded.lost, console)
+        notes.append(recorded.lost)
     samples = decode_samples(recorded.rx_bytes, str(path), rig)
     run = run_estimators(rig, config, samples)
 
@@ -114,18 +142,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
         notes.append(f"live estimates ({live['filter']} filter): {live['compared']} compared, "
                      f"max |replayed − live| = {live['max_abs_diff']:.3g}")
     work_mode = session_conf.get("work_mode") if isinstance(session_conf, dict) else None
-    source = {
-        "session": str(path),
-        "ground_truth": gt.kind,
-        "ground_truth_alignment": gt.alignment,
-        "video": str(video) if video is not None else None,
-        "configuration": {"origin": origin, "toml": config.to_toml()},
-        "software_version": __version__,
-        "recorded_software": recorded.metadata.get("session", {}).get("software"),
-        "rig": rig.rig_id,
-        "work_mode": work_mode,
-        "live_check": live,
-    }
+    source = _source(path, gt.kind, gt.alignment, video, origin, config, recorded, rig, work_mode, live)
     metrics = compute_metrics(period_s=period_s, truth_pose=pose, truth_angles_deg=angles, angles_deg=run.angles_deg,
                               poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
                               sampling=sampling, source=source, imu_dead=est.imu_dead, **names)
@@ -142,3 +159,57 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
                                **names,
                                work_mode=work_mode, notes=list(notes))
     return ReplayResult(session, samples, gt, run, config, sample_log_times(recorded, samples), live, notes)
+
+
+def _source(path, gt_kind, alignment, video, origin, config, recorded, rig, work_mode, live) -> dict:
+    return {
+        "session": str(path),
+        "ground_truth": gt_kind,
+        "ground_truth_alignment": alignment,
+        "video": str(video) if video is not None else None,
+        "configuration": {"origin": origin, "toml": config.to_toml()},
+        "software_version": __version__,
+        "recorded_software": recorded.metadata.get("session", {}).get("software"),
+        "rig": rig.rig_id,
+        "work_mode": work_mode,
+        "live_check": live,
+    }
+
+
+def _replay_streaming(header, rig, config, origin, live_config, *, label, console, out_dir, prepare_out,
+                      settings) -> ReplayResult:
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+    session_conf = json_metadata(header, "session", "configuration") or {}
+    period = session_conf.get("period_us") if isinstance(session_conf, dict) else None
+    period = period if isinstance(period, (int, float)) and period > 0 else None
+    work_mode = session_conf.get("work_mode") if isinstance(session_conf, dict) else None
+    notes: list[str] = []
+    source = _source(header.path, "simulation", {"method": "same device clock"}, None, origin, config, header, rig,
+                     work_mode, None)
+    total = (header.topic_counts or {}).get("/device/sample") or None
+    with Progress(TextColumn("replay"), BarColumn(), MofNCompleteColumn(), TextColumn("samples"),
+                  TextColumn("{task.fields[rate]:,.0f} samples/s"), TextColumn("ETA"), TimeRemainingColumn(),
+                  console=console, transient=True, disable=console is None) as progress:
+        task = progress.add_task("samples", total=total, rate=0.0)
+        start = time.perf_counter()
+
+        def on_block(done: int) -> None:
+            progress.update(task, completed=done, rate=done / max(time.perf_counter() - start, 1e-9))
+
+        replay = StreamingReplay(header, rig, config, live_config, out_dir=out_dir, label=label, source=source,
+                                 notes=notes, prepare_out=prepare_out, progress=on_block, settings=settings,
+                                 period_us=period)
+        session, paths, _sampling = replay.run()
+    if replay.lost_chunk:
+        _warn_lost(replay.lost_chunk, console)
+    session.config_summary = config_summary(config, origin, pose_names(rig.mechanism))
+    session.work_mode = work_mode
+    empty = np.empty(0)
+    return ReplayResult(session, None, None, None, config, empty, session.metrics["source"]["live_check"], notes,
+                        written=paths)
+
+
+def _warn_lost(line: str, console) -> None:
+    """The one-line warning of a recording replayed up to its damaged last chunk."""
+    print(f"hil: warning: {line}", file=sys.stderr)

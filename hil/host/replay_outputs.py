@@ -45,10 +45,32 @@ def csv_columns(session) -> tuple[list[str], np.ndarray]:
     return names, np.column_stack(cols)
 
 
+class CsvWriter:
+    """estimates.csv written block by block as replay computes it (the header with the first)."""
+
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self._stream = open(self.path, "w", encoding="utf-8", newline="")
+        self._header = True
+
+    def add(self, session) -> None:
+        names, values = csv_columns(session)
+        # 10 significant digits: enough to compare replayed and live numbers sample for sample.
+        np.savetxt(self._stream, values, delimiter=",", header=",".join(names) if self._header else "",
+                   comments="", fmt="%.10g")
+        self._header = False
+
+    def close(self) -> Path:
+        self._stream.close()
+        return self.path
+
+
 def write_csv(session, path: Path) -> Path:
-    names, values = csv_columns(session)
-    # 10 significant digits: enough to compare replayed and live numbers sample for sample.
-    np.savetxt(path, values, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+    writer = CsvWriter(path)
+    try:
+        writer.add(session)
+    finally:
+        writer.close()
     return path
 
 
@@ -78,52 +100,79 @@ def overlay_schemas(axes=POSE_AXES) -> dict:
 OVERLAY_SCHEMAS = overlay_schemas()
 
 
-def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path: Path) -> Path:
-    """Estimates and errors at the recorded samples' log times, so Foxglove shows them on the
-    recording's timeline when both files are opened together."""
-    from mcap.writer import CompressionType
+class OverlayWriter:
+    """estimates.mcap written block by block: estimates and errors at the recorded samples' log
+    times, so Foxglove shows them on the recording's timeline when both files are opened together.
+    The chunk index is kept compact (hil.host.mcap_writer), so memory does not grow with length."""
 
-    with open(path, "wb") as stream:
-        writer = compact_writer(stream, compression=CompressionType.ZSTD)
-        writer.start(profile="", library=f"parallel-hil {__version__} replay")
-        axes = session.pose_names
-        schema_ids = {name: writer.register_schema(name, "jsonschema", json.dumps({"title": name, **s}).encode())
-                      for name, s in overlay_schemas(axes).items()}
-        channels: dict[str, int] = {}
+    def __init__(self, path: Path, pose_names):
+        from mcap.writer import CompressionType
 
-        def channel(topic: str, schema: str) -> int:
-            if topic not in channels:
-                channels[topic] = writer.register_channel(topic, "json", schema_ids[schema])
-            return channels[topic]
+        self.path = Path(path)
+        self._stream = open(self.path, "wb")
+        self._writer = compact_writer(self._stream, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library=f"parallel-hil {__version__} replay")
+        self._axes = tuple(pose_names)
+        self._schema_ids = {name: self._writer.register_schema(name, "jsonschema",
+                                                               json.dumps({"title": name, **s}).encode())
+                            for name, s in overlay_schemas(self._axes).items()}
+        self._channels: dict[str, int] = {}
+        self._seq = 0
 
+    def _channel(self, topic: str, schema: str) -> int:
+        if topic not in self._channels:
+            self._channels[topic] = self._writer.register_channel(topic, "json", self._schema_ids[schema])
+        return self._channels[topic]
+
+    def add(self, session, t_us: np.ndarray, log_time_ns: np.ndarray) -> None:
+        writer, axes = self._writer, self._axes
         pose_err = {m: pose_error(est, session.truth_pose, axes) for m, est in session.poses.items()}
         angle_err = {f: angle_error_deg(est, session.truth_angles_deg) for f, est in session.angles_deg.items()}
         length_err = session.lengths_mm - session.truth_lengths_mm
         kind = session.ground_truth_kind
-        seq = 0
+        topics = {"truth": self._channel("/replay/truth", "hil.ReplayTruth")}
+        topics |= {m: self._channel(f"/replay/pose/{m}", "hil.ReplayPose") for m in session.poses}
+        topics |= {f: self._channel(f"/replay/orientation/{f}", "hil.ReplayOrientation") for f in session.angles_deg}
+        seq = self._seq
         for i in range(t_us.size):
             log_ns, pub_ns, t = int(log_time_ns[i]), int(t_us[i]) * 1000, int(t_us[i])
 
-            def add(topic, schema, msg):
+            def add(channel, msg):
                 nonlocal seq
-                writer.add_message(channel(topic, schema), log_time=log_ns, publish_time=pub_ns,
+                writer.add_message(channel, log_time=log_ns, publish_time=pub_ns,
                                    data=json.dumps(msg, separators=(",", ":")).encode(), sequence=seq)
                 seq += 1
 
-            add("/replay/truth", "hil.ReplayTruth", {
+            add(topics["truth"], {
                 "t_us": t, "kind": kind, **{a: _number(session.truth_pose[i, k]) for k, a in enumerate(axes)},
                 "angle_deg": [_number(v) for v in session.truth_angles_deg[i]],
                 "length_error_mm": [_number(v) for v in length_err[i]]})
             for method, est in session.poses.items():
                 e = pose_err[method]
-                add(f"/replay/pose/{method}", "hil.ReplayPose", {
+                add(topics[method], {
                     "t_us": t, "method": method, **{a: _number(est[i, k]) for k, a in enumerate(axes)},
                     **{f"err_{a}": _number(e[a][i]) for a in axes}})
             for filt, est in session.angles_deg.items():
-                add(f"/replay/orientation/{filt}", "hil.ReplayOrientation", {
+                add(topics[filt], {
                     "t_us": t, "filter": filt, "angle_deg": [_number(v) for v in est[i]],
                     "error_deg": [_number(v) for v in angle_err[filt][i]]})
-        writer.finish()
+        self._seq = seq
+
+    def close(self) -> Path:
+        try:
+            self._writer.finish()
+        finally:
+            self._stream.close()
+        return self.path
+
+
+def write_overlay_mcap(session, t_us: np.ndarray, log_time_ns: np.ndarray, path: Path) -> Path:
+    """The overlay MCAP of a whole EvaluatedSession (OverlayWriter with one block)."""
+    writer = OverlayWriter(path, session.pose_names)
+    try:
+        writer.add(session, t_us, log_time_ns)
+    finally:
+        writer.close()
     return path
 
 
@@ -132,10 +181,14 @@ def write_replay_outputs(result, out_dir) -> dict[str, Path]:
     hil.host.replay.ReplayResult into `out_dir`."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths = {
-        "estimates_csv": write_csv(result.session, out / "estimates.csv"),
-        "overlay_mcap": write_overlay_mcap(result.session, result.samples.t_us, result.log_time_ns, out / "estimates.mcap"),
-    }
+    if getattr(result, "written", None):
+        paths = dict(result.written)  # a streaming replay wrote them block by block
+    else:
+        paths = {
+            "estimates_csv": write_csv(result.session, out / "estimates.csv"),
+            "overlay_mcap": write_overlay_mcap(result.session, result.samples.t_us, result.log_time_ns,
+                                               out / "estimates.mcap"),
+        }
     metrics_path = out / "metrics.json"
     metrics_path.write_text(json.dumps(result.session.metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     paths["metrics"] = metrics_path

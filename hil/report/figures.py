@@ -17,7 +17,7 @@ import numpy as np
 
 from hil.core.evaluation.errors import angle_error_deg, is_angle_name, pose_error
 from hil.core.evaluation.evaluated import EvaluatedSession
-from hil.core.evaluation.stats import WHISKER_HIGH_PCT, WHISKER_LOW_PCT
+from hil.core.evaluation.stats import WHISKER_HIGH_PCT, WHISKER_LOW_PCT, compute_stats
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -118,9 +118,28 @@ def _finite(values: np.ndarray) -> np.ndarray:
     return values[np.isfinite(values)]
 
 
-def _boxes(ax, data: list[np.ndarray], labels: list[str], colours: list[str]) -> None:
-    data = [_finite(d) if _finite(d).size else np.array([np.nan]) for d in data]
-    parts = ax.boxplot(data, tick_labels=labels, **BOX_STYLE)
+def _box_stats(stats: dict, label: str) -> dict:
+    """A boxplot box from a metrics STATS object (a long session's accumulated statistics):
+    the same box p25-p75 and whiskers p0.35-p99.65 as the per-sample boxes; no outlier dots."""
+    nan = float("nan")
+
+    def v(key):
+        return nan if stats.get(key) is None else float(stats[key])
+
+    return {"label": label, "med": v("median"), "q1": v("p25"), "q3": v("p75"), "whislo": v("p0_35"),
+            "whishi": v("p99_65"), "fliers": []}
+
+
+def _boxes(ax, data: list, labels: list[str], colours: list[str]) -> None:
+    """Boxes of per-sample errors, or of STATS dicts where the session kept only display rows."""
+    if any(isinstance(d, dict) for d in data):
+        # beside a long session, the others' boxes from their statistics too (same box definition)
+        data = [d if isinstance(d, dict) else compute_stats(d).to_dict() for d in data]
+        style = {k: v for k, v in BOX_STYLE.items() if k not in ("whis", "showfliers", "flierprops")}
+        parts = ax.bxp([_box_stats(d, label) for d, label in zip(data, labels)], showfliers=False, **style)
+    else:
+        data = [_finite(d) if _finite(d).size else np.array([np.nan]) for d in data]
+        parts = ax.boxplot(data, tick_labels=labels, **BOX_STYLE)
     for patch, colour in zip(parts["boxes"], colours):
         patch.set_facecolor(colour)
         patch.set_alpha(0.6)
@@ -182,7 +201,10 @@ def orientation_boxplots(session: EvaluatedSession) -> bytes:
     axes = _grid(fig, len(session.angle_names), 10.0, 3.6)
     names = list(session.angles_deg)
     for k, ax in enumerate(axes):
-        data = [angle_error_deg(session.angles_deg[n][:, k], session.truth_angles_deg[:, k]) for n in names]
+        if session.display_decimated:
+            data = [session.metrics["orientation"][n][session.angle_names[k]] for n in names]
+        else:
+            data = [angle_error_deg(session.angles_deg[n][:, k], session.truth_angles_deg[:, k]) for n in names]
         _boxes(ax, data, [SHORT_FILTER_LABELS.get(n, n) for n in names], [FILTER_COLOURS.get(n, "0.5") for n in names])
         ax.set_title(angle_title(session.angle_names[k]), fontsize=9)
     axes[0].set_ylabel("orientation error / °")
@@ -234,6 +256,11 @@ def pose_error_series(session: EvaluatedSession, methods: list[str], title: str)
     return _png(fig)
 
 
+def _box_data(session: EvaluatedSession, method: str, coord: str, errors: np.ndarray):
+    """A pose box: the errors, or for a decimated long session its accumulated STATS."""
+    return session.metrics["pose"][method][coord] if session.display_decimated else errors
+
+
 def pose_boxplots(session: EvaluatedSession, methods: list[str]) -> bytes:
     """Fig. 9: boxplots of every pose coordinate's errors per pose method (rows of three)."""
     methods = [m for m in methods if m in session.poses]
@@ -241,7 +268,7 @@ def pose_boxplots(session: EvaluatedSession, methods: list[str]) -> bytes:
     fig = _figure()
     axes = _grid(fig, len(session.pose_names), 10.0, 4.0, per_row=3)
     for ax, name in zip(axes, session.pose_names):
-        _boxes(ax, [errs[m][name] for m in methods],
+        _boxes(ax, [_box_data(session, m, name, errs[m][name]) for m in methods],
                [m.replace("_complementary", "_com").replace("_kalman", "_kal") for m in methods],
                [method_colour(m) for m in methods])
         ax.set_ylabel(axis_title(name))
@@ -265,7 +292,7 @@ def session_comparison(sessions: list[EvaluatedSession], methods: list[str]) -> 
             for m, err in per_method.items():
                 if coord not in err:
                     continue
-                data.append(err[coord])
+                data.append(_box_data(s, m, coord, err[coord]))
                 names.append(f"{s.label}\n{m}")
                 colours.append(method_colour(m))
         _boxes(ax, data, names, colours)

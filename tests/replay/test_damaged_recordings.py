@@ -24,12 +24,12 @@ def test_the_intact_recording_reads(tmp_path):
     assert rec.rx_chunks > 0 and "rig" in rec.metadata
 
 
-@pytest.mark.parametrize("which", ["second", "last"])
+@pytest.mark.parametrize("which", ["second", "before last"])
 def test_a_damaged_chunk_names_the_time_range_it_held(tmp_path, which):
     # (the first chunk holds the device info only, which replay does not read)
     data = session_bytes()
     spans = chunk_spans(data)
-    number = 2 if which == "second" else len(spans)
+    number = 2 if which == "second" else len(spans) - 1
     path = _write(tmp_path, damage_chunk(data, number))
     start_ns = min(s[2] for s in spans)
     lo, hi = ((spans[number - 1][2] - start_ns) * 1e-9, (spans[number - 1][3] - start_ns) * 1e-9)
@@ -39,6 +39,25 @@ def test_a_damaged_chunk_names_the_time_range_it_held(tmp_path, which):
         re.escape(f"{path}: damaged chunk {number} of {len(spans)} (") + "(CRC mismatch|zstd decompression failed)"
         + re.escape(f"): the messages recorded from {lo:.3f} s to {hi:.3f} s are unreadable; "
                     f"run `hil recover {path}` to keep its intact chunks"), str(info.value)), str(info.value)
+
+
+def test_a_damaged_last_chunk_is_read_up_to_the_damage_naming_the_time_lost(tmp_path):
+    data = session_bytes()
+    spans = chunk_spans(data)
+    number = len(spans)
+    path = _write(tmp_path, damage_chunk(data, number))
+    intact = read_recording(_write(tmp_path, data, "intact.mcap"))
+    start_ns = min(s[2] for s in spans)
+    lo, hi = ((spans[-1][2] - start_ns) * 1e-9, (spans[-1][3] - start_ns) * 1e-9)
+    rec = read_recording(path)
+    assert re.fullmatch(
+        re.escape(f"{path}: damaged last chunk {number} of {number} (") + "(CRC mismatch|zstd decompression failed)"
+        + re.escape(f"): the messages recorded from {lo:.3f} s to {hi:.3f} s are lost; replayed up to {lo:.3f} s"),
+        rec.lost), rec.lost
+    # every message before the damaged chunk is there, none after it
+    assert 0 < len(rec.rx_bytes) < len(intact.rx_bytes)
+    assert intact.rx_bytes.startswith(rec.rx_bytes)
+    assert intact.lost is None
 
 
 @pytest.mark.parametrize("keep", [0.3, 0.9, 0.999])

@@ -40,6 +40,9 @@ class EvaluatedSession:
     body_names: tuple[str, ...] = IMU_NAMES  # the bodies that carry an IMU
     length_names: tuple[str, ...] = LENGTH_NAMES  # the actuators
     kind: str = DEFAULT_KIND  # the mechanism kind (the paper's Table 2 figures are the 3-RPR's)
+    # A long session's arrays hold only the rows of each pixel column's error extremes
+    # (hil.core.evaluation.decimate); its boxplots come from the metrics' statistics.
+    display_decimated: bool = False
 
     @property
     def ground_truth_kind(self) -> str:
