@@ -157,6 +157,24 @@ class CameraModel:
         dv = (d[2] - d[3]) / (2 * step_px)
         return np.stack([du, dv], axis=-1)
 
+    def to_camera(self, points_base_mm) -> np.ndarray:
+        """Base-frame points (..., 3) mm to the camera frame (..., 3) mm."""
+        return np.asarray(points_base_mm, dtype=float) @ self.R_cam_base.T + self.t_cam_base_mm
+
+    def project_points(self, points_base_mm) -> np.ndarray:
+        """Base-frame points (..., 3) mm to observed pixels (..., 2), as cv2.projectPoints."""
+        c = self.to_camera(points_base_mm)
+        K = self.camera_matrix
+        und = np.stack([K[0, 0] * c[..., 0] / c[..., 2] + K[0, 2], K[1, 1] * c[..., 1] / c[..., 2] + K[1, 2]], axis=-1)
+        return self.distort(und)
+
+    def rays(self, px) -> np.ndarray:
+        """Unit viewing rays (..., 3) in the camera frame through observed pixels (..., 2)."""
+        und = self.undistort(px)
+        K = self.camera_matrix
+        d = np.stack([(und[..., 0] - K[0, 2]) / K[0, 0], (und[..., 1] - K[1, 2]) / K[1, 1], np.ones(und.shape[:-1])], axis=-1)
+        return d / np.linalg.norm(d, axis=-1, keepdims=True)
+
     def project_plane(self, xy_mm) -> np.ndarray:
         """Plane points (..., 2) mm to observed pixels (..., 2)."""
         return self.distort(apply_homography(self._H, xy_mm))

@@ -24,6 +24,7 @@ from typing import Callable
 
 import numpy as np
 
+from vision.board import render_board
 from vision.calibration import Calibration
 from vision.camera import CameraModel
 from vision.coverage import coverage_block, disc_image_ellipse, ellipse_bounds
@@ -530,53 +531,16 @@ class SyntheticCamera:
         return buf.tobytes(), truth
 
     def render_checkerboard(self, origin_mm, square_mm: float, inner_corners: tuple[int, int]):
-        """A frame of a checkerboard lying on the plane (for calibration).
+        """A frame of a checkerboard lying on the plane (for calibration): vision.board.render_board
+        through this camera's model, lighting, blur and read noise.
 
         ``inner_corners`` = (columns, rows) of inner corners; the first inner corner sits
         at ``origin_mm`` + (square, square) and the board's rows run along base +x.
         Returns ``(bgr_uint8, corners_mm (N, 2))`` with the corners in OpenCV's order.
         """
-        nx, ny = inner_corners
-        w, h = self.camera.image_size
-        img = np.empty((h, w, 3), np.float32)
-        img[:] = BACKGROUND_BGR
-        ox, oy = origin_mm
-        size_mm = np.array([(nx + 1) * square_mm, (ny + 1) * square_mm])
-        outline = np.array([[0, 0], [size_mm[0], 0], size_mm, [0, size_mm[1]]]) + (ox, oy)
-        px = self._plane_polygon_px(outline, 24)
-        c0, r0 = np.maximum(np.floor(px.min(axis=0)).astype(int) - 1, 0)
-        c1, r1 = np.minimum(np.ceil(px.max(axis=0)).astype(int) + 2, (w, h))
-        # Corner detectors resolve hundredths of a pixel, finer than a drawing primitive's
-        # edges (cv2.fillPoly's anti-aliasing grows shapes by ~0.7 px), so each pixel is
-        # the mean of n×n samples of the board pattern mapped back onto the plane.
-        n = 4
-        offsets = (np.arange(n) + 0.5) / n - 0.5
-        uu = (np.arange(c0, c1)[:, None] + offsets[None, :]).ravel()
-        vv = (np.arange(r0, r1)[:, None] + offsets[None, :]).ravel()
-        U, V = np.meshgrid(uu, vv)
-        plane = self.camera.unproject_to_plane(np.stack([U, V], axis=-1))
-        i = np.floor((plane[..., 0] - ox) / square_mm)
-        j = np.floor((plane[..., 1] - oy) / square_mm)
-        on_board = (i >= 0) & (i <= nx) & (j >= 0) & (j <= ny)
-        black = on_board & ((i + j) % 2 == 0)
-        value = np.where(black, 25.0, np.where(on_board, 235.0, np.nan))
-        value = value.reshape(r1 - r0, n, c1 - c0, n)
-        board = np.where(np.isnan(value), 0.0, value).mean(axis=(1, 3))
-        share = (~np.isnan(value)).mean(axis=(1, 3))
-        block = img[r0:r1, c0:c1]
-        block *= (1.0 - share)[..., None].astype(np.float32)
-        block += board[..., None].astype(np.float32)
-        img = cv2.multiply(img, self._illumination)
-        if self.effects.optical_blur_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), self.effects.optical_blur_px)
-        rng = np.random.default_rng([self.seed, 0xCA1])
-        if self.effects.read_noise_dn > 0:
-            img += self.effects.read_noise_dn * rng.standard_normal(img.shape, dtype=np.float32)
-        out = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-        xs = ox + square_mm * (1 + np.arange(nx))
-        ys = oy + square_mm * (1 + np.arange(ny))
-        corners = np.array([[x, y] for y in ys for x in xs])
-        return out, corners
+        e = self.effects
+        return render_board(self.camera, origin_mm, square_mm, inner_corners, illumination=self._illumination,
+                            optical_blur_px=e.optical_blur_px, read_noise_dn=e.read_noise_dn, seed=self.seed)
 
 
 def _tile_runs(tiles: np.ndarray):

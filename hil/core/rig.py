@@ -234,6 +234,18 @@ class Camera:
     marker_diameter_mm: float
 
 
+@dataclass(frozen=True, eq=False)  # holds an array: compared by identity
+class Marker:
+    """One optical marker (a sphere) fixed on a body: `position_body_mm` (3,) in that body's
+    frame, `body_index` into the kind's `bodies`."""
+
+    name: str
+    body: str
+    body_index: int
+    position_body_mm: np.ndarray
+    diameter_mm: float
+
+
 @dataclass(frozen=True, eq=False)
 class Rig:
     name: str
@@ -246,6 +258,7 @@ class Rig:
     camera: Camera | None  # None without [camera]
     workspace: dict[str, tuple[float, float]] | None  # edge pose names; None without [workspace]
     gravity_base: np.ndarray  # (3,) m/s² in {1}
+    markers: tuple[Marker, ...] = ()  # [[markers]]; empty: the planar kinds' joint markers
     # Precomputed per-IMU plain floats for the streaming estimators.
     _imu_floats: tuple = field(init=False, repr=False, compare=False)
 
@@ -412,6 +425,40 @@ def _load_camera(r: TableReader) -> Camera:
     return cam
 
 
+# A PnP pose needs 4 points in general position; the planar kinds' rigid 2-D fit needs 3.
+MIN_MARKERS_SPATIAL, MIN_MARKERS_PLANAR = 4, 3
+
+
+def _load_markers(top: TableReader, mechanism, default_diameter_mm: float) -> tuple[Marker, ...]:
+    body_names = tuple(b.name for b in mechanism.bodies)
+    markers = []
+    for r in top.table_list("markers"):
+        name = r.string("name", max_len=32)
+        body = r.string("body", choices=body_names)
+        pos = r.matrix("position_body_mm", (3,), limit_abs=1e4)
+        diameter = r.number("diameter_mm", lo=0.0, hi=1000.0, lo_open=True, default=default_diameter_mm)
+        r.finish()
+        markers.append(Marker(name, body, body_names.index(body), pos, diameter))
+    names = [m.name for m in markers]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        top.fail("markers", f"name {dup[0]!r} used by more than one marker")
+    need = MIN_MARKERS_PLANAR if getattr(mechanism, "planar", False) else MIN_MARKERS_SPATIAL
+    for body in dict.fromkeys(m.body for m in markers):
+        on = [m for m in markers if m.body == body]
+        if len(on) < need:
+            top.fail("markers", f"body {body!r} has {len(on)} markers; a tracked body needs at least {need}")
+        for i, a in enumerate(on):
+            for b in on[:i]:
+                gap = float(np.linalg.norm(a.position_body_mm - b.position_body_mm))
+                if gap < (a.diameter_mm + b.diameter_mm) / 2:
+                    top.fail("markers", f"markers {b.name!r} and {a.name!r} on {body!r} overlap ({gap:.1f} mm apart)")
+        spread = np.array([m.position_body_mm for m in on]) - on[0].position_body_mm
+        if need == MIN_MARKERS_SPATIAL and np.linalg.matrix_rank(spread, tol=1.0) < 2:
+            top.fail("markers", f"the markers on {body!r} are collinear: they cannot fix its orientation")
+    return tuple(markers)
+
+
 def loads_rig(text: str, source: str = "<string>") -> Rig:
     """Parse and validate a rig from TOML text; ``source`` names it in errors."""
     try:
@@ -459,6 +506,8 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
         if dup:
             top.fail("imus", f"{key} {sorted(dup)[0]!r} used by more than one IMU")
     camera = _load_camera(top.subtable("camera")) if top.has("camera") else None
+    diameter = camera.marker_diameter_mm if camera is not None else 6.0
+    markers = _load_markers(top, mechanism, diameter) if top.has("markers") else ()
 
     workspace = None
     if top.has("workspace"):
@@ -481,6 +530,7 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
         camera=camera,
         workspace=workspace,
         gravity_base=np.asarray(gravity, dtype=float),
+        markers=markers,
     )
     check = getattr(kind, "check_rig", None)
     if check is not None:
