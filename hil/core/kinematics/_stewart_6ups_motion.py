@@ -1,0 +1,152 @@
+"""6-UPS inverse kinematics and body motion in component arithmetic: the batch forms behind
+`Stewart6UPS.inverse` and `Stewart6UPS.body_motion` (the class keeps the readable references,
+`body_motion_reference`, and the conventions). Private to the 6ups kind
+(hil/core/kinematics/stewart_6ups.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hil.core.kinematics._stewart_6ups_terms import (
+    N_LEGS,
+    _IK_BLOCK,
+    _ROWS5,
+    _SMALL_BLOCK,
+    _ArrayOps,
+    _cross5,
+    _dot3,
+    _rows5,
+    _rpy_terms,
+)
+
+
+def inverse_arrays(geom, flat):
+    """`Stewart6UPS.inverse` of poses (n, 6): lengths (n, 6), rotations (n, 7, 3, 3), platform
+    joints (n, 6, 3) and reachable (n,).
+
+    Component arithmetic over (legs, samples) arrays, so every numpy call runs along the
+    samples: each component is computed once into a (63, m) block laid out as a sample's 63
+    rotation entries, which one transposed copy writes out (tests/kinematics check it
+    bit-equal to the same expressions evaluated pose by pose)."""
+    n = len(flat)
+    lengths = np.empty((n, N_LEGS))
+    rot = np.empty((n, N_LEGS + 1, 3, 3))
+    joints = np.empty((n, N_LEGS, 3))
+    reach = np.empty(n, dtype=bool)
+    block = min(n, _IK_BLOCK)
+    work = np.empty((9 * (N_LEGS + 1), block))  # a sample's rotation entries, in rot's order
+    work_j = np.empty((3 * N_LEGS, block))  # a sample's joint coordinates, in joints' order
+    columns = geom._ik_columns
+    if block > _SMALL_BLOCK:
+        # numpy's inner loop along the samples is about twice as fast when neither operand
+        # repeats along it: the per-leg constants, laid out over the block once per call
+        columns = [[np.repeat(c, block, axis=1) for c in v] for v in columns]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for i in range(0, n, _IK_BLOCK):
+            blk = slice(i, i + _IK_BLOCK)
+            q = flat[blk].T
+            m = q.shape[1]
+            if m < block:  # the last block of a long batch
+                columns = [[c[:, :m] for c in v] for v in columns]
+            (p0, p1, p2), bc, (a0, a1, a2) = columns
+            w = work[:, :m]
+            R = w[9 * N_LEGS:]
+            R[...] = _rpy_terms(q[3], q[4], q[5], _ArrayOps)
+            # d_k = t + R p_k − b_k, component i over (legs, samples)
+            d = []
+            for c in range(3):
+                rp = R[3 * c, None] * p0
+                rp += R[3 * c + 1, None] * p1
+                rp += R[3 * c + 2, None] * p2
+                dc = q[c, None] + rp
+                dc -= bc[c]
+                d.append(dc)
+            L = d[0] * d[0]
+            L += d[1] * d[1]
+            L += d[2] * d[2]
+            np.sqrt(L, out=L)
+            axes = w[:9 * N_LEGS].reshape(N_LEGS, 3, 3, m)  # (leg, row, column, sample)
+            x = [np.divide(d[c], L, out=axes[:, c, 0]) for c in range(3)]
+            # The leg's y axis is the U joint's second axis: a_k × x normalised.
+            y = [axes[:, c, 1] for c in range(3)]
+            for c, (u, xv, v, xu) in enumerate(((a1, x[2], a2, x[1]), (a2, x[0], a0, x[2]),
+                                                (a0, x[1], a1, x[0]))):
+                np.multiply(u, xv, out=y[c])
+                y[c] -= v * xu
+            ny = y[0] * y[0]
+            ny += y[1] * y[1]
+            ny += y[2] * y[2]
+            np.sqrt(ny, out=ny)
+            for c in range(3):
+                y[c] /= ny
+            for c, (xu, yv, xv, yu) in enumerate(((x[1], y[2], x[2], y[1]), (x[2], y[0], x[0], y[2]),
+                                                  (x[0], y[1], x[1], y[0]))):
+                z = np.multiply(xu, yv, out=axes[:, c, 2])
+                z -= xv * yu
+            rot[blk].reshape(m, 9 * (N_LEGS + 1))[...] = w.T
+            lengths[blk] = L.T
+            wj = work_j[:, :m].reshape(N_LEGS, 3, m)
+            for c in range(3):
+                np.add(d[c], bc[c], out=wj[:, c])
+            joints[blk].reshape(m, 3 * N_LEGS)[...] = work_j[:, :m].T
+            ok = (L > 0) & (ny > 1e-9)
+            reach[blk] = ok[0] & ok[1] & ok[2] & ok[3] & ok[4] & ok[5]
+    return lengths, rot, joints, reach
+
+
+def body_motion_arrays(geom, pose, pd, pdd, rot, joints):
+    """`Stewart6UPS.body_motion`'s angular velocities and accelerations (n, 7, 3) from poses
+    and their derivatives (n, 6) and `inverse`'s rotations and platform joints of the poses:
+    the equations of `body_motion_reference` in component arithmetic (a block of a few samples
+    costs a few hundred small array operations instead of fourteen `np.cross` calls with
+    their axis handling; tested equal to the reference)."""
+    R = rot[:, N_LEGS]
+    ux0, ux1, ux2 = R[:, 0, 0], R[:, 1, 0], R[:, 2, 0]
+    uy0, uy1 = -np.sin(pose[:, 5]), np.cos(pose[:, 5])
+    r0, r1, r2 = pd[:, 3], pd[:, 4], pd[:, 5]
+    c0, c1, c2 = pdd[:, 3], pdd[:, 4], pdd[:, 5]
+    w0, w1, w2 = r0 * ux0 + r1 * uy0, r0 * ux1 + r1 * uy1, r0 * ux2 + r2
+    v0, v1 = r1 * uy0, r1 * uy1  # (v0, v1, r2): the rate about u_y and e_z, which turns u_x
+    uxd = (v1 * ux2 - r2 * ux1, r2 * ux0 - v0 * ux2, v0 * ux1 - v1 * ux0)
+    uyd0, uyd1 = -(r2 * uy1), r2 * uy0  # (e_z yaw') × u_y
+    a0 = c0 * ux0 + c1 * uy0 + r0 * uxd[0] + r1 * uyd0
+    a1 = c0 * ux1 + c1 * uy1 + r0 * uxd[1] + r1 * uyd1
+    a2 = c0 * ux2 + c2 + r0 * uxd[2]
+    # The legs' vectors as (5, samples, legs) stacks, components x y z x y, so that one
+    # numpy call does all three components and a × b is a[1:4] b[2:5] − a[2:5] b[1:4]
+    # (`_cross5`); elementwise steps keep rows 3-4 equal to rows 0-1 by themselves.
+    wp = np.stack([w0, w1, w2, w0, w1])[:, :, None]
+    ap = np.stack([a0, a1, a2, a0, a1])[:, :, None]
+    J = joints.transpose(2, 0, 1)
+    rp, d = _rows5(J - pose.T[:3, :, None]), _rows5(J - geom._base_rows)
+    wr = _rows5(_cross5(wp, rp))
+    dd = pd.T[_ROWS5, :, None] + wr
+    ddd = pdd.T[_ROWS5, :, None] + _rows5(_cross5(ap, rp))
+    ddd += _rows5(_cross5(wp, wr))
+    rho2 = _dot3(d, d)
+    rho = np.sqrt(rho2)
+    dh = d / rho
+    ddx = _cross5(d, dd)
+    w_perp = ddx / rho2
+    d_dd = _dot3(d, dd)
+    rho4 = rho2 * rho2
+    w_perp_dot = _cross5(d, ddd) / rho2
+    w_perp_dot -= 2 * ddx * d_dd / rho4
+    y = _rows5(rot[:, :N_LEGS, :, 1].transpose(2, 0, 1))
+    a = geom._axis_rows
+    nv = _cross5(a, y)
+    dn = _dot3(dh, nv)
+    sigma = -_dot3(w_perp, nv) / dn
+    w_leg = _rows5(w_perp + sigma * dh[:3])
+    dh_dot = _cross5(w_leg, dh)
+    n_dot = _cross5(a, _rows5(_cross5(w_leg, y)))
+    sigma_dot = (-_dot3(w_leg, n_dot) - _dot3(w_perp_dot, nv) - sigma * _dot3(dh_dot, nv)) / dn
+    n = len(pose)
+    omega, alpha = np.empty((n, N_LEGS + 1, 3)), np.empty((n, N_LEGS + 1, 3))
+    omega[:, :N_LEGS].transpose(2, 0, 1)[...] = w_leg[:3]
+    acc = w_perp_dot + sigma * dh_dot
+    acc += sigma_dot * dh[:3]
+    alpha[:, :N_LEGS].transpose(2, 0, 1)[...] = acc
+    omega[:, N_LEGS].T[...] = wp[:3, :, 0]
+    alpha[:, N_LEGS].T[...] = ap[:3, :, 0]
+    return omega, alpha
