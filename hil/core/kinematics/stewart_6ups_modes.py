@@ -461,6 +461,12 @@ class ModesResult(ForwardResult):
     retracked: int = 0
     warnings: tuple = field(default_factory=tuple)
 
+    @property
+    def paths(self) -> dict:
+        """Where the homotopy's paths ended (what `hil kin fk --method all` prints)."""
+        return {"tracked": N_PATHS, "real": int(len(self.pose)), "complex": self.n_complex,
+                "at_infinity": self.at_infinity, "failed": self.failed_paths, "retracked": self.retracked}
+
 
 def forward_all(geom, lengths, start: StartSystem | None = None) -> ModesResult:
     """Every real assembly mode of the 6-UPS `geom` (its `base_joints_mm`, `platform_joints_mm`,

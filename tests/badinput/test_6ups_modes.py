@@ -1,0 +1,57 @@
+"""Bad input to `hil kin fk --method all` on the 6-UPS bench rig: lengths no pose can
+assemble (an empty list, exit 1, never an error), NaN, a typo'd method, a wrong count."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+import hil.core.kinematics.stewart_6ups_modes as modes
+from hil.core.kinematics.stewart_6ups import Stewart6UPS
+from tests.badinput.conftest import Case, check_case, parametrize, run_hil
+
+
+@pytest.fixture(autouse=True)
+def forward_all_hook(monkeypatch):
+    # Until the 6-UPS kind delegates `forward_all` to stewart_6ups_modes (a two-line hook in
+    # stewart_6ups.py, which another change owns), the tests give it that delegation; once it
+    # does, this fixture does nothing.
+    if "forward_all" not in Stewart6UPS.capabilities:
+        monkeypatch.setattr(Stewart6UPS, "capabilities", Stewart6UPS.capabilities | {"forward_all"})
+        monkeypatch.setattr(Stewart6UPS, "forward_all", lambda self, lengths: modes.forward_all(self, lengths))
+
+
+FK = ["kin", "fk", "--rig", "stewart_6ups_bench"]
+SIX = ["200", "200", "200", "200", "200", "200"]
+
+CASES = [
+    Case("lengths-no-pose-assembles", FK + ["--lengths"] + ["10"] * 6 + ["--ignore-limits"],
+         "hil: lengths [10.0, 10.0, 10.0, 10.0, 10.0, 10.0] mm: no real assembly mode (the legs cannot close): "
+         "of 40 homotopy paths, 28 end on complex solutions, 12 at infinity", code=1),
+    Case("lengths-nan", FK + ["--lengths", "nan"] + SIX[1:],
+         "hil kin fk: error: argument --lengths: must be a finite number of mm in (0, 1e+06], got 'nan'"),
+    Case("lengths-negative", FK + ["--lengths", "-5"] + SIX[1:],
+         "hil kin fk: error: argument --lengths: must be a finite number of mm in (0, 1e+06], got '-5'"),
+    Case("lengths-count", FK + ["--lengths", "200", "200", "200"],
+         "hil: error: --lengths: rig '6ups-desk' (6ups) has 6 actuators (leg1 leg2 leg3 leg4 leg5 leg6), got 3 values"),
+    Case("method-typo", FK + ["--lengths"] + SIX + ["--method", "al"],
+         "hil kin fk: error: argument --method: invalid choice: 'al' (choose from 'all', 'nr')"),
+    Case("length-outside-actuator", FK + ["--lengths", "300"] + SIX[1:],
+         "hil: error: length of leg1 = 300 mm is outside its actuator range [168, 268] mm "
+         "(--ignore-limits to solve the geometry anyway)"),
+    Case("rig-missing", ["kin", "fk", "--rig", "{tmp}/none.toml", "--lengths"] + SIX,
+         "re:hil: error: .*none\\.toml.*"),
+]
+
+
+@parametrize(CASES)
+def test_bad_input(case, tmp_path, capfd):
+    check_case(case, tmp_path, capfd)
+
+
+def test_no_mode_prints_the_empty_list_and_where_the_paths_ended(capfd):
+    code, out, _ = run_hil(FK + ["--lengths"] + ["10"] * 6 + ["--ignore-limits", "--compact"], capfd=capfd)
+    doc = json.loads(out)
+    assert code == 1 and doc["solutions"] == []
+    assert doc["paths"]["complex"] + doc["paths"]["at_infinity"] == doc["paths"]["tracked"] == 40
