@@ -37,7 +37,7 @@ def dask_client(scheduler: str | None, workers: int | None):
         n = workers or os.cpu_count() or 1
         try:
             cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                               dashboard_address=None, silence_logs=logging.ERROR)
+                                               dashboard_address=":0", silence_logs=logging.ERROR)
         except Exception as exc:  # noqa: BLE001 - process start-up failures have no common type
             raise SweepError(f"cannot start a local Dask cluster of {n} workers: {exc}") from None
         client = distributed.Client(cluster)
