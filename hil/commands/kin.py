@@ -156,14 +156,15 @@ def cmd_ik(args) -> int:
     _finite(args.pose, "--pose")
     if args.constrained:
         pose = _constrained_pose(rig, args.pose)
-        edge_pose = [float(v) for v in pose_to_edge(mech, pose)]
+        # rounded to the printed precision (+ 0.0 drops a rounded -0)
+        edge_pose = [round(float(v), 9) + 0.0 for v in pose_to_edge(mech, pose)]
     else:
         _check_pose_count(rig, args.pose, "--pose")
         pose, edge_pose = pose_from_edge(mech, args.pose), list(args.pose)
     ik = mech.inverse(pose)
     if not bool(ik.reachable):
         raise KinInputError(f"pose ({_pose_text(mech, edge_pose)}) is unreachable: the {mech.kind} cannot assemble it"
-                            + _coupled_hint(mech))
+                            + ("" if args.constrained else _coupled_hint(mech)))
     values = ik.actuators
     lim = _actuator_limits(rig)
     within = [bool(lim[k, 0] <= values[k] <= lim[k, 1]) for k in range(len(values))]

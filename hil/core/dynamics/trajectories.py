@@ -1,0 +1,40 @@
+"""The paper's trajectories for the inverse dynamics, in a constrained kind's independent
+coordinates (internal units: mm, rad) with their first two time derivatives.
+
+`cone`: the platform normal k = (0.5 cos a, 0.5 sin a, √0.75) (a 30° tilt) sweeping
+a ∈ [0, π] at a constant rate over the duration, the height constant (dynamics-3rps-3rrs,
+Figs. 5-6: 12 s in case I, 1.2 s in case II). The paper does not say how a(t) starts; a
+constant rate is the simplest reading and keeps the forces finite at both ends (the platform is
+already turning at t = 0).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+TRAJECTORIES = ("cone",)
+# Central differences of the pose in time (s): the pose is a smooth function of t, so the O(h⁴)
+# error of the five-point stencil stays far below the forces' own precision.
+_DT_S = 1e-3
+
+
+def _normal(t, duration_s):
+    a = np.pi * np.asarray(t, dtype=float) / duration_s
+    return np.stack([0.5 * np.cos(a), 0.5 * np.sin(a), np.full(a.shape, np.sqrt(0.75))], axis=-1)
+
+
+def cone(mech, duration_s: float, rate_hz: float, z_mm: float):
+    """(t (n,), s (n, 3), ṡ, s̈) for `mech` (a kind with `pose_from_normal`), sampled at
+    `rate_hz` from 0 to `duration_s` inclusive; s = the kind's independent coordinates."""
+    n = int(round(duration_s * rate_hz)) + 1
+    t = np.linspace(0.0, duration_s, n)
+    idx = list(mech.independent)
+
+    def s_at(times):
+        return mech.pose_from_normal(z_mm, _normal(times, duration_s))[..., idx]
+
+    h = _DT_S * min(1.0, duration_s)
+    sm2, sm1, s0, sp1, sp2 = (s_at(t + k * h) for k in (-2, -1, 0, 1, 2))
+    s_dot = (sm2 - 8 * sm1 + 8 * sp1 - sp2) / (12 * h)
+    s_ddot = (-sm2 + 16 * sm1 - 30 * s0 + 16 * sp1 - sp2) / (12 * h * h)
+    return t, s0, s_dot, s_ddot
