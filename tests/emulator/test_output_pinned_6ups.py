@@ -47,11 +47,13 @@ from hil.devices.emulator.device import EmulatorConfig
 from hil.devices.emulator.faults import FaultConfig
 from hil.core.rig import resolve_rig
 rig = resolve_rig("stewart_6ups_bench")
-faults = EmulatorConfig(seed=3, faults=FaultConfig(imu_dead=1, imu_dead_at_s=1.0, tx_corrupt_rate=1e-3,
-                                                   stall_at_s=1.5, stall_s=0.2, reboot_at_s=2.2))
+# the joint error the golden data were recorded with, given explicitly (not the default's)
+plain = EmulatorConfig(joint_error_mm=0.5)
+faults = EmulatorConfig(seed=3, joint_error_mm=0.5, faults=FaultConfig(
+    imu_dead=1, imu_dead_at_s=1.0, tx_corrupt_rate=1e-3, stall_at_s=1.5, stall_s=0.2, reboot_at_s=2.2))
 out = {}
 for name, ((rate, seconds, setpoint_ms, with_faults), _) in SCENARIOS.items():
-    data = _session_bytes(rig, rate, seconds, setpoint_ms, faults if with_faults else None)
+    data = _session_bytes(rig, rate, seconds, setpoint_ms, faults if with_faults else plain)
     frames = StreamDecoder().feed(data)
     digest = hashlib.sha256()
     for f in frames:

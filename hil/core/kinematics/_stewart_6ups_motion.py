@@ -29,6 +29,8 @@ def inverse_arrays(geom, flat):
     rotation entries, which one transposed copy writes out (tests/kinematics check it
     bit-equal to the same expressions evaluated pose by pose)."""
     n = len(flat)
+    if n <= _SMALL_BLOCK:
+        return _inverse_small(geom, flat)
     lengths = np.empty((n, N_LEGS))
     rot = np.empty((n, N_LEGS + 1, 3, 3))
     joints = np.empty((n, N_LEGS, 3))
@@ -150,3 +152,56 @@ def body_motion_arrays(geom, pose, pd, pdd, rot, joints):
     omega[:, N_LEGS].T[...] = wp[:3, :, 0]
     alpha[:, N_LEGS].T[...] = ap[:3, :, 0]
     return omega, alpha
+
+
+def small_legs(geom, flat):
+    """The legs' vectors of a few poses (m, 6), m ≤ `_SMALL_BLOCK`: R (3, 3, m) row-major,
+    R p_k, d_k = t + R p_k − b_k and the unit leg directions d_k / |d_k| as (5, m, legs)
+    stacks (components x y z x y), and |d_k| (m, legs); the terms of `Stewart6UPS._legs_block`
+    in the same products.
+
+    The emulator asks `jacobian`, `inverse` (through `body_motion`) and `body_angles` about the
+    same few poses in turn, so the last result is kept on the geometry (a memo of a pure
+    function, keyed by the poses' bytes; its arrays are never handed out or written to)."""
+    key = flat.tobytes()
+    memo = geom._legs_memo
+    if memo is not None and memo[0] == key:
+        return memo[1]
+    q = flat.T
+    R = np.array(_rpy_terms(q[3], q[4], q[5], _ArrayOps)).reshape(3, 3, -1)
+    p0, p1, p2 = geom._platform_columns
+    R5 = R[_ROWS5]
+    rp = R5[:, 0, :, None] * p0
+    rp += R5[:, 1, :, None] * p1
+    rp += R5[:, 2, :, None] * p2
+    d = q[_ROWS5, :, None] + rp
+    d -= geom._base_rows5
+    with np.errstate(invalid="ignore", divide="ignore"):
+        L = np.sqrt(_dot3(d, d))
+        x = d / L
+    value = (R, rp, d, L, x)
+    object.__setattr__(geom, "_legs_memo", (key, value))
+    return value
+
+
+def _inverse_small(geom, flat):
+    """`inverse_arrays` for a few poses from `small_legs` (the same products; a handful of
+    calls on (3, m, legs) stacks instead of one per component)."""
+    R, _, d, L, x = small_legs(geom, flat)
+    m = flat.shape[0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # The leg's y axis is the U joint's second axis: a_k × x normalised.
+        y = _cross5(geom._axis_rows, x)
+        ny = np.sqrt(_dot3(y, y))
+        y /= ny
+        z = _cross5(x, _rows5(y))
+    rot = np.empty((m, N_LEGS + 1, 3, 3))
+    axes = rot[:, :N_LEGS].transpose(3, 2, 0, 1)  # (column, row, sample, leg)
+    axes[0] = x[:3]
+    axes[1] = y
+    axes[2] = z
+    rot[:, N_LEGS].reshape(m, 9)[...] = R.reshape(9, m).T
+    joints = np.empty((m, N_LEGS, 3))
+    np.add(d[:3], geom._base_rows, out=joints.transpose(2, 0, 1))
+    reach = np.all((L > 0) & (ny > 1e-9), axis=1)
+    return L.copy(), rot, joints, reach

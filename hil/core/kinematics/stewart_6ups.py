@@ -154,6 +154,12 @@ class Stewart6UPS(GeometryByValue):
     # `body_motion`'s constants as (rows, 1, legs): base joints (3 rows), U-joint axes (5 rows)
     _base_rows: np.ndarray = field(init=False, repr=False, compare=False)
     _axis_rows: np.ndarray = field(init=False, repr=False, compare=False)
+    # the small-block forms' constants: platform joint components (legs,), base joints
+    # (5, 1, legs), the zero frames R0_k[i, j] as (j, i, 1, legs); and their last legs (a memo)
+    _platform_columns: tuple = field(init=False, repr=False, compare=False)
+    _base_rows5: np.ndarray = field(init=False, repr=False, compare=False)
+    _frame_rows: np.ndarray = field(init=False, repr=False, compare=False)
+    _legs_memo: tuple | None = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self):
         b = np.array(self.base_joints_mm, dtype=float)
@@ -181,6 +187,10 @@ class Stewart6UPS(GeometryByValue):
                                                       for v in (p, b, a)))
         object.__setattr__(self, "_base_rows", np.ascontiguousarray(b.T[:, None, :]))
         object.__setattr__(self, "_axis_rows", np.ascontiguousarray(a.T[_ROWS5, None, :]))
+        object.__setattr__(self, "_platform_columns", tuple(np.ascontiguousarray(p[:, i]) for i in range(3)))
+        object.__setattr__(self, "_base_rows5", np.ascontiguousarray(b.T[_ROWS5, None, :]))
+        object.__setattr__(self, "_frame_rows", np.ascontiguousarray(frames.transpose(2, 1, 0)[:, :, None, :]))
+        object.__setattr__(self, "_legs_memo", None)
         # R0_k[i, j] at index 3 j + i: column j of every leg's zero frame, component by component
         object.__setattr__(self, "_frame_columns", tuple(np.ascontiguousarray(frames[:, i, j])
                                                          for j in range(3) for i in range(3)))
@@ -285,7 +295,15 @@ class Stewart6UPS(GeometryByValue):
         out = np.empty((len(flat), 2 * N_LEGS + 2))
         f = self._frame_columns
         with np.errstate(invalid="ignore", divide="ignore"):
-            for i in range(0, len(flat), _BLOCK):
+            if len(flat) <= _SMALL_BLOCK:
+                x = _motion.small_legs(self, flat)[4]
+                F = self._frame_rows
+                xr = F[:, 0] * x[0]
+                xr += F[:, 1] * x[1]
+                xr += F[:, 2] * x[2]
+                out[:, 0:2 * N_LEGS:2] = np.arctan2(xr[1], xr[0])
+                out[:, 1:2 * N_LEGS:2] = np.arctan2(-xr[2], np.hypot(xr[0], xr[1]))
+            for i in range(0, len(flat) if len(flat) > _SMALL_BLOCK else 0, _BLOCK):
                 d, _, _ = self._legs_block(flat[i:i + _BLOCK])
                 L = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
                 x = [c / L for c in d]
@@ -405,6 +423,14 @@ class Stewart6UPS(GeometryByValue):
         pose = _poses(pose)
         flat = pose.reshape(-1, 6)
         out = np.empty((len(flat), N_LEGS, 6))
+        if len(flat) <= _SMALL_BLOCK:
+            R, rp, _, _, n = _motion.small_legs(self, flat)
+            m = _cross5(rp, n)
+            out.transpose(2, 0, 1)[:3] = n[:3]
+            out[..., 3] = m[0] * R[0, 0, :, None] + m[1] * R[1, 0, :, None] + m[2] * R[2, 0, :, None]
+            out[..., 4] = m[0] * -np.sin(flat[:, 5, None]) + m[1] * np.cos(flat[:, 5, None])
+            out[..., 5] = m[2]
+            return out.reshape(pose.shape[:-1] + (N_LEGS, 6))
         for i in range(0, len(flat), _BLOCK):
             blk = flat[i:i + _BLOCK]
             d, rp, R = self._legs_block(blk)
