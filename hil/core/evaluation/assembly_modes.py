@@ -1,0 +1,138 @@
+"""Assembly modes along a trajectory, and what a warm-started solver does when it starts in
+the wrong one (issue 11, item 3): pure functions over a kind's interface (`forward_all`,
+`forward_nr`, `forward_orientation`), the lengths and the true poses, no clocks, no I/O.
+
+- `modes_along`: the number of real assembly modes of the lengths at sampled instants, and
+  whether the true pose is among them (a check of the enumeration on real data).
+- `wrong_mode_starts`: at sampled instants, every real mode other than the true one is a wrong
+  warm start. NR on the lengths (`iterations` per sample, warm-started from its own last pose,
+  as the streaming estimator runs it) follows the samples from there for `horizon` samples;
+  each start ends "stays" (converged, on a mode that is not the true pose), "recovers" (at the
+  true pose) or "lost" (diverged or not converged). The orientation-based direct kinematics
+  from the true body angles, its yaw warm start (the only state it carries) set to the wrong
+  mode's yaw, is scored the same way: its pose comes from the current sample alone, so it
+  returns to the true pose at the first sample.
+"""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+
+import numpy as np
+
+# A pose within this of the truth (mm for positions, rad for angles) is the true mode.
+SAME_MODE_MM = 1e-3
+SAME_MODE_RAD = 1e-5
+
+
+@dataclass
+class ModesAlong:
+    """Per sampled instant: `index` (n,) into the trajectory, `count` (n,) real modes,
+    `truth_found` (n,) bool, `warnings` (n,) the solver's warnings (0 when every path was
+    accounted for)."""
+
+    index: np.ndarray
+    count: np.ndarray
+    truth_found: np.ndarray
+    warnings: np.ndarray
+
+
+@dataclass
+class WrongStarts:
+    """Outcome counts of warm starts from wrong modes, per method ("nr", "orientation"):
+    dicts with `starts`, `stays`, `recovers`, `lost`, and `stays_fraction`; `end` (m,) the
+    last sample of each start, `nr_pose` and `orientation_pose` (m, n_pose) where they ended."""
+
+    horizon: int
+    iterations: int
+    nr: dict
+    orientation: dict
+    end: np.ndarray
+    nr_pose: np.ndarray
+    orientation_pose: np.ndarray
+
+
+def _near(mech, a, b) -> np.ndarray:
+    """Whether poses a and b (..., n_pose) are the same mode."""
+    ang = np.array([c.angular for c in mech.pose_coordinates])
+    d = np.abs(a - b)
+    d[..., ang] = np.abs((d[..., ang] + np.pi) % (2 * np.pi) - np.pi)
+    return np.all(d[..., ~ang] <= SAME_MODE_MM, axis=-1) & np.all(d[..., ang] <= SAME_MODE_RAD, axis=-1)
+
+
+def sample_indices(n: int, count: int, horizon: int = 0) -> np.ndarray:
+    """`count` evenly spread instants of an n-sample trajectory that leave `horizon` samples after them."""
+    last = n - 1 - horizon
+    if last < 0:
+        return np.zeros(0, dtype=int)
+    return np.unique(np.linspace(0, last, min(count, last + 1)).round().astype(int))
+
+
+def modes_along(mech, lengths_mm, truth, index) -> ModesAlong:
+    """Real modes of `lengths_mm` (N, n_act) at the instants `index`, against `truth` (N, n_pose)."""
+    counts, found, warns = [], [], []
+    for i in index:
+        res = mech.forward_all(np.asarray(lengths_mm[i], dtype=float))
+        counts.append(len(res.pose))
+        found.append(bool(len(res.pose)) and bool(_near(mech, res.pose, truth[i]).any()))
+        warns.append(len(getattr(res, "warnings", ())))
+    return ModesAlong(np.asarray(index, dtype=int), np.array(counts, dtype=int), np.array(found, dtype=bool),
+                      np.array(warns, dtype=int))
+
+
+def _score(mech, final, converged, truth_end) -> dict:
+    good = converged & np.all(np.isfinite(final), axis=-1)
+    at_truth = good & _near(mech, final, truth_end)
+    starts = int(len(final))
+    stays = int((good & ~at_truth).sum())
+    return {"starts": starts, "stays": stays, "recovers": int(at_truth.sum()), "lost": int((~good).sum()),
+            "stays_fraction": stays / starts if starts else float("nan")}
+
+
+def _yaw_column(mech):
+    """The pose column of the yaw warm start the kind's orientation-based method takes, or None."""
+    names = [c.name for c in mech.pose_coordinates]
+    takes = "yaw_guess" in inspect.signature(mech.forward_orientation).parameters
+    return names.index("yaw") if takes and "yaw" in names else None
+
+
+def wrong_mode_starts(mech, lengths_mm, truth, angles, index, horizon: int = 20, iterations: int = 3) -> WrongStarts:
+    """Warm starts from every wrong real mode at the instants `index` (see the module
+    docstring). `angles` (N, n_angles) rad are the body angles the orientation-based method
+    reads (the true ones, or an estimator's)."""
+    lengths_mm = np.asarray(lengths_mm, dtype=float)
+    yaw_column = _yaw_column(mech)
+    starts, origin = [], []
+    for i in index:
+        res = mech.forward_all(lengths_mm[i])
+        wrong = res.pose[~_near(mech, res.pose, truth[i])] if len(res.pose) else np.zeros((0, truth.shape[1]))
+        starts.append(wrong)
+        origin += [int(i)] * len(wrong)
+    guess = np.concatenate(starts) if starts else np.zeros((0, truth.shape[1]))
+    origin = np.array(origin, dtype=int)
+    if len(guess) == 0:
+        empty = _score(mech, guess, np.zeros(0, bool), guess)
+        return WrongStarts(horizon, iterations, empty, dict(empty), origin, guess, guess)
+    converged = np.ones(len(guess), dtype=bool)
+    pose = guess.copy()
+    for step in range(horizon + 1):
+        j = origin + step
+        r = mech.forward_nr(lengths_mm[j], pose, iterations)
+        finite = np.all(np.isfinite(r.pose), axis=-1)
+        # a diverged sample keeps the last pose as the next warm start, as the streaming NR does
+        pose = np.where(finite[:, None], r.pose, pose)
+        converged = r.ok & finite
+    end = origin + horizon
+    nr = _score(mech, pose, converged, truth[end])
+    kw = {}
+    yaw = guess[:, yaw_column] if yaw_column is not None else None
+    for step in range(horizon + 1):
+        j = origin + step
+        if yaw is not None:
+            kw["yaw_guess"] = yaw
+        r = mech.forward_orientation(angles[j], **kw)
+        if yaw is not None:
+            yaw = np.where(np.isfinite(r.pose[:, yaw_column]), r.pose[:, yaw_column], yaw)
+    orient = _score(mech, r.pose, np.isfinite(r.residual), truth[end])
+    return WrongStarts(horizon, iterations, nr, orient, end, pose, r.pose)
