@@ -52,9 +52,9 @@ def _trajectory(text: str) -> str:
 
 
 def _boolean(text: str) -> bool:
-    if text not in ("True", "False"):
+    if text not in ("true", "false"):
         raise argparse.ArgumentTypeError(f"must be true or false, got {text!r}")
-    return text == "True"
+    return text == "true"
 
 
 _MAX_RATE_HZ = 1e6 / EmulatorConfig().min_period_us  # the device refuses shorter periods (INFO.min_period_us)

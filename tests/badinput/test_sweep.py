@@ -71,6 +71,8 @@ CASES = [
     Case("work-mode-not-in-table-2", RUN,
          "hil: error: spec.toml: work_mode: must be a work mode of the paper's Table 2: 1, 2, 3, 4, 0x5A, 0x5B, 0x5C, 0x6A, 0x6B, 0x6C, 7, got '12'",
          setup=spec(HEAD + "work_mode = 12\n")),
+    Case("camera-not-a-boolean", RUN, "hil: error: spec.toml: camera: must be true or false, got '1'",
+         setup=spec(HEAD + "camera = 1\n")),
     Case("metric-section-typo", RUN,
          "hil: error: spec.toml: metrics: 'pos.*.rmse': metrics.json has no section 'pos' "
          "(its sections: pose, orientation, delay, lengths, sampling, invalid_samples)",
