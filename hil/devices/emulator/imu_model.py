@@ -190,6 +190,11 @@ class ImuBank:
         self._on_platform = self._bodies >= len(rig.actuators)  # a planar rig's platform follows its legs
         self._mount = np.array([m._mount for m in models])  # (K, 3), body frames
         self._origin_check = None  # (geometry, its platform origin's pose columns or None)
+        self._bias_last = None  # (the biases `read` left, the views of them it gave the models)
+        self._vib_columns = None  # (actuator count, each IMU's column of the speed fractions)
+        n_bodies = int(self._bodies.max()) + 1
+        same = self._bodies.tolist() == list(range(n_bodies))
+        self._body_index = slice(None) if same else self._bodies
         self._R = np.stack([rig.imus[m.index].R_body_sensor for m in models])  # (K, 3, 3)
         self._g = np.asarray(rig.gravity_base, dtype=float)
         self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
@@ -236,12 +241,12 @@ class ImuBank:
             return self._ideal_arrays_reference(state)
         pdd = np.atleast_2d(state.pose_ddot)
         motion = geom.body_motion(pose, np.atleast_2d(state.pose_dot), pdd)
-        b = self._bodies
+        b = self._body_index  # every body in order (one IMU each): views, not copies
         R = motion.rotations[:, b]  # (N, K, 3, 3)
         w = motion.angular_velocity[:, b]
         al = motion.angular_acceleration[:, b]
         r = np.einsum("nkij,kj->nki", R, self._mount)
-        acc = _cross(al, r) + _cross(w, _cross(w, r))
+        acc = _rigid_acceleration(al, w, r)
         acc[:, self._on_platform] += pdd[:, None, xyz]
         # specific force and rate rotated together: hil.core.imu's `specific_force` and
         # `angular_rate` (the same products), over a (N, K, 2, 3) stack of both vectors
@@ -286,6 +291,16 @@ class ImuBank:
             out.append(np.concatenate([np.atleast_2d(f_s), np.atleast_2d(w_s)], axis=-1))
         return np.stack(out)
 
+    def _bias_now(self) -> np.ndarray:
+        """(K, 6): every model's current accelerometer and gyro bias; the bank's own copy when
+        the models still hold the views it gave them (nobody replaced them since)."""
+        if self._bias_last is not None:
+            last, views = self._bias_last
+            if all(m.errors.accel_bias_mps2 is views[2 * j] and m.errors.gyro_bias_dps is views[2 * j + 1]
+                   for j, m in enumerate(self.models)):
+                return last
+        return np.array([np.concatenate([m.errors.accel_bias_mps2, m.errors.gyro_bias_dps]) for m in self.models])
+
     def ideal(self, state: PlantState) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per IMU (f_s, w_s), each (N, 3); see `ideal_arrays`."""
         if not self.models:
@@ -309,19 +324,23 @@ class ImuBank:
         for j, model in enumerate(models):
             model._rng.standard_normal(out=draws[j])
         steps, white = draws[:, 0], draws[:, 1]
-        bias0 = np.array([np.concatenate([m.errors.accel_bias_mps2, m.errors.gyro_bias_dps]) for m in models])
-        bias = bias0[:, None, :] + np.cumsum(steps * sqrt_dt * self._drift, axis=1)
+        bias = self._bias_now()[:, None, :] + np.cumsum(steps * sqrt_dt * self._drift, axis=1)
         last = bias[:, -1].copy()
+        views = []
         for j, model in enumerate(models):
-            model.errors.accel_bias_mps2 = last[j, :3]
-            model.errors.gyro_bias_dps = last[j, 3:]
+            model.errors.accel_bias_mps2 = a = last[j, :3]
+            model.errors.gyro_bias_dps = g = last[j, 3:]
+            views += (a, g)
+        self._bias_last = (last, views)
         v = np.abs(np.atleast_2d(state.length_rate_mm_s)) / self._vmax  # (N, 3)
         n_act = v.shape[1]
         frac = np.empty((count, n_act + 1))
         frac[:, :n_act] = v
         # np.mean's own steps (sum, then divide by the count), without its Python overhead
         frac[:, n_act] = np.sqrt(np.add.reduce(v * v, axis=1) / n_act)
-        vib = np.sqrt(frac[:, np.minimum(self._bodies, n_act)]).T[:, :, None]  # (K, N, 1)
+        if self._vib_columns is None or self._vib_columns[0] != n_act:
+            self._vib_columns = (n_act, np.minimum(self._bodies, n_act))
+        vib = np.sqrt(frac[:, self._vib_columns[1]]).T[:, :, None]  # (K, N, 1)
         sigma = np.empty((k, count, 6))
         sigma[..., :3] = np.hypot(self._white_a, self._vib_a * vib)
         sigma[..., 3:] = np.hypot(self._white_g, self._vib_g * vib)
@@ -333,12 +352,14 @@ class ImuBank:
         return list(raw)
 
 
-def _cross(a, b) -> np.ndarray:
-    """a × b over the last axis (np.cross's numbers, without its per-call axis handling)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
+def _rigid_acceleration(alpha, omega, r) -> np.ndarray:
+    """α × r + ω × (ω × r) over the last axis: `_cross`'s products, the components taken once."""
+    a0, a1, a2 = alpha[..., 0], alpha[..., 1], alpha[..., 2]
+    w0, w1, w2 = omega[..., 0], omega[..., 1], omega[..., 2]
+    r0, r1, r2 = r[..., 0], r[..., 1], r[..., 2]
+    c0, c1, c2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
+    out = np.empty(np.broadcast_shapes(alpha.shape, omega.shape, r.shape))
+    out[..., 0] = (a1 * r2 - a2 * r1) + (w1 * c2 - w2 * c1)
+    out[..., 1] = (a2 * r0 - a0 * r2) + (w2 * c0 - w0 * c2)
+    out[..., 2] = (a0 * r1 - a1 * r0) + (w0 * c1 - w1 * c0)
     return out
