@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 import hil.core.kinematics.stewart_6ups_modes as modes
+from hil.core.kinematics.interface import DK_INCONSISTENT, DK_INVALID_INPUT
 from hil.core.kinematics.stewart_6ups import Stewart6UPS
+from hil.core.rig import resolve_rig
 from tests.badinput.conftest import Case, check_case, parametrize, run_hil
 
 
@@ -55,3 +58,41 @@ def test_no_mode_prints_the_empty_list_and_where_the_paths_ended(capfd):
     doc = json.loads(out)
     assert code == 1 and doc["solutions"] == []
     assert doc["paths"]["complex"] + doc["paths"]["at_infinity"] == doc["paths"]["tracked"] == 40
+
+
+# --- the orientation-based direct kinematics' bad samples (issue 11, "Bad input") ---------------
+
+
+def _bench_sample():
+    mech = resolve_rig("stewart_6ups_bench").mechanism
+    pose = np.array([4.0, -3.0, 205.0, 0.05, -0.04, 0.1])
+    return mech, pose, mech.body_angles(pose)
+
+
+def test_a_leg_direction_inconsistent_with_the_geometry_flags_the_sample():
+    mech, pose, angles = _bench_sample()
+    bad = angles.copy()
+    bad[4] += np.radians(15)  # leg 3's u1: its line now misses its platform joint by centimetres
+    batch = mech.forward_orientation(bad)
+    single = mech.forward_orientation_float(bad)
+    assert int(batch.status) & DK_INCONSISTENT and single[2] & DK_INCONSISTENT
+    assert float(batch.residual) > 20.0  # mm, the default tolerance
+    assert mech.forward_orientation(angles).status == 0
+
+
+def test_nan_flags_the_sample_and_never_reaches_the_next_warm_start():
+    # the streaming rule: a sample's yaw becomes the next warm start only if it is a pose
+    mech, pose, angles = _bench_sample()
+    nan = angles.copy()
+    nan[7] = np.nan
+    yaw = pose[5]
+    outputs = []
+    for sample in (angles, nan, angles):
+        p, residual, status = mech.forward_orientation_float(sample, yaw_guess=yaw)
+        outputs.append((p, status))
+        if np.isfinite(p[5]):
+            yaw = p[5]
+    assert outputs[1][1] & DK_INVALID_INPUT and np.all(np.isnan(outputs[1][0]))
+    assert yaw == pytest.approx(pose[5], abs=1e-9)
+    np.testing.assert_allclose(outputs[2][0], pose, atol=1e-6)
+    assert outputs[2][1] == 0
