@@ -167,6 +167,18 @@ def small_legs(geom, flat):
     memo = geom._legs_memo
     if memo is not None and memo[0] == key:
         return memo[1]
+    R, rp, d = legs5(geom, flat)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        L = np.sqrt(_dot3(d, d))
+        x = d / L
+    value = (R, rp, d, L, x)
+    object.__setattr__(geom, "_legs_memo", (key, value))
+    return value
+
+
+def legs5(geom, flat):
+    """R (3, 3, m), R p_k and d_k (5, m, legs) of a few poses (m, 6): `small_legs` without the
+    lengths, directions and memo (for `lengths` of probe poses, which must not evict it)."""
     q = flat.T
     R = np.array(_rpy_terms(q[3], q[4], q[5], _ArrayOps)).reshape(3, 3, -1)
     p0, p1, p2 = geom._platform_columns
@@ -176,12 +188,7 @@ def small_legs(geom, flat):
     rp += R5[:, 2, :, None] * p2
     d = q[_ROWS5, :, None] + rp
     d -= geom._base_rows5
-    with np.errstate(invalid="ignore", divide="ignore"):
-        L = np.sqrt(_dot3(d, d))
-        x = d / L
-    value = (R, rp, d, L, x)
-    object.__setattr__(geom, "_legs_memo", (key, value))
-    return value
+    return R, rp, d
 
 
 def _inverse_small(geom, flat):

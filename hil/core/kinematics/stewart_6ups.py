@@ -258,6 +258,9 @@ class Stewart6UPS(GeometryByValue):
         """Leg lengths |t + R p_k − b_k| (..., 6), mm: the fast part of `inverse`."""
         pose = _poses(pose)
         flat = pose.reshape(-1, 6)
+        if len(flat) <= _SMALL_BLOCK:
+            d = _motion.legs5(self, flat)[2]
+            return np.sqrt(_dot3(d, d)).reshape(pose.shape[:-1] + (N_LEGS,))
         out = np.empty((len(flat), N_LEGS))
         for i in range(0, len(flat), _BLOCK):
             d, _, _ = self._legs_block(flat[i:i + _BLOCK])

@@ -322,11 +322,16 @@ class Plant:
                     rows.append(guess)
             else:
                 # a spatial Newton step costs more: start each sample from the last pose moved on
-                # by its rate, which saves one step per sample
-                rate = self._pose_dot
+                # by its rate, which saves one step per sample (plain floats: the same products
+                # as on the (n_pose,) arrays, without numpy's per-call cost)
+                rate, guess = self._pose_dot.tolist(), guess.tolist()
+                solve = (self._solve_pose_floats if self._float_nr is not None
+                         else lambda row, start: tuple(self._solve_pose(row, np.array(start))))
                 for row, dt in zip(lengths, dts):
-                    pose = self._solve_pose(row, guess + rate * dt)
-                    rate, guess = (pose - guess) / dt if dt > 0 else rate, pose
+                    pose = solve(row, [g + v * dt for g, v in zip(guess, rate)])
+                    if dt > 0:
+                        rate = [(p - g) / dt for p, g in zip(pose, guess)]
+                    guess = pose
                     rows.append(pose)
             poses = np.array(rows)
             lengths = np.array(lengths)
@@ -349,13 +354,16 @@ class Plant:
             f"for lengths {np.round(lengths, 3).tolist()} mm"
         )
 
+    def _solve_pose_floats(self, lengths, guess) -> tuple:
+        """`_solve_pose` through the kind's plain-float form: the pose as a tuple of floats."""
+        pose, _, status, _ = self._float_nr(lengths, guess, 12)  # the interface's ForwardSample
+        if status == DK_OK and all(map(math.isfinite, pose)):
+            return pose
+        raise self._fk_failed(np.asarray(lengths))
+
     def _solve_pose(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        solve = self._float_nr  # one sample: the kind's plain-float form, where it has one
-        if solve is not None:
-            pose, _, status, _ = solve(lengths, guess, 12)  # the interface's ForwardSample
-            if status == DK_OK and all(map(math.isfinite, pose)):
-                return np.array(pose)
-            raise self._fk_failed(np.asarray(lengths))
+        if self._float_nr is not None:  # one sample: the kind's plain-float form, where it has one
+            return np.array(self._solve_pose_floats(lengths, guess))
         else:
             result = self.truth.forward_nr(lengths, guess, 12)
             pose, converged = result.pose, result.ok
