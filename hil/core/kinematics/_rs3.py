@@ -61,7 +61,7 @@ RS3_POSE = (
 )
 INDEPENDENT = (2, 3, 4)  # z, roll, pitch in RS3_POSE
 DEPENDENT = (0, 1, 5)  # x, y, yaw
-_GRID = 1440  # θ1 samples of the all-solutions scan (0.25°)
+_GRID = 720  # θ1 samples of the all-solutions scan (0.5°)
 _PLANE_TOL_MM = 1e-6  # a platform joint this far off its leg plane makes a pose unreachable
 _EZ = np.array([0.0, 0.0, 1.0])
 
@@ -588,6 +588,43 @@ class ThreeLegRS(GeometryByValue):
         return ForwardSample(tuple(float(v) for v in r.pose[0]), float(r.residual[0]), int(r.status[0]),
                              int(r.iterations[0]))
 
+    def _branches(self, L, th1):
+        """For leg 1 at angles θ1 (n,): the ratios C/ρ of legs 2 and 3 and their branches
+        [(valid, θ+, θ−)] (θ_j = atan2(P, Q) ± acos(C/ρ) solves P sin θ_j + Q cos θ_j = C,
+        |B_j − B_1|² = |p_j − p_1|² written in θ_j)."""
+        a, e = self.base_joints_mm, self._radial
+        B1 = a[0] + L[0] * (np.sin(th1)[:, None] * e[0] + np.cos(th1)[:, None] * _EZ)
+        ratios, branches = [], []
+        for j, d2 in ((1, self._d2[0]), (2, self._d2[1])):
+            w = a[j] - B1
+            P, Qz = 2 * L[j] * (w @ e[j]), 2 * L[j] * w[:, 2]
+            C = d2 - np.sum(w * w, axis=1) - L[j] ** 2
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ratio = C / np.hypot(P, Qz)
+            phi, acos = np.arctan2(P, Qz), np.arccos(np.clip(ratio, -1, 1))
+            ratios.append(ratio)
+            branches.append((np.abs(ratio) <= 1, phi + acos, phi - acos))
+        return ratios, branches
+
+    def _turning_points(self, L, legs, inside, outside, ratio_inside, steps: int = 6):
+        """θ1 where C/ρ of leg `legs` + 2 (0 or 1 per element) reaches ±1 between `inside`
+        (valid) and `outside` (invalid): the end of the branches, where they join. C/ρ is
+        smooth across it, so a few secant steps from the bracket reach rounding."""
+
+        def ratio(x):
+            r = self._branches(L, x)[0]
+            return np.where(legs == 0, r[0], r[1])
+        r_out = ratio(outside)
+        target = np.sign(r_out)
+        x0, f0 = inside, ratio_inside - target
+        x1, f1 = outside, r_out - target
+        for _ in range(steps):
+            with np.errstate(invalid="ignore", divide="ignore"):
+                x2 = np.where(f1 != f0, x1 - f1 * (x1 - x0) / (f1 - f0), x1)
+            x0, f0 = x1, f1
+            x1, f1 = x2, ratio(x2) - target
+        return np.where(np.isfinite(x1), x1, inside)
+
     def forward_all(self, actuators) -> ForwardResult:
         """Every real solution of eq. (4) for one set of actuator values (3,): a scan over θ1
         (for each θ1, θ2 and θ3 are the 0–2 intersections of leg 2's and 3's circles with the
@@ -600,51 +637,52 @@ class ThreeLegRS(GeometryByValue):
             return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64),
                                  np.zeros(0, dtype=np.int64))
         th1 = np.linspace(-np.pi, np.pi, _GRID, endpoint=False)
-        a, e = self.base_joints_mm, self._radial
-        B1 = a[0] + L[0] * (np.sin(th1)[:, None] * e[0] + np.cos(th1)[:, None] * _EZ)
-        branches = []
-        for j, d2 in ((1, self._d2[0]), (2, self._d2[1])):
-            w = a[j] - B1
-            P, Qz = 2 * L[j] * (w @ e[j]), 2 * L[j] * w[:, 2]
-            C = d2 - np.sum(w * w, axis=1) - L[j] ** 2
-            rho = np.hypot(P, Qz)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ratio = C / rho
-            valid = np.abs(ratio) <= 1
-            phi, acos = np.arctan2(P, Qz), np.arccos(np.clip(ratio, -1, 1))
-            branches.append((valid, phi + acos, phi - acos))
+        ratios, branches = self._branches(L, th1)
+        nxt = np.roll(np.arange(_GRID), -1)
+        both = branches[0][0] & branches[1][0]
+        combos = [(s2, s3) for s2 in (1, 2) for s3 in (1, 2)]
+        th = np.stack([np.stack([th1, branches[0][s2], branches[1][s3]], axis=-1) for s2, s3 in combos])
+        g = self._distance_residuals(L, th)[0][..., 2]  # (4, grid): the third distance on each branch
         cands = []
-        for s2 in (1, 2):
-            for s3 in (1, 2):
-                valid = branches[0][0] & branches[1][0]
-                th = np.stack([th1, branches[0][s2], branches[1][s3]], axis=-1)
-                g = self._distance_residuals(L, th)[0][:, 2]
-                nxt = np.roll(np.arange(_GRID), -1)
-                change = valid & valid[nxt] & (np.sign(g) != np.sign(g[nxt]))
-                cands += [th[i] for i in np.flatnonzero(change)]
-                cands += [th[nxt[i]] for i in np.flatnonzero(change)]
-        # turning points: where a branch ends, its two signs meet; a root may sit between them
-        for b, (valid, plus, minus) in enumerate(branches):
-            other = branches[1 - b]
-            nxt = np.roll(np.arange(_GRID), -1)
-            ends = np.flatnonzero(valid & ~valid[nxt]) .tolist() + np.flatnonzero(valid & ~np.roll(valid, 1)).tolist()
-            for i in ends:
-                for so in (1, 2):
-                    for th_b in (plus[i], minus[i]):
-                        th = [th1[i], 0.0, 0.0]
-                        th[1 + b], th[2 - b] = th_b, other[so][i]
-                        cands.append(np.array(th))
-        if not cands:
+        for c in range(len(combos)):
+            i = np.flatnonzero(both & both[nxt] & (np.sign(g[c]) != np.sign(g[c, nxt])))
+            # the secant's zero between the grid points (wrap-aware), Newton's start
+            w = (g[c, i] / (g[c, i] - g[c, nxt[i]]))[:, None]
+            cands.append(th[c, i] + w * wrap_angle(th[c, nxt[i]] - th[c, i]))
+        # Turning points: where leg j's circle stops meeting the sphere about B_1 its two
+        # branches join; a root between the last grid point and the turning point shows as a
+        # sign change of the third distance between the two, on either branch.
+        ends, legs, outside = [], [], []
+        for j in range(2):
+            for step in (1, -1):
+                e = np.flatnonzero(both & ~branches[j][0][np.roll(np.arange(_GRID), -step)])
+                ends.append(e)
+                legs.append(np.full(len(e), j))
+                outside.append(th1[e] + step * 2 * np.pi / _GRID)
+        ends, legs = np.concatenate(ends), np.concatenate(legs)
+        if len(ends):
+            inside_ratio = np.where(legs == 0, ratios[0][ends], ratios[1][ends])
+            turn = self._turning_points(L, legs, th1[ends], np.concatenate(outside), inside_ratio)
+            _, tb = self._branches(L, turn)
+            at = np.stack([np.stack([turn, tb[0][s2], tb[1][s3]], axis=-1) for s2, s3 in combos])
+            g_turn = self._distance_residuals(L, at)[0][..., 2]
+            other_ok = np.where(legs == 0, tb[1][0], tb[0][0])
+            for c in range(len(combos)):
+                flip = other_ok & (np.sign(g_turn[c]) != np.sign(g[c, ends]))
+                cands.append((at[c, flip] + th[c, ends[flip]]) / 2)
+        cands = np.concatenate(cands)
+        if not len(cands):
             return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64),
                                  np.zeros(0, dtype=np.int64))
-        theta, err, status, steps = self._nr_angles(L, np.array(cands), 30, 1e-10)
+        theta, err, status, steps = self._nr_angles(L, cands, 30, 1e-10)
         keep = (err < DEFAULT_TOL_MM) & np.all(np.isfinite(theta), axis=-1)
         theta, err = wrap_angle(theta[keep]), err[keep]
+        # one per solution: candidates that converged to the same angles (within 1e-7 rad)
         unique, res = [], []
-        for th, r in sorted(zip(theta, err), key=lambda v: tuple(v[0])):
-            if all(np.max(np.abs(wrap_angle(th - u))) > 1e-7 for u in unique):
-                unique.append(th)
-                res.append(r)
+        for k in np.lexsort(theta.T[::-1]):
+            if not unique or np.min(np.max(np.abs(wrap_angle(np.array(unique) - theta[k])), axis=1)) > 1e-7:
+                unique.append(theta[k])
+                res.append(err[k])
         if not unique:
             return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64),
                                  np.zeros(0, dtype=np.int64))
