@@ -38,6 +38,9 @@ from vision.video import timestamps_path, write_timestamps
 cv2 = lazy_module("cv2")  # OpenCV takes ~0.3 s to import: loaded at its first use
 
 TRUTH_FORMAT = "hil-vision-truth3d/1"
+# The plate reaches this far past the platform joints (a plate larger than its joint circle,
+# so markers near the joints sit on a uniform surface).
+PLATE_RIM_MM = 35.0
 AMBIENT = 0.35  # share of a marker's brightness that does not depend on its surface normal
 
 
@@ -228,7 +231,7 @@ class SpatialSyntheticCamera:
         joints0 = self.mechanism.inverse(pose0).platform_joints_mm
         if len(joints0) >= 3:
             c = joints0.mean(axis=0)
-            rim = c + (joints0 - c) * (1 + 15.0 / max(np.linalg.norm(joints0 - c, axis=1).mean(), 1e-9))
+            rim = c + (joints0 - c) * (1 + PLATE_RIM_MM / max(np.linalg.norm(joints0 - c, axis=1).mean(), 1e-9))
             hull = cv2.convexHull(cam.project_points(rim).astype(np.float32)).reshape(-1, 2)
             self._fill(img, hull, PLATE_BGR)
         active = [o for o in self.occluders if o.t_start_s <= t_s < o.t_end_s]

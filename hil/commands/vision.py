@@ -15,8 +15,10 @@ from hil.commands import _args
 from hil.host.recording import Recorder
 from hil.core.rig import resolve_rig
 from hil.host.textfile import TextFileError, read_text
+from hil.commands import _vision3d as vision3d
 from vision.calibration import Calibration, calibrate_checkerboard
 from vision.camera import CameraModel
+from vision.camera_calibration import CameraCalibration, load_any
 from vision.errors import CalibrationError, VisionError
 from vision.pipeline import track
 from vision.synthetic import Effects, Occlusion, SyntheticCamera, load_truth, render_video, workspace_trajectory
@@ -41,7 +43,8 @@ def register(subparsers) -> None:
     p.add_argument("--mm-per-px", type=MM_PER_PX, help="simple calibration: plane scale S (x = (u - U0)·S)")
     p.add_argument("--origin-px", type=PIXEL, nargs=2, metavar=("U0", "V0"), help="pixel of the base origin (y = (V0 - v)·S)")
     p.add_argument("--fps", type=FPS, help="frame i is at i/FPS s (default: timestamps file, else container)")
-    p.add_argument("--out", required=True, help="output CSV: t_s,x_mm,y_mm,gamma_deg,quality,residual_mm")
+    p.add_argument("--out", required=True, help="output CSV: t_s,x_mm,y_mm,gamma_deg,quality,residual_mm (planar rigs); "
+                   "t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg,quality,residual_px (spatial rigs, by PnP)")
     p.add_argument("--truth", help="synthetic truth JSON: also report the error against it")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--no-progress", action="store_true")
@@ -52,6 +55,12 @@ def register(subparsers) -> None:
     src.add_argument("--checkerboard", help="image (or video: first frame) of a checkerboard lying on the plane")
     src.add_argument("--points", help="CSV with columns u_px,v_px,x_mm,y_mm")
     src.add_argument("--mm-per-px", type=MM_PER_PX, help="write a simple scale calibration instead")
+    src.add_argument("--views", nargs="+", metavar="IMAGE",
+                     help="full camera calibration (3-D rigs): checkerboard views (images, or a folder of them) "
+                          "for the intrinsics; needs --extrinsics")
+    p.add_argument("--extrinsics", metavar="IMAGE",
+                   help="with --views: one view of the board lying on the base plate at --board-origin-mm "
+                        "(gives the camera's pose in the base frame)")
     p.add_argument("--origin-px", type=PIXEL, nargs=2, metavar=("U0", "V0"), help="with --mm-per-px")
     p.add_argument("--board", default="9x6", help="checkerboard inner corners COLSxROWS (default 9x6)")
     p.add_argument("--square-mm", type=SQUARE_MM, default=20.0, help="checkerboard square size")
@@ -84,6 +93,9 @@ def register(subparsers) -> None:
     p.add_argument("--square-mm", type=SQUARE_MM, default=20.0)
     p.add_argument("--board-origin-mm", type=PLANE_MM, nargs=2, metavar=("X", "Y"),
                    help="default: centred on the camera's view")
+    p.add_argument("--calibration-views", metavar="DIR",
+                   help="spatial rigs: also write 15 board views, a board on the base plate (extrinsics.png) "
+                        "and the exact camera.json into DIR (new or empty), for `hil vision calibrate --views`")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_render)
 
@@ -120,7 +132,7 @@ def _calibration_from_args(args):
     if args.calibration and args.mm_per_px is not None:
         raise CalibrationError("give either --calibration or --mm-per-px/--origin-px, not both")
     if args.calibration:
-        return Calibration.load(args.calibration)
+        return load_any(args.calibration)
     if args.mm_per_px is not None:
         if args.origin_px is None:
             raise CalibrationError("--mm-per-px needs --origin-px U0 V0")
@@ -133,7 +145,11 @@ def _calibration_from_args(args):
 
 def _track(args) -> int:
     rig = resolve_rig(args.rig)
+    if not getattr(rig.mechanism, "planar", False):
+        return vision3d.track(args, rig, _progress)
     calibration = _calibration_from_args(args)
+    if isinstance(calibration, CameraCalibration):
+        calibration = calibration.planar()  # the plane z = 0 of a full calibration
     try:  # fail before the work, not after it
         Path(args.out).open("w").close()
     except OSError as exc:
@@ -263,6 +279,10 @@ def _read_points_csv(path):
 def _calibrate(args) -> int:
     import cv2
 
+    if args.views:
+        return vision3d.calibrate(args, _board(args.board))
+    if args.extrinsics:
+        raise CalibrationError("--extrinsics goes with --views (a full camera calibration)")
     if args.mm_per_px is not None:
         if args.origin_px is None:
             raise CalibrationError("--mm-per-px needs --origin-px U0 V0")
@@ -314,6 +334,10 @@ def _render(args) -> int:
     import cv2
 
     rig = resolve_rig(args.rig)
+    if not getattr(rig.mechanism, "planar", False):
+        return vision3d.render(args, rig, _progress, _board)
+    if args.calibration_views:
+        raise VisionError("--calibration-views is for spatial rigs; planar rigs use --checkerboard")
     out = Path(args.out)
     fourcc = args.fourcc or ("MJPG" if out.suffix.lower() == ".avi" else "mp4v")
     fps = args.fps or rig.camera.fps

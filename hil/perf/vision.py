@@ -21,6 +21,7 @@ import numpy as np
 
 from hil.commands import _args
 from hil.core.rig import resolve_rig
+from hil.perf import _vision3d as vision3d
 from vision.camera import CameraModel
 from vision.pipeline import track
 from vision.synthetic import Effects, SyntheticCamera, render_video, workspace_trajectory
@@ -36,6 +37,12 @@ def register(subparsers) -> None:
     p.add_argument("--repeats", type=_args.count, default=5, help="timed passes per video (median reported)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)
+    p = subparsers.add_parser("vision3d", help="3-D optical truth on the 6-UPS bench: PnP accuracy, speed at 720p, calibration")
+    p.add_argument("--frames", type=_args.count, default=240, help="frames of the accuracy video (default 240)")
+    p.add_argument("--speed-frames", type=_args.count, default=120, help="frames of the 720p speed video (default 120)")
+    p.add_argument("--repeats", type=_args.count, default=5, help="timed passes over the speed video (median reported)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=vision3d.run)
 
 
 def _pin_one_core():
