@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hil.devices.emulator.plant import PlantState
-from hil.core.imu import angular_rate, planar_readings, rotate_transposed, specific_force
+from hil.core.imu import angular_rate, planar_readings, specific_force
 from hil.core.kinematics.interface import BodyMotion
 from hil.core.rig import STANDARD_GRAVITY_MPS2
 
@@ -196,6 +196,7 @@ class ImuBank:
         same = self._bodies.tolist() == list(range(n_bodies))
         self._body_index = slice(None) if same else self._bodies
         self._R = np.stack([rig.imus[m.index].R_body_sensor for m in models])  # (K, 3, 3)
+        self._R_planes = np.ascontiguousarray(self._R.transpose(1, 2, 0))  # (3, 3, K)
         self._g = np.asarray(rig.gravity_base, dtype=float)
         self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
         self._drift = np.array([[m.noise.accel_drift_mps2_per_sqrt_s] * 3 + [m.noise.gyro_drift_dps_per_sqrt_s] * 3
@@ -248,14 +249,27 @@ class ImuBank:
         r = np.einsum("nkij,kj->nki", R, self._mount)
         acc = _rigid_acceleration(al, w, r)
         acc[:, self._on_platform] += pdd[:, None, xyz]
-        # specific force and rate rotated together: hil.core.imu's `specific_force` and
-        # `angular_rate` (the same products), over a (N, K, 2, 3) stack of both vectors
-        v = np.empty(acc.shape[:2] + (2, 3))
-        np.subtract(acc * 1e-3, self._g, out=v[:, :, 0])
-        np.degrees(w, out=v[:, :, 1])
-        s_frame = rotate_transposed(self._R[None, :, None], rotate_transposed(R[:, :, None], v))
-        out = np.empty((len(self.models), len(pose), 6))
-        out.reshape(len(self.models), len(pose), 2, 3)[...] = s_frame.transpose(1, 0, 2, 3)
+        # hil.core.imu's `specific_force` and `angular_rate` (`rotate_transposed`'s products, in
+        # its order) for both vectors at once, component first: v[i] is (2, N, K), the specific
+        # force and the rate in °/s, so every step is one call on contiguous (N, K) planes
+        n, k = acc.shape[:2]
+        v = np.empty((3, 2, n, k))
+        np.subtract(acc.transpose(2, 0, 1) * 1e-3, self._g[:, None, None], out=v[:, 0])
+        np.degrees(w.transpose(2, 0, 1), out=v[:, 1])
+        rt = np.ascontiguousarray(R.transpose(2, 3, 0, 1))  # rt[j, i] = R[..., j, i], (N, K)
+        body = np.empty((3, 2, n, k))
+        sensor = np.empty((3, 2, n, k))
+        for i in range(3):
+            np.multiply(rt[0, i], v[0], out=body[i])
+            body[i] += rt[1, i] * v[1]
+            body[i] += rt[2, i] * v[2]
+        mount = self._R_planes  # mount[j, i] = R_body_sensor[k, j, i], (K,)
+        for i in range(3):
+            np.multiply(mount[0, i], body[0], out=sensor[i])
+            sensor[i] += mount[1, i] * body[1]
+            sensor[i] += mount[2, i] * body[2]
+        out = np.empty((len(self.models), n, 6))
+        out.reshape(len(self.models), n, 2, 3)[...] = sensor.transpose(3, 2, 1, 0)
         return out
 
     def _origin_columns(self, geom, pose):
