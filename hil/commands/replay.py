@@ -45,13 +45,13 @@ def _replay(args, console, live) -> int:
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
                             calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata,
                             min_alignment_correlation=args.min_alignment_correlation, out_dir=args.out,
-                            prepare_out=lambda: prepare_output_dir(args.out, "replay"))
+                            prepare_out=lambda: prepare_output_dir(args.out, "replay"), stream=None)
     if not result.written:
         prepare_output_dir(args.out, "replay")
     paths = write_replay_outputs(result, args.out)
     s = result.session
     origin = s.metrics["source"]["configuration"]["origin"]
-    console.print(f"replayed {s.t_s.size} samples of {args.session} (ground truth: {s.ground_truth_kind}; "
+    console.print(f"replayed {s.metrics['sampling']['samples']} samples of {args.session} (ground truth: {s.ground_truth_kind}; "
                   f"estimator configuration: {origin})")
     for line in result.notes:
         console.print(f"  {line}")

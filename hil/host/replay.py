@@ -65,13 +65,14 @@ STREAM_MIN_SAMPLES = 16_000
 def replay_session(path, *, video=None, config_path=None, truth: str = "auto", label: str | None = None,
                    calibration_path=None, console=None, trust_metadata: bool = False,
                    min_alignment_correlation: float | None = None, out_dir=None, prepare_out=None,
-                   stream: bool | None = None, stream_settings: StreamSettings | None = None) -> ReplayResult:
+                   stream: bool | None = False, stream_settings: StreamSettings | None = None) -> ReplayResult:
     """Decode, estimate, find ground truth and evaluate one recording. `trust_metadata`: use the
     recorded metadata even if it does not match its digests. `min_alignment_correlation`: a
     --video whose clock alignment peaks lower is refused (default vision.timesync's).
 
     A recording of more than STREAM_MIN_SAMPLES samples with simulation truth is replayed in
-    blocks (`stream` forces it on or off), writing estimates.csv and estimates.mcap into
+    blocks when `stream` is None (True forces it; False, the default, is one pass for callers
+    that need every sample's arrays: tune, calibrate), writing estimates.csv and estimates.mcap into
     `out_dir` as it goes (after calling `prepare_out`); its result's arrays are the decimated
     display rows and its metrics come from the accumulated statistics."""
     path = Path(path)

@@ -12,12 +12,36 @@ import numpy as np
 
 from hil import __version__
 from hil.core.evaluation.errors import POSE_AXES, angle_error_deg, pose_error
+from hil.host.mcap_batch import add_messages
 from hil.host.mcap_writer import compact_writer
 
 
-def _number(value: float) -> float | None:
-    value = float(value)
-    return value if np.isfinite(value) else None
+def _numbers(values) -> list[str]:
+    """JSON text of each value of a column: json.dumps's float text, null where not finite."""
+    v = np.asarray(values, dtype=float)
+    return [repr(x) if ok else "null" for x, ok in zip(v.tolist(), np.isfinite(v).tolist())]
+
+
+def _arrays(values) -> list[str]:
+    """JSON text of each row of an (N, K) array: [a,b,...]."""
+    v = np.asarray(values, dtype=float)
+    flat = _numbers(v.ravel())
+    k = v.shape[1] if v.ndim == 2 else 1
+    return ["[" + ",".join(flat[i:i + k]) + "]" for i in range(0, len(flat), k)]
+
+
+def _constant(text: str, n: int) -> list[str]:
+    return [json.dumps(text)] * n
+
+
+def _objects(t_us, fields) -> list[bytes]:
+    """Each row's JSON object {"t_us": ..., then `fields` in order}, encoded."""
+    keys = [json.dumps(k) + ":" for k, _ in fields]
+    columns = [c for _, c in fields]
+    out = []
+    for i, t in enumerate(np.asarray(t_us, dtype=np.int64).tolist()):
+        out.append(('{"t_us":' + str(t) + "," + ",".join(k + c[i] for k, c in zip(keys, columns)) + "}").encode())
+    return out
 
 
 def csv_columns(session) -> tuple[list[str], np.ndarray]:
@@ -130,33 +154,33 @@ class OverlayWriter:
         angle_err = {f: angle_error_deg(est, session.truth_angles_deg) for f, est in session.angles_deg.items()}
         length_err = session.lengths_mm - session.truth_lengths_mm
         kind = session.ground_truth_kind
-        topics = {"truth": self._channel("/replay/truth", "hil.ReplayTruth")}
-        topics |= {m: self._channel(f"/replay/pose/{m}", "hil.ReplayPose") for m in session.poses}
-        topics |= {f: self._channel(f"/replay/orientation/{f}", "hil.ReplayOrientation") for f in session.angles_deg}
+        # Each topic's JSON text for the whole block, built column by column: the same text as
+        # json.dumps of each message (keys in the same order, floats by repr, null for NaN),
+        # without building a dict per message.
+        texts = [(self._channel("/replay/truth", "hil.ReplayTruth"), _objects(t_us, [
+            ("kind", _constant(kind, t_us.size)), *((a, _numbers(session.truth_pose[:, k])) for k, a in enumerate(axes)),
+            ("angle_deg", _arrays(session.truth_angles_deg)), ("length_error_mm", _arrays(length_err))]))]
+        for method, est in session.poses.items():
+            e = pose_err[method]
+            texts.append((self._channel(f"/replay/pose/{method}", "hil.ReplayPose"), _objects(t_us, [
+                ("method", _constant(method, t_us.size)), *((a, _numbers(est[:, k])) for k, a in enumerate(axes)),
+                *((f"err_{a}", _numbers(e[a])) for a in axes)])))
+        for filt, est in session.angles_deg.items():
+            texts.append((self._channel(f"/replay/orientation/{filt}", "hil.ReplayOrientation"), _objects(t_us, [
+                ("filter", _constant(filt, t_us.size)), ("angle_deg", _arrays(est)),
+                ("error_deg", _arrays(angle_err[filt]))])))
         seq = self._seq
-        for i in range(t_us.size):
-            log_ns, pub_ns, t = int(log_time_ns[i]), int(t_us[i]) * 1000, int(t_us[i])
+        logs, pubs = np.asarray(log_time_ns, dtype=np.int64).tolist(), (np.asarray(t_us, dtype=np.int64) * 1000).tolist()
 
-            def add(channel, msg):
-                nonlocal seq
-                writer.add_message(channel, log_time=log_ns, publish_time=pub_ns,
-                                   data=json.dumps(msg, separators=(",", ":")).encode(), sequence=seq)
-                seq += 1
+        def messages():
+            s = seq
+            for i, (log_ns, pub_ns) in enumerate(zip(logs, pubs)):
+                for channel, text in texts:
+                    yield channel, log_ns, pub_ns, s & 0xFFFFFFFF, text[i]
+                    s += 1
 
-            add(topics["truth"], {
-                "t_us": t, "kind": kind, **{a: _number(session.truth_pose[i, k]) for k, a in enumerate(axes)},
-                "angle_deg": [_number(v) for v in session.truth_angles_deg[i]],
-                "length_error_mm": [_number(v) for v in length_err[i]]})
-            for method, est in session.poses.items():
-                e = pose_err[method]
-                add(topics[method], {
-                    "t_us": t, "method": method, **{a: _number(est[i, k]) for k, a in enumerate(axes)},
-                    **{f"err_{a}": _number(e[a][i]) for a in axes}})
-            for filt, est in session.angles_deg.items():
-                add(topics[filt], {
-                    "t_us": t, "filter": filt, "angle_deg": [_number(v) for v in est[i]],
-                    "error_deg": [_number(v) for v in angle_err[filt][i]]})
-        self._seq = seq
+        add_messages(writer, messages())
+        self._seq = seq + len(logs) * len(texts)
 
     def close(self) -> Path:
         try:
