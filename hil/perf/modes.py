@@ -79,6 +79,9 @@ def _run(args) -> int:
     else:
         centre = pose_from_edge(mech, [sum(rig.workspace[k]) / 2 for k in pose_names(mech)])
         lengths = mech.inverse(centre).actuators
+    joints = [getattr(mech, k, None) for k in ("base_joints_mm", "platform_joints_mm")]
+    if args.fksgp and not all(j is not None and np.shape(j) == (6, 3) for j in joints):
+        raise ModesBenchError(f"--fksgp: solver66 solves 6-6 platforms; rig {rig.rig_id!r} ({mech.kind}) is not one")
     solver66 = _load_fksgp(args.fksgp) if args.fksgp else None
     pinned = None
     if hasattr(os, "sched_setaffinity"):
@@ -92,8 +95,7 @@ def _run(args) -> int:
               "paths": getattr(result, "paths", None), "results": {}}
     cases = [("forward_all_ms", lambda: mech.forward_all(lengths))]
     if solver66 is not None:
-        b = np.asarray(mech.base_joints_mm, dtype=float)
-        p = np.asarray(mech.platform_joints_mm, dtype=float)
+        b, p = (np.asarray(j, dtype=float) for j in joints)
         # fkSGP wants the first joints at the origins; moving the frames keeps the lengths
         X, x = b - b[0], p - p[0]
         rt, err = solver66(X, x, lengths ** 2, 1)
@@ -124,8 +126,10 @@ def _run(args) -> int:
     r = report["results"]
     print(f"hil perf modes ({rig.rig_id}, one core{'' if pinned is None else f' (cpu {pinned})'}, median of "
           f"{args.repeat}, load average {report['load_average_1min']:.1f}); wall clock [process CPU time]")
-    print(f"  forward_all: {report['modes']} real modes, largest residual {report['largest_residual_mm']:.1e} mm, "
-          f"{r['forward_all_ms']:.1f} [{r['forward_all_ms_process_cpu']:.1f}] ms per pose (target ≤ 8 ms)")
+    residual = report["largest_residual_mm"]
+    print(f"  forward_all: {report['modes']} real modes"
+          + (f", largest residual {residual:.1e} mm" if residual is not None else "")
+          + f", {r['forward_all_ms']:.1f} [{r['forward_all_ms_process_cpu']:.1f}] ms per pose (6-UPS target ≤ 8 ms)")
     if report["paths"]:
         print(f"  paths: {report['paths']}")
     if solver66 is not None:

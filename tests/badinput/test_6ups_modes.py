@@ -45,6 +45,17 @@ CASES = [
          "(--ignore-limits to solve the geometry anyway)"),
     Case("rig-missing", ["kin", "fk", "--rig", "{tmp}/none.toml", "--lengths"] + SIX,
          "re:hil: error: .*none\\.toml.*"),
+    Case("perf-modes-fksgp-missing", ["perf", "modes", "--fksgp", "{tmp}/nowhere"],
+         "hil: error: --fksgp {tmp}/nowhere: no solver66.py there (give the fkSGP repository's python/ folder)"),
+    Case("perf-modes-fksgp-not-a-6-6-rig", ["perf", "modes", "--rig", "planar_3rpr_paper", "--fksgp", "{tmp}"],
+         "hil: error: --fksgp: solver66 solves 6-6 platforms; rig '3rpr-paper' (planar_3rpr) is not one"),
+    Case("perf-modes-lengths-nan", ["perf", "modes", "--lengths", "nan"] + SIX[1:],
+         "hil perf modes: error: argument --lengths: must be a finite number of mm in (0, 1e+06], got 'nan'"),
+    Case("perf-modes-lengths-count", ["perf", "modes", "--lengths", "100", "100"],
+         "hil: error: --lengths: rig '6ups-dietmaier40' has 6 actuators, got 2 values"),
+    Case("perf-orientation-planar-rig", ["perf", "orientation", "--rig", "planar_3rpr_paper"],
+         "hil: error: --rig planar_3rpr_paper: a planar_3rpr rig; `hil perf orientation` times a spatial kind's "
+         "orientation-based direct kinematics (the planar one is in `hil perf kin`)"),
 ]
 
 
