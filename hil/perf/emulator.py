@@ -8,7 +8,9 @@ real link). Stage `sensors`: the device's per-sample work without the protocol (
 scheduler, blocks, plant, IMU bank and potentiometers), for a rig whose samples the wire
 format cannot carry yet or to see what the encoding costs. Every `--rig` is measured in the
 same run, repeats interleaved across rigs (so machine load falls on all alike: the first rig
-is the ratio reference). Medians over repeats."""
+is the ratio reference). Medians over repeats, in wall clock and, beside it, in this process's
+own CPU time (which leaves out the time other processes hold the core: a shared machine's
+noise, as `hil perf kin` reports it)."""
 
 from __future__ import annotations
 
@@ -76,12 +78,12 @@ def free_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict:
     traj = sine_trajectory(rig, seconds)
     dev = emulator.EmulatedDevice(rig)
     out_bytes = 0
-    start = time.perf_counter()
+    start, cpu0 = time.perf_counter(), time.process_time()
     for frames in emulator.free_run(dev, traj, rate_hz, seconds, setpoint_ms):
         out_bytes += sum(len(f) for f in frames)
-    wall = time.perf_counter() - start
-    return {"speedup": seconds / wall, "samples": dev.counters.samples_sent, "wire_bytes": out_bytes,
-            "us_per_sample": wall / max(1, dev.counters.samples_sent) * 1e6}
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
+    return {"speedup": seconds / wall, "speedup_cpu": seconds / max(cpu, 1e-9), "samples": dev.counters.samples_sent,
+            "wire_bytes": out_bytes, "us_per_sample": wall / max(1, dev.counters.samples_sent) * 1e6}
 
 
 def sensors_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict:
@@ -100,7 +102,7 @@ def sensors_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict
     sched = SampleScheduler(period_us=int(round(1e6 / rate_hz)), cost_us=work_cost_us(emulator.DEFAULT_WORK_MODE,
                             cfg.speedup), jitter_us=cfg.jitter_us, rng=np.random.default_rng(cfg.seed))
     samples, plant_us, t_us = 0, 0.0, 0.0
-    start = time.perf_counter()
+    start, cpu0 = time.perf_counter(), time.process_time()
     while t_us < seconds * 1e6:
         plant.set_targets(traj.lengths_at(t_us * 1e-6))
         t_us += setpoint_ms * 1000.0
@@ -114,8 +116,8 @@ def sensors_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict
             bank.read(state, dts)
             pots.read(state.lengths_mm)
             samples += len(times)
-    wall = time.perf_counter() - start
-    return {"speedup": seconds / wall, "samples": samples, "wire_bytes": 0,
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu0
+    return {"speedup": seconds / wall, "speedup_cpu": seconds / max(cpu, 1e-9), "samples": samples, "wire_bytes": 0,
             "us_per_sample": wall / max(1, samples) * 1e6, "jams": plant.jams}
 
 
@@ -147,6 +149,7 @@ def main(args) -> int:
                     "rate_hz": rate, "setpoint_ms": setpoint_ms,
                     "speedup_median": median,
                     "speedup_runs": [round(r["speedup"], 2) for r in rig_runs],
+                    "speedup_cpu_median": statistics.median(r["speedup_cpu"] for r in rig_runs),
                     "ratio_to_first_rig": median / reference,
                     "us_per_sample_median": statistics.median(r["us_per_sample"] for r in rig_runs),
                     "samples_per_run": rig_runs[0]["samples"],
@@ -159,12 +162,12 @@ def main(args) -> int:
         print(json.dumps(doc))
         return 0
     table = Table(title=f"emulator free-running, {args.seconds:g} device s per run, median of {args.repeats}")
-    for col in ("stage", "rig", "rate", "setpoints every", "speed vs real time", "vs first rig", "µs per sample",
-                "runs (range)"):
+    for col in ("stage", "rig", "rate", "setpoints every", "speed vs real time", "[process CPU]", "vs first rig",
+                "µs per sample", "runs (range)"):
         table.add_column(col, justify="right")
     for r in results:
         table.add_row(r["stage"], r["rig"], f"{r['rate_hz']:g} Hz", f"{r['setpoint_ms']:g} ms",
-                      f"{r['speedup_median']:.1f}×", f"{r['ratio_to_first_rig']:.2f}",
+                      f"{r['speedup_median']:.1f}×", f"[{r['speedup_cpu_median']:.1f}×]", f"{r['ratio_to_first_rig']:.2f}",
                       f"{r['us_per_sample_median']:.1f}",
                       f"{min(r['speedup_runs']):g}–{max(r['speedup_runs']):g}")
     Console().print(table)

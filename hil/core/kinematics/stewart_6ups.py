@@ -341,7 +341,9 @@ class Stewart6UPS(GeometryByValue):
         """Rotations, angular velocities and accelerations (base frame) of the six legs and
         the platform from the pose and its first two time derivatives: the equations of
         `body_motion_reference` in component arithmetic (`_stewart_6ups_motion`)."""
-        pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
+        pose, pd, pdd = (np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot))
+        if not pose.shape == pd.shape == pdd.shape:
+            pose, pd, pdd = np.broadcast_arrays(pose, pd, pdd)
         shape = pose.shape[:-1]
         pose, pd, pdd = (v.reshape(-1, 6) for v in (pose, pd, pdd))
         inv = self.inverse(pose)
