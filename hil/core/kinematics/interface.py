@@ -25,6 +25,8 @@ from typing import ClassVar, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from hil.errors import HilError
+
 # --- declared coordinates, bodies and actuators --------------------------------------------
 
 
@@ -246,6 +248,23 @@ class GeometryByValue:
 
 
 # --- edge conversions -----------------------------------------------------------------------
+
+
+class SessionKindError(HilError):
+    """A rig whose kind sessions cannot drive (names the rig and why)."""
+
+
+def session_problem(mechanism) -> str | None:
+    """Why sessions (`hil run`, `hil emulate`) cannot drive this kind yet, or None. The random
+    and sine trajectories, the plant and the observed angles take every pose coordinate as
+    free; a kind with coupled coordinates (the 3-RPS, 3-RRS) needs them to follow its
+    constraints first."""
+    coupled = [c.edge_name for c in mechanism.pose_coordinates if not c.independent]
+    if not coupled:
+        return None
+    free = " ".join(c.edge_name for c in mechanism.pose_coordinates if c.independent)
+    return (f"the {mechanism.kind} kind has coupled pose coordinates ({', '.join(coupled)} follow from {free}), "
+            "which the session's trajectories, plant and observed angles do not support yet; hil kin and hil dyn work")
 
 
 def pose_names(mechanism) -> tuple[str, ...]:
