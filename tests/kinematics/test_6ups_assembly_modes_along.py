@@ -4,11 +4,13 @@ lengths that is not the true pose (it stays), the orientation-based pose returns
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
 import hil.core.kinematics.stewart_6ups_modes as modes
-from hil.core.evaluation.assembly_modes import modes_along, sample_indices, wrong_mode_starts
+from hil.core.evaluation.assembly_modes import assembly_modes_metrics, modes_along, sample_indices, wrong_mode_starts
 from hil.core.kinematics.interface import pose_from_edge
 from hil.core.kinematics.stewart_6ups import Stewart6UPS
 from hil.core.rig import resolve_rig
@@ -54,3 +56,15 @@ def test_nr_from_a_wrong_mode_stays_on_a_wrong_mode_and_orientation_dk_does_not(
     np.testing.assert_allclose(mech.lengths(out.nr_pose[stays]), lengths[out.end[stays]], atol=1e-6)
     assert out.orientation["starts"] == n and out.orientation["recovers"] == n and out.orientation["stays"] == 0
     np.testing.assert_allclose(out.orientation_pose, truth[out.end], atol=1e-6)
+
+
+def test_the_replay_section_with_noisy_angles_is_json_and_keeps_the_contrast(trajectory):
+    mech, truth, lengths, angles = trajectory
+    noisy = angles + np.radians(np.random.default_rng(4).normal(0, 0.2, angles.shape))
+    lengths = lengths.copy()
+    lengths[7] = np.nan  # a sample without lengths is left out
+    out = json.loads(json.dumps(assembly_modes_metrics(mech, lengths, truth, noisy, instants=3, horizon=15)))
+    assert 7 not in out["instants"] and all(out["truth_among_modes"])
+    nr, orient = out["wrong_mode_starts"]["nr"], out["wrong_mode_starts"]["orientation"]
+    assert nr["starts"] == orient["starts"] > 0
+    assert nr["stays_fraction"] >= 0.5 and orient["stays"] == 0 and orient["recovers"] == orient["starts"]

@@ -53,12 +53,12 @@ class WrongStarts:
     orientation_pose: np.ndarray
 
 
-def _near(mech, a, b) -> np.ndarray:
+def _near(mech, a, b, tol_mm=SAME_MODE_MM, tol_rad=SAME_MODE_RAD) -> np.ndarray:
     """Whether poses a and b (..., n_pose) are the same mode."""
     ang = np.array([c.angular for c in mech.pose_coordinates])
     d = np.abs(a - b)
     d[..., ang] = np.abs((d[..., ang] + np.pi) % (2 * np.pi) - np.pi)
-    return np.all(d[..., ~ang] <= SAME_MODE_MM, axis=-1) & np.all(d[..., ang] <= SAME_MODE_RAD, axis=-1)
+    return np.all(d[..., ~ang] <= tol_mm, axis=-1) & np.all(d[..., ang] <= tol_rad, axis=-1)
 
 
 def sample_indices(n: int, count: int, horizon: int = 0) -> np.ndarray:
@@ -69,21 +69,22 @@ def sample_indices(n: int, count: int, horizon: int = 0) -> np.ndarray:
     return np.unique(np.linspace(0, last, min(count, last + 1)).round().astype(int))
 
 
-def modes_along(mech, lengths_mm, truth, index) -> ModesAlong:
+def modes_along(mech, lengths_mm, truth, index, same_mode_mm: float = SAME_MODE_MM,
+                same_mode_rad: float = SAME_MODE_RAD) -> ModesAlong:
     """Real modes of `lengths_mm` (N, n_act) at the instants `index`, against `truth` (N, n_pose)."""
     counts, found, warns = [], [], []
     for i in index:
         res = mech.forward_all(np.asarray(lengths_mm[i], dtype=float))
         counts.append(len(res.pose))
-        found.append(bool(len(res.pose)) and bool(_near(mech, res.pose, truth[i]).any()))
+        found.append(bool(len(res.pose)) and bool(_near(mech, res.pose, truth[i], same_mode_mm, same_mode_rad).any()))
         warns.append(len(getattr(res, "warnings", ())))
     return ModesAlong(np.asarray(index, dtype=int), np.array(counts, dtype=int), np.array(found, dtype=bool),
                       np.array(warns, dtype=int))
 
 
-def _score(mech, final, converged, truth_end) -> dict:
+def _score(mech, final, converged, truth_end, tol) -> dict:
     good = converged & np.all(np.isfinite(final), axis=-1)
-    at_truth = good & _near(mech, final, truth_end)
+    at_truth = good & _near(mech, final, truth_end, *tol)
     starts = int(len(final))
     stays = int((good & ~at_truth).sum())
     return {"starts": starts, "stays": stays, "recovers": int(at_truth.sum()), "lost": int((~good).sum()),
@@ -97,22 +98,25 @@ def _yaw_column(mech):
     return names.index("yaw") if takes and "yaw" in names else None
 
 
-def wrong_mode_starts(mech, lengths_mm, truth, angles, index, horizon: int = 20, iterations: int = 3) -> WrongStarts:
+def wrong_mode_starts(mech, lengths_mm, truth, angles, index, horizon: int = 20, iterations: int = 3,
+                      same_mode_mm: float = SAME_MODE_MM, same_mode_rad: float = SAME_MODE_RAD) -> WrongStarts:
     """Warm starts from every wrong real mode at the instants `index` (see the module
     docstring). `angles` (N, n_angles) rad are the body angles the orientation-based method
-    reads (the true ones, or an estimator's)."""
+    reads (the true ones, or an estimator's); a pose within `same_mode_mm` / `same_mode_rad`
+    of the truth is the true mode."""
+    tol = (same_mode_mm, same_mode_rad)
     lengths_mm = np.asarray(lengths_mm, dtype=float)
     yaw_column = _yaw_column(mech)
     starts, origin = [], []
     for i in index:
         res = mech.forward_all(lengths_mm[i])
-        wrong = res.pose[~_near(mech, res.pose, truth[i])] if len(res.pose) else np.zeros((0, truth.shape[1]))
+        wrong = res.pose[~_near(mech, res.pose, truth[i], *tol)] if len(res.pose) else np.zeros((0, truth.shape[1]))
         starts.append(wrong)
         origin += [int(i)] * len(wrong)
     guess = np.concatenate(starts) if starts else np.zeros((0, truth.shape[1]))
     origin = np.array(origin, dtype=int)
     if len(guess) == 0:
-        empty = _score(mech, guess, np.zeros(0, bool), guess)
+        empty = _score(mech, guess, np.zeros(0, bool), guess, tol)
         return WrongStarts(horizon, iterations, empty, dict(empty), origin, guess, guess)
     converged = np.ones(len(guess), dtype=bool)
     pose = guess.copy()
@@ -124,7 +128,7 @@ def wrong_mode_starts(mech, lengths_mm, truth, angles, index, horizon: int = 20,
         pose = np.where(finite[:, None], r.pose, pose)
         converged = r.ok & finite
     end = origin + horizon
-    nr = _score(mech, pose, converged, truth[end])
+    nr = _score(mech, pose, converged, truth[end], tol)
     kw = {}
     yaw = guess[:, yaw_column] if yaw_column is not None else None
     for step in range(horizon + 1):
@@ -134,5 +138,31 @@ def wrong_mode_starts(mech, lengths_mm, truth, angles, index, horizon: int = 20,
         r = mech.forward_orientation(angles[j], **kw)
         if yaw is not None:
             yaw = np.where(np.isfinite(r.pose[:, yaw_column]), r.pose[:, yaw_column], yaw)
-    orient = _score(mech, r.pose, np.isfinite(r.residual), truth[end])
+    orient = _score(mech, r.pose, np.isfinite(r.residual), truth[end], tol)
     return WrongStarts(horizon, iterations, nr, orient, end, pose, r.pose)
+
+
+def assembly_modes_metrics(mech, lengths_mm, truth, angles, *, instants: int = 5, horizon: int = 20,
+                           iterations: int = 3, same_mode_mm: float = 5.0, same_mode_deg: float = 2.0) -> dict:
+    """The metrics.json section of a replay (JSON numbers, units in the keys): mode counts at
+    `instants` instants spread over the trajectory, and the wrong-mode warm starts of NR and of
+    the orientation-based pose from `angles` (an estimator's body angles, rad) over `horizon`
+    samples. Estimated angles carry noise, so a pose within `same_mode_mm` / `same_mode_deg` of
+    the truth counts as the true mode (distinct modes lie tens of mm or degrees apart). Samples
+    without finite truth or lengths are left out."""
+    lengths_mm, truth, angles = (np.asarray(a, dtype=float) for a in (lengths_mm, truth, angles))
+    ok = np.all(np.isfinite(lengths_mm), axis=1) & np.all(np.isfinite(truth), axis=1)
+    rows = np.flatnonzero(ok)
+    tol = (same_mode_mm, np.radians(same_mode_deg))
+    along = modes_along(mech, lengths_mm[rows], truth[rows], sample_indices(len(rows), instants), *tol)
+    starts = wrong_mode_starts(mech, lengths_mm[rows], truth[rows], angles[rows],
+                               sample_indices(len(rows), max(instants // 2, 1), horizon), horizon, iterations, *tol)
+    return {
+        "instants": [int(rows[i]) for i in along.index],
+        "real_modes": along.count.tolist(),
+        "truth_among_modes": along.truth_found.tolist(),
+        "solver_warnings": int(along.warnings.sum()),
+        "wrong_mode_starts": {"horizon_samples": horizon, "nr_iterations_per_sample": iterations,
+                              "same_mode_mm": same_mode_mm, "same_mode_deg": same_mode_deg,
+                              "nr": starts.nr, "orientation": starts.orientation},
+    }
