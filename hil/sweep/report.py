@@ -84,17 +84,17 @@ def _line_figure(plt, rows, param: str, others: list[str], metric: str, path: Pa
         stats = [_band([r[metric] for r in members if r[param] == x]) for x in xs]
         n_rep = max([n_rep] + [s[3] for s in stats])
         pos = xs if numeric else [xs_all.index(x) for x in xs]
-        label = ", ".join(f"{o} = {v}" for o, v in zip(others, key)) or "all runs"
+        label = ", ".join(f"{o} = {_fmt(v)}" for o, v in zip(others, key)) or "over the repeats"
         med = [s[0] for s in stats]
         line, = ax.plot(pos, med, marker="o", label=f"{label} (median)")
         ax.fill_between(pos, [s[1] for s in stats], [s[2] for s in stats], alpha=0.2, color=line.get_color())
-    if numeric and min(xs_all) > 0 and max(xs_all) / min(xs_all) >= 20:
+    if numeric and min(xs_all) > 0 and max(xs_all) / min(xs_all) >= 10:
         ax.set_xscale("log")
     if not numeric:
         ax.set_xticks(range(len(xs_all)), [str(x) for x in xs_all], rotation=20)
     ax.set_xlabel(param)
     ax.set_ylabel(metric)
-    ax.set_title(f"{metric} vs {param}: median, 99.3 % band (up to {n_rep} runs per value)", fontsize=9)
+    ax.set_title(f"{metric}: median, 99.3 % band (≤ {n_rep} runs each)", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
     fig.tight_layout()
@@ -112,8 +112,8 @@ def _heat_figure(plt, rows, p1: str, p2: str, metric: str, path: Path) -> Path:
             grid[i, j] = _band([r[metric] for r in rows if r[p1] == x and r[p2] == y])[0]
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
     im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
-    ax.set_xticks(range(len(xs)), [f"{x:g}" if isinstance(x, float) else str(x) for x in xs], rotation=20)
-    ax.set_yticks(range(len(ys)), [f"{y:g}" if isinstance(y, float) else str(y) for y in ys])
+    ax.set_xticks(range(len(xs)), [_fmt(x) for x in xs], rotation=20)
+    ax.set_yticks(range(len(ys)), [_fmt(y) for y in ys])
     for i in range(len(ys)):
         for j in range(len(xs)):
             if math.isfinite(grid[i, j]):
@@ -140,6 +140,10 @@ def best_configurations(rows, params: list[str], metric: str, n: int = BEST) -> 
             ranked.append({**dict(zip(params, key)), "median": med, "p0_35": lo, "p99_65": hi, "runs": count})
     ranked.sort(key=lambda d: d["median"])
     return ranked[:n]
+
+
+def _fmt(value) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def _slug(text: str) -> str:
@@ -203,7 +207,7 @@ def write_sweep_report(loaded: LoadedSweep, out: Path) -> SweepReport:
                   "| " + " | ".join(params + ["median", "99.3 % band", "runs"]) + " |",
                   "|" + "---|" * (len(params) + 3)]
         for b in best:
-            lines.append("| " + " | ".join([str(b[p]) for p in params]
+            lines.append("| " + " | ".join([_fmt(b[p]) for p in params]
                                            + [f"{b['median']:.4g}", f"{b['p0_35']:.4g} … {b['p99_65']:.4g}",
                                               str(b["runs"])]) + " |")
         lines.append("")
