@@ -499,19 +499,14 @@ class ThreeLegRS(GeometryByValue):
         return self.base_joints_mm + np.asarray(lengths)[..., None] * (s * self._radial + c * _EZ)
 
     def _pose_of_joints(self, B):
-        """Pose (..., 6) of the platform whose joints are at B (..., 3, 3): the rotation taking
-        the platform triangle's frame onto B's (exact for congruent triangles)."""
+        """Pose (..., 6) of the platform whose joints are at B (..., 3, 3): R = F_B F_pᵀ with F
+        the frame of a triangle (x along joint 1 → 2, z its normal), exact for congruent
+        triangles (what the direct kinematics closes), always a rotation."""
         p = self.platform_joints_mm
         pc = p.mean(axis=0)
-        P = np.stack([p[1] - p[0], p[2] - p[0], cross3(p[1] - p[0], p[2] - p[0])], axis=-1)
         Bc = B.mean(axis=-2)
-        u, v = B[..., 1, :] - B[..., 0, :], B[..., 2, :] - B[..., 0, :]
-        Qm = np.stack([u, v, cross3(u, v)], axis=-1)
-        R = Qm @ np.linalg.inv(P)
-        # re-orthonormalise (rounding; exact data is already a rotation)
-        U, _, Vt = np.linalg.svd(R)
-        R = U @ Vt
-        t = Bc - np.einsum("...ij,j->...i", R, pc)
+        R = _triangle_frame(B[..., 0, :], B[..., 1, :], B[..., 2, :]) @ _triangle_frame(p[0], p[1], p[2]).T
+        t = Bc - R @ pc
         return np.concatenate([t, rpy_of_rotation(R)], axis=-1)
 
     def _distance_residuals(self, lengths, theta):
@@ -523,41 +518,63 @@ class ThreeLegRS(GeometryByValue):
         return np.stack(out, axis=-1), B
 
     def _nr_angles(self, lengths, theta, iterations, tol_mm):
-        """Newton on F_ij = |B_i − B_j|² − |p_i − p_j|² in θ; the residual is the largest
-        distance error in mm. Returns θ, residual, status bits, steps."""
+        """Newton on F_ij = |B_i − B_j|² − |p_i − p_j|² in θ over the pairs (1, 2), (1, 3),
+        (2, 3), in component arithmetic: B_i = a_i + L_i (sin θ_i e_i + cos θ_i e_z) (e_i is
+        horizontal), and the 3×3 Jacobian, zero where a pair leaves a leg out, solved by its
+        adjugate. The residual is the largest distance error in mm. Returns θ, residual,
+        status bits, steps."""
         lengths = np.asarray(lengths, dtype=float)
         theta = np.array(theta, dtype=float)
         shape = theta.shape[:-1]
-        steps = np.zeros(shape, dtype=np.int64)
-        singular = np.zeros(shape, dtype=bool)
-        dist = np.sqrt(self._d2)
-        e, ez = self._radial, _EZ
-        for it in range(iterations + 1):
-            F, B = self._distance_residuals(lengths, theta)
-            with np.errstate(invalid="ignore"):
-                err = np.max(np.abs(np.sqrt(np.maximum(F + self._d2, 0)) - dist), axis=-1)
-            done = err < tol_mm
-            active = ~done & np.isfinite(err) & ~singular
-            if it == iterations or not np.any(active):
-                break
-            dB = lengths[..., None] * (np.cos(theta)[..., None] * e - np.sin(theta)[..., None] * ez)
-            J = np.zeros(shape + (3, 3))
-            for n, (i, j) in enumerate(((0, 1), (0, 2), (1, 2))):
-                diff = B[..., i, :] - B[..., j, :]
-                J[..., n, i] = 2 * np.sum(diff * dB[..., i, :], axis=-1)
-                J[..., n, j] = -2 * np.sum(diff * dB[..., j, :], axis=-1)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                det = np.linalg.det(J)
-                scale = np.prod(np.linalg.norm(J, axis=-1), axis=-1)
+        L = np.broadcast_to(lengths, theta.shape).reshape(-1, N_LEGS)
+        th = [c.copy() for c in theta.reshape(-1, N_LEGS).T]
+        Lk = [L[:, k] for k in range(N_LEGS)]
+        a, e = self.base_joints_mm, self._radial
+        d2 = [float(v) for v in self._d2]
+        dist = [math.sqrt(v) for v in d2]
+        n = len(L)
+        steps = np.zeros(n, dtype=np.int64)
+        singular = np.zeros(n, dtype=bool)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            for it in range(iterations + 1):
+                s_, c_ = [np.sin(v) for v in th], [np.cos(v) for v in th]
+                ls = [Lk[k] * s_[k] for k in range(N_LEGS)]
+                B = [(a[k, 0] + ls[k] * e[k, 0], a[k, 1] + ls[k] * e[k, 1], a[k, 2] + Lk[k] * c_[k]) for k in range(N_LEGS)]
+                F, D = [], []
+                for m, (i, j) in enumerate(((0, 1), (0, 2), (1, 2))):
+                    d = (B[i][0] - B[j][0], B[i][1] - B[j][1], B[i][2] - B[j][2])
+                    F.append(d[0] * d[0] + d[1] * d[1] + d[2] * d[2] - d2[m])
+                    D.append(d)
+                err = np.maximum(np.maximum(np.abs(np.sqrt(np.maximum(F[0] + d2[0], 0)) - dist[0]),
+                                            np.abs(np.sqrt(np.maximum(F[1] + d2[1], 0)) - dist[1])),
+                                 np.abs(np.sqrt(np.maximum(F[2] + d2[2], 0)) - dist[2]))
+                done = err < tol_mm
+                active = ~done & np.isfinite(err) & ~singular
+                if it == iterations or not active.any():
+                    break
+                lc = [Lk[k] * c_[k] for k in range(N_LEGS)]
+                dB = [(lc[k] * e[k, 0], lc[k] * e[k, 1], -ls[k]) for k in range(N_LEGS)]
+
+                def dot(u, v):
+                    return u[0] * v[0] + u[1] * v[1] + u[2] * v[2]
+                # rows: pair (1,2) → (A, Bq, 0), (1,3) → (C, 0, Dq), (2,3) → (0, E, G)
+                A, Bq = 2 * dot(D[0], dB[0]), -2 * dot(D[0], dB[1])
+                C, Dq = 2 * dot(D[1], dB[0]), -2 * dot(D[1], dB[2])
+                E, G = 2 * dot(D[2], dB[1]), -2 * dot(D[2], dB[2])
+                det = -A * Dq * E - Bq * C * G
+                scale = np.hypot(A, Bq) * np.hypot(C, Dq) * np.hypot(E, G)
                 bad = active & ~(np.abs(det) > 1e-12 * scale)
-            singular |= bad
-            active &= ~bad
-            Jsafe = np.where(active[..., None, None], J, np.eye(3))
-            delta = np.linalg.solve(Jsafe, np.where(active[..., None], F, 0.0)[..., None])[..., 0]
-            theta = np.where(active[..., None], theta - delta, theta)
-            steps += active
+                singular |= bad
+                active &= ~bad
+                inv = np.where(active, 1.0 / np.where(active, det, 1.0), 0.0)
+                step = ((-Dq * E * F[0] - Bq * G * F[1] + Bq * Dq * F[2]) * inv,
+                        (-C * G * F[0] + A * G * F[1] - A * Dq * F[2]) * inv,
+                        (C * E * F[0] - A * E * F[1] - Bq * C * F[2]) * inv)
+                th = [th[k] - step[k] for k in range(N_LEGS)]
+                steps += active
         status = np.where(done, 0, DK_NOT_CONVERGED) | np.where(singular & ~done, DK_SINGULAR, 0)
-        return theta, err, status, steps
+        out = np.stack(th, axis=-1).reshape(shape + (N_LEGS,))
+        return out, err.reshape(shape), status.reshape(shape), steps.reshape(shape)
 
     def forward_nr(self, actuators, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM) -> ForwardResult:
         """Newton-Raphson on eq. (4) in the leg angles, warm-started at the leg angles of
@@ -746,6 +763,15 @@ class ThreeLegRS(GeometryByValue):
             if len(out) >= n:
                 return np.array(out[:n])
         raise ValueError(f"{self.kind}: the [workspace] box holds almost no assembled pose")
+
+
+def _triangle_frame(p0, p1, p2):
+    """(..., 3, 3) columns x = (p1 − p0)/|·|, y = z × x, z the triangle's unit normal."""
+    x = p1 - p0
+    x = x / np.sqrt(np.sum(x * x, axis=-1, keepdims=True))
+    z = cross3(p1 - p0, p2 - p0)
+    z = z / np.sqrt(np.sum(z * z, axis=-1, keepdims=True))
+    return np.stack([x, cross3(z, x), z], axis=-1)
 
 
 def _geometry_problem(a, p):
