@@ -578,12 +578,14 @@ class StreamingEstimator:
             else:
                 self._filters.append([_new_filter(config, b.index) for _ in b.cols])
         # Per planar body: IMU index, eq. (3) coefficients, counts → g, gyro LSB, filter step.
+        # Flat tuples: the planar step reads them as locals, without indexing the rows.
         self._bodies = []
         for b in self._layout:
             if b.model == "planar":
                 up, r0, r1, r2, alsb, glsb = imu_coefficients(rig, b.imu)
                 f = self._filters[b.index][0]
-                self._bodies.append((b.imu, up, r0, r1, r2, alsb / 9.80665, glsb, None if f is None else f.update))
+                self._bodies.append((b.index, b.imu, up, *r0, *r1, *r2, alsb / 9.80665, glsb,
+                                     None if f is None else f.update, f))
         self._ujoint = [b for b in self._layout if b.model == "ujoint"]
         if self._ujoint:
             imus = [rig.imus[b.imu] for b in self._ujoint]
@@ -595,7 +597,10 @@ class StreamingEstimator:
         self._hold_us = _hold_us(config)
         n_b = len(self._layout)
         self._last_raw = [None] * n_b  # per body: the six registers of the previous sample
-        self._t_fresh = [0] * n_b  # per body: device time of its last sample with changed registers
+        # per body: the device time from which its IMU counts as dead (its last sample with changed
+        # registers + dead_imu_hold_s; never without a hold)
+        self._dead_at = [_INF] * n_b
+        self._hold_planar = self._hold_us if self._hold_us > 0 else _INF  # no hold: never dead
         self._platform = _platform_index(mech)
         self._leg_body = _leg_body_index(mech)
         self._opts, self._takes_yaw = _orientation_options(rig, config)
@@ -603,7 +608,11 @@ class StreamingEstimator:
         start = config.initial_guess_pose(mech)
         self._yaw = {name: float(start[self._yaw_index]) for name, _ in self._sets} if self._takes_yaw else {}
         if self._planar:
-            self._leg_geoms = leg_geometry(mech, tuple(range(len(self._layout) - 1)))
+            n_legs = len(self._layout) - 1
+            self._leg_geoms = leg_geometry(mech, tuple(range(n_legs)))
+            # per leg set: whether it is every leg in order (its rows are then the sample's rows)
+            self._planar_sets = [(name, legs, legs == tuple(range(n_legs))) for name, legs in self._sets]
+            self.update = self._update_planar  # the planar chain skips update's dispatch
         self._lim = [tuple(map(float, row)) for row in rig.length_limits_mm()]
         self._full = [2**a.adc_bits - 1 for a in rig.actuators]
         self._last_t = None
@@ -613,13 +622,12 @@ class StreamingEstimator:
     def _fresh(self, j, regs, t_now) -> bool:
         """Track register changes of body j (`regs`: its six registers as floats); True while its
         IMU is alive."""
-        last = self._last_raw[j]
         # Tuple != compares the floats one by one, and a NaN (a new float object each sample) never
         # equals the last one: a NaN register counts as changed, as in the batch form.
-        if last is None or regs != last:
-            self._t_fresh[j] = t_now
+        if regs != self._last_raw[j]:
+            self._dead_at[j] = t_now + self._hold_us if self._hold_us > 0 else _INF
         self._last_raw[j] = regs
-        return not (self._hold_us > 0 and t_now - self._t_fresh[j] >= self._hold_us)
+        return t_now < self._dead_at[j]
 
     def _spatial_angles(self, imu_raw, dt, t_now, acc, rate, filt, dead):
         """The U-joint legs (one vectorised call for all) and the spatial platform; returns status bits."""
@@ -686,6 +694,8 @@ class StreamingEstimator:
         return status
 
     def update(self, t_us: int, imu_raw, pot_raw=None) -> Estimate:
+        if self._planar:
+            return self._update_planar(t_us, imu_raw, pot_raw)
         cfg = self.config
         status = 0
         if self._last_t is None:
@@ -697,39 +707,39 @@ class StreamingEstimator:
             dt = min(max(dt, 0.0), cfg.max_dt_s)
         self._last_t = int(t_us)
         t_now = int(t_us)
-        if self._planar:
-            acc, rate, filt, dead, st = self._planar_angles(imu_raw, dt, t_now)
-            status |= st
-        else:
-            n_a = sum(len(b.cols) for b in self._layout)
-            acc, rate, filt = [0.0] * n_a, [0.0] * n_a, [0.0] * n_a
-            dead = [False] * len(self._layout)
-            status |= self._spatial_angles(imu_raw, dt, t_now, acc, rate, filt, dead)
+        n_a = sum(len(b.cols) for b in self._layout)
+        acc, rate, filt = [0.0] * n_a, [0.0] * n_a, [0.0] * n_a
+        dead = [False] * len(self._layout)
+        status |= self._spatial_angles(imu_raw, dt, t_now, acc, rate, filt, dead)
         any_dead = any(dead)
         if any_dead:
             status |= STATUS_IMU_DEAD
-        lls, poses = (self._planar_lls if self._planar else self._orientation)(filt, dead, any_dead)
+        lls, poses = self._orientation(filt, dead, any_dead)
         for v in lls.values():
             status |= v[5]
         nr = None
         if pot_raw is not None:
-            lengths = []
-            valid = True
-            for k in range(len(self._full)):
-                p = pot_raw[k]
-                if not 0 <= p <= self._full[k]:
-                    status |= STATUS_LENGTH_RANGE
-                    valid = False
-                lo, hi = self._lim[k]
-                lengths.append(lo + float(p) / self._full[k] * (hi - lo))
-            pose, conv, steps, self._guess = _nr_track_step(self._mech, cfg, self._guess, lengths, self._nr_first, valid)
-            self._nr_first = self._nr_first and not conv
-            if not conv:
-                status |= STATUS_NR_NOT_CONVERGED
-            g = pose[self._yaw_index] if self._yaw_index is not None else pose[2]
-            nr = (pose[0], pose[1], g * RAD_TO_DEG, conv, steps)
-            poses["nr"] = tuple(pose)
-        return Estimate(int(t_us), tuple(acc), tuple(rate), tuple(filt), lls, nr, status, poses)
+            nr, poses["nr"], status = self._nr(pot_raw, status)
+        return Estimate(t_now, tuple(acc), tuple(rate), tuple(filt), lls, nr, status, poses)
+
+    def _nr(self, pot_raw, status):
+        """The warm-started NR pose from the pot counts: (nr tuple, pose, status)."""
+        cfg = self.config
+        lengths = []
+        valid = True
+        for k in range(len(self._full)):
+            p = pot_raw[k]
+            if not 0 <= p <= self._full[k]:
+                status |= STATUS_LENGTH_RANGE
+                valid = False
+            lo, hi = self._lim[k]
+            lengths.append(lo + float(p) / self._full[k] * (hi - lo))
+        pose, conv, steps, self._guess = _nr_track_step(self._mech, cfg, self._guess, lengths, self._nr_first, valid)
+        self._nr_first = self._nr_first and not conv
+        if not conv:
+            status |= STATUS_NR_NOT_CONVERGED
+        g = pose[self._yaw_index] if self._yaw_index is not None else pose[2]
+        return (pose[0], pose[1], g * RAD_TO_DEG, conv, steps), tuple(pose), status
 
     def _in_range(self, L) -> bool:
         return all(lo <= v <= hi for v, (lo, hi) in zip(L, self._lim))
@@ -765,65 +775,105 @@ class StreamingEstimator:
             poses[name] = tuple(pose)
         return lls, poses
 
-    def _planar_angles(self, imu_raw, dt, t_now):
-        """The planar chain's bodies in plain floats (eq. 3, rate about the plane normal, filter)."""
-        acc, rate, filt = [], [], []
+    def _update_planar(self, t_us: int, imu_raw, pot_raw=None) -> Estimate:
+        """`update` for a planar kind in plain floats, one method so the per-sample work stays
+        in locals: eq. (3), the rate about the plane normal, the dead-IMU check and the filter
+        per body; then the kind's forward_orientation (the LLS of hil.core.estimation.lls),
+        each leg's row computed once and shared by every leg set, its residual and range check."""
         status = 0
+        t_now = int(t_us)
+        if self._last_t is None:
+            dt = 0.0
+        else:
+            # update's clipped step, without its min/max calls
+            dt = (t_now - self._last_t) / 1e6
+            if dt <= 0.0:
+                status, dt = STATUS_DT_GAP, 0.0
+            elif dt > self.config.max_dt_s:
+                status, dt = STATUS_DT_GAP, self.config.max_dt_s
+        self._last_t = t_now
+        out = []  # (angle from gravity, rate, filtered angle) per body
         finite = True
-        min_g = self._min_g
-        dead = [False] * len(self._bodies)
-        for j, (idx, up, r0, r1, r2, g_per_count, glsb, step) in enumerate(self._bodies):
+        min_g, hold = self._min_g, self._hold_planar
+        last_raw, dead_at = self._last_raw, self._dead_at
+        dead = None  # the bodies whose IMU is dead, once one is
+        for j, idx, up, r00, r01, r02, r10, r11, r12, r20, r21, r22, g_per_count, glsb, step, f in self._bodies:
             s = imu_raw[idx]
             regs = (float(s[0]), float(s[1]), float(s[2]), float(s[3]), float(s[4]), float(s[5]))
             a0, a1, a2, g0, g1, g2 = regs
-            fbx = a0 * r0[0] + a1 * r0[1] + a2 * r0[2]
-            fby = a0 * r1[0] + a1 * r1[1] + a2 * r1[2]
+            fbx = a0 * r00 + a1 * r01 + a2 * r02
+            fby = a0 * r10 + a1 * r11 + a2 * r12
             phi_acc = eq3_angle_deg(up, fbx, fby, _atan2)
-            w = (g0 * r2[0] + g1 * r2[1] + g2 * r2[2]) * glsb
-            finite = finite and abs(phi_acc) < _INF and abs(w) < _INF
+            w = (g0 * r20 + g1 * r21 + g2 * r22) * glsb
+            # x - x is 0.0 exactly for a finite x, NaN for ±inf or NaN (no call, unlike abs)
+            finite = finite and phi_acc - phi_acc == 0.0 and w - w == 0.0
             if not _sqrt(fbx * fbx + fby * fby) * g_per_count >= min_g:
                 status |= STATUS_ACCEL_INVALID
                 phi_acc = _NAN
-            if not self._fresh(j, regs, t_now):
+            # Dead IMU (as `_fresh`): tuple != compares the floats one by one, and a NaN (a new
+            # float object each sample) never equals the last one: a NaN register counts as
+            # changed, as in the batch form. Changed registers put the death hold > 0 ahead, so
+            # only unchanged ones can be dead.
+            if regs != last_raw[j]:
+                dead_at[j] = t_now + hold
+                last_raw[j] = regs
+            elif t_now >= dead_at[j]:
+                if dead is None:
+                    dead = [False] * len(self._bodies)
                 dead[j] = True
-                f = self._filters[j][0]
                 if f is not None:
                     f.reset()
-                acc.append(_NAN)
-                rate.append(_NAN)
-                filt.append(_NAN)
+                out.append((_NAN, _NAN, _NAN))
                 continue
-            acc.append(phi_acc)
-            rate.append(w)
-            filt.append(phi_acc if step is None else step(phi_acc, w, dt))
+            out.append((phi_acc, w, phi_acc if step is None else step(phi_acc, w, dt)))
         if not finite:
             status |= STATUS_NAN_INPUT
-        return acc, rate, filt, dead, status
-
-    def _planar_lls(self, filt, dead, any_dead):
-        """The planar kind's forward_orientation (the LLS of hil.core.estimation.lls) in plain floats,
-        each leg's row computed once and shared by every leg set."""
+        if dead is not None:
+            status |= STATUS_IMU_DEAD
+        acc, rate, filt = zip(*out)
         plat = self._platform
         gamma_deg = filt[plat]
         gamma = gamma_deg * DEG_TO_RAD
         cg, sg = _cos(gamma), _sin(gamma)
-        rows = [lls_leg_row(lg, cg, sg, filt[k] * DEG_TO_RAD, _cos, _sin) for k, lg in enumerate(self._leg_geoms)]
-        lengths_float = self._mech.lengths_float
+        rows = []
+        for k, lg in enumerate(self._leg_geoms):
+            rows.append(lls_leg_row(lg, cg, sg, filt[k] * DEG_TO_RAD, _cos, _sin))
+        lengths_float, cond_limit, lim = self._mech.lengths_float, self.config.lls_cond_limit, self._lim
         lls, poses = {}, {}
-        for name, legs in self._sets:
-            hit = any_dead and (dead[plat] or any(dead[k] for k in legs))
-            alive = _usable_legs(legs, [dead[k] for k in legs], dead[plat]) if hit else legs
-            if len(alive) >= 2:
-                x, y, _, st = lls_float_from_sums(lls_sums([rows[k] for k in alive]), self.config.lls_cond_limit)
+        for name, legs, every_leg in self._planar_sets:
+            hit = dead is not None and (dead[plat] or any(dead[k] for k in legs))
+            if not hit:  # a leg set has at least two legs (EstimatorConfig)
+                used = rows if every_leg else [rows[k] for k in legs]
+                x, y, _, st = lls_float_from_sums(lls_sums(used), cond_limit)
+            elif len(alive := _usable_legs(legs, [dead[k] for k in legs], dead[plat])) >= 2:
+                used = [rows[k] for k in alive]
+                x, y, _, st = lls_float_from_sums(lls_sums(used), cond_limit)
             else:
                 x, y, st = _NAN, _NAN, 0
-            # the kind's residual: the largest distance of a used platform joint from its leg line
-            residual = max(abs(rows[k][0] * x + rows[k][1] * y - rows[k][2]) for k in alive) if x == x else _NAN
             L = lengths_float((x, y, gamma))
-            if st == 0 and x == x and not self._in_range(L):
-                st |= STATUS_LENGTH_RANGE  # (a NaN pose is already flagged as rank-deficient)
+            if x == x:
+                # the kind's residual: the largest distance of a used platform joint from its leg line
+                residual = -1.0
+                for nx, ny, nq in used:
+                    r = abs(nx * x + ny * y - nq)
+                    if r > residual:
+                        residual = r
+                if st == 0:
+                    for v, (lo, hi) in zip(L, lim):
+                        if not lo <= v <= hi:
+                            st |= STATUS_LENGTH_RANGE
+                            break
+                pose = (x, y, gamma)
+            else:
+                # (a NaN pose is already flagged as rank-deficient)
+                residual = _NAN
+                pose = (x, y, _NAN)
             if hit:
                 st |= STATUS_IMU_DEAD
             lls[name] = (x, y, gamma_deg, L, residual, st)
-            poses[name] = (x, y, gamma if x == x else _NAN)
-        return lls, poses
+            poses[name] = pose
+            status |= st
+        nr = None
+        if pot_raw is not None:
+            nr, poses["nr"], status = self._nr(pot_raw, status)
+        return Estimate(t_now, acc, rate, filt, lls, nr, status, poses)

@@ -154,9 +154,16 @@ class Planar3RPR(GeometryByValue):
         return np.stack(errs, axis=-1)
 
     def lengths_float(self, pose) -> tuple:
-        """`lengths` for one pose in plain floats (streaming), the same terms."""
-        _, _, errs = _nr_evaluate(self._floats, pose[0], pose[1], pose[2], (0.0, 0.0, 0.0), math.cos, math.sin)
-        return tuple(errs)
+        """`lengths` for one pose in plain floats: `_nr_terms`' distance |p + R b_k − a_k| written
+        out for the three legs (the streaming chain calls it per leg set and sample, where
+        function calls cost more than the arithmetic); tested equal to `lengths`."""
+        (a0, a1, a2, a3, a4, a5), (b0, b1, b2, b3, b4, b5) = self._floats
+        x, y, g = pose[0], pose[1], pose[2]
+        c, s = math.cos(g), math.sin(g)
+        dx0, dy0 = x + (c * b0 - s * b1) - a0, y + (s * b0 + c * b1) - a1
+        dx1, dy1 = x + (c * b2 - s * b3) - a2, y + (s * b2 + c * b3) - a3
+        dx2, dy2 = x + (c * b4 - s * b5) - a4, y + (s * b4 + c * b5) - a5
+        return (dx0 * dx0 + dy0 * dy0) ** 0.5, (dx1 * dx1 + dy1 * dy1) ** 0.5, (dx2 * dx2 + dy2 * dy2) ** 0.5
 
     def body_motion(self, pose, pose_dot, pose_ddot) -> BodyMotion:
         angle, rate, accel = body_motion(self, pose, pose_dot, pose_ddot)
