@@ -97,11 +97,13 @@ def _solve6_float(rows, f):
     a = [list(r) + [fi] for r, fi in zip(rows, f)]
     pmin = pmax = None
     for k in range(N_LEGS):
+        piv = abs(a[k][k])  # |the current pivot|, carried along the swaps
         for i in range(k + 1, N_LEGS):
-            if abs(a[i][k]) > abs(a[k][k]):
+            v = abs(a[i][k])
+            if v > piv:
                 a[k], a[i] = a[i], a[k]
+                piv = v
         ak = a[k]
-        piv = abs(ak[k])
         pmin = piv if pmin is None else (pmin if pmin < piv else piv)
         pmax = piv if pmax is None else (pmax if pmax > piv else piv)
         inv = 1.0 / ak[k]

@@ -499,12 +499,14 @@ class Stewart6UPS(GeometryByValue):
     def forward_nr_float(self, lengths, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM) -> ForwardSample:
         """`forward_nr` for one sample in plain floats (streaming): the interface's
         `ForwardSample`, the same terms and stopping rule as the batch form."""
-        rho = tuple(float(v) for v in lengths)
-        q = [float(v) for v in guess]
+        rho = tuple(map(float, lengths))
+        q = list(map(float, guess))
         if len(rho) != N_LEGS or len(q) != 6:
             raise ValueError("6ups forward_nr_float: 6 lengths and a 6-coordinate guess")
-        if not (all(r > 0 for r in rho) and all(math.isfinite(r) for r in rho + tuple(q))):
+        # every length finite, then the smallest positive: the same test as each one positive
+        if not (all(map(math.isfinite, rho)) and all(map(math.isfinite, q)) and min(rho) > 0):
             return ForwardSample((math.nan,) * 6, math.nan, DK_INVALID_INPUT, 0)
+        char_mm = self._char_mm
         steps = 0
         while True:
             rows, fs, err = _nr_system_float(self._floats, q, rho, self._char_mm)
@@ -520,11 +522,14 @@ class Stewart6UPS(GeometryByValue):
                 delta, rc = None, 0.0
             if not rc > _PIVOT_LIMIT:
                 return ForwardSample((math.nan,) * 6, err, DK_SINGULAR, steps)
-            q = [q[j] - delta[j] / (self._char_mm if j >= 3 else 1.0) for j in range(6)]
+            # the angular columns were scaled by 1/char_mm (the batch form divides the others by 1.0, exactly)
+            q = [q[0] - delta[0], q[1] - delta[1], q[2] - delta[2],
+                 q[3] - delta[3] / char_mm, q[4] - delta[4] / char_mm, q[5] - delta[5] / char_mm]
             steps += 1
-        if not all(math.isfinite(v) for v in q):
+        if not all(map(math.isfinite, q)):
             return ForwardSample((math.nan,) * 6, math.nan, DK_NOT_CONVERGED, steps)
-        return ForwardSample(tuple(q[:3]) + tuple(float(wrap_angle(v)) for v in q[3:]), err, status, steps)
+        return ForwardSample((q[0], q[1], q[2], wrap_angle(q[3]), wrap_angle(q[4]), wrap_angle(q[5])), err, status,
+                             steps)
 
     def forward_all(self, actuators) -> ForwardResult:
         raise NotImplementedError("6ups: every assembly mode (`hil kin fk --method all`) is issue 11; "
