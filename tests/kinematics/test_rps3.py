@@ -172,3 +172,13 @@ def test_vertical_legs_leave_the_height_unobservable():
     # for all three legs asks for the impossible, and the sum of sin² vanishes: singular
     fr = MECH.forward_orientation(np.zeros(5))
     assert fr.status == DK_SINGULAR and np.all(np.isnan(fr.pose))
+
+
+def test_the_solution_count_does_not_depend_on_the_scan_grid():
+    # roots between the last grid point and a branch's turning point are found too
+    rng = np.random.default_rng(3)
+    for lengths in rng.uniform(168, 268, (25, 3)):
+        coarse, fine = MECH.forward_all(lengths), MECH.forward_all(lengths, grid=11520)
+        assert len(coarse.pose) == len(fine.pose)
+        if len(fine.pose):
+            np.testing.assert_allclose(np.sort(coarse.pose[:, 2]), np.sort(fine.pose[:, 2]), atol=1e-7)

@@ -623,6 +623,15 @@ class ThreeLegRS(GeometryByValue):
             branches.append((np.abs(ratio) <= 1, phi + acos, phi - acos))
         return ratios, branches
 
+    def _third_distance(self, L, th2, th3):
+        """|B_2 − B_3|² − |p_2 − p_3|² for legs 2 and 3 at θ2, θ3 (component arithmetic)."""
+        a, e = self.base_joints_mm, self._radial
+        s2, s3 = L[1] * np.sin(th2), L[2] * np.sin(th3)
+        dx = a[1, 0] - a[2, 0] + s2 * e[1, 0] - s3 * e[2, 0]
+        dy = a[1, 1] - a[2, 1] + s2 * e[1, 1] - s3 * e[2, 1]
+        dz = a[1, 2] - a[2, 2] + L[1] * np.cos(th2) - L[2] * np.cos(th3)
+        return dx * dx + dy * dy + dz * dz - self._d2[2]
+
     def _turning_points(self, L, legs, inside, outside, ratio_inside, steps: int = 6):
         """θ1 where C/ρ of leg `legs` + 2 (0 or 1 per element) reaches ±1 between `inside`
         (valid) and `outside` (invalid): the end of the branches, where they join. C/ρ is
@@ -642,7 +651,7 @@ class ThreeLegRS(GeometryByValue):
             x1, f1 = x2, ratio(x2) - target
         return np.where(np.isfinite(x1), x1, inside)
 
-    def forward_all(self, actuators) -> ForwardResult:
+    def forward_all(self, actuators, *, grid: int = _GRID) -> ForwardResult:
         """Every real solution of eq. (4) for one set of actuator values (3,): a scan over θ1
         (for each θ1, θ2 and θ3 are the 0–2 intersections of leg 2's and 3's circles with the
         sphere of radius |p_1 − p_j| about B_1), sign changes of the third distance on each of
@@ -653,13 +662,13 @@ class ThreeLegRS(GeometryByValue):
         if L.shape != (N_LEGS,) or not np.all(np.isfinite(L)) or not np.all(L > 0):
             return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64),
                                  np.zeros(0, dtype=np.int64))
-        th1 = np.linspace(-np.pi, np.pi, _GRID, endpoint=False)
+        th1 = np.linspace(-np.pi, np.pi, grid, endpoint=False)
+        nxt, prev = np.roll(np.arange(grid), -1), np.roll(np.arange(grid), 1)
         ratios, branches = self._branches(L, th1)
-        nxt = np.roll(np.arange(_GRID), -1)
         both = branches[0][0] & branches[1][0]
         combos = [(s2, s3) for s2 in (1, 2) for s3 in (1, 2)]
         th = np.stack([np.stack([th1, branches[0][s2], branches[1][s3]], axis=-1) for s2, s3 in combos])
-        g = self._distance_residuals(L, th)[0][..., 2]  # (4, grid): the third distance on each branch
+        g = self._third_distance(L, th[..., 1], th[..., 2])  # (4, grid), on each branch pair
         cands = []
         for c in range(len(combos)):
             i = np.flatnonzero(both & both[nxt] & (np.sign(g[c]) != np.sign(g[c, nxt])))
@@ -672,17 +681,17 @@ class ThreeLegRS(GeometryByValue):
         ends, legs, outside = [], [], []
         for j in range(2):
             for step in (1, -1):
-                e = np.flatnonzero(both & ~branches[j][0][np.roll(np.arange(_GRID), -step)])
+                e = np.flatnonzero(both & ~branches[j][0][nxt if step == 1 else prev])
                 ends.append(e)
                 legs.append(np.full(len(e), j))
-                outside.append(th1[e] + step * 2 * np.pi / _GRID)
+                outside.append(th1[e] + step * 2 * np.pi / grid)
         ends, legs = np.concatenate(ends), np.concatenate(legs)
         if len(ends):
             inside_ratio = np.where(legs == 0, ratios[0][ends], ratios[1][ends])
             turn = self._turning_points(L, legs, th1[ends], np.concatenate(outside), inside_ratio)
             _, tb = self._branches(L, turn)
             at = np.stack([np.stack([turn, tb[0][s2], tb[1][s3]], axis=-1) for s2, s3 in combos])
-            g_turn = self._distance_residuals(L, at)[0][..., 2]
+            g_turn = self._third_distance(L, at[..., 1], at[..., 2])
             other_ok = np.where(legs == 0, tb[1][0], tb[0][0])
             for c in range(len(combos)):
                 flip = other_ok & (np.sign(g_turn[c]) != np.sign(g[c, ends]))
