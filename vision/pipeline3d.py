@@ -246,6 +246,17 @@ class FrameTracker3D:
             self._fixes = (self._fixes + [(float(t_s), result.pose)])[-2:]
         return result
 
+    def fit_candidates(self, t_s: float, candidates_px) -> FrameResult3D:
+        """Steps 2-4 on given blob positions (N, 2) px as an acquisition (no prediction, no
+        track kept): for callers with their own detector, and for tests."""
+        cand = np.asarray(candidates_px, dtype=float).reshape(-1, 2)
+        ref = self.layout.workspace_centre
+        ref_px = self.project(ref)
+        M = self.layout.n_markers
+        spacing = np.linalg.norm(ref_px[:, None] - ref_px[None], axis=-1)
+        gate = 0.45 * float(np.min(spacing[~np.eye(M, dtype=bool)]))
+        return self._fit(t_s, cand, None, ref_px, gate, acquire=True, ref=ref)
+
     def skip(self, t_s: float) -> FrameResult3D:
         """An unreadable frame: invalid, and the track coasts."""
         n = self.layout.workspace_centre.size
