@@ -263,7 +263,9 @@ def _metadata(path: Path, records) -> dict[str, dict[str, str]]:
     for record in records:
         values = dict(record.metadata)
         if record.name in out and out[record.name] != values:
-            differ = sorted(k for k in set(values) | set(out[record.name]) if values.get(k) != out[record.name].get(k))
+            # the digest differs whenever anything does: name what the user can compare
+            differ = sorted(k for k in set(values) | set(out[record.name])
+                            if k != "sha256" and values.get(k) != out[record.name].get(k))
             raise RecordingReadError(
                 f"{path}: two different {record.name!r} metadata records (they differ in "
                 f"{', '.join(differ[:3])}): a file of mixed rigs or sessions, e.g. recordings joined by "

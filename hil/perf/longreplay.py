@@ -42,7 +42,7 @@ def _minutes_list(text: str) -> list[float]:
     parts = [p.strip() for p in text.split(",") if p.strip()]
     if not parts:
         raise argparse.ArgumentTypeError(f"must be a comma-separated list of minutes, got {text!r}")
-    parse = _args.number("min", 0.0, 24 * 60.0, lo_open=True)
+    parse = _args.number("minutes", 0.0, 24 * 60.0, lo_open=True)
     return [parse(p) for p in parts]
 
 

@@ -97,3 +97,17 @@ def test_our_topics_with_json_we_never_write_name_the_topic_and_message(tmp_path
         read_recording(path)
     assert str(info.value) == (f"{path}: topic {topic} message {at}: {problem} (not what hil records: "
                                "a foreign or damaged recording)")
+
+
+def test_hil_replay_of_a_recording_ending_in_a_damaged_chunk_replays_up_to_it_with_one_warning(tmp_path, capfd):
+    from hil.cli import main
+
+    data = session_bytes()
+    path = _write(tmp_path, damage_chunk(data, len(chunk_spans(data))))
+    assert main(["replay", str(path), "--out", str(tmp_path / "out")]) == 0
+    err = capfd.readouterr().err
+    warnings = [line for line in err.splitlines() if line.startswith("hil: warning:")]
+    assert len(warnings) == 1 and f"{path}: damaged last chunk" in warnings[0] and "are lost; replayed up to" in warnings[0]
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["sampling"]["samples"] > 0
+    assert (tmp_path / "out" / "estimates.csv").is_file() and (tmp_path / "out" / "estimates.mcap").is_file()
