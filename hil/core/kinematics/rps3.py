@@ -11,7 +11,8 @@ from typing import ClassVar
 import numpy as np
 
 from hil.core.kinematics import register_kind
-from hil.core.kinematics._rs3 import N_LEGS, ThreeLegRS, joints_from_table, masses_from_table
+from hil.core.kinematics._rs3 import ThreeLegRS, joints_from_table, masses_from_table
+from hil.core.kinematics._rs3_forward import N_LEGS
 from hil.core.kinematics.interface import Actuator, Body
 
 
