@@ -90,12 +90,12 @@ def test_readings_saturate_at_the_full_scale_range(rig):
 
 
 def test_potentiometer_counts_quantise_the_true_length(rig):
-    pots = PotModel(rig, np.random.default_rng(0), PotNoise(noise_lsb=0.0, offset_mm=0.0))
+    pots = PotModel(rig, np.random.default_rng(0), PotNoise(noise_lsb=0.0, offset_mm=0.0, gain_error=0.0, backlash_mm=0.0))
     lengths = np.array([[168.0, 218.0, 268.0], [200.04, 200.06, 250.0]])
     counts = pots.read(lengths)
     np.testing.assert_array_equal(counts, length_to_pot(rig, lengths))
     assert counts[0].tolist() == [0, 512, 1023] or counts[0].tolist() == [0, 511, 1023]
-    noisy = PotModel(rig, np.random.default_rng(1), PotNoise(noise_lsb=1.0, offset_mm=0.0))
+    noisy = PotModel(rig, np.random.default_rng(1), PotNoise(noise_lsb=1.0, offset_mm=0.0, gain_error=0.0, backlash_mm=0.0))
     reads = noisy.read(np.full((5000, 3), 218.03)).astype(float)
     assert 0.8 < reads.std(axis=0).min() and reads.std(axis=0).max() < 1.3
 

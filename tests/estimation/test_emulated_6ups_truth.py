@@ -101,7 +101,7 @@ def test_ideal_emulated_6ups_sensors_give_every_estimator_the_true_pose_to_the_l
     mech = rig6.mechanism
     ideal = ImuNoise().scaled(0.0)
     bank = ImuBank([ImuModel(rig6, i, np.random.default_rng(i), ideal) for i in range(len(rig6.imus))])
-    pots = PotModel(rig6, np.random.default_rng(0), PotNoise(noise_lsb=0.0, offset_mm=0.0))
+    pots = PotModel(rig6, np.random.default_rng(0), PotNoise(noise_lsb=0.0, offset_mm=0.0, gain_error=0.0, backlash_mm=0.0))
     state = _at_rest(rig6, mech, _rest_poses(rig6))
     truth, n = state.pose, len(state.pose)
     raw = np.stack(bank.read(state, np.full(n, 0.005)), axis=1)  # (N, K, 6) int16 registers
@@ -146,7 +146,7 @@ def test_an_ideal_emulated_6ups_session_keeps_every_leg_set_on_the_true_branch(r
     of this trajectory, far below a branch's distance."""
     seconds = 3.0
     dev = EmulatedDevice(rig6, EmulatorConfig(joint_error_mm=0.0, imu_noise=ImuNoise().scaled(0.0),
-                                             pot_noise=PotNoise(noise_lsb=0.0, offset_mm=0.0), jitter_us=0.0))
+                                             pot_noise=PotNoise(noise_lsb=0.0, offset_mm=0.0, gain_error=0.0, backlash_mm=0.0), jitter_us=0.0))
     decoder = StreamDecoder()
     frames = [f.msg for step in free_run(dev, random_trajectory(rig6, seconds, seed=0), 200.0, seconds, 20.0)
               for f in decoder.feed(b"".join(step))]

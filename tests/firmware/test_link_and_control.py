@@ -111,8 +111,9 @@ def reachable_targets(board, offset) -> np.ndarray:
 
 def test_length_controller_drives_legs_to_their_targets(make_board, rig):
     session = make_board()
-    # the controller closes the loop on the potentiometers, which read true length + offset
-    measured_start = session.board.plant.state.lengths_mm + session.board.pots.offset_mm
+    # the controller closes the loop on the potentiometers, which read the true length with
+    # their calibration error (offset, gain, play)
+    measured_start = session.board.pots.reading_mm(session.board.plant.state.lengths_mm)
     targets = reachable_targets(session.board, (-5.0, 3.0, 2.0))
     assert np.all(np.abs(targets - measured_start) > 2.0)
     session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
@@ -120,7 +121,7 @@ def test_length_controller_drives_legs_to_their_targets(make_board, rig):
     samples = session.of(m.SamplePots, frames)
     first = np.array(samples[0].drive)
     assert np.array_equal(first, 127 * np.sign(targets - measured_start))  # full drive beyond 2 mm of error
-    measured_end = session.board.plant.state.lengths_mm + session.board.pots.offset_mm
+    measured_end = session.board.pots.reading_mm(session.board.plant.state.lengths_mm)
     resolution = rig.actuators[0].resolution_mm
     assert np.all(np.abs(measured_end - targets) < 0.05 + 3 * resolution)
     assert session.board.plant.jams == 0

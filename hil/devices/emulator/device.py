@@ -87,10 +87,13 @@ class EmulatorConfig:
     """Everything that makes one emulated bench; the rig gives the geometry and sensors."""
 
     seed: int = 1
-    joint_error_mm: float = 0.5  # true joint positions differ from the rig file by this (rms)
+    # true joint positions differ from the rig file by this (rms): about 1 mm, what the paper's
+    # manufacturing and assembly tolerances left (its Fig. 7 length errors, Section 3.3)
+    joint_error_mm: float = 1.0
     # Seed of the true geometry alone. The paper's workspace lies close to a singularity, so
     # some joint error draws make lengths along a trajectory unassemblable (the plant jams);
-    # the default draw drives the paper's workspace without binding.
+    # the default draw drives the demo's trajectory (seed 1) without binding, though along some
+    # other trajectory seeds NR on the nominal rig loses track near the singularity.
     geometry_seed: int = 7
     imu_noise: ImuNoise = field(default_factory=ImuNoise)
     pot_noise: PotNoise = field(default_factory=PotNoise)
