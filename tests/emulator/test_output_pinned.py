@@ -5,8 +5,11 @@ The digests are golden data recorded from the emulator before its block path was
 (per-sample message objects and encode_frame, per-sample array writes). A deliberate change of
 a model changes them: re-record them then, and say why in the commit. Re-recorded for protocol
 2.0 (arrays sized by the rig: a count byte per SAMPLE, SIM_TRUTH and SET_TARGETS, a u16 state
-word): the decoded samples and truth of every scenario are the 1.0 ones field for field. They depend on numpy's
-float64 cos/sin/arctan2/hypot giving the same bits as numpy's AVX2 kernels."""
+word): the decoded samples and truth of every scenario are the 1.0 ones field for field. Re-recorded for
+issue 15's physical error model (joint errors 1 mm rms, potentiometer zero 0.2 mm, gain 0.3 %,
+0.25 mm backlash): only the potentiometer counts and the true geometry's poses changed; sizes
+are the same. They depend on numpy's float64 cos/sin/arctan2/hypot giving the same bits as
+numpy's AVX2 kernels."""
 
 import hashlib
 import json
@@ -33,17 +36,17 @@ SCENARIOS = {
     # (rate Hz, device seconds, setpoint interval ms, config) -> (bytes, sha256)
     "200 Hz, setpoints every 20 ms": (
         (200, 4.0, 20, None),
-        (100822, "684608aaca0728f89b2ad171bad5a19eb8af8fa93c2b236f7a8d7977880e4a99")),
+        (100822, "ddc729f60141049673fe69e23671f5413d80fd93bee67b0c6662b6bcb2c38a02")),
     "1000 Hz, setpoints every 320 ms (a jam inside a block)": (
         (1000, 4.0, 320, None),
-        (524056, "c33e2f4a0a4253f9516fc7d3776358b4b6aff6fffff2d4d46569d9ec847cfd24")),
+        (524056, "302a6fb6f349d0ec3761071230aae3a16367f2f3fc67edf5a21ef9a60d97b3f0")),
     "500 Hz, setpoints every 7 ms": (
         (500, 4.0, 7, None),
-        (252274, "dd9a4802c06b532bdafc2231888d3129c3d65cfb79cf6242198de8b3e9451f7c")),
+        (252274, "afcec7a22ef31a1ad812bea0326dcdd2378a039276ce756af3e3236b0b344d70")),
     "dead IMU, TX corruption, stall and reboot": (
         (200, 3.0, 20, EmulatorConfig(seed=3, faults=FaultConfig(imu_dead=1, imu_dead_at_s=1.0, tx_corrupt_rate=1e-3,
                                                                  stall_at_s=1.5, stall_s=0.2, reboot_at_s=2.2))),
-        (50057, "337f7d121b535f96236ab839f396c00ab2b85cd23415fb0edd376d0ad0b4c5d2")),
+        (50057, "eb753aa006fb06c3b5dbabcffd80f7306e5558554c5cf191e37e9d7e98abf5ad")),
 }
 
 
