@@ -8,9 +8,16 @@ the host knows nothing better) inside the stroke, and every actuator speed withi
 `speed_margin` of the actuator's limit.
 
 - `random`: smooth and randomised like the paper's 14 s run: each pose coordinate is a sum of
-  a few sinusoids with random frequencies (0.05–0.5 Hz) and phases, scaled to fill the workspace,
-  blended in from the workspace centre (where the emulated bench starts) over the first second,
-  and slowed down as a whole if it would ask for more than the actuators' speed.
+  a few sinusoids with random frequencies (0.05–0.5 Hz) and phases, scaled so its extremes
+  reach `fill` of the workspace's half-range on both sides (default 0.9; 1: the whole box, as
+  the paper's run covered it), blended in from the workspace centre (where the emulated bench starts) over
+  the first second, and slowed down as a whole until its fastest leg moves at `speed_margin`
+  of the actuators' limit (0.95: the paper's legs reached about ±40 mm/s of the L16's 40).
+  A box is not a workspace: near a singularity (the paper's box holds one at x = 240 mm,
+  γ ≈ 9°) a tenth of a millimetre of leg length turns the platform by degrees, and a real bench
+  run there binds or flips. So where a pose would make an orientation coordinate more
+  sensitive to the leg lengths than `max_sensitivity_deg_per_mm` (10 °/mm, the top of what
+  the paper's run saw), the excursion is pulled towards the centre, smoothly in time.
 - `sine`: one sinusoid per coordinate at distinct frequencies, for repeatable tests.
 - `file:PATH`: a CSV with the columns `t_s` and the kind's pose edge names (planar
   `t_s,x_mm,y_mm,gamma_deg`; spatial `t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg`),
@@ -70,7 +77,17 @@ class Trajectory:
             lo, hi = float(self.pose[:, k].min()), float(self.pose[:, k].max())
             out[c.edge_name] = [math.degrees(lo), math.degrees(hi)] if c.angular else [lo, hi]
         out["max_leg_speed_mm_s"] = float(speeds.max()) if speeds.size else 0.0
+        # the 99th percentile, per leg: what a leg sustains, not one grid step
+        out["leg_speed_p99_mm_s"] = ([float(v) for v in np.percentile(speeds, 99, axis=0)] if speeds.size
+                                     else [0.0] * self.lengths_mm.shape[1])
         return out
+
+    def coverage(self, rig) -> dict[str, float]:
+        """The fraction of the rig's workspace range each pose coordinate covers (edge names)."""
+        lo, hi = _workspace(rig)
+        span = np.where(hi > lo, hi - lo, 1.0)
+        covered = (self.pose.max(axis=0) - self.pose.min(axis=0)) / span
+        return {c.edge_name: float(v) for c, v in zip(self.coordinates, covered)}
 
 
 def _workspace(rig) -> tuple[np.ndarray, np.ndarray]:
@@ -179,8 +196,67 @@ def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:
     return np.broadcast_to(centre, pose.shape).copy()
 
 
-def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: float = 0.7,
-                      fill: float = 0.9, components: int = 3) -> Trajectory:
+# The paper's run: legs near their full speed over (nearly) the whole workspace box (Section 3).
+RANDOM_SPEED_MARGIN = 0.95
+RANDOM_FILL = 0.9
+MAX_SENSITIVITY_DEG_PER_MM = 10.0
+# The shrink factor near a singularity is held for this long on both sides of where it is
+# needed, then smoothed over the same span: the pull towards the centre starts early enough
+# for the actuators to follow it.
+_SHRINK_HOLD_S = 0.5
+_SENSITIVITY_STEP_S = 0.05
+
+
+def _sensitivity_deg_per_mm(mech, pose: np.ndarray) -> np.ndarray:
+    """(N,) the largest |∂(orientation coordinate)/∂(actuator)| at each pose, °/mm (0 for a
+    kind without orientation coordinates); infinite where the Jacobian is singular."""
+    angular = np.flatnonzero(angular_mask(mech))
+    if angular.size == 0:
+        return np.zeros(len(pose))
+    jac = mech.jacobian(pose)
+    det = np.linalg.det(jac)
+    ok = np.isfinite(det) & (np.abs(det) > 1e-12)
+    out = np.full(len(pose), np.inf)
+    if ok.any():
+        inv = np.linalg.inv(jac[ok])
+        out[ok] = np.degrees(np.abs(inv[:, angular, :]).max(axis=(1, 2)))
+    return out
+
+
+def _away_from_singularities(rig, t: np.ndarray, centre: np.ndarray, pose: np.ndarray,
+                             limit_deg_per_mm: float) -> np.ndarray:
+    """`pose` with each sample's excursion from `centre` scaled by a smooth factor in (0, 1]
+    so that no sample is more sensitive than `limit_deg_per_mm` (checked every
+    `_SENSITIVITY_STEP_S`: the pull is held for `_SHRINK_HOLD_S` around each, far longer)."""
+    mech = rig.mechanism
+    if not math.isfinite(limit_deg_per_mm) or not np.any(angular_mask(mech)) or len(t) < 2:
+        return pose
+    step = float(t[1] - t[0])
+    stride = max(1, int(round(_SENSITIVITY_STEP_S / step)))
+    at = np.unique(np.append(np.arange(0, len(t), stride), len(t) - 1))
+    coarse = pose[at]
+    if np.all(_sensitivity_deg_per_mm(mech, coarse) <= limit_deg_per_mm):
+        return pose
+    # bisection per sample on the factor along its ray from the centre (the centre, at rest,
+    # is the rig's reference pose: assumed well away from every singularity)
+    lo, hi = np.zeros(len(at)), np.ones(len(at))
+    for _ in range(12):
+        mid = 0.5 * (lo + hi)
+        fine = _sensitivity_deg_per_mm(mech, centre + (coarse - centre) * mid[:, None]) <= limit_deg_per_mm
+        lo, hi = np.where(fine, mid, lo), np.where(fine, hi, mid)
+    half = max(1, int(round(_SHRINK_HOLD_S / (stride * step))))
+    padded = np.pad(lo, half, mode="edge")
+    held = np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1).min(axis=1)
+    kernel = np.hanning(2 * half + 3)[1:-1]
+    kernel /= kernel.sum()
+    # a running mean of the running minimum over the same half-width stays below each sample's own limit
+    factor = np.convolve(np.pad(held, half, mode="edge"), kernel, mode="valid")
+    return centre + (pose - centre) * np.interp(t, t[at], factor)[:, None]
+
+
+def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: float = RANDOM_SPEED_MARGIN,
+                      fill: float = RANDOM_FILL, components: int = 3,
+                      max_sensitivity_deg_per_mm: float = MAX_SENSITIVITY_DEG_PER_MM) -> Trajectory:
     _check_duration(duration_s)
     rng = np.random.default_rng(seed)
     lo, hi = _workspace(rig)
@@ -196,11 +272,18 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
     t = _time_grid(duration_s)
     for _ in range(20):
         wave = np.einsum("kc,kct->tk", weights, np.sin(2 * math.pi * freqs[:, :, None] * slow * t + phases[:, :, None]))
+        # a sum of sinusoids rarely reaches its weights' sum: stretched so that it does, on
+        # both sides, each coordinate then spans `fill` of its workspace range
+        low, high = wave.min(axis=0), wave.max(axis=0)
+        wave = (2.0 * (wave - low) / np.where(high > low, high - low, 1.0) - 1.0)
         pose = _blend_from_centre(t, centre, centre + half * wave, min(1.0, duration_s / 4))
+        pose = _away_from_singularities(rig, t, centre, pose, max_sensitivity_deg_per_mm)
         top = _max_leg_speed(rig, t, pose)
         if top <= vmax:
-            break
-        slow *= 0.95 * vmax / top
+            # slowed down at most as far as needed: within 2 % of the speed asked for
+            if top >= 0.98 * vmax or slow == 1.0:
+                break
+        slow *= 0.99 * vmax / top
     pose = _within_limits(rig, t, centre, pose, vmax)
     return make_trajectory(rig, "random", t, pose, speed_margin=speed_margin + 1e-6)
 
@@ -284,10 +367,14 @@ def file_trajectory(rig, path: str | Path) -> Trajectory:
     return make_trajectory(rig, "file", t, pose_from_edge(rig.mechanism, edge), source=str(path))
 
 
-def trajectory_from_spec(rig, spec: str, duration_s: float, seed: int = 0) -> Trajectory:
-    """`random`, `sine` or `file:PATH` (the file's own duration applies)."""
+def trajectory_from_spec(rig, spec: str, duration_s: float, seed: int = 0, *,
+                         speed_margin: float = RANDOM_SPEED_MARGIN, fill: float = RANDOM_FILL,
+                         max_sensitivity_deg_per_mm: float = MAX_SENSITIVITY_DEG_PER_MM) -> Trajectory:
+    """`random`, `sine` or `file:PATH` (the file's own duration applies). `speed_margin`,
+    `fill` and `max_sensitivity_deg_per_mm` shape the random trajectory."""
     if spec == "random":
-        return random_trajectory(rig, duration_s, seed)
+        return random_trajectory(rig, duration_s, seed, speed_margin=speed_margin, fill=fill,
+                                 max_sensitivity_deg_per_mm=max_sensitivity_deg_per_mm)
     if spec == "sine":
         return sine_trajectory(rig, duration_s)
     if spec.startswith("file:") and spec[5:]:

@@ -75,10 +75,10 @@ def test_device_time_is_unwrapped_across_the_u32_wrap():
 from hypothesis import given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
-from hil.core.trajectory import GRID_S, MAX_DURATION_S  # noqa: E402
+from hil.core.trajectory import GRID_S, MAX_DURATION_S, RANDOM_SPEED_MARGIN  # noqa: E402
 
 
-def _assert_feasible(rig, traj, duration_s):
+def _assert_feasible(rig, traj, duration_s, margin=RANDOM_SPEED_MARGIN):
     """Independent of make_trajectory: inverse kinematics of the poses, finite differences."""
     lo = np.array([rig.workspace["x_mm"][0], rig.workspace["y_mm"][0], math.radians(rig.workspace["gamma_deg"][0])])
     hi = np.array([rig.workspace["x_mm"][1], rig.workspace["y_mm"][1], math.radians(rig.workspace["gamma_deg"][1])])
@@ -89,7 +89,7 @@ def _assert_feasible(rig, traj, duration_s):
     assert np.all(lengths >= limits[:, 0]) and np.all(lengths <= limits[:, 1])
     speed = np.abs(np.diff(lengths, axis=0)) / np.diff(traj.t_s)[:, None]
     vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
-    assert np.all(speed <= 0.7 * vmax * (1 + 1e-6)), f"peak {speed.max():.2f} mm/s, limit {0.7 * vmax.min():.2f}"
+    assert np.all(speed <= margin * vmax * (1 + 1e-6)), f"peak {speed.max():.2f} mm/s, limit {margin * vmax.min():.2f}"
     assert len(traj.t_s) >= 2 and traj.t_s[0] == 0.0
     assert traj.duration_s == pytest.approx(duration_s, abs=GRID_S)
 
@@ -110,7 +110,7 @@ def test_random_trajectory_sweep_over_short_durations_and_seeds(rig, duration_s,
 
 @pytest.mark.parametrize("duration_s", [0.01, 0.1, 0.5, 1.0, 5.0, 600.0])
 def test_sine_trajectory_passes_its_own_check_for_every_duration(rig, duration_s):
-    _assert_feasible(rig, sine_trajectory(rig, duration_s), duration_s)
+    _assert_feasible(rig, sine_trajectory(rig, duration_s), duration_s, margin=0.7)
 
 
 def test_long_random_trajectory_is_unchanged_by_the_short_duration_fix(rig):
@@ -213,7 +213,7 @@ def _spatial_lengths(geom, pose):
     return np.linalg.norm(d, axis=-1)
 
 
-def _assert_feasible_spatial(rig, traj, duration_s):
+def _assert_feasible_spatial(rig, traj, duration_s, margin=RANDOM_SPEED_MARGIN):
     lo, hi = _box(rig, SPATIAL_COLUMNS)
     assert traj.pose.shape[1] == 6 and np.all(np.isfinite(traj.pose))
     assert np.all(traj.pose >= lo - 1e-6) and np.all(traj.pose <= hi + 1e-6)
@@ -223,7 +223,7 @@ def _assert_feasible_spatial(rig, traj, duration_s):
     assert np.all(lengths >= limits[:, 0]) and np.all(lengths <= limits[:, 1])
     speed = np.abs(np.diff(lengths, axis=0)) / np.diff(traj.t_s)[:, None]
     vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
-    assert np.all(speed <= 0.7 * vmax * (1 + 1e-6)), f"peak {speed.max():.2f} mm/s, limit {0.7 * vmax.min():.2f}"
+    assert np.all(speed <= margin * vmax * (1 + 1e-6)), f"peak {speed.max():.2f} mm/s, limit {margin * vmax.min():.2f}"
     assert len(traj.t_s) >= 2 and traj.t_s[0] == 0.0
     assert traj.duration_s == pytest.approx(duration_s, abs=GRID_S)
     np.testing.assert_allclose(traj.pose[0], 0.5 * (lo + hi))  # the emulated bench starts there
