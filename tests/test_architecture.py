@@ -138,7 +138,7 @@ def test_the_scan_sees_the_project():
     # the checks below are only as good as the scan: it must find the known edges
     edges = {(i.module, i.target) for i in IMPORTS}
     assert ("hil.host.transport", "hil.devices.urls") in edges
-    assert ("hil.core.evaluation.delay", "vision.peaks") in edges
+    assert ("hil.errors", "vision.errors") in edges  # hil → vision, the one-way edge
     assert any(i.in_function for i in IMPORTS if i.module == "hil.host.pytest_plugin")
 
 
