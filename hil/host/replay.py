@@ -32,8 +32,9 @@ import numpy as np
 from hil import __version__
 from hil.core.estimation.config import EstimatorConfig, defaults_origin
 from hil.core.evaluation.evaluated import EvaluatedSession
+from hil.core.evaluation.assembly_modes import assembly_modes_metrics
 from hil.core.evaluation.metrics import compute_metrics
-from hil.core.kinematics.interface import pose_names, pose_to_edge
+from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
 from hil.core.rig import loads_rig
 from hil.host.live_check import compare_live
 from hil.host.recorded import ReplayError, json_metadata, read_header, read_recording, recorded_estimator_config
@@ -147,6 +148,12 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     metrics = compute_metrics(period_s=period_s, truth_pose=pose, truth_angles_deg=angles, angles_deg=run.angles_deg,
                               poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
                               sampling=sampling, source=source, imu_dead=est.imu_dead, **names)
+    if not mech.planar and "forward_all" in mech.capabilities:
+        # issue 11: the real modes along the trajectory, and NR vs the orientation-based pose
+        # warm-started from a wrong one (the potentiometer lengths, the configured filter's angles)
+        metrics["assembly_modes"] = assembly_modes_metrics(
+            mech, run.lengths_mm, pose_from_edge(mech, pose), np.radians(run.angles_deg[config.filter]),
+            same_mode_mm=10.0, same_mode_deg=3.0)
     dead = metrics["invalid_samples"]["imu_dead"]
     if any(dead.values()):
         notes.append("dead IMU (registers frozen for " + f"{config.dead_imu_hold_s:g} s): "

@@ -7,8 +7,9 @@ the wrong one (issue 11, item 3): pure functions over a kind's interface (`forwa
 - `wrong_mode_starts`: at sampled instants, every real mode other than the true one is a wrong
   warm start. NR on the lengths (`iterations` per sample, warm-started from its own last pose,
   as the streaming estimator runs it) follows the samples from there for `horizon` samples;
-  each start ends "stays" (converged, on a mode that is not the true pose), "recovers" (at the
-  true pose) or "lost" (diverged or not converged). The orientation-based direct kinematics
+  each start ends "stays" (converged, elsewhere than a run started at the true pose over the
+  same samples ends: with exact data the truth), "recovers" (where that run ends) or "lost"
+  (diverged or not converged). The orientation-based direct kinematics
   from the true body angles, its yaw warm start (the only state it carries) set to the wrong
   mode's yaw, is scored the same way: its pose comes from the current sample alone, so it
   returns to the true pose at the first sample.
@@ -118,28 +119,46 @@ def wrong_mode_starts(mech, lengths_mm, truth, angles, index, horizon: int = 20,
     if len(guess) == 0:
         empty = _score(mech, guess, np.zeros(0, bool), guess, tol)
         return WrongStarts(horizon, iterations, empty, dict(empty), origin, guess, guess)
-    converged = np.ones(len(guess), dtype=bool)
+    # Each start runs beside a reference run from the true pose over the same samples: with
+    # exact data it ends on the truth; with measured data, where the correctly started method
+    # ends. A start "recovers" if it ends there too.
+    n = len(guess)
+    both = np.concatenate([guess, truth[origin]])
+    rows = np.concatenate([origin, origin])
+    pose, converged = _nr_run(mech, lengths_mm, both, rows, horizon, iterations)
+    end = origin + horizon
+    nr = _score(mech, pose[:n], converged[:n], pose[n:], tol)
+    orient_pose, orient_ok = _orientation_run(mech, angles, both, rows, horizon, yaw_column)
+    orient = _score(mech, orient_pose[:n], orient_ok[:n], orient_pose[n:], tol)
+    return WrongStarts(horizon, iterations, nr, orient, end, pose[:n], orient_pose[:n])
+
+
+def _nr_run(mech, lengths_mm, guess, origin, horizon, iterations):
+    """NR warm-started at `guess` (m, n_pose) from samples `origin` on, `horizon` samples on:
+    the last poses and whether the last sample converged."""
     pose = guess.copy()
+    converged = np.ones(len(guess), dtype=bool)
     for step in range(horizon + 1):
-        j = origin + step
-        r = mech.forward_nr(lengths_mm[j], pose, iterations)
+        r = mech.forward_nr(lengths_mm[origin + step], pose, iterations)
         finite = np.all(np.isfinite(r.pose), axis=-1)
         # a diverged sample keeps the last pose as the next warm start, as the streaming NR does
         pose = np.where(finite[:, None], r.pose, pose)
         converged = r.ok & finite
-    end = origin + horizon
-    nr = _score(mech, pose, converged, truth[end], tol)
+    return pose, converged
+
+
+def _orientation_run(mech, angles, guess, origin, horizon, yaw_column):
+    """The orientation-based pose over the same samples, its yaw warm start (if the kind takes
+    one) starting at `guess`'s yaw and then following its own output."""
     kw = {}
     yaw = guess[:, yaw_column] if yaw_column is not None else None
     for step in range(horizon + 1):
-        j = origin + step
         if yaw is not None:
             kw["yaw_guess"] = yaw
-        r = mech.forward_orientation(angles[j], **kw)
+        r = mech.forward_orientation(angles[origin + step], **kw)
         if yaw is not None:
             yaw = np.where(np.isfinite(r.pose[:, yaw_column]), r.pose[:, yaw_column], yaw)
-    orient = _score(mech, r.pose, np.isfinite(r.residual), truth[end], tol)
-    return WrongStarts(horizon, iterations, nr, orient, end, pose, r.pose)
+    return r.pose, np.isfinite(r.residual)
 
 
 def assembly_modes_metrics(mech, lengths_mm, truth, angles, *, instants: int = 5, horizon: int = 20,
