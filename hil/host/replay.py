@@ -148,9 +148,10 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     metrics = compute_metrics(period_s=period_s, truth_pose=pose, truth_angles_deg=angles, angles_deg=run.angles_deg,
                               poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
                               sampling=sampling, source=source, imu_dead=est.imu_dead, **names)
-    if not mech.planar and "forward_all" in mech.capabilities:
+    if not mech.planar and "forward_all" in mech.capabilities and all(c.independent for c in mech.pose_coordinates):
         # issue 11: the real modes along the trajectory, and NR vs the orientation-based pose
-        # warm-started from a wrong one (the potentiometer lengths, the configured filter's angles)
+        # warm-started from a wrong one (the potentiometer lengths, the configured filter's angles);
+        # spatial kinds with six free coordinates (a constrained kind's sessions come later)
         metrics["assembly_modes"] = assembly_modes_metrics(
             mech, run.lengths_mm, pose_from_edge(mech, pose), np.radians(run.angles_deg[config.filter]),
             same_mode_mm=10.0, same_mode_deg=3.0)
