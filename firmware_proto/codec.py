@@ -9,10 +9,11 @@ length.
 from __future__ import annotations
 
 import math
+from binascii import crc_hqx
 from dataclasses import dataclass, fields
 from typing import Any
 
-from firmware_proto.crc import crc16
+from firmware_proto.crc import CRC_INIT, crc16
 from firmware_proto.errors import ProtocolError
 from firmware_proto.frame import Frame
 from firmware_proto.framing import (
@@ -64,7 +65,7 @@ def encode_frame(msg, seq: int, flags: int = 0) -> bytes:
     if not 0 <= flags <= 0xFF:
         raise ProtocolError(f"{msg.NAME}: flags {flags} out of range 0..255")
     raw = HEADER.pack(msg.MSG_ID, flags, seq) + msg.encode_payload()
-    raw += crc16(raw).to_bytes(2, "big")
+    raw += crc_hqx(raw, CRC_INIT).to_bytes(2, "big")  # crc16 without its Python call (as stream.py)
     return cobs_encode(raw) + b"\x00"
 
 

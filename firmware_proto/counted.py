@@ -54,8 +54,8 @@ class CountedLayout:
         self._shapes: dict[int, Shape | None] = {}
         # the counted arrays in wire order: their lengths are the key of `packers`
         self.counted_attrs = tuple(f[0] for f in fields if f[1] == COUNTED)
-        # (length of each counted array) -> (payload struct, carrier byte, ...): filled by
-        # `packer` once per valid combination of lengths, read by the generated encode_payload
+        # (length of each counted array) -> (the payload struct's pack, carrier byte, ...): filled
+        # by `packer` once per valid combination of lengths, read by the generated encode_payload
         self.packers: dict[tuple, tuple] = {}
 
     def counts_of_key(self, key: int) -> dict[str, int] | None:
@@ -141,14 +141,14 @@ class CountedLayout:
         return counts
 
     def packer(self, msg) -> tuple:
-        """(payload struct, carrier byte, ...) for the array lengths of ``msg``, checked by
+        """(payload struct's pack, carrier byte, ...) for the array lengths of ``msg``, checked by
         `counts_of` (ProtocolError naming the field) and kept for the next message with the
         same lengths: the checks depend on the lengths only, so a message whose lengths are a
         key of `packers` passed them. The generated ``encode_payload`` packs with it; `encode`
         is the readable form, tested equal."""
         key = self.key_of_counts(self.counts_of(msg))
         carriers = tuple(key >> (8 * b) & 0xFF for b in range(self.count_bytes))
-        entry = (self.shape(key).payload, *carriers)
+        entry = (self.shape(key).payload.pack, *carriers)
         self.packers[tuple(len(getattr(msg, a)) for a in self.counted_attrs)] = entry
         return entry
 

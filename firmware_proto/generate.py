@@ -250,6 +250,7 @@ def _python_counted(w, m: Message) -> None:
     w("")
     w("")
     w(f'{lay} = CountedLayout("{m.name}", {_layout_spec(m)}, {m.count_offset})')
+    w(f"{lay}_PACKERS = {lay}.packers")
     w("")
     w("")
     w("@dataclass(slots=True)")
@@ -280,7 +281,7 @@ def _python_counted(w, m: Message) -> None:
     # combination of lengths (CountedLayout.packer), not once per frame.
     lens = ", ".join(f"len(self.{f.name})" for f in m.fields if f.is_counted)
     carriers = [f"c{i}" for i, f in enumerate(m.fields) if f.is_carrier]
-    entry = ", ".join(["payload", *carriers])
+    entry = ", ".join(["pack", *carriers])
     args = []
     for f in m.fields:
         if f.is_carrier:
@@ -291,11 +292,11 @@ def _python_counted(w, m: Message) -> None:
             args.append(f"self.{f.name}")
     w("    def encode_payload(self) -> bytes:")
     w("        try:")
-    w(f"            {entry} = {lay}.packers[{lens}{',' if lens.count('len(') == 1 else ''}]")
+    w(f"            {entry} = {lay}_PACKERS[{lens}{',' if lens.count('len(') == 1 else ''}]")
     w("        except (KeyError, TypeError):")
     w(f"            {entry} = {lay}.packer(self)")
     w("        try:")
-    w(f"            return payload.pack({', '.join(args)})")
+    w(f"            return pack({', '.join(args)})")
     w("        except (struct.error, TypeError, ValueError) as exc:")
     w("            raise encode_error(self, exc) from None")
     w("")

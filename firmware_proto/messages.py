@@ -434,6 +434,7 @@ _SAMPLE_LAYOUT = CountedLayout("SAMPLE", (
     ("drive", COUNTED, "b", (1, "n_act")),
     ("state", SCALAR, "H", None),
 ), 4)
+_SAMPLE_LAYOUT_PACKERS = _SAMPLE_LAYOUT.packers
 
 
 @dataclass(slots=True)
@@ -462,11 +463,11 @@ class Sample:
 
     def encode_payload(self) -> bytes:
         try:
-            payload, c1 = _SAMPLE_LAYOUT.packers[len(self.imu), len(self.pot), len(self.drive)]
+            pack, c1 = _SAMPLE_LAYOUT_PACKERS[len(self.imu), len(self.pot), len(self.drive)]
         except (KeyError, TypeError):
-            payload, c1 = _SAMPLE_LAYOUT.packer(self)
+            pack, c1 = _SAMPLE_LAYOUT.packer(self)
         try:
-            return payload.pack(self.t_us, c1, *self.imu, *self.pot, *self.drive, self.state)
+            return pack(self.t_us, c1, *self.imu, *self.pot, *self.drive, self.state)
         except (struct.error, TypeError, ValueError) as exc:
             raise encode_error(self, exc) from None
 
@@ -491,6 +492,7 @@ _SAMPLE_POTS_LAYOUT = CountedLayout("SAMPLE_POTS", (
     ("drive", COUNTED, "b", (1, "n_act")),
     ("state", SCALAR, "H", None),
 ), 4)
+_SAMPLE_POTS_LAYOUT_PACKERS = _SAMPLE_POTS_LAYOUT.packers
 
 
 @dataclass(slots=True)
@@ -518,11 +520,11 @@ class SamplePots:
 
     def encode_payload(self) -> bytes:
         try:
-            payload, c1 = _SAMPLE_POTS_LAYOUT.packers[len(self.pot), len(self.drive)]
+            pack, c1 = _SAMPLE_POTS_LAYOUT_PACKERS[len(self.pot), len(self.drive)]
         except (KeyError, TypeError):
-            payload, c1 = _SAMPLE_POTS_LAYOUT.packer(self)
+            pack, c1 = _SAMPLE_POTS_LAYOUT.packer(self)
         try:
-            return payload.pack(self.t_us, c1, *self.pot, *self.drive, self.state)
+            return pack(self.t_us, c1, *self.pot, *self.drive, self.state)
         except (struct.error, TypeError, ValueError) as exc:
             raise encode_error(self, exc) from None
 
@@ -544,6 +546,7 @@ _SET_TARGETS_LAYOUT = CountedLayout("SET_TARGETS", (
     ("shape", CARRIER, "B", (("n_act", 0, 4, 8), )),
     ("length_um", COUNTED, "I", (1, "n_act")),
 ), 0)
+_SET_TARGETS_LAYOUT_PACKERS = _SET_TARGETS_LAYOUT.packers
 
 
 @dataclass(slots=True)
@@ -568,11 +571,11 @@ class SetTargets:
 
     def encode_payload(self) -> bytes:
         try:
-            payload, c0 = _SET_TARGETS_LAYOUT.packers[len(self.length_um),]
+            pack, c0 = _SET_TARGETS_LAYOUT_PACKERS[len(self.length_um),]
         except (KeyError, TypeError):
-            payload, c0 = _SET_TARGETS_LAYOUT.packer(self)
+            pack, c0 = _SET_TARGETS_LAYOUT.packer(self)
         try:
-            return payload.pack(c0, *self.length_um)
+            return pack(c0, *self.length_um)
         except (struct.error, TypeError, ValueError) as exc:
             raise encode_error(self, exc) from None
 
@@ -784,6 +787,7 @@ _ONBOARD_LAYOUT = CountedLayout("ONBOARD", (
     ("pose", COUNTED, "f", (1, "n_pose")),
     ("compute_us", SCALAR, "H", None),
 ), 5)
+_ONBOARD_LAYOUT_PACKERS = _ONBOARD_LAYOUT.packers
 
 
 @dataclass(slots=True)
@@ -812,11 +816,11 @@ class Onboard:
 
     def encode_payload(self) -> bytes:
         try:
-            payload, c2 = _ONBOARD_LAYOUT.packers[len(self.angle_deg), len(self.pose)]
+            pack, c2 = _ONBOARD_LAYOUT_PACKERS[len(self.angle_deg), len(self.pose)]
         except (KeyError, TypeError):
-            payload, c2 = _ONBOARD_LAYOUT.packer(self)
+            pack, c2 = _ONBOARD_LAYOUT.packer(self)
         try:
-            return payload.pack(self.t_us, self.work_mode, c2, *self.angle_deg, *self.pose, self.compute_us)
+            return pack(self.t_us, self.work_mode, c2, *self.angle_deg, *self.pose, self.compute_us)
         except (struct.error, TypeError, ValueError) as exc:
             raise encode_error(self, exc) from None
 
@@ -842,6 +846,7 @@ _SIM_TRUTH_LAYOUT = CountedLayout("SIM_TRUTH", (
     ("length_mm", COUNTED, "f", (1, "n_act")),
     ("angle_deg", COUNTED, "f", (1, "n_angle")),
 ), 4)
+_SIM_TRUTH_LAYOUT_PACKERS = _SIM_TRUTH_LAYOUT.packers
 
 
 @dataclass(slots=True)
@@ -869,11 +874,11 @@ class SimTruth:
 
     def encode_payload(self) -> bytes:
         try:
-            payload, c1, c2 = _SIM_TRUTH_LAYOUT.packers[len(self.pose), len(self.length_mm), len(self.angle_deg)]
+            pack, c1, c2 = _SIM_TRUTH_LAYOUT_PACKERS[len(self.pose), len(self.length_mm), len(self.angle_deg)]
         except (KeyError, TypeError):
-            payload, c1, c2 = _SIM_TRUTH_LAYOUT.packer(self)
+            pack, c1, c2 = _SIM_TRUTH_LAYOUT.packer(self)
         try:
-            return payload.pack(self.t_us, c1, c2, *self.pose, *self.length_mm, *self.angle_deg)
+            return pack(self.t_us, c1, c2, *self.pose, *self.length_mm, *self.angle_deg)
         except (struct.error, TypeError, ValueError) as exc:
             raise encode_error(self, exc) from None
 
