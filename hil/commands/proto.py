@@ -12,7 +12,7 @@ from pathlib import Path
 
 from firmware_proto import BY_NAME, SCHEMA_HASH, StreamDecoder, message_fields
 from hil.errors import HilError
-from hil.host.mcap_json import MCAP_MAGIC, check_magic, wire_bytes
+from hil.host.mcap_json import MCAP_MAGIC, WireStream, check_magic, wire_bytes
 
 CHUNK_BYTES = 1 << 16
 PROGRESS_MIN_BYTES = 8 << 20  # smaller files decode in well under a second
@@ -56,10 +56,11 @@ def _open(path: str, topic: str):
         raise HilError(f"{path}: cannot read capture: {exc.strerror}") from None
     if head == MCAP_MAGIC:
         try:
-            wire = wire_bytes(p, topic, stream=stream)
-        finally:
+            # read chunk by chunk as it is decoded: a long recording never sits in memory
+            return io.BufferedReader(WireStream(p, topic, stream)), None
+        except BaseException:
             stream.close()
-        return io.BytesIO(wire), len(wire)
+            raise
     if p.suffix.lower() == ".mcap":
         stream.close()
         # A .mcap without the magic is a damaged recording: decoding it as raw bytes would

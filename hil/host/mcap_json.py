@@ -278,3 +278,35 @@ def wire_bytes(path, topic: str, *, stream=None) -> bytes:
     """The concatenated bytes of a recording's wire topic (/wire/rx or /wire/tx)."""
     _meta, messages = read_topics(path, [topic], stream=stream, need=topic)
     return b"".join(base64.b64decode(m.data["data_b64"]) for m in messages)
+
+
+class WireStream(io.RawIOBase):
+    """A readable stream of a recording's wire topic bytes, read one chunk of the recording at a
+    time (`hil proto decode` of a long recording, in bounded memory); owns `stream` (closed with it)."""
+
+    def __init__(self, path, topic: str, stream):
+        super().__init__()
+        self._reader = open_topics(path, [topic], stream=stream, need=topic)
+        self._reader.__enter__()
+        self._own_stream = stream
+        self._messages = self._reader.messages()
+        self._pending = b""
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buffer) -> int:
+        while not self._pending:
+            message = next(self._messages, None)
+            if message is None:
+                return 0
+            self._pending = base64.b64decode(message.data["data_b64"])
+        n = min(len(buffer), len(self._pending))
+        buffer[:n], self._pending = self._pending[:n], self._pending[n:]
+        return n
+
+    def close(self) -> None:
+        if not self.closed:
+            self._reader.__exit__(None, None, None)
+            self._own_stream.close()
+        super().close()
