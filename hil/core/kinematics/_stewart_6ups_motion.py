@@ -122,8 +122,8 @@ def body_motion_arrays(geom, pose, pd, pdd, rot, joints):
     J = joints.transpose(2, 0, 1)
     rp, d = _rows5(J - pose.T[:3, :, None]), _rows5(J - geom._base_rows)
     wr = _rows5(_cross5(wp, rp))
-    dd = pd.T[_ROWS5, :, None] + wr
-    ddd = pdd.T[_ROWS5, :, None] + _rows5(_cross5(ap, rp))
+    dd = pd.T.take(_ROWS5, axis=0)[:, :, None] + wr
+    ddd = pdd.T.take(_ROWS5, axis=0)[:, :, None] + _rows5(_cross5(ap, rp))
     ddd += _rows5(_cross5(wp, wr))
     rho2 = _dot3(d, d)
     rho = np.sqrt(rho2)
@@ -182,11 +182,11 @@ def legs5(geom, flat):
     q = flat.T
     R = np.array(_rpy_terms(q[3], q[4], q[5], _ArrayOps)).reshape(3, 3, -1)
     p0, p1, p2 = geom._platform_columns
-    R5 = R[_ROWS5]
+    R5 = R.take(_ROWS5, axis=0)
     rp = R5[:, 0, :, None] * p0
     rp += R5[:, 1, :, None] * p1
     rp += R5[:, 2, :, None] * p2
-    d = q[_ROWS5, :, None] + rp
+    d = q.take(_ROWS5, axis=0)[:, :, None] + rp
     d -= geom._base_rows5
     return R, rp, d
 

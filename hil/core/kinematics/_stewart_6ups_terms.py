@@ -53,15 +53,14 @@ def _cross3(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-_ROWS5 = [0, 1, 2, 0, 1]  # a vector's components as the rows of a 5-row stack
+# a vector's components as the rows of a 5-row stack; an index array for `take` (a list as a
+# fancy index costs numpy several times more on the emulator's small blocks)
+_ROWS5 = np.array([0, 1, 2, 0, 1], dtype=np.intp)
 
 
 def _rows5(v3):
     """A (3, ...) stack of components as a (5, ...) stack x y z x y."""
-    out = np.empty((5,) + v3.shape[1:])
-    out[:3] = v3
-    out[3:] = v3[:2]
-    return out
+    return v3.take(_ROWS5, axis=0)
 
 
 def _cross5(a, b):

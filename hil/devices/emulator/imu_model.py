@@ -191,6 +191,9 @@ class ImuBank:
         self._mount = np.array([m._mount for m in models])  # (K, 3), body frames
         self._origin_check = None  # (geometry, its platform origin's pose columns or None)
         self._bias_last = None  # (the biases `read` left, the views of them it gave the models)
+        # the platform's IMUs: one as a plain index (a view), several as an index array
+        on = np.flatnonzero(self._on_platform)
+        self._platform_index = int(on[0]) if len(on) == 1 else on
         self._vib_columns = None  # (actuator count, each IMU's column of the speed fractions)
         n_bodies = int(self._bodies.max()) + 1
         same = self._bodies.tolist() == list(range(n_bodies))
@@ -248,7 +251,11 @@ class ImuBank:
         al = motion.angular_acceleration[:, b]
         r = np.einsum("nkij,kj->nki", R, self._mount)
         acc = _rigid_acceleration(al, w, r)
-        acc[:, self._on_platform] += pdd[:, None, xyz]
+        k = self._platform_index
+        if isinstance(k, int):
+            acc[:, k] += pdd[:, xyz]
+        elif len(k):
+            acc[:, k] += pdd[:, None, xyz]
         # hil.core.imu's `specific_force` and `angular_rate` (`rotate_transposed`'s products, in
         # its order) for both vectors at once, component first: v[i] is (2, N, K), the specific
         # force and the rate in °/s, so every step is one call on contiguous (N, K) planes
@@ -294,6 +301,9 @@ class ImuBank:
                     break
         else:
             columns = None
+        if columns is not None:  # a slice where contiguous (x, y, z in order): a view, not a copy
+            columns = slice(columns[0], columns[0] + 3) if columns == list(range(columns[0], columns[0] + 3)) \
+                else np.array(columns, dtype=np.intp)
         self._origin_check = (geom, columns)
         return columns
 

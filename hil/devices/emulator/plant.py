@@ -37,6 +37,7 @@ binds: the actuators stall at their last assemblable lengths (`Plant.jams` count
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -62,9 +63,19 @@ class PlantError(HilError):
 def leg_angles(geometry, pose) -> np.ndarray:
     """The true observable angles of the leg bodies (..., n), rad, in body order (planar 3-RPR:
     each leg's phi): the kind's `body_angles` without the platform's."""
-    columns = [i for i, (body, _) in enumerate((b, a) for b in geometry.bodies for a in b.angles)
-               if body.role == "leg"]
-    return geometry.body_angles(pose)[..., columns]
+    return geometry.body_angles(pose)[..., _leg_columns(geometry.bodies)]
+
+
+@functools.lru_cache(maxsize=16)
+def _leg_columns(bodies):
+    """`leg_angles`' columns of `body_angles` for a kind's declared bodies: a slice where they
+    are contiguous (a view: no fancy-index copy per block), else an index array."""
+    columns = [i for i, (body, _) in enumerate((b, a) for b in bodies for a in b.angles) if body.role == "leg"]
+    if not columns:
+        return slice(0, 0)
+    if columns == list(range(columns[0], columns[-1] + 1)):
+        return slice(columns[0], columns[-1] + 1)
+    return np.array(columns, dtype=np.intp)
 
 
 def truth_geometry(rig, rng: np.random.Generator, joint_error_mm: float = 0.5):
