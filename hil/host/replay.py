@@ -32,7 +32,7 @@ import numpy as np
 from hil import __version__
 from hil.core.estimation.config import EstimatorConfig, defaults_origin
 from hil.core.evaluation.evaluated import EvaluatedSession
-from hil.core.evaluation.assembly_modes import assembly_modes_metrics
+from hil.core.evaluation.assembly_modes import assembly_modes_metrics, assembly_modes_note
 from hil.core.evaluation.metrics import compute_metrics
 from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
 from hil.core.rig import loads_rig
@@ -155,6 +155,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
         metrics["assembly_modes"] = assembly_modes_metrics(
             mech, run.lengths_mm, pose_from_edge(mech, pose), np.radians(run.angles_deg[config.filter]),
             same_mode_mm=10.0, same_mode_deg=3.0)
+        notes.append(assembly_modes_note(metrics["assembly_modes"]))
     dead = metrics["invalid_samples"]["imu_dead"]
     if any(dead.values()):
         notes.append("dead IMU (registers frozen for " + f"{config.dead_imu_hold_s:g} s): "

@@ -27,6 +27,7 @@ def test_replay_reports_modes_and_wrong_mode_starts(tmp_path, capfd):
     assert hil_main(["run", "--emulate", "--rig", "stewart_6ups_bench", "--trajectory", "random", "--duration", "1",
                      "--rate", "100", "--out", str(session)]) == 0
     assert hil_main(["replay", str(session), "--out", str(tmp_path / "rep")]) == 0
+    assert hil_main(["report", str(session), "--out", str(tmp_path / "report")]) == 0
     capfd.readouterr()
     section = json.loads((tmp_path / "rep" / "metrics.json").read_text())["assembly_modes"]
     assert len(section["instants"]) == 5 and all(section["truth_among_modes"])
@@ -34,3 +35,6 @@ def test_replay_reports_modes_and_wrong_mode_starts(tmp_path, capfd):
     nr, orient = section["wrong_mode_starts"]["nr"], section["wrong_mode_starts"]["orientation"]
     assert nr["starts"] == orient["starts"] > 0
     assert nr["stays_fraction"] >= 0.5 and orient["stays"] == 0 and orient["recovers"] == orient["starts"]
+    report = "\n".join(p.read_text() for p in (tmp_path / "report").glob("*.md"))
+    assert (f"NR (3 iterations per sample) stayed there in {nr['stays']} of {nr['starts']} starts after 20 samples, "
+            f"the orientation-based pose in 0 of {orient['starts']}") in report

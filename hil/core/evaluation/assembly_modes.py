@@ -185,3 +185,15 @@ def assembly_modes_metrics(mech, lengths_mm, truth, angles, *, instants: int = 5
                               "same_mode_mm": same_mode_mm, "same_mode_deg": same_mode_deg,
                               "nr": starts.nr, "orientation": starts.orientation},
     }
+
+
+def assembly_modes_note(section: dict) -> str:
+    """One sentence of `assembly_modes_metrics`' section for the report's session notes."""
+    counts = sorted(set(section["real_modes"]))
+    ws = section["wrong_mode_starts"]
+    nr, orient = ws["nr"], ws["orientation"]
+    return (f"assembly modes: {'/'.join(map(str, counts))} real modes at {len(section['real_modes'])} instants "
+            f"(the truth among them at {sum(section['truth_among_modes'])}); warm-started from a wrong mode, NR "
+            f"({ws['nr_iterations_per_sample']} iterations per sample) stayed there in {nr['stays']} of {nr['starts']} "
+            f"starts after {ws['horizon_samples']} samples, the orientation-based pose in {orient['stays']} of "
+            f"{orient['starts']}")
