@@ -21,25 +21,32 @@ data (stewart_6ups_start_systems.json, two independent ones; tests cross-check t
 target (real b, p, L²) the parameters move along the straight segment from the start's to the
 target's; the segment misses the complex discriminant (real codimension 2) with probability 1,
 so the 40 paths are smooth for t < 1 and end on every isolated solution of the target
-(coefficient-parameter homotopy, Morgan & Sommese 1989). Each path is tracked by an Euler
-predictor and Newton corrector with a per-path adaptive step; the end game at t = 1 is a
-Newton polish whose conditioning decides: a regular endpoint is a complex solution; a real one
-(up to the chart's complex scale) becomes a pose, polished again by real Newton on the
-normalised (e, g), and carries the residual of its six lengths, computed independently
-(|t + R p_k − b_k| − L_k, mm).
+(coefficient-parameter homotopy, Morgan & Sommese 1989). The 40 paths are tracked together
+(`_track`: a cubic Hermite predictor, one Newton correction whose size is the step's error
+estimate, a per-path adaptive step); at t = 1 Newton polishes every endpoint and its
+conditioning decides: a regular endpoint is a complex solution; a real one (up to the chart's
+complex scale) becomes a pose, polished again by real Newton on the normalised (e, g), and
+carries the residual of its six lengths, computed independently (|t + R p_k − b_k| − L_k, mm).
 
 Failure modes, and what happens:
-- a step fails to correct (the path passes near a singular point): the step is halved; below
-  `MIN_STEP` the path is re-tracked from the start with a tenth of the largest step, and if it
-  fails again it is reported (`ModesResult.failed_paths`, a warning) — never silently dropped;
-- path jumping (two paths end on the same regular solution, so one solution was skipped): both
-  paths are re-tracked with the smaller step; if the duplicate persists it is reported;
-- near-singular targets (a double mode, a singular pose): the endpoint polish does not reach
-  full accuracy; the mode is kept with status DK_SINGULAR and its residual, and a warning;
-- special geometry (e.g. planar, similar hexagons) with fewer than 40 finite solutions: the
-  surplus paths end on the exceptional set e = 0 (counted in `at_infinity`, not an error);
+- a step fails to correct (the path passes near a singular point): the step shrinks; a path
+  whose step falls below `MIN_STEP` within `_END_ZONE` of t = 1 is finished by Newton at t = 1
+  (accepted only if Newton converges); any other unfinished path is re-tracked from the start
+  on a detour through complex parameters (t(s) = s + i·d·s(1 − s), d in `RETRACK_DETOURS`,
+  which passes a near-singular point the segment grazes on the other side) with a tenth of the
+  step tolerance; a path still unfinished is reported (`ModesResult.failed_paths` and a
+  warning: modes may be missing), never silently dropped;
+- path jumping (two paths end on one regular solution, so a solution was skipped): both are
+  re-tracked on the detours; if the duplicate persists it is reported the same way;
+- near-singular targets (two modes about to meet, or met: a singular pose): the endpoint is
+  ill-conditioned and only accurate to about √(precision · cond), so its realness is judged
+  against that; the real polish converges slowly; merged copies are kept once; the mode is
+  flagged DK_SINGULAR with its residual, and a warning says so;
+- special geometry (e.g. planar plates, semi-regular hexagons) with fewer than 40 finite
+  solutions: the surplus paths head for the exceptional set e = 0 and stall near t = 1; they
+  are counted in `at_infinity` (not an error, not re-tracked);
 - lengths no pose can assemble: every endpoint is complex or exceptional; the result is an
-  empty list (no error).
+  empty list (no error), which `hil kin fk --method all` prints with exit code 1.
 """
 
 from __future__ import annotations
