@@ -142,6 +142,27 @@ def _constrained_pose(rig, values):
     return pose
 
 
+def _normal_pose(rig, values, normal):
+    """The full pose from the platform height (`--pose Z_MM`) and its normal (`--normal`, eq. 6:
+    k = (x, y, z), any length), for kinds that solve it (`pose_from_normal`)."""
+    mech = rig.mechanism
+    from_normal = getattr(mech, "pose_from_normal", None)
+    if from_normal is None:
+        raise KinInputError(f"--normal: {_describe(rig)} takes no platform normal; give the full --pose")
+    if len(values) != 1:
+        raise KinInputError(f"--pose --normal: give only the platform height Z_MM, got {len(values)} values")
+    _finite(normal, "--normal")
+    length = math.sqrt(sum(v * v for v in normal))
+    if not length > 1e-9 or normal[2] <= 0:
+        raise KinInputError(f"--normal {' '.join(f'{v:g}' for v in normal)}: the platform normal must point up "
+                            "(z > 0) and not be the zero vector")
+    pose = from_normal(values[0], np.array(normal, dtype=float))
+    if not np.all(np.isfinite(pose)):
+        raise KinInputError(f"--normal {' '.join(f'{v:g}' for v in normal)} at z_mm {values[0]:g}: the {mech.kind} "
+                            "cannot assemble it")
+    return pose
+
+
 def _coupled_hint(mech) -> str:
     coupled = [c.edge_name for c in mech.pose_coordinates if not c.independent]
     if not coupled:
@@ -154,7 +175,10 @@ def cmd_ik(args) -> int:
     rig = resolve_rig(args.rig)
     mech = rig.mechanism
     _finite(args.pose, "--pose")
-    if args.constrained:
+    if args.normal is not None:
+        pose = _normal_pose(rig, args.pose, args.normal)
+        edge_pose = [round(float(v), 9) + 0.0 for v in pose_to_edge(mech, pose)]
+    elif args.constrained:
         pose = _constrained_pose(rig, args.pose)
         # rounded to the printed precision (+ 0.0 drops a rounded -0)
         edge_pose = [round(float(v), 9) + 0.0 for v in pose_to_edge(mech, pose)]
@@ -164,7 +188,7 @@ def cmd_ik(args) -> int:
     ik = mech.inverse(pose)
     if not bool(ik.reachable):
         raise KinInputError(f"pose ({_pose_text(mech, edge_pose)}) is unreachable: the {mech.kind} cannot assemble it"
-                            + ("" if args.constrained else _coupled_hint(mech)))
+                            + ("" if args.constrained or args.normal is not None else _coupled_hint(mech)))
     values = ik.actuators
     lim = _actuator_limits(rig)
     within = [bool(lim[k, 0] <= values[k] <= lim[k, 1]) for k in range(len(values))]
@@ -300,6 +324,8 @@ def register(subparsers) -> None:
     ik.add_argument("--constrained", action="store_true",
                     help="--pose gives only the independent coordinates (3-RPS, 3-RRS: Z_MM ROLL_DEG PITCH_DEG); "
                          "the coupled ones are computed")
+    ik.add_argument("--normal", nargs=3, type=POSE_VALUE, metavar=("KX", "KY", "KZ"),
+                    help="the platform normal (eq. 6; any length, KZ > 0) with --pose Z_MM only (3-RPS, 3-RRS)")
     ik.add_argument("--ignore-limits", action="store_true", help="print poses outside the actuator range too")
     ik.add_argument("--compact", action="store_true", help="one-line JSON")
     ik.set_defaults(func=cmd_ik)

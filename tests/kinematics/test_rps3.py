@@ -182,3 +182,17 @@ def test_the_solution_count_does_not_depend_on_the_scan_grid():
         assert len(coarse.pose) == len(fine.pose)
         if len(fine.pose):
             np.testing.assert_allclose(np.sort(coarse.pose[:, 2]), np.sort(fine.pose[:, 2]), atol=1e-7)
+
+
+def test_kin_ik_from_height_and_normal_gives_that_normal(capfd):
+    import json
+    from hil.cli import main
+    assert main(["kin", "ik", "--rig", "rps3_bench", "--pose", "220", "--normal", "0.5", "0.25", "0.9", "--compact"]) == 0
+    out = json.loads(capfd.readouterr().out)
+    p = out["pose"]
+    R = rotation_rpy(*np.radians([p["roll_deg"], p["pitch_deg"], p["yaw_deg"]]))
+    k = np.array([0.5, 0.25, 0.9])
+    np.testing.assert_allclose(R[:, 2], k / np.linalg.norm(k), atol=1e-8)
+    pose = np.array([p["x_mm"], p["y_mm"], p["z_mm"], *np.radians([p["roll_deg"], p["pitch_deg"], p["yaw_deg"]])])
+    np.testing.assert_allclose(_constraints(pose), 0.0, atol=1e-6)
+    np.testing.assert_allclose(out["lengths_mm"], MECH.inverse(pose).actuators, atol=1e-6)
