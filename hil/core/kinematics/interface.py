@@ -230,7 +230,10 @@ class Mechanism(Protocol):
 
     @property
     def capabilities(self) -> frozenset[str]:
-        """Which optional methods work: a subset of {"forward_all", "forward_orientation"}."""
+        """Which optional methods work: a subset of {"forward_all", "forward_orientation",
+        "dynamics"}; "dynamics" means the methods `hil.core.dynamics.inverse` calls
+        (`independent`, `complete_independent`, `complete_motion`, `independent_jacobian`,
+        `energies`, `dynamic_bodies`; the 3-RPS and 3-RRS have them)."""
 
 
 class GeometryByValue:
