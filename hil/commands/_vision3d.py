@@ -208,8 +208,11 @@ def render(args, rig, progress_factory, parse_board) -> int:
         origin = np.asarray(args.board_origin_mm if args.board_origin_mm is not None else -size_mm / 2, dtype=float)
         centre = origin + size_mm / 2
         K = model.camera_matrix
+        # Near enough that the board spans ~3/4 of the image width (the lens field must be
+        # seen out to the corners), far enough that a 25° tilt keeps it whole in the frame.
+        distance = K[0, 0] * size_mm[0] / (0.73 * model.width_px)
         for i, view in enumerate(calibration_views(model.width_px, model.height_px, K[0, 0], model.dist_coeffs, centre,
-                                                   N_CALIBRATION_VIEWS, distance_mm=float(np.linalg.norm(model.t_cam_base_mm)) * 0.8,
+                                                   N_CALIBRATION_VIEWS, distance_mm=distance, max_tilt_deg=25.0,
                                                    seed=args.seed)):
             img, _ = render_board(view, origin, args.square_mm, board, optical_blur_px=effects.optical_blur_px,
                                   read_noise_dn=effects.read_noise_dn, seed=args.seed + i)
