@@ -122,6 +122,12 @@ CASES = [
     Case("bad-config", ["sweep", "--recordings", "corpus", "--config", "est.toml", "--out", "out"],
          "hil: error: --config est.toml: complementary.tau: must be finite, got nan",
          setup=with_folder({"corpus/a.mcap": "x\n", "est.toml": "[complementary]\ntau = nan\n"})),
+    Case("perf-workers-typo", ["perf", "sweep", "--workers", "1,two"],
+         "hil perf sweep: error: argument --workers: must be comma-separated worker counts in [1, 256], got '1,two'"),
+    Case("perf-nan-duration", ["perf", "sweep", "--duration", "nan"],
+         "hil perf sweep: error: argument --duration: must be a finite number of seconds in [0.01, 14400], got 'nan'"),
+    Case("perf-nan-rate", ["perf", "sweep", "--rate", "nan"],
+         "hil perf sweep: error: argument --rate: must be a finite number of Hz in [1, 10000], got 'nan'"),
     Case("report-not-a-sweep", ["report", "--sweep", "corpus", "--out", "rep"],
          "hil: error: corpus: no sweep.json: not a sweep's results folder", setup=with_folder({"corpus/a.mcap": "x\n"})),
 ]
