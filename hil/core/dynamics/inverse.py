@@ -64,10 +64,21 @@ def full_motion(mech, s, s_dot, s_ddot):
     return pose, rates, accs
 
 
-def _to_actuators(mech, pose, q):
-    # d(actuator, SI) / d s per internal unit of s; Jᵀ F = Q
-    J = mech.independent_jacobian(pose) * _unit_scale(mech)[:, None]
+def _to_actuators(mech, J, q):
+    """F from Jᵀ F = Q; J (..., n_act, n_indep) d(actuator) / d s in internal units."""
+    J = J * _unit_scale(mech)[:, None]  # d(actuator, SI) / d s
     return np.linalg.solve(np.swapaxes(J, -1, -2), q[..., None])[..., 0]
+
+
+def _tangent_rates(mech, pose):
+    """(n_indep, ..., n_pose): the pose rates of a unit rate of each independent coordinate,
+    in one stacked call."""
+    n = len(mech.independent)
+    unit = np.zeros((n,) + pose.shape)
+    for j, i in enumerate(mech.independent):
+        unit[j, ..., i] = 1.0
+    rates, _ = mech.complete_motion(np.broadcast_to(pose, unit.shape), unit, np.zeros(unit.shape))
+    return rates
 
 
 def actuator_forces(mech, masses_kg, s, s_dot, s_ddot, gravity_mps2) -> np.ndarray:
@@ -76,24 +87,19 @@ def actuator_forces(mech, masses_kg, s, s_dot, s_ddot, gravity_mps2) -> np.ndarr
     masses = check_masses(masses_kg)
     g = np.asarray(gravity_mps2, dtype=float)
     pose, rates, accs = full_motion(mech, s, s_dot, s_ddot)
-    bodies = mech.dynamic_bodies(pose, rates, accs, masses)
-    idx = list(mech.independent)
-    q = np.zeros(pose.shape[:-1] + (len(idx),))
-    zero = np.zeros(pose.shape)
-    # the bodies' wrenches, then their velocities per unit independent rate (linear in the rate)
-    wrenches = []
-    for mass, inertia, _, _, acc, w, alpha in bodies:
+    tangent = _tangent_rates(mech, pose)  # (n, ..., 6)
+    stacked = np.broadcast_to(pose, tangent.shape)
+    # the bodies' velocities per unit independent rate (linear in the rate), all in one call
+    unit_bodies = mech.dynamic_bodies(stacked, tangent, np.zeros(tangent.shape), masses)
+    q = 0.0
+    for (mass, inertia, _, _, acc, w, alpha), (_, _, _, v_unit, _, w_unit, _) in zip(
+            mech.dynamic_bodies(pose, rates, accs, masses), unit_bodies):
         force = mass * (acc - g)
         iw = (inertia @ w[..., None])[..., 0]
         moment = (inertia @ alpha[..., None])[..., 0] + np.cross(w, iw)
-        wrenches.append((force, moment))
-    for j, i in enumerate(idx):
-        unit = np.zeros(pose.shape)
-        unit[..., i] = 1.0
-        r, _ = mech.complete_motion(pose, unit, zero)
-        for (force, moment), (_, _, _, v, _, w, _) in zip(wrenches, mech.dynamic_bodies(pose, r, zero, masses)):
-            q[..., j] += np.sum(force * v, axis=-1) + np.sum(moment * w, axis=-1)
-    return _to_actuators(mech, pose, q)
+        q = q + np.sum(force * v_unit, axis=-1) + np.sum(moment * w_unit, axis=-1)
+    J = mech.jacobian(pose) @ np.moveaxis(tangent, 0, -1)
+    return _to_actuators(mech, J, np.moveaxis(q, 0, -1))
 
 
 # Central-difference steps of the Lagrangian reference, per internal unit (mm or rad): small
@@ -146,4 +152,5 @@ def actuator_forces_lagrange(mech, masses_kg, s, s_dot, s_ddot, gravity_mps2) ->
         Tp, Pp = _energy(mech, masses, g, s + step, s_dot)
         Tm, Pm = _energy(mech, masses, g, s - step, s_dot)
         q[..., j] += -(Tp - Tm) / (2 * h[j]) + (Pp - Pm) / (2 * h[j])
-    return _to_actuators(mech, mech.complete_independent(s), q)
+    pose = mech.complete_independent(s)
+    return _to_actuators(mech, mech.independent_jacobian(pose), q)
