@@ -102,23 +102,39 @@ def body_motion_arrays(geom, pose, pd, pdd, rot, joints):
     the equations of `body_motion_reference` in component arithmetic (a block of a few samples
     costs a few hundred small array operations instead of fourteen `np.cross` calls with
     their axis handling; tested equal to the reference)."""
-    R = rot[:, N_LEGS]
-    ux0, ux1, ux2 = R[:, 0, 0], R[:, 1, 0], R[:, 2, 0]
-    uy0, uy1 = -np.sin(pose[:, 5]), np.cos(pose[:, 5])
+    # The platform: ω = roll' u_x + pitch' u_y + yaw' e_z and its derivative, with the x and
+    # y components (the same products for both) as one (2, m) step each.
+    ux = rot[:, N_LEGS, :, 0].T  # (3, m)
+    uy = np.empty((2, len(pose)))
+    np.negative(np.sin(pose[:, 5]), out=uy[0])
+    np.cos(pose[:, 5], out=uy[1])
     r0, r1, r2 = pd[:, 3], pd[:, 4], pd[:, 5]
     c0, c1, c2 = pdd[:, 3], pdd[:, 4], pdd[:, 5]
-    w0, w1, w2 = r0 * ux0 + r1 * uy0, r0 * ux1 + r1 * uy1, r0 * ux2 + r2
-    v0, v1 = r1 * uy0, r1 * uy1  # (v0, v1, r2): the rate about u_y and e_z, which turns u_x
-    uxd = (v1 * ux2 - r2 * ux1, r2 * ux0 - v0 * ux2, v0 * ux1 - v1 * ux0)
-    uyd0, uyd1 = -(r2 * uy1), r2 * uy0  # (e_z yaw') × u_y
-    a0 = c0 * ux0 + c1 * uy0 + r0 * uxd[0] + r1 * uyd0
-    a1 = c0 * ux1 + c1 * uy1 + r0 * uxd[1] + r1 * uyd1
-    a2 = c0 * ux2 + c2 + r0 * uxd[2]
+    w = np.empty((3, len(pose)))
+    np.multiply(r0, ux[:2], out=w[:2])
+    w[:2] += r1 * uy
+    np.multiply(r0, ux[2], out=w[2])
+    w[2] += r2
+    v = np.empty((3, len(pose)))  # the rate about u_y and e_z, which turns u_x
+    np.multiply(r1, uy, out=v[:2])
+    v[2] = r2
+    uxd = _cross5(_rows5(v), _rows5(ux))
+    uyd = np.empty((2, len(pose)))  # (e_z yaw') × u_y
+    np.negative(r2 * uy[1], out=uyd[0])
+    np.multiply(r2, uy[0], out=uyd[1])
+    acc = np.empty((3, len(pose)))
+    np.multiply(c0, ux[:2], out=acc[:2])
+    acc[:2] += c1 * uy
+    acc[:2] += r0 * uxd[:2]
+    acc[:2] += r1 * uyd
+    np.multiply(c0, ux[2], out=acc[2])
+    acc[2] += c2
+    acc[2] += r0 * uxd[2]
     # The legs' vectors as (5, samples, legs) stacks, components x y z x y, so that one
     # numpy call does all three components and a × b is a[1:4] b[2:5] − a[2:5] b[1:4]
     # (`_cross5`); elementwise steps keep rows 3-4 equal to rows 0-1 by themselves.
-    wp = np.stack([w0, w1, w2, w0, w1])[:, :, None]
-    ap = np.stack([a0, a1, a2, a0, a1])[:, :, None]
+    wp = _rows5(w)[:, :, None]
+    ap = _rows5(acc)[:, :, None]
     J = joints.transpose(2, 0, 1)
     rp, d = _rows5(J - pose.T[:3, :, None]), _rows5(J - geom._base_rows)
     wr = _rows5(_cross5(wp, rp))
@@ -146,9 +162,9 @@ def body_motion_arrays(geom, pose, pd, pdd, rot, joints):
     n = len(pose)
     omega, alpha = np.empty((n, N_LEGS + 1, 3)), np.empty((n, N_LEGS + 1, 3))
     omega[:, :N_LEGS].transpose(2, 0, 1)[...] = w_leg[:3]
-    acc = w_perp_dot + sigma * dh_dot
-    acc += sigma_dot * dh[:3]
-    alpha[:, :N_LEGS].transpose(2, 0, 1)[...] = acc
+    a_leg = w_perp_dot + sigma * dh_dot
+    a_leg += sigma_dot * dh[:3]
+    alpha[:, :N_LEGS].transpose(2, 0, 1)[...] = a_leg
     omega[:, N_LEGS].T[...] = wp[:3, :, 0]
     alpha[:, N_LEGS].T[...] = ap[:3, :, 0]
     return omega, alpha

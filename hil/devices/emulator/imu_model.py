@@ -341,7 +341,9 @@ class ImuBank:
         ideal = self.ideal_arrays(state)
         count = ideal.shape[1]
         k = len(models)
-        dts = np.broadcast_to(np.asarray(dt_s, dtype=float), (count,))
+        dts = np.asarray(dt_s, dtype=float)
+        if dts.shape != (count,):
+            dts = np.broadcast_to(dts, (count,))
         sqrt_dt = np.sqrt(np.maximum(dts, 0.0))[None, :, None]
         # per-model generators, drawn in `measure`'s order: the bias steps, then the white noise
         draws = np.empty((k, 2, count, 6))
