@@ -1,5 +1,9 @@
 """Camera–IMU clock alignment by cross-correlating angular rates.
 
+Spatial bodies (:func:`estimate_clock_offset_3d`): the optical angular velocity from
+successive rotations, ω = log(R_kᵀ·R_k+1)/Δt, against the body's gyro, as its magnitude
+(needs no axis mounting) or as the vector.
+
 The optical platform angle γ(t) (camera clock) differentiated gives the platform's
 angular rate, which the platform gyro measures directly (device clock). Both are
 resampled on one uniform grid over their common span, normalised, and correlated
@@ -66,11 +70,58 @@ def estimate_clock_offset(
 ) -> ClockOffset:
     """Offset between the camera and device clocks from γ (camera) and the platform gyro rate."""
     tc = np.asarray(t_camera_s, dtype=float)
+    return _offset_from_rates(tc, optical_rate_dps(tc, gamma_deg), t_device_s, gyro_rate_dps, max_offset_s, grid_dt_s)
+
+
+def optical_angular_velocity(t_s, R_base_body):
+    """Body-frame angular velocity (rad/s) from an optical rotation track (N, 3, 3): for each
+    pair of valid frames ω = log(R_kᵀ·R_k+1) / Δt at the midpoint time. Returns
+    ``(t_mid (K,), omega (K, 3))``."""
+    t = np.asarray(t_s, dtype=float)
+    R = np.asarray(R_base_body, dtype=float)
+    ok = np.isfinite(t) & np.all(np.isfinite(R), axis=(1, 2))
+    t, R = t[ok], R[ok]
+    if t.size < 2:
+        return np.empty(0), np.empty((0, 3))
+    A = np.einsum("nji,njk->nik", R[:-1], R[1:])  # R_kᵀ R_k+1, the step in the body frame
+    v = 0.5 * np.stack([A[:, 2, 1] - A[:, 1, 2], A[:, 0, 2] - A[:, 2, 0], A[:, 1, 0] - A[:, 0, 1]], axis=-1)
+    s = np.linalg.norm(v, axis=-1)
+    c = 0.5 * (np.trace(A, axis1=1, axis2=2) - 1.0)
+    theta = np.arctan2(s, c)
+    scale = np.where(s > 1e-12, theta / np.where(s > 1e-12, s, 1.0), 1.0)  # θ/sinθ → 1 for small steps
+    dt = np.diff(t)
+    return 0.5 * (t[:-1] + t[1:]), v * scale[:, None] / dt[:, None]
+
+
+def estimate_clock_offset_3d(
+    t_camera_s,
+    R_base_body,
+    t_device_s,
+    gyro_body_dps,
+    *,
+    vector: bool = False,
+    max_offset_s: float = 0.5,
+    grid_dt_s: float | None = None,
+) -> ClockOffset:
+    """The camera–device clock offset of a spatial body: its optical rotations (N, 3, 3) against
+    its gyro (M, 3) in deg/s. By default the angular speed |ω| is correlated: it needs no
+    axis mounting (any rotation of the gyro's axes keeps it). With ``vector`` the three
+    components are correlated jointly (Σ c·d / √(Σ|c|²·Σ|d|²)), sharper when the motion is
+    mostly about one axis; then the gyro must be given in the body frame."""
+    tm, w = optical_angular_velocity(t_camera_s, R_base_body)
+    rc = np.degrees(w)
+    rd = np.asarray(gyro_body_dps, dtype=float).reshape(-1, 3)
+    if not vector:
+        rc, rd = np.linalg.norm(rc, axis=-1), np.linalg.norm(rd, axis=-1)
+    return _offset_from_rates(tm, rc, t_device_s, rd, max_offset_s, grid_dt_s)
+
+
+def _offset_from_rates(tc, rc, t_device_s, gyro_rate_dps, max_offset_s, grid_dt_s) -> ClockOffset:
+    """The correlation peak of camera rates (N,) or (N, k) against device rates on one grid."""
     td = np.asarray(t_device_s, dtype=float)
-    rc = optical_rate_dps(tc, gamma_deg)
     rd = np.asarray(gyro_rate_dps, dtype=float)
-    okc = np.isfinite(rc)
-    okd = np.isfinite(td) & np.isfinite(rd)
+    okc = np.isfinite(rc) if rc.ndim == 1 else np.all(np.isfinite(rc), axis=1)
+    okd = np.isfinite(td) & (np.isfinite(rd) if rd.ndim == 1 else np.all(np.isfinite(rd), axis=1))
     if okc.sum() < 10 or okd.sum() < 10:
         raise VisionError("clock alignment needs at least 10 valid camera frames and 10 gyro samples")
     tc, rc = tc[okc], rc[okc]
@@ -86,6 +137,8 @@ def estimate_clock_offset(
             f"streams overlap too little for a ±{max_offset_s} s search"
         )
     grid = np.arange(lo, hi, grid_dt_s)
+    if rd.ndim == 2:
+        return _offset_vector(grid, tc, rc, td, rd, max_offset_s, grid_dt_s)
     dev = np.interp(grid, td, rd)
     n_lag = int(math.ceil(max_offset_s / grid_dt_s))
     lags = np.arange(-n_lag, n_lag + 1)
@@ -108,6 +161,34 @@ def estimate_clock_offset(
         denom = np.linalg.norm(c) * np.linalg.norm(d)
         scores[i] = float(c @ d / denom) if denom > 0 else -np.inf
     if not np.isfinite(scores).any() or cam_norm == 0:
+        raise VisionError("clock alignment: the platform did not rotate (flat angular rate)")
+    k = int(np.argmax(scores))
+    frac = peak_offset(scores, k)
+    return ClockOffset(float((lags[k] + frac) * grid_dt_s), float(scores[k]), float(grid_dt_s), int(idx.size))
+
+
+def _offset_vector(grid, tc, rc, td, rd, max_offset_s, grid_dt_s) -> ClockOffset:
+    """The scalar search of :func:`_offset_from_rates` for k-component rates, each component
+    centred, the score summed over components before normalising."""
+    dev = np.column_stack([np.interp(grid, td, rd[:, i]) for i in range(rd.shape[1])])
+    n_lag = int(math.ceil(max_offset_s / grid_dt_s))
+    lags = np.arange(-n_lag, n_lag + 1)
+    core = (grid >= tc[0] + max_offset_s) & (grid <= tc[-1] - max_offset_s)
+    if core.sum() < 10:
+        core = (grid >= tc[0]) & (grid <= tc[-1])
+    idx = np.flatnonzero(core)
+    cam_core = np.column_stack([np.interp(grid[idx], tc, rc[:, i]) for i in range(rc.shape[1])])
+    scores = np.full(lags.size, -np.inf)
+    for i, lag in enumerate(lags):
+        j = idx + lag
+        valid = (j >= 0) & (j < grid.size)
+        if valid.sum() < 10:
+            continue
+        d = dev[j[valid]] - dev[j[valid]].mean(axis=0)
+        c = cam_core[valid] - cam_core[valid].mean(axis=0)
+        denom = math.sqrt(float(np.sum(c * c)) * float(np.sum(d * d)))
+        scores[i] = float(np.sum(c * d)) / denom if denom > 0 else -np.inf
+    if not np.isfinite(scores).any():
         raise VisionError("clock alignment: the platform did not rotate (flat angular rate)")
     k = int(np.argmax(scores))
     frac = peak_offset(scores, k)
