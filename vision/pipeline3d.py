@@ -181,8 +181,9 @@ class FrameTracker3D:
             raise VisionError(f"{calibration.source}: the rig's markers at the workspace centre are behind the camera")
         self.marker_radius_px = float(np.mean(self.K[0, 0] * self.layout.diameter_mm / 2 / z))
         self.detector = detector or DetectorConfig(marker_radius_px=self.marker_radius_px)
-        steps = np.where(self.layout.angular, 1e-6, 1e-4)
-        self._steps = steps
+        # Finite-difference steps of the covariance's Jacobian: 1e-4 mm, 1e-6 rad (both move a
+        # marker ~1e-4 mm, far above rounding and far below the pose's own uncertainty).
+        self._steps = np.where(self.layout.angular, 1e-6, 1e-4)
 
     # --- prediction ------------------------------------------------------------------------
 
@@ -219,7 +220,6 @@ class FrameTracker3D:
             self._checked_size = True
         cfg = self.config
         pred = self.predicted_pose(t_s)
-        M = self.layout.n_markers
         result = None
         if pred is not None:
             pred_px = self.project(pred)
@@ -239,9 +239,7 @@ class FrameTracker3D:
             cand = blobs_to_array(search_frame(image, self.detector))
             ref = pred if pred is not None else self.layout.workspace_centre
             ref_px = self.project(ref)
-            spacing = np.linalg.norm(ref_px[:, None] - ref_px[None], axis=-1)
-            gate = 0.45 * float(np.min(spacing[~np.eye(M, dtype=bool)]))
-            result = self._fit(t_s, cand, pred, ref_px, gate, acquire=True, ref=ref)
+            result = self._fit(t_s, cand, pred, ref_px, self._acquire_gate(ref_px), acquire=True, ref=ref)
         if result.quality != INVALID:
             self._fixes = (self._fixes + [(float(t_s), result.pose)])[-2:]
         return result
@@ -252,10 +250,13 @@ class FrameTracker3D:
         cand = np.asarray(candidates_px, dtype=float).reshape(-1, 2)
         ref = self.layout.workspace_centre
         ref_px = self.project(ref)
-        M = self.layout.n_markers
+        return self._fit(t_s, cand, None, ref_px, self._acquire_gate(ref_px), acquire=True, ref=ref)
+
+    def _acquire_gate(self, ref_px) -> float:
+        """Pairing gate without a track: under half the smallest spacing of the markers'
+        predicted images, so a blob pairs with at most the one marker it can be."""
         spacing = np.linalg.norm(ref_px[:, None] - ref_px[None], axis=-1)
-        gate = 0.45 * float(np.min(spacing[~np.eye(M, dtype=bool)]))
-        return self._fit(t_s, cand, None, ref_px, gate, acquire=True, ref=ref)
+        return 0.45 * float(np.min(spacing[~np.eye(len(ref_px), dtype=bool)]))
 
     def skip(self, t_s: float) -> FrameResult3D:
         """An unreadable frame: invalid, and the track coasts."""
@@ -277,7 +278,9 @@ class FrameTracker3D:
         mi, ci = _pair(ref_px, cand, gate)
         guess = self._rt_from_pose(pred) if pred is not None else None
         sol = None
-        if len(mi) >= 4 and acquire and len(cand) > len(mi) or len(mi) >= 5 and acquire:
+        # On acquisition a distractor may hold a marker's pair: RANSAC when there are spare
+        # pairs to lose (≥ 5) or blobs left over that could have been the right ones.
+        if acquire and (len(mi) >= 5 or (len(mi) >= 4 and len(cand) > len(mi))):
             r = solve_pnp_ransac(obj[mi], cand[ci], K, dist, cfg.ransac_px, seed=int(round(t_s * 1e6)) & 0x7FFFFFFF)
             if r is not None:
                 sol = (r[0], r[1])
