@@ -132,7 +132,9 @@ class EmulatedDevice:
         imu_rngs = [np.random.default_rng(s) for s in seeds[3].spawn(len(rig.imus))]
         self.imus = [ImuModel(rig, i, imu_rngs[i], cfg.imu_noise) for i in range(len(rig.imus))]
         self.imu_bank = ImuBank(self.imus)
-        self.pots = PotModel(rig, np.random.default_rng(seeds[4]), cfg.pot_noise)
+        # the potentiometers' calibration errors are the bench's, like its joints: from the geometry seed
+        self.pots = PotModel(rig, np.random.default_rng(seeds[4]), cfg.pot_noise,
+                             bench_rng=np.random.default_rng([cfg.geometry_seed, 4]))
         self._rng_sched = np.random.default_rng(seeds[5])
         self.rx_faults = ByteFaults(np.random.default_rng(seeds[6]), cfg.faults.rx_drop_rate, cfg.faults.rx_corrupt_rate)
         self.tx_faults = ByteFaults(np.random.default_rng(seeds[7]), cfg.faults.tx_drop_rate, cfg.faults.tx_corrupt_rate)

@@ -46,16 +46,22 @@ class PotNoise:
 
 
 class PotModel:
-    def __init__(self, rig, rng: np.random.Generator, noise: PotNoise | None = None):
+    """`rng` draws the ADC noise of every read; `bench_rng` (default `rng`) the offsets and
+    gains, which belong to the bench: the emulator seeds it with the true geometry's seed, so
+    sessions of one bench share their potentiometers as they share their joints."""
+
+    def __init__(self, rig, rng: np.random.Generator, noise: PotNoise | None = None,
+                 bench_rng: np.random.Generator | None = None):
         self.rig = rig
         self.noise = noise if noise is not None else PotNoise()
         self._rng = rng
+        bench = rng if bench_rng is None else bench_rng
         n = len(rig.actuators)
         self._resolution_mm = np.array([a.resolution_mm for a in rig.actuators])
         self._min_mm = np.array([a.min_length_mm for a in rig.actuators])
-        self.offset_mm = rng.normal(0.0, self.noise.offset_mm, n)
+        self.offset_mm = bench.normal(0.0, self.noise.offset_mm, n)
         # drawn after the offset, so a session without gain error keeps its offset draw
-        self.gain_error = rng.normal(0.0, self.noise.gain_error, n) if self.noise.gain_error > 0 else np.zeros(n)
+        self.gain_error = bench.normal(0.0, self.noise.gain_error, n) if self.noise.gain_error > 0 else np.zeros(n)
         self._last_mm: np.ndarray | None = None
         self._direction = np.ones(n)  # +1: the rod last extended (the play starts taken up outwards)
 
