@@ -7,8 +7,8 @@ a model changes them: re-record them then, and say why in the commit. Re-recorde
 2.0 (arrays sized by the rig: a count byte per SAMPLE, SIM_TRUTH and SET_TARGETS, a u16 state
 word): the decoded samples and truth of every scenario are the 1.0 ones field for field. Re-recorded for
 issue 15's physical error model (joint errors 1 mm rms, potentiometer zero 0.2 mm, gain 0.3 %,
-0.25 mm backlash): only the potentiometer counts and the true geometry's poses changed; sizes
-are the same. They depend on numpy's float64 cos/sin/arctan2/hypot giving the same bits as
+0.25 mm backlash; the potentiometers' zero and gain drawn from the geometry seed, as the bench's):
+only the potentiometer counts and the true geometry's poses changed; sizes are the same. They depend on numpy's float64 cos/sin/arctan2/hypot giving the same bits as
 numpy's AVX2 kernels."""
 
 import hashlib
@@ -36,17 +36,17 @@ SCENARIOS = {
     # (rate Hz, device seconds, setpoint interval ms, config) -> (bytes, sha256)
     "200 Hz, setpoints every 20 ms": (
         (200, 4.0, 20, None),
-        (100822, "ddc729f60141049673fe69e23671f5413d80fd93bee67b0c6662b6bcb2c38a02")),
+        (100822, "f2ee6ea010f72b0ba6e19c8b5fab51fd01b0e75297fa9d8bc23008e7ad332f8f")),
     "1000 Hz, setpoints every 320 ms (a jam inside a block)": (
         (1000, 4.0, 320, None),
-        (524056, "302a6fb6f349d0ec3761071230aae3a16367f2f3fc67edf5a21ef9a60d97b3f0")),
+        (524056, "ab3a119a83ceb298e7424b18c13430728d60e3facf1cd105f7d64a84b1981914")),
     "500 Hz, setpoints every 7 ms": (
         (500, 4.0, 7, None),
-        (252274, "afcec7a22ef31a1ad812bea0326dcdd2378a039276ce756af3e3236b0b344d70")),
+        (252274, "027d37b107f71b0ae78c8a3814b6898d366a32fde1edec7d5510307f30ca2b10")),
     "dead IMU, TX corruption, stall and reboot": (
         (200, 3.0, 20, EmulatorConfig(seed=3, faults=FaultConfig(imu_dead=1, imu_dead_at_s=1.0, tx_corrupt_rate=1e-3,
                                                                  stall_at_s=1.5, stall_s=0.2, reboot_at_s=2.2))),
-        (50057, "eb753aa006fb06c3b5dbabcffd80f7306e5558554c5cf191e37e9d7e98abf5ad")),
+        (50057, "29d134325a20ea21251bc09cd37475e83c235301ac90529d6584c25dfadf3410")),
 }
 
 
