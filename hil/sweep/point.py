@@ -25,6 +25,7 @@ from hil.sweep import parameters as P
 from hil.sweep.freerun import record_free_run
 
 RUNS_DIR = "runs"
+_PACKAGE_ROOT = Path(__file__).resolve().parents[1]  # hil/
 
 
 def flatten(doc, prefix: str = "") -> dict[str, float]:
@@ -58,9 +59,12 @@ def worker_name() -> str:
 def _failed(exc: BaseException) -> str:
     if isinstance(exc, HilError):
         return str(exc)
-    # an unexpected exception is a bug: its place goes into the row, the sweep goes on
-    where = traceback.extract_tb(exc.__traceback__)[-1] if exc.__traceback__ else None
-    at = f" (at {Path(where.filename).name}:{where.lineno})" if where else ""
+    # an unexpected exception is a bug: its place in the bench's code goes into the row, the sweep goes on
+    frames = traceback.extract_tb(exc.__traceback__) if exc.__traceback__ else []
+    ours = [f for f in frames if Path(f.filename).resolve().is_relative_to(_PACKAGE_ROOT)]
+    where = (ours or frames or [None])[-1]
+    at = f" (at {Path(where.filename).resolve().relative_to(_PACKAGE_ROOT.parent)}:{where.lineno})" if where and ours else (
+        f" (at {Path(where.filename).name}:{where.lineno})" if where else "")
     return f"internal error {type(exc).__name__}: {exc}{at}"
 
 
