@@ -19,6 +19,7 @@ from hil.host.outputs import prepare_output_dir
 from hil.host.replay import replay_session
 from hil.host.replay_outputs import write_replay_outputs
 from hil.report import write_report
+from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.core.trajectory import trajectory_from_spec
@@ -40,10 +41,11 @@ def run(args) -> int:
     out = args.out
     # demo-out/ is the demo's own and is replaced on every run; each subfolder is marked with the
     # command whose output it holds, so `hil replay|report --out demo-out/...` may reuse it too
+    rig = resolve_rig(args.rig)
+    check_session_kind(rig.mechanism, args.rig)  # before any output folder is made
     prepare_output_dir(out, "demo", legacy_names=_DEMO_NAMES)
     prepare_output_dir(out / "replay", "replay", legacy_names=_REPLAY_NAMES)
     prepare_output_dir(out / "report", "report", legacy_names=_REPORT_NAMES)
-    rig = resolve_rig(args.rig)
     session_path = out / "session.mcap"
     camera = None if args.no_camera else "synthetic"
     console.print(f"[bold]1/3[/] emulating {rig.name}: {args.duration:g} s random trajectory at {args.rate:g} Hz"

@@ -10,7 +10,7 @@ import time
 from hil.commands import _args
 from hil.devices.emulator.options import add_emulator_arguments
 from hil.devices.emulator.pty import PtyLink, check_link_path
-from hil.core.kinematics.interface import SessionKindError, session_problem
+from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.devices.urls.devices import endpoint_from_args
 
@@ -41,9 +41,7 @@ def main(args) -> int:
     if args.link:
         check_link_path(args.link)  # before the device (the virtual board loads firmware) starts
     rig = resolve_rig(args.rig)
-    problem = session_problem(rig.mechanism)
-    if problem:
-        raise SessionKindError(f"--rig {args.rig}: {problem}")
+    check_session_kind(rig.mechanism, args.rig)
     endpoint = device_endpoint(args, rig)
     link = PtyLink(endpoint, speed=args.speed, link_path=args.link)
     stop = threading.Event()

@@ -11,7 +11,7 @@ from hil.commands import _args
 from hil.devices.emulator.options import add_emulator_arguments, emulator_config_from_args
 from hil.core.table2 import DEFAULT_WORK_MODE, WORK_MODES
 from hil.host.recording import check_recording_path
-from hil.core.kinematics.interface import SessionKindError, session_problem
+from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.host.session_display import summary_table
@@ -83,9 +83,7 @@ def start_live(args) -> live_view.LiveServer | None:
 def main(args) -> int:
     check_recording_path(args.out, force=args.force)  # before anything is opened or generated
     rig = resolve_rig(args.rig)
-    problem = session_problem(rig.mechanism)
-    if problem:
-        raise SessionKindError(f"--rig {args.rig}: {problem}")
+    check_session_kind(rig.mechanism, args.rig)
     trajectory = trajectory_from_spec(rig, args.trajectory, args.duration, args.trajectory_seed)
     if args.emulate:
         emulator_config_from_args(args)  # the flags' own words for a combination they refuse

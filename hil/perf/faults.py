@@ -44,6 +44,7 @@ from hil.commands._args import number, seed as seed_number
 from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig
 from hil.devices.emulator.faults import FaultConfig
 from hil.errors import HilError
+from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.core.trajectory import sine_trajectory
@@ -348,6 +349,7 @@ def main(args) -> int:
         raise HilError(f"--fault-at {args.fault_at:g} s: must come before the end of the --seconds "
                        f"{args.seconds:g} s session (the stream starts near device time 0)")
     rig = resolve_rig(args.rig)
+    check_session_kind(rig.mechanism, args.rig)
     if "vboard" in args.targets:
         if not DEFAULT_FIRMWARE.exists():
             raise VirtualBoardError(f"{DEFAULT_FIRMWARE}: firmware not built; run `make build` or pass --targets emulator")

@@ -33,6 +33,7 @@ from firmware_proto import StreamDecoder, encode_frame, messages as m
 from firmware_proto.samples import is_sample
 from hil.commands import _args
 from hil.core.table2 import PAPER_RATE_HZ, TABLE2
+from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import DEFAULT_FIRMWARE, VirtualBoard, VirtualBoardError
 
@@ -143,6 +144,7 @@ def run(args) -> int:
     from rich.table import Table
 
     rig = resolve_rig(args.rig)
+    check_session_kind(rig.mechanism, args.rig)
     firmware = args.firmware or DEFAULT_FIRMWARE
     modes = list(PAPER_RATE_HZ)
     if args.modes:

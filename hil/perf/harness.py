@@ -24,6 +24,7 @@ from hil.commands import _args
 from hil.devices.emulator.options import DEVICE_SPEEDUP
 from hil.core.estimation.config import BODIES
 from hil.host.recording import Recorder
+from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.core.trajectory import sine_trajectory
@@ -123,6 +124,7 @@ def main(args) -> int:
     from rich.table import Table
 
     rig = resolve_rig(args.rig)
+    check_session_kind(rig.mechanism, args.rig)
     rates = [float(r) for r in args.rates.split(",")]
     results = []
     with tempfile.TemporaryDirectory(prefix="hil-bench-") as tmp, \

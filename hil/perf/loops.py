@@ -20,6 +20,7 @@ import numpy as np
 from hil.commands import _args
 from hil.core.loops.examples import rpr3_model
 from hil.core.loops.fast import FastLoops
+from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.errors import HilError
 
@@ -55,6 +56,7 @@ def _run(solver, lengths, q0, model) -> tuple[float, float, np.ndarray]:
 
 def run(args) -> int:
     rig = resolve_rig(args.rig)
+    check_session_kind(rig.mechanism, args.rig)
     mech = rig.mechanism
     geometry = [np.asarray(getattr(mech, k, ()), dtype=float) for k in ("base_joints_mm", "platform_joints_mm")]
     if not (mech.planar and len(mech.actuators) == 3 and all(g.shape == (3, 2) for g in geometry)):

@@ -31,6 +31,7 @@ import numpy as np
 from hil.commands._args import number, seed as seed_number
 from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig
 from hil.errors import HilError
+from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.core.trajectory import sine_trajectory
@@ -231,6 +232,7 @@ def main(args) -> int:
     from rich.table import Table
 
     rig = resolve_rig(args.rig)
+    check_session_kind(rig.mechanism, args.rig)
     rss_bytes()  # refuse at once where there is no procfs
     kwargs = dict(minutes=args.minutes, rate_hz=args.rate, speed=args.speed, every_s=args.every, seed=args.seed)
     if args.keep:

@@ -106,6 +106,18 @@ CASES = [
          "hil: error: --rig rrs3_bench: the 3rrs kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
          "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
          "hil kin and hil dyn work"),
+    Case("demo-3rps", ["demo", "--rig", "rps3_bench", "--out", "{tmp}/demo"],
+         "hil: error: --rig rps3_bench: the 3rps kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
+         "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
+         "hil kin and hil dyn work"),
+    Case("perf-firmware-3rrs", ["perf", "firmware", "--rig", "rrs3_bench", "--samples", "10"],
+         "hil: error: --rig rrs3_bench: the 3rrs kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
+         "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
+         "hil kin and hil dyn work"),
+    Case("perf-harness-3rps", ["perf", "harness", "--rig", "rps3_bench"],
+         "hil: error: --rig rps3_bench: the 3rps kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
+         "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
+         "hil kin and hil dyn work"),
     # --- rig files ----------------------------------------------------------------------------
     Case("rig-mass-missing", DYN + ["--rig", "{tmp}/rig.toml", "--out", "{tmp}/f.csv"],
          "hil: error: {tmp}/rig.toml: mechanism.platform_mass_kg: missing: the dynamics need all of platform_mass_kg, "

@@ -270,6 +270,14 @@ def session_problem(mechanism) -> str | None:
             "which the session's trajectories, plant and observed angles do not support yet; hil kin and hil dyn work")
 
 
+def check_session_kind(mechanism, rig_option: str) -> None:
+    """SessionKindError naming `--rig RIG_OPTION` where sessions cannot drive the kind yet
+    (`session_problem`); every command that starts a device or a session calls it first."""
+    problem = session_problem(mechanism)
+    if problem:
+        raise SessionKindError(f"--rig {rig_option}: {problem}")
+
+
 def pose_names(mechanism) -> tuple[str, ...]:
     """The edge names of a kind's pose coordinates, e.g. ("x_mm", "y_mm", "gamma_deg")."""
     return tuple(c.edge_name for c in mechanism.pose_coordinates)
