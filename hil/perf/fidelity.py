@@ -1,0 +1,157 @@
+"""`hil bench fidelity`: the emulated paper session against the paper's reported figures, over seeds.
+
+For each seed: an emulated 14 s session of the reference bench at 57.85 Hz (the demo's
+session: random trajectory of that seed, the emulator's default error model, simulation
+truth), replayed; each quantitative claim of the paper (Fig. 6, 7, 9 and Section 3.3) is
+checked against the session's value. The table gives, per claim, the median over seeds of the
+measured range and how many seeds land inside the paper's range, then the estimators' delays
+(hil.core.evaluation.delay) beside the paper's 1 and 2.5 samples. Sessions the machine's load
+breaks (a command timeout) are counted and left out, never retried silently.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from hil.commands import _args
+from hil.core.rig import resolve_rig
+from hil.core.trajectory import RANDOM_FILL, RANDOM_SPEED_MARGIN, trajectory_from_spec
+from hil.devices.emulator.device import EmulatorConfig
+from hil.devices.urls.devices import local_device_url
+from hil.errors import HilError
+from hil.host.replay import replay_session
+from hil.host.session import SessionConfig, SessionRunner
+
+SESSION_S = 14.0
+RATE_HZ = 57.85
+# NR further off than this at either 99.3 % end has left the true assembly (issue 15, item 8)
+LOST_MM = 30.0
+
+
+def _range(stats: dict, lo: str = "p0_35", hi: str = "p99_65") -> tuple[float, float]:
+    return stats[lo], stats[hi]
+
+
+# (claim, paper's figure as text, where in the paper, paper's range, measure(metrics) -> (lo, hi))
+CLAIMS = [
+    ("length errors", "−4…2 mm", "Fig. 7", (-4.0, 2.0),
+     lambda m: (min(v["p0_35"] for v in m["lengths"].values()), max(v["p99_65"] for v in m["lengths"].values()))),
+    ("NR x, 50 % box", "−3…1 mm", "Fig. 9", (-3.0, 1.0), lambda m: _range(m["pose"]["nr"]["x_mm"], "p25", "p75")),
+    ("NR y, 50 % box", "0…3 mm", "Fig. 9", (0.0, 3.0), lambda m: _range(m["pose"]["nr"]["y_mm"], "p25", "p75")),
+    ("NR x, 99.3 %", "−8…6 mm", "Fig. 9", (-8.0, 6.0), lambda m: _range(m["pose"]["nr"]["x_mm"])),
+    ("NR y, 99.3 %", "−4…7 mm", "Fig. 9", (-4.0, 7.0), lambda m: _range(m["pose"]["nr"]["y_mm"])),
+    ("NR γ, 99.3 %", "−10…7°", "Fig. 9", (-10.0, 7.0), lambda m: _range(m["pose"]["nr"]["gamma_deg"])),
+    ("LLS-2 Kalman x, 99.3 %", "±12 mm", "Fig. 9", (-12.0, 12.0), lambda m: _range(m["pose"]["lls2_kalman"]["x_mm"])),
+    ("LLS-2 Kalman y, 99.3 %", "±8 mm", "Fig. 9", (-8.0, 8.0), lambda m: _range(m["pose"]["lls2_kalman"]["y_mm"])),
+    ("LLS-2 Kalman γ, 99.3 %", "±3°", "Fig. 9", (-3.0, 3.0), lambda m: _range(m["pose"]["lls2_kalman"]["gamma_deg"])),
+    ("fusion cuts the x RMSE", "86 % (±10 taken as inside)", "Sec. 3.3", (76.0, 96.0),
+     lambda m: (_cut(m, "x_mm"),) * 2),
+    ("fusion cuts the y RMSE", "28 % (±10 taken as inside)", "Sec. 3.3", (18.0, 38.0),
+     lambda m: (_cut(m, "y_mm"),) * 2),
+    ("filtered vs accel-only variance", "93–97 % lower", "Sec. 3.2", (93.0, 97.0), lambda m: _variance_cut(m)),
+    ("accel-only variance", "9.15–32.43 °²", "Sec. 3.2", (9.15, 32.43),
+     lambda m: (min(v["variance"] for v in m["orientation"]["accel"].values()),
+                max(v["variance"] for v in m["orientation"]["accel"].values()))),
+]
+PAPER_DELAY = {"complementary": 1.0, "kalman": 2.5, "accel": 0.0}
+
+
+def _cut(m: dict, axis: str) -> float:
+    return 100.0 * (1.0 - m["pose"]["lls2_kalman"][axis]["rmse"] / m["pose"]["lls2_accel"][axis]["rmse"])
+
+
+def _variance_cut(m: dict) -> tuple[float, float]:
+    o = m["orientation"]
+    cuts = [100.0 * (1.0 - o[f][b]["variance"] / o["accel"][b]["variance"])
+            for f in ("complementary", "kalman") for b in o["accel"]]
+    return min(cuts), max(cuts)
+
+
+def _session_metrics(rig, seed: int, work: Path, speed_margin: float, fill: float) -> dict:
+    path = work / f"seed{seed}.mcap"
+    trajectory = trajectory_from_spec(rig, "random", SESSION_S, seed, speed_margin=speed_margin, fill=fill)
+    SessionRunner(SessionConfig(rig=rig, trajectory=trajectory, out=path, rate_hz=RATE_HZ, trajectory_spec="random",
+                                port=local_device_url(rig, EmulatorConfig(seed=seed), speed=3.0)),
+                  progress=False).run()
+    metrics = replay_session(path, truth="simulation", label=f"seed {seed}").session.metrics
+    path.unlink()
+    return metrics
+
+
+def evaluate(metrics: list[dict]) -> dict:
+    """Per claim: the paper's range, the measured ranges per seed and the seeds inside."""
+    claims = []
+    for name, paper, where, (a, b), measure in CLAIMS:
+        ranges = [measure(m) for m in metrics]
+        inside = [bool(a <= lo and hi <= b) for lo, hi in ranges]
+        claims.append({"claim": name, "paper": paper, "where": where, "paper_range": [a, b],
+                       "measured": [list(r) for r in ranges], "inside": sum(inside), "seeds": len(ranges)})
+    delays = {}
+    for filt in ("accel", "complementary", "kalman"):
+        for body in metrics[0]["delay"][filt] if metrics else ():
+            vals = [m["delay"][filt][body] for m in metrics if m["delay"][filt][body]["samples"] is not None]
+            delays[f"{filt}/{body}"] = {"paper_samples": PAPER_DELAY[filt],
+                                        "samples": [v["samples"] for v in vals],
+                                        "se_samples": [v.get("se_samples") for v in vals]}
+    lost = [i for i, m in enumerate(metrics)
+            if max(abs(v) for v in _range(m["pose"]["nr"]["x_mm"]) + _range(m["pose"]["nr"]["y_mm"])) > LOST_MM]
+    return {"claims": claims, "delays": delays, "nr_lost_sessions": lost}
+
+
+def run(args) -> int:
+    from rich.console import Console
+    from rich.progress import Progress
+
+    console = Console(stderr=True)
+    rig = resolve_rig("planar_3rpr_paper")
+    metrics, failed, seeds = [], [], list(range(1, args.seeds + 1))
+    with tempfile.TemporaryDirectory(prefix="hil-bench-fidelity-") as tmp, Progress(console=console) as progress:
+        task = progress.add_task(f"{len(seeds)} emulated paper sessions", total=len(seeds))
+        for seed in seeds:
+            try:
+                metrics.append(_session_metrics(rig, seed, Path(tmp), args.speed_margin, args.fill))
+            except HilError as exc:
+                failed.append({"seed": seed, "error": str(exc)})
+            progress.advance(task)
+    used = [s for s in seeds if s not in {f["seed"] for f in failed}]
+    result = evaluate(metrics)
+    result.update({"seeds": used, "failed": failed, "speed_margin": args.speed_margin, "fill": args.fill,
+                   "session_s": SESSION_S, "rate_hz": RATE_HZ})
+    result["nr_lost_sessions"] = [used[i] for i in result["nr_lost_sessions"]]
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"| claim | paper | where | measured: median of the ends over {len(used)} seeds | seeds inside |")
+    print("|---|---|---|---|---|")
+    for c in result["claims"]:
+        lo, hi = np.median(np.array(c["measured"]), axis=0) if c["measured"] else (np.nan, np.nan)
+        text = f"{lo:.0f} %" if c["paper"].endswith("inside)") else f"{lo:.1f}…{hi:.1f}"
+        print(f"| {c['claim']} | {c['paper']} | {c['where']} | {text} | {c['inside']}/{c['seeds']} |")
+    share = np.mean([c["inside"] / c["seeds"] for c in result["claims"]]) if used else float("nan")
+    print(f"\nclaims inside the paper's range, averaged over claims and seeds: {share:.0%}")
+    print(f"sessions where NR lost the true assembly (|error| > {LOST_MM:g} mm): {result['nr_lost_sessions']}")
+    print("\n| delay | paper | median over seeds | min…max | median standard error |")
+    print("|---|---|---|---|---|")
+    for key, d in result["delays"].items():
+        if d["samples"]:
+            s = np.array(d["samples"])
+            print(f"| {key} | {d['paper_samples']:g} | {np.median(s):+.2f} | {s.min():+.2f}…{s.max():+.2f} | "
+                  f"{np.median([v for v in d['se_samples'] if v is not None]):.2f} ({s.size} seeds) |")
+    if failed:
+        print(f"\n{len(failed)} session(s) failed and were left out: " + "; ".join(f"seed {f['seed']}: {f['error']}" for f in failed))
+    return 0
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("fidelity", help="the emulated paper session against the paper's figures, over seeds")
+    p.add_argument("--seeds", type=_args.integer("", 1, 1000), default=20, help="sessions, seeds 1..N (default 20)")
+    p.add_argument("--speed-margin", type=_args.number("", 0.05, 1.0), default=RANDOM_SPEED_MARGIN,
+                   help=f"the random trajectory's leg speed, of the actuators' limit (default {RANDOM_SPEED_MARGIN:g})")
+    p.add_argument("--fill", type=_args.number("", 0.05, 1.0), default=RANDOM_FILL,
+                   help=f"the random trajectory's share of the workspace (default {RANDOM_FILL:g})")
+    p.add_argument("--json", action="store_true", help="print the results as JSON")
+    p.set_defaults(func=run)
