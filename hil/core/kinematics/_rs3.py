@@ -467,9 +467,10 @@ class ThreeLegRS(DirectKinematicsRS, GeometryByValue):
 
     # --- workspace --------------------------------------------------------------------------
 
-    def sample_workspace(self, rng, n: int, workspace: dict) -> np.ndarray:
+    def sample_workspace(self, rng, n: int, workspace: dict, length_limits_mm=None) -> np.ndarray:
         """n assembled poses: z, roll, pitch drawn uniformly in the box, x, y, yaw completed;
-        kept when the completed coordinates lie in the box too."""
+        kept when the completed coordinates lie in the box too, and (given `length_limits_mm`,
+        (3, 2)) when the equivalent leg lengths are within those limits."""
         names = [c.edge_name for c in self.pose_coordinates]
         lo = pose_from_edge(self, [workspace[k][0] for k in names])
         hi = pose_from_edge(self, [workspace[k][1] for k in names])
@@ -482,6 +483,11 @@ class ThreeLegRS(DirectKinematicsRS, GeometryByValue):
             pose = self.complete_pose(z, roll, pitch)
             ok = np.all(np.isfinite(pose), axis=1) & np.all((pose >= lo) & (pose <= hi), axis=1)
             ok &= self.inverse(pose).reachable
+            if length_limits_mm is not None:
+                lim = np.asarray(length_limits_mm, dtype=float)
+                with np.errstate(invalid="ignore"):
+                    L = self.leg_lengths(pose)
+                    ok &= np.all((L >= lim[:, 0]) & (L <= lim[:, 1]), axis=1)
             out += list(pose[ok])
             if len(out) >= n:
                 return np.array(out[:n])
