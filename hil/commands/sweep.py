@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from hil.commands import _args
@@ -63,4 +64,7 @@ def main(args) -> int:
     print(f"{outcome.total} runs: {outcome.skipped} already finished, {outcome.done} done, {outcome.failed} failed{rate}")
     if outcome.table is not None:
         print(f"results: {outcome.table}")
+    if outcome.failed:
+        print(f"hil: warning: {outcome.failed} run(s) failed (their rows hold the error); the first, "
+              f"{outcome.first_error}", file=sys.stderr)
     return 0

@@ -42,6 +42,7 @@ class Outcome:
     wall_s: float
     workers: int
     table: Path | None
+    first_error: str = ""
 
 
 def spec_plan(spec: SweepSpec, out: Path) -> Plan:
@@ -62,8 +63,8 @@ def recordings_of(where: str) -> list[Path]:
         files = sorted(p for p in path.iterdir() if p.suffix == ".mcap" and p.is_file())
     elif any(c in where for c in "*?["):
         files = sorted(Path(p) for p in glob.glob(where, recursive=True) if Path(p).is_file())
-    elif path.exists():
-        raise SweepError(f"--recordings {where}: not a folder or a glob (give the folder of the recordings)")
+    elif path.is_file():
+        files = [path]  # a glob that matches one file
     else:
         raise SweepError(f"--recordings {where}: no such folder")
     if not files:
@@ -145,6 +146,9 @@ def run_plan(plan: Plan, out: Path, *, scheduler: str | None = None, workers: in
                     rows[task["hash"]] = row
                     journal.append(row)
                     counts["failed" if row["status"] != "ok" else "done"] += 1
+                    if row["status"] != "ok" and not counts.get("first_error"):
+                        where = ", ".join(f"{k} = {v}" for k, v in plan.rows[task["hash"]]["point"].items())
+                        counts["first_error"] = f"{where or 'the run'}: {row['error']}"
                     now = time.perf_counter()
                     if now - last_table[0] >= TABLE_EVERY_S:
                         table()
@@ -164,4 +168,5 @@ def run_plan(plan: Plan, out: Path, *, scheduler: str | None = None, workers: in
             journal.close()
         path = table() if journal is not None else None  # also after Ctrl-C: every finished run is in it
     return Outcome(total=len(plan.tasks), skipped=len(finished), done=counts["done"], failed=counts["failed"],
-                   wall_s=time.perf_counter() - start, workers=n_workers, table=path)
+                   wall_s=time.perf_counter() - start, workers=n_workers, table=path,
+                   first_error=counts.get("first_error", ""))

@@ -73,6 +73,9 @@ CASES = [
          setup=spec(HEAD + "work_mode = 12\n")),
     Case("camera-not-a-boolean", RUN, "hil: error: spec.toml: camera: must be true or false, got '1'",
          setup=spec(HEAD + "camera = 1\n")),
+    Case("missing-base-estimator", RUN,
+         "hil: error: spec.toml: estimator: est.toml: (file): cannot read: No such file or directory",
+         setup=spec(HEAD + 'estimator = "est.toml"\n')),
     Case("metric-section-typo", RUN,
          "hil: error: spec.toml: metrics: 'pos.*.rmse': metrics.json has no section 'pos' "
          "(its sections: pose, orientation, delay, lengths, sampling, invalid_samples)",
