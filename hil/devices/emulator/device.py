@@ -77,6 +77,16 @@ def _truth_angle_columns(mechanism) -> list[int] | None:
     return [names.index(a) for a in wanted] if all(a in names for a in wanted) else None
 
 
+def _column_index(columns):
+    """Pose columns as a slice where they are contiguous (a view per block, not a fancy-index
+    copy), else an index array; None stays None."""
+    if columns is None:
+        return None
+    if columns and columns == list(range(columns[0], columns[-1] + 1)):
+        return slice(columns[0], columns[-1] + 1)
+    return np.array(columns, dtype=np.intp)
+
+
 def sensors_of(rig) -> int:
     """The SensorMask of a rig's sensors: one bit per IMU, and the potentiometers."""
     return (1 << len(rig.imus)) - 1 | SENSOR_POTS
@@ -144,7 +154,9 @@ class EmulatedDevice:
         self.sensors = sensors_of(rig)
         self._sample_key = m.Sample.LAYOUT.key_of_counts({"n_imu": self.n_imu, "n_act": self.n_act})
         self._pots_key = m.SamplePots.LAYOUT.key_of_counts({"n_act": self.n_act})
-        self._truth_angles = _truth_angle_columns(rig.mechanism)
+        self._truth_angles = _column_index(_truth_angle_columns(rig.mechanism))
+        self._truth_shapes: dict = {}  # (n_pose, n_angle) -> SIM_TRUTH's payload shape
+        self._all_imus = (1 << self.n_imu) - 1
         self._fw_version = tuple(int(p) for p in __version__.split(".")[:3])
         self.now_us = 0.0  # simulation time since the link started
         self._plant_us = 0.0  # time the plant has been stepped to
@@ -326,9 +338,16 @@ class EmulatedDevice:
         n = len(times)
         mask = self._read_mask
         f = self.config.faults
-        imu_raw = np.zeros((n, 6 * self.n_imu), dtype=np.int64)
-        valid = np.zeros(n, dtype=np.int64)
         readings = self.imu_bank.read(state, dts_s)  # every model draws, read or not, as the device ticks
+        dead = f.imu_dead
+        if readings and (mask & self._all_imus) == self._all_imus and not (dead is not None and 0 <= dead < self.n_imu):
+            # every IMU read and alive (a session's usual block): one concatenation
+            imu_raw = np.concatenate(readings, axis=1)
+            readings = ()
+            valid = np.full(n, self._all_imus, dtype=np.int64)
+        else:
+            imu_raw = np.zeros((n, 6 * self.n_imu), dtype=np.int64)
+            valid = np.zeros(n, dtype=np.int64)
         always_valid = 0
         for i, raw in enumerate(readings):
             if not mask & (1 << i):
@@ -365,8 +384,10 @@ class EmulatedDevice:
             platform = (pose[:, self._truth_angles] if self._truth_angles is not None
                         else state.geometry.body_angles(pose)[:, phi.shape[1]:])
             n_pose, n_angle = pose.shape[1], phi.shape[1] + platform.shape[1]
-            truth_shape = m.SimTruth.LAYOUT.shape(m.SimTruth.LAYOUT.key_of_counts(
-                {"n_pose": n_pose, "n_act": self.n_act, "n_angle": n_angle}))
+            truth_shape = self._truth_shapes.get((n_pose, n_angle))
+            if truth_shape is None:
+                truth_shape = self._truth_shapes[n_pose, n_angle] = m.SimTruth.LAYOUT.shape(
+                    m.SimTruth.LAYOUT.key_of_counts({"n_pose": n_pose, "n_act": self.n_act, "n_angle": n_angle}))
             truth_counts = (n_pose | self.n_act << 4, n_angle)
             truth_rows = np.concatenate([pose_to_edge(state.geometry, pose), state.lengths_mm, np.degrees(phi),
                                          np.degrees(platform)], axis=1).tolist()
