@@ -75,3 +75,14 @@ def test_orientation_dk_from_crank_angles_and_tilt():
     fr = MECH.forward_orientation(angles)
     assert np.all(fr.status == DK_OK)
     np.testing.assert_allclose(fr.pose, poses, atol=1e-8)
+
+
+def test_a_close_pair_of_solutions_inside_one_scan_cell_is_found():
+    # two pairs of solutions 0.15° apart in θ1 (a near-tangency), closer than the 0.5° scan:
+    # no sign change on the grid, found from the local minimum of the distance's parabola
+    phi = np.radians([44.77603873, 51.15652456, 133.25708165])
+    coarse, fine = MECH.forward_all(phi), MECH.forward_all(phi, grid=23040)
+    assert len(coarse.pose) == len(fine.pose) >= 8
+    np.testing.assert_allclose(np.sort(coarse.pose[:, 0]), np.sort(fine.pose[:, 0]), atol=1e-7)
+    np.testing.assert_allclose(MECH.inverse(coarse.pose).actuators, np.broadcast_to(phi, (len(coarse.pose), 3)),
+                               atol=1e-9)

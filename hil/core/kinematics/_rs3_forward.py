@@ -238,6 +238,19 @@ class DirectKinematicsRS:
             # the secant's zero between the grid points (wrap-aware), Newton's start
             w = (g[c, i] / (g[c, i] - g[c, nxt[i]]))[:, None]
             cands.append(th[c, i] + w * wrap_angle(th[c, nxt[i]] - th[c, i]))
+            # Two roots inside one cell (near a tangency) change no sign on the grid: at each
+            # local minimum of |g|, the parabola through it and its neighbours gives the pair
+            # (in cell units x about the minimum), and Newton starts from both.
+            ag = np.abs(g[c])
+            k = np.flatnonzero(both & both[nxt] & both[prev] & (ag < ag[nxt]) & (ag < ag[prev]))
+            gm, g0, gp = g[c, prev[k]], g[c, k], g[c, nxt[k]]
+            qa, qb = (gp + gm - 2 * g0) / 2, (gp - gm) / 2
+            disc = qb * qb - 4 * qa * g0
+            k_ok = (disc >= 0) & (qa != 0)
+            half = (wrap_angle(th[c, nxt[k]] - th[c, prev[k]]) / 2)[k_ok]
+            for sign in (1, -1):
+                x = ((-qb + sign * np.sqrt(np.maximum(disc, 0))) / np.where(qa != 0, 2 * qa, 1.0))[k_ok]
+                cands.append(th[c, k[k_ok]] + x[:, None] * half)
         # Turning points: where leg j's circle stops meeting the sphere about B_1 its two
         # branches join; a root between the last grid point and the turning point shows as a
         # sign change of the third distance between the two, on either branch.
