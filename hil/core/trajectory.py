@@ -11,13 +11,18 @@ the host knows nothing better) inside the stroke, and every actuator speed withi
   a few sinusoids with random frequencies (0.05–0.5 Hz) and phases, scaled so its extremes
   reach `fill` of the workspace's half-range on both sides (default 0.9; 1: the whole box, as
   the paper's run covered it), blended in from the workspace centre (where the emulated bench starts) over
-  the first second, and slowed down as a whole until its fastest leg moves at `speed_margin`
-  of the actuators' limit (0.95: the paper's legs reached about ±40 mm/s of the L16's 40).
+  the first second, and slowed down as a whole until its fastest leg is asked for
+  `speed_margin` of the actuators' limit (default 0.7; 1 is the L16's full ±40 mm/s). The
+  emulated legs then still reach about ±40 mm/s between setpoints, as the paper's did: the
+  on-device controller drives at full speed beyond 2 mm of error. Asking for more (0.95)
+  made the accelerometer-only variances and the NR losses outgrow the paper's (BENCHMARKS.md).
   A box is not a workspace: near a singularity (the paper's box holds one at x = 240 mm,
   γ ≈ 9°) a tenth of a millimetre of leg length turns the platform by degrees, and a real bench
   run there binds or flips. So where a pose would make an orientation coordinate more
-  sensitive to the leg lengths than `max_sensitivity_deg_per_mm` (10 °/mm, the top of what
-  the paper's run saw), the excursion is pulled towards the centre, smoothly in time.
+  sensitive to the leg lengths than `max_sensitivity_deg_per_mm` (6 °/mm; the paper's run saw
+  up to about 10, but with the emulator's 1 mm joint errors NR on the nominal rig then left
+  the true assembly in most 14 s sessions, and in 1 of 20 at 6: BENCHMARKS.md, issue 15), the
+  excursion is pulled towards the centre, smoothly in time.
 - `sine`: one sinusoid per coordinate at distinct frequencies, for repeatable tests.
 - `file:PATH`: a CSV with the columns `t_s` and the kind's pose edge names (planar
   `t_s,x_mm,y_mm,gamma_deg`; spatial `t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg`),
@@ -196,10 +201,10 @@ def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:
     return np.broadcast_to(centre, pose.shape).copy()
 
 
-# The paper's run: legs near their full speed over (nearly) the whole workspace box (Section 3).
-RANDOM_SPEED_MARGIN = 0.95
+# The paper's run: (nearly) the whole workspace box, legs at up to their full speed (Section 3).
+RANDOM_SPEED_MARGIN = 0.7
 RANDOM_FILL = 0.9
-MAX_SENSITIVITY_DEG_PER_MM = 10.0
+MAX_SENSITIVITY_DEG_PER_MM = 6.0
 # The shrink factor near a singularity is held for this long on both sides of where it is
 # needed, then smoothed over the same span: the pull towards the centre starts early enough
 # for the actuators to follow it.

@@ -47,7 +47,8 @@ def test_random_legs_reach_the_speed_margin_of_the_actuators(rig, seed):
 
 @pytest.mark.parametrize("seed", range(1, 6))
 def test_full_fill_covers_most_of_every_workspace_range(rig, seed):
-    traj = random_trajectory(rig, 14.0, seed, fill=1.0)
+    # the fill alone: without the pull away from the singularity, which limits gamma's low end
+    traj = random_trajectory(rig, 14.0, seed, fill=1.0, max_sensitivity_deg_per_mm=math.inf)
     for k, name in enumerate(("x_mm", "y_mm", "gamma_deg")):
         lo, hi = rig.workspace[name]
         values = np.degrees(traj.pose[:, k]) if name.endswith("_deg") else traj.pose[:, k]
