@@ -66,6 +66,21 @@ class FrameTruth3D:
     markers_px: np.ndarray  # (M, 2)
     visible_fraction: np.ndarray  # (M,)
     projected_px: np.ndarray  # (M, 2)
+    edge_names: tuple[str, ...]  # the pose's names at the edges: x_mm ... yaw_deg
+    angular: np.ndarray  # (n_pose,) bool: coordinates in rad
+
+    def to_dict(self) -> dict:
+        """JSON-ready form (a /camera/truth message): the pose by its edge names (mm, deg),
+        hidden markers as null."""
+        pose = np.array(self.pose, dtype=float)
+        pose[self.angular] = np.degrees(pose[self.angular])
+        return {
+            "t_s": self.t_s,
+            **{name: float(v) for name, v in zip(self.edge_names, pose)},
+            "markers_px": [None if np.isnan(q[0]) else [float(q[0]), float(q[1])] for q in self.markers_px],
+            "visible_fraction": [float(v) for v in self.visible_fraction],
+            "projected_px": self.projected_px.tolist(),
+        }
 
 
 PoseSource = Callable[[np.ndarray], np.ndarray]
@@ -304,8 +319,22 @@ class SpatialSyntheticCamera:
                 if mass > 1e-9:
                     markers_px[j] = ((a * U).sum() / mass, (a * V).sum() / mass)
         out = self._image_formation(img, t_s)
-        truth = FrameTruth3D(float(t_s), pose0, markers_px, visible, cam.project_points(L.positions_base(pose0)))
+        truth = FrameTruth3D(float(t_s), pose0, markers_px, visible, cam.project_points(L.positions_base(pose0)),
+                             L.edge_names, L.angular)
         return out, truth
+
+    def render_jpeg(self, pose_edge, t_s: float, quality: int | None = None, pose_rate=None):
+        """One frame JPEG-encoded (for CompressedImage messages), the pose and its rate in edge
+        units (mm, deg, as SIM_TRUTH carries them): (bytes, FrameTruth3D)."""
+        L = self.layout
+        pose = L.from_edge(np.asarray(pose_edge, dtype=float))
+        rate = None if pose_rate is None else L.from_edge(np.asarray(pose_rate, dtype=float))
+        img, truth = self.render(pose, t_s, rate)
+        q = quality if quality is not None else (self.effects.jpeg_quality or 90)
+        ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, int(q)])
+        if not ok:
+            raise VisionError(f"t = {t_s:.6f} s: JPEG encoding failed")
+        return buf.tobytes(), truth
 
     def _overlaps(self, box, points_cam, radius_mm, near_mm) -> bool:
         """Whether a shape (the hull of spheres of ``radius_mm`` about camera-frame points (k, 3))

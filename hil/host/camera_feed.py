@@ -24,6 +24,7 @@ import numpy as np
 
 from hil.errors import HilError
 from vision.synthetic import Effects, SyntheticCamera
+from vision.synthetic3d import SpatialSyntheticCamera
 
 # A 1280×960 frame with every effect takes longer than a 60 fps frame period on one core,
 # so frames are rendered by a pool of processes (one per core, at most two: the streaming
@@ -61,7 +62,15 @@ def _start_camera_worker(rig, parent_pid: int) -> None:
     # the session handles Ctrl-C, SIGTERM and SIGHUP, and then closes the pool
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(sig, signal.SIG_IGN)
-    _worker_camera = SyntheticCamera(rig, effects=Effects.realistic())
+    _worker_camera = _camera_for(rig)
+
+
+def _camera_for(rig):
+    # Spatial kinds are filmed by their [[markers]] (vision.synthetic3d); both cameras take
+    # the pose in SIM_TRUTH's edge units and return (JPEG, truth with to_dict()).
+    if getattr(rig.mechanism, "planar", False):
+        return SyntheticCamera(rig, effects=Effects.realistic())
+    return SpatialSyntheticCamera(rig, effects=Effects.realistic())
 
 
 def _render_in_worker(pose, t_us: int, rate):
@@ -91,7 +100,7 @@ class SyntheticCameraFeed:
                                              initializer=_start_camera_worker, initargs=(rig, os.getpid()))
             self.camera = None
         else:
-            self.camera = SyntheticCamera(rig, effects=Effects.realistic())
+            self.camera = _camera_for(rig)
         self.recorder = recorder
         self.on_record_error = on_record_error
         self.period_us = 1e6 / rig.camera.fps
@@ -115,7 +124,7 @@ class SyntheticCameraFeed:
             return
         while self._next_us is not None and self._next_us <= t_us:
             w = 0.0 if t_us == t0 else (self._next_us - t0) / (t_us - t0)
-            rate = (pose - p0) / ((t_us - t0) * 1e-6) if t_us > t0 else np.zeros(3)
+            rate = (pose - p0) / ((t_us - t0) * 1e-6) if t_us > t0 else np.zeros_like(pose)
             t_frame_us = int(round(self._next_us))
             pose_frame = p0 + w * (pose - p0)
             future = None if self._pool is None else self._submit(pose_frame, t_frame_us, rate)

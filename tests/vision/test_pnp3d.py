@@ -158,3 +158,16 @@ def test_a_corrupt_frame_is_invalid_and_the_track_continues(layout):
     assert list(track.quality) == [OK, INVALID, OK]
     assert [i for i, _ in track.unreadable] == [1]
     np.testing.assert_allclose(track.pose[2, :3], pose[:3], atol=0.3)
+
+
+def test_render_jpeg_takes_the_sessions_edge_units_and_records_its_truth(layout):
+    """What `hil run --camera synthetic` records for a spatial rig: a JPEG of the SIM_TRUTH pose
+    (mm, deg) and a truth message keyed by the edge names; the frame tracks back to the pose."""
+    cam3 = SpatialSyntheticCamera(rig(), camera=camera())
+    pose = random_poses(1, seed=13)[0]
+    jpeg, truth = cam3.render_jpeg(layout.to_edge(pose), 0.5)
+    msg = truth.to_dict()
+    np.testing.assert_allclose([msg[k] for k in layout.edge_names], layout.to_edge(pose), atol=1e-12)
+    track = track3d([(0.5, jpeg)], rig(), cam3.exact_calibration())
+    assert track.quality[0] == OK
+    np.testing.assert_allclose(track.pose[0, :3], pose[:3], atol=0.3)
