@@ -57,6 +57,9 @@ class CountedLayout:
         # (length of each counted array) -> (the payload struct's pack, carrier byte, ...): filled
         # by `packer` once per valid combination of lengths, read by the generated encode_payload
         self.packers: dict[tuple, tuple] = {}
+        # count byte -> (the frame struct's unpack, frame_args) of a valid shape: filled by
+        # `frame_reader`, read by the generated decode_frame (one count byte only)
+        self.frame_readers: dict[int, tuple] = {}
 
     def counts_of_key(self, key: int) -> dict[str, int] | None:
         counts, byte_index = {}, 0
@@ -188,6 +191,16 @@ class CountedLayout:
         if shape is None:
             raise ProtocolError(f"{self.name}: a count exceeds its maximum")
         return shape
+
+    def frame_reader(self, raw) -> tuple:
+        """(frame struct's unpack, frame_args) of a whole unstuffed frame's shape, via
+        `shape_of_frame` (ProtocolError for invalid counts); kept by its count byte when the
+        layout has one, for the generated decode_frame."""
+        shape = self.shape_of_frame(raw)
+        entry = (shape.frame.unpack, shape.frame_args)
+        if self.count_bytes == 1 and len(raw) > 4 + self.count_offset:
+            self.frame_readers[raw[4 + self.count_offset]] = entry
+        return entry
 
 
 def _getter(items: list):

@@ -251,6 +251,8 @@ def _python_counted(w, m: Message) -> None:
     w("")
     w(f'{lay} = CountedLayout("{m.name}", {_layout_spec(m)}, {m.count_offset})')
     w(f"{lay}_PACKERS = {lay}.packers")
+    if m.count_bytes == 1:
+        w(f"{lay}_FRAMES = {lay}.frame_readers")
     w("")
     w("")
     w("@dataclass(slots=True)")
@@ -309,9 +311,19 @@ def _python_counted(w, m: Message) -> None:
     w("    def decode_frame(cls, raw: bytes) -> Frame:")
     w('        """As the fixed-size messages\' decode_frame: one look-up of the frame\'s shape,')
     w('        one unpack; a wrong length raises struct.error, a bad count ProtocolError."""')
-    w(f"        s = {lay}.shape_of_frame(raw)")
-    w("        v = s.frame.unpack(raw)")
-    w("        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))")
+    if m.count_bytes == 1:
+        # One dict look-up by the count byte (CountedLayout.frame_reader fills it once per valid
+        # shape; a short frame has no count byte: the reader then fails it as a wrong length).
+        w("        try:")
+        w(f"            unpack, args = {lay}_FRAMES[raw[{HEADER_SIZE + m.count_offset}]]")
+        w("        except (KeyError, IndexError):")
+        w(f"            unpack, args = {lay}.frame_reader(raw)")
+        w("        v = unpack(raw)")
+        w("        return _new_frame(Frame, (cls(*args(v)), v[2], v[1]))")
+    else:
+        w(f"        s = {lay}.shape_of_frame(raw)")
+        w("        v = s.frame.unpack(raw)")
+        w("        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))")
 
 
 def _c_ident(m: Message) -> str:

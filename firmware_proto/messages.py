@@ -435,6 +435,7 @@ _SAMPLE_LAYOUT = CountedLayout("SAMPLE", (
     ("state", SCALAR, "H", None),
 ), 4)
 _SAMPLE_LAYOUT_PACKERS = _SAMPLE_LAYOUT.packers
+_SAMPLE_LAYOUT_FRAMES = _SAMPLE_LAYOUT.frame_readers
 
 
 @dataclass(slots=True)
@@ -480,9 +481,12 @@ class Sample:
     def decode_frame(cls, raw: bytes) -> Frame:
         """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
         one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
-        s = _SAMPLE_LAYOUT.shape_of_frame(raw)
-        v = s.frame.unpack(raw)
-        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
+        try:
+            unpack, args = _SAMPLE_LAYOUT_FRAMES[raw[8]]
+        except (KeyError, IndexError):
+            unpack, args = _SAMPLE_LAYOUT.frame_reader(raw)
+        v = unpack(raw)
+        return _new_frame(Frame, (cls(*args(v)), v[2], v[1]))
 
 
 _SAMPLE_POTS_LAYOUT = CountedLayout("SAMPLE_POTS", (
@@ -493,6 +497,7 @@ _SAMPLE_POTS_LAYOUT = CountedLayout("SAMPLE_POTS", (
     ("state", SCALAR, "H", None),
 ), 4)
 _SAMPLE_POTS_LAYOUT_PACKERS = _SAMPLE_POTS_LAYOUT.packers
+_SAMPLE_POTS_LAYOUT_FRAMES = _SAMPLE_POTS_LAYOUT.frame_readers
 
 
 @dataclass(slots=True)
@@ -537,9 +542,12 @@ class SamplePots:
     def decode_frame(cls, raw: bytes) -> Frame:
         """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
         one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
-        s = _SAMPLE_POTS_LAYOUT.shape_of_frame(raw)
-        v = s.frame.unpack(raw)
-        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
+        try:
+            unpack, args = _SAMPLE_POTS_LAYOUT_FRAMES[raw[8]]
+        except (KeyError, IndexError):
+            unpack, args = _SAMPLE_POTS_LAYOUT.frame_reader(raw)
+        v = unpack(raw)
+        return _new_frame(Frame, (cls(*args(v)), v[2], v[1]))
 
 
 _SET_TARGETS_LAYOUT = CountedLayout("SET_TARGETS", (
@@ -547,6 +555,7 @@ _SET_TARGETS_LAYOUT = CountedLayout("SET_TARGETS", (
     ("length_um", COUNTED, "I", (1, "n_act")),
 ), 0)
 _SET_TARGETS_LAYOUT_PACKERS = _SET_TARGETS_LAYOUT.packers
+_SET_TARGETS_LAYOUT_FRAMES = _SET_TARGETS_LAYOUT.frame_readers
 
 
 @dataclass(slots=True)
@@ -588,9 +597,12 @@ class SetTargets:
     def decode_frame(cls, raw: bytes) -> Frame:
         """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
         one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
-        s = _SET_TARGETS_LAYOUT.shape_of_frame(raw)
-        v = s.frame.unpack(raw)
-        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
+        try:
+            unpack, args = _SET_TARGETS_LAYOUT_FRAMES[raw[4]]
+        except (KeyError, IndexError):
+            unpack, args = _SET_TARGETS_LAYOUT.frame_reader(raw)
+        v = unpack(raw)
+        return _new_frame(Frame, (cls(*args(v)), v[2], v[1]))
 
 
 _STATUS = struct.Struct("<IIIIIIII")
@@ -788,6 +800,7 @@ _ONBOARD_LAYOUT = CountedLayout("ONBOARD", (
     ("compute_us", SCALAR, "H", None),
 ), 5)
 _ONBOARD_LAYOUT_PACKERS = _ONBOARD_LAYOUT.packers
+_ONBOARD_LAYOUT_FRAMES = _ONBOARD_LAYOUT.frame_readers
 
 
 @dataclass(slots=True)
@@ -833,9 +846,12 @@ class Onboard:
     def decode_frame(cls, raw: bytes) -> Frame:
         """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
         one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
-        s = _ONBOARD_LAYOUT.shape_of_frame(raw)
-        v = s.frame.unpack(raw)
-        return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
+        try:
+            unpack, args = _ONBOARD_LAYOUT_FRAMES[raw[9]]
+        except (KeyError, IndexError):
+            unpack, args = _ONBOARD_LAYOUT.frame_reader(raw)
+        v = unpack(raw)
+        return _new_frame(Frame, (cls(*args(v)), v[2], v[1]))
 
 
 _SIM_TRUTH_LAYOUT = CountedLayout("SIM_TRUTH", (

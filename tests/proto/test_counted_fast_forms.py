@@ -3,6 +3,7 @@ encode_payload (one look-up by the arrays' lengths, one pack) against CountedLay
 and the bulk decoder's one-shape table against its mixed-shape table."""
 
 import random
+import struct
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from hypothesis import strategies as st
 
 import firmware_proto.bulk as bulk
 from firmware_proto import ProtocolError, StreamDecoder, decode_capture_arrays, encode_frame, encode_raw, messages
+from firmware_proto.framing import cobs_decode
 
 from .strategies import message_of
 
@@ -108,3 +110,30 @@ def test_a_frame_whose_count_byte_disagrees_with_its_length_is_a_length_error():
     assert result.counters.length == decoder.counters.length == 1
     assert result.counters.frames == 50 and result.frames() == frames
     assert result.tables["SAMPLE"]["n_imu"].tolist() == [4] * 50
+
+
+def _reference_decode_frame(cls, raw):
+    s = cls.LAYOUT.shape_of_frame(raw)
+    v = s.frame.unpack(raw)
+    return cls(*s.frame_args(v)), v[2], v[1]
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.sampled_from(COUNTED).flatmap(message_of), st.integers(0, 0xFFFF), st.integers(0, 0x0F))
+def test_generated_decode_frame_equals_the_layouts_shape_of_frame(msg, seq, flags):
+    raw = cobs_decode(encode_frame(msg, seq, flags)[:-1])
+    frame = type(msg).decode_frame(raw)
+    assert (frame.msg, frame.seq, frame.flags) == _reference_decode_frame(type(msg), raw) == (msg, seq, flags)
+
+
+@pytest.mark.parametrize("cut", [0, 1, 2, 3, 4, 5, 6, 20])
+def test_short_bad_count_or_wrong_length_frames_fail_as_the_readable_form_does(cut):
+    good = cobs_decode(encode_frame(messages.Sample(imu=(0,) * 24, pot=(1, 2, 3), drive=(0, 0, 0)), 1)[:-1])
+    messages.Sample.decode_frame(good)  # its count byte is now a known key
+    bad_count = good[:8] + bytes([0x39]) + good[9:]  # n_imu 9 > 8
+    for raw in (good[: len(good) - 1 - cut], good[:cut], bad_count):
+        with pytest.raises((struct.error, ProtocolError)) as fast:
+            messages.Sample.decode_frame(raw)
+        with pytest.raises((struct.error, ProtocolError)) as reference:
+            _reference_decode_frame(messages.Sample, raw)
+        assert type(fast.value) is type(reference.value)
