@@ -11,6 +11,7 @@ from hil.core.rig import resolve_rig
 from hil.core.trajectory import trajectory_from_spec
 from hil.devices.emulator.device import EmulatorConfig
 from hil.devices.urls.devices import local_device_url
+from hil.errors import HilError
 from hil.host.session import SessionConfig, SessionRunner
 from tests.badinput.conftest import Case, check_case, parametrize
 
@@ -25,13 +26,22 @@ def _arg(prog: str, option: str, rule: str, value: str) -> str:
 @functools.cache
 def _session(sim_truth: bool) -> bytes:
     rig = resolve_rig("planar_3rpr_paper")
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "s.mcap"
-        SessionRunner(SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", 2.0, 1), out=out,
-                                    rate_hz=57.85, trajectory_spec="random",
-                                    port=local_device_url(rig, EmulatorConfig(seed=1, sim_truth=sim_truth), speed=8.0)),
-                      progress=False).run()
-        return out.read_bytes()
+    for attempt in range(3):
+        # the recording is the fixture, not what is tested: a host command timing out on a
+        # loaded machine (2 shared cores) records it again
+        with tempfile.TemporaryDirectory() as tmp:
+            out = Path(tmp) / "s.mcap"
+            try:
+                SessionRunner(SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", 2.0, 1), out=out,
+                                            rate_hz=57.85, trajectory_spec="random",
+                                            port=local_device_url(rig, EmulatorConfig(seed=1, sim_truth=sim_truth),
+                                                                  speed=4.0)),
+                              progress=False).run()
+            except HilError:
+                if attempt == 2:
+                    raise
+                continue
+            return out.read_bytes()
 
 
 def _with_truth(tmp: Path):
