@@ -22,7 +22,9 @@ from hil.host.recorded import RecordedMessages, ReplayError, nan_if_null
 from hil.host.recorded_samples import DecodedSamples
 from vision.calibration import Calibration
 from vision.camera import CameraModel
+from vision.camera_calibration import CameraCalibration
 from vision.pipeline import track
+from vision.pipeline3d import track3d
 
 
 @dataclass
@@ -151,6 +153,8 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
+    if not optical_truth_measures(rig) and rig.markers and not getattr(rig.mechanism, "planar", False):
+        return _optical_truth_3d(recorded, rig, video=video, calibration=calibration, console=console)
     if not optical_truth_measures(rig):
         raise ReplayError(f"{video or recorded.path}: optical ground truth measures planar poses "
                           f"({', '.join(VISION_POSE)}); rig kind {rig.mechanism.kind} has "
@@ -193,3 +197,38 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     t_us = np.rint((pt.t_s + offset_s) * 1e6).astype(np.int64)
     # vision hands over edge units (mm, degrees): converted once, here
     return GroundTruth(kind, t_us, pose_from_edge(rig.mechanism, pose), None, alignment)
+
+
+def _optical_truth_3d(recorded: RecordedMessages, rig, *, video=None, calibration=None, console=None) -> GroundTruth:
+    """Optical ground truth of a spatial rig: its [[markers]] by PnP (vision.pipeline3d) in the
+    recorded /camera/image frames, which the session stamps on the device clock (no alignment
+    needed). `calibration`: a camera calibration (vision.camera_calibration); default the rig's
+    nominal camera, exact for the synthetic camera."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    if video is not None:
+        raise ReplayError(f"{video}: a spatial rig's optical truth comes from the recorded /camera/image frames (on the "
+                          "device clock); a separate video would need the 3-D camera-IMU alignment, which replay does "
+                          "not do yet: record with --camera synthetic, or use --truth simulation")
+    if calibration is None:
+        calibration = CameraCalibration.from_camera_model(CameraModel.from_rig(rig), source=f"rig {rig.rig_id} nominal camera")
+    if not isinstance(calibration, CameraCalibration):
+        raise ReplayError(f"{calibration.source}: a spatial rig needs a camera calibration (hil vision calibrate --views)")
+    if not recorded.frames:
+        raise ReplayError(f"{recorded.path}: no /camera/image frames recorded; record with --camera synthetic or use simulation truth")
+    counts = {"ok": 0, "degraded": 0, "invalid": 0}
+    with Progress(TextColumn("optical pipeline (PnP)"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=console, transient=True, disable=console is None) as progress:
+        task = progress.add_task("frames", total=len(recorded.frames))
+
+        def on_frame(_frame, result):
+            counts[result.quality] += 1
+            progress.update(task, advance=1)
+
+        pt = track3d(_recorded_frame_iter(recorded.frames), rig, calibration, progress=on_frame)
+    pose = pt.pose.copy()  # vision.pipeline3d hands over the core's units (mm, rad)
+    pose[pt.quality == "invalid"] = np.nan
+    t_us = np.rint(pt.t_s * 1e6).astype(np.int64)
+    alignment = {"frames": counts, "calibration": calibration.source, "method": "recorded frames carry the device clock",
+                 "offset_s": 0.0, "median_residual_px": float(np.nanmedian(pt.residual_px)) if len(pt) else None}
+    return GroundTruth("optical-frames", t_us, pose, None, alignment)
