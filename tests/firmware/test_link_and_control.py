@@ -114,7 +114,8 @@ def test_length_controller_drives_legs_to_their_targets(make_board, rig):
     # the controller closes the loop on the potentiometers, which read the true length with
     # their calibration error (offset, gain, play)
     measured_start = session.board.pots.reading_mm(session.board.plant.state.lengths_mm)
-    targets = reachable_targets(session.board, (-5.0, 3.0, 2.0))
+    # every leg more than 2 mm from its target, whatever the potentiometers' errors
+    targets = reachable_targets(session.board, (-6.0, 3.0, 4.0))
     assert np.all(np.abs(targets - measured_start) > 2.0)
     session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
     frames = session.stream(mode=3, period_us=2000, duration_us=1_000_000)
