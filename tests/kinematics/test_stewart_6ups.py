@@ -53,9 +53,11 @@ def test_is_a_mechanism_with_the_declared_coordinates():
     assert isinstance(GEOM, Mechanism)
     assert [c.edge_name for c in GEOM.pose_coordinates] == ["x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg"]
     assert [b.name for b in GEOM.bodies] == [f"leg{k}" for k in range(1, 7)] + ["platform"]
-    assert GEOM.capabilities == {"forward_orientation"}
-    with pytest.raises(NotImplementedError, match="--method all"):
-        GEOM.forward_all(np.full(6, 200.0))
+    assert GEOM.capabilities == {"forward_orientation", "forward_all"}
+    # forward_all is the homotopy of stewart_6ups_modes: the true pose is among the modes
+    pose = np.array([5.0, -3.0, 210.0, 0.05, -0.04, 0.1])
+    modes = GEOM.forward_all(loop_lengths(GEOM, pose))
+    assert np.min(np.abs(modes.pose - pose).max(axis=1)) < 1e-6
 
 
 def test_rotation_terms_equal_the_interface_convention():

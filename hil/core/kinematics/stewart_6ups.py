@@ -50,6 +50,7 @@ from hil.core.kinematics.interface import (
     wrap_angle,
 )
 from hil.core.kinematics import _stewart_6ups_motion as _motion
+from hil.core.kinematics import stewart_6ups_modes as _modes
 # The term functions live in the kind's private modules; the names stay importable from here
 # (tests and the kind's other modules use them).
 from hil.core.kinematics._stewart_6ups_newton import (  # noqa: F401
@@ -125,7 +126,7 @@ class Stewart6UPS(GeometryByValue):
     pose_names: ClassVar[tuple] = tuple(c.edge_name for c in SPATIAL_POSE)
     body_names: ClassVar[tuple] = tuple(b.name for b in bodies)
     n_actuators: ClassVar[int] = N_LEGS
-    capabilities: ClassVar[frozenset] = frozenset({"forward_orientation"})
+    capabilities: ClassVar[frozenset] = frozenset({"forward_orientation", "forward_all"})
     estimator_defaults_origin: ClassVar[str] = "the 6ups kind's documented choices, Stewart6UPS.estimator_defaults"
 
     @classmethod
@@ -532,8 +533,9 @@ class Stewart6UPS(GeometryByValue):
                              steps)
 
     def forward_all(self, actuators) -> ForwardResult:
-        raise NotImplementedError("6ups: every assembly mode (`hil kin fk --method all`) is issue 11; "
-                                  "use --method nr or the orientation-based direct kinematics")
+        """Every real assembly mode of one set of leg lengths (6,) mm: the parameter homotopy of
+        `stewart_6ups_modes` (40 paths from a shipped generic start system)."""
+        return _modes.forward_all(self, actuators)
 
     def forward_orientation(self, angles, legs=None, *, yaw_guess=0.0, inconsistent_mm: float = 20.0,
                             ambiguity_mm: float = 5.0, length_limits_mm=None) -> ForwardResult:
