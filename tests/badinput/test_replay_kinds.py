@@ -1,5 +1,7 @@
-"""Bad inputs of replay for a spatial kind: optical ground truth asked of a 6-UPS session, whose
-pose the planar camera fit cannot measure."""
+"""Bad inputs of replay for a spatial kind: optical ground truth asked of a 6-UPS session that
+recorded no camera frames, or from a separate video (its optical truth comes by PnP from the
+frames the session recorded on the device clock; a separate video would need the 3-D
+camera-IMU alignment)."""
 
 from __future__ import annotations
 
@@ -14,9 +16,10 @@ from hil.core.trajectory import trajectory_from_spec
 from hil.devices.urls.devices import local_device_url
 from tests.badinput.conftest import Case, check_case, parametrize
 
-SPATIAL = "x_mm, y_mm, z_mm, roll_deg, pitch_deg, yaw_deg"
-REFUSED = ("hil: error: {tmp}/%s: optical ground truth measures planar poses (x_mm, y_mm, gamma_deg); rig kind 6ups has "
-           + SPATIAL + ": use --truth simulation")
+NO_FRAMES = "hil: error: {tmp}/s.mcap: no /camera/image frames recorded; record with --camera synthetic or use simulation truth"
+NO_VIDEO = ("hil: error: {tmp}/v.mp4: a spatial rig's optical truth comes from the recorded /camera/image frames (on the "
+            "device clock); a separate video would need the 3-D camera-IMU alignment, which replay does not do yet: "
+            "record with --camera synthetic, or use --truth simulation")
 
 
 @functools.cache
@@ -36,16 +39,16 @@ def _session(tmp: Path):
 
 def _session_and_video(tmp: Path):
     _session(tmp)
-    (tmp / "v.mp4").write_bytes(b"not looked at: the kind is refused first")
+    (tmp / "v.mp4").write_bytes(b"not looked at: a spatial rig's video is refused first")
 
 
 CASES = [
     Case("6ups-truth-frames", ["replay", "{tmp}/s.mcap", "--truth", "frames", "--out", "{tmp}/out"],
-         REFUSED % "s.mcap", setup=_session),
+         NO_FRAMES, setup=_session),
     Case("6ups-video", ["replay", "{tmp}/s.mcap", "--video", "{tmp}/v.mp4", "--out", "{tmp}/out"],
-         REFUSED % "v.mp4", setup=_session_and_video),
+         NO_VIDEO, setup=_session_and_video),
     Case("6ups-report-truth-frames", ["report", "{tmp}/s.mcap", "--truth", "frames", "--out", "{tmp}/out"],
-         REFUSED % "s.mcap", setup=_session),
+         NO_FRAMES, setup=_session),
 ]
 
 
