@@ -138,8 +138,13 @@ VISION_POSE = ("x_mm", "y_mm", "gamma_deg")
 
 
 def optical_truth_measures(rig) -> bool:
-    """Whether the camera pipeline measures this rig's whole pose."""
-    return pose_names(rig.mechanism) == VISION_POSE
+    """Whether the camera pipeline measures this rig's whole pose: the planar markers' fit, or
+    PnP of a spatial rig's [[markers]] (vision.pipeline3d)."""
+    return pose_names(rig.mechanism) == VISION_POSE or _tracked_in_3d(rig)
+
+
+def _tracked_in_3d(rig) -> bool:
+    return bool(rig.markers) and not getattr(rig.mechanism, "planar", False)
 
 
 def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, video=None, calibration=None,
@@ -153,7 +158,7 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    if not optical_truth_measures(rig) and rig.markers and not getattr(rig.mechanism, "planar", False):
+    if _tracked_in_3d(rig):
         return _optical_truth_3d(recorded, rig, video=video, calibration=calibration, console=console)
     if not optical_truth_measures(rig):
         raise ReplayError(f"{video or recorded.path}: optical ground truth measures planar poses "
