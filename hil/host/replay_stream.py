@@ -38,7 +38,8 @@ from hil.core.evaluation.evaluated import EvaluatedSession
 from hil.core.evaluation.metrics import compute_metrics
 from hil.core.evaluation.sampling import lost_samples_before, sampling_stats
 from hil.core.evaluation.stream_stats import EXACT_LIMIT, StatsAccumulator
-from hil.core.kinematics.interface import pose_names, pose_to_edge
+from hil.core.evaluation.assembly_modes import assembly_modes_metrics, assembly_modes_note
+from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
 from hil.host.live_check import compare_live
 from hil.host.mcap_json import open_topics
 from hil.host.recorded import RecordedMessages, ReplayError
@@ -351,6 +352,15 @@ class StreamingReplay:
         metrics["source"]["statistics"] = {"blocks": "streamed", "percentiles": "exact" if exact else "kll",
                                            "exact_limit": self.settings.exact_limit,
                                            "delay_window_samples": int(first.t_s.size)}
+        mech = self.mech
+        if not mech.planar and "forward_all" in mech.capabilities and all(c.independent for c in mech.pose_coordinates):
+            # issue 11's section as hil.host.replay computes it, over the first blocks (its
+            # instants and warm starts sample the trajectory; the window is documented)
+            metrics["assembly_modes"] = assembly_modes_metrics(
+                mech, first.lengths_mm, pose_from_edge(mech, first.truth_pose),
+                np.radians(first.angles_deg[self.config.filter]), same_mode_mm=10.0, same_mode_deg=3.0)
+            metrics["assembly_modes"]["window_samples"] = int(first.t_s.size)
+            self.notes.append(assembly_modes_note(metrics["assembly_modes"]))
         dead = metrics["invalid_samples"]["imu_dead"]
         if any(dead.values()):
             self.notes.append("dead IMU (registers frozen for " + f"{self.config.dead_imu_hold_s:g} s): "
