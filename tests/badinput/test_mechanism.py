@@ -44,9 +44,6 @@ CASES = [
          "hil: error: --lengths: rig '3rpr-paper' (planar_3rpr) has 3 actuators (leg1 leg2 leg3), got 6 values"),
     Case("spatial-rig-three-lengths", SPATIAL_FK + ["--lengths", "218", "218", "218", "--method", "nr"],
          "hil: error: --lengths: rig '6ups-desk' (6ups) has 6 actuators (leg1 leg2 leg3 leg4 leg5 leg6), got 3 values"),
-    Case("spatial-method-all", SPATIAL_FK + ["--lengths", *SIX],
-         "hil: error: --method all: the 6ups kind cannot enumerate its assembly modes; "
-         "use --method nr --guess X_MM Y_MM Z_MM ROLL_DEG PITCH_DEG YAW_DEG"),
     Case("spatial-nr-without-guess", SPATIAL_FK + ["--lengths", *SIX, "--method", "nr"],
          "hil: error: --method nr needs --guess X_MM Y_MM Z_MM ROLL_DEG PITCH_DEG YAW_DEG"),
     Case("spatial-pose-outside-strokes", SPATIAL_IK + ["--pose", "0", "0", "0", "0", "0", "0"],

@@ -6,9 +6,10 @@ from tests.badinput.conftest import RIGS, Case, check_case, parametrize
 RUN = ["run", "--rig", "planar_3rpr_paper", "--trajectory", "sine", "--duration", "1", "--no-progress",
        "--out", "{tmp}/s.mcap"]
 EMU = "emu://planar_3rpr_paper"
-KNOWN = ("device-speedup, fault-disconnect-at, fault-imu-dead, fault-imu-dead-at, fault-mute-samples-at, "
-         "fault-reboot-at, fault-rx-corrupt, fault-rx-drop, fault-stall, fault-stall-at, fault-tx-corrupt, "
-         "fault-tx-drop, jitter-us, joint-error-mm, no-sim-truth, noise-scale, seed, speed")
+KNOWN = ("backlash-mm, device-speedup, fault-disconnect-at, fault-imu-dead, fault-imu-dead-at, "
+         "fault-mute-samples-at, fault-reboot-at, fault-rx-corrupt, fault-rx-drop, fault-stall, fault-stall-at, "
+         "fault-tx-corrupt, fault-tx-drop, geometry-seed, jitter-us, joint-error-mm, no-sim-truth, noise-scale, "
+         "pot-gain-error, pot-offset-mm, seed, speed")
 
 
 def _run(url: str) -> list[str]:
@@ -54,7 +55,7 @@ CASES = [
          "run `make build`"),
     Case("vboard-unknown-parameter", _run("vboard://planar_3rpr_paper?firmware=x.elf"),
          "hil: error: vboard://planar_3rpr_paper?firmware=x.elf: unknown parameter 'firmware' "
-         f"(known: {KNOWN[:16]}elf, {KNOWN[16:]})"),
+         f"(known: {KNOWN[:29]}elf, {KNOWN[29:]})"),
 ]
 
 

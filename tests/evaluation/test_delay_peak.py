@@ -1,8 +1,8 @@
-"""The sub-sample peak refinement shared by the delay metric and the camera clock alignment."""
+"""The sub-sample peak refinement of the camera clock alignment (vision.peaks)."""
 
 import numpy as np
 
-from hil.core.evaluation.delay import peak_offset
+from vision.peaks import peak_offset
 
 
 def test_peak_offset_finds_the_vertex_of_a_sampled_parabola():

@@ -24,7 +24,11 @@ VIDEO_START_S = 0.5  # and the video starts this long after the first sample
 def record_emulated_session(out, duration_s=SESSION_S, seed=1, camera=None, speed=4.0):
     """A real emulated session: emulator behind a pty, session runner, MCAP recorder."""
     rig = resolve_rig("planar_3rpr_paper")
-    config = SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", duration_s, seed), out=Path(out),
+    # fill 0.6: the replay tests compare estimators and truths, so their sessions stay clear of the
+    # workspace's singular corner (x 240 mm, gamma 9 deg), where NR with 3 iterations can lose the
+    # assembly mode for good (the default fill reaches it; hil perf fidelity counts those sessions)
+    trajectory = trajectory_from_spec(rig, "random", duration_s, seed, fill=0.6)
+    config = SessionConfig(rig=rig, trajectory=trajectory, out=Path(out),
                            rate_hz=RATE_HZ,
                            port=local_device_url(rig, EmulatorConfig(seed=seed, joint_error_mm=0.5), speed=speed),
                            camera=camera, trajectory_spec="random")

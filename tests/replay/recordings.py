@@ -17,7 +17,10 @@ from .conftest import record_emulated_session
 @functools.lru_cache(maxsize=None)
 def session_bytes(duration_s: float = 2.0, seed: int = 1) -> bytes:
     with tempfile.TemporaryDirectory() as tmp:
-        path = record_emulated_session(Path(tmp) / "s.mcap", duration_s=duration_s, seed=seed, speed=8.0)
+        # at the device's own speed: the recorder closes a chunk every 0.5 s of wall time, so the
+        # 2 s session has at least four chunks however fast the machine is (the damage tests
+        # need a chunk that is neither the first, device info only, nor the last)
+        path = record_emulated_session(Path(tmp) / "s.mcap", duration_s=duration_s, seed=seed, speed=1.0)
         return Path(path).read_bytes()
 
 
