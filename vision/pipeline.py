@@ -68,30 +68,32 @@ class PoseTrack:
                 w.writerow(
                     [
                         f"{self.t_s[i]:.6f}",
-                        _num(self.x_mm[i], 4),
-                        _num(self.y_mm[i], 4),
-                        _num(self.gamma_deg[i], 4),
+                        csv_number(self.x_mm[i], 4),
+                        csv_number(self.y_mm[i], 4),
+                        csv_number(self.gamma_deg[i], 4),
                         self.quality[i],
-                        _num(self.residual_mm[i], 4),
+                        csv_number(self.residual_mm[i], 4),
                     ]
                 )
 
 
-def _num(v, digits):
+def csv_number(v, digits):
+    """A pose CSV's number: fixed digits, "nan" for a missing value."""
     return "nan" if not math.isfinite(v) else f"{v:.{digits}f}"
 
 
-def read_pose_csv(path) -> dict:
-    """Read a POSES.csv written by :meth:`PoseTrack.write_csv` into arrays."""
-    cols = {c: [] for c in CSV_COLUMNS}
+def read_pose_csv(path, columns: tuple[str, ...] = CSV_COLUMNS) -> dict:
+    """Read a POSES.csv written by :meth:`PoseTrack.write_csv` (or a spatial track's, with its
+    `columns`) into arrays: numbers as floats, `quality` as strings."""
+    cols = {c: [] for c in columns}
     with open(path, newline="") as fh:
         reader = csv.DictReader(fh)
-        if tuple(reader.fieldnames or ()) != CSV_COLUMNS:
-            raise VisionError(f"{path}: expected columns {','.join(CSV_COLUMNS)}, got {reader.fieldnames}")
+        if tuple(reader.fieldnames or ()) != columns:
+            raise VisionError(f"{path}: expected columns {','.join(columns)}, got {reader.fieldnames}")
         for row in reader:
-            for c in CSV_COLUMNS:
+            for c in columns:
                 cols[c].append(row[c])
-    out = {c: np.asarray(cols[c], dtype=float) for c in CSV_COLUMNS if c != "quality"}
+    out = {c: np.asarray(cols[c], dtype=float) for c in columns if c != "quality"}
     out["quality"] = np.asarray(cols["quality"], dtype=str)
     return out
 

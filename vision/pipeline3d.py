@@ -38,6 +38,7 @@ from vision.errors import VisionError
 from vision.identify import DEGRADED, INVALID, OK
 from vision.lazy import lazy_module
 from vision.markers3d import MarkerLayout
+from vision.pipeline import csv_number, read_pose_csv
 from vision.pnp import pose_covariance, rms_px, solve_pnp, solve_pnp_ransac
 from vision.video import VideoFrame, iter_frames
 
@@ -108,27 +109,12 @@ class PoseTrack3D:
             w = csv.writer(fh)
             w.writerow(self.columns)
             for i in range(len(self)):
-                w.writerow([f"{self.t_s[i]:.6f}"] + [_num(v, 5) for v in edge[i]] + [self.quality[i], _num(self.residual_px[i], 4)])
-
-
-def _num(v, digits):
-    return "nan" if not math.isfinite(v) else f"{v:.{digits}f}"
+                w.writerow([f"{self.t_s[i]:.6f}"] + [csv_number(v, 5) for v in edge[i]] + [self.quality[i], csv_number(self.residual_px[i], 4)])
 
 
 def read_pose_csv3d(path, edge_names) -> dict:
     """Read a POSES.csv of :meth:`PoseTrack3D.write_csv` (edge units) into arrays."""
-    cols = ("t_s",) + tuple(edge_names) + ("quality", "residual_px")
-    data = {c: [] for c in cols}
-    with open(path, newline="") as fh:
-        reader = csv.DictReader(fh)
-        if tuple(reader.fieldnames or ()) != cols:
-            raise VisionError(f"{path}: expected columns {','.join(cols)}, got {reader.fieldnames}")
-        for row in reader:
-            for c in cols:
-                data[c].append(row[c])
-    out = {c: np.asarray(data[c], dtype=float) for c in cols if c != "quality"}
-    out["quality"] = np.asarray(data["quality"], dtype=str)
-    return out
+    return read_pose_csv(path, ("t_s",) + tuple(edge_names) + ("quality", "residual_px"))
 
 
 def _pair(pred_px, cand_px, gate_px):
