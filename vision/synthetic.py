@@ -621,6 +621,32 @@ def load_truth(path) -> dict:
     return out
 
 
+def write_frames(camera, path: Path, times: np.ndarray, pose_at, *, fourcc: str, fps: float | None,
+                 progress: Callable[[int], None] | None, mjpeg_quality: int) -> tuple[list, float]:
+    """Render `camera` (planar or spatial: anything with `render(pose_at, t_s)` and
+    `camera.image_size`) at `times` into a video file through OpenCV; the frames' truths and
+    the frame rate used (the median spacing of `times` when `fps` is None)."""
+    if fps is None:
+        fps = 1.0 / float(np.median(np.diff(times))) if times.size > 1 else 60.0
+    w, h = camera.camera.image_size
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), (w, h))
+    if not writer.isOpened():
+        raise VisionError(f"{path}: OpenCV cannot open a {fourcc} video writer")
+    if fourcc == "MJPG":
+        writer.set(cv2.VIDEOWRITER_PROP_QUALITY, float(mjpeg_quality))
+    truths = []
+    try:
+        for i, t in enumerate(times):
+            frame, truth = camera.render(lambda tr, t=t: pose_at(t + np.asarray(tr)), float(t))
+            writer.write(frame)
+            truths.append(truth)
+            if progress is not None:
+                progress(i + 1)
+    finally:
+        writer.release()
+    return truths, fps
+
+
 def render_video(
     camera: SyntheticCamera,
     path,
@@ -641,24 +667,8 @@ def render_video(
     """
     path = Path(path)
     times = np.asarray(times_s, dtype=float)
-    if fps is None:
-        fps = 1.0 / float(np.median(np.diff(times))) if times.size > 1 else 60.0
-    w, h = camera.camera.image_size
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), (w, h))
-    if fourcc == "MJPG":
-        writer.set(cv2.VIDEOWRITER_PROP_QUALITY, float(mjpeg_quality))
-    if not writer.isOpened():
-        raise VisionError(f"{path}: OpenCV cannot open a {fourcc} video writer")
-    truths = []
-    try:
-        for i, t in enumerate(times):
-            frame, truth = camera.render(lambda tr, t=t: pose_at(t + np.asarray(tr)), float(t))
-            writer.write(frame)
-            truths.append(truth)
-            if progress is not None:
-                progress(i + 1)
-    finally:
-        writer.release()
+    truths, fps = write_frames(camera, path, times, pose_at, fourcc=fourcc, fps=fps, progress=progress,
+                               mjpeg_quality=mjpeg_quality)
     truth_path = Path(truth_path) if truth_path else path.with_name(path.name + ".truth.json")
     doc = {
         "format": "hil-vision-truth/1",

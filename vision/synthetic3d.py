@@ -31,7 +31,7 @@ from vision.camera_calibration import CameraCalibration
 from vision.errors import VisionError
 from vision.lazy import lazy_module
 from vision.markers3d import MarkerLayout
-from vision.synthetic import BACKGROUND_BGR, BASE_BGR, LINK_BGR, MARKER_BGR, PLATE_BGR, Effects
+from vision.synthetic import BACKGROUND_BGR, BASE_BGR, LINK_BGR, MARKER_BGR, PLATE_BGR, Effects, write_frames
 from vision.textfile import read_text
 from vision.video import timestamps_path, write_timestamps
 
@@ -424,24 +424,8 @@ def render_video3d(camera: SpatialSyntheticCamera, path, times_s, pose_at: PoseS
     truth JSON (default ``PATH.truth.json``, :func:`load_truth3d`) and ``PATH.timestamps.csv``."""
     path = Path(path)
     times = np.asarray(times_s, dtype=float)
-    if fps is None:
-        fps = 1.0 / float(np.median(np.diff(times))) if times.size > 1 else 60.0
-    w, h = camera.camera.image_size
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps), (w, h))
-    if not writer.isOpened():
-        raise VisionError(f"{path}: OpenCV cannot open a {fourcc} video writer")
-    if fourcc == "MJPG":
-        writer.set(cv2.VIDEOWRITER_PROP_QUALITY, float(mjpeg_quality))
-    truths = []
-    try:
-        for i, t in enumerate(times):
-            frame, truth = camera.render(lambda tr, t=t: pose_at(t + np.asarray(tr)), float(t))
-            writer.write(frame)
-            truths.append(truth)
-            if progress is not None:
-                progress(i + 1)
-    finally:
-        writer.release()
+    truths, fps = write_frames(camera, path, times, pose_at, fourcc=fourcc, fps=fps, progress=progress,
+                               mjpeg_quality=mjpeg_quality)
     L = camera.layout
     edge = L.to_edge(np.array([tr.pose for tr in truths])) if truths else np.zeros((0, len(L.edge_names)))
     doc = {
