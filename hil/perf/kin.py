@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import json
 import os
-import statistics
-import time
 
 import numpy as np
 
 from hil.commands import _args
 from hil.errors import HilError
+from hil.perf._timing import median_rate, restores_affinity
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.kalman import kalman_batch, kalman_batch_vectorised
 from hil.core.estimation.lls import lls_batch
@@ -56,27 +55,9 @@ def _raw_recording(rig, n, rng):
     return t_us, np.clip(np.rint(raw), -32768, 32767).astype(np.int16)
 
 
-def _median_rate(fn, count, repeat, progress, task):
-    """Median wall-clock rate, and the median rate in this process's own CPU time (which
-    leaves out the time other processes hold the core: a shared machine's noise)."""
-    fn()  # warm-up
-    wall, cpu = [], []
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-        progress.advance(task)
-    return count / statistics.median(wall), count / statistics.median(cpu)
-
-
+@restores_affinity
 def run(args) -> int:
-    original = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-    try:
-        return _run(args)
-    finally:
-        if original is not None:
-            os.sched_setaffinity(0, original)  # callers (e.g. `hil bench all`) keep their cores
+    return _run(args)
 
 
 def _run(args) -> int:
@@ -152,7 +133,7 @@ def _run(args) -> int:
     ) as progress:
         for name, fn, count in cases:
             task = progress.add_task(name, total=args.repeat)
-            rate, cpu_rate = _median_rate(fn, count, args.repeat, progress, task)
+            rate, cpu_rate = median_rate(fn, count, args.repeat, progress, task)
             if name.endswith("_us"):
                 results[name] = 1e6 / rate  # µs per sample (or per filter step)
                 cpu_results[name] = 1e6 / cpu_rate

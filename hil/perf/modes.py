@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.perf._timing import restores_affinity
 from hil.commands import _args
 from hil.errors import HilError
 from hil.core.kinematics.interface import pose_from_edge, pose_names
@@ -54,13 +55,9 @@ def _time_once(fn):
     return 1e3 * (time.perf_counter() - t0), 1e3 * (time.process_time() - c0)
 
 
+@restores_affinity
 def run(args) -> int:
-    original = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-    try:
-        return _run(args)
-    finally:
-        if original is not None:
-            os.sched_setaffinity(0, original)
+    return _run(args)
 
 
 def _run(args) -> int:

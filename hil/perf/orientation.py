@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import json
 import os
-import statistics
-import time
 
 import numpy as np
 
 from hil.commands import _args
 from hil.errors import HilError
+from hil.perf._timing import median_times, restores_affinity
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.pipeline import StreamingEstimator
 from hil.core.rig import resolve_rig
@@ -38,25 +37,9 @@ def _raw_samples(rig, poses, rng):
     return np.clip(np.rint(raw), -32768, 32767).astype(np.int16)
 
 
-def _median(fn, repeat, progress, task):
-    fn()  # warm-up
-    wall, cpu = [], []
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-        progress.advance(task)
-    return statistics.median(wall), statistics.median(cpu)
-
-
+@restores_affinity
 def run(args) -> int:
-    original = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-    try:
-        return _run(args)
-    finally:
-        if original is not None:
-            os.sched_setaffinity(0, original)
+    return _run(args)
 
 
 def _run(args) -> int:
@@ -100,7 +83,7 @@ def _run(args) -> int:
                   console=Console(stderr=True), transient=args.json) as progress:
         for name, fn, count in cases:
             task = progress.add_task(name, total=args.repeat)
-            wall, cpu = _median(fn, args.repeat, progress, task)
+            wall, cpu = median_times(fn, args.repeat, progress, task)
             if name.endswith("_us"):
                 results[name], cpu_results[name] = 1e6 * wall / count, 1e6 * cpu / count
             else:

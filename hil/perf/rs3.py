@@ -11,8 +11,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import statistics
-import time
 
 import numpy as np
 
@@ -20,21 +18,10 @@ from hil.commands import _args
 from hil.core.dynamics.inverse import actuator_forces, check_masses
 from hil.core.rig import resolve_rig
 from hil.errors import HilError
+from hil.perf._timing import median_rate, restores_affinity
 
 # IMU angle noise of the accuracy rows (deg, 1σ): an MPU-9250's accelerometer tilt at rest.
 ANGLE_NOISE_DEG = 0.1
-
-
-def _median_rate(fn, count, repeat, progress, task):
-    fn()  # warm-up
-    wall, cpu = [], []
-    for _ in range(repeat):
-        t0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        wall.append(time.perf_counter() - t0)
-        cpu.append(time.process_time() - c0)
-        progress.advance(task)
-    return count / statistics.median(wall), count / statistics.median(cpu)
 
 
 def _accuracy(rig, poses, rng):
@@ -60,13 +47,9 @@ def _accuracy(rig, poses, rng):
     return out
 
 
+@restores_affinity
 def run(args) -> int:
-    original = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-    try:
-        return _run(args)
-    finally:
-        if original is not None:
-            os.sched_setaffinity(0, original)
+    return _run(args)
 
 
 def _run(args) -> int:
@@ -111,7 +94,7 @@ def _run(args) -> int:
             row = {"kind": mech.kind}
             for case, fn, count in cases:
                 task = progress.add_task(f"{name} {case}", total=args.repeat)
-                rate, cpu_rate = _median_rate(fn, count, args.repeat, progress, task)
+                rate, cpu_rate = median_rate(fn, count, args.repeat, progress, task)
                 if case.endswith("_ms_per_pose"):
                     row[case], row[case + "_cpu"] = 1e3 / rate, 1e3 / cpu_rate
                 else:
