@@ -39,6 +39,7 @@ from hil.core.kinematics.interface import (
     InverseResult,
     PoseCoordinate,
     pose_from_edge,
+    rigid_point_motion,
     rotation_rpy,
     wrap_angle,
 )
@@ -404,15 +405,13 @@ class ThreeLegRS(DirectKinematicsRS, GeometryByValue):
         pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
         m = self.body_motion(pose, pd, pdd)
         R, w, a = m.rotations[..., k, :, :], m.angular_velocity[..., k, :], m.angular_acceleration[..., k, :]
-        r = np.einsum("...ij,...j->...i", R, np.asarray(point_body_mm, dtype=float))
         if k == n:
             o, ov, oa = pose[..., :3], pd[..., :3], pdd[..., :3]
         else:
             (theta, td, tdd), (L, Ld, Ldd) = self.leg_motion(pose, pd, pdd)
             ang, rate, acc = self._leg_body_angles(theta, td, tdd, L, Ld, Ldd)
             o, ov, oa = (v[..., k, :] for v in self._leg_body_origins(ang, rate, acc))
-        wr = cross3(w, r)
-        return o + r, ov + wr, oa + cross3(a, r) + cross3(w, wr)
+        return rigid_point_motion(R, w, a, o, ov, oa, point_body_mm, cross=cross3)
 
     # --- Jacobian and singularity -------------------------------------------------------------
 

@@ -364,6 +364,17 @@ def quaternion_wxyz(rot) -> np.ndarray:
 # conversions, the kinematics and the statistics have always used (+180° wraps to -180°;
 # tests/kinematics/test_wrap.py pins the boundary). Floor modulo, so a plain float stays a float
 # (the streaming filters call it per sample) and an array stays an array, with equal values.
+def rigid_point_motion(rotation, omega, alpha, origin, origin_velocity, origin_acceleration, point_body_mm,
+                       cross=np.cross) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Position, velocity and acceleration (base frame) of a point fixed on a rigid body, from the
+    body's rotation (..., 3, 3), angular velocity and acceleration (..., 3) and its frame origin's
+    motion: o + r, v_o + ω × r, a_o + α × r + ω × (ω × r), with r = R p. `cross` lets a kind
+    pass its own form of the cross product (the same products)."""
+    r = np.einsum("...ij,...j->...i", rotation, np.asarray(point_body_mm, dtype=float))
+    wr = cross(omega, r)
+    return origin + r, origin_velocity + wr, origin_acceleration + cross(alpha, r) + cross(omega, wr)
+
+
 def wrap_angle(angle):
     """Radians (a float or a numpy array) wrapped to [-pi, pi)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi

@@ -46,6 +46,7 @@ from hil.core.kinematics.interface import (
     ForwardSample,
     InverseResult,
     pose_from_edge,
+    rigid_point_motion,
     rotation_rpy,
     wrap_angle,
 )
@@ -406,13 +407,11 @@ class Stewart6UPS(GeometryByValue):
         pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
         m = self.body_motion(pose, pd, pdd)
         R, w, a = m.rotations[..., k, :, :], m.angular_velocity[..., k, :], m.angular_acceleration[..., k, :]
-        r = np.einsum("...ij,...j->...i", R, np.asarray(point_body_mm, dtype=float))
         if k == N_LEGS:
             o, ov, oa = pose[..., :3], pd[..., :3], pdd[..., :3]
         else:
             o, ov, oa = self.base_joints_mm[k], 0.0, 0.0
-        wr = np.cross(w, r)
-        return o + r, ov + wr, oa + np.cross(a, r) + np.cross(w, wr)
+        return rigid_point_motion(R, w, a, o, ov, oa, point_body_mm)
 
     # --- Jacobian and singularity ----------------------------------------------------------
 
