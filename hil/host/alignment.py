@@ -41,6 +41,16 @@ def camera_clock_offset(t_camera_s: np.ndarray, gamma_deg: np.ndarray, t_device_
     if best is None:
         raise ReplayError(f"{source}: camera and device streams could not be aligned in time "
                           "(too short an overlap, or the platform did not rotate)")
+    # The winning peak may sit at the edge of its search window, where it cannot be refined
+    # below the grid step: search once more centred on it, so the peak is interior.
+    centred_s = best[0] + best[1].offset_s
+    try:
+        again = estimate_clock_offset(t_camera_s + centred_s, gamma_deg, t_device_s, platform_rate_dps,
+                                      max_offset_s=min(0.5, span / 8))
+    except INPUT_ERRORS:
+        again = None
+    if again is not None and again.correlation >= best[1].correlation - 1e-9:
+        best = (centred_s, again)
     if video is not None:
         check_alignment(best[1], DEFAULT_MIN_CORRELATION if min_correlation is None else min_correlation, video)
     return {"method": "platform gyro vs optical rate cross-correlation", "coarse_offset_s": best[0],

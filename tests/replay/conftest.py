@@ -19,6 +19,7 @@ SESSION_S = 8.0
 RATE_HZ = 57.85  # the paper's experiment (Table 2, row 4)
 CAMERA_LAG_S = 0.25  # the camera clock of a session video runs this far behind the device clock
 VIDEO_START_S = 0.5  # and the video starts this long after the first sample
+VIDEO_FPS = 15.0  # keeps the tests short
 
 
 def record_emulated_session(out, duration_s=SESSION_S, seed=1, camera=None, speed=4.0):
@@ -41,7 +42,7 @@ def emulated_session(tmp_path_factory):
     return record_emulated_session(tmp_path_factory.mktemp("session") / "session.mcap")
 
 
-def render_session_video(session, path, fps=15.0):
+def render_session_video(session, path, fps=VIDEO_FPS):
     """A synthetic-camera video of a recorded session on its own clock (CAMERA_LAG_S behind)."""
     rec = read_recording(session, with_frames=False)
     rig = loads_rig(rec.metadata["rig"]["toml"])
@@ -53,7 +54,7 @@ def render_session_video(session, path, fps=15.0):
         t = np.asarray(t, dtype=float)
         return np.stack([np.interp(t, t_dev, pose_edge[:, k]) for k in range(3)], axis=-1)
 
-    times_dev = np.arange(t_dev[0] + VIDEO_START_S, t_dev[-1], 1 / fps)  # 15 fps keeps the tests short
+    times_dev = np.arange(t_dev[0] + VIDEO_START_S, t_dev[-1], 1 / fps)
     # frame times in the sidecar are camera-clock times
     render_video(SyntheticCamera(rig, seed=3), path, times_dev - CAMERA_LAG_S,
                  lambda t_cam: pose_at_device_time(np.asarray(t_cam) + CAMERA_LAG_S))
