@@ -12,6 +12,7 @@ import numpy as np
 
 from hil import __version__
 from hil.core.evaluation.errors import POSE_AXES, angle_error_deg, pose_error
+from hil.core.evaluation.paper_claims import with_paper_comparison
 from hil.host.mcap_batch import add_messages
 from hil.host.mcap_writer import compact_writer
 
@@ -214,6 +215,7 @@ def write_replay_outputs(result, out_dir) -> dict[str, Path]:
                                                out / "estimates.mcap"),
         }
     metrics_path = out / "metrics.json"
-    metrics_path.write_text(json.dumps(result.session.metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    metrics = with_paper_comparison(result.session.metrics, result.session.kind)  # issue 15, item 3
+    metrics_path.write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     paths["metrics"] = metrics_path
     return paths

@@ -18,6 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from hil.commands import _args
+from hil.core.evaluation import paper_claims
+from hil.core.evaluation.paper_claims import CLAIMS
 from hil.core.rig import resolve_rig
 from hil.core.trajectory import RANDOM_FILL, RANDOM_SPEED_MARGIN, trajectory_from_spec
 from hil.devices.emulator.device import EmulatorConfig
@@ -32,43 +34,8 @@ RATE_HZ = 57.85
 LOST_MM = 30.0
 
 
-def _range(stats: dict, lo: str = "p0_35", hi: str = "p99_65") -> tuple[float, float]:
-    return stats[lo], stats[hi]
-
-
-# (claim, paper's figure as text, where in the paper, paper's range, measure(metrics) -> (lo, hi))
-CLAIMS = [
-    ("length errors", "−4…2 mm", "Fig. 7", (-4.0, 2.0),
-     lambda m: (min(v["p0_35"] for v in m["lengths"].values()), max(v["p99_65"] for v in m["lengths"].values()))),
-    ("NR x, 50 % box", "−3…1 mm", "Fig. 9", (-3.0, 1.0), lambda m: _range(m["pose"]["nr"]["x_mm"], "p25", "p75")),
-    ("NR y, 50 % box", "0…3 mm", "Fig. 9", (0.0, 3.0), lambda m: _range(m["pose"]["nr"]["y_mm"], "p25", "p75")),
-    ("NR x, 99.3 %", "−8…6 mm", "Fig. 9", (-8.0, 6.0), lambda m: _range(m["pose"]["nr"]["x_mm"])),
-    ("NR y, 99.3 %", "−4…7 mm", "Fig. 9", (-4.0, 7.0), lambda m: _range(m["pose"]["nr"]["y_mm"])),
-    ("NR γ, 99.3 %", "−10…7°", "Fig. 9", (-10.0, 7.0), lambda m: _range(m["pose"]["nr"]["gamma_deg"])),
-    ("LLS-2 Kalman x, 99.3 %", "±12 mm", "Fig. 9", (-12.0, 12.0), lambda m: _range(m["pose"]["lls2_kalman"]["x_mm"])),
-    ("LLS-2 Kalman y, 99.3 %", "±8 mm", "Fig. 9", (-8.0, 8.0), lambda m: _range(m["pose"]["lls2_kalman"]["y_mm"])),
-    ("LLS-2 Kalman γ, 99.3 %", "±3°", "Fig. 9", (-3.0, 3.0), lambda m: _range(m["pose"]["lls2_kalman"]["gamma_deg"])),
-    ("fusion cuts the x RMSE", "86 % (±10 taken as inside)", "Sec. 3.3", (76.0, 96.0),
-     lambda m: (_cut(m, "x_mm"),) * 2),
-    ("fusion cuts the y RMSE", "28 % (±10 taken as inside)", "Sec. 3.3", (18.0, 38.0),
-     lambda m: (_cut(m, "y_mm"),) * 2),
-    ("filtered vs accel-only variance", "93–97 % lower", "Sec. 3.2", (93.0, 97.0), lambda m: _variance_cut(m)),
-    ("accel-only variance", "9.15–32.43 °²", "Sec. 3.2", (9.15, 32.43),
-     lambda m: (min(v["variance"] for v in m["orientation"]["accel"].values()),
-                max(v["variance"] for v in m["orientation"]["accel"].values()))),
-]
+# The claims are hil.core.evaluation.paper_claims' (the one table; the report's is the same).
 PAPER_DELAY = {"complementary": 1.0, "kalman": 2.5, "accel": 0.0}
-
-
-def _cut(m: dict, axis: str) -> float:
-    return 100.0 * (1.0 - m["pose"]["lls2_kalman"][axis]["rmse"] / m["pose"]["lls2_accel"][axis]["rmse"])
-
-
-def _variance_cut(m: dict) -> tuple[float, float]:
-    o = m["orientation"]
-    cuts = [100.0 * (1.0 - o[f][b]["variance"] / o["accel"][b]["variance"])
-            for f in ("complementary", "kalman") for b in o["accel"]]
-    return min(cuts), max(cuts)
 
 
 def _session_metrics(rig, seed: int, work: Path, speed_margin: float, fill: float) -> dict:
@@ -85,20 +52,22 @@ def _session_metrics(rig, seed: int, work: Path, speed_margin: float, fill: floa
 def evaluate(metrics: list[dict]) -> dict:
     """Per claim: the paper's range, the measured ranges per seed and the seeds inside."""
     claims = []
-    for name, paper, where, (a, b), measure in CLAIMS:
-        ranges = [measure(m) for m in metrics]
-        inside = [bool(a <= lo and hi <= b) for lo, hi in ranges]
-        claims.append({"claim": name, "paper": paper, "where": where, "paper_range": [a, b],
-                       "measured": [list(r) for r in ranges], "inside": sum(inside), "seeds": len(ranges)})
+    for claim in CLAIMS:
+        ranges = [paper_claims.measure(claim, m) for m in metrics]
+        inside = [paper_claims.verdict(claim, r) == paper_claims.INSIDE for r in ranges]
+        claims.append({"claim": claim.name, "paper": claim.paper, "where": claim.where,
+                       "paper_range": list(claim.paper_range), "unit": claim.unit, "scalar": claim.scalar,
+                       "measured": [list(r) for r in ranges if r is not None], "inside": sum(inside),
+                       "seeds": len(ranges)})
     delays = {}
     for filt in ("accel", "complementary", "kalman"):
-        for body in metrics[0]["delay"][filt] if metrics else ():
+        for body in metrics[0]["delay"][filt] if metrics else ():  # per body, beside the claims' medians
             vals = [m["delay"][filt][body] for m in metrics if m["delay"][filt][body]["samples"] is not None]
             delays[f"{filt}/{body}"] = {"paper_samples": PAPER_DELAY[filt],
                                         "samples": [v["samples"] for v in vals],
                                         "se_samples": [v.get("se_samples") for v in vals]}
     lost = [i for i, m in enumerate(metrics)
-            if max(abs(v) for v in _range(m["pose"]["nr"]["x_mm"]) + _range(m["pose"]["nr"]["y_mm"])) > LOST_MM]
+            if max(abs(m["pose"]["nr"][a][q]) for a in ("x_mm", "y_mm") for q in ("p0_35", "p99_65")) > LOST_MM]
     return {"claims": claims, "delays": delays, "nr_lost_sessions": lost}
 
 
@@ -129,7 +98,7 @@ def run(args) -> int:
     print("|---|---|---|---|---|")
     for c in result["claims"]:
         lo, hi = np.median(np.array(c["measured"]), axis=0) if c["measured"] else (np.nan, np.nan)
-        text = f"{lo:.0f} %" if c["paper"].endswith("inside)") else f"{lo:.1f}…{hi:.1f}"
+        text = f"{lo:.1f} {c['unit']}" if c["scalar"] else f"{lo:.1f}…{hi:.1f}"
         print(f"| {c['claim']} | {c['paper']} | {c['where']} | {text} | {c['inside']}/{c['seeds']} |")
     share = np.mean([c["inside"] / c["seeds"] for c in result["claims"]]) if used else float("nan")
     print(f"\nclaims inside the paper's range, averaged over claims and seeds: {share:.0%}")

@@ -17,7 +17,9 @@ from pathlib import Path
 from hil import __version__
 from hil.core.estimation.config import BODIES
 from hil.core.evaluation.evaluated import EvaluatedSession
+from hil.core.evaluation.paper_claims import with_paper_comparison
 from hil.report import figures, tables
+from hil.report.paper_table import reproduction_table
 
 COMPARISON_METHODS = ["lls2_kalman", "lls3_kalman", "nr"]
 
@@ -210,9 +212,10 @@ def write_report(sessions: list[EvaluatedSession], out_dir: Path) -> ReportPaths
             (fig_dir / name).write_bytes(fig.png)
             md += [f"![{fig.key}](figures/{name})", "", f"*{fig.caption}*", ""]
             body.append(_img_tag(fig, f"{label} {fig.key}"))
+        paper = reproduction_table(s.metrics, s.kind, tables.source_config(s.metrics, s.config_summary))
         for table in (tables.orientation_table(s.metrics, s.config_summary),
                       tables.pose_table(s.metrics, s.config_summary),
-                      tables.length_table(s.metrics, s.config_summary)):
+                      tables.length_table(s.metrics, s.config_summary), *([paper] if paper else [])):
             md.append(table.markdown())
             body.append(table.html())
         if s.config_toml:
@@ -228,9 +231,10 @@ def write_report(sessions: list[EvaluatedSession], out_dir: Path) -> ReportPaths
     metrics_path = out_dir / "metrics.json"
     if comparison:
         doc = {"format": "hil-metrics-comparison/1",
-               "sessions": [dict(s.metrics, label=lab) for lab, s in zip(labels, sessions)]}
+               "sessions": [dict(with_paper_comparison(s.metrics, s.kind), label=lab)
+                            for lab, s in zip(labels, sessions)]}
     else:
-        doc = sessions[0].metrics
+        doc = with_paper_comparison(sessions[0].metrics, sessions[0].kind)
     metrics_path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     return ReportPaths(html_path, md_path, metrics_path, fig_dir)
 

@@ -58,7 +58,7 @@ def _stats_cells(s: dict) -> list[str]:
 STATS_HEADER = ["median", "p25", "p75", "p0.35", "p99.65", "RMSE", "max |e|", "variance", "n"]
 
 
-def _source_config(metrics: dict, config_summary: str) -> str:
+def source_config(metrics: dict, config_summary: str) -> str:
     src = metrics.get("source", {})
     return f"{config_summary}; ground truth: {src.get('ground_truth', 'unknown')}"
 
@@ -98,7 +98,7 @@ def orientation_table(metrics: dict, config_summary: str) -> Table:
     header[header.index("variance")] = "variance / °²"
     header += ["delay / samples", "delay / ms"]
     return Table("Orientation errors (estimate − ground truth)", header, rows,
-                 _source_config(metrics, config_summary))
+                 source_config(metrics, config_summary))
 
 
 def pose_table(metrics: dict, config_summary: str) -> Table:
@@ -107,13 +107,13 @@ def pose_table(metrics: dict, config_summary: str) -> Table:
         for axis, stats in per_axis.items():
             rows.append([method, axis] + _stats_cells(stats))
     return Table("Pose errors (estimate − ground truth; mm and °)", ["method", "axis"] + STATS_HEADER,
-                 rows, _source_config(metrics, config_summary))
+                 rows, source_config(metrics, config_summary))
 
 
 def length_table(metrics: dict, config_summary: str) -> Table:
     rows = [[leg] + _stats_cells(stats) for leg, stats in metrics["lengths"].items()]
     return Table("Length errors (potentiometer − IK of ground truth; mm)", ["leg"] + STATS_HEADER, rows,
-                 _source_config(metrics, config_summary))
+                 source_config(metrics, config_summary))
 
 
 def headline_methods(metrics: dict) -> list[str]:
@@ -167,7 +167,7 @@ def headline_table(entries: list[tuple[str, dict, str]]) -> Table:
     rows, configs = [], []
     for label, metrics, config in entries:
         rows += [[label] + r for r in headline_rows(metrics, axes)]
-        configs.append(f"{label}: {_source_config(metrics, config)}")
+        configs.append(f"{label}: {source_config(metrics, config)}")
     return Table("Headline pose errors", ["session"] + headline_header(axes), rows, " | ".join(configs))
 
 
