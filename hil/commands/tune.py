@@ -5,7 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from hil.commands.replay import add_replay_arguments
-from hil.core.estimation.config import body_names
+from hil.core.estimation.config import KALMAN_VARIANTS, body_names
 from hil.host.outputs import check_output_file
 from hil.host.replay import replay_session
 from hil.host.tuning import check_tunable, tune_config
@@ -39,7 +39,9 @@ def run(args) -> int:
                   sampling["lost"])
     console.print(f"fitting τ and Kalman Q, R per IMU to {result.session.ground_truth_kind} ground truth "
                   f"({result.session.t_s.size} samples, Levenberg-Marquardt)")
-    tuned = tune_config(result.config, est.angle_acc_deg, est.rate_dps, est.dt_s, result.session.truth_angles_deg,
+    base = result.config if args.variant is None else result.config.with_(kalman_variant=args.variant)
+    console.print(f"Kalman variant {base.kalman_variant}: {KALMAN_VARIANTS[base.kalman_variant]}")
+    tuned = tune_config(base, est.angle_acc_deg, est.rate_dps, est.dt_s, result.session.truth_angles_deg,
                         result.session.angle_names)
     table = Table(box=box.SIMPLE_HEAD, pad_edge=False,
                   title="fitted parameters (RMSE of the filtered angle against ground truth, before → after)",
@@ -51,7 +53,8 @@ def run(args) -> int:
                       f"{k.q_bias:.3g}", f"{k.r:.3g}", f"{k.rmse_before_deg:.3f} → {k.rmse_deg:.3f}")
     Console(file=console.file, width=max(console.width, 100)).print(table)
     header = (f"{TUNE_HEADER} {args.session}` to {result.session.ground_truth_kind} ground truth\n"
-              "# (Levenberg-Marquardt; R = variance of the accelerometer angle error).\n")
+              f"# (Levenberg-Marquardt; R = variance of the accelerometer angle error; Kalman variant "
+              f"{tuned.config.kalman_variant}).\n")
     args.out.write_text(header + tuned.config.to_toml(), encoding="utf-8")
     print(f"estimator configuration: {args.out}")
     return 0
@@ -62,5 +65,8 @@ def register(subparsers) -> None:
     p.add_argument("session", type=Path, metavar="SESSION.mcap")
     p.add_argument("--video", type=Path, metavar="VIDEO", help="camera video of the session (optical ground truth)")
     add_replay_arguments(p)
+    p.add_argument("--variant", choices=tuple(KALMAN_VARIANTS), default=None,
+                   help="Kalman variant to fit (default: the configuration's, kalman.variant): "
+                        + "; ".join(f"{k}: {v}" for k, v in KALMAN_VARIANTS.items()))
     p.add_argument("--out", type=Path, required=True, metavar="EST.toml", help="estimator configuration to write")
     p.set_defaults(func=run)

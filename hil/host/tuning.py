@@ -13,6 +13,10 @@ truth measures directly: R = var(φ_acc − φ_true). With R fixed, the two diag
 (angle and gyro-bias random walks) set the two steady-state gains and are fitted by LM.
 τ is fitted on the logit scale and Q on the log scale, so the unconstrained LM iterates stay
 inside τ ∈ (0, 1) and Q > 0.
+
+Each Kalman variant (hil.core.estimation.config.KALMAN_VARIANTS) is fitted as itself: the
+configuration's `kalman_variant` picks the filter the fit runs, so the Q written means what that
+variant does with it (per sample, or per second for "arduino").
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ import numpy as np
 
 from hil.errors import HilError
 from hil.core.estimation.complementary import complementary_batch
+from hil.core.estimation.config import DEFAULT_KALMAN_VARIANT
 from hil.core.estimation.kalman import KalmanAngleFilter
 from hil.core.evaluation.stats import wrap_deg
 
@@ -46,7 +51,7 @@ ComplementaryRun = Callable[[np.ndarray, np.ndarray, np.ndarray, float], np.ndar
 KalmanRun = Callable[[np.ndarray, np.ndarray, np.ndarray, float, float, float], np.ndarray]
 
 
-def kalman_run(p0_diag=(0.0, 0.0)) -> KalmanRun:
+def kalman_run(p0_diag=(0.0, 0.0), variant: str = DEFAULT_KALMAN_VARIANT) -> KalmanRun:
     """The estimators' Kalman filter as a function of (Q, R). It runs the streaming form
     (`KalmanAngleFilter`, plain floats), which gives the batch form's numbers (tested in
     tests/estimation) forty times faster: a fit evaluates the filter dozens of times."""
@@ -54,7 +59,7 @@ def kalman_run(p0_diag=(0.0, 0.0)) -> KalmanRun:
         if np.ndim(accel_deg) == 2:  # a body's angles (N, k), each filtered on its own
             return np.column_stack([run(a, w, dt_s, q_angle, q_bias, r)
                                     for a, w in zip(np.asarray(accel_deg).T, np.asarray(rate_dps).T)])
-        f = KalmanAngleFilter((q_angle, q_bias), r, p0_diag)
+        f = KalmanAngleFilter((q_angle, q_bias), r, p0_diag, variant)
         update = f.update
         return np.fromiter((update(a, w, d) for a, w, d in zip(np.asarray(accel_deg, float).tolist(),
                             np.asarray(rate_dps, float).tolist(), np.asarray(dt_s, float).tolist())),
@@ -171,7 +176,8 @@ def body_columns(angle_names) -> list[list[int]]:
 
 
 def tune_config(base_config, angle_acc_deg, rate_dps, dt_s, truth_angles_deg, angle_names=None) -> TuneResult:
-    """Fit τ and (Q, R) of every body; everything else is kept from `base_config`.
+    """Fit τ and (Q, R) of every body for `base_config`'s Kalman variant; everything else is
+    kept from `base_config`.
 
     Arrays are (N, n_angles), columns `angle_names` (by default one angle per body: the planar
     leg1, leg2, leg3, platform), aligned on the samples; `truth_angles_deg` holds NaN where
@@ -179,7 +185,7 @@ def tune_config(base_config, angle_acc_deg, rate_dps, dt_s, truth_angles_deg, an
     one (Q, R), fitted to all of its angles at once.
     """
     run_c = _complementary_run()
-    run_k = kalman_run(base_config.kalman_p0)
+    run_k = kalman_run(base_config.kalman_p0, base_config.kalman_variant)
     comp, kal = [], []
     n_angles = np.shape(angle_acc_deg)[1]
     columns = [[k] for k in range(n_angles)] if angle_names is None else body_columns(angle_names)

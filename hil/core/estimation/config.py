@@ -36,6 +36,7 @@ add a top-level ``kind = "<kind>"`` (first line) and, for a spatial platform, ``
     q = [[0.001, 0.005], [0.001, 0.005], [0.001, 0.005], [0.001, 0.005]]   # diag(Q) per body
     r = [3.75, 0.5, 3.75, 1.5]
     p0 = [0.0, 0.0]                # diag of the initial covariance
+    variant = "project"            # the a-priori covariance: "project", "literal", "arduino" (KALMAN_VARIANTS)
     [lls]
     leg_sets = [[1, 3], [1, 2, 3]] # 1-based legs; [1, 3] is the paper's base case, [1, 2, 3] the fusion
     cond_limit = 1e4
@@ -69,6 +70,24 @@ from hil.host.textfile import TOML_MAX_BYTES, TextFileError, parse_toml, read_te
 FILTERS = ("accel", "complementary", "kalman")
 ATTITUDES = ("angles", "mahony")
 PER_BODY = ("tau", "kalman_q", "kalman_r")  # fields with one entry per body
+
+# The Kalman filter's a-priori covariance, eqs. (5)-(6) (hil.core.estimation.kalman implements
+# each in its batch, vectorised and streaming forms). The paper's printed eq. (6) lost its
+# matrix layout, so which one its bench ran cannot be read from it; each reading is a variant:
+KALMAN_VARIANTS: dict[str, str] = {
+    # the project's reading of eqs. (5)-(6): the standard discrete filter (filterpy's
+    # KalmanFilter.predict), Q per sample
+    "project": "P⁻ = F P⁺ Fᵀ + Q, F = [[1, −Δt], [0, 1]] (the project's reading of eqs. 5-6; filterpy's predict)",
+    # eq. (6) as printed: the covariance is not propagated through F, so P's off-diagonal
+    # never leaves P0's zero, the bias gain stays 0 and the gyro bias is never estimated
+    # (q_bias acts on nothing)
+    "literal": "P⁻ = P⁺ + Q (eq. 6 as printed)",
+    # the common Arduino Kalman filter, TKJ Electronics' KalmanFilter library (Kalman.cpp,
+    # getAngle): P[0][0] += Δt·(Δt·P[1][1] − P[0][1] − P[1][0] + Q_angle), P[1][1] += Q_bias·Δt,
+    # i.e. Q is a rate (deg²/s) scaled by the step
+    "arduino": "P⁻ = F P⁺ Fᵀ + Q·Δt (TKJ Electronics' Arduino KalmanFilter library, Q per second)",
+}
+DEFAULT_KALMAN_VARIANT = "project"
 
 
 class EstimatorConfigError(HilError):
@@ -106,6 +125,7 @@ KEY_PATHS: dict[str, str] = {
     "orientation.filter": "filter", "orientation.attitude": "attitude", "orientation.accel_min_g": "accel_min_g",
     "orientation.max_dt_s": "max_dt_s", "orientation.dead_imu_hold_s": "dead_imu_hold_s",
     "complementary.tau": "tau", "kalman.q": "kalman_q", "kalman.r": "kalman_r", "kalman.p0": "kalman_p0",
+    "kalman.variant": "kalman_variant",
     "mahony.k_p": "mahony_k_p", "mahony.k_i": "mahony_k_i", "lls.leg_sets": "lls_leg_sets",
     "lls.cond_limit": "lls_cond_limit", "nr.iterations": "nr_iterations",
     "nr.initial_iterations": "nr_initial_iterations", "nr.initial_guess": "nr_initial_guess",
@@ -197,6 +217,7 @@ class EstimatorConfig:
     kalman_q: tuple[tuple[float, float], ...] = _DEFAULTS["kalman_q"]
     kalman_r: tuple[float, ...] = _DEFAULTS["kalman_r"]
     kalman_p0: tuple[float, float] = (0.0, 0.0)
+    kalman_variant: str = DEFAULT_KALMAN_VARIANT  # KALMAN_VARIANTS
     lls_leg_sets: tuple[tuple[int, ...], ...] = _DEFAULTS["lls_leg_sets"]
     lls_cond_limit: float = 1e4
     nr_iterations: int = 3
@@ -279,6 +300,8 @@ class EstimatorConfig:
         _check_range(fail, "kalman.q", [v for q in self.kalman_q for v in q])
         _check_range(fail, "kalman.r", self.kalman_r, n, order=bodies)
         _check_range(fail, "kalman.p0", self.kalman_p0, 2)
+        if self.kalman_variant not in KALMAN_VARIANTS:
+            fail("kalman.variant", f"{self.kalman_variant!r} is not one of {', '.join(KALMAN_VARIANTS)}")
         _check_range(fail, "mahony.k_p", [self.mahony_k_p])
         _check_range(fail, "mahony.k_i", [self.mahony_k_i])
         if not self.lls_leg_sets:
@@ -339,6 +362,7 @@ class EstimatorConfig:
                 f"q = {arr(self.kalman_q)}",
                 f"r = {arr(self.kalman_r)}",
                 f"p0 = {arr(self.kalman_p0)}",
+                f'variant = "{self.kalman_variant}"',
                 "",
                 *mahony,
                 "[lls]",
@@ -406,6 +430,7 @@ class EstimatorConfig:
             kalman_q=pairs(k, "q", d.kalman_q),
             kalman_r=vec(k, "r", n, d.kalman_r, per_body=True),
             kalman_p0=vec(k, "p0", 2, d.kalman_p0),
+            kalman_variant=k.string("variant", default=d.kalman_variant, choices=tuple(KALMAN_VARIANTS)),
             mahony_k_p=mh.number("k_p", default=d.mahony_k_p),
             mahony_k_i=mh.number("k_i", default=d.mahony_k_i),
             lls_cond_limit=lls.number("cond_limit", default=d.lls_cond_limit),

@@ -13,6 +13,15 @@ Interpretation of eqs. (5)–(6) (the printed text lost its signs and matrix lay
     S = H P⁻ Hᵀ + R,  K = P⁻ Hᵀ S⁻¹,  x⁺ = x⁻ + K (phi_acc − phi⁻),  P⁺ = P⁻ − K S Kᵀ
 
 Q and R are per step and per IMU (eq. (23) defaults in ``hil.core.estimation.config``).
+
+Variants of the a-priori covariance (``variant``; their sources are documented with
+``KALMAN_VARIANTS`` in hil.core.estimation.config, which picks one):
+
+    "project"  P⁻ = F P⁺ Fᵀ + Q        (the reading above; the default)
+    "literal"  P⁻ = P⁺ + Q             (eq. (6) as printed: no F propagation)
+    "arduino"  P⁻ = F P⁺ Fᵀ + Q·Δt     (TKJ Electronics' KalmanFilter library: Q per second)
+
+The state prediction and the update are the same in all three.
 The filter starts at x = [phi_acc(0), 0] with covariance P0. A non-finite sample is
 skipped (the state holds) so that one corrupt value cannot poison a whole recording.
 
@@ -35,6 +44,7 @@ import math
 import numpy as np
 
 from hil.core.estimation.accel import unwrap_turns
+from hil.core.estimation.config import DEFAULT_KALMAN_VARIANT, KALMAN_VARIANTS
 from hil.core.kinematics.interface import wrap_deg
 
 _INF = math.inf
@@ -53,13 +63,20 @@ def make_filterpy(phi0_deg: float, q_diag, r: float, p0_diag):
     return kf
 
 
-def kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
+def _check_variant(variant: str) -> str:
+    if variant not in KALMAN_VARIANTS:
+        raise ValueError(f"Kalman variant {variant!r}: expected one of {', '.join(KALMAN_VARIANTS)}")
+    return variant
+
+
+def kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag, variant: str = DEFAULT_KALMAN_VARIANT):
     """Filtered angle (N,) in degrees through filterpy; ``dt_s[0]`` is unused.
 
     Any number of angles at once: angles and rates (N, M), with ``q_diag`` (2,) or (M, 2) and
     ``r`` a float or (M,), each column filtered on its own (so does `kalman_batch_vectorised`)."""
     if np.ndim(phi_acc_deg) == 2:
-        return _per_column(kalman_batch, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag)
+        return _per_column(kalman_batch, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag, variant)
+    _check_variant(variant)
     acc = wrap_deg(np.asarray(phi_acc_deg, dtype=float))
     if acc.shape[0] == 0:
         return acc.copy()
@@ -71,6 +88,7 @@ def kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
         return out
     first = int(np.argmax(finite))
     kf = make_filterpy(acc[first], q_diag, r, p0_diag)
+    q_step = kf.Q.copy()
     out[first] = acc[first]
     F = np.eye(2)
     B = np.zeros((2, 1))
@@ -80,7 +98,12 @@ def kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
             continue
         F[0, 1] = -dt[i]
         B[0, 0] = dt[i]
+        if variant == "arduino":
+            kf.Q = q_step * dt[i]
+        posterior = kf.P.copy()
         kf.predict(u=omega[i], B=B, F=F)
+        if variant == "literal":
+            kf.P = posterior + kf.Q
         prior = kf.x[0, 0]
         kf.update(prior + wrap_deg(acc[i] - prior))
         kf.x[0, 0] = wrap_deg(kf.x[0, 0])
@@ -88,7 +111,7 @@ def kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
     return out
 
 
-def _per_column(batch, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag):
+def _per_column(batch, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag, variant):
     """A batch filter run on each column of (N, M) angles with that column's Q and R."""
     acc = np.asarray(phi_acc_deg, dtype=float)
     omega = np.asarray(omega_dps, dtype=float)
@@ -97,16 +120,17 @@ def _per_column(batch, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag):
     rs = np.broadcast_to(np.asarray(r, dtype=float), (m,))
     out = np.empty_like(acc)
     for j in range(m):
-        out[:, j] = batch(acc[:, j], omega[:, j], dt_s, qs[j], float(rs[j]), p0_diag)
+        out[:, j] = batch(acc[:, j], omega[:, j], dt_s, qs[j], float(rs[j]), p0_diag, variant)
     return out
 
 
 class KalmanAngleFilter:
     """Streaming eqs. (5)–(6) for one body in plain floats (same algebra as filterpy)."""
 
-    __slots__ = ("q0", "q1", "r", "p0", "x0", "x1", "p00", "p01", "p11")
+    __slots__ = ("q0", "q1", "r", "p0", "x0", "x1", "p00", "p01", "p11", "variant")
 
-    def __init__(self, q_diag, r: float, p0_diag):
+    def __init__(self, q_diag, r: float, p0_diag, variant: str = DEFAULT_KALMAN_VARIANT):
+        self.variant = _check_variant(variant)
         self.q0, self.q1 = float(q_diag[0]), float(q_diag[1])
         self.r = float(r)
         self.p0 = (float(p0_diag[0]), float(p0_diag[1]))
@@ -126,9 +150,18 @@ class KalmanAngleFilter:
         bias, p01_old, p11_old = self.x1, self.p01, self.p11
         # a priori: x⁻ = F x + B omega; P⁻ = F P Fᵀ + Q with F = [[1, −dt], [0, 1]]
         x0 = self.x0 - dt_s * bias + dt_s * omega_dps
-        p01 = p01_old - dt_s * p11_old
-        p00 = self.p00 - dt_s * p01_old - dt_s * p01 + self.q0
-        p11 = p11_old + self.q1
+        if self.variant == "project":
+            p01 = p01_old - dt_s * p11_old
+            p00 = self.p00 - dt_s * p01_old - dt_s * p01 + self.q0
+            p11 = p11_old + self.q1
+        elif self.variant == "literal":  # P⁻ = P⁺ + Q
+            p01 = p01_old
+            p00 = self.p00 + self.q0
+            p11 = p11_old + self.q1
+        else:  # "arduino": P⁻ = F P Fᵀ + Q·Δt
+            p01 = p01_old - dt_s * p11_old
+            p00 = self.p00 - dt_s * p01_old - dt_s * p01 + self.q0 * dt_s
+            p11 = p11_old + self.q1 * dt_s
         # update with H = [1, 0]: S = P⁻00 + R, K = P⁻[:, 0] / S
         s = p00 + self.r
         k0, k1 = p00 / s, p01 / s
@@ -159,7 +192,8 @@ def _affine_prefix(A, g):
     return A, g
 
 
-def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag):
+def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_diag,
+                            variant: str = DEFAULT_KALMAN_VARIANT):
     """``kalman_batch`` without filterpy's per-step cost; tested equal to it.
 
     The gains depend only on dt, Q, R and P0, so they come from the 2×2 covariance
@@ -170,7 +204,8 @@ def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_d
     innovation stays within ±179°; otherwise the filterpy form runs.
     """
     if np.ndim(phi_acc_deg) == 2:
-        return _per_column(kalman_batch_vectorised, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag)
+        return _per_column(kalman_batch_vectorised, phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag, variant)
+    _check_variant(variant)
     acc_all = wrap_deg(np.asarray(phi_acc_deg, dtype=float))
     omega_all = np.asarray(omega_dps, dtype=float)
     dt_all = np.asarray(dt_s, dtype=float)
@@ -192,9 +227,16 @@ def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_d
     for i, (d, ok) in enumerate(zip(dt.tolist(), finite.tolist())):
         if i == 0 or not ok:
             continue  # a skipped sample leaves the covariance as it is
-        m01 = p01 - d * p11
-        m00 = p00 - d * p01 - d * m01 + q0
-        m11 = p11 + q1
+        if variant == "project":
+            m01 = p01 - d * p11
+            m00 = p00 - d * p01 - d * m01 + q0
+            m11 = p11 + q1
+        elif variant == "literal":  # P⁻ = P⁺ + Q
+            m01, m00, m11 = p01, p00 + q0, p11 + q1
+        else:  # "arduino": P⁻ = F P Fᵀ + Q·Δt
+            m01 = p01 - d * p11
+            m00 = p00 - d * p01 - d * m01 + q0 * d
+            m11 = p11 + q1 * d
         s = m00 + r
         k0, k1 = m00 / s, m01 / s
         p00, p01, p11 = m00 - k0 * s * k0, m01 - k0 * s * k1, m11 - k1 * s * k1
@@ -217,7 +259,7 @@ def kalman_batch_vectorised(phi_acc_deg, omega_dps, dt_s, q_diag, r: float, p0_d
     prev = np.concatenate([[[z[0], 0.0]], states[:-1]])
     prior = prev[:, 0] + d * (w - prev[:, 1])
     if not np.all(np.abs(zz - prior)[fin] < 179.0):
-        return kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag)
+        return kalman_batch(phi_acc_deg, omega_dps, dt_s, q_diag, r, p0_diag, variant)
     out[first] = z[0]
     out[first + 1 :] = states[:, 0]
     return wrap_deg(out)

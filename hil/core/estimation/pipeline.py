@@ -184,7 +184,7 @@ def _filter_batch(config, body: _Body, rig, a, w, d, raw, lo, hi):
             out[:, c] = complementary_batch(a[:, c], w[:, c], d, config.tau[j])
         else:
             out[:, c] = kalman_batch_vectorised(a[:, c], w[:, c], d, config.kalman_q[j], config.kalman_r[j],
-                                                config.kalman_p0)
+                                                config.kalman_p0, config.kalman_variant)
     return out
 
 

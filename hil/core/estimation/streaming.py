@@ -77,7 +77,7 @@ def _new_filter(config, j):
     if config.filter == "complementary":
         return ComplementaryFilter(config.tau[j])
     if config.filter == "kalman":
-        return KalmanAngleFilter(config.kalman_q[j], config.kalman_r[j], config.kalman_p0)
+        return KalmanAngleFilter(config.kalman_q[j], config.kalman_r[j], config.kalman_p0, config.kalman_variant)
     return None
 
 
