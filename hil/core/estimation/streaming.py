@@ -35,6 +35,8 @@ from hil.core.estimation.chain import (
 from hil.core.estimation.complementary import ComplementaryFilter
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.kalman import KalmanAngleFilter
+from hil.core.estimation.streaming_spatial import SpatialStep
+from hil.core.estimation.streaming_spatial import applies as spatial_step_applies
 from hil.core.estimation.lls import leg_geometry, lls_float_from_sums, lls_leg_row, lls_sums
 from hil.core.estimation.observe import (
     OBS_NO_GRAVITY,
@@ -84,7 +86,8 @@ def _new_filter(config, j):
 class StreamingEstimator:
     """The chain one sample at a time; same numbers as ``estimate_batch``."""
 
-    def __init__(self, rig: Rig, config: EstimatorConfig):
+    def __init__(self, rig: Rig, config: EstimatorConfig, *, fast: bool = True):
+        """`fast=False` keeps the general spatial form (the reference of hil.core.estimation.streaming_spatial)."""
         config = config.bound(rig)
         self.rig, self.config = rig, config
         mech = self._mech = rig.mechanism
@@ -140,6 +143,9 @@ class StreamingEstimator:
         self._last_t = None
         self._guess = tuple(float(v) for v in start)
         self._nr_first = True
+        if fast and not self._planar and spatial_step_applies(self._layout):
+            # U-joint legs and a tilt platform (the 6-UPS) in plain floats, tested equal to update's
+            self.update = SpatialStep(self, Estimate).update
 
     def _fresh(self, j, regs, t_now) -> bool:
         """Track register changes of body j (`regs`: its six registers as floats); True while its

@@ -13,6 +13,7 @@ from hil.core.kinematics._stewart_6ups_terms import (
     _RANK_LIMIT,
     _SECULAR_STEPS,
     _ArrayOps,
+    _FloatOps,
     _rpy_terms,
     _sym_mul,
 )
@@ -191,3 +192,217 @@ def _reachable(geom_floats, Q, t, c, s, limits, ops):
         inside = (dd >= lo * lo) & (dd <= hi * hi) if ops is _ArrayOps else lo * lo <= dd <= hi * hi
         ok = ok & inside
     return ok
+
+
+# --- the streaming fast form ------------------------------------------------------------------
+#
+# `_orientation_terms` with `_FloatOps` is the plain-float reference of one leg set. The live
+# chain solves several leg sets of one sample (the bench: legs 1, 3, 5 and all six), whose
+# per-leg terms are the same: each leg's line, its projector P, q_k = Ry·Rx p_k and its
+# contributions to the normal equations depend on the sample only, not on the set. This form
+# computes them once per sample and sums them per set, in the reference's order of operations
+# (so the sums, and everything after them, are the same floats; tested equal), with the
+# secular Newton steps stopped at their fixed point (every later step would return the same
+# float) and the branch reachability checked only where a second branch exists (without one
+# the reference's reachability results are unused).
+
+_cos, _sin, _sqrt, _atan2, _copysign = math.cos, math.sin, math.sqrt, math.atan2, math.copysign
+_TWO_PI, _PI = 2.0 * math.pi, math.pi
+
+
+def _leg_terms_float(geom_floats, cols, Q, legs):
+    """Per leg k in `legs`: (r, qv, b, P, PA, PB, Ph, h) of `_orientation_terms` as floats, and
+    whether the leg's angles are NaN."""
+    base, plat, frames = geom_floats
+    q0, q1, q2, q3, q4, q5, q6, q7, q8 = Q
+    out = {}
+    for k in legs:
+        u1, u2 = cols[2 * k], cols[2 * k + 1]
+        c2 = _cos(u2)
+        l0, l1, l2 = _cos(u1) * c2, _sin(u1) * c2, -_sin(u2)
+        f = frames[k]
+        r0 = f[0] * l0 + f[1] * l1 + f[2] * l2
+        r1 = f[3] * l0 + f[4] * l1 + f[5] * l2
+        r2 = f[6] * l0 + f[7] * l1 + f[8] * l2
+        P0, P1, P2, P3, P4, P5 = 1 - r0 * r0, -r0 * r1, -r0 * r2, 1 - r1 * r1, -r1 * r2, 1 - r2 * r2
+        px, py, pz = plat[k]
+        a0 = q0 * px + q1 * py + q2 * pz
+        a1 = q3 * px + q4 * py + q5 * pz
+        a2 = q6 * px + q7 * py + q8 * pz
+        b = base[k]
+        h0, h1, h2 = b[0], b[1], b[2] - a2
+        # `_sym_mul` with the zero third components of A = (qx, qy, 0) and B = (−qy, qx, 0)
+        # (x + P·0.0 is x for every finite x)
+        PA = (P0 * a0 + P1 * a1, P1 * a0 + P3 * a1, P2 * a0 + P4 * a1)
+        PB = (P0 * -a1 + P1 * a0, P1 * -a1 + P3 * a0, P2 * -a1 + P4 * a0)
+        Ph = (P0 * h0 + P1 * h1 + P2 * h2, P1 * h0 + P3 * h1 + P4 * h2, P2 * h0 + P4 * h1 + P5 * h2)
+        out[k] = ((r0, r1, r2), (a0, a1, a2), b, (P0, P1, P2, P3, P4, P5), PA, PB, Ph, (h0, h1, h2),
+                  u1 != u1 or u2 != u2)
+    return out
+
+
+def orientation_sets_float(geom_floats, cols, leg_sets, yaw_guesses, inconsistent_mm, ambiguity_mm, limits):
+    """`_orientation_terms(..., _FloatOps)` for each leg set of one sample: a list of
+    (pose list, residual_mm, status), from the per-leg terms computed once."""
+    roll, pitch = cols[12], cols[13]
+    cr, sr, cp, sp = _cos(roll), _sin(roll), _cos(pitch), _sin(pitch)
+    # `_rpy_terms(roll, pitch, 0)`: cos 0 = 1, sin 0 = 0 give the same floats
+    Q = (1.0 * cp, 1.0 * sp * sr - 0.0 * cr, 1.0 * sp * cr + 0.0 * sr,
+         0.0 * cp, 0.0 * sp * sr + 1.0 * cr, 0.0 * sp * cr - 1.0 * sr,
+         -sp, cp * sr, cp * cr)
+    used = sorted({k for legs in leg_sets for k in legs} | (set(range(N_LEGS)) if limits is not None else set()))
+    terms = _leg_terms_float(geom_floats, cols, Q, used)
+    angles_bad = roll != roll or pitch != pitch
+    wrapped = None
+    out = []
+    for legs, yaw_guess in zip(leg_sets, yaw_guesses):
+        if angles_bad or any(terms[k][8] for k in legs):
+            out.append(([math.nan] * 6, math.nan, DK_INVALID_INPUT))
+            continue
+        if wrapped is None:
+            wrapped = ((roll + _PI) % _TWO_PI - _PI, (pitch + _PI) % _TWO_PI - _PI)
+        out.append(_solve_set_float(geom_floats, terms, legs, yaw_guess, inconsistent_mm, ambiguity_mm, limits,
+                                    wrapped))
+    return out
+
+
+def _solve_set_float(geom_floats, terms, legs, yaw_guess, inconsistent_mm, ambiguity_mm, limits, wrapped):
+    S0 = S1 = S2 = S3 = S4 = S5 = 0.0
+    K0 = K1 = K2 = K3 = K4 = K5 = 0.0
+    H0 = H1 = H2 = y0 = y1 = y2 = w0 = w1 = kk = 0.0
+    for k in legs:
+        _, (a0, a1, _), _, P, PA, PB, Ph, h, _ = terms[k]
+        S0, S1, S2, S3, S4, S5 = S0 + P[0], S1 + P[1], S2 + P[2], S3 + P[3], S4 + P[4], S5 + P[5]
+        K0, K1, K2, K3, K4, K5 = K0 + PA[0], K1 + PB[0], K2 + PA[1], K3 + PB[1], K4 + PA[2], K5 + PB[2]
+        H0 = H0 + a0 * PA[0] + a1 * PA[1]
+        H1 = H1 - a1 * PA[0] + a0 * PA[1]
+        H2 = H2 - a1 * PB[0] + a0 * PB[1]
+        y0, y1, y2 = y0 + Ph[0], y1 + Ph[1], y2 + Ph[2]
+        w0 = w0 + a0 * Ph[0] + a1 * Ph[1]
+        w1 = w1 - a1 * Ph[0] + a0 * Ph[1]
+        kk = kk + h[0] * Ph[0] + h[1] * Ph[1] + h[2] * Ph[2]
+    c00, c01, c02 = S3 * S5 - S4 * S4, S2 * S4 - S1 * S5, S1 * S4 - S2 * S3
+    c11, c12, c22 = S0 * S5 - S2 * S2, S1 * S2 - S0 * S4, S0 * S3 - S1 * S1
+    det = S0 * c00 + S1 * c01 + S2 * c02
+    tr3 = (S0 + S3 + S5) / 3
+    singular = not det > _RANK_LIMIT * tr3 ** 3
+    if singular:
+        det = 1.0
+    # det · S⁻¹ K (two columns) and det · S⁻¹ yt, `_sym_mul` by the adjugate
+    X00, X01, X02 = c00 * K0 + c01 * K2 + c02 * K4, c01 * K0 + c11 * K2 + c12 * K4, c02 * K0 + c12 * K2 + c22 * K4
+    X10, X11, X12 = c00 * K1 + c01 * K3 + c02 * K5, c01 * K1 + c11 * K3 + c12 * K5, c02 * K1 + c12 * K3 + c22 * K5
+    z0, z1, z2 = c00 * y0 + c01 * y1 + c02 * y2, c01 * y0 + c11 * y1 + c12 * y2, c02 * y0 + c12 * y1 + c22 * y2
+    # the reference's sum() starts from the integer 0: 0 + x is x
+    h00 = H0 - (K0 * X00 + K2 * X01 + K4 * X02) / det
+    h01 = H1 - (K0 * X10 + K2 * X11 + K4 * X12) / det
+    h11 = H2 - (K1 * X10 + K3 * X11 + K5 * X12) / det
+    g0 = w0 - (K0 * z0 + K2 * z1 + K4 * z2) / det
+    g1 = w1 - (K1 * z0 + K3 * z1 + K5 * z2) / det
+    const = kk - (y0 * z0 + y1 * z1 + y2 * z2) / det
+    mean, half = (h00 + h11) / 2, (h00 - h11) / 2
+    rad = _sqrt(half * half + h01 * h01)
+    hscale = H0 + H2
+    m_r = mean - rad
+    no_yaw = not 2 * rad + (0.0 if 0.0 > m_r else m_r) > 1e-9 * hscale  # builtin max(m_r, 0.0), as the reference
+    beta = 0.5 * _atan2(2 * h01, 2 * half)
+    cb, sb = _cos(beta), _sin(beta)
+    ga, gb = -sb * g0 + cb * g1, cb * g0 + sb * g1
+    delta = 2 * rad
+    mu_lo = abs(gb) - delta
+    mu_lo = abs(ga) if abs(ga) > mu_lo else mu_lo
+    mu_lo = mu_lo if mu_lo > 1e-300 else 1e-300
+    mu = mu_lo
+    for _ in range(_SECULAR_STEPS):
+        t1, t2 = ga / mu, gb / (mu + delta)
+        qn = t1 * t1 + t2 * t2
+        dq = 2 * (t1 * t1 / mu + t2 * t2 / (mu + delta))
+        nxt = mu + 2 * qn * (_sqrt(qn) - 1) / (dq if dq > 1e-300 else 1e-300)
+        nxt = nxt if nxt > mu_lo else mu_lo
+        if nxt == mu:
+            break  # a fixed point: every later step returns this float
+        mu = nxt
+    w2 = gb / (mu + delta)
+    w2 = w2 if w2 < 1.0 else 1.0
+    w2 = w2 if w2 > -1.0 else -1.0
+    v = 1 - w2 * w2
+    wa = _copysign(_sqrt(v if v > 0.0 else 0.0), ga)
+    c, s = -sb * wa + cb * w2, cb * wa + sb * w2
+    ambiguous, take = False, False
+    second, v1, v2 = _second_minimum_float(ga, gb, delta)
+    if second:
+        f1 = h00 * c * c + 2 * h01 * c * s + h11 * s * s - 2 * (g0 * c + g1 * s) + const
+        cm, sm = -sb * v1 + cb * v2, cb * v1 + sb * v2
+        f2 = h00 * cm * cm + 2 * h01 * cm * sm + h11 * sm * sm - 2 * (g0 * cm + g1 * sm) + const
+        if limits is None:
+            considered, only2 = True, False
+        else:
+            ok1 = _reachable_float(terms, limits, (z0 - X00 * c - X10 * s) / det, (z1 - X01 * c - X11 * s) / det,
+                                   (z2 - X02 * c - X12 * s) / det, c, s)
+            ok2 = _reachable_float(terms, limits, (z0 - X00 * cm - X10 * sm) / det,
+                                   (z1 - X01 * cm - X11 * sm) / det, (z2 - X02 * cm - X12 * sm) / det, cm, sm)
+            only2 = ok2 and not ok1
+            considered = ok1 == ok2
+        cg, sg = _cos(yaw_guess), _sin(yaw_guess)
+        ambiguous = considered and f2 - f1 <= len(legs) * ambiguity_mm * ambiguity_mm
+        take = only2 or (ambiguous and cm * cg + sm * sg > c * cg + s * sg)
+        if take:
+            c, s = cm, sm
+    t0, t1, t2 = (z0 - X00 * c - X10 * s) / det, (z1 - X01 * c - X11 * s) / det, (z2 - X02 * c - X12 * s) / det
+    resid, behind = 0.0, False
+    for k in legs:
+        (r0, r1, r2), (a0, a1, a2), b = terms[k][:3]
+        e0 = t0 + c * a0 - s * a1 - b[0]
+        e1 = t1 + s * a0 + c * a1 - b[1]
+        e2 = t2 + a2 - b[2]
+        along = r0 * e0 + r1 * e1 + r2 * e2
+        o0, o1, o2 = e0 - along * r0, e1 - along * r1, e2 - along * r2
+        dist = _sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+        resid = resid if resid > dist else dist
+        behind = behind or not along > 0
+    if singular or no_yaw:
+        return [math.nan] * 6, resid, DK_SINGULAR
+    status = (DK_INCONSISTENT if behind or not resid <= inconsistent_mm else 0) | (DK_AMBIGUOUS if ambiguous else 0)
+    return [t0, t1, t2, wrapped[0], wrapped[1], _atan2(s, c)], resid, status
+
+
+def _second_minimum_float(ga, gb, delta):
+    """`_second_minimum(..., _FloatOps)` with `_FloatOps.maximum`/`minimum` written out and the
+    Newton steps stopped at their fixed point."""
+    pa, pb = abs(ga) ** (2.0 / 3.0), abs(gb) ** (2.0 / 3.0)
+    if not pa + pb < (delta if delta > 0.0 else 0.0) ** (2.0 / 3.0):
+        return False, 0.0 * ga, 0.0 * gb
+    ab = pa + pb
+    nu_m = delta * pa / (ab if ab > 1e-300 else 1e-300)
+    aga = abs(ga)
+    nu0 = nu = aga if aga < nu_m else nu_m
+    for _ in range(_SECULAR_STEPS):
+        a, b = (nu if nu > 1e-300 else 1e-300), (delta - nu if delta - nu > 1e-300 else 1e-300)
+        t1, t2 = ga / a, gb / b
+        qn = t1 * t1 + t2 * t2
+        dq = 2 * (t1 * t1 / a - t2 * t2 / b)
+        nxt = nu + 2 * qn * (_sqrt(qn) - 1) / (dq if dq > 1e-300 else 1e-300)
+        nxt = nxt if nxt < nu_m else nu_m
+        nxt = nxt if nxt > nu0 else nu0
+        if nxt == nu:
+            break  # a fixed point: every later step returns this float
+        nu = nxt
+    dn = delta - nu
+    w2 = gb / (dn if dn > 1e-300 else 1e-300)
+    w2 = w2 if w2 < 1.0 else 1.0
+    w2 = w2 if w2 > -1.0 else -1.0
+    v = 1 - w2 * w2
+    return True, -_copysign(_sqrt(v if v > 0.0 else 0.0), ga), w2
+
+
+def _reachable_float(terms, limits, t0, t1, t2, c, s):
+    """`_reachable` from the per-leg q_k of `_leg_terms_float` (all six legs)."""
+    for k in range(N_LEGS):
+        _, (a0, a1, a2), b = terms[k][:3]
+        d0 = t0 + c * a0 - s * a1 - b[0]
+        d1 = t1 + s * a0 + c * a1 - b[1]
+        d2 = t2 + a2 - b[2]
+        dd = d0 * d0 + d1 * d1 + d2 * d2
+        lo, hi = limits[k]
+        if not lo * lo <= dd <= hi * hi:
+            return False
+    return True

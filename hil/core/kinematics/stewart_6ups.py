@@ -61,7 +61,12 @@ from hil.core.kinematics._stewart_6ups_newton import (  # noqa: F401
     _solve6,
     _solve6_float,
 )
-from hil.core.kinematics._stewart_6ups_orientation import _orientation_terms, _reachable, _second_minimum  # noqa: F401
+from hil.core.kinematics._stewart_6ups_orientation import (  # noqa: F401
+    _orientation_terms,
+    _reachable,
+    _second_minimum,
+    orientation_sets_float,
+)
 from hil.core.kinematics._stewart_6ups_terms import (  # noqa: F401
     DEFAULT_TOL_MM,
     N_LEGS,
@@ -592,6 +597,22 @@ class Stewart6UPS(GeometryByValue):
         p, r, s = _orientation_terms(self._floats, cols, _leg_subset(legs), float(yaw_guess), inconsistent_mm,
                                      ambiguity_mm, _limits(length_limits_mm), _FloatOps)
         return tuple(p), r, s
+
+    def forward_orientation_sets_float(self, angles, leg_sets, yaw_guesses, *, inconsistent_mm: float = 20.0,
+                                       ambiguity_mm: float = 5.0, length_limits_mm=None) -> list:
+        """`forward_orientation_float` for several leg sets of one sample (the streaming chain's):
+        a (pose tuple, residual_mm, status) per set, each with its yaw guess, the per-leg terms
+        computed once (`_stewart_6ups_orientation.orientation_sets_float`, tested equal).
+        `length_limits_mm` as for `forward_orientation`, or already six (low, high) float pairs
+        in a tuple (the streaming caller converts once)."""
+        cols = [float(v) for v in angles]
+        if len(cols) != 14:
+            raise ValueError(f"6ups forward_orientation_sets_float: 14 angles, got {len(cols)}")
+        sets = [_leg_subset(legs) for legs in leg_sets]
+        limits = length_limits_mm if isinstance(length_limits_mm, tuple) else _limits(length_limits_mm)
+        out = orientation_sets_float(self._floats, cols, sets, [float(g) for g in yaw_guesses], inconsistent_mm,
+                                     ambiguity_mm, limits)
+        return [(tuple(p), r, s) for p, r, s in out]
 
     # --- workspace -------------------------------------------------------------------------
 
