@@ -87,6 +87,8 @@ class SpatialStep:
             opts["length_limits_mm"] = tuple((float(lo), float(hi)) for lo, hi in lim)
         self._opts = opts
         self._leg_bodies = [(name, legs, tuple(est._leg_body[k] for k in legs)) for name, legs in est._sets]
+        self._all_alive = [(name, legs, False) for name, legs in est._sets]
+        self._all_sets = [(name, legs) for name, legs in est._sets if len(legs) >= 2]
 
     def update(self, t_us: int, imu_raw, pot_raw=None):
         est = self._est
@@ -169,12 +171,15 @@ class SpatialStep:
         mech, plat, yaw_index = est._mech, est._platform, est._yaw_index
         ang = [v * DEG_TO_RAD for v in filt]
         takes_yaw, yaws = est._takes_yaw, est._yaw
-        jobs = []  # (name, legs used, hit)
-        for name, legs, bodies in self._leg_bodies:
-            hit = dead is not None and (dead[plat] or any(dead[j] for j in bodies))
-            alive = _usable_legs(legs, [dead[j] for j in bodies], dead[plat]) if hit else legs
-            jobs.append((name, alive, hit))
-        solvable = [(name, alive) for name, alive, _ in jobs if len(alive) >= 2]
+        if dead is None:
+            jobs, solvable = self._all_alive, self._all_sets  # a leg set has ≥ 2 legs (EstimatorConfig)
+        else:
+            jobs = []  # (name, legs used, hit)
+            for name, legs, bodies in self._leg_bodies:
+                hit = dead[plat] or any(dead[j] for j in bodies)
+                alive = _usable_legs(legs, [dead[j] for j in bodies], dead[plat]) if hit else legs
+                jobs.append((name, alive, hit))
+            solvable = [(name, alive) for name, alive, _ in jobs if len(alive) >= 2]
         results = {}
         if solvable:
             if self._sets_call is not None:
@@ -195,7 +200,11 @@ class SpatialStep:
             else:
                 pose, residual, st = nan_pose, _NAN, 0
             L = lengths_float(pose)
-            reach = all(lo <= v <= hi for v, (lo, hi) in zip(L, lim))  # False for a NaN pose
+            reach = True  # False for a NaN pose
+            for v, (lo, hi) in zip(L, lim):
+                if not lo <= v <= hi:
+                    reach = False
+                    break
             if pose[0] == pose[0] and not reach:
                 st |= STATUS_LENGTH_RANGE
             if takes_yaw and reach:

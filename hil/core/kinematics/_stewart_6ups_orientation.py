@@ -243,7 +243,7 @@ def _leg_terms_float(geom_floats, cols, Q, legs):
 
 def orientation_sets_float(geom_floats, cols, leg_sets, yaw_guesses, inconsistent_mm, ambiguity_mm, limits):
     """`_orientation_terms(..., _FloatOps)` for each leg set of one sample: a list of
-    (pose list, residual_mm, status), from the per-leg terms computed once."""
+    (pose tuple, residual_mm, status), from the per-leg terms computed once."""
     roll, pitch = cols[12], cols[13]
     cr, sr, cp, sp = _cos(roll), _sin(roll), _cos(pitch), _sin(pitch)
     # `_rpy_terms(roll, pitch, 0)`: cos 0 = 1, sin 0 = 0 give the same floats
@@ -257,7 +257,7 @@ def orientation_sets_float(geom_floats, cols, leg_sets, yaw_guesses, inconsisten
     out = []
     for legs, yaw_guess in zip(leg_sets, yaw_guesses):
         if angles_bad or any(terms[k][8] for k in legs):
-            out.append(([math.nan] * 6, math.nan, DK_INVALID_INPUT))
+            out.append(((math.nan,) * 6, math.nan, DK_INVALID_INPUT))
             continue
         if wrapped is None:
             wrapped = ((roll + _PI) % _TWO_PI - _PI, (pitch + _PI) % _TWO_PI - _PI)
@@ -360,9 +360,9 @@ def _solve_set_float(geom_floats, terms, legs, yaw_guess, inconsistent_mm, ambig
         resid = resid if resid > dist else dist
         behind = behind or not along > 0
     if singular or no_yaw:
-        return [math.nan] * 6, resid, DK_SINGULAR
+        return (math.nan,) * 6, resid, DK_SINGULAR
     status = (DK_INCONSISTENT if behind or not resid <= inconsistent_mm else 0) | (DK_AMBIGUOUS if ambiguous else 0)
-    return [t0, t1, t2, wrapped[0], wrapped[1], _atan2(s, c)], resid, status
+    return (t0, t1, t2, wrapped[0], wrapped[1], _atan2(s, c)), resid, status
 
 
 def _second_minimum_float(ga, gb, delta):

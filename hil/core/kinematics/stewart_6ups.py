@@ -167,6 +167,7 @@ class Stewart6UPS(GeometryByValue):
     _base_rows5: np.ndarray = field(init=False, repr=False, compare=False)
     _frame_rows: np.ndarray = field(init=False, repr=False, compare=False)
     _legs_memo: tuple | None = field(init=False, repr=False, compare=False, default=None)
+    _base_platform: tuple = field(init=False, repr=False, compare=False)  # ((b_k), (p_k)) floats per leg
 
     def __post_init__(self):
         b = np.array(self.base_joints_mm, dtype=float)
@@ -208,6 +209,7 @@ class Stewart6UPS(GeometryByValue):
             tuple(tuple(map(float, r)) for r in b), tuple(tuple(map(float, r)) for r in p),
             tuple(tuple(map(float, f.ravel())) for f in frames),
         ))
+        object.__setattr__(self, "_base_platform", tuple(zip(self._floats[0], self._floats[1])))
 
     @classmethod
     def from_table(cls, reader) -> "Stewart6UPS":
@@ -276,14 +278,15 @@ class Stewart6UPS(GeometryByValue):
 
     def lengths_float(self, pose) -> tuple:
         """`lengths` for one pose in plain floats (streaming), the same arithmetic."""
-        x, y, z, roll, pitch, yaw = (float(v) for v in pose)
-        R = _rpy_terms(roll, pitch, yaw, _FloatOps)
-        out = []
-        for (bx, by, bz), (px, py, pz) in zip(*self._floats[:2]):
-            d0 = x + (R[0] * px + R[1] * py + R[2] * pz) - bx
-            d1 = y + (R[3] * px + R[4] * py + R[5] * pz) - by
-            d2 = z + (R[6] * px + R[7] * py + R[8] * pz) - bz
-            out.append(math.sqrt(d0 * d0 + d1 * d1 + d2 * d2))
+        x, y, z, roll, pitch, yaw = pose
+        x, y, z = float(x), float(y), float(z)
+        r0, r1, r2, r3, r4, r5, r6, r7, r8 = _rpy_terms(float(roll), float(pitch), float(yaw), _FloatOps)
+        sqrt, out = math.sqrt, []
+        for (bx, by, bz), (px, py, pz) in self._base_platform:
+            d0 = x + (r0 * px + r1 * py + r2 * pz) - bx
+            d1 = y + (r3 * px + r4 * py + r5 * pz) - by
+            d2 = z + (r6 * px + r7 * py + r8 * pz) - bz
+            out.append(sqrt(d0 * d0 + d1 * d1 + d2 * d2))
         return tuple(out)
 
     def inverse(self, pose) -> InverseResult:
@@ -608,11 +611,14 @@ class Stewart6UPS(GeometryByValue):
         cols = [float(v) for v in angles]
         if len(cols) != 14:
             raise ValueError(f"6ups forward_orientation_sets_float: 14 angles, got {len(cols)}")
-        sets = [_leg_subset(legs) for legs in leg_sets]
+        try:
+            sets = [_CHECKED_SETS[legs] for legs in leg_sets]
+        except (KeyError, TypeError):
+            sets = [_leg_subset(legs) for legs in leg_sets]
+            _CHECKED_SETS.update((legs, legs) for legs in sets)
         limits = length_limits_mm if isinstance(length_limits_mm, tuple) else _limits(length_limits_mm)
-        out = orientation_sets_float(self._floats, cols, sets, [float(g) for g in yaw_guesses], inconsistent_mm,
-                                     ambiguity_mm, limits)
-        return [(tuple(p), r, s) for p, r, s in out]
+        return orientation_sets_float(self._floats, cols, sets, [float(g) for g in yaw_guesses], inconsistent_mm,
+                                      ambiguity_mm, limits)
 
     # --- workspace -------------------------------------------------------------------------
 
@@ -649,6 +655,10 @@ def _poses(pose) -> np.ndarray:
     if pose.ndim == 0 or pose.shape[-1] != 6:
         raise ValueError(f"6ups: a pose has 6 coordinates (x, y, z, roll, pitch, yaw), got shape {pose.shape}")
     return pose
+
+
+# the leg sets `_leg_subset` has checked: the streaming chain asks for the same few every sample
+_CHECKED_SETS: dict = {}
 
 
 def _leg_subset(legs) -> tuple:
