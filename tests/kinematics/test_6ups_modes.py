@@ -1,7 +1,8 @@
 """Every assembly mode of the 6-6 platform (hil/core/kinematics/stewart_6ups_modes.py) against
 independent checks: poses built first and their lengths computed by a per-leg loop, the
 published 40-real-solution case (Dietmaier 1998), two independent start systems, and the
-mirror symmetry of a platform whose base and platform are planar."""
+mirror symmetry of a platform whose base and platform are planar. Each test runs both forms of
+the tracker (the numpy reference and the C fast form); test_6ups_modes_fast.py holds them equal."""
 
 from __future__ import annotations
 
@@ -25,6 +26,8 @@ DIETMAIER_R = np.array([[-0.040450357031281, -0.932229494397471, 0.3595996918678
                         [0.983337493748685, 0.026695523074364, 0.179818582009314],
                         [-0.177231887661606, 0.360881585597300, 0.915616371179918]])
 DIETMAIER_T = np.array([0.955868038233880, -0.046995628998516, -0.290013283037649]) * 100
+
+FORMS = ["reference", "fast"]
 
 
 class Joints:
@@ -60,10 +63,11 @@ def same_set(a, b, tol=1e-7):
     return len(a) == len(b) and all(np.min(np.max(np.abs(b - p), axis=1)) < tol for p in a)
 
 
-@pytest.fixture(scope="module")
-def dietmaier():
+@pytest.fixture(scope="module", params=FORMS)
+def dietmaier(request):
     geom = Joints(DIETMAIER_BASE, DIETMAIER_PLATFORM)
-    return geom, [modes.forward_all(geom, DIETMAIER_LENGTHS, s) for s in modes.shipped_start_systems()]
+    return geom, [modes.forward_all(geom, DIETMAIER_LENGTHS, s, form=request.param)
+                  for s in modes.shipped_start_systems()]
 
 
 def test_the_leg_quadric_is_the_squared_length_error_at_a_unit_quaternion():
@@ -111,13 +115,14 @@ def test_dietmaier_case_has_40_real_modes_from_either_start_system(dietmaier):
     assert same_set(results[0].pose, results[1].pose)
 
 
+@pytest.mark.parametrize("form", FORMS)
 @pytest.mark.parametrize("seed", [5, 8])
-def test_random_geometry_built_from_a_known_pose(seed):
+def test_random_geometry_built_from_a_known_pose(seed, form):
     rng = np.random.default_rng(seed)
     geom = Joints(rng.normal(size=(6, 3)) * 100, rng.normal(size=(6, 3)) * 60)
     pose = np.concatenate([rng.normal(size=3) * 50 + [0, 0, 150], rng.uniform(-0.6, 0.6, 3)])
     lengths = loop_lengths(geom, pose)
-    results = [modes.forward_all(geom, lengths, s) for s in modes.shipped_start_systems()]
+    results = [modes.forward_all(geom, lengths, s, form=form) for s in modes.shipped_start_systems()]
     for r in results:
         assert contains(r, pose)
         assert_every_mode_fits(geom, lengths, r)
@@ -127,7 +132,8 @@ def test_random_geometry_built_from_a_known_pose(seed):
     assert same_set(results[0].pose, results[1].pose)
 
 
-def test_the_bench_rig_modes_come_in_mirror_pairs_through_the_base_plane():
+@pytest.mark.parametrize("form", FORMS)
+def test_the_bench_rig_modes_come_in_mirror_pairs_through_the_base_plane(form):
     # base and platform joints planar (z = 0): reflecting the platform through the base plane
     # keeps every length, (t, R) → (S t, S R S), S = diag(1, 1, −1); a semi-regular hexapod has
     # fewer than 40 finite solutions, the other paths end on the exceptional set
@@ -135,7 +141,7 @@ def test_the_bench_rig_modes_come_in_mirror_pairs_through_the_base_plane():
     mech = rig.mechanism
     pose = mech.sample_workspace(np.random.default_rng(3), 1, rig.workspace)[0]
     lengths = mech.lengths(pose)
-    r = modes.forward_all(mech, lengths)
+    r = modes.forward_all(mech, lengths, form=form)
     assert contains(r, pose) and r.warnings == ()
     assert len(r.pose) + r.n_complex + r.at_infinity == 40 and r.at_infinity > 0
     assert_every_mode_fits(mech, lengths, r)
@@ -145,10 +151,11 @@ def test_the_bench_rig_modes_come_in_mirror_pairs_through_the_base_plane():
         assert contains(r, np.concatenate([S @ p[:3], rpy_of_rotation(R)]), tol=1e-6)
 
 
-def test_lengths_no_pose_can_assemble_give_an_empty_list():
+@pytest.mark.parametrize("form", FORMS)
+def test_lengths_no_pose_can_assemble_give_an_empty_list(form):
     mech = Stewart6UPS.semi_regular()
     for lengths in ([10.0] * 6, [1000.0, 1000.0, 1000.0, 1000.0, 1000.0, 10.0]):
-        r = modes.forward_all(mech, np.array(lengths))
+        r = modes.forward_all(mech, np.array(lengths), form=form)
         assert r.pose.shape == (0, 6) and r.failed_paths == 0
         assert r.n_complex + r.at_infinity == 40
 
@@ -162,23 +169,26 @@ def test_nan_or_non_positive_lengths_give_an_empty_list_with_a_warning():
         modes.forward_all(mech, np.full(5, 200.0))
 
 
-def test_paths_that_do_not_finish_are_reported_never_dropped(monkeypatch):
+@pytest.mark.parametrize("form", FORMS)
+def test_paths_that_do_not_finish_are_reported_never_dropped(monkeypatch, form):
     # a tracker given too few iterations: every unfinished path is re-tracked, then reported
-    track = modes._track
-    monkeypatch.setattr(modes, "_track", lambda *a, **k: track(*a, **{**k, "max_iterations": 3}))
+    name = "_track" if form == "reference" else "_track_fast"
+    track = getattr(modes, name)
+    monkeypatch.setattr(modes, name, lambda *a, **k: track(*a, **{**k, "max_iterations": 3}))
     rng = np.random.default_rng(5)
     geom = Joints(rng.normal(size=(6, 3)) * 100, rng.normal(size=(6, 3)) * 60)
-    r = modes.forward_all(geom, loop_lengths(geom, np.array([0, 0, 150, 0.1, 0.2, 0.3])))
+    r = modes.forward_all(geom, loop_lengths(geom, np.array([0, 0, 150, 0.1, 0.2, 0.3])), form=form)
     assert r.failed_paths > 0 and r.retracked >= r.failed_paths
     assert any("modes may be missing" in w for w in r.warnings)
 
 
-def test_a_mode_at_a_singular_pose_is_flagged():
+@pytest.mark.parametrize("form", FORMS)
+def test_a_mode_at_a_singular_pose_is_flagged(form):
     # the platform in the base plane, legs horizontal: the pose is singular (z is not held to
     # first order) and two modes (z → ±0) meet there
     mech = Stewart6UPS.semi_regular()
     pose = np.array([3.0, -2.0, 0.0, 0.0, 0.0, 0.2])
-    r = modes.forward_all(mech, mech.lengths(pose))
+    r = modes.forward_all(mech, mech.lengths(pose), form=form)
     near = np.max(np.abs(r.pose - pose), axis=1) < 1e-3
     assert near.any() and np.all(r.status[near] & DK_SINGULAR)
     assert any("singular" in w for w in r.warnings)

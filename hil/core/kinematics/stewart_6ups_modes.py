@@ -21,12 +21,20 @@ data (stewart_6ups_start_systems.json, two independent ones; tests cross-check t
 target (real b, p, L²) the parameters move along the straight segment from the start's to the
 target's; the segment misses the complex discriminant (real codimension 2) with probability 1,
 so the 40 paths are smooth for t < 1 and end on every isolated solution of the target
-(coefficient-parameter homotopy, Morgan & Sommese 1989). The 40 paths are tracked together
-(`_track`: a cubic Hermite predictor, one Newton correction whose size is the step's error
-estimate, a per-path adaptive step); at t = 1 Newton polishes every endpoint and its
-conditioning decides: a regular endpoint is a complex solution; a real one (up to the chart's
-complex scale) becomes a pose, polished again by real Newton on the normalised (e, g), and
-carries the residual of its six lengths, computed independently (|t + R p_k − b_k| − L_k, mm).
+(coefficient-parameter homotopy, Morgan & Sommese 1989). The 40 paths are tracked
+(stewart_6ups_homotopy `_track`: a cubic Hermite predictor, one Newton correction whose size is
+the step's error estimate, a per-path adaptive step); at t = 1 Newton polishes every endpoint
+and its conditioning decides: a regular endpoint is a complex solution; a real one (up to the
+chart's complex scale) becomes a pose, polished again by real Newton on the normalised (e, g),
+and carries the residual of its six lengths, computed independently (|t + R p_k − b_k| − L_k, mm).
+
+Two forms, one name: `forward_all(..., form=)`. "reference" tracks and polishes in numpy, all
+paths together (each numpy call covers every path still going, so all pay the slowest one's
+count); "fast" runs the same tracker, end game and Newton steps in C99 path by path
+(stewart_6ups_modes_fast, firmware_proto/homotopy, built by `make build`), and is the default
+when its library is built. Everything after the Newton steps (conditioning, realness,
+duplicates, the failure handling below) is this module's, shared by both; the result says which
+form ran (`ModesResult.tracker`, and "tracker" in `paths`).
 
 Failure modes, and what happens:
 - a step fails to correct (the path passes near a singular point): the step shrinks; a path
@@ -59,6 +67,7 @@ from importlib import resources
 
 import numpy as np
 
+from hil.core.kinematics import stewart_6ups_modes_fast as _fast
 from hil.core.kinematics.interface import (
     DK_SINGULAR,
     ForwardResult,
@@ -66,15 +75,24 @@ from hil.core.kinematics.interface import (
     rpy_of_rotation,
     rotation_rpy,
 )
+from hil.core.kinematics.stewart_6ups_homotopy import (  # noqa: F401 (the tests reach the tracker here)
+    MAX_STEP,
+    _TRACK_TOL,
+    _coefficients,
+    _polish,
+    _polish_fast,
+    _right,
+    _Segment,
+    _solve,
+    _system,
+    _track,
+    _track_fast,
+)
 
 N_LEGS = 6
 N_PATHS = 40
 START_SYSTEMS_FILE = "stewart_6ups_start_systems.json"
-MAX_STEP = 0.2  # largest step in t (the path parameter, 0 → 1)
-MIN_STEP = 1e-12
 RETRACK_DETOURS = (0.5, -0.5)  # routes t(s) = s + i·d·s(1 − s) for paths that failed the segment
-_END_ZONE = 1e-4  # a path stalled this close to t = 1 is finished by Newton at t = 1
-_TRACK_TOL = 1e-4  # the predictor's largest relative error (the correction) on an accepted step
 _REAL_TOL = 1e-7  # largest imaginary part (relative) of a real solution
 _DUPLICATE_TOL = 1e-6  # relative distance of two regular endpoints taken as one solution
 _DOUBLE_TOL = 1e-3  # the same for ill-conditioned ones (Newton converges slowly at a double root)
@@ -84,226 +102,6 @@ _COND_LIMIT = 1e7  # condition number of the polished mode's Jacobian above whic
 _ILL_COND = 1e4  # an endpoint this ill-conditioned is judged real with _NEAR_REAL_TOL
 _NEAR_REAL_TOL = 1e-4
 _FIT_MM = 1e-6  # a real mode fits its lengths to this (mm per 100 mm of the longest leg)
-
-
-# --- quaternion matrices and the system's coefficients ---------------------------------------
-
-
-def _left(a):
-    """N(a): a v = N(a) v for pure quaternions a (..., 3) (complex or real), (..., 4, 4)."""
-    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
-    z = np.zeros_like(a1)
-    return np.stack([np.stack([z, -a1, -a2, -a3], -1), np.stack([a1, z, -a3, a2], -1),
-                     np.stack([a2, a3, z, -a1], -1), np.stack([a3, -a2, a1, z], -1)], -2)
-
-
-def _right(b):
-    """M(b): v b = M(b) v for pure quaternions b (..., 3), (..., 4, 4)."""
-    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
-    z = np.zeros_like(b1)
-    return np.stack([np.stack([z, -b1, -b2, -b3], -1), np.stack([b1, z, b3, -b2], -1),
-                     np.stack([b2, -b3, z, b1], -1), np.stack([b3, b2, -b1, z], -1)], -2)
-
-
-def _coefficients(base, plat, lsq):
-    """(A, S, c): A_k (6, 4, 4), the symmetric part S_k = N(b)ᵀM(p) + M(p)ᵀN(b) and
-    c_k = p·p + b·b − L², so B_k = c_k I − S_k."""
-    M, N = _right(plat), _left(base)
-    NtM = np.swapaxes(N, -1, -2) @ M
-    return M - N, NtM + np.swapaxes(NtM, -1, -2), np.sum(plat * plat, -1) + np.sum(base * base, -1) - lsq
-
-
-@dataclass(frozen=True)
-class _Segment:
-    """Coefficients along the parameter segment P(t) = (1 − t) P0 + t P1: A(t) = A0 + t dA,
-    B(t) = B0 + t B1 + t² B2 (B is quadratic in the joints), stacked for one matrix product
-    per evaluation: `on_e` (120, 4) = rows of A0, dA, B0, B1, B2; `on_g` (48, 4) = rows of
-    A0ᵀ, dAᵀ."""
-
-    on_e: np.ndarray
-    on_g: np.ndarray
-    chart: np.ndarray
-
-    @classmethod
-    def from_matrices(cls, A0, dA, B0, B1, B2, chart):
-        on_e = np.concatenate([m.reshape(24, 4) for m in (A0, dA, B0, B1, B2)]).astype(complex)
-        on_g = np.concatenate([np.swapaxes(m, -1, -2).reshape(24, 4) for m in (A0, dA)]).astype(complex)
-        return cls(on_e, on_g, np.asarray(chart, dtype=complex))
-
-    @classmethod
-    def between(cls, p0, p1, chart):
-        (b0, q0, l0), (b1, q1, l1) = p0, p1
-        db, dq = b1 - b0, q1 - q0
-        A0, S0, c0 = _coefficients(b0, q0, l0)
-        N0, M0, dN, dM = _left(b0), _right(q0), _left(db), _right(dq)
-        cross = np.swapaxes(dN, -1, -2) @ M0 + np.swapaxes(N0, -1, -2) @ dM
-        S1 = cross + np.swapaxes(cross, -1, -2)
-        quad = np.swapaxes(dN, -1, -2) @ dM
-        S2 = quad + np.swapaxes(quad, -1, -2)
-        c1 = 2 * np.sum(q0 * dq, -1) + 2 * np.sum(b0 * db, -1) - (l1 - l0)
-        c2 = np.sum(dq * dq, -1) + np.sum(db * db, -1)
-        eye = np.eye(4)
-        return cls.from_matrices(A0, dM - dN, c0[:, None, None] * eye - S0, c1[:, None, None] * eye - S1,
-                                 c2[:, None, None] * eye - S2, chart)
-
-
-def _system(seg: _Segment, x, t, jacobian=True):
-    """F (n, 8), and with `jacobian` J = dF/dx (n, 8, 8) and dF/dt (n, 8), at points x (n, 8)
-    and parameters t (n,). Works on (leg, component, path) arrays: two matrix products give
-    every A e, B e and Aᵀ g term."""
-    e, g = x[:, :4].T, x[:, 4:].T  # (4, n)
-    pe = (seg.on_e @ e).reshape(5, 6, 4, -1)
-    pg = (seg.on_g @ g).reshape(2, 6, 4, -1)
-    Ae = pe[0] + t * pe[1]
-    Be = pe[2] + t * (pe[3] + t * pe[4])
-    n = x.shape[0]
-    F = np.empty((n, 8), dtype=complex)
-    F[:, :6] = (4 * np.sum(g * g, 0) + np.einsum("in,kin->kn", 4 * g, Ae) + np.einsum("in,kin->kn", e, Be)).T
-    F[:, 6] = np.sum(e * g, 0)
-    F[:, 7] = x @ seg.chart - 1
-    if not jacobian:
-        return F
-    J = np.empty((n, 8, 8), dtype=complex)
-    J[:, :6, :4] = (4 * (pg[0] + t * pg[1]) + 2 * Be).transpose(2, 0, 1)
-    J[:, :6, 4:] = (8 * g[None] + 4 * Ae).transpose(2, 0, 1)
-    J[:, 6, :4], J[:, 6, 4:] = x[:, 4:], x[:, :4]
-    J[:, 7] = seg.chart
-    Ft = np.zeros((n, 8), dtype=complex)
-    Ft[:, :6] = (np.einsum("in,kin->kn", 4 * g, pe[1]) + np.einsum("in,kin->kn", e, pe[3] + 2 * t * pe[4])).T
-    return F, J, Ft
-
-
-# --- the path tracker --------------------------------------------------------------------------
-
-
-@dataclass
-class _Tracked:
-    x: np.ndarray  # (n, 8) endpoints at t = 1 (or the last point reached)
-    done: np.ndarray  # (n,) reached t = 1
-    steps: np.ndarray  # (n,) accepted steps
-    t: np.ndarray  # (n,) the last t reached
-
-
-def _track(seg: _Segment, x0, max_step=MAX_STEP, tol=_TRACK_TOL, max_iterations=1500, detour=0.0) -> _Tracked:
-    """Tracks paths x(t) from t = 0 to 1 with H(x(t), t) = 0, all paths together. The route
-    is t(s) = s + i·detour·s(1 − s), s from 0 to 1 (below, "t" is s): the straight segment,
-    or an arc through complex parameters that passes a near-singular point the segment
-    grazes on the other side (the polynomials hold for complex t).
-
-    Each step: a cubic Hermite predictor through the last two points and their tangents
-    dx/dt = −J⁻¹ ∂F/∂t (Euler on the first step), then one Newton correction at the predicted
-    point; the same factorisation gives the tangent there (one batched solve with two
-    right-hand sides per step). The correction's size is the predictor's error: a step is
-    accepted when it is below `tol` of |x| (relative), which keeps a path far closer to itself
-    than to any other, and the next step is scaled by (tol / error)^(1/4) (the predictor's
-    order), between ½ and 2×, up to `max_step`; a rejected step shrinks the same way, at least
-    to a quarter. A path leaves the active set at t = 1 or when its step falls below
-    `MIN_STEP` (a failure the caller re-tracks)."""
-    x = np.array(x0, dtype=complex)
-    n = len(x)
-    t = np.zeros(n)
-    h = np.full(n, max_step / 2)
-    steps = np.zeros(n, dtype=int)
-    done = np.zeros(n, dtype=bool)
-    def route(s):
-        return s + 1j * detour * s * (1 - s), 1 + 1j * detour * (1 - 2 * s)
-
-    with np.errstate(all="ignore"):
-        tc, dtds = route(t)
-        _, J, Ft = _system(seg, x, tc)
-        v = _solve(J, -Ft * dtds[:, None])
-        xo, vo, to = x.copy(), v.copy(), t.copy()  # the previous point (none yet: Euler)
-        active = np.isfinite(v).all(1)
-        for _ in range(max_iterations):
-            idx = np.flatnonzero(active)
-            if len(idx) == 0:
-                break
-            xa, va, ta = x[idx], v[idx], t[idx]
-            ha = np.minimum(h[idx], 1.0 - ta)
-            t1 = ta + ha
-            dt = ta - to[idx]
-            first = dt <= 0
-            u = np.where(first, 1.0, 1.0 + ha / np.where(first, 1.0, dt))
-            h00, h10, h01, h11 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u, -2 * u**3 + 3 * u**2, u**3 - u**2
-            herm = (h00[:, None] * xo[idx] + (h10 * dt)[:, None] * vo[idx] + h01[:, None] * xa
-                    + (h11 * dt)[:, None] * va)
-            xp = np.where(first[:, None], xa + ha[:, None] * va, herm)
-            tc, dtds = route(t1)
-            F, J, Ft = _system(seg, xp, tc)
-            sol = _solve(J, -np.stack([F, Ft * dtds[:, None]], -1))
-            d, vn = sol[..., 0], sol[..., 1]
-            err = np.linalg.norm(d, axis=1) / np.maximum(np.linalg.norm(xa, axis=1), 1.0)
-            good = np.isfinite(err) & (err <= tol) & np.isfinite(vn).all(1)
-            ratio = np.clip(0.8 * (tol / np.maximum(err, 1e-300)) ** 0.25, 0.25, 2.0)
-            ratio = np.where(np.isfinite(ratio), ratio, 0.25)
-            acc, rej = idx[good], idx[~good]
-            xo[acc], vo[acc], to[acc] = xa[good], va[good], ta[good]
-            x[acc], v[acc], t[acc] = xp[good] + d[good], vn[good], t1[good]
-            steps[acc] += 1
-            h[acc] = np.minimum(ha[good] * np.maximum(ratio[good], 1.0), max_step)
-            h[rej] = ha[~good] * np.minimum(ratio[~good], 0.5)
-            finished = acc[t[acc] >= 1.0]
-            done[finished] = True
-            active[finished] = False
-            stalled = rej[h[rej] < MIN_STEP]
-            active[stalled] = False
-            # End game: a path that stalls within _END_ZONE of t = 1 (two modes of the target
-            # close together slow it down) is finished by Newton at t = 1; it counts as done
-            # only if Newton converges there (the caller's duplicate check then tells whether
-            # it joined another path).
-            near = stalled[t[stalled] >= 1.0 - _END_ZONE]
-            if len(near):
-                xn, conv = _newton_at_end(seg, x[near])
-                x[near] = np.where(conv[:, None], xn, x[near])
-                done[near[conv]] = True
-    return _Tracked(x, done, steps, t)
-
-
-def _newton_at_end(seg, x, iterations=6):
-    """Newton at t = 1 from x (m, 8): the points and whether the last update was below
-    1e-10 of |x|."""
-    t = np.ones(len(x))
-    nd = np.full(len(x), np.inf)
-    with np.errstate(all="ignore"):
-        for _ in range(iterations):
-            F, J, _ = _system(seg, x, t)
-            d = _solve(J, -F)
-            fin = np.isfinite(d).all(1)
-            x = np.where(fin[:, None], x + d, x)
-            nd = np.where(fin, np.linalg.norm(d, axis=1), np.inf)
-    return x, nd <= 1e-10 * np.maximum(np.linalg.norm(x, axis=1), 1.0)
-
-
-def _solve(J, b):
-    """Batched solve of J (n, 8, 8) against b (n, 8) or (n, 8, k); a singular matrix gives NaN
-    for its row instead of an exception."""
-    vec = b.ndim == 2
-    rhs = b[..., None] if vec else b
-    try:
-        out = np.linalg.solve(J, rhs)
-    except np.linalg.LinAlgError:
-        out = np.full(rhs.shape, np.nan, dtype=complex)
-        for i in range(len(b)):
-            try:
-                out[i] = np.linalg.solve(J[i], rhs[i])
-            except np.linalg.LinAlgError:
-                pass
-    return out[..., 0] if vec else out
-
-
-def _polish(seg, x, iterations=2):
-    """Newton at t = 1 with the exact Jacobian; returns the points and the condition number
-    of the last Jacobian (inf where it is not finite)."""
-    t = np.ones(len(x))
-    cond = np.full(len(x), np.inf)
-    with np.errstate(all="ignore"):
-        for _ in range(iterations):
-            F, J, _ = _system(seg, x, t)
-            d = _solve(J, -F)
-            x = np.where(np.isfinite(d).all(1)[:, None], x + d, x)
-        fin = np.isfinite(J).all(axis=(1, 2))
-        cond[fin] = np.linalg.cond(J[fin])
-    return x, cond
 
 
 # --- start systems ---------------------------------------------------------------------------
@@ -432,21 +230,28 @@ def pose_of_study(x):
     return np.concatenate([t, rpy_of_rotation(R)], -1)
 
 
-def _real_newton(base, plat, lsq, x, iterations=4):
+def _real_newton(base, plat, lsq, x, iterations=4, fast=False):
     """Newton on the real system (the six quadrics, Study's quadric, e·e = 1) from x (m, 8);
-    returns the refined points and the condition number of the last Jacobian."""
+    returns the refined points and the condition number of the last Jacobian. `fast`: the same
+    steps in C (stewart_6ups_modes_fast.newton)."""
     A, S, c = _coefficients(base, plat, lsq)
     B = c[:, None, None] * np.eye(4) - S
     seg = _Segment.from_matrices(A, np.zeros_like(A), B, np.zeros_like(B), np.zeros_like(B), np.zeros(8))
     x = np.array(x, dtype=float)
+    if fast:
+        # real coefficients and points: the complex arithmetic keeps every imaginary part 0
+        xc, J = _fast.newton(seg.packed, x, iterations, t=0.0, unit_e=True)
+        with np.errstate(all="ignore"):
+            return xc.real, np.linalg.cond(J.real)
     cond = np.full(len(x), np.inf)
-    for _ in range(iterations):
+    for it in range(iterations):
         F, J, _ = _system(seg, x.astype(complex), np.zeros(len(x)))
         F, J = F.real, J.real
         F[:, 7] = np.sum(x[:, :4] ** 2, -1) - 1
         J[:, 7, :4], J[:, 7, 4:] = 2 * x[:, :4], 0.0
         with np.errstate(all="ignore"):
-            cond = np.linalg.cond(J)
+            if it == iterations - 1:  # only the last one is returned (an SVD per point)
+                cond = np.linalg.cond(J)
             d = _solve(J.astype(complex), -F.astype(complex)).real
         x = np.where(np.isfinite(d).all(1)[:, None], x + d, x)
     return x, cond
@@ -467,23 +272,30 @@ class ModesResult(ForwardResult):
     failed_paths: int = 0
     retracked: int = 0
     warnings: tuple = field(default_factory=tuple)
+    tracker: str = "reference"  # which form tracked the paths: "reference" (numpy) or "fast" (C)
 
     @property
     def paths(self) -> dict:
         """Where the homotopy's paths ended (what `hil kin fk --method all` prints)."""
         return {"tracked": N_PATHS, "real": int(len(self.pose)), "complex": self.n_complex,
-                "at_infinity": self.at_infinity, "failed": self.failed_paths, "retracked": self.retracked}
+                "at_infinity": self.at_infinity, "failed": self.failed_paths, "retracked": self.retracked,
+                "tracker": self.tracker}
 
 
-def forward_all(geom, lengths, start: StartSystem | None = None) -> ModesResult:
+def forward_all(geom, lengths, start: StartSystem | None = None, form: str | None = None) -> ModesResult:
     """Every real assembly mode of the 6-UPS `geom` (its `base_joints_mm`, `platform_joints_mm`,
     `lengths`) for leg lengths (6,) mm: poses (n, 6) mm + rad, residual (n,) the largest length
     error in mm, status (n,) 0 or DK_SINGULAR (a near-singular mode: polish ill-conditioned),
-    iterations (n,) the path's accepted steps. `start` defaults to the first shipped system."""
+    iterations (n,) the path's accepted steps. `start` defaults to the first shipped system;
+    `form` picks the tracker, "fast" (C, the default when its library is built) or "reference"."""
     L = np.asarray(lengths, dtype=float)
     if L.shape != (N_LEGS,):
         raise ValueError(f"forward_all of a 6-6 platform takes one set of 6 lengths, got shape {L.shape}")
     start = shipped_start_systems()[0] if start is None else start
+    form = ("fast" if _fast.available() else "reference") if form is None else form
+    if form not in ("fast", "reference"):
+        raise ValueError(f"forward_all: form {form!r} is not 'fast' or 'reference'")
+    track, polish = (_track_fast, _polish_fast) if form == "fast" else (_track, _polish)
     b = np.asarray(geom.base_joints_mm, dtype=float)
     p = np.asarray(geom.platform_joints_mm, dtype=float)
     if not (np.all(np.isfinite(L)) and np.all(L > 0)):
@@ -492,8 +304,8 @@ def forward_all(geom, lengths, start: StartSystem | None = None) -> ModesResult:
     unit = float(np.sqrt(np.mean(np.sum(b * b, 1)) + np.mean(np.sum(p * p, 1))) / math.sqrt(2))
     target = (b / unit + 0j, p / unit + 0j, (L / unit) ** 2 + 0j)
     seg = _Segment.between(start.params, target, start.chart)
-    tr = _track(seg, start.solutions)
-    (x, cond), done, steps = _polish(seg, tr.x), tr.done, tr.steps
+    tr = track(seg, start.solutions)
+    (x, cond), done, steps = polish(seg, tr.x), tr.done, tr.steps
     infinite = ~done & _exceptional(tr.x, tr.t)
     retracked = 0
     for detour in RETRACK_DETOURS:
@@ -503,9 +315,9 @@ def forward_all(geom, lengths, start: StartSystem | None = None) -> ModesResult:
         if not redo.any():
             break
         retracked += int(redo.sum())
-        tr2 = _track(seg, start.solutions[redo], max_step=MAX_STEP / 2, tol=_TRACK_TOL / 10,
+        tr2 = track(seg, start.solutions[redo], max_step=MAX_STEP / 2, tol=_TRACK_TOL / 10,
                      max_iterations=5000, detour=detour)
-        (x[redo], cond[redo]), done[redo], steps[redo] = _polish(seg, tr2.x), tr2.done, tr2.steps
+        (x[redo], cond[redo]), done[redo], steps[redo] = polish(seg, tr2.x), tr2.done, tr2.steps
         infinite[redo] = ~tr2.done & _exceptional(tr2.x, tr2.t)
     warnings = []
     failed = int((~done & ~infinite).sum())
@@ -531,7 +343,7 @@ def forward_all(geom, lengths, start: StartSystem | None = None) -> ModesResult:
     real = (imag <= _REAL_TOL) | ((ce >= _ILL_COND) & (imag <= _NEAR_REAL_TOL))
     xr = xn[real].real
     xr /= np.linalg.norm(xr[:, :4], axis=1)[:, None]
-    xr, rcond = _real_newton(*(np.real(v) for v in target), xr)
+    xr, rcond = _real_newton(*(np.real(v) for v in target), xr, fast=form == "fast")
     poses = pose_of_study(xr)
     poses[:, :3] *= unit
     residual = np.max(np.abs(geom.lengths(poses) - L), axis=1) if len(poses) else np.zeros(0)
@@ -556,7 +368,7 @@ def forward_all(geom, lengths, start: StartSystem | None = None) -> ModesResult:
     order = np.lexsort((poses[:, 5], poses[:, 2]))
     return ModesResult(poses[order], residual[order], status[order], srr[order].astype(np.int64),
                        n_complex=n_complex, at_infinity=int(exceptional.sum() + infinite.sum()), failed_paths=failed,
-                       retracked=retracked, warnings=tuple(warnings))
+                       retracked=retracked, warnings=tuple(warnings), tracker=form)
 
 
 def _exceptional(x, t):
