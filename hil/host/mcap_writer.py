@@ -60,9 +60,10 @@ class EncodedChunkIndexes:
         return iter((_EncodedRecords(self._data),) if self._count else ())
 
 
-def compact_writer(stream: IO[Any], **options: Any) -> Writer:
-    """A `mcap.writer.Writer` on `stream` (same options) with `EncodedChunkIndexes` as its index."""
-    writer = Writer(stream, **options)
+def compact_writer(stream: IO[Any], *, writer_class: type = Writer, **options: Any) -> Writer:
+    """A `mcap.writer.Writer` (or `writer_class`, a subclass) on `stream` (same options) with
+    `EncodedChunkIndexes` as its index."""
+    writer = writer_class(stream, **options)
     if not isinstance(getattr(writer, _INDEX_ATTRIBUTE, None), list):
         raise RuntimeError(f"mcap {type(writer).__module__}.Writer has no {_INDEX_ATTRIBUTE} list: this mcap "
                            "release is not supported by hil.host.mcap_writer")

@@ -9,40 +9,88 @@ import json
 from pathlib import Path
 
 import numpy as np
+import orjson
 
 from hil import __version__
 from hil.core.evaluation.errors import POSE_AXES, angle_error_deg, pose_error
 from hil.core.evaluation.paper_claims import with_paper_comparison
-from hil.host.mcap_batch import add_messages
+from hil.host.mcap_batch import BatchWriter, add_message_arrays
 from hil.host.mcap_writer import compact_writer
 
 
-def _numbers(values) -> list[str]:
-    """JSON text of each value of a column: json.dumps's float text, null where not finite."""
-    v = np.asarray(values, dtype=float)
-    return [repr(x) if ok else "null" for x, ok in zip(v.tolist(), np.isfinite(v).tolist())]
+def _tokens(values) -> np.ndarray:
+    """The JSON text of each value, in an object array of `values`' shape: json.dumps's float
+    text (the shortest repr that reads back to the same double), null where not finite.
 
-
-def _arrays(values) -> list[str]:
-    """JSON text of each row of an (N, K) array: [a,b,...]."""
-    v = np.asarray(values, dtype=float)
-    flat = _numbers(v.ravel())
-    k = v.shape[1] if v.ndim == 2 else 1
-    return ["[" + ",".join(flat[i:i + k]) + "]" for i in range(0, len(flat), k)]
-
-
-def _constant(text: str, n: int) -> list[str]:
-    return [json.dumps(text)] * n
-
-
-def _objects(t_us, fields) -> list[bytes]:
-    """Each row's JSON object {"t_us": ..., then `fields` in order}, encoded."""
-    keys = [json.dumps(k) + ":" for k, _ in fields]
-    columns = [c for _, c in fields]
-    out = []
-    for i, t in enumerate(np.asarray(t_us, dtype=np.int64).tolist()):
-        out.append(('{"t_us":' + str(t) + "," + ",".join(k + c[i] for k, c in zip(keys, columns)) + "}").encode())
+    orjson writes the numbers of the whole array in one call (some 50 ns a number, against 1 µs
+    for repr in a Python loop); its text differs from repr only below 1e-4 in magnitude, where repr
+    switches to the exponent form (1e-05, 2.5e-07; orjson 0.00001, 2.5e-7): those few are
+    rewritten by repr, so the text stays json.dumps's byte for byte (tested)."""
+    v = np.ascontiguousarray(values, dtype=float)
+    out = np.empty(v.shape, dtype=object)
+    if v.size == 0:
+        return out
+    flat = v.ravel()
+    text = orjson.dumps(flat, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
+    with np.errstate(invalid="ignore"):
+        tiny = np.flatnonzero((np.abs(flat) < 1e-4) & (flat != 0.0))
+    for i in tiny.tolist():
+        text[i] = repr(float(flat[i])).encode()
+    out.reshape(-1)[:] = text
     return out
+
+
+def _integers(values) -> np.ndarray:
+    v = np.ascontiguousarray(values, dtype=np.int64)
+    out = np.empty(v.shape, dtype=object)
+    if v.size:
+        out[:] = orjson.dumps(v, option=orjson.OPT_SERIALIZE_NUMPY)[1:-1].split(b",")
+    return out
+
+
+class _Objects:
+    """The JSON objects of a block's messages, one per row, built column by column: constant
+    text (keys, punctuation, a topic's fixed strings) and per-row number text, joined once."""
+
+    def __init__(self, t_us):
+        self.n = len(t_us)
+        self.parts: list = [b'{"t_us":', _integers(t_us)]
+
+    def _const(self, text: bytes) -> None:
+        if isinstance(self.parts[-1], bytes):
+            self.parts[-1] += text
+        else:
+            self.parts.append(text)
+
+    def string(self, key: str, value: str) -> "_Objects":
+        self._const(("," + json.dumps(key) + ":" + json.dumps(value)).encode())
+        return self
+
+    def number(self, key: str, tokens) -> "_Objects":
+        self._const(("," + json.dumps(key) + ":").encode())
+        self.parts.append(tokens)
+        return self
+
+    def array(self, key: str, tokens) -> "_Objects":
+        """An (N, K) token array as each row's JSON array [a,b,...]."""
+        self._const(("," + json.dumps(key) + ":[").encode())
+        for k in range(tokens.shape[1]):
+            if k:
+                self._const(b",")
+            self.parts.append(tokens[:, k])
+        self._const(b"]")
+        return self
+
+    def encoded(self) -> list[bytes]:
+        """Each row's object, encoded: every piece of every row joined in one call, then cut at
+        the newline that ends each row (JSON text has no raw newline)."""
+        if self.n == 0:
+            return []
+        self._const(b"}\n")
+        table = np.empty((self.n, len(self.parts)), dtype=object)
+        for j, part in enumerate(self.parts):
+            table[:, j] = part
+        return b"".join(table.ravel().tolist()).split(b"\n")[:-1]
 
 
 def csv_columns(session) -> tuple[list[str], np.ndarray]:
@@ -70,6 +118,23 @@ def csv_columns(session) -> tuple[list[str], np.ndarray]:
     return names, np.column_stack(cols)
 
 
+def csv_text(values) -> str:
+    """CSV rows of an (N, K) array: each number as the shortest text that reads back to the same
+    double (orjson's, the whole block in one call: savetxt's "%.10g" cost 40 µs a sample, a third
+    of a replay, and rounded to 10 digits), `nan` where a value does not exist."""
+    v = np.ascontiguousarray(values, dtype=float)
+    if v.size == 0:
+        return "\n" * v.shape[0]
+    text = orjson.dumps(v, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2].replace(b"],[", b"\n").replace(b"null", b"nan")
+    out = text.decode("ascii") + "\n"
+    if np.isinf(v).any():  # orjson writes an infinity as null too: those rows by repr
+        lines = out.split("\n")
+        for i in np.flatnonzero(np.isinf(v).any(axis=1)).tolist():
+            lines[i] = ",".join("nan" if x != x else repr(x) for x in v[i].tolist())
+        out = "\n".join(lines)
+    return out
+
+
 class CsvWriter:
     """estimates.csv written block by block as replay computes it (the header with the first)."""
 
@@ -80,10 +145,10 @@ class CsvWriter:
 
     def add(self, session) -> None:
         names, values = csv_columns(session)
-        # 10 significant digits: enough to compare replayed and live numbers sample for sample.
-        np.savetxt(self._stream, values, delimiter=",", header=",".join(names) if self._header else "",
-                   comments="", fmt="%.10g")
-        self._header = False
+        if self._header:
+            self._stream.write(",".join(names) + "\n")
+            self._header = False
+        self._stream.write(csv_text(values))
 
     def close(self) -> Path:
         self._stream.close()
@@ -125,17 +190,27 @@ def overlay_schemas(axes=POSE_AXES) -> dict:
 OVERLAY_SCHEMAS = overlay_schemas()
 
 
+OVERLAY_BATCH = 4096  # samples whose overlay text is built at once
+
+
+def _rows(session, rows) -> dict:
+    """The arrays of an EvaluatedSession the overlay writes, cut to `rows`."""
+    return {"kind": session.ground_truth_kind, "truth_pose": session.truth_pose[rows],
+            "truth_angles_deg": session.truth_angles_deg[rows], "lengths_mm": session.lengths_mm[rows],
+            "truth_lengths_mm": session.truth_lengths_mm[rows],
+            "poses": {m: p[rows] for m, p in session.poses.items()},
+            "angles_deg": {f: a[rows] for f, a in session.angles_deg.items()}}
+
+
 class OverlayWriter:
     """estimates.mcap written block by block: estimates and errors at the recorded samples' log
     times, so Foxglove shows them on the recording's timeline when both files are opened together.
     The chunk index is kept compact (hil.host.mcap_writer), so memory does not grow with length."""
 
     def __init__(self, path: Path, pose_names):
-        from mcap.writer import CompressionType
-
         self.path = Path(path)
         self._stream = open(self.path, "wb")
-        self._writer = compact_writer(self._stream, compression=CompressionType.ZSTD)
+        self._writer = compact_writer(self._stream, writer_class=BatchWriter)
         self._writer.start(profile="", library=f"parallel-hil {__version__} replay")
         self._axes = tuple(pose_names)
         self._schema_ids = {name: self._writer.register_schema(name, "jsonschema",
@@ -150,38 +225,47 @@ class OverlayWriter:
         return self._channels[topic]
 
     def add(self, session, t_us: np.ndarray, log_time_ns: np.ndarray) -> None:
-        writer, axes = self._writer, self._axes
-        pose_err = {m: pose_error(est, session.truth_pose, axes) for m, est in session.poses.items()}
-        angle_err = {f: angle_error_deg(est, session.truth_angles_deg) for f, est in session.angles_deg.items()}
-        length_err = session.lengths_mm - session.truth_lengths_mm
-        kind = session.ground_truth_kind
-        # Each topic's JSON text for the whole block, built column by column: the same text as
-        # json.dumps of each message (keys in the same order, floats by repr, null for NaN),
-        # without building a dict per message.
-        texts = [(self._channel("/replay/truth", "hil.ReplayTruth"), _objects(t_us, [
-            ("kind", _constant(kind, t_us.size)), *((a, _numbers(session.truth_pose[:, k])) for k, a in enumerate(axes)),
-            ("angle_deg", _arrays(session.truth_angles_deg)), ("length_error_mm", _arrays(length_err))]))]
-        for method, est in session.poses.items():
-            e = pose_err[method]
-            texts.append((self._channel(f"/replay/pose/{method}", "hil.ReplayPose"), _objects(t_us, [
-                ("method", _constant(method, t_us.size)), *((a, _numbers(est[:, k])) for k, a in enumerate(axes)),
-                *((f"err_{a}", _numbers(e[a])) for a in axes)])))
-        for filt, est in session.angles_deg.items():
-            texts.append((self._channel(f"/replay/orientation/{filt}", "hil.ReplayOrientation"), _objects(t_us, [
-                ("filter", _constant(filt, t_us.size)), ("angle_deg", _arrays(est)),
-                ("error_deg", _arrays(angle_err[filt]))])))
-        seq = self._seq
-        logs, pubs = np.asarray(log_time_ns, dtype=np.int64).tolist(), (np.asarray(t_us, dtype=np.int64) * 1000).tolist()
+        t_us, log_time_ns = np.asarray(t_us, dtype=np.int64), np.asarray(log_time_ns, dtype=np.int64)
+        # a few thousand rows at a time: the text of a batch is some 1.5 kB a sample
+        for lo in range(0, t_us.size, OVERLAY_BATCH):
+            rows = slice(lo, lo + OVERLAY_BATCH)
+            self._add(_rows(session, rows), t_us[rows], log_time_ns[rows])
 
-        def messages():
-            s = seq
-            for i, (log_ns, pub_ns) in enumerate(zip(logs, pubs)):
-                for channel, text in texts:
-                    yield channel, log_ns, pub_ns, s & 0xFFFFFFFF, text[i]
-                    s += 1
-
-        add_messages(writer, messages())
-        self._seq = seq + len(logs) * len(texts)
+    def _add(self, part: dict, t_us: np.ndarray, log_time_ns: np.ndarray) -> None:
+        axes = self._axes
+        truth_pose = part["truth_pose"]
+        pose_err = {m: pose_error(est, truth_pose, axes) for m, est in part["poses"].items()}
+        angle_err = {f: angle_error_deg(est, part["truth_angles_deg"]) for f, est in part["angles_deg"].items()}
+        # Each topic's JSON text, built column by column: the same text as json.dumps of each
+        # message (keys in the same order, floats by repr, null for NaN), without a dict per message.
+        truth = _Objects(t_us).string("kind", part["kind"])
+        pose_text = _tokens(truth_pose)
+        for k, a in enumerate(axes):
+            truth.number(a, pose_text[:, k])
+        truth.array("angle_deg", _tokens(part["truth_angles_deg"]))
+        truth.array("length_error_mm", _tokens(part["lengths_mm"] - part["truth_lengths_mm"]))
+        texts = [(self._channel("/replay/truth", "hil.ReplayTruth"), truth.encoded())]
+        for method, est in part["poses"].items():
+            obj, est_text = _Objects(t_us).string("method", method), _tokens(est)
+            err_text = _tokens(np.column_stack([pose_err[method][a] for a in axes]))
+            for k, a in enumerate(axes):
+                obj.number(a, est_text[:, k])
+            for k, a in enumerate(axes):
+                obj.number(f"err_{a}", err_text[:, k])
+            texts.append((self._channel(f"/replay/pose/{method}", "hil.ReplayPose"), obj.encoded()))
+        for filt, est in part["angles_deg"].items():
+            obj = _Objects(t_us).string("filter", filt).array("angle_deg", _tokens(est))
+            obj.array("error_deg", _tokens(angle_err[filt]))
+            texts.append((self._channel(f"/replay/orientation/{filt}", "hil.ReplayOrientation"), obj.encoded()))
+        n, topics = t_us.size, len(texts)
+        # message order: sample by sample, each sample's topics in order
+        data = np.empty((n, topics), dtype=object)
+        for j, (_channel, text) in enumerate(texts):
+            data[:, j] = text
+        channels = np.tile(np.array([c for c, _ in texts], dtype=np.int64), n)
+        add_message_arrays(self._writer, channels, np.repeat(log_time_ns, topics), np.repeat(t_us * 1000, topics),
+                           self._seq + np.arange(n * topics, dtype=np.int64), data.ravel().tolist())
+        self._seq += n * topics
 
     def close(self) -> Path:
         try:

@@ -49,3 +49,35 @@ def test_overlay_mcap_uses_the_recording_log_times(session, tmp_path):
 def test_u32_timestamps_unwrap_across_the_wrap():
     t = np.array([2**32 - 20_000, 2**32 - 3_000, 14_000, 31_000])
     assert np.diff(unwrap_u32(t)).tolist() == [17_000, 17_000, 17_000]
+
+
+def test_overlay_number_text_is_json_dumps_byte_for_byte():
+    from hil.host.replay_outputs import _Objects, _tokens
+
+    rng = np.random.default_rng(4)
+    v = np.concatenate([rng.choice([-1, 1], 4000) * 10.0 ** rng.uniform(-320, 308, 4000), rng.normal(size=2000),
+                        [0.0, -0.0, 1e-4, 9.999999999999999e-05, 1e16, 5e-324, np.nan, np.inf, -np.inf]])
+    rows = v[: v.size // 3 * 3].reshape(-1, 3)
+    t_us = np.arange(rows.shape[0]) * 2000 - 7
+    text = _Objects(t_us).string("kind", "sim\"ulation").number("x_mm", _tokens(rows[:, 0])).array(
+        "angle_deg", _tokens(rows[:, 1:])).encoded()
+
+    def finite(x):
+        return x if np.isfinite(x) else None
+
+    expected = [json.dumps({"t_us": int(t), "kind": "sim\"ulation", "x_mm": finite(r[0]),
+                            "angle_deg": [finite(r[1]), finite(r[2])]}, separators=(",", ":")).encode()
+                for t, r in zip(t_us.tolist(), rows.tolist())]
+    assert text == expected
+
+
+def test_csv_text_reads_back_to_the_same_doubles(tmp_path):
+    from hil.host.replay_outputs import csv_text
+
+    rng = np.random.default_rng(8)
+    v = rng.normal(size=(50, 4)) * 10.0 ** rng.uniform(-8, 8, (50, 4))
+    v[3, 1], v[7, 2], v[9, 0] = np.nan, np.inf, -np.inf
+    lines = csv_text(v).splitlines()
+    assert len(lines) == 50 and lines[3].split(",")[1] == "nan" and lines[7].split(",")[2] == "inf"
+    back = np.array([[float(x) for x in line.split(",")] for line in lines])
+    assert np.array_equal(back, v, equal_nan=True)  # exact: the shortest text of each double
