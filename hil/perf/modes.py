@@ -1,6 +1,7 @@
 """`hil perf modes`: time `forward_all` (every real assembly mode; for the 6-UPS the parameter
-homotopy of hil/core/kinematics/stewart_6ups_modes.py) per pose on one core, on a rig's
-reference case, and optionally a published solver beside it on the same case.
+homotopy of hil/core/kinematics/stewart_6ups_modes.py, in its fast C form when that library is
+built: the report's "tracker" says which form ran) per pose on one core, on a rig's reference
+case, and optionally a published solver beside it on the same case.
 
 The comparison solver is Martyushev's fkSGP (`solver66`, elimination templates; MIT licence),
 read from a local copy given by `--fksgp DIR` (its `python/` folder): the bench neither ships
@@ -89,7 +90,7 @@ def _run(args) -> int:
     report = {"benchmark": "modes", "rig": rig.rig_id, "lengths_mm": lengths.tolist(), "pinned_cpu": pinned,
               "repeat": args.repeat, "load_average_1min": os.getloadavg()[0], "modes": int(len(result.pose)),
               "largest_residual_mm": float(result.residual.max()) if len(result.pose) else None,
-              "paths": getattr(result, "paths", None), "results": {}}
+              "paths": getattr(result, "paths", None), "tracker": getattr(result, "tracker", None), "results": {}}
     cases = [("forward_all_ms", lambda: mech.forward_all(lengths))]
     if solver66 is not None:
         b, p = (np.asarray(j, dtype=float) for j in joints)
@@ -124,7 +125,8 @@ def _run(args) -> int:
     print(f"hil perf modes ({rig.rig_id}, one core{'' if pinned is None else f' (cpu {pinned})'}, median of "
           f"{args.repeat}, load average {report['load_average_1min']:.1f}); wall clock [process CPU time]")
     residual = report["largest_residual_mm"]
-    print(f"  forward_all: {report['modes']} real modes"
+    tracker = f" ({report['tracker']} tracker)" if report["tracker"] else ""
+    print(f"  forward_all{tracker}: {report['modes']} real modes"
           + (f", largest residual {residual:.1e} mm" if residual is not None else "")
           + f", {r['forward_all_ms']:.1f} [{r['forward_all_ms_process_cpu']:.1f}] ms per pose (6-UPS target ≤ 8 ms)")
     if report["paths"]:
