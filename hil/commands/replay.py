@@ -23,6 +23,9 @@ def add_replay_arguments(p) -> None:
     p.add_argument("--min-alignment-correlation", type=_args.number("", -1.0, 1.0), default=None, metavar="R",
                    help="refuse a --video whose camera-IMU clock alignment peaks below this correlation "
                         "(default 0.9: a video of another session scores lower)")
+    p.add_argument("--rig", type=Path, metavar="RIG.toml",
+                   help="evaluate with this rig file (e.g. `hil calibrate`'s) instead of the recorded one; "
+                        "it must have the recorded rig's kind, bodies, actuators and IMUs")
     p.add_argument("--trust-metadata", action="store_true",
                    help="use the recorded rig, estimator and session metadata even if they do not match the "
                         "checksums recorded with them")
@@ -45,7 +48,8 @@ def _replay(args, console, live) -> int:
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
                             calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata,
                             min_alignment_correlation=args.min_alignment_correlation, out_dir=args.out,
-                            prepare_out=lambda: prepare_output_dir(args.out, "replay"), stream=None)
+                            prepare_out=lambda: prepare_output_dir(args.out, "replay"), stream=None,
+                            rig_path=args.rig)
     if not result.written:
         prepare_output_dir(args.out, "replay")
     paths = write_replay_outputs(result, args.out)

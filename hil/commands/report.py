@@ -32,7 +32,8 @@ def run(args) -> int:
         result = replay_session(path, video=video, config_path=args.config, truth=args.truth,
                                 calibration_path=args.calibration, console=console,
                                 trust_metadata=args.trust_metadata,
-                                min_alignment_correlation=args.min_alignment_correlation, stream=None)
+                                min_alignment_correlation=args.min_alignment_correlation, stream=None,
+                                rig_path=args.rig)
         evaluated.append(result.session)
     prepare_output_dir(args.out, "report")
     paths = write_report(evaluated, args.out)

@@ -32,7 +32,7 @@ def run(args) -> int:
                       hint="hil tune replaces only a configuration it wrote itself; give a new name for --out")
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
                             calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata,
-                            min_alignment_correlation=args.min_alignment_correlation)
+                            min_alignment_correlation=args.min_alignment_correlation, rig_path=args.rig)
     est = result.estimates.by_filter["accel"]
     sampling = result.session.metrics["sampling"]
     check_tunable(args.session, result.session.t_s, result.session.truth_angles_deg, sampling["samples"],

@@ -39,6 +39,7 @@ from hil.core.rig import loads_rig
 from hil.host.live_check import compare_live
 from hil.host.recorded import ReplayError, json_metadata, read_header, read_recording, recorded_estimator_config
 from hil.host.recorded_samples import DecodedSamples, decode_samples, sample_log_times, session_sampling
+from hil.host.replay_rig import checked_replay_rig, rig_record
 from hil.host.replay_estimators import EstimatorRun, config_summary, platform_angle_column, run_estimators
 from hil.host.replay_stream import StreamingReplay, StreamSettings
 from hil.host.truth import GroundTruth, optical_truth, optical_truth_measures, simulation_truth, truth_on_samples
@@ -66,7 +67,8 @@ STREAM_MIN_SAMPLES = 16_000
 def replay_session(path, *, video=None, config_path=None, truth: str = "auto", label: str | None = None,
                    calibration_path=None, console=None, trust_metadata: bool = False,
                    min_alignment_correlation: float | None = None, out_dir=None, prepare_out=None,
-                   stream: bool | None = False, stream_settings: StreamSettings | None = None) -> ReplayResult:
+                   stream: bool | None = False, stream_settings: StreamSettings | None = None,
+                   rig_path=None) -> ReplayResult:
     """Decode, estimate, find ground truth and evaluate one recording. `trust_metadata`: use the
     recorded metadata even if it does not match its digests. `min_alignment_correlation`: a
     --video whose clock alignment peaks lower is refused (default vision.timesync's).
@@ -75,10 +77,13 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     blocks when `stream` is None (True forces it; False, the default, is one pass for callers
     that need every sample's arrays: tune, calibrate), writing estimates.csv and estimates.mcap into
     `out_dir` as it goes (after calling `prepare_out`); its result's arrays are the decimated
-    display rows and its metrics come from the accumulated statistics."""
+    display rows and its metrics come from the accumulated statistics. `rig_path`: evaluate with
+    that rig file instead of the recorded one (hil.host.replay_rig: it must have the same shape)."""
     path = Path(path)
     header = read_header(path, trust_metadata=trust_metadata)
     rig = loads_rig(header.metadata["rig"]["toml"], f"{path} metadata rig")
+    if rig_path is not None:
+        rig = checked_replay_rig(rig, rig_path, path)
     notes: list[str] = []
     live_config = recorded_estimator_config(header, rig)
     if config_path is not None:
@@ -181,6 +186,7 @@ def _source(path, gt_kind, alignment, video, origin, config, recorded, rig, work
         "software_version": __version__,
         "recorded_software": recorded.metadata.get("session", {}).get("software"),
         "rig": rig.rig_id,
+        "rig_file": rig_record(rig),
         "work_mode": work_mode,
         "live_check": live,
     }
