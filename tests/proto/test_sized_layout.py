@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from firmware_proto import generate
+from firmware_proto.codegen import docs as generate_docs
 from firmware_proto import messages as live
 from firmware_proto.schema import load_schema
 from tests.proto.reference import cobs_encode, crc16_ccitt_false
@@ -38,7 +39,7 @@ def test_sample_size_follows_from_its_counts(v2, n_imu, n_act, wire_bytes):
     payload = msg.encode_payload()
     assert len(payload) == 7 + 12 * n_imu + 3 * n_act
     assert payload[4] == n_imu | n_act << 4
-    assert len(_wire(m.Sample.MSG_ID, payload)) == wire_bytes == generate.wire_size(schema, "SAMPLE", n_imu=n_imu, n_act=n_act)
+    assert len(_wire(m.Sample.MSG_ID, payload)) == wire_bytes == generate_docs.wire_size(schema, "SAMPLE", n_imu=n_imu, n_act=n_act)
     assert m.Sample.decode_payload(payload) == msg
     frame = m.Sample.decode_frame(bytes([m.Sample.MSG_ID, 0, 5, 0]) + payload + b"\0\0")  # CRC unchecked here
     assert frame.msg == msg and frame.seq == 5
@@ -46,10 +47,10 @@ def test_sample_size_follows_from_its_counts(v2, n_imu, n_act, wire_bytes):
 
 def test_planar_sample_stays_within_72_bytes_and_the_6ups_fits_the_payload_limit(v2):
     schema, _ = v2
-    assert generate.wire_size(schema, "SAMPLE", n_imu=4, n_act=3) <= 72
+    assert generate_docs.wire_size(schema, "SAMPLE", n_imu=4, n_act=3) <= 72
     assert schema.by_name("SAMPLE").max_payload <= schema.max_payload
-    assert generate.rate_per_s(generate.wire_size(schema, "SAMPLE", n_imu=7, n_act=6), 1_000_000) == 854
-    assert generate.rate_per_s(generate.wire_size(schema, "SAMPLE", n_imu=7, n_act=6), 115_200) == 98
+    assert generate_docs.rate_per_s(generate_docs.wire_size(schema, "SAMPLE", n_imu=7, n_act=6), 1_000_000) == 854
+    assert generate_docs.rate_per_s(generate_docs.wire_size(schema, "SAMPLE", n_imu=7, n_act=6), 115_200) == 98
 
 
 @pytest.mark.parametrize("kwargs, needle", [
@@ -86,7 +87,7 @@ def test_protocol_md_states_the_sizes_of_encoded_frames(v2):
     schema, m = v2
     text = generate.PROTOCOL_MD.read_text(encoding="utf-8")
     rows = re.findall(r"^\| ([^|]+) \| (SAMPLE(?:_POTS)?) \| (\d+) \| (\d+) \| (\d+) \| (\d+) \|$", text, re.M)
-    counts = {r: (n_imu, n_act) for r, n_imu, n_act in generate.SIZED_RIGS}
+    counts = {r: (n_imu, n_act) for r, n_imu, n_act in generate_docs.SIZED_RIGS}
     assert len(rows) == 2 * len(counts)
     for rig, name, payload, wire, fast, slow in rows:
         n_imu, n_act = counts[rig.strip()]
