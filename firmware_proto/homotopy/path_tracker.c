@@ -20,56 +20,66 @@ static int finite8(const double complex *v)
     return 1;
 }
 
-static void system_at(const ht_segment *seg, const double complex *x, double complex t, double complex *F,
-                      double complex *J, double complex *Ft)
-{
-    const double complex *e = x, *g = x + 4;
-    double complex pe[HT_ROWS_E], pg[HT_ROWS_G];
-    /* two matrix products give every A e, B e and A^T g term (the reference's `_system`) */
-    for (int r = 0; r < HT_ROWS_E; ++r)
-        pe[r] = seg->on_e[0][r] * e[0] + seg->on_e[1][r] * e[1] + seg->on_e[2][r] * e[2] + seg->on_e[3][r] * e[3];
-    if (J)
-        for (int r = 0; r < HT_ROWS_G; ++r)
-            pg[r] = seg->on_g[0][r] * g[0] + seg->on_g[1][r] * g[1] + seg->on_g[2][r] * g[2]
-                    + seg->on_g[3][r] * g[3];
-    const int A0 = 0, dA = 24, B0 = 48, B1 = 72, B2 = 96;
-    double complex gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2] + g[3] * g[3];
-    for (int k = 0; k < HT_LEGS; ++k) {
-        double complex f = 4.0 * gg, ft = 0.0;
-        for (int i = 0; i < 4; ++i) {
-            int r = 4 * k + i;
-            double complex ae = pe[A0 + r] + t * pe[dA + r];
-            double complex be = pe[B0 + r] + t * (pe[B1 + r] + t * pe[B2 + r]);
-            f += 4.0 * g[i] * ae + e[i] * be;
-            if (J) {
-                J[k * HT_N + i] = 4.0 * (pg[r] + t * pg[24 + r]) + 2.0 * be;
-                J[k * HT_N + 4 + i] = 8.0 * g[i] + 4.0 * ae;
-                ft += 4.0 * g[i] * pe[dA + r] + e[i] * (pe[B1 + r] + 2.0 * t * pe[B2 + r]);
-            }
-        }
-        F[k] = f;
-        if (J)
-            Ft[k] = ft;
-    }
-    F[6] = e[0] * g[0] + e[1] * g[1] + e[2] * g[2] + e[3] * g[3];
-    F[7] = -1.0;
-    for (int i = 0; i < HT_N; ++i)
-        F[7] += x[i] * seg->chart[i];
-    if (!J)
-        return;
-    for (int i = 0; i < 4; ++i) {
-        J[6 * HT_N + i] = g[i];
-        J[6 * HT_N + 4 + i] = e[i];
-    }
-    for (int i = 0; i < HT_N; ++i)
-        J[7 * HT_N + i] = seg->chart[i];
-    Ft[6] = Ft[7] = 0.0;
+/* The system at a parameter of type T: a real t (the straight segment, the polishes) costs two
+ * real products where a complex one costs four, a sixth of the tracking time; the route's
+ * detours take the complex form. */
+#define DEFINE_SYSTEM(NAME, T) \
+static void NAME(const ht_segment *seg, const double complex *x, T t, double complex *F, double complex *J, \
+                 double complex *Ft) \
+{                                                                                                                  \
+    const double complex *e = x, *g = x + 4;                                                                       \
+    double complex pe[HT_ROWS_E], pg[HT_ROWS_G];                                                                   \
+    /* two matrix products give every A e, B e and A^T g term (the reference's `_system`) */                       \
+    for (int r = 0; r < HT_ROWS_E; ++r)                                                                            \
+        pe[r] = seg->on_e[0][r] * e[0] + seg->on_e[1][r] * e[1] + seg->on_e[2][r] * e[2] + seg->on_e[3][r] * e[3]; \
+    if (J)                                                                                                         \
+        for (int r = 0; r < HT_ROWS_G; ++r)                                                                        \
+            pg[r] = seg->on_g[0][r] * g[0] + seg->on_g[1][r] * g[1] + seg->on_g[2][r] * g[2]                       \
+                    + seg->on_g[3][r] * g[3];                                                                      \
+    const int A0 = 0, dA = 24, B0 = 48, B1 = 72, B2 = 96;                                                          \
+    double complex gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2] + g[3] * g[3];                                     \
+    for (int k = 0; k < HT_LEGS; ++k) {                                                                            \
+        double complex f = 4.0 * gg, ft = 0.0;                                                                     \
+        for (int i = 0; i < 4; ++i) {                                                                              \
+            int r = 4 * k + i;                                                                                     \
+            double complex ae = pe[A0 + r] + t * pe[dA + r];                                                       \
+            double complex be = pe[B0 + r] + t * (pe[B1 + r] + t * pe[B2 + r]);                                    \
+            f += 4.0 * g[i] * ae + e[i] * be;                                                                      \
+            if (J) {                                                                                               \
+                J[k * HT_N + i] = 4.0 * (pg[r] + t * pg[24 + r]) + 2.0 * be;                                       \
+                J[k * HT_N + 4 + i] = 8.0 * g[i] + 4.0 * ae;                                                       \
+                ft += 4.0 * g[i] * pe[dA + r] + e[i] * (pe[B1 + r] + 2.0 * t * pe[B2 + r]);                        \
+            }                                                                                                      \
+        }                                                                                                          \
+        F[k] = f;                                                                                                  \
+        if (J)                                                                                                     \
+            Ft[k] = ft;                                                                                            \
+    }                                                                                                              \
+    F[6] = e[0] * g[0] + e[1] * g[1] + e[2] * g[2] + e[3] * g[3];                                                  \
+    F[7] = -1.0;                                                                                                   \
+    for (int i = 0; i < HT_N; ++i)                                                                                 \
+        F[7] += x[i] * seg->chart[i];                                                                              \
+    if (!J)                                                                                                        \
+        return;                                                                                                    \
+    for (int i = 0; i < 4; ++i) {                                                                                  \
+        J[6 * HT_N + i] = g[i];                                                                                    \
+        J[6 * HT_N + 4 + i] = e[i];                                                                                \
+    }                                                                                                              \
+    for (int i = 0; i < HT_N; ++i)                                                                                 \
+        J[7 * HT_N + i] = seg->chart[i];                                                                           \
+    Ft[6] = Ft[7] = 0.0;                                                                                           \
 }
+
+DEFINE_SYSTEM(system_real_t, double)
+DEFINE_SYSTEM(system_complex_t, double complex)
 
 void ht_system(const ht_segment *seg, const double complex *x, double t_re, double t_im, double complex *F,
                double complex *J, double complex *Ft)
 {
-    system_at(seg, x, t_re + I * t_im, F, J, Ft);
+    if (t_im == 0.0)
+        system_real_t(seg, x, t_re, F, J, Ft);
+    else
+        system_complex_t(seg, x, t_re + I * t_im, F, J, Ft);
 }
 
 static double cabs1(double complex z) { return fabs(creal(z)) + fabs(cimag(z)); }
@@ -132,7 +142,7 @@ static int newton_at_end(const ht_segment *seg, double complex *x)
     double complex F[HT_N], J[HT_N * HT_N], Ft[HT_N];
     double nd = INFINITY;
     for (int it = 0; it < HT_END_NEWTON; ++it) {
-        system_at(seg, x, 1.0, F, J, Ft);
+        system_real_t(seg, x, 1.0, F, J, Ft);
         for (int i = 0; i < HT_N; ++i)
             F[i] = -F[i];
         if (solve8(J, F, 1) && finite8(F)) {
@@ -158,7 +168,7 @@ static void track_one(const ht_segment *seg, double complex *x, const ht_options
     *steps = 0;
     /* the tangent dx/ds = -J^-1 dF/dt dt/ds at the start */
     double complex dtds = 1.0 + I * d;
-    system_at(seg, x, 0.0, F, J, Ft);
+    system_real_t(seg, x, 0.0, F, J, Ft);
     for (int i = 0; i < HT_N; ++i)
         v[i] = -Ft[i] * dtds;
     int ok = solve8(J, v, 1) && finite8(v);
@@ -180,7 +190,10 @@ static void track_one(const ht_segment *seg, double complex *x, const ht_options
         }
         double complex tc = t1 + I * d * t1 * (1 - t1);
         dtds = 1.0 + I * d * (1 - 2 * t1);
-        system_at(seg, xp, tc, F, J, Ft);
+        if (d == 0.0)
+            system_real_t(seg, xp, t1, F, J, Ft);
+        else
+            system_complex_t(seg, xp, tc, F, J, Ft);
         for (int i = 0; i < HT_N; ++i) {
             sol[2 * i] = -F[i];
             sol[2 * i + 1] = -Ft[i] * dtds;
@@ -249,7 +262,7 @@ void ht_newton(const ht_segment *seg, int32_t n, double complex *x, int32_t iter
     for (int32_t i = 0; i < n; ++i) {
         double complex *xi = x + (size_t)i * HT_N, *J = J_last + (size_t)i * HT_N * HT_N;
         for (int32_t it = 0; it < iterations; ++it) {
-            system_at(seg, xi, t, F, J, Ft);
+            system_real_t(seg, xi, t, F, J, Ft);
             if (unit_e) {
                 F[7] = xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2] + xi[3] * xi[3] - 1.0;
                 for (int k = 0; k < 4; ++k) {
