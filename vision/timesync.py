@@ -30,6 +30,12 @@ from vision.peaks import peak_offset
 
 
 DEFAULT_MIN_CORRELATION = 0.9
+# The spatial form correlates the body-frame angular velocity vector, each rate averaged over
+# SMOOTH_3D_S. Measured on 6 s emulated 6-UPS sessions (100 Hz, 640x480 synthetic video at
+# 15 fps, realistic effects): the right video peaked at 0.83 and 0.94, another session's video
+# at 0.12 (the angular speed |omega| instead: 0.83-0.93 against 0.56-0.67, too close to tell).
+DEFAULT_MIN_CORRELATION_3D = 0.6
+SMOOTH_3D_S = 0.2
 
 
 @dataclass(frozen=True)
@@ -102,21 +108,36 @@ def estimate_clock_offset_3d(
     vector: bool = False,
     max_offset_s: float = 0.5,
     grid_dt_s: float | None = None,
+    smooth_s: float = 0.0,
 ) -> ClockOffset:
     """The camera–device clock offset of a spatial body: its optical rotations (N, 3, 3) against
     its gyro (M, 3) in deg/s. By default the angular speed |ω| is correlated: it needs no
     axis mounting (any rotation of the gyro's axes keeps it). With ``vector`` the three
     components are correlated jointly (Σ c·d / √(Σ|c|²·Σ|d|²)), sharper when the motion is
-    mostly about one axis; then the gyro must be given in the body frame."""
+    mostly about one axis; then the gyro must be given in the body frame. ``smooth_s``: both
+    rates are averaged over this window on the common grid before correlating (the same
+    linear filter on both leaves the peak where it was, and takes out the frame-to-frame noise
+    of a differentiated optical track, which a small platform rotation otherwise drowns in)."""
     tm, w = optical_angular_velocity(t_camera_s, R_base_body)
     rc = np.degrees(w)
     rd = np.asarray(gyro_body_dps, dtype=float).reshape(-1, 3)
     if not vector:
         rc, rd = np.linalg.norm(rc, axis=-1), np.linalg.norm(rd, axis=-1)
-    return _offset_from_rates(tm, rc, t_device_s, rd, max_offset_s, grid_dt_s)
+    return _offset_from_rates(tm, rc, t_device_s, rd, max_offset_s, grid_dt_s, smooth_s)
 
 
-def _offset_from_rates(tc, rc, t_device_s, gyro_rate_dps, max_offset_s, grid_dt_s) -> ClockOffset:
+def _box(values, n: int):
+    """Moving average over n grid points along axis 0 (shorter at the ends, by its own count)."""
+    if n <= 1:
+        return values
+    k = np.ones(n)
+    cols = values.reshape(values.shape[0], -1)
+    count = np.convolve(np.ones(cols.shape[0]), k, mode="same")
+    out = np.column_stack([np.convolve(cols[:, i], k, mode="same") / count for i in range(cols.shape[1])])
+    return out.reshape(values.shape)
+
+
+def _offset_from_rates(tc, rc, t_device_s, gyro_rate_dps, max_offset_s, grid_dt_s, smooth_s=0.0) -> ClockOffset:
     """The correlation peak of camera rates (N,) or (N, k) against device rates on one grid."""
     td = np.asarray(t_device_s, dtype=float)
     rd = np.asarray(gyro_rate_dps, dtype=float)
@@ -137,9 +158,10 @@ def _offset_from_rates(tc, rc, t_device_s, gyro_rate_dps, max_offset_s, grid_dt_
             f"streams overlap too little for a ±{max_offset_s} s search"
         )
     grid = np.arange(lo, hi, grid_dt_s)
+    n_box = int(round(smooth_s / grid_dt_s))
     if rd.ndim == 2:
-        return _offset_vector(grid, tc, rc, td, rd, max_offset_s, grid_dt_s)
-    dev = np.interp(grid, td, rd)
+        return _offset_vector(grid, tc, rc, td, rd, max_offset_s, grid_dt_s, n_box)
+    dev = _box(np.interp(grid, td, rd), n_box)
     n_lag = int(math.ceil(max_offset_s / grid_dt_s))
     lags = np.arange(-n_lag, n_lag + 1)
     # Central part of the camera span that stays inside the grid for every lag.
@@ -147,7 +169,7 @@ def _offset_from_rates(tc, rc, t_device_s, gyro_rate_dps, max_offset_s, grid_dt_
     if core.sum() < 10:
         core = (grid >= tc[0]) & (grid <= tc[-1])
     idx = np.flatnonzero(core)
-    cam_core = np.interp(grid[idx], tc, rc)
+    cam_core = _box(np.interp(grid[idx], tc, rc), n_box)
     cam_core = cam_core - cam_core.mean()
     cam_norm = np.linalg.norm(cam_core)
     scores = np.full(lags.size, -np.inf)
@@ -167,17 +189,17 @@ def _offset_from_rates(tc, rc, t_device_s, gyro_rate_dps, max_offset_s, grid_dt_
     return ClockOffset(float((lags[k] + frac) * grid_dt_s), float(scores[k]), float(grid_dt_s), int(idx.size))
 
 
-def _offset_vector(grid, tc, rc, td, rd, max_offset_s, grid_dt_s) -> ClockOffset:
+def _offset_vector(grid, tc, rc, td, rd, max_offset_s, grid_dt_s, n_box=0) -> ClockOffset:
     """The scalar search of :func:`_offset_from_rates` for k-component rates, each component
     centred, the score summed over components before normalising."""
-    dev = np.column_stack([np.interp(grid, td, rd[:, i]) for i in range(rd.shape[1])])
+    dev = _box(np.column_stack([np.interp(grid, td, rd[:, i]) for i in range(rd.shape[1])]), n_box)
     n_lag = int(math.ceil(max_offset_s / grid_dt_s))
     lags = np.arange(-n_lag, n_lag + 1)
     core = (grid >= tc[0] + max_offset_s) & (grid <= tc[-1] - max_offset_s)
     if core.sum() < 10:
         core = (grid >= tc[0]) & (grid <= tc[-1])
     idx = np.flatnonzero(core)
-    cam_core = np.column_stack([np.interp(grid[idx], tc, rc[:, i]) for i in range(rc.shape[1])])
+    cam_core = _box(np.column_stack([np.interp(grid[idx], tc, rc[:, i]) for i in range(rc.shape[1])]), n_box)
     scores = np.full(lags.size, -np.inf)
     for i, lag in enumerate(lags):
         j = idx + lag

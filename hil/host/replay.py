@@ -42,8 +42,8 @@ from hil.host.recorded_samples import DecodedSamples, decode_samples, sample_log
 from hil.host.replay_rig import checked_replay_rig, rig_record
 from hil.host.replay_estimators import EstimatorRun, config_summary, platform_angle_column, run_estimators
 from hil.host.replay_stream import StreamingReplay, StreamSettings
-from hil.host.truth import GroundTruth, optical_truth, optical_truth_measures, simulation_truth, truth_on_samples
-from vision.calibration import Calibration
+from hil.host.truth import (GroundTruth, load_calibration, optical_truth, optical_truth_measures, simulation_truth,
+                            truth_on_samples)
 
 
 @dataclass
@@ -120,7 +120,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
             raise ReplayError(f"{path}: --truth video needs --video")
         calibration = None
         if calibration_path is not None:
-            calibration = Calibration.load(calibration_path)
+            calibration = load_calibration(calibration_path)
         gt = optical_truth(recorded, rig, samples, video=video if truth == "video" else None,
                            calibration=calibration, platform_rate_dps=run.rate_dps[:, platform_angle_column(mech)],
                            console=console,

@@ -7,6 +7,7 @@ converts its edge units (mm and degrees) with `pose_from_edge` where it reads th
 from __future__ import annotations
 
 import base64
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,15 +17,16 @@ import numpy as np
 from hil.core.evaluation.errors import interpolate_truth
 from hil.core.kinematics.interface import angular_mask, pose_from_edge, pose_names
 from hil.core.rig import loads_rig
-from hil.host.alignment import camera_clock_offset
+from hil.host.alignment import camera_clock_offset, camera_clock_offset_3d
 from hil.host.device_time import unwrap_u32
 from hil.host.recorded import RecordedMessages, ReplayError, nan_if_null
 from hil.host.recorded_samples import DecodedSamples
 from vision.calibration import Calibration
 from vision.camera import CameraModel
-from vision.camera_calibration import CameraCalibration
+from vision.camera_calibration import CameraCalibration, load_any
 from vision.pipeline import track
 from vision.pipeline3d import track3d
+from vision.video import VideoReader
 
 
 @dataclass
@@ -133,6 +135,12 @@ def _frame_count(video) -> int | None:
     return n if n > 0 else None
 
 
+def load_calibration(path):
+    """`--calibration`: a camera calibration (3-D, `hil vision calibrate --views`) or a planar
+    one (pixels to plane mm); the optical truth of each kind takes what it can use."""
+    return load_any(path)
+
+
 # vision.pipeline's pose columns: the planar markers' fit (x, y and the in-plane angle)
 VISION_POSE = ("x_mm", "y_mm", "gamma_deg")
 
@@ -159,13 +167,16 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     if _tracked_in_3d(rig):
-        return _optical_truth_3d(recorded, rig, video=video, calibration=calibration, console=console)
+        return _optical_truth_3d(recorded, rig, samples, video=video, calibration=calibration, console=console,
+                                 min_correlation=min_correlation)
     if not optical_truth_measures(rig):
         raise ReplayError(f"{video or recorded.path}: optical ground truth measures planar poses "
                           f"({', '.join(VISION_POSE)}); rig kind {rig.mechanism.kind} has "
                           f"{', '.join(pose_names(rig.mechanism))}: use --truth simulation")
     if calibration is None:
         calibration = nominal_calibration(rig)
+    elif isinstance(calibration, CameraCalibration):
+        calibration = calibration.planar()  # the plane z = 0 of a full camera calibration
     if video is not None:
         video = Path(video)
         if not video.is_file():
@@ -204,36 +215,79 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
     return GroundTruth(kind, t_us, pose_from_edge(rig.mechanism, pose), None, alignment)
 
 
-def _optical_truth_3d(recorded: RecordedMessages, rig, *, video=None, calibration=None, console=None) -> GroundTruth:
-    """Optical ground truth of a spatial rig: its [[markers]] by PnP (vision.pipeline3d) in the
+def platform_gyro_body_dps(rig, samples: DecodedSamples) -> np.ndarray | None:
+    """(N, 3) deg/s: the platform IMU's gyro in the platform's body frame, or None without one."""
+    platform = next((b.name for b in rig.mechanism.bodies if b.role == "platform"), None)
+    index = next((i for i, imu in enumerate(rig.imus) if imu.body == platform), None)
+    if index is None:
+        return None
+    imu = rig.imus[index]
+    raw = samples.imu_raw.reshape(-1, len(rig.imus), 6)[:, index, 3:6].astype(float)
+    return raw * imu.gyro_lsb_dps @ np.asarray(imu.R_body_sensor, dtype=float).T  # columns: sensor axes in the body
+
+
+def _platform_rotations(rig, pose) -> np.ndarray:
+    """(N, 3, 3) platform rotations in the base frame at poses (N, n_pose) mm + rad (NaN rows stay NaN)."""
+    mech = rig.mechanism
+    body = next(i for i, b in enumerate(mech.bodies) if b.role == "platform")
+    R = np.full((len(pose), 3, 3), np.nan)
+    ok = np.all(np.isfinite(pose), axis=1)
+    if ok.any():
+        p = pose[ok]
+        R[ok] = mech.body_motion(p, np.zeros_like(p), np.zeros_like(p)).rotations[:, body]
+    return R
+
+
+def _optical_truth_3d(recorded: RecordedMessages, rig, samples: DecodedSamples, *, video=None, calibration=None,
+                      console=None, min_correlation: float | None = None) -> GroundTruth:
+    """Optical ground truth of a spatial rig: its [[markers]] by PnP (vision.pipeline3d), in the
     recorded /camera/image frames, which the session stamps on the device clock (no alignment
-    needed). `calibration`: a camera calibration (vision.camera_calibration); default the rig's
-    nominal camera, exact for the synthetic camera."""
+    needed), or in a separate `video` on its own clock, mapped onto the device clock by the
+    platform's optical angular speed against its gyro (hil.host.alignment). `calibration`: a
+    camera calibration (vision.camera_calibration); default the rig's nominal camera, exact for
+    the synthetic camera."""
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    if video is not None:
-        raise ReplayError(f"{video}: a spatial rig's optical truth comes from the recorded /camera/image frames (on the "
-                          "device clock); a separate video would need the 3-D camera-IMU alignment, which replay does "
-                          "not do yet: record with --camera synthetic, or use --truth simulation")
     if calibration is None:
         calibration = CameraCalibration.from_camera_model(CameraModel.from_rig(rig), source=f"rig {rig.rig_id} nominal camera")
     if not isinstance(calibration, CameraCalibration):
-        raise ReplayError(f"{calibration.source}: a spatial rig needs a camera calibration (hil vision calibrate --views)")
-    if not recorded.frames:
+        raise ReplayError(f"{calibration.source}: a spatial rig needs a camera calibration (hil vision calibrate --views), "
+                          "not a planar one")
+    if video is not None:
+        video = Path(video)
+        # FFmpeg's own log of a damaged file would break the one-line error the reader raises
+        os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
+        reader = VideoReader(video)
+        calibration.check_image_size((reader.width, reader.height), str(video))
+        gyro = platform_gyro_body_dps(rig, samples)
+        if gyro is None:
+            raise ReplayError(f"{video}: the rig has no platform IMU to align a separate video's clock with; "
+                              "record the camera frames with the session (--camera synthetic)")
+        frames, kind, total = reader, "optical-video", reader.frame_count or None
+    elif not recorded.frames:
         raise ReplayError(f"{recorded.path}: no /camera/image frames recorded; record with --camera synthetic or use simulation truth")
+    else:
+        frames, kind, total = _recorded_frame_iter(recorded.frames), "optical-frames", len(recorded.frames)
     counts = {"ok": 0, "degraded": 0, "invalid": 0}
     with Progress(TextColumn("optical pipeline (PnP)"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=console, transient=True, disable=console is None) as progress:
-        task = progress.add_task("frames", total=len(recorded.frames))
+        task = progress.add_task("frames", total=total)
 
         def on_frame(_frame, result):
             counts[result.quality] += 1
             progress.update(task, advance=1)
 
-        pt = track3d(_recorded_frame_iter(recorded.frames), rig, calibration, progress=on_frame)
+        pt = track3d(frames, rig, calibration, progress=on_frame)
+    if len(pt) == 0:
+        raise ReplayError(f"{video or recorded.path}: no camera frames could be read")
     pose = pt.pose.copy()  # vision.pipeline3d hands over the core's units (mm, rad)
     pose[pt.quality == "invalid"] = np.nan
-    t_us = np.rint(pt.t_s * 1e6).astype(np.int64)
-    alignment = {"frames": counts, "calibration": calibration.source, "method": "recorded frames carry the device clock",
-                 "offset_s": 0.0, "median_residual_px": float(np.nanmedian(pt.residual_px)) if len(pt) else None}
-    return GroundTruth("optical-frames", t_us, pose, None, alignment)
+    alignment = {"frames": counts, "calibration": calibration.source,
+                 "median_residual_px": float(np.nanmedian(pt.residual_px)) if np.isfinite(pt.residual_px).any() else None}
+    if video is None:
+        alignment.update({"method": "recorded frames carry the device clock", "offset_s": 0.0})
+    else:
+        alignment.update(camera_clock_offset_3d(pt.t_s, _platform_rotations(rig, pose), samples.t_us * 1e-6, gyro,
+                                                source=video, video=video, min_correlation=min_correlation))
+    t_us = np.rint((pt.t_s + alignment["offset_s"]) * 1e6).astype(np.int64)
+    return GroundTruth(kind, t_us, pose, None, alignment)

@@ -1,7 +1,7 @@
 """Bad inputs of replay for a spatial kind: optical ground truth asked of a 6-UPS session that
-recorded no camera frames, or from a separate video (its optical truth comes by PnP from the
-frames the session recorded on the device clock; a separate video would need the 3-D
-camera-IMU alignment)."""
+recorded no camera frames, or from a separate video that is not one (the spatial --video
+cases, another session's video and another camera's calibration, are in
+tests/badinput/test_vision3d_replay.py)."""
 
 from __future__ import annotations
 
@@ -17,9 +17,7 @@ from hil.devices.urls.devices import local_device_url
 from tests.badinput.conftest import Case, check_case, parametrize
 
 NO_FRAMES = "hil: error: {tmp}/s.mcap: no /camera/image frames recorded; record with --camera synthetic or use simulation truth"
-NO_VIDEO = ("hil: error: {tmp}/v.mp4: a spatial rig's optical truth comes from the recorded /camera/image frames (on the "
-            "device clock); a separate video would need the 3-D camera-IMU alignment, which replay does not do yet: "
-            "record with --camera synthetic, or use --truth simulation")
+NO_VIDEO = "hil: error: {tmp}/v.mp4: OpenCV cannot open this video (unknown container or codec)"
 
 
 @functools.cache
@@ -39,7 +37,7 @@ def _session(tmp: Path):
 
 def _session_and_video(tmp: Path):
     _session(tmp)
-    (tmp / "v.mp4").write_bytes(b"not looked at: a spatial rig's video is refused first")
+    (tmp / "v.mp4").write_bytes(b"not a video")
 
 
 CASES = [
