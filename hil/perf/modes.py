@@ -7,6 +7,9 @@ The comparison solver is Martyushev's fkSGP (`solver66`, elimination templates; 
 read from a local copy given by `--fksgp DIR` (its `python/` folder): the bench neither ships
 nor downloads it. Both run alternately in one process, so the machine's load falls on both;
 each figure is the median over `--repeat` runs, in wall-clock and in this process's CPU time.
+"One core" holds for BLAS too: its thread pool is limited to one thread while the bench runs
+(OpenBLAS's default, a thread per CPU, time-slices on the one pinned core, and its threads'
+spinning counts in this process's CPU time: fkSGP's figure came out 7x too slow that way).
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import types
 from pathlib import Path
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from hil.perf._timing import restores_affinity
 from hil.commands import _args
@@ -62,9 +66,6 @@ def run(args) -> int:
 
 
 def _run(args) -> int:
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
-
     rig = resolve_rig(args.rig)
     mech = rig.mechanism
     if "forward_all" not in mech.capabilities:
@@ -81,6 +82,15 @@ def _run(args) -> int:
     if args.fksgp and not all(j is not None and np.shape(j) == (6, 3) for j in joints):
         raise ModesBenchError(f"--fksgp: solver66 solves 6-6 platforms; rig {rig.rig_id!r} ({mech.kind}) is not one")
     solver66 = _load_fksgp(args.fksgp) if args.fksgp else None
+    # after the import: fkSGP may bring a BLAS of its own (scipy's)
+    with threadpool_limits(limits=1):
+        return _measure(args, rig, mech, lengths, joints, solver66)
+
+
+def _measure(args, rig, mech, lengths, joints, solver66) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
     pinned = None
     if hasattr(os, "sched_setaffinity"):
         cpus = sorted(os.sched_getaffinity(0))
@@ -88,6 +98,7 @@ def _run(args) -> int:
         pinned = cpus[-1]
     result = mech.forward_all(lengths)
     report = {"benchmark": "modes", "rig": rig.rig_id, "lengths_mm": lengths.tolist(), "pinned_cpu": pinned,
+              "blas_threads": 1,
               "repeat": args.repeat, "load_average_1min": os.getloadavg()[0], "modes": int(len(result.pose)),
               "largest_residual_mm": float(result.residual.max()) if len(result.pose) else None,
               "paths": getattr(result, "paths", None), "tracker": getattr(result, "tracker", None), "results": {}}
@@ -122,7 +133,7 @@ def _run(args) -> int:
         print(json.dumps(report, indent=2))
         return 0
     r = report["results"]
-    print(f"hil perf modes ({rig.rig_id}, one core{'' if pinned is None else f' (cpu {pinned})'}, median of "
+    print(f"hil perf modes ({rig.rig_id}, one core{'' if pinned is None else f' (cpu {pinned})'}, one BLAS thread, median of "
           f"{args.repeat}, load average {report['load_average_1min']:.1f}); wall clock [process CPU time]")
     residual = report["largest_residual_mm"]
     tracker = f" ({report['tracker']} tracker)" if report["tracker"] else ""
