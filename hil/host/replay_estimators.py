@@ -35,8 +35,12 @@ class EstimatorRun:
     by_filter: dict  # filter -> hil.core.estimation.pipeline.Estimates
 
 
+ATTITUDE_3D = "mahony"  # the angles and poses of the 3-D attitude filter on a spatial platform
+
+
 def run_estimators(rig, config, samples: DecodedSamples) -> EstimatorRun:
-    """Every orientation filter, LLS on every configured leg set, and NR, in batch form."""
+    """Every orientation filter, LLS on every configured leg set, and NR, in batch form; on a
+    spatial platform also the 3-D attitude filter (`ATTITUDE_3D`)."""
     imu_raw = samples.imu_raw.reshape(-1, len(rig.imus), 6)
     angles, poses, by_filter = {}, {}, {}
     nr_est = None
@@ -52,6 +56,15 @@ def run_estimators(rig, config, samples: DecodedSamples) -> EstimatorRun:
                                                                   track.gamma_deg)
         if with_pots:
             nr_est = est
+    if config.attitude != "mahony" and any(b.angles == ("roll", "pitch") for b in rig.mechanism.bodies):
+        # the 3-D attitude filter (Mahony) on a spatial platform beside the per-angle filters, the
+        # legs with the configured filter (issue 11's comparison); a configuration that already
+        # sets it has it in every filter's run
+        est = estimate_batch(rig, config.with_(attitude="mahony"), samples.t_us, imu_raw, None)
+        angles[ATTITUDE_3D] = est.angle_deg
+        for track in est.lls.values():
+            poses[pose_method_name(track.legs, ATTITUDE_3D)] = edge_pose(rig.mechanism, track.pose, track.x_mm,
+                                                                         track.y_mm, track.gamma_deg)
     poses["nr"] = edge_pose(rig.mechanism, nr_est.pose["nr"], nr_est.nr_x_mm, nr_est.nr_y_mm, nr_est.nr_gamma_deg)
     return EstimatorRun(angles, poses, nr_est.pot_lengths_mm, by_filter[config.filter].rate_dps, by_filter)
 

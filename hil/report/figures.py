@@ -24,9 +24,11 @@ if TYPE_CHECKING:
 
 # The paper's colours: accelerometer blue, complementary red, Kalman green (Fig. 5);
 # platform joints 1, 2, 3 blue, red, green (Fig. 4).
-FILTER_COLOURS = {"accel": "tab:blue", "complementary": "tab:red", "kalman": "tab:green"}
-FILTER_LABELS = {"accel": "accelerometer", "complementary": "complementary", "kalman": "Kalman"}
-SHORT_FILTER_LABELS = {"accel": "accel", "complementary": "compl.", "kalman": "Kalman"}
+# "mahony": a spatial platform's 3-D attitude filter (replay_estimators.ATTITUDE_3D)
+FILTER_COLOURS = {"accel": "tab:blue", "complementary": "tab:red", "kalman": "tab:green", "mahony": "tab:purple"}
+FILTER_LABELS = {"accel": "accelerometer", "complementary": "complementary", "kalman": "Kalman",
+                 "mahony": "Mahony 3-D attitude"}
+SHORT_FILTER_LABELS = {"accel": "accel", "complementary": "compl.", "kalman": "Kalman", "mahony": "Mahony"}
 JOINT_COLOURS = ("tab:blue", "tab:red", "tab:green")
 METHOD_COLOURS = {
     "lls2_complementary": "tab:red",
