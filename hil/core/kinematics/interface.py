@@ -204,7 +204,10 @@ class Mechanism(Protocol):
                             **options) -> ForwardResult:
         """Orientation-based direct kinematics (the generalisation of the paper's LLS, eqs.
         7-22): the pose from measured body angles (..., sum of len(body.angles)), in the order
-        of `body_angles`, fusing the legs in `legs` (all legs when None)."""
+        of `body_angles`, fusing the legs in `legs` (all legs when None). Optional beside it
+        (not part of this protocol; the streaming chain uses it where a kind has it):
+        `forward_orientation_sets_float(angles, leg_sets, yaw_guesses, **options)`, the
+        plain-float form for several leg sets of one sample from shared per-leg terms."""
 
     def jacobian(self, pose: np.ndarray) -> np.ndarray:
         """d(actuators)/d(pose) (..., n_act, n_pose) at poses (..., n_pose)."""
