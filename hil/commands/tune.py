@@ -8,7 +8,9 @@ from hil.commands.replay import add_replay_arguments
 from hil.core.estimation.config import KALMAN_VARIANTS, body_names
 from hil.host.outputs import check_output_file
 from hil.host.replay import replay_session
+from hil.host.replay_stream import StreamSettings
 from hil.host.tuning import check_tunable, tune_config
+from hil.host.tuning_series import SeriesCollector, tune_series
 
 TUNE_HEADER = "# Fitted by `hil tune"
 
@@ -30,19 +32,20 @@ def run(args) -> int:
     # an earlier `hil tune` output may be refitted; any other file is the user's
     check_output_file(args.out, replace=_written_by_tune(args.out),
                       hint="hil tune replaces only a configuration it wrote itself; give a new name for --out")
+    # a long recording is read in blocks, keeping only the fit's inputs (hil.host.tuning_series)
+    collector = SeriesCollector()
     result = replay_session(args.session, video=args.video, config_path=args.config, truth=args.truth,
                             calibration_path=args.calibration, console=console, trust_metadata=args.trust_metadata,
-                            min_alignment_correlation=args.min_alignment_correlation, rig_path=args.rig)
-    est = result.estimates.by_filter["accel"]
-    sampling = result.session.metrics["sampling"]
-    check_tunable(args.session, result.session.t_s, result.session.truth_angles_deg, sampling["samples"],
-                  sampling["lost"])
-    console.print(f"fitting τ and Kalman Q, R per IMU to {result.session.ground_truth_kind} ground truth "
-                  f"({result.session.t_s.size} samples, Levenberg-Marquardt)")
+                            min_alignment_correlation=args.min_alignment_correlation, rig_path=args.rig,
+                            stream=None, stream_settings=StreamSettings(collect=collector))
+    series = tune_series(result, collector)
+    check_tunable(args.session, series.t_s, series.truth_angles_deg, series.samples, series.lost)
+    console.print(f"fitting τ and Kalman Q, R per IMU to {series.ground_truth} ground truth "
+                  f"({series.t_s.size} samples, Levenberg-Marquardt)")
     base = result.config if args.variant is None else result.config.with_(kalman_variant=args.variant)
     console.print(f"Kalman variant {base.kalman_variant}: {KALMAN_VARIANTS[base.kalman_variant]}")
-    tuned = tune_config(base, est.angle_acc_deg, est.rate_dps, est.dt_s, result.session.truth_angles_deg,
-                        result.session.angle_names)
+    tuned = tune_config(base, series.angle_acc_deg, series.rate_dps, series.dt_s, series.truth_angles_deg,
+                        series.angle_names)
     table = Table(box=box.SIMPLE_HEAD, pad_edge=False,
                   title="fitted parameters (RMSE of the filtered angle against ground truth, before → after)",
                   title_justify="left")

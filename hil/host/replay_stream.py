@@ -26,6 +26,7 @@ from __future__ import annotations
 import base64
 import dataclasses
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -61,6 +62,9 @@ class StreamSettings:
     display_columns: int = DISPLAY_COLUMNS
     exact_limit: int = EXACT_LIMIT
     delay_window: int = DELAY_WINDOW
+    # collect(run over overlap + block, overlap length, the block's EvaluatedSession), called as
+    # each block is evaluated: what a caller keeps of it (hil tune: the fit's inputs)
+    collect: Callable | None = None
 
 
 def _cat(parts, empty_shape=(0,)):
@@ -265,6 +269,8 @@ class StreamingReplay:
                                  metrics={"source": {"ground_truth": self.gt_kind}}, config_summary="", kind=mech.kind,
                                  **names)
         series = self._accumulate(block)
+        if self.settings.collect is not None:
+            self.settings.collect(run_ext, k, block)
         if self.window_n < self.settings.delay_window:
             self.window.append({"block": block, "lost": lost, "dead": dead, "t_us": samples.t_us})
             self.window_n += samples.t_us.size
