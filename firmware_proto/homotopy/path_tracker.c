@@ -36,31 +36,40 @@ static void NAME(const ht_segment *seg, const double complex *x, T t, double com
         for (int r = 0; r < HT_ROWS_G; ++r)                                                                        \
             pg[r] = seg->on_g[0][r] * g[0] + seg->on_g[1][r] * g[1] + seg->on_g[2][r] * g[2]                       \
                     + seg->on_g[3][r] * g[3];                                                                      \
-    const int A0 = 0, dA = 24, B0 = 48, B1 = 72, B2 = 96;                                                          \
-    double complex gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2] + g[3] * g[3];                                     \
-    for (int k = 0; k < HT_LEGS; ++k) {                                                                            \
-        double complex f = 4.0 * gg, ft = 0.0;                                                                     \
-        for (int i = 0; i < 4; ++i) {                                                                              \
-            int r = 4 * k + i;                                                                                     \
-            double complex ae = pe[A0 + r] + t * pe[dA + r];                                                       \
-            double complex be = pe[B0 + r] + t * (pe[B1 + r] + t * pe[B2 + r]);                                    \
-            f += 4.0 * g[i] * ae + e[i] * be;                                                                      \
-            if (J) {                                                                                               \
-                J[k * HT_N + i] = 4.0 * (pg[r] + t * pg[24 + r]) + 2.0 * be;                                       \
-                J[k * HT_N + 4 + i] = 8.0 * g[i] + 4.0 * ae;                                                       \
-                ft += 4.0 * g[i] * pe[dA + r] + e[i] * (pe[B1 + r] + 2.0 * t * pe[B2 + r]);                        \
-            }                                                                                                      \
-        }                                                                                                          \
-        F[k] = f;                                                                                                  \
-        if (J)                                                                                                     \
-            Ft[k] = ft;                                                                                            \
+    /* the rest over the 24 (leg, component) rows r = 4 k + i, as whole-row loops */                               \
+    enum { R = 4 * HT_LEGS };                                                                                      \
+    double complex er[R], gr[R], ae[R], be[R], term[R];                                                            \
+    for (int r = 0; r < R; ++r) {                                                                                  \
+        er[r] = e[r % 4];                                                                                          \
+        gr[r] = g[r % 4];                                                                                          \
     }                                                                                                              \
+    for (int r = 0; r < R; ++r) {                                                                                  \
+        ae[r] = pe[r] + t * pe[R + r];                                                                             \
+        be[r] = pe[2 * R + r] + t * (pe[3 * R + r] + t * pe[4 * R + r]);                                           \
+        term[r] = 4.0 * gr[r] * ae[r] + er[r] * be[r];                                                             \
+    }                                                                                                              \
+    double complex gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2] + g[3] * g[3];                                     \
+    for (int k = 0; k < HT_LEGS; ++k)                                                                              \
+        F[k] = 4.0 * gg + term[4 * k] + term[4 * k + 1] + term[4 * k + 2] + term[4 * k + 3];                       \
     F[6] = e[0] * g[0] + e[1] * g[1] + e[2] * g[2] + e[3] * g[3];                                                  \
     F[7] = -1.0;                                                                                                   \
     for (int i = 0; i < HT_N; ++i)                                                                                 \
         F[7] += x[i] * seg->chart[i];                                                                              \
     if (!J)                                                                                                        \
         return;                                                                                                    \
+    double complex je[R], jg[R];                                                                                   \
+    for (int r = 0; r < R; ++r) {                                                                                  \
+        je[r] = 4.0 * (pg[r] + t * pg[R + r]) + 2.0 * be[r];                                                       \
+        jg[r] = 8.0 * gr[r] + 4.0 * ae[r];                                                                         \
+        term[r] = 4.0 * gr[r] * pe[R + r] + er[r] * (pe[3 * R + r] + 2.0 * t * pe[4 * R + r]);                     \
+    }                                                                                                              \
+    for (int k = 0; k < HT_LEGS; ++k) {                                                                            \
+        for (int i = 0; i < 4; ++i) {                                                                              \
+            J[k * HT_N + i] = je[4 * k + i];                                                                       \
+            J[k * HT_N + 4 + i] = jg[4 * k + i];                                                                   \
+        }                                                                                                          \
+        Ft[k] = term[4 * k] + term[4 * k + 1] + term[4 * k + 2] + term[4 * k + 3];                                 \
+    }                                                                                                              \
     for (int i = 0; i < 4; ++i) {                                                                                  \
         J[6 * HT_N + i] = g[i];                                                                                    \
         J[6 * HT_N + 4 + i] = e[i];                                                                                \
