@@ -10,7 +10,7 @@ import hil.core.estimation.accel as accel
 import hil.core.estimation.complementary as complementary
 import hil.core.estimation.kalman as kalman
 import hil.core.evaluation as evaluation
-import hil.core.kinematics.planar_3rpr as planar_3rpr
+import hil.core.kinematics._planar_3rpr_kinematics as planar_3rpr_kinematics
 import hil.core.rig as rig
 from hil.core.kinematics.interface import wrap_angle, wrap_deg
 
@@ -48,4 +48,4 @@ def test_every_module_reaches_the_one_wrap_deg(module):
 
 
 def test_the_radian_wrap_is_one_function_too():
-    assert rig.wrap_rad is wrap_angle and planar_3rpr.wrap_angle is wrap_angle
+    assert rig.wrap_rad is wrap_angle and planar_3rpr_kinematics.wrap_angle is wrap_angle
