@@ -15,8 +15,13 @@ BUILD := build
 # Budget: 32 KiB of the 256 KiB flash, 4 KiB of the 8 KiB SRAM (data + bss).
 FLASH_BUDGET := 32768
 RAM_BUDGET := 4096
+# The 6-UPS's on-board estimators (estimators_6ups.c: fourteen angles, the orientation-based
+# pose with its secular solve and second branch, a 6x6 Newton system) are ~20 KiB of software
+# float calls, the same at -Os: a rig whose generated header selects them gets 48 KiB, still
+# under a fifth of the flash (size-check runs in a sub-make, after the header exists).
+FLASH_BUDGET_6UPS := 49152
 
-SOURCES := main.c clock.c uart0.c twi.c imu.c pots.c motors.c estimators.c link.c \
+SOURCES := main.c clock.c uart0.c twi.c imu.c pots.c motors.c filters.c estimators.c estimators_6ups.c link.c \
 	$(PROTO_DIR)/proto_codec.c $(PROTO_DIR)/proto_cobs.c $(PROTO_DIR)/proto_crc.c
 HEADERS := $(wildcard *.h) $(wildcard $(PROTO_DIR)/*.h)
 CFLAGS := -std=c99 -mmcu=$(MCU) -DF_CPU=$(F_CPU) -O2 -flto -g -Wall -Wextra -Werror \
@@ -32,9 +37,12 @@ PYTHON ?= python3
 ifneq ($(RIG),)
 BUILD := build/$(RIG)
 RIG_HEADER := $(BUILD)/rig_config.h
+ifneq ($(shell grep -s -l 'define RIG_ONBOARD_KIND_6UPS' $(RIG_HEADER)),)
+FLASH_BUDGET := $(FLASH_BUDGET_6UPS)
+endif
 CFLAGS += -DRIG_CONFIG='"$(abspath $(RIG_HEADER))"'
 HEADERS += $(RIG_HEADER)
-$(RIG_HEADER): gen_rig_config.py ../../rigs/$(RIG).toml
+$(RIG_HEADER): gen_rig_config.py gen_onboard_6ups.py ../../rigs/$(RIG).toml
 	@mkdir -p $(dir $@)
 	$(PYTHON) gen_rig_config.py --rig $(RIG) --out $@
 endif

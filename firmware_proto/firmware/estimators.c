@@ -2,10 +2,11 @@
 
 #include <math.h>
 
+#include "onboard.h"
 #include "rig_config.h"
 
-/* The planar 3-RPR's estimators; a rig of another kind has none (rows 5-7 refused). */
-#if RIG_ONBOARD_ESTIMATORS
+/* The planar 3-RPR's estimators (other kinds have their own module, onboard.h). */
+#if defined(RIG_ONBOARD_KIND_3RPR)
 
 #define RAD_TO_DEG 57.29577951308232f
 
@@ -20,18 +21,7 @@ static const float kalman_r[ESTIMATOR_BODY_COUNT] = RIG_KALMAN_R;
 static const float base_joint_mm[ESTIMATOR_LEG_COUNT][2] = RIG_BASE_JOINTS_MM;
 static const float platform_joint_mm[ESTIMATOR_LEG_COUNT][2] = RIG_PLATFORM_JOINTS_MM;
 
-float estimator_wrap_deg(float angle_deg)
-{
-    /* [-180, 180), as hil.core.estimation.accel.wrap_deg. Angles wrapped here lie within
-     * a few turns, so conditional steps replace floor modulo (a float division). */
-    while (angle_deg >= 180.0f) {
-        angle_deg -= 360.0f;
-    }
-    while (angle_deg < -180.0f) {
-        angle_deg += 360.0f;
-    }
-    return angle_deg;
-}
+float estimator_wrap_deg(float angle_deg) { return filter_wrap_deg(angle_deg); }
 
 float estimator_accel_angle_deg(uint8_t body, const int16_t accel_raw[3])
 {
@@ -55,76 +45,16 @@ float estimator_body_rate_dps(uint8_t body, const int16_t gyro_raw[3])
     return axis[1] < 0 ? -rate : rate;
 }
 
-void orientation_filter_reset(orientation_filter_t *filter)
-{
-    filter->unwrap_last_deg = 0.0f;
-    filter->unwrap_turns = 0.0f;
-    filter->angle_deg = 0.0f;
-    filter->bias_dps = 0.0f;
-    filter->p00 = filter->p01 = filter->p11 = 0.0f;
-    filter->initialised = false;
-}
-
-/* hil.core.estimation.accel.UnwrapState: whole turns keep consecutive angles within 180 deg. */
-static float unwrap(orientation_filter_t *filter, float angle_deg)
-{
-    if (filter->initialised) {
-        float step_deg = angle_deg - filter->unwrap_last_deg;
-        /* round(step / 360) is 0 for |step| <= 180 (ties to even), the usual case */
-        if (fabsf(step_deg) > 180.0f) {
-            /* times 1/360 instead of a division; only exact half turns could round differently */
-            filter->unwrap_turns -= (float)lrintf(step_deg * (1.0f / 360.0f));
-        }
-    }
-    filter->unwrap_last_deg = angle_deg;
-    return angle_deg + 360.0f * filter->unwrap_turns;
-}
-
 float complementary_update(orientation_filter_t *filter, uint8_t body, float accel_deg, float rate_dps, float dt_s)
 {
-    float continuous = unwrap(filter, accel_deg);
-    if (!filter->initialised) {
-        filter->angle_deg = continuous;
-        filter->initialised = true;
-    } else {
-        float tau = complementary_tau[body];
-        /* eq. (4): tau (phi(i-1) + omega dt) + (1 - tau) phi_acc */
-        filter->angle_deg = tau * filter->angle_deg + (tau * rate_dps * dt_s + (1.0f - tau) * continuous);
-    }
-    return estimator_wrap_deg(filter->angle_deg);
+    return filter_complementary(filter, complementary_tau[body], accel_deg, rate_dps, dt_s);
 }
 
 float kalman_update(orientation_filter_t *filter, uint8_t body, float accel_deg, float rate_dps, float dt_s)
 {
-    float z = unwrap(filter, accel_deg);
-    if (!filter->initialised) {
-        filter->angle_deg = z;
-        filter->bias_dps = 0.0f;
-        filter->p00 = RIG_KALMAN_P0_ANGLE;
-        filter->p01 = 0.0f;
-        filter->p11 = RIG_KALMAN_P0_BIAS;
-        filter->initialised = true;
-        return estimator_wrap_deg(z);
-    }
-    /* eq. (5) a priori: x- = F x+ + B omega with F = [[1, -dt], [0, 1]], B = [dt, 0];
-     * P- = F P+ F^T + Q (P symmetric: p01 = p10). */
-    float x0 = filter->angle_deg + dt_s * (rate_dps - filter->bias_dps);
-    float p01 = filter->p01 - dt_s * filter->p11;
-    float p00 = filter->p00 - dt_s * (filter->p01 + p01) + kalman_q_angle[body];
-    float p11 = filter->p11 + kalman_q_bias[body];
-    /* eq. (6) with H = [1, 0]: S = P-00 + R, K = P-[:, 0] / S; one division. */
-    float r = kalman_r[body];
-    float inv_s = 1.0f / (p00 + r);
-    float k0 = p00 * inv_s;
-    float k1 = p01 * inv_s;
-    float innovation = z - x0;
-    filter->angle_deg = x0 + k0 * innovation;
-    filter->bias_dps += k1 * innovation;
-    /* P+ = P- - K S K^T with K S = P-[:, 0]: p00 (1 - k0) = k0 R, p01 (1 - k0) = k1 R */
-    filter->p00 = k0 * r;
-    filter->p01 = k1 * r;
-    filter->p11 = p11 - k1 * p01;
-    return estimator_wrap_deg(filter->angle_deg);
+    const kalman_gains_t gains = {kalman_q_angle[body], kalman_q_bias[body], kalman_r[body], RIG_KALMAN_P0_ANGLE,
+                                  RIG_KALMAN_P0_BIAS};
+    return filter_kalman(filter, &gains, accel_deg, rate_dps, dt_s);
 }
 
 bool lls_pose(const float leg_angle_rad[ESTIMATOR_LEG_COUNT], float gamma_rad, uint8_t leg_mask, pose_t *out)
@@ -257,4 +187,64 @@ bool nr_track_update(nr_track_t *track, const float length_mm[ESTIMATOR_LEG_COUN
     return converged;
 }
 
-#endif /* RIG_ONBOARD_ESTIMATORS */
+/* --- onboard.h, the interface main.c calls --- */
+
+#define DEG_PER_RAD 57.295779513082320f
+#define DEG_TO_RAD 0.017453292519943295f
+
+static orientation_filter_t filters[ESTIMATOR_BODY_COUNT];
+static nr_track_t nr_track;
+
+void onboard_reset(void)
+{
+    for (uint8_t i = 0; i < ESTIMATOR_BODY_COUNT; i++) {
+        orientation_filter_reset(&filters[i]);
+    }
+    nr_track_reset(&nr_track);
+}
+
+void onboard_orientation(work_filter_t filter, bool with_pose, const int16_t *imu, float dt_s,
+                         float angle_deg[ONBOARD_ANGLE_COUNT], float pose[ONBOARD_POSE_COUNT])
+{
+    static const uint8_t body_imu[ESTIMATOR_BODY_COUNT] = RIG_BODY_IMU;
+    for (uint8_t j = 0; j < ESTIMATOR_BODY_COUNT; j++) {
+        const int16_t *raw = &imu[6u * body_imu[j]];
+        float a = estimator_accel_angle_deg(j, raw);
+        if (filter == WORK_FILTER_COMPLEMENTARY) {
+            a = complementary_update(&filters[j], j, a, estimator_body_rate_dps(j, raw + 3), dt_s);
+        } else if (filter == WORK_FILTER_KALMAN) {
+            a = kalman_update(&filters[j], j, a, estimator_body_rate_dps(j, raw + 3), dt_s);
+        }
+        angle_deg[j] = a;
+    }
+    if (!with_pose) {
+        return;
+    }
+    float angle_rad[ESTIMATOR_BODY_COUNT];
+    for (uint8_t j = 0; j < ESTIMATOR_BODY_COUNT; j++) {
+        angle_rad[j] = angle_deg[j] * DEG_TO_RAD;
+    }
+    pose_t p;
+    if (lls_pose(angle_rad, angle_rad[3], RIG_LLS_LEG_MASK, &p)) {
+        pose[0] = p.x_mm;
+        pose[1] = p.y_mm;
+        pose[2] = angle_deg[3];
+    }
+}
+
+void onboard_nr(const uint16_t *pot, float pose[ONBOARD_POSE_COUNT])
+{
+    static const float min_mm[ESTIMATOR_LEG_COUNT] = RIG_ACTUATOR_MIN_LENGTH_MM;
+    static const float mm_per_count[ESTIMATOR_LEG_COUNT] = RIG_ACTUATOR_MM_PER_COUNT;
+    float length_mm[ESTIMATOR_LEG_COUNT];
+    for (uint8_t i = 0; i < ESTIMATOR_LEG_COUNT; i++) {
+        length_mm[i] = min_mm[i] + (float)pot[i] * mm_per_count[i]; /* as hil.core.rig.pot_to_length_mm */
+    }
+    pose_t p;
+    nr_track_update(&nr_track, length_mm, &p);
+    pose[0] = p.x_mm;
+    pose[1] = p.y_mm;
+    pose[2] = p.gamma_rad * DEG_PER_RAD;
+}
+
+#endif /* RIG_ONBOARD_KIND_3RPR */

@@ -1,8 +1,8 @@
 /* On-board estimators in single-precision float, the same equations and conventions
  * as hil.core.estimation (angles in degrees, rates in deg/s, as there):
  *   accelerometer angle, eq. (3) in the general form of docs/architecture.md;
- *   complementary filter, eq. (4); 2-state Kalman filter, eqs. (5)-(6), both on the
- *   continuously unwrapped accelerometer angle, output wrapped to [-180, 180);
+ *   complementary filter, eq. (4); 2-state Kalman filter, eqs. (5)-(6) (filters.c), with
+ *   each body's gains;
  *   linear least-squares pose over a leg set, eqs. (7)-(22) (planar 2x2 normal
  *   equations, rejected above a condition number);
  *   Newton-Raphson pose from leg lengths, warm-started, as hil.core.kinematics.forward_nr. */
@@ -12,17 +12,10 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+#include "filters.h"
+
 #define ESTIMATOR_BODY_COUNT 4u /* leg1, leg2, leg3, platform */
 #define ESTIMATOR_LEG_COUNT 3u
-
-typedef struct {
-    float unwrap_last_deg;
-    float unwrap_turns;
-    float angle_deg; /* filter state on the unwrapped angle */
-    float bias_dps;  /* Kalman only */
-    float p00, p01, p11;
-    bool initialised;
-} orientation_filter_t;
 
 typedef struct {
     float x_mm;
@@ -41,7 +34,6 @@ float estimator_accel_angle_deg(uint8_t body, const int16_t accel_raw[3]);
 /* Body rate about the plane normal, deg/s, from raw gyro counts (gyro x, y, z). */
 float estimator_body_rate_dps(uint8_t body, const int16_t gyro_raw[3]);
 
-void orientation_filter_reset(orientation_filter_t *filter);
 /* Eq. (4); returns the wrapped filtered angle (deg). The first update starts at phi_acc. */
 float complementary_update(orientation_filter_t *filter, uint8_t body, float accel_deg, float rate_dps, float dt_s);
 /* Eqs. (5)-(6); returns the wrapped filtered angle (deg). The first update starts at phi_acc. */

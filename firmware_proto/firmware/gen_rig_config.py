@@ -10,8 +10,10 @@ Newton-Raphson settings) and the on-device length controller's parameters
         --out build/stewart_6ups_bench/rig_config.h             # another rig (make RIG=...)
 
 The IMU and actuator counts (RIG_IMU_COUNT, RIG_ACTUATOR_COUNT) size the firmware's SAMPLE
-(protocol 2.0). The on-board estimators of Table 2 rows 5-7 are the planar 3-RPR's: for a
-rig of another kind RIG_ONBOARD_ESTIMATORS is 0 and those rows are refused.
+(protocol 2.0). The on-board estimators of Table 2 rows 5-7 exist for the planar 3-RPR
+(estimators.c, constants below) and the 6-UPS (estimators_6ups.c, constants from
+gen_onboard_6ups.py); for a rig of another kind RIG_ONBOARD_ESTIMATORS is 0 and those rows
+are refused.
 
 The committed header is the planar rig's; built with -DRIG_CONFIG='"path"' (the Makefile's
 RIG=name) it includes that rig's generated header instead.
@@ -35,6 +37,7 @@ from hil.core.estimation.config import BODIES, EstimatorConfig  # noqa: E402
 from hil.core.kinematics import DEFAULT_KIND  # noqa: E402
 from hil.errors import HilError  # noqa: E402
 from hil.core.rig import resolve_rig  # noqa: E402
+import gen_onboard_6ups  # noqa: E402
 
 DEFAULT_RIG = "planar_3rpr_paper"
 HEADER = HERE / "rig_config.h"
@@ -149,8 +152,11 @@ def _planar_estimators(rig, config: EstimatorConfig) -> list[str]:
     leg_mask = sum(1 << (k - 1) for k in legs)
     gx, gy, gg = config.nr_initial_guess
     return [
-        "/* the planar 3-RPR's on-board estimators (Table 2 rows 5-7) */",
+        "/* the planar 3-RPR's on-board estimators (Table 2 rows 5-7): estimators.c, behind onboard.h */",
         "#define RIG_ONBOARD_ESTIMATORS 1",
+        "#define RIG_ONBOARD_KIND_3RPR 1",
+        f"#define RIG_ONBOARD_ANGLE_COUNT {len(BODIES)}u",
+        f"#define RIG_ONBOARD_POSE_COUNT {len(rig.mechanism.pose_coordinates)}u",
         "",
         "/* Table 1: 1p_1J_k,1 and 2p_2J_k,2, mm */",
         f"#define RIG_BASE_JOINTS_MM {array(geom.base_joints_mm.tolist())}",
@@ -190,12 +196,14 @@ def _planar_estimators(rig, config: EstimatorConfig) -> list[str]:
 
 def render(rig, config: EstimatorConfig, control: ActuatorParams, rig_name: str, redirect: bool = False) -> str:
     """rig_config.h for `rig`: the counts, IMU scales, actuators and controller of every rig,
-    and the planar 3-RPR's on-board estimator constants (other kinds have none: rows 5-7
-    are then refused). `redirect`: the committed header, which a build for another rig
+    and the on-board estimator constants of the planar 3-RPR or the 6-UPS (other kinds have
+    none: rows 5-7 are then refused). `redirect`: the committed header, which a build for another rig
     (-DRIG_CONFIG) replaces by that rig's."""
     _check_counts(rig)
-    if rig.mechanism.kind == DEFAULT_KIND:  # the C estimators are the default kind's, the paper's bench
+    if rig.mechanism.kind == DEFAULT_KIND:  # the paper's bench: estimators.c
         estimators = _planar_estimators(rig, config)
+    elif gen_onboard_6ups.serves(rig.mechanism):  # estimators_6ups.c, with the kind's own defaults
+        estimators = gen_onboard_6ups.lines(rig, f32, array)
     else:
         estimators = [f"/* {rig.mechanism.kind}: no on-board estimators (Table 2 rows 5-7 are refused) */",
                       "#define RIG_ONBOARD_ESTIMATORS 0", ""]

@@ -2,8 +2,8 @@
  * rig's MPU-9250s (RIG_IMU_COUNT, RIG_ACTUATOR_COUNT from the generated rig_config.h) at
  * the configured period, runs the length controller and the work of the configured
  * Table 2 row, and streams SAMPLE or SAMPLE_POTS (+ ONBOARD) frames over UART0, their
- * arrays sized by the rig (protocol 2.0). The on-board estimators (rows 5-7) exist for
- * the planar 3-RPR only (RIG_ONBOARD_ESTIMATORS); other rigs refuse those rows. */
+ * arrays sized by the rig (protocol 2.0). The on-board estimators (rows 5-7) are the rig
+ * kind's, behind onboard.h (RIG_ONBOARD_ESTIMATORS); a rig without them refuses those rows. */
 #include <avr/eeprom.h>
 #include <avr/interrupt.h>
 #include <avr/io.h>
@@ -13,10 +13,10 @@
 #include <string.h>
 
 #include "clock.h"
-#include "estimators.h"
 #include "imu.h"
 #include "link.h"
 #include "motors.h"
+#include "onboard.h"
 #include "pots.h"
 #include "proto_messages.h"
 #include "rig_config.h"
@@ -44,16 +44,17 @@
 #define SAMPLE_PAYLOAD_LEN (7u + 12u * IMU_COUNT + 3u * POT_COUNT)
 #define SAMPLE_POTS_PAYLOAD_LEN (7u + 3u * POT_COUNT)
 #if RIG_ONBOARD_ESTIMATORS
-#define ONBOARD_PAYLOAD_LEN (8u + 4u * (ESTIMATOR_BODY_COUNT + 3u))
+#define ONBOARD_PAYLOAD_LEN (8u + 4u * (ONBOARD_ANGLE_COUNT + ONBOARD_POSE_COUNT))
 #else
 #define ONBOARD_PAYLOAD_LEN 0u
 #endif
 
+#if RIG_ONBOARD_ESTIMATORS && (ONBOARD_ANGLE_COUNT > PROTO_ONBOARD_MAX_N_ANGLE || ONBOARD_POSE_COUNT > PROTO_ONBOARD_MAX_N_POSE)
+#error "the kind's on-board angles and pose do not fit ONBOARD (messages.toml)"
+#endif
 #if IMU_COUNT > PROTO_SAMPLE_MAX_N_IMU || POT_COUNT > PROTO_SAMPLE_MAX_N_ACT || MOTOR_COUNT != POT_COUNT
 #error "the rig's IMU and actuator counts do not fit SAMPLE (messages.toml)"
 #endif
-#define DEG_PER_RAD 57.295779513082320f
-#define DEG_TO_RAD 0.017453292519943295f
 
 /* The virtual board ties A15 (PK7) to ground; on a real bench it is left open and
  * the pull-up reads 1. INFO.device_kind reports which board runs this image. */
@@ -91,10 +92,6 @@ static struct {
 static uint16_t imu_present_mask;
 static uint8_t device_kind;
 static uint32_t boot_id;
-#if RIG_ONBOARD_ESTIMATORS
-static orientation_filter_t filters[ESTIMATOR_BODY_COUNT];
-static nr_track_t nr_track;
-#endif
 
 static void nack(const proto_frame_t *frame, uint8_t reason)
 {
@@ -163,10 +160,7 @@ static void send_log(uint8_t level, const char *text)
 static void start_streaming(void)
 {
 #if RIG_ONBOARD_ESTIMATORS
-    for (uint8_t i = 0; i < ESTIMATOR_BODY_COUNT; i++) {
-        orientation_filter_reset(&filters[i]);
-    }
-    nr_track_reset(&nr_track);
+    onboard_reset();
 #endif
     run.have_previous = false;
     uint32_t now = clock_now_us();
@@ -364,12 +358,12 @@ static void sample(uint32_t t_us, bool overran)
         uint32_t work_start_us = clock_now_us();
         onboard.t_us = t_us;
         onboard.work_mode = mode;
-        onboard.n_angle = ESTIMATOR_BODY_COUNT;
-        onboard.n_pose = 3u;
-        for (uint8_t j = 0; j < ESTIMATOR_BODY_COUNT; j++) {
+        onboard.n_angle = ONBOARD_ANGLE_COUNT;
+        onboard.n_pose = ONBOARD_POSE_COUNT;
+        for (uint8_t j = 0; j < ONBOARD_ANGLE_COUNT; j++) {
             onboard.angle_deg[j] = nan_f();
         }
-        for (uint8_t j = 0; j < 3u; j++) {
+        for (uint8_t j = 0; j < ONBOARD_POSE_COUNT; j++) {
             onboard.pose[j] = nan_f();
         }
         work_filter_t filter = work_mode_filter(mode);
@@ -382,42 +376,10 @@ static void sample(uint32_t t_us, bool overran)
                     dt_s = RIG_MAX_DT_S;
                 }
             }
-            static const uint8_t body_imu[ESTIMATOR_BODY_COUNT] = RIG_BODY_IMU;
-            float angle_rad[ESTIMATOR_BODY_COUNT];
-            for (uint8_t j = 0; j < ESTIMATOR_BODY_COUNT; j++) {
-                const int16_t *raw = &s.imu[IMU_AXES * body_imu[j]];
-                float angle_deg = estimator_accel_angle_deg(j, raw);
-                if (filter == WORK_FILTER_COMPLEMENTARY) {
-                    angle_deg = complementary_update(&filters[j], j, angle_deg, estimator_body_rate_dps(j, raw + 3), dt_s);
-                } else if (filter == WORK_FILTER_KALMAN) {
-                    angle_deg = kalman_update(&filters[j], j, angle_deg, estimator_body_rate_dps(j, raw + 3), dt_s);
-                }
-                onboard.angle_deg[j] = angle_deg;
-            }
-            pose_t pose;
-            if (work_mode_lls(mode)) {
-                for (uint8_t j = 0; j < ESTIMATOR_BODY_COUNT; j++) {
-                    angle_rad[j] = onboard.angle_deg[j] * DEG_TO_RAD;
-                }
-            }
-            if (work_mode_lls(mode) && lls_pose(angle_rad, angle_rad[3], RIG_LLS_LEG_MASK, &pose)) {
-                onboard.pose[0] = pose.x_mm;
-                onboard.pose[1] = pose.y_mm;
-                onboard.pose[2] = onboard.angle_deg[3];
-            }
+            onboard_orientation(filter, work_mode_lls(mode), s.imu, dt_s, onboard.angle_deg, onboard.pose);
         }
         if (work_mode_nr(mode) && read_pots) {
-            static const float min_mm[MOTOR_COUNT] = RIG_ACTUATOR_MIN_LENGTH_MM;
-            static const float mm_per_count[MOTOR_COUNT] = RIG_ACTUATOR_MM_PER_COUNT;
-            float length_mm[MOTOR_COUNT];
-            for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
-                length_mm[i] = min_mm[i] + (float)s.pot[i] * mm_per_count[i]; /* as hil.core.rig.pot_to_length_mm */
-            }
-            pose_t pose;
-            nr_track_update(&nr_track, length_mm, &pose);
-            onboard.pose[0] = pose.x_mm;
-            onboard.pose[1] = pose.y_mm;
-            onboard.pose[2] = pose.gamma_rad * DEG_PER_RAD;
+            onboard_nr(s.pot, onboard.pose);
         }
         uint32_t spent = clock_now_us() - work_start_us;
         onboard.compute_us = spent > 0xFFFFu ? 0xFFFFu : (uint16_t)spent;

@@ -15,8 +15,11 @@
 #define RIG_IMU_ACCEL_FS_SEL { 0u, 0u, 0u, 0u }
 #define RIG_IMU_GYRO_FS_SEL { 0u, 0u, 0u, 0u }
 
-/* the planar 3-RPR's on-board estimators (Table 2 rows 5-7) */
+/* the planar 3-RPR's on-board estimators (Table 2 rows 5-7): estimators.c, behind onboard.h */
 #define RIG_ONBOARD_ESTIMATORS 1
+#define RIG_ONBOARD_KIND_3RPR 1
+#define RIG_ONBOARD_ANGLE_COUNT 4u
+#define RIG_ONBOARD_POSE_COUNT 3u
 
 /* Table 1: 1p_1J_k,1 and 2p_2J_k,2, mm */
 #define RIG_BASE_JOINTS_MM { { 40.0f, 20.0f }, { 340.0f, 0.0f }, { 0.0f, 300.0f } }

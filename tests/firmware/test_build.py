@@ -23,6 +23,8 @@ pytestmark = pytest.mark.firmware
 
 FLASH_BUDGET = 32 * 1024
 RAM_BUDGET = 4 * 1024
+# the Makefile's budget for a rig with the 6-UPS's on-board estimators (estimators_6ups.c)
+FLASH_BUDGET_6UPS = 48 * 1024
 
 
 def _sections(elf) -> dict[str, int]:
@@ -112,24 +114,24 @@ def test_the_6ups_rig_builds_with_its_counts_within_budget(six_ups_build):
     rig = resolve_rig(SIX_UPS)
     assert f"#define RIG_IMU_COUNT {len(rig.imus)}u" in header and len(rig.imus) == 7
     assert f"#define RIG_ACTUATOR_COUNT {len(rig.actuators)}u" in header and len(rig.actuators) == 6
-    assert "#define RIG_ONBOARD_ESTIMATORS 0" in header
+    assert "#define RIG_ONBOARD_ESTIMATORS 1" in header and "#define RIG_ONBOARD_KIND_6UPS 1" in header
     sizes = _sections(six_ups_build / "firmware.elf")
-    assert 4096 < sizes[".text"] + sizes.get(".data", 0) <= FLASH_BUDGET
+    assert 4096 < sizes[".text"] + sizes.get(".data", 0) <= FLASH_BUDGET_6UPS
     assert 0 < sizes.get(".data", 0) + sizes.get(".bss", 0) <= RAM_BUDGET
 
 
 def test_the_6ups_firmware_streams_samples_of_its_shape_and_drives_six_motors(six_ups_build):
     """On the virtual board: INFO reports 7 IMUs and 6 actuators, a row-4 stream sends 117-byte
     SAMPLEs with 7 valid IMUs whose pots match the board's inputs, all six motor channels
-    drive toward the targets, a 3-actuator SET_TARGETS is refused (bad length) and an
-    on-board row (no estimators for this kind) is refused (bad value)."""
+    drive toward the targets, a 3-actuator SET_TARGETS is refused (bad length) and a work mode
+    that is no row of Table 2 is refused (bad value)."""
     rig = resolve_rig(SIX_UPS)
     with VirtualBoard(rig, six_ups_build / "firmware.elf") as board:
         session = BoardSession(board)
         session.run_us(BOOT_US)
         info = session.query(m.GetInfo(), m.Info)
         assert (info.imu_count, info.act_count, info.sensor_mask) == (7, 6, 0x17F)
-        session.send(m.Configure(period_us=5000, sensor_mask=0x17F, work_mode=0x6C, watchdog_ms=0))
+        session.send(m.Configure(period_us=5000, sensor_mask=0x17F, work_mode=0x08, watchdog_ms=0))
         session.send(m.SetTargets(length_um=(200_000,) * 3))
         session.run_us(20_000)
         assert [n.reason for n in session.of(m.Nack)] == [m.NackReason.BAD_VALUE, m.NackReason.BAD_LENGTH]

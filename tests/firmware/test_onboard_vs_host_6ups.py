@@ -1,0 +1,126 @@
+"""The 6-UPS firmware's on-board work (Table 2 rows 5-7 for the kind, estimators_6ups.c) in
+single precision matches the host's chain (hil.core.estimation, double precision) on the same
+raw samples: the 14 body angles of each filter, the orientation-based pose over all six legs
+(the kind's forward_orientation) and the Newton-Raphson pose on the six lengths."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from firmware_proto import messages as m
+from firmware_proto.samples import as_sample, is_sample
+from hil.core.estimation.config import EstimatorConfig
+from hil.core.estimation.pipeline import estimate_batch
+from hil.core.rig import resolve_rig
+from hil.devices.virtual_board import VirtualBoard
+
+from .conftest import BOOT_US, FIRMWARE_DIR, BoardSession
+
+pytestmark = pytest.mark.firmware
+
+RIG = "stewart_6ups_bench"
+FILTER_OF = {0x6A: "accel", 0x6B: "complementary", 0x6C: "kalman", 7: "kalman"}
+# float32 keeps the angles within ~1e-5 deg of the host's (atan2f, acosf, the filters). The
+# orientation-based pose amplifies that by its conditioning: the yaw comes from the legs' small
+# lateral tilts, a few 1e-3 deg and 1e-3 mm at most (raw angles, the noisiest input).
+ANGLE_TOL_DEG = 2e-4
+POSE_TOL_MM = 5e-3
+POSE_TOL_DEG = 1e-2
+# three Newton steps from the previous sample's pose reach the float32 floor of the lengths
+NR_TOL_MM = 1e-3
+NR_TOL_DEG = 1e-3
+
+
+@pytest.fixture(scope="module")
+def firmware(built, tmp_path_factory):
+    """The 6-UPS image, built from its generated rig_config.h into a scratch directory."""
+    out = tmp_path_factory.mktemp("six_ups_onboard")
+    result = subprocess.run(["make", "-C", str(FIRMWARE_DIR), f"RIG={RIG}", f"PYTHON={sys.executable}",
+                             f"BUILD={out}", f"RIG_HEADER={out}/rig_config.h", f"{out}/firmware.elf"],
+                            capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return out / "firmware.elf"
+
+
+def _session(firmware, mode: int, duration_us: float):
+    """A stream of `mode` while the six legs move 3 mm apart (alternately out and in)."""
+    rig = resolve_rig(RIG)
+    with VirtualBoard(rig, firmware, seed=5) as board:
+        session = BoardSession(board)
+        session.run_us(BOOT_US)
+        targets = [length + (-3.0 if k % 2 else 3.0) for k, length in enumerate(board.plant.state.lengths_mm)]
+        session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
+        frames = session.stream(mode=mode, period_us=20_000, duration_us=duration_us, sensor_mask=0x17F)
+    assert not session.of(m.Nack)
+    samples = [as_sample(f.msg, len(rig.imus)) for f in frames if is_sample(f.msg)]
+    onboard = {o.t_us: o for o in session.of(m.Onboard, frames)}
+    assert len(samples) >= 10 and all(s.t_us in onboard for s in samples)
+    ob = [onboard[s.t_us] for s in samples]
+    assert all(o.work_mode == mode and len(o.angle_deg) == 14 and len(o.pose) == 6 for o in ob)
+    t_us = np.array([s.t_us for s in samples], dtype=np.int64)
+    imu = np.array([s.imu for s in samples]).reshape(-1, len(rig.imus), 6)
+    pot = np.array([s.pot for s in samples])
+    est = estimate_batch(rig, EstimatorConfig.for_rig(rig, filter=FILTER_OF[mode]), t_us, imu, pot)
+    return est, np.array([o.angle_deg for o in ob]), np.array([o.pose for o in ob])
+
+
+def _angle_diff_deg(a, b):
+    return np.abs((np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0)
+
+
+def _pose_deg(pose):
+    out = np.array(pose, dtype=float)
+    out[:, 3:] = np.degrees(out[:, 3:])
+    return out
+
+
+@pytest.mark.parametrize("mode", [0x6A, 0x6B, 0x6C], ids=lambda v: f"{v:x}")
+def test_onboard_angles_and_orientation_pose_match_the_host(firmware, mode):
+    est, angles, pose = _session(firmware, mode, 300_000)
+    assert np.all(np.isfinite(angles))
+    assert _angle_diff_deg(angles, est.angle_deg).max() < ANGLE_TOL_DEG
+    host = _pose_deg(est.pose["lls_123456"])  # the configuration's fullest leg set: all six legs
+    assert np.all(np.isfinite(host)) and np.all(np.isfinite(pose))
+    assert np.abs(pose[:, :3] - host[:, :3]).max() < POSE_TOL_MM
+    assert _angle_diff_deg(pose[:, 3:], host[:, 3:]).max() < POSE_TOL_DEG
+    # the legs moved: the comparison covers changing poses, not one repeated sample
+    assert np.ptp(host[:, 5]) > 0.05 or np.ptp(host[:, 2]) > 0.2
+
+
+def test_onboard_newton_raphson_with_fixed_iterations_matches_the_host(firmware):
+    est, angles, pose = _session(firmware, 7, 500_000)  # the first sample takes the 20 initial iterations
+    assert np.all(np.isnan(angles))  # row 7 reads lengths only
+    assert est.nr_converged.all()
+    host = _pose_deg(est.pose["nr"])
+    assert np.abs(pose[:, :3] - host[:, :3]).max() < NR_TOL_MM
+    assert _angle_diff_deg(pose[:, 3:], host[:, 3:]).max() < NR_TOL_DEG
+
+
+def test_generated_constants_follow_the_host_kind():
+    """The limits estimators_6ups.c copies from the host (they are private to the kind there)
+    and the length scale the generator recomputes are the host's."""
+    from hil.core.kinematics import _stewart_6ups_terms as terms
+    from hil.core.estimation import observe
+
+    source = (FIRMWARE_DIR / "estimators_6ups.c").read_text()
+    defined = {name: float(value) for name, value in re.findall(r"#define (\w+) ([0-9.e+-]+)[fu]?\b", source)}
+    assert defined["RANK_LIMIT"] == terms._RANK_LIMIT
+    assert defined["PIVOT_LIMIT"] == terms._PIVOT_LIMIT
+    assert defined["SECULAR_STEPS"] == terms._SECULAR_STEPS
+    assert defined["MIN_SINE"] == observe.MIN_SINE
+    rig = resolve_rig(RIG)
+    sys.path.insert(0, str(FIRMWARE_DIR))
+    try:
+        import gen_rig_config
+    finally:
+        sys.path.remove(str(FIRMWARE_DIR))
+    from hil.devices.emulator.plant import ActuatorParams
+
+    header = gen_rig_config.render(rig, EstimatorConfig(), ActuatorParams(), RIG)
+    line = next(l for l in header.splitlines() if l.startswith("#define RIG_UPS_CHAR_MM"))
+    assert float(line.split()[-1].rstrip("f")) == pytest.approx(rig.mechanism._char_mm, rel=1e-8)
