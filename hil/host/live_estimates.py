@@ -8,13 +8,15 @@ from typing import Any
 
 from firmware_proto import messages as m
 from firmware_proto.samples import as_sample
+from hil.core.estimation.chain import STATUS_LENGTH_RANGE, STATUS_NR_NOT_CONVERGED
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.pipeline import StreamingEstimator
 from hil.host.recording import finite_or_none
 
 
 class LiveEstimates:
-    """Streaming estimator → /estimate/live values (method, x_mm, y_mm, gamma_deg; None for NaN)."""
+    """Streaming estimator → /estimate/live values (method, x_mm, y_mm, gamma_deg; None for NaN;
+    status: the method's STATUS_* bits, so a recording says which live NR samples did not converge)."""
 
     def __init__(self, rig, config: EstimatorConfig):
         self.estimator = StreamingEstimator(rig, config)
@@ -26,8 +28,9 @@ class LiveEstimates:
         imu = [raw[6 * i: 6 * i + 6] for i in range(self._n)]
         est = self.estimator.update(t_us, imu, sample.pot)
         out = [{"t_us": t_us, "method": name, "x_mm": finite_or_none(v[0]), "y_mm": finite_or_none(v[1]),
-                "gamma_deg": finite_or_none(v[2])} for name, v in est.lls.items()]
+                "gamma_deg": finite_or_none(v[2]), "status": int(v[5])} for name, v in est.lls.items()]
         if est.nr is not None:
+            status = (est.status & STATUS_LENGTH_RANGE) | (0 if est.nr[3] else STATUS_NR_NOT_CONVERGED)
             out.append({"t_us": t_us, "method": "nr", "x_mm": finite_or_none(est.nr[0]),
-                        "y_mm": finite_or_none(est.nr[1]), "gamma_deg": finite_or_none(est.nr[2])})
+                        "y_mm": finite_or_none(est.nr[1]), "gamma_deg": finite_or_none(est.nr[2]), "status": status})
         return out

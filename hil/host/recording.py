@@ -120,7 +120,10 @@ TOPIC_SCHEMAS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
         ("/sim/truth",),
     ),
     "hil.PoseEstimate": (
-        _obj({"t_us": _INT, "method": _STR, "x_mm": _NUM, "y_mm": _NUM, "gamma_deg": _NUM}),
+        # status: the estimator's hil.core.estimation.chain STATUS_* bits for this method (NR: not
+        # converged, lengths out of range); absent in recordings made before issue 15
+        _obj({"t_us": _INT, "method": _STR, "x_mm": _NUM, "y_mm": _NUM, "gamma_deg": _NUM, "status": _INT},
+             ["t_us", "method", "x_mm", "y_mm", "gamma_deg"]),
         ("/estimate/live",),
     ),
     # the actuator targets the host sent (SET_TARGETS), at the device time of the sample that

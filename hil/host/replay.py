@@ -34,6 +34,7 @@ from hil.core.estimation.config import EstimatorConfig, defaults_origin
 from hil.core.evaluation.evaluated import EvaluatedSession
 from hil.core.evaluation.assembly_modes import assembly_modes_metrics, assembly_modes_note
 from hil.core.evaluation.metrics import compute_metrics
+from hil.core.evaluation.nr_track import nr_status, nr_status_metrics, nr_status_note
 from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
 from hil.core.rig import loads_rig
 from hil.host.live_check import compare_live
@@ -161,6 +162,13 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
             mech, run.lengths_mm, pose_from_edge(mech, pose), np.radians(run.angles_deg[config.filter]),
             same_mode_mm=10.0, same_mode_deg=3.0)
         notes.append(assembly_modes_note(metrics["assembly_modes"]))
+    nr_codes = None
+    if mech.planar and "forward_all" in mech.capabilities and est.nr_converged is not None:
+        # issue 15, item 8: where NR did not converge or left the truth's assembly mode
+        nr_codes, checked = nr_status(mech, run.lengths_mm, pose_from_edge(mech, run.poses["nr"]),
+                                      pose_from_edge(mech, pose), est.nr_converged)
+        metrics["nr_status"] = nr_status_metrics((samples.t_us - samples.t_us[0]) * 1e-6, nr_codes, checked)
+        notes.append(nr_status_note(metrics["nr_status"]))
     dead = metrics["invalid_samples"]["imu_dead"]
     if any(dead.values()):
         notes.append("dead IMU (registers frozen for " + f"{config.dead_imu_hold_s:g} s): "
@@ -172,7 +180,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
                                poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
                                metrics=metrics, config_summary=summary, config_toml=config.to_toml(), kind=mech.kind,
                                **names,
-                               work_mode=work_mode, notes=list(notes))
+                               work_mode=work_mode, notes=list(notes), nr_status=nr_codes)
     return ReplayResult(session, samples, gt, run, config, sample_log_times(recorded, samples), live, notes)
 
 

@@ -115,6 +115,9 @@ def csv_columns(session) -> tuple[list[str], np.ndarray]:
         names += [f"length_{leg}_mm", f"truth_length_{leg}_mm", f"err_length_{leg}_mm"]
         cols += [session.lengths_mm[:, k], session.truth_lengths_mm[:, k],
                  session.lengths_mm[:, k] - session.truth_lengths_mm[:, k]]
+    if session.nr_status is not None:  # hil.core.evaluation.nr_track's codes (metrics.json nr_status.codes)
+        names.append("nr_status")
+        cols.append(session.nr_status)
     return names, np.column_stack(cols)
 
 

@@ -149,7 +149,7 @@ class FrameHandler:
         if self.estimators is not None:
             for est in self.estimators.update(t_us, msg):
                 write(topics.ESTIMATE_TOPIC, topics.estimate(t_us, est["method"], est["x_mm"], est["y_mm"],
-                                                             est["gamma_deg"]), t_ns, pub)
+                                                             est["gamma_deg"], est.get("status")), t_ns, pub)
                 st.estimates += 1
         if self.on_sample is not None:
             self.on_sample(st)

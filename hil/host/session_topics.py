@@ -71,7 +71,8 @@ class SessionTopics:
     _SAMPLE = topic_template("hil.DeviceSample")
     _IMU = topic_template("hil.ImuSample")
     _ACTUATOR = topic_template("hil.ActuatorSample")
-    _ESTIMATE = topic_template("hil.PoseEstimate")
+    _ESTIMATE = topic_template("hil.PoseEstimate", ["t_us", "method", "x_mm", "y_mm", "gamma_deg"])
+    _ESTIMATE_STATUS = topic_template("hil.PoseEstimate")
 
     def __init__(self, rig):
         self.imu_topics = tuple(f"{_PREFIX_OF_SCHEMA['hil.ImuSample']}{imu.name}" for imu in rig.imus)
@@ -111,7 +112,11 @@ class SessionTopics:
         return (self._truth[n] % (t_us, *(json_number(finite_or_none(v)) for v in pose[:n]),
                                   _numbers(length_mm), _numbers(angle_deg))).encode()
 
-    def estimate(self, t_us: int, method: str, x_mm, y_mm, gamma_deg) -> bytes:
-        """/estimate/live: one live estimate (None where it has no value)."""
-        return (self._ESTIMATE % (t_us, method, json_number(x_mm), json_number(y_mm),
-                                  json_number(gamma_deg))).encode()
+    def estimate(self, t_us: int, method: str, x_mm, y_mm, gamma_deg, status: int | None = None) -> bytes:
+        """/estimate/live: one live estimate (None where it has no value), with its status bits
+        when given."""
+        if status is None:
+            return (self._ESTIMATE % (t_us, method, json_number(x_mm), json_number(y_mm),
+                                      json_number(gamma_deg))).encode()
+        return (self._ESTIMATE_STATUS % (t_us, method, json_number(x_mm), json_number(y_mm),
+                                         json_number(gamma_deg), int(status))).encode()

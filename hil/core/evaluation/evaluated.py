@@ -43,6 +43,9 @@ class EvaluatedSession:
     # A long session's arrays hold only the rows of each pixel column's error extremes
     # (hil.core.evaluation.decimate); its boxplots come from the metrics' statistics.
     display_decimated: bool = False
+    # (N,) hil.core.evaluation.nr_track codes: NR converged / not / in a wrong assembly mode;
+    # None where replay did not judge it (spatial kinds, long recordings replayed in blocks)
+    nr_status: np.ndarray | None = None
 
     @property
     def ground_truth_kind(self) -> str:
