@@ -25,8 +25,20 @@ the host knows nothing better) inside the stroke, and every actuator speed withi
   excursion is pulled towards the centre, smoothly in time.
 - `sine`: one sinusoid per coordinate at distinct frequencies, for repeatable tests.
 - `file:PATH`: a CSV with the columns `t_s` and the kind's pose edge names (planar
-  `t_s,x_mm,y_mm,gamma_deg`; spatial `t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg`),
+  `t_s,x_mm,y_mm,gamma_deg`; spatial `t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg`; a kind
+  with coupled coordinates `t_s,z_mm,roll_deg,pitch_deg`, other columns not read),
   interpolated linearly.
+- `cone` / `cone:TILT_DEG` (kinds with coupled coordinates): the platform normal sweeping a
+  cone, the paper's trajectory of dynamics-3rps-3rrs (Figs. 5-6; 30° by default) at the
+  workspace's centre height: a ∈ [0, π] over the duration, the tilt blended in from level over
+  the first quarter (the emulated bench starts level at the centre).
+
+Kinds with coupled pose coordinates (the 3-RPS, 3-RRS: x, y and yaw follow from z, roll and
+pitch) move only their independent coordinates; every trajectory then takes the coupled ones
+from the kind's constraint (`complete_independent`), so the waves drawn for them are discarded
+(the draws stay the same for every kind: other kinds' trajectories are unchanged). A CSV for
+such a kind needs only `t_s` and the independent columns (coupled columns it also has are not
+read: the constraint gives them). Sensitivities then use the Jacobian in the independent coordinates.
 """
 
 from __future__ import annotations
@@ -40,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
+from hil.core.dynamics.trajectories import cone_normal
 from hil.core.kinematics.interface import angular_mask, pose_from_edge, pose_names
 from hil.host.textfile import TextFileError, read_text
 
@@ -53,6 +66,28 @@ SINE_FREQS_HZ = (0.2, 0.3, 0.25, 0.35, 0.15, 0.4)
 
 class TrajectoryError(HilError):
     """A trajectory that leaves the workspace or the actuators' limits; names the sample."""
+
+
+def _coupled(mech) -> bool:
+    return not all(c.independent for c in mech.pose_coordinates)
+
+
+def _free_mask(mech) -> np.ndarray:
+    return np.array([c.independent for c in mech.pose_coordinates], dtype=bool)
+
+
+def follow_constraints(mech, pose: np.ndarray) -> np.ndarray:
+    """`pose` (..., n_pose) with its coupled coordinates computed from its independent ones by
+    the kind's constraint; `pose` itself for a kind without coupled coordinates."""
+    if not _coupled(mech):
+        return pose
+    return mech.complete_independent(np.asarray(pose, dtype=float)[..., _free_mask(mech)])
+
+
+def _actuator_limits(rig) -> np.ndarray:
+    """(n_act, 2) low and high actuator values in the kind's units (a rotary kind says its own)."""
+    limits = getattr(rig.mechanism, "actuator_limits", None)
+    return rig.length_limits_mm() if limits is None else limits(rig)
 
 
 @dataclass(frozen=True)
@@ -118,7 +153,7 @@ def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_
     if outside.size:
         i = int(outside[0])
         raise TrajectoryError(f"{where}: sample {i} (t={t_s[i]:.3f} s) pose {_pose_text(mech, pose[i])} "
-                              f"is outside the workspace of rig {rig.rig_id!r}")
+                              f"is outside the workspace of rig {rig.rig_id!r}{_why_outside(mech, pose[i], lo, hi, tol)}")
     inv = mech.inverse(pose)
     lengths = inv.actuators
     unreachable = np.flatnonzero(~inv.reachable | ~np.all(np.isfinite(lengths), axis=1))
@@ -126,7 +161,7 @@ def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_
         i = int(unreachable[0])
         raise TrajectoryError(f"{where}: sample {i} (t={t_s[i]:.3f} s) pose {_pose_text(mech, pose[i])} "
                               f"cannot be assembled by the mechanism of rig {rig.rig_id!r}")
-    limits = rig.length_limits_mm()
+    limits = _actuator_limits(rig)
     bad = np.flatnonzero(np.any((lengths < limits[:, 0]) | (lengths > limits[:, 1]), axis=1))
     if bad.size:
         i = int(bad[0])
@@ -146,6 +181,20 @@ def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_
             )
     return Trajectory(kind=kind, t_s=np.asarray(t_s, float), pose=np.asarray(pose, float), lengths_mm=lengths,
                       coordinates=tuple(mech.pose_coordinates))
+
+
+def _why_outside(mech, pose, lo, hi, tol) -> str:
+    """For a kind with coupled coordinates: which coordinate leaves its range, and that it
+    follows from the independent ones (a box edge the user never set directly)."""
+    if not _coupled(mech):
+        return ""
+    for c, v, a, b, e in zip(mech.pose_coordinates, pose, lo, hi, tol):
+        if not (math.isfinite(v) and a - e <= v <= b + e):
+            f = 180.0 / math.pi if c.angular else 1.0
+            free = " ".join(k.edge_name for k in mech.pose_coordinates if k.independent)
+            origin = "" if c.independent else f", following from {free}"
+            return f" ({c.edge_name} = {v * f:.2f} outside [{a * f:g}, {b * f:g}]{origin})"
+    return ""
 
 
 def _pose_text(mech, pose) -> str:
@@ -188,7 +237,7 @@ def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:
     inside the workspace's box is not reachable. Shrinking the excursion does both: leg speeds
     scale with it (to first order), and the centre itself, at rest, is feasible (the rig loader
     checks that its lengths are inside the strokes)."""
-    limits = rig.length_limits_mm()
+    limits = _actuator_limits(rig)
     moved, scale = pose, 1.0
     for _ in range(60):
         lengths = rig.mechanism.inverse(moved).actuators
@@ -197,7 +246,7 @@ def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:
         if top <= vmax and inside:
             return moved
         scale *= min(0.95 * vmax / top if top > vmax else 1.0, 1.0 if inside else 0.97)
-        moved = centre + (pose - centre) * scale
+        moved = follow_constraints(rig.mechanism, centre + (pose - centre) * scale)
     return np.broadcast_to(centre, pose.shape).copy()
 
 
@@ -215,10 +264,15 @@ _SENSITIVITY_STEP_S = 0.05
 def _sensitivity_deg_per_mm(mech, pose: np.ndarray) -> np.ndarray:
     """(N,) the largest |∂(orientation coordinate)/∂(actuator)| at each pose, °/mm (0 for a
     kind without orientation coordinates); infinite where the Jacobian is singular."""
-    angular = np.flatnonzero(angular_mask(mech))
+    if _coupled(mech):
+        # the coupled coordinates are not free: the square Jacobian is the independent one's
+        angular = np.flatnonzero(angular_mask(mech)[_free_mask(mech)])
+        jac = mech.independent_jacobian(pose) if angular.size else None
+    else:
+        angular = np.flatnonzero(angular_mask(mech))
+        jac = mech.jacobian(pose) if angular.size else None
     if angular.size == 0:
         return np.zeros(len(pose))
-    jac = mech.jacobian(pose)
     det = np.linalg.det(jac)
     ok = np.isfinite(det) & (np.abs(det) > 1e-12)
     out = np.full(len(pose), np.inf)
@@ -247,7 +301,7 @@ def _away_from_singularities(rig, t: np.ndarray, centre: np.ndarray, pose: np.nd
     lo, hi = np.zeros(len(at)), np.ones(len(at))
     for _ in range(12):
         mid = 0.5 * (lo + hi)
-        fine = _sensitivity_deg_per_mm(mech, centre + (coarse - centre) * mid[:, None]) <= limit_deg_per_mm
+        fine = _sensitivity_deg_per_mm(mech, follow_constraints(mech, centre + (coarse - centre) * mid[:, None])) <= limit_deg_per_mm
         lo, hi = np.where(fine, mid, lo), np.where(fine, hi, mid)
     half = max(1, int(round(_SHRINK_HOLD_S / (stride * step))))
     padded = np.pad(lo, half, mode="edge")
@@ -256,7 +310,7 @@ def _away_from_singularities(rig, t: np.ndarray, centre: np.ndarray, pose: np.nd
     kernel /= kernel.sum()
     # a running mean of the running minimum over the same half-width stays below each sample's own limit
     factor = np.convolve(np.pad(held, half, mode="edge"), kernel, mode="valid")
-    return centre + (pose - centre) * np.interp(t, t[at], factor)[:, None]
+    return follow_constraints(mech, centre + (pose - centre) * np.interp(t, t[at], factor)[:, None])
 
 
 def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: float = RANDOM_SPEED_MARGIN,
@@ -265,7 +319,7 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
     _check_duration(duration_s)
     rng = np.random.default_rng(seed)
     lo, hi = _workspace(rig)
-    centre = 0.5 * (lo + hi)
+    centre = follow_constraints(rig.mechanism, 0.5 * (lo + hi))
     half = 0.5 * (hi - lo) * fill
     n = len(lo)
     freqs = rng.uniform(0.05, 0.5, (n, components))
@@ -281,7 +335,8 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
         # both sides, each coordinate then spans `fill` of its workspace range
         low, high = wave.min(axis=0), wave.max(axis=0)
         wave = (2.0 * (wave - low) / np.where(high > low, high - low, 1.0) - 1.0)
-        pose = _blend_from_centre(t, centre, centre + half * wave, min(1.0, duration_s / 4))
+        pose = follow_constraints(rig.mechanism, _blend_from_centre(t, centre, centre + half * wave,
+                                                                    min(1.0, duration_s / 4)))
         pose = _away_from_singularities(rig, t, centre, pose, max_sensitivity_deg_per_mm)
         top = _max_leg_speed(rig, t, pose)
         if top <= vmax:
@@ -296,15 +351,15 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
 def sine_trajectory(rig, duration_s: float, *, speed_margin: float = 0.7, fill: float = 0.8) -> Trajectory:
     _check_duration(duration_s)
     lo, hi = _workspace(rig)
-    centre = 0.5 * (lo + hi)
+    centre = follow_constraints(rig.mechanism, 0.5 * (lo + hi))
     half = 0.5 * (hi - lo) * fill
     freqs = np.array(SINE_FREQS_HZ[:len(lo)])
     t = _time_grid(duration_s)
     slow = 1.0
     vmax = min(a.max_speed_mm_s for a in rig.actuators) * speed_margin
     for _ in range(20):
-        pose = _blend_from_centre(t, centre, centre + half * np.sin(2 * math.pi * freqs * slow * t[:, None]),
-                                  min(1.0, duration_s / 4))
+        pose = follow_constraints(rig.mechanism, _blend_from_centre(
+            t, centre, centre + half * np.sin(2 * math.pi * freqs * slow * t[:, None]), min(1.0, duration_s / 4)))
         top = _max_leg_speed(rig, t, pose)
         if top <= vmax:
             break
@@ -364,18 +419,43 @@ def _cut(text: str, limit: int = 40) -> str:
 
 def file_trajectory(rig, path: str | Path) -> Trajectory:
     path = Path(path)
-    names = pose_names(rig.mechanism)
-    data = _read_csv(path, ("t_s",) + names)
+    mech = rig.mechanism
+    names = pose_names(mech)
+    free = _free_mask(mech)
+    read = tuple(n for n, f in zip(names, free) if f)  # a coupled kind: the independent columns only
+    data = _read_csv(path, ("t_s",) + read)
     data[:, 0] -= data[0, 0]
     t = _time_grid(data[-1, 0])
-    edge = np.stack([np.interp(t, data[:, 0], data[:, k]) for k in range(1, len(names) + 1)], axis=1)
-    return make_trajectory(rig, "file", t, pose_from_edge(rig.mechanism, edge), source=str(path))
+    edge = np.zeros((len(t), len(names)))
+    edge[:, free] = np.stack([np.interp(t, data[:, 0], data[:, k]) for k in range(1, len(read) + 1)], axis=1)
+    return make_trajectory(rig, "file", t, follow_constraints(mech, pose_from_edge(mech, edge)), source=str(path))
+
+
+CONE_TILT_DEG = 30.0  # dynamics-3rps-3rrs, Figs. 5-6: k = (0.5 cos a, 0.5 sin a, √0.75)
+
+
+def cone_trajectory(rig, duration_s: float, tilt_deg: float = CONE_TILT_DEG) -> Trajectory:
+    """The paper's cone (see the module docstring) at the workspace's centre height."""
+    _check_duration(duration_s)
+    mech = rig.mechanism
+    if not _coupled(mech) or getattr(mech, "pose_from_normal", None) is None:
+        raise TrajectoryError(f"trajectory 'cone': rig {rig.rig_id!r} ({mech.kind}) has no platform-normal "
+                              "parametrisation with coupled coordinates, which the cone needs (use random, sine or file:PATH)")
+    if not (math.isfinite(tilt_deg) and 0.0 <= tilt_deg < 90.0):
+        raise TrajectoryError(f"trajectory 'cone:{tilt_deg:g}': the tilt must be a finite angle in [0, 90) degrees")
+    lo, hi = _workspace(rig)
+    centre = follow_constraints(mech, 0.5 * (lo + hi))
+    t = _time_grid(duration_s)
+    w = np.clip(t / (duration_s / 4), 0.0, 1.0)
+    tilt = math.radians(tilt_deg) * w * w * (3.0 - 2.0 * w)  # smoothstep from level
+    pose = mech.pose_from_normal(centre[2], cone_normal(t, duration_s, np.sin(tilt), np.cos(tilt)))
+    return make_trajectory(rig, "cone", t, pose)
 
 
 def trajectory_from_spec(rig, spec: str, duration_s: float, seed: int = 0, *,
                          speed_margin: float = RANDOM_SPEED_MARGIN, fill: float = RANDOM_FILL,
                          max_sensitivity_deg_per_mm: float = MAX_SENSITIVITY_DEG_PER_MM) -> Trajectory:
-    """`random`, `sine` or `file:PATH` (the file's own duration applies). `speed_margin`,
+    """`random`, `sine`, `cone[:TILT_DEG]` or `file:PATH` (the file's own duration applies). `speed_margin`,
     `fill` and `max_sensitivity_deg_per_mm` shape the random trajectory."""
     if spec == "random":
         return random_trajectory(rig, duration_s, seed, speed_margin=speed_margin, fill=fill,
@@ -384,4 +464,13 @@ def trajectory_from_spec(rig, spec: str, duration_s: float, seed: int = 0, *,
         return sine_trajectory(rig, duration_s)
     if spec.startswith("file:") and spec[5:]:
         return file_trajectory(rig, spec[5:])
-    raise TrajectoryError(f"trajectory {spec!r}: expected random, sine or file:PATH")
+    if spec == "cone":
+        return cone_trajectory(rig, duration_s)
+    if spec.startswith("cone:"):
+        try:
+            tilt = float(spec[5:])
+        except ValueError:
+            raise TrajectoryError(f"trajectory {spec!r}: expected cone:TILT_DEG with a number of degrees") from None
+        return cone_trajectory(rig, duration_s, tilt)
+    cone = " (or cone[:TILT_DEG] for this rig's kind)" if _coupled(rig.mechanism) else ""
+    raise TrajectoryError(f"trajectory {spec!r}: expected random, sine or file:PATH{cone}")

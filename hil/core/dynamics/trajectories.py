@@ -18,9 +18,17 @@ TRAJECTORIES = ("cone",)
 _DT_S = 1e-3
 
 
-def _normal(t, duration_s):
+def cone_normal(t, duration_s, sin_tilt=0.5, cos_tilt=np.sqrt(0.75)):
+    """The platform normal (..., 3) at times t: k = (sin β cos a, sin β sin a, cos β) with
+    a = π t / duration_s; the paper's β = 30° by default (k = (0.5 cos a, 0.5 sin a, √0.75)).
+    `sin_tilt`, `cos_tilt` may be arrays broadcasting with t (a tilt blended in over time)."""
     a = np.pi * np.asarray(t, dtype=float) / duration_s
-    return np.stack([0.5 * np.cos(a), 0.5 * np.sin(a), np.full(a.shape, np.sqrt(0.75))], axis=-1)
+    sin_tilt, cos_tilt = np.broadcast_arrays(sin_tilt, cos_tilt, a)[:2]
+    return np.stack([sin_tilt * np.cos(a), sin_tilt * np.sin(a), np.array(cos_tilt, dtype=float)], axis=-1)
+
+
+def _normal(t, duration_s):
+    return cone_normal(t, duration_s)
 
 
 def cone(mech, duration_s: float, rate_hz: float, z_mm: float):

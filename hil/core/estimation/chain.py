@@ -81,8 +81,8 @@ def pose_method_name(legs, filt: str) -> str:
 
 @dataclass(frozen=True)
 class _Body:
-    """How one body's IMU is read: `model` "planar", "ujoint", "tilt" or "mahony"; `cols` its
-    angle columns; `frames` (U, L) of a U-joint leg."""
+    """How one body's IMU is read: `model` "planar", "hinge", "ujoint", "tilt" or "mahony";
+    `cols` its angle columns; `frames` (U, L) of a U-joint leg, (F,) of a hinged body."""
 
     index: int
     imu: int
@@ -116,6 +116,8 @@ def _layout(rig: Rig, config: EstimatorConfig) -> list[_Body]:
             out.append(_Body(j, imu, "planar", cols))
         elif body.angles == ("u1", "u2"):
             out.append(_Body(j, imu, "ujoint", cols, ujoint_frame(mech, body.leg)))
+        elif len(body.angles) == 1 and getattr(mech, "hinge_frame", None) is not None:
+            out.append(_Body(j, imu, "hinge", cols, (mech.hinge_frame(j),)))
         elif body.angles == ("roll", "pitch"):
             out.append(_Body(j, imu, "mahony" if config.attitude == "mahony" else "tilt", cols))
         else:

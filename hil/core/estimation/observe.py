@@ -16,6 +16,10 @@ only the direction of the specific force is used, so any unit works.
   attitude to gravity, so u1 is NaN and flagged OBS_UNOBSERVABLE (u2 still comes out). Of the
   two solutions, u1 is returned on the half-turn that contains the U joint's zero (u1 = 0); the
   mirrored one is 2β − u1 (β below). The gyro gives u1' and u2' (given u2).
+- Hinged body (a spatial leg turning about one base-fixed axis: the 3-RPS's legs, the 3-RRS's
+  cranks): the body frame is R = F · Rz(theta), F (3×3, base frame) the kind's frame at
+  theta = 0 with column 2 the hinge axis; eq. (3)'s general form with up replaced by
+  Fᵀ·(−g_base), and the rate (w_b)_z. Gravity gives theta while the axis is not vertical.
 - Platform (spatial kinds): roll and pitch of R = Rz(yaw)·Ry(pitch)·Rx(roll) from gravity
   (pitch in [−π/2, π/2]; yaw is unobservable from gravity) and the body rate, with the Euler
   angle rates. Needs gravity along the base z axis.
@@ -81,6 +85,28 @@ def planar_angle(f_s, R_body_sensor, gravity_base):
 def planar_rate(w_s, R_body_sensor):
     """The rate about the plane normal, (R_body_sensor · w_s)_z, in the unit of the input."""
     return np.asarray(w_s, dtype=float) @ np.asarray(R_body_sensor, dtype=float)[2]
+
+
+# --- hinged bodies ---------------------------------------------------------------------------
+
+
+def hinge_angle(f_s, R_body_sensor, frame, gravity_base):
+    """(theta, status) (...) of a body R = frame · Rz(theta) from its accelerometer reading:
+    the planar eq. (3) in the hinge's own plane (static f_b = Rz(−theta)·Fᵀ·up·|g|)."""
+    up = body_frame(np.swapaxes(np.asarray(frame, dtype=float), -1, -2), -np.asarray(gravity_base, dtype=float))
+    fb = body_frame(R_body_sensor, f_s)
+    norm = np.hypot(fb[..., 0], fb[..., 1])
+    dead = ~(norm > 0) | ~np.isfinite(norm)
+    # the hinge axis along gravity: theta does not change the reading
+    vertical = np.hypot(up[..., 0], up[..., 1]) < MIN_SINE * np.linalg.norm(up, axis=-1)
+    theta = _wrap(np.arctan2(up[..., 1], up[..., 0]) - np.arctan2(fb[..., 1], fb[..., 0]))
+    status = np.where(dead, OBS_NO_GRAVITY, 0) | np.where(vertical & ~dead, OBS_UNOBSERVABLE, 0)
+    return np.where(dead | vertical, np.nan, theta), np.asarray(status, dtype=np.int64)
+
+
+def hinge_rate(w_s, R_body_sensor):
+    """The rate about the hinge axis (the body's z axis), in the unit of the input."""
+    return body_frame(R_body_sensor, w_s)[..., 2]
 
 
 # --- U-joint legs ----------------------------------------------------------------------------

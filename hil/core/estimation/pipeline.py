@@ -85,6 +85,8 @@ from hil.core.estimation.observe import (
     OBS_NO_GRAVITY,
     OBS_UNOBSERVABLE,
     platform_rates,
+    hinge_angle,
+    hinge_rate,
     platform_tilt,
     ujoint_angles,
     ujoint_rates,
@@ -150,7 +152,10 @@ def _observe_batch(rig, config, body: _Body, raw, dt):
         rate = body_rate_dps(rig, body.imu, raw[:, 3:6])
         return acc[:, None], rate[:, None], mag_g, np.zeros(len(acc), dtype=bool), np.isfinite(acc) & np.isfinite(rate)
     mag_g = np.sqrt(np.sum(f * f, axis=1)) * (imu.accel_lsb_mps2 / 9.80665)
-    if body.model == "ujoint":
+    if body.model == "hinge":
+        theta, obs = hinge_angle(f, imu.R_body_sensor, body.frames[0], rig.gravity_base)
+        acc, rate = theta[:, None], hinge_rate(w, imu.R_body_sensor)[:, None]
+    elif body.model == "ujoint":
         U, L = body.frames
         u1, u2, obs = ujoint_angles(f, imu.R_body_sensor, U, rig.gravity_base, L)
         d1, d2, _ = ujoint_rates(w, imu.R_body_sensor, u2, L)

@@ -42,6 +42,8 @@ from hil.core.estimation.observe import (
     OBS_NO_GRAVITY,
     OBS_UNOBSERVABLE,
     platform_rates,
+    hinge_angle,
+    hinge_rate,
     platform_tilt,
     ujoint_angles,
     ujoint_rates,
@@ -172,6 +174,17 @@ class StreamingEstimator:
                 status |= self._place(b, pair, rates, float(mag[m]), int(obs[m]), dt, t_now, imu_raw, acc, rate,
                                       filt, dead)
                 finite = finite and bool(np.all(np.isfinite(raw[m])))
+        for b in self._layout:
+            if b.model != "hinge":
+                continue
+            imu = rig.imus[b.imu]
+            s = np.array([float(v) for v in imu_raw[b.imu][:6]])
+            theta, obs = hinge_angle(s[:3], imu.R_body_sensor, b.frames[0], rig.gravity_base)
+            w = float(hinge_rate(s[3:] * imu.gyro_lsb_dps, imu.R_body_sensor))
+            mag = math.sqrt(float(np.sum(s[:3] ** 2))) * imu.accel_lsb_mps2 / 9.80665
+            status |= self._place(b, (float(theta) * RAD_TO_DEG,), (w,), mag, int(obs), dt, t_now, imu_raw, acc,
+                                  rate, filt, dead)
+            finite = finite and bool(np.all(np.isfinite(s)))
         for b in self._layout:
             if b.model not in ("tilt", "mahony"):
                 continue

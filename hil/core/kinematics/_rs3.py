@@ -331,6 +331,13 @@ class ThreeLegRS(DirectKinematicsRS, GeometryByValue):
     def _zero(self, v):
         return np.zeros_like(v)
 
+    def hinge_frame(self, body: int) -> np.ndarray:
+        """F (3, 3) of a leg body (an index into `bodies`): its frame at angle 0, [e_z, e_k, t_k]
+        for its leg k, so that the body frame is F · Rz(angle) (`_leg_rotations`; t_k × e_z = e_k)
+        and an IMU on it observes one angle about the hinge axis t_k (column 2)."""
+        k = self.body_legs[int(body)]
+        return np.column_stack([_EZ, self._radial[k], self._axes[k]])
+
     def inverse(self, pose) -> InverseResult:
         """Leg lengths (eq. 7), the rotations of leg1..leg3 and the platform, the platform
         joints, and `reachable`: every joint on its leg plane (the constraints) and finite."""

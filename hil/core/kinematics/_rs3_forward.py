@@ -327,3 +327,21 @@ class DirectKinematicsRS:
         pose = np.where(lost[..., None], np.nan, pose)
         return ForwardResult(pose, np.where(invalid, np.nan, resid), status, np.zeros(status.shape, dtype=np.int64))
 
+
+    # --- one sample, for the streaming estimator ----------------------------------------------
+
+    def forward_orientation_float(self, angles, legs=None, **options):
+        """`forward_orientation` of one sample, (pose tuple, residual mm, status): the array form
+        on a single row (its closed form costs a few dozen array operations; no separate
+        plain-float arithmetic to keep equal)."""
+        r = self.forward_orientation(np.asarray([float(v) for v in angles]), legs, **options)
+        return tuple(float(v) for v in r.pose), float(r.residual), int(r.status)
+
+    def lengths_float(self, pose):
+        """The actuator values (tuple) of one pose (n_pose,) through `inverse`; NaN in, NaN out."""
+        return tuple(float(v) for v in self.inverse(np.asarray([float(v) for v in pose])).actuators)
+
+    def lengths(self, pose) -> np.ndarray:
+        """The actuator values (..., 3) of poses (..., 6): the part of `inverse` the estimators
+        and the plant need (the same numbers)."""
+        return self.actuator_values(self.leg_lengths(pose))

@@ -45,6 +45,12 @@ import numpy as np
 
 from hil.errors import HilError
 from hil.core.kinematics.interface import DK_OK, pose_from_edge, pose_names
+from hil.devices.emulator.plant_dynamics import (
+    ForceLimit,
+    ForceLimitedActuators,
+    coupled_pose_derivatives,
+    has_coupled_coordinates,
+)
 
 
 # Central-difference steps of the planar pose (mm, mm, rad) for the Jacobian in `_pose_derivatives`.
@@ -119,6 +125,10 @@ class PlantState:
     # the inverse kinematics' leg angles at `pose` (`leg_angles`; planar 3-RPR: each leg's phi),
     # when the plant evaluated them anyway (a planar block's derivatives); None otherwise
     inverse_angles_rad: np.ndarray | None = None
+    # a force-limited plant (plant_dynamics): the actuator forces (N) or torques (N·m) the
+    # motion asked for and those the actuators gave (equal unless saturated); None otherwise
+    force_needed: np.ndarray | None = None
+    force_got: np.ndarray | None = None
 
 
 class Plant:
@@ -151,6 +161,10 @@ class Plant:
         # the lengths alone, where the kind has that fast part of `inverse` (the same numbers)
         lengths = getattr(mech, "lengths", None)
         self._lengths = lengths if lengths is not None else (lambda pose: mech.inverse(pose).actuators)
+        self._coupled = has_coupled_coordinates(mech)
+        # the actuators' force or torque limit, where the rig gives the kind's dynamic model
+        limit = ForceLimit.of_rig(rig) if self._coupled else None
+        self.dynamics = None if limit is None else ForceLimitedActuators(mech, limit, self._lengths)
         if start_pose is None:
             ws = rig.require("workspace", for_command="the emulated bench (it starts at the workspace centre)")
             start_pose = pose_from_edge(mech, [0.5 * (ws[k][0] + ws[k][1]) for k in pose_names(mech)])
@@ -231,9 +245,25 @@ class Plant:
                 vels.append(v1)
                 at_stop = (x == lo and v_cmd <= 0) or (x == hi and v_cmd >= 0)
                 accs.append(0.0 if at_stop and v1 == 0.0 else (v_cmd - v1) / tau)
+            if self.dynamics is not None:
+                lengths, vels, accs = self._limit_forces(h, lengths, vels, accs)
             self._drive = d
             self._length, self._vel, self._acc = lengths, vels, accs
         self._t_s += dt_s
+
+    def _limit_forces(self, h, lengths, vels, accs):
+        """One substep of the velocity-lag model under the actuators' force limit, kept in the
+        stroke (plant_dynamics.ForceLimitedActuators)."""
+        lengths, vels, accs = self.dynamics.limit(h, self._length, self._vel, lengths, vels, accs)
+        out_x, out_v = [], []
+        for x, v, lo, hi in zip(lengths, vels, self._lo, self._hi):
+            if x <= lo or x >= hi:
+                x = min(max(x, lo), hi)
+                if (x == lo and v < 0) or (x == hi and v > 0):
+                    v = 0.0
+            out_x.append(x)
+            out_v.append(v)
+        return out_x, out_v, accs
 
     def _snapshot(self):
         return (list(self._length), list(self._vel), list(self._acc), list(self._drive), self._t_s,
@@ -249,6 +279,8 @@ class Plant:
 
         Lengths the true mechanism cannot assemble (commanded through a singularity) jam it:
         the actuators stall where they were, as a real linkage binds (counted in `jams`)."""
+        if self.dynamics is not None:
+            self.dynamics.refresh(self._pose, self._pose_dot, self._t_s)
         if self._advance_pose(dt_s, drive):
             pd, pdd, _ = self._pose_derivatives(self._pose[None], np.array([self._vel]), np.array([self._acc]))
             self._pose_dot, self._pose_ddot = pd[0], pdd[0]
@@ -277,6 +309,8 @@ class Plant:
         returned state holds every intermediate instant (leading axis N)."""
         dts = [float(v) for v in dts_s]
         snap = self._snapshot()
+        if self.dynamics is not None:
+            self.dynamics.refresh(self._pose, self._pose_dot, self._t_s)
         try:
             return self._step_many(dts)
         except PlantError:
@@ -308,7 +342,8 @@ class Plant:
         n = len(dts)
         # plain lists per sample, one array conversion per quantity for the block
         t, lengths, vel, acc, drive, stopped = [], [], [], [], [], []
-        integrate = self._integrate
+        needed, got = [], []
+        integrate, dyn = self._integrate, self.dynamics
         for dt in dts:
             integrate(dt, None)
             t.append(self._t_s)
@@ -317,6 +352,9 @@ class Plant:
             acc.append(self._acc)
             drive.append(self._drive)
             stopped.append(self._stopped)
+            if dyn is not None:
+                needed.append(dyn.needed)
+                got.append(dyn.got)
         targets = np.array([self._targets] * n)  # SET_TARGETS cannot arrive inside a block
         t = np.array(t)
         vel = np.array(vel)
@@ -357,7 +395,9 @@ class Plant:
         self._pose, self._pose_dot, self._pose_ddot = poses[-1].copy(), pd[-1].copy(), pdd[-1].copy()
         return PlantState(t_s=t, pose=poses, pose_dot=pd, pose_ddot=pdd, lengths_mm=lengths,
                           length_rate_mm_s=vel, drive=drive, targets_mm=targets, stopped=stopped,
-                          geometry=self.truth, inverse_angles_rad=angles)
+                          geometry=self.truth, inverse_angles_rad=angles,
+                          force_needed=np.array(needed) if dyn is not None else None,
+                          force_got=np.array(got) if dyn is not None else None)
 
     def _fk_failed(self, lengths) -> PlantError:
         return PlantError(
@@ -384,7 +424,7 @@ class Plant:
         return pose
 
     def _solve_poses(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        result = self.truth.forward_nr(lengths, np.broadcast_to(guess, lengths.shape), 20)
+        result = self.truth.forward_nr(lengths, np.broadcast_to(guess, lengths.shape[:-1] + (self._n_pose,)), 20)
         pose, converged = result.pose, result.ok
         if not bool(np.all(converged)):
             # far from every guess (a fast transient): retry those samples from their neighbours
@@ -422,6 +462,8 @@ class Plant:
         """`_pose_derivatives` with the kind's analytic J; the curvature ṗᵀ(∂²L/∂pose²)ṗ is the
         second central difference of the inverse kinematics along ṗ (truncation O(s²|ṗ|⁴/L³),
         rounding about 1e-7 mm/s²: both far below the actuator model's accelerations)."""
+        if self._coupled:
+            return (*coupled_pose_derivatives(self.truth, self._lengths, pose, ldot, lddot), None)
         J = self.truth.jacobian(pose)  # (N, n_act, n_pose)
         pose_dot = np.linalg.solve(J, ldot[..., None])[..., 0]
         s = _CURVATURE_STEP_S
@@ -444,4 +486,6 @@ class Plant:
             targets_mm=np.array(self._targets),
             stopped=self._stopped,
             geometry=self.truth,
+            force_needed=None if self.dynamics is None else np.array(self.dynamics.needed),
+            force_got=None if self.dynamics is None else np.array(self.dynamics.got),
         )

@@ -1,0 +1,176 @@
+"""The emulated plant's mechanics for kinds with coupled pose coordinates and a dynamic model
+(the 3-RPS, 3-RRS): pose rates on the constraint, and the actuators' force or torque limits.
+
+Pure functions and one small stateful model, no I/O, reached by `plant.py` only through the
+kind's interface (`independent`, `complete_motion`, `independent_jacobian`, the "dynamics"
+capability of `hil.core.dynamics.inverse`): no kind is named here.
+
+Pose derivatives on the constraint. A kind whose x, y, yaw follow from z, roll, pitch cannot
+invert the 3×6 actuator Jacobian; with s the independent coordinates, L̇ = J_s ṡ (J_s the
+kind's `independent_jacobian`) and L̈ = J_s s̈ + L̈₀, L̈₀ the actuators' acceleration at s̈ = 0
+(the constraint's curvature and the coupled coordinates' own accelerations), taken as the
+second central difference of the lengths along p(t) = p + ṗ t + ½ p̈₀ t².
+
+Force limits. The actuators' force (N) or torque (N·m) that the motion needs is affine in their
+accelerations at a given state, F = A L̈ + b (`hil.core.dynamics.inverse.actuator_forces`: the
+virtual-work form, tested equal to the paper's Lagrangian). The on-device controller asks each
+motor for the acceleration of its velocity lag; where that needs more than the actuator's limit
+the motor saturates as hardware does: its force is held at ±limit and its acceleration follows
+from the dynamics with the other actuators still tracking theirs. A and b are evaluated at the
+start of a block of loop iterations and kept for `refresh_s` (0.1 s) of device time: at these
+actuators' speeds (20 mm/s, a few rad/s at the knee) the mass matrix and the gravity load change
+by about 1 % in that time (tests/emulator/test_plant_dynamics.py bounds it against the exact
+forces).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil.core.dynamics.inverse import actuator_forces
+
+# Time step (s) of the second difference along the pose's Taylor path: the lengths' rounding
+# (1e-13 mm) over h² stays below 1e-7 mm/s², the truncation O(h·|L⃛|) far below the motors' lag.
+_CURVATURE_STEP_S = 1e-3
+
+
+def has_coupled_coordinates(mech) -> bool:
+    return not all(c.independent for c in mech.pose_coordinates)
+
+
+def tangent_map(mech, pose):
+    """T (N, n_pose, n_indep): the pose rates of unit rates of the independent coordinates
+    (one stacked `complete_motion`). The constraint is linear in the rates and, at given rates,
+    in the accelerations with the same matrix, so ṗ = T ṡ and p̈ = T s̈ + p̈₀."""
+    idx = list(mech.independent)
+    n = len(idx)
+    unit = np.zeros((n,) + pose.shape)
+    for j, i in enumerate(idx):
+        unit[j, ..., i] = 1.0
+    rates, _ = mech.complete_motion(np.broadcast_to(pose, unit.shape), unit, np.zeros(unit.shape))
+    return np.moveaxis(rates, 0, -1)
+
+
+def coupled_pose_derivatives(mech, lengths, pose, ldot, lddot):
+    """(pose_dot, pose_ddot) (N, n_pose) of assembled poses (N, n_pose) from the actuator rates
+    and accelerations (N, n_act); `lengths(poses)` gives actuator values of poses (..., n_pose)."""
+    T = tangent_map(mech, pose)
+    Js = mech.jacobian(pose) @ T
+    rates = (T @ np.linalg.solve(Js, ldot[..., None]))[..., 0]
+    _, acc0 = mech.complete_motion(pose, rates, np.zeros(pose.shape))
+    l0dd = _lengths_acceleration(lengths, pose, rates, acc0)
+    acc = (T @ np.linalg.solve(Js, (lddot - l0dd)[..., None]))[..., 0] + acc0
+    return rates, acc
+
+
+def _lengths_acceleration(lengths, pose, rates, accels):
+    h = _CURVATURE_STEP_S
+    half = 0.5 * h * h * accels
+    probe = np.stack([pose + h * rates + half, pose, pose - h * rates + half], axis=1)
+    L = lengths(probe)
+    return (L[:, 0] - 2.0 * L[:, 1] + L[:, 2]) / (h * h)
+
+
+@dataclass(frozen=True)
+class ForceLimit:
+    """What the plant needs to limit the actuators' effort: the kind's masses (M, m1, m2) kg,
+    the limit per actuator (N or N·m) and gravity (3,) m/s² in the base frame."""
+
+    masses_kg: tuple
+    limit: float
+    gravity_mps2: tuple
+
+    @classmethod
+    def of_rig(cls, rig) -> "ForceLimit | None":
+        """The rig's dynamic model, or None where it has none (no masses, no actuator limit or
+        a kind without the "dynamics" capability): the plant then stays kinematic."""
+        mech = rig.mechanism
+        if "dynamics" not in mech.capabilities:
+            return None
+        masses, limit = getattr(mech, "masses_kg", None), getattr(mech, "actuator_limit", None)
+        if masses is None or limit is None:
+            return None
+        return cls(tuple(float(m) for m in masses), float(limit), tuple(float(g) for g in rig.gravity_base))
+
+
+def affine_forces(mech, limit: ForceLimit, lengths, pose, pose_dot):
+    """(A (n, n), b (n,)) with F = A L̈ + b the actuator forces / torques at one assembled pose
+    (n_pose,) and its rate, L̈ the actuators' accelerations (mm/s² or rad/s²)."""
+    idx = list(mech.independent)
+    n = len(idx)
+    s, sd = pose[idx], pose_dot[idx]
+    S = np.broadcast_to(s, (n + 2, n))
+    Sd = np.zeros((n + 2, n))
+    Sd[0] = sd
+    Sdd = np.zeros((n + 2, n))
+    Sdd[2:] = np.eye(n)
+    F = actuator_forces(mech, limit.masses_kg, S, Sd, Sdd, limit.gravity_mps2)
+    A_s = (F[2:] - F[1]).T  # column j: the forces per unit s̈_j
+    Js = mech.independent_jacobian(pose[None])[0]
+    _, acc0 = mech.complete_motion(pose[None], pose_dot[None], np.zeros((1, pose.size)))
+    l0dd = _lengths_acceleration(lengths, pose[None], pose_dot[None], acc0)[0]
+    A = A_s @ np.linalg.inv(Js)
+    return A, F[0] - A @ l0dd
+
+
+def saturate(A, b, wanted, limit: float):
+    """(accelerations, forces) the actuators get when they ask for `wanted` (n,) under
+    F = A L̈ + b and |F_k| ≤ limit: each actuator whose force would exceed the limit is held
+    at ±limit (the sign of what it needed), its acceleration then follows from the others'
+    wanted ones; repeated while another one goes over (at most n rounds)."""
+    a = np.array(wanted, dtype=float)
+    F = A @ a + b
+    held = np.zeros(len(a), dtype=bool)
+    target = np.zeros(len(a))
+    for _ in range(len(a)):
+        over = (np.abs(F) > limit) & ~held
+        if not over.any():
+            break
+        target[over] = np.sign(F[over]) * limit
+        held |= over
+        free = ~held
+        rhs = target[held] - b[held] - A[np.ix_(held, free)] @ a[free]
+        a[held] = np.linalg.solve(A[np.ix_(held, held)], rhs)
+        F = A @ a + b
+    return a, F
+
+
+class ForceLimitedActuators:
+    """The plant's force limit: `refresh(pose, pose_dot, t_s)` at the start of a block (a new A,
+    b when `refresh_s` has passed), `limit(h, x0, v0, x, v, acc)` after each substep of the
+    velocity-lag model (plain-float lists per actuator) returns the substep's lengths, rates and
+    accelerations under the limit; `needed` and `got` hold the last substep's forces."""
+
+    refresh_s = 0.1
+
+    def __init__(self, mech, limit: ForceLimit, lengths):
+        self.mech, self.model, self._lengths = mech, limit, lengths
+        self._A = self._b = None
+        self._t_model = -np.inf
+        n = len(mech.actuators)
+        self.needed = [0.0] * n
+        self.got = [0.0] * n
+        self.saturated_substeps = 0
+
+    def refresh(self, pose, pose_dot, t_s: float) -> None:
+        if t_s - self._t_model >= self.refresh_s or self._A is None:
+            self._A, self._b = affine_forces(self.mech, self.model, self._lengths, np.asarray(pose, float),
+                                             np.asarray(pose_dot, float))
+            self._t_model = t_s
+
+    def limit(self, h, x0, v0, x, v, acc):
+        A, b, lim = self._A, self._b, self.model.limit
+        wanted = [(v1 - va) / h for v1, va in zip(v, v0)] if h > 0 else list(acc)
+        needed = A @ np.array(wanted) + b
+        self.needed = needed.tolist()
+        if not np.any(np.abs(needed) > lim):
+            self.got = self.needed
+            return x, v, acc
+        self.saturated_substeps += 1
+        a, got = saturate(A, b, wanted, lim)
+        self.got = got.tolist()
+        a = a.tolist()
+        return ([xa + va * h + 0.5 * ak * h * h for xa, va, ak in zip(x0, v0, a)],
+                [va + ak * h for va, ak in zip(v0, a)], a)
