@@ -21,6 +21,7 @@ from hil.core.estimation.observe_float import (
     ujoint_rates_float,
 )
 from hil.core.estimation.pipeline import StreamingEstimator, estimate_batch
+from hil.core.kinematics import _stewart_6ups_orientation_c as orientation_c
 from tests.estimation.test_pipeline_6ups import _recording, rig6  # noqa: F401
 
 
@@ -65,7 +66,8 @@ def test_float_observation_equals_the_array_forms(rig6):
                 assert _same(pr, rates[i, 1]) or math.isclose(pr, rates[i, 1], abs_tol=1e-9)
 
 
-def test_the_multi_set_orientation_dk_equals_one_reference_call_per_set(rig6):
+@pytest.mark.parametrize("form", ["python", "c"])
+def test_the_multi_set_orientation_dk_equals_one_reference_call_per_set(rig6, form):
     mech = rig6.mechanism
     rng = np.random.default_rng(4)
     poses = mech.sample_workspace(rng, 400, rig6.workspace, length_limits_mm=rig6.length_limits_mm())
@@ -79,7 +81,7 @@ def test_the_multi_set_orientation_dk_equals_one_reference_call_per_set(rig6):
     for a in ang.tolist():
         guesses = rng.uniform(-1.5, 1.5, len(sets)).tolist()
         for limits, limits_ref in ((None, None), (limt, lim)):
-            fast = mech.forward_orientation_sets_float(a, sets, guesses, length_limits_mm=limits)
+            fast = mech.forward_orientation_sets_float(a, sets, guesses, length_limits_mm=limits, form=form)
             for legs, g, (pose, res, st) in zip(sets, guesses, fast):
                 ref = mech.forward_orientation_float(a, legs, yaw_guess=g, length_limits_mm=limits_ref)
                 assert all(_same(x, y) for x, y in zip(pose, ref[0])) and _same(res, ref[1]) and st == ref[2]
@@ -128,3 +130,11 @@ def test_the_fast_spatial_step_equals_the_general_form_and_the_batch(rig6, filt)
     assert [s.status for s in out_f] == batch.status.tolist()
     for name, track in batch.lls.items():
         np.testing.assert_allclose([s.pose[name] for s in out_f], track.pose, rtol=0, atol=1e-9)
+
+
+def test_the_c_form_is_built_and_a_missing_library_says_how_to_build_it(rig6, tmp_path, monkeypatch):
+    assert orientation_c.available()  # `make build` (make test runs it) builds firmware_proto/orientation6
+    with pytest.raises(orientation_c.OrientationLibraryError, match="liborientation6.so: orientation DK library "
+                                                                    "not built; run `make build`"):
+        monkeypatch.setattr(orientation_c, "_lib", None)
+        orientation_c.load_library(tmp_path / "liborientation6.so")

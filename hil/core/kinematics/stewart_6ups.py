@@ -51,6 +51,7 @@ from hil.core.kinematics.interface import (
     wrap_angle,
 )
 from hil.core.kinematics import _stewart_6ups_motion as _motion
+from hil.core.kinematics import _stewart_6ups_orientation_c as _orientation_c
 from hil.core.kinematics import stewart_6ups_modes as _modes
 # The term functions live in the kind's private modules; the names stay importable from here
 # (tests and the kind's other modules use them).
@@ -602,12 +603,14 @@ class Stewart6UPS(GeometryByValue):
         return tuple(p), r, s
 
     def forward_orientation_sets_float(self, angles, leg_sets, yaw_guesses, *, inconsistent_mm: float = 20.0,
-                                       ambiguity_mm: float = 5.0, length_limits_mm=None) -> list:
+                                       ambiguity_mm: float = 5.0, length_limits_mm=None, form: str = "auto") -> list:
         """`forward_orientation_float` for several leg sets of one sample (the streaming chain's):
         a (pose tuple, residual_mm, status) per set, each with its yaw guess, the per-leg terms
         computed once (`_stewart_6ups_orientation.orientation_sets_float`, tested equal).
         `length_limits_mm` as for `forward_orientation`, or already six (low, high) float pairs
-        in a tuple (the streaming caller converts once)."""
+        in a tuple (the streaming caller converts once). `form`: "python", "c" (the same floats
+        from firmware_proto/orientation6 through ctypes, `_stewart_6ups_orientation_c`) or "auto"
+        (C where the library is built)."""
         cols = [float(v) for v in angles]
         if len(cols) != 14:
             raise ValueError(f"6ups forward_orientation_sets_float: 14 angles, got {len(cols)}")
@@ -617,6 +620,11 @@ class Stewart6UPS(GeometryByValue):
             sets = [_leg_subset(legs) for legs in leg_sets]
             _CHECKED_SETS.update((legs, legs) for legs in sets)
         limits = length_limits_mm if isinstance(length_limits_mm, tuple) else _limits(length_limits_mm)
+        if form == "c" or (form == "auto" and _orientation_c.available()):
+            return _orientation_c.for_geometry(self._floats)(cols, sets, yaw_guesses, inconsistent_mm, ambiguity_mm,
+                                                             limits)
+        if form not in ("auto", "python"):
+            raise ValueError(f"6ups forward_orientation_sets_float: form must be auto, c or python, got {form!r}")
         return orientation_sets_float(self._floats, cols, sets, [float(g) for g in yaw_guesses], inconsistent_mm,
                                       ambiguity_mm, limits)
 
