@@ -12,7 +12,7 @@ from pathlib import Path
 
 from firmware_proto import BY_NAME, SCHEMA_HASH, StreamDecoder, message_fields
 from hil.errors import HilError
-from hil.host.mcap_json import MCAP_MAGIC, WireStream, check_magic, wire_bytes
+from hil.host.mcap_json import MCAP_MAGIC, StreamedWireStream, WireStream, check_magic
 
 CHUNK_BYTES = 1 << 16
 PROGRESS_MIN_BYTES = 8 << 20  # smaller files decode in well under a second
@@ -43,8 +43,9 @@ def _open(path: str, topic: str):
         stdin = sys.stdin.buffer
         head = stdin.read(len(MCAP_MAGIC))
         if head == MCAP_MAGIC:
-            wire = wire_bytes("<stdin>", topic, stream=io.BytesIO(head + stdin.read()))
-            return io.BytesIO(wire), len(wire)
+            # read record by record as it is decoded: a long recording piped in never sits in memory
+            whole = io.BufferedReader(_Prefixed(head, stdin))
+            return io.BufferedReader(StreamedWireStream("<stdin>", topic, whole)), None
         return io.BufferedReader(_Prefixed(head, stdin)), None
     p = Path(path)
     try:
@@ -56,8 +57,9 @@ def _open(path: str, topic: str):
         raise HilError(f"{path}: cannot read capture: {exc.strerror}") from None
     if head == MCAP_MAGIC:
         try:
-            # read chunk by chunk as it is decoded: a long recording never sits in memory
-            return io.BufferedReader(WireStream(p, topic, stream)), None
+            # read chunk by chunk as it is decoded: a long recording never sits in memory; its
+            # progress is measured in the file's bytes
+            return io.BufferedReader(WireStream(p, topic, stream)), size
         except BaseException:
             stream.close()
             raise
@@ -143,7 +145,8 @@ def decode_main(args) -> int:
                 out.write("\n".join(lines) + "\n")
             if progress:
                 c = decoder.counters
-                progress.update(task, completed=c.bytes, frames=c.frames, errors=c.errors)
+                done = getattr(getattr(stream, "raw", None), "file_position", c.bytes)
+                progress.update(task, completed=done, frames=c.frames, errors=c.errors)
         decoder.flush()
         c = decoder.counters
         summary = {"summary": {**c.as_dict(), "errors": c.errors, "messages": per_message,

@@ -295,6 +295,12 @@ class WireStream(io.RawIOBase):
     def readable(self) -> bool:
         return True
 
+    @property
+    def file_position(self) -> int:
+        """Bytes of the recording read so far (a progress bar's measure: the wire bytes' total is
+        not known before the end)."""
+        return self._own_stream.tell()
+
     def readinto(self, buffer) -> int:
         while not self._pending:
             message = next(self._messages, None)
@@ -310,3 +316,72 @@ class WireStream(io.RawIOBase):
             self._reader.__exit__(None, None, None)
             self._own_stream.close()
         super().close()
+
+
+class StreamedWireStream(io.RawIOBase):
+    """A readable stream of the wire topic bytes of a recording that arrives on a stream that
+    cannot seek (`hil proto decode -`, a recording piped in), read record by record with mcap's
+    StreamReader (chunks decompressed one at a time, CRCs checked), so memory stays that of one
+    chunk. What cannot be read is refused in one line as `open_topics` refuses it; without the
+    summary's channel list in advance, a missing topic or a second session's metadata is found
+    where the stream shows it (the messages before it are decoded by then)."""
+
+    def __init__(self, source: str, topic: str, stream):
+        super().__init__()
+        from mcap.stream_reader import StreamReader
+
+        self._source, self._topic = source, topic
+        self._records = iter(StreamReader(stream, validate_crcs=True).records)
+        self._channels: set[int] = set()
+        self._topics: set[str] = set()
+        self._metadata: list = []
+        self._index = 0
+        self._pending = b""
+        self._done = False
+
+    def readable(self) -> bool:
+        return True
+
+    def _next_bytes(self) -> bytes | None:
+        from mcap.exceptions import EndOfFile
+        from mcap.records import Channel, Message, Metadata
+
+        while True:
+            try:
+                record = next(self._records, None)
+            except EndOfFile:
+                raise RecordingReadError(f"{self._source}: truncated MCAP stream (it ends inside a record, before "
+                                         "the end magic); save it to a file and run `hil recover` on it") from None
+            except Exception as exc:  # noqa: BLE001 - mcap, zstd and lz4 raise their own types for a damaged chunk
+                raise RecordingReadError(f"{self._source}: damaged MCAP stream ({_chunk_damage(exc)}); "
+                                         "save it to a file and run `hil recover` on it") from None
+            if record is None:
+                if self._topic not in self._topics:
+                    listed = ", ".join(sorted(self._topics)[:6]) + (", ..." if len(self._topics) > 6 else "")
+                    raise RecordingReadError(f"{self._source}: no {self._topic} topic (a foreign recording? its "
+                                             f"topics: {listed or 'none'})")
+                return None
+            if isinstance(record, Channel):
+                self._topics.add(record.topic)
+                if record.topic == self._topic:
+                    self._channels.add(record.id)
+            elif isinstance(record, Metadata):
+                self._metadata.append(record)
+                _metadata(Path(self._source), self._metadata)  # two sessions in one stream are refused
+            elif isinstance(record, Message) and record.channel_id in self._channels:
+                data = _parse(self._source, self._topic, self._index, record.data)
+                self._index += 1
+                return base64.b64decode(data["data_b64"])
+
+    def readinto(self, buffer) -> int:
+        while not self._pending:
+            if self._done:
+                return 0
+            data = self._next_bytes()
+            if data is None:
+                self._done = True
+                return 0
+            self._pending = data
+        n = min(len(buffer), len(self._pending))
+        buffer[:n], self._pending = self._pending[:n], self._pending[n:]
+        return n
