@@ -308,10 +308,11 @@ def forward_all(geom, lengths, start: StartSystem | None = None, form: str | Non
     (x, cond), done, steps = polish(seg, tr.x), tr.done, tr.steps
     infinite = ~done & _exceptional(tr.x, tr.t)
     retracked = 0
+    dup = _duplicated(x, done & (cond < _COND_LIMIT))
     for detour in RETRACK_DETOURS:
         # failures and duplicated regular endpoints (path jumping): re-track on a detour through
         # complex parameters with a tenth of the tolerance
-        redo = (~done & ~infinite) | _duplicated(x, done & (cond < _COND_LIMIT))
+        redo = (~done & ~infinite) | dup
         if not redo.any():
             break
         retracked += int(redo.sum())
@@ -319,6 +320,7 @@ def forward_all(geom, lengths, start: StartSystem | None = None, form: str | Non
                      max_iterations=5000, detour=detour)
         (x[redo], cond[redo]), done[redo], steps[redo] = polish(seg, tr2.x), tr2.done, tr2.steps
         infinite[redo] = ~tr2.done & _exceptional(tr2.x, tr2.t)
+        dup = _duplicated(x, done & (cond < _COND_LIMIT))
     warnings = []
     failed = int((~done & ~infinite).sum())
     if failed:
@@ -326,7 +328,6 @@ def forward_all(geom, lengths, start: StartSystem | None = None, form: str | Non
                         f"{len(RETRACK_DETOURS)} detours: modes may be missing (a near-singular target?)")
     # Two paths on one regular solution: one jumped, and a solution may be missed. On an
     # ill-conditioned one they may both belong (a double root): one copy is kept.
-    dup = _duplicated(x, done & (cond < _COND_LIMIT))
     if dup.any():
         warnings.append(f"{int(dup.sum())} paths end on a solution another path found (path crossing): modes may be "
                         f"missing")
