@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
+from hil.core.error_model import ErrorModel, load_error_model
 from hil.core.estimation.observe import planar_angle, planar_rate
 from hil.core.imu import angular_rate, specific_force
 from hil.core.kinematics import MECHANISM_KINDS
@@ -137,6 +138,12 @@ class TableReader:
         if np.any(np.abs(arr) > limit_abs):
             self.fail(name, f"values beyond ±{limit_abs:g} (wrong unit?)")
         return arr
+
+    def boolean(self, name, *, default=None, required=True):
+        value = self._get(name, default, required and default is None)
+        if not isinstance(value, bool):
+            self.fail(name, f"expected true or false, got {_short(value)}")
+        return value
 
     def range(self, name, *, lo=-math.inf, hi=math.inf, required=True):
         arr = self.matrix(name, (2,), required=required)
@@ -259,6 +266,7 @@ class Rig:
     workspace: dict[str, tuple[float, float]] | None  # edge pose names; None without [workspace]
     gravity_base: np.ndarray  # (3,) m/s² in {1}
     markers: tuple[Marker, ...] = ()  # [[markers]]; empty: the planar kinds' joint markers
+    error_model: ErrorModel = field(default_factory=ErrorModel)  # [emulator]: the emulated bench's errors
     # Precomputed per-IMU plain floats for the streaming estimators.
     _imu_floats: tuple = field(init=False, repr=False, compare=False)
 
@@ -517,6 +525,7 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
             limit = 180.0 if coord.angular else 1e5
             workspace[coord.edge_name] = ws_t.range(coord.edge_name, lo=-limit, hi=limit)
         ws_t.finish()
+    error_model = load_error_model(top.subtable("emulator")) if top.has("emulator") else ErrorModel()
     top.finish()
 
     rig = Rig(
@@ -531,6 +540,7 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
         workspace=workspace,
         gravity_base=np.asarray(gravity, dtype=float),
         markers=markers,
+        error_model=error_model,
     )
     check = getattr(kind, "check_rig", None)
     if check is not None:

@@ -42,7 +42,7 @@ def _session_metrics(rig, seed: int, work: Path, speed_margin: float, fill: floa
     path = work / f"seed{seed}.mcap"
     trajectory = trajectory_from_spec(rig, "random", SESSION_S, seed, speed_margin=speed_margin, fill=fill)
     SessionRunner(SessionConfig(rig=rig, trajectory=trajectory, out=path, rate_hz=RATE_HZ, trajectory_spec="random",
-                                port=local_device_url(rig, EmulatorConfig(seed=seed), speed=3.0)),
+                                port=local_device_url(rig, EmulatorConfig.for_rig(rig, seed=seed), speed=3.0)),
                   progress=False).run()
     metrics = replay_session(path, truth="simulation", label=f"seed {seed}").session.metrics
     path.unlink()
@@ -76,7 +76,7 @@ def run(args) -> int:
     from rich.progress import Progress
 
     console = Console(stderr=True)
-    rig = resolve_rig("planar_3rpr_paper")
+    rig = resolve_rig(args.rig)
     metrics, failed, seeds = [], [], list(range(1, args.seeds + 1))
     with tempfile.TemporaryDirectory(prefix="hil-bench-fidelity-") as tmp, Progress(console=console) as progress:
         task = progress.add_task(f"{len(seeds)} emulated paper sessions", total=len(seeds))
@@ -117,6 +117,8 @@ def run(args) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("fidelity", help="the emulated paper session against the paper's figures, over seeds")
+    p.add_argument("--rig", default="planar_3rpr_paper",
+                   help="the paper's bench (default), or a rig file of it whose [emulator] table sets the error model")
     p.add_argument("--seeds", type=_args.integer("", 1, 1000), default=20, help="sessions, seeds 1..N (default 20)")
     p.add_argument("--speed-margin", type=_args.number("", 0.05, 1.0), default=RANDOM_SPEED_MARGIN,
                    help=f"the random trajectory's leg speed, of the actuators' limit (default {RANDOM_SPEED_MARGIN:g})")

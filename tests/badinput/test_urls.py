@@ -6,10 +6,13 @@ from tests.badinput.conftest import RIGS, Case, check_case, parametrize
 RUN = ["run", "--rig", "planar_3rpr_paper", "--trajectory", "sine", "--duration", "1", "--no-progress",
        "--out", "{tmp}/s.mcap"]
 EMU = "emu://planar_3rpr_paper"
-KNOWN = ("backlash-mm, device-speedup, fault-disconnect-at, fault-imu-dead, fault-imu-dead-at, "
+KNOWN = ("accel-bias-mps2, accel-dlpf-cfg, accel-drift-mps2-per-sqrt-s, accel-scale-error, accel-white-mps2, "
+         "backlash-mm, device-speedup, dlpf, dlpf-cfg, fault-disconnect-at, fault-imu-dead, fault-imu-dead-at, "
          "fault-mute-samples-at, fault-reboot-at, fault-rx-corrupt, fault-rx-drop, fault-stall, fault-stall-at, "
-         "fault-tx-corrupt, fault-tx-drop, geometry-seed, jitter-us, joint-error-mm, no-sim-truth, noise-scale, "
-         "pot-gain-error, pot-offset-mm, seed, speed")
+         "fault-tx-corrupt, fault-tx-drop, geometry-seed, gyro-bias-dps, gyro-drift-dps-per-sqrt-s, gyro-scale-error, "
+         "gyro-vibration-dps, gyro-white-dps, i2c-clock-khz, jitter-us, joint-error-mm, no-sim-truth, noise-scale, "
+         "pot-gain-error, pot-noise-lsb, pot-offset-mm, seed, sequential-reads, smplrt-div, speed, vibration-mps2")
+_ELF_AT = KNOWN.index("fault-disconnect-at")  # vboard's own parameter, in alphabetical order
 
 
 def _run(url: str) -> list[str]:
@@ -55,7 +58,7 @@ CASES = [
          "run `make build`"),
     Case("vboard-unknown-parameter", _run("vboard://planar_3rpr_paper?firmware=x.elf"),
          "hil: error: vboard://planar_3rpr_paper?firmware=x.elf: unknown parameter 'firmware' "
-         f"(known: {KNOWN[:29]}elf, {KNOWN[29:]})"),
+         f"(known: {KNOWN[:_ELF_AT]}elf, {KNOWN[_ELF_AT:]})"),
 ]
 
 

@@ -8,7 +8,7 @@ a model changes them: re-record them then, and say why in the commit. Re-recorde
 word): the decoded samples and truth of every scenario are the 1.0 ones field for field. Re-recorded for
 issue 15's physical error model (joint errors 1 mm rms, potentiometer zero 0.2 mm, gain 0.3 %,
 0.25 mm backlash; the potentiometers' zero and gain drawn from the geometry seed, as the bench's):
-only the potentiometer counts and the true geometry's poses changed; sizes are the same. They depend on numpy's float64 cos/sin/arctan2/hypot giving the same bits as
+only the potentiometer counts and the true geometry's poses changed; sizes are the same. Re-recorded for issue 15's MPU-9250 timing (imu_timing: the DLPF as configured, default DLPF_CFG 0 / A_DLPF_CFG 0 / SMPLRT_DIV 7, and each IMU read at its own instant within the sample at 100 kHz I²C): only the IMU registers changed (with the timing off every scenario gives the previous digests, checked when re-recording). They depend on numpy's float64 cos/sin/arctan2/hypot giving the same bits as
 numpy's AVX2 kernels."""
 
 import hashlib
@@ -36,17 +36,17 @@ SCENARIOS = {
     # (rate Hz, device seconds, setpoint interval ms, config) -> (bytes, sha256)
     "200 Hz, setpoints every 20 ms": (
         (200, 4.0, 20, None),
-        (100822, "f2ee6ea010f72b0ba6e19c8b5fab51fd01b0e75297fa9d8bc23008e7ad332f8f")),
+        (100822, "bec12e023fcab6334ecbac1fbeb39712a44932cb3ac15330ed41acbec470b209")),
     "1000 Hz, setpoints every 320 ms (a jam inside a block)": (
         (1000, 4.0, 320, None),
-        (524056, "ab3a119a83ceb298e7424b18c13430728d60e3facf1cd105f7d64a84b1981914")),
+        (524056, "4d758250d9e209c02d8377d775ea9b382d5fe7252f3a02727b4a1ed3456a5e81")),
     "500 Hz, setpoints every 7 ms": (
         (500, 4.0, 7, None),
-        (252274, "027d37b107f71b0ae78c8a3814b6898d366a32fde1edec7d5510307f30ca2b10")),
+        (252274, "7d762136ac483e2ef49ca25422f7cfe2ec07736e853b9d0378077e3783a5bff1")),
     "dead IMU, TX corruption, stall and reboot": (
         (200, 3.0, 20, EmulatorConfig(seed=3, faults=FaultConfig(imu_dead=1, imu_dead_at_s=1.0, tx_corrupt_rate=1e-3,
                                                                  stall_at_s=1.5, stall_s=0.2, reboot_at_s=2.2))),
-        (50057, "29d134325a20ea21251bc09cd37475e83c235301ac90529d6584c25dfadf3410")),
+        (50057, "01755d88db48b03ace2bd4eb7a5b57a1c2f300267ddfe409d1855ad40d1e04c6")),
 }
 
 

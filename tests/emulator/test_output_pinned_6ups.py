@@ -9,7 +9,7 @@ in the device reads them), which is not part of the spatial block path, so a cha
 model leaves this pin alone. Golden data recorded from commit e0ff35b, before the per-block
 overhead of the spatial path was removed (issue 10: the emulator at 20 ms setpoints). A
 deliberate change of another model changes them: re-record them then, and say why in the
-commit. As for the 3-RPR, the child interpreter turns numpy's AVX-512 dispatch off (the
+commit. Re-recorded for issue 15's MPU-9250 timing (the DLPF and the sequential reads, hil/devices/emulator/imu_timing.py): with it off, every scenario gives the previous digests. As for the 3-RPR, the child interpreter turns numpy's AVX-512 dispatch off (the
 digests were the same with it on)."""
 
 import json
@@ -27,15 +27,15 @@ ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = {
     # name -> ((rate Hz, device seconds, setpoint interval ms, seed-3 faults?), (frames, sha256))
     "200 Hz, setpoints every 20 ms": (
-        (200, 4.0, 20, False), (1602, "8755ecc59a0eb7d8963d3a95d40356324ac5d1beee985bc18e24f6f1695a3586")),
+        (200, 4.0, 20, False), (1602, "4615fa53be6765e1d2e5730b9cf91e2dc7f0776d58bc9dbd713907260498e8f2")),
     "200 Hz, setpoints every 320 ms": (
-        (200, 4.0, 320, False), (1666, "431ee6b2763fe46ea7a7900ffb68b44c5a8918f7237c1604ec39d76e058e4a4b")),
+        (200, 4.0, 320, False), (1666, "fc1ca86835f178e3f72e34d4a36c6f700245cd478887c8b1cce033ea41437f6c")),
     "1000 Hz, setpoints every 320 ms (64-sample blocks)": (
-        (1000, 2.0, 320, False), (4480, "9397e291effb918ae3ff7db036be26f65b6327ac309aefc820c87eff057813f6")),
+        (1000, 2.0, 320, False), (4480, "1a8d2297ca0cfeee37cd36db580f3f0e757267b48c8c7ee7b10c573cf2189f49")),
     "500 Hz, setpoints every 7 ms": (
-        (500, 2.0, 7, False), (2004, "779a72a33d156cf132bf9419ab2fbf6b4e409d948361d0c15078b34c7c0b8773")),
+        (500, 2.0, 7, False), (2004, "6f579ec76abceff1a49b341fbee019643c562095995e352be453b3089c953d79")),
     "dead IMU, TX corruption, stall and reboot": (
-        (200, 3.0, 20, True), (718, "8147e3cf11b3bfef8d43d8646f3cad3c2c0933852742306fa248d40afc3df715")),
+        (200, 3.0, 20, True), (718, "2698533615cf77e3e7caed442ef86a6d8c29a898fa2760e2917dd1bd62eb8d7a")),
 }
 
 _CHILD = """

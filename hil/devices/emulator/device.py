@@ -39,6 +39,7 @@ from firmware_proto.samples import as_sample
 from hil import __version__
 from hil.devices.emulator.faults import ByteFaults, FaultConfig
 from hil.devices.emulator.imu_model import ImuBank, ImuModel, ImuNoise
+from hil.devices.emulator.imu_timing import ImuTiming, ImuTimingConfig, ideal_at_reads
 from hil.devices.emulator.plant import ActuatorParams, Plant, leg_angles, truth_geometry
 from hil.devices.emulator.pot_model import PotModel, PotNoise
 from hil.devices.emulator.timing import DEFAULT_SPEEDUP, DEFAULT_WORK_MODE, WORK_MODES, SampleScheduler, work_cost_us
@@ -113,6 +114,32 @@ class EmulatorConfig:
     min_period_us: int = 100
     sim_truth: bool = True
     faults: FaultConfig = field(default_factory=FaultConfig)
+    # the MPU-9250s' low-pass filters and the IMUs' sequential reads (imu_timing)
+    imu_timing: ImuTimingConfig = field(default_factory=ImuTimingConfig)
+
+    @classmethod
+    def for_rig(cls, rig, **overrides) -> EmulatorConfig:
+        """The bench of the rig file's `[emulator]` table (hil.core.error_model; the defaults
+        without one), with `overrides` (other fields of this class) on top."""
+        e = rig.error_model
+        base = dict(
+            joint_error_mm=e.joint_error_mm, geometry_seed=e.geometry_seed,
+            imu_noise=imu_noise_of(e),
+            pot_noise=PotNoise(noise_lsb=e.pot_noise_lsb, offset_mm=e.pot_offset_mm, gain_error=e.pot_gain_error,
+                               backlash_mm=e.backlash_mm),
+            imu_timing=ImuTimingConfig.from_error_model(e))
+        return cls(**{**base, **overrides})
+
+
+def imu_noise_of(model) -> ImuNoise:
+    """An error model's (hil.core.error_model.ErrorModel) IMU terms, scaled by its noise_scale."""
+    return ImuNoise(
+        accel_white_mps2=model.accel_white_mps2, gyro_white_dps=model.gyro_white_dps,
+        accel_bias_mps2=model.accel_bias_mps2, gyro_bias_dps=model.gyro_bias_dps,
+        accel_drift_mps2_per_sqrt_s=model.accel_drift_mps2_per_sqrt_s,
+        gyro_drift_dps_per_sqrt_s=model.gyro_drift_dps_per_sqrt_s, accel_scale_error=model.accel_scale_error,
+        gyro_scale_error=model.gyro_scale_error, vibration_mps2=tuple(model.vibration_mps2),
+        gyro_vibration_dps=model.gyro_vibration_dps).scaled(model.noise_scale)
 
 
 @dataclass
@@ -133,7 +160,7 @@ class EmulatedDevice:
 
     def __init__(self, rig, config: EmulatorConfig | None = None):
         self.rig = rig
-        self.config = config or EmulatorConfig()
+        self.config = config or EmulatorConfig.for_rig(rig)
         cfg = self.config
         seeds = np.random.SeedSequence(cfg.seed).spawn(8)
         self._rng_boot = np.random.default_rng(seeds[0])
@@ -142,6 +169,9 @@ class EmulatedDevice:
         imu_rngs = [np.random.default_rng(s) for s in seeds[3].spawn(len(rig.imus))]
         self.imus = [ImuModel(rig, i, imu_rngs[i], cfg.imu_noise) for i in range(len(rig.imus))]
         self.imu_bank = ImuBank(self.imus)
+        self.imu_timing = ImuTiming(cfg.imu_timing, len(rig.imus))
+        self._read_offsets_s = self.imu_timing.offsets_us * 1e-6
+        self._timed_imus = bool(rig.imus) and (cfg.imu_timing.dlpf or cfg.imu_timing.sequential_reads)
         # the potentiometers' calibration errors are the bench's, like its joints: from the geometry seed
         self.pots = PotModel(rig, np.random.default_rng(seeds[4]), cfg.pot_noise,
                              bench_rng=np.random.default_rng([cfg.geometry_seed, 4]))
@@ -338,7 +368,12 @@ class EmulatedDevice:
         n = len(times)
         mask = self._read_mask
         f = self.config.faults
-        readings = self.imu_bank.read(state, dts_s)  # every model draws, read or not, as the device ticks
+        ideal = None
+        if self._timed_imus:
+            # each IMU's registers as latched when it is read, through its low-pass filters
+            ideal = ideal_at_reads(self.imu_bank, state, self._read_offsets_s)
+            ideal = self.imu_timing.filter(t[None, :] * 1e-6 + self._read_offsets_s[:, None], ideal)
+        readings = self.imu_bank.read(state, dts_s, ideal)  # every model draws, read or not, as the device ticks
         dead = f.imu_dead
         if readings and (mask & self._all_imus) == self._all_imus and not (dead is not None and 0 <= dead < self.n_imu):
             # every IMU read and alive (a session's usual block): one concatenation

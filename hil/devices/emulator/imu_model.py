@@ -332,13 +332,17 @@ class ImuBank:
         arr = self.ideal_arrays(state)
         return [(arr[j, :, :3], arr[j, :, 3:]) for j in range(len(self.models))]
 
-    def read(self, state: PlantState, dt_s) -> list[np.ndarray]:
+    def read(self, state: PlantState, dt_s, ideal: np.ndarray | None = None) -> list[np.ndarray]:
         """Raw int16 (N, 6) per IMU, in the rig's IMU order; the same draws as each model's
-        `measure` (each model keeps its own generator), computed as one (IMU, N, 6) array."""
+        `measure` (each model keeps its own generator), computed as one (IMU, N, 6) array.
+        `ideal` (K, N, 6): the registers' noise-free content when the caller has it (the
+        sensors' filters and read instants, hil.devices.emulator.imu_timing); default
+        `ideal_arrays(state)`."""
         models = self.models
         if not models:
             return []
-        ideal = self.ideal_arrays(state)
+        if ideal is None:
+            ideal = self.ideal_arrays(state)
         count = ideal.shape[1]
         k = len(models)
         dts = np.asarray(dt_s, dtype=float)

@@ -1,14 +1,17 @@
-"""Command-line options that build an `EmulatorConfig` (shared by `hil emulate` and `hil run --emulate`)."""
+"""Command-line options that build an `EmulatorConfig` (shared by `hil emulate` and `hil run --emulate`).
+
+Every parameter of the error model (hil.core.error_model, the rig file's `[emulator]` table) is
+an option of the same name (`pot_offset_mm` → `--pot-offset-mm`); an option not given takes the
+rig file's value, and a rig without the table the documented default."""
 
 from __future__ import annotations
 
 import argparse
 
 from hil.commands import _args
+from hil.core.error_model import KEYS, ErrorModel, with_overrides
 from hil.devices.emulator.device import EmulatorConfig
 from hil.devices.emulator.faults import FaultConfig
-from hil.devices.emulator.imu_model import ImuNoise
-from hil.devices.emulator.pot_model import PotNoise
 from hil.devices.emulator.timing import DEFAULT_SPEEDUP
 
 
@@ -28,28 +31,65 @@ POT_GAIN_ERROR = _args.number("", 0.0, 0.1)
 BACKLASH_MM = _args.number("mm", 0.0, 5.0)
 
 
+def _flag(value: str) -> str:
+    # kept as "on"/"off" (not a bool) so that a device URL written from the options keeps an "off"
+    if value.lower() in ("1", "true", "on", "yes"):
+        return "on"
+    if value.lower() in ("0", "false", "off", "no"):
+        return "off"
+    raise argparse.ArgumentTypeError(f"expected on or off (1/0), got {value!r}")
+
+
+class _Levels(tuple):
+    """Per-body values that print back as the option's text (`1.5,1.1,1.9,1.9`)."""
+
+    def __str__(self) -> str:
+        return ",".join(repr(v) for v in self)
+
+
+def _option_type(key):
+    current = getattr(ErrorModel(), key.name)
+    if isinstance(current, bool):
+        return _flag
+    if isinstance(current, int):
+        return _args.seed if key.name == "geometry_seed" else _args.integer("", int(key.lo), int(key.hi))
+    if isinstance(current, tuple):
+        one = _args.number(key.unit, key.lo, key.hi)
+
+        def levels(text: str, n=len(current)):
+            parts = text.split(",")
+            if len(parts) != n:
+                raise argparse.ArgumentTypeError(f"expected {n} comma-separated values, got {text!r}")
+            return _Levels(one(p) for p in parts)
+        return levels
+    # the bounds of the rig file's keys, and the option types' own limits where they are tighter
+    return {"joint_error_mm": JOINT_ERROR_MM, "noise_scale": NOISE_SCALE, "pot_offset_mm": POT_OFFSET_MM,
+            "pot_gain_error": POT_GAIN_ERROR, "backlash_mm": BACKLASH_MM}.get(
+        key.name, _args.number(key.unit, key.lo, key.hi))
+
+
+def _default_text(key) -> str:
+    value = getattr(ErrorModel(), key.name)
+    if isinstance(value, bool):
+        value = "on" if value else "off"
+    elif isinstance(value, tuple):
+        value = ",".join(f"{v:g}" for v in value)
+    elif isinstance(value, float):
+        value = f"{value:g}"
+    return f"{value}{' ' + key.unit if key.unit else ''}"
+
+
 def add_emulator_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group("emulated bench")
     group.add_argument("--seed", type=_args.seed, default=1,
                        help="seed of every random draw of the emulator (default 1)")
     group.add_argument("--speed", type=SPEED, default=1.0,
                        help="device clock speed relative to wall-clock time (default 1: real time)")
-    group.add_argument("--geometry-seed", type=_args.seed, default=EmulatorConfig.geometry_seed,
-                       help="seed of the true joint positions alone, so sessions of other --seed values share "
-                            f"one mis-built bench (default {EmulatorConfig.geometry_seed})")
-    group.add_argument("--joint-error-mm", type=JOINT_ERROR_MM, default=EmulatorConfig.joint_error_mm,
-                       help="rms difference between true and nominal joint coordinates "
-                            f"(default {EmulatorConfig.joint_error_mm:g} mm)")
-    group.add_argument("--noise-scale", type=NOISE_SCALE, default=1.0,
-                       help="multiplies every IMU noise and error term (0: ideal sensors)")
-    pots = PotNoise()
-    group.add_argument("--pot-offset-mm", type=POT_OFFSET_MM, default=pots.offset_mm,
-                       help=f"rms zero error of each potentiometer after the user's calibration (default {pots.offset_mm:g} mm)")
-    group.add_argument("--pot-gain-error", type=POT_GAIN_ERROR, default=pots.gain_error,
-                       help=f"rms relative slope error of each potentiometer (default {pots.gain_error:g})")
-    group.add_argument("--backlash-mm", type=BACKLASH_MM, default=pots.backlash_mm,
-                       help=f"play between each potentiometer and its rod, read on the side of the last motion "
-                            f"(default {pots.backlash_mm:g} mm)")
+    errors = parser.add_argument_group("error model (default: the rig file's [emulator] value, else the one given)")
+    for key in KEYS:
+        errors.add_argument("--" + key.name.replace("_", "-"), dest=key.name, type=_option_type(key), default=None,
+                            metavar="ON|OFF" if isinstance(getattr(ErrorModel(), key.name), bool) else None,
+                            help=f"{key.doc} (default {_default_text(key)})")
     group.add_argument("--jitter-us", type=JITTER_US, default=20.0, help="sample start jitter (default 20 µs)")
     group.add_argument("--device-speedup", type=DEVICE_SPEEDUP, default=DEFAULT_SPEEDUP,
                        help=f"emulated controller speed relative to the paper's Arduino Mega (default {DEFAULT_SPEEDUP:g})")
@@ -57,17 +97,30 @@ def add_emulator_arguments(parser: argparse.ArgumentParser) -> None:
     FaultConfig.add_arguments(parser)
 
 
-def emulator_config_from_args(args: argparse.Namespace) -> EmulatorConfig:
+def error_model_from_args(args: argparse.Namespace, rig=None) -> ErrorModel:
+    """The rig's error model (the defaults without a rig) with the options given on top."""
+    base = rig.error_model if rig is not None else ErrorModel()
+    given = {k.name: getattr(args, k.name, None) for k in KEYS}
+    given = {k: (v == "on" if isinstance(v, str) else tuple(v) if isinstance(v, tuple) else v) for k, v in given.items()}
+    return with_overrides(base, **given)
+
+
+def emulator_config_from_args(args: argparse.Namespace, rig=None) -> EmulatorConfig:
     faults = FaultConfig.from_args(args)
-    return EmulatorConfig(
+    model = error_model_from_args(args, rig)
+    carrier = _ModelRig(model)
+    return EmulatorConfig.for_rig(
+        carrier,
         seed=args.seed,
-        joint_error_mm=args.joint_error_mm,
-        geometry_seed=args.geometry_seed,
-        imu_noise=ImuNoise().scaled(args.noise_scale),
-        pot_noise=PotNoise(offset_mm=args.pot_offset_mm, gain_error=args.pot_gain_error,
-                           backlash_mm=args.backlash_mm),
         jitter_us=args.jitter_us,
         speedup=args.device_speedup,
         sim_truth=not args.no_sim_truth,
         faults=faults,
     )
+
+
+class _ModelRig:
+    """What `EmulatorConfig.for_rig` reads of a rig: its error model."""
+
+    def __init__(self, error_model: ErrorModel):
+        self.error_model = error_model

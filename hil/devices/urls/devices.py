@@ -83,9 +83,9 @@ def url_from_args(scheme: str, rig_spec: str, args: argparse.Namespace) -> str:
     return device_url(scheme, rig_spec, **params)
 
 
-def _config(url: str, args: argparse.Namespace) -> EmulatorConfig:
+def _config(url: str, args: argparse.Namespace, rig: Rig | None = None) -> EmulatorConfig:
     try:
-        return emulator_config_from_args(args)
+        return emulator_config_from_args(args, rig)
     except FaultConfigError as exc:
         raise DeviceUrlError(f"{url}: {str(exc).replace('--', '')}") from None
 
@@ -93,7 +93,7 @@ def _config(url: str, args: argparse.Namespace) -> EmulatorConfig:
 def endpoint_from_args(scheme: str, rig: Rig, args: argparse.Namespace, *, url: str | None = None):
     """The device a URL (or `hil emulate`'s flags) describes: the emulator, or the virtual board
     running `args.elf` (or `args.firmware`, hil emulate's flag)."""
-    config = _config(url, args) if url is not None else emulator_config_from_args(args)
+    config = _config(url, args, rig) if url is not None else emulator_config_from_args(args, rig)
     if scheme == "vboard":
         firmware = getattr(args, "elf", None) or getattr(args, "firmware", None)
         return virtual_board_factory(firmware)(rig, config)
