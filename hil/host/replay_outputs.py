@@ -40,6 +40,25 @@ def _tokens(values) -> np.ndarray:
     return out
 
 
+def _row_texts(values) -> np.ndarray:
+    """Each row of an (N, K) array as the text between the brackets of its JSON array, "a,b,...":
+    one piece a row (orjson's rows, those with a number below 1e-4 rewritten as `_tokens`)."""
+    v = np.ascontiguousarray(values, dtype=float).reshape(len(values), -1)
+    out = np.empty(v.shape[0], dtype=object)
+    if v.shape[0] == 0:
+        return out
+    if v.shape[1] == 0:
+        out[:] = b""
+        return out
+    rows = orjson.dumps(v, option=orjson.OPT_SERIALIZE_NUMPY)[2:-2].split(b"],[")
+    with np.errstate(invalid="ignore"):
+        tiny = np.flatnonzero(((np.abs(v) < 1e-4) & (v != 0.0)).any(axis=1))
+    for i in tiny.tolist():
+        rows[i] = b",".join(_tokens(v[i]).tolist())
+    out[:] = rows
+    return out
+
+
 def _integers(values) -> np.ndarray:
     v = np.ascontiguousarray(values, dtype=np.int64)
     out = np.empty(v.shape, dtype=object)
@@ -71,13 +90,10 @@ class _Objects:
         self.parts.append(tokens)
         return self
 
-    def array(self, key: str, tokens) -> "_Objects":
-        """An (N, K) token array as each row's JSON array [a,b,...]."""
+    def array(self, key: str, values) -> "_Objects":
+        """An (N, K) array as each row's JSON array [a,b,...]."""
         self._const(("," + json.dumps(key) + ":[").encode())
-        for k in range(tokens.shape[1]):
-            if k:
-                self._const(b",")
-            self.parts.append(tokens[:, k])
+        self.parts.append(_row_texts(values))
         self._const(b"]")
         return self
 
@@ -245,8 +261,8 @@ class OverlayWriter:
         pose_text = _tokens(truth_pose)
         for k, a in enumerate(axes):
             truth.number(a, pose_text[:, k])
-        truth.array("angle_deg", _tokens(part["truth_angles_deg"]))
-        truth.array("length_error_mm", _tokens(part["lengths_mm"] - part["truth_lengths_mm"]))
+        truth.array("angle_deg", part["truth_angles_deg"])
+        truth.array("length_error_mm", part["lengths_mm"] - part["truth_lengths_mm"])
         texts = [(self._channel("/replay/truth", "hil.ReplayTruth"), truth.encoded())]
         for method, est in part["poses"].items():
             obj, est_text = _Objects(t_us).string("method", method), _tokens(est)
@@ -257,8 +273,7 @@ class OverlayWriter:
                 obj.number(f"err_{a}", err_text[:, k])
             texts.append((self._channel(f"/replay/pose/{method}", "hil.ReplayPose"), obj.encoded()))
         for filt, est in part["angles_deg"].items():
-            obj = _Objects(t_us).string("filter", filt).array("angle_deg", _tokens(est))
-            obj.array("error_deg", _tokens(angle_err[filt]))
+            obj = _Objects(t_us).string("filter", filt).array("angle_deg", est).array("error_deg", angle_err[filt])
             texts.append((self._channel(f"/replay/orientation/{filt}", "hil.ReplayOrientation"), obj.encoded()))
         n, topics = t_us.size, len(texts)
         # message order: sample by sample, each sample's topics in order

@@ -101,8 +101,14 @@ def test_a_recording_replayed_in_blocks_writes_and_measures_what_one_pass_does(e
     assert blocks.session.display_decimated and blocks.written
     a = np.genfromtxt(tmp_path / "one" / "estimates.csv", delimiter=",", names=True)
     b = np.genfromtxt(tmp_path / "blocks" / "estimates.csv", delimiter=",", names=True)
-    assert a.dtype.names == b.dtype.names and a.shape == b.shape and a.shape[0] > 300
-    for name in a.dtype.names:
+    # NR's status (hil.core.evaluation.nr_track) gives a whole segment the verdict of any of its
+    # checks, so a check late in a long segment relabels samples written blocks before: one pass
+    # has it, a streamed replay (bounded memory) does not, and says so by leaving it out
+    assert tuple(n for n in a.dtype.names if n != "nr_status") == b.dtype.names
+    assert a.shape == b.shape and a.shape[0] > 300
+    assert "nr_status" not in blocks.session.metrics
+    one.session.metrics.pop("nr_status", None)
+    for name in b.dtype.names:
         x, y = a[name], b[name]
         if name.startswith("truth_") and name.endswith("_deg"):
             x, y = np.mod(x + 180, 360), np.mod(y + 180, 360)  # truth angles are unwrapped from each block's start

@@ -60,7 +60,7 @@ def test_overlay_number_text_is_json_dumps_byte_for_byte():
     rows = v[: v.size // 3 * 3].reshape(-1, 3)
     t_us = np.arange(rows.shape[0]) * 2000 - 7
     text = _Objects(t_us).string("kind", "sim\"ulation").number("x_mm", _tokens(rows[:, 0])).array(
-        "angle_deg", _tokens(rows[:, 1:])).encoded()
+        "angle_deg", rows[:, 1:]).encoded()
 
     def finite(x):
         return x if np.isfinite(x) else None
