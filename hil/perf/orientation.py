@@ -4,8 +4,10 @@
 Batch: poses per second of the kind's `forward_orientation` over all legs, from the exact body
 angles of reachable workspace poses. Streaming: µs per sample of the live chain for every IMU
 of the rig (the 6-UPS bench: 7), from raw int16 registers to the poses of every configured leg
-set (`StreamingEstimator.update`: the per-IMU angles and filter, `forward_orientation_float` per
-leg set, the lengths), with the complementary and the Kalman filter. The registers are the ideal
+set (`StreamingEstimator.update`, for U-joint legs and a tilt platform its plain-float spatial step
+hil.core.estimation.streaming_spatial: the per-IMU angles and filter, every leg set's pose from the
+kind's `forward_orientation_sets_float` (the 6-UPS's in C where firmware_proto/orientation6 is
+built: the report's `dk_form`, the kind's `orientation_sets_form`), the lengths), with the complementary and the Kalman filter. The registers are the ideal
 readings of each body at rest at a slowly moving pose, plus noise. Medians of `--repeat` runs,
 wall clock and this process's CPU time.
 """
@@ -89,6 +91,7 @@ def _run(args) -> int:
             else:
                 results[name], cpu_results[name] = count / wall, count / cpu
     report = {"benchmark": "orientation", "rig": rig.rig_id, "imus": len(rig.imus), "pinned_cpu": pinned,
+              "dk_form": getattr(mech, "orientation_sets_form", None),
               "repeat": args.repeat, "batch_n": len(poses), "stream_samples": len(rows),
               "load_average_1min": os.getloadavg()[0], "results": results, "results_process_cpu_time": cpu_results,
               "targets": {"orientation_dk_batch_poses_per_s": 500_000, "stream_chain_us_per_sample": 100}}
@@ -97,7 +100,8 @@ def _run(args) -> int:
         return 0
     r, c = results, cpu_results
     print(f"hil perf orientation ({rig.rig_id}, {len(rig.imus)} IMUs, one core{'' if pinned is None else f' (cpu {pinned})'}, "
-          f"median of {args.repeat}, load average {report['load_average_1min']:.1f}); wall clock [process CPU time]")
+          f"median of {args.repeat}, load average {report['load_average_1min']:.1f}, DK form {report['dk_form']}); "
+          f"wall clock [process CPU time]")
     print(f"  batch, all legs        {r['orientation_dk_batch_poses_per_s']:>12,.0f} "
           f"[{c['orientation_dk_batch_poses_per_s']:,.0f}] poses/s (target ≥ 500,000)")
     for filt in ("complementary", "kalman"):

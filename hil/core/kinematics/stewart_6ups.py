@@ -602,6 +602,11 @@ class Stewart6UPS(GeometryByValue):
                                      ambiguity_mm, _limits(length_limits_mm), _FloatOps)
         return tuple(p), r, s
 
+    @property
+    def orientation_sets_form(self) -> str:
+        """The form `forward_orientation_sets_float` takes by default: "c" where the library is built."""
+        return "c" if _orientation_c.available() else "python"
+
     def forward_orientation_sets_float(self, angles, leg_sets, yaw_guesses, *, inconsistent_mm: float = 20.0,
                                        ambiguity_mm: float = 5.0, length_limits_mm=None, form: str = "auto") -> list:
         """`forward_orientation_float` for several leg sets of one sample (the streaming chain's):
