@@ -20,6 +20,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+import orjson
+
 from hil.errors import HilError
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -91,9 +93,13 @@ def _parse(path, topic: str, index: int, raw: bytes) -> dict:
                                   "a foreign or damaged recording)")
 
     try:
-        data = json.loads(raw)
-    except (ValueError, UnicodeDecodeError):
-        raise bad("not JSON") from None
+        data = orjson.loads(raw)
+    except orjson.JSONDecodeError:
+        # what orjson refuses and json reads (NaN, integers past 64 bits) is read as ever
+        try:
+            data = json.loads(raw)
+        except (ValueError, UnicodeDecodeError):
+            raise bad("not JSON") from None
     if not isinstance(data, dict):
         raise bad(f"expected a JSON object, got {type(data).__name__}")
     for key, (ok, what) in TOPIC_KEYS.get(topic, {}).items():
