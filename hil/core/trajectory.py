@@ -52,6 +52,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
+from hil.core.dynamics.inverse import tangent_map
 from hil.core.dynamics.trajectories import cone_normal
 from hil.core.kinematics.interface import angular_mask, pose_from_edge, pose_names
 from hil.host.textfile import TextFileError, read_text
@@ -84,10 +85,13 @@ def follow_constraints(mech, pose: np.ndarray) -> np.ndarray:
     return mech.complete_independent(np.asarray(pose, dtype=float)[..., _free_mask(mech)])
 
 
-def _actuator_limits(rig) -> np.ndarray:
-    """(n_act, 2) low and high actuator values in the kind's units (a rotary kind says its own)."""
-    limits = getattr(rig.mechanism, "actuator_limits", None)
-    return rig.length_limits_mm() if limits is None else limits(rig)
+def _lengths(mech, pose, inverse=None) -> np.ndarray:
+    """The lengths (N, n_act) mm the rig's [[actuators]] describe and the session sends as
+    setpoints: the kind's actuator values, or for a kind with coupled coordinates its `lengths`
+    (a 3-RRS's equivalent legs, not its knee angles)."""
+    if _coupled(mech):
+        return mech.lengths(pose)
+    return (mech.inverse(pose) if inverse is None else inverse).actuators
 
 
 @dataclass(frozen=True)
@@ -155,13 +159,13 @@ def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_
         raise TrajectoryError(f"{where}: sample {i} (t={t_s[i]:.3f} s) pose {_pose_text(mech, pose[i])} "
                               f"is outside the workspace of rig {rig.rig_id!r}{_why_outside(mech, pose[i], lo, hi, tol)}")
     inv = mech.inverse(pose)
-    lengths = inv.actuators
+    lengths = _lengths(mech, pose, inv)
     unreachable = np.flatnonzero(~inv.reachable | ~np.all(np.isfinite(lengths), axis=1))
     if unreachable.size:
         i = int(unreachable[0])
         raise TrajectoryError(f"{where}: sample {i} (t={t_s[i]:.3f} s) pose {_pose_text(mech, pose[i])} "
                               f"cannot be assembled by the mechanism of rig {rig.rig_id!r}")
-    limits = _actuator_limits(rig)
+    limits = rig.length_limits_mm()
     bad = np.flatnonzero(np.any((lengths < limits[:, 0]) | (lengths > limits[:, 1]), axis=1))
     if bad.size:
         i = int(bad[0])
@@ -210,7 +214,7 @@ def _blend_from_centre(t: np.ndarray, centre: np.ndarray, pose: np.ndarray, blen
 
 
 def _max_leg_speed(rig, t: np.ndarray, pose: np.ndarray) -> float:
-    lengths = rig.mechanism.inverse(pose).actuators
+    lengths = _lengths(rig.mechanism, pose)
     if len(t) < 2:
         return 0.0
     return float((np.abs(np.diff(lengths, axis=0)) / np.diff(t)[:, None]).max())
@@ -237,10 +241,10 @@ def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:
     inside the workspace's box is not reachable. Shrinking the excursion does both: leg speeds
     scale with it (to first order), and the centre itself, at rest, is feasible (the rig loader
     checks that its lengths are inside the strokes)."""
-    limits = _actuator_limits(rig)
+    limits = rig.length_limits_mm()
     moved, scale = pose, 1.0
     for _ in range(60):
-        lengths = rig.mechanism.inverse(moved).actuators
+        lengths = _lengths(rig.mechanism, moved)
         top = float((np.abs(np.diff(lengths, axis=0)) / np.diff(t)[:, None]).max()) if len(t) > 1 else 0.0
         inside = bool(np.all((lengths >= limits[:, 0]) & (lengths <= limits[:, 1])))
         if top <= vmax and inside:
@@ -265,9 +269,10 @@ def _sensitivity_deg_per_mm(mech, pose: np.ndarray) -> np.ndarray:
     """(N,) the largest |∂(orientation coordinate)/∂(actuator)| at each pose, °/mm (0 for a
     kind without orientation coordinates); infinite where the Jacobian is singular."""
     if _coupled(mech):
-        # the coupled coordinates are not free: the square Jacobian is the independent one's
+        # the coupled coordinates are not free: the square Jacobian is the lengths' in the
+        # independent coordinates
         angular = np.flatnonzero(angular_mask(mech)[_free_mask(mech)])
-        jac = mech.independent_jacobian(pose) if angular.size else None
+        jac = mech.length_jacobian(pose) @ tangent_map(mech, pose) if angular.size else None
     else:
         angular = np.flatnonzero(angular_mask(mech))
         jac = mech.jacobian(pose) if angular.size else None

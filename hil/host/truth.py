@@ -90,6 +90,8 @@ def truth_on_samples(rig, truth: GroundTruth, t_us: np.ndarray, max_gap_s: float
                              max_gap_s=max_gap_s, period=2 * np.pi)
     ik = mech.inverse(pose)
     lengths, joints = ik.actuators, ik.platform_joints_mm
+    if getattr(mech, "actuators_from_lengths", None) is not None:
+        lengths = mech.lengths(pose)  # what the pots record: a 3-RRS's equivalent legs (mm), not its knees
     if truth.angles is not None:
         angles = interpolate_truth(t_truth_s, truth.angles, t_s, angle_columns=range(truth.angles.shape[1]),
                                    max_gap_s=max_gap_s, period=2 * np.pi)

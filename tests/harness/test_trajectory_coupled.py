@@ -11,7 +11,7 @@ from scipy.spatial.transform import Rotation
 from hil.core.rig import resolve_rig
 from hil.core.trajectory import TrajectoryError, trajectory_from_spec
 
-RIGS = ["rps3_bench"]
+RIGS = ["rps3_bench", "rrs3_bench"]
 
 
 @pytest.fixture(scope="module", params=RIGS)
@@ -41,8 +41,17 @@ def test_trajectories_follow_the_constraint_and_move_the_free_coordinates(rig, s
     # the free coordinates move, and x, y, yaw are not left at the centre: they follow
     assert np.ptp(np.degrees(traj.pose[:, 3])) > 5 and np.ptp(np.degrees(traj.pose[:, 4])) > 5
     assert np.ptp(np.degrees(traj.pose[:, 5])) > 0.05
-    lim = rig.mechanism.actuator_limits(rig)
+    # the setpoints are the equivalent legs |B_i − a_i| (the rig's [[actuators]] lengths), in the stroke
+    mech = rig.mechanism
+    R = Rotation.from_euler("ZYX", traj.pose[:, [5, 4, 3]]).as_matrix()
+    B = traj.pose[:, None, :3] + np.einsum("nij,kj->nki", R, mech.platform_joints_mm)
+    np.testing.assert_allclose(traj.lengths_mm, np.linalg.norm(B - mech.base_joints_mm, axis=2), atol=1e-9)
+    lim = rig.length_limits_mm()
     assert np.all((traj.lengths_mm >= lim[:, 0]) & (traj.lengths_mm <= lim[:, 1]))
+    if mech.actuators[0].kind == "rotary":  # eq. (8): the knee angles inside the servo's range
+        m, n = mech.link1_length_mm, mech.link2_length_mm
+        phi = np.arccos((m * m + n * n - traj.lengths_mm ** 2) / (2 * m * n))
+        assert np.all((phi >= mech.servo_range_rad[0] - 1e-9) & (phi <= mech.servo_range_rad[1] + 1e-9))
 
 
 def test_the_cone_sweeps_the_papers_normal_after_its_blend(rig):

@@ -81,6 +81,13 @@ def _tangent_rates(mech, pose):
     return rates
 
 
+def tangent_map(mech, pose) -> np.ndarray:
+    """T (..., n_pose, n_indep): the pose rates of unit rates of the independent coordinates,
+    ṗ = T ṡ. The constraints are linear in the rates and, at given rates, in the accelerations
+    with the same matrix, so p̈ = T s̈ + p̈₀ as well."""
+    return np.moveaxis(_tangent_rates(mech, np.asarray(pose, dtype=float)), 0, -1)
+
+
 def actuator_forces(mech, masses_kg, s, s_dot, s_ddot, gravity_mps2) -> np.ndarray:
     """Forces / torques (..., n_act) along the trajectory (s, ṡ, s̈) (..., n_indep) by virtual
     work over the kind's rigid bodies (the fast form; see the module docstring)."""

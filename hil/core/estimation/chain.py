@@ -81,7 +81,8 @@ def pose_method_name(legs, filt: str) -> str:
 
 @dataclass(frozen=True)
 class _Body:
-    """How one body's IMU is read: `model` "planar", "hinge", "ujoint", "tilt" or "mahony";
+    """How one body's IMU is read: `model` "planar", "hinge", "ujoint", "tilt", "mahony" or
+    "none" (no IMU on a body the kind does not need: NaN angles);
     `cols` its angle columns; `frames` (U, L) of a U-joint leg, (F,) of a hinged body."""
 
     index: int
@@ -103,14 +104,17 @@ def _dt_s(t_us, max_dt_s):
 
 def _layout(rig: Rig, config: EstimatorConfig) -> list[_Body]:
     mech = rig.mechanism
-    names = [b.name for b in mech.bodies]
-    missing = [b for b in names if not any(imu.body == b for imu in rig.imus)]
+    carried = {imu.body for imu in rig.imus}
+    missing = [b.name for b in mech.bodies if b.needed and b.name not in carried]
     if missing:
         raise RigFileError(rig.source_path, "imus", f"the estimation chain needs an IMU on {', '.join(missing)}")
     out, col = [], 0
     for j, body in enumerate(mech.bodies):
         cols = tuple(range(col, col + len(body.angles)))
         col += len(body.angles)
+        if body.name not in carried:  # a body the kind's DK does without: its angles stay NaN
+            out.append(_Body(j, -1, "none", cols))
+            continue
         imu = rig.imu_index(body.name)
         if mech.planar and len(body.angles) == 1:
             out.append(_Body(j, imu, "planar", cols))
@@ -203,5 +207,8 @@ def _nr_track_step(mech, config, guess, lengths, first, lengths_valid=True):
     if not lengths_valid:
         return (math.nan,) * len(guess), False, 0, guess
     iterations = config.nr_initial_iterations if first else config.nr_iterations
+    to_actuators = getattr(mech, "actuators_from_lengths", None)
+    if to_actuators is not None:  # a kind whose actuator values are not the recorded lengths (a 3-RRS's knees)
+        lengths = tuple(float(v) for v in to_actuators(np.asarray(lengths, dtype=float)))
     pose, residual, status, steps = mech.forward_nr_float(lengths, guess, iterations, config.nr_tol_mm)
     return pose, status == DK_OK, steps, (pose if residual < config.nr_reuse_limit_mm else guess)

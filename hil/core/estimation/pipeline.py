@@ -289,6 +289,9 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
     dead = np.zeros((n, len(layout)), dtype=bool)
     hold_us = _hold_us(config)
     for body in layout:
+        if body.model == "none":
+            acc[:, list(body.cols)] = rate[:, list(body.cols)] = filt[:, list(body.cols)] = np.nan
+            continue
         j, cols, raw = body.index, list(body.cols), imu_raw[:, body.imu, :]
         a, w, mag_g, unobservable, finite = _observe_batch(rig, config, body, raw, dt)
         finite_in &= finite

@@ -114,6 +114,7 @@ class StreamingEstimator:
                 self._bodies.append((b.index, b.imu, up, *r0, *r1, *r2, alsb / 9.80665, glsb,
                                      None if f is None else f.update, f))
         self._ujoint = [b for b in self._layout if b.model == "ujoint"]
+        self._no_imu_cols = [c for b in self._layout if b.model == "none" for c in b.cols]
         if self._ujoint:
             imus = [rig.imus[b.imu] for b in self._ujoint]
             self._uj_rbs = np.stack([imu.R_body_sensor for imu in imus])
@@ -250,6 +251,8 @@ class StreamingEstimator:
         t_now = int(t_us)
         n_a = sum(len(b.cols) for b in self._layout)
         acc, rate, filt = [0.0] * n_a, [0.0] * n_a, [0.0] * n_a
+        for c in self._no_imu_cols:
+            acc[c] = rate[c] = filt[c] = _NAN
         dead = [False] * len(self._layout)
         status |= self._spatial_angles(imu_raw, dt, t_now, acc, rate, filt, dead)
         any_dead = any(dead)

@@ -338,10 +338,21 @@ class DirectKinematicsRS:
         return tuple(float(v) for v in r.pose), float(r.residual), int(r.status)
 
     def lengths_float(self, pose):
-        """The actuator values (tuple) of one pose (n_pose,) through `inverse`; NaN in, NaN out."""
-        return tuple(float(v) for v in self.inverse(np.asarray([float(v) for v in pose])).actuators)
+        """`lengths` of one pose (n_pose,), a tuple; NaN in, NaN out."""
+        return tuple(float(v) for v in self.leg_lengths(np.asarray([float(v) for v in pose])))
 
     def lengths(self, pose) -> np.ndarray:
-        """The actuator values (..., 3) of poses (..., 6): the part of `inverse` the estimators
-        and the plant need (the same numbers)."""
-        return self.actuator_values(self.leg_lengths(pose))
+        """The equivalent leg lengths |A_i B_i| (..., 3) mm of poses (..., 6): what the rig's
+        [[actuators]] records describe (a 3-RPS's leg lengths; a 3-RRS's equivalent legs, whose
+        span the rig loader checks against eq. (1) at the servo range), so the bench's length
+        channels (setpoints, potentiometers, truth) carry them; `actuators_from_lengths` gives
+        the kind's actuator values back."""
+        return self.leg_lengths(pose)
+
+    def actuators_from_lengths(self, lengths_mm) -> np.ndarray:
+        """The kind's actuator values (mm or rad) of equivalent leg lengths (..., 3)."""
+        return self.actuator_values(lengths_mm)
+
+    def length_jacobian(self, pose) -> np.ndarray:
+        """d(equivalent leg lengths) / d(pose) (..., 3, 6)."""
+        return self._rows(pose)[0]

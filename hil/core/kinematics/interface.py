@@ -58,12 +58,15 @@ class Body:
     frame). `angles` are the joint or attitude angles an IMU on this body observes through
     gravity and its gyro, e.g. ("phi",) for a planar leg, ("u1", "u2") for a U-joint leg,
     ("gamma",) for the planar platform, ("roll", "pitch") for a spatial platform; the kind's
-    `body_angles` returns their true values. `leg` is the leg index of a leg body."""
+    `body_angles` returns their true values. `leg` is the leg index of a leg body. `needed`:
+    whether the kind's orientation-based direct kinematics uses this body's angles (the
+    estimation chain then requires an IMU on it; a 3-RRS's couplers are not needed)."""
 
     name: str
     role: str
     angles: tuple[str, ...]
     leg: int | None = None
+    needed: bool = True
 
 
 @dataclass(frozen=True)

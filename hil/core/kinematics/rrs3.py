@@ -60,7 +60,7 @@ class RRS3(ThreeLegRS):
     kind: ClassVar[str] = "3rrs"
     bodies: ClassVar[tuple] = (
         tuple(Body(f"crank{k + 1}", "leg", ("theta",), k) for k in range(N_LEGS))
-        + tuple(Body(f"coupler{k + 1}", "leg", ("theta",), k) for k in range(N_LEGS))
+        + tuple(Body(f"coupler{k + 1}", "leg", ("theta",), k, needed=False) for k in range(N_LEGS))
         + (Body("platform", "platform", ("roll", "pitch")),)
     )
     body_legs: ClassVar[tuple] = tuple(range(N_LEGS)) * 2

@@ -162,14 +162,19 @@ class Plant:
         lengths = getattr(mech, "lengths", None)
         self._lengths = lengths if lengths is not None else (lambda pose: mech.inverse(pose).actuators)
         self._coupled = has_coupled_coordinates(mech)
+        # a kind with coupled coordinates: the plant's lengths are the rig's [[actuators]]
+        # lengths (`lengths`), converted to the kind's actuator values for its NR
+        self._to_actuators = getattr(mech, "actuators_from_lengths", None) if self._coupled else None
+        self._length_jacobian = getattr(mech, "length_jacobian", mech.jacobian)
         # the actuators' force or torque limit, where the rig gives the kind's dynamic model
         limit = ForceLimit.of_rig(rig) if self._coupled else None
-        self.dynamics = None if limit is None else ForceLimitedActuators(mech, limit, self._lengths)
+        self.dynamics = None if limit is None else ForceLimitedActuators(mech, limit, self._lengths,
+                                                                         self._length_jacobian)
         if start_pose is None:
             ws = rig.require("workspace", for_command="the emulated bench (it starts at the workspace centre)")
             start_pose = pose_from_edge(mech, [0.5 * (ws[k][0] + ws[k][1]) for k in pose_names(mech)])
         pose = np.asarray(start_pose, dtype=float)
-        lengths = self.truth.inverse(pose).actuators
+        lengths = self._lengths(pose) if self._coupled else self.truth.inverse(pose).actuators
         self._length = [float(min(max(v, lo), hi)) for v, lo, hi in zip(lengths, self._lo, self._hi)]
         self._vel = [0.0] * len(self._length)
         self._acc = [0.0] * len(self._length)
@@ -407,6 +412,8 @@ class Plant:
 
     def _solve_pose_floats(self, lengths, guess) -> tuple:
         """`_solve_pose` through the kind's plain-float form: the pose as a tuple of floats."""
+        if self._to_actuators is not None:
+            lengths = tuple(float(v) for v in self._to_actuators(np.asarray(lengths, dtype=float)))
         pose, _, status, _ = self._float_nr(lengths, guess, 12)  # the interface's ForwardSample
         if status == DK_OK and all(map(math.isfinite, pose)):
             return pose
@@ -424,7 +431,8 @@ class Plant:
         return pose
 
     def _solve_poses(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        result = self.truth.forward_nr(lengths, np.broadcast_to(guess, lengths.shape[:-1] + (self._n_pose,)), 20)
+        values = lengths if self._to_actuators is None else self._to_actuators(lengths)
+        result = self.truth.forward_nr(values, np.broadcast_to(guess, lengths.shape[:-1] + (self._n_pose,)), 20)
         pose, converged = result.pose, result.ok
         if not bool(np.all(converged)):
             # far from every guess (a fast transient): retry those samples from their neighbours
@@ -463,7 +471,7 @@ class Plant:
         second central difference of the inverse kinematics along ṗ (truncation O(s²|ṗ|⁴/L³),
         rounding about 1e-7 mm/s²: both far below the actuator model's accelerations)."""
         if self._coupled:
-            return (*coupled_pose_derivatives(self.truth, self._lengths, pose, ldot, lddot), None)
+            return (*coupled_pose_derivatives(self.truth, self._lengths, pose, ldot, lddot, self._length_jacobian), None)
         J = self.truth.jacobian(pose)  # (N, n_act, n_pose)
         pose_dot = np.linalg.solve(J, ldot[..., None])[..., 0]
         s = _CURVATURE_STEP_S

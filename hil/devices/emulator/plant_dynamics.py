@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.core.dynamics.inverse import actuator_forces
+from hil.core.dynamics.inverse import actuator_forces, tangent_map
 
 # Time step (s) of the second difference along the pose's Taylor path: the lengths' rounding
 # (1e-13 mm) over h² stays below 1e-7 mm/s², the truncation O(h·|L⃛|) far below the motors' lag.
@@ -40,24 +40,12 @@ def has_coupled_coordinates(mech) -> bool:
     return not all(c.independent for c in mech.pose_coordinates)
 
 
-def tangent_map(mech, pose):
-    """T (N, n_pose, n_indep): the pose rates of unit rates of the independent coordinates
-    (one stacked `complete_motion`). The constraint is linear in the rates and, at given rates,
-    in the accelerations with the same matrix, so ṗ = T ṡ and p̈ = T s̈ + p̈₀."""
-    idx = list(mech.independent)
-    n = len(idx)
-    unit = np.zeros((n,) + pose.shape)
-    for j, i in enumerate(idx):
-        unit[j, ..., i] = 1.0
-    rates, _ = mech.complete_motion(np.broadcast_to(pose, unit.shape), unit, np.zeros(unit.shape))
-    return np.moveaxis(rates, 0, -1)
-
-
-def coupled_pose_derivatives(mech, lengths, pose, ldot, lddot):
-    """(pose_dot, pose_ddot) (N, n_pose) of assembled poses (N, n_pose) from the actuator rates
-    and accelerations (N, n_act); `lengths(poses)` gives actuator values of poses (..., n_pose)."""
+def coupled_pose_derivatives(mech, lengths, pose, ldot, lddot, jacobian=None):
+    """(pose_dot, pose_ddot) (N, n_pose) of assembled poses (N, n_pose) from the length rates
+    and accelerations (N, n_act); `lengths(poses)` gives the plant's lengths of poses (..., n_pose),
+    `jacobian(poses)` their derivative (..., n_act, n_pose) (default: the kind's `jacobian`)."""
     T = tangent_map(mech, pose)
-    Js = mech.jacobian(pose) @ T
+    Js = (mech.jacobian if jacobian is None else jacobian)(pose) @ T
     rates = (T @ np.linalg.solve(Js, ldot[..., None]))[..., 0]
     _, acc0 = mech.complete_motion(pose, rates, np.zeros(pose.shape))
     l0dd = _lengths_acceleration(lengths, pose, rates, acc0)
@@ -95,9 +83,10 @@ class ForceLimit:
         return cls(tuple(float(m) for m in masses), float(limit), tuple(float(g) for g in rig.gravity_base))
 
 
-def affine_forces(mech, limit: ForceLimit, lengths, pose, pose_dot):
+def affine_forces(mech, limit: ForceLimit, lengths, pose, pose_dot, jacobian=None):
     """(A (n, n), b (n,)) with F = A L̈ + b the actuator forces / torques at one assembled pose
-    (n_pose,) and its rate, L̈ the actuators' accelerations (mm/s² or rad/s²)."""
+    (n_pose,) and its rate, L̈ the accelerations (mm/s²) of the plant's lengths (`lengths`, with
+    `jacobian` as in `coupled_pose_derivatives`)."""
     idx = list(mech.independent)
     n = len(idx)
     s, sd = pose[idx], pose_dot[idx]
@@ -108,7 +97,7 @@ def affine_forces(mech, limit: ForceLimit, lengths, pose, pose_dot):
     Sdd[2:] = np.eye(n)
     F = actuator_forces(mech, limit.masses_kg, S, Sd, Sdd, limit.gravity_mps2)
     A_s = (F[2:] - F[1]).T  # column j: the forces per unit s̈_j
-    Js = mech.independent_jacobian(pose[None])[0]
+    Js = ((mech.jacobian if jacobian is None else jacobian)(pose[None]) @ tangent_map(mech, pose[None]))[0]
     _, acc0 = mech.complete_motion(pose[None], pose_dot[None], np.zeros((1, pose.size)))
     l0dd = _lengths_acceleration(lengths, pose[None], pose_dot[None], acc0)[0]
     A = A_s @ np.linalg.inv(Js)
@@ -145,8 +134,8 @@ class ForceLimitedActuators:
 
     refresh_s = 0.1
 
-    def __init__(self, mech, limit: ForceLimit, lengths):
-        self.mech, self.model, self._lengths = mech, limit, lengths
+    def __init__(self, mech, limit: ForceLimit, lengths, jacobian=None):
+        self.mech, self.model, self._lengths, self._jacobian = mech, limit, lengths, jacobian
         self._A = self._b = None
         self._t_model = -np.inf
         n = len(mech.actuators)
@@ -157,7 +146,7 @@ class ForceLimitedActuators:
     def refresh(self, pose, pose_dot, t_s: float) -> None:
         if t_s - self._t_model >= self.refresh_s or self._A is None:
             self._A, self._b = affine_forces(self.mech, self.model, self._lengths, np.asarray(pose, float),
-                                             np.asarray(pose_dot, float))
+                                             np.asarray(pose_dot, float), self._jacobian)
             self._t_model = t_s
 
     def limit(self, h, x0, v0, x, v, acc):
