@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +22,7 @@ from vision.board import board_corners_mm
 from vision.calibration import FORMAT as PLANAR_FORMAT
 from vision.calibration import Calibration, checkerboard_points
 from vision.camera import CameraModel
+from vision.charuco import CharucoSpec, detect_charuco
 from vision.errors import CalibrationError
 from vision.lazy import lazy_module
 from vision.textfile import read_text
@@ -29,6 +30,7 @@ from vision.textfile import read_text
 cv2 = lazy_module("cv2")  # OpenCV takes ~0.3 s to import: loaded at its first use
 
 FORMAT = "hil-vision-camera/1"
+STD_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
 MIN_VIEWS = 3  # Zhang's method: two views fix f only with square pixels; three in general
 
 
@@ -43,6 +45,9 @@ class CameraCalibration:
     n_views: int = 0
     extrinsic_rms_px: float = math.nan
     source: str = ""
+    # standard deviations of fx, fy, cx, cy, k1, k2, p1, p2, k3 from the fit's Jacobian
+    # (cv2.calibrateCameraExtended's stdDeviationsIntrinsics); NaN when unknown
+    std_intrinsics: np.ndarray = field(default_factory=lambda: np.full(9, np.nan))
 
     @property
     def R_cam_base(self) -> np.ndarray:
@@ -59,9 +64,8 @@ class CameraCalibration:
                    0.0, 0, 0.0, source)
 
     def with_extrinsics(self, rvec, tvec, rms_px: float, source: str) -> "CameraCalibration":
-        return CameraCalibration(self.camera_matrix, self.dist_coeffs, np.asarray(rvec, float).ravel(),
-                                 np.asarray(tvec, float).ravel(), self.image_size, self.rms_reprojection_px,
-                                 self.n_views, float(rms_px), source)
+        return replace(self, rvec=np.asarray(rvec, float).ravel(), tvec=np.asarray(tvec, float).ravel(),
+                       extrinsic_rms_px=float(rms_px), source=source)
 
     def planar(self) -> Calibration:
         """The pixel → plane z = 0 calibration this camera implies (for the planar rigs)."""
@@ -92,6 +96,8 @@ class CameraCalibration:
             "rms_reprojection_px": self.rms_reprojection_px,
             "n_views": self.n_views,
             "extrinsic_rms_px": self.extrinsic_rms_px,
+            "std_intrinsics": {name: (None if not math.isfinite(v) else float(v))
+                               for name, v in zip(STD_NAMES, np.asarray(self.std_intrinsics, dtype=float))},
         }
 
     def save(self, path) -> None:
@@ -136,7 +142,16 @@ class CameraCalibration:
             ext = math.nan if ext is None else float(ext)
         except (TypeError, ValueError):
             raise CalibrationError(f"{path}: keys 'rms_reprojection_px', 'extrinsic_rms_px' and 'n_views' must be numbers") from None
-        return cls(K, dist, rvec, tvec, (int(size[0]), int(size[1])), rms, n_views, ext, str(path))
+        std = doc.get("std_intrinsics")
+        if std is None:
+            std = {}
+        if not isinstance(std, dict) or any(k not in STD_NAMES for k in std) or any(
+                v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0)
+                for v in std.values()):
+            raise CalibrationError(f"{path}: key 'std_intrinsics' must map {', '.join(STD_NAMES)} to standard deviations "
+                                   "(non-negative numbers or null)")
+        sd = np.array([math.nan if std.get(k) is None else float(std[k]) for k in STD_NAMES])
+        return cls(K, dist, rvec, tvec, (int(size[0]), int(size[1])), rms, n_views, ext, str(path), sd)
 
     @classmethod
     def load(cls, path) -> "CameraCalibration":
@@ -186,15 +201,39 @@ def _check_board(square_mm, inner_corners):
         raise CalibrationError(f"--board {cols}x{rows}: needs at least 2x2 inner corners")
 
 
-def calibrate_intrinsics(views, inner_corners, square_mm: float, *, names=None) -> CameraCalibration:
+def calibrate_intrinsics(views, inner_corners, square_mm: float, *, names=None, fix_k3: bool = False) -> CameraCalibration:
     """Intrinsics from checkerboard views (BGR or grey images of one camera): K and (k1, k2, p1,
-    p2, k3) by ``cv2.calibrateCamera``. Views where the board is not found are skipped; fewer
+    p2, k3) by ``cv2.calibrateCameraExtended``. Views where the board is not found are skipped; fewer
     than three usable views, or views of another size, are refused. The extrinsics are left at
     identity (set them with :func:`extrinsics_from_board`)."""
     _check_board(square_mm, inner_corners)
     cols, rows = inner_corners
-    names = list(names) if names is not None else [f"view {i}" for i in range(len(views))]
     obj = board_object_points(square_mm, inner_corners).astype(np.float32)
+
+    def detect(img):
+        px = checkerboard_points(img, inner_corners)
+        return None if px is None else (obj, px)
+
+    return _calibrate(views, names, detect, f"a {cols}x{rows} checkerboard",
+                      "is --board COLSxROWS the inner-corner count?", "checkerboard views", fix_k3)
+
+
+def calibrate_intrinsics_charuco(views, spec: CharucoSpec, *, names=None, fix_k3: bool = False) -> CameraCalibration:
+    """Intrinsics from ChArUco views: each view contributes the corners it identifies (at least
+    charuco.MIN_CORNERS), so the board may run off the image, into its corners."""
+    board = spec.board()
+    obj = spec.corners_board_mm().astype(np.float32)
+
+    def detect(img):
+        found = detect_charuco(img, spec, board)
+        return None if found is None else (obj[found[0]], found[1])
+
+    return _calibrate(views, names, detect, f"a {spec.describe()}",
+                      "are --charuco, --marker-mm and --aruco-dict the printed board's?", "ChArUco views", fix_k3)
+
+
+def _calibrate(views, names, detect, what, hint, kind, fix_k3) -> CameraCalibration:
+    names = list(names) if names is not None else [f"view {i}" for i in range(len(views))]
     obj_pts, img_pts, size, used = [], [], None, []
     for name, img in zip(names, views):
         s = (img.shape[1], img.shape[0])
@@ -202,22 +241,24 @@ def calibrate_intrinsics(views, inner_corners, square_mm: float, *, names=None) 
             size = s
         elif s != size:
             raise CalibrationError(f"{name}: {s[0]}x{s[1]} px, but the first view is {size[0]}x{size[1]} px: one camera, one size")
-        px = checkerboard_points(img, inner_corners)
-        if px is not None:
-            obj_pts.append(obj)
-            img_pts.append(px.astype(np.float32).reshape(-1, 1, 2))
+        found = detect(img)
+        if found is not None:
+            obj_pts.append(np.asarray(found[0], np.float32))
+            img_pts.append(np.asarray(found[1], np.float32).reshape(-1, 1, 2))
             used.append(name)
     if len(used) < MIN_VIEWS:
-        raise CalibrationError(
-            f"a {cols}x{rows} checkerboard was found in {len(used)} of {len(names)} views; "
-            f"intrinsics need at least {MIN_VIEWS} (is --board COLSxROWS the inner-corner count?)"
-        )
-    rms, K, dist, _, _ = cv2.calibrateCamera(obj_pts, img_pts, size, None, None, flags=0)
+        raise CalibrationError(f"{what} was found in {len(used)} of {len(names)} views; intrinsics need at least "
+                               f"{MIN_VIEWS} ({hint})")
+    flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
+    rms, K, dist, _, _, std, _, _ = cv2.calibrateCameraExtended(obj_pts, img_pts, size, None, None, flags=flags)
     dist = np.asarray(dist, dtype=float).ravel()[:5]
+    std = np.asarray(std, dtype=float).ravel()[:9]
+    if fix_k3:
+        std[8] = 0.0
     if not (np.all(np.isfinite(K)) and np.all(np.isfinite(dist))):
         raise CalibrationError(f"calibrateCamera did not converge over {len(used)} views (degenerate views?)")
     return CameraCalibration(K, dist, np.zeros(3), np.zeros(3), size, float(rms), len(used), math.nan,
-                             f"{len(used)} checkerboard views")
+                             f"{len(used)} {kind}" + (" (k3 fixed at 0)" if fix_k3 else ""), std)
 
 
 def extrinsics_from_board(calibration: CameraCalibration, image, inner_corners, square_mm: float, origin_mm,

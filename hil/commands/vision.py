@@ -67,6 +67,18 @@ def register(subparsers) -> None:
     p.add_argument("--board-origin-mm", type=PLANE_MM, nargs=2, default=(0.0, 0.0), metavar=("X", "Y"),
                    help="base-frame position of the board's outer corner next to its first inner corner")
     p.add_argument("--no-distortion", action="store_true", help="fit a pure homography (no k1, k2)")
+    p.add_argument("--charuco", metavar="COLSxROWS",
+                   help="with --views: the views (and --extrinsics) show a ChArUco board of COLSxROWS squares "
+                        "(corners identified by their ArUco ids; the board may run off the image)")
+    p.add_argument("--marker-mm", type=SQUARE_MM, help="with --charuco: ArUco marker side (default 3/4 of --square-mm)")
+    p.add_argument("--aruco-dict", default="DICT_5X5_250", help="with --charuco: OpenCV ArUco dictionary (default DICT_5X5_250)")
+    p.add_argument("--fix-k3", action="store_true",
+                   help="with --views: hold k3 at 0 (a narrow field cannot tell k2 from k3: see BENCHMARKS.md, issue 14)")
+    p.add_argument("--base-markers", metavar="MARKERS.csv",
+                   help="with --views: --extrinsics shows markers fixed to the base at these positions "
+                        "(columns name,x_mm,y_mm,z_mm), not a board; needs --rig (its [camera] labels them)")
+    p.add_argument("--rig", help="with --base-markers: rig file or name in rigs/ (nominal camera, marker diameter)")
+    p.add_argument("--force", action="store_true", help="with --views: replace an existing --out file")
     p.add_argument("--out", required=True, help="calibration JSON to write")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_calibrate)
@@ -96,6 +108,13 @@ def register(subparsers) -> None:
     p.add_argument("--calibration-views", metavar="DIR",
                    help="spatial rigs: also write 15 board views, a board on the base plate (extrinsics.png) "
                         "and the exact camera.json into DIR (new or empty), for `hil vision calibrate --views`")
+    p.add_argument("--charuco", metavar="COLSxROWS",
+                   help="with --calibration-views: a ChArUco board of COLSxROWS squares instead of the checkerboard")
+    p.add_argument("--marker-mm", type=SQUARE_MM, help="with --charuco: ArUco marker side (default 3/4 of --square-mm)")
+    p.add_argument("--aruco-dict", default="DICT_5X5_250", help="with --charuco: OpenCV ArUco dictionary")
+    p.add_argument("--base-markers", metavar="MARKERS.csv",
+                   help="with --calibration-views: also write base_markers.png, these base markers "
+                        "(columns name,x_mm,y_mm,z_mm) seen by the rig camera")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_render)
 
@@ -280,9 +299,13 @@ def _calibrate(args) -> int:
     import cv2
 
     if args.views:
-        return vision3d.calibrate(args, _board(args.board))
+        return vision3d.calibrate(args, _board(args.board), _board)
     if args.extrinsics:
         raise CalibrationError("--extrinsics goes with --views (a full camera calibration)")
+    for flag, given in (("--charuco", args.charuco), ("--marker-mm", args.marker_mm is not None), ("--fix-k3", args.fix_k3),
+                        ("--base-markers", args.base_markers), ("--rig", args.rig), ("--force", args.force)):
+        if given:
+            raise CalibrationError(f"{flag} goes with --views (a full camera calibration)")
     if args.mm_per_px is not None:
         if args.origin_px is None:
             raise CalibrationError("--mm-per-px needs --origin-px U0 V0")
@@ -336,8 +359,10 @@ def _render(args) -> int:
     rig = resolve_rig(args.rig)
     if not getattr(rig.mechanism, "planar", False):
         return vision3d.render(args, rig, _progress, _board)
-    if args.calibration_views:
-        raise VisionError("--calibration-views is for spatial rigs; planar rigs use --checkerboard")
+    for flag, given in (("--calibration-views", args.calibration_views), ("--charuco", args.charuco),
+                        ("--base-markers", args.base_markers)):
+        if given:
+            raise VisionError(f"{flag} is for spatial rigs; planar rigs use --checkerboard")
     out = Path(args.out)
     fourcc = args.fourcc or ("MJPG" if out.suffix.lower() == ".avi" else "mp4v")
     fps = args.fps or rig.camera.fps

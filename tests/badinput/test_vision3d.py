@@ -76,6 +76,16 @@ def _rig(edit):
     return setup
 
 
+CALIB = ["vision", "calibrate", "--views", "views", "--extrinsics", "plate.png"] + BOARD
+
+
+def _markers(rows, header="name,x_mm,y_mm,z_mm"):
+    def setup(tmp: Path):
+        _copy("views", "plate.png")(tmp)
+        (tmp / "m.csv").write_text(f"{header}\n{rows}")
+    return setup
+
+
 def _drop(key):
     return lambda d: d.pop(key)
 
@@ -153,7 +163,7 @@ CASES = [
          "hil: error: a 18x12 checkerboard was found in 0 of 4 views; intrinsics need at least 3 (is --board COLSxROWS the inner-corner count?)",
          setup=_copy("views", "plate.png")),
     Case("calibrate without extrinsics", ["vision", "calibrate", "--views", "views"] + BOARD + ["--out", "c.json"],
-         "hil: error: --views needs --extrinsics IMAGE: a view of the board lying on the base plate at --board-origin-mm, which places the camera in the base frame",
+         "hil: error: --views needs --extrinsics IMAGE: a view of the board lying on the base plate at --board-origin-mm (or of the base markers with --base-markers), which places the camera in the base frame",
          setup=_copy("views")),
     Case("calibrate missing view", ["vision", "calibrate", "--views", "views", "nothere.png", "--extrinsics", "plate.png"] + BOARD + ["--out", "c.json"],
          "hil: error: nothere.png: no such image file", setup=_copy("views", "plate.png")),
@@ -181,6 +191,64 @@ CASES = [
     Case("render into a non-empty views folder", ["vision", "render", "out.avi", "--rig", RIG, "--duration", "0.1",
                                                   "--calibration-views", "views", "--no-progress"],
          "hil: error: --calibration-views views: must be a new or empty folder (nothing is overwritten)", setup=_copy("views")),
+    # ChArUco boards, k3 held, base markers, an existing output
+    Case("charuco not COLSxROWS", CALIB + ["--charuco", "abc", "--out", "c.json"],
+         "hil: error: --charuco must be COLSxROWS such as 9x6, got 'abc'", setup=_copy("views", "plate.png")),
+    Case("charuco too small", CALIB + ["--charuco", "2x2", "--out", "c.json"],
+         "hil: error: --charuco 2x2: a ChArUco board needs at least 3x3 squares", setup=_copy("views", "plate.png")),
+    Case("charuco marker larger than its square", CALIB + ["--charuco", "18x13", "--marker-mm", "25", "--out", "c.json"],
+         "hil: error: --marker-mm 25: the marker must be smaller than the 20 mm square", setup=_copy("views", "plate.png")),
+    Case("charuco marker NaN", CALIB + ["--charuco", "18x13", "--marker-mm", "nan", "--out", "c.json"],
+         "hil vision calibrate: error: argument --marker-mm: must be a finite number of mm in (0, 10000], got 'nan'",
+         setup=_copy("views", "plate.png")),
+    Case("charuco unknown dictionary", CALIB + ["--charuco", "18x13", "--aruco-dict", "DICT_5X5_2500", "--out", "c.json"],
+         "hil: error: --aruco-dict 'DICT_5X5_2500': not an OpenCV ArUco dictionary (such as DICT_5X5_250)",
+         setup=_copy("views", "plate.png")),
+    Case("charuco board too large for its dictionary", CALIB + ["--charuco", "30x20", "--aruco-dict", "DICT_4X4_50", "--out", "c.json"],
+         "hil: error: --charuco 30x20: needs 300 markers, --aruco-dict DICT_4X4_50 has 50", setup=_copy("views", "plate.png")),
+    Case("charuco on checkerboard views", CALIB + ["--charuco", "18x13", "--out", "c.json"],
+         "hil: error: a 18x13 ChArUco board (20 mm squares, 15 mm DICT_5X5_250 markers) was found in 0 of 4 views; intrinsics "
+         "need at least 3 (are --charuco, --marker-mm and --aruco-dict the printed board's?)", setup=_copy("views", "plate.png")),
+    Case("marker-mm without charuco", CALIB + ["--marker-mm", "15", "--out", "c.json"],
+         "hil: error: --marker-mm goes with --charuco", setup=_copy("views", "plate.png")),
+    Case("fix-k3 with a planar calibration", ["vision", "calibrate", "--mm-per-px", "0.3", "--origin-px", "0", "0", "--fix-k3",
+                                              "--out", "c.json"],
+         "hil: error: --fix-k3 goes with --views (a full camera calibration)"),
+    Case("calibration exists", CALIB + ["--out", "c.json"],
+         "hil: error: c.json: the file exists; give --force to replace it",
+         setup=lambda tmp: (_copy("views", "plate.png")(tmp), (tmp / "c.json").write_text("{}"))),
+    Case("base markers without a rig", CALIB + ["--base-markers", "m.csv", "--out", "c.json"],
+         "hil: error: --base-markers needs --rig R: the rig's [camera] is where the markers are looked for",
+         setup=_markers("b1,150,20,0\nb2,90,110,10\nb3,-30,120,0\nb4,-140,70,20\n")),
+    Case("rig without base markers", CALIB + ["--rig", RIG, "--out", "c.json"],
+         "hil: error: --rig goes with --base-markers (its [camera] labels the markers)", setup=_copy("views", "plate.png")),
+    Case("base markers missing", CALIB + ["--base-markers", "nothere.csv", "--rig", RIG, "--out", "c.json"],
+         "hil: error: nothere.csv: cannot read: No such file or directory", setup=_copy("views", "plate.png")),
+    Case("base markers NaN", CALIB + ["--base-markers", "m.csv", "--rig", RIG, "--out", "c.json"],
+         "hil: error: m.csv: line 3: x_mm, y_mm, z_mm must be finite",
+         setup=_markers("b1,150,20,0\nb2,nan,110,10\nb3,-30,120,0\nb4,-140,70,20\n")),
+    Case("base markers not numbers", CALIB + ["--base-markers", "m.csv", "--rig", RIG, "--out", "c.json"],
+         "hil: error: m.csv: line 2: x_mm, y_mm, z_mm must be numbers",
+         setup=_markers("b1,150mm,20,0\nb2,90,110,10\nb3,-30,120,0\nb4,-140,70,20\n")),
+    Case("base markers wrong columns", CALIB + ["--base-markers", "m.csv", "--rig", RIG, "--out", "c.json"],
+         "hil: error: m.csv: expected columns name,x_mm,y_mm,z_mm, got ['name', 'x', 'y', 'z']",
+         setup=_markers("b1,150,20,0\n", header="name,x,y,z")),
+    Case("base markers too few", CALIB + ["--base-markers", "m.csv", "--rig", RIG, "--out", "c.json"],
+         "hil: error: m.csv: 3 base markers; the camera's pose needs at least 4",
+         setup=_markers("b1,150,20,0\nb2,90,110,10\nb3,-30,120,0\n")),
+    Case("base markers named twice", CALIB + ["--base-markers", "m.csv", "--rig", RIG, "--out", "c.json"],
+         "hil: error: m.csv: line 3: marker name 'b1' used twice",
+         setup=_markers("b1,150,20,0\nb1,90,110,10\nb3,-30,120,0\nb4,-140,70,20\n")),
+    Case("base markers not in the image", CALIB + ["--base-markers", "m.csv", "--rig", RIG, "--out", "c.json"],
+         "hil: error: plate.png: 0 of 4 base markers found within 40 px of where the rig's camera puts them (0 red blobs in "
+         "the image); at least 4 needed",
+         setup=_markers("b1,150,20,0\nb2,90,110,10\nb3,-30,120,0\nb4,-140,70,20\n")),
+    Case("render charuco without views", ["vision", "render", "out.avi", "--rig", RIG, "--duration", "0.1", "--charuco", "18x13",
+                                          "--no-progress"],
+         "hil: error: --charuco goes with --calibration-views DIR"),
+    Case("render planar with --charuco", ["vision", "render", "out.avi", "--rig", "planar_3rpr_paper", "--duration", "0.1",
+                                          "--charuco", "18x13", "--no-progress"],
+         "hil: error: --charuco is for spatial rigs; planar rigs use --checkerboard"),
     Case("render planar with --calibration-views", ["vision", "render", "out.avi", "--rig", "planar_3rpr_paper", "--duration", "0.1",
                                                     "--calibration-views", "cv", "--no-progress"],
          "hil: error: --calibration-views is for spatial rigs; planar rigs use --checkerboard"),
