@@ -28,7 +28,7 @@ if TYPE_CHECKING:
 FILTER_COLOURS = {"accel": "tab:blue", "complementary": "tab:red", "kalman": "tab:green", "mahony": "tab:purple"}
 FILTER_LABELS = {"accel": "accelerometer", "complementary": "complementary", "kalman": "Kalman",
                  "mahony": "Mahony 3-D attitude"}
-SHORT_FILTER_LABELS = {"accel": "accel", "complementary": "compl.", "kalman": "Kalman", "mahony": "Mahony"}
+SHORT_FILTER_LABELS = {"accel": "accel", "complementary": "compl.", "kalman": "Kalman", "mahony": "3-D"}
 JOINT_COLOURS = ("tab:blue", "tab:red", "tab:green")
 METHOD_COLOURS = {
     "lls2_complementary": "tab:red",
