@@ -69,16 +69,20 @@ class StatsAccumulator:
         values = values[np.isfinite(values)]
         if values.size == 0:
             return
-        self._moments(values)
         if self._blocks is not None:
+            # exact: the kept values are the statistics; the moments are merged only once they go
             self._blocks.append(values)
+            self._n += values.size
             if self._n <= self.exact_limit:
                 return
             self._sketch = _kll()(SKETCH_K)
-            for block in self._blocks:
+            kept, self._n = self._blocks, 0
+            for block in kept:
+                self._moments(block)
                 self._sketch.update(block)
             self._blocks = None
             return
+        self._moments(values)
         self._sketch.update(values)
 
     def _moments(self, values: np.ndarray) -> None:
@@ -90,7 +94,9 @@ class StatsAccumulator:
         # Chan, Golub and LeVeque's pairwise update of the mean and the squared deviations
         self._mean += delta * n_b / n
         self._m2 += m2_b + delta * delta * self._n * n_b / n
-        self._sumsq += float(np.dot(values, values))
+        # einsum, not np.dot: a BLAS dot of a block costs 70 times more on a busy machine (its
+        # threads wait for a core), and this runs for every error series of every block
+        self._sumsq += float(np.einsum("i,i->", values, values))
         self._max_abs = max(self._max_abs, float(np.max(np.abs(values))))
         self._n = n
 
