@@ -11,7 +11,7 @@ import pytest
 
 from hil.core.estimation.chain import _layout
 from hil.core.estimation.config import EstimatorConfig
-from hil.core.estimation.observe import platform_rates, platform_tilt, ujoint_angles, ujoint_rates
+from hil.core.estimation.observe import OBS_NO_GRAVITY, platform_rates, platform_tilt, ujoint_angles, ujoint_rates
 from hil.core.estimation.observe_float import (
     platform_constants,
     platform_rates_float,
@@ -51,7 +51,10 @@ def test_float_observation_equals_the_array_forms(rig6):
                 assert math.isclose(r1, d1[i], abs_tol=1e-9) or (r1 != r1 and np.isnan(d1[i])), (b, i)
                 assert math.isclose(r2, d2[i], abs_tol=1e-9), (b, i)
                 # a dead reading carries only OBS_NO_GRAVITY (the chain reads no other bit of it)
-                assert s == (st[i] if s != 2 else 2) and (s == 2) == bool(st[i] & 2), (b, i)
+                if st[i] & OBS_NO_GRAVITY:
+                    assert s == OBS_NO_GRAVITY, (b, i)
+                else:
+                    assert s == st[i], (b, i)
         else:
             roll, pitch, st = platform_tilt(readings, imu.R_body_sensor, rig6.gravity_base)
             _, rates = platform_rates(gyro, imu.R_body_sensor, roll, pitch)
