@@ -137,6 +137,9 @@ def csv_columns(session) -> tuple[list[str], np.ndarray]:
     return names, np.column_stack(cols)
 
 
+OVERLAY_BATCH = 4096  # samples whose CSV rows or overlay text are built at once
+
+
 def csv_text(values) -> str:
     """CSV rows of an (N, K) array: each number as the shortest text that reads back to the same
     double (orjson's, the whole block in one call: savetxt's "%.10g" cost 40 µs a sample, a third
@@ -167,7 +170,8 @@ class CsvWriter:
         if self._header:
             self._stream.write(",".join(names) + "\n")
             self._header = False
-        self._stream.write(csv_text(values))
+        for lo in range(0, values.shape[0], OVERLAY_BATCH):  # a few MB of text at a time
+            self._stream.write(csv_text(values[lo:lo + OVERLAY_BATCH]))
 
     def close(self) -> Path:
         self._stream.close()
@@ -207,9 +211,6 @@ def overlay_schemas(axes=POSE_AXES) -> dict:
 
 
 OVERLAY_SCHEMAS = overlay_schemas()
-
-
-OVERLAY_BATCH = 4096  # samples whose overlay text is built at once
 
 
 def _rows(session, rows) -> dict:

@@ -81,3 +81,13 @@ def test_csv_text_reads_back_to_the_same_doubles(tmp_path):
     assert len(lines) == 50 and lines[3].split(",")[1] == "nan" and lines[7].split(",")[2] == "inf"
     back = np.array([[float(x) for x in line.split(",")] for line in lines])
     assert np.array_equal(back, v, equal_nan=True)  # exact: the shortest text of each double
+
+
+def test_csv_written_in_batches_is_the_whole_tables_text(tmp_path):
+    from hil.host.replay_outputs import OVERLAY_BATCH, csv_columns, csv_text
+
+    big = synthetic_session(n=2 * OVERLAY_BATCH + 7)
+    names, values = csv_columns(big)
+    text = write_csv(big, tmp_path / "estimates.csv").read_text()
+    assert text == ",".join(names) + "\n" + csv_text(values)
+    assert len(text.splitlines()) == values.shape[0] + 1
