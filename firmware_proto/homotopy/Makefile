@@ -3,10 +3,11 @@
 # (hil/core/kinematics/stewart_6ups_modes_fast.py).
 CC ?= cc
 # Built where it runs (make build), so -march=native: the vectorised products of the system
-# take a fifth off the tracking time. Complex products without C99's inf/NaN recovery
+# take a fifth off the tracking time, fused multiply-adds (-ffp-contract=fast, which -std=c99
+# turns off) a tenth more. Complex products without C99's inf/NaN recovery
 # (-fcx-limited-range) are the reference's numpy ones; a non-finite step is still caught.
 CFLAGS ?= -O3 -march=native
-CFLAGS += -std=c99 -fPIC -fcx-limited-range -Wall -Wextra -Wpedantic
+CFLAGS += -std=c99 -fPIC -fcx-limited-range -ffp-contract=fast -Wall -Wextra -Wpedantic
 
 LIB := libhomotopy.so
 

@@ -166,102 +166,339 @@ static int newton_at_end(const ht_segment *seg, double complex *x)
     return nd <= 1e-10 * (nx > 1.0 ? nx : 1.0);
 }
 
-static void track_one(const ht_segment *seg, double complex *x, const ht_options *opt, uint8_t *done,
-                      int32_t *steps, double *t_end)
+/* --- the tracker: several paths side by side ----------------------------------------------------
+ * HT_LANES paths advance together, one step attempt each per round, every one with its own t,
+ * step, history and iteration count (the reference's rules, per lane: ht_track below); only
+ * the system's evaluation and the linear solves run across the lanes, as loops over the lane
+ * index that the compiler vectorises. A lane whose path ends takes the next path at once, so
+ * no path waits for a slower one (the reference's batch makes every path wait for the
+ * slowest). */
+#define L HT_LANES
+
+/* Real and imaginary parts apart, the lane index last: every product below is a plain
+ * multiply-add over L contiguous doubles. */
+typedef struct {
+    double xr[HT_N][L], xi[HT_N][L];
+    double Fr[HT_N][L], Fi[HT_N][L], Ftr[HT_N][L], Fti[HT_N][L];
+    double Jr[HT_N][HT_N][L], Ji[HT_N][HT_N][L];
+} lane_block;
+
+static void system_lanes(const ht_segment *seg, const double tr[L], const double ti[L], lane_block *b)
 {
-    double complex F[HT_N], J[HT_N * HT_N], Ft[HT_N], v[HT_N], xo[HT_N], vo[HT_N], xp[HT_N];
-    double complex sol[HT_N * 2];
-    const double d = opt->detour;
-    double t = 0.0, to = 0.0, h = opt->max_step / 2;
-    *done = 0;
-    *steps = 0;
-    /* the tangent dx/ds = -J^-1 dF/dt dt/ds at the start */
-    double complex dtds = 1.0 + I * d;
-    system_real_t(seg, x, 0.0, F, J, Ft);
-    for (int i = 0; i < HT_N; ++i)
-        v[i] = -Ft[i] * dtds;
-    int ok = solve8(J, v, 1) && finite8(v);
-    memcpy(xo, x, sizeof xo);
-    memcpy(vo, v, sizeof vo);
-    for (int32_t it = 0; ok && it < opt->max_iterations; ++it) {
-        double ha = h < 1.0 - t ? h : 1.0 - t;
-        double t1 = t + ha, dt = t - to;
-        if (dt <= 0) {
-            for (int i = 0; i < HT_N; ++i)
-                xp[i] = x[i] + ha * v[i];
-        } else {
-            /* cubic Hermite through the last two points and their tangents */
-            double u = 1.0 + ha / dt, u2 = u * u, u3 = u2 * u;
-            double h00 = 2 * u3 - 3 * u2 + 1, h10 = (u3 - 2 * u2 + u) * dt, h01 = -2 * u3 + 3 * u2,
-                   h11 = (u3 - u2) * dt;
-            for (int i = 0; i < HT_N; ++i)
-                xp[i] = h00 * xo[i] + h10 * vo[i] + h01 * x[i] + h11 * v[i];
+    enum { R = 4 * HT_LEGS };
+    double per[HT_ROWS_E][L], pei[HT_ROWS_E][L], pgr[HT_ROWS_G][L], pgi[HT_ROWS_G][L];
+    for (int r = 0; r < HT_ROWS_E + HT_ROWS_G; ++r) {
+        const int on_g = r >= HT_ROWS_E, row = on_g ? r - HT_ROWS_E : r;
+        double *outr = on_g ? pgr[row] : per[row], *outi = on_g ? pgi[row] : pei[row];
+        const double complex *col0 = on_g ? seg->on_g[0] : seg->on_e[0];
+        const size_t stride = on_g ? HT_ROWS_G : HT_ROWS_E;
+        double(*xr)[L] = b->xr + (on_g ? 4 : 0), (*xi)[L] = b->xi + (on_g ? 4 : 0);  /* e or g */
+        double cr[4], ci[4];
+        for (int j = 0; j < 4; ++j) {
+            cr[j] = creal(col0[j * stride + row]);
+            ci[j] = cimag(col0[j * stride + row]);
         }
-        double complex tc = t1 + I * d * t1 * (1 - t1);
-        dtds = 1.0 + I * d * (1 - 2 * t1);
-        if (d == 0.0)
-            system_real_t(seg, xp, t1, F, J, Ft);
-        else
-            system_complex_t(seg, xp, tc, F, J, Ft);
-        for (int i = 0; i < HT_N; ++i) {
-            sol[2 * i] = -F[i];
-            sol[2 * i + 1] = -Ft[i] * dtds;
-        }
-        int solved = solve8(J, sol, 2);
-        double complex dx[HT_N], vn[HT_N];
-        for (int i = 0; i < HT_N; ++i) {
-            dx[i] = solved ? sol[2 * i] : NAN;
-            vn[i] = solved ? sol[2 * i + 1] : NAN;
-        }
-        double nx = norm8(x);
-        double err = norm8(dx) / (nx > 1.0 ? nx : 1.0);
-        int good = isfinite(err) && err <= opt->tol && finite8(vn);
-        /* next step ~ (tol / error)^(1/4), the predictor's order, within [1/4, 2] */
-        double ratio = 0.25;
-        if (!isnan(err)) {
-            ratio = 0.8 * sqrt(sqrt(opt->tol / (err > 1e-300 ? err : 1e-300)));
-            ratio = isnan(ratio) ? 0.25 : ratio < 0.25 ? 0.25 : ratio > 2.0 ? 2.0 : ratio;
-        }
-        if (good) {
-            memcpy(xo, x, sizeof xo);
-            memcpy(vo, v, sizeof vo);
-            to = t;
-            for (int i = 0; i < HT_N; ++i) {
-                x[i] = xp[i] + dx[i];
-                v[i] = vn[i];
-            }
-            t = t1;
-            ++*steps;
-            double grown = ha * (ratio > 1.0 ? ratio : 1.0);
-            h = grown < opt->max_step ? grown : opt->max_step;
-            if (t >= 1.0) {
-                *done = 1;
-                break;
-            }
-        } else {
-            h = ha * (ratio < 0.5 ? ratio : 0.5);
-            if (h < HT_MIN_STEP) {
-                /* stalled: within the end zone, Newton at t = 1 finishes the path if it converges */
-                if (t >= 1.0 - HT_END_ZONE) {
-                    double complex xn[HT_N];
-                    memcpy(xn, x, sizeof xn);
-                    if (newton_at_end(seg, xn)) {
-                        memcpy(x, xn, sizeof xn);
-                        *done = 1;
-                    }
-                }
-                break;
-            }
+        for (int l = 0; l < L; ++l) {
+            outr[l] = cr[0] * xr[0][l] - ci[0] * xi[0][l] + cr[1] * xr[1][l] - ci[1] * xi[1][l]
+                      + cr[2] * xr[2][l] - ci[2] * xi[2][l] + cr[3] * xr[3][l] - ci[3] * xi[3][l];
+            outi[l] = cr[0] * xi[0][l] + ci[0] * xr[0][l] + cr[1] * xi[1][l] + ci[1] * xr[1][l]
+                      + cr[2] * xi[2][l] + ci[2] * xr[2][l] + cr[3] * xi[3][l] + ci[3] * xr[3][l];
         }
     }
-    *t_end = t;
+    for (int l = 0; l < L; ++l) {
+        double ggr = 0.0, ggi = 0.0, eg_r = 0.0, eg_i = 0.0;
+        for (int i = 0; i < 4; ++i) {
+            const double er = b->xr[i][l], ei = b->xi[i][l], gr = b->xr[4 + i][l], gi = b->xi[4 + i][l];
+            ggr += gr * gr - gi * gi;
+            ggi += 2.0 * gr * gi;
+            eg_r += er * gr - ei * gi;
+            eg_i += er * gi + ei * gr;
+        }
+        for (int k = 0; k < HT_LEGS; ++k) {
+            b->Fr[k][l] = 4.0 * ggr;
+            b->Fi[k][l] = 4.0 * ggi;
+            b->Ftr[k][l] = b->Fti[k][l] = 0.0;
+        }
+        b->Fr[6][l] = eg_r;
+        b->Fi[6][l] = eg_i;
+        b->Fr[7][l] = -1.0;
+        b->Fi[7][l] = 0.0;
+        b->Ftr[6][l] = b->Fti[6][l] = b->Ftr[7][l] = b->Fti[7][l] = 0.0;
+    }
+    for (int r = 0; r < R; ++r) {
+        const int k = r / 4, i = r % 4;
+        for (int l = 0; l < L; ++l) {
+            const double er = b->xr[i][l], ei = b->xi[i][l], gr = b->xr[4 + i][l], gi = b->xi[4 + i][l];
+            const double t_r = tr[l], t_i = ti[l];
+            const double dAr = per[R + r][l], dAi = pei[R + r][l], B2r = per[4 * R + r][l], B2i = pei[4 * R + r][l];
+            const double aer = per[r][l] + t_r * dAr - t_i * dAi, aei = pei[r][l] + t_r * dAi + t_i * dAr;
+            const double qr = per[3 * R + r][l] + t_r * B2r - t_i * B2i, qi = pei[3 * R + r][l] + t_r * B2i + t_i * B2r;
+            const double ber = per[2 * R + r][l] + t_r * qr - t_i * qi, bei = pei[2 * R + r][l] + t_r * qi + t_i * qr;
+            const double Pr = pgr[r][l] + t_r * pgr[R + r][l] - t_i * pgi[R + r][l];
+            const double Pi = pgi[r][l] + t_r * pgi[R + r][l] + t_i * pgr[R + r][l];
+            const double wr = per[3 * R + r][l] + 2.0 * (t_r * B2r - t_i * B2i);
+            const double wi = pei[3 * R + r][l] + 2.0 * (t_r * B2i + t_i * B2r);
+            b->Fr[k][l] += 4.0 * (gr * aer - gi * aei) + er * ber - ei * bei;
+            b->Fi[k][l] += 4.0 * (gr * aei + gi * aer) + er * bei + ei * ber;
+            b->Jr[k][i][l] = 4.0 * Pr + 2.0 * ber;
+            b->Ji[k][i][l] = 4.0 * Pi + 2.0 * bei;
+            b->Jr[k][4 + i][l] = 8.0 * gr + 4.0 * aer;
+            b->Ji[k][4 + i][l] = 8.0 * gi + 4.0 * aei;
+            b->Ftr[k][l] += 4.0 * (gr * dAr - gi * dAi) + er * wr - ei * wi;
+            b->Fti[k][l] += 4.0 * (gr * dAi + gi * dAr) + er * wi + ei * wr;
+        }
+    }
+    for (int i = 0; i < HT_N; ++i) {
+        const double cr = creal(seg->chart[i]), ci = cimag(seg->chart[i]);
+        for (int l = 0; l < L; ++l) {
+            b->Fr[7][l] += b->xr[i][l] * cr - b->xi[i][l] * ci;
+            b->Fi[7][l] += b->xr[i][l] * ci + b->xi[i][l] * cr;
+            b->Jr[6][i][l] = b->xr[(i + 4) % HT_N][l];
+            b->Ji[6][i][l] = b->xi[(i + 4) % HT_N][l];
+            b->Jr[7][i][l] = cr;
+            b->Ji[7][i][l] = ci;
+        }
+    }
+}
+
+/* solve8 across the lanes: the block's J (kept) against two right-hand sides (rr, ri)[8][2][L],
+ * overwritten by the solutions; ok[l] = 0 where lane l met an exactly zero pivot. Each lane
+ * pivots on its own column maximum (|re| + |im|, the first one on ties), as solve8 does. */
+static void solve_lanes(const lane_block *b, double rr[HT_N][2][L], double ri[HT_N][2][L], int ok[L])
+{
+    enum { W = HT_N + 2 };
+    double ar[HT_N][W][L], ai[HT_N][W][L], invr[HT_N][L], invi[HT_N][L];
+    for (int r = 0; r < HT_N; ++r) {
+        for (int j = 0; j < HT_N; ++j)
+            for (int l = 0; l < L; ++l) {
+                ar[r][j][l] = b->Jr[r][j][l];
+                ai[r][j][l] = b->Ji[r][j][l];
+            }
+        for (int j = 0; j < 2; ++j)
+            for (int l = 0; l < L; ++l) {
+                ar[r][HT_N + j][l] = rr[r][j][l];
+                ai[r][HT_N + j][l] = ri[r][j][l];
+            }
+    }
+    for (int l = 0; l < L; ++l)
+        ok[l] = 1;
+    for (int c = 0; c < HT_N; ++c) {
+        int p[L];
+        for (int l = 0; l < L; ++l) {
+            double best = fabs(ar[c][c][l]) + fabs(ai[c][c][l]);
+            p[l] = c;
+            for (int r = c + 1; r < HT_N; ++r) {
+                double v = fabs(ar[r][c][l]) + fabs(ai[r][c][l]);
+                if (v > best) {
+                    best = v;
+                    p[l] = r;
+                }
+            }
+            if (best == 0.0)
+                ok[l] = 0;
+        }
+        for (int l = 0; l < L; ++l)
+            if (p[l] != c)
+                for (int j = c; j < W; ++j) {
+                    const double cr = ar[c][j][l], ci = ai[c][j][l];
+                    ar[c][j][l] = ar[p[l]][j][l];
+                    ai[c][j][l] = ai[p[l]][j][l];
+                    ar[p[l]][j][l] = cr;
+                    ai[p[l]][j][l] = ci;
+                }
+        for (int l = 0; l < L; ++l) {
+            const double d = ok[l] ? 1.0 / (ar[c][c][l] * ar[c][c][l] + ai[c][c][l] * ai[c][c][l]) : 0.0;
+            invr[c][l] = ar[c][c][l] * d;
+            invi[c][l] = -ai[c][c][l] * d;
+        }
+        for (int r = c + 1; r < HT_N; ++r) {
+            double mr[L], mi[L];
+            for (int l = 0; l < L; ++l) {
+                mr[l] = ar[r][c][l] * invr[c][l] - ai[r][c][l] * invi[c][l];
+                mi[l] = ar[r][c][l] * invi[c][l] + ai[r][c][l] * invr[c][l];
+            }
+            for (int j = c + 1; j < W; ++j)
+                for (int l = 0; l < L; ++l) {
+                    const double cr = ar[c][j][l], ci = ai[c][j][l];
+                    ar[r][j][l] -= mr[l] * cr - mi[l] * ci;
+                    ai[r][j][l] -= mr[l] * ci + mi[l] * cr;
+                }
+        }
+    }
+    for (int c = HT_N - 1; c >= 0; --c)
+        for (int j = 0; j < 2; ++j)
+            for (int l = 0; l < L; ++l) {
+                double sr = ar[c][HT_N + j][l], si = ai[c][HT_N + j][l];
+                for (int k = c + 1; k < HT_N; ++k) {
+                    sr -= ar[c][k][l] * ar[k][HT_N + j][l] - ai[c][k][l] * ai[k][HT_N + j][l];
+                    si -= ar[c][k][l] * ai[k][HT_N + j][l] + ai[c][k][l] * ar[k][HT_N + j][l];
+                }
+                ar[c][HT_N + j][l] = rr[c][j][l] = sr * invr[c][l] - si * invi[c][l];
+                ai[c][HT_N + j][l] = ri[c][j][l] = sr * invi[c][l] + si * invr[c][l];
+            }
+}
+
+typedef struct {
+    int32_t path, iterations, steps;
+    double t, to, h;
+    double complex x[HT_N], v[HT_N], xo[HT_N], vo[HT_N];
+} lane_state;
+
+/* Starts path i in lane s: its tangent at t = 0 (a path whose tangent fails ends there, not
+ * done, as in the reference). Returns 0 when the path ended at once. */
+static int lane_start(const ht_segment *seg, const ht_options *opt, double complex *x, int32_t i, lane_state *s,
+                      uint8_t *done, int32_t *steps, double *t_end)
+{
+    double complex F[HT_N], J[HT_N * HT_N], Ft[HT_N];
+    const double complex dtds = 1.0 + I * opt->detour;
+    memcpy(s->x, x + (size_t)i * HT_N, sizeof s->x);
+    system_real_t(seg, s->x, 0.0, F, J, Ft);
+    for (int k = 0; k < HT_N; ++k)
+        s->v[k] = -Ft[k] * dtds;
+    done[i] = 0;
+    steps[i] = 0;
+    t_end[i] = 0.0;
+    if (!(solve8(J, s->v, 1) && finite8(s->v)) || opt->max_iterations <= 0)
+        return 0;
+    memcpy(s->xo, s->x, sizeof s->xo);
+    memcpy(s->vo, s->v, sizeof s->vo);
+    s->path = i;
+    s->iterations = s->steps = 0;
+    s->t = s->to = 0.0;
+    s->h = opt->max_step / 2;
+    return 1;
 }
 
 void ht_track(const ht_segment *seg, int32_t n, double complex *x, const ht_options *opt, uint8_t *done,
               int32_t *steps, double *t_end)
 {
-    for (int32_t i = 0; i < n; ++i)
-        track_one(seg, x + (size_t)i * HT_N, opt, done + i, steps + i, t_end + i);
+    static const lane_state idle = {.path = -1};
+    lane_state lane[L];
+    lane_block blk;
+    double rr[HT_N][2][L], ri[HT_N][2][L], tr[L], ti[L];
+    double complex dtds[L];
+    double ha[L], t1[L];
+    int ok[L];
+    const double d = opt->detour;
+    int32_t next = 0;
+    for (int l = 0; l < L; ++l) {
+        lane[l] = idle;
+        while (next < n && !lane_start(seg, opt, x, next, &lane[l], done, steps, t_end))
+            ++next;
+        if (next < n)
+            ++next;
+    }
+    for (;;) {
+        int active = 0;
+        for (int l = 0; l < L; ++l) {
+            lane_state *s = &lane[l];
+            if (s->path < 0) {
+                /* an idle lane computes on a harmless point; its results are not read */
+                for (int k = 0; k < HT_N; ++k) {
+                    blk.xr[k][l] = 1.0;
+                    blk.xi[k][l] = 0.0;
+                }
+                tr[l] = ti[l] = 0.0;
+                dtds[l] = 1.0;
+                continue;
+            }
+            ++active;
+            ha[l] = s->h < 1.0 - s->t ? s->h : 1.0 - s->t;
+            t1[l] = s->t + ha[l];
+            double dt = s->t - s->to;
+            if (dt <= 0) {
+                for (int k = 0; k < HT_N; ++k) {
+                    const double complex xp = s->x[k] + ha[l] * s->v[k];
+                    blk.xr[k][l] = creal(xp);
+                    blk.xi[k][l] = cimag(xp);
+                }
+            } else {
+                /* cubic Hermite through the last two points and their tangents */
+                double u = 1.0 + ha[l] / dt, u2 = u * u, u3 = u2 * u;
+                double h00 = 2 * u3 - 3 * u2 + 1, h10 = (u3 - 2 * u2 + u) * dt, h01 = -2 * u3 + 3 * u2,
+                       h11 = (u3 - u2) * dt;
+                for (int k = 0; k < HT_N; ++k) {
+                    const double complex xp = h00 * s->xo[k] + h10 * s->vo[k] + h01 * s->x[k] + h11 * s->v[k];
+                    blk.xr[k][l] = creal(xp);
+                    blk.xi[k][l] = cimag(xp);
+                }
+            }
+            tr[l] = t1[l];
+            ti[l] = d * t1[l] * (1 - t1[l]);
+            dtds[l] = 1.0 + I * d * (1 - 2 * t1[l]);
+        }
+        if (!active)
+            break;
+        system_lanes(seg, tr, ti, &blk);
+        for (int k = 0; k < HT_N; ++k)
+            for (int l = 0; l < L; ++l) {
+                const double dr = creal(dtds[l]), di = cimag(dtds[l]);
+                rr[k][0][l] = -blk.Fr[k][l];
+                ri[k][0][l] = -blk.Fi[k][l];
+                rr[k][1][l] = -(blk.Ftr[k][l] * dr - blk.Fti[k][l] * di);
+                ri[k][1][l] = -(blk.Ftr[k][l] * di + blk.Fti[k][l] * dr);
+            }
+        solve_lanes(&blk, rr, ri, ok);
+        for (int l = 0; l < L; ++l) {
+            lane_state *s = &lane[l];
+            if (s->path < 0)
+                continue;
+            double complex dx[HT_N], vn[HT_N];
+            for (int k = 0; k < HT_N; ++k) {
+                dx[k] = ok[l] ? rr[k][0][l] + I * ri[k][0][l] : NAN;
+                vn[k] = ok[l] ? rr[k][1][l] + I * ri[k][1][l] : NAN;
+            }
+            double nx = norm8(s->x);
+            double err = norm8(dx) / (nx > 1.0 ? nx : 1.0);
+            int good = isfinite(err) && err <= opt->tol && finite8(vn);
+            double ratio = 0.25;
+            if (!isnan(err)) {
+                ratio = 0.8 * sqrt(sqrt(opt->tol / (err > 1e-300 ? err : 1e-300)));
+                ratio = isnan(ratio) ? 0.25 : ratio < 0.25 ? 0.25 : ratio > 2.0 ? 2.0 : ratio;
+            }
+            int finished = 0, reached = 0;
+            if (good) {
+                memcpy(s->xo, s->x, sizeof s->xo);
+                memcpy(s->vo, s->v, sizeof s->vo);
+                s->to = s->t;
+                for (int k = 0; k < HT_N; ++k) {
+                    s->x[k] = blk.xr[k][l] + I * blk.xi[k][l] + dx[k];
+                    s->v[k] = vn[k];
+                }
+                s->t = t1[l];
+                ++s->steps;
+                double grown = ha[l] * (ratio > 1.0 ? ratio : 1.0);
+                s->h = grown < opt->max_step ? grown : opt->max_step;
+                finished = reached = s->t >= 1.0;
+            } else {
+                s->h = ha[l] * (ratio < 0.5 ? ratio : 0.5);
+                if (s->h < HT_MIN_STEP) {
+                    finished = 1;
+                    if (s->t >= 1.0 - HT_END_ZONE) {
+                        double complex xn[HT_N];
+                        memcpy(xn, s->x, sizeof xn);
+                        if (newton_at_end(seg, xn)) {
+                            memcpy(s->x, xn, sizeof xn);
+                            reached = 1;
+                        }
+                    }
+                }
+            }
+            if (++s->iterations >= opt->max_iterations)
+                finished = 1;
+            if (!finished)
+                continue;
+            memcpy(x + (size_t)s->path * HT_N, s->x, sizeof s->x);
+            done[s->path] = (uint8_t)reached;
+            steps[s->path] = s->steps;
+            t_end[s->path] = s->t;
+            *s = idle;
+            while (next < n && !lane_start(seg, opt, x, next, s, done, steps, t_end))
+                ++next;
+            if (next < n)
+                ++next;
+        }
+    }
 }
 
 void ht_newton(const ht_segment *seg, int32_t n, double complex *x, int32_t iterations, double t, int32_t unit_e,

@@ -11,12 +11,14 @@
  * on_g[j][r] the same for g_j and the rows (48) of A0^T, dA^T. Column-major, each product
  * A e etc. is four contiguous multiply-adds over the rows, which the compiler vectorises.
  *
- * Unlike the reference, which steps all paths together, each path is tracked on its own with
- * its own adaptive step; the step rule, the predictor (cubic Hermite, Euler on the first
- * step), the one-Newton corrector whose size is the error estimate, the stall rule and the end
- * game (Newton at t = 1 within HT_END_ZONE) are the reference's. The linear algebra is an LU
- * with partial pivoting (LAPACK's zgesv pivots the same way); an exactly zero pivot is a
- * failed step, as numpy's LinAlgError is there.
+ * Unlike the reference, which steps all paths together so that each pays the slowest one's
+ * iterations, each path is tracked with its own adaptive step and leaves when it ends: HT_LANES
+ * paths side by side, a lane taking the next path as soon as its own ends. The step rule, the
+ * predictor (cubic Hermite, Euler on the first step), the one-Newton corrector whose size is
+ * the error estimate, the stall rule and the end game (Newton at t = 1 within HT_END_ZONE) are
+ * the reference's. The linear algebra is Gaussian elimination with partial pivoting (LAPACK's
+ * zgesv pivots the same way); an exactly zero pivot is a failed step, as numpy's LinAlgError is
+ * there.
  *
  * C99, no malloc: every buffer is a fixed 8 x 8 or 8-vector on the stack.
  */
@@ -33,6 +35,9 @@
 #define HT_MIN_STEP 1e-12      /* the reference's MIN_STEP */
 #define HT_END_ZONE 1e-4       /* the reference's _END_ZONE */
 #define HT_END_NEWTON 6        /* Newton iterations of the end game */
+#ifndef HT_LANES
+#define HT_LANES 4             /* paths stepped side by side by ht_track (4 or 8: the same speed here) */
+#endif
 
 typedef struct {
     double complex on_e[4][HT_ROWS_E];
