@@ -3,6 +3,7 @@
 #                    build/firmware-tca9548a.elf + .hex (TCA9548A mux), sizes checked
 #   make RIG=stewart_6ups_bench   the same images for another rig of rigs/, in build/RIG/, from
 #                    its generated rig_config.h (gen_rig_config.py, run with PYTHON)
+#   make rigs        those of every rig in RIGS (plain `make` builds them too)
 #   make flash PORT=/dev/ttyACM0 [VARIANT=firmware-tca9548a] [RIG=...]
 #   make clean
 MCU := atmega2560
@@ -33,7 +34,10 @@ LDLIBS := -lm
 # one through -DRIG_CONFIG (rig_config.h includes it).
 .DEFAULT_GOAL := all
 RIG ?=
-PYTHON ?= python3
+# the project's venv (numpy, the rig parser) when there is one
+PYTHON ?= $(firstword $(wildcard $(abspath ../../.venv/bin/python)) python3)
+# the shipped rigs of other kinds, built beside the committed (planar) configuration
+RIGS ?= stewart_6ups_bench rps3_bench rrs3_bench
 ifneq ($(RIG),)
 BUILD := build/$(RIG)
 RIG_HEADER := $(BUILD)/rig_config.h
@@ -50,9 +54,15 @@ endif
 PORT ?= /dev/ttyACM0
 VARIANT ?= firmware
 
-.PHONY: all clean flash
+.PHONY: all clean flash rigs
 
 all: $(BUILD)/firmware.hex $(BUILD)/firmware-tca9548a.hex
+ifeq ($(RIG),)
+all: rigs
+endif
+
+rigs:
+	@for r in $(RIGS); do $(MAKE) --no-print-directory RIG=$$r || exit 1; done
 
 $(BUILD):
 	mkdir -p $@

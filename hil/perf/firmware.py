@@ -1,5 +1,11 @@
 """`hil bench firmware`: the paper's Table 2 reproduced by the real firmware on the virtual board.
 
+For the planar 3-RPR the rows are the paper's, beside its figures; for another rig
+(`--rig stewart_6ups_bench`, `rps3_bench`) the same work modes with the rig's counts
+(hil.perf.firmware_rows), on the firmware built for that rig's generated configuration
+(`make -C firmware_proto/firmware RIG=name`); rows its firmware does not implement are listed
+as refused.
+
 For each work mode (row of Table 2) the firmware is configured to sample as fast as it can
 (period = INFO.min_period_us, so every sample starts as soon as the previous one is done),
 runs for at least `--samples` samples, and the rate is 1 / mean time between consecutive
@@ -15,6 +21,9 @@ START or STOP). The firmware busy-waits on the bus, so the difference adds to th
 for one; UART and ADC interrupts that would also run during the longer real waits are not
 credited back, so the correction errs on the slow side.
 
+I2C limit: the fastest rate the same bus traffic allows on a real 400 kHz bus if the firmware
+did nothing else (1 / the real bus time per sample), beside each row that reads IMUs.
+
 Sensors and actuators come from the emulator's models in lockstep; the legs are driven toward
 setpoints 20 mm away so the length controller has work to do. Repeats use different seeds (the
 simulation is deterministic per seed); figures are medians over repeats.
@@ -24,7 +33,6 @@ from __future__ import annotations
 
 import json
 import statistics
-import sys
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -32,24 +40,18 @@ import numpy as np
 from firmware_proto import StreamDecoder, encode_frame, messages as m
 from firmware_proto.samples import is_sample
 from hil.commands import _args
-from hil.core.table2 import PAPER_RATE_HZ, TABLE2
-from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
-from hil.devices.virtual_board import DEFAULT_FIRMWARE, VirtualBoard, VirtualBoardError
+from hil.devices.virtual_board import VirtualBoard, VirtualBoardError, firmware_for_rig
+from hil.errors import HilError
+from hil.perf.firmware_rows import BenchRow, rows_for_rig, targets_for_rig
 
-MODE_NAMES = {mode: row.label for mode, row in TABLE2.items()}
-MODE_WORK = {mode: row.work for mode, row in TABLE2.items()}
-# Table 2's rows read only what their work needs (CONFIGURE.sensor_mask bits 0-7 IMUs, 8 pots;
-# the planar board's 4 IMUs).
-_IMUS = int(m.SensorMask.IMU1 | m.SensorMask.IMU2 | m.SensorMask.IMU3 | m.SensorMask.IMU4)
-_POTS = int(m.SensorMask.POTS)
-_W = m.WorkMode
-MODE_SENSORS = {_W.LENGTHS: _POTS, _W.IMUS: _IMUS, _W.LENGTHS_CONTROL: _POTS, _W.LENGTHS_IMUS_CONTROL: _IMUS | _POTS,
-                _W.NR: _POTS}
-TARGET_FACTOR = 4.0
-TARGET_FULL_FRAME_HZ = 400.0  # 4 IMUs + 3 pots + a binary frame (row 4), bus-corrected
+TARGET_FACTOR = 4.0  # the paper's rows: at least 4x its rates
 SETPOINT_OFFSET_MM = 20.0
 BOOT_US = 40_000.0
+
+
+class FirmwareBenchError(HilError):
+    """A `hil bench firmware` option the rig or its firmware cannot serve."""
 
 
 @dataclass
@@ -58,31 +60,44 @@ class ModeRate:
     work: str
     samples: int
     rate_hz: float
-    paper_rate_hz: float
+    paper_rate_hz: float | None
     bus_corrected_rate_hz: float
     i2c_extra_us_per_sample: float
+    i2c_bus_us_per_sample: float  # the same traffic on a real 400 kHz bus
+    i2c_limit_hz: float | None  # 1 / i2c_bus_us_per_sample: the bus alone; None without IMU reads
     overruns_flagged: int
     sample_message: str  # SAMPLE, or SAMPLE_POTS in rows that read no IMU
 
 
-def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
+class RowRefused(Exception):
+    """The firmware NACKed the row's CONFIGURE (a row its rig's build does not implement)."""
+
+
+def sensor_mask(rig, row: BenchRow) -> int:
+    """CONFIGURE.sensor_mask for a row: the rig's IMUs (bits 0-7) where the row reads them, the
+    pots (bit 8) where it reads lengths; Table 2's rows read only what their work needs."""
+    imus = (1 << len(rig.imus)) - 1 if row.reads_imus else 0
+    return imus | (int(m.SensorMask.POTS) if row.reads_pots else 0)
+
+
+def measure_mode(rig, firmware, row: BenchRow, samples: int, seed: int) -> ModeRate:
     """Run one work mode on a fresh virtual board until `samples` + 1 samples (SAMPLE or
-    SAMPLE_POTS frames) arrived."""
+    SAMPLE_POTS frames) arrived; RowRefused if the firmware refuses the row."""
     board = VirtualBoard(rig, firmware, seed=seed)
     try:
         decoder = StreamDecoder()
         decoder.feed(b"".join(board.advance(BOOT_US)))
         min_period = 100
-        targets = [min(a.max_length_mm, max(a.min_length_mm, length + SETPOINT_OFFSET_MM * (1 if k != 1 else -1)))
+        # every other leg out, the others in: the length controller has work to do
+        targets = [min(a.max_length_mm, max(a.min_length_mm, length + SETPOINT_OFFSET_MM * (-1 if k % 2 else 1)))
                    for k, (a, length) in enumerate(zip(rig.actuators, board.plant.state.lengths_mm))]
-        seq = 0
-        for msg in (m.GetInfo(),
-                    m.Configure(period_us=min_period, sensor_mask=MODE_SENSORS.get(mode, _IMUS | _POTS), work_mode=mode,
-                                watchdog_ms=0),
-                    m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)),
-                    m.Start()):
+        configure_seq = 1
+        for seq, msg in enumerate((m.GetInfo(),
+                                   m.Configure(period_us=min_period, sensor_mask=sensor_mask(rig, row),
+                                               work_mode=row.mode, watchdog_ms=0),
+                                   m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)),
+                                   m.Start())):
             board.receive(encode_frame(msg, seq))
-            seq += 1
         t_us: list[int] = []
         overruns = 0
         kinds: set[str] = set()
@@ -93,6 +108,8 @@ def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
                 msg = frame.msg
                 if isinstance(msg, m.Info) and msg.min_period_us != min_period:
                     raise RuntimeError(f"firmware min_period_us {msg.min_period_us}, expected {min_period}")
+                if isinstance(msg, m.Nack) and msg.acked_seq == configure_seq:
+                    raise RowRefused(row.label)
                 if is_sample(msg) and len(t_us) <= samples:
                     if window_start is None:
                         window_start = board.i2c_timing()
@@ -100,9 +117,9 @@ def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
                     kinds.add(msg.NAME)
                     overruns += bool(msg.state & m.SampleState.OVERRUN)
             if not t_us and board.now_us > BOOT_US + 1e6:
-                raise RuntimeError(f"work mode {mode:#x}: no sample within 1 s of START")
+                raise RuntimeError(f"work mode {row.mode:#x}: no sample within 1 s of START")
         if len(kinds) != 1:
-            raise RuntimeError(f"work mode {mode:#x}: mixed sample messages {sorted(kinds)}")
+            raise RuntimeError(f"work mode {row.mode:#x}: mixed sample messages {sorted(kinds)}")
         window_end = board.i2c_timing()
         intervals = np.diff(np.asarray(t_us, dtype=np.int64)) & 0xFFFFFFFF
         mean_us = float(np.mean(intervals))
@@ -111,10 +128,12 @@ def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
         # reads between them; modes without IMUs have no bus traffic while streaming.
         reads = window_end.imu_reads[0] - window_start.imu_reads[0]
         extra_us = (window_end.extra_us - window_start.extra_us) / reads if reads else 0.0
+        bus_us = (window_end.real_bus_us - window_start.real_bus_us) / reads if reads else 0.0
         return ModeRate(
-            mode=MODE_NAMES[mode], work=MODE_WORK[mode], samples=len(intervals),
-            rate_hz=1e6 / mean_us, paper_rate_hz=PAPER_RATE_HZ[mode],
+            mode=row.label, work=row.work, samples=len(intervals),
+            rate_hz=1e6 / mean_us, paper_rate_hz=row.paper_rate_hz,
             bus_corrected_rate_hz=1e6 / (mean_us + extra_us), i2c_extra_us_per_sample=extra_us,
+            i2c_bus_us_per_sample=bus_us, i2c_limit_hz=1e6 / bus_us if bus_us > 0 else None,
             overruns_flagged=overruns, sample_message=kinds.pop(),
         )
     finally:
@@ -123,11 +142,14 @@ def measure_mode(rig, firmware, mode: int, samples: int, seed: int) -> ModeRate:
 
 def median_rates(runs: list[ModeRate]) -> ModeRate:
     first = runs[0]
+    limits = [r.i2c_limit_hz for r in runs if r.i2c_limit_hz is not None]
     return ModeRate(
         mode=first.mode, work=first.work, samples=first.samples,
         rate_hz=statistics.median(r.rate_hz for r in runs), paper_rate_hz=first.paper_rate_hz,
         bus_corrected_rate_hz=statistics.median(r.bus_corrected_rate_hz for r in runs),
         i2c_extra_us_per_sample=statistics.median(r.i2c_extra_us_per_sample for r in runs),
+        i2c_bus_us_per_sample=statistics.median(r.i2c_bus_us_per_sample for r in runs),
+        i2c_limit_hz=statistics.median(limits) if limits else None,
         overruns_flagged=int(statistics.median(r.overruns_flagged for r in runs)),
         sample_message=first.sample_message,
     )
@@ -135,7 +157,35 @@ def median_rates(runs: list[ModeRate]) -> ModeRate:
 
 BUS_NOTE = ("simavr 1.6 ignores TWBR and clocks I2C bits at 1 µs; bus-corrected rates replace the "
             "simulated TWI waits by the same traffic at the firmware's 400 kHz (2.5 µs/bit, 9 bits/byte, "
-            "1 bit per START/STOP)")
+            "1 bit per START/STOP); the I2C limit is 1 / that real bus time per sample")
+
+
+def select_rows(rig, modes: str | None) -> list[BenchRow]:
+    rows = rows_for_rig(rig)
+    if not modes:
+        return rows
+    wanted = [s.strip().lower() for s in modes.split(",")]
+    unknown = sorted(set(wanted) - {r.label for r in rows})
+    if unknown:
+        raise FirmwareBenchError(f"--modes: unknown row(s) {', '.join(unknown)} (rows: {', '.join(r.label for r in rows)})")
+    return [r for r in rows if r.label in wanted]
+
+
+def _firmware(rig, rig_option: str, firmware_option: str | None):
+    firmware = firmware_option or firmware_for_rig(rig)
+    # a board that cannot start (no image, a plant the rig's kind cannot run yet) fails here,
+    # before the progress bar, naming the option
+    try:
+        VirtualBoard(rig, firmware).close()
+    except HilError as exc:
+        option = f"--firmware {firmware_option}" if firmware_option and isinstance(exc, VirtualBoardError) else \
+            f"--rig {rig_option}"
+        raise FirmwareBenchError(f"{option}: {exc}") from None
+    return firmware
+
+
+def _fmt(value: float | None, digits: int = 2) -> str:
+    return "—" if value is None else f"{value:.{digits}f}"
 
 
 def run(args) -> int:
@@ -144,56 +194,73 @@ def run(args) -> int:
     from rich.table import Table
 
     rig = resolve_rig(args.rig)
-    check_session_kind(rig.mechanism, args.rig)
-    firmware = args.firmware or DEFAULT_FIRMWARE
-    modes = list(PAPER_RATE_HZ)
-    if args.modes:
-        wanted = {s.lower() for s in args.modes.split(",")}
-        unknown = wanted - set(MODE_NAMES.values())
-        if unknown:
-            print(f"hil bench firmware: unknown mode(s) {', '.join(sorted(unknown))}", file=sys.stderr)
-            return 2
-        modes = [mo for mo in modes if MODE_NAMES[mo] in wanted]
+    rows = select_rows(rig, args.modes)
+    firmware = _firmware(rig, args.rig, args.firmware)
     console = Console(stderr=True)
     results: list[ModeRate] = []
-    try:
-        with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                      TextColumn("{task.fields[last]}"), console=console, transient=args.json) as progress:
-            task = progress.add_task("Table 2 on the virtual board", total=len(modes) * args.repeats, last="")
-            for mode in modes:
-                runs = []
+    refused: list[BenchRow] = []
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  TextColumn("{task.fields[last]}"), console=console, transient=args.json) as progress:
+        task = progress.add_task(f"Table 2 on the virtual board ({rig.rig_id})", total=len(rows) * args.repeats,
+                                 last="")
+        for row in rows:
+            runs = []
+            try:
                 for r in range(args.repeats):
-                    runs.append(measure_mode(rig, firmware, mode, args.samples, seed=args.seed + r))
+                    runs.append(measure_mode(rig, firmware, row, args.samples, seed=args.seed + r))
                     progress.update(task, advance=1,
-                                    last=f"row {MODE_NAMES[mode]}: {runs[-1].rate_hz:.1f} Hz "
+                                    last=f"row {row.label}: {runs[-1].rate_hz:.1f} Hz "
                                          f"({runs[-1].bus_corrected_rate_hz:.1f} Hz bus-corrected)")
-                results.append(median_rates(runs))
-    except VirtualBoardError as exc:
-        print(f"hil bench firmware: {exc}", file=sys.stderr)
-        return 2
+            except RowRefused:
+                refused.append(row)
+                progress.update(task, advance=args.repeats - len(runs), last=f"row {row.label}: refused")
+                continue
+            results.append(median_rates(runs))
+    targets = targets_for_rig(rig)
+    verdicts = []
+    for target in targets:
+        got = next((r for r in results if r.mode == target.label), None)
+        if got is not None:
+            verdicts.append((target, got.bus_corrected_rate_hz, got.bus_corrected_rate_hz >= target.min_hz))
     if args.json:
         print(json.dumps({
-            "firmware": str(firmware), "samples": args.samples, "repeats": args.repeats, "note": BUS_NOTE,
-            "modes": [asdict(r) for r in results],
+            "rig": rig.rig_id, "firmware": str(firmware), "samples": args.samples, "repeats": args.repeats,
+            "note": BUS_NOTE, "modes": [asdict(r) for r in results],
+            "refused": [{"mode": r.label, "work": r.work} for r in refused],
+            "targets": [{"mode": t.label, "min_hz": t.min_hz, "what": t.what, "bus_corrected_rate_hz": v, "met": ok}
+                        for t, v, ok in verdicts],
         }, indent=2))
         return 0
-    table = Table(title=f"Table 2 on the virtual board ({args.samples} samples, median of {args.repeats} seeds)")
-    for col in ("row", "included work", "frame", "rate Hz", "paper Hz", "×paper", "bus-corr. Hz", "×paper", "≥4×"):
+    out = Console()
+    out.print(_table(Table, rig, results, args))
+    out.print(f"note: {BUS_NOTE}")
+    if refused:
+        out.print(f"refused by the firmware for {rig.rig_id} (no on-board estimators for its kind): rows "
+                  f"{', '.join(r.label for r in refused)}")
+    for target, value, ok in verdicts:
+        out.print(f"{target.what}: {value:.1f} Hz bus-corrected; target {target.min_hz:.0f} Hz "
+                  f"{'met' if ok else 'NOT met'}")
+    return 0
+
+
+def _table(Table, rig, results: list[ModeRate], args):
+    paper = any(r.paper_rate_hz is not None for r in results)
+    table = Table(title=f"Table 2 on the virtual board: {rig.rig_id}, {len(rig.imus)} IMUs, {len(rig.actuators)} "
+                        f"actuators ({args.samples} samples, median of {args.repeats} seeds)")
+    columns = ["row", "included work", "frame", "rate Hz"] + (["paper Hz", "×paper"] if paper else []) + \
+        ["bus-corr. Hz"] + (["×paper"] if paper else []) + ["I²C limit Hz"] + (["≥4×"] if paper else [])
+    for col in columns:
         table.add_column(col, justify="left" if col == "included work" else "right")
     for r in results:
-        ok = min(r.rate_hz, r.bus_corrected_rate_hz) >= TARGET_FACTOR * r.paper_rate_hz
-        table.add_row(r.mode, r.work, r.sample_message, f"{r.rate_hz:.2f}", f"{r.paper_rate_hz:.2f}", f"{r.rate_hz / r.paper_rate_hz:.2f}",
-                      f"{r.bus_corrected_rate_hz:.2f}", f"{r.bus_corrected_rate_hz / r.paper_rate_hz:.2f}",
-                      "yes" if ok else "no")
-    out = Console()
-    out.print(table)
-    out.print(f"note: {BUS_NOTE}")
-    row4 = next((r for r in results if r.mode == "4"), None)
-    if row4 is not None:
-        verdict = "met" if row4.bus_corrected_rate_hz >= TARGET_FULL_FRAME_HZ else "NOT met"
-        out.print(f"4 IMUs + 3 pots + a SAMPLE frame (row 4): {row4.bus_corrected_rate_hz:.1f} Hz bus-corrected; "
-                  f"target {TARGET_FULL_FRAME_HZ:.0f} Hz {verdict}")
-    return 0
+        cells = [r.mode, r.work, r.sample_message, f"{r.rate_hz:.2f}"]
+        if paper:
+            ok = min(r.rate_hz, r.bus_corrected_rate_hz) >= TARGET_FACTOR * r.paper_rate_hz
+            cells += [f"{r.paper_rate_hz:.2f}", f"{r.rate_hz / r.paper_rate_hz:.2f}", f"{r.bus_corrected_rate_hz:.2f}",
+                      f"{r.bus_corrected_rate_hz / r.paper_rate_hz:.2f}", _fmt(r.i2c_limit_hz, 1), "yes" if ok else "no"]
+        else:
+            cells += [f"{r.bus_corrected_rate_hz:.2f}", _fmt(r.i2c_limit_hz, 1)]
+        table.add_row(*cells)
+    return table
 
 
 def register(subparsers) -> None:
@@ -207,5 +274,6 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=_args.seed, default=1, help="first seed (default 1)")
     parser.add_argument("--modes", help="comma-separated rows to run, e.g. 1,4,6c (default: all)")
     parser.add_argument("--rig", default="planar_3rpr_paper", help="rig file or name (default planar_3rpr_paper)")
-    parser.add_argument("--firmware", help="firmware .elf (default firmware_proto/firmware/build/firmware.elf)")
+    parser.add_argument("--firmware", help="firmware .elf (default: the image built for the rig, "
+                                           "firmware_proto/firmware/build/[RIG/]firmware.elf)")
     parser.set_defaults(func=run)

@@ -110,10 +110,7 @@ CASES = [
          "hil: error: --rig rps3_bench: the 3rps kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
          "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
          "hil kin and hil dyn work"),
-    Case("perf-firmware-3rrs", ["perf", "firmware", "--rig", "rrs3_bench", "--samples", "10"],
-         "hil: error: --rig rrs3_bench: the 3rrs kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
-         "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
-         "hil kin and hil dyn work"),
+    # (hil perf firmware runs these rigs: the firmware bench needs the plant only, no trajectory)
     Case("perf-harness-3rps", ["perf", "harness", "--rig", "rps3_bench"],
          "hil: error: --rig rps3_bench: the 3rps kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
          "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
