@@ -32,7 +32,7 @@ NR_STATUS_NAMES = {NR_OK: "ok", NR_NOT_CONVERGED: "not_converged", NR_WRONG_MODE
 # (issue 11's same-mode tolerance); the emulated bench moves < 1 mm and < 0.5° per sample.
 JUMP_MM = 10.0
 JUMP_RAD = math.radians(3.0)
-MAX_CHECKS = 100  # forward_all solves per session besides the segment starts (~0.4 s on the 3-RPR)
+MAX_CHECKS = 24  # forward_all solves per session besides the segment starts (~5 ms each on the 3-RPR)
 
 
 def _angular(mech) -> np.ndarray:
