@@ -104,10 +104,11 @@ def _with_faults(rec, rig):
     return rec
 
 
-@pytest.mark.parametrize("filt", ["accel", "complementary", "kalman"])
-def test_the_fast_spatial_step_equals_the_general_form_and_the_batch(rig6, filt):
+@pytest.mark.parametrize("filt,attitude", [("accel", "angles"), ("complementary", "angles"), ("kalman", "angles"),
+                                           ("kalman", "mahony")])
+def test_the_fast_spatial_step_equals_the_general_form_and_the_batch(rig6, filt, attitude):
     rec = _with_faults(_recording(rig6, n=140), rig6)
-    cfg = EstimatorConfig.for_rig(rig6, filter=filt)
+    cfg = EstimatorConfig.for_rig(rig6, filter=filt, attitude=attitude)
     fast, general = StreamingEstimator(rig6, cfg), StreamingEstimator(rig6, cfg, fast=False)
     assert fast.update != general.update  # the fast form is the one installed
     out_f, out_g = [], []
@@ -141,3 +142,18 @@ def test_the_c_form_is_built_and_a_missing_library_says_how_to_build_it(rig6, tm
                                                                     "not built; run `make build`"):
         monkeypatch.setattr(orientation_c, "_lib", None)
         orientation_c.load_library(tmp_path / "liborientation6.so")
+
+
+def test_a_mahony_platform_without_a_first_reading_has_no_pitch_in_every_form(rig6):
+    # a NaN register on the platform's first sample: the filter has not started, so its roll
+    # and pitch are NaN in the batch form, the general and the fast step (never a clamped 90°)
+    rec = _recording(rig6, n=20)
+    raw = rec["imu_raw"].astype(float)
+    raw[0, rig6.imu_index("platform"), 0] = np.nan
+    cfg = EstimatorConfig.for_rig(rig6, filter="kalman", attitude="mahony")
+    batch = estimate_batch(rig6, cfg, rec["t_us"], raw, rec["pot_raw"])
+    assert np.isnan(batch.angle_deg[0, 12:]).all() and np.isfinite(batch.angle_deg[1:, 12:]).all()
+    for fast in (True, False):
+        est = StreamingEstimator(rig6, cfg, fast=fast)
+        out = [est.update(int(t), r.tolist(), p.tolist()) for t, r, p in zip(rec["t_us"], raw, rec["pot_raw"])]
+        np.testing.assert_allclose([o.angle_deg for o in out], batch.angle_deg, rtol=0, atol=1e-9)

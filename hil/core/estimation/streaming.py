@@ -229,7 +229,9 @@ class StreamingEstimator:
                 accel = (_NAN, _NAN, _NAN)  # invalid: the sample is skipped, as in the batch form
             w_, x_, y_, z_ = filters[0].update(gyro, accel, dt)
             filt[b.cols[0]] = math.atan2(2 * (y_ * z_ + w_ * x_), 1 - 2 * (x_ * x_ + y_ * y_)) * RAD_TO_DEG
-            filt[b.cols[1]] = math.asin(max(-1.0, min(1.0, -2 * (x_ * z_ - w_ * y_)))) * RAD_TO_DEG
+            # clipped as np.clip does, NaN kept (min/max would turn a NaN quaternion's into 90°)
+            sp = -2 * (x_ * z_ - w_ * y_)
+            filt[b.cols[1]] = math.asin(-1.0 if sp < -1.0 else 1.0 if sp > 1.0 else sp) * RAD_TO_DEG
         else:
             for c, a, w, f in zip(b.cols, pair, rates, filters):
                 filt[c] = a if f is None else f.update(a, w, dt)

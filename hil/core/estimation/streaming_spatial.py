@@ -6,7 +6,7 @@ in one call of the kind's `forward_orientation_sets_float` where the kind has it
 terms are the same for every set). Tested equal to the general spatial form
 (tests/estimation/test_streaming_spatial.py) and, through it, to `estimate_batch`.
 
-The Mahony attitude filter keeps the general form (its quaternion update is per body already).
+A Mahony-filtered platform runs its filter's own plain-float update (hil.core.estimation.attitude).
 """
 
 from __future__ import annotations
@@ -44,9 +44,30 @@ _G = 9.80665
 
 
 def applies(layout) -> bool:
-    """Whether this form covers the layout: U-joint legs and a tilt-sensed platform only."""
-    return bool(layout) and all(b.model in ("ujoint", "tilt") for b in layout) and any(
-        b.model == "tilt" for b in layout)
+    """Whether this form covers the layout: U-joint legs and a platform sensed by its tilt
+    (filtered per angle, or by the Mahony 3-D attitude filter) only."""
+    return bool(layout) and all(b.model in ("ujoint", "tilt", "mahony") for b in layout) and any(
+        b.model in ("tilt", "mahony") for b in layout)
+
+
+_LEG, _TILT, _MAHONY = 0, 1, 2
+_MODELS = {"ujoint": _LEG, "tilt": _TILT, "mahony": _MAHONY}
+
+
+def _mahony_step(f, R, w0, w1, w2, a0, a1, a2, roll_deg, pitch_deg, dt):
+    """`StreamingEstimator._place`'s Mahony step: the readings (gyro in rad/s) in the platform
+    frame (`platform_readings`, R row-major), the filter's update, its roll and pitch (degrees;
+    NaN before the filter starts, as the batch form's `rpy_of_rotation`)."""
+    gyro = (R[0] * w0 + R[1] * w1 + R[2] * w2, R[3] * w0 + R[4] * w1 + R[5] * w2, R[6] * w0 + R[7] * w1 + R[8] * w2)
+    if abs(roll_deg) < _INF and abs(pitch_deg) < _INF:
+        accel = (R[0] * a0 + R[1] * a1 + R[2] * a2, R[3] * a0 + R[4] * a1 + R[5] * a2,
+                 R[6] * a0 + R[7] * a1 + R[8] * a2)
+    else:
+        accel = (_NAN, _NAN, _NAN)  # invalid: the sample is skipped, as in the batch form
+    w_, x_, y_, z_ = f.update(gyro, accel, dt)
+    s = -2 * (x_ * z_ - w_ * y_)
+    return (math.atan2(2 * (y_ * z_ + w_ * x_), 1 - 2 * (x_ * x_ + y_ * y_)) * RAD_TO_DEG,
+            math.asin(-1.0 if s < -1.0 else 1.0 if s > 1.0 else s) * RAD_TO_DEG)
 
 
 def _lls_status_float(dk: int) -> int:
@@ -66,7 +87,8 @@ class SpatialStep:
     def __init__(self, est, estimate_cls):
         self._est, self._estimate = est, estimate_cls
         rig = est.rig
-        # per body: (index, imu, is_leg, constants, accel LSB per g factor, gyro LSB, cols, filters)
+        # per body: (index, imu, model (_LEG, _TILT, _MAHONY), constants, accel LSB, gyro LSB, cols,
+        # filters)
         self._bodies = []
         for b in est._layout:
             imu = rig.imus[b.imu]
@@ -75,7 +97,7 @@ class SpatialStep:
             else:
                 consts = platform_constants(imu.R_body_sensor, rig.gravity_base)
             filters = est._filters[b.index]  # one per angle column, or None each without a filter
-            self._bodies.append((b.index, b.imu, b.model == "ujoint", consts, imu.accel_lsb_mps2,
+            self._bodies.append((b.index, b.imu, _MODELS[b.model], consts, imu.accel_lsb_mps2,
                                  imu.gyro_lsb_dps, b.cols, filters if filters[0] is not None else None))
         self._n_angles = sum(len(b.cols) for b in est._layout)
         mech = est._mech
@@ -109,12 +131,12 @@ class SpatialStep:
         finite = True
         min_g, hold = est._min_g, est._hold_us
         last_raw, dead_at = est._last_raw, est._dead_at
-        for j, idx, is_leg, consts, alsb, glsb, cols, filters in self._bodies:
+        for j, idx, model, consts, alsb, glsb, cols, filters in self._bodies:
             s = imu_raw[idx]
             regs = (float(s[0]), float(s[1]), float(s[2]), float(s[3]), float(s[4]), float(s[5]))
             a0, a1, a2, g0, g1, g2 = regs
             mag2 = a0 * a0 + a1 * a1 + a2 * a2
-            if is_leg:
+            if model == _LEG:
                 ang0, ang1, obs = ujoint_angles_float(consts, a0, a1, a2)
                 w0, w1 = ujoint_rates_float(consts, g0 * glsb, g1 * glsb, g2 * glsb, ang1)
                 mag_g = math.sqrt(mag2) * (alsb / _G)
@@ -148,7 +170,11 @@ class SpatialStep:
                 acc[c0] = acc[c1] = rate[c0] = rate[c1] = filt[c0] = filt[c1] = _NAN
                 continue
             acc[c0], acc[c1], rate[c0], rate[c1] = p0, p1, w0, w1
-            if filters:
+            if model == _MAHONY:
+                gk = glsb * DEG_TO_RAD
+                filt[c0], filt[c1] = _mahony_step(filters[0], consts[0], g0 * gk, g1 * gk, g2 * gk, a0, a1, a2, p0, p1,
+                                                  dt)
+            elif filters:
                 filt[c0] = filters[0].update(p0, w0, dt)
                 filt[c1] = filters[1].update(p1, w1, dt)
             else:
