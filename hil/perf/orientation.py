@@ -7,7 +7,8 @@ of the rig (the 6-UPS bench: 7), from raw int16 registers to the poses of every 
 set (`StreamingEstimator.update`, for U-joint legs and a tilt platform its plain-float spatial step
 hil.core.estimation.streaming_spatial: the per-IMU angles and filter, every leg set's pose from the
 kind's `forward_orientation_sets_float` (the 6-UPS's in C where firmware_proto/orientation6 is
-built: the report's `dk_form`, the kind's `orientation_sets_form`), the lengths), with the complementary and the Kalman filter. The registers are the ideal
+built: the report's `dk_form`, the kind's `orientation_sets_form`), the lengths), with the complementary and the Kalman filter, and the Kalman legs with the platform's Mahony
+3-D attitude filter. The registers are the ideal
 readings of each body at rest at a slowly moving pose, plus noise. Medians of `--repeat` runs,
 wall clock and this process's CPU time.
 """
@@ -68,8 +69,8 @@ def _run(args) -> int:
     rows = [r.tolist() for r in raw]
     t_us = (np.arange(len(rows)) * 5000).tolist()  # 200 Hz
 
-    def stream_fn(filt):
-        config = EstimatorConfig.for_rig(rig, filter=filt)
+    def stream_fn(filt, attitude="angles"):
+        config = EstimatorConfig.for_rig(rig, filter=filt, attitude=attitude)
 
         def go():
             est = StreamingEstimator(rig, config)
@@ -79,7 +80,8 @@ def _run(args) -> int:
 
     cases = [("orientation_dk_batch_poses_per_s", lambda: mech.forward_orientation(angles), len(poses)),
              ("stream_chain_complementary_us", stream_fn("complementary"), len(rows)),
-             ("stream_chain_kalman_us", stream_fn("kalman"), len(rows))]
+             ("stream_chain_kalman_us", stream_fn("kalman"), len(rows)),
+             ("stream_chain_kalman_mahony_us", stream_fn("kalman", "mahony"), len(rows))]
     results, cpu_results = {}, {}
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=Console(stderr=True), transient=args.json) as progress:
@@ -104,9 +106,9 @@ def _run(args) -> int:
           f"wall clock [process CPU time]")
     print(f"  batch, all legs        {r['orientation_dk_batch_poses_per_s']:>12,.0f} "
           f"[{c['orientation_dk_batch_poses_per_s']:,.0f}] poses/s (target ≥ 500,000)")
-    for filt in ("complementary", "kalman"):
-        key = f"stream_chain_{filt}_us"
-        print(f"  streaming, {filt:<13}{r[key]:>12.1f} [{c[key]:.1f}] µs/sample (target ≤ 100)")
+    for label, key in (("complementary", "stream_chain_complementary_us"), ("kalman", "stream_chain_kalman_us"),
+                       ("kalman+mahony", "stream_chain_kalman_mahony_us")):
+        print(f"  streaming, {label:<13}{r[key]:>12.1f} [{c[key]:.1f}] µs/sample (target ≤ 100)")
     return 0
 
 
