@@ -183,7 +183,13 @@ typedef struct {
     double Jr[HT_N][HT_N][L], Ji[HT_N][HT_N][L];
 } lane_block;
 
-static void system_lanes(const ht_segment *seg, const double tr[L], const double ti[L], lane_block *b)
+/* t times a complex (xr, xi): real_t (a constant at each call, so the compiler drops the other
+ * form) for the straight segment, whose t is real */
+#define T_RE(xr, xi) (real_t ? t_r * (xr) : t_r * (xr) - t_i * (xi))
+#define T_IM(xr, xi) (real_t ? t_r * (xi) : t_r * (xi) + t_i * (xr))
+
+static void system_lanes(const ht_segment *seg, const double tr[L], const double ti[L], const int real_t,
+                         lane_block *b)
 {
     enum { R = 4 * HT_LEGS };
     double per[HT_ROWS_E][L], pei[HT_ROWS_E][L], pgr[HT_ROWS_G][L], pgi[HT_ROWS_G][L];
@@ -231,13 +237,13 @@ static void system_lanes(const ht_segment *seg, const double tr[L], const double
             const double er = b->xr[i][l], ei = b->xi[i][l], gr = b->xr[4 + i][l], gi = b->xi[4 + i][l];
             const double t_r = tr[l], t_i = ti[l];
             const double dAr = per[R + r][l], dAi = pei[R + r][l], B2r = per[4 * R + r][l], B2i = pei[4 * R + r][l];
-            const double aer = per[r][l] + t_r * dAr - t_i * dAi, aei = pei[r][l] + t_r * dAi + t_i * dAr;
-            const double qr = per[3 * R + r][l] + t_r * B2r - t_i * B2i, qi = pei[3 * R + r][l] + t_r * B2i + t_i * B2r;
-            const double ber = per[2 * R + r][l] + t_r * qr - t_i * qi, bei = pei[2 * R + r][l] + t_r * qi + t_i * qr;
-            const double Pr = pgr[r][l] + t_r * pgr[R + r][l] - t_i * pgi[R + r][l];
-            const double Pi = pgi[r][l] + t_r * pgi[R + r][l] + t_i * pgr[R + r][l];
-            const double wr = per[3 * R + r][l] + 2.0 * (t_r * B2r - t_i * B2i);
-            const double wi = pei[3 * R + r][l] + 2.0 * (t_r * B2i + t_i * B2r);
+            const double aer = per[r][l] + T_RE(dAr, dAi), aei = pei[r][l] + T_IM(dAr, dAi);
+            const double qr = per[3 * R + r][l] + T_RE(B2r, B2i), qi = pei[3 * R + r][l] + T_IM(B2r, B2i);
+            const double ber = per[2 * R + r][l] + T_RE(qr, qi), bei = pei[2 * R + r][l] + T_IM(qr, qi);
+            const double Pr = pgr[r][l] + T_RE(pgr[R + r][l], pgi[R + r][l]);
+            const double Pi = pgi[r][l] + T_IM(pgr[R + r][l], pgi[R + r][l]);
+            const double wr = per[3 * R + r][l] + 2.0 * T_RE(B2r, B2i);
+            const double wi = pei[3 * R + r][l] + 2.0 * T_IM(B2r, B2i);
             b->Fr[k][l] += 4.0 * (gr * aer - gi * aei) + er * ber - ei * bei;
             b->Fi[k][l] += 4.0 * (gr * aei + gi * aer) + er * bei + ei * ber;
             b->Jr[k][i][l] = 4.0 * Pr + 2.0 * ber;
@@ -429,7 +435,10 @@ void ht_track(const ht_segment *seg, int32_t n, double complex *x, const ht_opti
         }
         if (!active)
             break;
-        system_lanes(seg, tr, ti, &blk);
+        if (d == 0.0)
+            system_lanes(seg, tr, ti, 1, &blk);
+        else
+            system_lanes(seg, tr, ti, 0, &blk);
         for (int k = 0; k < HT_N; ++k)
             for (int l = 0; l < L; ++l) {
                 const double dr = creal(dtds[l]), di = cimag(dtds[l]);
