@@ -71,6 +71,34 @@ def evaluate(metrics: list[dict]) -> dict:
     return {"claims": claims, "delays": delays, "nr_lost_sessions": lost}
 
 
+def print_tables(result: dict) -> None:
+    """The comparison as Markdown tables (what BENCHMARKS.md shows), from `evaluate`'s result."""
+    used, failed = result["seeds"], result["failed"]
+    print(f"| claim | paper | where | measured: median of the ends over {len(used)} seeds | across the seeds "
+          "(min…max) | seeds inside |")
+    print("|---|---|---|---|---|---|")
+    for c in result["claims"]:
+        ends = np.array(c["measured"], dtype=float).reshape(-1, 2) if c["measured"] else np.full((1, 2), np.nan)
+        lo, hi = np.median(ends, axis=0)
+        text = f"{lo:.1f} {c['unit']}" if c["scalar"] else f"{lo:.1f}…{hi:.1f}"
+        # the distribution over seeds: each end's spread (a scalar claim has one value per seed)
+        spread = (f"{ends[:, 0].min():.1f}…{ends[:, 0].max():.1f}" if c["scalar"] else
+                  f"low {ends[:, 0].min():.1f}…{ends[:, 0].max():.1f}, high {ends[:, 1].min():.1f}…{ends[:, 1].max():.1f}")
+        print(f"| {c['claim']} | {c['paper']} | {c['where']} | {text} | {spread} | {c['inside']}/{c['seeds']} |")
+    share = np.mean([c["inside"] / c["seeds"] for c in result["claims"]]) if used else float("nan")
+    print(f"\nclaims inside the paper's range, averaged over claims and seeds: {share:.0%}")
+    print(f"sessions where NR lost the true assembly (|error| > {LOST_MM:g} mm): {result['nr_lost_sessions']}")
+    print("\n| delay | paper | median over seeds | min…max | median standard error |")
+    print("|---|---|---|---|---|")
+    for key, d in result["delays"].items():
+        if d["samples"]:
+            s = np.array(d["samples"])
+            print(f"| {key} | {d['paper_samples']:g} | {np.median(s):+.2f} | {s.min():+.2f}…{s.max():+.2f} | "
+                  f"{np.median([v for v in d['se_samples'] if v is not None]):.2f} ({s.size} seeds) |")
+    if failed:
+        print(f"\n{len(failed)} session(s) failed and were left out: " + "; ".join(f"seed {f['seed']}: {f['error']}" for f in failed))
+
+
 def run(args) -> int:
     from rich.console import Console
     from rich.progress import Progress
@@ -94,24 +122,7 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
-    print(f"| claim | paper | where | measured: median of the ends over {len(used)} seeds | seeds inside |")
-    print("|---|---|---|---|---|")
-    for c in result["claims"]:
-        lo, hi = np.median(np.array(c["measured"]), axis=0) if c["measured"] else (np.nan, np.nan)
-        text = f"{lo:.1f} {c['unit']}" if c["scalar"] else f"{lo:.1f}…{hi:.1f}"
-        print(f"| {c['claim']} | {c['paper']} | {c['where']} | {text} | {c['inside']}/{c['seeds']} |")
-    share = np.mean([c["inside"] / c["seeds"] for c in result["claims"]]) if used else float("nan")
-    print(f"\nclaims inside the paper's range, averaged over claims and seeds: {share:.0%}")
-    print(f"sessions where NR lost the true assembly (|error| > {LOST_MM:g} mm): {result['nr_lost_sessions']}")
-    print("\n| delay | paper | median over seeds | min…max | median standard error |")
-    print("|---|---|---|---|---|")
-    for key, d in result["delays"].items():
-        if d["samples"]:
-            s = np.array(d["samples"])
-            print(f"| {key} | {d['paper_samples']:g} | {np.median(s):+.2f} | {s.min():+.2f}…{s.max():+.2f} | "
-                  f"{np.median([v for v in d['se_samples'] if v is not None]):.2f} ({s.size} seeds) |")
-    if failed:
-        print(f"\n{len(failed)} session(s) failed and were left out: " + "; ".join(f"seed {f['seed']}: {f['error']}" for f in failed))
+    print_tables(result)
     return 0
 
 
