@@ -26,20 +26,31 @@ _TRACK_TOL = 1e-4  # the predictor's largest relative error (the correction) on 
 # --- quaternion matrices and the system's coefficients ---------------------------------------
 
 
+# The twelve non-zero entries (row-major index into the 4 x 4) of N(a) and M(b), which
+# component of a or b each one is, and its sign: one indexed assignment per matrix.
+_ENTRIES = np.array([1, 2, 3, 4, 6, 7, 8, 9, 11, 12, 13, 14])
+_COMPONENT = np.array([0, 1, 2, 0, 2, 1, 1, 2, 0, 2, 1, 0])
+_SIGN_LEFT = np.array([-1, -1, -1, 1, -1, 1, 1, 1, -1, 1, -1, 1])
+_SIGN_RIGHT = np.array([-1, -1, -1, 1, 1, -1, 1, -1, 1, 1, 1, -1])
+
+
+def _quaternion_matrix(a, sign):
+    a = np.asarray(a)
+    out = np.zeros(a.shape[:-1] + (16,), dtype=a.dtype)
+    out[..., _ENTRIES] = a[..., _COMPONENT] * sign
+    return out.reshape(a.shape[:-1] + (4, 4))
+
+
 def _left(a):
-    """N(a): a v = N(a) v for pure quaternions a (..., 3) (complex or real), (..., 4, 4)."""
-    a1, a2, a3 = a[..., 0], a[..., 1], a[..., 2]
-    z = np.zeros_like(a1)
-    return np.stack([np.stack([z, -a1, -a2, -a3], -1), np.stack([a1, z, -a3, a2], -1),
-                     np.stack([a2, a3, z, -a1], -1), np.stack([a3, -a2, a1, z], -1)], -2)
+    """N(a): a v = N(a) v for pure quaternions a (..., 3) (complex or real), (..., 4, 4):
+    rows (0, −a1, −a2, −a3), (a1, 0, −a3, a2), (a2, a3, 0, −a1), (a3, −a2, a1, 0)."""
+    return _quaternion_matrix(a, _SIGN_LEFT)
 
 
 def _right(b):
-    """M(b): v b = M(b) v for pure quaternions b (..., 3), (..., 4, 4)."""
-    b1, b2, b3 = b[..., 0], b[..., 1], b[..., 2]
-    z = np.zeros_like(b1)
-    return np.stack([np.stack([z, -b1, -b2, -b3], -1), np.stack([b1, z, b3, -b2], -1),
-                     np.stack([b2, -b3, z, b1], -1), np.stack([b3, b2, -b1, z], -1)], -2)
+    """M(b): v b = M(b) v for pure quaternions b (..., 3), (..., 4, 4): rows (0, −b1, −b2, −b3),
+    (b1, 0, b3, −b2), (b2, −b3, 0, b1), (b3, b2, −b1, 0)."""
+    return _quaternion_matrix(b, _SIGN_RIGHT)
 
 
 def _coefficients(base, plat, lsq):
