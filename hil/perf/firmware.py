@@ -67,6 +67,7 @@ class ModeRate:
     i2c_limit_hz: float | None  # 1 / i2c_bus_us_per_sample: the bus alone; None without IMU reads
     overruns_flagged: int
     sample_message: str  # SAMPLE, or SAMPLE_POTS in rows that read no IMU
+    onboard_compute_us: float | None = None  # median ONBOARD.compute_us: the on-board work alone (rows 5-7)
 
 
 class RowRefused(Exception):
@@ -101,6 +102,7 @@ def measure_mode(rig, firmware, row: BenchRow, samples: int, seed: int) -> ModeR
         t_us: list[int] = []
         overruns = 0
         kinds: set[str] = set()
+        compute_us: list[int] = []
         window_start = None
         step_us = 20_000.0
         while len(t_us) < samples + 1:
@@ -110,6 +112,8 @@ def measure_mode(rig, firmware, row: BenchRow, samples: int, seed: int) -> ModeR
                     raise RuntimeError(f"firmware min_period_us {msg.min_period_us}, expected {min_period}")
                 if isinstance(msg, m.Nack) and msg.acked_seq == configure_seq:
                     raise RowRefused(row.label)
+                if isinstance(msg, m.Onboard) and window_start is not None and len(compute_us) < samples:
+                    compute_us.append(msg.compute_us)
                 if is_sample(msg) and len(t_us) <= samples:
                     if window_start is None:
                         window_start = board.i2c_timing()
@@ -135,6 +139,7 @@ def measure_mode(rig, firmware, row: BenchRow, samples: int, seed: int) -> ModeR
             bus_corrected_rate_hz=1e6 / (mean_us + extra_us), i2c_extra_us_per_sample=extra_us,
             i2c_bus_us_per_sample=bus_us, i2c_limit_hz=1e6 / bus_us if bus_us > 0 else None,
             overruns_flagged=overruns, sample_message=kinds.pop(),
+            onboard_compute_us=float(np.median(compute_us)) if compute_us else None,
         )
     finally:
         board.close()
@@ -152,6 +157,8 @@ def median_rates(runs: list[ModeRate]) -> ModeRate:
         i2c_limit_hz=statistics.median(limits) if limits else None,
         overruns_flagged=int(statistics.median(r.overruns_flagged for r in runs)),
         sample_message=first.sample_message,
+        onboard_compute_us=statistics.median(r.onboard_compute_us for r in runs)
+        if first.onboard_compute_us is not None else None,
     )
 
 
@@ -247,12 +254,12 @@ def _table(Table, rig, results: list[ModeRate], args):
     paper = any(r.paper_rate_hz is not None for r in results)
     table = Table(title=f"Table 2 on the virtual board: {rig.rig_id}, {len(rig.imus)} IMUs, {len(rig.actuators)} "
                         f"actuators ({args.samples} samples, median of {args.repeats} seeds)")
-    columns = ["row", "included work", "frame", "rate Hz"] + (["paper Hz", "×paper"] if paper else []) + \
+    columns = ["row", "included work", "frame", "on-board µs", "rate Hz"] + (["paper Hz", "×paper"] if paper else []) + \
         ["bus-corr. Hz"] + (["×paper"] if paper else []) + ["I²C limit Hz"] + (["≥4×"] if paper else [])
     for col in columns:
         table.add_column(col, justify="left" if col == "included work" else "right")
     for r in results:
-        cells = [r.mode, r.work, r.sample_message, f"{r.rate_hz:.2f}"]
+        cells = [r.mode, r.work, r.sample_message, _fmt(r.onboard_compute_us, 0), f"{r.rate_hz:.2f}"]
         if paper:
             ok = min(r.rate_hz, r.bus_corrected_rate_hz) >= TARGET_FACTOR * r.paper_rate_hz
             cells += [f"{r.paper_rate_hz:.2f}", f"{r.rate_hz / r.paper_rate_hz:.2f}", f"{r.bus_corrected_rate_hz:.2f}",

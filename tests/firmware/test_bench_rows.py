@@ -22,7 +22,7 @@ def _row(rig, label):
     return next(r for r in rows_for_rig(rig) if r.label == label)
 
 
-@pytest.mark.parametrize("name", ["stewart_6ups_bench", "rps3_bench"])
+@pytest.mark.parametrize("name", ["stewart_6ups_bench", "rps3_bench", "rrs3_bench"])
 def test_row4_reads_every_imu_and_its_i2c_limit_is_the_bus_time_of_their_bursts(built, name):
     rig = resolve_rig(name)
     row = _row(rig, "4")
