@@ -183,6 +183,26 @@ typedef struct {
     double Jr[HT_N][HT_N][L], Ji[HT_N][HT_N][L];
 } lane_block;
 
+/* out[r] = sum_j col[j][r] x[j] over the lanes: the coefficient rows (A e, B e, A^T g terms)
+ * times e (or g), col the transposed coefficients (4 columns of `rows`) */
+static void lane_products(const double complex *col, int rows, double (*xr)[L], double (*xi)[L], double (*outr)[L],
+                          double (*outi)[L])
+{
+    for (int r = 0; r < rows; ++r) {
+        double cr[4], ci[4];
+        for (int j = 0; j < 4; ++j) {
+            cr[j] = creal(col[j * rows + r]);
+            ci[j] = cimag(col[j * rows + r]);
+        }
+        for (int l = 0; l < L; ++l) {
+            outr[r][l] = cr[0] * xr[0][l] - ci[0] * xi[0][l] + cr[1] * xr[1][l] - ci[1] * xi[1][l]
+                         + cr[2] * xr[2][l] - ci[2] * xi[2][l] + cr[3] * xr[3][l] - ci[3] * xi[3][l];
+            outi[r][l] = cr[0] * xi[0][l] + ci[0] * xr[0][l] + cr[1] * xi[1][l] + ci[1] * xr[1][l]
+                         + cr[2] * xi[2][l] + ci[2] * xr[2][l] + cr[3] * xi[3][l] + ci[3] * xr[3][l];
+        }
+    }
+}
+
 /* t times a complex (xr, xi): real_t (a constant at each call, so the compiler drops the other
  * form) for the straight segment, whose t is real */
 #define T_RE(xr, xi) (real_t ? t_r * (xr) : t_r * (xr) - t_i * (xi))
@@ -193,24 +213,8 @@ static void system_lanes(const ht_segment *seg, const double tr[L], const double
 {
     enum { R = 4 * HT_LEGS };
     double per[HT_ROWS_E][L], pei[HT_ROWS_E][L], pgr[HT_ROWS_G][L], pgi[HT_ROWS_G][L];
-    for (int r = 0; r < HT_ROWS_E + HT_ROWS_G; ++r) {
-        const int on_g = r >= HT_ROWS_E, row = on_g ? r - HT_ROWS_E : r;
-        double *outr = on_g ? pgr[row] : per[row], *outi = on_g ? pgi[row] : pei[row];
-        const double complex *col0 = on_g ? seg->on_g[0] : seg->on_e[0];
-        const size_t stride = on_g ? HT_ROWS_G : HT_ROWS_E;
-        double(*xr)[L] = b->xr + (on_g ? 4 : 0), (*xi)[L] = b->xi + (on_g ? 4 : 0);  /* e or g */
-        double cr[4], ci[4];
-        for (int j = 0; j < 4; ++j) {
-            cr[j] = creal(col0[j * stride + row]);
-            ci[j] = cimag(col0[j * stride + row]);
-        }
-        for (int l = 0; l < L; ++l) {
-            outr[l] = cr[0] * xr[0][l] - ci[0] * xi[0][l] + cr[1] * xr[1][l] - ci[1] * xi[1][l]
-                      + cr[2] * xr[2][l] - ci[2] * xi[2][l] + cr[3] * xr[3][l] - ci[3] * xi[3][l];
-            outi[l] = cr[0] * xi[0][l] + ci[0] * xr[0][l] + cr[1] * xi[1][l] + ci[1] * xr[1][l]
-                      + cr[2] * xi[2][l] + ci[2] * xr[2][l] + cr[3] * xi[3][l] + ci[3] * xr[3][l];
-        }
-    }
+    lane_products(seg->on_e[0], HT_ROWS_E, b->xr, b->xi, per, pei);
+    lane_products(seg->on_g[0], HT_ROWS_G, b->xr + 4, b->xi + 4, pgr, pgi);
     for (int l = 0; l < L; ++l) {
         double ggr = 0.0, ggi = 0.0, eg_r = 0.0, eg_i = 0.0;
         for (int i = 0; i < 4; ++i) {
