@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.core.estimation.config import FILTERS
+from hil.core.estimation.config import DEFAULT_KALMAN_VARIANT, FILTERS
 from hil.core.estimation.pipeline import estimate_batch, pose_method_name
 from hil.core.evaluation.errors import POSE_AXES
 from hil.core.kinematics.interface import pose_names, pose_to_edge
@@ -88,5 +88,7 @@ def config_summary(config, origin: str, axes=POSE_AXES) -> str:
     sets = ", ".join("{" + ",".join(map(str, s)) + "}" for s in config.lls_leg_sets)
     guess = ", ".join(f"{v:g}°" if name.endswith("_deg") else f"{v:g} mm"
                       for v, name in zip(config.nr_initial_guess, axes))
-    return (f"{origin}: complementary τ = {nums(config.tau)}; Kalman diag Q = {q}, R = {nums(config.kalman_r)}; "
+    # the default variant's line reads as before; another one is named (issue 15, item 6)
+    kalman = "Kalman" if config.kalman_variant == DEFAULT_KALMAN_VARIANT else f"Kalman ({config.kalman_variant} variant)"
+    return (f"{origin}: complementary τ = {nums(config.tau)}; {kalman} diag Q = {q}, R = {nums(config.kalman_r)}; "
             f"LLS legs {sets}; NR {config.nr_iterations} iterations from ({guess})")

@@ -144,3 +144,10 @@ def test_tune_config_fits_the_configurations_variant_and_keeps_it():
         fits[variant] = tuned.config.kalman_q[0]
     # the same optimum seen through Q per second: about the per-sample Q over the mean step
     assert fits["arduino"][0] == pytest.approx(fits["project"][0] / np.mean(dt), rel=0.05)
+
+
+def test_the_reports_configuration_line_names_a_variant_other_than_the_default():
+    from hil.host.replay_estimators import config_summary
+
+    assert "Kalman diag Q" in config_summary(EstimatorConfig(), "defaults")
+    assert "Kalman (literal variant) diag Q" in config_summary(EstimatorConfig(kalman_variant="literal"), "defaults")
