@@ -57,8 +57,15 @@ VARIANT ?= firmware
 .PHONY: all clean flash rigs
 
 all: $(BUILD)/firmware.hex $(BUILD)/firmware-tca9548a.hex
+# The other rigs' headers need the project's Python (numpy, the rig parser); without it (a fresh
+# clone before `make venv`) plain `make` builds the committed configuration only, as before.
 ifeq ($(RIG),)
+ifneq ($(shell $(PYTHON) -c 'import numpy, tomllib' 2>/dev/null && echo ok),)
 all: rigs
+else
+all:
+	@echo "note: $(PYTHON) lacks numpy: the images of $(RIGS) are not built (make venv, then make rigs)"
+endif
 endif
 
 rigs:
