@@ -9,6 +9,7 @@ import pytest
 
 from hil.core.estimation.config import DEFAULT_KALMAN_VARIANT, KALMAN_VARIANTS, EstimatorConfig, EstimatorConfigError
 from hil.core.estimation.kalman import KalmanAngleFilter, kalman_batch, kalman_batch_vectorised
+from hil.host.replay_estimators import config_summary
 from hil.host.tuning import fit_kalman, kalman_run, tune_config
 
 PERIOD_S = 1 / 57.85
@@ -147,7 +148,5 @@ def test_tune_config_fits_the_configurations_variant_and_keeps_it():
 
 
 def test_the_reports_configuration_line_names_a_variant_other_than_the_default():
-    from hil.host.replay_estimators import config_summary
-
     assert "Kalman diag Q" in config_summary(EstimatorConfig(), "defaults")
     assert "Kalman (literal variant) diag Q" in config_summary(EstimatorConfig(kalman_variant="literal"), "defaults")
