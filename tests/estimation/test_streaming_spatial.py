@@ -5,6 +5,7 @@ fast step (hil.core.estimation.streaming_spatial) equals the general spatial for
 `StreamingEstimator` sample by sample, through NaN samples, a dead IMU and time gaps."""
 
 import math
+import threading
 
 import numpy as np
 import pytest
@@ -157,3 +158,27 @@ def test_a_mahony_platform_without_a_first_reading_has_no_pitch_in_every_form(ri
         est = StreamingEstimator(rig6, cfg, fast=fast)
         out = [est.update(int(t), r.tolist(), p.tolist()) for t, r, p in zip(rec["t_us"], raw, rec["pot_raw"])]
         np.testing.assert_allclose([o.angle_deg for o in out], batch.angle_deg, rtol=0, atol=1e-9)
+
+
+def test_threads_solving_at_once_get_their_own_samples_answers(rig6):
+    # the C form's buffers are per thread: two threads solving different samples at once
+    # get exactly the single-threaded answers
+    mech = rig6.mechanism
+    rng = np.random.default_rng(5)
+    poses = mech.sample_workspace(rng, 300, rig6.workspace, length_limits_mm=rig6.length_limits_mm())
+    ang = (mech.body_angles(poses) + rng.normal(0, 0.01, (len(poses), 14))).tolist()
+    sets = [(0, 2, 4), (0, 1, 2, 3, 4, 5)]
+    want = [mech.forward_orientation_sets_float(a, sets, (0.0, 0.0), form="python") for a in ang]
+    got = {}
+
+    def work(name, order):
+        got[name] = {i: mech.forward_orientation_sets_float(ang[i], sets, (0.0, 0.0), form="c")
+                     for _ in range(5) for i in order}
+
+    threads = [threading.Thread(target=work, args=(n, o)) for n, o in (("a", range(300)), ("b", range(299, -1, -1)))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for res in got.values():
+        assert all(res[i] == want[i] for i in range(300))

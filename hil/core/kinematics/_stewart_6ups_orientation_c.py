@@ -4,8 +4,8 @@ through ctypes.
 The reference is `_stewart_6ups_orientation.orientation_sets_float` (itself equal to one
 `_orientation_terms` call per leg set); the C code takes the same steps in the same order of
 operations, with the same libm, so its floats are the Python form's (tested equal). A
-`SetsC(geom_floats)` packs one geometry's constants once (`for_geometry` keeps one per geometry,
-outside the kind's frozen, picklable object); each call then costs one C call and
+`SetsC(geom_floats)` packs one geometry's constants once (`for_geometry` keeps one per geometry and
+thread, outside the kind's frozen, picklable object); each call then costs one C call and
 the copies of 14 angles in and 8 numbers per set out. The library is built by `make build`
 (make -C firmware_proto/orientation6); `available()` says whether it is, and the kind falls back
 to the Python form when it is not. Private to the 6ups kind.
@@ -14,6 +14,7 @@ to the Python form when it is not. Private to the 6ups kind.
 from __future__ import annotations
 
 import ctypes
+import threading
 from pathlib import Path
 
 from hil.core.kinematics.interface import DK_AMBIGUOUS, DK_INCONSISTENT, DK_INVALID_INPUT, DK_SINGULAR
@@ -113,12 +114,17 @@ class SetsC:
         return [(tuple(p[6 * i:6 * i + 6]), r[i], s[i]) for i in range(n)]
 
 
-_by_geometry: dict = {}
+# One `SetsC` per geometry and thread: its buffers are written before and read after each C
+# call, so two threads (a live session and a replay in one process) must not share them.
+_per_thread = threading.local()
 
 
 def for_geometry(geom_floats) -> SetsC:
-    """The `SetsC` of a geometry (its `_floats`), built on first use."""
-    sets = _by_geometry.get(geom_floats)
+    """This thread's `SetsC` of a geometry (its `_floats`), built on first use."""
+    cache = getattr(_per_thread, "sets", None)
+    if cache is None:
+        cache = _per_thread.sets = {}
+    sets = cache.get(geom_floats)
     if sets is None:
-        sets = _by_geometry[geom_floats] = SetsC(geom_floats)
+        sets = cache[geom_floats] = SetsC(geom_floats)
     return sets
