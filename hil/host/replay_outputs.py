@@ -248,7 +248,7 @@ class OverlayWriter:
         t_us, log_time_ns = np.asarray(t_us, dtype=np.int64), np.asarray(log_time_ns, dtype=np.int64)
         # a few thousand rows at a time: the text of a batch is some 1.5 kB a sample
         for lo in range(0, t_us.size, OVERLAY_BATCH):
-            rows = slice(lo, lo + OVERLAY_BATCH)
+            rows = slice(lo, min(lo + OVERLAY_BATCH, t_us.size))  # the session's rows of these samples
             self._add(_rows(session, rows), t_us[rows], log_time_ns[rows])
 
     def _add(self, part: dict, t_us: np.ndarray, log_time_ns: np.ndarray) -> None:
