@@ -5,6 +5,7 @@ fast step (hil.core.estimation.streaming_spatial) equals the general spatial for
 `StreamingEstimator` sample by sample, through NaN samples, a dead IMU and time gaps."""
 
 import math
+import sys
 import threading
 
 import numpy as np
@@ -169,16 +170,20 @@ def test_threads_solving_at_once_get_their_own_samples_answers(rig6):
     ang = (mech.body_angles(poses) + rng.normal(0, 0.01, (len(poses), 14))).tolist()
     sets = [(0, 2, 4), (0, 1, 2, 3, 4, 5)]
     want = [mech.forward_orientation_sets_float(a, sets, (0.0, 0.0), form="python") for a in ang]
-    got = {}
+    wrong = {}
 
     def work(name, order):
-        got[name] = {i: mech.forward_orientation_sets_float(ang[i], sets, (0.0, 0.0), form="c")
-                     for _ in range(5) for i in order}
+        wrong[name] = sum(mech.forward_orientation_sets_float(ang[i], sets, (0.0, 0.0), form="c") != want[i]
+                          for _ in range(20) for i in order)
 
     threads = [threading.Thread(target=work, args=(n, o)) for n, o in (("a", range(300)), ("b", range(299, -1, -1)))]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    for res in got.values():
-        assert all(res[i] == want[i] for i in range(300))
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads often, inside the wrapper's copies too
+    try:
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert wrong == {"a": 0, "b": 0}
