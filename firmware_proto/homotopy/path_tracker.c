@@ -294,19 +294,20 @@ static void solve_lanes(const lane_block *b, double rr[HT_N][2][L], double ri[HT
         ok[l] = 1;
     for (int c = 0; c < HT_N; ++c) {
         int p[L];
+        double best[L];
         for (int l = 0; l < L; ++l) {
-            double best = fabs(ar[c][c][l]) + fabs(ai[c][c][l]);
+            best[l] = fabs(ar[c][c][l]) + fabs(ai[c][c][l]);
             p[l] = c;
-            for (int r = c + 1; r < HT_N; ++r) {
-                double v = fabs(ar[r][c][l]) + fabs(ai[r][c][l]);
-                if (v > best) {
-                    best = v;
-                    p[l] = r;
-                }
-            }
-            if (best == 0.0)
-                ok[l] = 0;
         }
+        for (int r = c + 1; r < HT_N; ++r)
+            for (int l = 0; l < L; ++l) {
+                const double v = fabs(ar[r][c][l]) + fabs(ai[r][c][l]);
+                p[l] = v > best[l] ? r : p[l];
+                best[l] = v > best[l] ? v : best[l];
+            }
+        for (int l = 0; l < L; ++l)
+            if (best[l] == 0.0)
+                ok[l] = 0;
         for (int l = 0; l < L; ++l)
             if (p[l] != c)
                 for (int j = c; j < W; ++j) {
@@ -336,16 +337,22 @@ static void solve_lanes(const lane_block *b, double rr[HT_N][2][L], double ri[HT
         }
     }
     for (int c = HT_N - 1; c >= 0; --c)
-        for (int j = 0; j < 2; ++j)
+        for (int j = HT_N; j < W; ++j) {
+            double sr[L], si[L];
             for (int l = 0; l < L; ++l) {
-                double sr = ar[c][HT_N + j][l], si = ai[c][HT_N + j][l];
-                for (int k = c + 1; k < HT_N; ++k) {
-                    sr -= ar[c][k][l] * ar[k][HT_N + j][l] - ai[c][k][l] * ai[k][HT_N + j][l];
-                    si -= ar[c][k][l] * ai[k][HT_N + j][l] + ai[c][k][l] * ar[k][HT_N + j][l];
-                }
-                ar[c][HT_N + j][l] = rr[c][j][l] = sr * invr[c][l] - si * invi[c][l];
-                ai[c][HT_N + j][l] = ri[c][j][l] = sr * invi[c][l] + si * invr[c][l];
+                sr[l] = ar[c][j][l];
+                si[l] = ai[c][j][l];
             }
+            for (int k = c + 1; k < HT_N; ++k)
+                for (int l = 0; l < L; ++l) {
+                    sr[l] -= ar[c][k][l] * ar[k][j][l] - ai[c][k][l] * ai[k][j][l];
+                    si[l] -= ar[c][k][l] * ai[k][j][l] + ai[c][k][l] * ar[k][j][l];
+                }
+            for (int l = 0; l < L; ++l) {
+                ar[c][j][l] = rr[c][j - HT_N][l] = sr[l] * invr[c][l] - si[l] * invi[c][l];
+                ai[c][j][l] = ri[c][j - HT_N][l] = sr[l] * invi[c][l] + si[l] * invr[c][l];
+            }
+        }
 }
 
 typedef struct {
