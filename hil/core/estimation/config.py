@@ -58,7 +58,7 @@ add a top-level ``kind = "<kind>"`` (first line) and, for a spatial platform, ``
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from hil.errors import HilError
@@ -133,20 +133,25 @@ KEY_PATHS: dict[str, str] = {
 }
 
 
-def _kind_class(kind: str):
+def _kind_class(kind):
+    """What declares the bodies, actuators and pose coordinates: a kind name gives its registered
+    class (kinds that declare them at class level), a mechanism object (`rig.mechanism`) is its
+    own declaration (a loop file's bodies are the rig's, not the kind's)."""
+    if not isinstance(kind, str):
+        return kind
     cls = mechanism_kind(kind)
     if cls is None:
         raise EstimatorConfigError("<EstimatorConfig>", "kind", f"{kind!r} is not a registered mechanism kind")
     return cls
 
 
-def body_names(kind: str = DEFAULT_KIND) -> tuple[str, ...]:
-    """The bodies of a kind, in the order of its per-body lists."""
+def body_names(kind=DEFAULT_KIND) -> tuple[str, ...]:
+    """The bodies of a kind (its name) or of a rig's mechanism object, in the order of its per-body lists."""
     return tuple(b.name for b in _kind_class(kind).bodies)
 
 
-def actuator_names(kind: str = DEFAULT_KIND) -> tuple[str, ...]:
-    """The actuators of a kind, in the order of its actuator values."""
+def actuator_names(kind=DEFAULT_KIND) -> tuple[str, ...]:
+    """The actuators of a kind (its name) or of a rig's mechanism object, in the order of its values."""
     return tuple(a.name for a in _kind_class(kind).actuators)
 
 
@@ -155,17 +160,22 @@ def actuator_names(kind: str = DEFAULT_KIND) -> tuple[str, ...]:
 BODIES = body_names(DEFAULT_KIND)
 
 
-def _n_legs(kind: str) -> int:
+def _n_legs(kind) -> int:
     return sum(1 for b in _kind_class(kind).bodies if b.role == "leg")
 
 
-def kind_defaults(kind: str, workspace: dict | None = None) -> dict:
+def kind_defaults(kind, workspace: dict | None = None) -> dict:
     """The EstimatorConfig fields of a kind's defaults: its `estimator_defaults(workspace)`
-    (`workspace` in edge units, e.g. a spatial kind's NR start at its centre)."""
-    return dict(kind=kind, **_kind_class(kind).estimator_defaults(workspace))
+    (`workspace` in edge units, e.g. a spatial kind's NR start at its centre). `kind` is a kind
+    name or a rig's mechanism object (then `mechanism` is set too)."""
+    declared = _kind_class(kind)
+    fields = dict(kind=kind, **declared.estimator_defaults(workspace))
+    if not isinstance(kind, str):
+        fields.update(kind=declared.kind, mechanism=declared)
+    return fields
 
 
-def defaults_origin(kind: str) -> str:
+def defaults_origin(kind) -> str:
     """Where a kind's default settings come from, in a few words (its declaration's)."""
     return _kind_class(kind).estimator_defaults_origin
 
@@ -229,9 +239,18 @@ class EstimatorConfig:
     mahony_k_p: float = 1.0
     mahony_k_i: float = 0.3
     kind: str = DEFAULT_KIND  # the mechanism kind whose bodies, legs and pose the lists follow
+    # The rig's mechanism object, when the configuration is for a rig (`for_rig`, `from_toml(...,
+    # rig)`): its bodies, legs and pose coordinates are read from it, since a kind may declare
+    # them per rig (a loop file's). None: the registered class of `kind`. Not compared or saved.
+    mechanism: object = field(default=None, compare=False, repr=False)
+
+    @property
+    def declaration(self):
+        """What declares the bodies, legs and pose coordinates: `mechanism`, else `kind`'s class."""
+        return self.mechanism if self.mechanism is not None else _kind_class(self.kind)
 
     def __post_init__(self):
-        n = len(body_names(self.kind))
+        n = len(body_names(self.declaration))
         object.__setattr__(self, "tau", _per_body(self.tau, n))
         object.__setattr__(self, "kalman_r", _per_body(self.kalman_r, n))
         object.__setattr__(self, "kalman_q", _per_body(self.kalman_q, n, pair=True))
@@ -240,8 +259,7 @@ class EstimatorConfig:
     @classmethod
     def for_rig(cls, rig, **changes) -> "EstimatorConfig":
         """The defaults of the rig's kind (module docstring), with `changes`."""
-        kind = rig.mechanism.kind
-        return cls(**{**kind_defaults(kind, getattr(rig, "workspace", None)), **changes})
+        return cls(**{**kind_defaults(rig.mechanism, getattr(rig, "workspace", None)), **changes})
 
     def with_(self, **changes) -> "EstimatorConfig":
         return replace(self, **changes)
@@ -281,14 +299,15 @@ class EstimatorConfig:
         def fail(key, problem):
             raise EstimatorConfigError(source, key, problem)
 
-        bodies = body_names(self.kind)
-        n, legs = len(bodies), _n_legs(self.kind)
-        coords = _kind_class(self.kind).pose_coordinates
+        declared = self.declaration
+        bodies = body_names(declared)
+        n, legs = len(bodies), _n_legs(declared)
+        coords = declared.pose_coordinates
         if self.filter not in FILTERS:
             fail("orientation.filter", f"{self.filter!r} is not one of {', '.join(FILTERS)}")
         if self.attitude not in ATTITUDES:
             fail("orientation.attitude", f"{self.attitude!r} is not one of {', '.join(ATTITUDES)}")
-        if self.attitude == "mahony" and _kind_class(self.kind).planar:
+        if self.attitude == "mahony" and declared.planar:
             fail("orientation.attitude", "the Mahony attitude filter is for a spatial platform; a planar "
                  f"kind's ({self.kind}) platform angle goes through `filter`")
         _check_range(fail, "orientation.accel_min_g", [self.accel_min_g])
@@ -339,14 +358,14 @@ class EstimatorConfig:
         def ints(values):
             return "[" + ", ".join(str(int(v)) for v in values) + "]"
 
-        planar = _kind_class(self.kind).planar
+        planar = self.declaration.planar
         head = [] if self.kind == DEFAULT_KIND else [f'kind = "{self.kind}"']
         spatial = [] if planar else [f'attitude = "{self.attitude}"']
         mahony = [] if planar else ["[mahony]", f"k_p = {self.mahony_k_p!r}", f"k_i = {self.mahony_k_i!r}", ""]
         return "\n".join(
             [
                 "# Estimator configuration (hil.core.estimation.config); per-body lists: "
-                f"{', '.join(body_names(self.kind))}.",
+                f"{', '.join(body_names(self.declaration))}.",
                 *head,
                 "[orientation]",
                 f'filter = "{self.filter}"',
@@ -394,8 +413,9 @@ class EstimatorConfig:
             top.fail("kind", f"{kind!r} is not a registered mechanism kind")
         if rig_kind is not None and kind != rig_kind:
             top.fail("kind", f"the file is for {kind}, rig {rig.rig_id!r} is {rig_kind}")
-        d = cls(**kind_defaults(kind, None if rig is None else getattr(rig, "workspace", None)))
-        n = len(body_names(kind))
+        d = cls(**kind_defaults(kind if rig is None else rig.mechanism,
+                                None if rig is None else getattr(rig, "workspace", None)))
+        n = len(body_names(d.declaration))
         o = top.subtable("orientation", required=False)
         c = top.subtable("complementary", required=False)
         k = top.subtable("kalman", required=False)
