@@ -129,3 +129,19 @@ def test_the_default_emulator_filters_and_skews_its_imu_readings():
     outs = [b"".join(b"".join(f) for f in free_run(EmulatedDevice(rig, c), sine_trajectory(rig, 1.0), 100, 0.5, 20))
             for c in (base, plain)]
     assert outs[0] != outs[1]
+
+
+@pytest.mark.parametrize("cfg", [0, 3, 6])
+def test_the_banks_form_equals_the_per_imu_reference(cfg):
+    """filter_at_offsets (one knot array, every IMU at once) against filter (each IMU alone)."""
+    config = ImuTimingConfig(dlpf_cfg=cfg, accel_dlpf_cfg=cfg, smplrt_div=3)
+    rng = np.random.default_rng(cfg)
+    t = np.cumsum(rng.uniform(0.004, 0.02, 300))
+    fast, ref = ImuTiming(config, 4), ImuTiming(config, 4)
+    reads = t[None, :] + fast.offsets_us[:, None] * 1e-6
+    signal = np.sin(reads[..., None] * np.arange(1, 7) * 3.0) + rng.normal(0, 0.01, reads.shape + (6,))
+    edges = [0, 1, 5, 64, 100, 300]  # blocks of 1, 4, 59, 36 and 200 reads
+    for a, b in zip(edges[:-1], edges[1:]):
+        got = fast.filter_at_offsets(t[a:b], signal[:, a:b])
+        want = ref.filter(reads[:, a:b], signal[:, a:b])
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)

@@ -39,7 +39,7 @@ SCENARIOS = {
         (100822, "bec12e023fcab6334ecbac1fbeb39712a44932cb3ac15330ed41acbec470b209")),
     "1000 Hz, setpoints every 320 ms (a jam inside a block)": (
         (1000, 4.0, 320, None),
-        (524056, "4d758250d9e209c02d8377d775ea9b382d5fe7252f3a02727b4a1ed3456a5e81")),
+        (524056, "04c475cb3f5521322c1cdb6fb9ae1d7d772359f584a43318092cada24eda8eb1")),
     "500 Hz, setpoints every 7 ms": (
         (500, 4.0, 7, None),
         (252274, "7d762136ac483e2ef49ca25422f7cfe2ec07736e853b9d0378077e3783a5bff1")),

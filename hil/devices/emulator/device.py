@@ -372,7 +372,7 @@ class EmulatedDevice:
         if self._timed_imus:
             # each IMU's registers as latched when it is read, through its low-pass filters
             ideal = ideal_at_reads(self.imu_bank, state, self._read_offsets_s)
-            ideal = self.imu_timing.filter(t[None, :] * 1e-6 + self._read_offsets_s[:, None], ideal)
+            ideal = self.imu_timing.filter_at_offsets(t * 1e-6, ideal)
         readings = self.imu_bank.read(state, dts_s, ideal)  # every model draws, read or not, as the device ticks
         dead = f.imu_dead
         if readings and (mask & self._all_imus) == self._all_imus and not (dead is not None and 0 <= dead < self.n_imu):

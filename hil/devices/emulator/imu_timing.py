@@ -102,8 +102,8 @@ class ImuTiming:
     """The DLPF of a bank of K IMUs (6 axes each), stepped over blocks of reads.
 
     The one-pole recursion is evaluated where it is read: its output at tick n is
-    Σ_m α(1−α)^m·x[n−m] over the taps whose weight is above 1e-12 of the first (the older
-    input's share is below the registers' resolution by many orders), so only the read
+    Σ_m α(1−α)^m·x[n−m] over the taps whose weight is above 1e-6 of the first (the older
+    input's share is below the registers' resolution), so only the read
     instants cost anything and the state is the recent input itself (the knots)."""
 
     def __init__(self, config: ImuTimingConfig, imu_count: int):
@@ -153,9 +153,52 @@ class ImuTiming:
             self._knot_x[j] = knot_x[first:]
         return out
 
+    def filter_at_offsets(self, sample_times_s: np.ndarray, ideal: np.ndarray) -> np.ndarray:
+        """`filter` for reads at `sample_times_s` (N,) + each IMU's `offsets_us`, as the device
+        reads them: every IMU's knots are the same instants shifted by its offset, so one knot
+        array serves the bank and each step is one array operation over every IMU (the
+        emulator's form; tests check it equal to `filter`). An instance uses one form."""
+        if not self.config.dlpf:
+            return ideal
+        t = np.asarray(sample_times_s, dtype=float)
+        off = self.offsets_us * 1e-6
+        if self._knot_t is None:
+            self._knot_t = t[:1]
+            self._knot_x = ideal[:, :1]
+        knot_t = np.concatenate([self._knot_t, t])
+        knot_x = np.concatenate([self._knot_x, ideal], axis=1)  # (K, M, 6)
+        out = np.empty_like(ideal)
+        imu = np.arange(self._k)[:, None, None]
+        last = max(len(knot_t) - 2, 0)
+        for stage, taps, cols in zip(self.stages, self._taps, (slice(0, 3), slice(3, 6))):
+            per_update = max(1, int(round(stage.update_s * stage.rate_hz)))
+            at = np.floor((t[None, :] + off[:, None]) * stage.rate_hz + 1e-9).astype(np.int64)  # (K, N)
+            at -= at % per_update
+            # the filtered ticks' instants in the knots' time (each IMU's offset taken off)
+            q = (at[..., None] - np.arange(taps.size)) / stage.rate_hz - stage.latency_s - off[:, None, None]
+            np.clip(q, knot_t[0], knot_t[-1], out=q)
+            i = np.clip(np.searchsorted(knot_t, q, side="right") - 1, 0, last)
+            xc = knot_x[..., cols]
+            if len(knot_t) == 1:
+                x = np.broadcast_to(xc[:, :1, None], q.shape + (3,))
+            else:
+                t0, t1 = knot_t[i], knot_t[i + 1]
+                span = t1 - t0
+                f = np.divide(q - t0, span, out=np.zeros_like(q), where=span > 0)[..., None]
+                x0 = xc[imu, i]
+                x = x0 + f * (xc[imu, i + 1] - x0)  # (K, N, taps, 3)
+            out[..., cols] = np.einsum("kntc,t->knc", x, taps) + (1.0 - stage.alpha) ** taps.size * x[:, :, -1]
+        keep = knot_t >= knot_t[-1] - self._memory_s
+        first = max(0, int(np.argmax(keep)) - 1)
+        self._knot_t = knot_t[first:]
+        self._knot_x = knot_x[:, first:]
+        return out
 
-# taps of the one-pole filter kept: weights down to this share of the first
-_TAP_FLOOR = 1e-12
+
+# taps of the one-pole filter kept: weights down to this share of the first. The rest of the
+# input's share goes to the oldest tap (exact for an input that was constant before it); a
+# millionth of a change is far below one LSB of a register (1/32768 of its range)
+_TAP_FLOOR = 1e-6
 
 
 def _interp_rows(t: np.ndarray, knot_t: np.ndarray, knot_x: np.ndarray) -> np.ndarray:
