@@ -144,3 +144,36 @@ def calibration_views(
             )
         )
     return cams
+
+
+def corner_reaching_views(
+    width_px: int,
+    height_px: int,
+    focal_px: float,
+    dist_coeffs,
+    board_size_mm,
+    board_centre_mm,
+    n_views: int,
+    *,
+    fill: float = 0.55,
+    max_tilt_deg: float = 40.0,
+    seed: int = 0,
+) -> list[CameraModel]:
+    """Views that put a whole board (``fill`` of the image width) into the image's corners and
+    edges in turn, at tilts up to ``max_tilt_deg``: the strongest lens field a whole-board
+    detector can be shown. Some tilted views clip the board (the detector then skips them)."""
+    rng = np.random.default_rng([int(seed), 0xC0F])
+    size = np.asarray(board_size_mm, dtype=float)
+    places = [(-1, -1), (1, -1), (-1, 1), (1, 1), (0, 0), (-1, 0), (1, 0), (0, -1), (0, 1)]
+    d0 = focal_px * size[0] / (fill * width_px)
+    cams = []
+    for k in range(int(n_views)):
+        d = d0 * rng.uniform(0.9, 1.1)
+        half_view = np.array([width_px, height_px]) / 2 * d / focal_px
+        # the board's centre moves towards an image corner until its edge nearly meets the frame
+        shift = np.array(places[k % len(places)]) * (half_view - size / 2 * 1.05) * rng.uniform(0.85, 1.0)
+        cams.append(CameraModel.looking_at_plane(
+            width_px, height_px, d / focal_px, look_at_base_mm=np.asarray(board_centre_mm, float) - shift * [1, -1],
+            distance_mm=d, roll_deg=rng.uniform(-10, 10), tilt_x_deg=rng.uniform(-max_tilt_deg, max_tilt_deg),
+            tilt_y_deg=rng.uniform(-max_tilt_deg, max_tilt_deg), dist_coeffs=dist_coeffs))
+    return cams

@@ -31,6 +31,10 @@ cv2 = lazy_module("cv2")  # OpenCV takes ~0.3 s to import: loaded at its first u
 
 FORMAT = "hil-vision-camera/1"
 STD_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+# k3: "free" fits it; "zero" holds it at 0; "auto" fits it and holds it at 0 when the fit
+# cannot tell it from 0 (|k3| below K3_SIGNIFICANT_SD of its own standard deviations)
+K3_MODES = ("auto", "free", "zero")
+K3_SIGNIFICANT_SD = 2.0
 MIN_VIEWS = 3  # Zhang's method: two views fix f only with square pixels; three in general
 
 
@@ -201,11 +205,11 @@ def _check_board(square_mm, inner_corners):
         raise CalibrationError(f"--board {cols}x{rows}: needs at least 2x2 inner corners")
 
 
-def calibrate_intrinsics(views, inner_corners, square_mm: float, *, names=None, fix_k3: bool = False) -> CameraCalibration:
+def calibrate_intrinsics(views, inner_corners, square_mm: float, *, names=None, k3: str = "auto") -> CameraCalibration:
     """Intrinsics from checkerboard views (BGR or grey images of one camera): K and (k1, k2, p1,
     p2, k3) by ``cv2.calibrateCameraExtended``. Views where the board is not found are skipped; fewer
     than three usable views, or views of another size, are refused. The extrinsics are left at
-    identity (set them with :func:`extrinsics_from_board`)."""
+    identity (set them with :func:`extrinsics_from_board`). ``k3``: see :data:`K3_MODES`."""
     _check_board(square_mm, inner_corners)
     cols, rows = inner_corners
     obj = board_object_points(square_mm, inner_corners).astype(np.float32)
@@ -215,10 +219,10 @@ def calibrate_intrinsics(views, inner_corners, square_mm: float, *, names=None, 
         return None if px is None else (obj, px)
 
     return _calibrate(views, names, detect, f"a {cols}x{rows} checkerboard",
-                      "is --board COLSxROWS the inner-corner count?", "checkerboard views", fix_k3)
+                      "is --board COLSxROWS the inner-corner count?", "checkerboard views", k3)
 
 
-def calibrate_intrinsics_charuco(views, spec: CharucoSpec, *, names=None, fix_k3: bool = False) -> CameraCalibration:
+def calibrate_intrinsics_charuco(views, spec: CharucoSpec, *, names=None, k3: str = "auto") -> CameraCalibration:
     """Intrinsics from ChArUco views: each view contributes the corners it identifies (at least
     charuco.MIN_CORNERS), so the board may run off the image, into its corners."""
     board = spec.board()
@@ -229,10 +233,12 @@ def calibrate_intrinsics_charuco(views, spec: CharucoSpec, *, names=None, fix_k3
         return None if found is None else (obj[found[0]], found[1])
 
     return _calibrate(views, names, detect, f"a {spec.describe()}",
-                      "are --charuco, --marker-mm and --aruco-dict the printed board's?", "ChArUco views", fix_k3)
+                      "are --charuco, --marker-mm and --aruco-dict the printed board's?", "ChArUco views", k3)
 
 
-def _calibrate(views, names, detect, what, hint, kind, fix_k3) -> CameraCalibration:
+def _calibrate(views, names, detect, what, hint, kind, k3) -> CameraCalibration:
+    if k3 not in K3_MODES:
+        raise CalibrationError(f"--k3 {k3!r}: must be one of {', '.join(K3_MODES)}")
     names = list(names) if names is not None else [f"view {i}" for i in range(len(views))]
     obj_pts, img_pts, size, used = [], [], None, []
     for name, img in zip(names, views):
@@ -249,16 +255,27 @@ def _calibrate(views, names, detect, what, hint, kind, fix_k3) -> CameraCalibrat
     if len(used) < MIN_VIEWS:
         raise CalibrationError(f"{what} was found in {len(used)} of {len(names)} views; intrinsics need at least "
                                f"{MIN_VIEWS} ({hint})")
-    flags = cv2.CALIB_FIX_K3 if fix_k3 else 0
-    rms, K, dist, _, _, std, _, _ = cv2.calibrateCameraExtended(obj_pts, img_pts, size, None, None, flags=flags)
-    dist = np.asarray(dist, dtype=float).ravel()[:5]
-    std = np.asarray(std, dtype=float).ravel()[:9]
-    if fix_k3:
-        std[8] = 0.0
+    held = k3 == "zero"
+    rms, K, dist, std = _fit(obj_pts, img_pts, size, held)
+    if k3 == "auto" and not abs(dist[4]) >= K3_SIGNIFICANT_SD * std[8]:
+        # k3 indistinguishable from 0 (a narrow field, where k2 r^4 and k3 r^6 have nearly the
+        # same shape): free, it only trades off against k2 (BENCHMARKS.md, issue 14)
+        held = True
+        rms, K, dist, std = _fit(obj_pts, img_pts, size, True)
     if not (np.all(np.isfinite(K)) and np.all(np.isfinite(dist))):
         raise CalibrationError(f"calibrateCamera did not converge over {len(used)} views (degenerate views?)")
     return CameraCalibration(K, dist, np.zeros(3), np.zeros(3), size, float(rms), len(used), math.nan,
-                             f"{len(used)} {kind}" + (" (k3 fixed at 0)" if fix_k3 else ""), std)
+                             f"{len(used)} {kind}" + (" (k3 held at 0)" if held else ""), std)
+
+
+def _fit(obj_pts, img_pts, size, hold_k3: bool):
+    flags = cv2.CALIB_FIX_K3 if hold_k3 else 0
+    rms, K, dist, _, _, std, _, _ = cv2.calibrateCameraExtended(obj_pts, img_pts, size, None, None, flags=flags)
+    dist = np.asarray(dist, dtype=float).ravel()[:5]
+    std = np.asarray(std, dtype=float).ravel()[:9]
+    if hold_k3:
+        std[8] = 0.0
+    return rms, K, dist, std
 
 
 def extrinsics_from_board(calibration: CameraCalibration, image, inner_corners, square_mm: float, origin_mm,

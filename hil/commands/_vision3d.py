@@ -177,9 +177,9 @@ def calibrate(args, board, parse_board) -> int:
     images = [_read_image(p) for p in paths]
     names = [str(p) for p in paths]
     if spec is not None:
-        cal = calibrate_intrinsics_charuco(images, spec, names=names, fix_k3=args.fix_k3)
+        cal = calibrate_intrinsics_charuco(images, spec, names=names, k3=args.k3 or "auto")
     else:
-        cal = calibrate_intrinsics(images, board, args.square_mm, names=names, fix_k3=args.fix_k3)
+        cal = calibrate_intrinsics(images, board, args.square_mm, names=names, k3=args.k3 or "auto")
     ext = Path(args.extrinsics)
     image = _read_image(ext)
     if markers is not None:

@@ -72,8 +72,10 @@ def register(subparsers) -> None:
                         "(corners identified by their ArUco ids; the board may run off the image)")
     p.add_argument("--marker-mm", type=SQUARE_MM, help="with --charuco: ArUco marker side (default 3/4 of --square-mm)")
     p.add_argument("--aruco-dict", default="DICT_5X5_250", help="with --charuco: OpenCV ArUco dictionary (default DICT_5X5_250)")
-    p.add_argument("--fix-k3", action="store_true",
-                   help="with --views: hold k3 at 0 (a narrow field cannot tell k2 from k3: see BENCHMARKS.md, issue 14)")
+    p.add_argument("--k3", choices=("auto", "free", "zero"), default=None,
+                   help="with --views: fit k3 (free), hold it at 0 (zero), or fit it and hold it at 0 when it is not "
+                        "significant, under 2 standard deviations (auto, the default: on a narrow field k2 and k3 "
+                        "cannot be told apart, BENCHMARKS.md issue 14)")
     p.add_argument("--base-markers", metavar="MARKERS.csv",
                    help="with --views: --extrinsics shows markers fixed to the base at these positions "
                         "(columns name,x_mm,y_mm,z_mm), not a board; needs --rig (its [camera] labels them)")
@@ -302,7 +304,7 @@ def _calibrate(args) -> int:
         return vision3d.calibrate(args, _board(args.board), _board)
     if args.extrinsics:
         raise CalibrationError("--extrinsics goes with --views (a full camera calibration)")
-    for flag, given in (("--charuco", args.charuco), ("--marker-mm", args.marker_mm is not None), ("--fix-k3", args.fix_k3),
+    for flag, given in (("--charuco", args.charuco), ("--marker-mm", args.marker_mm is not None), ("--k3", args.k3),
                         ("--base-markers", args.base_markers), ("--rig", args.rig), ("--force", args.force)):
         if given:
             raise CalibrationError(f"{flag} goes with --views (a full camera calibration)")

@@ -22,6 +22,7 @@ import numpy as np
 from hil.commands import _args
 from hil.core.rig import resolve_rig
 from hil.perf import _vision3d as vision3d
+from hil.perf import vision_calibration
 from vision.camera import CameraModel
 from vision.pipeline import track
 from vision.synthetic import Effects, SyntheticCamera, render_video, workspace_trajectory
@@ -43,6 +44,12 @@ def register(subparsers) -> None:
     p.add_argument("--repeats", type=_args.count, default=5, help="timed passes over the speed video (median reported)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=vision3d.run)
+    p = subparsers.add_parser("calib3d", help="camera calibration from 15 synthetic views: each coefficient's error "
+                                             "and standard deviation, narrow and wide field, checkerboard and ChArUco")
+    p.add_argument("--seed", type=_args.seed, default=3, help="view placement seed (default 3)")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=vision_calibration.run)
 
 
 def _pin_one_core():

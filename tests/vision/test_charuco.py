@@ -62,12 +62,15 @@ def test_a_board_running_off_the_image_still_gives_its_identified_corners():
 
 
 @functools.cache
-def calibrated():
+def views():
     model = truth_camera()
-    views = charuco_views(model, SPEC, (0.0, 0.0), 8, seed=2)
-    images = [render_charuco(v, ORIGIN, SPEC, optical_blur_px=0.8, read_noise_dn=2.0, seed=i, texture=texture())
-              for i, v in enumerate(views)]
-    return calibrate_intrinsics_charuco(images, SPEC), model
+    return [render_charuco(v, ORIGIN, SPEC, optical_blur_px=0.8, read_noise_dn=2.0, seed=i, texture=texture())
+            for i, v in enumerate(charuco_views(model, SPEC, (0.0, 0.0), 8, seed=2))]
+
+
+@functools.cache
+def calibrated(k3="free"):
+    return calibrate_intrinsics_charuco(views(), SPEC, k3=k3), truth_camera()
 
 
 def test_charuco_intrinsics_are_recovered_with_their_standard_deviations():
@@ -84,6 +87,15 @@ def test_charuco_intrinsics_are_recovered_with_their_standard_deviations():
     assert np.all(np.isfinite(sd)) and np.all(sd > 0)
     assert np.all(np.abs(fitted - truth) < 4 * sd + 1e-12), (fitted - truth) / sd
     assert abs(cal.dist_coeffs[0] / DIST[0] - 1) < 0.05
+
+
+def test_auto_k3_holds_an_insignificant_k3_and_narrows_k2():
+    free, _ = calibrated("free")
+    auto, _ = calibrated("auto")
+    assert abs(free.dist_coeffs[4]) < 2 * free.std_intrinsics[8]  # the true k3 is 0: not significant
+    assert "(k3 held at 0)" in auto.source and auto.dist_coeffs[4] == 0 and auto.std_intrinsics[8] == 0
+    assert auto.std_intrinsics[5] < 0.5 * free.std_intrinsics[5]
+    assert abs(auto.dist_coeffs[1] - DIST[1]) < 4 * auto.std_intrinsics[5]
 
 
 def test_standard_deviations_survive_the_file(tmp_path):
