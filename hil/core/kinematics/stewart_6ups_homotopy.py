@@ -4,7 +4,7 @@ along a parameter segment (`_Segment`, `_system`), the predictor-corrector with 
 the formulation and the failure modes and turns endpoints into poses.
 
 Two forms: the numpy reference here steps all paths together; the fast form (`_track_fast`,
-`_polish_fast`) runs the same iteration path by path in C (stewart_6ups_modes_fast,
+`_polish_fast`) runs the same iteration in C, each path on its own step (stewart_6ups_modes_fast,
 firmware_proto/homotopy), tested equal to it.
 """
 
@@ -213,7 +213,8 @@ def _track(seg: _Segment, x0, max_step=MAX_STEP, tol=_TRACK_TOL, max_iterations=
 
 
 def _track_fast(seg: _Segment, x0, max_step=MAX_STEP, tol=_TRACK_TOL, max_iterations=1500, detour=0.0) -> _Tracked:
-    """`_track`'s fast form (stewart_6ups_modes_fast: the same tracker in C, path by path)."""
+    """`_track`'s fast form (stewart_6ups_modes_fast: the same tracker in C, each path on its own
+    step, a few side by side in vector lanes)."""
     return _Tracked(*_fast.track(seg.packed, x0, max_step=max_step, tol=tol, max_iterations=max_iterations,
                                  detour=detour))
 

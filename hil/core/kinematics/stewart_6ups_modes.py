@@ -30,7 +30,7 @@ and carries the residual of its six lengths, computed independently (|t + R p_k 
 
 Two forms, one name: `forward_all(..., form=)`. "reference" tracks and polishes in numpy, all
 paths together (each numpy call covers every path still going, so all pay the slowest one's
-count); "fast" runs the same tracker, end game and Newton steps in C99 path by path
+count); "fast" runs the same tracker, end game and Newton steps in C99, each path on its own step
 (stewart_6ups_modes_fast, firmware_proto/homotopy, built by `make build`), and is the default
 when its library is built. Everything after the Newton steps (conditioning, realness,
 duplicates, the failure handling below) is this module's, shared by both; the result says which

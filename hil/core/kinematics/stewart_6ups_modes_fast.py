@@ -1,12 +1,13 @@
 """The 6-UPS homotopy's path tracker, fast form: firmware_proto/homotopy/path_tracker.c through
 ctypes.
 
-The reference is `_track` (with its end game `_newton_at_end`) in stewart_6ups_modes.py; this
-runs the same predictor-corrector, step rule, stall rule and end game in C99, each path on its
-own with its own adaptive step (the reference steps all 40 together, so there every path pays
-the slowest one's iterations in numpy calls). It takes and returns plain arrays, so that module
-can offer both forms behind one name (`forward_all(..., form=)`) and test them equal. The
-library is built by `make build` (make -C firmware_proto/homotopy).
+The reference is `_track` (with its end game `_newton_at_end`) and the Newton polishes in
+stewart_6ups_homotopy.py and stewart_6ups_modes.py; this runs the same predictor-corrector,
+step rule, stall rule, end game and Newton steps in C99, each path on its own adaptive step (the
+reference steps all 40 together, so there every path pays the slowest one's iterations in numpy
+calls). It takes and returns plain arrays, so those modules offer both forms behind one name
+(`forward_all(..., form=)`) and test them equal. The library is built by `make build`
+(make -C firmware_proto/homotopy).
 """
 
 from __future__ import annotations
