@@ -137,5 +137,10 @@ def test_the_fast_form_is_the_default_when_built_and_the_reference_otherwise(mon
     with pytest.raises(fast.HomotopyLibraryError, match="libhomotopy.so: homotopy path tracker not built; run `make"):
         fast.load_library()
     assert modes.forward_all(geom, lengths).paths["tracker"] == "reference"
+    # a file there that is no library (a broken build) is the same: the reference runs
+    (tmp_path / "libhomotopy.so").write_bytes(b"not an ELF file")
+    with pytest.raises(fast.HomotopyLibraryError, match="libhomotopy.so: cannot load"):
+        fast.load_library()
+    assert not fast.available() and modes.forward_all(geom, lengths).tracker == "reference"
     with pytest.raises(ValueError, match="form 'c' is not 'fast' or 'reference'"):
         modes.forward_all(geom, lengths, form="c")
