@@ -105,6 +105,11 @@ def run(args) -> int:
 
     console = Console(stderr=True)
     rig = resolve_rig(args.rig)
+    if rig.mechanism.kind != paper_claims.PAPER_KIND:
+        # the claims are the paper's measurements of its bench: another kind has none to meet
+        raise HilError(f"--rig {args.rig}: a {rig.mechanism.kind} rig; the paper's claims are of its "
+                       f"{paper_claims.PAPER_KIND} bench (give a rig file of that kind, e.g. planar_3rpr_paper "
+                       "with an [emulator] table)")
     metrics, failed, seeds = [], [], list(range(1, args.seeds + 1))
     with tempfile.TemporaryDirectory(prefix="hil-bench-fidelity-") as tmp, Progress(console=console) as progress:
         task = progress.add_task(f"{len(seeds)} emulated paper sessions", total=len(seeds))
