@@ -369,8 +369,9 @@ class EmulatedDevice:
         mask = self._read_mask
         f = self.config.faults
         ideal = None
-        if self._timed_imus:
+        if self._timed_imus and mask & self._all_imus:
             # each IMU's registers as latched when it is read, through its low-pass filters
+            # (a block that reads no IMU skips it: nothing of it is sent)
             ideal = ideal_at_reads(self.imu_bank, state, self._read_offsets_s)
             ideal = self.imu_timing.filter_at_offsets(t * 1e-6, ideal)
         readings = self.imu_bank.read(state, dts_s, ideal)  # every model draws, read or not, as the device ticks
