@@ -57,6 +57,13 @@ class LoopModel:
     circuits: tuple[Constraint, ...]
     platform_path: tuple[Factor, ...]    # base frame -> platform frame
     length_scale: float
+    # base frame -> every link's frame (links the pairs connect to the base), by the same
+    # breadth-first walk as the platform's; at closure every path gives the same transform
+    link_paths: dict = None
+    elements: dict = None                # link -> element -> its frame (4×4) in the link's frame
+
+    def link_transform(self, link: str, q: np.ndarray) -> np.ndarray:
+        return chain_product(list(self.link_paths[link]), q)
 
     @property
     def passive(self) -> np.ndarray:
@@ -204,15 +211,19 @@ def compile_loops(links: dict, pairs: list[dict], circuits: list[list[str]], act
                     queue.append(b)
     if platform not in came:
         raise LoopError(f"platform: link {platform!r} is not connected to the base {base!r} by any pair")
-    hops: list[tuple[str, Pair]] = []
-    at = platform
-    while came[at] is not None:
-        prev, pair = came[at]
-        hops.append((prev, pair))
-        at = prev
-    path: list[Factor] = []
-    for prev, pair in reversed(hops):
-        path += step(pair, prev)[0]
+    def path_to(link: str) -> tuple[Factor, ...]:
+        hops: list[tuple[str, Pair]] = []
+        at = link
+        while came[at] is not None:
+            prev, pair = came[at]
+            hops.append((prev, pair))
+            at = prev
+        factors: list[Factor] = []
+        for prev, pair in reversed(hops):
+            factors += step(pair, prev)[0]
+        return tuple(fold(factors))
+
+    path = list(path_to(platform))
 
     act: list[int] = []
     for a in actuated:
@@ -229,7 +240,7 @@ def compile_loops(links: dict, pairs: list[dict], circuits: list[list[str]], act
             raise LoopError(f"actuated: {a!r} is listed twice")
         act.append(index[ref])
     model = LoopModel(tuple(names), np.array(initial), np.array(act, dtype=int), tuple(constraints),
-                      tuple(fold(path)), float(length_scale))
+                      tuple(fold(path)), float(length_scale), {link: path_to(link) for link in came}, frames)
     closed = model.direct(model.initial[model.actuated], model.initial)
     q0 = closed.q if closed.converged else model.initial
     mobility = model.mobility(q0)
