@@ -20,152 +20,6 @@ static int finite8(const double complex *v)
     return 1;
 }
 
-/* The system at a parameter of type T: a real t (the straight segment, the polishes) costs two
- * real products where a complex one costs four, a sixth of the tracking time; the route's
- * detours take the complex form. */
-#define DEFINE_SYSTEM(NAME, T) \
-static void NAME(const ht_segment *seg, const double complex *x, T t, double complex *F, double complex *J, \
-                 double complex *Ft) \
-{                                                                                                                  \
-    const double complex *e = x, *g = x + 4;                                                                       \
-    double complex pe[HT_ROWS_E], pg[HT_ROWS_G];                                                                   \
-    /* two matrix products give every A e, B e and A^T g term (the reference's `_system`) */                       \
-    for (int r = 0; r < HT_ROWS_E; ++r)                                                                            \
-        pe[r] = seg->on_e[0][r] * e[0] + seg->on_e[1][r] * e[1] + seg->on_e[2][r] * e[2] + seg->on_e[3][r] * e[3]; \
-    if (J)                                                                                                         \
-        for (int r = 0; r < HT_ROWS_G; ++r)                                                                        \
-            pg[r] = seg->on_g[0][r] * g[0] + seg->on_g[1][r] * g[1] + seg->on_g[2][r] * g[2]                       \
-                    + seg->on_g[3][r] * g[3];                                                                      \
-    /* the rest over the 24 (leg, component) rows r = 4 k + i, as whole-row loops */                               \
-    enum { R = 4 * HT_LEGS };                                                                                      \
-    double complex er[R], gr[R], ae[R], be[R], term[R];                                                            \
-    for (int r = 0; r < R; ++r) {                                                                                  \
-        er[r] = e[r % 4];                                                                                          \
-        gr[r] = g[r % 4];                                                                                          \
-    }                                                                                                              \
-    for (int r = 0; r < R; ++r) {                                                                                  \
-        ae[r] = pe[r] + t * pe[R + r];                                                                             \
-        be[r] = pe[2 * R + r] + t * (pe[3 * R + r] + t * pe[4 * R + r]);                                           \
-        term[r] = 4.0 * gr[r] * ae[r] + er[r] * be[r];                                                             \
-    }                                                                                                              \
-    double complex gg = g[0] * g[0] + g[1] * g[1] + g[2] * g[2] + g[3] * g[3];                                     \
-    for (int k = 0; k < HT_LEGS; ++k)                                                                              \
-        F[k] = 4.0 * gg + term[4 * k] + term[4 * k + 1] + term[4 * k + 2] + term[4 * k + 3];                       \
-    F[6] = e[0] * g[0] + e[1] * g[1] + e[2] * g[2] + e[3] * g[3];                                                  \
-    F[7] = -1.0;                                                                                                   \
-    for (int i = 0; i < HT_N; ++i)                                                                                 \
-        F[7] += x[i] * seg->chart[i];                                                                              \
-    if (!J)                                                                                                        \
-        return;                                                                                                    \
-    double complex je[R], jg[R];                                                                                   \
-    for (int r = 0; r < R; ++r) {                                                                                  \
-        je[r] = 4.0 * (pg[r] + t * pg[R + r]) + 2.0 * be[r];                                                       \
-        jg[r] = 8.0 * gr[r] + 4.0 * ae[r];                                                                         \
-        term[r] = 4.0 * gr[r] * pe[R + r] + er[r] * (pe[3 * R + r] + 2.0 * t * pe[4 * R + r]);                     \
-    }                                                                                                              \
-    for (int k = 0; k < HT_LEGS; ++k) {                                                                            \
-        for (int i = 0; i < 4; ++i) {                                                                              \
-            J[k * HT_N + i] = je[4 * k + i];                                                                       \
-            J[k * HT_N + 4 + i] = jg[4 * k + i];                                                                   \
-        }                                                                                                          \
-        Ft[k] = term[4 * k] + term[4 * k + 1] + term[4 * k + 2] + term[4 * k + 3];                                 \
-    }                                                                                                              \
-    for (int i = 0; i < 4; ++i) {                                                                                  \
-        J[6 * HT_N + i] = g[i];                                                                                    \
-        J[6 * HT_N + 4 + i] = e[i];                                                                                \
-    }                                                                                                              \
-    for (int i = 0; i < HT_N; ++i)                                                                                 \
-        J[7 * HT_N + i] = seg->chart[i];                                                                           \
-    Ft[6] = Ft[7] = 0.0;                                                                                           \
-}
-
-DEFINE_SYSTEM(system_real_t, double)
-DEFINE_SYSTEM(system_complex_t, double complex)
-
-void ht_system(const ht_segment *seg, const double complex *x, double t_re, double t_im, double complex *F,
-               double complex *J, double complex *Ft)
-{
-    if (t_im == 0.0)
-        system_real_t(seg, x, t_re, F, J, Ft);
-    else
-        system_complex_t(seg, x, t_re + I * t_im, F, J, Ft);
-}
-
-static double cabs1(double complex z) { return fabs(creal(z)) + fabs(cimag(z)); }
-
-/* Solves J X = B for nrhs (1 or 2) right-hand sides (B row-major 8 x nrhs, overwritten by X),
- * by Gaussian elimination with partial pivoting on |re| + |im| (LAPACK's izamax) of the
- * augmented rows [J | B], contiguous so each row update is one vectorisable loop. Returns 0 at an
- * exactly zero pivot. */
-static int solve8(const double complex J[HT_N * HT_N], double complex *B, int nrhs)
-{
-    enum { W = HT_N + 2 };
-    double complex a[HT_N][W];
-    for (int r = 0; r < HT_N; ++r) {
-        for (int j = 0; j < HT_N; ++j)
-            a[r][j] = J[r * HT_N + j];
-        a[r][HT_N] = B[r * nrhs];
-        a[r][HT_N + 1] = nrhs > 1 ? B[r * nrhs + 1] : 0.0;
-    }
-    for (int c = 0; c < HT_N; ++c) {
-        int p = c;
-        double best = cabs1(a[c][c]);
-        for (int r = c + 1; r < HT_N; ++r) {
-            double v = cabs1(a[r][c]);
-            if (v > best) {
-                best = v;
-                p = r;
-            }
-        }
-        if (best == 0.0)
-            return 0;
-        if (p != c)
-            for (int j = c; j < W; ++j) {
-                double complex tmp = a[c][j];
-                a[c][j] = a[p][j];
-                a[p][j] = tmp;
-            }
-        double complex inv = 1.0 / a[c][c];
-        for (int r = c + 1; r < HT_N; ++r) {
-            double complex m = a[r][c] * inv;
-            for (int j = c + 1; j < W; ++j)
-                a[r][j] -= m * a[c][j];
-        }
-    }
-    for (int c = HT_N - 1; c >= 0; --c) {
-        double complex inv = 1.0 / a[c][c];
-        for (int j = 0; j < nrhs; ++j) {
-            double complex s = a[c][HT_N + j];
-            for (int k = c + 1; k < HT_N; ++k)
-                s -= a[c][k] * a[k][HT_N + j];
-            a[c][HT_N + j] = s * inv;
-            B[c * nrhs + j] = a[c][HT_N + j];
-        }
-    }
-    return 1;
-}
-
-/* the end game: Newton at t = 1 from x; converged when the last update is below 1e-10 of |x| */
-static int newton_at_end(const ht_segment *seg, double complex *x)
-{
-    double complex F[HT_N], J[HT_N * HT_N], Ft[HT_N];
-    double nd = INFINITY;
-    for (int it = 0; it < HT_END_NEWTON; ++it) {
-        system_real_t(seg, x, 1.0, F, J, Ft);
-        for (int i = 0; i < HT_N; ++i)
-            F[i] = -F[i];
-        if (solve8(J, F, 1) && finite8(F)) {
-            for (int i = 0; i < HT_N; ++i)
-                x[i] += F[i];
-            nd = norm8(F);
-        } else {
-            nd = INFINITY;
-        }
-    }
-    double nx = norm8(x);
-    return nd <= 1e-10 * (nx > 1.0 ? nx : 1.0);
-}
-
 /* --- the tracker: several paths side by side ----------------------------------------------------
  * HT_LANES paths advance together, one step attempt each per round, every one with its own t,
  * step, history and iteration count (the reference's rules, per lane: ht_track below); only
@@ -271,9 +125,10 @@ static void system_lanes(const ht_segment *seg, const double tr[L], const double
     }
 }
 
-/* solve8 across the lanes: the block's J (kept) against two right-hand sides (rr, ri)[8][2][L],
- * overwritten by the solutions; ok[l] = 0 where lane l met an exactly zero pivot. Each lane
- * pivots on its own column maximum (|re| + |im|, the first one on ties), as solve8 does. */
+/* Solves the block's J (kept) against two right-hand sides (rr, ri)[8][2][L], overwritten by
+ * the solutions, across the lanes: Gaussian elimination with partial pivoting, each lane on its
+ * own column maximum of |re| + |im| (the first one on ties: LAPACK's izamax, as zgesv pivots);
+ * ok[l] = 0 where lane l met an exactly zero pivot (numpy's LinAlgError in the reference). */
 static void solve_lanes(const lane_block *b, double rr[HT_N][2][L], double ri[HT_N][2][L], int ok[L])
 {
     enum { W = HT_N + 2 };
@@ -355,6 +210,143 @@ static void solve_lanes(const lane_block *b, double rr[HT_N][2][L], double ri[HT
         }
 }
 
+/* --- one point at a time, through the lane forms (lane 0; the other lanes repeat it) ------ */
+
+static void load_point(lane_block *b, const double complex *x, int l)
+{
+    for (int k = 0; k < HT_N; ++k) {
+        b->xr[k][l] = creal(x[k]);
+        b->xi[k][l] = cimag(x[k]);
+    }
+}
+
+void ht_system(const ht_segment *seg, const double complex *x, double t_re, double t_im, double complex *F,
+               double complex *J, double complex *Ft)
+{
+    lane_block b;
+    double tr[L], ti[L];
+    for (int l = 0; l < L; ++l) {
+        load_point(&b, x, l);
+        tr[l] = t_re;
+        ti[l] = t_im;
+    }
+    if (t_im == 0.0)
+        system_lanes(seg, tr, ti, 1, &b);
+    else
+        system_lanes(seg, tr, ti, 0, &b);
+    for (int k = 0; k < HT_N; ++k) {
+        F[k] = b.Fr[k][0] + I * b.Fi[k][0];
+        Ft[k] = b.Ftr[k][0] + I * b.Fti[k][0];
+        for (int j = 0; j < HT_N; ++j)
+            J[k * HT_N + j] = b.Jr[k][j][0] + I * b.Ji[k][j][0];
+    }
+}
+
+/* `iterations` Newton steps at a real t on m <= L points x (m x 8, in place), side by side: a
+ * step that fails or is not finite leaves its point. unit_e replaces the chart's row by
+ * e.e - 1. J_last (m x 8 x 8, or NULL) gets each point's last Jacobian, last_step (m, or NULL)
+ * the size of its last step (infinity where it failed). */
+static void newton_lanes(const ht_segment *seg, int m, double complex *x, int32_t iterations, double t, int unit_e,
+                         double complex *J_last, double *last_step)
+{
+    lane_block b;
+    double tr[L], ti[L], rr[HT_N][2][L], ri[HT_N][2][L];
+    int ok[L];
+    for (int l = 0; l < L; ++l) {
+        load_point(&b, x + (size_t)(l < m ? l : 0) * HT_N, l);
+        tr[l] = t;
+        ti[l] = 0.0;
+    }
+    for (int l = 0; l < m && last_step; ++l)
+        last_step[l] = INFINITY;
+    for (int32_t it = 0; it < iterations; ++it) {
+        system_lanes(seg, tr, ti, 1, &b);
+        for (int l = 0; l < L; ++l) {
+            if (unit_e) {
+                double er = 0.0, ei = 0.0;
+                for (int k = 0; k < 4; ++k) {
+                    er += b.xr[k][l] * b.xr[k][l] - b.xi[k][l] * b.xi[k][l];
+                    ei += 2.0 * b.xr[k][l] * b.xi[k][l];
+                    b.Jr[7][k][l] = 2.0 * b.xr[k][l];
+                    b.Ji[7][k][l] = 2.0 * b.xi[k][l];
+                    b.Jr[7][4 + k][l] = b.Ji[7][4 + k][l] = 0.0;
+                }
+                b.Fr[7][l] = er - 1.0;
+                b.Fi[7][l] = ei;
+            }
+            for (int k = 0; k < HT_N; ++k) {
+                rr[k][0][l] = -b.Fr[k][l];
+                ri[k][0][l] = -b.Fi[k][l];
+                rr[k][1][l] = ri[k][1][l] = 0.0;
+            }
+        }
+        solve_lanes(&b, rr, ri, ok);
+        for (int l = 0; l < m; ++l) {
+            double complex d[HT_N];
+            for (int k = 0; k < HT_N; ++k)
+                d[k] = rr[k][0][l] + I * ri[k][0][l];
+            int good = ok[l] && finite8(d);
+            if (good)
+                for (int k = 0; k < HT_N; ++k) {
+                    b.xr[k][l] += creal(d[k]);
+                    b.xi[k][l] += cimag(d[k]);
+                }
+            if (last_step)
+                last_step[l] = good ? norm8(d) : INFINITY;
+        }
+    }
+    for (int l = 0; l < m; ++l) {
+        for (int k = 0; k < HT_N; ++k) {
+            x[(size_t)l * HT_N + k] = b.xr[k][l] + I * b.xi[k][l];
+            for (int j = 0; j < HT_N && J_last; ++j)
+                J_last[((size_t)l * HT_N + k) * HT_N + j] = b.Jr[k][j][l] + I * b.Ji[k][j][l];
+        }
+    }
+}
+
+/* the end game: Newton at t = 1 from x; converged when the last update is below 1e-10 of |x| */
+static int newton_at_end(const ht_segment *seg, double complex *x)
+{
+    double nd;
+    newton_lanes(seg, 1, x, HT_END_NEWTON, 1.0, 0, NULL, &nd);
+    double nx = norm8(x);
+    return nd <= 1e-10 * (nx > 1.0 ? nx : 1.0);
+}
+
+/* The tangents dx/ds = -J^-1 dF/dt dt/ds at t = 0 of the paths first .. first + count - 1
+ * (count <= L), computed side by side as the lanes ask for them; ok[k] = 0 where the solve
+ * failed or is not finite. */
+typedef struct {
+    int32_t first, count;
+    double complex v[L][HT_N];
+    int ok[L];
+} start_tangents;
+
+static void compute_start_tangents(const ht_segment *seg, const double complex *x, int32_t n, int32_t first,
+                                   double complex dtds, start_tangents *st)
+{
+    lane_block b;
+    double tr[L] = {0}, ti[L] = {0}, rr[HT_N][2][L], ri[HT_N][2][L];
+    int ok[L];
+    st->first = first;
+    st->count = n - first < L ? n - first : L;
+    for (int l = 0; l < L; ++l)
+        load_point(&b, x + (size_t)(first + (l < st->count ? l : 0)) * HT_N, l);
+    system_lanes(seg, tr, ti, 1, &b);
+    for (int k = 0; k < HT_N; ++k)
+        for (int l = 0; l < L; ++l) {
+            rr[k][0][l] = -(b.Ftr[k][l] * creal(dtds) - b.Fti[k][l] * cimag(dtds));
+            ri[k][0][l] = -(b.Ftr[k][l] * cimag(dtds) + b.Fti[k][l] * creal(dtds));
+            rr[k][1][l] = ri[k][1][l] = 0.0;
+        }
+    solve_lanes(&b, rr, ri, ok);
+    for (int l = 0; l < st->count; ++l) {
+        for (int k = 0; k < HT_N; ++k)
+            st->v[l][k] = rr[k][0][l] + I * ri[k][0][l];
+        st->ok[l] = ok[l] && finite8(st->v[l]);
+    }
+}
+
 typedef struct {
     int32_t path, iterations, steps;
     double t, to, h;
@@ -363,19 +355,17 @@ typedef struct {
 
 /* Starts path i in lane s: its tangent at t = 0 (a path whose tangent fails ends there, not
  * done, as in the reference). Returns 0 when the path ended at once. */
-static int lane_start(const ht_segment *seg, const ht_options *opt, double complex *x, int32_t i, lane_state *s,
-                      uint8_t *done, int32_t *steps, double *t_end)
+static int lane_start(const ht_segment *seg, const ht_options *opt, double complex *x, int32_t n, int32_t i,
+                      start_tangents *st, lane_state *s, uint8_t *done, int32_t *steps, double *t_end)
 {
-    double complex F[HT_N], J[HT_N * HT_N], Ft[HT_N];
-    const double complex dtds = 1.0 + I * opt->detour;
+    if (i < st->first || i >= st->first + st->count)
+        compute_start_tangents(seg, x, n, i, 1.0 + I * opt->detour, st);
     memcpy(s->x, x + (size_t)i * HT_N, sizeof s->x);
-    system_real_t(seg, s->x, 0.0, F, J, Ft);
-    for (int k = 0; k < HT_N; ++k)
-        s->v[k] = -Ft[k] * dtds;
+    memcpy(s->v, st->v[i - st->first], sizeof s->v);
     done[i] = 0;
     steps[i] = 0;
     t_end[i] = 0.0;
-    if (!(solve8(J, s->v, 1) && finite8(s->v)) || opt->max_iterations <= 0)
+    if (!st->ok[i - st->first] || opt->max_iterations <= 0)
         return 0;
     memcpy(s->xo, s->x, sizeof s->xo);
     memcpy(s->vo, s->v, sizeof s->vo);
@@ -398,9 +388,10 @@ void ht_track(const ht_segment *seg, int32_t n, double complex *x, const ht_opti
     int ok[L];
     const double d = opt->detour;
     int32_t next = 0;
+    start_tangents tangents = {.first = 0, .count = 0};
     for (int l = 0; l < L; ++l) {
         lane[l] = idle;
-        while (next < n && !lane_start(seg, opt, x, next, &lane[l], done, steps, t_end))
+        while (next < n && !lane_start(seg, opt, x, n, next, &tangents, &lane[l], done, steps, t_end))
             ++next;
         if (next < n)
             ++next;
@@ -513,7 +504,7 @@ void ht_track(const ht_segment *seg, int32_t n, double complex *x, const ht_opti
             steps[s->path] = s->steps;
             t_end[s->path] = s->t;
             *s = idle;
-            while (next < n && !lane_start(seg, opt, x, next, s, done, steps, t_end))
+            while (next < n && !lane_start(seg, opt, x, n, next, &tangents, s, done, steps, t_end))
                 ++next;
             if (next < n)
                 ++next;
@@ -524,23 +515,8 @@ void ht_track(const ht_segment *seg, int32_t n, double complex *x, const ht_opti
 void ht_newton(const ht_segment *seg, int32_t n, double complex *x, int32_t iterations, double t, int32_t unit_e,
                double complex *J_last)
 {
-    double complex F[HT_N], Ft[HT_N];
-    for (int32_t i = 0; i < n; ++i) {
-        double complex *xi = x + (size_t)i * HT_N, *J = J_last + (size_t)i * HT_N * HT_N;
-        for (int32_t it = 0; it < iterations; ++it) {
-            system_real_t(seg, xi, t, F, J, Ft);
-            if (unit_e) {
-                F[7] = xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2] + xi[3] * xi[3] - 1.0;
-                for (int k = 0; k < 4; ++k) {
-                    J[7 * HT_N + k] = 2.0 * xi[k];
-                    J[7 * HT_N + 4 + k] = 0.0;
-                }
-            }
-            for (int k = 0; k < HT_N; ++k)
-                F[k] = -F[k];
-            if (solve8(J, F, 1) && finite8(F))
-                for (int k = 0; k < HT_N; ++k)
-                    xi[k] += F[k];
-        }
+    for (int32_t i = 0; i < n; i += L) {
+        const int m = n - i < L ? (int)(n - i) : L;
+        newton_lanes(seg, m, x + (size_t)i * HT_N, iterations, t, unit_e, J_last + (size_t)i * HT_N * HT_N, NULL);
     }
 }
