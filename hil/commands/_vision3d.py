@@ -195,8 +195,9 @@ def calibrate(args, board, parse_board) -> int:
     K, d, sd = cal.camera_matrix, cal.dist_coeffs, cal.std_intrinsics
     print(f"camera calibration from {cal.n_views} of {len(paths)} views: RMS {cal.rms_reprojection_px:.4f} px; "
           f"fx {K[0, 0]:.2f} fy {K[1, 1]:.2f} cx {K[0, 2]:.2f} cy {K[1, 2]:.2f} px; "
-          f"k1 {d[0]:.5f} k2 {d[1]:.5f} p1 {d[2]:.6f} p2 {d[3]:.6f} k3 {d[4]:.5f}")
-    print("  standard deviations: " + ", ".join(f"{n} {v:.3g}" for n, v in zip(STD_NAMES, sd)))
+          f"k1 {d[0]:.5f} k2 {d[1]:.5f} p1 {d[2]:.6f} p2 {d[3]:.6f} "
+          + ("k3 held at 0 (not significant)" if "k3 held at 0" in cal.source else f"k3 {d[4]:.5f}"))
+    print("  standard deviations: " + ", ".join(f"{n} {v:.3g}" for n, v in zip(STD_NAMES, sd) if not (n == "k3" and v == 0)))
     centre = -cal.R_cam_base.T @ cal.tvec
     print(f"extrinsics from {ext.name}: RMS {cal.extrinsic_rms_px:.4f} px; camera at "
           f"({centre[0]:.1f}, {centre[1]:.1f}, {centre[2]:.1f}) mm in the base frame; wrote {out}")

@@ -90,7 +90,8 @@ def _summary(cal, f_px, reach, seconds) -> dict:
     u, v = np.meshgrid(np.linspace(0, W - 1, 33), np.linspace(0, H - 1, 25))
     grid = np.stack([u, v], axis=-1)
     true_shift = truth.distort(grid) - grid
-    fit_shift = cal.camera_model().distort(grid) - grid
+    # (the intrinsic fit has no extrinsics yet: the true pose keeps CameraModel's plane map finite)
+    fit_shift = CameraModel(W, H, cal.camera_matrix, cal.dist_coeffs, truth.R_cam_base, truth.t_cam_base_mm).distort(grid) - grid
     field = float(np.max(np.linalg.norm(fit_shift - true_shift, axis=-1)) / np.max(np.linalg.norm(true_shift, axis=-1)) * 100)
     coeffs = [rows[n]["err_pct"] for n in ("k1", "k2", "p1", "p2")]
     return {"views": cal.n_views, "rms_px": cal.rms_reprojection_px, "reach_r": reach, "coefficients": rows,
