@@ -22,6 +22,7 @@ from hil.report import write_report
 from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
+from hil.host.truth import optical_truth_measures
 from hil.core.trajectory import trajectory_from_spec
 from hil.devices.urls import device_url
 
@@ -56,9 +57,12 @@ def run(args) -> int:
     runner = SessionRunner(config, progress=not args.no_progress)
     runner.run()
     recorded_s = time.perf_counter() - start
-    truth = "frames" if camera else "simulation"
+    # a rig whose poses the camera cannot measure (no [[markers]] for a coupled spatial kind) is
+    # evaluated against simulation truth, the camera's frames still recorded
+    optical = camera is not None and optical_truth_measures(rig)
+    truth = "frames" if optical else "simulation"
     console.print(f"[bold]2/3[/] replaying {session_path.name}: estimators and "
-                  + ("optical pipeline on the recorded frames" if camera else "simulation truth"))
+                  + ("optical pipeline on the recorded frames" if optical else "simulation truth"))
     result = replay_session(session_path, truth=truth, label="demo", console=console)
     write_replay_outputs(result, out / "replay")
     console.print("[bold]3/3[/] writing the report")

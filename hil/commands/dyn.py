@@ -62,7 +62,9 @@ def cmd_forces(args) -> int:
     rig = resolve_rig(args.rig)
     mech = rig.mechanism
     if "dynamics" not in getattr(mech, "capabilities", ()):
-        having = sorted(k for k, cls in MECHANISM_KINDS.items() if "dynamics" in getattr(cls, "capabilities", ()))
+        # a kind may compute its capabilities per rig (a property on the class): not listed then
+        having = sorted(k for k, cls in MECHANISM_KINDS.items()
+                        if isinstance(caps := getattr(cls, "capabilities", ()), (frozenset, set, tuple)) and "dynamics" in caps)
         raise DynamicsError(f"--rig: the {mech.kind} kind has no dynamics model (kinds with one: {', '.join(having)})")
     if args.masses is not None:
         masses = check_masses(args.masses, "--masses")

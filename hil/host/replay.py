@@ -40,6 +40,7 @@ from hil.core.rig import loads_rig
 from hil.host.live_check import compare_live
 from hil.host.recorded import ReplayError, json_metadata, read_header, read_recording, recorded_estimator_config
 from hil.host.recorded_samples import DecodedSamples, decode_samples, sample_log_times, session_sampling
+from hil.host.replay_dynamics import dynamics_note, dynamics_section
 from hil.host.replay_rig import checked_replay_rig, rig_record
 from hil.host.replay_estimators import EstimatorRun, config_summary, platform_angle_column, run_estimators
 from hil.host.replay_stream import StreamingReplay, StreamSettings
@@ -169,6 +170,11 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
                                       pose_from_edge(mech, pose), est.nr_converged)
         metrics["nr_status"] = nr_status_metrics((samples.t_us - samples.t_us[0]) * 1e-6, nr_codes, checked)
         notes.append(nr_status_note(metrics["nr_status"]))
+    # issue 12: the actuator forces the commanded motion needed and the true motion took
+    dynamics = dynamics_section(path, rig, samples.t_us, pose_from_edge(mech, pose)) if gt.kind == "simulation" else None
+    if dynamics is not None:
+        metrics["dynamics"] = dynamics
+        notes.append(dynamics_note(dynamics))
     dead = metrics["invalid_samples"]["imu_dead"]
     if any(dead.values()):
         notes.append("dead IMU (registers frozen for " + f"{config.dead_imu_hold_s:g} s): "

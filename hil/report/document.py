@@ -19,6 +19,7 @@ from hil.core.estimation.config import BODIES
 from hil.core.evaluation.evaluated import EvaluatedSession
 from hil.core.evaluation.paper_claims import with_paper_comparison
 from hil.report import figures, tables
+from hil.report.forces_figure import session_forces_png
 from hil.report.paper_table import reproduction_table
 
 COMPARISON_METHODS = ["lls2_kalman", "lls3_kalman", "nr"]
@@ -143,7 +144,20 @@ def session_figures(s: EvaluatedSession) -> list[Figure]:
         Figure("length_errors", "Potentiometer lengths minus inverse kinematics of the ground-truth pose (Fig. 7).",
                figures.length_errors(s)),
         *pose_figures(s),
+        *dynamics_figures(s),
     ]
+
+
+def dynamics_figures(s: EvaluatedSession) -> list[Figure]:
+    """The actuator forces needed and got (issue 12), where replay computed them."""
+    section = s.metrics.get("dynamics")
+    if not section or "series" not in section:
+        return []
+    flag = (f" Saturated in {section['saturated_samples']} of {section['samples']} samples."
+            if section["saturated_samples"] else " No saturation.")
+    return [Figure("actuator_forces", f"Actuator {section['quantity']}s the commanded motion needed (dashed) and the "
+                   f"true motion took (solid), against the actuators' ±{section['limit']:g} {section['unit']} "
+                   f"limit (dynamics-3rps-3rrs Figs. 5-6).{flag}", session_forces_png(section))]
 
 
 def comparison_methods(sessions: list[EvaluatedSession]) -> list[str]:

@@ -47,3 +47,40 @@ def forces_png(t_s, values, value_label: str, forces, force_label: str, names, l
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)
     return buf.getvalue()
+
+
+def session_forces_png(section: dict) -> bytes:
+    """PNG bytes of a replayed session's actuator forces (metrics.json's `dynamics` section, in
+    the style of Figs. 5-6): per actuator what the commanded motion needed (dashed) and what the
+    true motion took (solid), the limit as ±lines and the saturated samples marked."""
+    from matplotlib.figure import Figure
+
+    series = section["series"]
+    t = np.asarray(series["t_s"], dtype=float)
+    needed = np.array([[np.nan if v is None else v for v in row] for row in series["needed"]], dtype=float)
+    got = np.array([[np.nan if v is None else v for v in row] for row in series["got"]], dtype=float)
+    limit, unit = section["limit"], section["unit"]
+    fig = Figure(figsize=(7.5, 4.0))
+    ax = fig.subplots()
+    for k, name in enumerate(series["names"]):
+        (line,) = ax.plot(t, got[:, k], label=f"{name} got")
+        ax.plot(t, needed[:, k], "--", color=line.get_color(), linewidth=1, label=f"{name} needed")
+    peak = float(np.nanmax(np.abs(needed))) if np.isfinite(needed).any() else 0.0
+    if peak > 0.5 * limit:
+        for sign in (1, -1):
+            ax.axhline(sign * limit, color="tab:red", linestyle="--", linewidth=1)
+    over = np.abs(needed) > limit
+    if over.any():
+        rows, cols = np.nonzero(over)
+        ax.plot(t[rows], needed[rows, cols], "rx", markersize=3, label="saturated")
+    ax.text(0.99, 0.02, f"actuator limit ±{limit:g} {unit} (peak need {100 * peak / limit:.0f} % of it)",
+            transform=ax.transAxes, va="bottom", ha="right", color="tab:red", fontsize="small")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel(f"{section['quantity']} [{unit}]")
+    ax.set_title(f"actuator {section['quantity']}s, needed and got (Figs. 5-6 style)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize="x-small", ncol=2)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    return buf.getvalue()

@@ -97,24 +97,6 @@ CASES = [
          "hil: error: --trajectory: sample 0 (t = 0.0000 s) needs leg1 at 287.793 mm, outside its range [168, 268] mm"),
     Case("dyn-trajectory-beyond-the-links", DYN + ["--rig", "rrs3_bench", "--z-mm", "300", "--out", "{tmp}/f.csv"],
          "hil: error: --trajectory: sample 0 (t = 0.0000 s) is outside the workspace: the 3rrs cannot assemble it"),
-    # --- sessions: refused cleanly until the session code supports coupled coordinates ------------
-    Case("run-emulate-3rps", ["run", "--emulate", "--rig", "rps3_bench", "--duration", "2", "--out", "{tmp}/s.mcap"],
-         "hil: error: --rig rps3_bench: the 3rps kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
-         "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
-         "hil kin and hil dyn work"),
-    Case("emulate-3rrs", ["emulate", "--rig", "rrs3_bench", "--duration", "1"],
-         "hil: error: --rig rrs3_bench: the 3rrs kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
-         "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
-         "hil kin and hil dyn work"),
-    Case("demo-3rps", ["demo", "--rig", "rps3_bench", "--out", "{tmp}/demo"],
-         "hil: error: --rig rps3_bench: the 3rps kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
-         "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
-         "hil kin and hil dyn work"),
-    # (hil perf firmware runs these rigs: the firmware bench needs the plant only, no trajectory)
-    Case("perf-harness-3rps", ["perf", "harness", "--rig", "rps3_bench"],
-         "hil: error: --rig rps3_bench: the 3rps kind has coupled pose coordinates (x_mm, y_mm, yaw_deg follow from "
-         "z_mm roll_deg pitch_deg), which the session's trajectories, plant and observed angles do not support yet; "
-         "hil kin and hil dyn work"),
     # --- rig files ----------------------------------------------------------------------------
     Case("rig-mass-missing", DYN + ["--rig", "{tmp}/rig.toml", "--out", "{tmp}/f.csv"],
          "hil: error: {tmp}/rig.toml: mechanism.platform_mass_kg: missing: the dynamics need all of platform_mass_kg, "

@@ -161,3 +161,31 @@ def actuator_forces_lagrange(mech, masses_kg, s, s_dot, s_ddot, gravity_mps2) ->
         q[..., j] += -(Tp - Tm) / (2 * h[j]) + (Pp - Pm) / (2 * h[j])
     pose = mech.complete_independent(s)
     return _to_actuators(mech, mech.independent_jacobian(pose), q)
+
+
+def dynamic_model(mech):
+    """(masses (M, m1, m2) kg, actuator limit N or N·m) of a kind with the "dynamics"
+    capability whose rig gives both, else None (its plant and sessions stay kinematic)."""
+    if "dynamics" not in mech.capabilities:
+        return None
+    masses, limit = getattr(mech, "masses_kg", None), getattr(mech, "actuator_limit", None)
+    if masses is None or limit is None:
+        return None
+    return tuple(float(m) for m in masses), float(limit)
+
+
+def track_forces(mech, masses_kg, t_s, pose, gravity_mps2) -> np.ndarray:
+    """Forces / torques (N, n_act) along a sampled pose track (N, n_pose) at times t_s (N,),
+    s (the independent coordinates), ṡ and s̈ by second-order differences on the samples'
+    grid (np.gradient); NaN where the track is (or its neighbours are) not finite."""
+    t = np.asarray(t_s, dtype=float)
+    s = np.asarray(pose, dtype=float)[:, list(mech.independent)]
+    if len(t) < 3:
+        return np.full((len(t), len(mech.actuators)), np.nan)
+    sd = np.gradient(s, t, axis=0, edge_order=2)
+    sdd = np.gradient(sd, t, axis=0, edge_order=2)
+    ok = np.all(np.isfinite(s) & np.isfinite(sd) & np.isfinite(sdd), axis=1)
+    out = np.full((len(t), len(mech.actuators)), np.nan)
+    if ok.any():
+        out[ok] = actuator_forces(mech, masses_kg, s[ok], sd[ok], sdd[ok], gravity_mps2)
+    return out

@@ -264,16 +264,21 @@ class SessionKindError(HilError):
 
 
 def session_problem(mechanism) -> str | None:
-    """Why sessions (`hil run`, `hil emulate`) cannot drive this kind yet, or None. The random
-    and sine trajectories, the plant and the observed angles take every pose coordinate as
-    free; a kind with coupled coordinates (the 3-RPS, 3-RRS) needs them to follow its
-    constraints first."""
+    """Why sessions (`hil run`, `hil emulate`) cannot drive this kind, or None. A kind with
+    coupled coordinates (the 3-RPS, 3-RRS) is driven through its constraint: the trajectories
+    and the plant move its independent coordinates and complete the others
+    (`complete_independent`, `complete_motion`) and its lengths (`lengths`, `length_jacobian`:
+    what the rig's [[actuators]] describe); without those it cannot be."""
     coupled = [c.edge_name for c in mechanism.pose_coordinates if not c.independent]
     if not coupled:
         return None
+    missing = [m for m in ("complete_independent", "complete_motion", "lengths", "length_jacobian")
+               if getattr(mechanism, m, None) is None]
+    if not missing:
+        return None
     free = " ".join(c.edge_name for c in mechanism.pose_coordinates if c.independent)
-    return (f"the {mechanism.kind} kind has coupled pose coordinates ({', '.join(coupled)} follow from {free}), "
-            "which the session's trajectories, plant and observed angles do not support yet; hil kin and hil dyn work")
+    return (f"the {mechanism.kind} kind has coupled pose coordinates ({', '.join(coupled)} follow from {free}) "
+            f"but no {', '.join(missing)} for the session's trajectories and plant to follow them; hil kin works")
 
 
 def check_session_kind(mechanism, rig_option: str) -> None:

@@ -162,6 +162,9 @@ class Plant:
         lengths = getattr(mech, "lengths", None)
         self._lengths = lengths if lengths is not None else (lambda pose: mech.inverse(pose).actuators)
         self._coupled = has_coupled_coordinates(mech)
+        if self._coupled:
+            # its one-sample NR is the batch form on one row: a block is cheaper in one batch call
+            self._scalar_limit = 0
         # a kind with coupled coordinates: the plant's lengths are the rig's [[actuators]]
         # lengths (`lengths`), converted to the kind's actuator values for its NR
         self._to_actuators = getattr(mech, "actuators_from_lengths", None) if self._coupled else None

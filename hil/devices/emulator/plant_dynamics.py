@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.core.dynamics.inverse import actuator_forces, tangent_map
+from hil.core.dynamics.inverse import actuator_forces, dynamic_model, tangent_map
 
 # Time step (s) of the second difference along the pose's Taylor path: the lengths' rounding
 # (1e-13 mm) over h² stays below 1e-7 mm/s², the truncation O(h·|L⃛|) far below the motors' lag.
@@ -74,13 +74,10 @@ class ForceLimit:
     def of_rig(cls, rig) -> "ForceLimit | None":
         """The rig's dynamic model, or None where it has none (no masses, no actuator limit or
         a kind without the "dynamics" capability): the plant then stays kinematic."""
-        mech = rig.mechanism
-        if "dynamics" not in mech.capabilities:
+        model = dynamic_model(rig.mechanism)
+        if model is None:
             return None
-        masses, limit = getattr(mech, "masses_kg", None), getattr(mech, "actuator_limit", None)
-        if masses is None or limit is None:
-            return None
-        return cls(tuple(float(m) for m in masses), float(limit), tuple(float(g) for g in rig.gravity_base))
+        return cls(model[0], model[1], tuple(float(g) for g in rig.gravity_base))
 
 
 def affine_forces(mech, limit: ForceLimit, lengths, pose, pose_dot, jacobian=None):
