@@ -280,12 +280,23 @@ def cmd_fk(args) -> int:
         for w in warnings:
             print(f"hil: warning: {w}", file=sys.stderr)
     else:
-        if args.guess is None:
+        home = getattr(mech, "home_pose", None)  # a loop file's assembly: the start without --guess
+        if args.guess is None and home is None:
             raise KinInputError(f"--method nr needs --guess {' '.join(n.upper() for n in pose_names(mech))}")
+        if args.guess is None:
+            args.guess = [round(float(v), 9) + 0.0 for v in pose_to_edge(mech, home)]
         _finite(args.guess, "--guess")
         _check_pose_count(rig, args.guess, "--guess")
         result = mech.forward_nr(lengths, pose_from_edge(mech, args.guess), args.iterations)
         converged = bool(result.ok)
+        if int(result.status) & DK_SINGULAR and not np.all(np.isfinite(result.pose)):
+            # flagged, not a pose: the actuators do not fix the mechanism here
+            out.update(guess=dict(zip(pose_names(mech), args.guess)), solutions=[], converged=False, singular=True,
+                       iterations=int(result.iterations), residual_mm=float(f"{float(result.residual):.3e}"),
+                       note="singular configuration: the actuators do not fix the pose here (rank-deficient "
+                            "closure); no pose is reported")
+            print(json.dumps(out, indent=None if args.compact else 2))
+            return 1
         if int(result.status) & DK_UNREACHABLE or (not converged and can_enumerate and len(mech.forward_all(lengths).pose) == 0):
             raise _no_mode(args)
         if not np.all(np.isfinite(result.pose)):
@@ -338,7 +349,8 @@ def register(subparsers) -> None:
                     help="one angle per actuator, degrees (rotary actuators: a 3-RRS's knee servos)")
     fk.add_argument("--method", choices=("all", "nr"), default="all",
                     help="all assembly modes (kinds that can enumerate them) or Newton-Raphson")
-    fk.add_argument("--guess", nargs="+", type=POSE_VALUE, metavar="V", help="NR start pose (the kind's coordinates)")
+    fk.add_argument("--guess", nargs="+", type=POSE_VALUE, metavar="V",
+                    help="NR start pose (the kind's coordinates; a loop file's home assembly when omitted)")
     fk.add_argument("--iterations", type=ITERATIONS, default=3, help="NR iterations (default 3, as in the paper)")
     fk.add_argument("--ignore-limits", action="store_true", help="solve lengths outside the actuator range too")
     fk.add_argument("--compact", action="store_true", help="one-line JSON")

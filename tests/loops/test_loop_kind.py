@@ -10,6 +10,7 @@ import pytest
 
 from hil.core.estimation.config import EstimatorConfig, body_names
 from hil.core.kinematics.interface import DK_OK, DK_SINGULAR
+from hil.core.loops.examples import leg_guess
 from hil.core.rig import resolve_rig
 
 TOL_MM = 1e-9
@@ -97,8 +98,10 @@ def test_direct_kinematics_at_a_singular_configuration_is_flagged(rpr):
     singular = np.array([*(a[1] - s[0] * d2 - b[0]), 0.0])
     assert float(loops.singularity(singular)) < 1e-9
     lengths = kind.inverse(singular).actuators
-    fr = loops.forward_nr(lengths, singular, iterations=20, tol_mm=1e-11)
-    assert int(fr.status) & DK_SINGULAR and np.all(np.isnan(fr.pose))
+    # warm-started on the branch of the legs' plane geometry, a little off
+    q = np.ravel(leg_guess(a, b, singular)) + 0.01
+    step = loops.solve_direct(lengths, q, iterations=30, tol_mm=1e-11)
+    assert step.status & DK_SINGULAR and np.all(np.isnan(step.pose))
 
 
 def test_warm_started_steps_follow_a_trajectory(rpr):

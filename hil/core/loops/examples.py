@@ -124,10 +124,10 @@ def _inline(slots: dict) -> str:
 
 
 def mechanism_toml(description: dict, kind: str, pose_form: str, *, legs: int = 3,
-                   length_scale_mm: float = 100.0) -> str:
+                   length_scale_mm: float = 100.0, leg_link: str = "lower") -> str:
     """A loop description as a loop file's [mechanism] table text (rigs/README.md, "Loop files"),
     `kind` the loop kind's registered name, with lower1..lower{legs} as the leg bodies and the
-    joints A_i / B_i as the legs' ends."""
+    joints A_i / B_i as the legs' ends (`leg_link`: the leg bodies' links are leg_link1..3)."""
     out = ["[mechanism]", f'kind = "{kind}"', f'pose = "{pose_form}"', f"length_scale_mm = {length_scale_mm:g}",
            "circuits = [" + ", ".join("[" + ", ".join(f'"{p}"' for p in c) + "]" for c in description["circuits"]) + "]",
            "actuated = [" + ", ".join(f'"{a}"' for a in description["actuated"]) + "]",
@@ -146,5 +146,69 @@ def mechanism_toml(description: dict, kind: str, pose_form: str, *, legs: int = 
             out.append(f"initial = {_inline(p['initial'])}")
         out.append("")
     for k in range(legs):
-        out += ["[[mechanism.bodies]]", f'name = "leg{k + 1}"', f'link = "lower{k + 1}"', ""]
+        out += ["[[mechanism.bodies]]", f'name = "leg{k + 1}"', f'link = "{leg_link}{k + 1}"', ""]
     return "\n".join(out)
+
+
+def tripod_geometry(l_mm: float, l7_mm: float, s1_mm: float, offset_deg: float) -> dict:
+    """The tripod gimbal (tripod-manipulator-kinematics, Fig. 1, eqs. 14-15) in our reading
+    (rigs/tripod_gimbal.toml's comment block): per leg a vertical cylindrical pair C_i at the
+    base (slide s1, turn θ), a prismatic leg P_i (its joint-to-joint length ρ = 2l + s2, at a
+    fixed elevation ε = atan(1/4) in the turning link) and a spherical pair S_i at the platform,
+    whose joints are the vertices of an equilateral triangle of side l7. At the home assembly the
+    platform is level at height s1 + l/2 with its centroid over the base origin, and each leg
+    spans 2l horizontally and l/2 vertically, so ρ = √(4l² + l²/4) (s2 = ρ − 2l, eq. 14), its
+    horizontal line turned `offset_deg` from the line through the platform centre.
+    Returns the base joints A_i (on the axes, z = 0), the platform joints (platform frame),
+    the legs' horizontal directions φ_i at home, ε, ρ and the home height."""
+    r_p = l7_mm / np.sqrt(3.0)
+    # the paper's vertices (0, 0), (l7, 0), (l7/2, l7√3/2) seen from their centroid
+    psi = np.radians([210.0, 330.0, 90.0])
+    platform = np.column_stack([r_p * np.cos(psi), r_p * np.sin(psi), np.zeros(3)])
+    phi = psi + np.pi + np.radians(offset_deg)
+    eps = float(np.arctan2(0.5, 2.0))
+    rho = float(np.hypot(2.0 * l_mm, 0.5 * l_mm))
+    height = s1_mm + 0.5 * l_mm
+    base = platform + np.array([0.0, 0.0, height]) - np.column_stack(
+        [2.0 * l_mm * np.cos(phi), 2.0 * l_mm * np.sin(phi), np.full(3, s1_mm + 0.5 * l_mm)])
+    return {"base": base, "platform": platform, "phi": phi, "eps": eps, "rho": rho, "height": height, "s1": s1_mm}
+
+
+def tripod_description(geometry: dict) -> dict:
+    """`tripod_geometry` as links, pairs and circuits: links base, cyl_i (turns and slides on the
+    vertical axis), rod_i (the leg), platform; pairs C_i (cylindrical), P_i (prismatic), S_i
+    (spherical, Cardan angles zero at home); circuits leg 1 out and legs 2, 3 back (the paper's
+    1-2-3-6-5-4 and 1-2-3-9-8-7); actuated: every C_i slide and P_i length."""
+    g = geometry
+    links = {"base": {}, "platform": {}}
+    pairs = []
+    incline = QUARTER - g["eps"]
+    for i in range(3):
+        leg = i + 1
+        links["base"][f"A{leg}"] = frame_slots(g["base"][i], elementary("gamma", g["phi"][i])[:3, :3])
+        links["platform"][f"B{leg}"] = {"a": float(g["platform"][i][0]), "b": float(g["platform"][i][1])}
+        links[f"cyl{leg}"] = {"C": {}, "P": {"beta": incline}}
+        rod_home = elementary("gamma", g["phi"][i])[:3, :3] @ elementary("beta", incline)[:3, :3]
+        links[f"rod{leg}"] = {"P": {}, "S": frame_slots(np.zeros(3), rod_home.T)}
+        pairs += [
+            {"name": f"C{leg}", "type": "cylindrical", "between": [f"base.A{leg}", f"cyl{leg}.C"],
+             "initial": {"c": float(g["s1"])}},
+            {"name": f"P{leg}", "type": "prismatic", "between": [f"cyl{leg}.P", f"rod{leg}.P"],
+             "initial": {"c": float(g["rho"])}},
+            {"name": f"S{leg}", "type": "spherical", "between": [f"rod{leg}.S", f"platform.B{leg}"]},
+        ]
+    circuits = [["C1", "P1", "S1", "S2", "P2", "C2"], ["C1", "P1", "S1", "S3", "P3", "C3"]]
+    actuated = [f"C{k}.c" for k in (1, 2, 3)] + [f"P{k}" for k in (1, 2, 3)]
+    return {"links": links, "pairs": pairs, "circuits": circuits, "actuated": actuated,
+            "base": "base", "platform": "platform"}
+
+
+def tripod_inverse(geometry: dict, platform_joints_base_mm) -> np.ndarray:
+    """Closed-form inverse kinematics of `tripod_geometry`, independent of the loop solver:
+    from the platform joints in the base frame (..., 3, 3), the slides s1_i and lengths ρ_i
+    (..., 6): ρ cos ε is the joint's horizontal distance from its axis, s1 + ρ sin ε its height."""
+    b = np.asarray(platform_joints_base_mm, dtype=float)
+    d = b - geometry["base"]
+    rho = np.hypot(d[..., 0], d[..., 1]) / np.cos(geometry["eps"])
+    s1 = d[..., 2] - rho * np.sin(geometry["eps"])
+    return np.concatenate([s1, rho], axis=-1)

@@ -145,6 +145,21 @@ class LoopSolver:
         return self.model.inverse(platform, guess_q, tol=tol, max_iterations=max_iterations)
 
 
+def closure_condition(model: LoopModel, q: np.ndarray) -> float:
+    """σ_min/σ_max of the direct kinematics' closure Jacobian (eq. 11's B over the passive
+    variables) at q: 0 where the actuators no longer fix the mechanism to first order. The
+    iteration itself cannot tell: next to a singular configuration Newton still creeps below a
+    loose tolerance (linearly), with the error in the free direction far above its residual."""
+    n = len(model.variable_names)
+    columns = np.full(n, -1)
+    passive = model.passive
+    columns[passive] = np.arange(int(passive.sum()))
+    b, _ = closure_system(model.circuits, q, columns, model.length_scale)
+    s = np.linalg.svd(b, compute_uv=False)
+    k = int(passive.sum())
+    return float(s[k - 1] / s[0]) if k and s[0] > 0 else 0.0
+
+
 def solved(result: SolveResult, accept_mm: float = 0.0) -> bool:
     """Converged (to its tolerance, or to `accept_mm`), not singular, finite."""
     if result.status & (STATUS_SINGULAR | STATUS_NOT_FINITE):
