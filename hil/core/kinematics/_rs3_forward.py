@@ -21,6 +21,7 @@ from hil.core.kinematics.interface import (
     rpy_of_rotation,
     wrap_angle,
 )
+from hil.core.kinematics import _rs3_forward_c
 
 N_LEGS = 3
 DEFAULT_TOL_MM = 1e-6
@@ -49,6 +50,10 @@ def _triangle_frame(p0, p1, p2):
     z = z / np.sqrt(np.sum(z * z, axis=-1, keepdims=True))
     return np.stack([x, cross3(z, x), z], axis=-1)
 
+
+
+def _no_solution() -> ForwardResult:
+    return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
 
 
 class DirectKinematicsRS:
@@ -214,7 +219,34 @@ class DirectKinematicsRS:
             x1, f1 = x2, ratio(x2) - target
         return np.where(np.isfinite(x1), x1, inside)
 
-    def forward_all(self, actuators, *, grid: int = _GRID) -> ForwardResult:
+    def forward_all(self, actuators, *, grid: int = _GRID, form: str = "auto") -> ForwardResult:
+        """Every real solution of eq. (4) for one set of actuator values (3,): the reference's
+        (`forward_all_reference`) scan in C (`_rs3_forward_c`, tested to give the same
+        solution set) when its library is built and `form` is "auto" or "c"; the reference
+        when `form` is "reference" or the library is not built."""
+        if form not in ("auto", "c", "reference"):
+            raise ValueError(f"forward_all: form must be auto, c or reference, got {form!r}")
+        if form == "reference" or not _rs3_forward_c.available():
+            return self.forward_all_reference(actuators, grid=grid)
+        L = self._lengths_of(np.asarray(actuators, dtype=float))
+        if L.shape != (N_LEGS,) or not np.all(np.isfinite(L)) or not np.all(L > 0):
+            return _no_solution()
+        geom = _rs3_forward_c.pack_geometry(self.base_joints_mm, self._radial, self._d2)
+        found = _rs3_forward_c.solve_angles(geom, L, int(grid))
+        if found is None:
+            return self.forward_all_reference(actuators, grid=grid)
+        return self._solution_set(L, *found)
+
+    def _solution_set(self, L, theta, residual) -> ForwardResult:
+        """The poses of the solutions' leg angles (n, 3), each with its residual (mm)."""
+        if not len(theta):
+            return _no_solution()
+        pose = self._pose_of_joints(self._joints_of_angles(L, theta))
+        n = len(theta)
+        return ForwardResult(pose, np.asarray(residual, dtype=float), np.zeros(n, dtype=np.int64),
+                             np.zeros(n, dtype=np.int64))
+
+    def forward_all_reference(self, actuators, *, grid: int = _GRID) -> ForwardResult:
         """Every real solution of eq. (4) for one set of actuator values (3,): a scan over θ1
         (for each θ1, θ2 and θ3 are the 0–2 intersections of leg 2's and 3's circles with the
         sphere of radius |p_1 − p_j| about B_1), sign changes of the third distance on each of
@@ -285,12 +317,7 @@ class DirectKinematicsRS:
             if not unique or np.min(np.max(np.abs(wrap_angle(np.array(unique) - theta[k])), axis=1)) > 1e-7:
                 unique.append(theta[k])
                 res.append(err[k])
-        if not unique:
-            return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64),
-                                 np.zeros(0, dtype=np.int64))
-        pose = self._pose_of_joints(self._joints_of_angles(L, np.array(unique)))
-        n = len(unique)
-        return ForwardResult(pose, np.array(res), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+        return self._solution_set(L, np.array(unique).reshape(-1, N_LEGS), np.array(res))
 
     def forward_orientation(self, angles, legs=None, **options) -> ForwardResult:
         """The pose from the legs' θ and the platform's roll and pitch (..., 5): x, y and the

@@ -1,0 +1,24 @@
+/* Every real solution of the generalised 3-RPS / 3-RRS scheme's eq. (4) (dynamics-3rps-3rrs):
+ * the C99 fast form of hil/core/kinematics/_rs3_forward.py's `forward_all_reference`, the same
+ * scan over the first leg's angle, the same candidates and the same Newton polish. No malloc:
+ * the caller sizes the scratch and output buffers (rs3_scratch_doubles). */
+#ifndef RS3_DK_H
+#define RS3_DK_H
+
+#include <stdint.h>
+
+/* geometry, packed by the caller: base joints a_i (3x3, mm, row per leg), the legs' radial unit
+ * vectors e_i (3x3), the squared platform-side distances |p_i - p_j|^2 of the pairs (1,2),
+ * (1,3), (2,3) */
+#define RS3_GEOM_DOUBLES 21
+
+/* doubles of scratch a scan of `grid` points needs */
+int32_t rs3_scratch_doubles(int32_t grid);
+
+/* Solutions (theta_1, theta_2, theta_3) rad into theta_out (3 per solution, sorted by theta_1,
+ * then theta_2, theta_3), their largest distance error (mm) into err_out; returns how many, or
+ * -1 when more than max_out candidates converged (the caller then uses the reference). */
+int32_t rs3_forward_all(const double *geom, const double *lengths_mm, int32_t grid, double *scratch,
+                        double *theta_out, double *err_out, int32_t max_out);
+
+#endif

@@ -1,0 +1,86 @@
+"""The 3-RPS / 3-RRS all-solutions direct kinematics' C fast form:
+firmware_proto/rs3dk/rs3_dk.c through ctypes.
+
+The reference is `_rs3_forward.DirectKinematicsRS.forward_all_reference`; the C code takes the
+same scan, the same candidates and the same Newton polish (tested to give the same solution
+set, tests/kinematics/test_rs3_forward_all_fast.py). It returns the solutions' leg angles and
+residuals; the poses are built from them by the reference's own `_pose_of_joints`. The library
+is built by `make build` (make -C firmware_proto/rs3dk); `available()` says whether it is, and
+`forward_all` falls back to the reference when it is not. Private to the 3-RPS / 3-RRS kinds.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+
+LIBRARY_PATH = Path(__file__).resolve().parents[3] / "firmware_proto" / "rs3dk" / "librs3dk.so"
+GEOM_DOUBLES = 21  # rs3_dk.h's RS3_GEOM_DOUBLES
+MAX_CONVERGED = 4096  # candidates that may converge before duplicates are dropped (about 16 do)
+
+
+class RS3LibraryError(RuntimeError):
+    """librs3dk.so is missing or does not load (a build problem, not a user's input)."""
+
+
+_lib = None
+_missing = None  # the reason the library is unavailable, once tried
+
+
+def load_library(path: Path | None = None):
+    global _lib
+    path = LIBRARY_PATH if path is None else path
+    if _lib is None:
+        if not path.exists():
+            raise RS3LibraryError(f"{path}: 3-RPS/3-RRS direct kinematics library not built; run `make build` "
+                                  f"(or make -C {path.parent})")
+        try:
+            lib = ctypes.CDLL(str(path))
+        except OSError as exc:
+            raise RS3LibraryError(f"{path}: cannot load: {exc}") from exc
+        vp = ctypes.c_void_p
+        lib.rs3_scratch_doubles.restype = ctypes.c_int32
+        lib.rs3_scratch_doubles.argtypes = [ctypes.c_int32]
+        lib.rs3_forward_all.restype = ctypes.c_int32
+        lib.rs3_forward_all.argtypes = [vp, vp, ctypes.c_int32, vp, vp, vp, ctypes.c_int32]
+        _lib = lib
+    return _lib
+
+
+def available() -> bool:
+    """Whether the library is built and loads (`forward_all`'s default form depends on it)."""
+    global _missing
+    if _lib is not None:
+        return True
+    if _missing is not None:
+        return False
+    try:
+        load_library()
+    except RS3LibraryError as exc:
+        _missing = str(exc)
+        return False
+    return True
+
+
+def pack_geometry(base_joints_mm, radial, d2) -> np.ndarray:
+    """The (21,) geometry block of rs3_dk.h: a_i, e_i (row per leg), |p_i − p_j|²."""
+    return np.ascontiguousarray(np.concatenate([np.ravel(base_joints_mm), np.ravel(radial), np.ravel(d2)]),
+                                dtype=float)
+
+
+def solve_angles(geom: np.ndarray, lengths_mm: np.ndarray, grid: int):
+    """(θ (n, 3) rad sorted by θ1, θ2, θ3; residual (n,) mm) of every real solution, or None
+    when more candidates converged than MAX_CONVERGED (the caller then takes the reference).
+    Buffers are allocated per call, so threads never share them."""
+    lib = load_library()
+    L = np.ascontiguousarray(lengths_mm, dtype=float)
+    scratch = np.empty(lib.rs3_scratch_doubles(grid))
+    theta = np.empty((MAX_CONVERGED, 3))
+    err = np.empty(MAX_CONVERGED)
+    n = lib.rs3_forward_all(geom.ctypes.data, L.ctypes.data, grid, scratch.ctypes.data, theta.ctypes.data,
+                            err.ctypes.data, MAX_CONVERGED)
+    if n < 0:
+        return None
+    return theta[:n].copy(), err[:n].copy()
