@@ -144,6 +144,7 @@ void ls_solve(const ls_system *s, double *q, const uint8_t *unknown, double leng
     out->iterations = 0;
     out->rank = 0;
     out->status = 0;
+    out->pivot_ratio = 0.0;
     if (s->n_vars > LS_MAX_VARS || s->n_constraints > LS_MAX_CONSTRAINTS || s->n_factors > LS_MAX_FACTORS) {
         out->status = LS_STATUS_BAD_SYSTEM;
         return;
@@ -199,6 +200,7 @@ void ls_solve(const ls_system *s, double *q, const uint8_t *unknown, double leng
         }
         rank = 0;
         int singular = 0;
+        double min_pivot = INFINITY;
         /* the normal equations square B's condition number: below a pivot ratio of 1e-12
          * (B's condition about 1e6) rounding decides, so that is the least floor */
         const double ratio = rank_tol * rank_tol > LS_PIVOT_FLOOR ? rank_tol * rank_tol : LS_PIVOT_FLOOR;
@@ -214,6 +216,9 @@ void ls_solve(const ls_system *s, double *q, const uint8_t *unknown, double leng
                         singular = 1;
                         break;
                     }
+                    if (sum < min_pivot) {
+                        min_pivot = sum;
+                    }
                     n[i][i] = sqrt(sum);
                     ++rank;
                 } else {
@@ -221,6 +226,7 @@ void ls_solve(const ls_system *s, double *q, const uint8_t *unknown, double leng
                 }
             }
         }
+        out->pivot_ratio = singular || n_unknown == 0 || !(max_diag > 0.0) ? 0.0 : min_pivot / max_diag;
         if (singular || residual <= tol || it == max_iterations || n_unknown == 0) {
             if (singular) {
                 out->status |= LS_STATUS_SINGULAR;

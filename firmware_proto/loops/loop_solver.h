@@ -58,6 +58,10 @@ typedef struct {
     int32_t iterations;
     uint32_t status;
     int32_t rank;       /* number of pivots above the tolerance */
+    /* the smallest Cholesky pivot over the largest diagonal entry of B^T B at the last
+     * iterate: about (sigma_min / sigma_max)^2 of B, the condition the caller judges a
+     * near-singular configuration by (0 when singular or not evaluated) */
+    double pivot_ratio;
 } ls_result;
 
 /* Solve the unknown variables (unknown[i] != 0) of q in place, starting from q. */

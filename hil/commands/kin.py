@@ -17,6 +17,7 @@ from hil.commands import _args
 from hil.errors import HilError
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.kinematics.interface import (
+    DK_NOT_CONVERGED,
     DK_SINGULAR,
     DK_UNREACHABLE,
     pose_from_edge,
@@ -289,12 +290,17 @@ def cmd_fk(args) -> int:
         _check_pose_count(rig, args.guess, "--guess")
         result = mech.forward_nr(lengths, pose_from_edge(mech, args.guess), args.iterations)
         converged = bool(result.ok)
-        if int(result.status) & DK_SINGULAR and not np.all(np.isfinite(result.pose)):
-            # flagged, not a pose: the actuators do not fix the mechanism here
-            out.update(guess=dict(zip(pose_names(mech), args.guess)), solutions=[], converged=False, singular=True,
+        flagged = int(result.status) & (DK_SINGULAR | DK_NOT_CONVERGED)
+        if flagged and not np.all(np.isfinite(result.pose)) and not can_enumerate:
+            # a kind that reports no last iterate (a loop file): the flag, the iterations and
+            # the residual are the answer
+            singular = bool(flagged & DK_SINGULAR)
+            out.update(guess=dict(zip(pose_names(mech), args.guess)), solutions=[], converged=False, singular=singular,
                        iterations=int(result.iterations), residual_mm=float(f"{float(result.residual):.3e}"),
                        note="singular configuration: the actuators do not fix the pose here (rank-deficient "
-                            "closure); no pose is reported")
+                            "closure); no pose is reported" if singular else
+                            f"not converged in {int(result.iterations)} iterations: these values may not assemble; "
+                            "more --iterations or a closer --guess")
             print(json.dumps(out, indent=None if args.compact else 2))
             return 1
         if int(result.status) & DK_UNREACHABLE or (not converged and can_enumerate and len(mech.forward_all(lengths).pose) == 0):

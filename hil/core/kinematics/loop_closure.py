@@ -35,8 +35,8 @@ from hil.core.kinematics.interface import (DK_INVALID_INPUT, DK_NOT_CONVERGED, D
                                            InverseResult, inverse_condition, pose_from_edge, pose_to_edge)
 from hil.core.loops import rigfile
 from hil.core.loops.closure import STATUS_MAX_ITER, STATUS_NOT_FINITE, STATUS_SINGULAR, SolveResult
-from hil.core.loops.motion import (H_RATE, LoopSolver, closure_condition, inverse_walk, local, pose_of_transform,
-                                   solved, transform_of_pose)
+from hil.core.loops.motion import (H_RATE, LoopSolver, inverse_walk, local, pose_of_transform, solved,
+                                   transform_of_pose)
 
 _ROTARY_SLOTS = ("alpha", "beta", "gamma")
 # The closure residual below which `inverse` takes a pose as assembled. Looser than a solve's
@@ -44,9 +44,9 @@ _ROTARY_SLOTS = ("alpha", "beta", "gamma")
 # an overdetermined closure: a pose given to nine decimals (hil kin's output) is consistent only
 # to about 1e-9 mm; Newton's last step still lands far below it on a consistent pose.
 INVERSE_TOL_MM = 1e-8  # `inverse` iterates to 1e-10 mm and accepts up to this
-# Direct kinematics below this closure condition (`motion.closure_condition`) is flagged
-# DK_SINGULAR, not solved: the tripod gimbal's is 1e-2 at home, 2e-5 at 0.09° of yaw from
-# its singular configuration and 1e-12 at it (tests/loops/test_tripod.py).
+# Direct kinematics below this closure condition (`motion.closure_condition`, σ_min/σ_max of
+# the passive variables' B) is flagged DK_SINGULAR, not solved: the tripod gimbal's is 1e-2 at
+# home, 2e-5 at 0.09° of yaw from its singular configuration and 1e-12 at it.
 SINGULAR_CLOSURE_BELOW = 1e-6
 # ... or when the first-order error bound of the pose, residual / condition, exceeds this (mm):
 # near a singular configuration Newton stops below a loose tolerance far from the root.
@@ -142,7 +142,7 @@ class LoopClosure:
     def _step(self, result: SolveResult) -> LoopStep:
         model = self.loops.model
         ok = solved(result)
-        pose = pose_of_transform(model.platform_transform(result.q), self.loops.pose_form) if ok else \
+        pose = pose_of_transform(self._solver.platform_transform(result.q), self.loops.pose_form) if ok else \
             np.full(len(self.pose_coordinates), np.nan)
         q = result.q if ok else np.full_like(result.q, np.nan)
         return LoopStep(pose, q, q[model.actuated], float(result.residual), int(result.iterations), _status(result))
@@ -155,18 +155,23 @@ class LoopClosure:
             n = len(self.loops.model.variable_names)
             return LoopStep(np.full(len(self.pose_coordinates), np.nan), np.full(n, np.nan), acts, math.nan, 0,
                             DK_INVALID_INPUT)
-        step = self._step(self._solver.direct(acts, guess_q, tol=tol_mm, max_iterations=iterations))
+        raw = self._solver.direct(acts, guess_q, tol=tol_mm, max_iterations=iterations)
+        step = self._step(raw)
         if step.status != DK_OK:
             return step
-        condition = closure_condition(self.loops.model, step.q)
+        # the solver's condition of B at the last iterate (the reference's SVD; the C form's
+        # Cholesky pivots, about twice it): `motion.closure_condition` at no extra cost
+        condition = 1.0 / raw.condition
         if SINGULAR_CLOSURE_BELOW <= condition and step.residual > SINGULAR_ERROR_MM * condition:
             # converged to `tol_mm` but ill-conditioned: iterate on to the error bound (Newton's
             # steps are still sound at this condition), counting the extra steps
-            more = self._step(self._solver.direct(acts, step.q, tol=0.5 * SINGULAR_ERROR_MM * condition,
-                                                  max_iterations=iterations))
+            raw = self._solver.direct(acts, step.q, tol=0.5 * SINGULAR_ERROR_MM * condition, max_iterations=iterations)
+            more = self._step(raw)
             step = LoopStep(more.pose, more.q, more.actuators, more.residual, step.iterations + more.iterations,
                             more.status)
-            condition = closure_condition(self.loops.model, step.q) if step.status == DK_OK else 1.0
+            if step.status != DK_OK:
+                return step
+            condition = 1.0 / raw.condition
         if condition < SINGULAR_CLOSURE_BELOW or step.residual > SINGULAR_ERROR_MM * condition:
             n = len(step.q)
             return LoopStep(np.full(len(self.pose_coordinates), np.nan), np.full(n, np.nan), acts, step.residual,

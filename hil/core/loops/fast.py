@@ -45,7 +45,7 @@ class _System(ctypes.Structure):
 
 class _Result(ctypes.Structure):
     _fields_ = [("residual", ctypes.c_double), ("iterations", ctypes.c_int32), ("status", ctypes.c_uint32),
-                ("rank", ctypes.c_int32)]
+                ("rank", ctypes.c_int32), ("pivot_ratio", ctypes.c_double)]
 
 
 _lib = None
@@ -64,6 +64,8 @@ def load_library(path: Path = LIBRARY_PATH):
         lib.ls_solve.restype = None
         lib.ls_solve.argtypes = [ctypes.POINTER(_System), dp, ctypes.POINTER(ctypes.c_uint8), ctypes.c_double,
                                  ctypes.c_double, ctypes.c_int32, ctypes.c_double, ctypes.POINTER(_Result)]
+        lib.ls_chain_product.restype = None
+        lib.ls_chain_product.argtypes = [ctypes.POINTER(_System), ctypes.c_uint8, dp, dp]
         _lib = lib
     return _lib
 
@@ -115,8 +117,12 @@ class FastLoops:
                            self.model.length_scale, tol, max_iterations, rank_tol, ctypes.byref(result))
         if result.status & STATUS_BAD_SYSTEM:
             raise ValueError("the C loop solver refused the system (sizes beyond loop_solver.h)")
+        # the condition from the last Cholesky's pivots (loop_solver.h): an estimate of the
+        # reference's SVD condition, within a factor of a few at full rank
+        ratio = float(result.pivot_ratio)
+        condition = 1.0 / np.sqrt(ratio) if ratio > 0 else float("inf")
         return SolveResult(q, float(result.residual), int(result.iterations), int(result.status), int(result.rank),
-                           float("nan"))
+                           condition)
 
     def direct(self, actuated: np.ndarray, guess_q: np.ndarray, *, tol: float = 1e-10, max_iterations: int = 50,
                rank_tol: float = 1e-9) -> SolveResult:
@@ -128,3 +134,12 @@ class FastLoops:
                 rank_tol: float = 1e-9) -> SolveResult:
         self._inverse.target[self._target_index][:] = np.asarray(platform, dtype=float)[:3].ravel().tolist()
         return self._run(self._inverse, guess_q, self._all, tol, max_iterations, rank_tol)
+
+    def platform_transform(self, q: np.ndarray) -> np.ndarray:
+        """The base-to-platform chain's product at q (4×4): `LoopModel.platform_transform` in C."""
+        q = np.ascontiguousarray(q, dtype=float)
+        out = np.empty(12)
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._lib.ls_chain_product(ctypes.byref(self._inverse), self._target_index, q.ctypes.data_as(dp),
+                                   out.ctypes.data_as(dp))
+        return np.vstack([out.reshape(3, 4), [0.0, 0.0, 0.0, 1.0]])

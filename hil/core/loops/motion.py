@@ -139,6 +139,9 @@ class LoopSolver:
             return self.fast.direct(actuated, guess_q, tol=tol, max_iterations=max_iterations)
         return self.model.direct(actuated, guess_q, tol=tol, max_iterations=max_iterations)
 
+    def platform_transform(self, q) -> np.ndarray:
+        return self.fast.platform_transform(q) if self.fast is not None else self.model.platform_transform(q)
+
     def inverse(self, platform, guess_q, *, tol: float, max_iterations: int) -> SolveResult:
         if self.fast is not None:
             return self.fast.inverse(platform, guess_q, tol=tol, max_iterations=max_iterations)
