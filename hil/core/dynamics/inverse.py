@@ -16,7 +16,10 @@ Two formulations, one reference and one fast form, tested equal (tests/dynamics)
   its derivatives in s, and ∂P/∂s, by central differences.
 - `actuator_forces`, the fast batch form: the principle of virtual work with Newton-Euler
   wrenches, Q_j = Σ_b m_b (a_b − g)·∂v_b/∂ṡ_j + (I_b α_b + ω_b × I_b ω_b)·∂ω_b/∂ṡ_j, from the
-  bodies' exact accelerations (no differences).
+  bodies' exact accelerations (no differences). A kind may give it in component arithmetic
+  with closed-form Jacobians (`actuator_forces_fast`, the 3-RPS / 3-RRS's `_rs3_dynamics`),
+  which `actuator_forces` then takes; form="virtual_work" keeps the generic form over
+  `dynamic_bodies` (tested equal).
 
 Either way the actuator forces follow from the power balance F·L̇ = Q·ṡ: Jᵀ F = Q with
 J = d actuators / d s (actuator values in SI: prismatic rows scaled from mm to m).
@@ -88,10 +91,25 @@ def tangent_map(mech, pose) -> np.ndarray:
     return np.moveaxis(_tangent_rates(mech, np.asarray(pose, dtype=float)), 0, -1)
 
 
-def actuator_forces(mech, masses_kg, s, s_dot, s_ddot, gravity_mps2) -> np.ndarray:
+def actuator_forces(mech, masses_kg, s, s_dot, s_ddot, gravity_mps2, *, form: str = "auto") -> np.ndarray:
     """Forces / torques (..., n_act) along the trajectory (s, ṡ, s̈) (..., n_indep) by virtual
-    work over the kind's rigid bodies (the fast form; see the module docstring)."""
+    work: the kind's component-arithmetic form (its `actuator_forces_fast`, where it has one)
+    when `form` is "auto" or "fast", the generic form over the kind's rigid bodies when it is
+    "virtual_work" or the kind has no fast form (see the module docstring)."""
+    if form not in ("auto", "fast", "virtual_work"):
+        raise ValueError(f"actuator_forces: form must be auto, fast or virtual_work, got {form!r}")
     masses = check_masses(masses_kg)
+    fast = getattr(mech, "actuator_forces_fast", None)
+    if form != "virtual_work" and fast is not None:
+        return fast(masses, s, s_dot, s_ddot, gravity_mps2)
+    if form == "fast":
+        raise ValueError(f"actuator_forces: a {mech.kind} has no fast form")
+    return _actuator_forces_virtual_work(mech, masses, s, s_dot, s_ddot, gravity_mps2)
+
+
+def _actuator_forces_virtual_work(mech, masses, s, s_dot, s_ddot, gravity_mps2) -> np.ndarray:
+    """`actuator_forces` over `dynamic_bodies`: the kind's motion for the accelerations and, in
+    one stacked call, per unit rate of each independent coordinate."""
     g = np.asarray(gravity_mps2, dtype=float)
     pose, rates, accs = full_motion(mech, s, s_dot, s_ddot)
     tangent = _tangent_rates(mech, pose)  # (n, ..., 6)

@@ -32,6 +32,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from hil.core.kinematics._rs3_dynamics import FastDynamicsRS
 from hil.core.kinematics._rs3_forward import _EZ, N_LEGS, DirectKinematicsRS, cross3
 from hil.core.kinematics.interface import (
     BodyMotion,
@@ -78,7 +79,7 @@ def _platform_rates(pose, pose_dot, pose_ddot):
 
 
 @dataclass(frozen=True, eq=False)
-class ThreeLegRS(DirectKinematicsRS, GeometryByValue):
+class ThreeLegRS(DirectKinematicsRS, FastDynamicsRS, GeometryByValue):
     """The generalised scheme (Fig. 3) shared by the 3-RPS and 3-RRS kinds: `base_joints_mm`
     (3, 3) base frame, `platform_joints_mm` (3, 3) platform frame, the two links of a leg
     (`link1_length_mm`, `link2_length_mm`), the masses (M, m1, m2) of the dynamics (None where

@@ -72,6 +72,16 @@ class RPS3(ThreeLegRS):
         P = -M * (pose[..., :3] / 1000) @ g - np.sum(m1 * (ga + (l1 / 2) * gd) + m2 * (ga + (L - l2 / 2) * gd), axis=-1)
         return Tp + T1 + T2, P
 
+    def _leg_chain(self, L_m, masses_kg):
+        """The leg bodies in the leg plane for `actuator_forces_fast` (see
+        `_rs3_dynamics.leg_generalised_forces`): both links turn with θ; link 1's centre at
+        l1/2 from A_i, link 2's at L − l2/2; rods, m l²/12 about their centres."""
+        _, m1, m2 = masses_kg
+        l1, l2 = self.link1_length_mm / 1000, self.link2_length_mm / 1000
+        return ([(0.0, 0.0, 0.0)],
+                [(m1, m1 * l1 * l1 / 12, 0, [(0, l1 / 2, 0.0, 0.0)]),
+                 (m2, m2 * l2 * l2 / 12, 0, [(0, L_m - l2 / 2, 1.0, 0.0)])])
+
     def dynamic_bodies(self, pose, pose_dot, pose_ddot, masses_kg):
         """Every moving body as a rigid body for Newton-Euler, SI units: a list of (mass kg,
         inertia about the centre of mass in the base frame (..., 3, 3) kg m², centre of mass

@@ -226,6 +226,20 @@ class RRS3(ThreeLegRS):
         P = -Mp * (pose[..., :3] / 1000) @ g - np.sum(m1 * (c1 @ g) + m2 * (c2 @ g), axis=-1)
         return Tp + T1 + T2, P
 
+    def _leg_chain(self, L_m, masses_kg):
+        """The leg bodies in the leg plane for `actuator_forces_fast` (see
+        `_rs3_dynamics.leg_generalised_forces`): the crank at θ + δ(L), its centre at M/2 from
+        A_i; the coupler at θ − ε(L), its centre at the knee M x(θ + δ) plus N/2 along it; δ, ε
+        and their derivatives in L from `_angle_terms` at unit rate; rods, m l²/12."""
+        _, m1, m2 = masses_kg
+        mm, nn = self.link1_length_mm / 1000, self.link2_length_mm / 1000
+        one, zero = np.ones_like(L_m), np.zeros_like(L_m)
+        delta = _angle_terms(mm, nn, L_m, one, zero)
+        eps = _angle_terms(nn, mm, L_m, one, zero)
+        return ([delta, tuple(-v for v in eps)],
+                [(m1, m1 * mm * mm / 12, 0, [(0, mm / 2, 0.0, 0.0)]),
+                 (m2, m2 * nn * nn / 12, 1, [(0, mm, 0.0, 0.0), (1, nn / 2, 0.0, 0.0)])])
+
     def dynamic_bodies(self, pose, pose_dot, pose_ddot, masses_kg):
         """The platform (a plate), the cranks (rods turning about A_i, centre at M/2) and the
         couplers (rods from the knee, centre at N/2), SI units (see ThreeLegRS.rod_body)."""
