@@ -13,7 +13,7 @@ import sys
 
 import numpy as np
 
-from hil.commands import _args
+from hil.commands import _args, _kin_drive
 from hil.errors import HilError
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.kinematics.interface import (
@@ -331,7 +331,7 @@ def cmd_config(args) -> int:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("kin", help="inverse / direct kinematics of a rig (JSON, mm and degrees)")
-    sub = p.add_subparsers(dest="kin_command", metavar="ik|fk|config")
+    sub = p.add_subparsers(dest="kin_command", metavar="ik|fk|drive|config")
     sub.required = True
 
     ik = sub.add_parser("ik", help="actuator values for a platform pose (the kind's pose coordinates)")
@@ -361,6 +361,8 @@ def register(subparsers) -> None:
     fk.add_argument("--ignore-limits", action="store_true", help="solve lengths outside the actuator range too")
     fk.add_argument("--compact", action="store_true", help="one-line JSON")
     fk.set_defaults(func=cmd_fk)
+
+    _kin_drive.add_parser(sub)
 
     cfg = sub.add_parser("config", help="print the default estimator configuration (TOML), or check a file")
     cfg.add_argument("--check", metavar="FILE", help="validate an estimator configuration file")
