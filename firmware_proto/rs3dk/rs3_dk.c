@@ -57,13 +57,19 @@ static void branches(const geometry *g, const double *L, double th1, double rati
     }
 }
 
-/* |B_2 - B_3|^2 - |p_2 - p_3|^2 */
-static double third_distance(const geometry *g, const double *L, double th2, double th3) {
-    double s2 = L[1] * sin(th2), s3 = L[2] * sin(th3);
+/* |B_2 - B_3|^2 - |p_2 - p_3|^2 from the sines and cosines of theta_2, theta_3 (the scan
+ * takes each branch's once for its two branch pairs) */
+static double third_distance_sc(const geometry *g, const double *L, double sin2, double cos2, double sin3,
+                                double cos3) {
+    double s2 = L[1] * sin2, s3 = L[2] * sin3;
     double dx = g->a[1][0] - g->a[2][0] + s2 * g->e[1][0] - s3 * g->e[2][0];
     double dy = g->a[1][1] - g->a[2][1] + s2 * g->e[1][1] - s3 * g->e[2][1];
-    double dz = g->a[1][2] - g->a[2][2] + L[1] * cos(th2) - L[2] * cos(th3);
+    double dz = g->a[1][2] - g->a[2][2] + L[1] * cos2 - L[2] * cos3;
     return dx * dx + dy * dy + dz * dz - g->d2[2];
+}
+
+static double third_distance(const geometry *g, const double *L, double th2, double th3) {
+    return third_distance_sc(g, L, sin(th2), cos(th2), sin(th3), cos(th3));
 }
 
 /* Newton on the three distances in theta (the reference's _nr_angles for one candidate);
@@ -132,11 +138,16 @@ static void polish(const geometry *g, const double *L, const double start[3], so
     out->err[out->n++] = err;
 }
 
-/* C/rho of leg 2 (leg = 0) or 3 (leg = 1) at theta_1 = x */
+/* C/rho of leg 2 (leg = 0) or 3 (leg = 1) at theta_1 = x: `branches`' ratio alone */
 static double leg_ratio(const geometry *g, const double *L, int leg, double x) {
-    double r[2], p[2], m[2];
-    branches(g, L, x, r, p, m);
-    return r[leg];
+    double s = sin(x), c = cos(x), w[3];
+    int j = leg + 1;
+    for (int k = 0; k < 3; k++)
+        w[k] = g->a[j][k] - (g->a[0][k] + L[0] * (s * g->e[0][k] + c * (k == 2 ? 1.0 : 0.0)));
+    double P = 2 * L[j] * (w[0] * g->e[j][0] + w[1] * g->e[j][1] + w[2] * g->e[j][2]);
+    double Q = 2 * L[j] * w[2];
+    double C = g->d2[j - 1] - (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) - L[j] * L[j];
+    return C / hypot(P, Q);
 }
 
 /* the reference's _turning_points: secant steps from the bracket to C/rho = +-1 */
@@ -188,7 +199,12 @@ int32_t rs3_forward_all(const double *geom, const double *L, int32_t grid, doubl
         t2[1][i] = m[0];
         t3[0][i] = p[1];
         t3[1][i] = m[1];
-        for (int c = 0; c < 4; c++) gd[c][i] = third_distance(&g, L, t2[combo[c][0]][i], t3[combo[c][1]][i]);
+        double sn2[2] = {sin(p[0]), sin(m[0])}, cs2[2] = {cos(p[0]), cos(m[0])};
+        double sn3[2] = {sin(p[1]), sin(m[1])}, cs3[2] = {cos(p[1]), cos(m[1])};
+        for (int c = 0; c < 4; c++) {
+            int b2 = combo[c][0], b3 = combo[c][1];
+            gd[c][i] = third_distance_sc(&g, L, sn2[b2], cs2[b2], sn3[b3], cs3[b3]);
+        }
     }
 #define BOTH(i) (valid_ratio(r2[i]) && valid_ratio(r3[i]))
 #define POINT(c, i, out) ((out)[0] = th1[i], (out)[1] = t2[combo[c][0]][i], (out)[2] = t3[combo[c][1]][i])

@@ -4,7 +4,9 @@ orientation-based direct kinematics (poses per second, batch), and the inverse d
 (trajectory samples per second, batch); plus the accuracy of the orientation-based DK from
 noisy IMU angles beside NR on quantised potentiometer lengths. Every figure is the median of
 `--repeat` runs, in wall-clock time and in this process's CPU time (which leaves out the time
-other processes hold the core on a shared machine)."""
+other processes hold the core on a shared machine). The fast forms (the defaults: the C scan
+for all solutions, the component-arithmetic inverse dynamics) are timed beside their
+references (the numpy scan, the generic virtual work over the bodies) in the same run."""
 
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import numpy as np
 
 from hil.commands import _args
 from hil.core.dynamics.inverse import actuator_forces, check_masses
+from hil.core.kinematics import _rs3_forward_c
 from hil.core.rig import resolve_rig
 from hil.errors import HilError
 from hil.perf._timing import median_rate, restores_affinity
@@ -81,15 +84,22 @@ def _run(args) -> int:
             masses = check_masses(mech.masses_kg or (0.8, 0.3, 0.1))
             g = rig.gravity_base
 
-            def all_modes():
-                for v in values[:n_all]:
-                    mech.forward_all(v)
+            def all_modes(form):
+                def run_all():
+                    for v in values[:n_all]:
+                        mech.forward_all(v, form=form)
+                return run_all
+
+            def dynamics(form):
+                return lambda: actuator_forces(mech, masses, s[:n_dyn], sd[:n_dyn], sdd[:n_dyn], g, form=form)
+            # the fast forms (the defaults) and, for the ratio in the same run, their references
             cases = [
-                ("all_solutions_ms_per_pose", all_modes, n_all),
+                ("all_solutions_ms_per_pose", all_modes("auto"), n_all),
+                ("all_solutions_reference_ms_per_pose", all_modes("reference"), n_all),
                 ("nr_3_iterations_poses_per_s", lambda: mech.forward_nr(values, guess, 3), len(poses)),
                 ("orientation_dk_poses_per_s", lambda: mech.forward_orientation(angles), len(poses)),
-                ("inverse_dynamics_samples_per_s",
-                 lambda: actuator_forces(mech, masses, s[:n_dyn], sd[:n_dyn], sdd[:n_dyn], g), n_dyn),
+                ("inverse_dynamics_samples_per_s", dynamics("auto"), n_dyn),
+                ("inverse_dynamics_virtual_work_samples_per_s", dynamics("virtual_work"), n_dyn),
             ]
             row = {"kind": mech.kind}
             for case, fn, count in cases:
@@ -99,6 +109,7 @@ def _run(args) -> int:
                     row[case], row[case + "_cpu"] = 1e3 / rate, 1e3 / cpu_rate
                 else:
                     row[case], row[case + "_cpu"] = rate, cpu_rate
+            row["all_solutions_form"] = "c" if _rs3_forward_c.available() else "reference"
             row["modes_per_pose"] = sorted({len(mech.forward_all(v).pose) for v in values[:n_all]})
             row["accuracy"] = _accuracy(rig, poses[: min(len(poses), 20000)], rng)
             rows[name] = row
@@ -109,11 +120,15 @@ def _run(args) -> int:
         return 0
     for name, row in rows.items():
         print(f"{name} ({row['kind']}):")
-        print(f"  all solutions of eq. (4)   {row['all_solutions_ms_per_pose']:8.2f} ms/pose "
-              f"({row['all_solutions_ms_per_pose_cpu']:.2f} CPU; modes {row['modes_per_pose']})")
+        print(f"  all solutions of eq. (4)   {row['all_solutions_ms_per_pose']:8.3f} ms/pose "
+              f"({row['all_solutions_ms_per_pose_cpu']:.3f} CPU; {row['all_solutions_form']} form; "
+              f"modes {row['modes_per_pose']})")
+        print(f"    reference (numpy)        {row['all_solutions_reference_ms_per_pose']:8.3f} ms/pose "
+              f"({row['all_solutions_reference_ms_per_pose_cpu']:.3f} CPU)")
         for case, label in (("nr_3_iterations_poses_per_s", "NR, 3 iterations"),
                             ("orientation_dk_poses_per_s", "orientation DK"),
-                            ("inverse_dynamics_samples_per_s", "inverse dynamics")):
+                            ("inverse_dynamics_samples_per_s", "inverse dynamics"),
+                            ("inverse_dynamics_virtual_work_samples_per_s", "  virtual work (generic)")):
             print(f"  {label:26s} {row[case]:10,.0f} /s ({row[case + '_cpu']:,.0f} CPU)")
         for method, acc in row["accuracy"].items():
             print(f"  accuracy {method:16s} z {acc['z_mm']:.3f} mm, roll {acc['roll_deg']:.3f}°, "
