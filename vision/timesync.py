@@ -31,9 +31,10 @@ from vision.peaks import peak_offset
 
 DEFAULT_MIN_CORRELATION = 0.9
 # The spatial form correlates the body-frame angular velocity vector, each rate averaged over
-# SMOOTH_3D_S. Measured on 6 s emulated 6-UPS sessions (100 Hz, 640x480 synthetic video at
-# 15 fps, realistic effects): the right video peaked at 0.83 and 0.94, another session's video
-# at 0.12 (the angular speed |omega| instead: 0.83-0.93 against 0.56-0.67, too close to tell).
+# SMOOTH_3D_S. Measured on emulated 6-UPS sessions (100 Hz, 640x480 synthetic video, realistic
+# effects): a session's own video peaked at 0.84-0.96 (8 s, 30 fps) and 0.78-0.94 (6 s, 15 fps),
+# another session's at 0.03-0.12 (the angular speed |omega| instead: 0.83-0.93 against 0.56,
+# too close to tell apart).
 DEFAULT_MIN_CORRELATION_3D = 0.6
 SMOOTH_3D_S = 0.2
 
@@ -137,6 +138,18 @@ def _box(values, n: int):
     return out.reshape(values.shape)
 
 
+def _on_core(grid, idx, tc, rc, n_box):
+    """The camera rates (N,) or (N, k) at grid[idx], averaged over n_box grid points over the
+    camera's whole span first: at the core's ends the average then has its full window, as the
+    device rates have everywhere (a window cut short at one end only shifts the peak)."""
+    span = np.flatnonzero((grid >= tc[0]) & (grid <= tc[-1]))
+    cols = rc.reshape(rc.shape[0], -1)
+    full = _box(np.column_stack([np.interp(grid[span], tc, cols[:, i]) for i in range(cols.shape[1])]), n_box)
+    at = np.searchsorted(span, idx)
+    out = full[at]
+    return out.reshape((len(idx),) + rc.shape[1:])
+
+
 def _offset_from_rates(tc, rc, t_device_s, gyro_rate_dps, max_offset_s, grid_dt_s, smooth_s=0.0) -> ClockOffset:
     """The correlation peak of camera rates (N,) or (N, k) against device rates on one grid."""
     td = np.asarray(t_device_s, dtype=float)
@@ -169,7 +182,7 @@ def _offset_from_rates(tc, rc, t_device_s, gyro_rate_dps, max_offset_s, grid_dt_
     if core.sum() < 10:
         core = (grid >= tc[0]) & (grid <= tc[-1])
     idx = np.flatnonzero(core)
-    cam_core = _box(np.interp(grid[idx], tc, rc), n_box)
+    cam_core = _on_core(grid, idx, tc, rc, n_box)
     cam_core = cam_core - cam_core.mean()
     cam_norm = np.linalg.norm(cam_core)
     scores = np.full(lags.size, -np.inf)
@@ -199,7 +212,7 @@ def _offset_vector(grid, tc, rc, td, rd, max_offset_s, grid_dt_s, n_box=0) -> Cl
     if core.sum() < 10:
         core = (grid >= tc[0]) & (grid <= tc[-1])
     idx = np.flatnonzero(core)
-    cam_core = _box(np.column_stack([np.interp(grid[idx], tc, rc[:, i]) for i in range(rc.shape[1])]), n_box)
+    cam_core = _on_core(grid, idx, tc, rc, n_box)
     scores = np.full(lags.size, -np.inf)
     for i, lag in enumerate(lags):
         j = idx + lag

@@ -1,4 +1,4 @@
-"""Spatial sessions for the replay tests: 6 s emulated 6-UPS sessions and separate synthetic
+"""Spatial sessions for the replay tests: 8 s emulated 6-UPS sessions and separate synthetic
 videos of them on the camera's own clock (CAMERA_LAG_S behind the device clock, starting
 VIDEO_START_S late), rendered once per test session."""
 
@@ -22,10 +22,10 @@ from tests.vision.spatial_fixtures import camera
 from vision.camera_calibration import CameraCalibration
 from vision.synthetic3d import SpatialSyntheticCamera, render_video3d
 
-SESSION_S = 6.0
+SESSION_S = 8.0
 CAMERA_LAG_S = 0.25  # device time = camera time + CAMERA_LAG_S
 VIDEO_START_S = 0.4
-VIDEO_FPS = 15.0
+VIDEO_FPS = 30.0
 
 
 def record_session(out: Path, seed: int) -> Path:
