@@ -183,7 +183,8 @@ def _firmware(rig, rig_option: str, firmware_option: str | None):
     # a board that cannot start (no image, a plant the rig's kind cannot run yet) fails here,
     # before the progress bar, naming the option
     try:
-        VirtualBoard(rig, firmware).close()
+        # without --firmware the board picks the rig's image itself, and its hint names the make target
+        VirtualBoard(rig, firmware_option).close()
     except HilError as exc:
         option = f"--firmware {firmware_option}" if firmware_option and isinstance(exc, VirtualBoardError) else \
             f"--rig {rig_option}"

@@ -33,6 +33,9 @@ CASES = [
     Case("rig-malformed", BENCH + ["--rig", "{tmp}/bad.toml"],
          "hil: error: {tmp}/bad.toml: (syntax): not valid TOML: Expected ']' at the end of a table declaration "
          "(at line 1, column 5)", setup=_text("bad.toml", "[rig\nname = 1\n")),
+    Case("rig-image-not-built", BENCH + ["--rig", "stewart_6ups_dietmaier40"],
+         "re:hil: error: --rig stewart_6ups_dietmaier40: .*/firmware_proto/firmware/build/stewart_6ups_dietmaier40/"
+         "firmware\\.elf: firmware not found; run `make -C firmware_proto/firmware RIG=stewart_6ups_dietmaier40`"),
     Case("firmware-missing", BENCH + ["--firmware", "{tmp}/nope.elf"],
          "hil: error: --firmware {tmp}/nope.elf: {tmp}/nope.elf: firmware not found; run `make build`"),
     Case("firmware-not-an-image", BENCH + ["--firmware", "{tmp}/notes.elf"],
