@@ -268,7 +268,12 @@ def session_problem(mechanism) -> str | None:
     coupled coordinates (the 3-RPS, 3-RRS) is driven through its constraint: the trajectories
     and the plant move its independent coordinates and complete the others
     (`complete_independent`, `complete_motion`) and its lengths (`lengths`, `length_jacobian`:
-    what the rig's [[actuators]] describe); without those it cannot be."""
+    what the rig's [[actuators]] describe); without those it cannot be. Nor can a kind without
+    orientation-based direct kinematics (a loop file): the live chain estimates the pose from
+    the IMUs' angles."""
+    if "forward_orientation" not in mechanism.capabilities:
+        return (f"the {mechanism.kind} kind has no orientation-based direct kinematics, which the session's live "
+                "estimates need; hil kin works")
     coupled = [c.edge_name for c in mechanism.pose_coordinates if not c.independent]
     if not coupled:
         return None
