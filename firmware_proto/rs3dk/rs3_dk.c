@@ -10,14 +10,14 @@
 #include "rs3_dk.h"
 
 #define N_LEGS 3
-#define SCAN_FIELDS 11 /* theta_1, ratio_2, ratio_3, theta_2+-, theta_3+-, g of the 4 branch pairs */
+#define SCAN_FIELDS 7 /* theta_1, ratio_2, ratio_3, g of the 4 branch pairs */
 #define NEWTON_ITERATIONS 30
 #define NEWTON_TOL_MM 1e-10
 #define KEEP_TOL_MM 1e-6
 #define SAME_RAD 1e-7
 
 typedef struct {
-    double a[N_LEGS][3], e[N_LEGS][3], d2[3];
+    double a[N_LEGS][3], e[N_LEGS][3], d2[3], platform_frame[3][3], platform_centre[3];
 } geometry;
 
 static const double PI = 3.14159265358979323846;
@@ -165,7 +165,43 @@ static double turning_point(const geometry *g, const double *L, int leg, double 
     return isfinite(x1) ? x1 : inside;
 }
 
+/* The scan's values at theta_1: legs 2 and 3's ratios and the legs 2-3 distance on the four
+ * branch pairs, with the branches' sines and cosines from sin(phi +- acos r) = sin(phi) r +-
+ * cos(phi) sqrt(1 - r^2), sin(phi) = P/rho, cos(phi) = Q/rho (no atan2 or acos: the branch
+ * angles are needed only where a candidate starts, and `branches` gives them there). */
+static void scan_point(const geometry *g, const double *L, double th1, double ratio[2], double dist[4]) {
+    double s = sin(th1), c = cos(th1), B1[3], sn[2][2], cs[2][2];
+    for (int k = 0; k < 3; k++) B1[k] = g->a[0][k] + L[0] * (s * g->e[0][k] + c * (k == 2 ? 1.0 : 0.0));
+    for (int j = 1; j <= 2; j++) {
+        double w[3];
+        for (int k = 0; k < 3; k++) w[k] = g->a[j][k] - B1[k];
+        double P = 2 * L[j] * (w[0] * g->e[j][0] + w[1] * g->e[j][1] + w[2] * g->e[j][2]);
+        double Q = 2 * L[j] * w[2];
+        double C = g->d2[j - 1] - (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) - L[j] * L[j];
+        double rho = sqrt(P * P + Q * Q), r = C / rho, ca = clip_unit(r), sa = sqrt(1 - ca * ca);
+        double sp = P / rho, cp = Q / rho;
+        ratio[j - 1] = r;
+        sn[j - 1][0] = sp * ca + cp * sa;
+        cs[j - 1][0] = cp * ca - sp * sa;
+        sn[j - 1][1] = sp * ca - cp * sa;
+        cs[j - 1][1] = cp * ca + sp * sa;
+    }
+    for (int k = 0; k < 4; k++) {
+        int b2 = k >> 1, b3 = k & 1; /* the reference's order: (+,+), (+,-), (-,+), (-,-) */
+        dist[k] = third_distance_sc(g, L, sn[0][b2], cs[0][b2], sn[1][b3], cs[1][b3]);
+    }
+}
+
 int32_t rs3_scratch_doubles(int32_t grid) { return SCAN_FIELDS * grid; }
+
+/* (theta_1, theta_2, theta_3) of grid point i on a branch pair */
+static void point(const geometry *g, const double *L, const double *th1, const int *pair, int i, double out[3]) {
+    double r[2], p[2], m[2];
+    branches(g, L, th1[i], r, p, m);
+    out[0] = th1[i];
+    out[1] = pair[0] ? m[0] : p[0];
+    out[2] = pair[1] ? m[1] : p[1];
+}
 
 static int lex_less(const double *u, const double *v) {
     for (int k = 0; k < 3; k++) {
@@ -175,8 +211,48 @@ static int lex_less(const double *u, const double *v) {
     return 0;
 }
 
+/* The reference's _pose_of_joints: R = F_B F_p^T with F the frame of a triangle (x along joint 1
+ * -> 2, z its normal, y = z x x), t = centroid(B) - R centroid(p); roll, pitch, yaw of R as
+ * the interface's rpy_of_rotation. */
+static void pose_of_angles(const geometry *g, const double *L, const double th[3], double pose[6]) {
+    double B[3][3], x[3], z[3], y[3], F[3][3], R[3][3];
+    for (int k = 0; k < N_LEGS; k++) {
+        double s = sin(th[k]), c = cos(th[k]);
+        for (int j = 0; j < 3; j++) B[k][j] = g->a[k][j] + L[k] * (s * g->e[k][j] + c * (j == 2 ? 1.0 : 0.0));
+    }
+    double u[3] = {B[1][0] - B[0][0], B[1][1] - B[0][1], B[1][2] - B[0][2]};
+    double v[3] = {B[2][0] - B[0][0], B[2][1] - B[0][1], B[2][2] - B[0][2]};
+    double nu = sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2]);
+    for (int j = 0; j < 3; j++) x[j] = u[j] / nu;
+    z[0] = u[1] * v[2] - u[2] * v[1];
+    z[1] = u[2] * v[0] - u[0] * v[2];
+    z[2] = u[0] * v[1] - u[1] * v[0];
+    double nz = sqrt(z[0] * z[0] + z[1] * z[1] + z[2] * z[2]);
+    for (int j = 0; j < 3; j++) z[j] /= nz;
+    y[0] = z[1] * x[2] - z[2] * x[1];
+    y[1] = z[2] * x[0] - z[0] * x[2];
+    y[2] = z[0] * x[1] - z[1] * x[0];
+    for (int r = 0; r < 3; r++) {
+        F[r][0] = x[r];
+        F[r][1] = y[r];
+        F[r][2] = z[r];
+    }
+    for (int r = 0; r < 3; r++)
+        for (int c = 0; c < 3; c++)
+            R[r][c] = F[r][0] * g->platform_frame[c][0] + F[r][1] * g->platform_frame[c][1] +
+                      F[r][2] * g->platform_frame[c][2];
+    for (int r = 0; r < 3; r++) {
+        double centre = (B[0][r] + B[1][r] + B[2][r]) / 3;
+        pose[r] = centre - (R[r][0] * g->platform_centre[0] + R[r][1] * g->platform_centre[1] +
+                            R[r][2] * g->platform_centre[2]);
+    }
+    pose[3] = atan2(R[2][1], R[2][2]);
+    pose[4] = asin(clip_unit(-R[2][0]));
+    pose[5] = atan2(R[1][0], R[0][0]);
+}
+
 int32_t rs3_forward_all(const double *geom, const double *L, int32_t grid, double *scratch, double *theta_out,
-                        double *err_out, int32_t max_out) {
+                        double *err_out, double *pose_out, int32_t max_out) {
     geometry g;
     for (int i = 0; i < N_LEGS; i++)
         for (int k = 0; k < 3; k++) {
@@ -184,30 +260,23 @@ int32_t rs3_forward_all(const double *geom, const double *L, int32_t grid, doubl
             g.e[i][k] = geom[9 + 3 * i + k];
         }
     for (int m = 0; m < 3; m++) g.d2[m] = geom[18 + m];
-    double *th1 = scratch, *r2 = th1 + grid, *r3 = r2 + grid, *t2[2] = {r3 + grid, r3 + 2 * grid};
-    double *t3[2] = {r3 + 3 * grid, r3 + 4 * grid}, *gd[4];
-    for (int c = 0; c < 4; c++) gd[c] = r3 + (5 + c) * grid;
-    /* branch pairs in the reference's order: (+,+), (+,-), (-,+), (-,-) */
+    for (int r = 0; r < 3; r++) {
+        for (int c = 0; c < 3; c++) g.platform_frame[r][c] = geom[21 + 3 * r + c];
+        g.platform_centre[r] = geom[30 + r];
+    }
+    double *th1 = scratch, *r2 = th1 + grid, *r3 = r2 + grid, *gd[4];
+    for (int c = 0; c < 4; c++) gd[c] = r3 + (1 + c) * grid;
     static const int combo[4][2] = {{0, 0}, {0, 1}, {1, 0}, {1, 1}};
     for (int i = 0; i < grid; i++) {
-        double r[2], p[2], m[2];
+        double r[2], d[4];
         th1[i] = -PI + i * (2 * PI / grid);
-        branches(&g, L, th1[i], r, p, m);
+        scan_point(&g, L, th1[i], r, d);
         r2[i] = r[0];
         r3[i] = r[1];
-        t2[0][i] = p[0];
-        t2[1][i] = m[0];
-        t3[0][i] = p[1];
-        t3[1][i] = m[1];
-        double sn2[2] = {sin(p[0]), sin(m[0])}, cs2[2] = {cos(p[0]), cos(m[0])};
-        double sn3[2] = {sin(p[1]), sin(m[1])}, cs3[2] = {cos(p[1]), cos(m[1])};
-        for (int c = 0; c < 4; c++) {
-            int b2 = combo[c][0], b3 = combo[c][1];
-            gd[c][i] = third_distance_sc(&g, L, sn2[b2], cs2[b2], sn3[b3], cs3[b3]);
-        }
+        for (int c = 0; c < 4; c++) gd[c][i] = d[c];
     }
 #define BOTH(i) (valid_ratio(r2[i]) && valid_ratio(r3[i]))
-#define POINT(c, i, out) ((out)[0] = th1[i], (out)[1] = t2[combo[c][0]][i], (out)[2] = t3[combo[c][1]][i])
+#define POINT(c, i, out) point(&g, L, th1, combo[c], i, out)
     solutions sol = {theta_out, err_out, 0, max_out, 0};
     for (int c = 0; c < 4; c++) {
         double *gc = gd[c];
@@ -215,15 +284,18 @@ int32_t rs3_forward_all(const double *geom, const double *L, int32_t grid, doubl
             int nx = (i + 1) % grid, pv = (i + grid - 1) % grid;
             if (!(BOTH(i) && BOTH(nx))) continue;
             double here[3], next[3], cand[3];
+            int change = sign_of(gc[i]) != sign_of(gc[nx]);
+            int minimum = BOTH(pv) && fabs(gc[i]) < fabs(gc[nx]) && fabs(gc[i]) < fabs(gc[pv]);
+            if (!change && !minimum) continue;
             POINT(c, i, here);
             POINT(c, nx, next);
-            if (sign_of(gc[i]) != sign_of(gc[nx])) {
+            if (change) {
                 double w = gc[i] / (gc[i] - gc[nx]);
                 for (int k = 0; k < 3; k++) cand[k] = here[k] + w * wrap_angle(next[k] - here[k]);
                 polish(&g, L, cand, &sol);
             }
             /* two roots inside one cell: the parabola through a local minimum of |g| */
-            if (!BOTH(pv) || !(fabs(gc[i]) < fabs(gc[nx])) || !(fabs(gc[i]) < fabs(gc[pv]))) continue;
+            if (!minimum) continue;
             double gm = gc[pv], g0 = gc[i], gp = gc[nx];
             double qa = (gp + gm - 2 * g0) / 2, qb = (gp - gm) / 2, disc = qb * qb - 4 * qa * g0;
             if (!(disc >= 0) || qa == 0) continue;
@@ -284,7 +356,9 @@ int32_t rs3_forward_all(const double *geom, const double *L, int32_t grid, doubl
         }
         if (same) continue;
         for (int k = 0; k < 3; k++) theta_out[3 * kept + k] = theta_out[3 * i + k];
-        err_out[kept++] = err_out[i];
+        err_out[kept] = err_out[i];
+        pose_of_angles(&g, L, theta_out + 3 * kept, pose_out + 6 * kept);
+        kept++;
     }
     return kept;
 }

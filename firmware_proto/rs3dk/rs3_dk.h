@@ -9,16 +9,18 @@
 
 /* geometry, packed by the caller: base joints a_i (3x3, mm, row per leg), the legs' radial unit
  * vectors e_i (3x3), the squared platform-side distances |p_i - p_j|^2 of the pairs (1,2),
- * (1,3), (2,3) */
-#define RS3_GEOM_DOUBLES 21
+ * (1,3), (2,3), the platform joints' triangle frame F_p (3x3, row-major: columns x, y, z) and
+ * their centroid (3, mm) */
+#define RS3_GEOM_DOUBLES 33
 
 /* doubles of scratch a scan of `grid` points needs */
 int32_t rs3_scratch_doubles(int32_t grid);
 
 /* Solutions (theta_1, theta_2, theta_3) rad into theta_out (3 per solution, sorted by theta_1,
- * then theta_2, theta_3), their largest distance error (mm) into err_out; returns how many, or
- * -1 when more than max_out candidates converged (the caller then uses the reference). */
+ * then theta_2, theta_3), their largest distance error (mm) into err_out and their poses (x, y,
+ * z mm, roll, pitch, yaw rad) into pose_out (6 per solution); returns how many, or -1 when more
+ * than max_out candidates converged (the caller then uses the reference). */
 int32_t rs3_forward_all(const double *geom, const double *lengths_mm, int32_t grid, double *scratch,
-                        double *theta_out, double *err_out, int32_t max_out);
+                        double *theta_out, double *err_out, double *pose_out, int32_t max_out);
 
 #endif

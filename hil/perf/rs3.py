@@ -18,7 +18,6 @@ import numpy as np
 
 from hil.commands import _args
 from hil.core.dynamics.inverse import actuator_forces, check_masses
-from hil.core.kinematics import _rs3_forward_c
 from hil.core.rig import resolve_rig
 from hil.errors import HilError
 from hil.perf._timing import median_rate, restores_affinity
@@ -109,7 +108,7 @@ def _run(args) -> int:
                     row[case], row[case + "_cpu"] = 1e3 / rate, 1e3 / cpu_rate
                 else:
                     row[case], row[case + "_cpu"] = rate, cpu_rate
-            row["all_solutions_form"] = "c" if _rs3_forward_c.available() else "reference"
+            row["all_solutions_form"] = mech.forward_all_form()
             row["modes_per_pose"] = sorted({len(mech.forward_all(v).pose) for v in values[:n_all]})
             row["accuracy"] = _accuracy(rig, poses[: min(len(poses), 20000)], rng)
             rows[name] = row

@@ -82,16 +82,16 @@ def test_the_c_form_is_the_default_when_built_and_the_reference_otherwise(rig, m
     mech = rig.mechanism
     v = mech.inverse(mech.sample_workspace(np.random.default_rng(3), 1, rig.workspace)).actuators[0]
     calls = []
-    real = _rs3_forward_c.solve_angles
-    monkeypatch.setattr(_rs3_forward_c, "solve_angles", lambda *a: calls.append(1) or real(*a))
+    real = _rs3_forward_c.solve
+    monkeypatch.setattr(_rs3_forward_c, "solve", lambda *a: calls.append(1) or real(*a))
     mech.forward_all(v)
-    assert calls == [1]
+    assert calls == [1] and mech.forward_all_form() == "c"
     monkeypatch.setattr(_rs3_forward_c, "_lib", None)
     monkeypatch.setattr(_rs3_forward_c, "_missing", None)
     monkeypatch.setattr(_rs3_forward_c, "LIBRARY_PATH", tmp_path / "librs3dk.so")
     with pytest.raises(_rs3_forward_c.RS3LibraryError, match="librs3dk.so: .* not built; run `make build`"):
         _rs3_forward_c.load_library(_rs3_forward_c.LIBRARY_PATH)
-    assert not _rs3_forward_c.available()
+    assert not _rs3_forward_c.available() and mech.forward_all_form() == "reference"
     _assert_same_set(mech.forward_all(v), mech.forward_all(v, form="reference"))
     assert calls == [1]
     # a file there that is no library (a broken build): the reference runs as well

@@ -52,6 +52,10 @@ def _triangle_frame(p0, p1, p2):
 
 
 
+# the C form's geometry blocks by geometry (base and platform joints' bytes): a few per process
+_C_GEOMETRY: dict = {}
+
+
 def _no_solution() -> ForwardResult:
     return ForwardResult(np.full((0, 6), np.nan), np.zeros(0), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
 
@@ -231,11 +235,30 @@ class DirectKinematicsRS:
         L = self._lengths_of(np.asarray(actuators, dtype=float))
         if L.shape != (N_LEGS,) or not np.all(np.isfinite(L)) or not np.all(L > 0):
             return _no_solution()
-        geom = _rs3_forward_c.pack_geometry(self.base_joints_mm, self._radial, self._d2)
-        found = _rs3_forward_c.solve_angles(geom, L, int(grid))
+        found = _rs3_forward_c.solve(self._c_geometry(), L, int(grid))
         if found is None:
             return self.forward_all_reference(actuators, grid=grid)
-        return self._solution_set(L, *found)
+        _, residual, pose = found
+        n = len(pose)
+        return ForwardResult(pose, residual, np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+
+    @staticmethod
+    def forward_all_form() -> str:
+        """The form `forward_all` takes by default: "c" when its library is built, else
+        "reference" (for benchmarks and reports)."""
+        return "c" if _rs3_forward_c.available() else "reference"
+
+    def _c_geometry(self) -> np.ndarray:
+        """The C form's geometry block, packed once per geometry (the object is frozen)."""
+        key = (self.base_joints_mm.tobytes(), self.platform_joints_mm.tobytes())
+        block = _C_GEOMETRY.get(key)
+        if block is None:
+            p = self.platform_joints_mm
+            block = _rs3_forward_c.pack_geometry(self.base_joints_mm, self._radial, self._d2,
+                                                 _triangle_frame(p[0], p[1], p[2]), p.mean(axis=0))
+            block.setflags(write=False)
+            _C_GEOMETRY[key] = block
+        return block
 
     def _solution_set(self, L, theta, residual) -> ForwardResult:
         """The poses of the solutions' leg angles (n, 3), each with its residual (mm)."""

@@ -3,8 +3,11 @@ firmware_proto/rs3dk/rs3_dk.c through ctypes.
 
 The reference is `_rs3_forward.DirectKinematicsRS.forward_all_reference`; the C code takes the
 same scan, the same candidates and the same Newton polish (tested to give the same solution
-set, tests/kinematics/test_rs3_forward_all_fast.py). It returns the solutions' leg angles and
-residuals; the poses are built from them by the reference's own `_pose_of_joints`. The library
+set, tests/kinematics/test_rs3_forward_all_fast.py), and builds the poses as the reference's
+`_pose_of_joints` does (the platform's triangle frame comes packed from the reference's own
+`_triangle_frame`). Where the reference takes each branch's angle at every scan point, this
+takes its sine and cosine from the ratio (no atan2, no acos) and the angle only where a
+candidate starts: the same scan to rounding. The library
 is built by `make build` (make -C firmware_proto/rs3dk); `available()` says whether it is, and
 `forward_all` falls back to the reference when it is not. Private to the 3-RPS / 3-RRS kinds.
 """
@@ -17,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 LIBRARY_PATH = Path(__file__).resolve().parents[3] / "firmware_proto" / "rs3dk" / "librs3dk.so"
-GEOM_DOUBLES = 21  # rs3_dk.h's RS3_GEOM_DOUBLES
+GEOM_DOUBLES = 33  # rs3_dk.h's RS3_GEOM_DOUBLES
 MAX_CONVERGED = 4096  # candidates that may converge before duplicates are dropped (about 16 do)
 
 
@@ -44,7 +47,7 @@ def load_library(path: Path | None = None):
         lib.rs3_scratch_doubles.restype = ctypes.c_int32
         lib.rs3_scratch_doubles.argtypes = [ctypes.c_int32]
         lib.rs3_forward_all.restype = ctypes.c_int32
-        lib.rs3_forward_all.argtypes = [vp, vp, ctypes.c_int32, vp, vp, vp, ctypes.c_int32]
+        lib.rs3_forward_all.argtypes = [vp, vp, ctypes.c_int32, vp, vp, vp, vp, ctypes.c_int32]
         _lib = lib
     return _lib
 
@@ -64,23 +67,27 @@ def available() -> bool:
     return True
 
 
-def pack_geometry(base_joints_mm, radial, d2) -> np.ndarray:
-    """The (21,) geometry block of rs3_dk.h: a_i, e_i (row per leg), |p_i − p_j|²."""
-    return np.ascontiguousarray(np.concatenate([np.ravel(base_joints_mm), np.ravel(radial), np.ravel(d2)]),
-                                dtype=float)
+def pack_geometry(base_joints_mm, radial, d2, platform_frame, platform_centre_mm) -> np.ndarray:
+    """The (33,) geometry block of rs3_dk.h: a_i, e_i (row per leg), |p_i − p_j|², the
+    platform joints' triangle frame (3, 3) and their centroid (3,)."""
+    return np.ascontiguousarray(np.concatenate([np.ravel(v) for v in (base_joints_mm, radial, d2, platform_frame,
+                                                                       platform_centre_mm)]), dtype=float)
 
 
-def solve_angles(geom: np.ndarray, lengths_mm: np.ndarray, grid: int):
-    """(θ (n, 3) rad sorted by θ1, θ2, θ3; residual (n,) mm) of every real solution, or None
-    when more candidates converged than MAX_CONVERGED (the caller then takes the reference).
-    Buffers are allocated per call, so threads never share them."""
+def solve(geom: np.ndarray, lengths_mm: np.ndarray, grid: int):
+    """(θ (n, 3) rad sorted by θ1, θ2, θ3; residual (n,) mm; pose (n, 6) mm, rad) of every
+    real solution, or None when more candidates converged than MAX_CONVERGED (the caller then
+    takes the reference). Buffers are allocated per call, so threads never share them."""
     lib = load_library()
+    if geom.shape != (GEOM_DOUBLES,):
+        raise ValueError(f"rs3 C form: geometry block of {geom.shape} values, expected ({GEOM_DOUBLES},)")
     L = np.ascontiguousarray(lengths_mm, dtype=float)
     scratch = np.empty(lib.rs3_scratch_doubles(grid))
     theta = np.empty((MAX_CONVERGED, 3))
     err = np.empty(MAX_CONVERGED)
+    pose = np.empty((MAX_CONVERGED, 6))
     n = lib.rs3_forward_all(geom.ctypes.data, L.ctypes.data, grid, scratch.ctypes.data, theta.ctypes.data,
-                            err.ctypes.data, MAX_CONVERGED)
+                            err.ctypes.data, pose.ctypes.data, MAX_CONVERGED)
     if n < 0:
         return None
-    return theta[:n].copy(), err[:n].copy()
+    return theta[:n].copy(), err[:n].copy(), pose[:n].copy()
