@@ -109,12 +109,22 @@ class FastLoops:
             raise ValueError(f"loop system has {n} variables: the C solver takes at most {MAX_UNKNOWNS} unknowns")
         self._inverse = _pack(model.circuits + (Constraint(model.platform_path, np.eye(4)),), n)
         self._target_index = len(model.circuits)
+        # the buffers and pointers of every call, made once: a call's ctypes conversions cost
+        # more than the C solve of a warm-started step
+        self._q = np.empty(n)
+        self._out = np.empty(12)
+        dp = ctypes.POINTER(ctypes.c_double)
+        self._q_ptr, self._out_ptr = self._q.ctypes.data_as(dp), self._out.ctypes.data_as(dp)
+        self._result = _Result()
+        self._refs = {id(s): ctypes.byref(s) for s in (self._direct, self._inverse)}
+        self._result_ref = ctypes.byref(self._result)
 
     def _run(self, system, q: np.ndarray, unknown, tol: float, max_iterations: int, rank_tol: float) -> SolveResult:
-        q = np.ascontiguousarray(q, dtype=float).copy()
-        result = _Result()
-        self._lib.ls_solve(ctypes.byref(system), q.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), unknown,
-                           self.model.length_scale, tol, max_iterations, rank_tol, ctypes.byref(result))
+        self._q[:] = q
+        result = self._result
+        self._lib.ls_solve(self._refs[id(system)], self._q_ptr, unknown, self.model.length_scale, tol,
+                           max_iterations, rank_tol, self._result_ref)
+        q = self._q.copy()
         if result.status & STATUS_BAD_SYSTEM:
             raise ValueError("the C loop solver refused the system (sizes beyond loop_solver.h)")
         # the condition from the last Cholesky's pivots (loop_solver.h): an estimate of the
@@ -137,9 +147,8 @@ class FastLoops:
 
     def platform_transform(self, q: np.ndarray) -> np.ndarray:
         """The base-to-platform chain's product at q (4×4): `LoopModel.platform_transform` in C."""
-        q = np.ascontiguousarray(q, dtype=float)
-        out = np.empty(12)
-        dp = ctypes.POINTER(ctypes.c_double)
-        self._lib.ls_chain_product(ctypes.byref(self._inverse), self._target_index, q.ctypes.data_as(dp),
-                                   out.ctypes.data_as(dp))
-        return np.vstack([out.reshape(3, 4), [0.0, 0.0, 0.0, 1.0]])
+        self._q[:] = q
+        self._lib.ls_chain_product(self._refs[id(self._inverse)], self._target_index, self._q_ptr, self._out_ptr)
+        out = np.eye(4)
+        out[:3] = self._out.reshape(3, 4)
+        return out
