@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
+
 import numpy as np
 import pytest
 
@@ -59,3 +61,20 @@ def test_singular_and_nan_are_flagged_like_the_reference(rpr):
     model = rpr3_model(rpr.base_joints_mm, rpr.platform_joints_mm, _trajectory(1)[0])
     got = FastLoops(model).direct(np.array([np.nan, 200.0, 200.0]), model.initial)
     assert got.status == STATUS_NOT_FINITE
+
+
+def test_threads_sharing_one_model_get_their_own_answers():
+    # FastLoops keeps one set of buffers per model: two threads solving at once must not see
+    # each other's samples
+    mech = resolve_rig("tripod_gimbal").mechanism
+    fast = FastLoops(mech.loops.model)
+    home = mech.home_q
+    offsets = np.linspace(-0.5, 0.5, 16)
+    wanted = [mech.loops.model.direct(home[mech.loops.model.actuated] + d, home).q for d in offsets]
+
+    def solve(d):
+        return [fast.direct(home[mech.loops.model.actuated] + d, home).q for _ in range(200)]
+
+    with ThreadPoolExecutor(4) as pool:
+        for got, want in zip(pool.map(solve, offsets), wanted):
+            np.testing.assert_allclose(np.array(got), np.broadcast_to(want, (200, len(want))), atol=1e-9)

@@ -13,6 +13,7 @@ call each. The library is built by `make build` (make -C firmware_proto/loops).
 from __future__ import annotations
 
 import ctypes
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -110,7 +111,9 @@ class FastLoops:
         self._inverse = _pack(model.circuits + (Constraint(model.platform_path, np.eye(4)),), n)
         self._target_index = len(model.circuits)
         # the buffers and pointers of every call, made once: a call's ctypes conversions cost
-        # more than the C solve of a warm-started step
+        # more than the C solve of a warm-started step. They (and the inverse's target) are
+        # shared by the threads that solve with one model, so a call holds the lock.
+        self._lock = threading.Lock()
         self._q = np.empty(n)
         self._out = np.empty(12)
         dp = ctypes.POINTER(ctypes.c_double)
@@ -119,12 +122,16 @@ class FastLoops:
         self._refs = {id(s): ctypes.byref(s) for s in (self._direct, self._inverse)}
         self._result_ref = ctypes.byref(self._result)
 
-    def _run(self, system, q: np.ndarray, unknown, tol: float, max_iterations: int, rank_tol: float) -> SolveResult:
-        self._q[:] = q
-        result = self._result
-        self._lib.ls_solve(self._refs[id(system)], self._q_ptr, unknown, self.model.length_scale, tol,
-                           max_iterations, rank_tol, self._result_ref)
-        q = self._q.copy()
+    def _run(self, system, q: np.ndarray, unknown, tol: float, max_iterations: int, rank_tol: float,
+             target=None) -> SolveResult:
+        with self._lock:
+            if target is not None:
+                self._inverse.target[self._target_index][:] = target
+            self._q[:] = q
+            self._lib.ls_solve(self._refs[id(system)], self._q_ptr, unknown, self.model.length_scale, tol,
+                               max_iterations, rank_tol, self._result_ref)
+            q = self._q.copy()
+            result = _Result.from_buffer_copy(self._result)
         if result.status & STATUS_BAD_SYSTEM:
             raise ValueError("the C loop solver refused the system (sizes beyond loop_solver.h)")
         # the condition from the last Cholesky's pivots (loop_solver.h): an estimate of the
@@ -142,13 +149,14 @@ class FastLoops:
 
     def inverse(self, platform: np.ndarray, guess_q: np.ndarray, *, tol: float = 1e-10, max_iterations: int = 50,
                 rank_tol: float = 1e-9) -> SolveResult:
-        self._inverse.target[self._target_index][:] = np.asarray(platform, dtype=float)[:3].ravel().tolist()
-        return self._run(self._inverse, guess_q, self._all, tol, max_iterations, rank_tol)
+        target = np.asarray(platform, dtype=float)[:3].ravel().tolist()
+        return self._run(self._inverse, guess_q, self._all, tol, max_iterations, rank_tol, target)
 
     def platform_transform(self, q: np.ndarray) -> np.ndarray:
         """The base-to-platform chain's product at q (4×4): `LoopModel.platform_transform` in C."""
-        self._q[:] = q
-        self._lib.ls_chain_product(self._refs[id(self._inverse)], self._target_index, self._q_ptr, self._out_ptr)
         out = np.eye(4)
-        out[:3] = self._out.reshape(3, 4)
+        with self._lock:
+            self._q[:] = q
+            self._lib.ls_chain_product(self._refs[id(self._inverse)], self._target_index, self._q_ptr, self._out_ptr)
+            out[:3] = self._out.reshape(3, 4)
         return out
