@@ -4,6 +4,9 @@
 #   make RIG=stewart_6ups_bench   the same images for another rig of rigs/, in build/RIG/, from
 #                    its generated rig_config.h (gen_rig_config.py, run with PYTHON)
 #   make rigs        those of every rig in RIGS (plain `make` builds them too)
+#   make PROFILE=paper  the paper profile (docs/firmware.md): the same sources built as the paper's
+#                    sketch ran (100 kHz I2C, text lines at 115200 baud, NR with exactly 3
+#                    iterations, float lengths), in build/paper/ (plain `make` builds it too)
 #   make flash PORT=/dev/ttyACM0 [VARIANT=firmware-tca9548a] [RIG=...]
 #   make clean
 MCU := atmega2560
@@ -22,13 +25,19 @@ RAM_BUDGET := 4096
 # under a fifth of the flash (size-check runs in a sub-make, after the header exists).
 FLASH_BUDGET_6UPS := 49152
 
-SOURCES := main.c clock.c uart0.c twi.c imu.c pots.c motors.c filters.c estimators.c estimators_6ups.c link.c \
+SOURCES := main.c clock.c uart0.c twi.c imu.c pots.c motors.c filters.c estimators.c estimators_6ups.c link.c link_text.c \
 	$(PROTO_DIR)/proto_codec.c $(PROTO_DIR)/proto_cobs.c $(PROTO_DIR)/proto_crc.c
 HEADERS := $(wildcard *.h) $(wildcard $(PROTO_DIR)/*.h)
 CFLAGS := -std=c99 -mmcu=$(MCU) -DF_CPU=$(F_CPU) -O2 -flto -g -Wall -Wextra -Werror \
 	-ffunction-sections -fdata-sections -I. -I$(PROTO_DIR)
 LDFLAGS := -mmcu=$(MCU) -O2 -flto -Wl,--gc-sections
 LDLIBS := -lm
+
+# Build profile: fast (the default, build/[RIG/]) or paper (build/[RIG/]paper/, -DPROFILE_PAPER).
+PROFILE ?= fast
+ifeq ($(filter $(PROFILE),fast paper),)
+$(error PROFILE must be fast or paper, not $(PROFILE))
+endif
 
 # Another rig: its header is generated into build/RIG/ and replaces the committed (planar)
 # one through -DRIG_CONFIG (rig_config.h includes it).
@@ -50,16 +59,21 @@ $(RIG_HEADER): gen_rig_config.py gen_onboard_6ups.py ../../rigs/$(RIG).toml
 	@mkdir -p $(dir $@)
 	$(PYTHON) gen_rig_config.py --rig $(RIG) --out $@
 endif
+ifeq ($(PROFILE),paper)
+BUILD := $(BUILD)/paper
+CFLAGS += -DPROFILE_PAPER
+endif
 
 PORT ?= /dev/ttyACM0
 VARIANT ?= firmware
 
-.PHONY: all clean flash rigs
+.PHONY: all clean flash rigs paper
 
 all: $(BUILD)/firmware.hex $(BUILD)/firmware-tca9548a.hex
 # The other rigs' headers need the project's Python (numpy, the rig parser); without it (a fresh
 # clone before `make venv`) plain `make` builds the committed configuration only, as before.
-ifeq ($(RIG),)
+ifeq ($(RIG)$(filter paper,$(PROFILE)),)
+all: paper
 ifneq ($(shell $(PYTHON) -c 'import numpy, tomllib' 2>/dev/null && echo ok),)
 all: rigs
 else
@@ -67,6 +81,9 @@ all:
 	@echo "note: $(PYTHON) lacks numpy: the images of $(RIGS) are not built (make venv, then make rigs)"
 endif
 endif
+
+paper:
+	@$(MAKE) --no-print-directory PROFILE=paper
 
 rigs:
 	@for r in $(RIGS); do $(MAKE) --no-print-directory RIG=$$r || exit 1; done

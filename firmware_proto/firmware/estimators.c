@@ -9,6 +9,8 @@
 #if defined(RIG_ONBOARD_KIND_3RPR)
 
 #define RAD_TO_DEG 57.29577951308232f
+/* the paper profile's Newton-Raphson: Table 2's row 7 ran exactly three iterations (issue 15) */
+#define PAPER_NR_ITERATIONS 3u
 
 /* Per body (leg1, leg2, leg3, platform): R_body_sensor of its IMU as, for body x, y, z,
  * the sensor axis and its sign (a signed permutation; see gen_rig_config.py). */
@@ -145,6 +147,13 @@ static bool nr_solve(const float length_mm[ESTIMATOR_LEG_COUNT], const pose_t *g
                 worst_mm = error_mm; /* a NaN stays */
             }
         }
+#ifdef PROFILE_PAPER
+        /* the paper's row 7: exactly `iterations` steps, converged or not (its sketch had no test) */
+        if (steps >= iterations || worst_mm != worst_mm) {
+            converged = worst_mm < RIG_NR_TOL_MM;
+            break;
+        }
+#else
         if (worst_mm < RIG_NR_TOL_MM) {
             converged = true;
             break;
@@ -152,6 +161,7 @@ static bool nr_solve(const float length_mm[ESTIMATOR_LEG_COUNT], const pose_t *g
         if (steps >= iterations || worst_mm != worst_mm) {
             break;
         }
+#endif
         /* Cramer's rule for J . delta = f, as the host's _solve3 */
         float c00 = j[1][1] * j[2][2] - j[1][2] * j[2][1];
         float c01 = j[1][2] * j[2][0] - j[1][0] * j[2][2];
@@ -177,7 +187,11 @@ static bool nr_solve(const float length_mm[ESTIMATOR_LEG_COUNT], const pose_t *g
 
 bool nr_track_update(nr_track_t *track, const float length_mm[ESTIMATOR_LEG_COUNT], pose_t *out)
 {
+#ifdef PROFILE_PAPER
+    uint8_t iterations = PAPER_NR_ITERATIONS; /* also from the cold guess */
+#else
     uint8_t iterations = track->cold ? RIG_NR_INITIAL_ITERATIONS : RIG_NR_ITERATIONS;
+#endif
     bool converged = nr_solve(length_mm, &track->guess, iterations, out);
     if (converged) {
         /* only a converged pose becomes the next guess, as hil.core.estimation.pipeline */

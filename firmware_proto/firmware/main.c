@@ -23,6 +23,9 @@
 #include "twi.h"
 #include "uart0.h"
 #include "work_modes.h"
+#ifdef PROFILE_PAPER
+#include "link_text.h"
+#endif
 
 #define FW_VERSION_MAJOR 0u
 #define FW_VERSION_MINOR 1u
@@ -167,8 +170,12 @@ static void start_streaming(void)
     run.next_due_us = now + config.period_us;
     run.work_end_us = now;
     run.streaming = true;
+#ifdef PROFILE_PAPER
+    pots_set_continuous(false); /* analogRead: one conversion after the other, when asked */
+#else
     /* rows without IMU reads have no bus time to hide the conversions behind */
     pots_set_continuous(!work_mode_reads_imus(config.work_mode));
+#endif
 }
 
 static void handle_frame(const proto_frame_t *frame)
@@ -287,6 +294,52 @@ static bool sends_sample_pots(void)
     return !work_mode_reads_imus(config.work_mode) || (config.sensor_mask & SENSOR_MASK_IMUS) == 0u;
 }
 
+#ifdef PROFILE_PAPER
+/* The paper profile's line per sample: Table 2's displayed data (link_text.h). */
+#if RIG_ONBOARD_ESTIMATORS
+static void print_sample(uint8_t mode, const proto_sample_t *s, const float *length_mm, const proto_onboard_t *onboard,
+                         uint32_t dt_us)
+#else
+static void print_sample(uint8_t mode, const proto_sample_t *s, const float *length_mm, uint32_t dt_us)
+#endif
+{
+    if (work_mode_reads_imus(mode) && !work_mode_sends_onboard(mode)) {
+        /* rows 2 and 4: per IMU accelerometer x, y, z and gyroscope z */
+        for (uint8_t i = 0; i < IMU_COUNT; i++) {
+            for (uint8_t a = 0; a < 4u; a++) {
+                if (i || a) {
+                    text_separator();
+                }
+                text_int(s->imu[IMU_AXES * i + (a < 3u ? a : 5u)]);
+            }
+        }
+        text_end_line();
+        return;
+    }
+#if RIG_ONBOARD_ESTIMATORS
+    if (onboard) {
+        bool pose = work_mode_lls(mode) || work_mode_nr(mode);
+        const float *values = pose ? onboard->pose : onboard->angle_deg;
+        uint8_t n = pose ? ONBOARD_POSE_COUNT : ONBOARD_ANGLE_COUNT;
+        for (uint8_t j = 0; j < n; j++) {
+            text_float(values[j]);
+            text_separator();
+        }
+        text_int((int32_t)dt_us);
+        text_end_line();
+        return;
+    }
+#endif
+    /* rows 1 and 3: the lengths */
+    for (uint8_t i = 0; i < POT_COUNT; i++) {
+        text_float(length_mm[i]);
+        text_separator();
+    }
+    text_int((int32_t)dt_us);
+    text_end_line();
+}
+#endif
+
 static void sample(uint32_t t_us, bool overran)
 {
     proto_sample_t s;
@@ -301,9 +354,11 @@ static void sample(uint32_t t_us, bool overran)
     bool read_pots = work_mode_reads_pots(mode) && (mask & SENSOR_MASK_POTS);
     bool read_imus = work_mode_reads_imus(mode);
 
+#ifndef PROFILE_PAPER
     if (read_pots) {
         pots_start(); /* converts while the IMUs are read (no effect when continuous) */
     }
+#endif
     uint16_t valid = 0;
     if (read_imus) {
         for (uint8_t i = 0; i < IMU_COUNT; i++) {
@@ -318,6 +373,9 @@ static void sample(uint32_t t_us, bool overran)
         memset(s.imu, 0, sizeof s.imu[0] * IMU_AXES * IMU_COUNT);
     } /* else a SAMPLE_POTS is sent: the IMU registers are not */
     if (read_pots) {
+#ifdef PROFILE_PAPER
+        pots_start(); /* the sketch's analogRead calls came after its IMU reads */
+#endif
         pots_read(s.pot);
     } else {
         memset(s.pot, 0, sizeof s.pot[0] * POT_COUNT);
@@ -328,10 +386,23 @@ static void sample(uint32_t t_us, bool overran)
     static const int32_t min_um[MOTOR_COUNT] = RIG_ACTUATOR_MIN_LENGTH_UM;
     static const int32_t um_per_count_q8[MOTOR_COUNT] = RIG_ACTUATOR_UM_PER_COUNT_Q8;
     int32_t length_um[MOTOR_COUNT];
+#ifdef PROFILE_PAPER
+    /* float math, as the sketch scaled analogRead: length = min + raw * (stroke / 1023) */
+    static const float min_mm[MOTOR_COUNT] = RIG_ACTUATOR_MIN_LENGTH_MM;
+    static const float mm_per_count[MOTOR_COUNT] = RIG_ACTUATOR_MM_PER_COUNT;
+    float length_mm[MOTOR_COUNT];
+    for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
+        length_mm[i] = min_mm[i] + (float)s.pot[i] * mm_per_count[i];
+        length_um[i] = (int32_t)(length_mm[i] * 1000.0f + 0.5f);
+    }
+    (void)min_um;
+    (void)um_per_count_q8;
+#else
     for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
         /* integer micrometres for the controller (Q8 scale: < 2 um error over the stroke) */
         length_um[i] = min_um[i] + (int32_t)(((uint32_t)s.pot[i] * (uint32_t)um_per_count_q8[i] + 128u) >> 8);
     }
+#endif
 
     if (work_mode_controls(mode) && read_pots && run.targets_set && !run.watchdog_stopped) {
         for (uint8_t i = 0; i < MOTOR_COUNT; i++) {
@@ -387,9 +458,21 @@ static void sample(uint32_t t_us, bool overran)
 #else
     const bool send_onboard = false; /* rows 5-7 are refused by CONFIGURE */
 #endif
+#ifdef PROFILE_PAPER
+    uint32_t dt_us = run.have_previous ? t_us - run.previous_t_us : 0u;
+#endif
     run.previous_t_us = t_us;
     run.have_previous = true;
 
+#ifdef PROFILE_PAPER
+    counters.samples_sent++;
+#if RIG_ONBOARD_ESTIMATORS
+    print_sample(mode, &s, length_mm, send_onboard ? &onboard : NULL, dt_us);
+#else
+    print_sample(mode, &s, length_mm, dt_us);
+#endif
+    return;
+#endif
     uint8_t *payload = link_payload();
     bool sent;
     if (sends_sample_pots()) {
@@ -427,6 +510,7 @@ static void schedule(void)
     }
     /* A sample waits for room for its frames instead of being dropped: a loop
      * bound by the 1 Mbaud link then slows down and reports overruns. */
+#ifndef PROFILE_PAPER
     uint16_t needed = sends_sample_pots() ? (uint16_t)LINK_WIRE_SIZE(SAMPLE_POTS_PAYLOAD_LEN)
                                           : (uint16_t)LINK_WIRE_SIZE(SAMPLE_PAYLOAD_LEN);
     if (work_mode_sends_onboard(config.work_mode)) {
@@ -435,6 +519,7 @@ static void schedule(void)
     if (uart0_tx_free() < needed) {
         return;
     }
+#endif /* the paper profile's printing waits byte by byte instead (link_text.c) */
     /* The previous period overran if its work ended after this sample was due. */
     bool overran = (int32_t)(run.work_end_us - run.next_due_us) > 0 || (int32_t)(now - run.next_due_us) > (int32_t)config.period_us;
     if (overran) {

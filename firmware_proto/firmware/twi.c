@@ -3,10 +3,15 @@
 #include <avr/io.h>
 #include <util/twi.h>
 
-/* SCL = F_CPU / (16 + 2 * TWBR * prescaler) = 16 MHz / (16 + 24) = 400 kHz. */
+/* SCL = F_CPU / (16 + 2 * TWBR * prescaler) = 16 MHz / (16 + 24) = 400 kHz; the paper
+ * profile keeps the Arduino Wire library's default, TWI_FREQ 100 kHz: (16 MHz / 100 kHz - 16) / 2 = 72. */
+#ifdef PROFILE_PAPER
+#define TWI_BITRATE_REGISTER 72u
+#else
 #define TWI_BITRATE_REGISTER 12u
+#endif
 /* Each wait loop iteration is at least 5 cycles: 4000 iterations >= 1.25 ms,
- * more than 50 byte times at 400 kHz. */
+ * more than 50 byte times at 400 kHz (13 at 100 kHz). */
 #define TWI_WAIT_ITERATIONS 4000u
 
 static uint32_t error_count;

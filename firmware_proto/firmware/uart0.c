@@ -79,7 +79,12 @@ ISR(USART0_UDRE_vect, ISR_NAKED)
 void uart0_init(void)
 {
     UCSR0A = (1u << U2X0);
+#ifdef PROFILE_PAPER
+    /* Serial.begin(115200) as the Arduino core sets it: U2X, UBRR 16, 117647 baud (+2.1 %) */
+    UBRR0 = 16;
+#else
     UBRR0 = 1; /* 16 MHz / (8 * (1 + 1)) = 1 Mbaud, 0 % error */
+#endif
     UCSR0C = (1u << UCSZ01) | (1u << UCSZ00);
     UCSR0B = (1u << RXEN0) | (1u << TXEN0) | (1u << RXCIE0);
 }

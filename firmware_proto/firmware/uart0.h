@@ -1,4 +1,5 @@
-/* Interrupt-driven USART0 at 1 Mbaud (U2X, UBRR = 1 at 16 MHz), 8N1. */
+/* Interrupt-driven USART0 at 1 Mbaud (U2X, UBRR = 1 at 16 MHz), 8N1; the paper profile
+ * (PROFILE_PAPER) at Serial.begin(115200)'s 117647 baud (U2X, UBRR = 16). */
 #ifndef UART0_H
 #define UART0_H
 

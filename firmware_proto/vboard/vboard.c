@@ -24,8 +24,20 @@ DEFINE_FIFO(uint16_t, uart_fifo);
 #define REG_PORTC 0x28
 #define REG_OCR4AL 0xA8
 #define REG_OCR3AL 0x98
+#define REG_UCSR0A 0xC0
+#define REG_UCSR0B 0xC1
+#define REG_UCSR0C 0xC2
+#define REG_UBRR0L 0xC4
+#define REG_UBRR0H 0xC5
+#define UCSR0A_U2X0 0x02
+#define UCSR0B_UCSZ02 0x04
+#define UCSR0C_UPM0_MASK 0x30
+#define UCSR0C_USBS0 0x08
+#define REG_TWBR 0xB8
+#define REG_TWSR 0xB9
 #define REG_TWCR 0xBC
 #define TWCR_TWINT 0x80
+#define TWCR_TWSTA 0x20
 
 #define MPU9250_ADDRESS_AD0_LOW 0x68
 #define MPU9250_ADDRESS_AD0_HIGH 0x69
@@ -66,6 +78,7 @@ struct vboard {
     uint8_t twi_had_address;
     uint8_t twi_waiting;
     uint64_t twi_wait_start_cycle;
+    uint8_t real_timing;       /* vboard_set_real_bus_timing */
     vboard_i2c_stats_t i2c;
 
     uint8_t to_device[VBOARD_UART_QUEUE_SIZE];
@@ -201,6 +214,27 @@ static void twi_bus_hook(struct avr_irq_t *irq, uint32_t value, void *param)
     }
 }
 
+/* simavr 1.6 ignores TWBR and completes every TWI operation after a fixed 1 us bit. With
+ * real timing on, the pending completion (simavr's cycle timer whose parameter is the TWI
+ * module) is moved to the time the operation takes on a bus clocked as the firmware set it:
+ * SCL = F_CPU / (16 + 2 TWBR 4^TWPS), 9 bits a byte, 1 bit a (repeated) START, as
+ * hil.devices.virtual_board's I2C bus model counts them. */
+static void stretch_twi_timer(vboard_t *board, uint8_t twcr)
+{
+    avr_t *avr = board->avr;
+    avr_twi_t *twi = board->twi;
+    uint32_t scl_cycles = 16u + 2u * (uint32_t)avr->data[REG_TWBR] * (1u << (2u * (avr->data[REG_TWSR] & 3u)));
+    uint32_t bits = (twcr & TWCR_TWSTA) ? 1u : 9u;
+    for (avr_cycle_timer_slot_p slot = avr->cycle_timers.timer; slot; slot = slot->next) {
+        if (slot->param == twi) {
+            avr_cycle_timer_t timer = slot->timer;
+            avr_cycle_timer_cancel(avr, timer, twi);
+            avr_cycle_timer_register(avr, (avr_cycle_count_t)bits * scl_cycles, timer, twi);
+            return;
+        }
+    }
+}
+
 /* Runs after simavr's own TWCR handler (simavr chains handlers in registration order). */
 static void twcr_write_hook(avr_t *avr, avr_io_addr_t addr, uint8_t value, void *param)
 {
@@ -227,6 +261,9 @@ static void twcr_write_hook(avr_t *avr, avr_io_addr_t addr, uint8_t value, void 
     if (twi->next_twstate && !board->twi_waiting) {
         board->twi_waiting = 1;
         board->twi_wait_start_cycle = avr->cycle;
+        if (board->real_timing) {
+            stretch_twi_timer(board, value);
+        }
     }
 }
 
@@ -366,12 +403,30 @@ void vboard_close(vboard_t *board)
     free(board);
 }
 
+/* simavr 1.6 times a UART frame as start + data + a parity bit + stop bits, parity or not:
+ * 11 bit times for 8N1 instead of 10. With real timing on, the frame is as USART0's UCSR0B/C
+ * configure it (UPM0 parity only when enabled), at the baud rate UBRR0 and U2X0 set. */
+static void fix_uart0_frame_time(vboard_t *board)
+{
+    const uint8_t *data = board->avr->data;
+    uint32_t ubrr = (uint32_t)data[REG_UBRR0L] | ((uint32_t)(data[REG_UBRR0H] & 0x0Fu) << 8);
+    uint32_t cycles_per_bit = (ubrr + 1u) * ((data[REG_UCSR0A] & UCSR0A_U2X0) ? 8u : 16u);
+    static const uint8_t data_bits[8] = {5, 6, 7, 8, 8, 8, 8, 9};
+    uint8_t ucsz = (uint8_t)(((data[REG_UCSR0C] >> 1) & 3u) | ((data[REG_UCSR0B] & UCSR0B_UCSZ02) ? 4u : 0u));
+    uint32_t bits = 1u + data_bits[ucsz] + ((data[REG_UCSR0C] & UCSR0C_UPM0_MASK) ? 1u : 0u) +
+                    ((data[REG_UCSR0C] & UCSR0C_USBS0) ? 2u : 1u);
+    board->uart0->cycles_per_byte = (avr_cycle_count_t)(cycles_per_bit * bits);
+}
+
 int vboard_run_cycles(vboard_t *board, uint64_t cycles)
 {
     avr_t *avr = board->avr;
     avr_cycle_count_t end = avr->cycle + cycles;
     int state = avr->state;
     while (avr->cycle < end) {
+        if (board->real_timing) {
+            fix_uart0_frame_time(board); /* the firmware may have (re)configured the USART */
+        }
         /* Keep simavr's 64-byte receive FIFO topped up; it delivers at the baud rate. */
         while (board->to_device_tail != board->to_device_head && !uart_fifo_isfull(&board->uart0->input)) {
             avr_raise_irq(board->uart_irq + UART_IRQ_INPUT, board->to_device[board->to_device_tail]);
@@ -386,6 +441,9 @@ int vboard_run_cycles(vboard_t *board, uint64_t cycles)
 }
 
 uint64_t vboard_cycle(const vboard_t *board) { return board->avr->cycle; }
+
+void vboard_set_real_bus_timing(vboard_t *board, int on) { board->real_timing = (uint8_t)(on != 0); }
+
 
 uint32_t vboard_frequency_hz(const vboard_t *board) { return board->avr->frequency; }
 

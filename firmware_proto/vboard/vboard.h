@@ -64,6 +64,12 @@ void vboard_close(vboard_t *board);
  * CPU stops; returns the CPU state. */
 int vboard_run_cycles(vboard_t *board, uint64_t cycles);
 uint64_t vboard_cycle(const vboard_t *board);
+/* Off (the default): simavr 1.6's own bus timing: every TWI operation completes after a fixed
+ * 1 us bit (the caller corrects the rate from the I2C statistics), and a UART byte takes 11 bit
+ * times (8N1 counted with a parity bit). On: as on silicon: the TWI at the bit rate TWBR and TWPS
+ * set (clock stretching by the slaves is not modelled), a UART byte the bits UCSR0B/C frame it
+ * with (10 for 8N1). */
+void vboard_set_real_bus_timing(vboard_t *board, int on);
 uint32_t vboard_frequency_hz(const vboard_t *board);
 
 /* Bytes the firmware transmitted on UART0 since the last call. */

@@ -132,6 +132,7 @@ def load_library(path: Path = LIBRARY_PATH):
     lib.vboard_set_pot_raw.argtypes = [vp, ctypes.c_int, ctypes.c_uint16]
     lib.vboard_set_imu.argtypes = [vp, ctypes.c_int, ctypes.POINTER(ctypes.c_int16), ctypes.c_int16]
     lib.vboard_set_imu_present.argtypes = [vp, ctypes.c_int, ctypes.c_int]
+    lib.vboard_set_real_bus_timing.argtypes = [vp, ctypes.c_int]
     lib.vboard_set_imu_read_callback.argtypes = [vp, _IMU_READ_CALLBACK, vp]
     lib.vboard_imu_register.restype = ctypes.c_uint8
     lib.vboard_imu_register.argtypes = [vp, ctypes.c_int, ctypes.c_uint8]
@@ -186,7 +187,7 @@ class VirtualBoard:
     def __init__(self, rig, firmware: str | Path | None = None, *, seed: int = 1, joint_error_mm: float = 0.5,
                  imu_noise=None, pot_noise=None, actuator=None, imu_select: str | None = None,
                  slice_us: float = 2000.0, keep_truth: bool = False, faults: FaultConfig | None = None,
-                 keep_sent: bool = False):
+                 keep_sent: bool = False, real_bus_timing: bool = False):
         self.rig = rig
         self.n_imu, self.n_act = len(rig.imus), len(rig.actuators)
         if self.n_imu > BOARD_IMU_SLOTS or self.n_act > BOARD_MOTOR_SLOTS:
@@ -223,6 +224,9 @@ class VirtualBoard:
         if not handle:
             raise VirtualBoardError(error.value.decode(errors="replace") or f"{self.firmware}: cannot load")
         self._board = ctypes.c_void_p(handle)
+        # I2C at the bit rate the firmware set (TWBR) instead of simavr's fixed 1 µs bit, and UART
+        # bytes of 10 bits (8N1) instead of simavr's 11 (vboard.h)
+        self._lib.vboard_set_real_bus_timing(self._board, 1 if real_bus_timing else 0)
 
         # spawn(7) keeps the first five children of spawn(5): adding the fault streams changes no model
         seeds = np.random.SeedSequence(seed).spawn(7)
@@ -291,12 +295,23 @@ class VirtualBoard:
         if disconnect_us is not None and until_us >= disconnect_us:
             until_us = disconnect_us
             self.disconnected = True
+        self._run_until(until_us)
+        return self._take_frames()
+
+    def advance_raw(self, until_us: float) -> bytes:
+        """As `advance`, for a firmware streaming text (the paper profile, docs/firmware.md): every
+        byte its UART sent, unframed, without link faults."""
+        self._run_until(until_us)
+        data = self._partial + self._take_bytes()
+        self._partial = b""
+        return data
+
+    def _run_until(self, until_us: float) -> None:
         while True:
             remaining = until_us - self.now_us
             if remaining < 1.0 / CYCLES_PER_US:
                 break
             self._run_slice(min(self.slice_us, remaining))
-        return self._take_frames()
 
     # --- lockstep --------------------------------------------------------------------
 
@@ -346,16 +361,20 @@ class VirtualBoard:
         except BaseException as exc:  # noqa: BLE001 - re-raised after the slice
             self._imu_error = exc
 
-    def _take_frames(self) -> list[bytes]:
+    def _take_bytes(self) -> bytes:
         chunks = []
         while True:
             n = self._lib.vboard_uart_read(self._board, self._rx_buffer, len(self._rx_buffer))
             if n == 0:
                 break
             chunks.append(self._rx_buffer.raw[:n])
-        if not chunks:
+        return b"".join(chunks)
+
+    def _take_frames(self) -> list[bytes]:
+        raw = self._take_bytes()
+        if not raw:
             return []
-        data = self._partial + b"".join(chunks)
+        data = self._partial + raw
         cut = data.rfind(b"\x00") + 1
         self._partial = data[cut:]
         # one bytes object per frame, so a full link buffer skips whole frames

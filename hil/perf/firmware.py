@@ -43,6 +43,7 @@ from hil.commands import _args
 from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import VirtualBoard, VirtualBoardError, firmware_for_rig
 from hil.errors import HilError
+from hil.perf import firmware_paper
 from hil.perf.firmware_rows import BenchRow, rows_for_rig, targets_for_rig
 
 TARGET_FACTOR = 4.0  # the paper's rows: at least 4x its rates
@@ -201,6 +202,8 @@ def run(args) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
+    if args.profile == "paper":
+        return firmware_paper.run(args)
     rig = resolve_rig(args.rig)
     rows = select_rows(rig, args.modes)
     firmware = _firmware(rig, args.rig, args.firmware)
@@ -282,6 +285,10 @@ def register(subparsers) -> None:
     parser.add_argument("--seed", type=_args.seed, default=1, help="first seed (default 1)")
     parser.add_argument("--modes", help="comma-separated rows to run, e.g. 1,4,6c (default: all)")
     parser.add_argument("--rig", default="planar_3rpr_paper", help="rig file or name (default planar_3rpr_paper)")
-    parser.add_argument("--firmware", help="firmware .elf (default: the image built for the rig, "
-                                           "firmware_proto/firmware/build/[RIG/]firmware.elf)")
+    parser.add_argument("--firmware", help="firmware .elf (default: the image built for the rig and profile, "
+                                           "firmware_proto/firmware/build/[RIG/][paper/]firmware.elf)")
+    parser.add_argument("--profile", choices=("fast", "paper"), default="fast",
+                        help="fast (default): the binary protocol at 1 Mbaud, 400 kHz I2C; paper: the firmware built "
+                             "as the paper's sketch ran (100 kHz I2C, Table 2's displayed data as text at 115200 baud, "
+                             "NR with exactly 3 iterations, float math; hil.perf.firmware_paper)")
     parser.set_defaults(func=run)
