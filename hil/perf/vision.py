@@ -47,6 +47,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("calib3d", help="camera calibration from 15 synthetic views: each coefficient's error "
                                              "and standard deviation, narrow and wide field, checkerboard and ChArUco")
     p.add_argument("--seed", type=_args.seed, default=3, help="view placement seed (default 3)")
+    p.add_argument("--plot", metavar="PNG", help="also draw each coefficient's error and standard deviation per case")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=vision_calibration.run)

@@ -22,12 +22,15 @@ view: the lens terms k1 r², k2 r⁴, k3 r⁶ are told apart only by how far out
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 
+from hil.host.outputs import check_output_file
 from vision.board import board_corners_mm, calibration_views, corner_reaching_views, render_board
 from vision.camera import CameraModel
 from vision.camera_calibration import STD_NAMES, calibrate_intrinsics, calibrate_intrinsics_charuco
@@ -113,6 +116,8 @@ def run(args) -> int:
         ("wide camera f 1000, checkerboard, tilts <= 25 deg, k3 free", 1000.0, "checker", "whole", "free"),
         ("wide camera f 1000, ChArUco running off the image, tilts <= 20 deg, k3 free", 1000.0, "charuco", "", "free"),
     ]
+    if args.plot:
+        check_output_file(args.plot, hint="choose another name")
     texture = charuco_texture(SPEC)
     out = {"views_per_case": N_VIEWS, "true_dist": TRUE_DIST, "image": [W, H], "cases": {}}
     rendered = {}
@@ -146,6 +151,8 @@ def run(args) -> int:
             progress.advance(task)
     out["load_average_1min"] = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     out["targets"] = TARGETS
+    if args.plot:
+        Path(args.plot).write_bytes(_plot(out))
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -161,3 +168,30 @@ def run(args) -> int:
         print(f"  {name}: {c['views']} views, reach r {c['reach_r']:.3f}, RMS {c['rms_px']:.4f} px; " + ", ".join(cells)
               + f"; lens field {c['field_err_pct']:.2f} %; {verdict}")
     return 0
+
+
+def _plot(out) -> bytes:
+    """Each coefficient's error per case with its ±1 standard deviation bar, the 5 % band shaded."""
+    from matplotlib.figure import Figure  # matplotlib takes ~0.8 s to import: only --plot pays it
+
+    names = ("k1", "k2", "p1", "p2")
+    cases = list(out["cases"])
+    fig = Figure(figsize=(9, 4.8), layout="constrained")
+    ax = fig.subplots()
+    x = np.arange(len(names))
+    width = 0.8 / len(cases)
+    for i, case in enumerate(cases):
+        co = out["cases"][case]["coefficients"]
+        err = [co[n]["err_pct"] for n in names]
+        sd = [co[n]["sd_pct"] for n in names]
+        ax.errorbar(x + (i - (len(cases) - 1) / 2) * width, err, yerr=sd, fmt="o", capsize=3, label=case)
+    ax.axhspan(-5, 5, color="tab:green", alpha=0.12, label="within 5 % (the issue's figure)")
+    ax.axhline(0, color="black", lw=0.6)
+    ax.set_xticks(x, names)
+    ax.set_ylabel("error, % of the true value (bar: ±1 standard deviation)")
+    ax.set_ylim(-130, 80)
+    ax.set_title(f"Lens coefficients from {out['views_per_case']} synthetic views each (1280x960)")
+    ax.legend(fontsize=6.5, loc="lower left")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    return buf.getvalue()

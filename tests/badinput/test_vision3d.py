@@ -246,6 +246,10 @@ CASES = [
          "hil: error: plate.png: 0 of 4 base markers found within 40 px of where the rig's camera puts them (0 red blobs in "
          "the image); at least 4 needed",
          setup=_markers("b1,150,20,0\nb2,90,110,10\nb3,-30,120,0\nb4,-140,70,20\n")),
+    Case("calib3d plot exists", ["perf", "calib3d", "--plot", "p.png", "--no-progress"],
+         "hil: error: p.png: the file exists; choose another name", setup=lambda tmp: (tmp / "p.png").write_bytes(b"x")),
+    Case("calib3d plot in a missing folder", ["perf", "calib3d", "--plot", "nowhere/p.png", "--no-progress"],
+         "hil: error: nowhere/p.png: the folder nowhere does not exist"),
     Case("render charuco without views", ["vision", "render", "out.avi", "--rig", RIG, "--duration", "0.1", "--charuco", "18x13",
                                           "--no-progress"],
          "hil: error: --charuco goes with --calibration-views DIR"),
