@@ -122,7 +122,9 @@ def measure_mode(rig, firmware, row: BenchRow, samples: int, seed: int) -> ModeR
                     kinds.add(msg.NAME)
                     overruns += bool(msg.state & m.SampleState.OVERRUN)
             if not t_us and board.now_us > BOOT_US + 1e6:
-                raise RuntimeError(f"work mode {row.mode:#x}: no sample within 1 s of START")
+                # a paper-profile image streams text lines, not frames
+                raise FirmwareBenchError(f"--firmware {firmware}: no SAMPLE frame within 1 s of START in row "
+                                         f"{row.label} (a paper-profile image? use --profile paper)")
         if len(kinds) != 1:
             raise RuntimeError(f"work mode {row.mode:#x}: mixed sample messages {sorted(kinds)}")
         window_end = board.i2c_timing()

@@ -94,13 +94,16 @@ def measure_row(rig, firmware, row: BenchRow, samples: int, seed: int) -> TextRa
         first = None
         while len(lines) < wanted:
             pending += board.advance_raw(board.now_us + STEP_US)
+            if b"\x00" in pending:  # a frame delimiter: the image streams the fast profile's frames
+                raise PaperProfileError(f"--firmware {firmware}: streams binary frames, not the paper profile's "
+                                        "text lines (build it: make -C firmware_proto/firmware PROFILE=paper)")
             *done, pending = pending.split(b"\r\n")
             lines += done
             arrival_us += [board.now_us] * len(done)
             if first is None and len(lines) >= WARMUP_LINES:
                 first = board.i2c_timing()
             if not lines and board.now_us > start_us + 1e6:
-                raise RuntimeError(f"row {row.label}: no line within 1 s of START")
+                raise PaperProfileError(f"--firmware {firmware}: no text line within 1 s of START in row {row.label}")
         last = board.i2c_timing()
         lines, arrival_us = lines[WARMUP_LINES:wanted], arrival_us[WARMUP_LINES:wanted]
         fields = [line.split(b"\t") for line in lines]
