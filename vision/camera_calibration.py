@@ -5,7 +5,10 @@ calibration JSON the 3-D pipeline reads.
 File (``"format": "hil-vision-camera/1"``): ``camera_matrix`` (3×3), ``dist_coeffs`` (OpenCV
 order k1, k2, p1, p2, k3), ``rvec``/``tvec`` mapping base-frame points in mm to camera-frame
 points, X_cam = R(rvec)·X_base + tvec, ``image_size`` [w, h] px, ``rms_reprojection_px`` and
-``n_views`` of the intrinsic fit, ``extrinsic_rms_px`` of the board used for the extrinsics.
+``n_views`` of the intrinsic fit, ``extrinsic_rms_px`` of the board used for the extrinsics,
+``std_intrinsics`` (optional) each intrinsic's standard deviation from the fit, by name (fx fy
+cx cy k1 k2 p1 p2 k3; null where unknown). Boards: checkerboard here, ChArUco in vision.charuco;
+other extrinsics (ChArUco, base markers) in vision.extrinsics.
 :func:`load_any` also reads the planar calibration files (vision.calibration).
 """
 

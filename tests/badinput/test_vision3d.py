@@ -123,6 +123,10 @@ CASES = [
     Case("wrong format", TRACK + ["--calibration", "cal_bad.json"],
          "hil: error: cal_bad.json: key 'format' must be 'hil-vision-camera/1' or 'hil-vision-calibration/1', got 'camera/0'",
          setup=_calibration(_set("format", "camera/0"))),
+    Case("std_intrinsics not a number", TRACK + ["--calibration", "cal_bad.json"],
+         "hil: error: cal_bad.json: key 'std_intrinsics' must map fx, fy, cx, cy, k1, k2, p1, p2, k3 to standard "
+         "deviations (non-negative numbers or null)",
+         setup=_calibration(_set("std_intrinsics", {"k2": "0.01"}))),
     Case("calibration not JSON", TRACK + ["--calibration", "cal_bad.json"],
          "re:hil: error: cal_bad.json: not a JSON calibration file \\(.*\\)",
          setup=_calibration(lambda d: "{ camera_matrix" if d is None else None, raw=True)),
