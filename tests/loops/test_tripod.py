@@ -99,3 +99,30 @@ def test_singular_configuration_is_flagged(tripod):
     acts = tripod_inverse(g, _joints(g, near[None]))[0]
     fr = mech.forward_nr(acts, near, iterations=30, tol_mm=1e-10)
     assert int(fr.status) == DK_OK and abs(fr.pose[5] - near[5]) < 1e-9
+
+
+def test_jacobian_and_body_rates_match_finite_differences(tripod):
+    rig, _ = tripod
+    mech = rig.mechanism
+    poses = mech.sample_workspace(np.random.default_rng(13), 3, rig.workspace)
+    rng = np.random.default_rng(4)
+    h = 1e-6
+    for pose in poses:
+        jac = mech.jacobian(pose)
+        for j in range(6):
+            step = np.zeros(6)
+            step[j] = h
+            fd = (mech.inverse(pose + step).actuators - mech.inverse(pose - step).actuators) / (2 * h)
+            np.testing.assert_allclose(jac[:, j], fd, atol=1e-6 * (1 + np.abs(fd).max()))
+        rate = rng.normal(0, 1, 6) * np.array([5, 5, 5, 0.2, 0.2, 0.2])
+        r0 = mech.inverse(pose).rotations
+        rp, rm = mech.inverse(pose + h * rate).rotations, mech.inverse(pose - h * rate).rotations
+        w = ((rp - rm) / (2 * h)) @ np.swapaxes(r0, -1, -2)
+        omega = np.stack([w[..., 2, 1], w[..., 0, 2], w[..., 1, 0]], axis=-1)
+        motion = mech.body_motion(pose, rate, np.zeros(6))
+        np.testing.assert_allclose(motion.angular_velocity, omega, atol=1e-6)
+        # at a constant pose rate a body's angular acceleration is its ω's change along the motion
+        alpha = mech.body_motion(pose, rate, np.zeros(6)).angular_acceleration
+        later = mech.body_motion(pose + h * rate, rate, np.zeros(6)).angular_velocity
+        earlier = mech.body_motion(pose - h * rate, rate, np.zeros(6)).angular_velocity
+        np.testing.assert_allclose(alpha, (later - earlier) / (2 * h), atol=1e-4)
