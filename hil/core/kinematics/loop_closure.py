@@ -142,7 +142,7 @@ class LoopClosure:
     def _step(self, result: SolveResult) -> LoopStep:
         model = self.loops.model
         ok = solved(result)
-        pose = pose_of_transform(self._solver.platform_transform(result.q), self.loops.pose_form) if ok else \
+        pose = pose_of_transform(self._solver.platform_rows(result.q), self.loops.pose_form) if ok else \
             np.full(len(self.pose_coordinates), np.nan)
         q = result.q if ok else np.full_like(result.q, np.nan)
         return LoopStep(pose, q, q[model.actuated], float(result.residual), int(result.iterations), _status(result))
@@ -151,7 +151,8 @@ class LoopClosure:
         """Direct kinematics of one sample warm-started at `guess_q` (every pair variable, e.g.
         the previous sample's `LoopStep.q`)."""
         acts = np.asarray(actuators, dtype=float)
-        if not np.all(np.isfinite(acts)) or not np.all(np.isfinite(guess_q)):
+        # a sum is NaN or infinite when an entry is (or, harmlessly, when absurd values overflow)
+        if not (math.isfinite(acts.sum()) and math.isfinite(np.sum(guess_q))):
             n = len(self.loops.model.variable_names)
             return LoopStep(np.full(len(self.pose_coordinates), np.nan), np.full(n, np.nan), acts, math.nan, 0,
                             DK_INVALID_INPUT)
@@ -238,7 +239,7 @@ class LoopClosure:
             model = self.loops.model
             for b, link in enumerate(self._links):
                 rot[i, b] = model.link_transform(link, step.q)[:3, :3]
-            t = model.platform_transform(step.q)
+            t = self._solver.platform_rows(step.q)
             joints[i] = pj @ t[:3, :3].T + t[:3, 3]
         return InverseResult(acts.reshape(shape + acts.shape[1:]), rot.reshape(shape + rot.shape[1:]),
                              joints.reshape(shape + joints.shape[1:]), ok.reshape(shape))

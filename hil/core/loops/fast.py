@@ -152,11 +152,15 @@ class FastLoops:
         target = np.asarray(platform, dtype=float)[:3].ravel().tolist()
         return self._run(self._inverse, guess_q, self._all, tol, max_iterations, rank_tol, target)
 
-    def platform_transform(self, q: np.ndarray) -> np.ndarray:
-        """The base-to-platform chain's product at q (4×4): `LoopModel.platform_transform` in C."""
-        out = np.eye(4)
+    def platform_rows(self, q: np.ndarray) -> np.ndarray:
+        """The top three rows (3×4) of the base-to-platform chain's product at q, in C."""
         with self._lock:
             self._q[:] = q
             self._lib.ls_chain_product(self._refs[id(self._inverse)], self._target_index, self._q_ptr, self._out_ptr)
-            out[:3] = self._out.reshape(3, 4)
+            return self._out.reshape(3, 4).copy()
+
+    def platform_transform(self, q: np.ndarray) -> np.ndarray:
+        """The base-to-platform chain's product at q (4×4): `LoopModel.platform_transform` in C."""
+        out = np.eye(4)
+        out[:3] = self.platform_rows(q)
         return out

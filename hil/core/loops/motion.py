@@ -139,8 +139,9 @@ class LoopSolver:
             return self.fast.direct(actuated, guess_q, tol=tol, max_iterations=max_iterations)
         return self.model.direct(actuated, guess_q, tol=tol, max_iterations=max_iterations)
 
-    def platform_transform(self, q) -> np.ndarray:
-        return self.fast.platform_transform(q) if self.fast is not None else self.model.platform_transform(q)
+    def platform_rows(self, q) -> np.ndarray:
+        """The platform frame's top rows (3×4) at q: all `pose_of_transform` reads."""
+        return self.fast.platform_rows(q) if self.fast is not None else self.model.platform_transform(q)[:3]
 
     def inverse(self, platform, guess_q, *, tol: float, max_iterations: int) -> SolveResult:
         if self.fast is not None:
