@@ -17,8 +17,22 @@
 #define SAME_RAD 1e-7
 
 typedef struct {
-    double a[N_LEGS][3], e[N_LEGS][3], d2[3], platform_frame[3][3], platform_centre[3];
+    double a[N_LEGS][3], e[N_LEGS][3], d2[3], platform_frame[3][3], platform_centre[3], p[N_LEGS][3];
 } geometry;
+
+static void unpack(const double *geom, geometry *g) {
+    for (int i = 0; i < N_LEGS; i++)
+        for (int k = 0; k < 3; k++) {
+            g->a[i][k] = geom[3 * i + k];
+            g->e[i][k] = geom[9 + 3 * i + k];
+            g->p[i][k] = geom[33 + 3 * i + k];
+        }
+    for (int m = 0; m < 3; m++) g->d2[m] = geom[18 + m];
+    for (int r = 0; r < 3; r++) {
+        for (int c = 0; c < 3; c++) g->platform_frame[r][c] = geom[21 + 3 * r + c];
+        g->platform_centre[r] = geom[30 + r];
+    }
+}
 
 static const double PI = 3.14159265358979323846;
 
@@ -72,13 +86,17 @@ static double third_distance(const geometry *g, const double *L, double th2, dou
     return third_distance_sc(g, L, sin(th2), cos(th2), sin(th3), cos(th3));
 }
 
-/* Newton on the three distances in theta (the reference's _nr_angles for one candidate);
- * returns the largest distance error (mm) at the last iterate */
-static double newton(const geometry *g, const double *L, double th[3]) {
+/* Newton on the three distances in theta (the reference's _nr_angles for one sample): at most
+ * `iterations` steps, stopped below tol_mm, at a non-finite residual or a singular Jacobian
+ * (*singular set); returns the largest distance error (mm) at the last iterate */
+static double newton_steps(const geometry *g, const double *L, double th[3], int iterations, double tol_mm,
+                           int *steps, int *singular) {
     static const int pairs[3][2] = {{0, 1}, {0, 2}, {1, 2}};
     double dist[3], err = NAN;
     for (int m = 0; m < 3; m++) dist[m] = sqrt(g->d2[m]);
-    for (int it = 0; it <= NEWTON_ITERATIONS; it++) {
+    *steps = 0;
+    *singular = 0;
+    for (int it = 0; it <= iterations; it++) {
         double s[3], c[3], ls[3], B[3][3], F[3], D[3][3];
         for (int k = 0; k < N_LEGS; k++) {
             s[k] = sin(th[k]);
@@ -96,7 +114,7 @@ static double newton(const geometry *g, const double *L, double th[3]) {
             double sq = F[m] + g->d2[m];
             err = max_nan(err, fabs(sqrt(sq != sq ? sq : (sq > 0 ? sq : 0)) - dist[m]));
         }
-        if (err < NEWTON_TOL_MM || !isfinite(err) || it == NEWTON_ITERATIONS) break;
+        if (err < tol_mm || !isfinite(err) || it == iterations) break;
         double dB[3][3];
         for (int k = 0; k < N_LEGS; k++) {
             double lc = L[k] * c[k];
@@ -112,13 +130,22 @@ static double newton(const geometry *g, const double *L, double th[3]) {
 #undef DOT
         double det = -A * Dq * E - Bq * C * G;
         double scale = hypot(A, Bq) * hypot(C, Dq) * hypot(E, G);
-        if (!(fabs(det) > 1e-12 * scale)) break;
+        if (!(fabs(det) > 1e-12 * scale)) {
+            *singular = 1;
+            break;
+        }
         double inv = 1.0 / det;
         th[0] -= (-Dq * E * F[0] - Bq * G * F[1] + Bq * Dq * F[2]) * inv;
         th[1] -= (-C * G * F[0] + A * G * F[1] - A * Dq * F[2]) * inv;
         th[2] -= (C * E * F[0] - A * E * F[1] - Bq * C * F[2]) * inv;
+        (*steps)++;
     }
     return err;
+}
+
+static double newton(const geometry *g, const double *L, double th[3]) {
+    int steps, singular;
+    return newton_steps(g, L, th, NEWTON_ITERATIONS, NEWTON_TOL_MM, &steps, &singular);
 }
 
 typedef struct {
@@ -254,16 +281,7 @@ static void pose_of_angles(const geometry *g, const double *L, const double th[3
 int32_t rs3_forward_all(const double *geom, const double *L, int32_t grid, double *scratch, double *theta_out,
                         double *err_out, double *pose_out, int32_t max_out) {
     geometry g;
-    for (int i = 0; i < N_LEGS; i++)
-        for (int k = 0; k < 3; k++) {
-            g.a[i][k] = geom[3 * i + k];
-            g.e[i][k] = geom[9 + 3 * i + k];
-        }
-    for (int m = 0; m < 3; m++) g.d2[m] = geom[18 + m];
-    for (int r = 0; r < 3; r++) {
-        for (int c = 0; c < 3; c++) g.platform_frame[r][c] = geom[21 + 3 * r + c];
-        g.platform_centre[r] = geom[30 + r];
-    }
+    unpack(geom, &g);
     double *th1 = scratch, *r2 = th1 + grid, *r3 = r2 + grid, *gd[4];
     for (int c = 0; c < 4; c++) gd[c] = r3 + (1 + c) * grid;
     static const int combo[4][2] = {{0, 0}, {0, 1}, {1, 0}, {1, 1}};
@@ -361,4 +379,48 @@ int32_t rs3_forward_all(const double *geom, const double *L, int32_t grid, doubl
         kept++;
     }
     return kept;
+}
+
+int32_t rs3_forward_nr(const double *geom, int32_t n, const double *lengths_mm, const double *guess,
+                       int32_t iterations, double tol_mm, double *pose_out, double *err_out, int32_t *flags_out,
+                       int32_t *steps_out) {
+    geometry g;
+    unpack(geom, &g);
+    for (int32_t s = 0; s < n; s++) {
+        const double *L = lengths_mm + 3 * s, *q = guess + 6 * s;
+        double *pose = pose_out + 6 * s;
+        int valid = 1;
+        for (int k = 0; k < 3; k++) valid &= isfinite(L[k]) && L[k] > 0;
+        for (int k = 0; k < 6; k++) valid &= isfinite(q[k]) != 0;
+        if (!valid) {
+            for (int k = 0; k < 6; k++) pose[k] = NAN;
+            err_out[s] = NAN;
+            flags_out[s] = RS3_NR_INVALID;
+            steps_out[s] = 0;
+            continue;
+        }
+        /* the guess's leg angles: theta = atan2(d.e, d_z), d = r0 + R p - a, R = Rz Ry Rx */
+        double cr = cos(q[3]), sr = sin(q[3]), cp = cos(q[4]), sp = sin(q[4]), cy = cos(q[5]), sy = sin(q[5]);
+        double R[3][3] = {{cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr},
+                          {sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr},
+                          {-sp, cp * sr, cp * cr}};
+        double th[3];
+        for (int i = 0; i < N_LEGS; i++) {
+            double d[3];
+            for (int r = 0; r < 3; r++)
+                d[r] = q[r] + R[r][0] * g.p[i][0] + R[r][1] * g.p[i][1] + R[r][2] * g.p[i][2] - g.a[i][r];
+            th[i] = atan2(d[0] * g.e[i][0] + d[1] * g.e[i][1] + d[2] * g.e[i][2], d[2]);
+        }
+        int steps, singular;
+        double err = newton_steps(&g, L, th, iterations, tol_mm, &steps, &singular);
+        int done = err < tol_mm;
+        flags_out[s] = (done ? 0 : RS3_NR_NOT_CONVERGED) | (singular && !done ? RS3_NR_SINGULAR : 0);
+        err_out[s] = err;
+        steps_out[s] = steps;
+        if (singular && !done)
+            for (int k = 0; k < 6; k++) pose[k] = NAN;
+        else
+            pose_of_angles(&g, L, th, pose);
+    }
+    return 0;
 }

@@ -9,9 +9,9 @@
 
 /* geometry, packed by the caller: base joints a_i (3x3, mm, row per leg), the legs' radial unit
  * vectors e_i (3x3), the squared platform-side distances |p_i - p_j|^2 of the pairs (1,2),
- * (1,3), (2,3), the platform joints' triangle frame F_p (3x3, row-major: columns x, y, z) and
- * their centroid (3, mm) */
-#define RS3_GEOM_DOUBLES 33
+ * (1,3), (2,3), the platform joints' triangle frame F_p (3x3, row-major: columns x, y, z),
+ * their centroid (3, mm) and the platform joints p_i (3x3, mm, platform frame, row per leg) */
+#define RS3_GEOM_DOUBLES 42
 
 /* doubles of scratch a scan of `grid` points needs */
 int32_t rs3_scratch_doubles(int32_t grid);
@@ -22,5 +22,19 @@ int32_t rs3_scratch_doubles(int32_t grid);
  * than max_out candidates converged (the caller then uses the reference). */
 int32_t rs3_forward_all(const double *geom, const double *lengths_mm, int32_t grid, double *scratch,
                         double *theta_out, double *err_out, double *pose_out, int32_t max_out);
+
+/* flags of rs3_forward_nr (the caller maps them to its status bits) */
+#define RS3_NR_NOT_CONVERGED 1
+#define RS3_NR_SINGULAR 2
+#define RS3_NR_INVALID 4
+
+/* Newton-Raphson on eq. (4) for n samples (the reference's forward_nr): lengths (3 per sample,
+ * mm), warm starts (6 per sample: x, y, z mm, roll, pitch, yaw rad) whose leg angles start it,
+ * at most `iterations` steps, stopped when every distance is within tol_mm. Out: poses (6 per
+ * sample; NaN where invalid or singular), residuals (mm; NaN where invalid), flags, steps.
+ * Returns 0. */
+int32_t rs3_forward_nr(const double *geom, int32_t n, const double *lengths_mm, const double *guess,
+                       int32_t iterations, double tol_mm, double *pose_out, double *err_out, int32_t *flags_out,
+                       int32_t *steps_out);
 
 #endif

@@ -148,16 +148,28 @@ class DirectKinematicsRS:
         out = np.stack(th, axis=-1).reshape(shape + (N_LEGS,))
         return out, err.reshape(shape), status.reshape(shape), steps.reshape(shape)
 
-    def forward_nr(self, actuators, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM) -> ForwardResult:
+    def forward_nr(self, actuators, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM, *,
+                   form: str = "auto") -> ForwardResult:
         """Newton-Raphson on eq. (4) in the leg angles, warm-started at the leg angles of
         `guess` (..., 6); stopped when every platform-side distance is within `tol_mm`.
         Status: DK_INVALID_INPUT (NaN or non-positive lengths, NaN guess; pose NaN),
-        DK_SINGULAR (pose NaN), DK_NOT_CONVERGED (last iterate kept with its residual)."""
+        DK_SINGULAR (pose NaN), DK_NOT_CONVERGED (last iterate kept with its residual).
+        The C form (`_rs3_forward_c.solve_nr`, tested equal) when its library is built and
+        `form` is "auto" or "c"; this numpy form when "reference" or not built."""
+        if form not in ("auto", "c", "reference"):
+            raise ValueError(f"forward_nr: form must be auto, c or reference, got {form!r}")
         L = self._lengths_of(np.asarray(actuators, dtype=float))
         g = np.asarray(guess, dtype=float)
         shape = np.broadcast_shapes(L.shape[:-1], g.shape[:-1])
         L = np.broadcast_to(L, shape + (N_LEGS,))
         g = np.broadcast_to(g, shape + (6,))
+        if form != "reference" and _rs3_forward_c.available():
+            pose, err, flags, steps = _rs3_forward_c.solve_nr(self._c_geometry(), L, g, int(iterations), tol_mm)
+            status = (np.where(flags & _rs3_forward_c.NR_INVALID, DK_INVALID_INPUT, 0)
+                      | np.where(flags & _rs3_forward_c.NR_NOT_CONVERGED, DK_NOT_CONVERGED, 0)
+                      | np.where(flags & _rs3_forward_c.NR_SINGULAR, DK_SINGULAR, 0))
+            return ForwardResult(pose.reshape(shape + (6,)), err.reshape(shape), status.reshape(shape),
+                                 steps.astype(np.int64).reshape(shape))
         with np.errstate(invalid="ignore"):
             invalid = ~(np.all(np.isfinite(L) & (L > 0), axis=-1) & np.all(np.isfinite(g), axis=-1))
         theta0 = np.where(invalid[..., None], 0.0, self.leg_angles(np.where(invalid[..., None], 0.0, g)))
@@ -170,8 +182,7 @@ class DirectKinematicsRS:
         return ForwardResult(pose, np.where(invalid, np.nan, err), status, np.where(invalid, 0, steps))
 
     def forward_nr_float(self, actuators, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM) -> ForwardSample:
-        """`forward_nr` for one sample (the batch form on a batch of one: the 3×3 solve in
-        numpy costs little beside the rest)."""
+        """`forward_nr` for one sample (the batch form on a batch of one)."""
         r = self.forward_nr(np.asarray(actuators, dtype=float)[None], np.asarray(guess, dtype=float)[None],
                             iterations, tol_mm)
         return ForwardSample(tuple(float(v) for v in r.pose[0]), float(r.residual[0]), int(r.status[0]),
@@ -255,7 +266,7 @@ class DirectKinematicsRS:
         if block is None:
             p = self.platform_joints_mm
             block = _rs3_forward_c.pack_geometry(self.base_joints_mm, self._radial, self._d2,
-                                                 _triangle_frame(p[0], p[1], p[2]), p.mean(axis=0))
+                                                 _triangle_frame(p[0], p[1], p[2]), p)
             block.setflags(write=False)
             _C_GEOMETRY[key] = block
         return block

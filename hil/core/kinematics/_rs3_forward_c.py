@@ -5,7 +5,8 @@ The reference is `_rs3_forward.DirectKinematicsRS.forward_all_reference`; the C 
 same scan, the same candidates and the same Newton polish (tested to give the same solution
 set, tests/kinematics/test_rs3_forward_all_fast.py), and builds the poses as the reference's
 `_pose_of_joints` does (the platform's triangle frame comes packed from the reference's own
-`_triangle_frame`). Where the reference takes each branch's angle at every scan point, this
+`_triangle_frame`). `solve_nr` is the reference's `forward_nr` for a batch, one C loop over
+the samples (the warm start's leg angles, Newton, the pose). Where the reference takes each branch's angle at every scan point, this
 takes its sine and cosine from the ratio (no atan2, no acos) and the angle only where a
 candidate starts: the same scan to rounding. The library
 is built by `make build` (make -C firmware_proto/rs3dk); `available()` says whether it is, and
@@ -20,7 +21,9 @@ from pathlib import Path
 import numpy as np
 
 LIBRARY_PATH = Path(__file__).resolve().parents[3] / "firmware_proto" / "rs3dk" / "librs3dk.so"
-GEOM_DOUBLES = 33  # rs3_dk.h's RS3_GEOM_DOUBLES
+GEOM_DOUBLES = 42  # rs3_dk.h's RS3_GEOM_DOUBLES
+# rs3_dk.h's flags of rs3_forward_nr
+NR_NOT_CONVERGED, NR_SINGULAR, NR_INVALID = 1, 2, 4
 MAX_CONVERGED = 4096  # candidates that may converge before duplicates are dropped (about 16 do)
 
 
@@ -48,6 +51,8 @@ def load_library(path: Path | None = None):
         lib.rs3_scratch_doubles.argtypes = [ctypes.c_int32]
         lib.rs3_forward_all.restype = ctypes.c_int32
         lib.rs3_forward_all.argtypes = [vp, vp, ctypes.c_int32, vp, vp, vp, vp, ctypes.c_int32]
+        lib.rs3_forward_nr.restype = ctypes.c_int32
+        lib.rs3_forward_nr.argtypes = [vp, ctypes.c_int32, vp, vp, ctypes.c_int32, ctypes.c_double, vp, vp, vp, vp]
         _lib = lib
     return _lib
 
@@ -67,11 +72,12 @@ def available() -> bool:
     return True
 
 
-def pack_geometry(base_joints_mm, radial, d2, platform_frame, platform_centre_mm) -> np.ndarray:
-    """The (33,) geometry block of rs3_dk.h: a_i, e_i (row per leg), |p_i − p_j|², the
-    platform joints' triangle frame (3, 3) and their centroid (3,)."""
+def pack_geometry(base_joints_mm, radial, d2, platform_frame, platform_joints_mm) -> np.ndarray:
+    """The (42,) geometry block of rs3_dk.h: a_i, e_i (row per leg), |p_i − p_j|², the
+    platform joints' triangle frame (3, 3), their centroid (3,) and the joints p_i (3, 3)."""
+    p = np.asarray(platform_joints_mm, dtype=float)
     return np.ascontiguousarray(np.concatenate([np.ravel(v) for v in (base_joints_mm, radial, d2, platform_frame,
-                                                                       platform_centre_mm)]), dtype=float)
+                                                                       p.mean(axis=0), p)]), dtype=float)
 
 
 def solve(geom: np.ndarray, lengths_mm: np.ndarray, grid: int):
@@ -91,3 +97,21 @@ def solve(geom: np.ndarray, lengths_mm: np.ndarray, grid: int):
     if n < 0:
         return None
     return theta[:n].copy(), err[:n].copy(), pose[:n].copy()
+
+
+def solve_nr(geom: np.ndarray, lengths_mm: np.ndarray, guess: np.ndarray, iterations: int, tol_mm: float):
+    """Newton-Raphson for a batch: lengths (n, 3) mm, warm starts (n, 6); (pose (n, 6), residual
+    (n,) mm, flags (n,) NR_*, steps (n,)), as the reference's forward_nr computes them."""
+    lib = load_library()
+    if geom.shape != (GEOM_DOUBLES,):
+        raise ValueError(f"rs3 C form: geometry block of {geom.shape} values, expected ({GEOM_DOUBLES},)")
+    L = np.ascontiguousarray(lengths_mm, dtype=float).reshape(-1, 3)
+    g = np.ascontiguousarray(guess, dtype=float).reshape(-1, 6)
+    n = len(L)
+    if len(g) != n or n >= 2 ** 31:
+        raise ValueError(f"rs3 C form: {n} lengths beside {len(g)} warm starts")
+    pose, err = np.empty((n, 6)), np.empty(n)
+    flags, steps = np.empty(n, dtype=np.int32), np.empty(n, dtype=np.int32)
+    lib.rs3_forward_nr(geom.ctypes.data, n, L.ctypes.data, g.ctypes.data, int(iterations), float(tol_mm),
+                       pose.ctypes.data, err.ctypes.data, flags.ctypes.data, steps.ctypes.data)
+    return pose, err, flags, steps
