@@ -20,6 +20,8 @@ import statistics
 import time
 
 import numpy as np
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from hil.commands import _args
 from hil.core.loops.examples import rpr3_model
@@ -120,9 +122,13 @@ def _run_loop_file(rig, args) -> int:
     q0 = mech.solve_inverse(poses[0]).q
     n_ref = max(50, args.steps // 20)
     rows: dict[str, list] = {}
-    for _ in range(args.repeat):
-        for name, row in _loop_file_rows(mech, acts, q0, n_ref, poses).items():
-            rows.setdefault(name, []).append(row)
+    with Progress(TextColumn("[bold]loops"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  transient=True, console=Console(stderr=True)) as progress:
+        task = progress.add_task("runs", total=args.repeat)
+        for _ in range(args.repeat):
+            for name, row in _loop_file_rows(mech, acts, q0, n_ref, poses).items():
+                rows.setdefault(name, []).append(row)
+            progress.advance(task)
     med = {name: statistics.median(r[0] for r in runs) for name, runs in rows.items()}
     model = mech.loops.model
     report = {
