@@ -5,8 +5,9 @@ orientation-based direct kinematics (poses per second, batch), and the inverse d
 noisy IMU angles beside NR on quantised potentiometer lengths. Every figure is the median of
 `--repeat` runs, in wall-clock time and in this process's CPU time (which leaves out the time
 other processes hold the core on a shared machine). The fast forms (the defaults: the C scan
-for all solutions, the component-arithmetic inverse dynamics) are timed beside their
-references (the numpy scan, the generic virtual work over the bodies) in the same run."""
+for all solutions and the C loop for NR, the component-arithmetic inverse dynamics) are timed
+beside their references (the numpy forms, the generic virtual work over the bodies) in the
+same run."""
 
 from __future__ import annotations
 
@@ -96,6 +97,8 @@ def _run(args) -> int:
                 ("all_solutions_ms_per_pose", all_modes("auto"), n_all),
                 ("all_solutions_reference_ms_per_pose", all_modes("reference"), n_all),
                 ("nr_3_iterations_poses_per_s", lambda: mech.forward_nr(values, guess, 3), len(poses)),
+                ("nr_3_iterations_reference_poses_per_s",
+                 lambda: mech.forward_nr(values, guess, 3, form="reference"), len(poses)),
                 ("orientation_dk_poses_per_s", lambda: mech.forward_orientation(angles), len(poses)),
                 ("inverse_dynamics_samples_per_s", dynamics("auto"), n_dyn),
                 ("inverse_dynamics_virtual_work_samples_per_s", dynamics("virtual_work"), n_dyn),
@@ -125,6 +128,7 @@ def _run(args) -> int:
         print(f"    reference (numpy)        {row['all_solutions_reference_ms_per_pose']:8.3f} ms/pose "
               f"({row['all_solutions_reference_ms_per_pose_cpu']:.3f} CPU)")
         for case, label in (("nr_3_iterations_poses_per_s", "NR, 3 iterations"),
+                            ("nr_3_iterations_reference_poses_per_s", "  reference (numpy)"),
                             ("orientation_dk_poses_per_s", "orientation DK"),
                             ("inverse_dynamics_samples_per_s", "inverse dynamics"),
                             ("inverse_dynamics_virtual_work_samples_per_s", "  virtual work (generic)")):
