@@ -5,6 +5,8 @@ height), the paper's counts, warm-started steps and the singular configuration."
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -126,3 +128,23 @@ def test_jacobian_and_body_rates_match_finite_differences(tripod):
         later = mech.body_motion(pose + h * rate, rate, np.zeros(6)).angular_velocity
         earlier = mech.body_motion(pose - h * rate, rate, np.zeros(6)).angular_velocity
         np.testing.assert_allclose(alpha, (later - earlier) / (2 * h), atol=1e-4)
+
+
+def test_the_reference_form_gives_the_fast_forms_steps(tripod):
+    rig, g = tripod
+    fast = rig.mechanism
+    reference = dataclasses.replace(fast, form="reference")
+    assert reference._solver.form == "reference" and fast._solver.form == "fast"
+    poses = fast.sample_workspace(np.random.default_rng(14), 4, rig.workspace)
+    acts = tripod_inverse(g, _joints(g, poses))
+    for a in acts:
+        want, got = fast.solve_direct(a, fast.home_q), reference.solve_direct(a, fast.home_q)
+        assert want.status == got.status == DK_OK and want.iterations == got.iterations
+        np.testing.assert_allclose(got.pose, want.pose, atol=1e-9)
+    a, b = g["base"], g["platform"]
+    turn = np.arctan2(a[0, 1], a[0, 0]) - np.arctan2(b[0, 1], b[0, 0])
+    pose = np.array([0.0, 0.0, fast.home_pose[2], 0.0, 0.0, np.arctan2(np.sin(turn), np.cos(turn))])
+    singular = tripod_inverse(g, _joints(g, pose[None]))[0]
+    near = fast.solve_inverse(pose + np.array([0, 0, 0, 0, 0, 0.02])).q
+    assert reference.solve_direct(singular, near, iterations=30).status & DK_SINGULAR
+    assert fast.solve_direct(singular, near, iterations=30).status & DK_SINGULAR
