@@ -134,7 +134,7 @@ def test_the_reference_form_gives_the_fast_forms_steps(tripod):
     rig, g = tripod
     fast = rig.mechanism
     reference = dataclasses.replace(fast, form="reference")
-    assert reference._solver.form == "reference" and fast._solver.form == "fast"
+    assert reference.solver_form == "reference" and fast.solver_form == "fast"
     poses = fast.sample_workspace(np.random.default_rng(14), 4, rig.workspace)
     acts = tripod_inverse(g, _joints(g, poses))
     for a in acts:

@@ -130,6 +130,11 @@ class LoopClosure:
     # --- the warm-started solves (the plant's and the trajectory's entry points) -------------
 
     @property
+    def solver_form(self) -> str:
+        """"fast" (the C form) or "reference" (Python: asked for, or the library is not built)."""
+        return self._solver.form
+
+    @property
     def home_pose(self) -> np.ndarray:
         """The platform pose of the file's assembly (the pairs' `initial` values), mm + rad."""
         return self._home_pose.copy()
