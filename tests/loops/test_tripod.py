@@ -12,6 +12,8 @@ import pytest
 
 from hil.core.kinematics.interface import DK_OK, DK_SINGULAR, rotation_rpy
 from hil.core.loops.examples import tripod_geometry, tripod_inverse
+from hil.core.loops.fast import FastLoops
+from hil.core.loops.motion import closure_condition
 from hil.core.rig import resolve_rig
 
 RIGS = {"tripod_gimbal": (100.0, 10.0, 50.0), "tripod_gimbal_eq15": (75.0, 7.5, 75.0)}
@@ -148,3 +150,18 @@ def test_the_reference_form_gives_the_fast_forms_steps(tripod):
     near = fast.solve_inverse(pose + np.array([0, 0, 0, 0, 0, 0.02])).q
     assert reference.solve_direct(singular, near, iterations=30).status & DK_SINGULAR
     assert fast.solve_direct(singular, near, iterations=30).status & DK_SINGULAR
+
+
+def test_the_solvers_condition_is_the_closures(tripod):
+    # the singular check reads the solver's own condition of B: the reference's SVD is
+    # closure_condition exactly, the C form's Cholesky-pivot estimate within a factor of 3
+    rig, _ = tripod
+    model = rig.mechanism.loops.model
+    fast = FastLoops(model)
+    for yaw_deg in (0.0, -30.0, -55.0):
+        q = rig.mechanism.solve_inverse(np.array([0, 0, rig.mechanism.home_pose[2], 0, 0, np.radians(yaw_deg)])).q
+        exact = closure_condition(model, q)
+        reference = model.direct(q[model.actuated], q, max_iterations=0)
+        estimate = fast.direct(q[model.actuated], q, max_iterations=0)
+        assert abs(1.0 / reference.condition - exact) < 1e-9 * exact
+        assert exact / 3 < 1.0 / estimate.condition < 3 * exact
