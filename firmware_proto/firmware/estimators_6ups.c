@@ -163,13 +163,104 @@ void ups_angle_rates(uint8_t body, const int16_t gyro_raw[3], const float sc[4],
 
 /* --- orientation-based pose (Stewart6UPS.forward_orientation) ------------------------------- */
 
+/* The leg geometry in the forms the sums use, derived once from the generated tables: each row of
+ * a zero frame R0_k as its nonzero entries (a +-1 entry as a sign), so r_k costs no product with
+ * 0 or 1 (a U joint's frame has several); which joints lie in z = 0; and, per leg set, the sums of
+ * the constant terms of the normal equations (linear in q_k = Q p_k, so Q times a constant sum). */
+typedef struct {
+    uint8_t n;       /* nonzero entries */
+    uint8_t col[3];  /* their columns */
+    int8_t unit[3];  /* +1 / -1 for an entry of +-1, else 0 (val) */
+    float val[3];
+} sparse_row_t;
+
+typedef struct {
+    uint8_t mask; /* the leg set of the sums (0: none yet) */
+    uint8_t n_legs;
+    float p[3], b[3], pp; /* sum p_k, sum b_k, sum |p_k|^2 */
+    float bxp[3], byp[3]; /* sum b_kx p_k, sum b_ky p_k */
+} leg_sums_t;
+
+static sparse_row_t frame_rows[UPS_LEG_COUNT][3];
+static uint8_t flat_p, flat_b; /* bit k: p_k (b_k) has z = 0 */
+static bool geometry_ready;
+static leg_sums_t leg_sums;
+
+static void prepare_geometry(void)
+{
+    for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
+        for (uint8_t i = 0; i < 3u; i++) {
+            sparse_row_t *row = &frame_rows[k][i];
+            row->n = 0;
+            for (uint8_t j = 0; j < 3u; j++) {
+                float v = leg_frame[k][3u * i + j];
+                if (v != 0.0f) {
+                    row->col[row->n] = j;
+                    row->unit[row->n] = v == 1.0f ? 1 : v == -1.0f ? -1 : 0;
+                    row->val[row->n] = v;
+                    row->n++;
+                }
+            }
+        }
+        if (plat_mm[k][2] == 0.0f) {
+            flat_p |= (uint8_t)(1u << k);
+        }
+        if (base_mm[k][2] == 0.0f) {
+            flat_b |= (uint8_t)(1u << k);
+        }
+    }
+    geometry_ready = true;
+}
+
+static void prepare_sums(uint8_t leg_mask)
+{
+    memset(&leg_sums, 0, sizeof leg_sums);
+    for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
+        if (!(leg_mask & (1u << k))) {
+            continue;
+        }
+        leg_sums.n_legs++;
+        const float *p = plat_mm[k], *b = base_mm[k];
+        for (uint8_t i = 0; i < 3u; i++) {
+            leg_sums.p[i] += p[i];
+            leg_sums.b[i] += b[i];
+            leg_sums.pp += p[i] * p[i];
+            leg_sums.bxp[i] += b[0] * p[i];
+            leg_sums.byp[i] += b[1] * p[i];
+        }
+    }
+    leg_sums.mask = leg_mask;
+}
+
+static float sparse_dot(const sparse_row_t *row, const float v[3])
+{
+    float sum = 0.0f;
+    for (uint8_t i = 0; i < row->n; i++) {
+        float x = v[row->col[i]];
+        float term = row->unit[i] > 0 ? x : row->unit[i] < 0 ? -x : row->val[i] * x;
+        sum = i == 0u ? term : sum + term;
+    }
+    return sum;
+}
+
+/* out = Ry(pitch) Rx(roll) v, trig = (sin roll, cos roll, sin pitch, cos pitch): the rotation's
+ * zero entry and a shared product leave 12 float operations of 15, 8 when v_z = 0 */
+static void tilt(const float trig[4], const float v[3], bool flat, float out[3])
+{
+    float sr = trig[0], cr = trig[1], sp = trig[2], cp = trig[3];
+    float w = flat ? sr * v[1] : sr * v[1] + cr * v[2];
+    out[0] = cp * v[0] + sp * w;
+    out[1] = flat ? cr * v[1] : cr * v[1] - sr * v[2];
+    out[2] = cp * w - sp * v[0];
+}
+
 /* Every leg length of the pose (t, Rz(yaw) q_k) within the actuators' range (_reachable) */
 static bool reachable(const float qv[UPS_LEG_COUNT][3], const float t[3], float c, float s)
 {
     for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
         float d0 = t[0] + c * qv[k][0] - s * qv[k][1] - base_mm[k][0];
         float d1 = t[1] + s * qv[k][0] + c * qv[k][1] - base_mm[k][1];
-        float d2 = t[2] + qv[k][2] - base_mm[k][2];
+        float d2 = flat_b & (1u << k) ? t[2] + qv[k][2] : t[2] + qv[k][2] - base_mm[k][2];
         float dd = d0 * d0 + d1 * d1 + d2 * d2;
         if (!(limit_mm2[k][0] <= dd && dd <= limit_mm2[k][1])) {
             return false;
@@ -194,10 +285,11 @@ static bool second_minimum(float ga, float gb, float delta, float *v1, float *v2
     float nu_m = delta * pa / max_f(pa + pb, TINY);
     float nu0 = min_f(fabsf(ga), nu_m), nu = nu0;
     for (uint8_t i = 0; i < SECULAR_STEPS; i++) {
-        float a = max_f(nu, TINY), b = max_f(delta - nu, TINY);
-        float t1 = ga / a, t2 = gb / b;
+        /* reciprocals: a division costs three products */
+        float ia = 1.0f / max_f(nu, TINY), ib = 1.0f / max_f(delta - nu, TINY);
+        float t1 = ga * ia, t2 = gb * ib;
         float qn = t1 * t1 + t2 * t2;
-        float dq = 2.0f * (t1 * t1 / a - t2 * t2 / b);
+        float dq = 2.0f * (t1 * t1 * ia - t2 * t2 * ib);
         float next = nu + 2.0f * qn * (sqrtf(qn) - 1.0f) / max_f(dq, TINY);
         next = max_f(min_f(next, nu_m), nu0);
         bool done = fabsf(next - nu) <= SECULAR_REL_TOL * next;
@@ -234,37 +326,63 @@ typedef struct {
     float KA[3], KB[3], H[3], y[3], yw[2];
 } normal_eq_t;
 
-/* One leg's terms, with P v = v - r (r . v): A . B = 0 and |B| = |A| leave H and yw a few
- * products each (the same sums as the host's, in another order of float operations). */
-static void add_leg(normal_eq_t *ne, const float r[3], const float q[3], const float b[3])
+/* The per-leg sums of the terms that involve r (with P v = v - r (r . v)); the rest of the
+ * normal equations is sum A, sum B, sum h, sum |A|^2, sum A . h, sum B . h, which A . B = 0,
+ * |B| = |A| and q_k = Q p_k make constants of the leg set times Q (leg_sums, assemble). */
+typedef struct {
+    float rr[6];
+    float rA[3], rB[3], rh[3]; /* sum r (r . A), sum r (r . B), sum r (r . h) */
+    float AA, AB, BB, Ah, Bh;  /* sum (r . A)^2, (r . A)(r . B), (r . B)^2, (r . A)(r . h), (r . B)(r . h) */
+    float qz2;                 /* sum qz^2: sum |A|^2 = sum |p|^2 - sum qz^2 */
+} leg_terms_t;
+
+static void add_leg(leg_terms_t *s, const float r[3], const float q[3], const float b[3], bool flat_base)
 {
-    const float h[3] = {b[0], b[1], b[2] - q[2]};
-    float rA = r[0] * q[0] + r[1] * q[1];  /* r . A, A = (qx, qy, 0) */
-    float rB = r[1] * q[0] - r[0] * q[1];  /* r . B, B = (-qy, qx, 0) */
-    float rh = dot3(r, h);
-    float AA = q[0] * q[0] + q[1] * q[1];
-    float Ah = q[0] * h[0] + q[1] * h[1], Bh = q[0] * h[1] - q[1] * h[0];
-    ne->rr[0] += r[0] * r[0];
-    ne->rr[1] += r[0] * r[1];
-    ne->rr[2] += r[0] * r[2];
-    ne->rr[3] += r[1] * r[1];
-    ne->rr[4] += r[1] * r[2];
-    ne->rr[5] += r[2] * r[2];
-    /* K = sum (PA, PB), y = sum Ph */
-    ne->KA[0] += q[0] - r[0] * rA;
-    ne->KA[1] += q[1] - r[1] * rA;
-    ne->KA[2] -= r[2] * rA;
-    ne->KB[0] -= q[1] + r[0] * rB;
-    ne->KB[1] += q[0] - r[1] * rB;
-    ne->KB[2] -= r[2] * rB;
+    float a = r[0] * q[0] + r[1] * q[1];                    /* r . A */
+    float c = r[1] * q[0] - r[0] * q[1];                    /* r . B */
+    float rb = r[0] * b[0] + r[1] * b[1];
+    float h = (flat_base ? rb : rb + r[2] * b[2]) - r[2] * q[2]; /* r . h */
+    s->rr[0] += r[0] * r[0];
+    s->rr[1] += r[0] * r[1];
+    s->rr[2] += r[0] * r[2];
+    s->rr[3] += r[1] * r[1];
+    s->rr[4] += r[1] * r[2];
+    s->rr[5] += r[2] * r[2];
     for (uint8_t i = 0; i < 3u; i++) {
-        ne->y[i] += h[i] - r[i] * rh;
+        s->rA[i] += r[i] * a;
+        s->rB[i] += r[i] * c;
+        s->rh[i] += r[i] * h;
     }
-    ne->H[0] += AA - rA * rA;  /* A^T P A */
-    ne->H[1] -= rA * rB;       /* B^T P A */
-    ne->H[2] += AA - rB * rB;  /* B^T P B */
-    ne->yw[0] += Ah - rA * rh; /* A^T P h */
-    ne->yw[1] += Bh - rB * rh; /* B^T P h */
+    s->AA += a * a;
+    s->AB += a * c;
+    s->BB += c * c;
+    s->Ah += a * h;
+    s->Bh += c * h;
+    s->qz2 += q[2] * q[2];
+}
+
+static void assemble(const leg_terms_t *s, const float trig[4], normal_eq_t *ne)
+{
+    float q[3], qbx[3], qby[3]; /* sum q_k, Q sum b_kx p_k, Q sum b_ky p_k */
+    tilt(trig, leg_sums.p, false, q);
+    tilt(trig, leg_sums.bxp, false, qbx);
+    tilt(trig, leg_sums.byp, false, qby);
+    memcpy(ne->rr, s->rr, sizeof ne->rr);
+    ne->KA[0] = q[0] - s->rA[0];
+    ne->KA[1] = q[1] - s->rA[1];
+    ne->KA[2] = -s->rA[2];
+    ne->KB[0] = -q[1] - s->rB[0];
+    ne->KB[1] = q[0] - s->rB[1];
+    ne->KB[2] = -s->rB[2];
+    ne->y[0] = leg_sums.b[0] - s->rh[0];
+    ne->y[1] = leg_sums.b[1] - s->rh[1];
+    ne->y[2] = leg_sums.b[2] - q[2] - s->rh[2];
+    float AA = leg_sums.pp - s->qz2;
+    ne->H[0] = AA - s->AA;
+    ne->H[1] = -s->AB;
+    ne->H[2] = AA - s->BB;
+    ne->yw[0] = qbx[0] + qby[1] - s->Ah; /* sum A . h = sum b_x q_x + b_y q_y */
+    ne->yw[1] = qby[0] - qbx[1] - s->Bh; /* sum B . h = sum b_y q_x - b_x q_y */
 }
 
 /* After eliminating t: f(w) = w^T Hr w - 2 g^T w (+ const), and t = (z - X w) / det with
@@ -284,7 +402,7 @@ static bool eliminate_t(const normal_eq_t *ne, uint8_t n_legs, yaw_problem_t *yp
     const float adj[6] = {S[3] * S[5] - S[4] * S[4], S[2] * S[4] - S[1] * S[5], S[1] * S[4] - S[2] * S[3],
                           S[0] * S[5] - S[2] * S[2], S[1] * S[2] - S[0] * S[4], S[0] * S[3] - S[1] * S[1]};
     float det = S[0] * adj[0] + S[1] * adj[1] + S[2] * adj[2];
-    float tr3 = (S[0] + S[3] + S[5]) / 3.0f;
+    float tr3 = (S[0] + S[3] + S[5]) * (1.0f / 3.0f);
     if (!(det > RANK_LIMIT * tr3 * tr3 * tr3)) {
         return false;
     }
@@ -314,6 +432,27 @@ static float fit(const yaw_problem_t *yp, float c, float s)
     return yp->h00 * c * c + 2.0f * yp->h01 * c * s + yp->h11 * s * s - 2.0f * (yp->g0 * c + yp->g1 * s);
 }
 
+/* (cos b, sin b) of b = atan2(s2, c2) / 2 in (-pi/2, pi/2] from (c2, s2) = rad (cos 2b, sin 2b),
+ * by the half-angle formulas (the one of the two away from 0 by a root, the other from
+ * sin 2b = 2 sin b cos b): no atan2f, cosf, sinf (~400 us on the AVR) */
+static void half_angle(float c2, float s2, float rad, float *cb, float *sb)
+{
+    if (!(rad > 0.0f)) {
+        *cb = 1.0f; /* atan2(0, 0) = 0 */
+        *sb = 0.0f;
+        return;
+    }
+    float inv = 1.0f / rad;
+    float c = c2 * inv, s = s2 * inv;
+    if (c >= 0.0f) {
+        *cb = sqrtf(0.5f * (1.0f + c));
+        *sb = 0.5f * s / *cb;
+    } else {
+        *sb = copysignf(sqrtf(0.5f * (1.0f - c)), s); /* atan2(+-0, c < 0) = +-pi */
+        *cb = 0.5f * s / *sb;
+    }
+}
+
 /* The minimum of f on |w| = 1. In Hr's eigenbasis (e2 = (cos b, sin b) the largest eigenvalue's)
  * it has w_i = g_i / (h_i - lambda); mu = h1 - lambda >= 0 is the root of 1/|w(mu)| = 1, a concave
  * increasing function: Newton from mu_lo <= mu* climbs monotonically. With the second branch
@@ -326,15 +465,16 @@ static bool minimise_on_circle(const yaw_problem_t *yp, float w[2], bool *second
     if (!(2.0f * rad + max_f(mean - rad, 0.0f) > 1e-9f * yp->h_scale)) {
         return false;
     }
-    float beta = 0.5f * atan2f(2.0f * yp->h01, 2.0f * half);
-    float cb = cosf(beta), sb = sinf(beta);
+    float cb, sb;
+    half_angle(half, yp->h01, rad, &cb, &sb);
     float ga = -sb * yp->g0 + cb * yp->g1, gb = cb * yp->g0 + sb * yp->g1;
     float delta = 2.0f * rad;
     float mu_lo = max_f(max_f(fabsf(ga), fabsf(gb) - delta), TINY), mu = mu_lo;
     for (uint8_t i = 0; i < SECULAR_STEPS; i++) {
-        float t1 = ga / mu, t2 = gb / (mu + delta);
+        float i1 = 1.0f / mu, i2 = 1.0f / (mu + delta);
+        float t1 = ga * i1, t2 = gb * i2;
         float qn = t1 * t1 + t2 * t2;
-        float dq = 2.0f * (t1 * t1 / mu + t2 * t2 / (mu + delta));
+        float dq = 2.0f * (t1 * t1 * i1 + t2 * t2 * i2);
         float next = max_f(mu + 2.0f * qn * (sqrtf(qn) - 1.0f) / max_f(dq, TINY), mu_lo);
         /* converged to single precision: the host's later steps move mu by less than float resolves */
         bool done = fabsf(next - mu) <= SECULAR_REL_TOL * next;
@@ -356,22 +496,10 @@ static bool minimise_on_circle(const yaw_problem_t *yp, float w[2], bool *second
     return true;
 }
 
+static leg_terms_t leg_terms;
 static normal_eq_t normal_eq;
 static yaw_problem_t yaw_problem;
 static float leg_q[UPS_LEG_COUNT][3]; /* q_k = Ry(pitch) Rx(roll) p_k of the current sample */
-
-/* a . v for a row of a constant frame, skipping its zero entries (the U joints' frames have
- * several: a horizontal first axis makes the zero direction vertical) */
-static float frame_dot(const float a[3], const float v[3])
-{
-    float sum = 0.0f;
-    for (uint8_t i = 0; i < 3u; i++) {
-        if (a[i] != 0.0f) {
-            sum += a[i] * v[i];
-        }
-    }
-    return sum;
-}
 
 bool ups_orientation_pose(const float angle_rad[UPS_ANGLE_COUNT], const float sc[UPS_BODY_COUNT][4], uint8_t leg_mask,
                           float yaw_guess_rad, float pose[UPS_POSE_COUNT], bool *reach)
@@ -380,25 +508,24 @@ bool ups_orientation_pose(const float angle_rad[UPS_ANGLE_COUNT], const float sc
     if (roll != roll || pitch != pitch) {
         return false;
     }
-    float cr, sr, cp, sp;
+    if (!geometry_ready) {
+        prepare_geometry();
+    }
+    if (leg_sums.mask != leg_mask) {
+        prepare_sums(leg_mask);
+    }
+    float trig[4]; /* sin roll, cos roll, sin pitch, cos pitch */
     if (sc != NULL) {
-        sr = sc[UPS_LEG_COUNT][0];
-        cr = sc[UPS_LEG_COUNT][1];
-        sp = sc[UPS_LEG_COUNT][2];
-        cp = sc[UPS_LEG_COUNT][3];
+        memcpy(trig, sc[UPS_LEG_COUNT], sizeof trig);
     } else {
-        sin_cos(roll, &sr, &cr);
-        sin_cos(pitch, &sp, &cp);
+        sin_cos(roll, &trig[0], &trig[1]);
+        sin_cos(pitch, &trig[2], &trig[3]);
     }
     /* R p_k = Rz(yaw) q_k */
-    const float Q[9] = {cp, sp * sr, sp * cr, 0.0f, cr, -sr, -sp, cp * sr, cp * cr};
     for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
-        for (uint8_t i = 0; i < 3u; i++) {
-            leg_q[k][i] = dot3(&Q[3 * i], plat_mm[k]);
-        }
+        tilt(trig, plat_mm[k], flat_p & (1u << k), leg_q[k]);
     }
-    memset(&normal_eq, 0, sizeof normal_eq);
-    uint8_t n_legs = 0;
+    memset(&leg_terms, 0, sizeof leg_terms);
     for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
         if (!(leg_mask & (1u << k))) {
             continue;
@@ -407,7 +534,6 @@ bool ups_orientation_pose(const float angle_rad[UPS_ANGLE_COUNT], const float sc
         if (u1 != u1 || u2 != u2) {
             return false;
         }
-        n_legs++;
         float c1, s1, c2, s2;
         if (sc != NULL) {
             s1 = sc[k][0];
@@ -420,14 +546,15 @@ bool ups_orientation_pose(const float angle_rad[UPS_ANGLE_COUNT], const float sc
         }
         /* the measured leg line's direction r_k = R0_k (cos u1 cos u2, sin u1 cos u2, -sin u2) */
         const float l[3] = {c1 * c2, s1 * c2, -s2};
-        const float *f = leg_frame[k];
-        const float r[3] = {frame_dot(&f[0], l), frame_dot(&f[3], l), frame_dot(&f[6], l)};
-        add_leg(&normal_eq, r, leg_q[k], base_mm[k]);
+        const sparse_row_t *f = frame_rows[k];
+        const float r[3] = {sparse_dot(&f[0], l), sparse_dot(&f[1], l), sparse_dot(&f[2], l)};
+        add_leg(&leg_terms, r, leg_q[k], base_mm[k], flat_b & (1u << k));
     }
+    assemble(&leg_terms, trig, &normal_eq);
     yaw_problem_t *yp = &yaw_problem;
     float w[2], wm[2];
     bool second;
-    if (!eliminate_t(&normal_eq, n_legs, yp) || !minimise_on_circle(yp, w, &second, wm)) {
+    if (!eliminate_t(&normal_eq, leg_sums.n_legs, yp) || !minimise_on_circle(yp, w, &second, wm)) {
         return false;
     }
     float t[3];
@@ -438,8 +565,8 @@ bool ups_orientation_pose(const float angle_rad[UPS_ANGLE_COUNT], const float sc
         translation(yp, w[0], w[1], t);
         translation(yp, wm[0], wm[1], tm);
         bool ok1 = reachable(leg_q, t, w[0], w[1]), ok2 = reachable(leg_q, tm, wm[0], wm[1]);
-        bool ambiguous = ok1 == ok2 &&
-                         fit(yp, wm[0], wm[1]) - fit(yp, w[0], w[1]) <= (float)n_legs * RIG_UPS_AMBIGUITY_MM * RIG_UPS_AMBIGUITY_MM;
+        bool ambiguous = ok1 == ok2 && fit(yp, wm[0], wm[1]) - fit(yp, w[0], w[1]) <=
+                                           (float)leg_sums.n_legs * RIG_UPS_AMBIGUITY_MM * RIG_UPS_AMBIGUITY_MM;
         float sg, cg;
         sin_cos(wrap_rad(yaw_guess_rad), &sg, &cg);
         if ((ok2 && !ok1) || (ambiguous && wm[0] * cg + wm[1] * sg > w[0] * cg + w[1] * sg)) {
@@ -574,6 +701,7 @@ void onboard_orientation(work_filter_t filter, bool with_pose, const int16_t *im
                          float angle_deg[ONBOARD_ANGLE_COUNT], float pose[ONBOARD_POSE_COUNT])
 {
     static float sc[UPS_BODY_COUNT][4]; /* the raw angles' sines and cosines */
+    float angle_rad[UPS_ANGLE_COUNT]; /* the raw angles as computed (no degree round trip) */
     for (uint8_t j = 0; j < UPS_BODY_COUNT; j++) {
         const int16_t *raw = &imu[6u * body_imu[j]];
         float acc[2], rate[2] = {NAN, NAN};
@@ -587,6 +715,7 @@ void onboard_orientation(work_filter_t filter, bool with_pose, const int16_t *im
             orientation_filter_t *f = &filters[col];
             if (filter == WORK_FILTER_RAW) {
                 angle_deg[col] = a;
+                angle_rad[col] = acc[i];
             } else if (a != a || rate[i] != rate[i]) {
                 /* a sample the host flags is skipped: the state holds */
                 angle_deg[col] = f->initialised ? filter_wrap_deg(f->angle_deg) : NAN;
@@ -602,9 +731,11 @@ void onboard_orientation(work_filter_t filter, bool with_pose, const int16_t *im
     if (!with_pose) {
         return;
     }
-    float angle_rad[UPS_ANGLE_COUNT], q[UPS_POSE_COUNT];
-    for (uint8_t c = 0; c < UPS_ANGLE_COUNT; c++) {
-        angle_rad[c] = angle_deg[c] * DEG_TO_RAD;
+    float q[UPS_POSE_COUNT];
+    if (filter != WORK_FILTER_RAW) {
+        for (uint8_t c = 0; c < UPS_ANGLE_COUNT; c++) {
+            angle_rad[c] = angle_deg[c] * DEG_TO_RAD;
+        }
     }
     bool reach;
     /* raw angles: their sines and cosines are the observation's; filtered ones need their own */
