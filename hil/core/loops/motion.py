@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil.core.loops.closure import (STATUS_CONVERGED, STATUS_NOT_FINITE, STATUS_SINGULAR, SolveResult,
-                                    chain_and_derivatives, closure_system, solve)
+                                    chain_and_derivatives, closure_system)
 from hil.core.loops.fast import FastLoops, LoopLibraryError
 from hil.core.loops.model import LoopModel
 
