@@ -10,8 +10,9 @@ LIB := librs3dk.so
 
 all: $(LIB)
 
+# built beside and renamed into place: a process that has the old library loaded keeps its copy
 $(LIB): rs3_dk.c rs3_dk.h
-	$(CC) $(CFLAGS) -shared -o $@ rs3_dk.c -lm
+	$(CC) $(CFLAGS) -shared -o $@.tmp rs3_dk.c -lm && mv -f $@.tmp $@
 
 clean:
 	rm -f $(LIB)

@@ -94,7 +94,7 @@ class FastDynamicsRS:
         """Forces / torques (..., 3) (N, N·m) along (s, ṡ, s̈) (..., 3) of (z mm, roll, pitch
         rad), by virtual work in component arithmetic (see the module docstring); NaN where
         the pose does not assemble."""
-        M, m1, m2 = masses_kg
+        M = masses_kg[0]  # the links' masses reach the legs through `_leg_chain`
         s, sd, sdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (s, s_dot, s_ddot)))
         shape = s.shape[:-1]
         s, sd, sdd = (v.reshape(-1, 3) for v in (s, sd, sdd))
