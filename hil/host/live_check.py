@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hil.core.estimation.pipeline import estimate_batch
+from hil.core.estimation.pipeline import STATUS_NR_NOT_CONVERGED, estimate_batch
 from hil.host.recorded import RecordedMessages, nan_if_null
 from hil.host.recorded_samples import DecodedSamples
 from hil.host.replay_estimators import EstimatorRun
@@ -32,7 +32,7 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
     row_of = {int(t): i for i, t in enumerate(samples.t_us)}
     tracks = {name: np.column_stack([tr.x_mm, tr.y_mm, tr.gamma_deg]) for name, tr in est.lls.items()}
     tracks["nr"] = np.column_stack([nr_est.nr_x_mm, nr_est.nr_y_mm, nr_est.nr_gamma_deg])
-    compared, missing, max_diff = 0, 0, 0.0
+    compared, missing, max_diff, invalid = 0, 0, 0.0, 0
     per_method: dict[str, int] = {}
     for msg in recorded.live_estimates:
         i = row_of.get(int(msg["t_us"]))
@@ -43,12 +43,18 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
             continue
         live = np.array([nan_if_null(msg["x_mm"]), nan_if_null(msg["y_mm"]), nan_if_null(msg["gamma_deg"])])
         replayed = track[i]
+        if method == "nr" and int(msg.get("status") or 0) & STATUS_NR_NOT_CONVERGED:
+            # recordings made before issue 15 kept an unconverged NR iterate (flagged); replay's is NaN
+            live = np.full(3, np.nan)
         both_nan = np.isnan(live) & np.isnan(replayed)
         diff = np.where(both_nan, 0.0, np.abs(live - replayed))
-        if not np.all(np.isfinite(diff)):
-            diff = np.full(3, np.inf)
-        max_diff = max(max_diff, float(diff.max()))
         compared += 1
+        if not np.all(np.isfinite(diff)):
+            # a pose on one side only (e.g. NR converged live, not in a replay with another rig):
+            # counted apart, so max_abs_diff stays a number metrics.json can hold
+            invalid += 1
+            continue
+        max_diff = max(max_diff, float(diff.max()))
         per_method[method] = per_method.get(method, 0) + 1
     return {"filter": config.filter, "compared": compared, "unmatched": missing, "max_abs_diff": max_diff,
-            "methods": per_method}
+            "validity_differs": invalid, "methods": per_method}

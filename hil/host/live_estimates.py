@@ -8,7 +8,6 @@ from typing import Any
 
 from firmware_proto import messages as m
 from firmware_proto.samples import as_sample
-from hil.core.estimation.chain import STATUS_LENGTH_RANGE, STATUS_NR_NOT_CONVERGED
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.pipeline import StreamingEstimator
 from hil.host.recording import finite_or_none
@@ -30,7 +29,8 @@ class LiveEstimates:
         out = [{"t_us": t_us, "method": name, "x_mm": finite_or_none(v[0]), "y_mm": finite_or_none(v[1]),
                 "gamma_deg": finite_or_none(v[2]), "status": int(v[5])} for name, v in est.lls.items()]
         if est.nr is not None:
-            status = (est.status & STATUS_LENGTH_RANGE) | (0 if est.nr[3] else STATUS_NR_NOT_CONVERGED)
+            # NR's own bits (Estimates.nr_status in replay); an unconverged pose is NaN, i.e. null
             out.append({"t_us": t_us, "method": "nr", "x_mm": finite_or_none(est.nr[0]),
-                        "y_mm": finite_or_none(est.nr[1]), "gamma_deg": finite_or_none(est.nr[2]), "status": status})
+                        "y_mm": finite_or_none(est.nr[1]), "gamma_deg": finite_or_none(est.nr[2]),
+                        "status": int(est.nr[5])})
         return out

@@ -33,7 +33,7 @@ from hil import __version__
 from hil.core.estimation.config import EstimatorConfig, defaults_origin
 from hil.core.evaluation.evaluated import EvaluatedSession
 from hil.core.evaluation.assembly_modes import assembly_modes_metrics, assembly_modes_note
-from hil.core.evaluation.metrics import compute_metrics
+from hil.core.evaluation.metrics import compute_metrics, nr_invalid_note, nr_pose_status
 from hil.core.evaluation.nr_track import nr_status, nr_status_metrics, nr_status_note
 from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
 from hil.core.rig import loads_rig
@@ -149,12 +149,14 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     live = compare_live(recorded, live_config, run, config, rig, samples)
     if live is not None:
         notes.append(f"live estimates ({live['filter']} filter): {live['compared']} compared, "
-                     f"max |replayed − live| = {live['max_abs_diff']:.3g}")
+                     f"max |replayed − live| = {live['max_abs_diff']:.3g}"
+                     + (f", {live['validity_differs']} with a pose on one side only" if live["validity_differs"] else ""))
     work_mode = session_conf.get("work_mode") if isinstance(session_conf, dict) else None
     source = _source(path, gt.kind, gt.alignment, video, origin, config, recorded, rig, work_mode, live)
     metrics = compute_metrics(period_s=period_s, truth_pose=pose, truth_angles_deg=angles, angles_deg=run.angles_deg,
                               poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
-                              sampling=sampling, source=source, imu_dead=est.imu_dead, **names)
+                              sampling=sampling, source=source, imu_dead=est.imu_dead,
+                              pose_status=nr_pose_status(est), **names)
     if not mech.planar and "forward_all" in mech.capabilities and all(c.independent for c in mech.pose_coordinates):
         # issue 11: the real modes along the trajectory, and NR vs the orientation-based pose
         # warm-started from a wrong one (the potentiometer lengths, the configured filter's angles);
@@ -180,6 +182,9 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
         notes.append("dead IMU (registers frozen for " + f"{config.dead_imu_hold_s:g} s): "
                      + ", ".join(f"{body} {n} samples" for body, n in dead.items() if n)
                      + " with NaN angles, excluded from statistics")
+    note = nr_invalid_note(metrics["invalid_samples"])
+    if note:
+        notes.append(note)
     summary = config_summary(config, origin, axes)
     session = EvaluatedSession(label=label or path.stem, t_s=(samples.t_us - samples.t_us[0]) * 1e-6, truth_pose=pose,
                                truth_angles_deg=angles, truth_joints_mm=joints, angles_deg=run.angles_deg,

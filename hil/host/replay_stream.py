@@ -36,7 +36,7 @@ from firmware_proto import decode_capture_arrays
 from hil.core.evaluation.decimate import display_columns, envelope_rows
 from hil.core.evaluation.errors import angle_error_deg, pose_error
 from hil.core.evaluation.evaluated import EvaluatedSession
-from hil.core.evaluation.metrics import compute_metrics
+from hil.core.evaluation.metrics import add_invalid_counts, compute_metrics, nr_invalid_note, pose_invalid_counts
 from hil.core.evaluation.sampling import lost_samples_before, sampling_stats
 from hil.core.evaluation.stream_stats import EXACT_LIMIT, StatsAccumulator
 from hil.core.evaluation.assembly_modes import assembly_modes_metrics, assembly_modes_note
@@ -86,6 +86,7 @@ class _Merged:
         d = self.doc
         d["compared"] += part["compared"]
         d["unmatched"] += part["unmatched"]
+        d["validity_differs"] += part["validity_differs"]
         d["max_abs_diff"] = max(d["max_abs_diff"], part["max_abs_diff"])
         for m, n in part["methods"].items():
             d["methods"][m] = d["methods"].get(m, 0) + n
@@ -125,6 +126,7 @@ class StreamingReplay:
         self.window: list[dict] = []  # the first blocks' evaluated arrays (delays, Table 2 window)
         self.window_n = 0
         self.dead = None
+        self.nr_invalid = None  # invalid_samples.pose summed over blocks
         self.display: list[dict] = []
         self.live = _Merged()
         self.csv = self.overlay = None
@@ -258,6 +260,9 @@ class StreamingReplay:
         est = run.by_filter[cfg.filter]
         dead = est.imu_dead[k:]
         self.dead = dead.sum(axis=0) if self.dead is None else self.dead + dead.sum(axis=0)
+        if est.nr_status is not None:
+            self.nr_invalid = add_invalid_counts(self.nr_invalid,
+                                                 {"nr": pose_invalid_counts(est.nr_status[k:], run.poses["nr"])})
         self.missing_truth += int(np.sum(~np.all(np.isfinite(pose), axis=1)))
         names = {"pose_names": self.axes, "angle_names": tuple(est.angle_names),
                  "body_names": tuple(b.name for b in mech.bodies), "length_names": tuple(a.name for a in mech.actuators)}
@@ -341,7 +346,8 @@ class StreamingReplay:
         live = self.live.doc
         if live is not None:
             self.notes.append(f"live estimates ({live['filter']} filter): {live['compared']} compared, "
-                              f"max |replayed − live| = {live['max_abs_diff']:.3g}")
+                              f"max |replayed − live| = {live['max_abs_diff']:.3g}"
+                              + (f", {live['validity_differs']} with a pose on one side only" if live["validity_differs"] else ""))
         source = dict(self.source, ground_truth=self.gt_kind, live_check=live)
         # the delays over the first block (the document's layout from the one-pass function)
         metrics = compute_metrics(period_s=period_s, truth_pose=first.truth_pose, truth_angles_deg=first.truth_angles_deg,
@@ -354,6 +360,8 @@ class StreamingReplay:
                 section = section[part]
             section[key[-1]] = acc.result().to_dict()
         metrics["invalid_samples"] = {"imu_dead": {b: int(n) for b, n in zip(self.names["body_names"], self.dead)}}
+        if self.nr_invalid is not None:
+            metrics["invalid_samples"]["pose"] = self.nr_invalid
         exact = all(acc.exact for acc in self.stats.values())
         metrics["source"]["statistics"] = {"blocks": "streamed", "percentiles": "exact" if exact else "kll",
                                            "exact_limit": self.settings.exact_limit,
@@ -372,6 +380,9 @@ class StreamingReplay:
             self.notes.append("dead IMU (registers frozen for " + f"{self.config.dead_imu_hold_s:g} s): "
                               + ", ".join(f"{body} {n} samples" for body, n in dead.items() if n)
                               + " with NaN angles, excluded from statistics")
+        note = nr_invalid_note(metrics["invalid_samples"])
+        if note:
+            self.notes.append(note)
         d = {k: [part[k] for part in self.display] for k in self.display[0]}
         session = EvaluatedSession(
             label=self.label, t_s=_cat(d["t_s"]), truth_pose=_cat(d["truth_pose"]),

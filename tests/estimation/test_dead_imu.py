@@ -99,8 +99,11 @@ def test_a_dead_platform_imu_leaves_no_lls_pose(rig, filt):
     for track in batch.lls.values():
         assert np.all(np.isnan(track.x_mm[dead])) and np.all(track.status[dead] == STATUS_IMU_DEAD)
         assert not np.any(track.status[~dead] & (STATUS_IMU_DEAD | STATUS_LLS_RANK))
-    # NR uses the pots only: unaffected
-    assert np.all(np.isfinite(batch.nr_x_mm))
+    # NR uses the pots only: unaffected (an unconverged NR sample is NaN, with or without the IMU)
+    live = make_recording(rig, n=200, accel_noise_g=0.02, gyro_noise_dps=0.5, seed=6)
+    np.testing.assert_array_equal(batch.pose["nr"], estimate_batch(rig, cfg, live["t_us"], live["imu_raw"],
+                                                                   live["pot_raw"]).pose["nr"])
+    assert batch.nr_converged.sum() > 190
 
 
 @pytest.mark.parametrize("filt", ["complementary", "kalman"])

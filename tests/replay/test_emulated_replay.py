@@ -54,7 +54,10 @@ def test_replay_outputs_csv_mcap_and_metrics(replayed, tmp_path):
     rows = paths["estimates_csv"].read_text().splitlines()
     assert len(rows) == n + 1
     metrics = json.loads(paths["metrics"].read_text())
-    assert metrics["pose"]["nr"]["x_mm"]["n"] == n
+    # an unconverged NR sample is NaN, counted and left out (issue 15, item 8)
+    unconverged = int(np.sum(~replayed.estimates.by_filter[replayed.config.filter].nr_converged))
+    assert metrics["invalid_samples"]["pose"]["nr"]["excluded"] == unconverged
+    assert metrics["pose"]["nr"]["x_mm"]["n"] == n - unconverged
     from mcap.reader import make_reader
 
     with open(paths["overlay_mcap"], "rb") as f:

@@ -21,7 +21,7 @@ from hil.core.kinematics.interface import DK_AMBIGUOUS, DK_INCONSISTENT, DK_INVA
 from hil.core.rig import Rig, RigFileError
 
 STATUS_LLS_RANK = STATUS_LLS_RANK  # 1: leg set rank-deficient / ill-conditioned / NaN angles (per track)
-STATUS_NR_NOT_CONVERGED = 2  # NR did not reach tol within the iterations (pose kept, flagged)
+STATUS_NR_NOT_CONVERGED = 2  # NR did not reach tol within the iterations: its pose NaN, flagged
 STATUS_ACCEL_INVALID = 4  # an IMU's (in-plane, for a planar body) specific force below accel_min_g: angles NaN, filters hold
 STATUS_NAN_INPUT = 8  # non-finite input value
 STATUS_DT_GAP = 16  # time step ≤ 0 or > max_dt_s (integration step clipped)
@@ -198,11 +198,16 @@ def _lls_status(dk_status):
 def _nr_track_step(mech, config, guess, lengths, first, lengths_valid=True):
     """One warm-started NR sample shared by both forms; returns (pose, converged, steps, next guess).
 
-    The result becomes the next guess when it nearly closes the loops (length error
-    below ``nr_reuse_limit_mm``), so one corrupt sample (an impossible pot count, a
-    diverging step) cannot drag the track into another assembly mode, while a slowly
-    converging stretch near a singularity still keeps up with the motion. A NaN result (a
-    singular step) is never below the limit: NaN never becomes the next guess.
+    A sample that does not reach ``nr_tol_mm`` within its iterations is an invalid estimate like
+    any other (issue 15, item 8): its pose is NaN and the caller flags it
+    ``nr_not_converged``; the statistics then exclude it and metrics.json counts it.
+
+    The next guess is the converged pose, or an unconverged iterate that nearly closes the loops
+    (length error below ``nr_reuse_limit_mm``: a slowly converging stretch near a singularity
+    still keeps up with the motion), else the previous guess (the last such pose), so one
+    corrupt sample (an impossible pot count, a diverging step) cannot drag the track into another
+    assembly mode. A NaN iterate (a singular step) is never below the limit: NaN never becomes
+    the next guess.
     """
     if not lengths_valid:
         return (math.nan,) * len(guess), False, 0, guess
@@ -211,4 +216,6 @@ def _nr_track_step(mech, config, guess, lengths, first, lengths_valid=True):
     if to_actuators is not None:  # a kind whose actuator values are not the recorded lengths (a 3-RRS's knees)
         lengths = tuple(float(v) for v in to_actuators(np.asarray(lengths, dtype=float)))
     pose, residual, status, steps = mech.forward_nr_float(lengths, guess, iterations, config.nr_tol_mm)
-    return pose, status == DK_OK, steps, (pose if residual < config.nr_reuse_limit_mm else guess)
+    if status == DK_OK:
+        return pose, True, steps, pose
+    return (math.nan,) * len(pose), False, steps, (pose if residual < config.nr_reuse_limit_mm else guess)

@@ -136,6 +136,9 @@ class Estimates:
     pose: dict | None = None  # method -> (N, n_pose), mm + rad
     angle_names: tuple = ()
     pose_coordinates: tuple = ()  # the kind's PoseCoordinate list
+    # (N,) NR's own bits: nr_not_converged (its pose NaN, as for an impossible pot count, which
+    # adds length_out_of_range); None without pots
+    nr_status: np.ndarray | None = None
 
 
 # --- batch ------------------------------------------------------------------------------------
@@ -352,9 +355,13 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
             pose, conv[i], steps[i], guess = _nr_track_step(mech, config, guess, lengths[i], cold, not bad_pot[i])
             cold = cold and not conv[i]
             out[i] = pose
-        status |= np.where(~conv, STATUS_NR_NOT_CONVERGED, 0).astype(np.uint32)
+        nr_status = (np.where(~conv, STATUS_NR_NOT_CONVERGED, 0) | np.where(bad_pot, STATUS_LENGTH_RANGE, 0)
+                     ).astype(np.uint32)
+        status |= nr_status
         x, y, g = _edge_views(mech, out)
         nr = [x, y, g, conv, steps, lengths]
         poses["nr"] = out
+    else:
+        nr_status = None
     return Estimates(np.asarray(t_us, dtype=np.int64), dt, acc, rate, filt, tracks, *nr, status, dead,
-                     poses, _angle_names(mech), tuple(mech.pose_coordinates))
+                     poses, _angle_names(mech), tuple(mech.pose_coordinates), nr_status)

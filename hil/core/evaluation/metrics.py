@@ -14,7 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from hil.core.estimation.config import actuator_names
-from hil.core.estimation.pipeline import pose_method_name
+from hil.core.estimation.pipeline import STATUS_LENGTH_RANGE, STATUS_NAMES, STATUS_NR_NOT_CONVERGED, pose_method_name
 from hil.core.evaluation.delay import estimate_delay
 from hil.core.evaluation.errors import IMU_NAMES, POSE_AXES, angle_error_deg, is_angle_name, pose_error
 from hil.core.evaluation.sampling import SamplingStats
@@ -64,6 +64,7 @@ def compute_metrics(
     source: Mapping,
     max_delay_samples: int = 20,
     imu_dead=None,
+    pose_status=None,
     pose_names=POSE_AXES,
     angle_names=IMU_NAMES,
     body_names=IMU_NAMES,
@@ -78,7 +79,10 @@ def compute_metrics(
     `length_names`, `truth_lengths_mm` the inverse kinematics of the ground-truth pose. Rows
     without ground truth hold NaN and are not counted. `imu_dead` (N, n_bodies) bool, columns `body_names`, marks the samples whose body
     angles a dead IMU left NaN; the statistics exclude them, and `invalid_samples` says how
-    many there were per body.
+    many there were per body. `pose_status` {method: (N,) STATUS_* bits of that method's own
+    estimate} (NR's `Estimates.nr_status`): its NaN poses (an invalid estimate: NR not
+    converged) are excluded from the statistics like every NaN, and `invalid_samples.pose`
+    counts them, by status.
     """
     pose_names, angle_names = tuple(pose_names), tuple(angle_names)
     truth_angles = np.asarray(truth_angles_deg, dtype=float)
@@ -112,15 +116,52 @@ def compute_metrics(
         "delay": delay,
         "lengths": {leg: compute_stats(length_err[:, k]).to_dict() for k, leg in enumerate(legs)},
         "sampling": sampling.to_dict(),
-        "invalid_samples": invalid_sample_counts(imu_dead, len(truth_angles), body_names),
+        "invalid_samples": invalid_sample_counts(imu_dead, len(truth_angles), body_names, pose_status, poses),
         "source": dict(source),
     }
 
 
-def invalid_sample_counts(imu_dead, n: int, body_names=IMU_NAMES) -> dict:
-    """{"imu_dead": {body: samples}}: what the statistics excluded because a sensor was dead."""
+def invalid_sample_counts(imu_dead, n: int, body_names=IMU_NAMES, pose_status=None, poses=None) -> dict:
+    """{"imu_dead": {body: samples}}: what the statistics excluded because a sensor was dead;
+    with `pose_status` {method: (N,) STATUS_* bits} and `poses` {method: (N, n_pose)}, also
+    "pose": {method: {"excluded": samples whose pose is NaN, <status name>: those of them
+    carrying that bit}} (`pose_invalid_counts`)."""
     dead = np.zeros((n, len(body_names)), dtype=bool) if imu_dead is None else np.asarray(imu_dead, dtype=bool)
-    return {"imu_dead": {imu: int(dead[:, k].sum()) for k, imu in enumerate(body_names)}}
+    out = {"imu_dead": {imu: int(dead[:, k].sum()) for k, imu in enumerate(body_names)}}
+    if pose_status:
+        out["pose"] = {method: pose_invalid_counts(status, poses[method]) for method, status in pose_status.items()}
+    return out
+
+
+# The bits that leave an NR sample without a pose: every one is a key of invalid_samples.pose.nr,
+# zero or not, so the document's layout does not depend on the session (sweeps tabulate it).
+NR_INVALID_BITS = (STATUS_NR_NOT_CONVERGED, STATUS_LENGTH_RANGE)
+
+
+def pose_invalid_counts(status, pose, bits=NR_INVALID_BITS) -> dict:
+    """{"excluded": NaN poses, <status name>: those of them with that bit, for each of `bits`}:
+    one method's invalid estimates."""
+    status = np.asarray(status, dtype=np.uint32)
+    invalid = ~np.all(np.isfinite(np.asarray(pose, dtype=float)), axis=1)
+    out = {"excluded": int(invalid.sum())}
+    for bit in bits:
+        out[STATUS_NAMES[bit]] = int(np.sum(invalid & ((status & bit) != 0)))
+    return out
+
+
+def add_invalid_counts(total: dict | None, part: dict) -> dict:
+    """`total` + `part`, two invalid_samples documents summed key by key (blocks of one recording)."""
+    total = {} if total is None else total
+    for key, section in part.items():
+        into = total.setdefault(key, {})
+        for name, value in section.items():
+            if isinstance(value, dict):
+                counts = into.setdefault(name, {})
+                for status, k in value.items():
+                    counts[status] = counts.get(status, 0) + k
+            else:
+                into[name] = into.get(name, 0) + value
+    return total
 
 
 def _unwrap_columns(angles_deg: np.ndarray) -> np.ndarray:
@@ -131,3 +172,17 @@ def _unwrap_columns(angles_deg: np.ndarray) -> np.ndarray:
         if finite.sum() > 1:
             col[finite] = np.unwrap(col[finite], period=360.0)
     return out
+
+
+def nr_pose_status(est) -> dict | None:
+    """compute_metrics' `pose_status` of an `Estimates`: NR's own bits, where the run had pots."""
+    return None if est.nr_status is None else {"nr": est.nr_status}
+
+
+def nr_invalid_note(invalid: dict) -> str | None:
+    """The report's line on the NR samples the statistics excluded (NaN: not converged)."""
+    nr = invalid.get("pose", {}).get("nr")
+    if not nr or not nr["excluded"]:
+        return None
+    why = ", ".join(f"{name} {k}" for name, k in nr.items() if name != "excluded" and k)
+    return f"NR: {nr['excluded']} samples without a pose ({why}), NaN and excluded from statistics"
