@@ -258,11 +258,10 @@ def cmd_fk(args) -> int:
             )
         modes = mech.forward_all(lengths)
         # A solver that accounts for where its paths end (`paths`: the 6-UPS homotopy) prints
-        # them and its warnings; with no real mode it prints the empty list and exits 1.
+        # them and its warnings. With no real mode every kind prints the empty list and exits 1:
+        # an answer (the legs cannot close), not a bad input.
         paths = getattr(modes, "paths", None)
         warnings = list(getattr(modes, "warnings", ()))
-        if len(modes.pose) == 0 and paths is None:
-            raise _no_mode(args)
         out["solutions"] = [_solution_json(mech, p, r) | ({"singular": True} if int(s) & DK_SINGULAR else {})
                             for p, r, s in zip(modes.pose, modes.residual, modes.status)]
         if paths is not None:
@@ -275,8 +274,9 @@ def cmd_fk(args) -> int:
             print(json.dumps(out, indent=None if args.compact else 2))
             for w in warnings:
                 print(f"hil: warning: {w}", file=sys.stderr)
-            print(f"hil: {_no_mode(args)}: of {paths['tracked']} homotopy paths, {paths['complex']} end on complex "
-                  f"solutions, {paths['at_infinity']} at infinity", file=sys.stderr)
+            detail = (f": of {paths['tracked']} homotopy paths, {paths['complex']} end on complex solutions, "
+                      f"{paths['at_infinity']} at infinity") if paths is not None else ""
+            print(f"hil: {_no_mode(args)}{detail}", file=sys.stderr)
             return 1
         for w in warnings:
             print(f"hil: warning: {w}", file=sys.stderr)

@@ -228,7 +228,7 @@ CASES: list[Case] = [
     Case("fk-lengths-nan", FK + ["--lengths", "200", "nan", "200", "--ignore-limits"],
          _arg("kin fk", "--lengths", "a finite number of mm in (0, 1e+06]", "nan")),
     Case("fk-lengths-huge-no-mode", FK + ["--lengths", "1e6", "1e6", "1", "--ignore-limits"],
-         "hil: error: lengths [1000000.0, 1000000.0, 1.0] mm: no real assembly mode (the legs cannot close)"),
+         "hil: lengths [1000000.0, 1000000.0, 1.0] mm: no real assembly mode (the legs cannot close)", code=1),
     Case("fk-iterations-0", FK + ["--lengths", "200", "200", "200", "--method", "nr", "--iterations", "0"],
          _arg("kin fk", "--iterations", "an integer in [1, 1000]", "0")),
     Case("fk-guess-inf", FK + ["--lengths", "200", "200", "200", "--method", "nr", "--guess", "230", "inf", "45"],

@@ -30,9 +30,9 @@ def _existing(tmp: Path) -> None:
 CASES = [
     # --- kin: no assembly, wrong actuator values, constraints --------------------------------
     Case("rps-lengths-cannot-close", ["kin", "fk", "--rig", "rps3_bench", "--lengths", "1", "1", "300", "--ignore-limits"],
-         "hil: error: lengths [1.0, 1.0, 300.0] mm: no real assembly mode (the legs cannot close)"),
+         "hil: lengths [1.0, 1.0, 300.0] mm: no real assembly mode (the legs cannot close)", code=1),
     Case("rrs-angles-cannot-close", ["kin", "fk", "--rig", "rrs3_bench", "--angles", "31", "31", "150"],
-         "hil: error: angles [31.0, 31.0, 150.0]°: no real assembly mode (the legs cannot close)"),
+         "hil: angles [31.0, 31.0, 150.0]°: no real assembly mode (the legs cannot close)", code=1),
     Case("rrs-angle-outside-servo", ["kin", "fk", "--rig", "rrs3_bench", "--angles", "10", "100", "100"],
          "hil: error: angle of knee1 = 10° is outside its actuator range [30, 150]° "
          "(--ignore-limits to solve the geometry anyway)"),

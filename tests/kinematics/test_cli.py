@@ -35,11 +35,20 @@ def test_fk_nr_not_converged_is_reported_with_exit_code_1(capsys):
     assert code == 1 and nr["converged"] is False and nr["iterations"] == 1 and "not converged" in nr["note"]
 
 
+@pytest.mark.parametrize("rig,values", [("planar_3rpr_paper", ["--lengths", "10", "10", "10"]),
+                                         ("rps3_bench", ["--lengths", "1", "1", "300"]),
+                                         ("rrs3_bench", ["--angles", "31", "31", "150"])])
+def test_fk_all_of_values_no_pose_assembles_is_the_empty_list_with_exit_code_1(capsys, rig, values):
+    # an answer, not a bad input: every kind prints the empty solution list, says why, exits 1
+    code, fk, err = run(capsys, "kin", "fk", "--rig", rig, *values, "--ignore-limits", "--method", "all")
+    assert code == 1 and fk["solutions"] == [] and "the legs cannot close" in fk["note"]
+    assert err.count("\n") == 1 and "no real assembly mode" in err and "error" not in err
+
+
 @pytest.mark.parametrize(
     "argv,message",
     [
         (["fk", "--lengths", "100", "200", "200"], "outside its actuator range"),
-        (["fk", "--lengths", "10", "10", "10", "--ignore-limits"], "no real assembly mode"),
         (["fk", "--lengths", "200", "200", "200", "--method", "nr"], "needs --guess"),
         (["fk", "--lengths", "10", "10", "10", "--ignore-limits", "--method", "nr", "--guess", "200", "150", "30"],
          "no real assembly mode"),
