@@ -3,7 +3,7 @@
  * (Serial.print of each value, Serial.println of the last), at 115200 baud (uart0.h). The
  * values are those of Table 2's "displayed data" column (docs/firmware.md, "Paper profile"):
  *   rows 1, 3   the lengths (mm) and dt (us)                          3 + 1 = 4
- *   rows 2, 4   per IMU accelerometer x, y, z and gyroscope z (counts)    4 x 4 = 16
+ *   rows 2, 4   per IMU accelerometer x, y, z (g) and gyroscope z (deg/s) 4 x 4 = 16
  *   rows 5a-5c  the body angles (deg) and dt (us)                     4 + 1 = 5
  *   rows 6, 7   the pose x, y (mm), gamma (deg) and dt (us)           3 + 1 = 4
  * separated by tabs, the line ended by CR LF. Floats with two decimals and integers are

@@ -304,13 +304,17 @@ static void print_sample(uint8_t mode, const proto_sample_t *s, const float *len
 #endif
 {
     if (work_mode_reads_imus(mode) && !work_mode_sends_onboard(mode)) {
-        /* rows 2 and 4: per IMU accelerometer x, y, z and gyroscope z */
+        /* rows 2 and 4: per IMU accelerometer x, y, z (g) and gyroscope z (deg/s), in float as an
+         * Arduino MPU-9250 library hands them to the sketch (16384 LSB/g, 131 LSB/(deg/s) at FS_SEL 0) */
+        static const uint8_t accel_fs[IMU_COUNT] = RIG_IMU_ACCEL_FS_SEL;
+        static const uint8_t gyro_fs[IMU_COUNT] = RIG_IMU_GYRO_FS_SEL;
         for (uint8_t i = 0; i < IMU_COUNT; i++) {
             for (uint8_t a = 0; a < 4u; a++) {
                 if (i || a) {
                     text_separator();
                 }
-                text_int(s->imu[IMU_AXES * i + (a < 3u ? a : 5u)]);
+                float raw = (float)s->imu[IMU_AXES * i + (a < 3u ? a : 5u)];
+                text_float(a < 3u ? raw * (float)(1u << accel_fs[i]) / 16384.0f : raw * (float)(1u << gyro_fs[i]) / 131.0f);
             }
         }
         text_end_line();
