@@ -3,18 +3,6 @@
 # Python through ctypes (hil/core/kinematics/_stewart_6ups_orientation_c.py). -std=c99 keeps
 # every product and sum its own rounding (no contraction into FMAs), and no -march, so the floats
 # are the Python form's.
-CC ?= cc
-CFLAGS ?= -O2
-CFLAGS += -std=c99 -fPIC -Wall -Wextra -Wpedantic
-
 LIB := liborientation6.so
-
-.PHONY: all clean
-
-all: $(LIB)
-
-$(LIB): orientation6.c orientation6.h
-	$(CC) $(CFLAGS) -shared -o $@ orientation6.c -lm
-
-clean:
-	rm -f $(LIB)
+SRC := orientation6
+include ../host_library.mk
