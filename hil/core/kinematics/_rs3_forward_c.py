@@ -20,7 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-LIBRARY_PATH = Path(__file__).resolve().parents[3] / "firmware_proto" / "rs3dk" / "librs3dk.so"
+from hil.core.host_library import library_path, open_library
+
+LIBRARY_PATH = library_path("rs3dk", "librs3dk.so")
 GEOM_DOUBLES = 42  # rs3_dk.h's RS3_GEOM_DOUBLES
 # rs3_dk.h's flags of rs3_forward_nr
 NR_NOT_CONVERGED, NR_SINGULAR, NR_INVALID = 1, 2, 4
@@ -35,25 +37,21 @@ _lib = None
 _missing = None  # the reason the library is unavailable, once tried
 
 
+def _declare(lib) -> None:
+    vp = ctypes.c_void_p
+    lib.rs3_scratch_doubles.restype = ctypes.c_int32
+    lib.rs3_scratch_doubles.argtypes = [ctypes.c_int32]
+    lib.rs3_forward_all.restype = ctypes.c_int32
+    lib.rs3_forward_all.argtypes = [vp, vp, ctypes.c_int32, vp, vp, vp, vp, ctypes.c_int32]
+    lib.rs3_forward_nr.restype = ctypes.c_int32
+    lib.rs3_forward_nr.argtypes = [vp, ctypes.c_int32, vp, vp, ctypes.c_int32, ctypes.c_double, vp, vp, vp, vp]
+
+
 def load_library(path: Path | None = None):
     global _lib
-    path = LIBRARY_PATH if path is None else path
     if _lib is None:
-        if not path.exists():
-            raise RS3LibraryError(f"{path}: 3-RPS/3-RRS direct kinematics library not built; run `make build` "
-                                  f"(or make -C {path.parent})")
-        try:
-            lib = ctypes.CDLL(str(path))
-        except OSError as exc:
-            raise RS3LibraryError(f"{path}: cannot load: {exc}") from exc
-        vp = ctypes.c_void_p
-        lib.rs3_scratch_doubles.restype = ctypes.c_int32
-        lib.rs3_scratch_doubles.argtypes = [ctypes.c_int32]
-        lib.rs3_forward_all.restype = ctypes.c_int32
-        lib.rs3_forward_all.argtypes = [vp, vp, ctypes.c_int32, vp, vp, vp, vp, ctypes.c_int32]
-        lib.rs3_forward_nr.restype = ctypes.c_int32
-        lib.rs3_forward_nr.argtypes = [vp, ctypes.c_int32, vp, vp, ctypes.c_int32, ctypes.c_double, vp, vp, vp, vp]
-        _lib = lib
+        _lib = open_library(LIBRARY_PATH if path is None else path, "3-RPS/3-RRS direct kinematics library",
+                            RS3LibraryError, _declare)
     return _lib
 
 

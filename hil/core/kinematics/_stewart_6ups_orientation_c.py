@@ -17,9 +17,10 @@ import ctypes
 import threading
 from pathlib import Path
 
+from hil.core.host_library import library_path, open_library
 from hil.core.kinematics.interface import DK_AMBIGUOUS, DK_INCONSISTENT, DK_INVALID_INPUT, DK_SINGULAR
 
-LIBRARY_PATH = Path(__file__).resolve().parents[3] / "firmware_proto" / "orientation6" / "liborientation6.so"
+LIBRARY_PATH = library_path("orientation6", "liborientation6.so")
 MAX_SETS = 16  # orientation6.h's O6_MAX_SETS
 
 
@@ -32,21 +33,19 @@ _lib = None
 _missing = None  # the reason the library is unavailable, once tried
 
 
-def load_library(path: Path = LIBRARY_PATH):
+def _declare(lib) -> None:
+    vp = ctypes.c_void_p
+    lib.o6_sets.restype = ctypes.c_int32
+    lib.o6_sets.argtypes = [vp, vp, ctypes.c_int32, vp, vp, vp, ctypes.c_double, ctypes.c_double, vp, vp, vp, vp]
+    lib.o6_status_bits.restype = ctypes.c_int32
+    lib.o6_status_bits.argtypes = []
+
+
+def load_library(path: Path | None = None):
     global _lib
     if _lib is None:
-        if not path.exists():
-            raise OrientationLibraryError(f"{path}: orientation DK library not built; run `make build` "
-                                          f"(or make -C {path.parent})")
-        try:
-            lib = ctypes.CDLL(str(path))
-        except OSError as exc:
-            raise OrientationLibraryError(f"{path}: cannot load: {exc}") from exc
-        vp = ctypes.c_void_p
-        lib.o6_sets.restype = ctypes.c_int32
-        lib.o6_sets.argtypes = [vp, vp, ctypes.c_int32, vp, vp, vp, ctypes.c_double, ctypes.c_double, vp, vp, vp, vp]
-        lib.o6_status_bits.restype = ctypes.c_int32
-        lib.o6_status_bits.argtypes = []
+        path = LIBRARY_PATH if path is None else path
+        lib = open_library(path, "orientation DK library", OrientationLibraryError, _declare)
         want = DK_SINGULAR | DK_INVALID_INPUT << 8 | DK_INCONSISTENT << 16 | DK_AMBIGUOUS << 24
         if lib.o6_status_bits() != want:
             raise OrientationLibraryError(f"{path}: status bits {lib.o6_status_bits():#x} are not the DK_* "

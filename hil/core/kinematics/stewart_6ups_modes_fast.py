@@ -17,7 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-LIBRARY_PATH = Path(__file__).resolve().parents[3] / "firmware_proto" / "homotopy" / "libhomotopy.so"
+from hil.core.host_library import library_path, open_library
+
+LIBRARY_PATH = library_path("homotopy", "libhomotopy.so")
 
 # path_tracker.h's sizes, which fix the layout of ht_segment
 N, ROWS_E, ROWS_G = 8, 120, 48
@@ -35,25 +37,21 @@ class _Options(ctypes.Structure):
 _lib = None
 
 
+def _declare(lib) -> None:
+    vp = ctypes.c_void_p
+    lib.ht_track.restype = None
+    lib.ht_track.argtypes = [vp, ctypes.c_int32, vp, ctypes.POINTER(_Options), vp, vp, vp]
+    lib.ht_newton.restype = None
+    lib.ht_newton.argtypes = [vp, ctypes.c_int32, vp, ctypes.c_int32, ctypes.c_double, ctypes.c_int32, vp]
+    lib.ht_system.restype = None
+    lib.ht_system.argtypes = [vp, vp, ctypes.c_double, ctypes.c_double, vp, vp, vp]
+
+
 def load_library(path: Path | None = None):
     global _lib
     if _lib is None:
-        path = LIBRARY_PATH if path is None else path
-        if not path.exists():
-            raise HomotopyLibraryError(f"{path}: homotopy path tracker not built; run `make build` "
-                                       f"(or make -C {path.parent})")
-        try:
-            lib = ctypes.CDLL(str(path))
-        except OSError as exc:
-            raise HomotopyLibraryError(f"{path}: cannot load: {exc}") from exc
-        vp = ctypes.c_void_p
-        lib.ht_track.restype = None
-        lib.ht_track.argtypes = [vp, ctypes.c_int32, vp, ctypes.POINTER(_Options), vp, vp, vp]
-        lib.ht_newton.restype = None
-        lib.ht_newton.argtypes = [vp, ctypes.c_int32, vp, ctypes.c_int32, ctypes.c_double, ctypes.c_int32, vp]
-        lib.ht_system.restype = None
-        lib.ht_system.argtypes = [vp, vp, ctypes.c_double, ctypes.c_double, vp, vp, vp]
-        _lib = lib
+        _lib = open_library(LIBRARY_PATH if path is None else path, "homotopy path tracker", HomotopyLibraryError,
+                            _declare)
     return _lib
 
 

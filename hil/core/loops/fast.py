@@ -18,10 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from hil.core.host_library import library_path, open_library
 from hil.core.loops.closure import SLOTS, Constraint, SolveResult
 from hil.core.loops.model import LoopModel
 
-LIBRARY_PATH = Path(__file__).resolve().parents[3] / "firmware_proto" / "loops" / "libloops.so"
+LIBRARY_PATH = library_path("loops", "libloops.so")
 
 # the C header's sizes (loop_solver.h), which fix the layout of ls_system
 MAX_FACTORS, MAX_CONSTRAINTS, MAX_VARS, MAX_UNKNOWNS = 192, 8, 32, 24
@@ -52,22 +53,19 @@ class _Result(ctypes.Structure):
 _lib = None
 
 
-def load_library(path: Path = LIBRARY_PATH):
+def _declare(lib) -> None:
+    dp = ctypes.POINTER(ctypes.c_double)
+    lib.ls_solve.restype = None
+    lib.ls_solve.argtypes = [ctypes.POINTER(_System), dp, ctypes.POINTER(ctypes.c_uint8), ctypes.c_double,
+                             ctypes.c_double, ctypes.c_int32, ctypes.c_double, ctypes.POINTER(_Result)]
+    lib.ls_chain_product.restype = None
+    lib.ls_chain_product.argtypes = [ctypes.POINTER(_System), ctypes.c_uint8, dp, dp]
+
+
+def load_library(path: Path | None = None):
     global _lib
     if _lib is None:
-        if not path.exists():
-            raise LoopLibraryError(f"{path}: loop solver library not built; run `make build` (or make -C {path.parent})")
-        try:
-            lib = ctypes.CDLL(str(path))
-        except OSError as exc:
-            raise LoopLibraryError(f"{path}: cannot load: {exc}") from exc
-        dp = ctypes.POINTER(ctypes.c_double)
-        lib.ls_solve.restype = None
-        lib.ls_solve.argtypes = [ctypes.POINTER(_System), dp, ctypes.POINTER(ctypes.c_uint8), ctypes.c_double,
-                                 ctypes.c_double, ctypes.c_int32, ctypes.c_double, ctypes.POINTER(_Result)]
-        lib.ls_chain_product.restype = None
-        lib.ls_chain_product.argtypes = [ctypes.POINTER(_System), ctypes.c_uint8, dp, dp]
-        _lib = lib
+        _lib = open_library(LIBRARY_PATH if path is None else path, "loop solver library", LoopLibraryError, _declare)
     return _lib
 
 
