@@ -32,9 +32,10 @@
 #define SECULAR_STEPS 12u
 #define MIN_SINE 1e-6f
 #define TINY FLT_MIN /* the host's 1e-300 floor, in float */
-/* Newton on the secular equations stops once a step is within float resolution (the host runs
- * its 12 steps, which converge quadratically to a fixed point) */
-#define SECULAR_REL_TOL 2e-7f
+/* Newton on the secular equations (the host runs its 12 steps, which converge quadratically to
+ * a fixed point) stops once a step was so small that the next, of the order of its square,
+ * would be within float resolution: no step that only confirms convergence */
+#define SECULAR_QUAD_TOL 3e-4f
 
 static const uint8_t body_imu[UPS_BODY_COUNT] = RIG_UPS_BODY_IMU;
 static const int8_t accel_axes[UPS_BODY_COUNT][3][2] = RIG_UPS_ACCEL_AXES;
@@ -93,45 +94,144 @@ static void mapped(const int8_t axes[3][2], const int16_t raw[3], float out[3])
     }
 }
 
+/* The generated constants by kind, classified once: on the AVR a product with 0 or +-1 is a float
+ * call like any other, a two-bit test is nothing (a U joint's frames and its "up" have several) */
+#define K_ZERO 0u
+#define K_PLUS 1u
+#define K_MINUS 2u
+#define K_ANY 3u
+
+static uint16_t obs_kinds[UPS_LEG_COUNT];       /* leg_obs[k][i]: bits 2i, 2i + 1 */
+static uint8_t frame_kinds[UPS_LEG_COUNT][3];   /* leg_frame[k] row i, entry j: bits 2j, 2j + 1 */
+static uint8_t flat_p, flat_b;                  /* bit k: p_k (b_k) has z = 0 */
+static bool geometry_ready;
+
+static uint8_t kind_of(float v) { return v == 0.0f ? K_ZERO : v == 1.0f ? K_PLUS : v == -1.0f ? K_MINUS : K_ANY; }
+
+/* k x for a constant k of kind `kind` (its low two bits) */
+static float kterm(uint8_t kind, float k, float x)
+{
+    switch (kind & 3u) {
+    case K_ZERO:
+        return 0.0f;
+    case K_PLUS:
+        return x;
+    case K_MINUS:
+        return -x;
+    default:
+        return k * x;
+    }
+}
+
+/* sum k_i v_i over the n constants of `kinds` (two bits each) that are not 0 */
+static float kdot(uint8_t kinds, const float *k, const float *v, uint8_t n)
+{
+    float sum = 0.0f;
+    bool any = false;
+    for (uint8_t i = 0; i < n; i++, kinds = (uint8_t)(kinds >> 2)) {
+        if (kinds & 3u) {
+            float term = kterm(kinds, k[i], v[i]);
+            sum = any ? sum + term : term;
+            any = true;
+        }
+    }
+    return sum;
+}
+
+static void prepare_geometry(void)
+{
+    for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
+        uint16_t kinds = 0;
+        for (uint8_t i = 0; i < 8u; i++) {
+            kinds |= (uint16_t)((uint16_t)kind_of(leg_obs[k][i]) << (2u * i));
+        }
+        obs_kinds[k] = kinds;
+        for (uint8_t i = 0; i < 3u; i++) {
+            uint8_t row = 0;
+            for (uint8_t j = 0; j < 3u; j++) {
+                row |= (uint8_t)(kind_of(leg_frame[k][3u * i + j]) << (2u * j));
+            }
+            frame_kinds[k][i] = row;
+        }
+        if (plat_mm[k][2] == 0.0f) {
+            flat_p |= (uint8_t)(1u << k);
+        }
+        if (base_mm[k][2] == 0.0f) {
+            flat_b |= (uint8_t)(1u << k);
+        }
+    }
+    geometry_ready = true;
+}
+
 bool ups_accel_angles(uint8_t body, const int16_t accel_raw[3], float angle_rad[2], float sc[4])
 {
+    if (!geometry_ready) {
+        prepare_geometry();
+    }
     float m[3];
     mapped(accel_axes[body], accel_raw, m);
-    float n2 = m[0] * m[0] + m[1] * m[1] + m[2] * m[2];
+    float xx = m[0] * m[0], yy = m[1] * m[1], zz = m[2] * m[2];
     angle_rad[0] = angle_rad[1] = NAN;
     sc[0] = sc[1] = sc[2] = sc[3] = NAN;
-    if (!(n2 >= accel_min_counts2[body])) {
-        return false; /* the host's accel_invalid: below accel_min_g */
-    }
-    float inv_norm = 1.0f / sqrtf(n2);
     if (body < UPS_LEG_COUNT) {
+        float xz = xx + zz, n2 = xz + yy;
+        if (!(n2 >= accel_min_counts2[body])) {
+            return false; /* the host's accel_invalid: below accel_min_g */
+        }
         const float *o = leg_obs[body];
+        uint16_t kinds = obs_kinds[body];
+        /* up_x = 0 (a horizontal first axis, the usual U joint): rho = 1, 1 - ratio^2 = |m_xz|^2 / |m|^2
+         * and (re, im) below = wz (m_z, -m_x), so u2's sine and cosine come with one root less */
+        bool horizontal = (kinds & 3u) == K_ZERO;
+        float inv_n = 1.0f / sqrtf(n2);
         /* observe.ujoint_angles: m_y = rho cos(u1 - beta), u1 on the half-turn holding u1 = 0 */
-        float ratio = max_f(min_f(m[1] * inv_norm * o[3], 1.0f), -1.0f);
-        angle_rad[0] = wrap_rad(o[4] + o[7] * acosf(ratio));
+        float ratio = max_f(min_f(kterm((uint8_t)(kinds >> 6), o[3], m[1] * inv_n), 1.0f), -1.0f);
+        float u1 = kterm((uint8_t)(kinds >> 14), o[7], acosf(ratio));
+        angle_rad[0] = wrap_rad((kinds >> 8) & 3u ? o[4] + u1 : u1);
         /* sin u1, cos u1 from cos(u1 - beta) = ratio, sin(u1 - beta) = side sqrt(1 - ratio^2) */
-        float ss = o[7] * sqrtf(max_f(1.0f - ratio * ratio, 0.0f));
-        float cu1 = o[5] * ratio - o[6] * ss, su1 = o[6] * ratio + o[5] * ss;
+        float sxz = horizontal ? sqrtf(xz) : 0.0f;
+        float root = horizontal ? min_f(sxz * inv_n, 1.0f) : sqrtf(max_f(1.0f - ratio * ratio, 0.0f));
+        float ss = kterm((uint8_t)(kinds >> 14), o[7], root);
+        const float v_c[2] = {ratio, -ss}, v_s[2] = {ss, ratio};
+        float cu1 = kdot((uint8_t)(kinds >> 10), &o[5], v_c, 2u), su1 = kdot((uint8_t)(kinds >> 10), &o[5], v_s, 2u);
         sc[0] = su1;
         sc[1] = cu1;
-        float wx = o[0], wz = -su1 * o[1] + cu1 * o[2];
-        /* u2 = atan2(wx, wz) - atan2(m_x, m_z), as one atan2 of (wz + i wx) conj(m_z + i m_x) */
-        float re = wz * m[2] + wx * m[0], im = wx * m[2] - wz * m[0];
+        const float v_w[2] = {-su1, cu1};
+        float wz = kdot((uint8_t)(kinds >> 2), &o[1], v_w, 2u);
+        if (!(xz >= MIN_SINE * MIN_SINE * n2)) {
+            return true; /* the second axis is along gravity: u2 unobservable */
+        }
+        if (horizontal) {
+            if (wz != 0.0f) {
+                float re = wz > 0.0f ? m[2] : -m[2], im = wz > 0.0f ? -m[0] : m[0];
+                angle_rad[1] = atan2f(im, re);
+                float inv = 1.0f / sxz;
+                sc[2] = im * inv;
+                sc[3] = re * inv;
+            }
+            return true;
+        }
+        /* u2 = atan2(wx, wz) - atan2(m_x, m_z), as one atan2 of (wz + i wx) conj(m_z + i m_x), wx = up_x */
+        float re = wz * m[2] + kterm((uint8_t)kinds, o[0], m[0]), im = kterm((uint8_t)kinds, o[0], m[2]) - wz * m[0];
         float mag2 = re * re + im * im;
-        if (m[0] * m[0] + m[2] * m[2] >= MIN_SINE * MIN_SINE * n2 && mag2 > 0.0f) {
+        if (mag2 > 0.0f) {
             angle_rad[1] = atan2f(im, re);
             float inv_mag = 1.0f / sqrtf(mag2);
             sc[2] = im * inv_mag;
             sc[3] = re * inv_mag;
-        } /* else the second axis is along gravity: u2 unobservable */
+        } /* else (re, im) = 0: u2 unobservable */
         return true;
     }
+    float yz2 = yy + zz, n2 = xx + yz2;
+    if (!(n2 >= accel_min_counts2[body])) {
+        return false;
+    }
     /* observe.platform_tilt: roll = atan2(m_y, m_z), pitch = atan2(-m_x, |(m_y, m_z)|) */
-    float yz = sqrtf(m[1] * m[1] + m[2] * m[2]);
+    float inv_norm = 1.0f / sqrtf(n2), yz = sqrtf(yz2);
     angle_rad[1] = atan2f(-m[0], yz);
     sc[2] = -m[0] * inv_norm;
     sc[3] = yz * inv_norm;
-    if (yz * inv_norm >= MIN_SINE) {
+    if (sc[3] >= MIN_SINE) {
         angle_rad[0] = atan2f(m[1], m[2]);
         float inv_yz = 1.0f / yz;
         sc[0] = m[1] * inv_yz;
@@ -163,54 +263,17 @@ void ups_angle_rates(uint8_t body, const int16_t gyro_raw[3], const float sc[4],
 
 /* --- orientation-based pose (Stewart6UPS.forward_orientation) ------------------------------- */
 
-/* The leg geometry in the forms the sums use, derived once from the generated tables: each row of
- * a zero frame R0_k as its nonzero entries (a +-1 entry as a sign), so r_k costs no product with
- * 0 or 1 (a U joint's frame has several); which joints lie in z = 0; and, per leg set, the sums of
- * the constant terms of the normal equations (linear in q_k = Q p_k, so Q times a constant sum). */
-typedef struct {
-    uint8_t n;       /* nonzero entries */
-    uint8_t col[3];  /* their columns */
-    int8_t unit[3];  /* +1 / -1 for an entry of +-1, else 0 (val) */
-    float val[3];
-} sparse_row_t;
-
+/* Per leg set, the sums of the constant terms of the normal equations: they are linear in
+ * q_k = Q p_k, so Q times a constant sum (assemble). */
 typedef struct {
     uint8_t mask; /* the leg set of the sums (0: none yet) */
     uint8_t n_legs;
+    bool flat;            /* every p_k of the set in z = 0: the sums of p_k have z = 0 */
     float p[3], b[3], pp; /* sum p_k, sum b_k, sum |p_k|^2 */
     float bxp[3], byp[3]; /* sum b_kx p_k, sum b_ky p_k */
 } leg_sums_t;
 
-static sparse_row_t frame_rows[UPS_LEG_COUNT][3];
-static uint8_t flat_p, flat_b; /* bit k: p_k (b_k) has z = 0 */
-static bool geometry_ready;
 static leg_sums_t leg_sums;
-
-static void prepare_geometry(void)
-{
-    for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
-        for (uint8_t i = 0; i < 3u; i++) {
-            sparse_row_t *row = &frame_rows[k][i];
-            row->n = 0;
-            for (uint8_t j = 0; j < 3u; j++) {
-                float v = leg_frame[k][3u * i + j];
-                if (v != 0.0f) {
-                    row->col[row->n] = j;
-                    row->unit[row->n] = v == 1.0f ? 1 : v == -1.0f ? -1 : 0;
-                    row->val[row->n] = v;
-                    row->n++;
-                }
-            }
-        }
-        if (plat_mm[k][2] == 0.0f) {
-            flat_p |= (uint8_t)(1u << k);
-        }
-        if (base_mm[k][2] == 0.0f) {
-            flat_b |= (uint8_t)(1u << k);
-        }
-    }
-    geometry_ready = true;
-}
 
 static void prepare_sums(uint8_t leg_mask)
 {
@@ -230,17 +293,7 @@ static void prepare_sums(uint8_t leg_mask)
         }
     }
     leg_sums.mask = leg_mask;
-}
-
-static float sparse_dot(const sparse_row_t *row, const float v[3])
-{
-    float sum = 0.0f;
-    for (uint8_t i = 0; i < row->n; i++) {
-        float x = v[row->col[i]];
-        float term = row->unit[i] > 0 ? x : row->unit[i] < 0 ? -x : row->val[i] * x;
-        sum = i == 0u ? term : sum + term;
-    }
-    return sum;
+    leg_sums.flat = (leg_mask & (uint8_t)~flat_p) == 0u;
 }
 
 /* out = Ry(pitch) Rx(roll) v, trig = (sin roll, cos roll, sin pitch, cos pitch): the rotation's
@@ -292,7 +345,7 @@ static bool second_minimum(float ga, float gb, float delta, float *v1, float *v2
         float dq = 2.0f * (t1 * t1 * ia - t2 * t2 * ib);
         float next = nu + 2.0f * qn * (sqrtf(qn) - 1.0f) / max_f(dq, TINY);
         next = max_f(min_f(next, nu_m), nu0);
-        bool done = fabsf(next - nu) <= SECULAR_REL_TOL * next;
+        bool done = fabsf(next - nu) <= SECULAR_QUAD_TOL * next;
         nu = next;
         if (done) {
             break;
@@ -364,9 +417,9 @@ static void add_leg(leg_terms_t *s, const float r[3], const float q[3], const fl
 static void assemble(const leg_terms_t *s, const float trig[4], normal_eq_t *ne)
 {
     float q[3], qbx[3], qby[3]; /* sum q_k, Q sum b_kx p_k, Q sum b_ky p_k */
-    tilt(trig, leg_sums.p, false, q);
-    tilt(trig, leg_sums.bxp, false, qbx);
-    tilt(trig, leg_sums.byp, false, qby);
+    tilt(trig, leg_sums.p, leg_sums.flat, q);
+    tilt(trig, leg_sums.bxp, leg_sums.flat, qbx);
+    tilt(trig, leg_sums.byp, leg_sums.flat, qby);
     memcpy(ne->rr, s->rr, sizeof ne->rr);
     ne->KA[0] = q[0] - s->rA[0];
     ne->KA[1] = q[1] - s->rA[1];
@@ -469,7 +522,12 @@ static bool minimise_on_circle(const yaw_problem_t *yp, float w[2], bool *second
     half_angle(half, yp->h01, rad, &cb, &sb);
     float ga = -sb * yp->g0 + cb * yp->g1, gb = cb * yp->g0 + sb * yp->g1;
     float delta = 2.0f * rad;
-    float mu_lo = max_f(max_f(fabsf(ga), fabsf(gb) - delta), TINY), mu = mu_lo;
+    float mu_lo = max_f(max_f(fabsf(ga), fabsf(gb) - delta), TINY);
+    /* Start at |g| - delta gb^2 / |g|^2, the root to first order in delta / |g|: a start above
+     * the root is no harm (Newton on a concave function lands below it, then climbs), and each
+     * Newton step saved is three divisions and a root */
+    float g2 = ga * ga + gb * gb;
+    float mu = g2 > 0.0f ? max_f(sqrtf(g2) - delta * gb * gb / g2, mu_lo) : mu_lo;
     for (uint8_t i = 0; i < SECULAR_STEPS; i++) {
         float i1 = 1.0f / mu, i2 = 1.0f / (mu + delta);
         float t1 = ga * i1, t2 = gb * i2;
@@ -477,7 +535,7 @@ static bool minimise_on_circle(const yaw_problem_t *yp, float w[2], bool *second
         float dq = 2.0f * (t1 * t1 * i1 + t2 * t2 * i2);
         float next = max_f(mu + 2.0f * qn * (sqrtf(qn) - 1.0f) / max_f(dq, TINY), mu_lo);
         /* converged to single precision: the host's later steps move mu by less than float resolves */
-        bool done = fabsf(next - mu) <= SECULAR_REL_TOL * next;
+        bool done = fabsf(next - mu) <= SECULAR_QUAD_TOL * next;
         mu = next;
         if (done) {
             break;
@@ -546,8 +604,9 @@ bool ups_orientation_pose(const float angle_rad[UPS_ANGLE_COUNT], const float sc
         }
         /* the measured leg line's direction r_k = R0_k (cos u1 cos u2, sin u1 cos u2, -sin u2) */
         const float l[3] = {c1 * c2, s1 * c2, -s2};
-        const sparse_row_t *f = frame_rows[k];
-        const float r[3] = {sparse_dot(&f[0], l), sparse_dot(&f[1], l), sparse_dot(&f[2], l)};
+        const float *f = leg_frame[k];
+        const uint8_t *fk = frame_kinds[k];
+        const float r[3] = {kdot(fk[0], &f[0], l, 3u), kdot(fk[1], &f[3], l, 3u), kdot(fk[2], &f[6], l, 3u)};
         add_leg(&leg_terms, r, leg_q[k], base_mm[k], flat_b & (1u << k));
     }
     assemble(&leg_terms, trig, &normal_eq);

@@ -35,6 +35,19 @@ def _signed(R, where: str) -> list[tuple[int, int]]:
     return out
 
 
+def _snap(values):
+    """Entries within 1e-12 of 0 or +-1 as exactly that: the firmware skips products with 0 and 1
+    (estimators_6ups.c's constant kinds), and a double's 6e-17 for cos(pi/2) is no value a float32
+    sum it enters could resolve."""
+    out = []
+    for v in np.asarray(values, dtype=float).ravel().tolist():
+        for exact in (0.0, 1.0, -1.0):
+            if abs(v - exact) < 1e-12:
+                v = exact
+        out.append(v)
+    return out
+
+
 def serves(mech) -> bool:
     """Whether estimators_6ups.c computes this mechanism's on-board work: it is written for what
     the kind declares through the interface (six prismatic legs on U joints, each observed as
@@ -65,14 +78,14 @@ def lines(rig, f32, array) -> list[str]:
         M = L @ imu.R_body_sensor  # observe._cross_frame: the reading in the U joint's cross frame
         accel_axes.append(_signed(M, f"{rig.source_path}: IMU {imu.name}"))
         gyro_axes.append(accel_axes[-1])
-        up_u = U.T @ up
+        up_u = _snap(U.T @ up)
         rho = math.hypot(up_u[1], up_u[2])
         if rho < MIN_SINE:
             raise SystemExit(f"{rig.source_path}: leg {b.name}: a vertical U-joint axis leaves u1 unobservable")
         beta = math.atan2(up_u[2], up_u[1])
         side = -1.0 if up_u[2] >= 0.0 else 1.0  # observe.ujoint_angles: the half-turn holding u1 = 0
-        leg_obs.append([up_u[0], up_u[1], up_u[2], 1.0 / rho, beta, math.cos(beta), math.sin(beta), side])
-        frames.append((U @ L).ravel().tolist())  # R0_k = U L, the kind's zero leg frame, row-major
+        leg_obs.append(up_u + _snap([1.0 / rho]) + [beta] + _snap([math.cos(beta), math.sin(beta)]) + [side])
+        frames.append(_snap(U @ L))  # R0_k = U L, the kind's zero leg frame, row-major
     plat_imu = imus[len(legs)]
     sign = up_sign(rig.gravity_base)
     accel_axes.append([(a, s * int(sign)) for a, s in _signed(plat_imu.R_body_sensor, f"{rig.source_path}: IMU {plat_imu.name}")])
