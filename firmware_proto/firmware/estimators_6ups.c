@@ -33,9 +33,13 @@
 #define MIN_SINE 1e-6f
 #define TINY FLT_MIN /* the host's 1e-300 floor, in float */
 /* Newton on the secular equations (the host runs its 12 steps, which converge quadratically to
- * a fixed point) stops once a step was so small that the next, of the order of its square,
- * would be within float resolution: no step that only confirms convergence */
-#define SECULAR_QUAD_TOL 3e-4f
+ * a fixed point) stops once a step was so small that the error it leaves, K step^2, is within
+ * float resolution: no step that only confirms convergence. For the minimum K ~ 1e-3 on the
+ * bench rig (a relative step of 1.2e-3 leaves 1.6e-9), so 2e-3 keeps 25x margin below 1e-7
+ * and one step from the first-order start settles most samples; the rarely run second branch,
+ * nearer its bracket's ends, keeps a tighter test. */
+#define SECULAR_QUAD_TOL 2e-3f
+#define SECULAR_QUAD_TOL_SECOND 3e-4f
 
 static const uint8_t body_imu[UPS_BODY_COUNT] = RIG_UPS_BODY_IMU;
 static const int8_t accel_axes[UPS_BODY_COUNT][3][2] = RIG_UPS_ACCEL_AXES;
@@ -345,7 +349,7 @@ static bool second_minimum(float ga, float gb, float delta, float *v1, float *v2
         float dq = 2.0f * (t1 * t1 * ia - t2 * t2 * ib);
         float next = nu + 2.0f * qn * (sqrtf(qn) - 1.0f) / max_f(dq, TINY);
         next = max_f(min_f(next, nu_m), nu0);
-        bool done = fabsf(next - nu) <= SECULAR_QUAD_TOL * next;
+        bool done = fabsf(next - nu) <= SECULAR_QUAD_TOL_SECOND * next;
         nu = next;
         if (done) {
             break;
