@@ -124,3 +124,46 @@ def test_generated_constants_follow_the_host_kind():
     header = gen_rig_config.render(rig, EstimatorConfig(), ActuatorParams(), RIG)
     line = next(l for l in header.splitlines() if l.startswith("#define RIG_UPS_CHAR_MM"))
     assert float(line.split()[-1].rstrip("f")) == pytest.approx(rig.mechanism._char_mm, rel=1e-8)
+
+
+def _header_array(header: str, name: str) -> np.ndarray:
+    line = next(l for l in header.splitlines() if l.startswith(f"#define {name} "))
+    return np.array([float(v) for v in re.findall(r"(-?[0-9.]+(?:e[+-]?[0-9]+)?)f", line.split(name, 1)[1])])
+
+
+def test_generated_leg_constants_are_exact_zeros_and_ones_where_the_geometry_has_them():
+    """estimators_6ups.c skips products with constants that are exactly 0 or +-1 (and takes the
+    horizontal-first-axis form of u2 when up_x = 0), so the generator must emit those exactly
+    and every other entry as the host's double in float: checked against observe.ujoint_frame."""
+    from hil.core.estimation.observe import ujoint_frame
+    from hil.devices.emulator.plant import ActuatorParams
+
+    rig = resolve_rig(RIG)
+    sys.path.insert(0, str(FIRMWARE_DIR))
+    try:
+        import gen_rig_config
+    finally:
+        sys.path.remove(str(FIRMWARE_DIR))
+    header = gen_rig_config.render(rig, EstimatorConfig(), ActuatorParams(), RIG)
+    mech = rig.mechanism
+    legs = [b for b in mech.bodies if b.role == "leg"]
+    up = -np.asarray(rig.gravity_base, dtype=float) / np.linalg.norm(rig.gravity_base)
+    obs = _header_array(header, "RIG_UPS_LEG_OBSERVATION").reshape(len(legs), 8)
+    frames = _header_array(header, "RIG_UPS_LEG_FRAMES").reshape(len(legs), 9)
+    snapped = 0
+    for k, body in enumerate(legs):
+        U, L = ujoint_frame(mech, body.leg)
+        up_u = U.T @ up
+        beta = np.arctan2(up_u[2], up_u[1])
+        expected = np.concatenate([up_u, [np.cos(beta), np.sin(beta)], (U @ L).ravel()])
+        emitted = np.concatenate([obs[k, :3], obs[k, 5:7], frames[k]])
+        for want, got in zip(expected, emitted):
+            exact = [e for e in (0.0, 1.0, -1.0) if abs(want - e) < 1e-12]
+            if exact:
+                assert got == exact[0]
+                snapped += want != exact[0]
+            else:
+                assert got == pytest.approx(want, rel=1e-7, abs=1e-9)
+    # the bench rig's U joints have a horizontal first axis: up_x = 0 exactly, cos(beta) = 6e-17 in
+    # double, so the on-board tests above run the fast form and the snap is exercised
+    assert np.all(obs[:, 0] == 0.0) and snapped > 0
