@@ -113,7 +113,7 @@ static bool geometry_ready;
 static uint8_t kind_of(float v) { return v == 0.0f ? K_ZERO : v == 1.0f ? K_PLUS : v == -1.0f ? K_MINUS : K_ANY; }
 
 /* k x for a constant k of kind `kind` (its low two bits) */
-static float kterm(uint8_t kind, float k, float x)
+static inline __attribute__((always_inline)) float kterm(uint8_t kind, float k, float x)
 {
     switch (kind & 3u) {
     case K_ZERO:
@@ -128,7 +128,7 @@ static float kterm(uint8_t kind, float k, float x)
 }
 
 /* sum k_i v_i over the n constants of `kinds` (two bits each) that are not 0 */
-static float kdot(uint8_t kinds, const float *k, const float *v, uint8_t n)
+static inline __attribute__((always_inline)) float kdot(uint8_t kinds, const float *k, const float *v, uint8_t n)
 {
     float sum = 0.0f;
     bool any = false;
