@@ -6,6 +6,8 @@ host's kinematics and the lines' own dt fields; kept short (a few dozen samples 
 
 from __future__ import annotations
 
+import subprocess
+
 import numpy as np
 import pytest
 
@@ -105,3 +107,38 @@ def test_row_1_prints_the_float_lengths_of_its_counts_and_row_7_exactly_three_nr
     assert np.abs(printed - three).max() < PRINT_RESOLUTION
     for other in (2, 4):
         assert np.abs(nr(other) - three).max() > 100 * PRINT_RESOLUTION  # the check tells them apart
+
+
+def _symbol_address(elf, name: str) -> int:
+    """A static variable's data-space address (avr-nm lists it at 0x800000 + address)."""
+    out = subprocess.run(["avr-nm", str(elf)], capture_output=True, text=True, check=True).stdout
+    hits = [int(line.split()[0], 16) for line in out.splitlines() if line.split()[-1] == name]
+    assert len(hits) == 1, f"{name} in {elf}: {hits}"
+    return hits[0] - 0x800000
+
+
+def test_row_7_pose_is_the_hosts_three_iteration_nr_in_single_precision(paper_rows, rig):
+    """Where three iterations from the cold guess converge (two do not: 3.3e-3 mm left), the
+    converged pose becomes the firmware's next guess; read from its RAM in full float32, it is the
+    host's three-iteration NR within single precision."""
+    mech = rig.mechanism
+    raw = np.rint(length_to_pot(rig, mech.inverse(np.array([240.0, 145.0, np.radians(46.0)])).actuators)).astype(int)
+    lengths = pot_to_length_mm(rig, raw)
+    guess = np.array([230.0, 150.0, np.radians(45.0)])
+    three = mech.forward_nr(lengths, guess, iterations=3, tol_mm=1e-12).pose
+    two = mech.forward_nr(lengths, guess, iterations=2, tol_mm=1e-12).pose
+
+    board = VirtualBoard(rig, PAPER_FIRMWARE, real_bus_timing=True)
+    try:
+        board.pots = FixedPots(raw)
+        lines = _lines(board, paper_rows["7"], 2, int(m.SensorMask.POTS))
+        address = _symbol_address(PAPER_FIRMWARE, "nr_track")
+        stored = np.frombuffer(bytes(board.read_data(address + i) for i in range(12)), dtype="<f4").astype(float)
+        cold = board.read_data(address + 12)
+    finally:
+        board.close()
+    assert len(lines) == 2 and cold == 0
+    # float32 carries ~7 digits of 240 mm: 2e-4 mm after three iterations; 1e-5 rad
+    assert np.abs(stored[:2] - three[:2]).max() < 2e-4
+    assert abs(stored[2] - three[2]) < 1e-5
+    assert np.abs(two[:2] - three[:2]).max() > 10 * 2e-4  # two iterations would not pass
