@@ -145,3 +145,22 @@ def test_the_banks_form_equals_the_per_imu_reference(cfg):
         got = fast.filter_at_offsets(t[a:b], signal[:, a:b])
         want = ref.filter(reads[:, a:b], signal[:, a:b])
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("cfg", [0, 1, 7])
+def test_the_closed_form_equals_the_taps_with_dense_knots_on_the_tick_grid(cfg):
+    """filter_at_offsets sums the taps per knot interval in closed form: against filter's taps
+    with many knots inside the filter's memory, knots exactly on the internal clock's ticks
+    (a tap on a knot belongs to either interval) and a read block of one sample."""
+    config = ImuTimingConfig(dlpf_cfg=cfg, accel_dlpf_cfg=cfg, i2c_clock_khz=400.0)
+    rng = np.random.default_rng(10 + cfg)
+    ticks = np.cumsum(rng.integers(1, 9, 400))  # 0.125-1 ms apart, on the 8 kHz grid
+    t = ticks / 8000.0
+    fast, ref = ImuTiming(config, 3), ImuTiming(config, 3)
+    reads = t[None, :] + fast.offsets_us[:, None] * 1e-6
+    signal = 50.0 * np.sin(reads[..., None] * np.arange(1, 7) * 7.0) + rng.normal(0, 0.5, reads.shape + (6,))
+    edges = [0, 1, 2, 90, 91, 400]
+    for a, b in zip(edges[:-1], edges[1:]):
+        got = fast.filter_at_offsets(t[a:b], signal[:, a:b])
+        want = ref.filter(reads[:, a:b], signal[:, a:b])
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-11)

@@ -121,8 +121,36 @@ class ImuTiming:
         # how far back the input is needed: the longest filter memory and its latency
         self._memory_s = max((len(w) + 1) / st.rate_hz + st.latency_s + st.update_s
                              for w, st in zip(self._taps, self.stages))
+        self._closed = self._closed_form_tables()
         self._knot_t: list[np.ndarray] | None = None  # per IMU: recent read instants (s)
         self._knot_x: list[np.ndarray] | None = None  # per IMU: the ideal values there (M, 6)
+
+    def _closed_form_tables(self):
+        """`filter_at_offsets`' constants, both sensors stacked (accelerometer, gyro): rates,
+        register update periods in ticks, latency + read offset, and the prefix sums of the tap
+        weights w_m and of m·w_m (the oldest tap's weight with the older input's share, as in
+        `filter`), padded with their totals to a common length."""
+        weights = []
+        for stage, taps in zip(self.stages, self._taps):
+            w = taps.copy()
+            w[-1] += (1.0 - stage.alpha) ** taps.size
+            weights.append(w)
+        rows = max(w.size for w in weights) + 1
+        c0, c1 = np.empty((2, rows)), np.empty((2, rows))
+        for i, w in enumerate(weights):
+            c0[i, 0] = c1[i, 0] = 0.0
+            np.cumsum(w, out=c0[i, 1:w.size + 1])
+            np.cumsum(np.arange(w.size) * w, out=c1[i, 1:w.size + 1])
+            c0[i, w.size + 1:] = c0[i, w.size]
+            c1[i, w.size + 1:] = c1[i, w.size]
+        rate = np.array([st.rate_hz for st in self.stages]).reshape(2, 1, 1)
+        per_update = np.array([max(1, int(round(st.update_s * st.rate_hz))) for st in self.stages],
+                              dtype=np.int64).reshape(2, 1, 1)
+        latency = np.array([st.latency_s for st in self.stages])
+        shift = (latency[:, None] + self.offsets_us[None, :] * 1e-6).reshape(2, self._k, 1, 1)
+        total = c0[:, -1].reshape(2, 1, 1)
+        table_rows = (np.arange(2) * rows).reshape(2, 1, 1, 1)  # each sensor's offset in the flat tables
+        return rate, per_update, shift, c0, c1, total, table_rows
 
     def filter(self, read_times_s: np.ndarray, ideal: np.ndarray) -> np.ndarray:
         """The registers' noise-free content (K, N, 6) for reads at `read_times_s` (K, N) of
@@ -155,9 +183,17 @@ class ImuTiming:
 
     def filter_at_offsets(self, sample_times_s: np.ndarray, ideal: np.ndarray) -> np.ndarray:
         """`filter` for reads at `sample_times_s` (N,) + each IMU's `offsets_us`, as the device
-        reads them: every IMU's knots are the same instants shifted by its offset, so one knot
-        array serves the bank and each step is one array operation over every IMU (the
-        emulator's form; tests check it equal to `filter`). An instance uses one form."""
+        reads them (the emulator's form; tests check it equal to `filter`). An instance uses
+        one form.
+
+        Every IMU's knots are the same instants shifted by its offset, so one knot array serves
+        the bank. The taps' sum over the piecewise-linear input is the same sum taken per knot
+        interval in closed form: the taps m in [lo, hi) that fall between knots j and j+1 see
+        x_j + (s_j − m)/(f_s·Δt_j)·(x_{j+1} − x_j), s_j being knot j's place on the tap axis,
+        so they add A·x_j + (s_j·A − B)/(f_s·Δt_j)·(x_{j+1} − x_j) with A = Σ w_m and
+        B = Σ m·w_m, differences of the weights' prefix sums. A read is then a weighted sum of
+        the knots: one small matrix product per block for both sensors and every IMU, whatever
+        the number of taps (the same sum up to rounding, its order changed)."""
         if not self.config.dlpf:
             return ideal
         t = np.asarray(sample_times_s, dtype=float)
@@ -167,27 +203,36 @@ class ImuTiming:
             self._knot_x = ideal[:, :1]
         knot_t = np.concatenate([self._knot_t, t])
         knot_x = np.concatenate([self._knot_x, ideal], axis=1)  # (K, M, 6)
-        out = np.empty_like(ideal)
-        imu = np.arange(self._k)[:, None, None]
-        last = max(len(knot_t) - 2, 0)
-        for stage, taps, cols in zip(self.stages, self._taps, (slice(0, 3), slice(3, 6))):
-            per_update = max(1, int(round(stage.update_s * stage.rate_hz)))
-            at = np.floor((t[None, :] + off[:, None]) * stage.rate_hz + 1e-9).astype(np.int64)  # (K, N)
-            at -= at % per_update
-            # the filtered ticks' instants in the knots' time (each IMU's offset taken off)
-            q = (at[..., None] - np.arange(taps.size)) / stage.rate_hz - stage.latency_s - off[:, None, None]
-            np.clip(q, knot_t[0], knot_t[-1], out=q)
-            i = np.clip(np.searchsorted(knot_t, q, side="right") - 1, 0, last)
-            xc = knot_x[..., cols]
-            if len(knot_t) == 1:
-                x = np.broadcast_to(xc[:, :1, None], q.shape + (3,))
-            else:
-                t0, t1 = knot_t[i], knot_t[i + 1]
-                span = t1 - t0
-                f = np.divide(q - t0, span, out=np.zeros_like(q), where=span > 0)[..., None]
-                x0 = xc[imu, i]
-                x = x0 + f * (xc[imu, i + 1] - x0)  # (K, N, taps, 3)
-            out[..., cols] = np.einsum("kntc,t->knc", x, taps) + (1.0 - stage.alpha) ** taps.size * x[:, :, -1]
+        k, n, m = self._k, len(t), len(knot_t)
+        rate, per_update, shift, c0, c1, total, table_rows = self._closed
+        # (2 sensors, K, N): the register update each read returns, as `filter` finds it
+        at = np.floor((t + off[:, None]) * rate + 1e-9).astype(np.int64)
+        at -= at % per_update
+        # s[..., j]: the tap that filters the input at knot j (`filter`'s tick instants solved for m)
+        s = at[..., None] - (knot_t + shift) * rate[..., None]  # (2, K, N, M)
+        idx = np.floor(s).astype(np.intp)
+        idx += 1  # taps m ≤ s_j are at or after knot j
+        np.clip(idx, 0, c0.shape[1] - 1, out=idx)
+        idx += table_rows
+        g0 = c0.take(idx)
+        # e[j] = Σ_{m < idx_j} w_m + the slope term of the interval before knot j; a knot's
+        # weight is e[j] − e[j+1] (taps older than the first knot hold its value, newer than
+        # the last the last's)
+        e = np.empty((2, k, n, m + 1))
+        e[..., 0] = total
+        e[..., m] = 0.0
+        if m > 1:
+            a = g0[..., :-1] - g0[..., 1:]
+            b = c1.take(idx[..., :-1]) - c1.take(idx[..., 1:])
+            span = np.diff(knot_t) * rate[..., None]  # (2, 1, 1, M − 1): the intervals in ticks
+            inv = np.divide(1.0, span, out=np.zeros_like(span), where=span > 0)
+            slope = s[..., :-1] * a
+            slope -= b
+            slope *= inv
+            np.add(g0[..., 1:], slope, out=e[..., 1:m])
+        w = e[..., :-1] - e[..., 1:]
+        x = knot_x.reshape(k, m, 2, 3).transpose(2, 0, 1, 3)  # (2, K, M, 3)
+        out = np.matmul(w, x).transpose(1, 2, 0, 3).reshape(k, n, 6)
         keep = knot_t >= knot_t[-1] - self._memory_s
         first = max(0, int(np.argmax(keep)) - 1)
         self._knot_t = knot_t[first:]
