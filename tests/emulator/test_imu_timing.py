@@ -164,3 +164,31 @@ def test_the_closed_form_equals_the_taps_with_dense_knots_on_the_tick_grid(cfg):
         got = fast.filter_at_offsets(t[a:b], signal[:, a:b])
         want = ref.filter(reads[:, a:b], signal[:, a:b])
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-11)
+
+
+@pytest.mark.parametrize("rig_name", ["planar_3rpr_paper", "stewart_6ups_bench"])
+@pytest.mark.parametrize("reference", [False, True])
+def test_each_imus_own_rows_are_its_rows_of_every_imu_at_every_instant(rig_name, reference):
+    """ideal_arrays_own_rows (the kinematics over every row, each IMU's readings on its own
+    rows) gives bit for bit the rows of ideal_arrays (every IMU at every instant) that each IMU
+    reads; `reference`: through the bank's per-model reference path."""
+    rig = resolve_rig(rig_name)
+    device = EmulatedDevice(rig, EmulatorConfig(seed=4))
+    bank = device.imu_bank
+    k = len(rig.imus)
+    for _ in free_run(device, sine_trajectory(rig, 0.3), 100, 0.25, 20):
+        pass
+    state = device.plant.state
+    rng = np.random.default_rng(5)
+    n = 3
+    rows = k * n
+    pose = np.atleast_2d(state.pose)[-1] + rng.normal(0.0, 0.01, (rows, state.pose.shape[-1]))
+    shifted = dataclasses.replace(state, pose=pose, pose_dot=rng.normal(0.0, 20.0, pose.shape),
+                                  pose_ddot=rng.normal(0.0, 300.0, pose.shape))
+    if reference:
+        bank._origin_check = (state.geometry, None)
+    every = bank.ideal_arrays(shifted)  # (K, K·N, 6)
+    got = bank.ideal_arrays_own_rows(shifted)
+    assert got.shape == (k, n, 6)
+    for j in range(k):
+        np.testing.assert_array_equal(got[j], every[j, j * n:(j + 1) * n])

@@ -217,20 +217,43 @@ class ImuBank:
 
     def ideal_arrays(self, state: PlantState) -> np.ndarray:
         """(K, N, 6): specific force (m/s²) and rate (°/s) in each sensor frame, all IMUs at once."""
+        return self._ideal_arrays(state, None)
+
+    def ideal_arrays_own_rows(self, state: PlantState) -> np.ndarray:
+        """(K, N, 6): `ideal_arrays` of a state of K·N instants of which IMU k reads only rows
+        k·N .. (k+1)·N − 1 (each IMU at its own instants, `imu_timing.ideal_at_reads`): the
+        kinematics once over every row, each IMU's readings only on its own rows."""
+        count = np.atleast_2d(state.pose).shape[0]
+        k = len(self.models)
+        if count % k:
+            raise ValueError(f"ideal_arrays_own_rows: {count} rows is not a multiple of {k} IMUs")
+        n = count // k
+        # rows[i, j]: IMU j's i-th row, the layout (N, K) every form below takes
+        rows = np.arange(n)[:, None] + n * np.arange(k)
+        return self._ideal_arrays(state, rows)
+
+    def _ideal_arrays(self, state: PlantState, rows) -> np.ndarray:
+        """`ideal_arrays` (rows None: every IMU on every row) or `ideal_arrays_own_rows` (rows
+        (N, K): the row each IMU reads at each of its N instants)."""
         geom = state.geometry
         if not getattr(geom, "planar", False):
-            return self._ideal_arrays_spatial(state)
+            return self._ideal_arrays_spatial(state, rows)
         pose = np.atleast_2d(state.pose)
         pdd = np.atleast_2d(state.pose_ddot)
         angle, rate, accel = geom.planar_body_motion(pose, np.atleast_2d(state.pose_dot), pdd)
         b = self._bodies
-        th, w, al = angle[:, b], rate[:, b], accel[:, b]  # (N, K)
+        if rows is None:
+            th, w, al = angle[:, b], rate[:, b], accel[:, b]  # (N, K)
+            ax, ay = pdd[:, 0:1], pdd[:, 1:2]
+        else:
+            th, w, al = angle[rows, b], rate[rows, b], accel[rows, b]
+            ax, ay = pdd[rows, 0], pdd[rows, 1]
         # a frame origin moves only for the platform (a leg's origin is its fixed base joint)
-        ox = np.where(self._on_platform, pdd[:, 0:1], 0.0)
-        oy = np.where(self._on_platform, pdd[:, 1:2], 0.0)
+        ox = np.where(self._on_platform, ax, 0.0)
+        oy = np.where(self._on_platform, ay, 0.0)
         return planar_readings(th, w, al, (ox, oy), (self._px, self._py), self._g, self._R, gyro_rate=np.degrees(w))
 
-    def _ideal_arrays_spatial(self, state: PlantState) -> np.ndarray:
+    def _ideal_arrays_spatial(self, state: PlantState, rows=None) -> np.ndarray:
         """hil.core.imu's reference model for every IMU of a block from one `body_motion` call: each
         mount point accelerates at a_P = a_O + α × r + ω × (ω × r), r = R_body · p (the relation
         the kind's `point_motion` evaluates), where the body frame's origin O is fixed for a leg
@@ -242,17 +265,26 @@ class ImuBank:
         pose = np.atleast_2d(state.pose)
         xyz = self._origin_columns(geom, pose[0])
         if xyz is None:
-            return self._ideal_arrays_reference(state)
+            every = self._ideal_arrays_reference(state)
+            return every if rows is None else every[np.arange(len(self.models))[:, None], rows.T]
         pdd = np.atleast_2d(state.pose_ddot)
         motion = geom.body_motion(pose, np.atleast_2d(state.pose_dot), pdd)
-        b = self._body_index  # every body in order (one IMU each): views, not copies
-        R = motion.rotations[:, b]  # (N, K, 3, 3)
-        w = motion.angular_velocity[:, b]
-        al = motion.angular_acceleration[:, b]
+        if rows is None:
+            b = self._body_index  # every body in order (one IMU each): views, not copies
+            R = motion.rotations[:, b]  # (N, K, 3, 3)
+            w = motion.angular_velocity[:, b]
+            al = motion.angular_acceleration[:, b]
+        else:
+            R = motion.rotations[rows, self._bodies]
+            w = motion.angular_velocity[rows, self._bodies]
+            al = motion.angular_acceleration[rows, self._bodies]
         r = np.einsum("nkij,kj->nki", R, self._mount)
         acc = _rigid_acceleration(al, w, r)
         k = self._platform_index
-        if isinstance(k, int):
+        if rows is not None:
+            if len(np.atleast_1d(k)):
+                acc[:, k] += pdd[rows[:, k]][..., xyz]
+        elif isinstance(k, int):
             acc[:, k] += pdd[:, xyz]
         elif len(k):
             acc[:, k] += pdd[:, None, xyz]

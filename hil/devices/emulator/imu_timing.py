@@ -267,12 +267,13 @@ def ideal_at_reads(bank, state, offsets_s: np.ndarray) -> np.ndarray:
     offsets = np.asarray(offsets_s, dtype=float)
     if not np.any(offsets):
         return bank.ideal_arrays(state)
-    # one evaluation of every IMU at every IMU's instants (K·N rows), then each IMU's own
+    # the kinematics once over every IMU's instants (K·N rows: IMU k's are rows k·N ..), each
+    # IMU's readings only on its own rows
     pose = np.atleast_2d(state.pose)
     n = pose.shape[0]
-    d = np.repeat(offsets, n)[:, None]
-    pd, pdd = np.tile(np.atleast_2d(state.pose_dot), (len(offsets), 1)), np.tile(np.atleast_2d(state.pose_ddot), (len(offsets), 1))
-    shifted = dataclasses.replace(state, pose=np.tile(pose, (len(offsets), 1)) + pd * d + 0.5 * pdd * d * d,
-                                  pose_dot=pd + pdd * d, pose_ddot=pdd)
-    rows = bank.ideal_arrays(shifted)
-    return np.stack([rows[k, k * n:(k + 1) * n] for k in range(len(offsets))])
+    d = offsets[:, None, None]
+    pd, pdd = np.atleast_2d(state.pose_dot), np.atleast_2d(state.pose_ddot)
+    shifted = dataclasses.replace(state, pose=(pose + pd * d + 0.5 * pdd * d * d).reshape(-1, pose.shape[1]),
+                                  pose_dot=(pd + pdd * d).reshape(-1, pose.shape[1]),
+                                  pose_ddot=np.broadcast_to(pdd, d.shape[:1] + pdd.shape).reshape(-1, pose.shape[1]))
+    return bank.ideal_arrays_own_rows(shifted)
