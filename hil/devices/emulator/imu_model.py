@@ -190,6 +190,7 @@ class ImuBank:
         self._on_platform = self._bodies >= len(rig.actuators)  # a planar rig's platform follows its legs
         self._mount = np.array([m._mount for m in models])  # (K, 3), body frames
         self._origin_check = None  # (geometry, its platform origin's pose columns or None)
+        self._own_rows = None  # `ideal_arrays_own_rows`' row of each IMU's instants, (N, K)
         self._bias_last = None  # (the biases `read` left, the views of them it gave the models)
         # the platform's IMUs: one as a plain index (a view), several as an index array
         on = np.flatnonzero(self._on_platform)
@@ -228,9 +229,10 @@ class ImuBank:
         if count % k:
             raise ValueError(f"ideal_arrays_own_rows: {count} rows is not a multiple of {k} IMUs")
         n = count // k
-        # rows[i, j]: IMU j's i-th row, the layout (N, K) every form below takes
-        rows = np.arange(n)[:, None] + n * np.arange(k)
-        return self._ideal_arrays(state, rows)
+        if self._own_rows is None or self._own_rows.shape[0] != n:
+            # rows[i, j]: IMU j's i-th row, the layout (N, K) every form below takes
+            self._own_rows = np.arange(n)[:, None] + n * np.arange(k)
+        return self._ideal_arrays(state, self._own_rows)
 
     def _ideal_arrays(self, state: PlantState, rows) -> np.ndarray:
         """`ideal_arrays` (rows None: every IMU on every row) or `ideal_arrays_own_rows` (rows
@@ -274,15 +276,18 @@ class ImuBank:
             R = motion.rotations[:, b]  # (N, K, 3, 3)
             w = motion.angular_velocity[:, b]
             al = motion.angular_acceleration[:, b]
-        else:
-            R = motion.rotations[rows, self._bodies]
-            w = motion.angular_velocity[rows, self._bodies]
-            al = motion.angular_acceleration[rows, self._bodies]
+        else:  # each IMU's body on its own rows: one gather each from the (row, body) rows
+            flat = rows * motion.rotations.shape[1] + self._bodies
+            R = motion.rotations.reshape(-1, 3, 3).take(flat, axis=0)
+            w = motion.angular_velocity.reshape(-1, 3).take(flat, axis=0)
+            al = motion.angular_acceleration.reshape(-1, 3).take(flat, axis=0)
         r = np.einsum("nkij,kj->nki", R, self._mount)
         acc = _rigid_acceleration(al, w, r)
         k = self._platform_index
         if rows is not None:
-            if len(np.atleast_1d(k)):
+            if isinstance(k, int):
+                acc[:, k] += pdd[rows[0, k]:rows[-1, k] + 1, xyz]
+            elif len(k):
                 acc[:, k] += pdd[rows[:, k]][..., xyz]
         elif isinstance(k, int):
             acc[:, k] += pdd[:, xyz]

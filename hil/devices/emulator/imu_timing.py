@@ -199,10 +199,11 @@ class ImuTiming:
         t = np.asarray(sample_times_s, dtype=float)
         off = self.offsets_us * 1e-6
         if self._knot_t is None:
-            self._knot_t = t[:1]
-            self._knot_x = ideal[:, :1]
-        knot_t = np.concatenate([self._knot_t, t])
-        knot_x = np.concatenate([self._knot_x, ideal], axis=1)  # (K, M, 6)
+            # at rest since power-up: the taps before the first knot hold its value
+            knot_t, knot_x = t, ideal
+        else:
+            knot_t = np.concatenate([self._knot_t, t])
+            knot_x = np.concatenate([self._knot_x, ideal], axis=1)  # (K, M, 6)
         k, n, m = self._k, len(t), len(knot_t)
         rate, per_update, shift, c0, c1, total, table_rows = self._closed
         # (2 sensors, K, N): the register update each read returns, as `filter` finds it
@@ -212,7 +213,8 @@ class ImuTiming:
         s = at[..., None] - (knot_t + shift) * rate[..., None]  # (2, K, N, M)
         idx = np.floor(s).astype(np.intp)
         idx += 1  # taps m ≤ s_j are at or after knot j
-        np.clip(idx, 0, c0.shape[1] - 1, out=idx)
+        np.maximum(idx, 0, out=idx)
+        np.minimum(idx, c0.shape[1] - 1, out=idx)
         idx += table_rows
         g0 = c0.take(idx)
         # e[j] = Σ_{m < idx_j} w_m + the slope term of the interval before knot j; a knot's
@@ -223,9 +225,11 @@ class ImuTiming:
         e[..., m] = 0.0
         if m > 1:
             a = g0[..., :-1] - g0[..., 1:]
-            b = c1.take(idx[..., :-1]) - c1.take(idx[..., 1:])
-            span = np.diff(knot_t) * rate[..., None]  # (2, 1, 1, M − 1): the intervals in ticks
-            inv = np.divide(1.0, span, out=np.zeros_like(span), where=span > 0)
+            g1 = c1.take(idx)
+            b = g1[..., :-1] - g1[..., 1:]
+            span = (knot_t[1:] - knot_t[:-1]) * rate[..., None]  # (2, 1, 1, M − 1): the intervals in ticks
+            inv = np.zeros(span.shape)
+            np.divide(1.0, span, out=inv, where=span > 0)
             slope = s[..., :-1] * a
             slope -= b
             slope *= inv
@@ -270,7 +274,6 @@ def ideal_at_reads(bank, state, offsets_s: np.ndarray) -> np.ndarray:
     # the kinematics once over every IMU's instants (K·N rows: IMU k's are rows k·N ..), each
     # IMU's readings only on its own rows
     pose = np.atleast_2d(state.pose)
-    n = pose.shape[0]
     d = offsets[:, None, None]
     pd, pdd = np.atleast_2d(state.pose_dot), np.atleast_2d(state.pose_ddot)
     shifted = dataclasses.replace(state, pose=(pose + pd * d + 0.5 * pdd * d * d).reshape(-1, pose.shape[1]),
