@@ -50,6 +50,9 @@ RIGS ?= stewart_6ups_bench rps3_bench rrs3_bench
 ifneq ($(RIG),)
 BUILD := build/$(RIG)
 RIG_HEADER := $(BUILD)/rig_config.h
+# the 6-UPS's orientation-based pose (empty for other kinds; an extra unit would move the
+# committed planar image's code around under LTO, so only rig builds take it)
+SOURCES += estimators_6ups_pose.c
 ifneq ($(shell grep -s -l 'define RIG_ONBOARD_KIND_6UPS' $(RIG_HEADER)),)
 FLASH_BUDGET := $(FLASH_BUDGET_6UPS)
 endif

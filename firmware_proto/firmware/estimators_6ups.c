@@ -5,9 +5,11 @@
 #include <stddef.h>
 #include <string.h>
 
+#include "estimators_6ups_pose.h"
 #include "filters.h"
 #include "onboard.h"
 #include "rig_config.h"
+#include "ups_math.h"
 
 #if defined(RIG_ONBOARD_KIND_6UPS)
 
@@ -23,23 +25,10 @@
 
 #define RAD_TO_DEG 57.29577951308232f
 #define DEG_TO_RAD 0.017453292519943295f
-#define PI_F 3.14159265358979f
-#define TWO_PI_F 6.28318530717959f
-/* The host's limits: _RANK_LIMIT, _PIVOT_LIMIT and _SECULAR_STEPS of
- * hil/core/kinematics/_stewart_6ups_terms.py, observe.MIN_SINE (tests/firmware checks them). */
-#define RANK_LIMIT 1e-10f
+/* The host's limits: _PIVOT_LIMIT of hil/core/kinematics/_stewart_6ups_terms.py, observe.MIN_SINE
+ * (tests/firmware checks them; the pose's are in estimators_6ups_pose.c). */
 #define PIVOT_LIMIT 1e-10f
-#define SECULAR_STEPS 12u
 #define MIN_SINE 1e-6f
-#define TINY FLT_MIN /* the host's 1e-300 floor, in float */
-/* Newton on the secular equations (the host runs its 12 steps, which converge quadratically to
- * a fixed point) stops once a step was so small that the error it leaves, K step^2, is within
- * float resolution: no step that only confirms convergence. For the minimum K ~ 1e-3 on the
- * bench rig (a relative step of 1.2e-3 leaves 1.6e-9), so 2e-3 keeps 25x margin below 1e-7
- * and one step from the first-order start settles most samples; the rarely run second branch,
- * nearer its bracket's ends, keeps a tighter test. */
-#define SECULAR_QUAD_TOL 2e-3f
-#define SECULAR_QUAD_TOL_SECOND 3e-4f
 
 static const uint8_t body_imu[UPS_BODY_COUNT] = RIG_UPS_BODY_IMU;
 static const int8_t accel_axes[UPS_BODY_COUNT][3][2] = RIG_UPS_ACCEL_AXES;
@@ -48,46 +37,10 @@ static const float gyro_lsb_dps[UPS_BODY_COUNT] = RIG_UPS_GYRO_LSB_DPS;
 static const float accel_min_counts2[UPS_BODY_COUNT] = RIG_UPS_ACCEL_MIN_COUNTS2;
 /* per leg: up_x, up_y, up_z in the U frame, 1 / rho, beta, cos beta, sin beta, side */
 static const float leg_obs[UPS_LEG_COUNT][8] = RIG_UPS_LEG_OBSERVATION;
-static const float leg_frame[UPS_LEG_COUNT][9] = RIG_UPS_LEG_FRAMES;
-static const float base_mm[UPS_LEG_COUNT][3] = RIG_UPS_BASE_JOINTS_MM;
-static const float plat_mm[UPS_LEG_COUNT][3] = RIG_UPS_PLATFORM_JOINTS_MM;
-static const float limit_mm2[UPS_LEG_COUNT][2] = RIG_UPS_LENGTH_LIMITS_MM2;
 static const float complementary_tau[UPS_ANGLE_COUNT] = RIG_COMPLEMENTARY_TAU;
 static const float kalman_q_angle[UPS_ANGLE_COUNT] = RIG_KALMAN_Q_ANGLE;
 static const float kalman_q_bias[UPS_ANGLE_COUNT] = RIG_KALMAN_Q_BIAS;
 static const float kalman_r[UPS_ANGLE_COUNT] = RIG_KALMAN_R;
-
-static inline float max_f(float a, float b) { return a > b ? a : b; } /* b when a is NaN */
-static inline float min_f(float a, float b) { return a < b ? a : b; }
-
-static float wrap_rad(float angle_rad)
-{
-    /* [-pi, pi), as hil.core.kinematics.interface.wrap_angle; the angles here lie within a turn or two */
-    while (angle_rad >= PI_F) {
-        angle_rad -= TWO_PI_F;
-    }
-    while (angle_rad < -PI_F) {
-        angle_rad += TWO_PI_F;
-    }
-    return angle_rad;
-}
-
-/* sin and cos of an angle in [-pi, pi) with one library call: the one of the two that is the
- * smaller in magnitude (|.| <= 0.71) is computed, the other is sqrt(1 - it^2) with its sign,
- * which loses no precision there; a sinf costs about eight square roots on the AVR. */
-static void sin_cos(float x, float *s, float *c)
-{
-    float ax = fabsf(x);
-    if (ax <= 0.785398163f || ax >= 2.35619449f) {
-        *s = sinf(x);
-        float root = sqrtf(max_f(1.0f - *s * *s, 0.0f));
-        *c = ax > 1.57079633f ? -root : root;
-    } else {
-        *c = cosf(x);
-        float root = sqrtf(max_f(1.0f - *c * *c, 0.0f));
-        *s = x < 0.0f ? -root : root;
-    }
-}
 
 /* out = M raw for a signed axis permutation M ((axis, sign) per row) */
 static void mapped(const int8_t axes[3][2], const int16_t raw[3], float out[3])
@@ -98,50 +51,10 @@ static void mapped(const int8_t axes[3][2], const int16_t raw[3], float out[3])
     }
 }
 
-/* The generated constants by kind, classified once: on the AVR a product with 0 or +-1 is a float
- * call like any other, a two-bit test is nothing (a U joint's frames and its "up" have several) */
-#define K_ZERO 0u
-#define K_PLUS 1u
-#define K_MINUS 2u
-#define K_ANY 3u
-
-static uint16_t obs_kinds[UPS_LEG_COUNT];       /* leg_obs[k][i]: bits 2i, 2i + 1 */
-static uint8_t frame_kinds[UPS_LEG_COUNT][3];   /* leg_frame[k] row i, entry j: bits 2j, 2j + 1 */
-static uint8_t flat_p, flat_b;                  /* bit k: p_k (b_k) has z = 0 */
+static uint16_t obs_kinds[UPS_LEG_COUNT]; /* leg_obs[k][i]: bits 2i, 2i + 1 */
 static bool geometry_ready;
 
-static uint8_t kind_of(float v) { return v == 0.0f ? K_ZERO : v == 1.0f ? K_PLUS : v == -1.0f ? K_MINUS : K_ANY; }
-
-/* k x for a constant k of kind `kind` (its low two bits) */
-static inline __attribute__((always_inline)) float kterm(uint8_t kind, float k, float x)
-{
-    switch (kind & 3u) {
-    case K_ZERO:
-        return 0.0f;
-    case K_PLUS:
-        return x;
-    case K_MINUS:
-        return -x;
-    default:
-        return k * x;
-    }
-}
-
-/* sum k_i v_i over the n constants of `kinds` (two bits each) that are not 0 */
-static inline __attribute__((always_inline)) float kdot(uint8_t kinds, const float *k, const float *v, uint8_t n)
-{
-    float sum = 0.0f;
-    bool any = false;
-    for (uint8_t i = 0; i < n; i++, kinds = (uint8_t)(kinds >> 2)) {
-        if (kinds & 3u) {
-            float term = kterm(kinds, k[i], v[i]);
-            sum = any ? sum + term : term;
-            any = true;
-        }
-    }
-    return sum;
-}
-
+/* obs_kinds from the generated table (once) */
 static void prepare_geometry(void)
 {
     for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
@@ -150,19 +63,6 @@ static void prepare_geometry(void)
             kinds |= (uint16_t)((uint16_t)kind_of(leg_obs[k][i]) << (2u * i));
         }
         obs_kinds[k] = kinds;
-        for (uint8_t i = 0; i < 3u; i++) {
-            uint8_t row = 0;
-            for (uint8_t j = 0; j < 3u; j++) {
-                row |= (uint8_t)(kind_of(leg_frame[k][3u * i + j]) << (2u * j));
-            }
-            frame_kinds[k][i] = row;
-        }
-        if (plat_mm[k][2] == 0.0f) {
-            flat_p |= (uint8_t)(1u << k);
-        }
-        if (base_mm[k][2] == 0.0f) {
-            flat_b |= (uint8_t)(1u << k);
-        }
     }
     geometry_ready = true;
 }
@@ -265,389 +165,6 @@ void ups_angle_rates(uint8_t body, const int16_t gyro_raw[3], const float sc[4],
     rate_dps[1] = cr * w[1] - sr * w[2];
 }
 
-/* --- orientation-based pose (Stewart6UPS.forward_orientation) ------------------------------- */
-
-/* Per leg set, the sums of the constant terms of the normal equations: they are linear in
- * q_k = Q p_k, so Q times a constant sum (assemble). */
-typedef struct {
-    uint8_t mask; /* the leg set of the sums (0: none yet) */
-    uint8_t n_legs;
-    bool flat;            /* every p_k of the set in z = 0: the sums of p_k have z = 0 */
-    float p[3], b[3], pp; /* sum p_k, sum b_k, sum |p_k|^2 */
-    float bxp[3], byp[3]; /* sum b_kx p_k, sum b_ky p_k */
-} leg_sums_t;
-
-static leg_sums_t leg_sums;
-
-static void prepare_sums(uint8_t leg_mask)
-{
-    memset(&leg_sums, 0, sizeof leg_sums);
-    for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
-        if (!(leg_mask & (1u << k))) {
-            continue;
-        }
-        leg_sums.n_legs++;
-        const float *p = plat_mm[k], *b = base_mm[k];
-        for (uint8_t i = 0; i < 3u; i++) {
-            leg_sums.p[i] += p[i];
-            leg_sums.b[i] += b[i];
-            leg_sums.pp += p[i] * p[i];
-            leg_sums.bxp[i] += b[0] * p[i];
-            leg_sums.byp[i] += b[1] * p[i];
-        }
-    }
-    leg_sums.mask = leg_mask;
-    leg_sums.flat = (leg_mask & (uint8_t)~flat_p) == 0u;
-}
-
-/* out = Ry(pitch) Rx(roll) v, trig = (sin roll, cos roll, sin pitch, cos pitch): the rotation's
- * zero entry and a shared product leave 12 float operations of 15, 8 when v_z = 0 */
-static void tilt(const float trig[4], const float v[3], bool flat, float out[3])
-{
-    float sr = trig[0], cr = trig[1], sp = trig[2], cp = trig[3];
-    float w = flat ? sr * v[1] : sr * v[1] + cr * v[2];
-    out[0] = cp * v[0] + sp * w;
-    out[1] = flat ? cr * v[1] : cr * v[1] - sr * v[2];
-    out[2] = cp * w - sp * v[0];
-}
-
-/* Every leg length of the pose (t, Rz(yaw) q_k) within the actuators' range (_reachable) */
-static bool reachable(const float qv[UPS_LEG_COUNT][3], const float t[3], float c, float s)
-{
-    for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
-        float d0 = t[0] + c * qv[k][0] - s * qv[k][1] - base_mm[k][0];
-        float d1 = t[1] + s * qv[k][0] + c * qv[k][1] - base_mm[k][1];
-        float d2 = flat_b & (1u << k) ? t[2] + qv[k][2] : t[2] + qv[k][2] - base_mm[k][2];
-        float dd = d0 * d0 + d1 * d1 + d2 * d2;
-        if (!(limit_mm2[k][0] <= dd && dd <= limit_mm2[k][1])) {
-            return false;
-        }
-    }
-    return true;
-}
-
-/* _second_minimum: the other local minimum of f on the unit circle in H's eigenbasis, where
- * |g1|^(2/3) + |g2|^(2/3) < delta^(2/3) (inside the astroid); Newton on its secular equation
- * from nu = |g1|, bracketed by [nu0, nu_m]. */
-static bool second_minimum(float ga, float gb, float delta, float *v1, float *v2)
-{
-    /* |g_i|^(2/3) < delta^(2/3) needs |g_i| < delta: most samples are settled without a cube root */
-    if (!(fabsf(ga) < delta && fabsf(gb) < delta)) {
-        return false;
-    }
-    float pa = cbrtf(ga * ga), pb = cbrtf(gb * gb);
-    if (!(pa + pb < cbrtf(max_f(delta, 0.0f) * max_f(delta, 0.0f)))) {
-        return false;
-    }
-    float nu_m = delta * pa / max_f(pa + pb, TINY);
-    float nu0 = min_f(fabsf(ga), nu_m), nu = nu0;
-    for (uint8_t i = 0; i < SECULAR_STEPS; i++) {
-        /* reciprocals: a division costs three products */
-        float ia = 1.0f / max_f(nu, TINY), ib = 1.0f / max_f(delta - nu, TINY);
-        float t1 = ga * ia, t2 = gb * ib;
-        float qn = t1 * t1 + t2 * t2;
-        float dq = 2.0f * (t1 * t1 * ia - t2 * t2 * ib);
-        float next = nu + 2.0f * qn * (sqrtf(qn) - 1.0f) / max_f(dq, TINY);
-        next = max_f(min_f(next, nu_m), nu0);
-        bool done = fabsf(next - nu) <= SECULAR_QUAD_TOL_SECOND * next;
-        nu = next;
-        if (done) {
-            break;
-        }
-    }
-    float w2 = max_f(min_f(gb / max_f(delta - nu, TINY), 1.0f), -1.0f);
-    float root = sqrtf(max_f(1.0f - w2 * w2, 0.0f));
-    *v1 = -copysignf(root, ga);
-    *v2 = w2;
-    return true;
-}
-
-static void sym_mul(const float m[6], const float v[3], float out[3])
-{
-    /* a symmetric 3x3 (00 01 02 11 12 22) times a 3-vector */
-    out[0] = m[0] * v[0] + m[1] * v[1] + m[2] * v[2];
-    out[1] = m[1] * v[0] + m[3] * v[1] + m[4] * v[2];
-    out[2] = m[2] * v[0] + m[4] * v[1] + m[5] * v[2];
-}
-
-static float dot3(const float a[3], const float b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-
-/* The normal equations in (t, w), w = (cos yaw, sin yaw), of one sample: S = sum P,
- * K = sum P [A B] (its columns KA, KB), H = sum [A B]^T P [A B] (00 01 11), y = sum P h,
- * yw = sum [A B]^T P h, with P = I - r r^T, A = (qx, qy, 0), B = (-qy, qx, 0), h = b - (0, 0, qz).
- * (The host's sum h^T P h only shifts f by a constant: the fits are compared by differences.)
- * Kept in memory and reached through pointers: the AVR's float calls leave few registers, and
- * one function holding all these terms spends more time spilling them than computing. */
-typedef struct {
-    float rr[6]; /* sum r r^T: S = n I - rr */
-    float KA[3], KB[3], H[3], y[3], yw[2];
-} normal_eq_t;
-
-/* The per-leg sums of the terms that involve r (with P v = v - r (r . v)); the rest of the
- * normal equations is sum A, sum B, sum h, sum |A|^2, sum A . h, sum B . h, which A . B = 0,
- * |B| = |A| and q_k = Q p_k make constants of the leg set times Q (leg_sums, assemble). */
-typedef struct {
-    float rr[6];
-    float rA[3], rB[3], rh[3]; /* sum r (r . A), sum r (r . B), sum r (r . h) */
-    float AA, AB, BB, Ah, Bh;  /* sum (r . A)^2, (r . A)(r . B), (r . B)^2, (r . A)(r . h), (r . B)(r . h) */
-    float qz2;                 /* sum qz^2: sum |A|^2 = sum |p|^2 - sum qz^2 */
-} leg_terms_t;
-
-static void add_leg(leg_terms_t *s, const float r[3], const float q[3], const float b[3], bool flat_base)
-{
-    float a = r[0] * q[0] + r[1] * q[1];                    /* r . A */
-    float c = r[1] * q[0] - r[0] * q[1];                    /* r . B */
-    float rb = r[0] * b[0] + r[1] * b[1];
-    float h = (flat_base ? rb : rb + r[2] * b[2]) - r[2] * q[2]; /* r . h */
-    s->rr[0] += r[0] * r[0];
-    s->rr[1] += r[0] * r[1];
-    s->rr[2] += r[0] * r[2];
-    s->rr[3] += r[1] * r[1];
-    s->rr[4] += r[1] * r[2];
-    s->rr[5] += r[2] * r[2];
-    for (uint8_t i = 0; i < 3u; i++) {
-        s->rA[i] += r[i] * a;
-        s->rB[i] += r[i] * c;
-        s->rh[i] += r[i] * h;
-    }
-    s->AA += a * a;
-    s->AB += a * c;
-    s->BB += c * c;
-    s->Ah += a * h;
-    s->Bh += c * h;
-    s->qz2 += q[2] * q[2];
-}
-
-static void assemble(const leg_terms_t *s, const float trig[4], normal_eq_t *ne)
-{
-    float q[3], qbx[3], qby[3]; /* sum q_k, Q sum b_kx p_k, Q sum b_ky p_k */
-    tilt(trig, leg_sums.p, leg_sums.flat, q);
-    tilt(trig, leg_sums.bxp, leg_sums.flat, qbx);
-    tilt(trig, leg_sums.byp, leg_sums.flat, qby);
-    memcpy(ne->rr, s->rr, sizeof ne->rr);
-    ne->KA[0] = q[0] - s->rA[0];
-    ne->KA[1] = q[1] - s->rA[1];
-    ne->KA[2] = -s->rA[2];
-    ne->KB[0] = -q[1] - s->rB[0];
-    ne->KB[1] = q[0] - s->rB[1];
-    ne->KB[2] = -s->rB[2];
-    ne->y[0] = leg_sums.b[0] - s->rh[0];
-    ne->y[1] = leg_sums.b[1] - s->rh[1];
-    ne->y[2] = leg_sums.b[2] - q[2] - s->rh[2];
-    float AA = leg_sums.pp - s->qz2;
-    ne->H[0] = AA - s->AA;
-    ne->H[1] = -s->AB;
-    ne->H[2] = AA - s->BB;
-    ne->yw[0] = qbx[0] + qby[1] - s->Ah; /* sum A . h = sum b_x q_x + b_y q_y */
-    ne->yw[1] = qby[0] - qbx[1] - s->Bh; /* sum B . h = sum b_y q_x - b_x q_y */
-}
-
-/* After eliminating t: f(w) = w^T Hr w - 2 g^T w (+ const), and t = (z - X w) / det with
- * X = det S^-1 K, z = det S^-1 y (S^-1 by its adjugate). */
-typedef struct {
-    float h00, h01, h11, g0, g1;
-    float XA[3], XB[3], z[3];
-    float inv_det;
-    float h_scale; /* trace of H before the elimination: the scale "the yaw does not enter" is judged on */
-} yaw_problem_t;
-
-static bool eliminate_t(const normal_eq_t *ne, uint8_t n_legs, yaw_problem_t *yp)
-{
-    const float n = (float)n_legs, *rr = ne->rr;
-    const float S[6] = {n - rr[0], -rr[1], -rr[2], n - rr[3], -rr[4], n - rr[5]};
-    /* det / (tr S / 3)^3 -> 0 when every leg line is parallel */
-    const float adj[6] = {S[3] * S[5] - S[4] * S[4], S[2] * S[4] - S[1] * S[5], S[1] * S[4] - S[2] * S[3],
-                          S[0] * S[5] - S[2] * S[2], S[1] * S[2] - S[0] * S[4], S[0] * S[3] - S[1] * S[1]};
-    float det = S[0] * adj[0] + S[1] * adj[1] + S[2] * adj[2];
-    float tr3 = (S[0] + S[3] + S[5]) * (1.0f / 3.0f);
-    if (!(det > RANK_LIMIT * tr3 * tr3 * tr3)) {
-        return false;
-    }
-    sym_mul(adj, ne->KA, yp->XA);
-    sym_mul(adj, ne->KB, yp->XB);
-    sym_mul(adj, ne->y, yp->z);
-    float inv_det = 1.0f / det;
-    yp->inv_det = inv_det;
-    yp->h_scale = ne->H[0] + ne->H[2];
-    yp->h00 = ne->H[0] - dot3(ne->KA, yp->XA) * inv_det;
-    yp->h01 = ne->H[1] - dot3(ne->KA, yp->XB) * inv_det;
-    yp->h11 = ne->H[2] - dot3(ne->KB, yp->XB) * inv_det;
-    yp->g0 = ne->yw[0] - dot3(ne->KA, yp->z) * inv_det;
-    yp->g1 = ne->yw[1] - dot3(ne->KB, yp->z) * inv_det;
-    return true;
-}
-
-static void translation(const yaw_problem_t *yp, float c, float s, float t[3])
-{
-    for (uint8_t i = 0; i < 3u; i++) {
-        t[i] = (yp->z[i] - yp->XA[i] * c - yp->XB[i] * s) * yp->inv_det;
-    }
-}
-
-static float fit(const yaw_problem_t *yp, float c, float s)
-{
-    return yp->h00 * c * c + 2.0f * yp->h01 * c * s + yp->h11 * s * s - 2.0f * (yp->g0 * c + yp->g1 * s);
-}
-
-/* (cos b, sin b) of b = atan2(s2, c2) / 2 in (-pi/2, pi/2] from (c2, s2) = rad (cos 2b, sin 2b),
- * by the half-angle formulas (the one of the two away from 0 by a root, the other from
- * sin 2b = 2 sin b cos b): no atan2f, cosf, sinf (~400 us on the AVR) */
-static void half_angle(float c2, float s2, float rad, float *cb, float *sb)
-{
-    if (!(rad > 0.0f)) {
-        *cb = 1.0f; /* atan2(0, 0) = 0 */
-        *sb = 0.0f;
-        return;
-    }
-    float inv = 1.0f / rad;
-    float c = c2 * inv, s = s2 * inv;
-    if (c >= 0.0f) {
-        *cb = sqrtf(0.5f * (1.0f + c));
-        *sb = 0.5f * s / *cb;
-    } else {
-        *sb = copysignf(sqrtf(0.5f * (1.0f - c)), s); /* atan2(+-0, c < 0) = +-pi */
-        *cb = 0.5f * s / *sb;
-    }
-}
-
-/* The minimum of f on |w| = 1. In Hr's eigenbasis (e2 = (cos b, sin b) the largest eigenvalue's)
- * it has w_i = g_i / (h_i - lambda); mu = h1 - lambda >= 0 is the root of 1/|w(mu)| = 1, a concave
- * increasing function: Newton from mu_lo <= mu* climbs monotonically. With the second branch
- * (second_minimum) when there is one; false when the yaw does not enter. */
-static bool minimise_on_circle(const yaw_problem_t *yp, float w[2], bool *second, float wm[2])
-{
-    float mean = 0.5f * (yp->h00 + yp->h11), half = 0.5f * (yp->h00 - yp->h11);
-    float rad = sqrtf(half * half + yp->h01 * yp->h01);
-    *second = false;
-    if (!(2.0f * rad + max_f(mean - rad, 0.0f) > 1e-9f * yp->h_scale)) {
-        return false;
-    }
-    float cb, sb;
-    half_angle(half, yp->h01, rad, &cb, &sb);
-    float ga = -sb * yp->g0 + cb * yp->g1, gb = cb * yp->g0 + sb * yp->g1;
-    float delta = 2.0f * rad;
-    float mu_lo = max_f(max_f(fabsf(ga), fabsf(gb) - delta), TINY);
-    /* Start at |g| - delta gb^2 / |g|^2, the root to first order in delta / |g|: a start above
-     * the root is no harm (Newton on a concave function lands below it, then climbs), and each
-     * Newton step saved is three divisions and a root */
-    float g2 = ga * ga + gb * gb;
-    float mu = g2 > 0.0f ? max_f(sqrtf(g2) - delta * gb * gb / g2, mu_lo) : mu_lo;
-    for (uint8_t i = 0; i < SECULAR_STEPS; i++) {
-        float i1 = 1.0f / mu, i2 = 1.0f / (mu + delta);
-        float t1 = ga * i1, t2 = gb * i2;
-        float qn = t1 * t1 + t2 * t2;
-        float dq = 2.0f * (t1 * t1 * i1 + t2 * t2 * i2);
-        float next = max_f(mu + 2.0f * qn * (sqrtf(qn) - 1.0f) / max_f(dq, TINY), mu_lo);
-        /* converged to single precision: the host's later steps move mu by less than float resolves */
-        bool done = fabsf(next - mu) <= SECULAR_QUAD_TOL * next;
-        mu = next;
-        if (done) {
-            break;
-        }
-    }
-    float w2 = max_f(min_f(gb / (mu + delta), 1.0f), -1.0f);
-    float wa = copysignf(sqrtf(max_f(1.0f - w2 * w2, 0.0f)), ga);
-    w[0] = -sb * wa + cb * w2;
-    w[1] = cb * wa + sb * w2;
-    float v1, v2;
-    if (second_minimum(ga, gb, delta, &v1, &v2)) {
-        *second = true;
-        wm[0] = -sb * v1 + cb * v2;
-        wm[1] = cb * v1 + sb * v2;
-    }
-    return true;
-}
-
-static leg_terms_t leg_terms;
-static normal_eq_t normal_eq;
-static yaw_problem_t yaw_problem;
-static float leg_q[UPS_LEG_COUNT][3]; /* q_k = Ry(pitch) Rx(roll) p_k of the current sample */
-
-bool ups_orientation_pose(const float angle_rad[UPS_ANGLE_COUNT], const float sc[UPS_BODY_COUNT][4], uint8_t leg_mask,
-                          float yaw_guess_rad, float pose[UPS_POSE_COUNT], bool *reach)
-{
-    float roll = angle_rad[12], pitch = angle_rad[13];
-    if (roll != roll || pitch != pitch) {
-        return false;
-    }
-    if (!geometry_ready) {
-        prepare_geometry();
-    }
-    if (leg_sums.mask != leg_mask) {
-        prepare_sums(leg_mask);
-    }
-    float trig[4]; /* sin roll, cos roll, sin pitch, cos pitch */
-    if (sc != NULL) {
-        memcpy(trig, sc[UPS_LEG_COUNT], sizeof trig);
-    } else {
-        sin_cos(roll, &trig[0], &trig[1]);
-        sin_cos(pitch, &trig[2], &trig[3]);
-    }
-    /* R p_k = Rz(yaw) q_k */
-    for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
-        tilt(trig, plat_mm[k], flat_p & (1u << k), leg_q[k]);
-    }
-    memset(&leg_terms, 0, sizeof leg_terms);
-    for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
-        if (!(leg_mask & (1u << k))) {
-            continue;
-        }
-        float u1 = angle_rad[2 * k], u2 = angle_rad[2 * k + 1];
-        if (u1 != u1 || u2 != u2) {
-            return false;
-        }
-        float c1, s1, c2, s2;
-        if (sc != NULL) {
-            s1 = sc[k][0];
-            c1 = sc[k][1];
-            s2 = sc[k][2];
-            c2 = sc[k][3];
-        } else {
-            sin_cos(u1, &s1, &c1);
-            sin_cos(u2, &s2, &c2);
-        }
-        /* the measured leg line's direction r_k = R0_k (cos u1 cos u2, sin u1 cos u2, -sin u2) */
-        const float l[3] = {c1 * c2, s1 * c2, -s2};
-        const float *f = leg_frame[k];
-        const uint8_t *fk = frame_kinds[k];
-        const float r[3] = {kdot(fk[0], &f[0], l, 3u), kdot(fk[1], &f[3], l, 3u), kdot(fk[2], &f[6], l, 3u)};
-        add_leg(&leg_terms, r, leg_q[k], base_mm[k], flat_b & (1u << k));
-    }
-    assemble(&leg_terms, trig, &normal_eq);
-    yaw_problem_t *yp = &yaw_problem;
-    float w[2], wm[2];
-    bool second;
-    if (!eliminate_t(&normal_eq, leg_sums.n_legs, yp) || !minimise_on_circle(yp, w, &second, wm)) {
-        return false;
-    }
-    float t[3];
-    if (second) {
-        /* Two branches: one the actuators cannot reach is no fit; two that fit within
-         * ambiguity_mm^2 per leg are told apart by the yaw nearest the guess. */
-        float tm[3];
-        translation(yp, w[0], w[1], t);
-        translation(yp, wm[0], wm[1], tm);
-        bool ok1 = reachable(leg_q, t, w[0], w[1]), ok2 = reachable(leg_q, tm, wm[0], wm[1]);
-        bool ambiguous = ok1 == ok2 && fit(yp, wm[0], wm[1]) - fit(yp, w[0], w[1]) <=
-                                           (float)leg_sums.n_legs * RIG_UPS_AMBIGUITY_MM * RIG_UPS_AMBIGUITY_MM;
-        float sg, cg;
-        sin_cos(wrap_rad(yaw_guess_rad), &sg, &cg);
-        if ((ok2 && !ok1) || (ambiguous && wm[0] * cg + wm[1] * sg > w[0] * cg + w[1] * sg)) {
-            w[0] = wm[0];
-            w[1] = wm[1];
-        }
-    }
-    translation(yp, w[0], w[1], t);
-    pose[0] = t[0];
-    pose[1] = t[1];
-    pose[2] = t[2];
-    pose[3] = wrap_rad(roll);
-    pose[4] = wrap_rad(pitch);
-    pose[5] = atan2f(w[1], w[0]);
-    *reach = reachable(leg_q, t, w[0], w[1]);
-    return true;
-}
-
 /* --- Newton-Raphson on the six lengths (Stewart6UPS.forward_nr_float) ------------------------ */
 
 float ups_nr_steps(const float length_mm[UPS_LEG_COUNT], float q[UPS_POSE_COUNT], uint8_t iterations)
@@ -663,11 +180,11 @@ float ups_nr_steps(const float length_mm[UPS_LEG_COUNT], float q[UPS_POSE_COUNT]
         float a[UPS_LEG_COUNT][UPS_LEG_COUNT + 1];
         float err = 0.0f;
         for (uint8_t k = 0; k < UPS_LEG_COUNT; k++) {
-            const float *p = plat_mm[k];
+            const float *p = ups_plat_mm[k];
             float r0 = R0 * p[0] + R1 * p[1] + R2 * p[2];
             float r1 = R3 * p[0] + R4 * p[1] + R5 * p[2];
             float r2 = R6 * p[0] + R7 * p[1] + R8 * p[2];
-            float d0 = q[0] + r0 - base_mm[k][0], d1 = q[1] + r1 - base_mm[k][1], d2 = q[2] + r2 - base_mm[k][2];
+            float d0 = q[0] + r0 - ups_base_mm[k][0], d1 = q[1] + r1 - ups_base_mm[k][1], d2 = q[2] + r2 - ups_base_mm[k][2];
             float m0 = r1 * d2 - r2 * d1, m1 = r2 * d0 - r0 * d2, m2 = r0 * d1 - r1 * d0;
             a[k][0] = d0;
             a[k][1] = d1;

@@ -11,7 +11,8 @@
  *   by its secular equation, with the second branch and the yaw warm start;
  *   Newton-Raphson on the six lengths with a fixed number of iterations, warm-started, the
  *   kind's forward_nr (_stewart_6ups_newton.py).
- * It implements onboard.h; the module compiles to nothing for a rig of another kind. */
+ * It implements onboard.h; the orientation-based pose itself is estimators_6ups_pose.c. Both
+ * compile to nothing for a rig of another kind. */
 #ifndef ESTIMATORS_6UPS_H
 #define ESTIMATORS_6UPS_H
 
@@ -31,14 +32,6 @@ bool ups_accel_angles(uint8_t body, const int16_t accel_raw[3], float angle_rad[
 /* The two angle rates (deg/s) of body `body` from its raw gyro counts and the accelerometer
  * angles' sc, as observe.ujoint_rates (u1', u2') and observe.platform_rates (roll', pitch'). */
 void ups_angle_rates(uint8_t body, const int16_t gyro_raw[3], const float sc[4], float rate_dps[2]);
-/* The orientation-based pose from the 14 angles (rad; `sc`: their sines and cosines as
- * ups_accel_angles gives them, body by body, or NULL to compute them) over the legs in
- * leg_mask (bit k-1 = leg k): pose (x, y, z mm, roll, pitch, yaw rad) and whether the
- * actuators can reach it. yaw_guess_rad picks between two branches that fit equally. False
- * (pose untouched) when an angle is NaN or the leg lines fix no pose (the host's
- * DK_INVALID_INPUT, DK_SINGULAR). */
-bool ups_orientation_pose(const float angle_rad[UPS_ANGLE_COUNT], const float sc[UPS_BODY_COUNT][4], uint8_t leg_mask,
-                          float yaw_guess_rad, float pose[UPS_POSE_COUNT], bool *reachable);
 /* Exactly `iterations` Newton steps on the lengths (mm) from `pose` (updated in place, mm and
  * rad, angles wrapped); returns the largest length error of the result (mm), NaN when a step
  * was singular (pose then untouched from that step on). */

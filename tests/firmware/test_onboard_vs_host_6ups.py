@@ -102,12 +102,12 @@ def test_onboard_newton_raphson_with_fixed_iterations_matches_the_host(firmware)
 
 
 def test_generated_constants_follow_the_host_kind():
-    """The limits estimators_6ups.c copies from the host (they are private to the kind there)
+    """The limits estimators_6ups.c and estimators_6ups_pose.c copy from the host (they are private to the kind there)
     and the length scale the generator recomputes are the host's."""
     from hil.core.kinematics import _stewart_6ups_terms as terms
     from hil.core.estimation import observe
 
-    source = (FIRMWARE_DIR / "estimators_6ups.c").read_text()
+    source = "\n".join((FIRMWARE_DIR / name).read_text() for name in ("estimators_6ups.c", "estimators_6ups_pose.c"))
     defined = {name: float(value) for name, value in re.findall(r"#define (\w+) ([0-9.e+-]+)[fu]?\b", source)}
     assert defined["RANK_LIMIT"] == terms._RANK_LIMIT
     assert defined["PIVOT_LIMIT"] == terms._PIVOT_LIMIT
