@@ -32,7 +32,7 @@ RUN = ["sweep", "spec.toml", "--out", "out", "--no-progress"]
 KNOWN = ("rate_hz, duration_s, trajectory, trajectory_seed, seed, work_mode, noise_scale, joint_error_mm, "
          "geometry_seed, jitter_us, device_speedup, camera, orientation.filter, orientation.attitude, "
          "orientation.accel_min_g, orientation.max_dt_s, orientation.dead_imu_hold_s, complementary.tau, kalman.q, "
-         "kalman.r, kalman.p0, mahony.k_p, mahony.k_i, lls.leg_sets, lls.cond_limit, nr.iterations, "
+         "kalman.r, kalman.p0, kalman.variant, mahony.k_p, mahony.k_i, lls.leg_sets, lls.cond_limit, nr.iterations, "
          "nr.initial_iterations, nr.initial_guess, nr.tol_mm, nr.reuse_limit_mm, kalman.q_scale, kalman.r_scale")
 
 CASES = [
@@ -83,7 +83,7 @@ CASES = [
     Case("missing-rig", RUN,
          # the list of shipped rigs grows with the kinds
          r"re:hil: error: spec\.toml: rig: planar_3rpr_papr: \(file\): no such rig file, nor a rig of that name in "
-         r"rigs/; did you mean planar_3rpr_paper\? the shipped rigs are planar_3rpr_paper, .*",
+         r"rigs/; did you mean planar_3rpr_paper\? the shipped rigs are .*planar_3rpr_paper, .*",
          setup=spec('rig = "planar_3rpr_papr"\n')),
     Case("no-rig", RUN, "hil: error: spec.toml: rig: missing: the rig file or name in rigs/ the sweep runs",
          setup=spec("duration_s = 2\n")),
