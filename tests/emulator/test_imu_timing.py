@@ -188,7 +188,7 @@ def test_each_imus_own_rows_are_its_rows_of_every_imu_at_every_instant(rig_name,
     if reference:
         bank._origin_check = (state.geometry, None)
     every = bank.ideal_arrays(shifted)  # (K, K·N, 6)
-    got = bank.ideal_arrays_own_rows(shifted)
+    got = bank.ideal_arrays_own_rows(state, shifted.pose, shifted.pose_dot, shifted.pose_ddot)
     assert got.shape == (k, n, 6)
     for j in range(k):
         np.testing.assert_array_equal(got[j], every[j, j * n:(j + 1) * n])

@@ -369,7 +369,12 @@ class EmulatedDevice:
         mask = self._read_mask
         f = self.config.faults
         ideal = None
+        phi = state.inverse_angles_rad
         if self._timed_imus and mask & self._all_imus:
+            if phi is None and self.config.sim_truth:
+                # the truth's leg angles first: the IMUs' shifted instants would evict the
+                # kind's memo of the plant's poses (one more leg solve per block)
+                phi = leg_angles(state.geometry, state.pose)
             # each IMU's registers as latched when it is read, through its low-pass filters
             # (a block that reads no IMU skips it: nothing of it is sent)
             ideal = ideal_at_reads(self.imu_bank, state, self._read_offsets_s)
@@ -413,7 +418,6 @@ class EmulatedDevice:
         rows = np.concatenate(columns, axis=1).tolist()
         sim_truth = self.config.sim_truth
         if sim_truth:
-            phi = state.inverse_angles_rad
             if phi is None:
                 phi = leg_angles(state.geometry, state.pose)
             pose = state.pose

@@ -24,7 +24,7 @@ tests/emulator check this with the project's estimators.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -218,31 +218,33 @@ class ImuBank:
 
     def ideal_arrays(self, state: PlantState) -> np.ndarray:
         """(K, N, 6): specific force (m/s²) and rate (°/s) in each sensor frame, all IMUs at once."""
-        return self._ideal_arrays(state, None)
+        return self._ideal_arrays(state, None, None)
 
-    def ideal_arrays_own_rows(self, state: PlantState) -> np.ndarray:
-        """(K, N, 6): `ideal_arrays` of a state of K·N instants of which IMU k reads only rows
-        k·N .. (k+1)·N − 1 (each IMU at its own instants, `imu_timing.ideal_at_reads`): the
-        kinematics once over every row, each IMU's readings only on its own rows."""
-        count = np.atleast_2d(state.pose).shape[0]
+    def ideal_arrays_own_rows(self, state: PlantState, pose, pose_dot, pose_ddot) -> np.ndarray:
+        """(K, N, 6): `ideal_arrays` of `state`'s geometry at K·N instants, given by their poses
+        and derivatives (K·N, dof), of which IMU k reads only rows k·N .. (k+1)·N − 1 (each IMU
+        at its own instants, `imu_timing.ideal_at_reads`): the kinematics once over every row,
+        each IMU's readings only on its own rows."""
         k = len(self.models)
-        if count % k:
-            raise ValueError(f"ideal_arrays_own_rows: {count} rows is not a multiple of {k} IMUs")
-        n = count // k
+        if len(pose) % k:
+            raise ValueError(f"ideal_arrays_own_rows: {len(pose)} rows is not a multiple of {k} IMUs")
+        n = len(pose) // k
         if self._own_rows is None or self._own_rows.shape[0] != n:
             # rows[i, j]: IMU j's i-th row, the layout (N, K) every form below takes
             self._own_rows = np.arange(n)[:, None] + n * np.arange(k)
-        return self._ideal_arrays(state, self._own_rows)
+        return self._ideal_arrays(state, self._own_rows, (pose, pose_dot, pose_ddot))
 
-    def _ideal_arrays(self, state: PlantState, rows) -> np.ndarray:
-        """`ideal_arrays` (rows None: every IMU on every row) or `ideal_arrays_own_rows` (rows
-        (N, K): the row each IMU reads at each of its N instants)."""
+    def _ideal_arrays(self, state: PlantState, rows, motion_rows) -> np.ndarray:
+        """`ideal_arrays` (rows None: every IMU on every row of the state) or
+        `ideal_arrays_own_rows` (rows (N, K): the row each IMU reads at each of its N instants,
+        of `motion_rows`: pose, rate and acceleration (K·N, dof))."""
         geom = state.geometry
+        if motion_rows is None:
+            motion_rows = (np.atleast_2d(state.pose), np.atleast_2d(state.pose_dot), np.atleast_2d(state.pose_ddot))
         if not getattr(geom, "planar", False):
-            return self._ideal_arrays_spatial(state, rows)
-        pose = np.atleast_2d(state.pose)
-        pdd = np.atleast_2d(state.pose_ddot)
-        angle, rate, accel = geom.planar_body_motion(pose, np.atleast_2d(state.pose_dot), pdd)
+            return self._ideal_arrays_spatial(state, rows, motion_rows)
+        pose, pd, pdd = motion_rows
+        angle, rate, accel = geom.planar_body_motion(pose, pd, pdd)
         b = self._bodies
         if rows is None:
             th, w, al = angle[:, b], rate[:, b], accel[:, b]  # (N, K)
@@ -255,7 +257,7 @@ class ImuBank:
         oy = np.where(self._on_platform, ay, 0.0)
         return planar_readings(th, w, al, (ox, oy), (self._px, self._py), self._g, self._R, gyro_rate=np.degrees(w))
 
-    def _ideal_arrays_spatial(self, state: PlantState, rows=None) -> np.ndarray:
+    def _ideal_arrays_spatial(self, state: PlantState, rows, motion_rows) -> np.ndarray:
         """hil.core.imu's reference model for every IMU of a block from one `body_motion` call: each
         mount point accelerates at a_P = a_O + α × r + ω × (ω × r), r = R_body · p (the relation
         the kind's `point_motion` evaluates), where the body frame's origin O is fixed for a leg
@@ -264,13 +266,14 @@ class ImuBank:
         frames sit elsewhere goes through each model's `ideal` (tests/emulator check the two
         equal)."""
         geom = state.geometry
-        pose = np.atleast_2d(state.pose)
+        pose, pd, pdd = motion_rows
         xyz = self._origin_columns(geom, pose[0])
         if xyz is None:
-            every = self._ideal_arrays_reference(state)
-            return every if rows is None else every[np.arange(len(self.models))[:, None], rows.T]
-        pdd = np.atleast_2d(state.pose_ddot)
-        motion = geom.body_motion(pose, np.atleast_2d(state.pose_dot), pdd)
+            if rows is None:
+                return self._ideal_arrays_reference(state)
+            every = self._ideal_arrays_reference(replace(state, pose=pose, pose_dot=pd, pose_ddot=pdd))
+            return every[np.arange(len(self.models))[:, None], rows.T]
+        motion = geom.body_motion(pose, pd, pdd)
         if rows is None:
             b = self._body_index  # every body in order (one IMU each): views, not copies
             R = motion.rotations[:, b]  # (N, K, 3, 3)
@@ -301,17 +304,15 @@ class ImuBank:
         np.subtract(acc.transpose(2, 0, 1) * 1e-3, self._g[:, None, None], out=v[:, 0])
         np.degrees(w.transpose(2, 0, 1), out=v[:, 1])
         rt = np.ascontiguousarray(R.transpose(2, 3, 0, 1))  # rt[j, i] = R[..., j, i], (N, K)
-        body = np.empty((3, 2, n, k))
-        sensor = np.empty((3, 2, n, k))
-        for i in range(3):
-            np.multiply(rt[0, i], v[0], out=body[i])
-            body[i] += rt[1, i] * v[1]
-            body[i] += rt[2, i] * v[2]
-        mount = self._R_planes  # mount[j, i] = R_body_sensor[k, j, i], (K,)
-        for i in range(3):
-            np.multiply(mount[0, i], body[0], out=sensor[i])
-            sensor[i] += mount[1, i] * body[1]
-            sensor[i] += mount[2, i] * body[2]
+        # body[i] = Σ_j R[j, i]·v[j] for the three i at once (each element's products and sums
+        # in the same order as one i at a time)
+        body = rt[0][:, None] * v[0]
+        body += rt[1][:, None] * v[1]
+        body += rt[2][:, None] * v[2]
+        mount = self._R_planes[:, :, None, None, :]  # mount[j, i] = R_body_sensor[k, j, i], (K,)
+        sensor = mount[0] * body[0]
+        sensor += mount[1] * body[1]
+        sensor += mount[2] * body[2]
         out = np.empty((len(self.models), n, 6))
         out.reshape(len(self.models), n, 2, 3)[...] = sensor.transpose(3, 2, 1, 0)
         return out
@@ -420,13 +421,15 @@ class ImuBank:
 
 
 def _rigid_acceleration(alpha, omega, r) -> np.ndarray:
-    """α × r + ω × (ω × r) over the last axis: `_cross`'s products, the components taken once."""
-    a0, a1, a2 = alpha[..., 0], alpha[..., 1], alpha[..., 2]
-    w0, w1, w2 = omega[..., 0], omega[..., 1], omega[..., 2]
-    r0, r1, r2 = r[..., 0], r[..., 1], r[..., 2]
-    c0, c1, c2 = w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
-    out = np.empty(np.broadcast_shapes(alpha.shape, omega.shape, r.shape))
-    out[..., 0] = (a1 * r2 - a2 * r1) + (w1 * c2 - w2 * c1)
-    out[..., 1] = (a2 * r0 - a0 * r2) + (w2 * c0 - w0 * c2)
-    out[..., 2] = (a0 * r1 - a1 * r0) + (w0 * c1 - w1 * c0)
+    """α × r + ω × (ω × r) over the last axis: `_cross`'s products, each element's in the same
+    order. The components as x y z x y (a × b = a[1:4]·b[2:5] − a[2:5]·b[1:4]), so each step is
+    one call for the three components."""
+    a5, w5, r5 = (np.take(v, _ROWS5, axis=-1) for v in (alpha, omega, r))
+    c5 = np.take(w5[..., 1:4] * r5[..., 2:5] - w5[..., 2:5] * r5[..., 1:4], _ROWS5, axis=-1)
+    out = a5[..., 1:4] * r5[..., 2:5]
+    out -= a5[..., 2:5] * r5[..., 1:4]
+    out += w5[..., 1:4] * c5[..., 2:5] - w5[..., 2:5] * c5[..., 1:4]
     return out
+
+
+_ROWS5 = np.array([0, 1, 2, 0, 1])  # x y z x y

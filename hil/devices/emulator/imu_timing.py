@@ -32,7 +32,6 @@ per IMU at the Arduino Wire library's 100 kHz, 4.97 ms for the fourth IMU.
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -127,30 +126,31 @@ class ImuTiming:
 
     def _closed_form_tables(self):
         """`filter_at_offsets`' constants, both sensors stacked (accelerometer, gyro): rates,
-        register update periods in ticks, latency + read offset, and the prefix sums of the tap
-        weights w_m and of m·w_m (the oldest tap's weight with the older input's share, as in
-        `filter`), padded with their totals to a common length."""
+        register update periods in ticks (None when every tick updates them), read offsets,
+        latency + read offset, and the prefix sums of the tap weights w_m and of m·w_m (the
+        oldest tap's weight with the older input's share, as in `filter`), padded with their
+        totals to a common length."""
         weights = []
         for stage, taps in zip(self.stages, self._taps):
             w = taps.copy()
             w[-1] += (1.0 - stage.alpha) ** taps.size
             weights.append(w)
         rows = max(w.size for w in weights) + 1
-        c0, c1 = np.empty((2, rows)), np.empty((2, rows))
+        tables = np.zeros((2, rows, 2))  # [sensor, i]: Σ_{m < i} w_m, Σ_{m < i} m·w_m
         for i, w in enumerate(weights):
-            c0[i, 0] = c1[i, 0] = 0.0
-            np.cumsum(w, out=c0[i, 1:w.size + 1])
-            np.cumsum(np.arange(w.size) * w, out=c1[i, 1:w.size + 1])
-            c0[i, w.size + 1:] = c0[i, w.size]
-            c1[i, w.size + 1:] = c1[i, w.size]
+            np.cumsum(w, out=tables[i, 1:w.size + 1, 0])
+            np.cumsum(np.arange(w.size) * w, out=tables[i, 1:w.size + 1, 1])
+            tables[i, w.size + 1:] = tables[i, w.size]
         rate = np.array([st.rate_hz for st in self.stages]).reshape(2, 1, 1)
         per_update = np.array([max(1, int(round(st.update_s * st.rate_hz))) for st in self.stages],
                               dtype=np.int64).reshape(2, 1, 1)
+        off = (self.offsets_us * 1e-6)[:, None]
         latency = np.array([st.latency_s for st in self.stages])
-        shift = (latency[:, None] + self.offsets_us[None, :] * 1e-6).reshape(2, self._k, 1, 1)
-        total = c0[:, -1].reshape(2, 1, 1)
-        table_rows = (np.arange(2) * rows).reshape(2, 1, 1, 1)  # each sensor's offset in the flat tables
-        return rate, per_update, shift, c0, c1, total, table_rows
+        shift = (latency[:, None] + off.T).reshape(2, self._k, 1, 1)
+        total = tables[:, -1, 0].reshape(2, 1, 1)
+        table_rows = (np.arange(2) * rows).reshape(2, 1, 1, 1)  # each sensor's first row in the flat tables
+        return (rate, None if np.all(per_update == 1) else per_update, off, shift, tables.reshape(2 * rows, 2),
+                total, table_rows)
 
     def filter(self, read_times_s: np.ndarray, ideal: np.ndarray) -> np.ndarray:
         """The registers' noise-free content (K, N, 6) for reads at `read_times_s` (K, N) of
@@ -197,7 +197,6 @@ class ImuTiming:
         if not self.config.dlpf:
             return ideal
         t = np.asarray(sample_times_s, dtype=float)
-        off = self.offsets_us * 1e-6
         if self._knot_t is None:
             # at rest since power-up: the taps before the first knot hold its value
             knot_t, knot_x = t, ideal
@@ -205,18 +204,20 @@ class ImuTiming:
             knot_t = np.concatenate([self._knot_t, t])
             knot_x = np.concatenate([self._knot_x, ideal], axis=1)  # (K, M, 6)
         k, n, m = self._k, len(t), len(knot_t)
-        rate, per_update, shift, c0, c1, total, table_rows = self._closed
+        rate, per_update, off, shift, tables, total, table_rows = self._closed
         # (2 sensors, K, N): the register update each read returns, as `filter` finds it
-        at = np.floor((t + off[:, None]) * rate + 1e-9).astype(np.int64)
-        at -= at % per_update
+        at = np.floor((t + off) * rate + 1e-9).astype(np.int64)
+        if per_update is not None:
+            at -= at % per_update
         # s[..., j]: the tap that filters the input at knot j (`filter`'s tick instants solved for m)
         s = at[..., None] - (knot_t + shift) * rate[..., None]  # (2, K, N, M)
         idx = np.floor(s).astype(np.intp)
         idx += 1  # taps m ≤ s_j are at or after knot j
         np.maximum(idx, 0, out=idx)
-        np.minimum(idx, c0.shape[1] - 1, out=idx)
+        np.minimum(idx, len(tables) // 2 - 1, out=idx)
         idx += table_rows
-        g0 = c0.take(idx)
+        g = tables.take(idx, axis=0)  # (2, K, N, M, 2): Σ_{m < idx} w_m and Σ_{m < idx} m·w_m
+        g0 = g[..., 0]
         # e[j] = Σ_{m < idx_j} w_m + the slope term of the interval before knot j; a knot's
         # weight is e[j] − e[j+1] (taps older than the first knot hold its value, newer than
         # the last the last's)
@@ -224,9 +225,8 @@ class ImuTiming:
         e[..., 0] = total
         e[..., m] = 0.0
         if m > 1:
-            a = g0[..., :-1] - g0[..., 1:]
-            g1 = c1.take(idx)
-            b = g1[..., :-1] - g1[..., 1:]
+            ab = g[..., :-1, :] - g[..., 1:, :]  # each interval's A and B
+            a, b = ab[..., 0], ab[..., 1]
             span = (knot_t[1:] - knot_t[:-1]) * rate[..., None]  # (2, 1, 1, M − 1): the intervals in ticks
             inv = np.zeros(span.shape)
             np.divide(1.0, span, out=inv, where=span > 0)
@@ -276,7 +276,8 @@ def ideal_at_reads(bank, state, offsets_s: np.ndarray) -> np.ndarray:
     pose = np.atleast_2d(state.pose)
     d = offsets[:, None, None]
     pd, pdd = np.atleast_2d(state.pose_dot), np.atleast_2d(state.pose_ddot)
-    shifted = dataclasses.replace(state, pose=(pose + pd * d + 0.5 * pdd * d * d).reshape(-1, pose.shape[1]),
-                                  pose_dot=(pd + pdd * d).reshape(-1, pose.shape[1]),
-                                  pose_ddot=np.broadcast_to(pdd, d.shape[:1] + pdd.shape).reshape(-1, pose.shape[1]))
-    return bank.ideal_arrays_own_rows(shifted)
+    rows = (len(offsets) * pose.shape[0], pose.shape[1])
+    pdd_rows = np.empty(d.shape[:1] + pdd.shape)
+    pdd_rows[...] = pdd
+    return bank.ideal_arrays_own_rows(state, (pose + pd * d + 0.5 * pdd * d * d).reshape(rows),
+                                      (pd + pdd * d).reshape(rows), pdd_rows.reshape(rows))
