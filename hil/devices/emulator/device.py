@@ -371,10 +371,8 @@ class EmulatedDevice:
         ideal = None
         phi = state.inverse_angles_rad
         if self._timed_imus and mask & self._all_imus:
-            if phi is None and self.config.sim_truth:
-                # the truth's leg angles first: the IMUs' shifted instants would evict the
-                # kind's memo of the plant's poses (one more leg solve per block)
-                phi = leg_angles(state.geometry, state.pose)
+            if phi is None and self.config.sim_truth:  # before the IMUs' instants evict the kind's memo
+                phi = leg_angles(state.geometry, state.pose)  # of these poses (one leg solve less a block)
             # each IMU's registers as latched when it is read, through its low-pass filters
             # (a block that reads no IMU skips it: nothing of it is sent)
             ideal = ideal_at_reads(self.imu_bank, state, self._read_offsets_s)
