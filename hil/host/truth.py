@@ -172,9 +172,10 @@ def optical_truth(recorded: RecordedMessages, rig, samples: DecodedSamples, *, v
         return _optical_truth_3d(recorded, rig, samples, video=video, calibration=calibration, console=console,
                                  min_correlation=min_correlation)
     if not optical_truth_measures(rig):
-        raise ReplayError(f"{video or recorded.path}: optical ground truth measures planar poses "
-                          f"({', '.join(VISION_POSE)}); rig kind {rig.mechanism.kind} has "
-                          f"{', '.join(pose_names(rig.mechanism))}: use --truth simulation")
+        raise ReplayError(f"{video or recorded.path}: optical ground truth of a {rig.mechanism.kind} rig "
+                          f"({', '.join(pose_names(rig.mechanism))}) needs [[markers]] on its platform in the "
+                          f"rig file (at least 4, for PnP), and rig {rig.rig_id} has none: add them, or use "
+                          f"--truth simulation")
     if calibration is None:
         calibration = nominal_calibration(rig)
     elif isinstance(calibration, CameraCalibration):
