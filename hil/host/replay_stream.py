@@ -41,6 +41,7 @@ from hil.core.evaluation.sampling import lost_samples_before, sampling_stats
 from hil.core.evaluation.stream_stats import EXACT_LIMIT, StatsAccumulator
 from hil.core.evaluation.assembly_modes import assembly_modes_metrics, assembly_modes_note
 from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
+from hil.host.heap import release_free_heap
 from hil.host.live_check import compare_live
 from hil.host.mcap_json import open_topics
 from hil.host.recorded import RecordedMessages, ReplayError
@@ -197,6 +198,9 @@ class StreamingReplay:
         if self.t0_us is None:
             self.t0_us = int(samples.t_us[0])
         self._evaluate(samples)
+        # the block's transients are freed among the few arrays that live on: without this the
+        # freed pages stay resident and RSS grows with the recording (hil.host.heap)
+        release_free_heap()
         if self.progress is not None:
             self.progress(self.n)
         return bytearray(carry)

@@ -4,11 +4,15 @@ issue's figure for 60 against 1 minute, measured as whole processes by `hil perf
 Small blocks, overlap, exact limit and display width make the blocks' share visible in a test
 of a few thousand samples."""
 
+import os
+import sys
 import tracemalloc
 
 import pytest
 
 from hil.core.rig import resolve_rig
+from hil.host import replay_stream
+from hil.host.heap import release_free_heap
 from hil.host.replay import replay_session
 from hil.host.replay_stream import StreamSettings
 from hil.perf.longreplay import make_recording
@@ -45,3 +49,40 @@ def test_peak_memory_of_a_four_times_longer_recording_stays_within_1_3x(recordin
     assert result.session.metrics["sampling"]["samples"] == n_long
     assert result.session.metrics["source"]["statistics"]["percentiles"] == "kll"
     assert peak_long < 1.3 * peak_short, (peak_short, peak_long)
+
+
+def _rss_mib() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux") or not release_free_heap(),
+                    reason="glibc's malloc_trim and /proc/self/statm")
+def test_freed_blocks_pinned_by_survivors_are_returned_to_the_system():
+    """The growth the whole-process benchmark saw: a block's malloc'd objects (bytes above
+    Python's 512 B small-object limit, like the overlay's message texts) freed while every 32nd
+    lives on stay resident (glibc returns only its heap's top); release_free_heap gives the
+    pages between the survivors back."""
+    release_free_heap()
+    block = [bytes(2000) + bytes([i & 0xFF]) for i in range(24_000)]  # ~46 MiB, one heap region
+    survivors = block[::32]
+    freed_mib = 2001 * (len(block) - len(survivors)) / 2**20
+    del block
+    before = _rss_mib()
+    release_free_heap()
+    after = _rss_mib()
+    assert before - after > 0.5 * freed_mib, (before, after, freed_mib)
+    assert len(survivors) == 750
+
+
+def test_the_streamed_replay_releases_the_heap_after_every_block(recordings, tmp_path, monkeypatch):
+    calls, blocks = [], []
+    evaluate = replay_stream.StreamingReplay._evaluate
+    monkeypatch.setattr(replay_stream, "release_free_heap", lambda: calls.append(len(blocks)) or True)
+    monkeypatch.setattr(replay_stream.StreamingReplay, "_evaluate",
+                        lambda self, samples: (blocks.append(samples.t_us.size), evaluate(self, samples))[1])
+    path, n = recordings[0.04]
+    result = replay_session(path, stream=True, stream_settings=SETTINGS, out_dir=tmp_path / "o")
+    assert result.session.metrics["sampling"]["samples"] == n == sum(blocks)
+    assert len(blocks) >= 2
+    assert calls == list(range(1, len(blocks) + 1))  # once after each block, none before the first
