@@ -258,14 +258,16 @@ class DeviceClient:
             f"{self.port}: no ACK for {msg.NAME} after {last + 1} attempts of {self.command_timeout_s:.2f} s"
         )
 
-    def query(self, msg, reply_type: type):
-        """Send `msg` and return the first `reply_type` frame that follows, with retries."""
+    def query(self, msg, reply_type: type, *, timeout_s: float | None = None):
+        """Send `msg` and return the first `reply_type` frame that follows, with retries, each
+        attempt waiting `timeout_s` (default `command_timeout_s`)."""
+        wait_s = self.command_timeout_s if timeout_s is None else timeout_s
         for _ in range(self.retries + 1):
             slot: list = [threading.Event(), None]
             with self._waiter_lock:
                 self._reply_waiters.setdefault(reply_type.MSG_ID, []).append(slot)
             self.send(msg)
-            ok = slot[0].wait(self.command_timeout_s)
+            ok = slot[0].wait(wait_s)
             with self._waiter_lock:
                 lst = self._reply_waiters.get(reply_type.MSG_ID, [])
                 if slot in lst:
@@ -277,7 +279,7 @@ class DeviceClient:
             self.counters.command_retries += 1
         raise CommandTimeout(
             f"{self.port}: no {reply_type.NAME} answer to {msg.NAME} after {self.retries + 1} attempts "
-            f"of {self.command_timeout_s:.2f} s (is a bench controller on this port?)"
+            f"of {wait_s:.2f} s (is a bench controller on this port?)"
         )
 
     def ping(self) -> m.Pong:
@@ -297,8 +299,8 @@ class DeviceClient:
     def stop(self) -> None:
         self.command(m.Stop())
 
-    def status(self) -> m.Status:
-        return self.query(m.GetStatus(), m.Status)
+    def status(self, *, timeout_s: float | None = None) -> m.Status:
+        return self.query(m.GetStatus(), m.Status, timeout_s=timeout_s)
 
     def set_targets(self, lengths_mm, *, wait_ack: bool = False) -> int | None:
         msg = m.SetTargets(length_um=tuple(int(round(v * 1000.0)) for v in lengths_mm))

@@ -49,6 +49,7 @@ from hil.host.signals import StopRequested, StopSignals, signal_name
 # latency of a USB-serial adapter) has stopped sampling, whether or not it still answers PING.
 SAMPLE_TIMEOUT_PERIODS = 20
 MIN_SAMPLE_TIMEOUT_S = 1.0
+FINAL_STATUS_TIMEOUT_S = 2.0  # per attempt, for the STATUS after STOP
 
 
 class SessionError(HilError):
@@ -332,7 +333,9 @@ class SessionRunner:
             # smaller count would look like a reboot and double the device's count
             while self._drain(block=False):
                 pass
-            status = c.status()
+            # the final counters: a stopped device has no deadline, and on a loaded host (the
+            # synthetic camera's renderers on every core) its answer may take seconds
+            status = c.status(timeout_s=FINAL_STATUS_TIMEOUT_S)
             self.frames.record_status(status, time.time_ns())
         except DeviceError as exc:
             self.stats.error = f"while stopping: {exc}"
