@@ -147,7 +147,9 @@ class StreamingReplay:
                         buf += base64.b64decode(data["data_b64"])
                         if len(buf) >= self.settings.block_bytes:
                             buf = self._block(bytes(buf), final=False)
-                    elif topic == "/device/sample":
+                    elif topic == "/device/sample" and self.out_dir is not None:
+                        # only the overlay uses them, and only its writing prunes them: kept
+                        # without an overlay (hil report) they grew by a dict entry a sample
                         self.log_times[int(data["t_us"])] = message.log_time_ns
                         if self.first_log_ns is None:
                             self.first_log_ns = message.log_time_ns

@@ -86,3 +86,16 @@ def test_the_streamed_replay_releases_the_heap_after_every_block(recordings, tmp
     assert result.session.metrics["sampling"]["samples"] == n == sum(blocks)
     assert len(blocks) >= 2
     assert calls == list(range(1, len(blocks) + 1))  # once after each block, none before the first
+
+
+@pytest.mark.parametrize("out", [True, False])
+def test_the_log_times_kept_are_a_few_blocks_with_or_without_outputs(recordings, tmp_path, monkeypatch, out):
+    """hil report replays without outputs: the /device/sample times, pruned only as the overlay
+    is written, were kept for every sample of the recording (150 MiB an hour at 500 Hz)."""
+    seen = []
+    finish = replay_stream.StreamingReplay._finish
+    monkeypatch.setattr(replay_stream.StreamingReplay, "_finish",
+                        lambda self: (seen.append(len(self.log_times)), finish(self))[1])
+    path, n = recordings[0.16]
+    replay_session(path, stream=True, stream_settings=SETTINGS, out_dir=tmp_path / "o" if out else None)
+    assert seen and seen[0] < n // 4, (seen, n)
