@@ -51,6 +51,7 @@ from hil.core.kinematics.interface import (
     wrap_angle,
 )
 from hil.core.kinematics import _stewart_6ups_motion as _motion
+from hil.core.kinematics import _stewart_6ups_newton_c as _newton_c
 from hil.core.kinematics import _stewart_6ups_orientation_c as _orientation_c
 from hil.core.kinematics import stewart_6ups_modes as _modes
 # The term functions live in the kind's private modules; the names stay importable from here
@@ -516,6 +517,12 @@ class Stewart6UPS(GeometryByValue):
         if not (all(map(math.isfinite, rho)) and all(map(math.isfinite, q)) and min(rho) > 0):
             return ForwardSample((math.nan,) * 6, math.nan, DK_INVALID_INPUT, 0)
         char_mm = self._char_mm
+        if _newton_c.available():
+            q, err, status, steps = _newton_c.forward_nr(self._floats, rho, q, int(iterations), tol_mm, char_mm,
+                                                         _PIVOT_LIMIT)
+            if status & DK_SINGULAR:
+                return ForwardSample((math.nan,) * 6, err, DK_SINGULAR, steps)
+            return _nr_sample(q, err, status, steps)
         steps = 0
         while True:
             rows, fs, err = _nr_system_float(self._floats, q, rho, self._char_mm)
@@ -535,10 +542,7 @@ class Stewart6UPS(GeometryByValue):
             q = [q[0] - delta[0], q[1] - delta[1], q[2] - delta[2],
                  q[3] - delta[3] / char_mm, q[4] - delta[4] / char_mm, q[5] - delta[5] / char_mm]
             steps += 1
-        if not all(map(math.isfinite, q)):
-            return ForwardSample((math.nan,) * 6, math.nan, DK_NOT_CONVERGED, steps)
-        return ForwardSample((q[0], q[1], q[2], wrap_angle(q[3]), wrap_angle(q[4]), wrap_angle(q[5])), err, status,
-                             steps)
+        return _nr_sample(q, err, status, steps)
 
     def forward_all(self, actuators) -> ForwardResult:
         """Every real assembly mode of one set of leg lengths (6,) mm: the parameter homotopy of
@@ -689,3 +693,8 @@ def _limits(length_limits_mm):
     return tuple((float(lo), float(hi)) for lo, hi in lim)
 
 
+def _nr_sample(q, err, status, steps) -> ForwardSample:
+    """`forward_nr_float`'s answer from its last iterate, for both forms of its loop."""
+    if not all(map(math.isfinite, q)):
+        return ForwardSample((math.nan,) * 6, math.nan, DK_NOT_CONVERGED, steps)
+    return ForwardSample((q[0], q[1], q[2], wrap_angle(q[3]), wrap_angle(q[4]), wrap_angle(q[5])), err, status, steps)
