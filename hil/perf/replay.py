@@ -18,6 +18,8 @@ import time
 from pathlib import Path
 
 from hil.commands import _args
+from hil.errors import HilError
+from hil.perf import longreplay
 from hil.devices.emulator.device import EmulatorConfig
 from hil.core.kinematics.interface import pose_to_edge
 from hil.host.recorded import read_recording
@@ -115,9 +117,29 @@ def run(args) -> int:
     return 0
 
 
+class ReplayBenchError(HilError):
+    """An option of hil perf replay that does not go with the others."""
+
+
 def register(subparsers) -> None:
     p = subparsers.add_parser("replay", help="replay+report time of a 14 s session with video; hil demo wall time")
     p.add_argument("--runs", type=_args.count, default=3, help="replay+report repeats (default 3)")
     p.add_argument("--demo-runs", type=_args.integer("", 0, 1000), default=1, help="hil demo repeats (default 1; 0 skips)")
+    p.add_argument("--minutes", type=longreplay._minutes_list, default=None,
+                   help="instead: long recordings of these lengths, minutes, beside 1 minute (hil perf longreplay: "
+                        "time per sample and peak RSS of hil replay and hil report, and their growth)")
+    p.add_argument("--rate", type=_args.rate_hz, default=None, help="with --minutes: sample rate, Hz (default 500)")
     p.add_argument("--json", action="store_true", help="print the results as JSON")
-    p.set_defaults(func=run)
+    p.set_defaults(func=_run_or_long)
+
+
+def _run_or_long(args) -> int:
+    """`hil bench replay --minutes 60 --rate 500` is the long-recording benchmark (issue 19's
+    form of the command); without --minutes, the 14 s session's."""
+    if args.minutes is None:
+        if args.rate is not None:
+            raise ReplayBenchError("--rate: only with --minutes (the 14 s session runs at the paper's 57.85 Hz)")
+        return run(args)
+    args.minutes = sorted({1.0, *args.minutes})
+    args.rate = 500.0 if args.rate is None else args.rate
+    return longreplay.run(args)
