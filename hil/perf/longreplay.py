@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing
 import os
 import statistics
 import subprocess
@@ -79,6 +80,27 @@ def make_recording(rig, minutes: float, rate_hz: float, path: Path, progress=Non
     return n
 
 
+def _record_in_child(minutes: float, rate_hz: float, path: str, done) -> None:
+    done.value = make_recording(resolve_rig("planar_3rpr_paper"), minutes, rate_hz, Path(path),
+                                lambda n: setattr(done, "value", n))
+
+
+def _make_recording_apart(minutes: float, rate_hz: float, path: Path, progress) -> int:
+    """`make_recording` in a process of its own. A child's ru_maxrss starts from its parent's
+    resident size at the fork, so recording an hour in this process (some 500 MiB) would
+    put a floor under every peak measured after it."""
+    ctx = multiprocessing.get_context("spawn")
+    done = ctx.Value("q", 0)
+    child = ctx.Process(target=_record_in_child, args=(minutes, rate_hz, str(path), done))
+    child.start()
+    while child.is_alive():
+        child.join(0.5)
+        progress(done.value)
+    if child.exitcode != 0:
+        raise RuntimeError(f"making the {minutes:g} min recording failed (exit {child.exitcode})")
+    return int(done.value)
+
+
 def _timed(argv: list[str]) -> dict:
     """Wall time and peak RSS of one process (its own rusage, not this one's)."""
     start = time.perf_counter()
@@ -97,7 +119,6 @@ def run(args) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
     console = Console(stderr=True)
-    rig = resolve_rig("planar_3rpr_paper")
     results: dict = {"benchmark": "longreplay", "rate_hz": args.rate, "runs": args.runs,
                      "machine_note": "2 shared cores; other work may run concurrently", "sessions": []}
     hil = [sys.executable, "-m", "hil"]
@@ -109,7 +130,7 @@ def run(args) -> int:
             with Progress(TextColumn(f"setup: {minutes:g} min at {args.rate:g} Hz"), BarColumn(), MofNCompleteColumn(),
                           TimeRemainingColumn(), console=console, transient=True) as progress:
                 task = progress.add_task("samples", total=total)
-                n = make_recording(rig, minutes, args.rate, rec, lambda done: progress.update(task, completed=done))
+                n = _make_recording_apart(minutes, args.rate, rec, lambda done: progress.update(task, completed=done))
             row = {"minutes": minutes, "samples": n, "recording_mib": rec.stat().st_size / 2**20}
             for command in ("replay", "report"):
                 runs = []
