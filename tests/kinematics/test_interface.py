@@ -116,7 +116,10 @@ def test_forward_all_contains_the_true_pose(rig, poses):
 def test_forward_orientation_inverts_the_true_angles(rig, poses):
     mech = rig.mechanism
     if "forward_orientation" not in mech.capabilities:
-        pytest.skip(f"{mech.kind} declares no orientation-based direct kinematics")
+        # a kind without it says so when asked (as forward_all above), never answers wrongly
+        with pytest.raises(NotImplementedError):
+            mech.forward_orientation(mech.body_angles(poses))
+        return
     fr = mech.forward_orientation(mech.body_angles(poses))
     assert np.all(fr.status == DK_OK)
     np.testing.assert_allclose(fr.pose, poses, atol=1e-6)
