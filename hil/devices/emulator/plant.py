@@ -170,7 +170,8 @@ class Plant:
         self._to_actuators = getattr(mech, "actuators_from_lengths", None) if self._coupled else None
         self._length_jacobian = getattr(mech, "length_jacobian", mech.jacobian)
         # the actuators' force or torque limit, where the rig gives the kind's dynamic model
-        limit = ForceLimit.of_rig(rig) if self._coupled else None
+        # (a kind without coupled coordinates too, where its rig file enables the model)
+        limit = ForceLimit.of_rig(rig)
         self.dynamics = None if limit is None else ForceLimitedActuators(mech, limit, self._lengths,
                                                                          self._length_jacobian)
         if start_pose is None:
