@@ -17,10 +17,10 @@ from firmware_proto.frame import Frame
 
 _new_frame = tuple.__new__  # builds a Frame (a NamedTuple) without its Python-level __new__
 PROTO_MAJOR = 2
-PROTO_MINOR = 0
+PROTO_MINOR = 1
 MAX_PAYLOAD = 128
 # CRC-32 of firmware_proto.schema.Schema.canonical(); INFO carries the device's.
-SCHEMA_HASH = 0x9729b428
+SCHEMA_HASH = 0x2d6d42ec
 
 
 class FrameFlags(IntFlag):
@@ -102,6 +102,19 @@ class DeviceKind(IntEnum):
     HARDWARE = 0
     EMULATOR = 1  # the Python emulator
     VBOARD = 2  # the simavr virtual board
+
+
+class Saturation(IntFlag):
+    """SIM_DYNAMICS.saturated: bit k set when actuator k+1 needed more than its limit this sample, so the plant held it at the limit."""
+
+    ACT1 = 0x0001
+    ACT2 = 0x0002
+    ACT3 = 0x0004
+    ACT4 = 0x0008
+    ACT5 = 0x0010
+    ACT6 = 0x0020
+    ACT7 = 0x0040
+    ACT8 = 0x0080
 
 
 _PING = struct.Struct("<I")
@@ -912,7 +925,116 @@ class SimTruth:
         return _new_frame(Frame, (cls(*s.frame_args(v)), v[2], v[1]))
 
 
-MESSAGES: tuple[type, ...] = (Ping, Pong, GetInfo, Info, Configure, Start, Stop, GetStatus, Sample, SamplePots, SetTargets, Status, Ack, Nack, Log, Onboard, SimTruth,)
-ENUMS: tuple[type, ...] = (FrameFlags, NackReason, SampleState, SensorMask, WorkMode, LogLevel, DeviceKind,)
+_SIM_DYNAMICS_LAYOUT = CountedLayout("SIM_DYNAMICS", (
+    ("t_us", SCALAR, "I", None),
+    ("shape", CARRIER, "B", (("n_act", 0, 4, 8), )),
+    ("force_needed", COUNTED, "f", (1, "n_act")),
+    ("force_got", COUNTED, "f", (1, "n_act")),
+    ("saturated", SCALAR, "B", None),
+), 4)
+_SIM_DYNAMICS_LAYOUT_PACKERS = _SIM_DYNAMICS_LAYOUT.packers
+_SIM_DYNAMICS_LAYOUT_FRAMES = _SIM_DYNAMICS_LAYOUT.frame_readers
+
+
+@dataclass(slots=True)
+class SimDynamics:
+    """The emulated plant's actuator efforts for the sample with the same t_us: what the motion asked for and what the actuators gave. Units by the kind's actuator type: N for prismatic actuators (lengths), N·m for rotary ones (crank angles). Sent only by emulators whose plant has dynamics (a rig with masses and a force limit), never by hardware. (d2h, id 0x71, 6..70-byte payload, sized by
+    n_act)"""
+
+    t_us: int = 0  # u32
+    force_needed: tuple[float, ...] = ()  # f32[n_act]: force (N) or torque (N·m) the motion needed, the last integration substep of the sample
+    force_got: tuple[float, ...] = ()  # f32[n_act]: force or torque the actuator applied: force_needed, or held at ±limit where saturated
+    saturated: int = 0  # u8: actuators held at their limit
+
+    MSG_ID: ClassVar[int] = 0x71
+    NAME: ClassVar[str] = "SIM_DYNAMICS"
+    DIR: ClassVar[str] = "d2h"
+    PAYLOAD_MIN: ClassVar[int] = 6
+    PAYLOAD_MAX: ClassVar[int] = 70
+    # count name -> declared maximum; the counts are not attributes, they are the arrays' lengths
+    COUNTS: ClassVar[dict] = {'n_act': 8}
+    LAYOUT: ClassVar[CountedLayout] = _SIM_DYNAMICS_LAYOUT
+    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("force_needed", "f32[n_act]", 8), ("force_got", "f32[n_act]", 8), ("saturated", "u8", 1), )  # counted arrays: their maximum length
+
+    def counts(self) -> dict[str, int]:
+        return _SIM_DYNAMICS_LAYOUT.counts_of(self)
+
+    def encode_payload(self) -> bytes:
+        try:
+            pack, c1 = _SIM_DYNAMICS_LAYOUT_PACKERS[len(self.force_needed), len(self.force_got)]
+        except (KeyError, TypeError):
+            pack, c1 = _SIM_DYNAMICS_LAYOUT.packer(self)
+        try:
+            return pack(self.t_us, c1, *self.force_needed, *self.force_got, self.saturated)
+        except (struct.error, TypeError, ValueError) as exc:
+            raise encode_error(self, exc) from None
+
+    @classmethod
+    def decode_payload(cls, data: bytes) -> SimDynamics:
+        s = _SIM_DYNAMICS_LAYOUT.shape_of_payload(data)
+        return cls(*s.args(s.payload.unpack(data)))
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """As the fixed-size messages' decode_frame: one look-up of the frame's shape,
+        one unpack; a wrong length raises struct.error, a bad count ProtocolError."""
+        try:
+            unpack, args = _SIM_DYNAMICS_LAYOUT_FRAMES[raw[8]]
+        except (KeyError, IndexError):
+            unpack, args = _SIM_DYNAMICS_LAYOUT.frame_reader(raw)
+        v = unpack(raw)
+        return _new_frame(Frame, (cls(*args(v)), v[2], v[1]))
+
+
+_SIM_BASE = struct.Struct("<I3f3f3f")
+_SIM_BASE_FRAME = struct.Struct("<BBHI3f3f3fH")
+
+
+@dataclass(slots=True)
+class SimBase:
+    """The moving base's world pose and the platform's world orientation for the sample with the same t_us. Sent only by emulators with a moving base, never by hardware. (d2h, id 0x72, 40-byte payload)"""
+
+    t_us: int = 0  # u32
+    base_rpy_deg: tuple[float, ...] = (0.0,) * 3  # f32[3]: the gimbal mount's world roll, pitch, yaw (ZYX)
+    base_mm: tuple[float, ...] = (0.0,) * 3  # f32[3]: the gimbal mount's world position
+    platform_rpy_deg: tuple[float, ...] = (0.0,) * 3  # f32[3]: the platform's world roll, pitch, yaw (ZYX)
+
+    MSG_ID: ClassVar[int] = 0x72
+    NAME: ClassVar[str] = "SIM_BASE"
+    DIR: ClassVar[str] = "d2h"
+    PAYLOAD_MIN: ClassVar[int] = 40
+    PAYLOAD_MAX: ClassVar[int] = 40
+    PAYLOAD_STRUCT: ClassVar[struct.Struct] = _SIM_BASE  # the fixed-size fields
+    FIELDS: ClassVar[tuple] = (("t_us", "u32", 1), ("base_rpy_deg", "f32[3]", 3), ("base_mm", "f32[3]", 3), ("platform_rpy_deg", "f32[3]", 3), )
+
+    def encode_payload(self) -> bytes:
+        try:
+            return _SIM_BASE.pack(self.t_us, *self.base_rpy_deg, *self.base_mm, *self.platform_rpy_deg)
+        except (struct.error, TypeError, ValueError) as exc:
+            raise encode_error(self, exc) from None
+
+    @classmethod
+    def decode_payload(cls, data: bytes) -> SimBase:
+        if len(data) != 40:
+            raise ProtocolError(f"SIM_BASE payload is {len(data)} bytes, expected 40")
+        v = _SIM_BASE.unpack(data)
+        return cls(v[0], v[1:4], v[4:7], v[7:10])
+
+    @classmethod
+    def from_flat(cls, v: tuple) -> SimBase:
+        """From the flat tuple PAYLOAD_STRUCT unpacks (used by the bulk decoder)."""
+        return cls(v[0], v[1:4], v[4:7], v[7:10])
+
+    @classmethod
+    def decode_frame(cls, raw: bytes) -> Frame:
+        """A Frame from a whole unstuffed frame (header, payload, CRC) whose CRC is
+        checked: the streaming decoder's hot path, one unpack per frame. A wrong
+        payload length raises struct.error or ProtocolError."""
+        v = _SIM_BASE_FRAME.unpack(raw)
+        return _new_frame(Frame, (cls(v[3], v[4:7], v[7:10], v[10:13]), v[2], v[1]))
+
+
+MESSAGES: tuple[type, ...] = (Ping, Pong, GetInfo, Info, Configure, Start, Stop, GetStatus, Sample, SamplePots, SetTargets, Status, Ack, Nack, Log, Onboard, SimTruth, SimDynamics, SimBase,)
+ENUMS: tuple[type, ...] = (FrameFlags, NackReason, SampleState, SensorMask, WorkMode, LogLevel, DeviceKind, Saturation,)
 BY_ID: dict[int, type] = {cls.MSG_ID: cls for cls in MESSAGES}
 BY_NAME: dict[str, type] = {cls.NAME: cls for cls in MESSAGES}

@@ -114,8 +114,18 @@ def frame_cases():
         t_us=3000, pose=(1.0, 2.0, 250.0, 1.5, -2.0, 10.0), length_mm=(250.0, 251.0, 252.0, 253.0, 254.0, 255.0),
         angle_deg=tuple(float(10 * k) for k in range(15)),
     ), 24, 0
+    # 3-RPS at a 40 N limit: actuator 2 needed more and was held at -40 N
+    yield "sim_dynamics", m.SimDynamics(
+        t_us=5000, force_needed=(12.5, -63.25, 0.0), force_got=(12.5, -40.0, 0.0), saturated=0x02,
+    ), 25, 0
+    yield "sim_dynamics_8_all_saturated", m.SimDynamics(
+        t_us=6000, force_needed=tuple(100.0 + k for k in range(8)), force_got=(40.0,) * 8, saturated=0xFF,
+    ), 26, 0
+    yield "sim_base", m.SimBase(
+        t_us=7000, base_rpy_deg=(1.5, -2.25, 90.0), base_mm=(0.0, -12.5, 300.0), platform_rpy_deg=(3.0, 0.5, -45.0),
+    ), 27, 0
     for cls in (m.Ping, m.Pong, m.Info, m.Configure, m.Sample, m.SamplePots, m.SetTargets, m.Status, m.Ack, m.Nack, m.Log,
-                m.Onboard, m.SimTruth):
+                m.Onboard, m.SimTruth, m.SimDynamics, m.SimBase):
         yield f"{cls.NAME.lower()}_all_ff", _ff(cls), 0xFFFF, FLAG_ACK_REQUESTED
 
 
@@ -144,6 +154,16 @@ def stream_cases():
         + unknown_max + oversize + garbage + b"\x00" + unknown_compat + pong[:-1][:5],
         dict(frames=3, crc=1, cobs=1, length=2, unknown_id=2, oversize=2, incompatible=1, truncated=1),
         [f[0] for f in frames_ok] + ["ping_compatible_flags"],
+    )
+    dynamics = m.SimDynamics(t_us=5000, force_needed=(12.5, -63.25, 0.0), force_got=(12.5, -40.0, 0.0), saturated=0x02)
+    dynamics_frame = encode_frame(dynamics, 11)
+    truncated_dynamics = encode_raw(m.SimDynamics.MSG_ID, 0, 11, dynamics.encode_payload()[:-5])  # force_got cut short
+    yield (
+        "truncated_sim_dynamics_is_a_length_error",
+        "a SIM_DYNAMICS whose payload lost its last 5 bytes (valid CRC) between valid frames: counted, not decoded",
+        ping + truncated_dynamics + ack + dynamics_frame,
+        dict(frames=3, crc=0, cobs=0, length=1, unknown_id=0, oversize=0, incompatible=0, truncated=0),
+        ["ping", "ack", "sim_dynamics_seq_11"],
     )
     merged = bytearray(ping + ack + pong)
     merged[len(ping) - 1] = 0x55  # the delimiter between PING and ACK corrupted
@@ -185,6 +205,7 @@ def build() -> dict:
         "ping": {"message": "PING", "seq": 1, "flags": 0, "fields": {"host_time_us": 7}},
         "ack": {"message": "ACK", "seq": 2, "flags": 0, "fields": {"acked_id": 5, "acked_seq": 3}},
         "pong": {"message": "PONG", "seq": 3, "flags": 0, "fields": {"host_time_us": 7, "device_time_us": 9}},
+        "sim_dynamics_seq_11": {**by_name["sim_dynamics"], "seq": 11},
     }
     streams = []
     for name, description, wire, counters, frame_names in stream_cases():

@@ -13,8 +13,8 @@
 #include <string.h>
 
 #define PROTO_MAJOR 2u
-#define PROTO_MINOR 0u
-#define PROTO_SCHEMA_HASH 0x9729b428UL
+#define PROTO_MINOR 1u
+#define PROTO_SCHEMA_HASH 0x2d6d42ecUL
 #define PROTO_MAX_PAYLOAD 128u
 
 /* FrameFlags (flags): Header flags: bits 0-3 compatible (an unknown one is ignored), bits 4-7 incompatible (a frame with an unknown one is dropped). */
@@ -77,6 +77,16 @@
 #define PROTO_DEVICE_KIND_EMULATOR 1u /* the Python emulator */
 #define PROTO_DEVICE_KIND_VBOARD 2u /* the simavr virtual board */
 
+/* Saturation (flags): SIM_DYNAMICS.saturated: bit k set when actuator k+1 needed more than its limit this sample, so the plant held it at the limit. */
+#define PROTO_SATURATION_ACT1 0x0001u
+#define PROTO_SATURATION_ACT2 0x0002u
+#define PROTO_SATURATION_ACT3 0x0004u
+#define PROTO_SATURATION_ACT4 0x0008u
+#define PROTO_SATURATION_ACT5 0x0010u
+#define PROTO_SATURATION_ACT6 0x0020u
+#define PROTO_SATURATION_ACT7 0x0040u
+#define PROTO_SATURATION_ACT8 0x0080u
+
 #define PROTO_ID_PING 0x01u
 #define PROTO_ID_PONG 0x02u
 #define PROTO_ID_GET_INFO 0x03u
@@ -94,6 +104,8 @@
 #define PROTO_ID_LOG 0x30u
 #define PROTO_ID_ONBOARD 0x40u
 #define PROTO_ID_SIM_TRUTH 0x70u
+#define PROTO_ID_SIM_DYNAMICS 0x71u
+#define PROTO_ID_SIM_BASE 0x72u
 
 /* Little-endian field access. */
 static inline void proto_put_u16(uint8_t *p, uint16_t v) { p[0] = (uint8_t)v; p[1] = (uint8_t)(v >> 8); }
@@ -802,6 +814,111 @@ static inline int proto_sim_truth_decode(proto_sim_truth_t *m, const uint8_t *p,
     return 1;
 }
 
+/* SIM_DYNAMICS (d2h, id 0x71): The emulated plant's actuator efforts for the sample with the same t_us: what the motion asked for and what the actuators gave. Units by the kind's actuator type: N for prismatic actuators (lengths), N·m for rotary ones (crank angles). Sent only by emulators whose plant has dynamics (a rig with masses and a force limit), never by hardware. */
+#define PROTO_SIM_DYNAMICS_PAYLOAD_MIN 6u
+#define PROTO_SIM_DYNAMICS_PAYLOAD_MAX 70u
+#define PROTO_SIM_DYNAMICS_MAX_N_ACT 8u
+typedef struct {
+    uint32_t t_us;
+    uint8_t n_act; /* count, at most 8: actuators, in the rig's order */
+    float force_needed[8]; /* force (N) or torque (N·m) the motion needed, the last integration substep of the sample */
+    float force_got[8]; /* force or torque the actuator applied: force_needed, or held at ±limit where saturated */
+    uint8_t saturated; /* actuators held at their limit */
+} proto_sim_dynamics_t;
+
+/* The payload length that the counts at the start of p announce, or -1 if the payload
+ * is too short to hold them or a count is over its maximum. */
+static inline int proto_sim_dynamics_payload_len(const uint8_t *p, uint8_t len)
+{
+    if (len < 5u) return -1;
+    const uint8_t n_act = (uint8_t)((p[4] >> 0) & 0xfu);
+    if (n_act > 8u) return -1;
+    if (p[4] & 0xf0u) return -1; /* unused count bits */
+    return 6 + 4 * n_act + 4 * n_act;
+}
+
+/* Writes the payload into p (room for PROTO_SIM_DYNAMICS_PAYLOAD_MAX bytes); returns its length,
+ * or 0 if a count is over its maximum. */
+static inline uint8_t proto_sim_dynamics_encode(const proto_sim_dynamics_t *m, uint8_t *p)
+{
+    uint8_t o = 0;
+    const uint8_t n_act = m->n_act;
+    if (n_act > 8u) return 0;
+    proto_put_u32(p + o, m->t_us); o += 4u;
+    p[o++] = (uint8_t)((n_act << 0));
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 4u) {
+        proto_put_f32(p + o, m->force_needed[i]);
+    }
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 4u) {
+        proto_put_f32(p + o, m->force_got[i]);
+    }
+    p[o] = m->saturated; o += 1u;
+    return o;
+}
+
+/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if its counts or
+ * its length are wrong. */
+static inline int proto_sim_dynamics_decode(proto_sim_dynamics_t *m, const uint8_t *p, uint8_t len)
+{
+    uint8_t o = 0;
+    if (proto_sim_dynamics_payload_len(p, len) != (int)len) return 0;
+    m->t_us = proto_get_u32(p + o); o += 4u;
+    const uint8_t n_act = (uint8_t)((p[o] >> 0) & 0xfu);
+    m->n_act = n_act;
+    o++;
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 4u) {
+        m->force_needed[i] = proto_get_f32(p + o);
+    }
+    for (uint8_t i = 0; i < (uint8_t)(1u * n_act); i++, o += 4u) {
+        m->force_got[i] = proto_get_f32(p + o);
+    }
+    m->saturated = p[o]; o += 1u;
+    return 1;
+}
+
+/* SIM_BASE (d2h, id 0x72): The moving base's world pose and the platform's world orientation for the sample with the same t_us. Sent only by emulators with a moving base, never by hardware. */
+#define PROTO_SIM_BASE_PAYLOAD_MIN 40u
+#define PROTO_SIM_BASE_PAYLOAD_MAX 40u
+typedef struct {
+    uint32_t t_us;
+    float base_rpy_deg[3]; /* the gimbal mount's world roll, pitch, yaw (ZYX) */
+    float base_mm[3]; /* the gimbal mount's world position */
+    float platform_rpy_deg[3]; /* the platform's world roll, pitch, yaw (ZYX) */
+} proto_sim_base_t;
+
+/* Writes the payload into p (room for PROTO_SIM_BASE_PAYLOAD_MAX bytes); returns its length. */
+static inline uint8_t proto_sim_base_encode(const proto_sim_base_t *m, uint8_t *p)
+{
+    proto_put_u32(p + 0, m->t_us);
+    for (uint8_t i = 0; i < 3u; i++) {
+        proto_put_f32(p + 4 + 4 * i, m->base_rpy_deg[i]);
+    }
+    for (uint8_t i = 0; i < 3u; i++) {
+        proto_put_f32(p + 16 + 4 * i, m->base_mm[i]);
+    }
+    for (uint8_t i = 0; i < 3u; i++) {
+        proto_put_f32(p + 28 + 4 * i, m->platform_rpy_deg[i]);
+    }
+    return 40u;
+}
+
+/* Reads a payload of len bytes; returns 0 (and leaves *m undefined) if len is wrong. */
+static inline int proto_sim_base_decode(proto_sim_base_t *m, const uint8_t *p, uint8_t len)
+{
+    if (len != 40u) return 0;
+    m->t_us = proto_get_u32(p + 0);
+    for (uint8_t i = 0; i < 3u; i++) {
+        m->base_rpy_deg[i] = proto_get_f32(p + 4 + 4 * i);
+    }
+    for (uint8_t i = 0; i < 3u; i++) {
+        m->base_mm[i] = proto_get_f32(p + 16 + 4 * i);
+    }
+    for (uint8_t i = 0; i < 3u; i++) {
+        m->platform_rpy_deg[i] = proto_get_f32(p + 28 + 4 * i);
+    }
+    return 1;
+}
+
 /* Payload length check for any id: 1 valid, 0 wrong length (or, for a message sized
  * by counts, counts over their maximum or not matching the length), -1 unknown id. */
 static inline int proto_payload_check(uint8_t id, const uint8_t *p, uint8_t len)
@@ -824,6 +941,8 @@ static inline int proto_payload_check(uint8_t id, const uint8_t *p, uint8_t len)
     case PROTO_ID_LOG: return len >= 1u && len <= 65u;
     case PROTO_ID_ONBOARD: return proto_onboard_payload_len(p, len) == (int)len;
     case PROTO_ID_SIM_TRUTH: return proto_sim_truth_payload_len(p, len) == (int)len;
+    case PROTO_ID_SIM_DYNAMICS: return proto_sim_dynamics_payload_len(p, len) == (int)len;
+    case PROTO_ID_SIM_BASE: return len == 40u;
     default: return -1;
     }
 }

@@ -32,6 +32,8 @@ static inline const char *proto_msg_name(uint8_t id)
     case PROTO_ID_LOG: return "LOG";
     case PROTO_ID_ONBOARD: return "ONBOARD";
     case PROTO_ID_SIM_TRUTH: return "SIM_TRUTH";
+    case PROTO_ID_SIM_DYNAMICS: return "SIM_DYNAMICS";
+    case PROTO_ID_SIM_BASE: return "SIM_BASE";
     default: return NULL;
     }
 }
@@ -56,6 +58,8 @@ static inline int proto_msg_id(const char *name)
     if (strcmp(name, "LOG") == 0) return PROTO_ID_LOG;
     if (strcmp(name, "ONBOARD") == 0) return PROTO_ID_ONBOARD;
     if (strcmp(name, "SIM_TRUTH") == 0) return PROTO_ID_SIM_TRUTH;
+    if (strcmp(name, "SIM_DYNAMICS") == 0) return PROTO_ID_SIM_DYNAMICS;
+    if (strcmp(name, "SIM_BASE") == 0) return PROTO_ID_SIM_BASE;
     return -1;
 }
 
@@ -83,6 +87,8 @@ static inline const char *proto_flat_layout(uint8_t id)
     case PROTO_ID_LOG: return "BLBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBBB";
     case PROTO_ID_ONBOARD: return "IBNNH";
     case PROTO_ID_SIM_TRUTH: return "INNN";
+    case PROTO_ID_SIM_DYNAMICS: return "INB";
+    case PROTO_ID_SIM_BASE: return "Ifffffffff";
     default: return NULL;
     }
 }
@@ -97,6 +103,7 @@ static inline int proto_flat_n_counts(uint8_t id)
     case PROTO_ID_SET_TARGETS: return 1;
     case PROTO_ID_ONBOARD: return 2;
     case PROTO_ID_SIM_TRUTH: return 3;
+    case PROTO_ID_SIM_DYNAMICS: return 1;
     default: return 0;
     }
 }
@@ -122,6 +129,9 @@ static inline int proto_flat_count_max(uint8_t id, int k)
         if (k == 0) return 6;
         if (k == 1) return 8;
         if (k == 2) return 15;
+        return -1;
+    case PROTO_ID_SIM_DYNAMICS:
+        if (k == 0) return 8;
         return -1;
     default: return -1;
     }
@@ -168,6 +178,13 @@ static inline void proto_flat_layout_at(uint8_t id, const int *counts, char *out
         for (int i = 0; i < 1 * counts[0]; i++) out[n++] = 'f';
         for (int i = 0; i < 1 * counts[1]; i++) out[n++] = 'f';
         for (int i = 0; i < 1 * counts[2]; i++) out[n++] = 'f';
+        break;
+    case PROTO_ID_SIM_DYNAMICS:
+        memcpy(out + n, "I", 1); n += 1;
+        for (int i = 0; i < 1; i++) out[n++] = 'N';
+        for (int i = 0; i < 1 * counts[0]; i++) out[n++] = 'f';
+        for (int i = 0; i < 1 * counts[0]; i++) out[n++] = 'f';
+        memcpy(out + n, "B", 1); n += 1;
         break;
     default: {
         const char *fixed = proto_flat_layout(id);
@@ -327,6 +344,25 @@ static inline int proto_flat_decode(uint8_t id, const uint8_t *payload, uint8_t 
         for (int i = 0; i < 1 * m.n_pose; i++) v[n++] = (double)m.pose[i];
         for (int i = 0; i < 1 * m.n_act; i++) v[n++] = (double)m.length_mm[i];
         for (int i = 0; i < 1 * m.n_angle; i++) v[n++] = (double)m.angle_deg[i];
+        return n;
+    }
+    case PROTO_ID_SIM_DYNAMICS: {
+        proto_sim_dynamics_t m;
+        if (!proto_sim_dynamics_decode(&m, payload, len)) return -1;
+        v[n++] = (double)m.t_us;
+        v[n++] = m.n_act;
+        for (int i = 0; i < 1 * m.n_act; i++) v[n++] = (double)m.force_needed[i];
+        for (int i = 0; i < 1 * m.n_act; i++) v[n++] = (double)m.force_got[i];
+        v[n++] = (double)m.saturated;
+        return n;
+    }
+    case PROTO_ID_SIM_BASE: {
+        proto_sim_base_t m;
+        if (!proto_sim_base_decode(&m, payload, len)) return -1;
+        v[n++] = (double)m.t_us;
+        for (int i = 0; i < 3; i++) v[n++] = (double)m.base_rpy_deg[i];
+        for (int i = 0; i < 3; i++) v[n++] = (double)m.base_mm[i];
+        for (int i = 0; i < 3; i++) v[n++] = (double)m.platform_rpy_deg[i];
         return n;
     }
     default: return -1;
@@ -564,6 +600,36 @@ static inline int proto_flat_encode(uint8_t id, const double *v, int n, uint8_t 
         for (int i = 0; i < 1 * m.n_angle; i++) m.angle_deg[i] = (float)v[k++];
         if (k != n) return -1;
         return proto_sim_truth_encode(&m, p);
+    }
+    case PROTO_ID_SIM_DYNAMICS: {
+        proto_sim_dynamics_t m;
+        memset(&m, 0, sizeof m);
+        if (k + 1 > n) return -1;
+        m.t_us = (uint32_t)v[k++];
+        if (k >= n || v[k] < 0 || v[k] > 8) return -1;
+        m.n_act = (uint8_t)v[k++];
+        if (k + 1 * m.n_act > n) return -1;
+        for (int i = 0; i < 1 * m.n_act; i++) m.force_needed[i] = (float)v[k++];
+        if (k + 1 * m.n_act > n) return -1;
+        for (int i = 0; i < 1 * m.n_act; i++) m.force_got[i] = (float)v[k++];
+        if (k + 1 > n) return -1;
+        m.saturated = (uint8_t)v[k++];
+        if (k != n) return -1;
+        return proto_sim_dynamics_encode(&m, p);
+    }
+    case PROTO_ID_SIM_BASE: {
+        proto_sim_base_t m;
+        memset(&m, 0, sizeof m);
+        if (k + 1 > n) return -1;
+        m.t_us = (uint32_t)v[k++];
+        if (k + 3 > n) return -1;
+        for (int i = 0; i < 3; i++) m.base_rpy_deg[i] = (float)v[k++];
+        if (k + 3 > n) return -1;
+        for (int i = 0; i < 3; i++) m.base_mm[i] = (float)v[k++];
+        if (k + 3 > n) return -1;
+        for (int i = 0; i < 3; i++) m.platform_rpy_deg[i] = (float)v[k++];
+        if (k != n) return -1;
+        return proto_sim_base_encode(&m, p);
     }
     default: return -1;
     }
