@@ -37,6 +37,7 @@ from firmware_proto import (
 from firmware_proto import messages as m
 from firmware_proto.samples import as_sample
 from hil import __version__
+from hil.devices.emulator.dynamics_frames import DynamicsFrames
 from hil.devices.emulator.faults import ByteFaults, FaultConfig
 from hil.devices.emulator.imu_model import ImuBank, ImuModel, ImuNoise
 from hil.devices.emulator.imu_timing import ImuTiming, ImuTimingConfig, ideal_at_reads
@@ -186,6 +187,7 @@ class EmulatedDevice:
         self._pots_key = m.SamplePots.LAYOUT.key_of_counts({"n_act": self.n_act})
         self._truth_angles = _column_index(_truth_angle_columns(rig.mechanism))
         self._truth_shapes: dict = {}  # (n_pose, n_angle) -> SIM_TRUTH's payload shape
+        self._dynamics = DynamicsFrames.of_plant(self.plant, self.n_act)  # SIM_DYNAMICS: a force-limited plant
         self._all_imus = (1 << self.n_imu) - 1
         self._fw_version = tuple(int(p) for p in __version__.split(".")[:3])
         self.now_us = 0.0  # simulation time since the link started
@@ -434,6 +436,7 @@ class EmulatedDevice:
         pack_sample, sample_id = shape.payload.pack, kind.MSG_ID
         if sim_truth:
             pack_truth, truth_id = truth_shape.payload.pack, m.SimTruth.MSG_ID
+            dyn = None if self._dynamics is None else self._dynamics.payloads(t_us, state)
         apply_faults = self.tx_faults.apply
         out = self._out
         seq = self._tx_seq
@@ -456,6 +459,9 @@ class EmulatedDevice:
             if sim_truth:
                 out.append(apply_faults(encode_raw(truth_id, 0, seq, pack_truth(row[0], *truth_counts, *truth_rows[j]))))
                 seq = (seq + 1) & 0xFFFF
+                if dyn is not None:
+                    out.append(apply_faults(encode_raw(DynamicsFrames.MSG_ID, 0, seq, dyn[j])))
+                    seq = (seq + 1) & 0xFFFF
         self._tx_seq = seq
         self.counters.samples_sent += n
 
