@@ -31,7 +31,8 @@ from vision.camera_calibration import CameraCalibration
 from vision.errors import VisionError
 from vision.lazy import lazy_module
 from vision.markers3d import MarkerLayout
-from vision.synthetic import BACKGROUND_BGR, BASE_BGR, LINK_BGR, MARKER_BGR, PLATE_BGR, Effects, write_frames
+from vision.synthetic import BACKGROUND_BGR, BASE_BGR, LINK_BGR, MARKER_BGR, PLATE_BGR, Effects
+from vision.synthetic_video import write_frames
 from vision.textfile import read_text
 from vision.video import timestamps_path, write_timestamps
 

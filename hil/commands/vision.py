@@ -21,7 +21,8 @@ from vision.camera import CameraModel
 from vision.camera_calibration import CameraCalibration, load_any
 from vision.errors import CalibrationError, VisionError
 from vision.pipeline import track
-from vision.synthetic import Effects, Occlusion, SyntheticCamera, load_truth, render_video, workspace_trajectory
+from vision.synthetic import Effects, Occlusion, SyntheticCamera, workspace_trajectory
+from vision.synthetic_video import load_truth, render_video
 from vision.video import VideoReader
 
 MM_PER_PX = _args.number("mm", 0.0, 1e3, lo_open=True)

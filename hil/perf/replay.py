@@ -31,7 +31,8 @@ from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.core.trajectory import trajectory_from_spec
 from hil.devices.urls.devices import local_device_url
-from vision.synthetic import SyntheticCamera, render_video
+from vision.synthetic import SyntheticCamera
+from vision.synthetic_video import render_video
 
 SESSION_S = 14.0
 RATE_HZ = 57.85

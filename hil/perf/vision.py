@@ -25,7 +25,8 @@ from hil.perf import _vision3d as vision3d
 from hil.perf import vision_calibration
 from vision.camera import CameraModel
 from vision.pipeline import track
-from vision.synthetic import Effects, SyntheticCamera, render_video, workspace_trajectory
+from vision.synthetic import Effects, SyntheticCamera, workspace_trajectory
+from vision.synthetic_video import render_video
 from vision.video import VideoReader
 
 RESOLUTIONS = ((1280, 720), (1920, 1080))

@@ -11,7 +11,8 @@ import pytest
 
 from hil.cli import main
 from vision.pipeline import read_pose_csv, track
-from vision.synthetic import Effects, SyntheticCamera, load_truth, render_video, workspace_trajectory
+from vision.synthetic import Effects, SyntheticCamera, workspace_trajectory
+from vision.synthetic_video import load_truth, render_video
 from vision.video import VideoReader
 
 
