@@ -1,12 +1,13 @@
 """6-UPS inverse kinematics and body motion in component arithmetic: the batch forms behind
-`Stewart6UPS.inverse` and `Stewart6UPS.body_motion` (the class keeps the readable references,
-`body_motion_reference`, and the conventions). Private to the 6ups kind
+`Stewart6UPS.inverse` and `Stewart6UPS.body_motion` (and the readable reference beside them,
+`body_motion_reference`; the class keeps the conventions). Private to the 6ups kind
 (hil/core/kinematics/stewart_6ups.py)."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from hil.core.kinematics.interface import BodyMotion
 from hil.core.kinematics._stewart_6ups_terms import (
     N_LEGS,
     _IK_BLOCK,
@@ -228,3 +229,49 @@ def _inverse_small(geom, flat):
     np.add(d[:3], geom._base_rows, out=joints.transpose(2, 0, 1))
     reach = np.all((L > 0) & (ny > 1e-9), axis=1)
     return L.copy(), rot, joints, reach
+
+
+def body_motion_reference(geom, pose, pose_dot, pose_ddot) -> BodyMotion:
+    """`Stewart6UPS.body_motion_reference`: rotations, angular velocities and accelerations
+    (base frame) of the six legs and the platform from the pose and its first two time
+    derivatives (the readable form; `body_motion_arrays` is its component form).
+
+    Platform: ω = roll' u_x + pitch' u_y + yaw' e_z with u_x = R e_x, u_y = Rz(yaw) e_y.
+    Leg: its direction turns at ω⊥ = (d × d')/|d|²; the U joint adds the spin σ d̂ that
+    keeps ω in the span of a_k and the leg's y axis y_k, i.e. ω·n = 0 with n = a_k × y_k:
+    σ = −(ω⊥·n)/(d̂·n). Differentiating, α = ω⊥' + σ d̂' + σ' d̂ with α·n = −ω·n' and
+    n' = a_k × (ω × y_k) (y_k is fixed on the leg)."""
+    pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
+    inv = geom.inverse(pose)
+    R = inv.rotations[..., N_LEGS, :, :]
+    ux = R[..., :, 0]
+    cy, sy = np.cos(pose[..., 5]), np.sin(pose[..., 5])
+    uy = np.stack([-sy, cy, np.zeros_like(cy)], axis=-1)
+    ez = np.broadcast_to(np.array([0.0, 0.0, 1.0]), ux.shape)
+    rates = pd[..., 3:, None]
+    w_p = rates[..., 0, :] * ux + rates[..., 1, :] * uy + rates[..., 2, :] * ez
+    ux_dot = np.cross(rates[..., 1, :] * uy + rates[..., 2, :] * ez, ux)
+    uy_dot = np.cross(rates[..., 2, :] * ez, uy)
+    acc = pdd[..., 3:, None]
+    a_p = (acc[..., 0, :] * ux + acc[..., 1, :] * uy + acc[..., 2, :] * ez
+           + rates[..., 0, :] * ux_dot + rates[..., 1, :] * uy_dot)
+    rp = inv.platform_joints_mm - pose[..., None, :3]
+    d = inv.platform_joints_mm - geom.base_joints_mm
+    wp, ap = w_p[..., None, :], a_p[..., None, :]
+    dd = pd[..., None, :3] + np.cross(wp, rp)
+    ddd = pdd[..., None, :3] + np.cross(ap, rp) + np.cross(wp, np.cross(wp, rp))
+    rho2 = np.sum(d * d, axis=-1, keepdims=True)
+    dh = d / np.sqrt(rho2)
+    w_perp = np.cross(d, dd) / rho2
+    w_perp_dot = np.cross(d, ddd) / rho2 - 2 * np.cross(d, dd) * np.sum(d * dd, axis=-1, keepdims=True) / rho2**2
+    y = inv.rotations[..., :N_LEGS, :, 1]
+    nvec = np.cross(geom.u_axes, y)
+    dn = np.sum(dh * nvec, axis=-1, keepdims=True)
+    sigma = -np.sum(w_perp * nvec, axis=-1, keepdims=True) / dn
+    w_leg = w_perp + sigma * dh
+    dh_dot = np.cross(w_leg, dh)
+    n_dot = np.cross(geom.u_axes, np.cross(w_leg, y))
+    sigma_dot = (-np.sum(w_leg * n_dot, axis=-1, keepdims=True) - np.sum(w_perp_dot * nvec, axis=-1, keepdims=True)
+                 - sigma * np.sum(dh_dot * nvec, axis=-1, keepdims=True)) / dn
+    a_leg = w_perp_dot + sigma * dh_dot + sigma_dot * dh
+    return BodyMotion(inv.rotations, np.concatenate([w_leg, wp], axis=-2), np.concatenate([a_leg, ap], axis=-2))

@@ -33,8 +33,6 @@ import numpy as np
 from hil.core.kinematics import register_kind
 from hil.core.kinematics.interface import (
     GeometryByValue,
-    DK_AMBIGUOUS,
-    DK_INCONSISTENT,
     DK_INVALID_INPUT,
     DK_NOT_CONVERGED,
     DK_SINGULAR,
@@ -47,10 +45,10 @@ from hil.core.kinematics.interface import (
     InverseResult,
     pose_from_edge,
     rigid_point_motion,
-    rotation_rpy,
     wrap_angle,
 )
 from hil.core.kinematics import _stewart_6ups_motion as _motion
+from hil.core.kinematics._stewart_6ups_geometry import geometry_constants, geometry_problem
 from hil.core.kinematics import _stewart_6ups_newton_c as _newton_c
 from hil.core.kinematics import _stewart_6ups_orientation_c as _orientation_c
 from hil.core.kinematics import stewart_6ups_modes as _modes
@@ -88,30 +86,6 @@ from hil.core.kinematics._stewart_6ups_terms import (  # noqa: F401
     _rpy_terms,
     _sym_mul,
 )
-
-def _geometry_problem(base, platform, axes):
-    """(key, problem) for geometry no pose can use, else None."""
-    for key, pts in (("base_joints_mm", base), ("platform_joints_mm", platform)):
-        scale = max(float(np.abs(pts).max()), 1e-300)
-        for i in range(N_LEGS):
-            for j in range(i + 1, N_LEGS):
-                if np.linalg.norm(pts[i] - pts[j]) < 1e-6 * scale:
-                    return key, f"joints {i + 1} and {j + 1} coincide"
-        sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
-        if sv[1] < 1e-6 * sv[0]:
-            return key, "all six joints are collinear (degenerate: the platform could spin about that line)"
-    for k in range(N_LEGS):
-        if axes is None:
-            if math.hypot(base[k, 0], base[k, 1]) < 1e-9 * max(float(np.abs(base).max()), 1e-300):
-                return "u_axis", f"leg {k + 1}: the base joint is on the z axis, so it has no tangent; give u_axis"
-            continue
-        n = float(np.linalg.norm(axes[k]))
-        if not n > 0:
-            return "u_axis", f"leg {k + 1}: the axis is the zero vector"
-        if abs(axes[k, 2]) / n > 1 - 1e-9:
-            return "u_axis", f"leg {k + 1}: a vertical first axis leaves the leg's zero direction undefined"
-    return None
-
 
 @register_kind
 @dataclass(frozen=True, eq=False)
@@ -178,47 +152,18 @@ class Stewart6UPS(GeometryByValue):
         for name, arr in (("base_joints_mm", b), ("platform_joints_mm", p), ("u_axes", a)):
             if arr is not None and (arr.shape != (N_LEGS, 3) or not np.all(np.isfinite(arr))):
                 raise ValueError(f"6ups: {name} must be 6×3 finite numbers, got shape {arr.shape}")
-        problem = _geometry_problem(b, p, a)
+        problem = geometry_problem(b, p, a)
         if problem:
             raise ValueError(f"6ups: {problem[0]}: {problem[1]}")
-        if a is None:
-            a = np.column_stack([-b[:, 1], b[:, 0], np.zeros(N_LEGS)])
-        a = a / np.linalg.norm(a, axis=1, keepdims=True)
-        x0 = np.array([0.0, 0.0, 1.0]) - a[:, 2:3] * a
-        x0 /= np.linalg.norm(x0, axis=1, keepdims=True)
-        frames = np.stack([x0, np.cross(a, x0), a], axis=-1)  # (6, 3, 3): columns x0, y0, a
-        for arr in (b, p, a, frames):
-            arr.setflags(write=False)
-        object.__setattr__(self, "base_joints_mm", b)
-        object.__setattr__(self, "platform_joints_mm", p)
-        object.__setattr__(self, "u_axes", a)
-        object.__setattr__(self, "_frames", frames)
-        object.__setattr__(self, "_ik_columns", tuple(tuple(np.ascontiguousarray(v[:, i, None]) for i in range(3))
-                                                      for v in (p, b, a)))
-        object.__setattr__(self, "_base_rows", np.ascontiguousarray(b.T[:, None, :]))
-        object.__setattr__(self, "_axis_rows", np.ascontiguousarray(a.T[_ROWS5, None, :]))
-        object.__setattr__(self, "_platform_columns", tuple(np.ascontiguousarray(p[:, i]) for i in range(3)))
-        object.__setattr__(self, "_base_rows5", np.ascontiguousarray(b.T[_ROWS5, None, :]))
-        object.__setattr__(self, "_frame_rows", np.ascontiguousarray(frames.transpose(2, 1, 0)[:, :, None, :]))
-        object.__setattr__(self, "_legs_memo", None)
-        # R0_k[i, j] at index 3 j + i: column j of every leg's zero frame, component by component
-        object.__setattr__(self, "_frame_columns", tuple(np.ascontiguousarray(frames[:, i, j])
-                                                         for j in range(3) for i in range(3)))
-        # The length that makes the Jacobian's angular columns comparable with its
-        # translational ones: the platform's RMS joint radius.
-        object.__setattr__(self, "_char_mm", float(np.sqrt(np.mean(np.sum(p * p, axis=1)))))
-        object.__setattr__(self, "_floats", (
-            tuple(tuple(map(float, r)) for r in b), tuple(tuple(map(float, r)) for r in p),
-            tuple(tuple(map(float, f.ravel())) for f in frames),
-        ))
-        object.__setattr__(self, "_base_platform", tuple(zip(self._floats[0], self._floats[1])))
+        for name, value in geometry_constants(b, p, a).items():
+            object.__setattr__(self, name, value)
 
     @classmethod
     def from_table(cls, reader) -> "Stewart6UPS":
         b = reader.matrix("base_joints_mm", (N_LEGS, 3), limit_abs=1e5)
         p = reader.matrix("platform_joints_mm", (N_LEGS, 3), limit_abs=1e5)
         a = reader.matrix("u_axis", (N_LEGS, 3), required=False, limit_abs=1e5)
-        problem = _geometry_problem(b, p, a)
+        problem = geometry_problem(b, p, a)
         if problem:
             reader.fail(*problem)
         return cls(b, p, a)
@@ -364,49 +309,9 @@ class Stewart6UPS(GeometryByValue):
                           alpha.reshape(shape + (N_LEGS + 1, 3)))
 
     def body_motion_reference(self, pose, pose_dot, pose_ddot) -> BodyMotion:
-        """Rotations, angular velocities and accelerations (base frame) of the six legs and
-        the platform from the pose and its first two time derivatives (the readable form;
-        `body_motion` is its component form).
-
-        Platform: ω = roll' u_x + pitch' u_y + yaw' e_z with u_x = R e_x, u_y = Rz(yaw) e_y.
-        Leg: its direction turns at ω⊥ = (d × d')/|d|²; the U joint adds the spin σ d̂ that
-        keeps ω in the span of a_k and the leg's y axis y_k, i.e. ω·n = 0 with n = a_k × y_k:
-        σ = −(ω⊥·n)/(d̂·n). Differentiating, α = ω⊥' + σ d̂' + σ' d̂ with α·n = −ω·n' and
-        n' = a_k × (ω × y_k) (y_k is fixed on the leg)."""
-        pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
-        inv = self.inverse(pose)
-        R = inv.rotations[..., N_LEGS, :, :]
-        ux = R[..., :, 0]
-        cy, sy = np.cos(pose[..., 5]), np.sin(pose[..., 5])
-        uy = np.stack([-sy, cy, np.zeros_like(cy)], axis=-1)
-        ez = np.broadcast_to(np.array([0.0, 0.0, 1.0]), ux.shape)
-        rates = pd[..., 3:, None]
-        w_p = rates[..., 0, :] * ux + rates[..., 1, :] * uy + rates[..., 2, :] * ez
-        ux_dot = np.cross(rates[..., 1, :] * uy + rates[..., 2, :] * ez, ux)
-        uy_dot = np.cross(rates[..., 2, :] * ez, uy)
-        acc = pdd[..., 3:, None]
-        a_p = (acc[..., 0, :] * ux + acc[..., 1, :] * uy + acc[..., 2, :] * ez
-               + rates[..., 0, :] * ux_dot + rates[..., 1, :] * uy_dot)
-        rp = inv.platform_joints_mm - pose[..., None, :3]
-        d = inv.platform_joints_mm - self.base_joints_mm
-        wp, ap = w_p[..., None, :], a_p[..., None, :]
-        dd = pd[..., None, :3] + np.cross(wp, rp)
-        ddd = pdd[..., None, :3] + np.cross(ap, rp) + np.cross(wp, np.cross(wp, rp))
-        rho2 = np.sum(d * d, axis=-1, keepdims=True)
-        dh = d / np.sqrt(rho2)
-        w_perp = np.cross(d, dd) / rho2
-        w_perp_dot = np.cross(d, ddd) / rho2 - 2 * np.cross(d, dd) * np.sum(d * dd, axis=-1, keepdims=True) / rho2**2
-        y = inv.rotations[..., :N_LEGS, :, 1]
-        nvec = np.cross(self.u_axes, y)
-        dn = np.sum(dh * nvec, axis=-1, keepdims=True)
-        sigma = -np.sum(w_perp * nvec, axis=-1, keepdims=True) / dn
-        w_leg = w_perp + sigma * dh
-        dh_dot = np.cross(w_leg, dh)
-        n_dot = np.cross(self.u_axes, np.cross(w_leg, y))
-        sigma_dot = (-np.sum(w_leg * n_dot, axis=-1, keepdims=True) - np.sum(w_perp_dot * nvec, axis=-1, keepdims=True)
-                     - sigma * np.sum(dh_dot * nvec, axis=-1, keepdims=True)) / dn
-        a_leg = w_perp_dot + sigma * dh_dot + sigma_dot * dh
-        return BodyMotion(inv.rotations, np.concatenate([w_leg, wp], axis=-2), np.concatenate([a_leg, ap], axis=-2))
+        """The readable form of `body_motion` (the same rotations, angular velocities and
+        accelerations; the equations in `_stewart_6ups_motion.body_motion_reference`)."""
+        return _motion.body_motion_reference(self, pose, pose_dot, pose_ddot)
 
     def point_motion(self, pose, pose_dot, pose_ddot, body: int, point_body_mm):
         """Position, velocity and acceleration (mm, mm/s, mm/s², base frame) of a point fixed
