@@ -119,6 +119,17 @@ TOPIC_SCHEMAS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
         }, ["t_us", "length_mm", "angle_deg"]),  # and the pose keys of the rig's kind
         ("/sim/truth",),
     ),
+    # SIM_DYNAMICS of an emulated bench whose plant has a force limit: per actuator the force (N,
+    # a prismatic leg) or torque (N·m, a rotary crank: the kind's actuator type, as the rig's
+    # limit) the motion needed and the one it got; `saturated` the Saturation bits (bit k:
+    # actuator k+1 held at ±limit)
+    "hil.SimDynamics": (
+        _obj({
+            "t_us": _INT, "force_needed": _sized(_NUM, "one per actuator"),
+            "force_got": _sized(_NUM, "one per actuator"), "saturated": _INT,
+        }),
+        ("/sim/dynamics",),
+    ),
     "hil.PoseEstimate": (
         # status: the estimator's hil.core.estimation.chain STATUS_* bits for this method (NR: not
         # converged, lengths out of range); absent in recordings made before issue 15

@@ -173,7 +173,9 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
         metrics["nr_status"] = nr_status_metrics((samples.t_us - samples.t_us[0]) * 1e-6, nr_codes, checked)
         notes.append(nr_status_note(metrics["nr_status"]))
     # issue 12: the actuator forces the commanded motion needed and the true motion took
-    dynamics = dynamics_section(path, rig, samples.t_us, pose_from_edge(mech, pose)) if gt.kind == "simulation" else None
+    # (the recomputation needs the plant's own motion: the simulation truth; recorded forces need neither)
+    dynamics = dynamics_section(path, rig, samples.t_us, pose_from_edge(mech, pose), samples.t_device_us,
+                                recompute=gt.kind == "simulation")
     if dynamics is not None:
         metrics["dynamics"] = dynamics
         notes.append(dynamics_note(dynamics))

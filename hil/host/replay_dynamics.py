@@ -1,15 +1,21 @@
 """Replay's actuator-force section for a rig with a dynamic model (the 3-RPS, 3-RRS with masses
-and an actuator limit): the forces the session's commanded motion needed and the forces its
-true motion took, and where the first exceeded the actuators' limit (saturation).
+and an actuator limit): the forces the session's motion needed and the forces it got, and where
+the actuators saturated.
 
-Both come from the recording, through the one inverse dynamics (`hil.core.dynamics.inverse`,
-the virtual-work form tested equal to the paper's Lagrangian) on the rig's nominal model:
+From the recording itself when it has them: `/sim/dynamics`, the emulator's SIM_DYNAMICS per
+sample (since protocol 2.1):
+- needed: what the plant's on-device controller asked of each actuator (the force or torque of
+  the acceleration it commanded, the last integration substep of the sample);
+- got: what the actuator applied, held at ±limit where it saturated; the recorded Saturation
+  bits say which actuator was held.
+Older recordings (or a hardware session's, which has no plant to ask) fall back to a
+recomputation through the one inverse dynamics (`hil.core.dynamics.inverse`, the virtual-work
+form tested equal to the paper's Lagrangian) on the rig's nominal model:
 - needed: along the motion the setpoints asked for (`/setpoint`, the targets the host sent on
   the device clock; each turned into a pose by the kind's NR, warm-started from the truth);
-- got: along the simulation truth (the pose the emulated plant reached, which saturates its
-  actuators at the limit as hardware would): what the mechanism's true motion took.
-The emulator's own per-substep forces stay inside it: carrying them on the wire would change
-the protocol (its schema hash is in every INFO), and with it every pinned emulator output.
+- got: along the simulation truth (the pose the emulated plant reached): what the true motion took;
+  saturated where the need exceeds the limit.
+The section's `source` ("recorded" or "recomputed") and `method` say which was used.
 """
 
 from __future__ import annotations
@@ -19,17 +25,19 @@ import math
 import numpy as np
 
 from hil.core.dynamics.inverse import dynamic_model, track_forces
+from hil.host.device_time import unwrap_u32
 from hil.host.mcap_json import read_topics
+from hil.host.recorded import ReplayError, nan_if_null
 
 # At most this many points per series in metrics.json (the report's figure): a 80 s session at
 # 200 Hz, the longest that replay evaluates in one pass, keeps every 8th sample.
 MAX_SERIES_POINTS = 2000
+DYNAMICS_TOPIC = "/sim/dynamics"
 
 
-def _setpoint_track(path, rig, truth_t_us, truth_pose):
+def _setpoint_track(path, rig, messages, truth_t_us, truth_pose):
     """(t_us (M,), pose (M, n_pose)) of the recorded setpoints: each target by NR from the
     truth at (or before) its instant."""
-    _, messages = read_topics(path, ["/setpoint"])
     if len(messages) < 3:
         return None
     mech = rig.mechanism
@@ -46,6 +54,39 @@ def _setpoint_track(path, rig, truth_t_us, truth_pose):
     return t, pose
 
 
+def recorded_dynamics(path, messages, n_act: int, t_us, t_device_us):
+    """(needed (N, n_act), got (N, n_act), saturated bits (N,) int, matched (N,) bool) of the
+    recorded /sim/dynamics on the samples' instants `t_us` (N,) (unwrapped; `t_device_us` as on
+    the wire): NaN and 0 where a sample has no record. None when the recording has none. A
+    record sized for another rig is refused naming it (the keys' types were checked by the
+    reader, hil.host.mcap_json)."""
+    if not messages:
+        return None
+    for m in messages:
+        for key in ("force_needed", "force_got"):
+            if len(m.data[key]) != n_act:
+                raise ReplayError(f"{path}: topic {DYNAMICS_TOPIC} message {m.index}: {key} has {len(m.data[key])} "
+                                  f"values, the rig has {n_act} actuators")
+    t = np.array([m.data["t_us"] for m in messages], dtype=np.int64)
+    # on the samples' clock as the truth is (hil.host.truth): the device's u32 time, unwrapped
+    # with the samples' wrap offset
+    t = unwrap_u32(t & 0xFFFFFFFF) + (int(t_us[0]) - int(t_device_us[0]))
+    needed = np.array([[nan_if_null(v) for v in m.data["force_needed"]] for m in messages], dtype=float)
+    got = np.array([[nan_if_null(v) for v in m.data["force_got"]] for m in messages], dtype=float)
+    bits = np.array([m.data["saturated"] for m in messages], dtype=np.int64)
+    order = np.argsort(t, kind="stable")
+    t, needed, got, bits = t[order], needed[order], got[order], bits[order]
+    t_us = np.asarray(t_us, dtype=np.int64)
+    idx = np.clip(np.searchsorted(t, t_us), 0, len(t) - 1)
+    matched = t[idx] == t_us
+    n = len(t_us)
+    out_needed = np.full((n, n_act), np.nan)
+    out_got = np.full((n, n_act), np.nan)
+    out_bits = np.zeros(n, dtype=np.int64)
+    out_needed[matched], out_got[matched], out_bits[matched] = needed[idx[matched]], got[idx[matched]], bits[idx[matched]]
+    return out_needed, out_got, out_bits, matched
+
+
 def _stats(forces, names, limit):
     out = {}
     for k, name in enumerate(names):
@@ -56,56 +97,99 @@ def _stats(forces, names, limit):
     return out
 
 
+def _saturation(over, names, t_s):
+    """Per actuator: saturated samples and the first instant (s from the session's start)."""
+    out = {}
+    for k, name in enumerate(names):
+        hits = np.flatnonzero(over[:, k])
+        out[name] = {"samples": int(hits.size), "first_t_s": float(t_s[hits[0]]) if hits.size else None}
+    return out
+
+
 def _series(values):
     return [[None if not math.isfinite(v) else round(float(v), 6) for v in row] for row in values]
 
 
-def dynamics_section(path, rig, t_us, truth_pose) -> dict | None:
+def dynamics_section(path, rig, t_us, truth_pose, t_device_us=None, *, recompute: bool = True) -> dict | None:
     """The metrics.json `dynamics` section, or None for a rig without a dynamic model or a
-    recording without setpoints. `t_us` (N,) the samples' device times, `truth_pose` (N, n_pose)
-    the truth at them in internal units (mm, rad)."""
+    recording with neither /sim/dynamics nor (where `recompute`) setpoints. `t_us` (N,) the
+    samples' device times (unwrapped; `t_device_us` as on the wire, default the same),
+    `truth_pose` (N, n_pose) the truth at them in internal units (mm, rad); `recompute`: whether
+    that truth is the plant's own motion (simulation truth), which the fallback needs."""
     mech = rig.mechanism
     model = dynamic_model(mech)
     if model is None:
         return None
     masses, limit = model
     t_us = np.asarray(t_us, dtype=np.int64)
-    track = _setpoint_track(path, rig, t_us, truth_pose)
-    if track is None:
-        return None
-    t0 = t_us[0]
-    got = track_forces(mech, masses, (t_us - t0) * 1e-6, truth_pose, rig.gravity_base)
-    t_set, pose_set = track
-    needed_set = track_forces(mech, masses, (t_set - t0) * 1e-6, pose_set, rig.gravity_base)
-    # the needed forces at the sample instants (the setpoints' grid is the host's 20 ms)
-    needed = np.column_stack([np.interp(t_us, t_set, needed_set[:, k], left=np.nan, right=np.nan)
-                              for k in range(needed_set.shape[1])])
+    t_device_us = t_us if t_device_us is None else np.asarray(t_device_us, dtype=np.int64)
     names = [a.name for a in rig.actuators]
+    _, messages = read_topics(path, ["/setpoint", DYNAMICS_TOPIC])
+    setpoints = [m for m in messages if m.topic == "/setpoint"]
+    dynamics = [m for m in messages if m.topic == DYNAMICS_TOPIC]
+    t0 = t_us[0]
+    t_s = (t_us - t0) * 1e-6
+    recorded = recorded_dynamics(path, dynamics, len(names), t_us, t_device_us)
+    if recorded is not None:
+        needed, got, bits, matched = recorded
+        over = (bits[:, None] >> np.arange(len(names))) & 1 == 1
+        source = "recorded"
+        method = (f"recorded by the emulator ({DYNAMICS_TOPIC}, SIM_DYNAMICS): needed = what the plant's controller "
+                  "asked, got = what the actuators applied (held at the limit where saturated)")
+        unmatched = int(np.count_nonzero(~matched))
+    elif not recompute:
+        return None
+    else:
+        track = _setpoint_track(path, rig, setpoints, t_us, truth_pose)
+        if track is None:
+            return None
+        got = track_forces(mech, masses, t_s, truth_pose, rig.gravity_base)
+        t_set, pose_set = track
+        needed_set = track_forces(mech, masses, (t_set - t0) * 1e-6, pose_set, rig.gravity_base)
+        # the needed forces at the sample instants (the setpoints' grid is the host's 20 ms)
+        needed = np.column_stack([np.interp(t_us, t_set, needed_set[:, k], left=np.nan, right=np.nan)
+                                  for k in range(needed_set.shape[1])])
+        over = np.abs(needed) > limit
+        source = "recomputed"
+        method = (f"recomputed (the recording has no {DYNAMICS_TOPIC}): virtual work on the rig's nominal model, "
+                  "needed along the setpoints (NR poses), got along the truth")
+        unmatched = 0
     quantity, unit = getattr(mech, "generalised_force", ("force", "N"))
-    over = np.abs(needed) > limit
     saturated = np.any(over, axis=1)
     first = int(np.flatnonzero(saturated)[0]) if saturated.any() else None
     stride = max(1, math.ceil(len(t_us) / MAX_SERIES_POINTS))
+    over_bits = over.astype(np.int64) @ (1 << np.arange(len(names), dtype=np.int64))
     return {
         "quantity": quantity, "unit": unit, "limit": limit, "masses_kg": list(masses),
-        "method": "virtual work on the rig's nominal model: needed along the setpoints (NR poses), got along the truth",
+        "source": source, "method": method, "samples_without_record": unmatched,
         "needed": _stats(needed, names, limit), "got": _stats(got, names, limit),
         "saturated_samples": int(saturated.sum()), "samples": int(len(t_us)),
-        "first_saturated_t_s": None if first is None else float((t_us[first] - t0) * 1e-6),
-        "series": {"t_s": [round(float(v), 6) for v in ((t_us[::stride] - t0) * 1e-6)], "names": names,
-                   "needed": _series(needed[::stride]), "got": _series(got[::stride])},
+        "first_saturated_t_s": None if first is None else float(t_s[first]),
+        "saturated_by_actuator": _saturation(over, names, t_s),
+        "series": {"t_s": [round(float(v), 6) for v in t_s[::stride]], "names": names,
+                   "needed": _series(needed[::stride]), "got": _series(got[::stride]),
+                   "saturated": [int(v) for v in over_bits[::stride]]},
     }
 
 
 def dynamics_note(section: dict) -> str:
-    """One line for replay's notes and the report: the peak need against the limit, and the
-    saturation flag."""
+    """One line for replay's notes and the report: where the forces come from, the peak need
+    against the limit, and the saturation flag (count, first time, per actuator)."""
     unit, limit = section["unit"], section["limit"]
     peaks = [v["peak_abs"] for v in section["needed"].values() if v["peak_abs"] is not None]
     peak = max(peaks) if peaks else float("nan")
-    head = (f"actuator {section['quantity']}s: the commanded motion needs up to {peak:.3g} {unit} "
+    source = section.get("source", "recomputed")
+    origin = ("recorded by the emulator" if source == "recorded"
+              else "recomputed from the setpoints and the truth (no recorded forces)")
+    verb = "needed" if source == "recorded" else "needs"
+    head = (f"actuator {section['quantity']}s ({origin}): the motion {verb} up to {peak:.3g} {unit} "
             f"of the {limit:g} {unit} limit ({100 * peak / limit:.0f} %)")
+    if section.get("samples_without_record"):
+        head += f"; {section['samples_without_record']} samples without a recorded SIM_DYNAMICS"
     if section["saturated_samples"]:
+        per = section.get("saturated_by_actuator", {})
+        detail = ", ".join(f"{name} {v['samples']} from {v['first_t_s']:.2f} s" for name, v in per.items() if v["samples"])
         return (head + f"; SATURATED in {section['saturated_samples']} of {section['samples']} samples from "
-                f"t = {section['first_saturated_t_s']:.2f} s: the actuators could not follow the trajectory")
+                f"t = {section['first_saturated_t_s']:.2f} s" + (f" ({detail})" if detail else "")
+                + ": the actuators could not follow the trajectory")
     return head + "; no saturation"

@@ -77,6 +77,11 @@ class FrameHandler:
             self.stats.sim_truth += 1
             if self.camera is not None:
                 self.camera.on_truth(t, msg.pose)
+        elif isinstance(msg, m.SimDynamics):
+            t = self._unwrap.peek(msg.t_us)
+            self.recorder.write_json(self._topics.DYNAMICS_TOPIC, self._topics.sim_dynamics(
+                t, msg.force_needed, msg.force_got, msg.saturated), frame.t_host_ns, t * 1000)
+            self.stats.sim_dynamics += 1
         elif isinstance(msg, m.Status):
             self.record_status(msg, frame.t_host_ns)
         elif isinstance(msg, m.Log):

@@ -66,11 +66,13 @@ class SessionTopics:
 
     SAMPLE_TOPIC = topic_of("hil.DeviceSample")
     TRUTH_TOPIC = topic_of("hil.SimTruth")
+    DYNAMICS_TOPIC = topic_of("hil.SimDynamics")
     ESTIMATE_TOPIC = topic_of("hil.PoseEstimate")
 
     _SAMPLE = topic_template("hil.DeviceSample")
     _IMU = topic_template("hil.ImuSample")
     _ACTUATOR = topic_template("hil.ActuatorSample")
+    _DYNAMICS = topic_template("hil.SimDynamics")
     _ESTIMATE = topic_template("hil.PoseEstimate", ["t_us", "method", "x_mm", "y_mm", "gamma_deg"])
     _ESTIMATE_STATUS = topic_template("hil.PoseEstimate")
 
@@ -111,6 +113,10 @@ class SessionTopics:
         n = min(len(pose), len(self._truth) - 1)
         return (self._truth[n] % (t_us, *(json_number(finite_or_none(v)) for v in pose[:n]),
                                   _numbers(length_mm), _numbers(angle_deg))).encode()
+
+    def sim_dynamics(self, t_us: int, force_needed, force_got, saturated: int) -> bytes:
+        """/sim/dynamics: the emulator's SIM_DYNAMICS (N or N·m as the wire has them), NaN as null."""
+        return (self._DYNAMICS % (t_us, _numbers(force_needed), _numbers(force_got), int(saturated))).encode()
 
     def estimate(self, t_us: int, method: str, x_mm, y_mm, gamma_deg, status: int | None = None) -> bytes:
         """/estimate/live: one live estimate (None where it has no value), with its status bits

@@ -153,11 +153,14 @@ def dynamics_figures(s: EvaluatedSession) -> list[Figure]:
     section = s.metrics.get("dynamics")
     if not section or "series" not in section:
         return []
-    flag = (f" Saturated in {section['saturated_samples']} of {section['samples']} samples."
-            if section["saturated_samples"] else " No saturation.")
-    return [Figure("actuator_forces", f"Actuator {section['quantity']}s the commanded motion needed (dashed) and the "
-                   f"true motion took (solid), against the actuators' ±{section['limit']:g} {section['unit']} "
-                   f"limit (dynamics-3rps-3rrs Figs. 5-6).{flag}", session_forces_png(section))]
+    flag = (f" Saturated in {section['saturated_samples']} of {section['samples']} samples from "
+            f"t = {section['first_saturated_t_s']:.2f} s." if section["saturated_samples"] else " No saturation.")
+    what = ("recorded by the emulator: what its controller asked (dashed) and what the actuators applied (solid)"
+            if section.get("source") == "recorded" else
+            "recomputed: what the commanded motion needed (dashed) and the true motion took (solid)")
+    return [Figure("actuator_forces", f"Actuator {section['quantity']}s {what}, against the actuators' "
+                   f"±{section['limit']:g} {section['unit']} limit (dynamics-3rps-3rrs Figs. 5-6).{flag}",
+                   session_forces_png(section))]
 
 
 def comparison_methods(sessions: list[EvaluatedSession]) -> list[str]:
