@@ -34,6 +34,7 @@ import numpy as np
 
 from hil.core.kinematics._rs3_dynamics import FastDynamicsRS
 from hil.core.kinematics._rs3_forward import _EZ, N_LEGS, DirectKinematicsRS, cross3
+from hil.core.kinematics._rs3_motion import ConstrainedMotionRS
 from hil.core.kinematics.interface import (
     BodyMotion,
     GeometryByValue,
@@ -79,7 +80,7 @@ def _platform_rates(pose, pose_dot, pose_ddot):
 
 
 @dataclass(frozen=True, eq=False)
-class ThreeLegRS(DirectKinematicsRS, FastDynamicsRS, GeometryByValue):
+class ThreeLegRS(DirectKinematicsRS, FastDynamicsRS, ConstrainedMotionRS, GeometryByValue):
     """The generalised scheme (Fig. 3) shared by the 3-RPS and 3-RRS kinds: `base_joints_mm`
     (3, 3) base frame, `platform_joints_mm` (3, 3) platform frame, the two links of a leg
     (`link1_length_mm`, `link2_length_mm`), the masses (M, m1, m2) of the dynamics (None where
@@ -391,10 +392,15 @@ class ThreeLegRS(DirectKinematicsRS, FastDynamicsRS, GeometryByValue):
         Ldd = (np.sum(dd * dd, axis=-1) + np.sum(d * ddd, axis=-1) - Ld * Ld) / L
         return (theta, theta_d, theta_dd), (L, Ld, Ldd)
 
-    def body_motion(self, pose, pose_dot, pose_ddot) -> BodyMotion:
+    def body_motion(self, pose, pose_dot, pose_ddot, *, form: str = "auto") -> BodyMotion:
         """Leg bodies turn about their fixed axes: ω = angle' t_k, α = angle'' t_k; the platform
-        from its rpy rates."""
+        from its rpy rates. In C around the kind's `_leg_body_angles` (`_rs3_motion`, tested
+        equal) when its library is built and `form` is "auto"; this numpy form when "reference"
+        or not built."""
         pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
+        fast = self._body_motion_c(pose, pd, pdd) if form == "auto" else None
+        if fast is not None:
+            return BodyMotion(*fast)
         (theta, td, tdd), (L, Ld, Ldd) = self.leg_motion(pose, pd, pdd)
         ang, rate, acc = self._leg_body_angles(theta, td, tdd, L, Ld, Ldd)
         R, _, w, alpha = _platform_rates(pose, pd, pdd)

@@ -40,10 +40,26 @@ def has_coupled_coordinates(mech) -> bool:
     return not all(c.independent for c in mech.pose_coordinates)
 
 
-def coupled_pose_derivatives(mech, lengths, pose, ldot, lddot, jacobian=None):
+def _kinds_own_lengths(mech, lengths, jacobian) -> bool:
+    """Whether the plant's lengths are the kind's `lengths` with its `length_jacobian`: what the
+    kind's fast forms (`pose_motion_of_lengths`, `affine_length_forces`) are of."""
+    return lengths == getattr(mech, "lengths", None) and jacobian == getattr(mech, "length_jacobian", None)
+
+
+def coupled_pose_derivatives(mech, lengths, pose, ldot, lddot, jacobian=None, *, form: str = "auto"):
     """(pose_dot, pose_ddot) (N, n_pose) of assembled poses (N, n_pose) from the length rates
     and accelerations (N, n_act); `lengths(poses)` gives the plant's lengths of poses (..., n_pose),
-    `jacobian(poses)` their derivative (..., n_act, n_pose) (default: the kind's `jacobian`)."""
+    `jacobian(poses)` their derivative (..., n_act, n_pose) (default: the kind's `jacobian`).
+    Where those are the kind's `lengths` and `length_jacobian` and it has the fast form
+    `pose_motion_of_lengths` (the same terms, tested equal), `form` "auto" takes it; "reference"
+    (or a kind without it, or its None) this one."""
+    if form not in ("auto", "reference"):
+        raise ValueError(f"coupled_pose_derivatives: form must be auto or reference, got {form!r}")
+    fast = getattr(mech, "pose_motion_of_lengths", None) if form == "auto" else None
+    if fast is not None and _kinds_own_lengths(mech, lengths, jacobian):
+        out = fast(pose, ldot, lddot, _CURVATURE_STEP_S)
+        if out is not None:
+            return out
     T = tangent_map(mech, pose)
     Js = (mech.jacobian if jacobian is None else jacobian)(pose) @ T
     rates = (T @ np.linalg.solve(Js, ldot[..., None]))[..., 0]
@@ -80,10 +96,18 @@ class ForceLimit:
         return cls(model[0], model[1], tuple(float(g) for g in rig.gravity_base))
 
 
-def affine_forces(mech, limit: ForceLimit, lengths, pose, pose_dot, jacobian=None):
+def affine_forces(mech, limit: ForceLimit, lengths, pose, pose_dot, jacobian=None, *, form: str = "auto"):
     """(A (n, n), b (n,)) with F = A L̈ + b the actuator forces / torques at one assembled pose
     (n_pose,) and its rate, L̈ the accelerations (mm/s²) of the plant's lengths (`lengths`, with
-    `jacobian` as in `coupled_pose_derivatives`)."""
+    `jacobian` and `form` as in `coupled_pose_derivatives`; the kind's fast form is
+    `affine_length_forces`)."""
+    if form not in ("auto", "reference"):
+        raise ValueError(f"affine_forces: form must be auto or reference, got {form!r}")
+    fast = getattr(mech, "affine_length_forces", None) if form == "auto" else None
+    if fast is not None and _kinds_own_lengths(mech, lengths, jacobian):
+        out = fast(limit.masses_kg, limit.gravity_mps2, pose, pose_dot, _CURVATURE_STEP_S)
+        if out is not None:
+            return out
     idx = list(mech.independent)
     n = len(idx)
     s, sd = pose[idx], pose_dot[idx]
