@@ -12,9 +12,9 @@ import numpy as np
 
 from hil.commands import _args
 from hil.core.dynamics.inverse import DynamicsError, actuator_forces, check_masses, full_motion
-from hil.core.dynamics.trajectories import TRAJECTORIES, cone
+from hil.core.dynamics.trajectories import TRAJECTORIES, cone, ellipse
 from hil.core.kinematics import MECHANISM_KINDS
-from hil.core.kinematics.interface import pose_names, pose_to_edge
+from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
 from hil.core.rig import resolve_rig
 from hil.host.outputs import check_output_file
 from hil.report.forces_figure import forces_png
@@ -58,6 +58,32 @@ def _check_reachable(rig, t, pose, values):
                         f"outside its range [{lo:g}, {hi:g}]{unit}")
 
 
+def _trajectory(rig, args):
+    """(t, s, ṡ, s̈, z_mm or None) of --trajectory on the rig."""
+    mech = rig.mechanism
+    ws = rig.workspace or {}
+    if args.trajectory == "ellipse":
+        if args.z_mm is not None:
+            raise DynamicsError("--z-mm: only for --trajectory cone (the ellipse fills the rig's [workspace])")
+        names = pose_names(mech)
+        missing = [n for n in names if n not in ws]
+        if missing:
+            raise DynamicsError(f"--trajectory ellipse: {rig.source_path} has no [workspace] {missing[0]} to fill")
+        idx = list(mech.independent)
+        lo = pose_from_edge(mech, [ws[n][0] for n in names])[idx]
+        hi = pose_from_edge(mech, [ws[n][1] for n in names])[idx]
+        return (*ellipse(mech, args.duration, args.rate, lo, hi), None)
+    if getattr(mech, "pose_from_normal", None) is None:
+        raise DynamicsError(f"--trajectory cone: the {mech.kind} kind has no platform normal to sweep "
+                            "(give --trajectory ellipse)")
+    z = args.z_mm
+    if z is None:
+        if "z_mm" not in ws:
+            raise DynamicsError(f"--z-mm: missing, and {rig.source_path} has no [workspace] z_mm to take the centre of")
+        z = sum(ws["z_mm"]) / 2
+    return (*cone(mech, args.duration, args.rate, z), z)
+
+
 def cmd_forces(args) -> int:
     rig = resolve_rig(args.rig)
     mech = rig.mechanism
@@ -65,6 +91,9 @@ def cmd_forces(args) -> int:
         # a kind may compute its capabilities per rig (a property on the class): not listed then
         having = sorted(k for k, cls in MECHANISM_KINDS.items()
                         if isinstance(caps := getattr(cls, "capabilities", ()), (frozenset, set, tuple)) and "dynamics" in caps)
+        # and kinds whose rig file switches the model on (`dynamics_switch`: the keys it needs)
+        having += sorted(f"{k} where the rig file gives {', '.join(cls.dynamics_switch)}"
+                         for k, cls in MECHANISM_KINDS.items() if getattr(cls, "dynamics_switch", None))
         raise DynamicsError(f"--rig: the {mech.kind} kind has no dynamics model (kinds with one: {', '.join(having)})")
     if args.masses is not None:
         masses = check_masses(args.masses, "--masses")
@@ -78,13 +107,7 @@ def cmd_forces(args) -> int:
     plot = check_output_file(out.with_suffix(".png"), replace=args.force, hint="give --force to replace it")
     if out.suffix.lower() != ".csv":
         raise DynamicsError(f"--out {out}: expected a .csv file (the plot goes beside it as .png)")
-    z = args.z_mm
-    if z is None:
-        ws = rig.workspace or {}
-        if "z_mm" not in ws:
-            raise DynamicsError(f"--z-mm: missing, and {rig.source_path} has no [workspace] z_mm to take the centre of")
-        z = sum(ws["z_mm"]) / 2
-    t, s, sd, sdd = cone(mech, args.duration, args.rate, z)
+    t, s, sd, sdd, z = _trajectory(rig, args)
     pose, _, _ = full_motion(mech, s, sd, sdd)
     values = mech.inverse(pose).actuators
     _check_reachable(rig, t, pose, values)
@@ -117,18 +140,21 @@ def cmd_forces(args) -> int:
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("dyn", help="dynamics: the actuator forces a trajectory needs (3-RPS, 3-RRS)")
+    p = subparsers.add_parser("dyn", help="dynamics: the actuator forces a trajectory needs (3-RPS, 3-RRS, 3-RPR)")
     sub = p.add_subparsers(dest="dyn_command", metavar="forces")
     sub.required = True
     f = sub.add_parser("forces", help="actuator forces / torques along a trajectory (CSV and a PNG plot beside it)")
-    f.add_argument("--rig", required=True, help="rig file or name in rigs/ (e.g. rps3_bench, rrs3_bench)")
+    f.add_argument("--rig", required=True,
+                   help="rig file or name in rigs/ (e.g. rps3_bench, rrs3_bench, planar_3rpr_paper_dynamics)")
     f.add_argument("--trajectory", required=True, choices=TRAJECTORIES,
-                   help="cone: the paper's normal k = (0.5 cos a, 0.5 sin a, √0.75), a from 0 to π")
+                   help="cone: the paper's normal k = (0.5 cos a, 0.5 sin a, √0.75), a from 0 to π; "
+                        "ellipse: one lap through the [workspace] box of the free coordinates (any kind)")
     f.add_argument("--duration", required=True, type=DURATION_S, help="seconds for the sweep (paper: 12 and 1.2)")
     f.add_argument("--masses", nargs=3, type=MASS_KG, metavar=("M", "M1", "M2"),
                    help="platform, link 1 and link 2 masses, kg (default: the rig's [mechanism] masses)")
     f.add_argument("--rate", type=RATE_HZ, default=200.0, help="samples per second (default 200)")
-    f.add_argument("--z-mm", type=Z_MM, default=None, help="platform height, mm (default: the workspace centre)")
+    f.add_argument("--z-mm", type=Z_MM, default=None,
+                   help="cone: the platform height, mm (default: the workspace centre)")
     f.add_argument("--out", required=True, help="CSV file to write (the plot goes beside it, .png)")
     f.add_argument("--force", action="store_true", help="replace --out and its plot if they exist")
     f.set_defaults(func=cmd_forces)

@@ -78,7 +78,7 @@ CASES = [
          "hil dyn forces: error: argument --masses: must be a finite number of kg in [-1e+06, 1e+06], got 'nan'"),
     Case("dyn-trajectory-typo", ["dyn", "forces", "--rig", "rps3_bench", "--trajectory", "cnoe", "--duration", "12",
                                  "--out", "{tmp}/f.csv"],
-         "hil dyn forces: error: argument --trajectory: invalid choice: 'cnoe' (choose from 'cone')"),
+         "hil dyn forces: error: argument --trajectory: invalid choice: 'cnoe' (choose from 'cone', 'ellipse')"),
     Case("dyn-duration-zero", ["dyn", "forces", "--rig", "rps3_bench", "--trajectory", "cone", "--duration", "0",
                                "--out", "{tmp}/f.csv"],
          "hil dyn forces: error: argument --duration: must be a finite number of seconds in (0, 3600], got '0'"),

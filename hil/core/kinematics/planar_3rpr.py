@@ -18,6 +18,7 @@ import numpy as np
 
 from hil.core.estimation.lls import leg_geometry, lls_batch, lls_leg_row
 from hil.core.kinematics import register_kind
+from hil.core.kinematics._planar_3rpr_dynamics import PlanarDynamics, PlanarDynamicsModel
 from hil.core.kinematics._planar_3rpr_kinematics import (  # noqa: F401  (the kind's public names, re-exported)
     body_motion,
     DEFAULT_TOL_MM,
@@ -60,11 +61,14 @@ BODY_NAMES = ("leg1", "leg2", "leg3", "platform")
 
 @register_kind
 @dataclass(frozen=True, eq=False)
-class Planar3RPR(GeometryByValue):
-    """Geometry of a planar 3-RPR: base joints in {1}, platform joints in {2}, mm."""
+class Planar3RPR(PlanarDynamics, GeometryByValue):
+    """Geometry of a planar 3-RPR: base joints in {1}, platform joints in {2}, mm; and the
+    bench's dynamic model where the rig file gives one (`_planar_3rpr_dynamics`)."""
 
     base_joints_mm: np.ndarray  # (3, 2): 1p_1J_k,1
     platform_joints_mm: np.ndarray  # (3, 2): 2p_2J_k,2
+    # None: the kind is kinematic, its capabilities without "dynamics" (the rig switch)
+    dynamics_model: PlanarDynamicsModel | None = None
 
     kind = "planar_3rpr"
     planar = True  # bodies turn about the plane normal; eq. (3) needs in-plane gravity
@@ -87,7 +91,7 @@ class Planar3RPR(GeometryByValue):
     def from_table(cls, reader) -> "Planar3RPR":
         a = reader.matrix("base_joints_mm", (3, 2), limit_abs=1e5)
         b = reader.matrix("platform_joints_mm", (3, 2), limit_abs=1e5)
-        geom = cls(a, b)
+        geom = cls(a, b, PlanarDynamicsModel.from_table(reader))
         # A degenerate (collinear) platform or base makes every pose singular.
         for key, pts in (("base_joints_mm", a), ("platform_joints_mm", b)):
             d1, d2 = pts[1] - pts[0], pts[2] - pts[0]
@@ -135,7 +139,14 @@ class Planar3RPR(GeometryByValue):
         Body("platform", "platform", ("gamma",)),
     )
     actuators = (Actuator("leg1", "prismatic"), Actuator("leg2", "prismatic"), Actuator("leg3", "prismatic"))
-    capabilities = frozenset({"forward_all", "forward_orientation"})
+    _kinematic_capabilities = frozenset({"forward_all", "forward_orientation"})
+
+    @property
+    def capabilities(self) -> frozenset:
+        """With "dynamics" only where the rig file gives the dynamic model (the rig switch)."""
+        caps = self._kinematic_capabilities
+        return caps if self.dynamics_model is None else caps | {"dynamics"}
+
     # |det J| / (product of row norms) below which NR stops: the firmware's generated config
     # carries the same limit.
     nr_singular_limit = _SINGULAR_LIMIT
