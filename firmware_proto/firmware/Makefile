@@ -50,15 +50,16 @@ RIGS ?= stewart_6ups_bench rps3_bench rrs3_bench
 ifneq ($(RIG),)
 BUILD := build/$(RIG)
 RIG_HEADER := $(BUILD)/rig_config.h
-# the 6-UPS's orientation-based pose (empty for other kinds; an extra unit would move the
-# committed planar image's code around under LTO, so only rig builds take it)
-SOURCES += estimators_6ups_pose.c
+# the 6-UPS's orientation-based pose and the 3-RPS / 3-RRS estimators (empty for other kinds;
+# an extra unit would move the committed planar image's code around under LTO, so only rig
+# builds take them)
+SOURCES += estimators_6ups_pose.c estimators_rs3.c
 ifneq ($(shell grep -s -l 'define RIG_ONBOARD_KIND_6UPS' $(RIG_HEADER)),)
 FLASH_BUDGET := $(FLASH_BUDGET_6UPS)
 endif
 CFLAGS += -DRIG_CONFIG='"$(abspath $(RIG_HEADER))"'
 HEADERS += $(RIG_HEADER)
-$(RIG_HEADER): gen_rig_config.py gen_onboard_6ups.py ../../rigs/$(RIG).toml
+$(RIG_HEADER): gen_rig_config.py gen_onboard_6ups.py gen_onboard_rs3.py ../../rigs/$(RIG).toml
 	@mkdir -p $(dir $@)
 	$(PYTHON) gen_rig_config.py --rig $(RIG) --out $@
 endif

@@ -11,8 +11,9 @@ Newton-Raphson settings) and the on-device length controller's parameters
 
 The IMU and actuator counts (RIG_IMU_COUNT, RIG_ACTUATOR_COUNT) size the firmware's SAMPLE
 (protocol 2.0). The on-board estimators of Table 2 rows 5-7 exist for the planar 3-RPR
-(estimators.c, constants below) and the 6-UPS (estimators_6ups.c, constants from
-gen_onboard_6ups.py); for a rig of another kind RIG_ONBOARD_ESTIMATORS is 0 and those rows
+(estimators.c, constants below), the 6-UPS (estimators_6ups.c, constants from
+gen_onboard_6ups.py) and the 3-RPS / 3-RRS (estimators_rs3.c, constants from
+gen_onboard_rs3.py); for a rig of another kind RIG_ONBOARD_ESTIMATORS is 0 and those rows
 are refused.
 
 The committed header is the planar rig's; built with -DRIG_CONFIG='"path"' (the Makefile's
@@ -38,6 +39,7 @@ from hil.core.kinematics import DEFAULT_KIND  # noqa: E402
 from hil.errors import HilError  # noqa: E402
 from hil.core.rig import resolve_rig  # noqa: E402
 import gen_onboard_6ups  # noqa: E402
+import gen_onboard_rs3  # noqa: E402
 
 DEFAULT_RIG = "planar_3rpr_paper"
 HEADER = HERE / "rig_config.h"
@@ -196,7 +198,7 @@ def _planar_estimators(rig, config: EstimatorConfig) -> list[str]:
 
 def render(rig, config: EstimatorConfig, control: ActuatorParams, rig_name: str, redirect: bool = False) -> str:
     """rig_config.h for `rig`: the counts, IMU scales, actuators and controller of every rig,
-    and the on-board estimator constants of the planar 3-RPR or the 6-UPS (other kinds have
+    and the on-board estimator constants of the planar 3-RPR, the 6-UPS or the 3-RPS / 3-RRS (other kinds have
     none: rows 5-7 are then refused). `redirect`: the committed header, which a build for another rig
     (-DRIG_CONFIG) replaces by that rig's."""
     _check_counts(rig)
@@ -204,6 +206,8 @@ def render(rig, config: EstimatorConfig, control: ActuatorParams, rig_name: str,
         estimators = _planar_estimators(rig, config)
     elif gen_onboard_6ups.serves(rig.mechanism):  # estimators_6ups.c, with the kind's own defaults
         estimators = gen_onboard_6ups.lines(rig, f32, array)
+    elif gen_onboard_rs3.serves(rig.mechanism):  # estimators_rs3.c, the generalised 3-RPS / 3-RRS scheme
+        estimators = gen_onboard_rs3.lines(rig, f32, array)
     else:
         estimators = [f"/* {rig.mechanism.kind}: no on-board estimators (Table 2 rows 5-7 are refused) */",
                       "#define RIG_ONBOARD_ESTIMATORS 0", ""]

@@ -8,7 +8,7 @@ import pytest
 
 from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import firmware_for_rig
-from hil.perf.firmware import RowRefused, measure_mode, sensor_mask
+from hil.perf.firmware import measure_mode, sensor_mask
 from hil.perf.firmware_rows import rows_for_rig
 
 pytestmark = pytest.mark.firmware
@@ -43,10 +43,12 @@ def test_a_row_without_imus_has_no_bus_limit(built):
     assert rate.sample_message == "SAMPLE_POTS" and rate.i2c_limit_hz is None and rate.i2c_bus_us_per_sample == 0.0
 
 
-def test_rows_without_on_board_estimators_are_refused_by_the_firmware(built):
-    rig = resolve_rig("rps3_bench")  # its kind has no on-board estimators (onboard.h)
-    with pytest.raises(RowRefused):
-        measure_mode(rig, firmware_for_rig(rig), _row(rig, "5a"), samples=5, seed=1)
+def test_the_on_board_rows_run_for_the_3rps(built):
+    # estimators_rs3.c (onboard.h); a rig without on-board estimators refuses them
+    # (tests/firmware/test_onboard_vs_host_rs3.py)
+    rig = resolve_rig("rps3_bench")
+    rate = measure_mode(rig, firmware_for_rig(rig), _row(rig, "6a"), samples=5, seed=1)
+    assert rate.sample_message == "SAMPLE" and rate.onboard_compute_us > 0
 
 
 def test_the_paper_rig_keeps_the_papers_rows_and_figures():

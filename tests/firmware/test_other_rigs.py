@@ -1,7 +1,8 @@
 """The firmware built for the 3-RPS and 3-RRS rigs' generated configurations (make's RIGS) streams
 on the virtual board: INFO reports the rig's counts, a row-4 stream sends SAMPLEs of its shape with
 every IMU valid and pot counts that follow the motion, the motor channels drive the legs (or cranks) toward
-their targets, and the on-board rows, which these kinds do not have, are refused."""
+their targets, and the on-board rows (estimators_rs3.c) are accepted; test_onboard_vs_host_rs3.py
+checks what they compute."""
 
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ def test_the_rig_streams_samples_of_its_shape_and_drives_its_motors(built, name)
         for mode in (0x5A, 0x6C, 0x07):
             session.send(m.Configure(period_us=5000, sensor_mask=imu_mask | 0x100, work_mode=mode, watchdog_ms=0))
         session.run_us(20_000)
-        assert [n.reason for n in session.of(m.Nack)] == [m.NackReason.BAD_VALUE] * 3
+        assert not session.of(m.Nack)
         start = board.plant.state.lengths_mm.copy()
         targets = [min(a.max_length_mm, max(a.min_length_mm, v + (-8.0 if k % 2 else 8.0)))
                    for k, (a, v) in enumerate(zip(rig.actuators, start))]
