@@ -328,6 +328,7 @@ class Plant:
             # are per-sample numbers, the same as `step`'s)
             self._restore(snap)
             moved, t, poses, lengths, vel, acc, drive = [], [], [], [], [], [], []
+            dyn, needed, got = self.dynamics, [], []
             for dt in dts:
                 moved.append(self._advance_pose(dt, None))
                 t.append(self._t_s)
@@ -336,6 +337,9 @@ class Plant:
                 vel.append(self._vel)
                 acc.append(self._acc)
                 drive.append(self._drive)
+                if dyn is not None:  # a jammed block's efforts too: where a weak actuator stalls matters most
+                    needed.append(dyn.needed)
+                    got.append(dyn.got)
             n = len(dts)
             poses, vel, acc, moved = np.array(poses), np.array(vel), np.array(acc), np.array(moved)
             pd, pdd = np.zeros((n, self._n_pose)), np.zeros((n, self._n_pose))
@@ -345,7 +349,9 @@ class Plant:
             return PlantState(
                 t_s=np.array(t), pose=poses, pose_dot=pd, pose_ddot=pdd, lengths_mm=np.array(lengths),
                 length_rate_mm_s=vel, drive=np.array(drive, dtype=np.int64),
-                targets_mm=np.array([self._targets] * n), stopped=np.full(n, self._stopped), geometry=self.truth)
+                targets_mm=np.array([self._targets] * n), stopped=np.full(n, self._stopped), geometry=self.truth,
+                force_needed=np.array(needed) if dyn is not None else None,
+                force_got=np.array(got) if dyn is not None else None)
 
     def _step_many(self, dts: list[float]) -> PlantState:
         n = len(dts)
@@ -436,7 +442,8 @@ class Plant:
 
     def _solve_poses(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
         values = lengths if self._to_actuators is None else self._to_actuators(lengths)
-        result = self.truth.forward_nr(values, np.broadcast_to(guess, lengths.shape[:-1] + (self._n_pose,)), 20)
+        shape = lengths.shape[:-1] + (self._n_pose,)
+        result = self.truth.forward_nr(values, guess if np.shape(guess) == shape else np.broadcast_to(guess, shape), 20)
         pose, converged = result.pose, result.ok
         if not bool(np.all(converged)):
             # far from every guess (a fast transient): retry those samples from their neighbours
