@@ -716,3 +716,19 @@ void rs3m_bodies(const double *g, int32_t n, int32_t n_bodies, const int32_t *bo
         }
     }
 }
+
+void rs3m_leg_angles(const double *g, int32_t n, const double *pose, double *theta, double *L)
+{
+    for (int32_t k = 0; k < n; k++) {
+        const double *p = pose + 6 * k;
+        frame_t f;
+        frame_of(g, p, &f);
+        for (int i = 0; i < 3; i++) {
+            double d[3], e[3] = {E_(g, i, 0), E_(g, i, 1), E_(g, i, 2)};
+            for (int c = 0; c < 3; c++)
+                d[c] = p[c] + f.rp[i][c] - A_(g, i, c);
+            theta[3 * k + i] = atan2(dot(d, e), d[2]);
+            L[3 * k + i] = sqrt(dot(d, d));
+        }
+    }
+}

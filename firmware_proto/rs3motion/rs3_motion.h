@@ -37,6 +37,10 @@ void rs3m_leg_motion(const double *geom, int32_t n, const double *pose, const do
                      const double *pose_ddot, double *theta, double *theta_d, double *theta_dd, double *L,
                      double *L_d, double *L_dd, double *rot, double *omega, double *alpha);
 
+/* The legs' angles theta (3 per pose, rad: atan2(e_i . d_i, d_i,z)) and equivalent lengths
+ * (3 per pose, mm) of n poses (`ThreeLegRS.body_angles`' and `leg_lengths`' terms). */
+void rs3m_leg_angles(const double *geom, int32_t n, const double *pose, double *theta, double *L);
+
 /* Every body's rotation (9, row-major), angular velocity and acceleration (3 each, base frame)
  * per sample, n_bodies leg bodies then the platform (`ThreeLegRS.body_motion`): leg body b of
  * leg body_legs[b] turned by angle[b] about t_k, Rot(t_k, angle) [e_z, e_k, t_k], omega = rate t_k,

@@ -69,6 +69,14 @@ def test_body_motion_equals_the_reference(case):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12, err_msg=name)
 
 
+def test_body_angles_equal_the_reference(case):
+    _, mech, pose, _, _ = case
+    for rows in (pose, pose[5], np.full(6, np.nan)):
+        np.testing.assert_allclose(mech.body_angles(rows), mech.body_angles(rows, form="reference"), rtol=1e-13,
+                                   atol=1e-15)
+    assert mech.body_angles(pose).shape == mech.body_angles(pose, form="reference").shape
+
+
 def test_affine_force_model_equals_the_reference(case):
     rig, mech, pose, ldot, lddot = case
     limit = ForceLimit.of_rig(rig)

@@ -356,15 +356,20 @@ class ThreeLegRS(DirectKinematicsRS, FastDynamicsRS, ConstrainedMotionRS, Geomet
             reach = np.all((off < _PLANE_TOL_MM * (1 + lengths)) & (lengths > 0) & np.isfinite(values), axis=-1)
         return InverseResult(values, rot, joints, reach)
 
-    def body_angles(self, pose) -> np.ndarray:
+    def body_angles(self, pose, *, form: str = "auto") -> np.ndarray:
         """The angle of each non-platform body about its revolute axis, then the platform's
-        roll and pitch (rad)."""
+        roll and pitch (rad); the legs' terms in C when built and `form` is "auto" (as
+        `body_motion`)."""
         pose = np.asarray(pose, dtype=float)
-        d, _, _, _ = self._legs(pose)
-        theta = np.arctan2(np.sum(d * self._radial, axis=-1), d[..., 2])
+        fast = self._leg_angles_c(pose) if form == "auto" else None
+        if fast is None:
+            d, _, _, _ = self._legs(pose)
+            theta, L = np.arctan2(np.sum(d * self._radial, axis=-1), d[..., 2]), np.sqrt(np.sum(d * d, axis=-1))
+        else:
+            theta, L = fast
         z = np.zeros_like(theta)
         with np.errstate(invalid="ignore"):
-            angles = self._leg_body_angles(theta, z, z, np.sqrt(np.sum(d * d, axis=-1)), z, z)[0]
+            angles = self._leg_body_angles(theta, z, z, L, z, z)[0]
         return np.concatenate([angles, wrap_angle(pose[..., 3:5])], axis=-1)
 
     # --- velocities and accelerations ---------------------------------------------------------

@@ -160,14 +160,19 @@ class DirectKinematicsRS:
             raise ValueError(f"forward_nr: form must be auto, c or reference, got {form!r}")
         L = self._lengths_of(np.asarray(actuators, dtype=float))
         g = np.asarray(guess, dtype=float)
-        shape = np.broadcast_shapes(L.shape[:-1], g.shape[:-1])
-        L = np.broadcast_to(L, shape + (N_LEGS,))
-        g = np.broadcast_to(g, shape + (6,))
+        shape = L.shape[:-1] if L.shape[:-1] == g.shape[:-1] else np.broadcast_shapes(L.shape[:-1], g.shape[:-1])
+        if L.shape[:-1] != shape:
+            L = np.broadcast_to(L, shape + (N_LEGS,))
+        if g.shape[:-1] != shape:
+            g = np.broadcast_to(g, shape + (6,))
         if form != "reference" and _rs3_forward_c.available():
             pose, err, flags, steps = _rs3_forward_c.solve_nr(self._c_geometry(), L, g, int(iterations), tol_mm)
-            status = (np.where(flags & _rs3_forward_c.NR_INVALID, DK_INVALID_INPUT, 0)
-                      | np.where(flags & _rs3_forward_c.NR_NOT_CONVERGED, DK_NOT_CONVERGED, 0)
-                      | np.where(flags & _rs3_forward_c.NR_SINGULAR, DK_SINGULAR, 0))
+            if not flags.any():  # every sample solved (the emulator's plant, block after block)
+                status = np.zeros(flags.shape, dtype=np.int64)
+            else:
+                status = (np.where(flags & _rs3_forward_c.NR_INVALID, DK_INVALID_INPUT, 0)
+                          | np.where(flags & _rs3_forward_c.NR_NOT_CONVERGED, DK_NOT_CONVERGED, 0)
+                          | np.where(flags & _rs3_forward_c.NR_SINGULAR, DK_SINGULAR, 0))
             return ForwardResult(pose.reshape(shape + (6,)), err.reshape(shape), status.reshape(shape),
                                  steps.astype(np.int64).reshape(shape))
         with np.errstate(invalid="ignore"):

@@ -64,6 +64,12 @@ class ConstrainedMotionRS:
         chain = _rs3_motion_c.pack_chain(self._leg_chain(L_m, masses_kg))
         return _rs3_motion_c.affine_forces(geom, chain, masses_kg[0], per_m, gravity_mps2, pose, pose_dot, step_s)
 
+    def _leg_angles_c(self, pose):
+        """(θ, L) (..., 3) of `body_angles`' legs in one C call, or None when not built."""
+        if not _rs3_motion_c.available():
+            return None
+        return _rs3_motion_c.leg_angles(self._motion_geometry(), pose)
+
     def _body_motion_c(self, pose, pose_dot, pose_ddot):
         """`body_motion`'s (rotations, ω, α) in two C calls around the kind's `_leg_body_angles`
         (the legs' motion and the platform's, then the bodies), or None when not built."""

@@ -39,6 +39,8 @@ def _declare(lib) -> None:
     vp, i32, dbl = ctypes.c_void_p, ctypes.c_int32, ctypes.c_double
     lib.rs3m_pose_derivatives.restype = i32
     lib.rs3m_pose_derivatives.argtypes = [vp, i32, vp, vp, vp, dbl, vp, vp]
+    lib.rs3m_leg_angles.restype = None
+    lib.rs3m_leg_angles.argtypes = [vp, i32, vp, vp, vp]
     lib.rs3m_leg_motion.restype = None
     lib.rs3m_leg_motion.argtypes = [vp, i32, vp, vp, vp] + [vp] * 9
     lib.rs3m_bodies.restype = None
@@ -82,7 +84,11 @@ def pack_geometry(base_joints_mm, platform_joints_mm, axes, radial, char_mm: flo
 
 
 def _rows(values, n: int, width: int) -> np.ndarray:
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(values, dtype=float), (n, width)))
+    """`values` as a C-contiguous float (n, width) array (a copy only where it is not one)."""
+    values = np.asarray(values, dtype=float)
+    if values.shape != (n, width):
+        values = np.broadcast_to(values.reshape(-1, width) if values.size == n * width else values, (n, width))
+    return np.ascontiguousarray(values)
 
 
 def pose_derivatives(geom, pose, ldot, lddot, step_s: float):
@@ -106,15 +112,27 @@ def leg_motion(geom, pose, pose_dot, pose_ddot):
     shape = np.shape(pose)[:-1]
     pose = np.ascontiguousarray(pose, dtype=float).reshape(-1, 6)
     n = len(pose)
-    pd, pdd = _rows(np.reshape(pose_dot, (-1, 6)), n, 6), _rows(np.reshape(pose_ddot, (-1, 6)), n, 6)
-    legs = np.empty((6, n, 3))
-    rot, omega, alpha = np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3))
+    pd, pdd = _rows(pose_dot, n, 6), _rows(pose_ddot, n, 6)
+    # one buffer: the six leg quantities (n, 3) each, R (n, 9), ω and α (n, 3)
+    out = np.empty((6 * 3 + 9 + 3 + 3) * n)
+    base, step = out.ctypes.data, 3 * n * 8
     lib.rs3m_leg_motion(geom.ctypes.data, n, pose.ctypes.data, pd.ctypes.data, pdd.ctypes.data,
-                        *(legs[k].ctypes.data for k in range(6)), rot.ctypes.data, omega.ctypes.data,
-                        alpha.ctypes.data)
-    legs = legs.reshape((6,) + shape + (3,))
-    return ((legs[0], legs[1], legs[2]), (legs[3], legs[4], legs[5]), rot.reshape(shape + (3, 3)),
-            omega.reshape(shape + (3,)), alpha.reshape(shape + (3,)))
+                        base, base + step, base + 2 * step, base + 3 * step, base + 4 * step, base + 5 * step,
+                        base + 6 * step, base + 9 * step, base + 10 * step)
+    legs = out[:18 * n].reshape((6,) + shape + (3,))
+    return ((legs[0], legs[1], legs[2]), (legs[3], legs[4], legs[5]), out[18 * n:27 * n].reshape(shape + (3, 3)),
+            out[27 * n:30 * n].reshape(shape + (3,)), out[30 * n:].reshape(shape + (3,)))
+
+
+def leg_angles(geom, pose):
+    """(θ, L) (..., 3) of poses (..., 6): the legs' angles (rad) and equivalent lengths (mm)."""
+    lib = load_library()
+    shape = np.shape(pose)[:-1]
+    pose = np.ascontiguousarray(pose, dtype=float).reshape(-1, 6)
+    n = len(pose)
+    out = np.empty((2,) + shape + (3,))
+    lib.rs3m_leg_angles(geom.ctypes.data, n, pose.ctypes.data, out.ctypes.data, out.ctypes.data + 3 * n * 8)
+    return out[0], out[1]
 
 
 def bodies(geom, body_legs: np.ndarray, angle, rate, accel, rot, omega, alpha):
@@ -124,9 +142,10 @@ def bodies(geom, body_legs: np.ndarray, angle, rate, accel, rot, omega, alpha):
     lib = load_library()
     angle = np.ascontiguousarray(angle, dtype=float)
     shape, nb = angle.shape[:-1], angle.shape[-1]
-    n = int(np.prod(shape, dtype=np.int64))
-    rate, accel = (np.ascontiguousarray(np.broadcast_to(v, angle.shape), dtype=float) for v in (rate, accel))
-    rot, omega, alpha = (np.ascontiguousarray(v, dtype=float) for v in (rot, omega, alpha))
+    n = angle.size // nb
+    rate, accel = _rows(rate, n, nb), _rows(accel, n, nb)
+    rot, omega, alpha = np.ascontiguousarray(rot, dtype=float), np.ascontiguousarray(omega, dtype=float), \
+        np.ascontiguousarray(alpha, dtype=float)
     out_r, out_w, out_a = np.empty(shape + (nb + 1, 3, 3)), np.empty(shape + (nb + 1, 3)), np.empty(shape + (nb + 1, 3))
     lib.rs3m_bodies(geom.ctypes.data, n, nb, body_legs.ctypes.data, angle.ctypes.data, rate.ctypes.data,
                     accel.ctypes.data, rot.ctypes.data, omega.ctypes.data, alpha.ctypes.data, out_r.ctypes.data,

@@ -133,11 +133,13 @@ class RRS3(ThreeLegRS):
 
     def _leg_body_angles(self, theta, theta_d, theta_dd, L, Ld, Ldd):
         m, n = self._mn
-        delta = _angle_terms(m, n, L, Ld, Ldd)  # at A, between crank and A B
-        eps = _angle_terms(n, m, L, Ld, Ldd)  # at B, between coupler and A B
-        crank = [t + d for t, d in zip((theta, theta_d, theta_dd), delta)]
-        coupler = [t - e for t, e in zip((theta, theta_d, theta_dd), eps)]
-        return tuple(np.concatenate([c, k], axis=-1) for c, k in zip(crank, coupler))
+        # δ at A (between crank and A B) and ε at B (between coupler and A B) in one stacked
+        # call: the same element-wise terms as two, at half the numpy calls (the emulator's
+        # IMUs and truth ask for them every block)
+        shape = (2,) + (1,) * np.ndim(L)
+        a, b = np.array([m, n]).reshape(shape), np.array([n, m]).reshape(shape)
+        terms = _angle_terms(a, b, L, Ld, Ldd)
+        return tuple(np.concatenate([t + v[0], t - v[1]], axis=-1) for t, v in zip((theta, theta_d, theta_dd), terms))
 
     def _knees(self, angles, rates, accels):
         """Knee positions, velocities, accelerations (..., 3, 3) mm from the crank's motion."""

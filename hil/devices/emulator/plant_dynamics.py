@@ -168,18 +168,25 @@ class ForceLimitedActuators:
         if t_s - self._t_model >= self.refresh_s or self._A is None:
             self._A, self._b = affine_forces(self.mech, self.model, self._lengths, np.asarray(pose, float),
                                              np.asarray(pose_dot, float), self._jacobian)
+            # F = A L̈ + b every substep in plain floats (numpy's per-call cost is the whole cost
+            # of a 3×3 product)
+            self._rows = [(*row, bk) for row, bk in zip(self._A.tolist(), self._b.tolist())]
             self._t_model = t_s
 
     def limit(self, h, x0, v0, x, v, acc):
-        A, b, lim = self._A, self._b, self.model.limit
+        lim = self.model.limit
         wanted = [(v1 - va) / h for v1, va in zip(v, v0)] if h > 0 else list(acc)
-        needed = A @ np.array(wanted) + b
-        self.needed = needed.tolist()
-        if not np.any(np.abs(needed) > lim):
-            self.got = self.needed
+        if len(wanted) == 3:
+            w0, w1, w2 = wanted
+            needed = [a0 * w0 + a1 * w1 + a2 * w2 + bk for a0, a1, a2, bk in self._rows]
+        else:
+            needed = (self._A @ np.array(wanted) + self._b).tolist()
+        self.needed = needed
+        if not any(abs(f) > lim for f in needed):
+            self.got = needed
             return x, v, acc
         self.saturated_substeps += 1
-        a, got = saturate(A, b, wanted, lim)
+        a, got = saturate(self._A, self._b, wanted, lim)
         self.got = got.tolist()
         a = a.tolist()
         return ([xa + va * h + 0.5 * ak * h * h for xa, va, ak in zip(x0, v0, a)],
