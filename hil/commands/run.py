@@ -11,6 +11,7 @@ from hil.commands import _args
 from hil.devices.emulator.options import add_emulator_arguments, emulator_config_from_args
 from hil.core.table2 import DEFAULT_WORK_MODE, WORK_MODES
 from hil.host.recording import check_recording_path
+from hil.core.estimation.chain import skipped_estimators
 from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
@@ -116,5 +117,7 @@ def _run(args, rig, trajectory, live) -> int:
                 live.drain()
                 for name, value in live.stats.rows():
                     print(f"{name}: {value}", file=sys.stderr)
+    for text in skipped_estimators(rig.mechanism):
+        print(f"note: live estimates without {text}", file=sys.stderr)
     print(f"recorded {stats.out}")
     return 0

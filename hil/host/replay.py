@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from hil import __version__
+from hil.core.estimation.chain import skipped_estimators
 from hil.core.estimation.config import EstimatorConfig, defaults_origin
 from hil.core.evaluation.evaluated import EvaluatedSession
 from hil.core.evaluation.assembly_modes import assembly_modes_metrics, assembly_modes_note
@@ -86,7 +87,7 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     rig = loads_rig(header.metadata["rig"]["toml"], f"{path} metadata rig")
     if rig_path is not None:
         rig = checked_replay_rig(rig, rig_path, path)
-    notes: list[str] = []
+    notes: list[str] = list(skipped_estimators(rig.mechanism))
     live_config = recorded_estimator_config(header, rig)
     if config_path is not None:
         config = EstimatorConfig.load(config_path, rig)
@@ -221,7 +222,7 @@ def _replay_streaming(header, rig, config, origin, live_config, *, label, consol
     period = session_conf.get("period_us") if isinstance(session_conf, dict) else None
     period = period if isinstance(period, (int, float)) and period > 0 else None
     work_mode = session_conf.get("work_mode") if isinstance(session_conf, dict) else None
-    notes: list[str] = []
+    notes: list[str] = list(skipped_estimators(rig.mechanism))
     source = _source(header.path, "simulation", {"method": "same device clock"}, None, origin, config, header, rig,
                      work_mode, None)
     total = (header.topic_counts or {}).get("/device/sample") or None

@@ -3,7 +3,7 @@ loops --rig): an unclosed circuit, a pair referenced but not defined, too few or
 actuated variables for the mobility, a variable a pair does not have, an element a link does
 not have, NaN and typo'd keys in a loop file, a pose or lengths of the wrong count, a NaN pose,
 lengths outside the actuators' range, a missing rig, a benchmark rig without a workspace, bad
-`hil kin drive` options, and sessions on a loop file (no orientation-based direct kinematics yet).
+`hil kin drive` options.
 Each is one line naming the file and item, exit 2."""
 
 from __future__ import annotations
@@ -114,13 +114,6 @@ CASES = [
     Case("drive-bad-loop-file", ["kin", "drive", "--rig", "{tmp}/rig.toml", "--out", "{tmp}/d.csv"],
          "hil: error: {tmp}/rig.toml: mechanism.circuits[1]: pair 'S4' is not defined",
          setup=_tripod(CIRCUIT_2, '["C1", "P1", "S1", "S4", "P3", "C3"]')),
-    Case("session-refuses-a-loop-file", ["run", "--emulate", "--rig", "tripod_gimbal", "--duration", "1", "--out",
-                                         "{tmp}/s.mcap"],
-         "hil: error: --rig tripod_gimbal: the loop_closure kind has no orientation-based direct kinematics, which "
-         "the session's live estimates need; hil kin works"),
-    Case("emulator-refuses-a-loop-file", ["emulate", "--rig", "tripod_gimbal"],
-         "hil: error: --rig tripod_gimbal: the loop_closure kind has no orientation-based direct kinematics, which "
-         "the session's live estimates need; hil kin works"),
     Case("perf-steps-zero", ["perf", "loops", "--rig", "tripod_gimbal", "--steps", "0"],
          "hil perf loops: error: argument --steps: must be an integer in [1, 1000000000], got '0'"),
 ]

@@ -161,6 +161,21 @@ def _usable_legs(legs, dead_legs, platform_dead):
     return () if platform_dead else tuple(k for k, d in zip(legs, dead_legs) if not d)
 
 
+def orientation_leg_sets(mech, config) -> tuple[tuple[int, ...], ...]:
+    """The configured leg sets the chain solves by the kind's orientation-based DK: none for a
+    kind without it (a loop file: its poses come from the length-based DK alone, and the
+    session says so, `skipped_estimators`)."""
+    return tuple(config.lls_leg_sets) if "forward_orientation" in mech.capabilities else ()
+
+
+def skipped_estimators(mech) -> tuple[str, ...]:
+    """What the chain leaves out for this kind, in words for the session's log and metadata."""
+    if "forward_orientation" in mech.capabilities:
+        return ()
+    return (f"orientation-based poses (lls): the {mech.kind} kind has no orientation-based direct kinematics; "
+            "poses from the potentiometer lengths (nr) and the IMUs' filtered angles only",)
+
+
 def _platform_index(mech) -> int:
     return next(j for j, b in enumerate(mech.bodies) if b.role == "platform")
 

@@ -75,6 +75,7 @@ from hil.core.estimation.chain import (  # the status bits and names are importa
     _yaw_index,
     imu_dead_batch,
     leg_set_name,
+    orientation_leg_sets,
     pose_method_name,
     status_names,
 )
@@ -321,7 +322,7 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
     opts, takes_yaw = _orientation_options(rig, config)
     platform_col = layout[_platform_index(mech)].cols
     tracks, poses = {}, {}
-    for legs in config.lls_leg_sets:
+    for legs in orientation_leg_sets(mech, config):
         legs0 = tuple(k - 1 for k in legs)
         pose, residual, st = _orientation_batch(mech, config, ang_rad, legs0, dead, takes_yaw, opts, lim)
         if mech.planar:

@@ -31,6 +31,7 @@ from hil.core.estimation.chain import (
     _usable_legs,
     _yaw_index,
     leg_set_name,
+    orientation_leg_sets,
 )
 from hil.core.estimation.complementary import ComplementaryFilter
 from hil.core.estimation.config import EstimatorConfig
@@ -122,7 +123,7 @@ class StreamingEstimator:
             self._uj_U = np.stack([b.frames[0] for b in self._ujoint])
             self._uj_L = np.stack([b.frames[1] for b in self._ujoint])
             self._uj_lsb = np.array([[imu.accel_lsb_mps2 / 9.80665, imu.gyro_lsb_dps] for imu in imus])
-        self._sets = [(leg_set_name(s), tuple(k - 1 for k in s)) for s in config.lls_leg_sets]
+        self._sets = [(leg_set_name(s), tuple(k - 1 for k in s)) for s in orientation_leg_sets(mech, config)]
         self._hold_us = _hold_us(config)
         n_b = len(self._layout)
         self._last_raw = [None] * n_b  # per body: the six registers of the previous sample

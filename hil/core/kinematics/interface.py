@@ -268,12 +268,10 @@ def session_problem(mechanism) -> str | None:
     coupled coordinates (the 3-RPS, 3-RRS) is driven through its constraint: the trajectories
     and the plant move its independent coordinates and complete the others
     (`complete_independent`, `complete_motion`) and its lengths (`lengths`, `length_jacobian`:
-    what the rig's [[actuators]] describe); without those it cannot be. Nor can a kind without
-    orientation-based direct kinematics (a loop file): the live chain estimates the pose from
-    the IMUs' angles."""
-    if "forward_orientation" not in mechanism.capabilities:
-        return (f"the {mechanism.kind} kind has no orientation-based direct kinematics, which the session's live "
-                "estimates need; hil kin works")
+    what the rig's [[actuators]] describe); without those it cannot be. A kind without
+    orientation-based direct kinematics (a loop file) runs sessions without the orientation
+    poses: its live and replayed estimates are the IMUs' filtered angles and the length-based
+    DK (`hil.core.estimation.chain.skipped_estimators` says so)."""
     coupled = [c.edge_name for c in mechanism.pose_coordinates if not c.independent]
     if not coupled:
         return None
@@ -374,6 +372,34 @@ def quaternion_wxyz(rot) -> np.ndarray:
     z = np.copysign(z, m[..., 1, 0] - m[..., 0, 1])
     q = np.stack([w, x, y, z], axis=-1)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def pose_frame_motion(planar: bool, pose, pose_dot, pose_ddot):
+    """The motion of the pose's own frame (the platform frame of the convention above), from the
+    pose and its first two time derivatives (..., n_pose): rotation (..., 3, 3), angular velocity
+    and acceleration (..., 3) in the base frame (rad/s, rad/s²), and the origin's position,
+    velocity and acceleration (..., 3) in mm. Spatial: R = Rz(y)·Ry(p)·Rx(r) gives
+    ω = ṙ·Rz·Ry·e_x + ṗ·Rz·e_y + ẏ·e_z, and α its exact time derivative."""
+    pose, pd, pdd = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (pose, pose_dot, pose_ddot)))
+    zero = np.zeros(pose.shape[:-1])
+    if planar:
+        rot = rotation_rpy(zero, zero, pose[..., 2])
+        omega = np.stack([zero, zero, pd[..., 2]], axis=-1)
+        alpha = np.stack([zero, zero, pdd[..., 2]], axis=-1)
+        xyz = lambda a: np.stack([a[..., 0], a[..., 1], zero], axis=-1)  # noqa: E731
+        return rot, omega, alpha, xyz(pose), xyz(pd), xyz(pdd)
+    r, p, y = pose[..., 3], pose[..., 4], pose[..., 5]
+    dr, dp, dy = pd[..., 3], pd[..., 4], pd[..., 5]
+    cp, sp, cy, sy = np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    ex = np.stack([cy * cp, sy * cp, -sp], axis=-1)  # Rz·Ry·e_x
+    ey = np.stack([-sy, cy, zero], axis=-1)  # Rz·e_y
+    ez = np.stack([zero, zero, zero + 1.0], axis=-1)
+    d_ex = np.stack([-sy * cp * dy - cy * sp * dp, cy * cp * dy - sy * sp * dp, -cp * dp], axis=-1)
+    d_ey = np.stack([-cy * dy, -sy * dy, zero], axis=-1)
+    omega = dr[..., None] * ex + dp[..., None] * ey + dy[..., None] * ez
+    alpha = (pdd[..., 3, None] * ex + pdd[..., 4, None] * ey + pdd[..., 5, None] * ez
+             + dr[..., None] * d_ex + dp[..., None] * d_ey)
+    return rotation_rpy(r, p, y), omega, alpha, pose[..., :3], pd[..., :3], pdd[..., :3]
 
 
 # The bench's one wrap: [-pi, pi) and [-180, 180), the convention the filters, the rig's

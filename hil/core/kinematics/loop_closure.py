@@ -18,7 +18,8 @@ in rad. `base_joints` / `platform_joints` (optional) name each leg's joint eleme
 
 Status: every solve reports iterations and the residual (mm); a rank-deficient closure system
 (a singular configuration) is flagged DK_SINGULAR and not solved. No assembly-mode enumeration
-and no orientation-based direct kinematics (`capabilities` is empty); sessions need the latter.
+and no orientation-based direct kinematics (`capabilities` is empty): sessions run without the
+orientation poses (`hil.core.estimation.chain.skipped_estimators`).
 """
 
 from __future__ import annotations
@@ -249,17 +250,29 @@ class LoopClosure:
         return InverseResult(acts.reshape(shape + acts.shape[1:]), rot.reshape(shape + rot.shape[1:]),
                              joints.reshape(shape + joints.shape[1:]), ok.reshape(shape))
 
-    def _local(self, pose):
+    def lengths(self, pose) -> np.ndarray:
+        """`inverse(pose).actuators` alone (..., n_act), NaN where it does not assemble: the
+        plant's and the trajectories' hot call, without the bodies' rotations and the joints."""
+        shape, flat = self._each(pose)
+        acts = np.full((len(flat), len(self.actuators)), np.nan)
+        for i, p in enumerate(flat):
+            step = self.solve_inverse(p, accept_mm=INVERSE_TOL_MM)
+            if step.status == DK_OK:
+                acts[i] = step.actuators
+        return acts.reshape(shape + acts.shape[1:])
+
+    def _local(self, pose, links=None):
         step = self.solve_inverse(pose, accept_mm=INVERSE_TOL_MM)
         if step.status != DK_OK:
             return None
-        return local(self.loops.model, step.q, pose, self.loops.pose_form, self._links, self._home_z)
+        return local(self.loops.model, step.q, pose, self.loops.pose_form, self._links if links is None else links,
+                     self._home_z)
 
     def jacobian(self, pose) -> np.ndarray:
         shape, flat = self._each(pose)
         out = np.full((len(flat), len(self.actuators), len(self.pose_coordinates)), np.nan)
         for i, p in enumerate(flat):
-            loc = self._local(p)
+            loc = self._local(p, links=())  # dq/dpose only: no link frames
             if loc is not None:
                 out[i] = loc.dq_dpose[self.loops.model.actuated]
         return out.reshape(shape + out.shape[1:])

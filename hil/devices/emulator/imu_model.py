@@ -30,7 +30,7 @@ import numpy as np
 
 from hil.devices.emulator.plant import PlantState
 from hil.core.imu import angular_rate, planar_readings, specific_force
-from hil.core.kinematics.interface import BodyMotion
+from hil.core.kinematics.interface import BodyMotion, pose_frame_motion
 from hil.core.rig import STANDARD_GRAVITY_MPS2
 
 INT16_MIN, INT16_MAX = -32768, 32767
@@ -187,7 +187,11 @@ class ImuBank:
         self._bodies = np.array([m._body for m in models])
         self._px = np.array([m._mount[0] for m in models])
         self._py = np.array([m._mount[1] for m in models])
-        self._on_platform = self._bodies >= len(rig.actuators)  # a planar rig's platform follows its legs
+        # the platform's IMUs by the body's role (a loop file's platform need not come after
+        # one body per actuator: the tripod has six actuators and four bodies)
+        roles = [b.role for b in rig.mechanism.bodies]
+        self._on_platform = np.array([roles[b] == "platform" for b in self._bodies], dtype=bool)
+        self._pose_frame_check = None  # (geometry, whether its platform frame is the pose's frame)
         self._mount = np.array([m._mount for m in models])  # (K, 3), body frames
         self._origin_check = None  # (geometry, its platform origin's pose columns or None)
         self._own_rows = None  # `ideal_arrays_own_rows`' row of each IMU's instants, (N, K)
@@ -273,17 +277,10 @@ class ImuBank:
                 return self._ideal_arrays_reference(state)
             every = self._ideal_arrays_reference(replace(state, pose=pose, pose_dot=pd, pose_ddot=pdd))
             return every[np.arange(len(self.models))[:, None], rows.T]
-        motion = geom.body_motion(pose, pd, pdd)
-        if rows is None:
-            b = self._body_index  # every body in order (one IMU each): views, not copies
-            R = motion.rotations[:, b]  # (N, K, 3, 3)
-            w = motion.angular_velocity[:, b]
-            al = motion.angular_acceleration[:, b]
-        else:  # each IMU's body on its own rows: one gather each from the (row, body) rows
-            flat = rows * motion.rotations.shape[1] + self._bodies
-            R = motion.rotations.reshape(-1, 3, 3).take(flat, axis=0)
-            w = motion.angular_velocity.reshape(-1, 3).take(flat, axis=0)
-            al = motion.angular_acceleration.reshape(-1, 3).take(flat, axis=0)
+        if self._platform_is_pose_frame(geom, pose[0]):
+            R, w, al = self._platform_frame_motion(geom, pose, pd, pdd, rows)
+        else:
+            R, w, al = self._bodies_motion(geom, pose, pd, pdd, rows)
         r = np.einsum("nkij,kj->nki", R, self._mount)
         acc = _rigid_acceleration(al, w, r)
         k = self._platform_index
@@ -316,6 +313,47 @@ class ImuBank:
         out = np.empty((len(self.models), n, 6))
         out.reshape(len(self.models), n, 2, 3)[...] = sensor.transpose(3, 2, 1, 0)
         return out
+
+    def _bodies_motion(self, geom, pose, pd, pdd, rows):
+        """(R, ω, α) of each IMU's body, (N, K, ...), from the kind's `body_motion` of every body."""
+        motion = geom.body_motion(pose, pd, pdd)
+        if rows is None:
+            b = self._body_index  # every body in order (one IMU each): views, not copies
+            return motion.rotations[:, b], motion.angular_velocity[:, b], motion.angular_acceleration[:, b]
+        # each IMU's body on its own rows: one gather each from the (row, body) rows
+        flat = rows * motion.rotations.shape[1] + self._bodies
+        return (motion.rotations.reshape(-1, 3, 3).take(flat, axis=0),
+                motion.angular_velocity.reshape(-1, 3).take(flat, axis=0),
+                motion.angular_acceleration.reshape(-1, 3).take(flat, axis=0))
+
+    def _platform_frame_motion(self, geom, pose, pd, pdd, rows):
+        """`_bodies_motion` where every IMU sits on the platform and the platform's frame is the
+        pose's own (`interface.pose_frame_motion`): no solve of the legs at all, which a loop
+        file's `body_motion` pays per sample (three inverse solves and their derivatives)."""
+        R, w, al = pose_frame_motion(geom.planar, pose, pd, pdd)[:3]
+        if rows is None:
+            n, k = len(pose), len(self.models)
+            return (np.broadcast_to(R[:, None], (n, k, 3, 3)), np.broadcast_to(w[:, None], (n, k, 3)),
+                    np.broadcast_to(al[:, None], (n, k, 3)))
+        return R[rows], w[rows], al[rows]
+
+    def _platform_is_pose_frame(self, geom, pose) -> bool:
+        """Whether every IMU sits on the platform and the kind's platform body moves as the pose's
+        frame: checked once per geometry against its `body_motion`, at `pose` with generic rates
+        and accelerations (to 1e-7: a kind's own derivatives may be central differences)."""
+        if self._pose_frame_check is not None and self._pose_frame_check[0] is geom:
+            return self._pose_frame_check[1]
+        ok = bool(self._on_platform.all())
+        if ok:
+            n = len(geom.pose_coordinates)
+            pd, pdd = np.linspace(0.3, -0.2, n), np.linspace(-0.7, 0.5, n)
+            body = int(self._bodies[0])
+            motion = geom.body_motion(pose, pd, pdd)
+            mine = pose_frame_motion(geom.planar, pose, pd, pdd)[:3]
+            ok = all(np.allclose(a[body], b, rtol=1e-7, atol=1e-7) for a, b in
+                     zip((motion.rotations, motion.angular_velocity, motion.angular_acceleration), mine))
+        self._pose_frame_check = (geom, ok)
+        return ok
 
     def _origin_columns(self, geom, pose):
         """The pose columns of the platform origin's translation if `geom`'s body frames follow
