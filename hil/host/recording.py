@@ -143,6 +143,18 @@ TOPIC_SCHEMAS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
         _obj({"t_us": _INT, "target_mm": _sized(_NUM, "one per actuator")}),
         ("/setpoint",),
     ),
+    # the stabiliser's state after each of its setpoints (hil.host.stabilizer): the device time
+    # it predicted for, the base's and the platform's harmonic amplitudes (deg, [roll, pitch] x
+    # order), the trim, and the cumulative counts of setpoints clipped to stroke or speed
+    "hil.Stabilizer": (
+        _obj({
+            "t_us": _INT, "apply_us": _INT, "mode": _STR, "active": {"type": "boolean"},
+            "base_roll_deg": _NUM, "base_pitch_deg": _NUM, "base_line_deg": {"type": "array"},
+            "platform_line_deg": {"type": "array"}, "trim_gain": {"type": "array"},
+            "trim_phase_deg": {"type": "array"}, "stroke_clips": _INT, "speed_clips": _INT, "setpoints": _INT,
+        }),
+        ("/stabilizer",),
+    ),
     "foxglove.CompressedImage": (
         _obj(
             {

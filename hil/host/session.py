@@ -77,6 +77,9 @@ class SessionConfig:
     estimator: Any = None  # hil.core.estimation.config.EstimatorConfig for the live estimates (default: paper's)
     force: bool = False  # replace an existing recording at `out` (kept as OUT.bak until complete)
     live: Any = None  # hil.host.live.LiveServer: every recorded message is also offered to it (never blocks)
+    # a setpoint source in place of the trajectory's (hil.host.stabilizer.StabilizerSchedule):
+    # fed every decoded sample (`observe`), its state recorded (`topic`, `state`)
+    setpoints: Any = None
 
     @property
     def period_us(self) -> int:
@@ -93,6 +96,7 @@ class SessionConfig:
             "rate_hz": self.rate_hz, "period_us": self.period_us, "port": self.port,
             "work_mode": self.work_mode, "watchdog_ms": self.watchdog_ms, "camera": self.camera,
             "trajectory": self.trajectory_spec or self.trajectory.kind,
+            **({} if self.setpoints is None else {"setpoints": self.setpoints.describe()}),
         }
 
 

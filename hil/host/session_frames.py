@@ -38,7 +38,9 @@ class FrameHandler:
         self.device_count = DeviceSampleCount()  # SessionStats.device_samples_sent, across reboots
         self.t0_us: int | None = None  # device time of the session's start on this boot's clock
         self._unwrap = U32Unwrap()
-        self._schedule = SetpointSchedule(config.trajectory)
+        # a setpoint source fed with the samples (the stabiliser) replaces the trajectory's
+        self._source = config.setpoints
+        self._schedule = self._source if self._source is not None else SetpointSchedule(config.trajectory)
         self._elapsed_before_us = 0  # session time already run before the last reboot
         self._lost_at_last = 0
         rig = config.rig
@@ -156,6 +158,8 @@ class FrameHandler:
                 write(topics.ESTIMATE_TOPIC, topics.estimate(t_us, est["method"], est["x_mm"], est["y_mm"],
                                                              est["gamma_deg"], est.get("status")), t_ns, pub)
                 st.estimates += 1
+        if self._source is not None:
+            self._source.observe(t_us, imu, state, t_ns)
         if self.on_sample is not None:
             self.on_sample(st)
         if not self.sending:
@@ -166,5 +170,7 @@ class FrameHandler:
             self.client.set_targets(targets)
             self.recorder.write("/setpoint", {"t_us": t_us, "target_mm": [float(v) for v in targets]}, t_ns, pub)
             st.setpoints += 1
+            if self._source is not None:
+                self.recorder.write(self._source.topic, self._source.state(t_us), t_ns, pub)
         if self._schedule.status_due(t_us):
             self.client.send(m.GetStatus())

@@ -1,0 +1,178 @@
+"""`hil run --stabilize harmonic|feedforward|none`: the setpoint source that keeps the camera
+platform level on a vibrating base, with the interface of `hil.host.setpoints.SetpointSchedule`
+(`restart`, `setpoint_due`, `status_due`) plus `observe`, which the session calls with every
+decoded sample before asking for a setpoint.
+
+A setpoint is sent at every sample (the device's length controller updates once a sample, so
+the harmonics are commanded at that rate). It is computed for the device time at which it will
+act (`ApplyClock`): the emulator and the firmware apply a SET_TARGETS at their next loop
+iteration, i.e. from the latest sample instant when it arrives. The host maps its own clock to
+the device's from the samples' arrival (the earliest arrival relative to the device stamp is
+the link's fixed latency), so a sample that arrived late, or a host that answered late, is
+predicted for the later instant instead of being commanded a period behind.
+
+Modes: `none` holds the platform at home (the open-loop baseline); `feedforward` levels the
+platform from the base IMU alone (`hil.core.stabilization`); `harmonic` adds the trim from the
+platform's IMU. The controller's state goes to the recording as /stabilizer.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from hil.core.stabilization import HarmonicStabilizer, LengthLoop, StabilizerConfig
+from hil.errors import HilError
+from hil.host.setpoints import STATUS_PERIOD_US
+
+STABILIZE_MODES = ("none", "feedforward", "harmonic")
+TOPIC = "/stabilizer"
+BASE_BODY = "base"
+TRIM_GAIN = 0.003  # per platform sample: a time constant of ~1.7 s at 200 Hz
+
+
+class StabilizeError(HilError):
+    """A stabilised session that cannot run on this rig or with these options."""
+
+
+def _imu_index(rig, body: str) -> int | None:
+    for i, imu in enumerate(rig.imus):
+        if imu.body == body:
+            return i
+    return None
+
+
+def check_stabilizable(rig, rig_option: str, mode: str, disturbance: str | None) -> None:
+    """Refuse, in one line, a --stabilize that cannot work: before anything is opened."""
+    if mode == "none":
+        return
+    if disturbance in (None, "none"):
+        raise StabilizeError(f"--stabilize {mode} needs --disturbance uav: without a moving base there is "
+                             "nothing to stabilise")
+    if _imu_index(rig, BASE_BODY) is None:
+        raise StabilizeError(f"--stabilize {mode}: rig {rig_option!r} has no [[imus]] entry with body = "
+                             f"\"{BASE_BODY}\" (the base IMU the controller reads)")
+    names = [c.name for c in rig.mechanism.pose_coordinates]
+    if names[3:5] != ["roll", "pitch"]:
+        raise StabilizeError(f"--stabilize {mode}: rig {rig_option!r} is not a spatial mechanism "
+                             f"(its pose is {' '.join(names)}); levelling needs roll and pitch")
+
+
+def length_loops(rig, period_s: float, actuator_params) -> list[LengthLoop]:
+    """The device's length loop per actuator: `actuator_params` one object per actuator with
+    `motor_tau_s`, `full_speed_error_mm` (the rig's emulator parameters, or the firmware's)."""
+    return [LengthLoop(a.max_speed_mm_s / p.full_speed_error_mm, p.motor_tau_s, period_s, a.max_speed_mm_s,
+                       a.min_length_mm, a.max_length_mm) for a, p in zip(rig.actuators, actuator_params)]
+
+
+class ApplyClock:
+    """Device time at which a setpoint sent now will act. `fixed_lead_s` is added to the
+    sample's time when `stamped` is off; with it on, the host clock is mapped to the device's
+    by the least (arrival − stamp) seen, and the setpoint acts at the latest sample instant
+    (on the sample grid of `period_s`) the device has reached by now."""
+
+    def __init__(self, period_s: float, stamped: bool = True, fixed_lead_s: float = 0.0):
+        self.period_s = period_s
+        self.stamped = stamped
+        self.fixed_lead_s = fixed_lead_s
+        self._offset_s = math.inf
+
+    def arrived(self, t_dev_s: float, t_host_s: float) -> None:
+        self._offset_s = min(self._offset_s, t_host_s - t_dev_s)
+
+    def apply_time(self, t_dev_s: float, t_host_now_s: float) -> float:
+        if not self.stamped or not math.isfinite(self._offset_s):
+            return t_dev_s + self.fixed_lead_s
+        behind = max(0.0, t_host_now_s - self._offset_s - t_dev_s)
+        return t_dev_s + math.floor(behind / self.period_s + 1e-6) * self.period_s + self.fixed_lead_s
+
+
+class StabilizerSchedule:
+    """Setpoints from the stabiliser every sample, GET_STATUS every STATUS_PERIOD_US."""
+
+    topic = TOPIC
+
+    def __init__(self, rig, mode: str, home_pose, loops, f1_hz: float, orders, period_s: float,
+                 stamped: bool = True, sensor_delay_s: float = 0.0):
+        if mode not in STABILIZE_MODES:
+            raise StabilizeError(f"--stabilize: unknown mode {mode!r} (choose from {', '.join(STABILIZE_MODES)})")
+        self.mode = mode
+        self.rig = rig
+        config = StabilizerConfig(f1_hz=f1_hz, orders=tuple(orders), sensor_delay_s=sensor_delay_s,
+                                  trim_gain=TRIM_GAIN if mode == "harmonic" else 0.0)
+        self.controller = HarmonicStabilizer(rig.mechanism, home_pose, loops, config, harmonic=mode != "none")
+        self.clock = ApplyClock(period_s, stamped=stamped)
+        self._base = _imu_index(rig, BASE_BODY)
+        self._platform = next((i for i, imu in enumerate(rig.imus) if imu.body == "platform"), None)
+        self._next_status_us = 0
+        self._t_us: int | None = None
+        self._t_host_s = 0.0
+        self.last_apply_us: int | None = None
+
+    def describe(self) -> dict:
+        """The session metadata's record of the controller (what produced the setpoints)."""
+        c = self.controller.config
+        return {"stabilize": self.mode, "f1_hz": c.f1_hz, "orders": list(c.orders), "stamped": self.clock.stamped,
+                "trim_gain": c.trim_gain, "forgetting": c.forgetting, "attitude_tau_s": c.attitude_tau_s,
+                "sensor_delay_s": c.sensor_delay_s, "setpoint_every": "sample"}
+
+    def restart(self, t_us: int, t0_us: int) -> None:
+        self._next_status_us = t_us + STATUS_PERIOD_US
+
+    def _imu_si(self, imu_raw, state: int, k: int):
+        """(gyro rad/s, specific force m/s²) in the body frame of IMU k, None if not valid."""
+        if not state & (1 << k):
+            return None
+        imu = self.rig.imus[k]
+        raw = imu_raw[6 * k: 6 * k + 6]
+        f = imu.R_body_sensor @ (np.asarray(raw[:3], dtype=float) * imu.accel_lsb_mps2)
+        w = imu.R_body_sensor @ (np.radians(np.asarray(raw[3:], dtype=float) * imu.gyro_lsb_dps))
+        return w, f
+
+    def observe(self, t_us: int, imu_raw, state: int, t_host_ns: int) -> None:
+        """A decoded sample: its device time (unwrapped µs), the raw IMU registers (6 per IMU),
+        the state bits and the host's arrival time (ns, wall clock: ReceivedFrame.t_host_ns)."""
+        t_s = t_us * 1e-6
+        self._t_us = t_us
+        self._t_host_s = t_host_ns * 1e-9
+        self.clock.arrived(t_s, self._t_host_s)
+        if self._base is not None:
+            got = self._imu_si(imu_raw, state, self._base)
+            if got is not None:
+                self.controller.observe_base(t_s, *got)
+        if self._platform is not None and self.mode == "harmonic":
+            got = self._imu_si(imu_raw, state, self._platform)
+            if got is not None:
+                self.controller.observe_platform(t_s, *got)
+
+    def setpoint_due(self, t_us: int) -> np.ndarray | None:
+        if self.mode == "none":
+            self.last_apply_us = t_us
+            return self.controller.hold()
+        t_apply = self.clock.apply_time(t_us * 1e-6, time.time_ns() * 1e-9)
+        self.last_apply_us = int(round(t_apply * 1e6))
+        return self.controller.targets(t_apply)[0]
+
+    def status_due(self, t_us: int) -> bool:
+        if t_us < self._next_status_us:
+            return False
+        self._next_status_us += STATUS_PERIOD_US
+        return True
+
+    def state(self, t_us: int) -> dict:
+        """The /stabilizer message after the setpoint of the sample at t_us."""
+        c = self.controller
+        def deg(ph):
+            return np.round(np.degrees(np.abs(ph)), 5).tolist()
+        return {
+            "t_us": int(t_us), "apply_us": int(self.last_apply_us if self.last_apply_us is not None else t_us),
+            "mode": self.mode, "active": bool(c.active),
+            "base_roll_deg": round(math.degrees(float(c.base_att.roll)), 5),
+            "base_pitch_deg": round(math.degrees(float(c.base_att.pitch)), 5),
+            "base_line_deg": deg(c.base_phasors), "platform_line_deg": deg(c.platform_phasors),
+            "trim_gain": np.round(np.abs(1.0 + c.trim), 4).tolist(),
+            "trim_phase_deg": np.round(np.degrees(np.angle(1.0 + c.trim)), 3).tolist(),
+            "stroke_clips": c.stroke_clips, "speed_clips": c.speed_clips, "setpoints": c.setpoints,
+        }
