@@ -732,3 +732,24 @@ void rs3m_leg_angles(const double *g, int32_t n, const double *pose, double *the
         }
     }
 }
+
+void rs3m_triangle_angles(int32_t n_pairs, const double *a, const double *b, int32_t n, const double *L,
+                          const double *L_d, const double *L_dd, double *angle, double *rate, double *accel)
+{
+    for (int32_t j = 0; j < n_pairs; j++) {
+        double k = (a[j] * a[j] - b[j] * b[j]) / (2 * a[j]);
+        for (int32_t i = 0; i < n; i++) {
+            /* rrs3._angle_terms: c = cos of the angle, c1 = dc/dL, c2 = d2c/dL2 */
+            double l = L[i];
+            double c = k / l + l / (2 * a[j]);
+            double c1 = -k / (l * l) + 1 / (2 * a[j]);
+            double c2 = 2 * k / (l * l * l);
+            double sq = sqrt(1 - c * c);
+            double d1 = -c1 / sq;
+            double d2 = -c2 / sq - c1 * c1 * c / (sq * sq * sq);
+            angle[j * n + i] = acos(c);
+            rate[j * n + i] = d1 * L_d[i];
+            accel[j * n + i] = d2 * L_d[i] * L_d[i] + d1 * L_dd[i];
+        }
+    }
+}

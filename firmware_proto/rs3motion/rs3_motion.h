@@ -49,6 +49,13 @@ void rs3m_bodies(const double *geom, int32_t n, int32_t n_bodies, const int32_t 
                  const double *rate, const double *accel, const double *platform_rot, const double *platform_omega,
                  const double *platform_alpha, double *rot, double *omega, double *alpha);
 
+/* Eq. (1)'s triangle of two fixed sides and the equivalent leg L: for each pair (a_j, b_j) of
+ * n_pairs, the angle opposite b_j between a_j and L, acos((a^2 + L^2 - b^2) / (2 a L)), and its
+ * first two time derivatives from L's (n values each). Out: angle, rate, accel, each
+ * (n_pairs, n) row-major. */
+void rs3m_triangle_angles(int32_t n_pairs, const double *a, const double *b, int32_t n, const double *L,
+                          const double *L_d, const double *L_dd, double *angle, double *rate, double *accel);
+
 /* The equivalent leg lengths (3, metres) of the pose completed from (z mm, roll, pitch rad)
  * (x, y, yaw from the constraints, the yaw nearest 0). Returns 0 or RS3M_UNASSEMBLED. */
 int32_t rs3m_independent_lengths(const double *geom, const double *s, double *L_m);

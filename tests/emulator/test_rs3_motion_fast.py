@@ -77,6 +77,33 @@ def test_body_angles_equal_the_reference(case):
     assert mech.body_angles(pose).shape == mech.body_angles(pose, form="reference").shape
 
 
+def test_leg_body_angles_equal_the_reference(case):
+    _, mech, pose, ldot, lddot = case
+    if mech.kind != "3rrs":
+        pytest.skip("the 3-RPS's leg bodies are its legs: no triangle to solve")
+    pd, pdd = mech.pose_motion_of_lengths(pose, ldot, lddot, STEP_S)
+    (theta, td, tdd), (L, Ld, Ldd) = mech.leg_motion(pose, pd, pdd)
+    fast = mech._leg_body_angles(theta, td, tdd, L, Ld, Ldd)
+    ref = mech._leg_body_angles(theta, td, tdd, L, Ld, Ldd, form="reference")
+    for a, b in zip(fast, ref):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    # a crank's and a coupler's angles differ by the triangle's two angles at the equivalent leg
+    m, n = mech._mn
+    alpha = np.arccos((m * m + n * n - L * L) / (2 * m * n))  # the knee, eq. (8)
+    np.testing.assert_allclose(fast[0][:, :3] - fast[0][:, 3:], np.pi - alpha, atol=1e-9)
+
+
+def test_nr_from_lengths_is_nr_from_the_actuator_values(case):
+    _, mech, pose, _, _ = case
+    L = mech.lengths(pose)
+    guess = pose + np.array([0.3, -0.2, 1.0, 0.01, -0.01, 0.002])
+    direct = mech.forward_nr_lengths(L, guess, 20)
+    via = mech.forward_nr(mech.actuators_from_lengths(L), guess, 20)
+    assert np.all(direct.ok) and np.all(via.ok)
+    np.testing.assert_allclose(direct.pose, pose, atol=1e-7)
+    np.testing.assert_allclose(direct.pose, via.pose, atol=1e-9)
+
+
 def test_affine_force_model_equals_the_reference(case):
     rig, mech, pose, ldot, lddot = case
     limit = ForceLimit.of_rig(rig)

@@ -158,7 +158,18 @@ class DirectKinematicsRS:
         `form` is "auto" or "c"; this numpy form when "reference" or not built."""
         if form not in ("auto", "c", "reference"):
             raise ValueError(f"forward_nr: form must be auto, c or reference, got {form!r}")
-        L = self._lengths_of(np.asarray(actuators, dtype=float))
+        return self.forward_nr_lengths(self._lengths_of(np.asarray(actuators, dtype=float)), guess, iterations, tol_mm,
+                                       form=form)
+
+    def forward_nr_lengths(self, lengths_mm, guess, iterations: int = 3, tol_mm: float = DEFAULT_TOL_MM, *,
+                           form: str = "auto") -> ForwardResult:
+        """`forward_nr` from the equivalent leg lengths (..., 3) mm (`lengths`' values, what the
+        emulated plant integrates) in place of the actuator values: the same iteration without
+        the round trip through the kind's actuator values (a 3-RRS's eq. (8) then (1), which
+        loses digits where a knee is nearly straight or folded)."""
+        if form not in ("auto", "c", "reference"):
+            raise ValueError(f"forward_nr: form must be auto, c or reference, got {form!r}")
+        L = np.asarray(lengths_mm, dtype=float)
         g = np.asarray(guess, dtype=float)
         shape = L.shape[:-1] if L.shape[:-1] == g.shape[:-1] else np.broadcast_shapes(L.shape[:-1], g.shape[:-1])
         if L.shape[:-1] != shape:

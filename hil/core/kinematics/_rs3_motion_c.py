@@ -39,6 +39,8 @@ def _declare(lib) -> None:
     vp, i32, dbl = ctypes.c_void_p, ctypes.c_int32, ctypes.c_double
     lib.rs3m_pose_derivatives.restype = i32
     lib.rs3m_pose_derivatives.argtypes = [vp, i32, vp, vp, vp, dbl, vp, vp]
+    lib.rs3m_triangle_angles.restype = None
+    lib.rs3m_triangle_angles.argtypes = [i32, vp, vp, i32] + [vp] * 6
     lib.rs3m_leg_angles.restype = None
     lib.rs3m_leg_angles.argtypes = [vp, i32, vp, vp, vp]
     lib.rs3m_leg_motion.restype = None
@@ -151,6 +153,22 @@ def bodies(geom, body_legs: np.ndarray, angle, rate, accel, rot, omega, alpha):
                     accel.ctypes.data, rot.ctypes.data, omega.ctypes.data, alpha.ctypes.data, out_r.ctypes.data,
                     out_w.ctypes.data, out_a.ctypes.data)
     return out_r, out_w, out_a
+
+
+def triangle_angles(a, b, L, L_d, L_dd):
+    """(angle, rate, accel) (n_pairs, ...) of eq. (1)'s triangle for the side pairs `a`, `b`
+    (n_pairs,) mm at the equivalent legs' lengths, rates and accelerations L, L', L'' (...)."""
+    lib = load_library()
+    a, b = np.ascontiguousarray(a, dtype=float), np.ascontiguousarray(b, dtype=float)
+    L = np.ascontiguousarray(L, dtype=float)
+    n = L.size
+    L_d, L_dd = (np.ascontiguousarray(v if np.shape(v) == L.shape else np.broadcast_to(v, L.shape), dtype=float)
+                 for v in (L_d, L_dd))
+    out = np.empty((3, len(a)) + L.shape)
+    base, step = out.ctypes.data, len(a) * n * 8
+    lib.rs3m_triangle_angles(len(a), a.ctypes.data, b.ctypes.data, n, L.ctypes.data, L_d.ctypes.data,
+                             L_dd.ctypes.data, base, base + step, base + 2 * step)
+    return out[0], out[1], out[2]
 
 
 def independent_lengths(geom, s):

@@ -20,7 +20,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from hil.core.kinematics import register_kind
+from hil.core.kinematics import _rs3_motion_c, register_kind
 from hil.core.kinematics._rs3 import ThreeLegRS, joints_from_table, masses_from_table
 from hil.core.kinematics._rs3_forward import N_LEGS, cross3
 from hil.core.kinematics.interface import (
@@ -131,14 +131,17 @@ class RRS3(ThreeLegRS):
 
     # --- leg bodies -------------------------------------------------------------------------
 
-    def _leg_body_angles(self, theta, theta_d, theta_dd, L, Ld, Ldd):
+    def _leg_body_angles(self, theta, theta_d, theta_dd, L, Ld, Ldd, *, form: str = "auto"):
         m, n = self._mn
-        # δ at A (between crank and A B) and ε at B (between coupler and A B) in one stacked
-        # call: the same element-wise terms as two, at half the numpy calls (the emulator's
-        # IMUs and truth ask for them every block)
-        shape = (2,) + (1,) * np.ndim(L)
-        a, b = np.array([m, n]).reshape(shape), np.array([n, m]).reshape(shape)
-        terms = _angle_terms(a, b, L, Ld, Ldd)
+        # δ at A (between crank and A B) and ε at B (between coupler and A B): in C (the same
+        # terms, tested equal) where built and `form` is "auto", else in one stacked numpy call
+        # (the emulator's IMUs and truth ask for them every block)
+        if form == "auto" and _rs3_motion_c.available():
+            terms = _rs3_motion_c.triangle_angles((m, n), (n, m), L, Ld, Ldd)
+        else:
+            shape = (2,) + (1,) * np.ndim(L)
+            a, b = np.array([m, n]).reshape(shape), np.array([n, m]).reshape(shape)
+            terms = _angle_terms(a, b, L, Ld, Ldd)
         return tuple(np.concatenate([t + v[0], t - v[1]], axis=-1) for t, v in zip((theta, theta_d, theta_dd), terms))
 
     def _knees(self, angles, rates, accels):

@@ -168,6 +168,9 @@ class Plant:
         # a kind with coupled coordinates: the plant's lengths are the rig's [[actuators]]
         # lengths (`lengths`), converted to the kind's actuator values for its NR
         self._to_actuators = getattr(mech, "actuators_from_lengths", None) if self._coupled else None
+        # or, where the kind has it, its NR from those lengths directly (no round trip through
+        # its actuator values)
+        self._nr_lengths = getattr(mech, "forward_nr_lengths", None) if self._coupled else None
         self._length_jacobian = getattr(mech, "length_jacobian", mech.jacobian)
         # the actuators' force or torque limit, where the rig gives the kind's dynamic model
         # (a kind without coupled coordinates too, where its rig file enables the model)
@@ -430,7 +433,10 @@ class Plant:
         raise self._fk_failed(np.asarray(lengths))
 
     def _solve_pose(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        if self._float_nr is not None:  # one sample: the kind's plain-float form, where it has one
+        if self._nr_lengths is not None:  # the block's solver on one row
+            result = self._nr_lengths(np.asarray(lengths, dtype=float)[None], np.asarray(guess, dtype=float)[None], 12)
+            pose, converged = result.pose[0], result.ok[0]
+        elif self._float_nr is not None:  # one sample: the kind's plain-float form, where it has one
             return np.array(self._solve_pose_floats(lengths, guess))
         else:
             result = self.truth.forward_nr(lengths, guess, 12)
@@ -441,9 +447,13 @@ class Plant:
         return pose
 
     def _solve_poses(self, lengths: np.ndarray, guess: np.ndarray) -> np.ndarray:
-        values = lengths if self._to_actuators is None else self._to_actuators(lengths)
         shape = lengths.shape[:-1] + (self._n_pose,)
-        result = self.truth.forward_nr(values, guess if np.shape(guess) == shape else np.broadcast_to(guess, shape), 20)
+        guesses = guess if np.shape(guess) == shape else np.broadcast_to(guess, shape)
+        if self._nr_lengths is not None:
+            result = self._nr_lengths(lengths, guesses, 20)
+        else:
+            values = lengths if self._to_actuators is None else self._to_actuators(lengths)
+            result = self.truth.forward_nr(values, guesses, 20)
         pose, converged = result.pose, result.ok
         if not bool(np.all(converged)):
             # far from every guess (a fast transient): retry those samples from their neighbours
