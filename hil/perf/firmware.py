@@ -34,6 +34,7 @@ from __future__ import annotations
 import json
 import statistics
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -181,6 +182,22 @@ def select_rows(rig, modes: str | None) -> list[BenchRow]:
     return [r for r in rows if r.label in wanted]
 
 
+def _image_rig_id(rig, firmware) -> str | None:
+    """The rig id an image reports in INFO once booted (None without an INFO frame: a
+    paper-profile image streams text)."""
+    board = VirtualBoard(rig, firmware)
+    try:
+        decoder = StreamDecoder()
+        decoder.feed(b"".join(board.advance(BOOT_US)))
+        board.receive(encode_frame(m.GetInfo(), 0))
+        for frame in decoder.feed(b"".join(board.advance(board.now_us + 20_000.0))):
+            if isinstance(frame.msg, m.Info):
+                return bytes(frame.msg.rig_id).rstrip(b"\0").decode("ascii", "replace")
+        return None
+    finally:
+        board.close()
+
+
 def _firmware(rig, rig_option: str, firmware_option: str | None):
     firmware = firmware_option or firmware_for_rig(rig)
     # a board that cannot start (no image, a plant the rig's kind cannot run yet) fails here,
@@ -192,6 +209,16 @@ def _firmware(rig, rig_option: str, firmware_option: str | None):
         option = f"--firmware {firmware_option}" if firmware_option and isinstance(exc, VirtualBoardError) else \
             f"--rig {rig_option}"
         raise FirmwareBenchError(f"{option}: {exc}") from None
+    # an image built for another rig of the same counts would run and time another rig's work;
+    # the rig's own image is always taken (every planar rig shares the committed planar image)
+    if Path(firmware).resolve() == Path(firmware_for_rig(rig)).resolve():
+        return firmware
+    got = _image_rig_id(rig, firmware)
+    want = rig.rig_id.encode("ascii", "replace")[:16].decode("ascii")  # INFO.rig_id is u8[16]
+    if got is not None and got != want:
+        option = f"--firmware {firmware_option}" if firmware_option else f"--rig {rig_option}"
+        raise FirmwareBenchError(f"{option}: the image reports rig id {got!r}, not {want!r} (--rig {rig_option}); "
+                                 f"build the rig's image (`make -C firmware_proto/firmware RIG=name`)")
     return firmware
 
 
