@@ -21,6 +21,9 @@ from hil.core.rig import resolve_rig
 from hil.errors import HilError
 from hil.perf._timing import median_rate, restores_affinity
 
+# Samples per batch: each holds a few dozen float64 temporaries of its size (2M: about 2 GB).
+SAMPLES = _args.integer("samples", 1, 2_000_000)
+
 
 def _states(rig, n, rng):
     mech = rig.mechanism
@@ -82,8 +85,8 @@ def run(args) -> int:
 def register(subparsers) -> None:
     p = subparsers.add_parser("planar-dyn", help="inverse dynamics of a rig-switched model (planar 3-RPR): samples/s")
     p.add_argument("--rig", default="planar_3rpr_paper_dynamics", help="rig file or name with the dynamics keys")
-    p.add_argument("--n", type=_args.count, default=20_000, help="trajectory samples per batch run")
-    p.add_argument("--n-reference", type=_args.count, default=2_000, help="samples per Lagrangian run (slower)")
+    p.add_argument("--n", type=SAMPLES, default=20_000, help="trajectory samples per batch run")
+    p.add_argument("--n-reference", type=SAMPLES, default=2_000, help="samples per Lagrangian run (slower)")
     p.add_argument("--repeat", type=_args.count, default=5)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run)

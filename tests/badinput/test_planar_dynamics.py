@@ -71,6 +71,12 @@ CASES = [
     Case("ellipse-without-workspace", FORCES, "hil: error: --trajectory ellipse: {tmp}/rig.toml has no [workspace] "
          "x_mm to fill",
          setup=_rig(DYN_RIG, "[workspace]\nx_mm = [185.0, 240.0]\ny_mm = [145.0, 160.0]\ngamma_deg = [10.0, 46.0]\n", "")),
+    # --- hil perf planar-dyn ---------------------------------------------------------------------
+    Case("perf-without-the-model", ["perf", "planar-dyn", "--rig", "planar_3rpr_paper"],
+         "hil: error: --rig planar_3rpr_paper: its planar_3rpr has no dynamic model with an actuator limit (the rig "
+         "file's dynamics keys switch it on)"),
+    Case("perf-too-many-samples", ["perf", "planar-dyn", "--n", "3000000"],
+         "hil perf planar-dyn: error: argument --n: must be an integer of samples in [1, 2000000], got '3000000'"),
     Case("rig-missing", SHIPPED[:2] + ["--rig", "{tmp}/nope.toml", "--trajectory", "ellipse", "--duration", "10",
                                        "--out", "{tmp}/f.csv"],
          "hil: error: {tmp}/nope.toml: (file): cannot read: No such file or directory"),
