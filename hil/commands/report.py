@@ -8,6 +8,7 @@ from hil.commands.replay import add_replay_arguments
 from hil.errors import HilError
 from hil.host.outputs import check_output_dir, prepare_output_dir
 from hil.host.replay import replay_session
+from hil.host.stabilization_recording import StabilizationError, read_stabilized, stabilization_section
 from hil.report import write_report
 from hil.report.figures import coordinate_label
 from hil.report.tables import fmt, headline_methods, pose_axes
@@ -27,6 +28,7 @@ def run(args) -> int:
         raise HilError(f"{len(videos)} --video given for {len(args.sessions)} session(s); give at most one per session, in order")
     videos += [None] * (len(args.sessions) - len(videos))
     check_output_dir(args.out, "report")  # before the inputs are read; created once they are good
+    baseline = _read_baseline(args.baseline)
     evaluated = []
     for path, video in zip(args.sessions, videos):
         result = replay_session(path, video=video, config_path=args.config, truth=args.truth,
@@ -34,6 +36,7 @@ def run(args) -> int:
                                 trust_metadata=args.trust_metadata,
                                 min_alignment_correlation=args.min_alignment_correlation, stream=None,
                                 rig_path=args.rig)
+        _add_stabilization(result.session, path, baseline)
         evaluated.append(result.session)
     prepare_output_dir(args.out, "report")
     paths = write_report(evaluated, args.out)
@@ -42,6 +45,33 @@ def run(args) -> int:
     print(f"markdown: {paths.markdown}")
     print(f"metrics: {paths.metrics}")
     return 0
+
+
+def _read_baseline(path):
+    """The --baseline recording's stabilisation data, refused in one line if it has none."""
+    if path is None:
+        return None
+    if not path.is_file():
+        raise StabilizationError(f"--baseline {path}: no such file")
+    rec = read_stabilized(path)
+    if rec is None:
+        raise StabilizationError(f"--baseline {path}: the recording has no /sim/base (a session without "
+                                 "--disturbance): it is no open-loop baseline")
+    return rec
+
+
+def _add_stabilization(session, path, baseline) -> None:
+    """A session on a moving base gets its Stabilisation section and metrics.json's
+    `stabilization` (against --baseline, else against its own base's attitude)."""
+    rec = read_stabilized(path)
+    if rec is None:
+        if baseline is not None:
+            raise StabilizationError(f"{path}: the recording has no /sim/base (a session without --disturbance): "
+                                     "--baseline compares sessions on a moving base")
+        return
+    section = stabilization_section(rec, baseline)
+    session.stabilization = section
+    session.metrics["stabilization"] = section["metrics"]
 
 
 def run_sweep(args) -> int:
@@ -99,6 +129,9 @@ def register(subparsers) -> None:
                    help="with --sweep: metric column(s) to plot, e.g. 'pose.lls3_kalman.*.rmse' (repeatable)")
     p.add_argument("--video", type=Path, action="append", metavar="VIDEO",
                    help="camera video of a session (repeat, in the order of the sessions)")
+    p.add_argument("--baseline", type=Path, metavar="OPEN.mcap",
+                   help="the open-loop session (hil run ... --stabilize none, same rig and seed) that a "
+                        "stabilised session's attenuation is measured against (default: the base's own attitude)")
     add_replay_arguments(p)
     p.add_argument("--out", type=Path, required=True, metavar="DIR",
                    help="output directory: new, empty, or an earlier hil report output (marked by its .hil-output file)")

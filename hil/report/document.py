@@ -21,6 +21,7 @@ from hil.core.evaluation.paper_claims import with_paper_comparison
 from hil.report import figures, tables
 from hil.report.forces_figure import session_forces_png
 from hil.report.paper_table import reproduction_table
+from hil.report.stabilization_section import psd_png, stabilization_table
 
 COMPARISON_METHODS = ["lls2_kalman", "lls3_kalman", "nr"]
 
@@ -235,6 +236,10 @@ def write_report(sessions: list[EvaluatedSession], out_dir: Path) -> ReportPaths
                       tables.length_table(s.metrics, s.config_summary), *([paper] if paper else [])):
             md.append(table.markdown())
             body.append(table.html())
+        if s.stabilization is not None:
+            md_, body_ = _stabilization(s.stabilization, fig_dir, prefix, label)
+            md += md_
+            body += body_
         if s.config_toml:
             md += ["Estimator configuration:", "", "```toml", s.config_toml.rstrip(), "```", ""]
             body.append(f"<p>Estimator configuration:</p><pre>{html.escape(s.config_toml)}</pre>")
@@ -254,6 +259,18 @@ def write_report(sessions: list[EvaluatedSession], out_dir: Path) -> ReportPaths
         doc = with_paper_comparison(sessions[0].metrics, sessions[0].kind)
     metrics_path.write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n", encoding="utf-8")
     return ReportPaths(html_path, md_path, metrics_path, fig_dir)
+
+
+def _stabilization(section: dict, fig_dir: Path, prefix: str, label: str) -> tuple[list[str], list[str]]:
+    """The session's Stabilisation section (issue 13): the attenuation table and the PSD plot."""
+    table = stabilization_table(section)
+    fig = Figure("stabilization_psd", f"Welch PSD of the platform's world tilt, open loop ({section['open_source']}) "
+                 "and closed loop; dotted: the harmonics k·f1.", psd_png(section))
+    name = f"{prefix}{fig.key}.png"
+    (fig_dir / name).write_bytes(fig.png)
+    md = ["### Stabilisation", "", table.markdown(), f"![{fig.key}](figures/{name})", "", f"*{fig.caption}*", ""]
+    body = ["<h3>Stabilisation</h3>", table.html(), _img_tag(fig, f"{label} {fig.key}")]
+    return md, body
 
 
 def _unique_labels(labels: list[str]) -> list[str]:

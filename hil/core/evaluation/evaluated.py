@@ -46,6 +46,9 @@ class EvaluatedSession:
     # (N,) hil.core.evaluation.nr_track codes: NR converged / not / in a wrong assembly mode;
     # None where replay did not judge it (spatial kinds, long recordings replayed in blocks)
     nr_status: np.ndarray | None = None
+    # a session on a moving base: hil.host.stabilization_recording.stabilization_section's dict
+    # (its "metrics" are metrics.json's `stabilization`), for the report's Stabilisation section
+    stabilization: dict | None = None
 
     @property
     def ground_truth_kind(self) -> str:
