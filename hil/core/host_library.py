@@ -1,5 +1,5 @@
 """The C99 fast forms that sit beside numpy references (the loop solver, the 6-UPS homotopy
-tracker and orientation DK, the 3-RPS/3-RRS direct kinematics): `make build` compiles each as a
+tracker and orientation DK, the 3-RPS/3-RRS direct kinematics and constrained motion): `make build` compiles each as a
 host shared library (firmware_proto/<module>/Makefile through firmware_proto/host_library.mk),
 and its Python module opens it here through ctypes, declares its functions and keeps it. A
 missing or unloadable library is the module's own error naming the file and the make command;

@@ -9,7 +9,10 @@ Pose derivatives on the constraint. A kind whose x, y, yaw follow from z, roll, 
 invert the 3×6 actuator Jacobian; with s the independent coordinates, L̇ = J_s ṡ (J_s the
 kind's `independent_jacobian`) and L̈ = J_s s̈ + L̈₀, L̈₀ the actuators' acceleration at s̈ = 0
 (the constraint's curvature and the coupled coordinates' own accelerations), taken as the
-second central difference of the lengths along p(t) = p + ṗ t + ½ p̈₀ t².
+second central difference of the lengths along p(t) = p + ṗ t + ½ p̈₀ t². A kind may give the
+same terms as a fast form of its own lengths (`pose_motion_of_lengths`, `affine_length_forces`:
+the 3-RPS's and 3-RRS's in C, a block's rows in one call instead of a few dozen numpy calls on
+arrays of a few rows), which these functions take by default (form="reference": the forms here).
 
 Force limits. The actuators' force (N) or torque (N·m) that the motion needs is affine in their
 accelerations at a given state, F = A L̈ + b (`hil.core.dynamics.inverse.actuator_forces`: the
