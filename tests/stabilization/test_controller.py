@@ -89,3 +89,18 @@ def test_closed_loop_on_the_plant_attenuates_every_order_against_the_open_loop_o
     assert np.all(a_closed[:, 0] < a_open[:, 0] / 10)
     assert np.all(a_closed[:, 1] < a_open[:, 1] / np.sqrt(10))
     assert stab.stroke_clips == 0 and stab.speed_clips == 0
+
+
+def test_attitude_filter_removes_a_gyro_bias_and_follows_a_slow_tilt():
+    from hil.core.stabilization.attitude import ComplementaryAttitude
+
+    att = ComplementaryAttitude(1.0)
+    bias = np.radians([0.5, -0.4, 0.3])
+    rate = 1 / 200
+    for i in range(int(30 / rate)):
+        t = i * rate
+        r, p = 0.05 * np.sin(0.3 * t), 0.03 * np.cos(0.2 * t)
+        w = plant_loop.body_rates(r, p, 0.015 * np.cos(0.3 * t), -0.006 * np.sin(0.2 * t)) + bias
+        att.update(t, w, rotation_rpy(r, p, 0.0).T @ [0, 0, 9.8])
+    # a plain complementary filter would stand off by bias * tau = 0.5 deg
+    assert abs(att.roll - r) < np.radians(0.02) and abs(att.pitch - p) < np.radians(0.02)

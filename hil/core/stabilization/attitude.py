@@ -31,32 +31,37 @@ def tilt_of_specific_force(f_body) -> tuple[float, float]:
 
 class ComplementaryAttitude:
     """World roll and pitch: the gyro's Euler rates integrated, pulled towards the
-    accelerometer's tilt with time constant `tau_s` (the accelerometer's vibration and lever-arm
-    terms at the rotor harmonics are attenuated by about 1/(ω·tau_s); the gyro's bias drifts
-    out over tau_s)."""
+    accelerometer's tilt with time constant `tau_s`, and the gyro's bias on each angle
+    integrated out of the same error (a PI complementary filter, critically damped: k_p = 1/τ,
+    k_i = k_p²/4), so a bias leaves no standing tilt error. The accelerometer's vibration and
+    lever-arm terms at the rotor harmonics are attenuated by about 1/(ω·tau_s)."""
 
     def __init__(self, tau_s: float):
         self.tau_s = float(tau_s)
         self.roll = 0.0
         self.pitch = 0.0
+        self.bias = [0.0, 0.0]  # rad/s on d(roll)/dt, d(pitch)/dt
         self.rates = (0.0, 0.0)
         self._t_s: float | None = None
 
     def update(self, t_s: float, w_body, f_body) -> tuple[float, float]:
         tilt = tilt_of_specific_force(f_body)
+        raw = euler_rates(self.roll, self.pitch, w_body)
         if self._t_s is None:
             self.roll, self.pitch = tilt
             self._t_s = t_s
-            self.rates = euler_rates(self.roll, self.pitch, w_body)
+            self.rates = raw
             return self.roll, self.pitch
         dt = max(0.0, t_s - self._t_s)
         self._t_s = t_s
-        self.rates = euler_rates(self.roll, self.pitch, w_body)
-        a = dt / (self.tau_s + dt)
-        roll = self.roll + self.rates[0] * dt
-        pitch = self.pitch + self.rates[1] * dt
-        self.roll = roll + a * (tilt[0] - roll)
-        self.pitch = pitch + a * (tilt[1] - pitch)
+        kp = 1.0 / self.tau_s
+        ki = 0.25 * kp * kp
+        self.rates = (raw[0] - self.bias[0], raw[1] - self.bias[1])
+        e_roll, e_pitch = tilt[0] - self.roll, tilt[1] - self.pitch
+        self.roll += (self.rates[0] + kp * e_roll) * dt
+        self.pitch += (self.rates[1] + kp * e_pitch) * dt
+        self.bias[0] -= ki * e_roll * dt
+        self.bias[1] -= ki * e_pitch * dt
         return self.roll, self.pitch
 
 
