@@ -29,6 +29,7 @@ independent, so the "constraint" hooks are identities.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,11 +80,19 @@ class PlanarDynamicsModel:
         return cls(masses, l1, l2, e1, e2, limit)
 
 
-def _plate_covariance(platform_joints_mm) -> np.ndarray:
-    """(2, 2) m²: the second moments per unit mass of a uniform triangle about its centroid,
-    Σ r_i r_iᵀ / 12 over its vertices r_i from the centroid (trace (a² + b² + c²)/36)."""
-    r = (platform_joints_mm - platform_joints_mm.mean(axis=0)) / 1000
-    return r.T @ r / 12
+@functools.lru_cache(maxsize=16)
+def _plate(platform_joints_flat: tuple):
+    """(covariance (2, 2) m², centroid (2,) m) of the platform's joints (x1, y1, x2, ...) mm:
+    the second moments per unit mass of a uniform triangle about its centroid, Σ r_i r_iᵀ / 12
+    over its vertices r_i from the centroid (trace (a² + b² + c²)/36). Cached per geometry: the
+    plant asks for the forces of a few states at a time."""
+    joints = np.array(platform_joints_flat).reshape(3, 2) / 1000
+    centroid = joints.mean(axis=0)
+    r = joints - centroid
+    cov = r.T @ r / 12
+    cov.setflags(write=False)
+    centroid.setflags(write=False)
+    return cov, centroid
 
 
 def _leg_state(geom, pose, pd, pdd):
@@ -163,8 +172,9 @@ class PlanarDynamics:
             raise ValueError(f"the {self.kind} has no dynamic model: its rig file gives none of {', '.join(MASS_KEYS + LENGTH_KEYS)}")
         M, m1, m2 = masses_kg
         l1, l2 = model.link1_length_mm / 1000, model.link2_length_mm / 1000
+        cov, centroid = _plate(tuple(map(float, self.platform_joints_mm.ravel())))
         return (M, m1, m2, model.link1_centre_mm / 1000, m1 * l1 * l1 / 12, model.link2_centre_mm / 1000,
-                m2 * l2 * l2 / 12, _plate_covariance(self.platform_joints_mm), self.platform_joints_mm.mean(axis=0) / 1000)
+                m2 * l2 * l2 / 12, cov, centroid)
 
     # --- the Lagrangian reference's energies --------------------------------------------------
 
