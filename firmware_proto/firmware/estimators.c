@@ -121,17 +121,21 @@ static float wrap_rad(float angle_rad)
     return angle_rad;
 }
 
-static bool nr_solve(const float length_mm[ESTIMATOR_LEG_COUNT], const pose_t *guess, uint8_t iterations, pose_t *out)
+static bool nr_solve(const float length_mm[ESTIMATOR_LEG_COUNT], const pose_t *guess, uint8_t iterations, pose_t *out,
+                     float *residual_mm)
 {
     /* hil.core.kinematics.planar_3rpr.forward_nr: F_k = (|d_k|^2 - rho_k^2) / 2 with
      * d_k = p + R b_k - a_k, gradient (d_x, d_y, d_y Rb_x - d_x Rb_y); stop when every
-     * length error is below the tolerance or after `iterations` steps. */
+     * length error is below the tolerance or after `iterations` steps. *residual_mm is the
+     * returned iterate's largest length error (NaN stays NaN). */
     float x = guess->x_mm, y = guess->y_mm, g = guess->gamma_rad;
     uint8_t steps = 0;
     bool converged = false;
+    float worst_mm = 0.0f;
     for (;;) {
         float c = cosf(g), s = sinf(g);
-        float j[3][3], f[3], worst_mm = 0.0f;
+        float j[3][3], f[3];
+        worst_mm = 0.0f;
         for (uint8_t k = 0; k < ESTIMATOR_LEG_COUNT; k++) {
             float bx = platform_joint_mm[k][0], by = platform_joint_mm[k][1];
             float rbx = c * bx - s * by, rby = s * bx + c * by;
@@ -182,6 +186,7 @@ static bool nr_solve(const float length_mm[ESTIMATOR_LEG_COUNT], const pose_t *g
     out->x_mm = x;
     out->y_mm = y;
     out->gamma_rad = wrap_rad(g);
+    *residual_mm = worst_mm;
     return converged;
 }
 
@@ -192,10 +197,16 @@ bool nr_track_update(nr_track_t *track, const float length_mm[ESTIMATOR_LEG_COUN
 #else
     uint8_t iterations = track->cold ? RIG_NR_INITIAL_ITERATIONS : RIG_NR_ITERATIONS;
 #endif
-    bool converged = nr_solve(length_mm, &track->guess, iterations, out);
-    if (converged) {
-        /* only a converged pose becomes the next guess, as hil.core.estimation.pipeline */
+    float residual_mm;
+    bool converged = nr_solve(length_mm, &track->guess, iterations, out, &residual_mm);
+    /* The next guess, as hil.core.estimation.chain._nr_track_step: the converged pose, or an
+     * unconverged iterate that nearly closes the loops (a slowly converging stretch near a
+     * singularity still keeps up with the motion; keeping the last converged pose there loses
+     * the track for good), else the previous guess. NaN is never below the limit. */
+    if (converged || residual_mm < RIG_NR_REUSE_LIMIT_MM) {
         track->guess = *out;
+    }
+    if (converged) {
         track->cold = false;
     }
     return converged;

@@ -44,8 +44,9 @@ float kalman_update(orientation_filter_t *filter, uint8_t body, float accel_deg,
 bool lls_pose(const float leg_angle_rad[ESTIMATOR_LEG_COUNT], float gamma_rad, uint8_t leg_mask, pose_t *out);
 
 void nr_track_reset(nr_track_t *track);
-/* One warm-started sample: iterates from the track's guess; a converged pose
- * becomes the next guess. Returns true if converged (*out is the pose either way). */
+/* One warm-started sample: iterates from the track's guess; a converged pose, or an
+ * iterate whose length error is below RIG_NR_REUSE_LIMIT_MM, becomes the next guess.
+ * Returns true if converged (*out is the pose either way). */
 bool nr_track_update(nr_track_t *track, const float length_mm[ESTIMATOR_LEG_COUNT], pose_t *out);
 
 #endif

@@ -191,6 +191,7 @@ def _planar_estimators(rig, config: EstimatorConfig) -> list[str]:
         f"#define RIG_NR_ITERATIONS {int(config.nr_iterations)}u",
         f"#define RIG_NR_INITIAL_ITERATIONS {int(config.nr_initial_iterations)}u",
         f"#define RIG_NR_TOL_MM {f32(max(config.nr_tol_mm, FLOAT_NR_TOL_MM))}",
+        f"#define RIG_NR_REUSE_LIMIT_MM {f32(config.nr_reuse_limit_mm)}",
         f"#define RIG_NR_SINGULAR_LIMIT {f32(geom.nr_singular_limit)}",
         "",
     ]

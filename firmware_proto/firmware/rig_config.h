@@ -52,6 +52,7 @@
 #define RIG_NR_ITERATIONS 3u
 #define RIG_NR_INITIAL_ITERATIONS 20u
 #define RIG_NR_TOL_MM 0.001f
+#define RIG_NR_REUSE_LIMIT_MM 1.0f
 #define RIG_NR_SINGULAR_LIMIT 1e-09f
 
 /* Actuators: stroke, potentiometer scale (length = min + raw * mm_per_count) */

@@ -101,12 +101,21 @@ def test_row_1_prints_the_float_lengths_of_its_counts_and_row_7_exactly_three_nr
         return np.array([p[0], p[1], np.degrees(p[2])])
 
     three = nr(3)
-    # not converged after three steps, so the firmware keeps its cold guess: every line the same
+    # not converged after three steps from the cold guess: the first line is that iterate
     three_rad = np.array([three[0], three[1], np.radians(three[2])])
     assert np.abs(mech.inverse(three_rad).actuators - lengths).max() > 1e-3
-    assert np.abs(printed - three).max() < PRINT_RESOLUTION
+    assert np.abs(printed[0] - three).max() < PRINT_RESOLUTION
     for other in (2, 4):
         assert np.abs(nr(other) - three).max() > 100 * PRINT_RESOLUTION  # the check tells them apart
+    # the later lines follow the host's warm-start rule (hil.core.estimation.chain._nr_track_step):
+    # an unconverged iterate within nr.reuse_limit_mm of closing the loops is the next guess
+    track, expected = guess, []
+    for _ in lines:
+        q = mech.forward_nr(lengths, track, iterations=3, tol_mm=1e-12).pose
+        expected.append([q[0], q[1], np.degrees(q[2])])
+        if np.abs(mech.inverse(q).actuators - lengths).max() < 1.0:
+            track = q
+    assert np.abs(printed - np.array(expected)).max() < PRINT_RESOLUTION
 
 
 def _symbol_address(elf, name: str) -> int:
