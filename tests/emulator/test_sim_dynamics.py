@@ -4,7 +4,7 @@ beyond it; nothing new from a kinematic plant."""
 
 from __future__ import annotations
 
-from pathlib import Path
+import types
 
 import numpy as np
 import pytest
@@ -16,6 +16,7 @@ from hil.core.kinematics.interface import pose_from_edge
 from hil.core.rig import load_rig, resolve_rig
 from hil.core.trajectory import sine_trajectory
 from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig, free_run
+from hil.devices.emulator.dynamics_frames import DynamicsFrames
 from tests.report.dynamics_session import WEAK_LIMIT_N, weak_rig
 
 SECONDS = 2.0
@@ -103,3 +104,17 @@ def test_without_simulation_truth_the_device_sends_no_sim_dynamics_either(tmp_pa
     frames = _frames(load_rig(weak_rig(tmp_path)), sim_truth=False)
     assert not any(isinstance(f.msg, (m.SimDynamics, m.SimTruth)) for f in frames)
     assert sum(isinstance(f.msg, m.Sample) for f in frames) == 400
+
+
+def test_the_payloads_plain_float_bits_equal_the_array_form():
+    rng = np.random.default_rng(3)
+    needed = rng.normal(0.0, 2.0 * WEAK_LIMIT_N, (40, 3))
+    got = np.clip(needed, -WEAK_LIMIT_N, WEAK_LIMIT_N)
+    state = types.SimpleNamespace(force_needed=needed, force_got=got)
+    frames = DynamicsFrames(3, WEAK_LIMIT_N)
+    payloads = frames.payloads(np.arange(40) * 5000, state)
+    decoded = [m.SimDynamics.decode_payload(p) for p in payloads]
+    assert [d.saturated for d in decoded] == frames.saturated_bits(got).tolist()
+    assert 0 < sum(d.saturated != 0 for d in decoded) < 40
+    np.testing.assert_array_equal([d.force_got for d in decoded], got.astype(np.float32))
+    assert frames.payloads(np.arange(3), types.SimpleNamespace(force_needed=None, force_got=None)) is None

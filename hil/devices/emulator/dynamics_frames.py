@@ -30,6 +30,7 @@ class DynamicsFrames:
         self._key = key
         self._pack = m.SimDynamics.LAYOUT.shape(key).payload.pack
         self._bits = 1 << np.arange(n_act, dtype=np.int64)
+        self._held_abs = self.limit * (1.0 - _HELD_RTOL)
 
     @classmethod
     def of_plant(cls, plant, n_act: int) -> "DynamicsFrames | None":
@@ -39,7 +40,7 @@ class DynamicsFrames:
 
     def saturated_bits(self, got) -> np.ndarray:
         """(N,) Saturation bit-field of the efforts `got` (N, n_act): actuator k held at ±limit."""
-        held = np.abs(np.asarray(got, dtype=float)) >= self.limit * (1.0 - _HELD_RTOL)
+        held = np.abs(np.asarray(got, dtype=float)) >= self._held_abs
         return held.astype(np.int64) @ self._bits
 
     def payloads(self, t_us, state) -> list[bytes] | None:
@@ -48,9 +49,14 @@ class DynamicsFrames:
         needed, got = state.force_needed, state.force_got
         if needed is None or got is None or len(needed) == 0:
             return None
-        n = len(needed)
-        rows = np.concatenate([np.asarray(t_us, dtype=np.int64)[:, None], np.full((n, 1), self._key), needed, got,
-                               self.saturated_bits(got)[:, None]], axis=1)
-        # the ints go back to Python ints (struct refuses numpy floats for "I" and "B")
-        pack = self._pack
-        return [pack(int(r[0]), int(r[1]), *r[2:-1], int(r[-1])) for r in rows.tolist()]
+        # plain floats: a block is a few samples, where numpy's per-call cost would dominate
+        t, key, pack, held = np.asarray(t_us, dtype=np.int64).tolist(), self._key, self._pack, self._held_abs
+        needed, got = np.asarray(needed).tolist(), np.asarray(got).tolist()
+        out = []
+        for tj, nj, gj in zip(t, needed, got):
+            bits = 0
+            for k, g in enumerate(gj):
+                if abs(g) >= held:
+                    bits |= 1 << k
+            out.append(pack(tj, key, *nj, *gj, bits))
+        return out
