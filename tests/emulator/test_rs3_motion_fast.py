@@ -31,7 +31,7 @@ def case(request):
     return rig, mech, pose, ldot, lddot
 
 
-def _curvature_rounding(pose):
+def _curvature_rounding():
     """The reference's second difference divides the lengths' rounding (a few ulps of ~200 mm)
     by h²: what the two forms may differ by in the accelerations, mm/s² (rad/s² per mm)."""
     return 64 * np.finfo(float).eps * 300.0 / STEP_S ** 2
@@ -42,7 +42,7 @@ def test_pose_derivatives_equal_the_reference(case):
     ref = coupled_pose_derivatives(mech, mech.lengths, pose, ldot, lddot, mech.length_jacobian, form="reference")
     fast = mech.pose_motion_of_lengths(pose, ldot, lddot, STEP_S)
     np.testing.assert_allclose(fast[0], ref[0], rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose(fast[1], ref[1], rtol=1e-10, atol=_curvature_rounding(pose))
+    np.testing.assert_allclose(fast[1], ref[1], rtol=1e-10, atol=_curvature_rounding())
     # and the default form is the fast one
     auto = coupled_pose_derivatives(mech, mech.lengths, pose, ldot, lddot, mech.length_jacobian)
     np.testing.assert_array_equal(auto[0], fast[0])
@@ -114,7 +114,7 @@ def test_affine_force_model_equals_the_reference(case):
         scale = np.max(np.abs(A_ref))
         np.testing.assert_allclose(A, A_ref, rtol=0, atol=1e-12 * scale)
         # b holds A times the lengths' curvature: the second difference's rounding, through A
-        np.testing.assert_allclose(b, b_ref, rtol=1e-12, atol=scale * _curvature_rounding(pose))
+        np.testing.assert_allclose(b, b_ref, rtol=1e-12, atol=scale * _curvature_rounding())
 
 
 def test_actuator_forces_equal_the_kinds_fast_form(case):
@@ -186,7 +186,7 @@ def test_the_references_run_when_the_library_is_not_built(case, monkeypatch, tmp
     limit = ForceLimit.of_rig(rig)
     assert mech.affine_length_forces(limit.masses_kg, limit.gravity_mps2, pose[0], fast[0][0], STEP_S) is None
     ref = coupled_pose_derivatives(mech, mech.lengths, pose, ldot, lddot, mech.length_jacobian)
-    np.testing.assert_allclose(ref[1], fast[1], rtol=1e-10, atol=_curvature_rounding(pose))
+    np.testing.assert_allclose(ref[1], fast[1], rtol=1e-10, atol=_curvature_rounding())
     with pytest.raises(_rs3_motion_c.RS3MotionLibraryError, match="librs3motion.so: .* not built; run `make build`"):
         _rs3_motion_c.load_library()
     monkeypatch.setattr(_rs3_motion_c, "_missing", None)
