@@ -75,6 +75,10 @@ def signed_axes(R) -> list[tuple[int, int]]:
     return out
 
 
+ADC_BITS = 10  # the ATmega2560's converter
+# AVR121 oversampling: 4^n conversions per reading for n extra bits; at 104 us a conversion, 2 bits
+# (16 conversions) already make a round of six potentiometers 10 ms long
+MAX_OVERSAMPLE_BITS = 2
 MAX_IMUS = 8  # SAMPLE's n_imu maximum (messages.toml); 8 AD0 lines on PORTA
 MAX_MOTOR_CHANNELS = 6  # Timer4 OC4A-C and Timer3 OC3A-C (board_pins.h)
 
@@ -89,9 +93,11 @@ def _check_counts(rig) -> None:
         if imu.accel_range_g not in ACCEL_FS_SEL or imu.gyro_range_dps not in GYRO_FS_SEL:
             raise SystemExit(f"{rig.source_path}: IMU {imu.name}: ranges ±{imu.accel_range_g} g / "
                              f"±{imu.gyro_range_dps} °/s are not MPU-9250 settings")
-    full_scale = [2**a.adc_bits - 1 for a in rig.actuators]
-    if len(set(full_scale)) != 1 or full_scale[0] != 1023:
-        raise SystemExit(f"{rig.source_path}: the firmware reads 10-bit potentiometers")
+    bits = {a.adc_bits for a in rig.actuators}
+    if len(bits) != 1 or not ADC_BITS <= next(iter(bits)) <= ADC_BITS + MAX_OVERSAMPLE_BITS:
+        raise SystemExit(f"{rig.source_path}: adc_bits {sorted(bits)}: the firmware reads every potentiometer "
+                         f"with one resolution, {ADC_BITS} bits (the Mega's ADC) or "
+                         f"{ADC_BITS + 1}-{ADC_BITS + MAX_OVERSAMPLE_BITS} by oversampling")
 
 
 def _head(rig, rig_name: str, redirect: bool) -> list[str]:
@@ -121,10 +127,21 @@ def _head(rig, rig_name: str, redirect: bool) -> list[str]:
     ]
 
 
+def _oversampling(rig) -> list[str]:
+    """Rigs read above the ADC's 10 bits by oversampling and decimation (pots.c); a 10-bit rig's
+    header has no such line, so its image stays the single-conversion one."""
+    extra = rig.actuators[0].adc_bits - ADC_BITS
+    if extra == 0:
+        return []
+    return [f"/* {ADC_BITS + extra}-bit potentiometer readings: {4**extra} conversions a reading, decimated"
+            f" by {extra} bits (AVR121) */",
+            f"#define RIG_POT_OVERSAMPLE_BITS {extra}u"]
+
+
 def _actuators(rig, control: ActuatorParams) -> list[str]:
     acts = rig.actuators
     gain_q16 = round(127.0 / (control.full_speed_error_mm * 1000.0) * 65536.0)
-    return [
+    return _oversampling(rig) + [
         "/* Actuators: stroke, potentiometer scale (length = min + raw * mm_per_count) */",
         f"#define RIG_ACTUATOR_MIN_LENGTH_UM {array([round(a.min_length_mm * 1000) for a in acts], lambda v: f'{v}L')}",
         f"#define RIG_ACTUATOR_STROKE_UM {array([round(a.stroke_mm * 1000) for a in acts], lambda v: f'{v}L')}",

@@ -18,12 +18,33 @@ static void start_channel(uint8_t index)
     ADCSRA |= (1u << ADSC);
 }
 
+#if POT_OVERSAMPLE_BITS
+/* AVR121: 4^n conversions of one channel summed, then shifted right by n, give n more bits when
+ * the input carries about 1 LSB of noise (a pot's and the converter's own). The sum is taken at
+ * each code's centre (+ half an LSB a conversion: the converter truncates) and rounded. */
+#define POT_OVERSAMPLES (1u << (2u * POT_OVERSAMPLE_BITS))
+#define POT_DECIMATION_BIAS ((POT_OVERSAMPLES >> 1) + (1u << (POT_OVERSAMPLE_BITS - 1u)))
+static uint16_t oversample_sum;
+static uint8_t oversample_count;
+#endif
+
 ISR(ADC_vect)
 {
     uint8_t low = ADCL; /* ADCL first: it latches ADCH */
     uint8_t high = ADCH;
     uint8_t index = channel;
+#if POT_OVERSAMPLE_BITS
+    oversample_sum = (uint16_t)(oversample_sum + (((uint16_t)high << 8) | low)); /* 16 x 1023 fits */
+    if (++oversample_count < POT_OVERSAMPLES) {
+        ADCSRA |= (1u << ADSC); /* the same channel again */
+        return;
+    }
+    results[index] = (uint16_t)((oversample_sum + POT_DECIMATION_BIAS) >> POT_OVERSAMPLE_BITS);
+    oversample_sum = 0;
+    oversample_count = 0;
+#else
     results[index] = (uint16_t)(((uint16_t)high << 8) | low);
+#endif
     index++;
     if (index == POT_COUNT) {
         index = 0;

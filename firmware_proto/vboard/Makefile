@@ -3,7 +3,7 @@
 CC ?= cc
 CFLAGS ?= -O2
 CFLAGS += -std=c99 -fPIC -Wall -Wextra -D_DEFAULT_SOURCE -I/usr/include/simavr
-LDLIBS := -lsimavr -lelf
+LDLIBS := -lsimavr -lelf -lm
 
 LIB := libvboard.so
 

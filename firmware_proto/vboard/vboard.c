@@ -1,5 +1,6 @@
 #include "vboard.h"
 
+#include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -63,6 +64,13 @@ struct vboard {
     avr_irq_t *uart_irq;
     avr_irq_t *adc_irq;
     int imu_select;
+
+    /* analog potentiometer inputs (vboard_set_pot_analog): the level in 10-bit LSBs, and the
+     * converter's noise drawn afresh at every conversion start (ADC_IRQ_OUT_TRIGGER) */
+    double pot_level_lsb[VBOARD_POT_COUNT];
+    uint8_t pot_analog[VBOARD_POT_COUNT];
+    double adc_noise_lsb;
+    uint64_t adc_noise_state;
 
     uint8_t imu_registers[VBOARD_IMU_COUNT][128];
     uint8_t imu_present[VBOARD_IMU_COUNT];
@@ -329,6 +337,8 @@ static void quiet_logger(avr_t *avr, const int level, const char *format, va_lis
     }
 }
 
+static void adc_trigger_hook(struct avr_irq_t *irq, uint32_t value, void *param);
+
 vboard_t *vboard_open(const char *elf_path, int imu_select, char *error, size_t error_len)
 {
     avr_global_logger_set(quiet_logger);
@@ -377,6 +387,7 @@ vboard_t *vboard_open(const char *elf_path, int imu_select, char *error, size_t 
     avr_irq_register_notify(board->twi_irq + TWI_IRQ_OUTPUT, twi_bus_hook, board);
     avr_irq_register_notify(board->twi_irq + TWI_IRQ_STATUS, twi_status_hook, board);
     avr_irq_register_notify(board->uart_irq + UART_IRQ_OUTPUT, uart_output_hook, board);
+    avr_irq_register_notify(board->adc_irq + ADC_IRQ_OUT_TRIGGER, adc_trigger_hook, board);
     avr_register_io_write(avr, REG_TWCR, twcr_write_hook, board);
 
     /* Board identification strap: A15 (PK7) tied to ground tells the firmware it
@@ -470,11 +481,68 @@ size_t vboard_uart_write(vboard_t *board, const uint8_t *data, size_t len)
 
 uint64_t vboard_uart_dropped(const vboard_t *board) { return board->from_device_dropped; }
 
+/* splitmix64: a seeded, platform-independent stream for the converter's noise */
+static uint64_t next_random(uint64_t *state)
+{
+    uint64_t z = (*state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+}
+
+static double uniform_open(uint64_t *state) { return ((double)(next_random(state) >> 11) + 0.5) / 9007199254740992.0; }
+
+static void raise_pot_level(vboard_t *board, int channel)
+{
+    double lsb = board->pot_level_lsb[channel];
+    if (board->adc_noise_lsb > 0.0) { /* Box-Muller: one normal deviate a conversion */
+        double u1 = uniform_open(&board->adc_noise_state), u2 = uniform_open(&board->adc_noise_state);
+        lsb += board->adc_noise_lsb * sqrt(-2.0 * log(u1)) * cos(6.283185307179586 * u2);
+    }
+    /* simavr converts floor(mV * 1023 / AVCC): whole millivolts (0.2 LSB) nearest the level */
+    double mv = floor(lsb * ADC_AVCC_MV / 1023.0 + 0.5);
+    if (mv < 0.0) {
+        mv = 0.0;
+    } else if (mv > ADC_AVCC_MV) {
+        mv = ADC_AVCC_MV;
+    }
+    avr_raise_irq(board->adc_irq + ADC_IRQ_ADC0 + channel, (uint32_t)mv);
+}
+
+static void adc_trigger_hook(struct avr_irq_t *irq, uint32_t value, void *param)
+{
+    (void)irq;
+    vboard_t *board = param;
+    avr_adc_mux_t mux;
+    memset(&mux, 0, sizeof mux);
+    memcpy(&mux, &value, sizeof mux < sizeof value ? sizeof mux : sizeof value); /* the union simavr raises */
+    if (mux.kind == ADC_MUX_SINGLE && mux.src < VBOARD_POT_COUNT && board->pot_analog[mux.src]) {
+        raise_pot_level(board, (int)mux.src);
+    }
+}
+
+void vboard_set_pot_analog(vboard_t *board, int channel, double level_lsb)
+{
+    if (channel < 0 || channel >= VBOARD_POT_COUNT || !isfinite(level_lsb)) {
+        return;
+    }
+    board->pot_analog[channel] = 1;
+    board->pot_level_lsb[channel] = level_lsb;
+    raise_pot_level(board, channel);
+}
+
+void vboard_set_adc_noise(vboard_t *board, double rms_lsb, uint64_t seed)
+{
+    board->adc_noise_lsb = isfinite(rms_lsb) && rms_lsb > 0.0 ? rms_lsb : 0.0;
+    board->adc_noise_state = seed;
+}
+
 void vboard_set_pot_raw(vboard_t *board, int channel, uint16_t raw)
 {
     if (channel < 0 || channel >= VBOARD_POT_COUNT) {
         return;
     }
+    board->pot_analog[channel] = 0;
     if (raw > 1023) {
         raw = 1023;
     }

@@ -82,6 +82,11 @@ uint64_t vboard_uart_dropped(const vboard_t *board);
 
 /* Potentiometer input: the raw 10-bit value the ADC will convert. */
 void vboard_set_pot_raw(vboard_t *board, int channel, uint16_t raw);
+/* Potentiometer input as an analog level in 10-bit LSBs (fractions kept), for rigs whose
+ * firmware oversamples: each conversion then sees the level plus the converter's noise
+ * (vboard_set_adc_noise: rms in LSBs, seeded; 0 by default). vboard_set_pot_raw undoes it. */
+void vboard_set_pot_analog(vboard_t *board, int channel, double level_lsb);
+void vboard_set_adc_noise(vboard_t *board, double rms_lsb, uint64_t seed);
 /* MPU-9250 measurement registers 0x3B-0x48 from accel xyz, temperature, gyro xyz. */
 void vboard_set_imu(vboard_t *board, int imu, const int16_t accel_gyro[6], int16_t temperature_raw);
 /* Marks an IMU absent (it never acknowledges) or present. */

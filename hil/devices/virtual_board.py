@@ -100,6 +100,13 @@ class _I2cStats(ctypes.Structure):
     ]
 
 
+ADC_BITS = 10  # the ATmega2560's converter; rigs above it are oversampled by their firmware
+# The converter's noise at each conversion, rms in 10-bit LSBs, on the analog inputs of oversampled
+# rigs: AVR121's oversampling needs about 1 LSB of it (a real pot's wiper and the Mega's ADC give
+# that; 0.5 rms swings beyond +-1 LSB); without it every conversion of a reading returns the same
+# code and the readings keep 10-bit steps (tests/firmware/test_pots_oversampling.py).
+ADC_NOISE_LSB = 0.5
+
 _IMU_READ_CALLBACK = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_int)
 _lib = None
 
@@ -130,6 +137,8 @@ def load_library(path: Path = LIBRARY_PATH):
     lib.vboard_uart_dropped.restype = ctypes.c_uint64
     lib.vboard_uart_dropped.argtypes = [vp]
     lib.vboard_set_pot_raw.argtypes = [vp, ctypes.c_int, ctypes.c_uint16]
+    lib.vboard_set_pot_analog.argtypes = [vp, ctypes.c_int, ctypes.c_double]
+    lib.vboard_set_adc_noise.argtypes = [vp, ctypes.c_double, ctypes.c_uint64]
     lib.vboard_set_imu.argtypes = [vp, ctypes.c_int, ctypes.POINTER(ctypes.c_int16), ctypes.c_int16]
     lib.vboard_set_imu_present.argtypes = [vp, ctypes.c_int, ctypes.c_int]
     lib.vboard_set_real_bus_timing.argtypes = [vp, ctypes.c_int]
@@ -187,7 +196,7 @@ class VirtualBoard:
     def __init__(self, rig, firmware: str | Path | None = None, *, seed: int = 1, joint_error_mm: float = 0.5,
                  imu_noise=None, pot_noise=None, actuator=None, imu_select: str | None = None,
                  slice_us: float = 2000.0, keep_truth: bool = False, faults: FaultConfig | None = None,
-                 keep_sent: bool = False, real_bus_timing: bool = False):
+                 keep_sent: bool = False, real_bus_timing: bool = False, adc_noise_lsb: float = ADC_NOISE_LSB):
         self.rig = rig
         self.n_imu, self.n_act = len(rig.imus), len(rig.actuators)
         if self.n_imu > BOARD_IMU_SLOTS or self.n_act > BOARD_MOTOR_SLOTS:
@@ -229,12 +238,18 @@ class VirtualBoard:
         self._lib.vboard_set_real_bus_timing(self._board, 1 if real_bus_timing else 0)
 
         # spawn(7) keeps the first five children of spawn(5): adding the fault streams changes no model
-        seeds = np.random.SeedSequence(seed).spawn(7)
+        seeds = np.random.SeedSequence(seed).spawn(8)
         self.truth_geometry = truth_geometry(rig, np.random.default_rng(seeds[0]), joint_error_mm)
         self.plant = Plant(rig, self.truth_geometry, np.random.default_rng(seeds[1]), actuator)
         imu_rngs = [np.random.default_rng(s) for s in seeds[2].spawn(len(rig.imus))]
         self.imus = [ImuModel(rig, i, imu_rngs[i], imu_noise) for i in range(len(rig.imus))]
         self.pots = PotModel(rig, np.random.default_rng(seeds[3]), pot_noise)
+        # a rig read above the ADC's 10 bits (its firmware oversamples, pots.c): the pot model's
+        # count becomes an analog level in 10-bit LSBs, converted with fresh noise each time
+        self._pot_level_per_count = 2.0 ** (ADC_BITS - rig.actuators[0].adc_bits) if self._oversampled(rig) else None
+        if self._pot_level_per_count is not None:
+            noise_seed = int(seeds[7].generate_state(1, np.uint64)[0])
+            self._lib.vboard_set_adc_noise(self._board, float(adc_noise_lsb), noise_seed)
 
         self.rx_faults = ByteFaults(np.random.default_rng(seeds[5]), self.faults.rx_drop_rate,
                                     self.faults.rx_corrupt_rate)
@@ -343,8 +358,16 @@ class VirtualBoard:
         state = self.plant.state
         if self.keep_truth:
             self.truth.append((self.now_us, state.pose.copy(), state.lengths_mm.copy()))
+        if self._pot_level_per_count is not None:
+            for k, raw in enumerate(self.pots.read(state.lengths_mm)):
+                self._lib.vboard_set_pot_analog(self._board, k, float(raw) * self._pot_level_per_count)
+            return
         for k, raw in enumerate(self.pots.read(state.lengths_mm)):
             self._lib.vboard_set_pot_raw(self._board, k, int(raw))
+
+    @staticmethod
+    def _oversampled(rig) -> bool:
+        return any(a.adc_bits > ADC_BITS for a in rig.actuators)
 
     def _write_imu(self, imu: int, now_us: float) -> None:
         dt_s = max(0.0, now_us - self._imu_read_us[imu]) * 1e-6
