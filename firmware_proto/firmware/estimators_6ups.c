@@ -9,6 +9,7 @@
 #include "filters.h"
 #include "onboard.h"
 #include "rig_config.h"
+#include "ups_angle.h"
 #include "ups_math.h"
 
 #if defined(RIG_ONBOARD_KIND_6UPS)
@@ -90,14 +91,14 @@ bool ups_accel_angles(uint8_t body, const int16_t accel_raw[3], float angle_rad[
         float inv_n = 1.0f / sqrtf(n2);
         /* observe.ujoint_angles: m_y = rho cos(u1 - beta), u1 on the half-turn holding u1 = 0 */
         float ratio = max_f(min_f(kterm((uint8_t)(kinds >> 6), o[3], m[1] * inv_n), 1.0f), -1.0f);
-        float u1 = kterm((uint8_t)(kinds >> 14), o[7], acosf(ratio));
-        angle_rad[0] = wrap_rad((kinds >> 8) & 3u ? o[4] + u1 : u1);
-        /* sin u1, cos u1 from cos(u1 - beta) = ratio, sin(u1 - beta) = side sqrt(1 - ratio^2) */
+        /* sin u1, cos u1 from cos(u1 - beta) = ratio, sin(u1 - beta) = side sqrt(1 - ratio^2);
+         * u1 = beta + side acos(ratio) is their angle, wrapped */
         float sxz = horizontal ? sqrtf(xz) : 0.0f;
         float root = horizontal ? min_f(sxz * inv_n, 1.0f) : sqrtf(max_f(1.0f - ratio * ratio, 0.0f));
         float ss = kterm((uint8_t)(kinds >> 14), o[7], root);
         const float v_c[2] = {ratio, -ss}, v_s[2] = {ss, ratio};
         float cu1 = kdot((uint8_t)(kinds >> 10), &o[5], v_c, 2u), su1 = kdot((uint8_t)(kinds >> 10), &o[5], v_s, 2u);
+        angle_rad[0] = wrap_rad(ups_angle(su1, cu1));
         sc[0] = su1;
         sc[1] = cu1;
         const float v_w[2] = {-su1, cu1};
@@ -108,10 +109,10 @@ bool ups_accel_angles(uint8_t body, const int16_t accel_raw[3], float angle_rad[
         if (horizontal) {
             if (wz != 0.0f) {
                 float re = wz > 0.0f ? m[2] : -m[2], im = wz > 0.0f ? -m[0] : m[0];
-                angle_rad[1] = atan2f(im, re);
                 float inv = 1.0f / sxz;
                 sc[2] = im * inv;
                 sc[3] = re * inv;
+                angle_rad[1] = ups_angle(sc[2], sc[3]);
             }
             return true;
         }
@@ -119,10 +120,10 @@ bool ups_accel_angles(uint8_t body, const int16_t accel_raw[3], float angle_rad[
         float re = wz * m[2] + kterm((uint8_t)kinds, o[0], m[0]), im = kterm((uint8_t)kinds, o[0], m[2]) - wz * m[0];
         float mag2 = re * re + im * im;
         if (mag2 > 0.0f) {
-            angle_rad[1] = atan2f(im, re);
             float inv_mag = 1.0f / sqrtf(mag2);
             sc[2] = im * inv_mag;
             sc[3] = re * inv_mag;
+            angle_rad[1] = ups_angle(sc[2], sc[3]);
         } /* else (re, im) = 0: u2 unobservable */
         return true;
     }
@@ -132,14 +133,14 @@ bool ups_accel_angles(uint8_t body, const int16_t accel_raw[3], float angle_rad[
     }
     /* observe.platform_tilt: roll = atan2(m_y, m_z), pitch = atan2(-m_x, |(m_y, m_z)|) */
     float inv_norm = 1.0f / sqrtf(n2), yz = sqrtf(yz2);
-    angle_rad[1] = atan2f(-m[0], yz);
     sc[2] = -m[0] * inv_norm;
     sc[3] = yz * inv_norm;
+    angle_rad[1] = ups_angle(sc[2], sc[3]);
     if (sc[3] >= MIN_SINE) {
-        angle_rad[0] = atan2f(m[1], m[2]);
         float inv_yz = 1.0f / yz;
         sc[0] = m[1] * inv_yz;
         sc[1] = m[2] * inv_yz;
+        angle_rad[0] = ups_angle(sc[0], sc[1]);
     } /* else gimbal lock: roll unobservable */
     return true;
 }

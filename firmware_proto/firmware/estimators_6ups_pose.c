@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "rig_config.h"
+#include "ups_angle.h"
 #include "ups_math.h"
 
 #if defined(RIG_ONBOARD_KIND_6UPS)
@@ -411,30 +412,33 @@ bool ups_orientation_pose(const float angle_rad[UPS_ANGLE_COUNT], const float sc
         return false;
     }
     float t[3];
+    translation(yp, w[0], w[1], t);
+    bool ok1 = reachable(leg_q, t, w[0], w[1]);
     if (second) {
         /* Two branches: one the actuators cannot reach is no fit; two that fit within
          * ambiguity_mm^2 per leg are told apart by the yaw nearest the guess. */
         float tm[3];
-        translation(yp, w[0], w[1], t);
         translation(yp, wm[0], wm[1], tm);
-        bool ok1 = reachable(leg_q, t, w[0], w[1]), ok2 = reachable(leg_q, tm, wm[0], wm[1]);
+        bool ok2 = reachable(leg_q, tm, wm[0], wm[1]);
         bool ambiguous = ok1 == ok2 && fit(yp, wm[0], wm[1]) - fit(yp, w[0], w[1]) <=
                                            (float)leg_sums.n_legs * RIG_UPS_AMBIGUITY_MM * RIG_UPS_AMBIGUITY_MM;
         float sg, cg;
         sin_cos(wrap_rad(yaw_guess_rad), &sg, &cg);
         if ((ok2 && !ok1) || (ambiguous && wm[0] * cg + wm[1] * sg > w[0] * cg + w[1] * sg)) {
+            /* the chosen branch's translation and reach are already known */
             w[0] = wm[0];
             w[1] = wm[1];
+            memcpy(t, tm, sizeof t);
+            ok1 = ok2;
         }
     }
-    translation(yp, w[0], w[1], t);
     pose[0] = t[0];
     pose[1] = t[1];
     pose[2] = t[2];
     pose[3] = wrap_rad(roll);
     pose[4] = wrap_rad(pitch);
-    pose[5] = atan2f(w[1], w[0]);
-    *reach = reachable(leg_q, t, w[0], w[1]);
+    pose[5] = ups_angle(w[1], w[0]); /* w is a unit vector */
+    *reach = ok1;
     return true;
 }
 

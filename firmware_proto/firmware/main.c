@@ -51,6 +51,18 @@
 #else
 #define ONBOARD_PAYLOAD_LEN 0u
 #endif
+/* When a sample's SAMPLE and ONBOARD frames fill more than half the TX ring, a sample that
+ * waited for room for them before its work (schedule) would wait for the previous sample's
+ * frames to drain: the estimator's time and the frames' wire time would add up. Such a rig
+ * (the 6-UPS's 7 IMUs) waits after the work instead, when the previous frames have drained
+ * behind its bus reads and estimator. The planar rig's frames never fill half the ring (its
+ * loop is as before), nor do the frames of rows without ONBOARD. */
+#if RIG_ONBOARD_ESTIMATORS && !defined(PROFILE_PAPER) && \
+    LINK_WIRE_SIZE(SAMPLE_PAYLOAD_LEN) + LINK_WIRE_SIZE(ONBOARD_PAYLOAD_LEN) > (UART0_TX_BUFFER_SIZE - 1u) / 2u
+#define ONBOARD_WAITS_AFTER_WORK 1
+#else
+#define ONBOARD_WAITS_AFTER_WORK 0
+#endif
 
 #if RIG_ONBOARD_ESTIMATORS && (ONBOARD_ANGLE_COUNT > PROTO_ONBOARD_MAX_N_ANGLE || ONBOARD_POSE_COUNT > PROTO_ONBOARD_MAX_N_POSE)
 #error "the kind's on-board angles and pose do not fit ONBOARD (messages.toml)"
@@ -477,6 +489,15 @@ static void sample(uint32_t t_us, bool overran)
 #endif
     return;
 #endif
+#if ONBOARD_WAITS_AFTER_WORK
+    if (send_onboard) {
+        uint16_t needed = (uint16_t)(LINK_WIRE_SIZE(ONBOARD_PAYLOAD_LEN) +
+                                     (sends_sample_pots() ? LINK_WIRE_SIZE(SAMPLE_POTS_PAYLOAD_LEN)
+                                                          : LINK_WIRE_SIZE(SAMPLE_PAYLOAD_LEN)));
+        while (uart0_tx_free() < needed) {
+        }
+    }
+#endif
     uint8_t *payload = link_payload();
     bool sent;
     if (sends_sample_pots()) {
@@ -518,7 +539,8 @@ static void schedule(void)
     uint16_t needed = sends_sample_pots() ? (uint16_t)LINK_WIRE_SIZE(SAMPLE_POTS_PAYLOAD_LEN)
                                           : (uint16_t)LINK_WIRE_SIZE(SAMPLE_PAYLOAD_LEN);
     if (work_mode_sends_onboard(config.work_mode)) {
-        needed = (uint16_t)(needed + LINK_WIRE_SIZE(ONBOARD_PAYLOAD_LEN));
+        /* with ONBOARD_WAITS_AFTER_WORK, sample() waits for the room before it sends */
+        needed = ONBOARD_WAITS_AFTER_WORK ? 0u : (uint16_t)(needed + LINK_WIRE_SIZE(ONBOARD_PAYLOAD_LEN));
     }
     if (uart0_tx_free() < needed) {
         return;
