@@ -157,8 +157,9 @@ class HarmonicStabilizer:
         lengths = np.asarray(inv.actuators, dtype=float) + self.harmonic_lengths(t_apply_s)
         dt = 0.0 if self._previous_t is None else t_apply_s - self._previous_t
         # a setpoint for the instant of the previous one (the host answered late, and the one
-        # before it early) replaces it: no time to move between them, so no speed to check
-        previous = self._previous if dt > 1e-6 else None
+        # before it early; equal within the samples' jitter) replaces it: no time to move
+        # between them, so no speed to check
+        previous = self._previous if dt > 0.5 * self.loops[0].update_s else None
         out, stroke, speed = limit_setpoint(lengths, previous, dt, self.loops)
         self._previous, self._previous_t = out, t_apply_s
         self.stroke_clips += int(stroke.any())
