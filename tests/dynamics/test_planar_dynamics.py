@@ -19,6 +19,7 @@ from hil.core.dynamics.inverse import actuator_forces, actuator_forces_lagrange,
 from hil.core.dynamics.trajectories import ellipse
 from hil.core.rig import load_rig, loads_rig
 from hil.devices.emulator.plant import Plant
+from hil.devices.emulator.plant_dynamics import ForceLimit, affine_forces
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = load_rig(ROOT / "rigs" / "planar_3rpr_paper.toml")
@@ -245,3 +246,26 @@ def test_the_force_limited_plant_holds_its_actuators_at_a_low_limit():
     pose = start.state.pose
     np.testing.assert_allclose(start.state.force_needed,
                                actuator_forces(DYN.mechanism, DYN.mechanism.masses_kg, pose, z, z, G), rtol=0.05)
+
+
+def test_the_plants_force_model_in_plain_floats_equals_the_generic_one():
+    """F = A L̈ + b: the kind's exact form against `affine_forces`' reference (the forces of unit
+    accelerations through the inverse dynamics, L̈₀ by second differences of the lengths), and
+    both against the forces of a state whose leg accelerations are known."""
+    mech = DYN.mechanism
+    limit = ForceLimit.of_rig(DYN)
+    s, sd, sdd = _states(12, 8)
+    for pose, rate, acc in zip(s, sd, sdd):
+        A_ref, b_ref = affine_forces(mech, limit, mech.lengths, pose, rate, mech.jacobian, form="reference")
+        A, b = mech.affine_length_forces(limit.masses_kg, limit.gravity_mps2, pose, rate, 1e-3)
+        assert _rel(A, A_ref) < 1e-9 and _rel(b, b_ref) < 1e-6
+        # the plant's default path takes the kind's form
+        A_auto, b_auto = affine_forces(mech, limit, mech.lengths, pose, rate, mech.length_jacobian)
+        np.testing.assert_array_equal(A_auto, A)
+        np.testing.assert_array_equal(b_auto, b)
+        # the legs' accelerations of (pose, rate, acc) by differences of the lengths in time
+        h = 1e-3
+        L = [mech.lengths(pose + rate * k * h + 0.5 * acc * (k * h) ** 2) for k in (-2, -1, 0, 1, 2)]
+        Ldd = (-L[0] + 16 * L[1] - 30 * L[2] + 16 * L[3] - L[4]) / (12 * h * h)
+        F = actuator_forces(mech, limit.masses_kg, pose, rate, acc, limit.gravity_mps2)
+        assert _rel(A @ Ldd + b, F) < 1e-6

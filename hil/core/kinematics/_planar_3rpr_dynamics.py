@@ -24,12 +24,15 @@ arithmetic: each leg's generalised forces in (φ_k, L_k),
     Q_L = m2 (L̈ − r φ̇² − g·u),      n = (−sin φ, cos φ),
 projected on the pose by ∂φ̇/∂ṗ = n·∂ḋ/∂ṗ / L and ∂L̇/∂ṗ = u·∂ḋ/∂ṗ (the rows of J), plus the
 plate's M (c̈ − g)·∂ċ/∂ṗ + I_z γ̈ ∂γ̇/∂ṗ; then Jᵀ F = Q. All three pose coordinates are
-independent, so the "constraint" hooks are identities.
+independent, so the "constraint" hooks are identities. The emulated plant's affine force model
+F = A L̈ + b (`plant_dynamics.affine_forces`) has the same terms in plain floats and exact
+(`affine_length_forces`, tested equal to the generic one).
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -256,6 +259,76 @@ class PlanarDynamics:
                             about_z(ph), about_z(phh)))
         return out
 
+    # --- the plant's force model -----------------------------------------------------------------
+
+    def length_jacobian(self, pose) -> np.ndarray:
+        """d lengths / d pose: the plant's lengths are the legs themselves (the kind's `jacobian`)."""
+        return self.jacobian(pose)
+
+    def affine_length_forces(self, masses_kg, gravity_mps2, pose, pose_dot, step_s: float = 0.0):
+        """(A (3, 3), b (3,)) with F = A L̈ + b the actuator forces (N) at one pose (3,) and its
+        rate, L̈ the legs' accelerations (mm/s²): `plant_dynamics.affine_forces` for this kind,
+        in plain floats and exact (no differences: `step_s` is not needed). With p̈ the pose's
+        acceleration (SI) and J the legs' Jacobian (rows u_k, u_k·(J R b_k)), the forces are
+        F = J⁻ᵀ (Mq p̈ + Q₀) + m2 (J p̈ + L̈₀ − r φ̇² − g·u), Mq = Σ_k I_k nrow_k nrow_kᵀ / L_k²
+        + the plate's mass matrix (I_k = I1 + m1 e1² + I2 + m2 r_k², nrow_k = (−s, c, n·J R b)),
+        and L̈ = J p̈ + L̈₀; so A = (J⁻ᵀ Mq J⁻¹ + m2)/1000 and b = F(p̈ = 0) − A L̈₀ (mm/s²)."""
+        M, m1, m2, e1, I1, e2, I2, cov, centroid = self._model_si(masses_kg)
+        gx, gy = float(gravity_mps2[0]), float(gravity_mps2[1])
+        x, y, gam = float(pose[0]) / 1000, float(pose[1]) / 1000, float(pose[2])
+        vx, vy, w = float(pose_dot[0]) / 1000, float(pose_dot[1]) / 1000, float(pose_dot[2])
+        c, s = math.cos(gam), math.sin(gam)
+        a, b = self._floats
+        rows, nrows, l0dd, q_len0, q_phi0 = [], [], [], [], []
+        mq = [[0.0] * 3 for _ in range(3)]
+        for k in range(3):
+            bx, by = b[2 * k] / 1000, b[2 * k + 1] / 1000
+            rbx, rby = c * bx - s * by, s * bx + c * by
+            dx, dy = x + rbx - a[2 * k] / 1000, y + rby - a[2 * k + 1] / 1000
+            L = math.hypot(dx, dy)
+            cu, su = dx / L, dy / L
+            jrb = -rby * cu + rbx * su  # u·(J R b)
+            nrb = rby * su + rbx * cu  # n·(J R b)
+            ddx, ddy = vx - w * rby, vy + w * rbx
+            Ld = cu * ddx + su * ddy
+            phid = (cu * ddy - su * ddx) / L
+            urb, nrbv = cu * rbx + su * rby, -su * rbx + cu * rby  # u·R b, n·R b
+            r = L - e2
+            inertia = I1 + m1 * e1 * e1 + I2 + m2 * r * r
+            gu, gn = cu * gx + su * gy, cu * gy - su * gx
+            phidd0 = (-w * w * nrbv - 2 * Ld * phid) / L
+            q_phi0.append((inertia * phidd0 - m1 * e1 * gn + m2 * r * (2 * Ld * phid - gn)) / L)
+            l0 = -w * w * urb + L * phid * phid
+            l0dd.append(l0)
+            q_len0.append(m2 * (l0 - r * phid * phid - gu))
+            nrow = (-su, cu, nrb)
+            rows.append((cu, su, jrb))
+            nrows.append(nrow)
+            f = inertia / (L * L)
+            for i in range(3):
+                for j in range(3):
+                    mq[i][j] += f * nrow[i] * nrow[j]
+        rcx, rcy = c * centroid[0] - s * centroid[1], s * centroid[0] + c * centroid[1]
+        plate = ((M, 0.0, -M * rcy), (0.0, M, M * rcx),
+                 (-M * rcy, M * rcx, M * (rcx * rcx + rcy * rcy + float(cov[0, 0] + cov[1, 1]))))
+        for i in range(3):
+            for j in range(3):
+                mq[i][j] += plate[i][j]
+        fx, fy = M * (-w * w * rcx - gx), M * (-w * w * rcy - gy)
+        q0 = [sum(q_phi0[k] * nrows[k][i] for k in range(3)) for i in range(3)]
+        q0[0] += fx
+        q0[1] += fy
+        q0[2] += -fx * rcy + fy * rcx
+        Ji = _inverse3(rows)  # J⁻¹: (pose, leg)
+        # J⁻ᵀ Mq J⁻¹ = Jiᵀ Mq Ji
+        mj = [[sum(mq[i][t] * Ji[t][j] for t in range(3)) for j in range(3)] for i in range(3)]
+        A = [[(sum(Ji[t][i] * mj[t][j] for t in range(3)) + (m2 if i == j else 0.0)) / 1000 for j in range(3)]
+             for i in range(3)]
+        F0 = [sum(Ji[t][i] * q0[t] for t in range(3)) + q_len0[i] for i in range(3)]
+        l0dd_mm = [v * 1000 for v in l0dd]
+        bvec = [F0[i] - sum(A[i][j] * l0dd_mm[j] for j in range(3)) for i in range(3)]
+        return np.array(A), np.array(bvec)
+
     # --- the fast form --------------------------------------------------------------------------
 
     def actuator_forces_fast(self, masses_kg, s, s_dot, s_ddot, gravity_mps2) -> np.ndarray:
@@ -290,3 +363,13 @@ class PlanarDynamics:
         J = np.stack([cu, su, j3], axis=-1)  # (..., leg, pose)
         F = np.linalg.solve(np.swapaxes(J, -1, -2), q[..., None])[..., 0]
         return F + q_len
+
+
+def _inverse3(m):
+    """The inverse (nested lists) of a 3×3 matrix of floats given as rows, by the adjugate."""
+    (a, b, c), (d, e, f), (g, h, i) = m
+    co = ((e * i - f * h, f * g - d * i, d * h - e * g),
+          (c * h - b * i, a * i - c * g, b * g - a * h),
+          (b * f - c * e, c * d - a * f, a * e - b * d))
+    inv_det = 1.0 / (a * co[0][0] + b * co[0][1] + c * co[0][2])
+    return [[co[j][r] * inv_det for j in range(3)] for r in range(3)]
