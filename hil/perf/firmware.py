@@ -45,7 +45,7 @@ from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import VirtualBoard, VirtualBoardError, firmware_for_rig
 from hil.errors import HilError
 from hil.perf import firmware_paper
-from hil.perf.firmware_rows import BenchRow, rows_for_rig, targets_for_rig
+from hil.perf.firmware_rows import BenchRow, rows_for_rig, setpoint_offset_mm, targets_for_rig
 
 TARGET_FACTOR = 4.0  # the paper's rows: at least 4x its rates
 SETPOINT_OFFSET_MM = 20.0
@@ -92,7 +92,8 @@ def measure_mode(rig, firmware, row: BenchRow, samples: int, seed: int) -> ModeR
         decoder.feed(b"".join(board.advance(BOOT_US)))
         min_period = 100
         # every other leg out, the others in: the length controller has work to do
-        targets = [min(a.max_length_mm, max(a.min_length_mm, length + SETPOINT_OFFSET_MM * (-1 if k % 2 else 1)))
+        offset_mm = setpoint_offset_mm(rig, SETPOINT_OFFSET_MM)
+        targets = [min(a.max_length_mm, max(a.min_length_mm, length + offset_mm * (-1 if k % 2 else 1)))
                    for k, (a, length) in enumerate(zip(rig.actuators, board.plant.state.lengths_mm))]
         configure_seq = 1
         for seq, msg in enumerate((m.GetInfo(),
@@ -275,7 +276,7 @@ def run(args) -> int:
     out.print(_table(Table, rig, results, args))
     out.print(f"note: {BUS_NOTE}")
     if refused:
-        out.print(f"refused by the firmware for {rig.rig_id} (no on-board estimators for its kind): rows "
+        out.print(f"refused by the firmware for {rig.rig_id} (no on-board estimators for this rig): rows "
                   f"{', '.join(r.label for r in refused)}")
     for target, value, ok in verdicts:
         out.print(f"{target.what}: {value:.1f} Hz bus-corrected; target {target.min_hz:.0f} Hz "
