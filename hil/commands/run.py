@@ -87,7 +87,7 @@ def main(args) -> int:
     check_session_kind(rig.mechanism, args.rig)
     trajectory = trajectory_from_spec(rig, args.trajectory, args.duration, args.trajectory_seed)
     if args.emulate:
-        emulator_config_from_args(args)  # the flags' own words for a combination they refuse
+        emulator_config_from_args(args, rig)  # the flags' own words for a combination they refuse
     live = start_live(args)
     if live is not None:
         live.advertise([f"/imu/{imu.name}" for imu in rig.imus] + [f"/actuator/{a.name}" for a in rig.actuators])

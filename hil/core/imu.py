@@ -63,6 +63,31 @@ def ideal_readings(motion: BodyMotion, body: int, accel_point_mm_s2, gravity_bas
     return f_s, w_s
 
 
+# --- on a moving base ----------------------------------------------------------------------
+
+
+def moving_base_terms(base_omega, base_alpha, base_accel_mm_s2, base_rotation, gravity_world_mps2,
+                      point_mm, point_velocity_mm_s):
+    """What a moving base adds to the readings of an IMU whose mount point is at `point_mm`
+    moving at `point_velocity_mm_s` relative to the base (both in the base frame), as base-frame
+    vectors (..., 3): (the point's extra acceleration in mm/s², gravity in the base frame in m/s²).
+
+    With the base's angular velocity ω, angular acceleration α and origin acceleration a_O, all in
+    its own frame, and its attitude R_WB (base_rotation, columns = base axes in the world), the
+    point's world acceleration seen in the base frame is its relative one plus
+    a_O + α × p + ω × (ω × p) + 2·ω × v (transport and Coriolis), and gravity is R_WBᵀ·g_W. The
+    IMU then reads `specific_force(R_body, a_rel + extra, g_base, R_bs)`, and its gyro the body's
+    relative rate plus ω (`angular_rate`): the one model on the world motion."""
+    w = np.asarray(base_omega, dtype=float)
+    p = np.asarray(point_mm, dtype=float)
+    wp = np.cross(w, p)
+    extra = (np.asarray(base_accel_mm_s2, dtype=float) + np.cross(base_alpha, p) + np.cross(w, wp)
+             + 2.0 * np.cross(w, point_velocity_mm_s))
+    gravity = np.einsum("...ji,j->...i", np.asarray(base_rotation, dtype=float),
+                        np.asarray(gravity_world_mps2, dtype=float))
+    return extra, gravity
+
+
 # --- the planar special case ---------------------------------------------------------------
 
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hil.errors import HilError
+from hil.core.disturbance import UavParams, uav_from_table
 from hil.core.error_model import ErrorModel, load_error_model
 from hil.core.estimation.observe import planar_angle, planar_rate
 from hil.core.imu import angular_rate, specific_force
@@ -205,6 +206,11 @@ class Actuator:
     stroke_mm: float
     max_speed_mm_s: float
     adc_bits: int
+    # the emulator's length servo for this actuator (hil.devices.emulator.plant.ActuatorParams);
+    # None: the emulator's default (an L16 linear actuator's)
+    motor_tau_s: float | None = None
+    full_speed_error_mm: float | None = None
+    deadband_mm: float | None = None
 
     @property
     def max_length_mm(self) -> float:
@@ -215,11 +221,17 @@ class Actuator:
         return self.stroke_mm / (2**self.adc_bits - 1)
 
 
+# An IMU on the mechanism's base (the fixed frame, not one of the kind's bodies) has this body
+# name and index; it reads the base's own motion when the base moves (hil.core.disturbance).
+BASE_BODY = "base"
+BASE_BODY_INDEX = -1
+
+
 @dataclass(frozen=True, eq=False)  # holds arrays: compared by identity
 class Imu:
     name: str
     body: str
-    body_index: int
+    body_index: int  # into the kind's bodies; BASE_BODY_INDEX on the base
     model: str
     axes: tuple[str, str, str]
     R_body_sensor: np.ndarray  # columns = sensor axes expressed in the body frame
@@ -267,6 +279,7 @@ class Rig:
     gravity_base: np.ndarray  # (3,) m/s² in {1}
     markers: tuple[Marker, ...] = ()  # [[markers]]; empty: the planar kinds' joint markers
     error_model: ErrorModel = field(default_factory=ErrorModel)  # [emulator]: the emulated bench's errors
+    uav: UavParams | None = None  # [disturbance.uav]: the moving base of `--disturbance uav` (hil.core.disturbance)
     # Precomputed per-IMU plain floats for the streaming estimators.
     _imu_floats: tuple = field(init=False, repr=False, compare=False)
 
@@ -357,9 +370,10 @@ def axes_to_matrix(axes) -> np.ndarray:
 # --- loading -----------------------------------------------------------------------
 
 
-def _load_imu(r: TableReader, body_names) -> Imu:
+def _load_imu(r: TableReader, body_names, spatial: bool) -> Imu:
     name = r.string("name", max_len=32)
-    body = r.string("body", choices=tuple(body_names))
+    # a spatial rig's base may carry an IMU too: it reads the mount's motion (a moving base)
+    body = r.string("body", choices=tuple(body_names) + ((BASE_BODY,) if spatial else ()))
     model = r.string("model", default="MPU-9250")
     axes = r._get("axes", None, True)
     try:
@@ -391,7 +405,7 @@ def _load_imu(r: TableReader, body_names) -> Imu:
     return Imu(
         name=name,
         body=body,
-        body_index=tuple(body_names).index(body),
+        body_index=BASE_BODY_INDEX if body == BASE_BODY else tuple(body_names).index(body),
         model=model,
         axes=tuple(axes),
         R_body_sensor=R,
@@ -411,6 +425,9 @@ def _load_actuator(r: TableReader) -> Actuator:
         stroke_mm=r.number("stroke_mm", lo=0.0, hi=10000.0, lo_open=True),
         max_speed_mm_s=r.number("max_speed_mm_s", lo=0.0, hi=10000.0, lo_open=True),
         adc_bits=r.integer("adc_bits", lo=1, hi=16),
+        motor_tau_s=r.number("motor_tau_s", lo=1e-4, hi=10.0, required=False),
+        full_speed_error_mm=r.number("full_speed_error_mm", lo=1e-4, hi=1000.0, required=False),
+        deadband_mm=r.number("deadband_mm", lo=0.0, hi=100.0, required=False),
     )
     r.finish()
     return act
@@ -508,7 +525,8 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
     if dup:
         top.fail("actuators", f"name {dup[0]!r} used by more than one actuator")
     body_names = tuple(b.name for b in mechanism.bodies)
-    imus = tuple(_load_imu(r, body_names) for r in top.table_list("imus")) if top.has("imus") else ()
+    spatial = not getattr(mechanism, "planar", False)
+    imus = tuple(_load_imu(r, body_names, spatial) for r in top.table_list("imus")) if top.has("imus") else ()
     for key, values in (("name", [i.name for i in imus]), ("body", [i.body for i in imus])):
         dup = {v for v in values if values.count(v) > 1}
         if dup:
@@ -526,6 +544,11 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
             workspace[coord.edge_name] = ws_t.range(coord.edge_name, lo=-limit, hi=limit)
         ws_t.finish()
     error_model = load_error_model(top.subtable("emulator")) if top.has("emulator") else ErrorModel()
+    uav = None
+    if top.has("disturbance"):
+        dist_t = top.subtable("disturbance")
+        uav = uav_from_table(dist_t.subtable("uav")) if dist_t.has("uav") else None
+        dist_t.finish()
     top.finish()
 
     rig = Rig(
@@ -541,6 +564,7 @@ def loads_rig(text: str, source: str = "<string>") -> Rig:
         gravity_base=np.asarray(gravity, dtype=float),
         markers=markers,
         error_model=error_model,
+        uav=uav,
     )
     check = getattr(kind, "check_rig", None)
     if check is not None:

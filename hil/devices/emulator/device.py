@@ -37,6 +37,7 @@ from firmware_proto import (
 from firmware_proto import messages as m
 from firmware_proto.samples import as_sample
 from hil import __version__
+from hil.devices.emulator.base_frames import MovingBase
 from hil.devices.emulator.dynamics_frames import DynamicsFrames
 from hil.devices.emulator.faults import ByteFaults, FaultConfig
 from hil.devices.emulator.imu_model import ImuBank, ImuModel, ImuNoise
@@ -117,6 +118,8 @@ class EmulatorConfig:
     faults: FaultConfig = field(default_factory=FaultConfig)
     # the MPU-9250s' low-pass filters and the IMUs' sequential reads (imu_timing)
     imu_timing: ImuTimingConfig = field(default_factory=ImuTimingConfig)
+    # a moving base (hil.core.disturbance.UavParams, `--disturbance uav`), None: a still one
+    disturbance: object = None
 
     @classmethod
     def for_rig(cls, rig, **overrides) -> EmulatorConfig:
@@ -188,6 +191,8 @@ class EmulatedDevice:
         self._truth_angles = _column_index(_truth_angle_columns(rig.mechanism))
         self._truth_shapes: dict = {}  # (n_pose, n_angle) -> SIM_TRUTH's payload shape
         self._dynamics = DynamicsFrames.of_plant(self.plant, self.n_act)  # SIM_DYNAMICS: a force-limited plant
+        self._base = MovingBase.of_config(cfg.disturbance, cfg.seed)  # SIM_BASE and the IMUs' world motion
+        self.imu_bank.set_base(None if self._base is None else self._base.disturbance)
         self._all_imus = (1 << self.n_imu) - 1
         self._fw_version = tuple(int(p) for p in __version__.split(".")[:3])
         self.now_us = 0.0  # simulation time since the link started
@@ -437,6 +442,7 @@ class EmulatedDevice:
         if sim_truth:
             pack_truth, truth_id = truth_shape.payload.pack, m.SimTruth.MSG_ID
             dyn = None if self._dynamics is None else self._dynamics.payloads(t_us, state)
+            base = None if self._base is None else self._base.payloads(t_us, state.t_s, state.pose)
         apply_faults = self.tx_faults.apply
         out = self._out
         seq = self._tx_seq
@@ -461,6 +467,9 @@ class EmulatedDevice:
                 seq = (seq + 1) & 0xFFFF
                 if dyn is not None:
                     out.append(apply_faults(encode_raw(DynamicsFrames.MSG_ID, 0, seq, dyn[j])))
+                    seq = (seq + 1) & 0xFFFF
+                if base is not None:
+                    out.append(apply_faults(encode_raw(MovingBase.MSG_ID, 0, seq, base[j])))
                     seq = (seq + 1) & 0xFFFF
         self._tx_seq = seq
         self.counters.samples_sent += n

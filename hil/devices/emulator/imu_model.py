@@ -29,9 +29,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from hil.devices.emulator.plant import PlantState
-from hil.core.imu import angular_rate, planar_readings, specific_force
+from hil.core.disturbance import BaseMotion
+from hil.core.imu import angular_rate, moving_base_terms, planar_readings, specific_force
 from hil.core.kinematics.interface import BodyMotion, pose_frame_motion
-from hil.core.rig import STANDARD_GRAVITY_MPS2
+from hil.core.rig import BASE_BODY_INDEX, STANDARD_GRAVITY_MPS2
 
 INT16_MIN, INT16_MAX = -32768, 32767
 
@@ -111,24 +112,45 @@ class ImuModel:
         self._vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
         # a leg feels its own actuator (the three leg levels repeat over more legs); the
         # platform, every leg's
+        # platform, every leg's, and so does the base the motors sit on
+        self._on_base = self._body == BASE_BODY_INDEX
+        self._on_leg = not self._on_base and rig.mechanism.bodies[self._body].role != "platform" \
+            and self._body < len(self._vmax)
         levels = self.noise.vibration_mps2
-        self._vibration = levels[self._body % 3] if self._body < len(self._vmax) else levels[3]
+        self._vibration = levels[self._body % 3] if self._on_leg else levels[3]
 
-    def ideal(self, state: PlantState) -> tuple[np.ndarray, np.ndarray]:
+    def ideal(self, state: PlantState, base: BaseMotion | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free specific force (m/s², sensor frame) and angular rate (°/s, sensor frame),
         shape (3,) or (N, 3) for a state of N instants: hil.core.imu's reference model on the
-        body's motion and the mount point's acceleration."""
-        motion, acc_mm = body_and_point_motion(state, self._body, self._mount)
+        body's motion and the mount point's acceleration. `base`: the moving base's motion at
+        the state's instants (hil.core.disturbance; None: a still base, the world's frame)."""
+        g = self.rig.gravity_base
+        if self._on_base:  # the base's own frame: no motion relative to it
+            shape = np.shape(state.pose)[:-1]
+            rot = np.broadcast_to(np.eye(3), shape + (3, 3))
+            omega, acc_mm = np.zeros(shape + (3,)), np.zeros(shape + (3,))
+            point, velocity = np.broadcast_to(self._mount, shape + (3,)), np.zeros(shape + (3,))
+        else:
+            motion, acc_mm = body_and_point_motion(state, self._body, self._mount)
+            rot = motion.rotations[..., self._body, :, :]
+            omega = motion.angular_velocity[..., self._body, :]
+            if base is not None:
+                point, velocity = state.geometry.point_motion(state.pose, state.pose_dot, state.pose_ddot,
+                                                              self._body, self._mount)[:2]
+        if base is not None:
+            one = np.ndim(state.pose) == 1
+            terms = [v[0] if one else v for v in (base.omega, base.alpha, base.accel_mm_s2, base.rotation)]
+            extra, g = moving_base_terms(*terms, g, point, velocity)
+            acc_mm, omega = acc_mm + extra, omega + terms[0]
         R = self.imu.R_body_sensor
-        f_s = specific_force(motion.rotations[..., self._body, :, :], acc_mm * 1e-3, self.rig.gravity_base, R)
+        f_s = specific_force(rot, acc_mm * 1e-3, g, R)
         # the gyro is linear: rotating the rate in °/s is rotating it in rad/s, then scaling
-        omega_dps = np.degrees(motion.angular_velocity[..., self._body, :])
-        w_s = angular_rate(motion.rotations[..., self._body, :, :], omega_dps, R)
+        w_s = angular_rate(rot, np.degrees(omega), R)
         return f_s, w_s
 
     def _speed_fraction(self, state: PlantState) -> np.ndarray:
         v = np.abs(state.length_rate_mm_s) / self._vmax
-        if self._body < v.shape[-1]:
+        if self._on_leg:
             return v[..., self._body]
         return np.sqrt(np.mean(v * v, axis=-1))
 
@@ -190,8 +212,13 @@ class ImuBank:
         # the platform's IMUs by the body's role (a loop file's platform need not come after
         # one body per actuator: the tripod has six actuators and four bodies)
         roles = [b.role for b in rig.mechanism.bodies]
-        self._on_platform = np.array([roles[b] == "platform" for b in self._bodies], dtype=bool)
+        self._on_base = np.array([m._on_base for m in models], dtype=bool)  # the base's IMUs (a moving base)
+        self._on_platform = np.array([b >= 0 and roles[b] == "platform" for b in self._bodies], dtype=bool)
         self._pose_frame_check = None  # (geometry, whether its platform frame is the pose's frame)
+        # the moving base (`set_base`): a disturbance evaluated at the IMUs' instants, or None
+        self.base = None
+        # each IMU's column of the speed fractions: its own actuator on a leg, else all (-1)
+        self._vib_own = np.array([m._body if m._on_leg else -1 for m in models])
         self._mount = np.array([m._mount for m in models])  # (K, 3), body frames
         self._origin_check = None  # (geometry, its platform origin's pose columns or None)
         self._own_rows = None  # `ideal_arrays_own_rows`' row of each IMU's instants, (N, K)
@@ -220,15 +247,21 @@ class ImuBank:
         self._vib_g = self._vib_sigma[:, 1, None, None]
         self._scale = np.array([np.concatenate([m.errors.accel_scale, m.errors.gyro_scale]) for m in models])[:, None, :]
 
+    def set_base(self, disturbance) -> None:
+        """Put the mechanism on a moving base: `disturbance.at(t_s)` gives its `BaseMotion`
+        (hil.core.disturbance) at the plant's times, s; None: a still base."""
+        self.base = disturbance
+
     def ideal_arrays(self, state: PlantState) -> np.ndarray:
         """(K, N, 6): specific force (m/s²) and rate (°/s) in each sensor frame, all IMUs at once."""
         return self._ideal_arrays(state, None, None)
 
-    def ideal_arrays_own_rows(self, state: PlantState, pose, pose_dot, pose_ddot) -> np.ndarray:
+    def ideal_arrays_own_rows(self, state: PlantState, pose, pose_dot, pose_ddot, t_s=None) -> np.ndarray:
         """(K, N, 6): `ideal_arrays` of `state`'s geometry at K·N instants, given by their poses
         and derivatives (K·N, dof), of which IMU k reads only rows k·N .. (k+1)·N − 1 (each IMU
         at its own instants, `imu_timing.ideal_at_reads`): the kinematics once over every row,
-        each IMU's readings only on its own rows."""
+        each IMU's readings only on its own rows. `t_s` (K·N,): the rows' times, which a moving
+        base needs."""
         k = len(self.models)
         if len(pose) % k:
             raise ValueError(f"ideal_arrays_own_rows: {len(pose)} rows is not a multiple of {k} IMUs")
@@ -236,9 +269,9 @@ class ImuBank:
         if self._own_rows is None or self._own_rows.shape[0] != n:
             # rows[i, j]: IMU j's i-th row, the layout (N, K) every form below takes
             self._own_rows = np.arange(n)[:, None] + n * np.arange(k)
-        return self._ideal_arrays(state, self._own_rows, (pose, pose_dot, pose_ddot))
+        return self._ideal_arrays(state, self._own_rows, (pose, pose_dot, pose_ddot), t_s)
 
-    def _ideal_arrays(self, state: PlantState, rows, motion_rows) -> np.ndarray:
+    def _ideal_arrays(self, state: PlantState, rows, motion_rows, t_rows=None) -> np.ndarray:
         """`ideal_arrays` (rows None: every IMU on every row of the state) or
         `ideal_arrays_own_rows` (rows (N, K): the row each IMU reads at each of its N instants,
         of `motion_rows`: pose, rate and acceleration (K·N, dof))."""
@@ -246,7 +279,7 @@ class ImuBank:
         if motion_rows is None:
             motion_rows = (np.atleast_2d(state.pose), np.atleast_2d(state.pose_dot), np.atleast_2d(state.pose_ddot))
         if not getattr(geom, "planar", False):
-            return self._ideal_arrays_spatial(state, rows, motion_rows)
+            return self._ideal_arrays_spatial(state, rows, motion_rows, self._base_rows(state, rows, t_rows))
         pose, pd, pdd = motion_rows
         angle, rate, accel = geom.planar_body_motion(pose, pd, pdd)
         b = self._bodies
@@ -261,7 +294,23 @@ class ImuBank:
         oy = np.where(self._on_platform, ay, 0.0)
         return planar_readings(th, w, al, (ox, oy), (self._px, self._py), self._g, self._R, gyro_rate=np.degrees(w))
 
-    def _ideal_arrays_spatial(self, state: PlantState, rows, motion_rows) -> np.ndarray:
+    def _base_rows(self, state, rows, t_rows) -> BaseMotion | None:
+        """The moving base at every IMU's instants: (N, K, ...) arrays (rows None: the state's
+        instants), or None on a still base."""
+        if self.base is None:
+            return None
+        if rows is None:
+            m = self.base.at(np.atleast_1d(state.t_s))
+            k = len(self.models)
+            return BaseMotion(*(np.repeat(np.asarray(v)[:, None], k, axis=1) for v in (
+                m.t_s, m.rpy, m.position_mm, m.rotation, m.omega, m.alpha, m.accel_mm_s2)))
+        if t_rows is None:
+            raise ValueError("ImuBank: a moving base needs the times of the IMUs' own rows")
+        m = self.base.at(np.asarray(t_rows, dtype=float))
+        return BaseMotion(*(np.asarray(v)[rows] for v in (m.t_s, m.rpy, m.position_mm, m.rotation, m.omega,
+                                                          m.alpha, m.accel_mm_s2)))
+
+    def _ideal_arrays_spatial(self, state: PlantState, rows, motion_rows, base=None) -> np.ndarray:
         """hil.core.imu's reference model for every IMU of a block from one `body_motion` call: each
         mount point accelerates at a_P = a_O + α × r + ω × (ω × r), r = R_body · p (the relation
         the kind's `point_motion` evaluates), where the body frame's origin O is fixed for a leg
@@ -274,15 +323,30 @@ class ImuBank:
         xyz = self._origin_columns(geom, pose[0])
         if xyz is None:
             if rows is None:
-                return self._ideal_arrays_reference(state)
-            every = self._ideal_arrays_reference(replace(state, pose=pose, pose_dot=pd, pose_ddot=pdd))
-            return every[np.arange(len(self.models))[:, None], rows.T]
+                return self._ideal_arrays_reference(state, base)
+            if base is None:
+                every = self._ideal_arrays_reference(replace(state, pose=pose, pose_dot=pd, pose_ddot=pdd))
+                return every[np.arange(len(self.models))[:, None], rows.T]
+            # each model on its own rows (the base at those rows' instants)
+            k = len(self.models)
+            out = []
+            for j, model in enumerate(self.models):
+                r = rows[:, j]
+                sub = replace(state, pose=pose[r], pose_dot=pd[r], pose_ddot=pdd[r])
+                b = None if base is None else BaseMotion(*(np.asarray(v)[:, j] for v in (
+                    base.t_s, base.rpy, base.position_mm, base.rotation, base.omega, base.alpha, base.accel_mm_s2)))
+                f_s, w_s = model.ideal(sub, b)
+                out.append(np.concatenate([np.atleast_2d(f_s), np.atleast_2d(w_s)], axis=-1))
+            return np.stack(out) if k else np.empty((0, len(rows), 6))
         if self._platform_is_pose_frame(geom, pose[0]):
             R, w, al = self._platform_frame_motion(geom, pose, pd, pdd, rows)
         else:
             R, w, al = self._bodies_motion(geom, pose, pd, pdd, rows)
         r = np.einsum("nkij,kj->nki", R, self._mount)
         acc = _rigid_acceleration(al, w, r)
+        gravity = self._g[:, None, None]
+        if base is not None:
+            acc, w, gravity = self._on_moving_base(geom, base, pose, pd, pdd, rows, xyz, R, w, r, acc)
         k = self._platform_index
         if rows is not None:
             if isinstance(k, int):
@@ -298,7 +362,7 @@ class ImuBank:
         # force and the rate in °/s, so every step is one call on contiguous (N, K) planes
         n, k = acc.shape[:2]
         v = np.empty((3, 2, n, k))
-        np.subtract(acc.transpose(2, 0, 1) * 1e-3, self._g[:, None, None], out=v[:, 0])
+        np.subtract(acc.transpose(2, 0, 1) * 1e-3, gravity, out=v[:, 0])
         np.degrees(w.transpose(2, 0, 1), out=v[:, 1])
         rt = np.ascontiguousarray(R.transpose(2, 3, 0, 1))  # rt[j, i] = R[..., j, i], (N, K)
         # body[i] = Σ_j R[j, i]·v[j] for the three i at once (each element's products and sums
@@ -319,12 +383,42 @@ class ImuBank:
         motion = geom.body_motion(pose, pd, pdd)
         if rows is None:
             b = self._body_index  # every body in order (one IMU each): views, not copies
-            return motion.rotations[:, b], motion.angular_velocity[:, b], motion.angular_acceleration[:, b]
-        # each IMU's body on its own rows: one gather each from the (row, body) rows
-        flat = rows * motion.rotations.shape[1] + self._bodies
-        return (motion.rotations.reshape(-1, 3, 3).take(flat, axis=0),
-                motion.angular_velocity.reshape(-1, 3).take(flat, axis=0),
-                motion.angular_acceleration.reshape(-1, 3).take(flat, axis=0))
+            out = motion.rotations[:, b], motion.angular_velocity[:, b], motion.angular_acceleration[:, b]
+        else:  # each IMU's body on its own rows: one gather each from the (row, body) rows
+            flat = rows * motion.rotations.shape[1] + self._bodies
+            out = (motion.rotations.reshape(-1, 3, 3).take(flat, axis=0),
+                   motion.angular_velocity.reshape(-1, 3).take(flat, axis=0),
+                   motion.angular_acceleration.reshape(-1, 3).take(flat, axis=0))
+        return self._still_on_base(*out)
+
+    def _still_on_base(self, R, w, al):
+        """(R, ω, α) with the base IMUs' columns the base frame's own: identity and zeros."""
+        if not self._on_base.any():
+            return R, w, al
+        R, w, al = np.array(R), np.array(w), np.array(al)
+        R[:, self._on_base] = np.eye(3)
+        w[:, self._on_base] = 0.0
+        al[:, self._on_base] = 0.0
+        return R, w, al
+
+    def _on_moving_base(self, geom, base, pose, pd, pdd, rows, xyz, R, w, r, acc):
+        """The readings' base-frame vectors on a moving base (hil.core.imu.moving_base_terms):
+        (acceleration mm/s², rate rad/s, gravity m/s² as (3, N, K) planes). A mount point's
+        position and velocity relative to the base: the pose's origin plus r on the platform, r on
+        the base, the kind's `point_motion` on a leg."""
+        n, k = acc.shape[:2]
+        point = np.array(r)
+        velocity = np.cross(w, r)
+        for j in range(k):
+            p_j, v_j, a_j = (pose, pd, pdd) if rows is None else (pose[rows[:, j]], pd[rows[:, j]], pdd[rows[:, j]])
+            if self._on_platform[j]:
+                point[:, j] += p_j[:, xyz]
+                velocity[:, j] += v_j[:, xyz]
+            elif not self._on_base[j]:
+                point[:, j], velocity[:, j] = geom.point_motion(p_j, v_j, a_j, int(self._bodies[j]), self._mount[j])[:2]
+        extra, gravity = moving_base_terms(base.omega, base.alpha, base.accel_mm_s2, base.rotation, self._g,
+                                           point, velocity)
+        return acc + extra, w + base.omega, gravity.transpose(2, 0, 1)
 
     def _platform_frame_motion(self, geom, pose, pd, pdd, rows):
         """`_bodies_motion` where every IMU sits on the platform and the platform's frame is the
@@ -333,21 +427,24 @@ class ImuBank:
         R, w, al = pose_frame_motion(geom.planar, pose, pd, pdd)[:3]
         if rows is None:
             n, k = len(pose), len(self.models)
-            return (np.broadcast_to(R[:, None], (n, k, 3, 3)), np.broadcast_to(w[:, None], (n, k, 3)),
-                    np.broadcast_to(al[:, None], (n, k, 3)))
-        return R[rows], w[rows], al[rows]
+            out = (np.broadcast_to(R[:, None], (n, k, 3, 3)), np.broadcast_to(w[:, None], (n, k, 3)),
+                   np.broadcast_to(al[:, None], (n, k, 3)))
+        else:
+            out = R[rows], w[rows], al[rows]
+        return self._still_on_base(*out)
 
     def _platform_is_pose_frame(self, geom, pose) -> bool:
-        """Whether every IMU sits on the platform and the kind's platform body moves as the pose's
-        frame: checked once per geometry against its `body_motion`, at `pose` with generic rates
-        and accelerations (to 1e-7: a kind's own derivatives may be central differences)."""
+        """Whether every IMU off the base sits on the platform and the kind's platform body moves
+        as the pose's frame: checked once per geometry against its `body_motion`, at `pose` with
+        generic rates and accelerations (to 1e-7: a kind's own derivatives may be central
+        differences)."""
         if self._pose_frame_check is not None and self._pose_frame_check[0] is geom:
             return self._pose_frame_check[1]
-        ok = bool(self._on_platform.all())
+        ok = bool(self._on_platform.any() and (self._on_platform | self._on_base).all())
         if ok:
             n = len(geom.pose_coordinates)
             pd, pdd = np.linspace(0.3, -0.2, n), np.linspace(-0.7, 0.5, n)
-            body = int(self._bodies[0])
+            body = int(self._bodies[self._on_platform][0])
             motion = geom.body_motion(pose, pd, pdd)
             mine = pose_frame_motion(geom.planar, pose, pd, pdd)[:3]
             ok = all(np.allclose(a[body], b, rtol=1e-7, atol=1e-7) for a, b in
@@ -365,11 +462,11 @@ class ImuBank:
         columns = [names.index(n) for n in ("x", "y", "z")] if {"x", "y", "z"} <= set(names) else None
         roles = [body.role for body in geom.bodies]
         if columns is not None and all(roles[k] in ("leg", "platform") and (roles[k] == "platform") == on_platform
-                                       for k, on_platform in zip(self._bodies, self._on_platform)):
+                                       for k, on_platform in zip(self._bodies, self._on_platform) if k >= 0):
             n = len(names)
             pd = np.linspace(0.3, -0.2, n)
             pdd = np.linspace(-0.7, 0.5, n)
-            for k in set(self._bodies.tolist()):
+            for k in set(self._bodies.tolist()) - {BASE_BODY_INDEX}:
                 a_origin = np.asarray(geom.point_motion(pose, pd, pdd, k, np.zeros(3))[2], dtype=float)
                 expected = pdd[columns] if roles[k] == "platform" else np.zeros(3)
                 if not np.allclose(a_origin, expected, rtol=1e-9, atol=1e-9):
@@ -383,11 +480,14 @@ class ImuBank:
         self._origin_check = (geom, columns)
         return columns
 
-    def _ideal_arrays_reference(self, state: PlantState) -> np.ndarray:
-        """The reference model per IMU, from the kind's `body_motion` and `point_motion`."""
+    def _ideal_arrays_reference(self, state: PlantState, base: BaseMotion | None = None) -> np.ndarray:
+        """The reference model per IMU, from the kind's `body_motion` and `point_motion`
+        (`base`: (N, K, ...) arrays of the moving base, or None)."""
         out = []
-        for m in self.models:
-            f_s, w_s = m.ideal(state)
+        for j, m in enumerate(self.models):
+            b = None if base is None else BaseMotion(*(np.asarray(v)[:, j] for v in (
+                base.t_s, base.rpy, base.position_mm, base.rotation, base.omega, base.alpha, base.accel_mm_s2)))
+            f_s, w_s = m.ideal(state, b)
             out.append(np.concatenate([np.atleast_2d(f_s), np.atleast_2d(w_s)], axis=-1))
         return np.stack(out)
 
@@ -445,7 +545,7 @@ class ImuBank:
         # np.mean's own steps (sum, then divide by the count), without its Python overhead
         frac[:, n_act] = np.sqrt(np.add.reduce(v * v, axis=1) / n_act)
         if self._vib_columns is None or self._vib_columns[0] != n_act:
-            self._vib_columns = (n_act, np.minimum(self._bodies, n_act))
+            self._vib_columns = (n_act, np.where(self._vib_own < 0, n_act, np.minimum(self._vib_own, n_act)))
         vib = np.sqrt(frac[:, self._vib_columns[1]]).T[:, :, None]  # (K, N, 1)
         sigma = np.empty((k, count, 6))
         sigma[..., :3] = np.hypot(self._white_a, self._vib_a * vib)

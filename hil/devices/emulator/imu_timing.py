@@ -279,5 +279,7 @@ def ideal_at_reads(bank, state, offsets_s: np.ndarray) -> np.ndarray:
     rows = (len(offsets) * pose.shape[0], pose.shape[1])
     pdd_rows = np.empty(d.shape[:1] + pdd.shape)
     pdd_rows[...] = pdd
+    # each row's instant, for a moving base (hil.core.disturbance is a function of time)
+    t_rows = (np.atleast_1d(state.t_s)[None, :] + offsets[:, None]).reshape(-1) if bank.base is not None else None
     return bank.ideal_arrays_own_rows(state, (pose + pd * d + 0.5 * pdd * d * d).reshape(rows),
-                                      (pd + pdd * d).reshape(rows), pdd_rows.reshape(rows))
+                                      (pd + pdd * d).reshape(rows), pdd_rows.reshape(rows), t_rows)

@@ -9,10 +9,12 @@ from __future__ import annotations
 import argparse
 
 from hil.commands import _args
+from hil.core.disturbance import DISTURBANCES, DisturbanceError, with_rpm
 from hil.core.error_model import KEYS, ErrorModel, with_overrides
 from hil.devices.emulator.device import EmulatorConfig
 from hil.devices.emulator.faults import FaultConfig
 from hil.devices.emulator.timing import DEFAULT_SPEEDUP
+from hil.errors import HilError
 
 
 # The pty paces device time at `speed` x wall time: far below 0.01 a session would look hung.
@@ -29,6 +31,12 @@ POT_OFFSET_MM = _args.number("mm", 0.0, 10.0)
 POT_GAIN_ERROR = _args.number("", 0.0, 0.1)
 # More play than a few mm is a broken gearbox, not a worn one.
 BACKLASH_MM = _args.number("mm", 0.0, 5.0)
+# an engine speed: 100 000 rev/min is beyond any UAV motor's
+RPM = _args.number("rev/min", 0.0, 100000.0, lo_open=True)
+
+
+class DisturbanceOptionError(HilError):
+    """--disturbance on a rig that cannot have it (names the option, the rig and what it lacks)."""
 
 
 def _flag(value: str) -> str:
@@ -94,6 +102,11 @@ def add_emulator_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--device-speedup", type=DEVICE_SPEEDUP, default=DEFAULT_SPEEDUP,
                        help=f"emulated controller speed relative to the paper's Arduino Mega (default {DEFAULT_SPEEDUP:g})")
     group.add_argument("--no-sim-truth", action="store_true", help="do not send SIM_TRUTH frames")
+    group.add_argument("--disturbance", choices=DISTURBANCES, default="none",
+                       help="move the mechanism's base: uav (the rig's [disturbance.uav]: rotor harmonics, "
+                            "broadband buffeting, slow manoeuvres; SIM_BASE truth) or none (default)")
+    group.add_argument("--disturbance-rpm", type=RPM, default=None, metavar="RPM",
+                       help="engine speed of --disturbance uav over the rig's rpm (blade-pass f1 = blades * rpm / 60)")
     FaultConfig.add_arguments(parser)
 
 
@@ -103,6 +116,31 @@ def error_model_from_args(args: argparse.Namespace, rig=None) -> ErrorModel:
     given = {k.name: getattr(args, k.name, None) for k in KEYS}
     given = {k: (v == "on" if isinstance(v, str) else tuple(v) if isinstance(v, tuple) else v) for k, v in given.items()}
     return with_overrides(base, **given)
+
+
+def disturbance_from_args(args: argparse.Namespace, rig=None):
+    """The moving base's parameters (hil.core.disturbance.UavParams) the options ask for, or None;
+    DisturbanceOptionError where the rig cannot have it (checked only when `rig` is given)."""
+    kind = getattr(args, "disturbance", "none") or "none"
+    rpm = getattr(args, "disturbance_rpm", None)
+    if kind == "none":
+        if rpm is not None:
+            raise DisturbanceOptionError("--disturbance-rpm needs --disturbance uav")
+        return None
+    if rig is None:
+        return None
+    if getattr(rig.mechanism, "planar", False):
+        raise DisturbanceOptionError(f"--disturbance {kind}: rig {rig.rig_id!r} is planar; a moving base needs a "
+                                     "spatial mechanism")
+    if rig.uav is None:
+        raise DisturbanceOptionError(f"--disturbance {kind}: rig {rig.rig_id!r} ({rig.source_path}) has no "
+                                     "[disturbance.uav] table (rpm, blades, orders, amplitudes: rigs/README.md)")
+    if rpm is None:
+        return rig.uav
+    try:
+        return with_rpm(rig.uav, rpm)
+    except DisturbanceError as exc:
+        raise DisturbanceOptionError(f"--disturbance-rpm: {exc.problem}") from None
 
 
 def emulator_config_from_args(args: argparse.Namespace, rig=None) -> EmulatorConfig:
@@ -116,6 +154,7 @@ def emulator_config_from_args(args: argparse.Namespace, rig=None) -> EmulatorCon
         speedup=args.device_speedup,
         sim_truth=not args.no_sim_truth,
         faults=faults,
+        disturbance=disturbance_from_args(args, rig),
     )
 
 

@@ -109,6 +109,15 @@ class ActuatorParams:
     deadband_mm: float = 0.05
 
 
+def actuator_params(rig, default: ActuatorParams | None = None) -> list[ActuatorParams]:
+    """Each actuator's length servo: the rig's `[[actuators]]` keys (motor_tau_s,
+    full_speed_error_mm, deadband_mm) where given, else `default`'s (an L16's by default)."""
+    d = default or ActuatorParams()
+    return [ActuatorParams(d.motor_tau_s if a.motor_tau_s is None else a.motor_tau_s,
+                           d.full_speed_error_mm if a.full_speed_error_mm is None else a.full_speed_error_mm,
+                           d.deadband_mm if a.deadband_mm is None else a.deadband_mm) for a in rig.actuators]
+
+
 @dataclass(frozen=True)
 class PlantState:
     """The plant at one instant, or at N instants (every array then has a leading axis N)."""
@@ -146,6 +155,8 @@ class Plant:
         self.rig = rig
         self.truth = rig.mechanism if truth is None else truth
         self.params = params or ActuatorParams()
+        self.servo = actuator_params(rig, self.params)  # per actuator: the rig's keys over `params`
+        self._servo_uniform = all(p == self.servo[0] for p in self.servo)
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._lo = [a.min_length_mm for a in rig.actuators]
         self._hi = [a.max_length_mm for a in rig.actuators]
@@ -221,21 +232,32 @@ class Plant:
             raise ValueError(f"plant step dt_s={dt_s} is negative")
         n = max(1, math.ceil(dt_s / self.max_substep_s - 0.25))  # a loop's jitter adds no substep
         h = dt_s / n
-        tau = self.params.motor_tau_s
-        decay = math.exp(-h / tau)
-        lag = 1.0 - decay
+        if self._servo_uniform:
+            servo = self.servo[0] if self.servo else self.params
+            tau = servo.motor_tau_s
+            decay = math.exp(-h / tau)
+            lag = 1.0 - decay
+        else:  # per actuator (a rig whose [[actuators]] give their own servos)
+            taus = [p.motor_tau_s for p in self.servo]
+            decays = [math.exp(-h / t) for t in taus]
         if self._stopped or (drive is None and not self._controlled):
             fixed = [0] * len(self._length)
         elif drive is not None:
             fixed = [int(max(-127, min(127, v))) for v in drive]
         else:
             fixed = None
-        kp = 127.0 / self.params.full_speed_error_mm
-        deadband = self.params.deadband_mm
+        if self._servo_uniform:
+            kp = 127.0 / servo.full_speed_error_mm
+            deadband = servo.deadband_mm
         for _ in range(n):
             lengths, vels, accs = [], [], []
             d = [] if fixed is None else fixed
             for k, (x0, v0, lo, hi, vmax) in enumerate(zip(self._length, self._vel, self._lo, self._hi, self._vmax)):
+                if not self._servo_uniform:
+                    servo = self.servo[k]
+                    tau, decay = taus[k], decays[k]
+                    lag = 1.0 - decay
+                    kp, deadband = 127.0 / servo.full_speed_error_mm, servo.deadband_mm
                 if fixed is None:
                     err = self._targets[k] - x0
                     if abs(err) < deadband:
