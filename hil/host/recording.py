@@ -130,6 +130,15 @@ TOPIC_SCHEMAS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
         }),
         ("/sim/dynamics",),
     ),
+    # SIM_BASE of an emulated bench on a moving base (`--disturbance uav`): the mount's world
+    # roll, pitch, yaw (ZYX, deg) and position (mm), and the platform's world roll, pitch, yaw
+    "hil.SimBase": (
+        _obj({
+            "t_us": _INT, "base_rpy_deg": _sized(_NUM, "roll, pitch, yaw"),
+            "base_mm": _sized(_NUM, "x, y, z"), "platform_rpy_deg": _sized(_NUM, "roll, pitch, yaw"),
+        }),
+        ("/sim/base",),
+    ),
     "hil.PoseEstimate": (
         # status: the estimator's hil.core.estimation.chain STATUS_* bits for this method (NR: not
         # converged, lengths out of range); absent in recordings made before issue 15

@@ -84,6 +84,11 @@ class FrameHandler:
             self.recorder.write_json(self._topics.DYNAMICS_TOPIC, self._topics.sim_dynamics(
                 t, msg.force_needed, msg.force_got, msg.saturated), frame.t_host_ns, t * 1000)
             self.stats.sim_dynamics += 1
+        elif isinstance(msg, m.SimBase):
+            t = self._unwrap.peek(msg.t_us)
+            self.recorder.write_json(self._topics.BASE_TOPIC, self._topics.sim_base(
+                t, msg.base_rpy_deg, msg.base_mm, msg.platform_rpy_deg), frame.t_host_ns, t * 1000)
+            self.stats.sim_base += 1
         elif isinstance(msg, m.Status):
             self.record_status(msg, frame.t_host_ns)
         elif isinstance(msg, m.Log):

@@ -20,6 +20,7 @@ class SessionStats:
     watchdog_samples: int = 0
     sim_truth: int = 0
     sim_dynamics: int = 0
+    sim_base: int = 0
     setpoints: int = 0
     camera_frames: int = 0
     estimates: int = 0

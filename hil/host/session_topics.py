@@ -67,12 +67,14 @@ class SessionTopics:
     SAMPLE_TOPIC = topic_of("hil.DeviceSample")
     TRUTH_TOPIC = topic_of("hil.SimTruth")
     DYNAMICS_TOPIC = topic_of("hil.SimDynamics")
+    BASE_TOPIC = topic_of("hil.SimBase")
     ESTIMATE_TOPIC = topic_of("hil.PoseEstimate")
 
     _SAMPLE = topic_template("hil.DeviceSample")
     _IMU = topic_template("hil.ImuSample")
     _ACTUATOR = topic_template("hil.ActuatorSample")
     _DYNAMICS = topic_template("hil.SimDynamics")
+    _BASE = topic_template("hil.SimBase")
     _ESTIMATE = topic_template("hil.PoseEstimate", ["t_us", "method", "x_mm", "y_mm", "gamma_deg"])
     _ESTIMATE_STATUS = topic_template("hil.PoseEstimate")
 
@@ -117,6 +119,10 @@ class SessionTopics:
     def sim_dynamics(self, t_us: int, force_needed, force_got, saturated: int) -> bytes:
         """/sim/dynamics: the emulator's SIM_DYNAMICS (N or N·m as the wire has them), NaN as null."""
         return (self._DYNAMICS % (t_us, _numbers(force_needed), _numbers(force_got), int(saturated))).encode()
+
+    def sim_base(self, t_us: int, base_rpy_deg, base_mm, platform_rpy_deg) -> bytes:
+        """/sim/base: the emulator's SIM_BASE (deg, mm as the wire has them), NaN as null."""
+        return (self._BASE % (t_us, _numbers(base_rpy_deg), _numbers(base_mm), _numbers(platform_rpy_deg))).encode()
 
     def estimate(self, t_us: int, method: str, x_mm, y_mm, gamma_deg, status: int | None = None) -> bytes:
         """/estimate/live: one live estimate (None where it has no value), with its status bits
