@@ -137,6 +137,8 @@ def dynamics_section(path, rig, t_us, truth_pose, t_device_us=None, *, recompute
         method = (f"recorded by the emulator ({DYNAMICS_TOPIC}, SIM_DYNAMICS): needed = what the plant's controller "
                   "asked, got = what the actuators applied (held at the limit where saturated)")
         unmatched = int(np.count_nonzero(~matched))
+        # a plant driven out of its model (a collapsed linkage) has no finite effort to report
+        not_finite = int(np.count_nonzero(matched & ~np.all(np.isfinite(needed) & np.isfinite(got), axis=1)))
     elif not recompute:
         return None
     else:
@@ -153,7 +155,7 @@ def dynamics_section(path, rig, t_us, truth_pose, t_device_us=None, *, recompute
         source = "recomputed"
         method = (f"recomputed (the recording has no {DYNAMICS_TOPIC}): virtual work on the rig's nominal model, "
                   "needed along the setpoints (NR poses), got along the truth")
-        unmatched = 0
+        unmatched = not_finite = 0
     quantity, unit = getattr(mech, "generalised_force", ("force", "N"))
     saturated = np.any(over, axis=1)
     first = int(np.flatnonzero(saturated)[0]) if saturated.any() else None
@@ -162,6 +164,7 @@ def dynamics_section(path, rig, t_us, truth_pose, t_device_us=None, *, recompute
     return {
         "quantity": quantity, "unit": unit, "limit": limit, "masses_kg": list(masses),
         "source": source, "method": method, "samples_without_record": unmatched,
+        "samples_not_finite": not_finite,
         "needed": _stats(needed, names, limit), "got": _stats(got, names, limit),
         "saturated_samples": int(saturated.sum()), "samples": int(len(t_us)),
         "first_saturated_t_s": None if first is None else float(t_s[first]),
@@ -186,6 +189,8 @@ def dynamics_note(section: dict) -> str:
             f"of the {limit:g} {unit} limit ({100 * peak / limit:.0f} %)")
     if section.get("samples_without_record"):
         head += f"; {section['samples_without_record']} samples without a recorded SIM_DYNAMICS"
+    if section.get("samples_not_finite"):
+        head += f"; {section['samples_not_finite']} samples whose recorded efforts are not finite (excluded)"
     if section["saturated_samples"]:
         per = section.get("saturated_by_actuator", {})
         detail = ", ".join(f"{name} {v['samples']} from {v['first_t_s']:.2f} s" for name, v in per.items() if v["samples"])

@@ -17,7 +17,7 @@ from hil.core.rig import load_rig, resolve_rig
 from hil.core.trajectory import sine_trajectory
 from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig, free_run
 from hil.devices.emulator.dynamics_frames import DynamicsFrames
-from tests.report.dynamics_session import WEAK_LIMIT_N, weak_rig
+from tests.report.dynamics_session import RIGS, WEAK_LIMIT_N, weak_rig
 
 SECONDS = 2.0
 F32_LIMIT = float(np.float32(WEAK_LIMIT_N))
@@ -118,3 +118,20 @@ def test_the_payloads_plain_float_bits_equal_the_array_form():
     assert 0 < sum(d.saturated != 0 for d in decoded) < 40
     np.testing.assert_array_equal([d.force_got for d in decoded], got.astype(np.float32))
     assert frames.payloads(np.arange(3), types.SimpleNamespace(force_needed=None, force_got=None)) is None
+
+
+def test_a_rotary_actuators_torque_is_clipped_at_the_servos_stall_torque(tmp_path):
+    """The 3-RRS's knees turn: the efforts are torques (N·m) against the rig's stall_torque_nm."""
+    text = (RIGS / "rrs3_bench.toml").read_text()
+    assert "stall_torque_nm = 1.08" in text
+    path = tmp_path / "weak_rrs.toml"
+    path.write_text(text.replace("stall_torque_nm = 1.08", "stall_torque_nm = 0.2"))
+    rig = load_rig(path)
+    assert rig.mechanism.generalised_force == ("torque", "N·m")
+    dyn = [f.msg for f in _frames(rig) if isinstance(f.msg, m.SimDynamics)]
+    needed, got = np.array([d.force_needed for d in dyn]), np.array([d.force_got for d in dyn])
+    held = (np.array([d.saturated for d in dyn])[:, None] >> np.arange(3)) & 1 == 1
+    limit = float(np.float32(0.2))
+    beyond = np.abs(needed) > limit
+    assert beyond.any() and np.all(held[beyond]) and np.all(np.abs(got) <= limit)
+    np.testing.assert_array_equal(got[beyond], np.sign(needed[beyond]) * limit)

@@ -131,3 +131,19 @@ def test_a_copy_of_the_recording_replays_the_same_dynamics(session, tmp_path, ca
     rewrite_topic(session, copy, "/sim/dynamics", lambda i, doc: doc)
     a, b = _replay(session, tmp_path / "a", capfd), _replay(copy, tmp_path / "b", capfd)
     assert a == b
+
+
+def test_recorded_efforts_that_are_not_finite_are_counted_and_excluded(session, tmp_path, capfd):
+    """A plant driven out of its model records null efforts (JSON has no NaN): replay counts
+    them apart, its peaks and saturation come from the others, and the note says so."""
+    nulls = tmp_path / "nulls.mcap"
+    rewrite_topic(session, nulls, "/sim/dynamics",
+                  lambda i, doc: {**doc, "force_needed": [None] * 3, "force_got": [None] * 3, "saturated": 0} if i < 5 else doc)
+    _t, needed, _got, held = _recorded(session)
+    assert main(["replay", str(nulls), "--out", str(tmp_path / "r")]) == 0
+    printed = " ".join("".join(capfd.readouterr()).split())  # the notes, as replay prints them (wrapped)
+    dyn = json.loads((tmp_path / "r" / "metrics.json").read_text())["dynamics"]
+    assert dyn["samples_not_finite"] == 5 and dyn["samples_without_record"] == 0
+    assert dyn["saturated_samples"] == int(held[5:].any(axis=1).sum())
+    assert dyn["needed"]["leg3"]["peak_abs"] == pytest.approx(np.nanmax(np.abs(needed[5:, 2])))
+    assert "5 samples whose recorded efforts are not finite (excluded)" in printed
