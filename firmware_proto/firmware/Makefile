@@ -54,12 +54,19 @@ RIG_HEADER := $(BUILD)/rig_config.h
 # an extra unit would move the committed planar image's code around under LTO, so only rig
 # builds take them)
 SOURCES += estimators_6ups_pose.c estimators_rs3.c
+# a loop file's direct kinematics (estimators_loops.c) only where the rig's header selects it, so
+# the other kinds' images stay byte-identical: the list is made from the header and read back
+# (make restarts once it is remade)
+RIG_SOURCES := $(BUILD)/rig_sources.mk
+-include $(RIG_SOURCES)
+$(RIG_SOURCES): $(RIG_HEADER)
+	@if grep -q 'define RIG_ONBOARD_KIND_LOOPS' $<; then echo 'SOURCES += estimators_loops.c' > $@; else : > $@; fi
 ifneq ($(shell grep -s -l 'define RIG_ONBOARD_KIND_6UPS' $(RIG_HEADER)),)
 FLASH_BUDGET := $(FLASH_BUDGET_6UPS)
 endif
 CFLAGS += -DRIG_CONFIG='"$(abspath $(RIG_HEADER))"'
 HEADERS += $(RIG_HEADER)
-$(RIG_HEADER): gen_rig_config.py gen_onboard_6ups.py gen_onboard_rs3.py ../../rigs/$(RIG).toml
+$(RIG_HEADER): gen_rig_config.py gen_onboard_6ups.py gen_onboard_rs3.py gen_onboard_loops.py ../../rigs/$(RIG).toml
 	@mkdir -p $(dir $@)
 	$(PYTHON) gen_rig_config.py --rig $(RIG) --out $@
 endif

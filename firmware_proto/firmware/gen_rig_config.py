@@ -13,7 +13,9 @@ The IMU and actuator counts (RIG_IMU_COUNT, RIG_ACTUATOR_COUNT) size the firmwar
 (protocol 2.0). The on-board estimators of Table 2 rows 5-7 exist for the planar 3-RPR
 (estimators.c, constants below), the 6-UPS (estimators_6ups.c, constants from
 gen_onboard_6ups.py) and the 3-RPS / 3-RRS (estimators_rs3.c, constants from
-gen_onboard_rs3.py); for a rig of another kind RIG_ONBOARD_ESTIMATORS is 0 and those rows
+gen_onboard_rs3.py); a loop file (the tripod gimbal) has row 7, its direct kinematics by the
+loop-closure iteration (estimators_loops.c, constants from gen_onboard_loops.py); for a rig of
+another kind RIG_ONBOARD_ESTIMATORS is 0 and those rows
 are refused.
 
 The committed header is the planar rig's; built with -DRIG_CONFIG='"path"' (the Makefile's
@@ -39,6 +41,7 @@ from hil.core.kinematics import DEFAULT_KIND  # noqa: E402
 from hil.errors import HilError  # noqa: E402
 from hil.core.rig import resolve_rig  # noqa: E402
 import gen_onboard_6ups  # noqa: E402
+import gen_onboard_loops  # noqa: E402
 import gen_onboard_rs3  # noqa: E402
 
 DEFAULT_RIG = "planar_3rpr_paper"
@@ -226,6 +229,8 @@ def render(rig, config: EstimatorConfig, control: ActuatorParams, rig_name: str,
         estimators = gen_onboard_6ups.lines(rig, f32, array)
     elif gen_onboard_rs3.serves(rig.mechanism):  # estimators_rs3.c, the generalised 3-RPS / 3-RRS scheme
         estimators = gen_onboard_rs3.lines(rig, f32, array)
+    elif gen_onboard_loops.serves(rig.mechanism):  # estimators_loops.c: a loop file's direct kinematics, row 7
+        estimators = gen_onboard_loops.lines(rig, f32, array)
     else:
         estimators = [f"/* {rig.mechanism.kind}: no on-board estimators (Table 2 rows 5-7 are refused) */",
                       "#define RIG_ONBOARD_ESTIMATORS 0", ""]

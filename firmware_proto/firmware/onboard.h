@@ -1,8 +1,10 @@
 /* The on-board work of Table 2 rows 5-7, the interface main.c calls for any rig. Each kind with
  * on-board estimators implements it in its own module, selected by the generated rig_config.h:
  * estimators.c for the planar 3-RPR (RIG_ONBOARD_KIND_3RPR), estimators_6ups.c for the 6-UPS
- * (RIG_ONBOARD_KIND_6UPS). A rig without one has RIG_ONBOARD_ESTIMATORS 0 and CONFIGURE
- * refuses those rows (work_modes.h). Outputs are NaN where not computed. */
+ * (RIG_ONBOARD_KIND_6UPS), estimators_loops.c for a loop file (RIG_ONBOARD_KIND_LOOPS: row 7, the
+ * loop-closure direct kinematics; its rows 5-6 are refused, RIG_ONBOARD_ORIENTATION 0). A rig
+ * without one has RIG_ONBOARD_ESTIMATORS 0 and CONFIGURE refuses those rows (work_modes.h).
+ * Outputs are NaN where not computed. */
 #ifndef ONBOARD_H
 #define ONBOARD_H
 

@@ -28,11 +28,17 @@ static inline bool work_mode_is_row56(uint8_t mode)
     return (mode >= PROTO_WORK_MODE_RAW_ANGLES && mode <= PROTO_WORK_MODE_KALMAN) || work_mode_lls(mode);
 }
 
-/* Rows 5-7 need the on-board estimators, which only the planar 3-RPR's firmware has. */
+/* Rows 5-6 (the IMU angles) exist wherever the kind's on-board estimators do, unless the rig's
+ * header says otherwise: a loop file's firmware has row 7 alone (RIG_ONBOARD_ORIENTATION 0). */
+#ifndef RIG_ONBOARD_ORIENTATION
+#define RIG_ONBOARD_ORIENTATION RIG_ONBOARD_ESTIMATORS
+#endif
+
+/* Rows 5-7 need the kind's on-board estimators (onboard.h); a rig without them refuses those rows. */
 static inline bool work_mode_valid(uint8_t mode)
 {
     return (mode >= WORK_MODE_LENGTHS && mode <= WORK_MODE_LENGTHS_IMUS_CONTROL) ||
-           (RIG_ONBOARD_ESTIMATORS && (mode == WORK_MODE_NR || work_mode_is_row56(mode)));
+           (RIG_ONBOARD_ESTIMATORS && (mode == WORK_MODE_NR || (RIG_ONBOARD_ORIENTATION && work_mode_is_row56(mode))));
 }
 
 static inline bool work_mode_reads_pots(uint8_t mode) { return mode != WORK_MODE_IMUS; }

@@ -45,7 +45,7 @@ from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import VirtualBoard, VirtualBoardError, firmware_for_rig
 from hil.errors import HilError
 from hil.perf import firmware_paper
-from hil.perf.firmware_rows import BenchRow, rows_for_rig, targets_for_rig
+from hil.perf.firmware_rows import BenchRow, rows_for_rig, setpoint_offset_mm, targets_for_rig
 
 TARGET_FACTOR = 4.0  # the paper's rows: at least 4x its rates
 SETPOINT_OFFSET_MM = 20.0
@@ -92,8 +92,12 @@ def measure_mode(rig, firmware, row: BenchRow, samples: int, seed: int) -> ModeR
         decoder.feed(b"".join(board.advance(BOOT_US)))
         min_period = 100
         # every other leg out, the others in: the length controller has work to do
-        targets = [min(a.max_length_mm, max(a.min_length_mm, length + SETPOINT_OFFSET_MM * (-1 if k % 2 else 1)))
-                   for k, (a, length) in enumerate(zip(rig.actuators, board.plant.state.lengths_mm))]
+        offset_mm = setpoint_offset_mm(rig, SETPOINT_OFFSET_MM)
+        lengths = board.plant.state.lengths_mm
+        if offset_mm == 0.0:  # a hold: the lengths the pots read, which the controller regulates
+            lengths = board.pots.reading_mm(lengths)
+        targets = [min(a.max_length_mm, max(a.min_length_mm, length + offset_mm * (-1 if k % 2 else 1)))
+                   for k, (a, length) in enumerate(zip(rig.actuators, lengths))]
         configure_seq = 1
         for seq, msg in enumerate((m.GetInfo(),
                                    m.Configure(period_us=min_period, sensor_mask=sensor_mask(rig, row),

@@ -86,6 +86,21 @@ TARGETS: dict[str, list[Target]] = {
 }
 
 
+def _stem(rig) -> str:
+    return Path(rig.source_path).stem if getattr(rig, "source_path", None) else ""
+
+
 def targets_for_rig(rig) -> list[Target]:
-    stem = Path(rig.source_path).stem if getattr(rig, "source_path", None) else ""
-    return TARGETS.get(stem, [])
+    return TARGETS.get(_stem(rig), [])
+
+
+# How far the rows with control drive the legs (every other one out, the others in), by rig file
+# where the benchmark's default does not suit it. The tripod gimbal's 10 mm platform on 206 mm legs
+# assembles only within a few millimetres of its home lengths (20 mm away its loops do not close),
+# and its stabilising motion is hundredths of a millimetre: its controller holds the legs where
+# they are (within the 50 um deadband), and row 7's solve follows the pots' noise.
+SETPOINT_OFFSETS_MM: dict[str, float] = {"tripod_gimbal": 0.0, "tripod_gimbal_eq15": 0.0}
+
+
+def setpoint_offset_mm(rig, default_mm: float) -> float:
+    return SETPOINT_OFFSETS_MM.get(_stem(rig), default_mm)
