@@ -8,7 +8,7 @@ from pathlib import Path
 
 from hil.host import live as live_view
 from hil.commands import _args
-from hil.devices.emulator.options import add_emulator_arguments, emulator_config_from_args
+from hil.devices.emulator.options import add_emulator_arguments, disturbance_from_args, emulator_config_from_args
 from hil.core.table2 import DEFAULT_WORK_MODE, WORK_MODES
 from hil.host.recording import check_recording_path
 from hil.core.estimation.chain import skipped_estimators
@@ -16,6 +16,7 @@ from hil.core.kinematics.interface import check_session_kind
 from hil.core.rig import resolve_rig
 from hil.host.session import SessionConfig, SessionRunner
 from hil.host.session_display import summary_table
+from hil.host.stabilizer import STABILIZE_MODES, check_stabilizable, session_setpoints
 from hil.core.trajectory import trajectory_from_spec
 from hil.devices.urls.devices import url_from_args
 
@@ -47,6 +48,11 @@ def register(subparsers) -> None:
                         help="on-board work mode, a row of the paper's Table 2 (default 4)")
     parser.add_argument("--watchdog-ms", type=_args.integer("ms", 0, 65535), default=500,
                         help="device watchdog timeout, 0 disables (default 500 ms)")
+    parser.add_argument("--stabilize", choices=STABILIZE_MODES, default=None,
+                        help="keep the camera platform level on the moving base instead of following the "
+                             "trajectory: harmonic (base-IMU feedforward of the rotor harmonics, trimmed by the "
+                             "platform IMU), feedforward (base IMU only) or none (held at home: the open-loop "
+                             "baseline); needs --disturbance uav and a base IMU")
     parser.add_argument("--no-progress", action="store_true", help="no live display")
     add_live_arguments(parser, "serve the session live to Foxglove")
     add_emulator_arguments(parser)
@@ -85,6 +91,8 @@ def main(args) -> int:
     check_recording_path(args.out, force=args.force)  # before anything is opened or generated
     rig = resolve_rig(args.rig)
     check_session_kind(rig.mechanism, args.rig)
+    if args.stabilize is not None:
+        check_stabilizable(rig, args.rig, args.stabilize, args.disturbance)
     trajectory = trajectory_from_spec(rig, args.trajectory, args.duration, args.trajectory_seed)
     if args.emulate:
         emulator_config_from_args(args, rig)  # the flags' own words for a combination they refuse
@@ -106,6 +114,9 @@ def _run(args, rig, trajectory, live) -> int:
         port=url_from_args("emu", args.rig, args) if args.emulate else args.port,
         work_mode=args.work_mode, watchdog_ms=args.watchdog_ms,
         camera=args.camera, trajectory_spec=args.trajectory, force=args.force, live=live,
+        setpoints=None if args.stabilize is None else session_setpoints(
+            rig, args.rig, args.stabilize, args.rate, disturbance_from_args(args, rig) if args.emulate else None,
+            speed=args.speed if args.emulate else 1.0),
     )
     runner = SessionRunner(config, progress=not args.no_progress)
     try:

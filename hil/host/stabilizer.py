@@ -23,6 +23,7 @@ import time
 
 import numpy as np
 
+from hil.core.kinematics.interface import pose_from_edge, pose_names
 from hil.core.stabilization import HarmonicStabilizer, LengthLoop, StabilizerConfig
 from hil.errors import HilError
 from hil.host.setpoints import STATUS_PERIOD_US
@@ -46,46 +47,74 @@ def _imu_index(rig, body: str) -> int | None:
 
 def check_stabilizable(rig, rig_option: str, mode: str, disturbance: str | None) -> None:
     """Refuse, in one line, a --stabilize that cannot work: before anything is opened."""
-    if mode == "none":
-        return
-    if disturbance in (None, "none"):
-        raise StabilizeError(f"--stabilize {mode} needs --disturbance uav: without a moving base there is "
-                             "nothing to stabilise")
-    if _imu_index(rig, BASE_BODY) is None:
-        raise StabilizeError(f"--stabilize {mode}: rig {rig_option!r} has no [[imus]] entry with body = "
-                             f"\"{BASE_BODY}\" (the base IMU the controller reads)")
     names = [c.name for c in rig.mechanism.pose_coordinates]
     if names[3:5] != ["roll", "pitch"]:
         raise StabilizeError(f"--stabilize {mode}: rig {rig_option!r} is not a spatial mechanism "
                              f"(its pose is {' '.join(names)}); levelling needs roll and pitch")
+    if mode != "none" and disturbance in (None, "none"):
+        raise StabilizeError(f"--stabilize {mode} needs --disturbance uav: without a moving base there is "
+                             "nothing to stabilise")
+    if rig.uav is None:
+        raise StabilizeError(f"--stabilize {mode}: rig {rig_option!r} has no [disturbance.uav] table "
+                             "(the rotor whose harmonics the controller estimates)")
+    if mode != "none" and _imu_index(rig, BASE_BODY) is None:
+        raise StabilizeError(f"--stabilize {mode}: rig {rig_option!r} has no [[imus]] entry with body = "
+                             f"\"{BASE_BODY}\" (the base IMU the controller reads)")
+    length_loops(rig, rig_option, 1.0)
 
 
-def length_loops(rig, period_s: float, actuator_params) -> list[LengthLoop]:
-    """The device's length loop per actuator: `actuator_params` one object per actuator with
-    `motor_tau_s`, `full_speed_error_mm` (the rig's emulator parameters, or the firmware's)."""
-    return [LengthLoop(a.max_speed_mm_s / p.full_speed_error_mm, p.motor_tau_s, period_s, a.max_speed_mm_s,
-                       a.min_length_mm, a.max_length_mm) for a, p in zip(rig.actuators, actuator_params)]
+def length_loops(rig, rig_option: str, period_s: float) -> list[LengthLoop]:
+    """The device's length loop per actuator, from the rig's [[actuators]] servo keys
+    (`motor_tau_s`, `full_speed_error_mm`): the response the stabiliser inverts."""
+    loops = []
+    for a in rig.actuators:
+        if a.motor_tau_s is None or a.full_speed_error_mm is None:
+            raise StabilizeError(f"--stabilize: rig {rig_option!r} actuator {a.name!r} gives no motor_tau_s and "
+                                 "full_speed_error_mm (the length servo the stabiliser inverts; rigs/README.md)")
+        loops.append(LengthLoop(a.max_speed_mm_s / a.full_speed_error_mm, a.motor_tau_s, period_s,
+                                a.max_speed_mm_s, a.min_length_mm, a.max_length_mm))
+    return loops
+
+
+def session_setpoints(rig, rig_option: str, mode: str, rate_hz: float, uav=None,
+                      speed: float = 1.0) -> StabilizerSchedule:
+    """The setpoint source of `hil run --stabilize MODE` (checked by `check_stabilizable`): the
+    harmonics of `uav` (hil.core.disturbance.UavParams; default the rig's [disturbance.uav]),
+    the platform's home at the workspace centre; `speed` the device's pace (device seconds per
+    host second: the emulator's --speed)."""
+    uav = uav if uav is not None else rig.uav
+    if uav is None:
+        raise StabilizeError(f"--stabilize {mode}: rig {rig_option!r} has no [disturbance.uav] table "
+                             "(the rotor whose harmonics the controller estimates)")
+    period_s = 1.0 / rate_hz
+    ws = rig.require("workspace", for_command="--stabilize (the platform's home is the workspace centre)")
+    mech = rig.mechanism
+    home = pose_from_edge(mech, [0.5 * (ws[k][0] + ws[k][1]) for k in pose_names(mech)])
+    loops = length_loops(rig, rig_option, period_s)
+    return StabilizerSchedule(rig, mode, home, loops, uav.f1_hz, uav.orders, period_s, speed=speed)
 
 
 class ApplyClock:
     """Device time at which a setpoint sent now will act. `fixed_lead_s` is added to the
-    sample's time when `stamped` is off; with it on, the host clock is mapped to the device's
-    by the least (arrival − stamp) seen, and the setpoint acts at the latest sample instant
-    (on the sample grid of `period_s`) the device has reached by now."""
+    sample's time when `stamped` is off; with it on, the host clock (scaled by `speed`, device
+    seconds per host second: an emulator paced slower or faster than real time) is mapped to the
+    device's by the least (arrival − stamp) seen, and the setpoint acts at the latest sample
+    instant (on the sample grid of `period_s`) the device has reached by now."""
 
-    def __init__(self, period_s: float, stamped: bool = True, fixed_lead_s: float = 0.0):
+    def __init__(self, period_s: float, stamped: bool = True, fixed_lead_s: float = 0.0, speed: float = 1.0):
         self.period_s = period_s
         self.stamped = stamped
         self.fixed_lead_s = fixed_lead_s
+        self.speed = speed
         self._offset_s = math.inf
 
     def arrived(self, t_dev_s: float, t_host_s: float) -> None:
-        self._offset_s = min(self._offset_s, t_host_s - t_dev_s)
+        self._offset_s = min(self._offset_s, t_host_s * self.speed - t_dev_s)
 
     def apply_time(self, t_dev_s: float, t_host_now_s: float) -> float:
         if not self.stamped or not math.isfinite(self._offset_s):
             return t_dev_s + self.fixed_lead_s
-        behind = max(0.0, t_host_now_s - self._offset_s - t_dev_s)
+        behind = max(0.0, t_host_now_s * self.speed - self._offset_s - t_dev_s)
         return t_dev_s + math.floor(behind / self.period_s + 1e-6) * self.period_s + self.fixed_lead_s
 
 
@@ -95,7 +124,7 @@ class StabilizerSchedule:
     topic = TOPIC
 
     def __init__(self, rig, mode: str, home_pose, loops, f1_hz: float, orders, period_s: float,
-                 stamped: bool = True, sensor_delay_s: float = 0.0):
+                 stamped: bool = True, sensor_delay_s: float = 0.0, speed: float = 1.0):
         if mode not in STABILIZE_MODES:
             raise StabilizeError(f"--stabilize: unknown mode {mode!r} (choose from {', '.join(STABILIZE_MODES)})")
         self.mode = mode
@@ -103,7 +132,7 @@ class StabilizerSchedule:
         config = StabilizerConfig(f1_hz=f1_hz, orders=tuple(orders), sensor_delay_s=sensor_delay_s,
                                   trim_gain=TRIM_GAIN if mode == "harmonic" else 0.0)
         self.controller = HarmonicStabilizer(rig.mechanism, home_pose, loops, config, harmonic=mode != "none")
-        self.clock = ApplyClock(period_s, stamped=stamped)
+        self.clock = ApplyClock(period_s, stamped=stamped, speed=speed)
         self._base = _imu_index(rig, BASE_BODY)
         self._platform = next((i for i, imu in enumerate(rig.imus) if imu.body == "platform"), None)
         self._next_status_us = 0
@@ -116,7 +145,7 @@ class StabilizerSchedule:
         c = self.controller.config
         return {"stabilize": self.mode, "f1_hz": c.f1_hz, "orders": list(c.orders), "stamped": self.clock.stamped,
                 "trim_gain": c.trim_gain, "forgetting": c.forgetting, "attitude_tau_s": c.attitude_tau_s,
-                "sensor_delay_s": c.sensor_delay_s, "setpoint_every": "sample"}
+                "sensor_delay_s": c.sensor_delay_s, "setpoint_every": "sample", "speed": self.clock.speed}
 
     def restart(self, t_us: int, t0_us: int) -> None:
         self._next_status_us = t_us + STATUS_PERIOD_US
