@@ -153,14 +153,6 @@ static bool second_minimum(float ga, float gb, float delta, float *v1, float *v2
     return true;
 }
 
-static void sym_mul(const float m[6], const float v[3], float out[3])
-{
-    /* a symmetric 3x3 (00 01 02 11 12 22) times a 3-vector */
-    out[0] = m[0] * v[0] + m[1] * v[1] + m[2] * v[2];
-    out[1] = m[1] * v[0] + m[3] * v[1] + m[4] * v[2];
-    out[2] = m[2] * v[0] + m[4] * v[1] + m[5] * v[2];
-}
-
 static float dot3(const float a[3], const float b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
 /* The normal equations in (t, w), w = (cos yaw, sin yaw), of one sample: S = sum P,
@@ -233,46 +225,76 @@ static void assemble(const leg_terms_t *s, const float trig[4], normal_eq_t *ne)
     ne->yw[1] = qby[0] - qbx[1] - s->Bh; /* sum B . h = sum b_y q_x - b_x q_y */
 }
 
-/* After eliminating t: f(w) = w^T Hr w - 2 g^T w (+ const), and t = (z - X w) / det with
- * X = det S^-1 K, z = det S^-1 y (S^-1 by its adjugate). */
+/* After eliminating t: f(w) = w^T Hr w - 2 g^T w (+ const), Hr = H - K^T S^-1 K, g = yw - K^T S^-1 y,
+ * and t = S^-1 (y - K w), with S = L D L^T (L unit lower triangular): the quadratic forms are
+ * (L^-1 K)^T D^-1 (L^-1 K), and so on, from the forward substitutions wA = L^-1 KA, wB, wy. */
 typedef struct {
     float h00, h01, h11, g0, g1;
-    float XA[3], XB[3], z[3];
-    float inv_det;
+    float l10, l20, l21, inv_d[3];
+    float wA[3], wB[3], wy[3];
     float h_scale; /* trace of H before the elimination: the scale "the yaw does not enter" is judged on */
 } yaw_problem_t;
+
+static void forward(const yaw_problem_t *yp, const float v[3], float w[3])
+{
+    w[0] = v[0];
+    w[1] = v[1] - yp->l10 * w[0];
+    w[2] = v[2] - yp->l20 * w[0] - yp->l21 * w[1];
+}
 
 static bool eliminate_t(const normal_eq_t *ne, uint8_t n_legs, yaw_problem_t *yp)
 {
     const float n = (float)n_legs, *rr = ne->rr;
     const float S[6] = {n - rr[0], -rr[1], -rr[2], n - rr[3], -rr[4], n - rr[5]};
-    /* det / (tr S / 3)^3 -> 0 when every leg line is parallel */
-    const float adj[6] = {S[3] * S[5] - S[4] * S[4], S[2] * S[4] - S[1] * S[5], S[1] * S[4] - S[2] * S[3],
-                          S[0] * S[5] - S[2] * S[2], S[1] * S[2] - S[0] * S[4], S[0] * S[3] - S[1] * S[1]};
-    float det = S[0] * adj[0] + S[1] * adj[1] + S[2] * adj[2];
+    /* S is a sum of projections, positive definite unless the leg lines leave a translation
+     * free: LDL^T without pivoting, three divisions, about 20 products fewer than the
+     * adjugate's solve of three right-hand sides */
+    float d0 = S[0];
+    float i0 = 1.0f / d0;
+    float l10 = S[1] * i0, l20 = S[2] * i0;
+    float d1 = S[3] - l10 * S[1];
+    float e = S[4] - l20 * S[1];
+    float i1 = 1.0f / d1;
+    float l21 = e * i1;
+    float d2 = S[5] - l20 * S[2] - l21 * e;
+    /* det S = d0 d1 d2; det / (tr S / 3)^3 -> 0 when every leg line is parallel (a NaN fails) */
     float tr3 = (S[0] + S[3] + S[5]) * (1.0f / 3.0f);
-    if (!(det > RANK_LIMIT * tr3 * tr3 * tr3)) {
+    if (!(d0 > 0.0f && d1 > 0.0f && d0 * d1 * d2 > RANK_LIMIT * tr3 * tr3 * tr3)) {
         return false;
     }
-    sym_mul(adj, ne->KA, yp->XA);
-    sym_mul(adj, ne->KB, yp->XB);
-    sym_mul(adj, ne->y, yp->z);
-    float inv_det = 1.0f / det;
-    yp->inv_det = inv_det;
+    yp->l10 = l10;
+    yp->l20 = l20;
+    yp->l21 = l21;
+    yp->inv_d[0] = i0;
+    yp->inv_d[1] = i1;
+    yp->inv_d[2] = 1.0f / d2;
+    forward(yp, ne->KA, yp->wA);
+    forward(yp, ne->KB, yp->wB);
+    forward(yp, ne->y, yp->wy);
+    float uA[3], uB[3]; /* D^-1 wA, D^-1 wB */
+    for (uint8_t i = 0; i < 3u; i++) {
+        uA[i] = yp->wA[i] * yp->inv_d[i];
+        uB[i] = yp->wB[i] * yp->inv_d[i];
+    }
     yp->h_scale = ne->H[0] + ne->H[2];
-    yp->h00 = ne->H[0] - dot3(ne->KA, yp->XA) * inv_det;
-    yp->h01 = ne->H[1] - dot3(ne->KA, yp->XB) * inv_det;
-    yp->h11 = ne->H[2] - dot3(ne->KB, yp->XB) * inv_det;
-    yp->g0 = ne->yw[0] - dot3(ne->KA, yp->z) * inv_det;
-    yp->g1 = ne->yw[1] - dot3(ne->KB, yp->z) * inv_det;
+    yp->h00 = ne->H[0] - dot3(uA, yp->wA);
+    yp->h01 = ne->H[1] - dot3(uA, yp->wB);
+    yp->h11 = ne->H[2] - dot3(uB, yp->wB);
+    yp->g0 = ne->yw[0] - dot3(uA, yp->wy);
+    yp->g1 = ne->yw[1] - dot3(uB, yp->wy);
     return true;
 }
 
+/* t = L^-T D^-1 L^-1 (y - K w) */
 static void translation(const yaw_problem_t *yp, float c, float s, float t[3])
 {
+    float u[3];
     for (uint8_t i = 0; i < 3u; i++) {
-        t[i] = (yp->z[i] - yp->XA[i] * c - yp->XB[i] * s) * yp->inv_det;
+        u[i] = (yp->wy[i] - yp->wA[i] * c - yp->wB[i] * s) * yp->inv_d[i];
     }
+    t[2] = u[2];
+    t[1] = u[1] - yp->l21 * t[2];
+    t[0] = u[0] - yp->l10 * t[1] - yp->l20 * t[2];
 }
 
 static float fit(const yaw_problem_t *yp, float c, float s)
