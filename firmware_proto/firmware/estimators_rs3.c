@@ -6,6 +6,7 @@
 #include "filters.h"
 #include "onboard.h"
 #include "rig_config.h"
+#include "ups_angle.h"
 #include "ups_math.h"
 
 #if defined(RIG_ONBOARD_KIND_RS3)
@@ -36,7 +37,8 @@ static const int8_t accel_axes[RS3_SENSED_COUNT][3][2] = RIG_RS3_ACCEL_AXES;
 static const int8_t gyro_axes[RS3_SENSED_COUNT][3][2] = RIG_RS3_GYRO_AXES;
 static const float gyro_lsb_dps[RS3_SENSED_COUNT] = RIG_RS3_GYRO_LSB_DPS;
 static const float accel_min_counts2[RS3_SENSED_COUNT] = RIG_RS3_ACCEL_MIN_COUNTS2;
-static const float up_angle_rad[RS3_LEG_COUNT] = RIG_RS3_UP_ANGLE_RAD;
+static const float up_cos[RS3_LEG_COUNT] = RIG_RS3_UP_COS;
+static const float up_sin[RS3_LEG_COUNT] = RIG_RS3_UP_SIN;
 static const float complementary_tau[ONBOARD_ANGLE_COUNT] = RIG_COMPLEMENTARY_TAU;
 static const float kalman_q_angle[ONBOARD_ANGLE_COUNT] = RIG_KALMAN_Q_ANGLE;
 static const float kalman_q_bias[ONBOARD_ANGLE_COUNT] = RIG_KALMAN_Q_BIAS;
@@ -60,18 +62,23 @@ static void mapped(const int8_t axes[3][2], const int16_t raw[3], float out[3])
     }
 }
 
-bool rs3_hinge_angle(uint8_t leg, const int16_t accel_raw[3], float *theta_rad)
+bool rs3_hinge_angle(uint8_t leg, const int16_t accel_raw[3], float *theta_rad, float sc[2])
 {
     float m[3];
     mapped(accel_axes[leg], accel_raw, m);
     float xy = m[0] * m[0] + m[1] * m[1];
-    *theta_rad = NAN;
+    *theta_rad = sc[0] = sc[1] = NAN;
     if (!(xy + m[2] * m[2] >= accel_min_counts2[leg])) {
         return false; /* the host's accel_invalid: below accel_min_g */
     }
     if (xy > 0.0f) {
-        /* eq. (3) in the hinge's plane: theta = atan2(up_y, up_x) - atan2(f_y, f_x) */
-        *theta_rad = wrap_rad(up_angle_rad[leg] - atan2f(m[1], m[0]));
+        /* eq. (3) in the hinge's plane: theta = atan2(up_y, up_x) - atan2(f_y, f_x), as the
+         * angle of the unit vector (cos, sin)(up) conj((f_x, f_y) / |.|), whose entries the
+         * pose takes as theta's cosine and sine */
+        float inv = 1.0f / sqrtf(xy), ux = m[0] * inv, uy = m[1] * inv;
+        sc[0] = up_sin[leg] * ux - up_cos[leg] * uy;
+        sc[1] = up_cos[leg] * ux + up_sin[leg] * uy;
+        *theta_rad = wrap_rad(ups_angle(sc[0], sc[1]));
     }
     return true;
 }
@@ -90,14 +97,15 @@ static bool platform_tilt(const int16_t accel_raw[3], float angle_rad[2], float 
         return false;
     }
     float inv_norm = 1.0f / sqrtf(n2), yz = sqrtf(yz2);
-    angle_rad[1] = atan2f(-m[0], yz);
+    /* atan2(-m_x, |(m_y, m_z)|) and atan2(m_y, m_z) as the angles of unit vectors (ups_angle.h) */
     sc[2] = -m[0] * inv_norm;
     sc[3] = yz * inv_norm;
+    angle_rad[1] = ups_angle(sc[2], sc[3]);
     if (sc[3] >= MIN_SINE) {
-        angle_rad[0] = atan2f(m[1], m[2]);
         float inv_yz = 1.0f / yz;
         sc[0] = m[1] * inv_yz;
         sc[1] = m[2] * inv_yz;
+        angle_rad[0] = ups_angle(sc[0], sc[1]);
     }
     return true;
 }
@@ -125,8 +133,8 @@ static float det3(float a0, float a1, float a2, float b0, float b1, float b2, fl
     return a0 * (b1 * c2 - b2 * c1) - a1 * (b0 * c2 - b2 * c0) + a2 * (b0 * c1 - b1 * c0);
 }
 
-bool rs3_orientation_pose(const float theta[RS3_LEG_COUNT], float roll, float pitch, uint8_t leg_mask,
-                          float pose[RS3_POSE_COUNT])
+bool rs3_orientation_pose(const float theta[RS3_LEG_COUNT], float roll, float pitch, const float sc[][2],
+                          uint8_t leg_mask, float pose[RS3_POSE_COUNT])
 {
     if (roll != roll || pitch != pitch) {
         return false;
@@ -135,8 +143,13 @@ bool rs3_orientation_pose(const float theta[RS3_LEG_COUNT], float roll, float pi
      * t_k . (r0 + Rz(yaw) q_k - a_k) = 0 are t_kx x + t_ky y + A_k cos yaw + B_k sin yaw = 0
      * (t_k . a_k = 0 and t_kz = 0 for tangential axes): the 3x4 system's null vector by minors */
     float sr, cr, sp, cp;
-    sin_cos(roll, &sr, &cr);
-    sin_cos(pitch, &sp, &cp);
+    if (sc) {
+        sr = sc[RS3_LEG_COUNT][0], cr = sc[RS3_LEG_COUNT][1], sp = sc[RS3_LEG_COUNT + 1u][0];
+        cp = sc[RS3_LEG_COUNT + 1u][1];
+    } else {
+        sin_cos(roll, &sr, &cr);
+        sin_cos(pitch, &sp, &cp);
+    }
     float q[RS3_LEG_COUNT][3], n[RS3_LEG_COUNT][4];
     for (uint8_t k = 0; k < RS3_LEG_COUNT; k++) {
         const float *p = plat_mm[k];
@@ -171,7 +184,7 @@ bool rs3_orientation_pose(const float theta[RS3_LEG_COUNT], float roll, float pi
     /* of the two solutions (yaw, yaw + pi) the one nearest yaw 0: cos yaw = v2 / scale >= 0 */
     float inv = (v[2] < 0.0f ? -1.0f : 1.0f) / scale;
     float x = v[0] * inv, y = v[1] * inv, cy = v[2] * inv, sy = v[3] * inv;
-    float yaw = atan2f(sy, cy);
+    float yaw = ups_angle(sy, cy); /* cos yaw >= 0: inside [-pi/2, pi/2] */
     /* the platform joints at z = 0, J_k = r0 + Rz(yaw) q_k; the height from the leg angles */
     float sum = 0.0f, weight = 0.0f;
     for (uint8_t k = 0; k < RS3_LEG_COUNT; k++) {
@@ -180,7 +193,11 @@ bool rs3_orientation_pose(const float theta[RS3_LEG_COUNT], float roll, float pi
         }
         float j0 = x + cy * q[k][0] - sy * q[k][1], j1 = y + sy * q[k][0] + cy * q[k][1], j2 = q[k][2];
         float s, c;
-        sin_cos(theta[k], &s, &c);
+        if (sc) {
+            s = sc[k][0], c = sc[k][1];
+        } else {
+            sin_cos(theta[k], &s, &c);
+        }
 #if defined(RIG_RS3_KNEES)
         /* rrs3.forward_orientation: the knee K_k = a_k + M (sin e_k + cos e_z) at the crank angle,
          * w = J_k - K_k, |w + z e_z| = N: the upper root z = -w_z + sqrt(N^2 - w_x^2 - w_y^2) */
@@ -348,12 +365,13 @@ void onboard_orientation(work_filter_t filter, bool with_pose, const int16_t *im
                          float angle_deg[ONBOARD_ANGLE_COUNT], float pose[ONBOARD_POSE_COUNT])
 {
     float raw_rad[RS3_LEG_COUNT + 2u]; /* the raw angles as computed (no degree round trip) */
+    float raw_sc[RS3_LEG_COUNT + 2u][2]; /* and their sines and cosines, which the pose needs */
     for (uint8_t j = 0; j < RS3_SENSED_COUNT; j++) {
         const int16_t *reg = &imu[6u * body_imu[j]];
         float acc[2] = {NAN, NAN}, rate[2] = {NAN, NAN}, sc[4];
         uint8_t n = 1u;
         if (j < RS3_LEG_COUNT) {
-            bool valid = rs3_hinge_angle(j, reg, &acc[0]);
+            bool valid = rs3_hinge_angle(j, reg, &acc[0], raw_sc[j]);
             if (valid && filter != WORK_FILTER_RAW) {
                 /* observe.hinge_rate: the rate about the body's z axis */
                 const int8_t *axis = gyro_axes[j][2];
@@ -365,6 +383,9 @@ void onboard_orientation(work_filter_t filter, bool with_pose, const int16_t *im
             bool valid = platform_tilt(reg, acc, sc);
             if (valid && filter != WORK_FILTER_RAW) {
                 platform_rates(reg + 3, sc, rate);
+            }
+            for (uint8_t i = 0; i < 4u; i++) {
+                raw_sc[j + i / 2u][i % 2u] = sc[i];
             }
         }
         for (uint8_t i = 0; i < n; i++) {
@@ -396,7 +417,9 @@ void onboard_orientation(work_filter_t filter, bool with_pose, const int16_t *im
         raw_rad[RS3_SENSED_COUNT] = angle_deg[body_column[RS3_SENSED_COUNT - 1u] + 1u] * DEG_TO_RAD;
     }
     float q[RS3_POSE_COUNT];
-    if (rs3_orientation_pose(raw_rad, raw_rad[RS3_LEG_COUNT], raw_rad[RS3_LEG_COUNT + 1u], RIG_RS3_POSE_LEG_MASK, q)) {
+    /* raw angles: their sines and cosines are the observation's; filtered ones need their own */
+    if (rs3_orientation_pose(raw_rad, raw_rad[RS3_LEG_COUNT], raw_rad[RS3_LEG_COUNT + 1u],
+                             filter == WORK_FILTER_RAW ? (const float(*)[2])raw_sc : NULL, RIG_RS3_POSE_LEG_MASK, q)) {
         pose_out(q, pose);
     }
 }

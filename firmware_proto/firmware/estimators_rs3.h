@@ -28,14 +28,16 @@
 #define RS3_SENSED_COUNT 4u /* the legs' hinged bodies, then the platform */
 #define RS3_POSE_COUNT 6u   /* x, y, z mm; roll, pitch, yaw */
 
-/* Leg `leg`'s angle theta (rad, [-pi, pi)) from the raw accelerometer counts of its hinged body;
- * false below accel_min_g; NaN when the reading has no component in the hinge's plane. */
-bool rs3_hinge_angle(uint8_t leg, const int16_t accel_raw[3], float *theta_rad);
+/* Leg `leg`'s angle theta (rad, [-pi, pi)) and sc = (sin theta, cos theta) from the raw
+ * accelerometer counts of its hinged body; false below accel_min_g; NaN when the reading has no
+ * component in the hinge's plane. */
+bool rs3_hinge_angle(uint8_t leg, const int16_t accel_raw[3], float *theta_rad, float sc[2]);
 /* The pose (x, y, z mm; roll, pitch, yaw rad) from the legs' theta and the platform's roll and
- * pitch (rad) over the legs of `leg_mask` (bit k = leg k + 1); false (pose untouched) where the
- * kind's forward_orientation gives NaN. */
-bool rs3_orientation_pose(const float theta[RS3_LEG_COUNT], float roll, float pitch, uint8_t leg_mask,
-                          float pose[RS3_POSE_COUNT]);
+ * pitch (rad) over the legs of `leg_mask` (bit k = leg k + 1); `sc` (or NULL: computed here) the
+ * (sine, cosine) of the three thetas, roll and pitch; false (pose untouched) where the kind's
+ * forward_orientation gives NaN. */
+bool rs3_orientation_pose(const float theta[RS3_LEG_COUNT], float roll, float pitch, const float sc[][2],
+                          uint8_t leg_mask, float pose[RS3_POSE_COUNT]);
 /* Exactly `iterations` Newton steps on the equivalent leg lengths (mm) from the leg angles
  * `theta` (rad, updated in place), then the pose of the result (mm, rad); returns the largest
  * platform-side distance error (mm), NaN when a step was singular (theta and pose then hold
