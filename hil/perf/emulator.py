@@ -23,13 +23,16 @@ import argparse
 import numpy as np
 
 from hil.commands import _args
+from hil.core.disturbance import DISTURBANCES
 from hil.devices.emulator import device as emulator
+from hil.devices.emulator.base_frames import MovingBase
 from hil.devices.emulator.imu_model import ImuBank, ImuModel
 from hil.devices.emulator.plant import Plant, truth_geometry
 from hil.devices.emulator.pot_model import PotModel
 from hil.devices.emulator.timing import SampleScheduler, work_cost_us
 from hil.core.rig import resolve_rig
 from hil.core.trajectory import sine_trajectory
+from hil.errors import HilError
 
 
 TARGET_SPEEDUP = 50.0
@@ -70,13 +73,24 @@ def register(subparsers) -> None:
                    help="device time between setpoints, ms (comma-separated; default 20 as a session sends, "
                         "and 320: long undisturbed blocks)")
     p.add_argument("--repeats", type=_args.count, default=5)
+    p.add_argument("--disturbance", action="append", choices=DISTURBANCES, default=None,
+                   help="the base: none (still, default) or uav (the rig's [disturbance.uav], with SIM_BASE); "
+                        "repeat to measure both in the same run, interleaved")
     p.add_argument("--json", action="store_true", help="print the results as one JSON object")
     p.set_defaults(func=main)
 
 
-def free_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict:
+class PerfDisturbanceError(HilError):
+    """--disturbance uav for a rig without a [disturbance.uav] table."""
+
+
+def _uav(rig, disturbance: str):
+    return rig.uav if disturbance == "uav" else None
+
+
+def free_run(rig, rate_hz: float, seconds: float, setpoint_ms: float, disturbance: str = "none") -> dict:
     traj = sine_trajectory(rig, seconds)
-    dev = emulator.EmulatedDevice(rig)
+    dev = emulator.EmulatedDevice(rig, emulator.EmulatorConfig.for_rig(rig, disturbance=_uav(rig, disturbance)))
     out_bytes = 0
     start, cpu0 = time.perf_counter(), time.process_time()
     for frames in emulator.free_run(dev, traj, rate_hz, seconds, setpoint_ms):
@@ -86,7 +100,7 @@ def free_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict:
             "wire_bytes": out_bytes, "us_per_sample": wall / max(1, dev.counters.samples_sent) * 1e6}
 
 
-def sensors_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict:
+def sensors_run(rig, rate_hz: float, seconds: float, setpoint_ms: float, disturbance: str = "none") -> dict:
     """`free_run`'s per-sample work without the protocol: the device's plant, IMU bank and
     potentiometers stepped in the device's blocks (the samples of its scheduler, with its
     jitter and loop cost, up to each setpoint arrival and at most MAX_BLOCK_SAMPLES)."""
@@ -99,6 +113,8 @@ def sensors_run(rig, rate_hz: float, seconds: float, setpoint_ms: float) -> dict
     imu_rngs = [np.random.default_rng(s) for s in seeds[3].spawn(len(rig.imus))]
     bank = ImuBank([ImuModel(rig, i, imu_rngs[i], cfg.imu_noise) for i in range(len(rig.imus))])
     pots = PotModel(rig, np.random.default_rng(seeds[4]), cfg.pot_noise)
+    base = MovingBase.of_config(_uav(rig, disturbance), cfg.seed)
+    bank.set_base(None if base is None else base.disturbance)
     sched = SampleScheduler(period_us=int(round(1e6 / rate_hz)), cost_us=work_cost_us(emulator.DEFAULT_WORK_MODE,
                             cfg.speedup), jitter_us=cfg.jitter_us, rng=np.random.default_rng(cfg.seed))
     samples, plant_us, t_us = 0, 0.0, 0.0
@@ -128,23 +144,29 @@ def main(args) -> int:
 
     rigs = [resolve_rig(name) for name in (args.rig or ["planar_3rpr_paper"])]
     stages = list(dict.fromkeys(args.stage or ["device"]))
+    disturbances = list(dict.fromkeys(args.disturbance or ["none"]))
+    lacking = [r.rig_id for r in rigs if r.uav is None]
+    if "uav" in disturbances and lacking:
+        raise PerfDisturbanceError(f"--disturbance uav: rig {lacking[0]!r} has no [disturbance.uav] table")
     runners = {"device": free_run, "sensors": sensors_run}
     cases = [(stage, i, r) for stage in stages for i in args.setpoint_ms for r in args.rates]
+    # each rig under each base, interleaved (the first is the ratio reference)
+    rigs = [(rig, d) for rig in rigs for d in disturbances]
     results = []
     with Progress(transient=True, console=Console(stderr=True)) as progress:
         task = progress.add_task("free-running emulator", total=len(cases) * len(rigs) * args.repeats)
         for stage, setpoint_ms, rate in cases:
             runs = [[] for _ in rigs]
             for _ in range(args.repeats):
-                for k, rig in enumerate(rigs):
-                    runs[k].append(runners[stage](rig, rate, args.seconds, setpoint_ms))
+                for k, (rig, disturbance) in enumerate(rigs):
+                    runs[k].append(runners[stage](rig, rate, args.seconds, setpoint_ms, disturbance))
                     progress.advance(task)
             reference = None
-            for rig, rig_runs in zip(rigs, runs):
+            for (rig, disturbance), rig_runs in zip(rigs, runs):
                 median = statistics.median(r["speedup"] for r in rig_runs)
                 reference = median if reference is None else reference
                 results.append({
-                    "stage": stage, "rig": rig.rig_id, "kind": rig.mechanism.kind,
+                    "stage": stage, "rig": rig.rig_id, "kind": rig.mechanism.kind, "disturbance": disturbance,
                     "imus": len(rig.imus), "actuators": len(rig.actuators),
                     "rate_hz": rate, "setpoint_ms": setpoint_ms,
                     "speedup_median": median,
@@ -166,7 +188,8 @@ def main(args) -> int:
                 "µs per sample", "runs (range)"):
         table.add_column(col, justify="right")
     for r in results:
-        table.add_row(r["stage"], r["rig"], f"{r['rate_hz']:g} Hz", f"{r['setpoint_ms']:g} ms",
+        table.add_row(r["stage"], r["rig"] + ("" if r["disturbance"] == "none" else f" ({r['disturbance']})"),
+                      f"{r['rate_hz']:g} Hz", f"{r['setpoint_ms']:g} ms",
                       f"{r['speedup_median']:.1f}×", f"[{r['speedup_cpu_median']:.1f}×]", f"{r['ratio_to_first_rig']:.2f}",
                       f"{r['us_per_sample_median']:.1f}",
                       f"{min(r['speedup_runs']):g}–{max(r['speedup_runs']):g}")

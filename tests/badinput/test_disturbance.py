@@ -74,6 +74,11 @@ CASES = [
          "hil: error: {tmp}/rig.toml: disturbance.uav.broadband_band_hz: expected [low, high] with low < high, "
          "got [40.0, 2.0]",
          setup=_tripod("broadband_band_hz = [2.0, 40.0]", "broadband_band_hz = [40.0, 2.0]")),
+    Case("perf-rig-without-uav-table", ["perf", "emulator", "--rig", "stewart_6ups_bench", "--disturbance", "uav",
+                                        "--seconds", "1", "--repeats", "1"],
+         "hil: error: --disturbance uav: rig '6ups-desk' has no [disturbance.uav] table"),
+    Case("perf-unknown-disturbance", ["perf", "emulator", "--rig", "tripod_gimbal", "--disturbance", "UAV"],
+         "hil perf emulator: error: argument --disturbance: invalid choice: 'UAV' (choose from 'none', 'uav')"),
     Case("servo-tau-zero", _run_rig(),
          "hil: error: {tmp}/rig.toml: actuators[0].motor_tau_s: 0 outside the allowed range [0.0001, 10.0]",
          setup=_tripod("adc_bits = 12\nmotor_tau_s = 0.005\nfull_speed_error_mm = 2.0\ndeadband_mm = 0.002\n\n[[actuators]]\n"

@@ -127,3 +127,26 @@ def test_rig_file_table_is_validated_with_file_and_key():
           'accel_range_g = 2\ngyro_range_dps = 250\n'
     with pytest.raises(RigFileError, match=r"imus.*body.*'base'"):
         loads_rig(planar + imu, "p.toml")
+
+
+def test_levelling_the_shipped_disturbance_stays_within_the_tripods_speed_and_stroke():
+    # the platform held level in the world (the base's attitude undone, its yaw kept) by inverse
+    # kinematics: the joint motion the stabiliser must produce, with a wide margin on the limits
+    rig = resolve_rig("tripod_gimbal")
+    t = np.arange(0.0, 4.0, 1 / 200.0)
+    base = realise(rig.uav, np.random.default_rng(1)).at(t)
+    keep_yaw = rotation_rpy(np.zeros_like(t), np.zeros_like(t), base.rpy[:, 2])
+    relative = np.einsum("nji,njk->nik", base.rotation, keep_yaw)
+    roll = np.arctan2(relative[:, 2, 1], relative[:, 2, 2])
+    pitch = np.arcsin(-relative[:, 2, 0])
+    pose = np.column_stack([np.zeros((len(t), 2)), np.full(len(t), 100.0), roll, pitch, np.zeros_like(t)])
+    lengths = rig.mechanism.lengths(pose)
+    assert np.all(np.isfinite(lengths))
+    speed = np.abs(np.diff(lengths, axis=0)) * 200.0
+    limits = rig.length_limits_mm()
+    vmax = np.array([a.max_speed_mm_s for a in rig.actuators])
+    assert np.all(speed.max(axis=0) < 0.25 * vmax)  # ~9 mm/s of 100 on the slides
+    assert np.all(lengths.min(axis=0) > limits[:, 0] + 5.0) and np.all(lengths.max(axis=0) < limits[:, 1] - 5.0)
+    # and the slides do move: the vibration is tens of ADC counts of their 12-bit pots (0.015 mm)
+    travel = lengths.max(axis=0) - lengths.min(axis=0)
+    assert np.all(travel[:3] > 10 * np.array([a.resolution_mm for a in rig.actuators[:3]]))
