@@ -46,6 +46,7 @@ from hil.host.live_check import compare_live
 from hil.host.mcap_json import open_topics
 from hil.host.recorded import RecordedMessages, ReplayError
 from hil.host.recorded_samples import DecodedSamples, decoded_samples, frame_sequence
+from hil.host.replay_dynamics import dynamics_note, streamed_dynamics_section
 from hil.host.replay_blocks import WARMUP_SAMPLES, BlockEstimators
 from hil.host.replay_outputs import CsvWriter, OverlayWriter
 from hil.host.truth import GroundTruth, simulation_truth, truth_on_samples
@@ -381,6 +382,13 @@ class StreamingReplay:
                 np.radians(first.angles_deg[self.config.filter]), same_mode_mm=10.0, same_mode_deg=3.0)
             metrics["assembly_modes"]["window_samples"] = int(first.t_s.size)
             self.notes.append(assembly_modes_note(metrics["assembly_modes"]))
+        # issue 12: the recorded actuator forces, read in blocks (a long recording made before
+        # /sim/dynamics has no section: its recomputation needs every sample's truth at once)
+        dynamics = streamed_dynamics_section(self.path, self.rig, (self.recorded.topic_counts or {}).get(
+            "/sim/dynamics", 0), self.n)
+        if dynamics is not None:
+            metrics["dynamics"] = dynamics
+            self.notes.append(dynamics_note(dynamics))
         dead = metrics["invalid_samples"]["imu_dead"]
         if any(dead.values()):
             self.notes.append("dead IMU (registers frozen for " + f"{self.config.dead_imu_hold_s:g} s): "

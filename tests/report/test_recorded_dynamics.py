@@ -13,6 +13,7 @@ import pytest
 
 from hil.cli import main
 from hil.host.recording import TOPIC_SCHEMAS, schema_of_topic
+from hil.host.replay import replay_session
 from tests.report.dynamics_session import WEAK_LIMIT_N, record_session, rewrite_topic, topic_messages, weak_rig
 
 F32_LIMIT = float(np.float32(WEAK_LIMIT_N))
@@ -147,3 +148,22 @@ def test_recorded_efforts_that_are_not_finite_are_counted_and_excluded(session, 
     assert dyn["saturated_samples"] == int(held[5:].any(axis=1).sum())
     assert dyn["needed"]["leg3"]["peak_abs"] == pytest.approx(np.nanmax(np.abs(needed[5:, 2])))
     assert "5 samples whose recorded efforts are not finite (excluded)" in printed
+
+
+def test_a_recording_replayed_in_blocks_reports_the_same_forces_and_saturation(session, tmp_path):
+    """The long-recording replay (hil.host.replay_stream) reads /sim/dynamics one chunk at a
+    time: its section agrees with the one-pass replay's, which aligns the records on the samples."""
+    one = replay_session(session, stream=False).session.metrics["dynamics"]
+    blocks = replay_session(session, stream=True, out_dir=tmp_path / "b").session.metrics["dynamics"]
+    assert blocks["source"] == one["source"] == "recorded"
+    for key in ("samples", "saturated_samples", "samples_without_record", "samples_not_finite", "limit", "unit"):
+        assert blocks[key] == one[key], key
+    assert one["saturated_samples"] > 0
+    assert blocks["first_saturated_t_s"] == pytest.approx(one["first_saturated_t_s"])
+    for name in NAMES:
+        b, o = blocks["saturated_by_actuator"][name], one["saturated_by_actuator"][name]
+        assert b["samples"] == o["samples"] and (b["first_t_s"] is None) == (o["first_t_s"] is None)
+        assert b["first_t_s"] is None or b["first_t_s"] == pytest.approx(o["first_t_s"])
+        for side in ("needed", "got"):
+            assert blocks[side][name]["peak_abs"] == pytest.approx(one[side][name]["peak_abs"])
+    assert blocks["series"]["saturated"] == one["series"]["saturated"]
