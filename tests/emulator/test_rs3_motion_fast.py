@@ -17,18 +17,34 @@ from hil.devices.emulator.plant_dynamics import ForceLimit, affine_forces, coupl
 
 STEP_S = 1e-3  # plant_dynamics' second-difference step
 
-pytestmark = pytest.mark.skipif(not _rs3_motion_c.available(), reason="librs3motion.so not built (make build)")
 
 
-@pytest.fixture(scope="module", params=["rps3_bench", "rrs3_bench"])
-def case(request):
-    rig = resolve_rig(request.param)
+@pytest.fixture(autouse=True, scope="module")
+def _fast_forms_built():
+    # without the library every "fast" call below falls back to the reference and the
+    # comparisons could not fail: `make build` (which `make test` runs) builds it
+    assert _rs3_motion_c.available(), _rs3_motion_c._missing
+
+
+def _case(name):
+    rig = resolve_rig(name)
     mech = truth_geometry(rig, np.random.default_rng(7), 0.5)
     rng = np.random.default_rng(11)
     pose = mech.sample_workspace(rng, 40, rig.workspace)
     ldot = rng.normal(0.0, 20.0, (40, 3))  # mm/s: the actuators' speeds
     lddot = rng.normal(0.0, 600.0, (40, 3))  # mm/s²: their lag's accelerations
     return rig, mech, pose, ldot, lddot
+
+
+@pytest.fixture(scope="module", params=["rps3_bench", "rrs3_bench"])
+def case(request):
+    return _case(request.param)
+
+
+@pytest.fixture(scope="module")
+def rrs_case():
+    """The 3-RRS alone: its leg bodies are a crank and a coupler (the 3-RPS's are its legs)."""
+    return _case("rrs3_bench")
 
 
 def _curvature_rounding():
@@ -77,10 +93,8 @@ def test_body_angles_equal_the_reference(case):
     assert mech.body_angles(pose).shape == mech.body_angles(pose, form="reference").shape
 
 
-def test_leg_body_angles_equal_the_reference(case):
-    _, mech, pose, ldot, lddot = case
-    if mech.kind != "3rrs":
-        pytest.skip("the 3-RPS's leg bodies are its legs: no triangle to solve")
+def test_leg_body_angles_equal_the_reference(rrs_case):
+    _, mech, pose, ldot, lddot = rrs_case
     pd, pdd = mech.pose_motion_of_lengths(pose, ldot, lddot, STEP_S)
     (theta, td, tdd), (L, Ld, Ldd) = mech.leg_motion(pose, pd, pdd)
     fast = mech._leg_body_angles(theta, td, tdd, L, Ld, Ldd)
