@@ -86,9 +86,7 @@ def read_header(path, *, trust_metadata: bool = False) -> RecordedMessages:
     counts and time span, without reading one message: what a streaming replay plans with."""
     path = Path(path)
     _check_exists(path)
-    # (/sim/dynamics: counted for the streaming replay's forces section, read by it alone)
-    topics = ["/wire/rx", "/estimate/live", "/sim/truth", "/camera/truth", "/device/sample", "/camera/image",
-              "/sim/dynamics"]
+    topics = ["/wire/rx", "/estimate/live", "/sim/truth", "/camera/truth", "/device/sample", "/camera/image"]
     with open_topics(path, topics, need="/wire/rx") as reader:
         metadata, counts, span = reader.metadata, reader.counts, reader.span_ns
     check_recording_metadata(path, metadata, trust_metadata=trust_metadata)

@@ -26,7 +26,7 @@ import numpy as np
 
 from hil.core.dynamics.inverse import dynamic_model, track_forces
 from hil.host.device_time import unwrap_u32
-from hil.host.mcap_json import open_topics, read_topics
+from hil.host.mcap_json import read_topics
 from hil.host.recorded import ReplayError, nan_if_null
 
 # At most this many points per series in metrics.json (the report's figure): a 80 s session at
@@ -175,74 +175,91 @@ def dynamics_section(path, rig, t_us, truth_pose, t_device_us=None, *, recompute
     }
 
 
-def streamed_dynamics_section(path, rig, n_records: int, n_samples: int | None = None) -> dict | None:
-    """The `dynamics` section of a recording replayed in blocks (hil.host.replay_stream), from its
-    /sim/dynamics alone, read one chunk at a time: the same keys as `dynamics_section`'s recorded
-    form, the series every k-th record (at most MAX_SERIES_POINTS), times from the first record.
-    None for a rig without a dynamic model or a recording without the topic (`n_records`, from its
-    summary, 0): a long recording made before the topic gets no section (the recomputation needs
-    every sample's truth at once)."""
-    mech = rig.mechanism
-    model = dynamic_model(mech)
-    if model is None or not n_records:
-        return None
-    masses, limit = model
-    names = [a.name for a in rig.actuators]
-    n_act = len(names)
-    stride = max(1, math.ceil(n_records / MAX_SERIES_POINTS))
-    peak_needed, peak_got = [-math.inf] * n_act, [-math.inf] * n_act
-    per_count, per_first = [0] * n_act, [None] * n_act
-    count = any_saturated = not_finite = 0
-    first_any = t0 = None
-    series = {"t_s": [], "names": names, "needed": [], "got": [], "saturated": []}
-    with open_topics(path, [DYNAMICS_TOPIC], damaged_tail="warn") as reader:
-        for m in reader.messages():
-            doc = m.data
-            for key in ("force_needed", "force_got"):
-                if len(doc[key]) != n_act:
-                    raise ReplayError(f"{path}: topic {DYNAMICS_TOPIC} message {m.index}: {key} has {len(doc[key])} "
-                                      f"values, the rig has {n_act} actuators")
-            needed = [nan_if_null(v) for v in doc["force_needed"]]
-            got = [nan_if_null(v) for v in doc["force_got"]]
-            bits = doc["saturated"]
-            t0 = doc["t_us"] if t0 is None else t0
-            t_s = (doc["t_us"] - t0) * 1e-6
-            if not all(map(math.isfinite, needed + got)):
-                not_finite += 1
-            for k in range(n_act):
-                if math.isfinite(needed[k]):
-                    peak_needed[k] = max(peak_needed[k], abs(needed[k]))
-                if math.isfinite(got[k]):
-                    peak_got[k] = max(peak_got[k], abs(got[k]))
-                if bits >> k & 1:
-                    per_count[k] += 1
-                    per_first[k] = t_s if per_first[k] is None else per_first[k]
-            if bits:
-                any_saturated += 1
-                first_any = t_s if first_any is None else first_any
-            if count % stride == 0:
-                series["t_s"].append(round(t_s, 6))
-                series["needed"] += _series([needed])
-                series["got"] += _series([got])
-                series["saturated"].append(int(bits))
-            count += 1
+class RecordedDynamics:
+    """The `dynamics` section of a recording replayed in blocks (hil.host.replay_stream): its
+    /sim/dynamics messages `add`ed as the replay's one pass reads them, `section(n_samples)` at
+    the end, with the same keys as `dynamics_section`'s recorded form (times from the first
+    record; the series every k-th record, k doubled whenever it would pass MAX_SERIES_POINTS).
+    A rig without a dynamic model takes nothing; a recording without the topic gets no section
+    (a long recording made before it: the recomputation needs every sample's truth at once)."""
 
-    def stats(peaks):
-        return {name: {"peak_abs": p if p >= 0 else None, "peak_share_of_limit": p / limit if p >= 0 else None}
-                for name, p in zip(names, peaks)}
+    def __init__(self, path, rig):
+        self.path, self.mech = path, rig.mechanism
+        self.model = dynamic_model(self.mech)
+        self.names = [a.name for a in rig.actuators]
+        n = len(self.names)
+        self.peak_needed, self.peak_got = [-math.inf] * n, [-math.inf] * n
+        self.per_count, self.per_first = [0] * n, [None] * n
+        self.count = self.any_saturated = self.not_finite = 0
+        self.first_any = self.t0 = None
+        self.stride = 1
+        self.series = {"t_s": [], "names": self.names, "needed": [], "got": [], "saturated": []}
 
-    quantity, unit = getattr(mech, "generalised_force", ("force", "N"))
-    return {
-        "quantity": quantity, "unit": unit, "limit": limit, "masses_kg": list(masses),
-        "source": "recorded",
-        "method": (f"recorded by the emulator ({DYNAMICS_TOPIC}, SIM_DYNAMICS), read in blocks: needed = what the "
-                   "plant's controller asked, got = what the actuators applied (held at the limit where saturated)"),
-        "samples_without_record": max(0, (n_samples or count) - count), "samples_not_finite": not_finite,
-        "needed": stats(peak_needed), "got": stats(peak_got),
-        "saturated_samples": any_saturated, "samples": n_samples or count, "first_saturated_t_s": first_any,
-        "saturated_by_actuator": {name: {"samples": c, "first_t_s": f} for name, c, f in zip(names, per_count, per_first)},
-        "series": series,
-    }
+    def add(self, message) -> None:
+        """One /sim/dynamics TopicMessage (its keys' types checked by hil.host.mcap_json)."""
+        if self.model is None:
+            return
+        doc, n = message.data, len(self.names)
+        for key in ("force_needed", "force_got"):
+            if len(doc[key]) != n:
+                raise ReplayError(f"{self.path}: topic {DYNAMICS_TOPIC} message {message.index}: {key} has "
+                                  f"{len(doc[key])} values, the rig has {n} actuators")
+        needed = [nan_if_null(v) for v in doc["force_needed"]]
+        got = [nan_if_null(v) for v in doc["force_got"]]
+        bits = doc["saturated"]
+        self.t0 = doc["t_us"] if self.t0 is None else self.t0
+        t_s = (doc["t_us"] - self.t0) * 1e-6
+        if not all(map(math.isfinite, needed + got)):
+            self.not_finite += 1
+        for k in range(n):
+            if math.isfinite(needed[k]):
+                self.peak_needed[k] = max(self.peak_needed[k], abs(needed[k]))
+            if math.isfinite(got[k]):
+                self.peak_got[k] = max(self.peak_got[k], abs(got[k]))
+            if bits >> k & 1:
+                self.per_count[k] += 1
+                if self.per_first[k] is None:
+                    self.per_first[k] = t_s
+        if bits:
+            self.any_saturated += 1
+            if self.first_any is None:
+                self.first_any = t_s
+        if self.count % self.stride == 0:
+            series = self.series
+            series["t_s"].append(round(t_s, 6))
+            series["needed"] += _series([needed])
+            series["got"] += _series([got])
+            series["saturated"].append(int(bits))
+            if len(series["t_s"]) > MAX_SERIES_POINTS:
+                for key in ("t_s", "needed", "got", "saturated"):
+                    series[key] = series[key][::2]
+                self.stride *= 2
+        self.count += 1
+
+    def section(self, n_samples: int | None = None) -> dict | None:
+        if self.model is None or self.count == 0:
+            return None
+        masses, limit = self.model
+
+        def stats(peaks):
+            return {name: {"peak_abs": p if p >= 0 else None, "peak_share_of_limit": p / limit if p >= 0 else None}
+                    for name, p in zip(self.names, peaks)}
+
+        quantity, unit = getattr(self.mech, "generalised_force", ("force", "N"))
+        samples = n_samples or self.count
+        return {
+            "quantity": quantity, "unit": unit, "limit": limit, "masses_kg": list(masses),
+            "source": "recorded",
+            "method": (f"recorded by the emulator ({DYNAMICS_TOPIC}, SIM_DYNAMICS), read in blocks: needed = what "
+                       "the plant's controller asked, got = what the actuators applied (held at the limit where "
+                       "saturated)"),
+            "samples_without_record": max(0, samples - self.count), "samples_not_finite": self.not_finite,
+            "needed": stats(self.peak_needed), "got": stats(self.peak_got),
+            "saturated_samples": self.any_saturated, "samples": samples, "first_saturated_t_s": self.first_any,
+            "saturated_by_actuator": {name: {"samples": c, "first_t_s": f}
+                                      for name, c, f in zip(self.names, self.per_count, self.per_first)},
+            "series": self.series,
+        }
 
 
 def dynamics_note(section: dict) -> str:

@@ -46,7 +46,7 @@ from hil.host.live_check import compare_live
 from hil.host.mcap_json import open_topics
 from hil.host.recorded import RecordedMessages, ReplayError
 from hil.host.recorded_samples import DecodedSamples, decoded_samples, frame_sequence
-from hil.host.replay_dynamics import dynamics_note, streamed_dynamics_section
+from hil.host.replay_dynamics import DYNAMICS_TOPIC, RecordedDynamics, dynamics_note
 from hil.host.replay_blocks import WARMUP_SAMPLES, BlockEstimators
 from hil.host.replay_outputs import CsvWriter, OverlayWriter
 from hil.host.truth import GroundTruth, simulation_truth, truth_on_samples
@@ -54,7 +54,7 @@ from hil.host.truth import GroundTruth, simulation_truth, truth_on_samples
 BLOCK_BYTES = 1 << 21  # ~16k samples of a planar session with simulation truth
 DELAY_WINDOW = 16384  # samples the delays and the Table 2 window are measured over
 DISPLAY_COLUMNS = 1200  # pixel columns of the widest time-series panel
-TOPICS = ["/wire/rx", "/estimate/live", "/sim/truth", "/device/sample"]
+TOPICS = ["/wire/rx", "/estimate/live", "/sim/truth", "/device/sample", DYNAMICS_TOPIC]
 
 
 @dataclass
@@ -134,6 +134,7 @@ class StreamingReplay:
         self.csv = self.overlay = None
         self._overlay_pending = None
         self.gt_kind = "simulation"
+        self.dynamics = RecordedDynamics(self.path, rig)  # issue 12: the recorded actuator forces
 
     # --- reading ---------------------------------------------------------------------------
 
@@ -158,6 +159,8 @@ class StreamingReplay:
                         self.pending_live.append(data)
                     elif topic == "/sim/truth":
                         self.pending_sim.append(data)
+                    elif topic == DYNAMICS_TOPIC:
+                        self.dynamics.add(message)
                 self._block(bytes(buf), final=True)
                 if self.overlay is not None:
                     self._flush_overlay()
@@ -382,10 +385,9 @@ class StreamingReplay:
                 np.radians(first.angles_deg[self.config.filter]), same_mode_mm=10.0, same_mode_deg=3.0)
             metrics["assembly_modes"]["window_samples"] = int(first.t_s.size)
             self.notes.append(assembly_modes_note(metrics["assembly_modes"]))
-        # issue 12: the recorded actuator forces, read in blocks (a long recording made before
-        # /sim/dynamics has no section: its recomputation needs every sample's truth at once)
-        dynamics = streamed_dynamics_section(self.path, self.rig, (self.recorded.topic_counts or {}).get(
-            "/sim/dynamics", 0), self.n)
+        # issue 12 (a long recording made before /sim/dynamics has no section: the
+        # recomputation needs every sample's truth at once)
+        dynamics = self.dynamics.section(self.n)
         if dynamics is not None:
             metrics["dynamics"] = dynamics
             self.notes.append(dynamics_note(dynamics))
