@@ -93,6 +93,9 @@ def _pack(constraints: tuple[Constraint, ...], n_vars: int) -> _System:
     return system
 
 
+_LIBRARY_LOCK = threading.Lock()
+
+
 class FastLoops:
     """A `LoopModel`'s direct and inverse kinematics through the C solver."""
 
@@ -110,8 +113,11 @@ class FastLoops:
         self._target_index = len(model.circuits)
         # the buffers and pointers of every call, made once: a call's ctypes conversions cost
         # more than the C solve of a warm-started step. They (and the inverse's target) are
-        # shared by the threads that solve with one model, so a call holds the lock.
-        self._lock = threading.Lock()
+        # shared by the threads that solve with one model, and the C solver's work arrays are
+        # static (loop_solver.c: no malloc), shared by every model: a call holds the library's
+        # one lock (an emulated session solves the plant's tripod in the device thread while
+        # the host's estimators solve their own copy of it)
+        self._lock = _LIBRARY_LOCK
         self._q = np.empty(n)
         self._out = np.empty(12)
         dp = ctypes.POINTER(ctypes.c_double)
