@@ -53,6 +53,10 @@ def register(subparsers) -> None:
                              "trajectory: harmonic (base-IMU feedforward of the rotor harmonics, trimmed by the "
                              "platform IMU), feedforward (base IMU only) or none (held at home: the open-loop "
                              "baseline); needs --disturbance uav and a base IMU")
+    parser.add_argument("--stabilize-clock", choices=("stamped", "sample"), default="stamped",
+                        help="the device instant each stabilising setpoint is predicted for: stamped (default: the "
+                             "latest sample instant the device has reached when it is sent, from the samples' "
+                             "arrival times) or sample (the instant of the sample it answers)")
     parser.add_argument("--no-progress", action="store_true", help="no live display")
     add_live_arguments(parser, "serve the session live to Foxglove")
     add_emulator_arguments(parser)
@@ -116,7 +120,7 @@ def _run(args, rig, trajectory, live) -> int:
         camera=args.camera, trajectory_spec=args.trajectory, force=args.force, live=live,
         setpoints=None if args.stabilize is None else session_setpoints(
             rig, args.rig, args.stabilize, args.rate, disturbance_from_args(args, rig) if args.emulate else None,
-            speed=args.speed if args.emulate else 1.0),
+            speed=args.speed if args.emulate else 1.0, stamped=args.stabilize_clock == "stamped"),
     )
     runner = SessionRunner(config, progress=not args.no_progress)
     try:

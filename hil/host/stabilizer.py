@@ -31,7 +31,7 @@ from hil.host.setpoints import STATUS_PERIOD_US
 STABILIZE_MODES = ("none", "feedforward", "harmonic")
 TOPIC = "/stabilizer"
 BASE_BODY = "base"
-TRIM_GAIN = 0.003  # per platform sample: a time constant of ~1.7 s at 200 Hz
+TRIM_GAIN = 0.002  # per platform sample: a time constant of ~2.5 s at 200 Hz
 
 
 class StabilizeError(HilError):
@@ -77,7 +77,7 @@ def length_loops(rig, rig_option: str, period_s: float) -> list[LengthLoop]:
 
 
 def session_setpoints(rig, rig_option: str, mode: str, rate_hz: float, uav=None,
-                      speed: float = 1.0) -> StabilizerSchedule:
+                      speed: float = 1.0, stamped: bool = True) -> StabilizerSchedule:
     """The setpoint source of `hil run --stabilize MODE` (checked by `check_stabilizable`): the
     harmonics of `uav` (hil.core.disturbance.UavParams; default the rig's [disturbance.uav]),
     the platform's home at the workspace centre; `speed` the device's pace (device seconds per
@@ -91,15 +91,18 @@ def session_setpoints(rig, rig_option: str, mode: str, rate_hz: float, uav=None,
     mech = rig.mechanism
     home = pose_from_edge(mech, [0.5 * (ws[k][0] + ws[k][1]) for k in pose_names(mech)])
     loops = length_loops(rig, rig_option, period_s)
-    return StabilizerSchedule(rig, mode, home, loops, uav.f1_hz, uav.orders, period_s, speed=speed)
+    return StabilizerSchedule(rig, mode, home, loops, uav.f1_hz, uav.orders, period_s, stamped=stamped, speed=speed)
 
 
 class ApplyClock:
     """Device time at which a setpoint sent now will act. `fixed_lead_s` is added to the
-    sample's time when `stamped` is off; with it on, the host clock (scaled by `speed`, device
-    seconds per host second: an emulator paced slower or faster than real time) is mapped to the
-    device's by the least (arrival − stamp) seen, and the setpoint acts at the latest sample
-    instant (on the sample grid of `period_s`) the device has reached by now."""
+    sample's time when `stamped` is off. With it on: the device has gone on since the sample's
+    stamp by the host's own delay since the sample arrived, plus how late the sample arrived
+    against the earliest arrival seen (host clock scaled by `speed`, device seconds per host
+    second, for an emulator paced slower or faster than real time), that lateness capped at
+    one period: a device that keeps up sends every sample within its next loop iteration, so a
+    later arrival means a device (or link) behind its own clock, not one ahead. The setpoint
+    acts at the latest sample instant (on the grid of `period_s`) the device has reached."""
 
     def __init__(self, period_s: float, stamped: bool = True, fixed_lead_s: float = 0.0, speed: float = 1.0):
         self.period_s = period_s
@@ -107,14 +110,19 @@ class ApplyClock:
         self.fixed_lead_s = fixed_lead_s
         self.speed = speed
         self._offset_s = math.inf
+        self._arrival_s = math.nan  # the latest sample's arrival, host clock
+        self._lateness_s = 0.0
 
     def arrived(self, t_dev_s: float, t_host_s: float) -> None:
-        self._offset_s = min(self._offset_s, t_host_s * self.speed - t_dev_s)
+        offset = t_host_s * self.speed - t_dev_s
+        self._offset_s = min(self._offset_s, offset)
+        self._arrival_s = t_host_s
+        self._lateness_s = min(offset - self._offset_s, self.period_s)
 
     def apply_time(self, t_dev_s: float, t_host_now_s: float) -> float:
-        if not self.stamped or not math.isfinite(self._offset_s):
+        if not self.stamped or not math.isfinite(self._arrival_s):
             return t_dev_s + self.fixed_lead_s
-        behind = max(0.0, t_host_now_s * self.speed - self._offset_s - t_dev_s)
+        behind = max(0.0, (t_host_now_s - self._arrival_s) * self.speed) + self._lateness_s
         return t_dev_s + math.floor(behind / self.period_s + 1e-6) * self.period_s + self.fixed_lead_s
 
 

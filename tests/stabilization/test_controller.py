@@ -104,3 +104,15 @@ def test_attitude_filter_removes_a_gyro_bias_and_follows_a_slow_tilt():
         att.update(t, w, rotation_rpy(r, p, 0.0).T @ [0, 0, 9.8])
     # a plain complementary filter would stand off by bias * tau = 0.5 deg
     assert abs(att.roll - r) < np.radians(0.02) and abs(att.pitch - p) < np.radians(0.02)
+
+
+def test_slow_lengths_between_solves_are_the_inverse_kinematics_of_the_levelling_pose():
+    from hil.core.stabilization import HarmonicStabilizer, StabilizerConfig
+
+    rig = resolve_rig("tripod_gimbal")
+    loops = [LengthLoop(50, 0.005, 0.005, a.max_speed_mm_s, a.min_length_mm, a.max_length_mm) for a in rig.actuators]
+    stab = HarmonicStabilizer(rig.mechanism, plant_loop.HOME, loops, StabilizerConfig(f1_hz=12.0))
+    for roll_deg in np.linspace(-2.0, 2.0, 401):  # 0.01 deg steps: solved every tenth, extrapolated between
+        stab.slow = np.radians([roll_deg, -0.6 * roll_deg])
+        want = rig.mechanism.inverse(levelling_pose(plant_loop.HOME, *stab.slow)).actuators
+        assert np.allclose(stab.slow_lengths(), want, atol=1e-4)  # the setpoints resolve 1 um

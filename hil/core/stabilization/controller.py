@@ -37,6 +37,9 @@ from hil.core.stabilization.harmonics import RecursiveHarmonicFit
 from hil.core.stabilization.length_loop import limit_setpoint
 
 ROLL, PITCH = 3, 4  # the spatial pose's angle columns
+SLOW_REFRESH_RAD = math.radians(0.1)
+TRIM_GAIN_RANGE = (0.5, 2.0)
+TRIM_PHASE_LIMIT_RAD = math.radians(60.0)
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,8 @@ class HarmonicStabilizer:
         self._j_angles = jac[:, [ROLL, PITCH]]
         self._inv_loop = 1.0 / np.array([lp.response(f) for lp in self.loops])  # (n_act, K)
         self.slow = np.zeros(2)
+        self._slow_solved: np.ndarray | None = None
+        self._slow_lengths: np.ndarray | None = None
         self._slow_t: float | None = None
         self._previous: np.ndarray | None = None
         self._previous_t: float | None = None
@@ -132,7 +137,14 @@ class HarmonicStabilizer:
         b = self.base_phasors
         ok = np.abs(b) > 1e-6  # 0.2 mdeg: a line too weak to divide by
         ratio = np.where(ok, self.platform_phasors / np.where(ok, b, 1.0), 0.0)
-        self.trim = self.trim + self.config.trim_gain * ratio
+        # a residual larger than the open loop's line is not a model error the trim can fix
+        # (the loop is off its model: late setpoints, clipping); integrating it would run away
+        ratio = np.where(np.abs(ratio) < 1.0, ratio, 0.0)
+        gain = 1.0 + self.trim + self.config.trim_gain * ratio
+        # the correction stays within what the model can be wrong by: gain x0.5..x2, +-60 deg
+        mag = np.clip(np.abs(gain), TRIM_GAIN_RANGE[0], TRIM_GAIN_RANGE[1])
+        phase = np.clip(np.angle(gain), -TRIM_PHASE_LIMIT_RAD, TRIM_PHASE_LIMIT_RAD)
+        self.trim = mag * np.exp(1j * phase) - 1.0
 
     # --- command ---------------------------------------------------------------------
 
@@ -146,15 +158,25 @@ class HarmonicStabilizer:
         length_ph = (self._j_angles @ pose_ph) * self._inv_loop  # (n_act, K)
         return np.real(length_ph * np.exp(1j * self._w * t_apply_s)).sum(axis=1)
 
+    def slow_lengths(self) -> np.ndarray:
+        """(n_act,) the lengths of the levelling pose of the slow part. The kind's inverse
+        kinematics is solved again only when the slow part has moved SLOW_REFRESH_RAD from the
+        last solve (an iterative loop solve costs more than the rest of a sample); in between,
+        the last solve plus the Jacobian's first-order term (the levelling pose's roll and pitch
+        are minus the slow part's, to first order; the error is second order in under 0.1°: below 0.1 µm)."""
+        slow = self.slow
+        if self._slow_solved is None or np.max(np.abs(slow - self._slow_solved)) > SLOW_REFRESH_RAD:
+            inv = self.mechanism.inverse(levelling_pose(self.home, float(slow[0]), float(slow[1])))
+            if not bool(np.all(inv.reachable)):
+                self.unreachable += 1
+                inv = self.mechanism.inverse(self.home)
+            self._slow_solved = slow.copy()
+            self._slow_lengths = np.asarray(inv.actuators, dtype=float)
+        return self._slow_lengths - self._j_angles @ (slow - self._slow_solved)
+
     def targets(self, t_apply_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(targets mm (n_act,), stroke-clipped, speed-clipped) for device time t_apply_s."""
-        pose = levelling_pose(self.home, float(self.slow[0]), float(self.slow[1]))
-        inv = self.mechanism.inverse(pose)
-        if not bool(np.all(inv.reachable)):
-            self.unreachable += 1
-            pose = self.home
-            inv = self.mechanism.inverse(pose)
-        lengths = np.asarray(inv.actuators, dtype=float) + self.harmonic_lengths(t_apply_s)
+        lengths = self.slow_lengths() + self.harmonic_lengths(t_apply_s)
         dt = 0.0 if self._previous_t is None else t_apply_s - self._previous_t
         # a setpoint for the instant of the previous one (the host answered late, and the one
         # before it early; equal within the samples' jitter) replaces it: no time to move
