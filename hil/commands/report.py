@@ -29,14 +29,18 @@ def run(args) -> int:
     videos += [None] * (len(args.sessions) - len(videos))
     check_output_dir(args.out, "report")  # before the inputs are read; created once they are good
     baseline = _read_baseline(args.baseline)
+    # the moving-base data first (three topics): a baseline that does not fit is refused before replay
+    stabilized = [_stabilized(path, baseline) for path in args.sessions]
     evaluated = []
-    for path, video in zip(args.sessions, videos):
+    for path, video, section in zip(args.sessions, videos, stabilized):
         result = replay_session(path, video=video, config_path=args.config, truth=args.truth,
                                 calibration_path=args.calibration, console=console,
                                 trust_metadata=args.trust_metadata,
                                 min_alignment_correlation=args.min_alignment_correlation, stream=None,
                                 rig_path=args.rig)
-        _add_stabilization(result.session, path, baseline)
+        if section is not None:
+            result.session.stabilization = section
+            result.session.metrics["stabilization"] = section["metrics"]
         evaluated.append(result.session)
     prepare_output_dir(args.out, "report")
     paths = write_report(evaluated, args.out)
@@ -60,18 +64,18 @@ def _read_baseline(path):
     return rec
 
 
-def _add_stabilization(session, path, baseline) -> None:
-    """A session on a moving base gets its Stabilisation section and metrics.json's
-    `stabilization` (against --baseline, else against its own base's attitude)."""
+def _stabilized(path, baseline):
+    """A session on a moving base's Stabilisation section (against --baseline, else against its
+    own base's attitude); None for a session without /sim/base."""
+    if not Path(path).is_file():
+        return None  # replay names the missing recording
     rec = read_stabilized(path)
     if rec is None:
         if baseline is not None:
             raise StabilizationError(f"{path}: the recording has no /sim/base (a session without --disturbance): "
                                      "--baseline compares sessions on a moving base")
-        return
-    section = stabilization_section(rec, baseline)
-    session.stabilization = section
-    session.metrics["stabilization"] = section["metrics"]
+        return None
+    return stabilization_section(rec, baseline)
 
 
 def run_sweep(args) -> int:
