@@ -78,3 +78,24 @@ def recorded_disturbance(metadata: dict, rig) -> UavParams | None:
         return rig.uav if rpm is None else with_rpm(rig.uav, float(rpm))
     except ValueError:
         return None
+
+
+MOVING_BASE_NOTE = ("moving base (SIM_BASE): the platform's orientation truth is its world roll and pitch, what its "
+                    "IMU observes; the pose truth stays the platform's relative to the base")
+
+
+def world_platform_angles(rig, samples: DecodedSamples, angles_rad: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Body-angle truth (N, n_angles) rad at the samples with, on a moving base, the platform's
+    roll and pitch columns replaced by its world ones (SIM_BASE): gravity gives an IMU its world
+    tilt, not its tilt relative to a base that rocks. Unchanged (and False) on a still base."""
+    truth = base_truth(samples)
+    mech = rig.mechanism
+    names = [b.angles for b in mech.bodies]
+    j = next((k for k, b in enumerate(mech.bodies) if b.role == "platform"), None)
+    if truth is None or j is None or names[j] != ("roll", "pitch"):
+        return angles_rad, False
+    col = sum(len(a) for a in names[:j])
+    world = np.radians(truth.on_samples(samples.t_us).platform_rpy_deg)
+    out = np.array(angles_rad, dtype=float)
+    out[:, col:col + 2] = world[:, :2]
+    return out, True

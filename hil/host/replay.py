@@ -38,6 +38,7 @@ from hil.core.evaluation.metrics import compute_metrics, nr_invalid_note, nr_pos
 from hil.core.evaluation.nr_track import nr_status, nr_status_metrics, nr_status_note
 from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
 from hil.core.rig import loads_rig
+from hil.host.base_truth import MOVING_BASE_NOTE, world_platform_angles
 from hil.host.live_check import compare_live
 from hil.host.recorded import ReplayError, json_metadata, read_header, read_recording, recorded_estimator_config
 from hil.host.recorded_samples import DecodedSamples, decode_samples, sample_log_times, session_sampling
@@ -133,6 +134,9 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
             raise ReplayError(f"{path}: no simulation truth recorded (a hardware session); give --video or record camera frames")
         gt = sim
     pose, angles, truth_lengths, joints = truth_on_samples(rig, gt, samples.t_us)
+    if gt.kind == "simulation":
+        angles, moving = world_platform_angles(rig, samples, angles)
+        notes += [MOVING_BASE_NOTE] if moving else []
     # the one conversion to the edge form of every output (CSV, overlay, metrics.json, report)
     pose, angles = pose_to_edge(mech, pose), np.degrees(angles)
     axes = pose_names(mech)

@@ -41,6 +41,7 @@ from hil.core.evaluation.sampling import lost_samples_before, sampling_stats
 from hil.core.evaluation.stream_stats import EXACT_LIMIT, StatsAccumulator
 from hil.core.evaluation.assembly_modes import assembly_modes_metrics, assembly_modes_note
 from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
+from hil.host.base_truth import MOVING_BASE_NOTE, world_platform_angles
 from hil.host.heap import release_free_heap
 from hil.host.live_check import compare_live
 from hil.host.mcap_json import open_topics
@@ -244,7 +245,11 @@ class StreamingReplay:
                              np.concatenate([tail.angles, gt.angles]), gt.alignment)
         self.truth_tail = GroundTruth(gt.kind, gt.t_us[-2:], gt.pose[-2:], gt.angles[-2:], gt.alignment)
         self.gt_kind = gt.kind
-        return truth_on_samples(self.rig, gt, samples.t_us)
+        pose, angles, lengths, joints = truth_on_samples(self.rig, gt, samples.t_us)
+        angles, moving = world_platform_angles(self.rig, samples, angles)
+        if moving and MOVING_BASE_NOTE not in self.notes:
+            self.notes.append(MOVING_BASE_NOTE)
+        return pose, angles, lengths, joints
 
     def _log_times(self, t_us: np.ndarray) -> np.ndarray:
         known = self.log_times

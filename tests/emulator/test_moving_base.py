@@ -22,10 +22,11 @@ from hil.devices.emulator.device import EmulatorConfig
 from hil.devices.emulator.imu_model import ImuBank, ImuModel, ImuNoise
 from hil.devices.emulator.plant import ActuatorParams, Plant, actuator_params
 from hil.devices.urls.devices import local_device_url
-from hil.host.base_truth import base_truth, recorded_disturbance
+from hil.host.base_truth import MOVING_BASE_NOTE, base_truth, recorded_disturbance
 from hil.host.mcap_json import read_topics
 from hil.host.recorded import read_recording
 from hil.host.recorded_samples import decode_samples
+from hil.host.replay import replay_session
 from hil.host.session import SessionConfig, SessionRunner
 
 G = np.array([0.0, 0.0, -9.80665])
@@ -186,6 +187,14 @@ def test_tripod_sessions_with_and_without_the_disturbance(rig, tmp_path):
     base = rig.imu_index("base")
     gyro = samples.imu_raw.reshape(len(samples.t_us), len(rig.imus), 6)[:, base, 3:] * rig.imus[base].gyro_lsb_dps
     assert np.std(gyro[:, 0]) > 15.0
+    # replay judges the platform's filters against its world tilt (what gravity tells its IMU)
+    result = replay_session(moving)
+    assert MOVING_BASE_NOTE in result.notes
+    col = [b.name for b in rig.mechanism.bodies].index("platform") * 2
+    world = truth.platform_rpy_deg[:, :2]
+    ok = np.all(np.isfinite(world), axis=1)
+    np.testing.assert_allclose(result.session.truth_angles_deg[ok, col:col + 2], world[ok], atol=1e-9)
+    assert MOVING_BASE_NOTE not in replay_session(still).notes
 
 
 def test_the_recorded_disturbance_is_the_session_urls_over_the_rigs_table(rig):
