@@ -21,10 +21,11 @@ HOME = np.array([0.0, 0.0, 100.0, 0.0, 0.0, 0.0])
 PARAMS = ActuatorParams(motor_tau_s=0.005, full_speed_error_mm=2.0, deadband_mm=0.002)
 
 
-def base_attitude(t):
-    """(roll, pitch), (their rates): the harmonics plus a slow 2 deg manoeuvre."""
+def base_attitude(t, scale=1.0):
+    """(roll, pitch), (their rates): the harmonics (AMP_DEG times `scale`) plus a slow 2 deg
+    manoeuvre."""
     r, rd = np.zeros(2), np.zeros(2)
-    amp = np.radians(AMP_DEG)
+    amp = np.radians(AMP_DEG) * scale
     for k in range(3):
         w = 2 * np.pi * F1 * (k + 1)
         r += amp[:, k] * np.sin(w * t + PHASE[:, k])
@@ -40,7 +41,7 @@ def body_rates(roll, pitch, roll_dot, pitch_dot):
     return np.array([roll_dot, math.cos(roll) * pitch_dot, -math.sin(roll) * pitch_dot])
 
 
-def run(duration_s=6.0, rate_hz=200.0, harmonic=True, trim_gain=0.0, seed=0, model_params=PARAMS):
+def run(duration_s=6.0, rate_hz=200.0, harmonic=True, trim_gain=0.0, seed=0, model_params=PARAMS, scale=1.0):
     """(t (N,), platform world roll/pitch (N, 2) deg, stabiliser)."""
     rig = resolve_rig("tripod_gimbal")
     period = 1.0 / rate_hz
@@ -53,7 +54,7 @@ def run(duration_s=6.0, rate_hz=200.0, harmonic=True, trim_gain=0.0, seed=0, mod
     ts, world, prev = [], [], None
     for i in range(int(duration_s * rate_hz)):
         t = i * period
-        (r, p), (rd, pd) = base_attitude(t)
+        (r, p), (rd, pd) = base_attitude(t, scale)
         rb = rotation_rpy(r, p, 0.0)
         stab.observe_base(t, body_rates(r, p, rd, pd) + rng.normal(0.0, 1e-3, 3), rb.T @ [0.0, 0.0, G])
         rp = rb @ rotation_rpy(*plant.state.pose[3:6])

@@ -116,3 +116,11 @@ def test_slow_lengths_between_solves_are_the_inverse_kinematics_of_the_levelling
         stab.slow = np.radians([roll_deg, -0.6 * roll_deg])
         want = rig.mechanism.inverse(levelling_pose(plant_loop.HOME, *stab.slow)).actuators
         assert np.allclose(stab.slow_lengths(), want, atol=1e-4)  # the setpoints resolve 1 um
+
+
+def test_a_disturbance_beyond_the_actuators_speed_is_reported_as_saturation():
+    # 30x the shipped lines: the second order alone asks ~1 m/s of the slides (limit 100 mm/s)
+    t, closed_deg, stab = plant_loop.run(duration_s=2.0, harmonic=True, scale=30.0)
+    assert stab.speed_clips > 0.5 * stab.setpoints - plant_loop.StabilizerConfig(f1_hz=12.0).warmup_samples
+    _, _, calm = plant_loop.run(duration_s=2.0, harmonic=True)
+    assert calm.speed_clips == 0
