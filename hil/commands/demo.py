@@ -48,7 +48,8 @@ def run(args) -> int:
     prepare_output_dir(out / "replay", "replay", legacy_names=_REPLAY_NAMES)
     prepare_output_dir(out / "report", "report", legacy_names=_REPORT_NAMES)
     session_path = out / "session.mcap"
-    camera = None if args.no_camera else "synthetic"
+    # a rig without [camera] (the tripod gimbal) is evaluated against simulation truth
+    camera = None if args.no_camera or rig.camera is None else "synthetic"
     console.print(f"[bold]1/3[/] emulating {rig.name}: {args.duration:g} s random trajectory at {args.rate:g} Hz"
                   + (", synthetic camera" if camera else ""))
     config = SessionConfig(rig=rig, trajectory=trajectory_from_spec(rig, "random", args.duration, args.seed),

@@ -95,6 +95,8 @@ def main(args) -> int:
     check_recording_path(args.out, force=args.force)  # before anything is opened or generated
     rig = resolve_rig(args.rig)
     check_session_kind(rig.mechanism, args.rig)
+    if args.camera is not None:
+        rig.require("camera", for_command=f"--camera {args.camera}")
     if args.stabilize is not None:
         check_stabilizable(rig, args.rig, args.stabilize, args.disturbance)
     trajectory = trajectory_from_spec(rig, args.trajectory, args.duration, args.trajectory_seed)

@@ -1,7 +1,7 @@
-"""Bad input to the moving base (issue 13, item 3): `--disturbance` and `--disturbance-rpm` on
-`hil run --emulate` and in an emu:// URL, a rig without [disturbance.uav], a planar rig, and a
-malformed [disturbance.uav] table or base IMU in a rig file. Each is one line, exit 2, and no
-file appears."""
+"""Bad input to tripod sessions and the moving base (issue 13, item 3): `--disturbance` and
+`--disturbance-rpm` on `hil run --emulate`, `hil perf emulator` and in an emu:// URL, a rig
+without [disturbance.uav], a planar rig, a camera the tripod does not have, and a malformed
+[disturbance.uav] table or servo key in a rig file. Each is one line, exit 2, and no file appears."""
 
 from __future__ import annotations
 
@@ -79,6 +79,9 @@ CASES = [
          "hil: error: --disturbance uav: rig '6ups-desk' has no [disturbance.uav] table"),
     Case("perf-unknown-disturbance", ["perf", "emulator", "--rig", "tripod_gimbal", "--disturbance", "UAV"],
          "hil perf emulator: error: argument --disturbance: invalid choice: 'UAV' (choose from 'none', 'uav')"),
+    Case("tripod-camera-without-table", RUN + ["--camera", "synthetic"],
+         "hil: error: {rigs}/tripod_gimbal.toml: camera: missing: --camera synthetic needs a [camera] table in the "
+         "rig file"),
     Case("servo-tau-zero", _run_rig(),
          "hil: error: {tmp}/rig.toml: actuators[0].motor_tau_s: 0 outside the allowed range [0.0001, 10.0]",
          setup=_tripod("adc_bits = 12\nmotor_tau_s = 0.005\nfull_speed_error_mm = 2.0\ndeadband_mm = 0.002\n\n[[actuators]]\n"
