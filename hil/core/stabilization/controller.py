@@ -80,7 +80,6 @@ class HarmonicStabilizer:
         self._w = 2.0 * np.pi * f
         self.base_att = ComplementaryAttitude(config.attitude_tau_s)
         self.base_fit = RecursiveHarmonicFit(f, 2, config.forgetting)
-        self.platform_att = ComplementaryAttitude(config.attitude_tau_s)
         self.platform_fit = RecursiveHarmonicFit(f, 2, config.trim_forgetting)
         self.trim = np.zeros((2, f.size), dtype=complex)
         jac = mechanism.jacobian(self.home)
@@ -127,9 +126,12 @@ class HarmonicStabilizer:
         self._slow_t = t_s
 
     def observe_platform(self, t_s: float, w_body, f_body) -> None:
-        """The platform IMU's sample: its residual harmonics, and the trim step."""
-        self.platform_att.update(t_s, w_body, f_body)
-        self.platform_fit.update(t_s, self.platform_att.rates)
+        """The platform IMU's sample: its residual harmonics, and the trim step. The platform is
+        held within a fraction of a degree of level, where its world roll and pitch rates are
+        its body rates to second order; its accelerometer's tilt is not used (a camera above the
+        mount feels the lever arm's transport acceleration, metres per second squared, and a
+        filter pulled by it mixes the axes through the Euler kinematics)."""
+        self.platform_fit.update(t_s, (float(w_body[0]), float(w_body[1])))
         if not (self.active and self.config.trim_gain > 0):
             return
         if self.platform_fit.samples < self.config.warmup_samples:
