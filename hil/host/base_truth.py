@@ -59,8 +59,9 @@ def base_truth(samples: DecodedSamples) -> BaseTruth | None:
 def recorded_disturbance(metadata: dict, rig) -> UavParams | None:
     """The moving base a session ran on, from its metadata: the emulator URL's `disturbance` and
     `disturbance-rpm` (`hil run --emulate --disturbance uav [--disturbance-rpm RPM]`) over the
-    recorded rig's [disturbance.uav]; None for a still base or a port that is no emulator. Its
-    `f1_hz` and `orders` are the lines a report measures."""
+    recorded rig's [disturbance.uav]; None for a still base or a port that is no emulator; the
+    rig's table for an in-process device (whose URL carries no options: ask only with /sim/base
+    recorded). Its `f1_hz` and `orders` are the lines a report measures."""
     conf = (metadata.get("session") or {}).get("configuration")
     if isinstance(conf, str):
         try:
@@ -71,6 +72,10 @@ def recorded_disturbance(metadata: dict, rig) -> UavParams | None:
     if not isinstance(port, str) or not port.startswith("emu://") or rig.uav is None:
         return None
     query = dict(parse_qsl(urlsplit(port).query))
+    if "local" in query and "disturbance" not in query:
+        # an in-process device (`local_device_url`): its URL carries no options; a caller that
+        # found /sim/base in it takes the rig's table
+        return rig.uav
     if query.get("disturbance") != "uav":
         return None
     rpm = query.get("disturbance-rpm")

@@ -15,6 +15,7 @@ import numpy as np
 from hil.core.evaluation.stabilization import DEFAULT_SETTLE_S, peak_speed_mm_s, stabilization_metrics, tilt_psd
 from hil.core.rig import loads_rig
 from hil.errors import HilError
+from hil.host.base_truth import recorded_disturbance
 from hil.host.mcap_json import read_topics
 from hil.host.recorded import nan_if_null
 from hil.host.stabilizer import TOPIC as STABILIZER_TOPIC
@@ -62,6 +63,11 @@ def read_stabilized(path) -> StabilizedRecording | None:
     rig_text = metadata.get("rig", {}).get("toml", "")
     rig = loads_rig(rig_text, f"{path} metadata rig.toml")
     setpoints = _session_setpoints(metadata)
+    if not setpoints.get("f1_hz"):
+        # a session on the moving base without --stabilize: the lines of the disturbance it ran on
+        uav = recorded_disturbance(metadata, rig)
+        if uav is not None:
+            setpoints = {**setpoints, "f1_hz": uav.f1_hz, "orders": list(uav.orders)}
     t_us = np.array([m["t_us"] for m in base], dtype=np.int64)
     truth = [m.data for m in messages if m.topic == TRUTH_TOPIC]
     states = [m.data for m in messages if m.topic == STABILIZER_TOPIC]

@@ -28,6 +28,7 @@ from hil.host.recorded import read_recording
 from hil.host.recorded_samples import decode_samples
 from hil.host.replay import replay_session
 from hil.host.session import SessionConfig, SessionRunner
+from hil.host.stabilization_recording import read_stabilized, stabilization_section
 
 G = np.array([0.0, 0.0, -9.80665])
 
@@ -195,6 +196,12 @@ def test_tripod_sessions_with_and_without_the_disturbance(rig, tmp_path):
     ok = np.all(np.isfinite(world), axis=1)
     np.testing.assert_allclose(result.session.truth_angles_deg[ok, col:col + 2], world[ok], atol=1e-9)
     assert MOVING_BASE_NOTE not in replay_session(still).notes
+    # the report's stabilisation section of a session that only rode the base: its lines are the
+    # disturbance's (their amplitudes need more than this session's settling time)
+    rec = read_stabilized(moving)
+    assert rec.f1_hz == 12.0 and rec.orders == (1, 2, 3) and read_stabilized(still) is None
+    lines = stabilization_section(rec)["metrics"]["harmonics"]
+    assert [h["freq_hz"] for h in lines] == [12.0, 24.0, 36.0]
 
 
 def test_the_recorded_disturbance_is_the_session_urls_over_the_rigs_table(rig):
