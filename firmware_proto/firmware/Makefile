@@ -46,7 +46,7 @@ RIG ?=
 # the project's venv (numpy, the rig parser) when there is one
 PYTHON ?= $(firstword $(wildcard $(abspath ../../.venv/bin/python)) python3)
 # the shipped rigs of other kinds, built beside the committed (planar) configuration
-RIGS ?= stewart_6ups_bench rps3_bench rrs3_bench
+RIGS ?= stewart_6ups_bench rps3_bench rrs3_bench tripod_gimbal tripod_gimbal_eq15
 ifneq ($(RIG),)
 BUILD := build/$(RIG)
 RIG_HEADER := $(BUILD)/rig_config.h
