@@ -22,7 +22,10 @@ the host knows nothing better) inside the stroke, and every actuator speed withi
   sensitive to the leg lengths than `max_sensitivity_deg_per_mm` (6 °/mm; the paper's run saw
   up to about 10, but with the emulator's 1 mm joint errors NR on the nominal rig then left
   the true assembly in most 14 s sessions, and in 1 of 20 at 6: BENCHMARKS.md, issue 15), the
-  excursion is pulled towards the centre, smoothly in time.
+  excursion is pulled towards the centre, smoothly in time. The limit is never below
+  `SENSITIVITY_OVER_CENTRE` (2) times the workspace centre's own sensitivity: a mechanism that is
+  that sensitive everywhere (the tripod gimbal's 10 mm platform on 206 mm legs, 6.6 °/mm at
+  home, far from any singularity) would otherwise be held at its centre for the whole run.
 - `sine`: one sinusoid per coordinate at distinct frequencies, for repeatable tests.
 - `file:PATH`: a CSV with the columns `t_s` and the kind's pose edge names (planar
   `t_s,x_mm,y_mm,gamma_deg`; spatial `t_s,x_mm,y_mm,z_mm,roll_deg,pitch_deg,yaw_deg`; a kind
@@ -258,6 +261,9 @@ def _within_limits(rig, t, centre, pose, vmax) -> np.ndarray:
 RANDOM_SPEED_MARGIN = 0.7
 RANDOM_FILL = 0.9
 MAX_SENSITIVITY_DEG_PER_MM = 6.0
+# ... or this many times the centre's own sensitivity, whichever is larger (the planar paper
+# bench's centre: 2.65 °/mm, so its limit stays 6)
+SENSITIVITY_OVER_CENTRE = 2.0
 # The shrink factor near a singularity is held for this long on both sides of where it is
 # needed, then smoothed over the same span: the pull towards the centre starts early enough
 # for the actuators to follow it.
@@ -332,6 +338,9 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
     weights = rng.uniform(0.5, 1.0, (n, components))
     weights /= weights.sum(axis=1, keepdims=True)
     vmax = min(a.max_speed_mm_s for a in rig.actuators) * speed_margin
+    if math.isfinite(max_sensitivity_deg_per_mm) and np.any(angular_mask(rig.mechanism)):
+        home = float(_sensitivity_deg_per_mm(rig.mechanism, centre[None])[0])
+        max_sensitivity_deg_per_mm = max(max_sensitivity_deg_per_mm, SENSITIVITY_OVER_CENTRE * home)
     slow = 1.0
     t = _time_grid(duration_s)
     for _ in range(20):
