@@ -8,13 +8,13 @@ from __future__ import annotations
 import ctypes
 import shutil
 import subprocess
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hil.devices.virtual_board import REPO_ROOT
-
-FIRMWARE_DIR = REPO_ROOT / "firmware_proto" / "firmware"
+# the header alone: no avr-gcc, simavr or board library needed
+FIRMWARE_DIR = Path(__file__).resolve().parents[2] / "firmware_proto" / "firmware"
 # the header's documented bounds
 UNIT_ULP = 2.5
 SCALED_ABS_RAD = 4.1e-7
