@@ -6,7 +6,7 @@
  * at most for |s^2 + c^2 - 1| <= 1e-6. tests/firmware/test_ups_angle.py checks both against
  * atan2 in double on the host over a dense grid, compiled from this header. Every angle the
  * estimators give has its sine and cosine already (the pose needs them), so acosf (154 us on the
- * AVR) and atan2f (187 us) are replaced by a table step and a short series (~80 us).
+ * AVR) and atan2f (187 us) are replaced by a table step and a short series (68 us).
  *
  * Method: fold (s, c) into the first octant, a = min(|s|, |c|) <= 1/sqrt 2, b = max; take the
  * table angle t_i = asin(i/32) nearest a (i = a rounded to 1/32, by one float addition); then
