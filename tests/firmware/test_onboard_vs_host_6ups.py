@@ -25,7 +25,7 @@ pytestmark = pytest.mark.firmware
 
 RIG = "stewart_6ups_bench"
 FILTER_OF = {0x6A: "accel", 0x6B: "complementary", 0x6C: "kalman", 7: "kalman"}
-# float32 keeps the angles within ~1e-5 deg of the host's (atan2f, acosf, the filters). The
+# float32 keeps the angles within ~1e-5 deg of the host's (ups_angle.h, the filters). The
 # orientation-based pose amplifies that by its conditioning: the yaw comes from the legs' small
 # lateral tilts, a few 1e-3 deg and 1e-3 mm at most (raw angles, the noisiest input).
 ANGLE_TOL_DEG = 2e-4
