@@ -15,10 +15,10 @@ they are given), shared by this Python emulator and the simavr virtual board:
 
 The imperative parts: `EmulatedDevice` (device.py), the firmware's command handling around
 those models (PING, GET_INFO, CONFIGURE, START/STOP, GET_STATUS, SET_TARGETS with ACK/NACK;
-the work modes of Table 2 with what each row reads and ONBOARD results for rows 5-7; the
-watchdog; SIM_TRUTH; the faults), behind the *device endpoint* interface; `PtyLink` (pty.py)
-puts any endpoint behind a real pseudo-terminal; `options.py` builds an `EmulatorConfig`
-from command-line flags.
+the work modes of Table 2 with what each row reads and ONBOARD results for rows 5-7
+(onboard_work.py); the watchdog; SIM_TRUTH; the faults), behind the *device endpoint*
+interface; `PtyLink` (pty.py) puts any endpoint behind a real pseudo-terminal; `options.py`
+builds an `EmulatorConfig` from command-line flags.
 """
 
 from hil.devices.emulator.device import EmulatedDevice, EmulatorConfig

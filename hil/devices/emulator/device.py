@@ -20,7 +20,6 @@ faults of `FaultConfig`. Sequence numbers count every frame sent, per direction,
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,18 +34,16 @@ from firmware_proto import (
     encode_raw,
 )
 from firmware_proto import messages as m
-from firmware_proto.samples import as_sample
 from hil import __version__
 from hil.devices.emulator.base_frames import MovingBase
 from hil.devices.emulator.dynamics_frames import DynamicsFrames
 from hil.devices.emulator.faults import ByteFaults, FaultConfig
 from hil.devices.emulator.imu_model import ImuBank, ImuModel, ImuNoise
 from hil.devices.emulator.imu_timing import ImuTiming, ImuTimingConfig, ideal_at_reads
+from hil.devices.emulator.onboard_work import OnboardWork
 from hil.devices.emulator.plant import ActuatorParams, Plant, leg_angles, truth_geometry
 from hil.devices.emulator.pot_model import PotModel, PotNoise
 from hil.devices.emulator.timing import DEFAULT_SPEEDUP, DEFAULT_WORK_MODE, WORK_MODES, SampleScheduler, work_cost_us
-from hil.core.estimation.config import EstimatorConfig
-from hil.core.estimation.pipeline import StreamingEstimator, leg_set_name
 from hil.core.kinematics.interface import pose_to_edge
 
 DEVICE_KIND_EMULATOR = int(m.DeviceKind.EMULATOR)
@@ -61,8 +58,6 @@ ALL_SENSORS = SENSOR_IMUS | SENSOR_POTS  # what a CONFIGURE may name; a rig's ow
 _W = m.WorkMode
 MODE_SENSORS = {_W.LENGTHS: SENSOR_POTS, _W.IMUS: SENSOR_IMUS, _W.LENGTHS_CONTROL: SENSOR_POTS, _W.NR: SENSOR_POTS}
 MODES_WITHOUT_CONTROL = (_W.LENGTHS, _W.IMUS)
-ONBOARD_FILTER = {_W.RAW_ANGLES: "accel", _W.COMPLEMENTARY: "complementary", _W.KALMAN: "kalman",
-                  _W.LLS_RAW: "accel", _W.LLS_COMPLEMENTARY: "complementary", _W.LLS_KALMAN: "kalman"}
 IDLE_STEP_US = 5000.0  # plant step while not streaming (actuators still move)
 MAX_BLOCK_SAMPLES = 64  # samples computed together (vectorised kinematics and sensors)
 
@@ -223,7 +218,7 @@ class EmulatedDevice:
         self._watchdog_tripped = False
         self._scheduler: SampleScheduler | None = None
         self._read_mask = self.sensors
-        self._onboard: _OnboardWork | None = None
+        self._onboard: OnboardWork | None = None
         self._rx_held: list[bytes] = []
         self._out: list[bytes] = []
         self.plant.set_targets(self.plant.state.lengths_mm)
@@ -529,7 +524,7 @@ class EmulatedDevice:
                 self.streaming = True
                 self._read_mask = self.sensor_mask & MODE_SENSORS.get(self.work_mode, self.sensors)
                 self.plant.set_controlled(self.work_mode not in MODES_WITHOUT_CONTROL)
-                self._onboard = _OnboardWork(self.rig, self.work_mode)
+                self._onboard = OnboardWork(self.rig, self.work_mode)
                 self._scheduler = SampleScheduler(
                     period_us=self.period_us,
                     cost_us=work_cost_us(self.work_mode, self.config.speedup),
@@ -579,39 +574,3 @@ def free_run(device: EmulatedDevice, trajectory, rate_hz: float, seconds: float,
         send(m.SetTargets(length_um=tuple(int(v * 1000) for v in trajectory.lengths_at(t_us * 1e-6))))
         t_us += setpoint_ms * 1000.0
         yield device.advance(t_us)
-
-
-class _OnboardWork:
-    """Work modes 5-7: the on-board estimators (hil.core.estimation's streaming chain, on the rig's
-    nominal geometry, results sent in single precision as ONBOARD). `compute_us` is the time the
-    estimators took on the emulator's processor (the loop cost itself is modelled by
-    `timing.work_cost_us`, from Table 2)."""
-
-    def __init__(self, rig, mode: int):
-        self.mode = mode
-        self.active = mode in ONBOARD_FILTER or mode == _W.NR
-        if not self.active:
-            return
-
-        config = EstimatorConfig(filter=ONBOARD_FILTER.get(mode, "accel"), lls_leg_sets=((1, 3),))
-        self._estimator = StreamingEstimator(rig, config)
-        self._n = len(rig.imus)
-        self._n_angles = sum(len(b.angles) for b in rig.mechanism.bodies)
-        self._with_pose = mode in (_W.LLS_RAW, _W.LLS_COMPLEMENTARY, _W.LLS_KALMAN, _W.NR)
-
-    def update(self, sample: m.Sample | m.SamplePots) -> m.Onboard:
-        start = time.perf_counter()
-        sample = as_sample(sample, self._n)
-        imu = [sample.imu[6 * i: 6 * i + 6] for i in range(self._n)]
-        est = self._estimator.update(sample.t_us, imu, sample.pot if self.mode == _W.NR else None)
-        compute_us = max(1, min(0xFFFF, int((time.perf_counter() - start) * 1e6)))
-        nan = math.nan
-        if self.mode == _W.NR:
-            angles = (nan,) * self._n_angles
-            pose = est.nr[:3] if est.nr is not None and est.nr[3] else (nan, nan, nan)
-        else:
-            angles = tuple(est.angle_deg)
-            lls = est.lls.get(leg_set_name((1, 3)))
-            pose = lls[:3] if self._with_pose and lls is not None and lls[5] == 0 else (nan, nan, nan)
-        return m.Onboard(t_us=sample.t_us, work_mode=self.mode, angle_deg=angles, pose=tuple(pose),
-                         compute_us=compute_us)
