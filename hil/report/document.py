@@ -160,7 +160,7 @@ def dynamics_figures(s: EvaluatedSession) -> list[Figure]:
             if section.get("source") == "recorded" else
             "recomputed: what the commanded motion needed (dashed) and the true motion took (solid)")
     return [Figure("actuator_forces", f"Actuator {section['quantity']}s {what}, against the actuators' "
-                   f"±{section['limit']:g} {section['unit']} limit (dynamics-3rps-3rrs Figs. 5-6).{flag}",
+                   f"±{section['limit']:g} {section['unit']} limit, drawn as dynamics-3rps-3rrs draws its Figs. 5-6.{flag}",
                    session_forces_png(section))]
 
 
