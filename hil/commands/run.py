@@ -55,8 +55,8 @@ def register(subparsers) -> None:
                              "baseline); needs --disturbance uav and a base IMU")
     parser.add_argument("--stabilize-clock", choices=("stamped", "sample"), default="stamped",
                         help="the device instant each stabilising setpoint is predicted for: stamped (default: the "
-                             "latest sample instant the device has reached when it is sent, from the samples' "
-                             "arrival times) or sample (the instant of the sample it answers)")
+                             "latest sample instant the device has reached when it is sent, from the samples' arrival "
+                             "times) or sample (the instant of the sample it answers; BENCHMARKS.md compares them)")
     parser.add_argument("--no-progress", action="store_true", help="no live display")
     add_live_arguments(parser, "serve the session live to Foxglove")
     add_emulator_arguments(parser)

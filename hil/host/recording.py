@@ -161,7 +161,8 @@ TOPIC_SCHEMAS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
             "base_roll_deg": _NUM, "base_pitch_deg": _NUM, "base_line_deg": {"type": "array"},
             "platform_line_deg": {"type": "array"}, "trim_gain": {"type": "array"},
             "trim_phase_deg": {"type": "array"}, "stroke_clips": _INT, "speed_clips": _INT, "setpoints": _INT,
-        }),
+            "trim_resets": _INT,
+        }, ["t_us", "apply_us", "mode", "active", "stroke_clips", "speed_clips", "setpoints"]),
         ("/stabilizer",),
     ),
     "foxglove.CompressedImage": (

@@ -7,9 +7,11 @@ A setpoint is sent at every sample (the device's length controller updates once 
 the harmonics are commanded at that rate). It is computed for the device time at which it will
 act (`ApplyClock`): the emulator and the firmware apply a SET_TARGETS at their next loop
 iteration, i.e. from the latest sample instant when it arrives. The host maps its own clock to
-the device's from the samples' arrival (the earliest arrival relative to the device stamp is
-the link's fixed latency), so a sample that arrived late, or a host that answered late, is
-predicted for the later instant instead of being commanded a period behind.
+the device's from the samples' arrival times (`stamped`, the default), so a setpoint that leaves
+a period after its sample is predicted for the instant a period later; `sample` predicts for the
+answered sample's instant. At real time the stamped clock put a third of the setpoints a period
+after the answered sample and kept every seed above the issue's figure, where the sample clock
+lost one (BENCHMARKS.md, "Issue 13: stabilisation in the loop").
 
 Modes: `none` holds the platform at home (the open-loop baseline); `feedforward` levels the
 platform from the base IMU alone (`hil.core.stabilization`); `harmonic` adds the trim from the
@@ -152,7 +154,7 @@ class StabilizerSchedule:
         """The session metadata's record of the controller (what produced the setpoints)."""
         c = self.controller.config
         return {"stabilize": self.mode, "f1_hz": c.f1_hz, "orders": list(c.orders), "stamped": self.clock.stamped,
-                "trim_gain": c.trim_gain, "forgetting": c.forgetting, "attitude_tau_s": c.attitude_tau_s,
+                "trim_gain": c.trim_gain, "trim_start_samples": c.trim_start_samples, "forgetting": c.forgetting, "attitude_tau_s": c.attitude_tau_s,
                 "sensor_delay_s": c.sensor_delay_s, "setpoint_every": "sample", "speed": self.clock.speed}
 
     def restart(self, t_us: int, t0_us: int) -> None:
@@ -212,4 +214,5 @@ class StabilizerSchedule:
             "trim_gain": np.round(np.abs(1.0 + c.trim), 4).tolist(),
             "trim_phase_deg": np.round(np.degrees(np.angle(1.0 + c.trim)), 3).tolist(),
             "stroke_clips": c.stroke_clips, "speed_clips": c.speed_clips, "setpoints": c.setpoints,
+            "trim_resets": c.trim_resets,
         }

@@ -48,7 +48,8 @@ class StabilizerConfig:
     the complementary filter's time constant; `forgetting` the base fit's λ (memory ≈ 1/(1−λ)
     samples); `warmup_samples` before the harmonic command starts; `slow_cutoff_hz` of the slow
     part's low-pass; `sensor_delay_s` the gyro's known delay (its DLPF); `trim_gain` μ per
-    platform sample (0: no trim), `trim_forgetting` the platform fit's λ."""
+    platform sample (0: no trim), `trim_forgetting` the platform fit's λ, `trim_start_samples` platform samples before the
+    trim starts."""
 
     f1_hz: float
     orders: tuple[int, ...] = (1, 2, 3)
@@ -59,6 +60,7 @@ class StabilizerConfig:
     sensor_delay_s: float = 0.0
     trim_gain: float = 0.0
     trim_forgetting: float = 0.99
+    trim_start_samples: int = 600
 
     @property
     def freqs_hz(self) -> np.ndarray:
@@ -82,6 +84,7 @@ class HarmonicStabilizer:
         self.base_fit = RecursiveHarmonicFit(f, 2, config.forgetting)
         self.platform_fit = RecursiveHarmonicFit(f, 2, config.trim_forgetting)
         self.trim = np.zeros((2, f.size), dtype=complex)
+        self.trim_resets = 0
         jac = mechanism.jacobian(self.home)
         # d(lengths)/d(roll, pitch) at home, and each actuator's loop response per order
         self._j_angles = jac[:, [ROLL, PITCH]]
@@ -134,14 +137,20 @@ class HarmonicStabilizer:
         self.platform_fit.update(t_s, (float(w_body[0]), float(w_body[1])))
         if not (self.active and self.config.trim_gain > 0):
             return
-        if self.platform_fit.samples < self.config.warmup_samples:
+        # the trim starts once the feedforward's own transient (the slow part catching up with
+        # the manoeuvre, the lines' first estimates) has left the platform's fit
+        if self.platform_fit.samples < self.config.trim_start_samples:
             return
         b = self.base_phasors
         ok = np.abs(b) > 1e-6  # 0.2 mdeg: a line too weak to divide by
         ratio = np.where(ok, self.platform_phasors / np.where(ok, b, 1.0), 0.0)
         # a residual larger than the open loop's line is not a model error the trim can fix
-        # (the loop is off its model: late setpoints, clipping); integrating it would run away
-        ratio = np.where(np.abs(ratio) < 1.0, ratio, 0.0)
+        # (the loop is off its model: late setpoints, clipping, or the trim itself gone
+        # wrong): that line's trim goes back to the model's (0) rather than integrating it
+        worse = np.abs(ratio) >= 1.0
+        self.trim = np.where(worse, 0.0, self.trim)
+        self.trim_resets += int(worse.sum())
+        ratio = np.where(worse, 0.0, ratio)
         gain = 1.0 + self.trim + self.config.trim_gain * ratio
         # the correction stays within what the model can be wrong by: gain x0.5..x2, +-60 deg
         mag = np.clip(np.abs(gain), TRIM_GAIN_RANGE[0], TRIM_GAIN_RANGE[1])
