@@ -17,18 +17,21 @@ def stabilization_table(section: dict) -> Table:
     m = section["metrics"]
     rows = [[f"{h['freq_hz']:g} Hz (order {i + 1})", fmt(h["open_deg"], 4), fmt(h["closed_deg"], 4),
              fmt(h["attenuation_db"], 1)] for i, h in enumerate(m["harmonics"])]
-    rms_db = (20 * np.log10(m["rms_open_deg"] / m["rms_closed_deg"])
-              if m["rms_open_deg"] > 0 and m["rms_closed_deg"] > 0 else None)
+    o, c = m["rms_open_deg"], m["rms_closed_deg"]
+    rms_db = 20 * np.log10(o / c) if o is not None and c is not None and o > 0 and c > 0 else None
     rows.append(["tilt RMS (all)", fmt(m["rms_open_deg"], 4), fmt(m["rms_closed_deg"], 4),
                  fmt(None if rms_db is None else float(rms_db), 1)])
     sat = m.get("saturation", {})
     config = (f"--stabilize {section['mode']}; open loop: {section['open_source']}; after {section['settle_s']:g} s "
               f"of settling; amplitude of the world tilt vector by LS line fit at k·f1, f1 = {section['f1_hz']:g} Hz")
     if sat:
-        peak = max(sat["peak_speed_mm_s"]) if sat["peak_speed_mm_s"] else float("nan")
+        speeds = [v for v in sat["peak_speed_mm_s"] if v is not None]
+        peak = max(speeds) if speeds else float("nan")
         config += (f"; saturation: {sat['stroke_clipped']} of {sat['setpoints']} setpoints clipped to stroke, "
                    f"{sat['speed_clipped']} to speed; actuators' peak speed {peak:.2f} mm/s "
                    f"(limit {min(sat['max_speed_mm_s']):g} mm/s{', EXCEEDED' if sat['speed_exceeded'] else ''})")
+    if m.get("note"):
+        config += f"; {m['note']}"
     return Table("Stabilisation: platform world tilt amplitude per harmonic / deg",
                  ["line", "open loop", "closed loop", "attenuation / dB"], rows, config)
 

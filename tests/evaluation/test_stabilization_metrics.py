@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -62,3 +63,19 @@ def test_peak_speed_is_the_largest_rate_of_the_lengths():
     t = np.arange(0, 1.0, 1e-3)
     L = np.column_stack([3.0 * np.sin(2 * np.pi * 5 * t), 0.5 * t])
     assert np.allclose(peak_speed_mm_s(t, L), [3.0 * 2 * np.pi * 5, 0.5], rtol=1e-3)
+
+
+def test_a_session_shorter_than_the_settling_time_gives_nulls_and_says_why():
+    # a recovered or cut session: its closed loop ends before the settling time is over
+    rng = np.random.default_rng(1)
+    t_open, t_closed = np.arange(0, 20.0, 1 / 200), np.arange(0, 2.5, 1 / 200)
+    open_ = _tilt(t_open, [0.5, 0.2, 0.08], rng, 0.001)
+    closed = _tilt(t_closed, [0.05, 0.05, 0.05], rng, 0.001)
+    sat = {"setpoints": 500, "stroke_clipped": 0, "speed_clipped": 0,
+           "peak_speed_mm_s": list(peak_speed_mm_s(t_closed[:1], np.zeros((1, 3)))), "max_speed_mm_s": [100.0] * 3}
+    m = stabilization_metrics(t_closed, closed, t_open, open_, F1, ORDERS, settle_s=3.0, saturation=sat)
+    assert all(h["closed_deg"] is None and h["attenuation_db"] is None for h in m["harmonics"])
+    assert all(h["open_deg"] > 0 for h in m["harmonics"])  # the open loop is long enough
+    assert m["rms_closed_deg"] is None and m["saturation"]["peak_speed_mm_s"] == [None] * 3
+    assert m["note"].startswith("not measured: the closed loop has fewer than")
+    json.dumps(m, allow_nan=False)  # metrics.json holds no NaN

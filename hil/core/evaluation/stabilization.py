@@ -35,7 +35,7 @@ def _window(t_s, tilt_deg, settle_s):
 def line_amplitudes_deg(t_s, tilt_deg, freqs_hz, settle_s: float = DEFAULT_SETTLE_S) -> np.ndarray:
     """(K,) the tilt amplitude (deg) at each frequency: `tilt_deg` (N, 2) roll, pitch."""
     t, y = _window(t_s, tilt_deg, settle_s)
-    if t.size < 4 * (1 + 2 * len(freqs_hz)):
+    if t.size < _min_samples(freqs_hz):
         return np.full(len(freqs_hz), math.nan)
     ph, _ = fit(t, y, freqs_hz)
     return np.sqrt(np.sum(np.abs(ph) ** 2, axis=0))
@@ -68,21 +68,42 @@ def attenuation_db(open_deg: float, closed_deg: float) -> float:
 def stabilization_metrics(closed_t_s, closed_deg, open_t_s, open_deg, f1_hz: float, orders,
                           settle_s: float = DEFAULT_SETTLE_S, saturation: dict | None = None) -> dict:
     """metrics.json's `stabilization` section: `harmonics` [{freq_hz, open_deg, closed_deg,
-    attenuation_db}], `rms_open_deg`, `rms_closed_deg`, and `saturation` when given."""
+    attenuation_db}], `rms_open_deg`, `rms_closed_deg`, and `saturation` when given; a figure that
+    cannot be measured is None, with a `note` saying why."""
     freqs = [f1_hz * k for k in orders]
     a_open = line_amplitudes_deg(open_t_s, open_deg, freqs, settle_s)
     a_closed = line_amplitudes_deg(closed_t_s, closed_deg, freqs, settle_s)
     out = {
         "harmonics": [
-            {"freq_hz": float(f), "open_deg": float(o), "closed_deg": float(c), "attenuation_db": attenuation_db(o, c)}
+            {"freq_hz": float(f), "open_deg": _number(o), "closed_deg": _number(c),
+             "attenuation_db": _number(attenuation_db(o, c))}
             for f, o, c in zip(freqs, a_open, a_closed)
         ],
-        "rms_open_deg": tilt_rms_deg(open_t_s, open_deg, settle_s),
-        "rms_closed_deg": tilt_rms_deg(closed_t_s, closed_deg, settle_s),
+        "rms_open_deg": _number(tilt_rms_deg(open_t_s, open_deg, settle_s)),
+        "rms_closed_deg": _number(tilt_rms_deg(closed_t_s, closed_deg, settle_s)),
     }
+    short = [name for name, t, y in (("closed", closed_t_s, closed_deg), ("open", open_t_s, open_deg))
+             if _window(t, y, settle_s)[0].size < _min_samples(freqs)]
+    if short:
+        # a recording cut short (a recovered session, a --duration under the settling time):
+        # the lines cannot be fitted; null in metrics.json, never NaN, and said so
+        out["note"] = (f"not measured: the {' and '.join(short)} loop has fewer than {_min_samples(freqs)} finite "
+                       f"samples after the {settle_s:g} s settling time")
     if saturation is not None:
-        out["saturation"] = saturation
+        out["saturation"] = {k: ([_number(x) for x in v] if k == "peak_speed_mm_s" else v)
+                             for k, v in saturation.items()}
     return out
+
+
+def _min_samples(freqs) -> int:
+    # the line fit's unknowns per axis (a straight line and a sine/cosine pair per line), four samples each
+    return 4 * (1 + 2 * len(freqs))
+
+
+def _number(value):
+    """A finite float, else None (JSON null): metrics.json holds no NaN."""
+    value = float(value)
+    return value if math.isfinite(value) else None
 
 
 def peak_speed_mm_s(t_s, lengths_mm) -> np.ndarray:
