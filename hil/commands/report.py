@@ -61,6 +61,10 @@ def _read_baseline(path):
     if rec is None:
         raise StabilizationError(f"--baseline {path}: the recording has no /sim/base (a session without "
                                  "--disturbance): it is no open-loop baseline")
+    if rec.mode != "none":
+        # a stabilised session as the reference would report its own residual as "open loop"
+        raise StabilizationError(f"--baseline {path}: a --stabilize {rec.mode} session; the open-loop baseline is "
+                                 "a --stabilize none session of the same rig and seed")
     return rec
 
 

@@ -40,13 +40,14 @@ def _rig(change):
 
 @pytest.fixture(scope="module", autouse=True)
 def _recordings(tmp_path_factory):
-    """Three 1 s sessions: the tripod on its moving base, the eq. (15) tripod on its moving base,
-    and the tripod on a still base (no /sim/base)."""
+    """Four 1 s sessions: the tripod on its moving base, the eq. (15) tripod on its moving base,
+    the tripod on a still base (no /sim/base), and the tripod stabilised (feedforward)."""
     folder = tmp_path_factory.mktemp("stabilize_sessions")
     for name, argv in (
         ("tripod.mcap", ["--rig", "tripod_gimbal", "--disturbance", "uav", "--stabilize", "none"]),
         ("eq15.mcap", ["--rig", "tripod_gimbal_eq15", "--disturbance", "uav"]),
         ("still.mcap", ["--rig", "tripod_gimbal"]),
+        ("ff.mcap", ["--rig", "tripod_gimbal", "--disturbance", "uav", "--stabilize", "feedforward"]),
     ):
         out = folder / name
         code, _, err = run_hil(["run", "--emulate", "--duration", "1", "--speed", "0.5", "--no-progress",
@@ -102,6 +103,9 @@ CASES = [
     Case("report-baseline-of-another-rig", ["report", "tripod.mcap", "--baseline", "eq15.mcap", "--out", "rep"],
          "hil: error: --baseline eq15.mcap: recorded on rig 'tripod-eq15', the session tripod.mcap on rig "
          "'tripod-gimbal'", setup=_copy("tripod.mcap", "eq15.mcap")),
+    Case("report-baseline-stabilised", ["report", "tripod.mcap", "--baseline", "ff.mcap", "--out", "rep"],
+         "hil: error: --baseline ff.mcap: a --stabilize feedforward session; the open-loop baseline is a "
+         "--stabilize none session of the same rig and seed", setup=_copy("tripod.mcap", "ff.mcap")),
     Case("report-session-on-a-still-base-with-baseline", ["report", "still.mcap", "--baseline", "tripod.mcap",
                                                           "--out", "rep"],
          "hil: error: still.mcap: the recording has no /sim/base (a session without --disturbance): --baseline "
