@@ -19,6 +19,7 @@ from hil.core.estimation.config import BODIES
 from hil.core.evaluation.evaluated import EvaluatedSession
 from hil.core.evaluation.paper_claims import with_paper_comparison
 from hil.report import figures, tables
+from hil.report.drive_figure import drive_png
 from hil.report.forces_figure import session_forces_png
 from hil.report.paper_table import reproduction_table
 from hil.report.stabilization_section import psd_png, stabilization_table
@@ -145,8 +146,21 @@ def session_figures(s: EvaluatedSession) -> list[Figure]:
         Figure("length_errors", "Potentiometer lengths minus inverse kinematics of the ground-truth pose (Fig. 7).",
                figures.length_errors(s)),
         *pose_figures(s),
+        *motion_figures(s),
         *dynamics_figures(s),
     ]
+
+
+def motion_figures(s: EvaluatedSession) -> list[Figure]:
+    """A spatial session's platform position, angles and joint coordinates over time: the tripod
+    paper's Figs. 2-3 (its drive motion; `hil kin drive` adds each solve's convergence). A planar
+    session's Fig. 4 trajectory already shows all of its motion."""
+    if s.truth_joints_mm.ndim != 3 or s.truth_joints_mm.shape[-1] != 3 or not len(s.t_s):
+        return []
+    png = drive_png(s.t_s, s.truth_pose, s.pose_names, s.truth_joints_mm,
+                    title=f"platform motion from {s.ground_truth_kind} ground truth (Figs. 2-3)")
+    return [Figure("platform_motion", f"Platform position, rotation angles and joint coordinates over time, from "
+                   f"{s.ground_truth_kind} ground truth (tripod-manipulator-kinematics, Figs. 2-3).", png)]
 
 
 def dynamics_figures(s: EvaluatedSession) -> list[Figure]:

@@ -13,19 +13,25 @@ import numpy as np
 DPI = 110
 
 
-def drive_png(t_s, pose_edge, pose_names, joints_mm, iterations, residual_mm, flagged, title: str = "") -> bytes:
+def drive_png(t_s, pose_edge, pose_names, joints_mm, iterations=None, residual_mm=None, flagged=None,
+              title: str = "") -> bytes:
     """PNG bytes. `pose_edge` (n, n_pose) in edge units (mm, degrees) under `pose_names`;
-    `joints_mm` (n, n_joints, 3) the platform joints in the base frame; `flagged` (n,) bool."""
+    `joints_mm` (n, n_joints, 3) the platform joints in the base frame; `flagged` (n,) bool.
+    Without `iterations` (a recorded session's pose, not a solve) the convergence panel is left out."""
     from matplotlib.figure import Figure  # matplotlib takes ~0.8 s to import: only a plot pays it
 
     t = np.asarray(t_s, dtype=float)
-    fig = Figure(figsize=(8.0, 9.5))
-    ax_pos, ax_ang, ax_pts, ax_conv = fig.subplots(4, 1, sharex=True)
+    solved = iterations is not None
+    fig = Figure(figsize=(8.0, 9.5 if solved else 7.5))
+    axes = fig.subplots(4 if solved else 3, 1, sharex=True)
+    ax_pos, ax_ang, ax_pts = axes[:3]
     for k, name in enumerate(pose_names):
         if name.endswith("_deg"):
             ax_ang.plot(t, pose_edge[:, k], label=name)
         else:  # about the start: a height of 100 mm would flatten millimetre motions
-            ax_pos.plot(t, pose_edge[:, k] - pose_edge[0, k], label=f"{name} − {pose_edge[0, k]:g}")
+            start = float(pose_edge[0, k])
+            label = name if abs(start) < 1e-6 else f"{name} − {start:.6g}"  # a zero start's float noise unprinted
+            ax_pos.plot(t, pose_edge[:, k] - start, label=label)
     ax_pos.set_ylabel("platform position\nabout its start [mm]")
     ax_pos.set_title(title or "direct kinematics along the drive motion (Figs. 2-3)")
     ax_ang.set_ylabel("platform angles [deg]")
@@ -36,6 +42,13 @@ def drive_png(t_s, pose_edge, pose_names, joints_mm, iterations, residual_mm, fl
             ax_pts.plot(t, joints_mm[:, j, "xyz".index(axis)] - np.nanmean(joints_mm[:, j, "xyz".index(axis)]),
                         style, color=c, linewidth=1, label=f"B{j + 1} {axis}")
     ax_pts.set_ylabel("joint coordinates\nabout their mean [mm]")
+    for ax in (ax_pos, ax_ang, ax_pts):
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="best", fontsize="x-small", ncol=3)
+    if not solved:
+        ax_pts.set_xlabel("t [s]")
+        return _png(fig)
+    ax_conv = axes[3]
     ax_conv.plot(t, iterations, color="tab:blue", drawstyle="steps-mid", label="iterations")
     ax_conv.set_ylabel("iterations per step")
     ax_res = ax_conv.twinx()
@@ -50,10 +63,11 @@ def drive_png(t_s, pose_edge, pose_names, joints_mm, iterations, residual_mm, fl
         ax_conv.text(0.01, 0.95, f"{int(np.sum(flagged))} steps flagged (singular or not converged)",
                      transform=ax_conv.transAxes, va="top", color="tab:red", fontsize="small")
     ax_conv.set_xlabel("t [s]")
-    for ax in (ax_pos, ax_ang, ax_pts):
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best", fontsize="x-small", ncol=3)
     ax_conv.grid(True, alpha=0.3)
+    return _png(fig)
+
+
+def _png(fig) -> bytes:
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=DPI)

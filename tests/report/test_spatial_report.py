@@ -14,8 +14,10 @@ from tests.evaluation.spatial_session import spatial_session
 from tests.report.test_browser import CHROMIUM, _chromium
 
 AXES = ("x_mm", "y_mm", "z_mm", "roll_deg", "pitch_deg", "yaw_deg")
+# platform_motion: position, angles and joint coordinates over time (the tripod paper's Figs. 2-3),
+# which a spatial session's Fig. 4 trajectory seen from above cannot show
 FIGURES = ("trajectory", "orientation_errors", "orientation_boxplots", "length_errors", "lls_135_vs_nr",
-           "pose_boxplots", "lls_123456")
+           "pose_boxplots", "lls_123456", "platform_motion")
 
 
 @pytest.fixture(scope="module")
