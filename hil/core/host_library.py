@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -31,3 +32,19 @@ def open_library(path: Path, what: str, error: type[Exception], declare: Callabl
         raise error(f"{path}: cannot load: {exc}") from exc
     declare(lib)
     return lib
+
+
+def available(module: ModuleType, error: type[Exception]) -> bool:
+    """Whether `module`'s library is built and loads, tried once: the module keeps the library
+    in `_lib` once `module.load_library()` opened it and the reason it did not in `_missing`
+    (module attributes, so a test can reset them; the callers' default forms depend on it)."""
+    if module._lib is not None:
+        return True
+    if module._missing is not None:
+        return False
+    try:
+        module.load_library()
+    except error as exc:
+        module._missing = str(exc)
+        return False
+    return True

@@ -16,10 +16,12 @@ is built by `make build` (make -C firmware_proto/rs3dk); `available()` says whet
 from __future__ import annotations
 
 import ctypes
+import sys
 from pathlib import Path
 
 import numpy as np
 
+from hil.core import host_library
 from hil.core.host_library import library_path, open_library
 
 LIBRARY_PATH = library_path("rs3dk", "librs3dk.so")
@@ -57,17 +59,7 @@ def load_library(path: Path | None = None):
 
 def available() -> bool:
     """Whether the library is built and loads (`forward_all`'s default form depends on it)."""
-    global _missing
-    if _lib is not None:
-        return True
-    if _missing is not None:
-        return False
-    try:
-        load_library()
-    except RS3LibraryError as exc:
-        _missing = str(exc)
-        return False
-    return True
+    return host_library.available(sys.modules[__name__], RS3LibraryError)
 
 
 def pack_geometry(base_joints_mm, radial, d2, platform_frame, platform_joints_mm) -> np.ndarray:

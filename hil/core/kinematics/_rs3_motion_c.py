@@ -14,10 +14,12 @@ callers take the references when it is not. Private to the 3-RPS / 3-RRS kinds.
 from __future__ import annotations
 
 import ctypes
+import sys
 from pathlib import Path
 
 import numpy as np
 
+from hil.core import host_library
 from hil.core.host_library import library_path, open_library
 
 LIBRARY_PATH = library_path("rs3motion", "librs3motion.so")
@@ -65,17 +67,7 @@ def load_library(path: Path | None = None):
 
 def available() -> bool:
     """Whether the library is built and loads (the fast forms' callers depend on it)."""
-    global _missing
-    if _lib is not None:
-        return True
-    if _missing is not None:
-        return False
-    try:
-        load_library()
-    except RS3MotionLibraryError as exc:
-        _missing = str(exc)
-        return False
-    return True
+    return host_library.available(sys.modules[__name__], RS3MotionLibraryError)
 
 
 def pack_geometry(base_joints_mm, platform_joints_mm, axes, radial, char_mm: float) -> np.ndarray:

@@ -13,9 +13,11 @@ falls back to the Python form when it is not. Private to the 6ups kind.
 from __future__ import annotations
 
 import ctypes
+import sys
 from functools import lru_cache
 from pathlib import Path
 
+from hil.core import host_library
 from hil.core.host_library import library_path, open_library
 from hil.core.kinematics.interface import DK_NOT_CONVERGED, DK_SINGULAR
 
@@ -56,17 +58,7 @@ def load_library(path: Path | None = None):
 
 def available() -> bool:
     """Whether the library is built and loads (the kind's default form depends on it)."""
-    global _missing
-    if _lib is not None:
-        return True
-    if _missing is not None:
-        return False
-    try:
-        load_library()
-    except NewtonLibraryError as exc:
-        _missing = str(exc)
-        return False
-    return True
+    return host_library.available(sys.modules[__name__], NewtonLibraryError)
 
 
 @lru_cache(maxsize=64)

@@ -14,9 +14,11 @@ to the Python form when it is not. Private to the 6ups kind.
 from __future__ import annotations
 
 import ctypes
+import sys
 import threading
 from pathlib import Path
 
+from hil.core import host_library
 from hil.core.host_library import library_path, open_library
 from hil.core.kinematics.interface import DK_AMBIGUOUS, DK_INCONSISTENT, DK_INVALID_INPUT, DK_SINGULAR
 
@@ -56,17 +58,7 @@ def load_library(path: Path | None = None):
 
 def available() -> bool:
     """Whether the library is built and loads (the kind's default form depends on it)."""
-    global _missing
-    if _lib is not None:
-        return True
-    if _missing is not None:
-        return False
-    try:
-        load_library()
-    except OrientationLibraryError as exc:
-        _missing = str(exc)
-        return False
-    return True
+    return host_library.available(sys.modules[__name__], OrientationLibraryError)
 
 
 class SetsC:
