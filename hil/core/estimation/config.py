@@ -64,7 +64,7 @@ from pathlib import Path
 from hil.errors import HilError
 from hil.core.kinematics import DEFAULT_KIND, mechanism_kind
 from hil.core.kinematics.interface import pose_from_edge
-from hil.core.rig import TableReader
+from hil.core.rig_table import TableReader
 from hil.host.textfile import TOML_MAX_BYTES, TextFileError, parse_toml, read_text
 
 FILTERS = ("accel", "complementary", "kalman")

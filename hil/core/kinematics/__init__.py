@@ -7,7 +7,7 @@ inverse and direct kinematics with status, Jacobians, workspace sampling) and pa
 geometry keys:
 
 - ``from_table(reader)``: build the geometry from the ``[mechanism]`` table through a
-  validating reader (``hil.core.rig.TableReader``), raising ``RigFileError`` on bad keys;
+  validating reader (``hil.core.rig_table.TableReader``), raising ``RigFileError`` on bad keys;
 - optionally ``check_rig(rig, reader)``: cross-checks once the whole rig is loaded.
 
 Importing this package imports every kind module in it (so each registers). Nothing outside

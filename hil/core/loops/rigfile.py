@@ -1,6 +1,6 @@
 """A loop file's [mechanism] table: links, kinematic pairs, circuits, the actuated variables, the
 platform link and the bodies IMUs may sit on, read through the rig loader's validating reader
-(`hil.core.rig.TableReader`, which names the file and key in its errors) and compiled into a
+(`hil.core.rig_table.TableReader`, which names the file and key in its errors) and compiled into a
 `LoopModel` (`hil.core.loops.model`). The keys are documented in rigs/README.md ("Loop files").
 
 Units at this edge: every Sheth–Uicker parameter carries its unit in its key (`a_mm`,
