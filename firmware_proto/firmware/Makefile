@@ -66,7 +66,7 @@ FLASH_BUDGET := $(FLASH_BUDGET_6UPS)
 endif
 CFLAGS += -DRIG_CONFIG='"$(abspath $(RIG_HEADER))"'
 HEADERS += $(RIG_HEADER)
-$(RIG_HEADER): gen_rig_config.py gen_onboard_6ups.py gen_onboard_rs3.py gen_onboard_loops.py ../../rigs/$(RIG).toml
+$(RIG_HEADER): gen_rig_config.py gen_common.py gen_onboard_6ups.py gen_onboard_rs3.py gen_onboard_loops.py ../../rigs/$(RIG).toml
 	@mkdir -p $(dir $@)
 	$(PYTHON) gen_rig_config.py --rig $(RIG) --out $@
 endif

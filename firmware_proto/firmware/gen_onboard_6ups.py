@@ -14,38 +14,12 @@ import math
 
 import numpy as np
 
+from gen_common import FLOAT_NR_TOL_MM, signed_axes, snap
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.observe import MIN_SINE, ujoint_frame, up_sign
 
 N_LEGS = 6
 POSE = ("x", "y", "z", "roll", "pitch", "yaw")
-# float32 resolves lengths near 220 mm to ~2e-5 mm, so the on-board Newton-Raphson's stopping
-# and warm-start tests use this tolerance instead of the host's 1e-6 mm (gen_rig_config's).
-FLOAT_NR_TOL_MM = 1e-3
-
-
-def _signed(R, where: str) -> list[tuple[int, int]]:
-    out = []
-    for row in np.asarray(R).tolist():
-        nonzero = [(i, v) for i, v in enumerate(row) if abs(v) > 1e-12]
-        if len(nonzero) != 1 or abs(abs(nonzero[0][1]) - 1.0) > 1e-12:
-            raise SystemExit(f"{where}: {np.asarray(R).tolist()} is not a signed axis permutation: the firmware "
-                             "needs axis mappings")
-        out.append((nonzero[0][0], int(round(nonzero[0][1]))))
-    return out
-
-
-def _snap(values):
-    """Entries within 1e-12 of 0 or +-1 as exactly that: the firmware skips products with 0 and 1
-    (estimators_6ups.c's constant kinds), and a double's 6e-17 for cos(pi/2) is no value a float32
-    sum it enters could resolve."""
-    out = []
-    for v in np.asarray(values, dtype=float).ravel().tolist():
-        for exact in (0.0, 1.0, -1.0):
-            if abs(v - exact) < 1e-12:
-                v = exact
-        out.append(v)
-    return out
 
 
 def serves(mech) -> bool:
@@ -76,20 +50,20 @@ def lines(rig, f32, array) -> list[str]:
     for b, imu in zip(legs, imus):
         U, L = ujoint_frame(mech, b.leg)
         M = L @ imu.R_body_sensor  # observe._cross_frame: the reading in the U joint's cross frame
-        accel_axes.append(_signed(M, f"{rig.source_path}: IMU {imu.name}"))
+        accel_axes.append(signed_axes(M, f"{rig.source_path}: IMU {imu.name}"))
         gyro_axes.append(accel_axes[-1])
-        up_u = _snap(U.T @ up)
+        up_u = snap(U.T @ up)
         rho = math.hypot(up_u[1], up_u[2])
         if rho < MIN_SINE:
             raise SystemExit(f"{rig.source_path}: leg {b.name}: a vertical U-joint axis leaves u1 unobservable")
         beta = math.atan2(up_u[2], up_u[1])
         side = -1.0 if up_u[2] >= 0.0 else 1.0  # observe.ujoint_angles: the half-turn holding u1 = 0
-        leg_obs.append(up_u + _snap([1.0 / rho]) + [beta] + _snap([math.cos(beta), math.sin(beta)]) + [side])
-        frames.append(_snap(U @ L))  # R0_k = U L, the kind's zero leg frame, row-major
+        leg_obs.append(up_u + snap([1.0 / rho]) + [beta] + snap([math.cos(beta), math.sin(beta)]) + [side])
+        frames.append(snap(U @ L))  # R0_k = U L, the kind's zero leg frame, row-major
     plat_imu = imus[len(legs)]
     sign = up_sign(rig.gravity_base)
-    accel_axes.append([(a, s * int(sign)) for a, s in _signed(plat_imu.R_body_sensor, f"{rig.source_path}: IMU {plat_imu.name}")])
-    gyro_axes.append(_signed(plat_imu.R_body_sensor, f"{rig.source_path}: IMU {plat_imu.name}"))
+    accel_axes.append([(a, s * int(sign)) for a, s in signed_axes(plat_imu.R_body_sensor, f"{rig.source_path}: IMU {plat_imu.name}")])
+    gyro_axes.append(signed_axes(plat_imu.R_body_sensor, f"{rig.source_path}: IMU {plat_imu.name}"))
     # per angle column, its body's gains (the host filters every column with its body's)
     col_body = [j for j, b in enumerate(bodies) for _ in b.angles]
     min_counts2 = [(config.accel_min_g / (imu.accel_lsb_mps2 / 9.80665)) ** 2 for imu in imus]

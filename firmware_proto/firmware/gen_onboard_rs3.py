@@ -17,25 +17,12 @@ import math
 
 import numpy as np
 
+from gen_common import FLOAT_NR_TOL_MM, signed_axes
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.observe import MIN_SINE, up_sign
 
 N_LEGS = 3
 POSE = ("x", "y", "z", "roll", "pitch", "yaw")
-# float32 resolves lengths near 220 mm to ~2e-5 mm, so the on-board Newton-Raphson's stopping
-# and warm-start tests use this tolerance instead of the host's 1e-6 mm (gen_rig_config's).
-FLOAT_NR_TOL_MM = 1e-3
-
-
-def _signed(R, where: str) -> list[tuple[int, int]]:
-    out = []
-    for row in np.asarray(R).tolist():
-        nonzero = [(i, v) for i, v in enumerate(row) if abs(v) > 1e-12]
-        if len(nonzero) != 1 or abs(abs(nonzero[0][1]) - 1.0) > 1e-12:
-            raise SystemExit(f"{where}: {np.asarray(R).tolist()} is not a signed axis permutation: the firmware "
-                             "needs axis mappings")
-        out.append((nonzero[0][0], int(round(nonzero[0][1]))))
-    return out
 
 
 def serves(mech) -> bool:
@@ -93,11 +80,11 @@ def lines(rig, f32, array) -> list[str]:
         u = F.T @ up  # observe.hinge_angle: up in the hinge's own frame
         if math.hypot(u[0], u[1]) < MIN_SINE * float(np.linalg.norm(u)):
             raise SystemExit(f"{where}: body {bodies[j].name}: a vertical hinge axis leaves its angle unobservable")
-        axes.append(_signed(imu.R_body_sensor, f"{where}: IMU {imu.name}"))
+        axes.append(signed_axes(imu.R_body_sensor, f"{where}: IMU {imu.name}"))
         up_angle.append(math.atan2(u[1], u[0]))
     plat_imu = imus[-1]
     sign = int(up_sign(rig.gravity_base))
-    plat_axes = _signed(plat_imu.R_body_sensor, f"{where}: IMU {plat_imu.name}")
+    plat_axes = signed_axes(plat_imu.R_body_sensor, f"{where}: IMU {plat_imu.name}")
     accel_axes = axes + [[(a, s * sign) for a, s in plat_axes]]  # platform_tilt reads m = f_b · up sign
     gyro_axes = axes + [plat_axes]
     min_counts2 = [(config.accel_min_g / (imu.accel_lsb_mps2 / 9.80665)) ** 2 for imu in imus]

@@ -40,44 +40,15 @@ from hil.core.estimation.config import BODIES, EstimatorConfig  # noqa: E402
 from hil.core.kinematics import DEFAULT_KIND  # noqa: E402
 from hil.errors import HilError  # noqa: E402
 from hil.core.rig import resolve_rig  # noqa: E402
+from gen_common import FLOAT_NR_TOL_MM, array, f32, signed_axes  # noqa: E402
 import gen_onboard_6ups  # noqa: E402
 import gen_onboard_loops  # noqa: E402
 import gen_onboard_rs3  # noqa: E402
 
 DEFAULT_RIG = "planar_3rpr_paper"
 HEADER = HERE / "rig_config.h"
-# float32 resolves lengths near 250 mm to ~2e-5 mm and |d_k| to ~1e-4 mm, so the on-board
-# Newton-Raphson cannot meet the host's 1e-6 mm; it stops at this tolerance instead.
-FLOAT_NR_TOL_MM = 1e-3
 ACCEL_FS_SEL = {2: 0, 4: 1, 8: 2, 16: 3}  # MPU-9250 ACCEL_CONFIG[4:3], by range in g
 GYRO_FS_SEL = {250: 0, 500: 1, 1000: 2, 2000: 3}  # GYRO_CONFIG[4:3], by range in deg/s
-
-
-def f32(value: float) -> str:
-    text = f"{float(value):.9g}"
-    if not any(ch in text for ch in ".en"):
-        text += ".0"  # a C float literal needs a point or an exponent
-    return text + "f"
-
-
-def array(values, fmt=f32) -> str:
-    return "{ " + ", ".join(array(v, fmt) if isinstance(v, (list, tuple)) else fmt(v) for v in values) + " }"
-
-
-def signed_axes(R) -> list[tuple[int, int]]:
-    """Per body axis (row of R_body_sensor): (sensor axis index, sign). The rig's axis
-    mappings make R a signed permutation, so f_b = R f_s picks and negates components;
-    that is exactly what the host's products with 0 and ±1 compute, without the float
-    multiplications (about 140 cycles each on the AVR)."""
-    out = []
-    for row in R:
-        nonzero = [(i, v) for i, v in enumerate(row) if v != 0]
-        if len(nonzero) != 1 or abs(nonzero[0][1]) != 1:
-            raise SystemExit(f"R_body_sensor row {list(row)} is not a signed axis: the firmware needs axis mappings")
-        out.append((nonzero[0][0], int(nonzero[0][1])))
-    return out
-
-
 ADC_BITS = 10  # the ATmega2560's converter
 # AVR121 oversampling: 4^n conversions per reading for n extra bits; at 104 us a conversion, 2 bits
 # (16 conversions) already make a round of six potentiometers 10 ms long
