@@ -49,3 +49,18 @@ def snap(values) -> list[float]:
                 v = exact
         out.append(v)
     return out
+
+
+def column_filters(config, col_body) -> list[str]:
+    """The orientation filters' constants per angle column, each column taking its body's gains
+    (`col_body[j]`: the body of column j) from the estimator configuration."""
+    return [
+        "/* Orientation filters per angle column (its body's gains), eqs. (4)-(6) and (23) */",
+        f"#define RIG_COMPLEMENTARY_TAU {array([config.tau[j] for j in col_body])}",
+        f"#define RIG_KALMAN_Q_ANGLE {array([config.kalman_q[j][0] for j in col_body])}",
+        f"#define RIG_KALMAN_Q_BIAS {array([config.kalman_q[j][1] for j in col_body])}",
+        f"#define RIG_KALMAN_R {array([config.kalman_r[j] for j in col_body])}",
+        f"#define RIG_KALMAN_P0_ANGLE {f32(config.kalman_p0[0])}",
+        f"#define RIG_KALMAN_P0_BIAS {f32(config.kalman_p0[1])}",
+        f"#define RIG_MAX_DT_S {f32(config.max_dt_s)}",
+    ]

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from gen_common import FLOAT_NR_TOL_MM, signed_axes, snap
+from gen_common import FLOAT_NR_TOL_MM, column_filters, signed_axes, snap
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.observe import MIN_SINE, ujoint_frame, up_sign
 
@@ -102,14 +102,7 @@ def lines(rig, f32, array) -> list[str]:
         "/* the actuators' range per leg, squared (low^2, high^2), mm^2 */",
         f"#define RIG_UPS_LENGTH_LIMITS_MM2 {array((np.asarray(limits, dtype=float) ** 2).tolist())}",
         "",
-        "/* Orientation filters per angle column (its body's gains), eqs. (4)-(6) and (23) */",
-        f"#define RIG_COMPLEMENTARY_TAU {array([config.tau[j] for j in col_body])}",
-        f"#define RIG_KALMAN_Q_ANGLE {array([config.kalman_q[j][0] for j in col_body])}",
-        f"#define RIG_KALMAN_Q_BIAS {array([config.kalman_q[j][1] for j in col_body])}",
-        f"#define RIG_KALMAN_R {array([config.kalman_r[j] for j in col_body])}",
-        f"#define RIG_KALMAN_P0_ANGLE {f32(config.kalman_p0[0])}",
-        f"#define RIG_KALMAN_P0_BIAS {f32(config.kalman_p0[1])}",
-        f"#define RIG_MAX_DT_S {f32(config.max_dt_s)}",
+        *column_filters(config, col_body),
         "",
         f"/* Orientation-based pose over legs {list(pose_legs)} (bit k-1 = leg k), the kind's forward_orientation:",
         " * branches within ambiguity_mm per leg are told apart by the yaw warm start */",

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from gen_common import FLOAT_NR_TOL_MM, signed_axes
+from gen_common import FLOAT_NR_TOL_MM, column_filters, signed_axes
 from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.observe import MIN_SINE, up_sign
 
@@ -130,14 +130,7 @@ def lines(rig, f32, array) -> list[str]:
         f"#define RIG_RS3_UP_COS {array([math.cos(v) for v in up_angle])}",
         f"#define RIG_RS3_UP_SIN {array([math.sin(v) for v in up_angle])}",
         "",
-        "/* Orientation filters per angle column (its body's gains), eqs. (4)-(6) and (23) */",
-        f"#define RIG_COMPLEMENTARY_TAU {array([config.tau[j] for j in col_body])}",
-        f"#define RIG_KALMAN_Q_ANGLE {array([config.kalman_q[j][0] for j in col_body])}",
-        f"#define RIG_KALMAN_Q_BIAS {array([config.kalman_q[j][1] for j in col_body])}",
-        f"#define RIG_KALMAN_R {array([config.kalman_r[j] for j in col_body])}",
-        f"#define RIG_KALMAN_P0_ANGLE {f32(config.kalman_p0[0])}",
-        f"#define RIG_KALMAN_P0_BIAS {f32(config.kalman_p0[1])}",
-        f"#define RIG_MAX_DT_S {f32(config.max_dt_s)}",
+        *column_filters(config, col_body),
         "",
         "/* Geometry (mm): base joints a_i, radial directions e_i, revolute axes t_i, platform joints p_i",
         " * (platform frame), |p_i - p_j|^2 and |p_i - p_j| of the pairs (1,2), (1,3), (2,3), the platform joints' triangle",

@@ -45,7 +45,7 @@ from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import VirtualBoard, VirtualBoardError, firmware_for_rig
 from hil.errors import HilError
 from hil.perf import firmware_paper
-from hil.perf.firmware_rows import BenchRow, rows_for_rig, setpoint_offset_mm, targets_for_rig
+from hil.perf.firmware_rows import BenchRow, select_rows, setpoint_offset_mm, targets_for_rig
 
 TARGET_FACTOR = 4.0  # the paper's rows: at least 4x its rates
 SETPOINT_OFFSET_MM = 20.0
@@ -175,17 +175,6 @@ BUS_NOTE = ("simavr 1.6 ignores TWBR and clocks I2C bits at 1 µs; bus-corrected
             "1 bit per START/STOP); the I2C limit is 1 / that real bus time per sample")
 
 
-def select_rows(rig, modes: str | None) -> list[BenchRow]:
-    rows = rows_for_rig(rig)
-    if not modes:
-        return rows
-    wanted = [s.strip().lower() for s in modes.split(",")]
-    unknown = sorted(set(wanted) - {r.label for r in rows})
-    if unknown:
-        raise FirmwareBenchError(f"--modes: unknown row(s) {', '.join(unknown)} (rows: {', '.join(r.label for r in rows)})")
-    return [r for r in rows if r.label in wanted]
-
-
 def _image_rig_id(rig, firmware) -> str | None:
     """The rig id an image reports in INFO once booted (None without an INFO frame: a
     paper-profile image streams text)."""
@@ -238,7 +227,7 @@ def run(args) -> int:
     if args.profile == "paper":
         return firmware_paper.run(args)
     rig = resolve_rig(args.rig)
-    rows = select_rows(rig, args.modes)
+    rows = select_rows(rig, args.modes, FirmwareBenchError)
     firmware = _firmware(rig, args.rig, args.firmware)
     console = Console(stderr=True)
     results: list[ModeRate] = []

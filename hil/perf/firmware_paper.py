@@ -31,7 +31,7 @@ from firmware_proto import StreamDecoder, encode_frame, messages as m
 from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import I2C_BIT_US, REPO_ROOT, VirtualBoard
 from hil.errors import HilError
-from hil.perf.firmware_rows import BenchRow, is_paper_rig, rows_for_rig
+from hil.perf.firmware_rows import BenchRow, is_paper_rig, select_rows
 
 PAPER_FIRMWARE = REPO_ROOT / "firmware_proto" / "firmware" / "build" / "paper" / "firmware.elf"
 BAUD = 115200
@@ -162,24 +162,13 @@ def _firmware(rig, args):
     return firmware
 
 
-def select_rows(rig, modes: str | None) -> list[BenchRow]:
-    rows = rows_for_rig(rig)
-    if not modes:
-        return rows
-    wanted = [s.strip().lower() for s in modes.split(",")]
-    unknown = sorted(set(wanted) - {r.label for r in rows})
-    if unknown:
-        raise PaperProfileError(f"--modes: unknown row(s) {', '.join(unknown)} (rows: {', '.join(r.label for r in rows)})")
-    return [r for r in rows if r.label in wanted]
-
-
 def run(args) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from rich.table import Table
 
     rig = resolve_rig(args.rig)
-    rows = select_rows(rig, args.modes)
+    rows = select_rows(rig, args.modes, PaperProfileError)
     firmware = _firmware(rig, args)
     console = Console(stderr=True)
     results: list[TextRate] = []

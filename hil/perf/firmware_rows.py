@@ -104,3 +104,16 @@ SETPOINT_OFFSETS_MM: dict[str, float] = {"tripod_gimbal": 0.0, "tripod_gimbal_eq
 
 def setpoint_offset_mm(rig, default_mm: float) -> float:
     return SETPOINT_OFFSETS_MM.get(_stem(rig), default_mm)
+
+
+def select_rows(rig, modes: str | None, error: type[Exception]) -> list[BenchRow]:
+    """The rows of `--modes` (comma-separated labels, any case; all rows when empty), in the
+    table's order; `error` naming the unknown labels and the rig's rows."""
+    rows = rows_for_rig(rig)
+    if not modes:
+        return rows
+    wanted = [s.strip().lower() for s in modes.split(",")]
+    unknown = sorted(set(wanted) - {r.label for r in rows})
+    if unknown:
+        raise error(f"--modes: unknown row(s) {', '.join(unknown)} (rows: {', '.join(r.label for r in rows)})")
+    return [r for r in rows if r.label in wanted]
