@@ -5,11 +5,16 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sys
 
+import numpy as np
 import pytest
 
 from firmware_proto import StreamDecoder, encode_frame
 from firmware_proto import messages as m
+from firmware_proto.samples import as_sample, is_sample
+from hil.core.estimation.config import EstimatorConfig
+from hil.core.estimation.pipeline import estimate_batch
 from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import DEFAULT_FIRMWARE, LIBRARY_PATH, REPO_ROOT, TCA9548A_FIRMWARE, VirtualBoard
 
@@ -22,6 +27,46 @@ def _make(directory) -> str:
     result = subprocess.run(["make", "-C", str(directory)], capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stdout + result.stderr
     return result.stdout
+
+
+def build_rig_image(rig_name: str, out, header_text: str | None = None):
+    """`rig_name`'s image built into the scratch directory `out` from its generated rig_config.h
+    (or from `header_text`); the path of its firmware.elf."""
+    args = ["make", "-C", str(FIRMWARE_DIR), f"RIG={rig_name}", f"PYTHON={sys.executable}", f"BUILD={out}",
+            f"RIG_HEADER={out}/rig_config.h", f"{out}/firmware.elf"]
+    if header_text is not None:
+        # newer than the generator and the rig file, so make keeps it
+        (out / "rig_config.h").write_text(header_text)
+    result = subprocess.run(args, capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return out / "firmware.elf"
+
+
+def onboard_and_host(rig, session, frames, mode: int, filter_name: str, n_angles: int):
+    """A stream's on-board results beside the host's chain on the same raw samples: (the host's
+    batch estimates, the ONBOARD angles (N, n_angles), the ONBOARD poses (N, 6)), one per sample."""
+    samples = [as_sample(f.msg, len(rig.imus)) for f in frames if is_sample(f.msg)]
+    onboard = {o.t_us: o for o in session.of(m.Onboard, frames)}
+    assert len(samples) >= 10 and all(s.t_us in onboard for s in samples)
+    ob = [onboard[s.t_us] for s in samples]
+    assert all(o.work_mode == mode and len(o.angle_deg) == n_angles and len(o.pose) == 6 for o in ob)
+    t_us = np.array([s.t_us for s in samples], dtype=np.int64)
+    imu = np.array([s.imu for s in samples]).reshape(-1, len(rig.imus), 6)
+    pot = np.array([s.pot for s in samples])
+    est = estimate_batch(rig, EstimatorConfig.for_rig(rig, filter=filter_name), t_us, imu, pot)
+    return est, np.array([o.angle_deg for o in ob]), np.array([o.pose for o in ob])
+
+
+def angle_diff_deg(a, b):
+    """|a - b| wrapped to [0, 180] degrees."""
+    return np.abs((np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0)
+
+
+def pose_deg(pose):
+    """A spatial pose (N, 6) in mm and rad as mm and degrees."""
+    out = np.array(pose, dtype=float)
+    out[:, 3:] = np.degrees(out[:, 3:])
+    return out
 
 
 @pytest.fixture(scope="session")

@@ -13,6 +13,8 @@ from hil.core.estimation.config import EstimatorConfig
 from hil.core.estimation.pipeline import estimate_batch
 from hil.core.kinematics import planar_3rpr
 
+from .conftest import angle_diff_deg
+
 pytestmark = pytest.mark.firmware
 
 FILTER_OF = {0x5A: "accel", 0x5B: "complementary", 0x5C: "kalman", 0x6A: "accel", 0x6B: "complementary",
@@ -44,17 +46,13 @@ def _moving_session(make_board, mode: int, duration_us: float):
     return t_us, imu, pot, ob
 
 
-def _angle_diff_deg(a, b):
-    return np.abs((np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0)
-
-
 @pytest.mark.parametrize("mode", [0x5A, 0x5B, 0x5C, 0x6A, 0x6B, 0x6C], ids=lambda v: f"{v:x}")
 def test_onboard_angles_and_lls_pose_match_the_host(make_board, rig, mode):
     t_us, imu, pot, ob = _moving_session(make_board, mode, 400_000)
     est = estimate_batch(rig, EstimatorConfig(filter=FILTER_OF[mode]), t_us, imu, pot)
     angles = np.array([o.angle_deg for o in ob])
     assert np.all(np.isfinite(angles))
-    assert _angle_diff_deg(angles, est.angle_deg).max() < ANGLE_TOL_DEG
+    assert angle_diff_deg(angles, est.angle_deg).max() < ANGLE_TOL_DEG
     pose = np.array([o.pose for o in ob])
     if mode < 0x6A:
         assert np.all(np.isnan(pose))  # rows 5a-5c compute no pose
@@ -65,7 +63,7 @@ def test_onboard_angles_and_lls_pose_match_the_host(make_board, rig, mode):
     assert np.array_equal(np.isfinite(pose[:, 0]), ok)
     assert np.abs(pose[ok, 0] - lls.x_mm[ok]).max() < LLS_TOL_MM
     assert np.abs(pose[ok, 1] - lls.y_mm[ok]).max() < LLS_TOL_MM
-    assert _angle_diff_deg(pose[ok, 2], lls.gamma_deg[ok]).max() < ANGLE_TOL_DEG
+    assert angle_diff_deg(pose[ok, 2], lls.gamma_deg[ok]).max() < ANGLE_TOL_DEG
 
 
 def test_onboard_newton_raphson_matches_the_host(make_board, rig):
@@ -76,5 +74,5 @@ def test_onboard_newton_raphson_matches_the_host(make_board, rig):
     assert est.nr_converged.all()
     assert np.abs(pose[:, 0] - est.nr_x_mm).max() < NR_TOL_MM
     assert np.abs(pose[:, 1] - est.nr_y_mm).max() < NR_TOL_MM
-    assert _angle_diff_deg(pose[:, 2], est.nr_gamma_deg).max() < NR_TOL_DEG
+    assert angle_diff_deg(pose[:, 2], est.nr_gamma_deg).max() < NR_TOL_DEG
     assert all(o.compute_us > 0 for o in ob)

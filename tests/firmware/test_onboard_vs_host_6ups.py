@@ -6,20 +6,17 @@ raw samples: the 14 body angles of each filter, the orientation-based pose over 
 from __future__ import annotations
 
 import re
-import subprocess
 import sys
 
 import numpy as np
 import pytest
 
 from firmware_proto import messages as m
-from firmware_proto.samples import as_sample, is_sample
 from hil.core.estimation.config import EstimatorConfig
-from hil.core.estimation.pipeline import estimate_batch
 from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import VirtualBoard
 
-from .conftest import BOOT_US, FIRMWARE_DIR, BoardSession
+from .conftest import BOOT_US, BoardSession, FIRMWARE_DIR, angle_diff_deg, build_rig_image, onboard_and_host, pose_deg
 
 pytestmark = pytest.mark.firmware
 
@@ -39,12 +36,7 @@ NR_TOL_DEG = 1e-3
 @pytest.fixture(scope="module")
 def firmware(built, tmp_path_factory):
     """The 6-UPS image, built from its generated rig_config.h into a scratch directory."""
-    out = tmp_path_factory.mktemp("six_ups_onboard")
-    result = subprocess.run(["make", "-C", str(FIRMWARE_DIR), f"RIG={RIG}", f"PYTHON={sys.executable}",
-                             f"BUILD={out}", f"RIG_HEADER={out}/rig_config.h", f"{out}/firmware.elf"],
-                            capture_output=True, text=True, timeout=240)
-    assert result.returncode == 0, result.stdout + result.stderr
-    return out / "firmware.elf"
+    return build_rig_image(RIG, tmp_path_factory.mktemp("six_ups_onboard"))
 
 
 def _session(firmware, mode: int, duration_us: float):
@@ -57,37 +49,18 @@ def _session(firmware, mode: int, duration_us: float):
         session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
         frames = session.stream(mode=mode, period_us=20_000, duration_us=duration_us, sensor_mask=0x17F)
     assert not session.of(m.Nack)
-    samples = [as_sample(f.msg, len(rig.imus)) for f in frames if is_sample(f.msg)]
-    onboard = {o.t_us: o for o in session.of(m.Onboard, frames)}
-    assert len(samples) >= 10 and all(s.t_us in onboard for s in samples)
-    ob = [onboard[s.t_us] for s in samples]
-    assert all(o.work_mode == mode and len(o.angle_deg) == 14 and len(o.pose) == 6 for o in ob)
-    t_us = np.array([s.t_us for s in samples], dtype=np.int64)
-    imu = np.array([s.imu for s in samples]).reshape(-1, len(rig.imus), 6)
-    pot = np.array([s.pot for s in samples])
-    est = estimate_batch(rig, EstimatorConfig.for_rig(rig, filter=FILTER_OF[mode]), t_us, imu, pot)
-    return est, np.array([o.angle_deg for o in ob]), np.array([o.pose for o in ob])
-
-
-def _angle_diff_deg(a, b):
-    return np.abs((np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0)
-
-
-def _pose_deg(pose):
-    out = np.array(pose, dtype=float)
-    out[:, 3:] = np.degrees(out[:, 3:])
-    return out
+    return onboard_and_host(rig, session, frames, mode, FILTER_OF[mode], 14)
 
 
 @pytest.mark.parametrize("mode", [0x6A, 0x6B, 0x6C], ids=lambda v: f"{v:x}")
 def test_onboard_angles_and_orientation_pose_match_the_host(firmware, mode):
     est, angles, pose = _session(firmware, mode, 300_000)
     assert np.all(np.isfinite(angles))
-    assert _angle_diff_deg(angles, est.angle_deg).max() < ANGLE_TOL_DEG
-    host = _pose_deg(est.pose["lls_123456"])  # the configuration's fullest leg set: all six legs
+    assert angle_diff_deg(angles, est.angle_deg).max() < ANGLE_TOL_DEG
+    host = pose_deg(est.pose["lls_123456"])  # the configuration's fullest leg set: all six legs
     assert np.all(np.isfinite(host)) and np.all(np.isfinite(pose))
     assert np.abs(pose[:, :3] - host[:, :3]).max() < POSE_TOL_MM
-    assert _angle_diff_deg(pose[:, 3:], host[:, 3:]).max() < POSE_TOL_DEG
+    assert angle_diff_deg(pose[:, 3:], host[:, 3:]).max() < POSE_TOL_DEG
     # the legs moved: the comparison covers changing poses, not one repeated sample
     assert np.ptp(host[:, 5]) > 0.05 or np.ptp(host[:, 2]) > 0.2
 
@@ -96,9 +69,9 @@ def test_onboard_newton_raphson_with_fixed_iterations_matches_the_host(firmware)
     est, angles, pose = _session(firmware, 7, 500_000)  # the first sample takes the 20 initial iterations
     assert np.all(np.isnan(angles))  # row 7 reads lengths only
     assert est.nr_converged.all()
-    host = _pose_deg(est.pose["nr"])
+    host = pose_deg(est.pose["nr"])
     assert np.abs(pose[:, :3] - host[:, :3]).max() < NR_TOL_MM
-    assert _angle_diff_deg(pose[:, 3:], host[:, 3:]).max() < NR_TOL_DEG
+    assert angle_diff_deg(pose[:, 3:], host[:, 3:]).max() < NR_TOL_DEG
 
 
 def test_generated_constants_follow_the_host_kind():

@@ -10,17 +10,14 @@ from __future__ import annotations
 
 import inspect
 import re
-import subprocess
 import sys
 
 import numpy as np
 import pytest
 
 from firmware_proto import messages as m
-from firmware_proto.samples import as_sample, is_sample
 from hil.core.estimation import observe
 from hil.core.estimation.config import EstimatorConfig
-from hil.core.estimation.pipeline import estimate_batch
 from hil.core.kinematics import _rs3, _rs3_forward
 from hil.core.rig import resolve_rig
 from hil.devices.emulator.plant import ActuatorParams
@@ -28,7 +25,7 @@ from hil.devices.virtual_board import VirtualBoard
 from hil.perf.firmware import RowRefused, measure_mode
 from hil.perf.firmware_rows import rows_for_rig
 
-from .conftest import BOOT_US, FIRMWARE_DIR, BoardSession
+from .conftest import BOOT_US, BoardSession, FIRMWARE_DIR, angle_diff_deg, build_rig_image, onboard_and_host, pose_deg
 
 pytestmark = pytest.mark.firmware
 
@@ -54,21 +51,9 @@ def _gen_rig_config():
     return gen_rig_config
 
 
-def _build(rig_name: str, out, header_text: str | None = None):
-    """The rig's image built into `out` from its generated rig_config.h (or `header_text`)."""
-    args = ["make", "-C", str(FIRMWARE_DIR), f"RIG={rig_name}", f"PYTHON={sys.executable}", f"BUILD={out}",
-            f"RIG_HEADER={out}/rig_config.h", f"{out}/firmware.elf"]
-    if header_text is not None:
-        # newer than the generator and the rig file, so make keeps it
-        (out / "rig_config.h").write_text(header_text)
-    result = subprocess.run(args, capture_output=True, text=True, timeout=240)
-    assert result.returncode == 0, result.stdout + result.stderr
-    return out / "firmware.elf"
-
-
 @pytest.fixture(scope="module")
 def images(built, tmp_path_factory):
-    return {name: _build(name, tmp_path_factory.mktemp(name)) for name in RIGS}
+    return {name: build_rig_image(name, tmp_path_factory.mktemp(name)) for name in RIGS}
 
 
 def _session(image, rig, mode: int, duration_us: float, seed: int = 5):
@@ -82,33 +67,14 @@ def _session(image, rig, mode: int, duration_us: float, seed: int = 5):
         session.send(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)))
         frames = session.stream(mode=mode, period_us=20_000, duration_us=duration_us, sensor_mask=imu_mask | 0x100)
     assert not session.of(m.Nack)
-    samples = [as_sample(f.msg, len(rig.imus)) for f in frames if is_sample(f.msg)]
-    onboard = {o.t_us: o for o in session.of(m.Onboard, frames)}
-    assert len(samples) >= 10 and all(s.t_us in onboard for s in samples)
-    ob = [onboard[s.t_us] for s in samples]
     n_angles = sum(len(b.angles) for b in rig.mechanism.bodies)
-    assert all(o.work_mode == mode and len(o.angle_deg) == n_angles and len(o.pose) == 6 for o in ob)
-    t_us = np.array([s.t_us for s in samples], dtype=np.int64)
-    imu = np.array([s.imu for s in samples]).reshape(-1, len(rig.imus), 6)
-    pot = np.array([s.pot for s in samples])
-    est = estimate_batch(rig, EstimatorConfig.for_rig(rig, filter=FILTER_OF[mode]), t_us, imu, pot)
-    return est, np.array([o.angle_deg for o in ob]), np.array([o.pose for o in ob])
-
-
-def _angle_diff_deg(a, b):
-    return np.abs((np.asarray(a) - np.asarray(b) + 180.0) % 360.0 - 180.0)
-
-
-def _pose_deg(pose):
-    out = np.array(pose, dtype=float)
-    out[:, 3:] = np.degrees(out[:, 3:])
-    return out
+    return onboard_and_host(rig, session, frames, mode, FILTER_OF[mode], n_angles)
 
 
 def _check_angles(angles, host):
     # the same columns are NaN (a 3-RRS's couplers carry no IMU; nothing else here)
     assert np.array_equal(np.isnan(angles), np.isnan(host))
-    assert np.nanmax(_angle_diff_deg(angles, host)) < ANGLE_TOL_DEG
+    assert np.nanmax(angle_diff_deg(angles, host)) < ANGLE_TOL_DEG
 
 
 @pytest.mark.parametrize("mode", [0x6A, 0x6B, 0x6C], ids=lambda v: f"{v:x}")
@@ -117,13 +83,13 @@ def test_onboard_angles_and_orientation_pose_match_the_host(images, name, mode):
     rig = resolve_rig(name)
     est, angles, pose = _session(images[name], rig, mode, 300_000)
     _check_angles(angles, est.angle_deg)
-    host = _pose_deg(est.pose["lls3"])  # the configuration's leg set: all three legs
+    host = pose_deg(est.pose["lls3"])  # the configuration's leg set: all three legs
     # where the host has no pose (a 3-RRS's raw crank angles whose coupler cannot reach) neither has the board
     assert np.array_equal(np.isnan(pose).any(axis=1), np.isnan(host).any(axis=1))
     ok = np.isfinite(host).all(axis=1)
     assert ok.sum() >= 8
     assert np.abs(pose[ok, :3] - host[ok, :3]).max() < POSE_TOL_MM
-    assert _angle_diff_deg(pose[ok, 3:], host[ok, 3:]).max() < POSE_TOL_DEG
+    assert angle_diff_deg(pose[ok, 3:], host[ok, 3:]).max() < POSE_TOL_DEG
     # the legs moved: the comparison covers changing poses, not one repeated sample
     assert np.ptp(host[ok, 2]) > 0.2 and np.ptp(host[ok, 4]) > 0.05
 
@@ -142,9 +108,9 @@ def test_onboard_newton_raphson_with_fixed_iterations_matches_the_host(images, n
     est, angles, pose = _session(images[name], rig, 7, 500_000)  # the first sample takes the 20 initial iterations
     assert np.all(np.isnan(angles))  # row 7 reads lengths only
     assert est.nr_converged.all()
-    host = _pose_deg(est.pose["nr"])
+    host = pose_deg(est.pose["nr"])
     assert np.abs(pose[:, :3] - host[:, :3]).max() < NR_TOL_MM
-    assert _angle_diff_deg(pose[:, 3:], host[:, 3:]).max() < NR_TOL_DEG
+    assert angle_diff_deg(pose[:, 3:], host[:, 3:]).max() < NR_TOL_DEG
     assert np.ptp(host[:, 2]) > 0.2
 
 
@@ -172,7 +138,7 @@ def test_a_rig_without_the_imus_the_pose_needs_gets_no_onboard_rows(built, tmp_p
     header = _gen_rig_config().render(rig, EstimatorConfig(), ActuatorParams(), "rrs3_coupler_imus")
     assert "#define RIG_ONBOARD_ESTIMATORS 0" in header and "no IMU on crank1, crank2, crank3" in header
     (tmp_path / "fw").mkdir()
-    image = _build("rrs3_bench", tmp_path / "fw", header)
+    image = build_rig_image("rrs3_bench", tmp_path / "fw", header)
     rows = {r.label: r for r in rows_for_rig(rig)}
     for label in ("5a", "6c", "7"):
         with pytest.raises(RowRefused):

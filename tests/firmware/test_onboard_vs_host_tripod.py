@@ -6,7 +6,6 @@ the legs move; rows 5-6 are refused; a rig the solver cannot close gives NaN, no
 
 from __future__ import annotations
 
-import subprocess
 import sys
 
 import numpy as np
@@ -19,7 +18,7 @@ from hil.core.kinematics.interface import DK_OK
 from hil.core.rig import pot_to_length_mm, resolve_rig
 from hil.devices.virtual_board import VirtualBoard
 
-from .conftest import BOOT_US, FIRMWARE_DIR, BoardSession
+from .conftest import BOOT_US, BoardSession, FIRMWARE_DIR, build_rig_image
 
 pytestmark = pytest.mark.firmware
 
@@ -35,12 +34,9 @@ POSE_TOL_DEG = 1e-2
 def firmware(built, tmp_path_factory):
     """The tripod's image, built from its generated rig_config.h into a scratch directory."""
     out = tmp_path_factory.mktemp("tripod_onboard")
-    result = subprocess.run(["make", "-C", str(FIRMWARE_DIR), f"RIG={RIG}", f"PYTHON={sys.executable}",
-                             f"BUILD={out}", f"RIG_HEADER={out}/rig_config.h", f"{out}/firmware.elf"],
-                            capture_output=True, text=True, timeout=240)
-    assert result.returncode == 0, result.stdout + result.stderr
+    image = build_rig_image(RIG, out)
     assert "RIG_ONBOARD_KIND_LOOPS" in (out / "rig_config.h").read_text()
-    return out / "firmware.elf"
+    return image
 
 
 def _drive_open_loop(board: VirtualBoard, drive, duration_us: float, session: BoardSession) -> list:

@@ -7,7 +7,6 @@ Rows 1-4 stream on the tripod's image; 10-bit rigs keep one conversion a reading
 
 from __future__ import annotations
 
-import subprocess
 import sys
 
 import numpy as np
@@ -19,7 +18,7 @@ from hil.core.rig import length_to_pot, resolve_rig
 from hil.devices.emulator.pot_model import PotNoise
 from hil.devices.virtual_board import VirtualBoard
 
-from .conftest import BOOT_US, FIRMWARE_DIR, BoardSession
+from .conftest import BOOT_US, BoardSession, FIRMWARE_DIR, build_rig_image
 
 pytestmark = pytest.mark.firmware
 
@@ -29,12 +28,7 @@ QUIET_POTS = PotNoise(noise_lsb=0.0, offset_mm=0.0, gain_error=0.0, backlash_mm=
 
 @pytest.fixture(scope="module")
 def firmware(built, tmp_path_factory):
-    out = tmp_path_factory.mktemp("tripod_pots")
-    result = subprocess.run(["make", "-C", str(FIRMWARE_DIR), f"RIG={RIG}", f"PYTHON={sys.executable}",
-                             f"BUILD={out}", f"RIG_HEADER={out}/rig_config.h", f"{out}/firmware.elf"],
-                            capture_output=True, text=True, timeout=240)
-    assert result.returncode == 0, result.stdout + result.stderr
-    return out / "firmware.elf"
+    return build_rig_image(RIG, tmp_path_factory.mktemp("tripod_pots"))
 
 
 def _readings(firmware, adc_noise_lsb: float, duration_us: float = 300_000.0):
