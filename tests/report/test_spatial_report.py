@@ -2,12 +2,15 @@
 six pose coordinates, its seven bodies and fourteen body angles; the HTML renders in Chromium."""
 
 import csv
+import dataclasses
 import json
 import re
 import shutil
 
+import numpy as np
 import pytest
 
+from hil.core.evaluation.stabilization import stabilization_metrics, tilt_psd
 from hil.host.replay_outputs import csv_columns, write_csv, write_overlay_mcap
 from hil.report import write_report
 from tests.evaluation.spatial_session import spatial_session
@@ -126,3 +129,33 @@ def test_a_planar_and_a_spatial_session_compare_in_one_report(session, tmp_path)
     assert planar[-8:] == ["—"] * 8 and spatial[6:8] == ["—", "—"]
     doc = json.loads((tmp_path / "metrics.json").read_text())
     assert [list(s["pose"]["nr"]) for s in doc["sessions"]] == [["x_mm", "y_mm", "gamma_deg"], list(AXES)]
+
+
+@pytest.mark.browser
+def test_a_stabilisation_section_renders_in_chromium(session, tmp_path):
+    """The Stabilisation section (issue 13) of a session on a moving base: its table states the
+    attenuation the two tilt signals were made with (20 dB at 12 Hz), and its Welch PSD decodes in
+    the browser beside the session's other figures."""
+    t = np.arange(0.0, 10.0, 1 / 200)
+    rng = np.random.default_rng(0)
+
+    def tilt(amplitude_deg):
+        line = amplitude_deg * np.column_stack([np.sin(2 * np.pi * 12.0 * t), np.cos(2 * np.pi * 12.0 * t)])
+        return line + rng.normal(0.0, 1e-3, line.shape)
+
+    open_, closed = tilt(0.5), tilt(0.05)
+    section = {"metrics": stabilization_metrics(t, closed, t, open_, 12.0, (1,)), "open_source": "synthetic",
+               "settle_s": 3.0, "mode": "harmonic", "f1_hz": 12.0,
+               "psd": {"closed": tilt_psd(t, closed), "open": tilt_psd(t, open_)}}
+    write_report([dataclasses.replace(session, stabilization=section)], tmp_path)
+    md = (tmp_path / "report.md").read_text(encoding="utf-8")
+    row = _table(md, "Stabilisation: platform world tilt amplitude per harmonic / deg")[0]
+    assert row[0] == "12 Hz (order 1)" and float(row[3]) == pytest.approx(20.0, abs=0.2)
+    if not shutil.which(CHROMIUM):
+        pytest.fail(f"headless chromium not found at {CHROMIUM} (Debian package 'chromium')")
+    dom = _chromium(tmp_path, "--dump-dom", (tmp_path / "report.html").as_uri()).stdout
+    body = re.search(r"<body[^>]*>", dom).group(0)
+    total = int(re.search(r'data-images-total="(\d+)"', body).group(1))
+    loaded = int(re.search(r'data-images-loaded="(\d+)"', body).group(1))
+    assert total == len(FIGURES) + 1 and loaded == total
+    assert 'data-figure="stabilization_psd"' in dom
