@@ -7,6 +7,8 @@ report says so."""
 from __future__ import annotations
 
 import json
+import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,7 @@ import pytest
 from hil.cli import main
 from hil.core.dynamics.inverse import actuator_forces
 from hil.core.rig import load_rig
+from tests.report.test_browser import CHROMIUM, _chromium
 
 RIGS = Path(__file__).resolve().parents[2] / "rigs"
 RIG = RIGS / "planar_3rpr_paper_dynamics.toml"
@@ -42,6 +45,14 @@ def test_the_shipped_bench_holds_its_platform_and_the_report_shows_the_forces(tm
     needed = np.array([v["peak_abs"] for v in dyn["needed"].values()])
     assert np.all(needed > 0.5 * static) and np.all(needed < dyn["limit"])
     assert "figures/actuator_forces.png" in report and "no saturation" in report
+    # the report with its forces figure opens in headless Chromium and every figure decodes
+    if not shutil.which(CHROMIUM):
+        pytest.fail(f"headless chromium not found at {CHROMIUM} (Debian package 'chromium')")
+    dom = _chromium(tmp_path, "--dump-dom", (tmp_path / "rep" / "report.html").as_uri()).stdout
+    body = re.search(r"<body[^>]*>", dom).group(0)
+    total = int(re.search(r'data-images-total="(\d+)"', body).group(1))
+    loaded = int(re.search(r'data-images-loaded="(\d+)"', body).group(1))
+    assert 'data-figure="actuator_forces"' in dom and total == report.count("](figures/") and loaded == total
 
 
 def test_a_weak_actuator_saturates_and_the_report_says_so(tmp_path, capfd):
