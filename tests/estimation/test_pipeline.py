@@ -45,6 +45,7 @@ def test_batch_and_streaming_give_the_same_numbers(rig, filt):
     np.testing.assert_allclose([s.nr[0] for s in stream], batch.nr_x_mm, rtol=0, atol=1e-9)
     np.testing.assert_allclose([s.nr[2] for s in stream], batch.nr_gamma_deg, rtol=0, atol=1e-9)
     assert [s.nr[3] for s in stream] == batch.nr_converged.tolist()
+    np.testing.assert_allclose([s.nr[6] for s in stream], batch.nr_residual_mm, rtol=0, atol=1e-12, equal_nan=True)
     assert [s.status for s in stream] == batch.status.tolist()
 
 

@@ -87,6 +87,8 @@ def test_batch_and_streaming_give_the_same_numbers_on_the_6ups(rig6, filt, attit
         np.testing.assert_allclose([s.lls[name][3] for s in stream], track.lengths_mm, rtol=0, atol=1e-9)
         assert [s.lls[name][5] for s in stream] == track.status.tolist()
     np.testing.assert_allclose([s.pose["nr"] for s in stream], batch.pose["nr"], rtol=0, atol=1e-9)
+    np.testing.assert_allclose([s.nr[6] for s in stream], batch.nr_residual_mm, rtol=0, atol=1e-12)
+    assert np.all(batch.nr_residual_mm[batch.nr_converged] < cfg.nr_tol_mm)
     assert [s.status for s in stream] == batch.status.tolist()
 
 

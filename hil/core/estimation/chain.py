@@ -211,7 +211,10 @@ def _lls_status(dk_status):
 
 
 def _nr_track_step(mech, config, guess, lengths, first, lengths_valid=True):
-    """One warm-started NR sample shared by both forms; returns (pose, converged, steps, next guess).
+    """One warm-started NR sample shared by both forms; returns (pose, converged, steps, next
+    guess, residual_mm). `residual_mm`: the kind's max over actuators of |L(pose) - l| (mm) at the
+    iterate NR stopped at, which its last evaluation already computed (NaN for lengths that are
+    not valid: no iteration ran).
 
     A sample that does not reach ``nr_tol_mm`` within its iterations is an invalid estimate like
     any other (issue 15, item 8): its pose is NaN and the caller flags it
@@ -225,12 +228,12 @@ def _nr_track_step(mech, config, guess, lengths, first, lengths_valid=True):
     the next guess.
     """
     if not lengths_valid:
-        return (math.nan,) * len(guess), False, 0, guess
+        return (math.nan,) * len(guess), False, 0, guess, math.nan
     iterations = config.nr_initial_iterations if first else config.nr_iterations
     to_actuators = getattr(mech, "actuators_from_lengths", None)
     if to_actuators is not None:  # a kind whose actuator values are not the recorded lengths (a 3-RRS's knees)
         lengths = tuple(float(v) for v in to_actuators(np.asarray(lengths, dtype=float)))
     pose, residual, status, steps = mech.forward_nr_float(lengths, guess, iterations, config.nr_tol_mm)
     if status == DK_OK:
-        return pose, True, steps, pose
-    return (math.nan,) * len(pose), False, steps, (pose if residual < config.nr_reuse_limit_mm else guess)
+        return pose, True, steps, pose, residual
+    return (math.nan,) * len(pose), False, steps, (pose if residual < config.nr_reuse_limit_mm else guess), residual

@@ -140,6 +140,10 @@ class Estimates:
     # (N,) NR's own bits: nr_not_converged (its pose NaN, as for an impossible pot count, which
     # adds length_out_of_range); None without pots
     nr_status: np.ndarray | None = None
+    # (N,) NR's length residual (mm): max over actuators of |L(pose) - l| at the iterate it stopped
+    # at (the converged pose, or the unconverged one whose pose is NaN); NaN where the lengths are
+    # invalid; None without pots
+    nr_residual_mm: np.ndarray | None = None
 
 
 # --- batch ------------------------------------------------------------------------------------
@@ -350,10 +354,12 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
         out = np.empty((n, len(mech.pose_coordinates)))
         conv = np.zeros(n, dtype=bool)
         steps = np.zeros(n, dtype=np.int64)
+        residual = np.empty(n)
         guess = tuple(float(v) for v in config.initial_guess_pose(mech))
         cold = True  # until the first converged sample: initial_iterations from the eq. (24) guess
         for i in range(n):
-            pose, conv[i], steps[i], guess = _nr_track_step(mech, config, guess, lengths[i], cold, not bad_pot[i])
+            pose, conv[i], steps[i], guess, residual[i] = _nr_track_step(mech, config, guess, lengths[i], cold,
+                                                                         not bad_pot[i])
             cold = cold and not conv[i]
             out[i] = pose
         nr_status = (np.where(~conv, STATUS_NR_NOT_CONVERGED, 0) | np.where(bad_pot, STATUS_LENGTH_RANGE, 0)
@@ -363,6 +369,6 @@ def estimate_batch(rig: Rig, config: EstimatorConfig, t_us, imu_raw, pot_raw=Non
         nr = [x, y, g, conv, steps, lengths]
         poses["nr"] = out
     else:
-        nr_status = None
+        nr_status = residual = None
     return Estimates(np.asarray(t_us, dtype=np.int64), dt, acc, rate, filt, tracks, *nr, status, dead,
-                     poses, _angle_names(mech), tuple(mech.pose_coordinates), nr_status)
+                     poses, _angle_names(mech), tuple(mech.pose_coordinates), nr_status, residual)

@@ -59,7 +59,7 @@ class Estimate:
 
     ``lls`` maps a leg-set name (``lls2``, see `leg_set_name`) to (x_mm, y_mm, gamma_deg, lengths_mm, residual_mm,
     status); ``nr`` is (x_mm, y_mm, gamma_deg, converged, iterations, status: NR's own bits, as
-    ``Estimates.nr_status``) or None without pots (gamma_deg: a spatial kind's yaw; the pose NaN
+    ``Estimates.nr_status``, residual_mm: as ``Estimates.nr_residual_mm``) or None without pots (gamma_deg: a spatial kind's yaw; the pose NaN
     where NR did not converge); ``pose`` maps each method to its pose tuple (mm, rad) in
     the kind's pose_coordinates order.
     """
@@ -282,11 +282,12 @@ class StreamingEstimator:
                 valid = False
             lo, hi = self._lim[k]
             lengths.append(lo + float(p) / self._full[k] * (hi - lo))
-        pose, conv, steps, self._guess = _nr_track_step(self._mech, cfg, self._guess, lengths, self._nr_first, valid)
+        pose, conv, steps, self._guess, residual = _nr_track_step(self._mech, cfg, self._guess, lengths,
+                                                                  self._nr_first, valid)
         self._nr_first = self._nr_first and not conv
         nr_bits = (0 if conv else STATUS_NR_NOT_CONVERGED) | (0 if valid else STATUS_LENGTH_RANGE)
         g = pose[self._yaw_index] if self._yaw_index is not None else pose[2]
-        return (pose[0], pose[1], g * RAD_TO_DEG, conv, steps, nr_bits), tuple(pose), status | nr_bits
+        return (pose[0], pose[1], g * RAD_TO_DEG, conv, steps, nr_bits, residual), tuple(pose), status | nr_bits
 
     def _in_range(self, L) -> bool:
         return all(lo <= v <= hi for v, (lo, hi) in zip(L, self._lim))
