@@ -15,7 +15,8 @@ from hil.host.recording import finite_or_none
 
 class LiveEstimates:
     """Streaming estimator → /estimate/live values (method, x_mm, y_mm, gamma_deg; None for NaN;
-    status: the method's STATUS_* bits, so a recording says which live NR samples did not converge)."""
+    status: the method's STATUS_* bits, so a recording says which live NR samples did not converge;
+    NR's residual_mm: its length residual, mm)."""
 
     def __init__(self, rig, config: EstimatorConfig):
         self.estimator = StreamingEstimator(rig, config)
@@ -29,8 +30,9 @@ class LiveEstimates:
         out = [{"t_us": t_us, "method": name, "x_mm": finite_or_none(v[0]), "y_mm": finite_or_none(v[1]),
                 "gamma_deg": finite_or_none(v[2]), "status": int(v[5])} for name, v in est.lls.items()]
         if est.nr is not None:
-            # NR's own bits (Estimates.nr_status in replay); an unconverged pose is NaN, i.e. null
+            # NR's own bits (Estimates.nr_status in replay) and length residual (nr_residual_mm);
+            # an unconverged pose is NaN, i.e. null
             out.append({"t_us": t_us, "method": "nr", "x_mm": finite_or_none(est.nr[0]),
                         "y_mm": finite_or_none(est.nr[1]), "gamma_deg": finite_or_none(est.nr[2]),
-                        "status": int(est.nr[5])})
+                        "status": int(est.nr[5]), "residual_mm": finite_or_none(est.nr[6])})
         return out

@@ -141,8 +141,11 @@ TOPIC_SCHEMAS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
     ),
     "hil.PoseEstimate": (
         # status: the estimator's hil.core.estimation.chain STATUS_* bits for this method (NR: not
-        # converged, lengths out of range); absent in recordings made before issue 15
-        _obj({"t_us": _INT, "method": _STR, "x_mm": _NUM, "y_mm": _NUM, "gamma_deg": _NUM, "status": _INT},
+        # converged, lengths out of range); absent in recordings made before issue 15.
+        # residual_mm: NR only, its length residual after its last iteration (max over actuators
+        # of |L(pose) - l|, mm; null for an invalid count); absent before issue 15's item 8
+        _obj({"t_us": _INT, "method": _STR, "x_mm": _NUM, "y_mm": _NUM, "gamma_deg": _NUM, "status": _INT,
+              "residual_mm": _NUM},
              ["t_us", "method", "x_mm", "y_mm", "gamma_deg"]),
         ("/estimate/live",),
     ),

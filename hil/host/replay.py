@@ -173,9 +173,10 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
     nr_codes = None
     if mech.planar and "forward_all" in mech.capabilities and est.nr_converged is not None:
         # issue 15, item 8: where NR did not converge or left the truth's assembly mode
-        nr_codes, checked = nr_status(mech, run.lengths_mm, pose_from_edge(mech, run.poses["nr"]),
+        t_s = (samples.t_us - samples.t_us[0]) * 1e-6
+        nr_codes, checked = nr_status(mech, t_s, run.lengths_mm, pose_from_edge(mech, run.poses["nr"]),
                                       pose_from_edge(mech, pose), est.nr_converged)
-        metrics["nr_status"] = nr_status_metrics((samples.t_us - samples.t_us[0]) * 1e-6, nr_codes, checked)
+        metrics["nr_status"] = nr_status_metrics(t_s, nr_codes, checked)
         notes.append(nr_status_note(metrics["nr_status"]))
     # issue 12: the actuator forces the commanded motion needed and the true motion took
     # (the recomputation needs the plant's own motion: the simulation truth; recorded forces need neither)
@@ -198,7 +199,8 @@ def replay_session(path, *, video=None, config_path=None, truth: str = "auto", l
                                poses=run.poses, lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
                                metrics=metrics, config_summary=summary, config_toml=config.to_toml(), kind=mech.kind,
                                **names,
-                               work_mode=work_mode, notes=list(notes), nr_status=nr_codes)
+                               work_mode=work_mode, notes=list(notes), nr_status=nr_codes,
+                               nr_residual_mm=est.nr_residual_mm)
     return ReplayResult(session, samples, gt, run, config, sample_log_times(recorded, samples), live, notes)
 
 

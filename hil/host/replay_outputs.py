@@ -113,7 +113,8 @@ def csv_columns(session) -> tuple[list[str], np.ndarray]:
     """Per-sample table of estimates and errors of an EvaluatedSession: (header, (N, K) values).
     Columns follow the kind: `truth_<pose edge name>`, `truth_<body angle>_deg` (e.g.
     `truth_leg1.u1_deg` on a U-joint leg), per filter and method the estimates and their
-    `err_` columns, then per actuator the lengths."""
+    `err_` columns, then per actuator the lengths, then NR's status code and length residual
+    (mm) where replay has them."""
     axes, angles = session.pose_names, session.angle_names
     names: list[str] = ["t_s", *(f"truth_{a}" for a in axes)]
     cols: list[np.ndarray] = [session.t_s, *session.truth_pose.T]
@@ -134,6 +135,9 @@ def csv_columns(session) -> tuple[list[str], np.ndarray]:
     if session.nr_status is not None:  # hil.core.evaluation.nr_track's codes (metrics.json nr_status.codes)
         names.append("nr_status")
         cols.append(session.nr_status)
+    if session.nr_residual_mm is not None:
+        names.append("nr_residual_mm")
+        cols.append(session.nr_residual_mm)
     return names, np.column_stack(cols)
 
 

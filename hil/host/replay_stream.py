@@ -40,6 +40,7 @@ from hil.core.evaluation.metrics import add_invalid_counts, compute_metrics, nr_
 from hil.core.evaluation.sampling import lost_samples_before, sampling_stats
 from hil.core.evaluation.stream_stats import EXACT_LIMIT, StatsAccumulator
 from hil.core.evaluation.assembly_modes import assembly_modes_metrics, assembly_modes_note
+from hil.core.evaluation.nr_track import NrStatusCounts, nr_status_note, nr_status_step
 from hil.core.kinematics.interface import pose_from_edge, pose_names, pose_to_edge
 from hil.host.base_truth import MOVING_BASE_NOTE, world_platform_angles
 from hil.host.heap import release_free_heap
@@ -136,6 +137,9 @@ class StreamingReplay:
         self._overlay_pending = None
         self.gt_kind = "simulation"
         self.dynamics = RecordedDynamics(self.path, rig)  # issue 12: the recorded actuator forces
+        # issue 15, item 8: NR's status codes, scanned block by block as one pass scans them
+        self.nr_check = None
+        self.nr_counts = NrStatusCounts() if self.mech.planar and "forward_all" in self.mech.capabilities else None
 
     # --- reading ---------------------------------------------------------------------------
 
@@ -283,11 +287,18 @@ class StreamingReplay:
                  "body_names": tuple(b.name for b in mech.bodies), "length_names": tuple(a.name for a in mech.actuators)}
         self.names = names
         t_s = (samples.t_us - self.t0_us) * 1e-6
+        codes = None
+        if self.nr_counts is not None and est.nr_converged is not None:
+            codes, checked, self.nr_check = nr_status_step(
+                mech, t_s, run.lengths_mm, pose_from_edge(mech, run.poses["nr"]), pose_from_edge(mech, pose),
+                est.nr_converged[k:], self.nr_check)
+            self.nr_counts.add(t_s, codes, checked)
         block = EvaluatedSession(label=self.label, t_s=t_s, truth_pose=pose, truth_angles_deg=angles,
                                  truth_joints_mm=joints, angles_deg=run.angles_deg, poses=run.poses,
                                  lengths_mm=run.lengths_mm, truth_lengths_mm=truth_lengths,
                                  metrics={"source": {"ground_truth": self.gt_kind}}, config_summary="", kind=mech.kind,
-                                 **names)
+                                 **names, nr_status=codes,
+                                 nr_residual_mm=None if est.nr_residual_mm is None else est.nr_residual_mm[k:])
         series = self._accumulate(block)
         if self.settings.collect is not None:
             self.settings.collect(run_ext, k, block)
@@ -390,6 +401,9 @@ class StreamingReplay:
                 np.radians(first.angles_deg[self.config.filter]), same_mode_mm=10.0, same_mode_deg=3.0)
             metrics["assembly_modes"]["window_samples"] = int(first.t_s.size)
             self.notes.append(assembly_modes_note(metrics["assembly_modes"]))
+        if self.nr_counts is not None and self.nr_counts.samples:
+            metrics["nr_status"] = self.nr_counts.section()
+            self.notes.append(nr_status_note(metrics["nr_status"]))
         # issue 12 (a long recording made before /sim/dynamics has no section: the
         # recomputation needs every sample's truth at once)
         dynamics = self.dynamics.section(self.n)

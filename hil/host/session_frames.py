@@ -160,8 +160,13 @@ class FrameHandler:
             write(topic, data, t_ns, pub)
         if self.estimators is not None:
             for est in self.estimators.update(t_us, msg):
-                write(topics.ESTIMATE_TOPIC, topics.estimate(t_us, est["method"], est["x_mm"], est["y_mm"],
-                                                             est["gamma_deg"], est.get("status")), t_ns, pub)
+                if "residual_mm" in est:  # NR's
+                    data = topics.estimate_nr(t_us, est["x_mm"], est["y_mm"], est["gamma_deg"], est["status"],
+                                              est["residual_mm"])
+                else:
+                    data = topics.estimate(t_us, est["method"], est["x_mm"], est["y_mm"], est["gamma_deg"],
+                                           est.get("status"))
+                write(topics.ESTIMATE_TOPIC, data, t_ns, pub)
                 st.estimates += 1
         if self._source is not None:
             self._source.observe(t_us, imu, state, t_ns)

@@ -76,7 +76,8 @@ class SessionTopics:
     _DYNAMICS = topic_template("hil.SimDynamics")
     _BASE = topic_template("hil.SimBase")
     _ESTIMATE = topic_template("hil.PoseEstimate", ["t_us", "method", "x_mm", "y_mm", "gamma_deg"])
-    _ESTIMATE_STATUS = topic_template("hil.PoseEstimate")
+    _ESTIMATE_STATUS = topic_template("hil.PoseEstimate", ["t_us", "method", "x_mm", "y_mm", "gamma_deg", "status"])
+    _ESTIMATE_NR = topic_template("hil.PoseEstimate")
 
     def __init__(self, rig):
         self.imu_topics = tuple(f"{_PREFIX_OF_SCHEMA['hil.ImuSample']}{imu.name}" for imu in rig.imus)
@@ -123,6 +124,11 @@ class SessionTopics:
     def sim_base(self, t_us: int, base_rpy_deg, base_mm, platform_rpy_deg) -> bytes:
         """/sim/base: the emulator's SIM_BASE (deg, mm as the wire has them), NaN as null."""
         return (self._BASE % (t_us, _numbers(base_rpy_deg), _numbers(base_mm), _numbers(platform_rpy_deg))).encode()
+
+    def estimate_nr(self, t_us: int, x_mm, y_mm, gamma_deg, status: int, residual_mm) -> bytes:
+        """/estimate/live of NR: `estimate` plus its length residual (mm, None as null)."""
+        return (self._ESTIMATE_NR % (t_us, "nr", json_number(x_mm), json_number(y_mm), json_number(gamma_deg),
+                                     int(status), json_number(residual_mm))).encode()
 
     def estimate(self, t_us: int, method: str, x_mm, y_mm, gamma_deg, status: int | None = None) -> bytes:
         """/estimate/live: one live estimate (None where it has no value), with its status bits

@@ -34,12 +34,12 @@ def track():
 
 def test_wrong_mode_and_unconverged_stretches_are_found_with_sparse_checks(track):
     mech, t, lengths, nr, truth, converged, wrong = track
-    status, checked = nr_status(mech, lengths, nr, truth, converged, every=50)
+    status, checked = nr_status(mech, t, lengths, nr, truth, converged, check_interval_s=50 * PERIOD_S)
     expected = np.full(len(t), NR_OK)
     expected[wrong] = NR_WRONG_MODE
     expected[200:205] = NR_NOT_CONVERGED
     np.testing.assert_array_equal(status, expected)
-    assert checked.sum() < 12  # segment starts and every 50th: a handful of forward_all solves
+    assert checked.sum() < 12  # the jumps and one check per 50 samples' time: a handful of forward_all solves
     m = nr_status_metrics(t, status, checked)
     assert m["wrong_mode"]["samples"] == 60 and m["not_converged"]["samples"] == 5
     assert m["wrong_mode"]["ranges_s"] == [[pytest.approx(t[100]), pytest.approx(t[159])]]
@@ -55,7 +55,7 @@ def test_a_track_in_the_true_mode_is_all_ok_and_samples_without_truth_are_unjudg
     noisy = truth + np.array([1.5, -1.0, np.radians(0.8)])  # sensor errors, same mode
     no_truth = truth.copy()
     no_truth[:20] = np.nan
-    status, _ = nr_status(mech, lengths, noisy, no_truth, np.ones(len(t), dtype=bool), every=30)
+    status, _ = nr_status(mech, t, lengths, noisy, no_truth, np.ones(len(t), dtype=bool), check_interval_s=30 * PERIOD_S)
     assert np.all(status[:20] == NR_NO_TRUTH) and np.all(status[20:] == NR_OK)
 
 

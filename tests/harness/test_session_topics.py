@@ -48,6 +48,12 @@ def test_each_topic_is_json_dumps_of_its_values_in_schema_order(rig_name):
         {"t_us": 9, **dict(zip(keys, pose[:-1] + [0.5])), "length_mm": lengths, "angle_deg": angles})
     assert topics.estimate(10, "lls2", 1.25, None, -3.0) == _dumps(
         {"t_us": 10, "method": "lls2", "x_mm": 1.25, "y_mm": None, "gamma_deg": -3.0})
+    assert topics.estimate(10, "lls2", 1.25, None, -3.0, 1) == _dumps(
+        {"t_us": 10, "method": "lls2", "x_mm": 1.25, "y_mm": None, "gamma_deg": -3.0, "status": 1})
+    assert topics.estimate_nr(11, None, None, None, 2, 3.5e-7) == _dumps(
+        {"t_us": 11, "method": "nr", "x_mm": None, "y_mm": None, "gamma_deg": None, "status": 2, "residual_mm": 3.5e-7})
+    assert topics.estimate_nr(11, 1.0, 2.0, 3.0, 32, None) == _dumps(
+        {"t_us": 11, "method": "nr", "x_mm": 1.0, "y_mm": 2.0, "gamma_deg": 3.0, "status": 32, "residual_mm": None})
 
 
 def test_templates_follow_the_schema_and_refuse_what_it_does_not_declare():

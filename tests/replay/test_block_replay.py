@@ -101,13 +101,11 @@ def test_a_recording_replayed_in_blocks_writes_and_measures_what_one_pass_does(e
     assert blocks.session.display_decimated and blocks.written
     a = np.genfromtxt(tmp_path / "one" / "estimates.csv", delimiter=",", names=True)
     b = np.genfromtxt(tmp_path / "blocks" / "estimates.csv", delimiter=",", names=True)
-    # NR's status (hil.core.evaluation.nr_track) gives a whole segment the verdict of any of its
-    # checks, so a check late in a long segment relabels samples written blocks before: one pass
-    # has it, a streamed replay (bounded memory) does not, and says so by leaving it out
-    assert tuple(n for n in a.dtype.names if n != "nr_status") == b.dtype.names
+    # NR's status and residual columns included (hil.core.evaluation.nr_track scans backwards only)
+    assert a.dtype.names == b.dtype.names and "nr_status" in a.dtype.names and "nr_residual_mm" in a.dtype.names
     assert a.shape == b.shape and a.shape[0] > 300
-    assert "nr_status" not in blocks.session.metrics
-    one.session.metrics.pop("nr_status", None)
+    np.testing.assert_array_equal(a["nr_status"], b["nr_status"])
+    assert blocks.session.metrics["nr_status"] == one.session.metrics["nr_status"]
     for name in b.dtype.names:
         x, y = a[name], b[name]
         if name.startswith("truth_") and name.endswith("_deg"):

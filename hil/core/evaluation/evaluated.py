@@ -44,8 +44,12 @@ class EvaluatedSession:
     # (hil.core.evaluation.decimate); its boxplots come from the metrics' statistics.
     display_decimated: bool = False
     # (N,) hil.core.evaluation.nr_track codes: NR converged / not / in a wrong assembly mode;
-    # None where replay did not judge it (spatial kinds, long recordings replayed in blocks)
+    # None where replay did not judge it (spatial kinds; the decimated display rows of a
+    # recording replayed in blocks, whose estimates CSV has every code)
     nr_status: np.ndarray | None = None
+    # (N,) NR's length residual, mm (hil.core.estimation.pipeline.Estimates.nr_residual_mm); None
+    # without NR
+    nr_residual_mm: np.ndarray | None = None
     # a session on a moving base: hil.host.stabilization_recording.stabilization_section's dict
     # (its "metrics" are metrics.json's `stabilization`), for the report's Stabilisation section
     stabilization: dict | None = None
