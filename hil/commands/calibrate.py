@@ -27,7 +27,7 @@ from hil.host.replay import replay_session
 from hil.host.replay_estimators import run_estimators
 
 
-def _pot_lengths(rig, result, path) -> np.ndarray:
+def pot_lengths(rig, result, path) -> np.ndarray:
     raw = np.asarray(result.samples.pot_raw)
     if raw.ndim != 2 or raw.shape[1] != len(rig.actuators):
         raise CalibrationError(f"{path}: the recording has {raw.shape[-1] if raw.ndim == 2 else 0} potentiometers, "
@@ -37,20 +37,20 @@ def _pot_lengths(rig, result, path) -> np.ndarray:
     return pot_to_length_mm(rig, raw)
 
 
-def _truth_poses(rig, result, path) -> np.ndarray:
+def truth_poses(rig, result, path) -> np.ndarray:
     pose = pose_from_edge(rig.mechanism, np.asarray(result.session.truth_pose, dtype=float))
     if not np.any(np.all(np.isfinite(pose), axis=1)):
         raise CalibrationError(f"{path}: no sample has ground truth")
     return pose
 
 
-def _nr_errors(rig, result) -> np.ndarray:
+def nr_errors(rig, result) -> np.ndarray:
     """NR pose errors (N, n_pose, edge units) of a replayed session evaluated with `rig`."""
     run = run_estimators(rig, EstimatorConfig.for_rig(rig), result.samples)
     return run.poses["nr"] - result.session.truth_pose
 
 
-def _summary(errors: np.ndarray, names) -> dict:
+def nr_summary(errors: np.ndarray, names) -> dict:
     out = {}
     for k, name in enumerate(names):
         e = errors[:, k][np.isfinite(errors[:, k])]
@@ -76,8 +76,8 @@ def run(args) -> int:
     if result.session.truth_pose.shape[1] != len(rig.mechanism.pose_coordinates):
         raise CalibrationError(f"{args.session}: recorded with a {result.session.truth_pose.shape[1]}-coordinate pose, "
                                f"rig {rig.rig_id!r} is a {rig.mechanism.kind} mechanism")
-    measured = _pot_lengths(rig, result, args.session)
-    poses = _truth_poses(rig, result, args.session)
+    measured = pot_lengths(rig, result, args.session)
+    poses = truth_poses(rig, result, args.session)
     try:
         cal = calibrate(rig.mechanism, poses, measured, [a.min_length_mm for a in rig.actuators],
                         fixed=tuple(args.fix or ()), backlash=not args.no_backlash)
@@ -91,7 +91,8 @@ def run(args) -> int:
     text = calibrated_rig_text(rig, cal, note=note)
     calibrated = loads_rig(text, str(out))
 
-    table = Table(title=f"kinematic calibration: {cal.samples} samples, {len(cal.parameters)} parameters, "
+    table = Table(title=f"kinematic calibration: {cal.samples} samples ({cal.readings_fitted} of their "
+                        f"{cal.samples * len(rig.actuators)} readings fitted), {len(cal.parameters)} parameters, "
                         f"condition {cal.condition:.3g}, {cal.iterations} evaluations")
     for col in ("parameter", "nominal", "estimate", "± 1σ", "change"):
         table.add_column(col, justify="left" if col == "parameter" else "right")
@@ -105,6 +106,7 @@ def run(args) -> int:
     console.print("length residual rms / mm, nominal → calibrated: " + ", ".join(
         f"{a.name} {b:.3f} → {c:.3f}" for a, b, c in zip(rig.actuators, cal.rms_before_mm, cal.rms_after_mm)))
     doc = {"session": str(args.session), "rig": rig.source_path, "out": str(out), "samples": cal.samples,
+           "readings_fitted": cal.readings_fitted,
            "condition": cal.condition, "parameters": cal.table(), "fixed": list(cal.fixed),
            "backlash_mm": cal.backlash_mm.tolist(), "rms_before_mm": cal.rms_before_mm.tolist(),
            "rms_after_mm": cal.rms_after_mm.tolist()}
@@ -112,8 +114,8 @@ def run(args) -> int:
         with console.status(f"evaluating NR on {args.check} with the nominal and the calibrated rig"):
             held = replay_session(args.check, video=None, truth=args.truth, label="check", console=console)
             names = pose_names(rig.mechanism)
-            before = _summary(_nr_errors(rig, held), names)
-            after = _summary(_nr_errors(calibrated, held), names)
+            before = nr_summary(nr_errors(rig, held), names)
+            after = nr_summary(nr_errors(calibrated, held), names)
         doc["check"] = {"session": str(args.check), "nominal": before, "calibrated": after}
         console.print(f"NR on {args.check} (median, 99.3 % range), nominal → calibrated:")
         for name in names:

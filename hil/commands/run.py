@@ -35,7 +35,7 @@ def register(subparsers) -> None:
     where.add_argument("--emulate", action="store_true",
                        help="short for --port emu://RIG?... built from --rig and the emulated bench options below")
     parser.add_argument("--rig", required=True, help="rig file or name in rigs/")
-    parser.add_argument("--trajectory", default="random", help="random, sine or file:PATH (CSV t_s,x_mm,y_mm,gamma_deg)")
+    parser.add_argument("--trajectory", default="random", help="random, sine, calibration (moves over the strokes' whole reach, for hil calibrate) or file:PATH (CSV t_s,x_mm,y_mm,gamma_deg)")
     parser.add_argument("--duration", type=_args.trajectory_s, default=14.0, metavar="S", help="trajectory length (default 14 s)")
     parser.add_argument("--rate", type=_args.rate_hz, default=200.0, metavar="HZ", help="sample rate (default 200 Hz)")
     parser.add_argument("--out", required=True, type=Path, help="recording, e.g. session.mcap")

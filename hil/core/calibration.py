@@ -19,8 +19,14 @@ Identifiability: the Jacobian's columns, each scaled to unit norm, must be well 
 (smallest singular value above `RANK_TOL` of the largest); otherwise the parameters that make
 up the weak directions are named and nothing is returned. In the paper's narrow workspace the
 legs turn by only some ±10°, so each potentiometer's zero is nearly the same unknown as its
-joints' positions along the leg: the zeros must be held (`--fix offset`, trusting the user's
-zero calibration) for the joints to be identifiable. With ground truth in the base
+joints' positions along the leg: from such a session the zeros must be held (`--fix offset`,
+trusting the user's zero calibration) for the joints to be identifiable. A session along the
+calibration trajectory (`hil run --trajectory calibration`, hil.core.excitation: the legs turn
+over their whole reach) identifies everything together.
+
+Readings whose rod held still (it moved less than `direction_threshold_mm` between the
+neighbouring samples) are not fitted: the side of the play is unknown there. Neither are
+readings more than `OUTLIER_SIGMAS` robust standard deviations off after the first fit. With ground truth in the base
 frame every joint is observable in principle; a bench whose optical frame is set by its base
 markers fixes one base joint instead (`fixed`, e.g. `base_joints_mm[1]`: the gauge).
 Uncertainties are the square roots of the diagonal of s²·(JᵀJ)⁻¹ at the solution, s² the
@@ -45,8 +51,19 @@ RANK_TOL = 1e-3
 # simulation truth is exact (only the controller's dither, a few µm, is below it); optical
 # truth needs about its noise (`--direction-threshold-mm`).
 DIRECTION_THRESHOLD_MM = 0.01
+# A rod holding still dithers by micrometres, and each reversal flips the side of its play
+# (the reading jumps by the whole play) at instants the ground truth's samples cannot place:
+# a reading whose rod moved less than DIRECTION_THRESHOLD_MM between its neighbouring samples
+# has an unknown side and is left out. In a two-minute session with dwells such readings were
+# 4 % of the whole; left in, they pulled the weakest directions (a zero against its leg's
+# joints) by tenths of a millimetre.
+# A reading further than this many robust standard deviations (1.4826 × the median absolute
+# residual, per actuator) from the first fit is left out of the second: a side the rest test
+# missed, a glitch.
+OUTLIER_SIGMAS = 4.0
 _AXES = "xyz"
 POT_GROUPS = ("offset", "gain", "backlash")
+_UNITS = {"offset": "mm", "gain": "", "backlash": "mm"}
 
 
 class CalibrationError(HilError):
@@ -71,8 +88,9 @@ class CalibrationResult:
     gain: np.ndarray  # (n_act,) relative slope errors
     backlash_mm: np.ndarray  # (n_act,) play
     rms_before_mm: np.ndarray  # (n_act,) residual rms with the nominal rig
-    rms_after_mm: np.ndarray  # (n_act,) residual rms after calibration
-    samples: int
+    rms_after_mm: np.ndarray  # (n_act,) residual rms after calibration (both over the fitted readings)
+    samples: int  # samples with ground truth and readings
+    readings_fitted: int  # of samples × actuators: the rest held still (play's side unknown) or were outliers
     iterations: int
     condition: float  # largest / smallest singular value of the scaled Jacobian
 
@@ -120,10 +138,9 @@ def _parameters(mechanism, n_act: int, backlash: bool):
         for i, row in enumerate(rows):
             for j, v in enumerate(row):
                 params.append(Parameter(f"{field}[{i + 1}].{_AXES[j]}", "mm", float(v)))
-    groups = POT_GROUPS if backlash else POT_GROUPS[:2]
-    for group in groups:
+    for group in POT_GROUPS if backlash else POT_GROUPS[:2]:
         for k in range(n_act):
-            params.append(Parameter(f"{group}[{k + 1}]", "" if group == "gain" else "mm", 0.0))
+            params.append(Parameter(f"{group}[{k + 1}]", _UNITS[group], 0.0))
     return params
 
 
@@ -176,9 +193,8 @@ def calibrate(mechanism, poses, measured_mm, min_length_mm, *, fixed=(), backlas
             changes[f] = theta[at:at + size].reshape(shape)
             at += size
         pots = theta[at:].reshape(-1, n_act)
-        offset, gain = pots[0], pots[1]
         play = pots[2] if backlash else np.zeros(n_act)
-        return changes, offset, gain, play
+        return changes, pots[0], pots[1], play
 
     def model(x_free):
         changes, offset, gain, play = unpack(x_free)
@@ -186,19 +202,30 @@ def calibrate(mechanism, poses, measured_mm, min_length_mm, *, fixed=(), backlas
         lengths = geometry.inverse(poses).actuators
         return lengths + offset + gain * (lengths - lmin) + 0.5 * play * directions, geometry, lengths
 
+    # (N, n_act): the readings fitted
+    use = _moving(nominal_lengths, direction_threshold_mm) if backlash else np.ones(measured.shape, dtype=bool)
+
     def residuals(x_free):
-        r = (measured - model(x_free)[0]).ravel()
+        r = (measured - model(x_free)[0])[use]
         return np.where(np.isfinite(r), r, 1e3)  # an unassemblable pose: far off, not NaN
 
     x0 = theta0[free]
-    r0 = residuals(x0).reshape(-1, n_act)
+    rms_before = _rms(measured - model(x0)[0], use)
     result = least_squares(residuals, x0, method="lm", x_scale="jac", max_nfev=max_evaluations * (len(free) + 1))
-    if backlash and result.success:
-        # the rods turn where the true lengths do: the play's sides again from the fitted
-        # geometry's lengths (the nominal ones turn a sample early or late here and there)
-        directions = rod_directions(model(result.x)[2], direction_threshold_mm)
+    evaluations = result.nfev
+    if result.success:
+        if backlash:
+            # the rods turn where the true lengths do: the play's sides again from the fitted
+            # geometry's lengths (the nominal ones turn a sample early or late here and there)
+            directions = rod_directions(model(result.x)[2], direction_threshold_mm)
+        r = np.where(use, measured - model(result.x)[0], np.nan)
+        sigma = 1.4826 * np.nanmedian(np.abs(r - np.nanmedian(r, axis=0)), axis=0)
+        outlier = np.abs(r) > OUTLIER_SIGMAS * np.maximum(sigma, 1e-9)
+        if (use & ~outlier).sum() > len(free):
+            use = use & ~outlier
         result = least_squares(residuals, result.x, method="lm", x_scale="jac",
                                max_nfev=max_evaluations * (len(free) + 1))
+        evaluations += result.nfev
     jac = result.jac
     norms = np.linalg.norm(jac, axis=0)
     free_names = [names[i] for i in free]
@@ -213,22 +240,36 @@ def calibrate(mechanism, poses, measured_mm, min_length_mm, *, fixed=(), backlas
                           key=free_names.index)
         raise CalibrationError(f"rank-deficient (rank {sv.size - weak.size} of {sv.size} at {RANK_TOL:g} of the "
                                f"largest singular value; condition {condition:.3g}): unidentifiable together: "
-                               f"{', '.join(involved)}; hold some of them with --fix (e.g. --fix offset: the "
-                               "potentiometer zeros; --fix base_joints_mm[1]: the gauge)")
+                               f"{', '.join(involved)}; record the session along `hil run --trajectory calibration` (the "
+                               "legs turning over their whole reach tell each zero from its joints), or hold some "
+                               "of them with --fix (e.g. --fix offset: the potentiometer zeros; --fix "
+                               "base_joints_mm[1]: the gauge)")
     if not result.success:
         raise CalibrationError(f"Levenberg-Marquardt did not converge after {result.nfev} evaluations: {result.message}")
-    r1 = result.fun.reshape(-1, n_act)
-    dof = max(r1.size - len(free), 1)
-    s2 = float(np.sum(r1 ** 2) / dof)
+    dof = max(result.fun.size - len(free), 1)
+    s2 = float(np.sum(result.fun ** 2) / dof)
     cov = np.linalg.inv(jac.T @ jac) * s2
     changes, offset, gain, play = unpack(result.x)
     geometry = model(result.x)[1]
     return CalibrationResult(
         parameters=tuple(params[i] for i in free), values=result.x.copy(), std=np.sqrt(np.diag(cov)),
         fixed=tuple(n for n in names if n not in free_names), geometry=geometry, offset_mm=offset.copy(),
-        gain=gain.copy(), backlash_mm=play.copy(), rms_before_mm=np.sqrt(np.mean(r0 ** 2, axis=0)),
-        rms_after_mm=np.sqrt(np.mean(r1 ** 2, axis=0)), samples=int(len(poses)), iterations=int(result.nfev),
-        condition=condition)
+        gain=gain.copy(), backlash_mm=play.copy(), rms_before_mm=rms_before,
+        rms_after_mm=_rms(measured - model(result.x)[0], use), samples=int(len(poses)),
+        readings_fitted=int(use.sum()), iterations=int(evaluations), condition=condition)
+
+
+def _moving(lengths: np.ndarray, threshold_mm: float) -> np.ndarray:
+    """(N, n_act) bool: the rod moved more than `threshold_mm` between the samples either side
+    (the first and last sample: with their one neighbour), so the side of its play is known."""
+    padded = np.vstack([lengths[:1], lengths, lengths[-1:]])
+    return np.abs(padded[2:] - padded[:-2]) > threshold_mm
+
+
+def _rms(residual: np.ndarray, use: np.ndarray) -> np.ndarray:
+    """(n_act,) the rms of each actuator's residuals over its fitted readings."""
+    r = np.where(use, residual, 0.0)
+    return np.sqrt(np.sum(r ** 2, axis=0) / np.maximum(use.sum(axis=0), 1))
 
 
 def _groups(names: list[str]) -> list[str]:

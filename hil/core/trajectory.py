@@ -57,6 +57,7 @@ import numpy as np
 from hil.errors import HilError
 from hil.core.dynamics.inverse import tangent_map
 from hil.core.dynamics.trajectories import cone_normal
+from hil.core.excitation import plan_moves
 from hil.core.kinematics.interface import angular_mask, pose_from_edge, pose_names
 from hil.host.textfile import TextFileError, read_text
 
@@ -149,9 +150,10 @@ def _workspace(rig) -> tuple[np.ndarray, np.ndarray]:
 
 
 def make_trajectory(rig, kind: str, t_s: np.ndarray, pose: np.ndarray, *, speed_margin: float = 1.0,
-                    source: str = "") -> Trajectory:
-    """Validate a pose track against the rig and compute its nominal leg lengths."""
-    lo, hi = _workspace(rig)
+                    source: str = "", box: tuple[np.ndarray, np.ndarray] | None = None) -> Trajectory:
+    """Validate a pose track against the rig and compute its nominal leg lengths. `box`: the
+    (lo, hi) pose limits, mm and rad, instead of the rig's workspace (a calibration track)."""
+    lo, hi = _workspace(rig) if box is None else box
     where = source or kind
     mech = rig.mechanism
     tol = np.where(angular_mask(mech), 1e-9, 1e-6)
@@ -362,6 +364,65 @@ def random_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: fl
     return make_trajectory(rig, "random", t, pose, speed_margin=speed_margin + 1e-6)
 
 
+# A calibration track keeps this far inside each stroke's ends: the length loop overshoots a
+# setpoint by a fraction of a millimetre, and an end stop would hold a rod the model says moves.
+CALIBRATION_STROKE_MARGIN_MM = 1.0
+
+
+def calibration_trajectory(rig, duration_s: float, seed: int = 0, *, speed_margin: float = RANDOM_SPEED_MARGIN,
+                           max_sensitivity_deg_per_mm: float = MAX_SENSITIVITY_DEG_PER_MM) -> Trajectory:
+    """Straight moves between random poses over everything the strokes reach, not only the
+    workspace box (hil.core.excitation): what `hil calibrate` needs to tell each
+    potentiometer's zero from its leg's joints. Every pose is assemblable, at least
+    `CALIBRATION_STROKE_MARGIN_MM` inside each stroke and no more sensitive than the random
+    trajectory's limit; the legs move at up to `speed_margin` of their speed limit."""
+    _check_duration(duration_s)
+    mech = rig.mechanism
+    lo, hi = _workspace(rig)
+    free = _free_mask(mech)
+    centre = follow_constraints(mech, 0.5 * (lo + hi))
+    limits = rig.length_limits_mm() + np.array([CALIBRATION_STROKE_MARGIN_MM, -CALIBRATION_STROKE_MARGIN_MM])
+    limit = max_sensitivity_deg_per_mm
+    if math.isfinite(limit) and np.any(angular_mask(mech)):
+        limit = max(limit, SENSITIVITY_OVER_CENTRE * float(_sensitivity_deg_per_mm(mech, centre[None])[0]))
+    # the box the moves are drawn in: a stroke's length each way in position, a quarter turn in
+    # angle; the strokes and the sensitivity cut it down to where the mechanism can go
+    reach = float(np.max(limits[:, 1] - limits[:, 0]))
+    extent = np.where(angular_mask(mech), math.pi / 2, reach)[free]
+
+    def full(q):
+        return mech.complete_independent(q) if _coupled(mech) else q
+
+    def lengths(q):
+        return _lengths(mech, full(q))
+
+    def features(q):
+        rotations = mech.inverse(full(q)).rotations
+        return rotations.reshape(*rotations.shape[:-2], 9)
+
+    def safe(q):
+        pose = full(q)
+        inv = mech.inverse(pose)
+        ell = _lengths(mech, pose, inv)
+        with np.errstate(invalid="ignore"):
+            ok = inv.reachable & np.all(np.isfinite(ell) & (ell >= limits[:, 0]) & (ell <= limits[:, 1]), axis=1)
+        if math.isfinite(limit) and np.any(angular_mask(mech)):
+            ok &= _sensitivity_deg_per_mm(mech, pose) <= limit
+        return ok
+
+    vmax = min(a.max_speed_mm_s for a in rig.actuators) * speed_margin
+    if not safe(centre[free][None])[0]:
+        raise TrajectoryError(f"calibration trajectory: the workspace centre of rig {rig.rig_id!r} "
+                              f"({_pose_text(mech, centre)}) is not safe to start from (inside the strokes by "
+                              f"{CALIBRATION_STROKE_MARGIN_MM:g} mm, below {limit:g} deg/mm)")
+    t, q = plan_moves(np.random.default_rng(seed), centre[free], centre[free] - extent, centre[free] + extent,
+                      safe=safe, lengths=lengths, features=features, max_speed_mm_s=vmax, duration_s=duration_s,
+                      grid_s=GRID_S)
+    everywhere = np.full(len(lo), np.inf)
+    return make_trajectory(rig, "calibration", t, full(q), speed_margin=speed_margin + 1e-6,
+                           box=(-everywhere, everywhere))
+
+
 def sine_trajectory(rig, duration_s: float, *, speed_margin: float = 0.7, fill: float = 0.8) -> Trajectory:
     _check_duration(duration_s)
     lo, hi = _workspace(rig)
@@ -454,7 +515,7 @@ def cone_trajectory(rig, duration_s: float, tilt_deg: float = CONE_TILT_DEG) -> 
     mech = rig.mechanism
     if not _coupled(mech) or getattr(mech, "pose_from_normal", None) is None:
         raise TrajectoryError(f"trajectory 'cone': rig {rig.rig_id!r} ({mech.kind}) has no platform-normal "
-                              "parametrisation with coupled coordinates, which the cone needs (use random, sine or file:PATH)")
+                              "parametrisation with coupled coordinates, which the cone needs (use random, sine, calibration or file:PATH)")
     if not (math.isfinite(tilt_deg) and 0.0 <= tilt_deg < 90.0):
         raise TrajectoryError(f"trajectory 'cone:{tilt_deg:g}': the tilt must be a finite angle in [0, 90) degrees")
     lo, hi = _workspace(rig)
@@ -469,13 +530,16 @@ def cone_trajectory(rig, duration_s: float, tilt_deg: float = CONE_TILT_DEG) -> 
 def trajectory_from_spec(rig, spec: str, duration_s: float, seed: int = 0, *,
                          speed_margin: float = RANDOM_SPEED_MARGIN, fill: float = RANDOM_FILL,
                          max_sensitivity_deg_per_mm: float = MAX_SENSITIVITY_DEG_PER_MM) -> Trajectory:
-    """`random`, `sine`, `cone[:TILT_DEG]` or `file:PATH` (the file's own duration applies). `speed_margin`,
+    """`random`, `sine`, `calibration`, `cone[:TILT_DEG]` or `file:PATH` (the file's own duration applies). `speed_margin`,
     `fill` and `max_sensitivity_deg_per_mm` shape the random trajectory."""
     if spec == "random":
         return random_trajectory(rig, duration_s, seed, speed_margin=speed_margin, fill=fill,
                                  max_sensitivity_deg_per_mm=max_sensitivity_deg_per_mm)
     if spec == "sine":
         return sine_trajectory(rig, duration_s)
+    if spec == "calibration":
+        return calibration_trajectory(rig, duration_s, seed, speed_margin=speed_margin,
+                                      max_sensitivity_deg_per_mm=max_sensitivity_deg_per_mm)
     if spec.startswith("file:") and spec[5:]:
         return file_trajectory(rig, spec[5:])
     if spec == "cone":
@@ -487,4 +551,4 @@ def trajectory_from_spec(rig, spec: str, duration_s: float, seed: int = 0, *,
             raise TrajectoryError(f"trajectory {spec!r}: expected cone:TILT_DEG with a number of degrees") from None
         return cone_trajectory(rig, duration_s, tilt)
     cone = " (or cone[:TILT_DEG] for this rig's kind)" if _coupled(rig.mechanism) else ""
-    raise TrajectoryError(f"trajectory {spec!r}: expected random, sine or file:PATH{cone}")
+    raise TrajectoryError(f"trajectory {spec!r}: expected random, sine, calibration or file:PATH{cone}")

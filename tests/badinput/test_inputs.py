@@ -210,7 +210,7 @@ CASES: list[Case] = [
     Case("traj-missing", RUN + ["--trajectory", "file:{tmp}/none.csv"],
          "hil: error: {tmp}/none.csv: cannot read trajectory: No such file or directory"),
     Case("traj-unknown-kind", RUN + ["--trajectory", "zigzag"],
-         "hil: error: trajectory 'zigzag': expected random, sine or file:PATH"),
+         "hil: error: trajectory 'zigzag': expected random, sine, calibration or file:PATH"),
     # --- hil emulate ------------------------------------------------------------------------
     Case("emulate-duration-nan", EMULATE + ["--duration", "nan"],
          _arg("emulate", "--duration", "a finite number of seconds in (0, 604800]", "nan")),

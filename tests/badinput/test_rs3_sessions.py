@@ -30,9 +30,9 @@ CASES = [
          "hil: error: trajectory 'cone:95': the tilt must be a finite angle in [0, 90) degrees"),
     Case("cone-on-a-planar-rig", RUN + ["--rig", "planar_3rpr_paper", "--trajectory", "cone"],
          "hil: error: trajectory 'cone': rig '3rpr-paper' (planar_3rpr) has no platform-normal parametrisation "
-         "with coupled coordinates, which the cone needs (use random, sine or file:PATH)"),
+         "with coupled coordinates, which the cone needs (use random, sine, calibration or file:PATH)"),
     Case("trajectory-typo", RUN + ["--rig", "rps3_bench", "--trajectory", "zigzag"],
-         "hil: error: trajectory 'zigzag': expected random, sine or file:PATH (or cone[:TILT_DEG] for this rig's kind)"),
+         "hil: error: trajectory 'zigzag': expected random, sine, calibration or file:PATH (or cone[:TILT_DEG] for this rig's kind)"),
     Case("csv-without-the-free-columns", RUN + ["--rig", "rrs3_bench", "--trajectory", "file:{tmp}/t.csv"],
          "hil: error: {tmp}/t.csv: row 1: header 't_s,x_mm,y_mm', expected the columns t_s,z_mm,roll_deg,pitch_deg",
          setup=_csv("t_s,x_mm,y_mm\n0,1,2\n1,1,2\n")),

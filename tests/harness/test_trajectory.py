@@ -59,7 +59,7 @@ def test_bad_trajectories_are_refused_with_the_sample_named(rig, tmp_path):
     bad.write_text("t_s,x_mm,y_mm,gamma_deg\n0,212,152,28\n1,abc,152,28\n")
     with pytest.raises(TrajectoryError, match="bad.csv: row 3"):
         file_trajectory(rig, bad)
-    with pytest.raises(TrajectoryError, match="expected random, sine or file:PATH"):
+    with pytest.raises(TrajectoryError, match="expected random, sine, calibration or file:PATH"):
         trajectory_from_spec(rig, "zigzag", 1.0)
 
 
