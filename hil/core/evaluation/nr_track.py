@@ -133,7 +133,8 @@ def nr_status_step(mech, t_s, lengths_mm, nr_pose, truth_pose, converged, state:
     resume = -math.inf  # the budget of the current window is spent until then
     pos, j = 0, 0
     while True:
-        periodic = int(np.searchsorted(tj, max(last_check + check_interval_s, resume), side="left"))
+        # max(.., pos): every pass moves on, even over device time that steps back (a reboot)
+        periodic = max(int(np.searchsorted(tj, max(last_check + check_interval_s, resume), side="left")), pos)
         while j < jump_at.size and jump_at[j] < pos:
             j += 1
         nxt = jump_at[j] if j < jump_at.size else idx.size
