@@ -11,7 +11,8 @@ blocks before it carried over:
 - ground truth: the last two truth rows, so the first samples interpolate across the cut;
 - lost samples: the last frame's sequence number and kind; the sample period is the
   configured one, else the first block's median;
-- the live-versus-replay check and /device/sample log times: the messages not yet matched.
+- the live-versus-replay check and /device/sample log times: the messages not yet matched, and
+  the previous block's run for live messages the file holds after the next block's bytes.
 
 The estimates CSV and the overlay MCAP are written as each block is computed; the statistics
 accumulate in hil.core.evaluation.stream_stats (exact up to its EXACT_LIMIT samples, a KLL
@@ -133,6 +134,8 @@ class StreamingReplay:
         self.nr_invalid = None  # invalid_samples.pose summed over blocks
         self.display: list[dict] = []
         self.live = _Merged()
+        self._live_prev = None  # (run over overlap + block, its samples, the block's first t_us)
+        self.live_too_late = 0  # /estimate/live messages stored more than a block after their sample
         self.csv = self.overlay = None
         self._overlay_pending = None
         self.gt_kind = "simulation"
@@ -268,12 +271,7 @@ class StreamingReplay:
         cfg, rig, mech = self.config, self.rig, self.mech
         lost = self._sampling(samples)
         run, run_ext, ext, k = self.estimators.run(samples)
-        last_t = int(samples.t_us[-1])
-        live_now = [m for m in self.pending_live if int(m["t_us"]) <= last_t]
-        self.pending_live = [m for m in self.pending_live if int(m["t_us"]) > last_t]
-        if live_now:
-            self.live.add(compare_live(dataclasses.replace(self.recorded, live_estimates=live_now),
-                                       self.live_config, run_ext, cfg, rig, ext))
+        self._check_live(samples, run_ext, ext)
         pose, angles, truth_lengths, joints = self._truth(samples)
         pose, angles = pose_to_edge(mech, pose), np.degrees(angles)
         est = run.by_filter[cfg.filter]
@@ -311,6 +309,28 @@ class StreamingReplay:
         rows = envelope_rows(display_columns(t_s, self.duration_s, self.settings.display_columns), series)
         self.display.append(_rows_of(block, rows))
         self._write(block, samples.t_us)
+
+    def _check_live(self, samples: DecodedSamples, run_ext, ext: DecodedSamples) -> None:
+        """The live check of the /estimate/live messages due by this block's last sample, each
+        against rows computed with the estimators' whole history: this block's own (not its
+        overlap, where they restart) or, for a message the file holds after the next block's
+        wire bytes (a live estimator running behind), the previous block's; an older one is
+        unmatched."""
+        first_t, last_t = int(samples.t_us[0]), int(samples.t_us[-1])
+        due = [m for m in self.pending_live if int(m["t_us"]) <= last_t]
+        self.pending_live = [m for m in self.pending_live if int(m["t_us"]) > last_t]
+        groups = [([m for m in due if int(m["t_us"]) >= first_t], run_ext, ext)]
+        late = [m for m in due if int(m["t_us"]) < first_t]
+        prev = self._live_prev
+        if late and prev is not None:
+            groups.append(([m for m in late if int(m["t_us"]) >= prev[2]], prev[0], prev[1]))
+            late = [m for m in late if int(m["t_us"]) < prev[2]]
+        self.live_too_late += len(late)
+        self._live_prev = (run_ext, ext, first_t)
+        for messages, r, s in groups:
+            if messages:
+                self.live.add(compare_live(dataclasses.replace(self.recorded, live_estimates=messages),
+                                           self.live_config, r, self.config, self.rig, s))
 
     def _accumulate(self, block: EvaluatedSession) -> np.ndarray:
         """Feed this block's errors to the statistics; returns them (N, K) for the display."""
@@ -371,6 +391,7 @@ class StreamingReplay:
                               "(excluded from statistics)")
         live = self.live.doc
         if live is not None:
+            live["unmatched"] += self.live_too_late
             self.notes.append(f"live estimates ({live['filter']} filter): {live['compared']} compared, "
                               f"max |replayed − live| = {live['max_abs_diff']:.3g}"
                               + (f", {live['validity_differs']} with a pose on one side only" if live["validity_differs"] else ""))
