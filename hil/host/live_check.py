@@ -33,6 +33,9 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
     tracks = {name: np.column_stack([tr.x_mm, tr.y_mm, tr.gamma_deg]) for name, tr in est.lls.items()}
     tracks["nr"] = np.column_stack([nr_est.nr_x_mm, nr_est.nr_y_mm, nr_est.nr_gamma_deg])
     compared, missing, max_diff, invalid = 0, 0, 0.0, 0
+    # NR's residual, where the recording has it (after issue 15's item 8): NaN on both sides agrees
+    residual = nr_est.nr_residual_mm
+    res = {"compared": 0, "max_abs_diff_mm": 0.0, "validity_differs": 0}
     per_method: dict[str, int] = {}
     for msg in recorded.live_estimates:
         i = row_of.get(int(msg["t_us"]))
@@ -43,6 +46,13 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
             continue
         live = np.array([nan_if_null(msg["x_mm"]), nan_if_null(msg["y_mm"]), nan_if_null(msg["gamma_deg"])])
         replayed = track[i]
+        if method == "nr" and "residual_mm" in msg and residual is not None:
+            a, b = nan_if_null(msg["residual_mm"]), float(residual[i])
+            res["compared"] += 1
+            if np.isnan(a) != np.isnan(b):
+                res["validity_differs"] += 1
+            elif not np.isnan(a):
+                res["max_abs_diff_mm"] = max(res["max_abs_diff_mm"], abs(a - b))
         if method == "nr" and int(msg.get("status") or 0) & STATUS_NR_NOT_CONVERGED:
             # recordings made before issue 15 kept an unconverged NR iterate (flagged); replay's is NaN
             live = np.full(3, np.nan)
@@ -57,4 +67,4 @@ def compare_live(recorded: RecordedMessages, live_config, run: EstimatorRun, con
         max_diff = max(max_diff, float(diff.max()))
         per_method[method] = per_method.get(method, 0) + 1
     return {"filter": config.filter, "compared": compared, "unmatched": missing, "max_abs_diff": max_diff,
-            "validity_differs": invalid, "methods": per_method}
+            "validity_differs": invalid, "methods": per_method, "nr_residual": res}

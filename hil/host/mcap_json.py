@@ -77,6 +77,10 @@ TOPIC_KEYS = {
                                     "an object {sec, nsec}")},
     "/camera/truth": {},
 }
+# Keys replay reads where a message has them (recordings made before them have not).
+OPTIONAL_TOPIC_KEYS = {
+    "/estimate/live": {"status": (_integer, "an integer"), "residual_mm": (_number_or_null, "a number or null")},
+}
 
 
 def recover_hint(path) -> str:
@@ -115,6 +119,9 @@ def _parse(path, topic: str, index: int, raw: bytes) -> dict:
         if key not in data:
             raise bad(f"missing key {key!r}")
         if not ok(data[key]):
+            raise bad(f"key {key!r} must be {what}, got {json.dumps(data[key])[:40]}")
+    for key, (ok, what) in OPTIONAL_TOPIC_KEYS.get(topic, {}).items():
+        if key in data and not ok(data[key]):
             raise bad(f"key {key!r} must be {what}, got {json.dumps(data[key])[:40]}")
     return data
 

@@ -86,7 +86,7 @@ class _Merged:
         if part is None:
             return
         if self.doc is None:
-            self.doc = {**part, "methods": dict(part["methods"])}
+            self.doc = {**part, "methods": dict(part["methods"]), "nr_residual": dict(part["nr_residual"])}
             return
         d = self.doc
         d["compared"] += part["compared"]
@@ -95,6 +95,9 @@ class _Merged:
         d["max_abs_diff"] = max(d["max_abs_diff"], part["max_abs_diff"])
         for m, n in part["methods"].items():
             d["methods"][m] = d["methods"].get(m, 0) + n
+        r, q = d["nr_residual"], part["nr_residual"]
+        d["nr_residual"] = {"compared": r["compared"] + q["compared"], "validity_differs": r["validity_differs"]
+                            + q["validity_differs"], "max_abs_diff_mm": max(r["max_abs_diff_mm"], q["max_abs_diff_mm"])}
 
 
 class StreamingReplay:

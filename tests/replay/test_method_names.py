@@ -33,7 +33,7 @@ def _run(n):
     t = np.arange(n, dtype=np.int64) * 5000
     track = SimpleNamespace(x_mm=np.linspace(200, 210, n), y_mm=np.full(n, 150.0), gamma_deg=np.full(n, 30.0))
     est = SimpleNamespace(lls={"lls2": track, "lls3": track}, nr_x_mm=track.x_mm, nr_y_mm=track.y_mm,
-                          nr_gamma_deg=track.gamma_deg)
+                          nr_gamma_deg=track.gamma_deg, nr_residual_mm=np.zeros(n))
     return t, track, SimpleNamespace(by_filter={"kalman": est})
 
 

@@ -49,6 +49,10 @@ def test_the_csv_column_and_the_live_values_are_the_estimators_residual(emulated
     assert all("residual_mm" not in m.data for m in messages if m.data["method"] != "nr")
     got = np.array([np.nan if live[t] is None else live[t] for t in result.samples.t_us.tolist()])
     np.testing.assert_allclose(got, est.nr_residual_mm, rtol=0, atol=1e-12, equal_nan=True)
+    # the live check says the same
+    check = result.live_check["nr_residual"]
+    assert check["compared"] == result.samples.t_us.size and check["validity_differs"] == 0
+    assert check["max_abs_diff_mm"] <= 1e-12
 
 
 def test_a_recording_without_live_residuals_is_checked_as_before(emulated_session):
@@ -61,6 +65,8 @@ def test_a_recording_without_live_residuals_is_checked_as_before(emulated_sessio
     assert any("residual_mm" in m for m in recorded.live_estimates)
     now = compare_live(recorded, config, run, config, rig, samples)
     before = compare_live(dataclasses.replace(recorded, live_estimates=old), config, run, config, rig, samples)
+    assert before.pop("nr_residual") == {"compared": 0, "max_abs_diff_mm": 0.0, "validity_differs": 0}
+    assert now.pop("nr_residual")["compared"] == samples.t_us.size
     assert before == now and now["compared"] >= samples.t_us.size  # every method of every sample
 
 
