@@ -35,7 +35,7 @@ from hil.host.session import SessionConfig, SessionRunner
 
 HELD_S, HELD_RATE_HZ = 14.0, 57.85
 HELD_SEED_OFFSET = 100  # the held-out session's seed: another trajectory, another noise
-SPEED = 12.0  # emulated time over wall time
+SPEED = 6.0  # emulated time over wall time: at 200 Hz the host keeps up (at 12 the device ran ahead of it)
 
 
 def _record(rig, path: Path, spec: str, duration_s: float, rate_hz: float, seed: int) -> Path:
