@@ -149,6 +149,14 @@ def _matches(name: str, pattern: str) -> bool:
     return name == pattern or name.startswith(pattern + ".") or name.startswith(pattern + "[")
 
 
+def check_fixed(names, fixed) -> None:
+    """CalibrationError naming every parameter group when a `fixed` pattern matches none of `names`."""
+    for pattern in fixed:
+        if not any(_matches(n, pattern) for n in names):
+            raise CalibrationError(f"--fix {pattern}: no such parameter; the parameters are "
+                                   f"{', '.join(_groups(names))}")
+
+
 def parameter_names(mechanism, n_act: int, backlash: bool = True) -> list[str]:
     return [p.name for p in _parameters(mechanism, n_act, backlash)]
 
@@ -170,10 +178,7 @@ def calibrate(mechanism, poses, measured_mm, min_length_mm, *, fixed=(), backlas
     n_act = measured.shape[1] if measured.ndim == 2 else 0
     params = _parameters(mechanism, n_act, backlash)
     names = [p.name for p in params]
-    for pattern in fixed:
-        if not any(_matches(n, pattern) for n in names):
-            raise CalibrationError(f"--fix {pattern}: no such parameter; the parameters are "
-                                   f"{', '.join(_groups(names))}")
+    check_fixed(names, fixed)
     free = [i for i, n in enumerate(names) if not any(_matches(n, p) for p in fixed)]
     if len(poses) <= len(free):
         raise CalibrationError(f"{len(poses)} samples with ground truth and potentiometer readings for "
@@ -240,7 +245,7 @@ def calibrate(mechanism, poses, measured_mm, min_length_mm, *, fixed=(), backlas
                           key=free_names.index)
         raise CalibrationError(f"rank-deficient (rank {sv.size - weak.size} of {sv.size} at {RANK_TOL:g} of the "
                                f"largest singular value; condition {condition:.3g}): unidentifiable together: "
-                               f"{', '.join(involved)}; record the session along `hil run --trajectory calibration` (the "
+                               f"{', '.join(involved)}; record a longer session along `hil run --trajectory calibration` (the "
                                "legs turning over their whole reach tell each zero from its joints), or hold some "
                                "of them with --fix (e.g. --fix offset: the potentiometer zeros; --fix "
                                "base_joints_mm[1]: the gauge)")

@@ -23,7 +23,7 @@ import numpy as np
 from hil.commands import _args
 from hil.commands.calibrate import nr_errors, nr_summary, pot_lengths, truth_poses
 from hil.core.calibrated_rig import calibrated_rig_text
-from hil.core.calibration import CalibrationError, calibrate, joint_fields
+from hil.core.calibration import CalibrationError, calibrate, check_fixed, joint_fields, parameter_names
 from hil.core.kinematics.interface import pose_names
 from hil.core.rig import loads_rig, resolve_rig
 from hil.core.trajectory import trajectory_from_spec
@@ -80,6 +80,7 @@ def run(args) -> int:
 
     console = Console(stderr=True)
     rig = resolve_rig(args.rig)
+    check_fixed(parameter_names(rig.mechanism, len(rig.actuators)), args.fix or ())  # before minutes of sessions
     results, failed, seeds = [], [], list(range(1, args.seeds + 1))
     with tempfile.TemporaryDirectory(prefix="hil-bench-calibration-") as tmp, Progress(console=console) as progress:
         task = progress.add_task(f"{len(seeds)} calibration and held-out sessions", total=len(seeds))

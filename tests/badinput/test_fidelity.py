@@ -87,6 +87,18 @@ CASES = [
     Case("calibrate-rank-deficient", CALIBRATE,
          "re:hil: error: {tmp}/s\\.mcap: rank-deficient \\(rank \\d+ of 21 .*\\): unidentifiable together: .*offset.*"
          "; no file written", setup=_with_truth),
+    Case("bench-calibration-no-seeds", ["bench", "calibration", "--seeds", "0"],
+         _arg("perf calibration", "--seeds", "an integer in [1, 100]", "0")),
+    Case("bench-calibration-nan-duration", ["bench", "calibration", "--duration", "nan"],
+         _arg("perf calibration", "--duration", "a finite number of s in [2, 3600]", "nan")),
+    Case("bench-calibration-fix-typo", ["bench", "calibration", "--fix", "offst"],
+         "hil: error: --fix offst: no such parameter; the parameters are base_joints_mm[1..3], "
+         "platform_joints_mm[1..3], offset[1..3], gain[1..3], backlash[1..3]"),
+    Case("bench-calibration-missing-rig", ["bench", "calibration", "--rig", "{tmp}/nope.toml"],
+         "re:hil: error: .*nope\\.toml.*"),
+    Case("run-calibration-trajectory-typo", ["run", "--emulate", "--rig", "planar_3rpr_paper", "--trajectory",
+                                             "calibraton", "--out", "{tmp}/c.mcap"],
+         "hil: error: trajectory 'calibraton': expected random, sine, calibration or file:PATH"),
     Case("calibrate-missing-check", CALIBRATE + ["--fix", "offset", "--check", "{tmp}/held.mcap"],
          "hil: error: --check {tmp}/held.mcap: no such file", setup=_with_truth),
 ]
