@@ -71,6 +71,14 @@ def run(args) -> int:
     report = check_output_file(args.report, replace=args.force, hint="give --force to replace it") if args.report else None
     if args.check is not None and not Path(args.check).exists():
         raise CalibrationError(f"--check {args.check}: no such file")
+    held = None
+    if args.check is not None:
+        # first: a held-out session that cannot be replayed is refused before the calibration's
+        # minutes, not after them. Its own ground truth: --video belongs to SESSION, and a --truth
+        # of frames or video must not refuse a check session that has only simulation truth.
+        with console.status(f"replaying {args.check}, the held-out session"):
+            held = replay_session(args.check, video=None, truth="simulation" if args.truth == "simulation" else "auto",
+                                  label="check", console=console)
     with console.status(f"replaying {args.session} for its ground truth"):
         result = replay_session(args.session, video=args.video, truth=args.truth, label="calibration", console=console)
     if result.session.truth_pose.shape[1] != len(rig.mechanism.pose_coordinates):
@@ -110,9 +118,8 @@ def run(args) -> int:
            "condition": cal.condition, "parameters": cal.table(), "fixed": list(cal.fixed),
            "backlash_mm": cal.backlash_mm.tolist(), "rms_before_mm": cal.rms_before_mm.tolist(),
            "rms_after_mm": cal.rms_after_mm.tolist()}
-    if args.check is not None:
+    if held is not None:
         with console.status(f"evaluating NR on {args.check} with the nominal and the calibrated rig"):
-            held = replay_session(args.check, video=None, truth=args.truth, label="check", console=console)
             names = pose_names(rig.mechanism)
             before = nr_summary(nr_errors(rig, held), names)
             after = nr_summary(nr_errors(calibrated, held), names)
