@@ -39,20 +39,27 @@ def damage_chunk(data: bytes, number: int) -> bytes:
     return bytes(out)
 
 
-def rewrite(data: bytes, change) -> bytes:
-    """The recording with every message passed through change(topic, index, data) -> data | None
-    (None drops it); schemas, channels and metadata are kept."""
-    reader = make_reader(io.BytesIO(data))
+def copy_header(reader, library: str, **writer_options):
+    """(out, writer, channel_ids): a new MCAP writer holding `reader`'s schemas, channels and
+    metadata, its channel ids keyed by the reader's; the caller adds the messages."""
     summary = reader.get_summary()
     out = io.BytesIO()
-    writer = Writer(out, compression=CompressionType.ZSTD)
-    writer.start(profile="", library="test rewrite")
+    writer = Writer(out, compression=CompressionType.ZSTD, **writer_options)
+    writer.start(profile="", library=library)
     schema_ids = {sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
     channel_ids = {cid: writer.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
                                                 dict(c.metadata))
                    for cid, c in summary.channels.items()}
     for record in reader.iter_metadata():
         writer.add_metadata(record.name, dict(record.metadata))
+    return out, writer, channel_ids
+
+
+def rewrite(data: bytes, change) -> bytes:
+    """The recording with every message passed through change(topic, index, data) -> data | None
+    (None drops it); schemas, channels and metadata are kept."""
+    reader = make_reader(io.BytesIO(data))
+    out, writer, channel_ids = copy_header(reader, "test rewrite")
     counts: dict[str, int] = {}
     for _schema, channel, message in reader.iter_messages(log_time_order=False):
         index = counts.get(channel.topic, 0)

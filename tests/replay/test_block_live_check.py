@@ -13,13 +13,12 @@ import io
 import json
 
 import numpy as np
-import pytest
 from mcap.reader import make_reader
-from mcap.writer import CompressionType, Writer
 
 from hil.host.mcap_json import read_topics
 from hil.host.replay import replay_session
 from hil.host.replay_stream import StreamSettings
+from .recordings import copy_header
 
 WARMUP = 30
 BLOCK_BYTES = 4096
@@ -30,7 +29,6 @@ def _delayed(data: bytes, values: dict, lag: int) -> bytes:
     gamma) and stored after the /device/sample message `lag` samples later (schemas, channels
     and metadata kept; small chunks, so the blocks see the messages in this order)."""
     reader = make_reader(io.BytesIO(data))
-    summary = reader.get_summary()
     order, later, seen = [], [], 0
     for _s, channel, message in reader.iter_messages(log_time_order=False):
         if channel.topic == "/estimate/live":
@@ -44,15 +42,7 @@ def _delayed(data: bytes, values: dict, lag: int) -> bytes:
             while later and later[0][0] <= seen:
                 order.append(later.pop(0)[1:])
     order += [m[1:] for m in later]
-    out = io.BytesIO()
-    writer = Writer(out, compression=CompressionType.ZSTD, chunk_size=4096)
-    writer.start(profile="", library="test delay")
-    schema_ids = {sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in summary.schemas.items()}
-    channel_ids = {cid: writer.register_channel(c.topic, c.message_encoding, schema_ids.get(c.schema_id, 0),
-                                                dict(c.metadata))
-                   for cid, c in summary.channels.items()}
-    for record in reader.iter_metadata():
-        writer.add_metadata(record.name, dict(record.metadata))
+    out, writer, channel_ids = copy_header(reader, "test delay", chunk_size=4096)
     for k, (cid, raw) in enumerate(order):
         writer.add_message(channel_ids[cid], log_time=k, data=raw, publish_time=k, sequence=k)
     writer.finish()
