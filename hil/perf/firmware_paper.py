@@ -31,7 +31,7 @@ from firmware_proto import StreamDecoder, encode_frame, messages as m
 from hil.core.rig import resolve_rig
 from hil.devices.virtual_board import I2C_BIT_US, REPO_ROOT, VirtualBoard
 from hil.errors import HilError
-from hil.perf.firmware_rows import BenchRow, is_paper_rig, select_rows
+from hil.perf.firmware_rows import BenchRow, is_paper_rig, select_rows, setpoint_offset_mm
 
 PAPER_FIRMWARE = REPO_ROOT / "firmware_proto" / "firmware" / "build" / "paper" / "firmware.elf"
 BAUD = 115200
@@ -82,7 +82,8 @@ def measure_row(rig, firmware, row: BenchRow, samples: int, seed: int) -> TextRa
                                                watchdog_ms=0), 1))
         if any(isinstance(f.msg, m.Nack) for f in decoder.feed(b"".join(board.advance(board.now_us + 5000)))):
             raise RowRefused(row.label)
-        targets = [min(a.max_length_mm, max(a.min_length_mm, length + SETPOINT_OFFSET_MM * (-1 if k % 2 else 1)))
+        offset_mm = setpoint_offset_mm(rig, SETPOINT_OFFSET_MM)  # the fast profile's, by rig file
+        targets = [min(a.max_length_mm, max(a.min_length_mm, length + offset_mm * (-1 if k % 2 else 1)))
                    for k, (a, length) in enumerate(zip(rig.actuators, board.plant.state.lengths_mm))]
         board.receive(encode_frame(m.SetTargets(length_um=tuple(int(round(t * 1000)) for t in targets)), 2))
         board.receive(encode_frame(m.Start(), 3))

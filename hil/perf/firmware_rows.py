@@ -99,7 +99,14 @@ def targets_for_rig(rig) -> list[Target]:
 # assembles only within a few millimetres of its home lengths (20 mm away its loops do not close),
 # and its stabilising motion is hundredths of a millimetre: its controller holds the legs where
 # they are (within the 50 um deadband), and row 7's solve follows the pots' noise.
-SETPOINT_OFFSETS_MM: dict[str, float] = {"tripod_gimbal": 0.0, "tripod_gimbal_eq15": 0.0}
+# The paper's planar bench assembles only near its home lengths in the alternating pattern:
+# 20 mm out-in-out asks for (237.6, 175.5, 227.1) mm, which no pose assembles (forward_all finds
+# none up to 8 mm; at 5 mm it finds two). Driven there, the plant jammed at the closest it could
+# reach, near a singularity (Jacobian condition 4,900), and row 7 timed NR chasing the
+# potentiometers' noise there, 2-3 Newton steps a sample: a property of where the benchmark
+# parked the bench, not of the firmware (BENCHMARKS.md, "Both profiles beside the paper").
+SETPOINT_OFFSETS_MM: dict[str, float] = {"tripod_gimbal": 0.0, "tripod_gimbal_eq15": 0.0,
+                                         "planar_3rpr_paper": 5.0, "planar_3rpr_paper_dynamics": 5.0}
 
 
 def setpoint_offset_mm(rig, default_mm: float) -> float:
