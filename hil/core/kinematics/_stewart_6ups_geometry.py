@@ -1,6 +1,6 @@
 """6-UPS geometry: the check that a geometry can be assembled at all, and the per-geometry
 constants of the kind's component forms (legs' zero frames, the columns and rows the batch and
-plain-float forms read). Private to the 6ups kind (hil/core/kinematics/stewart_6ups.py), whose
+plain-float forms read), and the length limits as the plain-float forms take them. Private to the 6ups kind (hil/core/kinematics/stewart_6ups.py), whose
 docstring states the conventions."""
 
 from __future__ import annotations
@@ -67,3 +67,11 @@ def geometry_constants(b, p, a) -> dict:
         "_floats": floats,
         "_base_platform": tuple(zip(floats[0], floats[1])),
     }
+
+
+def plain_limits(length_limits_mm):
+    """Per-leg (low, high) length limits as plain floats, or None."""
+    if length_limits_mm is None:
+        return None
+    lim = np.broadcast_to(np.asarray(length_limits_mm, dtype=float), (N_LEGS, 2))
+    return tuple((float(lo), float(hi)) for lo, hi in lim)

@@ -48,7 +48,7 @@ from hil.core.kinematics.interface import (
     wrap_angle,
 )
 from hil.core.kinematics import _stewart_6ups_motion as _motion
-from hil.core.kinematics._stewart_6ups_geometry import geometry_constants, geometry_problem
+from hil.core.kinematics._stewart_6ups_geometry import geometry_constants, geometry_problem, plain_limits
 from hil.core.kinematics import _stewart_6ups_newton_c as _newton_c
 from hil.core.kinematics import _stewart_6ups_orientation_c as _orientation_c
 from hil.core.kinematics import stewart_6ups_modes as _modes
@@ -480,7 +480,7 @@ class Stewart6UPS(GeometryByValue):
         from its leg line, or behind its base joint), DK_AMBIGUOUS (above). Residual: the
         largest joint-to-line distance, mm."""
         legs = _leg_subset(legs)
-        limits = _limits(length_limits_mm)
+        limits = plain_limits(length_limits_mm)
         a = np.asarray(angles, dtype=float)
         if a.shape[-1] != 2 * N_LEGS + 2:
             raise ValueError(f"6ups forward_orientation: angles must have 14 entries, got {a.shape[-1]}")
@@ -508,7 +508,7 @@ class Stewart6UPS(GeometryByValue):
         if len(cols) != 14:
             raise ValueError(f"6ups forward_orientation_float: 14 angles, got {len(cols)}")
         p, r, s = _orientation_terms(self._floats, cols, _leg_subset(legs), float(yaw_guess), inconsistent_mm,
-                                     ambiguity_mm, _limits(length_limits_mm), _FloatOps)
+                                     ambiguity_mm, plain_limits(length_limits_mm), _FloatOps)
         return tuple(p), r, s
 
     @property
@@ -533,7 +533,7 @@ class Stewart6UPS(GeometryByValue):
         except (KeyError, TypeError):
             sets = [_leg_subset(legs) for legs in leg_sets]
             _CHECKED_SETS.update((legs, legs) for legs in sets)
-        limits = length_limits_mm if isinstance(length_limits_mm, tuple) else _limits(length_limits_mm)
+        limits = length_limits_mm if isinstance(length_limits_mm, tuple) else plain_limits(length_limits_mm)
         if form == "c" or (form == "auto" and _orientation_c.available()):
             return _orientation_c.for_geometry(self._floats)(cols, sets, yaw_guesses, inconsistent_mm, ambiguity_mm,
                                                              limits)
@@ -588,14 +588,6 @@ def _leg_subset(legs) -> tuple:
     if len(legs) < 2 or len(set(legs)) != len(legs) or not all(0 <= k < N_LEGS for k in legs):
         raise ValueError(f"6ups orientation DK: legs must be ≥ 2 distinct indices in 0..5, got {legs}")
     return legs
-
-
-def _limits(length_limits_mm):
-    """Per-leg (low, high) length limits as plain floats, or None."""
-    if length_limits_mm is None:
-        return None
-    lim = np.broadcast_to(np.asarray(length_limits_mm, dtype=float), (N_LEGS, 2))
-    return tuple((float(lo), float(hi)) for lo, hi in lim)
 
 
 def _nr_sample(q, err, status, steps) -> ForwardSample:
