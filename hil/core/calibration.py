@@ -245,10 +245,10 @@ def calibrate(mechanism, poses, measured_mm, min_length_mm, *, fixed=(), backlas
                           key=free_names.index)
         raise CalibrationError(f"rank-deficient (rank {sv.size - weak.size} of {sv.size} at {RANK_TOL:g} of the "
                                f"largest singular value; condition {condition:.3g}): unidentifiable together: "
-                               f"{', '.join(involved)}; record a longer session along `hil run --trajectory calibration` (the "
-                               "legs turning over their whole reach tell each zero from its joints), or hold some "
-                               "of them with --fix (e.g. --fix offset: the potentiometer zeros; --fix "
-                               "base_joints_mm[1]: the gauge)")
+                               f"{', '.join(involved)}; record a longer session along `hil run --trajectory "
+                               "calibration` (the legs turning over their whole reach tell each zero from its "
+                               "joints), or hold some of them with --fix (e.g. --fix offset: the potentiometer "
+                               "zeros; --fix base_joints_mm[1]: the gauge)")
     if not result.success:
         raise CalibrationError(f"Levenberg-Marquardt did not converge after {result.nfev} evaluations: {result.message}")
     dof = max(result.fun.size - len(free), 1)

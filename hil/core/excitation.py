@@ -21,8 +21,9 @@ from __future__ import annotations
 import numpy as np
 
 # Points checked along each candidate move; with moves of at most a stroke's length (100 mm on
-# the L16) that is one check every 2.5 mm of leg travel, and the finished track is checked on
-# its whole time grid again (`make_trajectory` and the caller's sensitivity check).
+# the L16) that is one check every 2.5 mm of leg travel. The finished track's reach, strokes and
+# speeds are checked again on its whole time grid (`make_trajectory`); its sensitivity only at
+# these points (tests/calibration/test_excitation.py measures it on the grid: within 1 %).
 _CHECKS_PER_MOVE = 40
 _CANDIDATES = 48
 # min-jerk blend s(τ) = 10τ³ − 15τ⁴ + 6τ⁵: its peak rate is 15/8 of the mean
@@ -34,7 +35,8 @@ def _blend(tau: np.ndarray) -> np.ndarray:
 
 
 def plan_moves(rng: np.random.Generator, start: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, safe, lengths,
-               features, max_speed_mm_s: float, duration_s: float, grid_s: float, dwell_s: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
+               features, max_speed_mm_s: float, duration_s: float, grid_s: float,
+               dwell_s: float = 0.2) -> tuple[np.ndarray, np.ndarray]:
     """(t (N,), pose (N, n_pose)) on the `grid_s` grid over [0, duration_s]: moves from `start`
     to random poses in the box [lo, hi], timed so that no leg exceeds `max_speed_mm_s`, with
     `dwell_s` at rest at each waypoint. Each waypoint is the best of `_CANDIDATES` draws whose
@@ -44,8 +46,9 @@ def plan_moves(rng: np.random.Generator, start: np.ndarray, lo: np.ndarray, hi: 
 
     `safe(poses (M, n)) -> (M,) bool`, `lengths(poses (M, n)) -> (M, n_act)` mm and
     `features(poses (M, n)) -> (M, n_bodies, F)` (each body's orientation, e.g. its rotation
-    matrix) are the mechanism's. When no candidate move is safe the next draws come from a box halved around
-    the current pose (eight times; then the pose is held for a dwell); `start` must be safe."""
+    matrix) are the mechanism's. When no candidate move is safe the next draws come from a box
+    halved around the current pose (eight times; then the pose is held for a dwell); `start`
+    must be safe."""
     start = np.asarray(start, dtype=float)
     lo, hi = np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
     span = np.where(hi > lo, hi - lo, 1.0)
