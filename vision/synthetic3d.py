@@ -32,7 +32,7 @@ from vision.errors import VisionError
 from vision.lazy import lazy_module
 from vision.markers3d import MarkerLayout
 from vision.synthetic import BACKGROUND_BGR, BASE_BGR, LINK_BGR, MARKER_BGR, PLATE_BGR, Effects
-from vision.synthetic_video import write_frames
+from vision.synthetic_video import truth_file_errors, write_frames
 from vision.textfile import read_text
 from vision.video import timestamps_path, write_timestamps
 
@@ -454,7 +454,7 @@ def render_video3d(camera: SpatialSyntheticCamera, path, times_s, pose_at: PoseS
 def load_truth3d(path) -> dict:
     """A truth file of :func:`render_video3d`: ``t_s``, one array per edge pose name,
     ``markers_px`` (N, M, 2) NaN where hidden, ``visible_fraction``, ``projected_px``."""
-    try:
+    with truth_file_errors(path, "3-D truth JSON", (json.JSONDecodeError, AttributeError, TypeError, ValueError)):
         doc = json.loads(read_text(path, VisionError))
         if not isinstance(doc, dict) or doc.get("format") != TRUTH_FORMAT:
             raise VisionError(f"{path}: key 'format' must be {TRUTH_FORMAT!r}")
@@ -462,10 +462,4 @@ def load_truth3d(path) -> dict:
         out = {k: np.asarray(v, dtype=float) for k, v in frames.items() if k not in ("markers_px",)}
         out["markers_px"] = np.array([[[np.nan, np.nan] if p is None else p for p in fr] for fr in frames["markers_px"]], dtype=float)
         out["markers"] = doc["markers"]
-    except (json.JSONDecodeError, AttributeError, TypeError, ValueError) as exc:
-        raise VisionError(f"{path}: not a 3-D truth JSON file ({exc})") from None
-    except RecursionError:
-        raise VisionError(f"{path}: not a 3-D truth JSON file (nested too deeply)") from None
-    except KeyError as exc:
-        raise VisionError(f"{path}: missing key {exc.args[0]!r}") from None
     return out

@@ -6,6 +6,7 @@ the tests and benchmarks that need a video with exact ground truth."""
 from __future__ import annotations
 
 import json
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable
 
@@ -32,9 +33,25 @@ def truth_to_dict(truths: list[FrameTruth]) -> dict:
     }
 
 
+@contextmanager
+def truth_file_errors(path, what: str, malformed: tuple = (json.JSONDecodeError, AttributeError)):
+    """Each way a truth file can fail to read as one VisionError naming `path`: unreadable, not
+    `what` (`malformed`: the exceptions that mean so), nested too deeply, a missing key."""
+    try:
+        yield
+    except OSError as exc:
+        raise VisionError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except malformed as exc:
+        raise VisionError(f"{path}: not a {what} file ({exc})") from None
+    except RecursionError:
+        raise VisionError(f"{path}: not a {what} file (nested too deeply)") from None
+    except KeyError as exc:
+        raise VisionError(f"{path}: missing key {exc.args[0]!r}") from None
+
+
 def load_truth(path) -> dict:
     """Read a truth file written by :func:`render_video` into numpy arrays."""
-    try:
+    with truth_file_errors(path, "truth JSON"):
         doc = json.loads(read_text(path, VisionError))
         if doc.get("format") != "hil-vision-truth/1":
             raise VisionError(f"{path}: key 'format' must be 'hil-vision-truth/1'")
@@ -47,14 +64,6 @@ def load_truth(path) -> dict:
         )
         out["visible_fraction"] = np.asarray(frames["visible_fraction"], dtype=float)
         out["projected_px"] = np.asarray(frames["projected_px"], dtype=float)
-    except OSError as exc:
-        raise VisionError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, AttributeError) as exc:
-        raise VisionError(f"{path}: not a truth JSON file ({exc})") from None
-    except RecursionError:
-        raise VisionError(f"{path}: not a truth JSON file (nested too deeply)") from None
-    except KeyError as exc:
-        raise VisionError(f"{path}: missing key {exc.args[0]!r}") from None
     return out
 
 

@@ -51,14 +51,20 @@ def _drive_open_loop(board: VirtualBoard, drive, duration_us: float, session: Bo
     return frames
 
 
+def _streaming_row7(board: VirtualBoard) -> BoardSession:
+    """The booted board streaming row 7 (pots and the on-board loop solve) every millisecond."""
+    session = BoardSession(board)
+    session.run_us(BOOT_US)
+    session.send(m.Configure(period_us=1_000, sensor_mask=int(m.SensorMask.POTS), work_mode=int(m.WorkMode.NR),
+                             watchdog_ms=0))
+    session.send(m.Start())
+    return session
+
+
 def _row7(firmware, drive, duration_us: float):
     rig = resolve_rig(RIG)
     with VirtualBoard(rig, firmware, seed=5) as board:
-        session = BoardSession(board)
-        session.run_us(BOOT_US)
-        session.send(m.Configure(period_us=1_000, sensor_mask=int(m.SensorMask.POTS), work_mode=int(m.WorkMode.NR),
-                                 watchdog_ms=0))
-        session.send(m.Start())
+        session = _streaming_row7(board)
         frames = _drive_open_loop(board, drive, duration_us, session)
         session.send(m.Stop())
         frames += session.run_us(20_000.0)
@@ -146,11 +152,7 @@ def test_counts_that_do_not_close_give_nan_not_a_pose(firmware):
     pose it does report is the host's solve of the same counts."""
     rig = resolve_rig(RIG)
     with VirtualBoard(rig, firmware, seed=3) as board:
-        session = BoardSession(board)
-        session.run_us(BOOT_US)
-        session.send(m.Configure(period_us=1_000, sensor_mask=int(m.SensorMask.POTS), work_mode=int(m.WorkMode.NR),
-                                 watchdog_ms=0))
-        session.send(m.Start())
+        session = _streaming_row7(board)
         frames = _drive_open_loop(board, (127, -127, 0, 0, 0, 0), 600_000, session)
     samples = [f.msg for f in frames if is_sample(f.msg)]
     onboard = {o.t_us: o for o in session.of(m.Onboard, frames)}
