@@ -196,3 +196,17 @@ def test_kin_ik_from_height_and_normal_gives_that_normal(capfd):
     pose = np.array([p["x_mm"], p["y_mm"], p["z_mm"], *np.radians([p["roll_deg"], p["pitch_deg"], p["yaw_deg"]])])
     np.testing.assert_allclose(_constraints(pose), 0.0, atol=1e-6)
     np.testing.assert_allclose(out["lengths_mm"], MECH.inverse(pose).actuators, atol=1e-6)
+
+
+def test_coinciding_joints_are_refused_naming_the_pair():
+    """The geometry check shared with the 6-UPS (interface.coincident_joints), relative to the
+    geometry's size: 1e-7 of it is the same joint, 1e-5 is another."""
+    base = np.array(MECH.base_joints_mm, dtype=float)
+    twin = base.copy()
+    twin[2] = twin[0] + 1e-7 * np.abs(base).max()
+    with pytest.raises(ValueError, match=r"base_joints_mm: joints 1 and 3 coincide"):
+        type(MECH)(base_joints_mm=twin, platform_joints_mm=MECH.platform_joints_mm)
+    apart = base.copy()
+    apart[2] = apart[0] + np.array([1e-5, 0.0, 0.0]) * np.abs(base).max()
+    near = type(MECH)(base_joints_mm=apart, platform_joints_mm=MECH.platform_joints_mm)  # accepted
+    np.testing.assert_array_equal(near.base_joints_mm, apart)

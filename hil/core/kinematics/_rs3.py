@@ -40,6 +40,7 @@ from hil.core.kinematics.interface import (
     GeometryByValue,
     InverseResult,
     PoseCoordinate,
+    coincident_joints,
     pose_from_edge,
     rigid_point_motion,
     rotation_rpy,
@@ -514,11 +515,9 @@ class ThreeLegRS(DirectKinematicsRS, FastDynamicsRS, ConstrainedMotionRS, Geomet
 
 def _geometry_problem(a, p):
     for key, pts in (("base_joints_mm", a), ("platform_joints_mm", p)):
+        if (problem := coincident_joints(pts)) is not None:
+            return key, problem
         scale = max(float(np.abs(pts).max()), 1e-300)
-        for i in range(N_LEGS):
-            for j in range(i + 1, N_LEGS):
-                if np.linalg.norm(pts[i] - pts[j]) < 1e-6 * scale:
-                    return key, f"joints {i + 1} and {j + 1} coincide"
         if np.linalg.norm(cross3(pts[1] - pts[0], pts[2] - pts[0])) < 1e-6 * scale * scale:
             return key, "the three joints are collinear"
     for k in range(N_LEGS):

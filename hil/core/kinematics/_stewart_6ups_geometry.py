@@ -10,16 +10,14 @@ import math
 import numpy as np
 
 from hil.core.kinematics._stewart_6ups_terms import N_LEGS, _ROWS5
+from hil.core.kinematics.interface import coincident_joints
 
 
 def geometry_problem(base, platform, axes):
     """(key, problem) for geometry no pose can use, else None."""
     for key, pts in (("base_joints_mm", base), ("platform_joints_mm", platform)):
-        scale = max(float(np.abs(pts).max()), 1e-300)
-        for i in range(N_LEGS):
-            for j in range(i + 1, N_LEGS):
-                if np.linalg.norm(pts[i] - pts[j]) < 1e-6 * scale:
-                    return key, f"joints {i + 1} and {j + 1} coincide"
+        if (problem := coincident_joints(pts)) is not None:
+            return key, problem
         sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
         if sv[1] < 1e-6 * sv[0]:
             return key, "all six joints are collinear (degenerate: the platform could spin about that line)"

@@ -417,6 +417,18 @@ def rigid_point_motion(rotation, omega, alpha, origin, origin_velocity, origin_a
     return origin + r, origin_velocity + wr, origin_acceleration + cross(alpha, r) + cross(omega, wr)
 
 
+def coincident_joints(points) -> str | None:
+    """"joints i and j coincide" (1-based) for the first two of `points` (n, d) closer than 1e-6
+    of the largest coordinate, else None: a geometry check every kind with joint lists makes."""
+    pts = np.asarray(points, dtype=float)
+    scale = max(float(np.abs(pts).max()), 1e-300)
+    for i in range(len(pts)):
+        for j in range(i + 1, len(pts)):
+            if np.linalg.norm(pts[i] - pts[j]) < 1e-6 * scale:
+                return f"joints {i + 1} and {j + 1} coincide"
+    return None
+
+
 def wrap_angle(angle):
     """Radians (a float or a numpy array) wrapped to [-pi, pi)."""
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
